@@ -1,0 +1,54 @@
+// core/status.h — the error type every fallible mtc function returns.
+//
+// A Status is either ok() or carries one human-readable message that names the file, tensor,
+// frame or op concerned and what was expected ("models/x.mtcnet: tensor 'w' has shape [3,3],
+// expected [3,4]"). No exceptions cross module boundaries; no global "last error" exists.
+#pragma once
+#include <cstdarg>
+#include <cstdio>
+#include <string>
+#include <utility>
+
+namespace mtc {
+
+class Status {
+ public:
+  Status() = default;  // ok
+  static Status Ok() { return Status(); }
+  static Status Error(std::string message) {
+    Status s;
+    s.failed_ = true;
+    s.message_ = std::move(message);
+    return s;
+  }
+  // printf-style constructor for messages with numbers in them.
+  static Status Errorf(const char* fmt, ...) __attribute__((format(printf, 1, 2))) {
+    char buf[1024];
+    va_list ap;
+    va_start(ap, fmt);
+    std::vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    return Error(buf);
+  }
+  bool ok() const { return !failed_; }
+  explicit operator bool() const { return ok(); }
+  const std::string& message() const { return message_; }
+  // Prefixes the message with context ("while loading X: ..."); no-op on ok.
+  Status& prepend(const std::string& context) {
+    if (failed_) message_ = context + ": " + message_;
+    return *this;
+  }
+
+ private:
+  bool failed_ = false;
+  std::string message_;
+};
+
+}  // namespace mtc
+
+// Returns early from the enclosing function when EXPR fails.
+#define MTC_TRY(expr)                          \
+  do {                                         \
+    ::mtc::Status mtc_try_status_ = (expr);    \
+    if (!mtc_try_status_.ok()) return mtc_try_status_; \
+  } while (0)

@@ -1,0 +1,80 @@
+#include "core/thread_pool.h"
+
+namespace mtc {
+
+ThreadPool::ThreadPool(int threads) {
+  if (threads < 1) threads = 1;
+  workers_.reserve(size_t(threads - 1));
+  for (int i = 1; i < threads; ++i) workers_.emplace_back([this] { worker_loop(); });
+}
+
+ThreadPool::~ThreadPool() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stop_.store(true);
+    generation_.fetch_add(1);
+  }
+  wake_.notify_all();
+  for (std::thread& t : workers_) t.join();
+}
+
+void ThreadPool::drain() {
+  for (;;) {
+    const int i = next_.fetch_add(1, std::memory_order_relaxed);
+    if (i >= count_) return;
+    fn_(ctx_, i);
+    done_.fetch_add(1, std::memory_order_release);
+  }
+}
+
+void ThreadPool::run(int n, TaskFn fn, void* ctx) {
+  if (n <= 0) return;
+  if (workers_.empty() || n == 1) {
+    for (int i = 0; i < n; ++i) fn(ctx, i);
+    return;
+  }
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    // A worker that woke late for the previous job may still be leaving drain(); workers enter
+    // drain() only while holding mutex_, so once this is zero under the lock none is inside.
+    while (active_.load(std::memory_order_acquire) != 0) std::this_thread::yield();
+    fn_ = fn;
+    ctx_ = ctx;
+    count_ = n;
+    done_.store(0);
+    next_.store(0);
+    generation_.fetch_add(1, std::memory_order_release);
+  }
+  wake_.notify_all();
+  drain();
+  // Wait for tasks still running on workers (short spin, they are of similar size).
+  while (done_.load(std::memory_order_acquire) < n) std::this_thread::yield();
+}
+
+void ThreadPool::worker_loop() {
+  uint64_t seen = 0;
+  for (;;) {
+    // Spin briefly for a new generation (low latency between the many small ops of a net),
+    // then sleep on the condition variable.
+    uint64_t g = generation_.load(std::memory_order_acquire);
+    for (int spin = 0; g == seen && spin < 20000; ++spin) {
+      std::this_thread::yield();
+      g = generation_.load(std::memory_order_acquire);
+    }
+    if (g == seen) {
+      std::unique_lock<std::mutex> lock(mutex_);
+      wake_.wait(lock, [&] { return generation_.load() != seen; });
+      g = generation_.load();
+    }
+    if (stop_.load()) return;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);  // the job fields are stable while we hold it
+      seen = generation_.load();
+      active_.fetch_add(1, std::memory_order_acq_rel);
+    }
+    drain();
+    active_.fetch_sub(1, std::memory_order_acq_rel);
+  }
+}
+
+}  // namespace mtc

@@ -1,0 +1,50 @@
+#include "support.h"
+
+#include <doctest/doctest.h>
+
+#include <atomic>
+#include <cstdio>
+#include <cstdlib>
+#include <new>
+#include <sys/stat.h>
+
+namespace mtc_test {
+
+std::string repo_path(const std::string& rel) {
+  const char* root = std::getenv("MTC_ROOT");
+  return std::string(root && *root ? root : ".") + "/" + rel;
+}
+
+bool file_exists(const std::string& path) {
+  struct stat st;
+  return ::stat(path.c_str(), &st) == 0 && S_ISREG(st.st_mode);
+}
+
+std::string asset_path(const std::string& member) {
+  const std::string cmd = "bash '" + repo_path("tools/assets.sh") + "' file '" + member + "' 2>&1";
+  std::string out;
+  if (FILE* p = ::popen(cmd.c_str(), "r")) {
+    char buf[4096];
+    while (std::fgets(buf, sizeof buf, p)) out += buf;
+    ::pclose(p);
+  }
+  while (!out.empty() && (out.back() == '\n' || out.back() == '\r')) out.pop_back();
+  const size_t nl = out.rfind('\n');
+  const std::string last = nl == std::string::npos ? out : out.substr(nl + 1);
+  if (!file_exists(last)) {
+    FAIL_CHECK("test asset '" << member << "' is missing: tools/assets.sh said: " << out);
+    return "";
+  }
+  return last;
+}
+
+std::string model_path(const std::string& name) {
+  const std::string p = repo_path("models/" + name);
+  if (!file_exists(p)) {
+    FAIL_CHECK("model file " << p << " is missing: run `make models`");
+    return "";
+  }
+  return p;
+}
+
+}  // namespace mtc_test

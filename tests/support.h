@@ -1,0 +1,28 @@
+// tests/support.h — helpers shared by the test files.
+//  - repo_path("fixtures/x"): a path inside the checkout (MTC_ROOT, set by `make test`, else ".").
+//  - asset_path("messi5.jpg"): a fetched, checksum-verified file from tools/assets.sh's cache;
+//    fails the current test with the name of the missing asset rather than skipping silently.
+//  - AllocCounter: counts calls to the global operator new while alive (tests/alloc_counter.cpp).
+#pragma once
+#include <cstdint>
+#include <string>
+
+namespace mtc_test {
+
+std::string repo_path(const std::string& rel);
+// Returns "" (and records a doctest failure naming the asset) when it cannot be had.
+std::string asset_path(const std::string& member);
+// The built model file models/NAME (e.g. "blazepose-full.mtcnet"); "" + failure when missing.
+std::string model_path(const std::string& name);
+bool file_exists(const std::string& path);
+
+class AllocCounter {
+ public:
+  AllocCounter();
+  ~AllocCounter();
+  uint64_t count() const;  // operator new calls since construction, on any thread
+ private:
+  uint64_t start_;
+};
+
+}  // namespace mtc_test

@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Installs the Debian packages mtc needs that are missing (and nothing else). Idempotent: on a
+# machine that has everything it only checks, in well under a second.
+#   build:  g++ make libeigen3-dev libstb-dev doctest-dev
+#   tools:  nodejs + npm (reference runners and validators in tools/; never linked into mtc),
+#           ffmpeg (decodes franck.mp4 for tests), ca-certificates
+# Extra groups, when asked: `tools/deps.sh bench` (libopencv-dev libceres-dev), `tools/deps.sh
+# fuzz` (clang libclang-rt-14-dev), `tools/deps.sh blender` (blender python3-numpy).
+set -euo pipefail
+want=(g++ make libeigen3-dev libstb-dev doctest-dev ffmpeg ca-certificates)
+for g in "$@"; do
+  case "$g" in
+    bench) want+=(libopencv-dev libceres-dev) ;;
+    fuzz) want+=(clang libclang-rt-14-dev) ;;
+    blender) want+=(blender python3-numpy) ;;
+    chromium) want+=(chromium) ;;
+    *) echo "deps.sh: unknown group '$g'" >&2; exit 2 ;;
+  esac
+done
+missing=()
+for p in "${want[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")
+done
+# node/npm may come from Debian or from another packaging of Node; any working pair will do.
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then missing+=(nodejs npm); fi
+[ ${#missing[@]} -eq 0 ] && exit 0
+echo "deps.sh: installing ${missing[*]}" >&2
+SUDO=; [ "$(id -u)" -eq 0 ] || SUDO=sudo
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get install -y -qq "${missing[@]}" >/dev/null 2>&1 || {
+  $SUDO apt-get update -qq >/dev/null
+  $SUDO apt-get install -y -qq "${missing[@]}" >/dev/null
+}
