@@ -17,6 +17,7 @@
 #pragma once
 #include <cstddef>
 
+#include "core/cpu.h"
 #include "core/thread_pool.h"
 
 namespace mtc {
@@ -103,6 +104,22 @@ struct ResizeParams {
 };
 // TF ResizeBilinear semantics for both flags.
 void resize_bilinear(const ResizeParams& p, const float* input, float* output, ThreadPool* pool);
+
+// ---- Explicit SIMD level (tests, benchmarks) ----------------------------------------------
+// The dispatchers above run at simd_level() (cached at the first call, capped by MTC_SIMD).
+// These overloads run one op at a given level instead, clamped to what this CPU supports, so
+// one test process can compare every path against nn::ref. The packed weight layout is the
+// same for every level, so one packed buffer serves all of them.
+void conv2d(const Conv2DParams& p, const float* input, const float* packed, const float* bias,
+            float* output, ThreadPool* pool, SimdLevel level);
+void depthwise_conv2d(const DepthwiseParams& p, const float* input, const float* packed,
+                      const float* bias, float* output, ThreadPool* pool, SimdLevel level);
+void conv2d_transpose(const Conv2DParams& p, const float* input, const float* packed,
+                      const float* bias, float* output, ThreadPool* pool, SimdLevel level);
+void matmul(const MatMulParams& p, const float* input, const float* packed, const float* bias,
+            float* output, ThreadPool* pool, SimdLevel level);
+// The level a request runs at on this CPU: min(level, best the CPU has).
+SimdLevel clamp_simd_level(SimdLevel level);
 
 namespace ref {
 void conv2d(const Conv2DParams& p, const float* input, const float* hwio, const float* bias,
