@@ -69,6 +69,9 @@ void ThreadPool::worker_loop() {
     if (stop_.load()) return;
     {
       std::lock_guard<std::mutex> lock(mutex_);  // the job fields are stable while we hold it
+      // The destructor may have bumped the generation since we looked: without this check we
+      // would record its generation as seen and then wait forever for another one.
+      if (stop_.load()) return;
       seen = generation_.load();
       active_.fetch_add(1, std::memory_order_acq_rel);
     }

@@ -1,12 +1,13 @@
-// nn/kernels.cpp — weight packing and the dispatchers nn::* (see kernels.h).
-//
-// FIRST VERSION: packing is a plain copy of the TF layout and every dispatcher runs the
-// reference kernel on the calling thread. This exists so the graph executor links against
-// the final interface; the optimized paths replace the bodies below.
+// nn/kernels.cpp — weight packing (layouts: kernels_internal.h) and the dispatchers nn::*,
+// which pick the AVX-512, AVX2 or portable build of kernels_impl.h for the requested level;
+// plus the portable max_pool, resize_bilinear and the depthwise fallback for multiplier > 1.
 #include <algorithm>
+#include <cmath>
 #include <cstring>
+#include <limits>
 
 #include "nn/kernels.h"
+#include "nn/kernels_internal.h"
 
 namespace mtc {
 namespace nn {
@@ -27,76 +28,223 @@ SimdLevel clamp_simd_level(SimdLevel level) {
   return int(level) < int(best) ? level : best;
 }
 
+namespace {
+template <class F>
+void run_tasks(ThreadPool* pool, int n, F&& f) {
+  if (!pool || n <= 1) {
+    for (int i = 0; i < n; ++i) f(i);
+  } else {
+    pool->parallel_for(n, f);
+  }
+}
+inline float act_scalar(Activation act, const float* alpha, int c, float v) {
+  switch (act) {
+    case Activation::None: return v;
+    case Activation::Relu: return v > 0.f ? v : 0.f;
+    case Activation::Relu6: return std::min(std::max(v, 0.f), 6.f);
+    case Activation::Prelu: return std::max(v, 0.f) + alpha[c] * std::min(v, 0.f);
+    case Activation::Sigmoid: return 1.f / (1.f + std::exp(-v));
+    case Activation::Tanh: return std::tanh(v);
+  }
+  return v;
+}
+}  // namespace
+
+// ---- conv2d ------------------------------------------------------------------------------
 size_t conv2d_packed_floats(const Conv2DParams& p) {
-  return size_t(p.kernel_h) * p.kernel_w * p.in_c * p.out_c;
+  return size_t(round_up16(p.out_c)) * p.kernel_h * p.kernel_w * p.in_c;
 }
 void conv2d_pack_weights(const Conv2DParams& p, const float* hwio, float* packed) {
-  std::memcpy(packed, hwio, conv2d_packed_floats(p) * sizeof(float));
+  const int NB = round_up16(p.out_c) / kBlock;
+  const size_t rows = size_t(p.kernel_h) * p.kernel_w * p.in_c;  // (ky, kx, ic) flattened
+  for (int ob = 0; ob < NB; ++ob)
+    for (size_t row = 0; row < rows; ++row)
+      for (int l = 0; l < kBlock; ++l) {
+        const int o = ob * kBlock + l;
+        packed[(size_t(ob) * rows + row) * kBlock + l] =
+            o < p.out_c ? hwio[row * p.out_c + o] : 0.f;
+      }
 }
 void conv2d(const Conv2DParams& p, const float* input, const float* packed, const float* bias,
-            float* output, ThreadPool* pool, SimdLevel) {
-  (void)pool;
-  ref::conv2d(p, input, packed, bias, output);
+            float* output, ThreadPool* pool, SimdLevel level) {
+  switch (clamp_simd_level(level)) {
+    case SimdLevel::Avx512: return avx512::conv2d(p, input, packed, bias, output, pool);
+    case SimdLevel::Avx2: return avx2::conv2d(p, input, packed, bias, output, pool);
+    case SimdLevel::Scalar: break;
+  }
+  portable::conv2d(p, input, packed, bias, output, pool);
 }
 void conv2d(const Conv2DParams& p, const float* input, const float* packed, const float* bias,
             float* output, ThreadPool* pool) {
   conv2d(p, input, packed, bias, output, pool, simd_level());
 }
 
+// ---- depthwise -----------------------------------------------------------------------------
 size_t depthwise_packed_floats(const DepthwiseParams& p) {
-  return size_t(p.kernel_h) * p.kernel_w * p.in_c * p.multiplier;
+  return size_t(p.kernel_h) * p.kernel_w * round_up16(p.in_c * p.multiplier);
 }
 void depthwise_pack_weights(const DepthwiseParams& p, const float* hwcm, float* packed) {
-  std::memcpy(packed, hwcm, depthwise_packed_floats(p) * sizeof(float));
+  const int oc = p.in_c * p.multiplier, ocp = round_up16(oc);
+  const int taps = p.kernel_h * p.kernel_w;
+  for (int t = 0; t < taps; ++t)
+    for (int o = 0; o < ocp; ++o)
+      packed[size_t(t) * ocp + o] = o < oc ? hwcm[size_t(t) * oc + o] : 0.f;
 }
+namespace {
+// Channel multiplier > 1 (not used by the shipped nets): plain loops over the packed layout.
+void depthwise_multiplier(const DepthwiseParams& p, const float* input, const float* packed,
+                          const float* bias, float* output, ThreadPool* pool) {
+  const int M = p.multiplier, oc = p.in_c * M, ocp = round_up16(oc);
+  run_tasks(pool, p.out_h, [&](int oy) {
+    for (int ox = 0; ox < p.out_w; ++ox) {
+      float* out = output + (size_t(oy) * p.out_w + ox) * oc;
+      for (int o = 0; o < oc; ++o) out[o] = bias ? bias[o] : 0.f;
+      for (int ky = 0; ky < p.kernel_h; ++ky) {
+        const int iy = oy * p.stride_h - p.pad_top + ky * p.dilation_h;
+        if (iy < 0 || iy >= p.in_h) continue;
+        for (int kx = 0; kx < p.kernel_w; ++kx) {
+          const int ix = ox * p.stride_w - p.pad_left + kx * p.dilation_w;
+          if (ix < 0 || ix >= p.in_w) continue;
+          const float* in = input + (size_t(iy) * p.in_w + ix) * p.in_c;
+          const float* w = packed + (size_t(ky) * p.kernel_w + kx) * ocp;
+          for (int o = 0; o < oc; ++o) out[o] += in[o / M] * w[o];
+        }
+      }
+      for (int o = 0; o < oc; ++o) out[o] = act_scalar(p.act, p.prelu_alpha, o, out[o]);
+    }
+  });
+}
+}  // namespace
 void depthwise_conv2d(const DepthwiseParams& p, const float* input, const float* packed,
-                      const float* bias, float* output, ThreadPool* pool, SimdLevel) {
-  (void)pool;
-  ref::depthwise_conv2d(p, input, packed, bias, output);
+                      const float* bias, float* output, ThreadPool* pool, SimdLevel level) {
+  if (p.multiplier != 1) return depthwise_multiplier(p, input, packed, bias, output, pool);
+  switch (clamp_simd_level(level)) {
+    case SimdLevel::Avx512: return avx512::depthwise_conv2d(p, input, packed, bias, output, pool);
+    case SimdLevel::Avx2: return avx2::depthwise_conv2d(p, input, packed, bias, output, pool);
+    case SimdLevel::Scalar: break;
+  }
+  portable::depthwise_conv2d(p, input, packed, bias, output, pool);
 }
 void depthwise_conv2d(const DepthwiseParams& p, const float* input, const float* packed,
                       const float* bias, float* output, ThreadPool* pool) {
   depthwise_conv2d(p, input, packed, bias, output, pool, simd_level());
 }
 
+// ---- conv2d_transpose --------------------------------------------------------------------------
 size_t conv2d_transpose_packed_floats(const Conv2DParams& p) {
-  return size_t(p.kernel_h) * p.kernel_w * p.in_c * p.out_c;
+  return size_t(round_up16(p.in_c)) * p.kernel_h * p.kernel_w * p.out_c;
 }
 void conv2d_transpose_pack_weights(const Conv2DParams& p, const float* hwio, float* packed) {
-  std::memcpy(packed, hwio, conv2d_transpose_packed_floats(p) * sizeof(float));
+  const int NB = round_up16(p.in_c) / kBlock;
+  const int taps = p.kernel_h * p.kernel_w;
+  for (int ib = 0; ib < NB; ++ib)
+    for (int t = 0; t < taps; ++t)
+      for (int o = 0; o < p.out_c; ++o)
+        for (int l = 0; l < kBlock; ++l) {
+          const int i = ib * kBlock + l;
+          packed[(((size_t(ib) * taps + t) * p.out_c) + o) * kBlock + l] =
+              i < p.in_c ? hwio[(size_t(t) * p.in_c + i) * p.out_c + o] : 0.f;
+        }
 }
 void conv2d_transpose(const Conv2DParams& p, const float* input, const float* packed,
-                      const float* bias, float* output, ThreadPool* pool, SimdLevel) {
-  (void)pool;
-  ref::conv2d_transpose(p, input, packed, bias, output);
+                      const float* bias, float* output, ThreadPool* pool, SimdLevel level) {
+  switch (clamp_simd_level(level)) {
+    case SimdLevel::Avx512: return avx512::conv2d_transpose(p, input, packed, bias, output, pool);
+    case SimdLevel::Avx2: return avx2::conv2d_transpose(p, input, packed, bias, output, pool);
+    case SimdLevel::Scalar: break;
+  }
+  portable::conv2d_transpose(p, input, packed, bias, output, pool);
 }
 void conv2d_transpose(const Conv2DParams& p, const float* input, const float* packed,
                       const float* bias, float* output, ThreadPool* pool) {
   conv2d_transpose(p, input, packed, bias, output, pool, simd_level());
 }
 
-size_t matmul_packed_floats(const MatMulParams& p) { return size_t(p.inner) * p.cols; }
+// ---- matmul: a 1x1 convolution over `rows` pixels ----------------------------------------
+namespace {
+Conv2DParams matmul_as_conv(const MatMulParams& p) {
+  Conv2DParams c;
+  c.in_h = c.out_h = p.rows;
+  c.in_w = c.out_w = 1;
+  c.in_c = p.inner;
+  c.out_c = p.cols;
+  c.act = p.act;
+  c.prelu_alpha = p.prelu_alpha;
+  return c;
+}
+}  // namespace
+size_t matmul_packed_floats(const MatMulParams& p) {
+  return conv2d_packed_floats(matmul_as_conv(p));
+}
 void matmul_pack_weights(const MatMulParams& p, const float* kn, float* packed) {
-  std::memcpy(packed, kn, matmul_packed_floats(p) * sizeof(float));
+  conv2d_pack_weights(matmul_as_conv(p), kn, packed);
 }
 void matmul(const MatMulParams& p, const float* input, const float* packed, const float* bias,
-            float* output, ThreadPool* pool, SimdLevel) {
-  (void)pool;
-  ref::matmul(p, input, packed, bias, output);
+            float* output, ThreadPool* pool, SimdLevel level) {
+  conv2d(matmul_as_conv(p), input, packed, bias, output, pool, level);
 }
 void matmul(const MatMulParams& p, const float* input, const float* packed, const float* bias,
             float* output, ThreadPool* pool) {
   matmul(p, input, packed, bias, output, pool, simd_level());
 }
 
+// ---- max_pool, resize_bilinear: portable, one task per output row (the inner channel loops
+// vectorize); same arithmetic as the reference, so the results are identical to it. -------
 void max_pool(const PoolParams& p, const float* input, float* output, ThreadPool* pool) {
-  (void)pool;
-  ref::max_pool(p, input, output);
+  const int C = p.channels;
+  const int tasks = double(p.out_h) * p.out_w * C * p.kernel_h * p.kernel_w < 65536.0 ? 1 : p.out_h;
+  run_tasks(pool, tasks, [&](int task) {
+    const int y0 = tasks == 1 ? 0 : task, y1 = tasks == 1 ? p.out_h : task + 1;
+    for (int oy = y0; oy < y1; ++oy)
+      for (int ox = 0; ox < p.out_w; ++ox) {
+        float* out = output + (size_t(oy) * p.out_w + ox) * C;
+        for (int c = 0; c < C; ++c) out[c] = -std::numeric_limits<float>::infinity();
+        for (int ky = 0; ky < p.kernel_h; ++ky) {
+          const int iy = oy * p.stride_h - p.pad_top + ky;
+          if (iy < 0 || iy >= p.in_h) continue;
+          for (int kx = 0; kx < p.kernel_w; ++kx) {
+            const int ix = ox * p.stride_w - p.pad_left + kx;
+            if (ix < 0 || ix >= p.in_w) continue;
+            const float* in = input + (size_t(iy) * p.in_w + ix) * C;
+            for (int c = 0; c < C; ++c) out[c] = in[c] > out[c] ? in[c] : out[c];
+          }
+        }
+      }
+  });
 }
 
 void resize_bilinear(const ResizeParams& p, const float* input, float* output, ThreadPool* pool) {
-  (void)pool;
-  ref::resize_bilinear(p, input, output);
+  const auto scale = [&](int in, int out) -> float {
+    return (p.align_corners && out > 1) ? float(in - 1) / float(out - 1) : float(in) / float(out);
+  };
+  const float sy = scale(p.in_h, p.out_h), sx = scale(p.in_w, p.out_w);
+  const int C = p.channels;
+  const int tasks = double(p.out_h) * p.out_w * C < 65536.0 ? 1 : p.out_h;
+  run_tasks(pool, tasks, [&](int task) {
+    const int r0 = tasks == 1 ? 0 : task, r1 = tasks == 1 ? p.out_h : task + 1;
+    for (int oy = r0; oy < r1; ++oy) {
+      const float fy = p.half_pixel_centers ? (float(oy) + 0.5f) * sy - 0.5f : float(oy) * sy;
+      const float fly = std::floor(fy);
+      const int y0 = std::max(int(fly), 0), y1 = std::min(int(std::ceil(fy)), p.in_h - 1);
+      const float ly = fy - fly;
+      for (int ox = 0; ox < p.out_w; ++ox) {
+        const float fx = p.half_pixel_centers ? (float(ox) + 0.5f) * sx - 0.5f : float(ox) * sx;
+        const float flx = std::floor(fx);
+        const int x0 = std::max(int(flx), 0), x1 = std::min(int(std::ceil(fx)), p.in_w - 1);
+        const float lx = fx - flx;
+        const float* tl = input + (size_t(y0) * p.in_w + x0) * C;
+        const float* tr = input + (size_t(y0) * p.in_w + x1) * C;
+        const float* bl = input + (size_t(y1) * p.in_w + x0) * C;
+        const float* br = input + (size_t(y1) * p.in_w + x1) * C;
+        float* out = output + (size_t(oy) * p.out_w + ox) * C;
+        for (int c = 0; c < C; ++c) {
+          const float top = tl[c] + (tr[c] - tl[c]) * lx;
+          const float bot = bl[c] + (br[c] - bl[c]) * lx;
+          out[c] = top + (bot - top) * ly;
+        }
+      }
+    }
+  });
 }
 
 }  // namespace nn

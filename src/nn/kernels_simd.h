@@ -1,0 +1,144 @@
+// nn/kernels_simd.h — a 16-float vector type V for the optimized kernels (kernels_impl.h),
+// with one definition per instruction set, chosen by MTC_NN_ISA before inclusion:
+//   0  portable C++ (float[16] loops, left to the compiler's auto-vectorizer) — kernels_fast.cpp
+//   1  AVX2 + FMA: two __m256                                                — kernels_conv_avx2.cpp
+//   2  AVX-512F: one __m512                                                  — kernels_conv_avx512.cpp
+// Everything here lives in the namespace MTC_NN_NS (portable / avx2 / avx512), so the inline
+// functions of different ISA builds never merge at link time. Included only by those three TUs.
+#pragma once
+#ifndef MTC_NN_ISA
+#error "define MTC_NN_ISA (0 portable, 1 avx2, 2 avx512) before including nn/kernels_simd.h"
+#endif
+#if MTC_NN_ISA > 0
+#include <immintrin.h>
+#endif
+#include <cmath>
+
+namespace mtc {
+namespace nn {
+namespace MTC_NN_NS {
+
+constexpr int kLanes = 16;  // floats per V, for every ISA (the packed weight block width)
+
+#if MTC_NN_ISA == 2
+struct V {
+  __m512 v;
+};
+inline V vzero() { return {_mm512_setzero_ps()}; }
+inline V vset1(float x) { return {_mm512_set1_ps(x)}; }
+inline V vload(const float* p) { return {_mm512_loadu_ps(p)}; }
+inline __mmask16 lane_mask(int n) { return __mmask16((1u << n) - 1u); }
+inline V vloadn(const float* p, int n) { return {_mm512_maskz_loadu_ps(lane_mask(n), p)}; }
+inline void vstore(float* p, V a) { _mm512_storeu_ps(p, a.v); }
+inline void vstoren(float* p, V a, int n) { _mm512_mask_storeu_ps(p, lane_mask(n), a.v); }
+inline V vfma(V a, V b, V c) { return {_mm512_fmadd_ps(a.v, b.v, c.v)}; }  // a * b + c
+inline V vadd(V a, V b) { return {_mm512_add_ps(a.v, b.v)}; }
+inline V vmul(V a, V b) { return {_mm512_mul_ps(a.v, b.v)}; }
+inline V vmax(V a, V b) { return {_mm512_max_ps(a.v, b.v)}; }
+inline V vmin(V a, V b) { return {_mm512_min_ps(a.v, b.v)}; }
+
+#elif MTC_NN_ISA == 1
+struct V {
+  __m256 lo, hi;
+};
+inline V vzero() { return {_mm256_setzero_ps(), _mm256_setzero_ps()}; }
+inline V vset1(float x) { return {_mm256_set1_ps(x), _mm256_set1_ps(x)}; }
+inline V vload(const float* p) { return {_mm256_loadu_ps(p), _mm256_loadu_ps(p + 8)}; }
+// Lane i of the mask is all-ones when i < n (i = 0..7 for the low half, 8..15 the high half).
+inline __m256i half_mask(int n) {
+  const __m256i idx = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  return _mm256_cmpgt_epi32(_mm256_set1_epi32(n), idx);
+}
+inline V vloadn(const float* p, int n) {
+  return {_mm256_maskload_ps(p, half_mask(n)), _mm256_maskload_ps(p + 8, half_mask(n - 8))};
+}
+inline void vstore(float* p, V a) {
+  _mm256_storeu_ps(p, a.lo);
+  _mm256_storeu_ps(p + 8, a.hi);
+}
+inline void vstoren(float* p, V a, int n) {
+  _mm256_maskstore_ps(p, half_mask(n), a.lo);
+  _mm256_maskstore_ps(p + 8, half_mask(n - 8), a.hi);
+}
+inline V vfma(V a, V b, V c) {
+  return {_mm256_fmadd_ps(a.lo, b.lo, c.lo), _mm256_fmadd_ps(a.hi, b.hi, c.hi)};
+}
+inline V vadd(V a, V b) { return {_mm256_add_ps(a.lo, b.lo), _mm256_add_ps(a.hi, b.hi)}; }
+inline V vmul(V a, V b) { return {_mm256_mul_ps(a.lo, b.lo), _mm256_mul_ps(a.hi, b.hi)}; }
+inline V vmax(V a, V b) { return {_mm256_max_ps(a.lo, b.lo), _mm256_max_ps(a.hi, b.hi)}; }
+inline V vmin(V a, V b) { return {_mm256_min_ps(a.lo, b.lo), _mm256_min_ps(a.hi, b.hi)}; }
+
+#else
+struct V {
+  float f[16];
+};
+inline V vzero() {
+  V r;
+  for (int i = 0; i < 16; ++i) r.f[i] = 0.f;
+  return r;
+}
+inline V vset1(float x) {
+  V r;
+  for (int i = 0; i < 16; ++i) r.f[i] = x;
+  return r;
+}
+inline V vload(const float* p) {
+  V r;
+  for (int i = 0; i < 16; ++i) r.f[i] = p[i];
+  return r;
+}
+inline V vloadn(const float* p, int n) {
+  V r;
+  for (int i = 0; i < 16; ++i) r.f[i] = i < n ? p[i] : 0.f;
+  return r;
+}
+inline void vstore(float* p, V a) {
+  for (int i = 0; i < 16; ++i) p[i] = a.f[i];
+}
+inline void vstoren(float* p, V a, int n) {
+  for (int i = 0; i < n; ++i) p[i] = a.f[i];
+}
+inline V vfma(V a, V b, V c) {
+  V r;
+  for (int i = 0; i < 16; ++i) r.f[i] = a.f[i] * b.f[i] + c.f[i];
+  return r;
+}
+inline V vadd(V a, V b) {
+  V r;
+  for (int i = 0; i < 16; ++i) r.f[i] = a.f[i] + b.f[i];
+  return r;
+}
+inline V vmul(V a, V b) {
+  V r;
+  for (int i = 0; i < 16; ++i) r.f[i] = a.f[i] * b.f[i];
+  return r;
+}
+inline V vmax(V a, V b) {
+  V r;
+  for (int i = 0; i < 16; ++i) r.f[i] = a.f[i] > b.f[i] ? a.f[i] : b.f[i];
+  return r;
+}
+inline V vmin(V a, V b) {
+  V r;
+  for (int i = 0; i < 16; ++i) r.f[i] = a.f[i] < b.f[i] ? a.f[i] : b.f[i];
+  return r;
+}
+#endif
+
+// Elementwise through memory, for the rare transcendental activations.
+inline V vmap_sigmoid(V a) {
+  alignas(64) float t[16];
+  vstore(t, a);
+  for (int i = 0; i < 16; ++i) t[i] = 1.f / (1.f + std::exp(-t[i]));
+  return vload(t);
+}
+inline V vmap_tanh(V a) {
+  alignas(64) float t[16];
+  vstore(t, a);
+  for (int i = 0; i < 16; ++i) t[i] = std::tanh(t[i]);
+  return vload(t);
+}
+
+}  // namespace MTC_NN_NS
+}  // namespace nn
+}  // namespace mtc
