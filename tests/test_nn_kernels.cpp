@@ -23,6 +23,9 @@ namespace {
 // weights scaled to keep outputs O(1), the error stays far below these.
 constexpr double kAbsTol = 2e-5;
 constexpr double kRelTol = 2e-5;
+// Random weights/biases are scaled so outputs spread over about +-8: every activation's
+// thresholds (0, Relu6's 6, saturation of sigmoid/tanh) are crossed.
+constexpr double kOutScale = 5.0;
 // Hand-computed cases are exact small integers / dyadic fractions.
 constexpr double kExactTol = 1e-6;
 
@@ -252,15 +255,17 @@ Activation kActs[] = {Activation::None, Activation::Relu, Activation::Relu6, Act
 void check_conv(Conv2DParams p, uint64_t seed) {
   Prng rng(seed);
   const size_t taps = size_t(p.kernel_h) * p.kernel_w;
-  const double ws = 1.0 / std::sqrt(double(taps * p.in_c));
+  const double ws = kOutScale / std::sqrt(double(taps * p.in_c));
   const std::vector<float> in = random_vec(rng, size_t(p.in_h) * p.in_w * p.in_c, -1, 1);
   const std::vector<float> w = random_vec(rng, taps * p.in_c * p.out_c, -ws, ws);
-  const std::vector<float> bias = random_vec(rng, size_t(p.out_c), -0.5, 0.5);
+  const std::vector<float> bias = random_vec(rng, size_t(p.out_c), -kOutScale, kOutScale);
   const std::vector<float> alpha = random_vec(rng, size_t(p.out_c), 0, 0.5);
   if (p.act == Activation::Prelu) p.prelu_alpha = alpha.data();
   const bool use_bias = seed % 3 != 0;
   std::vector<float> want(size_t(p.out_h) * p.out_w * p.out_c);
   ref::conv2d(p, in.data(), w.data(), use_bias ? bias.data() : nullptr, want.data());
+  if (p.act == Activation::Relu6 && want.size() >= 500)  // the clamp at 6 is exercised
+    CHECK(std::count(want.begin(), want.end(), 6.f) > 0);
   std::vector<float> packed(conv2d_packed_floats(p));
   conv2d_pack_weights(p, w.data(), packed.data());
   ThreadPool pool(2);
@@ -310,10 +315,10 @@ TEST_CASE("matmul: optimized paths match the reference") {
       Prng rng(++seed);
       MatMulParams p;
       p.rows = c.rows; p.inner = c.inner; p.cols = c.cols; p.act = act;
-      const double ws = 1.0 / std::sqrt(double(c.inner));
+      const double ws = kOutScale / std::sqrt(double(c.inner));
       const std::vector<float> in = random_vec(rng, size_t(c.rows) * c.inner, -1, 1);
       const std::vector<float> w = random_vec(rng, size_t(c.inner) * c.cols, -ws, ws);
-      const std::vector<float> bias = random_vec(rng, size_t(c.cols), -1, 1);
+      const std::vector<float> bias = random_vec(rng, size_t(c.cols), -kOutScale, kOutScale);
       std::vector<float> want(size_t(c.rows) * c.cols), packed(matmul_packed_floats(p));
       ref::matmul(p, in.data(), w.data(), bias.data(), want.data());
       matmul_pack_weights(p, w.data(), packed.data());
@@ -344,13 +349,16 @@ void check_dw(DepthwiseParams p, uint64_t seed) {
   const int oc = p.in_c * p.multiplier;
   const size_t taps = size_t(p.kernel_h) * p.kernel_w;
   const std::vector<float> in = random_vec(rng, size_t(p.in_h) * p.in_w * p.in_c, -1, 1);
-  const std::vector<float> w = random_vec(rng, taps * oc, -0.4, 0.4);
-  const std::vector<float> bias = random_vec(rng, size_t(oc), -0.5, 0.5);
+  const double ws = kOutScale / std::sqrt(double(taps));
+  const std::vector<float> w = random_vec(rng, taps * oc, -ws, ws);
+  const std::vector<float> bias = random_vec(rng, size_t(oc), -kOutScale, kOutScale);
   const std::vector<float> alpha = random_vec(rng, size_t(oc), 0, 0.5);
   if (p.act == Activation::Prelu) p.prelu_alpha = alpha.data();
   const float* b = seed % 4 == 0 ? nullptr : bias.data();
   std::vector<float> want(size_t(p.out_h) * p.out_w * oc);
   ref::depthwise_conv2d(p, in.data(), w.data(), b, want.data());
+  if (p.act == Activation::Relu6 && want.size() >= 500)
+    CHECK(std::count(want.begin(), want.end(), 6.f) > 0);
   std::vector<float> packed(depthwise_packed_floats(p));
   depthwise_pack_weights(p, w.data(), packed.data());
   ThreadPool pool(2);
@@ -399,10 +407,10 @@ TEST_CASE("conv2d_transpose: optimized paths match the reference") {
       Conv2DParams p = conv_params(c.h, c.w, c.ci, c.co, c.k, c.s, c.d, c.same, act);
       Prng rng(++seed);
       const size_t taps = size_t(c.k) * c.k;
-      const double ws = 1.0 / std::sqrt(double(taps * c.co));
+      const double ws = kOutScale / std::sqrt(double(taps * c.co));
       const std::vector<float> g = random_vec(rng, size_t(p.out_h) * p.out_w * p.out_c, -1, 1);
       const std::vector<float> w = random_vec(rng, taps * c.ci * c.co, -ws, ws);
-      const std::vector<float> bias = random_vec(rng, size_t(c.ci), -0.5, 0.5);
+      const std::vector<float> bias = random_vec(rng, size_t(c.ci), -kOutScale, kOutScale);
       const std::vector<float> alpha = random_vec(rng, size_t(c.ci), 0, 0.5);
       if (act == Activation::Prelu) p.prelu_alpha = alpha.data();
       std::vector<float> want(size_t(p.in_h) * p.in_w * p.in_c);
