@@ -1,0 +1,395 @@
+#include "nn/net.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+
+#include "core/checked.h"
+#include "core/fp16.h"
+#include "nn/ops.h"
+
+namespace mtc {
+namespace nn {
+
+namespace {
+void free_floats(float* p) { std::free(p); }
+// One 64-byte aligned block of N floats (N may be 0); nullptr on failure.
+float* alloc_floats(size_t n) {
+  size_t bytes = (n * sizeof(float) + 63) & ~size_t(63);
+  if (bytes == 0) bytes = 64;
+  void* p = nullptr;
+  if (posix_memalign(&p, 64, bytes) != 0) return nullptr;
+  std::memset(p, 0, bytes);
+  return static_cast<float*>(p);
+}
+size_t round16(size_t n) { return (n + 15) & ~size_t(15); }  // floats -> 64-byte multiples
+}  // namespace
+
+struct Net::Op {
+  OpType type = OpType::Add;
+  std::vector<int> in;
+  int out = -1;
+  Conv2DParams conv;
+  DepthwiseParams dw;
+  MatMulParams mm;
+  PoolParams pool;
+  ResizeParams resize;
+  // Offsets (in floats) into the weight buffer; SIZE_MAX = absent.
+  size_t w = SIZE_MAX, b = SIZE_MAX, alpha = SIZE_MAX, c = SIZE_MAX;
+  size_t c_count = 0;
+  Activation act = Activation::None;
+  std::vector<int> pads, axes;
+  int axis = 0, block = 0;
+};
+
+Net::Net() : arena_(nullptr, free_floats), weights_(nullptr, free_floats) {}
+Net::~Net() = default;
+Net::Net(Net&&) noexcept = default;
+Net& Net::operator=(Net&&) noexcept = default;
+
+const std::vector<int>& Net::input_shape(int i) const { return graph_.values[inputs_[i]]; }
+float* Net::input_data(int i) { return arena_.get() + value_offset_[inputs_[i]]; }
+const std::string& Net::input_name(int i) const { return graph_.inputs[i].name; }
+const std::vector<int>& Net::output_shape(int i) const { return graph_.values[outputs_[i]]; }
+const float* Net::output_data(int i) const { return arena_.get() + value_offset_[outputs_[i]]; }
+const std::string& Net::output_name(int i) const { return graph_.outputs[i].name; }
+size_t Net::output_size(int i) const { return value_size_[outputs_[i]]; }
+int Net::op_count() const { return int(ops_.size()); }
+
+int Net::output_index(const std::string& name) const {
+  std::string n = name;
+  if (n.size() > 2 && n.compare(n.size() - 2, 2, ":0") == 0) n.resize(n.size() - 2);
+  for (size_t i = 0; i < graph_.outputs.size(); ++i)
+    if (graph_.outputs[i].name == n) return int(i);
+  for (size_t i = 0; i < graph_.outputs.size(); ++i)
+    if (graph_.outputs[i].node == n) return int(i);
+  return -1;
+}
+
+Status Net::load_file(const std::string& path, ThreadPool* pool, Net* out) {
+  Container c;
+  MTC_TRY(Container::open_file(path, &c));
+  return build(std::move(c), pool, out);
+}
+
+Status Net::load_memory(const void* data, size_t size, const std::string& label, ThreadPool* pool, Net* out) {
+  Container c;
+  MTC_TRY(Container::open_memory(data, size, label, &c));
+  return build(std::move(c), pool, out);
+}
+
+Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
+  *out = Net();
+  Net n;
+  n.label_ = c.label();
+  n.pool_ = pool;
+  const char kNet[4] = {'N', 'E', 'T', '\0'};
+  MTC_TRY(c.expect_kind(kNet));
+  MTC_TRY(parse_graph(c.metadata(), n.label_, &n.graph_));
+  GraphDesc& g = n.graph_;
+  const int nv = int(g.values.size());
+  auto bad = [&](const std::string& what) { return Status::Error(n.label_ + ": " + what); };
+
+  // --- value definitions and execution order ---
+  std::vector<int> def(nv, -2);  // -1 = graph input, k = op k, -2 = undefined
+  for (const GraphIo& io : g.inputs) {
+    if (io.value < 0 || io.value >= nv) return bad("input '" + io.name + "' names a value out of range");
+    if (def[io.value] != -2) return bad("input '" + io.name + "' defined twice");
+    def[io.value] = -1;
+  }
+  for (size_t k = 0; k < g.ops.size(); ++k) {
+    const OpDesc& o = g.ops[k];
+    const std::string where = std::string("op ") + op_type_name(o.type) + " (node '" + o.node + "')";
+    for (int v : o.in)
+      if (v < 0 || v >= nv || def[v] == -2) return bad(where + " reads value " + std::to_string(v) + " before it is written");
+    if (o.out < 0 || o.out >= nv) return bad(where + " writes a value out of range");
+    if (def[o.out] != -2) return bad(where + " writes value " + std::to_string(o.out) + " that is already written");
+    def[o.out] = int(k);
+  }
+  for (const GraphIo& io : g.outputs)
+    if (io.value < 0 || io.value >= nv || def[io.value] == -2) return bad("output '" + io.name + "' is never written");
+
+  // --- per-op validation and weight sizing ---
+  auto find_tensor = [&](const OpDesc& o, const std::string& name, const TensorView** t) -> Status {
+    *t = nullptr;
+    if (name.empty()) return Status::Ok();
+    *t = c.find(name);
+    if (!*t)
+      return bad(std::string("op ") + op_type_name(o.type) + " (node '" + o.node + "'): tensor '" + name + "' is missing");
+    if ((*t)->dtype != DType::F32 && (*t)->dtype != DType::F16)
+      return bad("tensor '" + name + "' has dtype " + dtype_name((*t)->dtype) + ", expected f32 or f16");
+    return Status::Ok();
+  };
+  struct Tens {
+    const TensorView *w, *b, *alpha, *c;
+  };
+  std::vector<Tens> tens(g.ops.size());
+  size_t weight_floats = 0;
+  n.ops_.resize(g.ops.size());
+  for (size_t k = 0; k < g.ops.size(); ++k) {
+    const OpDesc& o = g.ops[k];
+    Tens& t = tens[k];
+    MTC_TRY(find_tensor(o, o.w, &t.w));
+    MTC_TRY(find_tensor(o, o.b, &t.b));
+    MTC_TRY(find_tensor(o, o.alpha, &t.alpha));
+    MTC_TRY(find_tensor(o, o.c, &t.c));
+    OpTensorShapes ts;
+    if (t.w) ts.w = t.w->shape;
+    if (t.b) ts.b = t.b->shape;
+    if (t.alpha) ts.alpha = t.alpha->shape;
+    if (t.c) ts.c = t.c->shape;
+    std::vector<const std::vector<int>*> ins;
+    for (int v : o.in) ins.push_back(&g.values[v]);
+    std::vector<int> shape = g.values[o.out];
+    Status s = infer_shape(o, ins, ts, &shape);
+    if (!s.ok()) return s.prepend(n.label_);
+
+    Op& op = n.ops_[k];
+    op.type = o.type;
+    op.in = o.in;
+    op.out = o.out;
+    op.act = o.act;
+    op.pads = o.pads;
+    op.axes = o.axes;
+    op.axis = o.axis;
+    op.block = o.block;
+    const std::vector<int>& x = g.values[o.in[0]];
+    const std::vector<int>& y = g.values[o.out];
+    size_t wf = 0;
+    switch (o.type) {
+      case OpType::Conv2D:
+      case OpType::Conv2DTranspose: {
+        Conv2DParams& p = op.conv;
+        // For the transpose, p describes the forward conv from our output to our input.
+        const std::vector<int>& a = o.type == OpType::Conv2D ? x : y;
+        const std::vector<int>& z = o.type == OpType::Conv2D ? y : x;
+        p.in_h = a[1], p.in_w = a[2], p.in_c = a[3];
+        p.out_h = z[1], p.out_w = z[2], p.out_c = z[3];
+        p.kernel_h = o.k[0], p.kernel_w = o.k[1];
+        p.stride_h = o.s[0], p.stride_w = o.s[1];
+        p.dilation_h = o.d[0], p.dilation_w = o.d[1];
+        p.pad_top = o.pad[0], p.pad_left = o.pad[1];
+        p.act = o.act;
+        wf = o.type == OpType::Conv2D ? conv2d_packed_floats(p) : conv2d_transpose_packed_floats(p);
+        break;
+      }
+      case OpType::DepthwiseConv2D: {
+        DepthwiseParams& p = op.dw;
+        p.in_h = x[1], p.in_w = x[2], p.in_c = x[3];
+        p.multiplier = y[3] / x[3];
+        p.out_h = y[1], p.out_w = y[2];
+        p.kernel_h = o.k[0], p.kernel_w = o.k[1];
+        p.stride_h = o.s[0], p.stride_w = o.s[1];
+        p.dilation_h = o.d[0], p.dilation_w = o.d[1];
+        p.pad_top = o.pad[0], p.pad_left = o.pad[1];
+        p.act = o.act;
+        wf = depthwise_packed_floats(p);
+        break;
+      }
+      case OpType::MatMul: {
+        MatMulParams& p = op.mm;
+        p.rows = x[0], p.inner = x[1], p.cols = y[1];
+        p.act = o.act;
+        wf = matmul_packed_floats(p);
+        break;
+      }
+      case OpType::MaxPool: {
+        PoolParams& p = op.pool;
+        p.in_h = x[1], p.in_w = x[2], p.channels = x[3];
+        p.out_h = y[1], p.out_w = y[2];
+        p.kernel_h = o.k[0], p.kernel_w = o.k[1], p.stride_h = o.s[0], p.stride_w = o.s[1];
+        p.pad_top = o.pad[0], p.pad_left = o.pad[1];
+        break;
+      }
+      case OpType::ResizeBilinear: {
+        ResizeParams& p = op.resize;
+        p.in_h = x[1], p.in_w = x[2], p.channels = x[3];
+        p.out_h = y[1], p.out_w = y[2];
+        p.align_corners = o.align_corners;
+        p.half_pixel_centers = o.half_pixel;
+        break;
+      }
+      default: break;
+    }
+    if (wf) {
+      op.w = weight_floats;
+      weight_floats += round16(wf);
+    }
+    for (const TensorView* tv : {t.b, t.alpha, t.c})
+      if (tv) {
+        const size_t cnt = size_t(tv->element_count());
+        if (tv == t.b) op.b = weight_floats;
+        if (tv == t.alpha) op.alpha = weight_floats;
+        if (tv == t.c) {
+          op.c = weight_floats;
+          op.c_count = cnt;
+        }
+        weight_floats += round16(cnt);
+      }
+  }
+
+  // --- weights: convert to float32 and pack ---
+  n.weights_.reset(alloc_floats(weight_floats));
+  if (!n.weights_) return bad("out of memory for " + std::to_string(weight_floats * 4) + " bytes of weights");
+  n.weight_bytes_ = weight_floats * sizeof(float);
+  float* W = n.weights_.get();
+  std::vector<float> tmp;
+  auto to_float = [&](const TensorView* tv, float* dst) {
+    const size_t cnt = size_t(tv->element_count());
+    if (tv->dtype == DType::F32) {
+      std::memcpy(dst, tv->data, cnt * 4);
+    } else {
+      for (size_t i = 0; i < cnt; ++i) {
+        uint16_t h;
+        std::memcpy(&h, tv->data + 2 * i, 2);
+        dst[i] = half_to_float(h);
+      }
+    }
+  };
+  for (size_t k = 0; k < g.ops.size(); ++k) {
+    Op& op = n.ops_[k];
+    const Tens& t = tens[k];
+    if (op.b != SIZE_MAX) to_float(t.b, W + op.b);
+    if (op.alpha != SIZE_MAX) to_float(t.alpha, W + op.alpha);
+    if (op.c != SIZE_MAX) to_float(t.c, W + op.c);
+    const float* alpha = op.alpha != SIZE_MAX ? W + op.alpha : nullptr;
+    op.conv.prelu_alpha = alpha;
+    op.dw.prelu_alpha = alpha;
+    op.mm.prelu_alpha = alpha;
+    if (op.w == SIZE_MAX) continue;
+    tmp.resize(size_t(t.w->element_count()));
+    to_float(t.w, tmp.data());
+    switch (op.type) {
+      case OpType::Conv2D: conv2d_pack_weights(op.conv, tmp.data(), W + op.w); break;
+      case OpType::Conv2DTranspose: conv2d_transpose_pack_weights(op.conv, tmp.data(), W + op.w); break;
+      case OpType::DepthwiseConv2D: depthwise_pack_weights(op.dw, tmp.data(), W + op.w); break;
+      case OpType::MatMul: matmul_pack_weights(op.mm, tmp.data(), W + op.w); break;
+      default: break;
+    }
+  }
+
+  // --- memory plan ---
+  const int nops = int(g.ops.size());
+  std::vector<int> first(nv, 0), last(nv, 0);
+  n.value_size_.resize(nv);
+  for (int v = 0; v < nv; ++v) {
+    uint64_t cnt;
+    if (!element_count(g.values[v], &cnt)) return bad("value " + std::to_string(v) + " is too large");
+    n.value_size_[v] = size_t(cnt);
+    first[v] = def[v] < 0 ? 0 : def[v];
+    last[v] = first[v];
+  }
+  for (int k = 0; k < nops; ++k)
+    for (int v : g.ops[k].in) last[v] = std::max(last[v], k);
+  for (const GraphIo& io : g.inputs) {
+    first[io.value] = 0;
+    last[io.value] = nops;
+  }
+  for (const GraphIo& io : g.outputs) last[io.value] = nops;
+  std::vector<int> order;
+  for (int v = 0; v < nv; ++v)
+    if (def[v] != -2) order.push_back(v);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return n.value_size_[a] > n.value_size_[b]; });
+  n.value_offset_.assign(nv, 0);
+  std::vector<int> placed;
+  size_t arena_floats = 0;
+  uint64_t unplanned = 0;
+  for (int v : order) {
+    const size_t need = round16(n.value_size_[v]);
+    unplanned += need;
+    // Conflicting placed buffers sorted by offset; take the first gap that fits.
+    std::vector<std::pair<size_t, size_t>> busy;
+    for (int u : placed)
+      if (first[u] <= last[v] && first[v] <= last[u]) busy.emplace_back(n.value_offset_[u], round16(n.value_size_[u]));
+    std::sort(busy.begin(), busy.end());
+    size_t off = 0;
+    for (const auto& b : busy) {
+      if (off + need <= b.first) break;
+      off = std::max(off, b.first + b.second);
+    }
+    n.value_offset_[v] = off;
+    arena_floats = std::max(arena_floats, off + need);
+    placed.push_back(v);
+  }
+  n.arena_.reset(alloc_floats(arena_floats));
+  if (!n.arena_) return bad("out of memory for an arena of " + std::to_string(arena_floats * 4) + " bytes");
+  n.arena_bytes_ = arena_floats * sizeof(float);
+  n.unplanned_bytes_ = size_t(unplanned) * sizeof(float);
+  for (const GraphIo& io : g.inputs) n.inputs_.push_back(io.value);
+  for (const GraphIo& io : g.outputs) n.outputs_.push_back(io.value);
+  *out = std::move(n);
+  return Status::Ok();
+}
+
+Status Net::forward() {
+  float* A = arena_.get();
+  const float* W = weights_.get();
+  if (!A) return Status::Error("forward() on a net that was not loaded");
+  ThreadPool* pool = pool_;
+  for (const Op& op : ops_) {
+    const float* x = A + value_offset_[op.in[0]];
+    float* y = A + value_offset_[op.out];
+    const std::vector<int>& xs = graph_.values[op.in[0]];
+    const std::vector<int>& ys = graph_.values[op.out];
+    const float* b = op.b != SIZE_MAX ? W + op.b : nullptr;
+    const size_t ny = value_size_[op.out];
+    switch (op.type) {
+      case OpType::Conv2D: conv2d(op.conv, x, W + op.w, b, y, pool); break;
+      case OpType::Conv2DTranspose: conv2d_transpose(op.conv, x, W + op.w, b, y, pool); break;
+      case OpType::DepthwiseConv2D: depthwise_conv2d(op.dw, x, W + op.w, b, y, pool); break;
+      case OpType::MatMul: matmul(op.mm, x, W + op.w, b, y, pool); break;
+      case OpType::MaxPool: max_pool(op.pool, x, y, pool); break;
+      case OpType::ResizeBilinear: resize_bilinear(op.resize, x, y, pool); break;
+      case OpType::Add:
+      case OpType::Mul: {
+        const bool mul = op.type == OpType::Mul;
+        if (op.c != SIZE_MAX) {
+          ops::binary_const(mul, x, W + op.c, op.c_count, y, ny, pool);
+        } else {
+          ops::binary(mul, x, A + value_offset_[op.in[1]], y, ny, pool);
+        }
+        break;
+      }
+      case OpType::AddN: {
+        const float* srcs[64];
+        const int k = std::min<int>(int(op.in.size()), 64);
+        for (int i = 0; i < k; ++i) srcs[i] = A + value_offset_[op.in[i]];
+        ops::add_n(srcs, k, y, ny, pool);
+        break;
+      }
+      case OpType::Relu:
+      case OpType::Relu6:
+      case OpType::Sigmoid:
+      case OpType::Tanh:
+      case OpType::Prelu: {
+        const Activation a = op.type == OpType::Relu      ? Activation::Relu
+                             : op.type == OpType::Relu6   ? Activation::Relu6
+                             : op.type == OpType::Sigmoid ? Activation::Sigmoid
+                             : op.type == OpType::Tanh    ? Activation::Tanh
+                                                          : Activation::Prelu;
+        ops::activation(a, op.alpha != SIZE_MAX ? W + op.alpha : nullptr, xs.back(), x, y, ny, pool);
+        break;
+      }
+      case OpType::Pad: ops::pad(xs, op.pads.data(), x, ys, y, pool); break;
+      case OpType::Reshape: std::memcpy(y, x, ny * sizeof(float)); break;
+      case OpType::Mean: ops::mean(xs, op.axes, x, y, pool); break;
+      case OpType::Concat: {
+        const float* srcs[64];
+        const std::vector<int>* shapes[64];
+        const int k = std::min<int>(int(op.in.size()), 64);
+        for (int i = 0; i < k; ++i) {
+          srcs[i] = A + value_offset_[op.in[i]];
+          shapes[i] = &graph_.values[op.in[i]];
+        }
+        ops::concat(srcs, shapes, k, op.axis, y, pool);
+        break;
+      }
+      case OpType::DepthToSpace: ops::depth_to_space(xs, op.block, x, y, pool); break;
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace nn
+}  // namespace mtc

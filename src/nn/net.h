@@ -1,0 +1,96 @@
+// nn/net.h — a loaded network: validated graph, packed weights, one planned activation arena.
+//
+// File: a .mtcnet is a core/container.h container of kind "NET\0". Its metadata is the op graph
+// in the text form specified in nn/graph.h (values with shapes, inputs, outputs with their TFJS
+// signature names, ops in execution order); its tensors are the weights (f16 or f32) the ops
+// name. weights_tool convert writes it from a TFJS graph model.
+//
+// Load (allocates; start-up only):
+//   1. container checks (magic, version, byte order, bounds, checksum) — core/container.cpp;
+//   2. graph text parsed, every value id/op order checked, every op's output shape re-derived
+//      from its inputs and weight shapes and compared with the declared one ("tensor 'w' has
+//      shape [..], expected [..]");
+//   3. weights converted to float32 and packed for the kernels (nn/kernels.h) into one buffer;
+//   4. planning: each value lives from the op that writes it to the last op that reads it
+//      (inputs and outputs live for the whole pass); values are placed greedily, largest first,
+//      at the lowest 64-byte aligned offset not overlapping any placed value with an
+//      overlapping lifetime. The arena is one allocation of arena_bytes().
+// forward() runs the ops in order on the arena, allocates nothing, and gives bit-identical
+// outputs for any pool size (kernels and the ops here split work into tasks whose bounds do
+// not depend on the thread count; no op sums across tasks).
+//
+// Tensors: float32, batch 1, NHWC ([1,H,W,C]); dense outputs [1,N]. Units are the net's
+// (see nn/preprocess.h for what the inputs hold).
+#pragma once
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/container.h"
+#include "core/status.h"
+#include "core/thread_pool.h"
+#include "nn/graph.h"
+#include "nn/kernels.h"
+
+namespace mtc {
+namespace nn {
+
+class Net {
+ public:
+  Net();
+  ~Net();
+  Net(Net&&) noexcept;
+  Net& operator=(Net&&) noexcept;
+  Net(const Net&) = delete;
+  Net& operator=(const Net&) = delete;
+
+  // POOL may be nullptr (single-threaded); it must outlive the Net.
+  static Status load_file(const std::string& path, ThreadPool* pool, Net* out);
+  // DATA must be 64-byte aligned and outlive the Net (weights linked into the binary).
+  static Status load_memory(const void* data, size_t size, const std::string& label, ThreadPool* pool, Net* out);
+
+  int input_count() const { return int(inputs_.size()); }
+  const std::vector<int>& input_shape(int i) const;
+  float* input_data(int i);
+  const std::string& input_name(int i) const;
+
+  // Accepts the TFJS signature output name ("ld_3d", "Identity_1") or the source tensor name,
+  // with or without ":0"; -1 if absent.
+  int output_index(const std::string& name) const;
+  int output_count() const { return int(outputs_.size()); }
+  const std::vector<int>& output_shape(int i) const;
+  const float* output_data(int i) const;
+  const std::string& output_name(int i) const;
+  size_t output_size(int i) const;  // element count
+
+  // Runs the net on the current input contents. Performs no heap allocation.
+  Status forward();
+
+  const std::string& label() const { return label_; }
+  size_t arena_bytes() const { return arena_bytes_; }        // planned activation memory
+  size_t unplanned_bytes() const { return unplanned_bytes_; }  // sum of all values (no reuse)
+  size_t weight_bytes() const { return weight_bytes_; }      // packed float32 weights
+  int op_count() const;
+  const GraphDesc& graph() const { return graph_; }
+  void set_pool(ThreadPool* pool) { pool_ = pool; }
+
+  struct Op;  // internal
+ private:
+  static Status build(Container&& c, ThreadPool* pool, Net* out);
+
+  std::string label_;
+  GraphDesc graph_;
+  std::vector<Op> ops_;
+  std::vector<size_t> value_offset_;  // in floats, into arena_
+  std::vector<size_t> value_size_;    // element counts
+  std::vector<int> inputs_, outputs_;  // value ids
+  std::unique_ptr<float[], void (*)(float*)> arena_;
+  std::unique_ptr<float[], void (*)(float*)> weights_;
+  size_t arena_bytes_ = 0, unplanned_bytes_ = 0, weight_bytes_ = 0;
+  ThreadPool* pool_ = nullptr;
+};
+
+}  // namespace nn
+}  // namespace mtc
