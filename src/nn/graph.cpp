@@ -353,7 +353,7 @@ Status infer_shape(const OpDesc& op, const std::vector<const std::vector<int>*>&
         if (*in[1] != x) return op_error(op, "input shapes differ: " + dims_to_string(x) + " and " + dims_to_string(*in[1]));
       } else {
         MTC_TRY(need_inputs(1));
-        uint64_t n = 1, total;
+        uint64_t n = 1, total = 0;
         for (int64_t dd : t.c) n *= uint64_t(dd);
         element_count(x, &total);
         if (!(n == 1 || n == total || (!x.empty() && n == uint64_t(x.back()) && !t.c.empty() && t.c.back() == x.back())))
