@@ -53,8 +53,8 @@ inline V activate_v(V v, Activation act, const float* alpha, int c0, int lanes) 
       const V a = lanes == kLanes ? vload(alpha + c0) : vloadn(alpha + c0, lanes);
       return vadd(vmax(v, vzero()), vmul(a, vmin(v, vzero())));
     }
-    case Activation::Sigmoid: return vmap_sigmoid(v);
-    case Activation::Tanh: return vmap_tanh(v);
+    case Activation::Sigmoid: return vsigmoid(v);
+    case Activation::Tanh: return vtanh(v);
   }
   return v;
 }
@@ -66,19 +66,23 @@ inline V activate_v(V v, Activation act, const float* alpha, int c0, int lanes) 
 template <int MR, int NV>
 void tile(const float* const* arows, const size_t* woff, int ntaps, int K, const float* w,
           size_t bstride, int ob, float* const* outs, const Epilogue& e, bool first, bool last) {
-  V acc[MR][NV];
+  constexpr int NP = NV * kParts;  // native vectors per pixel row of the tile
+  P acc[MR][NP];
 #pragma GCC unroll 4
   for (int v = 0; v < NV; ++v) {
     const int lanes = lanes_of(ob + v, e.n_total);
     if (first) {
-      const V b = !e.bias ? vzero()
-                  : lanes == kLanes ? vload(e.bias + (ob + v) * kLanes)
-                                    : vloadn(e.bias + (ob + v) * kLanes, lanes);
+      P b[kParts];
+      vsplit(!e.bias ? vzero()
+             : lanes == kLanes ? vload(e.bias + (ob + v) * kLanes)
+                               : vloadn(e.bias + (ob + v) * kLanes, lanes), b);
 #pragma GCC unroll 16
-      for (int r = 0; r < MR; ++r) acc[r][v] = b;
+      for (int r = 0; r < MR; ++r)
+#pragma GCC unroll 4
+        for (int q = 0; q < kParts; ++q) acc[r][v * kParts + q] = b[q];
     } else {
 #pragma GCC unroll 16
-      for (int r = 0; r < MR; ++r) acc[r][v] = vloadn(outs[r] + (ob + v) * kLanes, lanes);
+      for (int r = 0; r < MR; ++r) vsplit(vloadn(outs[r] + (ob + v) * kLanes, lanes), &acc[r][v * kParts]);
     }
   }
   const float* wb = w + size_t(ob) * bstride;
@@ -88,14 +92,15 @@ void tile(const float* const* arows, const size_t* woff, int ntaps, int K, const
     for (int r = 0; r < MR; ++r) a[r] = arows[t * MR + r];
     const float* wt = wb + woff[t];
     for (int k = 0; k < K; ++k) {
-      V wv[NV];
-#pragma GCC unroll 4
-      for (int v = 0; v < NV; ++v) wv[v] = vload(wt + v * bstride + size_t(k) * kLanes);
+      P wv[NP];
+#pragma GCC unroll 8
+      for (int j = 0; j < NP; ++j)
+        wv[j] = pload(wt + (j / kParts) * bstride + size_t(k) * kLanes + (j % kParts) * kPartLanes);
 #pragma GCC unroll 16
       for (int r = 0; r < MR; ++r) {
-        const V x = vset1(a[r][k]);
-#pragma GCC unroll 4
-        for (int v = 0; v < NV; ++v) acc[r][v] = vfma(x, wv[v], acc[r][v]);
+        const P x = pset1(a[r][k]);
+#pragma GCC unroll 8
+        for (int j = 0; j < NP; ++j) acc[r][j] = pfma(x, wv[j], acc[r][j]);
       }
     }
   }
@@ -105,7 +110,8 @@ void tile(const float* const* arows, const size_t* woff, int ntaps, int K, const
     const int c0 = (ob + v) * kLanes;
 #pragma GCC unroll 16
     for (int r = 0; r < MR; ++r) {
-      const V o = last ? activate_v(acc[r][v], e.act, e.alpha, c0, lanes) : acc[r][v];
+      const V sum = vjoin(&acc[r][v * kParts]);
+      const V o = last ? activate_v(sum, e.act, e.alpha, c0, lanes) : sum;
       if (lanes == kLanes) vstore(outs[r] + c0, o);
       else vstoren(outs[r] + c0, o, lanes);
     }

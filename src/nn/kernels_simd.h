@@ -36,6 +36,24 @@ inline V vadd(V a, V b) { return {_mm512_add_ps(a.v, b.v)}; }
 inline V vmul(V a, V b) { return {_mm512_mul_ps(a.v, b.v)}; }
 inline V vmax(V a, V b) { return {_mm512_max_ps(a.v, b.v)}; }
 inline V vmin(V a, V b) { return {_mm512_min_ps(a.v, b.v)}; }
+inline V vdiv(V a, V b) { return {_mm512_div_ps(a.v, b.v)}; }
+// e^x for x in [-87.3, 88.3] (clamped): x = n ln2 + r, |r| <= ln2/2; e^r by the degree-7
+// minimax polynomial of Cephes' expf (error ~1 ulp); times 2^n by scalef.
+inline V vexp(V x) {
+  __m512 v = _mm512_min_ps(_mm512_max_ps(x.v, _mm512_set1_ps(-87.3f)), _mm512_set1_ps(88.3f));
+  const __m512 n = _mm512_roundscale_ps(_mm512_mul_ps(v, _mm512_set1_ps(1.44269504089f)),
+                                        _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+  v = _mm512_fnmadd_ps(n, _mm512_set1_ps(0.693359375f), v);
+  v = _mm512_fnmadd_ps(n, _mm512_set1_ps(-2.12194440e-4f), v);
+  __m512 p = _mm512_set1_ps(1.9875691500e-4f);
+  p = _mm512_fmadd_ps(p, v, _mm512_set1_ps(1.3981999507e-3f));
+  p = _mm512_fmadd_ps(p, v, _mm512_set1_ps(8.3334519073e-3f));
+  p = _mm512_fmadd_ps(p, v, _mm512_set1_ps(4.1665795894e-2f));
+  p = _mm512_fmadd_ps(p, v, _mm512_set1_ps(1.6666665459e-1f));
+  p = _mm512_fmadd_ps(p, v, _mm512_set1_ps(5.0000001201e-1f));
+  p = _mm512_fmadd_ps(p, _mm512_mul_ps(v, v), _mm512_add_ps(v, _mm512_set1_ps(1.f)));
+  return {_mm512_scalef_ps(p, n)};
+}
 
 #elif MTC_NN_ISA == 1
 struct V {
@@ -67,6 +85,25 @@ inline V vadd(V a, V b) { return {_mm256_add_ps(a.lo, b.lo), _mm256_add_ps(a.hi,
 inline V vmul(V a, V b) { return {_mm256_mul_ps(a.lo, b.lo), _mm256_mul_ps(a.hi, b.hi)}; }
 inline V vmax(V a, V b) { return {_mm256_max_ps(a.lo, b.lo), _mm256_max_ps(a.hi, b.hi)}; }
 inline V vmin(V a, V b) { return {_mm256_min_ps(a.lo, b.lo), _mm256_min_ps(a.hi, b.hi)}; }
+inline V vdiv(V a, V b) { return {_mm256_div_ps(a.lo, b.lo), _mm256_div_ps(a.hi, b.hi)}; }
+// e^x as in the AVX-512 branch; 2^n is added to the exponent bits (n in [-126, 127]).
+inline __m256 exp8(__m256 v) {
+  v = _mm256_min_ps(_mm256_max_ps(v, _mm256_set1_ps(-87.3f)), _mm256_set1_ps(88.3f));
+  const __m256 n = _mm256_round_ps(_mm256_mul_ps(v, _mm256_set1_ps(1.44269504089f)),
+                                   _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+  v = _mm256_fnmadd_ps(n, _mm256_set1_ps(0.693359375f), v);
+  v = _mm256_fnmadd_ps(n, _mm256_set1_ps(-2.12194440e-4f), v);
+  __m256 p = _mm256_set1_ps(1.9875691500e-4f);
+  p = _mm256_fmadd_ps(p, v, _mm256_set1_ps(1.3981999507e-3f));
+  p = _mm256_fmadd_ps(p, v, _mm256_set1_ps(8.3334519073e-3f));
+  p = _mm256_fmadd_ps(p, v, _mm256_set1_ps(4.1665795894e-2f));
+  p = _mm256_fmadd_ps(p, v, _mm256_set1_ps(1.6666665459e-1f));
+  p = _mm256_fmadd_ps(p, v, _mm256_set1_ps(5.0000001201e-1f));
+  p = _mm256_fmadd_ps(p, _mm256_mul_ps(v, v), _mm256_add_ps(v, _mm256_set1_ps(1.f)));
+  const __m256i e = _mm256_slli_epi32(_mm256_cvtps_epi32(n), 23);
+  return _mm256_castsi256_ps(_mm256_add_epi32(_mm256_castps_si256(p), e));
+}
+inline V vexp(V x) { return {exp8(x.lo), exp8(x.hi)}; }
 
 #else
 struct V {
@@ -123,20 +160,54 @@ inline V vmin(V a, V b) {
   for (int i = 0; i < 16; ++i) r.f[i] = a.f[i] < b.f[i] ? a.f[i] : b.f[i];
   return r;
 }
+inline V vdiv(V a, V b) {
+  V r;
+  for (int i = 0; i < 16; ++i) r.f[i] = a.f[i] / b.f[i];
+  return r;
+}
+inline V vexp(V a) {
+  V r;
+  for (int i = 0; i < 16; ++i) r.f[i] = std::exp(a.f[i]);
+  return r;
+}
 #endif
 
-// Elementwise through memory, for the rare transcendental activations.
-inline V vmap_sigmoid(V a) {
-  alignas(64) float t[16];
-  vstore(t, a);
-  for (int i = 0; i < 16; ++i) t[i] = 1.f / (1.f + std::exp(-t[i]));
-  return vload(t);
-}
-inline V vmap_tanh(V a) {
-  alignas(64) float t[16];
-  vstore(t, a);
-  for (int i = 0; i < 16; ++i) t[i] = std::tanh(t[i]);
-  return vload(t);
+// Native parts of V, for the GEMM register tile (kernels_impl.h tile()): arrays of a native
+// vector type stay in registers where arrays of the two-register AVX2 V did not (GCC spilled
+// one half of every accumulator).
+#if MTC_NN_ISA == 2
+using P = __m512;
+constexpr int kParts = 1;
+inline P pload(const float* p) { return _mm512_loadu_ps(p); }
+inline P pset1(float x) { return _mm512_set1_ps(x); }
+inline P pfma(P a, P b, P c) { return _mm512_fmadd_ps(a, b, c); }
+inline V vjoin(const P* q) { return {q[0]}; }
+inline void vsplit(V a, P* q) { q[0] = a.v; }
+#elif MTC_NN_ISA == 1
+using P = __m256;
+constexpr int kParts = 2;
+inline P pload(const float* p) { return _mm256_loadu_ps(p); }
+inline P pset1(float x) { return _mm256_set1_ps(x); }
+inline P pfma(P a, P b, P c) { return _mm256_fmadd_ps(a, b, c); }
+inline V vjoin(const P* q) { return {q[0], q[1]}; }
+inline void vsplit(V a, P* q) { q[0] = a.lo; q[1] = a.hi; }
+#else
+using P = V;
+constexpr int kParts = 1;
+inline P pload(const float* p) { return vload(p); }
+inline P pset1(float x) { return vset1(x); }
+inline P pfma(P a, P b, P c) { return vfma(a, b, c); }
+inline V vjoin(const P* q) { return q[0]; }
+inline void vsplit(V a, P* q) { q[0] = a; }
+#endif
+constexpr int kPartLanes = kLanes / kParts;
+
+// sigmoid(x) = 1 / (1 + e^-x); tanh(x) = (e^2x - 1) / (e^2x + 1), |x| clamped to 9 where
+// tanh is 1 to float precision (absolute error of this form near 0: ~1e-7).
+inline V vsigmoid(V a) { return vdiv(vset1(1.f), vadd(vset1(1.f), vexp(vmul(a, vset1(-1.f))))); }
+inline V vtanh(V a) {
+  const V t = vexp(vmul(vmin(vmax(a, vset1(-9.f)), vset1(9.f)), vset1(2.f)));
+  return vdiv(vadd(t, vset1(-1.f)), vadd(t, vset1(1.f)));
 }
 
 }  // namespace MTC_NN_NS
