@@ -301,6 +301,16 @@ Status infer_shape(const OpDesc& op, const std::vector<const std::vector<int>*>&
     }
     return Status::Ok();
   };
+  if (in.size() > 64) return op_error(op, "has more than 64 inputs");
+  const bool conv_like = op.type == OpType::Conv2D || op.type == OpType::DepthwiseConv2D ||
+                         op.type == OpType::Conv2DTranspose || op.type == OpType::MatMul;
+  const bool eltwise = op.type == OpType::Add || op.type == OpType::Mul || op.type == OpType::AddN;
+  if (op.act != Activation::None && !conv_like && !eltwise)
+    return op_error(op, std::string("act=") + activation_name(op.act) + " is not supported on this op");
+  if (eltwise && op.act == Activation::Prelu) {
+    if (op.alpha.empty() || x.empty()) return op_error(op, "act=prelu needs alpha=");
+    MTC_TRY(expect_tensor(op, "alpha", op.alpha, t.alpha, {x.back()}));
+  }
   switch (op.type) {
     case OpType::Conv2D:
     case OpType::DepthwiseConv2D: {
@@ -397,6 +407,7 @@ Status infer_shape(const OpDesc& op, const std::vector<const std::vector<int>*>&
     }
     case OpType::Pad: {
       MTC_TRY(need_inputs(1));
+      if (x.empty()) return op_error(op, "cannot pad a rank-0 value");
       if (op.pads.size() != 2 * x.size()) return op_error(op, "pads= must have 2 entries per input dimension");
       out->resize(x.size());
       for (size_t i = 0; i < x.size(); ++i) {

@@ -23,7 +23,8 @@
 //   w=<tensor> b=<tensor> alpha=<tensor> c=<tensor>   weights, bias [none], PReLU slopes, constant
 //   k=<kh>,<kw>  s=<sh>,<sw>  d=<dh>,<dw> [1,1]       kernel, stride, dilation
 //   pad=<top>,<left>,<bottom>,<right> [0,0,0,0]       explicit zero padding (SAME already resolved)
-//   act=none|relu|relu6|prelu|sigmoid|tanh [none]     fused activation after the bias
+//   act=none|relu|relu6|prelu|sigmoid|tanh [none]     fused activation after the bias (conv-like
+//                                                     ops, Add/Mul/AddN; prelu slopes: alpha=)
 //   pads=<before0>,<after0>,<before1>,...             Pad: per dimension of the input
 //   axes=<a>,...  axis=<a>  block=<n>                 Mean / Concat / DepthToSpace
 //   align_corners=0|1 half_pixel=0|1 [0]              ResizeBilinear (output size from out value)

@@ -344,10 +344,12 @@ Status Net::forward() {
       case OpType::Add:
       case OpType::Mul: {
         const bool mul = op.type == OpType::Mul;
+        const float* alpha = op.alpha != SIZE_MAX ? W + op.alpha : nullptr;
+        const int ch = xs.empty() ? 1 : xs.back();
         if (op.c != SIZE_MAX) {
-          ops::binary_const(mul, x, W + op.c, op.c_count, y, ny, pool);
+          ops::binary_const(mul, op.act, alpha, ch, x, W + op.c, op.c_count, y, ny, pool);
         } else {
-          ops::binary(mul, x, A + value_offset_[op.in[1]], y, ny, pool);
+          ops::binary(mul, op.act, alpha, ch, x, A + value_offset_[op.in[1]], y, ny, pool);
         }
         break;
       }
@@ -355,7 +357,7 @@ Status Net::forward() {
         const float* srcs[64];
         const int k = std::min<int>(int(op.in.size()), 64);
         for (int i = 0; i < k; ++i) srcs[i] = A + value_offset_[op.in[i]];
-        ops::add_n(srcs, k, y, ny, pool);
+        ops::add_n(op.act, op.alpha != SIZE_MAX ? W + op.alpha : nullptr, xs.empty() ? 1 : xs.back(), srcs, k, y, ny, pool);
         break;
       }
       case OpType::Relu:

@@ -31,7 +31,27 @@ inline float act1(Activation a, float v, float alpha) {
 }
 }  // namespace
 
-void binary(bool mul, const float* a, const float* b, float* y, size_t n, ThreadPool* pool) {
+// Applies ACT to y[lo, hi) in place; channel of element i is i % C.
+void apply_act(Activation act, const float* alpha, size_t C, float* y, size_t lo, size_t hi) {
+  if (act == Activation::None) return;
+  if (act == Activation::Relu6) {
+    for (size_t i = lo; i < hi; ++i) y[i] = std::min(std::max(y[i], 0.f), 6.f);
+  } else if (act == Activation::Relu) {
+    for (size_t i = lo; i < hi; ++i) y[i] = y[i] > 0.f ? y[i] : 0.f;
+  } else if (act == Activation::Prelu) {
+    size_t c = lo % C;
+    for (size_t i = lo; i < hi; ++i) {
+      y[i] = y[i] >= 0.f ? y[i] : alpha[c] * y[i];
+      if (++c == C) c = 0;
+    }
+  } else {
+    for (size_t i = lo; i < hi; ++i) y[i] = act1(act, y[i], 0.f);
+  }
+}
+
+void binary(bool mul, Activation act, const float* alpha, int channels, const float* a, const float* b, float* y,
+            size_t n, ThreadPool* pool) {
+  const size_t C = size_t(std::max(channels, 1));
   run(pool, chunks(n), [&](int t) {
     const size_t lo = size_t(t) * kChunk, hi = std::min(n, lo + kChunk);
     if (mul) {
@@ -39,20 +59,26 @@ void binary(bool mul, const float* a, const float* b, float* y, size_t n, Thread
     } else {
       for (size_t i = lo; i < hi; ++i) y[i] = a[i] + b[i];
     }
+    apply_act(act, alpha, C, y, lo, hi);
   });
 }
 
-void binary_const(bool mul, const float* a, const float* c, size_t cn, float* y, size_t n, ThreadPool* pool) {
+void binary_const(bool mul, Activation act, const float* alpha, int channels, const float* a, const float* c,
+                  size_t cn, float* y, size_t n, ThreadPool* pool) {
+  const size_t C = size_t(std::max(channels, 1));
   run(pool, chunks(n), [&](int t) {
     const size_t lo = size_t(t) * kChunk, hi = std::min(n, lo + kChunk);
     for (size_t i = lo; i < hi; ++i) {
       const float v = cn == 1 ? c[0] : cn == n ? c[i] : c[i % cn];
       y[i] = mul ? a[i] * v : a[i] + v;
     }
+    apply_act(act, alpha, C, y, lo, hi);
   });
 }
 
-void add_n(const float* const* srcs, int k, float* y, size_t n, ThreadPool* pool) {
+void add_n(Activation act, const float* alpha, int channels, const float* const* srcs, int k, float* y, size_t n,
+           ThreadPool* pool) {
+  const size_t C = size_t(std::max(channels, 1));
   run(pool, chunks(n), [&](int t) {
     const size_t lo = size_t(t) * kChunk, hi = std::min(n, lo + kChunk);
     for (size_t i = lo; i < hi; ++i) {
@@ -60,6 +86,7 @@ void add_n(const float* const* srcs, int k, float* y, size_t n, ThreadPool* pool
       for (int j = 1; j < k; ++j) s += srcs[j][i];
       y[i] = s;
     }
+    apply_act(act, alpha, C, y, lo, hi);
   });
 }
 

@@ -19,13 +19,16 @@ namespace ops {
 
 constexpr size_t kChunk = 8192;  // elements per task for elementwise ops
 
-// y = a + b or a * b (same element count N).
-void binary(bool mul, const float* a, const float* b, float* y, size_t n, ThreadPool* pool);
+// y = act(a + b) or act(a * b) (same element count N); PReLU slopes ALPHA per last-dimension
+// channel (CHANNELS of them) when act == Prelu.
+void binary(bool mul, Activation act, const float* alpha, int channels, const float* a, const float* b, float* y,
+            size_t n, ThreadPool* pool);
 // y = a (+|*) c with c broadcast: C == 1 (scalar), C == N (elementwise) or N % C == 0 (c over
 // the last dimension, element i uses c[i % C]).
-void binary_const(bool mul, const float* a, const float* c, size_t c_count, float* y, size_t n, ThreadPool* pool);
-// y = sum of K inputs, added left to right.
-void add_n(const float* const* srcs, int k, float* y, size_t n, ThreadPool* pool);
+void binary_const(bool mul, Activation act, const float* alpha, int channels, const float* a, const float* c, size_t c_count, float* y, size_t n,
+                  ThreadPool* pool);
+// y = act(sum of K inputs, added left to right).
+void add_n(Activation act, const float* alpha, int channels, const float* const* srcs, int k, float* y, size_t n, ThreadPool* pool);
 // y = act(x); PReLU slopes are per last-dimension channel (CHANNELS of them).
 void activation(Activation act, const float* alpha, int channels, const float* x, float* y, size_t n,
                 ThreadPool* pool);

@@ -860,6 +860,25 @@ Status Converter::fuse() {
           }
         }
       }
+      // (d) Relu/Relu6/Sigmoid/Tanh/Prelu after Add/Mul/AddN (residual blocks) -> fused activation.
+      if (op.type == OpType::Relu || op.type == OpType::Relu6 || op.type == OpType::Sigmoid || op.type == OpType::Tanh ||
+          op.type == OpType::Prelu) {
+        const int p = producer(op.in[0]);
+        if (p >= 0 && (g_.ops[p].type == OpType::Add || g_.ops[p].type == OpType::Mul || g_.ops[p].type == OpType::AddN) &&
+            g_.ops[p].act == Activation::None && readers(op.in[0]) == 1) {
+          OpDesc& e = g_.ops[p];
+          e.act = op.type == OpType::Relu ? Activation::Relu
+                  : op.type == OpType::Relu6 ? Activation::Relu6
+                  : op.type == OpType::Sigmoid ? Activation::Sigmoid
+                  : op.type == OpType::Tanh    ? Activation::Tanh
+                                               : Activation::Prelu;
+          e.alpha = op.alpha;
+          e.out = op.out;
+          g_.ops.erase(g_.ops.begin() + long(k));
+          changed = true;
+          continue;
+        }
+      }
       // (c) activation after a conv-like op -> fused activation.
       if (op.type == OpType::Relu || op.type == OpType::Relu6 || op.type == OpType::Sigmoid ||
           op.type == OpType::Tanh || op.type == OpType::Prelu) {
