@@ -1,0 +1,243 @@
+// fit/lm.cpp — see lm.h for the method, the stop criteria and the memory plan.
+//
+// EIGEN_RUNTIME_NO_MALLOC is defined here and in tests/test_fit.cpp so that the test's
+// Eigen::internal::set_is_malloc_allowed(false) also guards the Eigen expressions below.
+#define EIGEN_RUNTIME_NO_MALLOC
+#include "fit/lm.h"
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+
+namespace mtc {
+namespace fit {
+
+namespace {
+using Vec = Eigen::Map<Eigen::VectorXd>;
+using CVec = Eigen::Map<const Eigen::VectorXd>;
+bool finite_all(const double* v, int64_t k) {
+  for (int64_t i = 0; i < k; ++i)
+    if (!std::isfinite(v[i])) return false;
+  return true;
+}
+}  // namespace
+
+const char* termination_name(LmTermination t) {
+  switch (t) {
+    case LmTermination::kGradientTolerance: return "gradient_tolerance";
+    case LmTermination::kParameterTolerance: return "parameter_tolerance";
+    case LmTermination::kFunctionTolerance: return "function_tolerance";
+    case LmTermination::kMaxIterations: return "max_iterations";
+    case LmTermination::kDampingLimit: return "damping_limit";
+    case LmTermination::kInvalidStart: return "invalid_start";
+    case LmTermination::kNumericalFailure: return "numerical_failure";
+  }
+  return "?";
+}
+
+LmSolver::~LmSolver() { release(); }
+
+void LmSolver::release() {
+  std::free(mem_);
+  std::free(nz_);
+  mem_ = nullptr;
+  nz_ = nullptr;
+  max_m_ = max_n_ = 0;
+}
+
+Status LmSolver::init(int max_residuals, int max_parameters) {
+  if (max_residuals < 1 || max_parameters < 1 || max_residuals > (1 << 20) ||
+      max_parameters > 4096)
+    return Status::Errorf("LmSolver::init: sizes %d x %d outside [1, 2^20] x [1, 4096]",
+                          max_residuals, max_parameters);
+  release();
+  const int64_t m = max_residuals, n = max_parameters;
+  const int64_t total = 2 * m + 2 * m * n + 2 * n * n + 6 * n;
+  mem_ = static_cast<double*>(std::malloc(sizeof(double) * size_t(total)));
+  nz_ = static_cast<int*>(std::malloc(sizeof(int) * size_t(n)));
+  if (!mem_ || !nz_) {
+    release();
+    return Status::Errorf("LmSolver::init: cannot allocate %lld doubles", (long long)total);
+  }
+  std::memset(mem_, 0, sizeof(double) * size_t(total));
+  double* p = mem_;
+  r_ = p; p += m;
+  r_try_ = p; p += m;
+  J_ = p; p += m * n;
+  J_try_ = p; p += m * n;
+  A_ = p; p += n * n;
+  M_ = p; p += n * n;
+  g_ = p; p += n;
+  gs_ = p; p += n;
+  d_ = p; p += n;
+  h_ = p; p += n;
+  x_try_ = p; p += n;
+  max_m_ = max_residuals;
+  max_n_ = max_parameters;
+  return Status::Ok();
+}
+
+void LmSolver::normal_equations(const double* J, const double* r, int m, int n) {
+  std::memset(A_, 0, sizeof(double) * size_t(n) * size_t(n));
+  std::memset(g_, 0, sizeof(double) * size_t(n));
+  for (int i = 0; i < m; ++i) {
+    const double* row = J + int64_t(i) * n;
+    int k = 0;
+    for (int j = 0; j < n; ++j)
+      if (row[j] != 0.0) nz_[k++] = j;
+    const double ri = r[i];
+    for (int a = 0; a < k; ++a) {
+      const int ja = nz_[a];
+      const double va = row[ja];
+      g_[ja] += va * ri;
+      double* Arow = A_ + int64_t(ja) * n;  // lower triangle: A(ja, jb), jb <= ja
+      for (int b = 0; b <= a; ++b) Arow[nz_[b]] += va * row[nz_[b]];
+    }
+  }
+}
+
+bool cholesky_inplace(double* M, int n) {
+  for (int j = 0; j < n; ++j) {
+    double* Mj = M + int64_t(j) * n;
+    double d = Mj[j];
+    for (int k = 0; k < j; ++k) d -= Mj[k] * Mj[k];
+    if (!(d > 0.0) || !std::isfinite(d)) return false;
+    const double ljj = std::sqrt(d);
+    Mj[j] = ljj;
+    const double inv = 1.0 / ljj;
+    for (int i = j + 1; i < n; ++i) {
+      double* Mi = M + int64_t(i) * n;
+      double s = Mi[j];
+      for (int k = 0; k < j; ++k) s -= Mi[k] * Mj[k];
+      Mi[j] = s * inv;
+    }
+  }
+  return true;
+}
+
+void cholesky_solve(const double* L, int n, double* b) {
+  for (int i = 0; i < n; ++i) {  // L y = b
+    const double* Li = L + int64_t(i) * n;
+    double s = b[i];
+    for (int k = 0; k < i; ++k) s -= Li[k] * b[k];
+    b[i] = s / Li[i];
+  }
+  for (int i = n - 1; i >= 0; --i) {  // L^T x = y
+    double s = b[i];
+    for (int k = i + 1; k < n; ++k) s -= L[int64_t(k) * n + i] * b[k];
+    b[i] = s / L[int64_t(i) * n + i];
+  }
+}
+
+Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSummary* summary) {
+  const int m = problem.num_residuals(), n = problem.num_parameters();
+  if (m < 1 || n < 1 || m > max_m_ || n > max_n_)
+    return Status::Errorf("LmSolver::solve: problem is %d residuals x %d parameters, planned "
+                          "for at most %d x %d (LmSolver::init)", m, n, max_m_, max_n_);
+  LmSummary s;
+  Vec xv(x, n), h(h_, n), xt(x_try_, n), gs(gs_, n), d(d_, n), g(g_, n);
+  auto sq = [m](const double* v) { return CVec(v, m).squaredNorm(); };
+  double* J = J_;
+  double* Jt = J_try_;
+  auto finish = [&](LmTermination t) {
+    s.termination = t;
+    *summary = s;
+    return Status::Ok();
+  };
+
+  ++s.evaluations;
+  if (!problem.evaluate(x, r_, J) || !finite_all(r_, m) || !finite_all(J, int64_t(m) * n)) {
+    s.initial_cost = s.final_cost = 0.5 * sq(r_);
+    return finish(LmTermination::kInvalidStart);
+  }
+  double cost = 0.5 * sq(r_);
+  s.initial_cost = s.final_cost = cost;
+  double mu = o.initial_damping, nu = 2.0;
+  bool fresh = true;  // A, g must be rebuilt from J at x
+
+  while (true) {
+    if (fresh) {
+      normal_equations(J, r_, m, n);
+      s.gradient_max_norm = g.lpNorm<Eigen::Infinity>();
+      if (!std::isfinite(s.gradient_max_norm)) return finish(LmTermination::kNumericalFailure);
+      // Stop: ||g||_inf <= gradient_tolerance.
+      if (s.gradient_max_norm <= o.gradient_tolerance)
+        return finish(LmTermination::kGradientTolerance);
+      for (int j = 0; j < n; ++j) {
+        const double a = A_[int64_t(j) * n + j];
+        const double dj =
+            o.jacobi_scaling ? std::sqrt(std::min(std::max(a, o.min_diagonal), o.max_diagonal))
+                             : 1.0;
+        // Moré's rule: the scale of a parameter never shrinks during one solve.
+        d_[j] = (s.accepted_steps == 0 || !o.jacobi_scaling) ? dj : std::max(d_[j], dj);
+      }
+      fresh = false;
+    }
+    // Stop: max_iterations steps tried.
+    if (s.iterations >= o.max_iterations) return finish(LmTermination::kMaxIterations);
+    // Stop: no step can be found with damping below max_damping.
+    if (mu > o.max_damping) return finish(LmTermination::kDampingLimit);
+    ++s.iterations;
+
+    // (D^-1 A D^-1 + mu I) h~ = -D^-1 g, lower triangle.
+    for (int i = 0; i < n; ++i) {
+      const double* Ai = A_ + int64_t(i) * n;
+      double* Mi = M_ + int64_t(i) * n;
+      const double di = 1.0 / d_[i];
+      for (int j = 0; j < i; ++j) Mi[j] = Ai[j] * di / d_[j];
+      Mi[i] = Ai[i] * di * di + mu;
+      gs_[i] = g_[i] * di;
+    }
+    if (!cholesky_inplace(M_, n)) {
+      mu *= nu;
+      nu *= 2.0;
+      continue;
+    }
+    h = -gs;
+    cholesky_solve(M_, n, h_);
+    const double model_decrease = 0.5 * (mu * h.squaredNorm() - h.dot(gs));
+    h.array() /= d.array();  // h = D^-1 h~ (h~ kept implicit below via D h)
+    // Stop: ||h|| <= parameter_tolerance (||x|| + parameter_tolerance).
+    if (h.norm() <= o.parameter_tolerance * (xv.norm() + o.parameter_tolerance))
+      return finish(LmTermination::kParameterTolerance);
+    xt = xv + h;
+    ++s.evaluations;
+    const bool ok = problem.evaluate(x_try_, r_try_, Jt) && finite_all(r_try_, m);
+    const double new_cost = ok ? 0.5 * sq(r_try_) : HUGE_VAL;
+    const double rho = (ok && model_decrease > 0) ? (cost - new_cost) / model_decrease : -1.0;
+    if (rho > 0 && finite_all(Jt, int64_t(m) * n)) {
+      const double decrease = cost - new_cost;
+      xv = xt;
+      std::swap(J, Jt);
+      std::swap(r_, r_try_);
+      cost = new_cost;
+      s.final_cost = cost;
+      ++s.accepted_steps;
+      fresh = true;
+      const double t = 2.0 * rho - 1.0;
+      mu *= std::max(1.0 / 3.0, 1.0 - t * t * t);
+      nu = 2.0;
+      // Stop: F(x) - F(x+h) <= function_tolerance F(x) on an accepted step.
+      if (decrease <= o.function_tolerance * (cost + decrease)) {
+        normal_equations(J, r_, m, n);
+        s.gradient_max_norm = g.lpNorm<Eigen::Infinity>();
+        s.final_damping = mu;
+        J_ = J;
+        J_try_ = Jt;
+        return finish(LmTermination::kFunctionTolerance);
+      }
+    } else {
+      mu *= nu;
+      nu *= 2.0;
+    }
+    s.final_damping = mu;
+    // Keep the member pointers in step with the swaps for the next solve().
+    J_ = J;
+    J_try_ = Jt;
+  }
+}
+
+}  // namespace fit
+}  // namespace mtc

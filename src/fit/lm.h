@@ -1,0 +1,126 @@
+// fit/lm.h — dense Levenberg–Marquardt for small nonlinear least-squares problems (stage 2).
+//
+// Minimises F(x) = 1/2 ||r(x)||^2 over x in R^n, r: R^n -> R^m, given r and its Jacobian
+// J = dr/dx (m x n, dense, ROW-major: J[i * n + j] = d r_i / d x_j). Units are whatever the
+// problem uses; the solver is unit-free except through the tolerances below.
+//
+// Memory: LmSolver::init(max_residuals, max_parameters) allocates every buffer once; solve()
+// never allocates (tests/test_fit.cpp runs it under Eigen's EIGEN_RUNTIME_NO_MALLOC check and
+// the allocation counter). A problem larger than the planned sizes is refused with a Status
+// that names both sizes.
+//
+// Method (Madsen, Nielsen, Tingleff, "Methods for non-linear least squares problems", 2nd ed.
+// 2004, Algorithm 3.16; Nielsen's damping update):
+//   A = J^T J, g = J^T r, D = diag(sqrt(clamp(A_jj, min_diagonal, max_diagonal)))  (Jacobi
+//   scaling; Marquardt's choice of damping matrix). In the scaled variable h~ = D h solve
+//       (D^-1 A D^-1 + mu I) h~ = -D^-1 g       (dense Cholesky, in place)
+//   Gain ratio rho = (F(x) - F(x+h)) / (L(0) - L(h)), with the model decrease
+//       L(0) - L(h) = 1/2 (mu ||h~||^2 - h~ . g~).
+//   rho > 0: accept, mu *= max(1/3, 1 - (2 rho - 1)^3), nu = 2;  else: mu *= nu, nu *= 2.
+//   mu starts at initial_damping (the scaled diagonal is ~1, so this is Nielsen's tau).
+//
+// Stop criteria (LmTermination), checked in this order each iteration:
+//   kGradientTolerance : ||g||_inf <= gradient_tolerance                  (at the current x)
+//   kParameterTolerance: ||h||_2 <= parameter_tolerance (||x||_2 + parameter_tolerance)
+//   kFunctionTolerance : an accepted step with F(x) - F(x+h) <= function_tolerance F(x)
+//   kMaxIterations     : max_iterations steps (accepted or rejected) were tried
+//   kDampingLimit      : mu > max_damping (no descent step found; x is a stationary point to
+//                        working precision, or the Jacobian is wrong)
+//   kInvalidStart      : the problem could not be evaluated at the starting x
+//   kNumericalFailure  : a non-finite cost or Jacobian was produced at the current x
+// Converged (usable) results: gradient, parameter, function tolerance.
+#pragma once
+#include <cstdint>
+
+#include "core/status.h"
+
+namespace mtc {
+namespace fit {
+
+// The problem: fills r (m values) and, when J is non-null, the dense row-major Jacobian
+// (m x n). Sizes may change between solves (staged fitting) but not during one. evaluate()
+// returns false when x is outside the problem's domain; the solver then rejects that step.
+class LmProblem {
+ public:
+  virtual ~LmProblem() = default;
+  virtual int num_residuals() const = 0;
+  virtual int num_parameters() const = 0;
+  virtual bool evaluate(const double* x, double* r, double* J) = 0;
+};
+
+struct LmOptions {
+  int max_iterations = 100;
+  double function_tolerance = 1e-10;   // relative decrease of F on an accepted step
+  double gradient_tolerance = 1e-12;   // max-norm of J^T r
+  double parameter_tolerance = 1e-10;  // relative step length
+  double initial_damping = 1e-4;       // mu_0 (Nielsen's tau on the Jacobi-scaled system)
+  double max_damping = 1e32;
+  double min_diagonal = 1e-12;         // clamp of diag(J^T J) used for the scaling D
+  double max_diagonal = 1e32;
+  bool jacobi_scaling = true;          // false: D = I (plain Levenberg damping)
+};
+
+enum class LmTermination {
+  kGradientTolerance,
+  kParameterTolerance,
+  kFunctionTolerance,
+  kMaxIterations,
+  kDampingLimit,
+  kInvalidStart,
+  kNumericalFailure,
+};
+const char* termination_name(LmTermination t);
+inline bool converged(LmTermination t) {
+  return t == LmTermination::kGradientTolerance || t == LmTermination::kParameterTolerance ||
+         t == LmTermination::kFunctionTolerance;
+}
+
+struct LmSummary {
+  double initial_cost = 0;    // F at the start, 1/2 ||r||^2
+  double final_cost = 0;      // F at the returned x
+  double gradient_max_norm = 0;  // ||J^T r||_inf at the returned x
+  int iterations = 0;         // steps tried (accepted + rejected)
+  int accepted_steps = 0;
+  int evaluations = 0;        // calls of LmProblem::evaluate
+  double final_damping = 0;
+  LmTermination termination = LmTermination::kMaxIterations;
+};
+
+class LmSolver {
+ public:
+  LmSolver() = default;
+  ~LmSolver();
+  LmSolver(const LmSolver&) = delete;
+  LmSolver& operator=(const LmSolver&) = delete;
+
+  // Allocates every buffer for problems of up to max_residuals x max_parameters.
+  Status init(int max_residuals, int max_parameters);
+  int max_residuals() const { return max_m_; }
+  int max_parameters() const { return max_n_; }
+
+  // Minimises from x (n values, updated in place to the best point found). Returns an error
+  // Status only for a problem that does not fit the planned sizes; the outcome of the
+  // minimisation itself is summary->termination.
+  Status solve(LmProblem& problem, const LmOptions& options, double* x, LmSummary* summary);
+
+ private:
+  void release();
+  // Lower triangle of A = J^T J and g = J^T r, skipping the zero entries of each row.
+  void normal_equations(const double* J, const double* r, int m, int n);
+
+  int max_m_ = 0, max_n_ = 0;
+  double* mem_ = nullptr;   // one block holding every buffer below
+  int* nz_ = nullptr;       // per-row nonzero column indices (n)
+  double *r_ = nullptr, *J_ = nullptr, *r_try_ = nullptr, *J_try_ = nullptr;
+  double *A_ = nullptr, *M_ = nullptr, *g_ = nullptr, *gs_ = nullptr, *d_ = nullptr;
+  double *h_ = nullptr, *x_try_ = nullptr;
+};
+
+// In-place Cholesky of the symmetric positive definite n x n matrix M (row-major, lower
+// triangle read, L written to the lower triangle); false when a pivot is not positive.
+bool cholesky_inplace(double* M, int n);
+// Solves L L^T y = b in place (b -> y) with the factor from cholesky_inplace.
+void cholesky_solve(const double* L, int n, double* b);
+
+}  // namespace fit
+}  // namespace mtc
