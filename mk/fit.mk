@@ -1,0 +1,13 @@
+# mk/fit.mk — stage 2 (src/fit/) extras: the Ceres comparison (tools/ceres_compare, linked with
+# Debian libceres-dev; never part of mtc), `make bench` (bench-fit) and `make eval` (eval-fit).
+CERES_COMPARE := $(BUILD)/ceres_compare
+CERES_LIBS := -lceres -lglog -lgflags -llapack -lblas -lpthread
+
+$(CERES_COMPARE): tools/ceres_compare/ceres_compare.cpp tools/ceres_compare/fit_bench_problems.h $(LIB)
+	@test -f /usr/include/ceres/ceres.h || { echo "ceres_compare needs Debian libceres-dev (apt-get install libceres-dev)"; exit 1; }
+	$(CXX) $(CPPFLAGS) -Itools/ceres_compare $(CXXFLAGS) -MF $(BUILD)/ceres_compare.d $< $(LIB) $(LDFLAGS) $(CERES_LIBS) -o $@
+
+.PHONY: bench-fit
+bench-fit: $(CERES_COMPARE)
+	$(CERES_COMPARE)
+BENCH_TARGETS += bench-fit

@@ -1,0 +1,161 @@
+// tools/ceres_compare — solves the same least-squares problems with mtc's LmSolver and with
+// Ceres 2.1 (Debian libceres-dev) and prints a table: problem, our ms, Ceres ms, ratio, our
+// final cost, Ceres final cost. A tools-only program: Ceres is never linked into `mtc`.
+//
+// Both solvers see the very same residual/Jacobian code (an mtc::fit::LmProblem wrapped as one
+// ceres::CostFunction with a single parameter block), the same start and the same
+// tolerances, LM with a dense Cholesky-type linear solver, one thread. Times are the median of
+// repeated solves from the start (wall clock, this machine is shared: noisy).
+//
+// Usage: ceres_compare [--reps N] [--fit-trials N]   (run by `make bench`, mk/fit.mk)
+#include <ceres/ceres.h>
+#include <glog/logging.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "fit/lm.h"
+#include "fit/nist_problems.h"
+#include "fit_bench_problems.h"
+
+using namespace mtc::fit;
+
+namespace {
+
+struct NistLm : LmProblem {
+  const nist::Problem& p;
+  explicit NistLm(const nist::Problem& q) : p(q) {}
+  int num_residuals() const override { return p.n_obs; }
+  int num_parameters() const override { return p.n_params; }
+  bool evaluate(const double* b, double* r, double* J) override {
+    double d[8];
+    for (int i = 0; i < p.n_obs; ++i) {
+      r[i] = p.f(p.x[i], b, J ? d : nullptr) - p.y[i];
+      if (J)
+        for (int j = 0; j < p.n_params; ++j) J[i * p.n_params + j] = d[j];
+    }
+    return true;
+  }
+};
+
+// An LmProblem seen by Ceres: one parameter block of n, m residuals, same row-major Jacobian.
+class Adapter : public ceres::CostFunction {
+ public:
+  explicit Adapter(LmProblem* p) : p_(p) {
+    set_num_residuals(p->num_residuals());
+    mutable_parameter_block_sizes()->push_back(p->num_parameters());
+  }
+  bool Evaluate(double const* const* x, double* r, double** J) const override {
+    return p_->evaluate(x[0], r, J ? J[0] : nullptr);
+  }
+
+ private:
+  LmProblem* p_;
+};
+
+double now_ms() {
+  return std::chrono::duration<double, std::milli>(
+             std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+struct Row {
+  std::string name;
+  double ours_ms, ceres_ms, ours_cost, ceres_cost;
+  int ours_it, ceres_it;
+};
+
+Row compare(const std::string& name, LmProblem& prob, const std::vector<double>& x0,
+            const LmOptions& o, int reps) {
+  Row row{name, 0, 0, 0, 0, 0, 0};
+  const int n = prob.num_parameters();
+  LmSolver s;
+  if (!s.init(prob.num_residuals(), n).ok()) std::exit(1);
+  std::vector<double> t1, t2, x(n);
+  for (int k = 0; k < reps; ++k) {
+    x = x0;
+    LmSummary sum;
+    const double a = now_ms();
+    s.solve(prob, o, x.data(), &sum);
+    t1.push_back(now_ms() - a);
+    row.ours_cost = sum.final_cost;
+    row.ours_it = sum.iterations;
+  }
+  for (int k = 0; k < reps; ++k) {
+    x = x0;
+    ceres::Problem::Options po;
+    po.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    Adapter cost(&prob);
+    ceres::Solver::Options co;
+    co.minimizer_type = ceres::TRUST_REGION;
+    co.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
+    co.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+    co.max_num_iterations = o.max_iterations;
+    co.function_tolerance = o.function_tolerance;
+    co.gradient_tolerance = o.gradient_tolerance;
+    co.parameter_tolerance = o.parameter_tolerance;
+    co.num_threads = 1;
+    co.logging_type = ceres::SILENT;
+    co.minimizer_progress_to_stdout = false;
+    const double a = now_ms();
+    ceres::Problem cp(po);
+    cp.AddResidualBlock(&cost, nullptr, x.data());
+    ceres::Solver::Summary cs;
+    ceres::Solve(co, &cp, &cs);
+    t2.push_back(now_ms() - a);
+    row.ceres_cost = cs.final_cost;
+    row.ceres_it = int(cs.iterations.size()) - 1;
+  }
+  row.ours_ms = median(t1);
+  row.ceres_ms = median(t2);
+  return row;
+}
+
+void print(const Row& r) {
+  const double rel = std::abs(r.ours_cost - r.ceres_cost) / std::max(1e-300, std::abs(r.ceres_cost));
+  std::printf("%-26s %9.3f %9.3f %7.2f %15.8g %15.8g %8.1e %5d %5d\n", r.name.c_str(), r.ours_ms,
+              r.ceres_ms, r.ceres_ms > 0 ? r.ours_ms / r.ceres_ms : 0.0, r.ours_cost, r.ceres_cost,
+              rel, r.ours_it, r.ceres_it);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  google::InitGoogleLogging(argv[0]);
+  FLAGS_minloglevel = 3;  // Ceres logs every non-finite trial step; the table says enough
+  int reps = 21, fit_trials = 5;
+  for (int i = 1; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--reps") && i + 1 < argc) reps = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--fit-trials") && i + 1 < argc) fit_trials = std::atoi(argv[++i]);
+    else { std::fprintf(stderr, "usage: %s [--reps N] [--fit-trials N]\n", argv[0]); return 2; }
+  }
+  std::printf("LM: mtc::fit::LmSolver vs Ceres %s (LEVENBERG_MARQUARDT, DENSE_NORMAL_CHOLESKY, 1 "
+              "thread); median of %d solves; shared machine, times are noisy\n",
+              CERES_VERSION_STRING, reps);
+  std::printf("%-26s %9s %9s %7s %15s %15s %8s %5s %5s\n", "problem", "ours_ms", "ceres_ms",
+              "ratio", "our_cost", "ceres_cost", "rel_diff", "it", "c_it");
+  int count = 0;
+  const nist::Problem* all = nist::problems(&count);
+  LmOptions o;
+  o.max_iterations = 1000;
+  o.function_tolerance = 1e-15;
+  o.parameter_tolerance = 1e-15;
+  o.gradient_tolerance = 1e-30;
+  for (int k = 0; k < count; ++k)
+    for (int st = 1; st <= 2; ++st) {
+      NistLm prob(all[k]);
+      std::vector<double> x0(all[k].start1, all[k].start1 + all[k].n_params);
+      if (st == 2) x0.assign(all[k].start2, all[k].start2 + all[k].n_params);
+      print(compare(std::string("NIST ") + all[k].name + " s" + std::to_string(st), prob, x0, o,
+                    reps));
+    }
+  return run_fit_bench(fit_trials, reps, &compare, &print);
+}
