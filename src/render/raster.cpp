@@ -1,0 +1,211 @@
+// render/raster.cpp — see raster.h for frames, fill rule and depth rule.
+#include "render/raster.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace mtc {
+namespace render {
+namespace {
+
+constexpr double kMaxAbsPixel = 1e6;  // projections beyond this (|u| or |v|) skip the triangle
+
+// Edge function of the directed edge a->b at point p (all fixed point). With the triangle
+// oriented so that E(v0, v1, v2) > 0, interior points have E > 0 on all three edges.
+inline int64_t edge(const int64_t a[2], const int64_t b[2], int64_t px, int64_t py) {
+  return (b[0] - a[0]) * (py - a[1]) - (b[1] - a[1]) * (px - a[0]);
+}
+// Top-left rule for edge a->b of a triangle with positive E orientation (y down): a top edge is
+// horizontal with the triangle below it (dy == 0, dx > 0); a left edge goes up (dy < 0).
+inline bool top_left(const int64_t a[2], const int64_t b[2]) {
+  const int64_t dx = b[0] - a[0], dy = b[1] - a[1];
+  return dy < 0 || (dy == 0 && dx > 0);
+}
+inline int64_t snap(double u) { return int64_t(std::llround(u * kSubpixel)); }
+
+// Pixel index range [lo, hi] whose centres c = i*S + S/2 satisfy lo_f <= c <= hi_f.
+inline void centre_range(int64_t lo_f, int64_t hi_f, int n, int* lo, int* hi) {
+  const int64_t h = kSubpixel / 2;
+  // ceil((lo_f - h) / S) and floor((hi_f - h) / S) with floor division for negatives.
+  auto floor_div = [](int64_t a, int64_t b) { return a >= 0 ? a / b : -((-a + b - 1) / b); };
+  int64_t a = -floor_div(-(lo_f - h), kSubpixel);
+  int64_t b = floor_div(hi_f - h, kSubpixel);
+  if (a < 0) a = 0;
+  if (b > n - 1) b = n - 1;
+  *lo = int(a);
+  *hi = int(b);
+}
+
+// Orients (a, b, c) so E(a, b, c) > 0; returns the doubled area (0 for degenerate) and whether
+// the order was swapped (then the caller's weights 1 and 2 are exchanged).
+inline int64_t orient(const int64_t*& a, const int64_t*& b, const int64_t*& c, bool* swapped) {
+  int64_t area = edge(a, b, c[0], c[1]);
+  *swapped = false;
+  if (area < 0) {
+    std::swap(b, c);
+    area = -area;
+    *swapped = true;
+  }
+  return area;
+}
+
+}  // namespace
+
+Status Rasterizer::init(int max_width, int max_height, int max_vertices) {
+  MTC_TRY(check_image_size("rasterizer plan", max_width, max_height));
+  if (max_vertices < 0) return Status::Errorf("rasterizer plan: %d vertices", max_vertices);
+  max_w_ = max_width;
+  max_h_ = max_height;
+  max_v_ = max_vertices;
+  const size_t np = size_t(max_width) * size_t(max_height);
+  tri_id_.assign(np, -1);
+  bary_.assign(np * 3, 0.f);
+  depth_.assign(np, std::numeric_limits<float>::infinity());
+  visible_.assign(size_t(max_vertices), 0);
+  proj_.assign(size_t(max_vertices) * 2, 0.0);
+  fixed_.assign(size_t(max_vertices) * 2, 0);
+  front_.assign(size_t(max_vertices), 0);
+  return Status::Ok();
+}
+
+Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, const RasterOptions& opt) {
+  if (cam.width <= 0 || cam.height <= 0 || cam.width > max_w_ || cam.height > max_h_)
+    return Status::Errorf("rasterizer: camera image %dx%d outside the planned %dx%d", cam.width, cam.height, max_w_,
+                          max_h_);
+  if (mesh.num_vertices < 0 || mesh.num_vertices > max_v_)
+    return Status::Errorf("rasterizer: mesh has %d vertices, planned for at most %d", mesh.num_vertices, max_v_);
+  if (mesh.num_triangles < 0 || (mesh.num_triangles > 0 && (!mesh.triangles || !mesh.vertices)))
+    return Status::Error("rasterizer: mesh arrays missing");
+  for (int t = 0; t < mesh.num_triangles; ++t)
+    for (int k = 0; k < 3; ++k) {
+      const int32_t i = mesh.triangles[3 * t + k];
+      if (i < 0 || i >= mesh.num_vertices)
+        return Status::Errorf("rasterizer: triangle %d refers to vertex %d of %d", t, int(i), mesh.num_vertices);
+    }
+  width_ = cam.width;
+  height_ = cam.height;
+  covered_ = 0;
+  const size_t np = size_t(width_) * size_t(height_);
+  std::fill(tri_id_.begin(), tri_id_.begin() + np, -1);
+  std::fill(bary_.begin(), bary_.begin() + np * 3, 0.f);
+  std::fill(depth_.begin(), depth_.begin() + np, std::numeric_limits<float>::infinity());
+
+  for (int n = 0; n < mesh.num_vertices; ++n) {
+    const double* X = mesh.vertices + 3 * n;
+    front_[n] = 0;
+    proj_[2 * n] = proj_[2 * n + 1] = 0;
+    if (!(X[2] > opt.near_z)) continue;
+    double uv[2];
+    cam.project(X, uv);
+    proj_[2 * n] = uv[0];
+    proj_[2 * n + 1] = uv[1];
+    if (!(std::fabs(uv[0]) < kMaxAbsPixel && std::fabs(uv[1]) < kMaxAbsPixel)) continue;
+    fixed_[2 * n] = snap(uv[0]);
+    fixed_[2 * n + 1] = snap(uv[1]);
+    front_[n] = 1;
+  }
+  for (int t = 0; t < mesh.num_triangles; ++t) draw_triangle(t, mesh.triangles + 3 * t, mesh, opt);
+
+  for (int n = 0; n < mesh.num_vertices; ++n) {
+    visible_[n] = 0;
+    if (!front_[n]) continue;
+    const double u = proj_[2 * n], v = proj_[2 * n + 1];
+    if (!(u >= 0 && v >= 0 && u < width_ && v < height_)) continue;
+    const int px = std::min(int(u), width_ - 1), py = std::min(int(v), height_ - 1);
+    const double z = mesh.vertices[3 * n + 2];
+    const double zb = depth_[size_t(py) * width_ + px];
+    visible_[n] = z <= zb + opt.depth_epsilon_abs + opt.depth_epsilon_rel * z ? 1 : 0;
+  }
+  return Status::Ok();
+}
+
+void Rasterizer::draw_triangle(int t, const int32_t* tri, const MeshView& mesh, const RasterOptions& opt) {
+  const int i0 = tri[0], i1 = tri[1], i2 = tri[2];
+  if (!front_[i0] || !front_[i1] || !front_[i2]) return;
+  const double* X0 = mesh.vertices + 3 * i0;
+  const double* X1 = mesh.vertices + 3 * i1;
+  const double* X2 = mesh.vertices + 3 * i2;
+  if (opt.cull_back_faces) {
+    const double e1[3] = {X1[0] - X0[0], X1[1] - X0[1], X1[2] - X0[2]};
+    const double e2[3] = {X2[0] - X0[0], X2[1] - X0[1], X2[2] - X0[2]};
+    const double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+    if (n[0] * X0[0] + n[1] * X0[1] + n[2] * X0[2] >= 0) return;  // normal points away from the camera
+  }
+  const int64_t* a = &fixed_[2 * i0];
+  const int64_t* b = &fixed_[2 * i1];
+  const int64_t* c = &fixed_[2 * i2];
+  // Inverse depths in the caller's vertex order (0, 1, 2); swapped below with the edges.
+  double iz[3] = {1.0 / X0[2], 1.0 / X1[2], 1.0 / X2[2]};
+  bool swapped;
+  const int64_t area = orient(a, b, c, &swapped);
+  if (area == 0) return;
+  if (swapped) std::swap(iz[1], iz[2]);  // now iz[k] belongs to oriented vertex k
+  int x0, x1, y0, y1;
+  centre_range(std::min({a[0], b[0], c[0]}), std::max({a[0], b[0], c[0]}), width_, &x0, &x1);
+  centre_range(std::min({a[1], b[1], c[1]}), std::max({a[1], b[1], c[1]}), height_, &y0, &y1);
+  if (x0 > x1 || y0 > y1) return;
+  const int64_t bias0 = top_left(b, c) ? 0 : -1;
+  const int64_t bias1 = top_left(c, a) ? 0 : -1;
+  const int64_t bias2 = top_left(a, b) ? 0 : -1;
+  // Per-pixel steps of the edge functions: dE/dpx = -(dy) * S.
+  const int64_t sx0 = -(c[1] - b[1]) * kSubpixel, sx1 = -(a[1] - c[1]) * kSubpixel, sx2 = -(b[1] - a[1]) * kSubpixel;
+  const double inv_area = 1.0 / double(area);
+  const int64_t h = kSubpixel / 2;
+  for (int py = y0; py <= y1; ++py) {
+    const int64_t fy = int64_t(py) * kSubpixel + h, fx = int64_t(x0) * kSubpixel + h;
+    int64_t w0 = edge(b, c, fx, fy), w1 = edge(c, a, fx, fy), w2 = edge(a, b, fx, fy);
+    const size_t row = size_t(py) * width_;
+    for (int px = x0; px <= x1; ++px, w0 += sx0, w1 += sx1, w2 += sx2) {
+      if ((w0 + bias0) < 0 || (w1 + bias1) < 0 || (w2 + bias2) < 0) continue;
+      const double l0 = double(w0) * inv_area, l1 = double(w1) * inv_area, l2 = double(w2) * inv_area;
+      const double q0 = l0 * iz[0], q1 = l1 * iz[1], q2 = l2 * iz[2];
+      const double z = 1.0 / (q0 + q1 + q2);
+      const size_t p = row + px;
+      if (!(float(z) < depth_[p])) continue;
+      if (tri_id_[p] < 0) ++covered_;
+      depth_[p] = float(z);
+      tri_id_[p] = t;
+      double bb[3] = {q0 * z, q1 * z, q2 * z};
+      if (swapped) std::swap(bb[1], bb[2]);  // back to the caller's vertex order
+      bary_[3 * p] = float(bb[0]);
+      bary_[3 * p + 1] = float(bb[1]);
+      bary_[3 * p + 2] = float(bb[2]);
+    }
+  }
+}
+
+void rasterize_2d(const double p0[2], const double p1[2], const double p2[2], int32_t tri_index, int width, int height,
+                  int32_t* ids, float* bary) {
+  for (const double* p : {p0, p1, p2})
+    if (!(std::fabs(p[0]) < kMaxAbsPixel && std::fabs(p[1]) < kMaxAbsPixel)) return;
+  const int64_t fa[2] = {snap(p0[0]), snap(p0[1])}, fb[2] = {snap(p1[0]), snap(p1[1])},
+                fc[2] = {snap(p2[0]), snap(p2[1])};
+  const int64_t* a = fa;
+  const int64_t* b = fb;
+  const int64_t* c = fc;
+  bool swapped;
+  const int64_t area = orient(a, b, c, &swapped);
+  if (area == 0) return;
+  int x0, x1, y0, y1;
+  centre_range(std::min({a[0], b[0], c[0]}), std::max({a[0], b[0], c[0]}), width, &x0, &x1);
+  centre_range(std::min({a[1], b[1], c[1]}), std::max({a[1], b[1], c[1]}), height, &y0, &y1);
+  const int64_t bias0 = top_left(b, c) ? 0 : -1, bias1 = top_left(c, a) ? 0 : -1, bias2 = top_left(a, b) ? 0 : -1;
+  const double inv_area = 1.0 / double(area);
+  for (int py = y0; py <= y1; ++py)
+    for (int px = x0; px <= x1; ++px) {
+      const int64_t fx = int64_t(px) * kSubpixel + kSubpixel / 2, fy = int64_t(py) * kSubpixel + kSubpixel / 2;
+      const int64_t w0 = edge(b, c, fx, fy), w1 = edge(c, a, fx, fy), w2 = edge(a, b, fx, fy);
+      if ((w0 + bias0) < 0 || (w1 + bias1) < 0 || (w2 + bias2) < 0) continue;
+      double l[3] = {double(w0) * inv_area, double(w1) * inv_area, double(w2) * inv_area};
+      if (swapped) std::swap(l[1], l[2]);
+      const size_t p = size_t(py) * width + px;
+      ids[p] = tri_index;
+      bary[3 * p] = float(l[0]);
+      bary[3 * p + 1] = float(l[1]);
+      bary[3 * p + 2] = float(l[2]);
+    }
+}
+
+}  // namespace render
+}  // namespace mtc

@@ -1,0 +1,107 @@
+// render/raster.h — software triangle rasterizer (z-buffer, top-left fill rule,
+// perspective-correct barycentrics) on plain arrays, independent of the body model.
+//
+// Frames and units:
+//   - Mesh vertices: camera frame, metres, x right, y down, z forward (core/camera.h). Vertices
+//     with z <= near_z are "behind" the camera; a triangle touching one is skipped (no clipping;
+//     the body is always in front of the camera in mtc).
+//   - Image: pixels, x right, y down, origin at the top-left corner of the top-left pixel; pixel
+//     (i, j) is sampled at its centre (i + 0.5, j + 0.5) (core/image.h).
+//   - Depth: camera z in metres (not 1/z); +inf where no triangle covers the pixel.
+//
+// Coverage rule: projected vertices are snapped to 1/kSubpixel px and the edge functions are
+// evaluated exactly in 64-bit integers. A pixel centre strictly inside a triangle is covered; one
+// exactly on an edge is covered only if that edge is a top edge (horizontal, triangle below it)
+// or a left edge (triangle to its right) — the D3D/OpenGL top-left rule. Hence two triangles
+// sharing an edge cover every pixel centre along it exactly once, and a mesh without holes
+// covers every pixel of its silhouette exactly once.
+//
+// Depth test: a fragment replaces the stored one when its depth is strictly smaller; ties keep
+// the earlier triangle (lower index), so output is deterministic. Both windings are drawn
+// unless cull_back_faces is set (back = clockwise on screen in y-down pixels as seen by the
+// camera, i.e. the triangle normal (v1-v0)x(v2-v0) points away from the camera).
+//
+// Barycentrics: for a covered pixel of triangle t = (i0, i1, i2) the outputs b0, b1, b2 satisfy
+// X = b0 X0 + b1 X1 + b2 X2 for the 3D surface point X seen through the pixel centre
+// (perspective-correct: screen-space weights l_k divided by z_k and renormalised), and the
+// depth is z = 1 / sum_k(l_k / z_k).
+//
+// Vertex visibility: vertex n is visible when it projects inside the image, z > near_z, and its
+// depth is <= the z-buffer at its pixel + (depth_epsilon_abs + depth_epsilon_rel * z). A vertex
+// whose pixel no triangle covers is visible (nothing occludes it).
+//
+// Buffers are sized once by init(max_width, max_height, max_vertices); rasterize() allocates
+// nothing and refuses sizes over the plan with a Status naming needed vs available.
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "core/camera.h"
+#include "core/image.h"
+#include "core/status.h"
+
+namespace mtc {
+namespace render {
+
+constexpr int kSubpixelBits = 8;
+constexpr int kSubpixel = 1 << kSubpixelBits;  // snapping grid: 1/256 px
+
+// A triangle mesh as plain arrays (no ownership).
+struct MeshView {
+  const double* vertices = nullptr;  // num_vertices x 3, camera frame, metres
+  int num_vertices = 0;
+  const int32_t* triangles = nullptr;  // num_triangles x 3 vertex indices
+  int num_triangles = 0;
+};
+
+struct RasterOptions {
+  double near_z = 1e-3;             // metres
+  bool cull_back_faces = false;
+  double depth_epsilon_abs = 2e-3;  // metres, for the vertex visibility test
+  double depth_epsilon_rel = 1e-3;  // fraction of the vertex depth
+};
+
+class Rasterizer {
+ public:
+  // Plans every buffer; the only allocating call.
+  Status init(int max_width, int max_height, int max_vertices);
+
+  // Rasterizes MESH seen by CAM (cam.width x cam.height pixels) into the buffers below.
+  Status rasterize(const PinholeCamera& cam, const MeshView& mesh, const RasterOptions& opt = RasterOptions());
+
+  int width() const { return width_; }
+  int height() const { return height_; }
+  // Per pixel (row-major, width() x height()): triangle index or -1.
+  const int32_t* triangle_ids() const { return tri_id_.data(); }
+  // Per pixel: 3 floats b0, b1, b2 (perspective-correct), zeros where uncovered.
+  const float* barycentrics() const { return bary_.data(); }
+  // Per pixel: depth z in metres, +inf where uncovered.
+  const float* depth() const { return depth_.data(); }
+  // Per vertex: 1 when visible (rule in the header comment), else 0.
+  const uint8_t* vertex_visible() const { return visible_.data(); }
+  // Per vertex: projected pixel position (u, v); meaningless where z <= near_z.
+  const double* vertex_pixels() const { return proj_.data(); }
+  int num_covered() const { return covered_; }
+
+ private:
+  void draw_triangle(int t, const int32_t* tri, const MeshView& mesh, const RasterOptions& opt);
+
+  int max_w_ = 0, max_h_ = 0, max_v_ = 0;
+  int width_ = 0, height_ = 0, covered_ = 0;
+  std::vector<int32_t> tri_id_;
+  std::vector<float> bary_;
+  std::vector<float> depth_;
+  std::vector<uint8_t> visible_;
+  std::vector<double> proj_;     // 2 per vertex
+  std::vector<int64_t> fixed_;   // 2 per vertex, snapped projections
+  std::vector<uint8_t> front_;   // 1 per vertex: z > near
+};
+
+// Rasterizes a 2D triangle (pixel coordinates, no depth) into a per-pixel triangle id and
+// affine barycentrics buffer (width x height, 3 floats per pixel), using the same fill rule.
+// Pixels already covered are overwritten (later triangles win). Used for UV-atlas coverage.
+void rasterize_2d(const double p0[2], const double p1[2], const double p2[2], int32_t tri_index, int width,
+                  int height, int32_t* ids, float* bary);
+
+}  // namespace render
+}  // namespace mtc

@@ -1,0 +1,198 @@
+// render/texture.cpp — see texture.h.
+#include "render/texture.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace mtc {
+namespace render {
+namespace {
+
+template <class T>
+void bilinear(const ImageT<T>& img, double x, double y, float* out) {
+  const int w = img.width(), h = img.height(), c = img.channels();
+  double fx = x - 0.5, fy = y - 0.5;
+  if (fx < 0) fx = 0;
+  if (fy < 0) fy = 0;
+  if (fx > w - 1) fx = w - 1;
+  if (fy > h - 1) fy = h - 1;
+  int x0 = int(fx), y0 = int(fy);
+  if (x0 > w - 2) x0 = w > 1 ? w - 2 : 0;
+  if (y0 > h - 2) y0 = h > 1 ? h - 2 : 0;
+  const int x1 = w > 1 ? x0 + 1 : x0, y1 = h > 1 ? y0 + 1 : y0;
+  const double ax = fx - x0, ay = fy - y0;
+  const T* r0 = img.row(y0);
+  const T* r1 = img.row(y1);
+  for (int k = 0; k < c; ++k) {
+    const double top = (1 - ax) * r0[x0 * c + k] + ax * r0[x1 * c + k];
+    const double bot = (1 - ax) * r1[x0 * c + k] + ax * r1[x1 * c + k];
+    out[k] = float((1 - ay) * top + ay * bot);
+  }
+}
+
+}  // namespace
+
+void sample_bilinear(const ImageF& img, double x, double y, float* out) { bilinear(img, x, y, out); }
+void sample_bilinear(const ImageU8& img, double x, double y, float* out) { bilinear(img, x, y, out); }
+
+bool sample_atlas(const TextureAtlas& atlas, double u, double v, float* out) {
+  const int w = atlas.color.width(), h = atlas.color.height(), c = atlas.color.channels();
+  const double fx = u * w - 0.5, fy = v * h - 0.5;
+  const int x0 = int(std::floor(fx)), y0 = int(std::floor(fy));
+  const double ax = fx - x0, ay = fy - y0;
+  double acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+  double wsum = 0;
+  for (int dy = 0; dy < 2; ++dy)
+    for (int dx = 0; dx < 2; ++dx) {
+      const int x = x0 + dx, y = y0 + dy;
+      if (x < 0 || y < 0 || x >= w || y >= h || !atlas.valid.at(x, y)) continue;
+      const double wt = (dx ? ax : 1 - ax) * (dy ? ay : 1 - ay);
+      if (wt <= 0) continue;
+      const float* px = &atlas.color.at(x, y, 0);
+      for (int k = 0; k < c && k < 8; ++k) acc[k] += wt * px[k];
+      wsum += wt;
+    }
+  if (wsum < 1e-6) return false;
+  for (int k = 0; k < c && k < 8; ++k) out[k] = float(acc[k] / wsum);
+  return true;
+}
+
+Status TextureMapper::init(int atlas_width, int atlas_height, int channels, int num_triangles,
+                           const int32_t* triangles, int num_vertices, const UvView& uv) {
+  MTC_TRY(check_image_size("texture atlas", atlas_width, atlas_height));
+  if (channels < 1 || channels > 8) return Status::Errorf("texture atlas: %d channels, expected 1..8", channels);
+  if (num_triangles < 0 || (num_triangles > 0 && (!triangles || !uv.uvs)))
+    return Status::Error("texture atlas: triangles or uvs missing");
+  aw_ = atlas_width;
+  ah_ = atlas_height;
+  channels_ = channels;
+  num_tris_ = num_triangles;
+  tris_.assign(triangles, triangles + size_t(num_triangles) * 3);
+  corner_uv_.assign(size_t(num_triangles) * 6, 0.f);
+  for (int t = 0; t < num_triangles; ++t)
+    for (int k = 0; k < 3; ++k) {
+      const int vi = triangles[3 * t + k];
+      if (vi < 0 || vi >= num_vertices)
+        return Status::Errorf("texture atlas: triangle %d refers to vertex %d of %d", t, vi, num_vertices);
+      const int ui = uv.uv_triangles ? uv.uv_triangles[3 * t + k] : vi;
+      if (ui < 0 || ui >= uv.num_uvs)
+        return Status::Errorf("texture atlas: triangle %d corner %d refers to uv %d of %d", t, k, ui, uv.num_uvs);
+      corner_uv_[6 * t + 2 * k] = uv.uvs[2 * ui];
+      corner_uv_[6 * t + 2 * k + 1] = uv.uvs[2 * ui + 1];
+    }
+  const size_t nt = size_t(aw_) * ah_;
+  texel_tri_.assign(nt, -1);
+  texel_bary_.assign(nt * 3, 0.f);
+  for (int t = 0; t < num_triangles; ++t) {
+    double p[3][2];
+    for (int k = 0; k < 3; ++k) {
+      p[k][0] = corner_uv_[6 * t + 2 * k] * double(aw_);
+      p[k][1] = corner_uv_[6 * t + 2 * k + 1] * double(ah_);
+    }
+    rasterize_2d(p[0], p[1], p[2], t, aw_, ah_, texel_tri_.data(), texel_bary_.data());
+  }
+  return Status::Ok();
+}
+
+void TextureMapper::make_atlas(TextureAtlas* atlas) const {
+  atlas->color.reset(aw_, ah_, channels_);
+  atlas->valid.reset(aw_, ah_, 1);
+  std::fill(atlas->color.data(), atlas->color.data() + atlas->color.size(), 0.f);
+  std::fill(atlas->valid.data(), atlas->valid.data() + atlas->valid.size(), uint8_t(0));
+  atlas->num_valid = 0;
+}
+
+void TextureMapper::corner_uv(int tri, int corner, double uv[2]) const {
+  uv[0] = corner_uv_[6 * tri + 2 * corner];
+  uv[1] = corner_uv_[6 * tri + 2 * corner + 1];
+}
+
+// Eq. 3.12
+Status TextureMapper::extract(const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh,
+                              const Rasterizer& raster, TextureAtlas* out, const RasterOptions& opt) const {
+  if (image.channels() != channels_)
+    return Status::Errorf("texture extraction: image has %d channels, atlas %d", image.channels(), channels_);
+  if (image.width() != raster.width() || image.height() != raster.height())
+    return Status::Errorf("texture extraction: image %dx%d but raster %dx%d", image.width(), image.height(),
+                          raster.width(), raster.height());
+  if (mesh.num_triangles != num_tris_)
+    return Status::Errorf("texture extraction: mesh has %d triangles, atlas planned for %d", mesh.num_triangles,
+                          num_tris_);
+  if (out->color.width() != aw_ || out->color.height() != ah_ || out->color.channels() != channels_)
+    return Status::Error("texture extraction: atlas not made by make_atlas()");
+  const int W = raster.width(), H = raster.height();
+  const float* depth = raster.depth();
+  int nvalid = 0;
+  for (int ty = 0; ty < ah_; ++ty)
+    for (int tx = 0; tx < aw_; ++tx) {
+      const size_t q = size_t(ty) * aw_ + tx;
+      uint8_t& ok = out->valid.data()[q];
+      float* col = out->color.data() + q * channels_;
+      ok = 0;
+      const int t = texel_tri_[q];
+      if (t < 0) continue;
+      const float* b = &texel_bary_[3 * q];
+      double X[3] = {0, 0, 0};
+      for (int k = 0; k < 3; ++k) {
+        const double* V = mesh.vertices + 3 * tris_[3 * t + k];
+        for (int d = 0; d < 3; ++d) X[d] += b[k] * V[d];
+      }
+      if (!(X[2] > opt.near_z)) continue;
+      double uv[2];
+      cam.project(X, uv);
+      if (!(uv[0] >= 0 && uv[1] >= 0 && uv[0] < W && uv[1] < H)) continue;
+      const size_t p = size_t(std::min(int(uv[1]), H - 1)) * W + std::min(int(uv[0]), W - 1);
+      if (!(X[2] <= depth[p] + opt.depth_epsilon_abs + opt.depth_epsilon_rel * X[2])) continue;
+      sample_bilinear(image, uv[0], uv[1], col);
+      ok = 1;
+      ++nvalid;
+    }
+  out->num_valid = nvalid;
+  return Status::Ok();
+}
+
+bool TextureMapper::pixel_uv(const Rasterizer& raster, size_t p, double uv[2]) const {
+  const int t = raster.triangle_ids()[p];
+  if (t < 0 || t >= num_tris_) return false;
+  const float* b = raster.barycentrics() + 3 * p;
+  uv[0] = uv[1] = 0;
+  for (int k = 0; k < 3; ++k) {
+    double c[2];
+    corner_uv(t, k, c);
+    uv[0] += b[k] * c[0];
+    uv[1] += b[k] * c[1];
+  }
+  return true;
+}
+
+// Eq. 3.13
+Status TextureMapper::render(const Rasterizer& raster, const TextureAtlas& atlas, const ImageU8* background,
+                             ImageU8* out, ImageU8* mask) const {
+  const int W = raster.width(), H = raster.height(), C = atlas.color.channels();
+  if (background && (background->width() != W || background->height() != H || background->channels() != C))
+    return Status::Errorf("synthetic image: background is %dx%dx%d, expected %dx%dx%d", background->width(),
+                          background->height(), background->channels(), W, H, C);
+  out->reset(W, H, C);
+  if (mask) mask->reset(W, H, 1);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const size_t p = size_t(y) * W + x;
+      uint8_t* o = out->data() + p * C;
+      double uv[2];
+      float col[8];
+      const bool hit = pixel_uv(raster, p, uv) && sample_atlas(atlas, uv[0], uv[1], col);
+      if (hit) {
+        for (int k = 0; k < C; ++k) {
+          const float v = std::round(col[k]);
+          o[k] = uint8_t(v < 0 ? 0 : v > 255 ? 255 : v);
+        }
+      } else {
+        for (int k = 0; k < C; ++k) o[k] = background ? background->data()[p * C + k] : 0;
+      }
+      if (mask) mask->data()[p] = hit ? 1 : 0;
+    }
+  return Status::Ok();
+}
+
+}  // namespace render
+}  // namespace mtc

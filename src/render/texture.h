@@ -1,0 +1,83 @@
+// render/texture.h — UV-atlas textures: bilinear sampling, texture extraction T(I, M)
+// (Eq. 3.12) and the synthetic image R(M, T) (Eq. 3.13) of stage 3 (paper Sec. 3.4).
+//
+// Frames and units:
+//   - UV: u right, v down, (0, 0) the top-left corner of the atlas and (1, 1) its bottom-right
+//     corner; texel (i, j) has its centre at ((i + 0.5) / W, (j + 0.5) / H). A model whose UVs
+//     have v up (OpenGL) passes 1 - v.
+//   - Images: RGB8 (3 channels) or grey (1 channel), pixels as in core/image.h; the atlas holds
+//     float colours in the image's 0..255 scale plus a per-texel validity mask.
+//   - Mesh vertices: camera frame metres (render/raster.h).
+//
+// UVs are given per triangle corner (uv_triangles indexes uvs), so seams are allowed; when
+// uv_triangles is null, uvs are per vertex and the mesh triangles index them.
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "core/image.h"
+#include "render/raster.h"
+
+namespace mtc {
+namespace render {
+
+struct UvView {
+  const float* uvs = nullptr;  // num_uvs x 2
+  int num_uvs = 0;
+  const int32_t* uv_triangles = nullptr;  // num_triangles x 3 indices into uvs, or null
+};
+
+struct TextureAtlas {
+  ImageF color;   // W x H x C (C = channels of the source image), 0..255
+  ImageU8 valid;  // W x H x 1: 1 where the texel was seen in the source image
+  int num_valid = 0;
+};
+
+// Bilinear sample of a C-channel float image at pixel position (x, y) in core/image.h pixel
+// coordinates (centre of pixel i at i + 0.5), edge-clamped. Writes C floats.
+void sample_bilinear(const ImageF& img, double x, double y, float* out);
+void sample_bilinear(const ImageU8& img, double x, double y, float* out);
+// Atlas lookup at (u, v) using only valid texels (weights renormalised); false when none of the
+// four neighbours is valid.
+bool sample_atlas(const TextureAtlas& atlas, double u, double v, float* out);
+
+class TextureMapper {
+ public:
+  // Precomputes, for every texel centre, the UV triangle containing it and its (affine)
+  // barycentrics. The only allocating call; num_triangles is the mesh's triangle count.
+  Status init(int atlas_width, int atlas_height, int channels, int num_triangles, const int32_t* triangles,
+              int num_vertices, const UvView& uv);
+
+  // Eq. 3.12, T_i = T(I_i, M(Psi_i)): every texel whose surface point is visible in IMAGE
+  // (depth within the raster's epsilon of the z-buffer of RASTER, which must hold MESH rasterized
+  // with CAM) takes the bilinear colour of IMAGE at its projection; others are marked invalid.
+  Status extract(const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh, const Rasterizer& raster,
+                 TextureAtlas* out, const RasterOptions& opt = RasterOptions()) const;
+
+  // Eq. 3.13, R(M_{i+1}, T_i): colours every pixel RASTER covers with the atlas colour at the
+  // pixel's perspective-correct UV; other pixels (and pixels whose texels are all invalid) copy
+  // BACKGROUND (same size and channels as the atlas) or are 0 when it is null. MASK (optional,
+  // 1 channel) gets 1 where the texture was used.
+  Status render(const Rasterizer& raster, const TextureAtlas& atlas, const ImageU8* background, ImageU8* out,
+                ImageU8* mask) const;
+
+  // The UV of the surface point seen at raster pixel p (false if uncovered).
+  bool pixel_uv(const Rasterizer& raster, size_t p, double uv[2]) const;
+
+  // Allocates an atlas of this mapper's size (start-up).
+  void make_atlas(TextureAtlas* atlas) const;
+
+  int atlas_width() const { return aw_; }
+  int atlas_height() const { return ah_; }
+
+ private:
+  void corner_uv(int tri, int corner, double uv[2]) const;
+  int aw_ = 0, ah_ = 0, channels_ = 0, num_tris_ = 0;
+  std::vector<int32_t> tris_;     // mesh triangles (vertex indices)
+  std::vector<float> corner_uv_;  // num_tris x 3 x 2
+  std::vector<int32_t> texel_tri_;
+  std::vector<float> texel_bary_;
+};
+
+}  // namespace render
+}  // namespace mtc

@@ -1,0 +1,436 @@
+// Tests of src/render: coverage counts under the top-left rule, a golden mask from an
+// independent per-pixel point-in-triangle test, depth order, perspective-correct barycentrics,
+// vertex visibility, texture extraction / synthetic image round trip (Eqs. 3.12, 3.13), overlays.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <cstring>
+#include <vector>
+
+#include "core/prng.h"
+#include "render/overlay.h"
+#include "render/raster.h"
+#include "render/texture.h"
+#include "support.h"
+
+using namespace mtc;
+using namespace mtc::render;
+
+namespace {
+
+constexpr int kW = 64, kH = 48;
+// Barycentric reconstruction: vertex snapping moves projections by <= 1/512 px.
+constexpr double kRayTolPx = 5e-3;
+// Depth: the same snapping times the depth gradient of a slanted plane (~0.1 m/px here).
+constexpr double kDepthRelTol = 1e-4;
+// Golden mask: pixel centres closer than this to an edge are ambiguous (snapping) and skipped.
+constexpr double kEdgeBandPx = 1e-2;
+
+PinholeCamera test_camera() {
+  PinholeCamera c;
+  c.fx = 80;
+  c.fy = 90;
+  c.cx = 31.25;
+  c.cy = 23.5;
+  c.width = kW;
+  c.height = kH;
+  return c;
+}
+
+// Back-projects pixel (u, v) to depth z in the camera frame.
+void unproject(const PinholeCamera& c, double u, double v, double z, double* X) {
+  X[0] = (u - c.cx) * z / c.fx;
+  X[1] = (v - c.cy) * z / c.fy;
+  X[2] = z;
+}
+
+struct Scene {
+  std::vector<double> v;
+  std::vector<int32_t> t;
+  int add(const PinholeCamera& c, double u, double w, double z) {
+    double X[3];
+    unproject(c, u, w, z, X);
+    v.insert(v.end(), X, X + 3);
+    return int(v.size() / 3 - 1);
+  }
+  void tri(int a, int b, int c) { t.insert(t.end(), {a, b, c}); }
+  MeshView view() const { return MeshView{v.data(), int(v.size() / 3), t.data(), int(t.size() / 3)}; }
+  MeshView one(int k) const { return MeshView{v.data(), int(v.size() / 3), t.data() + 3 * k, 1}; }
+};
+
+int count_covered(const Rasterizer& r) {
+  int n = 0;
+  for (int i = 0; i < r.width() * r.height(); ++i) n += r.triangle_ids()[i] >= 0;
+  return n;
+}
+
+}  // namespace
+
+TEST_SUITE("render") {
+
+TEST_CASE("a rectangle covers exactly the pixel centres inside it, each once") {
+  const PinholeCamera cam = test_camera();
+  Rasterizer r;
+  REQUIRE(r.init(kW, kH, 16).ok());
+  struct Case {
+    double x0, y0, x1, y1;
+    int expected;  // number of integer (i, j) with x0 <= i + 0.5 < x1 and y0 <= j + 0.5 < y1 (top-left rule)
+  };
+  // Integer corners: centres never on an edge; 20 x 10. Fractional corners: columns 10..40
+  // (31) x rows 6..24 (19). Corners on pixel centres: left/top edges are in, right/bottom out:
+  // x centres 5.5..14.5 (10) x y centres 3.5..10.5 (8).
+  const Case cases[] = {{10, 10, 30, 20, 200}, {10.3, 5.7, 40.8, 25.2, 31 * 19}, {5.5, 3.5, 15.5, 11.5, 10 * 8}};
+  for (const Case& cs : cases) {
+    Scene s;
+    const int a = s.add(cam, cs.x0, cs.y0, 2.0), b = s.add(cam, cs.x1, cs.y0, 2.0);
+    const int c = s.add(cam, cs.x1, cs.y1, 2.0), d = s.add(cam, cs.x0, cs.y1, 2.0);
+    s.tri(a, b, c);
+    s.tri(a, c, d);
+    REQUIRE(r.rasterize(cam, s.one(0)).ok());
+    const int n0 = count_covered(r);
+    REQUIRE(r.rasterize(cam, s.one(1)).ok());
+    const int n1 = count_covered(r);
+    REQUIRE(r.rasterize(cam, s.view()).ok());
+    CHECK(count_covered(r) == cs.expected);
+    CHECK(r.num_covered() == cs.expected);
+    CHECK(n0 + n1 == cs.expected);  // the shared diagonal is covered once, not twice or never
+  }
+}
+
+TEST_CASE("a triangle fan around a pixel centre covers every pixel exactly once") {
+  const PinholeCamera cam = test_camera();
+  Rasterizer r;
+  REQUIRE(r.init(kW, kH, 64).ok());
+  Scene s;
+  const int centre = s.add(cam, 30.5, 20.5, 3.0);  // on a pixel centre, so every edge passes through one
+  const int kSpokes = 12;
+  int first = -1, prev = -1;
+  for (int k = 0; k < kSpokes; ++k) {
+    const double ang = 2 * M_PI * k / kSpokes + 0.1;
+    const int v = s.add(cam, 30.5 + 14 * std::cos(ang), 20.5 + 14 * std::sin(ang), 3.0 + 0.05 * k);
+    if (prev >= 0) s.tri(centre, prev, v);
+    if (first < 0) first = v;
+    prev = v;
+  }
+  s.tri(centre, prev, first);
+  // Axis-aligned spokes through pixel centres exercise the horizontal/vertical tie cases too.
+  const int up = s.add(cam, 30.5, 2.5, 3.0), right = s.add(cam, 50.5, 20.5, 3.0);
+  s.tri(centre, up, right);
+  int sum = 0;
+  std::vector<int> per_pixel(kW * kH, 0);
+  for (int k = 0; k < kSpokes; ++k) {
+    REQUIRE(r.rasterize(cam, s.one(k)).ok());
+    sum += count_covered(r);
+    for (int i = 0; i < kW * kH; ++i) per_pixel[i] += r.triangle_ids()[i] >= 0;
+  }
+  REQUIRE(r.rasterize(cam, MeshView{s.v.data(), int(s.v.size() / 3), s.t.data(), kSpokes}).ok());
+  const int uni = count_covered(r);
+  CHECK(sum == uni);
+  int max_cover = 0;
+  for (int c : per_pixel) max_cover = std::max(max_cover, c);
+  CHECK(max_cover == 1);
+  CHECK(uni > 400);
+  // The extra triangle with axis-aligned edges through pixel centres: its top edge (y = 2.5)
+  // is included, and the vertical edge x = 30.5 from (30.5, 2.5) to (30.5, 20.5) is a left edge.
+  REQUIRE(r.rasterize(cam, s.one(kSpokes)).ok());
+  CHECK(r.triangle_ids()[2 * kW + 30] == -1);   // centre (30.5, 2.5) is a vertex: top-left edge pixel
+  CHECK(r.triangle_ids()[10 * kW + 30] >= 0);   // on the left edge -> covered
+}
+
+TEST_CASE("golden mask: random triangles match an analytic point-in-triangle test") {
+  const PinholeCamera cam = test_camera();
+  Rasterizer r;
+  REQUIRE(r.init(kW, kH, 3).ok());
+  Prng rng(1234);
+  int compared = 0, mismatched = 0, inside_total = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    double P[3][2];
+    Scene s;
+    for (int k = 0; k < 3; ++k) {
+      P[k][0] = rng.uniform(-10, kW + 10);
+      P[k][1] = rng.uniform(-10, kH + 10);
+      s.add(cam, P[k][0], P[k][1], rng.uniform(1, 5));
+    }
+    s.tri(0, 1, 2);
+    REQUIRE(r.rasterize(cam, s.view()).ok());
+    // Independent test: signed distances of the pixel centre to the three edges, in doubles.
+    const double area = (P[1][0] - P[0][0]) * (P[2][1] - P[0][1]) - (P[1][1] - P[0][1]) * (P[2][0] - P[0][0]);
+    if (std::fabs(area) < 1.0) continue;
+    for (int y = 0; y < kH; ++y)
+      for (int x = 0; x < kW; ++x) {
+        const double px = x + 0.5, py = y + 0.5;
+        bool ambiguous = false, inside = true;
+        for (int k = 0; k < 3; ++k) {
+          const double* a = P[k];
+          const double* b = P[(k + 1) % 3];
+          const double e = ((b[0] - a[0]) * (py - a[1]) - (b[1] - a[1]) * (px - a[0])) * (area > 0 ? 1 : -1);
+          const double d = e / std::hypot(b[0] - a[0], b[1] - a[1]);
+          if (std::fabs(d) < kEdgeBandPx) ambiguous = true;
+          if (d < 0) inside = false;
+        }
+        if (ambiguous) continue;
+        ++compared;
+        inside_total += inside;
+        mismatched += inside != (r.triangle_ids()[y * kW + x] == 0);
+      }
+  }
+  CHECK(compared > 200000);
+  CHECK(inside_total > 20000);
+  CHECK(mismatched == 0);
+}
+
+TEST_CASE("depth order of overlapping triangles does not depend on drawing order") {
+  const PinholeCamera cam = test_camera();
+  Rasterizer r;
+  REQUIRE(r.init(kW, kH, 16).ok());
+  for (int order = 0; order < 2; ++order) {
+    Scene s;
+    const double zs[2] = {order ? 1.5 : 2.5, order ? 2.5 : 1.5};  // triangle 0 far in order 0
+    for (int k = 0; k < 2; ++k) {
+      const double ox = k * 12;
+      const int a = s.add(cam, 5 + ox, 5, zs[k]), b = s.add(cam, 40 + ox, 8, zs[k]), c = s.add(cam, 12 + ox, 40, zs[k]);
+      s.tri(a, b, c);
+    }
+    REQUIRE(r.rasterize(cam, s.view()).ok());
+    const int near_tri = zs[0] < zs[1] ? 0 : 1;
+    // (25.5, 15.5) lies in both triangles (checked through each alone).
+    const int p = 15 * kW + 25;
+    REQUIRE(r.rasterize(cam, s.one(0)).ok());
+    REQUIRE(r.triangle_ids()[p] == 0);
+    REQUIRE(r.rasterize(cam, s.one(1)).ok());
+    REQUIRE(r.triangle_ids()[p] == 0);
+    REQUIRE(r.rasterize(cam, s.view()).ok());
+    CHECK(r.triangle_ids()[p] == near_tri);
+    CHECK(r.depth()[p] == doctest::Approx(std::min(zs[0], zs[1])).epsilon(1e-6));
+    // Where only one triangle is, it is there whatever its depth.
+    CHECK(r.triangle_ids()[8 * kW + 8] == 0);
+  }
+}
+
+TEST_CASE("perspective-correct barycentrics reconstruct the surface point on the pixel ray") {
+  const PinholeCamera cam = test_camera();
+  Rasterizer r;
+  REQUIRE(r.init(kW, kH, 3).ok());
+  // A strongly slanted triangle: depth 1 m to 6 m across the image.
+  const double X[3][3] = {{-0.4, -0.3, 1.0}, {2.4, -0.2, 6.0}, {0.1, 1.6, 3.0}};
+  std::vector<double> v(&X[0][0], &X[0][0] + 9);
+  const int32_t t[3] = {0, 1, 2};
+  REQUIRE(r.rasterize(cam, MeshView{v.data(), 3, t, 1}).ok());
+  // Plane of the triangle, for the analytic depth along each ray.
+  const double e1[3] = {X[1][0] - X[0][0], X[1][1] - X[0][1], X[1][2] - X[0][2]};
+  const double e2[3] = {X[2][0] - X[0][0], X[2][1] - X[0][1], X[2][2] - X[0][2]};
+  const double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+  const double nd = n[0] * X[0][0] + n[1] * X[0][1] + n[2] * X[0][2];
+  int checked = 0;
+  double worst_px = 0, worst_z = 0, worst_sum = 0;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) {
+      const int p = y * kW + x;
+      if (r.triangle_ids()[p] != 0) continue;
+      const float* b = r.barycentrics() + 3 * p;
+      double P[3] = {0, 0, 0};
+      for (int k = 0; k < 3; ++k)
+        for (int d = 0; d < 3; ++d) P[d] += b[k] * X[k][d];
+      double uv[2];
+      cam.project(P, uv);
+      worst_px = std::max({worst_px, std::fabs(uv[0] - (x + 0.5)), std::fabs(uv[1] - (y + 0.5))});
+      // Ray through the pixel centre: (a, c, 1) * z; intersect with the plane n.X = nd.
+      const double ax = (x + 0.5 - cam.cx) / cam.fx, ay = (y + 0.5 - cam.cy) / cam.fy;
+      const double z = nd / (n[0] * ax + n[1] * ay + n[2]);
+      worst_z = std::max(worst_z, std::fabs(r.depth()[p] - z) / z);
+      worst_sum = std::max(worst_sum, std::fabs(double(b[0]) + b[1] + b[2] - 1));
+      ++checked;
+    }
+  CHECK(checked > 300);
+  CHECK(worst_px < kRayTolPx);
+  CHECK(worst_z < kDepthRelTol);
+  CHECK(worst_sum < 1e-6);
+}
+
+TEST_CASE("vertex visibility: vertices behind an occluder are hidden") {
+  const PinholeCamera cam = test_camera();
+  Rasterizer r;
+  REQUIRE(r.init(kW, kH, 200).ok());
+  Scene s;
+  // Occluder: a square over pixels [20, 44) x [12, 36) at 1 m, facing the camera.
+  const int a = s.add(cam, 20, 12, 1.0), b = s.add(cam, 44, 12, 1.0), c = s.add(cam, 44, 36, 1.0), d = s.add(cam, 20, 36, 1.0);
+  s.tri(a, b, c);
+  s.tri(a, c, d);
+  // A grid of lone points (degenerate triangles are never drawn) at 3 m.
+  std::vector<int> pts;
+  for (int j = 0; j < 8; ++j)
+    for (int i = 0; i < 10; ++i) pts.push_back(s.add(cam, 3.3 + 6 * i, 2.2 + 6 * j, 3.0));
+  REQUIRE(r.rasterize(cam, s.view()).ok());
+  for (int k : {a, b, c, d}) CHECK(r.vertex_visible()[k] == 1);
+  int hidden = 0;
+  for (int k : pts) {
+    const double u = r.vertex_pixels()[2 * k], v = r.vertex_pixels()[2 * k + 1];
+    const bool behind = u >= 20 && u < 44 && v >= 12 && v < 36;
+    CHECK(r.vertex_visible()[k] == (behind ? 0 : 1));
+    hidden += behind;
+  }
+  CHECK(hidden == 16);
+}
+
+TEST_CASE("bad input is refused with a message; rasterize does not allocate") {
+  const PinholeCamera cam = test_camera();
+  Rasterizer r;
+  REQUIRE(r.init(kW, kH, 3).ok());
+  const double v[9] = {0, 0, 1, 0.1, 0, 1, 0, 0.1, 1};
+  const int32_t bad[3] = {0, 1, 7};
+  Status st = r.rasterize(cam, MeshView{v, 3, bad, 1});
+  CHECK(!st.ok());
+  CHECK(st.message().find("vertex 7") != std::string::npos);
+  PinholeCamera big = cam;
+  big.width = 2 * kW;
+  st = r.rasterize(big, MeshView{v, 3, bad, 0});
+  CHECK(!st.ok());
+  CHECK(st.message().find("planned") != std::string::npos);
+  const int32_t ok[3] = {0, 1, 2};
+  mtc_test::AllocCounter ac;
+  for (int i = 0; i < 5; ++i) REQUIRE(r.rasterize(cam, MeshView{v, 3, ok, 1}).ok());
+  CHECK(ac.count() == 0);
+}
+
+TEST_CASE("texture round trip: render a textured surface, extract T (Eq. 3.12), re-render (Eq. 3.13)") {
+  // A bent sheet (half cylinder, axis vertical, bulging toward the camera) with a grid UV map.
+  constexpr int kGx = 40, kGy = 30, kIw = 160, kIh = 120, kAw = 128, kAh = 128;
+  // Tolerances on interior pixels (8-bit grey levels): two bilinear resamplings of a smooth pattern.
+  constexpr double kMeanTol = 1.5, kMaxTol = 8.0;
+  PinholeCamera cam = PinholeCamera::default_for(kIw, kIh);
+  std::vector<double> V;
+  std::vector<float> UV;
+  std::vector<int32_t> T;
+  for (int j = 0; j <= kGy; ++j)
+    for (int i = 0; i <= kGx; ++i) {
+      const double s = double(i) / kGx, t = double(j) / kGy, ang = (s - 0.5) * 2.2;
+      V.insert(V.end(), {0.5 * std::sin(ang), (t - 0.5) * 0.8, 2.0 - 0.5 * std::cos(ang)});
+      UV.insert(UV.end(), {float(s), float(t)});
+    }
+  for (int j = 0; j < kGy; ++j)
+    for (int i = 0; i < kGx; ++i) {
+      const int a = j * (kGx + 1) + i, b = a + 1, c = a + kGx + 1, d = c + 1;
+      T.insert(T.end(), {a, b, d, a, d, c});
+    }
+  const int nv = int(V.size() / 3), nt = int(T.size() / 3);
+  const MeshView mesh{V.data(), nv, T.data(), nt};
+  TextureMapper tm;
+  REQUIRE(tm.init(kAw, kAh, 3, nt, T.data(), nv, UvView{UV.data(), nv, nullptr}).ok());
+  TextureAtlas truth;
+  tm.make_atlas(&truth);
+  for (int y = 0; y < kAh; ++y)
+    for (int x = 0; x < kAw; ++x) {
+      const double u = (x + 0.5) / kAw, v = (y + 0.5) / kAh;
+      truth.color.at(x, y, 0) = float(128 + 90 * std::sin(2 * M_PI * 3 * u) * std::cos(2 * M_PI * 2 * v));
+      truth.color.at(x, y, 1) = float(128 + 100 * std::sin(2 * M_PI * (2 * u + 1.5 * v)));
+      truth.color.at(x, y, 2) = float(60 + 150 * v);
+      truth.valid.at(x, y) = 1;
+    }
+  Rasterizer r;
+  REQUIRE(r.init(kIw, kIh, nv).ok());
+  REQUIRE(r.rasterize(cam, mesh).ok());
+  ImageU8 image, again, mask;
+  REQUIRE(tm.render(r, truth, nullptr, &image, &mask).ok());
+  TextureAtlas got;
+  tm.make_atlas(&got);
+  REQUIRE(tm.extract(image, cam, mesh, r, &got).ok());
+  CHECK(got.num_valid > kAw * kAh / 2);
+  REQUIRE(tm.render(r, got, nullptr, &again, nullptr).ok());
+  double sum = 0, worst = 0;
+  int n = 0;
+  for (int y = 2; y < kIh - 2; ++y)
+    for (int x = 2; x < kIw - 2; ++x) {
+      bool interior = true;
+      for (int dy = -2; dy <= 2; ++dy)
+        for (int dx = -2; dx <= 2; ++dx) interior = interior && r.triangle_ids()[(y + dy) * kIw + x + dx] >= 0;
+      if (!interior) continue;
+      for (int k = 0; k < 3; ++k) {
+        const double d = std::fabs(double(image.at(x, y, k)) - again.at(x, y, k));
+        sum += d;
+        worst = std::max(worst, d);
+        ++n;
+      }
+    }
+  MESSAGE("texture round trip: " << n / 3 << " interior pixels, mean |diff| " << sum / n << ", max " << worst);
+  CHECK(n > 3 * 4000);
+  CHECK(sum / n < kMeanTol);
+  CHECK(worst < kMaxTol);
+}
+
+TEST_CASE("texture extraction skips texels hidden behind an occluder") {
+  constexpr int kIw = 80, kIh = 60, kA = 32;
+  PinholeCamera cam = PinholeCamera::default_for(kIw, kIh);
+  // Sheet 0: far (3 m) square covering the whole view; sheet 1: near (1 m) small square in front.
+  std::vector<double> V;
+  std::vector<float> UV;
+  auto quad = [&](double u0, double v0, double u1, double v1, double z, float su0, float sv0, float su1, float sv1) {
+    double X[3];
+    const double c[4][2] = {{u0, v0}, {u1, v0}, {u1, v1}, {u0, v1}};
+    const float t[4][2] = {{su0, sv0}, {su1, sv0}, {su1, sv1}, {su0, sv1}};
+    for (int k = 0; k < 4; ++k) {
+      unproject(cam, c[k][0], c[k][1], z, X);
+      V.insert(V.end(), X, X + 3);
+      UV.insert(UV.end(), {t[k][0], t[k][1]});
+    }
+  };
+  quad(0, 0, kIw, kIh, 3.0, 0.f, 0.f, 0.5f, 1.f);    // far sheet -> left half of the atlas
+  quad(30, 20, 50, 40, 1.0, 0.5f, 0.f, 1.f, 1.f);    // near sheet -> right half
+  const int32_t T[12] = {0, 1, 2, 0, 2, 3, 4, 5, 6, 4, 6, 7};
+  const MeshView mesh{V.data(), 8, T, 4};
+  TextureMapper tm;
+  REQUIRE(tm.init(kA, kA, 1, 4, T, 8, UvView{UV.data(), 8, nullptr}).ok());
+  Rasterizer r;
+  REQUIRE(r.init(kIw, kIh, 8).ok());
+  REQUIRE(r.rasterize(cam, mesh).ok());
+  ImageU8 img(kIw, kIh, 1);
+  for (int y = 0; y < kIh; ++y)
+    for (int x = 0; x < kIw; ++x) img.at(x, y) = uint8_t((x * 3 + y) & 255);
+  TextureAtlas at;
+  tm.make_atlas(&at);
+  REQUIRE(tm.extract(img, cam, mesh, r, &at).ok());
+  // Far-sheet texel whose surface point projects to image (40, 30) (inside the occluder):
+  // atlas x = 40/80 * 16 = 8, y = 30/60 * 32 = 16 -> hidden; texel (2, 2) -> visible.
+  CHECK(at.valid.at(8, 16) == 0);
+  CHECK(at.valid.at(2, 2) == 1);
+  // Every near-sheet texel is visible.
+  int near_valid = 0;
+  for (int y = 0; y < kA; ++y)
+    for (int x = kA / 2; x < kA; ++x) near_valid += at.valid.at(x, y);
+  CHECK(near_valid == kA * kA / 2);
+  // The visible far texel holds the image colour at its projection (bilinear).
+  const double u = (2 + 0.5) / 16 * kIw, v = (2 + 0.5) / kA * kIh;
+  float ref;
+  sample_bilinear(img, u, v, &ref);
+  CHECK(at.color.at(2, 2) == doctest::Approx(ref).epsilon(1e-3));
+}
+
+TEST_CASE("overlays: line pixel count, shaded facing square, skeleton bounds") {
+  ImageU8 f(40, 30, 3);
+  std::memset(f.data(), 0, f.size());
+  draw_line(&f, 5, 10.5, 25, 10.5, Rgb{255, 0, 0}, 1.0);  // centres (x+0.5, 10.5), x = 5..24
+  int red = 0;
+  for (int y = 0; y < 30; ++y)
+    for (int x = 0; x < 40; ++x) red += f.at(x, y, 0) == 255;
+  CHECK(red == 20);
+  const double pts[6] = {2, 2, 38, 28, -100, -100};
+  const int pairs[4] = {0, 1, 1, 5};  // the second pair is out of range and skipped
+  draw_skeleton(&f, pts, 3, pairs, 2, Rgb{0, 255, 0}, Rgb{0, 0, 255});
+  CHECK(f.at(20, 15, 1) == 255);
+  // Shaded square facing the camera through the principal point: cos ~ 1 at the centre.
+  PinholeCamera cam = PinholeCamera::default_for(40, 30);
+  Scene s;
+  const int a = s.add(cam, 10, 5, 2), b = s.add(cam, 30, 5, 2), c = s.add(cam, 30, 25, 2), d = s.add(cam, 10, 25, 2);
+  s.tri(a, b, c);
+  s.tri(a, c, d);
+  Rasterizer r;
+  REQUIRE(r.init(40, 30, 4).ok());
+  REQUIRE(r.rasterize(cam, s.view()).ok());
+  ImageU8 g(40, 30, 3);
+  std::memset(g.data(), 0, g.size());
+  REQUIRE(draw_shaded_mesh(&g, r, s.view(), Rgb{200, 200, 200}, 1.0f, 0.25f).ok());
+  CHECK(int(g.at(20, 15, 0)) >= 199);
+  CHECK(int(g.at(10, 5, 0)) >= 180);  // corner: cos of the ray angle
+  CHECK(int(g.at(5, 5, 0)) == 0);
+}
+
+}  // TEST_SUITE
