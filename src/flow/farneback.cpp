@@ -1,0 +1,519 @@
+// flow/farneback.cpp — see farneback.h (Farnebäck, SCIA 2003). Written for mtc; the level
+// schedule, border treatment and constants follow OpenCV's calcOpticalFlowFarneback so the two
+// agree to a fraction of a pixel (tools/opencv_flow checks it).
+#include "flow/farneback.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+
+namespace mtc {
+namespace flow {
+namespace {
+
+constexpr int kMinLevelSide = 32;  // coarsest level keeps both sides >= this
+constexpr int kBorder = 5;         // certainty ramp at the image border (update_matrices)
+constexpr float kBorderWeight[kBorder] = {0.14f, 0.14f, 0.4472f, 0.4472f, 0.4472f};
+constexpr double kDetRegulariser = 1e-3;  // d = G^-1 h with det(G) + this
+
+inline int reflect101(int i, int n) {
+  if (n == 1) return 0;
+  while (i < 0 || i >= n) i = i < 0 ? -i : 2 * n - 2 - i;
+  return i;
+}
+inline int clampi(int i, int lo, int hi) { return i < lo ? lo : i > hi ? hi : i; }
+
+// Bilinear source coordinate for destination index d when resampling n_src -> n_dst (pixel
+// centres aligned, clamped at the ends).
+inline void resample_coord(int d, double scale, int n_src, int* i0, int* i1, float* a) {
+  double f = (d + 0.5) * scale - 0.5;
+  int i = int(std::floor(f));
+  double t = f - i;
+  if (i < 0) {
+    i = 0;
+    t = 0;
+  }
+  if (i >= n_src - 1) {
+    i = n_src - 1;
+    t = 0;
+  }
+  *i0 = i;
+  *i1 = std::min(i + 1, n_src - 1);
+  *a = float(t);
+}
+
+}  // namespace
+
+template <class F>
+void Farneback::for_bands(int rows, F&& f) {
+  const int bands = (rows + kBandRows - 1) / kBandRows;
+  auto task = [&](int b) {
+    const int y0 = b * kBandRows, y1 = std::min(rows, y0 + kBandRows);
+    f(y0, y1, scratch_.data() + size_t(b) * scratch_per_band_);
+  };
+  if (pool_)
+    pool_->parallel_for(bands, task);
+  else
+    for (int b = 0; b < bands; ++b) task(b);
+}
+
+Status Farneback::init(int max_width, int max_height, const FarnebackParams& params, ThreadPool* pool) {
+  MTC_TRY(check_image_size("farneback plan", max_width, max_height));
+  if (!(params.pyr_scale > 0 && params.pyr_scale < 1))
+    return Status::Errorf("farneback: pyr_scale %g, expected in (0, 1)", params.pyr_scale);
+  if (params.levels < 0 || params.levels > 20) return Status::Errorf("farneback: levels %d, expected 0..20", params.levels);
+  if (params.winsize < 1 || params.winsize > 255)
+    return Status::Errorf("farneback: winsize %d, expected 1..255", params.winsize);
+  if (params.iterations < 1 || params.iterations > 100)
+    return Status::Errorf("farneback: iterations %d, expected 1..100", params.iterations);
+  if (params.poly_n < 1 || params.poly_n > 15) return Status::Errorf("farneback: poly_n %d, expected 1..15", params.poly_n);
+  if (!(params.poly_sigma >= 0 && params.poly_sigma < 100))
+    return Status::Errorf("farneback: poly_sigma %g, expected in [0, 100)", params.poly_sigma);
+  p_ = params;
+  pool_ = pool;
+  max_w_ = max_width;
+  max_h_ = max_height;
+  const size_t np = size_t(max_width) * max_height;
+  for (Frame& f : fr_) {
+    f.full.assign(np, 0.f);
+    f.blurred.assign(np, 0.f);
+    f.level.assign(np, 0.f);
+    f.R.assign(np * 5, 0.f);
+  }
+  tmp_.assign(np, 0.f);
+  M_.assign(np * 5, 0.f);
+  flow_a_.assign(np * 2, 0.f);
+  flow_b_.assign(np * 2, 0.f);
+  const int n = p_.poly_n, m = p_.winsize / 2;
+  scratch_per_band_ = std::max(size_t(3) * (max_width + 2 * n), size_t(5) * (max_width + 2 * m + 2)) + 16;
+  const int bands = (max_height + kBandRows - 1) / kBandRows;
+  scratch_.assign(scratch_per_band_ * bands, 0.f);
+
+  // Applicability g(x) = exp(-x^2 / (2 sigma^2)), normalised to sum 1 (Sec. 2 of the paper).
+  double sigma = p_.poly_sigma > 1e-7 ? p_.poly_sigma : n * 0.3;
+  g_.assign(2 * n + 1, 0.f);
+  xg_.assign(2 * n + 1, 0.f);
+  xxg_.assign(2 * n + 1, 0.f);
+  double s = 0;
+  std::vector<double> gd(2 * n + 1);
+  for (int x = -n; x <= n; ++x) s += gd[x + n] = std::exp(-x * x / (2 * sigma * sigma));
+  for (int x = -n; x <= n; ++x) {
+    const float gx = float(gd[x + n] / s);
+    g_[x + n] = gx;
+    xg_[x + n] = float(x * gx);
+    xxg_[x + n] = float(x * x * gx);
+  }
+  // Moment matrix of the basis (1, x, y, x^2, y^2, xy) under the applicability g(x) g(y); the
+  // expansion coefficients are Ginv * (correlations of f with each basis function weighted by g).
+  Eigen::Matrix<double, 6, 6> G = Eigen::Matrix<double, 6, 6>::Zero();
+  for (int y = -n; y <= n; ++y)
+    for (int x = -n; x <= n; ++x) {
+      const double w = double(g_[y + n]) * g_[x + n];
+      const double phi[6] = {1, double(x), double(y), double(x * x), double(y * y), double(x * y)};
+      for (int i = 0; i < 6; ++i)
+        for (int j = 0; j < 6; ++j) G(i, j) += w * phi[i] * phi[j];
+    }
+  const Eigen::Matrix<double, 6, 6> Gi = G.inverse();
+  ig_lin_ = Gi(1, 1);    // x and y coefficients: <f x g> * Gi(1,1)
+  ig_c_sq_ = Gi(3, 0);   // x^2 coefficient gets Gi(3,0) <f g> + Gi(3,3) <f x^2 g> (+ Gi(3,4) = 0)
+  ig_sq_sq_ = Gi(3, 3);
+  ig_xy_ = Gi(5, 5);
+  // Gaussian window for the matrix averaging: sigma 0.3 * m over taps -m..m, normalised.
+  const double ws = 0.3 * m;
+  win_kernel_.assign(m + 1, 0.f);
+  double wsum = 1;
+  std::vector<double> wk(m + 1, 1.0);
+  for (int i = 1; i <= m; ++i) wsum += 2 * (wk[i] = ws > 0 ? std::exp(-i * i / (2 * ws * ws)) : 0);
+  for (int i = 0; i <= m; ++i) win_kernel_[i] = float(wk[i] / wsum);
+  return Status::Ok();
+}
+
+void Farneback::load(const ImageU8& img, const Roi& roi, Frame* f) {
+  const int c = img.channels();
+  for (int y = 0; y < roi.height; ++y) {
+    const uint8_t* s = img.row(roi.y + y) + size_t(roi.x) * c;
+    float* d = f->full.data() + size_t(y) * roi.width;
+    if (c == 1) {
+      for (int x = 0; x < roi.width; ++x) d[x] = s[x];
+    } else {
+      for (int x = 0; x < roi.width; ++x) d[x] = 0.299f * s[3 * x] + 0.587f * s[3 * x + 1] + 0.114f * s[3 * x + 2];
+    }
+  }
+}
+
+void Farneback::build_level(Frame* f, int lw, int lh, double sigma, int ksize) {
+  const int W = W_, H = H_, r = ksize / 2;
+  float k[64];
+  if (sigma <= 0) {  // 3-tap binomial (the k = 0 level)
+    k[0] = 0.25f;
+    k[1] = 0.5f;
+    k[2] = 0.25f;
+  } else {
+    double s = 0, kd[64];
+    for (int i = 0; i < ksize; ++i) {
+      const double x = i - (ksize - 1) * 0.5;
+      s += kd[i] = std::exp(-x * x / (2 * sigma * sigma));
+    }
+    for (int i = 0; i < ksize; ++i) k[i] = float(kd[i] / s);
+  }
+  const float* src = f->full.data();
+  float* tmp = tmp_.data();
+  // Horizontal pass (reflect-101 border), then vertical.
+  for_bands(H, [&](int y0, int y1, float*) {
+    for (int y = y0; y < y1; ++y) {
+      const float* s = src + size_t(y) * W;
+      float* d = tmp + size_t(y) * W;
+      for (int x = 0; x < W; ++x) {
+        float acc = 0;
+        if (x >= r && x + r < W) {
+          for (int i = 0; i < ksize; ++i) acc += k[i] * s[x - r + i];
+        } else {
+          for (int i = 0; i < ksize; ++i) acc += k[i] * s[reflect101(x - r + i, W)];
+        }
+        d[x] = acc;
+      }
+    }
+  });
+  float* blurred = f->blurred.data();
+  for_bands(H, [&](int y0, int y1, float*) {
+    for (int y = y0; y < y1; ++y) {
+      float* d = blurred + size_t(y) * W;
+      const float* rows[64];
+      for (int i = 0; i < ksize; ++i) rows[i] = tmp + size_t(reflect101(y - r + i, H)) * W;
+      for (int x = 0; x < W; ++x) d[x] = 0;
+      for (int i = 0; i < ksize; ++i) {
+        const float ki = k[i];
+        const float* s = rows[i];
+        for (int x = 0; x < W; ++x) d[x] += ki * s[x];
+      }
+    }
+  });
+  float* level = f->level.data();
+  if (lw == W && lh == H) {
+    std::copy(blurred, blurred + size_t(W) * H, level);
+    return;
+  }
+  const double sx = double(W) / lw, sy = double(H) / lh;
+  for_bands(lh, [&](int y0, int y1, float*) {
+    for (int y = y0; y < y1; ++y) {
+      int r0, r1;
+      float ay;
+      resample_coord(y, sy, H, &r0, &r1, &ay);
+      const float* a = blurred + size_t(r0) * W;
+      const float* b = blurred + size_t(r1) * W;
+      float* d = level + size_t(y) * lw;
+      for (int x = 0; x < lw; ++x) {
+        int c0, c1;
+        float ax;
+        resample_coord(x, sx, W, &c0, &c1, &ax);
+        const float top = a[c0] + ax * (a[c1] - a[c0]), bot = b[c0] + ax * (b[c1] - b[c0]);
+        d[x] = top + ay * (bot - top);
+      }
+    }
+  });
+}
+
+// Polynomial expansion (Farnebäck 2003, Sec. 2): f ~ x^T A x + b^T x + c per pixel, by
+// separable correlation with g, x g, x^2 g. R per pixel: [rx, ry, rxx, ryy, rxy] where
+// b = (rx, ry), A = [[rxx, rxy / 2], [rxy / 2, ryy]].
+void Farneback::poly_expand(const float* src, int w, int h, float* R) {
+  const int n = p_.poly_n;
+  const float* g = g_.data() + n;
+  const float* xg = xg_.data() + n;
+  const float* xxg = xxg_.data() + n;
+  const float ig_lin = float(ig_lin_), ig_c = float(ig_c_sq_), ig_sq = float(ig_sq_sq_), ig_xy = float(ig_xy_);
+  for_bands(h, [&](int y0, int y1, float* scratch) {
+    const int pw = w + 2 * n;
+    float* v0 = scratch + n;           // sum g(k) f(y + k)
+    float* v1 = scratch + pw + n;      // sum k g(k) f(y + k)
+    float* v2 = scratch + 2 * pw + n;  // sum k^2 g(k) f(y + k)
+    for (int y = y0; y < y1; ++y) {
+      const float* s0 = src + size_t(y) * w;
+      for (int x = 0; x < w; ++x) {
+        v0[x] = g[0] * s0[x];
+        v1[x] = 0;
+        v2[x] = 0;
+      }
+      for (int k = 1; k <= n; ++k) {
+        const float* up = src + size_t(std::max(y - k, 0)) * w;
+        const float* dn = src + size_t(std::min(y + k, h - 1)) * w;
+        const float gk = g[k], xgk = xg[k], xxgk = xxg[k];
+        for (int x = 0; x < w; ++x) {
+          const float sum = up[x] + dn[x];
+          v0[x] += gk * sum;
+          v1[x] += xgk * (dn[x] - up[x]);
+          v2[x] += xxgk * sum;
+        }
+      }
+      for (int k = 1; k <= n; ++k) {  // replicated border for the horizontal pass
+        v0[-k] = v0[0];
+        v1[-k] = v1[0];
+        v2[-k] = v2[0];
+        v0[w - 1 + k] = v0[w - 1];
+        v1[w - 1 + k] = v1[w - 1];
+        v2[w - 1 + k] = v2[w - 1];
+      }
+      float* out = R + size_t(y) * w * 5;
+      for (int x = 0; x < w; ++x) {
+        float b1 = g[0] * v0[x], bx = 0, bxx = 0, by = g[0] * v1[x], bxy = 0, byy = g[0] * v2[x];
+        for (int k = 1; k <= n; ++k) {
+          const float p0 = v0[x + k] + v0[x - k], m0 = v0[x + k] - v0[x - k];
+          b1 += g[k] * p0;
+          bx += xg[k] * m0;
+          bxx += xxg[k] * p0;
+          by += g[k] * (v1[x + k] + v1[x - k]);
+          bxy += xg[k] * (v1[x + k] - v1[x - k]);
+          byy += g[k] * (v2[x + k] + v2[x - k]);
+        }
+        out[5 * x + 0] = bx * ig_lin;               // rx
+        out[5 * x + 1] = by * ig_lin;               // ry
+        out[5 * x + 2] = b1 * ig_c + bxx * ig_sq;   // rxx
+        out[5 * x + 3] = b1 * ig_c + byy * ig_sq;   // ryy
+        out[5 * x + 4] = bxy * ig_xy;               // rxy
+      }
+    }
+  });
+}
+
+// Per-pixel G = A^T A and h = A^T delta_b (Farnebäck 2003, Sec. 4, Eqs. for A(x), delta_b(x)).
+// M per pixel: [G11, G12, G22, h1, h2] (1 = x, 2 = y).
+void Farneback::update_matrices(const float* R0, const float* R1, const float* flow, int w, int h, float* M) {
+  for_bands(h, [&](int y0, int y1, float*) {
+    for (int y = y0; y < y1; ++y) {
+      const float* r0 = R0 + size_t(y) * w * 5;
+      const float* fl = flow + size_t(y) * w * 2;
+      float* m = M + size_t(y) * w * 5;
+      for (int x = 0; x < w; ++x) {
+        const float dx = fl[2 * x], dy = fl[2 * x + 1];
+        float fx = x + dx, fy = y + dy;
+        const int x1 = int(std::floor(fx)), y1i = int(std::floor(fy));
+        float bx1, by1, a11, a22, a12;
+        if (x1 >= 0 && y1i >= 0 && x1 < w - 1 && y1i < h - 1) {
+          fx -= x1;
+          fy -= y1i;
+          const float w00 = (1 - fx) * (1 - fy), w01 = fx * (1 - fy), w10 = (1 - fx) * fy, w11 = fx * fy;
+          const float* p = R1 + (size_t(y1i) * w + x1) * 5;
+          const float* q = p + size_t(w) * 5;
+          float r[5];
+          for (int c = 0; c < 5; ++c) r[c] = w00 * p[c] + w01 * p[5 + c] + w10 * q[c] + w11 * q[5 + c];
+          bx1 = r[0];
+          by1 = r[1];
+          a11 = 0.5f * (r0[5 * x + 2] + r[2]);   // A = (A1 + A2) / 2
+          a22 = 0.5f * (r0[5 * x + 3] + r[3]);
+          a12 = 0.25f * (r0[5 * x + 4] + r[4]);  // off-diagonal is rxy / 2
+        } else {  // displaced outside: keep A1, no b2
+          bx1 = by1 = 0;
+          a11 = r0[5 * x + 2];
+          a22 = r0[5 * x + 3];
+          a12 = 0.5f * r0[5 * x + 4];
+        }
+        // delta_b = -(b2 - b1) / 2 + A d
+        float h1 = 0.5f * (r0[5 * x] - bx1) + a11 * dx + a12 * dy;
+        float h2 = 0.5f * (r0[5 * x + 1] - by1) + a12 * dx + a22 * dy;
+        if (x < kBorder || y < kBorder || x >= w - kBorder || y >= h - kBorder) {
+          const float s = (x < kBorder ? kBorderWeight[x] : 1.f) * (x >= w - kBorder ? kBorderWeight[w - 1 - x] : 1.f) *
+                          (y < kBorder ? kBorderWeight[y] : 1.f) * (y >= h - kBorder ? kBorderWeight[h - 1 - y] : 1.f);
+          a11 *= s;
+          a22 *= s;
+          a12 *= s;
+          h1 *= s;
+          h2 *= s;
+        }
+        m[5 * x + 0] = a11 * a11 + a12 * a12;  // G11
+        m[5 * x + 1] = a12 * (a11 + a22);      // G12 = G21
+        m[5 * x + 2] = a22 * a22 + a12 * a12;  // G22
+        m[5 * x + 3] = a11 * h1 + a12 * h2;    // h1
+        m[5 * x + 4] = a12 * h1 + a22 * h2;    // h2
+      }
+    }
+  });
+}
+
+// Averages M over the window (box or Gaussian, replicated border) and solves G d = h per pixel.
+void Farneback::update_flow(float* flow, int w, int h, const float* M) {
+  const int m = p_.winsize / 2;
+  const bool gauss = p_.gaussian_window;
+  const float* wk = win_kernel_.data();
+  const double box_scale = 1.0 / (double(p_.winsize) * p_.winsize);
+  for_bands(h, [&](int y0, int y1, float* scratch) {
+    float* vs = scratch + 5 * (m + 1);  // vertical sums, 5 per pixel, padded m + 1 pixels each side
+    const int w5 = w * 5;
+    for (int y = y0; y < y1; ++y) {
+      if (gauss) {
+        const float* c = M + size_t(y) * w5;
+        for (int i = 0; i < w5; ++i) vs[i] = wk[0] * c[i];
+        for (int k = 1; k <= m; ++k) {
+          const float* up = M + size_t(std::max(y - k, 0)) * w5;
+          const float* dn = M + size_t(std::min(y + k, h - 1)) * w5;
+          const float wt = wk[k];
+          for (int i = 0; i < w5; ++i) vs[i] += wt * (up[i] + dn[i]);
+        }
+      } else if (y == y0) {
+        for (int i = 0; i < w5; ++i) vs[i] = 0;
+        for (int k = -m; k <= m; ++k) {
+          const float* r = M + size_t(clampi(y + k, 0, h - 1)) * w5;
+          for (int i = 0; i < w5; ++i) vs[i] += r[i];
+        }
+      } else {  // slide the box down one row
+        const float* add = M + size_t(std::min(y + m, h - 1)) * w5;
+        const float* sub = M + size_t(std::max(y - m - 1, 0)) * w5;
+        for (int i = 0; i < w5; ++i) vs[i] += add[i] - sub[i];
+      }
+      for (int k = 1; k <= m + 1; ++k)
+        for (int c = 0; c < 5; ++c) {
+          vs[-5 * k + c] = vs[c];
+          vs[w5 - 5 + 5 * k + c] = vs[w5 - 5 + c];
+        }
+      float* fl = flow + size_t(y) * w * 2;
+      if (gauss) {
+        for (int x = 0; x < w; ++x) {
+          const float* p = vs + 5 * x;
+          float s[5];
+          for (int c = 0; c < 5; ++c) s[c] = wk[0] * p[c];
+          for (int k = 1; k <= m; ++k)
+            for (int c = 0; c < 5; ++c) s[c] += wk[k] * (p[5 * k + c] + p[-5 * k + c]);
+          const double g11 = s[0], g12 = s[1], g22 = s[2], h1 = s[3], h2 = s[4];
+          const double idet = 1.0 / (g11 * g22 - g12 * g12 + kDetRegulariser);
+          fl[2 * x] = float((g22 * h1 - g12 * h2) * idet);
+          fl[2 * x + 1] = float((g11 * h2 - g12 * h1) * idet);
+        }
+      } else {
+        double s[5] = {0, 0, 0, 0, 0};
+        for (int k = -m - 1; k < m; ++k)
+          for (int c = 0; c < 5; ++c) s[c] += vs[5 * k + c];
+        for (int x = 0; x < w; ++x) {
+          for (int c = 0; c < 5; ++c) s[c] += double(vs[5 * (x + m) + c]) - vs[5 * (x - m - 1) + c];
+          const double g11 = s[0] * box_scale, g12 = s[1] * box_scale, g22 = s[2] * box_scale;
+          const double h1 = s[3] * box_scale, h2 = s[4] * box_scale;
+          const double idet = 1.0 / (g11 * g22 - g12 * g12 + kDetRegulariser);
+          fl[2 * x] = float((g22 * h1 - g12 * h2) * idet);
+          fl[2 * x + 1] = float((g11 * h2 - g12 * h1) * idet);
+        }
+      }
+    }
+  });
+}
+
+Status Farneback::compute(const ImageU8& prev, const ImageU8& next, ImageF* out, Roi roi) {
+  if (prev.empty() || next.empty()) return Status::Error("farneback: empty image");
+  if (prev.width() != next.width() || prev.height() != next.height() || prev.channels() != next.channels())
+    return Status::Errorf("farneback: frames differ in size (%dx%dx%d vs %dx%dx%d)", prev.width(), prev.height(),
+                          prev.channels(), next.width(), next.height(), next.channels());
+  if (prev.channels() != 1 && prev.channels() != 3)
+    return Status::Errorf("farneback: %d channels, expected 1 (grey) or 3 (RGB)", prev.channels());
+  if (roi.width <= 0 || roi.height <= 0) roi = Roi{0, 0, prev.width(), prev.height()};
+  const int x0 = std::max(roi.x, 0), y0 = std::max(roi.y, 0);
+  const int x1 = std::min(roi.x + roi.width, prev.width()), y1 = std::min(roi.y + roi.height, prev.height());
+  if (x1 - x0 < 2 * kBorder || y1 - y0 < 2 * kBorder)
+    return Status::Errorf("farneback: ROI (%d,%d %dx%d) leaves %dx%d px inside the %dx%d image, need >= %d a side",
+                          roi.x, roi.y, roi.width, roi.height, std::max(0, x1 - x0), std::max(0, y1 - y0), prev.width(),
+                          prev.height(), 2 * kBorder);
+  roi_ = Roi{x0, y0, x1 - x0, y1 - y0};
+  if (roi_.width > max_w_ || roi_.height > max_h_)
+    return Status::Errorf("farneback: ROI %dx%d exceeds the planned %dx%d", roi_.width, roi_.height, max_w_, max_h_);
+  W_ = roi_.width;
+  H_ = roi_.height;
+  load(prev, roi_, &fr_[0]);
+  load(next, roi_, &fr_[1]);
+
+  int levels = 0;
+  {
+    double scale = 1;
+    for (; levels < p_.levels; ++levels) {
+      scale *= p_.pyr_scale;
+      if (W_ * scale < kMinLevelSide || H_ * scale < kMinLevelSide) break;
+    }
+  }
+  float* cur = flow_a_.data();
+  float* prv = flow_b_.data();
+  int pw = 0, ph = 0;
+  for (int k = levels; k >= 0; --k) {
+    double scale = 1;
+    for (int i = 0; i < k; ++i) scale *= p_.pyr_scale;
+    const double sigma = (1.0 / scale - 1) * 0.5;
+    const int ksize = std::max(3, int(std::lrint(sigma * 5)) | 1);
+    const int lw = int(std::lrint(W_ * scale)), lh = int(std::lrint(H_ * scale));
+    if (k == levels) {
+      std::fill(cur, cur + size_t(lw) * lh * 2, 0.f);
+    } else {  // upsample the coarser flow and rescale its vectors
+      const double sx = double(pw) / lw, sy = double(ph) / lh;
+      const float up = float(1.0 / p_.pyr_scale);
+      const float* src = prv;
+      float* dst = cur;
+      for_bands(lh, [&](int yb0, int yb1, float*) {
+        for (int y = yb0; y < yb1; ++y) {
+          int r0, r1;
+          float ay;
+          resample_coord(y, sy, ph, &r0, &r1, &ay);
+          for (int x = 0; x < lw; ++x) {
+            int c0, c1;
+            float ax;
+            resample_coord(x, sx, pw, &c0, &c1, &ax);
+            for (int c = 0; c < 2; ++c) {
+              const float a = src[(size_t(r0) * pw + c0) * 2 + c], b = src[(size_t(r0) * pw + c1) * 2 + c];
+              const float e = src[(size_t(r1) * pw + c0) * 2 + c], f = src[(size_t(r1) * pw + c1) * 2 + c];
+              const float top = a + ax * (b - a), bot = e + ax * (f - e);
+              dst[(size_t(y) * lw + x) * 2 + c] = (top + ay * (bot - top)) * up;
+            }
+          }
+        }
+      });
+    }
+    for (Frame& f : fr_) {
+      build_level(&f, lw, lh, k == 0 ? 0.0 : sigma, ksize);
+      poly_expand(f.level.data(), lw, lh, f.R.data());
+    }
+    update_matrices(fr_[0].R.data(), fr_[1].R.data(), cur, lw, lh, M_.data());
+    for (int it = 0; it < p_.iterations; ++it) {
+      update_flow(cur, lw, lh, M_.data());
+      if (it + 1 < p_.iterations) update_matrices(fr_[0].R.data(), fr_[1].R.data(), cur, lw, lh, M_.data());
+    }
+    std::swap(cur, prv);
+    pw = lw;
+    ph = lh;
+  }
+  out->reset(W_, H_, 2);
+  std::copy(prv, prv + size_t(W_) * H_ * 2, out->data());
+  return Status::Ok();
+}
+
+void sample_flow(const ImageF& flow, double x, double y, double out[2]) {
+  const int w = flow.width(), h = flow.height();
+  double fx = std::min(std::max(x - 0.5, 0.0), double(w - 1)), fy = std::min(std::max(y - 0.5, 0.0), double(h - 1));
+  int x0 = std::min(int(fx), std::max(w - 2, 0)), y0 = std::min(int(fy), std::max(h - 2, 0));
+  const int x1 = std::min(x0 + 1, w - 1), y1 = std::min(y0 + 1, h - 1);
+  const double ax = fx - x0, ay = fy - y0;
+  for (int c = 0; c < 2; ++c) {
+    const double top = (1 - ax) * flow.at(x0, y0, c) + ax * flow.at(x1, y0, c);
+    const double bot = (1 - ax) * flow.at(x0, y1, c) + ax * flow.at(x1, y1, c);
+    out[c] = (1 - ay) * top + ay * bot;
+  }
+}
+
+int forward_backward_check(const ImageF& fwd, const ImageF& bwd, const double* points, int n, double max_error_px,
+                           double* dest, uint8_t* ok) {
+  int good = 0;
+  for (int i = 0; i < n; ++i) {
+    const double px = points[2 * i], py = points[2 * i + 1];
+    double f[2] = {0, 0}, b[2] = {0, 0};
+    ok[i] = 0;
+    dest[2 * i] = px;
+    dest[2 * i + 1] = py;
+    if (!(px >= 0 && py >= 0 && px < fwd.width() && py < fwd.height())) continue;
+    sample_flow(fwd, px, py, f);
+    const double qx = px + f[0], qy = py + f[1];
+    dest[2 * i] = qx;
+    dest[2 * i + 1] = qy;
+    if (!(qx >= 0 && qy >= 0 && qx < bwd.width() && qy < bwd.height())) continue;
+    sample_flow(bwd, qx, qy, b);
+    const double ex = qx + b[0] - px, ey = qy + b[1] - py;
+    if (ex * ex + ey * ey <= max_error_px * max_error_px) {
+      ok[i] = 1;
+      ++good;
+    }
+  }
+  return good;
+}
+
+}  // namespace flow
+}  // namespace mtc

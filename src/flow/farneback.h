@@ -1,0 +1,111 @@
+// flow/farneback.h — dense optical flow by polynomial expansion, after
+//   G. Farnebäck, "Two-Frame Motion Estimation Based on Polynomial Expansion", Proc. 13th
+//   Scandinavian Conference on Image Analysis (SCIA), LNCS 2749, pp. 363-370, 2003.
+// Used by stage 3 (paper Sec. 3.4, Eq. 3.13: flow from the synthetic image to the frame).
+//
+// Frames and units: images are 8-bit grey (or RGB, converted with 0.299/0.587/0.114), pixels as
+// in core/image.h. The output flow is a 2-channel float image on the same pixel grid (pixel i's
+// value is the displacement of its centre i + 0.5): (dx, dy) in pixels, x right, y down, such
+// that prev(p) ~ next(p + flow(p)). With an ROI, everything is in ROI-local pixels (the
+// displacement itself does not depend on the origin).
+//
+// Algorithm (parameters as OpenCV's calcOpticalFlowFarneback, whose results we match):
+//  1. Pyramid: level k has scale s = pyr_scale^k, size round(W s) x round(H s); its image is the
+//     full-resolution frame blurred with a Gaussian of sigma (1/s - 1)/2 (kernel size
+//     max(3, round(5 sigma) | 1); at k = 0 the 3-tap binomial 1/4, 1/2, 1/4), reflect-101 border,
+//     then bilinearly resampled. Levels stop before a side would drop under 32 px.
+//  2. Polynomial expansion (Sec. 2 of the paper): each neighbourhood (2 poly_n + 1)^2 is fitted
+//     by f(x) ~ x^T A x + b^T x + c in the weighted least-squares sense with Gaussian
+//     applicability of sigma poly_sigma, via separable correlations and the inverse of the 6x6
+//     moment matrix (replicated border).
+//  3. Displacement estimation (Sec. 4-7): with the current flow d, A = (A1(x) + A2(x + d)) / 2,
+//     delta_b = -(b2(x + d) - b1(x)) / 2 + A d; the per-pixel products G = A^T A, h = A^T delta_b
+//     are blurred over a winsize window (box, or Gaussian of sigma 0.3 * (winsize / 2) when
+//     gaussian_window) and d = G^-1 h (det regularised by +1e-3). Pixels within 5 px of the
+//     border have their A and delta_b attenuated (certainty). `iterations` times per level,
+//     coarse to fine, the flow is upsampled bilinearly and scaled by 1 / pyr_scale.
+//
+// Memory: init() plans every buffer for max_width x max_height; compute() allocates nothing.
+// Threads: rows are split into fixed bands, each written by one task, so the output is
+// bit-identical for any ThreadPool size (or none).
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "core/image.h"
+#include "core/status.h"
+#include "core/thread_pool.h"
+
+namespace mtc {
+namespace flow {
+
+struct FarnebackParams {
+  double pyr_scale = 0.5;  // < 1
+  int levels = 3;          // extra levels above the full-resolution one
+  int winsize = 15;        // averaging window (pixels)
+  int iterations = 3;      // per level
+  int poly_n = 5;          // expansion neighbourhood half-width (window 2 poly_n + 1)
+  double poly_sigma = 1.2; // Gaussian applicability sigma (pixels)
+  bool gaussian_window = false;  // OpenCV's OPTFLOW_FARNEBACK_GAUSSIAN
+};
+
+struct Roi {
+  int x = 0, y = 0, width = 0, height = 0;  // pixels; width/height 0 = the whole image
+};
+
+class Farneback {
+ public:
+  Status init(int max_width, int max_height, const FarnebackParams& params, ThreadPool* pool = nullptr);
+
+  // Dense flow prev -> next over ROI (clipped to the image; both images the same size).
+  // FLOW is reset to roi.width x roi.height x 2 (reserve it at start-up to avoid allocation).
+  Status compute(const ImageU8& prev, const ImageU8& next, ImageF* flow, Roi roi = Roi());
+  // The ROI actually used by the last compute() (after clipping).
+  Roi last_roi() const { return roi_; }
+  const FarnebackParams& params() const { return p_; }
+
+ private:
+  struct Frame {
+    std::vector<float> full;     // ROI-sized grey float image
+    std::vector<float> blurred;  // full-resolution blur for the current level
+    std::vector<float> level;    // resampled level image
+    std::vector<float> R;        // 5 coefficients per pixel: rx, ry, rxx, ryy, rxy
+  };
+  void load(const ImageU8& img, const Roi& roi, Frame* f);
+  void build_level(Frame* f, int lw, int lh, double sigma, int ksize);
+  void poly_expand(const float* src, int w, int h, float* R);
+  void update_matrices(const float* R0, const float* R1, const float* flow, int w, int h, float* M);
+  void update_flow(float* flow, int w, int h, const float* M);
+  template <class F>
+  void for_bands(int rows, F&& f);
+
+  FarnebackParams p_;
+  ThreadPool* pool_ = nullptr;
+  int max_w_ = 0, max_h_ = 0, W_ = 0, H_ = 0;
+  Roi roi_;
+  Frame fr_[2];
+  std::vector<float> tmp_;        // separable blur intermediate (full size)
+  std::vector<float> M_;          // 5 per pixel
+  std::vector<float> flow_a_, flow_b_;  // 2 per pixel, current and previous level
+  std::vector<float> scratch_;    // per band row buffers
+  size_t scratch_per_band_ = 0;
+  // Polynomial expansion kernels g, x g, x^2 g (index k + poly_n) and inverse-moment entries.
+  std::vector<float> g_, xg_, xxg_;
+  double ig_lin_ = 0, ig_c_sq_ = 0, ig_sq_sq_ = 0, ig_xy_ = 0;
+  std::vector<float> win_kernel_;  // Gaussian window taps 0..m
+};
+
+constexpr int kBandRows = 8;  // rows per task (fixed, so output does not depend on threads)
+
+// Forward-backward consistency: for each point p (pixels in the flows' frame), q = p + F(p)
+// (bilinear in FWD), r = q + B(q) (bilinear in BWD); the point is reliable when |r - p| <=
+// max_error_px and q lies inside the flow image. DEST gets q (n x 2); OK gets 1/0. Returns the
+// number of reliable points.
+int forward_backward_check(const ImageF& fwd, const ImageF& bwd, const double* points, int n, double max_error_px,
+                           double* dest, uint8_t* ok);
+
+// Bilinear sample of a 2-channel flow at pixel position (x, y) (core/image.h frame), clamped.
+void sample_flow(const ImageF& flow, double x, double y, double out[2]);
+
+}  // namespace flow
+}  // namespace mtc
