@@ -1,0 +1,50 @@
+// io/joints_csv.cpp — see joints_csv.h.
+#include "io/joints_csv.h"
+
+#include "io/text.h"
+
+namespace mtc {
+namespace io {
+
+Status JointsCsvWriter::open(const std::string& path, const std::vector<std::string>& joint_names) {
+  if (joint_names.empty()) return Status::Error(path + ": no joint names");
+  for (const auto& n : joint_names)
+    if (n.find_first_of(",\"\n\r") != std::string::npos)
+      return Status::Error(path + ": joint name '" + n + "' contains a comma, quote or newline");
+  names_ = joint_names;
+  size_t len = 0;
+  for (const auto& n : names_) len += n.size() + 120;
+  buf_.reserve(len);
+  MTC_TRY(f_.open(path));
+  MTC_TRY(f_.write(std::string("frame,time,joint,name,x,y,z,u,v\n")));
+  return f_.flush();
+}
+
+Status JointsCsvWriter::write(int64_t frame, double time, const float* xyz, const float* uv) {
+  buf_.clear();
+  for (size_t j = 0; j < names_.size(); ++j) {
+    append_int(&buf_, frame);
+    buf_.push_back(',');
+    append_double(&buf_, time);
+    buf_.push_back(',');
+    append_int(&buf_, (long long)j);
+    buf_.push_back(',');
+    buf_.append(names_[j]);
+    for (int k = 0; k < 3; ++k) {
+      buf_.push_back(',');
+      append_float(&buf_, xyz[3 * j + size_t(k)]);
+    }
+    for (int k = 0; k < 2; ++k) {
+      buf_.push_back(',');
+      append_float(&buf_, uv[2 * j + size_t(k)]);
+    }
+    buf_.push_back('\n');
+  }
+  MTC_TRY(f_.write(buf_));
+  return f_.flush();
+}
+
+Status JointsCsvWriter::close() { return f_.close(); }
+
+}  // namespace io
+}  // namespace mtc

@@ -1,0 +1,102 @@
+// io/params_jsonl.cpp — see params_jsonl.h.
+#include "io/params_jsonl.h"
+
+#include "io/text.h"
+
+namespace mtc {
+namespace io {
+
+const char* part_name(int part) {
+  static const char* kNames[kPartCount] = {"body", "left_hand", "right_hand", "face", "feet"};
+  return (part >= 0 && part < kPartCount) ? kNames[part] : "?";
+}
+
+Status ParamsWriter::open(const std::string& path, size_t line_capacity) {
+  line_.reserve(line_capacity);
+  return f_.open(path);
+}
+
+void ParamsWriter::format(const FrameParams& p, std::string* s) {
+  s->clear();
+  s->append("{\"schema\":\"");
+  s->append(kParamsSchema);
+  s->append("\",\"frame\":");
+  append_int(s, p.frame);
+  s->append(",\"time\":");
+  if (p.time_known)
+    append_json_double(s, p.time);
+  else
+    s->append("null");
+  s->append(",\"person\":");
+  s->append(p.person ? "true" : "false");
+  s->append(",\"image\":{\"width\":");
+  append_int(s, p.width);
+  s->append(",\"height\":");
+  append_int(s, p.height);
+  s->append("},\"camera\":{\"fx\":");
+  append_json_double(s, p.fx);
+  s->append(",\"fy\":");
+  append_json_double(s, p.fy);
+  s->append(",\"cx\":");
+  append_json_double(s, p.cx);
+  s->append(",\"cy\":");
+  append_json_double(s, p.cy);
+  s->append("}");
+  if (p.person) {
+    s->append(",\"theta\":[");
+    for (int j = 0; j < p.joint_count; ++j) {
+      if (j) s->push_back(',');
+      s->push_back('[');
+      for (int k = 0; k < 3; ++k) {
+        if (k) s->push_back(',');
+        append_json_float(s, p.theta[3 * j + k]);
+      }
+      s->push_back(']');
+    }
+    s->append("],\"phi\":[");
+    for (int i = 0; i < p.phi_count; ++i) {
+      if (i) s->push_back(',');
+      append_json_float(s, p.phi[i]);
+    }
+    s->append("],\"sigma\":[");
+    for (int i = 0; i < p.sigma_count; ++i) {
+      if (i) s->push_back(',');
+      append_json_float(s, p.sigma[i]);
+    }
+    s->append("],\"t\":[");
+    for (int k = 0; k < 3; ++k) {
+      if (k) s->push_back(',');
+      append_json_float(s, p.t[k]);
+    }
+    s->append("],\"confidence\":{");
+    for (int i = 0; i < kPartCount; ++i) {
+      if (i) s->push_back(',');
+      s->push_back('"');
+      s->append(part_name(i));
+      s->append("\":");
+      append_json_float(s, p.confidence[i]);
+    }
+    s->append("},\"seen\":{");
+    for (int i = 0; i < kPartCount; ++i) {
+      if (i) s->push_back(',');
+      s->push_back('"');
+      s->append(part_name(i));
+      s->append("\":");
+      s->append(p.seen[i] ? "true" : "false");
+    }
+    s->append("}");
+  }
+  s->append("}");
+}
+
+Status ParamsWriter::write(const FrameParams& p) {
+  format(p, &line_);
+  line_.push_back('\n');
+  MTC_TRY(f_.write(line_));
+  return f_.flush();
+}
+
+Status ParamsWriter::close() { return f_.close(); }
+
+}  // namespace io
+}  // namespace mtc

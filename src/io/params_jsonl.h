@@ -1,0 +1,77 @@
+// io/params_jsonl.h — params.jsonl: one JSON object per line, one line per frame, flushed after
+// every line (a killed run leaves a file that is valid line by line; at most the line being
+// written is lost, and a partial last line has no '\n').
+//
+// ===================================== SCHEMA "mtc.params/0.1" (draft) ===================================
+// Every line is one object with these keys, in this order (readers must ignore unknown keys;
+// a change that removes or re-means a key bumps the version):
+//   "schema":  "mtc.params/0.1"
+//   "frame":   integer, 0-based index of the frame in the input stream
+//   "time":    seconds, frame / fps (null when the input has no frame rate)
+//   "person":  true when a person was found and fitted in this frame; when false, the model
+//              keys below are omitted
+//   "image":   {"width": px, "height": px}
+//   "camera":  {"fx","fy","cx","cy"} pinhole intrinsics in pixels (core/camera.h: image frame,
+//              x right, y down, origin at the top-left pixel corner)
+//   "theta":   [[ax,ay,az], ...] per joint axis-angle in radians, the model's local joint
+//              rotations (62 joints for the full model: body + hands)
+//   "phi":     [..] shape coefficients (shared across the sequence)
+//   "sigma":   [..] facial expression coefficients
+//   "t":       [x,y,z] root translation, camera frame (x right, y down, z forward), metres
+//   "confidence": {"body","left_hand","right_hand","face","feet"} each in [0,1]
+//   "seen":    {"body","left_hand","right_hand","face","feet"} false for parts not measured in
+//              this frame (their parameters come from the prior / previous frame)
+// Numbers: shortest round-trip decimal of the float value (io/text.h); NaN/Inf are written as
+// null. Output is byte-identical for identical inputs.
+// ===========================================================================================================
+#pragma once
+#include <cstdint>
+#include <string>
+
+#include "core/status.h"
+#include "io/file.h"
+
+namespace mtc {
+namespace io {
+
+constexpr const char* kParamsSchema = "mtc.params/0.1";
+
+enum Part { kPartBody = 0, kPartLeftHand, kPartRightHand, kPartFace, kPartFeet, kPartCount };
+const char* part_name(int part);  // "body", "left_hand", ...
+
+// One frame's record. Arrays are borrowed (caller-owned), so filling it does not allocate.
+struct FrameParams {
+  int64_t frame = 0;
+  double time = 0;
+  bool time_known = true;
+  bool person = false;
+  int width = 0, height = 0;
+  double fx = 0, fy = 0, cx = 0, cy = 0;
+  const float* theta = nullptr;  // joint_count x 3
+  int joint_count = 0;
+  const float* phi = nullptr;
+  int phi_count = 0;
+  const float* sigma = nullptr;
+  int sigma_count = 0;
+  float t[3] = {0, 0, 0};
+  float confidence[kPartCount] = {0, 0, 0, 0, 0};
+  bool seen[kPartCount] = {false, false, false, false, false};
+};
+
+class ParamsWriter {
+ public:
+  // Creates PATH; LINE_CAPACITY reserves the line buffer (start-up) so write() does not allocate.
+  Status open(const std::string& path, size_t line_capacity = 16384);
+  // Formats, writes and flushes one line.
+  Status write(const FrameParams& p);
+  Status close();
+  // The line write() would produce, without the newline (tests, stdout output).
+  static void format(const FrameParams& p, std::string* line);
+
+ private:
+  OutFile f_;
+  std::string line_;
+};
+
+}  // namespace io
+}  // namespace mtc
