@@ -1,0 +1,82 @@
+// drive.js BASE_URL OUT_DIR — runs MediaPipe Holistic in headless Debian chromium (puppeteer-core)
+// in CPU mode (useCpuInference:true, TFLite XNNPACK in wasm) and writes text fixtures:
+//   OUT_DIR/<stem>.txt    one per still (messi5, astronaut, grace_hopper), graph reset before each
+//   OUT_DIR/franck_seq.txt  the first SEQ_N frames of franck.mp4 as one tracked sequence
+// Fixture format (parsed by tests/test_measure.cpp), one block per frame:
+//   frame NAME WIDTH HEIGHT SEND_MS
+//   <part> N            part in pose pose_world left_hand right_hand face; N = 0 when not found
+//   x y z visibility    N lines; pose/hands/face x,y in image pixels (x right, y down, origin at
+//                       the image's top-left corner: MediaPipe's normalised x*W, y*H), z as given
+//                       (normalised, scaled like x); pose_world in metres; visibility -1 if absent
+// left_hand / right_hand are the subject's own left / right (MediaPipe Holistic's convention).
+'use strict';
+const puppeteer = require('puppeteer-core');
+const fs = require('fs'), path = require('path');
+const BASE = process.argv[2], OUT = process.argv[3];
+const STILLS = (process.env.STILLS || 'messi5.jpg astronaut.png grace_hopper.jpg noperson.png').split(/\s+/).filter(Boolean);
+const SEQ_N = Number(process.env.SEQ_N || 100);
+const VERSION_PIN = '0.5.1675471629';
+
+function block(r, name) {
+  const f = v => (Math.round(v * 1e4) / 1e4).toString();
+  let s = `frame ${name} ${r.w} ${r.h} ${r.ms.toFixed(1)}\n`;
+  for (const part of ['pose', 'pose_world', 'left_hand', 'right_hand', 'face']) {
+    const lms = r[part];
+    s += `${part} ${lms ? lms.length : 0}\n`;
+    if (!lms) continue;
+    const world = part === 'pose_world';
+    for (const [x, y, z, v] of lms)
+      s += world ? `${f(x)} ${f(y)} ${f(z)} ${f(v)}\n` : `${f(x * r.w)} ${f(y * r.h)} ${f(z * r.w)} ${f(v)}\n`;
+  }
+  return s;
+}
+
+(async () => {
+  fs.mkdirSync(OUT, {recursive: true});
+  const profile = fs.mkdtempSync(path.join(require('os').tmpdir(), 'mtc-holistic-'));
+  const browser = await puppeteer.launch({
+    executablePath: '/usr/bin/chromium', headless: true, protocolTimeout: 1800000,
+    args: ['--headless', '--no-sandbox', '--no-first-run', '--disable-background-networking', '--disable-sync',
+           '--disable-component-update', `--user-data-dir=${profile}`, '--enable-unsafe-swiftshader', '--use-angle=swiftshader']});
+  const errors = [];
+  try {
+    const open = async () => {
+      const page = await browser.newPage();
+      page.on('pageerror', e => errors.push(e.message));
+      await page.goto(BASE + 'page.html', {waitUntil: 'load'});
+      return page;
+    };
+    const common = {modelComplexity: 1, smoothLandmarks: false, refineFaceLandmarks: false, enableSegmentation: false,
+                    minDetectionConfidence: 0.5, minTrackingConfidence: 0.5, useCpuInference: true};
+    const header = o => `# MediaPipe Holistic @mediapipe/holistic@${VERSION_PIN} in ${'chromium'} headless, options ${JSON.stringify(o)}\n` +
+                        `# produced by tools/holistic_peer/run.sh (drive.js); do not edit by hand\n`;
+    let page = await open();
+    const ver = await page.evaluate(o => setup(o), common);
+    console.log('holistic version', ver);
+    for (const name of STILLS) {
+      const [r] = await page.evaluate((u) => run(u, true, 30), ['img/' + name]);
+      // the first send after setup includes one-time work: time a second, identical still run
+      const [r2] = await page.evaluate((u) => run(u, true, 30), ['img/' + name]);
+      r.ms = r2.ms;
+      fs.writeFileSync(path.join(OUT, name.replace(/\.[^.]+$/, '') + '.txt'), header(common) + block(r, name));
+      console.log(name, 'ms', r.ms.toFixed(1), 'pose', !!r.pose, 'L', !!r.left_hand, 'R', !!r.right_hand, 'face', !!r.face);
+    }
+    if (SEQ_N > 0) {
+      await page.close();
+      page = await open();
+      await page.evaluate(o => setup(o), common);
+      const urls = Array.from({length: SEQ_N}, (_, i) => `franck/frame_${String(i + 1).padStart(4, '0')}.png`);
+      const rs = await page.evaluate((u) => run(u, false, 25), urls);
+      let s = header(common);
+      rs.forEach((r, i) => { s += block(r, urls[i]); });
+      fs.writeFileSync(path.join(OUT, 'franck_seq.txt'), s);
+      const ms = rs.slice(1).map(r => r.ms).sort((a, b) => a - b);
+      console.log('franck frames', rs.length, 'median ms (tracked)', ms[ms.length >> 1].toFixed(1),
+                  'pose found', rs.filter(r => r.pose).length, 'face found', rs.filter(r => r.face).length);
+    }
+  } finally {
+    await browser.close();
+    fs.rmSync(profile, {recursive: true, force: true});
+  }
+  if (errors.length) { console.error('page errors:\n' + errors.join('\n')); process.exit(1); }
+})().catch(e => { console.error('drive.js failed:', e && e.stack || e); process.exit(1); });

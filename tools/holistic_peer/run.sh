@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# tools/holistic_peer/run.sh — reference landmarks from MediaPipe Holistic itself, run as its users
+# run it: npm @mediapipe/holistic@0.5.1675471629 in Debian's chromium (headless), driven by npm
+# puppeteer-core@24.10.0 (the last release for Node 20), served from 127.0.0.1 only, CPU mode
+# (useCpuInference:true). Writes fixtures/holistic/{messi5,astronaut,grace_hopper,noperson}.txt and
+# franck_seq.txt (first SEQ_N=100 frames of franck.mp4). Format: see drive.js's header.
+# Scratch folder: ${W:-build/holistic_peer} (npm installs, web root, frames). Rerun any time.
+# Notes: the JS API has no static-image flag, so stills reset() the graph before send(); world
+# landmarks appear as results.za in the minified build; WebGL needs --use-angle=swiftshader even
+# though CPU inference is used (the page still creates a GL context for image input).
+set -euo pipefail
+HERE=$(cd "$(dirname "$0")" && pwd)
+ROOT=$(cd "$HERE/../.." && pwd)
+W=${W:-$ROOT/build/holistic_peer}
+OUT=${OUT:-$ROOT/fixtures/holistic}
+PORT=${PORT:-8771}
+SEQ_N=${SEQ_N:-100}
+export SEQ_N
+mkdir -p "$W"
+[ -x /usr/bin/chromium ] || apt-get install -y chromium
+command -v ffmpeg >/dev/null || apt-get install -y ffmpeg
+cd "$W"
+[ -f package.json ] || echo '{"name":"mtc-holistic-peer","private":true}' > package.json
+[ -d node_modules/puppeteer-core ] && [ -d node_modules/@mediapipe/holistic ] || \
+  npm install --no-audit --no-fund --save-exact puppeteer-core@24.10.0 @mediapipe/holistic@0.5.1675471629
+rm -rf www && mkdir -p www/img www/franck
+ln -s "$W/node_modules/@mediapipe/holistic" www/holistic
+cp "$HERE/page.html" www/page.html
+for f in messi5.jpg astronaut.png grace_hopper.jpg; do cp "$("$ROOT/tools/assets.sh" file "$f")" www/img/; done
+# a frame with nobody in it: a smooth synthetic gradient, made by ffmpeg (negative case)
+ffmpeg -v error -y -f lavfi -i "gradients=s=320x240:seed=7" -frames:v 1 www/img/noperson.png
+cp www/img/noperson.png "$OUT/noperson.png"  # the same frame, for our own negative test
+ffmpeg -v error -y -i "$("$ROOT/tools/assets.sh" file franck.mp4)" -frames:v "$SEQ_N" -start_number 1 www/franck/frame_%04d.png
+node "$HERE/serve.js" "$W/www" "$PORT" > serve.log 2>&1 &
+SERVER=$!
+trap 'kill $SERVER 2>/dev/null || true' EXIT
+for _ in $(seq 50); do curl -sf "http://127.0.0.1:$PORT/page.html" >/dev/null && break; sleep 0.2; done
+NODE_PATH="$W/node_modules" node "$HERE/drive.js" "http://127.0.0.1:$PORT/" "$OUT"
