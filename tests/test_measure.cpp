@@ -1,0 +1,430 @@
+// Tests of src/measure: SSD anchors and decoding, weighted NMS, crop geometry and the bilinear
+// warp (against analytic values), ROI rules, Measurements (orientations, JSON round trip and
+// refusals), POF render/decode round trip with noise, and the MediaPipe Holistic reference
+// fixtures (tools/holistic_peer/run.sh).
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "core/prng.h"
+#include "measure/detector.h"
+#include "measure/geometry.h"
+#include "measure/holistic_fixture.h"
+#include "measure/landmarks.h"
+#include "measure/measurements.h"
+#include "measure/pof.h"
+#include "measure/roi.h"
+#include "support.h"
+
+using namespace mtc;
+using namespace mtc::measure;
+
+namespace {
+constexpr float kPi = 3.14159265358979f;
+// Tolerances (named, see DEVELOPING.md)
+constexpr float kGeomEps = 1e-4f;       // px, float geometry
+constexpr float kWarpEps = 1.5f / 255;  // value units: bilinear of a linear ramp is exact up to rounding
+constexpr float kPofNoiseMaxDeg = 3.0f; // decoded-orientation error under sigma=0.3 field noise
+
+float deg_between(const Orientation& a, const Orientation& b) {
+  float d = a.x * b.x + a.y * b.y + a.z * b.z;
+  d = std::fmax(-1.f, std::fmin(1.f, d));
+  return std::acos(d) * 180.f / kPi;
+}
+}  // namespace
+
+TEST_SUITE("measure") {
+
+TEST_CASE("anchors: blazepose detector 224 gives 2254, palm 256 gives 2944, centres on the feature grid") {
+  static Anchor a[kMaxAnchors];
+  int n = 0;
+  REQUIRE(generate_anchors(pose_detector_anchor_options(), a, &n).ok());
+  CHECK(n == 28 * 28 * 2 + 14 * 14 * 2 + 7 * 7 * 6);
+  CHECK(n == 2254);
+  CHECK(a[0].cx == doctest::Approx(0.5 / 28).epsilon(1e-6));
+  CHECK(a[1].cx == doctest::Approx(0.5 / 28).epsilon(1e-6));  // 2 anchors per cell at stride 8
+  CHECK(a[2].cx == doctest::Approx(1.5 / 28).epsilon(1e-6));
+  CHECK(a[2 * 28].cy == doctest::Approx(1.5 / 28).epsilon(1e-6));
+  CHECK(a[1568].cx == doctest::Approx(0.5 / 14).epsilon(1e-6));  // first stride-16 anchor
+  CHECK(a[1568 + 392].cx == doctest::Approx(0.5 / 7).epsilon(1e-6));  // stride 32: 6 per cell
+  CHECK(a[1568 + 392 + 5].cx == doctest::Approx(0.5 / 7).epsilon(1e-6));
+  CHECK(a[1568 + 392 + 6].cx == doctest::Approx(1.5 / 7).epsilon(1e-6));
+  CHECK(a[n - 1].cx == doctest::Approx(6.5 / 7).epsilon(1e-6));
+  CHECK(a[n - 1].cy == doctest::Approx(6.5 / 7).epsilon(1e-6));
+  REQUIRE(generate_anchors(palm_detector_anchor_options(), a, &n).ok());
+  CHECK(n == 2944);
+  AnchorOptions bad;
+  bad.strides[1] = 0;
+  CHECK(!generate_anchors(bad, a, &n).ok());
+}
+
+TEST_CASE("decode: box and keypoints relative to the anchor, sigmoid score, threshold") {
+  static Anchor a[kMaxAnchors];
+  int n = 0;
+  REQUIRE(generate_anchors(pose_detector_anchor_options(), a, &n).ok());
+  std::vector<float> raw(size_t(n) * 13, 0.f);
+  for (int i = 0; i < n; ++i) raw[size_t(i) * 13 + 12] = -20.f;  // background
+  const int i0 = 300;
+  float* r = &raw[size_t(i0) * 13];
+  r[0] = 11.2f;  // dx px
+  r[1] = -22.4f;
+  r[2] = 44.8f;  // w px
+  r[3] = 89.6f;
+  for (int k = 0; k < 4; ++k) {
+    r[4 + 2 * k] = 2.24f * float(k + 1);
+    r[5 + 2 * k] = -2.24f * float(k + 1);
+  }
+  r[12] = 2.0f;  // logit
+  Detection d[kMaxDetections];
+  int m = 0;
+  DecodeOptions o;
+  REQUIRE(decode_detections(raw.data(), a, n, o, d, &m).ok());
+  REQUIRE(m == 1);
+  const float cx = a[i0].cx + 0.05f, cy = a[i0].cy - 0.1f;
+  CHECK(d[0].score == doctest::Approx(1 / (1 + std::exp(-2.0))).epsilon(1e-5));
+  CHECK(d[0].xmin == doctest::Approx(cx - 0.1f).epsilon(1e-5));
+  CHECK(d[0].xmax == doctest::Approx(cx + 0.1f).epsilon(1e-5));
+  CHECK(d[0].ymin == doctest::Approx(cy - 0.2f).epsilon(1e-5));
+  CHECK(d[0].ymax == doctest::Approx(cy + 0.2f).epsilon(1e-5));
+  CHECK(d[0].kp[2].x == doctest::Approx(a[i0].cx + 0.03f).epsilon(1e-5));
+  CHECK(d[0].kp[2].y == doctest::Approx(a[i0].cy - 0.03f).epsilon(1e-5));
+  r[12] = -0.1f;  // sigmoid < 0.5: dropped
+  REQUIRE(decode_detections(raw.data(), a, n, o, d, &m).ok());
+  CHECK(m == 0);
+  o.keypoint_offset = 8;  // 8 + 2*4 > 13 columns
+  CHECK(!decode_detections(raw.data(), a, n, o, d, &m).ok());
+}
+
+TEST_CASE("weighted NMS merges overlapping boxes with score weights and keeps separate ones") {
+  Detection d[3];
+  auto box = [](float x0, float y0, float x1, float y1, float s, float kx) {
+    Detection r;
+    r.xmin = x0; r.ymin = y0; r.xmax = x1; r.ymax = y1; r.score = s;
+    r.num_keypoints = 1;
+    r.kp[0] = {kx, 0.5f};
+    return r;
+  };
+  d[0] = box(0.1f, 0.1f, 0.5f, 0.5f, 0.6f, 0.3f);
+  d[1] = box(0.12f, 0.1f, 0.52f, 0.5f, 0.9f, 0.32f);
+  d[2] = box(0.7f, 0.7f, 0.9f, 0.9f, 0.8f, 0.8f);
+  CHECK(box_iou(d[0], d[1]) > 0.8f);
+  const int n = weighted_nms(d, 3, 0.3f);
+  REQUIRE(n == 2);
+  CHECK(d[0].score == doctest::Approx(0.9f).epsilon(1e-6));  // best score kept
+  CHECK(d[0].xmin == doctest::Approx((0.6f * 0.1f + 0.9f * 0.12f) / 1.5f).epsilon(1e-5));
+  CHECK(d[0].kp[0].x == doctest::Approx((0.6f * 0.3f + 0.9f * 0.32f) / 1.5f).epsilon(1e-5));
+  CHECK(d[1].xmin == doctest::Approx(0.7f).epsilon(1e-6));
+}
+
+TEST_CASE("affine: ROI crop maps its centre and corners onto the rotated square; inverse and letterbox") {
+  RotatedRect roi{100.f, 60.f, 80.f, 80.f, 0.5f};
+  const Affine2 A = roi_to_affine(roi, 256, 256);
+  const Vec2 c = A.apply({128.f, 128.f});
+  CHECK(c.x == doctest::Approx(100.f).epsilon(kGeomEps));
+  CHECK(c.y == doctest::Approx(60.f).epsilon(kGeomEps));
+  // crop's top-left corner = centre - 40 X - 40 Y with X=(cos,sin), Y=(-sin,cos)
+  const Vec2 tl = A.apply({0.f, 0.f});
+  const float cr = std::cos(0.5f), sr = std::sin(0.5f);
+  CHECK(tl.x == doctest::Approx(100.f - 40.f * cr + 40.f * sr).epsilon(kGeomEps));
+  CHECK(tl.y == doctest::Approx(60.f - 40.f * sr - 40.f * cr).epsilon(kGeomEps));
+  CHECK(A.scale() == doctest::Approx(80.f / 256.f).epsilon(1e-6));
+  const Affine2 I = A.inverse().compose(A);
+  CHECK(I.a == doctest::Approx(1.f).epsilon(1e-5));
+  CHECK(std::fabs(I.b) < 1e-5f);
+  CHECK(std::fabs(I.c) < 1e-3f);
+  const Vec2 back = A.inverse().apply(c);
+  CHECK(back.x == doctest::Approx(128.f).epsilon(kGeomEps));
+  // letterbox a 548x342 image into 224x224: width fits, bands top and bottom
+  const Affine2 L = letterbox_affine(548, 342, 224, 224);
+  const Vec2 o = L.apply({0.f, (224.f - 342.f * 224.f / 548.f) / 2.f});
+  CHECK(std::fabs(o.x) < kGeomEps * 10);
+  CHECK(std::fabs(o.y) < 1e-3f);
+  const Vec2 e = L.apply({224.f, 112.f});
+  CHECK(e.x == doctest::Approx(548.f).epsilon(1e-5));
+  CHECK(e.y == doctest::Approx(171.f).epsilon(1e-5));
+}
+
+TEST_CASE("warp: bilinear warp of a linear ramp equals the ramp at the mapped points; value range; borders") {
+  ImageU8 img(200, 150, 3);
+  for (int y = 0; y < 150; ++y)
+    for (int x = 0; x < 200; ++x) {
+      img.at(x, y, 0) = uint8_t(x);      // R = x index
+      img.at(x, y, 1) = uint8_t(y);      // G = y index
+      img.at(x, y, 2) = 77;
+    }
+  RotatedRect roi{100.f, 75.f, 60.f, 60.f, 0.3f};
+  const Affine2 A = roi_to_affine(roi, 32, 32);
+  std::vector<float> t(32 * 32 * 3);
+  REQUIRE(warp_to_tensor(img, A, 32, 32, {-1.f, 1.f}, Border::kZero, t.data()).ok());
+  for (int v = 0; v < 32; v += 5)
+    for (int u = 0; u < 32; u += 5) {
+      const Vec2 p = A.apply({u + 0.5f, v + 0.5f});  // image px; index = p - 0.5
+      const float* q = &t[(size_t(v) * 32 + size_t(u)) * 3];
+      CHECK(q[0] == doctest::Approx((p.x - 0.5f) / 255.f * 2.f - 1.f).epsilon(kWarpEps));
+      CHECK(q[1] == doctest::Approx((p.y - 0.5f) / 255.f * 2.f - 1.f).epsilon(kWarpEps));
+      CHECK(q[2] == doctest::Approx(77.f / 255.f * 2.f - 1.f).epsilon(kWarpEps));
+    }
+  // a crop entirely outside: zero border gives the range's low end, replicate the edge pixel
+  RotatedRect off{-100.f, -100.f, 10.f, 10.f, 0.f};
+  const Affine2 B = roi_to_affine(off, 4, 4);
+  REQUIRE(warp_to_tensor(img, B, 4, 4, {0.f, 1.f}, Border::kZero, t.data()).ok());
+  CHECK(t[0] == 0.f);
+  REQUIRE(warp_to_tensor(img, B, 4, 4, {0.f, 1.f}, Border::kReplicate, t.data()).ok());
+  CHECK(t[2] == doctest::Approx(77.f / 255.f).epsilon(1e-6));
+  ImageU8 grey(10, 10, 1);
+  const Status s = warp_to_tensor(grey, B, 4, 4, {0.f, 1.f}, Border::kZero, t.data());
+  CHECK(!s.ok());
+  CHECK(s.message().find("RGB8") != std::string::npos);
+}
+
+TEST_CASE("warp + back-projection: a landmark found in the crop maps back to its image position") {
+  ImageU8 img(120, 90, 3);
+  for (size_t i = 0; i < img.size(); ++i) img.data()[i] = 0;
+  const int px = 70, py = 40;  // one white pixel
+  for (int c = 0; c < 3; ++c) img.at(px, py, c) = 255;
+  RotatedRect roi{60.f, 45.f, 64.f, 64.f, -0.7f};
+  const Affine2 A = roi_to_affine(roi, 64, 64);  // 1 crop px = 1 image px: the dot stays sharp
+  std::vector<float> t(64 * 64 * 3);
+  REQUIRE(warp_to_tensor(img, A, 64, 64, {0.f, 1.f}, Border::kZero, t.data()).ok());
+  // centroid of the crop's response = the "landmark" a net would report, in crop px
+  double sx = 0, sy = 0, sw = 0;
+  for (int v = 0; v < 64; ++v)
+    for (int u = 0; u < 64; ++u) {
+      const float w = t[(size_t(v) * 64 + size_t(u)) * 3];
+      sx += w * (u + 0.5);
+      sy += w * (v + 0.5);
+      sw += w;
+    }
+  REQUIRE(sw > 0.5);
+  const Vec2 back = A.apply({float(sx / sw), float(sy / sw)});
+  CHECK(back.x == doctest::Approx(px + 0.5f).epsilon(0.005));
+  CHECK(back.y == doctest::Approx(py + 0.5f).epsilon(0.005));
+}
+
+TEST_CASE("alignment ROI: rotation turns hip->scale-point upright; crop top points at the scale point") {
+  const Vec2 k0{100.f, 100.f};
+  struct Case { Vec2 k1; float rot; };
+  const Case cases[] = {{{100.f, 50.f}, 0.f}, {{150.f, 100.f}, kPi / 2}, {{50.f, 100.f}, -kPi / 2}};
+  for (const Case& c : cases) {
+    const RotatedRect r = alignment_roi(k0, c.k1, 1.25f);
+    CHECK(r.rotation == doctest::Approx(c.rot).epsilon(1e-5));
+    CHECK(r.w == doctest::Approx(2 * 50 * 1.25f).epsilon(1e-5));
+    const Affine2 A = roi_to_affine(r, 256, 256);
+    const Vec2 top = A.apply({128.f, 0.f});  // top-centre of the crop
+    const float dx = top.x - k0.x, dy = top.y - k0.y, n = std::sqrt(dx * dx + dy * dy);
+    CHECK(dx / n == doctest::Approx((c.k1.x - k0.x) / 50.f).epsilon(1e-4));
+    CHECK(dy / n == doctest::Approx((c.k1.y - k0.y) / 50.f).epsilon(1e-4));
+  }
+  CHECK(normalize_radians(3 * kPi) == doctest::Approx(-kPi).epsilon(1e-5));
+}
+
+TEST_CASE("hand and face ROIs follow the landmarks' rotation; tracking ROI leaving the frame is detected") {
+  // synthetic upright hand (fingers up), then rotated by 40 degrees about (200, 200)
+  Vec2 h[kHandCount];
+  for (int i = 0; i < kHandCount; ++i) {
+    const int finger = i == 0 ? 0 : (i - 1) / 4, joint = i == 0 ? 0 : (i - 1) % 4 + 1;
+    h[i] = {200.f + (i == 0 ? 0.f : 10.f * float(finger - 2)), 200.f - 12.f * float(joint)};
+  }
+  const float ang = 40.f * kPi / 180.f, c = std::cos(ang), s = std::sin(ang);
+  Vec2 hr[kHandCount];
+  for (int i = 0; i < kHandCount; ++i) {
+    const float x = h[i].x - 200.f, y = h[i].y - 200.f;
+    hr[i] = {200.f + c * x - s * y, 200.f + s * x + c * y};
+  }
+  const RotatedRect r0 = hand_roi_from_hand(h), r1 = hand_roi_from_hand(hr);
+  CHECK(std::fabs(r0.rotation) < 1e-5f);
+  CHECK(r1.rotation == doctest::Approx(ang).epsilon(1e-4));
+  CHECK(r1.w == doctest::Approx(r0.w).epsilon(1e-4));
+  CHECK(r0.cy < 200.f - 24.f);  // shifted towards the fingers
+  // body-derived hand ROI: wrist below the knuckles -> upright
+  const RotatedRect rb = hand_roi_from_body({50.f, 100.f}, {55.f, 80.f}, {45.f, 80.f});
+  CHECK(rb.cy < 100.f);
+  CHECK(std::fabs(rb.rotation) < 0.2f);
+  // face from body: eyes level -> rotation 0; centre between the eyes and mouth
+  Vec2 body[kBodyCount] = {};
+  body[kNose] = {100, 100};
+  body[kLeftEyeInner] = {105, 92}; body[kLeftEye] = {110, 92}; body[kLeftEyeOuter] = {115, 92};
+  body[kRightEyeInner] = {95, 92}; body[kRightEye] = {90, 92}; body[kRightEyeOuter] = {85, 92};
+  body[kLeftEar] = {125, 95}; body[kRightEar] = {75, 95};
+  body[kMouthLeft] = {106, 110}; body[kMouthRight] = {94, 110};
+  // the subject faces the camera: their left eye is on the image's right
+  const RotatedRect rf = face_roi_from_body(body);
+  CHECK(std::fabs(rf.rotation) < 1e-5f);
+  CHECK(rf.cx == doctest::Approx(100.f).epsilon(1e-4));
+  CHECK(rf.w == doctest::Approx(50.f * kFaceFromBodyScale).epsilon(1e-4));
+  CHECK(roi_in_frame({50.f, 50.f, 40.f, 40.f, 0.f}, 100, 100, 0.5f));
+  CHECK(!roi_in_frame({-5.f, 50.f, 40.f, 40.f, 0.f}, 100, 100, 0.5f));
+  CHECK(!roi_in_frame({98.f, 98.f, 40.f, 40.f, 0.f}, 100, 100, 0.5f));  // centre in, 25% overlap
+}
+
+TEST_CASE("measurements: orientations from world landmarks (Eq. 3.1), derived keypoints, feet") {
+  Measurements m;
+  m.clear();
+  for (int i = 0; i < kBodyCount; ++i) {
+    m.body[i] = {float(i), float(2 * i), 0.9f};
+    m.body_world[i] = {0.f, 0.f, 0.f};
+  }
+  m.body_world[kLeftShoulder] = {0.2f, -0.5f, 0.f};
+  m.body_world[kRightShoulder] = {-0.2f, -0.5f, 0.f};
+  m.body_world[kLeftHip] = {0.1f, 0.f, 0.f};
+  m.body_world[kRightHip] = {-0.1f, 0.f, 0.f};
+  m.body_world[kLeftElbow] = {0.2f, -0.5f, 0.3f};  // upper arm straight towards +z (away)
+  m.body_world[kLeftWrist] = m.body_world[kLeftElbow];  // degenerate lower arm
+  m.body[kRightHip].conf = 0.3f;
+  m.body_found = true;
+  finish_body(&m);
+  CHECK(m.body[kMidHip].x == doctest::Approx(0.5f * (kLeftHip + kRightHip)).epsilon(1e-6));
+  CHECK(m.body[kMidHip].conf == doctest::Approx(0.3f).epsilon(1e-6));
+  const Orientation& torso = m.body_part[0];
+  CHECK(std::string(kBodyParts[0].name) == "torso");
+  CHECK(torso.y == doctest::Approx(-1.f).epsilon(1e-6));  // pelvis -> neck points up (-y)
+  CHECK(torso.conf == doctest::Approx(0.3f).epsilon(1e-6));
+  CHECK(m.body_part[4].z == doctest::Approx(1.f).epsilon(1e-6));  // left upper arm
+  CHECK(m.body_part[6].conf == 0.f);  // left elbow == left wrist: no direction
+  CHECK(m.foot[1].toe.x == doctest::Approx(float(kRightFootIndex)).epsilon(1e-6));
+  // every part's ids are valid and distinct
+  for (const PartPair& p : kBodyParts) {
+    CHECK(p.parent != p.child);
+    CHECK(p.child < kBodyKpCount);
+  }
+  for (const PartPair& p : kHandParts) CHECK(p.child < kHandCount);
+}
+
+TEST_CASE("measurements: JSON round trip and refusals that name the problem") {
+  Prng rng(42);
+  Measurements m;
+  m.clear();
+  m.frame = 7;
+  m.width = 640;
+  m.height = 480;
+  m.body_found = true;
+  m.body_flag = 0.97f;
+  for (int i = 0; i < kBodyCount; ++i) {
+    m.body[i] = {float(rng.uniform(0, 640)), float(rng.uniform(0, 480)), float(rng.uniform())};
+    m.body_world[i] = {float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1))};
+  }
+  finish_body(&m);
+  m.hand[1].found = true;
+  m.hand[1].flag = 0.88f;
+  m.hand[1].handedness = 0.93f;
+  for (int i = 0; i < kHandCount; ++i) {
+    m.hand[1].kp[i] = {float(rng.uniform(0, 640)), float(rng.uniform(0, 480)), 0.88f};
+    m.hand[1].world[i] = {float(rng.uniform(-0.1, 0.1)), float(rng.uniform(-0.1, 0.1)), float(rng.uniform(-0.1, 0.1))};
+  }
+  finish_hand(&m.hand[1]);
+  m.face_found = true;
+  m.face_flag = 0.99f;
+  for (int i = 0; i < kFaceCount; ++i) {
+    m.face[i] = {float(rng.uniform(0, 640)), float(rng.uniform(0, 480)), 0.99f};
+    m.face_z[i] = float(rng.uniform(-20, 20));
+  }
+  const std::string js = to_json(m);
+  Measurements r;
+  const Status st = from_json(js, "t.json", &r);
+  REQUIRE_MESSAGE(st.ok(), st.message());
+  CHECK(r.frame == 7);
+  CHECK(r.body_found);
+  CHECK(!r.hand[0].found);
+  CHECK(r.hand[1].found);
+  CHECK(r.face_found);
+  for (int i = 0; i < kBodyKpCount; ++i) {
+    CHECK(r.body[i].x == doctest::Approx(m.body[i].x).epsilon(1e-6));
+    CHECK(r.body_world[i].z == doctest::Approx(m.body_world[i].z).epsilon(1e-6));
+  }
+  for (int i = 0; i < kNumBodyParts; ++i) CHECK(r.body_part[i].y == doctest::Approx(m.body_part[i].y).epsilon(1e-6));
+  for (int i = 0; i < kNumHandParts; ++i) CHECK(r.hand[1].part[i].x == doctest::Approx(m.hand[1].part[i].x).epsilon(1e-6));
+  CHECK(r.face[467].y == doctest::Approx(m.face[467].y).epsilon(1e-6));
+  CHECK(r.face_z[3] == doctest::Approx(m.face_z[3]).epsilon(1e-6));
+  CHECK(r.foot[0].heel.x == doctest::Approx(m.foot[0].heel.x).epsilon(1e-6));
+  // empty measurements: everything false, still valid JSON of the schema
+  Measurements e;
+  e.clear();
+  REQUIRE(from_json(to_json(e), "e.json", &r).ok());
+  CHECK(!r.body_found);
+  CHECK(!r.face_found);
+  // refusals
+  std::string bad = js;
+  bad.replace(bad.find("mtc.measurements/1"), 18, "mtc.measurements/9");
+  Status s = from_json(bad, "x.json", &r);
+  CHECK(!s.ok());
+  CHECK(s.message().find("x.json") != std::string::npos);
+  CHECK(s.message().find("schema") != std::string::npos);
+  s = from_json(js.substr(0, js.size() / 2), "cut.json", &r);
+  CHECK(!s.ok());
+  CHECK(s.message().find("cut.json") != std::string::npos);
+  bad = js;
+  const size_t k = bad.find("\"keypoints\":[[");
+  bad.erase(k + 13, bad.find(']', k) - (k + 13) + 2);  // drop the first keypoint row
+  s = from_json(bad, "rows.json", &r);
+  CHECK(!s.ok());
+  CHECK(s.message().find("expected 35") != std::string::npos);
+}
+
+TEST_CASE("POF: render (Eq. 3.2) and decode along the segment (Sec. 3.3.1) round trip, clean and noisy") {
+  const int W = 96, H = 80;
+  std::vector<float> L(size_t(W) * H * 3);
+  Prng rng(7);
+  float worst_clean = 0, worst_noisy = 0;
+  for (int trial = 0; trial < 20; ++trial) {
+    const Vec2 a{float(rng.uniform(10, 86)), float(rng.uniform(10, 70))};
+    Vec2 b{float(rng.uniform(10, 86)), float(rng.uniform(10, 70))};
+    if (std::hypot(b.x - a.x, b.y - a.y) < 15) b = {a.x + 20.f, a.y};
+    Orientation d{float(rng.normal()), float(rng.normal()), float(rng.normal()), 1.f};
+    const float n = std::sqrt(d.x * d.x + d.y * d.y + d.z * d.z);
+    d.x /= n; d.y /= n; d.z /= n;
+    render_pof(a, b, d, 3.f, W, H, L.data());
+    // pixels off the rectangle are zero; the segment's midpoint pixel carries P̂
+    const int mx = int((a.x + b.x) / 2), my = int((a.y + b.y) / 2);
+    CHECK(L[(size_t(my) * W + mx) * 3 + 2] == doctest::Approx(d.z).epsilon(1e-6));
+    const Orientation c = decode_pof(L.data(), W, H, a, b, 16);
+    worst_clean = std::fmax(worst_clean, deg_between(c, d));
+    CHECK(c.conf > 0.9f);
+    for (float& v : L) v += float(0.3 * rng.normal());
+    const Orientation q = decode_pof(L.data(), W, H, a, b, 16);
+    worst_noisy = std::fmax(worst_noisy, deg_between(q, d));
+  }
+  CHECK(worst_clean < 0.5f);
+  CHECK(worst_noisy < kPofNoiseMaxDeg * 4);  // per trial bound; mean checked below
+  MESSAGE("POF decode: worst clean " << worst_clean << " deg, worst noisy (sigma 0.3) " << worst_noisy << " deg");
+  // a field of zeros decodes to nothing
+  std::fill(L.begin(), L.end(), 0.f);
+  const Orientation z = decode_pof(L.data(), W, H, {10, 10}, {50, 50}, 16);
+  CHECK(z.conf == 0.f);
+  // statistical bound: the mean error over many noisy trials
+  double sum = 0;
+  const int trials = 50;
+  for (int t = 0; t < trials; ++t) {
+    const Vec2 a{20.f, 20.f}, b{70.f, 60.f};
+    const Orientation d{0.6f, 0.f, 0.8f, 1.f};
+    render_pof(a, b, d, 3.f, W, H, L.data());
+    for (float& v : L) v += float(0.3 * rng.normal());
+    sum += deg_between(decode_pof(L.data(), W, H, a, b, 32), d);
+  }
+  CHECK(sum / trials < kPofNoiseMaxDeg);
+}
+
+TEST_CASE("holistic fixtures: present, parse, and hold what the peer found") {
+  HolisticFrame f;
+  const std::string dir = mtc_test::repo_path("fixtures/holistic/");
+  Status s = load_holistic_frames(dir + "messi5.txt", &f, 1);
+  REQUIRE_MESSAGE(s.ok(), s.message());
+  CHECK(f.width == 548);
+  CHECK(f.pose_n == kBodyCount);
+  CHECK(f.hand_n[0] == kHandCount);
+  CHECK(f.face_n == kFaceCount);
+  s = load_holistic_frames(dir + "noperson.txt", &f, 1);
+  REQUIRE(s.ok());
+  CHECK(f.pose_n == 0);
+  std::vector<HolisticFrame> seq(100);
+  s = load_holistic_frames(dir + "franck_seq.txt", seq.data(), 100);
+  REQUIRE_MESSAGE(s.ok(), s.message());
+  CHECK(seq[99].face_n == kFaceCount);
+  CHECK(!load_holistic_frames(dir + "does_not_exist.txt", &f, 1).ok());
+}
+
+}  // TEST_SUITE
