@@ -1,0 +1,384 @@
+// measure/frontend.cpp — see frontend.h. Pre/post-processing follows the rules of MediaPipe's
+// pose / hand / face graphs (re-derived; see detector.h, roi.h):
+//   detector: letterbox to 224x224, values [-1,1], zero border; SSD decode, weighted NMS 0.3.
+//   body: ROI crop 256x256, values [0,1]; ld_3d rows (x, y, z, visibility logit, presence logit)
+//         in crop px; heatmap refinement (kernel 7, confidence 0.5, MediaPipe's index/size
+//         convention); world_3d in metres in the crop's axes -> rotated by the ROI rotation.
+//   hand: 224x224, [0,1]; face: 192x192, [0,1]; replicate border for every landmark crop.
+#include "measure/frontend.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "measure/landmarks.h"
+#include "measure/roi.h"
+
+#if __has_include("nn/net.h")
+#include "nn/net.h"
+#define MTC_HAVE_NET 1
+#else
+#define MTC_HAVE_NET 0
+#endif
+
+namespace mtc {
+namespace measure {
+
+#if MTC_HAVE_NET
+
+namespace {
+double now_ms() {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+float sigmoid(float x) { return 1.f / (1.f + std::exp(-x)); }
+// Rotates (x, y) of a crop-axis vector into image axes by the ROI rotation (z unchanged).
+Point3 rotate_to_camera(float x, float y, float z, float rot) {
+  const float c = std::cos(rot), s = std::sin(rot);
+  return {c * x - s * y, s * x + c * y, z};
+}
+}  // namespace
+
+struct NetIo {
+  nn::Net net;
+  int in_w = 0, in_h = 0;
+  Status load(const std::string& path, ThreadPool* pool, int expect_w, int expect_h) {
+    MTC_TRY(nn::Net::load_file(path, pool, &net));
+    if (net.input_count() != 1) return Status::Errorf("%s: expected 1 input, got %d", path.c_str(), net.input_count());
+    const std::vector<int>& s = net.input_shape(0);
+    if (s.size() != 4 || s[1] != expect_h || s[2] != expect_w || s[3] != 3)
+      return Status::Errorf("%s: input has shape [%d,%d,%d,%d], expected [1,%d,%d,3]", path.c_str(),
+                            s.size() > 0 ? s[0] : -1, s.size() > 1 ? s[1] : -1, s.size() > 2 ? s[2] : -1,
+                            s.size() > 3 ? s[3] : -1, expect_h, expect_w);
+    in_w = expect_w;
+    in_h = expect_h;
+    return Status::Ok();
+  }
+  // Output by signature name, checking its element count.
+  Status output(const std::string& path, const char* name, size_t count, int* index) {
+    *index = net.output_index(name);
+    if (*index < 0) return Status::Errorf("%s: no output '%s'", path.c_str(), name);
+    if (net.output_size(*index) != count)
+      return Status::Errorf("%s: output '%s' has %zu values, expected %zu", path.c_str(), name,
+                            net.output_size(*index), count);
+    return Status::Ok();
+  }
+};
+
+struct Frontend::Impl {
+  FrontendOptions opt;
+  NetIo det, body, hand, face;
+  int det_out = -1, body_ld = -1, body_world = -1, body_flag = -1, body_hm = -1;
+  int hand_lm = -1, hand_world = -1, hand_flag = -1, hand_handed = -1;
+  int face_mesh = -1, face_flag = -1;
+  Anchor anchors[kMaxAnchors];
+  int num_anchors = 0;
+  Detection dets[kMaxDetections];
+  bool track_body = false, track_hand[2] = {false, false}, track_face = false;
+  RotatedRect next_body, next_hand[2], next_face;
+  Vec2 pts[kFaceCount];
+};
+
+Frontend::Frontend() : impl_(new Impl) {}
+Frontend::~Frontend() { delete impl_; }
+
+Status Frontend::init(const FrontendOptions& opt, ThreadPool* pool) {
+  Impl& m = *impl_;
+  m.opt = opt;
+  if (opt.body_net != "lite" && opt.body_net != "full" && opt.body_net != "heavy")
+    return Status::Errorf("body net '%s': expected lite, full or heavy", opt.body_net.c_str());
+  if (opt.hand_net != "lite" && opt.hand_net != "full")
+    return Status::Errorf("hand net '%s': expected lite or full", opt.hand_net.c_str());
+  const std::string d = opt.models_dir + "/";
+  const std::string pdet = d + "blazepose-detector.mtcnet", pbody = d + "blazepose-" + opt.body_net + ".mtcnet";
+  const std::string phand = d + "handlandmark-" + opt.hand_net + ".mtcnet", pface = d + "facemesh.mtcnet";
+  MTC_TRY(m.det.load(pdet, pool, 224, 224));
+  MTC_TRY(m.det.output(pdet, "person", 2254 * 13, &m.det_out));
+  MTC_TRY(m.body.load(pbody, pool, 256, 256));
+  MTC_TRY(m.body.output(pbody, "ld_3d", 195, &m.body_ld));
+  MTC_TRY(m.body.output(pbody, "world_3d", 117, &m.body_world));
+  MTC_TRY(m.body.output(pbody, "output_poseflag", 1, &m.body_flag));
+  MTC_TRY(m.body.output(pbody, "activation_heatmap", 64 * 64 * 39, &m.body_hm));
+  if (opt.hands) {
+    MTC_TRY(m.hand.load(phand, pool, 224, 224));
+    MTC_TRY(m.hand.output(phand, "Identity", 63, &m.hand_lm));
+    MTC_TRY(m.hand.output(phand, "Identity_3", 63, &m.hand_world));
+    MTC_TRY(m.hand.output(phand, "Identity_1", 1, &m.hand_flag));
+    MTC_TRY(m.hand.output(phand, "Identity_2", 1, &m.hand_handed));
+  }
+  if (opt.face) {
+    MTC_TRY(m.face.load(pface, pool, 192, 192));
+    MTC_TRY(m.face.output(pface, "output_mesh", 1404, &m.face_mesh));
+    MTC_TRY(m.face.output(pface, "output_faceflag", 1, &m.face_flag));
+  }
+  MTC_TRY(generate_anchors(pose_detector_anchor_options(), m.anchors, &m.num_anchors));
+  if (m.num_anchors != 2254) return Status::Errorf("pose detector anchors: %d, expected 2254", m.num_anchors);
+  reset();
+  return Status::Ok();
+}
+
+void Frontend::reset() {
+  impl_->track_body = impl_->track_face = false;
+  impl_->track_hand[0] = impl_->track_hand[1] = false;
+}
+
+namespace {
+
+// Person detector on the whole frame; best detection's alignment ROI.
+Status detect_person(Frontend::Impl& m, const ImageU8& img, bool* found, RotatedRect* roi) {
+  *found = false;
+  const Affine2 L = letterbox_affine(img.width(), img.height(), 224, 224);
+  MTC_TRY(warp_to_tensor(img, L, 224, 224, {-1.f, 1.f}, Border::kZero, m.det.net.input_data(0)));
+  MTC_TRY(m.det.net.forward().prepend("blazepose-detector"));
+  DecodeOptions o;
+  o.min_score = m.opt.min_detection;
+  int n = 0;
+  MTC_TRY(decode_detections(m.det.net.output_data(m.det_out), m.anchors, m.num_anchors, o, m.dets, &n));
+  n = weighted_nms(m.dets, n, 0.3f);
+  if (n == 0) return Status::Ok();
+  const Detection d = detection_to_image(m.dets[0], L, 224, 224);
+  *roi = body_roi_from_alignment(d.kp[0], d.kp[1]);
+  *found = true;
+  return Status::Ok();
+}
+
+// MediaPipe's heatmap refinement: weighted mean of sigmoid(heatmap) over a KxK window around the
+// landmark, used when the window's max confidence reaches MIN_CONF. Coordinates are normalised
+// crop units with MediaPipe's convention (cell index / size).
+void refine_from_heatmap(const float* hm, int hw, int hh, int ch, int lm, float* nx, float* ny) {
+  const int k = 7, off = k / 2;
+  const int cx = int(*nx * float(hw)), cy = int(*ny * float(hh));
+  double sx = 0, sy = 0, sw = 0;
+  float best = 0;
+  for (int y = std::max(0, cy - off); y <= std::min(hh - 1, cy + off); ++y)
+    for (int x = std::max(0, cx - off); x <= std::min(hw - 1, cx + off); ++x) {
+      const float c = sigmoid(hm[(size_t(y) * size_t(hw) + size_t(x)) * size_t(ch) + size_t(lm)]);
+      sx += c * x;
+      sy += c * y;
+      sw += c;
+      best = std::max(best, c);
+    }
+  if (best >= 0.5f && sw > 0) {
+    *nx = float(sx / sw) / float(hw);
+    *ny = float(sy / sw) / float(hh);
+  }
+}
+
+// Body net on ROI. *ok = pose flag passed.
+Status run_body(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, Measurements* out, bool* ok,
+                RotatedRect* next) {
+  *ok = false;
+  const Affine2 A = roi_to_affine(roi, 256, 256);
+  MTC_TRY(warp_to_tensor(img, A, 256, 256, {0.f, 1.f}, Border::kReplicate, m.body.net.input_data(0)));
+  MTC_TRY(m.body.net.forward().prepend("blazepose-" + m.opt.body_net));
+  const float flag = m.body.net.output_data(m.body_flag)[0];
+  out->body_flag = flag;
+  if (!(flag >= m.opt.min_tracking)) return Status::Ok();
+  const float* ld = m.body.net.output_data(m.body_ld);
+  const float* w = m.body.net.output_data(m.body_world);
+  const float* hm = m.body.net.output_data(m.body_hm);
+  const float s = A.scale();
+  for (int i = 0; i < kBodyNetRows; ++i) {
+    float nx = ld[5 * i] / 256.f, ny = ld[5 * i + 1] / 256.f;
+    if (m.opt.heatmap_refine && i < kBodyCount) refine_from_heatmap(hm, 64, 64, 39, i, &nx, &ny);
+    const Vec2 p = A.apply({nx * 256.f, ny * 256.f});
+    if (i < kBodyCount) {
+      out->body[i] = {p.x, p.y, sigmoid(ld[5 * i + 3])};
+      out->body_world[i] = rotate_to_camera(w[3 * i], w[3 * i + 1], w[3 * i + 2], roi.rotation);
+    } else if (i == kAuxHipCentre) {
+      m.pts[0] = p;
+    } else if (i == kAuxScalePoint) {
+      m.pts[1] = p;
+    }
+  }
+  (void)s;
+  *next = body_roi_from_alignment(m.pts[0], m.pts[1]);
+  out->body_found = true;
+  finish_body(out);
+  *ok = true;
+  return Status::Ok();
+}
+
+Status run_hand(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, HandMeasurements* h, bool* ok) {
+  *ok = false;
+  const Affine2 A = roi_to_affine(roi, 224, 224);
+  MTC_TRY(warp_to_tensor(img, A, 224, 224, {0.f, 1.f}, Border::kReplicate, m.hand.net.input_data(0)));
+  MTC_TRY(m.hand.net.forward().prepend("handlandmark-" + m.opt.hand_net));
+  h->flag = m.hand.net.output_data(m.hand_flag)[0];
+  // the net's handedness score is for a mirrored (selfie) image: "right" there is the subject's left
+  h->handedness = 1.f - m.hand.net.output_data(m.hand_handed)[0];
+  if (!(h->flag >= m.opt.min_hand_flag)) return Status::Ok();
+  const float* lm = m.hand.net.output_data(m.hand_lm);
+  const float* w = m.hand.net.output_data(m.hand_world);
+  for (int i = 0; i < kHandCount; ++i) {
+    const Vec2 p = A.apply({lm[3 * i], lm[3 * i + 1]});
+    h->kp[i] = {p.x, p.y, h->flag};
+    h->world[i] = rotate_to_camera(w[3 * i], w[3 * i + 1], w[3 * i + 2], roi.rotation);
+  }
+  finish_hand(h);
+  h->found = true;
+  *ok = true;
+  return Status::Ok();
+}
+
+Status run_face(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, Measurements* out, bool* ok) {
+  *ok = false;
+  const Affine2 A = roi_to_affine(roi, 192, 192);
+  MTC_TRY(warp_to_tensor(img, A, 192, 192, {0.f, 1.f}, Border::kReplicate, m.face.net.input_data(0)));
+  MTC_TRY(m.face.net.forward().prepend("facemesh"));
+  const float raw = m.face.net.output_data(m.face_flag)[0];
+  out->face_flag = sigmoid(raw);  // the flag output is a logit
+  if (!(out->face_flag >= m.opt.min_face_flag)) return Status::Ok();
+  const float* lm = m.face.net.output_data(m.face_mesh);
+  const float s = A.scale();
+  for (int i = 0; i < kFaceCount; ++i) {
+    const Vec2 p = A.apply({lm[3 * i], lm[3 * i + 1]});
+    out->face[i] = {p.x, p.y, out->face_flag};
+    out->face_z[i] = lm[3 * i + 2] * s;
+  }
+  out->face_found = true;
+  *ok = true;
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out) {
+  Impl& m = *impl_;
+  const double t0 = now_ms();
+  times_ = FrontendTimes();
+  out->clear();
+  out->frame = frame_index;
+  out->width = img.width();
+  out->height = img.height();
+  body_roi_valid = face_roi_valid = false;
+  hand_roi_valid[0] = hand_roi_valid[1] = false;
+  if (img.channels() != 3 || img.empty())
+    return Status::Errorf("frame %d: expected an RGB8 image, got %dx%dx%d", frame_index, img.width(), img.height(),
+                          img.channels());
+  if (!m.opt.tracking) reset();
+  // body: tracked ROI first; on a lost flag re-detect in the same frame (once)
+  bool ok = false;
+  for (int attempt = 0; attempt < 2 && !ok; ++attempt) {
+    RotatedRect roi;
+    if (m.track_body) {
+      roi = m.next_body;
+    } else {
+      const double td = now_ms();
+      bool found = false;
+      MTC_TRY(detect_person(m, img, &found, &roi).prepend("frame " + std::to_string(frame_index)));
+      times_.detector += now_ms() - td;
+      times_.detected = true;
+      if (!found) break;
+    }
+    const bool was_tracking = m.track_body;
+    const double tb = now_ms();
+    RotatedRect next;
+    out->clear_body();
+    MTC_TRY(run_body(m, img, roi, out, &ok, &next).prepend("frame " + std::to_string(frame_index)));
+    times_.body += now_ms() - tb;
+    body_roi = roi;
+    body_roi_valid = true;
+    m.track_body = ok && roi_in_frame(next, img.width(), img.height(), 0.3f);
+    m.next_body = next;
+    if (!ok && !was_tracking) break;  // a fresh detection that the body net rejects: nobody
+  }
+  if (!out->body_found) {
+    out->clear();
+    out->frame = frame_index;
+    out->width = img.width();
+    out->height = img.height();
+    m.track_hand[0] = m.track_hand[1] = m.track_face = false;
+    times_.total = now_ms() - t0;
+    return Status::Ok();
+  }
+  // hands (side 0 = subject's left)
+  const double th = now_ms();
+  for (int side = 0; side < 2 && m.opt.hands; ++side) {
+    const int wrist = side ? kRightWrist : kLeftWrist, index = side ? kRightIndex : kLeftIndex,
+              pinky = side ? kRightPinky : kLeftPinky;
+    HandMeasurements& h = out->hand[side];
+    if (out->body[wrist].conf < m.opt.min_wrist_visibility) {
+      m.track_hand[side] = false;
+      continue;
+    }
+    const bool fresh = !m.track_hand[side];
+    RotatedRect roi = fresh ? hand_roi_from_body({out->body[wrist].x, out->body[wrist].y},
+                                                 {out->body[index].x, out->body[index].y},
+                                                 {out->body[pinky].x, out->body[pinky].y})
+                            : m.next_hand[side];
+    bool hok = false;
+    MTC_TRY(run_hand(m, img, roi, &h, &hok));
+    if (hok && fresh) {  // refine a body-derived ROI once from the hand's own landmarks
+      for (int i = 0; i < kHandCount; ++i) m.pts[i] = {h.kp[i].x, h.kp[i].y};
+      roi = hand_roi_from_hand(m.pts);
+      h = HandMeasurements();
+      MTC_TRY(run_hand(m, img, roi, &h, &hok));
+    }
+    hand_roi[side] = roi;
+    hand_roi_valid[side] = true;
+    if (!hok) {
+      m.track_hand[side] = false;
+      const float f = h.flag, hd = h.handedness;
+      h = HandMeasurements();  // reported missing, not guessed
+      h.flag = f;
+      h.handedness = hd;
+      continue;
+    }
+    // the body side decides left/right; the net's handedness only confirms (recorded)
+    for (int i = 0; i < kHandCount; ++i) m.pts[i] = {h.kp[i].x, h.kp[i].y};
+    m.next_hand[side] = hand_roi_from_hand(m.pts);
+    m.track_hand[side] = m.opt.tracking && roi_in_frame(m.next_hand[side], img.width(), img.height(), 0.3f);
+  }
+  times_.hands = now_ms() - th;
+  // face
+  const double tf = now_ms();
+  if (m.opt.face && out->body[kNose].conf >= m.opt.min_face_visibility) {
+    const bool fresh = !m.track_face;
+    Vec2 b[kBodyCount];
+    for (int i = 0; i < kBodyCount; ++i) b[i] = {out->body[i].x, out->body[i].y};
+    RotatedRect roi = fresh ? face_roi_from_body(b) : m.next_face;
+    bool fok = false;
+    MTC_TRY(run_face(m, img, roi, out, &fok));
+    if (fok && fresh) {
+      for (int i = 0; i < kFaceCount; ++i) m.pts[i] = {out->face[i].x, out->face[i].y};
+      roi = face_roi_from_mesh(m.pts);
+      out->clear_face();
+      MTC_TRY(run_face(m, img, roi, out, &fok));
+    }
+    face_roi = roi;
+    face_roi_valid = true;
+    if (fok) {
+      for (int i = 0; i < kFaceCount; ++i) m.pts[i] = {out->face[i].x, out->face[i].y};
+      m.next_face = face_roi_from_mesh(m.pts);
+      m.track_face = m.opt.tracking && roi_in_frame(m.next_face, img.width(), img.height(), 0.3f);
+    } else {
+      const float f = out->face_flag;
+      out->clear_face();
+      out->face_flag = f;
+      m.track_face = false;
+    }
+  } else {
+    m.track_face = false;
+  }
+  times_.face = now_ms() - tf;
+  times_.total = now_ms() - t0;
+  return Status::Ok();
+}
+
+#else  // no nn::Net in this build
+
+struct Frontend::Impl {};
+Frontend::Frontend() : impl_(new Impl) {}
+Frontend::~Frontend() { delete impl_; }
+Status Frontend::init(const FrontendOptions&, ThreadPool*) {
+  return Status::Error("measure::Frontend: this build has no nn::Net (src/nn/net.h missing): the nets cannot run");
+}
+Status Frontend::process(const ImageU8&, int frame_index, Measurements*) {
+  return Status::Errorf("frame %d: measure::Frontend was not initialised (no nn::Net in this build)", frame_index);
+}
+void Frontend::reset() {}
+
+#endif
+
+}  // namespace measure
+}  // namespace mtc

@@ -1,0 +1,77 @@
+// measure/frontend.h — stage 1: find and follow one person and produce Measurements.
+//
+// Per frame: (no body ROI from the previous frame) person detector on the letterboxed frame ->
+// alignment ROI -> body net on the aligned 256x256 crop -> 33 landmarks (image px), world
+// landmarks (metres, camera axes), pose flag -> next frame's body ROI from the net's auxiliary
+// alignment rows (tracking; re-detection when the flag drops below min_tracking or the ROI leaves
+// the frame). Hands: ROI from the body's wrist/index/pinky (or the previous frame's hand) ->
+// hand net -> 21 landmarks + world + flag + handedness. Face: ROI from the body's face landmarks
+// (or the previous mesh) -> face mesh -> 468 landmarks + flag. A fresh (body-derived) hand or face
+// ROI is refined once by re-running the net on the ROI of its own landmarks.
+// Input: RGB8 frame (core/image.h). Output: Measurements (measurements.h). All buffers are the
+// nets' own arenas and fixed members: process() allocates nothing.
+#pragma once
+#include <string>
+
+#include "core/image.h"
+#include "core/status.h"
+#include "core/thread_pool.h"
+#include "measure/detector.h"
+#include "measure/geometry.h"
+#include "measure/measurements.h"
+
+namespace mtc {
+namespace nn {
+class Net;
+}
+namespace measure {
+
+struct FrontendOptions {
+  std::string models_dir = "models";
+  std::string body_net = "full";    // lite | full | heavy -> models/blazepose-<net>.mtcnet
+  std::string hand_net = "full";    // lite | full -> models/handlandmark-<net>.mtcnet
+  bool hands = true, face = true;
+  bool tracking = true;             // video: ROIs follow from the previous frame
+  bool heatmap_refine = true;       // refine 2D body keypoints from the net's heatmap
+  float min_detection = 0.5f;       // detector score
+  float min_tracking = 0.5f;        // body pose flag
+  float min_hand_flag = 0.5f;
+  float min_face_flag = 0.5f;
+  float min_wrist_visibility = 0.1f;  // a hand is searched for only when its wrist is this visible
+  float min_face_visibility = 0.5f;   // ... and the face when the nose is
+};
+
+// Timings of the last process() call, ms (wall clock).
+struct FrontendTimes {
+  double detector = 0, body = 0, hands = 0, face = 0, total = 0;
+  bool detected = false;  // the detector ran this frame
+};
+
+class Frontend {
+ public:
+  Frontend();
+  ~Frontend();
+  Frontend(const Frontend&) = delete;
+  Frontend& operator=(const Frontend&) = delete;
+
+  // Loads the nets (allocates; start-up). POOL may be null; it must outlive the Frontend.
+  Status init(const FrontendOptions& opt, ThreadPool* pool);
+  // One frame. FRAME_INDEX is recorded in the output. An image with nobody gives an empty
+  // Measurements (body_found false) and Ok.
+  Status process(const ImageU8& frame, int frame_index, Measurements* out);
+  void reset();  // forget all tracking state (next frame runs the detector)
+
+  const FrontendTimes& times() const { return times_; }
+  // ROIs used in the last frame (image px), for overlays; valid when the part was searched.
+  RotatedRect body_roi, hand_roi[2], face_roi;
+  bool body_roi_valid = false, hand_roi_valid[2] = {false, false}, face_roi_valid = false;
+
+  struct Impl;  // nets, anchors, tracking state (opaque)
+
+ private:
+  Impl* impl_;
+  FrontendTimes times_;
+};
+
+}  // namespace measure
+}  // namespace mtc
