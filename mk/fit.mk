@@ -11,3 +11,12 @@ $(CERES_COMPARE): tools/ceres_compare/ceres_compare.cpp tools/ceres_compare/fit_
 bench-fit: $(CERES_COMPARE)
 	$(CERES_COMPARE)
 BENCH_TARGETS += bench-fit
+
+# `make eval`: the 500-trial synthetic evaluation of stage 2 (tools/fit_eval).
+FIT_EVAL := $(BUILD)/fit_eval
+$(FIT_EVAL): tools/fit_eval/fit_eval.cpp $(LIB)
+	$(CXX) $(CPPFLAGS) $(CXXFLAGS) -MF $(BUILD)/fit_eval.d $< $(LIB) $(LDFLAGS) -o $@
+.PHONY: eval-fit
+eval-fit: $(FIT_EVAL)
+	$(FIT_EVAL) --trials 500
+eval: eval-fit

@@ -1,0 +1,455 @@
+// fit/fitter.cpp — see fitter.h for the objective, units and weights.
+#include "fit/fitter.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+
+#include "fit/rotation.h"
+
+namespace mtc {
+namespace fit {
+
+namespace {
+constexpr int kMaxRows = 2 * kMaxKeypoints + 3 * kMaxParts + 63 + 120 + 30 + 200 + 8;
+const double kC[9] = {1, 0, 0, 0, -1, 0, 0, 0, -1};  // model frame -> camera frame (Y, Z flip)
+
+bool stage_has_group(int stage, Group g) {
+  if (stage == 0) return g == Group::kTorso;
+  if (stage == 1) return g == Group::kTorso || g == Group::kLimb;
+  return true;
+}
+bool is_leg_kp(const Layout& L, int k) {  // keypoints only the legs place (upper-body mode)
+  for (int i = 1; i < L.num_down_parts; ++i) {
+    const PartDef& p = L.parts[L.down_parts[i]];
+    if (p.child_kp == k) return true;
+  }
+  return false;
+}
+}  // namespace
+
+FitOptions::FitOptions() {
+  for (int s = 0; s < 3; ++s) {
+    lm_stage[s].max_iterations = s < 2 ? 15 : 40;
+    lm_stage[s].function_tolerance = 1e-6;
+    lm_stage[s].parameter_tolerance = 1e-8;
+    lm_stage[s].gradient_tolerance = 1e-8;
+  }
+  lm_warm = lm_stage[2];
+  lm_warm.max_iterations = 15;
+}
+
+// The LM problem of one stage: active columns, residual blocks, and the source evaluation.
+class FitProblem : public LmProblem {
+ public:
+  Status init(KeypointSource* src) {
+    src_ = src;
+    const Layout& L = src->layout();
+    P_ = L.num_params();
+    if (P_ > kMaxParams || L.num_keypoints > kMaxKeypoints || L.num_parts > kMaxParts)
+      return Status::Errorf("fit: source layout %d params / %d keypoints / %d parts exceeds the "
+                            "planned %d / %d / %d", P_, L.num_keypoints, L.num_parts, kMaxParams,
+                            kMaxKeypoints, kMaxParts);
+    jx_ = static_cast<double*>(std::malloc(sizeof(double) * 3 * kMaxKeypoints * size_t(P_)));
+    if (!jx_) return Status::Error("fit: out of memory planning the keypoint Jacobian");
+    return Status::Ok();
+  }
+  ~FitProblem() override { std::free(jx_); }
+
+  // Selects the stage: which columns are free, which terms are on. psi_full is the point the
+  // inactive parameters are held at (kept by reference).
+  void setup(int stage, const FitFrame& f, const FitWeights& w, const PinholeCamera& cam,
+             bool shape_free, double* psi_full) {
+    const Layout& L = src_->layout();
+    f_ = &f;
+    w_ = &w;
+    cam_ = &cam;
+    psi_ = psi_full;
+    n_ = 0;
+    for (int j = 0; j < L.num_joints; ++j)
+      if (L.joint_stage[j] >= 0 && L.joint_stage[j] <= stage)
+        for (int c = 0; c < 3; ++c) cols_[n_++] = L.col_theta(j) + c;
+    phi_on_ = shape_free && stage == 2 && L.num_shape > 0;
+    if (phi_on_)
+      for (int k = 0; k < L.num_shape; ++k) cols_[n_++] = L.col_phi(k);
+    bool face_seen = false;
+    for (int k = 0; k < L.num_keypoints; ++k)
+      face_seen |= L.kp_group[k] == Group::kFace && f.kp_conf[k] >= w.min_confidence;
+    sigma_on_ = stage == 2 && L.num_expr > 0 && face_seen;
+    if (sigma_on_)
+      for (int k = 0; k < L.num_expr; ++k) cols_[n_++] = L.col_sigma(k);
+    for (int c = 0; c < 3; ++c) cols_[n_++] = L.col_t() + c;
+    std::fill(col_slot_, col_slot_ + P_, -1);
+    for (int a = 0; a < n_; ++a) col_slot_[cols_[a]] = a;
+
+    // 2D terms: seen keypoints of the stage's groups (legs dropped in upper-body mode).
+    n2d_ = 0;
+    for (int k = 0; k < L.num_keypoints; ++k) {
+      if (f.kp_conf[k] < w.min_confidence || !stage_has_group(stage, L.kp_group[k])) continue;
+      if (f.upper_body && is_leg_kp(L, k)) continue;
+      kp2d_[n2d_++] = k;
+    }
+    // POF terms; in upper-body mode the torso and legs point down (Section 4.5).
+    npart_ = 0;
+    for (int p = 0; p < L.num_parts; ++p) {
+      if (!stage_has_group(stage, L.parts[p].group)) continue;
+      bool down = false;
+      if (f.upper_body)
+        for (int i = 0; i < L.num_down_parts; ++i) down |= L.down_parts[i] == p;
+      if (!down && f.dir_conf[p] < w.min_confidence) continue;
+      part_[npart_] = p;
+      part_down_[npart_++] = down;
+    }
+    // Keypoints to evaluate: 2D ones and part endpoints.
+    nids_ = 0;
+    std::fill(kp_slot_, kp_slot_ + kMaxKeypoints, -1);
+    auto need = [&](int k) {
+      if (kp_slot_[k] < 0) { kp_slot_[k] = nids_; ids_[nids_++] = k; }
+    };
+    for (int i = 0; i < n2d_; ++i) need(kp2d_[i]);
+    for (int i = 0; i < npart_; ++i) {
+      need(L.parts[part_[i]].parent_kp);
+      need(L.parts[part_[i]].child_kp);
+    }
+    // Person crop scale s = 368 / crop_px.
+    double crop = f.crop_px;
+    if (crop <= 0) {
+      double lo[2] = {1e30, 1e30}, hi[2] = {-1e30, -1e30};
+      for (int k = 0; k < L.num_keypoints; ++k) {
+        if (f.kp_conf[k] < w.min_confidence) continue;
+        if (L.kp_group[k] != Group::kTorso && L.kp_group[k] != Group::kLimb) continue;
+        for (int a = 0; a < 2; ++a) {
+          lo[a] = std::min(lo[a], f.kp[k][a]);
+          hi[a] = std::max(hi[a], f.kp[k][a]);
+        }
+      }
+      crop = hi[0] > lo[0] ? 1.2 * std::max(hi[0] - lo[0], hi[1] - lo[1]) : 0;
+      if (crop < 32) crop = std::max(cam.width, cam.height) > 0 ? std::max(cam.width, cam.height) : 368;
+    }
+    scale_ = w.crop_size / crop;
+    body_prior_ = src_->body_prior();
+    hand_prior_[0] = src_->hand_prior(0);
+    hand_prior_[1] = src_->hand_prior(1);
+    prior_on_body_ = stage >= 1;
+    prior_on_hand_[0] = stage == 2;
+    prior_on_hand_[1] = stage == 2;
+    m_ = 2 * n2d_ + 3 * npart_ + (prior_on_body_ ? body_prior_.dim : 0) +
+         (prior_on_hand_[0] ? hand_prior_[0].dim : 0) + (prior_on_hand_[1] ? hand_prior_[1].dim : 0) +
+         (phi_on_ ? L.num_shape : 0) + (sigma_on_ ? L.num_expr : 0);
+  }
+
+  int num_residuals() const override { return m_; }
+  int num_parameters() const override { return n_; }
+  const int* cols() const { return cols_; }
+  int num_2d() const { return n2d_; }
+  const int* kp2d() const { return kp2d_; }
+
+  void gather(const double* psi_full, double* x) const {
+    for (int a = 0; a < n_; ++a) x[a] = psi_full[cols_[a]];
+  }
+  void scatter(const double* x, double* psi_full) const {
+    for (int a = 0; a < n_; ++a) psi_full[cols_[a]] = x[a];
+  }
+
+  bool evaluate(const double* x, double* r, double* J) override {
+    const Layout& L = src_->layout();
+    std::memcpy(work_, psi_, sizeof(double) * P_);
+    scatter(x, work_);
+    src_->keypoints(work_, ids_, nids_, X_, J ? jx_ : nullptr);
+    int row = 0;
+    const FitWeights& w = *w_;
+    // ---- 2D keypoints, Eqs. 3.4 / 3.7 / 3.8 / 3.9, Cauchy-robustified.
+    const double d2 = w.robust_scale * w.robust_scale;
+    for (int i = 0; i < n2d_; ++i) {
+      const int k = kp2d_[i], q = kp_slot_[k];
+      const double* Xk = X_ + 3 * q;
+      if (!(Xk[2] > 1e-3)) return false;  // behind the camera: outside the domain
+      double uv[2], Jp[6];
+      cam_->project(Xk, uv);
+      cam_->project_jacobian(Xk, Jp);
+      const double e[2] = {scale_ * (uv[0] - f_->kp[k][0]), scale_ * (uv[1] - f_->kp[k][1])};
+      const double s2 = e[0] * e[0] + e[1] * e[1];
+      double alpha, dalpha;  // α = sqrt(ρ(s2)/s2), dα/ds2
+      const double z = s2 / d2;
+      if (z < 1e-6) {
+        alpha = 1 - z / 4;
+        dalpha = -1 / (4 * d2);
+      } else {
+        const double rho = d2 * std::log1p(z);
+        alpha = std::sqrt(rho / s2);
+        dalpha = (s2 / (1 + z) - rho) / (2 * s2 * s2 * alpha);  // (ρ' s2 − ρ) / (2 s2² α)
+      }
+      const double sw = std::sqrt(2 * w.w2d[int(L.kp_group[k])] * f_->kp_conf[k]);
+      r[row] = sw * alpha * e[0];
+      r[row + 1] = sw * alpha * e[1];
+      if (J) {
+        const double* J3 = jx_ + int64_t(3 * q) * P_;
+        for (int a = 0; a < n_; ++a) {
+          const int c = cols_[a];
+          const double dx = J3[c], dy = J3[P_ + c], dz = J3[2 * P_ + c];
+          const double de0 = scale_ * (Jp[0] * dx + Jp[2] * dz);
+          const double de1 = scale_ * (Jp[4] * dy + Jp[5] * dz);
+          const double ds2 = 2 * (e[0] * de0 + e[1] * de1);
+          J[int64_t(row) * n_ + a] = sw * (alpha * de0 + e[0] * dalpha * ds2);
+          J[int64_t(row + 1) * n_ + a] = sw * (alpha * de1 + e[1] * dalpha * ds2);
+        }
+      }
+      row += 2;
+    }
+    // ---- POF, Eq. 3.5: r = sqrt(w c) (P̃ − P̂).
+    for (int i = 0; i < npart_; ++i) {
+      const int p = part_[i];
+      const PartDef& pd = L.parts[p];
+      const int qa = kp_slot_[pd.parent_kp], qb = kp_slot_[pd.child_kp];
+      double v[3];
+      for (int a = 0; a < 3; ++a) v[a] = X_[3 * qb + a] - X_[3 * qa + a];
+      const double len = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+      if (!(len > 1e-9)) return false;
+      const double u[3] = {v[0] / len, v[1] / len, v[2] / len};
+      const bool hand = pd.group == Group::kHandL || pd.group == Group::kHandR;
+      const double conf = part_down_[i] ? 1.0 : f_->dir_conf[p];
+      const double target[3] = {part_down_[i] ? 0.0 : f_->dir[p][0],
+                                part_down_[i] ? 1.0 : f_->dir[p][1],
+                                part_down_[i] ? 0.0 : f_->dir[p][2]};
+      const double sw = std::sqrt((hand ? w.pof_hand : w.pof_body) * conf);
+      for (int a = 0; a < 3; ++a) r[row + a] = sw * (u[a] - target[a]);
+      if (J) {
+        const double* Ja = jx_ + int64_t(3 * qa) * P_;
+        const double* Jb = jx_ + int64_t(3 * qb) * P_;
+        for (int c2 = 0; c2 < n_; ++c2) {
+          const int c = cols_[c2];
+          const double dv[3] = {Jb[c] - Ja[c], Jb[P_ + c] - Ja[P_ + c], Jb[2 * P_ + c] - Ja[2 * P_ + c]};
+          const double ud = u[0] * dv[0] + u[1] * dv[1] + u[2] * dv[2];
+          for (int a = 0; a < 3; ++a)  // d u = (I − u uᵀ) dv / len
+            J[int64_t(row + a) * n_ + c2] = sw * (dv[a] - u[a] * ud) / len;
+        }
+      }
+      row += 3;
+    }
+    // ---- Pose priors, Eq. 3.6: r = sqrt(2 w_p) A (θ − μ).
+    auto prior = [&](const PriorDef& pr, double wp) {
+      const double sw = std::sqrt(2 * wp);
+      for (int i = 0; i < pr.dim; ++i) {
+        const double* Ai = pr.A + int64_t(i) * pr.dim;
+        double s = 0;
+        for (int j = 0; j < pr.dim; ++j) s += Ai[j] * (work_[pr.first_dof + j] - pr.mean[j]);
+        r[row] = sw * s;
+        if (J) {
+          double* Jr = J + int64_t(row) * n_;
+          std::memset(Jr, 0, sizeof(double) * n_);
+          for (int j = 0; j < pr.dim; ++j) {
+            const int slot = col_slot_[pr.first_dof + j];
+            if (slot >= 0) Jr[slot] = sw * Ai[j];
+          }
+        }
+        ++row;
+      }
+    };
+    if (prior_on_body_) prior(body_prior_, w.prior_body);
+    for (int s = 0; s < 2; ++s)
+      if (prior_on_hand_[s]) prior(hand_prior_[s], w.prior_hand);
+    // ---- R_φ, R_σ, Eq. 3.10.
+    auto ridge = [&](int first_col, int count, double wr) {
+      const double sw = std::sqrt(2 * wr);
+      for (int k = 0; k < count; ++k) {
+        r[row] = sw * work_[first_col + k];
+        if (J) {
+          double* Jr = J + int64_t(row) * n_;
+          std::memset(Jr, 0, sizeof(double) * n_);
+          Jr[col_slot_[first_col + k]] = sw;
+        }
+        ++row;
+      }
+    };
+    if (phi_on_) ridge(L.col_phi(0), L.num_shape, w.phi);
+    if (sigma_on_) ridge(L.col_sigma(0), L.num_expr, w.sigma);
+    return row == m_;
+  }
+
+  // RMS reprojection error (image px) of the 2D keypoints at psi_full.
+  double rms_px(const double* psi_full) {
+    src_->keypoints(psi_full, ids_, nids_, X_, nullptr);
+    double s = 0;
+    for (int i = 0; i < n2d_; ++i) {
+      const int k = kp2d_[i];
+      double uv[2];
+      cam_->project(X_ + 3 * kp_slot_[k], uv);
+      s += (uv[0] - f_->kp[k][0]) * (uv[0] - f_->kp[k][0]) + (uv[1] - f_->kp[k][1]) * (uv[1] - f_->kp[k][1]);
+    }
+    return n2d_ ? std::sqrt(s / n2d_) : 0;
+  }
+
+ private:
+  KeypointSource* src_ = nullptr;
+  const FitFrame* f_ = nullptr;
+  const FitWeights* w_ = nullptr;
+  const PinholeCamera* cam_ = nullptr;
+  double* psi_ = nullptr;
+  int P_ = 0, n_ = 0, m_ = 0;
+  int cols_[kMaxParams], col_slot_[kMaxParams];
+  bool phi_on_ = false, sigma_on_ = false, prior_on_body_ = false, prior_on_hand_[2] = {};
+  int n2d_ = 0, kp2d_[kMaxKeypoints];
+  int npart_ = 0, part_[kMaxParts];
+  bool part_down_[kMaxParts];
+  int nids_ = 0, ids_[kMaxKeypoints], kp_slot_[kMaxKeypoints];
+  double X_[3 * kMaxKeypoints];
+  double work_[kMaxParams];
+  double* jx_ = nullptr;
+  double scale_ = 1;
+  PriorDef body_prior_, hand_prior_[2];
+};
+
+Fitter::~Fitter() { delete prob_; }
+
+Status Fitter::init(KeypointSource* source, const PinholeCamera& cam) {
+  src_ = source;
+  cam_ = cam;
+  delete prob_;
+  prob_ = new FitProblem;
+  MTC_TRY(prob_->init(source));
+  return solver_.init(kMaxRows, source->layout().num_params());
+}
+
+LmProblem* Fitter::problem() { return prob_; }
+
+Status Fitter::run_stage(int stage, const FitFrame& f, const FitOptions& o, const LmOptions& lm,
+                         double* psi, LmSummary* sum) {
+  prob_->setup(stage, f, o.weights, cam_, o.estimate_shape, psi);
+  if (prob_->num_residuals() < prob_->num_parameters() / 4 || prob_->num_2d() == 0) {
+    *sum = LmSummary();
+    sum->termination = LmTermination::kInvalidStart;
+    return Status::Ok();  // nothing seen for this stage: keep psi
+  }
+  double x[kMaxParams];
+  prob_->gather(psi, x);
+  MTC_TRY(solver_.solve(*prob_, lm, x, sum));
+  prob_->scatter(x, psi);
+  return Status::Ok();
+}
+
+void Fitter::init_global(const FitFrame& f, double* psi) {
+  const Layout& L = src_->layout();
+  const double min_c = 0.1;
+  // Rest directions of the torso parts with θ = 0 (camera frame: C · model), keeping φ.
+  double tmp[kMaxParams];
+  std::memcpy(tmp, psi, sizeof(double) * L.num_params());
+  for (int d = 0; d < 3 * L.num_joints; ++d) tmp[d] = 0;
+  tmp[L.col_t()] = 0; tmp[L.col_t() + 1] = 0; tmp[L.col_t() + 2] = 3;
+  int ids[kMaxKeypoints];
+  double X[3 * kMaxKeypoints];
+  for (int k = 0; k < L.num_keypoints; ++k) ids[k] = k;
+  src_->keypoints(tmp, ids, L.num_keypoints, X, nullptr);
+  // Wahba: R* = argmin Σ c |d̂_p − R v_p|^2 over the torso parts (SVD of Σ c d̂ vᵀ).
+  Eigen::Matrix3d B = Eigen::Matrix3d::Zero();
+  int used = 0;
+  for (int p = 0; p < L.num_parts; ++p) {
+    if (L.parts[p].group != Group::kTorso) continue;
+    double c = f.dir_conf[p];
+    Eigen::Vector3d d(f.dir[p][0], f.dir[p][1], f.dir[p][2]);
+    if (f.upper_body && p == L.down_parts[0]) { c = 1; d = Eigen::Vector3d(0, 1, 0); }
+    if (c < min_c) continue;
+    const int a = L.parts[p].parent_kp, b = L.parts[p].child_kp;
+    Eigen::Vector3d v(X[3 * b] - X[3 * a], X[3 * b + 1] - X[3 * a + 1], X[3 * b + 2] - X[3 * a + 2]);
+    if (v.norm() < 1e-9) continue;
+    B += c * d * v.normalized().transpose();
+    ++used;
+  }
+  Eigen::Matrix3d Rs = Eigen::Matrix3d::Identity();
+  if (used >= 2) {
+    Eigen::JacobiSVD<Eigen::Matrix3d> svd(B, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+    D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
+    Rs = svd.matrixU() * D * svd.matrixV().transpose();
+  }
+  // θ_0 = log(Cᵀ R* C)
+  Eigen::Matrix3d C = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(kC);
+  Eigen::Matrix<double, 3, 3, Eigen::RowMajor> R0 = C.transpose() * Rs * C;
+  log_rotation(R0.data(), psi);
+  for (int d = 3; d < 3 * L.num_joints; ++d) psi[d] = 0;
+  // t: linear least squares on the torso keypoints, X_k = q_k + t (q_k with the new root, t = 0).
+  std::memcpy(tmp, psi, sizeof(double) * L.num_params());
+  tmp[L.col_t()] = tmp[L.col_t() + 1] = tmp[L.col_t() + 2] = 0;
+  src_->keypoints(tmp, ids, L.num_keypoints, X, nullptr);
+  Eigen::Matrix3d N = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+  int n = 0;
+  for (int k = 0; k < L.num_keypoints; ++k) {
+    if (L.kp_group[k] != Group::kTorso || f.kp_conf[k] < min_c) continue;
+    const double* q = X + 3 * k;
+    const double du = f.kp[k][0] - cam_.cx, dv = f.kp[k][1] - cam_.cy;
+    // fx (q_x + t_x) − du (q_z + t_z) = 0 ; fy (q_y + t_y) − dv (q_z + t_z) = 0
+    const Eigen::Vector3d a1(cam_.fx, 0, -du), a2(0, cam_.fy, -dv);
+    const double b1 = du * q[2] - cam_.fx * q[0], b2 = dv * q[2] - cam_.fy * q[1];
+    N += a1 * a1.transpose() + a2 * a2.transpose();
+    rhs += a1 * b1 + a2 * b2;
+    ++n;
+  }
+  Eigen::Vector3d t(0, 0, 3);
+  if (n >= 2) t = N.ldlt().solve(rhs);
+  if (!(t.z() > 0.3) || !t.allFinite()) t = Eigen::Vector3d(0, 0, 3);
+  for (int a = 0; a < 3; ++a) psi[L.col_t() + a] = t[a];
+}
+
+Status Fitter::fit_cold(const FitFrame& f, const FitOptions& o, double* psi, FitReport* rep) {
+  if (!prob_) return Status::Error("fit: Fitter::fit_cold before init()");
+  *rep = FitReport();
+  init_global(f, psi);
+  for (int s = 0; s < 3; ++s) {
+    MTC_TRY(run_stage(s, f, o, o.lm_stage[s], psi, &rep->stage[s]));
+    rep->stages_run = s + 1;
+  }
+  rep->cost = rep->stage[2].final_cost;
+  rep->converged = converged(rep->stage[2].termination);
+  rep->rms_reproj_px = prob_->rms_px(psi);
+  return Status::Ok();
+}
+
+Status Fitter::fit_warm(const FitFrame& f, const FitOptions& o, double* psi, FitReport* rep) {
+  if (!prob_) return Status::Error("fit: Fitter::fit_warm before init()");
+  *rep = FitReport();
+  MTC_TRY(run_stage(2, f, o, o.lm_warm, psi, &rep->stage[2]));
+  rep->stages_run = 1;
+  rep->cost = rep->stage[2].final_cost;
+  rep->converged = converged(rep->stage[2].termination);
+  rep->rms_reproj_px = prob_->rms_px(psi);
+  return Status::Ok();
+}
+
+Status SequenceFitter::init(KeypointSource* source, const PinholeCamera& cam, int shape_frames) {
+  shape_frames_ = std::max(1, shape_frames);
+  frame_ = 0;
+  num_params_ = source->layout().num_params();
+  num_shape_ = std::min(32, source->layout().num_shape);
+  col_phi_ = source->layout().col_phi(0);
+  std::fill(psi_, psi_ + kMaxParams, 0.0);
+  std::fill(phi_sum_, phi_sum_ + 32, 0.0);
+  return fitter_.init(source, cam);
+}
+
+Status SequenceFitter::fit(const FitFrame& f, const FitOptions& o, double* psi_out, FitReport* rep) {
+  // This object's source layout is fixed at init; φ columns from it.
+  FitOptions oo = o;
+  oo.estimate_shape = frame_ < shape_frames_;
+  if (frame_ == 0) {
+    MTC_TRY(fitter_.fit_cold(f, oo, psi_, rep));
+  } else {
+    MTC_TRY(fitter_.fit_warm(f, oo, psi_, rep));
+    if (!rep->converged && rep->rms_reproj_px > 20) {  // lost track: restart from scratch
+      MTC_TRY(fitter_.fit_cold(f, oo, psi_, rep));
+    }
+  }
+  // φ: the mean over the first shape_frames frames, then held fixed (estimate_shape off).
+  if (frame_ < shape_frames_) {
+    for (int k = 0; k < num_shape_; ++k) phi_sum_[k] += psi_[col_phi_ + k];
+    if (frame_ == shape_frames_ - 1)
+      for (int k = 0; k < num_shape_; ++k) psi_[col_phi_ + k] = phi_sum_[k] / shape_frames_;
+  }
+  std::memcpy(psi_out, psi_, sizeof(double) * num_params_);
+  ++frame_;
+  return Status::Ok();
+}
+
+}  // namespace fit
+}  // namespace mtc

@@ -1,0 +1,128 @@
+// fit/fitter.h — stage 2: fit Ψ = (θ, φ, σ, t) to one frame's measurements (Eqs. 3.3–3.11),
+// staged torso → limbs → full (Section 3.3.2), and sequences (warm start, shared shape).
+//
+// Inputs (FitFrame), per keypoint / part of the source's Layout (fit/source.h):
+//   kp[k]   : measured 2D keypoint j_k in image px (core/image.h frame) and its confidence in
+//             [0, 1]; confidence < min_confidence means "not seen": its term is dropped.
+//   dir[p]  : measured unit part orientation P̂ (camera frame, Eq. 3.1) and its confidence.
+//   upper_body: only the upper body is visible; the torso and legs are assumed to point
+//             straight down in the camera frame (Section 4.5) and leg keypoints are ignored.
+// Camera: core/camera.h pinhole, K from --focal or PinholeCamera::default_for (DESIGN.md).
+// Output: the flat parameter vector psi (source layout: θ axis-angle radians, φ, σ, t metres).
+//
+// Objective (what LmSolver minimises, 1/2 ||r||^2 equals F below exactly):
+//   F = Σ_groups w_2D c_k ρ(|s (Π(J_k) − j_k)|^2)                   Eq. 3.4, 3.7, 3.8, 3.9
+//     + Σ_parts  w_POF c_p (1 − P̂_p · P̃_p)                           Eq. 3.5, 3.7
+//     + w_p^B ||A^B (θ^B − μ^B)||^2 + Σ_hands w_p^H ||A^H (θ^H − μ^H)||^2   Eq. 3.6, 3.7
+//     + w_φ ||φ||^2 + w_σ ||σ||^2                                       Eq. 3.10
+//   with residuals r_2D = sqrt(2 w c) α e (e = s (Π(J) − j), α = sqrt(ρ(|e|^2)) / |e|),
+//   r_POF = sqrt(w c) (P̃ − P̂) (|P̃ − P̂|^2 = 2 (1 − P̂·P̃) for unit vectors),
+//   r_p = sqrt(2 w_p) A (θ − μ), r_φ = sqrt(2 w_φ) φ.
+//   ρ is the Cauchy loss ρ(x) = δ^2 log(1 + x/δ^2) (δ = robust_scale) against outlier keypoints.
+// Units of the weights (App. D rescaled): the paper's 2D residuals are pixels of the 368 x 368
+// person crop its CNN sees (Section 3.2.1), so e is measured in those units: s = 368 / crop_px
+// with crop_px = 1.2 x the larger side of the confident body keypoints' bounding box (set
+// FitFrame::crop_px to override). In those units App. D's data weights apply unchanged:
+// w_2D = 1, w_POF^B = 22500, w_POF^H = 2500, w_σ = 100. The prior and shape weights multiply
+// quantities whose scale is the prior's, not the paper's: our θ prior (KeypointSource) is
+// whitened per dof (A = 1/sd) where Adam's A_θ is a learned CMU/MANO prior, and our φ are
+// unit-variance coefficients. They are rescaled: w_p^B = 200 x 0.1 = 20, w_p^H = 10 x 0.1 = 1,
+// w_φ = 0.01 x 1000 = 10, the factors chosen on validation seeds of the synthetic check
+// (tools/fit_eval --seed 7), not on the evaluation seeds (`make eval` uses seed 1).
+#pragma once
+#include <cstdint>
+
+#include "core/camera.h"
+#include "core/status.h"
+#include "fit/lm.h"
+#include "fit/source.h"
+
+namespace mtc {
+namespace fit {
+
+struct FitFrame {
+  double kp[kMaxKeypoints][2] = {};
+  double kp_conf[kMaxKeypoints] = {};
+  double dir[kMaxParts][3] = {};
+  double dir_conf[kMaxParts] = {};
+  bool upper_body = false;
+  double crop_px = 0;  // 0: from the keypoints
+};
+
+struct FitWeights {  // App. D
+  double w2d[kNumGroups] = {1, 1, 1, 1, 1, 1};  // torso, limb, hand L, hand R, foot, face
+  double pof_body = 22500, pof_hand = 2500;
+  double prior_body = 20, prior_hand = 1;  // App. D 200 / 10, x 0.1 (see above)
+  double phi = 10, sigma = 100;            // App. D 0.01 x 1000 / 100
+  double robust_scale = 20;   // δ of the Cauchy loss, 368-crop px
+  double min_confidence = 0.1;
+  double crop_size = 368;
+};
+
+struct FitOptions {
+  FitWeights weights;
+  LmOptions lm_stage[3];    // torso, limbs, full (cold start)
+  LmOptions lm_warm;        // full objective from the previous frame
+  bool estimate_shape = true;
+  FitOptions();
+};
+
+struct FitReport {
+  LmSummary stage[3];
+  int stages_run = 0;
+  double cost = 0;
+  double rms_reproj_px = 0;  // over the 2D keypoints used, image px
+  bool converged = false;
+};
+
+class Fitter {
+ public:
+  Fitter() = default;
+  ~Fitter();
+  Fitter(const Fitter&) = delete;
+  Fitter& operator=(const Fitter&) = delete;
+  // Plans every buffer for SOURCE (which must outlive the fitter). Allocates once.
+  Status init(KeypointSource* source, const PinholeCamera& cam);
+  void set_camera(const PinholeCamera& cam) { cam_ = cam; }
+
+  // Cold start: closed-form global rotation/translation from the torso, then the three stages
+  // from the neutral pose (θ = 0 except the root; φ as given in psi, σ = 0). psi in/out.
+  Status fit_cold(const FitFrame& f, const FitOptions& o, double* psi, FitReport* rep);
+  // Warm start from psi (e.g. the previous frame's result): the full objective only.
+  Status fit_warm(const FitFrame& f, const FitOptions& o, double* psi, FitReport* rep);
+  // Closed-form root rotation θ_0 and translation t from the torso parts and keypoints.
+  void init_global(const FitFrame& f, double* psi);
+
+  // Cost F of psi under the full objective (for tests / the Ceres comparison).
+  LmProblem* problem();  // the full-stage problem of the last fit_* call, or null
+  const PinholeCamera& camera() const { return cam_; }
+
+ private:
+  friend class FitProblem;
+  Status run_stage(int stage, const FitFrame& f, const FitOptions& o, const LmOptions& lm,
+                   double* psi, LmSummary* sum);
+  KeypointSource* src_ = nullptr;
+  PinholeCamera cam_;
+  LmSolver solver_;
+  class FitProblem* prob_ = nullptr;
+};
+
+// Sequences: frame 0 cold, then warm from the previous frame; φ is estimated over the first
+// shape_frames frames (averaged), then shared and held fixed.
+class SequenceFitter {
+ public:
+  Status init(KeypointSource* source, const PinholeCamera& cam, int shape_frames = 5);
+  Status fit(const FitFrame& f, const FitOptions& o, double* psi_out, FitReport* rep);
+  void reset() {
+    frame_ = 0;
+    for (double& v : phi_sum_) v = 0;
+  }
+
+ private:
+  Fitter fitter_;
+  int shape_frames_ = 5, frame_ = 0, num_params_ = 0, num_shape_ = 0, col_phi_ = 0;
+  double psi_[kMaxParams] = {}, phi_sum_[32] = {};
+};
+
+}  // namespace fit
+}  // namespace mtc

@@ -1,0 +1,149 @@
+// fit/synth.cpp — see synth.h.
+#include "fit/synth.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "fit/rotation.h"
+
+namespace mtc {
+namespace fit {
+
+namespace {
+constexpr int kScoredBody = 15;
+double clipped_normal(Prng& rng, double sd) {
+  return std::max(-2.0, std::min(2.0, rng.normal())) * sd;
+}
+}  // namespace
+
+void synth_sample(const SkeletonSource& skel, const PinholeCamera& cam, const SynthOptions& o,
+                  Prng& rng, double* psi) {
+  const Layout& L = skel.layout();
+  std::fill(psi, psi + L.num_params(), 0.0);
+  for (int j = 1; j < L.num_joints; ++j) {
+    if (L.joint_stage[j] < 0) continue;
+    for (int c = 0; c < 3; ++c) psi[3 * j + c] = clipped_normal(rng, o.pose_scale * skel.prior_sd(3 * j + c));
+  }
+  if (o.upper_body)  // legs hang: hips, knees, ankles at rest
+    for (int j : {1, 2, 4, 5, 7, 8}) psi[3 * j] = psi[3 * j + 1] = psi[3 * j + 2] = 0;
+  // Root: yaw about the model's up axis, small pitch / roll.
+  const double d2r = 3.14159265358979 / 180;
+  psi[0] = rng.uniform(-10, 10) * d2r;
+  psi[1] = rng.uniform(-o.yaw_deg, o.yaw_deg) * d2r;
+  psi[2] = rng.uniform(-10, 10) * d2r;
+  for (int k = 0; k < L.num_shape; ++k) psi[L.col_phi(k)] = clipped_normal(rng, o.shape_sd);
+  const double z = rng.uniform(o.dist_lo, o.dist_hi);
+  const double hx = 0.1 * z * cam.width / cam.fx, hy = 0.03 * z * cam.height / cam.fy;
+  psi[L.col_t()] = rng.uniform(-hx, hx);
+  psi[L.col_t() + 1] = rng.uniform(-hy, hy);
+  psi[L.col_t() + 2] = z;
+}
+
+void synth_measure(SkeletonSource& skel, const PinholeCamera& cam, const double* psi,
+                   const SynthOptions& o, Prng& rng, FitFrame* f) {
+  const Layout& L = skel.layout();
+  *f = FitFrame();
+  int ids[kMaxKeypoints];
+  double X[3 * kMaxKeypoints];
+  for (int k = 0; k < L.num_keypoints; ++k) ids[k] = k;
+  skel.keypoints(psi, ids, L.num_keypoints, X, nullptr);
+  bool seen[kMaxKeypoints];
+  for (int k = 0; k < L.num_keypoints; ++k) {
+    double uv[2];
+    cam.project(X + 3 * k, uv);
+    uv[0] += o.noise_px * rng.normal();
+    uv[1] += o.noise_px * rng.normal();
+    if (o.outlier_frac > 0 && rng.uniform() < o.outlier_frac) {
+      const double a = rng.uniform(0, 6.283185307), r = rng.uniform(30, 80);
+      uv[0] += r * std::cos(a);
+      uv[1] += r * std::sin(a);
+    }
+    seen[k] = X[3 * k + 2] > 0.1 && uv[0] >= 0 && uv[1] >= 0 && uv[0] < cam.width && uv[1] < cam.height;
+    if (o.upper_body) {
+      for (int i = 1; i < L.num_down_parts; ++i)
+        if (L.parts[L.down_parts[i]].child_kp == k) seen[k] = false;
+      if (L.kp_group[k] == Group::kFoot) seen[k] = false;
+    }
+    f->kp[k][0] = uv[0];
+    f->kp[k][1] = uv[1];
+    f->kp_conf[k] = seen[k] ? 1.0 : 0.0;
+  }
+  for (int p = 0; p < L.num_parts; ++p) {
+    const int a = L.parts[p].parent_kp, b = L.parts[p].child_kp;
+    double v[3];
+    for (int i = 0; i < 3; ++i) v[i] = X[3 * b + i] - X[3 * a + i];
+    const double n = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    for (double& c : v) c /= n;
+    // Turn by an angle ~ N(0, noise_deg) about a random axis perpendicular to v.
+    double r[3] = {rng.normal(), rng.normal(), rng.normal()};
+    const double rv = r[0] * v[0] + r[1] * v[1] + r[2] * v[2];
+    for (int i = 0; i < 3; ++i) r[i] -= rv * v[i];
+    const double rn = std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+    const double ang = o.noise_deg * 3.14159265358979 / 180 * rng.normal();
+    double axis[3] = {r[0] / rn * ang, r[1] / rn * ang, r[2] / rn * ang}, R[9], d[3];
+    rodrigues(axis, R, nullptr);
+    mat_vec(R, v, d);
+    for (int i = 0; i < 3; ++i) f->dir[p][i] = d[i];
+    bool down = false;
+    if (o.upper_body)
+      for (int i = 0; i < L.num_down_parts; ++i) down |= L.down_parts[i] == p;
+    f->dir_conf[p] = (!down && seen[a] && seen[b]) ? 1.0 : 0.0;
+  }
+  f->upper_body = o.upper_body;
+}
+
+JointErrors joint_errors(SkeletonSource& skel, const double* psi_fit, const double* psi_true) {
+  double A[3 * kSkNumJoints], B[3 * kSkNumJoints];
+  skel.joints(psi_fit, A);
+  skel.joints(psi_true, B);
+  JointErrors e;
+  // Root = the mid-hip point (the pelvis joint itself is internal: a tilt of the root about the
+  // hip axis, undone by the hips and spine, reprojects identically).
+  double ra[3], rb[3];
+  for (int i = 0; i < 3; ++i) {
+    ra[i] = 0.5 * (A[3 + i] + A[6 + i]);
+    rb[i] = 0.5 * (B[3 + i] + B[6 + i]);
+  }
+  // Body joints that the measurements place (keypoint joints); the spine, neck and collar joints
+  // are internal (any split of a bend among them reprojects identically) and are not scored.
+  static const int kScored[kScoredBody] = {1, 2, 4, 5, 7, 8, 10, 11, 15, 16, 17, 18, 19, 20, 21};
+  double num = 0, den = 0;
+  for (int j : kScored) {
+    double d = 0;
+    for (int i = 0; i < 3; ++i) {
+      const double a = A[3 * j + i] - ra[i], b = B[3 * j + i] - rb[i];
+      d += (a - b) * (a - b);
+      num += a * b;
+      den += a * a;
+    }
+    e.body_mm += std::sqrt(d);
+  }
+  e.body_mm = 1000 * e.body_mm / kScoredBody;
+  const double s = den > 0 ? num / den : 1;
+  for (int j : kScored) {
+    double d = 0;
+    for (int i = 0; i < 3; ++i) {
+      const double a = s * (A[3 * j + i] - ra[i]), b = B[3 * j + i] - rb[i];
+      d += (a - b) * (a - b);
+    }
+    e.body_scaled_mm += std::sqrt(d);
+  }
+  e.body_scaled_mm = 1000 * e.body_scaled_mm / kScoredBody;
+  for (int side = 0; side < 2; ++side) {
+    const int w = 20 + side;
+    for (int j = 22 + 20 * side; j < 42 + 20 * side; ++j) {
+      double d = 0;
+      for (int i = 0; i < 3; ++i) {
+        const double a = A[3 * j + i] - A[3 * w + i], b = B[3 * j + i] - B[3 * w + i];
+        d += (a - b) * (a - b);
+      }
+      e.hand_mm += std::sqrt(d);
+    }
+  }
+  e.hand_mm = 1000 * e.hand_mm / 40;
+  return e;
+}
+
+}  // namespace fit
+}  // namespace mtc

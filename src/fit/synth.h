@@ -1,0 +1,43 @@
+// fit/synth.h — synthetic ground truth for the fitting checks (issue: "make measurements from the
+// model itself"): sample Ψ (pose from the source's prior, random shape, camera 2–5 m away),
+// project keypoints and take part orientations with noise (px, degrees), and score a fit by
+// root-aligned MPJPE. Seeded (core/prng.h); used by tests/test_fit.cpp and tools/fit_eval.
+// Units: px for 2D, radians inside, millimetres for the reported errors.
+#pragma once
+#include "core/camera.h"
+#include "core/prng.h"
+#include "fit/fitter.h"
+#include "fit/skeleton.h"
+
+namespace mtc {
+namespace fit {
+
+struct SynthOptions {
+  double noise_px = 2.0;      // sd of each 2D coordinate
+  double noise_deg = 5.0;     // sd of the angle a part orientation is turned by
+  double dist_lo = 2.0, dist_hi = 5.0;  // camera distance of the pelvis, metres
+  double pose_scale = 1.0;    // θ ~ N(0, (pose_scale sd)^2), clipped at 2 sd
+  double shape_sd = 1.0;      // φ ~ N(0, shape_sd^2)
+  double yaw_deg = 60;        // root yaw uniform in ±yaw_deg (0 = facing the camera)
+  double outlier_frac = 0;    // fraction of 2D keypoints moved by 30-80 px
+  bool upper_body = false;    // drop leg keypoints/parts and pose the legs/torso down
+};
+
+// Samples a ground-truth psi for SKEL under CAM.
+void synth_sample(const SkeletonSource& skel, const PinholeCamera& cam, const SynthOptions& o,
+                  Prng& rng, double* psi);
+// Measurements of psi: keypoints inside the image are seen (confidence 1), the rest not.
+void synth_measure(SkeletonSource& skel, const PinholeCamera& cam, const double* psi,
+                   const SynthOptions& o, Prng& rng, FitFrame* f);
+
+struct JointErrors {
+  // mean over the 15 body joints the keypoints place (hips, knees, ankles, toes, head,
+  // shoulders, elbows, wrists) of |(J − J_root) − (Ĵ − Ĵ_root)|, root = mid-hip
+  double body_mm = 0;
+  double hand_mm = 0;  // mean over both hands' 20 joints, each hand aligned at its wrist
+  double body_scaled_mm = 0;  // body_mm after the best uniform scale about the pelvis
+};
+JointErrors joint_errors(SkeletonSource& skel, const double* psi_fit, const double* psi_true);
+
+}  // namespace fit
+}  // namespace mtc
