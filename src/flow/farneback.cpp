@@ -3,6 +3,12 @@
 // agree to a fraction of a pixel (tools/opencv_flow checks it).
 #include "flow/farneback.h"
 
+// The inner loops are plain element-wise loops over rows; let GCC vectorise them with its
+// dynamic cost model (at -O2 it only takes the "very cheap" ones). Portable: SSE2 baseline.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC optimize("tree-vectorize", "vect-cost-model=dynamic")
+#endif
+
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
@@ -85,7 +91,7 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
   flow_a_.assign(np * 2, 0.f);
   flow_b_.assign(np * 2, 0.f);
   const int n = p_.poly_n, m = p_.winsize / 2;
-  scratch_per_band_ = std::max(size_t(3) * (max_width + 2 * n), size_t(5) * (max_width + 2 * m + 2)) + 16;
+  scratch_per_band_ = std::max(size_t(3) * (max_width + 2 * n), size_t(5) * (2 * max_width + 2 * m + 2)) + 16;
   const int bands = (max_height + kBandRows - 1) / kBandRows;
   scratch_.assign(scratch_per_band_ * bands, 0.f);
 
@@ -366,12 +372,16 @@ void Farneback::update_flow(float* flow, int w, int h, const float* M) {
         }
       float* fl = flow + size_t(y) * w * 2;
       if (gauss) {
+        float* hs = vs + w5 + 5 * (m + 1);  // horizontal sums, 5 per pixel
+        for (int i = 0; i < w5; ++i) hs[i] = wk[0] * vs[i];
+        for (int k = 1; k <= m; ++k) {
+          const float wt = wk[k];
+          const float* a = vs + 5 * k;
+          const float* b = vs - 5 * k;
+          for (int i = 0; i < w5; ++i) hs[i] += wt * (a[i] + b[i]);
+        }
         for (int x = 0; x < w; ++x) {
-          const float* p = vs + 5 * x;
-          float s[5];
-          for (int c = 0; c < 5; ++c) s[c] = wk[0] * p[c];
-          for (int k = 1; k <= m; ++k)
-            for (int c = 0; c < 5; ++c) s[c] += wk[k] * (p[5 * k + c] + p[-5 * k + c]);
+          const float* s = hs + 5 * x;
           const double g11 = s[0], g12 = s[1], g22 = s[2], h1 = s[3], h2 = s[4];
           const double idet = 1.0 / (g11 * g22 - g12 * g12 + kDetRegulariser);
           fl[2 * x] = float((g22 * h1 - g12 * h2) * idet);
