@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "core/prng.h"
+#include "flow/vertex_targets.h"
 #include "render/overlay.h"
 #include "render/raster.h"
 #include "render/texture.h"
@@ -62,6 +63,57 @@ int count_covered(const Rasterizer& r) {
   int n = 0;
   for (int i = 0; i < r.width() * r.height(); ++i) n += r.triangle_ids()[i] >= 0;
   return n;
+}
+
+}  // namespace
+
+// ---- The stage-3 image chain on a rigid textured surface with known motion (paper Sec. 3.4):
+// T_i = T(I_i, M_i) (Eq. 3.12), synthetic R(M^_{i+1}, T_i) at a jittered estimate M^_{i+1}
+// (Eq. 3.13), Farneback flow synthetic -> I_{i+1}, destinations v'_n of the visible vertices:
+// they must land on the true projections, undoing the jitter.
+namespace {
+
+// Seeded value noise in [0, 255] with octaves of CELLS px cells, smooth-step interpolated.
+struct ValueNoise {
+  std::vector<double> grid[3];
+  int n[3] = {0, 0, 0};
+  explicit ValueNoise(uint64_t seed) {
+    Prng rng(seed);
+    const int sizes[3] = {9, 17, 33};
+    for (int o = 0; o < 3; ++o) {
+      n[o] = sizes[o];
+      grid[o].resize(size_t(n[o]) * n[o]);
+      for (double& v : grid[o]) v = rng.uniform();
+    }
+  }
+  double at(double u, double v) const {  // u, v in [0, 1]
+    double s = 0, amp = 0.5, tot = 0;
+    for (int o = 0; o < 3; ++o, amp *= 0.6) {
+      const double x = u * (n[o] - 1), y = v * (n[o] - 1);
+      const int x0 = std::min(int(x), n[o] - 2), y0 = std::min(int(y), n[o] - 2);
+      double ax = x - x0, ay = y - y0;
+      ax = ax * ax * (3 - 2 * ax);
+      ay = ay * ay * (3 - 2 * ay);
+      const double* g = grid[o].data();
+      const double top = (1 - ax) * g[y0 * n[o] + x0] + ax * g[y0 * n[o] + x0 + 1];
+      const double bot = (1 - ax) * g[(y0 + 1) * n[o] + x0] + ax * g[(y0 + 1) * n[o] + x0 + 1];
+      s += amp * ((1 - ay) * top + ay * bot);
+      tot += amp;
+    }
+    return 255 * s / tot;
+  }
+};
+
+// Rigid pose: rotation by ANGLE (rad) about the camera-frame y axis through (0, 0, 2), then shift.
+void pose(const std::vector<double>& rest, double angle, const double t[3], std::vector<double>* out) {
+  out->resize(rest.size());
+  const double c = std::cos(angle), s = std::sin(angle);
+  for (size_t i = 0; i < rest.size(); i += 3) {
+    const double x = rest[i], y = rest[i + 1], z = rest[i + 2] - 2.0;
+    (*out)[i] = c * x + s * z + t[0];
+    (*out)[i + 1] = y + t[1];
+    (*out)[i + 2] = -s * x + c * z + 2.0 + t[2];
+  }
 }
 
 }  // namespace
@@ -431,6 +483,94 @@ TEST_CASE("overlays: line pixel count, shaded facing square, skeleton bounds") {
   CHECK(int(g.at(20, 15, 0)) >= 199);
   CHECK(int(g.at(10, 5, 0)) >= 180);  // corner: cos of the ray angle
   CHECK(int(g.at(5, 5, 0)) == 0);
+}
+
+TEST_CASE("stage-3 chain: flow of the synthetic image moves jittered vertices onto their true projections") {
+  constexpr int kGx = 48, kGy = 36, kIw = 320, kIh = 240, kA = 256;
+  // Destination error allowed (px) and the fraction of the jitter it may keep.
+  constexpr double kDestTolPx = 0.3, kJitterRatio = 0.15;
+  const PinholeCamera cam = PinholeCamera::default_for(kIw, kIh);
+  std::vector<double> rest;
+  std::vector<float> uvs;
+  std::vector<int32_t> tris;
+  for (int j = 0; j <= kGy; ++j)
+    for (int i = 0; i <= kGx; ++i) {
+      const double s = double(i) / kGx, t = double(j) / kGy, ang = (s - 0.5) * 2.0;
+      rest.insert(rest.end(), {0.6 * std::sin(ang), (t - 0.5) * 0.9, 2.0 - 0.6 * std::cos(ang) + 0.3});
+      uvs.insert(uvs.end(), {float(s), float(t)});
+    }
+  for (int j = 0; j < kGy; ++j)
+    for (int i = 0; i < kGx; ++i) {
+      const int a = j * (kGx + 1) + i, b = a + 1, c = a + kGx + 1, d = c + 1;
+      tris.insert(tris.end(), {a, b, d, a, d, c});
+    }
+  const int nv = int(rest.size() / 3), nt = int(tris.size() / 3);
+  TextureMapper tm;
+  REQUIRE(tm.init(kA, kA, 3, nt, tris.data(), nv, UvView{uvs.data(), nv, nullptr}).ok());
+  TextureAtlas truth;
+  tm.make_atlas(&truth);
+  const ValueNoise nr(11), ng(12), nb(13), bg(14);
+  for (int y = 0; y < kA; ++y)
+    for (int x = 0; x < kA; ++x) {
+      const double u = (x + 0.5) / kA, v = (y + 0.5) / kA;
+      truth.color.at(x, y, 0) = float(nr.at(u, v));
+      truth.color.at(x, y, 1) = float(ng.at(u, v));
+      truth.color.at(x, y, 2) = float(nb.at(u, v));
+      truth.valid.at(x, y) = 1;
+    }
+  ImageU8 background(kIw, kIh, 3);
+  for (int y = 0; y < kIh; ++y)
+    for (int x = 0; x < kIw; ++x)
+      for (int k = 0; k < 3; ++k) background.at(x, y, k) = uint8_t(0.6 * bg.at((x + 0.5) / kIw, (y + 0.5) / kIh) + 40 * k);
+
+  // Frames i and i+1 with the true motion; the stage-2 estimate of i+1 carries jitter.
+  const double t0[3] = {0, 0, 0}, t1[3] = {0.02, -0.01, 0.0}, t1_hat[3] = {0.035, 0.0, 0.0};
+  const double a0 = 0, a1 = 3 * M_PI / 180, a1_hat = 4.5 * M_PI / 180;
+  std::vector<double> V0, V1, V1h;
+  pose(rest, a0, t0, &V0);
+  pose(rest, a1, t1, &V1);
+  pose(rest, a1_hat, t1_hat, &V1h);
+  Rasterizer r;
+  REQUIRE(r.init(kIw, kIh, nv).ok());
+  ImageU8 I0, I1, synth;
+  REQUIRE(r.rasterize(cam, MeshView{V0.data(), nv, tris.data(), nt}).ok());
+  REQUIRE(tm.render(r, truth, &background, &I0, nullptr).ok());
+  TextureAtlas Ti;
+  tm.make_atlas(&Ti);
+  REQUIRE(tm.extract(I0, cam, MeshView{V0.data(), nv, tris.data(), nt}, r, &Ti).ok());  // Eq. 3.12
+  REQUIRE(r.rasterize(cam, MeshView{V1.data(), nv, tris.data(), nt}).ok());
+  REQUIRE(tm.render(r, truth, &background, &I1, nullptr).ok());
+  REQUIRE(r.rasterize(cam, MeshView{V1h.data(), nv, tris.data(), nt}).ok());
+  REQUIRE(tm.render(r, Ti, &I1, &synth, nullptr).ok());  // Eq. 3.13, frame i+1 outside the mesh
+
+  std::vector<double> vhat(r.vertex_pixels(), r.vertex_pixels() + 2 * nv), dest(2 * nv);
+  std::vector<uint8_t> vis(r.vertex_visible(), r.vertex_visible() + nv), ok(nv);
+  flow::VertexFlowTargets vt;
+  REQUIRE(vt.init(kIw, kIh, nv, flow::TargetOptions()).ok());
+  int kept = 0;
+  REQUIRE(vt.compute(synth, I1, vhat.data(), vis.data(), nv, dest.data(), ok.data(), &kept).ok());
+  std::vector<double> before, after;
+  int visible = 0;
+  for (int n = 0; n < nv; ++n) {
+    visible += vis[n];
+    if (!ok[n]) continue;
+    double uv[2];
+    cam.project(&V1[3 * n], uv);
+    before.push_back(std::hypot(vhat[2 * n] - uv[0], vhat[2 * n + 1] - uv[1]));
+    after.push_back(std::hypot(dest[2 * n] - uv[0], dest[2 * n + 1] - uv[1]));
+  }
+  REQUIRE(after.size() > 100);
+  auto med = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  };
+  const double mb = med(before), ma = med(after);
+  MESSAGE("stage-3 chain: " << visible << " visible vertices, " << kept << " kept by the forward-backward check; median "
+                            << "distance to the true projection " << mb << " px before, " << ma << " px after the flow");
+  CHECK(kept >= 0.8 * visible);
+  CHECK(mb > 2.0);  // the jitter is real
+  CHECK(ma < kDestTolPx);
+  CHECK(ma < kJitterRatio * mb);
 }
 
 }  // TEST_SUITE

@@ -1,0 +1,75 @@
+// flow/vertex_targets.cpp — see vertex_targets.h.
+#include "flow/vertex_targets.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace mtc {
+namespace flow {
+
+Status VertexFlowTargets::init(int max_width, int max_height, int max_vertices, const TargetOptions& opt,
+                               ThreadPool* pool) {
+  if (max_vertices < 0) return Status::Errorf("vertex flow targets: %d vertices", max_vertices);
+  if (!(opt.fb_max_error_px > 0)) return Status::Errorf("vertex flow targets: fb_max_error_px %g", opt.fb_max_error_px);
+  MTC_TRY(fb_.init(max_width, max_height, opt.params, pool));
+  opt_ = opt;
+  max_v_ = max_vertices;
+  fwd_.reserve(max_width, max_height, 2);
+  bwd_.reserve(max_width, max_height, 2);
+  local_.assign(size_t(max_vertices) * 2, 0.0);
+  local_dest_.assign(size_t(max_vertices) * 2, 0.0);
+  local_ok_.assign(size_t(max_vertices), 0);
+  index_.assign(size_t(max_vertices), 0);
+  return Status::Ok();
+}
+
+Status VertexFlowTargets::compute(const ImageU8& synthetic, const ImageU8& frame, const double* vertex_px,
+                                  const uint8_t* visible, int n, double* dest, uint8_t* ok, int* kept) {
+  if (n < 0 || n > max_v_) return Status::Errorf("vertex flow targets: %d vertices, planned for %d", n, max_v_);
+  if (kept) *kept = 0;
+  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+  int m = 0;
+  for (int i = 0; i < n; ++i) {
+    ok[i] = 0;
+    dest[2 * i] = vertex_px[2 * i];
+    dest[2 * i + 1] = vertex_px[2 * i + 1];
+    if (!visible[i]) continue;
+    const double u = vertex_px[2 * i], v = vertex_px[2 * i + 1];
+    if (!(u >= 0 && v >= 0 && u < frame.width() && v < frame.height())) continue;
+    x0 = std::min(x0, u);
+    y0 = std::min(y0, v);
+    x1 = std::max(x1, u);
+    y1 = std::max(y1, v);
+    index_[m++] = i;
+  }
+  if (m == 0) return Status::Ok();  // nothing visible: no targets, not an error
+  const int g = opt_.roi_margin_px;
+  Roi roi{int(std::floor(x0)) - g, int(std::floor(y0)) - g, 0, 0};
+  roi.width = int(std::ceil(x1)) + g - roi.x;
+  roi.height = int(std::ceil(y1)) + g - roi.y;
+  roi.x = std::max(roi.x, 0);
+  roi.y = std::max(roi.y, 0);
+  roi.width = std::min(roi.width, frame.width() - roi.x);
+  roi.height = std::min(roi.height, frame.height() - roi.y);
+  MTC_TRY(fb_.compute(synthetic, frame, &fwd_, roi).prepend("synthetic -> frame flow"));
+  MTC_TRY(fb_.compute(frame, synthetic, &bwd_, roi).prepend("frame -> synthetic flow"));
+  roi_ = fb_.last_roi();
+  for (int k = 0; k < m; ++k) {
+    local_[2 * k] = vertex_px[2 * index_[k]] - roi_.x;
+    local_[2 * k + 1] = vertex_px[2 * index_[k] + 1] - roi_.y;
+  }
+  const int good = forward_backward_check(fwd_, bwd_, local_.data(), m, opt_.fb_max_error_px, local_dest_.data(),
+                                          local_ok_.data());
+  for (int k = 0; k < m; ++k) {
+    const int i = index_[k];
+    if (!local_ok_[k]) continue;
+    ok[i] = 1;
+    dest[2 * i] = local_dest_[2 * k] + roi_.x;
+    dest[2 * i + 1] = local_dest_[2 * k + 1] + roi_.y;
+  }
+  if (kept) *kept = good;
+  return Status::Ok();
+}
+
+}  // namespace flow
+}  // namespace mtc

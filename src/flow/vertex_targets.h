@@ -1,0 +1,53 @@
+// flow/vertex_targets.h — the flow half of stage 3's texture term (paper Sec. 3.4):
+//   f_{i+1} = f(R(M_{i+1}, T_i), I_{i+1})          (Eq. 3.13, the flow of the synthetic image)
+//   v'_n(i+1) = f_{i+1}(v_n(i+1))                   (the destinations used by F_tex, Eq. 3.14)
+// for the visible vertices only, with a forward-backward check that drops unreliable ones.
+// Model-agnostic: vertices come in as projected pixel positions plus visibility flags (from
+// render::Rasterizer), images as RGB8 or grey.
+//
+// Frames and units: pixels (core/image.h) of the full frame for both inputs and outputs; the flow
+// is computed only on the ROI = bounding box of the visible vertices grown by roi_margin_px and
+// clipped to the frame (the person), in ROI-local pixels internally.
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "flow/farneback.h"
+
+namespace mtc {
+namespace flow {
+
+struct TargetOptions {
+  FarnebackParams params;
+  double fb_max_error_px = 1.0;  // forward-backward round trip tolerance
+  int roi_margin_px = 24;
+};
+
+class VertexFlowTargets {
+ public:
+  Status init(int max_width, int max_height, int max_vertices, const TargetOptions& opt, ThreadPool* pool = nullptr);
+
+  // SYNTHETIC = R(M_{i+1}, T_i) and FRAME = I_{i+1}, same size. For each vertex n with
+  // visible[n], dest[2n..2n+1] = vertex_px + forward flow at vertex_px and ok[n] = 1 when the
+  // round trip (forward, then backward flow at the destination) returns within
+  // fb_max_error_px; other vertices get ok[n] = 0 and dest = vertex_px. Returns (via *kept) the
+  // number of ok vertices.
+  Status compute(const ImageU8& synthetic, const ImageU8& frame, const double* vertex_px, const uint8_t* visible,
+                 int num_vertices, double* dest, uint8_t* ok, int* kept = nullptr);
+
+  const ImageF& forward_flow() const { return fwd_; }  // of the last compute, ROI-local
+  Roi roi() const { return roi_; }
+
+ private:
+  TargetOptions opt_;
+  Farneback fb_;
+  ImageF fwd_, bwd_;
+  Roi roi_;
+  int max_v_ = 0;
+  std::vector<double> local_, local_dest_;
+  std::vector<uint8_t> local_ok_;
+  std::vector<int> index_;
+};
+
+}  // namespace flow
+}  // namespace mtc
