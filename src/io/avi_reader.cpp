@@ -70,7 +70,9 @@ class AviSource : public FrameSource {
       const uint32_t size = rd32(c + 4);
       if (is4(c, "LIST")) {
         uint8_t type[4];
-        if (size < 4 || !read_exact(type, 4)) return Status::Error(label_ + ": truncated LIST chunk in the header");
+        // A LIST size of 0 is only valid for the movi list of a writer that never finished.
+        if ((size < 4 && size != 0) || !read_exact(type, 4)) return Status::Error(label_ + ": truncated LIST chunk in the header");
+        if (size == 0 && !is4(type, "movi")) return Status::Error(label_ + ": LIST chunk of size 0 in the header");
         if (is4(type, "hdrl")) {
           if (size - 4 > kMaxHdrl)
             return Status::Errorf("%s: hdrl list of %u bytes, over the limit of %u", label_.c_str(), size, kMaxHdrl);
@@ -92,6 +94,9 @@ class AviSource : public FrameSource {
       if (!skip(uint64_t(size) + (size & 1))) return Status::Errorf("%s: truncated '%s' chunk in the header", label_.c_str(), fourcc_str(c).c_str());
     }
     dec_.reserve(width_, height_, 0);
+    // Frame buffer: the header's suggested buffer size (largest chunk), within the cap.
+    const uint64_t want = suggested_ > 0 ? suggested_ : uint64_t(width_) * uint64_t(height_) / 2 + 4096;
+    chunk_.reserve(size_t(want < max_chunk_ ? want : max_chunk_));
     MTC_TRY(finish_open(this, opt));
     return Status::Ok();
   }
@@ -151,7 +156,11 @@ class AviSource : public FrameSource {
         have_prev_ = false;
         return Status::Ok();
       }
-      if (chunk_.size() < size) chunk_.resize(size);  // grows only when a bigger frame arrives
+      if (chunk_.capacity() < size) {  // a frame bigger than planned: grow with headroom
+        const uint64_t grow = uint64_t(size) + size / 4;
+        chunk_.reserve(size_t(grow < max_chunk_ ? grow : max_chunk_));
+      }
+      if (chunk_.size() < size) chunk_.resize(size);
       const size_t n = read_some(chunk_.data(), size);
       if (n != size)
         return Status::Errorf("%s: truncated, the file ends after %zu of the frame's %u bytes", frame_label().c_str(), n,
@@ -243,6 +252,7 @@ class AviSource : public FrameSource {
       if (is4(p + i, "avih") && size >= 40) {
         usec = rd32(d);
         avih_frames = rd32(d + 16);
+        suggested_ = rd32(d + 28);
       } else if (is4(p + i, "LIST") && size >= 4 && is4(d, "strl")) {
         MTC_TRY(parse_strl(d + 4, size - 4, stream, &found));
         ++stream;
@@ -325,6 +335,7 @@ class AviSource : public FrameSource {
   uint64_t pos_ = 0, riff_end_ = 0, movi_end_ = 0;
   uint64_t max_chunk_ = 0;
   uint32_t strh_length_ = 0;
+  uint32_t suggested_ = 0;
   char dc_[5] = "00dc", db_[5] = "00db";
   std::vector<uint8_t> chunk_, prev_;
   bool have_prev_ = false;

@@ -14,8 +14,13 @@
 namespace mtc {
 namespace io {
 
-std::string FrameSource::frame_label() const {
-  return label_ + ": frame " + std::to_string(index_ + 1);
+const std::string& FrameSource::frame_label() const {
+  char num[24];
+  std::snprintf(num, sizeof num, "%lld", (long long)(index_ + 1));
+  label_buf_.assign(label_);
+  label_buf_.append(": frame ");
+  label_buf_.append(num);
+  return label_buf_;
 }
 
 Status FrameSource::next(ImageU8* out, bool* end) {
@@ -55,6 +60,7 @@ Status finish_open(FrameSource* s, const FrameSourceOptions& opt) {
   if (opt.fps < 0 || opt.fps > 1e6) return Status::Errorf("%s: --fps %g is out of range", s->label_.c_str(), opt.fps);
   if (opt.start < 0) return Status::Errorf("%s: --start %lld is negative", s->label_.c_str(), (long long)opt.start);
   if (opt.fps > 0) s->fps_ = opt.fps;
+  s->label_buf_.reserve(s->label_.size() + 32);
   s->start_ = opt.start;
   s->max_frames_ = opt.max_frames;
   return Status::Ok();

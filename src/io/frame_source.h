@@ -11,8 +11,9 @@
 // /.bmp frames in natural order (frame2 before frame10); a file is recognised by its content
 // (YUV4MPEG2 magic, RIFF/AVI, JPEG/PNG/BMP magic), not its name.
 //
-// Errors name the file and the frame: "clip.avi: frame 41: chunk of 9000 bytes is truncated
-// (file ends after 120)". A stream that ends mid-frame delivers every whole frame before it,
+// Errors name the file and the frame (0-based index, as in params.jsonl): "clip.avi: frame 41:
+// truncated, the file ends after 120 of the frame's 9000 bytes". A stream that ends mid-frame
+// delivers every whole frame before it,
 // then returns that error; a stream that ends on a frame boundary returns end = true.
 //
 // Limits (README "Limits"): frame size capped by core/image.h check_image_size (checked from
@@ -64,8 +65,9 @@ class FrameSource {
  protected:
   // Reads frame number index_+1 into *out (decode == false: skip it cheaply). *end at a clean end.
   virtual Status read_frame(ImageU8* out, bool decode, bool* end) = 0;
-  // "LABEL: frame N: " prefix for messages about the frame being read.
-  std::string frame_label() const;
+  // "LABEL: frame N" (N = 0-based index of the frame being read, as in params.jsonl); built in a buffer
+  // reserved at open, so naming the frame on every decode does not allocate.
+  const std::string& frame_label() const;
 
   std::string label_;
   int width_ = 0, height_ = 0;
@@ -75,6 +77,7 @@ class FrameSource {
   int64_t start_ = 0, max_frames_ = -1, delivered_ = 0;
   bool failed_ = false;
   Status failure_;
+  mutable std::string label_buf_;
   friend Status finish_open(FrameSource*, const FrameSourceOptions&);
 };
 

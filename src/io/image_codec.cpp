@@ -56,6 +56,12 @@ Status ImageDecoder::probe(const uint8_t* data, size_t n, const std::string& lab
   const ImageFormat fmt = sniff_image_format(data, n);
   if (fmt == ImageFormat::Unknown)
     return Status::Error(label + ": not a JPEG, PNG or BMP file (unrecognised magic bytes)");
+  if (fmt == ImageFormat::Png && n >= 24 && std::memcmp(data + 12, "IHDR", 4) == 0) {
+    // stb refuses PNGs over 2^30 bytes with a vague message; name the size and mtc's cap first.
+    const uint32_t pw = uint32_t(data[16]) << 24 | uint32_t(data[17]) << 16 | uint32_t(data[18]) << 8 | data[19];
+    const uint32_t ph = uint32_t(data[20]) << 24 | uint32_t(data[21]) << 16 | uint32_t(data[22]) << 8 | data[23];
+    MTC_TRY(check_image_size(label.c_str(), (long long)pw, (long long)ph));
+  }
   int w = 0, h = 0, c = 0;
   int ok;
   {
@@ -124,17 +130,17 @@ void sink_write(void* ctx, void* data, int size) {
   }
 }
 
-Status check_writable(const std::string& label, const ImageU8& img) {
-  if (img.empty()) return Status::Error(label + ": cannot write an empty image");
+Status check_writable(const char* label, const ImageU8& img) {
+  if (img.empty()) return Status::Errorf("%s: cannot write an empty image", label);
   if (img.channels() != 1 && img.channels() != 3 && img.channels() != 4)
-    return Status::Errorf("%s: cannot write an image with %d channels (1, 3 or 4)", label.c_str(), img.channels());
-  return check_image_size(label.c_str(), img.width(), img.height());
+    return Status::Errorf("%s: cannot write an image with %d channels (1, 3 or 4)", label, img.channels());
+  return check_image_size(label, img.width(), img.height());
 }
 
 }  // namespace
 
 Status write_png(const std::string& path, const ImageU8& img) {
-  MTC_TRY(check_writable(path, img));
+  MTC_TRY(check_writable(path.c_str(), img));
   OutFile f;
   MTC_TRY(f.open_atomic(path));
   FuncSink sink;
