@@ -1,6 +1,6 @@
 #include "nn/preprocess.h"
 
-#include <stb_image.h>
+#include "io/image_codec.h"
 
 #include <algorithm>
 #include <cmath>
@@ -15,23 +15,8 @@ InputRange input_range_for(const std::string& net_name) {
   return r;
 }
 
-Status load_image_rgb(const std::string& path, ImageU8* out) {
-  int w = 0, h = 0, comp = 0;
-  if (!stbi_info(path.c_str(), &w, &h, &comp)) {
-    const char* why = stbi_failure_reason();
-    return Status::Error(path + ": cannot read image: " + (why ? why : "unknown format"));
-  }
-  MTC_TRY(check_image_size(path.c_str(), w, h));
-  unsigned char* px = stbi_load(path.c_str(), &w, &h, &comp, 3);
-  if (!px) {
-    const char* why = stbi_failure_reason();
-    return Status::Error(path + ": cannot decode image: " + (why ? why : "corrupt data"));
-  }
-  out->reset(w, h, 3);
-  std::memcpy(out->data(), px, size_t(w) * size_t(h) * 3);
-  stbi_image_free(px);
-  return Status::Ok();
-}
+// (measure branch: decoding delegated to io/, the one stb_image implementation in the tree)
+Status load_image_rgb(const std::string& path, ImageU8* out) { return io::read_image(path, out); }
 
 void preprocess_square(const ImageU8& img, int n, InputRange range, float* out) {
   const int W = img.width(), H = img.height();
