@@ -68,9 +68,11 @@ TEST_CASE("decode: box and keypoints relative to the anchor, sigmoid score, thre
   int n = 0;
   REQUIRE(generate_anchors(pose_detector_anchor_options(), a, &n).ok());
   std::vector<float> raw(size_t(n) * 13, 0.f);
-  for (int i = 0; i < n; ++i) raw[size_t(i) * 13 + 12] = -20.f;  // background
+  // row layout of blazepose-detector: [score, x, y, w, h, kp0 x, kp0 y, ...]
+  for (int i = 0; i < n; ++i) raw[size_t(i) * 13] = -20.f;  // background
   const int i0 = 300;
-  float* r = &raw[size_t(i0) * 13];
+  float* r = &raw[size_t(i0) * 13] + 1;  // box + keypoints
+  float* logit = &raw[size_t(i0) * 13];
   r[0] = 11.2f;  // dx px
   r[1] = -22.4f;
   r[2] = 44.8f;  // w px
@@ -79,7 +81,7 @@ TEST_CASE("decode: box and keypoints relative to the anchor, sigmoid score, thre
     r[4 + 2 * k] = 2.24f * float(k + 1);
     r[5 + 2 * k] = -2.24f * float(k + 1);
   }
-  r[12] = 2.0f;  // logit
+  *logit = 2.0f;
   Detection d[kMaxDetections];
   int m = 0;
   DecodeOptions o;
@@ -93,10 +95,10 @@ TEST_CASE("decode: box and keypoints relative to the anchor, sigmoid score, thre
   CHECK(d[0].ymax == doctest::Approx(cy + 0.2f).epsilon(1e-5));
   CHECK(d[0].kp[2].x == doctest::Approx(a[i0].cx + 0.03f).epsilon(1e-5));
   CHECK(d[0].kp[2].y == doctest::Approx(a[i0].cy - 0.03f).epsilon(1e-5));
-  r[12] = -0.1f;  // sigmoid < 0.5: dropped
+  *logit = -0.1f;  // sigmoid < 0.5: dropped
   REQUIRE(decode_detections(raw.data(), a, n, o, d, &m).ok());
   CHECK(m == 0);
-  o.keypoint_offset = 8;  // 8 + 2*4 > 13 columns
+  o.keypoint_offset = 6;  // 6 + 2*4 > 13 columns
   CHECK(!decode_detections(raw.data(), a, n, o, d, &m).ok());
 }
 
@@ -428,3 +430,74 @@ TEST_CASE("holistic fixtures: present, parse, and hold what the peer found") {
 }
 
 }  // TEST_SUITE
+
+// ---------------------------------------------------------------------------------------------
+// Agreement with MediaPipe Holistic (fixtures from tools/holistic_peer/run.sh), over landmarks
+// both sides mark visible (>= 0.5). Bounds are the issue's.
+#include "io/image_codec.h"
+#include "measure/frontend.h"
+
+namespace {
+constexpr float kMinVisible = 0.5f;
+constexpr float kBodyFracOfBoxHeight = 0.02f;
+constexpr float kHandFracOfBox = 0.04f;
+constexpr float kFaceFracOfBox = 0.02f;
+
+void check_against_peer(mtc::measure::Frontend& fe, const std::string& image_path, const std::string& fixture) {
+  ImageU8 img;
+  REQUIRE_MESSAGE(io::read_image(image_path, &img).ok(), image_path);
+  HolisticFrame ref;
+  const Status fs = load_holistic_frames(fixture, &ref, 1);
+  REQUIRE_MESSAGE(fs.ok(), fs.message());
+  Measurements m;
+  fe.reset();
+  const Status s = fe.process(img, 0, &m);
+  REQUIRE_MESSAGE(s.ok(), s.message());
+  const Agreement a = compare_with_holistic(m, ref, kMinVisible);
+  MESSAGE(ref.name << ": body " << a.body_mean_px << " px over " << a.body_n << " visible kp (box h " << a.body_box_h
+                   << ", " << 100 * a.body_mean_px / std::fmax(1.f, a.body_box_h) << "%); hands L "
+                   << a.hand_mean_px[0] << "/" << a.hand_box[0] << " R " << a.hand_mean_px[1] << "/" << a.hand_box[1]
+                   << "; face " << a.face_mean_px << "/" << a.face_box << " px; found " << a.found_note);
+  CHECK_MESSAGE(a.same_found, ref.name << ": " << a.found_note);
+  if (a.body_n > 0) CHECK(a.body_mean_px <= kBodyFracOfBoxHeight * a.body_box_h);
+  for (int side = 0; side < 2; ++side)
+    if (a.hand_n[side] > 0) CHECK(a.hand_mean_px[side] <= kHandFracOfBox * a.hand_box[side]);
+  if (m.face_found && ref.face_n > 0) CHECK(a.face_mean_px <= kFaceFracOfBox * a.face_box);
+}
+}  // namespace
+
+TEST_SUITE("measure") {
+TEST_CASE("frontend agrees with MediaPipe Holistic on the stills; nobody in the frame gives empty measurements") {
+  const std::string models = mtc_test::model_path("blazepose-full.mtcnet");
+  REQUIRE(!models.empty());
+  measure::FrontendOptions opt;
+  opt.models_dir = models.substr(0, models.rfind('/'));
+  opt.tracking = false;
+  measure::Frontend fe;
+  const Status s = fe.init(opt, nullptr);
+  REQUIRE_MESSAGE(s.ok(), s.message());
+  const std::string dir = mtc_test::repo_path("fixtures/holistic/");
+  for (const char* name : {"messi5.jpg", "astronaut.png", "grace_hopper.jpg"}) {
+    const std::string path = mtc_test::asset_path(name);
+    REQUIRE(!path.empty());
+    std::string stem = name;
+    stem = stem.substr(0, stem.rfind('.'));
+    check_against_peer(fe, path, dir + stem + ".txt");
+  }
+  // negative: the peer's own no-person frame
+  ImageU8 img;
+  REQUIRE(io::read_image(dir + "noperson.png", &img).ok());
+  Measurements m;
+  REQUIRE(fe.process(img, 3, &m).ok());
+  CHECK(!m.body_found);
+  CHECK(!m.hand[0].found);
+  CHECK(!m.hand[1].found);
+  CHECK(!m.face_found);
+  CHECK(m.frame == 3);
+  // a grey RGB image is no error either; a grey 1-channel one is refused with a message
+  ImageU8 g1(64, 48, 1);
+  const Status bad = fe.process(g1, 4, &m);
+  CHECK(!bad.ok());
+  CHECK(bad.message().find("frame 4") != std::string::npos);
+}
+}

@@ -42,9 +42,11 @@ struct Detection {
 
 struct DecodeOptions {
   int num_keypoints = 4;     // blazepose: hip centre, scale point, (shoulder centre, scale point)
-  int box_offset = 0;        // column of the box (x, y, w, h) in each row
-  int keypoint_offset = 4;   // column of keypoint 0's x
-  int score_column = 12;     // column of the raw score (logit)
+  // blazepose-detector's 'person' output rows are [score logit, box x y w h, 4 x keypoint x y]
+  // (the TFLite model's classificator + regressor outputs, concatenated score first)
+  int box_offset = 1;        // column of the box (x, y, w, h) in each row
+  int keypoint_offset = 5;   // column of keypoint 0's x
+  int score_column = 0;      // column of the raw score (logit)
   int row_stride = 13;       // floats per anchor row
   float scale = 224.f;       // raw offsets are in input px: divide by this
   float score_clip = 100.f;  // raw score clipped to [-clip, clip] before the sigmoid

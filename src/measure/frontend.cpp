@@ -14,17 +14,10 @@
 #include "measure/landmarks.h"
 #include "measure/roi.h"
 
-#if __has_include("nn/net.h")
 #include "nn/net.h"
-#define MTC_HAVE_NET 1
-#else
-#define MTC_HAVE_NET 0
-#endif
 
 namespace mtc {
 namespace measure {
-
-#if MTC_HAVE_NET
 
 namespace {
 double now_ms() {
@@ -365,20 +358,6 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
   return Status::Ok();
 }
 
-#else  // no nn::Net in this build
-
-struct Frontend::Impl {};
-Frontend::Frontend() : impl_(new Impl) {}
-Frontend::~Frontend() { delete impl_; }
-Status Frontend::init(const FrontendOptions&, ThreadPool*) {
-  return Status::Error("measure::Frontend: this build has no nn::Net (src/nn/net.h missing): the nets cannot run");
-}
-Status Frontend::process(const ImageU8&, int frame_index, Measurements*) {
-  return Status::Errorf("frame %d: measure::Frontend was not initialised (no nn::Net in this build)", frame_index);
-}
-void Frontend::reset() {}
-
-#endif
 
 }  // namespace measure
 }  // namespace mtc
