@@ -262,6 +262,7 @@ TEST_CASE("hand and face ROIs follow the landmarks' rotation; tracking ROI leavi
   CHECK(roi_in_frame({50.f, 50.f, 40.f, 40.f, 0.f}, 100, 100, 0.5f));
   CHECK(!roi_in_frame({-5.f, 50.f, 40.f, 40.f, 0.f}, 100, 100, 0.5f));
   CHECK(!roi_in_frame({98.f, 98.f, 40.f, 40.f, 0.f}, 100, 100, 0.5f));  // centre in, 25% overlap
+  CHECK(roi_in_frame({50.f, 105.f, 40.f, 40.f, 0.f}, 100, 100, 0.3f));  // centre out, 37% overlap
 }
 
 TEST_CASE("measurements: orientations from world landmarks (Eq. 3.1), derived keypoints, feet") {

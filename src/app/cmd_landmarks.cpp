@@ -8,12 +8,14 @@
 #include <cstring>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "app/commands.h"
 #include "core/thread_pool.h"
 #include "io/frame_source.h"
 #include "io/image_codec.h"
 #include "measure/frontend.h"
+#include "measure/holistic_fixture.h"
 #include "measure/overlay.h"
 
 namespace {
@@ -22,7 +24,9 @@ int usage() {
   std::fprintf(stderr,
                "usage: mtc landmarks INPUT -o DIR [--body-net lite|full|heavy] [--hand-net lite|full]\n"
                "       [--models DIR] [--threads N] [--no-hands] [--no-face] [--no-tracking]\n"
-               "       [--no-heatmap-refine] [--max-frames N] [--no-overlay]\n");
+               "       [--no-heatmap-refine] [--max-frames N] [--no-overlay] [--roi-refine N] [--compare HOLISTIC.txt]\n"
+               "--compare: per-frame agreement with MediaPipe Holistic reference landmarks\n"
+               "           (fixtures/holistic/*.txt from tools/holistic_peer/run.sh), frame i <-> block i\n");
   return 2;
 }
 
@@ -33,6 +37,7 @@ int run(int argc, char** argv) {
   int threads = 1;
   long max_frames = -1;
   bool overlay = true;
+  std::string compare;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto val = [&](const char* what) -> const char* {
@@ -65,6 +70,9 @@ int run(int argc, char** argv) {
     } else if (a == "--max-frames") {
       if (!(v = val("--max-frames"))) return usage();
       max_frames = std::atol(v);
+    } else if (a == "--compare") {
+      if (!(v = val("--compare"))) return usage();
+      compare = v;
     } else if (a == "--no-hands") {
       opt.hands = false;
     } else if (a == "--no-face") {
@@ -73,6 +81,9 @@ int run(int argc, char** argv) {
       opt.tracking = false;
     } else if (a == "--no-heatmap-refine") {
       opt.heatmap_refine = false;
+    } else if (a == "--roi-refine") {
+      if (!(v = val("--roi-refine"))) return usage();
+      opt.refine_detected_roi = std::atoi(v);
     } else if (a == "--no-overlay") {
       overlay = false;
     } else if (!a.empty() && a[0] == '-' && a != "-") {
@@ -105,6 +116,18 @@ int run(int argc, char** argv) {
     std::fprintf(stderr, "mtc landmarks: %s\n", st.message().c_str());
     return 1;
   }
+  std::vector<measure::HolisticFrame> refs;
+  int nref = 0;
+  if (!compare.empty()) {
+    refs.resize(5000);
+    st = measure::load_holistic_frames(compare, refs.data(), int(refs.size()), &nref);
+    if (!st.ok()) {
+      std::fprintf(stderr, "mtc landmarks: %s\n", st.message().c_str());
+      return 1;
+    }
+  }
+  double sum_body = 0, sum_hand = 0, sum_face = 0, sum_peer_ms = 0;
+  int n_body = 0, n_hand = 0, n_face = 0, n_same = 0, n_cmp = 0, n_peer = 0;
   ImageU8 frame, canvas;
   frame.reserve(src->width(), src->height(), 3);
   canvas.reserve(src->width(), src->height(), 3);
@@ -149,6 +172,35 @@ int run(int argc, char** argv) {
                 idx, m.body_found ? "yes" : "no", m.hand[0].found ? "L" : "-", m.hand[1].found ? "R" : "-",
                 m.face_found ? "yes" : "no", t.total, t.detected ? "detected" : "tracked", t.detector, t.body,
                 t.hands, t.face);
+    if (n < nref) {
+      const measure::HolisticFrame& r = refs[size_t(n)];
+      const measure::Agreement ag = measure::compare_with_holistic(m, r, 0.5f);
+      ++n_cmp;
+      n_same += ag.same_found ? 1 : 0;
+      if (n > 0) {
+        sum_peer_ms += r.send_ms;
+        ++n_peer;
+      }
+      std::printf("  vs holistic %s: body %.2f%% of box h (%d kp)", r.name.c_str(),
+                  ag.body_box_h > 0 ? 100 * ag.body_mean_px / ag.body_box_h : 0.0, ag.body_n);
+      if (ag.body_n) {
+        sum_body += ag.body_mean_px / ag.body_box_h;
+        ++n_body;
+      }
+      for (int s2 = 0; s2 < 2; ++s2)
+        if (ag.hand_n[s2]) {
+          std::printf(" hand%c %.2f%%", s2 ? 'R' : 'L', 100 * ag.hand_mean_px[s2] / ag.hand_box[s2]);
+          sum_hand += ag.hand_mean_px[s2] / ag.hand_box[s2];
+          ++n_hand;
+        }
+      if (ag.face_box > 0) {
+        std::printf(" face %.2f%%", 100 * ag.face_mean_px / ag.face_box);
+        sum_face += ag.face_mean_px / ag.face_box;
+        ++n_face;
+      }
+      std::printf(" %s%s (peer %.1f ms)\n", ag.same_found ? "same parts" : "DIFFERENT: ", ag.found_note.c_str(),
+                  r.send_ms);
+    }
     if (!t.detected && m.body_found) {
       sum_tracked += t.total;
       ++n_tracked;
@@ -162,6 +214,11 @@ int run(int argc, char** argv) {
   std::printf("%d frames -> %s", n, outdir.c_str());
   if (n_tracked) std::printf("; tracked frames: mean %.1f ms (%d threads)", sum_tracked / n_tracked, threads);
   std::printf("\n");
+  if (n_cmp)
+    std::printf("vs holistic over %d frames: body mean %.2f%% of box height (%d frames), hands %.2f%% of box (%d), "
+                "face %.2f%% of box (%d), same parts found in %d/%d; peer mean %.1f ms/frame after the first\n",
+                n_cmp, n_body ? 100 * sum_body / n_body : 0.0, n_body, n_hand ? 100 * sum_hand / n_hand : 0.0, n_hand,
+                n_face ? 100 * sum_face / n_face : 0.0, n_face, n_same, n_cmp, n_peer ? sum_peer_ms / n_peer : 0.0);
   return 0;
 }
 

@@ -134,9 +134,10 @@ Status detect_person(Frontend::Impl& m, const ImageU8& img, bool* found, Rotated
   return Status::Ok();
 }
 
-// MediaPipe's heatmap refinement: weighted mean of sigmoid(heatmap) over a KxK window around the
-// landmark, used when the window's max confidence reaches MIN_CONF. Coordinates are normalised
-// crop units with MediaPipe's convention (cell index / size).
+// MediaPipe's heatmap refinement: weighted mean of the heatmap (the net's output is already a
+// sigmoid) over a KxK window around the landmark, used when the window's max confidence reaches
+// 0.5. Coordinates are normalised crop units with MediaPipe's convention (cell index / size, no
+// half-cell offset): measured against the Holistic peer, the half-cell variant is 2x worse.
 void refine_from_heatmap(const float* hm, int hw, int hh, int ch, int lm, float* nx, float* ny) {
   const int k = 7, off = k / 2;
   const int cx = int(*nx * float(hw)), cy = int(*ny * float(hh));
@@ -144,7 +145,7 @@ void refine_from_heatmap(const float* hm, int hw, int hh, int ch, int lm, float*
   float best = 0;
   for (int y = std::max(0, cy - off); y <= std::min(hh - 1, cy + off); ++y)
     for (int x = std::max(0, cx - off); x <= std::min(hw - 1, cx + off); ++x) {
-      const float c = sigmoid(hm[(size_t(y) * size_t(hw) + size_t(x)) * size_t(ch) + size_t(lm)]);
+      const float c = hm[(size_t(y) * size_t(hw) + size_t(x)) * size_t(ch) + size_t(lm)];  // already a sigmoid
       sx += c * x;
       sy += c * y;
       sw += c;
@@ -274,6 +275,18 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
     m.track_body = ok && roi_in_frame(next, img.width(), img.height(), 0.3f);
     m.next_body = next;
     if (!ok && !was_tracking) break;  // a fresh detection that the body net rejects: nobody
+    for (int pass = 0; ok && !was_tracking && pass < m.opt.refine_detected_roi; ++pass) {
+      // the detector's ROI is coarse: run the body net again on the ROI its own alignment rows give
+      Measurements* tmp = out;
+      const RotatedRect r2 = next;
+      const double t2 = now_ms();
+      tmp->clear_body();
+      MTC_TRY(run_body(m, img, r2, tmp, &ok, &next).prepend("frame " + std::to_string(frame_index)));
+      times_.body += now_ms() - t2;
+      body_roi = r2;
+      m.track_body = ok && roi_in_frame(next, img.width(), img.height(), 0.3f);
+      m.next_body = next;
+    }
   }
   if (!out->body_found) {
     out->clear();

@@ -33,6 +33,8 @@ struct FrontendOptions {
   bool hands = true, face = true;
   bool tracking = true;             // video: ROIs follow from the previous frame
   bool heatmap_refine = true;       // refine 2D body keypoints from the net's heatmap
+  int refine_detected_roi = 1;      // after a detection, rerun the body net this many times on the
+                                    // ROI of its own alignment rows
   float min_detection = 0.5f;       // detector score
   float min_tracking = 0.5f;        // body pose flag
   float min_hand_flag = 0.5f;

@@ -119,7 +119,6 @@ Status warp_to_tensor(const ImageU8& src, const Affine2& A, int dst_w, int dst_h
 
 bool roi_in_frame(const RotatedRect& roi, int img_w, int img_h, float min_frac) {
   if (!(roi.w > 0 && roi.h > 0)) return false;
-  if (roi.cx < 0 || roi.cy < 0 || roi.cx >= float(img_w) || roi.cy >= float(img_h)) return false;
   const Affine2 A = roi_to_affine(roi, 16, 16);
   int inside = 0;
   for (int v = 0; v < 16; ++v)

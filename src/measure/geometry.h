@@ -60,8 +60,8 @@ enum class Border { kZero, kReplicate };
 Status warp_to_tensor(const ImageU8& src, const Affine2& crop_to_image, int dst_w, int dst_h, ValueRange range,
                       Border border, float* dst);
 
-// True when the ROI's centre lies in the image and its rotated square overlaps the image by at
-// least MIN_FRAC of its area (estimated on a 16x16 grid).
+// True when the ROI's rotated rectangle overlaps the image by at least MIN_FRAC of its area
+// (estimated on a 16x16 grid). The centre may lie outside (upper-body shots: hips below).
 bool roi_in_frame(const RotatedRect& roi, int img_w, int img_h, float min_frac);
 
 }  // namespace measure
