@@ -201,6 +201,7 @@ int run(int argc, char** argv) {
       std::printf(" %s%s (peer %.1f ms)\n", ag.same_found ? "same parts" : "DIFFERENT: ", ag.found_note.c_str(),
                   r.send_ms);
     }
+    std::fflush(stdout);
     if (!t.detected && m.body_found) {
       sum_tracked += t.total;
       ++n_tracked;

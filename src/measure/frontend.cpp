@@ -20,6 +20,11 @@ namespace mtc {
 namespace measure {
 
 namespace {
+// A tracked ROI is kept while this fraction of it still overlaps the frame. The body ROI of a
+// head-and-shoulders shot lies mostly below the image (it is centred on the hips), so the body
+// only needs a sliver; hands and face must stay mostly inside.
+constexpr float kBodyMinOverlap = 0.05f;
+constexpr float kPartMinOverlap = 0.3f;
 double now_ms() {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
@@ -162,7 +167,7 @@ Status run_body(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, M
                 RotatedRect* next) {
   *ok = false;
   const Affine2 A = roi_to_affine(roi, 256, 256);
-  MTC_TRY(warp_to_tensor(img, A, 256, 256, {0.f, 1.f}, Border::kReplicate, m.body.net.input_data(0)));
+  MTC_TRY(warp_to_tensor(img, A, 256, 256, {0.f, 1.f}, Border::kZero, m.body.net.input_data(0)));
   MTC_TRY(m.body.net.forward().prepend("blazepose-" + m.opt.body_net));
   const float flag = m.body.net.output_data(m.body_flag)[0];
   out->body_flag = flag;
@@ -272,7 +277,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
     times_.body += now_ms() - tb;
     body_roi = roi;
     body_roi_valid = true;
-    m.track_body = ok && roi_in_frame(next, img.width(), img.height(), 0.3f);
+    m.track_body = ok && roi_in_frame(next, img.width(), img.height(), kBodyMinOverlap);
     m.next_body = next;
     if (!ok && !was_tracking) break;  // a fresh detection that the body net rejects: nobody
     for (int pass = 0; ok && !was_tracking && pass < m.opt.refine_detected_roi; ++pass) {
@@ -284,7 +289,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
       MTC_TRY(run_body(m, img, r2, tmp, &ok, &next).prepend("frame " + std::to_string(frame_index)));
       times_.body += now_ms() - t2;
       body_roi = r2;
-      m.track_body = ok && roi_in_frame(next, img.width(), img.height(), 0.3f);
+      m.track_body = ok && roi_in_frame(next, img.width(), img.height(), kBodyMinOverlap);
       m.next_body = next;
     }
   }
@@ -333,7 +338,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
     // the body side decides left/right; the net's handedness only confirms (recorded)
     for (int i = 0; i < kHandCount; ++i) m.pts[i] = {h.kp[i].x, h.kp[i].y};
     m.next_hand[side] = hand_roi_from_hand(m.pts);
-    m.track_hand[side] = m.opt.tracking && roi_in_frame(m.next_hand[side], img.width(), img.height(), 0.3f);
+    m.track_hand[side] = m.opt.tracking && roi_in_frame(m.next_hand[side], img.width(), img.height(), kPartMinOverlap);
   }
   times_.hands = now_ms() - th;
   // face
@@ -356,7 +361,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
     if (fok) {
       for (int i = 0; i < kFaceCount; ++i) m.pts[i] = {out->face[i].x, out->face[i].y};
       m.next_face = face_roi_from_mesh(m.pts);
-      m.track_face = m.opt.tracking && roi_in_frame(m.next_face, img.width(), img.height(), 0.3f);
+      m.track_face = m.opt.tracking && roi_in_frame(m.next_face, img.width(), img.height(), kPartMinOverlap);
     } else {
       const float f = out->face_flag;
       out->clear_face();

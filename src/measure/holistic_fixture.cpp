@@ -22,8 +22,9 @@ Status load_holistic_frames(const std::string& path, HolisticFrame* out, int max
     if (line.empty() || line[0] == '#') continue;
     char name[512];
     int w, h;
-    float ms;
-    if (std::sscanf(line.c_str(), "frame %511s %d %d %f", name, &w, &h, &ms) == 4) {
+    float ms, tracked = 0;
+    const int got = std::sscanf(line.c_str(), "frame %511s %d %d %f %f", name, &w, &h, &ms, &tracked);
+    if (got >= 4 && line.compare(0, 6, "frame ") == 0) {
       if (n + 1 >= max) break;
       ++n;
       HolisticFrame& f = out[n];
@@ -31,6 +32,7 @@ Status load_holistic_frames(const std::string& path, HolisticFrame* out, int max
       f.width = w;
       f.height = h;
       f.send_ms = ms;
+      f.tracked_ms = got == 5 ? tracked : 0.f;
       f.pose_n = f.face_n = f.hand_n[0] = f.hand_n[1] = 0;
       continue;
     }

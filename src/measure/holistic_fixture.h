@@ -15,7 +15,8 @@ namespace measure {
 struct HolisticFrame {
   std::string name;
   int width = 0, height = 0;
-  float send_ms = 0;  // the peer's time for this frame (ms)
+  float send_ms = 0;     // the peer's time for this frame (ms); stills: from a reset graph
+  float tracked_ms = 0;  // stills: median time re-sending the same image without reset (0: absent)
   int pose_n = 0, hand_n[2] = {0, 0}, face_n = 0;
   float pose[kBodyCount][4];        // x, y, z, visibility
   float pose_world[kBodyCount][4];

@@ -3,7 +3,8 @@
 //   OUT_DIR/<stem>.txt    one per still (messi5, astronaut, grace_hopper), graph reset before each
 //   OUT_DIR/franck_seq.txt  the first SEQ_N frames of franck.mp4 as one tracked sequence
 // Fixture format (parsed by tests/test_measure.cpp), one block per frame:
-//   frame NAME WIDTH HEIGHT SEND_MS
+//   frame NAME WIDTH HEIGHT SEND_MS [TRACKED_MS]   ms of holistic.send(); stills: SEND_MS from a
+//                       fresh graph (reset), TRACKED_MS = median of 5 re-sends without reset
 //   <part> N            part in pose pose_world left_hand right_hand face; N = 0 when not found
 //   x y z visibility    N lines; pose/hands/face x,y in image pixels (x right, y down, origin at
 //                       the image's top-left corner: MediaPipe's normalised x*W, y*H), z as given
@@ -19,7 +20,7 @@ const VERSION_PIN = '0.5.1675471629';
 
 function block(r, name) {
   const f = v => (Math.round(v * 1e4) / 1e4).toString();
-  let s = `frame ${name} ${r.w} ${r.h} ${r.ms.toFixed(1)}\n`;
+  let s = `frame ${name} ${r.w} ${r.h} ${r.ms.toFixed(1)}${r.tracked_ms ? ' ' + r.tracked_ms.toFixed(1) : ''}\n`;
   for (const part of ['pose', 'pose_world', 'left_hand', 'right_hand', 'face']) {
     const lms = r[part];
     s += `${part} ${lms ? lms.length : 0}\n`;
@@ -58,8 +59,12 @@ function block(r, name) {
       // the first send after setup includes one-time work: time a second, identical still run
       const [r2] = await page.evaluate((u) => run(u, true, 30), ['img/' + name]);
       r.ms = r2.ms;
+      // tracking mode on the same still (what consecutive video frames cost): 1 warm-up + 5 timed
+      const rt = await page.evaluate((u) => run(u, false, 30), Array(6).fill('img/' + name));
+      const tm = rt.slice(1).map(x => x.ms).sort((a, b) => a - b);
+      r.tracked_ms = tm[2];
       fs.writeFileSync(path.join(OUT, name.replace(/\.[^.]+$/, '') + '.txt'), header(common) + block(r, name));
-      console.log(name, 'ms', r.ms.toFixed(1), 'pose', !!r.pose, 'L', !!r.left_hand, 'R', !!r.right_hand, 'face', !!r.face);
+      console.log(name, 'ms', r.ms.toFixed(1), 'tracked ms', r.tracked_ms.toFixed(1), 'pose', !!r.pose, 'L', !!r.left_hand, 'R', !!r.right_hand, 'face', !!r.face);
     }
     if (SEQ_N > 0) {
       await page.close();
