@@ -14,19 +14,17 @@
 #include "measure/landmarks.h"
 #include "measure/roi.h"
 
-#if __has_include("nn/net.h")
 #include "nn/net.h"
-#define MTC_HAVE_NET 1
-#else
-#define MTC_HAVE_NET 0
-#endif
 
 namespace mtc {
 namespace measure {
 
-#if MTC_HAVE_NET
-
 namespace {
+// A tracked ROI is kept while this fraction of it still overlaps the frame. The body ROI of a
+// head-and-shoulders shot lies mostly below the image (it is centred on the hips), so the body
+// only needs a sliver; hands and face must stay mostly inside.
+constexpr float kBodyMinOverlap = 0.05f;
+constexpr float kPartMinOverlap = 0.3f;
 double now_ms() {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
@@ -141,9 +139,10 @@ Status detect_person(Frontend::Impl& m, const ImageU8& img, bool* found, Rotated
   return Status::Ok();
 }
 
-// MediaPipe's heatmap refinement: weighted mean of sigmoid(heatmap) over a KxK window around the
-// landmark, used when the window's max confidence reaches MIN_CONF. Coordinates are normalised
-// crop units with MediaPipe's convention (cell index / size).
+// MediaPipe's heatmap refinement: weighted mean of the heatmap (the net's output is already a
+// sigmoid) over a KxK window around the landmark, used when the window's max confidence reaches
+// 0.5. Coordinates are normalised crop units with MediaPipe's convention (cell index / size, no
+// half-cell offset): measured against the Holistic peer, the half-cell variant is 2x worse.
 void refine_from_heatmap(const float* hm, int hw, int hh, int ch, int lm, float* nx, float* ny) {
   const int k = 7, off = k / 2;
   const int cx = int(*nx * float(hw)), cy = int(*ny * float(hh));
@@ -151,7 +150,7 @@ void refine_from_heatmap(const float* hm, int hw, int hh, int ch, int lm, float*
   float best = 0;
   for (int y = std::max(0, cy - off); y <= std::min(hh - 1, cy + off); ++y)
     for (int x = std::max(0, cx - off); x <= std::min(hw - 1, cx + off); ++x) {
-      const float c = sigmoid(hm[(size_t(y) * size_t(hw) + size_t(x)) * size_t(ch) + size_t(lm)]);
+      const float c = hm[(size_t(y) * size_t(hw) + size_t(x)) * size_t(ch) + size_t(lm)];  // already a sigmoid
       sx += c * x;
       sy += c * y;
       sw += c;
@@ -168,7 +167,7 @@ Status run_body(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, M
                 RotatedRect* next) {
   *ok = false;
   const Affine2 A = roi_to_affine(roi, 256, 256);
-  MTC_TRY(warp_to_tensor(img, A, 256, 256, {0.f, 1.f}, Border::kReplicate, m.body.net.input_data(0)));
+  MTC_TRY(warp_to_tensor(img, A, 256, 256, {0.f, 1.f}, Border::kZero, m.body.net.input_data(0)));
   MTC_TRY(m.body.net.forward().prepend("blazepose-" + m.opt.body_net));
   const float flag = m.body.net.output_data(m.body_flag)[0];
   out->body_flag = flag;
@@ -278,9 +277,21 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
     times_.body += now_ms() - tb;
     body_roi = roi;
     body_roi_valid = true;
-    m.track_body = ok && roi_in_frame(next, img.width(), img.height(), 0.3f);
+    m.track_body = ok && roi_in_frame(next, img.width(), img.height(), kBodyMinOverlap);
     m.next_body = next;
     if (!ok && !was_tracking) break;  // a fresh detection that the body net rejects: nobody
+    for (int pass = 0; ok && !was_tracking && pass < m.opt.refine_detected_roi; ++pass) {
+      // the detector's ROI is coarse: run the body net again on the ROI its own alignment rows give
+      Measurements* tmp = out;
+      const RotatedRect r2 = next;
+      const double t2 = now_ms();
+      tmp->clear_body();
+      MTC_TRY(run_body(m, img, r2, tmp, &ok, &next).prepend("frame " + std::to_string(frame_index)));
+      times_.body += now_ms() - t2;
+      body_roi = r2;
+      m.track_body = ok && roi_in_frame(next, img.width(), img.height(), kBodyMinOverlap);
+      m.next_body = next;
+    }
   }
   if (!out->body_found) {
     out->clear();
@@ -327,7 +338,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
     // the body side decides left/right; the net's handedness only confirms (recorded)
     for (int i = 0; i < kHandCount; ++i) m.pts[i] = {h.kp[i].x, h.kp[i].y};
     m.next_hand[side] = hand_roi_from_hand(m.pts);
-    m.track_hand[side] = m.opt.tracking && roi_in_frame(m.next_hand[side], img.width(), img.height(), 0.3f);
+    m.track_hand[side] = m.opt.tracking && roi_in_frame(m.next_hand[side], img.width(), img.height(), kPartMinOverlap);
   }
   times_.hands = now_ms() - th;
   // face
@@ -350,7 +361,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
     if (fok) {
       for (int i = 0; i < kFaceCount; ++i) m.pts[i] = {out->face[i].x, out->face[i].y};
       m.next_face = face_roi_from_mesh(m.pts);
-      m.track_face = m.opt.tracking && roi_in_frame(m.next_face, img.width(), img.height(), 0.3f);
+      m.track_face = m.opt.tracking && roi_in_frame(m.next_face, img.width(), img.height(), kPartMinOverlap);
     } else {
       const float f = out->face_flag;
       out->clear_face();
@@ -365,20 +376,6 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
   return Status::Ok();
 }
 
-#else  // no nn::Net in this build
-
-struct Frontend::Impl {};
-Frontend::Frontend() : impl_(new Impl) {}
-Frontend::~Frontend() { delete impl_; }
-Status Frontend::init(const FrontendOptions&, ThreadPool*) {
-  return Status::Error("measure::Frontend: this build has no nn::Net (src/nn/net.h missing): the nets cannot run");
-}
-Status Frontend::process(const ImageU8&, int frame_index, Measurements*) {
-  return Status::Errorf("frame %d: measure::Frontend was not initialised (no nn::Net in this build)", frame_index);
-}
-void Frontend::reset() {}
-
-#endif
 
 }  // namespace measure
 }  // namespace mtc
