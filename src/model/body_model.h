@@ -174,6 +174,10 @@ class BodyModel {
   const double* limit_lo() const { return lim_lo_.data(); }
   const double* limit_hi() const { return lim_hi_.data(); }
 
+  // CMU frames held out of the prior's training set [N][63] (θ_1..θ_21), for validation.
+  int num_holdout() const { return int(holdout_.size() / 63); }
+  const double* holdout_theta() const { return holdout_.data(); }
+
   const std::string& label() const { return label_; }
   const std::string& metadata() const { return metadata_; }
 
@@ -192,7 +196,11 @@ class BodyModel {
   std::vector<Part> body_parts_, hand_parts_[2];
   std::vector<double> body_mu_, body_A_, hand_mu_[2], hand_A_[2], lim_lo_, lim_hi_;
   std::vector<int32_t> expr_slot_;  // vertex -> index in expr_vertices or -1
+  std::vector<double> holdout_;
 };
+
+// ||A (θ_flat[first_dof..] − μ)||² of a prior (Eq. 3.6 without w_p); THETA_FLAT has kNumDof entries.
+double prior_score(const GaussianPrior& prior, const double* theta_flat);
 
 // ---------------------------------------------------------------- the evaluator
 // Holds every buffer the forward pass needs, sized in init(); the query calls allocate nothing
@@ -222,19 +230,23 @@ class Evaluator {
 
  private:
   void forward_(const Params& p, bool want_jac);
-  // Posed position of one vertex and (when jac_row != nullptr) its 3 Jacobian rows.
-  void vertex_(const Params& p, int v, double* out3, double* jac3rows);
-  void point_from_joint_(int j, double* out3, double* jac3rows);
+  void add_joint_(int j, double weight, double* out3, double* jac3rows) const;
+  void add_vertex_(const Params& p, int v, double weight, double* out3, double* jac3rows);
   const BodyModel* m_ = nullptr;
   int P_ = 0;
-  std::vector<double> jr_;        // rest joints J(φ) [62][3]
-  std::vector<double> djr_;       // dJ/dφ [62*3][S] (copy of the model's, constant)
+  std::vector<double> jr_;        // rest joints J(φ) [62][3], model frame
+  std::vector<double> djr_;       // dJ/dφ [62*3][S] (copy of the model's)
   std::vector<double> rl_, rg_;   // local / global rotations [62][9]
-  std::vector<double> tj_;        // posed joint positions [62][3]
-  std::vector<double> omega_;     // world angular axes ω_{j,a} = Rg_p · Jl(θ_j) e_a  [62][3][3]
-  std::vector<double> dtj_dphi_;  // d T_j / dφ  [62][3][S]
-  std::vector<double> tmp_;       // scratch [3][P]
-  std::vector<int32_t> anc_;      // ancestors (incl. self) per joint, root last: [62][kMaxDepth]
+  std::vector<double> tj_;        // posed joint positions T_j [62][3], camera frame
+  std::vector<double> bj_;        // T_j − Rg_j J_j [62][3]
+  std::vector<double> omega_;     // world rotation axes ω_{j,a} = Rg_parent · Jl(θ_j) e_a [62][3][3]
+  std::vector<double> dtj_dphi_;  // dT_j/dφ [62][3][S]
+  std::vector<double> gphi_;      // dT_j/dφ − Rg_j dJ_j/dφ [62][3][S]
+  std::vector<double> shaped_;    // blended rest mesh [V][3]
+  std::vector<double> acc_w_, acc_y_;  // per-joint accumulators of one vertex's Jacobian
+  std::vector<char> touched_;
+  int touch_list_[kNumJoints] = {};
+  std::vector<int32_t> anc_;      // ancestors (self first, root last) [62][16]
   std::vector<int32_t> nanc_;
 };
 
