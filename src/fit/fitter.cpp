@@ -329,6 +329,19 @@ Status Fitter::run_stage(int stage, const FitFrame& f, const FitOptions& o, cons
   return Status::Ok();
 }
 
+namespace {
+// R* = argmin Σ c |d_i − R v_i|^2 (Kabsch / Wahba by SVD); false when under-determined.
+bool wahba(const Eigen::Matrix3d& B, int used, Eigen::Matrix3d* R) {
+  if (used < 2) return false;
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(B, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  if (svd.singularValues()[1] < 1e-6 * std::max(1e-300, svd.singularValues()[0])) return false;
+  Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+  D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
+  *R = svd.matrixU() * D * svd.matrixV().transpose();
+  return true;
+}
+}  // namespace
+
 void Fitter::init_global(const FitFrame& f, double* psi) {
   const Layout& L = src_->layout();
   const double min_c = 0.1;
@@ -357,12 +370,7 @@ void Fitter::init_global(const FitFrame& f, double* psi) {
     ++used;
   }
   Eigen::Matrix3d Rs = Eigen::Matrix3d::Identity();
-  if (used >= 2) {
-    Eigen::JacobiSVD<Eigen::Matrix3d> svd(B, Eigen::ComputeFullU | Eigen::ComputeFullV);
-    Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
-    D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
-    Rs = svd.matrixU() * D * svd.matrixV().transpose();
-  }
+  if (!wahba(B, used, &Rs)) Rs = Eigen::Matrix3d::Identity();  // no torso orientation: facing
   // θ_0 = log(Cᵀ R* C)
   Eigen::Matrix3d C = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(kC);
   Eigen::Matrix<double, 3, 3, Eigen::RowMajor> R0 = C.transpose() * Rs * C;
@@ -392,11 +400,49 @@ void Fitter::init_global(const FitFrame& f, double* psi) {
   for (int a = 0; a < 3; ++a) psi[L.col_t() + a] = t[a];
 }
 
+void Fitter::init_hands(const FitFrame& f, double* psi) {
+  const Layout& L = src_->layout();
+  const double min_c = 0.1;
+  int ids[kMaxKeypoints];
+  double X[3 * kMaxKeypoints];
+  for (int k = 0; k < L.num_keypoints; ++k) ids[k] = k;
+  double tmp[kMaxParams];
+  for (int side = 0; side < 2; ++side) {
+    const int wj = L.hand_wrist_joint[side], wk = L.hand_wrist_kp[side];
+    if (wj < 0 || wk < 0) continue;
+    // Part vectors with the wrist at θ = 0: v = Rp v_rest (fingers as they are).
+    std::memcpy(tmp, psi, sizeof(double) * L.num_params());
+    for (int c = 0; c < 3; ++c) tmp[L.col_theta(wj) + c] = 0;
+    src_->keypoints(tmp, ids, L.num_keypoints, X, nullptr);
+    Eigen::Matrix3d B = Eigen::Matrix3d::Zero();
+    int used = 0;
+    for (int p = 0; p < L.num_parts; ++p) {
+      const PartDef& pd = L.parts[p];
+      if (pd.parent_kp != wk || f.dir_conf[p] < min_c) continue;
+      Eigen::Vector3d v(X[3 * pd.child_kp] - X[3 * wk], X[3 * pd.child_kp + 1] - X[3 * wk + 1],
+                        X[3 * pd.child_kp + 2] - X[3 * wk + 2]);
+      if (v.norm() < 1e-9) continue;
+      B += f.dir_conf[p] * Eigen::Vector3d(f.dir[p][0], f.dir[p][1], f.dir[p][2]) *
+           v.normalized().transpose();
+      ++used;
+    }
+    Eigen::Matrix3d Rs;
+    if (!wahba(B, used, &Rs)) continue;
+    // Rg_wrist = R* Rp  =>  R(θ_wrist) = Rpᵀ R* Rp, Rp = the wrist's global rotation at θ = 0.
+    double Rp_[9];
+    src_->joint_rotation(tmp, wj, Rp_);
+    const Eigen::Matrix3d Rp = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(Rp_);
+    const Eigen::Matrix<double, 3, 3, Eigen::RowMajor> Rl = Rp.transpose() * Rs * Rp;
+    log_rotation(Rl.data(), psi + L.col_theta(wj));
+  }
+}
+
 Status Fitter::fit_cold(const FitFrame& f, const FitOptions& o, double* psi, FitReport* rep) {
   if (!prob_) return Status::Error("fit: Fitter::fit_cold before init()");
   *rep = FitReport();
   init_global(f, psi);
   for (int s = 0; s < 3; ++s) {
+    if (s == 2) init_hands(f, psi);
     MTC_TRY(run_stage(s, f, o, o.lm_stage[s], psi, &rep->stage[s]));
     rep->stages_run = s + 1;
   }

@@ -92,6 +92,9 @@ class Fitter {
   Status fit_warm(const FitFrame& f, const FitOptions& o, double* psi, FitReport* rep);
   // Closed-form root rotation θ_0 and translation t from the torso parts and keypoints.
   void init_global(const FitFrame& f, double* psi);
+  // Closed-form wrist rotation of each seen hand from its palm parts (wrist -> finger bases),
+  // Wahba's problem as for the root; the fingers are left as they are.
+  void init_hands(const FitFrame& f, double* psi);
 
   // Cost F of psi under the full objective (for tests / the Ceres comparison).
   LmProblem* problem();  // the full-stage problem of the last fit_* call, or null

@@ -192,6 +192,10 @@ SkeletonSource::SkeletonSource() {
   L.kp_shoulder[1] = kSkShoulderR;
   L.kp_hip[0] = kSkHipL;
   L.kp_hip[1] = kSkHipR;
+  for (int side = 0; side < 2; ++side) {
+    L.hand_wrist_joint[side] = 20 + side;
+    L.hand_wrist_kp[side] = side == 0 ? kSkHandL : kSkHandR;
+  }
   L.num_down_parts = 5;
   for (int i = 0; i < 5; ++i) L.down_parts[i] = i == 0 ? 0 : 2 + i;
 
@@ -293,6 +297,11 @@ void SkeletonSource::keypoints(const double* psi, const int* ids, int n, double*
       }
     }
   }
+}
+
+void SkeletonSource::joint_rotation(const double* psi, int j, double R[9]) {
+  forward(psi, false);
+  std::memcpy(R, Rg_[j], sizeof(double) * 9);
 }
 
 void SkeletonSource::joints(const double* psi, double* out) {

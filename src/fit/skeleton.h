@@ -35,6 +35,7 @@ class SkeletonSource : public KeypointSource {
   SkeletonSource();
   const Layout& layout() const override { return layout_; }
   void keypoints(const double* psi, const int* ids, int n, double* out, double* jac) override;
+  void joint_rotation(const double* psi, int j, double R[9]) override;
   PriorDef body_prior() const override;
   PriorDef hand_prior(int side) const override;
 

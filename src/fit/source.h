@@ -45,6 +45,9 @@ struct Layout {
   // Keypoints used for the closed-form global initialisation (shoulders and hips): L, R
   // shoulder, L, R hip; and the parts giving the torso's up and across directions.
   int kp_shoulder[2], kp_hip[2];
+  // Per hand (0 left, 1 right): the wrist joint and the wrist keypoint; the hand parts leaving
+  // the wrist keypoint give the closed-form wrist initialisation.
+  int hand_wrist_joint[2] = {-1, -1}, hand_wrist_kp[2] = {-1, -1};
   // Upper-body mode (Section 4.5): parts that are assumed to point straight down (camera +y
   // rotated by nothing: the image's down direction) when the legs are not seen.
   int num_down_parts = 0;
@@ -70,6 +73,8 @@ class KeypointSource {
   // Keypoints ids[0..n) -> out [n][3]; jac (3n x num_params(), row-major, fully written) when
   // non-null. Allocation-free.
   virtual void keypoints(const double* psi, const int* ids, int n, double* out, double* jac) = 0;
+  // Global rotation (camera frame, row-major 3x3) of joint j at psi.
+  virtual void joint_rotation(const double* psi, int j, double R[9]) = 0;
   // Body prior (dofs of body joints) and hand priors (side 0 left, 1 right).
   virtual PriorDef body_prior() const = 0;
   virtual PriorDef hand_prior(int side) const = 0;

@@ -93,7 +93,8 @@ void synth_measure(SkeletonSource& skel, const PinholeCamera& cam, const double*
   f->upper_body = o.upper_body;
 }
 
-JointErrors joint_errors(SkeletonSource& skel, const double* psi_fit, const double* psi_true) {
+JointErrors joint_errors(SkeletonSource& skel, const double* psi_fit, const double* psi_true,
+                         const FitFrame& measured) {
   double A[3 * kSkNumJoints], B[3 * kSkNumJoints];
   skel.joints(psi_fit, A);
   skel.joints(psi_true, B);
@@ -131,7 +132,11 @@ JointErrors joint_errors(SkeletonSource& skel, const double* psi_fit, const doub
   }
   e.body_scaled_mm = 1000 * e.body_scaled_mm / kScoredBody;
   for (int side = 0; side < 2; ++side) {
-    const int w = 20 + side;
+    const int w = 20 + side, k0 = side == 0 ? kSkHandL : kSkHandR;
+    bool seen = true;
+    for (int k = k0; k < k0 + 21; ++k) seen &= measured.kp_conf[k] > 0;
+    if (!seen) continue;
+    ++e.hands_scored;
     for (int j = 22 + 20 * side; j < 42 + 20 * side; ++j) {
       double d = 0;
       for (int i = 0; i < 3; ++i) {
@@ -141,7 +146,7 @@ JointErrors joint_errors(SkeletonSource& skel, const double* psi_fit, const doub
       e.hand_mm += std::sqrt(d);
     }
   }
-  e.hand_mm = 1000 * e.hand_mm / 40;
+  e.hand_mm = e.hands_scored ? 1000 * e.hand_mm / (20 * e.hands_scored) : 0;
   return e;
 }
 

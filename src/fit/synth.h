@@ -34,10 +34,12 @@ struct JointErrors {
   // mean over the 15 body joints the keypoints place (hips, knees, ankles, toes, head,
   // shoulders, elbows, wrists) of |(J − J_root) − (Ĵ − Ĵ_root)|, root = mid-hip
   double body_mm = 0;
-  double hand_mm = 0;  // mean over both hands' 20 joints, each hand aligned at its wrist
+  double hand_mm = 0;  // mean over the seen hands' 20 joints, each hand aligned at its wrist
+  int hands_scored = 0;  // hands with all 21 keypoints in view (the others are unmeasured)
   double body_scaled_mm = 0;  // body_mm after the best uniform scale about the pelvis
 };
-JointErrors joint_errors(SkeletonSource& skel, const double* psi_fit, const double* psi_true);
+JointErrors joint_errors(SkeletonSource& skel, const double* psi_fit, const double* psi_true,
+                         const FitFrame& measured);
 
 }  // namespace fit
 }  // namespace mtc

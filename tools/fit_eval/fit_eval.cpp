@@ -16,9 +16,9 @@ using namespace mtc;
 using namespace mtc::fit;
 
 namespace {
-// A portrait HD frame (phone video): f = 1280 px by DESIGN.md's default; at 2 m it sees 2 m of
-// height, so the whole person is usually in view.
-constexpr int kWidth = 720, kHeight = 1280;
+// A square 1280 px frame, f = 1280 px by DESIGN.md's default: at 2 m it sees 2 m x 2 m, so the
+// whole person is usually in view (hands out of view are not scored, see JointErrors).
+constexpr int kWidth = 1280, kHeight = 1280;
 struct Cond {
   const char* name;
   double noise_px, noise_deg, outliers;
@@ -95,10 +95,10 @@ int main(int argc, char** argv) {
       const auto a = std::chrono::steady_clock::now();
       if (Status s = fitter.fit_cold(f, fo, psi, &rep); !s.ok()) { std::fprintf(stderr, "%s\n", s.message().c_str()); return 1; }
       ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count());
-      const JointErrors e = joint_errors(skel, psi, truth);
+      const JointErrors e = joint_errors(skel, psi, truth, f);
       body.push_back(e.body_mm);
       bodys.push_back(e.body_scaled_mm);
-      hand.push_back(e.hand_mm);
+      if (e.hands_scored) hand.push_back(e.hand_mm);
       // Converged: the solver stopped on a tolerance and the pose is not a wrong local minimum
       // (body error below 3x the noise-free bound of the issue, 60 mm).
       const bool ok = rep.converged && e.body_mm < 60;
@@ -110,9 +110,10 @@ int main(int argc, char** argv) {
                     rep.stage[0].iterations, rep.stage[1].iterations, rep.stage[2].iterations, ms.back(), rep.rms_reproj_px);
     }
     double mb = 0, mh = 0, mbs = 0, mt = 0;
-    for (int t = 0; t < trials; ++t) { mb += body[t]; mh += hand[t]; mbs += bodys[t]; mt += ms[t]; }
+    for (int t = 0; t < trials; ++t) { mb += body[t]; mbs += bodys[t]; mt += ms[t]; }
+    for (double h : hand) mh += h;
     std::printf("%-28s %9.2f %9.2f %9.2f %9.2f %9.2f %9.1f %8.2f %8.2f\n", c.name, mb / trials,
-                pct(body, 0.9), mbs / trials, mh / trials, pct(hand, 0.9), 100.0 * conv / trials,
+                pct(body, 0.9), mbs / trials, hand.empty() ? 0.0 : mh / hand.size(), pct(hand, 0.9), 100.0 * conv / trials,
                 mt / trials, reproj / trials);
   }
   return 0;
