@@ -3,7 +3,7 @@
 CERES_COMPARE := $(BUILD)/ceres_compare
 CERES_LIBS := -lceres -lglog -lgflags -llapack -lblas -lpthread
 
-$(CERES_COMPARE): tools/ceres_compare/ceres_compare.cpp tools/ceres_compare/fit_bench_problems.h $(LIB)
+$(CERES_COMPARE): tools/ceres_compare/ceres_compare.cpp $(LIB)
 	@test -f /usr/include/ceres/ceres.h || { echo "ceres_compare needs Debian libceres-dev (apt-get install libceres-dev)"; exit 1; }
 	$(CXX) $(CPPFLAGS) -Itools/ceres_compare $(CXXFLAGS) -MF $(BUILD)/ceres_compare.d $< $(LIB) $(LDFLAGS) $(CERES_LIBS) -o $@
 

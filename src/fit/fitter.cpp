@@ -314,6 +314,13 @@ Status Fitter::init(KeypointSource* source, const PinholeCamera& cam) {
 
 LmProblem* Fitter::problem() { return prob_; }
 
+LmProblem* Fitter::prepare_stage(int stage, const FitFrame& f, const FitOptions& o, double* psi,
+                                 double* x) {
+  prob_->setup(stage, f, o.weights, cam_, o.estimate_shape, psi);
+  prob_->gather(psi, x);
+  return prob_;
+}
+
 Status Fitter::run_stage(int stage, const FitFrame& f, const FitOptions& o, const LmOptions& lm,
                          double* psi, LmSummary* sum) {
   prob_->setup(stage, f, o.weights, cam_, o.estimate_shape, psi);

@@ -96,8 +96,13 @@ class Fitter {
   // Wahba's problem as for the root; the fingers are left as they are.
   void init_hands(const FitFrame& f, double* psi);
 
-  // Cost F of psi under the full objective (for tests / the Ceres comparison).
-  LmProblem* problem();  // the full-stage problem of the last fit_* call, or null
+  // The problem of the last stage run (for tests), or null before the first fit.
+  LmProblem* problem();
+  // Sets up stage STAGE (0 torso, 1 limbs, 2 full) at psi (kept by reference: the inactive
+  // parameters are read from it) and writes its active parameters to x; for the Ceres
+  // comparison and tests. Returns the problem (owned by the fitter).
+  LmProblem* prepare_stage(int stage, const FitFrame& f, const FitOptions& o, double* psi,
+                           double* x);
   const PinholeCamera& camera() const { return cam_; }
 
  private:

@@ -82,36 +82,40 @@ Status LmSolver::init(int max_residuals, int max_parameters) {
 void LmSolver::normal_equations(const double* J, const double* r, int m, int n) {
   std::memset(A_, 0, sizeof(double) * size_t(n) * size_t(n));
   std::memset(g_, 0, sizeof(double) * size_t(n));
+  double* val = h_;  // scratch: the row's nonzero values (h_ is free here)
   for (int i = 0; i < m; ++i) {
     const double* row = J + int64_t(i) * n;
     int k = 0;
     for (int j = 0; j < n; ++j)
-      if (row[j] != 0.0) nz_[k++] = j;
+      if (row[j] != 0.0) {
+        nz_[k] = j;
+        val[k++] = row[j];
+      }
     const double ri = r[i];
     for (int a = 0; a < k; ++a) {
       const int ja = nz_[a];
-      const double va = row[ja];
+      const double va = val[a];
       g_[ja] += va * ri;
       double* Arow = A_ + int64_t(ja) * n;  // lower triangle: A(ja, jb), jb <= ja
-      for (int b = 0; b <= a; ++b) Arow[nz_[b]] += va * row[nz_[b]];
+      for (int b = 0; b <= a; ++b) Arow[nz_[b]] += va * val[b];
     }
   }
 }
 
 bool cholesky_inplace(double* M, int n) {
+  // Row-oriented (Cholesky–Crout): L_ij = (M_ij − L_i,0:j · L_j,0:j) / L_jj; the dot products run
+  // over contiguous row prefixes (Eigen's vectorised reductions on mapped memory, no temporaries).
   for (int j = 0; j < n; ++j) {
     double* Mj = M + int64_t(j) * n;
-    double d = Mj[j];
-    for (int k = 0; k < j; ++k) d -= Mj[k] * Mj[k];
+    const CVec lj(Mj, j);
+    const double d = Mj[j] - lj.squaredNorm();
     if (!(d > 0.0) || !std::isfinite(d)) return false;
     const double ljj = std::sqrt(d);
     Mj[j] = ljj;
     const double inv = 1.0 / ljj;
     for (int i = j + 1; i < n; ++i) {
       double* Mi = M + int64_t(i) * n;
-      double s = Mi[j];
-      for (int k = 0; k < j; ++k) s -= Mi[k] * Mj[k];
-      Mi[j] = s * inv;
+      Mi[j] = (Mi[j] - CVec(Mi, j).dot(lj)) * inv;
     }
   }
   return true;
@@ -221,7 +225,8 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
       nu = 2.0;
       // Stop: F(x) - F(x+h) <= function_tolerance F(x) on an accepted step.
       if (decrease <= o.function_tolerance * (cost + decrease)) {
-        normal_equations(J, r_, m, n);
+        g.setZero();  // g = Jᵀ r at the returned x (for the summary)
+        for (int i = 0; i < m; ++i) g += CVec(J + int64_t(i) * n, n) * r_[i];
         s.gradient_max_norm = g.lpNorm<Eigen::Infinity>();
         s.final_damping = mu;
         J_ = J;

@@ -25,13 +25,17 @@ void synth_sample(const SkeletonSource& skel, const PinholeCamera& cam, const Sy
     if (L.joint_stage[j] < 0) continue;
     for (int c = 0; c < 3; ++c) psi[3 * j + c] = clipped_normal(rng, o.pose_scale * skel.prior_sd(3 * j + c));
   }
-  if (o.upper_body)  // legs hang: hips, knees, ankles at rest
+  if (o.upper_body) {  // sitting or standing upright: legs hang at rest, the spine nearly straight
     for (int j : {1, 2, 4, 5, 7, 8}) psi[3 * j] = psi[3 * j + 1] = psi[3 * j + 2] = 0;
+    for (int j : {3, 6, 9})
+      for (int c = 0; c < 3; ++c) psi[3 * j + c] *= 0.2;
+  }
   // Root: yaw about the model's up axis, small pitch / roll.
   const double d2r = 3.14159265358979 / 180;
-  psi[0] = rng.uniform(-10, 10) * d2r;
+  const double tilt = o.upper_body ? 3 : 10;
+  psi[0] = rng.uniform(-tilt, tilt) * d2r;
   psi[1] = rng.uniform(-o.yaw_deg, o.yaw_deg) * d2r;
-  psi[2] = rng.uniform(-10, 10) * d2r;
+  psi[2] = rng.uniform(-tilt, tilt) * d2r;
   for (int k = 0; k < L.num_shape; ++k) psi[L.col_phi(k)] = clipped_normal(rng, o.shape_sd);
   const double z = rng.uniform(o.dist_lo, o.dist_hi);
   const double hx = 0.1 * z * cam.width / cam.fx, hy = 0.03 * z * cam.height / cam.fy;
@@ -131,6 +135,15 @@ JointErrors joint_errors(SkeletonSource& skel, const double* psi_fit, const doub
     e.body_scaled_mm += std::sqrt(d);
   }
   e.body_scaled_mm = 1000 * e.body_scaled_mm / kScoredBody;
+  for (int j : {15, 16, 17, 18, 19, 20, 21}) {
+    double d = 0;
+    for (int i = 0; i < 3; ++i) {
+      const double a = A[3 * j + i] - ra[i], b = B[3 * j + i] - rb[i];
+      d += (a - b) * (a - b);
+    }
+    e.upper_mm += std::sqrt(d);
+  }
+  e.upper_mm = 1000 * e.upper_mm / 7;
   for (int side = 0; side < 2; ++side) {
     const int w = 20 + side, k0 = side == 0 ? kSkHandL : kSkHandR;
     bool seen = true;

@@ -36,7 +36,8 @@ struct JointErrors {
   double body_mm = 0;
   double hand_mm = 0;  // mean over the seen hands' 20 joints, each hand aligned at its wrist
   int hands_scored = 0;  // hands with all 21 keypoints in view (the others are unmeasured)
-  double body_scaled_mm = 0;  // body_mm after the best uniform scale about the pelvis
+  double body_scaled_mm = 0;  // body_mm after the best uniform scale about the root
+  double upper_mm = 0;        // as body_mm over head, shoulders, elbows, wrists only
 };
 JointErrors joint_errors(SkeletonSource& skel, const double* psi_fit, const double* psi_true,
                          const FitFrame& measured);

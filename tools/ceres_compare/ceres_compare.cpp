@@ -21,7 +21,7 @@
 
 #include "fit/lm.h"
 #include "fit/nist_problems.h"
-#include "fit_bench_problems.h"
+#include "fit/synth.h"
 
 using namespace mtc::fit;
 
@@ -157,5 +157,78 @@ int main(int argc, char** argv) {
       print(compare(std::string("NIST ") + all[k].name + " s" + std::to_string(st), prob, x0, o,
                     reps));
     }
-  return run_fit_bench(fit_trials, reps, &compare, &print);
+
+  // Stage 2 fitting problems (synthetic skeleton, fit/synth.h, noise 2 px / 5 deg): the full
+  // objective (Eq. 3.11) from the point the limbs stage reaches, i.e. the last and largest solve
+  // of a cold fit; and a warm-start solve (the next frame, small motion, from the fit of this
+  // one). Same LmOptions for both solvers.
+  SkeletonSource skel;
+  const mtc::PinholeCamera cam = mtc::PinholeCamera::default_for(1280, 1280);
+  Fitter fitter;
+  if (!fitter.init(&skel, cam).ok()) return 1;
+  const int P = skel.layout().num_params();
+  double cold_ours = 0, cold_n = 0;
+  std::vector<double> warm_ms;
+  for (int t = 0; t < fit_trials; ++t) {
+    mtc::Prng rng(1000003ull + uint64_t(t));
+    std::vector<double> truth(P), psi(P, 0.0), x(kMaxParams);
+    SynthOptions so;
+    synth_sample(skel, cam, so, rng, truth.data());
+    FitFrame f;
+    synth_measure(skel, cam, truth.data(), so, rng, &f);
+    FitOptions fo;
+    // Our whole cold fit (closed-form init + 3 stages), timed on its own.
+    std::vector<double> tc;
+    for (int k = 0; k < reps; ++k) {
+      std::fill(psi.begin(), psi.end(), 0.0);
+      FitReport rep;
+      const double a = now_ms();
+      fitter.fit_cold(f, fo, psi.data(), &rep);
+      tc.push_back(now_ms() - a);
+    }
+    cold_ours += median(tc);
+    cold_n += 1;
+    // The full-stage problem from the limbs-stage result.
+    std::fill(psi.begin(), psi.end(), 0.0);
+    FitOptions fo2 = fo;
+    fo2.lm_stage[2].max_iterations = 0;  // run init + stages 0, 1 only (stage 2 stops at once)
+    FitReport rep;
+    fitter.fit_cold(f, fo2, psi.data(), &rep);
+    fitter.init_hands(f, psi.data());
+    std::vector<double> psi_start = psi;
+    LmProblem* pr = fitter.prepare_stage(2, f, fo, psi.data(), x.data());
+    std::vector<double> x0(x.begin(), x.begin() + pr->num_parameters());
+    print(compare("fit full stage t" + std::to_string(t), *pr, x0, fo.lm_stage[2], reps));
+    // Warm: solve the full stage to convergence, move the truth a little, re-measure.
+    {
+      std::vector<double> xs = x0;
+      LmSolver s;
+      s.init(pr->num_residuals(), pr->num_parameters());
+      LmSummary sum;
+      LmOptions lo = fo.lm_stage[2];
+      lo.max_iterations = 200;
+      s.solve(*pr, lo, xs.data(), &sum);
+      (void)psi_start;
+      std::vector<double> prev(P, 0.0);
+      // scatter xs into prev via the problem's own evaluation point
+      prev = psi;
+      LmProblem* p2 = fitter.prepare_stage(2, f, fo, prev.data(), x.data());
+      for (int a = 0; a < p2->num_parameters(); ++a) x[a] = xs[a];
+      // (the columns of stage 2 are the same set for both frames)
+      std::vector<double> truth2 = truth;
+      for (int d = 3; d < 3 * skel.layout().num_joints; ++d) truth2[d] += 0.02 * rng.normal();
+      truth2[skel.layout().col_t()] += 0.01;
+      FitFrame f2;
+      synth_measure(skel, cam, truth2.data(), so, rng, &f2);
+      std::vector<double> prev_full = prev;
+      LmProblem* p3 = fitter.prepare_stage(2, f2, fo, prev_full.data(), x.data());
+      for (int a = 0; a < p3->num_parameters(); ++a) x[a] = xs[a];
+      std::vector<double> xw(x.begin(), x.begin() + p3->num_parameters());
+      print(compare("fit warm t" + std::to_string(t), *p3, xw, fo.lm_warm, reps));
+    }
+  }
+  if (cold_n > 0)
+    std::printf("our whole cold fit (closed-form init + torso, limbs, full stages): %.3f ms mean "
+                "of per-trial medians over %d trials\n", cold_ours / cold_n, int(cold_n));
+  return 0;
 }

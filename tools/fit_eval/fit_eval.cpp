@@ -66,8 +66,11 @@ int main(int argc, char** argv) {
   std::printf("stage 2 synthetic eval: %d seeded trials per row (seed %llu), synthetic skeleton "
               "(fit/skeleton.h), %dx%d, f = %.0f px, camera 2-5 m, cold start from neutral\n",
               trials, (unsigned long long)seed, kWidth, kHeight, cam.fx);
-  std::printf("%-28s %9s %9s %9s %9s %9s %9s %8s %8s\n", "condition", "body_mm", "body_p90",
-              "bodyS_mm", "hand_mm", "hand_p90", "conv_%", "ms_mean", "reproj");
+  std::printf("body_mm: root(mid-hip)-aligned MPJPE of 15 body joints; bodyS: after the best "
+              "uniform scale; upper: head/shoulders/elbows/wrists; hand: wrist-aligned, hands in "
+              "view; conv: solver converged and error < 60 mm; reproj: rms px\n");
+  std::printf("%-28s %9s %9s %9s %9s %9s %9s %9s %8s %8s\n", "condition", "body_mm", "body_p90",
+              "bodyS_mm", "upper_mm", "hand_mm", "hand_p90", "conv_%", "ms_mean", "reproj");
   const int P = skel.layout().num_params();
   for (const Cond& c : conds) {
     if (only && !std::strstr(c.name, only)) continue;
@@ -76,7 +79,7 @@ int main(int argc, char** argv) {
     so.noise_deg = c.noise_deg;
     so.outlier_frac = c.outliers;
     so.upper_body = c.upper;
-    std::vector<double> body, hand, bodys, ms;
+    std::vector<double> body, hand, bodys, ms, upper;
     int conv = 0;
     double reproj = 0;
     for (int t = 0; t < trials; ++t) {
@@ -98,10 +101,11 @@ int main(int argc, char** argv) {
       const JointErrors e = joint_errors(skel, psi, truth, f);
       body.push_back(e.body_mm);
       bodys.push_back(e.body_scaled_mm);
+      upper.push_back(e.upper_mm);
       if (e.hands_scored) hand.push_back(e.hand_mm);
       // Converged: the solver stopped on a tolerance and the pose is not a wrong local minimum
       // (body error below 3x the noise-free bound of the issue, 60 mm).
-      const bool ok = rep.converged && e.body_mm < 60;
+      const bool ok = rep.converged && (c.upper ? e.upper_mm : e.body_mm) < 60;
       conv += ok;
       reproj += rep.rms_reproj_px;
       if (verbose)
@@ -109,11 +113,12 @@ int main(int argc, char** argv) {
                     t, e.body_mm, e.body_scaled_mm, e.hand_mm, termination_name(rep.stage[2].termination),
                     rep.stage[0].iterations, rep.stage[1].iterations, rep.stage[2].iterations, ms.back(), rep.rms_reproj_px);
     }
-    double mb = 0, mh = 0, mbs = 0, mt = 0;
+    double mb = 0, mh = 0, mbs = 0, mt = 0, mu = 0;
+    for (double u : upper) mu += u;
     for (int t = 0; t < trials; ++t) { mb += body[t]; mbs += bodys[t]; mt += ms[t]; }
     for (double h : hand) mh += h;
-    std::printf("%-28s %9.2f %9.2f %9.2f %9.2f %9.2f %9.1f %8.2f %8.2f\n", c.name, mb / trials,
-                pct(body, 0.9), mbs / trials, hand.empty() ? 0.0 : mh / hand.size(), pct(hand, 0.9), 100.0 * conv / trials,
+    std::printf("%-28s %9.2f %9.2f %9.2f %9.2f %9.2f %9.2f %9.1f %8.2f %8.2f\n", c.name, mb / trials,
+                pct(body, 0.9), mbs / trials, mu / trials, hand.empty() ? 0.0 : mh / hand.size(), pct(hand, 0.9), 100.0 * conv / trials,
                 mt / trials, reproj / trials);
   }
   return 0;
