@@ -268,17 +268,22 @@ class FitProblem : public LmProblem {
     return row == m_;
   }
 
-  // RMS reprojection error (image px) of the 2D keypoints at psi_full.
-  double rms_px(const double* psi_full) {
+  // RMS and median reprojection error (image px) of the 2D keypoints at psi_full.
+  void reproj_px(const double* psi_full, double* rms, double* median) {
     src_->keypoints(psi_full, ids_, nids_, X_, nullptr);
     double s = 0;
     for (int i = 0; i < n2d_; ++i) {
       const int k = kp2d_[i];
       double uv[2];
       cam_->project(X_ + 3 * kp_slot_[k], uv);
-      s += (uv[0] - f_->kp[k][0]) * (uv[0] - f_->kp[k][0]) + (uv[1] - f_->kp[k][1]) * (uv[1] - f_->kp[k][1]);
+      const double d2 = (uv[0] - f_->kp[k][0]) * (uv[0] - f_->kp[k][0]) +
+                        (uv[1] - f_->kp[k][1]) * (uv[1] - f_->kp[k][1]);
+      s += d2;
+      dist_[i] = std::sqrt(d2);
     }
-    return n2d_ ? std::sqrt(s / n2d_) : 0;
+    *rms = n2d_ ? std::sqrt(s / n2d_) : 0;
+    std::nth_element(dist_, dist_ + n2d_ / 2, dist_ + n2d_);
+    *median = n2d_ ? dist_[n2d_ / 2] : 0;
   }
 
  private:
@@ -295,6 +300,7 @@ class FitProblem : public LmProblem {
   bool part_down_[kMaxParts];
   int nids_ = 0, ids_[kMaxKeypoints], kp_slot_[kMaxKeypoints];
   double X_[3 * kMaxKeypoints];
+  double dist_[kMaxKeypoints];
   double work_[kMaxParams];
   double* jx_ = nullptr;
   double scale_ = 1;
@@ -455,7 +461,7 @@ Status Fitter::fit_cold(const FitFrame& f, const FitOptions& o, double* psi, Fit
   }
   rep->cost = rep->stage[2].final_cost;
   rep->converged = converged(rep->stage[2].termination);
-  rep->rms_reproj_px = prob_->rms_px(psi);
+  prob_->reproj_px(psi, &rep->rms_reproj_px, &rep->median_reproj_px);
   return Status::Ok();
 }
 
@@ -466,7 +472,7 @@ Status Fitter::fit_warm(const FitFrame& f, const FitOptions& o, double* psi, Fit
   rep->stages_run = 1;
   rep->cost = rep->stage[2].final_cost;
   rep->converged = converged(rep->stage[2].termination);
-  rep->rms_reproj_px = prob_->rms_px(psi);
+  prob_->reproj_px(psi, &rep->rms_reproj_px, &rep->median_reproj_px);
   return Status::Ok();
 }
 

@@ -71,7 +71,8 @@ struct FitReport {
   LmSummary stage[3];
   int stages_run = 0;
   double cost = 0;
-  double rms_reproj_px = 0;  // over the 2D keypoints used, image px
+  double rms_reproj_px = 0;     // over the 2D keypoints used, image px
+  double median_reproj_px = 0;  // median of the same per-keypoint distances
   bool converged = false;
 };
 
