@@ -71,7 +71,8 @@ struct FitReport {
   LmSummary stage[3];
   int stages_run = 0;
   double cost = 0;
-  double rms_reproj_px = 0;  // over the 2D keypoints used, image px
+  double rms_reproj_px = 0;     // over the 2D keypoints used, image px
+  double median_reproj_px = 0;  // median of the same per-keypoint distances
   bool converged = false;
 };
 
@@ -92,9 +93,17 @@ class Fitter {
   Status fit_warm(const FitFrame& f, const FitOptions& o, double* psi, FitReport* rep);
   // Closed-form root rotation θ_0 and translation t from the torso parts and keypoints.
   void init_global(const FitFrame& f, double* psi);
+  // Closed-form wrist rotation of each seen hand from its palm parts (wrist -> finger bases),
+  // Wahba's problem as for the root; the fingers are left as they are.
+  void init_hands(const FitFrame& f, double* psi);
 
-  // Cost F of psi under the full objective (for tests / the Ceres comparison).
-  LmProblem* problem();  // the full-stage problem of the last fit_* call, or null
+  // The problem of the last stage run (for tests), or null before the first fit.
+  LmProblem* problem();
+  // Sets up stage STAGE (0 torso, 1 limbs, 2 full) at psi (kept by reference: the inactive
+  // parameters are read from it) and writes its active parameters to x; for the Ceres
+  // comparison and tests. Returns the problem (owned by the fitter).
+  LmProblem* prepare_stage(int stage, const FitFrame& f, const FitOptions& o, double* psi,
+                           double* x);
   const PinholeCamera& camera() const { return cam_; }
 
  private:
