@@ -3,11 +3,13 @@
 // vertex visibility, texture extraction / synthetic image round trip (Eqs. 3.12, 3.13), overlays.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <vector>
 
 #include "core/prng.h"
+#include "core/thread_pool.h"
 #include "flow/vertex_targets.h"
 #include "render/overlay.h"
 #include "render/raster.h"
@@ -388,6 +390,20 @@ TEST_CASE("texture round trip: render a textured surface, extract T (Eq. 3.12), 
   REQUIRE(tm.extract(image, cam, mesh, r, &got).ok());
   CHECK(got.num_valid > kAw * kAh / 2);
   REQUIRE(tm.render(r, got, nullptr, &again, nullptr).ok());
+  {  // the same with a thread pool: byte-identical
+    ThreadPool pool(3);
+    TextureMapper tp;
+    REQUIRE(tp.init(kAw, kAh, 3, nt, T.data(), nv, UvView{UV.data(), nv, nullptr}, &pool).ok());
+    TextureAtlas got_p;
+    tp.make_atlas(&got_p);
+    REQUIRE(tp.extract(image, cam, mesh, r, &got_p).ok());
+    CHECK(got_p.num_valid == got.num_valid);
+    CHECK(std::equal(got.color.data(), got.color.data() + got.color.size(), got_p.color.data()));
+    CHECK(std::equal(got.valid.data(), got.valid.data() + got.valid.size(), got_p.valid.data()));
+    ImageU8 again_p;
+    REQUIRE(tp.render(r, got_p, nullptr, &again_p, nullptr).ok());
+    CHECK(std::equal(again.data(), again.data() + again.size(), again_p.data()));
+  }
   double sum = 0, worst = 0;
   int n = 0;
   for (int y = 2; y < kIh - 2; ++y)

@@ -57,14 +57,29 @@ bool sample_atlas(const TextureAtlas& atlas, double u, double v, float* out) {
   return true;
 }
 
+namespace {
+constexpr int kBandRows = 16;  // rows per task
+template <class F>
+void run_bands(ThreadPool* pool, int rows, F&& f) {
+  const int bands = (rows + kBandRows - 1) / kBandRows;
+  auto task = [&](int b) { f(b, b * kBandRows, std::min(rows, (b + 1) * kBandRows)); };
+  if (pool)
+    pool->parallel_for(bands, task);
+  else
+    for (int b = 0; b < bands; ++b) task(b);
+}
+}  // namespace
+
 Status TextureMapper::init(int atlas_width, int atlas_height, int channels, int num_triangles,
-                           const int32_t* triangles, int num_vertices, const UvView& uv) {
+                           const int32_t* triangles, int num_vertices, const UvView& uv, ThreadPool* pool) {
   MTC_TRY(check_image_size("texture atlas", atlas_width, atlas_height));
   if (channels < 1 || channels > 8) return Status::Errorf("texture atlas: %d channels, expected 1..8", channels);
   if (num_triangles < 0 || (num_triangles > 0 && (!triangles || !uv.uvs)))
     return Status::Error("texture atlas: triangles or uvs missing");
   aw_ = atlas_width;
   ah_ = atlas_height;
+  pool_ = pool;
+  band_count_.assign(size_t((atlas_height + kBandRows - 1) / kBandRows), 0);
   channels_ = channels;
   num_tris_ = num_triangles;
   tris_.assign(triangles, triangles + size_t(num_triangles) * 3);
@@ -122,31 +137,36 @@ Status TextureMapper::extract(const ImageU8& image, const PinholeCamera& cam, co
     return Status::Error("texture extraction: atlas not made by make_atlas()");
   const int W = raster.width(), H = raster.height();
   const float* depth = raster.depth();
-  int nvalid = 0;
-  for (int ty = 0; ty < ah_; ++ty)
-    for (int tx = 0; tx < aw_; ++tx) {
-      const size_t q = size_t(ty) * aw_ + tx;
-      uint8_t& ok = out->valid.data()[q];
-      float* col = out->color.data() + q * channels_;
-      ok = 0;
-      const int t = texel_tri_[q];
-      if (t < 0) continue;
-      const float* b = &texel_bary_[3 * q];
-      double X[3] = {0, 0, 0};
-      for (int k = 0; k < 3; ++k) {
-        const double* V = mesh.vertices + 3 * tris_[3 * t + k];
-        for (int d = 0; d < 3; ++d) X[d] += b[k] * V[d];
+  run_bands(pool_, ah_, [&](int band, int ty0, int ty1) {
+    int nvalid = 0;
+    for (int ty = ty0; ty < ty1; ++ty)
+      for (int tx = 0; tx < aw_; ++tx) {
+        const size_t q = size_t(ty) * aw_ + tx;
+        uint8_t& ok = out->valid.data()[q];
+        float* col = out->color.data() + q * channels_;
+        ok = 0;
+        const int t = texel_tri_[q];
+        if (t < 0) continue;
+        const float* b = &texel_bary_[3 * q];
+        double X[3] = {0, 0, 0};
+        for (int k = 0; k < 3; ++k) {
+          const double* V = mesh.vertices + 3 * tris_[3 * t + k];
+          for (int d = 0; d < 3; ++d) X[d] += b[k] * V[d];
+        }
+        if (!(X[2] > opt.near_z)) continue;
+        double uv[2];
+        cam.project(X, uv);
+        if (!(uv[0] >= 0 && uv[1] >= 0 && uv[0] < W && uv[1] < H)) continue;
+        const size_t p = size_t(std::min(int(uv[1]), H - 1)) * W + std::min(int(uv[0]), W - 1);
+        if (!(X[2] <= depth[p] + opt.depth_epsilon_abs + opt.depth_epsilon_rel * X[2])) continue;
+        sample_bilinear(image, uv[0], uv[1], col);
+        ok = 1;
+        ++nvalid;
       }
-      if (!(X[2] > opt.near_z)) continue;
-      double uv[2];
-      cam.project(X, uv);
-      if (!(uv[0] >= 0 && uv[1] >= 0 && uv[0] < W && uv[1] < H)) continue;
-      const size_t p = size_t(std::min(int(uv[1]), H - 1)) * W + std::min(int(uv[0]), W - 1);
-      if (!(X[2] <= depth[p] + opt.depth_epsilon_abs + opt.depth_epsilon_rel * X[2])) continue;
-      sample_bilinear(image, uv[0], uv[1], col);
-      ok = 1;
-      ++nvalid;
-    }
+    band_count_[band] = nvalid;
+  });
+  int nvalid = 0;
+  for (int c : band_count_) nvalid += c;
   out->num_valid = nvalid;
   return Status::Ok();
 }
@@ -174,23 +194,25 @@ Status TextureMapper::render(const Rasterizer& raster, const TextureAtlas& atlas
                           background->height(), background->channels(), W, H, C);
   out->reset(W, H, C);
   if (mask) mask->reset(W, H, 1);
-  for (int y = 0; y < H; ++y)
-    for (int x = 0; x < W; ++x) {
-      const size_t p = size_t(y) * W + x;
-      uint8_t* o = out->data() + p * C;
-      double uv[2];
-      float col[8];
-      const bool hit = pixel_uv(raster, p, uv) && sample_atlas(atlas, uv[0], uv[1], col);
-      if (hit) {
-        for (int k = 0; k < C; ++k) {
-          const float v = std::round(col[k]);
-          o[k] = uint8_t(v < 0 ? 0 : v > 255 ? 255 : v);
+  run_bands(pool_, H, [&](int, int y0, int y1) {
+    for (int y = y0; y < y1; ++y)
+      for (int x = 0; x < W; ++x) {
+        const size_t p = size_t(y) * W + x;
+        uint8_t* o = out->data() + p * C;
+        double uv[2];
+        float col[8];
+        const bool hit = pixel_uv(raster, p, uv) && sample_atlas(atlas, uv[0], uv[1], col);
+        if (hit) {
+          for (int k = 0; k < C; ++k) {
+            const float v = std::round(col[k]);
+            o[k] = uint8_t(v < 0 ? 0 : v > 255 ? 255 : v);
+          }
+        } else {
+          for (int k = 0; k < C; ++k) o[k] = background ? background->data()[p * C + k] : 0;
         }
-      } else {
-        for (int k = 0; k < C; ++k) o[k] = background ? background->data()[p * C + k] : 0;
+        if (mask) mask->data()[p] = hit ? 1 : 0;
       }
-      if (mask) mask->data()[p] = hit ? 1 : 0;
-    }
+  });
   return Status::Ok();
 }
 

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "core/image.h"
+#include "core/thread_pool.h"
 #include "render/raster.h"
 
 namespace mtc {
@@ -45,8 +46,10 @@ class TextureMapper {
  public:
   // Precomputes, for every texel centre, the UV triangle containing it and its (affine)
   // barycentrics. The only allocating call; num_triangles is the mesh's triangle count.
+  // POOL (optional) splits extract() and render() into fixed row bands (output identical for
+  // any thread count).
   Status init(int atlas_width, int atlas_height, int channels, int num_triangles, const int32_t* triangles,
-              int num_vertices, const UvView& uv);
+              int num_vertices, const UvView& uv, ThreadPool* pool = nullptr);
 
   // Eq. 3.12, T_i = T(I_i, M(Psi_i)): every texel whose surface point is visible in IMAGE
   // (depth within the raster's epsilon of the z-buffer of RASTER, which must hold MESH rasterized
@@ -77,6 +80,8 @@ class TextureMapper {
   std::vector<float> corner_uv_;  // num_tris x 3 x 2
   std::vector<int32_t> texel_tri_;
   std::vector<float> texel_bary_;
+  ThreadPool* pool_ = nullptr;
+  mutable std::vector<int> band_count_;  // valid texels per band of extract()
 };
 
 }  // namespace render
