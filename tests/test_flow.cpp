@@ -369,6 +369,40 @@ TEST_CASE("forward-backward check keeps consistent points and drops occluded one
   CHECK(med < kMedianEpeTol);
 }
 
+TEST_CASE("large frame with many pyramid levels (big smoothing kernels)") {
+  const std::string path = mtc_test::asset_path("astronaut.png");
+  REQUIRE(!path.empty());
+  std::vector<ImageU8> v;
+  REQUIRE(ffmpeg_decode(path, "", 1, "astronaut", &v));
+  // A 1024 x 1024 mirror tiling of astronaut.png (512 x 512, unmagnified so its texture stays at
+  // the scale of the expansion), moving by (1.6, -1.0) px: levels 6 requested, 4 usable
+  // (640 / 2^5 < 32), pyramid smoothing kernels up to 75 taps.
+  ImageU8 src(2 * v[0].width(), 2 * v[0].height(), 1);
+  for (int y = 0; y < src.height(); ++y)
+    for (int x = 0; x < src.width(); ++x) {
+      const int sx = x < v[0].width() ? x : 2 * v[0].width() - 1 - x, sy = y < v[0].height() ? y : 2 * v[0].height() - 1 - y;
+      src.at(x, y) = v[0].at(sx, sy);
+    }
+  constexpr int kW = 1000, kH = 640;
+  const Affine B0{1, 0, 0, 1, -0.8, 0.5}, B1{1, 0, 0, 1, 0.8, -0.5};
+  ImageU8 f0, f1;
+  render(src, 10, 200, B0, kW, kH, &f0);
+  render(src, 10, 200, B1, kW, kH, &f1);
+  FarnebackParams p;
+  p.levels = 6;
+  Farneback fb;
+  REQUIRE(fb.init(kW, kH, p).ok());
+  ImageF flow;
+  REQUIRE(fb.compute(f0, f1, &flow).ok());
+  std::vector<double> epe;
+  for (int y = kMarginPx; y < kH - kMarginPx; y += 2)
+    for (int x = kMarginPx; x < kW - kMarginPx; x += 2)
+      epe.push_back(std::hypot(flow.at(x, y, 0) - 1.6, flow.at(x, y, 1) + 1.0));
+  const double med = median(epe);
+  MESSAGE("1000x640, shift (1.6, -1), levels 6: median end-point error " << med << " px");
+  CHECK(med < kMedianEpeTol);
+}
+
 TEST_CASE("bad input is refused with a message") {
   Farneback fb;
   FarnebackParams p;

@@ -90,6 +90,17 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
   M_.assign(np * 5, 0.f);
   flow_a_.assign(np * 2, 0.f);
   flow_b_.assign(np * 2, 0.f);
+  // Largest pyramid smoothing kernel any planned size can need (levels stop at 32 px a side).
+  int max_ksize = 3;
+  {
+    double scale = 1;
+    for (int k = 0; k < p_.levels; ++k) {
+      scale *= p_.pyr_scale;
+      if (max_width * scale < kMinLevelSide || max_height * scale < kMinLevelSide) break;
+      max_ksize = std::max(max_ksize, std::max(3, int(std::lrint((1.0 / scale - 1) * 0.5 * 5)) | 1));
+    }
+  }
+  level_kernel_.assign(size_t(max_ksize), 0.f);
   const int n = p_.poly_n, m = p_.winsize / 2;
   scratch_per_band_ = std::max(size_t(3) * (max_width + 2 * n), size_t(5) * (2 * max_width + 2 * m + 2)) + 16;
   const int bands = (max_height + kBandRows - 1) / kBandRows;
@@ -149,18 +160,21 @@ void Farneback::load(const ImageU8& img, const Roi& roi, Frame* f) {
 
 void Farneback::build_level(Frame* f, int lw, int lh, double sigma, int ksize) {
   const int W = W_, H = H_, r = ksize / 2;
-  float k[64];
+  float* k = level_kernel_.data();  // sized in init() for the largest level kernel
   if (sigma <= 0) {  // 3-tap binomial (the k = 0 level)
     k[0] = 0.25f;
     k[1] = 0.5f;
     k[2] = 0.25f;
   } else {
-    double s = 0, kd[64];
+    double s = 0;
     for (int i = 0; i < ksize; ++i) {
       const double x = i - (ksize - 1) * 0.5;
-      s += kd[i] = std::exp(-x * x / (2 * sigma * sigma));
+      s += std::exp(-x * x / (2 * sigma * sigma));
     }
-    for (int i = 0; i < ksize; ++i) k[i] = float(kd[i] / s);
+    for (int i = 0; i < ksize; ++i) {
+      const double x = i - (ksize - 1) * 0.5;
+      k[i] = float(std::exp(-x * x / (2 * sigma * sigma)) / s);
+    }
   }
   const float* src = f->full.data();
   float* tmp = tmp_.data();
@@ -184,12 +198,10 @@ void Farneback::build_level(Frame* f, int lw, int lh, double sigma, int ksize) {
   for_bands(H, [&](int y0, int y1, float*) {
     for (int y = y0; y < y1; ++y) {
       float* d = blurred + size_t(y) * W;
-      const float* rows[64];
-      for (int i = 0; i < ksize; ++i) rows[i] = tmp + size_t(reflect101(y - r + i, H)) * W;
       for (int x = 0; x < W; ++x) d[x] = 0;
       for (int i = 0; i < ksize; ++i) {
         const float ki = k[i];
-        const float* s = rows[i];
+        const float* s = tmp + size_t(reflect101(y - r + i, H)) * W;
         for (int x = 0; x < W; ++x) d[x] += ki * s[x];
       }
     }

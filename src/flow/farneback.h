@@ -93,6 +93,7 @@ class Farneback {
   std::vector<float> g_, xg_, xxg_;
   double ig_lin_ = 0, ig_c_sq_ = 0, ig_sq_sq_ = 0, ig_xy_ = 0;
   std::vector<float> win_kernel_;  // Gaussian window taps 0..m
+  std::vector<float> level_kernel_;  // pyramid smoothing taps
 };
 
 constexpr int kBandRows = 8;  // rows per task (fixed, so output does not depend on threads)
