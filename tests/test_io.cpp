@@ -930,6 +930,54 @@ TEST_CASE("per-frame reading and writing do not allocate after the first frame")
   REQUIRE(aw.close().ok());
 }
 
+TEST_CASE("still-image decoding re-plans its arena once, then decodes without the heap") {
+  TempDir d;
+  REQUIRE(io::write_png(d / "a.png", seeded_image(320, 240, 3, 3)).ok());
+  REQUIRE(io::write_jpeg(d / "a.jpg", smooth_image(320, 240, 1), 90).ok());
+  for (const std::string name : {"a.png", "a.jpg"}) {
+    CAPTURE(name);
+    const auto bytes = slurp(d / name);
+    io::ImageDecoder dec;  // no reserve(): the first decode plans
+    ImageU8 img;
+    img.reserve(320, 240, 3);
+    REQUIRE(dec.decode(bytes.data(), bytes.size(), name, &img).ok());
+    const uint64_t fb = dec.heap_fallbacks();
+    mtc_test::AllocCounter ac;
+    for (int i = 0; i < 3; ++i) REQUIRE(dec.decode(bytes.data(), bytes.size(), name, &img).ok());
+    CHECK(ac.count() == 0);
+    CHECK(dec.heap_fallbacks() == fb);
+    MESSAGE(name << ": arena " << dec.arena_capacity() << " bytes for 320x240");
+  }
+}
+
+TEST_CASE("every fuzz seed (real ffmpeg output and our writers' files) reads cleanly") {
+  size_t n = 0;
+  for (const char* kind : {"image", "y4m", "avi"}) {
+    const std::string dir = mtc_test::repo_path(std::string("fuzz/corpus/") + kind);
+    const std::string ls = sh("ls '" + dir + "'");
+    size_t start = 0;
+    for (size_t e; (e = ls.find('\n', start)) != std::string::npos; start = e + 1) {
+      const std::string path = dir + "/" + ls.substr(start, e - start);
+      CAPTURE(path);
+      std::unique_ptr<io::FrameSource> src;
+      Status s = io::open_frame_source(path, {}, &src);
+      REQUIRE_MESSAGE(s.ok(), s.message());
+      std::vector<ImageU8> frames;
+      s = read_all(src.get(), &frames);
+      CHECK_MESSAGE(s.ok(), s.message());
+      CHECK(!frames.empty());
+      if (src->frame_count() > 0) CHECK(int64_t(frames.size()) == src->frame_count());
+      ++n;
+    }
+  }
+  CHECK(n >= 15);
+  const auto crash = slurp(mtc_test::repo_path("fixtures/io/fuzz_jpeg_dht_overflow.jpg"));
+  io::ImageDecoder dec;
+  ImageU8 img;
+  Status s = dec.decode(crash.data(), crash.size(), "dht.jpg", &img);
+  CHECK_MESSAGE(s.message().find("dht.jpg: corrupt JPEG (a Huffman table declares") == 0, s.message());
+}
+
 TEST_CASE("full disk: writers report 'disk full' and leave no corrupt file (tmpfs, root only)") {
   if (geteuid() != 0) {
     MESSAGE("skipped: mounting a tmpfs needs root");

@@ -59,6 +59,8 @@ class AviSource : public FrameSource {
     f_ = f;
     own_ = own;
     label_ = label;
+    opt_ = &opt;
+    dec_.set_max_pixels(opt.max_pixels);
     uint8_t h[12];
     if (!read_exact(h, 12)) return Status::Error(label_ + ": too short for an AVI header");
     if (!is4(h, "RIFF") || !is4(h + 8, "AVI ")) return Status::Error(label_ + ": not a RIFF AVI file");
@@ -311,7 +313,7 @@ class AviSource : public FrameSource {
                                 "-c:v mjpeg, or pipe it as Y4M: ffmpeg -i IN -f yuv4mpegpipe -)",
                                 label_.c_str(), stream, fourcc_str(comp).c_str());
         const long long hh = h < 0 ? -(long long)h : (long long)h;
-        MTC_TRY(check_image_size(label_.c_str(), w, hh));
+        MTC_TRY(check_frame_size(label_, w, hh, *opt_));
         if (length > uint64_t(kMaxFrames))
           return Status::Errorf("%s: stream %d header claims %u frames, over the limit of %lld", label_.c_str(),
                                 stream, length, (long long)kMaxFrames);
@@ -336,6 +338,7 @@ class AviSource : public FrameSource {
   uint64_t max_chunk_ = 0;
   uint32_t strh_length_ = 0;
   uint32_t suggested_ = 0;
+  const FrameSourceOptions* opt_ = nullptr;  // valid during open() only
   char dc_[5] = "00dc", db_[5] = "00db";
   std::vector<uint8_t> chunk_, prev_;
   bool have_prev_ = false;

@@ -56,6 +56,14 @@ Status FrameSource::next(ImageU8* out, bool* end) {
   return Status::Ok();
 }
 
+Status check_frame_size(const std::string& label, long long w, long long h, const FrameSourceOptions& opt) {
+  MTC_TRY(check_image_size(label.c_str(), w, h));
+  if (opt.max_pixels > 0 && uint64_t(w) * uint64_t(h) > opt.max_pixels)
+    return Status::Errorf("%s: frames are %lldx%lld, over the limit of %llu pixels set for this input", label.c_str(), w,
+                          h, (unsigned long long)opt.max_pixels);
+  return Status::Ok();
+}
+
 Status finish_open(FrameSource* s, const FrameSourceOptions& opt) {
   if (opt.fps < 0 || opt.fps > 1e6) return Status::Errorf("%s: --fps %g is out of range", s->label_.c_str(), opt.fps);
   if (opt.start < 0) return Status::Errorf("%s: --start %lld is negative", s->label_.c_str(), (long long)opt.start);
@@ -80,6 +88,7 @@ class ImageSource : public FrameSource {
     std::unique_ptr<ImageSource> s(new ImageSource);
     s->label_ = label;
     s->bytes_ = std::move(bytes);
+    s->dec_.set_max_pixels(opt.max_pixels);
     ImageInfo info;
     MTC_TRY(s->dec_.probe(s->bytes_.data(), s->bytes_.size(), label, &info));
     s->width_ = info.width;
@@ -117,6 +126,7 @@ class FolderSource : public FrameSource {
     MTC_TRY(list_frame_files(dir, &s->files_));
     // The first frame fixes the size; every later frame must match it.
     MTC_TRY(read_file(s->files_[0], kMaxEncodedBytes, &s->buf_));
+    s->dec_.set_max_pixels(opt.max_pixels);
     ImageInfo info;
     MTC_TRY(s->dec_.probe(s->buf_.data(), s->buf_.size(), s->files_[0] + " (frame 1 of folder " + dir + ")", &info));
     s->width_ = info.width;

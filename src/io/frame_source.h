@@ -42,7 +42,11 @@ struct FrameSourceOptions {
   double fps = 0;            // > 0: overrides / supplies the frame rate
   int64_t start = 0;         // first frame delivered (earlier frames are skipped, not decoded)
   int64_t max_frames = -1;   // stop after this many frames (-1: all)
+  uint64_t max_pixels = 0;   // > 0: a tighter frame-size cap than core/image.h's (embedders, fuzzing)
 };
+
+// check_image_size plus OPT.max_pixels; called on header sizes before any frame buffer exists.
+Status check_frame_size(const std::string& label, long long w, long long h, const FrameSourceOptions& opt);
 
 class FrameSource {
  public:

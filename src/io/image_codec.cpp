@@ -33,18 +33,59 @@ const char* image_format_name(ImageFormat f) {
 }
 
 void ImageDecoder::reserve(int w, int h, size_t encoded_bytes) {
-  // Planning (stb_image 2.27): baseline JPEG keeps one plane per component plus line buffers and
-  // the output (~7 bytes/px), progressive JPEG adds 2 bytes/coefficient per component
-  // (+6 bytes/px); PNG holds the compressed stream, the inflated rows (4 bytes/px + 1 per row,
-  // grown by doubling in place) and the converted output. 16 bytes/px covers all of them.
+  // Planning estimate (stb_image 2.27): baseline JPEG keeps one plane per component plus line
+  // buffers and the RGB output (~6 bytes/px for 4:2:0); PNG holds the compressed stream, the
+  // inflated rows (3-4 bytes/px, grown in place) and the output. decode() re-plans from what a
+  // frame really used when this was short.
   uint64_t px = 0, bytes = 0;
   if (w <= 0 || h <= 0 || !checked_mul(uint64_t(w), uint64_t(h), &px)) return;
-  if (!checked_mul(px, 16, &bytes) || !checked_add(bytes, encoded_bytes, &bytes) ||
-      !checked_add(bytes, 1u << 20, &bytes))
+  if (!checked_mul(px, 8, &bytes) || !checked_add(bytes, encoded_bytes, &bytes) ||
+      !checked_add(bytes, 256u << 10, &bytes))
     return;
-  if (bytes > (2ull << 30)) return;  // the caller's size caps should have stopped this already
+  if (bytes > kMaxDecodeArena) bytes = kMaxDecodeArena;
   arena_.reserve(size_t(bytes));
 }
+
+namespace {
+
+// Walks a JPEG's marker segments (also those between scans, skipping entropy-coded data) and
+// refuses Huffman tables stb_image 2.27 (Debian libstb 0.0~git20220908) would overflow: its
+// stbi__build_huffman writes one byte per code into a 257-byte array without checking that the
+// 16 code counts sum to at most 256 (found by fuzz/fuzz_image.cpp; regression input
+// fixtures/io/fuzz_jpeg_dht_overflow.jpg). Truncated or odd structure is left to stb to judge.
+Status check_jpeg_tables(const uint8_t* d, size_t n, const std::string& label) {
+  size_t p = 2;  // after SOI
+  while (p + 1 < n) {
+    if (d[p] != 0xFF) return Status::Ok();  // not at a marker: stb will complain
+    while (p < n && d[p] == 0xFF) ++p;      // fill bytes
+    if (p >= n) return Status::Ok();
+    const uint8_t m = d[p++];
+    if (m == 0xD9) return Status::Ok();                     // EOI
+    if ((m >= 0xD0 && m <= 0xD7) || m == 0x01) continue;    // standalone markers
+    if (p + 2 > n) return Status::Ok();
+    const size_t len = size_t(d[p]) << 8 | d[p + 1];
+    if (len < 2 || p + len > n) return Status::Ok();
+    const size_t seg = p + 2, end = p + len;
+    if (m == 0xC4) {
+      for (size_t q = seg; q < end;) {
+        if (q + 17 > end) break;
+        size_t codes = 0;
+        for (int i = 1; i <= 16; ++i) codes += d[q + size_t(i)];
+        if (codes > 256)
+          return Status::Errorf("%s: corrupt JPEG (a Huffman table declares %zu codes, at most 256 exist)",
+                                label.c_str(), codes);
+        q += 17 + codes;
+      }
+    }
+    p = end;
+    if (m == 0xDA) {  // entropy-coded data up to the next real marker
+      while (p + 1 < n && !(d[p] == 0xFF && d[p + 1] != 0x00 && !(d[p + 1] >= 0xD0 && d[p + 1] <= 0xD7))) ++p;
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace
 
 Status ImageDecoder::probe(const uint8_t* data, size_t n, const std::string& label, ImageInfo* info) {
   *info = ImageInfo();
@@ -56,6 +97,7 @@ Status ImageDecoder::probe(const uint8_t* data, size_t n, const std::string& lab
   const ImageFormat fmt = sniff_image_format(data, n);
   if (fmt == ImageFormat::Unknown)
     return Status::Error(label + ": not a JPEG, PNG or BMP file (unrecognised magic bytes)");
+  if (fmt == ImageFormat::Jpeg) MTC_TRY(check_jpeg_tables(data, n, label));
   if (fmt == ImageFormat::Png && n >= 24 && std::memcmp(data + 12, "IHDR", 4) == 0) {
     // stb refuses PNGs over 2^30 bytes with a vague message; name the size and mtc's cap first.
     const uint32_t pw = uint32_t(data[16]) << 24 | uint32_t(data[17]) << 16 | uint32_t(data[18]) << 8 | data[19];
@@ -74,6 +116,9 @@ Status ImageDecoder::probe(const uint8_t* data, size_t n, const std::string& lab
                           why ? why : "corrupt");
   }
   MTC_TRY(check_image_size(label.c_str(), w, h));
+  if (max_pixels_ > 0 && uint64_t(w) * uint64_t(h) > max_pixels_)
+    return Status::Errorf("%s: image is %dx%d, over this decoder's limit of %llu pixels", label.c_str(), w, h,
+                          (unsigned long long)max_pixels_);
   info->width = w;
   info->height = h;
   info->channels = c;
@@ -86,22 +131,27 @@ Status ImageDecoder::decode(const uint8_t* data, size_t n, const std::string& la
   MTC_TRY(probe(data, n, label, &info));
   if (arena_.capacity() == 0) reserve(info.width, info.height, n);
   int w = 0, h = 0, c = 0;
-  StbArenaScope scope(&arena_);
-  uint8_t* px = stbi_load_from_memory(data, int(n), &w, &h, &c, 3);
-  if (!px) {
-    const char* why = stbi_failure_reason();
-    return Status::Errorf("%s: corrupt or unsupported %s data (%s)", label.c_str(), image_format_name(info.format),
+  Status st;
+  {
+    StbArenaScope scope(&arena_);
+    uint8_t* px = stbi_load_from_memory(data, int(n), &w, &h, &c, 3);
+    if (!px) {
+      const char* why = stbi_failure_reason();
+      st = Status::Errorf("%s: corrupt or unsupported %s data (%s)", label.c_str(), image_format_name(info.format),
                           why ? why : "decode failed");
-  }
-  if (w != info.width || h != info.height) {
-    stbi_image_free(px);
-    return Status::Errorf("%s: decoded size %dx%d differs from its header %dx%d", label.c_str(), w, h, info.width,
+    } else if (w != info.width || h != info.height) {
+      st = Status::Errorf("%s: decoded size %dx%d differs from its header %dx%d", label.c_str(), w, h, info.width,
                           info.height);
+    } else {
+      out->reset(w, h, 3);
+      std::memcpy(out->data(), px, size_t(w) * size_t(h) * 3);
+    }
+    if (px) stbi_image_free(px);
   }
-  out->reset(w, h, 3);
-  std::memcpy(out->data(), px, size_t(w) * size_t(h) * 3);
-  stbi_image_free(px);
-  return Status::Ok();
+  // Re-plan once: the next frame of this size then fits without the heap.
+  const size_t demand = arena_.last_demand();
+  if (st.ok() && demand > arena_.capacity() && demand <= kMaxDecodeArena) arena_.reserve(demand);
+  return st;
 }
 
 Status read_image(const std::string& path, ImageU8* out) {

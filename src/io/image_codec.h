@@ -11,8 +11,10 @@
 // JPEG/PNG/BMP (by magic bytes) are refused by name.
 //
 // Heap: ImageDecoder routes stb's allocations into its own arena (io/stb_arena.h) sized by
-// reserve() at start-up, so decoding a stream of same-sized frames does not touch the heap;
-// heap_fallbacks() counts requests that did not fit. PNG encoding allocates inside stb (its
+// reserve() at start-up (8 bytes/px estimate, at most kMaxDecodeArena); when a decode needed
+// more, the arena is re-planned once to what that decode used, so a stream of same-sized frames
+// stops touching the heap after its first frame; heap_fallbacks() counts requests that did not
+// fit. PNG encoding allocates inside stb (its
 // zlib); JPEG encoding into a reserved buffer does not.
 #pragma once
 #include <cstdint>
@@ -27,6 +29,7 @@ namespace mtc {
 namespace io {
 
 constexpr uint64_t kMaxEncodedBytes = 256ull << 20;  // one encoded still or video frame
+constexpr uint64_t kMaxDecodeArena = 128ull << 20;   // stb scratch kept between frames
 
 enum class ImageFormat { Unknown, Jpeg, Png, Bmp };
 ImageFormat sniff_image_format(const uint8_t* data, size_t n);
@@ -42,6 +45,8 @@ class ImageDecoder {
  public:
   // Plans the scratch arena for frames up to W x H (and encoded size ENCODED_BYTES).
   void reserve(int w, int h, size_t encoded_bytes);
+  // A tighter pixel cap than core/image.h's (embedders, fuzzing); 0 = the core cap.
+  void set_max_pixels(uint64_t px) { max_pixels_ = px; }
   // Reads the header only: format, size (checked against the caps), channels. LABEL names the
   // file/frame in messages.
   Status probe(const uint8_t* data, size_t n, const std::string& label, ImageInfo* info);
@@ -52,6 +57,7 @@ class ImageDecoder {
 
  private:
   StbArena arena_;
+  uint64_t max_pixels_ = 0;
 };
 
 // Reads and decodes the file at PATH (capped at kMaxEncodedBytes).

@@ -86,7 +86,7 @@ class Y4mSource : public FrameSource {
       // I (interlace), A (aspect) and unknown tags are ignored, as the format asks.
     }
     if (w < 0 || h < 0) return Status::Error(label_ + ": Y4M header lacks W or H");
-    MTC_TRY(check_image_size(label_.c_str(), w, h));
+    MTC_TRY(check_frame_size(label_, w, h, opt));
     if (cs == "420jpeg" || cs == "420" || cs == "420paldv") chroma_ = Chroma::C420jpeg;
     else if (cs == "420mpeg2") chroma_ = Chroma::C420mpeg2;
     else if (cs == "422") chroma_ = Chroma::C422;

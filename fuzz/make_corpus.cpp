@@ -1,0 +1,71 @@
+// fuzz/make_corpus.cpp — writes the seed files of fuzz/corpus/ that mtc's own writers make
+// (run by fuzz/make_corpus.sh; the ffmpeg-made seeds come from the script itself).
+//   make_corpus OUTDIR   -> OUTDIR/{image,avi,container}/...
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "core/container.h"
+#include "core/prng.h"
+#include "io/avi_writer.h"
+#include "io/file.h"
+#include "io/image_codec.h"
+
+using namespace mtc;
+
+static ImageU8 pattern(int w, int h, int c, uint64_t seed) {
+  ImageU8 img(w, h, c);
+  Prng r(seed);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int k = 0; k < c; ++k) img.at(x, y, k) = uint8_t((x * 16 + y * 8 + k * 50) ^ (r.next_u64() >> 60));
+  return img;
+}
+
+static int fail(const Status& s) {
+  std::fprintf(stderr, "make_corpus: %s\n", s.message().c_str());
+  return 1;
+}
+
+int main(int argc, char** argv) {
+  if (argc != 2) {
+    std::fprintf(stderr, "usage: make_corpus OUTDIR\n");
+    return 2;
+  }
+  const std::string out = argv[1];
+  Status s;
+  if (!(s = io::write_png(out + "/image/tiny_rgb.png", pattern(8, 6, 3, 1))).ok()) return fail(s);
+  if (!(s = io::write_png(out + "/image/one_px.png", pattern(1, 1, 3, 2))).ok()) return fail(s);
+  if (!(s = io::write_png(out + "/image/grey.png", pattern(5, 3, 1, 3))).ok()) return fail(s);
+  if (!(s = io::write_png(out + "/image/rgba.png", pattern(4, 4, 4, 4))).ok()) return fail(s);
+  if (!(s = io::write_jpeg(out + "/image/tiny.jpg", pattern(16, 16, 3, 5), 75)).ok()) return fail(s);
+  if (!(s = io::write_jpeg(out + "/image/grey.jpg", pattern(9, 7, 1, 6), 75)).ok()) return fail(s);
+  io::AviWriter aw;
+  if (!(s = aw.open(out + "/avi/ours_16x16x3.avi", 16, 16, 25, 70, 3)).ok()) return fail(s);
+  for (int f = 0; f < 3; ++f)
+    if (!(s = aw.add(pattern(16, 16, 3, 10 + uint64_t(f)))).ok()) return fail(s);
+  if (!(s = aw.close()).ok()) return fail(s);
+  {
+    ContainerWriter w("NET");
+    const float a[6] = {1, 2, 3, 4, 5, 6};
+    const uint16_t h[4] = {0x3c00, 0x4000, 0xc000, 0x0001};
+    const int32_t i[2] = {-1, 7};
+    if (!(s = w.add("conv/w", DType::F32, {2, 3}, a, sizeof a)).ok()) return fail(s);
+    if (!(s = w.add("conv/b", DType::F16, {4}, h, sizeof h)).ok()) return fail(s);
+    if (!(s = w.add("shape", DType::I32, {2}, i, sizeof i)).ok()) return fail(s);
+    w.set_metadata("graph=fuzz\ninput=x\n");
+    if (!(s = w.write_file(out + "/container/small.mtcnet")).ok()) return fail(s);
+  }
+  {
+    ContainerWriter w("BODY");
+    const float v[3] = {0.5f, -1, 2};
+    if (!(s = w.add("v", DType::F32, {1, 3}, v, sizeof v)).ok()) return fail(s);
+    if (!(s = w.add("scalar", DType::F32, {}, v, 4)).ok()) return fail(s);
+    if (!(s = w.write_file(out + "/container/body.mtcmodel")).ok()) return fail(s);
+  }
+  {
+    ContainerWriter w("NET");
+    if (!(s = w.write_file(out + "/container/empty.mtcnet")).ok()) return fail(s);
+  }
+  return 0;
+}
