@@ -242,7 +242,7 @@ TEST_CASE("hand and face ROIs follow the landmarks' rotation; tracking ROI leavi
   CHECK(std::fabs(r0.rotation) < 1e-5f);
   CHECK(r1.rotation == doctest::Approx(ang).epsilon(1e-4));
   CHECK(r1.w == doctest::Approx(r0.w).epsilon(1e-4));
-  CHECK(r0.cy < 200.f - 24.f);  // shifted towards the fingers
+  CHECK(r0.cy < 182.f);  // palm box centre (wrist 200 .. thumb IP 164) shifted towards the fingers
   // body-derived hand ROI: wrist below the knuckles -> upright
   const RotatedRect rb = hand_roi_from_body({50.f, 100.f}, {55.f, 80.f}, {45.f, 80.f});
   CHECK(rb.cy < 100.f);
@@ -263,6 +263,8 @@ TEST_CASE("hand and face ROIs follow the landmarks' rotation; tracking ROI leavi
   CHECK(!roi_in_frame({-5.f, 50.f, 40.f, 40.f, 0.f}, 100, 100, 0.5f));
   CHECK(!roi_in_frame({98.f, 98.f, 40.f, 40.f, 0.f}, 100, 100, 0.5f));  // centre in, 25% overlap
   CHECK(roi_in_frame({50.f, 105.f, 40.f, 40.f, 0.f}, 100, 100, 0.3f));  // centre out, 37% overlap
+  CHECK(roi_in_frame({180.f, 650.f, 1650.f, 1650.f, 0.1f}, 360, 288, 0.3f));  // huge ROI covering the frame
+  CHECK(!roi_in_frame({-900.f, 650.f, 1650.f, 1650.f, 0.1f}, 360, 288, 0.3f));  // ... moved off it
 }
 
 TEST_CASE("measurements: orientations from world landmarks (Eq. 3.1), derived keypoints, feet") {

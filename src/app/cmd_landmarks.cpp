@@ -24,7 +24,8 @@ int usage() {
   std::fprintf(stderr,
                "usage: mtc landmarks INPUT -o DIR [--body-net lite|full|heavy] [--hand-net lite|full]\n"
                "       [--models DIR] [--threads N] [--no-hands] [--no-face] [--no-tracking]\n"
-               "       [--no-heatmap-refine] [--max-frames N] [--no-overlay] [--roi-refine N] [--compare HOLISTIC.txt]\n"
+               "       [--no-heatmap-refine] [--max-frames N] [--no-overlay] [--roi-refine N]\n"
+               "       [--part-roi-refine N] [--compare HOLISTIC.txt]\n"
                "--compare: per-frame agreement with MediaPipe Holistic reference landmarks\n"
                "           (fixtures/holistic/*.txt from tools/holistic_peer/run.sh), frame i <-> block i\n");
   return 2;
@@ -81,6 +82,9 @@ int run(int argc, char** argv) {
       opt.tracking = false;
     } else if (a == "--no-heatmap-refine") {
       opt.heatmap_refine = false;
+    } else if (a == "--part-roi-refine") {
+      if (!(v = val("--part-roi-refine"))) return usage();
+      opt.refine_part_roi = std::atoi(v);
     } else if (a == "--roi-refine") {
       if (!(v = val("--roi-refine"))) return usage();
       opt.refine_detected_roi = std::atoi(v);

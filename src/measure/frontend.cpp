@@ -20,10 +20,9 @@ namespace mtc {
 namespace measure {
 
 namespace {
-// A tracked ROI is kept while this fraction of it still overlaps the frame. The body ROI of a
-// head-and-shoulders shot lies mostly below the image (it is centred on the hips), so the body
-// only needs a sliver; hands and face must stay mostly inside.
-constexpr float kBodyMinOverlap = 0.05f;
+// A tracked ROI is kept while ROI and frame overlap by this fraction of the smaller of the two
+// (geometry.h roi_in_frame); below it the part has left the frame and is searched afresh.
+constexpr float kBodyMinOverlap = 0.3f;
 constexpr float kPartMinOverlap = 0.3f;
 double now_ms() {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -167,7 +166,7 @@ Status run_body(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, M
                 RotatedRect* next) {
   *ok = false;
   const Affine2 A = roi_to_affine(roi, 256, 256);
-  MTC_TRY(warp_to_tensor(img, A, 256, 256, {0.f, 1.f}, Border::kZero, m.body.net.input_data(0)));
+  MTC_TRY(warp_to_tensor(img, A, 256, 256, {0.f, 1.f}, Border::kReplicate, m.body.net.input_data(0)));
   MTC_TRY(m.body.net.forward().prepend("blazepose-" + m.opt.body_net));
   const float flag = m.body.net.output_data(m.body_flag)[0];
   out->body_flag = flag;
@@ -224,8 +223,7 @@ Status run_face(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, M
   const Affine2 A = roi_to_affine(roi, 192, 192);
   MTC_TRY(warp_to_tensor(img, A, 192, 192, {0.f, 1.f}, Border::kReplicate, m.face.net.input_data(0)));
   MTC_TRY(m.face.net.forward().prepend("facemesh"));
-  const float raw = m.face.net.output_data(m.face_flag)[0];
-  out->face_flag = sigmoid(raw);  // the flag output is a logit
+  out->face_flag = m.face.net.output_data(m.face_flag)[0];  // already a probability
   if (!(out->face_flag >= m.opt.min_face_flag)) return Status::Ok();
   const float* lm = m.face.net.output_data(m.face_mesh);
   const float s = A.scale();
@@ -319,7 +317,8 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
                             : m.next_hand[side];
     bool hok = false;
     MTC_TRY(run_hand(m, img, roi, &h, &hok));
-    if (hok && fresh) {  // refine a body-derived ROI once from the hand's own landmarks
+    for (int pass = 0; hok && fresh && pass < m.opt.refine_part_roi; ++pass) {
+      // refine a body-derived ROI from the hand's own landmarks
       for (int i = 0; i < kHandCount; ++i) m.pts[i] = {h.kp[i].x, h.kp[i].y};
       roi = hand_roi_from_hand(m.pts);
       h = HandMeasurements();
@@ -350,7 +349,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
     RotatedRect roi = fresh ? face_roi_from_body(b) : m.next_face;
     bool fok = false;
     MTC_TRY(run_face(m, img, roi, out, &fok));
-    if (fok && fresh) {
+    for (int pass = 0; fok && fresh && pass < m.opt.refine_part_roi; ++pass) {
       for (int i = 0; i < kFaceCount; ++i) m.pts[i] = {out->face[i].x, out->face[i].y};
       roi = face_roi_from_mesh(m.pts);
       out->clear_face();

@@ -35,6 +35,7 @@ struct FrontendOptions {
   bool heatmap_refine = true;       // refine 2D body keypoints from the net's heatmap
   int refine_detected_roi = 1;      // after a detection, rerun the body net this many times on the
                                     // ROI of its own alignment rows
+  int refine_part_roi = 1;          // same for a fresh (body-derived) hand or face ROI
   float min_detection = 0.5f;       // detector score
   float min_tracking = 0.5f;        // body pose flag
   float min_hand_flag = 0.5f;

@@ -119,14 +119,17 @@ Status warp_to_tensor(const ImageU8& src, const Affine2& A, int dst_w, int dst_h
 
 bool roi_in_frame(const RotatedRect& roi, int img_w, int img_h, float min_frac) {
   if (!(roi.w > 0 && roi.h > 0)) return false;
-  const Affine2 A = roi_to_affine(roi, 16, 16);
+  constexpr int kGrid = 32;
+  const Affine2 A = roi_to_affine(roi, kGrid, kGrid);
   int inside = 0;
-  for (int v = 0; v < 16; ++v)
-    for (int u = 0; u < 16; ++u) {
+  for (int v = 0; v < kGrid; ++v)
+    for (int u = 0; u < kGrid; ++u) {
       const Vec2 p = A.apply({float(u) + 0.5f, float(v) + 0.5f});
       inside += (p.x >= 0 && p.y >= 0 && p.x < float(img_w) && p.y < float(img_h)) ? 1 : 0;
     }
-  return float(inside) >= min_frac * 256.f;
+  const double roi_area = double(roi.w) * double(roi.h), img_area = double(img_w) * double(img_h);
+  const double overlap = roi_area * double(inside) / double(kGrid * kGrid);
+  return overlap >= double(min_frac) * std::min(roi_area, img_area);
 }
 
 }  // namespace measure

@@ -60,8 +60,10 @@ enum class Border { kZero, kReplicate };
 Status warp_to_tensor(const ImageU8& src, const Affine2& crop_to_image, int dst_w, int dst_h, ValueRange range,
                       Border border, float* dst);
 
-// True when the ROI's rotated rectangle overlaps the image by at least MIN_FRAC of its area
-// (estimated on a 16x16 grid). The centre may lie outside (upper-body shots: hips below).
+// True when the ROI's rotated rectangle and the image overlap by at least MIN_FRAC of the smaller
+// of the two areas (estimated on a 32x32 grid over the ROI): a hand ROI must stay mostly inside
+// the frame; a body ROI of a head-and-shoulders shot, centred on the hips far below the image and
+// much larger than it, still counts as in the frame while it covers the image.
 bool roi_in_frame(const RotatedRect& roi, int img_w, int img_h, float min_frac);
 
 }  // namespace measure

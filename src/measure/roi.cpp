@@ -75,7 +75,13 @@ RotatedRect hand_roi_from_hand(const Vec2* lm) {
   const Vec2 w = lm[kWrist];
   const Vec2 k{0.5f * (0.5f * (lm[kIndexMcp].x + lm[kRingMcp].x) + lm[kMiddleMcp].x),
                0.5f * (0.5f * (lm[kIndexMcp].y + lm[kRingMcp].y) + lm[kMiddleMcp].y)};
-  const RotatedRect box = rotated_bbox(lm, kHandCount, rotation_from(w, k, kHalfPi));
+  // the box is over the palm and finger-base landmarks only (no DIPs or tips), as MediaPipe's
+  // hand tracking ROI: wrist, thumb CMC/MCP/IP, and MCP + PIP of the four fingers
+  static const int kPalm[12] = {kWrist, kThumbCmc, kThumbMcp, kThumbIp, kIndexMcp, kIndexPip,
+                                kMiddleMcp, kMiddlePip, kRingMcp, kRingPip, kPinkyMcp, kPinkyPip};
+  Vec2 palm[12];
+  for (int i = 0; i < 12; ++i) palm[i] = lm[kPalm[i]];
+  const RotatedRect box = rotated_bbox(palm, 12, rotation_from(w, k, kHalfPi));
   return transform_rect(box, 2.0f, 0.f, -0.1f);
 }
 

@@ -20,9 +20,9 @@ constexpr float kHandFromBodySide = 4.0f;
 RotatedRect hand_roi_from_body(Vec2 wrist, Vec2 index, Vec2 pinky);
 
 // Hand ROI from 21 hand landmarks (tracking): rotation from the wrist to the middle of the
-// knuckles ((index+ring)/2 averaged with middle MCP) pointing up; box = the landmarks' bounding
-// box in that rotated frame, scaled 2.0, shifted 0.1 of its side towards the fingers, squared on
-// the long side.
+// knuckles ((index+ring)/2 averaged with middle MCP) pointing up; box = the bounding box of the
+// 12 palm landmarks (wrist, thumb CMC/MCP/IP, MCP+PIP of each finger) in that rotated frame,
+// shifted 0.1 of its height towards the fingers, squared on the long side, scaled 2.0.
 RotatedRect hand_roi_from_hand(const Vec2* lm21);
 
 // Face ROI from the body's 11 face landmarks (nose .. mouth): rotation from the right eye to the
