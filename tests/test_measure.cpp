@@ -317,6 +317,7 @@ TEST_CASE("measurements: JSON round trip and refusals that name the problem") {
   m.hand[1].found = true;
   m.hand[1].flag = 0.88f;
   m.hand[1].handedness = 0.93f;
+  m.hand[1].handedness_agrees = true;
   for (int i = 0; i < kHandCount; ++i) {
     m.hand[1].kp[i] = {float(rng.uniform(0, 640)), float(rng.uniform(0, 480)), 0.88f};
     m.hand[1].world[i] = {float(rng.uniform(-0.1, 0.1)), float(rng.uniform(-0.1, 0.1)), float(rng.uniform(-0.1, 0.1))};
@@ -336,6 +337,7 @@ TEST_CASE("measurements: JSON round trip and refusals that name the problem") {
   CHECK(r.body_found);
   CHECK(!r.hand[0].found);
   CHECK(r.hand[1].found);
+  CHECK(r.hand[1].handedness_agrees);
   CHECK(r.face_found);
   for (int i = 0; i < kBodyKpCount; ++i) {
     CHECK(r.body[i].x == doctest::Approx(m.body[i].x).epsilon(1e-6));
@@ -502,5 +504,43 @@ TEST_CASE("frontend agrees with MediaPipe Holistic on the stills; nobody in the 
   const Status bad = fe.process(g1, 4, &m);
   CHECK(!bad.ok());
   CHECK(bad.message().find("frame 4") != std::string::npos);
+}
+}
+
+TEST_SUITE("measure") {
+TEST_CASE("frontend follows a person: tracked frames skip the detector, allocate nothing; leaving and re-entering re-detects") {
+  const std::string models = mtc_test::model_path("blazepose-full.mtcnet");
+  REQUIRE(!models.empty());
+  measure::FrontendOptions opt;
+  opt.models_dir = models.substr(0, models.rfind('/'));
+  opt.face = false;  // body + hands keep this test short
+  measure::Frontend fe;
+  REQUIRE(fe.init(opt, nullptr).ok());
+  ImageU8 person, nobody;
+  REQUIRE(io::read_image(mtc_test::asset_path("messi5.jpg"), &person).ok());
+  REQUIRE(io::read_image(mtc_test::repo_path("fixtures/holistic/noperson.png"), &nobody).ok());
+  Measurements m;
+  REQUIRE(fe.process(person, 0, &m).ok());
+  CHECK(fe.times().detected);
+  CHECK(m.body_found);
+  const float x0 = m.body[kNose].x;
+  uint64_t allocs = 0;
+  {
+    mtc_test::AllocCounter count;
+    REQUIRE(fe.process(person, 1, &m).ok());  // tracked: ROI from frame 0's landmarks
+    allocs = count.count();
+  }
+  CHECK(allocs == 0);
+  CHECK(!fe.times().detected);
+  CHECK(m.body_found);
+  CHECK(m.hand[0].found);
+  CHECK(m.hand[0].handedness_agrees == (m.hand[0].handedness < 0.5f));
+  CHECK(std::fabs(m.body[kNose].x - x0) < 0.01f * float(person.width()));  // same image, same answer
+  REQUIRE(fe.process(nobody, 2, &m).ok());  // the person leaves
+  CHECK(!m.body_found);
+  CHECK(!m.hand[0].found);
+  REQUIRE(fe.process(person, 3, &m).ok());  // ... and comes back: found again by the detector
+  CHECK(fe.times().detected);
+  CHECK(m.body_found);
 }
 }

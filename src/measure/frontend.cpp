@@ -19,6 +19,14 @@
 namespace mtc {
 namespace measure {
 
+// Like MTC_TRY, but CONTEXT (a std::string expression) is evaluated only when EXPR fails, so the
+// success path builds no strings (per-frame code allocates nothing).
+#define MTC_TRY_CTX(expr, context)              \
+  do {                                          \
+    ::mtc::Status st_ = (expr);                 \
+    if (!st_.ok()) return st_.prepend(context); \
+  } while (0)
+
 namespace {
 // A tracked ROI is kept while ROI and frame overlap by this fraction of the smaller of the two
 // (geometry.h roi_in_frame); below it the part has left the frame and is searched afresh.
@@ -125,7 +133,7 @@ Status detect_person(Frontend::Impl& m, const ImageU8& img, bool* found, Rotated
   *found = false;
   const Affine2 L = letterbox_affine(img.width(), img.height(), 224, 224);
   MTC_TRY(warp_to_tensor(img, L, 224, 224, {-1.f, 1.f}, Border::kZero, m.det.net.input_data(0)));
-  MTC_TRY(m.det.net.forward().prepend("blazepose-detector"));
+  MTC_TRY_CTX(m.det.net.forward(), "blazepose-detector");
   DecodeOptions o;
   o.min_score = m.opt.min_detection;
   int n = 0;
@@ -167,7 +175,7 @@ Status run_body(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, M
   *ok = false;
   const Affine2 A = roi_to_affine(roi, 256, 256);
   MTC_TRY(warp_to_tensor(img, A, 256, 256, {0.f, 1.f}, Border::kReplicate, m.body.net.input_data(0)));
-  MTC_TRY(m.body.net.forward().prepend("blazepose-" + m.opt.body_net));
+  MTC_TRY_CTX(m.body.net.forward(), "blazepose-" + m.opt.body_net);
   const float flag = m.body.net.output_data(m.body_flag)[0];
   out->body_flag = flag;
   if (!(flag >= m.opt.min_tracking)) return Status::Ok();
@@ -200,7 +208,7 @@ Status run_hand(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, H
   *ok = false;
   const Affine2 A = roi_to_affine(roi, 224, 224);
   MTC_TRY(warp_to_tensor(img, A, 224, 224, {0.f, 1.f}, Border::kReplicate, m.hand.net.input_data(0)));
-  MTC_TRY(m.hand.net.forward().prepend("handlandmark-" + m.opt.hand_net));
+  MTC_TRY_CTX(m.hand.net.forward(), "handlandmark-" + m.opt.hand_net);
   h->flag = m.hand.net.output_data(m.hand_flag)[0];
   // the net's handedness score is for a mirrored (selfie) image: "right" there is the subject's left
   h->handedness = 1.f - m.hand.net.output_data(m.hand_handed)[0];
@@ -222,7 +230,7 @@ Status run_face(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, M
   *ok = false;
   const Affine2 A = roi_to_affine(roi, 192, 192);
   MTC_TRY(warp_to_tensor(img, A, 192, 192, {0.f, 1.f}, Border::kReplicate, m.face.net.input_data(0)));
-  MTC_TRY(m.face.net.forward().prepend("facemesh"));
+  MTC_TRY_CTX(m.face.net.forward(), "facemesh");
   out->face_flag = m.face.net.output_data(m.face_flag)[0];  // already a probability
   if (!(out->face_flag >= m.opt.min_face_flag)) return Status::Ok();
   const float* lm = m.face.net.output_data(m.face_mesh);
@@ -262,7 +270,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
     } else {
       const double td = now_ms();
       bool found = false;
-      MTC_TRY(detect_person(m, img, &found, &roi).prepend("frame " + std::to_string(frame_index)));
+      MTC_TRY_CTX(detect_person(m, img, &found, &roi), "frame " + std::to_string(frame_index));
       times_.detector += now_ms() - td;
       times_.detected = true;
       if (!found) break;
@@ -271,7 +279,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
     const double tb = now_ms();
     RotatedRect next;
     out->clear_body();
-    MTC_TRY(run_body(m, img, roi, out, &ok, &next).prepend("frame " + std::to_string(frame_index)));
+    MTC_TRY_CTX(run_body(m, img, roi, out, &ok, &next), "frame " + std::to_string(frame_index));
     times_.body += now_ms() - tb;
     body_roi = roi;
     body_roi_valid = true;
@@ -284,7 +292,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
       const RotatedRect r2 = next;
       const double t2 = now_ms();
       tmp->clear_body();
-      MTC_TRY(run_body(m, img, r2, tmp, &ok, &next).prepend("frame " + std::to_string(frame_index)));
+      MTC_TRY_CTX(run_body(m, img, r2, tmp, &ok, &next), "frame " + std::to_string(frame_index));
       times_.body += now_ms() - t2;
       body_roi = r2;
       m.track_body = ok && roi_in_frame(next, img.width(), img.height(), kBodyMinOverlap);
@@ -334,7 +342,8 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
       h.handedness = hd;
       continue;
     }
-    // the body side decides left/right; the net's handedness only confirms (recorded)
+    // the body side decides left/right; the net's handedness is checked against it and recorded
+    h.handedness_agrees = (h.handedness >= 0.5f) == (side == 1);
     for (int i = 0; i < kHandCount; ++i) m.pts[i] = {h.kp[i].x, h.kp[i].y};
     m.next_hand[side] = hand_roi_from_hand(m.pts);
     m.track_hand[side] = m.opt.tracking && roi_in_frame(m.next_hand[side], img.width(), img.height(), kPartMinOverlap);

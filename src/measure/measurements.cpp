@@ -8,7 +8,7 @@
 //            "world": [[x_m, y_m, z_m] x 35],               hip-centred, camera axes
 //            "parts": [{"name": str, "parent": int, "child": int, "dir": [x,y,z], "conf": num} x 16]},
 //   "hands": {"left": HAND, "right": HAND},                 the subject's own sides
-//     HAND = {"found": bool, "flag": num, "handedness": num,   when found also:
+//     HAND = {"found": bool, "flag": num, "handedness": num, "handedness_agrees": bool,  found:
 //             "keypoints": [[x_px, y_px, conf] x 21], "world": [[x_m,y_m,z_m] x 21],
 //             "parts": [{"name", "parent", "child", "dir", "conf"} x 20]}
 //   "feet": {"left": {"heel": [x,y,conf], "toe": [x,y,conf]}, "right": {...}}   (when body found)
@@ -178,6 +178,8 @@ struct Out {
     num(h.flag);
     raw(",\"handedness\":");
     num(h.handedness);
+    raw(",\"handedness_agrees\":");
+    boolean(h.handedness_agrees);
     if (h.found) {
       raw(",\"keypoints\":[");
       for (int i = 0; i < kHandCount; ++i) {
@@ -479,7 +481,8 @@ struct Reader {
   }
   bool hand(const JVal* h, HandMeasurements* out) {
     if (!need(h, JVal::kObj, "hand")) return false;
-    if (!flag(h, "found", &out->found) || !number(h, "flag", &out->flag) || !number(h, "handedness", &out->handedness))
+    if (!flag(h, "found", &out->found) || !number(h, "flag", &out->flag) || !number(h, "handedness", &out->handedness) ||
+        !flag(h, "handedness_agrees", &out->handedness_agrees))
       return false;
     if (!out->found) return true;
     float kp[3 * kHandCount], w[3 * kHandCount];

@@ -57,6 +57,7 @@ struct HandMeasurements {
   bool found = false;
   float flag = 0;        // the hand net's presence score
   float handedness = 0;  // the net's score that this is a right hand (subject's right)
+  bool handedness_agrees = false;  // the net's handedness matches the body side it was assigned
   Keypoint kp[kHandCount];
   Orientation part[kNumHandParts];
   Point3 world[kHandCount];  // metres, wrist-relative as the net gives, camera axes
