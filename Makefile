@@ -111,13 +111,18 @@ $(WT): $(WT_OBJ) $(LIB)
 
 models: $(MODEL_FILES)
 
+# Packages first (deps), then the build in parallel (JOBS, default: all cores), then the run.
 # Tests read models/ and fetched fixtures (messi5.jpg, ...) through tools/assets.sh's cache.
-test: deps all models $(TEST_PREREQS)
+JOBS ?= $(shell nproc 2>/dev/null || echo 2)
+test: deps
+	$(MAKE) -j$(JOBS) all models $(TEST_PREREQS)
 	MTC_ROOT=$(CURDIR) bash tools/run_tests.sh $(TESTS) $(TEST_ARGS)
 
 bench: all models $(BENCH_TARGETS)
 
-demo: deps all models $(DEMO_TARGETS)
+demo: deps
+	$(MAKE) -j$(JOBS) all models
+	$(MAKE) $(DEMO_TARGETS)
 
 clean:
 	rm -rf build build-san build-embed
