@@ -296,9 +296,12 @@ TEST_CASE("deterministic for any thread count; no allocation per frame") {
   fa.reserve(kW, kH, 2);
   fb.reserve(kW, kH, 2);
   REQUIRE(a.compute(f0, f1, &fa).ok());
+  ImageF bw;
+  bw.reserve(kW, kH, 2);
   {
     mtc_test::AllocCounter ac;
     REQUIRE(b.compute(f0, f1, &fb).ok());
+    REQUIRE(b.compute_pair(f1, f0, &bw, &fb).ok());  // fb is f0 -> f1 again
     REQUIRE(b.compute(f0, f1, &fb).ok());
     CHECK(ac.count() == 0);
   }
@@ -325,8 +328,14 @@ TEST_CASE("forward-backward check keeps consistent points and drops occluded one
   Farneback fb;
   REQUIRE(fb.init(kW, kH, FarnebackParams()).ok());
   ImageF fwd, bwd;
-  REQUIRE(fb.compute(f0, f1, &fwd).ok());
-  REQUIRE(fb.compute(f1, f0, &bwd).ok());
+  REQUIRE(fb.compute_pair(f0, f1, &fwd, &bwd).ok());
+  {  // the pair equals two separate computations bit for bit
+    ImageF f2, b2;
+    REQUIRE(fb.compute(f0, f1, &f2).ok());
+    REQUIRE(fb.compute(f1, f0, &b2).ok());
+    CHECK(std::equal(fwd.data(), fwd.data() + fwd.size(), f2.data()));
+    CHECK(std::equal(bwd.data(), bwd.data() + bwd.size(), b2.data()));
+  }
   // Points: background pixels of frame 0 that the object covers in frame 1 (their target
   // (x + 1.8, y + 1) falls inside the moved object) vs background pixels far from the object.
   std::vector<double> pts;

@@ -90,6 +90,8 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
   M_.assign(np * 5, 0.f);
   flow_a_.assign(np * 2, 0.f);
   flow_b_.assign(np * 2, 0.f);
+  flow_c_.assign(np * 2, 0.f);
+  flow_d_.assign(np * 2, 0.f);
   // Largest pyramid smoothing kernel any planned size can need (levels stop at 32 px a side).
   int max_ksize = 3;
   {
@@ -417,6 +419,15 @@ void Farneback::update_flow(float* flow, int w, int h, const float* M) {
 }
 
 Status Farneback::compute(const ImageU8& prev, const ImageU8& next, ImageF* out, Roi roi) {
+  return run(prev, next, out, nullptr, roi);
+}
+
+Status Farneback::compute_pair(const ImageU8& prev, const ImageU8& next, ImageF* fwd, ImageF* bwd, Roi roi) {
+  if (!bwd) return Status::Error("farneback: compute_pair needs a backward flow image");
+  return run(prev, next, fwd, bwd, roi);
+}
+
+Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, ImageF* out_bwd, Roi roi) {
   if (prev.empty() || next.empty()) return Status::Error("farneback: empty image");
   if (prev.width() != next.width() || prev.height() != next.height() || prev.channels() != next.channels())
     return Status::Errorf("farneback: frames differ in size (%dx%dx%d vs %dx%dx%d)", prev.width(), prev.height(),
@@ -446,8 +457,11 @@ Status Farneback::compute(const ImageU8& prev, const ImageU8& next, ImageF* out,
       if (W_ * scale < kMinLevelSide || H_ * scale < kMinLevelSide) break;
     }
   }
-  float* cur = flow_a_.data();
-  float* prv = flow_b_.data();
+  // Direction 0: frame 0 -> frame 1; direction 1 (pairs only): frame 1 -> frame 0. Both share
+  // the pyramid and the polynomial expansions, and each equals a separate compute() bit for bit.
+  const int dirs = out_bwd ? 2 : 1;
+  float* cur[2] = {flow_a_.data(), flow_c_.data()};
+  float* prv[2] = {flow_b_.data(), flow_d_.data()};
   int pw = 0, ph = 0;
   for (int k = levels; k >= 0; --k) {
     double scale = 1;
@@ -455,47 +469,54 @@ Status Farneback::compute(const ImageU8& prev, const ImageU8& next, ImageF* out,
     const double sigma = (1.0 / scale - 1) * 0.5;
     const int ksize = std::max(3, int(std::lrint(sigma * 5)) | 1);
     const int lw = int(std::lrint(W_ * scale)), lh = int(std::lrint(H_ * scale));
-    if (k == levels) {
-      std::fill(cur, cur + size_t(lw) * lh * 2, 0.f);
-    } else {  // upsample the coarser flow and rescale its vectors
-      const double sx = double(pw) / lw, sy = double(ph) / lh;
-      const float up = float(1.0 / p_.pyr_scale);
-      const float* src = prv;
-      float* dst = cur;
-      for_bands(lh, [&](int yb0, int yb1, float*) {
-        for (int y = yb0; y < yb1; ++y) {
-          int r0, r1;
-          float ay;
-          resample_coord(y, sy, ph, &r0, &r1, &ay);
-          for (int x = 0; x < lw; ++x) {
-            int c0, c1;
-            float ax;
-            resample_coord(x, sx, pw, &c0, &c1, &ax);
-            for (int c = 0; c < 2; ++c) {
-              const float a = src[(size_t(r0) * pw + c0) * 2 + c], b = src[(size_t(r0) * pw + c1) * 2 + c];
-              const float e = src[(size_t(r1) * pw + c0) * 2 + c], f = src[(size_t(r1) * pw + c1) * 2 + c];
-              const float top = a + ax * (b - a), bot = e + ax * (f - e);
-              dst[(size_t(y) * lw + x) * 2 + c] = (top + ay * (bot - top)) * up;
-            }
-          }
-        }
-      });
-    }
     for (Frame& f : fr_) {
       build_level(&f, lw, lh, k == 0 ? 0.0 : sigma, ksize);
       poly_expand(f.level.data(), lw, lh, f.R.data());
     }
-    update_matrices(fr_[0].R.data(), fr_[1].R.data(), cur, lw, lh, M_.data());
-    for (int it = 0; it < p_.iterations; ++it) {
-      update_flow(cur, lw, lh, M_.data());
-      if (it + 1 < p_.iterations) update_matrices(fr_[0].R.data(), fr_[1].R.data(), cur, lw, lh, M_.data());
+    for (int d = 0; d < dirs; ++d) {
+      if (k == levels) {
+        std::fill(cur[d], cur[d] + size_t(lw) * lh * 2, 0.f);
+      } else {  // upsample the coarser flow and rescale its vectors
+        const double sx = double(pw) / lw, sy = double(ph) / lh;
+        const float up = float(1.0 / p_.pyr_scale);
+        const float* src = prv[d];
+        float* dst = cur[d];
+        for_bands(lh, [&](int yb0, int yb1, float*) {
+          for (int y = yb0; y < yb1; ++y) {
+            int r0, r1;
+            float ay;
+            resample_coord(y, sy, ph, &r0, &r1, &ay);
+            for (int x = 0; x < lw; ++x) {
+              int c0, c1;
+              float ax;
+              resample_coord(x, sx, pw, &c0, &c1, &ax);
+              for (int c = 0; c < 2; ++c) {
+                const float a = src[(size_t(r0) * pw + c0) * 2 + c], b = src[(size_t(r0) * pw + c1) * 2 + c];
+                const float e = src[(size_t(r1) * pw + c0) * 2 + c], f = src[(size_t(r1) * pw + c1) * 2 + c];
+                const float top = a + ax * (b - a), bot = e + ax * (f - e);
+                dst[(size_t(y) * lw + x) * 2 + c] = (top + ay * (bot - top)) * up;
+              }
+            }
+          }
+        });
+      }
+      const float* Ra = fr_[d].R.data();
+      const float* Rb = fr_[1 - d].R.data();
+      update_matrices(Ra, Rb, cur[d], lw, lh, M_.data());
+      for (int it = 0; it < p_.iterations; ++it) {
+        update_flow(cur[d], lw, lh, M_.data());
+        if (it + 1 < p_.iterations) update_matrices(Ra, Rb, cur[d], lw, lh, M_.data());
+      }
+      std::swap(cur[d], prv[d]);
     }
-    std::swap(cur, prv);
     pw = lw;
     ph = lh;
   }
-  out->reset(W_, H_, 2);
-  std::copy(prv, prv + size_t(W_) * H_ * 2, out->data());
+  ImageF* outs[2] = {out, out_bwd};
+  for (int d = 0; d < dirs; ++d) {
+    outs[d]->reset(W_, H_, 2);
+    std::copy(prv[d], prv[d] + size_t(W_) * H_ * 2, outs[d]->data());
+  }
   return Status::Ok();
 }
 

@@ -60,6 +60,9 @@ class Farneback {
   // Dense flow prev -> next over ROI (clipped to the image; both images the same size).
   // FLOW is reset to roi.width x roi.height x 2 (reserve it at start-up to avoid allocation).
   Status compute(const ImageU8& prev, const ImageU8& next, ImageF* flow, Roi roi = Roi());
+  // Both directions at once (prev -> next into FWD, next -> prev into BWD), sharing the pyramids
+  // and polynomial expansions; each output equals the corresponding compute() bit for bit.
+  Status compute_pair(const ImageU8& prev, const ImageU8& next, ImageF* fwd, ImageF* bwd, Roi roi = Roi());
   // The ROI actually used by the last compute() (after clipping).
   Roi last_roi() const { return roi_; }
   const FarnebackParams& params() const { return p_; }
@@ -71,6 +74,7 @@ class Farneback {
     std::vector<float> level;    // resampled level image
     std::vector<float> R;        // 5 coefficients per pixel: rx, ry, rxx, ryy, rxy
   };
+  Status run(const ImageU8& prev, const ImageU8& next, ImageF* fwd, ImageF* bwd, Roi roi);
   void load(const ImageU8& img, const Roi& roi, Frame* f);
   void build_level(Frame* f, int lw, int lh, double sigma, int ksize);
   void poly_expand(const float* src, int w, int h, float* R);
@@ -86,7 +90,8 @@ class Farneback {
   Frame fr_[2];
   std::vector<float> tmp_;        // separable blur intermediate (full size)
   std::vector<float> M_;          // 5 per pixel
-  std::vector<float> flow_a_, flow_b_;  // 2 per pixel, current and previous level
+  std::vector<float> flow_a_, flow_b_;  // 2 per pixel, current and previous level (forward)
+  std::vector<float> flow_c_, flow_d_;  // the same for the backward direction of compute_pair
   std::vector<float> scratch_;    // per band row buffers
   size_t scratch_per_band_ = 0;
   // Polynomial expansion kernels g, x g, x^2 g (index k + poly_n) and inverse-moment entries.

@@ -51,8 +51,7 @@ Status VertexFlowTargets::compute(const ImageU8& synthetic, const ImageU8& frame
   roi.y = std::max(roi.y, 0);
   roi.width = std::min(roi.width, frame.width() - roi.x);
   roi.height = std::min(roi.height, frame.height() - roi.y);
-  MTC_TRY(fb_.compute(synthetic, frame, &fwd_, roi).prepend("synthetic -> frame flow"));
-  MTC_TRY(fb_.compute(frame, synthetic, &bwd_, roi).prepend("frame -> synthetic flow"));
+  MTC_TRY(fb_.compute_pair(synthetic, frame, &fwd_, &bwd_, roi).prepend("synthetic <-> frame flow"));
   roi_ = fb_.last_roi();
   for (int k = 0; k < m; ++k) {
     local_[2 * k] = vertex_px[2 * index_[k]] - roi_.x;
