@@ -468,6 +468,27 @@ TEST_CASE("max_pool and resize_bilinear: equal to the reference") {
     }
 }
 
+TEST_CASE("activation: optimized paths match the reference, in place and out of place") {
+  Prng rng(1000);
+  for (int channels : {1, 3, 16, 24, 88, 40000})
+    for (Activation act : kActs) {
+      const size_t n = size_t(channels) * (channels > 1000 ? 1 : 37);
+      const std::vector<float> x = random_vec(rng, n, -8, 8);
+      const std::vector<float> alpha = random_vec(rng, size_t(channels), 0, 0.5);
+      std::vector<float> want = x;
+      ref::activate(act, alpha.data(), channels, want.data(), n);
+      ThreadPool pool(2);
+      for (SimdLevel lv : kLevels) {
+        std::vector<float> got(n, 9.f), inplace = x;
+        activation(act, alpha.data(), channels, x.data(), got.data(), n, nullptr, lv);
+        activation(act, alpha.data(), channels, inplace.data(), inplace.data(), n, &pool, lv);
+        INFO("channels " << channels << " act " << int(act) << " level " << simd_level_name(clamp_simd_level(lv)));
+        CHECK(worst(got, want) <= 1.0);
+        CHECK(std::memcmp(got.data(), inplace.data(), n * sizeof(float)) == 0);
+      }
+    }
+}
+
 // ---------------------------------------------------------------- threads and allocation ----
 
 TEST_CASE("kernels: bit-identical output for 1..4 threads, and no allocation") {

@@ -188,6 +188,29 @@ void matmul(const MatMulParams& p, const float* input, const float* packed, cons
   matmul(p, input, packed, bias, output, pool, simd_level());
 }
 
+// ---- activation -------------------------------------------------------------------------
+void activation(Activation act, const float* alpha, int channels, const float* x, float* y,
+                size_t n, ThreadPool* pool, SimdLevel level) {
+  if (act == Activation::None) {
+    if (x != y) std::memmove(y, x, n * sizeof(float));
+    return;
+  }
+  if (act == Activation::Prelu && (channels <= 0 || n % size_t(channels) != 0)) {
+    for (size_t i = 0; i < n; ++i) y[i] = act_scalar(act, alpha, int(i % size_t(std::max(channels, 1))), x[i]);
+    return;
+  }
+  switch (clamp_simd_level(level)) {
+    case SimdLevel::Avx512: return avx512::activation(act, alpha, channels, x, y, n, pool);
+    case SimdLevel::Avx2: return avx2::activation(act, alpha, channels, x, y, n, pool);
+    case SimdLevel::Scalar: break;
+  }
+  portable::activation(act, alpha, channels, x, y, n, pool);
+}
+void activation(Activation act, const float* alpha, int channels, const float* x, float* y,
+                size_t n, ThreadPool* pool) {
+  activation(act, alpha, channels, x, y, n, pool, simd_level());
+}
+
 // ---- max_pool, resize_bilinear: portable, one task per output row (the inner channel loops
 // vectorize); same arithmetic as the reference, so the results are identical to it. -------
 void max_pool(const PoolParams& p, const float* input, float* output, ThreadPool* pool) {

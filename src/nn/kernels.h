@@ -121,6 +121,14 @@ void matmul(const MatMulParams& p, const float* input, const float* packed, cons
 // The level a request runs at on this CPU: min(level, best the CPU has).
 SimdLevel clamp_simd_level(SimdLevel level);
 
+// Elementwise activation for the executor's standalone activation ops: y[i] = act(x[i]),
+// PReLU slope alpha[i % channels] (n a multiple of channels when act == Prelu). x may equal y.
+// Vectorized like the kernels above (sigmoid/tanh through a polynomial exp, ~1 ulp).
+void activation(Activation act, const float* alpha, int channels, const float* x, float* y,
+                size_t n, ThreadPool* pool);
+void activation(Activation act, const float* alpha, int channels, const float* x, float* y,
+                size_t n, ThreadPool* pool, SimdLevel level);
+
 namespace ref {
 void conv2d(const Conv2DParams& p, const float* input, const float* hwio, const float* bias,
             float* output);

@@ -405,6 +405,34 @@ void depthwise_conv2d(const DepthwiseParams& p, const float* input, const float*
   });
 }
 
+
+// Elementwise activation (kernels.h nn::activation): rows of CHANNELS values, 16 lanes at a
+// time with a masked tail; without PReLU the data is one flat row. Fixed chunks of rows.
+void activation(Activation act, const float* alpha, int channels, const float* x, float* y,
+                size_t n, ThreadPool* pool) {
+  const bool per_channel = act == Activation::Prelu;
+  const size_t C = per_channel ? size_t(channels) : (n < 16384 ? n : 16384);
+  if (C == 0 || n == 0) return;
+  const size_t rows = (n + C - 1) / C;
+  const size_t rows_per_task = C >= 16384 ? 1 : 16384 / C;
+  const int tasks = int((rows + rows_per_task - 1) / rows_per_task);
+  run_tasks(pool, tasks, [&](int task) {
+    const size_t r0 = size_t(task) * rows_per_task;
+    const size_t r1 = r0 + rows_per_task < rows ? r0 + rows_per_task : rows;
+    for (size_t r = r0; r < r1; ++r) {
+      const size_t base = r * C;
+      const size_t len = n - base < C ? n - base : C;
+      for (size_t c = 0; c < len; c += kLanes) {
+        const int lanes = len - c < size_t(kLanes) ? int(len - c) : kLanes;
+        const V v = lanes == kLanes ? vload(x + base + c) : vloadn(x + base + c, lanes);
+        const V o = activate_v(v, act, alpha, int(c), lanes);
+        if (lanes == kLanes) vstore(y + base + c, o);
+        else vstoren(y + base + c, o, lanes);
+      }
+    }
+  });
+}
+
 }  // namespace MTC_NN_NS
 }  // namespace nn
 }  // namespace mtc

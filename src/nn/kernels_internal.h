@@ -25,6 +25,8 @@ inline int round_up16(int n) { return (n + 15) / 16 * 16; }
                         const float* bias, float* output, ThreadPool* pool);                  \
   void conv2d_transpose(const Conv2DParams& p, const float* input, const float* packed,        \
                         const float* bias, float* output, ThreadPool* pool);                  \
+  void activation(Activation act, const float* alpha, int channels, const float* x, float* y,  \
+                  size_t n, ThreadPool* pool);                                                \
   }
 MTC_NN_DECLARE_ISA(portable)
 MTC_NN_DECLARE_ISA(avx2)
