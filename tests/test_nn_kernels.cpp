@@ -453,7 +453,7 @@ TEST_CASE("max_pool and resize_bilinear: equal to the reference") {
   }
   struct RCase { int ih, iw, oh, ow, c; };
   for (const RCase& c : {RCase{8, 8, 16, 16, 24}, RCase{7, 5, 32, 9, 3}, RCase{33, 20, 8, 8, 5},
-                         RCase{1, 4, 3, 1, 2}})
+                         RCase{1, 4, 3, 1, 2}, RCase{3, 300, 5, 600, 2}})
     for (int flags = 0; flags < 3; ++flags) {
       ResizeParams p;
       p.in_h = c.ih; p.in_w = c.iw; p.out_h = c.oh; p.out_w = c.ow; p.channels = c.c;

@@ -236,25 +236,44 @@ void max_pool(const PoolParams& p, const float* input, float* output, ThreadPool
   });
 }
 
+constexpr int kResizeCache = 512;  // columns whose weights are precomputed per task (stack)
 void resize_bilinear(const ResizeParams& p, const float* input, float* output, ThreadPool* pool) {
   const auto scale = [&](int in, int out) -> float {
     return (p.align_corners && out > 1) ? float(in - 1) / float(out - 1) : float(in) / float(out);
   };
   const float sy = scale(p.in_h, p.out_h), sx = scale(p.in_w, p.out_w);
   const int C = p.channels;
-  const int tasks = double(p.out_h) * p.out_w * C < 65536.0 ? 1 : p.out_h;
+  const int rows_per_task = 8;
+  const int tasks = double(p.out_h) * p.out_w * C < 65536.0 ? 1 : (p.out_h + rows_per_task - 1) / rows_per_task;
   run_tasks(pool, tasks, [&](int task) {
-    const int r0 = tasks == 1 ? 0 : task, r1 = tasks == 1 ? p.out_h : task + 1;
+    const int r0 = tasks == 1 ? 0 : task * rows_per_task;
+    const int r1 = tasks == 1 ? p.out_h : std::min(p.out_h, r0 + rows_per_task);
+    // Column neighbours and weights, the same for every row (first kResizeCache columns).
+    int xs0[kResizeCache], xs1[kResizeCache];
+    float xls[kResizeCache];
+    for (int ox = 0; ox < p.out_w && ox < kResizeCache; ++ox) {
+      const float fx = p.half_pixel_centers ? (float(ox) + 0.5f) * sx - 0.5f : float(ox) * sx;
+      const float flx = std::floor(fx);
+      xs0[ox] = std::max(int(flx), 0);
+      xs1[ox] = std::min(int(std::ceil(fx)), p.in_w - 1);
+      xls[ox] = fx - flx;
+    }
     for (int oy = r0; oy < r1; ++oy) {
       const float fy = p.half_pixel_centers ? (float(oy) + 0.5f) * sy - 0.5f : float(oy) * sy;
       const float fly = std::floor(fy);
       const int y0 = std::max(int(fly), 0), y1 = std::min(int(std::ceil(fy)), p.in_h - 1);
       const float ly = fy - fly;
       for (int ox = 0; ox < p.out_w; ++ox) {
-        const float fx = p.half_pixel_centers ? (float(ox) + 0.5f) * sx - 0.5f : float(ox) * sx;
-        const float flx = std::floor(fx);
-        const int x0 = std::max(int(flx), 0), x1 = std::min(int(std::ceil(fx)), p.in_w - 1);
-        const float lx = fx - flx;
+        int x0, x1;
+        float lx;
+        if (ox < kResizeCache) {
+          x0 = xs0[ox], x1 = xs1[ox], lx = xls[ox];
+        } else {
+          const float fx = p.half_pixel_centers ? (float(ox) + 0.5f) * sx - 0.5f : float(ox) * sx;
+          const float flx = std::floor(fx);
+          x0 = std::max(int(flx), 0), x1 = std::min(int(std::ceil(fx)), p.in_w - 1);
+          lx = fx - flx;
+        }
         const float* tl = input + (size_t(y0) * p.in_w + x0) * C;
         const float* tr = input + (size_t(y0) * p.in_w + x1) * C;
         const float* bl = input + (size_t(y1) * p.in_w + x0) * C;

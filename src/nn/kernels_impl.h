@@ -44,7 +44,8 @@ inline int lanes_of(int block, int n_total) {
   return left < kLanes ? left : kLanes;
 }
 
-inline V activate_v(V v, Activation act, const float* alpha, int c0, int lanes) {
+__attribute__((always_inline)) inline V activate_v(V v, Activation act, const float* alpha, int c0,
+                                                   int lanes) {
   switch (act) {
     case Activation::None: return v;
     case Activation::Relu: return vmax(v, vzero());
@@ -188,6 +189,8 @@ void conv2d(const Conv2DParams& p, const float* input, const float* packed,
   const Split s = split_work(M, NB, double(M) * NB * kLanes * K * taps);
   const int tap_passes = (taps + kMaxTaps - 1) / kMaxTaps;
   const int k_passes = (K + kZeroFloats - 1) / kZeroFloats;
+  const bool pointwise = taps == 1 && p.stride_h == 1 && p.stride_w == 1 && p.pad_top == 0 &&
+                         p.pad_left == 0 && p.in_w == p.out_w && p.in_h >= p.out_h;
   run_tasks(pool, s.count(), [&](int task) {
     const int mt = task / s.n_chunks, nc = task % s.n_chunks;
     const int m0 = mt * s.m_tile, m1 = m0 + s.m_tile < M ? m0 + s.m_tile : M;
@@ -198,10 +201,27 @@ void conv2d(const Conv2DParams& p, const float* input, const float* packed,
     int oy[kMR], ox[kMR];
     for (int m = m0; m < m1; m += kMR) {
       const int mr = m1 - m < kMR ? m1 - m : kMR;
-      for (int r = 0; r < mr; ++r) {
-        oy[r] = (m + r) / p.out_w;
-        ox[r] = (m + r) % p.out_w;
-        outs[r] = output + size_t(m + r) * p.out_c;
+      oy[0] = m / p.out_w;
+      ox[0] = m % p.out_w;
+      for (int r = 1; r < mr; ++r) {
+        oy[r] = oy[r - 1];
+        ox[r] = ox[r - 1] + 1;
+        if (ox[r] == p.out_w) ox[r] = 0, ++oy[r];
+      }
+      for (int r = 0; r < mr; ++r) outs[r] = output + size_t(m + r) * p.out_c;
+      if (pointwise) {  // 1x1, stride 1, no padding: pixel m reads input pixel m
+        for (int kp = 0; kp < k_passes; ++kp) {
+          const int k0 = kp * kZeroFloats;
+          const int kn = K - k0 < kZeroFloats ? K - k0 : kZeroFloats;
+          woff[0] = size_t(k0) * kLanes;
+          for (int r = 0; r < mr; ++r) arows[r] = input + size_t(m + r) * K + k0;
+          for (int b = b0; b < b1; b += kNV) {
+            const int nv = b1 - b < kNV ? b1 - b : kNV;
+            pick(mr, nv)(arows, woff, 1, kn, packed, bstride, b, outs, e, kp == 0,
+                         kp == k_passes - 1);
+          }
+        }
+        continue;
       }
       for (int kp = 0; kp < k_passes; ++kp) {
         const int k0 = kp * kZeroFloats;
