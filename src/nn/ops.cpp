@@ -92,11 +92,8 @@ void add_n(Activation act, const float* alpha, int channels, const float* const*
 
 void activation(Activation act, const float* alpha, int channels, const float* x, float* y, size_t n,
                 ThreadPool* pool) {
-  const size_t C = size_t(std::max(channels, 1));
-  run(pool, chunks(n), [&](int t) {
-    const size_t lo = size_t(t) * kChunk, hi = std::min(n, lo + kChunk);
-    for (size_t i = lo; i < hi; ++i) y[i] = act1(act, x[i], alpha ? alpha[i % C] : 0.f);
-  });
+  // Vectorized kernel (nn/kernels.h); the per-element i % C loop cost ~30% of some nets.
+  nn::activation(act, alpha, channels, x, y, n, pool);
 }
 
 void pad(const std::vector<int>& xs, const int* pads, const float* x, const std::vector<int>& ys, float* y,
