@@ -4,7 +4,10 @@
 //   For every NET (models/NET.mtcnet): median wall time of Net::forward() over N runs (default
 //   20, after 3 warm-ups) single-threaded and with a 2-thread pool; the tfjs-wasm median read
 //   from FILE (lines "tfjs net=<name> ... median_ms=<ms>" written by tools/bench/tfjs_bench.js
-//   in the same `make bench` run); their ratio; and achieved GFLOP/s against the measured peak.
+//   in the same `make bench` run); their ratio; the same for CPU time (this thread's CPU time
+//   for ours at 1 thread, the node process's CPU time for tfjs), which is less disturbed by
+//   other processes on a shared machine; achieved GFLOP/s (FLOPs / our 1-thread CPU time)
+//   against the measured peak.
 //   --profile: also time every conv/depthwise/matmul op of the net alone through nn/kernels.h
 //   (same shapes, random weights) and print the heaviest, to see where the time goes.
 //
@@ -19,6 +22,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <fstream>
 #include <map>
 #include <string>
@@ -70,8 +74,8 @@ double measure_peak_gflops(const char** isa) {
   volatile float sink = 0;
   sink = sink + loop(1000000);  // warm up the clock
   double best = 0;
-  for (int rep = 0; rep < 5; ++rep) {
-    const long iters = 20000000;
+  for (int rep = 0; rep < 200; ++rep) {  // short reps, best one: least disturbed by sharing
+    const long iters = 200000;
     const double t0 = now_ms();
     sink = sink + loop(iters);
     const double ms = now_ms() - t0;
@@ -104,18 +108,28 @@ double net_flops(const nn::GraphDesc& g) {
   return f;
 }
 
-double time_forward(nn::Net& net, int iters) {
+// CPU time of the calling thread (ms): with 1 thread all the work runs there, so this is
+// less sensitive than wall time to other processes sharing the cores.
+double thread_cpu_ms() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
+double time_forward(nn::Net& net, int iters, double* cpu_median = nullptr) {
   for (int i = 0; i < 3; ++i) net.forward();
-  std::vector<double> t;
+  std::vector<double> t, c;
   for (int i = 0; i < iters; ++i) {
-    const double t0 = now_ms();
+    const double t0 = now_ms(), c0 = thread_cpu_ms();
     const Status st = net.forward();
+    c.push_back(thread_cpu_ms() - c0);
     t.push_back(now_ms() - t0);
     if (!st.ok()) {
       std::fprintf(stderr, "bench_nn: forward failed: %s\n", st.message().c_str());
       std::exit(1);
     }
   }
+  if (cpu_median) *cpu_median = median(c);
   return median(t);
 }
 
@@ -219,7 +233,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bench_nn: no nets given\n");
     return 2;
   }
-  std::map<std::string, double> tfjs;
+  std::map<std::string, double> tfjs, tfjs_cpu;
   if (!tfjs_file.empty()) {
     std::ifstream f(tfjs_file);
     if (!f) {
@@ -233,6 +247,8 @@ int main(int argc, char** argv) {
       if (n == std::string::npos || m == std::string::npos) continue;
       const std::string name = line.substr(n + 4, line.find(' ', n) - (n + 4));
       tfjs[name] = std::atof(line.c_str() + m + 10);
+      const size_t c = line.find("cpu_median_ms=");
+      if (c != std::string::npos) tfjs_cpu[name] = std::atof(line.c_str() + c + 14);
     }
   }
   const char* isa = "";
@@ -245,9 +261,9 @@ int main(int argc, char** argv) {
   std::printf("nn engine: kernels at simd=%s; 1-core FMA peak measured %.1f GFLOP/s (%s loop); "
               "load average %.2f at start (shared machine: timings are noisy)\n",
               simd_level_name(simd_level()), peak, isa, load1);
-  std::printf("| net | MFLOP | ours 1t ms | ours 2t ms | 1t/2t | tfjs-wasm 1t ms | ours 1t / tfjs | "
-              "GFLOP/s 1t | %% of 1-core peak |\n");
-  std::printf("|---|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+  std::printf("| net | MFLOP | ours 1t ms | ours 2t ms | 1t/2t | tfjs-wasm 1t ms | ours/tfjs (wall) | "
+              "ours 1t cpu-ms | tfjs cpu-ms | ours/tfjs (cpu) | GFLOP/s 1t (cpu) | %% of peak |\n");
+  std::printf("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
   ThreadPool pool2(2);
   std::vector<std::string> profiles;
   for (const std::string& name : nets) {
@@ -262,17 +278,24 @@ int main(int argc, char** argv) {
     fill_input(n1);
     fill_input(n2);
     const double fl = net_flops(n1.graph());
-    const double t1 = time_forward(n1, iters);
+    double c1 = 0;
+    const double t1 = time_forward(n1, iters, &c1);
     const double t2 = time_forward(n2, iters);
-    char tf_ms[32] = "-", ratio[32] = "-";
+    char tf_ms[32] = "-", ratio[32] = "-", tf_cpu[32] = "-", ratio_cpu[32] = "-";
     const auto it = tfjs.find(name);
     if (it != tfjs.end() && it->second > 0) {
       std::snprintf(tf_ms, sizeof tf_ms, "%.2f", it->second);
       std::snprintf(ratio, sizeof ratio, "%.2f", t1 / it->second);
     }
-    const double gf = fl / (t1 * 1e6);
-    std::printf("| %s | %.0f | %.2f | %.2f | %.2f | %s | %s | %.1f | %.0f%% |\n", name.c_str(),
-                fl / 1e6, t1, t2, t1 / t2, tf_ms, ratio, gf, peak > 0 ? 100.0 * gf / peak : 0.0);
+    const auto ic = tfjs_cpu.find(name);
+    if (ic != tfjs_cpu.end() && ic->second > 0) {
+      std::snprintf(tf_cpu, sizeof tf_cpu, "%.2f", ic->second);
+      std::snprintf(ratio_cpu, sizeof ratio_cpu, "%.2f", c1 / ic->second);
+    }
+    const double gf = fl / (c1 * 1e6);
+    std::printf("| %s | %.0f | %.2f | %.2f | %.2f | %s | %s | %.2f | %s | %s | %.1f | %.0f%% |\n",
+                name.c_str(), fl / 1e6, t1, t2, t1 / t2, tf_ms, ratio, c1, tf_cpu, ratio_cpu, gf,
+                peak > 0 ? 100.0 * gf / peak : 0.0);
     std::fflush(stdout);
   }
   if (prof) {
