@@ -292,6 +292,8 @@ TEST_CASE("conv2d: optimized paths match the reference") {
       {10, 9, 5, 33, 7, 2, 1, true},    // 49 taps: two tap passes
       {2, 3, 4100, 17, 1, 1, 1, false},  // more input channels than the zero row: two k passes
       {3, 3, 4100, 5, 3, 1, 1, true},
+      {9, 8, 6, 1, 5, 1, 2, true},      {16, 16, 3, 1, 3, 2, 1, false},   // one output channel
+      {20, 20, 8, 1, 3, 1, 1, true},
   };
   uint64_t seed = 100;
   for (const Case& c : cases)

@@ -57,6 +57,11 @@ size_t conv2d_packed_floats(const Conv2DParams& p) {
 void conv2d_pack_weights(const Conv2DParams& p, const float* hwio, float* packed) {
   const int NB = round_up16(p.out_c) / kBlock;
   const size_t rows = size_t(p.kernel_h) * p.kernel_w * p.in_c;  // (ky, kx, ic) flattened
+  if (p.out_c == 1) {  // dot-product path: the filter as it is
+    std::memcpy(packed, hwio, rows * sizeof(float));
+    std::memset(packed + rows, 0, (conv2d_packed_floats(p) - rows) * sizeof(float));
+    return;
+  }
   for (int ob = 0; ob < NB; ++ob)
     for (size_t row = 0; row < rows; ++row)
       for (int l = 0; l < kBlock; ++l) {

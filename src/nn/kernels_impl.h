@@ -178,8 +178,59 @@ inline Split split_work(int M, int NB, double fmas) {
   return s;
 }
 
+// One output channel (segmentation heads, 1-column matmuls): the GEMM tile would waste 15 of 16
+// lanes, so each output pixel is a dot product over its valid taps, vectorized along the
+// contiguous (kx, ic) run of each kernel row; weights packed as plain [kh][kw][in_c]. Per pixel:
+// lane partial sums in a fixed order, then a fixed-order horizontal sum.
+inline float hsum(V v) {
+  alignas(64) float t[kLanes];
+  vstore(t, v);
+  float s = 0.f;
+  for (int i = 0; i < kLanes; ++i) s += t[i];
+  return s;
+}
+inline V dot_run(const float* a, const float* w, int len, V acc) {
+  int i = 0;
+  for (; i + kLanes <= len; i += kLanes) acc = vfma(vload(a + i), vload(w + i), acc);
+  if (i < len) acc = vfma(vloadn(a + i, len - i), vloadn(w + i, len - i), acc);
+  return acc;
+}
+void conv2d_single(const Conv2DParams& p, const float* input, const float* packed,
+                   const float* bias, float* output, ThreadPool* pool) {
+  const int C = p.in_c, KW = p.kernel_w;
+  const double fmas = double(p.out_h) * p.out_w * p.kernel_h * KW * C;
+  const int tasks = fmas < 65536.0 ? 1 : p.out_h;
+  run_tasks(pool, tasks, [&](int task) {
+    const int y0 = tasks == 1 ? 0 : task, y1 = tasks == 1 ? p.out_h : task + 1;
+    for (int oy = y0; oy < y1; ++oy)
+      for (int ox = 0; ox < p.out_w; ++ox) {
+        V acc = vzero();
+        const int ix0 = ox * p.stride_w - p.pad_left;
+        int kx0 = 0, kx1 = KW;
+        while (kx0 < KW && ix0 + kx0 * p.dilation_w < 0) ++kx0;
+        while (kx1 > kx0 && ix0 + (kx1 - 1) * p.dilation_w >= p.in_w) --kx1;
+        for (int ky = 0; ky < p.kernel_h; ++ky) {
+          const int iy = oy * p.stride_h - p.pad_top + ky * p.dilation_h;
+          if (iy < 0 || iy >= p.in_h || kx0 >= kx1) continue;
+          const float* w = packed + (size_t(ky) * KW + kx0) * C;
+          const float* a = input + (size_t(iy) * p.in_w + ix0 + kx0 * p.dilation_w) * C;
+          if (p.dilation_w == 1) {
+            acc = dot_run(a, w, (kx1 - kx0) * C, acc);
+          } else {
+            for (int kx = kx0; kx < kx1; ++kx)
+              acc = dot_run(a + size_t(kx - kx0) * p.dilation_w * C, w + size_t(kx - kx0) * C, C, acc);
+          }
+        }
+        const float sum = hsum(acc) + (bias ? bias[0] : 0.f);
+        const V o = activate_v(vset1(sum), p.act, p.prelu_alpha, 0, 1);
+        vstoren(output + size_t(oy) * p.out_w + ox, o, 1);
+      }
+  });
+}
+
 void conv2d(const Conv2DParams& p, const float* input, const float* packed,
                    const float* bias, float* output, ThreadPool* pool) {
+  if (p.out_c == 1) return conv2d_single(p, input, packed, bias, output, pool);
   const int M = p.out_h * p.out_w;
   const int NB = (p.out_c + kLanes - 1) / kLanes;
   const int K = p.in_c;

@@ -3,7 +3,8 @@
 //
 // Packed layouts (identical for every SimdLevel, so one packed buffer serves all paths):
 //   conv2d / matmul:   [ceil(out_c / 16)][kh][kw][in_c][16]  — blocks of 16 output channels,
-//                      the last block zero-padded (matmul: kh = kw = 1, in_c = inner, out_c = cols)
+//                      the last block zero-padded (matmul: kh = kw = 1, in_c = inner, out_c = cols);
+//                      out_c == 1: plain [kh][kw][in_c] (TF's HWIO), rest of the buffer zero
 //   depthwise:         [kh][kw][round_up(in_c * multiplier, 16)] — TF's [kh][kw][c][m] flattened
 //                      per tap to the output channel c * multiplier + m, zero-padded per tap
 //   conv2d_transpose:  [ceil(p.in_c / 16)][kh][kw][p.out_c][16] — for each tap, the forward
