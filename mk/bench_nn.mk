@@ -22,7 +22,9 @@ tools/bench/node_modules/.mtc-installed: tools/bench/package.json
 	@touch $@
 
 .PHONY: bench-nn
-bench-nn: $(BENCH_NN) $(NN_MODELS) tools/bench/node_modules/.mtc-installed
+# (models through a sub-make: mk/nn.mk defines their rule only when the goal asks for models)
+bench-nn: $(BENCH_NN) tools/bench/node_modules/.mtc-installed
+	$(MAKE) --no-print-directory models
 	@mkdir -p $(BUILD)/bench
 	node tools/bench/tfjs_bench.js "$$(bash tools/assets.sh models-dir)" --threads 1 \
 	  --iters $(BENCH_NN_ITERS) $(BENCH_NN_NETS) > $(BUILD)/bench/tfjs_wasm.txt
