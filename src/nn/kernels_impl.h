@@ -182,13 +182,6 @@ inline Split split_work(int M, int NB, double fmas) {
 // lanes, so each output pixel is a dot product over its valid taps, vectorized along the
 // contiguous (kx, ic) run of each kernel row; weights packed as plain [kh][kw][in_c]. Per pixel:
 // lane partial sums in a fixed order, then a fixed-order horizontal sum.
-inline float hsum(V v) {
-  alignas(64) float t[kLanes];
-  vstore(t, v);
-  float s = 0.f;
-  for (int i = 0; i < kLanes; ++i) s += t[i];
-  return s;
-}
 inline V dot_run(const float* a, const float* w, int len, V acc) {
   int i = 0;
   for (; i + kLanes <= len; i += kLanes) acc = vfma(vload(a + i), vload(w + i), acc);
@@ -221,7 +214,7 @@ void conv2d_single(const Conv2DParams& p, const float* input, const float* packe
               acc = dot_run(a + size_t(kx - kx0) * p.dilation_w * C, w + size_t(kx - kx0) * C, C, acc);
           }
         }
-        const float sum = hsum(acc) + (bias ? bias[0] : 0.f);
+        const float sum = vhsum(acc) + (bias ? bias[0] : 0.f);
         const V o = activate_v(vset1(sum), p.act, p.prelu_alpha, 0, 1);
         vstoren(output + size_t(oy) * p.out_w + ox, o, 1);
       }

@@ -202,6 +202,29 @@ inline void vsplit(V a, P* q) { q[0] = a; }
 #endif
 constexpr int kPartLanes = kLanes / kParts;
 
+// Horizontal sum in a fixed order (halves, then quarters, ...).
+#if MTC_NN_ISA >= 1
+inline float hsum8(__m256 s8) {
+  __m128 s4 = _mm_add_ps(_mm256_castps256_ps128(s8), _mm256_extractf128_ps(s8, 1));
+  s4 = _mm_add_ps(s4, _mm_movehl_ps(s4, s4));
+  s4 = _mm_add_ss(s4, _mm_shuffle_ps(s4, s4, 1));
+  return _mm_cvtss_f32(s4);
+}
+#endif
+#if MTC_NN_ISA == 2
+inline float vhsum(V a) {
+  return hsum8(_mm256_add_ps(_mm512_castps512_ps256(a.v), _mm512_extractf32x8_ps(a.v, 1)));
+}
+#elif MTC_NN_ISA == 1
+inline float vhsum(V a) { return hsum8(_mm256_add_ps(a.lo, a.hi)); }
+#else
+inline float vhsum(V a) {
+  float s = 0.f;
+  for (int i = 0; i < 16; ++i) s += a.f[i];
+  return s;
+}
+#endif
+
 // sigmoid(x) = 1 / (1 + e^-x); tanh(x) = (e^2x - 1) / (e^2x + 1), |x| clamped to 9 where
 // tanh is 1 to float precision (absolute error of this form near 0: ~1e-7).
 inline V vsigmoid(V a) { return vdiv(vset1(1.f), vadd(vset1(1.f), vexp(vmul(a, vset1(-1.f))))); }
