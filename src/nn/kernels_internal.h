@@ -3,7 +3,8 @@
 //
 // Packed layouts (identical for every SimdLevel, so one packed buffer serves all paths):
 //   conv2d / matmul:   [ceil(out_c / 16)][kh][kw][in_c][16]  — blocks of 16 output channels,
-//                      the last block zero-padded (matmul: kh = kw = 1, in_c = inner, out_c = cols)
+//                      the last block zero-padded (matmul: kh = kw = 1, in_c = inner, out_c = cols);
+//                      out_c == 1: plain [kh][kw][in_c] (TF's HWIO), rest of the buffer zero
 //   depthwise:         [kh][kw][round_up(in_c * multiplier, 16)] — TF's [kh][kw][c][m] flattened
 //                      per tap to the output channel c * multiplier + m, zero-padded per tap
 //   conv2d_transpose:  [ceil(p.in_c / 16)][kh][kw][p.out_c][16] — for each tap, the forward
@@ -25,6 +26,8 @@ inline int round_up16(int n) { return (n + 15) / 16 * 16; }
                         const float* bias, float* output, ThreadPool* pool);                  \
   void conv2d_transpose(const Conv2DParams& p, const float* input, const float* packed,        \
                         const float* bias, float* output, ThreadPool* pool);                  \
+  void activation(Activation act, const float* alpha, int channels, const float* x, float* y,  \
+                  size_t n, ThreadPool* pool);                                                \
   }
 MTC_NN_DECLARE_ISA(portable)
 MTC_NN_DECLARE_ISA(avx2)
