@@ -4,11 +4,13 @@
 // in .mtcnet is used as is; in an EMBED=1 build the linked-in net of that name when no file is
 // found), preprocesses IMAGE by the rule of nn/preprocess.h, runs the net and prints every
 // output: shape, first values, statistics, flags, and the landmark list of landmark outputs.
-// --dump-input writes the input tensor as raw little-endian float32 (for tools/reference/).
+// --profile prints time per op type. --dump-input writes the input tensor as raw little-endian float32 (for tools/reference/).
 // Units: landmark coordinates are in pixels of the N x N network input (crop frame: x right,
 // y down, origin at the crop's top-left corner), as the nets output them.
 #include <algorithm>
 #include <chrono>
+#include <ctime>
+#include <map>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -52,9 +54,15 @@ int landmark_stride(const std::string& net, const std::string& out) {
   return 0;
 }
 
+double thread_cpu_ms() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
 int usage() {
   std::fprintf(stderr,
-               "usage: mtc nn-run NET IMAGE [--threads N] [--models DIR] [--dump-input FILE] [--repeat K]\n"
+               "usage: mtc nn-run NET IMAGE [--threads N] [--models DIR] [--dump-input FILE] [--repeat K] [--profile]\n"
                "  NET: a model name (models/NET.mtcnet or an embedded net) or a path to a .mtcnet file\n");
   return 2;
 }
@@ -62,6 +70,7 @@ int usage() {
 int run(int argc, char** argv) {
   std::string net_arg, image, models_dir, dump;
   int threads = 1, repeat = 1;
+  bool profile = false;
   if (const char* m = std::getenv("MTC_MODELS")) models_dir = m;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -75,6 +84,8 @@ int run(int argc, char** argv) {
       models_dir = argv[++i];
     } else if (a == "--dump-input" && i + 1 < argc) {
       dump = argv[++i];
+    } else if (a == "--profile") {
+      profile = true;
     } else if (a == "--repeat" && i + 1 < argc) {
       repeat = std::max(1, std::atoi(argv[++i]));
     } else if (a[0] == '-') {
@@ -156,6 +167,35 @@ int run(int argc, char** argv) {
     }
   }
   std::sort(ms.begin(), ms.end());
+  if (profile) {
+    // Per op type: calling-thread CPU time (robust on a loaded machine; with --threads > 1 it
+    // misses the workers' share), summed over `repeat` passes, reported per pass.
+    std::vector<double> op_ms;
+    for (int r = 0; r < repeat; ++r) net.forward_profiled(&thread_cpu_ms, &op_ms);
+    std::map<std::string, std::pair<double, int>> by_type;
+    double total = 0;
+    for (int k = 0; k < net.op_count(); ++k) {
+      const nn::OpDesc& o = net.graph().ops[size_t(k)];
+      auto& e = by_type[nn::op_type_name(o.type)];
+      e.first += op_ms[size_t(k)] / repeat;
+      e.second += 1;
+      total += op_ms[size_t(k)] / repeat;
+    }
+    std::printf("profile (calling-thread CPU ms per pass, %d passes): total %.2f\n", repeat, total);
+    for (const auto& e : by_type)
+      std::printf("  %-16s %4d ops %8.3f ms %5.1f%%\n", e.first.c_str(), e.second.second, e.second.first,
+                  100.0 * e.second.first / total);
+    std::vector<int> idx(size_t(net.op_count()));
+    for (size_t k = 0; k < idx.size(); ++k) idx[k] = int(k);
+    std::sort(idx.begin(), idx.end(), [&](int a, int b) { return op_ms[size_t(a)] > op_ms[size_t(b)]; });
+    std::printf("  slowest ops:\n");
+    for (size_t k = 0; k < std::min<size_t>(8, idx.size()); ++k) {
+      const nn::OpDesc& o = net.graph().ops[size_t(idx[k])];
+      std::printf("    #%-4d %-16s %s %8.3f ms  %s\n", idx[k], nn::op_type_name(o.type),
+                  nn::dims_to_string(net.graph().values[size_t(o.out)]).c_str(), op_ms[size_t(idx[k])] / repeat,
+                  o.node.c_str());
+    }
+  }
   std::printf("net %s (%s): %d ops, weights %.1f MB, activation arena %.2f MB (%.2f MB without reuse)\n", name.c_str(),
               source.c_str(), net.op_count(), net.weight_bytes() / 1e6, net.arena_bytes() / 1e6,
               net.unplanned_bytes() / 1e6);

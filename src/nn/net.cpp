@@ -322,12 +322,21 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
   return Status::Ok();
 }
 
-Status Net::forward() {
+Status Net::forward() { return run_ops(nullptr, nullptr); }
+
+Status Net::forward_profiled(double (*timer)(), std::vector<double>* op_ms) {
+  op_ms->resize(ops_.size(), 0.0);
+  return run_ops(timer, op_ms->data());
+}
+
+Status Net::run_ops(double (*timer)(), double* op_ms) {
   float* A = arena_.get();
   const float* W = weights_.get();
   if (!A) return Status::Error("forward() on a net that was not loaded");
   ThreadPool* pool = pool_;
-  for (const Op& op : ops_) {
+  for (size_t k = 0; k < ops_.size(); ++k) {
+    const Op& op = ops_[k];
+    const double t0 = timer ? timer() : 0.0;
     const float* x = A + value_offset_[op.in[0]];
     float* y = A + value_offset_[op.out];
     const std::vector<int>& xs = graph_.values[op.in[0]];
@@ -389,6 +398,7 @@ Status Net::forward() {
       }
       case OpType::DepthToSpace: ops::depth_to_space(xs, op.block, x, y, pool); break;
     }
+    if (timer) op_ms[k] += timer() - t0;
   }
   return Status::Ok();
 }

@@ -67,6 +67,9 @@ class Net {
 
   // Runs the net on the current input contents. Performs no heap allocation.
   Status forward();
+  // forward() that also adds each op's time (ms; TIMER returns a clock in ms) into
+  // (*op_ms)[k] (resized to op_count()). Diagnostics only: may allocate.
+  Status forward_profiled(double (*timer)(), std::vector<double>* op_ms);
 
   const std::string& label() const { return label_; }
   size_t arena_bytes() const { return arena_bytes_; }        // planned activation memory
@@ -79,6 +82,7 @@ class Net {
   struct Op;  // internal
  private:
   static Status build(Container&& c, ThreadPool* pool, Net* out);
+  Status run_ops(double (*timer)(), double* op_ms);
 
   std::string label_;
   GraphDesc graph_;

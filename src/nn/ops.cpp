@@ -4,6 +4,12 @@
 #include <cmath>
 #include <cstring>
 
+// The elementwise loops below are written for the auto-vectoriser; GCC's default -O2 cost model
+// ("very cheap") refuses loops that need a remainder, so ask for the dynamic one here.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC optimize("tree-vectorize", "vect-cost-model=dynamic")
+#endif
+
 namespace mtc {
 namespace nn {
 namespace ops {
@@ -39,11 +45,18 @@ void apply_act(Activation act, const float* alpha, size_t C, float* y, size_t lo
   } else if (act == Activation::Relu) {
     for (size_t i = lo; i < hi; ++i) y[i] = y[i] > 0.f ? y[i] : 0.f;
   } else if (act == Activation::Prelu) {
-    size_t c = lo % C;
-    for (size_t i = lo; i < hi; ++i) {
-      y[i] = y[i] >= 0.f ? y[i] : alpha[c] * y[i];
-      if (++c == C) c = 0;
+    size_t i = lo;
+    size_t c0 = lo % C;
+    if (c0) {  // finish the first partial pixel
+      for (; i < hi && c0 < C; ++i, ++c0) y[i] = y[i] >= 0.f ? y[i] : alpha[c0] * y[i];
     }
+    // Branch-free form (vectorises): max(v,0) + alpha*min(v,0) equals v >= 0 ? v : alpha*v.
+    for (; i + C <= hi; i += C) {
+      float* __restrict p = y + i;
+      const float* __restrict al = alpha;
+      for (size_t c = 0; c < C; ++c) p[c] = std::max(p[c], 0.f) + al[c] * std::min(p[c], 0.f);
+    }
+    for (size_t c = 0; i < hi; ++i, ++c) y[i] = y[i] >= 0.f ? y[i] : alpha[c] * y[i];
   } else {
     for (size_t i = lo; i < hi; ++i) y[i] = act1(act, y[i], 0.f);
   }
@@ -68,9 +81,33 @@ void binary_const(bool mul, Activation act, const float* alpha, int channels, co
   const size_t C = size_t(std::max(channels, 1));
   run(pool, chunks(n), [&](int t) {
     const size_t lo = size_t(t) * kChunk, hi = std::min(n, lo + kChunk);
-    for (size_t i = lo; i < hi; ++i) {
-      const float v = cn == 1 ? c[0] : cn == n ? c[i] : c[i % cn];
-      y[i] = mul ? a[i] * v : a[i] + v;
+    if (cn == 1) {
+      const float v = c[0];
+      if (mul) {
+        for (size_t i = lo; i < hi; ++i) y[i] = a[i] * v;
+      } else {
+        for (size_t i = lo; i < hi; ++i) y[i] = a[i] + v;
+      }
+    } else if (cn == n) {
+      if (mul) {
+        for (size_t i = lo; i < hi; ++i) y[i] = a[i] * c[i];
+      } else {
+        for (size_t i = lo; i < hi; ++i) y[i] = a[i] + c[i];
+      }
+    } else {
+      // c over the last dimension: head of a partial row, whole rows, tail.
+      size_t i = lo, k = lo % cn;
+      for (; i < hi && k != 0 && k < cn; ++i, ++k) y[i] = mul ? a[i] * c[k] : a[i] + c[k];
+      for (; i + cn <= hi; i += cn) {
+        const float* __restrict ar = a + i;
+        float* __restrict yr = y + i;
+        if (mul) {
+          for (size_t q = 0; q < cn; ++q) yr[q] = ar[q] * c[q];
+        } else {
+          for (size_t q = 0; q < cn; ++q) yr[q] = ar[q] + c[q];
+        }
+      }
+      for (size_t q = 0; i < hi; ++i, ++q) y[i] = mul ? a[i] * c[q] : a[i] + c[q];
     }
     apply_act(act, alpha, C, y, lo, hi);
   });
@@ -81,10 +118,13 @@ void add_n(Activation act, const float* alpha, int channels, const float* const*
   const size_t C = size_t(std::max(channels, 1));
   run(pool, chunks(n), [&](int t) {
     const size_t lo = size_t(t) * kChunk, hi = std::min(n, lo + kChunk);
-    for (size_t i = lo; i < hi; ++i) {
-      float s = srcs[0][i];
-      for (int j = 1; j < k; ++j) s += srcs[j][i];
-      y[i] = s;
+    // Left to right per element: ((s0 + s1) + s2) + ...
+    const float* s0 = srcs[0];
+    const float* s1 = srcs[1];
+    for (size_t i = lo; i < hi; ++i) y[i] = s0[i] + s1[i];
+    for (int j = 2; j < k; ++j) {
+      const float* sj = srcs[j];
+      for (size_t i = lo; i < hi; ++i) y[i] += sj[i];
     }
     apply_act(act, alpha, C, y, lo, hi);
   });
@@ -139,6 +179,19 @@ void pad(const std::vector<int>& xs, const int* pads, const float* x, const std:
 
 void mean(const std::vector<int>& xs, const std::vector<int>& axes, const float* x, float* y, ThreadPool* pool) {
   const int r = int(xs.size());
+  if (r == 4 && xs[0] == 1 && axes.size() == 2 && axes[0] == 1 && axes[1] == 2) {
+    // Global average pooling: per channel, sum the pixels in order (double), 16 channels a task.
+    const size_t P = size_t(xs[1]) * size_t(xs[2]), C = size_t(xs[3]);
+    const int tasks = int((C + 15) / 16);
+    run(pool, tasks, [&](int t) {
+      const size_t c0 = size_t(t) * 16, c1 = std::min(C, c0 + 16);
+      double acc[16] = {0};
+      for (size_t p = 0; p < P; ++p)
+        for (size_t c = c0; c < c1; ++c) acc[c - c0] += double(x[p * C + c]);
+      for (size_t c = c0; c < c1; ++c) y[c] = float(acc[c - c0] / double(P));
+    });
+    return;
+  }
   bool red[8] = {false, false, false, false, false, false, false, false};
   for (int a : axes) red[a] = true;
   // Output index space = kept dims in order; reduced index space = reduced dims in order.
