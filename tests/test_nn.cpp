@@ -351,6 +351,16 @@ TEST_CASE("tfjs import: tiny seeded model converts, fuses Pad/bias/activation an
         const double want = std::max(acc, 0.0) + c[oc];
         CHECK(net.output_data(0)[(oy * 3 + ox) * 4 + oc] == doctest::Approx(want).epsilon(1e-5));
       }
+  // --dtype f32 stores the same (fp16-exact) values in float32: outputs are bit-identical.
+  REQUIRE(nn::convert_tfjs(dir + "/tiny.json", false, dir + "/tiny32.mtcnet", nullptr).ok());
+  nn::Net net32;
+  REQUIRE(nn::Net::load_file(dir + "/tiny32.mtcnet", nullptr, &net32).ok());
+  Container c32;
+  REQUIRE(Container::open_file(dir + "/tiny32.mtcnet", &c32).ok());
+  for (const TensorView& t : c32.tensors()) CHECK(t.dtype == DType::F32);
+  std::memcpy(net32.input_data(0), x.data(), x.size() * 4);
+  REQUIRE(net32.forward().ok());
+  CHECK(std::memcmp(net32.output_data(0), net.output_data(0), net.output_size(0) * 4) == 0);
 }
 
 TEST_CASE("tfjs import: an unsupported op is refused naming the op and node") {

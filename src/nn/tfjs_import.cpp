@@ -759,6 +759,8 @@ Status Converter::build_graph() {
     const Json* nm = n.find("name");
     const Json* op = n.find("op");
     if (!nm || !nm->is_string() || !op || !op->is_string()) return Status::Error(path_ + ": node without name/op");
+    if (nm->as_string().empty() || nm->as_string().find_first_of(" \t\r\n") != std::string::npos)
+      return Status::Error(path_ + ": node name '" + nm->as_string() + "' is empty or contains whitespace");
     if (!nodes_.emplace(nm->as_string(), &n).second)
       return Status::Error(path_ + ": node '" + nm->as_string() + "' defined twice");
   }
@@ -780,6 +782,8 @@ Status Converter::build_graph() {
     MTC_TRY(get_sym(o.first, 0, &s));
     if (s->is_const) return Status::Error(path_ + ": output '" + o.second + "' is a constant");
     std::string key = o.second;
+    if (key.empty() || key.find_first_of(" \t\r\n") != std::string::npos)
+      return Status::Error(path_ + ": signature output name '" + key + "' is empty or contains whitespace");
     if (key.size() > 2 && key.compare(key.size() - 2, 2, ":0") == 0) key.resize(key.size() - 2);
     std::string tn = o.first;
     if (tn.size() > 2 && tn.compare(tn.size() - 2, 2, ":0") == 0) tn.resize(tn.size() - 2);
