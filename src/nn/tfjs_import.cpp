@@ -339,7 +339,7 @@ Status Converter::convert_node(const std::string& name, int depth) {
   };
   auto need_const = [&](size_t i, bool is_int) -> Status {
     if (i >= in.size() || !in[i]->is_const || in[i]->c.is_int != is_int)
-      return err(node, "input " + std::to_string(i) + " must be a " + (is_int ? "int" : "float") + " constant");
+      return err(node, "input " + std::to_string(i) + " must be " + (is_int ? "an int" : "a float") + " constant");
     return Status::Ok();
   };
   auto weight = [&](size_t i) -> std::string {  // a float constant used as a weight tensor
@@ -766,16 +766,26 @@ Status Converter::build_graph() {
   }
   const Json* sig = doc_.find("signature");
   const Json* outs = sig ? sig->find("outputs") : nullptr;
-  if (!outs || !outs->is_object() || outs->members().empty())
-    return Status::Error(path_ + ": no signature.outputs (needed to name the outputs)");
-  // Convert in signature order sorted by tensor name, so the op order does not depend on JSON
-  // member order beyond the graph itself.
   std::vector<std::pair<std::string, std::string>> sorted;  // tensor, signature key
-  for (const auto& m : outs->members()) {
-    const Json* tn = m.second.find("name");
-    if (!tn || !tn->is_string()) return Status::Error(path_ + ": signature output '" + m.first + "' has no name");
-    sorted.emplace_back(tn->as_string(), m.first);
+  if (outs && outs->is_object() && !outs->members().empty()) {
+    for (const auto& m : outs->members()) {
+      const Json* tn = m.second.find("name");
+      if (!tn || !tn->is_string()) return Status::Error(path_ + ": signature output '" + m.first + "' has no name");
+      sorted.emplace_back(tn->as_string(), m.first);
+    }
+  } else {
+    // No signature: the outputs are the non-constant nodes nothing reads, named by node.
+    std::set<std::string> read;
+    for (const Json& n : nodes->items())
+      for (const std::string& i : node_inputs(n)) read.insert(i.substr(0, i.find(':')));
+    for (const Json& n : nodes->items()) {
+      const std::string& nm = n.find("name")->as_string();
+      const std::string& op = n.find("op")->as_string();
+      if (!read.count(nm) && op != "Const" && op != "Placeholder") sorted.emplace_back(nm, nm);
+    }
+    if (sorted.empty()) return Status::Error(path_ + ": no signature.outputs and no unread node to use as output");
   }
+  // Converted in order of tensor name, so the op order does not depend on JSON member order.
   std::sort(sorted.begin(), sorted.end());
   for (const auto& o : sorted) {
     Sym* s;
