@@ -44,7 +44,8 @@ inline int lanes_of(int block, int n_total) {
   return left < kLanes ? left : kLanes;
 }
 
-inline V activate_v(V v, Activation act, const float* alpha, int c0, int lanes) {
+__attribute__((always_inline)) inline V activate_v(V v, Activation act, const float* alpha, int c0,
+                                                   int lanes) {
   switch (act) {
     case Activation::None: return v;
     case Activation::Relu: return vmax(v, vzero());
@@ -53,8 +54,8 @@ inline V activate_v(V v, Activation act, const float* alpha, int c0, int lanes) 
       const V a = lanes == kLanes ? vload(alpha + c0) : vloadn(alpha + c0, lanes);
       return vadd(vmax(v, vzero()), vmul(a, vmin(v, vzero())));
     }
-    case Activation::Sigmoid: return vmap_sigmoid(v);
-    case Activation::Tanh: return vmap_tanh(v);
+    case Activation::Sigmoid: return vsigmoid(v);
+    case Activation::Tanh: return vtanh(v);
   }
   return v;
 }
@@ -66,19 +67,23 @@ inline V activate_v(V v, Activation act, const float* alpha, int c0, int lanes) 
 template <int MR, int NV>
 void tile(const float* const* arows, const size_t* woff, int ntaps, int K, const float* w,
           size_t bstride, int ob, float* const* outs, const Epilogue& e, bool first, bool last) {
-  V acc[MR][NV];
+  constexpr int NP = NV * kParts;  // native vectors per pixel row of the tile
+  P acc[MR][NP];
 #pragma GCC unroll 4
   for (int v = 0; v < NV; ++v) {
     const int lanes = lanes_of(ob + v, e.n_total);
     if (first) {
-      const V b = !e.bias ? vzero()
-                  : lanes == kLanes ? vload(e.bias + (ob + v) * kLanes)
-                                    : vloadn(e.bias + (ob + v) * kLanes, lanes);
+      P b[kParts];
+      vsplit(!e.bias ? vzero()
+             : lanes == kLanes ? vload(e.bias + (ob + v) * kLanes)
+                               : vloadn(e.bias + (ob + v) * kLanes, lanes), b);
 #pragma GCC unroll 16
-      for (int r = 0; r < MR; ++r) acc[r][v] = b;
+      for (int r = 0; r < MR; ++r)
+#pragma GCC unroll 4
+        for (int q = 0; q < kParts; ++q) acc[r][v * kParts + q] = b[q];
     } else {
 #pragma GCC unroll 16
-      for (int r = 0; r < MR; ++r) acc[r][v] = vloadn(outs[r] + (ob + v) * kLanes, lanes);
+      for (int r = 0; r < MR; ++r) vsplit(vloadn(outs[r] + (ob + v) * kLanes, lanes), &acc[r][v * kParts]);
     }
   }
   const float* wb = w + size_t(ob) * bstride;
@@ -88,14 +93,15 @@ void tile(const float* const* arows, const size_t* woff, int ntaps, int K, const
     for (int r = 0; r < MR; ++r) a[r] = arows[t * MR + r];
     const float* wt = wb + woff[t];
     for (int k = 0; k < K; ++k) {
-      V wv[NV];
-#pragma GCC unroll 4
-      for (int v = 0; v < NV; ++v) wv[v] = vload(wt + v * bstride + size_t(k) * kLanes);
+      P wv[NP];
+#pragma GCC unroll 8
+      for (int j = 0; j < NP; ++j)
+        wv[j] = pload(wt + (j / kParts) * bstride + size_t(k) * kLanes + (j % kParts) * kPartLanes);
 #pragma GCC unroll 16
       for (int r = 0; r < MR; ++r) {
-        const V x = vset1(a[r][k]);
-#pragma GCC unroll 4
-        for (int v = 0; v < NV; ++v) acc[r][v] = vfma(x, wv[v], acc[r][v]);
+        const P x = pset1(a[r][k]);
+#pragma GCC unroll 8
+        for (int j = 0; j < NP; ++j) acc[r][j] = pfma(x, wv[j], acc[r][j]);
       }
     }
   }
@@ -105,7 +111,8 @@ void tile(const float* const* arows, const size_t* woff, int ntaps, int K, const
     const int c0 = (ob + v) * kLanes;
 #pragma GCC unroll 16
     for (int r = 0; r < MR; ++r) {
-      const V o = last ? activate_v(acc[r][v], e.act, e.alpha, c0, lanes) : acc[r][v];
+      const V sum = vjoin(&acc[r][v * kParts]);
+      const V o = last ? activate_v(sum, e.act, e.alpha, c0, lanes) : sum;
       if (lanes == kLanes) vstore(outs[r] + c0, o);
       else vstoren(outs[r] + c0, o, lanes);
     }
@@ -182,6 +189,8 @@ void conv2d(const Conv2DParams& p, const float* input, const float* packed,
   const Split s = split_work(M, NB, double(M) * NB * kLanes * K * taps);
   const int tap_passes = (taps + kMaxTaps - 1) / kMaxTaps;
   const int k_passes = (K + kZeroFloats - 1) / kZeroFloats;
+  const bool pointwise = taps == 1 && p.stride_h == 1 && p.stride_w == 1 && p.pad_top == 0 &&
+                         p.pad_left == 0 && p.in_w == p.out_w && p.in_h >= p.out_h;
   run_tasks(pool, s.count(), [&](int task) {
     const int mt = task / s.n_chunks, nc = task % s.n_chunks;
     const int m0 = mt * s.m_tile, m1 = m0 + s.m_tile < M ? m0 + s.m_tile : M;
@@ -192,10 +201,27 @@ void conv2d(const Conv2DParams& p, const float* input, const float* packed,
     int oy[kMR], ox[kMR];
     for (int m = m0; m < m1; m += kMR) {
       const int mr = m1 - m < kMR ? m1 - m : kMR;
-      for (int r = 0; r < mr; ++r) {
-        oy[r] = (m + r) / p.out_w;
-        ox[r] = (m + r) % p.out_w;
-        outs[r] = output + size_t(m + r) * p.out_c;
+      oy[0] = m / p.out_w;
+      ox[0] = m % p.out_w;
+      for (int r = 1; r < mr; ++r) {
+        oy[r] = oy[r - 1];
+        ox[r] = ox[r - 1] + 1;
+        if (ox[r] == p.out_w) ox[r] = 0, ++oy[r];
+      }
+      for (int r = 0; r < mr; ++r) outs[r] = output + size_t(m + r) * p.out_c;
+      if (pointwise) {  // 1x1, stride 1, no padding: pixel m reads input pixel m
+        for (int kp = 0; kp < k_passes; ++kp) {
+          const int k0 = kp * kZeroFloats;
+          const int kn = K - k0 < kZeroFloats ? K - k0 : kZeroFloats;
+          woff[0] = size_t(k0) * kLanes;
+          for (int r = 0; r < mr; ++r) arows[r] = input + size_t(m + r) * K + k0;
+          for (int b = b0; b < b1; b += kNV) {
+            const int nv = b1 - b < kNV ? b1 - b : kNV;
+            pick(mr, nv)(arows, woff, 1, kn, packed, bstride, b, outs, e, kp == 0,
+                         kp == k_passes - 1);
+          }
+        }
+        continue;
       }
       for (int kp = 0; kp < k_passes; ++kp) {
         const int k0 = kp * kZeroFloats;
@@ -394,6 +420,34 @@ void depthwise_conv2d(const DepthwiseParams& p, const float* input, const float*
           for (int r = 0; r < kXR; ++r) store(ox + r, acc[r]);
         }
         for (; ox < p.out_w; ++ox) one(ox);
+      }
+    }
+  });
+}
+
+
+// Elementwise activation (kernels.h nn::activation): rows of CHANNELS values, 16 lanes at a
+// time with a masked tail; without PReLU the data is one flat row. Fixed chunks of rows.
+void activation(Activation act, const float* alpha, int channels, const float* x, float* y,
+                size_t n, ThreadPool* pool) {
+  const bool per_channel = act == Activation::Prelu;
+  const size_t C = per_channel ? size_t(channels) : (n < 16384 ? n : 16384);
+  if (C == 0 || n == 0) return;
+  const size_t rows = (n + C - 1) / C;
+  const size_t rows_per_task = C >= 16384 ? 1 : 16384 / C;
+  const int tasks = int((rows + rows_per_task - 1) / rows_per_task);
+  run_tasks(pool, tasks, [&](int task) {
+    const size_t r0 = size_t(task) * rows_per_task;
+    const size_t r1 = r0 + rows_per_task < rows ? r0 + rows_per_task : rows;
+    for (size_t r = r0; r < r1; ++r) {
+      const size_t base = r * C;
+      const size_t len = n - base < C ? n - base : C;
+      for (size_t c = 0; c < len; c += kLanes) {
+        const int lanes = len - c < size_t(kLanes) ? int(len - c) : kLanes;
+        const V v = lanes == kLanes ? vload(x + base + c) : vloadn(x + base + c, lanes);
+        const V o = activate_v(v, act, alpha, int(c), lanes);
+        if (lanes == kLanes) vstore(y + base + c, o);
+        else vstoren(y + base + c, o, lanes);
       }
     }
   });
