@@ -384,7 +384,7 @@ struct Builder {
     }
     const double sx = s == 0 ? 1 : -1;
     for (int i = 0; i < V; ++i)
-      if (sx * m.v[i].x() > 0.1 * H && (m.v[i] - w).dot(d) > 0) hand_of[i] = s;
+      if (sx * m.v[i].x() > 0.1 * H && (m.v[i] - w).dot(d) > 0 && (m.v[i] - w).norm() < 0.15 * H) hand_of[i] = s;
     // Geodesic distance from the wrist ring over hand vertices.
     std::vector<double>& g = geo[s];
     g.assign(V, 1e9);
