@@ -586,7 +586,7 @@ struct Builder {
     const bool is_hand = j >= M::kHandL;
     const int hs = hand_of[i];
     if (hs >= 0) {  // hand vertex: wrist or that hand's finger bones
-      if (j == M::wrist_joint(M::Side(hs))) return finger_of[i] < 0 || true;
+      if (j == M::wrist_joint(M::Side(hs))) return finger_of[i] < 0;  // fingers: own bones only
       if (!is_hand || js != hs) return false;
       const int f = (j - (hs == 0 ? M::kHandL : M::kHandR)) / 4;
       if (finger_of[i] >= 0) return f == finger_of[i];
@@ -600,6 +600,9 @@ struct Builder {
     if (p.y() < crotch_y - 0.02) return is_leg;  // below the crotch: leg bones only
     if (is_leg && p.y() > crotch_y + 0.1 * H) return false;
     const bool headneck = j == M::kHead || j == M::kNeck;
+    // The face (in front of the head joint, above the chin): head only.
+    if (!lm_pos.empty() && p.y() > lm_pos[152].y() - 0.01 && p.z() > J[M::kHead].z() - 0.01 && std::fabs(p.x()) < 0.1)
+      return j == M::kHead;
     if (p.y() > J[M::kHead].y() - 0.01) return headneck;  // the head
     return true;
   }
@@ -1357,8 +1360,6 @@ int run(int argc, char** argv) {
   Status st = b.load_mesh(mesh);
   if (!st.ok()) return fail(st);
   if (!(st = b.place_joints()).ok()) return fail(st);
-  b.skin();
-  b.build_shape();
   std::vector<uint8_t> js, data;
   if (!(st = wt::read_file_bytes(face_js, &js)).ok()) return fail(st);
   uint64_t s0 = 0, s1 = 0;
@@ -1370,6 +1371,8 @@ int run(int argc, char** argv) {
   if (!(st = wt::face_model_read(data.data() + s0, size_t(s1 - s0), face + ":geometry_pipeline_metadata_landmarks.binarypb", &fm)).ok())
     return fail(st);
   if (!(st = b.register_face(fm)).ok()) return fail(st);
+  b.skin();
+  b.build_shape();
   b.build_expr();
   b.build_keypoints();
   std::vector<wt::Bvh> clips;

@@ -177,6 +177,12 @@ Status BodyModel::parse_(const Container& c) {
     if (std::fabs(s - 1.0) > 1e-4)
       return Status::Errorf("%s: skin weights of vertex %d sum to %.6f, expected 1", label_.c_str(), i, s);
   }
+  skin_wd_.resize(skin_w_.size());
+  for (int i = 0; i < V; ++i) {
+    double s = 0;
+    for (int k = 0; k < kMaxInfluences; ++k) s += skin_w_[kMaxInfluences * i + k];
+    for (int k = 0; k < kMaxInfluences; ++k) skin_wd_[kMaxInfluences * i + k] = skin_w_[kMaxInfluences * i + k] / s;
+  }
   MTC_TRY(c.get("shape_basis", DType::F32, {-1, V, 3}, &t));
   num_shape_ = int(t->shape[0]);
   if (num_shape_ > kMaxShape) return Status::Errorf("%s: %d shape bases, at most %d supported", label_.c_str(), num_shape_, kMaxShape);
@@ -230,8 +236,15 @@ Status BodyModel::parse_(const Container& c) {
   MTC_TRY(csr("joint_regressor_ptr", "joint_regressor_vertex", "joint_regressor_weight", kNumJoints, V, &jreg_ptr_, &jreg_));
   MTC_TRY(csr("keypoint_joint_ptr", "keypoint_joint_index", "keypoint_joint_weight", kNumKeypoints, kNumJoints, &kpj_ptr_, &kpj_));
   MTC_TRY(csr("keypoint_vertex_ptr", "keypoint_vertex_index", "keypoint_vertex_weight", kNumKeypoints, V, &kpv_ptr_, &kpv_));
-  for (int j = 0; j < kNumJoints; ++j)
+  for (int j = 0; j < kNumJoints; ++j) {
     if (jreg_ptr_[j + 1] == jreg_ptr_[j]) return Status::Errorf("%s: joint %s has no regressor vertices", label_.c_str(), kJointNames[j]);
+    // Each joint is a weighted mean of vertices: renormalise the float weights in double so the
+    // regressor commutes exactly with rigid motions (Σ w = 1).
+    double s = 0;
+    for (int q = jreg_ptr_[j]; q < jreg_ptr_[j + 1]; ++q) s += jreg_[q].weight;
+    if (std::fabs(s - 1) > 1e-3) return Status::Errorf("%s: regressor weights of joint %s sum to %g, expected 1", label_.c_str(), kJointNames[j], s);
+    for (int q = jreg_ptr_[j]; q < jreg_ptr_[j + 1]; ++q) jreg_[q].weight /= s;
+  }
   MTC_TRY(c.get("body_parts", DType::I32, {-1, 2}, &t));
   {
     std::vector<int32_t> bp;
@@ -526,7 +539,7 @@ void Evaluator::add_vertex_(const Params& p, int v, double weight, double* out, 
     x[a] = s;
   }
   const int32_t* js = &m_->skin_j_[kMaxInfluences * v];
-  const float* ws = &m_->skin_w_[kMaxInfluences * v];
+  const double* ws = &m_->skin_wd_[kMaxInfluences * v];
   double Mv[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
   int ntouch = 0;
   for (int q = 0; q < kMaxInfluences; ++q) {
@@ -633,7 +646,7 @@ void Evaluator::vertices(const Params& p, double* out, const int* jac_ids, int n
         for (int a = 0; a < 3; ++a) x[3 * fv[f] + a] += c * e[3 * f + a];
     }
     const int32_t* js = m_->skin_j_.data();
-    const float* ws = m_->skin_w_.data();
+    const double* ws = m_->skin_wd_.data();
     for (int v = 0; v < V; ++v) {
       double M[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0}, b[3] = {0, 0, 0};
       for (int q = 0; q < kMaxInfluences; ++q) {

@@ -197,6 +197,7 @@ class BodyModel {
   std::vector<double> body_mu_, body_A_, hand_mu_[2], hand_A_[2], lim_lo_, lim_hi_;
   std::vector<int32_t> expr_slot_;  // vertex -> index in expr_vertices or -1
   std::vector<double> holdout_;
+  std::vector<double> skin_wd_;  // skin weights renormalised in double (Σ = 1 to rounding)
 };
 
 // ||A (θ_flat[first_dof..] − μ)||² of a prior (Eq. 3.6 without w_p); THETA_FLAT has kNumDof entries.

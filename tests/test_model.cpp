@@ -1,0 +1,501 @@
+// Tests of src/model (the open total-body model built by `weights_tool build-body`, see
+// mk/model.mk): skinning weights, rest pose vs the source mesh (read independently through
+// Python's zipfile), subtree locality, analytic Jacobians vs central finite differences, shape
+// consistency of the joint regressor, the CMU pose prior on held-out frames, refusal of corrupt /
+// wrong-version files, and no allocation per evaluator call.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "core/container.h"
+#include "core/crc32.h"
+#include "core/prng.h"
+#include "model/body_model.h"
+#include "support.h"
+
+using namespace mtc;
+using namespace mtc::model;
+
+namespace {
+
+constexpr double kWeightSumTol = 1e-5;     // float storage of the weights
+constexpr double kRestTol = 1e-6;          // metres; the model stores the source floats
+constexpr double kFdRelTol = 1e-4;         // the bound on |analytic - FD| / |FD|
+constexpr double kFdStep = 1e-6;           // central difference step (radians / units / metres)
+
+const BodyModel* shared_model() {
+  static BodyModel m;
+  static bool tried = false, ok = false;
+  if (!tried) {
+    tried = true;
+    const std::string p = mtc_test::model_path("body.mtcmodel");
+    if (!p.empty()) {
+      const Status s = BodyModel::load_file(p, &m);
+      if (!s.ok()) FAIL_CHECK(s.message());
+      ok = s.ok();
+    }
+  }
+  return ok ? &m : nullptr;
+}
+
+Params random_params(const BodyModel& m, uint64_t seed) {
+  Prng r(seed);
+  Params p;
+  for (int j = 0; j < kNumJoints; ++j)
+    for (int a = 0; a < 3; ++a) p.theta[j][a] = 0.35 * r.normal();
+  for (int k = 0; k < m.num_shape(); ++k) p.phi[k] = r.normal();
+  for (int k = 0; k < m.num_expr(); ++k) p.sigma[k] = r.uniform(0, 0.6);
+  p.t[0] = 0.1;
+  p.t[1] = -0.2;
+  p.t[2] = 3.0;
+  return p;
+}
+
+// Perturbs parameter column C of P by D.
+void perturb(const BodyModel& m, Params* p, int c, double d) {
+  if (c < kNumDof) p->theta[c / 3][c % 3] += d;
+  else if (c < m.col_sigma(0)) p->phi[c - kNumDof] += d;
+  else if (c < m.col_t(0)) p->sigma[c - m.col_sigma(0)] += d;
+  else p->t[c - m.col_t(0)] += d;
+}
+
+// Largest over columns of ||analytic - fd|| / max(||fd||, floor), floor = 1e-6 * the largest
+// column norm (columns that are numerically zero are compared absolutely against that floor).
+template <class F>
+double fd_check(const BodyModel& m, const Params& p0, int rows, const std::vector<double>& jac, F eval) {
+  const int P = m.num_params();
+  std::vector<double> fp(rows), fm(rows), fd(size_t(rows) * P);
+  double maxnorm = 0;
+  for (int c = 0; c < P; ++c) {
+    Params a = p0, b = p0;
+    perturb(m, &a, c, kFdStep);
+    perturb(m, &b, c, -kFdStep);
+    eval(a, fp.data());
+    eval(b, fm.data());
+    double n = 0;
+    for (int r = 0; r < rows; ++r) {
+      fd[size_t(r) * P + c] = (fp[r] - fm[r]) / (2 * kFdStep);
+      n += fd[size_t(r) * P + c] * fd[size_t(r) * P + c];
+    }
+    maxnorm = std::fmax(maxnorm, std::sqrt(n));
+  }
+  double worst = 0;
+  for (int c = 0; c < P; ++c) {
+    double e = 0, n = 0;
+    for (int r = 0; r < rows; ++r) {
+      const double d = jac[size_t(r) * P + c] - fd[size_t(r) * P + c];
+      e += d * d;
+      n += fd[size_t(r) * P + c] * fd[size_t(r) * P + c];
+    }
+    worst = std::fmax(worst, std::sqrt(e) / std::fmax(std::sqrt(n), 1e-6 * maxnorm));
+  }
+  return worst;
+}
+
+bool in_subtree(int k, int j) {
+  for (int a = k; a >= 0; a = kJointParents[a])
+    if (a == j) return true;
+  return false;
+}
+
+// Positions of the MakeHuman base mesh read straight from human.dae, extracted by Python's
+// zipfile (an implementation independent of weights_tool's ZIP reader).
+bool source_positions(std::vector<double>* out) {
+  const std::string zae = mtc_test::asset_path("human.zae");
+  if (zae.empty()) return false;
+  const std::string dir = "build/test_model_tmp";
+  const std::string cmd = "mkdir -p " + dir + " && python3 -m zipfile -e '" + zae + "' " + dir + " 2>&1";
+  if (std::system(cmd.c_str()) != 0) {
+    FAIL_CHECK("could not extract human.dae with python3 -m zipfile");
+    return false;
+  }
+  std::ifstream f(dir + "/human.dae");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  const std::string x = ss.str();
+  const std::string key = "id=\"human-base-Position-array\">";
+  const size_t a = x.find(key);
+  if (a == std::string::npos) {
+    FAIL_CHECK("human.dae: no human-base-Position-array");
+    return false;
+  }
+  std::istringstream in(x.substr(a + key.size(), x.find('<', a + key.size()) - a - key.size()));
+  double v;
+  while (in >> v) out->push_back(v);
+  return true;
+}
+
+}  // namespace
+
+TEST_SUITE("model") {
+
+TEST_CASE("skeleton tables are consistent") {
+  for (int j = 1; j < kNumJoints; ++j) {
+    CHECK(kJointParents[j] >= 0);
+    CHECK(kJointParents[j] < j);
+  }
+  CHECK(kJointParents[0] == -1);
+  CHECK(std::string(kJointNames[hand_joint(kLeft, kThumb, 0)]) == "l_thumb1");
+  CHECK(std::string(kJointNames[hand_joint(kRight, kPinky, 3)]) == "r_pinky4");
+  CHECK(std::string(keypoint_name(kKpBody + kLeftHeel)) == "body/left_heel");
+  CHECK(std::string(keypoint_name(kKpFace + 152)) == "face/152");
+}
+
+TEST_CASE("skinning weights are non-negative, sum to 1, fingers and face bound correctly") {
+  const BodyModel* m = shared_model();
+  REQUIRE(m);
+  const int V = m->num_vertices();
+  CHECK(V == 13380);
+  int bad = 0;
+  for (int v = 0; v < V; ++v) {
+    double s = 0;
+    for (int k = 0; k < kMaxInfluences; ++k) {
+      const float w = m->skin_weights()[4 * v + k];
+      if (w < 0) ++bad;
+      s += w;
+    }
+    if (std::fabs(s - 1) > kWeightSumTol) ++bad;
+  }
+  CHECK(bad == 0);
+  // Every vertex of a fingertip joint's regressor set (the finger's end cap) is skinned only to
+  // joints of that same finger.
+  for (int s = 0; s < 2; ++s)
+    for (int f = 0; f < 5; ++f) {
+      const int tip = hand_joint(Side(s), Finger(f), 3);
+      const int first = hand_joint(Side(s), Finger(f), 0);
+      for (int q = m->joint_regressor_ptr()[tip]; q < m->joint_regressor_ptr()[tip + 1]; ++q) {
+        const int v = m->joint_regressor_terms()[q].index;
+        for (int k = 0; k < kMaxInfluences; ++k) {
+          const int j = m->skin_joints()[4 * v + k];
+          if (m->skin_weights()[4 * v + k] > 0) CHECK_MESSAGE((j >= first && j < first + 4), "tip vertex " << v << " of " << std::string(kJointNames[tip]) << " skinned to " << std::string(kJointNames[j]));
+        }
+      }
+    }
+  // Face landmark vertices: head (and, at the jaw line, neck) only.
+  int face_bad = 0;
+  for (int k = kKpFace; k < kKpFace + kNumFaceKp; ++k) {
+    const Term* t = nullptr;
+    const int n = m->keypoint_vertex_terms(k, &t);
+    CHECK(n == 3);
+    for (int i = 0; i < n; ++i)
+      for (int q = 0; q < kMaxInfluences; ++q) {
+        const int j = m->skin_joints()[4 * t[i].index + q];
+        if (m->skin_weights()[4 * t[i].index + q] > 0 && j != kHead && j != kNeck) ++face_bad;
+      }
+  }
+  CHECK(face_bad == 0);
+}
+
+TEST_CASE("rest pose reproduces the source mesh") {
+  const BodyModel* m = shared_model();
+  REQUIRE(m);
+  std::vector<double> src;
+  REQUIRE(source_positions(&src));
+  REQUIRE(src.size() == size_t(3 * m->num_vertices()));
+  Evaluator ev;
+  REQUIRE(ev.init(m).ok());
+  Params p;  // θ = 0, φ = 0, σ = 0; t puts the pelvis at C·J_pelvis so that C·X_cam = model frame
+  const double* J = m->rest_joints();
+  p.t[0] = J[0];
+  p.t[1] = -J[1];
+  p.t[2] = -J[2];
+  std::vector<double> v(src.size());
+  ev.vertices(p, v.data(), nullptr, 0, nullptr);
+  double worst = 0;
+  for (int i = 0; i < m->num_vertices(); ++i) {
+    worst = std::fmax(worst, std::fabs(v[3 * i] - src[3 * i]));
+    worst = std::fmax(worst, std::fabs(-v[3 * i + 1] - src[3 * i + 1]));
+    worst = std::fmax(worst, std::fabs(-v[3 * i + 2] - src[3 * i + 2]));
+  }
+  MESSAGE("rest pose vs human.dae: max abs difference " << worst << " m");
+  CHECK(worst < kRestTol);
+}
+
+TEST_CASE("rotating one joint moves only its subtree") {
+  const BodyModel* m = shared_model();
+  REQUIRE(m);
+  Evaluator ev;
+  REQUIRE(ev.init(m).ok());
+  const int V = m->num_vertices();
+  std::vector<double> v0(3 * V), v1(3 * V), j0(3 * kNumJoints), j1(3 * kNumJoints);
+  Params p0 = random_params(*m, 7);
+  ev.vertices(p0, v0.data(), nullptr, 0, nullptr);
+  ev.joints(p0, j0.data(), nullptr);
+  for (int j : {int(kElbowL), int(kKneeR), int(kSpine2), int(kHead), hand_joint(kLeft, kIndex, 1),
+                hand_joint(kRight, kThumb, 0), int(kCollarR)}) {
+    CAPTURE(kJointNames[j]);
+    Params p = p0;
+    p.theta[j][0] += 0.4;
+    p.theta[j][1] -= 0.3;
+    ev.vertices(p, v1.data(), nullptr, 0, nullptr);
+    ev.joints(p, j1.data(), nullptr);
+    int moved_outside = 0, moved_inside = 0;
+    for (int i = 0; i < V; ++i) {
+      double w_sub = 0;
+      for (int k = 0; k < kMaxInfluences; ++k)
+        if (in_subtree(m->skin_joints()[4 * i + k], j)) w_sub += m->skin_weights()[4 * i + k];
+      const double d = std::fabs(v1[3 * i] - v0[3 * i]) + std::fabs(v1[3 * i + 1] - v0[3 * i + 1]) +
+                       std::fabs(v1[3 * i + 2] - v0[3 * i + 2]);
+      if (w_sub == 0 && d > 1e-12) ++moved_outside;
+      if (w_sub > 0.5 && d > 1e-4) ++moved_inside;
+    }
+    CHECK(moved_outside == 0);
+    CHECK(moved_inside > 0);
+    for (int k = 0; k < kNumJoints; ++k) {
+      const double d = std::fabs(j1[3 * k] - j0[3 * k]) + std::fabs(j1[3 * k + 1] - j0[3 * k + 1]) +
+                       std::fabs(j1[3 * k + 2] - j0[3 * k + 2]);
+      if (!in_subtree(k, j) || k == j) CHECK(d < 1e-12);
+    }
+  }
+}
+
+TEST_CASE("analytic Jacobians match central finite differences") {
+  const BodyModel* m = shared_model();
+  REQUIRE(m);
+  Evaluator ev;
+  REQUIRE(ev.init(m).ok());
+  const int P = m->num_params();
+  const Params p = random_params(*m, 11);
+  {
+    std::vector<double> out(3 * kNumJoints), jac(size_t(3 * kNumJoints) * P);
+    ev.joints(p, out.data(), jac.data());
+    const double e = fd_check(*m, p, 3 * kNumJoints, jac, [&](const Params& q, double* o) { ev.joints(q, o, nullptr); });
+    MESSAGE("joints: worst column relative error " << e);
+    CHECK(e <= kFdRelTol);
+  }
+  {
+    // Body keypoints (joints, face landmarks, ear/heel/toe vertices), hand tips, face landmarks.
+    std::vector<int> ids;
+    for (int k = 0; k < kNumBodyKp; ++k) ids.push_back(kKpBody + k);
+    for (int k : {0, 4, 8, 12, 20}) ids.push_back(kKpHandL + k);
+    for (int k : {1, 5, 16}) ids.push_back(kKpHandR + k);
+    for (int k : {1, 13, 14, 61, 152, 291, 386}) ids.push_back(kKpFace + k);
+    const int n = int(ids.size());
+    std::vector<double> out(3 * n), jac(size_t(3 * n) * P);
+    ev.keypoints(p, ids.data(), n, out.data(), jac.data());
+    const double e = fd_check(*m, p, 3 * n, jac, [&](const Params& q, double* o) { ev.keypoints(q, ids.data(), n, o, nullptr); });
+    MESSAGE("keypoints: worst column relative error " << e);
+    CHECK(e <= kFdRelTol);
+  }
+  {
+    // Vertices: a face vertex (expression), fingertip, foot, armpit, random ones.
+    std::vector<int> ids = {m->expr_vertices()[m->num_expr_vertices() / 2], m->joint_regressor_terms()[m->joint_regressor_ptr()[hand_joint(kLeft, kMiddle, 3)]].index};
+    Prng r(3);
+    for (int k = 0; k < 10; ++k) ids.push_back(int(r.below(uint64_t(m->num_vertices()))));
+    const int n = int(ids.size());
+    std::vector<double> all(3 * size_t(m->num_vertices())), jac(size_t(3 * n) * P);
+    ev.vertices(p, all.data(), ids.data(), n, jac.data());
+    const double e = fd_check(*m, p, 3 * n, jac, [&](const Params& q, double* o) {
+      ev.vertices(q, all.data(), nullptr, 0, nullptr);
+      for (int i = 0; i < n; ++i)
+        for (int a = 0; a < 3; ++a) o[3 * i + a] = all[3 * size_t(ids[i]) + a];
+    });
+    MESSAGE("vertices: worst column relative error " << e);
+    CHECK(e <= kFdRelTol);
+  }
+}
+
+TEST_CASE("shape bases move the regressed joints consistently") {
+  const BodyModel* m = shared_model();
+  REQUIRE(m);
+  Evaluator ev;
+  REQUIRE(ev.init(m).ok());
+  const int V = m->num_vertices();
+  std::vector<double> verts(3 * V), joints(3 * kNumJoints);
+  // 1. For random φ, the posed joints at θ = 0 equal the regressor applied to the shaped mesh.
+  Params p = random_params(*m, 5);
+  for (auto& th : p.theta) th[0] = th[1] = th[2] = 0;
+  for (int k = 0; k < m->num_expr(); ++k) p.sigma[k] = 0;
+  ev.vertices(p, verts.data(), nullptr, 0, nullptr);
+  ev.joints(p, joints.data(), nullptr);
+  double worst = 0;
+  for (int j = 0; j < kNumJoints; ++j) {
+    double r[3] = {0, 0, 0};
+    for (int q = m->joint_regressor_ptr()[j]; q < m->joint_regressor_ptr()[j + 1]; ++q)
+      for (int a = 0; a < 3; ++a) r[a] += m->joint_regressor_terms()[q].weight * verts[3 * m->joint_regressor_terms()[q].index + a];
+    for (int a = 0; a < 3; ++a) worst = std::fmax(worst, std::fabs(r[a] - joints[3 * j + a]));
+  }
+  CHECK(worst < 1e-9);
+  // 2. Named bases do what their names say (at φ_k = +1 vs 0, rest pose).
+  auto measure = [&](int k, double val, int a, int b) {
+    Params q;
+    q.phi[k] = val;
+    ev.joints(q, joints.data(), nullptr);
+    const double dx = joints[3 * a] - joints[3 * b], dy = joints[3 * a + 1] - joints[3 * b + 1], dz = joints[3 * a + 2] - joints[3 * b + 2];
+    return std::sqrt(dx * dx + dy * dy + dz * dz);
+  };
+  auto basis = [&](const char* name) {
+    for (int k = 0; k < m->num_shape(); ++k)
+      if (m->shape_name(k) == name) return k;
+    FAIL_CHECK("no shape basis " << name);
+    return 0;
+  };
+  struct Case { const char* name; int a, b; };
+  for (const Case& c : {Case{"stature", kHead, kAnkleL}, Case{"leg_length", kHipL, kAnkleL},
+                        Case{"arm_length", kShoulderR, kWristR}, Case{"torso_length", kPelvis, kNeck},
+                        Case{"shoulder_width", kShoulderL, kShoulderR}, Case{"hip_width", kHipL, kHipR},
+                        Case{"hand_size", kWristL, hand_joint(kLeft, kMiddle, 3)},
+                        Case{"neck_length", kNeck, kHead}}) {
+    CAPTURE(c.name);
+    const int k = basis(c.name);
+    const double d0 = measure(k, 0, c.a, c.b), dp = measure(k, 1, c.a, c.b), dm = measure(k, -1, c.a, c.b);
+    CHECK(dp > d0);
+    CHECK(dm < d0);
+  }
+  // 3. φ ~ N(0, I) stays plausible: stature of ±2σ within [1.4, 1.95] m.
+  for (double s : {-2.0, 2.0}) {
+    Params q;
+    q.phi[basis("stature")] = s;
+    ev.vertices(q, verts.data(), nullptr, 0, nullptr);
+    double lo = 1e9, hi = -1e9;
+    for (int i = 0; i < V; ++i) { lo = std::fmin(lo, -verts[3 * i + 1]); hi = std::fmax(hi, -verts[3 * i + 1]); }
+    CHECK(hi - lo > 1.4);
+    CHECK(hi - lo < 1.95);
+  }
+  // 4. Bases are mutually orthogonal.
+  double worst_cos = 0;
+  for (int a = 0; a < m->num_shape(); ++a)
+    for (int b = a + 1; b < m->num_shape(); ++b) {
+      double d = 0, na = 0, nb = 0;
+      const float* A = m->shape_basis() + size_t(a) * 3 * V;
+      const float* B = m->shape_basis() + size_t(b) * 3 * V;
+      for (int i = 0; i < 3 * V; ++i) { d += double(A[i]) * B[i]; na += double(A[i]) * A[i]; nb += double(B[i]) * B[i]; }
+      worst_cos = std::fmax(worst_cos, std::fabs(d) / std::sqrt(na * nb));
+    }
+  CHECK(worst_cos < 1e-4);
+}
+
+TEST_CASE("the CMU pose prior scores held-out frames far better than random poses") {
+  const BodyModel* m = shared_model();
+  REQUIRE(m);
+  const GaussianPrior pr = m->body_prior();
+  REQUIRE(pr.dim == 63);
+  REQUIRE(m->num_holdout() > 50);
+  double held = 0;
+  std::vector<double> th(kNumDof, 0.0);
+  for (int f = 0; f < m->num_holdout(); ++f) {
+    for (int i = 0; i < 63; ++i) th[3 + i] = m->holdout_theta()[63 * f + i];
+    held += prior_score(pr, th.data());
+  }
+  held /= m->num_holdout();
+  Prng r(99);
+  double rnd = 0, rnd_lim = 0;
+  const int N = 500;
+  for (int f = 0; f < N; ++f) {
+    for (int i = 0; i < 63; ++i) th[3 + i] = r.uniform(-M_PI, M_PI);
+    rnd += prior_score(pr, th.data());
+    for (int i = 0; i < 63; ++i) th[3 + i] = r.uniform(m->limit_lo()[3 + i], m->limit_hi()[3 + i]);
+    rnd_lim += prior_score(pr, th.data());
+  }
+  rnd /= N;
+  rnd_lim /= N;
+  MESSAGE("mean ||A(θ-μ)||²: held-out CMU " << held << ", uniform [-π,π] " << rnd << ", uniform within limits " << rnd_lim);
+  CHECK(held * 20 < rnd);
+  CHECK(held * 5 < rnd_lim);
+  // Hand prior: the mean pose scores 0, a hyper-extended sideways finger scores high.
+  const GaussianPrior hp = m->hand_prior(kLeft);
+  std::vector<double> h(kNumDof, 0.0);
+  for (int i = 0; i < hp.dim; ++i) h[hp.first_dof + i] = hp.mean[i];
+  CHECK(prior_score(hp, h.data()) < 1e-9);
+  h[3 * hand_joint(kLeft, kIndex, 1) + 0] += 1.0;
+  h[3 * hand_joint(kLeft, kIndex, 1) + 2] += 1.0;
+  CHECK(prior_score(hp, h.data()) > 25);
+}
+
+TEST_CASE("corrupt, wrong-kind and wrong-version model files fail with a clear message") {
+  const std::string path = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!path.empty());
+  std::ifstream f(path, std::ios::binary);
+  std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  REQUIRE(bytes.size() > 1000);
+  auto aligned_load = [](const std::vector<uint8_t>& b, const std::string& label) {
+    std::vector<uint8_t> buf(b.size() + 64);
+    uint8_t* p = buf.data() + (64 - reinterpret_cast<uintptr_t>(buf.data()) % 64) % 64;
+    std::memcpy(p, b.data(), b.size());
+    BodyModel m;
+    return BodyModel::load_memory(p, b.size(), label, &m);
+  };
+  CHECK(aligned_load(bytes, "good").ok());
+  {  // a flipped byte in the data: checksum
+    std::vector<uint8_t> b = bytes;
+    b[b.size() / 2] ^= 0x5a;
+    const Status s = aligned_load(b, "flipped.mtcmodel");
+    CHECK(!s.ok());
+    CHECK(s.message().find("flipped.mtcmodel") != std::string::npos);
+  }
+  {  // truncated
+    std::vector<uint8_t> b(bytes.begin(), bytes.begin() + bytes.size() / 3);
+    CHECK(!aligned_load(b, "short.mtcmodel").ok());
+  }
+  // Rebuild the file with one change each, through the container writer.
+  Container c;
+  REQUIRE(Container::open_file(path, &c).ok());
+  auto rebuild = [&](const char* kind, const std::string& meta, const std::string& drop, const std::string& reshape) {
+    ContainerWriter w(kind);
+    for (const TensorView& t : c.tensors()) {
+      if (t.name == drop) continue;
+      std::vector<int64_t> shape = t.shape;
+      uint64_t bytes_n = t.byte_size;
+      if (t.name == reshape) { shape = {t.shape[0], 3}; bytes_n = uint64_t(t.shape[0]) * 3 * 4; }
+      REQUIRE(w.add(t.name, t.dtype, shape, t.data, size_t(bytes_n)).ok());
+    }
+    w.set_metadata(meta);
+    return w.serialize();
+  };
+  std::string meta = c.metadata();
+  {
+    std::string m2 = meta;
+    m2.replace(m2.find("model_version=1"), 15, "model_version=2");
+    const Status s = aligned_load(rebuild("BODY", m2, "", ""), "v2.mtcmodel");
+    CHECK(!s.ok());
+    CHECK(s.message().find("model_version=2") != std::string::npos);
+    MESSAGE(s.message());
+  }
+  {
+    const Status s = aligned_load(rebuild("NET", meta, "", ""), "net.mtcnet");
+    CHECK(!s.ok());
+    MESSAGE(s.message());
+  }
+  {
+    const Status s = aligned_load(rebuild("BODY", meta, "skin_weights", ""), "missing.mtcmodel");
+    CHECK(!s.ok());
+    CHECK(s.message().find("skin_weights") != std::string::npos);
+    MESSAGE(s.message());
+  }
+  {
+    const Status s = aligned_load(rebuild("BODY", meta, "", "skin_weights"), "shape.mtcmodel");
+    CHECK(!s.ok());
+    CHECK(s.message().find("skin_weights") != std::string::npos);
+    MESSAGE(s.message());
+  }
+}
+
+TEST_CASE("evaluator calls allocate nothing") {
+  const BodyModel* m = shared_model();
+  REQUIRE(m);
+  Evaluator ev;
+  REQUIRE(ev.init(m).ok());
+  const int P = m->num_params();
+  const Params p = random_params(*m, 1);
+  std::vector<int> ids(kNumKeypoints);
+  for (int k = 0; k < kNumKeypoints; ++k) ids[k] = k;
+  std::vector<double> kp(3 * kNumKeypoints), kjac(size_t(3 * kNumKeypoints) * P), jo(3 * kNumJoints),
+      jjac(size_t(3 * kNumJoints) * P), verts(3 * size_t(m->num_vertices())), vjac(size_t(3 * 8) * P);
+  const int vids[8] = {0, 1, 100, 5000, 9000, 12000, 13000, 13379};
+  mtc_test::AllocCounter counter;
+  ev.joints(p, jo.data(), jjac.data());
+  ev.keypoints(p, ids.data(), kNumKeypoints, kp.data(), kjac.data());
+  ev.keypoints(p, ids.data(), kNumBodyKp, kp.data(), nullptr);
+  ev.vertices(p, verts.data(), vids, 8, vjac.data());
+  ev.vertices(p, verts.data(), nullptr, 0, nullptr);
+  CHECK(counter.count() == 0);
+}
+
+}  // TEST_SUITE
