@@ -1,8 +1,11 @@
 // mtc model-info [--model models/body.mtcmodel] [--joints] — prints what a body model holds:
 // sizes, shape/expression bases, skeleton (joint, parent, rest position in model metres), keypoint
 // sets and parts, priors.
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <vector>
 #include <cstring>
 #include <string>
 
@@ -14,12 +17,13 @@ using namespace mtc::model;
 
 int run(int argc, char** argv) {
   std::string path = "models/body.mtcmodel";
-  bool joints = false;
+  bool joints = false, bench = false;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--model") && i + 1 < argc) path = argv[++i];
     else if (!std::strcmp(argv[i], "--joints")) joints = true;
+    else if (!std::strcmp(argv[i], "--bench")) bench = true;
     else {
-      std::fprintf(stderr, "usage: mtc model-info [--model FILE.mtcmodel] [--joints]\n");
+      std::fprintf(stderr, "usage: mtc model-info [--model FILE.mtcmodel] [--joints] [--bench]\n");
       return 2;
     }
   }
@@ -59,6 +63,43 @@ int run(int argc, char** argv) {
                   kJointParents[j] < 0 ? "-" : kJointNames[kJointParents[j]], J[3 * j], J[3 * j + 1], J[3 * j + 2]);
   }
   std::printf("%s", m.metadata().c_str());
+  if (bench) {
+    // Median wall time of each evaluator call, one thread, 200 repetitions after a warm-up.
+    Evaluator ev;
+    st = ev.init(&m);
+    if (!st.ok()) {
+      std::fprintf(stderr, "mtc model-info: %s\n", st.message().c_str());
+      return 1;
+    }
+    Params p;
+    for (int j = 0; j < kNumJoints; ++j) p.theta[j][0] = 0.1 * std::sin(j);
+    for (int k = 0; k < m.num_shape(); ++k) p.phi[k] = 0.5;
+    for (int k = 0; k < m.num_expr(); ++k) p.sigma[k] = 0.2;
+    p.t[2] = 3;
+    const int P = m.num_params();
+    std::vector<int> ids(kNumKeypoints);
+    for (int k = 0; k < kNumKeypoints; ++k) ids[k] = k;
+    std::vector<double> out(3 * size_t(std::max(m.num_vertices(), kNumKeypoints))), jac(size_t(3 * kNumKeypoints) * P);
+    auto time = [&](const char* what, auto fn) {
+      std::vector<double> t;
+      for (int r = 0; r < 220; ++r) {
+        const auto a = std::chrono::steady_clock::now();
+        fn();
+        const auto b = std::chrono::steady_clock::now();
+        if (r >= 20) t.push_back(std::chrono::duration<double, std::milli>(b - a).count());
+      }
+      std::sort(t.begin(), t.end());
+      std::printf("bench  %-52s %8.4f ms (median of %zu)\n", what, t[t.size() / 2], t.size());
+    };
+    const int nbh = kNumBodyKp + 2 * kNumHandKp;
+    time("joints (62), no Jacobian", [&] { ev.joints(p, out.data(), nullptr); });
+    time("joints (62) + Jacobian", [&] { ev.joints(p, out.data(), jac.data()); });
+    time("keypoints body+hands (75), no Jacobian", [&] { ev.keypoints(p, ids.data(), nbh, out.data(), nullptr); });
+    time("keypoints body+hands (75) + Jacobian", [&] { ev.keypoints(p, ids.data(), nbh, out.data(), jac.data()); });
+    time("keypoints all (543 incl. 468 face), no Jacobian", [&] { ev.keypoints(p, ids.data(), kNumKeypoints, out.data(), nullptr); });
+    time("keypoints all (543) + Jacobian", [&] { ev.keypoints(p, ids.data(), kNumKeypoints, out.data(), jac.data()); });
+    time("full skinned mesh, no Jacobian", [&] { ev.vertices(p, out.data(), nullptr, 0, nullptr); });
+  }
   return 0;
 }
 
