@@ -1,15 +1,15 @@
 # mk/model.mk — the open total-body model: `make models` builds models/body.mtcmodel from the
 # cached open assets (MakeHuman mesh, MediaPipe canonical face, CMU BVH) with weights_tool.
-ASSETS := bash tools/assets.sh
+MODEL_ASSETS := bash tools/assets.sh
 MODEL_FILES += models/body.mtcmodel
 
 models/body.mtcmodel: $(WT)
 	@mkdir -p models
 	$(WT) build-body \
-	  --mesh "$$($(ASSETS) file human.zae)" \
-	  --face "$$($(ASSETS) file face_mesh_solution_packed_assets.data)" \
-	  --face-js "$$($(ASSETS) file face_mesh_solution_packed_assets_loader.js)" \
-	  --bvh "$$($(ASSETS) file 01_01.bvh)" --bvh "$$($(ASSETS) file 01_03.bvh)" \
+	  --mesh "$$($(MODEL_ASSETS) file human.zae)" \
+	  --face "$$($(MODEL_ASSETS) file face_mesh_solution_packed_assets.data)" \
+	  --face-js "$$($(MODEL_ASSETS) file face_mesh_solution_packed_assets_loader.js)" \
+	  --bvh "$$($(MODEL_ASSETS) file 01_01.bvh)" --bvh "$$($(MODEL_ASSETS) file 01_03.bvh)" \
 	  -o $@
 
 .PHONY: body-render
