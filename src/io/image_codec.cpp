@@ -1,0 +1,225 @@
+// io/image_codec.cpp — see image_codec.h.
+#include "io/image_codec.h"
+
+#include <cstring>
+
+#include "core/checked.h"
+#include "io/file.h"
+
+// Declarations only; the implementation is compiled in io/stb_impl.cpp.
+#define STBI_NO_STDIO
+#include <stb_image.h>
+#define STBI_WRITE_NO_STDIO
+#include <stb_image_write.h>
+
+namespace mtc {
+namespace io {
+
+ImageFormat sniff_image_format(const uint8_t* d, size_t n) {
+  if (n >= 3 && d[0] == 0xFF && d[1] == 0xD8 && d[2] == 0xFF) return ImageFormat::Jpeg;
+  static const uint8_t kPng[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1A, '\n'};
+  if (n >= 8 && std::memcmp(d, kPng, 8) == 0) return ImageFormat::Png;
+  if (n >= 2 && d[0] == 'B' && d[1] == 'M') return ImageFormat::Bmp;
+  return ImageFormat::Unknown;
+}
+
+const char* image_format_name(ImageFormat f) {
+  switch (f) {
+    case ImageFormat::Jpeg: return "JPEG";
+    case ImageFormat::Png: return "PNG";
+    case ImageFormat::Bmp: return "BMP";
+    default: return "unknown";
+  }
+}
+
+void ImageDecoder::reserve(int w, int h, size_t encoded_bytes) {
+  // Planning estimate (stb_image 2.27): baseline JPEG keeps one plane per component plus line
+  // buffers and the RGB output (~6 bytes/px for 4:2:0); PNG holds the compressed stream, the
+  // inflated rows (3-4 bytes/px, grown in place) and the output. decode() re-plans from what a
+  // frame really used when this was short.
+  uint64_t px = 0, bytes = 0;
+  if (w <= 0 || h <= 0 || !checked_mul(uint64_t(w), uint64_t(h), &px)) return;
+  if (!checked_mul(px, 8, &bytes) || !checked_add(bytes, encoded_bytes, &bytes) ||
+      !checked_add(bytes, 256u << 10, &bytes))
+    return;
+  if (bytes > kMaxDecodeArena) bytes = kMaxDecodeArena;
+  arena_.reserve(size_t(bytes));
+}
+
+namespace {
+
+// Walks a JPEG's marker segments (also those between scans, skipping entropy-coded data) and
+// refuses Huffman tables stb_image 2.27 (Debian libstb 0.0~git20220908) would overflow: its
+// stbi__build_huffman writes one byte per code into a 257-byte array without checking that the
+// 16 code counts sum to at most 256 (found by fuzz/fuzz_image.cpp; regression input
+// fixtures/io/fuzz_jpeg_dht_overflow.jpg). Truncated or odd structure is left to stb to judge.
+Status check_jpeg_tables(const uint8_t* d, size_t n, const std::string& label) {
+  size_t p = 2;  // after SOI
+  while (p + 1 < n) {
+    if (d[p] != 0xFF) return Status::Ok();  // not at a marker: stb will complain
+    while (p < n && d[p] == 0xFF) ++p;      // fill bytes
+    if (p >= n) return Status::Ok();
+    const uint8_t m = d[p++];
+    if (m == 0xD9) return Status::Ok();                     // EOI
+    if ((m >= 0xD0 && m <= 0xD7) || m == 0x01) continue;    // standalone markers
+    if (p + 2 > n) return Status::Ok();
+    const size_t len = size_t(d[p]) << 8 | d[p + 1];
+    if (len < 2 || p + len > n) return Status::Ok();
+    const size_t seg = p + 2, end = p + len;
+    if (m == 0xC4) {
+      for (size_t q = seg; q < end;) {
+        if (q + 17 > end) break;
+        size_t codes = 0;
+        for (int i = 1; i <= 16; ++i) codes += d[q + size_t(i)];
+        if (codes > 256)
+          return Status::Errorf("%s: corrupt JPEG (a Huffman table declares %zu codes, at most 256 exist)",
+                                label.c_str(), codes);
+        q += 17 + codes;
+      }
+    }
+    p = end;
+    if (m == 0xDA) {  // entropy-coded data up to the next real marker
+      while (p + 1 < n && !(d[p] == 0xFF && d[p + 1] != 0x00 && !(d[p + 1] >= 0xD0 && d[p + 1] <= 0xD7))) ++p;
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status ImageDecoder::probe(const uint8_t* data, size_t n, const std::string& label, ImageInfo* info) {
+  *info = ImageInfo();
+  if (n == 0) return Status::Error(label + ": empty file, not an image");
+  if (n > kMaxEncodedBytes)
+    return Status::Errorf("%s: %zu bytes, over the limit of %llu bytes for one encoded image", label.c_str(), n,
+                          (unsigned long long)kMaxEncodedBytes);
+  if (n > 0x7fffffffu) return Status::Error(label + ": too large for the decoder");
+  const ImageFormat fmt = sniff_image_format(data, n);
+  if (fmt == ImageFormat::Unknown)
+    return Status::Error(label + ": not a JPEG, PNG or BMP file (unrecognised magic bytes)");
+  if (fmt == ImageFormat::Jpeg) MTC_TRY(check_jpeg_tables(data, n, label));
+  if (fmt == ImageFormat::Png && n >= 24 && std::memcmp(data + 12, "IHDR", 4) == 0) {
+    // stb refuses PNGs over 2^30 bytes with a vague message; name the size and mtc's cap first.
+    const uint32_t pw = uint32_t(data[16]) << 24 | uint32_t(data[17]) << 16 | uint32_t(data[18]) << 8 | data[19];
+    const uint32_t ph = uint32_t(data[20]) << 24 | uint32_t(data[21]) << 16 | uint32_t(data[22]) << 8 | data[23];
+    MTC_TRY(check_image_size(label.c_str(), (long long)pw, (long long)ph));
+  }
+  int w = 0, h = 0, c = 0;
+  int ok;
+  {
+    StbArenaScope scope(&arena_);
+    ok = stbi_info_from_memory(data, int(n), &w, &h, &c);
+  }
+  if (!ok) {
+    const char* why = stbi_failure_reason();
+    return Status::Errorf("%s: cannot read the %s header (%s)", label.c_str(), image_format_name(fmt),
+                          why ? why : "corrupt");
+  }
+  MTC_TRY(check_image_size(label.c_str(), w, h));
+  if (max_pixels_ > 0 && uint64_t(w) * uint64_t(h) > max_pixels_)
+    return Status::Errorf("%s: image is %dx%d, over this decoder's limit of %llu pixels", label.c_str(), w, h,
+                          (unsigned long long)max_pixels_);
+  info->width = w;
+  info->height = h;
+  info->channels = c;
+  info->format = fmt;
+  return Status::Ok();
+}
+
+Status ImageDecoder::decode(const uint8_t* data, size_t n, const std::string& label, ImageU8* out) {
+  ImageInfo info;
+  MTC_TRY(probe(data, n, label, &info));
+  if (arena_.capacity() == 0) reserve(info.width, info.height, n);
+  int w = 0, h = 0, c = 0;
+  Status st;
+  {
+    StbArenaScope scope(&arena_);
+    uint8_t* px = stbi_load_from_memory(data, int(n), &w, &h, &c, 3);
+    if (!px) {
+      const char* why = stbi_failure_reason();
+      st = Status::Errorf("%s: corrupt or unsupported %s data (%s)", label.c_str(), image_format_name(info.format),
+                          why ? why : "decode failed");
+    } else if (w != info.width || h != info.height) {
+      st = Status::Errorf("%s: decoded size %dx%d differs from its header %dx%d", label.c_str(), w, h, info.width,
+                          info.height);
+    } else {
+      out->reset(w, h, 3);
+      std::memcpy(out->data(), px, size_t(w) * size_t(h) * 3);
+    }
+    if (px) stbi_image_free(px);
+  }
+  // Re-plan once: the next frame of this size then fits without the heap.
+  const size_t demand = arena_.last_demand();
+  if (st.ok() && demand > arena_.capacity() && demand <= kMaxDecodeArena) arena_.reserve(demand);
+  return st;
+}
+
+Status read_image(const std::string& path, ImageU8* out) {
+  std::vector<uint8_t> bytes;
+  MTC_TRY(read_file(path, kMaxEncodedBytes, &bytes));
+  ImageDecoder dec;
+  return dec.decode(bytes.data(), bytes.size(), path, out);
+}
+
+namespace {
+
+struct FuncSink {
+  OutFile* file = nullptr;
+  std::vector<uint8_t>* buf = nullptr;
+  Status status;
+};
+
+void sink_write(void* ctx, void* data, int size) {
+  FuncSink* s = static_cast<FuncSink*>(ctx);
+  if (!s->status.ok() || size <= 0) return;
+  if (s->file) {
+    s->status = s->file->write(data, size_t(size));
+  } else {
+    const uint8_t* p = static_cast<const uint8_t*>(data);
+    s->buf->insert(s->buf->end(), p, p + size);
+  }
+}
+
+Status check_writable(const char* label, const ImageU8& img) {
+  if (img.empty()) return Status::Errorf("%s: cannot write an empty image", label);
+  if (img.channels() != 1 && img.channels() != 3 && img.channels() != 4)
+    return Status::Errorf("%s: cannot write an image with %d channels (1, 3 or 4)", label, img.channels());
+  return check_image_size(label, img.width(), img.height());
+}
+
+}  // namespace
+
+Status write_png(const std::string& path, const ImageU8& img) {
+  MTC_TRY(check_writable(path.c_str(), img));
+  OutFile f;
+  MTC_TRY(f.open_atomic(path));
+  FuncSink sink;
+  sink.file = &f;
+  const int ok = stbi_write_png_to_func(sink_write, &sink, img.width(), img.height(), img.channels(), img.data(),
+                                        int(img.stride()));
+  MTC_TRY(sink.status);
+  if (!ok) return Status::Error(path + ": PNG encoder failed (out of memory?)");
+  return f.commit();
+}
+
+Status encode_jpeg(const ImageU8& img, int quality, std::vector<uint8_t>* out) {
+  MTC_TRY(check_writable("JPEG encoder input", img));
+  if (img.channels() == 4) return Status::Error("JPEG encoder input: RGBA is not supported (drop alpha first)");
+  if (quality < 1 || quality > 100) return Status::Errorf("JPEG quality %d is outside 1..100", quality);
+  out->clear();
+  FuncSink sink;
+  sink.buf = out;
+  const int ok = stbi_write_jpg_to_func(sink_write, &sink, img.width(), img.height(), img.channels(), img.data(),
+                                        quality);
+  if (!ok) return Status::Error("JPEG encoder failed");
+  return Status::Ok();
+}
+
+Status write_jpeg(const std::string& path, const ImageU8& img, int quality) {
+  std::vector<uint8_t> bytes;
+  MTC_TRY(encode_jpeg(img, quality, &bytes).prepend(path));
+  return write_file_atomic(path, bytes.data(), bytes.size());
+}
+
+}  // namespace io
+}  // namespace mtc
