@@ -491,3 +491,44 @@ TEST_CASE("fit: 20 seeded synthetic trials (noise 2 px / 5 deg, true shape; make
 }
 
 }  // TEST_SUITE
+
+TEST_SUITE("fit") {
+
+TEST_CASE("fit: sequence warm-starts from the previous frame and fixes the shape after N frames") {
+  SkeletonSource sk;
+  const Layout& L = sk.layout();
+  const int P = L.num_params();
+  SequenceFitter seq;
+  constexpr int kShapeFrames = 3, kFrames = 8;
+  REQUIRE(seq.init(&sk, kCam, kShapeFrames).ok());
+  Prng rng(4242);
+  std::vector<double> truth(P), psi(P), phi_fixed;
+  SynthOptions so;
+  synth_sample(sk, kCam, so, rng, truth.data());
+  int cold_it = 0;
+  for (int fr = 0; fr < kFrames; ++fr) {
+    FitFrame f;
+    synth_measure(sk, kCam, truth.data(), so, rng, &f);
+    FitReport rep;
+    REQUIRE(seq.fit(f, FitOptions(), psi.data(), &rep).ok());
+    CAPTURE(fr);
+    CHECK(rep.converged);
+    const JointErrors e = joint_errors(sk, psi.data(), truth.data(), f);
+    CHECK(e.body_mm < 80);  // noise 2 px / 5 deg, random shape: ~40 mm mean (make eval)
+    if (fr == 0) {
+      CHECK(rep.stages_run == 3);  // cold: torso, limbs, full
+      cold_it = rep.stage[0].iterations + rep.stage[1].iterations + rep.stage[2].iterations;
+    } else {
+      CHECK(rep.stages_run == 1);  // warm: the full objective only
+      CHECK(rep.stage[2].iterations < cold_it);
+    }
+    if (fr == kShapeFrames - 1)
+      phi_fixed.assign(psi.begin() + L.col_phi(0), psi.begin() + L.col_phi(0) + L.num_shape);
+    if (fr >= kShapeFrames)
+      for (int k = 0; k < L.num_shape; ++k) CHECK(psi[L.col_phi(k)] == phi_fixed[size_t(k)]);
+    for (int d = 3; d < 3 * L.num_joints; ++d) truth[d] += 0.02 * rng.normal();  // motion
+    truth[L.col_t()] += 0.01;
+  }
+}
+
+}  // TEST_SUITE

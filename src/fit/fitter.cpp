@@ -158,6 +158,20 @@ class FitProblem : public LmProblem {
     std::memcpy(work_, psi_, sizeof(double) * P_);
     scatter(x, work_);
     src_->keypoints(work_, ids_, nids_, X_, J ? jx_ : nullptr);
+    if (J) {
+      // Active columns each evaluated keypoint depends on (its Jacobian rows are sparse:
+      // ancestors' θ, φ, t), so the rows below touch only those; the rest are zeroed once.
+      std::memset(J, 0, sizeof(double) * size_t(m_) * size_t(n_));
+      for (int q = 0; q < nids_; ++q) {
+        const double* J3 = jx_ + int64_t(3 * q) * P_;
+        int k = 0;
+        for (int a = 0; a < n_; ++a) {
+          const int c = cols_[a];
+          if (J3[c] != 0.0 || J3[P_ + c] != 0.0 || J3[2 * P_ + c] != 0.0) nzc_[q][k++] = int16_t(a);
+        }
+        nnz_[q] = k;
+      }
+    }
     int row = 0;
     const FitWeights& w = *w_;
     // ---- 2D keypoints, Eqs. 3.4 / 3.7 / 3.8 / 3.9, Cauchy-robustified.
@@ -186,7 +200,8 @@ class FitProblem : public LmProblem {
       r[row + 1] = sw * alpha * e[1];
       if (J) {
         const double* J3 = jx_ + int64_t(3 * q) * P_;
-        for (int a = 0; a < n_; ++a) {
+        for (int ia = 0; ia < nnz_[q]; ++ia) {
+          const int a = nzc_[q][ia];
           const int c = cols_[a];
           const double dx = J3[c], dy = J3[P_ + c], dz = J3[2 * P_ + c];
           const double de0 = scale_ * (Jp[0] * dx + Jp[2] * dz);
@@ -218,7 +233,13 @@ class FitProblem : public LmProblem {
       if (J) {
         const double* Ja = jx_ + int64_t(3 * qa) * P_;
         const double* Jb = jx_ + int64_t(3 * qb) * P_;
-        for (int c2 = 0; c2 < n_; ++c2) {
+        // Union of the two endpoints' columns: merge the sorted lists.
+        int na = 0, nb = 0;
+        while (na < nnz_[qa] || nb < nnz_[qb]) {
+          int c2;
+          if (nb >= nnz_[qb] || (na < nnz_[qa] && nzc_[qa][na] < nzc_[qb][nb])) c2 = nzc_[qa][na++];
+          else if (na >= nnz_[qa] || nzc_[qb][nb] < nzc_[qa][na]) c2 = nzc_[qb][nb++];
+          else { c2 = nzc_[qa][na++]; ++nb; }
           const int c = cols_[c2];
           const double dv[3] = {Jb[c] - Ja[c], Jb[P_ + c] - Ja[P_ + c], Jb[2 * P_ + c] - Ja[2 * P_ + c]};
           const double ud = u[0] * dv[0] + u[1] * dv[1] + u[2] * dv[2];
@@ -238,7 +259,6 @@ class FitProblem : public LmProblem {
         r[row] = sw * s;
         if (J) {
           double* Jr = J + int64_t(row) * n_;
-          std::memset(Jr, 0, sizeof(double) * n_);
           for (int j = 0; j < pr.dim; ++j) {
             const int slot = col_slot_[pr.first_dof + j];
             if (slot >= 0) Jr[slot] = sw * Ai[j];
@@ -257,7 +277,6 @@ class FitProblem : public LmProblem {
         r[row] = sw * work_[first_col + k];
         if (J) {
           double* Jr = J + int64_t(row) * n_;
-          std::memset(Jr, 0, sizeof(double) * n_);
           Jr[col_slot_[first_col + k]] = sw;
         }
         ++row;
@@ -299,6 +318,8 @@ class FitProblem : public LmProblem {
   int npart_ = 0, part_[kMaxParts];
   bool part_down_[kMaxParts];
   int nids_ = 0, ids_[kMaxKeypoints], kp_slot_[kMaxKeypoints];
+  int nnz_[kMaxKeypoints];
+  int16_t nzc_[kMaxKeypoints][kMaxParams];  // per evaluated keypoint: active slots it moves
   double X_[3 * kMaxKeypoints];
   double dist_[kMaxKeypoints];
   double work_[kMaxParams];

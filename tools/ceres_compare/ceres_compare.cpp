@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -58,9 +59,12 @@ class Adapter : public ceres::CostFunction {
   LmProblem* p_;
 };
 
+// Thread CPU time: the machine is shared by many jobs, so wall time mostly measures waiting;
+// CPU time of this (single) thread is what the 1-thread budget is about.
 double now_ms() {
-  return std::chrono::duration<double, std::milli>(
-             std::chrono::steady_clock::now().time_since_epoch()).count();
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
 }
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
@@ -138,7 +142,7 @@ int main(int argc, char** argv) {
     else { std::fprintf(stderr, "usage: %s [--reps N] [--fit-trials N]\n", argv[0]); return 2; }
   }
   std::printf("LM: mtc::fit::LmSolver vs Ceres %s (LEVENBERG_MARQUARDT, DENSE_NORMAL_CHOLESKY, 1 "
-              "thread); median of %d solves; shared machine, times are noisy\n",
+              "thread); median of %d solves; times are thread CPU ms (shared machine)\n",
               CERES_VERSION_STRING, reps);
   std::printf("%-26s %9s %9s %7s %15s %15s %8s %5s %5s\n", "problem", "ours_ms", "ceres_ms",
               "ratio", "our_cost", "ceres_cost", "rel_diff", "it", "c_it");
@@ -230,5 +234,39 @@ int main(int argc, char** argv) {
   if (cold_n > 0)
     std::printf("our whole cold fit (closed-form init + torso, limbs, full stages): %.3f ms mean "
                 "of per-trial medians over %d trials\n", cold_ours / cold_n, int(cold_n));
+
+  // Sequences: SequenceFitter over 30 frames of a smoothly moving synthetic person (θ drifts by
+  // N(0, 0.02 rad) per frame, t by 1 cm): frame 0 cold, then warm; φ estimated over 5 frames.
+  {
+    SequenceFitter seq;
+    if (!seq.init(&skel, cam, 5).ok()) return 1;
+    std::vector<double> cold_t, warm_t, warm_fixed_t;
+    for (int s = 0; s < fit_trials; ++s) {
+      mtc::Prng rng(777 + uint64_t(s));
+      std::vector<double> truth(P), psi(P);
+      SynthOptions so;
+      synth_sample(skel, cam, so, rng, truth.data());
+      seq.reset();
+      for (int fr = 0; fr < 30; ++fr) {
+        FitFrame f;
+        synth_measure(skel, cam, truth.data(), so, rng, &f);
+        FitReport rep;
+        const double a = now_ms();
+        seq.fit(f, FitOptions(), psi.data(), &rep);
+        const double dt = now_ms() - a;
+        (fr == 0 ? cold_t : (fr < 5 ? warm_t : warm_fixed_t)).push_back(dt);
+        for (int d = 3; d < 3 * skel.layout().num_joints; ++d) truth[d] += 0.02 * rng.normal();
+        truth[skel.layout().col_t()] += 0.01;
+      }
+    }
+    auto mean = [](const std::vector<double>& v) {
+      double s = 0;
+      for (double x : v) s += x;
+      return v.empty() ? 0.0 : s / v.size();
+    };
+    std::printf("sequence (%d x 30 frames): cold frame %.3f ms, warm frames 1-4 (shape free) %.3f ms, "
+                "warm frames 5-29 (shape fixed) %.3f ms mean, median %.3f ms\n",
+                fit_trials, mean(cold_t), mean(warm_t), mean(warm_fixed_t), median(warm_fixed_t));
+  }
   return 0;
 }
