@@ -68,8 +68,26 @@ void frame_from_measurements(const measure::Measurements& m, const Layout& L, Fi
     for (int i = 0; i < 3; ++i) f->dir[p][i] = v[i] / n;
     f->dir_conf[p] = std::max(0.0, std::min(1.0, std::min(ca, cb)));
   }
-  f->upper_body = m.body_found && m.body[25].conf < min_leg_confidence &&
-                  m.body[26].conf < min_leg_confidence;
+  // A leg counts as seen when its knee and ankle are confident and its heel and toe lie inside
+  // the frame (the body net also places confident-looking legs below the frame's edge). Unseen
+  // legs lose their terms; with both unseen the frame is upper-body input (Section 4.5).
+  bool leg_seen[2];
+  for (int side = 0; side < 2; ++side) {
+    const int knee = 25 + side, ankle = 27 + side, heel = 29 + side, toe = 31 + side;
+    auto inside = [&](int r) {
+      return m.body[r].x >= 0 && m.body[r].y >= 0 && m.body[r].x < m.width && m.body[r].y < m.height;
+    };
+    leg_seen[side] = m.body_found && m.body[knee].conf >= min_leg_confidence &&
+                     m.body[ankle].conf >= min_leg_confidence && inside(heel) && inside(toe);
+    if (leg_seen[side]) continue;
+    const int sk[4] = {side == 0 ? kSkKneeL : kSkKneeR, side == 0 ? kSkAnkleL : kSkAnkleR,
+                       side == 0 ? kSkHeelL : kSkHeelR, side == 0 ? kSkToeL : kSkToeR};
+    for (int k : sk) f->kp_conf[k] = 0;
+    for (int p = 0; p < L.num_parts; ++p)
+      for (int k : sk)
+        if (L.parts[p].parent_kp == k || L.parts[p].child_kp == k) f->dir_conf[p] = 0;
+  }
+  f->upper_body = m.body_found && !leg_seen[0] && !leg_seen[1];
 }
 
 }  // namespace fit

@@ -7,7 +7,9 @@
 // not used in 2D (the body's wrist is). Part orientations (Eq. 3.1): unit vectors between the
 // nets' metric world landmarks (camera axes) of the part's two keypoints, confidence = the
 // smaller keypoint confidence; body parts from the body's world landmarks, hand parts from the
-// hand's. Upper-body input (both knees below min_leg_confidence) sets FitFrame::upper_body.
+// hand's. A leg is seen when its knee and ankle confidences reach min_leg_confidence and its
+// heel and toe are inside the frame; unseen legs' terms are dropped, and with neither leg seen
+// the frame is upper-body input (FitFrame::upper_body, Section 4.5).
 #pragma once
 #include "fit/fitter.h"
 #include "fit/skeleton.h"
