@@ -30,9 +30,19 @@ bool is_leg_kp(const Layout& L, int k) {  // keypoints only the legs place (uppe
 }
 }  // namespace
 
+FitWeights FitWeights::matched_to_noise(double sigma_2d_crop_px, double sigma_deg) {
+  FitWeights w;
+  const double s2 = std::max(1e-3, sigma_2d_crop_px), sr = std::max(1e-3, sigma_deg * M_PI / 180);
+  for (double& x : w.w2d) x = 1 / (2 * s2 * s2);
+  w.pof_body = w.pof_hand = 2 / (sr * sr);
+  w.prior_body = w.prior_hand = 0.5;
+  w.phi = 0.5;
+  return w;
+}
+
 FitOptions::FitOptions() {
   for (int s = 0; s < 3; ++s) {
-    lm_stage[s].max_iterations = s < 2 ? 15 : 40;
+    lm_stage[s].max_iterations = s < 2 ? 15 : 60;
     lm_stage[s].function_tolerance = 1e-6;
     lm_stage[s].parameter_tolerance = 1e-8;
     lm_stage[s].gradient_tolerance = 1e-8;

@@ -57,6 +57,13 @@ struct FitWeights {  // App. D
   double robust_scale = 20;   // δ of the Cauchy loss, 368-crop px
   double min_confidence = 0.1;
   double crop_size = 368;
+  // Weights equal to the inverse measurement variances (maximum a posteriori under Gaussian
+  // noise and a prior that is the true pose distribution): 2D noise sd SIGMA_2D in 368-crop px
+  // per coordinate, part-orientation noise SIGMA_DEG (angle about a random perpendicular axis):
+  //   w_2D = 1 / (2 sigma_2d^2), w_POF = 2 / sigma_rad^2, w_p = 1/2, w_phi = 1/2.
+  // App. D's weights correspond to far more accurate orientations than 2D keypoints (w_POF /
+  // w_2D = 22500); this profile is for measurements whose noise is known (the synthetic checks).
+  static FitWeights matched_to_noise(double sigma_2d_crop_px, double sigma_deg);
 };
 
 struct FitOptions {
