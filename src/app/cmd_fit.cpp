@@ -4,7 +4,8 @@
 //   mtc fit MEAS.json [MEAS.json ...] -o OUT.jsonl     measurement files (mtc landmarks output)
 //   mtc fit DIR -o OUT.jsonl                           every *.json in DIR, natural order
 //   mtc fit IMAGE|FRAMES_DIR|VIDEO --stage1 -o OUT.jsonl [--models DIR]   run stage 1 first
-// Options: --focal F (px; default max(W, H), DESIGN.md), --shape-frames N (φ estimated over the
+// Options: --model FILE (the body model, models/body.mtcmodel from `make models`; without it
+// the synthetic skeleton of fit/skeleton.h is fitted), --focal F (px; default max(W, H), DESIGN.md), --shape-frames N (φ estimated over the
 // first N frames, then fixed; default 5), --overlay DIR (PNG per frame: measured 2D keypoints red,
 // fitted keypoints and parts green; needs image input), --cold (no warm start).
 // Output: one JSON object per frame, schema "mtc.fit/1":
@@ -12,8 +13,7 @@
 //    "theta":[[ax,ay,az] x 62] (axis-angle, radians, model/body_model.h layout),"phi":[...],
 //    "t":[x,y,z] (camera metres),"cost":F,"rms_reproj_px":..,"median_reproj_px":..,
 //    "converged":bool,"warm":bool,"ms":..}
-// The fitted model is fit/skeleton.h's articulated skeleton (the mesh model of model/ is not
-// available to this command yet); its keypoints follow the measurement layout.
+// "model" names what was fitted: "body" (--model) or "synthetic-skeleton".
 #include <dirent.h>
 #include <sys/stat.h>
 
@@ -31,6 +31,7 @@
 #include "core/thread_pool.h"
 #include "fit/fitter.h"
 #include "fit/from_measurements.h"
+#include "fit/model_source.h"
 #include "fit/skeleton.h"
 #include "io/frame_source.h"
 #include "io/image_codec.h"
@@ -41,9 +42,9 @@ namespace {
 
 int usage() {
   std::fprintf(stderr,
-               "usage: mtc fit MEAS.json... | DIR -o OUT.jsonl [--focal F] [--shape-frames N] [--cold]\n"
+               "usage: mtc fit MEAS.json... | DIR -o OUT.jsonl [--model FILE] [--focal F] [--shape-frames N] [--cold]\n"
                "       mtc fit IMAGE|FRAMES_DIR|VIDEO --stage1 -o OUT.jsonl [--models DIR] [--overlay DIR]\n"
-               "                [--focal F] [--shape-frames N] [--cold] [--threads N]\n");
+               "                [--model FILE] [--focal F] [--shape-frames N] [--cold] [--threads N]\n");
   return 2;
 }
 
@@ -73,14 +74,16 @@ mtc::Status read_text(const std::string& path, std::string* out) {
 }
 
 void write_frame(FILE* out, int frame, bool found, const mtc::fit::Layout& L, const double* psi,
-                 const mtc::fit::FitReport& rep, bool warm, double ms) {
-  std::fprintf(out, "{\"schema\":\"mtc.fit/1\",\"frame\":%d,\"model\":\"synthetic-skeleton\",\"found\":%s",
-               frame, found ? "true" : "false");
+                 const mtc::fit::FitReport& rep, bool warm, double ms, const char* model) {
+  std::fprintf(out, "{\"schema\":\"mtc.fit/1\",\"frame\":%d,\"model\":\"%s\",\"found\":%s",
+               frame, model, found ? "true" : "false");
   std::fprintf(out, ",\"theta\":[");
   for (int j = 0; j < L.num_joints; ++j)
     std::fprintf(out, "%s[%.6f,%.6f,%.6f]", j ? "," : "", psi[3 * j], psi[3 * j + 1], psi[3 * j + 2]);
   std::fprintf(out, "],\"phi\":[");
   for (int k = 0; k < L.num_shape; ++k) std::fprintf(out, "%s%.6f", k ? "," : "", psi[L.col_phi(k)]);
+  std::fprintf(out, "],\"sigma\":[");
+  for (int k = 0; k < L.num_expr; ++k) std::fprintf(out, "%s%.6f", k ? "," : "", psi[L.col_sigma(k)]);
   const double* t = psi + L.col_t();
   std::fprintf(out, "],\"t\":[%.6f,%.6f,%.6f],\"cost\":%.6g,\"rms_reproj_px\":%.4f,"
                "\"median_reproj_px\":%.4f,\"converged\":%s,\"warm\":%s,\"ms\":%.3f}\n",
@@ -88,7 +91,7 @@ void write_frame(FILE* out, int frame, bool found, const mtc::fit::Layout& L, co
                rep.converged ? "true" : "false", warm ? "true" : "false", ms);
 }
 
-void draw_fit(mtc::ImageU8* img, mtc::fit::SkeletonSource& skel, const mtc::PinholeCamera& cam,
+void draw_fit(mtc::ImageU8* img, mtc::fit::KeypointSource& skel, const mtc::PinholeCamera& cam,
               const double* psi, const mtc::fit::FitFrame& f) {
   using namespace mtc;
   const fit::Layout& L = skel.layout();
@@ -112,7 +115,7 @@ void draw_fit(mtc::ImageU8* img, mtc::fit::SkeletonSource& skel, const mtc::Pinh
 int run(int argc, char** argv) {
   using namespace mtc;
   std::vector<std::string> inputs;
-  std::string out_path, overlay_dir, models = "models";
+  std::string out_path, overlay_dir, models = "models", model_file;
   double focal = 0;
   int shape_frames = 5, threads = 1;
   bool stage1 = false, cold = false;
@@ -134,6 +137,9 @@ int run(int argc, char** argv) {
     } else if (a == "--models") {
       if (!(v = val())) return usage();
       models = v;
+    } else if (a == "--model") {
+      if (!(v = val())) return usage();
+      model_file = v;
     } else if (a == "--overlay") {
       if (!(v = val())) return usage();
       overlay_dir = v;
@@ -159,7 +165,22 @@ int run(int argc, char** argv) {
   FILE* out = out_path == "-" ? stdout : std::fopen(out_path.c_str(), "wb");
   if (!out) { std::fprintf(stderr, "mtc fit: %s: cannot write\n", out_path.c_str()); return 1; }
 
-  fit::SkeletonSource skel;
+  fit::SkeletonSource skeleton;
+  model::BodyModel body;
+  fit::ModelSource model_src;
+  fit::KeypointSource* src_ptr = &skeleton;
+  if (!model_file.empty()) {
+    Status ms = model::BodyModel::load_file(model_file, &body);
+    if (ms.ok()) ms = model_src.init(&body);
+    if (!ms.ok()) {
+      std::fprintf(stderr, "mtc fit: %s\n", ms.message().c_str());
+      if (out != stdout) std::fclose(out);
+      return 1;
+    }
+    src_ptr = &model_src;
+  }
+  const char* model_name = model_file.empty() ? "synthetic-skeleton" : "body";
+  fit::KeypointSource& skel = *src_ptr;
   const fit::Layout& L = skel.layout();
   fit::SequenceFitter seq;
   fit::FitOptions fo;
@@ -195,7 +216,7 @@ int run(int argc, char** argv) {
     } else {
       seq.reset();  // nobody: the next person starts cold
     }
-    write_frame(out, m.frame, m.body_found, L, psi.data(), rep, warm, ms);
+    write_frame(out, m.frame, m.body_found, L, psi.data(), rep, warm, ms, model_name);
     std::printf("frame %d: %s", m.frame, m.body_found ? "" : "no body\n");
     if (m.body_found)
       std::printf("cost %.4g, reprojection rms %.2f px median %.2f px, %s, %s, %.2f ms\n", rep.cost,

@@ -87,9 +87,10 @@ class FitProblem : public LmProblem {
     bool face_seen = false;
     for (int k = 0; k < L.num_keypoints; ++k)
       face_seen |= L.kp_group[k] == Group::kFace && f.kp_conf[k] >= w.min_confidence;
-    sigma_on_ = stage == 2 && L.num_expr > 0 && face_seen;
+    n_expr_ = std::min(L.num_expr, L.num_expr_fit);
+    sigma_on_ = stage == 2 && n_expr_ > 0 && face_seen;
     if (sigma_on_)
-      for (int k = 0; k < L.num_expr; ++k) cols_[n_++] = L.col_sigma(k);
+      for (int k = 0; k < n_expr_; ++k) cols_[n_++] = L.col_sigma(k);
     for (int c = 0; c < 3; ++c) cols_[n_++] = L.col_t() + c;
     std::fill(col_slot_, col_slot_ + P_, -1);
     for (int a = 0; a < n_; ++a) col_slot_[cols_[a]] = a;
@@ -147,7 +148,7 @@ class FitProblem : public LmProblem {
     prior_on_hand_[1] = stage == 2;
     m_ = 2 * n2d_ + 3 * npart_ + (prior_on_body_ ? body_prior_.dim : 0) +
          (prior_on_hand_[0] ? hand_prior_[0].dim : 0) + (prior_on_hand_[1] ? hand_prior_[1].dim : 0) +
-         (phi_on_ ? L.num_shape : 0) + (sigma_on_ ? L.num_expr : 0);
+         (phi_on_ ? L.num_shape : 0) + (sigma_on_ ? n_expr_ : 0);
   }
 
   int num_residuals() const override { return m_; }
@@ -293,7 +294,7 @@ class FitProblem : public LmProblem {
       }
     };
     if (phi_on_) ridge(L.col_phi(0), L.num_shape, w.phi);
-    if (sigma_on_) ridge(L.col_sigma(0), L.num_expr, w.sigma);
+    if (sigma_on_) ridge(L.col_sigma(0), n_expr_, w.sigma);
     return row == m_;
   }
 
@@ -321,7 +322,7 @@ class FitProblem : public LmProblem {
   const FitWeights* w_ = nullptr;
   const PinholeCamera* cam_ = nullptr;
   double* psi_ = nullptr;
-  int P_ = 0, n_ = 0, m_ = 0;
+  int P_ = 0, n_ = 0, m_ = 0, n_expr_ = 0;
   int cols_[kMaxParams], col_slot_[kMaxParams];
   bool phi_on_ = false, sigma_on_ = false, prior_on_body_ = false, prior_on_hand_[2] = {};
   int n2d_ = 0, kp2d_[kMaxKeypoints];

@@ -10,29 +10,18 @@ namespace mtc {
 namespace fit {
 
 namespace {
-// Where a skeleton keypoint comes from: body row, hand (side, row) or face row.
-struct Src { int kind; int side; int row; };  // kind 0 body, 1 hand, 2 face, -1 none
-constexpr int kBodyOf[25] = {0, 2, 5, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 23, 24, 25, 26, 27, 28,
-                             29, 30, 31, 32, measure::kMidHip, measure::kMidShoulder};
-// Face points in skeleton order (left = the subject's left): brow inner/outer, eye inner/outer
-// (left, right alternating), then nose tip, nose base, upper lip top, lower lip bottom.
-constexpr int kFaceOf[12] = {336, 107, 300, 70, measure::kFaceLeftEyeInnerCorner,
-                             measure::kFaceRightEyeInnerCorner, measure::kFaceLeftEyeOuterCorner,
-                             measure::kFaceRightEyeOuterCorner, measure::kFaceNoseTip, 2,
-                             measure::kFaceUpperLipTop, measure::kFaceLowerLipBottom};
-Src source_of(int k) {
-  if (k < 25) return Src{0, 0, kBodyOf[k]};
-  if (k < kSkHandR) return Src{1, 0, k - kSkHandL};
-  if (k < kSkFace) return Src{1, 1, k - kSkHandR};
-  if (k < kSkNumKp) return Src{2, 0, kFaceOf[k - kSkFace]};
-  return Src{-1, 0, 0};
-}
+struct Src { int kind; int side; int row; };  // Layout::meas_*: 0 body, 1 hand, 2 face, -1 none
 }  // namespace
 
 void frame_from_measurements(const measure::Measurements& m, const Layout& L, FitFrame* f,
                              double min_leg_confidence) {
   *f = FitFrame();
-  for (int k = 0; k < L.num_keypoints && k < kSkNumKp; ++k) {
+  auto source_of = [&](int k) { return Src{L.meas_kind[k], L.meas_side[k], L.meas_row[k]}; };
+  int kp_of_body[measure::kBodyKpCount];  // the layout keypoint measured by each body row
+  for (int& v : kp_of_body) v = -1;
+  for (int k = 0; k < L.num_keypoints; ++k)
+    if (L.meas_kind[k] == 0 && L.meas_row[k] < measure::kBodyKpCount) kp_of_body[L.meas_row[k]] = k;
+  for (int k = 0; k < L.num_keypoints; ++k) {
     const Src s = source_of(k);
     const measure::Keypoint* kp = nullptr;
     if (s.kind == 0 && m.body_found) kp = &m.body[s.row];
@@ -80,12 +69,12 @@ void frame_from_measurements(const measure::Measurements& m, const Layout& L, Fi
     leg_seen[side] = m.body_found && m.body[knee].conf >= min_leg_confidence &&
                      m.body[ankle].conf >= min_leg_confidence && inside(heel) && inside(toe);
     if (leg_seen[side]) continue;
-    const int sk[4] = {side == 0 ? kSkKneeL : kSkKneeR, side == 0 ? kSkAnkleL : kSkAnkleR,
-                       side == 0 ? kSkHeelL : kSkHeelR, side == 0 ? kSkToeL : kSkToeR};
-    for (int k : sk) f->kp_conf[k] = 0;
+    const int sk[4] = {kp_of_body[knee], kp_of_body[ankle], kp_of_body[heel], kp_of_body[toe]};
+    for (int k : sk)
+      if (k >= 0) f->kp_conf[k] = 0;
     for (int p = 0; p < L.num_parts; ++p)
       for (int k : sk)
-        if (L.parts[p].parent_kp == k || L.parts[p].child_kp == k) f->dir_conf[p] = 0;
+        if (k >= 0 && (L.parts[p].parent_kp == k || L.parts[p].child_kp == k)) f->dir_conf[p] = 0;
   }
   f->upper_body = m.body_found && !leg_seen[0] && !leg_seen[1];
 }

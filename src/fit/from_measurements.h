@@ -1,9 +1,10 @@
 // fit/from_measurements.h — stage 1's Measurements (measure/measurements.h) as the fitter's
-// FitFrame for the synthetic skeleton's keypoint layout (fit/skeleton.h).
+// FitFrame for any KeypointSource layout: Layout::meas_kind/side/row say which landmark
+// measures each keypoint (fit/skeleton.h and fit/model_source.h fill them).
 //
 // 2D keypoints: image px and confidences copied (BlazePose body 33 + derived mid-hip/shoulder,
-// 21 per hand in MediaPipe order, 12 of the 468 face-mesh landmarks: brows, eye corners, nose tip
-// and base, lip top and bottom; no contour, App. C.2). As App. C.2 the hand net's own wrist is
+// 21 per hand in MediaPipe order, the face-mesh landmarks the layout lists: brows, eyes, nose,
+// lips, no contour, App. C.2). As App. C.2 the hand net's own wrist is
 // not used in 2D (the body's wrist is). Part orientations (Eq. 3.1): unit vectors between the
 // nets' metric world landmarks (camera axes) of the part's two keypoints, confidence = the
 // smaller keypoint confidence; body parts from the body's world landmarks, hand parts from the
@@ -12,7 +13,6 @@
 // the frame is upper-body input (FitFrame::upper_body, Section 4.5).
 #pragma once
 #include "fit/fitter.h"
-#include "fit/skeleton.h"
 #include "measure/measurements.h"
 
 namespace mtc {

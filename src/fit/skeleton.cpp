@@ -192,6 +192,21 @@ SkeletonSource::SkeletonSource() {
   L.kp_shoulder[1] = kSkShoulderR;
   L.kp_hip[0] = kSkHipL;
   L.kp_hip[1] = kSkHipR;
+  {
+    const int body_of[25] = {0, 2, 5, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 23, 24, 25, 26, 27, 28,
+                             29, 30, 31, 32, 34 /* mid-hip */, 33 /* mid-shoulder */};
+    // Face points (skeleton order, the subject's left first): brow inner/outer, eye inner/outer,
+    // nose tip, nose base, upper lip top, lower lip bottom (MediaPipe face-mesh rows).
+    const int face_of[12] = {336, 107, 300, 70, 362, 133, 263, 33, 1, 2, 0, 17};
+    for (int k = 0; k < kSkNumKp; ++k) {
+      if (k < 25) { L.meas_kind[k] = 0; L.meas_side[k] = 0; L.meas_row[k] = int16_t(body_of[k]); }
+      else if (k < kSkFace) {
+        L.meas_kind[k] = 1;
+        L.meas_side[k] = k < kSkHandR ? 0 : 1;
+        L.meas_row[k] = int16_t(k - (k < kSkHandR ? kSkHandL : kSkHandR));
+      } else { L.meas_kind[k] = 2; L.meas_side[k] = 0; L.meas_row[k] = int16_t(face_of[k - kSkFace]); }
+    }
+  }
   for (int side = 0; side < 2; ++side) {
     L.hand_wrist_joint[side] = 20 + side;
     L.hand_wrist_kp[side] = side == 0 ? kSkHandL : kSkHandR;

@@ -52,6 +52,14 @@ struct Layout {
   // rotated by nothing: the image's down direction) when the legs are not seen.
   int num_down_parts = 0;
   int down_parts[8];
+  // Where stage 1 measures each keypoint (fit/from_measurements.h): kind 0 body landmark
+  // (BlazePose 33 + measure::kMidShoulder, kMidHip), 1 hand landmark (side, MediaPipe row),
+  // 2 face-mesh landmark, -1 not measured.
+  int8_t meas_kind[kMaxKeypoints];
+  int8_t meas_side[kMaxKeypoints];
+  int16_t meas_row[kMaxKeypoints];
+  // Expression coefficients the fitter may free (the first ones; at most num_expr).
+  int num_expr_fit = 0;
   int col_theta(int j) const { return 3 * j; }
   int col_phi(int k) const { return 3 * num_joints + k; }
   int col_sigma(int k) const { return 3 * num_joints + num_shape + k; }

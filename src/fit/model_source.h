@@ -1,0 +1,49 @@
+// fit/model_source.h — the body model of model/body_model.h as the fitter's KeypointSource.
+//
+// Keypoints (local numbering of this layout; positions camera frame metres, from
+// model::Evaluator::keypoints, Jacobian columns in the model's own layout θ, φ, σ, t):
+//   [0, 33)   BlazePose's 33 landmarks (model keypoints 0..32)
+//   33, 34    mid-shoulder, mid-hip (averages of the model's shoulder / hip keypoints)
+//   [35, 56)  left hand, MediaPipe order; [56, 77) right hand
+//   [77, 89)  12 face-mesh landmarks (brows, eye corners, nose tip and base, lip top and bottom;
+//             no contour, App. C.2)
+// Parts: the torso / limb parts of fit/skeleton.h over these keypoints plus the model's 20 hand
+// parts per hand. Priors: the model's body prior (CMU) and hand priors. Expression: the first
+// kExprFit coefficients may be freed when the face is seen (Eq. 3.9).
+#pragma once
+#include <vector>
+
+#include "fit/source.h"
+#include "model/body_model.h"
+
+namespace mtc {
+namespace fit {
+
+class ModelSource : public KeypointSource {
+ public:
+  static constexpr int kNumKp = 89;
+  static constexpr int kHandL = 35, kHandR = 56, kFace = 77;
+  static constexpr int kExprFit = 10;
+  // MODEL must outlive the source. Allocates (once).
+  Status init(const model::BodyModel* model);
+  const Layout& layout() const override { return layout_; }
+  void keypoints(const double* psi, const int* ids, int n, double* out, double* jac) override;
+  void joint_rotation(const double* psi, int j, double R[9]) override;
+  PriorDef body_prior() const override { return body_; }
+  PriorDef hand_prior(int side) const override { return hand_[side]; }
+
+ private:
+  void to_params(const double* psi);
+  const model::BodyModel* m_ = nullptr;
+  model::Evaluator ev_;
+  model::Params p_;
+  Layout layout_;
+  int mid_[2][2];  // model keypoints averaged for local 33 (mid-shoulder), 34 (mid-hip)
+  int model_id_[kNumKp];  // single model keypoint of each local keypoint (-1 for the averages)
+  PriorDef body_, hand_[2];
+  std::vector<int> ids_;
+  std::vector<double> out_, jac_, joints_;
+};
+
+}  // namespace fit
+}  // namespace mtc
