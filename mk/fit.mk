@@ -8,15 +8,17 @@ $(CERES_COMPARE): tools/ceres_compare/ceres_compare.cpp $(LIB)
 	$(CXX) $(CPPFLAGS) -Itools/ceres_compare $(CXXFLAGS) -MF $(BUILD)/ceres_compare.d $< $(LIB) $(LDFLAGS) $(CERES_LIBS) -o $@
 
 .PHONY: bench-fit
-bench-fit: $(CERES_COMPARE)
-	$(CERES_COMPARE)
+bench-fit: $(CERES_COMPARE) models/body.mtcmodel
+	$(CERES_COMPARE) --model models/body.mtcmodel
 BENCH_TARGETS += bench-fit
 
-# `make eval`: the 500-trial synthetic evaluation of stage 2 (tools/fit_eval).
+# `make eval`: the 500-trial synthetic evaluation of stage 2 (tools/fit_eval), on the body model
+# (models/body.mtcmodel, CMU held-out poses) and on the synthetic skeleton of fit/skeleton.h.
 FIT_EVAL := $(BUILD)/fit_eval
 $(FIT_EVAL): tools/fit_eval/fit_eval.cpp $(LIB)
 	$(CXX) $(CPPFLAGS) $(CXXFLAGS) -MF $(BUILD)/fit_eval.d $< $(LIB) $(LDFLAGS) -o $@
 .PHONY: eval-fit
-eval-fit: $(FIT_EVAL)
+eval-fit: $(FIT_EVAL) models/body.mtcmodel
+	$(FIT_EVAL) --trials 500 --model models/body.mtcmodel
 	$(FIT_EVAL) --trials 500
 eval: eval-fit

@@ -155,6 +155,11 @@ void ModelSource::keypoints(const double* psi, const int* ids, int n, double* ou
   }
 }
 
+void ModelSource::joints(const double* psi, double* out) {
+  to_params(psi);
+  ev_.joints(p_, out, nullptr);
+}
+
 void ModelSource::joint_rotation(const double* psi, int j, double R[9]) {
   to_params(psi);
   ev_.joints(p_, joints_.data(), nullptr);

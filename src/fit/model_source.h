@@ -29,6 +29,8 @@ class ModelSource : public KeypointSource {
   const Layout& layout() const override { return layout_; }
   void keypoints(const double* psi, const int* ids, int n, double* out, double* jac) override;
   void joint_rotation(const double* psi, int j, double R[9]) override;
+  void joints(const double* psi, double* out) override;
+  const model::BodyModel* model() const { return m_; }
   PriorDef body_prior() const override { return body_; }
   PriorDef hand_prior(int side) const override { return hand_[side]; }
 

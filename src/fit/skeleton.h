@@ -40,7 +40,7 @@ class SkeletonSource : public KeypointSource {
   PriorDef hand_prior(int side) const override;
 
   // All 62 posed joints [62][3] camera frame (for MPJPE).
-  void joints(const double* psi, double* out);
+  void joints(const double* psi, double* out) override;
   // Prior standard deviation of dof d (radians), the same numbers as the prior's A = 1/sd.
   double prior_sd(int dof) const { return sd_[dof]; }
 

@@ -81,6 +81,8 @@ class KeypointSource {
   // Keypoints ids[0..n) -> out [n][3]; jac (3n x num_params(), row-major, fully written) when
   // non-null. Allocation-free.
   virtual void keypoints(const double* psi, const int* ids, int n, double* out, double* jac) = 0;
+  // All layout.num_joints posed joints [J][3], camera frame (for scoring fits).
+  virtual void joints(const double* psi, double* out) = 0;
   // Global rotation (camera frame, row-major 3x3) of joint j at psi.
   virtual void joint_rotation(const double* psi, int j, double R[9]) = 0;
   // Body prior (dofs of body joints) and hand priors (side 0 left, 1 right).

@@ -44,7 +44,39 @@ void synth_sample(const SkeletonSource& skel, const PinholeCamera& cam, const Sy
   psi[L.col_t() + 2] = z;
 }
 
-void synth_measure(SkeletonSource& skel, const PinholeCamera& cam, const double* psi,
+void synth_sample_model(const ModelSource& src, const PinholeCamera& cam, const SynthOptions& o,
+                        Prng& rng, double* psi) {
+  const Layout& L = src.layout();
+  const model::BodyModel& m = *src.model();
+  std::fill(psi, psi + L.num_params(), 0.0);
+  const int nh = m.num_holdout();
+  if (nh > 0) {
+    const double* th = m.holdout_theta() + 63 * int64_t(rng.below(uint64_t(nh)));
+    for (int i = 0; i < 63; ++i) psi[3 + i] = th[i];
+  }
+  for (int s = 0; s < 2; ++s) {
+    const PriorDef hp = src.hand_prior(s);
+    for (int i = 0; i < hp.dim; ++i) {
+      const int d = hp.first_dof + i;
+      if (L.joint_stage[d / 3] < 0) continue;
+      psi[d] = hp.mean[i] + 0.15 * std::max(-2.0, std::min(2.0, rng.normal()));
+    }
+  }
+  if (o.upper_body)
+    for (int j : {1, 2, 4, 5, 7, 8}) psi[3 * j] = psi[3 * j + 1] = psi[3 * j + 2] = 0;
+  const double d2r = 3.14159265358979 / 180, tilt = o.upper_body ? 3 : 10;
+  psi[0] = rng.uniform(-tilt, tilt) * d2r;
+  psi[1] = rng.uniform(-o.yaw_deg, o.yaw_deg) * d2r;
+  psi[2] = rng.uniform(-tilt, tilt) * d2r;
+  for (int k = 0; k < L.num_shape; ++k) psi[L.col_phi(k)] = clipped_normal(rng, o.shape_sd);
+  const double z = rng.uniform(o.dist_lo, o.dist_hi);
+  const double hx = 0.1 * z * cam.width / cam.fx, hy = 0.03 * z * cam.height / cam.fy;
+  psi[L.col_t()] = rng.uniform(-hx, hx);
+  psi[L.col_t() + 1] = rng.uniform(-hy, hy);
+  psi[L.col_t() + 2] = z;
+}
+
+void synth_measure(KeypointSource& skel, const PinholeCamera& cam, const double* psi,
                    const SynthOptions& o, Prng& rng, FitFrame* f) {
   const Layout& L = skel.layout();
   *f = FitFrame();
@@ -97,9 +129,9 @@ void synth_measure(SkeletonSource& skel, const PinholeCamera& cam, const double*
   f->upper_body = o.upper_body;
 }
 
-JointErrors joint_errors(SkeletonSource& skel, const double* psi_fit, const double* psi_true,
+JointErrors joint_errors(KeypointSource& skel, const double* psi_fit, const double* psi_true,
                          const FitFrame& measured) {
-  double A[3 * kSkNumJoints], B[3 * kSkNumJoints];
+  double A[3 * kMaxJoints], B[3 * kMaxJoints];
   skel.joints(psi_fit, A);
   skel.joints(psi_true, B);
   JointErrors e;
@@ -145,7 +177,7 @@ JointErrors joint_errors(SkeletonSource& skel, const double* psi_fit, const doub
   }
   e.upper_mm = 1000 * e.upper_mm / 7;
   for (int side = 0; side < 2; ++side) {
-    const int w = 20 + side, k0 = side == 0 ? kSkHandL : kSkHandR;
+    const int w = skel.layout().hand_wrist_joint[side], k0 = skel.layout().hand_wrist_kp[side];
     bool seen = true;
     for (int k = k0; k < k0 + 21; ++k) seen &= measured.kp_conf[k] > 0;
     if (!seen) continue;

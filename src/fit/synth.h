@@ -7,6 +7,7 @@
 #include "core/camera.h"
 #include "core/prng.h"
 #include "fit/fitter.h"
+#include "fit/model_source.h"
 #include "fit/skeleton.h"
 
 namespace mtc {
@@ -26,8 +27,13 @@ struct SynthOptions {
 // Samples a ground-truth psi for SKEL under CAM.
 void synth_sample(const SkeletonSource& skel, const PinholeCamera& cam, const SynthOptions& o,
                   Prng& rng, double* psi);
+// Samples a ground-truth psi for the body model: body pose = one of the model's CMU frames held
+// out of its prior's training set, hands from the hand prior (mean + N(0, 1) in its whitened
+// space is not available, so mean + N(0, 0.15 rad)), root, shape and camera as synth_sample.
+void synth_sample_model(const ModelSource& src, const PinholeCamera& cam, const SynthOptions& o,
+                        Prng& rng, double* psi);
 // Measurements of psi: keypoints inside the image are seen (confidence 1), the rest not.
-void synth_measure(SkeletonSource& skel, const PinholeCamera& cam, const double* psi,
+void synth_measure(KeypointSource& skel, const PinholeCamera& cam, const double* psi,
                    const SynthOptions& o, Prng& rng, FitFrame* f);
 
 struct JointErrors {
@@ -39,7 +45,7 @@ struct JointErrors {
   double body_scaled_mm = 0;  // body_mm after the best uniform scale about the root
   double upper_mm = 0;        // as body_mm over head, shoulders, elbows, wrists only
 };
-JointErrors joint_errors(SkeletonSource& skel, const double* psi_fit, const double* psi_true,
+JointErrors joint_errors(KeypointSource& skel, const double* psi_fit, const double* psi_true,
                          const FitFrame& measured);
 
 }  // namespace fit

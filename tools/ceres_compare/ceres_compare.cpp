@@ -136,10 +136,12 @@ int main(int argc, char** argv) {
   google::InitGoogleLogging(argv[0]);
   FLAGS_minloglevel = 3;  // Ceres logs every non-finite trial step; the table says enough
   int reps = 21, fit_trials = 5;
+  const char* model_file = nullptr;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--reps") && i + 1 < argc) reps = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--fit-trials") && i + 1 < argc) fit_trials = std::atoi(argv[++i]);
-    else { std::fprintf(stderr, "usage: %s [--reps N] [--fit-trials N]\n", argv[0]); return 2; }
+    else if (!std::strcmp(argv[i], "--model") && i + 1 < argc) model_file = argv[++i];
+    else { std::fprintf(stderr, "usage: %s [--reps N] [--fit-trials N] [--model body.mtcmodel]\n", argv[0]); return 2; }
   }
   std::printf("LM: mtc::fit::LmSolver vs Ceres %s (LEVENBERG_MARQUARDT, DENSE_NORMAL_CHOLESKY, 1 "
               "thread); median of %d solves; times are thread CPU ms (shared machine)\n",
@@ -166,8 +168,22 @@ int main(int argc, char** argv) {
   // objective (Eq. 3.11) from the point the limbs stage reaches, i.e. the last and largest solve
   // of a cold fit; and a warm-start solve (the next frame, small motion, from the fit of this
   // one). Same LmOptions for both solvers.
-  SkeletonSource skel;
   const mtc::PinholeCamera cam = mtc::PinholeCamera::default_for(1280, 1280);
+  SkeletonSource skeleton;
+  mtc::model::BodyModel body;
+  ModelSource msrc;
+  if (model_file) {
+    mtc::Status st = mtc::model::BodyModel::load_file(model_file, &body);
+    if (st.ok()) st = msrc.init(&body);
+    if (!st.ok()) { std::fprintf(stderr, "%s\n", st.message().c_str()); return 1; }
+  }
+  for (int which = model_file ? 0 : 1; which < 2; ++which) {
+  KeypointSource& skel = which == 0 ? static_cast<KeypointSource&>(msrc) : skeleton;
+  const char* tag = which == 0 ? "body " : "skel ";
+  auto sample = [&](mtc::Prng& rng, const SynthOptions& so, double* psi) {
+    if (which == 0) synth_sample_model(msrc, cam, so, rng, psi);
+    else synth_sample(skeleton, cam, so, rng, psi);
+  };
   Fitter fitter;
   if (!fitter.init(&skel, cam).ok()) return 1;
   const int P = skel.layout().num_params();
@@ -177,7 +193,7 @@ int main(int argc, char** argv) {
     mtc::Prng rng(1000003ull + uint64_t(t));
     std::vector<double> truth(P), psi(P, 0.0), x(kMaxParams);
     SynthOptions so;
-    synth_sample(skel, cam, so, rng, truth.data());
+    sample(rng, so, truth.data());
     FitFrame f;
     synth_measure(skel, cam, truth.data(), so, rng, &f);
     FitOptions fo;
@@ -202,7 +218,7 @@ int main(int argc, char** argv) {
     std::vector<double> psi_start = psi;
     LmProblem* pr = fitter.prepare_stage(2, f, fo, psi.data(), x.data());
     std::vector<double> x0(x.begin(), x.begin() + pr->num_parameters());
-    print(compare("fit full stage t" + std::to_string(t), *pr, x0, fo.lm_stage[2], reps));
+    print(compare(std::string(tag) + "full stage t" + std::to_string(t), *pr, x0, fo.lm_stage[2], reps));
     // Warm: solve the full stage to convergence, move the truth a little, re-measure.
     {
       std::vector<double> xs = x0;
@@ -228,12 +244,12 @@ int main(int argc, char** argv) {
       LmProblem* p3 = fitter.prepare_stage(2, f2, fo, prev_full.data(), x.data());
       for (int a = 0; a < p3->num_parameters(); ++a) x[a] = xs[a];
       std::vector<double> xw(x.begin(), x.begin() + p3->num_parameters());
-      print(compare("fit warm t" + std::to_string(t), *p3, xw, fo.lm_warm, reps));
+      print(compare(std::string(tag) + "warm t" + std::to_string(t), *p3, xw, fo.lm_warm, reps));
     }
   }
   if (cold_n > 0)
-    std::printf("our whole cold fit (closed-form init + torso, limbs, full stages): %.3f ms mean "
-                "of per-trial medians over %d trials\n", cold_ours / cold_n, int(cold_n));
+    std::printf("%s: our whole cold fit (closed-form init + torso, limbs, full stages): %.3f ms mean "
+                "of per-trial medians over %d trials\n", tag, cold_ours / cold_n, int(cold_n));
 
   // Sequences: SequenceFitter over 30 frames of a smoothly moving synthetic person (θ drifts by
   // N(0, 0.02 rad) per frame, t by 1 cm): frame 0 cold, then warm; φ estimated over 5 frames.
@@ -245,7 +261,7 @@ int main(int argc, char** argv) {
       mtc::Prng rng(777 + uint64_t(s));
       std::vector<double> truth(P), psi(P);
       SynthOptions so;
-      synth_sample(skel, cam, so, rng, truth.data());
+      sample(rng, so, truth.data());
       seq.reset();
       for (int fr = 0; fr < 30; ++fr) {
         FitFrame f;
@@ -264,9 +280,10 @@ int main(int argc, char** argv) {
       for (double x : v) s += x;
       return v.empty() ? 0.0 : s / v.size();
     };
-    std::printf("sequence (%d x 30 frames): cold frame %.3f ms, warm frames 1-4 (shape free) %.3f ms, "
+    std::printf("%s: sequence (%d x 30 frames): cold frame %.3f ms, warm frames 1-4 (shape free) %.3f ms, "
                 "warm frames 5-29 (shape fixed) %.3f ms mean, median %.3f ms\n",
-                fit_trials, mean(cold_t), mean(warm_t), mean(warm_fixed_t), median(warm_fixed_t));
+                tag, fit_trials, mean(cold_t), mean(warm_t), mean(warm_fixed_t), median(warm_fixed_t));
+  }
   }
   return 0;
 }

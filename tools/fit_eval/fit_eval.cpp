@@ -39,6 +39,7 @@ int main(int argc, char** argv) {
   bool verbose = false;
   FitOptions base;
   const char* only = nullptr;
+  const char* model_file = nullptr;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--trials") && i + 1 < argc) trials = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--seed") && i + 1 < argc) seed = std::strtoull(argv[++i], nullptr, 10);
@@ -53,6 +54,7 @@ int main(int argc, char** argv) {
       for (double& x : base.weights.w2d) x = w;
     }
     else if (!std::strcmp(argv[i], "--only") && i + 1 < argc) only = argv[++i];
+    else if (!std::strcmp(argv[i], "--model") && i + 1 < argc) model_file = argv[++i];
     else if (!std::strcmp(argv[i], "--max-it") && i + 1 < argc) {
       const int it = std::atoi(argv[++i]);
       for (LmOptions& l : base.lm_stage) l.max_iterations = it;
@@ -69,13 +71,25 @@ int main(int argc, char** argv) {
       {"matched w: noise", 2, 5, 0, false, false, true},
       {"matched w: noise, true shape", 2, 5, 0, false, true, true},
   };
-  SkeletonSource skel;
+  SkeletonSource skeleton;
+  model::BodyModel body;
+  ModelSource msrc;
+  KeypointSource* srcp = &skeleton;
+  if (model_file) {
+    Status s = model::BodyModel::load_file(model_file, &body);
+    if (s.ok()) s = msrc.init(&body);
+    if (!s.ok()) { std::fprintf(stderr, "%s\n", s.message().c_str()); return 1; }
+    srcp = &msrc;
+  }
+  KeypointSource& skel = *srcp;
   const PinholeCamera cam = PinholeCamera::default_for(kWidth, kHeight);
   Fitter fitter;
   if (Status s = fitter.init(&skel, cam); !s.ok()) { std::fprintf(stderr, "%s\n", s.message().c_str()); return 1; }
-  std::printf("stage 2 synthetic eval: %d seeded trials per row (seed %llu), synthetic skeleton "
-              "(fit/skeleton.h), %dx%d, f = %.0f px, camera 2-5 m, cold start from neutral\n",
-              trials, (unsigned long long)seed, kWidth, kHeight, cam.fx);
+  std::printf("stage 2 synthetic eval: %d seeded trials per row (seed %llu), %s, %dx%d, "
+              "f = %.0f px, camera 2-5 m, cold start from neutral\n",
+              trials, (unsigned long long)seed,
+              model_file ? "body model (model/, CMU held-out body poses)" : "synthetic skeleton (fit/skeleton.h)",
+              kWidth, kHeight, cam.fx);
   std::printf("body_mm: root(mid-hip)-aligned MPJPE of 15 body joints; bodyS: after the best "
               "uniform scale; upper: head/shoulders/elbows/wrists; hand: wrist-aligned, hands in "
               "view; conv: solver stopped on a tolerance and error < 60 mm; basin: error < 60 mm; ms: thread CPU per cold fit; reproj: rms px\n");
@@ -95,7 +109,8 @@ int main(int argc, char** argv) {
     for (int t = 0; t < trials; ++t) {
       Prng rng(seed * 1000003ull + uint64_t(t));
       double truth[kMaxParams], psi[kMaxParams];
-      synth_sample(skel, cam, so, rng, truth);
+      if (model_file) synth_sample_model(msrc, cam, so, rng, truth);
+      else synth_sample(skeleton, cam, so, rng, truth);
       FitFrame f;
       synth_measure(skel, cam, truth, so, rng, &f);
       std::fill(psi, psi + P, 0.0);
