@@ -532,3 +532,82 @@ TEST_CASE("fit: sequence warm-starts from the previous frame and fixes the shape
 }
 
 }  // TEST_SUITE
+
+// ------------------------------------------------------------------ on the body model (model/)
+#include "fit/model_source.h"
+#include "model/body_model.h"
+
+TEST_SUITE("fit") {
+
+TEST_CASE("fit: body-model keypoint Jacobian (ModelSource) matches central differences") {
+  const std::string path = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!path.empty());
+  model::BodyModel body;
+  REQUIRE(model::BodyModel::load_file(path, &body).ok());
+  ModelSource src;
+  REQUIRE(src.init(&body).ok());
+  const int P = src.layout().num_params(), K = ModelSource::kNumKp;
+  Prng rng(17);
+  std::vector<double> psi(P);
+  synth_sample_model(src, kCam, SynthOptions(), rng, psi.data());
+  for (int k = 0; k < src.layout().num_expr; ++k) psi[src.layout().col_sigma(k)] = 0.2 * rng.normal();
+  std::vector<int> ids(K);
+  for (int k = 0; k < K; ++k) ids[k] = k;
+  std::vector<double> X(3 * K), J(size_t(3 * K) * P), Jn(size_t(3 * K) * P), Xp(3 * K), Xm(3 * K);
+  src.keypoints(psi.data(), ids.data(), K, X.data(), J.data());
+  const double h = 1e-6;
+  for (int c = 0; c < P; ++c) {
+    std::vector<double> q = psi;
+    q[c] += h;
+    src.keypoints(q.data(), ids.data(), K, Xp.data(), nullptr);
+    q[c] -= 2 * h;
+    src.keypoints(q.data(), ids.data(), K, Xm.data(), nullptr);
+    for (int r = 0; r < 3 * K; ++r) Jn[size_t(r) * P + c] = (Xp[r] - Xm[r]) / (2 * h);
+  }
+  CHECK(max_rel_diff(J, Jn) < kJacRelTol);
+}
+
+TEST_CASE("fit: body model, 10 seeded trials on CMU held-out poses (noise 2 px / 5 deg, true shape)") {
+  // Issue bounds: body <= 20 mm, hand <= 6 mm (make eval: 500 trials of the same setup).
+  constexpr double kBodyMm = 20, kHandMm = 6;
+  const std::string path = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!path.empty());
+  model::BodyModel body;
+  REQUIRE(model::BodyModel::load_file(path, &body).ok());
+  ModelSource src;
+  REQUIRE(src.init(&body).ok());
+  REQUIRE(body.num_holdout() > 0);
+  const Layout& L = src.layout();
+  const int P = L.num_params();
+  Fitter fitter;
+  REQUIRE(fitter.init(&src, kCam).ok());
+  double bsum = 0, hsum = 0;
+  int hands = 0, conv = 0;
+  constexpr int kTrials = 10;
+  for (int t = 0; t < kTrials; ++t) {
+    Prng rng(1000003ull + uint64_t(t));  // the first trials of `make eval` (seed 1)
+    std::vector<double> truth(P), psi(P, 0.0);
+    SynthOptions so;
+    synth_sample_model(src, kCam, so, rng, truth.data());
+    FitFrame f;
+    synth_measure(src, kCam, truth.data(), so, rng, &f);
+    FitOptions fo;
+    for (int k = 0; k < L.num_shape; ++k) psi[L.col_phi(k)] = truth[L.col_phi(k)];
+    fo.estimate_shape = false;
+    FitReport rep;
+    REQUIRE(fitter.fit_cold(f, fo, psi.data(), &rep).ok());
+    const JointErrors e = joint_errors(src, psi.data(), truth.data(), f);
+    bsum += e.body_mm;
+    hsum += e.hand_mm * e.hands_scored;
+    hands += e.hands_scored;
+    conv += rep.converged && e.body_mm < 60;
+  }
+  MESSAGE("body model, " << kTrials << " trials: body " << bsum / kTrials << " mm, hand "
+          << hsum / std::max(1, hands) << " mm over " << hands << " hands, converged " << conv);
+  CHECK(hands >= kTrials);
+  CHECK(bsum / kTrials < kBodyMm);
+  CHECK(hsum / std::max(1, hands) < kHandMm);
+  CHECK(conv == kTrials);
+}
+
+}  // TEST_SUITE
