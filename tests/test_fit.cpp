@@ -595,7 +595,11 @@ TEST_CASE("fit: body model, 10 seeded trials on CMU held-out poses (noise 2 px /
     for (int k = 0; k < L.num_shape; ++k) psi[L.col_phi(k)] = truth[L.col_phi(k)];
     fo.estimate_shape = false;
     FitReport rep;
-    REQUIRE(fitter.fit_cold(f, fo, psi.data(), &rep).ok());
+    {
+      mtc_test::AllocCounter ac;  // per-frame code allocates nothing on the real model either
+      REQUIRE(fitter.fit_cold(f, fo, psi.data(), &rep).ok());
+      CHECK(ac.count() == 0);
+    }
     const JointErrors e = joint_errors(src, psi.data(), truth.data(), f);
     bsum += e.body_mm;
     hsum += e.hand_mm * e.hands_scored;

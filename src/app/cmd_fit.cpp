@@ -4,8 +4,8 @@
 //   mtc fit MEAS.json [MEAS.json ...] -o OUT.jsonl     measurement files (mtc landmarks output)
 //   mtc fit DIR -o OUT.jsonl                           every *.json in DIR, natural order
 //   mtc fit IMAGE|FRAMES_DIR|VIDEO --stage1 -o OUT.jsonl [--models DIR]   run stage 1 first
-// Options: --model FILE (the body model, models/body.mtcmodel from `make models`; without it
-// the synthetic skeleton of fit/skeleton.h is fitted), --focal F (px; default max(W, H), DESIGN.md), --shape-frames N (φ estimated over the
+// Options: --model FILE (the body model; default models/body.mtcmodel from `make models`, and
+// when that is missing the synthetic skeleton of fit/skeleton.h), --focal F (px; default max(W, H), DESIGN.md), --shape-frames N (φ estimated over the
 // first N frames, then fixed; default 5), --overlay DIR (PNG per frame: measured 2D keypoints red,
 // fitted keypoints and parts green; needs image input), --cold (no warm start).
 // Output: one JSON object per frame, schema "mtc.fit/1":
@@ -165,6 +165,11 @@ int run(int argc, char** argv) {
   FILE* out = out_path == "-" ? stdout : std::fopen(out_path.c_str(), "wb");
   if (!out) { std::fprintf(stderr, "mtc fit: %s: cannot write\n", out_path.c_str()); return 1; }
 
+  if (model_file.empty()) {  // default: the built body model when present
+    struct stat stm;
+    if (stat("models/body.mtcmodel", &stm) == 0) model_file = "models/body.mtcmodel";
+    else std::fprintf(stderr, "mtc fit: no models/body.mtcmodel (make models): fitting the synthetic skeleton\n");
+  }
   fit::SkeletonSource skeleton;
   model::BodyModel body;
   fit::ModelSource model_src;
