@@ -88,6 +88,10 @@ Status ModelSource::init(const model::BodyModel* model) {
       if (L.num_parts >= kMaxParts) break;
       part(local + hp.parent_kp - base, local + hp.child_kp - base, s == 0 ? Group::kHandL : Group::kHandR);
     }
+  // Feet: ankle -> foot index orientations (measured by stage 1; the paper uses 2D only, Eq. 3.8,
+  // which leaves each foot a depth flip).
+  part(model::kLeftAnkle, model::kLeftFootIndex, Group::kFoot);
+  part(model::kRightAnkle, model::kRightFootIndex, Group::kFoot);
   L.kp_shoulder[0] = model::kLeftShoulder;
   L.kp_shoulder[1] = model::kRightShoulder;
   L.kp_hip[0] = model::kLeftHip;

@@ -7,8 +7,9 @@
 //   [35, 56)  left hand, MediaPipe order; [56, 77) right hand
 //   [77, 89)  12 face-mesh landmarks (brows, eye corners, nose tip and base, lip top and bottom;
 //             no contour, App. C.2)
-// Parts: the torso / limb parts of fit/skeleton.h over these keypoints plus the model's 20 hand
-// parts per hand. Priors: the model's body prior (CMU) and hand priors. Expression: the first
+// Parts: the torso / limb parts of fit/skeleton.h over these keypoints, the model's 20 hand
+// parts per hand, and ankle -> foot index per foot. Priors: the model's body prior (CMU) and
+// hand priors. Expression: the first
 // kExprFit coefficients may be freed when the face is seen (Eq. 3.9).
 #pragma once
 #include <vector>

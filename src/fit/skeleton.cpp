@@ -188,6 +188,10 @@ SkeletonSource::SkeletonSource() {
       for (int k = 0; k < 3; ++k) part(k0 + 1 + 4 * f + k, k0 + 2 + 4 * f + k, g);
     }
   }
+  // Feet: ankle -> toe orientations (stage 1 measures them, measure's "left_foot"/"right_foot");
+  // the paper fits the feet from 2D only (Eq. 3.8), which leaves each foot a depth flip.
+  part(kSkAnkleL, kSkToeL, Group::kFoot);
+  part(kSkAnkleR, kSkToeR, Group::kFoot);
   L.kp_shoulder[0] = kSkShoulderL;
   L.kp_shoulder[1] = kSkShoulderR;
   L.kp_hip[0] = kSkHipL;

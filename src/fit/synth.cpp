@@ -11,7 +11,7 @@ namespace mtc {
 namespace fit {
 
 namespace {
-constexpr int kScoredBody = 15;
+constexpr int kScoredBody = 13;
 double clipped_normal(Prng& rng, double sd) {
   return std::max(-2.0, std::min(2.0, rng.normal())) * sd;
 }
@@ -143,8 +143,10 @@ JointErrors joint_errors(KeypointSource& skel, const double* psi_fit, const doub
     rb[i] = 0.5 * (B[3 + i] + B[6 + i]);
   }
   // Body joints that the measurements place (keypoint joints); the spine, neck and collar joints
-  // are internal (any split of a bend among them reprojects identically) and are not scored.
-  static const int kScored[kScoredBody] = {1, 2, 4, 5, 7, 8, 10, 11, 15, 16, 17, 18, 19, 20, 21};
+  // are internal (any split of a bend among them reprojects identically) and are not scored,
+  // nor are the toe joints (the ball of the foot: the measured foot keypoint is the toe tip,
+  // and how the foot's bend splits between ankle and toe is not observed).
+  static const int kScored[kScoredBody] = {1, 2, 4, 5, 7, 8, 15, 16, 17, 18, 19, 20, 21};
   double num = 0, den = 0;
   for (int j : kScored) {
     double d = 0;

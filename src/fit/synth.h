@@ -37,8 +37,8 @@ void synth_measure(KeypointSource& skel, const PinholeCamera& cam, const double*
                    const SynthOptions& o, Prng& rng, FitFrame* f);
 
 struct JointErrors {
-  // mean over the 15 body joints the keypoints place (hips, knees, ankles, toes, head,
-  // shoulders, elbows, wrists) of |(J − J_root) − (Ĵ − Ĵ_root)|, root = mid-hip
+  // mean over the 13 body joints the keypoints place (hips, knees, ankles, head, shoulders,
+  // elbows, wrists) of |(J − J_root) − (Ĵ − Ĵ_root)|, root = mid-hip
   double body_mm = 0;
   double hand_mm = 0;  // mean over the seen hands' 20 joints, each hand aligned at its wrist
   int hands_scored = 0;  // hands with all 21 keypoints in view (the others are unmeasured)

@@ -90,7 +90,7 @@ int main(int argc, char** argv) {
               trials, (unsigned long long)seed,
               model_file ? "body model (model/, CMU held-out body poses)" : "synthetic skeleton (fit/skeleton.h)",
               kWidth, kHeight, cam.fx);
-  std::printf("body_mm: root(mid-hip)-aligned MPJPE of 15 body joints; bodyS: after the best "
+  std::printf("body_mm: root(mid-hip)-aligned MPJPE of 13 body joints (hips, knees, ankles, head, shoulders, elbows, wrists); bodyS: after the best "
               "uniform scale; upper: head/shoulders/elbows/wrists; hand: wrist-aligned, hands in "
               "view; conv: solver stopped on a tolerance and error < 60 mm; basin: error < 60 mm; ms: thread CPU per cold fit; reproj: rms px\n");
   std::printf("%-28s %9s %9s %9s %9s %9s %9s %7s %7s %8s %8s\n", "condition", "body_mm", "body_p90",
