@@ -6,7 +6,8 @@
 //   mtc fit IMAGE|FRAMES_DIR|VIDEO --stage1 -o OUT.jsonl [--models DIR]   run stage 1 first
 // Options: --model FILE (the body model; default models/body.mtcmodel from `make models`, and
 // when that is missing the synthetic skeleton of fit/skeleton.h), --focal F (px; default max(W, H), DESIGN.md), --shape-frames N (φ estimated over the
-// first N frames, then fixed; default 5), --overlay DIR (PNG per frame: measured 2D keypoints red,
+// first N frames, then fixed; default 5), --pof-scale S (multiplies App. D's w_POF: the
+// orientations from the nets' world landmarks are less precise than the paper's POFs), --overlay DIR (PNG per frame: measured 2D keypoints red,
 // fitted keypoints and parts green; needs image input), --cold (no warm start).
 // Output: one JSON object per frame, schema "mtc.fit/1":
 //   {"schema":"mtc.fit/1","frame":i,"model":"synthetic-skeleton","found":bool,
@@ -116,7 +117,7 @@ int run(int argc, char** argv) {
   using namespace mtc;
   std::vector<std::string> inputs;
   std::string out_path, overlay_dir, models = "models", model_file;
-  double focal = 0;
+  double focal = 0, pof_scale = 1;
   int shape_frames = 5, threads = 1;
   bool stage1 = false, cold = false;
   for (int i = 1; i < argc; ++i) {
@@ -137,6 +138,10 @@ int run(int argc, char** argv) {
     } else if (a == "--models") {
       if (!(v = val())) return usage();
       models = v;
+    } else if (a == "--pof-scale") {
+      if (!(v = val())) return usage();
+      pof_scale = std::atof(v);
+      if (!(pof_scale > 0)) { std::fprintf(stderr, "mtc fit: --pof-scale %s: expected > 0\n", v); return 2; }
     } else if (a == "--model") {
       if (!(v = val())) return usage();
       model_file = v;
@@ -189,6 +194,8 @@ int run(int argc, char** argv) {
   const fit::Layout& L = skel.layout();
   fit::SequenceFitter seq;
   fit::FitOptions fo;
+  fo.weights.pof_body *= pof_scale;
+  fo.weights.pof_hand *= pof_scale;
   bool seq_ready = false;
   int cur_w = 0, cur_h = 0;
   std::vector<double> psi(size_t(L.num_params()), 0.0);
