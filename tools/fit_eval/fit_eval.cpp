@@ -34,6 +34,7 @@ double pct(std::vector<double> v, double q) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);  // rows appear as they finish
   int trials = 500;
   uint64_t seed = 1;
   bool verbose = false;
