@@ -30,9 +30,19 @@ bool is_leg_kp(const Layout& L, int k) {  // keypoints only the legs place (uppe
 }
 }  // namespace
 
+FitWeights FitWeights::matched_to_noise(double sigma_2d_crop_px, double sigma_deg) {
+  FitWeights w;
+  const double s2 = std::max(1e-3, sigma_2d_crop_px), sr = std::max(1e-3, sigma_deg * M_PI / 180);
+  for (double& x : w.w2d) x = 1 / (2 * s2 * s2);
+  w.pof_body = w.pof_hand = 2 / (sr * sr);
+  w.prior_body = w.prior_hand = 0.5;
+  w.phi = 0.5;
+  return w;
+}
+
 FitOptions::FitOptions() {
   for (int s = 0; s < 3; ++s) {
-    lm_stage[s].max_iterations = s < 2 ? 15 : 40;
+    lm_stage[s].max_iterations = s < 2 ? 15 : 60;
     lm_stage[s].function_tolerance = 1e-6;
     lm_stage[s].parameter_tolerance = 1e-8;
     lm_stage[s].gradient_tolerance = 1e-8;
@@ -77,9 +87,10 @@ class FitProblem : public LmProblem {
     bool face_seen = false;
     for (int k = 0; k < L.num_keypoints; ++k)
       face_seen |= L.kp_group[k] == Group::kFace && f.kp_conf[k] >= w.min_confidence;
-    sigma_on_ = stage == 2 && L.num_expr > 0 && face_seen;
+    n_expr_ = std::min(L.num_expr, L.num_expr_fit);
+    sigma_on_ = stage == 2 && n_expr_ > 0 && face_seen;
     if (sigma_on_)
-      for (int k = 0; k < L.num_expr; ++k) cols_[n_++] = L.col_sigma(k);
+      for (int k = 0; k < n_expr_; ++k) cols_[n_++] = L.col_sigma(k);
     for (int c = 0; c < 3; ++c) cols_[n_++] = L.col_t() + c;
     std::fill(col_slot_, col_slot_ + P_, -1);
     for (int a = 0; a < n_; ++a) col_slot_[cols_[a]] = a;
@@ -137,7 +148,7 @@ class FitProblem : public LmProblem {
     prior_on_hand_[1] = stage == 2;
     m_ = 2 * n2d_ + 3 * npart_ + (prior_on_body_ ? body_prior_.dim : 0) +
          (prior_on_hand_[0] ? hand_prior_[0].dim : 0) + (prior_on_hand_[1] ? hand_prior_[1].dim : 0) +
-         (phi_on_ ? L.num_shape : 0) + (sigma_on_ ? L.num_expr : 0);
+         (phi_on_ ? L.num_shape : 0) + (sigma_on_ ? n_expr_ : 0);
   }
 
   int num_residuals() const override { return m_; }
@@ -158,6 +169,20 @@ class FitProblem : public LmProblem {
     std::memcpy(work_, psi_, sizeof(double) * P_);
     scatter(x, work_);
     src_->keypoints(work_, ids_, nids_, X_, J ? jx_ : nullptr);
+    if (J) {
+      // Active columns each evaluated keypoint depends on (its Jacobian rows are sparse:
+      // ancestors' θ, φ, t), so the rows below touch only those; the rest are zeroed once.
+      std::memset(J, 0, sizeof(double) * size_t(m_) * size_t(n_));
+      for (int q = 0; q < nids_; ++q) {
+        const double* J3 = jx_ + int64_t(3 * q) * P_;
+        int k = 0;
+        for (int a = 0; a < n_; ++a) {
+          const int c = cols_[a];
+          if (J3[c] != 0.0 || J3[P_ + c] != 0.0 || J3[2 * P_ + c] != 0.0) nzc_[q][k++] = int16_t(a);
+        }
+        nnz_[q] = k;
+      }
+    }
     int row = 0;
     const FitWeights& w = *w_;
     // ---- 2D keypoints, Eqs. 3.4 / 3.7 / 3.8 / 3.9, Cauchy-robustified.
@@ -186,7 +211,8 @@ class FitProblem : public LmProblem {
       r[row + 1] = sw * alpha * e[1];
       if (J) {
         const double* J3 = jx_ + int64_t(3 * q) * P_;
-        for (int a = 0; a < n_; ++a) {
+        for (int ia = 0; ia < nnz_[q]; ++ia) {
+          const int a = nzc_[q][ia];
           const int c = cols_[a];
           const double dx = J3[c], dy = J3[P_ + c], dz = J3[2 * P_ + c];
           const double de0 = scale_ * (Jp[0] * dx + Jp[2] * dz);
@@ -218,7 +244,13 @@ class FitProblem : public LmProblem {
       if (J) {
         const double* Ja = jx_ + int64_t(3 * qa) * P_;
         const double* Jb = jx_ + int64_t(3 * qb) * P_;
-        for (int c2 = 0; c2 < n_; ++c2) {
+        // Union of the two endpoints' columns: merge the sorted lists.
+        int na = 0, nb = 0;
+        while (na < nnz_[qa] || nb < nnz_[qb]) {
+          int c2;
+          if (nb >= nnz_[qb] || (na < nnz_[qa] && nzc_[qa][na] < nzc_[qb][nb])) c2 = nzc_[qa][na++];
+          else if (na >= nnz_[qa] || nzc_[qb][nb] < nzc_[qa][na]) c2 = nzc_[qb][nb++];
+          else { c2 = nzc_[qa][na++]; ++nb; }
           const int c = cols_[c2];
           const double dv[3] = {Jb[c] - Ja[c], Jb[P_ + c] - Ja[P_ + c], Jb[2 * P_ + c] - Ja[2 * P_ + c]};
           const double ud = u[0] * dv[0] + u[1] * dv[1] + u[2] * dv[2];
@@ -238,7 +270,6 @@ class FitProblem : public LmProblem {
         r[row] = sw * s;
         if (J) {
           double* Jr = J + int64_t(row) * n_;
-          std::memset(Jr, 0, sizeof(double) * n_);
           for (int j = 0; j < pr.dim; ++j) {
             const int slot = col_slot_[pr.first_dof + j];
             if (slot >= 0) Jr[slot] = sw * Ai[j];
@@ -257,14 +288,13 @@ class FitProblem : public LmProblem {
         r[row] = sw * work_[first_col + k];
         if (J) {
           double* Jr = J + int64_t(row) * n_;
-          std::memset(Jr, 0, sizeof(double) * n_);
           Jr[col_slot_[first_col + k]] = sw;
         }
         ++row;
       }
     };
     if (phi_on_) ridge(L.col_phi(0), L.num_shape, w.phi);
-    if (sigma_on_) ridge(L.col_sigma(0), L.num_expr, w.sigma);
+    if (sigma_on_) ridge(L.col_sigma(0), n_expr_, w.sigma);
     return row == m_;
   }
 
@@ -292,13 +322,15 @@ class FitProblem : public LmProblem {
   const FitWeights* w_ = nullptr;
   const PinholeCamera* cam_ = nullptr;
   double* psi_ = nullptr;
-  int P_ = 0, n_ = 0, m_ = 0;
+  int P_ = 0, n_ = 0, m_ = 0, n_expr_ = 0;
   int cols_[kMaxParams], col_slot_[kMaxParams];
   bool phi_on_ = false, sigma_on_ = false, prior_on_body_ = false, prior_on_hand_[2] = {};
   int n2d_ = 0, kp2d_[kMaxKeypoints];
   int npart_ = 0, part_[kMaxParts];
   bool part_down_[kMaxParts];
   int nids_ = 0, ids_[kMaxKeypoints], kp_slot_[kMaxKeypoints];
+  int nnz_[kMaxKeypoints];
+  int16_t nzc_[kMaxKeypoints][kMaxParams];  // per evaluated keypoint: active slots it moves
   double X_[3 * kMaxKeypoints];
   double dist_[kMaxKeypoints];
   double work_[kMaxParams];
