@@ -10,3 +10,9 @@ $(GLTF_VALIDATOR): tools/validate_gltf/package.json tools/validate_gltf/package-
 
 .PHONY: gltf-validator
 gltf-validator: $(GLTF_VALIDATOR)
+
+# stb_image_write's JPEG encoder left-shifts negative ints (well defined since C++20, the same
+# on GCC and Clang); UBSan's shift check is off for that one file only, so `make SAN=1` and
+# `make fuzz` keep every other check on stb and on our code.
+$(BUILD)/obj/src/io/stb_impl.o: CXXFLAGS += -fno-sanitize=shift
+build-fuzz/obj/src/io/stb_impl.o: FUZZ_CXXFLAGS += -fno-sanitize=shift

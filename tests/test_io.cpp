@@ -971,11 +971,19 @@ TEST_CASE("every fuzz seed (real ffmpeg output and our writers' files) reads cle
     }
   }
   CHECK(n >= 15);
-  const auto crash = slurp(mtc_test::repo_path("fixtures/io/fuzz_jpeg_dht_overflow.jpg"));
-  io::ImageDecoder dec;
-  ImageU8 img;
-  Status s = dec.decode(crash.data(), crash.size(), "dht.jpg", &img);
-  CHECK_MESSAGE(s.message().find("dht.jpg: corrupt JPEG (a Huffman table declares") == 0, s.message());
+  // Inputs fuzz/fuzz_image.cpp and fuzz_avi.cpp found overflowing stb's Huffman table builder.
+  for (const std::string name : {"fuzz_jpeg_dht_overflow.jpg", "fuzz_jpeg_dht_overflow2.jpg"}) {
+    const auto crash = slurp(mtc_test::repo_path("fixtures/io/" + name));
+    io::ImageDecoder dec;
+    ImageU8 img;
+    Status s = dec.decode(crash.data(), crash.size(), name, &img);
+    CHECK_MESSAGE(s.message().find(name + ": corrupt JPEG (a Huffman table declares") == 0, s.message());
+  }
+  std::unique_ptr<io::FrameSource> src;
+  REQUIRE(io::open_frame_source(mtc_test::repo_path("fixtures/io/fuzz_avi_dht_overflow.avi"), {}, &src).ok());
+  std::vector<ImageU8> frames;
+  Status s = read_all(src.get(), &frames);
+  CHECK_MESSAGE(s.message().find("frame 0: corrupt JPEG (a Huffman table declares") != std::string::npos, s.message());
 }
 
 TEST_CASE("full disk: writers report 'disk full' and leave no corrupt file (tmpfs, root only)") {

@@ -56,28 +56,34 @@ namespace {
 Status check_jpeg_tables(const uint8_t* d, size_t n, const std::string& label) {
   size_t p = 2;  // after SOI
   while (p + 1 < n) {
-    if (d[p] != 0xFF) return Status::Ok();  // not at a marker: stb will complain
-    while (p < n && d[p] == 0xFF) ++p;      // fill bytes
+    if (d[p] != 0xFF) {  // stb skips bytes until it finds a marker; so do we
+      ++p;
+      continue;
+    }
+    while (p < n && d[p] == 0xFF) ++p;  // fill bytes
     if (p >= n) return Status::Ok();
     const uint8_t m = d[p++];
-    if (m == 0xD9) return Status::Ok();                     // EOI
-    if ((m >= 0xD0 && m <= 0xD7) || m == 0x01) continue;    // standalone markers
+    if (m == 0x00 || m == 0xD9 || (m >= 0xD0 && m <= 0xD7) || m == 0x01) continue;  // no segment
     if (p + 2 > n) return Status::Ok();
     const size_t len = size_t(d[p]) << 8 | d[p + 1];
-    if (len < 2 || p + len > n) return Status::Ok();
-    const size_t seg = p + 2, end = p + len;
+    const size_t seg = p + 2;
     if (m == 0xC4) {
-      for (size_t q = seg; q < end;) {
-        if (q + 17 > end) break;
+      // As stb reads it: tables while the segment's byte budget L is positive, each table's 17
+      // header bytes and codes taken from the stream even past the segment (bytes past the end of
+      // the input read as 0, as stb's get8 returns).
+      long long L = (long long)len - 2;
+      for (size_t q = seg; L > 0 && q < n;) {
         size_t codes = 0;
-        for (int i = 1; i <= 16; ++i) codes += d[q + size_t(i)];
+        for (size_t i = 1; i <= 16; ++i) codes += q + i < n ? d[q + i] : 0;
         if (codes > 256)
           return Status::Errorf("%s: corrupt JPEG (a Huffman table declares %zu codes, at most 256 exist)",
                                 label.c_str(), codes);
         q += 17 + codes;
+        L -= 17 + (long long)codes;
       }
     }
-    p = end;
+    if (len < 2) continue;
+    p += len;
     if (m == 0xDA) {  // entropy-coded data up to the next real marker
       while (p + 1 < n && !(d[p] == 0xFF && d[p + 1] != 0x00 && !(d[p + 1] >= 0xD0 && d[p + 1] <= 0xD7))) ++p;
     }
