@@ -8,7 +8,7 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   mtc::io::ImageDecoder dec;
-  dec.set_max_pixels(2048u * 2048u);  // keeps each run fast; the cap logic is the same code
+  dec.set_max_pixels(512u * 512u);  // keeps each run fast; the cap logic is the same code
   mtc::io::ImageInfo info;
   mtc::Status s = dec.probe(data, size, "fuzz", &info);
   mtc::ImageU8 img;

@@ -16,3 +16,10 @@ gltf-validator: $(GLTF_VALIDATOR)
 # `make fuzz` keep every other check on stb and on our code.
 $(BUILD)/obj/src/io/stb_impl.o: CXXFLAGS += -fno-sanitize=shift
 build-fuzz/obj/src/io/stb_impl.o: FUZZ_CXXFLAGS += -fno-sanitize=shift
+
+# Blender (Debian, headless) imports the BVH and GLB in tests/test_io.cpp; the test setup
+# installs it like the issue asks (tools/deps.sh is a no-op when it is present).
+TEST_PREREQS += io-test-deps
+.PHONY: io-test-deps
+io-test-deps:
+	@bash tools/deps.sh blender

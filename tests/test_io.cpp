@@ -896,6 +896,41 @@ TEST_CASE("glTF GLB passes the Khronos validator with no errors (skin, morph tar
   CHECK(bad.find("broken.glb: errors=0") == std::string::npos);
 }
 
+TEST_CASE("Blender imports the BVH and the GLB (joint, frame, shape-key counts)") {
+  if (sh("command -v blender").empty()) {
+    MESSAGE("skipped: blender is not installed (tools/deps.sh blender; make test installs it)");
+    return;
+  }
+  TempDir d;
+  const TestRig rig = make_rig(12);
+  io::BvhOptions bo;
+  bo.scale = 100;
+  REQUIRE(io::write_bvh(d / "m.bvh", rig.skel, rig.motion, bo).ok());
+  io::GltfOptions go;
+  REQUIRE(io::write_glb(d / "m.glb", rig.skel, rig.mesh, &rig.motion, go).ok());
+  const std::string script = mtc_test::repo_path("tools/blender/import_check.py");
+  for (const std::string f : {"m.bvh", "m.glb"}) {
+    CAPTURE(f);
+    int rc = 0;
+    const std::string out = sh("timeout 300 blender -b --factory-startup --python '" + script + "' -- '" + d / f + "'", &rc);
+    const size_t at = out.find("MTC ");
+    REQUIRE_MESSAGE(at != std::string::npos, out);
+    const std::string line = out.substr(at, out.find('\n', at) - at);
+    MESSAGE(f << ": " << line);
+    CHECK(line.find("bones=3 ") != std::string::npos);
+    double seconds = -1;
+    const size_t sp = line.find("seconds=");
+    if (sp != std::string::npos) seconds = std::atof(line.c_str() + sp + 8);
+    if (f == "m.bvh") CHECK(line.find("frames=12 ") != std::string::npos);  // BVH frames map 1:1
+    if (f == "m.glb") {
+      CHECK(seconds == doctest::Approx(11.0 / 30).epsilon(1e-3));  // 12 keys at 30 fps, any scene rate
+      CHECK(line.find("meshes=1") != std::string::npos);
+      CHECK(line.find("shapekeys=2") != std::string::npos);
+      CHECK(line.find("vgroups=3") != std::string::npos);
+    }
+  }
+}
+
 TEST_CASE("per-frame reading and writing do not allocate after the first frame") {
   TempDir d;
   make_avi(d / "a.avi", 64, 48, 6);
