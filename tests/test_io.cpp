@@ -625,7 +625,7 @@ TEST_CASE("folder of frames: natural order, size mismatch and empty folder are n
   frames.clear();
   Status s = read_all(src.get(), &frames);
   CHECK(frames.size() == 5);
-  CHECK_MESSAGE(s.message().find("frame12.png (frame 6 of folder") != std::string::npos, s.message());
+  CHECK_MESSAGE(s.message().find("frame12.png (frame 5 of folder") != std::string::npos, s.message());
   CHECK(s.message().find("is 21x10, the folder's first frame is 20x10") != std::string::npos);
 
   TempDir e;

@@ -128,11 +128,14 @@ class FolderSource : public FrameSource {
     MTC_TRY(read_file(s->files_[0], kMaxEncodedBytes, &s->buf_));
     s->dec_.set_max_pixels(opt.max_pixels);
     ImageInfo info;
-    MTC_TRY(s->dec_.probe(s->buf_.data(), s->buf_.size(), s->files_[0] + " (frame 1 of folder " + dir + ")", &info));
+    MTC_TRY(s->dec_.probe(s->buf_.data(), s->buf_.size(), s->files_[0] + " (frame 0 of folder " + dir + ")", &info));
     s->width_ = info.width;
     s->height_ = info.height;
     s->frame_count_ = int64_t(s->files_.size());
     s->dec_.reserve(info.width, info.height, s->buf_.size());
+    size_t longest = 0;
+    for (const auto& f : s->files_) longest = f.size() > longest ? f.size() : longest;
+    s->lab_.reserve(longest + dir.size() + 48);
     MTC_TRY(finish_open(s.get(), opt));
     *out = std::move(s);
     return Status::Ok();
@@ -146,7 +149,16 @@ class FolderSource : public FrameSource {
       return Status::Ok();
     }
     if (!decode) return Status::Ok();
-    const std::string lab = files_[i] + " (frame " + std::to_string(i + 1) + " of folder " + label_ + ")";
+    // "FILE (frame N of folder DIR)", built in a buffer reserved at open (no allocation).
+    char num[24];
+    std::snprintf(num, sizeof num, "%zu", i);
+    lab_.assign(files_[i]);
+    lab_.append(" (frame ");
+    lab_.append(num);
+    lab_.append(" of folder ");
+    lab_.append(label_);
+    lab_.append(")");
+    const std::string& lab = lab_;
     MTC_TRY(read_into(files_[i], lab));
     ImageInfo info;
     MTC_TRY(dec_.probe(buf_.data(), buf_.size(), lab, &info));
@@ -179,6 +191,7 @@ class FolderSource : public FrameSource {
     return Status::Ok();
   }
   std::vector<std::string> files_;
+  std::string lab_;
   std::vector<uint8_t> buf_;
   ImageDecoder dec_;
 };

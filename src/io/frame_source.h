@@ -4,7 +4,9 @@
 //
 //   std::unique_ptr<io::FrameSource> src;
 //   MTC_TRY(io::open_frame_source(path, opts, &src));   // "-" = Y4M on stdin
-//   frame.reserve(src->width(), src->height(), 3);      // start-up; next() then never allocates
+//   frame.reserve(src->width(), src->height(), 3);      // start-up; next() then does not allocate
+//   (image, Y4M and AVI sources: none after the first frame, tested; a folder source opens one
+//   file per frame, and libc's fopen allocates its FILE)
 //   for (bool end = false;;) { MTC_TRY(src->next(&frame, &end)); if (end) break; ... }
 //
 // What the path means: "-" is a Y4M stream on stdin; a directory is a folder of .png/.jpg/.jpeg
