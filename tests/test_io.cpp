@@ -909,11 +909,12 @@ TEST_CASE("Blender imports the BVH and the GLB (joint, frame, shape-key counts)"
   io::GltfOptions go;
   REQUIRE(io::write_glb(d / "m.glb", rig.skel, rig.mesh, &rig.motion, go).ok());
   const std::string script = mtc_test::repo_path("tools/blender/import_check.py");
+  int rc = 0;
+  const std::string out = sh("timeout 300 blender -b --factory-startup --python '" + script + "' -- '" + d / "m.bvh" +
+                             "' '" + d / "m.glb" + "'", &rc);
   for (const std::string f : {"m.bvh", "m.glb"}) {
     CAPTURE(f);
-    int rc = 0;
-    const std::string out = sh("timeout 300 blender -b --factory-startup --python '" + script + "' -- '" + d / f + "'", &rc);
-    const size_t at = out.find("MTC ");
+    const size_t at = out.find("MTC file=" + d / f + " ");
     REQUIRE_MESSAGE(at != std::string::npos, out);
     const std::string line = out.substr(at, out.find('\n', at) - at);
     MESSAGE(f << ": " << line);
