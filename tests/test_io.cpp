@@ -404,14 +404,15 @@ TEST_CASE("size caps refuse a 20000x20000 header before decoding, for every form
   CHECK_FALSE(aw.open(d / "x.avi", 20000, 20000, 25).ok());
 }
 
-TEST_CASE("Y4M from ffmpeg matches stb's decode of the same photo (4:4:4 limited and full, 4:2:0)") {
+TEST_CASE("Y4M from ffmpeg matches stb's decode of the same photo (4:4:4, 4:2:2, 4:2:0 limited and full, mono)") {
   const std::string photo = mtc_test::asset_path("astronaut.png");
   if (photo.empty()) return;
   ImageU8 ref;
   REQUIRE(io::read_image(photo, &ref).ok());
   TempDir d;
   struct Case { const char* pix; const char* cs; };
-  for (Case c : {Case{"yuv444p", "C444"}, Case{"yuvj444p", "C444"}, Case{"yuv420p", "C420jpeg"}}) {
+  for (Case c : {Case{"yuv444p", "C444"}, Case{"yuvj444p", "C444"}, Case{"yuv420p", "C420jpeg"},
+                 Case{"yuvj420p", "C420jpeg"}, Case{"yuv422p", "C422"}, Case{"gray", "Cmono"}}) {
     const std::string pix = c.pix;
     CAPTURE(pix);
     const std::string y4m = d / (std::string(c.pix) + ".y4m");
@@ -430,7 +431,7 @@ TEST_CASE("Y4M from ffmpeg matches stb's decode of the same photo (4:4:4 limited
     REQUIRE(frames.size() == 1);
     const double mean = mean_abs_diff(frames[0], ref.data());
     const int mx = max_abs_diff(frames[0], ref.data());
-    MESSAGE(c.pix << ": mean |diff| " << mean << ", max " << mx);
+    MESSAGE(pix << ": mean |diff| " << mean << ", max " << mx);
     if (std::string(c.cs) == "C444") {
       CHECK(mx <= kY4m444MaxDiff);
     } else {
@@ -445,8 +446,10 @@ TEST_CASE("Y4M from ffmpeg matches stb's decode of the same photo (4:4:4 limited
       ImageU8 ffimg(ref.width(), ref.height(), 3);
       std::memcpy(ffimg.data(), ff.data(), ff.size());
       const double ffmean = mean_abs_diff(ffimg, ref.data());
-      MESSAGE("ffmpeg's own 4:2:0 -> RGB: mean |diff| " << ffmean);
+      MESSAGE("ffmpeg's own " << pix << " -> RGB: mean |diff| " << ffmean << "; ours vs ffmpeg's: mean "
+                                << mean_abs_diff(frames[0], ffimg.data()) << ", max " << max_abs_diff(frames[0], ffimg.data()));
       CHECK(mean <= ffmean + 0.25);
+      if (std::string(c.cs) == "Cmono") CHECK(max_abs_diff(frames[0], ffimg.data()) <= kY4m444MaxDiff);
     }
   }
 }
