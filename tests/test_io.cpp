@@ -594,6 +594,29 @@ TEST_CASE("AVI truncated mid-frame: frames before it, then an error naming the f
   frames.clear();
   CHECK(read_all(src.get(), &frames).ok());
   CHECK(frames.size() == 3);
+  // AVI1-style MJPEG (frames without Huffman tables) is refused with the workaround named.
+  {
+    std::vector<uint8_t> jpg;
+    REQUIRE(io::encode_jpeg(smooth_image(40, 30, 0), 80, &jpg).ok());
+    std::vector<uint8_t> bare(jpg.begin(), jpg.begin() + 2);
+    size_t p = 2;
+    while (p + 4 <= jpg.size() && jpg[p] == 0xFF && jpg[p + 1] != 0xDA) {
+      const size_t len = size_t(jpg[p + 2]) << 8 | jpg[p + 3];
+      if (jpg[p + 1] != 0xC4) bare.insert(bare.end(), jpg.begin() + long(p), jpg.begin() + long(p + 2 + len));
+      p += 2 + len;
+    }
+    bare.insert(bare.end(), jpg.begin() + long(p), jpg.end());
+    REQUIRE(bare.size() < jpg.size());
+    io::AviWriter aw;
+    REQUIRE(aw.open(d / "avi1.avi", 40, 30, 25).ok());
+    REQUIRE(aw.add_jpeg(bare.data(), bare.size()).ok());
+    REQUIRE(aw.close().ok());
+    REQUIRE(io::open_frame_source(d / "avi1.avi", {}, &src).ok());
+    frames.clear();
+    Status s1 = read_all(src.get(), &frames);
+    CHECK_MESSAGE(s1.message().find("frame 0: ") != std::string::npos, s1.message());
+    CHECK_MESSAGE(s1.message().find("no Huffman tables") != std::string::npos, s1.message());
+  }
   // Not MJPEG: the codec is named.
   auto x = avi;
   std::memcpy(&x[108 + 56 + 8 + 16], "XVID", 4);

@@ -49,12 +49,14 @@ void ImageDecoder::reserve(int w, int h, size_t encoded_bytes) {
 namespace {
 
 // Walks a JPEG's marker segments (also those between scans, skipping entropy-coded data) and
-// refuses Huffman tables stb_image 2.27 (Debian libstb 0.0~git20220908) would overflow: its
+// refuses a first scan with no Huffman table defined (stb would decode garbage), and Huffman
+// tables stb_image 2.27 (Debian libstb 0.0~git20220908) would overflow: its
 // stbi__build_huffman writes one byte per code into a 257-byte array without checking that the
 // 16 code counts sum to at most 256 (found by fuzz/fuzz_image.cpp; regression input
 // fixtures/io/fuzz_jpeg_dht_overflow.jpg). Truncated or odd structure is left to stb to judge.
 Status check_jpeg_tables(const uint8_t* d, size_t n, const std::string& label) {
   size_t p = 2;  // after SOI
+  bool have_dht = false;
   while (p + 1 < n) {
     if (d[p] != 0xFF) {  // stb skips bytes until it finds a marker; so do we
       ++p;
@@ -67,7 +69,11 @@ Status check_jpeg_tables(const uint8_t* d, size_t n, const std::string& label) {
     if (p + 2 > n) return Status::Ok();
     const size_t len = size_t(d[p]) << 8 | d[p + 1];
     const size_t seg = p + 2;
+    if (m == 0xDA && !have_dht)  // stb would decode with all-zero tables and return garbage
+      return Status::Errorf("%s: JPEG has no Huffman tables before its first scan (AVI1-style MJPEG from some "
+                            "cameras, not supported: transcode with ffmpeg -c:v mjpeg)", label.c_str());
     if (m == 0xC4) {
+      have_dht = true;
       // As stb reads it: tables while the segment's byte budget L is positive, each table's 17
       // header bytes and codes taken from the stream even past the segment (bytes past the end of
       // the input read as 0, as stb's get8 returns).
