@@ -345,7 +345,6 @@ TEST_CASE("size caps refuse a 20000x20000 header before decoding, for every form
   const std::vector<std::vector<uint8_t>> files = {png_header_only(20000, 20000), jpeg_header_only(20000, 20000),
                                                    bmp_header_only(20000, 20000)};
   for (const auto& f : files) {
-    mtc_test::AllocCounter ac;
     Status s = dec.probe(f.data(), f.size(), "big", &info);
     REQUIRE_FALSE(s.ok());
     CHECK_MESSAGE(s.message().find("20000x20000, over mtc's limit") != std::string::npos, s.message());
