@@ -15,7 +15,8 @@ InputRange input_range_for(const std::string& net_name) {
   return r;
 }
 
-// (measure branch: decoding delegated to io/, the one stb_image implementation in the tree)
+// Decoding is io's job (one stb instance, size caps, clear messages); this wrapper keeps the
+// nn-run/test call sites short.
 Status load_image_rgb(const std::string& path, ImageU8* out) { return io::read_image(path, out); }
 
 void preprocess_square(const ImageU8& img, int n, InputRange range, float* out) {
