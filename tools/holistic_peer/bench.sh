@@ -22,7 +22,7 @@ for t in 1 2; do
     n=$MESSI_N; [ "$clip" = franck ] && n=$FRANCK_N
     out=$("$MTC" landmarks "$W/$clip" -o "$W/out_${clip}_$t" --no-overlay --threads "$t" --max-frames "$n")
     det=$(echo "$out" | grep -m1 detected | sed -E 's/.*detector ([0-9.]+).*/\1/')
-    trk=$(echo "$out" | awk '/tracked\)/{for(i=1;i<=NF;i++) if ($i=="|") {s+=$(i+1); c++}} END {if (c) printf "%.1f", s/c; else print "n/a"}')
+    trk=$(echo "$out" | awk '/\(tracked:/{for(i=1;i<=NF;i++) if ($i=="|") {s+=$(i+1); c++}} END {if (c) printf "%.1f", s/c; else print "n/a"}')
     if [ "$clip" = messi ]; then peer=$(peer_tracked "$ROOT/fixtures/holistic/messi5.txt"); else peer=$(peer_ms "$ROOT/fixtures/holistic/franck_seq.txt"); fi
     printf "%-7s threads %d: mtc tracked frame %8s ms | detector %8s ms | MediaPipe Holistic (CPU, recorded) %s ms/frame\n" "$clip" "$t" "$trk" "$det" "$peer"
   done
