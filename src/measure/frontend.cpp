@@ -81,6 +81,7 @@ struct Frontend::Impl {
   bool track_body = false, track_hand[2] = {false, false}, track_face = false;
   RotatedRect next_body, next_hand[2], next_face;
   Vec2 pts[kFaceCount];
+  Measurements scratch;  // the previous body pass while a refine pass runs
 };
 
 Frontend::Frontend() : impl_(new Impl) {}
@@ -287,15 +288,23 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
     m.next_body = next;
     if (!ok && !was_tracking) break;  // a fresh detection that the body net rejects: nobody
     for (int pass = 0; ok && !was_tracking && pass < m.opt.refine_detected_roi; ++pass) {
-      // the detector's ROI is coarse: run the body net again on the ROI its own alignment rows give
-      Measurements* tmp = out;
-      const RotatedRect r2 = next;
+      // the detector's ROI is coarse: run the body net again on the ROI its own alignment rows
+      // give; if the flag drops there, keep the previous pass
+      m.scratch = *out;
+      const RotatedRect prev_roi = body_roi, r2 = next;
       const double t2 = now_ms();
-      tmp->clear_body();
-      MTC_TRY_CTX(run_body(m, img, r2, tmp, &ok, &next), "frame " + std::to_string(frame_index));
+      out->clear_body();
+      MTC_TRY_CTX(run_body(m, img, r2, out, &ok, &next), "frame " + std::to_string(frame_index));
       times_.body += now_ms() - t2;
+      if (!ok) {
+        *out = m.scratch;
+        next = r2;
+        ok = true;
+        body_roi = prev_roi;
+        break;
+      }
       body_roi = r2;
-      m.track_body = ok && roi_in_frame(next, img.width(), img.height(), kBodyMinOverlap);
+      m.track_body = roi_in_frame(next, img.width(), img.height(), kBodyMinOverlap);
       m.next_body = next;
     }
   }
