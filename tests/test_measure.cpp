@@ -559,7 +559,6 @@ TEST_CASE("frontend follows a person: tracked frames skip the detector, allocate
   REQUIRE(!models.empty());
   measure::FrontendOptions opt;
   opt.models_dir = models.substr(0, models.rfind('/'));
-  opt.face = false;  // body + hands keep this test short
   measure::Frontend fe;
   REQUIRE(fe.init(opt, nullptr).ok());
   ImageU8 person, nobody;
@@ -580,12 +579,18 @@ TEST_CASE("frontend follows a person: tracked frames skip the detector, allocate
   CHECK(!fe.times().detected);
   CHECK(m.body_found);
   CHECK(m.hand[0].found);
+  CHECK(m.face_found);
   CHECK(m.hand[0].handedness_agrees == (m.hand[0].handedness < 0.5f));
   CHECK(std::fabs(m.body[kNose].x - x0) < 0.01f * float(person.width()));  // same image, same answer
   REQUIRE(fe.process(nobody, 2, &m).ok());  // the person leaves
   CHECK(!m.body_found);
   CHECK(!m.hand[0].found);
-  REQUIRE(fe.process(person, 3, &m).ok());  // ... and comes back: found again by the detector
+  {
+    mtc_test::AllocCounter count;
+    REQUIRE(fe.process(person, 3, &m).ok());  // ... and comes back: found again by the detector
+    allocs = count.count();
+  }
+  CHECK(allocs == 0);  // a detection frame allocates nothing either
   CHECK(fe.times().detected);
   CHECK(m.body_found);
 }

@@ -102,8 +102,17 @@ float box_iou(const Detection& a, const Detection& b) {
 }
 
 int weighted_nms(Detection* dets, int count, float iou_threshold) {
-  // stable sort by score, descending (ties keep anchor order: deterministic)
-  std::stable_sort(dets, dets + count, [](const Detection& x, const Detection& y) { return x.score > y.score; });
+  // stable insertion sort by score, descending (ties keep anchor order: deterministic; n <= 64,
+  // and unlike std::stable_sort it never allocates a temporary buffer)
+  for (int i = 1; i < count; ++i) {
+    const Detection d = dets[i];
+    int j = i - 1;
+    while (j >= 0 && dets[j].score < d.score) {
+      dets[j + 1] = dets[j];
+      --j;
+    }
+    dets[j + 1] = d;
+  }
   bool used[kMaxDetections] = {};
   Detection kept[kMaxDetections];
   int nk = 0;
