@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "core/prng.h"
+#include "measure/decode.h"
 #include "measure/detector.h"
 #include "measure/geometry.h"
 #include "measure/holistic_fixture.h"
@@ -206,6 +207,33 @@ TEST_CASE("warp + back-projection: a landmark found in the crop maps back to its
   const Vec2 back = A.apply({float(sx / sw), float(sy / sw)});
   CHECK(back.x == doctest::Approx(px + 0.5f).epsilon(0.005));
   CHECK(back.y == doctest::Approx(py + 0.5f).epsilon(0.005));
+}
+
+TEST_CASE("heatmap refinement: weighted mean in the window with MediaPipe's cell/size convention, only when confident") {
+  const int W = 16, H = 16, C = 2;
+  std::vector<float> hm(size_t(W) * H * C, 0.f);
+  auto at = [&](int x, int y, int c) -> float& { return hm[(size_t(y) * W + x) * C + c]; };
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) at(x, y, 0) = 0.2f;  // channel 0: never confident
+  at(3, 5, 1) = 1.0f;                                 // channel 1: one sharp peak
+  float nx = 0.25f, ny = 0.3f;                        // cell (4, 4): the peak is inside the 7x7 window
+  refine_from_heatmap(hm.data(), W, H, C, 1, &nx, &ny);
+  CHECK(nx == doctest::Approx(3.f / 16).epsilon(1e-6));
+  CHECK(ny == doctest::Approx(5.f / 16).epsilon(1e-6));
+  nx = 0.25f, ny = 0.3f;
+  refine_from_heatmap(hm.data(), W, H, C, 0, &nx, &ny);
+  CHECK(nx == 0.25f);  // max 0.2 < 0.5: unchanged
+  CHECK(ny == 0.3f);
+  at(3, 5, 1) = 0.f;
+  at(12, 12, 1) = 0.8f;
+  at(13, 12, 1) = 0.8f;  // two equal cells: midway
+  nx = 12.5f / 16, ny = 12.2f / 16;
+  refine_from_heatmap(hm.data(), W, H, C, 1, &nx, &ny);
+  CHECK(nx == doctest::Approx(12.5f / 16).epsilon(1e-6));
+  CHECK(ny == doctest::Approx(12.f / 16).epsilon(1e-6));
+  nx = 0.02f, ny = 0.02f;  // far from the peak: nothing confident in its window
+  refine_from_heatmap(hm.data(), W, H, C, 1, &nx, &ny);
+  CHECK(nx == 0.02f);
 }
 
 TEST_CASE("alignment ROI: rotation turns hip->scale-point upright; crop top points at the scale point") {

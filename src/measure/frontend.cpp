@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cmath>
 
+#include "measure/decode.h"
 #include "measure/landmarks.h"
 #include "measure/roi.h"
 
@@ -145,29 +146,6 @@ Status detect_person(Frontend::Impl& m, const ImageU8& img, bool* found, Rotated
   *roi = body_roi_from_alignment(d.kp[0], d.kp[1]);
   *found = true;
   return Status::Ok();
-}
-
-// MediaPipe's heatmap refinement: weighted mean of the heatmap (the net's output is already a
-// sigmoid) over a KxK window around the landmark, used when the window's max confidence reaches
-// 0.5. Coordinates are normalised crop units with MediaPipe's convention (cell index / size, no
-// half-cell offset): measured against the Holistic peer, the half-cell variant is 2x worse.
-void refine_from_heatmap(const float* hm, int hw, int hh, int ch, int lm, float* nx, float* ny) {
-  const int k = 7, off = k / 2;
-  const int cx = int(*nx * float(hw)), cy = int(*ny * float(hh));
-  double sx = 0, sy = 0, sw = 0;
-  float best = 0;
-  for (int y = std::max(0, cy - off); y <= std::min(hh - 1, cy + off); ++y)
-    for (int x = std::max(0, cx - off); x <= std::min(hw - 1, cx + off); ++x) {
-      const float c = hm[(size_t(y) * size_t(hw) + size_t(x)) * size_t(ch) + size_t(lm)];  // already a sigmoid
-      sx += c * x;
-      sy += c * y;
-      sw += c;
-      best = std::max(best, c);
-    }
-  if (best >= 0.5f && sw > 0) {
-    *nx = float(sx / sw) / float(hw);
-    *ny = float(sy / sw) / float(hh);
-  }
 }
 
 // Body net on ROI. *ok = pose flag passed.
