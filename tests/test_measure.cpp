@@ -555,6 +555,10 @@ TEST_CASE("frontend agrees with MediaPipe Holistic: full body, hands, faces, par
 
 // Known shortfall, kept running so the numbers stay visible: on the two head-and-shoulders
 // stills our body keypoints differ from Holistic's by ~3-4.5% of the box height (bound 2%).
+// Diagnosis so far: crops, value ranges and landmark decoding match (faces agree to 1e-4 px on
+// franck, hands 2-3%); a coordinate search over the body ROI finds crops at which our body net
+// gives 1.7% on grace_hopper, so the gap is the first ROI, i.e. the person detector (the TFJS
+// blazepose-detector and Holistic's pose_detection.tflite differ in size: likely not the same net).
 TEST_CASE("frontend body agreement on head-and-shoulders stills (known shortfall)" * doctest::may_fail()) {
   const StillCheck cases[] = {{"astronaut.png", true}, {"grace_hopper.jpg", true}};
   run_stills(cases, 2);
