@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cmath>
 
+#include "measure/decode.h"
 #include "measure/landmarks.h"
 #include "measure/roi.h"
 
@@ -81,6 +82,7 @@ struct Frontend::Impl {
   bool track_body = false, track_hand[2] = {false, false}, track_face = false;
   RotatedRect next_body, next_hand[2], next_face;
   Vec2 pts[kFaceCount];
+  Measurements scratch;  // the previous body pass while a refine pass runs
 };
 
 Frontend::Frontend() : impl_(new Impl) {}
@@ -144,29 +146,6 @@ Status detect_person(Frontend::Impl& m, const ImageU8& img, bool* found, Rotated
   *roi = body_roi_from_alignment(d.kp[0], d.kp[1]);
   *found = true;
   return Status::Ok();
-}
-
-// MediaPipe's heatmap refinement: weighted mean of the heatmap (the net's output is already a
-// sigmoid) over a KxK window around the landmark, used when the window's max confidence reaches
-// 0.5. Coordinates are normalised crop units with MediaPipe's convention (cell index / size, no
-// half-cell offset): measured against the Holistic peer, the half-cell variant is 2x worse.
-void refine_from_heatmap(const float* hm, int hw, int hh, int ch, int lm, float* nx, float* ny) {
-  const int k = 7, off = k / 2;
-  const int cx = int(*nx * float(hw)), cy = int(*ny * float(hh));
-  double sx = 0, sy = 0, sw = 0;
-  float best = 0;
-  for (int y = std::max(0, cy - off); y <= std::min(hh - 1, cy + off); ++y)
-    for (int x = std::max(0, cx - off); x <= std::min(hw - 1, cx + off); ++x) {
-      const float c = hm[(size_t(y) * size_t(hw) + size_t(x)) * size_t(ch) + size_t(lm)];  // already a sigmoid
-      sx += c * x;
-      sy += c * y;
-      sw += c;
-      best = std::max(best, c);
-    }
-  if (best >= 0.5f && sw > 0) {
-    *nx = float(sx / sw) / float(hw);
-    *ny = float(sy / sw) / float(hh);
-  }
 }
 
 // Body net on ROI. *ok = pose flag passed.
@@ -287,15 +266,23 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
     m.next_body = next;
     if (!ok && !was_tracking) break;  // a fresh detection that the body net rejects: nobody
     for (int pass = 0; ok && !was_tracking && pass < m.opt.refine_detected_roi; ++pass) {
-      // the detector's ROI is coarse: run the body net again on the ROI its own alignment rows give
-      Measurements* tmp = out;
-      const RotatedRect r2 = next;
+      // the detector's ROI is coarse: run the body net again on the ROI its own alignment rows
+      // give; if the flag drops there, keep the previous pass
+      m.scratch = *out;
+      const RotatedRect prev_roi = body_roi, r2 = next;
       const double t2 = now_ms();
-      tmp->clear_body();
-      MTC_TRY_CTX(run_body(m, img, r2, tmp, &ok, &next), "frame " + std::to_string(frame_index));
+      out->clear_body();
+      MTC_TRY_CTX(run_body(m, img, r2, out, &ok, &next), "frame " + std::to_string(frame_index));
       times_.body += now_ms() - t2;
+      if (!ok) {
+        *out = m.scratch;
+        next = r2;
+        ok = true;
+        body_roi = prev_roi;
+        break;
+      }
       body_roi = r2;
-      m.track_body = ok && roi_in_frame(next, img.width(), img.height(), kBodyMinOverlap);
+      m.track_body = roi_in_frame(next, img.width(), img.height(), kBodyMinOverlap);
       m.next_body = next;
     }
   }
