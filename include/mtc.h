@@ -1,0 +1,92 @@
+/* mtc.h — embedding API of libmtc.a (C-compatible; link with a C++ linker: g++ ... build/libmtc.a
+ * -pthread).
+ *
+ *   mtc_config cfg;
+ *   mtc_config_init(&cfg);                 // defaults; set width/height (and models_dir)
+ *   cfg.width = 640; cfg.height = 480;
+ *   char err[256];
+ *   mtc_context* ctx = mtc_create(&cfg, err, sizeof err);   // loads nets, plans every buffer
+ *   mtc_result res;                                          // caller-owned, fixed size
+ *   for (each frame) mtc_process(ctx, rgb, stride_bytes, &res);  // no allocation, no file access
+ *   mtc_destroy(ctx);
+ *
+ * State: everything lives in the context (no global state); contexts are independent, one per
+ * thread at a time. mtc_process does not allocate (tests/test_capture.cpp counts).
+ * Weights: from cfg.models_dir (.mtcnet files, read in mtc_create only), or, in a build with
+ * `make EMBED=1`, from the nets linked into the binary (nn/embedded.h) with no file access.
+ *
+ * Frames and units
+ *   input : RGB8, 3 bytes per pixel, rows STRIDE bytes apart, width x height as configured.
+ *   image : pixels, x right, y down, origin at the top-left corner of the top-left pixel.
+ *   camera: metres, x right, y down, z forward; fx = fy = focal_px (0: max(width, height)),
+ *           cx = width / 2, cy = height / 2.
+ *   theta : MTC_JOINTS x 3 axis-angle radians, parent-relative in the model's rest axes
+ *           (model: Y up, facing +Z; joint 0 = global rotation; camera = diag(1,-1,-1) * model).
+ *   t     : camera-frame position of the pelvis, metres.
+ * Joint numbering: mtc_joint_name(j) / mtc_joint_parent(j) (Adam's 62: 22 body + 2 x 20 hand).
+ * Stage-2 model of this build: see README "Limits" (a 62-joint skeleton while the body model is
+ * pending: num_shape = 10 bone-length modes, num_expr = 0).
+ */
+#ifndef MTC_H
+#define MTC_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define MTC_JOINTS 62
+#define MTC_MAX_SHAPE 30
+#define MTC_MAX_EXPR 200
+#define MTC_API_VERSION 1
+
+typedef struct mtc_context mtc_context;
+
+typedef struct mtc_config {
+  int api_version;          /* MTC_API_VERSION */
+  int width, height;        /* frame size, pixels (capped as io frames are) */
+  const char* models_dir;   /* folder of .mtcnet files; ignored for nets linked in (EMBED=1) */
+  const char* body_net;     /* "lite" | "full" | "heavy" */
+  double focal_px;          /* 0: max(width, height) */
+  int threads;              /* worker threads, >= 1; results do not depend on it */
+  int upper_body;           /* 1: head-and-shoulders footage (paper Section 4.5) */
+  int hands, face;          /* 1: run those nets */
+  int video;                /* 1: consecutive frames (tracking, warm starts); 0: independent stills */
+} mtc_config;
+
+typedef struct mtc_result {
+  int frame;                             /* the index passed to mtc_process */
+  int person;                            /* 1 when a person was found and fitted */
+  float theta[MTC_JOINTS][3];            /* θ */
+  int num_shape;
+  float phi[MTC_MAX_SHAPE];              /* φ, shared over the sequence */
+  int num_expr;
+  float sigma[MTC_MAX_EXPR];             /* σ */
+  float t[3];                            /* camera frame, metres */
+  float joints3d[MTC_JOINTS][3];         /* camera frame, metres */
+  float joints2d[MTC_JOINTS][2];         /* image px */
+  float confidence[5];                   /* body, left hand, right hand, face, feet in [0, 1] */
+  int seen[5];                           /* 0 for parts not measured this frame */
+  double ms_stage1, ms_stage2;           /* wall-clock time of this call's stages */
+} mtc_result;
+
+/* Fills CFG with the defaults (models_dir "models", body_net "full", threads 1, hands, face, video). */
+void mtc_config_init(mtc_config* cfg);
+/* NULL on failure, with a message naming the file/net/value in ERR (ERR_SIZE bytes, may be 0). */
+mtc_context* mtc_create(const mtc_config* cfg, char* err, size_t err_size);
+/* One frame. Returns 0 on success (res->person says whether anybody was found), -1 on error
+ * (mtc_last_error). Allocation-free. */
+int mtc_process(mtc_context* ctx, const uint8_t* rgb, size_t stride_bytes, int frame_index, mtc_result* res);
+/* Forget tracking state and the shared shape (a new clip). */
+void mtc_reset(mtc_context* ctx);
+const char* mtc_last_error(const mtc_context* ctx);
+void mtc_destroy(mtc_context* ctx);
+const char* mtc_joint_name(int j);  /* "pelvis", ..., "r_pinky4"; "" out of range */
+int mtc_joint_parent(int j);        /* -1 for the pelvis and out of range */
+
+#ifdef __cplusplus
+}
+#endif
+#endif /* MTC_H */

@@ -1,0 +1,138 @@
+// capi/mtc_capi.cpp — include/mtc.h over capture::Capture (frames and units: see mtc.h).
+// A context owns its thread pool, its frame buffer and the whole pipeline; nothing is global.
+#include <cstdio>
+#include <cstring>
+#include <new>
+#include <string>
+
+#include "capture/capture.h"
+#include "core/thread_pool.h"
+#include "io/frame_source.h"
+#include "mtc.h"
+
+struct mtc_context {
+  mtc::ThreadPool* pool = nullptr;
+  mtc::capture::Capture cap;
+  mtc::ImageU8 frame;
+  mtc::capture::FrameResult res;
+  std::string error;
+};
+
+extern "C" {
+
+void mtc_config_init(mtc_config* cfg) {
+  if (!cfg) return;
+  std::memset(cfg, 0, sizeof *cfg);
+  cfg->api_version = MTC_API_VERSION;
+  cfg->models_dir = "models";
+  cfg->body_net = "full";
+  cfg->threads = 1;
+  cfg->hands = 1;
+  cfg->face = 1;
+  cfg->video = 1;
+}
+
+static void set_err(char* err, size_t n, const std::string& msg) {
+  if (err && n > 0) std::snprintf(err, n, "%s", msg.c_str());
+}
+
+mtc_context* mtc_create(const mtc_config* cfg, char* err, size_t err_size) {
+  if (!cfg) {
+    set_err(err, err_size, "mtc_create: config is NULL");
+    return nullptr;
+  }
+  if (cfg->api_version != MTC_API_VERSION) {
+    set_err(err, err_size, "mtc_create: config api_version " + std::to_string(cfg->api_version) + ", expected " +
+                               std::to_string(MTC_API_VERSION) + " (call mtc_config_init first)");
+    return nullptr;
+  }
+  mtc::Status st = mtc::io::check_frame_size("mtc_create", cfg->width, cfg->height, mtc::io::FrameSourceOptions());
+  if (!st.ok()) {
+    set_err(err, err_size, st.message());
+    return nullptr;
+  }
+  if (cfg->threads < 1 || cfg->threads > 64) {
+    set_err(err, err_size, "mtc_create: threads " + std::to_string(cfg->threads) + ", expected 1..64");
+    return nullptr;
+  }
+  mtc_context* ctx = new (std::nothrow) mtc_context;
+  if (!ctx) {
+    set_err(err, err_size, "mtc_create: out of memory");
+    return nullptr;
+  }
+  ctx->pool = new mtc::ThreadPool(cfg->threads);
+  mtc::capture::CaptureOptions o;
+  o.models_dir = cfg->models_dir ? cfg->models_dir : "models";
+  o.body_net = cfg->body_net ? cfg->body_net : "full";
+  o.focal_px = cfg->focal_px;
+  o.upper_body = cfg->upper_body != 0;
+  o.hands = cfg->hands != 0;
+  o.face = cfg->face != 0;
+  o.video = cfg->video != 0;
+  st = ctx->cap.init(o, cfg->width, cfg->height, ctx->pool);
+  if (!st.ok()) {
+    set_err(err, err_size, st.message());
+    mtc_destroy(ctx);
+    return nullptr;
+  }
+  ctx->frame.reserve(cfg->width, cfg->height, 3);
+  ctx->error.reserve(512);
+  return ctx;
+}
+
+int mtc_process(mtc_context* ctx, const uint8_t* rgb, size_t stride_bytes, int frame_index, mtc_result* res) {
+  if (!ctx || !rgb || !res) return -1;
+  const int w = ctx->cap.camera().width, h = ctx->cap.camera().height;
+  if (stride_bytes < size_t(w) * 3) {
+    ctx->error.assign("mtc_process: stride smaller than 3 x width");
+    return -1;
+  }
+  ctx->frame.reset(w, h, 3);
+  for (int y = 0; y < h; ++y) std::memcpy(ctx->frame.row(y), rgb + size_t(y) * stride_bytes, size_t(w) * 3);
+  mtc::capture::FrameResult& r = ctx->res;
+  const mtc::Status st = ctx->cap.process(ctx->frame, frame_index, &r);
+  if (!st.ok()) {
+    ctx->error.assign(st.message());  // capacity reserved at create; long messages may allocate
+    return -1;
+  }
+  res->frame = r.frame;
+  res->person = r.person ? 1 : 0;
+  for (int j = 0; j < MTC_JOINTS; ++j) {
+    for (int a = 0; a < 3; ++a) {
+      res->theta[j][a] = float(r.theta[j][a]);
+      res->joints3d[j][a] = float(r.joints3d[j][a]);
+    }
+    res->joints2d[j][0] = float(r.joints2d[j][0]);
+    res->joints2d[j][1] = float(r.joints2d[j][1]);
+  }
+  res->num_shape = r.num_shape;
+  for (int k = 0; k < MTC_MAX_SHAPE; ++k) res->phi[k] = k < r.num_shape ? float(r.phi[k]) : 0.f;
+  res->num_expr = r.num_expr;
+  for (int k = 0; k < MTC_MAX_EXPR; ++k) res->sigma[k] = k < r.num_expr ? float(r.sigma[k]) : 0.f;
+  for (int a = 0; a < 3; ++a) res->t[a] = float(r.t[a]);
+  for (int k = 0; k < 5; ++k) {
+    res->confidence[k] = r.confidence[k];
+    res->seen[k] = r.seen[k] ? 1 : 0;
+  }
+  res->ms_stage1 = r.ms_stage1;
+  res->ms_stage2 = r.ms_stage2;
+  return 0;
+}
+
+void mtc_reset(mtc_context* ctx) {
+  if (ctx) ctx->cap.reset();
+}
+
+const char* mtc_last_error(const mtc_context* ctx) { return ctx ? ctx->error.c_str() : "mtc: NULL context"; }
+
+void mtc_destroy(mtc_context* ctx) {
+  if (!ctx) return;
+  mtc::ThreadPool* pool = ctx->pool;
+  delete ctx;  // the pipeline first: it uses the pool
+  delete pool;
+}
+
+const char* mtc_joint_name(int j) { return j >= 0 && j < MTC_JOINTS ? mtc::capture::kJointNames[j] : ""; }
+int mtc_joint_parent(int j) { return j >= 0 && j < MTC_JOINTS ? mtc::capture::kJointParents[j] : -1; }
+
+}  // extern "C"
