@@ -896,6 +896,41 @@ TEST_CASE("glTF GLB passes the Khronos validator with no errors (skin, morph tar
   CHECK(bad.find("broken.glb: errors=0") == std::string::npos);
 }
 
+TEST_CASE("Blender imports the BVH and the GLB (joint, frame, shape-key counts)") {
+  if (sh("command -v blender").empty()) {
+    MESSAGE("skipped: blender is not installed (tools/deps.sh blender; make test installs it)");
+    return;
+  }
+  TempDir d;
+  const TestRig rig = make_rig(12);
+  io::BvhOptions bo;
+  bo.scale = 100;
+  REQUIRE(io::write_bvh(d / "m.bvh", rig.skel, rig.motion, bo).ok());
+  io::GltfOptions go;
+  REQUIRE(io::write_glb(d / "m.glb", rig.skel, rig.mesh, &rig.motion, go).ok());
+  const std::string script = mtc_test::repo_path("tools/blender/import_check.py");
+  for (const std::string f : {"m.bvh", "m.glb"}) {
+    CAPTURE(f);
+    int rc = 0;
+    const std::string out = sh("timeout 300 blender -b --factory-startup --python '" + script + "' -- '" + d / f + "'", &rc);
+    const size_t at = out.find("MTC ");
+    REQUIRE_MESSAGE(at != std::string::npos, out);
+    const std::string line = out.substr(at, out.find('\n', at) - at);
+    MESSAGE(f << ": " << line);
+    CHECK(line.find("bones=3 ") != std::string::npos);
+    double seconds = -1;
+    const size_t sp = line.find("seconds=");
+    if (sp != std::string::npos) seconds = std::atof(line.c_str() + sp + 8);
+    if (f == "m.bvh") CHECK(line.find("frames=12 ") != std::string::npos);  // BVH frames map 1:1
+    if (f == "m.glb") {
+      CHECK(seconds == doctest::Approx(11.0 / 30).epsilon(1e-3));  // 12 keys at 30 fps, any scene rate
+      CHECK(line.find("meshes=1") != std::string::npos);
+      CHECK(line.find("shapekeys=2") != std::string::npos);
+      CHECK(line.find("vgroups=3") != std::string::npos);
+    }
+  }
+}
+
 TEST_CASE("per-frame reading and writing do not allocate after the first frame") {
   TempDir d;
   make_avi(d / "a.avi", 64, 48, 6);
@@ -971,11 +1006,19 @@ TEST_CASE("every fuzz seed (real ffmpeg output and our writers' files) reads cle
     }
   }
   CHECK(n >= 15);
-  const auto crash = slurp(mtc_test::repo_path("fixtures/io/fuzz_jpeg_dht_overflow.jpg"));
-  io::ImageDecoder dec;
-  ImageU8 img;
-  Status s = dec.decode(crash.data(), crash.size(), "dht.jpg", &img);
-  CHECK_MESSAGE(s.message().find("dht.jpg: corrupt JPEG (a Huffman table declares") == 0, s.message());
+  // Inputs fuzz/fuzz_image.cpp and fuzz_avi.cpp found overflowing stb's Huffman table builder.
+  for (const std::string name : {"fuzz_jpeg_dht_overflow.jpg", "fuzz_jpeg_dht_overflow2.jpg"}) {
+    const auto crash = slurp(mtc_test::repo_path("fixtures/io/" + name));
+    io::ImageDecoder dec;
+    ImageU8 img;
+    Status s = dec.decode(crash.data(), crash.size(), name, &img);
+    CHECK_MESSAGE(s.message().find(name + ": corrupt JPEG (a Huffman table declares") == 0, s.message());
+  }
+  std::unique_ptr<io::FrameSource> src;
+  REQUIRE(io::open_frame_source(mtc_test::repo_path("fixtures/io/fuzz_avi_dht_overflow.avi"), {}, &src).ok());
+  std::vector<ImageU8> frames;
+  Status s = read_all(src.get(), &frames);
+  CHECK_MESSAGE(s.message().find("frame 0: corrupt JPEG (a Huffman table declares") != std::string::npos, s.message());
 }
 
 TEST_CASE("full disk: writers report 'disk full' and leave no corrupt file (tmpfs, root only)") {

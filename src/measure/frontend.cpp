@@ -19,11 +19,18 @@
 namespace mtc {
 namespace measure {
 
+// Like MTC_TRY, but CONTEXT (a std::string expression) is evaluated only when EXPR fails, so the
+// success path builds no strings (per-frame code allocates nothing).
+#define MTC_TRY_CTX(expr, context)              \
+  do {                                          \
+    ::mtc::Status st_ = (expr);                 \
+    if (!st_.ok()) return st_.prepend(context); \
+  } while (0)
+
 namespace {
-// A tracked ROI is kept while this fraction of it still overlaps the frame. The body ROI of a
-// head-and-shoulders shot lies mostly below the image (it is centred on the hips), so the body
-// only needs a sliver; hands and face must stay mostly inside.
-constexpr float kBodyMinOverlap = 0.05f;
+// A tracked ROI is kept while ROI and frame overlap by this fraction of the smaller of the two
+// (geometry.h roi_in_frame); below it the part has left the frame and is searched afresh.
+constexpr float kBodyMinOverlap = 0.3f;
 constexpr float kPartMinOverlap = 0.3f;
 double now_ms() {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -126,7 +133,7 @@ Status detect_person(Frontend::Impl& m, const ImageU8& img, bool* found, Rotated
   *found = false;
   const Affine2 L = letterbox_affine(img.width(), img.height(), 224, 224);
   MTC_TRY(warp_to_tensor(img, L, 224, 224, {-1.f, 1.f}, Border::kZero, m.det.net.input_data(0)));
-  MTC_TRY(m.det.net.forward().prepend("blazepose-detector"));
+  MTC_TRY_CTX(m.det.net.forward(), "blazepose-detector");
   DecodeOptions o;
   o.min_score = m.opt.min_detection;
   int n = 0;
@@ -167,8 +174,8 @@ Status run_body(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, M
                 RotatedRect* next) {
   *ok = false;
   const Affine2 A = roi_to_affine(roi, 256, 256);
-  MTC_TRY(warp_to_tensor(img, A, 256, 256, {0.f, 1.f}, Border::kZero, m.body.net.input_data(0)));
-  MTC_TRY(m.body.net.forward().prepend("blazepose-" + m.opt.body_net));
+  MTC_TRY(warp_to_tensor(img, A, 256, 256, {0.f, 1.f}, Border::kReplicate, m.body.net.input_data(0)));
+  MTC_TRY_CTX(m.body.net.forward(), "blazepose-" + m.opt.body_net);
   const float flag = m.body.net.output_data(m.body_flag)[0];
   out->body_flag = flag;
   if (!(flag >= m.opt.min_tracking)) return Status::Ok();
@@ -201,7 +208,7 @@ Status run_hand(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, H
   *ok = false;
   const Affine2 A = roi_to_affine(roi, 224, 224);
   MTC_TRY(warp_to_tensor(img, A, 224, 224, {0.f, 1.f}, Border::kReplicate, m.hand.net.input_data(0)));
-  MTC_TRY(m.hand.net.forward().prepend("handlandmark-" + m.opt.hand_net));
+  MTC_TRY_CTX(m.hand.net.forward(), "handlandmark-" + m.opt.hand_net);
   h->flag = m.hand.net.output_data(m.hand_flag)[0];
   // the net's handedness score is for a mirrored (selfie) image: "right" there is the subject's left
   h->handedness = 1.f - m.hand.net.output_data(m.hand_handed)[0];
@@ -223,9 +230,8 @@ Status run_face(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, M
   *ok = false;
   const Affine2 A = roi_to_affine(roi, 192, 192);
   MTC_TRY(warp_to_tensor(img, A, 192, 192, {0.f, 1.f}, Border::kReplicate, m.face.net.input_data(0)));
-  MTC_TRY(m.face.net.forward().prepend("facemesh"));
-  const float raw = m.face.net.output_data(m.face_flag)[0];
-  out->face_flag = sigmoid(raw);  // the flag output is a logit
+  MTC_TRY_CTX(m.face.net.forward(), "facemesh");
+  out->face_flag = m.face.net.output_data(m.face_flag)[0];  // already a probability
   if (!(out->face_flag >= m.opt.min_face_flag)) return Status::Ok();
   const float* lm = m.face.net.output_data(m.face_mesh);
   const float s = A.scale();
@@ -264,7 +270,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
     } else {
       const double td = now_ms();
       bool found = false;
-      MTC_TRY(detect_person(m, img, &found, &roi).prepend("frame " + std::to_string(frame_index)));
+      MTC_TRY_CTX(detect_person(m, img, &found, &roi), "frame " + std::to_string(frame_index));
       times_.detector += now_ms() - td;
       times_.detected = true;
       if (!found) break;
@@ -273,7 +279,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
     const double tb = now_ms();
     RotatedRect next;
     out->clear_body();
-    MTC_TRY(run_body(m, img, roi, out, &ok, &next).prepend("frame " + std::to_string(frame_index)));
+    MTC_TRY_CTX(run_body(m, img, roi, out, &ok, &next), "frame " + std::to_string(frame_index));
     times_.body += now_ms() - tb;
     body_roi = roi;
     body_roi_valid = true;
@@ -286,7 +292,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
       const RotatedRect r2 = next;
       const double t2 = now_ms();
       tmp->clear_body();
-      MTC_TRY(run_body(m, img, r2, tmp, &ok, &next).prepend("frame " + std::to_string(frame_index)));
+      MTC_TRY_CTX(run_body(m, img, r2, tmp, &ok, &next), "frame " + std::to_string(frame_index));
       times_.body += now_ms() - t2;
       body_roi = r2;
       m.track_body = ok && roi_in_frame(next, img.width(), img.height(), kBodyMinOverlap);
@@ -319,7 +325,8 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
                             : m.next_hand[side];
     bool hok = false;
     MTC_TRY(run_hand(m, img, roi, &h, &hok));
-    if (hok && fresh) {  // refine a body-derived ROI once from the hand's own landmarks
+    for (int pass = 0; hok && fresh && pass < m.opt.refine_part_roi; ++pass) {
+      // refine a body-derived ROI from the hand's own landmarks
       for (int i = 0; i < kHandCount; ++i) m.pts[i] = {h.kp[i].x, h.kp[i].y};
       roi = hand_roi_from_hand(m.pts);
       h = HandMeasurements();
@@ -335,7 +342,8 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
       h.handedness = hd;
       continue;
     }
-    // the body side decides left/right; the net's handedness only confirms (recorded)
+    // the body side decides left/right; the net's handedness is checked against it and recorded
+    h.handedness_agrees = (h.handedness >= 0.5f) == (side == 1);
     for (int i = 0; i < kHandCount; ++i) m.pts[i] = {h.kp[i].x, h.kp[i].y};
     m.next_hand[side] = hand_roi_from_hand(m.pts);
     m.track_hand[side] = m.opt.tracking && roi_in_frame(m.next_hand[side], img.width(), img.height(), kPartMinOverlap);
@@ -350,7 +358,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
     RotatedRect roi = fresh ? face_roi_from_body(b) : m.next_face;
     bool fok = false;
     MTC_TRY(run_face(m, img, roi, out, &fok));
-    if (fok && fresh) {
+    for (int pass = 0; fok && fresh && pass < m.opt.refine_part_roi; ++pass) {
       for (int i = 0; i < kFaceCount; ++i) m.pts[i] = {out->face[i].x, out->face[i].y};
       roi = face_roi_from_mesh(m.pts);
       out->clear_face();
