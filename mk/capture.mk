@@ -6,7 +6,7 @@
 #   make bench      adds bench-capture: end-to-end frames/s at 640x480, 1 and 2 threads
 CAPTURE_EXAMPLE := $(BUILD)/examples/capture_example
 CAPTURE_NETS := blazepose-detector blazepose-full handlandmark-full facemesh
-CAPTURE_MODELS := $(CAPTURE_NETS:%=models/%.mtcnet)
+CAPTURE_MODELS := $(CAPTURE_NETS:%=models/%.mtcnet) models/body.mtcmodel
 TEST_PREREQS += $(MTC) $(CAPTURE_EXAMPLE) $(CAPTURE_MODELS)
 DEMO_TARGETS += demo-capture
 BENCH_TARGETS += bench-capture

@@ -83,6 +83,7 @@ std::string models_dir() {
   mtc_test::model_path("blazepose-detector.mtcnet");
   mtc_test::model_path("handlandmark-full.mtcnet");
   mtc_test::model_path("facemesh.mtcnet");
+  mtc_test::model_path("body.mtcmodel");
   return p.substr(0, p.rfind('/'));
 }
 
@@ -323,7 +324,13 @@ TEST_CASE("mtc capture on franck frames (Y4M file and stdin, --upper-body): coun
     CHECK(b.frames == N);
     CHECK(b.lines == N);
     CHECK(b.bad_lines == 0);
-    CHECK(b.frame_time == doctest::Approx(1.0 / 25).epsilon(1e-3));  // franck.mp4 is 25 fps
+    // the frame rate ffmpeg wrote into the Y4M header (F num:den)
+    const std::string hdr = slurp(y4m).substr(0, 200);
+    const size_t fpos = hdr.find(" F");
+    REQUIRE(fpos != std::string::npos);
+    const double num = std::atof(hdr.c_str() + fpos + 2);
+    const double den = std::atof(hdr.c_str() + hdr.find(':', fpos) + 1);
+    CHECK(b.frame_time == doctest::Approx(den / num).epsilon(1e-4));
     int pngs = 0;
     for (int i = 0; i < N; ++i) {
       char n[64];

@@ -43,6 +43,7 @@ int usage() {
                "  --overlay        per-frame PNG overlays (DIR/overlay/) and DIR/overlay.avi\n"
                "  --body-net NET   lite | full | heavy (default full)\n"
                "  --models DIR     where the .mtcnet files are (default models, or $MTC_MODELS)\n"
+               "  --model M        body (models/body.mtcmodel, default) | skeleton (62 joints, proxy mesh)\n"
                "  --no-track       no stage-3 tracking refinement\n"
                "  --no-hands --no-face   skip those nets\n"
                "  --quiet          no progress line\n");
@@ -115,6 +116,9 @@ int run(int argc, char** argv) {
     } else if (a == "--models") {
       if (!(v = val("--models"))) return usage();
       co.models_dir = v;
+    } else if (a == "--model") {
+      if (!(v = val("--model"))) return usage();
+      co.model = v;
     } else if (a == "--no-track") {
       co.track = false;
     } else if (a == "--no-hands") {

@@ -4,6 +4,10 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <map>
+#include <utility>
+
+#include "fit/from_measurements.h"
 
 namespace mtc {
 namespace capture {
@@ -33,29 +37,6 @@ double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
-// Skeleton keypoint -> measurement keypoint (measure/measurements.h BodyKp numbering: BlazePose's
-// 33, then kMidShoulder 33, kMidHip 34). Both sides are the subject's own.
-const int kBodyMap[25] = {
-    0,       // nose
-    2, 5,    // eye L, R
-    7, 8,    // ear L, R
-    9, 10,   // mouth L, R
-    11, 12,  // shoulder L, R
-    13, 14,  // elbow
-    15, 16,  // wrist
-    23, 24,  // hip
-    25, 26,  // knee
-    27, 28,  // ankle
-    29, 30,  // heel
-    31, 32,  // toe (foot index)
-    measure::kMidHip, measure::kMidShoulder};
-
-// The skeleton's 12 face points (fit/skeleton.cpp order: brow inner L/R, brow outer L/R, eye
-// inner L/R, eye outer L/R, nose tip, subnasale, upper lip, lower lip) as face-mesh landmark
-// indices of MediaPipe's canonical 468-point mesh (subject's left = the image right of a
-// frontal face).
-const int kFaceMap[12] = {336, 107, 300, 70, 362, 133, 263, 33, 1, 2, 0, 17};
-
 float clamp01(float v) { return v < 0 ? 0 : (v > 1 ? 1 : v); }
 
 }  // namespace
@@ -63,6 +44,8 @@ float clamp01(float v) { return v < 0 ? 0 : (v > 1 ? 1 : v); }
 Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPool* pool) {
   opt_ = opt;
   if (width <= 0 || height <= 0) return Status::Errorf("capture: frame size %dx%d", width, height);
+  if (opt.model != "body" && opt.model != "skeleton")
+    return Status::Errorf("model '%s': expected body or skeleton", opt.model.c_str());
   cam_ = PinholeCamera::default_for(width, height, opt.focal_px);
   measure::FrontendOptions fo;
   fo.models_dir = opt.models_dir;
@@ -71,37 +54,60 @@ Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPoo
   fo.face = opt.face;
   fo.tracking = opt.video;
   MTC_TRY(fe_.init(fo, pool));
-  MTC_TRY(seq_fitter_init());
-  build_skeleton_and_mesh();
-  // The parent table must be the fitted skeleton's: a joint's distance to its parent is the same
-  // in any pose (rigid bones). Checked on a bent pose.
-  {
-    double psi[fit::kMaxParams] = {};
-    const int P = src_.layout().num_params();
-    for (int d = 0; d < 186; ++d) psi[d] = 0.3 * std::sin(1.7 * d + 0.4);
-    psi[src_.layout().col_t() + 2] = 3;
-    double posed[kJoints * 3];
-    src_.joints(psi, posed);
-    for (int j = 1; j < kJoints; ++j) {
-      const int p = kJointParents[j];
-      double a = 0, b = 0;
-      for (int c = 0; c < 3; ++c) {
-        a += std::pow(posed[3 * j + c] - posed[3 * p + c], 2);
-        b += std::pow(rest_joints_[3 * j + c] - rest_joints_[3 * p + c], 2);
-      }
-      if (std::fabs(std::sqrt(a) - std::sqrt(b)) > 1e-6)
-        return Status::Errorf("capture: joint %s is not a child of %s in the fitted skeleton", kJointNames[j],
-                              kJointNames[p]);
-    }
-    (void)P;
+  use_body_ = opt.model == "body";
+  if (use_body_) {
+    const std::string path = opt.model_file.empty() ? opt.models_dir + "/body.mtcmodel" : opt.model_file;
+    MTC_TRY(model::BodyModel::load_file(path, &body_));
+    MTC_TRY(model_src_.init(&body_));
+    MTC_TRY(ev_.init(&body_));
+    src_ = &model_src_;
+  } else {
+    src_ = &skel_src_;
   }
+  const fit::Layout& L = src_->layout();
+  if (L.num_joints != kJoints) return Status::Errorf("capture: model has %d joints, expected %d", L.num_joints, kJoints);
+  if (L.num_shape > 30 || L.num_expr > 200)
+    return Status::Errorf("capture: model has %d shape / %d expression coefficients, at most 30 / 200", L.num_shape,
+                          L.num_expr);
+  MTC_TRY(fitter_.init(src_, cam_));
+  // rest joints (θ = 0, t = 0: camera axes, pelvis at 0) and the parent table check: a joint's
+  // distance to its parent is the same in any pose (rigid bones).
+  double psi[fit::kMaxParams] = {};
+  rest_joints_.assign(kJoints * 3, 0.0);
+  double posed[kJoints * 3];
+  for (int pass = 0; pass < 2; ++pass) {
+    for (int d = 0; d < 186; ++d) psi[d] = pass == 0 ? 0 : 0.3 * std::sin(1.7 * d + 0.4);
+    psi[L.col_t() + 2] = pass == 0 ? 0 : 3;
+    if (use_body_) {
+      to_params(psi, &params_);
+      ev_.joints(params_, pass == 0 ? rest_joints_.data() : posed, nullptr);
+    } else {
+      skel_src_.joints(psi, pass == 0 ? rest_joints_.data() : posed);
+    }
+  }
+  for (int j = 1; j < kJoints; ++j) {
+    const int p = kJointParents[j];
+    double a = 0, b = 0;
+    for (int c = 0; c < 3; ++c) {
+      a += std::pow(posed[3 * j + c] - posed[3 * p + c], 2);
+      b += std::pow(rest_joints_[3 * j + c] - rest_joints_[3 * p + c], 2);
+    }
+    if (std::fabs(std::sqrt(a) - std::sqrt(b)) > 1e-6)
+      return Status::Errorf("capture: joint %s is not a child of %s in the fitted model", kJointNames[j],
+                            kJointNames[p]);
+  }
+  if (!use_body_) build_proxy_mesh();
   reset();
   return Status::Ok();
 }
 
-Status Capture::seq_fitter_init() {
-  MTC_TRY(fitter_.init(&src_, cam_));
-  return Status::Ok();
+void Capture::to_params(const double* psi, model::Params* p) const {
+  const fit::Layout& L = src_->layout();
+  for (int j = 0; j < kJoints; ++j)
+    for (int a = 0; a < 3; ++a) p->theta[j][a] = psi[3 * j + a];
+  for (int k = 0; k < L.num_shape; ++k) p->phi[k] = psi[L.col_phi(k)];
+  for (int k = 0; k < L.num_expr; ++k) p->sigma[k] = psi[L.col_sigma(k)];
+  for (int a = 0; a < 3; ++a) p->t[a] = psi[L.col_t() + a];
 }
 
 void Capture::reset() {
@@ -112,33 +118,21 @@ void Capture::reset() {
   have_prev_ = false;
 }
 
-void Capture::build_skeleton_and_mesh() {
-  const fit::Layout& L = src_.layout();
-  double psi[fit::kMaxParams] = {};
-  rest_joints_.assign(kJoints * 3, 0.0);
-  src_.joints(psi, rest_joints_.data());  // θ = 0, t = 0: rest pose, camera axes, pelvis at 0
-  (void)L;
-  skel_.names.assign(kJointNames, kJointNames + kJoints);
-  skel_.parents.assign(kJointParents, kJointParents + kJoints);
-  skel_.offsets.assign(kJoints * 3, 0.f);
-  for (int j = 1; j < kJoints; ++j)
-    for (int c = 0; c < 3; ++c)
-      skel_.offsets[3 * j + c] = float(rest_joints_[3 * j + c] - rest_joints_[3 * kJointParents[j] + c]);
-
-  // Proxy mesh: per bone (parent p -> joint j) an octahedron, tips at both joints, a square ring
-  // at 20 % of the bone of radius 12 % of its length (4 mm .. 4 cm), skinned to p. The head gets
-  // one more octahedron above the neck->head bone. UV u = bone / bones, v along the bone.
-  mesh_ = io::SkinnedMeshDesc();
-  mesh_joint_.clear();
-  int bones = 0;
-  for (int j = 1; j < kJoints; ++j) bones += 1;
+void Capture::build_proxy_mesh() {
+  // Skeleton model only. Per bone (parent p -> joint j) an octahedron, tips at both joints, a
+  // square ring at 20 % of the bone of radius 12 % of its length (4 mm .. 4 cm), skinned to p;
+  // the head one more above the neck->head bone. UV u = bone / bones, v along the bone.
+  proxy_rest_.clear();
+  proxy_joint_.clear();
+  proxy_tris_.clear();
+  proxy_uv_.clear();
+  const int bones = kJoints;
   int b = 0;
   auto add_bone = [&](const double* a, const double* c, int joint) {
     double d[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
     const double len = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
     if (len < 1e-6) return;
     for (double& v : d) v /= len;
-    // two unit vectors perpendicular to d
     double h[3] = {1, 0, 0};
     if (std::fabs(d[0]) > 0.8) h[0] = 0, h[1] = 1;
     double u[3] = {d[1] * h[2] - d[2] * h[1], d[2] * h[0] - d[0] * h[2], d[0] * h[1] - d[1] * h[0]};
@@ -147,117 +141,156 @@ void Capture::build_skeleton_and_mesh() {
     const double w[3] = {d[1] * u[2] - d[2] * u[1], d[2] * u[0] - d[0] * u[2], d[0] * u[1] - d[1] * u[0]};
     double r = 0.12 * len;
     r = r < 0.004 ? 0.004 : (r > 0.04 ? 0.04 : r);
-    const uint32_t v0 = uint32_t(mesh_.positions.size() / 3);
-    auto vert = [&](double x, double y, double z, float tu, float tv) {
-      mesh_.positions.push_back(float(x));
-      mesh_.positions.push_back(float(y));
-      mesh_.positions.push_back(float(z));
-      mesh_.uvs.push_back(tu);
-      mesh_.uvs.push_back(tv);
-      for (int k = 0; k < 4; ++k) mesh_.joints.push_back(uint16_t(k == 0 ? joint : 0));
-      for (int k = 0; k < 4; ++k) mesh_.weights.push_back(k == 0 ? 1.f : 0.f);
-      mesh_joint_.push_back(joint);
+    const int32_t v0 = int32_t(proxy_rest_.size() / 3);
+    const float tu = (b + 0.5f) / float(bones);
+    auto vert = [&](double x, double y, double z, float tv) {
+      proxy_rest_.push_back(x);
+      proxy_rest_.push_back(y);
+      proxy_rest_.push_back(z);
+      proxy_uv_.push_back(tu);
+      proxy_uv_.push_back(tv);
+      proxy_joint_.push_back(joint);
     };
-    const float tu = (b + 0.5f) / float(bones + 1);
-    vert(a[0], a[1], a[2], tu, 0.f);
+    vert(a[0], a[1], a[2], 0.f);
     const double s = 0.2 * len;
     for (int k = 0; k < 4; ++k) {
       const double cs = k == 0 ? 1 : (k == 2 ? -1 : 0), sn = k == 1 ? 1 : (k == 3 ? -1 : 0);
       vert(a[0] + s * d[0] + r * (cs * u[0] + sn * w[0]), a[1] + s * d[1] + r * (cs * u[1] + sn * w[1]),
-           a[2] + s * d[2] + r * (cs * u[2] + sn * w[2]), tu, 0.2f);
+           a[2] + s * d[2] + r * (cs * u[2] + sn * w[2]), 0.2f);
     }
-    vert(c[0], c[1], c[2], tu, 1.f);
+    vert(c[0], c[1], c[2], 1.f);
     for (int k = 0; k < 4; ++k) {
-      const uint32_t r0 = v0 + 1 + uint32_t(k), r1 = v0 + 1 + uint32_t((k + 1) % 4);
-      // counter-clockwise seen from outside: ring order runs u -> w (right-handed about d)
-      mesh_.triangles.push_back(v0);
-      mesh_.triangles.push_back(r1);
-      mesh_.triangles.push_back(r0);
-      mesh_.triangles.push_back(v0 + 5);
-      mesh_.triangles.push_back(r0);
-      mesh_.triangles.push_back(r1);
+      const int32_t r0 = v0 + 1 + k, r1 = v0 + 1 + (k + 1) % 4;
+      const int32_t t[6] = {v0, r1, r0, v0 + 5, r0, r1};
+      proxy_tris_.insert(proxy_tris_.end(), t, t + 6);
     }
     ++b;
   };
-  for (int j = 1; j < kJoints; ++j) {
-    const int p = kJointParents[j];
-    add_bone(&rest_joints_[3 * p], &rest_joints_[3 * j], p);
-  }
-  {  // head: from the head joint 20 cm along the neck->head direction, skinned to the head
-    const double* n = &rest_joints_[3 * 12];
-    const double* h = &rest_joints_[3 * 15];
-    double d[3] = {h[0] - n[0], h[1] - n[1], h[2] - n[2]};
-    const double len = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-    const double top[3] = {h[0] + 0.2 * d[0] / len, h[1] + 0.2 * d[1] / len, h[2] + 0.2 * d[2] / len};
-    add_bone(h, top, 15);
-  }
-  const int V = mesh_.vertex_count();
-  mesh_rest_.assign(mesh_.positions.begin(), mesh_.positions.end());
-  (void)V;
+  for (int j = 1; j < kJoints; ++j) add_bone(&rest_joints_[3 * kJointParents[j]], &rest_joints_[3 * j], kJointParents[j]);
+  const double* n = &rest_joints_[3 * 12];
+  const double* h = &rest_joints_[3 * 15];
+  const double d[3] = {h[0] - n[0], h[1] - n[1], h[2] - n[2]};
+  const double len = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+  const double top[3] = {h[0] + 0.2 * d[0] / len, h[1] + 0.2 * d[1] / len, h[2] + 0.2 * d[2] / len};
+  add_bone(h, top, 15);
 }
 
-void Capture::pose_mesh(const FrameResult& r, double* out) const {
-  // LBS with one influence (capture.h): X = Rg_j C (x − J_j) + T_j, where x − J_j is the rest
-  // offset in camera axes and C = diag(1, −1, −1) takes it to model axes (model/body_model.h).
-  const int V = mesh_.vertex_count();
+int Capture::render_vertex_count() const {
+  return use_body_ ? body_.num_vertices() : int(proxy_rest_.size() / 3);
+}
+const int32_t* Capture::render_triangles() const { return use_body_ ? body_.triangles() : proxy_tris_.data(); }
+int Capture::render_triangle_count() const {
+  return use_body_ ? body_.num_triangles() : int(proxy_tris_.size() / 3);
+}
+
+void Capture::pose_mesh(const FrameResult& r, double* out) {
+  if (use_body_) {  // LBS of the body model (model/body_model.h)
+    for (int j = 0; j < kJoints; ++j)
+      for (int a = 0; a < 3; ++a) params_.theta[j][a] = r.theta[j][a];
+    for (int k = 0; k < r.num_shape; ++k) params_.phi[k] = r.phi[k];
+    for (int k = 0; k < r.num_expr; ++k) params_.sigma[k] = r.sigma[k];
+    for (int a = 0; a < 3; ++a) params_.t[a] = r.t[a];
+    ev_.vertices(params_, out, nullptr, 0, nullptr);
+    return;
+  }
+  // proxy: one influence, X = Rg_j C (x − J_j) + T_j with x − J_j the rest offset in camera
+  // axes and C = diag(1, −1, −1) taking it to model axes (model/body_model.h).
+  const int V = int(proxy_rest_.size() / 3);
   for (int v = 0; v < V; ++v) {
-    const int j = mesh_joint_[v];
+    const int j = proxy_joint_[v];
     const double* J = &rest_joints_[3 * j];
-    const double o[3] = {mesh_rest_[3 * v] - J[0], -(mesh_rest_[3 * v + 1] - J[1]), -(mesh_rest_[3 * v + 2] - J[2])};
+    const double o[3] = {proxy_rest_[3 * v] - J[0], -(proxy_rest_[3 * v + 1] - J[1]), -(proxy_rest_[3 * v + 2] - J[2])};
     const double* R = r.rot_global[j];
     for (int c = 0; c < 3; ++c)
       out[3 * v + c] = R[3 * c] * o[0] + R[3 * c + 1] * o[1] + R[3 * c + 2] * o[2] + r.joints3d[j][c];
   }
 }
 
-void Capture::to_fit_frame(const measure::Measurements& m) {
-  // Measurements -> the skeleton's FitFrame (fit/fitter.h): 2D keypoints with confidences, and
-  // part orientations P̂ (Eq. 3.1) from the nets' metric world landmarks (camera axes).
-  std::memset(static_cast<void*>(&ff_), 0, sizeof ff_);
-  ff_.upper_body = opt_.upper_body;
-  auto set_kp = [&](int k, const measure::Keypoint& p) {
-    ff_.kp[k][0] = p.x;
-    ff_.kp[k][1] = p.y;
-    ff_.kp_conf[k] = clamp01(p.conf);
-  };
-  // world position of skeleton keypoint k, or false when it has none
-  auto world = [&](int k, double w[3]) -> bool {
-    if (k < 25) {
-      const measure::Point3& q = m.body_world[kBodyMap[k]];
-      w[0] = q.x, w[1] = q.y, w[2] = q.z;
-      return m.body_found;
+Status Capture::export_rest(const double* phi, io::SkeletonDesc* skel, io::SkinnedMeshDesc* mesh) {
+  const fit::Layout& L = src_->layout();
+  FrameResult* r = new FrameResult;  // rest pose: θ = 0, t = 0, shape PHI
+  r->num_shape = L.num_shape;
+  for (int k = 0; k < L.num_shape; ++k) r->phi[k] = phi ? phi[k] : 0;
+  r->num_expr = L.num_expr;
+  std::vector<double> joints(kJoints * 3);
+  if (use_body_) {
+    model::Params p;
+    for (int k = 0; k < L.num_shape; ++k) p.phi[k] = r->phi[k];
+    ev_.joints(p, joints.data(), nullptr);
+  } else {
+    double psi[fit::kMaxParams] = {};
+    for (int k = 0; k < L.num_shape; ++k) psi[L.col_phi(k)] = r->phi[k];
+    skel_src_.joints(psi, joints.data());
+  }
+  skel->names.assign(kJointNames, kJointNames + kJoints);
+  skel->parents.assign(kJointParents, kJointParents + kJoints);
+  skel->offsets.assign(kJoints * 3, 0.f);
+  for (int j = 1; j < kJoints; ++j)
+    for (int c = 0; c < 3; ++c)
+      skel->offsets[3 * j + c] = float(joints[3 * j + c] - joints[3 * kJointParents[j] + c]);
+  for (int j = 0; j < kJoints; ++j) {
+    for (int c = 0; c < 3; ++c) r->joints3d[j][c] = joints[3 * j + c];
+    r->rot_global[j][0] = 1, r->rot_global[j][4] = -1, r->rot_global[j][8] = -1;  // Rg = C
+  }
+  std::vector<double> rest(size_t(render_vertex_count()) * 3);
+  pose_mesh(*r, rest.data());
+  delete r;
+  *mesh = io::SkinnedMeshDesc();
+  exp_src_.clear();
+  if (!use_body_) {
+    const int V = int(proxy_rest_.size() / 3);
+    for (int v = 0; v < V; ++v) {
+      for (int c = 0; c < 3; ++c) mesh->positions.push_back(float(rest[3 * v + c]));
+      mesh->uvs.push_back(proxy_uv_[2 * v]);
+      mesh->uvs.push_back(proxy_uv_[2 * v + 1]);
+      for (int k = 0; k < 4; ++k) mesh->joints.push_back(uint16_t(k == 0 ? proxy_joint_[v] : 0));
+      for (int k = 0; k < 4; ++k) mesh->weights.push_back(k == 0 ? 1.f : 0.f);
+      exp_src_.push_back(v);
     }
-    for (int s = 0; s < 2; ++s) {
-      const int k0 = s == 0 ? fit::kSkHandL : fit::kSkHandR;
-      if (k >= k0 && k < k0 + 21) {
-        const measure::Point3& q = m.hand[s].world[k - k0];
-        w[0] = q.x, w[1] = q.y, w[2] = q.z;
-        return m.hand[s].found;
+    mesh->triangles.assign(proxy_tris_.begin(), proxy_tris_.end());
+    return Status::Ok();
+  }
+  // body model: split vertices so each (vertex, uv) pair is one glTF/OBJ vertex
+  const int T = body_.num_triangles();
+  const int32_t* tri = body_.triangles();
+  const int32_t* tuv = body_.triangle_uvs();
+  const float* uv = body_.uvs();
+  std::map<std::pair<int, int>, uint32_t> id;
+  for (int t = 0; t < T; ++t) {
+    for (int k = 0; k < 3; ++k) {
+      const int v = tri[3 * t + k], u = tuv[3 * t + k];
+      auto it = id.find({v, u});
+      if (it == id.end()) {
+        it = id.emplace(std::make_pair(v, u), uint32_t(exp_src_.size())).first;
+        exp_src_.push_back(v);
+        for (int c = 0; c < 3; ++c) mesh->positions.push_back(float(rest[3 * v + c]));
+        mesh->uvs.push_back(uv[2 * u]);
+        mesh->uvs.push_back(1.f - uv[2 * u + 1]);  // model: v up (OBJ); io: v down
+        for (int i = 0; i < 4; ++i) {
+          mesh->joints.push_back(uint16_t(body_.skin_joints()[4 * v + i]));
+          mesh->weights.push_back(body_.skin_weights()[4 * v + i]);
+        }
       }
+      mesh->triangles.push_back(it->second);
     }
-    return false;
-  };
-  if (m.body_found)
-    for (int k = 0; k < 25; ++k) set_kp(k, m.body[kBodyMap[k]]);
-  for (int s = 0; s < 2; ++s) {
-    if (!m.hand[s].found) continue;
-    const int k0 = s == 0 ? fit::kSkHandL : fit::kSkHandR;
-    for (int i = 0; i < 21; ++i) set_kp(k0 + i, m.hand[s].kp[i]);
   }
-  if (m.face_found)
-    for (int i = 0; i < 12; ++i) set_kp(fit::kSkFace + i, m.face[kFaceMap[i]]);
-  const fit::Layout& L = src_.layout();
-  for (int p = 0; p < L.num_parts; ++p) {
-    const int a = L.parts[p].parent_kp, c = L.parts[p].child_kp;
-    double wa[3], wc[3];
-    // A hand part's parent may be the wrist of the hand block: same hand world frame.
-    if (!world(a, wa) || !world(c, wc)) continue;
-    double d[3] = {wc[0] - wa[0], wc[1] - wa[1], wc[2] - wa[2]};
-    const double n = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-    if (n < 1e-3) continue;  // shorter than 1 mm: no direction (as measure::finish_body)
-    for (int i = 0; i < 3; ++i) ff_.dir[p][i] = d[i] / n;
-    ff_.dir_conf[p] = std::fmin(ff_.kp_conf[a], ff_.kp_conf[c]);  // Eq. 3.1's confidence = min
+  // expression bases as morph targets (camera axes: (x, y, z) -> (x, −y, −z))
+  const int E = std::min(opt_.morph_targets, body_.num_expr());
+  const int F = body_.num_expr_vertices();
+  std::vector<int> slot(size_t(body_.num_vertices()), -1);
+  for (int i = 0; i < F; ++i) slot[size_t(body_.expr_vertices()[i])] = i;
+  for (int e = 0; e < E; ++e) {
+    mesh->morph_names.push_back(body_.expr_name(e));
+    std::vector<float> d(exp_src_.size() * 3, 0.f);
+    for (size_t i = 0; i < exp_src_.size(); ++i) {
+      const int s = slot[size_t(exp_src_[i])];
+      if (s < 0) continue;
+      const float* b = body_.expr_basis() + (size_t(e) * F + size_t(s)) * 3;
+      d[3 * i] = b[0], d[3 * i + 1] = -b[1], d[3 * i + 2] = -b[2];
+    }
+    mesh->morph_deltas.push_back(std::move(d));
   }
+  return Status::Ok();
 }
 
 Status Capture::process(const ImageU8& frame, int frame_index, FrameResult* out) {
@@ -281,11 +314,6 @@ Status Capture::process(const ImageU8& frame, int frame_index, FrameResult* out)
   }
   out->seen[3] = m.face_found;
   out->confidence[3] = m.face_found ? clamp01(m.face_flag) : 0.f;
-  float feet = 0;
-  if (m.body_found && !opt_.upper_body)
-    for (int s = 0; s < 2; ++s) feet = std::fmax(feet, std::fmin(m.foot[s].heel.conf, m.foot[s].toe.conf));
-  out->confidence[4] = clamp01(feet);
-  out->seen[4] = feet >= float(fit_opt_.weights.min_confidence);
   if (!m.body_found) {
     have_prev_ = false;  // the next person starts cold (shape φ stays shared)
     return Status::Ok();
@@ -294,14 +322,21 @@ Status Capture::process(const ImageU8& frame, int frame_index, FrameResult* out)
   // Stage 2: cold after a gap, warm from the previous frame otherwise; φ averaged over the
   // first shape_frames fitted frames, then held (Section 3.3.2, "shared over the sequence").
   const auto t1 = Clock::now();
-  to_fit_frame(m);
-  const fit::Layout& L = src_.layout();
+  const fit::Layout& L = src_->layout();
+  fit::frame_from_measurements(m, L, &ff_);
+  if (opt_.upper_body) ff_.upper_body = true;
+  float feet = 0;
+  if (!ff_.upper_body)
+    for (int s = 0; s < 2; ++s) feet = std::fmax(feet, std::fmin(m.foot[s].heel.conf, m.foot[s].toe.conf));
+  out->confidence[4] = clamp01(feet);
+  out->seen[4] = !ff_.upper_body && feet >= 0.5f;
   const int S = L.num_shape, cphi = L.col_phi(0);
   fit::FitOptions o = fit_opt_;
   o.estimate_shape = shape_count_ < opt_.shape_frames;
   fit::FitReport rep;
   if (!have_prev_) {
     for (int d = 0; d < 3 * kJoints; ++d) psi_[d] = 0;
+    for (int k = 0; k < L.num_expr; ++k) psi_[L.col_sigma(k)] = 0;
     st = fitter_.fit_cold(ff_, o, psi_, &rep);
   } else {
     st = fitter_.fit_warm(ff_, o, psi_, &rep);
@@ -327,9 +362,15 @@ Status Capture::process(const ImageU8& frame, int frame_index, FrameResult* out)
   out->num_expr = L.num_expr;
   for (int k = 0; k < L.num_expr; ++k) out->sigma[k] = psi_[L.col_sigma(k)];
   for (int a = 0; a < 3; ++a) out->t[a] = psi_[L.col_t() + a];
-  src_.joints(psi_, &out->joints3d[0][0]);
+  if (use_body_) {
+    to_params(psi_, &params_);
+    ev_.joints(params_, &out->joints3d[0][0], nullptr);
+    std::memcpy(out->rot_global, ev_.global_rotations(), sizeof out->rot_global);
+  } else {
+    skel_src_.joints(psi_, &out->joints3d[0][0]);
+    for (int j = 0; j < kJoints; ++j) skel_src_.joint_rotation(psi_, j, out->rot_global[j]);
+  }
   for (int j = 0; j < kJoints; ++j) {
-    src_.joint_rotation(psi_, j, out->rot_global[j]);
     if (out->joints3d[j][2] > 1e-6) {
       cam_.project(out->joints3d[j], out->joints2d[j]);
     } else {

@@ -5,15 +5,15 @@
 //     sequence)──▶ Ψ = (θ, φ, σ, t) ──▶ posed joints (camera frame) and their projections
 //     [stage 3, src/track: not in the tree yet — Capture::stage3_available() says so]
 //
-// Stage-2 model. The fitter consumes a fit::KeypointSource. The open body model
-// (model/body_model.h) has no implementation on main yet, so the pipeline fits
-// fit::SkeletonSource: the same 62-joint Adam skeleton (22 body + 2 x 20 hand joints, same
-// numbering and posing equations as model/body_model.h) with 10 bone-length shape modes and
-// no expression (σ is empty). Its keypoints are the subset of stage 1's measurements listed in
-// capture.cpp (kBodyMap, hands 1:1, 12 face-mesh points). The mesh-shaped outputs (glTF skin,
-// OBJ, overlay) use a proxy mesh built from the skeleton's bones (proxy_mesh below), rigidly
-// skinned, not the body model's surface. When model/ lands, an Evaluator adapter replaces the
-// SkeletonSource and the body mesh replaces the proxy; nothing else changes.
+// Stage-2 model (CaptureOptions::model):
+//   "body"     (default) the open total-body model models/body.mtcmodel (model/body_model.h)
+//              through fit::ModelSource: 62 joints, shape φ, expression σ (the first
+//              ModelSource::kExprFit fitted), the skinned MakeHuman mesh with UVs for the glTF,
+//              OBJ and overlay outputs, expression bases as glTF morph targets.
+//   "skeleton" fit::SkeletonSource: the same 62-joint skeleton without a surface (10 bone-length
+//              modes, no σ); the mesh outputs use a proxy mesh of one octahedron per bone.
+// Measurements -> FitFrame: fit::frame_from_measurements (the layout says which landmark
+// measures which keypoint).
 //
 // Frames and units
 //   image : pixels, x right, y down, origin at the top-left corner of the top-left pixel.
@@ -35,7 +35,9 @@
 #include "core/status.h"
 #include "core/thread_pool.h"
 #include "fit/fitter.h"
+#include "fit/model_source.h"
 #include "fit/skeleton.h"
+#include "model/body_model.h"
 #include "io/desc.h"
 #include "measure/frontend.h"
 #include "measure/measurements.h"
@@ -50,6 +52,9 @@ extern const char* const kJointNames[kJoints];
 extern const int kJointParents[kJoints];
 
 struct CaptureOptions {
+  std::string model = "body";     // body | skeleton (above)
+  std::string model_file;         // default models_dir/body.mtcmodel
+  int morph_targets = 10;         // expression bases exported as glTF morph targets
   std::string models_dir = "models";
   std::string body_net = "full";  // lite | full | heavy
   bool hands = true, face = true;
@@ -97,23 +102,36 @@ class Capture {
   const measure::Measurements& measurements() const { return meas_; }
   const measure::Frontend& frontend() const { return fe_; }
   static bool stage3_available() { return false; }  // src/track is not in the tree yet
-  const char* model_name() const { return "fit::SkeletonSource (62 joints; body model pending)"; }
+  const std::string& model_name() const { return opt_.model; }
+  bool has_body_model() const { return use_body_; }
 
-  // Skeleton of the outputs (camera frame, rest pose with the pelvis at the origin).
-  const io::SkeletonDesc& skeleton() const { return skel_; }
-  // Proxy mesh (rest pose, camera frame), rigidly skinned: every vertex to one joint.
-  const io::SkinnedMeshDesc& mesh() const { return mesh_; }
-  // Poses the proxy mesh with R's joints into OUT (vertex_count x 3 camera frame); no allocation.
-  void pose_mesh(const FrameResult& r, double* out) const;
+  // Skeleton and mesh of the outputs in the rest pose (θ = 0, t = 0: camera axes, pelvis at the
+  // origin) with shape PHI (the sequence's shared φ; nullptr = mean shape). The mesh has one
+  // vertex per distinct (vertex, uv) pair of the model; morph targets = the first
+  // morph_targets expression bases (camera axes). Allocates (call at start-up / at the end).
+  Status export_rest(const double* phi, io::SkeletonDesc* skel, io::SkinnedMeshDesc* mesh);
+  // Posed mesh of R for the overlay / OBJ: OUT (render_vertex_count() x 3, camera frame) and
+  // the triangles to draw (render_triangles(), render_triangle_count()). No allocation.
+  void pose_mesh(const FrameResult& r, double* out);
+  int render_vertex_count() const;
+  const int32_t* render_triangles() const;
+  int render_triangle_count() const;
+  // Export vertex i of export_rest's mesh is render vertex export_vertex_source()[i].
+  const std::vector<int>& export_vertex_source() const { return exp_src_; }
 
  private:
-  void to_fit_frame(const measure::Measurements& m);
-  void build_skeleton_and_mesh();
-  Status seq_fitter_init();
+  void build_proxy_mesh();
+  void to_params(const double* psi, model::Params* p) const;
   CaptureOptions opt_;
   PinholeCamera cam_;
   measure::Frontend fe_;
-  fit::SkeletonSource src_;
+  fit::SkeletonSource skel_src_;
+  model::BodyModel body_;
+  fit::ModelSource model_src_;
+  model::Evaluator ev_;
+  model::Params params_;
+  fit::KeypointSource* src_ = nullptr;
+  bool use_body_ = false;
   fit::Fitter fitter_;
   double phi_sum_[32] = {};
   int shape_count_ = 0;
@@ -121,11 +139,12 @@ class Capture {
   fit::FitFrame ff_;
   measure::Measurements meas_;
   double psi_[fit::kMaxParams] = {};
-  io::SkeletonDesc skel_;
-  io::SkinnedMeshDesc mesh_;
-  std::vector<int> mesh_joint_;        // vertex -> joint
-  std::vector<double> rest_joints_;    // [62][3] camera-frame rest
-  std::vector<double> mesh_rest_;      // [V][3] doubles
+  // proxy mesh (skeleton model): rest (camera axes, pelvis at 0), vertex -> joint, triangles
+  std::vector<double> proxy_rest_, rest_joints_;
+  std::vector<int> proxy_joint_;
+  std::vector<int32_t> proxy_tris_;
+  std::vector<float> proxy_uv_;
+  std::vector<int> exp_src_;
   bool have_prev_ = false;
 };
 

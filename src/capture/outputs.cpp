@@ -47,7 +47,7 @@ void local_rotation_camera_axes(const double aa[3], float Q[9]) {
 
 }  // namespace
 
-Status Outputs::open(const OutputOptions& opt, const Capture* cap) {
+Status Outputs::open(const OutputOptions& opt, Capture* cap) {
   opt_ = opt;
   cap_ = cap;
   frames_ = 0;
@@ -58,9 +58,12 @@ Status Outputs::open(const OutputOptions& opt, const Capture* cap) {
   std::vector<std::string> names(kJointNames, kJointNames + kJoints);
   MTC_TRY(csv_.open(opt.dir + "/joints.csv", names));
   const PinholeCamera& cam = cap->camera();
-  const int V = cap->mesh().vertex_count();
+  MTC_TRY(cap->export_rest(nullptr, &skel_, &mesh_));
+  const int V = cap->render_vertex_count();
   posed_.assign(size_t(V) * 3, 0.0);
-  obj_pos_.assign(size_t(V) * 3, 0.f);
+  obj_pos_.assign(size_t(mesh_.vertex_count()) * 3, 0.f);
+  num_phi_ = 0;
+  last_morph_.assign(mesh_.morph_names.size(), 0.f);
   if (opt.overlay) {
     MTC_TRY(raster_.init(cam.width, cam.height, V));
     canvas_.reserve(cam.width, cam.height, 3);
@@ -74,6 +77,8 @@ Status Outputs::open(const OutputOptions& opt, const Capture* cap) {
   motion_.kind = io::RotationKind::Matrix;
   const size_t reserve = size_t(opt.expected_frames > 0 ? opt.expected_frames : 256);
   motion_.rotations.reserve(reserve * kJoints * 9);
+  motion_.morph_count = int(mesh_.morph_names.size());
+  motion_.morph_weights.reserve(reserve * mesh_.morph_names.size());
   motion_.root_translation.reserve(reserve * 3);
   last_rot_.assign(kJoints * 9, 0.f);
   for (int j = 0; j < kJoints; ++j) last_rot_[9 * j] = last_rot_[9 * j + 4] = last_rot_[9 * j + 8] = 1;
@@ -122,19 +127,25 @@ Status Outputs::write(const FrameResult& r, const ImageU8& frame) {
     if (!st.ok()) return Status::Errorf("frame %d: %s", r.frame, st.message().c_str());
     for (int j = 0; j < kJoints; ++j) local_rotation_camera_axes(r.theta[j], &last_rot_[9 * j]);
     for (int a = 0; a < 3; ++a) last_root_[a] = float(r.t[a]);
+    num_phi_ = r.num_shape;
+    for (int k = 0; k < r.num_shape; ++k) last_phi_[k] = r.phi[k];
+    for (size_t k = 0; k < last_morph_.size(); ++k) last_morph_[k] = int(k) < r.num_expr ? float(r.sigma[k]) : 0.f;
   }
   // motion: one entry per frame (a frame without a person holds the last pose)
   motion_.rotations.insert(motion_.rotations.end(), last_rot_.begin(), last_rot_.end());
   motion_.root_translation.insert(motion_.root_translation.end(), last_root_, last_root_ + 3);
+  motion_.morph_weights.insert(motion_.morph_weights.end(), last_morph_.begin(), last_morph_.end());
   ++motion_.frame_count;
   if (r.person && (opt_.obj || opt_.overlay)) cap_->pose_mesh(r, posed_.data());
   if (r.person && opt_.obj) {
-    for (size_t i = 0; i < posed_.size(); ++i) obj_pos_[i] = float(posed_[i]);
+    const std::vector<int>& src = cap_->export_vertex_source();
+    for (size_t i = 0; i < src.size(); ++i)
+      for (int c = 0; c < 3; ++c) obj_pos_[3 * i + c] = float(posed_[3 * size_t(src[i]) + c]);
     std::snprintf(name, sizeof name, "/obj/frame_%06d.obj", r.frame);
     path_buf_.assign(opt_.dir);
     path_buf_.append(name);
     io::ObjOptions oo;
-    st = io::write_obj(path_buf_, cap_->mesh(), obj_pos_.data(), oo);
+    st = io::write_obj(path_buf_, mesh_, obj_pos_.data(), oo);
     if (!st.ok()) return Status::Errorf("frame %d: %s", r.frame, st.message().c_str());
   }
   if (opt_.overlay) {
@@ -149,12 +160,11 @@ Status Outputs::write_overlay(const FrameResult& r, const ImageU8& frame) {
   canvas_.reset(frame.width(), frame.height(), 3);
   std::memcpy(canvas_.data(), frame.data(), size_t(frame.width()) * frame.height() * 3);
   if (r.person) {
-    const io::SkinnedMeshDesc& mesh = cap_->mesh();
     render::MeshView mv;
     mv.vertices = posed_.data();
-    mv.num_vertices = mesh.vertex_count();
-    mv.triangles = reinterpret_cast<const int32_t*>(mesh.triangles.data());
-    mv.num_triangles = int(mesh.triangles.size() / 3);
+    mv.num_vertices = cap_->render_vertex_count();
+    mv.triangles = cap_->render_triangles();
+    mv.num_triangles = cap_->render_triangle_count();
     MTC_TRY(raster_.rasterize(cap_->camera(), mv));
     render::Rgb body{90, 170, 255};
     MTC_TRY(render::draw_shaded_mesh(&canvas_, raster_, mv, body, 0.6f));
@@ -192,14 +202,16 @@ Status Outputs::close() {
   if (avi_open_) keep(avi_.close());
   avi_open_ = false;
   if (motion_.frame_count > 0) {
+    // the rest pose with the sequence's shared shape φ (the last fitted frame's)
+    keep(cap_->export_rest(num_phi_ > 0 ? last_phi_ : nullptr, &skel_, &mesh_));
     io::BvhOptions bo;
     bo.scale = 100;  // centimetres, what Blender's and most BVH importers expect
     bo.camera_to_yup = true;
-    keep(io::write_bvh(opt_.dir + "/motion.bvh", cap_->skeleton(), motion_, bo));
+    keep(io::write_bvh(opt_.dir + "/motion.bvh", skel_, motion_, bo));
     io::GltfOptions go;
     go.camera_to_yup = true;
     go.generator = "mtc capture";
-    keep(io::write_glb(opt_.dir + "/motion.glb", cap_->skeleton(), cap_->mesh(), &motion_, go));
+    keep(io::write_glb(opt_.dir + "/motion.glb", skel_, mesh_, &motion_, go));
   }
   return first;
 }

@@ -6,7 +6,8 @@
 //   motion.bvh        io/bvh_writer.h: the 62-joint skeleton (hands included), centimetres,
 //                     Y up (camera_to_yup), one motion line per input frame (frames without a
 //                     person repeat the last pose; before the first, the rest pose)
-//   motion.glb        io/gltf_writer.h: skinned (proxy) mesh + skeleton + animation, Y up
+//   motion.glb        io/gltf_writer.h: skinned mesh (rest pose with the sequence's shared φ) +
+//                     skeleton + expression morph targets + animation, Y up
 //   obj/frame_NNNNNN.obj   (--obj) posed mesh with UVs, camera frame, per frame with a person
 //   overlay/frame_NNNNNN.png (--overlay) the fitted mesh shaded over the frame plus the
 //                     projected skeleton, and overlay.avi (MJPEG) of the same frames
@@ -38,7 +39,7 @@ struct OutputOptions {
 class Outputs {
  public:
   // Creates DIR (and obj/, overlay/), opens the stream files. CAP must be initialised and outlive.
-  Status open(const OutputOptions& opt, const Capture* cap);
+  Status open(const OutputOptions& opt, Capture* cap);
   // FRAME is the input image (for the overlay). Writes and flushes everything of this frame.
   Status write(const FrameResult& r, const ImageU8& frame);
   // Closes streams, writes motion.bvh and motion.glb. Safe to call after a failed write (it
@@ -50,7 +51,12 @@ class Outputs {
  private:
   Status write_overlay(const FrameResult& r, const ImageU8& frame);
   OutputOptions opt_;
-  const Capture* cap_ = nullptr;
+  Capture* cap_ = nullptr;
+  io::SkeletonDesc skel_;
+  io::SkinnedMeshDesc mesh_;  // export mesh (rest), refreshed with the shared φ at close()
+  double last_phi_[30] = {};
+  int num_phi_ = 0;
+  std::vector<float> last_morph_;
   io::ParamsWriter params_;
   io::JointsCsvWriter csv_;
   io::AviWriter avi_;
