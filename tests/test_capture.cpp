@@ -507,3 +507,27 @@ TEST_CASE("examples/capture_example.c links libmtc.a and finds the person throug
 }
 
 }  // TEST_SUITE
+
+TEST_SUITE("capture") {
+TEST_CASE("Blender (Debian blender -b) imports motion.bvh and motion.glb: joints, frames, mesh, morph targets") {
+  int rc = 0;
+  run_sh("command -v blender", &rc);
+  if (rc != 0) {
+    // tools/deps.sh blender installs it; without it this check cannot run here
+    MESSAGE("skipped: blender is not installed (tools/deps.sh blender)");
+    return;
+  }
+  const int N = 3;
+  TmpDir d;
+  std::string out = run_sh(mtc_bin() + " capture '" + franck_y4m(4) + "' --frames 3 -o '" + d.path +
+                               "' --upper-body --quiet --no-hands --models '" + models_dir() + "'",
+                           &rc);
+  REQUIRE_MESSAGE(rc == 0, out);
+  out = run_sh("blender -b --factory-startup --python '" + mtc_test::repo_path("tools/blender_import.py") + "' -- '" +
+                   d / "motion.bvh" + "' '" + d / "motion.glb" + "'",
+               &rc);
+  CHECK_MESSAGE(out.find("BVH bones 62 frames " + std::to_string(N) + "\n") != std::string::npos, out);
+  CHECK_MESSAGE(out.find("GLB bones 62 meshes 1 ") != std::string::npos, out);
+  CHECK_MESSAGE(out.find(" shapekeys 10 ") != std::string::npos, out);
+}
+}  // TEST_SUITE
