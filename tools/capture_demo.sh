@@ -21,6 +21,6 @@ for d in messi5 franck; do
   echo "  $OUT/$d/overlay/        per-frame overlays (PNG)"
   echo "  $OUT/$d/overlay.avi     the overlays as MJPEG video"
   echo "  $OUT/$d/motion.bvh      skeleton + motion (Blender: File > Import > BVH)"
-  echo "  $OUT/$d/motion.glb      skinned proxy mesh + skeleton + animation (glTF 2.0)"
+  echo "  $OUT/$d/motion.glb      skinned body mesh + skeleton + expression morph targets + animation (glTF 2.0)"
   echo "  $OUT/$d/params.jsonl    per-frame parameters (schema in README)"
 done
