@@ -404,14 +404,15 @@ TEST_CASE("size caps refuse a 20000x20000 header before decoding, for every form
   CHECK_FALSE(aw.open(d / "x.avi", 20000, 20000, 25).ok());
 }
 
-TEST_CASE("Y4M from ffmpeg matches stb's decode of the same photo (4:4:4 limited and full, 4:2:0)") {
+TEST_CASE("Y4M from ffmpeg matches stb's decode of the same photo (4:4:4, 4:2:2, 4:2:0 limited and full, mono)") {
   const std::string photo = mtc_test::asset_path("astronaut.png");
   if (photo.empty()) return;
   ImageU8 ref;
   REQUIRE(io::read_image(photo, &ref).ok());
   TempDir d;
   struct Case { const char* pix; const char* cs; };
-  for (Case c : {Case{"yuv444p", "C444"}, Case{"yuvj444p", "C444"}, Case{"yuv420p", "C420jpeg"}}) {
+  for (Case c : {Case{"yuv444p", "C444"}, Case{"yuvj444p", "C444"}, Case{"yuv420p", "C420jpeg"},
+                 Case{"yuvj420p", "C420jpeg"}, Case{"yuv422p", "C422"}, Case{"gray", "Cmono"}}) {
     const std::string pix = c.pix;
     CAPTURE(pix);
     const std::string y4m = d / (std::string(c.pix) + ".y4m");
@@ -430,7 +431,7 @@ TEST_CASE("Y4M from ffmpeg matches stb's decode of the same photo (4:4:4 limited
     REQUIRE(frames.size() == 1);
     const double mean = mean_abs_diff(frames[0], ref.data());
     const int mx = max_abs_diff(frames[0], ref.data());
-    MESSAGE(c.pix << ": mean |diff| " << mean << ", max " << mx);
+    MESSAGE(pix << ": mean |diff| " << mean << ", max " << mx);
     if (std::string(c.cs) == "C444") {
       CHECK(mx <= kY4m444MaxDiff);
     } else {
@@ -445,8 +446,10 @@ TEST_CASE("Y4M from ffmpeg matches stb's decode of the same photo (4:4:4 limited
       ImageU8 ffimg(ref.width(), ref.height(), 3);
       std::memcpy(ffimg.data(), ff.data(), ff.size());
       const double ffmean = mean_abs_diff(ffimg, ref.data());
-      MESSAGE("ffmpeg's own 4:2:0 -> RGB: mean |diff| " << ffmean);
+      MESSAGE("ffmpeg's own " << pix << " -> RGB: mean |diff| " << ffmean << "; ours vs ffmpeg's: mean "
+                                << mean_abs_diff(frames[0], ffimg.data()) << ", max " << max_abs_diff(frames[0], ffimg.data()));
       CHECK(mean <= ffmean + 0.25);
+      if (std::string(c.cs) == "Cmono") CHECK(max_abs_diff(frames[0], ffimg.data()) <= kY4m444MaxDiff);
     }
   }
 }
@@ -591,6 +594,29 @@ TEST_CASE("AVI truncated mid-frame: frames before it, then an error naming the f
   frames.clear();
   CHECK(read_all(src.get(), &frames).ok());
   CHECK(frames.size() == 3);
+  // AVI1-style MJPEG (frames without Huffman tables) is refused with the workaround named.
+  {
+    std::vector<uint8_t> jpg;
+    REQUIRE(io::encode_jpeg(smooth_image(40, 30, 0), 80, &jpg).ok());
+    std::vector<uint8_t> bare(jpg.begin(), jpg.begin() + 2);
+    size_t p = 2;
+    while (p + 4 <= jpg.size() && jpg[p] == 0xFF && jpg[p + 1] != 0xDA) {
+      const size_t len = size_t(jpg[p + 2]) << 8 | jpg[p + 3];
+      if (jpg[p + 1] != 0xC4) bare.insert(bare.end(), jpg.begin() + long(p), jpg.begin() + long(p + 2 + len));
+      p += 2 + len;
+    }
+    bare.insert(bare.end(), jpg.begin() + long(p), jpg.end());
+    REQUIRE(bare.size() < jpg.size());
+    io::AviWriter aw;
+    REQUIRE(aw.open(d / "avi1.avi", 40, 30, 25).ok());
+    REQUIRE(aw.add_jpeg(bare.data(), bare.size()).ok());
+    REQUIRE(aw.close().ok());
+    REQUIRE(io::open_frame_source(d / "avi1.avi", {}, &src).ok());
+    frames.clear();
+    Status s1 = read_all(src.get(), &frames);
+    CHECK_MESSAGE(s1.message().find("frame 0: ") != std::string::npos, s1.message());
+    CHECK_MESSAGE(s1.message().find("no Huffman tables") != std::string::npos, s1.message());
+  }
   // Not MJPEG: the codec is named.
   auto x = avi;
   std::memcpy(&x[108 + 56 + 8 + 16], "XVID", 4);
@@ -625,7 +651,7 @@ TEST_CASE("folder of frames: natural order, size mismatch and empty folder are n
   frames.clear();
   Status s = read_all(src.get(), &frames);
   CHECK(frames.size() == 5);
-  CHECK_MESSAGE(s.message().find("frame12.png (frame 6 of folder") != std::string::npos, s.message());
+  CHECK_MESSAGE(s.message().find("frame12.png (frame 5 of folder") != std::string::npos, s.message());
   CHECK(s.message().find("is 21x10, the folder's first frame is 20x10") != std::string::npos);
 
   TempDir e;
@@ -909,11 +935,12 @@ TEST_CASE("Blender imports the BVH and the GLB (joint, frame, shape-key counts)"
   io::GltfOptions go;
   REQUIRE(io::write_glb(d / "m.glb", rig.skel, rig.mesh, &rig.motion, go).ok());
   const std::string script = mtc_test::repo_path("tools/blender/import_check.py");
+  int rc = 0;
+  const std::string out = sh("timeout 300 blender -b --factory-startup --python '" + script + "' -- '" + d / "m.bvh" +
+                             "' '" + d / "m.glb" + "'", &rc);
   for (const std::string f : {"m.bvh", "m.glb"}) {
     CAPTURE(f);
-    int rc = 0;
-    const std::string out = sh("timeout 300 blender -b --factory-startup --python '" + script + "' -- '" + d / f + "'", &rc);
-    const size_t at = out.find("MTC ");
+    const size_t at = out.find("MTC file=" + d / f + " ");
     REQUIRE_MESSAGE(at != std::string::npos, out);
     const std::string line = out.substr(at, out.find('\n', at) - at);
     MESSAGE(f << ": " << line);

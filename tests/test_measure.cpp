@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "core/prng.h"
+#include "measure/decode.h"
 #include "measure/detector.h"
 #include "measure/geometry.h"
 #include "measure/holistic_fixture.h"
@@ -206,6 +207,33 @@ TEST_CASE("warp + back-projection: a landmark found in the crop maps back to its
   const Vec2 back = A.apply({float(sx / sw), float(sy / sw)});
   CHECK(back.x == doctest::Approx(px + 0.5f).epsilon(0.005));
   CHECK(back.y == doctest::Approx(py + 0.5f).epsilon(0.005));
+}
+
+TEST_CASE("heatmap refinement: weighted mean in the window with MediaPipe's cell/size convention, only when confident") {
+  const int W = 16, H = 16, C = 2;
+  std::vector<float> hm(size_t(W) * H * C, 0.f);
+  auto at = [&](int x, int y, int c) -> float& { return hm[(size_t(y) * W + x) * C + c]; };
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) at(x, y, 0) = 0.2f;  // channel 0: never confident
+  at(3, 5, 1) = 1.0f;                                 // channel 1: one sharp peak
+  float nx = 0.25f, ny = 0.3f;                        // cell (4, 4): the peak is inside the 7x7 window
+  refine_from_heatmap(hm.data(), W, H, C, 1, &nx, &ny);
+  CHECK(nx == doctest::Approx(3.f / 16).epsilon(1e-6));
+  CHECK(ny == doctest::Approx(5.f / 16).epsilon(1e-6));
+  nx = 0.25f, ny = 0.3f;
+  refine_from_heatmap(hm.data(), W, H, C, 0, &nx, &ny);
+  CHECK(nx == 0.25f);  // max 0.2 < 0.5: unchanged
+  CHECK(ny == 0.3f);
+  at(3, 5, 1) = 0.f;
+  at(12, 12, 1) = 0.8f;
+  at(13, 12, 1) = 0.8f;  // two equal cells: midway
+  nx = 12.5f / 16, ny = 12.2f / 16;
+  refine_from_heatmap(hm.data(), W, H, C, 1, &nx, &ny);
+  CHECK(nx == doctest::Approx(12.5f / 16).epsilon(1e-6));
+  CHECK(ny == doctest::Approx(12.f / 16).epsilon(1e-6));
+  nx = 0.02f, ny = 0.02f;  // far from the peak: nothing confident in its window
+  refine_from_heatmap(hm.data(), W, H, C, 1, &nx, &ny);
+  CHECK(nx == 0.02f);
 }
 
 TEST_CASE("alignment ROI: rotation turns hip->scale-point upright; crop top points at the scale point") {
@@ -527,6 +555,10 @@ TEST_CASE("frontend agrees with MediaPipe Holistic: full body, hands, faces, par
 
 // Known shortfall, kept running so the numbers stay visible: on the two head-and-shoulders
 // stills our body keypoints differ from Holistic's by ~3-4.5% of the box height (bound 2%).
+// Diagnosis so far: crops, value ranges and landmark decoding match (faces agree to 1e-4 px on
+// franck, hands 2-3%); a coordinate search over the body ROI finds crops at which our body net
+// gives 1.7% on grace_hopper, so the gap is the first ROI, i.e. the person detector (the TFJS
+// blazepose-detector and Holistic's pose_detection.tflite differ in size: likely not the same net).
 TEST_CASE("frontend body agreement on head-and-shoulders stills (known shortfall)" * doctest::may_fail()) {
   const StillCheck cases[] = {{"astronaut.png", true}, {"grace_hopper.jpg", true}};
   run_stills(cases, 2);
@@ -559,7 +591,6 @@ TEST_CASE("frontend follows a person: tracked frames skip the detector, allocate
   REQUIRE(!models.empty());
   measure::FrontendOptions opt;
   opt.models_dir = models.substr(0, models.rfind('/'));
-  opt.face = false;  // body + hands keep this test short
   measure::Frontend fe;
   REQUIRE(fe.init(opt, nullptr).ok());
   ImageU8 person, nobody;
@@ -580,12 +611,18 @@ TEST_CASE("frontend follows a person: tracked frames skip the detector, allocate
   CHECK(!fe.times().detected);
   CHECK(m.body_found);
   CHECK(m.hand[0].found);
+  CHECK(m.face_found);
   CHECK(m.hand[0].handedness_agrees == (m.hand[0].handedness < 0.5f));
   CHECK(std::fabs(m.body[kNose].x - x0) < 0.01f * float(person.width()));  // same image, same answer
   REQUIRE(fe.process(nobody, 2, &m).ok());  // the person leaves
   CHECK(!m.body_found);
   CHECK(!m.hand[0].found);
-  REQUIRE(fe.process(person, 3, &m).ok());  // ... and comes back: found again by the detector
+  {
+    mtc_test::AllocCounter count;
+    REQUIRE(fe.process(person, 3, &m).ok());  // ... and comes back: found again by the detector
+    allocs = count.count();
+  }
+  CHECK(allocs == 0);  // a detection frame allocates nothing either
   CHECK(fe.times().detected);
   CHECK(m.body_found);
 }

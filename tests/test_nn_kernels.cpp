@@ -292,6 +292,8 @@ TEST_CASE("conv2d: optimized paths match the reference") {
       {10, 9, 5, 33, 7, 2, 1, true},    // 49 taps: two tap passes
       {2, 3, 4100, 17, 1, 1, 1, false},  // more input channels than the zero row: two k passes
       {3, 3, 4100, 5, 3, 1, 1, true},
+      {9, 8, 6, 1, 5, 1, 2, true},      {16, 16, 3, 1, 3, 2, 1, false},   // one output channel
+      {20, 20, 8, 1, 3, 1, 1, true},
   };
   uint64_t seed = 100;
   for (const Case& c : cases)
@@ -453,7 +455,7 @@ TEST_CASE("max_pool and resize_bilinear: equal to the reference") {
   }
   struct RCase { int ih, iw, oh, ow, c; };
   for (const RCase& c : {RCase{8, 8, 16, 16, 24}, RCase{7, 5, 32, 9, 3}, RCase{33, 20, 8, 8, 5},
-                         RCase{1, 4, 3, 1, 2}})
+                         RCase{1, 4, 3, 1, 2}, RCase{3, 300, 5, 600, 2}})
     for (int flags = 0; flags < 3; ++flags) {
       ResizeParams p;
       p.in_h = c.ih; p.in_w = c.iw; p.out_h = c.oh; p.out_w = c.ow; p.channels = c.c;

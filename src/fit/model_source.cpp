@@ -88,6 +88,10 @@ Status ModelSource::init(const model::BodyModel* model) {
       if (L.num_parts >= kMaxParts) break;
       part(local + hp.parent_kp - base, local + hp.child_kp - base, s == 0 ? Group::kHandL : Group::kHandR);
     }
+  // Feet: ankle -> foot index orientations (measured by stage 1; the paper uses 2D only, Eq. 3.8,
+  // which leaves each foot a depth flip).
+  part(model::kLeftAnkle, model::kLeftFootIndex, Group::kFoot);
+  part(model::kRightAnkle, model::kRightFootIndex, Group::kFoot);
   L.kp_shoulder[0] = model::kLeftShoulder;
   L.kp_shoulder[1] = model::kRightShoulder;
   L.kp_hip[0] = model::kLeftHip;
@@ -153,6 +157,11 @@ void ModelSource::keypoints(const double* psi, const int* ids, int n, double* ou
     }
     src += avg ? 2 : 1;
   }
+}
+
+void ModelSource::joints(const double* psi, double* out) {
+  to_params(psi);
+  ev_.joints(p_, out, nullptr);
 }
 
 void ModelSource::joint_rotation(const double* psi, int j, double R[9]) {

@@ -7,8 +7,9 @@
 //   [35, 56)  left hand, MediaPipe order; [56, 77) right hand
 //   [77, 89)  12 face-mesh landmarks (brows, eye corners, nose tip and base, lip top and bottom;
 //             no contour, App. C.2)
-// Parts: the torso / limb parts of fit/skeleton.h over these keypoints plus the model's 20 hand
-// parts per hand. Priors: the model's body prior (CMU) and hand priors. Expression: the first
+// Parts: the torso / limb parts of fit/skeleton.h over these keypoints, the model's 20 hand
+// parts per hand, and ankle -> foot index per foot. Priors: the model's body prior (CMU) and
+// hand priors. Expression: the first
 // kExprFit coefficients may be freed when the face is seen (Eq. 3.9).
 #pragma once
 #include <vector>
@@ -29,6 +30,8 @@ class ModelSource : public KeypointSource {
   const Layout& layout() const override { return layout_; }
   void keypoints(const double* psi, const int* ids, int n, double* out, double* jac) override;
   void joint_rotation(const double* psi, int j, double R[9]) override;
+  void joints(const double* psi, double* out) override;
+  const model::BodyModel* model() const { return m_; }
   PriorDef body_prior() const override { return body_; }
   PriorDef hand_prior(int side) const override { return hand_[side]; }
 

@@ -44,7 +44,8 @@ inline int lanes_of(int block, int n_total) {
   return left < kLanes ? left : kLanes;
 }
 
-inline V activate_v(V v, Activation act, const float* alpha, int c0, int lanes) {
+__attribute__((always_inline)) inline V activate_v(V v, Activation act, const float* alpha, int c0,
+                                                   int lanes) {
   switch (act) {
     case Activation::None: return v;
     case Activation::Relu: return vmax(v, vzero());
@@ -177,8 +178,52 @@ inline Split split_work(int M, int NB, double fmas) {
   return s;
 }
 
+// One output channel (segmentation heads, 1-column matmuls): the GEMM tile would waste 15 of 16
+// lanes, so each output pixel is a dot product over its valid taps, vectorized along the
+// contiguous (kx, ic) run of each kernel row; weights packed as plain [kh][kw][in_c]. Per pixel:
+// lane partial sums in a fixed order, then a fixed-order horizontal sum.
+inline V dot_run(const float* a, const float* w, int len, V acc) {
+  int i = 0;
+  for (; i + kLanes <= len; i += kLanes) acc = vfma(vload(a + i), vload(w + i), acc);
+  if (i < len) acc = vfma(vloadn(a + i, len - i), vloadn(w + i, len - i), acc);
+  return acc;
+}
+void conv2d_single(const Conv2DParams& p, const float* input, const float* packed,
+                   const float* bias, float* output, ThreadPool* pool) {
+  const int C = p.in_c, KW = p.kernel_w;
+  const double fmas = double(p.out_h) * p.out_w * p.kernel_h * KW * C;
+  const int tasks = fmas < 65536.0 ? 1 : p.out_h;
+  run_tasks(pool, tasks, [&](int task) {
+    const int y0 = tasks == 1 ? 0 : task, y1 = tasks == 1 ? p.out_h : task + 1;
+    for (int oy = y0; oy < y1; ++oy)
+      for (int ox = 0; ox < p.out_w; ++ox) {
+        V acc = vzero();
+        const int ix0 = ox * p.stride_w - p.pad_left;
+        int kx0 = 0, kx1 = KW;
+        while (kx0 < KW && ix0 + kx0 * p.dilation_w < 0) ++kx0;
+        while (kx1 > kx0 && ix0 + (kx1 - 1) * p.dilation_w >= p.in_w) --kx1;
+        for (int ky = 0; ky < p.kernel_h; ++ky) {
+          const int iy = oy * p.stride_h - p.pad_top + ky * p.dilation_h;
+          if (iy < 0 || iy >= p.in_h || kx0 >= kx1) continue;
+          const float* w = packed + (size_t(ky) * KW + kx0) * C;
+          const float* a = input + (size_t(iy) * p.in_w + ix0 + kx0 * p.dilation_w) * C;
+          if (p.dilation_w == 1) {
+            acc = dot_run(a, w, (kx1 - kx0) * C, acc);
+          } else {
+            for (int kx = kx0; kx < kx1; ++kx)
+              acc = dot_run(a + size_t(kx - kx0) * p.dilation_w * C, w + size_t(kx - kx0) * C, C, acc);
+          }
+        }
+        const float sum = vhsum(acc) + (bias ? bias[0] : 0.f);
+        const V o = activate_v(vset1(sum), p.act, p.prelu_alpha, 0, 1);
+        vstoren(output + size_t(oy) * p.out_w + ox, o, 1);
+      }
+  });
+}
+
 void conv2d(const Conv2DParams& p, const float* input, const float* packed,
                    const float* bias, float* output, ThreadPool* pool) {
+  if (p.out_c == 1) return conv2d_single(p, input, packed, bias, output, pool);
   const int M = p.out_h * p.out_w;
   const int NB = (p.out_c + kLanes - 1) / kLanes;
   const int K = p.in_c;
@@ -188,6 +233,8 @@ void conv2d(const Conv2DParams& p, const float* input, const float* packed,
   const Split s = split_work(M, NB, double(M) * NB * kLanes * K * taps);
   const int tap_passes = (taps + kMaxTaps - 1) / kMaxTaps;
   const int k_passes = (K + kZeroFloats - 1) / kZeroFloats;
+  const bool pointwise = taps == 1 && p.stride_h == 1 && p.stride_w == 1 && p.pad_top == 0 &&
+                         p.pad_left == 0 && p.in_w == p.out_w && p.in_h >= p.out_h;
   run_tasks(pool, s.count(), [&](int task) {
     const int mt = task / s.n_chunks, nc = task % s.n_chunks;
     const int m0 = mt * s.m_tile, m1 = m0 + s.m_tile < M ? m0 + s.m_tile : M;
@@ -198,10 +245,27 @@ void conv2d(const Conv2DParams& p, const float* input, const float* packed,
     int oy[kMR], ox[kMR];
     for (int m = m0; m < m1; m += kMR) {
       const int mr = m1 - m < kMR ? m1 - m : kMR;
-      for (int r = 0; r < mr; ++r) {
-        oy[r] = (m + r) / p.out_w;
-        ox[r] = (m + r) % p.out_w;
-        outs[r] = output + size_t(m + r) * p.out_c;
+      oy[0] = m / p.out_w;
+      ox[0] = m % p.out_w;
+      for (int r = 1; r < mr; ++r) {
+        oy[r] = oy[r - 1];
+        ox[r] = ox[r - 1] + 1;
+        if (ox[r] == p.out_w) ox[r] = 0, ++oy[r];
+      }
+      for (int r = 0; r < mr; ++r) outs[r] = output + size_t(m + r) * p.out_c;
+      if (pointwise) {  // 1x1, stride 1, no padding: pixel m reads input pixel m
+        for (int kp = 0; kp < k_passes; ++kp) {
+          const int k0 = kp * kZeroFloats;
+          const int kn = K - k0 < kZeroFloats ? K - k0 : kZeroFloats;
+          woff[0] = size_t(k0) * kLanes;
+          for (int r = 0; r < mr; ++r) arows[r] = input + size_t(m + r) * K + k0;
+          for (int b = b0; b < b1; b += kNV) {
+            const int nv = b1 - b < kNV ? b1 - b : kNV;
+            pick(mr, nv)(arows, woff, 1, kn, packed, bstride, b, outs, e, kp == 0,
+                         kp == k_passes - 1);
+          }
+        }
+        continue;
       }
       for (int kp = 0; kp < k_passes; ++kp) {
         const int k0 = kp * kZeroFloats;
