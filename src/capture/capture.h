@@ -1,0 +1,152 @@
+// capture/capture.h — the whole per-frame pipeline behind `mtc capture` and libmtc's C API:
+//
+//   RGB8 frame ──stage 1 (measure::Frontend)──▶ Measurements ──adapter──▶ fit::FitFrame
+//     ──stage 2 (fit::SequenceFitter: cold first frame, warm after, shape φ shared over the
+//     sequence)──▶ Ψ = (θ, φ, σ, t) ──▶ posed joints (camera frame) and their projections
+//     [stage 3, src/track: not in the tree yet — Capture::stage3_available() says so]
+//
+// Stage-2 model (CaptureOptions::model):
+//   "body"     (default) the open total-body model models/body.mtcmodel (model/body_model.h)
+//              through fit::ModelSource: 62 joints, shape φ, expression σ (the first
+//              ModelSource::kExprFit fitted), the skinned MakeHuman mesh with UVs for the glTF,
+//              OBJ and overlay outputs, expression bases as glTF morph targets.
+//   "skeleton" fit::SkeletonSource: the same 62-joint skeleton without a surface (10 bone-length
+//              modes, no σ); the mesh outputs use a proxy mesh of one octahedron per bone.
+// Measurements -> FitFrame: fit::frame_from_measurements (the layout says which landmark
+// measures which keypoint).
+//
+// Frames and units
+//   image : pixels, x right, y down, origin at the top-left corner of the top-left pixel.
+//   camera: metres, x right, y down, z forward; pinhole K from --focal or
+//           PinholeCamera::default_for (fx = fy = max(W, H)).
+//   θ     : axis-angle radians per joint, parent-relative in the rest (model) axes; θ_0 global.
+//   t     : camera-frame position of the pelvis (joint 0), metres.
+//
+// Memory: init() sizes every buffer; process() allocates nothing (tests/test_capture.cpp counts).
+// Threads: the pool is used by stage 1's nets, whose results do not depend on the thread count;
+// stage 2 is single-threaded. Output is identical for any thread count.
+#pragma once
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/camera.h"
+#include "core/image.h"
+#include "core/status.h"
+#include "core/thread_pool.h"
+#include "fit/fitter.h"
+#include "fit/model_source.h"
+#include "fit/skeleton.h"
+#include "model/body_model.h"
+#include "io/desc.h"
+#include "measure/frontend.h"
+#include "measure/measurements.h"
+
+namespace mtc {
+namespace capture {
+
+constexpr int kJoints = 62;
+constexpr int kParts = 5;  // body, left hand, right hand, face, feet (io::Part order)
+
+extern const char* const kJointNames[kJoints];
+extern const int kJointParents[kJoints];
+
+struct CaptureOptions {
+  std::string model = "body";     // body | skeleton (above)
+  std::string model_file;         // default models_dir/body.mtcmodel
+  int morph_targets = 10;         // expression bases exported as glTF morph targets
+  std::string models_dir = "models";
+  std::string body_net = "full";  // lite | full | heavy
+  bool hands = true, face = true;
+  bool upper_body = false;  // Section 4.5: torso and legs assumed to point down, legs ignored
+  double focal_px = 0;      // 0: default_for (max(W, H))
+  bool track = true;        // stage 3 when available
+  bool video = true;        // frames are consecutive (ROI tracking, warm starts)
+  int shape_frames = 5;     // frames over which φ is averaged before it is held (Section 3.3.2)
+};
+
+// One frame's result. Fixed size; copying it is a memcpy.
+struct FrameResult {
+  int frame = 0;
+  bool person = false;               // stage 1 found a body and stage 2 fitted it
+  double theta[kJoints][3] = {};     // θ
+  int num_shape = 0;
+  double phi[30] = {};               // φ
+  int num_expr = 0;
+  double sigma[200] = {};            // σ (empty with the skeleton model)
+  double t[3] = {};
+  double joints3d[kJoints][3] = {};  // camera frame, metres
+  double joints2d[kJoints][2] = {};  // image px
+  double rot_global[kJoints][9] = {};  // Rg_j, camera frame, row-major
+  float confidence[kParts] = {};     // io::Part order
+  bool seen[kParts] = {};
+  double rms_reproj_px = 0;
+  double ms_stage1 = 0, ms_stage2 = 0, ms_stage3 = 0;
+};
+
+class Capture {
+ public:
+  Capture() = default;
+  Capture(const Capture&) = delete;
+  Capture& operator=(const Capture&) = delete;
+
+  // Loads the nets and plans every buffer for WIDTH x HEIGHT frames. POOL may be null and must
+  // outlive the Capture.
+  Status init(const CaptureOptions& opt, int width, int height, ThreadPool* pool);
+  // One frame (width x height x 3, RGB8). A frame with nobody gives person = false and Ok; the
+  // next frame with a person starts the fit cold.
+  Status process(const ImageU8& frame, int frame_index, FrameResult* out);
+  void reset();  // forget tracking and the shared shape
+
+  const PinholeCamera& camera() const { return cam_; }
+  const measure::Measurements& measurements() const { return meas_; }
+  const measure::Frontend& frontend() const { return fe_; }
+  static bool stage3_available() { return false; }  // src/track is not in the tree yet
+  const std::string& model_name() const { return opt_.model; }
+  bool has_body_model() const { return use_body_; }
+
+  // Skeleton and mesh of the outputs in the rest pose (θ = 0, t = 0: camera axes, pelvis at the
+  // origin) with shape PHI (the sequence's shared φ; nullptr = mean shape). The mesh has one
+  // vertex per distinct (vertex, uv) pair of the model; morph targets = the first
+  // morph_targets expression bases (camera axes). Allocates (call at start-up / at the end).
+  Status export_rest(const double* phi, io::SkeletonDesc* skel, io::SkinnedMeshDesc* mesh);
+  // Posed mesh of R for the overlay / OBJ: OUT (render_vertex_count() x 3, camera frame) and
+  // the triangles to draw (render_triangles(), render_triangle_count()). No allocation.
+  void pose_mesh(const FrameResult& r, double* out);
+  int render_vertex_count() const;
+  const int32_t* render_triangles() const;
+  int render_triangle_count() const;
+  // Export vertex i of export_rest's mesh is render vertex export_vertex_source()[i].
+  const std::vector<int>& export_vertex_source() const { return exp_src_; }
+
+ private:
+  void build_proxy_mesh();
+  void to_params(const double* psi, model::Params* p) const;
+  CaptureOptions opt_;
+  PinholeCamera cam_;
+  measure::Frontend fe_;
+  fit::SkeletonSource skel_src_;
+  model::BodyModel body_;
+  fit::ModelSource model_src_;
+  model::Evaluator ev_;
+  model::Params params_;
+  fit::KeypointSource* src_ = nullptr;
+  bool use_body_ = false;
+  fit::Fitter fitter_;
+  double phi_sum_[32] = {};
+  int shape_count_ = 0;
+  fit::FitOptions fit_opt_;
+  fit::FitFrame ff_;
+  measure::Measurements meas_;
+  double psi_[fit::kMaxParams] = {};
+  // proxy mesh (skeleton model): rest (camera axes, pelvis at 0), vertex -> joint, triangles
+  std::vector<double> proxy_rest_, rest_joints_;
+  std::vector<int> proxy_joint_;
+  std::vector<int32_t> proxy_tris_;
+  std::vector<float> proxy_uv_;
+  std::vector<int> exp_src_;
+  bool have_prev_ = false;
+};
+
+}  // namespace capture
+}  // namespace mtc
