@@ -1,5 +1,5 @@
 # mk/fuzz.mk — libFuzzer targets (issue 8). `make fuzz` builds every fuzz/fuzz_<name>.cpp with
-# clang++ -fsanitize=fuzzer,address,undefined against the library sources compiled the same way
+# clang++ -fsanitize=fuzzer,address,undefined against the library modules in FUZZ_LIB_MODULES compiled the same way
 # (own build dir build-fuzz/), then runs each for FUZZ_SECONDS (default 60) on its seed corpus
 # fuzz/corpus/<name>/ (committed, small, real files: fuzz/make_corpus.sh remakes them) plus
 # build-fuzz/corpus/<name>/ (new inputs the fuzzer finds; not committed). A crash leaves its
@@ -15,7 +15,11 @@ FUZZ_BUILD := build-fuzz
 FUZZ_TARGETS ?= $(patsubst fuzz/fuzz_%.cpp,%,$(sort $(wildcard fuzz/fuzz_*.cpp)))
 FUZZ_SAN := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
 FUZZ_CXXFLAGS := -std=c++17 -O1 -g -Wall -Wextra -pthread $(FUZZ_SAN) -fsanitize=fuzzer-no-link
-FUZZ_LIB_OBJ := $(LIB_SRC:%.cpp=$(FUZZ_BUILD)/obj/%.o)
+# Library modules compiled into the fuzz builds (a target that needs another module adds it
+# here: prerequisites are expanded when this file is read, before later mk/*.mk files).
+FUZZ_LIB_MODULES := core io
+FUZZ_LIB_SRC := $(filter $(patsubst %,src/%/%,$(FUZZ_LIB_MODULES)),$(LIB_SRC))
+FUZZ_LIB_OBJ := $(FUZZ_LIB_SRC:%.cpp=$(FUZZ_BUILD)/obj/%.o)
 FUZZ_LIB := $(FUZZ_BUILD)/libmtc_fuzz.a
 
 $(FUZZ_BUILD)/obj/%_avx2.o: %_avx2.cpp

@@ -1040,6 +1040,14 @@ TEST_CASE("every fuzz seed (real ffmpeg output and our writers' files) reads cle
     Status s = dec.decode(crash.data(), crash.size(), name, &img);
     CHECK_MESSAGE(s.message().find(name + ": corrupt JPEG (a Huffman table declares") == 0, s.message());
   }
+  {
+    const auto big = slurp(mtc_test::repo_path("fixtures/io/fuzz_png_chunk_claims_8mb.png"));
+    io::ImageDecoder dec;
+    ImageU8 img;
+    Status s = dec.decode(big.data(), big.size(), "claims.png", &img);
+    CHECK_MESSAGE(s.message().find("claims.png: corrupt or truncated PNG (chunk") == 0, s.message());
+    CHECK(dec.heap_fallbacks() == 0);  // refused before stb sized anything
+  }
   std::unique_ptr<io::FrameSource> src;
   REQUIRE(io::open_frame_source(mtc_test::repo_path("fixtures/io/fuzz_avi_dht_overflow.avi"), {}, &src).ok());
   std::vector<ImageU8> frames;

@@ -97,6 +97,25 @@ Status check_jpeg_tables(const uint8_t* d, size_t n, const std::string& label) {
   return Status::Ok();
 }
 
+// Walks a PNG's chunks and refuses one whose length runs past the end of the input: stb_image
+// grows its IDAT buffer to a chunk's claimed length before reading it, so a 100-byte file
+// claiming a 2 GiB chunk would make it allocate 2 GiB (found by fuzz/fuzz_image.cpp as a slow
+// unit under ASan; regression input fixtures/io/fuzz_png_chunk_claims_8mb.png).
+Status check_png_chunks(const uint8_t* d, size_t n, const std::string& label) {
+  size_t p = 8;
+  while (p + 8 <= n) {
+    const uint32_t len = uint32_t(d[p]) << 24 | uint32_t(d[p + 1]) << 16 | uint32_t(d[p + 2]) << 8 | d[p + 3];
+    char type[5] = {0, 0, 0, 0, 0};
+    for (int i = 0; i < 4; ++i) type[i] = (d[p + 4 + size_t(i)] >= 32 && d[p + 4 + size_t(i)] < 127) ? char(d[p + 4 + size_t(i)]) : '?';
+    if (uint64_t(len) + 12 > uint64_t(n - p))
+      return Status::Errorf("%s: corrupt or truncated PNG (chunk '%s' at byte %zu claims %u bytes, the file has %zu left)",
+                            label.c_str(), type, p, len, n - p - 8);
+    if (std::memcmp(type, "IEND", 4) == 0) break;
+    p += 12 + size_t(len);
+  }
+  return Status::Ok();
+}
+
 }  // namespace
 
 Status ImageDecoder::probe(const uint8_t* data, size_t n, const std::string& label, ImageInfo* info) {
@@ -110,6 +129,7 @@ Status ImageDecoder::probe(const uint8_t* data, size_t n, const std::string& lab
   if (fmt == ImageFormat::Unknown)
     return Status::Error(label + ": not a JPEG, PNG or BMP file (unrecognised magic bytes)");
   if (fmt == ImageFormat::Jpeg) MTC_TRY(check_jpeg_tables(data, n, label));
+  if (fmt == ImageFormat::Png) MTC_TRY(check_png_chunks(data, n, label));
   if (fmt == ImageFormat::Png && n >= 24 && std::memcmp(data + 12, "IHDR", 4) == 0) {
     // stb refuses PNGs over 2^30 bytes with a vague message; name the size and mtc's cap first.
     const uint32_t pw = uint32_t(data[16]) << 24 | uint32_t(data[17]) << 16 | uint32_t(data[18]) << 8 | data[19];
