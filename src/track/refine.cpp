@@ -204,30 +204,8 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
   ev_.joints(prev_psi_plus, joints_.data(), nullptr);
   for (int m = 0; m < kFreeJoints; ++m) prev_jz_[m] = joints_[3 * m + 2];
 
-  // Eq. 3.13: the synthetic image R(M(Ψ_{i+1}), T_i) over I_{i+1}, and its flow to I_{i+1}.
   base_ = psi_stage2;
   std::memcpy(base_.phi, prev_psi_plus.phi, sizeof(base_.phi));  // φ_{i+1}^+ = φ_i^+
-  ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
-  st = raster_.rasterize(cam_, mv, opt_.raster);
-  if (!st.ok()) return st;
-  st = mapper_.render(raster_, atlas_, &frame, &synth_, nullptr);
-  if (!st.ok()) return st;
-  std::memcpy(vpx_.data(), raster_.vertex_pixels(), sizeof(double) * 2 * size_t(V_));
-  std::memcpy(vis_.data(), raster_.vertex_visible(), size_t(V_));
-  for (int n = 0; n < V_; ++n) rep.visible += vis_[n];
-  st = targets_.compute(synth_, frame, vpx_.data(), vis_.data(), V_, dest_.data(), ok_.data(), &rep.flow_kept);
-  if (!st.ok()) return Status::Error("track: flow of the synthetic image: " + st.message());
-
-  n_tex_ = 0;
-  for (int n = 0; n < V_; n += opt_.vertex_stride) {
-    if (!ok_[n]) continue;
-    tex_ids_[n_tex_] = n;
-    tex_dest_[2 * n_tex_] = dest_[2 * size_t(n)];
-    tex_dest_[2 * n_tex_ + 1] = dest_[2 * size_t(n) + 1];
-    ++n_tex_;
-  }
-  rep.tex_vertices = n_tex_;
-
   // Body POF measurements (Eq. 3.5 with w = 25).
   n_parts_ = n_kp_ = 0;
   if (parts) {
@@ -257,21 +235,43 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
   rep.pof_parts = n_parts_;
 
   *psi_plus_out = base_;
-  if (n_tex_ < opt_.min_tex_vertices) {
-    if (report) *report = rep;
-    return Status::Ok();
-  }
+  // Each round: synthetic image at the current estimate, flow, LM (round 1 is the paper's).
+  for (int round = 0; round < opt_.rounds; ++round) {
+    if (round > 0) base_ = *psi_plus_out;
+    // Eq. 3.13: the synthetic image R(M(Ψ_{i+1}), T_i) over I_{i+1}, and its flow to I_{i+1}.
+    ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
+    st = raster_.rasterize(cam_, mv, opt_.raster);
+    if (!st.ok()) return st;
+    st = mapper_.render(raster_, atlas_, &frame, &synth_, nullptr);
+    if (!st.ok()) return st;
+    std::memcpy(vpx_.data(), raster_.vertex_pixels(), sizeof(double) * 2 * size_t(V_));
+    std::memcpy(vis_.data(), raster_.vertex_visible(), size_t(V_));
+    rep.visible = 0;
+    for (int n = 0; n < V_; ++n) rep.visible += vis_[n];
+    st = targets_.compute(synth_, frame, vpx_.data(), vis_.data(), V_, dest_.data(), ok_.data(), &rep.flow_kept);
+    if (!st.ok()) return Status::Error("track: flow of the synthetic image: " + st.message());
 
-  // Eq. 3.16, initialised from Ψ_{i+1}.
-  double x[kFree];
-  for (int j = 0; j < kFreeJoints; ++j)
-    for (int a = 0; a < 3; ++a) x[3 * j + a] = base_.theta[j][a];
-  for (int a = 0; a < 3; ++a) x[kFreeTheta + a] = base_.t[a];
-  Problem problem(this);
-  st = lm_.solve(problem, opt_.lm, x, &rep.lm);
-  if (!st.ok()) return st;
-  if (rep.lm.termination != fit::LmTermination::kInvalidStart &&
-      rep.lm.termination != fit::LmTermination::kNumericalFailure) {
+    n_tex_ = 0;
+    for (int n = 0; n < V_; n += opt_.vertex_stride) {
+      if (!ok_[n]) continue;
+      tex_ids_[n_tex_] = n;
+      tex_dest_[2 * n_tex_] = dest_[2 * size_t(n)];
+      tex_dest_[2 * n_tex_ + 1] = dest_[2 * size_t(n) + 1];
+      ++n_tex_;
+    }
+    rep.tex_vertices = n_tex_;
+    if (n_tex_ < opt_.min_tex_vertices) break;
+    // Eq. 3.16, initialised from Ψ_{i+1} (first round) or the previous round.
+    double x[kFree];
+    for (int j = 0; j < kFreeJoints; ++j)
+      for (int a = 0; a < 3; ++a) x[3 * j + a] = base_.theta[j][a];
+    for (int a = 0; a < 3; ++a) x[kFreeTheta + a] = base_.t[a];
+    Problem problem(this);
+    st = lm_.solve(problem, opt_.lm, x, &rep.lm);
+    if (!st.ok()) return st;
+    if (rep.lm.termination == fit::LmTermination::kInvalidStart ||
+        rep.lm.termination == fit::LmTermination::kNumericalFailure)
+      break;
     for (int j = 0; j < kFreeJoints; ++j)
       for (int a = 0; a < 3; ++a) psi_plus_out->theta[j][a] = x[3 * j + a];
     for (int a = 0; a < 3; ++a) psi_plus_out->t[a] = x[kFreeTheta + a];

@@ -57,6 +57,9 @@ struct TrackOptions {
   double w_dz = 0.25;          // Eq. 3.15, cm^-2 (App. D)
   double w_pof_body = 25;      // Eq. 3.16 body POF (App. D)
   int atlas_size = 512;        // UV atlas texels per side
+  // Rounds of (synthetic image at the current estimate, flow, LM). 1 = the paper's single
+  // flow + refit; more rounds re-render at the refined Ψ (same T_i) and refit, for larger jitter.
+  int rounds = 2;
   flow::TargetOptions flow;
   fit::LmOptions lm;
   render::RasterOptions raster;
