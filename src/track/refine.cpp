@@ -15,7 +15,7 @@ constexpr double kCmPerM = 100.0;                   // Eq. 3.15 in centimetres (
 }  // namespace
 
 TrackOptions::TrackOptions() {
-  lm.max_iterations = 15;
+  lm.max_iterations = 30;
   lm.function_tolerance = 1e-6;
   lm.parameter_tolerance = 1e-8;
   lm.gradient_tolerance = 1e-10;

@@ -59,7 +59,7 @@ struct TrackOptions {
   int atlas_size = 512;        // UV atlas texels per side
   // Rounds of (synthetic image at the current estimate, flow, LM). 1 = the paper's single
   // flow + refit; more rounds re-render at the refined Ψ (same T_i) and refit, for larger jitter.
-  int rounds = 2;
+  int rounds = 3;
   flow::TargetOptions flow;
   fit::LmOptions lm;
   render::RasterOptions raster;
