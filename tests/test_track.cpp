@@ -195,6 +195,17 @@ TEST_CASE("refinement pulls a jittered stage-2 estimate towards the rendered tru
     double b_px, b_mm, a_px, a_mm;
     sc.compare(stage2, gt, &b_px, &b_mm);
     sc.compare(plus, gt, &a_px, &a_mm);
+    // Where the limit lies: the flow destinations of the last round against the true projections.
+    std::vector<double> vt(3 * size_t(sc.model.num_vertices())), derr;
+    sc.ev.vertices(gt, vt.data(), nullptr, 0, nullptr);
+    for (int i = 0; i < tracker.num_tex_vertices(); ++i) {
+      double uv[2];
+      sc.cam.project(&vt[3 * size_t(tracker.tex_vertex_ids()[i])], uv);
+      derr.push_back(std::hypot(uv[0] - tracker.tex_destinations()[2 * i], uv[1] - tracker.tex_destinations()[2 * i + 1]));
+    }
+    std::sort(derr.begin(), derr.end());
+    MESSAGE("frame " << k << ": flow destinations vs true projections: median " << derr[derr.size() / 2] << " px, 90th pct "
+                     << derr[derr.size() * 9 / 10] << " px");
     MESSAGE("frame " << k << ": visible " << rep.visible << ", flow kept " << rep.flow_kept << ", F_tex vertices "
                      << rep.tex_vertices << ", LM " << std::string(fit::termination_name(rep.lm.termination)) << " after "
                      << rep.lm.iterations << " its, cost " << rep.lm.initial_cost << " -> " << rep.lm.final_cost
