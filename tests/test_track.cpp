@@ -3,6 +3,7 @@
 // rendered over a real photo at known poses; the tracker gets a jittered stage-2 estimate and
 // must bring the mesh back towards the truth.
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <vector>
 
@@ -264,7 +265,11 @@ TEST_CASE("refinement with body POF observations; no allocation per frame") {
   REQUIRE(tracker.refine(f0, g0, f1, stage2, &parts, &plus, &rep).ok());  // warm-up
   {
     mtc_test::AllocCounter alloc;
+    const auto t0 = std::chrono::steady_clock::now();
     REQUIRE(tracker.refine(f0, g0, f1, stage2, &parts, &plus, &rep).ok());
+    MESSAGE("one refine() at " << kW << "x" << kH << ", 1 thread, " << track::TrackOptions().rounds << " rounds: "
+                               << std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count()
+                               << " ms (shared, loaded machine)");
     // The one known allocation per flow round is not in track/: flow::VertexFlowTargets::compute
     // builds the std::string of its error prefix (.prepend("synthetic <-> frame flow")) even on
     // success (src/flow/vertex_targets.cpp:54, reported to its owner). Everything else: none.
