@@ -263,18 +263,21 @@ TEST_CASE("refinement with body POF observations; no allocation per frame") {
   model::Params plus;
   track::TrackReport rep;
   REQUIRE(tracker.refine(f0, g0, f1, stage2, &parts, &plus, &rep).ok());  // warm-up
+  double ms = 0;
   {
     mtc_test::AllocCounter alloc;
     const auto t0 = std::chrono::steady_clock::now();
-    REQUIRE(tracker.refine(f0, g0, f1, stage2, &parts, &plus, &rep).ok());
-    MESSAGE("one refine() at " << kW << "x" << kH << ", 1 thread, " << track::TrackOptions().rounds << " rounds: "
-                               << std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count()
-                               << " ms (shared, loaded machine)");
+    const Status st = tracker.refine(f0, g0, f1, stage2, &parts, &plus, &rep);
+    ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    const uint64_t allocs = alloc.count();
+    REQUIRE(st.ok());
     // The one known allocation per flow round is not in track/: flow::VertexFlowTargets::compute
     // builds the std::string of its error prefix (.prepend("synthetic <-> frame flow")) even on
     // success (src/flow/vertex_targets.cpp:54, reported to its owner). Everything else: none.
-    CHECK(alloc.count() <= uint64_t(track::TrackOptions().rounds));
+    CHECK(allocs <= uint64_t(track::TrackOptions().rounds));
   }
+  MESSAGE("one refine() at " << kW << "x" << kH << ", 1 thread, " << track::TrackOptions().rounds << " rounds: " << ms
+                             << " ms (shared, loaded machine)");
   double b_px, b_mm, a_px, a_mm;
   sc.compare(stage2, g1, &b_px, &b_mm);
   sc.compare(plus, g1, &a_px, &a_mm);
