@@ -23,8 +23,12 @@
 //   Jacobians are analytic: model::Evaluator vertex/joint/keypoint rows chained with
 //   PinholeCamera::project_jacobian and the derivative of the unit vector d/|d|.
 //
+// Rounds: TrackOptions::rounds (default 3) repeats (synthetic image at the current estimate, flow,
+// LM) with the same T_i; rounds = 1 is the paper's single flow + refit.
+//
 // Memory: init() plans every buffer (rasterizer, atlas, flow, LM, Jacobians) for the camera's
-// frame size; refine() does not allocate.
+// frame size; refine() itself allocates nothing (flow::VertexFlowTargets::compute currently
+// builds one std::string error prefix per call, outside this module).
 #pragma once
 #include <cstdint>
 #include <vector>
