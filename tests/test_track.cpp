@@ -271,10 +271,8 @@ TEST_CASE("refinement with body POF observations; no allocation per frame") {
     ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     const uint64_t allocs = alloc.count();
     REQUIRE(st.ok());
-    // The one known allocation per flow round is not in track/: flow::VertexFlowTargets::compute
-    // builds the std::string of its error prefix (.prepend("synthetic <-> frame flow")) even on
-    // success (src/flow/vertex_targets.cpp:54, reported to its owner). Everything else: none.
-    CHECK(allocs <= uint64_t(track::TrackOptions().rounds));
+    // Status::prepend(const char*) builds its message only on failure, so nothing allocates.
+    CHECK(allocs == 0);
   }
   MESSAGE("one refine() at " << kW << "x" << kH << ", 1 thread, " << track::TrackOptions().rounds << " rounds: " << ms
                              << " ms (shared, loaded machine)");

@@ -38,6 +38,11 @@ class Status {
     if (failed_) message_ = context + ": " + message_;
     return *this;
   }
+  // Same for a literal: builds no std::string on the success path (per-frame code calls this).
+  Status& prepend(const char* context) {
+    if (failed_) message_ = std::string(context) + ": " + message_;
+    return *this;
+  }
 
  private:
   bool failed_ = false;
