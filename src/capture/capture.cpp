@@ -12,24 +12,6 @@
 namespace mtc {
 namespace capture {
 
-const char* const kJointNames[kJoints] = {
-    "pelvis", "hip_l", "hip_r", "spine1", "knee_l", "knee_r", "spine2", "ankle_l", "ankle_r", "spine3",
-    "toe_l", "toe_r", "neck", "collar_l", "collar_r", "head", "shoulder_l", "shoulder_r", "elbow_l", "elbow_r",
-    "wrist_l", "wrist_r",
-    "l_thumb1", "l_thumb2", "l_thumb3", "l_thumb4", "l_index1", "l_index2", "l_index3", "l_index4",
-    "l_middle1", "l_middle2", "l_middle3", "l_middle4", "l_ring1", "l_ring2", "l_ring3", "l_ring4",
-    "l_pinky1", "l_pinky2", "l_pinky3", "l_pinky4",
-    "r_thumb1", "r_thumb2", "r_thumb3", "r_thumb4", "r_index1", "r_index2", "r_index3", "r_index4",
-    "r_middle1", "r_middle2", "r_middle3", "r_middle4", "r_ring1", "r_ring2", "r_ring3", "r_ring4",
-    "r_pinky1", "r_pinky2", "r_pinky3", "r_pinky4"};
-
-// Adam's tree (model/body_model.h Joint enum): body joints, then per hand 5 chains of 4 from
-// the wrist. init() checks it against the fitted skeleton's bone lengths.
-const int kJointParents[kJoints] = {
-    -1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19,
-    20, 22, 23, 24, 20, 26, 27, 28, 20, 30, 31, 32, 20, 34, 35, 36, 20, 38, 39, 40,
-    21, 42, 43, 44, 21, 46, 47, 48, 21, 50, 51, 52, 21, 54, 55, 56, 21, 58, 59, 60};
-
 namespace {
 
 using Clock = std::chrono::steady_clock;

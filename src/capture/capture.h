@@ -45,11 +45,12 @@
 namespace mtc {
 namespace capture {
 
-constexpr int kJoints = 62;
+constexpr int kJoints = model::kNumJoints;
 constexpr int kParts = 5;  // body, left hand, right hand, face, feet (io::Part order)
 
-extern const char* const kJointNames[kJoints];
-extern const int kJointParents[kJoints];
+// Adam's 62-joint tree, as the body model defines it (model/body_model.h).
+using model::kJointNames;
+using model::kJointParents;
 
 struct CaptureOptions {
   std::string model = "body";     // body | skeleton (above)
