@@ -258,7 +258,7 @@ TEST_CASE("lm: a solve allocates nothing (EIGEN_RUNTIME_NO_MALLOC + allocation c
 
 // ------------------------------------------------------------------ fitting (Section 3.3)
 #include "fit/fitter.h"
-#include "fit/rotation.h"
+#include "core/rotation.h"
 #include "fit/skeleton.h"
 #include "fit/synth.h"
 

@@ -7,7 +7,7 @@
 #include <cstdlib>
 #include <cstring>
 
-#include "fit/rotation.h"
+#include "core/rotation.h"
 
 namespace mtc {
 namespace fit {

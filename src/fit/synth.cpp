@@ -5,7 +5,7 @@
 #include <cmath>
 #include <cstring>
 
-#include "fit/rotation.h"
+#include "core/rotation.h"
 
 namespace mtc {
 namespace fit {

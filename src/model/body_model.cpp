@@ -34,6 +34,8 @@
 // ====================================================================================================
 #include "model/body_model.h"
 
+#include "core/rotation.h"
+
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -362,43 +364,6 @@ double prior_score(const GaussianPrior& pr, const double* theta_flat) {
 // -------------------------------------------------------------------------------- evaluator
 namespace {
 constexpr int kMaxDepth = 16;
-// R = exp([w]x) (Rodrigues) and, when Jl != nullptr, the left Jacobian of SO(3):
-// dR/dw_a · Rᵀ = [Jl e_a]x,  Jl = I + (1-cos t)/t² [w]x + (t - sin t)/t³ [w]x².
-void rodrigues(const double* w, double* R, double* Jl) {
-  const double t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
-  const double t = std::sqrt(t2);
-  double a, b, c;  // sin t / t, (1 - cos t)/t², (t - sin t)/t³
-  if (t < 1e-4) {
-    a = 1 - t2 / 6;
-    b = 0.5 - t2 / 24;
-    c = 1.0 / 6 - t2 / 120;
-  } else {
-    a = std::sin(t) / t;
-    b = (1 - std::cos(t)) / t2;
-    c = (t - std::sin(t)) / (t2 * t);
-  }
-  const double K[9] = {0, -w[2], w[1], w[2], 0, -w[0], -w[1], w[0], 0};
-  double K2[9];
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) K2[3 * i + j] = K[3 * i] * K[j] + K[3 * i + 1] * K[3 + j] + K[3 * i + 2] * K[6 + j];
-  for (int i = 0; i < 9; ++i) {
-    const double I = (i % 4 == 0) ? 1 : 0;
-    R[i] = I + a * K[i] + b * K2[i];
-    if (Jl) Jl[i] = I + b * K[i] + c * K2[i];
-  }
-}
-inline void mat_mul(const double* A, const double* B, double* C) {
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) C[3 * i + j] = A[3 * i] * B[j] + A[3 * i + 1] * B[3 + j] + A[3 * i + 2] * B[6 + j];
-}
-inline void mat_vec(const double* A, const double* x, double* y) {
-  for (int i = 0; i < 3; ++i) y[i] = A[3 * i] * x[0] + A[3 * i + 1] * x[1] + A[3 * i + 2] * x[2];
-}
-inline void cross(const double* a, const double* b, double* c) {
-  c[0] = a[1] * b[2] - a[2] * b[1];
-  c[1] = a[2] * b[0] - a[0] * b[2];
-  c[2] = a[0] * b[1] - a[1] * b[0];
-}
 const double kC[9] = {1, 0, 0, 0, -1, 0, 0, 0, -1};  // model -> camera axes
 }  // namespace
 

@@ -1,11 +1,10 @@
-// fit/rotation.h — axis-angle helpers (Rodrigues) for the fitter and its synthetic skeleton.
-// Matrices are 3x3 row-major double[9].
+// core/rotation.h — axis-angle helpers (Rodrigues, its left Jacobian, log map) and 3x3 algebra
+// shared by the body model's evaluator and the fitter. Matrices are 3x3 row-major double[9].
 #pragma once
 #include <algorithm>
 #include <cmath>
 
 namespace mtc {
-namespace fit {
 
 // R = exp([w]x) and the left Jacobian Jl(w) (d exp(w)/dw_c = [Jl e_c]x exp(w)).
 inline void rodrigues(const double w[3], double R[9], double Jl[9]) {
@@ -70,5 +69,4 @@ inline void log_rotation(const double R[9], double w[3]) {
   for (int i = 0; i < 3; ++i) w[i] = f * v[i];
 }
 
-}  // namespace fit
 }  // namespace mtc
