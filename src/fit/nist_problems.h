@@ -9,6 +9,8 @@
 #pragma once
 #include <cmath>
 
+#include "fit/lm.h"
+
 namespace mtc {
 namespace fit {
 namespace nist {
@@ -24,6 +26,23 @@ struct Problem {
   double certified_rss;
   // f(x; b) and df/db (n_params values).
   double (*f)(double x, const double* b, double* dfdb);
+};
+
+// A Problem as the solver's residual functor: r_i = f(x_i; b) - y_i, J row-major n_obs x n_params.
+struct LmAdapter : LmProblem {
+  const Problem& p;
+  explicit LmAdapter(const Problem& q) : p(q) {}
+  int num_residuals() const override { return p.n_obs; }
+  int num_parameters() const override { return p.n_params; }
+  bool evaluate(const double* b, double* r, double* J) override {
+    double d[8];
+    for (int i = 0; i < p.n_obs; ++i) {
+      r[i] = p.f(p.x[i], b, J ? d : nullptr) - p.y[i];
+      if (J)
+        for (int j = 0; j < p.n_params; ++j) J[i * p.n_params + j] = d[j];
+    }
+    return true;
+  }
 };
 
 // --- Misra1a (lower): y = b1 (1 - exp(-b2 x))

@@ -15,6 +15,22 @@ constexpr int kScoredBody = 13;
 double clipped_normal(Prng& rng, double sd) {
   return std::max(-2.0, std::min(2.0, rng.normal())) * sd;
 }
+// Root rotation (yaw about the model's up axis, small pitch / roll), shape φ and the camera-frame
+// translation t (distance in [dist_lo, dist_hi], person kept near the image centre); the same
+// draws in the same order for both synthetic sources.
+void sample_root_shape_translation(const Layout& L, const PinholeCamera& cam, const SynthOptions& o, Prng& rng,
+                                   double* psi) {
+  const double d2r = 3.14159265358979 / 180, tilt = o.upper_body ? 3 : 10;
+  psi[0] = rng.uniform(-tilt, tilt) * d2r;
+  psi[1] = rng.uniform(-o.yaw_deg, o.yaw_deg) * d2r;
+  psi[2] = rng.uniform(-tilt, tilt) * d2r;
+  for (int k = 0; k < L.num_shape; ++k) psi[L.col_phi(k)] = clipped_normal(rng, o.shape_sd);
+  const double z = rng.uniform(o.dist_lo, o.dist_hi);
+  const double hx = 0.1 * z * cam.width / cam.fx, hy = 0.03 * z * cam.height / cam.fy;
+  psi[L.col_t()] = rng.uniform(-hx, hx);
+  psi[L.col_t() + 1] = rng.uniform(-hy, hy);
+  psi[L.col_t() + 2] = z;
+}
 }  // namespace
 
 void synth_sample(const SkeletonSource& skel, const PinholeCamera& cam, const SynthOptions& o,
@@ -30,18 +46,7 @@ void synth_sample(const SkeletonSource& skel, const PinholeCamera& cam, const Sy
     for (int j : {3, 6, 9})
       for (int c = 0; c < 3; ++c) psi[3 * j + c] *= 0.2;
   }
-  // Root: yaw about the model's up axis, small pitch / roll.
-  const double d2r = 3.14159265358979 / 180;
-  const double tilt = o.upper_body ? 3 : 10;
-  psi[0] = rng.uniform(-tilt, tilt) * d2r;
-  psi[1] = rng.uniform(-o.yaw_deg, o.yaw_deg) * d2r;
-  psi[2] = rng.uniform(-tilt, tilt) * d2r;
-  for (int k = 0; k < L.num_shape; ++k) psi[L.col_phi(k)] = clipped_normal(rng, o.shape_sd);
-  const double z = rng.uniform(o.dist_lo, o.dist_hi);
-  const double hx = 0.1 * z * cam.width / cam.fx, hy = 0.03 * z * cam.height / cam.fy;
-  psi[L.col_t()] = rng.uniform(-hx, hx);
-  psi[L.col_t() + 1] = rng.uniform(-hy, hy);
-  psi[L.col_t() + 2] = z;
+  sample_root_shape_translation(L, cam, o, rng, psi);
 }
 
 void synth_sample_model(const ModelSource& src, const PinholeCamera& cam, const SynthOptions& o,
@@ -64,16 +69,7 @@ void synth_sample_model(const ModelSource& src, const PinholeCamera& cam, const 
   }
   if (o.upper_body)
     for (int j : {1, 2, 4, 5, 7, 8}) psi[3 * j] = psi[3 * j + 1] = psi[3 * j + 2] = 0;
-  const double d2r = 3.14159265358979 / 180, tilt = o.upper_body ? 3 : 10;
-  psi[0] = rng.uniform(-tilt, tilt) * d2r;
-  psi[1] = rng.uniform(-o.yaw_deg, o.yaw_deg) * d2r;
-  psi[2] = rng.uniform(-tilt, tilt) * d2r;
-  for (int k = 0; k < L.num_shape; ++k) psi[L.col_phi(k)] = clipped_normal(rng, o.shape_sd);
-  const double z = rng.uniform(o.dist_lo, o.dist_hi);
-  const double hx = 0.1 * z * cam.width / cam.fx, hy = 0.03 * z * cam.height / cam.fy;
-  psi[L.col_t()] = rng.uniform(-hx, hx);
-  psi[L.col_t() + 1] = rng.uniform(-hy, hy);
-  psi[L.col_t() + 2] = z;
+  sample_root_shape_translation(L, cam, o, rng, psi);
 }
 
 void synth_measure(KeypointSource& skel, const PinholeCamera& cam, const double* psi,

@@ -28,21 +28,7 @@ using namespace mtc::fit;
 
 namespace {
 
-struct NistLm : LmProblem {
-  const nist::Problem& p;
-  explicit NistLm(const nist::Problem& q) : p(q) {}
-  int num_residuals() const override { return p.n_obs; }
-  int num_parameters() const override { return p.n_params; }
-  bool evaluate(const double* b, double* r, double* J) override {
-    double d[8];
-    for (int i = 0; i < p.n_obs; ++i) {
-      r[i] = p.f(p.x[i], b, J ? d : nullptr) - p.y[i];
-      if (J)
-        for (int j = 0; j < p.n_params; ++j) J[i * p.n_params + j] = d[j];
-    }
-    return true;
-  }
-};
+using NistLm = nist::LmAdapter;
 
 // An LmProblem seen by Ceres: one parameter block of n, m residuals, same row-major Jacobian.
 class Adapter : public ceres::CostFunction {
