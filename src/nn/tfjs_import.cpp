@@ -806,6 +806,18 @@ Status Converter::build_graph() {
   return Status::Ok();
 }
 
+// The fused activation a standalone activation op becomes; None for any other op.
+Activation activation_of(OpType t) {
+  switch (t) {
+    case OpType::Relu: return Activation::Relu;
+    case OpType::Relu6: return Activation::Relu6;
+    case OpType::Sigmoid: return Activation::Sigmoid;
+    case OpType::Tanh: return Activation::Tanh;
+    case OpType::Prelu: return Activation::Prelu;
+    default: return Activation::None;
+  }
+}
+
 bool conv_like(OpType t) {
   return t == OpType::Conv2D || t == OpType::DepthwiseConv2D || t == OpType::Conv2DTranspose || t == OpType::MatMul;
 }
@@ -874,38 +886,18 @@ Status Converter::fuse() {
           }
         }
       }
-      // (d) Relu/Relu6/Sigmoid/Tanh/Prelu after Add/Mul/AddN (residual blocks) -> fused activation.
-      if (op.type == OpType::Relu || op.type == OpType::Relu6 || op.type == OpType::Sigmoid || op.type == OpType::Tanh ||
-          op.type == OpType::Prelu) {
+      // (c) activation after a conv-like op, or (d) after Add/Mul/AddN (residual blocks) ->
+      // fused activation of that producer.
+      const Activation fused = activation_of(op.type);
+      if (fused != Activation::None) {
         const int p = producer(op.in[0]);
-        if (p >= 0 && (g_.ops[p].type == OpType::Add || g_.ops[p].type == OpType::Mul || g_.ops[p].type == OpType::AddN) &&
-            g_.ops[p].act == Activation::None && readers(op.in[0]) == 1) {
+        if (p >= 0 && g_.ops[p].act == Activation::None && readers(op.in[0]) == 1 &&
+            (conv_like(g_.ops[p].type) || g_.ops[p].type == OpType::Add || g_.ops[p].type == OpType::Mul ||
+             g_.ops[p].type == OpType::AddN)) {
           OpDesc& e = g_.ops[p];
-          e.act = op.type == OpType::Relu ? Activation::Relu
-                  : op.type == OpType::Relu6 ? Activation::Relu6
-                  : op.type == OpType::Sigmoid ? Activation::Sigmoid
-                  : op.type == OpType::Tanh    ? Activation::Tanh
-                                               : Activation::Prelu;
+          e.act = fused;
           e.alpha = op.alpha;
           e.out = op.out;
-          g_.ops.erase(g_.ops.begin() + long(k));
-          changed = true;
-          continue;
-        }
-      }
-      // (c) activation after a conv-like op -> fused activation.
-      if (op.type == OpType::Relu || op.type == OpType::Relu6 || op.type == OpType::Sigmoid ||
-          op.type == OpType::Tanh || op.type == OpType::Prelu) {
-        const int p = producer(op.in[0]);
-        if (p >= 0 && conv_like(g_.ops[p].type) && g_.ops[p].act == Activation::None && readers(op.in[0]) == 1) {
-          OpDesc& cv = g_.ops[p];
-          cv.act = op.type == OpType::Relu ? Activation::Relu
-                   : op.type == OpType::Relu6 ? Activation::Relu6
-                   : op.type == OpType::Sigmoid ? Activation::Sigmoid
-                   : op.type == OpType::Tanh ? Activation::Tanh
-                                             : Activation::Prelu;
-          cv.alpha = op.alpha;
-          cv.out = op.out;
           g_.ops.erase(g_.ops.begin() + long(k));
           changed = true;
           continue;
