@@ -20,9 +20,11 @@
 //         its component merges with a neighbour's; joints are centroids of iso-distance bands at
 //         phalanx proportions (proximal:middle:distal = 0.45:0.30:0.25 of MCP->tip).
 //     The same vertex sets form the joint regressor R_J (uniform weights), so J(φ) = R_J x(φ).
-//  3. Skinning: inverse-distance (d^-4) weights to bone segments, restricted by region (legs to
-//     leg bones, each finger to its own bones, head/face to head/neck, hand to hand bones), three
-//     Laplacian smoothing passes, disallowed joints removed again, top 4 kept, normalised.
+//  3. Skinning: bone heat (weights_tool/skin_heat.h): per bone a heat field diffused over the
+//     surface from the vertices whose nearest *visible* bone it is, so weights are smooth across
+//     every joint and an arm never pulls the waist it hangs beside; restricted by region (each
+//     finger to its own bones, the face to the head, a side's limbs to that side), top 4 kept,
+//     normalised.
 //  4. Shape: 12 hand-designed displacement fields, each one standard deviation of adult
 //     variation (stature, leg/arm/torso/neck length, shoulder/hip width, torso girth, limb girth,
 //     head, hand, foot size), made mutually orthogonal by Löwdin's symmetric orthogonalisation
@@ -52,6 +54,7 @@
 #include <vector>
 
 #include "body_assets.h"
+#include "skin_heat.h"
 #include "core/container.h"
 #include "model/body_model.h"
 #include "tool.h"
@@ -578,15 +581,33 @@ struct Builder {
     if (j >= M::kHandR) return 1;
     return -1;
   }
-  bool allowed(int i, int j) const {
+  // Bone segments for the heat solve: every joint's bone (joint -> child), plus the pelvis's
+  // segments to the hips, the chest's to the collars and the wrist's to every finger base, so
+  // the hip, chest and palm regions each have their own nearest bone.
+  std::vector<wt::HeatBone> heat_bones() const {
+    std::vector<wt::HeatBone> b;
+    for (int j = 0; j < M::kNumJoints; ++j) {
+      if (j >= M::kHandL && child_of(j) < 0) continue;  // fingertips carry no bone
+      // Bones that end on the surface (head top, toe tips) stop short of it, inside the body.
+      const bool to_surface = j == M::kHead || j == M::kToeL || j == M::kToeR;
+      b.push_back({j, J[j], to_surface ? Vector3d(J[j] + 0.8 * (bone_end(j) - J[j])) : bone_end(j)});
+    }
+    for (int hp : {M::kHipL, M::kHipR}) b.push_back({M::kPelvis, J[M::kPelvis], J[hp]});
+    for (int c : {M::kCollarL, M::kCollarR}) b.push_back({M::kSpine3, J[M::kSpine3], J[c]});
+    for (int s = 0; s < 2; ++s)
+      for (int f = 0; f < 5; ++f)
+        b.push_back({M::wrist_joint(M::Side(s)), J[M::wrist_joint(M::Side(s))], J[M::hand_joint(M::Side(s), M::Finger(f), 0)]});
+    return b;
+  }
+  // Region rules for the heat weights (only hands, sides, face and skull: the surface diffusion
+  // and the visibility test already keep legs, arms and torso apart).
+  bool allowed_heat(int i, int j) const {
     const Vector3d& p = m.v[i];
     const int js = side_of_joint(j);
-    const bool is_leg = j == M::kHipL || j == M::kHipR || j == M::kKneeL || j == M::kKneeR || j == M::kAnkleL ||
-                        j == M::kAnkleR || j == M::kToeL || j == M::kToeR;
     const bool is_hand = j >= M::kHandL;
     const int hs = hand_of[i];
-    if (hs >= 0) {  // hand vertex: wrist or that hand's finger bones
-      if (j == M::wrist_joint(M::Side(hs))) return finger_of[i] < 0;  // fingers: own bones only
+    if (hs >= 0) {  // hand vertex: its wrist or that hand's finger bones; fingers: own bones only
+      if (j == M::wrist_joint(M::Side(hs))) return finger_of[i] < 0;
       if (!is_hand || js != hs) return false;
       const int f = (j - (hs == 0 ? M::kHandL : M::kHandR)) / 4;
       if (finger_of[i] >= 0) return f == finger_of[i];
@@ -597,56 +618,21 @@ struct Builder {
       const double sx = js == 0 ? 1 : -1;
       if (sx * p.x() < -0.005) return false;
     }
-    if (p.y() < crotch_y - 0.02) return is_leg;  // below the crotch: leg bones only
-    if (is_leg && p.y() > crotch_y + 0.1 * H) return false;
     const bool headneck = j == M::kHead || j == M::kNeck;
-    // The face (in front of the head joint, above the chin): head only.
     if (!lm_pos.empty() && p.y() > lm_pos[152].y() - 0.01 && p.z() > J[M::kHead].z() - 0.01 && std::fabs(p.x()) < 0.1)
-      return j == M::kHead;
-    if (p.y() > J[M::kHead].y() - 0.01) return headneck;  // the head
+      return j == M::kHead;  // the face: head only
+    if (p.y() > J[M::kHead].y() - 0.01) return headneck;
     return true;
   }
-  static double seg_dist(const Vector3d& p, const Vector3d& a, const Vector3d& b) {
-    const Vector3d ab = b - a;
-    const double L2 = ab.squaredNorm();
-    double t = L2 > 1e-12 ? (p - a).dot(ab) / L2 : 0;
-    t = std::min(1.0, std::max(0.0, t));
-    return (p - (a + t * ab)).norm();
-  }
-  void skin() {
-    wfull.assign(V, std::vector<double>(M::kNumJoints, 0));
-    for (int i = 0; i < V; ++i) {
-      double tot = 0;
-      for (int j = 0; j < M::kNumJoints; ++j) {
-        if (!allowed(i, j)) continue;
-        if (child_of(j) < 0 && j >= M::kHandL) continue;  // fingertip joints carry no bone
-        const double d = seg_dist(m.v[i], J[j], bone_end(j)) + 0.002;
-        const double w = 1.0 / (d * d * d * d);
-        wfull[i][j] = w;
-        tot += w;
-      }
-      for (double& w : wfull[i]) w /= tot;
-    }
-    // Laplacian smoothing (3 passes), then re-apply the region constraints.
-    for (int pass = 0; pass < 3; ++pass) {
-      std::vector<std::vector<double>> nw = wfull;
-      for (int i = 0; i < V; ++i) {
-        for (int j = 0; j < M::kNumJoints; ++j) {
-          double s = wfull[i][j];
-          for (auto& e : m.adj[i]) s += wfull[e.first][j];
-          nw[i][j] = s / double(1 + m.adj[i].size());
-        }
-      }
-      for (int i = 0; i < V; ++i) {
-        double tot = 0;
-        for (int j = 0; j < M::kNumJoints; ++j) {
-          if (!allowed(i, j) || (child_of(j) < 0 && j >= M::kHandL)) nw[i][j] = 0;
-          tot += nw[i][j];
-        }
-        for (double& w : nw[i]) w /= tot;
-      }
-      wfull.swap(nw);
-    }
+  wt::HeatStats heat_stats;
+  Status skin() {
+    // Bone heat (weights_tool/skin_heat.h): smooth fields diffused over the surface.
+    MTC_TRY(wt::bone_heat_weights(m.v, m.tri, heat_bones(), M::kNumJoints,
+                                  [this](int i, int j) { return allowed_heat(i, j); }, &wfull, &heat_stats));
+    LOG("bone heat: %d vertices saw no bone, %d edges with clamped cotangent\n", heat_stats.no_visible,
+        heat_stats.nonpositive_cot);
+    for (int j = 0; j < M::kNumJoints; ++j)
+      if (heat_stats.no_visible_by_joint[j]) LOG("  no visible bone, nearest %s: %d\n", M::kJointNames[j], heat_stats.no_visible_by_joint[j]);
     skin_j.assign(V, {0, 0, 0, 0});
     skin_w.assign(V, {0, 0, 0, 0});
     for (int i = 0; i < V; ++i) {
@@ -670,6 +656,7 @@ struct Builder {
       std::fill(wfull[i].begin(), wfull[i].end(), 0.0);
       for (int k = 0; k < 4; ++k) wfull[i][skin_j[i][k]] += skin_w[i][k];
     }
+    return Status::Ok();
   }
 
   // --------------------------------------------------------------------------------- shape
@@ -1371,7 +1358,7 @@ int run(int argc, char** argv) {
   if (!(st = wt::face_model_read(data.data() + s0, size_t(s1 - s0), face + ":geometry_pipeline_metadata_landmarks.binarypb", &fm)).ok())
     return fail(st);
   if (!(st = b.register_face(fm)).ok()) return fail(st);
-  b.skin();
+  if (!(st = b.skin()).ok()) return fail(st);
   b.build_shape();
   b.build_expr();
   b.build_keypoints();
