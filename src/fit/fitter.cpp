@@ -140,6 +140,7 @@ class FitProblem : public LmProblem {
       if (crop < 32) crop = std::max(cam.width, cam.height) > 0 ? std::max(cam.width, cam.height) : 368;
     }
     scale_ = w.crop_size / crop;
+    kappa_2d_ = kappa_pof_ = 1;
     body_prior_ = src_->body_prior();
     hand_prior_[0] = src_->hand_prior(0);
     hand_prior_[1] = src_->hand_prior(1);
@@ -206,7 +207,7 @@ class FitProblem : public LmProblem {
         alpha = std::sqrt(rho / s2);
         dalpha = (s2 / (1 + z) - rho) / (2 * s2 * s2 * alpha);  // (ρ' s2 − ρ) / (2 s2² α)
       }
-      const double sw = std::sqrt(2 * w.w2d[int(L.kp_group[k])] * f_->kp_conf[k]);
+      const double sw = std::sqrt(2 * kappa_2d_ * w.w2d[int(L.kp_group[k])] * f_->kp_conf[k]);
       r[row] = sw * alpha * e[0];
       r[row + 1] = sw * alpha * e[1];
       if (J) {
@@ -239,7 +240,7 @@ class FitProblem : public LmProblem {
       const double target[3] = {part_down_[i] ? 0.0 : f_->dir[p][0],
                                 part_down_[i] ? 1.0 : f_->dir[p][1],
                                 part_down_[i] ? 0.0 : f_->dir[p][2]};
-      const double sw = std::sqrt((hand ? w.pof_hand : w.pof_body) * conf);
+      const double sw = std::sqrt(kappa_pof_ * (hand ? w.pof_hand : w.pof_body) * conf);
       for (int a = 0; a < 3; ++a) r[row + a] = sw * (u[a] - target[a]);
       if (J) {
         const double* Ja = jx_ + int64_t(3 * qa) * P_;
@@ -298,6 +299,47 @@ class FitProblem : public LmProblem {
     return row == m_;
   }
 
+  void set_kappa(double k2d, double kpof) { kappa_2d_ = k2d; kappa_pof_ = kpof; }
+  double kappa_2d() const { return kappa_2d_; }
+  double kappa_pof() const { return kappa_pof_; }
+
+  // Robust noise estimates at psi_full (see FitOptions::adapt_rounds): per-coordinate sd of the
+  // 2D residuals in 368-crop px and per-component sd of the unit part-orientation residuals
+  // P̃ − P̂ (radians for small angles), each sqrt(median |residual|^2 / (2 ln 2)) (the median of
+  // a chi-square with 2 degrees of freedom is 2 ln 2). Confidence-weighted parts and keypoints
+  // count alike; "down" parts of upper-body mode are assumptions, not measurements: skipped.
+  void noise_estimates(const double* psi_full, double* s2d, double* spof) {
+    const Layout& L = src_->layout();
+    src_->keypoints(psi_full, ids_, nids_, X_, nullptr);
+    int n = 0;
+    for (int i = 0; i < n2d_; ++i) {
+      const int k = kp2d_[i];
+      double uv[2];
+      cam_->project(X_ + 3 * kp_slot_[k], uv);
+      const double e0 = scale_ * (uv[0] - f_->kp[k][0]), e1 = scale_ * (uv[1] - f_->kp[k][1]);
+      dist_[n++] = e0 * e0 + e1 * e1;
+    }
+    *s2d = n ? std::sqrt(median_of(dist_, n) / (2 * M_LN2)) : 0;
+    n = 0;
+    for (int i = 0; i < npart_; ++i) {
+      if (part_down_[i]) continue;
+      const PartDef& pd = L.parts[part_[i]];
+      const double* a = X_ + 3 * kp_slot_[pd.parent_kp];
+      const double* b = X_ + 3 * kp_slot_[pd.child_kp];
+      const double v[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+      const double len = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+      if (!(len > 1e-9)) continue;
+      double d2 = 0;
+      for (int c = 0; c < 3; ++c) d2 += (v[c] / len - f_->dir[part_[i]][c]) * (v[c] / len - f_->dir[part_[i]][c]);
+      dist_[n++] = d2;
+    }
+    *spof = n ? std::sqrt(median_of(dist_, n) / (2 * M_LN2)) : 0;
+  }
+  static double median_of(double* v, int n) {
+    std::nth_element(v, v + n / 2, v + n);
+    return v[n / 2];
+  }
+
   // RMS and median reprojection error (image px) of the 2D keypoints at psi_full.
   void reproj_px(const double* psi_full, double* rms, double* median) {
     src_->keypoints(psi_full, ids_, nids_, X_, nullptr);
@@ -335,7 +377,7 @@ class FitProblem : public LmProblem {
   double dist_[kMaxKeypoints];
   double work_[kMaxParams];
   double* jx_ = nullptr;
-  double scale_ = 1;
+  double scale_ = 1, kappa_2d_ = 1, kappa_pof_ = 1;
   PriorDef body_prior_, hand_prior_[2];
 };
 
@@ -360,8 +402,9 @@ LmProblem* Fitter::prepare_stage(int stage, const FitFrame& f, const FitOptions&
 }
 
 Status Fitter::run_stage(int stage, const FitFrame& f, const FitOptions& o, const LmOptions& lm,
-                         double* psi, LmSummary* sum) {
+                         double* psi, LmSummary* sum, double kappa_2d, double kappa_pof) {
   prob_->setup(stage, f, o.weights, cam_, o.estimate_shape, psi);
+  prob_->set_kappa(kappa_2d, kappa_pof);
   if (prob_->num_residuals() < prob_->num_parameters() / 4 || prob_->num_2d() == 0) {
     *sum = LmSummary();
     sum->termination = LmTermination::kInvalidStart;
@@ -488,20 +531,59 @@ Status Fitter::fit_cold(const FitFrame& f, const FitOptions& o, double* psi, Fit
   init_global(f, psi);
   for (int s = 0; s < 3; ++s) {
     if (s == 2) init_hands(f, psi);
-    MTC_TRY(run_stage(s, f, o, o.lm_stage[s], psi, &rep->stage[s]));
+    const bool fixed = s == 2 && o.kappa_2d > 0;
+    MTC_TRY(run_stage(s, f, o, o.lm_stage[s], psi, &rep->stage[s], fixed ? o.kappa_2d : 1,
+                      fixed ? o.kappa_pof : 1));
     rep->stages_run = s + 1;
   }
+  MTC_TRY(adapt(f, o, o.lm_stage[2], psi, rep));
   rep->cost = rep->stage[2].final_cost;
   rep->converged = converged(rep->stage[2].termination);
   prob_->reproj_px(psi, &rep->rms_reproj_px, &rep->median_reproj_px);
   return Status::Ok();
 }
 
+// Data weights from the evidence of the residuals (FitOptions::adapt_rounds): the App. D weights
+// are the nominal inverse variances of the data, w_2D = 1 / (2 s0_2D^2) and w_POF = 1 / s0_POF^2
+// (1 − P̂·P̃ = |P̃ − P̂|^2 / 2). When the robust residual sd s of a term is below its nominal s0
+// the measurements are more precise than nominal and the term's weight is multiplied by
+// kappa = (s0 / s)^2, clamped to [1, kappa_max]; the full stage is solved again from psi.
+// Never below 1: noisier-than-nominal data keep App. D's weights.
+Status Fitter::adapt(const FitFrame& f, const FitOptions& o, const LmOptions& lm, double* psi,
+                     FitReport* rep) {
+  rep->kappa_2d = rep->kappa_pof = 1;
+  if (o.kappa_2d > 0) {  // fixed multipliers given by the caller (no adaptation)
+    rep->kappa_2d = o.kappa_2d;
+    rep->kappa_pof = o.kappa_pof;
+    return Status::Ok();
+  }
+  const FitWeights& w = o.weights;
+  const double s0_2d = 1 / std::sqrt(2 * w.w2d[0]), s0_pof = 1 / std::sqrt(w.pof_body);
+  for (int round = 0; round < o.adapt_rounds; ++round) {
+    if (prob_->num_2d() == 0) break;
+    double s2d, spof;
+    prob_->noise_estimates(psi, &s2d, &spof);
+    auto kap = [&](double s0, double s, double prev) {
+      const double k = s > 0 ? (s0 / s) * (s0 / s) : o.kappa_max;
+      return std::max(prev, std::min(o.kappa_max, std::max(1.0, k)));
+    };
+    const double k2 = kap(s0_2d, s2d, rep->kappa_2d), kp = kap(s0_pof, spof, rep->kappa_pof);
+    if (k2 < 1.5 * rep->kappa_2d && kp < 1.5 * rep->kappa_pof) break;  // no material change
+    rep->kappa_2d = k2;
+    rep->kappa_pof = kp;
+    MTC_TRY(run_stage(2, f, o, lm, psi, &rep->stage[2], k2, kp));
+    ++rep->adapt_rounds;
+  }
+  return Status::Ok();
+}
+
 Status Fitter::fit_warm(const FitFrame& f, const FitOptions& o, double* psi, FitReport* rep) {
   if (!prob_) return Status::Error("fit: Fitter::fit_warm before init()");
   *rep = FitReport();
-  MTC_TRY(run_stage(2, f, o, o.lm_warm, psi, &rep->stage[2]));
+  MTC_TRY(run_stage(2, f, o, o.lm_warm, psi, &rep->stage[2], o.kappa_2d > 0 ? o.kappa_2d : 1,
+                    o.kappa_2d > 0 ? o.kappa_pof : 1));
   rep->stages_run = 1;
+  MTC_TRY(adapt(f, o, o.lm_warm, psi, rep));
   rep->cost = rep->stage[2].final_cost;
   rep->converged = converged(rep->stage[2].termination);
   prob_->reproj_px(psi, &rep->rms_reproj_px, &rep->median_reproj_px);

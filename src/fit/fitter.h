@@ -51,8 +51,8 @@ struct FitFrame {
 
 struct FitWeights {  // App. D
   double w2d[kNumGroups] = {1, 1, 1, 1, 1, 1};  // torso, limb, hand L, hand R, foot, face
-  double pof_body = 22500, pof_hand = 2500;
-  double prior_body = 20, prior_hand = 1;  // App. D 200 / 10, x 0.1 (see above)
+  double pof_body = 5000, pof_hand = 2500;  // App. D 22500 x 0.22 (see above) / 2500
+  double prior_body = 5, prior_hand = 1;     // App. D 200 x 0.025 / 10 x 0.1 (see above)
   double phi = 10, sigma = 100;            // App. D 0.01 x 1000 / 100
   double robust_scale = 20;   // δ of the Cauchy loss, 368-crop px
   double min_confidence = 0.1;
@@ -71,6 +71,13 @@ struct FitOptions {
   LmOptions lm_stage[3];    // torso, limbs, full (cold start)
   LmOptions lm_warm;        // full objective from the previous frame
   bool estimate_shape = true;
+  // Data weights from the residuals' evidence (Fitter::adapt): after the full stage, up to
+  // adapt_rounds re-solves with the 2D / POF weights multiplied by kappa = (s0 / s)^2 in
+  // [1, kappa_max] (s the robust residual sd, s0 the nominal sd App. D's weight stands for).
+  int adapt_rounds = 3;
+  double kappa_max = 100;
+  // Fixed multipliers instead (> 0: no adaptation), e.g. to re-solve another fit's objective.
+  double kappa_2d = 0, kappa_pof = 0;
   FitOptions();
 };
 
@@ -81,6 +88,8 @@ struct FitReport {
   double rms_reproj_px = 0;     // over the 2D keypoints used, image px
   double median_reproj_px = 0;  // median of the same per-keypoint distances
   bool converged = false;
+  double kappa_2d = 1, kappa_pof = 1;  // data-weight multipliers of the final objective
+  int adapt_rounds = 0;                 // re-solves run by the adaptation
 };
 
 class Fitter {
@@ -116,7 +125,9 @@ class Fitter {
  private:
   friend class FitProblem;
   Status run_stage(int stage, const FitFrame& f, const FitOptions& o, const LmOptions& lm,
-                   double* psi, LmSummary* sum);
+                   double* psi, LmSummary* sum, double kappa_2d = 1, double kappa_pof = 1);
+  Status adapt(const FitFrame& f, const FitOptions& o, const LmOptions& lm, double* psi,
+               FitReport* rep);
   KeypointSource* src_ = nullptr;
   PinholeCamera cam_;
   LmSolver solver_;

@@ -67,8 +67,11 @@ void synth_sample_model(const ModelSource& src, const PinholeCamera& cam, const 
       psi[d] = hp.mean[i] + 0.15 * std::max(-2.0, std::min(2.0, rng.normal()));
     }
   }
-  if (o.upper_body)
+  if (o.upper_body) {  // as synth_sample: upright (Section 4.5's assumption), legs at rest
     for (int j : {1, 2, 4, 5, 7, 8}) psi[3 * j] = psi[3 * j + 1] = psi[3 * j + 2] = 0;
+    for (int j : {3, 6, 9})
+      for (int c = 0; c < 3; ++c) psi[3 * j + c] *= 0.2;
+  }
   sample_root_shape_translation(L, cam, o, rng, psi);
 }
 
@@ -174,6 +177,23 @@ JointErrors joint_errors(KeypointSource& skel, const double* psi_fit, const doub
     e.upper_mm += std::sqrt(d);
   }
   e.upper_mm = 1000 * e.upper_mm / 7;
+  // Depth alignment (paper Section 4.3): scale the fit about the camera centre by
+  // s = z_true / z_fit of the mid-hip, then root-align as above.
+  {
+    const double sd = ra[2] > 1e-9 ? rb[2] / ra[2] : 1;
+    e.depth_scale = sd;
+    for (int j : kScored) {
+      double d = 0;
+      for (int i = 0; i < 3; ++i) {
+        const double a = sd * (A[3 * j + i] - ra[i]), b = B[3 * j + i] - rb[i];
+        d += (a - b) * (a - b);
+      }
+      e.body_da_mm += std::sqrt(d);
+      if (j >= 15) e.upper_da_mm += std::sqrt(d);
+    }
+    e.body_da_mm = 1000 * e.body_da_mm / kScoredBody;
+    e.upper_da_mm = 1000 * e.upper_da_mm / 7;
+  }
   for (int side = 0; side < 2; ++side) {
     const int w = skel.layout().hand_wrist_joint[side], k0 = skel.layout().hand_wrist_kp[side];
     bool seen = true;
@@ -181,15 +201,19 @@ JointErrors joint_errors(KeypointSource& skel, const double* psi_fit, const doub
     if (!seen) continue;
     ++e.hands_scored;
     for (int j = 22 + 20 * side; j < 42 + 20 * side; ++j) {
-      double d = 0;
+      double d = 0, dd = 0;
       for (int i = 0; i < 3; ++i) {
         const double a = A[3 * j + i] - A[3 * w + i], b = B[3 * j + i] - B[3 * w + i];
         d += (a - b) * (a - b);
+        const double as = e.depth_scale * a;
+        dd += (as - b) * (as - b);
       }
       e.hand_mm += std::sqrt(d);
+      e.hand_da_mm += std::sqrt(dd);
     }
   }
   e.hand_mm = e.hands_scored ? 1000 * e.hand_mm / (20 * e.hands_scored) : 0;
+  e.hand_da_mm = e.hands_scored ? 1000 * e.hand_da_mm / (20 * e.hands_scored) : 0;
   return e;
 }
 

@@ -44,6 +44,17 @@ struct JointErrors {
   int hands_scored = 0;  // hands with all 21 keypoints in view (the others are unmeasured)
   double body_scaled_mm = 0;  // body_mm after the best uniform scale about the root
   double upper_mm = 0;        // as body_mm over head, shoulders, elbows, wrists only
+  // The paper's protocol for monocular fits (Section 4.3, Panoptic evaluation): "due to the
+  // scale-depth ambiguity ... we align the depth of root joint to the ground truth by scaling
+  // our result along the ray directions from the camera center", then root-aligned MPJPE.
+  // A person s times larger and s times farther projects to the same keypoints and part
+  // orientations, so the absolute size (a direction of φ) is not observable from one view;
+  // body_mm above keeps that unobservable size error, body_da_mm removes it with the scale
+  // z_true / z_fit of the root (mid-hip) depth, fixed by the truth, not fitted to the errors.
+  double body_da_mm = 0;
+  double upper_da_mm = 0;     // upper_mm under the same depth alignment
+  double depth_scale = 1;     // z_true / z_fit of the mid-hip
+  double hand_da_mm = 0;      // hand_mm under the same depth alignment (the fit scaled by it)
 };
 JointErrors joint_errors(KeypointSource& skel, const double* psi_fit, const double* psi_true,
                          const FitFrame& measured);

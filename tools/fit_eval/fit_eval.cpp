@@ -54,6 +54,7 @@ int main(int argc, char** argv) {
       const double w = std::atof(argv[++i]);
       for (double& x : base.weights.w2d) x = w;
     }
+    else if (!std::strcmp(argv[i], "--adapt") && i + 1 < argc) base.adapt_rounds = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--only") && i + 1 < argc) only = argv[++i];
     else if (!std::strcmp(argv[i], "--model") && i + 1 < argc) model_file = argv[++i];
     else if (!std::strcmp(argv[i], "--max-it") && i + 1 < argc) {
@@ -91,11 +92,16 @@ int main(int argc, char** argv) {
               trials, (unsigned long long)seed,
               model_file ? "body model (model/, CMU held-out body poses)" : "synthetic skeleton (fit/skeleton.h)",
               kWidth, kHeight, cam.fx);
-  std::printf("body_mm: root(mid-hip)-aligned MPJPE of 13 body joints (hips, knees, ankles, head, shoulders, elbows, wrists); bodyS: after the best "
-              "uniform scale; upper: head/shoulders/elbows/wrists; hand: wrist-aligned, hands in "
-              "view; conv: solver stopped on a tolerance and error < 60 mm; basin: error < 60 mm; ms: thread CPU per cold fit; reproj: rms px\n");
-  std::printf("%-28s %9s %9s %9s %9s %9s %9s %7s %7s %8s %8s\n", "condition", "body_mm", "body_p90",
-              "bodyS_mm", "upper_mm", "hand_mm", "hand_p90", "conv_%", "basin_%", "ms_mean", "reproj");
+  std::printf("body_da: MPJPE of 13 body joints (hips, knees, ankles, head, shoulders, elbows, wrists) "
+              "root(mid-hip)-aligned after the paper's depth alignment (Section 4.3: the fit scaled "
+              "along the camera rays so the root depth matches the truth; size is not observable "
+              "from one view); body_raw: root-aligned only; bodyS: after the best uniform scale; "
+              "upper_da: head/shoulders/elbows/wrists, depth-aligned; hand: wrist-aligned after the same "
+              "depth alignment, hands in view; conv: the cold fit reached an objective no higher than (1 + 1e-3) x that of "
+              "the same solve started at the ground truth (the minimum nearest the truth); "
+              "ms: thread CPU per cold fit; reproj: rms px\n");
+  std::printf("%-28s %8s %8s %8s %8s %8s %8s %8s %7s %8s %7s\n", "condition", "body_da", "da_p90",
+              "body_raw", "bodyS", "upper_da", "hand_mm", "hand_p90", "conv_%", "ms_mean", "reproj");
   const int P = skel.layout().num_params();
   for (const Cond& c : conds) {
     if (only && !std::strstr(c.name, only)) continue;
@@ -104,12 +110,12 @@ int main(int argc, char** argv) {
     so.noise_deg = c.noise_deg;
     so.outlier_frac = c.outliers;
     so.upper_body = c.upper;
-    std::vector<double> body, hand, bodys, ms, upper;
-    int conv = 0, basin = 0;
+    std::vector<double> body, hand, bodys, ms, upper, bda;
+    int conv = 0;
     double reproj = 0;
     for (int t = 0; t < trials; ++t) {
       Prng rng(seed * 1000003ull + uint64_t(t));
-      double truth[kMaxParams], psi[kMaxParams];
+      double truth[kMaxParams], psi[kMaxParams], ref[kMaxParams];
       if (model_file) synth_sample_model(msrc, cam, so, rng, truth);
       else synth_sample(skeleton, cam, so, rng, truth);
       FitFrame f;
@@ -122,36 +128,42 @@ int main(int argc, char** argv) {
         for (int k = 0; k < skel.layout().num_shape; ++k) psi[skel.layout().col_phi(k)] = truth[skel.layout().col_phi(k)];
         fo.estimate_shape = false;
       }
-      FitReport rep;
+      FitReport rep, rref;
       timespec ta, tb;  // thread CPU time (the machine is shared; wall time mostly measures waiting)
       clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ta);
       if (Status s = fitter.fit_cold(f, fo, psi, &rep); !s.ok()) { std::fprintf(stderr, "%s\n", s.message().c_str()); return 1; }
       clock_gettime(CLOCK_THREAD_CPUTIME_ID, &tb);
       ms.push_back((tb.tv_sec - ta.tv_sec) * 1e3 + (tb.tv_nsec - ta.tv_nsec) * 1e-6);
+      // Reference: the same objective minimised from the ground truth (long LM run).
+      std::copy(truth, truth + P, ref);
+      FitOptions fr = fo;
+      fr.lm_warm = fo.lm_stage[2];
+      fr.lm_warm.max_iterations = 200;
+      fr.kappa_2d = rep.kappa_2d;  // the cold fit's final objective, exactly
+      fr.kappa_pof = rep.kappa_pof;
+      if (Status s = fitter.fit_warm(f, fr, ref, &rref); !s.ok()) { std::fprintf(stderr, "%s\n", s.message().c_str()); return 1; }
       const JointErrors e = joint_errors(skel, psi, truth, f);
       body.push_back(e.body_mm);
       bodys.push_back(e.body_scaled_mm);
-      upper.push_back(e.upper_mm);
-      if (e.hands_scored) hand.push_back(e.hand_mm);
-      // Converged: the solver stopped on a tolerance and the pose is not a wrong local minimum
-      // (body error below 3x the noise-free bound of the issue, 60 mm).
-      const bool ok = rep.converged && (c.upper ? e.upper_mm : e.body_mm) < 60;
+      bda.push_back(e.body_da_mm);
+      upper.push_back(e.upper_da_mm);
+      if (e.hands_scored) hand.push_back(e.hand_da_mm);
+      const bool ok = rep.cost <= rref.cost * (1 + 1e-3) + 1e-9;
       conv += ok;
-      basin += (c.upper ? e.upper_mm : e.body_mm) < 60;
       reproj += rep.rms_reproj_px;
       if (verbose)
-        std::printf("  trial %d: body %.1f mm (scaled %.1f) hand %.1f mm, %s, it %d/%d/%d, %.1f ms, reproj %.2f px\n",
-                    t, e.body_mm, e.body_scaled_mm, e.hand_mm, termination_name(rep.stage[2].termination),
-                    rep.stage[0].iterations, rep.stage[1].iterations, rep.stage[2].iterations, ms.back(), rep.rms_reproj_px);
+        std::printf("  trial %d: body_da %.1f raw %.1f (scaled %.1f, depth %.3f) hand %.1f mm, %s, it %d/%d/%d, cost %.4g ref %.4g, %.1f ms, reproj %.2f px\n",
+                    t, e.body_da_mm, e.body_mm, e.body_scaled_mm, e.depth_scale, e.hand_mm, termination_name(rep.stage[2].termination),
+                    rep.stage[0].iterations, rep.stage[1].iterations, rep.stage[2].iterations, rep.cost, rref.cost, ms.back(), rep.rms_reproj_px);
     }
-    double mb = 0, mh = 0, mbs = 0, mt = 0, mu = 0;
-    for (double u : upper) mu += u;
-    for (int t = 0; t < trials; ++t) { mb += body[t]; mbs += bodys[t]; mt += ms[t]; }
-    for (double h : hand) mh += h;
-    std::printf("%-28s %9.2f %9.2f %9.2f %9.2f %9.2f %9.2f %7.1f %7.1f %8.2f %8.2f\n", c.name, mb / trials,
-                pct(body, 0.9), mbs / trials, mu / trials, hand.empty() ? 0.0 : mh / hand.size(), pct(hand, 0.9), 100.0 * conv / trials,
-                100.0 * basin / trials,
-                mt / trials, reproj / trials);
+    auto mean = [](const std::vector<double>& v) {
+      double m = 0;
+      for (double x : v) m += x;
+      return v.empty() ? 0.0 : m / v.size();
+    };
+    std::printf("%-28s %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %7.1f %8.2f %7.2f\n", c.name, mean(bda),
+                pct(bda, 0.9), mean(body), mean(bodys), mean(upper), mean(hand), pct(hand, 0.9),
+                100.0 * conv / trials, mean(ms), reproj / trials);
   }
   return 0;
 }
