@@ -53,7 +53,7 @@ struct FitWeights {  // App. D
   double w2d[kNumGroups] = {1, 1, 1, 1, 1, 1};  // torso, limb, hand L, hand R, foot, face
   double pof_body = 5000, pof_hand = 2500;  // App. D 22500 x 0.22 (see above) / 2500
   double prior_body = 5, prior_hand = 1;     // App. D 200 x 0.025 / 10 x 0.1 (see above)
-  double phi = 10, sigma = 100;            // App. D 0.01 x 1000 / 100
+  double phi = 10, sigma = 10;             // App. D 0.01 x 1000 / 100 x 0.1 (see above)
   double robust_scale = 20;   // δ of the Cauchy loss, 368-crop px
   double min_confidence = 0.1;
   double crop_size = 368;
@@ -121,6 +121,7 @@ class Fitter {
   LmProblem* prepare_stage(int stage, const FitFrame& f, const FitOptions& o, double* psi,
                            double* x);
   const PinholeCamera& camera() const { return cam_; }
+  KeypointSource* source() const { return src_; }
 
  private:
   friend class FitProblem;

@@ -7,6 +7,15 @@
 namespace mtc {
 namespace fit {
 
+// Face-mesh rows of the face term (person's right / left as MediaPipe numbers them).
+const int ModelSource::kFaceRows[ModelSource::kNumFace] = {
+    70, 63, 105, 66, 107, 336, 296, 334, 293, 300,                // brows, upper line
+    168, 6, 197, 195, 5, 98, 97, 2, 326, 327,                     // nose bridge, base
+    33, 160, 158, 133, 153, 144, 362, 385, 387, 263, 373, 380,    // eyes, 6 per eye
+    61, 40, 37, 0, 267, 270, 291, 321, 314, 17, 84, 91,           // outer lip
+    78, 81, 13, 311, 308, 402, 14, 178,                           // inner lip
+};
+
 Status ModelSource::init(const model::BodyModel* model) {
   m_ = model;
   MTC_TRY(ev_.init(model));
@@ -60,14 +69,15 @@ Status ModelSource::init(const model::BodyModel* model) {
       L.meas_side[k] = int8_t(s);
       L.meas_row[k] = int16_t(r);
     }
-  const int face_rows[12] = {336, 107, 300, 70, 362, 133, 263, 33, 1, 2, 0, 17};
-  for (int i = 0; i < 12; ++i) {
+  // Eq. 3.9 / App. C.2: the face landmarks of the mouth, eyes, nose and brows, no contour
+  // (MediaPipe face-mesh rows; the paper uses 41 of OpenPose's 70 in the same regions).
+  for (int i = 0; i < kNumFace; ++i) {
     const int k = kFace + i;
-    model_id_[k] = model::kKpFace + face_rows[i];
+    model_id_[k] = model::kKpFace + kFaceRows[i];
     L.kp_group[k] = Group::kFace;
     L.meas_kind[k] = 2;
     L.meas_side[k] = 0;
-    L.meas_row[k] = int16_t(face_rows[i]);
+    L.meas_row[k] = int16_t(kFaceRows[i]);
   }
   auto part = [&](int a, int b, Group g) { L.parts[L.num_parts++] = PartDef{a, b, g}; };
   part(33, 34, T);  // part 0: torso (mid-shoulder -> mid-hip), "down" in upper-body mode

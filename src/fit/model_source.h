@@ -5,12 +5,13 @@
 //   [0, 33)   BlazePose's 33 landmarks (model keypoints 0..32)
 //   33, 34    mid-shoulder, mid-hip (averages of the model's shoulder / hip keypoints)
 //   [35, 56)  left hand, MediaPipe order; [56, 77) right hand
-//   [77, 89)  12 face-mesh landmarks (brows, eye corners, nose tip and base, lip top and bottom;
-//             no contour, App. C.2)
+//   [77, 129) 52 face-mesh landmarks on the brows (10), nose (10), eyes (12) and lips (20 outer
+//             and inner), no contour (Eq. 3.9, App. C.2); each is the model's barycentric point
+//             of that MediaPipe face-mesh row
 // Parts: the torso / limb parts of fit/skeleton.h over these keypoints, the model's 20 hand
 // parts per hand, and ankle -> foot index per foot. Priors: the model's body prior (CMU) and
-// hand priors. Expression: the first
-// kExprFit coefficients may be freed when the face is seen (Eq. 3.9).
+// hand priors. Expression: all kExprFit coefficients (at most the model's) are freed when the
+// face is seen (Eq. 3.9), regularised by R_σ (Eq. 3.10).
 #pragma once
 #include <vector>
 
@@ -22,9 +23,11 @@ namespace fit {
 
 class ModelSource : public KeypointSource {
  public:
-  static constexpr int kNumKp = 89;
+  static constexpr int kNumFace = 52;
+  static constexpr int kNumKp = 77 + kNumFace;
   static constexpr int kHandL = 35, kHandR = 56, kFace = 77;
-  static constexpr int kExprFit = 10;
+  static constexpr int kExprFit = 18;
+  static const int kFaceRows[kNumFace];
   // MODEL must outlive the source. Allocates (once).
   Status init(const model::BodyModel* model);
   const Layout& layout() const override { return layout_; }

@@ -47,6 +47,8 @@ void synth_sample(const SkeletonSource& skel, const PinholeCamera& cam, const Sy
       for (int c = 0; c < 3; ++c) psi[3 * j + c] *= 0.2;
   }
   sample_root_shape_translation(L, cam, o, rng, psi);
+  // Expression (Eq. 3.9): each coefficient uniform in [0, expr_max] (0 neutral, 1 full).
+  for (int k = 0; k < L.num_expr; ++k) psi[L.col_sigma(k)] = rng.uniform(0, o.expr_max);
 }
 
 void synth_sample_model(const ModelSource& src, const PinholeCamera& cam, const SynthOptions& o,
@@ -73,6 +75,8 @@ void synth_sample_model(const ModelSource& src, const PinholeCamera& cam, const 
       for (int c = 0; c < 3; ++c) psi[3 * j + c] *= 0.2;
   }
   sample_root_shape_translation(L, cam, o, rng, psi);
+  // Expression (Eq. 3.9): each coefficient uniform in [0, expr_max] (0 neutral, 1 full).
+  for (int k = 0; k < L.num_expr; ++k) psi[L.col_sigma(k)] = rng.uniform(0, o.expr_max);
 }
 
 void synth_measure(KeypointSource& skel, const PinholeCamera& cam, const double* psi,
@@ -126,6 +130,24 @@ void synth_measure(KeypointSource& skel, const PinholeCamera& cam, const double*
     f->dir_conf[p] = (!down && seen[a] && seen[b]) ? 1.0 : 0.0;
   }
   f->upper_body = o.upper_body;
+}
+
+Status reached_reference(Fitter& fitter, const FitFrame& f, const FitOptions& fo,
+                         const FitReport& rep, const double* truth, bool* converged,
+                         double* ref_cost) {
+  double ref[kMaxParams];
+  const int P = fitter.source()->layout().num_params();
+  std::copy(truth, truth + P, ref);
+  FitOptions fr = fo;
+  fr.lm_warm = fo.lm_stage[2];
+  fr.lm_warm.max_iterations = 200;
+  fr.kappa_2d = rep.kappa_2d;  // the cold fit's final objective, exactly
+  fr.kappa_pof = rep.kappa_pof;
+  FitReport rr;
+  MTC_TRY(fitter.fit_warm(f, fr, ref, &rr));
+  *converged = rep.cost <= rr.cost * (1 + 1e-3) + 1e-9;
+  if (ref_cost) *ref_cost = rr.cost;
+  return Status::Ok();
 }
 
 JointErrors joint_errors(KeypointSource& skel, const double* psi_fit, const double* psi_true,
@@ -213,6 +235,18 @@ JointErrors joint_errors(KeypointSource& skel, const double* psi_fit, const doub
     }
   }
   e.hand_mm = e.hands_scored ? 1000 * e.hand_mm / (20 * e.hands_scored) : 0;
+  const Layout& L = skel.layout();
+  bool face = L.num_expr > 0;
+  for (int k = 0; k < L.num_keypoints; ++k)
+    if (L.kp_group[k] == Group::kFace) face &= measured.kp_conf[k] > 0;
+  if (face) {
+    e.face_scored = true;
+    double s2 = 0;
+    for (int k = 0; k < L.num_expr; ++k)
+      s2 += (psi_fit[L.col_sigma(k)] - psi_true[L.col_sigma(k)]) *
+            (psi_fit[L.col_sigma(k)] - psi_true[L.col_sigma(k)]);
+    e.expr_rmse = std::sqrt(s2 / L.num_expr);
+  }
   e.hand_da_mm = e.hands_scored ? 1000 * e.hand_da_mm / (20 * e.hands_scored) : 0;
   return e;
 }

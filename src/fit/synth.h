@@ -22,6 +22,7 @@ struct SynthOptions {
   double yaw_deg = 60;        // root yaw uniform in ±yaw_deg (0 = facing the camera)
   double outlier_frac = 0;    // fraction of 2D keypoints moved by 30-80 px
   bool upper_body = false;    // drop leg keypoints/parts and pose the legs/torso down
+  double expr_max = 0.5;      // body model: σ_k uniform in [0, expr_max]
 };
 
 // Samples a ground-truth psi for SKEL under CAM.
@@ -54,8 +55,19 @@ struct JointErrors {
   double body_da_mm = 0;
   double upper_da_mm = 0;     // upper_mm under the same depth alignment
   double depth_scale = 1;     // z_true / z_fit of the mid-hip
+  bool face_scored = false;   // all face keypoints in view
+  double expr_rmse = 0;       // RMS of σ_fit − σ_true over the model's expression coefficients
   double hand_da_mm = 0;      // hand_mm under the same depth alignment (the fit scaled by it)
 };
+// Convergence of a cold fit, as `make eval` and the tests count it: the same objective (FO with
+// the cold fit's final data-weight multipliers REP.kappa_*) minimised from the ground truth
+// TRUTH (up to 200 LM iterations) gives the minimum nearest the truth, cost *ref_cost; the cold
+// fit converged when its final cost is no higher than (1 + 1e-3) x that (+1e-9): it found that
+// minimum or a lower one, not a worse local minimum.
+Status reached_reference(Fitter& fitter, const FitFrame& f, const FitOptions& fo,
+                         const FitReport& rep, const double* truth, bool* converged,
+                         double* ref_cost = nullptr);
+
 JointErrors joint_errors(KeypointSource& skel, const double* psi_fit, const double* psi_true,
                          const FitFrame& measured);
 

@@ -54,6 +54,8 @@ int main(int argc, char** argv) {
       const double w = std::atof(argv[++i]);
       for (double& x : base.weights.w2d) x = w;
     }
+    else if (!std::strcmp(argv[i], "--w-sigma") && i + 1 < argc) base.weights.sigma = std::atof(argv[++i]);
+    else if (!std::strcmp(argv[i], "--w-face") && i + 1 < argc) base.weights.w2d[5] = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--adapt") && i + 1 < argc) base.adapt_rounds = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--only") && i + 1 < argc) only = argv[++i];
     else if (!std::strcmp(argv[i], "--model") && i + 1 < argc) model_file = argv[++i];
@@ -99,9 +101,10 @@ int main(int argc, char** argv) {
               "upper_da: head/shoulders/elbows/wrists, depth-aligned; hand: wrist-aligned after the same "
               "depth alignment, hands in view; conv: the cold fit reached an objective no higher than (1 + 1e-3) x that of "
               "the same solve started at the ground truth (the minimum nearest the truth); "
-              "ms: thread CPU per cold fit; reproj: rms px\n");
-  std::printf("%-28s %8s %8s %8s %8s %8s %8s %8s %7s %8s %7s\n", "condition", "body_da", "da_p90",
-              "body_raw", "bodyS", "upper_da", "hand_mm", "hand_p90", "conv_%", "ms_mean", "reproj");
+              "ms: thread CPU per cold fit; reproj: rms px; sigma: RMS error of the expression "
+              "coefficients (truth uniform in [0, 0.5]), faces in view\n");
+  std::printf("%-28s %8s %8s %8s %8s %8s %8s %8s %7s %8s %7s %6s\n", "condition", "body_da", "da_p90",
+              "body_raw", "bodyS", "upper_da", "hand_mm", "hand_p90", "conv_%", "ms_mean", "reproj", "sigma");
   const int P = skel.layout().num_params();
   for (const Cond& c : conds) {
     if (only && !std::strstr(c.name, only)) continue;
@@ -110,12 +113,12 @@ int main(int argc, char** argv) {
     so.noise_deg = c.noise_deg;
     so.outlier_frac = c.outliers;
     so.upper_body = c.upper;
-    std::vector<double> body, hand, bodys, ms, upper, bda;
+    std::vector<double> body, hand, bodys, ms, upper, bda, expr;
     int conv = 0;
     double reproj = 0;
     for (int t = 0; t < trials; ++t) {
       Prng rng(seed * 1000003ull + uint64_t(t));
-      double truth[kMaxParams], psi[kMaxParams], ref[kMaxParams];
+      double truth[kMaxParams], psi[kMaxParams];
       if (model_file) synth_sample_model(msrc, cam, so, rng, truth);
       else synth_sample(skeleton, cam, so, rng, truth);
       FitFrame f;
@@ -128,42 +131,37 @@ int main(int argc, char** argv) {
         for (int k = 0; k < skel.layout().num_shape; ++k) psi[skel.layout().col_phi(k)] = truth[skel.layout().col_phi(k)];
         fo.estimate_shape = false;
       }
-      FitReport rep, rref;
+      FitReport rep;
       timespec ta, tb;  // thread CPU time (the machine is shared; wall time mostly measures waiting)
       clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ta);
       if (Status s = fitter.fit_cold(f, fo, psi, &rep); !s.ok()) { std::fprintf(stderr, "%s\n", s.message().c_str()); return 1; }
       clock_gettime(CLOCK_THREAD_CPUTIME_ID, &tb);
       ms.push_back((tb.tv_sec - ta.tv_sec) * 1e3 + (tb.tv_nsec - ta.tv_nsec) * 1e-6);
-      // Reference: the same objective minimised from the ground truth (long LM run).
-      std::copy(truth, truth + P, ref);
-      FitOptions fr = fo;
-      fr.lm_warm = fo.lm_stage[2];
-      fr.lm_warm.max_iterations = 200;
-      fr.kappa_2d = rep.kappa_2d;  // the cold fit's final objective, exactly
-      fr.kappa_pof = rep.kappa_pof;
-      if (Status s = fitter.fit_warm(f, fr, ref, &rref); !s.ok()) { std::fprintf(stderr, "%s\n", s.message().c_str()); return 1; }
+      bool ok = false;
+      double ref_cost = 0;
+      if (Status s = reached_reference(fitter, f, fo, rep, truth, &ok, &ref_cost); !s.ok()) { std::fprintf(stderr, "%s\n", s.message().c_str()); return 1; }
       const JointErrors e = joint_errors(skel, psi, truth, f);
       body.push_back(e.body_mm);
       bodys.push_back(e.body_scaled_mm);
       bda.push_back(e.body_da_mm);
       upper.push_back(e.upper_da_mm);
       if (e.hands_scored) hand.push_back(e.hand_da_mm);
-      const bool ok = rep.cost <= rref.cost * (1 + 1e-3) + 1e-9;
+      if (e.face_scored) expr.push_back(e.expr_rmse);
       conv += ok;
       reproj += rep.rms_reproj_px;
       if (verbose)
         std::printf("  trial %d: body_da %.1f raw %.1f (scaled %.1f, depth %.3f) hand %.1f mm, %s, it %d/%d/%d, cost %.4g ref %.4g, %.1f ms, reproj %.2f px\n",
                     t, e.body_da_mm, e.body_mm, e.body_scaled_mm, e.depth_scale, e.hand_mm, termination_name(rep.stage[2].termination),
-                    rep.stage[0].iterations, rep.stage[1].iterations, rep.stage[2].iterations, rep.cost, rref.cost, ms.back(), rep.rms_reproj_px);
+                    rep.stage[0].iterations, rep.stage[1].iterations, rep.stage[2].iterations, rep.cost, ref_cost, ms.back(), rep.rms_reproj_px);
     }
     auto mean = [](const std::vector<double>& v) {
       double m = 0;
       for (double x : v) m += x;
       return v.empty() ? 0.0 : m / v.size();
     };
-    std::printf("%-28s %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %7.1f %8.2f %7.2f\n", c.name, mean(bda),
+    std::printf("%-28s %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %7.1f %8.2f %7.2f %6.3f\n", c.name, mean(bda),
                 pct(bda, 0.9), mean(body), mean(bodys), mean(upper), mean(hand), pct(hand, 0.9),
-                100.0 * conv / trials, mean(ms), reproj / trials);
+                100.0 * conv / trials, mean(ms), reproj / trials, mean(expr));
   }
   return 0;
 }
