@@ -231,8 +231,8 @@ int run(int argc, char** argv) {
     write_frame(out, m.frame, m.body_found, L, psi.data(), rep, warm, ms, model_name);
     std::printf("frame %d: %s", m.frame, m.body_found ? "" : "no body\n");
     if (m.body_found)
-      std::printf("cost %.4g, reprojection rms %.2f px median %.2f px, %s, %s, %.2f ms\n", rep.cost,
-                  rep.rms_reproj_px, rep.median_reproj_px, rep.converged ? "converged" : "NOT converged",
+      std::printf("cost %.4g, reprojection rms %.2f px median %.2f px (without face %.2f px), %s, %s, %.2f ms\n",
+                  rep.cost, rep.rms_reproj_px, rep.median_reproj_px, rep.median_reproj_noface_px, rep.converged ? "converged" : "NOT converged",
                   warm ? "warm" : "cold", ms);
     ++frames;
     return Status::Ok();

@@ -145,6 +145,7 @@ class FitProblem : public LmProblem {
     hand_prior_[0] = src_->hand_prior(0);
     hand_prior_[1] = src_->hand_prior(1);
     prior_on_body_ = stage >= 1;
+    prior_boost_ = stage == 1 ? w.limb_stage_prior_boost : 1;
     prior_on_hand_[0] = stage == 2;
     prior_on_hand_[1] = stage == 2;
     m_ = 2 * n2d_ + 3 * npart_ + (prior_on_body_ ? body_prior_.dim : 0) +
@@ -279,7 +280,7 @@ class FitProblem : public LmProblem {
         ++row;
       }
     };
-    if (prior_on_body_) prior(body_prior_, w.prior_body);
+    if (prior_on_body_) prior(body_prior_, prior_boost_ * w.prior_body);
     for (int s = 0; s < 2; ++s)
       if (prior_on_hand_[s]) prior(hand_prior_[s], w.prior_hand);
     // ---- R_φ, R_σ, Eq. 3.10.
@@ -340,10 +341,13 @@ class FitProblem : public LmProblem {
     return v[n / 2];
   }
 
-  // RMS and median reprojection error (image px) of the 2D keypoints at psi_full.
-  void reproj_px(const double* psi_full, double* rms, double* median) {
+  // RMS and median reprojection error (image px) of the 2D keypoints at psi_full; *median_nf
+  // the median over the keypoints that are not face landmarks.
+  void reproj_px(const double* psi_full, double* rms, double* median, double* median_nf) {
+    const Layout& L = src_->layout();
     src_->keypoints(psi_full, ids_, nids_, X_, nullptr);
     double s = 0;
+    int nf = 0;
     for (int i = 0; i < n2d_; ++i) {
       const int k = kp2d_[i];
       double uv[2];
@@ -352,10 +356,12 @@ class FitProblem : public LmProblem {
                         (uv[1] - f_->kp[k][1]) * (uv[1] - f_->kp[k][1]);
       s += d2;
       dist_[i] = std::sqrt(d2);
+      if (L.kp_group[k] != Group::kFace) dist2_[nf++] = dist_[i];
     }
     *rms = n2d_ ? std::sqrt(s / n2d_) : 0;
     std::nth_element(dist_, dist_ + n2d_ / 2, dist_ + n2d_);
     *median = n2d_ ? dist_[n2d_ / 2] : 0;
+    *median_nf = nf ? median_of(dist2_, nf) : 0;
   }
 
  private:
@@ -374,10 +380,10 @@ class FitProblem : public LmProblem {
   int nnz_[kMaxKeypoints];
   int16_t nzc_[kMaxKeypoints][kMaxParams];  // per evaluated keypoint: active slots it moves
   double X_[3 * kMaxKeypoints];
-  double dist_[kMaxKeypoints];
+  double dist_[kMaxKeypoints], dist2_[kMaxKeypoints];
   double work_[kMaxParams];
   double* jx_ = nullptr;
-  double scale_ = 1, kappa_2d_ = 1, kappa_pof_ = 1;
+  double scale_ = 1, kappa_2d_ = 1, kappa_pof_ = 1, prior_boost_ = 1;
   PriorDef body_prior_, hand_prior_[2];
 };
 
@@ -539,7 +545,7 @@ Status Fitter::fit_cold(const FitFrame& f, const FitOptions& o, double* psi, Fit
   MTC_TRY(adapt(f, o, o.lm_stage[2], psi, rep));
   rep->cost = rep->stage[2].final_cost;
   rep->converged = converged(rep->stage[2].termination);
-  prob_->reproj_px(psi, &rep->rms_reproj_px, &rep->median_reproj_px);
+  prob_->reproj_px(psi, &rep->rms_reproj_px, &rep->median_reproj_px, &rep->median_reproj_noface_px);
   return Status::Ok();
 }
 
@@ -586,7 +592,7 @@ Status Fitter::fit_warm(const FitFrame& f, const FitOptions& o, double* psi, Fit
   MTC_TRY(adapt(f, o, o.lm_warm, psi, rep));
   rep->cost = rep->stage[2].final_cost;
   rep->converged = converged(rep->stage[2].termination);
-  prob_->reproj_px(psi, &rep->rms_reproj_px, &rep->median_reproj_px);
+  prob_->reproj_px(psi, &rep->rms_reproj_px, &rep->median_reproj_px, &rep->median_reproj_noface_px);
   return Status::Ok();
 }
 

@@ -55,6 +55,11 @@ struct FitWeights {  // App. D
   double prior_body = 5, prior_hand = 1;     // App. D 200 x 0.025 / 10 x 0.1 (see above)
   double phi = 10, sigma = 10;             // App. D 0.01 x 1000 / 100 x 0.1 (see above)
   double robust_scale = 20;   // δ of the Cauchy loss, 368-crop px
+  // Stage 2 of the cold start (torso + limbs) multiplies w_p^B by this (prior annealing as in
+  // SMPLify: a stiffer prior while the limbs are placed steers them away from anatomically
+  // reversed minima, e.g. an arm twisted by π with the elbow bent backwards, which reproject
+  // and orient the parts alike); the final stage uses w_p^B itself.
+  double limb_stage_prior_boost = 4;  // chosen on validation seed 7 (docs/fit.md)
   double min_confidence = 0.1;
   double crop_size = 368;
   // Weights equal to the inverse measurement variances (maximum a posteriori under Gaussian
@@ -87,6 +92,7 @@ struct FitReport {
   double cost = 0;
   double rms_reproj_px = 0;     // over the 2D keypoints used, image px
   double median_reproj_px = 0;  // median of the same per-keypoint distances
+  double median_reproj_noface_px = 0;  // the same median without the face landmarks
   bool converged = false;
   double kappa_2d = 1, kappa_pof = 1;  // data-weight multipliers of the final objective
   int adapt_rounds = 0;                 // re-solves run by the adaptation

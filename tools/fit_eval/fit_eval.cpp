@@ -56,6 +56,7 @@ int main(int argc, char** argv) {
     }
     else if (!std::strcmp(argv[i], "--w-sigma") && i + 1 < argc) base.weights.sigma = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--w-face") && i + 1 < argc) base.weights.w2d[5] = std::atof(argv[++i]);
+    else if (!std::strcmp(argv[i], "--prior-boost") && i + 1 < argc) base.weights.limb_stage_prior_boost = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--adapt") && i + 1 < argc) base.adapt_rounds = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--only") && i + 1 < argc) only = argv[++i];
     else if (!std::strcmp(argv[i], "--model") && i + 1 < argc) model_file = argv[++i];
