@@ -22,13 +22,17 @@
 // Units of the weights (App. D rescaled): the paper's 2D residuals are pixels of the 368 x 368
 // person crop its CNN sees (Section 3.2.1), so e is measured in those units: s = 368 / crop_px
 // with crop_px = 1.2 x the larger side of the confident body keypoints' bounding box (set
-// FitFrame::crop_px to override). In those units App. D's data weights apply unchanged:
-// w_2D = 1, w_POF^B = 22500, w_POF^H = 2500, w_σ = 100. The prior and shape weights multiply
-// quantities whose scale is the prior's, not the paper's: our θ prior (KeypointSource) is
-// whitened per dof (A = 1/sd) where Adam's A_θ is a learned CMU/MANO prior, and our φ are
-// unit-variance coefficients. They are rescaled: w_p^B = 200 x 0.1 = 20, w_p^H = 10 x 0.1 = 1,
-// w_φ = 0.01 x 1000 = 10, the factors chosen on validation seeds of the synthetic check
-// (tools/fit_eval --seed 7), not on the evaluation seeds (`make eval` uses seed 1).
+// FitFrame::crop_px to override). In those units App. D's 2D weight applies unchanged
+// (w_2D = 1) and so does w_POF^H = 2500; w_POF^B = 22500 x 0.22 = 5000 (App. D's ratio
+// w_POF / w_2D stands for orientations far more precise than stage 1's). The prior and shape
+// weights multiply quantities whose scale is the prior's (the model's CMU prior A_θ, φ of unit
+// variance, σ in [0, 1] per expression): w_p^B = 200 x 0.025 = 5, w_p^H = 10 x 0.1 = 1,
+// w_φ = 0.01 x 1000 = 10, w_σ = 100 x 0.1 = 10. Every factor was chosen on validation seeds of
+// the synthetic check (tools/fit_eval --seed 7), not on the evaluation seeds (`make eval` uses
+// seed 1); reasons and numbers in docs/fit.md.
+// Data weights adapt (Fitter::adapt): the 2D and POF weights are multiplied by κ_2D, κ_POF in
+// [1, kappa_max] when the residuals show the data more precise than the nominal sd those
+// weights stand for (removes the prior's bias on exact data; κ = 1 on noisy data).
 #pragma once
 #include <cstdint>
 
