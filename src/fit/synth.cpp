@@ -47,6 +47,8 @@ void synth_sample(const SkeletonSource& skel, const PinholeCamera& cam, const Sy
       for (int c = 0; c < 3; ++c) psi[3 * j + c] *= 0.2;
   }
   sample_root_shape_translation(L, cam, o, rng, psi);
+  // Expression (Eq. 3.9): each coefficient uniform in [0, expr_max] (0 neutral, 1 full).
+  for (int k = 0; k < L.num_expr; ++k) psi[L.col_sigma(k)] = rng.uniform(0, o.expr_max);
 }
 
 void synth_sample_model(const ModelSource& src, const PinholeCamera& cam, const SynthOptions& o,
@@ -67,9 +69,14 @@ void synth_sample_model(const ModelSource& src, const PinholeCamera& cam, const 
       psi[d] = hp.mean[i] + 0.15 * std::max(-2.0, std::min(2.0, rng.normal()));
     }
   }
-  if (o.upper_body)
+  if (o.upper_body) {  // as synth_sample: upright (Section 4.5's assumption), legs at rest
     for (int j : {1, 2, 4, 5, 7, 8}) psi[3 * j] = psi[3 * j + 1] = psi[3 * j + 2] = 0;
+    for (int j : {3, 6, 9})
+      for (int c = 0; c < 3; ++c) psi[3 * j + c] *= 0.2;
+  }
   sample_root_shape_translation(L, cam, o, rng, psi);
+  // Expression (Eq. 3.9): each coefficient uniform in [0, expr_max] (0 neutral, 1 full).
+  for (int k = 0; k < L.num_expr; ++k) psi[L.col_sigma(k)] = rng.uniform(0, o.expr_max);
 }
 
 void synth_measure(KeypointSource& skel, const PinholeCamera& cam, const double* psi,
@@ -125,6 +132,24 @@ void synth_measure(KeypointSource& skel, const PinholeCamera& cam, const double*
   f->upper_body = o.upper_body;
 }
 
+Status reached_reference(Fitter& fitter, const FitFrame& f, const FitOptions& fo,
+                         const FitReport& rep, const double* truth, bool* converged,
+                         double* ref_cost) {
+  double ref[kMaxParams];
+  const int P = fitter.source()->layout().num_params();
+  std::copy(truth, truth + P, ref);
+  FitOptions fr = fo;
+  fr.lm_warm = fo.lm_stage[2];
+  fr.lm_warm.max_iterations = 200;
+  fr.kappa_2d = rep.kappa_2d;  // the cold fit's final objective, exactly
+  fr.kappa_pof = rep.kappa_pof;
+  FitReport rr;
+  MTC_TRY(fitter.fit_warm(f, fr, ref, &rr));
+  *converged = rep.cost <= rr.cost * (1 + 1e-3) + 1e-9;
+  if (ref_cost) *ref_cost = rr.cost;
+  return Status::Ok();
+}
+
 JointErrors joint_errors(KeypointSource& skel, const double* psi_fit, const double* psi_true,
                          const FitFrame& measured) {
   double A[3 * kMaxJoints], B[3 * kMaxJoints];
@@ -174,6 +199,23 @@ JointErrors joint_errors(KeypointSource& skel, const double* psi_fit, const doub
     e.upper_mm += std::sqrt(d);
   }
   e.upper_mm = 1000 * e.upper_mm / 7;
+  // Depth alignment (paper Section 4.3): scale the fit about the camera centre by
+  // s = z_true / z_fit of the mid-hip, then root-align as above.
+  {
+    const double sd = ra[2] > 1e-9 ? rb[2] / ra[2] : 1;
+    e.depth_scale = sd;
+    for (int j : kScored) {
+      double d = 0;
+      for (int i = 0; i < 3; ++i) {
+        const double a = sd * (A[3 * j + i] - ra[i]), b = B[3 * j + i] - rb[i];
+        d += (a - b) * (a - b);
+      }
+      e.body_da_mm += std::sqrt(d);
+      if (j >= 15) e.upper_da_mm += std::sqrt(d);
+    }
+    e.body_da_mm = 1000 * e.body_da_mm / kScoredBody;
+    e.upper_da_mm = 1000 * e.upper_da_mm / 7;
+  }
   for (int side = 0; side < 2; ++side) {
     const int w = skel.layout().hand_wrist_joint[side], k0 = skel.layout().hand_wrist_kp[side];
     bool seen = true;
@@ -181,15 +223,31 @@ JointErrors joint_errors(KeypointSource& skel, const double* psi_fit, const doub
     if (!seen) continue;
     ++e.hands_scored;
     for (int j = 22 + 20 * side; j < 42 + 20 * side; ++j) {
-      double d = 0;
+      double d = 0, dd = 0;
       for (int i = 0; i < 3; ++i) {
         const double a = A[3 * j + i] - A[3 * w + i], b = B[3 * j + i] - B[3 * w + i];
         d += (a - b) * (a - b);
+        const double as = e.depth_scale * a;
+        dd += (as - b) * (as - b);
       }
       e.hand_mm += std::sqrt(d);
+      e.hand_da_mm += std::sqrt(dd);
     }
   }
   e.hand_mm = e.hands_scored ? 1000 * e.hand_mm / (20 * e.hands_scored) : 0;
+  const Layout& L = skel.layout();
+  bool face = L.num_expr > 0;
+  for (int k = 0; k < L.num_keypoints; ++k)
+    if (L.kp_group[k] == Group::kFace) face &= measured.kp_conf[k] > 0;
+  if (face) {
+    e.face_scored = true;
+    double s2 = 0;
+    for (int k = 0; k < L.num_expr; ++k)
+      s2 += (psi_fit[L.col_sigma(k)] - psi_true[L.col_sigma(k)]) *
+            (psi_fit[L.col_sigma(k)] - psi_true[L.col_sigma(k)]);
+    e.expr_rmse = std::sqrt(s2 / L.num_expr);
+  }
+  e.hand_da_mm = e.hands_scored ? 1000 * e.hand_da_mm / (20 * e.hands_scored) : 0;
   return e;
 }
 
