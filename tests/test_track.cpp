@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "core/prng.h"
+#include "fit/model_source.h"
 #include <doctest/doctest.h>
 #include "io/image_codec.h"
 #include "model/body_model.h"
@@ -54,6 +55,7 @@ struct Noise2 {  // smooth value noise, 3 octaves, deterministic
 struct Scene {
   model::BodyModel model;
   model::Evaluator ev;
+  fit::ModelSource src;  // the stage-2 layout the tracker's observations use
   render::Rasterizer raster;
   render::TextureMapper mapper;
   render::TextureAtlas atlas;
@@ -71,6 +73,7 @@ struct Scene {
       return false;
     }
     REQUIRE(ev.init(&model).ok());
+    REQUIRE(src.init(&model).ok());
     REQUIRE(raster.init(kW, kH, model.num_vertices()).ok());
     uv.resize(2 * size_t(model.num_uvs()));
     for (int i = 0; i < model.num_uvs(); ++i) {
@@ -171,6 +174,42 @@ model::Params jittered(const model::Params& truth, uint64_t seed) {
   return p;
 }
 
+// Stage-2 style observations of the truth PSI in the ModelSource layout: every part's orientation
+// with noise DIR_SD (per component, then renormalised), every face keypoint projected with
+// PX_SD pixel noise; confidence 1.
+void observe(Scene& sc, const model::Params& psi, double dir_sd, double px_sd, uint64_t seed, fit::FitFrame* f) {
+  const fit::Layout& L = sc.src.layout();
+  std::vector<double> flat(L.num_params(), 0.0), X(3 * size_t(L.num_keypoints));
+  for (int j = 0; j < model::kNumJoints; ++j)
+    for (int a = 0; a < 3; ++a) flat[3 * j + a] = psi.theta[j][a];
+  for (int k = 0; k < L.num_shape; ++k) flat[L.col_phi(k)] = psi.phi[k];
+  for (int k = 0; k < L.num_expr; ++k) flat[L.col_sigma(k)] = psi.sigma[k];
+  for (int a = 0; a < 3; ++a) flat[L.col_t() + a] = psi.t[a];
+  std::vector<int> ids(L.num_keypoints);
+  for (int k = 0; k < L.num_keypoints; ++k) ids[k] = k;
+  sc.src.keypoints(flat.data(), ids.data(), L.num_keypoints, X.data(), nullptr);
+  Prng rng(seed);
+  *f = fit::FitFrame();
+  for (int p = 0; p < L.num_parts; ++p) {
+    const int a = L.parts[p].parent_kp, b = L.parts[p].child_kp;
+    double d[3], n = 0;
+    for (int k = 0; k < 3; ++k) d[k] = X[3 * b + k] - X[3 * a + k] + 0;
+    for (int k = 0; k < 3; ++k) n += d[k] * d[k];
+    n = std::sqrt(n);
+    if (n < 1e-6) continue;
+    for (int k = 0; k < 3; ++k) f->dir[p][k] = d[k] / n + dir_sd * rng.normal();
+    f->dir_conf[p] = 1;
+  }
+  for (int k = 0; k < L.num_keypoints; ++k) {
+    if (L.kp_group[k] != fit::Group::kFace) continue;
+    double uv[2];
+    sc.cam.project(&X[3 * k], uv);
+    f->kp[k][0] = uv[0] + px_sd * rng.normal();
+    f->kp[k][1] = uv[1] + px_sd * rng.normal();
+    f->kp_conf[k] = 1;
+  }
+}
+
 }  // namespace
 
 TEST_SUITE("track") {
@@ -179,7 +218,7 @@ TEST_CASE("refinement pulls a jittered stage-2 estimate towards the rendered tru
   Scene sc;
   if (!sc.init()) return;
   track::Tracker tracker;
-  REQUIRE(tracker.init(&sc.model, sc.cam, kW, kH).ok());
+  REQUIRE(tracker.init(&sc.model, sc.src.layout(), sc.cam, kW, kH).ok());
 
   // Recursion over 4 frames: frame 0 is known exactly (Ψ_0^+ = truth), frames 1..3 start from a
   // jittered stage-2 estimate and are refined against the previous refined frame.
@@ -227,47 +266,23 @@ TEST_CASE("refinement with body POF observations; no allocation per frame") {
   Scene sc;
   if (!sc.init()) return;
   track::Tracker tracker;
-  REQUIRE(tracker.init(&sc.model, sc.cam, kW, kH).ok());
+  REQUIRE(tracker.init(&sc.model, sc.src.layout(), sc.cam, kW, kH).ok());
   ImageU8 f0, f1;
   const model::Params g0 = truth_pose(0), g1 = truth_pose(1), stage2 = jittered(g1, 7);
   sc.render_frame(g0, &f0);
   sc.render_frame(g1, &f1);
 
-  // Part orientations measured on the truth with 3 degree noise.
-  const std::vector<model::Part>& bp = sc.model.body_parts();
-  const int np = int(bp.size());
-  REQUIRE(np > 0);
-  std::vector<int> ids(2 * np);
-  for (int q = 0; q < np; ++q) {
-    ids[2 * q] = bp[q].parent_kp;
-    ids[2 * q + 1] = bp[q].child_kp;
-  }
-  std::vector<double> kp(3 * ids.size());
-  sc.ev.keypoints(g1, ids.data(), int(ids.size()), kp.data(), nullptr);
-  std::vector<double> dir(3 * np), conf(np, 1.0);
-  Prng rng(5);
-  for (int q = 0; q < np; ++q) {
-    double d[3], L = 0;
-    for (int k = 0; k < 3; ++k) {
-      d[k] = kp[3 * (2 * q + 1) + k] - kp[3 * (2 * q) + k];
-      L += d[k] * d[k];
-    }
-    L = std::sqrt(L);
-    for (int k = 0; k < 3; ++k) dir[3 * q + k] = d[k] / L + 0.05 * rng.normal();
-  }
-  track::PartObservations parts;
-  parts.dir = reinterpret_cast<const double(*)[3]>(dir.data());
-  parts.conf = conf.data();
-  parts.num_parts = np;
-
+  fit::FitFrame obs;
+  observe(sc, g1, 0.05, 1.0, 5, &obs);
+  const fit::Layout& L = sc.src.layout();
   model::Params plus;
   track::TrackReport rep;
-  REQUIRE(tracker.refine(f0, g0, f1, stage2, &parts, &plus, &rep).ok());  // warm-up
+  REQUIRE(tracker.refine(f0, g0, f1, stage2, &obs, &plus, &rep).ok());  // warm-up
   double ms = 0;
   {
     mtc_test::AllocCounter alloc;
     const auto t0 = std::chrono::steady_clock::now();
-    const Status st = tracker.refine(f0, g0, f1, stage2, &parts, &plus, &rep);
+    const Status st = tracker.refine(f0, g0, f1, stage2, &obs, &plus, &rep);
     ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     const uint64_t allocs = alloc.count();
     REQUIRE(st.ok());
@@ -279,9 +294,16 @@ TEST_CASE("refinement with body POF observations; no allocation per frame") {
   double b_px, b_mm, a_px, a_mm;
   sc.compare(stage2, g1, &b_px, &b_mm);
   sc.compare(plus, g1, &a_px, &a_mm);
-  MESSAGE("with " << rep.pof_parts << " POF parts: LM " << std::string(fit::termination_name(rep.lm.termination)) << ", "
+  MESSAGE("with " << rep.pof_parts << " POF parts, " << rep.face_points << " face points: LM " << std::string(fit::termination_name(rep.lm.termination)) << ", "
                   << b_px << " px (" << b_mm << " mm) jittered -> " << a_px << " px (" << a_mm << " mm) refined");
+  int np = 0, nface = 0;
+  for (int p = 0; p < L.num_parts; ++p) np += obs.dir_conf[p] > 0;
+  for (int k = 0; k < L.num_keypoints; ++k) nface += L.kp_group[k] == fit::Group::kFace && obs.kp_conf[k] > 0;
   CHECK(rep.pof_parts == np);
+  CHECK(rep.face_points == nface);
+  int nfree = 0;  // body joints, and every hand joint that moves a keypoint (both hands observed)
+  for (int j = 0; j < model::kNumJoints; ++j) nfree += j < model::kNumBodyJoints || L.joint_stage[j] >= 0;
+  CHECK(rep.free_params == 3 * nfree + 3);
   CHECK(rep.refined);
   CHECK(a_px < b_px);
 
@@ -290,6 +312,92 @@ TEST_CASE("refinement with body POF observations; no allocation per frame") {
   Status st = tracker.refine(f0, g0, small, stage2, nullptr, &plus, nullptr);
   CHECK(!st.ok());
   CHECK(st.message().find("current frame") != std::string::npos);
+}
+
+TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite differences") {
+  Scene sc;
+  if (!sc.init()) return;
+  track::TrackOptions to;
+  to.rounds = 1;
+  track::Tracker tracker;
+  REQUIRE(tracker.init(&sc.model, sc.src.layout(), sc.cam, kW, kH, to).ok());
+  ImageU8 f0, f1;
+  model::Params g0 = truth_pose(0), g1 = truth_pose(1);
+  // Fingers bent, a non-zero shape and expression, so every term has non-trivial derivatives.
+  for (int j = model::kNumBodyJoints; j < model::kNumJoints; ++j) g1.theta[j][0] = 0.2 + 0.01 * j, g1.theta[j][2] = 0.1;
+  g0.phi[0] = g1.phi[0] = 0.5;
+  g1.sigma[0] = 0.3;
+  sc.render_frame(g0, &f0);
+  sc.render_frame(g1, &f1);
+  fit::FitFrame obs;
+  observe(sc, g1, 0.05, 1.0, 9, &obs);
+  model::Params plus;
+  track::TrackReport rep;
+  REQUIRE(tracker.refine(f0, g0, f1, jittered(g1, 3), &obs, &plus, &rep).ok());
+  REQUIRE(rep.refined);
+  const int m = tracker.last_num_residuals(), n = tracker.last_num_parameters();
+  REQUIRE(n == rep.free_params);
+  REQUIRE(n > 3 * model::kNumBodyJoints + 3);  // the hand joints are free
+  std::vector<double> x(n), r(m), J(size_t(m) * n), rp(m), rm(m);
+  tracker.pack(plus, x.data());
+  for (int c = 0; c < n; ++c) x[c] += 0.01 * std::sin(1.3 * c);  // off the optimum
+  REQUIRE(tracker.evaluate_last(x.data(), r.data(), J.data()));
+
+  // Residual values: F_tex rows are sqrt(2 w stride) (Π(v) − v') with v from model::Evaluator.
+  {
+    model::Params p = plus;
+    p.phi[0] = g0.phi[0];  // φ_{i+1}^+ = φ_i^+
+    int s = 0;
+    for (int j = 0; j < model::kNumJoints; ++j) {
+      const bool body = j < model::kNumBodyJoints, hand = sc.src.layout().joint_stage[j] >= 0;
+      if (!body && !hand) continue;
+      for (int a = 0; a < 3; ++a) p.theta[j][a] = x[3 * s + a];
+      ++s;
+    }
+    for (int a = 0; a < 3; ++a) p.t[a] = x[3 * s + a];
+    std::vector<double> V(3 * size_t(sc.model.num_vertices()));
+    sc.ev.vertices(p, V.data(), nullptr, 0, nullptr);
+    const double st = std::sqrt(2.0 * to.w_tex * to.vertex_stride);
+    double worst = 0;
+    for (int i = 0; i < tracker.num_tex_vertices(); ++i) {
+      double uv[2];
+      sc.cam.project(&V[3 * size_t(tracker.tex_vertex_ids()[i])], uv);
+      for (int a = 0; a < 2; ++a)
+        worst = std::max(worst, std::fabs(r[2 * i + a] / st + tracker.tex_destinations()[2 * i + a] - uv[a]));
+    }
+    MESSAGE("F_tex residuals vs model::Evaluator projections: max difference " << worst << " px");
+    CHECK(worst < 1e-9);
+  }
+
+  // Central differences, step 1e-6 (rad / m); errors per block relative to the block's largest entry.
+  const double h = 1e-6;
+  std::vector<double> Jn(size_t(m) * n);
+  for (int c = 0; c < n; ++c) {
+    std::vector<double> xp = x, xm = x;
+    xp[c] += h, xm[c] -= h;
+    REQUIRE(tracker.evaluate_last(xp.data(), rp.data(), nullptr));
+    REQUIRE(tracker.evaluate_last(xm.data(), rm.data(), nullptr));
+    for (int i = 0; i < m; ++i) Jn[size_t(i) * n + c] = (rp[i] - rm[i]) / (2 * h);
+  }
+  const int nt = 2 * rep.tex_vertices, nz = model::kNumBodyJoints, npof = 3 * rep.pof_parts, nf = 2 * rep.face_points;
+  REQUIRE(nt + nz + npof + nf == m);
+  REQUIRE(rep.pof_parts > 40);  // body + both hands
+  REQUIRE(rep.face_points > 0);
+  const char* names[4] = {"F_tex (Eq. 3.14)", "F_dz (Eq. 3.15)", "F_POF (Eq. 3.5, body + hands)", "F^F (Eq. 3.9)"};
+  const int first[5] = {0, nt, nt + nz, nt + nz + npof, m};
+  for (int b = 0; b < 4; ++b) {
+    double err = 0, big = 0;
+    for (int i = first[b]; i < first[b + 1]; ++i)
+      for (int c = 0; c < n; ++c) {
+        const double a = J[size_t(i) * n + c], d = Jn[size_t(i) * n + c];
+        err = std::max(err, std::fabs(a - d));
+        big = std::max(big, std::fabs(d));
+      }
+    MESSAGE(std::string(names[b]) << ": rows " << first[b + 1] - first[b] << ", max |J - J_fd| " << err << " (largest entry " << big
+                     << ")");
+    CHECK(big > 0);
+    CHECK(err <= 1e-5 * std::max(1.0, big));
+  }
 }
 
 }  // TEST_SUITE

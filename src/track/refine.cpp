@@ -4,14 +4,20 @@
 #include <cmath>
 #include <cstring>
 
+#include "core/rotation.h"
+#include "measure/measurements.h"
+
 namespace mtc {
 namespace track {
 
 namespace {
-constexpr int kFreeJoints = model::kNumBodyJoints;  // θ_0..θ_21 free
-constexpr int kFreeTheta = 3 * kFreeJoints;         // 66
-constexpr int kFree = kFreeTheta + 3;               // + t
-constexpr double kCmPerM = 100.0;                   // Eq. 3.15 in centimetres (Adam's unit)
+constexpr double kCmPerM = 100.0;  // Eq. 3.15 in centimetres (Adam's unit)
+const double kC[9] = {1, 0, 0, 0, -1, 0, 0, 0, -1};  // model -> camera axes (model/body_model.h)
+
+// Weight of a part's group in F_POF (App. D: body 25, left hand 1, right hand 1).
+double group_weight(fit::Group g, const TrackOptions& o) {
+  return (g == fit::Group::kHandL || g == fit::Group::kHandR) ? o.w_pof_hand : o.w_pof_body;
+}
 }  // namespace
 
 TrackOptions::TrackOptions() {
@@ -21,115 +27,242 @@ TrackOptions::TrackOptions() {
   lm.gradient_tolerance = 1e-10;
 }
 
-// The LM problem of Eq. 3.16 over x = (θ_0..θ_21, t); everything else fixed at Tracker::base_.
+// The LM problem of Eq. 3.16 over x = (θ of the free joints, t); everything else fixed at base_.
 class Tracker::Problem : public fit::LmProblem {
  public:
   explicit Problem(Tracker* t) : t_(t) {}
-  int num_residuals() const override { return 2 * t_->n_tex_ + kFreeJoints + 3 * t_->n_parts_; }
-  int num_parameters() const override { return kFree; }
-
-  bool evaluate(const double* x, double* r, double* J) override {
-    Tracker& T = *t_;
-    model::Params p = T.base_;
-    for (int j = 0; j < kFreeJoints; ++j)
-      for (int a = 0; a < 3; ++a) p.theta[j][a] = x[3 * j + a];
-    for (int a = 0; a < 3; ++a) p.t[a] = x[kFreeTheta + a];
-    const int P = T.P_;
-    int col[kFree];
-    for (int c = 0; c < kFreeTheta; ++c) col[c] = c;  // model column 3j + a
-    for (int a = 0; a < 3; ++a) col[kFreeTheta + a] = T.m_->col_t(a);
-    const bool want = J != nullptr;
-    int row = 0;
-
-    // Eq. 3.14: r = sqrt(2 w_tex stride) (Π(v_n^+) − v'_n).
-    T.ev_.vertices(p, T.verts_.data(), want ? T.tex_ids_.data() : nullptr, want ? T.n_tex_ : 0,
-                   want ? T.vjac_.data() : nullptr);
-    const double s_tex = std::sqrt(2.0 * T.opt_.w_tex * T.opt_.vertex_stride);
-    for (int i = 0; i < T.n_tex_; ++i, row += 2) {
-      const double* X = &T.verts_[3 * size_t(T.tex_ids_[i])];
-      if (!(X[2] > T.opt_.raster.near_z)) return false;
-      double uv[2];
-      T.cam_.project(X, uv);
-      r[row] = s_tex * (uv[0] - T.tex_dest_[2 * i]);
-      r[row + 1] = s_tex * (uv[1] - T.tex_dest_[2 * i + 1]);
-      if (!want) continue;
-      double pj[6];
-      T.cam_.project_jacobian(X, pj);
-      const double* d0 = &T.vjac_[(3 * size_t(i)) * P];
-      const double* d1 = d0 + P;
-      const double* d2 = d1 + P;
-      double* J0 = J + size_t(row) * kFree;
-      double* J1 = J0 + kFree;
-      for (int c = 0; c < kFree; ++c) {
-        const int k = col[c];
-        J0[c] = s_tex * (pj[0] * d0[k] + pj[2] * d2[k]);
-        J1[c] = s_tex * (pj[4] * d1[k] + pj[5] * d2[k]);
-      }
-    }
-
-    // Eq. 3.15: r = sqrt(2 w_Δz) (J_m^{+z} − J_m^z(i)), centimetres.
-    T.ev_.joints(p, T.joints_.data(), want ? T.jjac_.data() : nullptr);
-    const double s_dz = std::sqrt(2.0 * T.opt_.w_dz) * kCmPerM;
-    for (int m = 0; m < kFreeJoints; ++m, ++row) {
-      r[row] = s_dz * (T.joints_[3 * m + 2] - T.prev_jz_[m]);
-      if (!want) continue;
-      const double* d = &T.jjac_[size_t(3 * m + 2) * P];
-      double* Jr = J + size_t(row) * kFree;
-      for (int c = 0; c < kFree; ++c) Jr[c] = s_dz * d[col[c]];
-    }
-
-    // Eq. 3.5 in 3.16: r = sqrt(w c) (P̃ − P̂), P̃ = d / |d|, d = K_n − K_m.
-    if (T.n_parts_ > 0) {
-      T.ev_.keypoints(p, T.kp_ids_.data(), T.n_kp_, T.kp_.data(), want ? T.kjac_.data() : nullptr);
-      for (int q = 0; q < T.n_parts_; ++q, row += 3) {
-        const int a = T.part_a_[q], b = T.part_b_[q];
-        double d[3], u[3];
-        for (int k = 0; k < 3; ++k) d[k] = T.kp_[3 * b + k] - T.kp_[3 * a + k];
-        const double L = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-        if (!(L > 1e-9)) return false;
-        for (int k = 0; k < 3; ++k) u[k] = d[k] / L;
-        const double w = T.part_w_[q];
-        for (int k = 0; k < 3; ++k) r[row + k] = w * (u[k] - T.part_dir_[3 * q + k]);
-        if (!want) continue;
-        // dP̃/dd = (I − u uᵀ) / |d|.
-        double G[9];
-        for (int i = 0; i < 3; ++i)
-          for (int k = 0; k < 3; ++k) G[3 * i + k] = w * ((i == k ? 1.0 : 0.0) - u[i] * u[k]) / L;
-        for (int i = 0; i < 3; ++i) {
-          double* Jr = J + size_t(row + i) * kFree;
-          for (int c = 0; c < kFree; ++c) {
-            double s = 0;
-            for (int k = 0; k < 3; ++k)
-              s += G[3 * i + k] * (T.kjac_[size_t(3 * b + k) * P + col[c]] - T.kjac_[size_t(3 * a + k) * P + col[c]]);
-            Jr[c] = s;
-          }
-        }
-      }
-    }
-    return true;
-  }
+  int num_residuals() const override { return t_->last_num_residuals(); }
+  int num_parameters() const override { return t_->last_num_parameters(); }
+  bool evaluate(const double* x, double* r, double* J) override { return t_->evaluate_last(x, r, J); }
 
  private:
   Tracker* t_;
 };
 
-Status Tracker::init(const model::BodyModel* model, const PinholeCamera& cam, int max_width, int max_height,
-                     const TrackOptions& opt, ThreadPool* pool) {
+int Tracker::last_num_residuals() const {
+  return 2 * n_tex_ + model::kNumBodyJoints + 3 * n_parts_ + 2 * n_face_;
+}
+
+void Tracker::pack(const model::Params& p, double* x) const {
+  for (int s = 0; s < n_free_joints_; ++s)
+    for (int a = 0; a < 3; ++a) x[3 * s + a] = p.theta[free_joint_[s]][a];
+  for (int a = 0; a < 3; ++a) x[3 * n_free_joints_ + a] = p.t[a];
+}
+
+// Forward kinematics of cur_ = base_ with x; same recursion as model::Evaluator (Rg_j = Rg_p R(θ_j),
+// T_j = T_p + Rg_p (J_j − J_p), root: Rg_0 = C R(θ_0), T_0 = t), plus ω of the free joints.
+void Tracker::forward_(const double* x, bool want_jac) {
+  cur_ = base_;
+  for (int s = 0; s < n_free_joints_; ++s)
+    for (int a = 0; a < 3; ++a) cur_.theta[free_joint_[s]][a] = x[3 * s + a];
+  for (int a = 0; a < 3; ++a) cur_.t[a] = x[3 * n_free_joints_ + a];
+  for (int j = 0; j < model::kNumJoints; ++j) {
+    double R[9], Jl[9];
+    const bool jac_j = want_jac && slot_[j] >= 0;
+    rodrigues(cur_.theta[j], R, jac_j ? Jl : nullptr);
+    const int par = model::kJointParents[j];
+    const double* Rp = par < 0 ? kC : rg_[par];
+    mat_mul(Rp, R, rg_[j]);
+    if (par < 0) {
+      for (int a = 0; a < 3; ++a) tj_[0][a] = cur_.t[a];
+    } else {
+      double off[3], o[3];
+      for (int a = 0; a < 3; ++a) off[a] = jrest_[j][a] - jrest_[par][a];
+      mat_vec(Rp, off, o);
+      for (int a = 0; a < 3; ++a) tj_[j][a] = tj_[par][a] + o[a];
+    }
+    if (jac_j) {
+      double RJ[9];
+      mat_mul(Rp, Jl, RJ);
+      for (int a = 0; a < 3; ++a)
+        for (int i = 0; i < 3; ++i) omega_[j][a][i] = RJ[3 * i + a];
+    }
+  }
+}
+
+// WEIGHT × posed vertex v (LBS: Σ_q w_q (Rg_j (x − J_j) + T_j)) into X; its free-column
+// Jacobian into dX (3 rows of stride nf) when non-null.
+void Tracker::add_vertex_(int v, double weight, double* X, double* dX) const {
+  const int nf = last_num_parameters(), tc = 3 * n_free_joints_;
+  const int32_t* js = m_->skin_joints() + model::kMaxInfluences * size_t(v);
+  const float* ws = m_->skin_weights() + model::kMaxInfluences * size_t(v);
+  const double* x = &shaped_[3 * size_t(v)];
+  double wsum = 0;
+  for (int q = 0; q < model::kMaxInfluences; ++q) wsum += ws[q];
+  for (int q = 0; q < model::kMaxInfluences; ++q) {
+    if (ws[q] == 0) continue;
+    const int j = js[q];
+    const double w = weight * double(ws[q]) / wsum;
+    double d[3], y[3];
+    for (int a = 0; a < 3; ++a) d[a] = x[a] - jrest_[j][a];
+    mat_vec(rg_[j], d, y);
+    for (int a = 0; a < 3; ++a) y[a] += tj_[j][a];
+    for (int a = 0; a < 3; ++a) X[a] += w * y[a];
+    if (!dX) continue;
+    for (int n = 0; n < nanc_[j]; ++n) {
+      const int k = anc_[j][n];
+      const int s = slot_[k];
+      if (s < 0) continue;
+      const double e[3] = {y[0] - tj_[k][0], y[1] - tj_[k][1], y[2] - tj_[k][2]};
+      for (int a = 0; a < 3; ++a) {
+        double c[3];
+        cross(omega_[k][a], e, c);
+        for (int i = 0; i < 3; ++i) dX[i * nf + 3 * s + a] += w * c[i];
+      }
+    }
+    for (int i = 0; i < 3; ++i) dX[i * nf + tc + i] += w;
+  }
+}
+
+// WEIGHT × posed joint m into X, Jacobian into dX (ω_k × (T_m − T_k) for the ancestors k).
+void Tracker::add_joint_(int m, double weight, double* X, double* dX) const {
+  const int nf = last_num_parameters(), tc = 3 * n_free_joints_;
+  for (int a = 0; a < 3; ++a) X[a] += weight * tj_[m][a];
+  if (!dX) return;
+  for (int n = 1; n < nanc_[m]; ++n) {
+    const int k = anc_[m][n];
+    const int s = slot_[k];
+    if (s < 0) continue;
+    const double e[3] = {tj_[m][0] - tj_[k][0], tj_[m][1] - tj_[k][1], tj_[m][2] - tj_[k][2]};
+    for (int a = 0; a < 3; ++a) {
+      double c[3];
+      cross(omega_[k][a], e, c);
+      for (int i = 0; i < 3; ++i) dX[i * nf + 3 * s + a] += weight * c[i];
+    }
+  }
+  for (int i = 0; i < 3; ++i) dX[i * nf + tc + i] += weight;
+}
+
+bool Tracker::evaluate_last(const double* x, double* r, double* J) {
+  const bool want = J != nullptr;
+  forward_(x, want);
+  const int nf = last_num_parameters();
+  double* pj = pjac_.data();
+  int row = 0;
+
+  // Eq. 3.14: r = sqrt(2 w_tex stride) (Π(v_n^+) − v'_n).
+  const double s_tex = std::sqrt(2.0 * opt_.w_tex * opt_.vertex_stride);
+  for (int i = 0; i < n_tex_; ++i, row += 2) {
+    double X[3] = {0, 0, 0};
+    if (want) std::memset(pj, 0, sizeof(double) * 3 * size_t(nf));
+    add_vertex_(tex_ids_[i], 1.0, X, want ? pj : nullptr);
+    if (!(X[2] > opt_.raster.near_z)) return false;
+    double uv[2];
+    cam_.project(X, uv);
+    r[row] = s_tex * (uv[0] - tex_dest_[2 * i]);
+    r[row + 1] = s_tex * (uv[1] - tex_dest_[2 * i + 1]);
+    if (!want) continue;
+    double P[6];
+    cam_.project_jacobian(X, P);  // [du/dX du/dY du/dZ; dv/dX dv/dY dv/dZ]
+    double* J0 = J + size_t(row) * nf;
+    double* J1 = J0 + nf;
+    const double *d0 = pj, *d1 = pj + nf, *d2 = pj + 2 * nf;
+    for (int c = 0; c < nf; ++c) {
+      J0[c] = s_tex * (P[0] * d0[c] + P[1] * d1[c] + P[2] * d2[c]);
+      J1[c] = s_tex * (P[3] * d0[c] + P[4] * d1[c] + P[5] * d2[c]);
+    }
+  }
+
+  // Eq. 3.15: r = sqrt(2 w_Δz) (J_m^{+z} − J_m^z(i)), centimetres.
+  const double s_dz = std::sqrt(2.0 * opt_.w_dz) * kCmPerM;
+  for (int m = 0; m < model::kNumBodyJoints; ++m, ++row) {
+    double X[3] = {0, 0, 0};
+    if (want) std::memset(pj, 0, sizeof(double) * 3 * size_t(nf));
+    add_joint_(m, 1.0, X, want ? pj : nullptr);
+    r[row] = s_dz * (X[2] - prev_jz_[m]);
+    if (!want) continue;
+    double* Jr = J + size_t(row) * nf;
+    for (int c = 0; c < nf; ++c) Jr[c] = s_dz * pj[2 * nf + c];
+  }
+
+  // Layout keypoints used by F_POF and F^F (model keypoint terms, model/body_model.h).
+  if (n_kp_ > 0) {
+    if (want) std::memset(kjac_.data(), 0, sizeof(double) * 3 * size_t(n_kp_) * nf);
+    for (int s = 0; s < n_kp_; ++s) {
+      double* X = &kp_[3 * size_t(s)];
+      X[0] = X[1] = X[2] = 0;
+      double* dX = want ? &kjac_[3 * size_t(s) * nf] : nullptr;
+      const int k = kp_ids_[s];
+      for (int q = 0; q < kpn_[k]; ++q) {
+        const model::Term* terms = nullptr;
+        const int nj = m_->keypoint_joint_terms(kpm_[k][q], &terms);
+        for (int e = 0; e < nj; ++e) add_joint_(terms[e].index, kpw_[k][q] * terms[e].weight, X, dX);
+        const int nv = m_->keypoint_vertex_terms(kpm_[k][q], &terms);
+        for (int e = 0; e < nv; ++e) add_vertex_(terms[e].index, kpw_[k][q] * terms[e].weight, X, dX);
+      }
+    }
+  }
+
+  // Eq. 3.5 (and its hand versions) in 3.16: r = sqrt(w c) (P̃ − P̂), P̃ = d / |d|, d = K_n − K_m.
+  for (int q = 0; q < n_parts_; ++q, row += 3) {
+    const int a = part_a_[q], b = part_b_[q];
+    double d[3], u[3];
+    for (int k = 0; k < 3; ++k) d[k] = kp_[3 * b + k] - kp_[3 * a + k];
+    const double L = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    if (!(L > 1e-9)) return false;
+    for (int k = 0; k < 3; ++k) u[k] = d[k] / L;
+    const double w = part_w_[q];
+    for (int k = 0; k < 3; ++k) r[row + k] = w * (u[k] - part_dir_[q][k]);
+    if (!want) continue;
+    double G[9];  // w dP̃/dd = w (I − u uᵀ) / |d|
+    for (int i = 0; i < 3; ++i)
+      for (int k = 0; k < 3; ++k) G[3 * i + k] = w * ((i == k ? 1.0 : 0.0) - u[i] * u[k]) / L;
+    const double* A = &kjac_[3 * size_t(a) * nf];
+    const double* B = &kjac_[3 * size_t(b) * nf];
+    for (int i = 0; i < 3; ++i) {
+      double* Jr = J + size_t(row + i) * nf;
+      for (int c = 0; c < nf; ++c) {
+        double s = 0;
+        for (int k = 0; k < 3; ++k) s += G[3 * i + k] * (B[k * nf + c] - A[k * nf + c]);
+        Jr[c] = s;
+      }
+    }
+  }
+
+  // Eq. 3.9 inside 3.16 (F^F): r = sqrt(2 w_F c) (Π(K_f) − k̂_f), pixels.
+  for (int f = 0; f < n_face_; ++f, row += 2) {
+    const int s = face_slot_[f];
+    const double* X = &kp_[3 * size_t(s)];
+    if (!(X[2] > opt_.raster.near_z)) return false;
+    double uv[2];
+    cam_.project(X, uv);
+    const double w = face_w_[f];
+    r[row] = w * (uv[0] - face_px_[f][0]);
+    r[row + 1] = w * (uv[1] - face_px_[f][1]);
+    if (!want) continue;
+    double P[6];
+    cam_.project_jacobian(X, P);
+    const double* D = &kjac_[3 * size_t(s) * nf];
+    double* J0 = J + size_t(row) * nf;
+    double* J1 = J0 + nf;
+    for (int c = 0; c < nf; ++c) {
+      J0[c] = w * (P[0] * D[c] + P[1] * D[nf + c] + P[2] * D[2 * nf + c]);
+      J1[c] = w * (P[3] * D[c] + P[4] * D[nf + c] + P[5] * D[2 * nf + c]);
+    }
+  }
+  return true;
+}
+
+Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, const PinholeCamera& cam,
+                     int max_width, int max_height, const TrackOptions& opt, ThreadPool* pool) {
   if (!model || model->num_vertices() <= 0) return Status::Error("track: init needs a loaded body model");
   if (cam.width <= 0 || cam.height <= 0 || cam.width > max_width || cam.height > max_height)
     return Status::Errorf("track: camera frame %dx%d outside the planned maximum %dx%d", cam.width, cam.height,
                           max_width, max_height);
-  if (opt.vertex_stride < 1 || opt.atlas_size < 8)
-    return Status::Errorf("track: bad options (vertex_stride %d, atlas_size %d)", opt.vertex_stride, opt.atlas_size);
+  if (opt.vertex_stride < 1 || opt.atlas_size < 8 || opt.rounds < 1)
+    return Status::Errorf("track: bad options (vertex_stride %d, atlas_size %d, rounds %d)", opt.vertex_stride,
+                          opt.atlas_size, opt.rounds);
+  if (layout.num_joints != model::kNumJoints || layout.num_keypoints > fit::kMaxKeypoints ||
+      layout.num_parts > fit::kMaxParts)
+    return Status::Errorf("track: layout has %d joints / %d keypoints / %d parts; expected %d joints", layout.num_joints,
+                          layout.num_keypoints, layout.num_parts, model::kNumJoints);
   m_ = model;
+  layout_ = layout;
   cam_ = cam;
   opt_ = opt;
   V_ = model->num_vertices();
-  P_ = model->num_params();
-  Status st = ev_.init(model);
-  if (!st.ok()) return st;
-  st = raster_.init(max_width, max_height, V_);
-  if (!st.ok()) return st;
+  MTC_TRY(ev_.init(model));
+  MTC_TRY(raster_.init(max_width, max_height, V_));
   // The model's UVs have v up (OBJ); render/texture.h wants v down.
   const int nuv = model->num_uvs();
   uv_flipped_.resize(2 * size_t(nuv));
@@ -138,37 +271,54 @@ Status Tracker::init(const model::BodyModel* model, const PinholeCamera& cam, in
     uv_flipped_[2 * i + 1] = 1.0f - model->uvs()[2 * i + 1];
   }
   render::UvView uv{uv_flipped_.data(), nuv, model->triangle_uvs()};
-  st = mapper_.init(opt.atlas_size, opt.atlas_size, 3, model->num_triangles(), model->triangles(), V_, uv, pool);
-  if (!st.ok()) return st;
+  MTC_TRY(mapper_.init(opt.atlas_size, opt.atlas_size, 3, model->num_triangles(), model->triangles(), V_, uv, pool));
   mapper_.make_atlas(&atlas_);
-  st = targets_.init(max_width, max_height, V_, opt.flow, pool);
-  if (!st.ok()) return st;
+  MTC_TRY(targets_.init(max_width, max_height, V_, opt.flow, pool));
   synth_.reserve(max_width, max_height, 3);
 
+  // Ancestors (self first, root last) and which joints may be freed.
+  for (int j = 0; j < model::kNumJoints; ++j) {
+    nanc_[j] = 0;
+    for (int k = j; k >= 0; k = model::kJointParents[k]) anc_[j][nanc_[j]++] = k;
+    joint_can_free_[j] = layout.joint_stage[j] >= 0;
+  }
+  // Layout keypoint -> model keypoints (fit/source.h meas_kind / side / row).
+  for (int k = 0; k < layout.num_keypoints; ++k) {
+    kpn_[k] = 0;
+    const int kind = layout.meas_kind[k], row = layout.meas_row[k], side = layout.meas_side[k];
+    if (kind == 0 && row >= 0 && row < model::kNumBodyKp) {
+      kpm_[k][0] = row, kpw_[k][0] = 1, kpn_[k] = 1;
+    } else if (kind == 0 && (row == measure::kMidShoulder || row == measure::kMidHip)) {
+      const bool sh = row == measure::kMidShoulder;
+      kpm_[k][0] = sh ? model::kLeftShoulder : model::kLeftHip;
+      kpm_[k][1] = sh ? model::kRightShoulder : model::kRightHip;
+      kpw_[k][0] = kpw_[k][1] = 0.5;
+      kpn_[k] = 2;
+    } else if (kind == 1 && (side == 0 || side == 1) && row >= 0 && row < model::kNumHandKp) {
+      kpm_[k][0] = model::hand_kp(model::Side(side)) + row, kpw_[k][0] = 1, kpn_[k] = 1;
+    } else if (kind == 2 && row >= 0 && row < model::kNumFaceKp) {
+      kpm_[k][0] = model::kKpFace + row, kpw_[k][0] = 1, kpn_[k] = 1;
+    }
+  }
+  // Expression rows of the face vertices (the shaped rest mesh of a frame).
+  expr_slot_.assign(V_, -1);
+  for (int f = 0; f < model->num_expr_vertices(); ++f) expr_slot_[size_t(model->expr_vertices()[f])] = f;
+
   max_tex_ = (V_ + opt.vertex_stride - 1) / opt.vertex_stride;
-  max_parts_ = int(model->body_parts().size());
-  max_kp_ = 2 * max_parts_;
   verts_.assign(3 * size_t(V_), 0.0);
+  shaped_.assign(3 * size_t(V_), 0.0);
   vpx_.assign(2 * size_t(V_), 0.0);
   dest_.assign(2 * size_t(V_), 0.0);
   vis_.assign(V_, 0);
   ok_.assign(V_, 0);
   tex_ids_.assign(max_tex_, 0);
   tex_dest_.assign(2 * size_t(max_tex_), 0.0);
-  prev_jz_.assign(kFreeJoints, 0.0);
-  joints_.assign(3 * model::kNumJoints, 0.0);
-  jjac_.assign(size_t(3 * model::kNumJoints) * P_, 0.0);
-  vjac_.assign(3 * size_t(max_tex_) * P_, 0.0);
-  kp_ids_.assign(std::max(1, max_kp_), 0);
-  part_a_.assign(std::max(1, max_parts_), 0);
-  part_b_.assign(std::max(1, max_parts_), 0);
-  part_dir_.assign(3 * size_t(std::max(1, max_parts_)), 0.0);
-  part_w_.assign(std::max(1, max_parts_), 0.0);
-  kp_.assign(3 * size_t(std::max(1, max_kp_)), 0.0);
-  kjac_.assign(3 * size_t(std::max(1, max_kp_)) * P_, 0.0);
-  kp_slot_.assign(model::kNumKeypoints, -1);
-  const int max_m = 2 * max_tex_ + kFreeJoints + 3 * max_parts_;
-  return lm_.init(max_m, kFree);
+  kp_.assign(3 * size_t(fit::kMaxKeypoints), 0.0);
+  kjac_.assign(3 * size_t(fit::kMaxKeypoints) * kMaxFree, 0.0);
+  pjac_.assign(3 * size_t(kMaxFree), 0.0);
+  for (int k = 0; k < fit::kMaxKeypoints; ++k) kp_slot_[k] = -1;
+  const int max_m = 2 * max_tex_ + model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints;
+  return lm_.init(max_m, kMaxFree);
 }
 
 void Tracker::mesh_view(const double* verts, render::MeshView* mv) const {
@@ -179,7 +329,7 @@ void Tracker::mesh_view(const double* verts, render::MeshView* mv) const {
 }
 
 Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_plus, const ImageU8& frame,
-                       const model::Params& psi_stage2, const PartObservations* parts, model::Params* psi_plus_out,
+                       const model::Params& psi_stage2, const fit::FitFrame* obs, model::Params* psi_plus_out,
                        TrackReport* report) {
   if (!m_) return Status::Error("track: refine before init");
   if (!psi_plus_out) return Status::Error("track: refine needs an output");
@@ -188,51 +338,97 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
       return Status::Errorf("track: %s frame is %dx%dx%d, expected %dx%dx3 (the tracker's camera)",
                             im == &frame ? "current" : "previous", im->width(), im->height(), im->channels(),
                             cam_.width, cam_.height);
-  if (parts && parts->num_parts != max_parts_)
-    return Status::Errorf("track: %d part orientations given, the model has %d body parts", parts->num_parts,
-                          max_parts_);
   TrackReport rep;
   render::MeshView mv;
   mesh_view(verts_.data(), &mv);
 
   // Eq. 3.12: T_i from I_i and M(Ψ_i^+).
   ev_.vertices(prev_psi_plus, verts_.data(), nullptr, 0, nullptr);
-  Status st = raster_.rasterize(cam_, mv, opt_.raster);
-  if (!st.ok()) return st;
-  st = mapper_.extract(prev_frame, cam_, mv, raster_, &atlas_, opt_.raster);
-  if (!st.ok()) return st;
-  ev_.joints(prev_psi_plus, joints_.data(), nullptr);
-  for (int m = 0; m < kFreeJoints; ++m) prev_jz_[m] = joints_[3 * m + 2];
+  MTC_TRY(raster_.rasterize(cam_, mv, opt_.raster));
+  MTC_TRY(mapper_.extract(prev_frame, cam_, mv, raster_, &atlas_, opt_.raster));
+  ev_.joints(prev_psi_plus, &tj_[0][0], nullptr);
+  for (int m = 0; m < model::kNumBodyJoints; ++m) prev_jz_[m] = tj_[m][2];
 
   base_ = psi_stage2;
   std::memcpy(base_.phi, prev_psi_plus.phi, sizeof(base_.phi));  // φ_{i+1}^+ = φ_i^+
-  // Body POF measurements (Eq. 3.5 with w = 25).
-  n_parts_ = n_kp_ = 0;
-  if (parts) {
-    const std::vector<model::Part>& bp = m_->body_parts();
-    for (int q = 0; q < max_parts_; ++q) {
-      const double c = parts->conf ? parts->conf[q] : 1.0;
-      const double* d = parts->dir[q];
-      const double L = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-      if (!(c > 0) || !(L > 1e-6)) continue;
-      int slot[2];
-      const int ids[2] = {bp[q].parent_kp, bp[q].child_kp};
-      for (int e = 0; e < 2; ++e) {
-        if (kp_slot_[ids[e]] < 0) {
-          kp_slot_[ids[e]] = n_kp_;
-          kp_ids_[n_kp_++] = ids[e];
-        }
-        slot[e] = kp_slot_[ids[e]];
+  // Rest joints J(φ) and the shaped rest mesh (φ, σ fixed during the LM).
+  ev_.joints(base_, &tj_[0][0], nullptr);
+  std::memcpy(&jrest_[0][0], ev_.rest_joints(), sizeof(jrest_));
+  {
+    const int S = m_->num_shape(), E = m_->num_expr(), F = m_->num_expr_vertices();
+    const float* rest = m_->rest_vertices();
+    for (size_t i = 0; i < 3 * size_t(V_); ++i) shaped_[i] = rest[i];
+    for (int k = 0; k < S; ++k) {
+      const double c = base_.phi[k];
+      if (c == 0) continue;
+      const float* s = m_->shape_basis() + size_t(k) * 3 * V_;
+      for (size_t i = 0; i < 3 * size_t(V_); ++i) shaped_[i] += c * s[i];
+    }
+    for (int k = 0; k < E; ++k) {
+      const double c = base_.sigma[k];
+      if (c == 0) continue;
+      const float* e = m_->expr_basis() + size_t(k) * 3 * F;
+      const int32_t* fv = m_->expr_vertices();
+      for (int f = 0; f < F; ++f)
+        for (int a = 0; a < 3; ++a) shaped_[3 * size_t(fv[f]) + a] += c * e[3 * f + a];
+    }
+  }
+
+  // Observations: parts of F_POF (weights by group), face points of F^F, free hand joints.
+  n_parts_ = n_face_ = n_kp_ = 0;
+  bool hand_seen[2] = {false, false};
+  if (obs) {
+    const fit::Layout& L = layout_;
+    auto slot_of = [&](int k) {
+      if (kp_slot_[k] < 0) {
+        kp_slot_[k] = n_kp_;
+        kp_ids_[n_kp_++] = k;
       }
-      part_a_[n_parts_] = slot[0];
-      part_b_[n_parts_] = slot[1];
-      for (int k = 0; k < 3; ++k) part_dir_[3 * n_parts_ + k] = d[k] / L;
-      part_w_[n_parts_] = std::sqrt(opt_.w_pof_body * c);
+      return kp_slot_[k];
+    };
+    for (int p = 0; p < L.num_parts; ++p) {
+      const fit::PartDef& pd = L.parts[p];
+      double c = obs->dir_conf[p];
+      double d[3] = {obs->dir[p][0], obs->dir[p][1], obs->dir[p][2]};
+      if (obs->upper_body) {
+        bool down = false;
+        for (int i = 0; i < L.num_down_parts; ++i) down |= L.down_parts[i] == p;
+        if (down) c = 1, d[0] = 0, d[1] = 1, d[2] = 0;  // Section 4.5
+      }
+      const double len = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+      if (!(c >= opt_.min_confidence) || !(len > 1e-6) || kpn_[pd.parent_kp] == 0 || kpn_[pd.child_kp] == 0) continue;
+      part_a_[n_parts_] = slot_of(pd.parent_kp);
+      part_b_[n_parts_] = slot_of(pd.child_kp);
+      for (int k = 0; k < 3; ++k) part_dir_[n_parts_][k] = d[k] / len;
+      part_w_[n_parts_] = std::sqrt(group_weight(pd.group, opt_) * c);
+      if (pd.group == fit::Group::kHandL) hand_seen[0] = true;
+      if (pd.group == fit::Group::kHandR) hand_seen[1] = true;
       ++n_parts_;
+    }
+    for (int k = 0; k < L.num_keypoints; ++k) {
+      const double c = obs->kp_conf[k];
+      if (L.kp_group[k] != fit::Group::kFace || !(c >= opt_.min_confidence) || kpn_[k] == 0) continue;
+      if (!std::isfinite(obs->kp[k][0]) || !std::isfinite(obs->kp[k][1])) continue;
+      face_slot_[n_face_] = slot_of(k);
+      face_px_[n_face_][0] = obs->kp[k][0];
+      face_px_[n_face_][1] = obs->kp[k][1];
+      face_w_[n_face_] = std::sqrt(2.0 * opt_.w_face * c);
+      ++n_face_;
     }
     for (int i = 0; i < n_kp_; ++i) kp_slot_[kp_ids_[i]] = -1;
   }
   rep.pof_parts = n_parts_;
+  rep.face_points = n_face_;
+  n_free_joints_ = 0;
+  for (int j = 0; j < model::kNumJoints; ++j) {
+    slot_[j] = -1;
+    const int hand = layout_.joint_is_hand[j];  // 0 body, 1 left, 2 right
+    const bool free = j < model::kNumBodyJoints || (hand > 0 && hand_seen[hand - 1] && joint_can_free_[j]);
+    if (!free) continue;
+    slot_[j] = n_free_joints_;
+    free_joint_[n_free_joints_++] = j;
+  }
+  rep.free_params = last_num_parameters();
 
   *psi_plus_out = base_;
   // Each round: synthetic image at the current estimate, flow, LM (round 1 is the paper's).
@@ -240,16 +436,14 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     if (round > 0) base_ = *psi_plus_out;
     // Eq. 3.13: the synthetic image R(M(Ψ_{i+1}), T_i) over I_{i+1}, and its flow to I_{i+1}.
     ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
-    st = raster_.rasterize(cam_, mv, opt_.raster);
-    if (!st.ok()) return st;
-    st = mapper_.render(raster_, atlas_, &frame, &synth_, nullptr);
-    if (!st.ok()) return st;
+    MTC_TRY(raster_.rasterize(cam_, mv, opt_.raster));
+    MTC_TRY(mapper_.render(raster_, atlas_, &frame, &synth_, nullptr));
     std::memcpy(vpx_.data(), raster_.vertex_pixels(), sizeof(double) * 2 * size_t(V_));
     std::memcpy(vis_.data(), raster_.vertex_visible(), size_t(V_));
     rep.visible = 0;
     for (int n = 0; n < V_; ++n) rep.visible += vis_[n];
-    st = targets_.compute(synth_, frame, vpx_.data(), vis_.data(), V_, dest_.data(), ok_.data(), &rep.flow_kept);
-    if (!st.ok()) return Status::Error("track: flow of the synthetic image: " + st.message());
+    Status st = targets_.compute(synth_, frame, vpx_.data(), vis_.data(), V_, dest_.data(), ok_.data(), &rep.flow_kept);
+    if (!st.ok()) return st.prepend("track: flow of the synthetic image: ");
 
     n_tex_ = 0;
     for (int n = 0; n < V_; n += opt_.vertex_stride) {
@@ -262,19 +456,16 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     rep.tex_vertices = n_tex_;
     if (n_tex_ < opt_.min_tex_vertices) break;
     // Eq. 3.16, initialised from Ψ_{i+1} (first round) or the previous round.
-    double x[kFree];
-    for (int j = 0; j < kFreeJoints; ++j)
-      for (int a = 0; a < 3; ++a) x[3 * j + a] = base_.theta[j][a];
-    for (int a = 0; a < 3; ++a) x[kFreeTheta + a] = base_.t[a];
+    double x[kMaxFree];
+    pack(base_, x);
     Problem problem(this);
-    st = lm_.solve(problem, opt_.lm, x, &rep.lm);
-    if (!st.ok()) return st;
+    MTC_TRY(lm_.solve(problem, opt_.lm, x, &rep.lm));
     if (rep.lm.termination == fit::LmTermination::kInvalidStart ||
         rep.lm.termination == fit::LmTermination::kNumericalFailure)
       break;
-    for (int j = 0; j < kFreeJoints; ++j)
-      for (int a = 0; a < 3; ++a) psi_plus_out->theta[j][a] = x[3 * j + a];
-    for (int a = 0; a < 3; ++a) psi_plus_out->t[a] = x[kFreeTheta + a];
+    for (int s = 0; s < n_free_joints_; ++s)
+      for (int a = 0; a < 3; ++a) psi_plus_out->theta[free_joint_[s]][a] = x[3 * s + a];
+    for (int a = 0; a < 3; ++a) psi_plus_out->t[a] = x[3 * n_free_joints_ + a];
     rep.refined = true;
   }
   if (report) *report = rep;

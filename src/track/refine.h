@@ -2,33 +2,47 @@
 // (Eqs. 3.12–3.16): given the refined parameters Ψ_i^+ of frame i and stage 2's Ψ_{i+1},
 //   T_i       = T(I_i, M(Ψ_i^+))                       Eq. 3.12 (render::TextureMapper::extract)
 //   f_{i+1}   = f(R(M(Ψ_{i+1}), T_i), I_{i+1})          Eq. 3.13 (flow::VertexFlowTargets)
-//   Ψ_{i+1}^+ = argmin F_tex + F_Δz + F_POF             Eq. 3.16 (fit::LmSolver), from Ψ_{i+1}
+//   Ψ_{i+1}^+ = argmin F_tex + F_Δz + F_POF + F^F       Eq. 3.16 (fit::LmSolver), from Ψ_{i+1}
 //
 // Frames and units
-//   - Ψ as model/body_model.h (θ axis-angle radians, t camera-frame metres); images RGB8 (or
-//     grey) pixels as core/image.h, both frames of the camera given to init() (same size).
+//   - Ψ as model/body_model.h (θ axis-angle radians, t camera-frame metres); images RGB8
+//     pixels as core/image.h, both frames of the camera given to init() (same size).
+//   - Observations are stage 2's fit::FitFrame in the layout given to init() (fit/source.h,
+//     normally fit::ModelSource's): part orientations dir/dir_conf (camera frame, unit) and 2D
+//     keypoints kp/kp_conf (image px). The tracker maps every layout keypoint to model keypoints
+//     (model/body_model.h numbering) through layout.meas_kind/side/row.
 //   - F_tex (Eq. 3.14) in image pixels: Σ_n |Π(v_n^+) − v'_n|² over a fixed subsample of the
 //     mesh vertices (every vertex_stride-th vertex index) that are visible at Ψ_{i+1} and pass the
 //     forward–backward flow check; each term weighted by vertex_stride so the subsampled sum
 //     stands for the full sum over all vertices the paper uses.
 //   - F_Δz (Eq. 3.15): w_Δz Σ_m (J_m^{+z}(i+1) − J_m^z(i))² over the 22 body joints, z in
 //     CENTIMETRES (the paper's Adam model is in cm, w_Δz = 0.25 from App. D applies to cm).
-//   - F_POF (Eq. 3.5 inside 3.16): w_POF^B Σ_parts c_p (1 − P̂_p · P̃_p) over the model's body
-//     parts (BodyModel::body_parts(), keypoint m → n), weight 25 (App. D). The hand POF terms
-//     (weights 1, 1) and the face keypoint term F^F are NOT implemented here.
-//   - Free parameters: θ of the 22 body joints (root included) and t; shape φ is taken from Ψ_i^+
-//     (φ_{i+1}^+ = φ_i^+), expression σ and the hand/finger θ stay at stage 2's values.
+//   - F_POF (Eq. 3.5 and its hand versions, inside 3.16): Σ_parts w_g c_p (1 − P̂_p · P̃_p), with
+//     w_g = 25 for body parts (torso, limbs, feet), 1 for left-hand and 1 for right-hand parts
+//     (App. D: "weights 25, 1, 1"). Upper-body frames (FitFrame::upper_body): the layout's
+//     down parts point along camera +y with confidence 1 (Section 4.5, as stage 2 does).
+//   - F^F (Eq. 3.9 inside 3.16): w_F Σ_f c_f |Π(K_f^+) − k̂_f|², image pixels, over the layout's
+//     face keypoints (Group::kFace).
+//   - Free parameters: θ of the 22 body joints (root included), θ of each hand's joints (those
+//     whose layout joint_stage >= 0) when that hand has an observed POF part, and t. Shape φ is
+//     taken from Ψ_i^+ (φ_{i+1}^+ = φ_i^+), expression σ and the other θ stay at stage 2's values.
 //   - LmSolver minimises 1/2 |r|² = F^+ exactly: r_tex = sqrt(2 w_tex stride) (Π(v) − v'),
-//     r_Δz = sqrt(2 w_Δz) 100 (J^z − J^z_prev), r_POF = sqrt(w_POF c) (P̃ − P̂).
-//   Jacobians are analytic: model::Evaluator vertex/joint/keypoint rows chained with
-//   PinholeCamera::project_jacobian and the derivative of the unit vector d/|d|.
+//     r_Δz = sqrt(2 w_Δz) 100 (J^z − J^z_prev), r_POF = sqrt(w_g c) (P̃ − P̂) (|P̃ − P̂|² =
+//     2 (1 − P̂·P̃)), r_F = sqrt(2 w_F c) (Π(K) − k̂).
+//   Jacobians are analytic and computed here in the free columns only (the model is plain linear
+//   blend skinning, model/body_model.h): a posed point y = Rg_j (x − J_j) + T_j of joint j moves
+//   with θ_{k,a} of every ancestor k (self included) by ω_{k,a} × (y − T_k), ω_{k,a} = Rg_parent(k)
+//   Jl(θ_k) e_a (the evaluator's convention), and with t by I. Chained with
+//   PinholeCamera::project_jacobian and d(d/|d|)/dd = (I − u uᵀ)/|d|. tests/test_track.cpp checks
+//   every block against central finite differences.
 //
-// Rounds: TrackOptions::rounds (default 3) repeats (synthetic image at the current estimate, flow,
-// LM) with the same T_i; rounds = 1 is the paper's single flow + refit.
+// Rounds: TrackOptions::rounds repeats (synthetic image at the current estimate, flow, LM) with
+// the same T_i; rounds = 1 is the paper's single flow + refit.
 //
 // Memory: init() plans every buffer (rasterizer, atlas, flow, LM, Jacobians) for the camera's
-// frame size; refine() itself allocates nothing (flow::VertexFlowTargets::compute currently
-// builds one std::string error prefix per call, outside this module).
+// frame size; refine() allocates nothing (tests/test_track.cpp counts).
+// Threads: POOL (optional) is used by the texture mapper and the flow, whose outputs do not
+// depend on the thread count; the LM is single-threaded.
 #pragma once
 #include <cstdint>
 #include <vector>
@@ -37,7 +51,9 @@
 #include "core/image.h"
 #include "core/status.h"
 #include "core/thread_pool.h"
+#include "fit/fitter.h"
 #include "fit/lm.h"
+#include "fit/source.h"
 #include "flow/vertex_targets.h"
 #include "model/body_model.h"
 #include "render/raster.h"
@@ -46,20 +62,15 @@
 namespace mtc {
 namespace track {
 
-// Measured unit orientations P̂ of the model's body parts, in BodyModel::body_parts() order
-// (camera frame); conf[p] <= 0 drops part p.
-struct PartObservations {
-  const double (*dir)[3] = nullptr;
-  const double* conf = nullptr;
-  int num_parts = 0;
-};
-
 struct TrackOptions {
   int vertex_stride = 8;       // F_tex uses vertices 0, k, 2k, ... (those visible and FB-checked)
   int min_tex_vertices = 30;   // fewer usable vertices: Ψ_{i+1} is returned unchanged
   double w_tex = 1.0;          // per vertex, px^-2 (Eq. 3.14 has no weight)
   double w_dz = 0.25;          // Eq. 3.15, cm^-2 (App. D)
   double w_pof_body = 25;      // Eq. 3.16 body POF (App. D)
+  double w_pof_hand = 1;       // Eq. 3.16 left / right hand POF (App. D)
+  double w_face = 1;           // F^F, px^-2 per face keypoint (times its confidence)
+  double min_confidence = 0.1; // observations below it are dropped (as stage 2, fit::FitWeights)
   int atlas_size = 512;        // UV atlas texels per side
   // Rounds of (synthetic image at the current estimate, flow, LM). 1 = the paper's single
   // flow + refit; more rounds re-render at the refined Ψ (same T_i) and refit, for larger jitter.
@@ -74,23 +85,28 @@ struct TrackReport {
   int visible = 0;       // vertices visible at Ψ_{i+1}
   int flow_kept = 0;     // of those, kept by the forward-backward check
   int tex_vertices = 0;  // used by F_tex (subsample of the kept)
-  int pof_parts = 0;
+  int pof_parts = 0;     // body + hand parts in F_POF
+  int face_points = 0;   // keypoints in F^F
+  int free_params = 0;   // LM unknowns (3 per free joint + 3)
   bool refined = false;  // false: too few vertices, Ψ_{i+1} returned as is
   fit::LmSummary lm;
 };
 
 class Tracker {
  public:
-  // MODEL must outlive the tracker. The only allocating call. POOL (optional) is used by the
-  // texture mapper and flow (outputs identical for any thread count).
-  Status init(const model::BodyModel* model, const PinholeCamera& cam, int max_width, int max_height,
-              const TrackOptions& opt = TrackOptions(), ThreadPool* pool = nullptr);
+  static constexpr int kMaxFree = 3 * model::kNumJoints + 3;
+
+  // MODEL must outlive the tracker; LAYOUT (copied) says what the observations of refine() are.
+  // The only allocating call. POOL (optional) is used by the texture mapper and flow.
+  Status init(const model::BodyModel* model, const fit::Layout& layout, const PinholeCamera& cam, int max_width,
+              int max_height, const TrackOptions& opt = TrackOptions(), ThreadPool* pool = nullptr);
 
   // One step of the recursion: PREV_FRAME = I_i with its refined parameters PREV_PSI_PLUS =
-  // Ψ_i^+, FRAME = I_{i+1} with stage 2's PSI_STAGE2 = Ψ_{i+1}; PARTS optional (nullptr: no
-  // F_POF). Writes Ψ_{i+1}^+ to PSI_PLUS_OUT (may alias neither input).
+  // Ψ_i^+, FRAME = I_{i+1} with stage 2's PSI_STAGE2 = Ψ_{i+1}; OBS = stage 2's measurements of
+  // frame i+1 in the layout (nullptr: no F_POF, no F^F). Writes Ψ_{i+1}^+ to PSI_PLUS_OUT (may
+  // alias neither input).
   Status refine(const ImageU8& prev_frame, const model::Params& prev_psi_plus, const ImageU8& frame,
-                const model::Params& psi_stage2, const PartObservations* parts, model::Params* psi_plus_out,
+                const model::Params& psi_stage2, const fit::FitFrame* obs, model::Params* psi_plus_out,
                 TrackReport* report = nullptr);
 
   // Buffers of the last refine(), for overlays and tests.
@@ -101,12 +117,24 @@ class Tracker {
   const int* tex_vertex_ids() const { return tex_ids_.data(); }
   const double* tex_destinations() const { return tex_dest_.data(); }
 
+  // The last round's LM problem (for the Jacobian test): sizes, the free vector of PARAMS, and
+  // r(x), J(x) (m x n row-major, may be nullptr). Valid after a refine() that refined.
+  int last_num_residuals() const;
+  int last_num_parameters() const { return 3 * n_free_joints_ + 3; }
+  void pack(const model::Params& params, double* x) const;
+  bool evaluate_last(const double* x, double* r, double* J);
+
  private:
   class Problem;
   friend class Problem;
   void mesh_view(const double* verts, render::MeshView* mv) const;
+  // Posed point, Jacobian in the free columns (3 rows, stride nf); uses fk_ state.
+  void add_vertex_(int v, double weight, double* X, double* dX) const;
+  void add_joint_(int m, double weight, double* X, double* dX) const;
+  void forward_(const double* x, bool want_jac);
 
   const model::BodyModel* m_ = nullptr;
+  fit::Layout layout_;
   PinholeCamera cam_;
   TrackOptions opt_;
   model::Evaluator ev_;
@@ -116,23 +144,40 @@ class Tracker {
   flow::VertexFlowTargets targets_;
   fit::LmSolver lm_;
   ImageU8 synth_;
-  int V_ = 0, P_ = 0, max_tex_ = 0, max_parts_ = 0, max_kp_ = 0;
+  int V_ = 0, max_tex_ = 0;
   std::vector<float> uv_flipped_;       // model UVs with v down (render/texture.h)
   std::vector<double> verts_;           // [V][3] scratch mesh
+  std::vector<double> shaped_;          // rest mesh with φ, σ of the frame [V][3], model frame
+  std::vector<int> expr_slot_;          // vertex -> row of the expression basis or -1
   std::vector<double> vpx_, dest_;      // [V][2]
   std::vector<uint8_t> vis_, ok_;       // [V]
   std::vector<int> tex_ids_;            // selected vertex ids
   std::vector<double> tex_dest_;        // their flow destinations [n][2]
-  std::vector<double> prev_jz_;         // J_m^z(i), metres [22]
-  std::vector<double> joints_, jjac_;   // [62][3], [186][P]
-  std::vector<double> vjac_;            // [3 max_tex][P]
-  std::vector<int> kp_ids_;             // unique keypoints of the used parts
-  std::vector<int> part_a_, part_b_;    // per used part: index into kp_ids_ of m and n
-  std::vector<double> part_dir_, part_w_;  // per used part: P̂ [3], sqrt(w c)
-  std::vector<double> kp_, kjac_;       // [K][3], [3K][P]
-  std::vector<int> kp_slot_;            // keypoint id -> slot or -1 [kNumKeypoints]
-  int n_tex_ = 0, n_parts_ = 0, n_kp_ = 0;
+  double prev_jz_[model::kNumBodyJoints] = {};  // J_m^z(i), metres
+  // Forward kinematics at the current x: rest joints J(φ) (model frame), global rotations,
+  // joint positions (camera frame), world rotation axes ω [62][3 axes][3].
+  double jrest_[model::kNumJoints][3] = {}, rg_[model::kNumJoints][9] = {}, tj_[model::kNumJoints][3] = {};
+  double omega_[model::kNumJoints][3][3] = {};
+  int anc_[model::kNumJoints][model::kNumJoints] = {}, nanc_[model::kNumJoints] = {};  // self first
+  // Free joints of this frame: slot_[j] = index among them or -1.
+  int free_joint_[model::kNumJoints] = {}, slot_[model::kNumJoints] = {}, n_free_joints_ = 0;
+  bool joint_can_free_[model::kNumJoints] = {};
+  // Layout keypoint k = Σ_q kpw_[k][q] · model keypoint kpm_[k][q] (q < kpn_[k]; kpn_ 0: unmapped),
+  // each model keypoint in turn Σ joint terms + Σ vertex terms (BodyModel::keypoint_*_terms).
+  int kpm_[fit::kMaxKeypoints][2] = {}, kpn_[fit::kMaxKeypoints] = {};
+  double kpw_[fit::kMaxKeypoints][2] = {};
+  // Observations of the frame: parts (layout indices of m and n as keypoint slots, P̂, sqrt(w c)),
+  // face points (slot, k̂, sqrt(2 w c)), keypoint slots to evaluate.
+  int part_a_[fit::kMaxParts] = {}, part_b_[fit::kMaxParts] = {}, n_parts_ = 0;
+  double part_dir_[fit::kMaxParts][3] = {}, part_w_[fit::kMaxParts] = {};
+  int face_slot_[fit::kMaxKeypoints] = {}, n_face_ = 0;
+  double face_px_[fit::kMaxKeypoints][2] = {}, face_w_[fit::kMaxKeypoints] = {};
+  int kp_ids_[fit::kMaxKeypoints] = {}, kp_slot_[fit::kMaxKeypoints] = {}, n_kp_ = 0;
+  std::vector<double> kp_, kjac_;       // [K][3], [3K][kMaxFree]
+  std::vector<double> pjac_;            // one point's Jacobian [3][kMaxFree]
+  int n_tex_ = 0;
   model::Params base_;                  // the fixed parameters during the LM
+  model::Params cur_;                   // base_ with the free values of the current x
 };
 
 }  // namespace track
