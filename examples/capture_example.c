@@ -79,7 +79,7 @@ int main(int argc, char** argv) {
       printf("joint %s 3d %.4f %.4f %.4f 2d %.1f %.1f\n", mtc_joint_name(j), res.joints3d[j][0], res.joints3d[j][1],
              res.joints3d[j][2], res.joints2d[j][0], res.joints2d[j][1]);
     }
-    printf("stage1 %.1f ms stage2 %.1f ms\n", res.ms_stage1, res.ms_stage2);
+    printf("stage1 %.1f ms stage2 %.1f ms stage3 %.1f ms tracked %d\n", res.ms_stage1, res.ms_stage2, res.ms_stage3, res.tracked);
   }
   mtc_destroy(ctx);
   free(rgb);

@@ -40,7 +40,7 @@ extern "C" {
 #define MTC_JOINTS 62
 #define MTC_MAX_SHAPE 30
 #define MTC_MAX_EXPR 200
-#define MTC_API_VERSION 1
+#define MTC_API_VERSION 2  /* 2: mtc_config.track, mtc_result.tracked / ms_stage3 */
 
 typedef struct mtc_context mtc_context;
 
@@ -54,6 +54,7 @@ typedef struct mtc_config {
   int upper_body;           /* 1: head-and-shoulders footage (paper Section 4.5) */
   int hands, face;          /* 1: run those nets */
   int video;                /* 1: consecutive frames (tracking, warm starts); 0: independent stills */
+  int track;                /* 1: stage-3 texture tracking (paper Sec. 3.4) when video is 1 */
 } mtc_config;
 
 typedef struct mtc_result {
@@ -69,10 +70,11 @@ typedef struct mtc_result {
   float joints2d[MTC_JOINTS][2];         /* image px */
   float confidence[5];                   /* body, left hand, right hand, face, feet in [0, 1] */
   int seen[5];                           /* 0 for parts not measured this frame */
-  double ms_stage1, ms_stage2;           /* wall-clock time of this call's stages */
+  int tracked;                           /* 1: stage 3 refined this frame's theta and t */
+  double ms_stage1, ms_stage2, ms_stage3;  /* wall-clock time of this call's stages */
 } mtc_result;
 
-/* Fills CFG with the defaults (models_dir "models", body_net "full", threads 1, hands, face, video). */
+/* Fills CFG with the defaults (models_dir "models", body_net "full", threads 1, hands, face, video, track). */
 void mtc_config_init(mtc_config* cfg);
 /* NULL on failure, with a message naming the file/net/value in ERR (ERR_SIZE bytes, may be 0). */
 mtc_context* mtc_create(const mtc_config* cfg, char* err, size_t err_size);

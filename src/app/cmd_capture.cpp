@@ -44,7 +44,7 @@ int usage() {
                "  --body-net NET   lite | full | heavy (default full)\n"
                "  --models DIR     where the .mtcnet files are (default models, or $MTC_MODELS)\n"
                "  --model M        body (models/body.mtcmodel, default) | skeleton (62 joints, proxy mesh)\n"
-               "  --no-track       no stage-3 tracking refinement\n"
+               "  --no-track       no stage-3 tracking refinement (default on for video with the body model)\n"
                "  --no-hands --no-face   skip those nets\n"
                "  --quiet          no progress line\n");
   return 2;
@@ -158,8 +158,8 @@ int run(int argc, char** argv) {
     std::fprintf(stderr, "mtc capture: %s\n", st.message().c_str());
     return 1;
   }
-  if (co.track && !capture::Capture::stage3_available() && !quiet)
-    std::fprintf(stderr, "mtc capture: note: stage 3 (src/track) is not built in; running stages 1-2\n");
+  if (co.track && co.video && !cap.tracking() && !quiet)
+    std::fprintf(stderr, "mtc capture: note: stage 3 tracking needs the body model (--model body); running stages 1-2\n");
   int64_t expected = src->frame_count() >= 0 ? src->frame_count() - so.start : -1;
   if (expected >= 0 && so.max_frames > 0 && expected > so.max_frames) expected = so.max_frames;
   capture::OutputOptions oo;
@@ -185,7 +185,7 @@ int run(int argc, char** argv) {
   ImageU8 frame;
   frame.reserve(src->width(), src->height(), 3);
   capture::FrameResult* res = new capture::FrameResult;  // ~10 KB: off the stack, once
-  int64_t n = 0, n_person = 0;
+  int64_t n = 0, n_person = 0, n_tracked = 0;
   double sum1 = 0, sum2 = 0, sum3 = 0, sum_out = 0, sum_det = 0, sum_body = 0, sum_hands = 0, sum_face = 0;
   const double t_start = now_s();
   Status fail;
@@ -214,6 +214,7 @@ int run(int argc, char** argv) {
     }
     ++n;
     n_person += res->person ? 1 : 0;
+    n_tracked += res->tracked ? 1 : 0;
     sum1 += res->ms_stage1;
     sum2 += res->ms_stage2;
     sum3 += res->ms_stage3;
@@ -237,13 +238,17 @@ int run(int argc, char** argv) {
   const Status cst = out.close();
   const double el = now_s() - t_start;
   const double dn = n > 0 ? double(n) : 1.0;
+  char stage3[64];
+  if (cap.tracking())
+    std::snprintf(stage3, sizeof stage3, "%.1f (%lld frames refined)", sum3 / dn, (long long)n_tracked);
+  else
+    std::snprintf(stage3, sizeof stage3, "off");
   std::fprintf(stderr,
                "mtc capture: %lld frames, %lld with a person, %.2f s (%.1f fps)\n"
                "  mean ms per frame: stage 1 %.1f (detector %.1f, body %.1f, hands %.1f, face %.1f), "
                "stage 2 %.1f, stage 3 %s, outputs %.1f\n",
                (long long)n, (long long)n_person, el, el > 0 ? n / el : 0.0, sum1 / dn, sum_det / dn, sum_body / dn,
-               sum_hands / dn, sum_face / dn, sum2 / dn, capture::Capture::stage3_available() ? "?" : "not built",
-               sum_out / dn);
+               sum_hands / dn, sum_face / dn, sum2 / dn, stage3, sum_out / dn);
   if (n > 0 && n_person == 0)
     std::fprintf(stderr, "mtc capture: warning: no person found in any frame of %s\n", src->label().c_str());
   if (cst.ok()) {

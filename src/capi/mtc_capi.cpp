@@ -30,6 +30,7 @@ void mtc_config_init(mtc_config* cfg) {
   cfg->hands = 1;
   cfg->face = 1;
   cfg->video = 1;
+  cfg->track = 1;
 }
 
 static void set_err(char* err, size_t n, const std::string& msg) {
@@ -69,6 +70,7 @@ mtc_context* mtc_create(const mtc_config* cfg, char* err, size_t err_size) {
   o.hands = cfg->hands != 0;
   o.face = cfg->face != 0;
   o.video = cfg->video != 0;
+  o.track = cfg->track != 0;
   st = ctx->cap.init(o, cfg->width, cfg->height, ctx->pool);
   if (!st.ok()) {
     set_err(err, err_size, st.message());
@@ -116,6 +118,8 @@ int mtc_process(mtc_context* ctx, const uint8_t* rgb, size_t stride_bytes, int f
   }
   res->ms_stage1 = r.ms_stage1;
   res->ms_stage2 = r.ms_stage2;
+  res->ms_stage3 = r.ms_stage3;
+  res->tracked = r.tracked ? 1 : 0;
   return 0;
 }
 

@@ -1,4 +1,4 @@
-// capture/capture.cpp — stage 1 → adapter → stage 2 (see capture.h for frames and units).
+// capture/capture.cpp — stage 1 → adapter → stage 2 → stage 3 (see capture.h for frames and units).
 #include "capture/capture.h"
 
 #include <chrono>
@@ -79,6 +79,12 @@ Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPoo
                             kJointNames[p]);
   }
   if (!use_body_) build_proxy_mesh();
+  // Stage 3 (Sec. 3.4): on video with the body model; it plans its buffers for this frame size.
+  track_on_ = opt.track && opt.video && use_body_;
+  if (track_on_) {
+    MTC_TRY(tracker_.init(&body_, L, cam_, width, height, track::TrackOptions(), pool).prepend("capture: stage 3: "));
+    prev_frame_.reserve(width, height, 3);
+  }
   reset();
   return Status::Ok();
 }
@@ -98,6 +104,7 @@ void Capture::reset() {
   std::memset(phi_sum_, 0, sizeof phi_sum_);
   shape_count_ = 0;
   have_prev_ = false;
+  have_track_prev_ = false;
 }
 
 void Capture::build_proxy_mesh() {
@@ -298,20 +305,40 @@ Status Capture::process(const ImageU8& frame, int frame_index, FrameResult* out)
   out->confidence[3] = m.face_found ? clamp01(m.face_flag) : 0.f;
   if (!m.body_found) {
     have_prev_ = false;  // the next person starts cold (shape φ stays shared)
+    have_track_prev_ = false;
     return Status::Ok();
   }
 
   // Stage 2: cold after a gap, warm from the previous frame otherwise; φ averaged over the
   // first shape_frames fitted frames, then held (Section 3.3.2, "shared over the sequence").
   const auto t1 = Clock::now();
-  const fit::Layout& L = src_->layout();
-  fit::frame_from_measurements(m, L, &ff_);
+  fit::frame_from_measurements(m, src_->layout(), &ff_);
   if (opt_.upper_body) ff_.upper_body = true;
   float feet = 0;
   if (!ff_.upper_body)
     for (int s = 0; s < 2; ++s) feet = std::fmax(feet, std::fmin(m.foot[s].heel.conf, m.foot[s].toe.conf));
   out->confidence[4] = clamp01(feet);
   out->seen[4] = !ff_.upper_body && feet >= 0.5f;
+  return stages23_(frame, frame_index, t1, out);
+}
+
+Status Capture::process_measured(const ImageU8& frame, int frame_index, const fit::FitFrame& ff, FrameResult* out) {
+  std::memset(static_cast<void*>(out), 0, sizeof *out);
+  out->frame = frame_index;
+  if (frame.width() != cam_.width || frame.height() != cam_.height || frame.channels() != 3)
+    return Status::Errorf("frame %d: %dx%dx%d, expected %dx%dx3 (the size the capture was set up for)", frame_index,
+                          frame.width(), frame.height(), frame.channels(), cam_.width, cam_.height);
+  out->seen[0] = true;
+  out->confidence[0] = 1;
+  ff_ = ff;
+  if (opt_.upper_body) ff_.upper_body = true;
+  return stages23_(frame, frame_index, Clock::now(), out);
+}
+
+Status Capture::stages23_(const ImageU8& frame, int frame_index, std::chrono::steady_clock::time_point t1,
+                          FrameResult* out) {
+  Status st;
+  const fit::Layout& L = src_->layout();
   const int S = L.num_shape, cphi = L.col_phi(0);
   fit::FitOptions o = fit_opt_;
   o.estimate_shape = shape_count_ < opt_.shape_frames;
@@ -337,20 +364,50 @@ Status Capture::process(const ImageU8& frame, int frame_index, FrameResult* out)
   have_prev_ = true;
 
   out->person = true;
+  out->rms_reproj_px = rep.rms_reproj_px;
+  out->ms_stage2 = ms_since(t1);
+
+  // Stage 3: Ψ_{i+1}^+ from Ψ_i^+, I_i, I_{i+1} and stage 2's Ψ_{i+1} (Eqs. 3.12–3.16). The first
+  // tracked frame of a clip takes Ψ^+ = Ψ.
+  const double* psi_out = psi_;
+  double psi_plus[fit::kMaxParams];
+  if (track_on_) {
+    const auto t2 = Clock::now();
+    to_params(psi_, &stage2_);
+    plus_ = stage2_;
+    if (have_track_prev_) {
+      track::TrackReport trep;
+      st = tracker_.refine(prev_frame_, prev_plus_, frame, stage2_, &ff_, &plus_, &trep);
+      if (!st.ok()) return Status::Errorf("frame %d: stage 3: %s", frame_index, st.message().c_str());
+      out->tracked = trep.refined;
+      out->track_vertices = trep.tex_vertices;
+    }
+    prev_plus_ = plus_;
+    prev_frame_.reset(frame.width(), frame.height(), 3);
+    std::memcpy(prev_frame_.data(), frame.data(), sizeof(uint8_t) * frame.stride() * size_t(frame.height()));
+    have_track_prev_ = true;
+    std::memcpy(psi_plus, psi_, sizeof psi_plus);
+    for (int j = 0; j < kJoints; ++j)
+      for (int a = 0; a < 3; ++a) psi_plus[3 * j + a] = plus_.theta[j][a];
+    for (int a = 0; a < 3; ++a) psi_plus[L.col_t() + a] = plus_.t[a];
+    psi_out = psi_plus;
+    out->ms_stage3 = ms_since(t2);
+  }
+
   for (int j = 0; j < kJoints; ++j)
-    for (int a = 0; a < 3; ++a) out->theta[j][a] = psi_[3 * j + a];
+    for (int a = 0; a < 3; ++a) out->theta[j][a] = psi_out[3 * j + a];
   out->num_shape = S;
-  for (int k = 0; k < S; ++k) out->phi[k] = psi_[cphi + k];
+  for (int k = 0; k < S; ++k) out->phi[k] = psi_out[cphi + k];
   out->num_expr = L.num_expr;
-  for (int k = 0; k < L.num_expr; ++k) out->sigma[k] = psi_[L.col_sigma(k)];
-  for (int a = 0; a < 3; ++a) out->t[a] = psi_[L.col_t() + a];
+  for (int k = 0; k < L.num_expr; ++k) out->sigma[k] = psi_out[L.col_sigma(k)];
+  for (int a = 0; a < 3; ++a) out->t[a] = psi_out[L.col_t() + a];
   if (use_body_) {
-    to_params(psi_, &params_);
+    to_params(psi_out, &params_);
     ev_.joints(params_, &out->joints3d[0][0], nullptr);
     std::memcpy(out->rot_global, ev_.global_rotations(), sizeof out->rot_global);
   } else {
-    skel_src_.joints(psi_, &out->joints3d[0][0]);
-    for (int j = 0; j < kJoints; ++j) skel_src_.joint_rotation(psi_, j, out->rot_global[j]);
+    skel_src_.joints(psi_out, &out->joints3d[0][0]);
+    for (int j = 0; j < kJoints; ++j) skel_src_.joint_rotation(psi_out, j, out->rot_global[j]);
   }
   for (int j = 0; j < kJoints; ++j) {
     if (out->joints3d[j][2] > 1e-6) {
@@ -359,8 +416,6 @@ Status Capture::process(const ImageU8& frame, int frame_index, FrameResult* out)
       out->joints2d[j][0] = out->joints2d[j][1] = NAN;
     }
   }
-  out->rms_reproj_px = rep.rms_reproj_px;
-  out->ms_stage2 = ms_since(t1);
   return Status::Ok();
 }
 

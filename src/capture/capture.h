@@ -2,8 +2,12 @@
 //
 //   RGB8 frame ──stage 1 (measure::Frontend)──▶ Measurements ──adapter──▶ fit::FitFrame
 //     ──stage 2 (fit::SequenceFitter: cold first frame, warm after, shape φ shared over the
-//     sequence)──▶ Ψ = (θ, φ, σ, t) ──▶ posed joints (camera frame) and their projections
-//     [stage 3, src/track: not in the tree yet — Capture::stage3_available() says so]
+//     sequence)──▶ Ψ = (θ, φ, σ, t)
+//     ──stage 3 (track::Tracker, Sec. 3.4: texture of the previous frame at its refined Ψ_i^+,
+//     flow from the synthetic image to this frame, Eq. 3.16 from Ψ_{i+1}; video with the body
+//     model only, CaptureOptions::track)──▶ Ψ^+ ──▶ posed joints (camera frame), projections
+// Stage 2 keeps its own warm-start state (Ψ, not Ψ^+), so its output does not depend on stage 3;
+// stage 3 restarts (Ψ^+ = Ψ) on the first frame of a clip and after a frame without a person.
 //
 // Stage-2 model (CaptureOptions::model):
 //   "body"     (default) the open total-body model models/body.mtcmodel (model/body_model.h)
@@ -23,9 +27,10 @@
 //   t     : camera-frame position of the pelvis (joint 0), metres.
 //
 // Memory: init() sizes every buffer; process() allocates nothing (tests/test_capture.cpp counts).
-// Threads: the pool is used by stage 1's nets, whose results do not depend on the thread count;
-// stage 2 is single-threaded. Output is identical for any thread count.
+// Threads: the pool is used by stage 1's nets and stage 3's texture mapper and flow, whose
+// results do not depend on the thread count; stage 2 and the LMs are single-threaded. Output is identical for any thread count.
 #pragma once
+#include <chrono>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -41,6 +46,7 @@
 #include "io/desc.h"
 #include "measure/frontend.h"
 #include "measure/measurements.h"
+#include "track/refine.h"
 
 namespace mtc {
 namespace capture {
@@ -61,7 +67,7 @@ struct CaptureOptions {
   bool hands = true, face = true;
   bool upper_body = false;  // Section 4.5: torso and legs assumed to point down, legs ignored
   double focal_px = 0;      // 0: default_for (max(W, H))
-  bool track = true;        // stage 3 when available
+  bool track = true;        // stage 3 on video with the body model (--no-track: off)
   bool video = true;        // frames are consecutive (ROI tracking, warm starts)
   int shape_frames = 5;     // frames over which φ is averaged before it is held (Section 3.3.2)
 };
@@ -82,6 +88,8 @@ struct FrameResult {
   float confidence[kParts] = {};     // io::Part order
   bool seen[kParts] = {};
   double rms_reproj_px = 0;
+  bool tracked = false;              // stage 3 refined this frame (θ, t are Ψ^+)
+  int track_vertices = 0;            // F_tex vertices of stage 3
   double ms_stage1 = 0, ms_stage2 = 0, ms_stage3 = 0;
 };
 
@@ -97,12 +105,18 @@ class Capture {
   // One frame (width x height x 3, RGB8). A frame with nobody gives person = false and Ok; the
   // next frame with a person starts the fit cold.
   Status process(const ImageU8& frame, int frame_index, FrameResult* out);
+  // Stages 2-3 only, on measurements FF given in the stage-2 layout (fit/source.h) instead of
+  // stage 1's: for evaluations with synthetic measurements (tools/track_eval). Same state and
+  // outputs as process().
+  Status process_measured(const ImageU8& frame, int frame_index, const fit::FitFrame& ff, FrameResult* out);
+  const fit::Layout& layout() const { return src_->layout(); }
   void reset();  // forget tracking and the shared shape
 
   const PinholeCamera& camera() const { return cam_; }
   const measure::Measurements& measurements() const { return meas_; }
   const measure::Frontend& frontend() const { return fe_; }
-  static bool stage3_available() { return false; }  // src/track is not in the tree yet
+  // Stage 3 runs: body model, video input, CaptureOptions::track.
+  bool tracking() const { return track_on_; }
   const std::string& model_name() const { return opt_.model; }
   bool has_body_model() const { return use_body_; }
 
@@ -121,6 +135,7 @@ class Capture {
   const std::vector<int>& export_vertex_source() const { return exp_src_; }
 
  private:
+  Status stages23_(const ImageU8& frame, int frame_index, std::chrono::steady_clock::time_point t1, FrameResult* out);
   void build_proxy_mesh();
   void to_params(const double* psi, model::Params* p) const;
   CaptureOptions opt_;
@@ -147,6 +162,12 @@ class Capture {
   std::vector<float> proxy_uv_;
   std::vector<int> exp_src_;
   bool have_prev_ = false;
+  // stage 3
+  bool track_on_ = false, have_track_prev_ = false;
+  track::Tracker tracker_;
+  ImageU8 prev_frame_;         // I_i
+  model::Params prev_plus_;    // Ψ_i^+
+  model::Params stage2_, plus_;
 };
 
 }  // namespace capture

@@ -1,0 +1,588 @@
+// tools/track_eval/track_eval.cpp — evaluation of stage 3 (paper Sec. 3.4, src/track) against
+// ground truth, and its effect on real video. Not part of mtc; `make eval` (mk/track.mk) runs it.
+//
+//   track_eval synth [--bvh 01_03.bvh] [--background IMG] [--models DIR] [--frames N] [--step K]
+//                    [--size WxH] [--seed S] [--mode gt|net] [--threads T] [--write DIR]
+//     A synthetic video with ground truth: the body model (models/body.mtcmodel), its UV atlas
+//     painted with a procedural pattern (skin on head and hands, a checked shirt, striped
+//     trousers, value noise everywhere so the flow has texture), moves through the CMU clip
+//     (every K-th frame of the 120 Hz BVH, retargeted as weights_tool/build_body.cpp does for the
+//     pose prior: global bone rotations through the rest-pose bone alignment) in front of a real
+//     photo. Then capture::Capture runs twice on the rendered frames, with and without stage 3:
+//       --mode net  stages 1-3 (the body, hand and face nets on the rendered frames);
+//       --mode gt   stage 1 replaced by measurements made from the ground-truth model with noise:
+//                   2D keypoints 2 px (sd per coordinate) plus a per-frame shift of all keypoints
+//                   (2 px sd), part orientations 5 deg (sd, about a random perpendicular axis)
+//                   plus a per-frame rotation of all of them (2 deg sd); stages 2-3 as in mtc
+//                   capture (Capture::process_measured).
+//     Metrics over the 22 body joints, camera frame: MPJPE (mean |x_pred − x_gt|) and the
+//     acceleration error mean |a_pred − a_gt|, a_t = x_{t+1} − 2 x_t + x_{t−1}, both after
+//     subtracting the pelvis (root-aligned, as the temporal-smoothness literature reports them)
+//     and also absolute. Prints a RESULT line for tests/test_track.cpp.
+//
+//   track_eval video A/joints.csv B/joints.csv [--first N]
+//     Mean joint acceleration |x_{t+1} − 2 x_t + x_{t−1}| (mm / frame², camera frame, joints
+//     0..21 present in both files on three consecutive frames) of two mtc capture runs
+//     (with and without --no-track), and its change.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "body_assets.h"  // weights_tool: BVH reader
+#include "capture/capture.h"
+#include "core/prng.h"
+#include "core/rotation.h"
+#include "core/thread_pool.h"
+#include "fit/model_source.h"
+#include "io/image_codec.h"
+#include "model/body_model.h"
+#include "render/raster.h"
+#include "render/texture.h"
+
+using namespace mtc;
+namespace M = mtc::model;
+
+namespace {
+
+int fail(const std::string& msg) {
+  std::fprintf(stderr, "track_eval: %s\n", msg.c_str());
+  return 1;
+}
+
+// ------------------------------------------------------------------ small 3x3 helpers
+void transpose3(const double* A, double* T) {
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) T[3 * i + j] = A[3 * j + i];
+}
+// Minimal rotation taking unit direction a to unit direction b (Rodrigues of a × b).
+void rot_between(const double* a0, const double* b0, double* R) {
+  double a[3], b[3], na = 0, nb = 0;
+  for (int k = 0; k < 3; ++k) na += a0[k] * a0[k], nb += b0[k] * b0[k];
+  for (int k = 0; k < 3; ++k) a[k] = a0[k] / std::sqrt(na), b[k] = b0[k] / std::sqrt(nb);
+  double c[3];
+  cross(a, b, c);
+  const double s = std::sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]), d = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+  double w[3] = {0, 0, 0};
+  if (s > 1e-12) {
+    const double ang = std::atan2(s, d);
+    for (int k = 0; k < 3; ++k) w[k] = c[k] / s * ang;
+  }
+  rodrigues(w, R, nullptr);
+}
+
+// ------------------------------------------------------------------ procedural texture
+struct ValueNoise {  // smooth value noise, 3 octaves, deterministic (core/prng.h)
+  std::vector<double> g[3];
+  int n[3] = {0, 0, 0};
+  explicit ValueNoise(uint64_t seed) {
+    Prng rng(seed);
+    const int sizes[3] = {23, 61, 151};
+    for (int o = 0; o < 3; ++o) {
+      n[o] = sizes[o];
+      g[o].resize(size_t(n[o]) * n[o]);
+      for (double& v : g[o]) v = rng.uniform();
+    }
+  }
+  double at(double u, double v) const {
+    double s = 0, amp = 0.5, tot = 0;
+    for (int o = 0; o < 3; ++o, amp *= 0.7) {
+      const double x = std::clamp(u, 0.0, 1.0) * (n[o] - 1), y = std::clamp(v, 0.0, 1.0) * (n[o] - 1);
+      const int x0 = std::min(int(x), n[o] - 2), y0 = std::min(int(y), n[o] - 2);
+      const double ax = x - x0, ay = y - y0;
+      const double* G = g[o].data();
+      const double top = (1 - ax) * G[y0 * n[o] + x0] + ax * G[y0 * n[o] + x0 + 1];
+      const double bot = (1 - ax) * G[(y0 + 1) * n[o] + x0] + ax * G[(y0 + 1) * n[o] + x0 + 1];
+      s += amp * ((1 - ay) * top + ay * bot);
+      tot += amp;
+    }
+    return s / tot;
+  }
+};
+
+// Region of a vertex by its main skinning joint: 0 skin (head, neck, hands), 1 shirt, 2 trousers.
+int region_of_joint(int j) {
+  if (j == M::kHead || j == M::kNeck || j >= M::kWristL) return 0;
+  if (j == M::kHipL || j == M::kHipR || j == M::kKneeL || j == M::kKneeR || j == M::kAnkleL || j == M::kAnkleR ||
+      j == M::kToeL || j == M::kToeR || j == M::kPelvis)
+    return 2;
+  return 1;
+}
+
+// Paints ATLAS (all texels valid): each UV triangle of the model is filled in its region's
+// pattern; texels outside every triangle get the shirt pattern.
+void paint_atlas(const M::BodyModel& m, const std::vector<float>& uv_down, render::TextureAtlas* atlas) {
+  const int W = atlas->color.width(), H = atlas->color.height();
+  std::vector<int8_t> region(size_t(W) * H, 1);
+  const int T = m.num_triangles();
+  for (int t = 0; t < T; ++t) {
+    int votes[3] = {0, 0, 0};
+    for (int k = 0; k < 3; ++k) {
+      const int v = m.triangles()[3 * t + k];
+      const int32_t* js = m.skin_joints() + M::kMaxInfluences * size_t(v);
+      const float* ws = m.skin_weights() + M::kMaxInfluences * size_t(v);
+      int best = 0;
+      for (int q = 1; q < M::kMaxInfluences; ++q)
+        if (ws[q] > ws[best]) best = q;
+      ++votes[region_of_joint(js[best])];
+    }
+    const int r = votes[0] >= 2 ? 0 : (votes[2] >= 2 ? 2 : 1);
+    double p[3][2];
+    for (int k = 0; k < 3; ++k) {
+      const int u = m.triangle_uvs()[3 * t + k];
+      p[k][0] = uv_down[2 * u] * W, p[k][1] = uv_down[2 * u + 1] * H;
+    }
+    const int x0 = std::max(0, int(std::floor(std::min({p[0][0], p[1][0], p[2][0]}))) - 1);
+    const int x1 = std::min(W - 1, int(std::ceil(std::max({p[0][0], p[1][0], p[2][0]}))) + 1);
+    const int y0 = std::max(0, int(std::floor(std::min({p[0][1], p[1][1], p[2][1]}))) - 1);
+    const int y1 = std::min(H - 1, int(std::ceil(std::max({p[0][1], p[1][1], p[2][1]}))) + 1);
+    const double area = (p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[2][0] - p[0][0]) * (p[1][1] - p[0][1]);
+    if (std::fabs(area) < 1e-12) continue;
+    for (int y = y0; y <= y1; ++y)
+      for (int x = x0; x <= x1; ++x) {
+        const double px = x + 0.5, py = y + 0.5;
+        const double b1 = ((px - p[0][0]) * (p[2][1] - p[0][1]) - (p[2][0] - p[0][0]) * (py - p[0][1])) / area;
+        const double b2 = ((p[1][0] - p[0][0]) * (py - p[0][1]) - (px - p[0][0]) * (p[1][1] - p[0][1])) / area;
+        const double tol = 1.0 / std::max(W, H);  // a texel of margin so seams are covered
+        if (b1 < -tol || b2 < -tol || b1 + b2 > 1 + tol) continue;
+        region[size_t(y) * W + x] = int8_t(r);
+      }
+  }
+  const ValueNoise n1(101), n2(202), n3(303);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const double u = (x + 0.5) / W, v = (y + 0.5) / H;
+      const double a = n1.at(u, v), b = n2.at(u, v), c = n3.at(u, v);
+      double rgb[3];
+      switch (region[size_t(y) * W + x]) {
+        case 0: {  // skin: warm tone with blotches
+          rgb[0] = 200 + 60 * (a - 0.5), rgb[1] = 150 + 50 * (b - 0.5), rgb[2] = 120 + 40 * (c - 0.5);
+          break;
+        }
+        case 2: {  // trousers: dark denim with stripes
+          const double stripe = ((x / 6) % 3 == 0) ? 35 : 0;
+          rgb[0] = 40 + 80 * a + stripe, rgb[1] = 55 + 80 * b + stripe, rgb[2] = 110 + 90 * c + stripe;
+          break;
+        }
+        default: {  // shirt: checked red / cream with noise
+          const double check = (((x / 12) + (y / 12)) & 1) ? 60 : -60;
+          rgb[0] = 170 + 120 * (a - 0.5) + check, rgb[1] = 110 + 120 * (b - 0.5) - 0.5 * check,
+          rgb[2] = 90 + 120 * (c - 0.5) - 0.5 * check;
+        }
+      }
+      for (int k = 0; k < 3; ++k) atlas->color.at(x, y, k) = float(std::clamp(rgb[k], 0.0, 255.0));
+      atlas->valid.at(x, y) = 1;
+    }
+  atlas->num_valid = W * H;
+}
+
+// ------------------------------------------------------------------ CMU -> model retarget
+struct Motion {
+  std::vector<M::Params> frames;  // ground truth Ψ per output frame
+};
+
+Status retarget(const wt::Bvh& b, const M::BodyModel& model, int step, int max_frames, Motion* out) {
+  struct Map { int ours; const char* cmu; int our_child; const char* cmu_child; };
+  // Same correspondences as weights_tool/build_body.cpp's prior (head and toes: no child bone
+  // here, they take the parent's alignment).
+  const Map maps[] = {
+      {M::kPelvis, "Hips", -1, nullptr},
+      {M::kHipL, "LeftUpLeg", M::kKneeL, "LeftLeg"}, {M::kKneeL, "LeftLeg", M::kAnkleL, "LeftFoot"},
+      {M::kAnkleL, "LeftFoot", M::kToeL, "LeftToeBase"}, {M::kToeL, "LeftToeBase", -2, nullptr},
+      {M::kHipR, "RightUpLeg", M::kKneeR, "RightLeg"}, {M::kKneeR, "RightLeg", M::kAnkleR, "RightFoot"},
+      {M::kAnkleR, "RightFoot", M::kToeR, "RightToeBase"}, {M::kToeR, "RightToeBase", -2, nullptr},
+      {M::kSpine1, "LowerBack", M::kSpine2, "Spine"}, {M::kSpine2, "Spine", M::kSpine3, "Spine1"},
+      {M::kSpine3, "Spine1", M::kNeck, "Neck1"}, {M::kNeck, "Neck1", M::kHead, "Head"}, {M::kHead, "Head", -2, nullptr},
+      {M::kCollarL, "LeftShoulder", M::kShoulderL, "LeftArm"}, {M::kShoulderL, "LeftArm", M::kElbowL, "LeftForeArm"},
+      {M::kElbowL, "LeftForeArm", M::kWristL, "LeftHand"}, {M::kWristL, "LeftHand", -2, nullptr},
+      {M::kCollarR, "RightShoulder", M::kShoulderR, "RightArm"}, {M::kShoulderR, "RightArm", M::kElbowR, "RightForeArm"},
+      {M::kElbowR, "RightForeArm", M::kWristR, "RightHand"}, {M::kWristR, "RightHand", -2, nullptr},
+  };
+  auto find = [&](const char* name) {
+    for (size_t i = 0; i < b.joints.size(); ++i)
+      if (b.joints[i].name == name) return int(i);
+    return -1;
+  };
+  int cj[22];
+  double D[22][9];
+  wt::Bvh rest = b;
+  rest.values.assign(b.num_channels, 0.0);
+  rest.num_frames = 1;
+  std::vector<double> r0, p0, rg, pg;
+  wt::bvh_pose(rest, 0, &r0, &p0);
+  const double* J = model.rest_joints();
+  for (const Map& mp : maps) {
+    cj[mp.ours] = find(mp.cmu);
+    if (cj[mp.ours] < 0) return Status::Error(std::string("bvh: no joint ") + mp.cmu);
+    const double I[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+    std::memcpy(D[mp.ours], I, sizeof I);
+    if (mp.our_child == -2) {
+      std::memcpy(D[mp.ours], D[M::kJointParents[mp.ours]], sizeof I);
+    } else if (mp.cmu_child) {
+      const int cc = find(mp.cmu_child);
+      if (cc < 0) return Status::Error(std::string("bvh: no joint ") + mp.cmu_child);
+      double cd[3], od[3];
+      for (int k = 0; k < 3; ++k) cd[k] = p0[3 * cc + k] - p0[3 * cj[mp.ours] + k];
+      for (int k = 0; k < 3; ++k) od[k] = J[3 * mp.our_child + k] - J[3 * mp.ours + k];
+      rot_between(od, cd, D[mp.ours]);
+    }
+  }
+  // Scale BVH units to metres by the thigh length; heading of frame 0 removed (faces the camera).
+  const int lu = find("LeftUpLeg"), ll = find("LeftLeg");
+  double cmu_thigh = 0, our_thigh = 0;
+  for (int k = 0; k < 3; ++k) {
+    cmu_thigh += std::pow(p0[3 * ll + k] - p0[3 * lu + k], 2);
+    our_thigh += std::pow(J[3 * M::kKneeL + k] - J[3 * M::kHipL + k], 2);
+  }
+  const double scale = std::sqrt(our_thigh / cmu_thigh);
+  wt::bvh_pose(b, 0, &rg, &pg);
+  const double* H0 = &rg[9 * cj[0]];
+  const double yaw0 = std::atan2(H0[2], H0[8]);  // forward (third column) in the x-z plane
+  const double wy[3] = {0, -yaw0, 0};
+  double Y[9];
+  rodrigues(wy, Y, nullptr);
+  double p_first[3] = {pg[3 * cj[0]], pg[3 * cj[0] + 1], pg[3 * cj[0] + 2]};
+  out->frames.clear();
+  for (int f = 0; f < b.num_frames && int(out->frames.size()) < max_frames; f += step) {
+    wt::bvh_pose(b, f, &rg, &pg);
+    double G[22][9];
+    for (int j = 0; j < 22; ++j) mat_mul(&rg[9 * cj[j]], D[j], G[j]);
+    M::Params p;
+    double R0[9], Gt[9], Rl[9];
+    mat_mul(Y, G[0], R0);
+    log_rotation(R0, p.theta[0]);
+    for (int j = 1; j < 22; ++j) {
+      transpose3(G[M::kJointParents[j]], Gt);
+      mat_mul(Gt, G[j], Rl);
+      log_rotation(Rl, p.theta[j]);
+    }
+    // root path (model frame y up, then camera axes x, −y, −z), 3.4 m in front of the camera
+    double d[3], dm[3];
+    for (int k = 0; k < 3; ++k) d[k] = scale * (pg[3 * cj[0] + k] - p_first[k]);
+    mat_vec(Y, d, dm);
+    p.t[0] = dm[0];
+    p.t[1] = 0.1 - dm[1];
+    p.t[2] = 3.4 - dm[2];
+    out->frames.push_back(p);
+  }
+  if (out->frames.size() < 3) return Status::Error("bvh: fewer than 3 frames");
+  // A camera that pans with the subject: remove the linear drift of x and z so the body stays framed.
+  const size_t N = out->frames.size();
+  for (int k : {0, 2}) {
+    const double a = out->frames[0].t[k], e = out->frames[N - 1].t[k];
+    const double base = k == 2 ? 3.4 : 0.0;
+    for (size_t i = 0; i < N; ++i) out->frames[i].t[k] -= (a + (e - a) * double(i) / double(N - 1)) - base;
+  }
+  return Status::Ok();
+}
+
+// ------------------------------------------------------------------ synthetic measurements
+// Noisy stage-2 measurements of Ψ in LAYOUT (see the header comment for the noise model).
+void measure_gt(fit::ModelSource& src, const PinholeCamera& cam, const M::Params& p, Prng& rng, fit::FitFrame* f) {
+  const fit::Layout& L = src.layout();
+  static std::vector<double> flat, X;
+  static std::vector<int> ids;
+  flat.assign(L.num_params(), 0.0);
+  X.assign(3 * size_t(L.num_keypoints), 0.0);
+  ids.resize(L.num_keypoints);
+  for (int j = 0; j < M::kNumJoints; ++j)
+    for (int a = 0; a < 3; ++a) flat[3 * j + a] = p.theta[j][a];
+  for (int k = 0; k < L.num_shape; ++k) flat[L.col_phi(k)] = p.phi[k];
+  for (int k = 0; k < L.num_expr; ++k) flat[L.col_sigma(k)] = p.sigma[k];
+  for (int a = 0; a < 3; ++a) flat[L.col_t() + a] = p.t[a];
+  for (int k = 0; k < L.num_keypoints; ++k) ids[k] = k;
+  src.keypoints(flat.data(), ids.data(), L.num_keypoints, X.data(), nullptr);
+  *f = fit::FitFrame();
+  const double shift[2] = {2.0 * rng.normal(), 2.0 * rng.normal()};
+  for (int k = 0; k < L.num_keypoints; ++k) {
+    if (!(X[3 * k + 2] > 0.1)) continue;
+    double uv[2];
+    cam.project(&X[3 * k], uv);
+    f->kp[k][0] = uv[0] + shift[0] + 2.0 * rng.normal();
+    f->kp[k][1] = uv[1] + shift[1] + 2.0 * rng.normal();
+    f->kp_conf[k] = 1;
+  }
+  // per-frame rotation of all orientations (2 deg sd per axis), then 5 deg per part
+  const double deg = M_PI / 180;
+  const double wf[3] = {2 * deg * rng.normal(), 2 * deg * rng.normal(), 2 * deg * rng.normal()};
+  double Rf[9];
+  rodrigues(wf, Rf, nullptr);
+  for (int q = 0; q < L.num_parts; ++q) {
+    const int a = L.parts[q].parent_kp, b = L.parts[q].child_kp;
+    double d[3], n = 0;
+    for (int k = 0; k < 3; ++k) d[k] = X[3 * b + k] - X[3 * a + k], n += d[k] * d[k];
+    n = std::sqrt(n);
+    if (n < 1e-6) continue;
+    for (int k = 0; k < 3; ++k) d[k] /= n;
+    // random axis perpendicular to d, angle ~ N(0, 5 deg)
+    double r[3] = {rng.normal(), rng.normal(), rng.normal()}, ax[3];
+    cross(d, r, ax);
+    const double an = std::sqrt(ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2]);
+    const double ang = 5 * deg * rng.normal();
+    double w[3] = {ax[0] / an * ang, ax[1] / an * ang, ax[2] / an * ang}, R[9], e[3], g[3];
+    rodrigues(w, R, nullptr);
+    mat_vec(R, d, e);
+    mat_vec(Rf, e, g);
+    for (int k = 0; k < 3; ++k) f->dir[q][k] = g[k];
+    f->dir_conf[q] = 1;
+  }
+}
+
+// ------------------------------------------------------------------ metrics
+struct Metrics {
+  double mpjpe_aligned = 0, mpjpe_abs = 0, accel_aligned = 0, accel_abs = 0;
+  int frames = 0;
+};
+
+// X[f][22][3] predicted and ground truth joints (metres); all frames valid.
+Metrics metrics(const std::vector<double>& pred, const std::vector<double>& gt, int N) {
+  Metrics m;
+  const int K = M::kNumBodyJoints;
+  auto at = [&](const std::vector<double>& X, int f, int j, int k, bool aligned) {
+    return X[(size_t(f) * K + j) * 3 + k] - (aligned ? X[(size_t(f) * K + 0) * 3 + k] : 0.0);
+  };
+  for (int al = 0; al < 2; ++al) {
+    double s = 0, sa = 0;
+    for (int f = 0; f < N; ++f)
+      for (int j = 0; j < K; ++j) {
+        double d2 = 0;
+        for (int k = 0; k < 3; ++k) d2 += std::pow(at(pred, f, j, k, al) - at(gt, f, j, k, al), 2);
+        s += std::sqrt(d2);
+      }
+    for (int f = 1; f + 1 < N; ++f)
+      for (int j = 0; j < K; ++j) {
+        double d2 = 0;
+        for (int k = 0; k < 3; ++k) {
+          const double ap = at(pred, f + 1, j, k, al) - 2 * at(pred, f, j, k, al) + at(pred, f - 1, j, k, al);
+          const double ag = at(gt, f + 1, j, k, al) - 2 * at(gt, f, j, k, al) + at(gt, f - 1, j, k, al);
+          d2 += (ap - ag) * (ap - ag);
+        }
+        sa += std::sqrt(d2);
+      }
+    const double mp = 1000 * s / (double(N) * K), ac = 1000 * sa / (double(N - 2) * K);
+    if (al) m.mpjpe_aligned = mp, m.accel_aligned = ac;
+    else m.mpjpe_abs = mp, m.accel_abs = ac;
+  }
+  m.frames = N;
+  return m;
+}
+
+bool parse_size(const char* s, int* w, int* h) { return std::sscanf(s, "%dx%d", w, h) == 2 && *w > 16 && *h > 16; }
+
+int run_synth(int argc, char** argv) {
+  std::string bvh_path, bg_path, models = "models", mode = "gt", write_dir;
+  int frames = 150, step = 4, W = 640, H = 480, threads = 2;
+  uint64_t seed = 1;
+  for (int i = 2; i < argc; ++i) {
+    const std::string a = argv[i];
+    const char* v = i + 1 < argc ? argv[i + 1] : nullptr;
+    if (!v) return fail("option " + a + " needs a value");
+    ++i;
+    if (a == "--bvh") bvh_path = v;
+    else if (a == "--background") bg_path = v;
+    else if (a == "--models") models = v;
+    else if (a == "--mode") mode = v;
+    else if (a == "--write") write_dir = v;
+    else if (a == "--frames") frames = std::atoi(v);
+    else if (a == "--step") step = std::atoi(v);
+    else if (a == "--threads") threads = std::atoi(v);
+    else if (a == "--seed") seed = std::strtoull(v, nullptr, 10);
+    else if (a == "--size") {
+      if (!parse_size(v, &W, &H)) return fail(std::string("--size ") + v + ": expected WxH");
+    } else return fail("unknown option " + a);
+  }
+  if (bvh_path.empty() || bg_path.empty()) return fail("synth needs --bvh and --background");
+  if (mode != "gt" && mode != "net") return fail("--mode " + mode + ": expected gt or net");
+  if (frames < 3 || step < 1 || threads < 1) return fail("bad --frames / --step / --threads");
+
+  M::BodyModel model;
+  Status st = M::BodyModel::load_file(models + "/body.mtcmodel", &model);
+  if (!st.ok()) return fail(st.message());
+  std::ifstream bf(bvh_path);
+  if (!bf) return fail(bvh_path + ": cannot open");
+  std::stringstream ss;
+  ss << bf.rdbuf();
+  wt::Bvh bvh;
+  if (!(st = wt::bvh_read(ss.str(), bvh_path, &bvh)).ok()) return fail(st.message());
+  Motion motion;
+  if (!(st = retarget(bvh, model, step, frames, &motion)).ok()) return fail(st.message());
+  const int N = int(motion.frames.size());
+
+  // renderer: atlas, background, camera (the capture's default: f = max(W, H))
+  const PinholeCamera cam = PinholeCamera::default_for(W, H);
+  std::vector<float> uvd(2 * size_t(model.num_uvs()));
+  for (int i = 0; i < model.num_uvs(); ++i) uvd[2 * i] = model.uvs()[2 * i], uvd[2 * i + 1] = 1.0f - model.uvs()[2 * i + 1];
+  render::TextureMapper mapper;
+  if (!(st = mapper.init(1024, 1024, 3, model.num_triangles(), model.triangles(), model.num_vertices(),
+                         render::UvView{uvd.data(), model.num_uvs(), model.triangle_uvs()}))
+           .ok())
+    return fail(st.message());
+  render::TextureAtlas atlas;
+  mapper.make_atlas(&atlas);
+  paint_atlas(model, uvd, &atlas);
+  ImageU8 photo, bg(W, H, 3);
+  if (!(st = io::read_image(bg_path, &photo)).ok()) return fail(st.message());
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      float c[3];
+      render::sample_bilinear(photo, (x + 0.5) * photo.width() / W, (y + 0.5) * photo.height() / H, c);
+      for (int k = 0; k < 3; ++k) bg.at(x, y, k) = uint8_t(std::clamp(c[std::min(k, photo.channels() - 1)], 0.f, 255.f));
+    }
+  M::Evaluator ev;
+  render::Rasterizer raster;
+  if (!(st = ev.init(&model)).ok() || !(st = raster.init(W, H, model.num_vertices())).ok()) return fail(st.message());
+  std::vector<double> verts(3 * size_t(model.num_vertices())), gt(size_t(N) * 22 * 3), joints(62 * 3);
+  std::vector<ImageU8> images(N);
+  for (int f = 0; f < N; ++f) {
+    const M::Params& p = motion.frames[f];
+    ev.vertices(p, verts.data(), nullptr, 0, nullptr);
+    render::MeshView mv{verts.data(), model.num_vertices(), model.triangles(), model.num_triangles()};
+    if (!(st = raster.rasterize(cam, mv)).ok()) return fail(st.message());
+    if (!(st = mapper.render(raster, atlas, &bg, &images[f], nullptr)).ok()) return fail(st.message());
+    ev.joints(p, joints.data(), nullptr);
+    std::copy(joints.begin(), joints.begin() + 66, gt.begin() + size_t(f) * 66);
+    if (!write_dir.empty()) {
+      char name[512];
+      std::snprintf(name, sizeof name, "%s/frame_%04d.png", write_dir.c_str(), f);
+      if (!(st = io::write_png(name, images[f])).ok()) return fail(st.message());
+    }
+  }
+
+  // stages (1-)2-3 with and without tracking
+  fit::ModelSource msrc;
+  if (!(st = msrc.init(&model)).ok()) return fail(st.message());
+  ThreadPool pool(threads);
+  Metrics res[2];
+  int found[2] = {0, 0}, tracked = 0;
+  double ms3 = 0;
+  for (int run = 0; run < 2; ++run) {
+    capture::CaptureOptions co;
+    co.models_dir = models;
+    co.track = run == 1;
+    co.video = true;
+    capture::Capture cap;
+    if (!(st = cap.init(co, W, H, &pool)).ok()) return fail(st.message());
+    Prng rng(seed);  // same measurement noise in both runs
+    std::vector<double> pred(size_t(N) * 66, 0.0);
+    capture::FrameResult* r = new capture::FrameResult;
+    for (int f = 0; f < N; ++f) {
+      if (mode == "gt") {
+        fit::FitFrame ff;
+        measure_gt(msrc, cam, motion.frames[f], rng, &ff);
+        st = cap.process_measured(images[f], f, ff, r);
+      } else {
+        st = cap.process(images[f], f, r);
+      }
+      if (!st.ok()) return fail(st.message());
+      found[run] += r->person;
+      if (run == 1) tracked += r->tracked, ms3 += r->ms_stage3;
+      if (r->person)
+        for (int j = 0; j < 22; ++j)
+          for (int k = 0; k < 3; ++k) pred[size_t(f) * 66 + 3 * j + k] = r->joints3d[j][k];
+      else if (f > 0)  // nobody found: hold the previous estimate (counted in the metrics)
+        std::copy(pred.begin() + size_t(f - 1) * 66, pred.begin() + size_t(f) * 66, pred.begin() + size_t(f) * 66);
+    }
+    delete r;
+    res[run] = metrics(pred, gt, N);
+  }
+  std::printf("track_eval synth: %s, %d frames (every %d-th of %s, %d Hz), %dx%d, seed %llu, %d threads\n",
+              mode == "gt" ? "stage 1 replaced by ground-truth measurements with noise (2 px + 2 px per-frame shift, "
+                             "5 deg + 2 deg per-frame rotation)"
+                           : "stages 1-3 on the rendered frames",
+              N, step, bvh_path.c_str(), int(std::lround(1.0 / (bvh.frame_time * step))), W, H,
+              (unsigned long long)seed, threads);
+  std::printf("  person found: %d / %d frames without tracking, %d / %d with; stage 3 refined %d frames, %.1f ms/frame\n",
+              found[0], N, found[1], N, tracked, ms3 / N);
+  const char* label[2] = {"stages 1-2 (no tracking)", "stages 1-3 (tracking)   "};
+  for (int run = 0; run < 2; ++run)
+    std::printf("  %s: MPJPE %.1f mm, accel error %.2f mm/frame^2 (pelvis-aligned); absolute: MPJPE %.1f mm, accel "
+                "error %.2f mm/frame^2\n",
+                label[run], res[run].mpjpe_aligned, res[run].accel_aligned, res[run].mpjpe_abs, res[run].accel_abs);
+  const double dacc = 100 * (res[1].accel_aligned / res[0].accel_aligned - 1);
+  const double dmp = res[1].mpjpe_aligned - res[0].mpjpe_aligned;
+  std::printf("  tracking: accel error %+.1f %% (issue: <= -30 %%), MPJPE %+.1f mm (issue: <= 0)  -> %s\n", dacc, dmp,
+              (dacc <= -30 && dmp <= 0) ? "meets the issue's bar" : "DOES NOT meet the issue's bar");
+  std::printf("RESULT found0=%d found1=%d frames=%d mpjpe0=%.4f mpjpe1=%.4f accel0=%.4f accel1=%.4f absaccel0=%.4f "
+              "absaccel1=%.4f absmpjpe0=%.4f absmpjpe1=%.4f\n",
+              found[0], found[1], N, res[0].mpjpe_aligned, res[1].mpjpe_aligned, res[0].accel_aligned,
+              res[1].accel_aligned, res[0].accel_abs, res[1].accel_abs, res[0].mpjpe_abs, res[1].mpjpe_abs);
+  return 0;
+}
+
+// joints.csv of mtc capture (io/joints_csv.h): frame,time,joint,name,x,y,z,u,v
+Status read_joints_csv(const std::string& path, std::map<int, std::vector<double>>* out) {
+  std::ifstream f(path);
+  if (!f) return Status::Error(path + ": cannot open");
+  std::string line;
+  std::getline(f, line);
+  if (line.rfind("frame,", 0) != 0) return Status::Error(path + ": not a joints.csv (header '" + line + "')");
+  while (std::getline(f, line)) {
+    int fr = 0, j = 0;
+    double tm = 0, x = 0, y = 0, z = 0;
+    char name[64];
+    if (std::sscanf(line.c_str(), "%d,%lf,%d,%63[^,],%lf,%lf,%lf", &fr, &tm, &j, name, &x, &y, &z) != 7)
+      return Status::Error(path + ": bad row '" + line + "'");
+    if (j < 0 || j >= M::kNumBodyJoints) continue;
+    std::vector<double>& v = (*out)[fr];
+    if (v.empty()) v.assign(3 * M::kNumBodyJoints, NAN);
+    v[3 * j] = x, v[3 * j + 1] = y, v[3 * j + 2] = z;
+  }
+  return Status::Ok();
+}
+
+int run_video(int argc, char** argv) {
+  if (argc < 4) return fail("video needs TRACKED/joints.csv UNTRACKED/joints.csv");
+  std::map<int, std::vector<double>> A, B;
+  Status st = read_joints_csv(argv[2], &A);
+  if (st.ok()) st = read_joints_csv(argv[3], &B);
+  if (!st.ok()) return fail(st.message());
+  double sum[2] = {0, 0};
+  long n = 0;
+  for (const auto& kv : A) {
+    const int f = kv.first;
+    const std::map<int, std::vector<double>>* S[2] = {&A, &B};
+    bool ok = true;
+    for (int s = 0; s < 2 && ok; ++s)
+      for (int d = -1; d <= 1 && ok; ++d) ok = S[s]->count(f + d) > 0;
+    if (!ok) continue;
+    for (int j = 0; j < M::kNumBodyJoints; ++j) {
+      double acc[2];
+      bool fin = true;
+      for (int s = 0; s < 2; ++s) {
+        double d2 = 0;
+        for (int k = 0; k < 3; ++k) {
+          const double a = S[s]->at(f + 1)[3 * j + k] - 2 * S[s]->at(f)[3 * j + k] + S[s]->at(f - 1)[3 * j + k];
+          d2 += a * a;
+        }
+        acc[s] = std::sqrt(d2);
+        fin = fin && std::isfinite(acc[s]);
+      }
+      if (!fin) continue;
+      sum[0] += acc[0], sum[1] += acc[1];
+      ++n;
+    }
+  }
+  if (n == 0) return fail("no joint seen on three consecutive frames in both runs");
+  const double a = 1000 * sum[0] / n, b = 1000 * sum[1] / n;
+  std::printf("track_eval video: %ld joint-frames (joints 0..21 on three consecutive frames in both runs)\n", n);
+  std::printf("  mean joint acceleration (camera frame): %.2f mm/frame^2 with tracking (%s), %.2f without (%s): %+.1f %% "
+              "(issue: <= -30 %%)\n",
+              a, argv[2], b, argv[3], 100 * (a / b - 1));
+  std::printf("RESULT accel_track=%.4f accel_notrack=%.4f\n", a, b);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc >= 2 && std::string(argv[1]) == "synth") return run_synth(argc, argv);
+  if (argc >= 2 && std::string(argv[1]) == "video") return run_video(argc, argv);
+  std::fprintf(stderr, "usage: track_eval synth --bvh CLIP.bvh --background IMG [options] | track_eval video A.csv B.csv\n");
+  return 2;
+}
