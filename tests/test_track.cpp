@@ -362,10 +362,14 @@ TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite diff
     for (int i = 0; i < tracker.num_tex_vertices(); ++i) {
       double uv[2];
       sc.cam.project(&V[3 * size_t(tracker.tex_vertex_ids()[i])], uv);
-      for (int a = 0; a < 2; ++a)
-        worst = std::max(worst, std::fabs(r[2 * i + a] / st + tracker.tex_destinations()[2 * i + a] - uv[a]));
+      // robust F_tex: r = st g e, g = sqrt(ρ(|e|²) / |e|²), ρ(s) = c² log(1 + s / c²)
+      const double e[2] = {uv[0] - tracker.tex_destinations()[2 * i], uv[1] - tracker.tex_destinations()[2 * i + 1]};
+      const double sq = e[0] * e[0] + e[1] * e[1], c2 = to.tex_robust_px * to.tex_robust_px;
+      const double g = sq > 1e-12 ? std::sqrt(c2 * std::log1p(sq / c2) / sq) : 1.0;
+      for (int a = 0; a < 2; ++a) worst = std::max(worst, std::fabs(r[2 * i + a] - st * g * e[a]));
     }
-    MESSAGE("F_tex residuals vs model::Evaluator projections: max difference " << worst << " px");
+    MESSAGE("F_tex residuals vs the robust residual of model::Evaluator projections: max difference " << worst);
+    REQUIRE(to.tex_robust_px > 0);
     CHECK(worst < 1e-9);
   }
 

@@ -1,6 +1,7 @@
 // track/refine.cpp — stage 3 refinement (paper Sec. 3.4, Eqs. 3.12–3.16); see refine.h.
 #include "track/refine.h"
 
+#include <chrono>
 #include <cmath>
 #include <cstring>
 
@@ -13,6 +14,10 @@ namespace track {
 namespace {
 constexpr double kCmPerM = 100.0;  // Eq. 3.15 in centimetres (Adam's unit)
 const double kC[9] = {1, 0, 0, 0, -1, 0, 0, 0, -1};  // model -> camera axes (model/body_model.h)
+using Clock = std::chrono::steady_clock;
+double ms_between(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double, std::milli>(b - a).count();
+}
 
 // Weight of a part's group in F_POF (App. D: body 25, left hand 1, right hand 1).
 double group_weight(fit::Group g, const TrackOptions& o) {
@@ -21,7 +26,7 @@ double group_weight(fit::Group g, const TrackOptions& o) {
 }  // namespace
 
 TrackOptions::TrackOptions() {
-  lm.max_iterations = 30;
+  lm.max_iterations = 15;
   lm.function_tolerance = 1e-6;
   lm.parameter_tolerance = 1e-8;
   lm.gradient_tolerance = 1e-10;
@@ -149,17 +154,36 @@ bool Tracker::evaluate_last(const double* x, double* r, double* J) {
     if (!(X[2] > opt_.raster.near_z)) return false;
     double uv[2];
     cam_.project(X, uv);
-    r[row] = s_tex * (uv[0] - tex_dest_[2 * i]);
-    r[row + 1] = s_tex * (uv[1] - tex_dest_[2 * i + 1]);
+    // Robust F_tex: ρ(s) = c² log(1 + s / c²) of s = |Π(v) − v'|² (Cauchy, scale c =
+    // tex_robust_px; 0 = the paper's plain squares). Residual pair r̃ = g(s) e with g = sqrt(ρ(s)/s),
+    // so |r̃|² = ρ(s); exact Jacobian dr̃ = g de + 2 g'(s) e (eᵀ de).
+    const double e0 = uv[0] - tex_dest_[2 * i], e1 = uv[1] - tex_dest_[2 * i + 1];
+    double g = 1, dg = 0;
+    if (opt_.tex_robust_px > 0) {
+      const double c2 = opt_.tex_robust_px * opt_.tex_robust_px, sq = e0 * e0 + e1 * e1;
+      if (sq > 1e-12) {
+        const double rho = c2 * std::log1p(sq / c2), drho = 1 / (1 + sq / c2);
+        g = std::sqrt(rho / sq);
+        dg = (drho / sq - rho / (sq * sq)) / (2 * g);  // d/ds sqrt(ρ/s)
+      } else {
+        g = 1, dg = -1 / (4 * c2);  // series: ρ/s ≈ 1 − s/(2c²)
+      }
+    }
+    r[row] = s_tex * g * e0;
+    r[row + 1] = s_tex * g * e1;
     if (!want) continue;
     double P[6];
     cam_.project_jacobian(X, P);  // [du/dX du/dY du/dZ; dv/dX dv/dY dv/dZ]
     double* J0 = J + size_t(row) * nf;
     double* J1 = J0 + nf;
     const double *d0 = pj, *d1 = pj + nf, *d2 = pj + 2 * nf;
+    const double a00 = s_tex * (g + 2 * dg * e0 * e0), a01 = s_tex * 2 * dg * e0 * e1;
+    const double a11 = s_tex * (g + 2 * dg * e1 * e1);
     for (int c = 0; c < nf; ++c) {
-      J0[c] = s_tex * (P[0] * d0[c] + P[1] * d1[c] + P[2] * d2[c]);
-      J1[c] = s_tex * (P[3] * d0[c] + P[4] * d1[c] + P[5] * d2[c]);
+      const double du = P[0] * d0[c] + P[1] * d1[c] + P[2] * d2[c];
+      const double dv = P[3] * d0[c] + P[4] * d1[c] + P[5] * d2[c];
+      J0[c] = a00 * du + a01 * dv;
+      J1[c] = a01 * du + a11 * dv;
     }
   }
 
@@ -343,11 +367,13 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
   mesh_view(verts_.data(), &mv);
 
   // Eq. 3.12: T_i from I_i and M(Ψ_i^+).
+  Clock::time_point t0 = Clock::now();
   ev_.vertices(prev_psi_plus, verts_.data(), nullptr, 0, nullptr);
   MTC_TRY(raster_.rasterize(cam_, mv, opt_.raster));
   MTC_TRY(mapper_.extract(prev_frame, cam_, mv, raster_, &atlas_, opt_.raster));
   ev_.joints(prev_psi_plus, &tj_[0][0], nullptr);
   for (int m = 0; m < model::kNumBodyJoints; ++m) prev_jz_[m] = tj_[m][2];
+  rep.ms_texture = ms_between(t0, Clock::now());
 
   base_ = psi_stage2;
   std::memcpy(base_.phi, prev_psi_plus.phi, sizeof(base_.phi));  // φ_{i+1}^+ = φ_i^+
@@ -434,16 +460,21 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
   // Each round: synthetic image at the current estimate, flow, LM (round 1 is the paper's).
   for (int round = 0; round < opt_.rounds; ++round) {
     if (round > 0) base_ = *psi_plus_out;
+    t0 = Clock::now();
     // Eq. 3.13: the synthetic image R(M(Ψ_{i+1}), T_i) over I_{i+1}, and its flow to I_{i+1}.
     ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
     MTC_TRY(raster_.rasterize(cam_, mv, opt_.raster));
     MTC_TRY(mapper_.render(raster_, atlas_, &frame, &synth_, nullptr));
+    Clock::time_point t1 = Clock::now();
+    rep.ms_synth += ms_between(t0, t1);
     std::memcpy(vpx_.data(), raster_.vertex_pixels(), sizeof(double) * 2 * size_t(V_));
     std::memcpy(vis_.data(), raster_.vertex_visible(), size_t(V_));
     rep.visible = 0;
     for (int n = 0; n < V_; ++n) rep.visible += vis_[n];
     Status st = targets_.compute(synth_, frame, vpx_.data(), vis_.data(), V_, dest_.data(), ok_.data(), &rep.flow_kept);
     if (!st.ok()) return st.prepend("track: flow of the synthetic image: ");
+    t0 = Clock::now();
+    rep.ms_flow += ms_between(t1, t0);
 
     n_tex_ = 0;
     for (int n = 0; n < V_; n += opt_.vertex_stride) {
@@ -460,6 +491,8 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     pack(base_, x);
     Problem problem(this);
     MTC_TRY(lm_.solve(problem, opt_.lm, x, &rep.lm));
+    rep.lm_iterations += rep.lm.iterations;
+    rep.ms_lm += ms_between(t0, Clock::now());
     if (rep.lm.termination == fit::LmTermination::kInvalidStart ||
         rep.lm.termination == fit::LmTermination::kNumericalFailure)
       break;

@@ -26,7 +26,12 @@
 //   - Free parameters: θ of the 22 body joints (root included), θ of each hand's joints (those
 //     whose layout joint_stage >= 0) when that hand has an observed POF part, and t. Shape φ is
 //     taken from Ψ_i^+ (φ_{i+1}^+ = φ_i^+), expression σ and the other θ stay at stage 2's values.
-//   - LmSolver minimises 1/2 |r|² = F^+ exactly: r_tex = sqrt(2 w_tex stride) (Π(v) − v'),
+//   - F_tex is robust by default (not in the paper): each vertex contributes ρ(|Π(v) − v'|²) with
+//     the Cauchy ρ(s) = c² log(1 + s/c²), c = tex_robust_px, because a few percent of the flow
+//     destinations are off by 5–15 px (self-occlusions, silhouettes) and squares let them pull the
+//     whole body; tex_robust_px = 0 gives the paper's squares.
+//   - LmSolver minimises 1/2 |r|² = F^+ exactly: r_tex = sqrt(2 w_tex stride) g (Π(v) − v'),
+//     g = sqrt(ρ(s)/s) (1 for squares),
 //     r_Δz = sqrt(2 w_Δz) 100 (J^z − J^z_prev), r_POF = sqrt(w_g c) (P̃ − P̂) (|P̃ − P̂|² =
 //     2 (1 − P̂·P̃)), r_F = sqrt(2 w_F c) (Π(K) − k̂).
 //   Jacobians are analytic and computed here in the free columns only (the model is plain linear
@@ -66,6 +71,7 @@ struct TrackOptions {
   int vertex_stride = 8;       // F_tex uses vertices 0, k, 2k, ... (those visible and FB-checked)
   int min_tex_vertices = 30;   // fewer usable vertices: Ψ_{i+1} is returned unchanged
   double w_tex = 1.0;          // per vertex, px^-2 (Eq. 3.14 has no weight)
+  double tex_robust_px = 3.0;  // Cauchy scale of F_tex (px); 0 = plain squares as in Eq. 3.14
   double w_dz = 0.25;          // Eq. 3.15, cm^-2 (App. D)
   double w_pof_body = 25;      // Eq. 3.16 body POF (App. D)
   double w_pof_hand = 1;       // Eq. 3.16 left / right hand POF (App. D)
@@ -74,7 +80,7 @@ struct TrackOptions {
   int atlas_size = 512;        // UV atlas texels per side
   // Rounds of (synthetic image at the current estimate, flow, LM). 1 = the paper's single
   // flow + refit; more rounds re-render at the refined Ψ (same T_i) and refit, for larger jitter.
-  int rounds = 3;
+  int rounds = 1;
   flow::TargetOptions flow;
   fit::LmOptions lm;
   render::RasterOptions raster;
@@ -89,7 +95,11 @@ struct TrackReport {
   int face_points = 0;   // keypoints in F^F
   int free_params = 0;   // LM unknowns (3 per free joint + 3)
   bool refined = false;  // false: too few vertices, Ψ_{i+1} returned as is
-  fit::LmSummary lm;
+  fit::LmSummary lm;     // of the last round
+  int lm_iterations = 0; // over all rounds
+  // wall-clock ms of the phases, summed over rounds: texture T_i (raster + extract), synthetic
+  // image (skinning + raster + render), flow (both directions + FB check), LM
+  double ms_texture = 0, ms_synth = 0, ms_flow = 0, ms_lm = 0;
 };
 
 class Tracker {

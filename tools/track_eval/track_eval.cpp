@@ -25,6 +25,7 @@
 //     0..21 present in both files on three consecutive frames) of two mtc capture runs
 //     (with and without --no-track), and its change.
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -45,6 +46,7 @@
 #include "model/body_model.h"
 #include "render/raster.h"
 #include "render/texture.h"
+#include "track/refine.h"
 
 using namespace mtc;
 namespace M = mtc::model;
@@ -187,7 +189,7 @@ struct Motion {
   std::vector<M::Params> frames;  // ground truth Ψ per output frame
 };
 
-Status retarget(const wt::Bvh& b, const M::BodyModel& model, int step, int max_frames, Motion* out) {
+Status retarget(const wt::Bvh& b, const M::BodyModel& model, int step, int max_frames, double yaw_deg, Motion* out) {
   struct Map { int ours; const char* cmu; int our_child; const char* cmu_child; };
   // Same correspondences as weights_tool/build_body.cpp's prior (head and toes: no child bone
   // here, they take the parent's alignment).
@@ -243,8 +245,12 @@ Status retarget(const wt::Bvh& b, const M::BodyModel& model, int step, int max_f
   const double scale = std::sqrt(our_thigh / cmu_thigh);
   wt::bvh_pose(b, 0, &rg, &pg);
   const double* H0 = &rg[9 * cj[0]];
-  const double yaw0 = std::atan2(H0[2], H0[8]);  // forward (third column) in the x-z plane
-  const double wy[3] = {0, -yaw0, 0};
+  (void)H0;
+  // heading: the hip line (left minus right hip) of frame 0 onto +x, so the subject faces the
+  // camera (model +z), then turned by YAW_DEG for a three-quarter view
+  const int lh = find("LeftUpLeg"), rh = find("RightUpLeg");
+  const double hx = pg[3 * lh] - pg[3 * rh], hz = pg[3 * lh + 2] - pg[3 * rh + 2];
+  const double wy[3] = {0, std::atan2(hz, hx) + yaw_deg * M_PI / 180, 0};
   double Y[9];
   rodrigues(wy, Y, nullptr);
   double p_first[3] = {pg[3 * cj[0]], pg[3 * cj[0] + 1], pg[3 * cj[0] + 2]};
@@ -378,9 +384,15 @@ bool parse_size(const char* s, int* w, int* h) { return std::sscanf(s, "%dx%d", 
 int run_synth(int argc, char** argv) {
   std::string bvh_path, bg_path, models = "models", mode = "gt", write_dir;
   int frames = 150, step = 4, W = 640, H = 480, threads = 2;
+  double yaw = 60;
+  bool verbose = false;
   uint64_t seed = 1;
   for (int i = 2; i < argc; ++i) {
     const std::string a = argv[i];
+    if (a == "--verbose") {
+      verbose = true;
+      continue;
+    }
     const char* v = i + 1 < argc ? argv[i + 1] : nullptr;
     if (!v) return fail("option " + a + " needs a value");
     ++i;
@@ -392,13 +404,14 @@ int run_synth(int argc, char** argv) {
     else if (a == "--frames") frames = std::atoi(v);
     else if (a == "--step") step = std::atoi(v);
     else if (a == "--threads") threads = std::atoi(v);
+    else if (a == "--yaw") yaw = std::atof(v);
     else if (a == "--seed") seed = std::strtoull(v, nullptr, 10);
     else if (a == "--size") {
       if (!parse_size(v, &W, &H)) return fail(std::string("--size ") + v + ": expected WxH");
     } else return fail("unknown option " + a);
   }
   if (bvh_path.empty() || bg_path.empty()) return fail("synth needs --bvh and --background");
-  if (mode != "gt" && mode != "net") return fail("--mode " + mode + ": expected gt or net");
+  if (mode != "gt" && mode != "net" && mode != "oracle" && mode != "bench") return fail("--mode " + mode + ": expected gt or net");
   if (frames < 3 || step < 1 || threads < 1) return fail("bad --frames / --step / --threads");
 
   M::BodyModel model;
@@ -411,7 +424,7 @@ int run_synth(int argc, char** argv) {
   wt::Bvh bvh;
   if (!(st = wt::bvh_read(ss.str(), bvh_path, &bvh)).ok()) return fail(st.message());
   Motion motion;
-  if (!(st = retarget(bvh, model, step, frames, &motion)).ok()) return fail(st.message());
+  if (!(st = retarget(bvh, model, step, frames, yaw, &motion)).ok()) return fail(st.message());
   const int N = int(motion.frames.size());
 
   // renderer: atlas, background, camera (the capture's default: f = max(W, H))
@@ -457,6 +470,70 @@ int run_synth(int argc, char** argv) {
   // stages (1-)2-3 with and without tracking
   fit::ModelSource msrc;
   if (!(st = msrc.init(&model)).ok()) return fail(st.message());
+  if (mode == "oracle" || mode == "bench") {
+    // The tracker alone, from the truth of the previous frame and a stage-2 estimate = truth with
+    // 0.03 rad noise on the body θ. oracle: per-frame diagnostics; bench: per-phase times.
+    ThreadPool bpool(threads);
+    track::Tracker tr;
+    track::TrackOptions to;
+    if (const char* e = std::getenv("XT_ROUNDS")) to.rounds = std::atoi(e);
+    if (const char* e = std::getenv("XT_ITS")) to.lm.max_iterations = std::atoi(e);
+    if (const char* e = std::getenv("XT_STRIDE")) to.vertex_stride = std::atoi(e);
+    if (const char* e = std::getenv("XT_LEVELS")) to.flow.params.levels = std::atoi(e);
+    if (const char* e = std::getenv("XT_WIN")) to.flow.params.winsize = std::atoi(e);
+    if (const char* e = std::getenv("XT_FITS")) to.flow.params.iterations = std::atoi(e);
+    if (const char* e = std::getenv("XT_ATLAS")) to.atlas_size = std::atoi(e);
+    if (!(st = tr.init(&model, msrc.layout(), cam, W, H, to, &bpool)).ok()) return fail(st.message());
+    double sum[6] = {0, 0, 0, 0, 0, 0};
+    int its = 0;
+    std::vector<double> all_ms;
+    Prng rng(seed);
+    std::vector<double> V(3 * size_t(model.num_vertices()));
+    for (int f = 1; f < N; ++f) {
+      fit::FitFrame ff;
+      measure_gt(msrc, cam, motion.frames[f], rng, &ff);
+      M::Params s2 = motion.frames[f], plus;
+      for (int j = 0; j < 22; ++j)
+        for (int a = 0; a < 3; ++a) s2.theta[j][a] += 0.03 * rng.normal();
+      track::TrackReport rep;
+      const auto c0 = std::chrono::steady_clock::now();
+      if (!(st = tr.refine(images[f - 1], motion.frames[f - 1], images[f], s2, &ff, &plus, &rep)).ok()) return fail(st.message());
+      const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - c0).count();
+      sum[0] += ms, sum[1] += rep.ms_texture, sum[2] += rep.ms_synth, sum[3] += rep.ms_flow, sum[4] += rep.ms_lm;
+      its += rep.lm_iterations;
+      all_ms.push_back(ms);
+      if (mode == "bench") continue;
+      ev.vertices(motion.frames[f], V.data(), nullptr, 0, nullptr);
+      std::vector<double> e;
+      for (int i = 0; i < tr.num_tex_vertices(); ++i) {
+        double uv[2];
+        cam.project(&V[3 * size_t(tr.tex_vertex_ids()[i])], uv);
+        e.push_back(std::hypot(uv[0] - tr.tex_destinations()[2 * i], uv[1] - tr.tex_destinations()[2 * i + 1]));
+      }
+      std::sort(e.begin(), e.end());
+      auto jerr = [&](const M::Params& p) {
+        std::vector<double> a(186), b(186);
+        ev.joints(p, a.data(), nullptr);
+        ev.joints(motion.frames[f], b.data(), nullptr);
+        double s = 0;
+        for (int j = 0; j < 22; ++j) s += std::sqrt(std::pow(a[3*j]-a[0]-b[3*j]+b[0],2)+std::pow(a[3*j+1]-a[1]-b[3*j+1]+b[1],2)+std::pow(a[3*j+2]-a[2]-b[3*j+2]+b[2],2));
+        return 1000 * s / 22;
+      };
+      std::printf("frame %d: dest err median %.2f px p90 %.2f px (%d verts), LM %s its %d; aligned MPJPE stage2 %.1f -> %.1f mm\n", f,
+                  e.empty() ? 0 : e[e.size() / 2], e.empty() ? 0 : e[e.size() * 9 / 10], int(e.size()),
+                  fit::termination_name(rep.lm.termination), rep.lm.iterations, jerr(s2), jerr(plus));
+    }
+    const int n = N - 1;
+    std::sort(all_ms.begin(), all_ms.end());
+    std::printf("track_eval bench: stage 3 (track::Tracker::refine) at %dx%d, %d threads, %d rounds, %d frames of the "
+                "synthetic 01_03 video (shared machine: noisy)\n",
+                W, H, threads, to.rounds, n);
+    std::printf("  per frame: mean %.1f ms, median %.1f ms (texture %.1f, synthetic image %.1f, flow %.1f, LM %.1f; %.1f "
+                "LM iterations)\n",
+                sum[0] / n, all_ms[all_ms.size() / 2], sum[1] / n, sum[2] / n, sum[3] / n, sum[4] / n, double(its) / n);
+    std::printf("RESULT stage3_ms=%.3f flow_ms=%.3f lm_ms=%.3f\n", sum[0] / n, sum[3] / n, sum[4] / n);
+    return 0;
+  }
   ThreadPool pool(threads);
   Metrics res[2];
   int found[2] = {0, 0}, tracked = 0;
@@ -482,6 +559,17 @@ int run_synth(int argc, char** argv) {
       if (!st.ok()) return fail(st.message());
       found[run] += r->person;
       if (run == 1) tracked += r->tracked, ms3 += r->ms_stage3;
+      if (verbose) {
+        double e = 0;
+        for (int j = 0; j < 22; ++j) {
+          double d2 = 0;
+          for (int k = 0; k < 3; ++k)
+            d2 += std::pow(r->joints3d[j][k] - r->joints3d[0][k] - gt[size_t(f) * 66 + 3 * j + k] + gt[size_t(f) * 66 + k], 2);
+          e += std::sqrt(d2) / 22;
+        }
+        std::fprintf(stderr, "run %d frame %d: person %d tracked %d tex %d, aligned MPJPE %.1f mm, stage 3 %.1f ms\n", run,
+                     f, int(r->person), int(r->tracked), r->track_vertices, 1000 * e, r->ms_stage3);
+      }
       if (r->person)
         for (int j = 0; j < 22; ++j)
           for (int k = 0; k < 3; ++k) pred[size_t(f) * 66 + 3 * j + k] = r->joints3d[j][k];
