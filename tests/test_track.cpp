@@ -4,6 +4,12 @@
 // must bring the mesh back towards the truth.
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
+#include <map>
+#include <sstream>
+#include <string>
+#include <sys/wait.h>
+#include <unistd.h>
 #include <cmath>
 #include <vector>
 
@@ -210,6 +216,44 @@ void observe(Scene& sc, const model::Params& psi, double dir_sd, double px_sd, u
   }
 }
 
+// Runs CMD through the shell; returns stdout+stderr, *rc the exit code.
+std::string run_sh(const std::string& cmd, int* rc) {
+  std::string out;
+  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
+  if (!p) {
+    *rc = -1;
+    return out;
+  }
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+  const int st = pclose(p);
+  *rc = WIFEXITED(st) ? WEXITSTATUS(st) : 128;
+  return out;
+}
+
+// key=value pairs of the RESULT line of tools/track_eval.
+std::map<std::string, double> result_line(const std::string& out) {
+  std::map<std::string, double> kv;
+  const size_t at = out.find("RESULT ");
+  if (at == std::string::npos) return kv;
+  std::istringstream ss(out.substr(at + 7, out.find('\n', at) - at - 7));
+  std::string tok;
+  while (ss >> tok) {
+    const size_t eq = tok.find('=');
+    if (eq != std::string::npos) kv[tok.substr(0, eq)] = std::atof(tok.c_str() + eq + 1);
+  }
+  return kv;
+}
+
+std::string exe_dir() {
+  char buf[4096];
+  const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
+  if (n <= 0) return mtc_test::repo_path("build");
+  std::string s(buf, size_t(n));
+  return s.substr(0, s.rfind('/'));
+}
+
 }  // namespace
 
 TEST_SUITE("track") {
@@ -402,6 +446,32 @@ TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite diff
     CHECK(big > 0);
     CHECK(err <= 1e-5 * std::max(1.0, big));
   }
+}
+
+TEST_CASE("synthetic 01_03 video, stages 2-3 on noisy ground-truth measurements (short make-test version of make eval-track)") {
+  const std::string tool = exe_dir() + "/track_eval";
+  REQUIRE_MESSAGE(access(tool.c_str(), X_OK) == 0, tool << " is missing: make " << tool << " (make test does)");
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  const std::string models = model.substr(0, model.rfind('/'));
+  const std::string bvh = mtc_test::asset_path("01_03.bvh");
+  int rc = 0;
+  const std::string out =
+      run_sh("'" + tool + "' synth --bvh '" + bvh + "' --background '" + mtc_test::repo_path("fixtures/images/astronaut.png") +
+                 "' --models '" + models + "' --mode gt --frames 12 --size 320x240 --seed 3 --threads 2",
+             &rc);
+  REQUIRE_MESSAGE(rc == 0, out);
+  MESSAGE(out);
+  std::map<std::string, double> r = result_line(out);
+  REQUIRE(r.count("accel1"));
+  CHECK(r["found0"] == r["frames"]);
+  CHECK(r["found1"] == r["frames"]);
+  // What stage 3 achieves here: camera-frame joint acceleration error lower than stage 2's alone.
+  CHECK(r["absaccel1"] < r["absaccel0"]);
+  // The issue's bar (root-aligned acceleration error -30 %, MPJPE not worse) is NOT met by this
+  // implementation (see the report); printed, not asserted.
+  MESSAGE("pelvis-aligned accel error " << r["accel0"] << " -> " << r["accel1"] << " mm/frame^2, MPJPE " << r["mpjpe0"]
+                                        << " -> " << r["mpjpe1"] << " mm (issue: accel -30 %, MPJPE not worse: not met)");
 }
 
 }  // TEST_SUITE

@@ -11,6 +11,9 @@ Status VertexFlowTargets::init(int max_width, int max_height, int max_vertices, 
                                ThreadPool* pool) {
   if (max_vertices < 0) return Status::Errorf("vertex flow targets: %d vertices", max_vertices);
   if (!(opt.fb_max_error_px > 0)) return Status::Errorf("vertex flow targets: fb_max_error_px %g", opt.fb_max_error_px);
+  if (opt.downscale != 1 && opt.downscale != 2)
+    return Status::Errorf("vertex flow targets: downscale %d, expected 1 or 2", opt.downscale);
+  for (ImageU8& h : half_) h.reserve(max_width / 2 + 1, max_height / 2 + 1, 3);
   MTC_TRY(fb_.init(max_width, max_height, opt.params, pool));
   opt_ = opt;
   max_v_ = max_vertices;
@@ -51,20 +54,47 @@ Status VertexFlowTargets::compute(const ImageU8& synthetic, const ImageU8& frame
   roi.y = std::max(roi.y, 0);
   roi.width = std::min(roi.width, frame.width() - roi.x);
   roi.height = std::min(roi.height, frame.height() - roi.y);
-  MTC_TRY(fb_.compute_pair(synthetic, frame, &fwd_, &bwd_, roi).prepend("synthetic <-> frame flow"));
-  roi_ = fb_.last_roi();
-  for (int k = 0; k < m; ++k) {
-    local_[2 * k] = vertex_px[2 * index_[k]] - roi_.x;
-    local_[2 * k + 1] = vertex_px[2 * index_[k] + 1] - roi_.y;
+  const double s = opt_.downscale;  // full-res px per flow px
+  if (opt_.downscale == 1) {
+    MTC_TRY(fb_.compute_pair(synthetic, frame, &fwd_, &bwd_, roi).prepend("synthetic <-> frame flow"));
+    roi_ = fb_.last_roi();
+  } else {
+    // 2x2 box average of the ROI (full-res pixel 2i, 2i+1 -> half-res pixel i, whose area is
+    // full-res [2i, 2i + 2), so a full-res position x is x / 2 there).
+    if (synthetic.channels() != frame.channels() || synthetic.width() != frame.width() ||
+        synthetic.height() != frame.height())
+      return Status::Error("synthetic <-> frame flow: images differ in size or channels");
+    const int hw = roi.width / 2, hh = roi.height / 2, C = frame.channels();
+    if (hw < 1 || hh < 1) return Status::Ok();
+    const ImageU8* src[2] = {&synthetic, &frame};
+    for (int q = 0; q < 2; ++q) {
+      half_[q].reset(hw, hh, C);
+      for (int y = 0; y < hh; ++y) {
+        const uint8_t* r0 = src[q]->row(roi.y + 2 * y) + size_t(roi.x) * C;
+        const uint8_t* r1 = src[q]->row(roi.y + 2 * y + 1) + size_t(roi.x) * C;
+        uint8_t* o = half_[q].row(y);
+        for (int x = 0; x < hw; ++x)
+          for (int c = 0; c < C; ++c) {
+            const int a = 2 * x * C + c, b = a + C;
+            o[x * C + c] = uint8_t((r0[a] + r0[b] + r1[a] + r1[b] + 2) >> 2);
+          }
+      }
+    }
+    MTC_TRY(fb_.compute_pair(half_[0], half_[1], &fwd_, &bwd_).prepend("synthetic <-> frame flow (half resolution)"));
+    roi_ = Roi{roi.x, roi.y, 2 * hw, 2 * hh};
   }
-  const int good = forward_backward_check(fwd_, bwd_, local_.data(), m, opt_.fb_max_error_px, local_dest_.data(),
+  for (int k = 0; k < m; ++k) {
+    local_[2 * k] = (vertex_px[2 * index_[k]] - roi_.x) / s;
+    local_[2 * k + 1] = (vertex_px[2 * index_[k] + 1] - roi_.y) / s;
+  }
+  const int good = forward_backward_check(fwd_, bwd_, local_.data(), m, opt_.fb_max_error_px / s, local_dest_.data(),
                                           local_ok_.data());
   for (int k = 0; k < m; ++k) {
     const int i = index_[k];
     if (!local_ok_[k]) continue;
     ok[i] = 1;
-    dest[2 * i] = local_dest_[2 * k] + roi_.x;
-    dest[2 * i + 1] = local_dest_[2 * k + 1] + roi_.y;
+    dest[2 * i] = s * local_dest_[2 * k] + roi_.x;
+    dest[2 * i + 1] = s * local_dest_[2 * k + 1] + roi_.y;
   }
   if (kept) *kept = good;
   return Status::Ok();

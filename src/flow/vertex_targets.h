@@ -7,7 +7,8 @@
 //
 // Frames and units: pixels (core/image.h) of the full frame for both inputs and outputs; the flow
 // is computed only on the ROI = bounding box of the visible vertices grown by roi_margin_px and
-// clipped to the frame (the person), in ROI-local pixels internally.
+// clipped to the frame (the person), in ROI-local pixels internally (optionally at half
+// resolution, TargetOptions::downscale).
 #pragma once
 #include <cstdint>
 #include <vector>
@@ -19,8 +20,11 @@ namespace flow {
 
 struct TargetOptions {
   FarnebackParams params;
-  double fb_max_error_px = 1.0;  // forward-backward round trip tolerance
+  double fb_max_error_px = 1.0;  // forward-backward round trip tolerance (full-resolution px)
   int roi_margin_px = 24;
+  // 1: flow at full resolution; 2: the ROI of both images is averaged 2x2 first and the flow
+  // (computed at half resolution, a quarter of the work) is scaled back to full-resolution px.
+  int downscale = 1;
 };
 
 class VertexFlowTargets {
@@ -35,13 +39,14 @@ class VertexFlowTargets {
   Status compute(const ImageU8& synthetic, const ImageU8& frame, const double* vertex_px, const uint8_t* visible,
                  int num_vertices, double* dest, uint8_t* ok, int* kept = nullptr);
 
-  const ImageF& forward_flow() const { return fwd_; }  // of the last compute, ROI-local
+  const ImageF& forward_flow() const { return fwd_; }  // of the last compute, ROI-local (at 1/downscale)
   Roi roi() const { return roi_; }
 
  private:
   TargetOptions opt_;
   Farneback fb_;
   ImageF fwd_, bwd_;
+  ImageU8 half_[2];  // downscale 2: the ROI of both images at half resolution
   Roi roi_;
   int max_v_ = 0;
   std::vector<double> local_, local_dest_;

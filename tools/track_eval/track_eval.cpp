@@ -479,6 +479,7 @@ int run_synth(int argc, char** argv) {
     if (const char* e = std::getenv("XT_ROUNDS")) to.rounds = std::atoi(e);
     if (const char* e = std::getenv("XT_ITS")) to.lm.max_iterations = std::atoi(e);
     if (const char* e = std::getenv("XT_STRIDE")) to.vertex_stride = std::atoi(e);
+    if (const char* e = std::getenv("XT_DOWN")) to.flow.downscale = std::atoi(e);
     if (const char* e = std::getenv("XT_LEVELS")) to.flow.params.levels = std::atoi(e);
     if (const char* e = std::getenv("XT_WIN")) to.flow.params.winsize = std::atoi(e);
     if (const char* e = std::getenv("XT_FITS")) to.flow.params.iterations = std::atoi(e);
