@@ -182,7 +182,7 @@ model::Params jittered(const model::Params& truth, uint64_t seed) {
 
 // Stage-2 style observations of the truth PSI in the ModelSource layout: every part's orientation
 // with noise DIR_SD (per component, then renormalised), every face keypoint projected with
-// PX_SD pixel noise; confidence 1.
+// PX_SD pixel noise (every keypoint's 2D position is filled); confidence 1.
 void observe(Scene& sc, const model::Params& psi, double dir_sd, double px_sd, uint64_t seed, fit::FitFrame* f) {
   const fit::Layout& L = sc.src.layout();
   std::vector<double> flat(L.num_params(), 0.0), X(3 * size_t(L.num_keypoints));
@@ -207,7 +207,6 @@ void observe(Scene& sc, const model::Params& psi, double dir_sd, double px_sd, u
     f->dir_conf[p] = 1;
   }
   for (int k = 0; k < L.num_keypoints; ++k) {
-    if (L.kp_group[k] != fit::Group::kFace) continue;
     double uv[2];
     sc.cam.project(&X[3 * k], uv);
     f->kp[k][0] = uv[0] + px_sd * rng.normal();
@@ -363,6 +362,7 @@ TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite diff
   if (!sc.init()) return;
   track::TrackOptions to;
   to.rounds = 1;
+  to.w_2d_body = 0.5;  // the optional anchor shares the F^F rows
   track::Tracker tracker;
   REQUIRE(tracker.init(&sc.model, sc.src.layout(), sc.cam, kW, kH, to).ok());
   ImageU8 f0, f1;
@@ -427,11 +427,12 @@ TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite diff
     REQUIRE(tracker.evaluate_last(xm.data(), rm.data(), nullptr));
     for (int i = 0; i < m; ++i) Jn[size_t(i) * n + c] = (rp[i] - rm[i]) / (2 * h);
   }
-  const int nt = 2 * rep.tex_vertices, nz = model::kNumBodyJoints, npof = 3 * rep.pof_parts, nf = 2 * rep.face_points;
+  const int nt = 2 * rep.tex_vertices, nz = model::kNumBodyJoints, npof = 3 * rep.pof_parts, nf = 2 * (rep.face_points + rep.body_points);
   REQUIRE(nt + nz + npof + nf == m);
   REQUIRE(rep.pof_parts > 40);  // body + both hands
   REQUIRE(rep.face_points > 0);
-  const char* names[4] = {"F_tex (Eq. 3.14)", "F_dz (Eq. 3.15)", "F_POF (Eq. 3.5, body + hands)", "F^F (Eq. 3.9)"};
+  REQUIRE(rep.body_points > 0);
+  const char* names[4] = {"F_tex (Eq. 3.14)", "F_dz (Eq. 3.15)", "F_POF (Eq. 3.5, body + hands)", "F^F (Eq. 3.9) + body 2D anchor"};
   const int first[5] = {0, nt, nt + nz, nt + nz + npof, m};
   for (int b = 0; b < 4; ++b) {
     double err = 0, big = 0;

@@ -82,8 +82,7 @@ Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPoo
   // Stage 3 (Sec. 3.4): on video with the body model; it plans its buffers for this frame size.
   track_on_ = opt.track && opt.video && use_body_;
   if (track_on_) {
-    track::TrackOptions to;
-    MTC_TRY(tracker_.init(&body_, L, cam_, width, height, to, pool).prepend("capture: stage 3: "));
+    MTC_TRY(tracker_.init(&body_, L, cam_, width, height, opt.track_options, pool).prepend("capture: stage 3: "));
     prev_frame_.reserve(width, height, 3);
   }
   reset();

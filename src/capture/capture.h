@@ -68,6 +68,7 @@ struct CaptureOptions {
   bool upper_body = false;  // Section 4.5: torso and legs assumed to point down, legs ignored
   double focal_px = 0;      // 0: default_for (max(W, H))
   bool track = true;        // stage 3 on video with the body model (--no-track: off)
+  track::TrackOptions track_options;  // stage 3's weights, rounds, flow (track/refine.h)
   bool video = true;        // frames are consecutive (ROI tracking, warm starts)
   int shape_frames = 5;     // frames over which φ is averaged before it is held (Section 3.3.2)
 };

@@ -27,6 +27,7 @@ double group_weight(fit::Group g, const TrackOptions& o) {
 
 TrackOptions::TrackOptions() {
   lm.max_iterations = 15;
+  flow.downscale = 2;  // the person's ROI at half resolution: a quarter of the flow work
   lm.function_tolerance = 1e-6;
   lm.parameter_tolerance = 1e-8;
   lm.gradient_tolerance = 1e-10;
@@ -243,7 +244,8 @@ bool Tracker::evaluate_last(const double* x, double* r, double* J) {
     }
   }
 
-  // Eq. 3.9 inside 3.16 (F^F): r = sqrt(2 w_F c) (Π(K_f) − k̂_f), pixels.
+  // Eq. 3.9 inside 3.16 (F^F): r = sqrt(2 w_F c) (Π(K_f) − k̂_f), pixels; then the optional body
+  // 2D anchor, same form with w_2d_body.
   for (int f = 0; f < n_face_; ++f, row += 2) {
     const int s = face_slot_[f];
     const double* X = &kp_[3 * size_t(s)];
@@ -431,20 +433,32 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
       if (pd.group == fit::Group::kHandR) hand_seen[1] = true;
       ++n_parts_;
     }
-    for (int k = 0; k < L.num_keypoints; ++k) {
-      const double c = obs->kp_conf[k];
-      if (L.kp_group[k] != fit::Group::kFace || !(c >= opt_.min_confidence) || kpn_[k] == 0) continue;
-      if (!std::isfinite(obs->kp[k][0]) || !std::isfinite(obs->kp[k][1])) continue;
-      face_slot_[n_face_] = slot_of(k);
-      face_px_[n_face_][0] = obs->kp[k][0];
-      face_px_[n_face_][1] = obs->kp[k][1];
-      face_w_[n_face_] = std::sqrt(2.0 * opt_.w_face * c);
-      ++n_face_;
+    // F^F over the face keypoints, then (w_2d_body > 0 only) the body keypoints' 2D anchor.
+    for (int pass = 0; pass < 2; ++pass) {
+      const double w = pass == 0 ? opt_.w_face : opt_.w_2d_body;
+      if (!(w > 0)) continue;
+      for (int k = 0; k < L.num_keypoints; ++k) {
+        const double c = obs->kp_conf[k];
+        const fit::Group g = L.kp_group[k];
+        const bool face = g == fit::Group::kFace;
+        const bool body = g == fit::Group::kTorso || g == fit::Group::kLimb || g == fit::Group::kFoot;
+        if ((pass == 0 ? !face : !body) || !(c >= opt_.min_confidence) || kpn_[k] == 0) continue;
+        if (pass == 1 && obs->upper_body && L.meas_kind[k] == 0 && L.meas_row[k] >= model::kLeftKnee &&
+            L.meas_row[k] < model::kNumBodyKp)
+          continue;  // legs are not measured in upper-body footage (Section 4.5)
+        if (!std::isfinite(obs->kp[k][0]) || !std::isfinite(obs->kp[k][1])) continue;
+        face_slot_[n_face_] = slot_of(k);
+        face_px_[n_face_][0] = obs->kp[k][0];
+        face_px_[n_face_][1] = obs->kp[k][1];
+        face_w_[n_face_] = std::sqrt(2.0 * w * c);
+        ++n_face_;
+        if (pass == 0) ++rep.face_points;
+        else ++rep.body_points;
+      }
     }
     for (int i = 0; i < n_kp_; ++i) kp_slot_[kp_ids_[i]] = -1;
   }
   rep.pof_parts = n_parts_;
-  rep.face_points = n_face_;
   n_free_joints_ = 0;
   for (int j = 0; j < model::kNumJoints; ++j) {
     slot_[j] = -1;

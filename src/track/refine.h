@@ -22,7 +22,9 @@
 //     (App. D: "weights 25, 1, 1"). Upper-body frames (FitFrame::upper_body): the layout's
 //     down parts point along camera +y with confidence 1 (Section 4.5, as stage 2 does).
 //   - F^F (Eq. 3.9 inside 3.16): w_F Σ_f c_f |Π(K_f^+) − k̂_f|², image pixels, over the layout's
-//     face keypoints (Group::kFace).
+//     face keypoints (Group::kFace). Optionally (w_2d_body > 0, not in the paper) the same term over
+//     the body keypoints (torso, limbs, feet; no legs in upper-body frames) as an anchor against
+//     drift of the recursion.
 //   - Free parameters: θ of the 22 body joints (root included), θ of each hand's joints (those
 //     whose layout joint_stage >= 0) when that hand has an observed POF part, and t. Shape φ is
 //     taken from Ψ_i^+ (φ_{i+1}^+ = φ_i^+), expression σ and the other θ stay at stage 2's values.
@@ -76,12 +78,13 @@ struct TrackOptions {
   double w_pof_body = 25;      // Eq. 3.16 body POF (App. D)
   double w_pof_hand = 1;       // Eq. 3.16 left / right hand POF (App. D)
   double w_face = 1;           // F^F, px^-2 per face keypoint (times its confidence)
+  double w_2d_body = 0;        // not in the paper: stage 1's 2D body keypoints as a weak anchor, px^-2 (0 = off)
   double min_confidence = 0.1; // observations below it are dropped (as stage 2, fit::FitWeights)
   int atlas_size = 512;        // UV atlas texels per side
   // Rounds of (synthetic image at the current estimate, flow, LM). 1 = the paper's single
   // flow + refit; more rounds re-render at the refined Ψ (same T_i) and refit, for larger jitter.
   int rounds = 1;
-  flow::TargetOptions flow;
+  flow::TargetOptions flow;    // downscale 2 by default (TrackOptions())
   fit::LmOptions lm;
   render::RasterOptions raster;
   TrackOptions();
@@ -93,6 +96,7 @@ struct TrackReport {
   int tex_vertices = 0;  // used by F_tex (subsample of the kept)
   int pof_parts = 0;     // body + hand parts in F_POF
   int face_points = 0;   // keypoints in F^F
+  int body_points = 0;   // body keypoints of the 2D anchor (w_2d_body > 0)
   int free_params = 0;   // LM unknowns (3 per free joint + 3)
   bool refined = false;  // false: too few vertices, Ψ_{i+1} returned as is
   fit::LmSummary lm;     // of the last round

@@ -343,13 +343,35 @@ void measure_gt(fit::ModelSource& src, const PinholeCamera& cam, const M::Params
 // ------------------------------------------------------------------ metrics
 struct Metrics {
   double mpjpe_aligned = 0, mpjpe_abs = 0, accel_aligned = 0, accel_abs = 0;
+  double err_2d = 0, accel_2d = 0;  // projections: mean px error, mean |a_pred − a_gt| px/frame²
   int frames = 0;
 };
 
 // X[f][22][3] predicted and ground truth joints (metres); all frames valid.
-Metrics metrics(const std::vector<double>& pred, const std::vector<double>& gt, int N) {
+Metrics metrics(const std::vector<double>& pred, const std::vector<double>& gt, int N, const PinholeCamera& cam) {
   Metrics m;
   const int K = M::kNumBodyJoints;
+  {
+    std::vector<double> P(size_t(N) * K * 2), G(size_t(N) * K * 2);
+    for (size_t i = 0; i < size_t(N) * K; ++i) {
+      cam.project(&pred[3 * i], &P[2 * i]);
+      cam.project(&gt[3 * i], &G[2 * i]);
+    }
+    double s = 0, sa = 0;
+    for (size_t i = 0; i < size_t(N) * K; ++i) s += std::hypot(P[2 * i] - G[2 * i], P[2 * i + 1] - G[2 * i + 1]);
+    for (int f = 1; f + 1 < N; ++f)
+      for (int j = 0; j < K; ++j) {
+        double d2 = 0;
+        for (int k = 0; k < 2; ++k) {
+          auto at = [&](const std::vector<double>& X, int ff) { return X[(size_t(ff) * K + j) * 2 + k]; };
+          const double a = at(P, f + 1) - 2 * at(P, f) + at(P, f - 1) - (at(G, f + 1) - 2 * at(G, f) + at(G, f - 1));
+          d2 += a * a;
+        }
+        sa += std::sqrt(d2);
+      }
+    m.err_2d = s / (double(N) * K);
+    m.accel_2d = sa / (double(N - 2) * K);
+  }
   auto at = [&](const std::vector<double>& X, int f, int j, int k, bool aligned) {
     return X[(size_t(f) * K + j) * 3 + k] - (aligned ? X[(size_t(f) * K + 0) * 3 + k] : 0.0);
   };
@@ -380,6 +402,33 @@ Metrics metrics(const std::vector<double>& pred, const std::vector<double>& gt, 
 }
 
 bool parse_size(const char* s, int* w, int* h) { return std::sscanf(s, "%dx%d", w, h) == 2 && *w > 16 && *h > 16; }
+
+// Stage-3 options, overridable for experiments by XT_* environment variables (printed when set).
+track::TrackOptions options_from_env() {
+  track::TrackOptions to;
+  auto num = [](const char* name, double* v) {
+    if (const char* e = std::getenv(name)) {
+      *v = std::atof(e);
+      std::fprintf(stderr, "track_eval: %s=%s\n", name, e);
+    }
+  };
+  double v;
+  if (v = to.rounds, num("XT_ROUNDS", &v), true) to.rounds = int(v);
+  if (v = to.lm.max_iterations, num("XT_ITS", &v), true) to.lm.max_iterations = int(v);
+  if (v = to.vertex_stride, num("XT_STRIDE", &v), true) to.vertex_stride = int(v);
+  if (v = to.flow.params.levels, num("XT_LEVELS", &v), true) to.flow.params.levels = int(v);
+  if (v = to.flow.params.winsize, num("XT_WIN", &v), true) to.flow.params.winsize = int(v);
+  if (v = to.flow.params.iterations, num("XT_FITS", &v), true) to.flow.params.iterations = int(v);
+  if (v = to.atlas_size, num("XT_ATLAS", &v), true) to.atlas_size = int(v);
+  if (v = to.flow.downscale, num("XT_DOWN", &v), true) to.flow.downscale = int(v);
+  num("XT_DZ", &to.w_dz);
+  num("XT_POF", &to.w_pof_body);
+  num("XT_HAND", &to.w_pof_hand);
+  num("XT_TEX", &to.w_tex);
+  num("XT_ROBUST", &to.tex_robust_px);
+  num("XT_W2D", &to.w_2d_body);
+  return to;
+}
 
 int run_synth(int argc, char** argv) {
   std::string bvh_path, bg_path, models = "models", mode = "gt", write_dir;
@@ -475,15 +524,7 @@ int run_synth(int argc, char** argv) {
     // 0.03 rad noise on the body θ. oracle: per-frame diagnostics; bench: per-phase times.
     ThreadPool bpool(threads);
     track::Tracker tr;
-    track::TrackOptions to;
-    if (const char* e = std::getenv("XT_ROUNDS")) to.rounds = std::atoi(e);
-    if (const char* e = std::getenv("XT_ITS")) to.lm.max_iterations = std::atoi(e);
-    if (const char* e = std::getenv("XT_STRIDE")) to.vertex_stride = std::atoi(e);
-    if (const char* e = std::getenv("XT_DOWN")) to.flow.downscale = std::atoi(e);
-    if (const char* e = std::getenv("XT_LEVELS")) to.flow.params.levels = std::atoi(e);
-    if (const char* e = std::getenv("XT_WIN")) to.flow.params.winsize = std::atoi(e);
-    if (const char* e = std::getenv("XT_FITS")) to.flow.params.iterations = std::atoi(e);
-    if (const char* e = std::getenv("XT_ATLAS")) to.atlas_size = std::atoi(e);
+    const track::TrackOptions to = options_from_env();
     if (!(st = tr.init(&model, msrc.layout(), cam, W, H, to, &bpool)).ok()) return fail(st.message());
     double sum[6] = {0, 0, 0, 0, 0, 0};
     int its = 0;
@@ -543,6 +584,7 @@ int run_synth(int argc, char** argv) {
     capture::CaptureOptions co;
     co.models_dir = models;
     co.track = run == 1;
+    co.track_options = options_from_env();
     co.video = true;
     capture::Capture cap;
     if (!(st = cap.init(co, W, H, &pool)).ok()) return fail(st.message());
@@ -578,7 +620,7 @@ int run_synth(int argc, char** argv) {
         std::copy(pred.begin() + size_t(f - 1) * 66, pred.begin() + size_t(f) * 66, pred.begin() + size_t(f) * 66);
     }
     delete r;
-    res[run] = metrics(pred, gt, N);
+    res[run] = metrics(pred, gt, N, cam);
   }
   std::printf("track_eval synth: %s, %d frames (every %d-th of %s, %d Hz), %dx%d, seed %llu, %d threads\n",
               mode == "gt" ? "stage 1 replaced by ground-truth measurements with noise (2 px + 2 px per-frame shift, "
@@ -593,14 +635,18 @@ int run_synth(int argc, char** argv) {
     std::printf("  %s: MPJPE %.1f mm, accel error %.2f mm/frame^2 (pelvis-aligned); absolute: MPJPE %.1f mm, accel "
                 "error %.2f mm/frame^2\n",
                 label[run], res[run].mpjpe_aligned, res[run].accel_aligned, res[run].mpjpe_abs, res[run].accel_abs);
+  for (int run = 0; run < 2; ++run)
+    std::printf("  %s: 2D (projected joints): error %.2f px, accel error %.2f px/frame^2\n", label[run], res[run].err_2d,
+                res[run].accel_2d);
   const double dacc = 100 * (res[1].accel_aligned / res[0].accel_aligned - 1);
   const double dmp = res[1].mpjpe_aligned - res[0].mpjpe_aligned;
   std::printf("  tracking: accel error %+.1f %% (issue: <= -30 %%), MPJPE %+.1f mm (issue: <= 0)  -> %s\n", dacc, dmp,
               (dacc <= -30 && dmp <= 0) ? "meets the issue's bar" : "DOES NOT meet the issue's bar");
   std::printf("RESULT found0=%d found1=%d frames=%d mpjpe0=%.4f mpjpe1=%.4f accel0=%.4f accel1=%.4f absaccel0=%.4f "
-              "absaccel1=%.4f absmpjpe0=%.4f absmpjpe1=%.4f\n",
+              "absaccel1=%.4f absmpjpe0=%.4f absmpjpe1=%.4f accel2d0=%.4f accel2d1=%.4f err2d0=%.4f err2d1=%.4f\n",
               found[0], found[1], N, res[0].mpjpe_aligned, res[1].mpjpe_aligned, res[0].accel_aligned,
-              res[1].accel_aligned, res[0].accel_abs, res[1].accel_abs, res[0].mpjpe_abs, res[1].mpjpe_abs);
+              res[1].accel_aligned, res[0].accel_abs, res[1].accel_abs, res[0].mpjpe_abs, res[1].mpjpe_abs, res[0].accel_2d,
+              res[1].accel_2d, res[0].err_2d, res[1].err_2d);
   return 0;
 }
 
