@@ -19,7 +19,7 @@ $(TRACK_EVAL): $(TRACK_EVAL_OBJ) $(LIB)
 TEST_PREREQS += $(TRACK_EVAL)
 
 TRACK_BVH = $$(bash tools/assets.sh file 01_03.bvh)
-TRACK_BG := fixtures/images/astronaut.png
+TRACK_BG = $$(bash tools/assets.sh file building.jpg)  # a real photo with nobody in it (the body net must find ours)
 TRACK_VIDEO_OUT ?= $(BUILD)/track_video
 
 .PHONY: eval-track eval-track-video bench-track

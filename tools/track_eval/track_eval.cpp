@@ -2,7 +2,8 @@
 // ground truth, and its effect on real video. Not part of mtc; `make eval` (mk/track.mk) runs it.
 //
 //   track_eval synth [--bvh 01_03.bvh] [--background IMG] [--models DIR] [--frames N] [--step K]
-//                    [--size WxH] [--seed S] [--mode gt|net] [--threads T] [--write DIR]
+//                    [--size WxH] [--seed S] [--mode gt|net|oracle|bench] [--threads T] [--yaw DEG]
+//                    [--write DIR] [--verbose]
 //     A synthetic video with ground truth: the body model (models/body.mtcmodel), its UV atlas
 //     painted with a procedural pattern (skin on head and hands, a checked shirt, striped
 //     trousers, value noise everywhere so the flow has texture), moves through the CMU clip
@@ -15,6 +16,9 @@
 //                   (2 px sd), part orientations 5 deg (sd, about a random perpendicular axis)
 //                   plus a per-frame rotation of all of them (2 deg sd); stages 2-3 as in mtc
 //                   capture (Capture::process_measured).
+//       --mode oracle / bench  the tracker alone from the truth of the previous frame: per-frame
+//                   diagnostics (flow destination error) / per-phase times (make bench).
+//     XT_* environment variables override stage-3 options for experiments (options_from_env).
 //     Metrics over the 22 body joints, camera frame: MPJPE (mean |x_pred − x_gt|) and the
 //     acceleration error mean |a_pred − a_gt|, a_t = x_{t+1} − 2 x_t + x_{t−1}, both after
 //     subtracting the pelvis (root-aligned, as the temporal-smoothness literature reports them)
@@ -620,6 +624,13 @@ int run_synth(int argc, char** argv) {
         std::copy(pred.begin() + size_t(f - 1) * 66, pred.begin() + size_t(f) * 66, pred.begin() + size_t(f) * 66);
     }
     delete r;
+    // frames before the first detection take its estimate (held, counted in the metrics)
+    int first = -1;
+    for (int f = 0; f < N && first < 0; ++f)
+      if (pred[size_t(f) * 66 + 2] > 0) first = f;
+    if (first < 0) return fail("nobody found in any rendered frame");
+    for (int f = 0; f < first; ++f)
+      std::copy(pred.begin() + size_t(first) * 66, pred.begin() + size_t(first + 1) * 66, pred.begin() + size_t(f) * 66);
     res[run] = metrics(pred, gt, N, cam);
   }
   std::printf("track_eval synth: %s, %d frames (every %d-th of %s, %d Hz), %dx%d, seed %llu, %d threads\n",
