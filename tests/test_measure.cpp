@@ -20,6 +20,7 @@
 #include "measure/measurements.h"
 #include "measure/pof.h"
 #include "measure/roi.h"
+#include "measure/smoothing.h"
 #include "support.h"
 
 using namespace mtc;
@@ -443,6 +444,49 @@ TEST_CASE("POF: render (Eq. 3.2) and decode along the segment (Sec. 3.3.1) round
   CHECK(sum / trials < kPofNoiseMaxDeg);
 }
 
+TEST_CASE("ROI smoothing: one-euro filter on the alignment points (constant, first samples, closed form, noise)") {
+  const double kPi2 = 2.0 * 3.14159265358979323846;
+  auto alpha = [&](double cutoff, double f) { return 1.0 / (1.0 + (1.0 / (kPi2 * cutoff)) * f); };
+  AlignmentSmoother sm;
+  // t = 0 passes through and only starts the clock; the next sample initialises the filter
+  Vec2 p[2] = {{100.f, 200.f}, {100.f, 100.f}};
+  sm.apply(0.0, p);
+  CHECK(p[0].x == 100.f);
+  Vec2 q[2] = {{110.f, 200.f}, {100.f, 100.f}};
+  sm.apply(0.04, q);
+  CHECK(q[0].x == 110.f);
+  // closed form of the 1-euro update at 25 Hz for a 5 px step; object scale = mean side of the
+  // points' box = (15 + 100) / 2 px
+  Vec2 r[2] = {{115.f, 200.f}, {100.f, 100.f}};
+  sm.apply(0.08, r);
+  const double f = 25.0, dx = (115.0 - 110.0) / 57.5 * f;
+  const double dx_hat = alpha(1.0, f) * dx;  // derivative filter started at 0
+  const double a = alpha(0.01 + 1.0 * dx_hat, f);
+  CHECK(r[0].x == doctest::Approx(110.0 + a * 5.0).epsilon(1e-6));
+  CHECK(r[0].x > 110.f);
+  CHECK(r[0].x < 115.f);
+  CHECK(r[0].y == doctest::Approx(200.0).epsilon(1e-9));  // constant coordinates stay put
+  // a sample not after the previous one passes through unfiltered
+  Vec2 s[2] = {{150.f, 200.f}, {100.f, 100.f}};
+  sm.apply(0.08, s);
+  CHECK(s[0].x == 150.f);
+  // jitter on a still subject: the filtered points move far less than the raw ones
+  sm.reset();
+  Prng rng(3);
+  double raw_var = 0, out_var = 0;
+  const int n = 200;
+  for (int i = 0; i < n; ++i) {
+    const float jx = float(rng.uniform(-2.0, 2.0)), jy = float(rng.uniform(-2.0, 2.0));
+    Vec2 z[2] = {{300.f + jx, 400.f + jy}, {300.f - jx, 250.f - jy}};
+    sm.apply(i / 30.0, z);
+    if (i >= 20) {
+      raw_var += double(jx) * jx;
+      out_var += (z[0].x - 300.0) * (z[0].x - 300.0);
+    }
+  }
+  CHECK(out_var < 0.1 * raw_var);
+}
+
 TEST_CASE("holistic fixtures: present, parse, and hold what the peer found") {
   HolisticFrame f;
   const std::string dir = mtc_test::repo_path("fixtures/holistic/");
@@ -557,8 +601,12 @@ TEST_CASE("frontend agrees with MediaPipe Holistic: full body, hands, faces, par
 // stills our body keypoints differ from Holistic's by ~3-4.5% of the box height (bound 2%).
 // Diagnosis so far: crops, value ranges and landmark decoding match (faces agree to 1e-4 px on
 // franck, hands 2-3%); a coordinate search over the body ROI finds crops at which our body net
-// gives 1.7% on grace_hopper, so the gap is the first ROI, i.e. the person detector (the TFJS
-// blazepose-detector and Holistic's pose_detection.tflite differ in size: likely not the same net).
+// gives 1.7% on grace_hopper, so the gap is the first ROI, i.e. the person detector. The TFJS
+// blazepose-detector and Holistic's pose_detection.tflite (from the peer's packed assets) have the
+// same parameter count (2.96 M) but different weights: 0 of 401 16-byte fp16 chunks of ours occur
+// in the tflite, against 92 of 401 for handlandmark-full vs hand_landmark_full.tflite (same
+// weights). Same architecture, another training snapshot: only Holistic's own detector would close
+// this; a still gets one in-frame re-crop from the body net's alignment rows meanwhile.
 TEST_CASE("frontend body agreement on head-and-shoulders stills (known shortfall)" * doctest::may_fail()) {
   const StillCheck cases[] = {{"astronaut.png", true}, {"grace_hopper.jpg", true}};
   run_stills(cases, 2);

@@ -25,7 +25,9 @@ int usage() {
                "usage: mtc landmarks INPUT -o DIR [--body-net lite|full|heavy] [--hand-net lite|full]\n"
                "       [--models DIR] [--threads N] [--no-hands] [--no-face] [--no-tracking]\n"
                "       [--no-heatmap-refine] [--max-frames N] [--no-overlay] [--roi-refine N]\n"
-               "       [--part-roi-refine N] [--compare HOLISTIC.txt]\n"
+               "       [--part-roi-refine N] [--no-roi-smoothing] [--fps F] [--compare HOLISTIC.txt]\n"
+               "--fps: frame rate of a folder of frames (timestamps for the body ROI smoothing;\n"
+               "       videos carry their own, default 30)\n"
                "--compare: per-frame agreement with MediaPipe Holistic reference landmarks\n"
                "           (fixtures/holistic/*.txt from tools/holistic_peer/run.sh), frame i <-> block i\n");
   return 2;
@@ -38,6 +40,7 @@ int run(int argc, char** argv) {
   int threads = 1;
   long max_frames = -1;
   bool overlay = true;
+  double fps = 0;
   std::string compare;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -88,6 +91,15 @@ int run(int argc, char** argv) {
     } else if (a == "--roi-refine") {
       if (!(v = val("--roi-refine"))) return usage();
       opt.refine_detected_roi = std::atoi(v);
+    } else if (a == "--no-roi-smoothing") {
+      opt.smooth_body_roi = false;
+    } else if (a == "--fps") {
+      if (!(v = val("--fps"))) return usage();
+      fps = std::atof(v);
+      if (!(fps > 0 && fps < 1e4)) {
+        std::fprintf(stderr, "mtc landmarks: --fps %s: expected a positive frame rate\n", v);
+        return 2;
+      }
     } else if (a == "--no-overlay") {
       overlay = false;
     } else if (!a.empty() && a[0] == '-' && a != "-") {
@@ -105,17 +117,19 @@ int run(int argc, char** argv) {
     std::fprintf(stderr, "mtc landmarks: cannot create output folder %s\n", outdir.c_str());
     return 1;
   }
-  ThreadPool pool(threads);
-  measure::Frontend fe;
-  Status st = fe.init(opt, &pool);
+  io::FrameSourceOptions so;
+  so.max_frames = max_frames;
+  so.fps = fps;
+  std::unique_ptr<io::FrameSource> src;
+  Status st = io::open_frame_source(input, so, &src);
   if (!st.ok()) {
     std::fprintf(stderr, "mtc landmarks: %s\n", st.message().c_str());
     return 1;
   }
-  io::FrameSourceOptions so;
-  so.max_frames = max_frames;
-  std::unique_ptr<io::FrameSource> src;
-  st = io::open_frame_source(input, so, &src);
+  if (std::strcmp(src->kind(), "image") == 0) opt.tracking = false;  // a still: no next frame
+  ThreadPool pool(threads);
+  measure::Frontend fe;
+  st = fe.init(opt, &pool);
   if (!st.ok()) {
     std::fprintf(stderr, "mtc landmarks: %s\n", st.message().c_str());
     return 1;
@@ -144,7 +158,7 @@ int run(int argc, char** argv) {
     if (!st.ok()) break;
     if (end) break;
     const int idx = int(src->frame_index());
-    st = fe.process(frame, idx, &m);
+    st = fe.process(frame, idx, &m, src->fps() > 0 ? idx / src->fps() : -1.0);
     if (!st.ok()) break;
     char name[64];
     std::snprintf(name, sizeof name, "/frame_%06d", idx);

@@ -14,6 +14,7 @@
 #include "measure/decode.h"
 #include "measure/landmarks.h"
 #include "measure/roi.h"
+#include "measure/smoothing.h"
 
 #include "nn/net.h"
 
@@ -82,6 +83,8 @@ struct Frontend::Impl {
   bool track_body = false, track_hand[2] = {false, false}, track_face = false;
   RotatedRect next_body, next_hand[2], next_face;
   Vec2 pts[kFaceCount];
+  Vec2 aux[2];           // alignment rows (hip centre, scale point) of the last accepted body pass
+  AlignmentSmoother aux_filter;
   Measurements scratch;  // the previous body pass while a refine pass runs
 };
 
@@ -124,6 +127,7 @@ Status Frontend::init(const FrontendOptions& opt, ThreadPool* pool) {
 }
 
 void Frontend::reset() {
+  impl_->aux_filter.reset();
   impl_->track_body = impl_->track_face = false;
   impl_->track_hand[0] = impl_->track_hand[1] = false;
 }
@@ -170,13 +174,13 @@ Status run_body(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, M
       out->body[i] = {p.x, p.y, sigmoid(ld[5 * i + 3])};
       out->body_world[i] = rotate_to_camera(w[3 * i], w[3 * i + 1], w[3 * i + 2], roi.rotation);
     } else if (i == kAuxHipCentre) {
-      m.pts[0] = p;
+      m.aux[0] = p;
     } else if (i == kAuxScalePoint) {
-      m.pts[1] = p;
+      m.aux[1] = p;
     }
   }
   (void)s;
-  *next = body_roi_from_alignment(m.pts[0], m.pts[1]);
+  *next = body_roi_from_alignment(m.aux[0], m.aux[1]);
   out->body_found = true;
   finish_body(out);
   *ok = true;
@@ -226,7 +230,7 @@ Status run_face(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, M
 
 }  // namespace
 
-Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out) {
+Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out, double time_s) {
   Impl& m = *impl_;
   const double t0 = now_ms();
   times_ = FrontendTimes();
@@ -252,6 +256,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
       MTC_TRY_CTX(detect_person(m, img, &found, &roi), "frame " + std::to_string(frame_index));
       times_.detector += now_ms() - td;
       times_.detected = true;
+      m.aux_filter.reset();  // a new track: the ROI smoothing starts afresh
       if (!found) break;
     }
     const bool was_tracking = m.track_body;
@@ -265,10 +270,11 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
     m.track_body = ok && roi_in_frame(next, img.width(), img.height(), kBodyMinOverlap);
     m.next_body = next;
     if (!ok && !was_tracking) break;  // a fresh detection that the body net rejects: nobody
-    for (int pass = 0; ok && !was_tracking && pass < m.opt.refine_detected_roi; ++pass) {
+    for (int pass = 0; ok && !was_tracking && !m.opt.tracking && pass < m.opt.refine_detected_roi; ++pass) {
       // the detector's ROI is coarse: run the body net again on the ROI its own alignment rows
       // give; if the flag drops there, keep the previous pass
       m.scratch = *out;
+      const Vec2 prev_aux[2] = {m.aux[0], m.aux[1]};
       const RotatedRect prev_roi = body_roi, r2 = next;
       const double t2 = now_ms();
       out->clear_body();
@@ -276,6 +282,8 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
       times_.body += now_ms() - t2;
       if (!ok) {
         *out = m.scratch;
+        m.aux[0] = prev_aux[0];
+        m.aux[1] = prev_aux[1];
         next = r2;
         ok = true;
         body_roi = prev_roi;
@@ -286,7 +294,16 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
       m.next_body = next;
     }
   }
+  if (out->body_found && m.track_body && m.opt.smooth_body_roi) {
+    // next frame's ROI from the filtered alignment points (MediaPipe's pose graph smooths them
+    // always, so that a still subject keeps a steady crop)
+    Vec2 a[2] = {m.aux[0], m.aux[1]};
+    m.aux_filter.apply(time_s >= 0 ? time_s : frame_index / m.opt.fps, a);
+    m.next_body = body_roi_from_alignment(a[0], a[1]);
+    m.track_body = roi_in_frame(m.next_body, img.width(), img.height(), kBodyMinOverlap);
+  }
   if (!out->body_found) {
+    m.aux_filter.reset();
     out->clear();
     out->frame = frame_index;
     out->width = img.width();

@@ -3,8 +3,10 @@
 // Per frame: (no body ROI from the previous frame) person detector on the letterboxed frame ->
 // alignment ROI -> body net on the aligned 256x256 crop -> 33 landmarks (image px), world
 // landmarks (metres, camera axes), pose flag -> next frame's body ROI from the net's auxiliary
-// alignment rows (tracking; re-detection when the flag drops below min_tracking or the ROI leaves
-// the frame). Hands: ROI from the body's wrist/index/pinky (or the previous frame's hand) ->
+// alignment rows, one-euro filtered over time as in MediaPipe's pose graph (smoothing.h)
+// (tracking; re-detection when the flag drops below min_tracking or the ROI leaves the frame).
+// Stills (tracking off): the detector's ROI is re-cropped from the net's own alignment rows
+// within the frame (refine_detected_roi). Hands: ROI from the body's wrist/index/pinky (or the previous frame's hand) ->
 // hand net -> 21 landmarks + world + flag + handedness. Face: ROI from the body's face landmarks
 // (or the previous mesh) -> face mesh -> 468 landmarks + flag. A fresh (body-derived) hand or face
 // ROI is refined once by re-running the net on the ROI of its own landmarks.
@@ -33,8 +35,10 @@ struct FrontendOptions {
   bool hands = true, face = true;
   bool tracking = true;             // video: ROIs follow from the previous frame
   bool heatmap_refine = true;       // refine 2D body keypoints from the net's heatmap
-  int refine_detected_roi = 1;      // after a detection, rerun the body net this many times on the
-                                    // ROI of its own alignment rows
+  int refine_detected_roi = 1;      // stills (tracking off): after the detection, rerun the body
+                                    // net this many times on the ROI of its own alignment rows --
+                                    // the re-crop MediaPipe's tracking makes on the next frame; in
+                                    // a video the next frame makes it (as in MediaPipe's graph)
   int refine_part_roi = 1;          // same for a fresh (body-derived) hand or face ROI
   float min_detection = 0.5f;       // detector score
   float min_tracking = 0.5f;        // body pose flag
@@ -42,6 +46,9 @@ struct FrontendOptions {
   float min_face_flag = 0.5f;
   float min_wrist_visibility = 0.1f;  // a hand is searched for only when its wrist is this visible
   float min_face_visibility = 0.5f;   // ... and the face when the nose is
+  bool smooth_body_roi = true;        // one-euro filter on the alignment points that give the next
+                                      // frame's body ROI (MediaPipe's pose graph; smoothing.h)
+  double fps = 30;                    // frame rate for timestamps when process() gets none
 };
 
 // Timings of the last process() call, ms (wall clock).
@@ -59,9 +66,10 @@ class Frontend {
 
   // Loads the nets (allocates; start-up). POOL may be null; it must outlive the Frontend.
   Status init(const FrontendOptions& opt, ThreadPool* pool);
-  // One frame. FRAME_INDEX is recorded in the output. An image with nobody gives an empty
+  // One frame. FRAME_INDEX is recorded in the output. TIME_S: the frame's time in seconds (for
+  // the ROI smoothing); negative -> frame_index / opt.fps. An image with nobody gives an empty
   // Measurements (body_found false) and Ok.
-  Status process(const ImageU8& frame, int frame_index, Measurements* out);
+  Status process(const ImageU8& frame, int frame_index, Measurements* out, double time_s = -1);
   void reset();  // forget all tracking state (next frame runs the detector)
 
   const FrontendTimes& times() const { return times_; }

@@ -12,4 +12,4 @@ for f in messi5.jpg astronaut.png grace_hopper.jpg; do
 done
 "$MTC" landmarks "$ROOT/fixtures/holistic/noperson.png" -o "$W/noperson" --compare "$ROOT/fixtures/holistic/noperson.txt" | grep -E "vs holistic"
 [ -f "$W/franck/frame_0100.png" ] || ffmpeg -v error -y -i "$("$ROOT/tools/assets.sh" file franck.mp4)" -frames:v 100 -start_number 1 "$W/franck/frame_%04d.png"
-"$MTC" landmarks "$W/franck" -o "$W/franck_out" --compare "$ROOT/fixtures/holistic/franck_seq.txt" | tail -3
+"$MTC" landmarks "$W/franck" -o "$W/franck_out" --fps 25 --compare "$ROOT/fixtures/holistic/franck_seq.txt" | tail -3
