@@ -612,24 +612,47 @@ TEST_CASE("frontend body agreement on head-and-shoulders stills (known shortfall
   run_stills(cases, 2);
 }
 
-TEST_CASE("frontend output is identical for 1 and 2 threads") {
+TEST_CASE("frontend output is identical for 1 and 2 threads; tracked frames run the nets concurrently, allocating nothing") {
   const std::string models = mtc_test::model_path("blazepose-full.mtcnet");
   REQUIRE(!models.empty());
   measure::FrontendOptions opt;
   opt.models_dir = models.substr(0, models.rfind('/'));
-  opt.hands = opt.face = false;
-  ImageU8 img;
-  REQUIRE(io::read_image(mtc_test::asset_path("grace_hopper.jpg"), &img).ok());
-  std::string js[2];
+  ImageU8 img, still;
+  REQUIRE(io::read_image(mtc_test::asset_path("messi5.jpg"), &img).ok());  // body + both hands + face
+  REQUIRE(io::read_image(mtc_test::asset_path("grace_hopper.jpg"), &still).ok());
+  const int kFrames = 3;  // detection, then two tracked frames
+  std::string js[2][kFrames + 1];
   for (int t = 0; t < 2; ++t) {
     ThreadPool pool(t + 1);
     measure::Frontend fe;
     REQUIRE(fe.init(opt, &pool).ok());
     Measurements m;
-    REQUIRE(fe.process(img, 0, &m).ok());
-    js[t] = to_json(m);
+    for (int f = 0; f < kFrames; ++f) {
+      uint64_t allocs = 0;
+      {
+        mtc_test::AllocCounter count;
+        REQUIRE(fe.process(img, f, &m).ok());
+        allocs = count.count();
+      }
+      if (f > 0) {
+        CHECK(allocs == 0);
+        CHECK(!fe.times().detected);
+        CHECK(fe.times().concurrent == (t == 1));  // 2 threads: body, hands, face as tasks
+      }
+      CHECK(m.hand[0].found);
+      CHECK(m.hand[1].found);
+      CHECK(m.face_found);
+      js[t][f] = to_json(m);
+    }
+    measure::FrontendOptions o2 = opt;  // a still, untracked, body only
+    o2.tracking = false;
+    o2.hands = o2.face = false;
+    measure::Frontend fs;
+    REQUIRE(fs.init(o2, &pool).ok());
+    REQUIRE(fs.process(still, 0, &m).ok());
+    js[t][kFrames] = to_json(m);
   }
-  CHECK(js[0] == js[1]);
+  for (int f = 0; f <= kFrames; ++f) CHECK(js[0][f] == js[1][f]);
 }
 }
 

@@ -3,6 +3,7 @@
 //   DIR/frame_NNNNNN.json   Measurements, schema "mtc.measurements/1" (measure/measurements.cpp)
 //   DIR/frame_NNNNNN.png    overlay: skeleton, hands, face mesh, part orientations, ROIs
 // and prints per-frame timings. Consecutive frames are a video: ROIs are tracked.
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -151,6 +152,7 @@ int run(int argc, char** argv) {
   canvas.reserve(src->width(), src->height(), 3);
   measure::Measurements m;
   double sum_tracked = 0;
+  std::vector<double> wall_ms, cpu_ms;  // tracked frames
   int n_tracked = 0, n = 0;
   for (;;) {
     bool end = false;
@@ -186,10 +188,11 @@ int run(int argc, char** argv) {
       if (!st.ok()) break;
     }
     const measure::FrontendTimes& t = fe.times();
-    std::printf("frame %d: body %s hands %s/%s face %s | %.1f ms (%s: detector %.1f body %.1f hands %.1f face %.1f)\n",
+    std::printf("frame %d: body %s hands %s/%s face %s | %.1f ms (%s: detector %.1f body %.1f hands %.1f face %.1f; "
+                "cpu %.1f ms%s)\n",
                 idx, m.body_found ? "yes" : "no", m.hand[0].found ? "L" : "-", m.hand[1].found ? "R" : "-",
                 m.face_found ? "yes" : "no", t.total, t.detected ? "detected" : "tracked", t.detector, t.body,
-                t.hands, t.face);
+                t.hands, t.face, t.cpu, t.concurrent ? ", nets concurrent" : "");
     if (n < nref) {
       const measure::HolisticFrame& r = refs[size_t(n)];
       const measure::Agreement ag = measure::compare_with_holistic(m, r, 0.5f);
@@ -223,6 +226,8 @@ int run(int argc, char** argv) {
     if (!t.detected && m.body_found) {
       sum_tracked += t.total;
       ++n_tracked;
+      wall_ms.push_back(t.total);
+      cpu_ms.push_back(t.cpu);
     }
     ++n;
   }
@@ -231,7 +236,12 @@ int run(int argc, char** argv) {
     return 1;
   }
   std::printf("%d frames -> %s", n, outdir.c_str());
-  if (n_tracked) std::printf("; tracked frames: mean %.1f ms (%d threads)", sum_tracked / n_tracked, threads);
+  if (n_tracked) {
+    std::sort(wall_ms.begin(), wall_ms.end());
+    std::sort(cpu_ms.begin(), cpu_ms.end());
+    std::printf("; tracked frames: mean %.1f ms (%d threads), median wall %.1f ms, median cpu %.1f ms (all threads)",
+                sum_tracked / n_tracked, threads, wall_ms[wall_ms.size() / 2], cpu_ms[cpu_ms.size() / 2]);
+  }
   std::printf("\n");
   if (n_cmp)
     std::printf("vs holistic over %d frames: body mean %.2f%% of box height (%d frames), hands %.2f%% of box (%d), "

@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <ctime>
 
 #include "measure/decode.h"
 #include "measure/landmarks.h"
@@ -36,6 +37,20 @@ constexpr float kBodyMinOverlap = 0.3f;
 constexpr float kPartMinOverlap = 0.3f;
 double now_ms() {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+// CPU time of the whole process (all threads), ms
+double cpu_ms() {
+  timespec ts;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return double(ts.tv_sec) * 1e3 + double(ts.tv_nsec) * 1e-6;
+}
+void copy_face(const Measurements& src, Measurements* dst) {
+  dst->face_found = src.face_found;
+  dst->face_flag = src.face_flag;
+  for (int i = 0; i < kFaceCount; ++i) {
+    dst->face[i] = src.face[i];
+    dst->face_z[i] = src.face_z[i];
+  }
 }
 float sigmoid(float x) { return 1.f / (1.f + std::exp(-x)); }
 // Rotates (x, y) of a crop-axis vector into image axes by the ROI rotation (z unchanged).
@@ -73,7 +88,7 @@ struct NetIo {
 
 struct Frontend::Impl {
   FrontendOptions opt;
-  NetIo det, body, hand, face;
+  NetIo det, body, hand[2], face;  // hand[s] for side s, so both hands can run at once
   int det_out = -1, body_ld = -1, body_world = -1, body_flag = -1, body_hm = -1;
   int hand_lm = -1, hand_world = -1, hand_flag = -1, hand_handed = -1;
   int face_mesh = -1, face_flag = -1;
@@ -86,6 +101,13 @@ struct Frontend::Impl {
   Vec2 aux[2];           // alignment rows (hip centre, scale point) of the last accepted body pass
   AlignmentSmoother aux_filter;
   Measurements scratch;  // the previous body pass while a refine pass runs
+  ThreadPool* pool = nullptr;
+  // concurrent tracked frame (see process()): results of the tasks and their statuses
+  HandMeasurements spec_hand[2];
+  bool spec_hand_ok[2] = {false, false};
+  Measurements spec_face;  // face fields only
+  bool spec_face_ok = false;
+  Status task_status[4];
 };
 
 Frontend::Frontend() : impl_(new Impl) {}
@@ -94,6 +116,7 @@ Frontend::~Frontend() { delete impl_; }
 Status Frontend::init(const FrontendOptions& opt, ThreadPool* pool) {
   Impl& m = *impl_;
   m.opt = opt;
+  m.pool = pool;
   if (opt.body_net != "lite" && opt.body_net != "full" && opt.body_net != "heavy")
     return Status::Errorf("body net '%s': expected lite, full or heavy", opt.body_net.c_str());
   if (opt.hand_net != "lite" && opt.hand_net != "full")
@@ -109,11 +132,13 @@ Status Frontend::init(const FrontendOptions& opt, ThreadPool* pool) {
   MTC_TRY(m.body.output(pbody, "output_poseflag", 1, &m.body_flag));
   MTC_TRY(m.body.output(pbody, "activation_heatmap", 64 * 64 * 39, &m.body_hm));
   if (opt.hands) {
-    MTC_TRY(m.hand.load(phand, pool, 224, 224));
-    MTC_TRY(m.hand.output(phand, "Identity", 63, &m.hand_lm));
-    MTC_TRY(m.hand.output(phand, "Identity_3", 63, &m.hand_world));
-    MTC_TRY(m.hand.output(phand, "Identity_1", 1, &m.hand_flag));
-    MTC_TRY(m.hand.output(phand, "Identity_2", 1, &m.hand_handed));
+    for (int side = 0; side < 2; ++side) {
+      MTC_TRY(m.hand[side].load(phand, pool, 224, 224));
+      MTC_TRY(m.hand[side].output(phand, "Identity", 63, &m.hand_lm));
+      MTC_TRY(m.hand[side].output(phand, "Identity_3", 63, &m.hand_world));
+      MTC_TRY(m.hand[side].output(phand, "Identity_1", 1, &m.hand_flag));
+      MTC_TRY(m.hand[side].output(phand, "Identity_2", 1, &m.hand_handed));
+    }
   }
   if (opt.face) {
     MTC_TRY(m.face.load(pface, pool, 192, 192));
@@ -187,17 +212,19 @@ Status run_body(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, M
   return Status::Ok();
 }
 
-Status run_hand(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, HandMeasurements* h, bool* ok) {
+Status run_hand(Frontend::Impl& m, int side, const ImageU8& img, const RotatedRect& roi, HandMeasurements* h,
+                bool* ok) {
   *ok = false;
+  nn::Net& net = m.hand[side].net;
   const Affine2 A = roi_to_affine(roi, 224, 224);
-  MTC_TRY(warp_to_tensor(img, A, 224, 224, {0.f, 1.f}, Border::kReplicate, m.hand.net.input_data(0)));
-  MTC_TRY_CTX(m.hand.net.forward(), "handlandmark-" + m.opt.hand_net);
-  h->flag = m.hand.net.output_data(m.hand_flag)[0];
+  MTC_TRY(warp_to_tensor(img, A, 224, 224, {0.f, 1.f}, Border::kReplicate, net.input_data(0)));
+  MTC_TRY_CTX(net.forward(), "handlandmark-" + m.opt.hand_net);
+  h->flag = net.output_data(m.hand_flag)[0];
   // the net's handedness score is for a mirrored (selfie) image: "right" there is the subject's left
-  h->handedness = 1.f - m.hand.net.output_data(m.hand_handed)[0];
+  h->handedness = 1.f - net.output_data(m.hand_handed)[0];
   if (!(h->flag >= m.opt.min_hand_flag)) return Status::Ok();
-  const float* lm = m.hand.net.output_data(m.hand_lm);
-  const float* w = m.hand.net.output_data(m.hand_world);
+  const float* lm = net.output_data(m.hand_lm);
+  const float* w = net.output_data(m.hand_world);
   for (int i = 0; i < kHandCount; ++i) {
     const Vec2 p = A.apply({lm[3 * i], lm[3 * i + 1]});
     h->kp[i] = {p.x, p.y, h->flag};
@@ -244,6 +271,55 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out,
     return Status::Errorf("frame %d: expected an RGB8 image, got %dx%dx%d", frame_index, img.width(), img.height(),
                           img.channels());
   if (!m.opt.tracking) reset();
+  const double c0 = cpu_ms();
+  // Concurrent tracked frame: with 2+ threads and ROIs from the previous frame, the body net, the
+  // tracked hands and the tracked face need nothing from this frame but the image, so they run
+  // as separate pool tasks, each net single-threaded (a net split across two vCPUs scales poorly;
+  // whole nets side by side do not share work). A hand/face result is used below exactly where
+  // the sequential order would run the same net on the same ROI (and dropped where it would not
+  // run it: wrist or nose not visible, body lost), so the output bytes are the same for any
+  // thread count.
+  bool pre_body = false, pre_ok = false, spec_hand_ran[2] = {false, false}, spec_face_ran = false;
+  RotatedRect pre_next;
+  double task_ms[4] = {0, 0, 0, 0};
+  if (m.opt.tracking && m.track_body && m.pool && m.pool->size() >= 2 &&
+      ((m.opt.hands && (m.track_hand[0] || m.track_hand[1])) || (m.opt.face && m.track_face))) {
+    int ids[4];
+    int n = 0;
+    ids[n++] = 0;  // biggest first: body, then the hands, then the face
+    if (m.opt.hands && m.track_hand[0]) ids[n++] = 1;
+    if (m.opt.hands && m.track_hand[1]) ids[n++] = 2;
+    if (m.opt.face && m.track_face) ids[n++] = 3;
+    for (int i = 0; i < n; ++i) m.task_status[i] = Status::Ok();
+    nn::Net* nets[4] = {&m.body.net, &m.hand[0].net, &m.hand[1].net, &m.face.net};
+    for (int i = 0; i < n; ++i) nets[ids[i]]->set_pool(nullptr);
+    auto task = [&](int t) {
+      const double ts = now_ms();
+      const int id = ids[t];
+      if (id == 0) {
+        out->clear_body();
+        m.task_status[t] = run_body(m, img, m.next_body, out, &pre_ok, &pre_next);
+      } else if (id == 1 || id == 2) {
+        const int side = id - 1;
+        m.spec_hand[side] = HandMeasurements();
+        m.task_status[t] = run_hand(m, side, img, m.next_hand[side], &m.spec_hand[side], &m.spec_hand_ok[side]);
+      } else {
+        m.spec_face.clear_face();
+        m.task_status[t] = run_face(m, img, m.next_face, &m.spec_face, &m.spec_face_ok);
+      }
+      task_ms[id] = now_ms() - ts;
+    };
+    m.pool->parallel_for(n, task);
+    for (int i = 0; i < n; ++i) nets[ids[i]]->set_pool(m.pool);
+    for (int i = 0; i < n; ++i)
+      if (!m.task_status[i].ok()) return m.task_status[i].prepend("frame " + std::to_string(frame_index) + ": ");
+    pre_body = true;
+    for (int i = 1; i < n; ++i) {
+      if (ids[i] == 3) spec_face_ran = true;
+      else spec_hand_ran[ids[i] - 1] = true;
+    }
+    times_.concurrent = true;
+  }
   // body: tracked ROI first; on a lost flag re-detect in the same frame (once)
   bool ok = false;
   for (int attempt = 0; attempt < 2 && !ok; ++attempt) {
@@ -260,11 +336,17 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out,
       if (!found) break;
     }
     const bool was_tracking = m.track_body;
-    const double tb = now_ms();
     RotatedRect next;
-    out->clear_body();
-    MTC_TRY_CTX(run_body(m, img, roi, out, &ok, &next), "frame " + std::to_string(frame_index));
-    times_.body += now_ms() - tb;
+    if (attempt == 0 && pre_body) {  // ran above, concurrently with the hands and face
+      ok = pre_ok;
+      next = pre_next;
+      times_.body += task_ms[0];
+    } else {
+      const double tb = now_ms();
+      out->clear_body();
+      MTC_TRY_CTX(run_body(m, img, roi, out, &ok, &next), "frame " + std::to_string(frame_index));
+      times_.body += now_ms() - tb;
+    }
     body_roi = roi;
     body_roi_valid = true;
     m.track_body = ok && roi_in_frame(next, img.width(), img.height(), kBodyMinOverlap);
@@ -310,6 +392,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out,
     out->height = img.height();
     m.track_hand[0] = m.track_hand[1] = m.track_face = false;
     times_.total = now_ms() - t0;
+    times_.cpu = cpu_ms() - c0;
     return Status::Ok();
   }
   // hands (side 0 = subject's left)
@@ -328,13 +411,19 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out,
                                                  {out->body[pinky].x, out->body[pinky].y})
                             : m.next_hand[side];
     bool hok = false;
-    MTC_TRY(run_hand(m, img, roi, &h, &hok));
+    if (!fresh && spec_hand_ran[side]) {  // the same net on the same ROI, run concurrently above
+      h = m.spec_hand[side];
+      hok = m.spec_hand_ok[side];
+      times_.hands += task_ms[1 + side];
+    } else {
+      MTC_TRY(run_hand(m, side, img, roi, &h, &hok));
+    }
     for (int pass = 0; hok && fresh && pass < m.opt.refine_part_roi; ++pass) {
       // refine a body-derived ROI from the hand's own landmarks
       for (int i = 0; i < kHandCount; ++i) m.pts[i] = {h.kp[i].x, h.kp[i].y};
       roi = hand_roi_from_hand(m.pts);
       h = HandMeasurements();
-      MTC_TRY(run_hand(m, img, roi, &h, &hok));
+      MTC_TRY(run_hand(m, side, img, roi, &h, &hok));
     }
     hand_roi[side] = roi;
     hand_roi_valid[side] = true;
@@ -352,7 +441,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out,
     m.next_hand[side] = hand_roi_from_hand(m.pts);
     m.track_hand[side] = m.opt.tracking && roi_in_frame(m.next_hand[side], img.width(), img.height(), kPartMinOverlap);
   }
-  times_.hands = now_ms() - th;
+  times_.hands += now_ms() - th;  // plus the concurrent tasks' time, added above
   // face
   const double tf = now_ms();
   if (m.opt.face && out->body[kNose].conf >= m.opt.min_face_visibility) {
@@ -361,7 +450,13 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out,
     for (int i = 0; i < kBodyCount; ++i) b[i] = {out->body[i].x, out->body[i].y};
     RotatedRect roi = fresh ? face_roi_from_body(b) : m.next_face;
     bool fok = false;
-    MTC_TRY(run_face(m, img, roi, out, &fok));
+    if (!fresh && spec_face_ran) {  // ran concurrently above
+      copy_face(m.spec_face, out);
+      fok = m.spec_face_ok;
+      times_.face += task_ms[3];
+    } else {
+      MTC_TRY(run_face(m, img, roi, out, &fok));
+    }
     for (int pass = 0; fok && fresh && pass < m.opt.refine_part_roi; ++pass) {
       for (int i = 0; i < kFaceCount; ++i) m.pts[i] = {out->face[i].x, out->face[i].y};
       roi = face_roi_from_mesh(m.pts);
@@ -383,8 +478,9 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out,
   } else {
     m.track_face = false;
   }
-  times_.face = now_ms() - tf;
+  times_.face += now_ms() - tf;
   times_.total = now_ms() - t0;
+  times_.cpu = cpu_ms() - c0;
   return Status::Ok();
 }
 

@@ -10,6 +10,11 @@
 // hand net -> 21 landmarks + world + flag + handedness. Face: ROI from the body's face landmarks
 // (or the previous mesh) -> face mesh -> 468 landmarks + flag. A fresh (body-derived) hand or face
 // ROI is refined once by re-running the net on the ROI of its own landmarks.
+// Threads: a tracked frame on a pool of 2+ threads runs the body net, the tracked hands (one net
+// instance per side) and the tracked face as concurrent pool tasks, each net single-threaded;
+// otherwise each net splits its own layers over the pool. Either way the output bytes are the
+// same for any thread count (results of concurrent tasks are used only where the sequential
+// order would compute the same thing).
 // Input: RGB8 frame (core/image.h). Output: Measurements (measurements.h). All buffers are the
 // nets' own arenas and fixed members: process() allocates nothing.
 #pragma once
@@ -51,10 +56,13 @@ struct FrontendOptions {
   double fps = 30;                    // frame rate for timestamps when process() gets none
 };
 
-// Timings of the last process() call, ms (wall clock).
+// Timings of the last process() call, ms. detector..total: wall clock (with concurrent nets, the
+// per-net times overlap and add up to more than total); cpu: CPU time of the whole process
+// during the call (all threads, including pool workers waiting for work).
 struct FrontendTimes {
-  double detector = 0, body = 0, hands = 0, face = 0, total = 0;
-  bool detected = false;  // the detector ran this frame
+  double detector = 0, body = 0, hands = 0, face = 0, total = 0, cpu = 0;
+  bool detected = false;    // the detector ran this frame
+  bool concurrent = false;  // body, hands and face nets ran as concurrent tasks (tracked frame)
 };
 
 class Frontend {
