@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -21,6 +22,8 @@
 #include "measure/pof.h"
 #include "measure/roi.h"
 #include "measure/smoothing.h"
+#include "measure/warp_impl.h"
+#include "core/cpu.h"
 #include "support.h"
 
 using namespace mtc;
@@ -184,6 +187,38 @@ TEST_CASE("warp: bilinear warp of a linear ramp equals the ramp at the mapped po
   const Status s = warp_to_tensor(grey, B, 4, 4, {0.f, 1.f}, Border::kZero, t.data());
   CHECK(!s.ok());
   CHECK(s.message().find("RGB8") != std::string::npos);
+}
+
+TEST_CASE("warp: the AVX2 row gives the scalar reference's bytes (rotated, scaled, both borders, edges)") {
+  if (simd_level() < SimdLevel::Avx2) {
+    MESSAGE("no AVX2 on this CPU: the scalar warp is the only one");
+    return;
+  }
+  Prng rng(11);
+  ImageU8 img(97, 61, 3);
+  for (size_t i = 0; i < img.size(); ++i) img.data()[i] = uint8_t(rng.next_u64() & 0xff);
+  const int n = 83;
+  std::vector<float> a(size_t(n) * 3), b(size_t(n) * 3);
+  int rows = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    warp_detail::Row r;
+    r.base = img.data();
+    r.stride = img.stride();
+    r.W = img.width();
+    r.H = img.height();
+    r.replicate = (trial & 1) != 0;
+    const float ang = float(rng.uniform(-3.2, 3.2)), sc = float(rng.uniform(0.2, 2.5));
+    r.dx = sc * std::cos(ang);
+    r.dy = sc * std::sin(ang);
+    r.px0 = float(rng.uniform(-40.0, 130.0));
+    r.py0 = float(rng.uniform(-30.0, 90.0));
+    r.k = trial % 3 ? 1.f / 255.f : 2.f / 255.f;
+    r.lo = trial % 3 ? 0.f : -1.f;
+    warp_detail::row_avx2(r, n, a.data());
+    for (int u = 0; u < n; ++u) warp_detail::pixel(r, u, b.data() + size_t(u) * 3);
+    rows += std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+  }
+  CHECK(rows == 200);
 }
 
 TEST_CASE("warp + back-projection: a landmark found in the crop maps back to its image position") {

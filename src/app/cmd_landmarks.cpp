@@ -152,7 +152,7 @@ int run(int argc, char** argv) {
   canvas.reserve(src->width(), src->height(), 3);
   measure::Measurements m;
   double sum_tracked = 0;
-  std::vector<double> wall_ms, cpu_ms;  // tracked frames
+  std::vector<double> wall_ms, cpu_ms, est_ms;  // tracked frames
   int n_tracked = 0, n = 0;
   for (;;) {
     bool end = false;
@@ -228,6 +228,22 @@ int run(int argc, char** argv) {
       ++n_tracked;
       wall_ms.push_back(t.total);
       cpu_ms.push_back(t.cpu);
+      if (t.concurrent) {
+        // idle-machine wall estimate: the tasks (in their queue order) greedily on THREADS
+        // workers, plus the rest of the frame's CPU time run alone
+        double busy[64] = {0}, tasks = 0;
+        for (int k = 0; k < 4; ++k) {
+          if (t.task_cpu[k] <= 0) continue;
+          int w = 0;
+          for (int j = 1; j < threads; ++j)
+            if (busy[j] < busy[w]) w = j;
+          busy[w] += t.task_cpu[k];
+          tasks += t.task_cpu[k];
+        }
+        double span = 0;
+        for (int j = 0; j < threads; ++j) span = std::max(span, busy[j]);
+        est_ms.push_back(span + std::max(0.0, t.cpu - tasks));
+      }
     }
     ++n;
   }
@@ -241,6 +257,10 @@ int run(int argc, char** argv) {
     std::sort(cpu_ms.begin(), cpu_ms.end());
     std::printf("; tracked frames: mean %.1f ms (%d threads), median wall %.1f ms, median cpu %.1f ms (all threads)",
                 sum_tracked / n_tracked, threads, wall_ms[wall_ms.size() / 2], cpu_ms[cpu_ms.size() / 2]);
+    if (!est_ms.empty()) {
+      std::sort(est_ms.begin(), est_ms.end());
+      std::printf(", concurrent nets: median wall estimated from task CPU times %.1f ms", est_ms[est_ms.size() / 2]);
+    }
   }
   std::printf("\n");
   if (n_cmp)

@@ -38,10 +38,15 @@ constexpr float kPartMinOverlap = 0.3f;
 double now_ms() {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
-// CPU time of the whole process (all threads), ms
+// CPU time of the whole process (all threads) / of the calling thread, ms
 double cpu_ms() {
   timespec ts;
   clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return double(ts.tv_sec) * 1e3 + double(ts.tv_nsec) * 1e-6;
+}
+double thread_cpu_ms() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
   return double(ts.tv_sec) * 1e3 + double(ts.tv_nsec) * 1e-6;
 }
 void copy_face(const Measurements& src, Measurements* dst) {
@@ -294,7 +299,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out,
     nn::Net* nets[4] = {&m.body.net, &m.hand[0].net, &m.hand[1].net, &m.face.net};
     for (int i = 0; i < n; ++i) nets[ids[i]]->set_pool(nullptr);
     auto task = [&](int t) {
-      const double ts = now_ms();
+      const double ts = now_ms(), tc = thread_cpu_ms();
       const int id = ids[t];
       if (id == 0) {
         out->clear_body();
@@ -308,6 +313,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out,
         m.task_status[t] = run_face(m, img, m.next_face, &m.spec_face, &m.spec_face_ok);
       }
       task_ms[id] = now_ms() - ts;
+      times_.task_cpu[id] = thread_cpu_ms() - tc;
     };
     m.pool->parallel_for(n, task);
     for (int i = 0; i < n; ++i) nets[ids[i]]->set_pool(m.pool);

@@ -63,6 +63,9 @@ struct FrontendTimes {
   double detector = 0, body = 0, hands = 0, face = 0, total = 0, cpu = 0;
   bool detected = false;    // the detector ran this frame
   bool concurrent = false;  // body, hands and face nets ran as concurrent tasks (tracked frame)
+  // concurrent frames: CPU time of each task on its own thread (body, left hand, right hand,
+  // face; 0 = did not run), for estimating the idle-machine wall time from a loaded one
+  double task_cpu[4] = {0, 0, 0, 0};
 };
 
 class Frontend {

@@ -1,6 +1,9 @@
 // measure/geometry.cpp — see geometry.h for frames and conventions.
 #include "measure/geometry.h"
 
+#include "core/cpu.h"
+#include "measure/warp_impl.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -69,49 +72,27 @@ Status warp_to_tensor(const ImageU8& src, const Affine2& A, int dst_w, int dst_h
     return Status::Errorf("warp_to_tensor: source image must be RGB8 with pixels (got %dx%dx%d)", src.width(),
                           src.height(), src.channels());
   if (dst_w <= 0 || dst_h <= 0 || !dst) return Status::Error("warp_to_tensor: empty destination");
-  const int W = src.width(), H = src.height();
-  const float k = (range.hi - range.lo) / 255.f;
-  const size_t stride = src.stride();
-  const uint8_t* base = src.data();
+  warp_detail::Row r;
+  r.base = src.data();
+  r.stride = src.stride();
+  r.W = src.width();
+  r.H = src.height();
+  r.replicate = border == Border::kReplicate;
+  r.k = (range.hi - range.lo) / 255.f;
+  r.lo = range.lo;
+  r.dx = A.a;
+  r.dy = A.d;
+  // the AVX2 row gathers taps with 32-bit byte offsets (images are far below 2 GB: core/image.h)
+  const bool simd = simd_level() >= SimdLevel::Avx2 && r.stride * size_t(r.H) < (size_t(1) << 31);
   for (int v = 0; v < dst_h; ++v) {
     float* out = dst + size_t(v) * size_t(dst_w) * 3;
     // image position of crop pixel centre (u + 1/2, v + 1/2), in pixel-index units (minus 1/2)
-    float px = A.a * 0.5f + A.b * (float(v) + 0.5f) + A.c - 0.5f;
-    float py = A.d * 0.5f + A.e * (float(v) + 0.5f) + A.f - 0.5f;
-    for (int u = 0; u < dst_w; ++u, px += A.a, py += A.d, out += 3) {
-      float x = px, y = py;
-      if (border == Border::kReplicate) {
-        x = std::min(std::max(x, 0.f), float(W - 1));
-        y = std::min(std::max(y, 0.f), float(H - 1));
-      }
-      const float fx0 = std::floor(x), fy0 = std::floor(y);
-      const int x0 = int(fx0), y0 = int(fy0);
-      const float wx = x - fx0, wy = y - fy0;
-      float acc[3] = {0, 0, 0};
-      if (x0 >= 0 && y0 >= 0 && x0 + 1 < W && y0 + 1 < H) {
-        const uint8_t* p00 = base + size_t(y0) * stride + size_t(x0) * 3;
-        const uint8_t* p10 = p00 + 3;
-        const uint8_t* p01 = p00 + stride;
-        const uint8_t* p11 = p01 + 3;
-        const float w00 = (1 - wx) * (1 - wy), w10 = wx * (1 - wy), w01 = (1 - wx) * wy, w11 = wx * wy;
-        for (int ch = 0; ch < 3; ++ch) acc[ch] = w00 * p00[ch] + w10 * p10[ch] + w01 * p01[ch] + w11 * p11[ch];
-      } else {
-        // edge: each tap clamped (replicate) or dropped (zero)
-        for (int j = 0; j < 2; ++j)
-          for (int i = 0; i < 2; ++i) {
-            int xi = x0 + i, yj = y0 + j;
-            const float w = (i ? wx : 1 - wx) * (j ? wy : 1 - wy);
-            if (border == Border::kReplicate) {
-              xi = std::min(std::max(xi, 0), W - 1);
-              yj = std::min(std::max(yj, 0), H - 1);
-            } else if (xi < 0 || yj < 0 || xi >= W || yj >= H) {
-              continue;
-            }
-            const uint8_t* p = base + size_t(yj) * stride + size_t(xi) * 3;
-            for (int ch = 0; ch < 3; ++ch) acc[ch] += w * p[ch];
-          }
-      }
-      for (int ch = 0; ch < 3; ++ch) out[ch] = acc[ch] * k + range.lo;
+    r.px0 = A.a * 0.5f + A.b * (float(v) + 0.5f) + A.c - 0.5f;
+    r.py0 = A.d * 0.5f + A.e * (float(v) + 0.5f) + A.f - 0.5f;
+    if (simd) {
+      warp_detail::row_avx2(r, dst_w, out);
+    } else {
+      for (int u = 0; u < dst_w; ++u) warp_detail::pixel(r, u, out + size_t(u) * 3);
     }
   }
   return Status::Ok();
