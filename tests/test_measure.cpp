@@ -638,10 +638,12 @@ TEST_CASE("frontend agrees with MediaPipe Holistic: full body, hands, faces, par
 // franck, hands 2-3%); a coordinate search over the body ROI finds crops at which our body net
 // gives 1.7% on grace_hopper, so the gap is the first ROI, i.e. the person detector. The TFJS
 // blazepose-detector and Holistic's pose_detection.tflite (from the peer's packed assets) have the
-// same parameter count (2.96 M) but different weights: 0 of 401 16-byte fp16 chunks of ours occur
-// in the tflite, against 92 of 401 for handlandmark-full vs hand_landmark_full.tflite (same
-// weights). Same architecture, another training snapshot: only Holistic's own detector would close
-// this; a still gets one in-frame re-crop from the body net's alignment rows meanwhile.
+// same weight shapes (tflite: 6 more bias vectors) but different weights: none of our 62 bias
+// vectors occurs in the tflite, against 49/49 for handlandmark-full vs hand_landmark_full.tflite
+// and 24/30 for facemesh (tools/holistic_peer/compare_nets.py). Same architecture, another training
+// run: only Holistic's own detector weights would close this; a still gets one in-frame re-crop
+// from the body net's alignment rows meanwhile. On franck (tracked, heavily smoothed ROI) the same
+// first ROI keeps the body at ~3% of the box height.
 TEST_CASE("frontend body agreement on head-and-shoulders stills (known shortfall)" * doctest::may_fail()) {
   const StillCheck cases[] = {{"astronaut.png", true}, {"grace_hopper.jpg", true}};
   run_stills(cases, 2);
