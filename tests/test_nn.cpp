@@ -661,4 +661,34 @@ TEST_CASE("net: the memory plan reuses buffers and the API finds outputs by name
   if (hl) CHECK(hl->output_index("Identity_1") >= 0);
 }
 
+TEST_CASE("drop_output: the segmentation head of blazepose-full is skipped, the other outputs keep their bytes") {
+  const std::string p = mtc_test::model_path("blazepose-full.mtcnet");
+  REQUIRE(!p.empty());
+  nn::Net full, pruned;
+  REQUIRE(nn::Net::load_file(p, nullptr, &full).ok());
+  REQUIRE(nn::Net::load_file(p, nullptr, &pruned).ok());
+  CHECK(!pruned.drop_output("no_such_output").ok());
+  REQUIRE(pruned.drop_output("activation_segmentation").ok());
+  CHECK(pruned.live_op_count() < full.live_op_count());
+  CHECK(full.live_op_count() == full.op_count());
+  const size_t n = full.input_shape(0)[1] * size_t(full.input_shape(0)[2]) * 3;
+  Prng rng(5);
+  for (size_t i = 0; i < n; ++i) full.input_data(0)[i] = pruned.input_data(0)[i] = float(rng.uniform());
+  REQUIRE(full.forward().ok());
+  uint64_t allocs = 0;
+  {
+    mtc_test::AllocCounter count;
+    REQUIRE(pruned.forward().ok());
+    allocs = count.count();
+  }
+  CHECK(allocs == 0);
+  for (const char* name : {"ld_3d", "world_3d", "output_poseflag", "activation_heatmap"}) {
+    const int a = full.output_index(name), b = pruned.output_index(name);
+    REQUIRE(a >= 0);
+    REQUIRE(a == b);
+    CHECK_MESSAGE(std::memcmp(full.output_data(a), pruned.output_data(b), full.output_size(a) * sizeof(float)) == 0,
+                  name);
+  }
+}
+
 }  // TEST_SUITE

@@ -136,6 +136,9 @@ Status Frontend::init(const FrontendOptions& opt, ThreadPool* pool) {
   MTC_TRY(m.body.output(pbody, "world_3d", 117, &m.body_world));
   MTC_TRY(m.body.output(pbody, "output_poseflag", 1, &m.body_flag));
   MTC_TRY(m.body.output(pbody, "activation_heatmap", 64 * 64 * 39, &m.body_hm));
+  // outputs we never read: their heads are not computed (nn::Net::drop_output)
+  MTC_TRY(m.body.net.drop_output("activation_segmentation"));
+  if (!opt.heatmap_refine) MTC_TRY(m.body.net.drop_output("activation_heatmap"));
   if (opt.hands) {
     for (int side = 0; side < 2; ++side) {
       MTC_TRY(m.hand[side].load(phand, pool, 224, 224));
@@ -149,6 +152,7 @@ Status Frontend::init(const FrontendOptions& opt, ThreadPool* pool) {
     MTC_TRY(m.face.load(pface, pool, 192, 192));
     MTC_TRY(m.face.output(pface, "output_mesh", 1404, &m.face_mesh));
     MTC_TRY(m.face.output(pface, "output_faceflag", 1, &m.face_flag));
+    MTC_TRY(m.face.net.drop_output("output_contours"));
   }
   MTC_TRY(generate_anchors(pose_detector_anchor_options(), m.anchors, &m.num_anchors));
   if (m.num_anchors != 2254) return Status::Errorf("pose detector anchors: %d, expected 2254", m.num_anchors);

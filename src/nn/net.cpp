@@ -322,6 +322,31 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
   return Status::Ok();
 }
 
+Status Net::drop_output(const std::string& name) {
+  const int idx = output_index(name);
+  if (idx < 0) return Status::Errorf("%s: drop_output: no output '%s'", label_.c_str(), name.c_str());
+  output_dropped_.resize(outputs_.size(), 0);
+  output_dropped_[size_t(idx)] = 1;
+  // liveness, last op first: an op is live when a needed output or a live op reads its result
+  std::vector<char> needed(graph_.values.size(), 0);
+  for (size_t i = 0; i < outputs_.size(); ++i)
+    if (!output_dropped_[i]) needed[size_t(outputs_[i])] = 1;
+  op_live_.assign(ops_.size(), 0);
+  for (size_t k = ops_.size(); k-- > 0;) {
+    if (!needed[size_t(ops_[k].out)]) continue;
+    op_live_[k] = 1;
+    for (int v : ops_[k].in) needed[size_t(v)] = 1;
+  }
+  return Status::Ok();
+}
+
+int Net::live_op_count() const {
+  if (op_live_.empty()) return int(ops_.size());
+  int n = 0;
+  for (char c : op_live_) n += c ? 1 : 0;
+  return n;
+}
+
 Status Net::forward() { return run_ops(nullptr, nullptr); }
 
 Status Net::forward_profiled(double (*timer)(), std::vector<double>* op_ms) {
@@ -334,7 +359,9 @@ Status Net::run_ops(double (*timer)(), double* op_ms) {
   const float* W = weights_.get();
   if (!A) return Status::Error("forward() on a net that was not loaded");
   ThreadPool* pool = pool_;
+  const bool pruned = !op_live_.empty();
   for (size_t k = 0; k < ops_.size(); ++k) {
+    if (pruned && !op_live_[k]) continue;  // feeds only dropped outputs
     const Op& op = ops_[k];
     const double t0 = timer ? timer() : 0.0;
     const float* x = A + value_offset_[op.in[0]];

@@ -65,6 +65,14 @@ class Net {
   const std::string& output_name(int i) const;
   size_t output_size(int i) const;  // element count
 
+  // Marks the output with signature name NAME as not needed (start-up; may allocate): forward()
+  // then skips every op whose result reaches no needed output (e.g. blazepose's segmentation
+  // head when only the landmarks are read). The dropped output's data is left unspecified; the
+  // other outputs are unchanged, byte for byte. Fails when NAME is no output.
+  Status drop_output(const std::string& name);
+  // Ops forward() runs (all of them unless outputs were dropped).
+  int live_op_count() const;
+
   // Runs the net on the current input contents. Performs no heap allocation.
   Status forward();
   // forward() that also adds each op's time (ms; TIMER returns a clock in ms) into
@@ -94,6 +102,8 @@ class Net {
   std::unique_ptr<float[], void (*)(float*)> weights_;
   size_t arena_bytes_ = 0, unplanned_bytes_ = 0, weight_bytes_ = 0;
   ThreadPool* pool_ = nullptr;
+  std::vector<char> output_dropped_;  // per output; empty = none dropped
+  std::vector<char> op_live_;         // per op; empty = all live
 };
 
 }  // namespace nn
