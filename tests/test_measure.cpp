@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -20,6 +21,9 @@
 #include "measure/measurements.h"
 #include "measure/pof.h"
 #include "measure/roi.h"
+#include "measure/smoothing.h"
+#include "measure/warp_impl.h"
+#include "core/cpu.h"
 #include "support.h"
 
 using namespace mtc;
@@ -183,6 +187,38 @@ TEST_CASE("warp: bilinear warp of a linear ramp equals the ramp at the mapped po
   const Status s = warp_to_tensor(grey, B, 4, 4, {0.f, 1.f}, Border::kZero, t.data());
   CHECK(!s.ok());
   CHECK(s.message().find("RGB8") != std::string::npos);
+}
+
+TEST_CASE("warp: the AVX2 row gives the scalar reference's bytes (rotated, scaled, both borders, edges)") {
+  if (simd_level() < SimdLevel::Avx2) {
+    MESSAGE("no AVX2 on this CPU: the scalar warp is the only one");
+    return;
+  }
+  Prng rng(11);
+  ImageU8 img(97, 61, 3);
+  for (size_t i = 0; i < img.size(); ++i) img.data()[i] = uint8_t(rng.next_u64() & 0xff);
+  const int n = 83;
+  std::vector<float> a(size_t(n) * 3), b(size_t(n) * 3);
+  int rows = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    warp_detail::Row r;
+    r.base = img.data();
+    r.stride = img.stride();
+    r.W = img.width();
+    r.H = img.height();
+    r.replicate = (trial & 1) != 0;
+    const float ang = float(rng.uniform(-3.2, 3.2)), sc = float(rng.uniform(0.2, 2.5));
+    r.dx = sc * std::cos(ang);
+    r.dy = sc * std::sin(ang);
+    r.px0 = float(rng.uniform(-40.0, 130.0));
+    r.py0 = float(rng.uniform(-30.0, 90.0));
+    r.k = trial % 3 ? 1.f / 255.f : 2.f / 255.f;
+    r.lo = trial % 3 ? 0.f : -1.f;
+    warp_detail::row_avx2(r, n, a.data());
+    for (int u = 0; u < n; ++u) warp_detail::pixel(r, u, b.data() + size_t(u) * 3);
+    rows += std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+  }
+  CHECK(rows == 200);
 }
 
 TEST_CASE("warp + back-projection: a landmark found in the crop maps back to its image position") {
@@ -443,6 +479,49 @@ TEST_CASE("POF: render (Eq. 3.2) and decode along the segment (Sec. 3.3.1) round
   CHECK(sum / trials < kPofNoiseMaxDeg);
 }
 
+TEST_CASE("ROI smoothing: one-euro filter on the alignment points (constant, first samples, closed form, noise)") {
+  const double kPi2 = 2.0 * 3.14159265358979323846;
+  auto alpha = [&](double cutoff, double f) { return 1.0 / (1.0 + (1.0 / (kPi2 * cutoff)) * f); };
+  AlignmentSmoother sm;
+  // t = 0 passes through and only starts the clock; the next sample initialises the filter
+  Vec2 p[2] = {{100.f, 200.f}, {100.f, 100.f}};
+  sm.apply(0.0, p);
+  CHECK(p[0].x == 100.f);
+  Vec2 q[2] = {{110.f, 200.f}, {100.f, 100.f}};
+  sm.apply(0.04, q);
+  CHECK(q[0].x == 110.f);
+  // closed form of the 1-euro update at 25 Hz for a 5 px step; object scale = mean side of the
+  // points' box = (15 + 100) / 2 px
+  Vec2 r[2] = {{115.f, 200.f}, {100.f, 100.f}};
+  sm.apply(0.08, r);
+  const double f = 25.0, dx = (115.0 - 110.0) / 57.5 * f;
+  const double dx_hat = alpha(1.0, f) * dx;  // derivative filter started at 0
+  const double a = alpha(0.01 + 1.0 * dx_hat, f);
+  CHECK(r[0].x == doctest::Approx(110.0 + a * 5.0).epsilon(1e-6));
+  CHECK(r[0].x > 110.f);
+  CHECK(r[0].x < 115.f);
+  CHECK(r[0].y == doctest::Approx(200.0).epsilon(1e-9));  // constant coordinates stay put
+  // a sample not after the previous one passes through unfiltered
+  Vec2 s[2] = {{150.f, 200.f}, {100.f, 100.f}};
+  sm.apply(0.08, s);
+  CHECK(s[0].x == 150.f);
+  // jitter on a still subject: the filtered points move far less than the raw ones
+  sm.reset();
+  Prng rng(3);
+  double raw_var = 0, out_var = 0;
+  const int n = 200;
+  for (int i = 0; i < n; ++i) {
+    const float jx = float(rng.uniform(-2.0, 2.0)), jy = float(rng.uniform(-2.0, 2.0));
+    Vec2 z[2] = {{300.f + jx, 400.f + jy}, {300.f - jx, 250.f - jy}};
+    sm.apply(i / 30.0, z);
+    if (i >= 20) {
+      raw_var += double(jx) * jx;
+      out_var += (z[0].x - 300.0) * (z[0].x - 300.0);
+    }
+  }
+  CHECK(out_var < 0.1 * raw_var);
+}
+
 TEST_CASE("holistic fixtures: present, parse, and hold what the peer found") {
   HolisticFrame f;
   const std::string dir = mtc_test::repo_path("fixtures/holistic/");
@@ -557,31 +636,60 @@ TEST_CASE("frontend agrees with MediaPipe Holistic: full body, hands, faces, par
 // stills our body keypoints differ from Holistic's by ~3-4.5% of the box height (bound 2%).
 // Diagnosis so far: crops, value ranges and landmark decoding match (faces agree to 1e-4 px on
 // franck, hands 2-3%); a coordinate search over the body ROI finds crops at which our body net
-// gives 1.7% on grace_hopper, so the gap is the first ROI, i.e. the person detector (the TFJS
-// blazepose-detector and Holistic's pose_detection.tflite differ in size: likely not the same net).
+// gives 1.7% on grace_hopper, so the gap is the first ROI, i.e. the person detector. The TFJS
+// blazepose-detector and Holistic's pose_detection.tflite (from the peer's packed assets) have the
+// same weight shapes (tflite: 6 more bias vectors) but different weights: none of our 62 bias
+// vectors occurs in the tflite, against 49/49 for handlandmark-full vs hand_landmark_full.tflite
+// and 24/30 for facemesh (tools/holistic_peer/compare_nets.py). Same architecture, another training
+// run: only Holistic's own detector weights would close this; a still gets one in-frame re-crop
+// from the body net's alignment rows meanwhile. On franck (tracked, heavily smoothed ROI) the same
+// first ROI keeps the body at ~3% of the box height.
 TEST_CASE("frontend body agreement on head-and-shoulders stills (known shortfall)" * doctest::may_fail()) {
   const StillCheck cases[] = {{"astronaut.png", true}, {"grace_hopper.jpg", true}};
   run_stills(cases, 2);
 }
 
-TEST_CASE("frontend output is identical for 1 and 2 threads") {
+TEST_CASE("frontend output is identical for 1 and 2 threads; tracked frames run the nets concurrently, allocating nothing") {
   const std::string models = mtc_test::model_path("blazepose-full.mtcnet");
   REQUIRE(!models.empty());
   measure::FrontendOptions opt;
   opt.models_dir = models.substr(0, models.rfind('/'));
-  opt.hands = opt.face = false;
-  ImageU8 img;
-  REQUIRE(io::read_image(mtc_test::asset_path("grace_hopper.jpg"), &img).ok());
-  std::string js[2];
+  ImageU8 img, still;
+  REQUIRE(io::read_image(mtc_test::asset_path("messi5.jpg"), &img).ok());  // body + both hands + face
+  REQUIRE(io::read_image(mtc_test::asset_path("grace_hopper.jpg"), &still).ok());
+  const int kFrames = 3;  // detection, then two tracked frames
+  std::string js[2][kFrames + 1];
   for (int t = 0; t < 2; ++t) {
     ThreadPool pool(t + 1);
     measure::Frontend fe;
     REQUIRE(fe.init(opt, &pool).ok());
     Measurements m;
-    REQUIRE(fe.process(img, 0, &m).ok());
-    js[t] = to_json(m);
+    for (int f = 0; f < kFrames; ++f) {
+      uint64_t allocs = 0;
+      {
+        mtc_test::AllocCounter count;
+        REQUIRE(fe.process(img, f, &m).ok());
+        allocs = count.count();
+      }
+      if (f > 0) {
+        CHECK(allocs == 0);
+        CHECK(!fe.times().detected);
+        CHECK(fe.times().concurrent == (t == 1));  // 2 threads: body, hands, face as tasks
+      }
+      CHECK(m.hand[0].found);
+      CHECK(m.hand[1].found);
+      CHECK(m.face_found);
+      js[t][f] = to_json(m);
+    }
+    measure::FrontendOptions o2 = opt;  // a still, untracked, body only
+    o2.tracking = false;
+    o2.hands = o2.face = false;
+    measure::Frontend fs;
+    REQUIRE(fs.init(o2, &pool).ok());
+    REQUIRE(fs.process(still, 0, &m).ok());
+    js[t][kFrames] = to_json(m);
   }
-  CHECK(js[0] == js[1]);
+  for (int f = 0; f <= kFrames; ++f) CHECK(js[0][f] == js[1][f]);
 }
 }
 
