@@ -1,6 +1,10 @@
 // fuzz/make_corpus.cpp — writes the seed files of fuzz/corpus/ that mtc's own writers make
 // (run by fuzz/make_corpus.sh; the ffmpeg-made seeds come from the script itself).
 //   make_corpus OUTDIR   -> OUTDIR/{image,avi,container}/...
+//   make_corpus --reduce-body IN.mtcmodel OUT.mtcmodel
+//       a copy of the real body model with 1 shape basis, 1 expression basis and 1 hold-out
+//       frame (the metadata's name lists cut to match): every other tensor is the real one, so
+//       the fuzz/corpus/model/ seed is a valid model a quarter the size of models/body.mtcmodel.
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -27,7 +31,35 @@ static int fail(const Status& s) {
   return 1;
 }
 
+static int reduce_body(const std::string& in, const std::string& out) {
+  Container c;
+  Status s = Container::open_file(in, &c);
+  if (!s.ok()) return fail(s);
+  ContainerWriter w("BODY");
+  for (const TensorView& t : c.tensors()) {
+    std::vector<int64_t> shape = t.shape;
+    if (t.name == "shape_basis" || t.name == "expr_basis" || t.name == "cmu_holdout_theta") shape[0] = 1;
+    uint64_t n = dtype_size(t.dtype);
+    for (int64_t d : shape) n *= uint64_t(d);
+    if (!(s = w.add(t.name, t.dtype, shape, t.data, size_t(n))).ok()) return fail(s);
+  }
+  // keep the first name of each list
+  std::string meta, line;
+  for (size_t a = 0; a < c.metadata().size();) {
+    size_t b = c.metadata().find('\n', a);
+    if (b == std::string::npos) b = c.metadata().size();
+    line = c.metadata().substr(a, b - a);
+    a = b + 1;
+    if (line.rfind("shape_names=", 0) == 0 || line.rfind("expr_names=", 0) == 0) line = line.substr(0, line.find(','));
+    meta += line + "\n";
+  }
+  w.set_metadata(meta);
+  if (!(s = w.write_file(out)).ok()) return fail(s);
+  return 0;
+}
+
 int main(int argc, char** argv) {
+  if (argc == 4 && std::string(argv[1]) == "--reduce-body") return reduce_body(argv[2], argv[3]);
   if (argc != 2) {
     std::fprintf(stderr, "usage: make_corpus OUTDIR\n");
     return 2;

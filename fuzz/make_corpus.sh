@@ -28,3 +28,4 @@ ff -i "$video" -frames:v 2 -vf "scale=24:16" -c:v mjpeg -q:v 8 -an -write_index 
   ff -i "$video" -frames:v 2 -vf "scale=24:16" -c:v mjpeg -q:v 8 -an "$out/avi/ffmpeg_24x16x2.avi"
 du -sh "$out"
 ls -l "$out"/*
+bash fuzz/make_corpus_models.sh

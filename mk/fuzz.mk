@@ -17,7 +17,7 @@ FUZZ_SAN := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-om
 FUZZ_CXXFLAGS := -std=c++17 -O1 -g -Wall -Wextra -pthread $(FUZZ_SAN) -fsanitize=fuzzer-no-link
 # Library modules compiled into the fuzz builds (a target that needs another module adds it
 # here: prerequisites are expanded when this file is read, before later mk/*.mk files).
-FUZZ_LIB_MODULES := core io
+FUZZ_LIB_MODULES := core io nn model
 FUZZ_LIB_SRC := $(filter $(patsubst %,src/%/%,$(FUZZ_LIB_MODULES)),$(LIB_SRC))
 FUZZ_LIB_OBJ := $(FUZZ_LIB_SRC:%.cpp=$(FUZZ_BUILD)/obj/%.o)
 FUZZ_LIB := $(FUZZ_BUILD)/libmtc_fuzz.a

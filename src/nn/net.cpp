@@ -312,6 +312,9 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
     arena_floats = std::max(arena_floats, off + need);
     placed.push_back(v);
   }
+  if (arena_floats > kMaxArenaBytes / sizeof(float))  // refused before allocating it
+    return bad("the planned activation arena is " + std::to_string(arena_floats * sizeof(float)) +
+               " bytes, over the limit of " + std::to_string(kMaxArenaBytes >> 20) + " MiB");
   n.arena_.reset(alloc_floats(arena_floats));
   if (!n.arena_) return bad("out of memory for an arena of " + std::to_string(arena_floats * 4) + " bytes");
   n.arena_bytes_ = arena_floats * sizeof(float);

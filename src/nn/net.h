@@ -37,6 +37,11 @@
 namespace mtc {
 namespace nn {
 
+// Caps checked while loading, before anything is allocated: one value holds at most 64 Mi
+// floats (nn/graph.cpp), the planned activation arena at most kMaxArenaBytes (the largest net
+// mtc ships, blazepose-heavy, plans well under 100 MiB).
+constexpr size_t kMaxArenaBytes = size_t(1) << 30;
+
 class Net {
  public:
   Net();

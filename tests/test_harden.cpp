@@ -1,0 +1,284 @@
+// tests/test_harden.cpp — issue 8: hostile headers are refused before anything is sized from
+// them. Each file below claims a huge size (20000x20000 PNG/JPEG, a Y4M 20000x20000 stream, an
+// AVI claiming 2^31 frames or a 20000x20000 frame, a .mtcnet tensor of 2^48 elements, a .mtcnet
+// graph whose activation arena would need 4 GiB). Each is opened from a file in a forked child
+// whose address space is capped (RLIMIT_AS) at its current size + kHeadroom: if the code
+// allocated what the header claims, the allocation fails and the child reports "out of memory"
+// (or dies); the test wants the cap's own message, naming the file. Under ASan (which reserves
+// terabytes of shadow memory) RLIMIT_AS cannot be used: there the child runs uncapped and only
+// the message is checked.
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/container.h"
+#include "core/crc32.h"
+#include "io/frame_source.h"
+#include "io/image_codec.h"
+#include "io/avi_writer.h"
+#include "nn/net.h"
+#include <doctest/doctest.h>
+#include "support.h"
+
+#if defined(__SANITIZE_ADDRESS__)
+#define MTC_TEST_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define MTC_TEST_ASAN 1
+#endif
+#endif
+
+namespace {
+
+using namespace mtc;
+
+constexpr size_t kHeadroom = 192u << 20;  // far below any claimed size (the smallest is 1.2 GB)
+
+// Current virtual size of this process in bytes (/proc/self/statm, first field in pages).
+size_t vm_bytes() {
+  std::ifstream f("/proc/self/statm");
+  size_t pages = 0;
+  f >> pages;
+  return pages * size_t(sysconf(_SC_PAGESIZE));
+}
+
+// Runs FN in a child (address space capped unless ASan); returns FN's message, or a
+// description of how the child died.
+std::string in_capped_child(const std::function<Status()>& fn, bool* capped) {
+  int fd[2];
+  REQUIRE(pipe(fd) == 0);
+  std::fflush(nullptr);
+  const pid_t pid = fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    close(fd[0]);
+#ifndef MTC_TEST_ASAN
+    struct rlimit rl;
+    rl.rlim_cur = rl.rlim_max = vm_bytes() + kHeadroom;
+    if (setrlimit(RLIMIT_AS, &rl) != 0) _exit(3);
+#endif
+    const Status s = fn();
+    const std::string m = s.ok() ? std::string("OK (accepted)") : s.message();
+    if (write(fd[1], m.data(), m.size()) < 0) _exit(4);
+    _exit(0);
+  }
+  close(fd[1]);
+  std::string out;
+  char buf[4096];
+  ssize_t n;
+  while ((n = read(fd[0], buf, sizeof buf)) > 0) out.append(buf, size_t(n));
+  close(fd[0]);
+  int st = 0;
+  waitpid(pid, &st, 0);
+  if (!WIFEXITED(st) || WEXITSTATUS(st) != 0)
+    out += " [child died: " + std::string(WIFSIGNALED(st) ? strsignal(WTERMSIG(st)) : "exit") + "]";
+#ifdef MTC_TEST_ASAN
+  *capped = false;
+#else
+  *capped = true;
+#endif
+  return out;
+}
+
+void write_file(const std::string& path, const std::vector<uint8_t>& b) {
+  std::ofstream f(path, std::ios::binary);
+  f.write(reinterpret_cast<const char*>(b.data()), std::streamsize(b.size()));
+}
+void put_be32(std::vector<uint8_t>* v, uint32_t x) {
+  for (int s = 24; s >= 0; s -= 8) v->push_back(uint8_t(x >> s));
+}
+
+// A PNG signature + IHDR (with its CRC) + IEND claiming W x H RGB.
+std::vector<uint8_t> png_claiming(uint32_t w, uint32_t h) {
+  std::vector<uint8_t> b = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  std::vector<uint8_t> ihdr = {'I', 'H', 'D', 'R'};
+  put_be32(&ihdr, w);
+  put_be32(&ihdr, h);
+  for (uint8_t x : {8, 2, 0, 0, 0}) ihdr.push_back(x);
+  put_be32(&b, 13);
+  b.insert(b.end(), ihdr.begin(), ihdr.end());
+  put_be32(&b, crc32(ihdr.data(), ihdr.size()));
+  const uint8_t iend[] = {0, 0, 0, 0, 'I', 'E', 'N', 'D', 0xae, 0x42, 0x60, 0x82};
+  b.insert(b.end(), iend, iend + sizeof iend);
+  return b;
+}
+
+// A baseline JPEG: SOI, a DHT (one code per class/table, enough for the table check), SOF0
+// claiming W x H with 3 components, SOS, EOI.
+std::vector<uint8_t> jpeg_claiming(uint16_t w, uint16_t h) {
+  std::vector<uint8_t> b = {0xff, 0xd8};
+  for (uint8_t tc : {0x00, 0x10, 0x01, 0x11}) {  // DC0, AC0, DC1, AC1
+    b.insert(b.end(), {0xff, 0xc4, 0x00, 0x14, tc, 1});
+    for (int i = 1; i < 16; ++i) b.push_back(0);
+    b.push_back(0);  // the one symbol
+  }
+  b.insert(b.end(), {0xff, 0xc0, 0x00, 0x11, 0x08, uint8_t(h >> 8), uint8_t(h), uint8_t(w >> 8), uint8_t(w), 3,
+                     1, 0x22, 0, 2, 0x11, 0, 3, 0x11, 0});
+  b.insert(b.end(), {0xff, 0xda, 0x00, 0x0c, 3, 1, 0x00, 2, 0x11, 3, 0x11, 0, 63, 0, 0x00, 0x00, 0xff, 0xd9});
+  return b;
+}
+
+// A .mtcnet-kind container whose one tensor entry claims DIMS (f32) while the file holds 16 bytes
+// of data: serialized by ContainerWriter with shape [4], then the table entry's dims and
+// byte_size are patched and the checksum recomputed.
+std::vector<uint8_t> net_with_tensor_claiming(uint32_t d0, uint32_t d1, uint32_t d2) {
+  ContainerWriter w("NET");
+  const float x[4] = {1, 2, 3, 4};
+  REQUIRE(w.add("huge", DType::F32, {4, 1, 1}, x, sizeof x).ok());
+  w.set_metadata("mtcnet_graph=1\n");
+  std::vector<uint8_t> b = w.serialize();
+  // table at 64: u16 name_length, "huge", u8 dtype, u8 rank, u32 dims[3], u64 offset, u64 size
+  const size_t dims = 64 + 2 + 4 + 2;
+  std::memcpy(&b[dims], &d0, 4);
+  std::memcpy(&b[dims + 4], &d1, 4);
+  std::memcpy(&b[dims + 8], &d2, 4);
+  const uint64_t bytes = uint64_t(d0) * d1 * d2 * 4;
+  std::memcpy(&b[dims + 12 + 8], &bytes, 8);
+  const uint32_t crc = crc32(b.data() + 64, b.size() - 64);
+  std::memcpy(&b[56], &crc, 4);
+  return b;
+}
+
+struct Dir {
+  Dir() {
+    char t[] = "/tmp/mtc_harden_XXXXXX";
+    REQUIRE(mkdtemp(t));
+    path = t;
+  }
+  ~Dir() { std::system(("rm -rf '" + path + "'").c_str()); }
+  std::string operator/(const std::string& n) const { return path + "/" + n; }
+  std::string path;
+};
+
+void expect_refused(const std::string& what, const std::string& file, const std::function<Status()>& fn,
+                    const std::string& cap_words) {
+  bool capped = false;
+  const std::string m = in_capped_child(fn, &capped);
+  const std::string ctx = what + (capped ? " (address space capped): " : " (ASan: uncapped): ") + m;
+  INFO(ctx);
+  CHECK(m.find(file) != std::string::npos);
+  CHECK(m.find(cap_words) != std::string::npos);
+  CHECK(m.find("out of memory") == std::string::npos);
+  CHECK(m.find("child died") == std::string::npos);
+}
+
+}  // namespace
+
+TEST_SUITE("harden") {
+
+TEST_CASE("huge headers are refused before allocation (address space capped at current + 192 MiB)") {
+  Dir d;
+  // the cap itself works: a real 1.2 GB allocation fails in the child
+#ifndef MTC_TEST_ASAN
+  {
+    bool capped = false;
+    const std::string m = in_capped_child(
+        [] {
+          void* p = std::malloc(size_t(20000) * 20000 * 3);
+          const bool got = p != nullptr;
+          std::free(p);
+          return got ? Status::Error("allocated") : Status::Error("malloc refused");
+        },
+        &capped);
+    REQUIRE_MESSAGE(m == "malloc refused", m);
+  }
+#endif
+  const std::string png = d / "big.png", jpg = d / "big.jpg";
+  write_file(png, png_claiming(20000, 20000));
+  write_file(jpg, jpeg_claiming(20000, 20000));
+  for (const std::string& f : {png, jpg})
+    expect_refused("read_image", f, [f] {
+      ImageU8 img;
+      return io::read_image(f, &img);
+    }, "over mtc's limit");
+  // a PNG claiming 2^31-1 a side
+  const std::string png2 = d / "giant.png";
+  write_file(png2, png_claiming(0x7fffffffu, 0x7fffffffu));
+  expect_refused("read_image", png2, [png2] {
+    ImageU8 img;
+    return io::read_image(png2, &img);
+  }, "giant.png");
+  // Y4M header 20000x20000, also through the frame source (what mtc capture opens)
+  const std::string y4m = d / "big.y4m";
+  {
+    std::ofstream f(y4m, std::ios::binary);
+    f << "YUV4MPEG2 W20000 H20000 F25:1 C420jpeg\nFRAME\n";
+  }
+  expect_refused("open_frame_source", y4m, [y4m] {
+    std::unique_ptr<io::FrameSource> src;
+    return io::open_frame_source(y4m, {}, &src);
+  }, "over mtc's limit");
+  // AVI from our writer, patched to claim 2^31 frames (avih dwTotalFrames at byte 48) and a
+  // 20000x20000 frame (strf biWidth/biHeight at 176/180, the offsets tests/test_io.cpp uses).
+  std::vector<uint8_t> avi;
+  {
+    io::AviWriter aw;
+    REQUIRE(aw.open(d / "a.avi", 16, 16, 25, 70, 2).ok());
+    ImageU8 img(16, 16, 3);
+    REQUIRE(aw.add(img).ok());
+    REQUIRE(aw.add(img).ok());
+    REQUIRE(aw.close().ok());
+    std::ifstream f(d / "a.avi", std::ios::binary);
+    avi.assign(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+    REQUIRE(avi.size() > 200);
+  }
+  {
+    std::vector<uint8_t> a = avi;
+    const uint32_t frames = 0x80000000u;
+    std::memcpy(&a[48], &frames, 4);
+    const std::string p = d / "many.avi";
+    write_file(p, a);
+    expect_refused("open_frame_source", p, [p] {
+      std::unique_ptr<io::FrameSource> src;
+      return io::open_frame_source(p, {}, &src);
+    }, "claims 2147483648 frames");
+  }
+  {
+    std::vector<uint8_t> a = avi;
+    const uint32_t big = 20000;
+    std::memcpy(&a[176], &big, 4);
+    std::memcpy(&a[180], &big, 4);
+    const std::string p = d / "wide.avi";
+    write_file(p, a);
+    expect_refused("open_frame_source", p, [p] {
+      std::unique_ptr<io::FrameSource> src;
+      return io::open_frame_source(p, {}, &src);
+    }, "over mtc's limit");
+  }
+  // .mtcnet tensor claiming 2^16 x 2^16 x 2^16 floats (1 PiB) in a 400-byte file
+  {
+    const std::string p = d / "tensor.mtcnet";
+    write_file(p, net_with_tensor_claiming(65536, 65536, 65536));
+    expect_refused("Net::load_file", p, [p] {
+      nn::Net net;
+      return nn::Net::load_file(p, nullptr, &net);
+    }, "huge");
+  }
+  // .mtcnet graph: 20 inputs of [1,4096,4096,3] (192 MiB each, all live at once: a 3.75 GiB
+  // arena), no tensors at all
+  {
+    std::string g = "mtcnet_graph=1\nsource=test\n";
+    for (int v = 0; v < 20; ++v) g += "value=" + std::to_string(v) + " shape=1,4096,4096,3\n";
+    for (int v = 0; v < 20; ++v) g += "input=" + std::to_string(v) + " name=in" + std::to_string(v) + "\n";
+    g += "output=0 name=out node=x\n";
+    ContainerWriter w("NET");
+    w.set_metadata(g);
+    const std::string p = d / "arena.mtcnet";
+    REQUIRE(w.write_file(p).ok());
+    expect_refused("Net::load_file", p, [p] {
+      nn::Net net;
+      return nn::Net::load_file(p, nullptr, &net);
+    }, "over the limit of 1024 MiB");
+  }
+}
+
+}  // TEST_SUITE
