@@ -20,6 +20,8 @@
 #include <string>
 #include <vector>
 
+#include "capture/capture.h"
+#include "capture/outputs.h"
 #include "core/container.h"
 #include "core/crc32.h"
 #include "io/frame_source.h"
@@ -171,9 +173,124 @@ void expect_refused(const std::string& what, const std::string& file, const std:
   CHECK(m.find("child died") == std::string::npos);
 }
 
+// The first FRAMES frames of franck.mp4 as a Y4M file in DIR (ffmpeg).
+std::string franck_y4m(const std::string& dir, int frames) {
+  const std::string out = dir + "/franck" + std::to_string(frames) + ".y4m";
+  const std::string mp4 = mtc_test::asset_path("franck.mp4");
+  REQUIRE(!mp4.empty());
+  const std::string cmd = "ffmpeg -loglevel error -nostdin -y -i '" + mp4 + "' -frames:v " + std::to_string(frames) +
+                          " -f yuv4mpegpipe -pix_fmt yuv420p '" + out + "' 2>&1";
+  REQUIRE_MESSAGE(std::system(cmd.c_str()) == 0, cmd);
+  return out;
+}
+
+std::string models_dir() {
+  const std::string p = mtc_test::model_path("blazepose-full.mtcnet");
+  return p.substr(0, p.rfind('/'));
+}
+
+// What `mtc capture` does per frame (src/app/cmd_capture.cpp): FrameSource::next, Capture::process,
+// Outputs::write. Counts heap allocations from the third frame on (frame 0 warms the decoder
+// scratch and the tracker, frame 1 the warm-started fit). EXPECTED_FRAMES as cmd_capture passes it
+// (0 = a stream of unknown length, e.g. Y4M on stdin).
+uint64_t allocs_per_cli_loop(const std::string& y4m, const std::string& out_dir, int64_t expected_frames, bool overlay,
+                             int* frames_done) {
+  std::unique_ptr<io::FrameSource> src;
+  REQUIRE(io::open_frame_source(y4m, {}, &src).ok());
+  capture::CaptureOptions co;
+  co.models_dir = models_dir();
+  co.video = true;
+  ThreadPool pool(2);
+  capture::Capture cap;
+  const Status st = cap.init(co, src->width(), src->height(), &pool);
+  REQUIRE_MESSAGE(st.ok(), st.message());
+  capture::OutputOptions oo;
+  oo.dir = out_dir;
+  oo.overlay = overlay;
+  oo.fps = src->fps();
+  oo.expected_frames = expected_frames;
+  capture::Outputs out;
+  REQUIRE(out.open(oo, &cap).ok());
+  ImageU8 frame;
+  frame.reserve(src->width(), src->height(), 3);
+  static capture::FrameResult res;
+  uint64_t allocs = 0;
+  int n = 0;
+  for (;; ++n) {
+    std::unique_ptr<mtc_test::AllocCounter> ac;
+    if (n >= 2) ac.reset(new mtc_test::AllocCounter);
+    bool end = false;
+    REQUIRE(src->next(&frame, &end).ok());
+    if (end) break;
+    REQUIRE(cap.process(frame, int(src->frame_index()), &res).ok());
+    REQUIRE(out.write(res, frame).ok());
+    if (ac) allocs += ac->count();
+  }
+  REQUIRE(out.close().ok());
+  *frames_done = n;
+  return allocs;
+}
+
 }  // namespace
 
 TEST_SUITE("harden") {
+
+TEST_CASE("the mtc capture loop (frame source, capture, params.jsonl/csv/motion writers) allocates nothing per frame") {
+  Dir d;
+  const int N = 6;
+  const std::string y4m = franck_y4m(d.path, N);
+  for (int64_t expected : {int64_t(N), int64_t(0)}) {
+    int n = 0;
+    const uint64_t a = allocs_per_cli_loop(y4m, d / ("o" + std::to_string(expected)), expected, false, &n);
+    CHECK(n == N);
+    CHECK_MESSAGE(a == 0, a << " heap allocations in frames 2.." << N - 1 << " (expected_frames " << expected << ")");
+  }
+}
+
+TEST_CASE("Outputs::write of a stream of unknown length: 600 frames (past every small reserve) allocate nothing") {
+  Dir d;
+  capture::CaptureOptions co;
+  co.models_dir = models_dir();
+  capture::Capture cap;
+  REQUIRE(cap.init(co, 320, 240, nullptr).ok());
+  capture::OutputOptions oo;
+  oo.dir = d / "o";
+  oo.fps = 25;
+  oo.expected_frames = 0;
+  capture::Outputs out;
+  REQUIRE(out.open(oo, &cap).ok());
+  ImageU8 frame(320, 240, 3);
+  static capture::FrameResult r;
+  r.person = true;
+  r.num_shape = 2;
+  r.t[2] = 3;
+  uint64_t allocs = 0;
+  const int N = 600;
+  for (int i = 0; i < N; ++i) {
+    r.frame = i;
+    r.theta[1][0] = 0.001 * i;
+    std::unique_ptr<mtc_test::AllocCounter> ac;
+    if (i >= 2) ac.reset(new mtc_test::AllocCounter);
+    REQUIRE(out.write(r, frame).ok());
+    if (ac) allocs += ac->count();
+  }
+  CHECK_MESSAGE(allocs == 0, allocs << " heap allocations in frames 2.." << N - 1);
+  REQUIRE(out.close().ok());
+  std::ifstream f(d / "o/params.jsonl");
+  int lines = 0;
+  for (std::string l; std::getline(f, l);) ++lines;
+  CHECK(lines == N);
+}
+
+TEST_CASE("the mtc capture loop with --overlay (PNG per frame + overlay.avi) allocates nothing per frame") {
+  Dir d;
+  const int N = 5;
+  const std::string y4m = franck_y4m(d.path, N);
+  int n = 0;
+  const uint64_t a = allocs_per_cli_loop(y4m, d / "ov", N, true, &n);
+  CHECK(n == N);
+  CHECK_MESSAGE(a == 0, a << " heap allocations in frames 2.." << N - 1 << " with --overlay");
+}
 
 TEST_CASE("huge headers are refused before allocation (address space capped at current + 192 MiB)") {
   Dir d;

@@ -75,7 +75,11 @@ Status Outputs::open(const OutputOptions& opt, Capture* cap) {
   motion_.joint_count = kJoints;
   motion_.fps = opt.fps > 0 ? opt.fps : 30;
   motion_.kind = io::RotationKind::Matrix;
-  const size_t reserve = size_t(opt.expected_frames > 0 ? opt.expected_frames : 256);
+  // Motion for BVH/glTF is kept for close(): reserved for the known frame count, or for
+  // kMotionReserveFrames when the length is unknown (Y4M on stdin). Reserved, untouched pages
+  // cost address space, not RSS (~2.3 KB per frame is touched as frames arrive); a longer
+  // stream grows the vectors geometrically (an allocation every time the count doubles).
+  const size_t reserve = size_t(opt.expected_frames > 0 ? opt.expected_frames : kMotionReserveFrames);
   motion_.rotations.reserve(reserve * kJoints * 9);
   motion_.morph_count = int(mesh_.morph_names.size());
   motion_.morph_weights.reserve(reserve * mesh_.morph_names.size());
@@ -185,8 +189,13 @@ Status Outputs::write_overlay(const FrameResult& r, const ImageU8& frame) {
   std::snprintf(name, sizeof name, "/overlay/frame_%06d.png", r.frame);
   path_buf_.assign(opt_.dir);
   path_buf_.append(name);
-  MTC_TRY(io::write_png(path_buf_, canvas_));
-  MTC_TRY(avi_.add(canvas_));
+  {
+    io::StbArenaScope scope(&enc_arena_);
+    MTC_TRY(io::write_png(path_buf_, canvas_, &png_file_));
+    MTC_TRY(avi_.add(canvas_));
+    const size_t need = enc_arena_.last_demand();
+    if (need > enc_arena_.capacity()) enc_arena_.reserve(need + need / 4);  // first frame (rare later)
+  }
   return Status::Ok();
 }
 

@@ -12,8 +12,9 @@
 //   overlay/frame_NNNNNN.png (--overlay) the fitted mesh shaded over the frame plus the
 //                     projected skeleton, and overlay.avi (MJPEG) of the same frames
 // Stream outputs (jsonl, csv, avi) are written as frames arrive; BVH and glTF at close() (both
-// atomically), from motion kept in memory (reserved for the expected frame count; an unknown-
-// length stream grows it geometrically, amortised). Every write error names the file and
+// atomically), from motion kept in memory (reserved for the expected frame count, or
+// kMotionReserveFrames for an unknown-length stream; beyond that it grows geometrically).
+// Once warm, write() allocates nothing (tests/test_harden.cpp counts, --overlay included). Every write error names the file and
 // the frame (disk full, ...).
 #pragma once
 #include <cstdint>
@@ -24,10 +25,14 @@
 #include "io/avi_writer.h"
 #include "io/joints_csv.h"
 #include "io/params_jsonl.h"
+#include "io/stb_arena.h"
 #include "render/raster.h"
 
 namespace mtc {
 namespace capture {
+
+// Frames of motion reserved at open() when the stream length is unknown (10 min at 30 fps).
+constexpr int64_t kMotionReserveFrames = 18000;
 
 struct OutputOptions {
   std::string dir;
@@ -71,6 +76,10 @@ class Outputs {
   int64_t frames_ = 0;
   bool open_ = false, avi_open_ = false;
   std::string path_buf_;
+  // stb_image_write's scratch for the overlay PNG and MJPEG encodes: sized after the first
+  // frame from what that frame needed (last_demand, + 25 %), so later frames stay off the heap.
+  io::StbArena enc_arena_;
+  io::OutFile png_file_;  // reused for every overlay PNG
 };
 
 }  // namespace capture

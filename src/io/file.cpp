@@ -29,7 +29,7 @@ OutFile::~OutFile() {
 
 Status OutFile::open(const std::string& path) {
   if (f_) return Status::Error(path + ": OutFile already open on " + path_);
-  path_ = path;
+  path_.assign(path);
   tmp_path_.clear();
   pos_ = 0;
   failed_ = false;
@@ -41,8 +41,9 @@ Status OutFile::open(const std::string& path) {
 
 Status OutFile::open_atomic(const std::string& path) {
   if (f_) return Status::Error(path + ": OutFile already open on " + path_);
-  path_ = path;
-  tmp_path_ = path + ".tmp";
+  path_.assign(path);  // assign/append reuse the capacity of a reused OutFile (no allocation)
+  tmp_path_.assign(path);
+  tmp_path_.append(".tmp");
   pos_ = 0;
   failed_ = false;
   errno = 0;

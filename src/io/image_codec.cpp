@@ -222,8 +222,13 @@ Status check_writable(const char* label, const ImageU8& img) {
 }  // namespace
 
 Status write_png(const std::string& path, const ImageU8& img) {
-  MTC_TRY(check_writable(path.c_str(), img));
   OutFile f;
+  return write_png(path, img, &f);
+}
+
+Status write_png(const std::string& path, const ImageU8& img, OutFile* file) {
+  MTC_TRY(check_writable(path.c_str(), img));
+  OutFile& f = *file;
   MTC_TRY(f.open_atomic(path));
   FuncSink sink;
   sink.file = &f;

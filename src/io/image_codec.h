@@ -23,6 +23,7 @@
 
 #include "core/image.h"
 #include "core/status.h"
+#include "io/file.h"
 #include "io/stb_arena.h"
 
 namespace mtc {
@@ -65,6 +66,9 @@ Status read_image(const std::string& path, ImageU8* out);
 
 // Writes IMG (1, 3 or 4 channels) as PNG to PATH (atomically: PATH.tmp then rename).
 Status write_png(const std::string& path, const ImageU8& img);
+// The same through a caller-kept, closed OutFile (its path strings keep their capacity, so a writer
+// of one PNG per frame allocates nothing once warm; see capture/outputs.cpp).
+Status write_png(const std::string& path, const ImageU8& img, OutFile* file);
 // Writes IMG as baseline JPEG (quality 1..100) to PATH, atomically.
 Status write_jpeg(const std::string& path, const ImageU8& img, int quality);
 // Encodes IMG as baseline JPEG, replacing the contents of *out (capacity reused: reserve it).
