@@ -1,6 +1,7 @@
 // fuzz/fuzz_net.cpp — libFuzzer target: the .mtcnet loader nn::Net::load_memory (container, graph
 // text in the metadata, per-op shape/weight validation, weight packing, the arena plan), then one
-// forward() on a zero input when the planned arena is small. Seeds in fuzz/corpus/net/ (real
+// forward() on a zero input when the planned arena is at most 1 MiB (small graphs the fuzzer
+// makes; the real seed's 4 MiB arena would make every run 0.3 s under ASan). Seeds in fuzz/corpus/net/ (real
 // nets converted by weights_tool from the pinned TFJS models, fuzz/make_corpus.sh).
 // The container checksum is recomputed over the mutated bytes before loading, so mutations reach
 // the graph parser and the loader instead of stopping at "checksum mismatch" (the container
@@ -25,7 +26,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   {
     mtc::nn::Net net;
     const mtc::Status s = mtc::nn::Net::load_memory(buf, size, "fuzz.mtcnet", nullptr, &net);
-    if (s.ok() && net.arena_bytes() <= (64u << 20)) {
+    if (s.ok() && net.arena_bytes() <= (1u << 20)) {
       for (int i = 0; i < net.input_count(); ++i) {
         size_t n = 1;
         for (int d : net.input_shape(i)) n *= size_t(d);

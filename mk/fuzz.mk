@@ -7,7 +7,8 @@
 #   make fuzz                        all targets, 60 s each
 #   make fuzz FUZZ_SECONDS=600 FUZZ_TARGETS=avi
 #   make fuzz-build                  build only
-# A new target is just a new fuzz/fuzz_<name>.cpp (optional fuzz/<name>.dict, fuzz/corpus/<name>/).
+# A new target is just a new fuzz/fuzz_<name>.cpp (optional fuzz/<name>.dict, fuzz/corpus/<name>/,
+# fuzz/<name>.flags: extra libFuzzer flags, e.g. -max_len for targets with big seeds).
 # Needs Debian clang and libclang-rt-14-dev (tools/deps.sh fuzz).
 FUZZ_CXX ?= clang++
 FUZZ_SECONDS ?= 60
@@ -52,9 +53,10 @@ fuzz: fuzz-build
 	  mkdir -p $(FUZZ_BUILD)/corpus/$$t $(FUZZ_BUILD)/artifacts; \
 	  dict=; [ -f fuzz/$$t.dict ] && dict=-dict=fuzz/$$t.dict; \
 	  seeds=; [ -d fuzz/corpus/$$t ] && seeds=fuzz/corpus/$$t; \
+	  flags=; [ -f fuzz/$$t.flags ] && flags=$$(cat fuzz/$$t.flags); \
 	  echo "fuzz: $$t for $(FUZZ_SECONDS) s"; \
 	  if $(FUZZ_BUILD)/fuzz_$$t -max_total_time=$(FUZZ_SECONDS) -timeout=10 -rss_limit_mb=2048 \
-	       -print_final_stats=1 $$dict \
+	       -print_final_stats=1 $$dict $$flags \
 	       -artifact_prefix=$(FUZZ_BUILD)/artifacts/$$t- $(FUZZ_BUILD)/corpus/$$t $$seeds \
 	       > $(FUZZ_BUILD)/$$t.log 2>&1; then \
 	    echo "fuzz: $$t clean ($$(grep -m1 -o 'stat::number_of_executed_units: *[0-9]*' $(FUZZ_BUILD)/$$t.log | grep -o '[0-9]*$$') runs, log $(FUZZ_BUILD)/$$t.log)"; \
