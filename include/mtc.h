@@ -47,7 +47,8 @@ typedef struct mtc_context mtc_context;
 typedef struct mtc_config {
   int api_version;          /* MTC_API_VERSION */
   int width, height;        /* frame size, pixels (capped as io frames are) */
-  const char* models_dir;   /* folder of .mtcnet files; ignored for nets linked in (EMBED=1) */
+  const char* models_dir;   /* folder of the .mtcnet files and body.mtcmodel; "embedded:" (the
+                               default of an EMBED=1 build) uses the copies linked in: no file is opened */
   const char* body_net;     /* "lite" | "full" | "heavy" */
   double focal_px;          /* 0: max(width, height) */
   int threads;              /* worker threads, >= 1; results do not depend on it */
@@ -72,7 +73,7 @@ typedef struct mtc_result {
   double ms_stage1, ms_stage2;           /* wall-clock time of this call's stages */
 } mtc_result;
 
-/* Fills CFG with the defaults (models_dir "models", body_net "full", threads 1, hands, face, video). */
+/* Fills CFG with the defaults (models_dir "models", or "embedded:" in an EMBED=1 build, body_net "full", threads 1, hands, face, video). */
 void mtc_config_init(mtc_config* cfg);
 /* NULL on failure, with a message naming the file/net/value in ERR (ERR_SIZE bytes, may be 0). */
 mtc_context* mtc_create(const mtc_config* cfg, char* err, size_t err_size);

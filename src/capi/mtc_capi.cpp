@@ -8,6 +8,7 @@
 #include "capture/capture.h"
 #include "core/thread_pool.h"
 #include "io/frame_source.h"
+#include "nn/embedded.h"
 #include "mtc.h"
 
 struct mtc_context {
@@ -24,7 +25,7 @@ void mtc_config_init(mtc_config* cfg) {
   if (!cfg) return;
   std::memset(cfg, 0, sizeof *cfg);
   cfg->api_version = MTC_API_VERSION;
-  cfg->models_dir = "models";
+  cfg->models_dir = mtc::nn::default_models_dir();  // "embedded:" in an EMBED=1 build
   cfg->body_net = "full";
   cfg->threads = 1;
   cfg->hands = 1;
@@ -62,7 +63,7 @@ mtc_context* mtc_create(const mtc_config* cfg, char* err, size_t err_size) {
   }
   ctx->pool = new mtc::ThreadPool(cfg->threads);
   mtc::capture::CaptureOptions o;
-  o.models_dir = cfg->models_dir ? cfg->models_dir : "models";
+  o.models_dir = cfg->models_dir ? cfg->models_dir : mtc::nn::default_models_dir();
   o.body_net = cfg->body_net ? cfg->body_net : "full";
   o.focal_px = cfg->focal_px;
   o.upper_body = cfg->upper_body != 0;

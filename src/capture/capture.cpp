@@ -39,7 +39,13 @@ Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPoo
   use_body_ = opt.model == "body";
   if (use_body_) {
     const std::string path = opt.model_file.empty() ? opt.models_dir + "/body.mtcmodel" : opt.model_file;
-    MTC_TRY(model::BodyModel::load_file(path, &body_));
+    if (nn::is_embedded_path(path)) {  // linked in (make EMBED=1): no file access
+      const mtc_embedded_net* e = nn::find_embedded_file(path);
+      if (!e) return Status::Error(path + ": not linked into this build (embedded: " + nn::embedded_names() + ")");
+      MTC_TRY(model::BodyModel::load_memory(e->data, size_t(*e->size), path, &body_));
+    } else {
+      MTC_TRY(model::BodyModel::load_file(path, &body_));
+    }
     MTC_TRY(model_src_.init(&body_));
     MTC_TRY(ev_.init(&body_));
     src_ = &model_src_;

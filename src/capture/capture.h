@@ -36,6 +36,7 @@
 #include "core/thread_pool.h"
 #include "fit/fitter.h"
 #include "fit/model_source.h"
+#include "nn/embedded.h"
 #include "fit/skeleton.h"
 #include "model/body_model.h"
 #include "io/desc.h"
@@ -56,7 +57,9 @@ struct CaptureOptions {
   std::string model = "body";     // body | skeleton (above)
   std::string model_file;         // default models_dir/body.mtcmodel
   int morph_targets = 10;         // expression bases exported as glTF morph targets
-  std::string models_dir = "models";
+  // Folder of the .mtcnet files and body.mtcmodel; nn::kEmbeddedDir ("embedded:", the default in
+  // a make EMBED=1 build) reads the copies linked into the binary and opens no file.
+  std::string models_dir = nn::default_models_dir();
   std::string body_net = "full";  // lite | full | heavy
   bool hands = true, face = true;
   bool upper_body = false;  // Section 4.5: torso and legs assumed to point down, legs ignored

@@ -35,5 +35,26 @@ const mtc_embedded_net* find_embedded_net(const std::string& name) {
   return nullptr;
 }
 
+bool is_embedded_path(const std::string& path) { return path.compare(0, 9, kEmbeddedDir) == 0; }
+
+const char* default_models_dir() { return embedded_net_count() > 0 ? kEmbeddedDir : "models"; }
+
+const mtc_embedded_net* find_embedded_file(const std::string& path) {
+  if (!is_embedded_path(path)) return nullptr;
+  std::string name = path.substr(9);
+  while (!name.empty() && name[0] == '/') name.erase(0, 1);
+  if (const mtc_embedded_net* e = find_embedded_net(name)) return e;
+  const std::string ext = ".mtcnet";
+  if (name.size() > ext.size() && name.compare(name.size() - ext.size(), ext.size(), ext) == 0)
+    return find_embedded_net(name.substr(0, name.size() - ext.size()));
+  return nullptr;
+}
+
+std::string embedded_names() {
+  std::string s;
+  for (int i = 0; i < embedded_net_count(); ++i) s += std::string(i ? ", " : "") + embedded_net(i)->name;
+  return s.empty() ? "none" : s;
+}
+
 }  // namespace nn
 }  // namespace mtc

@@ -1,5 +1,7 @@
 #include "nn/net.h"
 
+#include "nn/embedded.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -68,6 +70,11 @@ int Net::output_index(const std::string& name) const {
 }
 
 Status Net::load_file(const std::string& path, ThreadPool* pool, Net* out) {
+  if (is_embedded_path(path)) {  // weights linked into this build: no file access
+    const mtc_embedded_net* e = find_embedded_file(path);
+    if (!e) return Status::Error(path + ": not linked into this build (embedded: " + embedded_names() + ")");
+    return load_memory(e->data, size_t(*e->size), path, pool, out);
+  }
   Container c;
   MTC_TRY(Container::open_file(path, &c));
   return build(std::move(c), pool, out);
