@@ -7,7 +7,9 @@
 // (or dies); the test wants the cap's own message, naming the file. Under ASan (which reserves
 // terabytes of shadow memory) RLIMIT_AS cannot be used: there the child runs uncapped and only
 // the message is checked.
+#include <signal.h>
 #include <sys/resource.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -17,12 +19,14 @@
 #include <fstream>
 #include <functional>
 #include <memory>
+#include <sstream>
 #include <string>
 #include <vector>
 
 #include "capture/capture.h"
 #include "capture/outputs.h"
 #include "core/container.h"
+#include "core/json.h"
 #include "core/crc32.h"
 #include "io/frame_source.h"
 #include "io/image_codec.h"
@@ -231,9 +235,97 @@ uint64_t allocs_per_cli_loop(const std::string& y4m, const std::string& out_dir,
   return allocs;
 }
 
+std::string slurp(const std::string& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+std::string mtc_bin() {
+  char buf[4096];
+  const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
+  REQUIRE(n > 0);
+  std::string s(buf, size_t(n));
+  return s.substr(0, s.rfind('/')) + "/mtc";
+}
+
+// Every line of a params.jsonl parses with core/json and carries consecutive frame indices;
+// the file ends with a newline. Returns the line count.
+int valid_jsonl_lines(const std::string& path) {
+  const std::string text = slurp(path);
+  CHECK_MESSAGE((text.empty() || text.back() == '\n'), path << ": the last line is cut");
+  int n = 0;
+  for (size_t a = 0; a < text.size();) {
+    size_t b = text.find('\n', a);
+    if (b == std::string::npos) b = text.size();
+    Json j;
+    const Status st = Json::parse(text.substr(a, b - a), path + ":" + std::to_string(n + 1), &j);
+    CHECK_MESSAGE(st.ok(), st.message());
+    int64_t f = -1;
+    CHECK((j.find("frame") && j.find("frame")->as_int64(&f) && f == n));
+    ++n;
+    a = b + 1;
+  }
+  return n;
+}
+
 }  // namespace
 
 TEST_SUITE("harden") {
+
+TEST_CASE("SIGKILL mid-run leaves a params.jsonl whose every line parses, and no half-written BVH/GLB") {
+  Dir d;
+  const std::string y4m = franck_y4m(d.path, 40);
+  const std::string out = d / "o";
+  // kill at several moments: after 1, 3 and 6 frames are on disk
+  for (int after : {1, 3, 6}) {
+    const std::string dir = out + std::to_string(after);
+    const pid_t pid = fork();
+    REQUIRE(pid >= 0);
+    if (pid == 0) {
+      const std::string bin = mtc_bin(), mdir = models_dir();
+      if (!freopen("/dev/null", "w", stderr)) _exit(126);
+      execl(bin.c_str(), bin.c_str(), "capture", y4m.c_str(), "-o", dir.c_str(), "--models", mdir.c_str(),
+            "--upper-body", "--overlay", (char*)nullptr);
+      _exit(127);
+    }
+    bool ended = false;
+    int st = 0;
+    for (int i = 0; i < 2400; ++i) {  // up to 120 s on a loaded machine
+      if (waitpid(pid, &st, WNOHANG) == pid) {
+        ended = true;
+        break;
+      }
+      const std::string t = slurp(dir + "/params.jsonl");
+      int lines = 0;
+      for (char c : t) lines += c == '\n';
+      if (lines >= after) break;
+      usleep(50000);
+    }
+    REQUIRE_FALSE(ended);
+    kill(pid, SIGKILL);
+    REQUIRE(waitpid(pid, &st, 0) == pid);
+    CHECK(WIFSIGNALED(st));
+    const int n = valid_jsonl_lines(dir + "/params.jsonl");
+    CHECK(n >= after);
+    CHECK(n < 40);
+    // BVH and GLB are written at close only, atomically: a killed run leaves neither (nor a .tmp)
+    struct stat sb;
+    for (const char* f : {"/motion.bvh", "/motion.glb", "/motion.bvh.tmp", "/motion.glb.tmp"})
+      CHECK_MESSAGE(::stat((dir + f).c_str(), &sb) != 0, dir << f << " exists after SIGKILL");
+    // every overlay PNG that exists under its final name is complete (written as .tmp, renamed)
+    for (int i = 0; i < n; ++i) {
+      char name[64];
+      std::snprintf(name, sizeof name, "/overlay/frame_%06d.png", i);
+      if (::stat((dir + name).c_str(), &sb) != 0) continue;
+      ImageU8 img;
+      const Status s = io::read_image(dir + name, &img);
+      CHECK_MESSAGE(s.ok(), s.message());
+    }
+  }
+}
+
 
 TEST_CASE("the mtc capture loop (frame source, capture, params.jsonl/csv/motion writers) allocates nothing per frame") {
   Dir d;
@@ -396,6 +488,58 @@ TEST_CASE("huge headers are refused before allocation (address space capped at c
       return nn::Net::load_file(p, nullptr, &net);
     }, "over the limit of 1024 MiB");
   }
+}
+
+}  // TEST_SUITE
+
+TEST_SUITE("harden") {
+
+TEST_CASE("disk full (tmpfs of 160 KiB, root only): the message names the file, params.jsonl is whole lines, BVH/GLB absent or complete, no .tmp left") {
+  if (geteuid() != 0) {
+    MESSAGE("skipped: mounting a tmpfs needs root (tests/test_io.cpp covers /dev/full for the writers)");
+    return;
+  }
+  Dir d;
+  const std::string y4m = franck_y4m(d.path, 40);
+  const std::string mnt = d / "mnt";
+  ::mkdir(mnt.c_str(), 0700);
+  const std::string mcmd = "mount -t tmpfs -o size=160k tmpfs '" + mnt + "' 2>&1";
+  if (std::system(mcmd.c_str()) != 0) {
+    MESSAGE("skipped: cannot mount a tmpfs here");
+    return;
+  }
+  struct Unmount {
+    std::string p;
+    ~Unmount() { std::system(("umount '" + p + "'").c_str()); }
+  } um{mnt};
+  const std::string log = d / "log.txt";
+  const std::string cmd = "'" + mtc_bin() + "' capture '" + y4m + "' -o '" + mnt + "/o' --quiet --upper-body --models '" +
+                          models_dir() + "' > '" + log + "' 2>&1";
+  const int st = std::system(cmd.c_str());
+  const std::string msg = slurp(log);
+  INFO(msg);
+  REQUIRE(WIFEXITED(st));
+  CHECK(WEXITSTATUS(st) == 1);
+  CHECK(msg.find("disk full") != std::string::npos);
+  CHECK(msg.find(mnt + "/o/") != std::string::npos);  // names the file
+  const int n = valid_jsonl_lines(mnt + "/o/params.jsonl");
+  CHECK(n < 40);
+  struct stat sb;
+  if (::stat((mnt + "/o/motion.glb").c_str(), &sb) == 0) {  // complete: header length == file size
+    const std::string g = slurp(mnt + "/o/motion.glb");
+    REQUIRE(g.size() >= 12);
+    uint32_t len = 0;
+    std::memcpy(&len, g.data() + 8, 4);
+    CHECK(g.compare(0, 4, "glTF") == 0);
+    CHECK(len == g.size());
+  }
+  if (::stat((mnt + "/o/motion.bvh").c_str(), &sb) == 0) {
+    const std::string b = slurp(mnt + "/o/motion.bvh");
+    CHECK(b.find("MOTION") != std::string::npos);
+    CHECK(b.back() == '\n');
+  }
+  for (const char* f : {"/o/motion.bvh.tmp", "/o/motion.glb.tmp"})
+    CHECK_MESSAGE(::stat((mnt + f).c_str(), &sb) != 0, f << " left behind");
 }
 
 }  // TEST_SUITE

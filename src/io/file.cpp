@@ -3,6 +3,7 @@
 
 #include <cerrno>
 #include <cstring>
+#include <stdio_ext.h>
 #include <unistd.h>
 
 namespace mtc {
@@ -66,6 +67,16 @@ Status OutFile::write(const void* data, size_t n) {
   const size_t w = std::fwrite(data, 1, n, f_);
   if (w != n) return fail("writing");
   pos_ += n;
+  return Status::Ok();
+}
+
+Status OutFile::truncate_to(uint64_t off) {
+  if (!f_) return Status::Error(path_ + ": truncate on a closed file");
+  __fpurge(f_);  // the unwritten tail of the stdio buffer must never reach the file later
+  failed_ = true;
+  if (ftruncate(fileno(f_), off_t(off)) != 0 || std::fseek(f_, long(off), SEEK_SET) != 0)
+    return Status::Error(io_error_message(path_, "cutting back to the last whole record", errno));
+  pos_ = off;
   return Status::Ok();
 }
 

@@ -37,6 +37,10 @@ class OutFile {
   Status write_at(uint64_t off, const void* data, size_t n);
   Status flush();
   uint64_t position() const { return pos_; }
+  // Drops everything after byte OFF (the stdio buffer included) so a record-per-flush writer
+  // whose write or flush failed halfway (disk full) leaves only whole records. The handle stays
+  // failed: later writes are refused, close() reports the error.
+  Status truncate_to(uint64_t off);
   // Flushes, closes (and renames an atomic file). Errors from the kernel on close are reported.
   Status close();
   Status commit() { return close(); }

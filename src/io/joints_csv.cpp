@@ -40,8 +40,11 @@ Status JointsCsvWriter::write(int64_t frame, double time, const float* xyz, cons
     }
     buf_.push_back('\n');
   }
-  MTC_TRY(f_.write(buf_));
-  return f_.flush();
+  const uint64_t start = f_.position();  // earlier rows are flushed: the file ends here
+  Status s = f_.write(buf_);
+  if (s.ok()) s = f_.flush();
+  if (!s.ok()) (void)f_.truncate_to(start);  // disk full halfway: keep whole frames only
+  return s;
 }
 
 Status JointsCsvWriter::close() { return f_.close(); }

@@ -92,8 +92,11 @@ void ParamsWriter::format(const FrameParams& p, std::string* s) {
 Status ParamsWriter::write(const FrameParams& p) {
   format(p, &line_);
   line_.push_back('\n');
-  MTC_TRY(f_.write(line_));
-  return f_.flush();
+  const uint64_t start = f_.position();  // every earlier line is flushed: the file ends here
+  Status s = f_.write(line_);
+  if (s.ok()) s = f_.flush();
+  if (!s.ok()) (void)f_.truncate_to(start);  // disk full halfway: keep whole lines only
+  return s;
 }
 
 Status ParamsWriter::close() { return f_.close(); }
