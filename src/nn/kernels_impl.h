@@ -16,6 +16,7 @@
 //
 // No allocation: the only scratch is on the stack (row pointers) plus a static zero row.
 #pragma once
+#include <type_traits>
 #include <cstddef>
 #include <cstdint>
 
@@ -401,22 +402,32 @@ void depthwise_conv2d(const DepthwiseParams& p, const float* input, const float*
   while (x_hi > x_lo && (x_hi - 1) * p.stride_w - p.pad_left + (KW - 1) * p.dilation_w >= p.in_w)
     --x_hi;
   const double fmas = double(p.out_h) * p.out_w * CP * KH * KW;
-  int row_tasks = fmas < 65536.0 ? 1 : p.out_h;
+  // Tasks: bands of BAND output rows x chunks of channel blocks. Within a task the channel block
+  // is the outer loop and the band's rows the inner one, so the input rows a block reads (one
+  // 16-channel slice of (band-1)*stride + KH rows) stay in L1 while the band reuses them; the
+  // band height comes from the layer's shape only (same tasks for any thread count).
+  int band = 1;
+  while (band < 8 && size_t((2 * band - 1) * p.stride_h + (KH - 1) * p.dilation_h + 1) * size_t(p.in_w) *
+                             kLanes * sizeof(float) <= 24576)
+    band *= 2;
+  int row_tasks = fmas < 65536.0 ? 1 : (p.out_h + band - 1) / band;
+  if (row_tasks == 1) band = p.out_h;
   int c_chunks = 1;
   if (row_tasks > 1) while (row_tasks * c_chunks < 16 && CB >= 2 * c_chunks) c_chunks *= 2;
   const int cb_chunk = (CB + c_chunks - 1) / c_chunks;
   c_chunks = (CB + cb_chunk - 1) / cb_chunk;
   run_tasks(pool, row_tasks * c_chunks, [&](int task) {
     const int rt = task / c_chunks, cc = task % c_chunks;
-    const int y0 = row_tasks == 1 ? 0 : rt, y1 = row_tasks == 1 ? p.out_h : rt + 1;
+    const int y0 = rt * band, y1 = y0 + band < p.out_h ? y0 + band : p.out_h;
     const int cb0 = cc * cb_chunk, cb1 = cb0 + cb_chunk < CB ? cb0 + cb_chunk : CB;
+    for (int cb = cb0; cb < cb1; ++cb)
     for (int oy = y0; oy < y1; ++oy) {
       const int iy0 = oy * p.stride_h - p.pad_top;
       int ky0 = 0, ky1 = KH;
       while (ky0 < KH && iy0 + ky0 * p.dilation_h < 0) ++ky0;
       while (ky1 > ky0 && iy0 + (ky1 - 1) * p.dilation_h >= p.in_h) --ky1;
       float* orow = output + size_t(oy) * p.out_w * C;
-      for (int cb = cb0; cb < cb1; ++cb) {
+      {
         const int c0 = cb * kLanes;
         const int lanes = C - c0 < kLanes ? C - c0 : kLanes;
         const V b = !bias ? vzero() : dw_in(bias + c0, lanes);
@@ -445,24 +456,31 @@ void depthwise_conv2d(const DepthwiseParams& p, const float* input, const float*
         int ox = 0;
         for (; ox < x_lo && ox < p.out_w; ++ox) one(ox);
         const size_t xstep = size_t(p.stride_w) * C;
-        for (; ox + kXR <= x_hi; ox += kXR) {
-          V acc[kXR];
+        // interior groups of kXR outputs; full-width blocks without the per-load lane test
+        auto interior = [&](auto full) {
+          constexpr bool kFull = decltype(full)::value;
+          for (; ox + kXR <= x_hi; ox += kXR) {
+            V acc[kXR];
 #pragma GCC unroll 8
-          for (int r = 0; r < kXR; ++r) acc[r] = b;
-          const int ix0 = ox * p.stride_w - p.pad_left;
-          for (int ky = ky0; ky < ky1; ++ky) {
-            const float* irow = input + (size_t(iy0 + ky * p.dilation_h) * p.in_w + ix0) * C + c0;
-            const float* wr = wc + size_t(ky) * KW * CP;
-            for (int kx = 0; kx < KW; ++kx) {
-              const V wv = vload(wr + size_t(kx) * CP);
-              const float* ip = irow + size_t(kx) * p.dilation_w * C;
+            for (int r = 0; r < kXR; ++r) acc[r] = b;
+            const int ix0 = ox * p.stride_w - p.pad_left;
+            for (int ky = ky0; ky < ky1; ++ky) {
+              const float* irow = input + (size_t(iy0 + ky * p.dilation_h) * p.in_w + ix0) * C + c0;
+              const float* wr = wc + size_t(ky) * KW * CP;
+              for (int kx = 0; kx < KW; ++kx) {
+                const V wv = vload(wr + size_t(kx) * CP);
+                const float* ip = irow + size_t(kx) * p.dilation_w * C;
 #pragma GCC unroll 8
-              for (int r = 0; r < kXR; ++r) acc[r] = vfma(dw_in(ip + r * xstep, lanes), wv, acc[r]);
+                for (int r = 0; r < kXR; ++r)
+                  acc[r] = vfma(kFull ? vload(ip + r * xstep) : vloadn(ip + r * xstep, lanes), wv, acc[r]);
+              }
             }
-          }
 #pragma GCC unroll 8
-          for (int r = 0; r < kXR; ++r) store(ox + r, acc[r]);
-        }
+            for (int r = 0; r < kXR; ++r) store(ox + r, acc[r]);
+          }
+        };
+        if (lanes == kLanes) interior(std::true_type{});
+        else interior(std::false_type{});
         for (; ox < p.out_w; ++ox) one(ox);
       }
     }
