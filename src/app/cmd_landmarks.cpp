@@ -230,7 +230,7 @@ int run(int argc, char** argv) {
       cpu_ms.push_back(t.cpu);
       if (t.concurrent) {
         // idle-machine wall estimate: the tasks (in their queue order) greedily on THREADS
-        // workers, plus the rest of the frame's CPU time run alone
+        // workers, plus the calling thread's CPU time outside them (the serial part)
         double busy[64] = {0}, tasks = 0;
         for (int k = 0; k < 4; ++k) {
           if (t.task_cpu[k] <= 0) continue;
@@ -242,7 +242,8 @@ int run(int argc, char** argv) {
         }
         double span = 0;
         for (int j = 0; j < threads; ++j) span = std::max(span, busy[j]);
-        est_ms.push_back(span + std::max(0.0, t.cpu - tasks));
+        (void)tasks;
+        est_ms.push_back(span + t.serial_cpu);
       }
     }
     ++n;

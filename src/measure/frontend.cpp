@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cmath>
 #include <ctime>
+#include <thread>
 
 #include "measure/decode.h"
 #include "measure/landmarks.h"
@@ -280,7 +281,9 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out,
     return Status::Errorf("frame %d: expected an RGB8 image, got %dx%dx%d", frame_index, img.width(), img.height(),
                           img.channels());
   if (!m.opt.tracking) reset();
-  const double c0 = cpu_ms();
+  const double c0 = cpu_ms(), tc0 = thread_cpu_ms();
+  const std::thread::id caller = std::this_thread::get_id();
+  double caller_task_cpu = 0;  // CPU time of the concurrent tasks that ran on this thread
   // Concurrent tracked frame: with 2+ threads and ROIs from the previous frame, the body net, the
   // tracked hands and the tracked face need nothing from this frame but the image, so they run
   // as separate pool tasks, each net single-threaded (a net split across two vCPUs scales poorly;
@@ -300,6 +303,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out,
     if (m.opt.hands && m.track_hand[1]) ids[n++] = 2;
     if (m.opt.face && m.track_face) ids[n++] = 3;
     for (int i = 0; i < n; ++i) m.task_status[i] = Status::Ok();
+    char on_caller[4] = {0, 0, 0, 0};
     nn::Net* nets[4] = {&m.body.net, &m.hand[0].net, &m.hand[1].net, &m.face.net};
     for (int i = 0; i < n; ++i) nets[ids[i]]->set_pool(nullptr);
     auto task = [&](int t) {
@@ -318,8 +322,11 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out,
       }
       task_ms[id] = now_ms() - ts;
       times_.task_cpu[id] = thread_cpu_ms() - tc;
+      if (std::this_thread::get_id() == caller) on_caller[t] = 1;
     };
     m.pool->parallel_for(n, task);
+    for (int i = 0; i < n; ++i)
+      if (on_caller[i]) caller_task_cpu += times_.task_cpu[ids[i]];
     for (int i = 0; i < n; ++i) nets[ids[i]]->set_pool(m.pool);
     for (int i = 0; i < n; ++i)
       if (!m.task_status[i].ok()) return m.task_status[i].prepend("frame " + std::to_string(frame_index) + ": ");
@@ -491,6 +498,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out,
   times_.face += now_ms() - tf;
   times_.total = now_ms() - t0;
   times_.cpu = cpu_ms() - c0;
+  times_.serial_cpu = thread_cpu_ms() - tc0 - caller_task_cpu;
   return Status::Ok();
 }
 

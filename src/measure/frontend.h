@@ -66,6 +66,7 @@ struct FrontendTimes {
   // concurrent frames: CPU time of each task on its own thread (body, left hand, right hand,
   // face; 0 = did not run), for estimating the idle-machine wall time from a loaded one
   double task_cpu[4] = {0, 0, 0, 0};
+  double serial_cpu = 0;  // CPU time of the calling thread outside the concurrent tasks
 };
 
 class Frontend {
