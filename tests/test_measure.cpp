@@ -588,12 +588,18 @@ struct StillCheck {
   bool check_body;
 };
 
-void run_stills(const StillCheck* cases, int n) {
+// DETECTOR: the person detector net; REFINE: in-frame re-crops after the detection (1 for our
+// TFJS detector, whose first ROI is not Holistic's; 0 with Holistic's own detector weights, as
+// Holistic itself does on a still).
+void run_stills(const StillCheck* cases, int n, const char* detector = "blazepose-detector", int refine = 1) {
   const std::string models = mtc_test::model_path("blazepose-full.mtcnet");
   REQUIRE(!models.empty());
+  REQUIRE(!mtc_test::model_path(std::string(detector) + ".mtcnet").empty());
   measure::FrontendOptions opt;
   opt.models_dir = models.substr(0, models.rfind('/'));
   opt.tracking = false;
+  opt.detector = detector;
+  opt.refine_detected_roi = refine;
   measure::Frontend fe;
   const Status s = fe.init(opt, nullptr);
   REQUIRE_MESSAGE(s.ok(), s.message());
@@ -647,6 +653,20 @@ TEST_CASE("frontend agrees with MediaPipe Holistic: full body, hands, faces, par
 TEST_CASE("frontend body agreement on head-and-shoulders stills (known shortfall)" * doctest::may_fail()) {
   const StillCheck cases[] = {{"astronaut.png", true}, {"grace_hopper.jpg", true}};
   run_stills(cases, 2);
+}
+
+// With the weights of Holistic's own person detector (models/blazepose-detector-holistic.mtcnet,
+// tools/holistic_peer/detector_weights.py) and Holistic's single pass on a still, the first ROI
+// is Holistic's: every bound holds on messi5 and astronaut (measured 0.34% and 0.00% of the box
+// height) ...
+TEST_CASE("frontend with Holistic's detector weights: body, hands, face within the bounds on messi5 and astronaut") {
+  const StillCheck cases[] = {{"messi5.jpg", true}, {"astronaut.png", true}};
+  run_stills(cases, 2, "blazepose-detector-holistic", 0);
+}
+// ... and grace_hopper's body stays just outside (2.04% against 2%): known shortfall.
+TEST_CASE("frontend with Holistic's detector weights: grace_hopper body (known shortfall, 2.04%)" * doctest::may_fail()) {
+  const StillCheck cases[] = {{"grace_hopper.jpg", true}};
+  run_stills(cases, 1, "blazepose-detector-holistic", 0);
 }
 
 TEST_CASE("frontend output is identical for 1 and 2 threads; tracked frames run the nets concurrently, allocating nothing") {

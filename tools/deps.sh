@@ -3,11 +3,12 @@
 # machine that has everything it only checks, in well under a second.
 #   build:  g++ make libeigen3-dev libstb-dev doctest-dev
 #   tools:  nodejs + npm (reference runners and validators in tools/; never linked into mtc),
-#           ffmpeg (decodes franck.mp4 for tests), ca-certificates
+#           ffmpeg (decodes franck.mp4 for tests), ca-certificates, python3 (model-building
+#           scripts in tools/, e.g. tools/holistic_peer/detector_weights.py)
 # Extra groups, when asked: `tools/deps.sh bench` (libopencv-dev libceres-dev), `tools/deps.sh
 # fuzz` (clang libclang-rt-14-dev), `tools/deps.sh blender` (blender python3-numpy).
 set -euo pipefail
-want=(g++ make libeigen3-dev libstb-dev doctest-dev ffmpeg ca-certificates)
+want=(g++ make libeigen3-dev libstb-dev doctest-dev ffmpeg ca-certificates python3)
 for g in "$@"; do
   case "$g" in
     bench) want+=(libopencv-dev libceres-dev) ;;

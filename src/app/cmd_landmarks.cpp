@@ -26,7 +26,8 @@ int usage() {
                "usage: mtc landmarks INPUT -o DIR [--body-net lite|full|heavy] [--hand-net lite|full]\n"
                "       [--models DIR] [--threads N] [--no-hands] [--no-face] [--no-tracking]\n"
                "       [--no-heatmap-refine] [--max-frames N] [--no-overlay] [--roi-refine N]\n"
-               "       [--part-roi-refine N] [--no-roi-smoothing] [--fps F] [--compare HOLISTIC.txt]\n"
+               "       [--part-roi-refine N] [--no-roi-smoothing] [--fps F] [--detector NAME] [--compare HOLISTIC.txt]\n"
+               "--detector: person detector models/NAME.mtcnet (default blazepose-detector)\n"
                "--fps: frame rate of a folder of frames (timestamps for the body ROI smoothing;\n"
                "       videos carry their own, default 30)\n"
                "--compare: per-frame agreement with MediaPipe Holistic reference landmarks\n"
@@ -92,6 +93,9 @@ int run(int argc, char** argv) {
     } else if (a == "--roi-refine") {
       if (!(v = val("--roi-refine"))) return usage();
       opt.refine_detected_roi = std::atoi(v);
+    } else if (a == "--detector") {
+      if (!(v = val("--detector"))) return usage();
+      opt.detector = v;
     } else if (a == "--no-roi-smoothing") {
       opt.smooth_body_roi = false;
     } else if (a == "--fps") {

@@ -128,7 +128,7 @@ Status Frontend::init(const FrontendOptions& opt, ThreadPool* pool) {
   if (opt.hand_net != "lite" && opt.hand_net != "full")
     return Status::Errorf("hand net '%s': expected lite or full", opt.hand_net.c_str());
   const std::string d = opt.models_dir + "/";
-  const std::string pdet = d + "blazepose-detector.mtcnet", pbody = d + "blazepose-" + opt.body_net + ".mtcnet";
+  const std::string pdet = d + opt.detector + ".mtcnet", pbody = d + "blazepose-" + opt.body_net + ".mtcnet";
   const std::string phand = d + "handlandmark-" + opt.hand_net + ".mtcnet", pface = d + "facemesh.mtcnet";
   MTC_TRY(m.det.load(pdet, pool, 224, 224));
   MTC_TRY(m.det.output(pdet, "person", 2254 * 13, &m.det_out));

@@ -35,6 +35,7 @@ namespace measure {
 
 struct FrontendOptions {
   std::string models_dir = "models";
+  std::string detector = "blazepose-detector";  // person detector: models/<detector>.mtcnet
   std::string body_net = "full";    // lite | full | heavy -> models/blazepose-<net>.mtcnet
   std::string hand_net = "full";    // lite | full -> models/handlandmark-<net>.mtcnet
   bool hands = true, face = true;

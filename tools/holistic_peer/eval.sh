@@ -7,9 +7,17 @@ MTC=${1:?usage: eval.sh path/to/mtc}
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 W=${W:-$ROOT/build/eval_measure}
 mkdir -p "$W/franck"
-for f in messi5.jpg astronaut.png grace_hopper.jpg; do
-  "$MTC" landmarks "$("$ROOT/tools/assets.sh" file "$f")" -o "$W/${f%.*}" --compare "$ROOT/fixtures/holistic/${f%.*}.txt" | grep -E "vs holistic"
-done
-"$MTC" landmarks "$ROOT/fixtures/holistic/noperson.png" -o "$W/noperson" --compare "$ROOT/fixtures/holistic/noperson.txt" | grep -E "vs holistic"
 [ -f "$W/franck/frame_0100.png" ] || ffmpeg -v error -y -i "$("$ROOT/tools/assets.sh" file franck.mp4)" -frames:v 100 -start_number 1 "$W/franck/frame_%04d.png"
-"$MTC" landmarks "$W/franck" -o "$W/franck_out" --fps 25 --compare "$ROOT/fixtures/holistic/franck_seq.txt" | tail -3
+# two person detectors: ours (TFJS blazepose-detector; a still gets one in-frame re-crop) and
+# Holistic's own weights in the same graph (blazepose-detector-holistic; one pass, as Holistic)
+for det in "blazepose-detector --roi-refine 1" "blazepose-detector-holistic --roi-refine 0"; do
+  echo "== detector ${det%% *}"
+  for f in messi5.jpg astronaut.png grace_hopper.jpg; do
+    # shellcheck disable=SC2086
+    "$MTC" landmarks "$("$ROOT/tools/assets.sh" file "$f")" -o "$W/${f%.*}" --detector $det --compare "$ROOT/fixtures/holistic/${f%.*}.txt" | grep -E "  vs holistic"
+  done
+  # shellcheck disable=SC2086
+  "$MTC" landmarks "$ROOT/fixtures/holistic/noperson.png" -o "$W/noperson" --detector $det --compare "$ROOT/fixtures/holistic/noperson.txt" | grep -E "  vs holistic"
+  # shellcheck disable=SC2086
+  "$MTC" landmarks "$W/franck" -o "$W/franck_out" --fps 25 --detector $det --compare "$ROOT/fixtures/holistic/franck_seq.txt" | tail -2
+done
