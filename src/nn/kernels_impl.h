@@ -438,7 +438,9 @@ void depthwise_conv2d(const DepthwiseParams& p, const float* input, const float*
           if (lanes == kLanes) vstore(dst, o);
           else vstoren(dst, o, lanes);
         };
-        auto one = [&](int ox) {
+        // one output (edges, remainders); full-width blocks without the per-load lane test
+        auto one_t = [&](int ox, auto full) {
+          constexpr bool kFull = decltype(full)::value;
           const int ix0 = ox * p.stride_w - p.pad_left;
           int kx0 = 0, kx1 = KW;
           while (kx0 < KW && ix0 + kx0 * p.dilation_w < 0) ++kx0;
@@ -447,11 +449,16 @@ void depthwise_conv2d(const DepthwiseParams& p, const float* input, const float*
           for (int ky = ky0; ky < ky1; ++ky) {
             const float* irow = input + size_t(iy0 + ky * p.dilation_h) * p.in_w * C + c0;
             const float* wr = wc + size_t(ky) * KW * CP;
-            for (int kx = kx0; kx < kx1; ++kx)
-              acc = vfma(dw_in(irow + size_t(ix0 + kx * p.dilation_w) * C, lanes),
-                         vload(wr + size_t(kx) * CP), acc);
+            for (int kx = kx0; kx < kx1; ++kx) {
+              const float* ip = irow + size_t(ix0 + kx * p.dilation_w) * C;
+              acc = vfma(kFull ? vload(ip) : vloadn(ip, lanes), vload(wr + size_t(kx) * CP), acc);
+            }
           }
           store(ox, acc);
+        };
+        auto one = [&](int ox) {
+          if (lanes == kLanes) one_t(ox, std::true_type{});
+          else one_t(ox, std::false_type{});
         };
         int ox = 0;
         for (; ox < x_lo && ox < p.out_w; ++ox) one(ox);
