@@ -26,7 +26,8 @@ int usage() {
                "usage: mtc landmarks INPUT -o DIR [--body-net lite|full|heavy] [--hand-net lite|full]\n"
                "       [--models DIR] [--threads N] [--no-hands] [--no-face] [--no-tracking]\n"
                "       [--no-heatmap-refine] [--max-frames N] [--no-overlay] [--roi-refine N]\n"
-               "       [--part-roi-refine N] [--no-roi-smoothing] [--fps F] [--compare HOLISTIC.txt]\n"
+               "       [--part-roi-refine N] [--no-roi-smoothing] [--fps F] [--detector NAME] [--compare HOLISTIC.txt]\n"
+               "--detector: person detector models/NAME.mtcnet (default blazepose-detector)\n"
                "--fps: frame rate of a folder of frames (timestamps for the body ROI smoothing;\n"
                "       videos carry their own, default 30)\n"
                "--compare: per-frame agreement with MediaPipe Holistic reference landmarks\n"
@@ -92,6 +93,9 @@ int run(int argc, char** argv) {
     } else if (a == "--roi-refine") {
       if (!(v = val("--roi-refine"))) return usage();
       opt.refine_detected_roi = std::atoi(v);
+    } else if (a == "--detector") {
+      if (!(v = val("--detector"))) return usage();
+      opt.detector = v;
     } else if (a == "--no-roi-smoothing") {
       opt.smooth_body_roi = false;
     } else if (a == "--fps") {
@@ -230,7 +234,7 @@ int run(int argc, char** argv) {
       cpu_ms.push_back(t.cpu);
       if (t.concurrent) {
         // idle-machine wall estimate: the tasks (in their queue order) greedily on THREADS
-        // workers, plus the rest of the frame's CPU time run alone
+        // workers, plus the calling thread's CPU time outside them (the serial part)
         double busy[64] = {0}, tasks = 0;
         for (int k = 0; k < 4; ++k) {
           if (t.task_cpu[k] <= 0) continue;
@@ -242,7 +246,8 @@ int run(int argc, char** argv) {
         }
         double span = 0;
         for (int j = 0; j < threads; ++j) span = std::max(span, busy[j]);
-        est_ms.push_back(span + std::max(0.0, t.cpu - tasks));
+        (void)tasks;
+        est_ms.push_back(span + t.serial_cpu);
       }
     }
     ++n;

@@ -35,6 +35,7 @@ namespace measure {
 
 struct FrontendOptions {
   std::string models_dir = "models";
+  std::string detector = "blazepose-detector";  // person detector: models/<detector>.mtcnet
   std::string body_net = "full";    // lite | full | heavy -> models/blazepose-<net>.mtcnet
   std::string hand_net = "full";    // lite | full -> models/handlandmark-<net>.mtcnet
   bool hands = true, face = true;
@@ -66,6 +67,7 @@ struct FrontendTimes {
   // concurrent frames: CPU time of each task on its own thread (body, left hand, right hand,
   // face; 0 = did not run), for estimating the idle-machine wall time from a loaded one
   double task_cpu[4] = {0, 0, 0, 0};
+  double serial_cpu = 0;  // CPU time of the calling thread outside the concurrent tasks
 };
 
 class Frontend {
