@@ -35,16 +35,20 @@ namespace measure {
 
 struct FrontendOptions {
   std::string models_dir = "models";
-  std::string detector = "blazepose-detector";  // person detector: models/<detector>.mtcnet
+  // person detector: models/<detector>.mtcnet. Default: the weights MediaPipe Holistic runs
+  // (pose_detection.tflite mapped onto our graph, mk/measure.mk); "blazepose-detector" is the
+  // TFJS export, whose first ROI differs from Holistic's (use refine_detected_roi = 1 with it).
+  std::string detector = "blazepose-detector-holistic";
   std::string body_net = "full";    // lite | full | heavy -> models/blazepose-<net>.mtcnet
   std::string hand_net = "full";    // lite | full -> models/handlandmark-<net>.mtcnet
   bool hands = true, face = true;
   bool tracking = true;             // video: ROIs follow from the previous frame
   bool heatmap_refine = true;       // refine 2D body keypoints from the net's heatmap
-  int refine_detected_roi = 1;      // stills (tracking off): after the detection, rerun the body
+  int refine_detected_roi = 0;      // stills (tracking off): after the detection, rerun the body
                                     // net this many times on the ROI of its own alignment rows --
                                     // the re-crop MediaPipe's tracking makes on the next frame; in
-                                    // a video the next frame makes it (as in MediaPipe's graph)
+                                    // a video the next frame makes it (as in MediaPipe's graph).
+                                    // 0 = Holistic's single pass on a still (right for its detector)
   int refine_part_roi = 1;          // same for a fresh (body-derived) hand or face ROI
   float min_detection = 0.5f;       // detector score
   float min_tracking = 0.5f;        // body pose flag
