@@ -39,7 +39,15 @@ class Tracker::Problem : public fit::LmProblem {
   explicit Problem(Tracker* t) : t_(t) {}
   int num_residuals() const override { return t_->last_num_residuals(); }
   int num_parameters() const override { return t_->last_num_parameters(); }
-  bool evaluate(const double* x, double* r, double* J) override { return t_->evaluate_last(x, r, J); }
+  bool evaluate(const double* x, double* r, double* J) override {
+    const auto a = Clock::now();
+    const bool ok = t_->evaluate_last(x, r, J);
+    ms_eval += ms_between(a, Clock::now());
+    ++evals;
+    return ok;
+  }
+  double ms_eval = 0;
+  int evals = 0;
 
  private:
   Tracker* t_;
@@ -139,6 +147,47 @@ void Tracker::add_joint_(int m, double weight, double* X, double* dX) const {
   for (int i = 0; i < 3; ++i) dX[i * nf + tc + i] += weight;
 }
 
+// Posed vertex v into X and its Jacobian in sparse form: for the NS touched free joints SLOTS[k],
+// D[k][a][i] = dX_i / dθ_{slot,a}; dX/dt = I (skinning weights sum to 1). Same maths as add_vertex_.
+int Tracker::vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], bool jac) const {
+  const int32_t* js = m_->skin_joints() + model::kMaxInfluences * size_t(v);
+  const float* ws = m_->skin_weights() + model::kMaxInfluences * size_t(v);
+  const double* x = &shaped_[3 * size_t(v)];
+  double wsum = 0;
+  for (int q = 0; q < model::kMaxInfluences; ++q) wsum += ws[q];
+  int ns = 0;
+  X[0] = X[1] = X[2] = 0;
+  for (int q = 0; q < model::kMaxInfluences; ++q) {
+    if (ws[q] == 0) continue;
+    const int j = js[q];
+    const double w = double(ws[q]) / wsum;
+    double d[3], y[3];
+    for (int a = 0; a < 3; ++a) d[a] = x[a] - jrest_[j][a];
+    mat_vec(rg_[j], d, y);
+    for (int a = 0; a < 3; ++a) y[a] += tj_[j][a];
+    for (int a = 0; a < 3; ++a) X[a] += w * y[a];
+    if (!jac) continue;
+    for (int n = 0; n < nanc_[j]; ++n) {
+      const int k = anc_[j][n];
+      const int s = slot_[k];
+      if (s < 0) continue;
+      int t = 0;
+      while (t < ns && slots[t] != s) ++t;
+      if (t == ns) {
+        slots[ns++] = s;
+        for (int a = 0; a < 3; ++a) D[t][a][0] = D[t][a][1] = D[t][a][2] = 0;
+      }
+      const double e[3] = {y[0] - tj_[k][0], y[1] - tj_[k][1], y[2] - tj_[k][2]};
+      for (int a = 0; a < 3; ++a) {
+        double c[3];
+        cross(omega_[k][a], e, c);
+        for (int i = 0; i < 3; ++i) D[t][a][i] += w * c[i];
+      }
+    }
+  }
+  return ns;
+}
+
 bool Tracker::evaluate_last(const double* x, double* r, double* J) {
   const bool want = J != nullptr;
   forward_(x, want);
@@ -148,10 +197,11 @@ bool Tracker::evaluate_last(const double* x, double* r, double* J) {
 
   // Eq. 3.14: r = sqrt(2 w_tex stride) (Π(v_n^+) − v'_n).
   const double s_tex = std::sqrt(2.0 * opt_.w_tex * opt_.vertex_stride);
+  int slots[model::kNumJoints];
+  double D[model::kNumJoints][3][3];
   for (int i = 0; i < n_tex_; ++i, row += 2) {
-    double X[3] = {0, 0, 0};
-    if (want) std::memset(pj, 0, sizeof(double) * 3 * size_t(nf));
-    add_vertex_(tex_ids_[i], 1.0, X, want ? pj : nullptr);
+    double X[3];
+    const int ns = vertex_sparse_(tex_ids_[i], X, slots, D, want);
     if (!(X[2] > opt_.raster.near_z)) return false;
     double uv[2];
     cam_.project(X, uv);
@@ -177,14 +227,22 @@ bool Tracker::evaluate_last(const double* x, double* r, double* J) {
     cam_.project_jacobian(X, P);  // [du/dX du/dY du/dZ; dv/dX dv/dY dv/dZ]
     double* J0 = J + size_t(row) * nf;
     double* J1 = J0 + nf;
-    const double *d0 = pj, *d1 = pj + nf, *d2 = pj + 2 * nf;
+    std::memset(J0, 0, sizeof(double) * 2 * size_t(nf));
     const double a00 = s_tex * (g + 2 * dg * e0 * e0), a01 = s_tex * 2 * dg * e0 * e1;
     const double a11 = s_tex * (g + 2 * dg * e1 * e1);
-    for (int c = 0; c < nf; ++c) {
-      const double du = P[0] * d0[c] + P[1] * d1[c] + P[2] * d2[c];
-      const double dv = P[3] * d0[c] + P[4] * d1[c] + P[5] * d2[c];
-      J0[c] = a00 * du + a01 * dv;
-      J1[c] = a01 * du + a11 * dv;
+    for (int k = 0; k < ns; ++k)
+      for (int a = 0; a < 3; ++a) {
+        const double* d = D[k][a];
+        const double du = P[0] * d[0] + P[1] * d[1] + P[2] * d[2];
+        const double dv = P[3] * d[0] + P[4] * d[1] + P[5] * d[2];
+        J0[3 * slots[k] + a] = a00 * du + a01 * dv;
+        J1[3 * slots[k] + a] = a01 * du + a11 * dv;
+      }
+    const int tc = 3 * n_free_joints_;
+    for (int a = 0; a < 3; ++a) {  // dX/dt = I
+      const double du = P[a], dv = P[3 + a];
+      J0[tc + a] = a00 * du + a01 * dv;
+      J1[tc + a] = a01 * du + a11 * dv;
     }
   }
 
@@ -425,6 +483,7 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
       }
       const double len = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
       if (!(c >= opt_.min_confidence) || !(len > 1e-6) || kpn_[pd.parent_kp] == 0 || kpn_[pd.child_kp] == 0) continue;
+      if (!opt_.free_hands && (pd.group == fit::Group::kHandL || pd.group == fit::Group::kHandR)) continue;
       part_a_[n_parts_] = slot_of(pd.parent_kp);
       part_b_[n_parts_] = slot_of(pd.child_kp);
       for (int k = 0; k < 3; ++k) part_dir_[n_parts_][k] = d[k] / len;
@@ -506,6 +565,8 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     Problem problem(this);
     MTC_TRY(lm_.solve(problem, opt_.lm, x, &rep.lm));
     rep.lm_iterations += rep.lm.iterations;
+    rep.ms_lm_eval += problem.ms_eval;
+    rep.lm_evaluations += problem.evals;
     rep.ms_lm += ms_between(t0, Clock::now());
     if (rep.lm.termination == fit::LmTermination::kInvalidStart ||
         rep.lm.termination == fit::LmTermination::kNumericalFailure)

@@ -80,6 +80,8 @@ struct TrackOptions {
   double w_face = 1;           // F^F, px^-2 per face keypoint (times its confidence)
   double w_2d_body = 0;        // not in the paper: stage 1's 2D body keypoints as a weak anchor, px^-2 (0 = off)
   double min_confidence = 0.1; // observations below it are dropped (as stage 2, fit::FitWeights)
+  bool free_hands = true;      // θ of an observed hand's joints are free (false: hands keep stage 2's θ,
+                               // hand POF terms dropped; 69 instead of up to 189 unknowns)
   int atlas_size = 512;        // UV atlas texels per side
   // Rounds of (synthetic image at the current estimate, flow, LM). 1 = the paper's single
   // flow + refit; more rounds re-render at the refined Ψ (same T_i) and refit, for larger jitter.
@@ -104,6 +106,8 @@ struct TrackReport {
   // wall-clock ms of the phases, summed over rounds: texture T_i (raster + extract), synthetic
   // image (skinning + raster + render), flow (both directions + FB check), LM
   double ms_texture = 0, ms_synth = 0, ms_flow = 0, ms_lm = 0;
+  double ms_lm_eval = 0;  // of ms_lm: residuals and Jacobians (the rest: normal equations, Cholesky)
+  int lm_evaluations = 0;
 };
 
 class Tracker {
@@ -145,6 +149,7 @@ class Tracker {
   // Posed point, Jacobian in the free columns (3 rows, stride nf); uses fk_ state.
   void add_vertex_(int v, double weight, double* X, double* dX) const;
   void add_joint_(int m, double weight, double* X, double* dX) const;
+  int vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], bool jac) const;
   void forward_(const double* x, bool want_jac);
 
   const model::BodyModel* m_ = nullptr;

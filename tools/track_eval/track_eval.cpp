@@ -431,6 +431,7 @@ track::TrackOptions options_from_env() {
   num("XT_TEX", &to.w_tex);
   num("XT_ROBUST", &to.tex_robust_px);
   num("XT_W2D", &to.w_2d_body);
+  if (v = to.free_hands, num("XT_HANDS", &v), true) to.free_hands = v != 0;
   return to;
 }
 
@@ -531,6 +532,7 @@ int run_synth(int argc, char** argv) {
     const track::TrackOptions to = options_from_env();
     if (!(st = tr.init(&model, msrc.layout(), cam, W, H, to, &bpool)).ok()) return fail(st.message());
     double sum[6] = {0, 0, 0, 0, 0, 0};
+    int evals = 0;
     int its = 0;
     std::vector<double> all_ms;
     Prng rng(seed);
@@ -547,6 +549,8 @@ int run_synth(int argc, char** argv) {
       const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - c0).count();
       sum[0] += ms, sum[1] += rep.ms_texture, sum[2] += rep.ms_synth, sum[3] += rep.ms_flow, sum[4] += rep.ms_lm;
       its += rep.lm_iterations;
+      sum[5] += rep.ms_lm_eval;
+      evals += rep.lm_evaluations;
       all_ms.push_back(ms);
       if (mode == "bench") continue;
       ev.vertices(motion.frames[f], V.data(), nullptr, 0, nullptr);
@@ -575,8 +579,9 @@ int run_synth(int argc, char** argv) {
                 "synthetic 01_03 video (shared machine: noisy)\n",
                 W, H, threads, to.rounds, n);
     std::printf("  per frame: mean %.1f ms, median %.1f ms (texture %.1f, synthetic image %.1f, flow %.1f, LM %.1f; %.1f "
-                "LM iterations)\n",
-                sum[0] / n, all_ms[all_ms.size() / 2], sum[1] / n, sum[2] / n, sum[3] / n, sum[4] / n, double(its) / n);
+                "LM iterations, %.1f evaluations taking %.1f ms)\n",
+                sum[0] / n, all_ms[all_ms.size() / 2], sum[1] / n, sum[2] / n, sum[3] / n, sum[4] / n, double(its) / n,
+                double(evals) / n, sum[5] / n);
     std::printf("RESULT stage3_ms=%.3f flow_ms=%.3f lm_ms=%.3f\n", sum[0] / n, sum[3] / n, sum[4] / n);
     return 0;
   }
