@@ -1,6 +1,7 @@
 // track/refine.cpp — stage 3 refinement (paper Sec. 3.4, Eqs. 3.12–3.16); see refine.h.
 #include "track/refine.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -188,20 +189,17 @@ int Tracker::vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], boo
   return ns;
 }
 
-bool Tracker::evaluate_last(const double* x, double* r, double* J) {
-  const bool want = J != nullptr;
-  forward_(x, want);
+// Eq. 3.14 rows of the F_tex vertices [i0, i1): r = sqrt(2 w_tex stride) g (Π(v_n^+) − v'_n), rows
+// 2i, 2i+1 of R and J (J may be null). False when a vertex is behind the camera.
+bool Tracker::tex_rows_(int i0, int i1, double* r, double* J) const {
   const int nf = last_num_parameters();
-  double* pj = pjac_.data();
-  int row = 0;
-
-  // Eq. 3.14: r = sqrt(2 w_tex stride) (Π(v_n^+) − v'_n).
   const double s_tex = std::sqrt(2.0 * opt_.w_tex * opt_.vertex_stride);
   int slots[model::kNumJoints];
   double D[model::kNumJoints][3][3];
-  for (int i = 0; i < n_tex_; ++i, row += 2) {
+  for (int i = i0; i < i1; ++i) {
+    const int row = 2 * i;
     double X[3];
-    const int ns = vertex_sparse_(tex_ids_[i], X, slots, D, want);
+    const int ns = vertex_sparse_(tex_ids_[i], X, slots, D, J != nullptr);
     if (!(X[2] > opt_.raster.near_z)) return false;
     double uv[2];
     cam_.project(X, uv);
@@ -222,7 +220,7 @@ bool Tracker::evaluate_last(const double* x, double* r, double* J) {
     }
     r[row] = s_tex * g * e0;
     r[row + 1] = s_tex * g * e1;
-    if (!want) continue;
+    if (!J) continue;
     double P[6];
     cam_.project_jacobian(X, P);  // [du/dX du/dY du/dZ; dv/dX dv/dY dv/dZ]
     double* J0 = J + size_t(row) * nf;
@@ -244,6 +242,30 @@ bool Tracker::evaluate_last(const double* x, double* r, double* J) {
       J0[tc + a] = a00 * du + a01 * dv;
       J1[tc + a] = a01 * du + a11 * dv;
     }
+  }
+  return true;
+}
+
+bool Tracker::evaluate_last(const double* x, double* r, double* J) {
+  const bool want = J != nullptr;
+  forward_(x, want);
+  const int nf = last_num_parameters();
+  double* pj = pjac_.data();
+  int row = 0;
+
+  // Eq. 3.14 (tex_rows_), in fixed chunks of kTexChunk vertices over the pool: every row is
+  // computed the same way whatever the thread count.
+  {
+    const int chunks = (n_tex_ + kTexChunk - 1) / kTexChunk;
+    auto task = [&](int c) {
+      const int i0 = c * kTexChunk, i1 = std::min(n_tex_, i0 + kTexChunk);
+      chunk_ok_[c] = tex_rows_(i0, i1, r, J) ? 1 : 0;
+    };
+    if (pool_ && chunks > 1) pool_->parallel_for(chunks, task);
+    else for (int c = 0; c < chunks; ++c) task(c);
+    for (int c = 0; c < chunks; ++c)
+      if (!chunk_ok_[c]) return false;
+    row = 2 * n_tex_;
   }
 
   // Eq. 3.15: r = sqrt(2 w_Δz) (J_m^{+z} − J_m^z(i)), centimetres.
@@ -400,6 +422,8 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   kp_.assign(3 * size_t(fit::kMaxKeypoints), 0.0);
   kjac_.assign(3 * size_t(fit::kMaxKeypoints) * kMaxFree, 0.0);
   pjac_.assign(3 * size_t(kMaxFree), 0.0);
+  chunk_ok_.assign(size_t(max_tex_ / kTexChunk + 1), 1);
+  pool_ = pool;
   for (int k = 0; k < fit::kMaxKeypoints; ++k) kp_slot_[k] = -1;
   const int max_m = 2 * max_tex_ + model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints;
   return lm_.init(max_m, kMaxFree);

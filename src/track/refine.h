@@ -48,8 +48,9 @@
 //
 // Memory: init() plans every buffer (rasterizer, atlas, flow, LM, Jacobians) for the camera's
 // frame size; refine() allocates nothing (tests/test_track.cpp counts).
-// Threads: POOL (optional) is used by the texture mapper and the flow, whose outputs do not
-// depend on the thread count; the LM is single-threaded.
+// Threads: POOL (optional) is used by the texture mapper, the flow and the F_tex rows of the LM
+// evaluation (fixed chunks of vertices), whose outputs do not depend on the thread count; the
+// rest of the LM is single-threaded.
 #pragma once
 #include <cstdint>
 #include <vector>
@@ -150,6 +151,10 @@ class Tracker {
   void add_vertex_(int v, double weight, double* X, double* dX) const;
   void add_joint_(int m, double weight, double* X, double* dX) const;
   int vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], bool jac) const;
+  bool tex_rows_(int i0, int i1, double* r, double* J) const;
+  static constexpr int kTexChunk = 96;  // F_tex vertices per pool task (fixed: thread-count independent)
+  ThreadPool* pool_ = nullptr;
+  std::vector<uint8_t> chunk_ok_;
   void forward_(const double* x, bool want_jac);
 
   const model::BodyModel* m_ = nullptr;
