@@ -34,7 +34,6 @@ eval: eval-track eval-track-video
 
 # stage 3 per frame at 640x480 on 2 threads (track::Tracker::refine on the synthetic 01_03 video:
 # texture, synthetic image, flow, LM); the OpenCV Farneback peer of its flow is bench-flow (mk/flow.mk).
-bench-track: $(TRACK_EVAL) models/body.mtcmodel
-	$(TRACK_EVAL) synth --bvh $(TRACK_BVH) --background $(TRACK_BG) --mode bench --frames 31 --threads 2
-	$(TRACK_EVAL) synth --bvh $(TRACK_BVH) --background $(TRACK_BG) --mode bench --frames 31 --threads 1
+bench-track: $(TRACK_EVAL) $(OPENCV_FLOW) models/body.mtcmodel
+	bash tools/track_eval/bench.sh $(TRACK_EVAL) $(OPENCV_FLOW)
 BENCH_TARGETS += bench-track

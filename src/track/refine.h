@@ -131,6 +131,7 @@ class Tracker {
   // Buffers of the last refine(), for overlays and tests.
   const ImageU8& synthetic() const { return synth_; }          // R(M(Ψ_{i+1}), T_i)
   const render::TextureAtlas& texture() const { return atlas_; }  // T_i
+  const flow::VertexFlowTargets& flow_targets() const { return targets_; }  // ROI of the last flow
   // F_tex of the last round: vertex ids and their flow destinations v' (px, [n][2]).
   int num_tex_vertices() const { return n_tex_; }
   const int* tex_vertex_ids() const { return tex_ids_.data(); }

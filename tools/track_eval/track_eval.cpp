@@ -533,6 +533,7 @@ int run_synth(int argc, char** argv) {
     if (!(st = tr.init(&model, msrc.layout(), cam, W, H, to, &bpool)).ok()) return fail(st.message());
     double sum[6] = {0, 0, 0, 0, 0, 0};
     int evals = 0;
+    double roi_w = 0, roi_h = 0;
     int its = 0;
     std::vector<double> all_ms;
     Prng rng(seed);
@@ -549,6 +550,7 @@ int run_synth(int argc, char** argv) {
       const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - c0).count();
       sum[0] += ms, sum[1] += rep.ms_texture, sum[2] += rep.ms_synth, sum[3] += rep.ms_flow, sum[4] += rep.ms_lm;
       its += rep.lm_iterations;
+      roi_w += tr.flow_targets().roi().width, roi_h += tr.flow_targets().roi().height;
       sum[5] += rep.ms_lm_eval;
       evals += rep.lm_evaluations;
       all_ms.push_back(ms);
@@ -582,7 +584,10 @@ int run_synth(int argc, char** argv) {
                 "LM iterations, %.1f evaluations taking %.1f ms)\n",
                 sum[0] / n, all_ms[all_ms.size() / 2], sum[1] / n, sum[2] / n, sum[3] / n, sum[4] / n, double(its) / n,
                 double(evals) / n, sum[5] / n);
-    std::printf("RESULT stage3_ms=%.3f flow_ms=%.3f lm_ms=%.3f\n", sum[0] / n, sum[3] / n, sum[4] / n);
+    std::printf("  flow: person ROI %.0fx%.0f px on average, computed at 1/%d resolution (%.0fx%.0f), both directions\n",
+                roi_w / n, roi_h / n, to.flow.downscale, roi_w / n / to.flow.downscale, roi_h / n / to.flow.downscale);
+    std::printf("RESULT stage3_ms=%.3f flow_ms=%.3f lm_ms=%.3f flow_w=%.0f flow_h=%.0f\n", sum[0] / n, sum[3] / n,
+                sum[4] / n, roi_w / n / to.flow.downscale, roi_h / n / to.flow.downscale);
     return 0;
   }
   ThreadPool pool(threads);
