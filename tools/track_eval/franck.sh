@@ -17,5 +17,6 @@ echo "== mtc capture (tracking) -> $OUT/track"
 "$MTC" capture "$Y4M" -o "$OUT/track" --upper-body --overlay --quiet
 echo "== mtc capture --no-track -> $OUT/notrack"
 "$MTC" capture "$Y4M" -o "$OUT/notrack" --upper-body --no-track --quiet
-"$EVAL" video "$OUT/track/joints.csv" "$OUT/notrack/joints.csv"
+size=$(ffprobe -v error -select_streams v:0 -show_entries stream=width,height -of csv=s=x:p=0 "$FRANCK")
+"$EVAL" video "$OUT/track/joints.csv" "$OUT/notrack/joints.csv" --size "$size"
 echo "overlays of the tracked run: $OUT/track/overlay/ (PNG per frame), $OUT/track/overlay.avi"

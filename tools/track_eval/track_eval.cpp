@@ -24,10 +24,11 @@
 //     subtracting the pelvis (root-aligned, as the temporal-smoothness literature reports them)
 //     and also absolute. Prints a RESULT line for tests/test_track.cpp.
 //
-//   track_eval video A/joints.csv B/joints.csv [--first N]
+//   track_eval video A/joints.csv B/joints.csv [--size WxH]
 //     Mean joint acceleration |x_{t+1} − 2 x_t + x_{t−1}| (mm / frame², camera frame, joints
 //     0..21 present in both files on three consecutive frames) of two mtc capture runs
-//     (with and without --no-track), and its change.
+//     (with and without --no-track), and its change; with --size also over the joints whose
+//     projection is inside the frame.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -680,57 +681,76 @@ Status read_joints_csv(const std::string& path, std::map<int, std::vector<double
   if (line.rfind("frame,", 0) != 0) return Status::Error(path + ": not a joints.csv (header '" + line + "')");
   while (std::getline(f, line)) {
     int fr = 0, j = 0;
-    double tm = 0, x = 0, y = 0, z = 0;
+    double tm = 0, x = 0, y = 0, z = 0, u = NAN, v = NAN;
     char name[64];
-    if (std::sscanf(line.c_str(), "%d,%lf,%d,%63[^,],%lf,%lf,%lf", &fr, &tm, &j, name, &x, &y, &z) != 7)
+    if (std::sscanf(line.c_str(), "%d,%lf,%d,%63[^,],%lf,%lf,%lf,%lf,%lf", &fr, &tm, &j, name, &x, &y, &z, &u, &v) < 7)
       return Status::Error(path + ": bad row '" + line + "'");
     if (j < 0 || j >= M::kNumBodyJoints) continue;
-    std::vector<double>& v = (*out)[fr];
-    if (v.empty()) v.assign(3 * M::kNumBodyJoints, NAN);
-    v[3 * j] = x, v[3 * j + 1] = y, v[3 * j + 2] = z;
+    std::vector<double>& vals = (*out)[fr];
+    if (vals.empty()) vals.assign(5 * M::kNumBodyJoints, NAN);
+    vals[5 * j] = x, vals[5 * j + 1] = y, vals[5 * j + 2] = z, vals[5 * j + 3] = u, vals[5 * j + 4] = v;
   }
   return Status::Ok();
 }
 
 int run_video(int argc, char** argv) {
-  if (argc < 4) return fail("video needs TRACKED/joints.csv UNTRACKED/joints.csv");
+  if (argc < 4) return fail("video needs TRACKED/joints.csv UNTRACKED/joints.csv [--size WxH]");
+  int W = 0, H = 0;
+  for (int i = 4; i + 1 < argc; ++i)
+    if (std::string(argv[i]) == "--size" && !parse_size(argv[i + 1], &W, &H)) return fail("--size: expected WxH");
   std::map<int, std::vector<double>> A, B;
   Status st = read_joints_csv(argv[2], &A);
   if (st.ok()) st = read_joints_csv(argv[3], &B);
   if (!st.ok()) return fail(st.message());
-  double sum[2] = {0, 0};
-  long n = 0;
+  // all: joints 0..21 on three consecutive frames of both runs; seen: of those, the joint-frames
+  // whose projection lies inside the W x H image on all three frames of both runs (the joints the
+  // video shows; arms and legs below the frame edge have no image evidence for either run).
+  double sum[2][2] = {{0, 0}, {0, 0}};
+  long n[2] = {0, 0};
+  const std::map<int, std::vector<double>>* S[2] = {&A, &B};
   for (const auto& kv : A) {
     const int f = kv.first;
-    const std::map<int, std::vector<double>>* S[2] = {&A, &B};
     bool ok = true;
     for (int s = 0; s < 2 && ok; ++s)
       for (int d = -1; d <= 1 && ok; ++d) ok = S[s]->count(f + d) > 0;
     if (!ok) continue;
     for (int j = 0; j < M::kNumBodyJoints; ++j) {
       double acc[2];
-      bool fin = true;
+      bool fin = true, seen = W > 0;
       for (int s = 0; s < 2; ++s) {
         double d2 = 0;
         for (int k = 0; k < 3; ++k) {
-          const double a = S[s]->at(f + 1)[3 * j + k] - 2 * S[s]->at(f)[3 * j + k] + S[s]->at(f - 1)[3 * j + k];
+          const double a = S[s]->at(f + 1)[5 * j + k] - 2 * S[s]->at(f)[5 * j + k] + S[s]->at(f - 1)[5 * j + k];
           d2 += a * a;
         }
         acc[s] = std::sqrt(d2);
         fin = fin && std::isfinite(acc[s]);
+        for (int d = -1; d <= 1; ++d) {
+          const double u = S[s]->at(f + d)[5 * j + 3], v = S[s]->at(f + d)[5 * j + 4];
+          seen = seen && u >= 0 && v >= 0 && u < W && v < H;
+        }
       }
       if (!fin) continue;
-      sum[0] += acc[0], sum[1] += acc[1];
-      ++n;
+      for (int g = 0; g < 2; ++g) {
+        if (g == 1 && !seen) continue;
+        sum[g][0] += acc[0], sum[g][1] += acc[1];
+        ++n[g];
+      }
     }
   }
-  if (n == 0) return fail("no joint seen on three consecutive frames in both runs");
-  const double a = 1000 * sum[0] / n, b = 1000 * sum[1] / n;
-  std::printf("track_eval video: %ld joint-frames (joints 0..21 on three consecutive frames in both runs)\n", n);
-  std::printf("  mean joint acceleration (camera frame): %.2f mm/frame^2 with tracking (%s), %.2f without (%s): %+.1f %% "
-              "(issue: <= -30 %%)\n",
-              a, argv[2], b, argv[3], 100 * (a / b - 1));
-  std::printf("RESULT accel_track=%.4f accel_notrack=%.4f\n", a, b);
+  if (n[0] == 0) return fail("no joint seen on three consecutive frames in both runs");
+  std::printf("track_eval video: %s (tracking) vs %s (--no-track)\n", argv[2], argv[3]);
+  const char* what[2] = {"all body joints 0..21        ", "joints inside the frame      "};
+  double a[2] = {0, 0}, b[2] = {0, 0};
+  for (int g = 0; g < 2; ++g) {
+    if (n[g] == 0) continue;
+    a[g] = 1000 * sum[g][0] / n[g], b[g] = 1000 * sum[g][1] / n[g];
+    std::printf("  %s: mean joint acceleration %.2f mm/frame^2 with tracking, %.2f without: %+.1f %% (issue: <= -30 %%; "
+                "%ld joint-frames)\n",
+                what[g], a[g], b[g], 100 * (a[g] / b[g] - 1), n[g]);
+  }
+  std::printf("RESULT accel_track=%.4f accel_notrack=%.4f seen_accel_track=%.4f seen_accel_notrack=%.4f\n", a[0], b[0],
+              a[1], b[1]);
   return 0;
 }
 
