@@ -37,6 +37,7 @@
 #include <cstring>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -47,6 +48,7 @@
 #include "core/rotation.h"
 #include "core/thread_pool.h"
 #include "fit/model_source.h"
+#include "io/frame_source.h"
 #include "io/image_codec.h"
 #include "model/body_model.h"
 #include "render/raster.h"
@@ -754,11 +756,99 @@ int run_video(int argc, char** argv) {
   return 0;
 }
 
+// track_eval capture Y4M [--frames N] [--upper-body] [--threads T]: capture::Capture in-process
+// on a video, without and with stage 3 (options from XT_*), and the mean joint acceleration of
+// both (all joints 0..21; joints inside the frame) — the experiment loop behind franck.sh.
+int run_capture(int argc, char** argv) {
+  if (argc < 3) return fail("capture needs a video");
+  int frames = 100, threads = 2;
+  bool upper = false;
+  std::string models = "models";
+  for (int i = 3; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--upper-body") upper = true;
+    else if (a == "--frames" && i + 1 < argc) frames = std::atoi(argv[++i]);
+    else if (a == "--threads" && i + 1 < argc) threads = std::atoi(argv[++i]);
+    else if (a == "--models" && i + 1 < argc) models = argv[++i];
+    else return fail("unknown option " + a);
+  }
+  std::vector<std::vector<double>> X[2];  // per run, per frame: [22][5] x, y, z, u, v (empty: nobody)
+  ThreadPool pool(threads);
+  int W = 0, H = 0;
+  for (int run = 0; run < 2; ++run) {
+    io::FrameSourceOptions so;
+    so.max_frames = frames;
+    std::unique_ptr<io::FrameSource> src;
+    Status st = io::open_frame_source(argv[2], so, &src);
+    if (!st.ok()) return fail(st.message());
+    W = src->width(), H = src->height();
+    capture::CaptureOptions co;
+    co.models_dir = models;
+    co.upper_body = upper;
+    co.track = run == 1;
+    co.track_options = options_from_env();
+    capture::Capture cap;
+    if (!(st = cap.init(co, W, H, &pool)).ok()) return fail(st.message());
+    ImageU8 frame;
+    frame.reserve(W, H, 3);
+    capture::FrameResult* r = new capture::FrameResult;
+    for (int f = 0;; ++f) {
+      bool end = false;
+      if (!(st = src->next(&frame, &end)).ok()) return fail(st.message());
+      if (end) break;
+      if (!(st = cap.process(frame, f, r)).ok()) return fail(st.message());
+      std::vector<double> v;
+      if (r->person)
+        for (int j = 0; j < 22; ++j)
+          v.insert(v.end(), {r->joints3d[j][0], r->joints3d[j][1], r->joints3d[j][2], r->joints2d[j][0], r->joints2d[j][1]});
+      X[run].push_back(v);
+    }
+    delete r;
+  }
+  double sum[2][2] = {{0, 0}, {0, 0}};
+  long n[2] = {0, 0};
+  const int N = int(std::min(X[0].size(), X[1].size()));
+  for (int f = 1; f + 1 < N; ++f) {
+    bool ok = true;
+    for (int s = 0; s < 2; ++s)
+      for (int d = -1; d <= 1; ++d) ok = ok && !X[s][f + d].empty();
+    if (!ok) continue;
+    for (int j = 0; j < 22; ++j) {
+      double acc[2];
+      bool seen = true;
+      for (int s = 0; s < 2; ++s) {
+        double d2 = 0;
+        for (int k = 0; k < 3; ++k) {
+          const double a = X[s][f + 1][5 * j + k] - 2 * X[s][f][5 * j + k] + X[s][f - 1][5 * j + k];
+          d2 += a * a;
+        }
+        acc[s] = std::sqrt(d2);
+        for (int d = -1; d <= 1; ++d) {
+          const double u = X[s][f + d][5 * j + 3], v = X[s][f + d][5 * j + 4];
+          seen = seen && u >= 0 && v >= 0 && u < W && v < H;
+        }
+      }
+      for (int g = 0; g < 2; ++g) {
+        if (g == 1 && !seen) continue;
+        sum[g][0] += acc[1], sum[g][1] += acc[0];
+        ++n[g];
+      }
+    }
+  }
+  for (int g = 0; g < 2; ++g)
+    if (n[g] > 0)
+      std::printf("  %s: %.2f mm/frame^2 with tracking, %.2f without: %+.1f %% (%ld joint-frames)\n",
+                  g == 0 ? "all joints 0..21     " : "joints inside frame  ", 1000 * sum[g][0] / n[g], 1000 * sum[g][1] / n[g],
+                  100 * (sum[g][0] / sum[g][1] - 1), n[g]);
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   if (argc >= 2 && std::string(argv[1]) == "synth") return run_synth(argc, argv);
   if (argc >= 2 && std::string(argv[1]) == "video") return run_video(argc, argv);
+  if (argc >= 2 && std::string(argv[1]) == "capture") return run_capture(argc, argv);
   std::fprintf(stderr, "usage: track_eval synth --bvh CLIP.bvh --background IMG [options] | track_eval video A.csv B.csv\n");
   return 2;
 }
