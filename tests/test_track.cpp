@@ -363,6 +363,7 @@ TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite diff
   track::TrackOptions to;
   to.rounds = 1;
   to.w_2d_body = 0.5;  // the optional anchor shares the F^F rows
+  to.w_dz_rel = 2.5;   // the optional pelvis-relative depth rows follow the F_dz rows
   track::Tracker tracker;
   REQUIRE(tracker.init(&sc.model, sc.src.layout(), sc.cam, kW, kH, to).ok());
   ImageU8 f0, f1;
@@ -427,12 +428,12 @@ TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite diff
     REQUIRE(tracker.evaluate_last(xm.data(), rm.data(), nullptr));
     for (int i = 0; i < m; ++i) Jn[size_t(i) * n + c] = (rp[i] - rm[i]) / (2 * h);
   }
-  const int nt = 2 * rep.tex_vertices, nz = model::kNumBodyJoints, npof = 3 * rep.pof_parts, nf = 2 * (rep.face_points + rep.body_points);
+  const int nt = 2 * rep.tex_vertices, nz = 2 * model::kNumBodyJoints - 1, npof = 3 * rep.pof_parts, nf = 2 * (rep.face_points + rep.body_points);
   REQUIRE(nt + nz + npof + nf == m);
   REQUIRE(rep.pof_parts > 40);  // body + both hands
   REQUIRE(rep.face_points > 0);
   REQUIRE(rep.body_points > 0);
-  const char* names[4] = {"F_tex (Eq. 3.14)", "F_dz (Eq. 3.15)", "F_POF (Eq. 3.5, body + hands)", "F^F (Eq. 3.9) + body 2D anchor"};
+  const char* names[4] = {"F_tex (Eq. 3.14)", "F_dz (Eq. 3.15) + pelvis-relative", "F_POF (Eq. 3.5, body + hands)", "F^F (Eq. 3.9) + body 2D anchor"};
   const int first[5] = {0, nt, nt + nz, nt + nz + npof, m};
   for (int b = 0; b < 4; ++b) {
     double err = 0, big = 0;

@@ -55,7 +55,8 @@ class Tracker::Problem : public fit::LmProblem {
 };
 
 int Tracker::last_num_residuals() const {
-  return 2 * n_tex_ + model::kNumBodyJoints + 3 * n_parts_ + 2 * n_face_;
+  return 2 * n_tex_ + model::kNumBodyJoints + (opt_.w_dz_rel > 0 ? model::kNumBodyJoints - 1 : 0) + 3 * n_parts_ +
+         2 * n_face_;
 }
 
 void Tracker::pack(const model::Params& p, double* x) const {
@@ -279,6 +280,20 @@ bool Tracker::evaluate_last(const double* x, double* r, double* J) {
     double* Jr = J + size_t(row) * nf;
     for (int c = 0; c < nf; ++c) Jr[c] = s_dz * pj[2 * nf + c];
   }
+  // Optional (not in the paper): r = sqrt(2 w_Δz,rel) ((J_m^z − J_0^z) − (same at i)), m = 1..21, cm.
+  if (opt_.w_dz_rel > 0) {
+    const double s_rel = std::sqrt(2.0 * opt_.w_dz_rel) * kCmPerM;
+    for (int m = 1; m < model::kNumBodyJoints; ++m, ++row) {
+      double X[3] = {0, 0, 0};
+      if (want) std::memset(pj, 0, sizeof(double) * 3 * size_t(nf));
+      add_joint_(m, 1.0, X, want ? pj : nullptr);
+      add_joint_(0, -1.0, X, want ? pj : nullptr);
+      r[row] = s_rel * (X[2] - (prev_jz_[m] - prev_jz_[0]));
+      if (!want) continue;
+      double* Jr = J + size_t(row) * nf;
+      for (int c = 0; c < nf; ++c) Jr[c] = s_rel * pj[2 * nf + c];
+    }
+  }
 
   // Layout keypoints used by F_POF and F^F (model keypoint terms, model/body_model.h).
   if (n_kp_ > 0) {
@@ -425,7 +440,7 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   chunk_ok_.assign(size_t(max_tex_ / kTexChunk + 1), 1);
   pool_ = pool;
   for (int k = 0; k < fit::kMaxKeypoints; ++k) kp_slot_[k] = -1;
-  const int max_m = 2 * max_tex_ + model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints;
+  const int max_m = 2 * max_tex_ + 2 * model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints;
   return lm_.init(max_m, kMaxFree);
 }
 

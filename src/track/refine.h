@@ -17,6 +17,7 @@
 //     stands for the full sum over all vertices the paper uses.
 //   - F_Δz (Eq. 3.15): w_Δz Σ_m (J_m^{+z}(i+1) − J_m^z(i))² over the 22 body joints, z in
 //     CENTIMETRES (the paper's Adam model is in cm, w_Δz = 0.25 from App. D applies to cm).
+//     Optional (w_dz_rel > 0, not in the paper): the same on pelvis-relative depths, joints 1..21.
 //   - F_POF (Eq. 3.5 and its hand versions, inside 3.16): Σ_parts w_g c_p (1 − P̂_p · P̃_p), with
 //     w_g = 25 for body parts (torso, limbs, feet), 1 for left-hand and 1 for right-hand parts
 //     (App. D: "weights 25, 1, 1"). Upper-body frames (FitFrame::upper_body): the layout's
@@ -81,6 +82,10 @@ struct TrackOptions {
   double w_face = 1;           // F^F, px^-2 per face keypoint (times its confidence)
   double w_2d_body = 0;        // not in the paper: stage 1's 2D body keypoints as a weak anchor, px^-2 (0 = off)
   double min_confidence = 0.1; // observations below it are dropped (as stage 2, fit::FitWeights)
+  // Not in the paper: a second depth-smoothness term on depths relative to the pelvis,
+  // w Σ_{m=1..21} ((J_m^z − J_0^z) − (J_m^z(i) − J_0^z(i)))², cm^-2 (0 = off): smooths the limbs'
+  // depth jitter F_tex cannot see without holding back the body's depth motion.
+  double w_dz_rel = 0;
   bool free_hands = true;      // θ of an observed hand's joints are free (false: hands keep stage 2's θ,
                                // hand POF terms dropped; 69 instead of up to 189 unknowns)
   int atlas_size = 512;        // UV atlas texels per side

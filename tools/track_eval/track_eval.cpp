@@ -435,6 +435,7 @@ track::TrackOptions options_from_env() {
   num("XT_ROBUST", &to.tex_robust_px);
   num("XT_W2D", &to.w_2d_body);
   num("XT_FTOL", &to.lm.function_tolerance);
+  num("XT_DZREL", &to.w_dz_rel);
   if (v = to.free_hands, num("XT_HANDS", &v), true) to.free_hands = v != 0;
   return to;
 }
