@@ -29,7 +29,7 @@ double group_weight(fit::Group g, const TrackOptions& o) {
 TrackOptions::TrackOptions() {
   lm.max_iterations = 15;
   flow.downscale = 2;  // the person's ROI at half resolution: a quarter of the flow work
-  lm.function_tolerance = 1e-3;  // 1e-6 took 1.7 more iterations per frame for the same accuracy (track_eval gt, 40 frames)
+  lm.function_tolerance = 1e-6;  // 1e-3: 1.7 fewer iterations, same synthetic accuracy, but franck.mp4 got jerkier
   lm.parameter_tolerance = 1e-8;
   lm.gradient_tolerance = 1e-10;
 }
