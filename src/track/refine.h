@@ -17,6 +17,7 @@
 //     stands for the full sum over all vertices the paper uses.
 //   - F_Δz (Eq. 3.15): w_Δz Σ_m (J_m^{+z}(i+1) − J_m^z(i))² over the 22 body joints, z in
 //     CENTIMETRES (the paper's Adam model is in cm, w_Δz = 0.25 from App. D applies to cm).
+//     Optional (w_dz_rel > 0, not in the paper): the same on pelvis-relative depths, joints 1..21.
 //   - F_POF (Eq. 3.5 and its hand versions, inside 3.16): Σ_parts w_g c_p (1 − P̂_p · P̃_p), with
 //     w_g = 25 for body parts (torso, limbs, feet), 1 for left-hand and 1 for right-hand parts
 //     (App. D: "weights 25, 1, 1"). Upper-body frames (FitFrame::upper_body): the layout's
@@ -48,8 +49,9 @@
 //
 // Memory: init() plans every buffer (rasterizer, atlas, flow, LM, Jacobians) for the camera's
 // frame size; refine() allocates nothing (tests/test_track.cpp counts).
-// Threads: POOL (optional) is used by the texture mapper and the flow, whose outputs do not
-// depend on the thread count; the LM is single-threaded.
+// Threads: POOL (optional) is used by the texture mapper, the flow and the F_tex rows of the LM
+// evaluation (fixed chunks of vertices), whose outputs do not depend on the thread count; the
+// rest of the LM is single-threaded.
 #pragma once
 #include <cstdint>
 #include <vector>
@@ -80,6 +82,12 @@ struct TrackOptions {
   double w_face = 1;           // F^F, px^-2 per face keypoint (times its confidence)
   double w_2d_body = 0;        // not in the paper: stage 1's 2D body keypoints as a weak anchor, px^-2 (0 = off)
   double min_confidence = 0.1; // observations below it are dropped (as stage 2, fit::FitWeights)
+  // Not in the paper: a second depth-smoothness term on depths relative to the pelvis,
+  // w Σ_{m=1..21} ((J_m^z − J_0^z) − (J_m^z(i) − J_0^z(i)))², cm^-2 (0 = off): smooths the limbs'
+  // depth jitter F_tex cannot see without holding back the body's depth motion.
+  double w_dz_rel = 0;
+  bool free_hands = true;      // θ of an observed hand's joints are free (false: hands keep stage 2's θ,
+                               // hand POF terms dropped; 69 instead of up to 189 unknowns)
   int atlas_size = 512;        // UV atlas texels per side
   // Rounds of (synthetic image at the current estimate, flow, LM). 1 = the paper's single
   // flow + refit; more rounds re-render at the refined Ψ (same T_i) and refit, for larger jitter.
@@ -104,6 +112,8 @@ struct TrackReport {
   // wall-clock ms of the phases, summed over rounds: texture T_i (raster + extract), synthetic
   // image (skinning + raster + render), flow (both directions + FB check), LM
   double ms_texture = 0, ms_synth = 0, ms_flow = 0, ms_lm = 0;
+  double ms_lm_eval = 0;  // of ms_lm: residuals and Jacobians (the rest: normal equations, Cholesky)
+  int lm_evaluations = 0;
 };
 
 class Tracker {
@@ -126,6 +136,7 @@ class Tracker {
   // Buffers of the last refine(), for overlays and tests.
   const ImageU8& synthetic() const { return synth_; }          // R(M(Ψ_{i+1}), T_i)
   const render::TextureAtlas& texture() const { return atlas_; }  // T_i
+  const flow::VertexFlowTargets& flow_targets() const { return targets_; }  // ROI of the last flow
   // F_tex of the last round: vertex ids and their flow destinations v' (px, [n][2]).
   int num_tex_vertices() const { return n_tex_; }
   const int* tex_vertex_ids() const { return tex_ids_.data(); }
@@ -145,6 +156,11 @@ class Tracker {
   // Posed point, Jacobian in the free columns (3 rows, stride nf); uses fk_ state.
   void add_vertex_(int v, double weight, double* X, double* dX) const;
   void add_joint_(int m, double weight, double* X, double* dX) const;
+  int vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], bool jac) const;
+  bool tex_rows_(int i0, int i1, double* r, double* J) const;
+  static constexpr int kTexChunk = 96;  // F_tex vertices per pool task (fixed: thread-count independent)
+  ThreadPool* pool_ = nullptr;
+  std::vector<uint8_t> chunk_ok_;
   void forward_(const double* x, bool want_jac);
 
   const model::BodyModel* m_ = nullptr;

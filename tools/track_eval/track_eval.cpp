@@ -24,10 +24,11 @@
 //     subtracting the pelvis (root-aligned, as the temporal-smoothness literature reports them)
 //     and also absolute. Prints a RESULT line for tests/test_track.cpp.
 //
-//   track_eval video A/joints.csv B/joints.csv [--first N]
+//   track_eval video A/joints.csv B/joints.csv [--size WxH]
 //     Mean joint acceleration |x_{t+1} − 2 x_t + x_{t−1}| (mm / frame², camera frame, joints
 //     0..21 present in both files on three consecutive frames) of two mtc capture runs
-//     (with and without --no-track), and its change.
+//     (with and without --no-track), and its change; with --size also over the joints whose
+//     projection is inside the frame.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -36,6 +37,7 @@
 #include <cstring>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -46,6 +48,7 @@
 #include "core/rotation.h"
 #include "core/thread_pool.h"
 #include "fit/model_source.h"
+#include "io/frame_source.h"
 #include "io/image_codec.h"
 #include "model/body_model.h"
 #include "render/raster.h"
@@ -431,6 +434,9 @@ track::TrackOptions options_from_env() {
   num("XT_TEX", &to.w_tex);
   num("XT_ROBUST", &to.tex_robust_px);
   num("XT_W2D", &to.w_2d_body);
+  num("XT_FTOL", &to.lm.function_tolerance);
+  num("XT_DZREL", &to.w_dz_rel);
+  if (v = to.free_hands, num("XT_HANDS", &v), true) to.free_hands = v != 0;
   return to;
 }
 
@@ -531,6 +537,8 @@ int run_synth(int argc, char** argv) {
     const track::TrackOptions to = options_from_env();
     if (!(st = tr.init(&model, msrc.layout(), cam, W, H, to, &bpool)).ok()) return fail(st.message());
     double sum[6] = {0, 0, 0, 0, 0, 0};
+    int evals = 0;
+    double roi_w = 0, roi_h = 0;
     int its = 0;
     std::vector<double> all_ms;
     Prng rng(seed);
@@ -547,6 +555,9 @@ int run_synth(int argc, char** argv) {
       const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - c0).count();
       sum[0] += ms, sum[1] += rep.ms_texture, sum[2] += rep.ms_synth, sum[3] += rep.ms_flow, sum[4] += rep.ms_lm;
       its += rep.lm_iterations;
+      roi_w += tr.flow_targets().roi().width, roi_h += tr.flow_targets().roi().height;
+      sum[5] += rep.ms_lm_eval;
+      evals += rep.lm_evaluations;
       all_ms.push_back(ms);
       if (mode == "bench") continue;
       ev.vertices(motion.frames[f], V.data(), nullptr, 0, nullptr);
@@ -575,9 +586,13 @@ int run_synth(int argc, char** argv) {
                 "synthetic 01_03 video (shared machine: noisy)\n",
                 W, H, threads, to.rounds, n);
     std::printf("  per frame: mean %.1f ms, median %.1f ms (texture %.1f, synthetic image %.1f, flow %.1f, LM %.1f; %.1f "
-                "LM iterations)\n",
-                sum[0] / n, all_ms[all_ms.size() / 2], sum[1] / n, sum[2] / n, sum[3] / n, sum[4] / n, double(its) / n);
-    std::printf("RESULT stage3_ms=%.3f flow_ms=%.3f lm_ms=%.3f\n", sum[0] / n, sum[3] / n, sum[4] / n);
+                "LM iterations, %.1f evaluations taking %.1f ms)\n",
+                sum[0] / n, all_ms[all_ms.size() / 2], sum[1] / n, sum[2] / n, sum[3] / n, sum[4] / n, double(its) / n,
+                double(evals) / n, sum[5] / n);
+    std::printf("  flow: person ROI %.0fx%.0f px on average, computed at 1/%d resolution (%.0fx%.0f), both directions\n",
+                roi_w / n, roi_h / n, to.flow.downscale, roi_w / n / to.flow.downscale, roi_h / n / to.flow.downscale);
+    std::printf("RESULT stage3_ms=%.3f flow_ms=%.3f lm_ms=%.3f flow_w=%.0f flow_h=%.0f\n", sum[0] / n, sum[3] / n,
+                sum[4] / n, roi_w / n / to.flow.downscale, roi_h / n / to.flow.downscale);
     return 0;
   }
   ThreadPool pool(threads);
@@ -670,57 +685,163 @@ Status read_joints_csv(const std::string& path, std::map<int, std::vector<double
   if (line.rfind("frame,", 0) != 0) return Status::Error(path + ": not a joints.csv (header '" + line + "')");
   while (std::getline(f, line)) {
     int fr = 0, j = 0;
-    double tm = 0, x = 0, y = 0, z = 0;
+    double tm = 0, x = 0, y = 0, z = 0, u = NAN, v = NAN;
     char name[64];
-    if (std::sscanf(line.c_str(), "%d,%lf,%d,%63[^,],%lf,%lf,%lf", &fr, &tm, &j, name, &x, &y, &z) != 7)
+    if (std::sscanf(line.c_str(), "%d,%lf,%d,%63[^,],%lf,%lf,%lf,%lf,%lf", &fr, &tm, &j, name, &x, &y, &z, &u, &v) < 7)
       return Status::Error(path + ": bad row '" + line + "'");
     if (j < 0 || j >= M::kNumBodyJoints) continue;
-    std::vector<double>& v = (*out)[fr];
-    if (v.empty()) v.assign(3 * M::kNumBodyJoints, NAN);
-    v[3 * j] = x, v[3 * j + 1] = y, v[3 * j + 2] = z;
+    std::vector<double>& vals = (*out)[fr];
+    if (vals.empty()) vals.assign(5 * M::kNumBodyJoints, NAN);
+    vals[5 * j] = x, vals[5 * j + 1] = y, vals[5 * j + 2] = z, vals[5 * j + 3] = u, vals[5 * j + 4] = v;
   }
   return Status::Ok();
 }
 
 int run_video(int argc, char** argv) {
-  if (argc < 4) return fail("video needs TRACKED/joints.csv UNTRACKED/joints.csv");
+  if (argc < 4) return fail("video needs TRACKED/joints.csv UNTRACKED/joints.csv [--size WxH]");
+  int W = 0, H = 0;
+  for (int i = 4; i + 1 < argc; ++i)
+    if (std::string(argv[i]) == "--size" && !parse_size(argv[i + 1], &W, &H)) return fail("--size: expected WxH");
   std::map<int, std::vector<double>> A, B;
   Status st = read_joints_csv(argv[2], &A);
   if (st.ok()) st = read_joints_csv(argv[3], &B);
   if (!st.ok()) return fail(st.message());
-  double sum[2] = {0, 0};
-  long n = 0;
+  // all: joints 0..21 on three consecutive frames of both runs; seen: of those, the joint-frames
+  // whose projection lies inside the W x H image on all three frames of both runs (the joints the
+  // video shows; arms and legs below the frame edge have no image evidence for either run).
+  double sum[2][2] = {{0, 0}, {0, 0}};
+  long n[2] = {0, 0};
+  const std::map<int, std::vector<double>>* S[2] = {&A, &B};
   for (const auto& kv : A) {
     const int f = kv.first;
-    const std::map<int, std::vector<double>>* S[2] = {&A, &B};
     bool ok = true;
     for (int s = 0; s < 2 && ok; ++s)
       for (int d = -1; d <= 1 && ok; ++d) ok = S[s]->count(f + d) > 0;
     if (!ok) continue;
     for (int j = 0; j < M::kNumBodyJoints; ++j) {
       double acc[2];
-      bool fin = true;
+      bool fin = true, seen = W > 0;
       for (int s = 0; s < 2; ++s) {
         double d2 = 0;
         for (int k = 0; k < 3; ++k) {
-          const double a = S[s]->at(f + 1)[3 * j + k] - 2 * S[s]->at(f)[3 * j + k] + S[s]->at(f - 1)[3 * j + k];
+          const double a = S[s]->at(f + 1)[5 * j + k] - 2 * S[s]->at(f)[5 * j + k] + S[s]->at(f - 1)[5 * j + k];
           d2 += a * a;
         }
         acc[s] = std::sqrt(d2);
         fin = fin && std::isfinite(acc[s]);
+        for (int d = -1; d <= 1; ++d) {
+          const double u = S[s]->at(f + d)[5 * j + 3], v = S[s]->at(f + d)[5 * j + 4];
+          seen = seen && u >= 0 && v >= 0 && u < W && v < H;
+        }
       }
       if (!fin) continue;
-      sum[0] += acc[0], sum[1] += acc[1];
-      ++n;
+      for (int g = 0; g < 2; ++g) {
+        if (g == 1 && !seen) continue;
+        sum[g][0] += acc[0], sum[g][1] += acc[1];
+        ++n[g];
+      }
     }
   }
-  if (n == 0) return fail("no joint seen on three consecutive frames in both runs");
-  const double a = 1000 * sum[0] / n, b = 1000 * sum[1] / n;
-  std::printf("track_eval video: %ld joint-frames (joints 0..21 on three consecutive frames in both runs)\n", n);
-  std::printf("  mean joint acceleration (camera frame): %.2f mm/frame^2 with tracking (%s), %.2f without (%s): %+.1f %% "
-              "(issue: <= -30 %%)\n",
-              a, argv[2], b, argv[3], 100 * (a / b - 1));
-  std::printf("RESULT accel_track=%.4f accel_notrack=%.4f\n", a, b);
+  if (n[0] == 0) return fail("no joint seen on three consecutive frames in both runs");
+  std::printf("track_eval video: %s (tracking) vs %s (--no-track)\n", argv[2], argv[3]);
+  const char* what[2] = {"all body joints 0..21        ", "joints inside the frame      "};
+  double a[2] = {0, 0}, b[2] = {0, 0};
+  for (int g = 0; g < 2; ++g) {
+    if (n[g] == 0) continue;
+    a[g] = 1000 * sum[g][0] / n[g], b[g] = 1000 * sum[g][1] / n[g];
+    std::printf("  %s: mean joint acceleration %.2f mm/frame^2 with tracking, %.2f without: %+.1f %% (issue: <= -30 %%; "
+                "%ld joint-frames)\n",
+                what[g], a[g], b[g], 100 * (a[g] / b[g] - 1), n[g]);
+  }
+  std::printf("RESULT accel_track=%.4f accel_notrack=%.4f seen_accel_track=%.4f seen_accel_notrack=%.4f\n", a[0], b[0],
+              a[1], b[1]);
+  return 0;
+}
+
+// track_eval capture Y4M [--frames N] [--upper-body] [--threads T]: capture::Capture in-process
+// on a video, without and with stage 3 (options from XT_*), and the mean joint acceleration of
+// both (all joints 0..21; joints inside the frame) — the experiment loop behind franck.sh.
+int run_capture(int argc, char** argv) {
+  if (argc < 3) return fail("capture needs a video");
+  int frames = 100, threads = 2;
+  bool upper = false;
+  std::string models = "models";
+  for (int i = 3; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--upper-body") upper = true;
+    else if (a == "--frames" && i + 1 < argc) frames = std::atoi(argv[++i]);
+    else if (a == "--threads" && i + 1 < argc) threads = std::atoi(argv[++i]);
+    else if (a == "--models" && i + 1 < argc) models = argv[++i];
+    else return fail("unknown option " + a);
+  }
+  std::vector<std::vector<double>> X[2];  // per run, per frame: [22][5] x, y, z, u, v (empty: nobody)
+  ThreadPool pool(threads);
+  int W = 0, H = 0;
+  for (int run = 0; run < 2; ++run) {
+    io::FrameSourceOptions so;
+    so.max_frames = frames;
+    std::unique_ptr<io::FrameSource> src;
+    Status st = io::open_frame_source(argv[2], so, &src);
+    if (!st.ok()) return fail(st.message());
+    W = src->width(), H = src->height();
+    capture::CaptureOptions co;
+    co.models_dir = models;
+    co.upper_body = upper;
+    co.track = run == 1;
+    co.track_options = options_from_env();
+    capture::Capture cap;
+    if (!(st = cap.init(co, W, H, &pool)).ok()) return fail(st.message());
+    ImageU8 frame;
+    frame.reserve(W, H, 3);
+    capture::FrameResult* r = new capture::FrameResult;
+    for (int f = 0;; ++f) {
+      bool end = false;
+      if (!(st = src->next(&frame, &end)).ok()) return fail(st.message());
+      if (end) break;
+      if (!(st = cap.process(frame, f, r)).ok()) return fail(st.message());
+      std::vector<double> v;
+      if (r->person)
+        for (int j = 0; j < 22; ++j)
+          v.insert(v.end(), {r->joints3d[j][0], r->joints3d[j][1], r->joints3d[j][2], r->joints2d[j][0], r->joints2d[j][1]});
+      X[run].push_back(v);
+    }
+    delete r;
+  }
+  double sum[2][2] = {{0, 0}, {0, 0}};
+  long n[2] = {0, 0};
+  const int N = int(std::min(X[0].size(), X[1].size()));
+  for (int f = 1; f + 1 < N; ++f) {
+    bool ok = true;
+    for (int s = 0; s < 2; ++s)
+      for (int d = -1; d <= 1; ++d) ok = ok && !X[s][f + d].empty();
+    if (!ok) continue;
+    for (int j = 0; j < 22; ++j) {
+      double acc[2];
+      bool seen = true;
+      for (int s = 0; s < 2; ++s) {
+        double d2 = 0;
+        for (int k = 0; k < 3; ++k) {
+          const double a = X[s][f + 1][5 * j + k] - 2 * X[s][f][5 * j + k] + X[s][f - 1][5 * j + k];
+          d2 += a * a;
+        }
+        acc[s] = std::sqrt(d2);
+        for (int d = -1; d <= 1; ++d) {
+          const double u = X[s][f + d][5 * j + 3], v = X[s][f + d][5 * j + 4];
+          seen = seen && u >= 0 && v >= 0 && u < W && v < H;
+        }
+      }
+      for (int g = 0; g < 2; ++g) {
+        if (g == 1 && !seen) continue;
+        sum[g][0] += acc[1], sum[g][1] += acc[0];
+        ++n[g];
+      }
+    }
+  }
+  for (int g = 0; g < 2; ++g)
+    if (n[g] > 0)
+      std::printf("  %s: %.2f mm/frame^2 with tracking, %.2f without: %+.1f %% (%ld joint-frames)\n",
+                  g == 0 ? "all joints 0..21     " : "joints inside frame  ", 1000 * sum[g][0] / n[g], 1000 * sum[g][1] / n[g],
+                  100 * (sum[g][0] / sum[g][1] - 1), n[g]);
   return 0;
 }
 
@@ -729,6 +850,7 @@ int run_video(int argc, char** argv) {
 int main(int argc, char** argv) {
   if (argc >= 2 && std::string(argv[1]) == "synth") return run_synth(argc, argv);
   if (argc >= 2 && std::string(argv[1]) == "video") return run_video(argc, argv);
+  if (argc >= 2 && std::string(argv[1]) == "capture") return run_capture(argc, argv);
   std::fprintf(stderr, "usage: track_eval synth --bvh CLIP.bvh --background IMG [options] | track_eval video A.csv B.csv\n");
   return 2;
 }
