@@ -152,6 +152,7 @@ int run(int argc, char** argv) {
     return 1;
   }
   co.video = std::strcmp(src->kind(), "image") != 0;
+  if (src->fps() > 0) co.fps = src->fps();
   ThreadPool pool(threads);
   capture::Capture cap;
   st = cap.init(co, src->width(), src->height(), &pool);

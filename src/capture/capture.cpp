@@ -35,6 +35,7 @@ Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPoo
   fo.hands = opt.hands;
   fo.face = opt.face;
   fo.tracking = opt.video;
+  if (opt.fps > 0) fo.fps = opt.fps;
   MTC_TRY(fe_.init(fo, pool));
   use_body_ = opt.model == "body";
   if (use_body_) {

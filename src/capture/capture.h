@@ -73,6 +73,7 @@ struct CaptureOptions {
   bool track = true;        // stage 3 on video with the body model (--no-track: off)
   track::TrackOptions track_options;  // stage 3's weights, rounds, flow (track/refine.h)
   bool video = true;        // frames are consecutive (ROI tracking, warm starts)
+  double fps = 30;          // frame rate of the input (timestamps of the ROI smoothing, stage 1)
   int shape_frames = 5;     // frames over which φ is averaged before it is held (Section 3.3.2)
 };
 
