@@ -20,6 +20,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -45,7 +46,7 @@ int usage() {
   std::fprintf(stderr,
                "usage: mtc fit MEAS.json... | DIR -o OUT.jsonl [--model FILE] [--focal F] [--shape-frames N] [--cold]\n"
                "       mtc fit IMAGE|FRAMES_DIR|VIDEO --stage1 -o OUT.jsonl [--models DIR] [--overlay DIR]\n"
-               "                [--model FILE] [--focal F] [--shape-frames N] [--cold] [--threads N]\n");
+               "                [--model FILE] [--focal F] [--shape-frames N] [--cold] [--threads N] [--residuals]\n");
   return 2;
 }
 
@@ -119,7 +120,7 @@ int run(int argc, char** argv) {
   std::string out_path, overlay_dir, models = "models", model_file;
   double focal = 0, pof_scale = 1;
   int shape_frames = 5, threads = 1;
-  bool stage1 = false, cold = false;
+  bool stage1 = false, cold = false, residuals = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto val = [&]() -> const char* { return i + 1 < argc ? argv[++i] : nullptr; };
@@ -155,6 +156,8 @@ int run(int argc, char** argv) {
       stage1 = true;
     } else if (a == "--cold") {
       cold = true;
+    } else if (a == "--residuals") {
+      residuals = true;
     } else if (!a.empty() && a[0] == '-') {
       std::fprintf(stderr, "mtc fit: unknown option %s\n", a.c_str());
       return usage();
@@ -224,6 +227,22 @@ int run(int argc, char** argv) {
       ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       ++found_frames;
       med.push_back(rep.median_reproj_px);
+      if (residuals) {  // per-keypoint reprojection error of the fit (diagnostic)
+        std::vector<int> ids(size_t(L.num_keypoints));
+        std::vector<double> X(size_t(3 * L.num_keypoints));
+        for (int k = 0; k < L.num_keypoints; ++k) ids[size_t(k)] = k;
+        skel.keypoints(psi.data(), ids.data(), L.num_keypoints, X.data(), nullptr);
+        const PinholeCamera cam = PinholeCamera::default_for(m.width, m.height, focal);
+        for (int k = 0; k < L.num_keypoints; ++k) {
+          if (ff.kp_conf[k] < fo.weights.min_confidence) continue;
+          double uv[2];
+          cam.project(&X[size_t(3 * k)], uv);
+          std::printf("  kp %3d group %d meas %d/%d/%3d conf %.2f err %.2f px (%+.1f, %+.1f)\n", k,
+                      int(L.kp_group[k]), L.meas_kind[k], L.meas_side[k], L.meas_row[k], ff.kp_conf[k],
+                      std::hypot(uv[0] - ff.kp[k][0], uv[1] - ff.kp[k][1]), uv[0] - ff.kp[k][0],
+                      uv[1] - ff.kp[k][1]);
+        }
+      }
       if (canvas) draw_fit(canvas, skel, PinholeCamera::default_for(m.width, m.height, focal), psi.data(), ff);
     } else {
       seq.reset();  // nobody: the next person starts cold

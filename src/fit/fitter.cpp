@@ -95,11 +95,14 @@ class FitProblem : public LmProblem {
     std::fill(col_slot_, col_slot_ + P_, -1);
     for (int a = 0; a < n_; ++a) col_slot_[cols_[a]] = a;
 
-    // 2D terms: seen keypoints of the stage's groups (legs dropped in upper-body mode).
+    // 2D terms: seen keypoints of the stage's groups (legs dropped in upper-body mode; body
+    // keypoints the face term duplicates dropped once the face is in the objective).
     n2d_ = 0;
+    const bool face_term = stage == 2 && face_seen;
     for (int k = 0; k < L.num_keypoints; ++k) {
       if (f.kp_conf[k] < w.min_confidence || !stage_has_group(stage, L.kp_group[k])) continue;
       if (f.upper_body && is_leg_kp(L, k)) continue;
+      if (face_term && L.kp_face_duplicate[k]) continue;
       kp2d_[n2d_++] = k;
     }
     // POF terms; in upper-body mode the torso and legs point down (Section 4.5).

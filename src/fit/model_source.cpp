@@ -49,6 +49,9 @@ Status ModelSource::init(const model::BodyModel* model) {
   }
   for (int k : {model::kLeftShoulder, model::kRightShoulder, model::kLeftHip, model::kRightHip})
     L.kp_group[k] = T;
+  for (int k : {model::kLeftEyeInner, model::kLeftEye, model::kLeftEyeOuter, model::kRightEyeInner,
+                model::kRightEye, model::kRightEyeOuter, model::kMouthLeft, model::kMouthRight})
+    L.kp_face_duplicate[k] = true;
   for (int k : {model::kLeftHeel, model::kRightHeel, model::kLeftFootIndex, model::kRightFootIndex})
     L.kp_group[k] = Group::kFoot;
   mid_[0][0] = model::kLeftShoulder; mid_[0][1] = model::kRightShoulder;

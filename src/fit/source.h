@@ -58,6 +58,10 @@ struct Layout {
   int8_t meas_kind[kMaxKeypoints];
   int8_t meas_side[kMaxKeypoints];
   int16_t meas_row[kMaxKeypoints];
+  // Body keypoints that the face term measures better (BlazePose's eyes and mouth corners, also
+  // located by the face landmarks): dropped from F_2D when the face is seen, so the same
+  // feature is not counted twice under two detectors' definitions.
+  bool kp_face_duplicate[kMaxKeypoints] = {};
   // Expression coefficients the fitter may free (the first ones; at most num_expr).
   int num_expr_fit = 0;
   int col_theta(int j) const { return 3 * j; }
