@@ -3,6 +3,7 @@
 //   DIR/frame_NNNNNN.json   Measurements, schema "mtc.measurements/1" (measure/measurements.cpp)
 //   DIR/frame_NNNNNN.png    overlay: skeleton, hands, face mesh, part orientations, ROIs
 // and prints per-frame timings. Consecutive frames are a video: ROIs are tracked.
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -25,7 +26,9 @@ int usage() {
                "usage: mtc landmarks INPUT -o DIR [--body-net lite|full|heavy] [--hand-net lite|full]\n"
                "       [--models DIR] [--threads N] [--no-hands] [--no-face] [--no-tracking]\n"
                "       [--no-heatmap-refine] [--max-frames N] [--no-overlay] [--roi-refine N]\n"
-               "       [--part-roi-refine N] [--compare HOLISTIC.txt]\n"
+               "       [--part-roi-refine N] [--no-roi-smoothing] [--fps F] [--compare HOLISTIC.txt]\n"
+               "--fps: frame rate of a folder of frames (timestamps for the body ROI smoothing;\n"
+               "       videos carry their own, default 30)\n"
                "--compare: per-frame agreement with MediaPipe Holistic reference landmarks\n"
                "           (fixtures/holistic/*.txt from tools/holistic_peer/run.sh), frame i <-> block i\n");
   return 2;
@@ -38,6 +41,7 @@ int run(int argc, char** argv) {
   int threads = 1;
   long max_frames = -1;
   bool overlay = true;
+  double fps = 0;
   std::string compare;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -88,6 +92,15 @@ int run(int argc, char** argv) {
     } else if (a == "--roi-refine") {
       if (!(v = val("--roi-refine"))) return usage();
       opt.refine_detected_roi = std::atoi(v);
+    } else if (a == "--no-roi-smoothing") {
+      opt.smooth_body_roi = false;
+    } else if (a == "--fps") {
+      if (!(v = val("--fps"))) return usage();
+      fps = std::atof(v);
+      if (!(fps > 0 && fps < 1e4)) {
+        std::fprintf(stderr, "mtc landmarks: --fps %s: expected a positive frame rate\n", v);
+        return 2;
+      }
     } else if (a == "--no-overlay") {
       overlay = false;
     } else if (!a.empty() && a[0] == '-' && a != "-") {
@@ -105,17 +118,19 @@ int run(int argc, char** argv) {
     std::fprintf(stderr, "mtc landmarks: cannot create output folder %s\n", outdir.c_str());
     return 1;
   }
-  ThreadPool pool(threads);
-  measure::Frontend fe;
-  Status st = fe.init(opt, &pool);
+  io::FrameSourceOptions so;
+  so.max_frames = max_frames;
+  so.fps = fps;
+  std::unique_ptr<io::FrameSource> src;
+  Status st = io::open_frame_source(input, so, &src);
   if (!st.ok()) {
     std::fprintf(stderr, "mtc landmarks: %s\n", st.message().c_str());
     return 1;
   }
-  io::FrameSourceOptions so;
-  so.max_frames = max_frames;
-  std::unique_ptr<io::FrameSource> src;
-  st = io::open_frame_source(input, so, &src);
+  if (std::strcmp(src->kind(), "image") == 0) opt.tracking = false;  // a still: no next frame
+  ThreadPool pool(threads);
+  measure::Frontend fe;
+  st = fe.init(opt, &pool);
   if (!st.ok()) {
     std::fprintf(stderr, "mtc landmarks: %s\n", st.message().c_str());
     return 1;
@@ -137,6 +152,7 @@ int run(int argc, char** argv) {
   canvas.reserve(src->width(), src->height(), 3);
   measure::Measurements m;
   double sum_tracked = 0;
+  std::vector<double> wall_ms, cpu_ms, est_ms;  // tracked frames
   int n_tracked = 0, n = 0;
   for (;;) {
     bool end = false;
@@ -144,7 +160,7 @@ int run(int argc, char** argv) {
     if (!st.ok()) break;
     if (end) break;
     const int idx = int(src->frame_index());
-    st = fe.process(frame, idx, &m);
+    st = fe.process(frame, idx, &m, src->fps() > 0 ? idx / src->fps() : -1.0);
     if (!st.ok()) break;
     char name[64];
     std::snprintf(name, sizeof name, "/frame_%06d", idx);
@@ -172,10 +188,11 @@ int run(int argc, char** argv) {
       if (!st.ok()) break;
     }
     const measure::FrontendTimes& t = fe.times();
-    std::printf("frame %d: body %s hands %s/%s face %s | %.1f ms (%s: detector %.1f body %.1f hands %.1f face %.1f)\n",
+    std::printf("frame %d: body %s hands %s/%s face %s | %.1f ms (%s: detector %.1f body %.1f hands %.1f face %.1f; "
+                "cpu %.1f ms%s)\n",
                 idx, m.body_found ? "yes" : "no", m.hand[0].found ? "L" : "-", m.hand[1].found ? "R" : "-",
                 m.face_found ? "yes" : "no", t.total, t.detected ? "detected" : "tracked", t.detector, t.body,
-                t.hands, t.face);
+                t.hands, t.face, t.cpu, t.concurrent ? ", nets concurrent" : "");
     if (n < nref) {
       const measure::HolisticFrame& r = refs[size_t(n)];
       const measure::Agreement ag = measure::compare_with_holistic(m, r, 0.5f);
@@ -209,6 +226,24 @@ int run(int argc, char** argv) {
     if (!t.detected && m.body_found) {
       sum_tracked += t.total;
       ++n_tracked;
+      wall_ms.push_back(t.total);
+      cpu_ms.push_back(t.cpu);
+      if (t.concurrent) {
+        // idle-machine wall estimate: the tasks (in their queue order) greedily on THREADS
+        // workers, plus the rest of the frame's CPU time run alone
+        double busy[64] = {0}, tasks = 0;
+        for (int k = 0; k < 4; ++k) {
+          if (t.task_cpu[k] <= 0) continue;
+          int w = 0;
+          for (int j = 1; j < threads; ++j)
+            if (busy[j] < busy[w]) w = j;
+          busy[w] += t.task_cpu[k];
+          tasks += t.task_cpu[k];
+        }
+        double span = 0;
+        for (int j = 0; j < threads; ++j) span = std::max(span, busy[j]);
+        est_ms.push_back(span + std::max(0.0, t.cpu - tasks));
+      }
     }
     ++n;
   }
@@ -217,7 +252,16 @@ int run(int argc, char** argv) {
     return 1;
   }
   std::printf("%d frames -> %s", n, outdir.c_str());
-  if (n_tracked) std::printf("; tracked frames: mean %.1f ms (%d threads)", sum_tracked / n_tracked, threads);
+  if (n_tracked) {
+    std::sort(wall_ms.begin(), wall_ms.end());
+    std::sort(cpu_ms.begin(), cpu_ms.end());
+    std::printf("; tracked frames: mean %.1f ms (%d threads), median wall %.1f ms, median cpu %.1f ms (all threads)",
+                sum_tracked / n_tracked, threads, wall_ms[wall_ms.size() / 2], cpu_ms[cpu_ms.size() / 2]);
+    if (!est_ms.empty()) {
+      std::sort(est_ms.begin(), est_ms.end());
+      std::printf(", concurrent nets: median wall estimated from task CPU times %.1f ms", est_ms[est_ms.size() / 2]);
+    }
+  }
   std::printf("\n");
   if (n_cmp)
     std::printf("vs holistic over %d frames: body mean %.2f%% of box height (%d frames), hands %.2f%% of box (%d), "

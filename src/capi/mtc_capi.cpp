@@ -8,6 +8,7 @@
 #include "capture/capture.h"
 #include "core/thread_pool.h"
 #include "io/frame_source.h"
+#include "nn/embedded.h"
 #include "mtc.h"
 
 struct mtc_context {
@@ -24,12 +25,13 @@ void mtc_config_init(mtc_config* cfg) {
   if (!cfg) return;
   std::memset(cfg, 0, sizeof *cfg);
   cfg->api_version = MTC_API_VERSION;
-  cfg->models_dir = "models";
+  cfg->models_dir = mtc::nn::default_models_dir();  // "embedded:" in an EMBED=1 build
   cfg->body_net = "full";
   cfg->threads = 1;
   cfg->hands = 1;
   cfg->face = 1;
   cfg->video = 1;
+  cfg->track = 1;
 }
 
 static void set_err(char* err, size_t n, const std::string& msg) {
@@ -62,13 +64,14 @@ mtc_context* mtc_create(const mtc_config* cfg, char* err, size_t err_size) {
   }
   ctx->pool = new mtc::ThreadPool(cfg->threads);
   mtc::capture::CaptureOptions o;
-  o.models_dir = cfg->models_dir ? cfg->models_dir : "models";
+  o.models_dir = cfg->models_dir ? cfg->models_dir : mtc::nn::default_models_dir();
   o.body_net = cfg->body_net ? cfg->body_net : "full";
   o.focal_px = cfg->focal_px;
   o.upper_body = cfg->upper_body != 0;
   o.hands = cfg->hands != 0;
   o.face = cfg->face != 0;
   o.video = cfg->video != 0;
+  o.track = cfg->track != 0;
   st = ctx->cap.init(o, cfg->width, cfg->height, ctx->pool);
   if (!st.ok()) {
     set_err(err, err_size, st.message());
@@ -116,6 +119,8 @@ int mtc_process(mtc_context* ctx, const uint8_t* rgb, size_t stride_bytes, int f
   }
   res->ms_stage1 = r.ms_stage1;
   res->ms_stage2 = r.ms_stage2;
+  res->ms_stage3 = r.ms_stage3;
+  res->tracked = r.tracked ? 1 : 0;
   return 0;
 }
 

@@ -10,10 +10,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <ctime>
 
 #include "measure/decode.h"
 #include "measure/landmarks.h"
 #include "measure/roi.h"
+#include "measure/smoothing.h"
 
 #include "nn/net.h"
 
@@ -35,6 +37,25 @@ constexpr float kBodyMinOverlap = 0.3f;
 constexpr float kPartMinOverlap = 0.3f;
 double now_ms() {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+// CPU time of the whole process (all threads) / of the calling thread, ms
+double cpu_ms() {
+  timespec ts;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return double(ts.tv_sec) * 1e3 + double(ts.tv_nsec) * 1e-6;
+}
+double thread_cpu_ms() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return double(ts.tv_sec) * 1e3 + double(ts.tv_nsec) * 1e-6;
+}
+void copy_face(const Measurements& src, Measurements* dst) {
+  dst->face_found = src.face_found;
+  dst->face_flag = src.face_flag;
+  for (int i = 0; i < kFaceCount; ++i) {
+    dst->face[i] = src.face[i];
+    dst->face_z[i] = src.face_z[i];
+  }
 }
 float sigmoid(float x) { return 1.f / (1.f + std::exp(-x)); }
 // Rotates (x, y) of a crop-axis vector into image axes by the ROI rotation (z unchanged).
@@ -72,7 +93,7 @@ struct NetIo {
 
 struct Frontend::Impl {
   FrontendOptions opt;
-  NetIo det, body, hand, face;
+  NetIo det, body, hand[2], face;  // hand[s] for side s, so both hands can run at once
   int det_out = -1, body_ld = -1, body_world = -1, body_flag = -1, body_hm = -1;
   int hand_lm = -1, hand_world = -1, hand_flag = -1, hand_handed = -1;
   int face_mesh = -1, face_flag = -1;
@@ -82,7 +103,16 @@ struct Frontend::Impl {
   bool track_body = false, track_hand[2] = {false, false}, track_face = false;
   RotatedRect next_body, next_hand[2], next_face;
   Vec2 pts[kFaceCount];
+  Vec2 aux[2];           // alignment rows (hip centre, scale point) of the last accepted body pass
+  AlignmentSmoother aux_filter;
   Measurements scratch;  // the previous body pass while a refine pass runs
+  ThreadPool* pool = nullptr;
+  // concurrent tracked frame (see process()): results of the tasks and their statuses
+  HandMeasurements spec_hand[2];
+  bool spec_hand_ok[2] = {false, false};
+  Measurements spec_face;  // face fields only
+  bool spec_face_ok = false;
+  Status task_status[4];
 };
 
 Frontend::Frontend() : impl_(new Impl) {}
@@ -91,6 +121,7 @@ Frontend::~Frontend() { delete impl_; }
 Status Frontend::init(const FrontendOptions& opt, ThreadPool* pool) {
   Impl& m = *impl_;
   m.opt = opt;
+  m.pool = pool;
   if (opt.body_net != "lite" && opt.body_net != "full" && opt.body_net != "heavy")
     return Status::Errorf("body net '%s': expected lite, full or heavy", opt.body_net.c_str());
   if (opt.hand_net != "lite" && opt.hand_net != "full")
@@ -105,17 +136,23 @@ Status Frontend::init(const FrontendOptions& opt, ThreadPool* pool) {
   MTC_TRY(m.body.output(pbody, "world_3d", 117, &m.body_world));
   MTC_TRY(m.body.output(pbody, "output_poseflag", 1, &m.body_flag));
   MTC_TRY(m.body.output(pbody, "activation_heatmap", 64 * 64 * 39, &m.body_hm));
+  // outputs we never read: their heads are not computed (nn::Net::drop_output)
+  MTC_TRY(m.body.net.drop_output("activation_segmentation"));
+  if (!opt.heatmap_refine) MTC_TRY(m.body.net.drop_output("activation_heatmap"));
   if (opt.hands) {
-    MTC_TRY(m.hand.load(phand, pool, 224, 224));
-    MTC_TRY(m.hand.output(phand, "Identity", 63, &m.hand_lm));
-    MTC_TRY(m.hand.output(phand, "Identity_3", 63, &m.hand_world));
-    MTC_TRY(m.hand.output(phand, "Identity_1", 1, &m.hand_flag));
-    MTC_TRY(m.hand.output(phand, "Identity_2", 1, &m.hand_handed));
+    for (int side = 0; side < 2; ++side) {
+      MTC_TRY(m.hand[side].load(phand, pool, 224, 224));
+      MTC_TRY(m.hand[side].output(phand, "Identity", 63, &m.hand_lm));
+      MTC_TRY(m.hand[side].output(phand, "Identity_3", 63, &m.hand_world));
+      MTC_TRY(m.hand[side].output(phand, "Identity_1", 1, &m.hand_flag));
+      MTC_TRY(m.hand[side].output(phand, "Identity_2", 1, &m.hand_handed));
+    }
   }
   if (opt.face) {
     MTC_TRY(m.face.load(pface, pool, 192, 192));
     MTC_TRY(m.face.output(pface, "output_mesh", 1404, &m.face_mesh));
     MTC_TRY(m.face.output(pface, "output_faceflag", 1, &m.face_flag));
+    MTC_TRY(m.face.net.drop_output("output_contours"));
   }
   MTC_TRY(generate_anchors(pose_detector_anchor_options(), m.anchors, &m.num_anchors));
   if (m.num_anchors != 2254) return Status::Errorf("pose detector anchors: %d, expected 2254", m.num_anchors);
@@ -124,6 +161,7 @@ Status Frontend::init(const FrontendOptions& opt, ThreadPool* pool) {
 }
 
 void Frontend::reset() {
+  impl_->aux_filter.reset();
   impl_->track_body = impl_->track_face = false;
   impl_->track_hand[0] = impl_->track_hand[1] = false;
 }
@@ -170,30 +208,32 @@ Status run_body(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, M
       out->body[i] = {p.x, p.y, sigmoid(ld[5 * i + 3])};
       out->body_world[i] = rotate_to_camera(w[3 * i], w[3 * i + 1], w[3 * i + 2], roi.rotation);
     } else if (i == kAuxHipCentre) {
-      m.pts[0] = p;
+      m.aux[0] = p;
     } else if (i == kAuxScalePoint) {
-      m.pts[1] = p;
+      m.aux[1] = p;
     }
   }
   (void)s;
-  *next = body_roi_from_alignment(m.pts[0], m.pts[1]);
+  *next = body_roi_from_alignment(m.aux[0], m.aux[1]);
   out->body_found = true;
   finish_body(out);
   *ok = true;
   return Status::Ok();
 }
 
-Status run_hand(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, HandMeasurements* h, bool* ok) {
+Status run_hand(Frontend::Impl& m, int side, const ImageU8& img, const RotatedRect& roi, HandMeasurements* h,
+                bool* ok) {
   *ok = false;
+  nn::Net& net = m.hand[side].net;
   const Affine2 A = roi_to_affine(roi, 224, 224);
-  MTC_TRY(warp_to_tensor(img, A, 224, 224, {0.f, 1.f}, Border::kReplicate, m.hand.net.input_data(0)));
-  MTC_TRY_CTX(m.hand.net.forward(), "handlandmark-" + m.opt.hand_net);
-  h->flag = m.hand.net.output_data(m.hand_flag)[0];
+  MTC_TRY(warp_to_tensor(img, A, 224, 224, {0.f, 1.f}, Border::kReplicate, net.input_data(0)));
+  MTC_TRY_CTX(net.forward(), "handlandmark-" + m.opt.hand_net);
+  h->flag = net.output_data(m.hand_flag)[0];
   // the net's handedness score is for a mirrored (selfie) image: "right" there is the subject's left
-  h->handedness = 1.f - m.hand.net.output_data(m.hand_handed)[0];
+  h->handedness = 1.f - net.output_data(m.hand_handed)[0];
   if (!(h->flag >= m.opt.min_hand_flag)) return Status::Ok();
-  const float* lm = m.hand.net.output_data(m.hand_lm);
-  const float* w = m.hand.net.output_data(m.hand_world);
+  const float* lm = net.output_data(m.hand_lm);
+  const float* w = net.output_data(m.hand_world);
   for (int i = 0; i < kHandCount; ++i) {
     const Vec2 p = A.apply({lm[3 * i], lm[3 * i + 1]});
     h->kp[i] = {p.x, p.y, h->flag};
@@ -226,7 +266,7 @@ Status run_face(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, M
 
 }  // namespace
 
-Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out) {
+Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out, double time_s) {
   Impl& m = *impl_;
   const double t0 = now_ms();
   times_ = FrontendTimes();
@@ -240,6 +280,56 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
     return Status::Errorf("frame %d: expected an RGB8 image, got %dx%dx%d", frame_index, img.width(), img.height(),
                           img.channels());
   if (!m.opt.tracking) reset();
+  const double c0 = cpu_ms();
+  // Concurrent tracked frame: with 2+ threads and ROIs from the previous frame, the body net, the
+  // tracked hands and the tracked face need nothing from this frame but the image, so they run
+  // as separate pool tasks, each net single-threaded (a net split across two vCPUs scales poorly;
+  // whole nets side by side do not share work). A hand/face result is used below exactly where
+  // the sequential order would run the same net on the same ROI (and dropped where it would not
+  // run it: wrist or nose not visible, body lost), so the output bytes are the same for any
+  // thread count.
+  bool pre_body = false, pre_ok = false, spec_hand_ran[2] = {false, false}, spec_face_ran = false;
+  RotatedRect pre_next;
+  double task_ms[4] = {0, 0, 0, 0};
+  if (m.opt.tracking && m.track_body && m.pool && m.pool->size() >= 2 &&
+      ((m.opt.hands && (m.track_hand[0] || m.track_hand[1])) || (m.opt.face && m.track_face))) {
+    int ids[4];
+    int n = 0;
+    ids[n++] = 0;  // biggest first: body, then the hands, then the face
+    if (m.opt.hands && m.track_hand[0]) ids[n++] = 1;
+    if (m.opt.hands && m.track_hand[1]) ids[n++] = 2;
+    if (m.opt.face && m.track_face) ids[n++] = 3;
+    for (int i = 0; i < n; ++i) m.task_status[i] = Status::Ok();
+    nn::Net* nets[4] = {&m.body.net, &m.hand[0].net, &m.hand[1].net, &m.face.net};
+    for (int i = 0; i < n; ++i) nets[ids[i]]->set_pool(nullptr);
+    auto task = [&](int t) {
+      const double ts = now_ms(), tc = thread_cpu_ms();
+      const int id = ids[t];
+      if (id == 0) {
+        out->clear_body();
+        m.task_status[t] = run_body(m, img, m.next_body, out, &pre_ok, &pre_next);
+      } else if (id == 1 || id == 2) {
+        const int side = id - 1;
+        m.spec_hand[side] = HandMeasurements();
+        m.task_status[t] = run_hand(m, side, img, m.next_hand[side], &m.spec_hand[side], &m.spec_hand_ok[side]);
+      } else {
+        m.spec_face.clear_face();
+        m.task_status[t] = run_face(m, img, m.next_face, &m.spec_face, &m.spec_face_ok);
+      }
+      task_ms[id] = now_ms() - ts;
+      times_.task_cpu[id] = thread_cpu_ms() - tc;
+    };
+    m.pool->parallel_for(n, task);
+    for (int i = 0; i < n; ++i) nets[ids[i]]->set_pool(m.pool);
+    for (int i = 0; i < n; ++i)
+      if (!m.task_status[i].ok()) return m.task_status[i].prepend("frame " + std::to_string(frame_index) + ": ");
+    pre_body = true;
+    for (int i = 1; i < n; ++i) {
+      if (ids[i] == 3) spec_face_ran = true;
+      else spec_hand_ran[ids[i] - 1] = true;
+    }
+    times_.concurrent = true;
+  }
   // body: tracked ROI first; on a lost flag re-detect in the same frame (once)
   bool ok = false;
   for (int attempt = 0; attempt < 2 && !ok; ++attempt) {
@@ -252,23 +342,31 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
       MTC_TRY_CTX(detect_person(m, img, &found, &roi), "frame " + std::to_string(frame_index));
       times_.detector += now_ms() - td;
       times_.detected = true;
+      m.aux_filter.reset();  // a new track: the ROI smoothing starts afresh
       if (!found) break;
     }
     const bool was_tracking = m.track_body;
-    const double tb = now_ms();
     RotatedRect next;
-    out->clear_body();
-    MTC_TRY_CTX(run_body(m, img, roi, out, &ok, &next), "frame " + std::to_string(frame_index));
-    times_.body += now_ms() - tb;
+    if (attempt == 0 && pre_body) {  // ran above, concurrently with the hands and face
+      ok = pre_ok;
+      next = pre_next;
+      times_.body += task_ms[0];
+    } else {
+      const double tb = now_ms();
+      out->clear_body();
+      MTC_TRY_CTX(run_body(m, img, roi, out, &ok, &next), "frame " + std::to_string(frame_index));
+      times_.body += now_ms() - tb;
+    }
     body_roi = roi;
     body_roi_valid = true;
     m.track_body = ok && roi_in_frame(next, img.width(), img.height(), kBodyMinOverlap);
     m.next_body = next;
     if (!ok && !was_tracking) break;  // a fresh detection that the body net rejects: nobody
-    for (int pass = 0; ok && !was_tracking && pass < m.opt.refine_detected_roi; ++pass) {
+    for (int pass = 0; ok && !was_tracking && !m.opt.tracking && pass < m.opt.refine_detected_roi; ++pass) {
       // the detector's ROI is coarse: run the body net again on the ROI its own alignment rows
       // give; if the flag drops there, keep the previous pass
       m.scratch = *out;
+      const Vec2 prev_aux[2] = {m.aux[0], m.aux[1]};
       const RotatedRect prev_roi = body_roi, r2 = next;
       const double t2 = now_ms();
       out->clear_body();
@@ -276,6 +374,8 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
       times_.body += now_ms() - t2;
       if (!ok) {
         *out = m.scratch;
+        m.aux[0] = prev_aux[0];
+        m.aux[1] = prev_aux[1];
         next = r2;
         ok = true;
         body_roi = prev_roi;
@@ -286,13 +386,23 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
       m.next_body = next;
     }
   }
+  if (out->body_found && m.track_body && m.opt.smooth_body_roi) {
+    // next frame's ROI from the filtered alignment points (MediaPipe's pose graph smooths them
+    // always, so that a still subject keeps a steady crop)
+    Vec2 a[2] = {m.aux[0], m.aux[1]};
+    m.aux_filter.apply(time_s >= 0 ? time_s : frame_index / m.opt.fps, a);
+    m.next_body = body_roi_from_alignment(a[0], a[1]);
+    m.track_body = roi_in_frame(m.next_body, img.width(), img.height(), kBodyMinOverlap);
+  }
   if (!out->body_found) {
+    m.aux_filter.reset();
     out->clear();
     out->frame = frame_index;
     out->width = img.width();
     out->height = img.height();
     m.track_hand[0] = m.track_hand[1] = m.track_face = false;
     times_.total = now_ms() - t0;
+    times_.cpu = cpu_ms() - c0;
     return Status::Ok();
   }
   // hands (side 0 = subject's left)
@@ -311,13 +421,19 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
                                                  {out->body[pinky].x, out->body[pinky].y})
                             : m.next_hand[side];
     bool hok = false;
-    MTC_TRY(run_hand(m, img, roi, &h, &hok));
+    if (!fresh && spec_hand_ran[side]) {  // the same net on the same ROI, run concurrently above
+      h = m.spec_hand[side];
+      hok = m.spec_hand_ok[side];
+      times_.hands += task_ms[1 + side];
+    } else {
+      MTC_TRY(run_hand(m, side, img, roi, &h, &hok));
+    }
     for (int pass = 0; hok && fresh && pass < m.opt.refine_part_roi; ++pass) {
       // refine a body-derived ROI from the hand's own landmarks
       for (int i = 0; i < kHandCount; ++i) m.pts[i] = {h.kp[i].x, h.kp[i].y};
       roi = hand_roi_from_hand(m.pts);
       h = HandMeasurements();
-      MTC_TRY(run_hand(m, img, roi, &h, &hok));
+      MTC_TRY(run_hand(m, side, img, roi, &h, &hok));
     }
     hand_roi[side] = roi;
     hand_roi_valid[side] = true;
@@ -335,7 +451,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
     m.next_hand[side] = hand_roi_from_hand(m.pts);
     m.track_hand[side] = m.opt.tracking && roi_in_frame(m.next_hand[side], img.width(), img.height(), kPartMinOverlap);
   }
-  times_.hands = now_ms() - th;
+  times_.hands += now_ms() - th;  // plus the concurrent tasks' time, added above
   // face
   const double tf = now_ms();
   if (m.opt.face && out->body[kNose].conf >= m.opt.min_face_visibility) {
@@ -344,7 +460,13 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
     for (int i = 0; i < kBodyCount; ++i) b[i] = {out->body[i].x, out->body[i].y};
     RotatedRect roi = fresh ? face_roi_from_body(b) : m.next_face;
     bool fok = false;
-    MTC_TRY(run_face(m, img, roi, out, &fok));
+    if (!fresh && spec_face_ran) {  // ran concurrently above
+      copy_face(m.spec_face, out);
+      fok = m.spec_face_ok;
+      times_.face += task_ms[3];
+    } else {
+      MTC_TRY(run_face(m, img, roi, out, &fok));
+    }
     for (int pass = 0; fok && fresh && pass < m.opt.refine_part_roi; ++pass) {
       for (int i = 0; i < kFaceCount; ++i) m.pts[i] = {out->face[i].x, out->face[i].y};
       roi = face_roi_from_mesh(m.pts);
@@ -366,8 +488,9 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out)
   } else {
     m.track_face = false;
   }
-  times_.face = now_ms() - tf;
+  times_.face += now_ms() - tf;
   times_.total = now_ms() - t0;
+  times_.cpu = cpu_ms() - c0;
   return Status::Ok();
 }
 
