@@ -437,11 +437,12 @@ TEST_CASE("fit: the Cauchy loss resists an outlier keypoint") {
   CHECK(err[1] < 0.7 * err[0]);
 }
 
-TEST_CASE("fit: 20 seeded synthetic trials (noise 2 px / 5 deg, true shape; make eval runs 500)") {
-  // Issue targets: body <= 20 mm, hand <= 6 mm, >= 98 % converge. Measured with this synthetic
-  // skeleton the body error sits near 27 mm (5 deg POF noise in depth, see the report), so the
-  // body bound asserted here is the current capability, 35 mm; the hand bound is the issue's.
-  constexpr double kBodyMm = 35, kHandMm = 6, kMinConverged = 0.9;
+TEST_CASE("fit: 20 seeded synthetic trials on the skeleton (noise 2 px / 5 deg, true shape; make eval runs 500)") {
+  // The model-independent fixture (fit/skeleton.h). Its poses are drawn from its own diagonal
+  // prior at 1 sd, wider than the CMU poses of the body-model test below, and its body error
+  // sits near 25 mm (make eval), so the body bound asserted here is that capability, 35 mm; the
+  // hand bound is the issue's; convergence as make eval counts it (reached_reference), all 20.
+  constexpr double kBodyMm = 35, kHandMm = 6;
   SkeletonSource sk;
   Fitter fitter;
   REQUIRE(fitter.init(&sk, kCam).ok());
@@ -462,18 +463,20 @@ TEST_CASE("fit: 20 seeded synthetic trials (noise 2 px / 5 deg, true shape; make
     fo.estimate_shape = false;
     FitReport rep;
     REQUIRE(fitter.fit_cold(f, fo, psi.data(), &rep).ok());
+    bool ok = false;
+    REQUIRE(reached_reference(fitter, f, fo, rep, truth.data(), psi.data(), &ok).ok());
     const JointErrors e = joint_errors(sk, psi.data(), truth.data(), f);
-    body += e.body_mm;
-    hand += e.hand_mm * e.hands_scored;
+    body += e.body_da_mm;
+    hand += e.hand_da_mm * e.hands_scored;
     hands += e.hands_scored;
-    conv += rep.converged && e.body_mm < 60;
+    conv += ok;
   }
   MESSAGE("20 trials: body " << body / kTrials << " mm, hand " << hand / std::max(1, hands)
           << " mm over " << hands << " hands in view, converged " << conv << "/20");
   CHECK(hands >= kTrials);
   CHECK(body / kTrials < kBodyMm);
   CHECK(hand / std::max(1, hands) < kHandMm);
-  CHECK(conv >= kMinConverged * kTrials);
+  CHECK(conv == kTrials);
 }
 
 }  // TEST_SUITE
@@ -591,7 +594,7 @@ TEST_CASE("fit: body model, 20 seeded trials on CMU held-out poses, random shape
         CHECK(ac.count() == 0);
       }
       bool ok = false;
-      REQUIRE(reached_reference(fitter, f, fo, rep, truth.data(), &ok).ok());
+      REQUIRE(reached_reference(fitter, f, fo, rep, truth.data(), psi.data(), &ok).ok());
       const JointErrors e = joint_errors(src, psi.data(), truth.data(), f);
       bsum += e.body_da_mm;
       hsum += e.hand_da_mm * e.hands_scored;

@@ -133,11 +133,14 @@ void synth_measure(KeypointSource& skel, const PinholeCamera& cam, const double*
 }
 
 Status reached_reference(Fitter& fitter, const FitFrame& f, const FitOptions& fo,
-                         const FitReport& rep, const double* truth, bool* converged,
-                         double* ref_cost) {
+                         const FitReport& rep, const double* truth, const double* psi_fit,
+                         bool* converged, double* ref_cost) {
   double ref[kMaxParams];
-  const int P = fitter.source()->layout().num_params();
+  const Layout& L = fitter.source()->layout();
+  const int P = L.num_params();
   std::copy(truth, truth + P, ref);
+  if (!fo.estimate_shape)  // φ was held fixed in the fit: the same objective holds it there too
+    for (int k = 0; k < L.num_shape; ++k) ref[L.col_phi(k)] = psi_fit[L.col_phi(k)];
   FitOptions fr = fo;
   fr.lm_warm = fo.lm_stage[2];
   fr.lm_warm.max_iterations = 200;

@@ -61,12 +61,13 @@ struct JointErrors {
 };
 // Convergence of a cold fit, as `make eval` and the tests count it: the same objective (FO with
 // the cold fit's final data-weight multipliers REP.kappa_*) minimised from the ground truth
-// TRUTH (up to 200 LM iterations) gives the minimum nearest the truth, cost *ref_cost; the cold
-// fit converged when its final cost is no higher than (1 + 1e-3) x that (+1e-9): it found that
-// minimum or a lower one, not a worse local minimum.
+// TRUTH (up to 200 LM iterations; φ from the fit PSI_FIT when FO holds φ fixed) gives the
+// minimum nearest the truth, cost *ref_cost; the cold fit converged when its final cost is no
+// higher than (1 + 1e-3) x that (+1e-9): it found that minimum or a lower one, not a worse
+// local minimum.
 Status reached_reference(Fitter& fitter, const FitFrame& f, const FitOptions& fo,
-                         const FitReport& rep, const double* truth, bool* converged,
-                         double* ref_cost = nullptr);
+                         const FitReport& rep, const double* truth, const double* psi_fit,
+                         bool* converged, double* ref_cost = nullptr);
 
 JointErrors joint_errors(KeypointSource& skel, const double* psi_fit, const double* psi_true,
                          const FitFrame& measured);

@@ -26,6 +26,9 @@ struct Cond {
   bool upper;
   bool true_shape;  // start from (and keep) the true φ: isolates the pose error
   bool matched;     // FitWeights::matched_to_noise(1 crop px, 5 deg) instead of the defaults
+  int shape_frames = 0;  // > 0: φ = mean of the cold fits of this many frames of the same person
+                         // (frame 0 and others with fresh poses, root, distance and noise), then
+                         // frame 0 refitted with φ fixed (SequenceFitter's shape sharing)
 };
 double pct(std::vector<double> v, double q) {
   std::sort(v.begin(), v.end());
@@ -75,6 +78,7 @@ int main(int argc, char** argv) {
       {"upper body, noise", 2, 5, 0, true, false, false},
       {"matched w: noise", 2, 5, 0, false, false, true},
       {"matched w: noise, true shape", 2, 5, 0, false, true, true},
+      {"noise, shape from 5 frames", 2, 5, 0, false, false, false, 5},
   };
   SkeletonSource skeleton;
   model::BodyModel body;
@@ -132,6 +136,29 @@ int main(int argc, char** argv) {
         for (int k = 0; k < skel.layout().num_shape; ++k) psi[skel.layout().col_phi(k)] = truth[skel.layout().col_phi(k)];
         fo.estimate_shape = false;
       }
+      if (c.shape_frames > 0) {
+        const Layout& L = skel.layout();
+        double phi_sum[kMaxParams] = {}, tr2[kMaxParams], p2[kMaxParams];
+        for (int i = 0; i < c.shape_frames; ++i) {
+          FitFrame fi;
+          if (i == 0) {
+            std::copy(truth, truth + P, tr2);
+            fi = f;
+          } else {  // same person, another frame: its own stream of draws
+            Prng r2(seed * 7919ull + uint64_t(t) * 131ull + uint64_t(i));
+            if (model_file) synth_sample_model(msrc, cam, so, r2, tr2);
+            else synth_sample(skeleton, cam, so, r2, tr2);
+            for (int k = 0; k < L.num_shape; ++k) tr2[L.col_phi(k)] = truth[L.col_phi(k)];
+            synth_measure(skel, cam, tr2, so, r2, &fi);
+          }
+          std::fill(p2, p2 + P, 0.0);
+          FitReport r2rep;
+          if (Status s = fitter.fit_cold(fi, fo, p2, &r2rep); !s.ok()) { std::fprintf(stderr, "%s\n", s.message().c_str()); return 1; }
+          for (int k = 0; k < L.num_shape; ++k) phi_sum[k] += p2[L.col_phi(k)];
+        }
+        for (int k = 0; k < L.num_shape; ++k) psi[L.col_phi(k)] = phi_sum[k] / c.shape_frames;
+        fo.estimate_shape = false;
+      }
       FitReport rep;
       timespec ta, tb;  // thread CPU time (the machine is shared; wall time mostly measures waiting)
       clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ta);
@@ -140,7 +167,7 @@ int main(int argc, char** argv) {
       ms.push_back((tb.tv_sec - ta.tv_sec) * 1e3 + (tb.tv_nsec - ta.tv_nsec) * 1e-6);
       bool ok = false;
       double ref_cost = 0;
-      if (Status s = reached_reference(fitter, f, fo, rep, truth, &ok, &ref_cost); !s.ok()) { std::fprintf(stderr, "%s\n", s.message().c_str()); return 1; }
+      if (Status s = reached_reference(fitter, f, fo, rep, truth, psi, &ok, &ref_cost); !s.ok()) { std::fprintf(stderr, "%s\n", s.message().c_str()); return 1; }
       const JointErrors e = joint_errors(skel, psi, truth, f);
       body.push_back(e.body_mm);
       bodys.push_back(e.body_scaled_mm);
