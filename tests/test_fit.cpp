@@ -614,3 +614,88 @@ TEST_CASE("fit: body model, 20 seeded trials on CMU held-out poses, random shape
 }
 
 }  // TEST_SUITE
+
+TEST_SUITE("fit") {
+
+TEST_CASE("fit: face term (Eq. 3.9) reproduces an expression from exact face landmarks") {
+  // Zero noise, true shape, a CMU held-out pose 2.5 m from a 4000 px camera (f = 4000 px: the
+  // face ~300 px tall, as a face crop sees it): one expression coefficient at a time set to 0.6,
+  // the others 0. Asserted for all five: over the landmarks the expression moves by > 0.2 px,
+  // the fitted landmarks reproject within 10 % of that motion. Asserted for jaw_open, pucker and
+  // eye_close_l: the coefficient itself comes back within 0.1 and no other exceeds 0.1. smile_l
+  // and brow_up_r are only reported: on these landmarks their motion is nearly a combination of
+  // other bases (stretch / brow), so the split is not identifiable and R_σ picks a mix.
+  const std::string path = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!path.empty());
+  model::BodyModel body;
+  REQUIRE(model::BodyModel::load_file(path, &body).ok());
+  ModelSource src;
+  REQUIRE(src.init(&body).ok());
+  const Layout& L = src.layout();
+  const int P = L.num_params();
+  const PinholeCamera cam = PinholeCamera::default_for(4000, 4000);
+  Fitter fitter;
+  REQUIRE(fitter.init(&src, cam).ok());
+  std::vector<int> ids;
+  for (int k = 0; k < L.num_keypoints; ++k)
+    if (L.kp_group[k] == Group::kFace) ids.push_back(k);
+  const int nf = int(ids.size());
+  REQUIRE(nf == ModelSource::kNumFace);
+  auto project = [&](const std::vector<double>& psi, std::vector<double>* uv) {
+    std::vector<double> X(size_t(3 * nf));
+    src.keypoints(psi.data(), ids.data(), nf, X.data(), nullptr);
+    uv->resize(size_t(2 * nf));
+    for (int i = 0; i < nf; ++i) cam.project(&X[size_t(3 * i)], &(*uv)[size_t(2 * i)]);
+  };
+  struct Case { int expr; bool identifiable; };
+  // jaw_open, smile_l, pucker, brow_up_r, eye_close_l (model/body_model expression order)
+  for (const Case c : {Case{0, true}, Case{1, false}, Case{7, true}, Case{11, false}, Case{14, true}}) {
+    const int e = c.expr;
+    REQUIRE(e < L.num_expr);
+    Prng rng(4242 + uint64_t(e));
+    std::vector<double> truth(P), psi(P, 0.0);
+    SynthOptions so;
+    so.noise_px = so.noise_deg = 0;
+    so.dist_lo = so.dist_hi = 2.5;
+    so.yaw_deg = 20;
+    synth_sample_model(src, cam, so, rng, truth.data());
+    for (int k = 0; k < L.num_expr; ++k) truth[L.col_sigma(k)] = k == e ? 0.6 : 0.0;
+    FitFrame f;
+    synth_measure(src, cam, truth.data(), so, rng, &f);
+    for (int k : ids) REQUIRE(f.kp_conf[k] > 0);
+    FitOptions fo;
+    for (int k = 0; k < L.num_shape; ++k) psi[L.col_phi(k)] = truth[L.col_phi(k)];
+    fo.estimate_shape = false;
+    FitReport rep;
+    REQUIRE(fitter.fit_cold(f, fo, psi.data(), &rep).ok());
+    std::vector<double> neutral = truth, uv_t, uv_n, uv_f;
+    for (int k = 0; k < L.num_expr; ++k) neutral[L.col_sigma(k)] = 0;
+    project(truth, &uv_t);
+    project(neutral, &uv_n);
+    project(psi, &uv_f);
+    double motion = 0, resid = 0;
+    int moved = 0;
+    for (int i = 0; i < nf; ++i) {
+      const double m = std::hypot(uv_t[2 * i] - uv_n[2 * i], uv_t[2 * i + 1] - uv_n[2 * i + 1]);
+      if (m <= 0.2) continue;
+      motion += m;
+      resid += std::hypot(uv_f[2 * i] - uv_t[2 * i], uv_f[2 * i + 1] - uv_t[2 * i + 1]);
+      ++moved;
+    }
+    REQUIRE(moved > 0);
+    motion /= moved;
+    resid /= moved;
+    double other = 0;
+    for (int k = 0; k < L.num_expr; ++k)
+      if (k != e) other = std::max(other, std::fabs(psi[L.col_sigma(k)]));
+    MESSAGE("expression " << e << ": " << moved << " landmarks move " << motion << " px, fitted residual " << resid
+            << " px; coefficient " << psi[L.col_sigma(e)] << " (truth 0.6), largest other " << other);
+    CHECK(resid < 0.1 * motion);
+    if (c.identifiable) {
+      CHECK(std::fabs(psi[L.col_sigma(e)] - 0.6) < 0.1);
+      CHECK(other < 0.1);
+    }
+  }
+}
+
+}  // TEST_SUITE
