@@ -104,12 +104,12 @@ int main(int argc, char** argv) {
               "along the camera rays so the root depth matches the truth; size is not observable "
               "from one view); body_raw: root-aligned only; bodyS: after the best uniform scale; "
               "upper_da: head/shoulders/elbows/wrists, depth-aligned; hand: wrist-aligned after the same "
-              "depth alignment, hands in view; conv: the cold fit reached an objective no higher than (1 + 1e-3) x that of "
+              "depth alignment, hands in view (hand_raw: without it); conv: the cold fit reached an objective no higher than (1 + 1e-3) x that of "
               "the same solve started at the ground truth (the minimum nearest the truth); "
               "ms: thread CPU per cold fit; reproj: rms px; sigma: RMS error of the expression "
               "coefficients (truth uniform in [0, 0.5]), faces in view\n");
-  std::printf("%-28s %8s %8s %8s %8s %8s %8s %8s %7s %8s %7s %6s\n", "condition", "body_da", "da_p90",
-              "body_raw", "bodyS", "upper_da", "hand_mm", "hand_p90", "conv_%", "ms_mean", "reproj", "sigma");
+  std::printf("%-28s %8s %8s %8s %8s %8s %8s %8s %8s %7s %8s %7s %6s\n", "condition", "body_da", "da_p90",
+              "body_raw", "bodyS", "upper_da", "hand_mm", "hand_p90", "hand_raw", "conv_%", "ms_mean", "reproj", "sigma");
   const int P = skel.layout().num_params();
   for (const Cond& c : conds) {
     if (only && !std::strstr(c.name, only)) continue;
@@ -118,7 +118,7 @@ int main(int argc, char** argv) {
     so.noise_deg = c.noise_deg;
     so.outlier_frac = c.outliers;
     so.upper_body = c.upper;
-    std::vector<double> body, hand, bodys, ms, upper, bda, expr;
+    std::vector<double> body, hand, bodys, ms, upper, bda, expr, hand_raw;
     int conv = 0;
     double reproj = 0;
     for (int t = 0; t < trials; ++t) {
@@ -174,6 +174,7 @@ int main(int argc, char** argv) {
       bda.push_back(e.body_da_mm);
       upper.push_back(e.upper_da_mm);
       if (e.hands_scored) hand.push_back(e.hand_da_mm);
+      if (e.hands_scored) hand_raw.push_back(e.hand_mm);
       if (e.face_scored) expr.push_back(e.expr_rmse);
       conv += ok;
       reproj += rep.rms_reproj_px;
@@ -187,8 +188,8 @@ int main(int argc, char** argv) {
       for (double x : v) m += x;
       return v.empty() ? 0.0 : m / v.size();
     };
-    std::printf("%-28s %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %7.1f %8.2f %7.2f %6.3f\n", c.name, mean(bda),
-                pct(bda, 0.9), mean(body), mean(bodys), mean(upper), mean(hand), pct(hand, 0.9),
+    std::printf("%-28s %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %7.1f %8.2f %7.2f %6.3f\n", c.name, mean(bda),
+                pct(bda, 0.9), mean(body), mean(bodys), mean(upper), mean(hand), pct(hand, 0.9), mean(hand_raw),
                 100.0 * conv / trials, mean(ms), reproj / trials, mean(expr));
   }
   return 0;
