@@ -80,7 +80,7 @@ std::string mtc_bin() {
 }
 std::string models_dir() {
   const std::string p = mtc_test::model_path("blazepose-full.mtcnet");
-  mtc_test::model_path("blazepose-detector.mtcnet");
+  mtc_test::model_path("blazepose-detector-holistic.mtcnet");
   mtc_test::model_path("handlandmark-full.mtcnet");
   mtc_test::model_path("facemesh.mtcnet");
   mtc_test::model_path("body.mtcmodel");
@@ -503,7 +503,7 @@ TEST_CASE("examples/capture_example.c links libmtc.a and finds the person throug
   // a bad models folder is reported by mtc_create with the file name
   const std::string bad = run_sh("'" + ex + "' '" + d / "nomodels" + "' '" + d / "m.ppm" + "'", &rc);
   CHECK(rc == 1);
-  CHECK_MESSAGE(bad.find("nomodels/blazepose-detector.mtcnet") != std::string::npos, bad);
+  CHECK_MESSAGE(bad.find("nomodels/blazepose-detector-holistic.mtcnet") != std::string::npos, bad);
 }
 
 }  // TEST_SUITE
