@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <algorithm>
 #include <cstring>
 #include <fstream>
 #include <sstream>
@@ -323,53 +324,203 @@ TEST_CASE("shape bases move the regressed joints consistently") {
     for (int a = 0; a < 3; ++a) worst = std::fmax(worst, std::fabs(r[a] - joints[3 * j + a]));
   }
   CHECK(worst < 1e-9);
-  // 2. Named bases do what their names say (at φ_k = +1 vs 0, rest pose).
-  auto measure = [&](int k, double val, int a, int b) {
-    Params q;
-    q.phi[k] = val;
-    ev.joints(q, joints.data(), nullptr);
-    const double dx = joints[3 * a] - joints[3 * b], dy = joints[3 * a + 1] - joints[3 * b + 1], dz = joints[3 * a + 2] - joints[3 * b + 2];
-    return std::sqrt(dx * dx + dy * dy + dz * dz);
-  };
-  auto basis = [&](const char* name) {
-    for (int k = 0; k < m->num_shape(); ++k)
-      if (m->shape_name(k) == name) return k;
-    FAIL_CHECK("no shape basis " << name);
-    return 0;
-  };
-  struct Case { const char* name; int a, b; };
-  for (const Case& c : {Case{"stature", kHead, kAnkleL}, Case{"leg_length", kHipL, kAnkleL},
-                        Case{"arm_length", kShoulderR, kWristR}, Case{"torso_length", kPelvis, kNeck},
-                        Case{"shoulder_width", kShoulderL, kShoulderR}, Case{"hip_width", kHipL, kHipR},
-                        Case{"hand_size", kWristL, hand_joint(kLeft, kMiddle, 3)},
-                        Case{"neck_length", kNeck, kHead}}) {
-    CAPTURE(c.name);
-    const int k = basis(c.name);
-    const double d0 = measure(k, 0, c.a, c.b), dp = measure(k, 1, c.a, c.b), dm = measure(k, -1, c.a, c.b);
-    CHECK(dp > d0);
-    CHECK(dm < d0);
+  // 2. Every one of the 62 joints is an affine combination of vertices (weights sum to 1), so
+  //    under the stature basis — a vertical stretch of the mesh about the floor y = 0 — every joint
+  //    keeps its x and z and its height scales by the same factor as the mesh's top vertex.
+  {
+    auto pose_rest = [&](double st, std::vector<double>* vv, std::vector<double>* jj) {
+      Params q;
+      for (int k = 0; k < m->num_shape(); ++k)
+        if (m->shape_name(k) == "stature") q.phi[k] = st;
+      ev.vertices(q, vv->data(), nullptr, 0, nullptr);
+      ev.joints(q, jj->data(), nullptr);
+    };
+    std::vector<double> v0(3 * V), j0(3 * kNumJoints);
+    pose_rest(0, &v0, &j0);
+    pose_rest(1, &verts, &joints);
+    // Camera frame at θ = 0, t = 0: y_cam = −(y_model − y_pelvis(φ)), z_cam = −(z_model − z_pelvis);
+    // a vertical stretch y -> r·y about the floor scales every y_cam by r and keeps x, z.
+    auto top = [&](const std::vector<double>& vv) {
+      double lo = 1e9;
+      for (int i = 0; i < V; ++i) lo = std::fmin(lo, vv[3 * i + 1]);
+      return lo;
+    };
+    const double ratio = top(verts) / top(v0);
+    double worst_xz = 0, worst_y = 0;
+    for (int j = 0; j < kNumJoints; ++j) {
+      worst_xz = std::fmax(worst_xz, std::fabs(joints[3 * j] - j0[3 * j]) + std::fabs(joints[3 * j + 2] - j0[3 * j + 2]));
+      worst_y = std::fmax(worst_y, std::fabs(joints[3 * j + 1] - ratio * j0[3 * j + 1]));
+    }
+    MESSAGE("stature +1: top-vertex height ratio " << ratio << "; joints: worst x/z change " << worst_xz
+                                                      << " m, worst height off the common ratio " << worst_y << " m");
+    CHECK(ratio > 1.02);  // 4.2 % per unit, the build's stature SD
+    CHECK(worst_xz < 1e-6);
+    CHECK(worst_y < 1e-6);
   }
-  // 3. φ ~ N(0, I) stays plausible: stature of ±2σ within [1.4, 1.95] m.
-  for (double s : {-2.0, 2.0}) {
-    Params q;
-    q.phi[basis("stature")] = s;
-    ev.vertices(q, verts.data(), nullptr, 0, nullptr);
-    double lo = 1e9, hi = -1e9;
-    for (int i = 0; i < V; ++i) { lo = std::fmin(lo, -verts[3 * i + 1]); hi = std::fmax(hi, -verts[3 * i + 1]); }
-    CHECK(hi - lo > 1.4);
-    CHECK(hi - lo < 1.95);
+}
+
+// Measurements a tape measure would take, written here independently of weights_tool's own, on
+// the rest pose (θ = 0) in the model frame (camera y and z flipped back).
+struct BodyMeasures {
+  double v[12];
+};
+BodyMeasures measure_body(const BodyModel& m, Evaluator& ev, const Params& q, std::vector<double>& verts) {
+  const int V = m.num_vertices();
+  double J[3 * kNumJoints];
+  ev.vertices(q, verts.data(), nullptr, 0, nullptr);
+  ev.joints(q, J, nullptr);
+  for (int i = 0; i < V; ++i) { verts[3 * i + 1] *= -1; verts[3 * i + 2] *= -1; }
+  for (int j = 0; j < kNumJoints; ++j) { J[3 * j + 1] *= -1; J[3 * j + 2] *= -1; }
+  int ids[3] = {kKpFace + 152, kKpBody + kLeftHeel, kKpBody + kLeftFootIndex};
+  double kp[9];
+  ev.keypoints(q, ids, 3, kp, nullptr);
+  for (int k = 0; k < 3; ++k) { kp[3 * k + 1] *= -1; kp[3 * k + 2] *= -1; }
+  auto jd = [&](int a, int b) {
+    return std::sqrt((J[3 * a] - J[3 * b]) * (J[3 * a] - J[3 * b]) + (J[3 * a + 1] - J[3 * b + 1]) * (J[3 * a + 1] - J[3 * b + 1]) +
+                     (J[3 * a + 2] - J[3 * b + 2]) * (J[3 * a + 2] - J[3 * b + 2]));
+  };
+  double lo = 1e9, hi = -1e9;
+  for (int i = 0; i < V; ++i) { lo = std::fmin(lo, verts[3 * i + 1]); hi = std::fmax(hi, verts[3 * i + 1]); }
+  // Waist: mean horizontal distance of the torso's vertices at spine1 height from the spine1 joint.
+  double waist = 0;
+  int nw = 0;
+  for (int i = 0; i < V; ++i)
+    if (std::fabs(verts[3 * i + 1] - J[3 * kSpine1 + 1]) < 0.01 && std::fabs(verts[3 * i]) < 0.16) {
+      waist += std::hypot(verts[3 * i] - J[3 * kSpine1], verts[3 * i + 2] - J[3 * kSpine1 + 2]);
+      ++nw;
+    }
+  // Thigh: mean distance from the hip->knee segment of the vertices around its middle fifth.
+  double thigh = 0;
+  int nt = 0;
+  {
+    const double* a = J + 3 * kHipL;
+    const double* b = J + 3 * kKneeL;
+    const double e[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+    const double L2 = e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
+    for (int i = 0; i < V; ++i) {
+      const double* p = &verts[3 * i];
+      const double t = ((p[0] - a[0]) * e[0] + (p[1] - a[1]) * e[1] + (p[2] - a[2]) * e[2]) / L2;
+      if (t < 0.4 || t > 0.6 || p[0] < 0.02) continue;
+      const double r = std::sqrt(std::pow(p[0] - a[0] - t * e[0], 2) + std::pow(p[1] - a[1] - t * e[1], 2) + std::pow(p[2] - a[2] - t * e[2], 2));
+      if (r < 0.15) { thigh += r; ++nt; }
+    }
   }
-  // 4. Bases are mutually orthogonal.
-  double worst_cos = 0;
-  for (int a = 0; a < m->num_shape(); ++a)
-    for (int b = a + 1; b < m->num_shape(); ++b) {
-      double d = 0, na = 0, nb = 0;
+  BodyMeasures r;
+  r.v[0] = hi - lo;                                                    // stature
+  r.v[1] = jd(kHipL, kKneeL) + jd(kKneeL, kAnkleL);                    // leg length
+  r.v[2] = jd(kShoulderR, kElbowR) + jd(kElbowR, kWristR);             // arm length
+  r.v[3] = jd(kPelvis, kNeck);                                         // torso length
+  r.v[4] = jd(kShoulderL, kShoulderR);                                 // shoulder width
+  r.v[5] = jd(kHipL, kHipR);                                           // hip width
+  r.v[6] = nw ? waist / nw : 0;                                        // torso girth (mean radius)
+  r.v[7] = nt ? thigh / nt : 0;                                        // limb girth (thigh radius)
+  r.v[8] = hi - kp[1];                                                 // head: top to chin
+  r.v[9] = jd(kWristL, hand_joint(kLeft, kMiddle, 3));                 // hand length
+  r.v[10] = std::hypot(kp[3] - kp[6], kp[5] - kp[8]);                  // foot length (heel-toe)
+  r.v[11] = jd(kNeck, kHead);                                          // neck length
+  return r;
+}
+
+TEST_CASE("each named shape basis changes what its name says, by an adult-sized amount") {
+  const BodyModel* m = shared_model();
+  REQUIRE(m);
+  Evaluator ev;
+  REQUIRE(ev.init(m).ok());
+  const int V = m->num_vertices();
+  std::vector<double> verts(3 * V);
+  // Name, measurement index, plausible change per unit (1 SD) in metres: bounds from adult
+  // anthropometric spreads (stature SD ~7 cm, segment lengths 1-3 cm, girths < 1.5 cm) — wide on
+  // purpose, they catch a basis that does nothing or explodes, not tuned to the build's numbers.
+  struct Case { const char* name; int meas; double lo, hi; };
+  const Case cases[] = {{"stature", 0, 0.04, 0.10},       {"leg_length", 1, 0.01, 0.05},   {"arm_length", 2, 0.008, 0.04},
+                        {"torso_length", 3, 0.008, 0.04}, {"shoulder_width", 4, 0.01, 0.04}, {"hip_width", 5, 0.008, 0.04},
+                        {"torso_girth", 6, 0.002, 0.02},  {"limb_girth", 7, 0.001, 0.012}, {"head_size", 8, 0.003, 0.02},
+                        {"hand_size", 9, 0.004, 0.02},    {"foot_size", 10, 0.004, 0.02},  {"neck_length", 11, 0.004, 0.03}};
+  REQUIRE(m->num_shape() >= 12);
+  const BodyMeasures b0 = measure_body(*m, ev, Params(), verts);
+  for (const Case& c : cases) {
+    const std::string name = c.name;
+    CAPTURE(name);
+    int k = -1;
+    for (int q = 0; q < m->num_shape(); ++q)
+      if (m->shape_name(q) == c.name) k = q;
+    REQUIRE(k >= 0);
+    Params pp, pm;
+    pp.phi[k] = 1;
+    pm.phi[k] = -1;
+    const BodyMeasures bp = measure_body(*m, ev, pp, verts), bm = measure_body(*m, ev, pm, verts);
+    const double up = bp.v[c.meas] - b0.v[c.meas], down = b0.v[c.meas] - bm.v[c.meas];
+    MESSAGE(name << ": +1 changes its measurement by " << up << " m, -1 by " << -down << " m; stature by "
+                   << bp.v[0] - b0.v[0] << " m");
+    CHECK(up > c.lo);
+    CHECK(up < c.hi);
+    CHECK(down > c.lo);
+    CHECK(down < c.hi);
+    // Not just a disguised change of size: relative to its value, the named measurement changes
+    // more than stature does.
+    if (c.meas != 0) CHECK(std::fabs(up) / b0.v[c.meas] > std::fabs(bp.v[0] - b0.v[0]) / b0.v[0]);
+  }
+  // φ ~ N(0, I) gives plausible adults: 200 seeded draws; stature within adult range, every other
+  // measurement within ±25 % of the rest body's (adult ±3 SD of breadths and lengths is ~±20 %;
+  // girths ±35 %).
+  Prng r(2024);
+  double smin = 1e9, smax = 0, worst_rel = 0, rel[12] = {};
+  for (int n = 0; n < 200; ++n) {
+    Params q;
+    for (int k = 0; k < m->num_shape(); ++k) q.phi[k] = r.normal();
+    const BodyMeasures b = measure_body(*m, ev, q, verts);
+    smin = std::fmin(smin, b.v[0]);
+    smax = std::fmax(smax, b.v[0]);
+    CHECK(b.v[0] > 1.40);
+    CHECK(b.v[0] < 2.00);
+    for (int k = 1; k < 12; ++k) rel[k] = std::fmax(rel[k], std::fabs(b.v[k] / b0.v[k] - 1));
+  }
+  for (int k = 1; k < 12; ++k) worst_rel = std::fmax(worst_rel, rel[k]);
+  MESSAGE("largest relative change per measurement: leg " << rel[1] << " arm " << rel[2] << " torso " << rel[3] << " shoulder " << rel[4]
+          << " hip " << rel[5] << " waist " << rel[6] << " thigh " << rel[7] << " head " << rel[8] << " hand " << rel[9] << " foot "
+          << rel[10] << " neck " << rel[11]);
+  for (int k = 1; k < 12; ++k) {
+    CAPTURE(k);
+    // Girths vary more (body mass); the neck joint pair is only 12 cm apart, so the few mm that
+    // stature, torso and head bases move those joints show up large in relative terms.
+    CHECK(rel[k] < (k == 6 || k == 7 ? 0.35 : k == 11 ? 0.30 : 0.25));
+  }
+  MESSAGE("rest measurements (m): stature " << b0.v[0] << ", leg " << b0.v[1] << ", arm " << b0.v[2] << ", torso " << b0.v[3]
+          << ", shoulder " << b0.v[4] << ", hip " << b0.v[5] << ", waist r " << b0.v[6] << ", thigh r " << b0.v[7]
+          << ", head " << b0.v[8] << ", hand " << b0.v[9] << ", foot " << b0.v[10] << ", neck " << b0.v[11]);
+  MESSAGE("largest relative change of a non-stature measurement over the draws: " << worst_rel);
+  MESSAGE("200 draws of φ ~ N(0, I): stature " << smin << " .. " << smax << " m (rest " << b0.v[0] << ")");
+}
+
+TEST_CASE("shape bases are orthogonal in the mesh-edge inner product") {
+  // Σ over unique triangle edges (a, b) of (S_a − S_b)·(T_a − T_b) (weights_tool build_shape).
+  const BodyModel* m = shared_model();
+  REQUIRE(m);
+  const int V = m->num_vertices(), T = m->num_triangles(), S = m->num_shape();
+  std::vector<std::pair<int, int>> edges;
+  for (int t = 0; t < T; ++t)
+    for (int k = 0; k < 3; ++k) {
+      const int a = m->triangles()[3 * t + k], b = m->triangles()[3 * t + (k + 1) % 3];
+      edges.push_back({std::min(a, b), std::max(a, b)});
+    }
+  std::sort(edges.begin(), edges.end());
+  edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+  std::vector<double> G(size_t(S) * S, 0.0);
+  for (int a = 0; a < S; ++a)
+    for (int b = a; b < S; ++b) {
       const float* A = m->shape_basis() + size_t(a) * 3 * V;
       const float* B = m->shape_basis() + size_t(b) * 3 * V;
-      for (int i = 0; i < 3 * V; ++i) { d += double(A[i]) * B[i]; na += double(A[i]) * A[i]; nb += double(B[i]) * B[i]; }
-      worst_cos = std::fmax(worst_cos, std::fabs(d) / std::sqrt(na * nb));
+      double d = 0;
+      for (auto& e : edges)
+        for (int c = 0; c < 3; ++c)
+          d += (double(A[3 * e.first + c]) - A[3 * e.second + c]) * (double(B[3 * e.first + c]) - B[3 * e.second + c]);
+      G[size_t(a) * S + b] = G[size_t(b) * S + a] = d;
     }
-  CHECK(worst_cos < 1e-4);
+  double worst = 0;
+  for (int a = 0; a < S; ++a)
+    for (int b = a + 1; b < S; ++b) worst = std::fmax(worst, std::fabs(G[size_t(a) * S + b]) / std::sqrt(G[size_t(a) * S + a] * G[size_t(b) * S + b]));
+  MESSAGE("largest |cos| between two shape bases: " << worst);
+  CHECK(worst < 1e-3);  // float storage of the bases
 }
 
 TEST_CASE("the CMU pose prior scores held-out frames far better than random poses") {

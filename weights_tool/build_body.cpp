@@ -26,9 +26,12 @@
 //     finger to its own bones, the face to the head, a side's limbs to that side), top 4 kept,
 //     normalised.
 //  4. Shape: 12 hand-designed displacement fields, each one standard deviation of adult
-//     variation (stature, leg/arm/torso/neck length, shoulder/hip width, torso girth, limb girth,
-//     head, hand, foot size), made mutually orthogonal by Löwdin's symmetric orthogonalisation
-//     (the orthonormal set closest to the originals) and rescaled to each field's own norm.
+//     variation, in priority order: stature (vertical stretch about the floor), leg / arm / torso
+//     length, shoulder / hip width, torso / limb girth, head / hand / foot size, neck length.
+//     Gram–Schmidt in that order under the mesh-edge (Dirichlet) inner product
+//     Σ_edges (d1_a − d1_b)·(d2_a − d2_b), so the first ones keep their meaning; each orthogonal
+//     field is rescaled so one unit still changes its named measurement (measure_shape) by the
+//     raw 1-SD amount, hence φ ~ N(0, I) spans plausible adults (tests/test_model.cpp checks).
 //  5. Face: the canonical face model is registered onto the head (similarity ICP, closest
 //     vertices), each landmark snapped to its closest head triangle (barycentric point).
 //     Expressions: 18 displacement fields placed from the registered landmarks.
@@ -186,7 +189,7 @@ struct Builder {
   std::vector<int> finger_of;  // vertex -> finger 0..4 if beyond that finger's web, else -1
   std::vector<double> geo[2];  // geodesic distance from the wrist ring (hand vertices)
   Vector3d head_top, toe_tip[2];
-  int toe_tip_v[2] = {0, 0}, heel_v[2][2] = {{0, 0}, {0, 0}};
+  int toe_tip_v[2] = {0, 0}, heel_v[2][2] = {{0, 0}, {0, 0}}, head_top_v = 0;
   std::vector<std::array<int, 4>> skin_j;
   std::vector<std::array<double, 4>> skin_w;
   std::vector<std::vector<double>> wfull;  // [V][62] before pruning
@@ -371,6 +374,9 @@ struct Builder {
     for (int i = 0; i < V; ++i)
       if (m.v[i].y() > m.v[top].y()) top = i;
     head_top = m.v[top];
+    head_top_v = top;
+    for (int i = 0; i < V; ++i)  // torso slab at spine1 height for the girth measurement
+      if (std::fabs(m.v[i].y() - J[M::kSpine1].y()) < 0.01 && std::fabs(m.v[i].x()) < 0.125 * H) girth_set.push_back(i);
     for (int j = 0; j < M::kNumJoints; ++j) {
       if (jset[j].w.empty()) return Status::Errorf("build-body: joint %s has an empty vertex set", M::kJointNames[j]);
       LOG("joint %-12s %8.4f %8.4f %8.4f  (%zu vertices)\n", M::kJointNames[j], J[j].x(), J[j].y(), J[j].z(), jset[j].w.size());
@@ -599,7 +605,7 @@ struct Builder {
         b.push_back({M::wrist_joint(M::Side(s)), J[M::wrist_joint(M::Side(s))], J[M::hand_joint(M::Side(s), M::Finger(f), 0)]});
     return b;
   }
-  // Region rules for the heat weights (only hands, sides, face and skull: the surface diffusion
+  // Region rules for the heat weights (only hands, face and skull: the surface diffusion
   // and the visibility test already keep legs, arms and torso apart).
   bool allowed_heat(int i, int j) const {
     const Vector3d& p = m.v[i];
@@ -614,10 +620,8 @@ struct Builder {
       return true;
     }
     if (is_hand) return false;
-    if (js >= 0) {
-      const double sx = js == 0 ? 1 : -1;
-      if (sx * p.x() < -0.005) return false;
-    }
+    // No hard left/right cut: where a collar or hip field reaches the midline it must fade
+    // smoothly into the other side's (a cut tears the shoulder-width basis at the sternum).
     const bool headneck = j == M::kHead || j == M::kNeck;
     if (!lm_pos.empty() && p.y() > lm_pos[152].y() - 0.01 && p.z() > J[M::kHead].z() - 0.01 && std::fabs(p.x()) < 0.1)
       return j == M::kHead;  // the face: head only
@@ -734,10 +738,11 @@ struct Builder {
       shape_names.push_back(name);
       raw.push_back(std::move(d));
     };
-    {  // stature: uniform scale about the floor point under the pelvis, 4.2% (~7 cm)
-      VectorXd d(3 * V);
-      const Vector3d o(0, 0, J[M::kPelvis].z());
-      for (int i = 0; i < V; ++i) d.segment<3>(3 * i) = 0.042 * (m.v[i] - o);
+    {  // stature: vertical stretch about the floor (y = 0), 4.2% (~7 cm). Vertical only: breadths
+       // have their own bases, and in the edge inner product a vertical stretch is orthogonal to
+       // the horizontal girth fields, so those keep their meaning after Gram–Schmidt.
+      VectorXd d = VectorXd::Zero(3 * V);
+      for (int i = 0; i < V; ++i) d[3 * i + 1] = 0.042 * m.v[i].y();
       add("stature", d);
     }
     const Vector3d X(1, 0, 0);
@@ -745,7 +750,23 @@ struct Builder {
     add("leg_length", stretch({along(M::kHipL, 0.04), along(M::kKneeL, 0.04), along(M::kHipR, 0.04), along(M::kKneeR, 0.04)}));
     add("arm_length", stretch({along(M::kShoulderL, 0.045), along(M::kElbowL, 0.045), along(M::kShoulderR, 0.045), along(M::kElbowR, 0.045)}));
     add("torso_length", stretch({along(M::kPelvis, 0.06), along(M::kSpine1, 0.06), along(M::kSpine2, 0.06), along(M::kSpine3, 0.06)}));
-    add("shoulder_width", stretch({{M::kCollarL, 0.02 * X}, {M::kCollarR, -0.02 * X}}));
+    {  // shoulder width: each arm moves out by 0.6 cm, the upper chest widens with it, fading to
+       // zero at the midline (so the two halves never cross) and below the chest
+      VectorXd d = VectorXd::Zero(3 * V);
+      const double xs = 0.5 * (J[M::kShoulderL].x() - J[M::kShoulderR].x());
+      for (int i = 0; i < V; ++i) {
+        const Vector3d& p = m.v[i];
+        const int arm = p.x() >= 0 ? M::kShoulderL : M::kShoulderR;
+        double a = 0, hn = wfull[i][M::kHead] + wfull[i][M::kNeck];
+        for (int j = 0; j < M::kNumJoints; ++j)
+          if (in_subtree(j, arm)) a += wfull[i][j];
+        const double chest = smoothstep(0, xs, std::fabs(p.x())) * smoothstep(J[M::kSpine2].y(), J[M::kSpine3].y(), p.y());
+        // The field is odd in x: it must vanish at the midline (the arm weights diffuse that far).
+        const double f = (a + (1 - a) * (1 - hn) * chest) * smoothstep(0, 0.5 * xs, std::fabs(p.x()));
+        d[3 * i] = (p.x() >= 0 ? 0.006 : -0.006) * f;
+      }
+      add("shoulder_width", d);
+    }
     {  // hip width: pelvis-skinned vertices spread laterally, legs translated
       VectorXd d = stretch({{M::kPelvis, Vector3d::Zero()}});
       const double hx = std::fabs(J[M::kHipL].x());
@@ -756,32 +777,98 @@ struct Builder {
         for (int j : {M::kHipR, M::kKneeR, M::kAnkleR, M::kToeR}) legwr += wfull[i][j];
         const double torso = wfull[i][M::kPelvis] + wfull[i][M::kSpine1];
         const double fx = std::min(1.0, std::max(-1.0, m.v[i].x() / hx));
-        d[3 * i] = 0.015 * (legw - legwr + torso * fx * (wfull[i][M::kPelvis] / std::max(1e-9, torso)));
+        d[3 * i] = 0.009 * (legw - legwr + torso * fx * (wfull[i][M::kPelvis] / std::max(1e-9, torso)));
       }
       add("hip_width", d);
     }
     add("torso_girth", radial({M::kPelvis, M::kSpine1, M::kSpine2, M::kSpine3}, 0.08, true));
     add("limb_girth", radial({M::kShoulderL, M::kElbowL, M::kShoulderR, M::kElbowR, M::kHipL, M::kKneeL, M::kHipR, M::kKneeR}, 0.08, false));
-    add("head_size", scale_about({M::kHead}, M::kHead, 0.045));
+    add("head_size", scale_about({M::kHead}, M::kHead, 0.035));
     {
-      VectorXd d = scale_about(hand_joints(0), M::kWristL, 0.06) + scale_about(hand_joints(1), M::kWristR, 0.06);
+      VectorXd d = scale_about(hand_joints(0), M::kWristL, 0.04) + scale_about(hand_joints(1), M::kWristR, 0.04);
       add("hand_size", d);
     }
-    add("foot_size", scale_about({M::kAnkleL, M::kToeL}, M::kAnkleL, 0.05) + scale_about({M::kAnkleR, M::kToeR}, M::kAnkleR, 0.05));
-    add("neck_length", stretch({along(M::kNeck, 0.15)}));
-    // Löwdin orthogonalisation: Q = B (BᵀB)^(-1/2), then column k rescaled to ||B_k||.
+    add("foot_size", scale_about({M::kAnkleL, M::kToeL}, M::kAnkleL, 0.04) + scale_about({M::kAnkleR, M::kToeR}, M::kAnkleR, 0.04));
+    add("neck_length", stretch({along(M::kNeck, 0.05)}));
+    // Gram–Schmidt in the order above (stature first: each basis keeps what the earlier ones do
+    // not explain), then each orthogonal direction rescaled so that one unit changes its own
+    // named measurement (measure_shape) by as much as the raw 1-SD field did. The bases are
+    // mutually orthogonal in shape_dot (edge-difference inner product) and φ ~ N(0, I) keeps each
+    // measurement's SD.
     const int K = int(raw.size());
-    MatrixXd B(3 * V, K);
-    for (int k = 0; k < K; ++k) B.col(k) = raw[k];
-    const MatrixXd G = B.transpose() * B;
-    Eigen::SelfAdjointEigenSolver<MatrixXd> es(G);
-    const MatrixXd Gis = es.eigenvectors() * es.eigenvalues().cwiseInverse().cwiseSqrt().asDiagonal() * es.eigenvectors().transpose();
-    const MatrixXd Q = B * Gis;
+    VectorXd x0(3 * V);
+    for (int i = 0; i < V; ++i) x0.segment<3>(3 * i) = m.v[i];
+    std::vector<double> base(K);
+    for (int k = 0; k < K; ++k) base[k] = measure_shape(k, x0);
     shape.clear();
     for (int k = 0; k < K; ++k) {
-      shape.push_back(Q.col(k) * raw[k].norm());
-      LOG("shape %-15s |raw| %.4f  cos(raw, orth) %.3f\n", shape_names[k].c_str(), raw[k].norm(),
-          raw[k].dot(Q.col(k)) / raw[k].norm());
+      VectorXd q = raw[k];
+      for (int pass = 0; pass < 2; ++pass)  // twice: re-orthogonalisation against rounding
+        for (int i = 0; i < k; ++i) q -= (shape_dot(shape[i], q) / shape_dot(shape[i], shape[i])) * shape[i];
+      const double want = measure_shape(k, x0 + raw[k]) - base[k];
+      const double got = measure_shape(k, x0 + q) - base[k];
+      const double sc = std::fabs(got) > 1e-9 * std::fabs(want) ? want / got : 1.0;
+      shape.push_back(sc * q);
+      LOG("shape %-15s raw: %+.4f m on its measurement, orthogonalised: %+.4f m (scale %.3f), cos(raw, basis) %.3f\n",
+          shape_names[k].c_str(), want, got, sc, shape_dot(raw[k], q) / std::sqrt(shape_dot(raw[k], raw[k]) * shape_dot(q, q)));
+    }
+  }
+  // The inner product the shape bases are orthogonal in: the Dirichlet form Σ over mesh edges
+  // (a, b) of (d1_a − d1_b)·(d2_a − d2_b) — it compares how two fields *deform* the surface, so a
+  // field that lifts the whole upper body (torso length) is not mostly "the same" as stature.
+  // Edges are those of the stored triangles (each unique edge once), so a reader of the file can
+  // recompute the form (tests/test_model.cpp does).
+  std::vector<std::pair<int, int>> tri_edges;
+  double shape_dot(const VectorXd& d1, const VectorXd& d2) {
+    if (tri_edges.empty()) {
+      for (const auto& t : m.tri)
+        for (int k = 0; k < 3; ++k) tri_edges.push_back({std::min(t[k], t[(k + 1) % 3]), std::max(t[k], t[(k + 1) % 3])});
+      std::sort(tri_edges.begin(), tri_edges.end());
+      tri_edges.erase(std::unique(tri_edges.begin(), tri_edges.end()), tri_edges.end());
+    }
+    double s = 0;
+    for (auto& e : tri_edges)
+      s += (d1.segment<3>(3 * e.first) - d1.segment<3>(3 * e.second)).dot(d2.segment<3>(3 * e.first) - d2.segment<3>(3 * e.second));
+    return s;
+  }
+  // The measurement each shape basis is named after (metres), on a full position vector X [3V]
+  // (joints through the regressor R_J, so shape moves them). Index k follows build_shape's order.
+  Vector3d joint_at(const VectorXd& x, int j) const {
+    Vector3d c = Vector3d::Zero();
+    for (auto& e : jset[j].w) c += e.second * x.segment<3>(3 * e.first);
+    return c;
+  }
+  std::vector<int> girth_set;  // torso vertices of a horizontal slab at spine1 height
+  double measure_shape(int k, const VectorXd& x) const {
+    auto P = [&](int i) { return Vector3d(x.segment<3>(3 * i)); };
+    auto jd = [&](int a, int b) { return (joint_at(x, a) - joint_at(x, b)).norm(); };
+    auto ring_r = [&](int j) {  // mean distance of a joint's ring vertices to the joint
+      const Vector3d c = joint_at(x, j);
+      double r = 0;
+      for (auto& e : jset[j].w) r += (P(e.first) - c).norm();
+      return r / double(jset[j].w.size());
+    };
+    switch (k) {
+      case 0: {  // stature: head top above the lower heel vertex
+        return P(head_top_v).y() - 0.5 * (P(heel_v[0][0]).y() + P(heel_v[1][0]).y());
+      }
+      case 1: return 0.5 * (jd(M::kHipL, M::kKneeL) + jd(M::kKneeL, M::kAnkleL) + jd(M::kHipR, M::kKneeR) + jd(M::kKneeR, M::kAnkleR));
+      case 2: return 0.5 * (jd(M::kShoulderL, M::kElbowL) + jd(M::kElbowL, M::kWristL) + jd(M::kShoulderR, M::kElbowR) + jd(M::kElbowR, M::kWristR));
+      case 3: return joint_at(x, M::kNeck).y() - joint_at(x, M::kPelvis).y();
+      case 4: return jd(M::kShoulderL, M::kShoulderR);
+      case 5: return jd(M::kHipL, M::kHipR);
+      case 6: {
+        const Vector3d c = joint_at(x, M::kSpine1);
+        double r = 0;
+        for (int i : girth_set) r += Eigen::Vector2d(P(i).x() - c.x(), P(i).z() - c.z()).norm();
+        return r / double(girth_set.size());
+      }
+      case 7: return 0.25 * (ring_r(M::kKneeL) + ring_r(M::kKneeR) + ring_r(M::kElbowL) + ring_r(M::kElbowR));
+      case 8: return P(head_top_v).y() - (lm_bary[152][0] * P(lm_tri[152][0]) + lm_bary[152][1] * P(lm_tri[152][1]) + lm_bary[152][2] * P(lm_tri[152][2])).y();
+      case 9: return 0.5 * (jd(M::kWristL, M::hand_joint(M::kLeft, M::kMiddle, 3)) + jd(M::kWristR, M::hand_joint(M::kRight, M::kMiddle, 3)));
+      case 10: return 0.5 * ((P(heel_v[0][0]) - P(toe_tip_v[0])).norm() + (P(heel_v[1][0]) - P(toe_tip_v[1])).norm());
+      case 11: return joint_at(x, M::kHead).y() - joint_at(x, M::kNeck).y();
+      default: return 0;
     }
   }
 
