@@ -523,6 +523,56 @@ TEST_CASE("shape bases are orthogonal in the mesh-edge inner product") {
   CHECK(worst < 1e-3);  // float storage of the bases
 }
 
+TEST_CASE("expression bases: jaw open parts the lips, every basis stays on the face") {
+  const BodyModel* m = shared_model();
+  REQUIRE(m);
+  REQUIRE(m->num_expr() >= 12);
+  Evaluator ev;
+  REQUIRE(ev.init(m).ok());
+  int jaw = -1;
+  for (int k = 0; k < m->num_expr(); ++k)
+    if (m->expr_name(k) == "jaw_open") jaw = k;
+  REQUIRE(jaw >= 0);
+  // Face landmarks: 13 upper inner lip, 14 lower inner lip, 0 upper outer, 17 lower outer, 152 chin,
+  // 1 nose tip, 10 forehead (MediaPipe numbering).
+  const int lms[] = {13, 14, 0, 17, 152, 1, 10};
+  int ids[7];
+  for (int i = 0; i < 7; ++i) ids[i] = kKpFace + lms[i];
+  double a[21], b[21];
+  Params p;
+  ev.keypoints(p, ids, 7, a, nullptr);
+  p.sigma[jaw] = 1;
+  ev.keypoints(p, ids, 7, b, nullptr);
+  auto moved = [&](int i) { return std::sqrt(std::pow(b[3 * i] - a[3 * i], 2) + std::pow(b[3 * i + 1] - a[3 * i + 1], 2) + std::pow(b[3 * i + 2] - a[3 * i + 2], 2)); };
+  // Camera frame: y down. The lower lip and chin drop by centimetres, the upper lip, nose and
+  // forehead stay (within 2 mm).
+  const double gap0 = a[3 * 1 + 1] - a[3 * 0 + 1], gap1 = b[3 * 1 + 1] - b[3 * 0 + 1];
+  MESSAGE("jaw_open = 1: inner-lip gap " << gap0 * 1000 << " -> " << gap1 * 1000 << " mm; chin moved " << moved(4) * 1000
+                                         << " mm, upper lip " << moved(2) * 1000 << " mm, nose " << moved(5) * 1000 << " mm");
+  CHECK(gap1 - gap0 > 0.01);
+  CHECK(moved(4) > 0.01);
+  CHECK(moved(3) > 0.01);
+  CHECK(moved(2) < 0.002);
+  CHECK(moved(5) < 0.002);
+  CHECK(moved(6) < 1e-9);
+  // Every expression basis is zero outside the face region (vertices above the neck joint).
+  const int V = m->num_vertices();
+  std::vector<double> v0(3 * V), v1(3 * V);
+  Params q;
+  ev.vertices(q, v0.data(), nullptr, 0, nullptr);
+  for (int k = 0; k < m->num_expr(); ++k) q.sigma[k] = 1;
+  ev.vertices(q, v1.data(), nullptr, 0, nullptr);
+  const double neck_y = -(m->rest_joints()[3 * kNeck + 1] - m->rest_joints()[1]);  // camera y of the neck joint
+  int off_face = 0, on_face = 0;
+  for (int i = 0; i < V; ++i) {
+    const double d = std::fabs(v1[3 * i] - v0[3 * i]) + std::fabs(v1[3 * i + 1] - v0[3 * i + 1]) + std::fabs(v1[3 * i + 2] - v0[3 * i + 2]);
+    if (d > 1e-12) (v0[3 * i + 1] < neck_y ? on_face : off_face)++;
+  }
+  MESSAGE(on_face << " vertices move under the expressions, " << off_face << " of them below the neck joint");
+  CHECK(on_face > 200);
+  CHECK(off_face == 0);
+}
+
 TEST_CASE("the CMU pose prior scores held-out frames far better than random poses") {
   const BodyModel* m = shared_model();
   REQUIRE(m);

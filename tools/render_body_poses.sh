@@ -2,8 +2,8 @@
 # Skinning check of the body model: poses it with `mtc model-pose` for each pose file (default
 # tools/body_poses/*.txt and tools/body_pose_demo.txt), imports every OBJ into Debian's Blender
 # headless and renders it with the Workbench engine (flat studio light, shows ledges/specks
-# plainly) from the front, the three-quarter side and a torso close-up and the left hand:
-#   build/body_renders/<pose>_{front,side,close,hand}.png
+# plainly) from the front, the three-quarter side and a torso close-up, the face and the left hand:
+#   build/body_renders/<pose>_{front,side,close,face,hand}.png
 #   usage: tools/render_body_poses.sh [POSE.txt ...]    (needs build/mtc, models/body.mtcmodel, blender)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -49,6 +49,14 @@ for path in paths:
         cam.data.lens = lens
         scn.render.filepath = base + '_' + name + '.png'
         bpy.ops.render.render(write_still=True)
+    # Close-up of the face: the centre of the vertices above the chin line (Blender z up).
+    zt = max((obj.matrix_world @ v.co).z for v in obj.data.vertices)
+    fv = [obj.matrix_world @ v.co for v in obj.data.vertices if (obj.matrix_world @ v.co).z > zt - 0.24]
+    c = sum((v for v in fv), fv[0] * 0) / len(fv)
+    cam.location = (c.x + 0.12, c.y - 0.6, c.z)
+    cam.rotation_euler = (math.radians(90), 0, math.radians(11))
+    scn.render.filepath = base + '_face.png'
+    bpy.ops.render.render(write_still=True)
     # Close-up of the left hand (the person's left = +X): its bounding box centre, seen from the front.
     hv = [obj.matrix_world @ v.co for v in obj.data.vertices if (obj.matrix_world @ v.co).x > 0.5]
     if hv:

@@ -44,6 +44,8 @@
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // false positives inside Eigen's products
 #endif
 #include <Eigen/Dense>
+#include <Eigen/Sparse>
+#include <Eigen/SparseCholesky>
 #if defined(__GNUC__)
 #pragma GCC diagnostic pop
 #endif
@@ -968,6 +970,54 @@ struct Builder {
     const double v = vb * den, w = vc * den;
     return {1 - v - w, v, w};
   }
+  // The jaw-open share of every face-region vertex (see build_expr); SLOT maps vertex -> index in
+  // expr_verts or -1.
+  std::vector<double> jaw_share(const std::vector<int>& slot, const Vector3d& hinge) const {
+    const int F = int(expr_verts.size());
+    std::vector<double> fixed(F, -1.0);
+    auto pin = [&](int lm, double val) {  // the landmark's dominant triangle vertex
+      int best = 0;
+      for (int a = 1; a < 3; ++a)
+        if (lm_bary[lm][a] > lm_bary[lm][best]) best = a;
+      const int sl = slot[lm_tri[lm][best]];
+      if (sl >= 0) fixed[sl] = val;
+    };
+    for (int f = 0; f < F; ++f) {
+      const int i = expr_verts[f];
+      bool rim = false;
+      for (auto& e : m.adj[i])
+        if (slot[e.first] < 0) rim = true;
+      if (rim || m.v[i].z() < hinge.z() || m.v[i].y() > lm_pos[2].y()) fixed[f] = 0;  // rim, behind, above the nose base
+    }
+    for (int lm : {185, 40, 39, 37, 0, 267, 269, 270, 409, 1, 2, 98, 327, 50, 280, 205, 425}) pin(lm, 0.0);
+    for (int lm : {146, 91, 181, 84, 17, 314, 405, 321, 375, 18, 200, 199, 175, 152, 148, 377}) pin(lm, 1.0);
+    std::vector<int> idx(F, -1);
+    int n = 0;
+    for (int f = 0; f < F; ++f)
+      if (fixed[f] < 0) idx[f] = n++;
+    std::vector<Eigen::Triplet<double>> tr;
+    VectorXd rhs = VectorXd::Zero(n);
+    for (int f = 0; f < F; ++f) {
+      if (idx[f] < 0) continue;
+      const int i = expr_verts[f];
+      double deg = 0;
+      for (auto& e : m.adj[i]) {
+        const int g = slot[e.first];
+        if (g < 0) continue;
+        deg += 1;
+        if (idx[g] >= 0) tr.push_back({idx[f], idx[g], -1.0});
+        else rhs[idx[f]] += fixed[g];
+      }
+      tr.push_back({idx[f], idx[f], deg});
+    }
+    Eigen::SparseMatrix<double> A(n, n);
+    A.setFromTriplets(tr.begin(), tr.end());
+    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(A);
+    const VectorXd x = solver.solve(rhs);
+    std::vector<double> w(F);
+    for (int f = 0; f < F; ++f) w[f] = idx[f] < 0 ? fixed[f] : std::min(1.0, std::max(0.0, x[idx[f]]));
+    return w;
+  }
   void build_expr() {
     // Face region: vertices with any head weight, above the neck joint.
     std::vector<int> slot(V, -1);
@@ -994,18 +1044,20 @@ struct Builder {
     const Vector3d mouth_c = 0.5 * (L(13) + L(14));
     const double face_h = (L(10) - L(152)).norm();  // forehead-chin, ~0.18 m
     const double u = face_h / 0.18;                   // unit scale
-    {  // jaw open: rotate the lower face about the jaw hinge (below the ears) by 0.35 rad
+    {  // jaw open: the lower face rotates about the jaw hinge (below the ears) by 0.35 rad, with
+       // a per-vertex share w = the harmonic field over the face region (graph Laplacian, L w = 0)
+       // that is 1 on the lower lip's outer contour and the chin, 0 on the upper lip's outer
+       // contour, the nose, the cheekbones, everything behind the hinge and the region's rim.
+       // The mesh has a mouth cavity joined to both lips, so the lips part along the mouth line
+       // and the field fades smoothly into cheeks and neck.
       VectorXd d = VectorXd::Zero(3 * F);
       const Vector3d hinge(0, L(234).y() - 0.01 * u, 0.5 * (L(234).z() + L(454).z()));
       const double ang = 0.35;
       const Matrix3d Rx = Eigen::AngleAxisd(ang, Vector3d(1, 0, 0)).toRotationMatrix();
+      const std::vector<double> w = jaw_share(slot, hinge);
       for (int f = 0; f < F; ++f) {
         const Vector3d& p = m.v[expr_verts[f]];
-        double w = smoothstep(mouth_c.y() + 0.001 * u, mouth_c.y() - 0.004 * u, p.y());  // below the lip line
-        w *= smoothstep(L(152).y() - 0.045 * u, L(152).y() - 0.015 * u, p.y());          // fade into the neck
-        w *= smoothstep(hinge.z() - 0.01 * u, hinge.z() + 0.03 * u, p.z());              // fade behind the jaw
-        w *= wfull[expr_verts[f]][M::kHead];
-        d.segment<3>(3 * f) = w * (Rx * (p - hinge) + hinge - p);
+        d.segment<3>(3 * f) = w[f] * (Rx * (p - hinge) + hinge - p);
       }
       add("jaw_open", d);
     }
@@ -1055,7 +1107,6 @@ struct Builder {
     const Vector3d hc = J[M::kHead];
     add("cheek_puff_l", bump(L(425), 0.02 * u, u * 0.005 * Vector3d(L(425) - hc).normalized()));
     add("cheek_puff_r", bump(L(205), 0.02 * u, u * 0.005 * Vector3d(L(205) - hc).normalized()));
-    (void)slot;
   }
 
   // ---------------------------------------------------------------------------- keypoints
