@@ -23,7 +23,8 @@
 //  3. Skinning: bone heat (weights_tool/skin_heat.h): per bone a heat field diffused over the
 //     surface from the vertices whose nearest *visible* bone it is, so weights are smooth across
 //     every joint and an arm never pulls the waist it hangs beside; restricted by region (each
-//     finger to its own bones, the face to the head, a side's limbs to that side), top 4 kept,
+//     finger to its own bones, the face to the head); arm-chain weights that leaked onto the
+//     torso flank fade out by the surface/space distance ratio from the wrist; top 4 kept,
 //     normalised.
 //  4. Shape: 12 hand-designed displacement fields, each one standard deviation of adult
 //     variation, in priority order: stature (vertical stretch about the floor), leg / arm / torso
@@ -630,6 +631,58 @@ struct Builder {
     if (p.y() > J[M::kHead].y() - 0.01) return headneck;
     return true;
   }
+  // The torso's flank below the armpit lies close to the hanging upper arm, and bone heat leaks
+  // some arm weight onto it (a dent when the arm swings). Such a vertex is near the wrist in
+  // space but far from it over the surface (the path climbs to the armpit and back down): with
+  // ratio = geodesic(wrist ring -> vertex) / |vertex - wrist|, arm vertices have ratio ~1, the
+  // flank > 1.4 (denominator floored at 0.2 m). The arm-chain weights (shoulder and below) fade out smoothly with that ratio
+  // (1 - smoothstep(1.15, 1.45)), continuous over the mesh; then each vertex is renormalised.
+  void fade_arm_weights_on_torso() {
+    for (int s = 0; s < 2; ++s) {
+      const int wr = M::wrist_joint(M::Side(s)), sh = s == 0 ? M::kShoulderL : M::kShoulderR;
+      std::vector<double> g(V, 1e9);
+      using QE = std::pair<double, int>;
+      std::priority_queue<QE, std::vector<QE>, std::greater<QE>> q;
+      for (auto& e : jset[wr].w) {
+        g[e.first] = (m.v[e.first] - J[wr]).norm();
+        q.push({g[e.first], e.first});
+      }
+      while (!q.empty()) {
+        auto [d, i] = q.top();
+        q.pop();
+        if (d > g[i]) continue;
+        for (auto& e : m.adj[i])
+          if (d + e.second < g[e.first]) {
+            g[e.first] = d + e.second;
+            q.push({g[e.first], e.first});
+          }
+      }
+      int faded = 0;
+      for (int i = 0; i < V; ++i) {
+        if (hand_of[i] >= 0) continue;
+        // The denominator is floored at 0.2 m: near the wrist the ratio of two small numbers means
+        // nothing (and the forearm must keep its arm weights).
+        const double ratio = g[i] / std::max(0.2, (m.v[i] - J[wr]).norm());
+        const double f = 1 - smoothstep(1.15, 1.45, ratio);
+        double arm = 0;
+        for (int j = 0; j < M::kNumJoints; ++j)
+          if (in_subtree(j, sh)) arm += wfull[i][j];
+        if (f >= 1 || arm == 0) continue;
+        double tot = 0;
+        for (int j = 0; j < M::kNumJoints; ++j) {
+          if (in_subtree(j, sh)) wfull[i][j] *= f;
+          tot += wfull[i][j];
+        }
+        if (tot <= 1e-12) {  // nothing else: give it to the chest
+          wfull[i][M::kSpine3] = 1;
+          tot = 1;
+        }
+        for (double& w : wfull[i]) w /= tot;
+        ++faded;
+      }
+      LOG("arm weights faded on %d torso vertices (side %d)\n", faded, s);
+    }
+  }
   wt::HeatStats heat_stats;
   Status skin() {
     // Bone heat (weights_tool/skin_heat.h): smooth fields diffused over the surface.
@@ -637,6 +690,7 @@ struct Builder {
                                   [this](int i, int j) { return allowed_heat(i, j); }, &wfull, &heat_stats));
     LOG("bone heat: %d vertices saw no bone, %d edges with clamped cotangent\n", heat_stats.no_visible,
         heat_stats.nonpositive_cot);
+    fade_arm_weights_on_torso();
     for (int j = 0; j < M::kNumJoints; ++j)
       if (heat_stats.no_visible_by_joint[j]) LOG("  no visible bone, nearest %s: %d\n", M::kJointNames[j], heat_stats.no_visible_by_joint[j]);
     skin_j.assign(V, {0, 0, 0, 0});
