@@ -16,3 +16,9 @@ models/body.mtcmodel: $(WT)
 # Optional visual check in Blender (tools/render_body_blender.sh): posed OBJ -> PNG.
 body-render: $(MTC) models/body.mtcmodel
 	bash tools/render_body_blender.sh
+
+.PHONY: body-poses
+# Skinning/shape/expression check in Blender Workbench (tools/render_body_poses.sh): the poses in
+# tools/body_poses/ -> build/body_renders/<pose>_{front,side,close,face,hand}.png.
+body-poses: $(MTC) models/body.mtcmodel
+	bash tools/render_body_poses.sh
