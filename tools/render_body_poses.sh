@@ -61,8 +61,10 @@ for path in paths:
     hv = [obj.matrix_world @ v.co for v in obj.data.vertices if (obj.matrix_world @ v.co).x > 0.5]
     if hv:
         c = sum((v for v in hv), hv[0] * 0) / len(hv)
-        cam.location = (c.x, c.y - 0.55, c.z)
-        cam.rotation_euler = (math.radians(90), 0, 0)
+        hv = [v for v in hv if v.z < c.z]  # the hand end (lower half of that box)
+        c = sum((v for v in hv), hv[0] * 0) / len(hv)
+        cam.location = (c.x + 0.25, c.y - 0.35, c.z)
+        cam.rotation_euler = (math.radians(90), 0, math.radians(35))
         scn.render.filepath = base + '_hand.png'
         bpy.ops.render.render(write_still=True)
 " 2>&1 | grep -E "^Saved|Error|error" | sed 's/^/  /' || true

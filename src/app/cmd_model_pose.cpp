@@ -6,6 +6,8 @@
 //   JOINT_NAME ax ay az     axis-angle (radians) of that joint, parent-relative (e.g. "elbow_l 0 0 1.2")
 //   phi K value             shape coefficient K (index or shape name, e.g. "phi stature 2")
 //   sigma K value           expression coefficient K (index or name, e.g. "sigma jaw_open 1")
+//   flex FINGER_JOINT angle rotation (radians) of a hand joint about its flexion axis (the direction
+//                           of the hand prior's mean, anatomical; e.g. "flex l_index2 1.3")
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -50,6 +52,21 @@ mtc::Status read_pose(const std::string& path, const BodyModel& m, Params* p) {
         return mtc::Status::Errorf("%s:%d: no %s basis '%s' (the model has %d)", path.c_str(), ln, name, k, n);
       }
       (phi ? p->phi : p->sigma)[idx] = a;
+      continue;
+    }
+    if (!std::strcmp(name, "flex")) {  // flex FINGER_JOINT angle: about the hand prior's flexion axis
+      int fj = -1;
+      if (std::sscanf(line, " %*s %127s %lf", k, &a) == 2)
+        for (int q = kHandL; q < kNumJoints; ++q)
+          if (!std::strcmp(kJointNames[q], k)) fj = q;
+      if (fj < 0) {
+        std::fclose(f);
+        return mtc::Status::Errorf("%s:%d: expected 'flex FINGER_JOINT angle' (e.g. 'flex l_index2 1.2')", path.c_str(), ln);
+      }
+      const GaussianPrior hp = m.hand_prior(fj < kHandR ? kLeft : kRight);
+      const double* mu = hp.mean + 3 * (fj - (fj < kHandR ? kHandL : kHandR));
+      const double n = std::sqrt(mu[0] * mu[0] + mu[1] * mu[1] + mu[2] * mu[2]);
+      for (int c = 0; c < 3; ++c) p->theta[fj][c] = n > 0 ? a * mu[c] / n : 0.0;
       continue;
     }
     int j = -1;
