@@ -194,6 +194,57 @@ TEST_CASE("skinning weights are non-negative, sum to 1, fingers and face bound c
   CHECK(face_bad == 0);
 }
 
+TEST_CASE("skinning weights are smooth over the mesh (no specks) and no vertex mixes two fingers") {
+  const BodyModel* m = shared_model();
+  REQUIRE(m);
+  const int V = m->num_vertices(), T = m->num_triangles();
+  std::vector<std::vector<int>> nb(V);
+  for (int t = 0; t < T; ++t)
+    for (int k = 0; k < 3; ++k) {
+      const int a = m->triangles()[3 * t + k], b = m->triangles()[3 * t + (k + 1) % 3];
+      nb[a].push_back(b);
+      nb[b].push_back(a);
+    }
+  auto dense = [&](int v, double* w) {
+    for (int j = 0; j < kNumJoints; ++j) w[j] = 0;
+    for (int k = 0; k < kMaxInfluences; ++k) w[m->skin_joints()[4 * v + k]] += m->skin_weights()[4 * v + k];
+  };
+  // A speck is a vertex whose weights differ from the mean of its neighbours' by more than half
+  // of the total weight (L1 > 1): a vertex bound to another bone than everything around it.
+  double worst = 0;
+  int specks = 0, mixed = 0;
+  std::vector<double> w(kNumJoints), mean(kNumJoints), u(kNumJoints);
+  for (int v = 0; v < V; ++v) {
+    std::sort(nb[v].begin(), nb[v].end());
+    nb[v].erase(std::unique(nb[v].begin(), nb[v].end()), nb[v].end());
+    dense(v, w.data());
+    std::fill(mean.begin(), mean.end(), 0.0);
+    for (int n : nb[v]) {
+      dense(n, u.data());
+      for (int j = 0; j < kNumJoints; ++j) mean[j] += u[j] / double(nb[v].size());
+    }
+    double l1 = 0;
+    for (int j = 0; j < kNumJoints; ++j) l1 += std::fabs(w[j] - mean[j]);
+    worst = std::fmax(worst, l1);
+    if (l1 > 1.0) {
+      ++specks;
+      MESSAGE("speck: vertex " << v << " top joint " << std::string(kJointNames[m->skin_joints()[4 * v]]) << " w " << m->skin_weights()[4 * v] << ", L1 " << l1);
+    }
+    int fingers = 0;
+    for (int s = 0; s < 2; ++s)
+      for (int f = 0; f < 5; ++f) {
+        double fw = 0;
+        for (int k = 0; k < 4; ++k) fw += w[hand_joint(Side(s), Finger(f), k)];
+        if (fw > 0.02) ++fingers;
+      }
+    if (fingers > 1 && w[kWristL] + w[kWristR] < 0.02) ++mixed;  // finger vertices (no wrist share)
+  }
+  MESSAGE("largest L1 gap between a vertex's weights and its neighbours' mean: " << worst << "; specks (> 1): " << specks
+          << "; wrist-free vertices on two fingers: " << mixed);
+  CHECK(specks == 0);
+  CHECK(mixed == 0);
+}
+
 TEST_CASE("rest pose reproduces the source mesh") {
   const BodyModel* m = shared_model();
   REQUIRE(m);

@@ -23,7 +23,7 @@
 //  3. Skinning: bone heat (weights_tool/skin_heat.h): per bone a heat field diffused over the
 //     surface from the vertices whose nearest *visible* bone it is, so weights are smooth across
 //     every joint and an arm never pulls the waist it hangs beside; restricted by region (each
-//     finger to its own bones, the face to the head); arm-chain weights that leaked onto the
+//     finger to its own bones, the face faded onto the head above the chin); arm-chain weights that leaked onto the
 //     torso flank fade out by the surface/space distance ratio from the wrist; top 4 kept,
 //     normalised.
 //  4. Shape: 12 hand-designed displacement fields, each one standard deviation of adult
@@ -626,10 +626,48 @@ struct Builder {
     // No hard left/right cut: where a collar or hip field reaches the midline it must fade
     // smoothly into the other side's (a cut tears the shoulder-width basis at the sternum).
     const bool headneck = j == M::kHead || j == M::kNeck;
-    if (!lm_pos.empty() && p.y() > lm_pos[152].y() - 0.01 && p.z() > J[M::kHead].z() - 0.01 && std::fabs(p.x()) < 0.1)
-      return j == M::kHead;  // the face: head only
-    if (p.y() > J[M::kHead].y() - 0.01) return headneck;
+    if (p.y() > J[M::kHead].y() - 0.01) return headneck;  // the skull (the face: face_on_head())
     return true;
+  }
+  // The face (in front of the head joint, |x| < 10 cm) belongs to the head: every other joint's
+  // weight fades out from 2 cm below the chin landmark to 1 cm above it (smoothstep, so no seam
+  // on the throat), then each vertex is renormalised.
+  void face_on_head() {
+    const double chin = lm_pos[152].y();
+    // First the whole lower head (jaw line and sides, in front of 5 cm behind the head joint):
+    // only head and neck remain above the chin, faded in over the 3 cm below it.
+    for (int i = 0; i < V; ++i) {
+      const Vector3d& p = m.v[i];
+      if (p.z() < J[M::kHead].z() - 0.05 || hand_of[i] >= 0) continue;
+      const double f = 1 - smoothstep(chin - 0.03, chin, p.y());
+      if (f >= 1) continue;
+      double tot = 0;
+      for (int j = 0; j < M::kNumJoints; ++j) {
+        if (j != M::kHead && j != M::kNeck) wfull[i][j] *= f;
+        tot += wfull[i][j];
+      }
+      if (tot <= 1e-12) {
+        wfull[i][M::kHead] = 1;
+        tot = 1;
+      }
+      for (double& w : wfull[i]) w /= tot;
+    }
+    for (int i = 0; i < V; ++i) {
+      const Vector3d& p = m.v[i];
+      if (p.z() < J[M::kHead].z() - 0.01 || std::fabs(p.x()) > 0.1) continue;
+      const double f = 1 - smoothstep(chin - 0.02, chin + 0.01, p.y());
+      if (f >= 1) continue;
+      double tot = 0;
+      for (int j = 0; j < M::kNumJoints; ++j) {
+        if (j != M::kHead) wfull[i][j] *= f;
+        tot += wfull[i][j];
+      }
+      if (tot <= 1e-12) {
+        wfull[i][M::kHead] = 1;
+        tot = 1;
+      }
+      for (double& w : wfull[i]) w /= tot;
+    }
   }
   // The torso's flank below the armpit lies close to the hanging upper arm, and bone heat leaks
   // some arm weight onto it (a dent when the arm swings). Such a vertex is near the wrist in
@@ -691,6 +729,7 @@ struct Builder {
     LOG("bone heat: %d vertices saw no bone, %d edges with clamped cotangent\n", heat_stats.no_visible,
         heat_stats.nonpositive_cot);
     fade_arm_weights_on_torso();
+    face_on_head();
     for (int j = 0; j < M::kNumJoints; ++j)
       if (heat_stats.no_visible_by_joint[j]) LOG("  no visible bone, nearest %s: %d\n", M::kJointNames[j], heat_stats.no_visible_by_joint[j]);
     skin_j.assign(V, {0, 0, 0, 0});
