@@ -22,13 +22,17 @@
 // Units of the weights (App. D rescaled): the paper's 2D residuals are pixels of the 368 x 368
 // person crop its CNN sees (Section 3.2.1), so e is measured in those units: s = 368 / crop_px
 // with crop_px = 1.2 x the larger side of the confident body keypoints' bounding box (set
-// FitFrame::crop_px to override). In those units App. D's data weights apply unchanged:
-// w_2D = 1, w_POF^B = 22500, w_POF^H = 2500, w_σ = 100. The prior and shape weights multiply
-// quantities whose scale is the prior's, not the paper's: our θ prior (KeypointSource) is
-// whitened per dof (A = 1/sd) where Adam's A_θ is a learned CMU/MANO prior, and our φ are
-// unit-variance coefficients. They are rescaled: w_p^B = 200 x 0.1 = 20, w_p^H = 10 x 0.1 = 1,
-// w_φ = 0.01 x 1000 = 10, the factors chosen on validation seeds of the synthetic check
-// (tools/fit_eval --seed 7), not on the evaluation seeds (`make eval` uses seed 1).
+// FitFrame::crop_px to override). In those units App. D's 2D weight applies unchanged
+// (w_2D = 1) and so does w_POF^H = 2500; w_POF^B = 22500 x 0.22 = 5000 (App. D's ratio
+// w_POF / w_2D stands for orientations far more precise than stage 1's). The prior and shape
+// weights multiply quantities whose scale is the prior's (the model's CMU prior A_θ, φ of unit
+// variance, σ in [0, 1] per expression): w_p^B = 200 x 0.025 = 5, w_p^H = 10 x 0.1 = 1,
+// w_φ = 0.01 x 1000 = 10, w_σ = 100 x 0.1 = 10. Every factor was chosen on validation seeds of
+// the synthetic check (tools/fit_eval --seed 7), not on the evaluation seeds (`make eval` uses
+// seed 1); reasons and numbers in docs/fit.md.
+// Data weights adapt (Fitter::adapt): the 2D and POF weights are multiplied by κ_2D, κ_POF in
+// [1, kappa_max] when the residuals show the data more precise than the nominal sd those
+// weights stand for (removes the prior's bias on exact data; κ = 1 on noisy data).
 #pragma once
 #include <cstdint>
 
@@ -51,10 +55,15 @@ struct FitFrame {
 
 struct FitWeights {  // App. D
   double w2d[kNumGroups] = {1, 1, 1, 1, 1, 1};  // torso, limb, hand L, hand R, foot, face
-  double pof_body = 22500, pof_hand = 2500;
-  double prior_body = 20, prior_hand = 1;  // App. D 200 / 10, x 0.1 (see above)
-  double phi = 10, sigma = 100;            // App. D 0.01 x 1000 / 100
+  double pof_body = 5000, pof_hand = 2500;  // App. D 22500 x 0.22 (see above) / 2500
+  double prior_body = 5, prior_hand = 1;     // App. D 200 x 0.025 / 10 x 0.1 (see above)
+  double phi = 10, sigma = 10;             // App. D 0.01 x 1000 / 100 x 0.1 (see above)
   double robust_scale = 20;   // δ of the Cauchy loss, 368-crop px
+  // Stage 2 of the cold start (torso + limbs) multiplies w_p^B by this (prior annealing as in
+  // SMPLify: a stiffer prior while the limbs are placed steers them away from anatomically
+  // reversed minima, e.g. an arm twisted by π with the elbow bent backwards, which reproject
+  // and orient the parts alike); the final stage uses w_p^B itself.
+  double limb_stage_prior_boost = 4;  // chosen on validation seed 7 (docs/fit.md)
   double min_confidence = 0.1;
   double crop_size = 368;
   // Weights equal to the inverse measurement variances (maximum a posteriori under Gaussian
@@ -71,6 +80,13 @@ struct FitOptions {
   LmOptions lm_stage[3];    // torso, limbs, full (cold start)
   LmOptions lm_warm;        // full objective from the previous frame
   bool estimate_shape = true;
+  // Data weights from the residuals' evidence (Fitter::adapt): after the full stage, up to
+  // adapt_rounds re-solves with the 2D / POF weights multiplied by kappa = (s0 / s)^2 in
+  // [1, kappa_max] (s the robust residual sd, s0 the nominal sd App. D's weight stands for).
+  int adapt_rounds = 3;
+  double kappa_max = 100;
+  // Fixed multipliers instead (> 0: no adaptation), e.g. to re-solve another fit's objective.
+  double kappa_2d = 0, kappa_pof = 0;
   FitOptions();
 };
 
@@ -80,7 +96,10 @@ struct FitReport {
   double cost = 0;
   double rms_reproj_px = 0;     // over the 2D keypoints used, image px
   double median_reproj_px = 0;  // median of the same per-keypoint distances
+  double median_reproj_noface_px = 0;  // the same median without the face landmarks
   bool converged = false;
+  double kappa_2d = 1, kappa_pof = 1;  // data-weight multipliers of the final objective
+  int adapt_rounds = 0;                 // re-solves run by the adaptation
 };
 
 class Fitter {
@@ -112,11 +131,14 @@ class Fitter {
   LmProblem* prepare_stage(int stage, const FitFrame& f, const FitOptions& o, double* psi,
                            double* x);
   const PinholeCamera& camera() const { return cam_; }
+  KeypointSource* source() const { return src_; }
 
  private:
   friend class FitProblem;
   Status run_stage(int stage, const FitFrame& f, const FitOptions& o, const LmOptions& lm,
-                   double* psi, LmSummary* sum);
+                   double* psi, LmSummary* sum, double kappa_2d = 1, double kappa_pof = 1);
+  Status adapt(const FitFrame& f, const FitOptions& o, const LmOptions& lm, double* psi,
+               FitReport* rep);
   KeypointSource* src_ = nullptr;
   PinholeCamera cam_;
   LmSolver solver_;
