@@ -3,9 +3,10 @@
 // walk with constant folding, SAME padding, fusion, the .mtcnet writer), and the written net is
 // loaded back with nn::Net::load_file. Seeds in fuzz/corpus/tfjs/: real model.json files of the
 // pinned TFJS package. The input is written as DIR/model.json; DIR holds symlinks to the
-// package's .bin shards (found with `bash tools/assets.sh models-dir`, run from the repository
+// package's .bin shards of at most 2 MB (found with `bash tools/assets.sh models-dir`, run from the repository
 // root as `make fuzz` does) so a real manifest finds its real weights.
 #include <dirent.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cstddef>
@@ -19,12 +20,17 @@
 
 namespace {
 std::string g_dir;
+void remove_dir() { std::system(("rm -rf '" + g_dir + "'").c_str()); }
 }
 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
-  char tmpl[] = "/tmp/mtc_fuzz_tfjs_XXXXXX";
+  // tmpfs when there is one: every run writes the json and (when it converts) the .mtcnet
+  struct stat sb;
+  char tmpl[64];
+  std::snprintf(tmpl, sizeof tmpl, "%s/mtc_fuzz_tfjs_XXXXXX", ::stat("/dev/shm", &sb) == 0 ? "/dev/shm" : "/tmp");
   if (!mkdtemp(tmpl)) std::abort();
   g_dir = tmpl;
+  std::atexit(remove_dir);
   std::string models;
   if (FILE* p = popen("bash tools/assets.sh models-dir 2>/dev/null", "r")) {
     char line[4096];
@@ -36,8 +42,12 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
   if (DIR* d = models.empty() ? nullptr : opendir(models.c_str())) {
     while (dirent* e = readdir(d)) {
       const std::string n = e->d_name;
-      if (n.size() > 4 && n.compare(n.size() - 4, 4, ".bin") == 0)
-        linked += symlink((models + "/" + n).c_str(), (g_dir + "/" + n).c_str()) == 0;
+      // shards up to 2 MB only (antispoof's is 0.85 MB): a mutated manifest naming a 27 MB
+      // shard would spend each run copying weights instead of exploring the parser
+      const std::string full = models + "/" + n;
+      if (n.size() > 4 && n.compare(n.size() - 4, 4, ".bin") == 0 && ::stat(full.c_str(), &sb) == 0 &&
+          sb.st_size <= (2 << 20))
+        linked += symlink(full.c_str(), (g_dir + "/" + n).c_str()) == 0;
     }
     closedir(d);
   }

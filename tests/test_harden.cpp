@@ -543,3 +543,84 @@ TEST_CASE("disk full (tmpfs of 160 KiB, root only): the message names the file, 
 }
 
 }  // TEST_SUITE
+
+// ---- make EMBED=1 (issue 7): run by `make test-embed`, which builds build-embed/ and sets
+// MTC_EMBED_BIN; a plain run of the suite without it says so and checks nothing here.
+namespace {
+std::string embed_bin_dir() {
+  const char* e = std::getenv("MTC_EMBED_BIN");
+  return e ? e : "";
+}
+int run_in(const std::string& cwd, const std::string& cmd, std::string* out) {
+  const std::string full = "cd '" + cwd + "' && " + cmd + " > '" + cwd + "/.out' 2>&1";
+  const int st = std::system(full.c_str());
+  *out = slurp(cwd + "/.out");
+  return WIFEXITED(st) ? WEXITSTATUS(st) : 128;
+}
+// Lines of an strace -e trace=%file log that name a model file or a models folder.
+std::string model_file_accesses(const std::string& trace) {
+  std::string bad;
+  std::istringstream in(slurp(trace));
+  for (std::string l; std::getline(in, l);)
+    if (l.find(".mtcnet") != std::string::npos || l.find(".mtcmodel") != std::string::npos ||
+        l.find("models") != std::string::npos)
+      bad += l + "\n";
+  return bad;
+}
+}  // namespace
+
+TEST_SUITE("embed") {
+
+TEST_CASE("EMBED=1: build-embed/mtc capture runs from an empty folder with no models/, opens no model file, same params as the file build") {
+  const std::string eb = embed_bin_dir();
+  if (eb.empty()) {
+    MESSAGE("not run: MTC_EMBED_BIN is unset (make test-embed builds build-embed/ and runs this suite)");
+    return;
+  }
+  Dir d;  // empty cwd: no models/ anywhere below it
+  const std::string img = mtc_test::asset_path("messi5.jpg");
+  std::string out;
+  int rc = run_in(d.path, "strace -f -qq -e trace=%file -o trace.txt '" + eb + "/mtc' capture '" + img + "' -o out --quiet", &out);
+  REQUIRE_MESSAGE(rc == 0, out);
+  CHECK_MESSAGE(out.find("1 frames, 1 with a person") != std::string::npos, out);
+  const std::string bad = model_file_accesses(d / "trace.txt");
+  CHECK_MESSAGE(bad.empty(), "model files touched:\n" << bad);
+  CHECK(slurp(d / "trace.txt").find("messi5.jpg") != std::string::npos);  // strace did see file calls
+  // the linked-in weights are the same bytes as models/: params.jsonl is identical
+  rc = run_in(d.path, "'" + mtc_bin() + "' capture '" + img + "' -o ref --quiet --models '" + models_dir() + "'", &out);
+  REQUIRE_MESSAGE(rc == 0, out);
+  const std::string a = slurp(d / "out/params.jsonl"), b = slurp(d / "ref/params.jsonl");
+  CHECK(!a.empty());
+  CHECK_MESSAGE(a == b, "embedded and file weights give different params.jsonl");
+  // a models folder that does not exist is still an error naming the file (explicit --models)
+  rc = run_in(d.path, "'" + eb + "/mtc' capture '" + img + "' -o o2 --quiet --models nowhere", &out);
+  CHECK(rc == 1);
+  CHECK_MESSAGE(out.find("nowhere/blazepose-detector.mtcnet") != std::string::npos, out);
+}
+
+TEST_CASE("EMBED=1: examples/capture_example links the embed library and runs through the C API with no file access for weights") {
+  const std::string eb = embed_bin_dir();
+  if (eb.empty()) {
+    MESSAGE("not run: MTC_EMBED_BIN is unset (make test-embed)");
+    return;
+  }
+  const std::string ex = eb + "/examples/capture_example";
+  struct stat sb;
+  REQUIRE_MESSAGE(::stat(ex.c_str(), &sb) == 0, ex << " missing (make test-embed builds it)");
+  Dir d;
+  ImageU8 img;
+  REQUIRE(io::read_image(mtc_test::asset_path("messi5.jpg"), &img).ok());
+  {
+    std::ofstream f(d / "m.ppm", std::ios::binary);
+    f << "P6\n" << img.width() << " " << img.height() << "\n255\n";
+    f.write(reinterpret_cast<const char*>(img.data()), std::streamsize(size_t(img.width()) * img.height() * 3));
+  }
+  std::string out;
+  const int rc = run_in(d.path, "strace -f -qq -e trace=%file -o trace.txt '" + ex + "' embedded: m.ppm 2", &out);
+  CHECK_MESSAGE(rc == 0, out);
+  CHECK_MESSAGE(out.find("frames 2 person 2") != std::string::npos, out);
+  const std::string bad = model_file_accesses(d / "trace.txt");
+  CHECK_MESSAGE(bad.empty(), "model files touched:\n" << bad);
+}
+
+}  // TEST_SUITE

@@ -5,7 +5,8 @@
 #   tools:  nodejs + npm (reference runners and validators in tools/; never linked into mtc),
 #           ffmpeg (decodes franck.mp4 for tests), ca-certificates
 # Extra groups, when asked: `tools/deps.sh bench` (libopencv-dev libceres-dev), `tools/deps.sh
-# fuzz` (clang libclang-rt-14-dev), `tools/deps.sh blender` (blender python3-numpy).
+# fuzz` (clang libclang-rt-14-dev), `tools/deps.sh blender` (blender python3-numpy), `valgrind`,
+# `strace` (mk/harden.mk).
 set -euo pipefail
 want=(g++ make libeigen3-dev libstb-dev doctest-dev ffmpeg ca-certificates)
 for g in "$@"; do
@@ -14,6 +15,8 @@ for g in "$@"; do
     fuzz) want+=(clang libclang-rt-14-dev) ;;
     blender) want+=(blender python3-numpy) ;;
     chromium) want+=(chromium) ;;
+    valgrind) want+=(valgrind) ;;
+    strace) want+=(strace) ;;
     *) echo "deps.sh: unknown group '$g'" >&2; exit 2 ;;
   esac
 done

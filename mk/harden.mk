@@ -1,0 +1,30 @@
+# mk/harden.mk — issue 8 (hostile input and faults) and the EMBED=1 checks of issue 7.
+#   make bench          adds bench-rss: peak RSS of mtc capture, 100 vs 300 frames (tools/bench_rss.sh)
+#   make valgrind       Valgrind memcheck over a 3-frame end-to-end capture (tools/valgrind_capture.sh)
+#   make test-embed     builds build-embed/ (make EMBED=1: capture nets + body model linked in) and
+#                       runs the "embed" test suite: build-embed/mtc capture and the C example from
+#                       an empty folder with no models/, checked with strace for model file access
+#   make test SAN=1     (top-level) the whole suite under ASan+UBSan in build-san/
+# .ci/run runs: make test, make test SAN=1, make fuzz FUZZ_SECONDS=60, make test-embed.
+BENCH_TARGETS += bench-rss
+.PHONY: bench-rss valgrind test-embed
+bench-rss: $(MTC) $(CAPTURE_MODELS)
+	bash tools/bench_rss.sh $(MTC)
+
+valgrind: $(MTC) $(CAPTURE_MODELS)
+	bash tools/deps.sh valgrind
+	bash tools/valgrind_capture.sh $(MTC) 3
+
+# The embed build's programs are made by a sub-make with EMBED=1 (its own build dir); the test
+# binary of the normal build runs the embed suite against them.
+# A first build-embed/ is seeded from build/obj: the objects are the same except those of sources
+# that read MTC_EMBED (grep; today only src/nn/embedded.cpp), which are dropped and rebuilt; the
+# dependency files are rewritten to the new paths so later header edits still rebuild them.
+test-embed: $(TESTS) $(CAPTURE_MODELS)
+	@if [ ! -d build-embed/obj ] && [ -d build/obj ]; then \
+	  echo "test-embed: seeding build-embed/obj from build/obj"; mkdir -p build-embed && cp -a build/obj build-embed/ && \
+	  find build-embed/obj -name '*.d' -exec sed -i 's#build/obj/#build-embed/obj/#g' {} + && \
+	  for f in $$(grep -l MTC_EMBED $(LIB_SRC) $(APP_SRC)); do rm -f build-embed/obj/$${f%.cpp}.o; done; fi
+	$(MAKE) EMBED=1 -j$(JOBS) build-embed/mtc build-embed/examples/capture_example
+	bash tools/deps.sh strace
+	MTC_ROOT=$(CURDIR) MTC_EMBED_BIN=$(CURDIR)/build-embed bash tools/run_tests.sh $(TESTS) -ts=embed

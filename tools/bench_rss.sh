@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# tools/bench_rss.sh MTC — peak resident memory of `mtc capture` on the first 100 and 300 frames
+# of franck.mp4 (360x288, decoded by ffmpeg into Y4M files outside the measurement, --upper-body,
+# the demo's settings, tools/capture_demo.sh), from GNU time's "Maximum resident set size".
+# Prints one row per run and the 300 - 100 difference; issue 8's target is <= 128 MB and the
+# same for both lengths (what grows per frame is only the motion kept for BVH/glTF, ~2.3 KB).
+# Also run from a pipe (Y4M on stdin, unknown length) for 300 frames.
+set -euo pipefail
+MTC=${1:-build/mtc}
+cd "$(dirname "$0")/.."
+FRANCK=$(bash tools/assets.sh file franck.mp4)
+T=$(mktemp -d); trap 'rm -rf "$T"' EXIT
+for n in 100 300; do
+  ffmpeg -loglevel error -nostdin -i "$FRANCK" -frames:v "$n" -f yuv4mpegpipe -pix_fmt yuv420p "$T/f$n.y4m"
+done
+rss() { grep 'Maximum resident set size' "$1" | grep -o '[0-9]*$'; }
+printf '%-34s %8s %10s\n' "run" "frames" "peak RSS"
+for n in 100 300; do
+  /usr/bin/time -v "$MTC" capture "$T/f$n.y4m" -o "$T/o$n" --upper-body --quiet 2> "$T/t$n" >/dev/null ||
+    { cat "$T/t$n"; exit 1; }
+  printf '%-34s %8s %7.1f MB\n' "y4m file, --threads 2 (default)" "$n" "$(echo "$(rss "$T/t$n") / 1024" | bc -l)"
+done
+/usr/bin/time -v sh -c "cat '$T/f300.y4m' | '$MTC' capture - -o '$T/p300' --upper-body --quiet" 2> "$T/tp" >/dev/null
+printf '%-34s %8s %7.1f MB\n' "y4m on stdin (unknown length)" 300 "$(echo "$(rss "$T/tp") / 1024" | bc -l)"
+a=$(rss "$T/t100"); b=$(rss "$T/t300")
+printf '300 - 100 frames: %+.1f MB (target <= 128 MB peak, constant in frames)\n' "$(echo "($b - $a) / 1024" | bc -l)"
