@@ -28,3 +28,8 @@ test-embed: $(TESTS) $(CAPTURE_MODELS)
 	$(MAKE) EMBED=1 -j$(JOBS) build-embed/mtc build-embed/examples/capture_example
 	bash tools/deps.sh strace
 	MTC_ROOT=$(CURDIR) MTC_EMBED_BIN=$(CURDIR)/build-embed bash tools/run_tests.sh $(TESTS) -ts=embed
+
+# mk/capture.mk (and this file) are read before mk/nn.mk appends the embedded weights to
+# EXTRA_MTC_OBJ, so the C example's link line gets them by second expansion (the recipe links $^).
+.SECONDEXPANSION:
+$(CAPTURE_EXAMPLE): $$(EXTRA_MTC_OBJ)
