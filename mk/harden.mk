@@ -4,16 +4,23 @@
 #   make test-embed     builds build-embed/ (make EMBED=1: capture nets + body model linked in) and
 #                       runs the "embed" test suite: build-embed/mtc capture and the C example from
 #                       an empty folder with no models/, checked with strace for model file access
-#   make test SAN=1     (top-level) the whole suite under ASan+UBSan in build-san/
-# .ci/run runs: make test, make test SAN=1, make fuzz FUZZ_SECONDS=60, make test-embed.
+#   make test-san       the whole suite under ASan+UBSan (build-san/) against the models/ the
+#                       normal build made. `make test SAN=1` does the same but, as models/ depend
+#                       on $(WT), first reconverts every model with the sanitized weights_tool
+#                       (build-body under ASan alone takes many minutes on 2 cores).
+# .ci/run runs: make test, make test-san, make fuzz FUZZ_SECONDS=60, make test-embed.
 BENCH_TARGETS += bench-rss
-.PHONY: bench-rss valgrind test-embed
+.PHONY: bench-rss valgrind test-embed test-san
 bench-rss: $(MTC) $(CAPTURE_MODELS)
 	bash tools/bench_rss.sh $(MTC)
 
 valgrind: $(MTC) $(CAPTURE_MODELS)
 	bash tools/deps.sh valgrind
 	bash tools/valgrind_capture.sh $(MTC) 3
+
+test-san: $(CAPTURE_MODELS) $(MODEL_FILES) $(filter-out $(MTC) $(CAPTURE_EXAMPLE),$(TEST_PREREQS))
+	$(MAKE) SAN=1 -j$(JOBS) build-san/mtc_tests build-san/mtc build-san/examples/capture_example
+	MTC_ROOT=$(CURDIR) bash tools/run_tests.sh build-san/mtc_tests $(TEST_ARGS)
 
 # The embed build's programs are made by a sub-make with EMBED=1 (its own build dir); the test
 # binary of the normal build runs the embed suite against them.
