@@ -49,6 +49,7 @@ using namespace mtc;
 
 constexpr size_t kHeadroom = 192u << 20;  // far below any claimed size (the smallest is 1.2 GB)
 
+#ifndef MTC_TEST_ASAN
 // Current virtual size of this process in bytes (/proc/self/statm, first field in pages).
 size_t vm_bytes() {
   std::ifstream f("/proc/self/statm");
@@ -56,6 +57,7 @@ size_t vm_bytes() {
   f >> pages;
   return pages * size_t(sysconf(_SC_PAGESIZE));
 }
+#endif
 
 // Runs FN in a child (address space capped unless ASan); returns FN's message, or a
 // description of how the child died.
