@@ -38,7 +38,7 @@ void restamp(std::vector<uint8_t>& f) {
 struct Aligned {
   explicit Aligned(const std::vector<uint8_t>& v) : bytes(v.size() + 64) {
     p = bytes.data() + (64 - reinterpret_cast<uintptr_t>(bytes.data()) % 64) % 64;
-    std::memcpy(p, v.data(), v.size());
+    if (!v.empty()) std::memcpy(p, v.data(), v.size());  // memcpy from an empty vector's nullptr is UB
     n = v.size();
   }
   std::vector<uint8_t> bytes;
