@@ -6,7 +6,8 @@
 #           ffmpeg (decodes franck.mp4 for tests), ca-certificates, python3 (model-building
 #           scripts in tools/, e.g. tools/holistic_peer/detector_weights.py)
 # Extra groups, when asked: `tools/deps.sh bench` (libopencv-dev libceres-dev), `tools/deps.sh
-# fuzz` (clang libclang-rt-14-dev), `tools/deps.sh blender` (blender python3-numpy).
+# fuzz` (clang libclang-rt-14-dev), `tools/deps.sh blender` (blender python3-numpy), `valgrind`,
+# `strace` (mk/harden.mk).
 set -euo pipefail
 want=(g++ make libeigen3-dev libstb-dev doctest-dev ffmpeg ca-certificates python3)
 for g in "$@"; do
@@ -15,6 +16,8 @@ for g in "$@"; do
     fuzz) want+=(clang libclang-rt-14-dev) ;;
     blender) want+=(blender python3-numpy) ;;
     chromium) want+=(chromium) ;;
+    valgrind) want+=(valgrind) ;;
+    strace) want+=(strace) ;;
     *) echo "deps.sh: unknown group '$g'" >&2; exit 2 ;;
   esac
 done
