@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <new>
 #include <sys/stat.h>
+#include <sys/wait.h>
 
 namespace mtc_test {
 
@@ -18,6 +19,21 @@ std::string repo_path(const std::string& rel) {
 bool file_exists(const std::string& path) {
   struct stat st;
   return ::stat(path.c_str(), &st) == 0 && S_ISREG(st.st_mode);
+}
+
+std::string run_sh(const std::string& cmd, int* rc) {
+  std::string out;
+  FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
+  if (!p) {
+    if (rc) *rc = -1;
+    return out;
+  }
+  char buf[4096];
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+  const int st = ::pclose(p);
+  if (rc) *rc = WIFEXITED(st) ? WEXITSTATUS(st) : WIFSIGNALED(st) ? 128 + WTERMSIG(st) : -1;
+  return out;
 }
 
 std::string asset_path(const std::string& member) {

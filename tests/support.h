@@ -2,6 +2,7 @@
 //  - repo_path("fixtures/x"): a path inside the checkout (MTC_ROOT, set by `make test`, else ".").
 //  - asset_path("messi5.jpg"): a fetched, checksum-verified file from tools/assets.sh's cache;
 //    fails the current test with the name of the missing asset rather than skipping silently.
+//  - run_sh(cmd, &rc): a shell command's output and exit code.
 //  - AllocCounter: counts calls to the global operator new while alive (tests/alloc_counter.cpp).
 #pragma once
 #include <cstdint>
@@ -15,6 +16,9 @@ std::string asset_path(const std::string& member);
 // The built model file models/NAME (e.g. "blazepose-full.mtcnet"); "" + failure when missing.
 std::string model_path(const std::string& name);
 bool file_exists(const std::string& path);
+// Runs CMD through /bin/sh; returns its stdout and stderr together. *RC (if given): the exit code,
+// 128 + the signal number when it was killed, -1 when it could not be started.
+std::string run_sh(const std::string& cmd, int* rc = nullptr);
 
 class AllocCounter {
  public:

@@ -27,20 +27,7 @@ namespace {
 
 using namespace mtc;
 
-std::string run_sh(const std::string& cmd, int* rc) {
-  std::string out;
-  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-  if (!p) {
-    *rc = -1;
-    return out;
-  }
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-  const int st = pclose(p);
-  *rc = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + (WIFSIGNALED(st) ? WTERMSIG(st) : 0);
-  return out;
-}
+using mtc_test::run_sh;
 
 std::string slurp(const std::string& path) {
   std::ifstream f(path, std::ios::binary);

@@ -60,20 +60,7 @@ struct TempDir {
   std::string path;
 };
 
-std::string sh(const std::string& cmd, int* rc = nullptr) {
-  std::string out;
-  FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
-  if (!p) {
-    if (rc) *rc = -1;
-    return out;
-  }
-  char buf[4096];
-  size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-  const int st = ::pclose(p);
-  if (rc) *rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return out;
-}
+using mtc_test::run_sh;
 
 std::vector<uint8_t> slurp(const std::string& path) {
   std::vector<uint8_t> v;
@@ -416,7 +403,7 @@ TEST_CASE("Y4M from ffmpeg matches stb's decode of the same photo (4:4:4, 4:2:2,
     CAPTURE(pix);
     const std::string y4m = d / (std::string(c.pix) + ".y4m");
     int rc = 0;
-    const std::string out = sh("ffmpeg -nostdin -v error -y -i '" + photo + "' -pix_fmt " + c.pix +
+    const std::string out = run_sh("ffmpeg -nostdin -v error -y -i '" + photo + "' -pix_fmt " + c.pix +
                                " -strict -1 -f yuv4mpegpipe '" + y4m + "'", &rc);
     REQUIRE_MESSAGE(rc == 0, out);
     std::unique_ptr<io::FrameSource> src;
@@ -499,7 +486,7 @@ TEST_CASE("AVI we write: ffprobe counts the frames, ffmpeg decodes it, we read i
   const int W = 96, H = 64, N = 7;
   make_avi(d / "ours.avi", W, H, N);
   int rc = 0;
-  const std::string probe = sh("ffprobe -v error -count_frames -select_streams v:0 -show_entries "
+  const std::string probe = run_sh("ffprobe -v error -count_frames -select_streams v:0 -show_entries "
                                "stream=codec_name,width,height,nb_read_frames,r_frame_rate -of "
                                "default=noprint_wrappers=1 '" + d / "ours.avi" + "'", &rc);
   REQUIRE_MESSAGE(rc == 0, probe);
@@ -508,7 +495,7 @@ TEST_CASE("AVI we write: ffprobe counts the frames, ffmpeg decodes it, we read i
   CHECK_MESSAGE(probe.find("height=64") != std::string::npos, probe);
   CHECK_MESSAGE(probe.find("r_frame_rate=25/1") != std::string::npos, probe);
   CHECK_MESSAGE(probe.find("nb_read_frames=7") != std::string::npos, probe);
-  const std::string dec = sh("ffmpeg -nostdin -v error -i '" + d / "ours.avi" + "' -f null -", &rc);
+  const std::string dec = run_sh("ffmpeg -nostdin -v error -i '" + d / "ours.avi" + "' -f null -", &rc);
   CHECK_MESSAGE((rc == 0 && dec.empty()), dec);
 
   std::unique_ptr<io::FrameSource> src;
@@ -538,7 +525,7 @@ TEST_CASE("AVI ffmpeg writes (-c:v mjpeg) from a real video: every frame read, m
   TempDir d;
   const int N = 12;
   int rc = 0;
-  const std::string out = sh("ffmpeg -nostdin -v error -y -i '" + video + "' -frames:v " + std::to_string(N) +
+  const std::string out = run_sh("ffmpeg -nostdin -v error -y -i '" + video + "' -frames:v " + std::to_string(N) +
                              " -c:v mjpeg -q:v 3 -an '" + d / "ff.avi" + "'", &rc);
   REQUIRE_MESSAGE(rc == 0, out);
   std::unique_ptr<io::FrameSource> src;
@@ -546,7 +533,7 @@ TEST_CASE("AVI ffmpeg writes (-c:v mjpeg) from a real video: every frame read, m
   CHECK(src->width() == 360);
   CHECK(src->height() == 288);
   // The frame rate ffprobe reads from the same file (franck.mp4 is 24 fps).
-  const std::string rate = sh("ffprobe -v error -select_streams v:0 -show_entries stream=r_frame_rate -of csv=p=0 '" +
+  const std::string rate = run_sh("ffprobe -v error -select_streams v:0 -show_entries stream=r_frame_rate -of csv=p=0 '" +
                               d / "ff.avi" + "'");
   int num = 0, den = 0;
   REQUIRE(std::sscanf(rate.c_str(), "%d/%d", &num, &den) == 2);
@@ -761,7 +748,7 @@ TEST_CASE("params.jsonl: schema, deterministic numbers, flushed per line, node p
   std::fputs(js.c_str(), f);
   std::fclose(f);
   int rc = 0;
-  const std::string out = sh("node '" + d / "check.js" + "' '" + d / "params.jsonl" + "'", &rc);
+  const std::string out = run_sh("node '" + d / "check.js" + "' '" + d / "params.jsonl" + "'", &rc);
   CHECK_MESSAGE(rc == 0, out);
   CHECK(out.find("lines=3") != std::string::npos);
 }
@@ -896,7 +883,7 @@ TEST_CASE("glTF GLB passes the Khronos validator with no errors (skin, morph tar
   rig.motion.morph_weights.clear();
   REQUIRE(io::write_glb(d / "e.glb", rig.skel, rig.mesh, &rig.motion, go).ok());  // no morphs
   int rc = 0;
-  const std::string out = sh("node '" + script + "' '" + d / "a.glb" + "' '" + d / "b.glb" + "' '" + d / "c.glb" +
+  const std::string out = run_sh("node '" + script + "' '" + d / "a.glb" + "' '" + d / "b.glb" + "' '" + d / "c.glb" +
                              "' '" + d / "e.glb" + "'", &rc);
   MESSAGE(out);
   CHECK(rc == 0);
@@ -916,13 +903,13 @@ TEST_CASE("glTF GLB passes the Khronos validator with no errors (skin, morph tar
   json[at + 3] = 'X';  // JOINTS_0 -> JOXNTS_0: an unknown semantic next to WEIGHTS_0 is an error
   std::copy(json.begin(), json.end(), glb.begin() + 20);
   REQUIRE(io::write_file_atomic(d / "broken.glb", glb.data(), glb.size()).ok());
-  const std::string bad = sh("node '" + script + "' '" + d / "broken.glb" + "'", &rc);
+  const std::string bad = run_sh("node '" + script + "' '" + d / "broken.glb" + "'", &rc);
   CHECK_MESSAGE(rc == 1, bad);
   CHECK(bad.find("broken.glb: errors=0") == std::string::npos);
 }
 
 TEST_CASE("Blender imports the BVH and the GLB (joint, frame, shape-key counts)") {
-  if (sh("command -v blender").empty()) {
+  if (run_sh("command -v blender").empty()) {
     MESSAGE("skipped: blender is not installed (tools/deps.sh blender; make test installs it)");
     return;
   }
@@ -935,7 +922,7 @@ TEST_CASE("Blender imports the BVH and the GLB (joint, frame, shape-key counts)"
   REQUIRE(io::write_glb(d / "m.glb", rig.skel, rig.mesh, &rig.motion, go).ok());
   const std::string script = mtc_test::repo_path("tools/blender/import_check.py");
   int rc = 0;
-  const std::string out = sh("timeout 300 blender -b --factory-startup --python '" + script + "' -- '" + d / "m.bvh" +
+  const std::string out = run_sh("timeout 300 blender -b --factory-startup --python '" + script + "' -- '" + d / "m.bvh" +
                              "' '" + d / "m.glb" + "'", &rc);
   for (const std::string f : {"m.bvh", "m.glb"}) {
     CAPTURE(f);
@@ -1015,7 +1002,7 @@ TEST_CASE("every fuzz seed (real ffmpeg output and our writers' files) reads cle
   size_t n = 0;
   for (const char* kind : {"image", "y4m", "avi"}) {
     const std::string dir = mtc_test::repo_path(std::string("fuzz/corpus/") + kind);
-    const std::string ls = sh("ls '" + dir + "'");
+    const std::string ls = run_sh("ls '" + dir + "'");
     size_t start = 0;
     for (size_t e; (e = ls.find('\n', start)) != std::string::npos; start = e + 1) {
       const std::string path = dir + "/" + ls.substr(start, e - start);
@@ -1063,7 +1050,7 @@ TEST_CASE("full disk: writers report 'disk full' and leave no corrupt file (tmpf
   const std::string mnt = "/tmp/mtc_full_" + std::to_string(getpid());
   ::mkdir(mnt.c_str(), 0700);
   int rc = 0;
-  const std::string m = sh("mount -t tmpfs -o size=64k tmpfs '" + mnt + "'", &rc);
+  const std::string m = run_sh("mount -t tmpfs -o size=64k tmpfs '" + mnt + "'", &rc);
   if (rc != 0) {
     MESSAGE("skipped: cannot mount a tmpfs here: " << m);
     ::rmdir(mnt.c_str());

@@ -13,6 +13,7 @@
 #include <cmath>
 #include <vector>
 
+#include "render/value_noise.h"
 #include "core/prng.h"
 #include "fit/model_source.h"
 #include <doctest/doctest.h>
@@ -29,33 +30,6 @@ namespace {
 
 constexpr int kW = 240, kH = 320, kAtlas = 512;
 
-struct Noise2 {  // smooth value noise, 3 octaves, deterministic
-  std::vector<double> g[3];
-  int n[3] = {0, 0, 0};
-  explicit Noise2(uint64_t seed) {
-    Prng rng(seed);
-    const int sizes[3] = {17, 41, 97};
-    for (int o = 0; o < 3; ++o) {
-      n[o] = sizes[o];
-      g[o].resize(size_t(n[o]) * n[o]);
-      for (double& v : g[o]) v = rng.uniform();
-    }
-  }
-  double at(double u, double v) const {
-    double s = 0, amp = 0.5, tot = 0;
-    for (int o = 0; o < 3; ++o, amp *= 0.7) {
-      const double x = std::clamp(u, 0.0, 1.0) * (n[o] - 1), y = std::clamp(v, 0.0, 1.0) * (n[o] - 1);
-      const int x0 = std::min(int(x), n[o] - 2), y0 = std::min(int(y), n[o] - 2);
-      const double ax = x - x0, ay = y - y0;
-      const double* G = g[o].data();
-      const double top = (1 - ax) * G[y0 * n[o] + x0] + ax * G[y0 * n[o] + x0 + 1];
-      const double bot = (1 - ax) * G[(y0 + 1) * n[o] + x0] + ax * G[(y0 + 1) * n[o] + x0 + 1];
-      s += amp * ((1 - ay) * top + ay * bot);
-      tot += amp;
-    }
-    return s / tot;
-  }
-};
 
 // The scene: model, texture mapper with the procedural atlas, background photo.
 struct Scene {
@@ -90,7 +64,7 @@ struct Scene {
                         render::UvView{uv.data(), model.num_uvs(), model.triangle_uvs()})
                 .ok());
     mapper.make_atlas(&atlas);
-    const Noise2 nr(21), ng(22), nb(23);
+    const render::ValueNoise nr(21, 17, 41, 97), ng(22, 17, 41, 97), nb(23, 17, 41, 97);
     for (int y = 0; y < kAtlas; ++y)
       for (int x = 0; x < kAtlas; ++x) {
         const double u = (x + 0.5) / kAtlas, v = (y + 0.5) / kAtlas;
@@ -215,21 +189,7 @@ void observe(Scene& sc, const model::Params& psi, double dir_sd, double px_sd, u
   }
 }
 
-// Runs CMD through the shell; returns stdout+stderr, *rc the exit code.
-std::string run_sh(const std::string& cmd, int* rc) {
-  std::string out;
-  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-  if (!p) {
-    *rc = -1;
-    return out;
-  }
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-  const int st = pclose(p);
-  *rc = WIFEXITED(st) ? WEXITSTATUS(st) : 128;
-  return out;
-}
+using mtc_test::run_sh;
 
 // key=value pairs of the RESULT line of tools/track_eval.
 std::map<std::string, double> result_line(const std::string& out) {

@@ -42,6 +42,7 @@
 #include <string>
 #include <vector>
 
+#include "render/value_noise.h"
 #include "body_assets.h"  // weights_tool: BVH reader
 #include "capture/capture.h"
 #include "core/prng.h"
@@ -87,33 +88,6 @@ void rot_between(const double* a0, const double* b0, double* R) {
 }
 
 // ------------------------------------------------------------------ procedural texture
-struct ValueNoise {  // smooth value noise, 3 octaves, deterministic (core/prng.h)
-  std::vector<double> g[3];
-  int n[3] = {0, 0, 0};
-  explicit ValueNoise(uint64_t seed) {
-    Prng rng(seed);
-    const int sizes[3] = {23, 61, 151};
-    for (int o = 0; o < 3; ++o) {
-      n[o] = sizes[o];
-      g[o].resize(size_t(n[o]) * n[o]);
-      for (double& v : g[o]) v = rng.uniform();
-    }
-  }
-  double at(double u, double v) const {
-    double s = 0, amp = 0.5, tot = 0;
-    for (int o = 0; o < 3; ++o, amp *= 0.7) {
-      const double x = std::clamp(u, 0.0, 1.0) * (n[o] - 1), y = std::clamp(v, 0.0, 1.0) * (n[o] - 1);
-      const int x0 = std::min(int(x), n[o] - 2), y0 = std::min(int(y), n[o] - 2);
-      const double ax = x - x0, ay = y - y0;
-      const double* G = g[o].data();
-      const double top = (1 - ax) * G[y0 * n[o] + x0] + ax * G[y0 * n[o] + x0 + 1];
-      const double bot = (1 - ax) * G[(y0 + 1) * n[o] + x0] + ax * G[(y0 + 1) * n[o] + x0 + 1];
-      s += amp * ((1 - ay) * top + ay * bot);
-      tot += amp;
-    }
-    return s / tot;
-  }
-};
 
 // Region of a vertex by its main skinning joint: 0 skin (head, neck, hands), 1 shirt, 2 trousers.
 int region_of_joint(int j) {
@@ -163,7 +137,7 @@ void paint_atlas(const M::BodyModel& m, const std::vector<float>& uv_down, rende
         region[size_t(y) * W + x] = int8_t(r);
       }
   }
-  const ValueNoise n1(101), n2(202), n3(303);
+  const render::ValueNoise n1(101, 23, 61, 151), n2(202, 23, 61, 151), n3(303, 23, 61, 151);
   for (int y = 0; y < H; ++y)
     for (int x = 0; x < W; ++x) {
       const double u = (x + 0.5) / W, v = (y + 0.5) / H;
