@@ -31,6 +31,8 @@
 #include "io/frame_source.h"
 #include "io/image_codec.h"
 #include "io/avi_writer.h"
+#include "io/joints_csv.h"
+#include "io/params_jsonl.h"
 #include "nn/net.h"
 #include <doctest/doctest.h>
 #include "support.h"
@@ -496,9 +498,28 @@ TEST_CASE("huge headers are refused before allocation (address space capped at c
 
 TEST_SUITE("harden") {
 
+TEST_CASE("/dev/full (any user): the params.jsonl and joints.csv writers report disk full naming the file") {
+  io::ParamsWriter pw;
+  REQUIRE(pw.open("/dev/full").ok());
+  io::FrameParams p;
+  p.width = 4;
+  p.height = 4;
+  Status s = pw.write(p);  // flushed per line: ENOSPC surfaces on the first line
+  CHECK_FALSE(s.ok());
+  CHECK_MESSAGE(s.message().find("/dev/full: disk full") != std::string::npos, s.message());
+  CHECK_FALSE(pw.write(p).ok());  // stays failed
+  CHECK_FALSE(pw.close().ok());
+  io::JointsCsvWriter cw;
+  const float xyz[6] = {0, 0, 1, 0, 0, 1}, uv[4] = {0, 0, 0, 0};
+  s = cw.open("/dev/full", {"a", "b"});  // the header line is flushed at open
+  if (s.ok()) s = cw.write(0, 0.0, xyz, uv);
+  CHECK_FALSE(s.ok());
+  CHECK_MESSAGE(s.message().find("/dev/full") != std::string::npos, s.message());
+}
+
 TEST_CASE("disk full (tmpfs of 160 KiB, root only): the message names the file, params.jsonl is whole lines, BVH/GLB absent or complete, no .tmp left") {
   if (geteuid() != 0) {
-    MESSAGE("skipped: mounting a tmpfs needs root (tests/test_io.cpp covers /dev/full for the writers)");
+    MESSAGE("skipped: mounting a tmpfs needs root (the /dev/full test below runs for any user)");
     return;
   }
   Dir d;
