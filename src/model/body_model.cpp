@@ -69,19 +69,23 @@ const char* const kBodyKpNames[kNumBodyKp] = {
     "left_foot_index", "right_foot_index"};
 }  // namespace
 
-const char* keypoint_name(int k) {
-  static char buf[kNumKeypoints][24];
-  static bool init = false;  // filled once; the table is constant afterwards
-  if (!init) {
+namespace {
+struct KeypointNames {
+  char name[kNumKeypoints][24];
+  KeypointNames() {
     for (int i = 0; i < kNumKeypoints; ++i) {
-      if (i < kKpHandL) std::snprintf(buf[i], sizeof buf[i], "body/%s", kBodyKpNames[i]);
-      else if (i < kKpHandR) std::snprintf(buf[i], sizeof buf[i], "hand_l/%d", i - kKpHandL);
-      else if (i < kKpFace) std::snprintf(buf[i], sizeof buf[i], "hand_r/%d", i - kKpHandR);
-      else std::snprintf(buf[i], sizeof buf[i], "face/%d", i - kKpFace);
+      if (i < kKpHandL) std::snprintf(name[i], sizeof name[i], "body/%s", kBodyKpNames[i]);
+      else if (i < kKpHandR) std::snprintf(name[i], sizeof name[i], "hand_l/%d", i - kKpHandL);
+      else if (i < kKpFace) std::snprintf(name[i], sizeof name[i], "hand_r/%d", i - kKpHandR);
+      else std::snprintf(name[i], sizeof name[i], "face/%d", i - kKpFace);
     }
-    init = true;
   }
-  return k >= 0 && k < kNumKeypoints ? buf[k] : "?";
+};
+}  // namespace
+
+const char* keypoint_name(int k) {
+  static const KeypointNames table;  // built once, thread-safe (C++11 static initialisation)
+  return k >= 0 && k < kNumKeypoints ? table.name[k] : "?";
 }
 
 // ---------------------------------------------------------------------------------- loading
