@@ -18,8 +18,12 @@ valgrind: $(MTC) $(CAPTURE_MODELS)
 	bash tools/deps.sh valgrind
 	bash tools/valgrind_capture.sh $(MTC) 3
 
+# Every program of the build dir the suite runs (TEST_PREREQS under $(BUILD)/: mtc, the C example,
+# tools/track_eval, ...), rebuilt sanitized in build-san/. Expanded when the recipe runs, after
+# every mk/*.mk has added its prerequisites.
+SAN_TEST_PROGRAMS = $(patsubst $(BUILD)/%,build-san/%,$(filter $(BUILD)/%,$(TEST_PREREQS)))
 test-san: $(CAPTURE_MODELS) $(MODEL_FILES) $(filter-out $(MTC) $(CAPTURE_EXAMPLE),$(TEST_PREREQS))
-	$(MAKE) SAN=1 -j$(JOBS) build-san/mtc_tests build-san/mtc build-san/examples/capture_example
+	$(MAKE) SAN=1 -j$(JOBS) build-san/mtc_tests $(SAN_TEST_PROGRAMS)
 	MTC_ROOT=$(CURDIR) bash tools/run_tests.sh build-san/mtc_tests $(TEST_ARGS)
 
 # The embed build's programs are made by a sub-make with EMBED=1 (its own build dir); the test
