@@ -1035,6 +1035,32 @@ TEST_CASE("every fuzz seed (real ffmpeg output and our writers' files) reads cle
     CHECK_MESSAGE(s.message().find("claims.png: corrupt or truncated PNG (chunk") == 0, s.message());
     CHECK(dec.heap_fallbacks() == 0);  // refused before stb sized anything
   }
+  {
+    // A 16x16 8-bit BMP with a 3-entry palette whose pixels use entry 96: refused (stb would
+    // look it up in uninitialised memory and decode differently each time).
+    const auto bad = slurp(mtc_test::repo_path("fixtures/io/fuzz_bmp_index_past_palette.bmp"));
+    io::ImageDecoder dec;
+    ImageU8 img;
+    Status s = dec.decode(bad.data(), bad.size(), "pal.bmp", &img);
+    CHECK_MESSAGE(s.message().find("pal.bmp: corrupt BMP (pixel 0,0 uses palette entry 96 of 3)") == 0, s.message());
+    // A short palette whose entries cover every pixel stays valid: 3x2, 8 bpp, 2 entries.
+    std::vector<uint8_t> ok(14 + 40 + 2 * 4 + 2 * 4, 0);
+    auto put32 = [&](size_t o, uint32_t v) { for (int i = 0; i < 4; ++i) ok[o + size_t(i)] = uint8_t(v >> (8 * i)); };
+    ok[0] = 'B', ok[1] = 'M';
+    put32(2, uint32_t(ok.size()));
+    put32(10, 14 + 40 + 2 * 4);  // pixel data after a 2-entry palette
+    put32(14, 40), put32(18, 3), put32(22, 2);
+    ok[26] = 1, ok[28] = 8;
+    const uint8_t pal[8] = {0, 0, 255, 0, 255, 0, 0, 0};  // BGRx: red, blue
+    std::memcpy(&ok[54], pal, 8);
+    const uint8_t px[8] = {0, 1, 0, 0, 1, 1, 1, 0};  // bottom row 0 1 0, top row 1 1 1 (rows padded to 4)
+    std::memcpy(&ok[62], px, 8);
+    REQUIRE_MESSAGE(dec.decode(ok.data(), ok.size(), "short_palette.bmp", &img).ok(), "short palette BMP");
+    CHECK(img.width() == 3);
+    CHECK(img.at(0, 1, 0) == 255);  // bottom-left: red
+    CHECK(img.at(1, 1, 2) == 255);  // bottom-middle: blue
+    CHECK(img.at(0, 0, 2) == 255);  // top-left: blue
+  }
   std::unique_ptr<io::FrameSource> src;
   REQUIRE(io::open_frame_source(mtc_test::repo_path("fixtures/io/fuzz_avi_dht_overflow.avi"), {}, &src).ok());
   std::vector<ImageU8> frames;

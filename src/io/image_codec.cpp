@@ -116,6 +116,39 @@ Status check_png_chunks(const uint8_t* d, size_t n, const std::string& label) {
   return Status::Ok();
 }
 
+// A palettised BMP (1, 4 or 8 bits per pixel) whose pixel indices point past the palette the
+// file holds: stb_image reads only the entries present and then looks the rest up in an
+// uninitialised stack table, so the same file decodes to different pixels from run to run
+// (found by fuzz/fuzz_image.cpp; regression input fixtures/io/fuzz_bmp_index_past_palette.bmp).
+// The palette size is computed as stb computes it (from the pixel-data offset); W x H are the
+// header's, already capped.
+Status check_bmp_palette(const uint8_t* d, size_t n, int w, int h, const std::string& label) {
+  if (n < 30) return Status::Ok();  // stb refuses it itself
+  auto u16 = [&](size_t o) { return uint32_t(d[o]) | uint32_t(d[o + 1]) << 8; };
+  auto u32 = [&](size_t o) { return u16(o) | u16(o + 2) << 16; };
+  const int64_t offset = u32(10), hsz = u32(14);
+  const uint32_t bpp = hsz == 12 ? u16(24) : u16(28);
+  if (bpp != 1 && bpp != 4 && bpp != 8) return Status::Ok();
+  const int64_t psize = hsz == 12 ? (offset - 14 - 24) / 3 : (offset - 14 - hsz) / 4;
+  if (psize < 1)
+    return Status::Errorf("%s: corrupt BMP (%u bits per pixel but no palette before the pixel data at byte %lld)",
+                          label.c_str(), bpp, (long long)offset);
+  if (psize >= (int64_t(1) << bpp)) return Status::Ok();
+  const size_t row_bytes = (size_t(w) * bpp + 7) / 8, stride = (row_bytes + 3) & ~size_t(3);
+  for (int y = 0; y < h; ++y) {
+    const size_t row = size_t(offset) + size_t(y) * stride;
+    for (int x = 0; x < w; ++x) {
+      const size_t bit = size_t(x) * bpp, at = row + bit / 8;
+      if (at >= n) return Status::Ok();  // stb reads 0 past the end: a valid index
+      const uint32_t index = (d[at] >> (8 - bpp - bit % 8)) & ((1u << bpp) - 1);
+      if (index >= uint64_t(psize))
+        return Status::Errorf("%s: corrupt BMP (pixel %d,%d uses palette entry %u of %lld)", label.c_str(), x, y,
+                              index, (long long)psize);
+    }
+  }
+  return Status::Ok();
+}
+
 }  // namespace
 
 Status ImageDecoder::probe(const uint8_t* data, size_t n, const std::string& label, ImageInfo* info) {
@@ -148,6 +181,7 @@ Status ImageDecoder::probe(const uint8_t* data, size_t n, const std::string& lab
                           why ? why : "corrupt");
   }
   MTC_TRY(check_image_size(label.c_str(), w, h));
+  if (fmt == ImageFormat::Bmp) MTC_TRY(check_bmp_palette(data, n, w, h, label));
   if (max_pixels_ > 0 && uint64_t(w) * uint64_t(h) > max_pixels_)
     return Status::Errorf("%s: image is %dx%d, over this decoder's limit of %llu pixels", label.c_str(), w, h,
                           (unsigned long long)max_pixels_);
