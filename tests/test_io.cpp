@@ -1036,6 +1036,14 @@ TEST_CASE("every fuzz seed (real ffmpeg output and our writers' files) reads cle
     CHECK(dec.heap_fallbacks() == 0);  // refused before stb sized anything
   }
   {
+    // An empty IDAT before any image data (stb would memcpy into a null buffer): refused.
+    const auto bad = slurp(mtc_test::repo_path("fixtures/io/fuzz_png_empty_idat.png"));
+    io::ImageDecoder dec;
+    ImageU8 img;
+    Status s = dec.decode(bad.data(), bad.size(), "idat.png", &img);
+    CHECK_MESSAGE(s.message().find("idat.png: corrupt PNG (empty IDAT chunk at byte") == 0, s.message());
+  }
+  {
     // A 16x16 8-bit BMP with a 3-entry palette whose pixels use entry 96: refused (stb would
     // look it up in uninitialised memory and decode differently each time).
     const auto bad = slurp(mtc_test::repo_path("fixtures/io/fuzz_bmp_index_past_palette.bmp"));

@@ -103,6 +103,7 @@ Status check_jpeg_tables(const uint8_t* d, size_t n, const std::string& label) {
 // unit under ASan; regression input fixtures/io/fuzz_png_chunk_claims_8mb.png).
 Status check_png_chunks(const uint8_t* d, size_t n, const std::string& label) {
   size_t p = 8;
+  bool idat_data = false;
   while (p + 8 <= n) {
     const uint32_t len = uint32_t(d[p]) << 24 | uint32_t(d[p + 1]) << 16 | uint32_t(d[p + 2]) << 8 | d[p + 3];
     char type[5] = {0, 0, 0, 0, 0};
@@ -111,6 +112,14 @@ Status check_png_chunks(const uint8_t* d, size_t n, const std::string& label) {
       return Status::Errorf("%s: corrupt or truncated PNG (chunk '%s' at byte %zu claims %u bytes, the file has %zu left)",
                             label.c_str(), type, p, len, n - p - 8);
     if (std::memcmp(type, "IEND", 4) == 0) break;
+    // An empty IDAT before any image data makes stb_image memcpy 0 bytes into its still-null
+    // buffer (undefined behaviour; found by fuzz/fuzz_image.cpp under UBSan, regression input
+    // fixtures/io/fuzz_png_empty_idat.png). No encoder writes one; refuse it.
+    if (std::memcmp(type, "IDAT", 4) == 0) {
+      if (len == 0 && !idat_data)
+        return Status::Errorf("%s: corrupt PNG (empty IDAT chunk at byte %zu before any image data)", label.c_str(), p);
+      if (len > 0) idat_data = true;
+    }
     p += 12 + size_t(len);
   }
   return Status::Ok();
