@@ -618,7 +618,7 @@ TEST_CASE("EMBED=1: build-embed/mtc capture runs from an empty folder with no mo
   // a models folder that does not exist is still an error naming the file (explicit --models)
   rc = run_in(d.path, "'" + eb + "/mtc' capture '" + img + "' -o o2 --quiet --models nowhere", &out);
   CHECK(rc == 1);
-  CHECK_MESSAGE(out.find("nowhere/blazepose-detector.mtcnet") != std::string::npos, out);
+  CHECK_MESSAGE(out.find("nowhere/blazepose-detector-holistic.mtcnet") != std::string::npos, out);
 }
 
 TEST_CASE("EMBED=1: examples/capture_example links the embed library and runs through the C API with no file access for weights") {
