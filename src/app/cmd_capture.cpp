@@ -20,6 +20,7 @@
 #include "app/commands.h"
 #include "capture/capture.h"
 #include "capture/outputs.h"
+#include "capture/pipeline.h"
 #include "core/image.h"
 #include "core/thread_pool.h"
 #include "io/frame_source.h"
@@ -37,6 +38,10 @@ int usage() {
                "  --upper-body     head-and-shoulders footage (paper Section 4.5)\n"
                "  --focal PX       focal length in pixels (default max(width, height))\n"
                "  --threads N      worker threads (1..64, default 2); output does not depend on it\n"
+               "  --pipeline MODE  with 2+ threads (capture/pipeline.h): share (default): stage 1 of frame\n"
+               "                   i+1 runs beside stages 2-3 of frame i, half the threads each, and a side\n"
+               "                   that waits helps the other's parallel loops; split: the same without\n"
+               "                   the help; off: one frame at a time, every stage on all threads\n"
                "  --fps F          frame rate for inputs that carry none (images, folders) or to override\n"
                "  --start N        first frame (0-based)       --frames N   at most N frames\n"
                "  --obj            per-frame OBJ meshes (DIR/obj/)\n"
@@ -55,6 +60,28 @@ double now_s() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
+// The progress line (stderr), after every written frame.
+struct Progress {
+  bool quiet = false, open = false;
+  int64_t expected = 0;
+  double t_start = 0;
+  static void on_frame(void* ctx, const mtc::capture::FrameResult& r, const mtc::capture::RunStats& s) {
+    Progress& p = *static_cast<Progress*>(ctx);
+    if (p.quiet) return;
+    const int64_t n = s.frames;
+    const double el = now_s() - p.t_start, rate = el > 0 ? n / el : 0;
+    if (p.expected > 0) {
+      const double eta = rate > 0 ? (p.expected - n) / rate : 0;
+      std::fprintf(stderr, "\rframe %d (%lld/%lld)  %.1f fps  ETA %.0f s  %s   ", r.frame, (long long)n,
+                   (long long)p.expected, rate, eta, r.person ? "person" : "nobody");
+    } else {
+      std::fprintf(stderr, "\rframe %d (%lld)  %.1f fps  %s   ", r.frame, (long long)n, rate,
+                   r.person ? "person" : "nobody");
+    }
+    p.open = true;
+  }
+};
+
 bool parse_num(const char* s, double* v) {
   char* end = nullptr;
   *v = std::strtod(s, &end);
@@ -69,6 +96,7 @@ int run(int argc, char** argv) {
   int threads = 2;
   double fps = 0, start = 0, frames = -1;
   bool quiet = false, obj = false, overlay = false;
+  std::string pipeline = "share";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto val = [&](const char* what) -> const char* {
@@ -105,6 +133,13 @@ int run(int argc, char** argv) {
       if (!num("--start", 0, 1e9, &start)) return 2;
     } else if (a == "--frames") {
       if (!num("--frames", 1, 1e9, &frames)) return 2;
+    } else if (a == "--pipeline") {
+      if (!(v = val("--pipeline"))) return usage();
+      pipeline = v;
+      if (pipeline != "share" && pipeline != "split" && pipeline != "off") {
+        std::fprintf(stderr, "mtc capture: --pipeline %s: expected share, split or off\n", v);
+        return 2;
+      }
     } else if (a == "--quiet") {
       quiet = true;
     } else if (a == "--obj") {
@@ -153,9 +188,18 @@ int run(int argc, char** argv) {
   }
   co.video = std::strcmp(src->kind(), "image") != 0;
   if (src->fps() > 0) co.fps = src->fps();
-  ThreadPool pool(threads);
+  // Pipelined (2+ threads): stage 1 on a helper thread with a pool of threads / 2, stages 2-3
+  // on this one with the rest (capture/pipeline.h); size 1 = single-threaded. Otherwise one pool
+  // that each stage uses in turn.
+  const bool pipelined = pipeline != "off" && threads >= 2, share = pipelined && pipeline == "share";
+  const int threads1 = pipelined ? threads / 2 : threads;
+  ThreadPool pool1(threads1), pool23(pipelined ? threads - threads1 : 1);
+  if (share) {
+    pool1.allow_guests();
+    pool23.allow_guests();
+  }
   capture::Capture cap;
-  st = cap.init(co, src->width(), src->height(), &pool);
+  st = cap.init(co, src->width(), src->height(), &pool1, pipelined ? &pool23 : &pool1);
   if (!st.ok()) {
     std::fprintf(stderr, "mtc capture: %s\n", st.message().c_str());
     return 1;
@@ -184,73 +228,59 @@ int run(int argc, char** argv) {
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
 
-  ImageU8 frame;
-  frame.reserve(src->width(), src->height(), 3);
-  capture::FrameResult* res = new capture::FrameResult;  // ~10 KB: off the stack, once
-  int64_t n = 0, n_person = 0, n_tracked = 0;
-  double sum1 = 0, sum2 = 0, sum3 = 0, sum_out = 0, sum_det = 0, sum_body = 0, sum_hands = 0, sum_face = 0;
-  const double t_start = now_s();
-  Status fail;
-  bool progress_open = false;
-  while (!g_stop) {
-    bool end = false;
-    st = src->next(&frame, &end);
-    if (g_stop) break;
-    if (!st.ok()) {
-      fail = st;
-      break;
-    }
-    if (end) break;
-    const int idx = int(src->frame_index());
-    st = cap.process(frame, idx, res);
-    if (!st.ok()) {
-      fail = Status::Errorf("%s: %s", src->label().c_str(), st.message().c_str());
-      break;
-    }
-    const double t0 = now_s();
-    st = out.write(*res, frame);
-    sum_out += (now_s() - t0) * 1000;
-    if (!st.ok()) {
-      fail = st;
-      break;
-    }
-    ++n;
-    n_person += res->person ? 1 : 0;
-    n_tracked += res->tracked ? 1 : 0;
-    sum1 += res->ms_stage1;
-    sum2 += res->ms_stage2;
-    sum3 += res->ms_stage3;
-    const measure::FrontendTimes& ft = cap.frontend().times();
-    sum_det += ft.detector, sum_body += ft.body, sum_hands += ft.hands, sum_face += ft.face;
-    if (!quiet) {
-      const double el = now_s() - t_start, rate = el > 0 ? n / el : 0;
-      if (expected > 0) {
-        const double eta = rate > 0 ? (expected - n) / rate : 0;
-        std::fprintf(stderr, "\rframe %d (%lld/%lld)  %.1f fps  ETA %.0f s  %s   ", idx, (long long)n,
-                     (long long)expected, rate, eta, res->person ? "person" : "nobody");
-      } else {
-        std::fprintf(stderr, "\rframe %d (%lld)  %.1f fps  %s   ", idx, (long long)n, rate,
-                     res->person ? "person" : "nobody");
-      }
-      progress_open = true;
-    }
-  }
-  delete res;
+  Progress prog;
+  prog.quiet = quiet;
+  prog.expected = expected;
+  prog.t_start = now_s();
+  capture::RunOptions ro;
+  ro.pipelined = pipelined;
+  ro.pool1 = &pool1;
+  ro.pool23 = &pool23;
+  ro.stop = &g_stop;
+  ro.on_frame = &Progress::on_frame;
+  ro.ctx = &prog;
+  capture::RunStats rs;
+  capture::run(src.get(), &cap, &out, ro, &rs);
+  const double t_start = prog.t_start;
+  const bool progress_open = prog.open;
+  const Status& fail = rs.fail;
+  const int64_t n = rs.frames, n_person = rs.with_person, n_tracked = rs.tracked;
   if (progress_open) std::fprintf(stderr, "\n");
   const Status cst = out.close();
   const double el = now_s() - t_start;
+  char mode[96];
+  if (pipelined)
+    std::snprintf(mode, sizeof mode, "pipelined (%s): stage 1 on %d thread%s beside stages 2-3 on %d",
+                  pipeline.c_str(), threads1, threads1 > 1 ? "s" : "", threads - threads1);
+  else
+    std::snprintf(mode, sizeof mode, "one frame at a time on %d thread%s", threads, threads > 1 ? "s" : "");
   const double dn = n > 0 ? double(n) : 1.0;
-  char stage3[64];
+  char stage3[96];
   if (cap.tracking())
-    std::snprintf(stage3, sizeof stage3, "%.1f (%lld frames refined)", sum3 / dn, (long long)n_tracked);
+    std::snprintf(stage3, sizeof stage3, "%.1f (cpu %.1f; %lld frames refined)", rs.ms_stage3 / dn,
+                  rs.cpu_stage3 / dn, (long long)n_tracked);
   else
     std::snprintf(stage3, sizeof stage3, "off");
   std::fprintf(stderr,
-               "mtc capture: %lld frames, %lld with a person, %.2f s (%.1f fps)\n"
-               "  mean ms per frame: stage 1 %.1f (detector %.1f, body %.1f, hands %.1f, face %.1f), "
-               "stage 2 %.1f, stage 3 %s, outputs %.1f\n",
-               (long long)n, (long long)n_person, el, el > 0 ? n / el : 0.0, sum1 / dn, sum_det / dn, sum_body / dn,
-               sum_hands / dn, sum_face / dn, sum2 / dn, stage3, sum_out / dn);
+               "mtc capture: %lld frames, %lld with a person, %.2f s (%.1f fps), %s\n"
+               "  mean ms per frame (wall; cpu = the stage's own thread): stage 1 %.1f (cpu %.1f; detector %.1f, "
+               "body %.1f, hands %.1f, face %.1f), stage 2 %.1f (cpu %.1f), stage 3 %s, outputs %.1f (cpu %.1f), "
+               "reading %.1f (cpu %.1f)\n",
+               (long long)n, (long long)n_person, el, el > 0 ? n / el : 0.0, mode, rs.ms_stage1 / dn,
+               rs.cpu_stage1 / dn, rs.ms_detector / dn, rs.ms_body / dn, rs.ms_hands / dn, rs.ms_face / dn,
+               rs.ms_stage2 / dn, rs.cpu_stage2 / dn, stage3, rs.ms_out / dn, rs.cpu_out / dn, rs.ms_read / dn,
+               rs.cpu_read / dn);
+  if (n > 0) {
+    const double crit = rs.cpu_critical / dn;
+    if (pipelined)
+      std::fprintf(stderr,
+                   "  thread cpu ms per frame: caller %.1f, stage-1 thread %.1f; critical path sum max(caller, "
+                   "stage-1) %.1f ms = %.1f fps estimated with a free core per thread (wall here: %.1f ms)\n",
+                   rs.cpu_caller / dn, rs.cpu_helper / dn, crit, crit > 0 ? 1000 / crit : 0.0, 1000 * el / dn);
+    else if (threads == 1)
+      std::fprintf(stderr, "  thread cpu ms per frame: %.1f = %.1f fps estimated on a free core (wall here: %.1f ms)\n",
+                   crit, crit > 0 ? 1000 / crit : 0.0, 1000 * el / dn);
+  }
   if (n > 0 && n_person == 0)
     std::fprintf(stderr, "mtc capture: warning: no person found in any frame of %s\n", src->label().c_str());
   if (cst.ok()) {
@@ -268,7 +298,7 @@ int run(int argc, char** argv) {
     std::fprintf(stderr, "mtc capture: %s\n", cst.message().c_str());
     rc = 1;
   }
-  if (g_stop) {
+  if (rs.stopped) {
     std::fprintf(stderr, "mtc capture: interrupted by signal %d after %lld frames; outputs closed\n", int(g_stop),
                  (long long)n);
     rc = 130;

@@ -1,6 +1,8 @@
 // capture/capture.cpp — stage 1 → adapter → stage 2 → stage 3 (see capture.h for frames and units).
 #include "capture/capture.h"
 
+#include <time.h>
+
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -19,11 +21,22 @@ double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
+// CPU time of the calling thread, ms
+double thread_cpu_ms() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return double(ts.tv_sec) * 1e3 + double(ts.tv_nsec) * 1e-6;
+}
+
 float clamp01(float v) { return v < 0 ? 0 : (v > 1 ? 1 : v); }
 
 }  // namespace
 
 Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPool* pool) {
+  return init(opt, width, height, pool, pool);
+}
+
+Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPool* pool1, ThreadPool* pool23) {
   opt_ = opt;
   if (width <= 0 || height <= 0) return Status::Errorf("capture: frame size %dx%d", width, height);
   if (opt.model != "body" && opt.model != "skeleton")
@@ -36,7 +49,7 @@ Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPoo
   fo.face = opt.face;
   fo.tracking = opt.video;
   if (opt.fps > 0) fo.fps = opt.fps;
-  MTC_TRY(fe_.init(fo, pool));
+  MTC_TRY(fe_.init(fo, pool1));
   use_body_ = opt.model == "body";
   if (use_body_) {
     const std::string path = opt.model_file.empty() ? opt.models_dir + "/body.mtcmodel" : opt.model_file;
@@ -89,7 +102,7 @@ Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPoo
   // Stage 3 (Sec. 3.4): on video with the body model; it plans its buffers for this frame size.
   track_on_ = opt.track && opt.video && use_body_;
   if (track_on_) {
-    MTC_TRY(tracker_.init(&body_, L, cam_, width, height, opt.track_options, pool).prepend("capture: stage 3: "));
+    MTC_TRY(tracker_.init(&body_, L, cam_, width, height, opt.track_options, pool23).prepend("capture: stage 3: "));
     prev_frame_.reserve(width, height, 3);
   }
   reset();
@@ -290,17 +303,43 @@ Status Capture::export_rest(const double* phi, io::SkeletonDesc* skel, io::Skinn
 }
 
 Status Capture::process(const ImageU8& frame, int frame_index, FrameResult* out) {
-  std::memset(static_cast<void*>(out), 0, sizeof *out);
-  out->frame = frame_index;
+  Status st = measure(frame, frame_index, &s1_);
+  if (!st.ok()) {
+    std::memset(static_cast<void*>(out), 0, sizeof *out);
+    out->frame = frame_index;
+    return st;
+  }
+  return fit(frame, s1_, out);
+}
+
+Status Capture::measure(const ImageU8& frame, int frame_index, Stage1Result* s1) {
+  s1->frame = frame_index;
+  s1->ms = s1->cpu_ms = 0;
   if (frame.width() != cam_.width || frame.height() != cam_.height || frame.channels() != 3)
     return Status::Errorf("frame %d: %dx%dx%d, expected %dx%dx3 (the size the capture was set up for)", frame_index,
                           frame.width(), frame.height(), frame.channels(), cam_.width, cam_.height);
   const auto t0 = Clock::now();
-  Status st = fe_.process(frame, frame_index, &meas_);
+  const double c0 = thread_cpu_ms();
+  Status st = fe_.process(frame, frame_index, &s1->meas);
   if (!st.ok()) return Status::Errorf("frame %d: stage 1: %s", frame_index, st.message().c_str());
   if (!opt_.video) fe_.reset();
-  out->ms_stage1 = ms_since(t0);
-  const measure::Measurements& m = meas_;
+  s1->times = fe_.times();
+  s1->ms = ms_since(t0);
+  s1->cpu_ms = thread_cpu_ms() - c0;
+  return Status::Ok();
+}
+
+Status Capture::fit(const ImageU8& frame, const Stage1Result& s1, FrameResult* out) {
+  std::memset(static_cast<void*>(out), 0, sizeof *out);
+  const int frame_index = s1.frame;
+  out->frame = frame_index;
+  if (frame.width() != cam_.width || frame.height() != cam_.height || frame.channels() != 3)
+    return Status::Errorf("frame %d: %dx%dx%d, expected %dx%dx3 (the size the capture was set up for)", frame_index,
+                          frame.width(), frame.height(), frame.channels(), cam_.width, cam_.height);
+  out->ms_stage1 = s1.ms;
+  out->cpu_stage1 = s1.cpu_ms;
+  out->stage1_times = s1.times;
+  const measure::Measurements& m = s1.meas;
   // confidences and seen flags (io::Part order: body, left hand, right hand, face, feet)
   out->seen[0] = m.body_found;
   out->confidence[0] = m.body_found ? clamp01(m.body_flag) : 0.f;
@@ -345,6 +384,7 @@ Status Capture::process_measured(const ImageU8& frame, int frame_index, const fi
 Status Capture::stages23_(const ImageU8& frame, int frame_index, std::chrono::steady_clock::time_point t1,
                           FrameResult* out) {
   Status st;
+  const double c1 = thread_cpu_ms();
   const fit::Layout& L = src_->layout();
   const int S = L.num_shape, cphi = L.col_phi(0);
   fit::FitOptions o = fit_opt_;
@@ -373,6 +413,8 @@ Status Capture::stages23_(const ImageU8& frame, int frame_index, std::chrono::st
   out->person = true;
   out->rms_reproj_px = rep.rms_reproj_px;
   out->ms_stage2 = ms_since(t1);
+  const double c2 = thread_cpu_ms();
+  out->cpu_stage2 = c2 - c1;
 
   // Stage 3: Ψ_{i+1}^+ from Ψ_i^+, I_i, I_{i+1} and stage 2's Ψ_{i+1} (Eqs. 3.12–3.16). The first
   // tracked frame of a clip takes Ψ^+ = Ψ.
@@ -399,6 +441,7 @@ Status Capture::stages23_(const ImageU8& frame, int frame_index, std::chrono::st
     for (int a = 0; a < 3; ++a) psi_plus[L.col_t() + a] = plus_.t[a];
     psi_out = psi_plus;
     out->ms_stage3 = ms_since(t2);
+    out->cpu_stage3 = thread_cpu_ms() - c2;
   }
 
   for (int j = 0; j < kJoints; ++j)

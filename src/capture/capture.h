@@ -26,9 +26,15 @@
 //   θ     : axis-angle radians per joint, parent-relative in the rest (model) axes; θ_0 global.
 //   t     : camera-frame position of the pelvis (joint 0), metres.
 //
-// Memory: init() sizes every buffer; process() allocates nothing (tests/test_capture.cpp counts).
+// Memory: init() sizes every buffer; process(), measure() and fit() allocate nothing
+// (tests/test_capture.cpp, tests/test_harden.cpp count).
 // Threads: the pool is used by stage 1's nets and stage 3's texture mapper and flow, whose
-// results do not depend on the thread count; stage 2 and the LMs are single-threaded. Output is identical for any thread count.
+// results do not depend on the thread count; stage 2 and the LMs are single-threaded. Output is
+// identical for any thread count.
+// Pipelining (capture/pipeline.h): process() = measure() (stage 1) then fit() (stages 2-3).
+// Stage 1 of frame i+1 needs only stage 1's own state from frame i (the frontend's ROIs and
+// their one-euro filter), never stages 2-3, so measure(i+1) may run on one thread while fit(i)
+// runs on another; init() with two pools (or none) gives each side its own.
 #pragma once
 #include <chrono>
 #include <cstdint>
@@ -77,6 +83,15 @@ struct CaptureOptions {
   int shape_frames = 5;     // frames over which φ is averaged before it is held (Section 3.3.2)
 };
 
+// Stage 1 of one frame (Capture::measure). Fixed size.
+struct Stage1Result {
+  int frame = 0;
+  measure::Measurements meas;    // image px / camera axes as measure/measurements.h
+  measure::FrontendTimes times;  // the frontend's per-net timings of this frame
+  double ms = 0;                 // wall clock of measure()
+  double cpu_ms = 0;             // CPU time of the calling thread during measure() (pool workers not included)
+};
+
 // One frame's result. Fixed size; copying it is a memcpy.
 struct FrameResult {
   int frame = 0;
@@ -95,7 +110,11 @@ struct FrameResult {
   double rms_reproj_px = 0;
   bool tracked = false;              // stage 3 refined this frame (θ, t are Ψ^+)
   int track_vertices = 0;            // F_tex vertices of stage 3
-  double ms_stage1 = 0, ms_stage2 = 0, ms_stage3 = 0;
+  double ms_stage1 = 0, ms_stage2 = 0, ms_stage3 = 0;  // wall clock
+  // CPU time of the thread that ran each stage (CLOCK_THREAD_CPUTIME_ID; a pool's workers are not
+  // included): with single-threaded stages, the work itself, whatever the machine's load.
+  double cpu_stage1 = 0, cpu_stage2 = 0, cpu_stage3 = 0;
+  measure::FrontendTimes stage1_times;  // the frontend's per-net timings of this frame
 };
 
 class Capture {
@@ -107,9 +126,19 @@ class Capture {
   // Loads the nets and plans every buffer for WIDTH x HEIGHT frames. POOL may be null and must
   // outlive the Capture.
   Status init(const CaptureOptions& opt, int width, int height, ThreadPool* pool);
+  // The same with one pool for stage 1 (POOL1) and one for stages 2-3 (POOL23), for running
+  // measure() and fit() concurrently on two threads: the pools must then be distinct (a
+  // ThreadPool serves one caller at a time) or null. Either may be null.
+  Status init(const CaptureOptions& opt, int width, int height, ThreadPool* pool1, ThreadPool* pool23);
   // One frame (width x height x 3, RGB8). A frame with nobody gives person = false and Ok; the
-  // next frame with a person starts the fit cold.
+  // next frame with a person starts the fit cold. = measure() then fit().
   Status process(const ImageU8& frame, int frame_index, FrameResult* out);
+  // Stage 1 of FRAME into S1. Touches only the frontend (its tracking state) and S1: it may run
+  // on another thread while fit() of the previous frame runs (distinct pools, see init()).
+  // Frames must be measured in order, and fitted in the same order.
+  Status measure(const ImageU8& frame, int frame_index, Stage1Result* s1);
+  // Stages 2-3 of the frame S1 measured (FRAME: the same image; stage 3 reads it).
+  Status fit(const ImageU8& frame, const Stage1Result& s1, FrameResult* out);
   // Stages 2-3 only, on measurements FF given in the stage-2 layout (fit/source.h) instead of
   // stage 1's: for evaluations with synthetic measurements (tools/track_eval). Same state and
   // outputs as process().
@@ -118,7 +147,7 @@ class Capture {
   void reset();  // forget tracking and the shared shape
 
   const PinholeCamera& camera() const { return cam_; }
-  const measure::Measurements& measurements() const { return meas_; }
+  const measure::Measurements& measurements() const { return s1_.meas; }  // of the last process()
   const measure::Frontend& frontend() const { return fe_; }
   // Stage 3 runs: body model, video input, CaptureOptions::track.
   bool tracking() const { return track_on_; }
@@ -158,7 +187,7 @@ class Capture {
   int shape_count_ = 0;
   fit::FitOptions fit_opt_;
   fit::FitFrame ff_;
-  measure::Measurements meas_;
+  Stage1Result s1_;  // process()'s
   double psi_[fit::kMaxParams] = {};
   // proxy mesh (skeleton model): rest (camera axes, pelvis at 0), vertex -> joint, triangles
   std::vector<double> proxy_rest_, rest_joints_;

@@ -29,7 +29,7 @@ void ThreadPool::drain() {
 
 void ThreadPool::run(int n, TaskFn fn, void* ctx) {
   if (n <= 0) return;
-  if (workers_.empty() || n == 1) {
+  if ((workers_.empty() && !guests_) || n == 1) {
     for (int i = 0; i < n; ++i) fn(ctx, i);
     return;
   }

@@ -4,6 +4,11 @@
 // some thread. Callers split work into tasks whose boundaries do not depend on the thread
 // count (rows, tiles, channels), and each task writes only its own outputs, so results are
 // bit-identical for any number of threads. Nothing here allocates after construction.
+//
+// Guests: a thread that is not one of the pool's (capture/pipeline.h: one pipeline stage's thread
+// while it waits for the other stage) may serve the pool's jobs like a worker, through serve().
+// A pool must be told at start-up (allow_guests()) so that run() publishes every job even when
+// it has no workers of its own. Results do not change: tasks are still the callers'.
 #pragma once
 #include <atomic>
 #include <condition_variable>
@@ -28,12 +33,39 @@ class ThreadPool {
   // Runs fn(ctx, i) for i in [0, n); returns when all are done. Not re-entrant.
   void run(int n, TaskFn fn, void* ctx);
 
+  // Start-up, before any run(): jobs are published for guests even with no workers.
+  void allow_guests() { guests_ = true; }
+  bool guests_allowed() const { return guests_; }
+  // Called by a thread outside the pool: runs tasks of the pool's jobs until DONE() is true.
+  // DONE is checked under the pool's lock between jobs (not inside a task); whoever makes it
+  // true must then call wake_guests(). Not for a thread that is inside run() of this pool.
+  template <class Pred>
+  void serve(Pred&& done) {
+    uint64_t seen = 0;  // joins the job in progress, if any
+    for (;;) {
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        wake_.wait(lock, [&] { return stop_.load() || done() || generation_.load() != seen; });
+        if (stop_.load() || done()) return;
+        seen = generation_.load();
+        active_.fetch_add(1, std::memory_order_acq_rel);
+      }
+      drain();
+      active_.fetch_sub(1, std::memory_order_acq_rel);
+    }
+  }
+  // Wakes the threads in serve() to re-check their DONE.
+  void wake_guests() {
+    { std::lock_guard<std::mutex> lock(mutex_); }
+    wake_.notify_all();
+  }
+
   // Convenience wrapper for a lambda taking (int task); the lambda is passed by pointer, so no
   // allocation happens.
   template <class F>
   void parallel_for(int n, F&& f) {
     if (n <= 0) return;
-    if (n == 1 || workers_.empty()) {
+    if (n == 1 || (workers_.empty() && !guests_)) {
       for (int i = 0; i < n; ++i) f(i);
       return;
     }
@@ -53,6 +85,7 @@ class ThreadPool {
   std::atomic<int> done_{0};
   std::atomic<int> active_{0};  // workers inside drain(); changed by workers only under mutex_ (+1)
   std::atomic<bool> stop_{false};
+  bool guests_ = false;
   int count_ = 0;
   TaskFn fn_ = nullptr;
   void* ctx_ = nullptr;

@@ -1,0 +1,244 @@
+// capture/pipeline.cpp — see pipeline.h.
+#include "capture/pipeline.h"
+
+#include <pthread.h>
+#include <time.h>
+
+#include <atomic>
+#include <algorithm>
+#include <chrono>
+#include <condition_variable>
+#include <memory>
+#include <mutex>
+#include <thread>
+
+namespace mtc {
+namespace capture {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+double thread_cpu_ms() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return double(ts.tv_sec) * 1e3 + double(ts.tv_nsec) * 1e-6;
+}
+
+// One thread that runs Capture::measure on the frame it is given, one job at a time. While it
+// has no frame it serves POOL23 (stages 2-3's pool) as a guest, and while the caller waits for it
+// in wait(), the caller serves POOL1 (stage 1's): each side lends its idle time to the other's
+// parallel loops (either pool may be null or not allow guests: then the side just sleeps).
+class Stage1Thread {
+ public:
+  Stage1Thread(Capture* cap, ThreadPool* pool1, ThreadPool* pool23)
+      : cap_(cap), pool1_(pool1 && pool1->guests_allowed() ? pool1 : nullptr),
+        pool23_(pool23 && pool23->guests_allowed() ? pool23 : nullptr) {
+    // Block SIGINT/SIGTERM in the new thread (it inherits the mask) so they reach the caller's.
+    sigset_t block, old;
+    sigemptyset(&block);
+    sigaddset(&block, SIGINT);
+    sigaddset(&block, SIGTERM);
+    pthread_sigmask(SIG_BLOCK, &block, &old);
+    th_ = std::thread([this] { loop(); });
+    pthread_sigmask(SIG_SETMASK, &old, nullptr);
+  }
+  ~Stage1Thread() {
+    quit_.store(true);
+    notify(pool23_);
+    th_.join();
+  }
+  void submit(const ImageU8* frame, int index, Stage1Result* out) {
+    frame_ = frame, index_ = index, out_ = out;
+    state_.store(kPosted, std::memory_order_release);
+    notify(pool23_);
+  }
+  // CPU time the stage-1 thread has used so far, ms (its guest work included).
+  double cpu_ms() const {
+    clockid_t id;
+    timespec ts;
+    if (pthread_getcpuclockid(const_cast<std::thread&>(th_).native_handle(), &id) != 0 || clock_gettime(id, &ts) != 0)
+      return 0;
+    return double(ts.tv_sec) * 1e3 + double(ts.tv_nsec) * 1e-6;
+  }
+  Status wait() {
+    auto done = [this] { return state_.load(std::memory_order_acquire) == kDone; };
+    if (pool1_) {
+      pool1_->serve(done);
+    } else {
+      std::unique_lock<std::mutex> lk(mu_);
+      cv_.wait(lk, done);
+    }
+    state_.store(kIdle, std::memory_order_relaxed);
+    return status_;
+  }
+
+ private:
+  enum State { kIdle, kPosted, kDone };
+  void notify(ThreadPool* pool) {
+    { std::lock_guard<std::mutex> lk(mu_); }
+    cv_.notify_all();
+    if (pool) pool->wake_guests();
+  }
+  void loop() {
+    auto posted = [this] { return quit_.load() || state_.load(std::memory_order_acquire) == kPosted; };
+    for (;;) {
+      if (pool23_) {
+        pool23_->serve(posted);
+      } else {
+        std::unique_lock<std::mutex> lk(mu_);
+        cv_.wait(lk, posted);
+      }
+      if (quit_.load()) return;
+      status_ = cap_->measure(*frame_, index_, out_);
+      state_.store(kDone, std::memory_order_release);
+      notify(pool1_);
+    }
+  }
+  Capture* cap_;
+  ThreadPool *pool1_, *pool23_;
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::atomic<int> state_{kIdle};
+  std::atomic<bool> quit_{false};
+  const ImageU8* frame_ = nullptr;
+  int index_ = 0;
+  Stage1Result* out_ = nullptr;
+  Status status_;
+  std::thread th_;
+};
+
+struct Loop {
+  io::FrameSource* src;
+  Capture* cap;
+  Outputs* out;
+  const RunOptions* opt;
+  RunStats* stats;
+  bool stopped() const { return opt->stop && *opt->stop; }
+
+  // Next frame into F; false at the end, on a stop or on an error (*READ_FAIL).
+  bool read(ImageU8* f, int* index, Status* read_fail) {
+    if (stopped()) return false;
+    const auto t0 = Clock::now();
+    const double c0 = thread_cpu_ms();
+    bool end = false;
+    const Status st = src->next(f, &end);
+    stats->ms_read += ms_since(t0);
+    stats->cpu_read += thread_cpu_ms() - c0;
+    if (stopped()) return false;
+    if (!st.ok()) {
+      *read_fail = st;
+      return false;
+    }
+    if (end) return false;
+    *index = int(src->frame_index());
+    return true;
+  }
+  // Stages 2-3 and the outputs of one measured frame; false (stats->fail set) on an error.
+  bool finish(const ImageU8& frame, const Stage1Result& s1, FrameResult* res) {
+    Status st = cap->fit(frame, s1, res);
+    if (!st.ok()) {
+      stats->fail = Status::Errorf("%s: %s", src->label().c_str(), st.message().c_str());
+      return false;
+    }
+    const auto t0 = Clock::now();
+    const double c0 = thread_cpu_ms();
+    st = out->write(*res, frame);
+    stats->ms_out += ms_since(t0);
+    stats->cpu_out += thread_cpu_ms() - c0;
+    if (!st.ok()) {
+      stats->fail = st;
+      return false;
+    }
+    RunStats& s = *stats;
+    ++s.frames;
+    s.with_person += res->person ? 1 : 0;
+    s.tracked += res->tracked ? 1 : 0;
+    s.ms_stage1 += res->ms_stage1, s.ms_stage2 += res->ms_stage2, s.ms_stage3 += res->ms_stage3;
+    s.cpu_stage1 += res->cpu_stage1, s.cpu_stage2 += res->cpu_stage2, s.cpu_stage3 += res->cpu_stage3;
+    const measure::FrontendTimes& ft = res->stage1_times;
+    s.ms_detector += ft.detector, s.ms_body += ft.body, s.ms_hands += ft.hands, s.ms_face += ft.face;
+    if (opt->on_frame) opt->on_frame(opt->ctx, *res, s);
+    return true;
+  }
+  bool stage1_failed(const Status& st) {
+    stats->fail = Status::Errorf("%s: %s", src->label().c_str(), st.message().c_str());
+    return false;
+  }
+};
+
+}  // namespace
+
+void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt, RunStats* stats) {
+  *stats = RunStats();
+  Loop L{src, cap, out, &opt, stats};
+  const int w = src->width(), h = src->height();
+  std::unique_ptr<FrameResult> res(new FrameResult);  // ~10 KB each: off the stack, once
+  Status read_fail;
+  if (!opt.pipelined) {
+    ImageU8 frame;
+    frame.reserve(w, h, 3);
+    std::unique_ptr<Stage1Result> s1(new Stage1Result);
+    int idx = 0;
+    double c_prev = thread_cpu_ms();
+    while (L.read(&frame, &idx, &read_fail)) {
+      const Status st = cap->measure(frame, idx, s1.get());
+      if (!st.ok()) {
+        L.stage1_failed(st);
+        break;
+      }
+      if (!L.finish(frame, *s1, res.get())) break;
+      const double c = thread_cpu_ms();
+      stats->cpu_caller += c - c_prev;
+      stats->cpu_critical += c - c_prev;
+      c_prev = c;
+      if (L.stopped()) break;
+    }
+  } else {
+    // Frame q of the run lives in frames[q % 3], its stage 1 in s1[q % 2] (pipeline.h timeline).
+    ImageU8 frames[3];
+    for (ImageU8& f : frames) f.reserve(w, h, 3);
+    std::unique_ptr<Stage1Result[]> s1(new Stage1Result[2]);
+    int index[3] = {0, 0, 0};
+    Stage1Thread helper(cap, opt.pool1, opt.pool23);
+    bool reading = true, have_a = false, have_b = false;
+    int64_t qa = -1, qb = 0;
+    double c_prev = thread_cpu_ms(), h_prev = helper.cpu_ms();
+    have_b = L.read(&frames[0], &index[0], &read_fail);
+    reading = have_b;
+    while (have_a || have_b) {
+      if (have_b) helper.submit(&frames[qb % 3], index[qb % 3], &s1[qb % 2]);
+      bool have_c = false;
+      if (have_b && reading) {
+        have_c = L.read(&frames[(qb + 1) % 3], &index[(qb + 1) % 3], &read_fail);
+        reading = have_c;
+      }
+      const bool ok_a = !have_a || L.finish(frames[qa % 3], s1[qa % 2], res.get());
+      const Status st_b = have_b ? helper.wait() : Status::Ok();
+      if (ok_a && have_a) {  // iteration of a written frame: both threads' CPU since the last one
+        const double c = thread_cpu_ms(), hc = helper.cpu_ms();
+        stats->cpu_caller += c - c_prev;
+        stats->cpu_helper += hc - h_prev;
+        stats->cpu_critical += std::max(c - c_prev, hc - h_prev);
+        c_prev = c, h_prev = hc;
+      }
+      if (!ok_a) break;
+      if (!st_b.ok()) {
+        L.stage1_failed(st_b);
+        break;
+      }
+      if (have_a && L.stopped()) break;
+      have_a = have_b, qa = qb;
+      have_b = have_c, qb = qa + 1;
+    }
+  }
+  if (L.stopped()) stats->stopped = true;
+  // A read error counts only when every frame before it went through (the sequential order
+  // would not have read past an earlier failure) and the run was not stopped.
+  if (stats->fail.ok() && !stats->stopped && !read_fail.ok()) stats->fail = read_fail;
+}
+
+}  // namespace capture
+}  // namespace mtc

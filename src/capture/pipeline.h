@@ -1,0 +1,73 @@
+// capture/pipeline.h — the frame loop of `mtc capture`: frame source -> Capture -> Outputs, with
+// stage 1 of the next frame running on a second thread while stages 2-3 and the outputs of the
+// current frame run on the caller's thread.
+//
+// Why this is exact: stage 1 of frame i+1 (measure::Frontend) depends on frame i only through
+// the frontend's own tracking state (body ROI from the alignment rows and their one-euro filter,
+// hand and face ROIs from the previous landmarks); stages 2-3 never write it. So measuring frame
+// i+1 before fitting frame i computes the same bytes as the sequential order, and the frames are
+// fitted and written in input order. Frames per second become about
+//   1000 / max(stage 1 + reading, stages 2 + 3 + outputs)   instead of   1000 / (their sum).
+//
+// Timeline (pipelined, frames A = i, B = i+1, C = i+2):
+//   helper thread :  measure(B)
+//   caller thread :  read(C)   fit(A)   write(A)   | wait for measure(B)
+// Three frame buffers and two Stage1Results rotate; all are allocated in run()'s start-up.
+//
+// Faults: a read error (truncated frame, ...) stops the reading, but the frames already read are
+// still fitted and written before it is reported; a stage or output error on frame i stops the run
+// with frames < i written; *stop (SIGINT) finishes and writes the frame being fitted, drops the
+// one measured ahead, and returns. The helper thread blocks SIGINT/SIGTERM, so the signal reaches
+// the caller's thread (and interrupts a blocking read of stdin there).
+// Threads: the caller chooses how Capture was initialised: pipelined needs distinct stage-1 and
+// stage-2-3 pools (Capture::init with two pools; size 1 = single-threaded); sequential (one
+// thread, or RunOptions::pipelined false) works with any.
+#pragma once
+#include <signal.h>
+
+#include <cstdint>
+
+#include "capture/capture.h"
+#include "capture/outputs.h"
+#include "core/status.h"
+#include "io/frame_source.h"
+
+namespace mtc {
+namespace capture {
+
+// Sums over the frames written (ms). wall: steady clock; cpu: CLOCK_THREAD_CPUTIME_ID of the
+// thread that ran the step (a pool's workers not included).
+struct RunStats {
+  int64_t frames = 0, with_person = 0, tracked = 0;
+  double ms_stage1 = 0, ms_stage2 = 0, ms_stage3 = 0, ms_out = 0;
+  double cpu_stage1 = 0, cpu_stage2 = 0, cpu_stage3 = 0, cpu_out = 0;
+  double ms_read = 0, cpu_read = 0;  // frame source next() (decoding), all frames read
+  double ms_detector = 0, ms_body = 0, ms_hands = 0, ms_face = 0;  // stage 1's nets (wall)
+  // Thread CPU per iteration of the loop (one frame written each), summed: the caller's, the
+  // stage-1 thread's (0 when sequential; guest work included), and Σ max(caller, stage-1
+  // thread): the wall time the loop would take if each thread had a core to itself -- an
+  // estimate of the idle-machine time (pool workers of a sequential run are not counted).
+  double cpu_caller = 0, cpu_helper = 0, cpu_critical = 0;
+  Status fail;           // the first error in frame order; the frames before it were written
+  bool stopped = false;  // *RunOptions::stop ended the run
+};
+
+struct RunOptions {
+  bool pipelined = true;                        // false: read, measure, fit, write one frame at a time
+  const volatile sig_atomic_t* stop = nullptr;  // non-zero: stop after the frame being fitted
+  // Called on the caller's thread after every written frame (progress line).
+  void (*on_frame)(void* ctx, const FrameResult& r, const RunStats& so_far) = nullptr;
+  void* ctx = nullptr;
+  // Pipelined: the pools Capture was initialised with (stage 1's, stages 2-3's). Those that
+  // allow_guests() get the other side's idle thread: the stage-1 thread serves POOL23 while it
+  // waits for the next frame, the caller serves POOL1 while it waits for stage 1.
+  ThreadPool* pool1 = nullptr;
+  ThreadPool* pool23 = nullptr;
+};
+
+// Runs SRC through CAP (initialised for SRC's frame size) into OUT (open) until the end of the
+// input, an error or a stop; OUT is not closed. Allocates only before the first frame.
+void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt, RunStats* stats);
+
+}  // namespace capture
+}  // namespace mtc
