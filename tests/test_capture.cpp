@@ -293,13 +293,16 @@ TEST_CASE("mtc capture on franck frames (Y4M file and stdin, --upper-body): coun
   const int N = 4;
   const std::string y4m = franck_y4m(N);
   TmpDir d;
-  std::string outs[2];
-  for (int t = 1; t <= 2; ++t) {
+  std::string outs[4];
+  // t1: one thread; t2: 2 threads, pipelined with shared idle time (the default, capture/pipeline.h);
+  // t3: 2 threads pipelined without sharing; t4: 2 threads one frame at a time
+  const char* extra[4] = {"--threads 1", "--threads 2", "--threads 2 --pipeline split", "--threads 2 --pipeline off"};
+  for (int t = 1; t <= 4; ++t) {
     int rc = 0;
     const std::string dir = d / ("t" + std::to_string(t));
-    const std::string cmd = t == 1 ? mtc_bin() + " capture '" + y4m + "'" : "cat '" + y4m + "' | " + mtc_bin() + " capture -";
-    outs[t - 1] = run_sh(cmd + " -o '" + dir + "' --upper-body --quiet --overlay --threads " + std::to_string(t) +
-                             " --models '" + models_dir() + "'",
+    const std::string cmd = t != 2 ? mtc_bin() + " capture '" + y4m + "'" : "cat '" + y4m + "' | " + mtc_bin() + " capture -";
+    outs[t - 1] = run_sh(cmd + " -o '" + dir + "' --upper-body --quiet --overlay " + extra[t - 1] + " --models '" +
+                             models_dir() + "'",
                          &rc);
     REQUIRE_MESSAGE(rc == 0, outs[t - 1]);
     int persons = 0;
@@ -328,9 +331,12 @@ TEST_CASE("mtc capture on franck frames (Y4M file and stdin, --upper-body): coun
   }
   check_glb_valid(d / "t1/motion.glb");
   for (const char* f : {"params.jsonl", "joints.csv", "motion.bvh", "motion.glb", "overlay.avi"}) {
-    const std::string a = slurp(d / (std::string("t1/") + f)), b = slurp(d / (std::string("t2/") + f));
+    const std::string a = slurp(d / (std::string("t1/") + f));
     CHECK_MESSAGE(!a.empty(), f);
-    CHECK_MESSAGE(a == b, f << " differs between --threads 1 and --threads 2");
+    for (int t = 2; t <= 4; ++t) {
+      const std::string b = slurp(d / ("t" + std::to_string(t) + "/" + f));
+      CHECK_MESSAGE(a == b, f << " differs between --threads 1 and " << std::string(extra[t - 1]));
+    }
   }
   // ffprobe agrees on the overlay video's frame count
   int rc = 0;
@@ -389,6 +395,15 @@ TEST_CASE("mtc capture bad input: messages name the file (and frame), processed 
   const Bvh b = read_bvh(d / "o4/motion.bvh");
   CHECK(b.frames == 3);
   check_glb_valid(d / "o4/motion.glb");
+  // the same one frame at a time (the default above is pipelined: the cut is read while frames
+  // 1 and 2 are still in flight, and they are written before the error is reported)
+  out = run_sh(mtc_bin() + " capture '" + d / "cut.y4m" + "' -o '" + d / "o4s" + "' --quiet --no-hands --threads 1 --models '" +
+                   models_dir() + "'",
+               &rc);
+  CHECK(rc == 1);
+  CHECK_MESSAGE(out.find("cut.y4m: frame 3") != std::string::npos, out);
+  CHECK(check_params(d / "o4s/params.jsonl", &persons) == 3);
+  CHECK(slurp(d / "o4s/params.jsonl") == slurp(d / "o4/params.jsonl"));
   // frame size over the cap: a Y4M header declaring 20000 x 20000 is refused before decoding
   {
     std::ofstream f(d / "huge.y4m", std::ios::binary);

@@ -25,6 +25,7 @@
 
 #include "capture/capture.h"
 #include "capture/outputs.h"
+#include "capture/pipeline.h"
 #include "core/container.h"
 #include "core/json.h"
 #include "core/crc32.h"
@@ -197,20 +198,33 @@ std::string models_dir() {
   return p.substr(0, p.rfind('/'));
 }
 
-// What `mtc capture` does per frame (src/app/cmd_capture.cpp): FrameSource::next, Capture::process,
-// Outputs::write. Counts heap allocations from the third frame on (frame 0 warms the decoder
-// scratch and the tracker, frame 1 the warm-started fit). EXPECTED_FRAMES as cmd_capture passes it
-// (0 = a stream of unknown length, e.g. Y4M on stdin).
+// The `mtc capture` loop (src/app/cmd_capture.cpp -> capture::run, capture/pipeline.h: frame
+// source, Capture::measure/fit, Outputs::write). Counts heap allocations from the moment frame 1
+// is written (frame 0 warms the decoder scratch and the tracker, frame 1 the warm-started fit).
+// PIPELINED: as the CLI with --threads 2 (stage 1 on its own thread, pools of 1 that lend each
+// other the idle thread); then the count covers stage 1 of frames 3.., reads of 4.., fits and
+// writes of 2..; otherwise one frame at a time on a pool of 2. EXPECTED_FRAMES as cmd_capture
+// passes it (0 = a stream of unknown length, e.g. Y4M on stdin).
+struct CountFrom1 {
+  std::unique_ptr<mtc_test::AllocCounter> ac;
+  static void on_frame(void* ctx, const capture::FrameResult& r, const capture::RunStats&) {
+    CountFrom1& c = *static_cast<CountFrom1*>(ctx);
+    if (r.frame == 1) c.ac.reset(new mtc_test::AllocCounter);
+  }
+};
 uint64_t allocs_per_cli_loop(const std::string& y4m, const std::string& out_dir, int64_t expected_frames, bool overlay,
-                             int* frames_done) {
+                             int* frames_done, bool pipelined = true) {
   std::unique_ptr<io::FrameSource> src;
   REQUIRE(io::open_frame_source(y4m, {}, &src).ok());
   capture::CaptureOptions co;
   co.models_dir = models_dir();
   co.video = true;
-  ThreadPool pool(2);
+  ThreadPool pool(2), pool1(1), pool23(1);
+  pool1.allow_guests();
+  pool23.allow_guests();
   capture::Capture cap;
-  const Status st = cap.init(co, src->width(), src->height(), &pool);
+  const Status st = pipelined ? cap.init(co, src->width(), src->height(), &pool1, &pool23)
+                              : cap.init(co, src->width(), src->height(), &pool);
   REQUIRE_MESSAGE(st.ok(), st.message());
   capture::OutputOptions oo;
   oo.dir = out_dir;
@@ -219,23 +233,19 @@ uint64_t allocs_per_cli_loop(const std::string& y4m, const std::string& out_dir,
   oo.expected_frames = expected_frames;
   capture::Outputs out;
   REQUIRE(out.open(oo, &cap).ok());
-  ImageU8 frame;
-  frame.reserve(src->width(), src->height(), 3);
-  static capture::FrameResult res;
-  uint64_t allocs = 0;
-  int n = 0;
-  for (;; ++n) {
-    std::unique_ptr<mtc_test::AllocCounter> ac;
-    if (n >= 2) ac.reset(new mtc_test::AllocCounter);
-    bool end = false;
-    REQUIRE(src->next(&frame, &end).ok());
-    if (end) break;
-    REQUIRE(cap.process(frame, int(src->frame_index()), &res).ok());
-    REQUIRE(out.write(res, frame).ok());
-    if (ac) allocs += ac->count();
-  }
+  CountFrom1 counter;
+  capture::RunOptions ro;
+  ro.pipelined = pipelined;
+  ro.pool1 = &pool1;
+  ro.pool23 = &pool23;
+  ro.on_frame = &CountFrom1::on_frame;
+  ro.ctx = &counter;
+  capture::RunStats rs;
+  capture::run(src.get(), &cap, &out, ro, &rs);
+  const uint64_t allocs = counter.ac ? counter.ac->count() : ~uint64_t(0);
+  REQUIRE_MESSAGE(rs.fail.ok(), rs.fail.message());
   REQUIRE(out.close().ok());
-  *frames_done = n;
+  *frames_done = int(rs.frames);
   return allocs;
 }
 
@@ -336,10 +346,14 @@ TEST_CASE("the mtc capture loop (frame source, capture, params.jsonl/csv/motion 
   const int N = 6;
   const std::string y4m = franck_y4m(d.path, N);
   for (int64_t expected : {int64_t(N), int64_t(0)}) {
-    int n = 0;
-    const uint64_t a = allocs_per_cli_loop(y4m, d / ("o" + std::to_string(expected)), expected, false, &n);
-    CHECK(n == N);
-    CHECK_MESSAGE(a == 0, a << " heap allocations in frames 2.." << N - 1 << " (expected_frames " << expected << ")");
+    for (bool pipelined : {true, false}) {
+      int n = 0;
+      const uint64_t a = allocs_per_cli_loop(y4m, d / ("o" + std::to_string(expected) + (pipelined ? "p" : "s")),
+                                             expected, false, &n, pipelined);
+      CHECK(n == N);
+      CHECK_MESSAGE(a == 0, a << " heap allocations in frames 2.." << N - 1 << " (expected_frames " << expected
+                              << std::string(pipelined ? ", pipelined)" : ", one frame at a time)"));
+    }
   }
 }
 
