@@ -1,15 +1,29 @@
 #!/usr/bin/env bash
 # tools/capture_bench.sh MTC — end-to-end frames per second of `mtc capture` at 640x480:
-# 60 frames of franck.mp4 scaled to 640x480 by ffmpeg into a Y4M file (decoded outside the
-# timing), run with --threads 1 and 2, --quiet; prints the capture summary (frames/s, mean ms
-# per stage). No peer runs this whole pipeline; stage peers are in bench-measure / bench-flow.
+# N (default 60) frames of franck.mp4 scaled to 640x480 by ffmpeg into a Y4M file (decoded
+# outside the timing), --upper-body --quiet, stage 3 on and off (--no-track), on 1 thread and on
+# 2 threads (the default pipelined mode, capture/pipeline.h; PIPELINE_MODES="share split off" adds
+# the other 2-thread schedules). For each run it prints the capture's summary: wall fps, mean wall
+# and thread-CPU ms per stage, and the critical-path estimate sum_frames max(caller thread CPU,
+# stage-1 thread CPU), i.e. the fps if each thread had a core to itself. On a shared, loaded
+# machine the wall figures are low and noisy; the CPU figures and the estimate are what carries
+# over to an idle one (an estimate: it leaves out memory-bandwidth and cache contention).
+# No peer runs this whole pipeline; stage peers are in bench-measure / bench-flow.
 set -euo pipefail
-MTC=${1:-build/mtc}; N=${N:-60}
+MTC=${1:-build/mtc}; N=${N:-60}; MODES=${PIPELINE_MODES:-share}
 cd "$(dirname "$0")/.."
 FRANCK=$(bash tools/assets.sh file franck.mp4)
 T=$(mktemp -d); trap 'rm -rf "$T"' EXIT
 ffmpeg -loglevel error -nostdin -i "$FRANCK" -frames:v "$N" -vf scale=640:480 -f yuv4mpegpipe -pix_fmt yuv420p "$T/in.y4m"
-for th in 1 2; do
-  echo "== $N frames 640x480, --threads $th, --upper-body"
-  "$MTC" capture "$T/in.y4m" -o "$T/out$th" --upper-body --threads "$th" --quiet 2>&1 | grep -v '^  wrote:'
+echo "load average: $(cut -d' ' -f1-3 /proc/loadavg), $(nproc) CPUs"
+run() {  # label, args...
+  local label=$1; shift
+  echo "== $N frames 640x480 --upper-body, $label"
+  "$MTC" capture "$T/in.y4m" -o "$T/out" --upper-body --quiet "$@" 2>&1 | grep -v '^  wrote:'
+  rm -rf "$T/out"
+}
+for track in "" "--no-track"; do
+  tl=${track:-"stage 3 on"}
+  run "$tl, --threads 1" --threads 1 $track
+  for m in $MODES; do run "$tl, --threads 2 --pipeline $m" --threads 2 --pipeline "$m" $track; done
 done

@@ -38,8 +38,8 @@ int usage() {
                "  --upper-body     head-and-shoulders footage (paper Section 4.5)\n"
                "  --focal PX       focal length in pixels (default max(width, height))\n"
                "  --threads N      worker threads (1..64, default 2); output does not depend on it\n"
-               "  --pipeline MODE  with 2+ threads (capture/pipeline.h): share (default): stage 1 of frame\n"
-               "                   i+1 runs beside stages 2-3 of frame i, half the threads each, and a side\n"
+               "  --pipeline MODE  with 2+ threads (capture/pipeline.h): share (default): stages 1-2 of\n"
+               "                   frame i+1 run beside stage 3 of frame i, half the threads each, and a side\n"
                "                   that waits helps the other's parallel loops; split: the same without\n"
                "                   the help; off: one frame at a time, every stage on all threads\n"
                "  --fps F          frame rate for inputs that carry none (images, folders) or to override\n"
@@ -188,8 +188,8 @@ int run(int argc, char** argv) {
   }
   co.video = std::strcmp(src->kind(), "image") != 0;
   if (src->fps() > 0) co.fps = src->fps();
-  // Pipelined (2+ threads): stage 1 on a helper thread with a pool of threads / 2, stages 2-3
-  // on this one with the rest (capture/pipeline.h); size 1 = single-threaded. Otherwise one pool
+  // Pipelined (2+ threads): stages 1-2 on a second thread with a pool of threads / 2 for stage 1,
+  // reading, stage 3 and the outputs on this one with the rest (capture/pipeline.h); size 1 = single-threaded. Otherwise one pool
   // that each stage uses in turn.
   const bool pipelined = pipeline != "off" && threads >= 2, share = pipelined && pipeline == "share";
   const int threads1 = pipelined ? threads / 2 : threads;
@@ -250,7 +250,7 @@ int run(int argc, char** argv) {
   const double el = now_s() - t_start;
   char mode[96];
   if (pipelined)
-    std::snprintf(mode, sizeof mode, "pipelined (%s): stage 1 on %d thread%s beside stages 2-3 on %d",
+    std::snprintf(mode, sizeof mode, "pipelined (%s): stages 1-2 on %d thread%s beside stage 3 + outputs on %d",
                   pipeline.c_str(), threads1, threads1 > 1 ? "s" : "", threads - threads1);
   else
     std::snprintf(mode, sizeof mode, "one frame at a time on %d thread%s", threads, threads > 1 ? "s" : "");
@@ -274,8 +274,8 @@ int run(int argc, char** argv) {
     const double crit = rs.cpu_critical / dn;
     if (pipelined)
       std::fprintf(stderr,
-                   "  thread cpu ms per frame: caller %.1f, stage-1 thread %.1f; critical path sum max(caller, "
-                   "stage-1) %.1f ms = %.1f fps estimated with a free core per thread (wall here: %.1f ms)\n",
+                   "  thread cpu ms per frame: caller (reading, stage 3, outputs) %.1f, front thread (stages 1-2) "
+                   "%.1f; critical path sum max(caller, front) %.1f ms = %.1f fps estimated with a free core per thread (wall here: %.1f ms)\n",
                    rs.cpu_caller / dn, rs.cpu_helper / dn, crit, crit > 0 ? 1000 / crit : 0.0, 1000 * el / dn);
     else if (threads == 1)
       std::fprintf(stderr, "  thread cpu ms per frame: %.1f = %.1f fps estimated on a free core (wall here: %.1f ms)\n",

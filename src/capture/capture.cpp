@@ -62,6 +62,7 @@ Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPoo
     }
     MTC_TRY(model_src_.init(&body_));
     MTC_TRY(ev_.init(&body_));
+    MTC_TRY(fin_ev_.init(&body_));
     src_ = &model_src_;
   } else {
     src_ = &skel_src_;
@@ -303,43 +304,35 @@ Status Capture::export_rest(const double* phi, io::SkeletonDesc* skel, io::Skinn
 }
 
 Status Capture::process(const ImageU8& frame, int frame_index, FrameResult* out) {
-  Status st = measure(frame, frame_index, &s1_);
-  if (!st.ok()) {
-    std::memset(static_cast<void*>(out), 0, sizeof *out);
-    out->frame = frame_index;
-    return st;
-  }
-  return fit(frame, s1_, out);
+  Status st = front(frame, frame_index, &front_);
+  if (st.ok()) return back(frame, front_, out);
+  std::memset(static_cast<void*>(out), 0, sizeof *out);
+  out->frame = frame_index;
+  return st;
 }
 
-Status Capture::measure(const ImageU8& frame, int frame_index, Stage1Result* s1) {
-  s1->frame = frame_index;
-  s1->ms = s1->cpu_ms = 0;
+Status Capture::check_frame_(const ImageU8& frame, int frame_index) const {
   if (frame.width() != cam_.width || frame.height() != cam_.height || frame.channels() != 3)
     return Status::Errorf("frame %d: %dx%dx%d, expected %dx%dx3 (the size the capture was set up for)", frame_index,
                           frame.width(), frame.height(), frame.channels(), cam_.width, cam_.height);
-  const auto t0 = Clock::now();
-  const double c0 = thread_cpu_ms();
-  Status st = fe_.process(frame, frame_index, &s1->meas);
-  if (!st.ok()) return Status::Errorf("frame %d: stage 1: %s", frame_index, st.message().c_str());
-  if (!opt_.video) fe_.reset();
-  s1->times = fe_.times();
-  s1->ms = ms_since(t0);
-  s1->cpu_ms = thread_cpu_ms() - c0;
   return Status::Ok();
 }
 
-Status Capture::fit(const ImageU8& frame, const Stage1Result& s1, FrameResult* out) {
+Status Capture::front(const ImageU8& frame, int frame_index, FrontResult* fr) {
+  FrameResult* out = &fr->r;
   std::memset(static_cast<void*>(out), 0, sizeof *out);
-  const int frame_index = s1.frame;
   out->frame = frame_index;
-  if (frame.width() != cam_.width || frame.height() != cam_.height || frame.channels() != 3)
-    return Status::Errorf("frame %d: %dx%dx%d, expected %dx%dx3 (the size the capture was set up for)", frame_index,
-                          frame.width(), frame.height(), frame.channels(), cam_.width, cam_.height);
-  out->ms_stage1 = s1.ms;
-  out->cpu_stage1 = s1.cpu_ms;
-  out->stage1_times = s1.times;
-  const measure::Measurements& m = s1.meas;
+  MTC_TRY(check_frame_(frame, frame_index));
+  // Stage 1
+  const auto t0 = Clock::now();
+  const double c0 = thread_cpu_ms();
+  Status st = fe_.process(frame, frame_index, &fr->meas);
+  if (!st.ok()) return Status::Errorf("frame %d: stage 1: %s", frame_index, st.message().c_str());
+  if (!opt_.video) fe_.reset();
+  out->stage1_times = fe_.times();
+  out->ms_stage1 = ms_since(t0);
+  out->cpu_stage1 = thread_cpu_ms() - c0;
+  const measure::Measurements& m = fr->meas;
   // confidences and seen flags (io::Part order: body, left hand, right hand, face, feet)
   out->seen[0] = m.body_found;
   out->confidence[0] = m.body_found ? clamp01(m.body_flag) : 0.f;
@@ -350,39 +343,38 @@ Status Capture::fit(const ImageU8& frame, const Stage1Result& s1, FrameResult* o
   out->seen[3] = m.face_found;
   out->confidence[3] = m.face_found ? clamp01(m.face_flag) : 0.f;
   if (!m.body_found) {
-    have_prev_ = false;  // the next person starts cold (shape φ stays shared)
-    have_track_prev_ = false;
+    have_prev_ = false;  // the next person starts cold (shape φ stays shared); back() restarts stage 3
     return Status::Ok();
   }
-
-  // Stage 2: cold after a gap, warm from the previous frame otherwise; φ averaged over the
-  // first shape_frames fitted frames, then held (Section 3.3.2, "shared over the sequence").
+  // Measurements -> stage 2's observations
   const auto t1 = Clock::now();
-  fit::frame_from_measurements(m, src_->layout(), &ff_);
-  if (opt_.upper_body) ff_.upper_body = true;
+  fit::frame_from_measurements(m, src_->layout(), &fr->ff);
+  if (opt_.upper_body) fr->ff.upper_body = true;
   float feet = 0;
-  if (!ff_.upper_body)
+  if (!fr->ff.upper_body)
     for (int s = 0; s < 2; ++s) feet = std::fmax(feet, std::fmin(m.foot[s].heel.conf, m.foot[s].toe.conf));
   out->confidence[4] = clamp01(feet);
-  out->seen[4] = !ff_.upper_body && feet >= 0.5f;
-  return stages23_(frame, frame_index, t1, out);
+  out->seen[4] = !fr->ff.upper_body && feet >= 0.5f;
+  return fit_stage2_(frame_index, t1, fr);
 }
 
 Status Capture::process_measured(const ImageU8& frame, int frame_index, const fit::FitFrame& ff, FrameResult* out) {
-  std::memset(static_cast<void*>(out), 0, sizeof *out);
-  out->frame = frame_index;
-  if (frame.width() != cam_.width || frame.height() != cam_.height || frame.channels() != 3)
-    return Status::Errorf("frame %d: %dx%dx%d, expected %dx%dx3 (the size the capture was set up for)", frame_index,
-                          frame.width(), frame.height(), frame.channels(), cam_.width, cam_.height);
-  out->seen[0] = true;
-  out->confidence[0] = 1;
-  ff_ = ff;
-  if (opt_.upper_body) ff_.upper_body = true;
-  return stages23_(frame, frame_index, Clock::now(), out);
+  FrontResult* fr = &front_;
+  std::memset(static_cast<void*>(&fr->r), 0, sizeof fr->r);
+  fr->r.frame = frame_index;
+  MTC_TRY(check_frame_(frame, frame_index));
+  fr->r.seen[0] = true;
+  fr->r.confidence[0] = 1;
+  fr->ff = ff;
+  if (opt_.upper_body) fr->ff.upper_body = true;
+  MTC_TRY(fit_stage2_(frame_index, Clock::now(), fr));
+  return back(frame, *fr, out);
 }
 
-Status Capture::stages23_(const ImageU8& frame, int frame_index, std::chrono::steady_clock::time_point t1,
-                          FrameResult* out) {
+Status Capture::fit_stage2_(int frame_index, std::chrono::steady_clock::time_point t1, FrontResult* fr) {
+  // Stage 2: cold after a gap, warm from the previous frame otherwise; φ averaged over the
+  // first shape_frames fitted frames, then held (Section 3.3.2, "shared over the sequence").
+  FrameResult* out = &fr->r;
   Status st;
   const double c1 = thread_cpu_ms();
   const fit::Layout& L = src_->layout();
@@ -393,12 +385,12 @@ Status Capture::stages23_(const ImageU8& frame, int frame_index, std::chrono::st
   if (!have_prev_) {
     for (int d = 0; d < 3 * kJoints; ++d) psi_[d] = 0;
     for (int k = 0; k < L.num_expr; ++k) psi_[L.col_sigma(k)] = 0;
-    st = fitter_.fit_cold(ff_, o, psi_, &rep);
+    st = fitter_.fit_cold(fr->ff, o, psi_, &rep);
   } else {
-    st = fitter_.fit_warm(ff_, o, psi_, &rep);
+    st = fitter_.fit_warm(fr->ff, o, psi_, &rep);
     if (st.ok() && !rep.converged && rep.rms_reproj_px > 20) {  // lost: restart from scratch
       for (int d = 0; d < 3 * kJoints; ++d) psi_[d] = 0;
-      st = fitter_.fit_cold(ff_, o, psi_, &rep);
+      st = fitter_.fit_cold(fr->ff, o, psi_, &rep);
     }
   }
   if (!st.ok()) return Status::Errorf("frame %d: stage 2: %s", frame_index, st.message().c_str());
@@ -409,41 +401,56 @@ Status Capture::stages23_(const ImageU8& frame, int frame_index, std::chrono::st
       for (int k = 0; k < S; ++k) psi_[cphi + k] = phi_sum_[k] / opt_.shape_frames;
   }
   have_prev_ = true;
-
+  std::memcpy(fr->psi, psi_, sizeof fr->psi);
   out->person = true;
   out->rms_reproj_px = rep.rms_reproj_px;
+  if (!track_on_) finish_(fr->psi, out);  // the skeleton source is stage 2's: its joints are taken here
   out->ms_stage2 = ms_since(t1);
-  const double c2 = thread_cpu_ms();
-  out->cpu_stage2 = c2 - c1;
+  out->cpu_stage2 = thread_cpu_ms() - c1;
+  return Status::Ok();
+}
 
+Status Capture::back(const ImageU8& frame, const FrontResult& fr, FrameResult* out) {
+  std::memcpy(static_cast<void*>(out), &fr.r, sizeof *out);
+  const int frame_index = fr.r.frame;
+  MTC_TRY(check_frame_(frame, frame_index));
+  if (!fr.r.person) {
+    have_track_prev_ = false;  // stage 3 restarts (Ψ^+ = Ψ) at the next person
+    return Status::Ok();
+  }
+  if (!track_on_) return Status::Ok();  // front() finished the frame
   // Stage 3: Ψ_{i+1}^+ from Ψ_i^+, I_i, I_{i+1} and stage 2's Ψ_{i+1} (Eqs. 3.12–3.16). The first
   // tracked frame of a clip takes Ψ^+ = Ψ.
-  const double* psi_out = psi_;
-  double psi_plus[fit::kMaxParams];
-  if (track_on_) {
-    const auto t2 = Clock::now();
-    to_params(psi_, &stage2_);
-    plus_ = stage2_;
-    if (have_track_prev_) {
-      track::TrackReport trep;
-      st = tracker_.refine(prev_frame_, prev_plus_, frame, stage2_, &ff_, &plus_, &trep);
-      if (!st.ok()) return Status::Errorf("frame %d: stage 3: %s", frame_index, st.message().c_str());
-      out->tracked = trep.refined;
-      out->track_vertices = trep.tex_vertices;
-    }
-    prev_plus_ = plus_;
-    prev_frame_.reset(frame.width(), frame.height(), 3);
-    std::memcpy(prev_frame_.data(), frame.data(), sizeof(uint8_t) * frame.stride() * size_t(frame.height()));
-    have_track_prev_ = true;
-    std::memcpy(psi_plus, psi_, sizeof psi_plus);
-    for (int j = 0; j < kJoints; ++j)
-      for (int a = 0; a < 3; ++a) psi_plus[3 * j + a] = plus_.theta[j][a];
-    for (int a = 0; a < 3; ++a) psi_plus[L.col_t() + a] = plus_.t[a];
-    psi_out = psi_plus;
-    out->ms_stage3 = ms_since(t2);
-    out->cpu_stage3 = thread_cpu_ms() - c2;
+  const fit::Layout& L = src_->layout();
+  const auto t2 = Clock::now();
+  const double c2 = thread_cpu_ms();
+  to_params(fr.psi, &stage2_);
+  plus_ = stage2_;
+  if (have_track_prev_) {
+    track::TrackReport trep;
+    Status st = tracker_.refine(prev_frame_, prev_plus_, frame, stage2_, &fr.ff, &plus_, &trep);
+    if (!st.ok()) return Status::Errorf("frame %d: stage 3: %s", frame_index, st.message().c_str());
+    out->tracked = trep.refined;
+    out->track_vertices = trep.tex_vertices;
   }
+  prev_plus_ = plus_;
+  prev_frame_.reset(frame.width(), frame.height(), 3);
+  std::memcpy(prev_frame_.data(), frame.data(), sizeof(uint8_t) * frame.stride() * size_t(frame.height()));
+  have_track_prev_ = true;
+  double psi_plus[fit::kMaxParams];
+  std::memcpy(psi_plus, fr.psi, sizeof psi_plus);
+  for (int j = 0; j < kJoints; ++j)
+    for (int a = 0; a < 3; ++a) psi_plus[3 * j + a] = plus_.theta[j][a];
+  for (int a = 0; a < 3; ++a) psi_plus[L.col_t() + a] = plus_.t[a];
+  finish_(psi_plus, out);
+  out->ms_stage3 = ms_since(t2);
+  out->cpu_stage3 = thread_cpu_ms() - c2;
+  return Status::Ok();
+}
 
+void Capture::finish_(const double* psi_out, FrameResult* out) {
+  const fit::Layout& L = src_->layout();
+  const int S = L.num_shape, cphi = L.col_phi(0);
   for (int j = 0; j < kJoints; ++j)
     for (int a = 0; a < 3; ++a) out->theta[j][a] = psi_out[3 * j + a];
   out->num_shape = S;
@@ -452,9 +459,9 @@ Status Capture::stages23_(const ImageU8& frame, int frame_index, std::chrono::st
   for (int k = 0; k < L.num_expr; ++k) out->sigma[k] = psi_out[L.col_sigma(k)];
   for (int a = 0; a < 3; ++a) out->t[a] = psi_out[L.col_t() + a];
   if (use_body_) {
-    to_params(psi_out, &params_);
-    ev_.joints(params_, &out->joints3d[0][0], nullptr);
-    std::memcpy(out->rot_global, ev_.global_rotations(), sizeof out->rot_global);
+    to_params(psi_out, &final_);
+    fin_ev_.joints(final_, &out->joints3d[0][0], nullptr);
+    std::memcpy(out->rot_global, fin_ev_.global_rotations(), sizeof out->rot_global);
   } else {
     skel_src_.joints(psi_out, &out->joints3d[0][0]);
     for (int j = 0; j < kJoints; ++j) skel_src_.joint_rotation(psi_out, j, out->rot_global[j]);
@@ -466,7 +473,6 @@ Status Capture::stages23_(const ImageU8& frame, int frame_index, std::chrono::st
       out->joints2d[j][0] = out->joints2d[j][1] = NAN;
     }
   }
-  return Status::Ok();
 }
 
 }  // namespace capture

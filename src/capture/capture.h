@@ -31,10 +31,11 @@
 // Threads: the pool is used by stage 1's nets and stage 3's texture mapper and flow, whose
 // results do not depend on the thread count; stage 2 and the LMs are single-threaded. Output is
 // identical for any thread count.
-// Pipelining (capture/pipeline.h): process() = measure() (stage 1) then fit() (stages 2-3).
-// Stage 1 of frame i+1 needs only stage 1's own state from frame i (the frontend's ROIs and
-// their one-euro filter), never stages 2-3, so measure(i+1) may run on one thread while fit(i)
-// runs on another; init() with two pools (or none) gives each side its own.
+// Pipelining (capture/pipeline.h): process() = front() (stages 1-2) then back() (stage 3 and the
+// posed joints). Stage 1 of frame i+1 needs only stage 1's own state from frame i (the frontend's
+// ROIs and their one-euro filter) and stage 2 only its own warm start, never stage 3, so
+// front(i+1) may run on one thread while back(i) runs on another; init() with two pools gives
+// each side its own.
 #pragma once
 #include <chrono>
 #include <cstdint>
@@ -83,15 +84,6 @@ struct CaptureOptions {
   int shape_frames = 5;     // frames over which φ is averaged before it is held (Section 3.3.2)
 };
 
-// Stage 1 of one frame (Capture::measure). Fixed size.
-struct Stage1Result {
-  int frame = 0;
-  measure::Measurements meas;    // image px / camera axes as measure/measurements.h
-  measure::FrontendTimes times;  // the frontend's per-net timings of this frame
-  double ms = 0;                 // wall clock of measure()
-  double cpu_ms = 0;             // CPU time of the calling thread during measure() (pool workers not included)
-};
-
 // One frame's result. Fixed size; copying it is a memcpy.
 struct FrameResult {
   int frame = 0;
@@ -117,6 +109,14 @@ struct FrameResult {
   measure::FrontendTimes stage1_times;  // the frontend's per-net timings of this frame
 };
 
+// Stages 1-2 of one frame (Capture::front), what stage 3 (Capture::back) needs. Fixed size.
+struct FrontResult {
+  FrameResult r;               // everything but stage 3 (final when stage 3 is off)
+  measure::Measurements meas;  // stage 1: image px / camera axes as measure/measurements.h
+  fit::FitFrame ff;            // stage 2's observations (stage 3 reuses them)
+  double psi[fit::kMaxParams] = {};  // stage 2's Ψ (valid when r.person)
+};
+
 class Capture {
  public:
   Capture() = default;
@@ -126,19 +126,22 @@ class Capture {
   // Loads the nets and plans every buffer for WIDTH x HEIGHT frames. POOL may be null and must
   // outlive the Capture.
   Status init(const CaptureOptions& opt, int width, int height, ThreadPool* pool);
-  // The same with one pool for stage 1 (POOL1) and one for stages 2-3 (POOL23), for running
-  // measure() and fit() concurrently on two threads: the pools must then be distinct (a
-  // ThreadPool serves one caller at a time) or null. Either may be null.
+  // The same with one pool for stage 1 (POOL1) and one for stage 3 (POOL23), for running front()
+  // and back() concurrently on two threads: the pools must then be distinct (a ThreadPool
+  // serves one caller at a time) or null. Either may be null. (Stage 2 is single-threaded.)
   Status init(const CaptureOptions& opt, int width, int height, ThreadPool* pool1, ThreadPool* pool23);
   // One frame (width x height x 3, RGB8). A frame with nobody gives person = false and Ok; the
-  // next frame with a person starts the fit cold. = measure() then fit().
+  // next frame with a person starts the fit cold. = front() then back().
   Status process(const ImageU8& frame, int frame_index, FrameResult* out);
-  // Stage 1 of FRAME into S1. Touches only the frontend (its tracking state) and S1: it may run
-  // on another thread while fit() of the previous frame runs (distinct pools, see init()).
-  // Frames must be measured in order, and fitted in the same order.
-  Status measure(const ImageU8& frame, int frame_index, Stage1Result* s1);
-  // Stages 2-3 of the frame S1 measured (FRAME: the same image; stage 3 reads it).
-  Status fit(const ImageU8& frame, const Stage1Result& s1, FrameResult* out);
+  // Stages 1-2 of FRAME into FR. Stage 1 of frame i+1 depends on frame i only through the
+  // frontend's tracking state, stage 2 only through its own warm start (Ψ, never Ψ^+: see the
+  // top), so front() touches the frontend, the fitter and their state, and back() the tracker,
+  // the outputs' evaluator and theirs: front(i+1) may run on one thread while back(i) runs on
+  // another (distinct pools, see init()). Every frame goes through front() and then back(), both
+  // in frame order.
+  Status front(const ImageU8& frame, int frame_index, FrontResult* fr);
+  // Stage 3 and the posed joints of the frame FR came from (FRAME: the same image).
+  Status back(const ImageU8& frame, const FrontResult& fr, FrameResult* out);
   // Stages 2-3 only, on measurements FF given in the stage-2 layout (fit/source.h) instead of
   // stage 1's: for evaluations with synthetic measurements (tools/track_eval). Same state and
   // outputs as process().
@@ -147,7 +150,7 @@ class Capture {
   void reset();  // forget tracking and the shared shape
 
   const PinholeCamera& camera() const { return cam_; }
-  const measure::Measurements& measurements() const { return s1_.meas; }  // of the last process()
+  const measure::Measurements& measurements() const { return front_.meas; }  // of the last process()
   const measure::Frontend& frontend() const { return fe_; }
   // Stage 3 runs: body model, video input, CaptureOptions::track.
   bool tracking() const { return track_on_; }
@@ -169,7 +172,9 @@ class Capture {
   const std::vector<int>& export_vertex_source() const { return exp_src_; }
 
  private:
-  Status stages23_(const ImageU8& frame, int frame_index, std::chrono::steady_clock::time_point t1, FrameResult* out);
+  Status check_frame_(const ImageU8& frame, int frame_index) const;
+  Status fit_stage2_(int frame_index, std::chrono::steady_clock::time_point t1, FrontResult* fr);
+  void finish_(const double* psi_out, FrameResult* out);  // θ, φ, σ, t, joints of PSI_OUT
   void build_proxy_mesh();
   void to_params(const double* psi, model::Params* p) const;
   CaptureOptions opt_;
@@ -186,8 +191,9 @@ class Capture {
   double phi_sum_[32] = {};
   int shape_count_ = 0;
   fit::FitOptions fit_opt_;
-  fit::FitFrame ff_;
-  Stage1Result s1_;  // process()'s
+  FrontResult front_;  // process()'s
+  model::Evaluator fin_ev_;  // finish_'s (ev_ is the outputs' pose_mesh)
+  model::Params final_;
   double psi_[fit::kMaxParams] = {};
   // proxy mesh (skeleton model): rest (camera axes, pelvis at 0), vertex -> joint, triangles
   std::vector<double> proxy_rest_, rest_joints_;

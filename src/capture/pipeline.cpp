@@ -31,9 +31,9 @@ double thread_cpu_ms() {
 // has no frame it serves POOL23 (stages 2-3's pool) as a guest, and while the caller waits for it
 // in wait(), the caller serves POOL1 (stage 1's): each side lends its idle time to the other's
 // parallel loops (either pool may be null or not allow guests: then the side just sleeps).
-class Stage1Thread {
+class FrontThread {
  public:
-  Stage1Thread(Capture* cap, ThreadPool* pool1, ThreadPool* pool23)
+  FrontThread(Capture* cap, ThreadPool* pool1, ThreadPool* pool23)
       : cap_(cap), pool1_(pool1 && pool1->guests_allowed() ? pool1 : nullptr),
         pool23_(pool23 && pool23->guests_allowed() ? pool23 : nullptr) {
     // Block SIGINT/SIGTERM in the new thread (it inherits the mask) so they reach the caller's.
@@ -45,12 +45,12 @@ class Stage1Thread {
     th_ = std::thread([this] { loop(); });
     pthread_sigmask(SIG_SETMASK, &old, nullptr);
   }
-  ~Stage1Thread() {
+  ~FrontThread() {
     quit_.store(true);
     notify(pool23_);
     th_.join();
   }
-  void submit(const ImageU8* frame, int index, Stage1Result* out) {
+  void submit(const ImageU8* frame, int index, FrontResult* out) {
     frame_ = frame, index_ = index, out_ = out;
     state_.store(kPosted, std::memory_order_release);
     notify(pool23_);
@@ -92,7 +92,7 @@ class Stage1Thread {
         cv_.wait(lk, posted);
       }
       if (quit_.load()) return;
-      status_ = cap_->measure(*frame_, index_, out_);
+      status_ = cap_->front(*frame_, index_, out_);
       state_.store(kDone, std::memory_order_release);
       notify(pool1_);
     }
@@ -105,7 +105,7 @@ class Stage1Thread {
   std::atomic<bool> quit_{false};
   const ImageU8* frame_ = nullptr;
   int index_ = 0;
-  Stage1Result* out_ = nullptr;
+  FrontResult* out_ = nullptr;
   Status status_;
   std::thread th_;
 };
@@ -137,8 +137,8 @@ struct Loop {
     return true;
   }
   // Stages 2-3 and the outputs of one measured frame; false (stats->fail set) on an error.
-  bool finish(const ImageU8& frame, const Stage1Result& s1, FrameResult* res) {
-    Status st = cap->fit(frame, s1, res);
+  bool finish(const ImageU8& frame, const FrontResult& s1, FrameResult* res) {
+    Status st = cap->back(frame, s1, res);
     if (!st.ok()) {
       stats->fail = Status::Errorf("%s: %s", src->label().c_str(), st.message().c_str());
       return false;
@@ -180,11 +180,11 @@ void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt
   if (!opt.pipelined) {
     ImageU8 frame;
     frame.reserve(w, h, 3);
-    std::unique_ptr<Stage1Result> s1(new Stage1Result);
+    std::unique_ptr<FrontResult> s1(new FrontResult);
     int idx = 0;
     double c_prev = thread_cpu_ms();
     while (L.read(&frame, &idx, &read_fail)) {
-      const Status st = cap->measure(frame, idx, s1.get());
+      const Status st = cap->front(frame, idx, s1.get());
       if (!st.ok()) {
         L.stage1_failed(st);
         break;
@@ -200,9 +200,9 @@ void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt
     // Frame q of the run lives in frames[q % 3], its stage 1 in s1[q % 2] (pipeline.h timeline).
     ImageU8 frames[3];
     for (ImageU8& f : frames) f.reserve(w, h, 3);
-    std::unique_ptr<Stage1Result[]> s1(new Stage1Result[2]);
+    std::unique_ptr<FrontResult[]> s1(new FrontResult[2]);
     int index[3] = {0, 0, 0};
-    Stage1Thread helper(cap, opt.pool1, opt.pool23);
+    FrontThread helper(cap, opt.pool1, opt.pool23);
     bool reading = true, have_a = false, have_b = false;
     int64_t qa = -1, qb = 0;
     double c_prev = thread_cpu_ms(), h_prev = helper.cpu_ms();

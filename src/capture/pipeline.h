@@ -1,26 +1,30 @@
 // capture/pipeline.h — the frame loop of `mtc capture`: frame source -> Capture -> Outputs, with
-// stage 1 of the next frame running on a second thread while stages 2-3 and the outputs of the
+// stages 1-2 of the next frame running on a second thread while stage 3 and the outputs of the
 // current frame run on the caller's thread.
 //
 // Why this is exact: stage 1 of frame i+1 (measure::Frontend) depends on frame i only through
 // the frontend's own tracking state (body ROI from the alignment rows and their one-euro filter,
-// hand and face ROIs from the previous landmarks); stages 2-3 never write it. So measuring frame
-// i+1 before fitting frame i computes the same bytes as the sequential order, and the frames are
-// fitted and written in input order. Frames per second become about
-//   1000 / max(stage 1 + reading, stages 2 + 3 + outputs)   instead of   1000 / (their sum).
+// hand and face ROIs from the previous landmarks), and stage 2 only through its own warm start
+// (Ψ_i of stage 2, never stage 3's Ψ_i^+; capture/capture.h). Stage 3 never writes either. So
+// Capture::front(i+1) before Capture::back(i) computes the same bytes as the sequential order,
+// and frames are finished and written in input order. Frames per second become about
+//   1000 / max(stages 1 + 2, reading + stage 3 + outputs)   instead of   1000 / (their sum),
+// and with shared idle time (pools that allow_guests(), core/thread_pool.h) the side that waits
+// runs tasks of the other side's parallel loops (nets' layers, stage 3's texture, flow, F_tex
+// rows), which moves the split towards half the total CPU per thread.
 //
 // Timeline (pipelined, frames A = i, B = i+1, C = i+2):
-//   helper thread :  measure(B)
-//   caller thread :  read(C)   fit(A)   write(A)   | wait for measure(B)
-// Three frame buffers and two Stage1Results rotate; all are allocated in run()'s start-up.
+//   front thread :  front(B) = stages 1-2          | serves the caller's pool while idle
+//   caller thread:  read(C)   back(A)   write(A)   | waits for front(B), serving its pool
+// Three frame buffers and two FrontResults rotate; all are allocated in run()'s start-up.
 //
 // Faults: a read error (truncated frame, ...) stops the reading, but the frames already read are
-// still fitted and written before it is reported; a stage or output error on frame i stops the run
-// with frames < i written; *stop (SIGINT) finishes and writes the frame being fitted, drops the
-// one measured ahead, and returns. The helper thread blocks SIGINT/SIGTERM, so the signal reaches
-// the caller's thread (and interrupts a blocking read of stdin there).
+// still finished and written before it is reported; a stage or output error on frame i stops the
+// run with frames < i written; *stop (SIGINT) finishes and writes the frame in back(), drops the
+// one ahead, and returns. The front thread blocks SIGINT/SIGTERM, so the signal reaches the
+// caller's thread (and interrupts a blocking read of stdin there).
 // Threads: the caller chooses how Capture was initialised: pipelined needs distinct stage-1 and
-// stage-2-3 pools (Capture::init with two pools; size 1 = single-threaded); sequential (one
+// stage-3 pools (Capture::init with two pools; size 1 = single-threaded); sequential (one
 // thread, or RunOptions::pipelined false) works with any.
 #pragma once
 #include <signal.h>
@@ -44,9 +48,9 @@ struct RunStats {
   double ms_read = 0, cpu_read = 0;  // frame source next() (decoding), all frames read
   double ms_detector = 0, ms_body = 0, ms_hands = 0, ms_face = 0;  // stage 1's nets (wall)
   // Thread CPU per iteration of the loop (one frame written each), summed: the caller's, the
-  // stage-1 thread's (0 when sequential; guest work included), and Σ max(caller, stage-1
-  // thread): the wall time the loop would take if each thread had a core to itself -- an
-  // estimate of the idle-machine time (pool workers of a sequential run are not counted).
+  // front thread's (0 when sequential; guest work included), and Σ max(caller, front thread):
+  // the wall time the loop would take if each thread had a core to itself -- an estimate of the
+  // idle-machine time (pool workers of a sequential run are not counted).
   double cpu_caller = 0, cpu_helper = 0, cpu_critical = 0;
   Status fail;           // the first error in frame order; the frames before it were written
   bool stopped = false;  // *RunOptions::stop ended the run
@@ -58,9 +62,9 @@ struct RunOptions {
   // Called on the caller's thread after every written frame (progress line).
   void (*on_frame)(void* ctx, const FrameResult& r, const RunStats& so_far) = nullptr;
   void* ctx = nullptr;
-  // Pipelined: the pools Capture was initialised with (stage 1's, stages 2-3's). Those that
-  // allow_guests() get the other side's idle thread: the stage-1 thread serves POOL23 while it
-  // waits for the next frame, the caller serves POOL1 while it waits for stage 1.
+  // Pipelined: the pools Capture was initialised with (stage 1's, stage 3's). Those that
+  // allow_guests() get the other side's idle thread: the front thread serves POOL23 while it
+  // waits for the next frame, the caller serves POOL1 while it waits for front().
   ThreadPool* pool1 = nullptr;
   ThreadPool* pool23 = nullptr;
 };
