@@ -42,6 +42,9 @@
 #include <string>
 #include <vector>
 
+#include <sys/resource.h>
+#include <time.h>
+
 #include "render/value_noise.h"
 #include "body_assets.h"  // weights_tool: BVH reader
 #include "capture/capture.h"
@@ -517,6 +520,19 @@ int run_synth(int argc, char** argv) {
     std::vector<double> all_ms;
     Prng rng(seed);
     std::vector<double> V(3 * size_t(model.num_vertices()));
+    // CPU time of refine() alone: the process's (all threads, getrusage) and the calling thread's
+    // (CLOCK_THREAD_CPUTIME_ID); the machine is shared, so wall time alone says little.
+    auto proc_cpu_ms = [] {
+      rusage ru{};
+      getrusage(RUSAGE_SELF, &ru);
+      return 1e3 * (ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) + 1e-3 * (ru.ru_utime.tv_usec + ru.ru_stime.tv_usec);
+    };
+    auto thread_cpu_ms = [] {
+      timespec ts{};
+      clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+      return 1e3 * ts.tv_sec + 1e-6 * ts.tv_nsec;
+    };
+    double cpu_proc = 0, cpu_thread = 0, tex_v = 0, free_p = 0;
     for (int f = 1; f < N; ++f) {
       fit::FitFrame ff;
       measure_gt(msrc, cam, motion.frames[f], rng, &ff);
@@ -524,9 +540,12 @@ int run_synth(int argc, char** argv) {
       for (int j = 0; j < 22; ++j)
         for (int a = 0; a < 3; ++a) s2.theta[j][a] += 0.03 * rng.normal();
       track::TrackReport rep;
+      const double p0 = proc_cpu_ms(), q0 = thread_cpu_ms();
       const auto c0 = std::chrono::steady_clock::now();
       if (!(st = tr.refine(images[f - 1], motion.frames[f - 1], images[f], s2, &ff, &plus, &rep)).ok()) return fail(st.message());
       const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - c0).count();
+      cpu_proc += proc_cpu_ms() - p0, cpu_thread += thread_cpu_ms() - q0;
+      tex_v += rep.tex_vertices, free_p += rep.free_params;
       sum[0] += ms, sum[1] += rep.ms_texture, sum[2] += rep.ms_synth, sum[3] += rep.ms_flow, sum[4] += rep.ms_lm;
       its += rep.lm_iterations;
       roi_w += tr.flow_targets().roi().width, roi_h += tr.flow_targets().roi().height;
@@ -563,10 +582,13 @@ int run_synth(int argc, char** argv) {
                 "LM iterations, %.1f evaluations taking %.1f ms)\n",
                 sum[0] / n, all_ms[all_ms.size() / 2], sum[1] / n, sum[2] / n, sum[3] / n, sum[4] / n, double(its) / n,
                 double(evals) / n, sum[5] / n);
+    std::printf("  CPU time per frame: %.1f ms all threads (getrusage), %.1f ms the calling thread; LM problem %.0f F_tex "
+                "vertices, %.0f unknowns on average\n",
+                cpu_proc / n, cpu_thread / n, tex_v / n, free_p / n);
     std::printf("  flow: person ROI %.0fx%.0f px on average, computed at 1/%d resolution (%.0fx%.0f), both directions\n",
                 roi_w / n, roi_h / n, to.flow.downscale, roi_w / n / to.flow.downscale, roi_h / n / to.flow.downscale);
-    std::printf("RESULT stage3_ms=%.3f flow_ms=%.3f lm_ms=%.3f flow_w=%.0f flow_h=%.0f\n", sum[0] / n, sum[3] / n,
-                sum[4] / n, roi_w / n / to.flow.downscale, roi_h / n / to.flow.downscale);
+    std::printf("RESULT stage3_ms=%.3f flow_ms=%.3f lm_ms=%.3f flow_w=%.0f flow_h=%.0f cpu_ms=%.3f\n", sum[0] / n,
+                sum[3] / n, sum[4] / n, roi_w / n / to.flow.downscale, roi_h / n / to.flow.downscale, cpu_proc / n);
     return 0;
   }
   ThreadPool pool(threads);
