@@ -352,13 +352,15 @@ TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite diff
   {
     model::Params p = plus;
     p.phi[0] = g0.phi[0];  // φ_{i+1}^+ = φ_i^+
+    // x = (θ of the free joints in the tracker's order, t); free: the body and the hands' joints.
     int s = 0;
     for (int j = 0; j < model::kNumJoints; ++j) {
       const bool body = j < model::kNumBodyJoints, hand = sc.src.layout().joint_stage[j] >= 0;
-      if (!body && !hand) continue;
-      for (int a = 0; a < 3; ++a) p.theta[j][a] = x[3 * s + a];
-      ++s;
+      if (body || hand) ++s;
     }
+    REQUIRE(tracker.num_free_joints() == s);
+    for (s = 0; s < tracker.num_free_joints(); ++s)
+      for (int a = 0; a < 3; ++a) p.theta[tracker.free_joint(s)][a] = x[3 * s + a];
     for (int a = 0; a < 3; ++a) p.t[a] = x[3 * s + a];
     std::vector<double> V(3 * size_t(sc.model.num_vertices()));
     sc.ev.vertices(p, V.data(), nullptr, 0, nullptr);

@@ -42,9 +42,31 @@ LmSolver::~LmSolver() { release(); }
 void LmSolver::release() {
   std::free(mem_);
   std::free(nz_);
+  std::free(part_);
+  std::free(part_nz_);
   mem_ = nullptr;
   nz_ = nullptr;
+  part_ = nullptr;
+  part_nz_ = nullptr;
+  pool_ = nullptr;
   max_m_ = max_n_ = 0;
+}
+
+Status LmSolver::set_pool(ThreadPool* pool) {
+  std::free(part_);
+  std::free(part_nz_);
+  part_ = nullptr;
+  part_nz_ = nullptr;
+  pool_ = nullptr;
+  if (!pool) return Status::Ok();
+  if (max_n_ < 1) return Status::Error("LmSolver::set_pool: call init() first");
+  const int64_t n = max_n_;
+  const int64_t total = (kNormalTasks - 1) * (n * n + n) + kNormalTasks * n;
+  part_ = static_cast<double*>(std::malloc(sizeof(double) * size_t(total)));
+  part_nz_ = static_cast<int*>(std::malloc(sizeof(int) * size_t(kNormalTasks * n)));
+  if (!part_ || !part_nz_) return Status::Errorf("LmSolver::set_pool: cannot allocate %lld doubles", (long long)total);
+  pool_ = pool;
+  return Status::Ok();
 }
 
 Status LmSolver::init(int max_residuals, int max_parameters) {
@@ -80,27 +102,88 @@ Status LmSolver::init(int max_residuals, int max_parameters) {
 }
 
 void LmSolver::normal_equations(const double* J, const double* r, int m, int n) {
-  std::memset(A_, 0, sizeof(double) * size_t(n) * size_t(n));
+  const size_t nn = size_t(n) * size_t(n);
+  std::memset(A_, 0, sizeof(double) * nn);
   std::memset(g_, 0, sizeof(double) * size_t(n));
-  double* val = h_;  // scratch: the row's nonzero values (h_ is free here)
-  for (int i = 0; i < m; ++i) {
+  if (!pool_) {
+    accumulate_rows(J, r, 0, m, n, A_, g_, nz_, h_);  // scratch: h_ is free here
+    return;
+  }
+  // Fixed blocks of rows; block 0 into A_, g_, block k > 0 into its partial; then summed in order.
+  double* scratch = part_ + (kNormalTasks - 1) * (nn + n);
+  const int per = (m + kNormalTasks - 1) / kNormalTasks;
+  pool_->parallel_for(kNormalTasks, [&](int k) {
+    double* A = k == 0 ? A_ : part_ + (k - 1) * (nn + n);
+    double* g = k == 0 ? g_ : A + nn;
+    if (k > 0) {
+      for (int a = 0; a < n; ++a) std::memset(A + size_t(a) * n, 0, sizeof(double) * size_t(a + 1));
+      std::memset(g, 0, sizeof(double) * size_t(n));
+    }
+    accumulate_rows(J, r, std::min(m, k * per), std::min(m, (k + 1) * per), n, A, g, part_nz_ + k * n,
+                    scratch + k * n);
+  });
+  for (int k = 1; k < kNormalTasks; ++k) {
+    const double* P = part_ + (k - 1) * (nn + n);
+    for (int a = 0; a < n; ++a) {
+      double* Ar = A_ + size_t(a) * n;
+      const double* Pr = P + size_t(a) * n;
+      for (int b = 0; b <= a; ++b) Ar[b] += Pr[b];
+    }
+    for (int a = 0; a < n; ++a) g_[a] += P[nn + a];
+  }
+}
+
+void LmSolver::accumulate_rows(const double* J, const double* r, int i0, int i1, int n, double* A, double* g,
+                               int* nz, double* val) {
+  for (int i = i0; i < i1; ++i) {
     const double* row = J + int64_t(i) * n;
     int k = 0;
     for (int j = 0; j < n; ++j)
       if (row[j] != 0.0) {
-        nz_[k] = j;
+        nz[k] = j;
         val[k++] = row[j];
       }
     const double ri = r[i];
     for (int a = 0; a < k; ++a) {
-      const int ja = nz_[a];
+      const int ja = nz[a];
       const double va = val[a];
-      g_[ja] += va * ri;
-      double* Arow = A_ + int64_t(ja) * n;  // lower triangle: A(ja, jb), jb <= ja
-      for (int b = 0; b <= a; ++b) Arow[nz_[b]] += va * val[b];
+      g[ja] += va * ri;
+      double* Arow = A + int64_t(ja) * n;  // lower triangle: A(ja, jb), jb <= ja
+      for (int b = 0; b <= a; ++b) Arow[nz[b]] += va * val[b];
     }
   }
 }
+
+namespace {
+// cholesky_inplace skipping the leading zeros of each row: with f_i the first nonzero column of
+// row i (lower triangle), L_ij = 0 for j < f_i (the factor stays inside the envelope), so the dot
+// products run over [max(f_i, f_j), j). FIRST: scratch of n ints.
+bool cholesky_envelope(double* M, int n, int* first) {
+  for (int i = 0; i < n; ++i) {
+    const double* Mi = M + int64_t(i) * n;
+    int f = 0;
+    while (f < i && Mi[f] == 0.0) ++f;
+    first[i] = f;
+  }
+  for (int j = 0; j < n; ++j) {
+    double* Mj = M + int64_t(j) * n;
+    const int fj = first[j];
+    const double d = Mj[j] - CVec(Mj + fj, j - fj).squaredNorm();
+    if (!(d > 0.0) || !std::isfinite(d)) return false;
+    const double ljj = std::sqrt(d);
+    Mj[j] = ljj;
+    const double inv = 1.0 / ljj;
+    for (int i = j + 1; i < n; ++i) {
+      const int fi = first[i];
+      if (fi > j) continue;  // L_ij = 0 (left as the zero of M)
+      double* Mi = M + int64_t(i) * n;
+      const int f = std::max(fi, fj);
+      Mi[j] = (Mi[j] - CVec(Mi + f, j - f).dot(CVec(Mj + f, j - f))) * inv;
+    }
+  }
+  return true;
+}
+}  // namespace
 
 bool cholesky_inplace(double* M, int n) {
   // Row-oriented (Cholesky–Crout): L_ij = (M_ij − L_i,0:j · L_j,0:j) / L_jj; the dot products run
@@ -194,7 +277,7 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
       Mi[i] = Ai[i] * di * di + mu;
       gs_[i] = g_[i] * di;
     }
-    if (!cholesky_inplace(M_, n)) {
+    if (!(o.envelope_cholesky ? cholesky_envelope(M_, n, nz_) : cholesky_inplace(M_, n))) {
       mu *= nu;
       nu *= 2.0;
       continue;

@@ -4,7 +4,7 @@
 // J = dr/dx (m x n, dense, ROW-major: J[i * n + j] = d r_i / d x_j). Units are whatever the
 // problem uses; the solver is unit-free except through the tolerances below.
 //
-// Memory: LmSolver::init(max_residuals, max_parameters) allocates every buffer once; solve()
+// Memory: LmSolver::init(max_residuals, max_parameters) (and set_pool) allocate every buffer once; solve()
 // never allocates (tests/test_fit.cpp runs it under Eigen's EIGEN_RUNTIME_NO_MALLOC check and
 // the allocation counter). A problem larger than the planned sizes is refused with a Status
 // that names both sizes.
@@ -33,6 +33,7 @@
 #include <cstdint>
 
 #include "core/status.h"
+#include "core/thread_pool.h"
 
 namespace mtc {
 namespace fit {
@@ -58,6 +59,11 @@ struct LmOptions {
   double min_diagonal = 1e-12;         // clamp of diag(J^T J) used for the scaling D
   double max_diagonal = 1e32;
   bool jacobi_scaling = true;          // false: D = I (plain Levenberg damping)
+  // Cholesky skipping each row's leading zeros (the envelope of D^-1 A D^-1 + mu I, where the
+  // factor's nonzeros stay): same maths, fewer operations when the parameters are ordered so
+  // that A has a small envelope (stage 3 orders joints children-first); rounding differs from the
+  // dense factorisation, so it is opt-in.
+  bool envelope_cholesky = false;
 };
 
 enum class LmTermination {
@@ -103,10 +109,23 @@ class LmSolver {
   // minimisation itself is summary->termination.
   Status solve(LmProblem& problem, const LmOptions& options, double* x, LmSummary* summary);
 
+  // With a pool, A = JᵀJ and g = Jᵀr are accumulated in kNormalTasks fixed blocks of rows (one
+  // partial sum each, added in block order), so the result is identical for any thread count
+  // (but rounded differently from the pool-less path). nullptr: single-threaded.
+  // Memory: kNormalTasks - 1 extra n x n partials, allocated here (call once, at start-up).
+  Status set_pool(ThreadPool* pool);
+  static constexpr int kNormalTasks = 4;
+
  private:
   void release();
   // Lower triangle of A = J^T J and g = J^T r, skipping the zero entries of each row.
   void normal_equations(const double* J, const double* r, int m, int n);
+  // Rows [i0, i1) of the same sums into A, g (not cleared); NZ, VAL: scratch of n entries.
+  static void accumulate_rows(const double* J, const double* r, int i0, int i1, int n, double* A, double* g, int* nz,
+                              double* val);
+  ThreadPool* pool_ = nullptr;
+  double* part_ = nullptr;  // kNormalTasks - 1 partial (A, g) pairs, then per-task scratch
+  int* part_nz_ = nullptr;
 
   int max_m_ = 0, max_n_ = 0;
   double* mem_ = nullptr;   // one block holding every buffer below

@@ -66,6 +66,8 @@ Status Rasterizer::init(int max_width, int max_height, int max_vertices) {
   proj_.assign(size_t(max_vertices) * 2, 0.0);
   fixed_.assign(size_t(max_vertices) * 2, 0);
   front_.assign(size_t(max_vertices), 0);
+  width_ = height_ = clear_w_ = 0;  // buffers clean
+  bx0_ = by0_ = bx1_ = by1_ = 0;
   return Status::Ok();
 }
 
@@ -83,13 +85,27 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
       if (i < 0 || i >= mesh.num_vertices)
         return Status::Errorf("rasterizer: triangle %d refers to vertex %d of %d", t, int(i), mesh.num_vertices);
     }
+  // Reset the buffers to "uncovered": only the rectangle the last call wrote, when the layout is
+  // the same (init() leaves them clean); everything else still holds the cleared values.
+  const float inf = std::numeric_limits<float>::infinity();
+  if (clear_w_ == cam.width && cam.height == height_) {
+    for (int y = by0_; y < by1_; ++y) {
+      const size_t p0 = size_t(y) * clear_w_ + bx0_, n = size_t(bx1_ - bx0_);
+      std::fill(tri_id_.begin() + p0, tri_id_.begin() + p0 + n, -1);
+      std::fill(bary_.begin() + 3 * p0, bary_.begin() + 3 * (p0 + n), 0.f);
+      std::fill(depth_.begin() + p0, depth_.begin() + p0 + n, inf);
+    }
+  } else if (clear_w_ != 0 || height_ != 0) {
+    const size_t np = size_t(max_w_) * size_t(max_h_);
+    std::fill(tri_id_.begin(), tri_id_.begin() + np, -1);
+    std::fill(bary_.begin(), bary_.begin() + np * 3, 0.f);
+    std::fill(depth_.begin(), depth_.begin() + np, inf);
+  }
   width_ = cam.width;
   height_ = cam.height;
+  clear_w_ = width_;
   covered_ = 0;
-  const size_t np = size_t(width_) * size_t(height_);
-  std::fill(tri_id_.begin(), tri_id_.begin() + np, -1);
-  std::fill(bary_.begin(), bary_.begin() + np * 3, 0.f);
-  std::fill(depth_.begin(), depth_.begin() + np, std::numeric_limits<float>::infinity());
+  bx0_ = width_, by0_ = height_, bx1_ = 0, by1_ = 0;
 
   for (int n = 0; n < mesh.num_vertices; ++n) {
     const double* X = mesh.vertices + 3 * n;
@@ -145,6 +161,7 @@ void Rasterizer::draw_triangle(int t, const int32_t* tri, const MeshView& mesh, 
   centre_range(std::min({a[0], b[0], c[0]}), std::max({a[0], b[0], c[0]}), width_, &x0, &x1);
   centre_range(std::min({a[1], b[1], c[1]}), std::max({a[1], b[1], c[1]}), height_, &y0, &y1);
   if (x0 > x1 || y0 > y1) return;
+  bx0_ = std::min(bx0_, x0), by0_ = std::min(by0_, y0), bx1_ = std::max(bx1_, x1 + 1), by1_ = std::max(by1_, y1 + 1);
   const int64_t bias0 = top_left(b, c) ? 0 : -1;
   const int64_t bias1 = top_left(c, a) ? 0 : -1;
   const int64_t bias2 = top_left(a, b) ? 0 : -1;

@@ -82,12 +82,20 @@ class Rasterizer {
   // Per vertex: projected pixel position (u, v); meaningless where z <= near_z.
   const double* vertex_pixels() const { return proj_.data(); }
   int num_covered() const { return covered_; }
+  // Pixel rectangle [x0, x1) x [y0, y1) holding every covered pixel of the last rasterize() (a
+  // superset: the clipped bounding boxes of the drawn triangles); empty (x0 >= x1) when none.
+  void covered_bounds(int* x0, int* y0, int* x1, int* y1) const {
+    *x0 = bx0_, *y0 = by0_, *x1 = bx1_, *y1 = by1_;
+  }
 
  private:
   void draw_triangle(int t, const int32_t* tri, const MeshView& mesh, const RasterOptions& opt);
 
   int max_w_ = 0, max_h_ = 0, max_v_ = 0;
   int width_ = 0, height_ = 0, covered_ = 0;
+  // Written region of the last rasterize() (see covered_bounds), so the next one clears only it;
+  // clear_w_ = the width it was recorded at (0: the buffers are clean).
+  int bx0_ = 0, by0_ = 0, bx1_ = 0, by1_ = 0, clear_w_ = 0;
   std::vector<int32_t> tri_id_;
   std::vector<float> bary_;
   std::vector<float> depth_;

@@ -122,9 +122,8 @@ void TextureMapper::corner_uv(int tri, int corner, double uv[2]) const {
   uv[1] = corner_uv_[6 * tri + 2 * corner + 1];
 }
 
-// Eq. 3.12
-Status TextureMapper::extract(const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh,
-                              const Rasterizer& raster, TextureAtlas* out, const RasterOptions& opt) const {
+Status TextureMapper::check_extract(const ImageU8& image, const MeshView& mesh, const Rasterizer& raster,
+                                    const TextureAtlas* out) const {
   if (image.channels() != channels_)
     return Status::Errorf("texture extraction: image has %d channels, atlas %d", image.channels(), channels_);
   if (image.width() != raster.width() || image.height() != raster.height())
@@ -135,40 +134,92 @@ Status TextureMapper::extract(const ImageU8& image, const PinholeCamera& cam, co
                           num_tris_);
   if (out->color.width() != aw_ || out->color.height() != ah_ || out->color.channels() != channels_)
     return Status::Error("texture extraction: atlas not made by make_atlas()");
-  const int W = raster.width(), H = raster.height();
+  return Status::Ok();
+}
+
+// Eq. 3.12 at one texel: its surface point X (affine barycentrics of its UV triangle applied to the
+// camera-frame vertices), visible when in front, inside the image and within the depth epsilon of
+// the z-buffer at its pixel; then the bilinear colour of IMAGE at its projection.
+bool TextureMapper::extract_texel(size_t q, const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh,
+                                  const float* depth, const RasterOptions& opt, float* col) const {
+  const int t = texel_tri_[q];
+  if (t < 0) return false;
+  const int W = image.width(), H = image.height();
+  const float* b = &texel_bary_[3 * q];
+  double X[3] = {0, 0, 0};
+  for (int k = 0; k < 3; ++k) {
+    const double* V = mesh.vertices + 3 * tris_[3 * t + k];
+    for (int d = 0; d < 3; ++d) X[d] += b[k] * V[d];
+  }
+  if (!(X[2] > opt.near_z)) return false;
+  double uv[2];
+  cam.project(X, uv);
+  if (!(uv[0] >= 0 && uv[1] >= 0 && uv[0] < W && uv[1] < H)) return false;
+  const size_t p = size_t(std::min(int(uv[1]), H - 1)) * W + std::min(int(uv[0]), W - 1);
+  if (!(X[2] <= depth[p] + opt.depth_epsilon_abs + opt.depth_epsilon_rel * X[2])) return false;
+  sample_bilinear(image, uv[0], uv[1], col);
+  return true;
+}
+
+// Eq. 3.12
+Status TextureMapper::extract(const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh,
+                              const Rasterizer& raster, TextureAtlas* out, const RasterOptions& opt) const {
+  MTC_TRY(check_extract(image, mesh, raster, out));
   const float* depth = raster.depth();
   run_bands(pool_, ah_, [&](int band, int ty0, int ty1) {
     int nvalid = 0;
-    for (int ty = ty0; ty < ty1; ++ty)
-      for (int tx = 0; tx < aw_; ++tx) {
-        const size_t q = size_t(ty) * aw_ + tx;
-        uint8_t& ok = out->valid.data()[q];
-        float* col = out->color.data() + q * channels_;
-        ok = 0;
-        const int t = texel_tri_[q];
-        if (t < 0) continue;
-        const float* b = &texel_bary_[3 * q];
-        double X[3] = {0, 0, 0};
-        for (int k = 0; k < 3; ++k) {
-          const double* V = mesh.vertices + 3 * tris_[3 * t + k];
-          for (int d = 0; d < 3; ++d) X[d] += b[k] * V[d];
-        }
-        if (!(X[2] > opt.near_z)) continue;
-        double uv[2];
-        cam.project(X, uv);
-        if (!(uv[0] >= 0 && uv[1] >= 0 && uv[0] < W && uv[1] < H)) continue;
-        const size_t p = size_t(std::min(int(uv[1]), H - 1)) * W + std::min(int(uv[0]), W - 1);
-        if (!(X[2] <= depth[p] + opt.depth_epsilon_abs + opt.depth_epsilon_rel * X[2])) continue;
-        sample_bilinear(image, uv[0], uv[1], col);
-        ok = 1;
-        ++nvalid;
-      }
+    for (size_t q = size_t(ty0) * aw_; q < size_t(ty1) * aw_; ++q) {
+      const bool ok = extract_texel(q, image, cam, mesh, depth, opt, out->color.data() + q * channels_);
+      out->valid.data()[q] = ok ? 1 : 0;
+      nvalid += ok;
+    }
     band_count_[band] = nvalid;
   });
   int nvalid = 0;
   for (int c : band_count_) nvalid += c;
   out->num_valid = nvalid;
   return Status::Ok();
+}
+
+Status TextureMapper::extract_needed(const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh,
+                                     const Rasterizer& raster, uint8_t* need, TextureAtlas* out,
+                                     const RasterOptions& opt) const {
+  MTC_TRY(check_extract(image, mesh, raster, out));
+  const float* depth = raster.depth();
+  run_bands(pool_, ah_, [&](int band, int ty0, int ty1) {
+    int nvalid = 0;
+    for (size_t q = size_t(ty0) * aw_; q < size_t(ty1) * aw_; ++q) {
+      if (need[q] != 1) continue;
+      need[q] = 2;
+      const bool ok = extract_texel(q, image, cam, mesh, depth, opt, out->color.data() + q * channels_);
+      out->valid.data()[q] = ok ? 1 : 0;
+      nvalid += ok;
+    }
+    band_count_[band] = nvalid;
+  });
+  for (int c : band_count_) out->num_valid += c;
+  return Status::Ok();
+}
+
+void TextureMapper::mark_needed(const Rasterizer& raster, uint8_t* need) const {
+  int bx0, by0, bx1, by1;
+  raster.covered_bounds(&bx0, &by0, &bx1, &by1);
+  const int W = raster.width();
+  for (int y = by0; y < by1; ++y)
+    for (int x = bx0; x < bx1; ++x) {
+      double uv[2];
+      if (!pixel_uv(raster, size_t(y) * W + x, uv)) continue;
+      // The texels sample_atlas reads at (u, v).
+      const double fx = uv[0] * aw_ - 0.5, fy = uv[1] * ah_ - 0.5;
+      const int x0 = int(std::floor(fx)), y0 = int(std::floor(fy));
+      for (int dy = 0; dy < 2; ++dy)
+        for (int dx = 0; dx < 2; ++dx) {
+          const int tx = x0 + dx, ty = y0 + dy;
+          if (tx < 0 || ty < 0 || tx >= aw_ || ty >= ah_) continue;
+          uint8_t& n = need[size_t(ty) * aw_ + tx];
+          if (n == 0) n = 1;
+        }
+    }
 }
 
 bool TextureMapper::pixel_uv(const Rasterizer& raster, size_t p, double uv[2]) const {
@@ -194,9 +245,19 @@ Status TextureMapper::render(const Rasterizer& raster, const TextureAtlas& atlas
                           background->height(), background->channels(), W, H, C);
   out->reset(W, H, C);
   if (mask) mask->reset(W, H, 1);
-  run_bands(pool_, H, [&](int, int y0, int y1) {
-    for (int y = y0; y < y1; ++y)
-      for (int x = 0; x < W; ++x) {
+  // Outside the raster's covered rectangle every pixel is background (or 0): copy it whole, then
+  // texture the rectangle only.
+  if (background)
+    std::copy(background->data(), background->data() + size_t(W) * H * C, out->data());
+  else
+    std::fill(out->data(), out->data() + size_t(W) * H * C, uint8_t(0));
+  if (mask) std::fill(mask->data(), mask->data() + size_t(W) * H, uint8_t(0));
+  int bx0, by0, bx1, by1;
+  raster.covered_bounds(&bx0, &by0, &bx1, &by1);
+  if (bx0 >= bx1 || by0 >= by1) return Status::Ok();
+  run_bands(pool_, by1 - by0, [&](int, int r0, int r1) {
+    for (int y = by0 + r0; y < by0 + r1; ++y)
+      for (int x = bx0; x < bx1; ++x) {
         const size_t p = size_t(y) * W + x;
         uint8_t* o = out->data() + p * C;
         double uv[2];

@@ -57,6 +57,17 @@ class TextureMapper {
   Status extract(const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh, const Rasterizer& raster,
                  TextureAtlas* out, const RasterOptions& opt = RasterOptions()) const;
 
+  // extract() restricted to the texels a later render() will read (stage 3 needs T_i only where
+  // R(M_{i+1}, T_i) samples it): NEED is atlas-sized, one byte per texel, 0 = not needed, 1 =
+  // needed (mark_needed), 2 = already extracted into OUT; texels at 1 are extracted (valid or not)
+  // and set to 2, others are left untouched in OUT. out->num_valid grows by the new valid texels.
+  // The caller clears OUT's valid mask (and NEED) when the source image changes.
+  Status extract_needed(const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh, const Rasterizer& raster,
+                        uint8_t* need, TextureAtlas* out, const RasterOptions& opt = RasterOptions()) const;
+  // Sets NEED to 1 (where it is 0) at the texels render(RASTER, ...) reads: the four bilinear
+  // neighbours of every covered pixel's UV. Single-threaded (a few ten thousand pixels).
+  void mark_needed(const Rasterizer& raster, uint8_t* need) const;
+
   // Eq. 3.13, R(M_{i+1}, T_i): colours every pixel RASTER covers with the atlas colour at the
   // pixel's perspective-correct UV; other pixels (and pixels whose texels are all invalid) copy
   // BACKGROUND (same size and channels as the atlas) or are 0 when it is null. MASK (optional,
@@ -75,6 +86,11 @@ class TextureMapper {
 
  private:
   void corner_uv(int tri, int corner, double uv[2]) const;
+  Status check_extract(const ImageU8& image, const MeshView& mesh, const Rasterizer& raster,
+                       const TextureAtlas* out) const;
+  // Eq. 3.12 for texel Q: true (colour written) when its surface point is visible in IMAGE.
+  bool extract_texel(size_t q, const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh,
+                     const float* depth, const RasterOptions& opt, float* col) const;
   int aw_ = 0, ah_ = 0, channels_ = 0, num_tris_ = 0;
   std::vector<int32_t> tris_;     // mesh triangles (vertex indices)
   std::vector<float> corner_uv_;  // num_tris x 3 x 2

@@ -32,6 +32,7 @@ TrackOptions::TrackOptions() {
   lm.function_tolerance = 1e-6;  // 1e-3: 1.7 fewer iterations, same synthetic accuracy, but franck.mp4 got jerkier
   lm.parameter_tolerance = 1e-8;
   lm.gradient_tolerance = 1e-10;
+  lm.envelope_cholesky = true;  // the unknowns are ordered children-first (Tracker::post_order_)
 }
 
 // The LM problem of Eq. 3.16 over x = (θ of the free joints, t); everything else fixed at base_.
@@ -384,6 +385,7 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   V_ = model->num_vertices();
   MTC_TRY(ev_.init(model));
   MTC_TRY(raster_.init(max_width, max_height, V_));
+  MTC_TRY(raster_tex_.init(max_width, max_height, V_));
   // The model's UVs have v up (OBJ); render/texture.h wants v down.
   const int nuv = model->num_uvs();
   uv_flipped_.resize(2 * size_t(nuv));
@@ -402,6 +404,25 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
     nanc_[j] = 0;
     for (int k = j; k >= 0; k = model::kJointParents[k]) anc_[j][nanc_[j]++] = k;
     joint_can_free_[j] = layout.joint_stage[j] >= 0;
+  }
+  // Post-order of the joint tree (parent < child): children in index order, then the joint.
+  {
+    int n = 0, stack[model::kNumJoints], next_child[model::kNumJoints], top = 0;
+    for (int j = 0; j < model::kNumJoints; ++j) next_child[j] = j + 1;
+    stack[top++] = 0;
+    while (top > 0) {
+      const int j = stack[top - 1];
+      int c = next_child[j];
+      while (c < model::kNumJoints && model::kJointParents[c] != j) ++c;
+      if (c < model::kNumJoints) {
+        next_child[j] = c + 1;
+        stack[top++] = c;
+      } else {
+        post_order_[n++] = j;
+        --top;
+      }
+    }
+    if (n != model::kNumJoints) return Status::Errorf("track: joint tree reaches %d of %d joints", n, model::kNumJoints);
   }
   // Layout keypoint -> model keypoints (fit/source.h meas_kind / side / row).
   for (int k = 0; k < layout.num_keypoints; ++k) {
@@ -427,6 +448,8 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
 
   max_tex_ = (V_ + opt.vertex_stride - 1) / opt.vertex_stride;
   verts_.assign(3 * size_t(V_), 0.0);
+  verts_tex_.assign(3 * size_t(V_), 0.0);
+  need_.assign(size_t(opt.atlas_size) * opt.atlas_size, 0);
   shaped_.assign(3 * size_t(V_), 0.0);
   vpx_.assign(2 * size_t(V_), 0.0);
   dest_.assign(2 * size_t(V_), 0.0);
@@ -441,7 +464,8 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   pool_ = pool;
   for (int k = 0; k < fit::kMaxKeypoints; ++k) kp_slot_[k] = -1;
   const int max_m = 2 * max_tex_ + 2 * model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints;
-  return lm_.init(max_m, kMaxFree);
+  MTC_TRY(lm_.init(max_m, kMaxFree));
+  return lm_.set_pool(pool);
 }
 
 void Tracker::mesh_view(const double* verts, render::MeshView* mv) const {
@@ -462,14 +486,18 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
                             im == &frame ? "current" : "previous", im->width(), im->height(), im->channels(),
                             cam_.width, cam_.height);
   TrackReport rep;
-  render::MeshView mv;
+  render::MeshView mv, mv_tex;
   mesh_view(verts_.data(), &mv);
+  mesh_view(verts_tex_.data(), &mv_tex);
 
-  // Eq. 3.12: T_i from I_i and M(Ψ_i^+).
+  // Eq. 3.12: T_i from I_i and M(Ψ_i^+): its z-buffer here; the texels themselves once the
+  // synthetic image says which it reads (below).
   Clock::time_point t0 = Clock::now();
-  ev_.vertices(prev_psi_plus, verts_.data(), nullptr, 0, nullptr);
-  MTC_TRY(raster_.rasterize(cam_, mv, opt_.raster));
-  MTC_TRY(mapper_.extract(prev_frame, cam_, mv, raster_, &atlas_, opt_.raster));
+  ev_.vertices(prev_psi_plus, verts_tex_.data(), nullptr, 0, nullptr);
+  MTC_TRY(raster_tex_.rasterize(cam_, mv_tex, opt_.raster));
+  std::fill(need_.begin(), need_.end(), uint8_t(0));
+  std::fill(atlas_.valid.data(), atlas_.valid.data() + atlas_.valid.size(), uint8_t(0));
+  atlas_.num_valid = 0;
   ev_.joints(prev_psi_plus, &tj_[0][0], nullptr);
   for (int m = 0; m < model::kNumBodyJoints; ++m) prev_jz_[m] = tj_[m][2];
   rep.ms_texture = ms_between(t0, Clock::now());
@@ -557,9 +585,13 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     for (int i = 0; i < n_kp_; ++i) kp_slot_[kp_ids_[i]] = -1;
   }
   rep.pof_parts = n_parts_;
+  // Unknowns in post-order of the kinematic tree (every joint after its descendants, the root
+  // and t last): a joint's θ only meets those of its ancestors and descendants in JᵀJ, so with this
+  // order the envelope Cholesky of the LM touches little more than each subtree.
   n_free_joints_ = 0;
-  for (int j = 0; j < model::kNumJoints; ++j) {
-    slot_[j] = -1;
+  for (int j = 0; j < model::kNumJoints; ++j) slot_[j] = -1;
+  for (int q = 0; q < model::kNumJoints; ++q) {
+    const int j = post_order_[q];
     const int hand = layout_.joint_is_hand[j];  // 0 body, 1 left, 2 right
     const bool free = j < model::kNumBodyJoints || (hand > 0 && hand_seen[hand - 1] && joint_can_free_[j]);
     if (!free) continue;
@@ -576,9 +608,14 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     // Eq. 3.13: the synthetic image R(M(Ψ_{i+1}), T_i) over I_{i+1}, and its flow to I_{i+1}.
     ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
     MTC_TRY(raster_.rasterize(cam_, mv, opt_.raster));
+    mapper_.mark_needed(raster_, need_.data());
+    const Clock::time_point te = Clock::now();
+    MTC_TRY(mapper_.extract_needed(prev_frame, cam_, mv_tex, raster_tex_, need_.data(), &atlas_, opt_.raster));
+    const Clock::time_point tr = Clock::now();
+    rep.ms_texture += ms_between(te, tr);
     MTC_TRY(mapper_.render(raster_, atlas_, &frame, &synth_, nullptr));
     Clock::time_point t1 = Clock::now();
-    rep.ms_synth += ms_between(t0, t1);
+    rep.ms_synth += ms_between(t0, te) + ms_between(tr, t1);
     std::memcpy(vpx_.data(), raster_.vertex_pixels(), sizeof(double) * 2 * size_t(V_));
     std::memcpy(vis_.data(), raster_.vertex_visible(), size_t(V_));
     rep.visible = 0;

@@ -47,11 +47,16 @@
 // Rounds: TrackOptions::rounds repeats (synthetic image at the current estimate, flow, LM) with
 // the same T_i; rounds = 1 is the paper's single flow + refit.
 //
+// T_i is extracted only at the texels the synthetic image(s) of the frame read (render::
+// TextureMapper::mark_needed / extract_needed), so texture() holds T_i there only; the synthetic
+// image is the same as with the whole atlas.
+//
 // Memory: init() plans every buffer (rasterizer, atlas, flow, LM, Jacobians) for the camera's
 // frame size; refine() allocates nothing (tests/test_track.cpp counts).
 // Threads: POOL (optional) is used by the texture mapper, the flow and the F_tex rows of the LM
-// evaluation (fixed chunks of vertices), whose outputs do not depend on the thread count; the
-// rest of the LM is single-threaded.
+// evaluation (fixed chunks of vertices) and the LM's normal equations (fixed blocks of rows,
+// fit::LmSolver::set_pool), whose outputs do not depend on the thread count; the rest of the LM
+// (Cholesky of the unknowns in post-order, envelope_cholesky) is single-threaded.
 #pragma once
 #include <cstdint>
 #include <vector>
@@ -146,6 +151,9 @@ class Tracker {
   // r(x), J(x) (m x n row-major, may be nullptr). Valid after a refine() that refined.
   int last_num_residuals() const;
   int last_num_parameters() const { return 3 * n_free_joints_ + 3; }
+  // x = (θ of free_joint(0), ..., θ of free_joint(num_free_joints() - 1), t); joints in post-order.
+  int num_free_joints() const { return n_free_joints_; }
+  int free_joint(int s) const { return free_joint_[s]; }
   void pack(const model::Params& params, double* x) const;
   bool evaluate_last(const double* x, double* r, double* J);
 
@@ -168,7 +176,8 @@ class Tracker {
   PinholeCamera cam_;
   TrackOptions opt_;
   model::Evaluator ev_;
-  render::Rasterizer raster_;
+  render::Rasterizer raster_;           // M(Ψ_{i+1}) (or the round's estimate): the synthetic image
+  render::Rasterizer raster_tex_;       // M(Ψ_i^+) over I_i: the z-buffer of the texture T_i
   render::TextureMapper mapper_;
   render::TextureAtlas atlas_;
   flow::VertexFlowTargets targets_;
@@ -176,7 +185,9 @@ class Tracker {
   ImageU8 synth_;
   int V_ = 0, max_tex_ = 0;
   std::vector<float> uv_flipped_;       // model UVs with v down (render/texture.h)
-  std::vector<double> verts_;           // [V][3] scratch mesh
+  std::vector<double> verts_;           // [V][3] scratch mesh (the synthetic image's)
+  std::vector<double> verts_tex_;       // [V][3] M(Ψ_i^+), camera frame
+  std::vector<uint8_t> need_;           // atlas texels R(M_{i+1}, T_i) reads (render/texture.h)
   std::vector<double> shaped_;          // rest mesh with φ, σ of the frame [V][3], model frame
   std::vector<int> expr_slot_;          // vertex -> row of the expression basis or -1
   std::vector<double> vpx_, dest_;      // [V][2]
@@ -192,6 +203,7 @@ class Tracker {
   // Free joints of this frame: slot_[j] = index among them or -1.
   int free_joint_[model::kNumJoints] = {}, slot_[model::kNumJoints] = {}, n_free_joints_ = 0;
   bool joint_can_free_[model::kNumJoints] = {};
+  int post_order_[model::kNumJoints] = {};  // joints, each after its descendants (root last)
   // Layout keypoint k = Σ_q kpw_[k][q] · model keypoint kpm_[k][q] (q < kpn_[k]; kpn_ 0: unmapped),
   // each model keypoint in turn Σ joint terms + Σ vertex terms (BodyModel::keypoint_*_terms).
   int kpm_[fit::kMaxKeypoints][2] = {}, kpn_[fit::kMaxKeypoints] = {};
