@@ -72,9 +72,86 @@ struct Circle : LmProblem {
   }
 };
 
+// Circle through LmProblem::evaluate_normal (the solver never sees J), from Circle's own J.
+struct CircleNormal : Circle {
+  std::vector<double> Jbuf;
+  bool has_normal_equations() const override { return true; }
+  bool evaluate_normal(const double* x, double* r, double* A, double* g) override {
+    Jbuf.assign(3 * px.size(), 0.0);
+    if (!evaluate(x, r, Jbuf.data())) return false;
+    for (int a = 0; a < 3; ++a) {
+      g[a] = 0;
+      for (int b = 0; b <= a; ++b) A[3 * a + b] = 0;
+    }
+    for (size_t i = 0; i < px.size(); ++i)
+      for (int a = 0; a < 3; ++a) {
+        g[a] += Jbuf[3 * i + a] * r[i];
+        for (int b = 0; b <= a; ++b) A[3 * a + b] += Jbuf[3 * i + a] * Jbuf[3 * i + b];
+      }
+    return true;
+  }
+};
+
 }  // namespace
 
 TEST_SUITE("fit") {
+
+TEST_CASE("lm: a problem giving JᵀJ and Jᵀr itself (evaluate_normal) follows the dense path; envelope Cholesky too") {
+  Circle p;
+  CircleNormal q;
+  for (int i = 0; i < 12; ++i) {
+    const double a = 0.4 * i + 0.1, e = 0.05 * std::sin(3.0 * i);  // noisy: a non-zero residual at the optimum
+    p.px.push_back(3.0 + (2.5 + e) * std::cos(a));
+    p.py.push_back(-1.0 + (2.5 + e) * std::sin(a));
+  }
+  q.px = p.px;
+  q.py = p.py;
+  LmSolver s;
+  REQUIRE(s.init(12, 3).ok());
+  double x[3] = {0, 0, 1}, y[3] = {0, 0, 1}, z[3] = {0, 0, 1};
+  LmSummary sp, sq, sz;
+  REQUIRE(s.solve(p, LmOptions(), x, &sp).ok());
+  REQUIRE(s.solve(q, LmOptions(), y, &sq).ok());
+  LmOptions env;
+  env.envelope_cholesky = true;
+  REQUIRE(s.solve(q, env, z, &sz).ok());
+  CHECK(converged(sp.termination));
+  CHECK(converged(sq.termination));
+  CHECK(converged(sz.termination));
+  CHECK(sq.iterations == sp.iterations);
+  for (int k = 0; k < 3; ++k) {
+    CHECK(y[k] == doctest::Approx(x[k]).epsilon(1e-9));
+    CHECK(z[k] == doctest::Approx(x[k]).epsilon(1e-9));
+  }
+  CHECK(sq.final_cost == doctest::Approx(sp.final_cost).epsilon(1e-9));
+  CHECK(sq.final_cost > 1e-4);
+}
+
+TEST_CASE("lm: envelope Cholesky equals the dense one on a matrix with leading zeros") {
+  // Tree-like pattern as stage 3's post-ordered joints give: rows 1..3 start at column 1 (rows
+  // 2, 3 couple to 1), row 4 is alone, row 5 couples to everything.
+  const int n = 6;
+  double M[n * n] = {};
+  for (int i = 0; i < n; ++i) M[i * n + i] = 4.0 + i;
+  M[2 * n + 1] = 0.7, M[3 * n + 1] = -0.4, M[3 * n + 2] = 0.3;
+  for (int j = 0; j < n - 1; ++j) M[(n - 1) * n + j] = 0.5 + 0.1 * j;
+  double L[n * n], E[n * n];
+  std::copy(M, M + n * n, L);
+  std::copy(M, M + n * n, E);
+  int first[n];
+  REQUIRE(cholesky_inplace(L, n));
+  REQUIRE(cholesky_envelope_inplace(E, n, first));
+  CHECK(first[0] == 0);
+  CHECK(first[2] == 1);
+  CHECK(first[4] == 4);
+  CHECK(first[5] == 0);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j <= i; ++j) CHECK(E[i * n + j] == doctest::Approx(L[i * n + j]).epsilon(1e-14));
+  // A non-positive-definite matrix is refused the same way.
+  M[4 * n + 4] = -1;
+  std::copy(M, M + n * n, E);
+  CHECK(!cholesky_envelope_inplace(E, n, first));
+}
 
 TEST_CASE("lm: linear least squares matches the QR solution") {
   Prng rng(11);

@@ -410,6 +410,33 @@ TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite diff
     CHECK(big > 0);
     CHECK(err <= 1e-5 * std::max(1.0, big));
   }
+
+  // What the LM uses: JᵀJ (lower triangle) and Jᵀr from the compact F_tex Jacobians must be those
+  // of the dense J checked above, and the residuals the same.
+  {
+    std::vector<double> A(size_t(n) * n, 0.0), g(n, 0.0), r2(m);
+    REQUIRE(tracker.evaluate_last_normal(x.data(), r2.data(), A.data(), g.data()));
+    double rerr = 0, aerr = 0, abig = 0, gerr = 0, gbig = 0;
+    for (int i = 0; i < m; ++i) rerr = std::max(rerr, std::fabs(r2[i] - r[i]));
+    for (int a = 0; a < n; ++a) {
+      double ga = 0;
+      for (int i = 0; i < m; ++i) ga += J[size_t(i) * n + a] * r[i];
+      gerr = std::max(gerr, std::fabs(g[a] - ga));
+      gbig = std::max(gbig, std::fabs(ga));
+      for (int b = 0; b <= a; ++b) {
+        double s = 0;
+        for (int i = 0; i < m; ++i) s += J[size_t(i) * n + a] * J[size_t(i) * n + b];
+        aerr = std::max(aerr, std::fabs(A[size_t(a) * n + b] - s));
+        abig = std::max(abig, std::fabs(s));
+      }
+    }
+    MESSAGE("normal equations from compact F_tex rows: max |r - r_dense| " << rerr << ", max |A - JᵀJ| " << aerr << " (largest "
+            << abig << "), max |g - Jᵀr| " << gerr << " (largest " << gbig << ")");
+    CHECK(rerr == 0);
+    CHECK(abig > 0);
+    CHECK(aerr <= 1e-10 * abig);
+    CHECK(gerr <= 1e-10 * std::max(1.0, gbig));
+  }
 }
 
 TEST_CASE("synthetic 01_03 video, stages 2-3 on noisy ground-truth measurements (short make-test version of make eval-track)") {

@@ -42,31 +42,9 @@ LmSolver::~LmSolver() { release(); }
 void LmSolver::release() {
   std::free(mem_);
   std::free(nz_);
-  std::free(part_);
-  std::free(part_nz_);
   mem_ = nullptr;
   nz_ = nullptr;
-  part_ = nullptr;
-  part_nz_ = nullptr;
-  pool_ = nullptr;
   max_m_ = max_n_ = 0;
-}
-
-Status LmSolver::set_pool(ThreadPool* pool) {
-  std::free(part_);
-  std::free(part_nz_);
-  part_ = nullptr;
-  part_nz_ = nullptr;
-  pool_ = nullptr;
-  if (!pool) return Status::Ok();
-  if (max_n_ < 1) return Status::Error("LmSolver::set_pool: call init() first");
-  const int64_t n = max_n_;
-  const int64_t total = (kNormalTasks - 1) * (n * n + n) + kNormalTasks * n;
-  part_ = static_cast<double*>(std::malloc(sizeof(double) * size_t(total)));
-  part_nz_ = static_cast<int*>(std::malloc(sizeof(int) * size_t(kNormalTasks * n)));
-  if (!part_ || !part_nz_) return Status::Errorf("LmSolver::set_pool: cannot allocate %lld doubles", (long long)total);
-  pool_ = pool;
-  return Status::Ok();
 }
 
 Status LmSolver::init(int max_residuals, int max_parameters) {
@@ -76,7 +54,7 @@ Status LmSolver::init(int max_residuals, int max_parameters) {
                           max_residuals, max_parameters);
   release();
   const int64_t m = max_residuals, n = max_parameters;
-  const int64_t total = 2 * m + 2 * m * n + 2 * n * n + 6 * n;
+  const int64_t total = 2 * m + 2 * m * n + 3 * n * n + 7 * n;
   mem_ = static_cast<double*>(std::malloc(sizeof(double) * size_t(total)));
   nz_ = static_cast<int*>(std::malloc(sizeof(int) * size_t(n)));
   if (!mem_ || !nz_) {
@@ -96,41 +74,17 @@ Status LmSolver::init(int max_residuals, int max_parameters) {
   d_ = p; p += n;
   h_ = p; p += n;
   x_try_ = p; p += n;
+  A_try_ = p; p += n * n;
+  g_try_ = p; p += n;
   max_m_ = max_residuals;
   max_n_ = max_parameters;
   return Status::Ok();
 }
 
 void LmSolver::normal_equations(const double* J, const double* r, int m, int n) {
-  const size_t nn = size_t(n) * size_t(n);
-  std::memset(A_, 0, sizeof(double) * nn);
+  std::memset(A_, 0, sizeof(double) * size_t(n) * size_t(n));
   std::memset(g_, 0, sizeof(double) * size_t(n));
-  if (!pool_) {
-    accumulate_rows(J, r, 0, m, n, A_, g_, nz_, h_);  // scratch: h_ is free here
-    return;
-  }
-  // Fixed blocks of rows; block 0 into A_, g_, block k > 0 into its partial; then summed in order.
-  double* scratch = part_ + (kNormalTasks - 1) * (nn + n);
-  const int per = (m + kNormalTasks - 1) / kNormalTasks;
-  pool_->parallel_for(kNormalTasks, [&](int k) {
-    double* A = k == 0 ? A_ : part_ + (k - 1) * (nn + n);
-    double* g = k == 0 ? g_ : A + nn;
-    if (k > 0) {
-      for (int a = 0; a < n; ++a) std::memset(A + size_t(a) * n, 0, sizeof(double) * size_t(a + 1));
-      std::memset(g, 0, sizeof(double) * size_t(n));
-    }
-    accumulate_rows(J, r, std::min(m, k * per), std::min(m, (k + 1) * per), n, A, g, part_nz_ + k * n,
-                    scratch + k * n);
-  });
-  for (int k = 1; k < kNormalTasks; ++k) {
-    const double* P = part_ + (k - 1) * (nn + n);
-    for (int a = 0; a < n; ++a) {
-      double* Ar = A_ + size_t(a) * n;
-      const double* Pr = P + size_t(a) * n;
-      for (int b = 0; b <= a; ++b) Ar[b] += Pr[b];
-    }
-    for (int a = 0; a < n; ++a) g_[a] += P[nn + a];
-  }
+  accumulate_rows(J, r, 0, m, n, A_, g_, nz_, h_);  // scratch: h_ is free here
 }
 
 void LmSolver::accumulate_rows(const double* J, const double* r, int i0, int i1, int n, double* A, double* g,
@@ -154,11 +108,9 @@ void LmSolver::accumulate_rows(const double* J, const double* r, int i0, int i1,
   }
 }
 
-namespace {
-// cholesky_inplace skipping the leading zeros of each row: with f_i the first nonzero column of
-// row i (lower triangle), L_ij = 0 for j < f_i (the factor stays inside the envelope), so the dot
-// products run over [max(f_i, f_j), j). FIRST: scratch of n ints.
-bool cholesky_envelope(double* M, int n, int* first) {
+// With f_i the first nonzero column of row i (lower triangle), L_ij = 0 for j < f_i (the factor
+// stays inside the envelope), so the dot products run over [max(f_i, f_j), j).
+bool cholesky_envelope_inplace(double* M, int n, int* first) {
   for (int i = 0; i < n; ++i) {
     const double* Mi = M + int64_t(i) * n;
     int f = 0;
@@ -183,7 +135,6 @@ bool cholesky_envelope(double* M, int n, int* first) {
   }
   return true;
 }
-}  // namespace
 
 bool cholesky_inplace(double* M, int n) {
   // Row-oriented (Cholesky–Crout): L_ij = (M_ij − L_i,0:j · L_j,0:j) / L_jj; the dot products run
@@ -234,8 +185,16 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
     return Status::Ok();
   };
 
+  const bool normal = problem.has_normal_equations();
+  // diag(A) and g finite <=> every J entry finite (A_jj = Σ_i J_ij²) for evaluate_normal.
+  auto normal_finite = [n](const double* A, const double* gv) {
+    for (int j = 0; j < n; ++j)
+      if (!std::isfinite(A[int64_t(j) * n + j]) || !std::isfinite(gv[j])) return false;
+    return true;
+  };
   ++s.evaluations;
-  if (!problem.evaluate(x, r_, J) || !finite_all(r_, m) || !finite_all(J, int64_t(m) * n)) {
+  if (normal ? (!problem.evaluate_normal(x, r_, A_, g_) || !finite_all(r_, m) || !normal_finite(A_, g_))
+             : (!problem.evaluate(x, r_, J) || !finite_all(r_, m) || !finite_all(J, int64_t(m) * n))) {
     s.initial_cost = s.final_cost = 0.5 * sq(r_);
     return finish(LmTermination::kInvalidStart);
   }
@@ -246,7 +205,7 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
 
   while (true) {
     if (fresh) {
-      normal_equations(J, r_, m, n);
+      if (!normal) normal_equations(J, r_, m, n);  // evaluate_normal wrote A_, g_ at x
       s.gradient_max_norm = g.lpNorm<Eigen::Infinity>();
       if (!std::isfinite(s.gradient_max_norm)) return finish(LmTermination::kNumericalFailure);
       // Stop: ||g||_inf <= gradient_tolerance.
@@ -277,7 +236,7 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
       Mi[i] = Ai[i] * di * di + mu;
       gs_[i] = g_[i] * di;
     }
-    if (!(o.envelope_cholesky ? cholesky_envelope(M_, n, nz_) : cholesky_inplace(M_, n))) {
+    if (!(o.envelope_cholesky ? cholesky_envelope_inplace(M_, n, nz_) : cholesky_inplace(M_, n))) {
       mu *= nu;
       nu *= 2.0;
       continue;
@@ -291,12 +250,18 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
       return finish(LmTermination::kParameterTolerance);
     xt = xv + h;
     ++s.evaluations;
-    const bool ok = problem.evaluate(x_try_, r_try_, Jt) && finite_all(r_try_, m);
+    const bool ok = (normal ? problem.evaluate_normal(x_try_, r_try_, A_try_, g_try_)
+                            : problem.evaluate(x_try_, r_try_, Jt)) &&
+                    finite_all(r_try_, m);
     const double new_cost = ok ? 0.5 * sq(r_try_) : HUGE_VAL;
     const double rho = (ok && model_decrease > 0) ? (cost - new_cost) / model_decrease : -1.0;
-    if (rho > 0 && finite_all(Jt, int64_t(m) * n)) {
+    if (rho > 0 && (normal ? normal_finite(A_try_, g_try_) : finite_all(Jt, int64_t(m) * n))) {
       const double decrease = cost - new_cost;
       xv = xt;
+      if (normal) {
+        std::swap(A_, A_try_);
+        std::memcpy(g_, g_try_, sizeof(double) * size_t(n));  // g stays mapped on g_
+      }
       std::swap(J, Jt);
       std::swap(r_, r_try_);
       cost = new_cost;
@@ -308,8 +273,10 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
       nu = 2.0;
       // Stop: F(x) - F(x+h) <= function_tolerance F(x) on an accepted step.
       if (decrease <= o.function_tolerance * (cost + decrease)) {
-        g.setZero();  // g = Jᵀ r at the returned x (for the summary)
-        for (int i = 0; i < m; ++i) g += CVec(J + int64_t(i) * n, n) * r_[i];
+        if (!normal) {  // g = Jᵀ r at the returned x (for the summary; evaluate_normal gave it)
+          g.setZero();
+          for (int i = 0; i < m; ++i) g += CVec(J + int64_t(i) * n, n) * r_[i];
+        }
         s.gradient_max_norm = g.lpNorm<Eigen::Infinity>();
         s.final_damping = mu;
         J_ = J;

@@ -4,7 +4,7 @@
 // J = dr/dx (m x n, dense, ROW-major: J[i * n + j] = d r_i / d x_j). Units are whatever the
 // problem uses; the solver is unit-free except through the tolerances below.
 //
-// Memory: LmSolver::init(max_residuals, max_parameters) (and set_pool) allocate every buffer once; solve()
+// Memory: LmSolver::init(max_residuals, max_parameters) allocates every buffer once; solve()
 // never allocates (tests/test_fit.cpp runs it under Eigen's EIGEN_RUNTIME_NO_MALLOC check and
 // the allocation counter). A problem larger than the planned sizes is refused with a Status
 // that names both sizes.
@@ -33,7 +33,6 @@
 #include <cstdint>
 
 #include "core/status.h"
-#include "core/thread_pool.h"
 
 namespace mtc {
 namespace fit {
@@ -47,6 +46,12 @@ class LmProblem {
   virtual int num_residuals() const = 0;
   virtual int num_parameters() const = 0;
   virtual bool evaluate(const double* x, double* r, double* J) = 0;
+  // Optional: when has_normal_equations(), the solver never asks for J; evaluate_normal writes r
+  // (m values), the lower triangle of A = JᵀJ (n x n, row-major, row stride n) and g = Jᵀr at x
+  // (a problem with a sparse J forms them cheaper than from a dense J). Same domain rule as
+  // evaluate(); the solver's results equal those from evaluate()'s J up to rounding.
+  virtual bool has_normal_equations() const { return false; }
+  virtual bool evaluate_normal(const double* /*x*/, double* /*r*/, double* /*A*/, double* /*g*/) { return false; }
 };
 
 struct LmOptions {
@@ -109,23 +114,17 @@ class LmSolver {
   // minimisation itself is summary->termination.
   Status solve(LmProblem& problem, const LmOptions& options, double* x, LmSummary* summary);
 
-  // With a pool, A = JᵀJ and g = Jᵀr are accumulated in kNormalTasks fixed blocks of rows (one
-  // partial sum each, added in block order), so the result is identical for any thread count
-  // (but rounded differently from the pool-less path). nullptr: single-threaded.
-  // Memory: kNormalTasks - 1 extra n x n partials, allocated here (call once, at start-up).
-  Status set_pool(ThreadPool* pool);
-  static constexpr int kNormalTasks = 4;
+
+  // Adds rows [i0, i1) of the dense row-major J (m x n) and r to the lower triangle of A (n x n)
+  // and to g, skipping each row's zeros; NZ, VAL: scratch of n entries.
+  static void accumulate_rows(const double* J, const double* r, int i0, int i1, int n, double* A, double* g, int* nz,
+                              double* val);
 
  private:
   void release();
   // Lower triangle of A = J^T J and g = J^T r, skipping the zero entries of each row.
   void normal_equations(const double* J, const double* r, int m, int n);
   // Rows [i0, i1) of the same sums into A, g (not cleared); NZ, VAL: scratch of n entries.
-  static void accumulate_rows(const double* J, const double* r, int i0, int i1, int n, double* A, double* g, int* nz,
-                              double* val);
-  ThreadPool* pool_ = nullptr;
-  double* part_ = nullptr;  // kNormalTasks - 1 partial (A, g) pairs, then per-task scratch
-  int* part_nz_ = nullptr;
 
   int max_m_ = 0, max_n_ = 0;
   double* mem_ = nullptr;   // one block holding every buffer below
@@ -133,11 +132,15 @@ class LmSolver {
   double *r_ = nullptr, *J_ = nullptr, *r_try_ = nullptr, *J_try_ = nullptr;
   double *A_ = nullptr, *M_ = nullptr, *g_ = nullptr, *gs_ = nullptr, *d_ = nullptr;
   double *h_ = nullptr, *x_try_ = nullptr;
+  double *A_try_ = nullptr, *g_try_ = nullptr;  // evaluate_normal at the trial point
 };
 
 // In-place Cholesky of the symmetric positive definite n x n matrix M (row-major, lower
 // triangle read, L written to the lower triangle); false when a pivot is not positive.
 bool cholesky_inplace(double* M, int n);
+// The same factorisation skipping each row's leading zeros (its envelope, where L's nonzeros
+// stay); FIRST: scratch of n ints. Equal to cholesky_inplace up to rounding.
+bool cholesky_envelope_inplace(double* M, int n, int* first);
 // Solves L L^T y = b in place (b -> y) with the factor from cholesky_inplace.
 void cholesky_solve(const double* L, int n, double* b);
 

@@ -48,6 +48,15 @@ class Tracker::Problem : public fit::LmProblem {
     ++evals;
     return ok;
   }
+  // The LM gets JᵀJ and Jᵀr from the compact F_tex Jacobians (no dense m x n J).
+  bool has_normal_equations() const override { return true; }
+  bool evaluate_normal(const double* x, double* r, double* A, double* g) override {
+    const auto a = Clock::now();
+    const bool ok = t_->evaluate_last_normal(x, r, A, g);
+    ms_eval += ms_between(a, Clock::now());
+    ++evals;
+    return ok;
+  }
   double ms_eval = 0;
   int evals = 0;
 
@@ -191,58 +200,111 @@ int Tracker::vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], boo
   return ns;
 }
 
-// Eq. 3.14 rows of the F_tex vertices [i0, i1): r = sqrt(2 w_tex stride) g (Π(v_n^+) − v'_n), rows
-// 2i, 2i+1 of R and J (J may be null). False when a vertex is behind the camera.
-bool Tracker::tex_rows_(int i0, int i1, double* r, double* J) const {
-  const int nf = last_num_parameters();
+// Eq. 3.14 rows of F_tex vertex I: r = sqrt(2 w_tex stride) g (Π(v_n^+) − v'_n) into R2[0..1]; with
+// COLS non-null also its Jacobian in compact form: the NC = return value columns COLS (ascending:
+// the touched free joints' θ, then t) and rows J2[0..nc), J2[nc..2nc). Returns -1 when the vertex
+// is behind the camera.
+int Tracker::tex_vertex_(int i, double* r2, int* cols, double* J2) const {
   const double s_tex = std::sqrt(2.0 * opt_.w_tex * opt_.vertex_stride);
   int slots[model::kNumJoints];
   double D[model::kNumJoints][3][3];
-  for (int i = i0; i < i1; ++i) {
-    const int row = 2 * i;
-    double X[3];
-    const int ns = vertex_sparse_(tex_ids_[i], X, slots, D, J != nullptr);
-    if (!(X[2] > opt_.raster.near_z)) return false;
-    double uv[2];
-    cam_.project(X, uv);
-    // Robust F_tex: ρ(s) = c² log(1 + s / c²) of s = |Π(v) − v'|² (Cauchy, scale c =
-    // tex_robust_px; 0 = the paper's plain squares). Residual pair r̃ = g(s) e with g = sqrt(ρ(s)/s),
-    // so |r̃|² = ρ(s); exact Jacobian dr̃ = g de + 2 g'(s) e (eᵀ de).
-    const double e0 = uv[0] - tex_dest_[2 * i], e1 = uv[1] - tex_dest_[2 * i + 1];
-    double g = 1, dg = 0;
-    if (opt_.tex_robust_px > 0) {
-      const double c2 = opt_.tex_robust_px * opt_.tex_robust_px, sq = e0 * e0 + e1 * e1;
-      if (sq > 1e-12) {
-        const double rho = c2 * std::log1p(sq / c2), drho = 1 / (1 + sq / c2);
-        g = std::sqrt(rho / sq);
-        dg = (drho / sq - rho / (sq * sq)) / (2 * g);  // d/ds sqrt(ρ/s)
-      } else {
-        g = 1, dg = -1 / (4 * c2);  // series: ρ/s ≈ 1 − s/(2c²)
-      }
+  double X[3];
+  const int ns = vertex_sparse_(tex_ids_[i], X, slots, D, cols != nullptr);
+  if (!(X[2] > opt_.raster.near_z)) return -1;
+  double uv[2];
+  cam_.project(X, uv);
+  // Robust F_tex: ρ(s) = c² log(1 + s / c²) of s = |Π(v) − v'|² (Cauchy, scale c =
+  // tex_robust_px; 0 = the paper's plain squares). Residual pair r̃ = g(s) e with g = sqrt(ρ(s)/s),
+  // so |r̃|² = ρ(s); exact Jacobian dr̃ = g de + 2 g'(s) e (eᵀ de).
+  const double e0 = uv[0] - tex_dest_[2 * i], e1 = uv[1] - tex_dest_[2 * i + 1];
+  double g = 1, dg = 0;
+  if (opt_.tex_robust_px > 0) {
+    const double c2 = opt_.tex_robust_px * opt_.tex_robust_px, sq = e0 * e0 + e1 * e1;
+    if (sq > 1e-12) {
+      const double rho = c2 * std::log1p(sq / c2), drho = 1 / (1 + sq / c2);
+      g = std::sqrt(rho / sq);
+      dg = (drho / sq - rho / (sq * sq)) / (2 * g);  // d/ds sqrt(ρ/s)
+    } else {
+      g = 1, dg = -1 / (4 * c2);  // series: ρ/s ≈ 1 − s/(2c²)
     }
-    r[row] = s_tex * g * e0;
-    r[row + 1] = s_tex * g * e1;
+  }
+  r2[0] = s_tex * g * e0;
+  r2[1] = s_tex * g * e1;
+  if (!cols) return 0;
+  // Slots ascending (insertion sort of the few touched joints, D along), so COLS ascend.
+  int order[model::kNumJoints];
+  for (int k = 0; k < ns; ++k) {
+    int q = k;
+    while (q > 0 && slots[order[q - 1]] > slots[k]) {
+      order[q] = order[q - 1];
+      --q;
+    }
+    order[q] = k;
+  }
+  double P[6];
+  cam_.project_jacobian(X, P);  // [du/dX du/dY du/dZ; dv/dX dv/dY dv/dZ]
+  const int nc = 3 * ns + 3;
+  double* J0 = J2;
+  double* J1 = J2 + nc;
+  const double a00 = s_tex * (g + 2 * dg * e0 * e0), a01 = s_tex * 2 * dg * e0 * e1;
+  const double a11 = s_tex * (g + 2 * dg * e1 * e1);
+  int c = 0;
+  for (int q = 0; q < ns; ++q) {
+    const int k = order[q];
+    for (int a = 0; a < 3; ++a, ++c) {
+      const double* d = D[k][a];
+      const double du = P[0] * d[0] + P[1] * d[1] + P[2] * d[2];
+      const double dv = P[3] * d[0] + P[4] * d[1] + P[5] * d[2];
+      cols[c] = 3 * slots[k] + a;
+      J0[c] = a00 * du + a01 * dv;
+      J1[c] = a01 * du + a11 * dv;
+    }
+  }
+  const int tc = 3 * n_free_joints_;
+  for (int a = 0; a < 3; ++a, ++c) {  // dX/dt = I
+    const double du = P[a], dv = P[3 + a];
+    cols[c] = tc + a;
+    J0[c] = a00 * du + a01 * dv;
+    J1[c] = a01 * du + a11 * dv;
+  }
+  return nc;
+}
+
+// Rows 2i, 2i+1 of R and J (dense, may be null) for the F_tex vertices [i0, i1). False when a
+// vertex is behind the camera.
+bool Tracker::tex_rows_(int i0, int i1, double* r, double* J) const {
+  const int nf = last_num_parameters();
+  int cols[kMaxFree];
+  double J2[2 * kMaxFree];
+  for (int i = i0; i < i1; ++i) {
+    const int nc = tex_vertex_(i, r + 2 * i, J ? cols : nullptr, J2);
+    if (nc < 0) return false;
     if (!J) continue;
-    double P[6];
-    cam_.project_jacobian(X, P);  // [du/dX du/dY du/dZ; dv/dX dv/dY dv/dZ]
-    double* J0 = J + size_t(row) * nf;
+    double* J0 = J + size_t(2 * i) * nf;
     double* J1 = J0 + nf;
     std::memset(J0, 0, sizeof(double) * 2 * size_t(nf));
-    const double a00 = s_tex * (g + 2 * dg * e0 * e0), a01 = s_tex * 2 * dg * e0 * e1;
-    const double a11 = s_tex * (g + 2 * dg * e1 * e1);
-    for (int k = 0; k < ns; ++k)
-      for (int a = 0; a < 3; ++a) {
-        const double* d = D[k][a];
-        const double du = P[0] * d[0] + P[1] * d[1] + P[2] * d[2];
-        const double dv = P[3] * d[0] + P[4] * d[1] + P[5] * d[2];
-        J0[3 * slots[k] + a] = a00 * du + a01 * dv;
-        J1[3 * slots[k] + a] = a01 * du + a11 * dv;
-      }
-    const int tc = 3 * n_free_joints_;
-    for (int a = 0; a < 3; ++a) {  // dX/dt = I
-      const double du = P[a], dv = P[3 + a];
-      J0[tc + a] = a00 * du + a01 * dv;
-      J1[tc + a] = a01 * du + a11 * dv;
+    for (int c = 0; c < nc; ++c) J0[cols[c]] = J2[c], J1[cols[c]] = J2[nc + c];
+  }
+  return true;
+}
+
+// F_tex vertices [i0, i1) straight into the lower triangle of A and g (not cleared; row stride
+// NF): A += Σ_rows Jᵀ J, g += Σ_rows Jᵀ r over each vertex's compact columns.
+bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g) const {
+  const int nf = last_num_parameters();
+  int cols[kMaxFree];
+  double J2[2 * kMaxFree];
+  for (int i = i0; i < i1; ++i) {
+    const int nc = tex_vertex_(i, r + 2 * i, cols, J2);
+    if (nc < 0) return false;
+    const double* J0 = J2;
+    const double* J1 = J2 + nc;
+    const double r0 = r[2 * i], r1 = r[2 * i + 1];
+    for (int a = 0; a < nc; ++a) {
+      const double u = J0[a], v = J1[a];
+      g[cols[a]] += u * r0 + v * r1;
+      double* Ar = A + size_t(cols[a]) * nf;
+      for (int b = 0; b <= a; ++b) Ar[cols[b]] += u * J0[b] + v * J1[b];
     }
   }
   return true;
@@ -252,8 +314,6 @@ bool Tracker::evaluate_last(const double* x, double* r, double* J) {
   const bool want = J != nullptr;
   forward_(x, want);
   const int nf = last_num_parameters();
-  double* pj = pjac_.data();
-  int row = 0;
 
   // Eq. 3.14 (tex_rows_), in fixed chunks of kTexChunk vertices over the pool: every row is
   // computed the same way whatever the thread count.
@@ -267,8 +327,55 @@ bool Tracker::evaluate_last(const double* x, double* r, double* J) {
     else for (int c = 0; c < chunks; ++c) task(c);
     for (int c = 0; c < chunks; ++c)
       if (!chunk_ok_[c]) return false;
-    row = 2 * n_tex_;
   }
+  const int row = 2 * n_tex_;
+  return other_rows_(r + row, want ? J + size_t(row) * nf : nullptr);
+}
+
+bool Tracker::evaluate_last_normal(const double* x, double* r, double* A, double* g) {
+  forward_(x, true);
+  const int nf = last_num_parameters();
+  const size_t nn = size_t(nf) * nf;
+  // F_tex in kTexBlocks fixed blocks of vertices, each into its own partial (A, g), summed in
+  // block order: the same sums whatever the thread count.
+  const int per = (n_tex_ + kTexBlocks - 1) / kTexBlocks;
+  auto task = [&](int k) {
+    double* Ak = &tex_part_[size_t(k) * (nn + nf)];
+    double* gk = Ak + nn;
+    for (int a = 0; a < nf; ++a) std::memset(Ak + size_t(a) * nf, 0, sizeof(double) * size_t(a + 1));
+    std::memset(gk, 0, sizeof(double) * size_t(nf));
+    chunk_ok_[k] = tex_normal_(std::min(n_tex_, k * per), std::min(n_tex_, (k + 1) * per), r, Ak, gk) ? 1 : 0;
+  };
+  if (pool_) pool_->parallel_for(kTexBlocks, task);
+  else for (int k = 0; k < kTexBlocks; ++k) task(k);
+  for (int k = 0; k < kTexBlocks; ++k)
+    if (!chunk_ok_[k]) return false;
+  for (int a = 0; a < nf; ++a) {
+    double* Ar = A + size_t(a) * nf;
+    const double* P0 = &tex_part_[size_t(a) * nf];
+    for (int b = 0; b <= a; ++b) Ar[b] = P0[b];
+    for (int k = 1; k < kTexBlocks; ++k) {
+      const double* Pk = &tex_part_[size_t(k) * (nn + nf) + size_t(a) * nf];
+      for (int b = 0; b <= a; ++b) Ar[b] += Pk[b];
+    }
+  }
+  for (int a = 0; a < nf; ++a) {
+    g[a] = tex_part_[nn + a];
+    for (int k = 1; k < kTexBlocks; ++k) g[a] += tex_part_[size_t(k) * (nn + nf) + nn + a];
+  }
+  // The other terms' rows: dense, few; added row by row skipping zeros.
+  const int row = 2 * n_tex_, rows = last_num_residuals() - row;
+  if (!other_rows_(r + row, other_jac_.data())) return false;
+  fit::LmSolver::accumulate_rows(other_jac_.data(), r + row, 0, rows, nf, A, g, other_nz_.data(), other_val_.data());
+  return true;
+}
+
+// Rows of F_Δz, F_POF and F^F (after the F_tex rows) into R and, when non-null, the dense J.
+bool Tracker::other_rows_(double* r, double* J) {
+  const bool want = J != nullptr;
+  const int nf = last_num_parameters();
+  double* pj = pjac_.data();
+  int row = 0;
 
   // Eq. 3.15: r = sqrt(2 w_Δz) (J_m^{+z} − J_m^z(i)), centimetres.
   const double s_dz = std::sqrt(2.0 * opt_.w_dz) * kCmPerM;
@@ -460,12 +567,16 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   kp_.assign(3 * size_t(fit::kMaxKeypoints), 0.0);
   kjac_.assign(3 * size_t(fit::kMaxKeypoints) * kMaxFree, 0.0);
   pjac_.assign(3 * size_t(kMaxFree), 0.0);
-  chunk_ok_.assign(size_t(max_tex_ / kTexChunk + 1), 1);
+  chunk_ok_.assign(size_t(std::max(max_tex_ / kTexChunk + 1, kTexBlocks)), 1);
+  tex_part_.assign(size_t(kTexBlocks) * (size_t(kMaxFree) * kMaxFree + kMaxFree), 0.0);
+  const int max_other = 2 * model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints;
+  other_jac_.assign(size_t(max_other) * kMaxFree, 0.0);
+  other_nz_.assign(kMaxFree, 0);
+  other_val_.assign(kMaxFree, 0.0);
   pool_ = pool;
   for (int k = 0; k < fit::kMaxKeypoints; ++k) kp_slot_[k] = -1;
   const int max_m = 2 * max_tex_ + 2 * model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints;
-  MTC_TRY(lm_.init(max_m, kMaxFree));
-  return lm_.set_pool(pool);
+  return lm_.init(max_m, kMaxFree);
 }
 
 void Tracker::mesh_view(const double* verts, render::MeshView* mv) const {

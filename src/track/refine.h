@@ -54,9 +54,9 @@
 // Memory: init() plans every buffer (rasterizer, atlas, flow, LM, Jacobians) for the camera's
 // frame size; refine() allocates nothing (tests/test_track.cpp counts).
 // Threads: POOL (optional) is used by the texture mapper, the flow and the F_tex rows of the LM
-// evaluation (fixed chunks of vertices) and the LM's normal equations (fixed blocks of rows,
-// fit::LmSolver::set_pool), whose outputs do not depend on the thread count; the rest of the LM
-// (Cholesky of the unknowns in post-order, envelope_cholesky) is single-threaded.
+// evaluation with its normal equations (evaluate_last_normal: fixed blocks of F_tex vertices, one
+// partial JᵀJ each, summed in block order), whose outputs do not depend on the thread count; the
+// rest of the LM (Cholesky of the unknowns in post-order, envelope_cholesky) is single-threaded.
 #pragma once
 #include <cstdint>
 #include <vector>
@@ -156,6 +156,10 @@ class Tracker {
   int free_joint(int s) const { return free_joint_[s]; }
   void pack(const model::Params& params, double* x) const;
   bool evaluate_last(const double* x, double* r, double* J);
+  // The same r and, instead of J, the lower triangle of A = JᵀJ (n x n, row-major) and g = Jᵀr,
+  // formed from each F_tex vertex's compact Jacobian (what the LM uses; equals evaluate_last's
+  // J up to rounding).
+  bool evaluate_last_normal(const double* x, double* r, double* A, double* g);
 
  private:
   class Problem;
@@ -165,10 +169,18 @@ class Tracker {
   void add_vertex_(int v, double weight, double* X, double* dX) const;
   void add_joint_(int m, double weight, double* X, double* dX) const;
   int vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], bool jac) const;
+  int tex_vertex_(int i, double* r2, int* cols, double* J2) const;
   bool tex_rows_(int i0, int i1, double* r, double* J) const;
+  bool tex_normal_(int i0, int i1, double* r, double* A, double* g) const;
+  bool other_rows_(double* r, double* J);
   static constexpr int kTexChunk = 96;  // F_tex vertices per pool task (fixed: thread-count independent)
+  static constexpr int kTexBlocks = 4;  // F_tex blocks of evaluate_last_normal (fixed, each its own partial)
   ThreadPool* pool_ = nullptr;
   std::vector<uint8_t> chunk_ok_;
+  std::vector<double> tex_part_;        // kTexBlocks x (A [kMaxFree^2 at stride n], g [n])
+  std::vector<double> other_jac_;       // dense Jacobian of the non-F_tex rows
+  std::vector<int> other_nz_;           // scratch of LmSolver::accumulate_rows
+  std::vector<double> other_val_;
   void forward_(const double* x, bool want_jac);
 
   const model::BodyModel* m_ = nullptr;
