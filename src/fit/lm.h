@@ -46,6 +46,12 @@ class LmProblem {
   virtual int num_residuals() const = 0;
   virtual int num_parameters() const = 0;
   virtual bool evaluate(const double* x, double* r, double* J) = 0;
+  // Optional: when has_normal_equations(), the solver never asks for J; evaluate_normal writes r
+  // (m values), the lower triangle of A = JᵀJ (n x n, row-major, row stride n) and g = Jᵀr at x
+  // (a problem with a sparse J forms them cheaper than from a dense J). Same domain rule as
+  // evaluate(); the solver's results equal those from evaluate()'s J up to rounding.
+  virtual bool has_normal_equations() const { return false; }
+  virtual bool evaluate_normal(const double* /*x*/, double* /*r*/, double* /*A*/, double* /*g*/) { return false; }
 };
 
 struct LmOptions {
@@ -58,6 +64,11 @@ struct LmOptions {
   double min_diagonal = 1e-12;         // clamp of diag(J^T J) used for the scaling D
   double max_diagonal = 1e32;
   bool jacobi_scaling = true;          // false: D = I (plain Levenberg damping)
+  // Cholesky skipping each row's leading zeros (the envelope of D^-1 A D^-1 + mu I, where the
+  // factor's nonzeros stay): same maths, fewer operations when the parameters are ordered so
+  // that A has a small envelope (stage 3 orders joints children-first); rounding differs from the
+  // dense factorisation, so it is opt-in.
+  bool envelope_cholesky = false;
 };
 
 enum class LmTermination {
@@ -103,10 +114,17 @@ class LmSolver {
   // minimisation itself is summary->termination.
   Status solve(LmProblem& problem, const LmOptions& options, double* x, LmSummary* summary);
 
+
+  // Adds rows [i0, i1) of the dense row-major J (m x n) and r to the lower triangle of A (n x n)
+  // and to g, skipping each row's zeros; NZ, VAL: scratch of n entries.
+  static void accumulate_rows(const double* J, const double* r, int i0, int i1, int n, double* A, double* g, int* nz,
+                              double* val);
+
  private:
   void release();
   // Lower triangle of A = J^T J and g = J^T r, skipping the zero entries of each row.
   void normal_equations(const double* J, const double* r, int m, int n);
+  // Rows [i0, i1) of the same sums into A, g (not cleared); NZ, VAL: scratch of n entries.
 
   int max_m_ = 0, max_n_ = 0;
   double* mem_ = nullptr;   // one block holding every buffer below
@@ -114,11 +132,15 @@ class LmSolver {
   double *r_ = nullptr, *J_ = nullptr, *r_try_ = nullptr, *J_try_ = nullptr;
   double *A_ = nullptr, *M_ = nullptr, *g_ = nullptr, *gs_ = nullptr, *d_ = nullptr;
   double *h_ = nullptr, *x_try_ = nullptr;
+  double *A_try_ = nullptr, *g_try_ = nullptr;  // evaluate_normal at the trial point
 };
 
 // In-place Cholesky of the symmetric positive definite n x n matrix M (row-major, lower
 // triangle read, L written to the lower triangle); false when a pivot is not positive.
 bool cholesky_inplace(double* M, int n);
+// The same factorisation skipping each row's leading zeros (its envelope, where L's nonzeros
+// stay); FIRST: scratch of n ints. Equal to cholesky_inplace up to rounding.
+bool cholesky_envelope_inplace(double* M, int n, int* first);
 // Solves L L^T y = b in place (b -> y) with the factor from cholesky_inplace.
 void cholesky_solve(const double* L, int n, double* b);
 

@@ -32,6 +32,7 @@ TrackOptions::TrackOptions() {
   lm.function_tolerance = 1e-6;  // 1e-3: 1.7 fewer iterations, same synthetic accuracy, but franck.mp4 got jerkier
   lm.parameter_tolerance = 1e-8;
   lm.gradient_tolerance = 1e-10;
+  lm.envelope_cholesky = true;  // the unknowns are ordered children-first (Tracker::post_order_)
 }
 
 // The LM problem of Eq. 3.16 over x = (θ of the free joints, t); everything else fixed at base_.
@@ -43,6 +44,15 @@ class Tracker::Problem : public fit::LmProblem {
   bool evaluate(const double* x, double* r, double* J) override {
     const auto a = Clock::now();
     const bool ok = t_->evaluate_last(x, r, J);
+    ms_eval += ms_between(a, Clock::now());
+    ++evals;
+    return ok;
+  }
+  // The LM gets JᵀJ and Jᵀr from the compact F_tex Jacobians (no dense m x n J).
+  bool has_normal_equations() const override { return true; }
+  bool evaluate_normal(const double* x, double* r, double* A, double* g) override {
+    const auto a = Clock::now();
+    const bool ok = t_->evaluate_last_normal(x, r, A, g);
     ms_eval += ms_between(a, Clock::now());
     ++evals;
     return ok;
@@ -190,58 +200,111 @@ int Tracker::vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], boo
   return ns;
 }
 
-// Eq. 3.14 rows of the F_tex vertices [i0, i1): r = sqrt(2 w_tex stride) g (Π(v_n^+) − v'_n), rows
-// 2i, 2i+1 of R and J (J may be null). False when a vertex is behind the camera.
-bool Tracker::tex_rows_(int i0, int i1, double* r, double* J) const {
-  const int nf = last_num_parameters();
+// Eq. 3.14 rows of F_tex vertex I: r = sqrt(2 w_tex stride) g (Π(v_n^+) − v'_n) into R2[0..1]; with
+// COLS non-null also its Jacobian in compact form: the NC = return value columns COLS (ascending:
+// the touched free joints' θ, then t) and rows J2[0..nc), J2[nc..2nc). Returns -1 when the vertex
+// is behind the camera.
+int Tracker::tex_vertex_(int i, double* r2, int* cols, double* J2) const {
   const double s_tex = std::sqrt(2.0 * opt_.w_tex * opt_.vertex_stride);
   int slots[model::kNumJoints];
   double D[model::kNumJoints][3][3];
-  for (int i = i0; i < i1; ++i) {
-    const int row = 2 * i;
-    double X[3];
-    const int ns = vertex_sparse_(tex_ids_[i], X, slots, D, J != nullptr);
-    if (!(X[2] > opt_.raster.near_z)) return false;
-    double uv[2];
-    cam_.project(X, uv);
-    // Robust F_tex: ρ(s) = c² log(1 + s / c²) of s = |Π(v) − v'|² (Cauchy, scale c =
-    // tex_robust_px; 0 = the paper's plain squares). Residual pair r̃ = g(s) e with g = sqrt(ρ(s)/s),
-    // so |r̃|² = ρ(s); exact Jacobian dr̃ = g de + 2 g'(s) e (eᵀ de).
-    const double e0 = uv[0] - tex_dest_[2 * i], e1 = uv[1] - tex_dest_[2 * i + 1];
-    double g = 1, dg = 0;
-    if (opt_.tex_robust_px > 0) {
-      const double c2 = opt_.tex_robust_px * opt_.tex_robust_px, sq = e0 * e0 + e1 * e1;
-      if (sq > 1e-12) {
-        const double rho = c2 * std::log1p(sq / c2), drho = 1 / (1 + sq / c2);
-        g = std::sqrt(rho / sq);
-        dg = (drho / sq - rho / (sq * sq)) / (2 * g);  // d/ds sqrt(ρ/s)
-      } else {
-        g = 1, dg = -1 / (4 * c2);  // series: ρ/s ≈ 1 − s/(2c²)
-      }
+  double X[3];
+  const int ns = vertex_sparse_(tex_ids_[i], X, slots, D, cols != nullptr);
+  if (!(X[2] > opt_.raster.near_z)) return -1;
+  double uv[2];
+  cam_.project(X, uv);
+  // Robust F_tex: ρ(s) = c² log(1 + s / c²) of s = |Π(v) − v'|² (Cauchy, scale c =
+  // tex_robust_px; 0 = the paper's plain squares). Residual pair r̃ = g(s) e with g = sqrt(ρ(s)/s),
+  // so |r̃|² = ρ(s); exact Jacobian dr̃ = g de + 2 g'(s) e (eᵀ de).
+  const double e0 = uv[0] - tex_dest_[2 * i], e1 = uv[1] - tex_dest_[2 * i + 1];
+  double g = 1, dg = 0;
+  if (opt_.tex_robust_px > 0) {
+    const double c2 = opt_.tex_robust_px * opt_.tex_robust_px, sq = e0 * e0 + e1 * e1;
+    if (sq > 1e-12) {
+      const double rho = c2 * std::log1p(sq / c2), drho = 1 / (1 + sq / c2);
+      g = std::sqrt(rho / sq);
+      dg = (drho / sq - rho / (sq * sq)) / (2 * g);  // d/ds sqrt(ρ/s)
+    } else {
+      g = 1, dg = -1 / (4 * c2);  // series: ρ/s ≈ 1 − s/(2c²)
     }
-    r[row] = s_tex * g * e0;
-    r[row + 1] = s_tex * g * e1;
+  }
+  r2[0] = s_tex * g * e0;
+  r2[1] = s_tex * g * e1;
+  if (!cols) return 0;
+  // Slots ascending (insertion sort of the few touched joints, D along), so COLS ascend.
+  int order[model::kNumJoints];
+  for (int k = 0; k < ns; ++k) {
+    int q = k;
+    while (q > 0 && slots[order[q - 1]] > slots[k]) {
+      order[q] = order[q - 1];
+      --q;
+    }
+    order[q] = k;
+  }
+  double P[6];
+  cam_.project_jacobian(X, P);  // [du/dX du/dY du/dZ; dv/dX dv/dY dv/dZ]
+  const int nc = 3 * ns + 3;
+  double* J0 = J2;
+  double* J1 = J2 + nc;
+  const double a00 = s_tex * (g + 2 * dg * e0 * e0), a01 = s_tex * 2 * dg * e0 * e1;
+  const double a11 = s_tex * (g + 2 * dg * e1 * e1);
+  int c = 0;
+  for (int q = 0; q < ns; ++q) {
+    const int k = order[q];
+    for (int a = 0; a < 3; ++a, ++c) {
+      const double* d = D[k][a];
+      const double du = P[0] * d[0] + P[1] * d[1] + P[2] * d[2];
+      const double dv = P[3] * d[0] + P[4] * d[1] + P[5] * d[2];
+      cols[c] = 3 * slots[k] + a;
+      J0[c] = a00 * du + a01 * dv;
+      J1[c] = a01 * du + a11 * dv;
+    }
+  }
+  const int tc = 3 * n_free_joints_;
+  for (int a = 0; a < 3; ++a, ++c) {  // dX/dt = I
+    const double du = P[a], dv = P[3 + a];
+    cols[c] = tc + a;
+    J0[c] = a00 * du + a01 * dv;
+    J1[c] = a01 * du + a11 * dv;
+  }
+  return nc;
+}
+
+// Rows 2i, 2i+1 of R and J (dense, may be null) for the F_tex vertices [i0, i1). False when a
+// vertex is behind the camera.
+bool Tracker::tex_rows_(int i0, int i1, double* r, double* J) const {
+  const int nf = last_num_parameters();
+  int cols[kMaxFree];
+  double J2[2 * kMaxFree];
+  for (int i = i0; i < i1; ++i) {
+    const int nc = tex_vertex_(i, r + 2 * i, J ? cols : nullptr, J2);
+    if (nc < 0) return false;
     if (!J) continue;
-    double P[6];
-    cam_.project_jacobian(X, P);  // [du/dX du/dY du/dZ; dv/dX dv/dY dv/dZ]
-    double* J0 = J + size_t(row) * nf;
+    double* J0 = J + size_t(2 * i) * nf;
     double* J1 = J0 + nf;
     std::memset(J0, 0, sizeof(double) * 2 * size_t(nf));
-    const double a00 = s_tex * (g + 2 * dg * e0 * e0), a01 = s_tex * 2 * dg * e0 * e1;
-    const double a11 = s_tex * (g + 2 * dg * e1 * e1);
-    for (int k = 0; k < ns; ++k)
-      for (int a = 0; a < 3; ++a) {
-        const double* d = D[k][a];
-        const double du = P[0] * d[0] + P[1] * d[1] + P[2] * d[2];
-        const double dv = P[3] * d[0] + P[4] * d[1] + P[5] * d[2];
-        J0[3 * slots[k] + a] = a00 * du + a01 * dv;
-        J1[3 * slots[k] + a] = a01 * du + a11 * dv;
-      }
-    const int tc = 3 * n_free_joints_;
-    for (int a = 0; a < 3; ++a) {  // dX/dt = I
-      const double du = P[a], dv = P[3 + a];
-      J0[tc + a] = a00 * du + a01 * dv;
-      J1[tc + a] = a01 * du + a11 * dv;
+    for (int c = 0; c < nc; ++c) J0[cols[c]] = J2[c], J1[cols[c]] = J2[nc + c];
+  }
+  return true;
+}
+
+// F_tex vertices [i0, i1) straight into the lower triangle of A and g (not cleared; row stride
+// NF): A += Σ_rows Jᵀ J, g += Σ_rows Jᵀ r over each vertex's compact columns.
+bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g) const {
+  const int nf = last_num_parameters();
+  int cols[kMaxFree];
+  double J2[2 * kMaxFree];
+  for (int i = i0; i < i1; ++i) {
+    const int nc = tex_vertex_(i, r + 2 * i, cols, J2);
+    if (nc < 0) return false;
+    const double* J0 = J2;
+    const double* J1 = J2 + nc;
+    const double r0 = r[2 * i], r1 = r[2 * i + 1];
+    for (int a = 0; a < nc; ++a) {
+      const double u = J0[a], v = J1[a];
+      g[cols[a]] += u * r0 + v * r1;
+      double* Ar = A + size_t(cols[a]) * nf;
+      for (int b = 0; b <= a; ++b) Ar[cols[b]] += u * J0[b] + v * J1[b];
     }
   }
   return true;
@@ -251,8 +314,6 @@ bool Tracker::evaluate_last(const double* x, double* r, double* J) {
   const bool want = J != nullptr;
   forward_(x, want);
   const int nf = last_num_parameters();
-  double* pj = pjac_.data();
-  int row = 0;
 
   // Eq. 3.14 (tex_rows_), in fixed chunks of kTexChunk vertices over the pool: every row is
   // computed the same way whatever the thread count.
@@ -266,8 +327,55 @@ bool Tracker::evaluate_last(const double* x, double* r, double* J) {
     else for (int c = 0; c < chunks; ++c) task(c);
     for (int c = 0; c < chunks; ++c)
       if (!chunk_ok_[c]) return false;
-    row = 2 * n_tex_;
   }
+  const int row = 2 * n_tex_;
+  return other_rows_(r + row, want ? J + size_t(row) * nf : nullptr);
+}
+
+bool Tracker::evaluate_last_normal(const double* x, double* r, double* A, double* g) {
+  forward_(x, true);
+  const int nf = last_num_parameters();
+  const size_t nn = size_t(nf) * nf;
+  // F_tex in kTexBlocks fixed blocks of vertices, each into its own partial (A, g), summed in
+  // block order: the same sums whatever the thread count.
+  const int per = (n_tex_ + kTexBlocks - 1) / kTexBlocks;
+  auto task = [&](int k) {
+    double* Ak = &tex_part_[size_t(k) * (nn + nf)];
+    double* gk = Ak + nn;
+    for (int a = 0; a < nf; ++a) std::memset(Ak + size_t(a) * nf, 0, sizeof(double) * size_t(a + 1));
+    std::memset(gk, 0, sizeof(double) * size_t(nf));
+    chunk_ok_[k] = tex_normal_(std::min(n_tex_, k * per), std::min(n_tex_, (k + 1) * per), r, Ak, gk) ? 1 : 0;
+  };
+  if (pool_) pool_->parallel_for(kTexBlocks, task);
+  else for (int k = 0; k < kTexBlocks; ++k) task(k);
+  for (int k = 0; k < kTexBlocks; ++k)
+    if (!chunk_ok_[k]) return false;
+  for (int a = 0; a < nf; ++a) {
+    double* Ar = A + size_t(a) * nf;
+    const double* P0 = &tex_part_[size_t(a) * nf];
+    for (int b = 0; b <= a; ++b) Ar[b] = P0[b];
+    for (int k = 1; k < kTexBlocks; ++k) {
+      const double* Pk = &tex_part_[size_t(k) * (nn + nf) + size_t(a) * nf];
+      for (int b = 0; b <= a; ++b) Ar[b] += Pk[b];
+    }
+  }
+  for (int a = 0; a < nf; ++a) {
+    g[a] = tex_part_[nn + a];
+    for (int k = 1; k < kTexBlocks; ++k) g[a] += tex_part_[size_t(k) * (nn + nf) + nn + a];
+  }
+  // The other terms' rows: dense, few; added row by row skipping zeros.
+  const int row = 2 * n_tex_, rows = last_num_residuals() - row;
+  if (!other_rows_(r + row, other_jac_.data())) return false;
+  fit::LmSolver::accumulate_rows(other_jac_.data(), r + row, 0, rows, nf, A, g, other_nz_.data(), other_val_.data());
+  return true;
+}
+
+// Rows of F_Δz, F_POF and F^F (after the F_tex rows) into R and, when non-null, the dense J.
+bool Tracker::other_rows_(double* r, double* J) {
+  const bool want = J != nullptr;
+  const int nf = last_num_parameters();
+  double* pj = pjac_.data();
+  int row = 0;
 
   // Eq. 3.15: r = sqrt(2 w_Δz) (J_m^{+z} − J_m^z(i)), centimetres.
   const double s_dz = std::sqrt(2.0 * opt_.w_dz) * kCmPerM;
@@ -384,6 +492,7 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   V_ = model->num_vertices();
   MTC_TRY(ev_.init(model));
   MTC_TRY(raster_.init(max_width, max_height, V_));
+  MTC_TRY(raster_tex_.init(max_width, max_height, V_));
   // The model's UVs have v up (OBJ); render/texture.h wants v down.
   const int nuv = model->num_uvs();
   uv_flipped_.resize(2 * size_t(nuv));
@@ -402,6 +511,25 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
     nanc_[j] = 0;
     for (int k = j; k >= 0; k = model::kJointParents[k]) anc_[j][nanc_[j]++] = k;
     joint_can_free_[j] = layout.joint_stage[j] >= 0;
+  }
+  // Post-order of the joint tree (parent < child): children in index order, then the joint.
+  {
+    int n = 0, stack[model::kNumJoints], next_child[model::kNumJoints], top = 0;
+    for (int j = 0; j < model::kNumJoints; ++j) next_child[j] = j + 1;
+    stack[top++] = 0;
+    while (top > 0) {
+      const int j = stack[top - 1];
+      int c = next_child[j];
+      while (c < model::kNumJoints && model::kJointParents[c] != j) ++c;
+      if (c < model::kNumJoints) {
+        next_child[j] = c + 1;
+        stack[top++] = c;
+      } else {
+        post_order_[n++] = j;
+        --top;
+      }
+    }
+    if (n != model::kNumJoints) return Status::Errorf("track: joint tree reaches %d of %d joints", n, model::kNumJoints);
   }
   // Layout keypoint -> model keypoints (fit/source.h meas_kind / side / row).
   for (int k = 0; k < layout.num_keypoints; ++k) {
@@ -427,6 +555,8 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
 
   max_tex_ = (V_ + opt.vertex_stride - 1) / opt.vertex_stride;
   verts_.assign(3 * size_t(V_), 0.0);
+  verts_tex_.assign(3 * size_t(V_), 0.0);
+  need_.assign(size_t(opt.atlas_size) * opt.atlas_size, 0);
   shaped_.assign(3 * size_t(V_), 0.0);
   vpx_.assign(2 * size_t(V_), 0.0);
   dest_.assign(2 * size_t(V_), 0.0);
@@ -437,7 +567,12 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   kp_.assign(3 * size_t(fit::kMaxKeypoints), 0.0);
   kjac_.assign(3 * size_t(fit::kMaxKeypoints) * kMaxFree, 0.0);
   pjac_.assign(3 * size_t(kMaxFree), 0.0);
-  chunk_ok_.assign(size_t(max_tex_ / kTexChunk + 1), 1);
+  chunk_ok_.assign(size_t(std::max(max_tex_ / kTexChunk + 1, kTexBlocks)), 1);
+  tex_part_.assign(size_t(kTexBlocks) * (size_t(kMaxFree) * kMaxFree + kMaxFree), 0.0);
+  const int max_other = 2 * model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints;
+  other_jac_.assign(size_t(max_other) * kMaxFree, 0.0);
+  other_nz_.assign(kMaxFree, 0);
+  other_val_.assign(kMaxFree, 0.0);
   pool_ = pool;
   for (int k = 0; k < fit::kMaxKeypoints; ++k) kp_slot_[k] = -1;
   const int max_m = 2 * max_tex_ + 2 * model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints;
@@ -462,14 +597,18 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
                             im == &frame ? "current" : "previous", im->width(), im->height(), im->channels(),
                             cam_.width, cam_.height);
   TrackReport rep;
-  render::MeshView mv;
+  render::MeshView mv, mv_tex;
   mesh_view(verts_.data(), &mv);
+  mesh_view(verts_tex_.data(), &mv_tex);
 
-  // Eq. 3.12: T_i from I_i and M(Ψ_i^+).
+  // Eq. 3.12: T_i from I_i and M(Ψ_i^+): its z-buffer here; the texels themselves once the
+  // synthetic image says which it reads (below).
   Clock::time_point t0 = Clock::now();
-  ev_.vertices(prev_psi_plus, verts_.data(), nullptr, 0, nullptr);
-  MTC_TRY(raster_.rasterize(cam_, mv, opt_.raster));
-  MTC_TRY(mapper_.extract(prev_frame, cam_, mv, raster_, &atlas_, opt_.raster));
+  ev_.vertices(prev_psi_plus, verts_tex_.data(), nullptr, 0, nullptr);
+  MTC_TRY(raster_tex_.rasterize(cam_, mv_tex, opt_.raster));
+  std::fill(need_.begin(), need_.end(), uint8_t(0));
+  std::fill(atlas_.valid.data(), atlas_.valid.data() + atlas_.valid.size(), uint8_t(0));
+  atlas_.num_valid = 0;
   ev_.joints(prev_psi_plus, &tj_[0][0], nullptr);
   for (int m = 0; m < model::kNumBodyJoints; ++m) prev_jz_[m] = tj_[m][2];
   rep.ms_texture = ms_between(t0, Clock::now());
@@ -557,9 +696,13 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     for (int i = 0; i < n_kp_; ++i) kp_slot_[kp_ids_[i]] = -1;
   }
   rep.pof_parts = n_parts_;
+  // Unknowns in post-order of the kinematic tree (every joint after its descendants, the root
+  // and t last): a joint's θ only meets those of its ancestors and descendants in JᵀJ, so with this
+  // order the envelope Cholesky of the LM touches little more than each subtree.
   n_free_joints_ = 0;
-  for (int j = 0; j < model::kNumJoints; ++j) {
-    slot_[j] = -1;
+  for (int j = 0; j < model::kNumJoints; ++j) slot_[j] = -1;
+  for (int q = 0; q < model::kNumJoints; ++q) {
+    const int j = post_order_[q];
     const int hand = layout_.joint_is_hand[j];  // 0 body, 1 left, 2 right
     const bool free = j < model::kNumBodyJoints || (hand > 0 && hand_seen[hand - 1] && joint_can_free_[j]);
     if (!free) continue;
@@ -576,9 +719,14 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     // Eq. 3.13: the synthetic image R(M(Ψ_{i+1}), T_i) over I_{i+1}, and its flow to I_{i+1}.
     ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
     MTC_TRY(raster_.rasterize(cam_, mv, opt_.raster));
+    mapper_.mark_needed(raster_, need_.data());
+    const Clock::time_point te = Clock::now();
+    MTC_TRY(mapper_.extract_needed(prev_frame, cam_, mv_tex, raster_tex_, need_.data(), &atlas_, opt_.raster));
+    const Clock::time_point tr = Clock::now();
+    rep.ms_texture += ms_between(te, tr);
     MTC_TRY(mapper_.render(raster_, atlas_, &frame, &synth_, nullptr));
     Clock::time_point t1 = Clock::now();
-    rep.ms_synth += ms_between(t0, t1);
+    rep.ms_synth += ms_between(t0, te) + ms_between(tr, t1);
     std::memcpy(vpx_.data(), raster_.vertex_pixels(), sizeof(double) * 2 * size_t(V_));
     std::memcpy(vis_.data(), raster_.vertex_visible(), size_t(V_));
     rep.visible = 0;

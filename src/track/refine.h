@@ -47,11 +47,16 @@
 // Rounds: TrackOptions::rounds repeats (synthetic image at the current estimate, flow, LM) with
 // the same T_i; rounds = 1 is the paper's single flow + refit.
 //
+// T_i is extracted only at the texels the synthetic image(s) of the frame read (render::
+// TextureMapper::mark_needed / extract_needed), so texture() holds T_i there only; the synthetic
+// image is the same as with the whole atlas.
+//
 // Memory: init() plans every buffer (rasterizer, atlas, flow, LM, Jacobians) for the camera's
 // frame size; refine() allocates nothing (tests/test_track.cpp counts).
 // Threads: POOL (optional) is used by the texture mapper, the flow and the F_tex rows of the LM
-// evaluation (fixed chunks of vertices), whose outputs do not depend on the thread count; the
-// rest of the LM is single-threaded.
+// evaluation with its normal equations (evaluate_last_normal: fixed blocks of F_tex vertices, one
+// partial JᵀJ each, summed in block order), whose outputs do not depend on the thread count; the
+// rest of the LM (Cholesky of the unknowns in post-order, envelope_cholesky) is single-threaded.
 #pragma once
 #include <cstdint>
 #include <vector>
@@ -146,8 +151,15 @@ class Tracker {
   // r(x), J(x) (m x n row-major, may be nullptr). Valid after a refine() that refined.
   int last_num_residuals() const;
   int last_num_parameters() const { return 3 * n_free_joints_ + 3; }
+  // x = (θ of free_joint(0), ..., θ of free_joint(num_free_joints() - 1), t); joints in post-order.
+  int num_free_joints() const { return n_free_joints_; }
+  int free_joint(int s) const { return free_joint_[s]; }
   void pack(const model::Params& params, double* x) const;
   bool evaluate_last(const double* x, double* r, double* J);
+  // The same r and, instead of J, the lower triangle of A = JᵀJ (n x n, row-major) and g = Jᵀr,
+  // formed from each F_tex vertex's compact Jacobian (what the LM uses; equals evaluate_last's
+  // J up to rounding).
+  bool evaluate_last_normal(const double* x, double* r, double* A, double* g);
 
  private:
   class Problem;
@@ -157,10 +169,18 @@ class Tracker {
   void add_vertex_(int v, double weight, double* X, double* dX) const;
   void add_joint_(int m, double weight, double* X, double* dX) const;
   int vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], bool jac) const;
+  int tex_vertex_(int i, double* r2, int* cols, double* J2) const;
   bool tex_rows_(int i0, int i1, double* r, double* J) const;
+  bool tex_normal_(int i0, int i1, double* r, double* A, double* g) const;
+  bool other_rows_(double* r, double* J);
   static constexpr int kTexChunk = 96;  // F_tex vertices per pool task (fixed: thread-count independent)
+  static constexpr int kTexBlocks = 4;  // F_tex blocks of evaluate_last_normal (fixed, each its own partial)
   ThreadPool* pool_ = nullptr;
   std::vector<uint8_t> chunk_ok_;
+  std::vector<double> tex_part_;        // kTexBlocks x (A [kMaxFree^2 at stride n], g [n])
+  std::vector<double> other_jac_;       // dense Jacobian of the non-F_tex rows
+  std::vector<int> other_nz_;           // scratch of LmSolver::accumulate_rows
+  std::vector<double> other_val_;
   void forward_(const double* x, bool want_jac);
 
   const model::BodyModel* m_ = nullptr;
@@ -168,7 +188,8 @@ class Tracker {
   PinholeCamera cam_;
   TrackOptions opt_;
   model::Evaluator ev_;
-  render::Rasterizer raster_;
+  render::Rasterizer raster_;           // M(Ψ_{i+1}) (or the round's estimate): the synthetic image
+  render::Rasterizer raster_tex_;       // M(Ψ_i^+) over I_i: the z-buffer of the texture T_i
   render::TextureMapper mapper_;
   render::TextureAtlas atlas_;
   flow::VertexFlowTargets targets_;
@@ -176,7 +197,9 @@ class Tracker {
   ImageU8 synth_;
   int V_ = 0, max_tex_ = 0;
   std::vector<float> uv_flipped_;       // model UVs with v down (render/texture.h)
-  std::vector<double> verts_;           // [V][3] scratch mesh
+  std::vector<double> verts_;           // [V][3] scratch mesh (the synthetic image's)
+  std::vector<double> verts_tex_;       // [V][3] M(Ψ_i^+), camera frame
+  std::vector<uint8_t> need_;           // atlas texels R(M_{i+1}, T_i) reads (render/texture.h)
   std::vector<double> shaped_;          // rest mesh with φ, σ of the frame [V][3], model frame
   std::vector<int> expr_slot_;          // vertex -> row of the expression basis or -1
   std::vector<double> vpx_, dest_;      // [V][2]
@@ -192,6 +215,7 @@ class Tracker {
   // Free joints of this frame: slot_[j] = index among them or -1.
   int free_joint_[model::kNumJoints] = {}, slot_[model::kNumJoints] = {}, n_free_joints_ = 0;
   bool joint_can_free_[model::kNumJoints] = {};
+  int post_order_[model::kNumJoints] = {};  // joints, each after its descendants (root last)
   // Layout keypoint k = Σ_q kpw_[k][q] · model keypoint kpm_[k][q] (q < kpn_[k]; kpn_ 0: unmapped),
   // each model keypoint in turn Σ joint terms + Σ vertex terms (BodyModel::keypoint_*_terms).
   int kpm_[fit::kMaxKeypoints][2] = {}, kpn_[fit::kMaxKeypoints] = {};
