@@ -188,8 +188,8 @@ int run(int argc, char** argv) {
   }
   co.video = std::strcmp(src->kind(), "image") != 0;
   if (src->fps() > 0) co.fps = src->fps();
-  // Pipelined (2+ threads): stages 1-2 on a second thread with a pool of threads / 2 for stage 1,
-  // reading, stage 3 and the outputs on this one with the rest (capture/pipeline.h); size 1 = single-threaded. Otherwise one pool
+  // Pipelined (2+ threads): reading and stages 1-2 on a second thread with a pool of threads / 2
+  // for stage 1, stage 3 and the outputs on this one with the rest (capture/pipeline.h); size 1 = single-threaded. Otherwise one pool
   // that each stage uses in turn.
   const bool pipelined = pipeline != "off" && threads >= 2, share = pipelined && pipeline == "share";
   const int threads1 = pipelined ? threads / 2 : threads;
@@ -274,7 +274,7 @@ int run(int argc, char** argv) {
     const double crit = rs.cpu_critical / dn;
     if (pipelined)
       std::fprintf(stderr,
-                   "  thread cpu ms per frame: caller (reading, stage 3, outputs) %.1f, front thread (stages 1-2) "
+                   "  thread cpu ms per frame: caller (stage 3, outputs) %.1f, front thread (reading, stages 1-2) "
                    "%.1f; critical path sum max(caller, front) %.1f ms = %.1f fps estimated with a free core per thread (wall here: %.1f ms)\n",
                    rs.cpu_caller / dn, rs.cpu_helper / dn, crit, crit > 0 ? 1000 / crit : 0.0, 1000 * el / dn);
     else if (threads == 1)

@@ -27,35 +27,39 @@ double thread_cpu_ms() {
   return double(ts.tv_sec) * 1e3 + double(ts.tv_nsec) * 1e-6;
 }
 
-// One thread that runs Capture::measure on the frame it is given, one job at a time. While it
-// has no frame it serves POOL23 (stages 2-3's pool) as a guest, and while the caller waits for it
-// in wait(), the caller serves POOL1 (stage 1's): each side lends its idle time to the other's
-// parallel loops (either pool may be null or not allow guests: then the side just sleeps).
+struct Loop;
+
+// The front thread: runs jobs {Capture::front of frame B, then the next read into frame C}, one
+// at a time. While it has no job it serves POOL23 (stage 3's pool) as a guest, and while the
+// caller waits for it in wait(), the caller serves POOL1 (stage 1's): each side lends its idle
+// time to the other's parallel loops (a pool that is null or does not allow guests: the side
+// just sleeps). Signals: SIGINT/SIGTERM are blocked in the caller while this thread exists and
+// left as they were here, so they interrupt a blocking read of stdin, which happens here.
 class FrontThread {
  public:
-  FrontThread(Capture* cap, ThreadPool* pool1, ThreadPool* pool23)
-      : cap_(cap), pool1_(pool1 && pool1->guests_allowed() ? pool1 : nullptr),
+  FrontThread(Capture* cap, Loop* loop, ThreadPool* pool1, ThreadPool* pool23)
+      : cap_(cap), loop_(loop), pool1_(pool1 && pool1->guests_allowed() ? pool1 : nullptr),
         pool23_(pool23 && pool23->guests_allowed() ? pool23 : nullptr) {
-    // Block SIGINT/SIGTERM in the new thread (it inherits the mask) so they reach the caller's.
-    sigset_t block, old;
+    sigset_t block;
     sigemptyset(&block);
     sigaddset(&block, SIGINT);
     sigaddset(&block, SIGTERM);
-    pthread_sigmask(SIG_BLOCK, &block, &old);
-    th_ = std::thread([this] { loop(); });
-    pthread_sigmask(SIG_SETMASK, &old, nullptr);
+    pthread_sigmask(SIG_BLOCK, &block, &caller_mask_);
+    th_ = std::thread([this] { run_thread(); });
   }
   ~FrontThread() {
     quit_.store(true);
     notify(pool23_);
     th_.join();
+    pthread_sigmask(SIG_SETMASK, &caller_mask_, nullptr);  // a signal kept pending arrives now
   }
-  void submit(const ImageU8* frame, int index, FrontResult* out) {
-    frame_ = frame, index_ = index, out_ = out;
+  // FRAME (null: none) into OUT, then (READ_INTO non-null) the next frame into READ_INTO.
+  void submit(const ImageU8* frame, int index, FrontResult* out, ImageU8* read_into) {
+    frame_ = frame, index_ = index, out_ = out, read_into_ = read_into;
     state_.store(kPosted, std::memory_order_release);
     notify(pool23_);
   }
-  // CPU time the stage-1 thread has used so far, ms (its guest work included).
+  // CPU time the front thread has used so far, ms (its guest work included).
   double cpu_ms() const {
     clockid_t id;
     timespec ts;
@@ -63,6 +67,7 @@ class FrontThread {
       return 0;
     return double(ts.tv_sec) * 1e3 + double(ts.tv_nsec) * 1e-6;
   }
+  // Waits for the job: front()'s status; the read's outcome in the fields below.
   Status wait() {
     auto done = [this] { return state_.load(std::memory_order_acquire) == kDone; };
     if (pool1_) {
@@ -74,6 +79,10 @@ class FrontThread {
     state_.store(kIdle, std::memory_order_relaxed);
     return status_;
   }
+  bool got_frame = false;  // the read delivered a frame, index read_index
+  int read_index = 0;
+  Status read_fail;        // the read failed (not at the end, not stopped)
+  double read_ms = 0, read_cpu = 0;
 
  private:
   enum State { kIdle, kPosted, kDone };
@@ -82,23 +91,11 @@ class FrontThread {
     cv_.notify_all();
     if (pool) pool->wake_guests();
   }
-  void loop() {
-    auto posted = [this] { return quit_.load() || state_.load(std::memory_order_acquire) == kPosted; };
-    for (;;) {
-      if (pool23_) {
-        pool23_->serve(posted);
-      } else {
-        std::unique_lock<std::mutex> lk(mu_);
-        cv_.wait(lk, posted);
-      }
-      if (quit_.load()) return;
-      status_ = cap_->front(*frame_, index_, out_);
-      state_.store(kDone, std::memory_order_release);
-      notify(pool1_);
-    }
-  }
+  void run_thread();
   Capture* cap_;
+  Loop* loop_;
   ThreadPool *pool1_, *pool23_;
+  sigset_t caller_mask_;
   std::mutex mu_;
   std::condition_variable cv_;
   std::atomic<int> state_{kIdle};
@@ -106,6 +103,7 @@ class FrontThread {
   const ImageU8* frame_ = nullptr;
   int index_ = 0;
   FrontResult* out_ = nullptr;
+  ImageU8* read_into_ = nullptr;
   Status status_;
   std::thread th_;
 };
@@ -118,15 +116,16 @@ struct Loop {
   RunStats* stats;
   bool stopped() const { return opt->stop && *opt->stop; }
 
-  // Next frame into F; false at the end, on a stop or on an error (*READ_FAIL).
-  bool read(ImageU8* f, int* index, Status* read_fail) {
+  // Next frame into F; false at the end, on a stop or on an error (*READ_FAIL). Adds its wall and
+  // thread CPU ms to *MS, *CPU.
+  bool read(ImageU8* f, int* index, Status* read_fail, double* ms, double* cpu) {
     if (stopped()) return false;
     const auto t0 = Clock::now();
     const double c0 = thread_cpu_ms();
     bool end = false;
     const Status st = src->next(f, &end);
-    stats->ms_read += ms_since(t0);
-    stats->cpu_read += thread_cpu_ms() - c0;
+    *ms += ms_since(t0);
+    *cpu += thread_cpu_ms() - c0;
     if (stopped()) return false;
     if (!st.ok()) {
       *read_fail = st;
@@ -136,9 +135,9 @@ struct Loop {
     *index = int(src->frame_index());
     return true;
   }
-  // Stages 2-3 and the outputs of one measured frame; false (stats->fail set) on an error.
-  bool finish(const ImageU8& frame, const FrontResult& s1, FrameResult* res) {
-    Status st = cap->back(frame, s1, res);
+  // Stage 3 and the outputs of a frame through front(); false (stats->fail set) on an error.
+  bool finish(const ImageU8& frame, const FrontResult& fr, FrameResult* res) {
+    Status st = cap->back(frame, fr, res);
     if (!st.ok()) {
       stats->fail = Status::Errorf("%s: %s", src->label().c_str(), st.message().c_str());
       return false;
@@ -163,11 +162,32 @@ struct Loop {
     if (opt->on_frame) opt->on_frame(opt->ctx, *res, s);
     return true;
   }
-  bool stage1_failed(const Status& st) {
+  bool front_failed(const Status& st) {
     stats->fail = Status::Errorf("%s: %s", src->label().c_str(), st.message().c_str());
     return false;
   }
 };
+
+void FrontThread::run_thread() {
+  pthread_sigmask(SIG_SETMASK, &caller_mask_, nullptr);  // the caller's signals are taken here
+  auto posted = [this] { return quit_.load() || state_.load(std::memory_order_acquire) == kPosted; };
+  for (;;) {
+    if (pool23_) {
+      pool23_->serve(posted);
+    } else {
+      std::unique_lock<std::mutex> lk(mu_);
+      cv_.wait(lk, posted);
+    }
+    if (quit_.load()) return;
+    status_ = frame_ ? cap_->front(*frame_, index_, out_) : Status::Ok();
+    got_frame = false;
+    read_fail = Status::Ok();
+    read_ms = read_cpu = 0;
+    if (read_into_ && status_.ok()) got_frame = loop_->read(read_into_, &read_index, &read_fail, &read_ms, &read_cpu);
+    state_.store(kDone, std::memory_order_release);
+    notify(pool1_);
+  }
+}
 
 }  // namespace
 
@@ -180,16 +200,16 @@ void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt
   if (!opt.pipelined) {
     ImageU8 frame;
     frame.reserve(w, h, 3);
-    std::unique_ptr<FrontResult> s1(new FrontResult);
+    std::unique_ptr<FrontResult> fr(new FrontResult);
     int idx = 0;
     double c_prev = thread_cpu_ms();
-    while (L.read(&frame, &idx, &read_fail)) {
-      const Status st = cap->front(frame, idx, s1.get());
+    while (L.read(&frame, &idx, &read_fail, &stats->ms_read, &stats->cpu_read)) {
+      const Status st = cap->front(frame, idx, fr.get());
       if (!st.ok()) {
-        L.stage1_failed(st);
+        L.front_failed(st);
         break;
       }
-      if (!L.finish(frame, *s1, res.get())) break;
+      if (!L.finish(frame, *fr, res.get())) break;
       const double c = thread_cpu_ms();
       stats->cpu_caller += c - c_prev;
       stats->cpu_critical += c - c_prev;
@@ -197,26 +217,33 @@ void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt
       if (L.stopped()) break;
     }
   } else {
-    // Frame q of the run lives in frames[q % 3], its stage 1 in s1[q % 2] (pipeline.h timeline).
+    // Frame q of the run lives in frames[q % 3], its front() result in fr[q % 2] (pipeline.h).
     ImageU8 frames[3];
     for (ImageU8& f : frames) f.reserve(w, h, 3);
-    std::unique_ptr<FrontResult[]> s1(new FrontResult[2]);
+    std::unique_ptr<FrontResult[]> fr(new FrontResult[2]);
     int index[3] = {0, 0, 0};
-    FrontThread helper(cap, opt.pool1, opt.pool23);
+    FrontThread helper(cap, &L, opt.pool1, opt.pool23);
     bool reading = true, have_a = false, have_b = false;
-    int64_t qa = -1, qb = 0;
+    int64_t qa = -1, qb = -1, q_next = 0;
     double c_prev = thread_cpu_ms(), h_prev = helper.cpu_ms();
-    have_b = L.read(&frames[0], &index[0], &read_fail);
-    reading = have_b;
-    while (have_a || have_b) {
-      if (have_b) helper.submit(&frames[qb % 3], index[qb % 3], &s1[qb % 2]);
-      bool have_c = false;
-      if (have_b && reading) {
-        have_c = L.read(&frames[(qb + 1) % 3], &index[(qb + 1) % 3], &read_fail);
-        reading = have_c;
+    for (;;) {
+      const bool want_read = reading && !L.stopped();
+      if (!have_a && !have_b && !want_read) break;
+      helper.submit(have_b ? &frames[qb % 3] : nullptr, have_b ? index[qb % 3] : 0, have_b ? &fr[qb % 2] : nullptr,
+                    want_read ? &frames[q_next % 3] : nullptr);
+      const bool ok_a = !have_a || L.finish(frames[qa % 3], fr[qa % 2], res.get());
+      const Status st_b = helper.wait();
+      stats->ms_read += helper.read_ms;
+      stats->cpu_read += helper.read_cpu;
+      bool got = false;
+      if (want_read && st_b.ok()) {
+        got = helper.got_frame;
+        if (got) index[q_next % 3] = helper.read_index;
+        if (!got) {
+          reading = false;
+          read_fail = helper.read_fail;
+        }
       }
-      const bool ok_a = !have_a || L.finish(frames[qa % 3], s1[qa % 2], res.get());
-      const Status st_b = have_b ? helper.wait() : Status::Ok();
       if (ok_a && have_a) {  // iteration of a written frame: both threads' CPU since the last one
         const double c = thread_cpu_ms(), hc = helper.cpu_ms();
         stats->cpu_caller += c - c_prev;
@@ -226,12 +253,16 @@ void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt
       }
       if (!ok_a) break;
       if (!st_b.ok()) {
-        L.stage1_failed(st_b);
+        L.front_failed(st_b);
         break;
       }
-      if (have_a && L.stopped()) break;
+      if (L.stopped()) {  // finish the frame whose front() is done; drop the one only read
+        if (have_b) L.finish(frames[qb % 3], fr[qb % 2], res.get());
+        break;
+      }
       have_a = have_b, qa = qb;
-      have_b = have_c, qb = qa + 1;
+      have_b = got;
+      if (got) qb = q_next++;
     }
   }
   if (L.stopped()) stats->stopped = true;

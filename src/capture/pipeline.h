@@ -8,21 +8,22 @@
 // (Ψ_i of stage 2, never stage 3's Ψ_i^+; capture/capture.h). Stage 3 never writes either. So
 // Capture::front(i+1) before Capture::back(i) computes the same bytes as the sequential order,
 // and frames are finished and written in input order. Frames per second become about
-//   1000 / max(stages 1 + 2, reading + stage 3 + outputs)   instead of   1000 / (their sum),
+//   1000 / max(stages 1 + 2 + reading, stage 3 + outputs)   instead of   1000 / (their sum),
 // and with shared idle time (pools that allow_guests(), core/thread_pool.h) the side that waits
 // runs tasks of the other side's parallel loops (nets' layers, stage 3's texture, flow, F_tex
 // rows), which moves the split towards half the total CPU per thread.
 //
 // Timeline (pipelined, frames A = i, B = i+1, C = i+2):
-//   front thread :  front(B) = stages 1-2          | serves the caller's pool while idle
-//   caller thread:  read(C)   back(A)   write(A)   | waits for front(B), serving its pool
+//   front thread :  front(B) = stages 1-2, read(C)  | serves the caller's pool while idle
+//   caller thread:  back(A) = stage 3, write(A)     | waits for the front thread, serving its pool
 // Three frame buffers and two FrontResults rotate; all are allocated in run()'s start-up.
 //
 // Faults: a read error (truncated frame, ...) stops the reading, but the frames already read are
 // still finished and written before it is reported; a stage or output error on frame i stops the
-// run with frames < i written; *stop (SIGINT) finishes and writes the frame in back(), drops the
-// one ahead, and returns. The front thread blocks SIGINT/SIGTERM, so the signal reaches the
-// caller's thread (and interrupts a blocking read of stdin there).
+// run with frames < i written; *stop (SIGINT) finishes and writes the frames through front() or
+// back() at that moment, drops the one only read, and returns. Reading happens on the front
+// thread; the caller blocks SIGINT/SIGTERM while it runs (restored at the end), so the signal
+// lands on the front thread and interrupts a blocking read of stdin there.
 // Threads: the caller chooses how Capture was initialised: pipelined needs distinct stage-1 and
 // stage-3 pools (Capture::init with two pools; size 1 = single-threaded); sequential (one
 // thread, or RunOptions::pipelined false) works with any.
