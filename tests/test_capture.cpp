@@ -456,6 +456,64 @@ TEST_CASE("mtc capture: SIGINT finishes the frame, closes every output validly, 
   check_glb_valid(d / "o/motion.glb");
 }
 
+TEST_CASE("mtc capture: SIGINT while stdin stalls mid-stream (writer alive) interrupts the read; every whole frame is written") {
+  // 3 whole frames then nothing (the pipe stays open): frames 0-1 are written, frame 2 waits in
+  // the pipeline (or, one frame at a time, is written) while the read of frame 3 blocks; SIGINT
+  // must interrupt that read wherever it happens (capture/pipeline.h: on the front thread) and
+  // all 3 frames must be written.
+  const std::string full = slurp(franck_y4m(4));
+  const size_t frame_bytes = 6 + 360 * 288 * 3 / 2;
+  const size_t header = full.size() - 4 * frame_bytes;
+  for (const char* threads : {"2", "1"}) {
+    TmpDir d;
+    int fds[2];
+    REQUIRE(pipe(fds) == 0);
+    const pid_t pid = fork();
+    REQUIRE(pid >= 0);
+    if (pid == 0) {
+      dup2(fds[0], 0);
+      close(fds[0]);
+      close(fds[1]);
+      const std::string bin = mtc_bin(), mdir = models_dir(), out = d / "o";
+      if (!freopen("/dev/null", "w", stderr)) _exit(126);
+      execl(bin.c_str(), bin.c_str(), "capture", "-", "-o", out.c_str(), "--models", mdir.c_str(), "--no-hands",
+            "--upper-body", "--threads", threads, (char*)nullptr);
+      _exit(127);
+    }
+    close(fds[0]);
+    const size_t n_bytes = header + 3 * frame_bytes;
+    REQUIRE(write(fds[1], full.data(), n_bytes) == ssize_t(n_bytes));
+    int status = 0;
+    bool ended = false;
+    for (int i = 0; i < 2400; ++i) {  // up to 120 s on a loaded machine
+      if (waitpid(pid, &status, WNOHANG) == pid) {
+        ended = true;
+        break;
+      }
+      if (lines_of(slurp(d / "o/params.jsonl")).size() >= 2) break;
+      usleep(50000);
+    }
+    REQUIRE_FALSE(ended);
+    usleep(500000);  // let frame 2 reach the blocking read of frame 3
+    kill(pid, SIGINT);
+    for (int i = 0; i < 1200 && !ended; ++i) {  // the write end stays open: only the signal ends the read
+      if (waitpid(pid, &status, WNOHANG) == pid) ended = true;
+      else usleep(50000);
+    }
+    if (!ended) {
+      kill(pid, SIGKILL);
+      waitpid(pid, &status, 0);
+    }
+    close(fds[1]);
+    REQUIRE_MESSAGE(ended, "--threads " << std::string(threads) << ": still running 60 s after SIGINT");
+    REQUIRE(WIFEXITED(status));
+    CHECK(WEXITSTATUS(status) == 130);
+    int persons = 0;
+    CHECK_MESSAGE(check_params(d / "o/params.jsonl", &persons) == 3, "--threads " << std::string(threads));
+    check_glb_valid(d / "o/motion.glb");
+  }
+}
+
 TEST_CASE("mtc capture: a full disk stops the run with a message naming the file and frame (tmpfs, root only)") {
   if (geteuid() != 0) {
     MESSAGE("skipped: mounting a tmpfs needs root");
