@@ -12,6 +12,12 @@
  *
  * State: everything lives in the context (no global state); contexts are independent, one per
  * thread at a time. mtc_process does not allocate (tests/test_capture.cpp counts).
+ * Latency: mtc_process runs stages 1-3 of the frame it is given and returns its result (no added
+ * latency); cfg.threads > 1 splits each stage's parallel loops. `mtc capture` goes faster on 2+
+ * threads by pipelining (src/capture/pipeline.h: stages 1-2 of frame i+1 beside stage 3 of frame
+ * i), which needs the next frame before this one's result: one frame of latency, so it is not
+ * what this call does. An embedder who can take that latency can do the same with the C++ API
+ * (capture::Capture::front / back on two threads, or capture::run).
  * Weights: from cfg.models_dir (.mtcnet files, read in mtc_create only), or, in a build with
  * `make EMBED=1`, from the nets linked into the binary (nn/embedded.h) with no file access.
  *

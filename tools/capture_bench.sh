@@ -8,9 +8,10 @@
 # stage-1 thread CPU), i.e. the fps if each thread had a core to itself. On a shared, loaded
 # machine the wall figures are low and noisy; the CPU figures and the estimate are what carries
 # over to an idle one (an estimate: it leaves out memory-bandwidth and cache contention).
+# REPS=k repeats every run k times (compare the best: load only ever slows a run down).
 # No peer runs this whole pipeline; stage peers are in bench-measure / bench-flow.
 set -euo pipefail
-MTC=${1:-build/mtc}; N=${N:-60}; MODES=${PIPELINE_MODES:-share}
+MTC=${1:-build/mtc}; N=${N:-60}; MODES=${PIPELINE_MODES:-share}; REPS=${REPS:-1}
 cd "$(dirname "$0")/.."
 FRANCK=$(bash tools/assets.sh file franck.mp4)
 T=$(mktemp -d); trap 'rm -rf "$T"' EXIT
@@ -18,9 +19,11 @@ ffmpeg -loglevel error -nostdin -i "$FRANCK" -frames:v "$N" -vf scale=640:480 -f
 echo "load average: $(cut -d' ' -f1-3 /proc/loadavg), $(nproc) CPUs"
 run() {  # label, args...
   local label=$1; shift
-  echo "== $N frames 640x480 --upper-body, $label"
-  "$MTC" capture "$T/in.y4m" -o "$T/out" --upper-body --quiet "$@" 2>&1 | grep -v '^  wrote:'
-  rm -rf "$T/out"
+  for ((r = 1; r <= REPS; ++r)); do
+    echo "== $N frames 640x480 --upper-body, $label (run $r/$REPS, load $(cut -d' ' -f1 /proc/loadavg))"
+    "$MTC" capture "$T/in.y4m" -o "$T/out" --upper-body --quiet "$@" 2>&1 | grep -v '^  wrote:'
+    rm -rf "$T/out"
+  done
 }
 for track in "" "--no-track"; do
   tl=${track:-"stage 3 on"}
