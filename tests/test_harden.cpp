@@ -201,8 +201,8 @@ std::string models_dir() {
 // The `mtc capture` loop (src/app/cmd_capture.cpp -> capture::run, capture/pipeline.h: frame
 // source, Capture::measure/fit, Outputs::write). Counts heap allocations from the moment frame 1
 // is written (frame 0 warms the decoder scratch and the tracker, frame 1 the warm-started fit).
-// PIPELINED: as the CLI with --threads 2 (stage 1 on its own thread, pools of 1 that lend each
-// other the idle thread); then the count covers stage 1 of frames 3.., reads of 4.., fits and
+// PIPELINED: as the CLI with --threads 2 (stages 1-2 on their own thread, which helps stage 3's
+// pool while idle); then the count covers stages 1-2 of frames 3.., reads of 4.., stage 3 and
 // writes of 2..; otherwise one frame at a time on a pool of 2. EXPECTED_FRAMES as cmd_capture
 // passes it (0 = a stream of unknown length, e.g. Y4M on stdin).
 struct CountFrom1 {
@@ -220,8 +220,7 @@ uint64_t allocs_per_cli_loop(const std::string& y4m, const std::string& out_dir,
   co.models_dir = models_dir();
   co.video = true;
   ThreadPool pool(2), pool1(1), pool23(1);
-  pool1.allow_guests();
-  pool23.allow_guests();
+  pool23.allow_guests();  // as cmd_capture: the front thread helps stage 3
   capture::Capture cap;
   const Status st = pipelined ? cap.init(co, src->width(), src->height(), &pool1, &pool23)
                               : cap.init(co, src->width(), src->height(), &pool);

@@ -39,9 +39,9 @@ int usage() {
                "  --focal PX       focal length in pixels (default max(width, height))\n"
                "  --threads N      worker threads (1..64, default 2); output does not depend on it\n"
                "  --pipeline MODE  with 2+ threads (capture/pipeline.h): share (default): stages 1-2 of\n"
-               "                   frame i+1 run beside stage 3 of frame i, half the threads each, and a side\n"
-               "                   that waits helps the other's parallel loops; split: the same without\n"
-               "                   the help; off: one frame at a time, every stage on all threads\n"
+               "                   frame i+1 (and reading) run beside stage 3 of frame i, half the threads\n"
+               "                   each, and the front thread helps stage 3's parallel loops while it waits;\n"
+               "                   split: the same without the help; off: one frame at a time\n"
                "  --fps F          frame rate for inputs that carry none (images, folders) or to override\n"
                "  --start N        first frame (0-based)       --frames N   at most N frames\n"
                "  --obj            per-frame OBJ meshes (DIR/obj/)\n"
@@ -194,10 +194,11 @@ int run(int argc, char** argv) {
   const bool pipelined = pipeline != "off" && threads >= 2, share = pipelined && pipeline == "share";
   const int threads1 = pipelined ? threads / 2 : threads;
   ThreadPool pool1(threads1), pool23(pipelined ? threads - threads1 : 1);
-  if (share) {
-    pool1.allow_guests();
-    pool23.allow_guests();
-  }
+  // share: the front thread, when idle, runs tasks of stage 3's loops (texture, flow, F_tex rows),
+  // which scale on a second thread. Not the other way round: the nets' per-layer tasks are too
+  // small for a guest (measured: with --no-track, the caller helping stage 1 made it slower, 48
+  // vs 55 fps), so stage 1's pool takes no guests.
+  if (share) pool23.allow_guests();
   capture::Capture cap;
   st = cap.init(co, src->width(), src->height(), &pool1, pipelined ? &pool23 : &pool1);
   if (!st.ok()) {

@@ -10,8 +10,10 @@
 // and frames are finished and written in input order. Frames per second become about
 //   1000 / max(stages 1 + 2 + reading, stage 3 + outputs)   instead of   1000 / (their sum),
 // and with shared idle time (pools that allow_guests(), core/thread_pool.h) the side that waits
-// runs tasks of the other side's parallel loops (nets' layers, stage 3's texture, flow, F_tex
-// rows), which moves the split towards half the total CPU per thread.
+// runs tasks of the other side's parallel loops, which moves the split towards half the total
+// CPU per thread. `mtc capture` lets only the front thread help (stage 3's texture, flow and
+// F_tex rows scale on a second thread; the nets' per-layer tasks do not, and a guest there made
+// stage 1 slower).
 //
 // Timeline (pipelined, frames A = i, B = i+1, C = i+2):
 //   front thread :  front(B) = stages 1-2, read(C)  | serves the caller's pool while idle
