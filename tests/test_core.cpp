@@ -2,9 +2,12 @@
 // arithmetic, thread pool determinism.
 #include <doctest/doctest.h>
 
+#include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <thread>
 #include <vector>
 
 #include "core/checked.h"
@@ -211,6 +214,34 @@ TEST_CASE("thread pool runs every task once and gives identical results for any 
       if (threads > 1 && rep == 49) CHECK(std::memcmp(out.data(), ref.data(), out.size() * sizeof(double)) == 0);
     }
   }
+}
+
+TEST_CASE("thread pool guests: a thread in serve() runs tasks of the pool's jobs, every task once; serve() returns when told") {
+  // A pool of 1 (no workers of its own) that allows guests, and one guest thread (as the front
+  // thread of capture/pipeline.h serves stage 3's pool). Tasks sleep so that the guest gets some.
+  ThreadPool pool(1);
+  pool.allow_guests();
+  std::atomic<bool> done{false};
+  const std::thread::id caller = std::this_thread::get_id();
+  std::atomic<int> on_guest{0};
+  std::thread guest([&] { pool.serve([&] { return done.load(); }); });
+  for (int rep = 0; rep < 200 && on_guest.load() == 0; ++rep) {
+    std::vector<int> hits(32, 0);
+    pool.parallel_for(32, [&](int i) {
+      hits[size_t(i)]++;
+      if (std::this_thread::get_id() != caller) on_guest.fetch_add(1);
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+    });
+    for (int h : hits) REQUIRE(h == 1);
+  }
+  CHECK_MESSAGE(on_guest.load() > 0, "the guest never ran a task in 200 jobs");
+  done.store(true);
+  pool.wake_guests();
+  guest.join();  // serve() returned
+  // after the guest left, jobs still run (on the caller alone)
+  std::vector<int> hits(16, 0);
+  pool.parallel_for(16, [&](int i) { hits[size_t(i)]++; });
+  for (int h : hits) CHECK(h == 1);
 }
 
 TEST_CASE("thread pool dispatch does not allocate") {

@@ -199,7 +199,7 @@ std::string models_dir() {
 }
 
 // The `mtc capture` loop (src/app/cmd_capture.cpp -> capture::run, capture/pipeline.h: frame
-// source, Capture::measure/fit, Outputs::write). Counts heap allocations from the moment frame 1
+// source, Capture::front/back, Outputs::write). Counts heap allocations from the moment frame 1
 // is written (frame 0 warms the decoder scratch and the tracker, frame 1 the warm-started fit).
 // PIPELINED: as the CLI with --threads 2 (stages 1-2 on their own thread, which helps stage 3's
 // pool while idle); then the count covers stages 1-2 of frames 3.., reads of 4.., stage 3 and

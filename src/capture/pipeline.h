@@ -17,7 +17,8 @@
 //
 // Timeline (pipelined, frames A = i, B = i+1, C = i+2):
 //   front thread :  front(B) = stages 1-2, read(C)  | serves the caller's pool while idle
-//   caller thread:  back(A) = stage 3, write(A)     | waits for the front thread, serving its pool
+//   caller thread:  back(A) = stage 3, write(A)     | waits for the front thread (serving stage 1's
+//                                                     pool if that allows guests; the CLI's does not)
 // Three frame buffers and two FrontResults rotate; all are allocated in run()'s start-up.
 //
 // Faults: a read error (truncated frame, ...) stops the reading, but the frames already read are
