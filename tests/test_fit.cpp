@@ -260,6 +260,74 @@ double max_rel_diff(const std::vector<double>& a, const std::vector<double>& b) 
   }
   return num / den;
 }
+
+// Largest relative difference between SOURCE's analytic Jacobian of its first K keypoints
+// (fit/source.h keypoints(), 3K x P row-major) and central differences (step 1e-6) at PSI.
+template <class SourceT>
+double keypoint_jacobian_error(SourceT& source, const std::vector<double>& psi, int K) {
+  const int P = int(psi.size());
+  std::vector<int> ids(K);
+  for (int k = 0; k < K; ++k) ids[k] = k;
+  std::vector<double> X(3 * K), J(size_t(3 * K) * P), Jn(size_t(3 * K) * P), Xp(3 * K), Xm(3 * K);
+  source.keypoints(psi.data(), ids.data(), K, X.data(), J.data());
+  const double h = 1e-6;
+  std::vector<double> q = psi;
+  for (int c = 0; c < P; ++c) {
+    q[c] = psi[c] + h;
+    source.keypoints(q.data(), ids.data(), K, Xp.data(), nullptr);
+    q[c] = psi[c] - h;
+    source.keypoints(q.data(), ids.data(), K, Xm.data(), nullptr);
+    q[c] = psi[c];
+    for (int r = 0; r < 3 * K; ++r) Jn[size_t(r) * P + c] = (Xp[r] - Xm[r]) / (2 * h);
+  }
+  return max_rel_diff(J, Jn);
+}
+}  // namespace
+
+namespace {
+// N seeded synthetic trials as `make eval` runs them (tools/fit_eval, seed 1: trial t uses
+// Prng(1000003 + t)): SAMPLE(rng, &truth, &psi) draws the true Ψ and may set parts of the start
+// (psi starts at 0), then synth_measure, a cold fit, and the scores of fit/synth.h.
+struct SeededTrials {
+  int trials = 0, converged = 0, hands = 0, faces = 0;
+  long allocations = 0;  // inside fit_cold, summed (count_allocs)
+  double body_sum = 0, hand_sum = 0, sigma_sum = 0;
+  double body_mm() const { return body_sum / std::max(1, trials); }   // depth-aligned, mean
+  double hand_mm() const { return hand_sum / std::max(1, hands); }    // over hands in view
+  double sigma_rmse() const { return sigma_sum / std::max(1, faces); }
+};
+
+template <class SourceT, class Sample>
+SeededTrials run_seeded_trials(SourceT& src, Fitter& fitter, const SynthOptions& so, const FitOptions& fo,
+                               int n, bool count_allocs, Sample sample) {
+  const int P = src.layout().num_params();
+  SeededTrials tr;
+  for (int t = 0; t < n; ++t) {
+    Prng rng(1000003ull + uint64_t(t));
+    std::vector<double> truth(P), psi(P, 0.0);
+    sample(rng, &truth, &psi);
+    FitFrame f;
+    synth_measure(src, kCam, truth.data(), so, rng, &f);
+    FitReport rep;
+    Status st;
+    {
+      mtc_test::AllocCounter ac;
+      st = fitter.fit_cold(f, fo, psi.data(), &rep);
+      if (count_allocs) tr.allocations += long(ac.count());
+    }
+    REQUIRE(st.ok());
+    bool ok = false;
+    REQUIRE(reached_reference(fitter, f, fo, rep, truth.data(), psi.data(), &ok).ok());
+    const JointErrors e = joint_errors(src, psi.data(), truth.data(), f);
+    ++tr.trials;
+    tr.body_sum += e.body_da_mm;
+    tr.hand_sum += e.hand_da_mm * e.hands_scored;
+    tr.hands += e.hands_scored;
+    tr.converged += ok;
+    if (e.face_scored) { tr.sigma_sum += e.expr_rmse; ++tr.faces; }
+  }
+  return tr;
+}
 }  // namespace
 
 TEST_SUITE("fit") {
@@ -271,20 +339,7 @@ TEST_CASE("fit: skeleton keypoint Jacobian matches central differences") {
   std::vector<double> psi(P);
   SynthOptions so;
   synth_sample(sk, kCam, so, rng, psi.data());
-  std::vector<int> ids(K);
-  for (int k = 0; k < K; ++k) ids[k] = k;
-  std::vector<double> X(3 * K), J(size_t(3 * K) * P), Jn(size_t(3 * K) * P), Xp(3 * K), Xm(3 * K);
-  sk.keypoints(psi.data(), ids.data(), K, X.data(), J.data());
-  const double h = 1e-6;
-  for (int c = 0; c < P; ++c) {
-    std::vector<double> q = psi;
-    q[c] += h;
-    sk.keypoints(q.data(), ids.data(), K, Xp.data(), nullptr);
-    q[c] -= 2 * h;
-    sk.keypoints(q.data(), ids.data(), K, Xm.data(), nullptr);
-    for (int r = 0; r < 3 * K; ++r) Jn[size_t(r) * P + c] = (Xp[r] - Xm[r]) / (2 * h);
-  }
-  CHECK(max_rel_diff(J, Jn) < kJacRelTol);
+  CHECK(keypoint_jacobian_error(sk, psi, K) < kJacRelTol);
 }
 
 TEST_CASE("fit: stage-2 residual Jacobian (2D Cauchy, POF, priors, R_phi) matches central differences") {
@@ -447,36 +502,21 @@ TEST_CASE("fit: 20 seeded synthetic trials on the skeleton (noise 2 px / 5 deg, 
   Fitter fitter;
   REQUIRE(fitter.init(&sk, kCam).ok());
   const Layout& L = sk.layout();
-  const int P = L.num_params();
-  double body = 0, hand = 0;
-  int conv = 0, hands = 0;
-  const int kTrials = 20;
-  for (int t = 0; t < kTrials; ++t) {
-    Prng rng(1000003ull + uint64_t(t));  // the first 20 trials of `make eval` (seed 1)
-    std::vector<double> truth(P), psi(P, 0.0);
-    SynthOptions so;
-    synth_sample(sk, kCam, so, rng, truth.data());
-    FitFrame f;
-    synth_measure(sk, kCam, truth.data(), so, rng, &f);
-    FitOptions fo;
-    for (int k = 0; k < L.num_shape; ++k) psi[L.col_phi(k)] = truth[L.col_phi(k)];
-    fo.estimate_shape = false;
-    FitReport rep;
-    REQUIRE(fitter.fit_cold(f, fo, psi.data(), &rep).ok());
-    bool ok = false;
-    REQUIRE(reached_reference(fitter, f, fo, rep, truth.data(), psi.data(), &ok).ok());
-    const JointErrors e = joint_errors(sk, psi.data(), truth.data(), f);
-    body += e.body_da_mm;
-    hand += e.hand_da_mm * e.hands_scored;
-    hands += e.hands_scored;
-    conv += ok;
-  }
-  MESSAGE("20 trials: body " << body / kTrials << " mm, hand " << hand / std::max(1, hands)
-          << " mm over " << hands << " hands in view, converged " << conv << "/20");
-  CHECK(hands >= kTrials);
-  CHECK(body / kTrials < kBodyMm);
-  CHECK(hand / std::max(1, hands) < kHandMm);
-  CHECK(conv == kTrials);
+  SynthOptions so;
+  FitOptions fo;
+  fo.estimate_shape = false;
+  const SeededTrials tr = run_seeded_trials(
+      sk, fitter, so, fo, 20, /*count_allocs=*/false,
+      [&](Prng& rng, std::vector<double>* truth, std::vector<double>* psi) {
+        synth_sample(sk, kCam, so, rng, truth->data());
+        for (int k = 0; k < L.num_shape; ++k) (*psi)[L.col_phi(k)] = (*truth)[L.col_phi(k)];  // true shape
+      });
+  MESSAGE("20 trials: body " << tr.body_mm() << " mm, hand " << tr.hand_mm() << " mm over " << tr.hands
+          << " hands in view, converged " << tr.converged << "/20");
+  CHECK(tr.hands >= tr.trials);
+  CHECK(tr.body_mm() < kBodyMm);
+  CHECK(tr.hand_mm() < kHandMm);
+  CHECK(tr.converged == tr.trials);
 }
 
 }  // TEST_SUITE
@@ -525,35 +565,35 @@ TEST_CASE("fit: sequence warm-starts from the previous frame and fixes the shape
 // ------------------------------------------------------------------ on the body model (model/)
 #include "fit/model_source.h"
 #include "model/body_model.h"
+#include <memory>
+
+namespace {
+// models/body.mtcmodel and a ModelSource over it (REQUIREs that both load).
+struct BodyFixture {
+  model::BodyModel body;
+  ModelSource src;
+};
+std::unique_ptr<BodyFixture> load_body_fixture() {
+  const std::string path = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!path.empty());
+  auto fx = std::make_unique<BodyFixture>();
+  REQUIRE(model::BodyModel::load_file(path, &fx->body).ok());
+  REQUIRE(fx->src.init(&fx->body).ok());
+  return fx;
+}
+}  // namespace
 
 TEST_SUITE("fit") {
 
 TEST_CASE("fit: body-model keypoint Jacobian (ModelSource) matches central differences") {
-  const std::string path = mtc_test::model_path("body.mtcmodel");
-  REQUIRE(!path.empty());
-  model::BodyModel body;
-  REQUIRE(model::BodyModel::load_file(path, &body).ok());
-  ModelSource src;
-  REQUIRE(src.init(&body).ok());
+  const auto fx = load_body_fixture();
+  ModelSource& src = fx->src;
   const int P = src.layout().num_params(), K = ModelSource::kNumKp;
   Prng rng(17);
   std::vector<double> psi(P);
   synth_sample_model(src, kCam, SynthOptions(), rng, psi.data());
   for (int k = 0; k < src.layout().num_expr; ++k) psi[src.layout().col_sigma(k)] = 0.2 * rng.normal();
-  std::vector<int> ids(K);
-  for (int k = 0; k < K; ++k) ids[k] = k;
-  std::vector<double> X(3 * K), J(size_t(3 * K) * P), Jn(size_t(3 * K) * P), Xp(3 * K), Xm(3 * K);
-  src.keypoints(psi.data(), ids.data(), K, X.data(), J.data());
-  const double h = 1e-6;
-  for (int c = 0; c < P; ++c) {
-    std::vector<double> q = psi;
-    q[c] += h;
-    src.keypoints(q.data(), ids.data(), K, Xp.data(), nullptr);
-    q[c] -= 2 * h;
-    src.keypoints(q.data(), ids.data(), K, Xm.data(), nullptr);
-    for (int r = 0; r < 3 * K; ++r) Jn[size_t(r) * P + c] = (Xp[r] - Xm[r]) / (2 * h);
-  }
-  CHECK(max_rel_diff(J, Jn) < kJacRelTol);
+  CHECK(keypoint_jacobian_error(src, psi, K) < kJacRelTol);
 }
 
 TEST_CASE("fit: body model, 20 seeded trials on CMU held-out poses, random shape (make eval runs 500)") {
@@ -562,54 +602,31 @@ TEST_CASE("fit: body model, 20 seeded trials on CMU held-out poses, random shape
   // (reached the truth-started solve's objective, fit/synth.h reached_reference). The noisy
   // body bound of the issue (20 mm) is a 500-trial mean (make eval: ~20 mm, at the bound); a
   // 20-trial mean scatters by ~2 mm around it, so this test asserts 25 mm there, not 20.
-  const std::string path = mtc_test::model_path("body.mtcmodel");
-  REQUIRE(!path.empty());
-  model::BodyModel body;
-  REQUIRE(model::BodyModel::load_file(path, &body).ok());
-  ModelSource src;
-  REQUIRE(src.init(&body).ok());
+  const auto fx = load_body_fixture();
+  model::BodyModel& body = fx->body;
+  ModelSource& src = fx->src;
   REQUIRE(body.num_holdout() > 0);
-  const int P = src.layout().num_params();
   Fitter fitter;
   REQUIRE(fitter.init(&src, kCam).ok());
   struct Row { double noise_px, noise_deg, body_mm, hand_mm; };
   for (const Row& row : {Row{2, 5, 25, 6}, Row{0, 0, 2, 2}}) {
-    double bsum = 0, hsum = 0, sig = 0;
-    int hands = 0, conv = 0, faces = 0;
-    constexpr int kTrials = 20;
-    for (int t = 0; t < kTrials; ++t) {
-      Prng rng(1000003ull + uint64_t(t));  // the first trials of `make eval` (seed 1)
-      std::vector<double> truth(P), psi(P, 0.0);
-      SynthOptions so;
-      so.noise_px = row.noise_px;
-      so.noise_deg = row.noise_deg;
-      synth_sample_model(src, kCam, so, rng, truth.data());
-      FitFrame f;
-      synth_measure(src, kCam, truth.data(), so, rng, &f);
-      FitOptions fo;
-      FitReport rep;
-      {
-        mtc_test::AllocCounter ac;  // per-frame code allocates nothing on the real model either
-        REQUIRE(fitter.fit_cold(f, fo, psi.data(), &rep).ok());
-        CHECK(ac.count() == 0);
-      }
-      bool ok = false;
-      REQUIRE(reached_reference(fitter, f, fo, rep, truth.data(), psi.data(), &ok).ok());
-      const JointErrors e = joint_errors(src, psi.data(), truth.data(), f);
-      bsum += e.body_da_mm;
-      hsum += e.hand_da_mm * e.hands_scored;
-      hands += e.hands_scored;
-      conv += ok;
-      if (e.face_scored) { sig += e.expr_rmse; ++faces; }
-    }
-    MESSAGE("body model, " << kTrials << " trials, noise " << row.noise_px << " px / " << row.noise_deg
-            << " deg: body (depth-aligned) " << bsum / kTrials << " mm, hand " << hsum / std::max(1, hands)
-            << " mm over " << hands << " hands, converged " << conv << ", sigma rmse "
-            << sig / std::max(1, faces) << " over " << faces << " faces");
-    CHECK(hands >= kTrials);
-    CHECK(bsum / kTrials <= row.body_mm);
-    CHECK(hsum / std::max(1, hands) <= row.hand_mm);
-    CHECK(conv == kTrials);
+    SynthOptions so;
+    so.noise_px = row.noise_px;
+    so.noise_deg = row.noise_deg;
+    const SeededTrials tr = run_seeded_trials(  // the per-frame fit allocates nothing on the real model either
+        src, fitter, so, FitOptions(), 20, /*count_allocs=*/true,
+        [&](Prng& rng, std::vector<double>* truth, std::vector<double>*) {
+          synth_sample_model(src, kCam, so, rng, truth->data());
+        });
+    MESSAGE("body model, " << tr.trials << " trials, noise " << row.noise_px << " px / " << row.noise_deg
+            << " deg: body (depth-aligned) " << tr.body_mm() << " mm, hand " << tr.hand_mm() << " mm over "
+            << tr.hands << " hands, converged " << tr.converged << ", sigma rmse " << tr.sigma_rmse()
+            << " over " << tr.faces << " faces");
+    CHECK(tr.allocations == 0);
+    CHECK(tr.hands >= tr.trials);
+    CHECK(tr.body_mm() <= row.body_mm);
+    CHECK(tr.hand_mm() <= row.hand_mm);
+    CHECK(tr.converged == tr.trials);
   }
 }
 
@@ -625,12 +642,8 @@ TEST_CASE("fit: face term (Eq. 3.9) reproduces an expression from exact face lan
   // eye_close_l: the coefficient itself comes back within 0.1 and no other exceeds 0.1. smile_l
   // and brow_up_r are only reported: on these landmarks their motion is nearly a combination of
   // other bases (stretch / brow), so the split is not identifiable and R_σ picks a mix.
-  const std::string path = mtc_test::model_path("body.mtcmodel");
-  REQUIRE(!path.empty());
-  model::BodyModel body;
-  REQUIRE(model::BodyModel::load_file(path, &body).ok());
-  ModelSource src;
-  REQUIRE(src.init(&body).ok());
+  const auto fx = load_body_fixture();
+  ModelSource& src = fx->src;
   const Layout& L = src.layout();
   const int P = L.num_params();
   const PinholeCamera cam = PinholeCamera::default_for(4000, 4000);
