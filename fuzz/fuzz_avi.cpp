@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <memory>
 
+#include "fuzz_support.h"
 #include "io/frame_source.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
@@ -16,11 +17,6 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   opt.max_pixels = 1u << 20;
   std::unique_ptr<mtc::io::FrameSource> src;
   if (!mtc::io::open_avi(f, true, "fuzz.avi", opt, &src).ok()) return 0;
-  mtc::ImageU8 img;
-  for (int i = 0; i < 16; ++i) {
-    bool end = false;
-    if (!src->next(&img, &end).ok() || end) break;
-    if (img.width() != src->width() || img.height() != src->height()) __builtin_trap();
-  }
+  mtc_fuzz::drain_frames(src.get());
   return 0;
 }

@@ -3,25 +3,21 @@
 // regressors and keypoint tables), then Evaluator::init and one joints + keypoints + vertices
 // evaluation at a fixed pose, so an index the loader let through is caught by ASan. Seeds in
 // fuzz/corpus/model/ (a reduced copy of models/body.mtcmodel, fuzz/make_corpus.sh).
-// The container checksum is recomputed over the mutated bytes (as in fuzz_net.cpp).
+// The container checksum is recomputed over the mutated bytes (fuzz_support.h).
 #include <cstddef>
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
 #include <vector>
 
-#include "core/crc32.h"
+#include "fuzz_support.h"
 #include "model/body_model.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  const size_t cap = (size + 63) / 64 * 64;
-  uint8_t* buf = static_cast<uint8_t*>(std::aligned_alloc(64, cap ? cap : 64));
-  if (!buf) return 0;
-  if (size) std::memcpy(buf, data, size);
-  if (size >= 64) {
-    const uint32_t crc = mtc::crc32(buf + 64, size - 64);
-    std::memcpy(buf + 56, &crc, 4);
-  }
+  mtc_fuzz::AlignedInput in(data, size);
+  if (!in.ok()) return 0;
+  in.fix_container_crc();
+  uint8_t* buf = in.data();
   {
     mtc::model::BodyModel m;
     if (mtc::model::BodyModel::load_memory(buf, size, "fuzz.mtcmodel", &m).ok()) {
@@ -40,6 +36,5 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       }
     }
   }
-  std::free(buf);
   return 0;
 }

@@ -11,18 +11,14 @@
 #include <cstdlib>
 #include <cstring>
 
-#include "core/crc32.h"
+#include "fuzz_support.h"
 #include "nn/net.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  const size_t cap = (size + 63) / 64 * 64;
-  uint8_t* buf = static_cast<uint8_t*>(std::aligned_alloc(64, cap ? cap : 64));
-  if (!buf) return 0;
-  if (size) std::memcpy(buf, data, size);
-  if (size >= 64) {
-    const uint32_t crc = mtc::crc32(buf + 64, size - 64);
-    std::memcpy(buf + 56, &crc, 4);  // little-endian host
-  }
+  mtc_fuzz::AlignedInput in(data, size);
+  if (!in.ok()) return 0;
+  in.fix_container_crc();
+  uint8_t* buf = in.data();
   {
     mtc::nn::Net net;
     const mtc::Status s = mtc::nn::Net::load_memory(buf, size, "fuzz.mtcnet", nullptr, &net);
@@ -38,6 +34,5 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         if (net.output_size(i)) sink = sink + net.output_data(i)[net.output_size(i) - 1];
     }
   }
-  std::free(buf);
   return 0;
 }

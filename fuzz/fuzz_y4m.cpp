@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <memory>
 
+#include "fuzz_support.h"
 #include "io/frame_source.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
@@ -15,11 +16,6 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   opt.max_pixels = 1u << 20;
   std::unique_ptr<mtc::io::FrameSource> src;
   if (!mtc::io::open_y4m(f, true, "fuzz.y4m", opt, &src).ok()) return 0;  // F closed by open_y4m
-  mtc::ImageU8 img;
-  for (int i = 0; i < 16; ++i) {
-    bool end = false;
-    if (!src->next(&img, &end).ok() || end) break;
-    if (img.width() != src->width() || img.height() != src->height()) __builtin_trap();
-  }
+  mtc_fuzz::drain_frames(src.get());
   return 0;
 }
