@@ -68,20 +68,20 @@ void ParamsWriter::format(const FrameParams& p, std::string* s) {
       if (k) s->push_back(',');
       append_json_float(s, p.t[k]);
     }
-    s->append("],\"confidence\":{");
-    for (int i = 0; i < kPartCount; ++i) {
+    const auto part_key = [s](int i) {  // ,"<part>":
       if (i) s->push_back(',');
       s->push_back('"');
       s->append(part_name(i));
       s->append("\":");
+    };
+    s->append("],\"confidence\":{");
+    for (int i = 0; i < kPartCount; ++i) {
+      part_key(i);
       append_json_float(s, p.confidence[i]);
     }
     s->append("},\"seen\":{");
     for (int i = 0; i < kPartCount; ++i) {
-      if (i) s->push_back(',');
-      s->push_back('"');
-      s->append(part_name(i));
-      s->append("\":");
+      part_key(i);
       s->append(p.seen[i] ? "true" : "false");
     }
     s->append("}");
