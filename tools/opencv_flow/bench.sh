@@ -6,10 +6,9 @@
 set -euo pipefail
 tool=${1:-build/opencv_flow}
 cd "$(dirname "$0")/../.."
-video=$(bash tools/assets.sh file franck.mp4)
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-ffmpeg -v error -y -i "$video" -vf 'select=between(n\,60\,61)' -vsync 0 -frames:v 2 -pix_fmt gray "$tmp/f_%d.pgm"
+bash tools/opencv_flow/franck_pair.sh "$tmp"
 "$tool" bench "$tmp/f_1.pgm" "$tmp/f_2.pgm" 640 480 10
 "$tool" bench "$tmp/f_1.pgm" "$tmp/f_2.pgm" 640 480 10 --gaussian
 "$tool" chain "$tmp/f_1.pgm" "$tmp/f_2.pgm" 2 10

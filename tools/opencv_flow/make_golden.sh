@@ -9,10 +9,9 @@
 set -euo pipefail
 tool=${1:-build/opencv_flow}
 cd "$(dirname "$0")/../.."
-video=$(bash tools/assets.sh file franck.mp4)
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-ffmpeg -v error -y -i "$video" -vf 'select=between(n\,60\,61)' -vsync 0 -frames:v 2 -pix_fmt gray "$tmp/f_%d.pgm"
+bash tools/opencv_flow/franck_pair.sh "$tmp"
 mkdir -p fixtures/flow
 "$tool" golden "$tmp/f_1.pgm" "$tmp/f_2.pgm" fixtures/flow/franck_060_061_cv_box.mtcflow 4
 "$tool" golden "$tmp/f_1.pgm" "$tmp/f_2.pgm" fixtures/flow/franck_060_061_cv_gaussian.mtcflow 4 --gaussian
