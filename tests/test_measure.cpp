@@ -183,13 +183,31 @@ TEST_CASE("warp: bilinear warp of a linear ramp equals the ramp at the mapped po
   CHECK(t[0] == 0.f);
   REQUIRE(warp_to_tensor(img, B, 4, 4, {0.f, 1.f}, Border::kReplicate, t.data()).ok());
   CHECK(t[2] == doctest::Approx(77.f / 255.f).epsilon(1e-6));
+  REQUIRE(warp_to_tensor(img, B, 4, 4, {0.f, 1.f}, Border::kZeroOutside, t.data()).ok());
+  CHECK(t[2] == 0.f);
+  // kZeroOutside (MediaPipe's GPU zero border): a sample point within half a pixel outside the
+  // edge pixel's centre but inside the image rectangle gets the edge pixel (kZero fades it);
+  // just outside the rectangle it is 0
+  const Affine2 I;  // crop px = image px
+  std::vector<float> e(2 * 3);
+  Affine2 S = I;
+  S.c = -0.25f;  // crop pixel 0 samples image x = 0.25 px (pixel edges at integers): inside
+  REQUIRE(warp_to_tensor(img, S, 2, 1, {0.f, 1.f}, Border::kZeroOutside, e.data()).ok());
+  CHECK(e[2] == doctest::Approx(77.f / 255.f).epsilon(1e-6));
+  CHECK(e[0] == 0.f);  // R = x index 0 at the clamped tap
+  REQUIRE(warp_to_tensor(img, S, 2, 1, {0.f, 1.f}, Border::kZero, e.data()).ok());
+  CHECK(e[2] == doctest::Approx(0.75f * 77.f / 255.f).epsilon(1e-6));  // the tap at index -1 dropped
+  S.c = -0.75f;  // crop pixel 0 samples x = -0.25 px: outside the rectangle; pixel 1 x = 0.75
+  REQUIRE(warp_to_tensor(img, S, 2, 1, {0.f, 1.f}, Border::kZeroOutside, e.data()).ok());
+  CHECK(e[2] == 0.f);
+  CHECK(e[5] == doctest::Approx(77.f / 255.f).epsilon(1e-6));
   ImageU8 grey(10, 10, 1);
   const Status s = warp_to_tensor(grey, B, 4, 4, {0.f, 1.f}, Border::kZero, t.data());
   CHECK(!s.ok());
   CHECK(s.message().find("RGB8") != std::string::npos);
 }
 
-TEST_CASE("warp: the AVX2 row gives the scalar reference's bytes (rotated, scaled, both borders, edges)") {
+TEST_CASE("warp: the AVX2 row gives the scalar reference's bytes (rotated, scaled, all borders, edges)") {
   if (simd_level() < SimdLevel::Avx2) {
     MESSAGE("no AVX2 on this CPU: the scalar warp is the only one");
     return;
@@ -207,6 +225,7 @@ TEST_CASE("warp: the AVX2 row gives the scalar reference's bytes (rotated, scale
     r.W = img.width();
     r.H = img.height();
     r.replicate = (trial & 1) != 0;
+    r.zero_outside = trial % 4 == 2;  // modes: zero, replicate, zero outside the image, replicate
     const float ang = float(rng.uniform(-3.2, 3.2)), sc = float(rng.uniform(0.2, 2.5));
     r.dx = sc * std::cos(ang);
     r.dy = sc * std::sin(ang);
@@ -490,13 +509,16 @@ TEST_CASE("ROI smoothing: one-euro filter on the alignment points (constant, fir
   Vec2 q[2] = {{110.f, 200.f}, {100.f, 100.f}};
   sm.apply(0.04, q);
   CHECK(q[0].x == 110.f);
-  // closed form of the 1-euro update at 25 Hz for a 5 px step; object scale = mean side of the
-  // points' box = (15 + 100) / 2 px
+  // closed form of the 1-euro update at 25 Hz for a 5 px step, MediaPipe's settings for the
+  // alignment points (min cutoff 0.01 Hz, beta 10, derivative cutoff 1 Hz); object scale = side
+  // of the alignment box = 2 |p1 - p0| px
+  CHECK(sm.options.min_cutoff == 0.01);
+  CHECK(sm.options.beta == 10.0);
   Vec2 r[2] = {{115.f, 200.f}, {100.f, 100.f}};
   sm.apply(0.08, r);
-  const double f = 25.0, dx = (115.0 - 110.0) / 57.5 * f;
+  const double f = 25.0, dx = (115.0 - 110.0) / (2.0 * std::sqrt(15.0 * 15.0 + 100.0 * 100.0)) * f;
   const double dx_hat = alpha(1.0, f) * dx;  // derivative filter started at 0
-  const double a = alpha(0.01 + 1.0 * dx_hat, f);
+  const double a = alpha(0.01 + 10.0 * dx_hat, f);
   CHECK(r[0].x == doctest::Approx(110.0 + a * 5.0).epsilon(1e-6));
   CHECK(r[0].x > 110.f);
   CHECK(r[0].x < 115.f);
@@ -638,35 +660,27 @@ TEST_CASE("frontend agrees with MediaPipe Holistic: full body, hands, faces, par
   CHECK(bad.message().find("frame 4") != std::string::npos);
 }
 
-// Known shortfall, kept running so the numbers stay visible: on the two head-and-shoulders
-// stills our body keypoints differ from Holistic's by ~3-4.5% of the box height (bound 2%).
-// Diagnosis so far: crops, value ranges and landmark decoding match (faces agree to 1e-4 px on
-// franck, hands 2-3%); a coordinate search over the body ROI finds crops at which our body net
-// gives 1.7% on grace_hopper, so the gap is the first ROI, i.e. the person detector. The TFJS
-// blazepose-detector and Holistic's pose_detection.tflite (from the peer's packed assets) have the
-// same weight shapes (tflite: 6 more bias vectors) but different weights: none of our 62 bias
-// vectors occurs in the tflite, against 49/49 for handlandmark-full vs hand_landmark_full.tflite
-// and 24/30 for facemesh (tools/holistic_peer/compare_nets.py). Same architecture, another training
-// run: only Holistic's own detector weights would close this; a still gets one in-frame re-crop
-// from the body net's alignment rows meanwhile. On franck (tracked, heavily smoothed ROI) the same
-// first ROI keeps the body at ~3% of the box height.
-TEST_CASE("frontend body agreement on head-and-shoulders stills (known shortfall)" * doctest::may_fail()) {
+// Known shortfall of the TFJS person detector (kept selectable, numbers kept visible): on the two
+// head-and-shoulders stills its body keypoints differ from Holistic's by ~3-4.5% of the box height
+// (bound 2%) even after the in-frame re-crop. The TFJS blazepose-detector and Holistic's
+// pose_detection.tflite have the same weight shapes but different weights (none of our 62 bias
+// vectors occurs in the tflite, against 49/49 for handlandmark-full and 87/94 for blazepose-full,
+// whose other 7 differ by fp16 rounding: tools/holistic_peer/compare_nets.py): another training
+// run, hence another first ROI. The default detector is Holistic's own (next test case).
+TEST_CASE("frontend body agreement on head-and-shoulders stills, TFJS detector (known shortfall)" * doctest::may_fail()) {
   const StillCheck cases[] = {{"astronaut.png", true}, {"grace_hopper.jpg", true}};
   run_stills(cases, 2);
 }
 
 // With the weights of Holistic's own person detector (models/blazepose-detector-holistic.mtcnet,
-// tools/holistic_peer/detector_weights.py) and Holistic's single pass on a still, the first ROI
-// is Holistic's: every bound holds on messi5 and astronaut (measured 0.34% and 0.00% of the box
-// height) ...
-TEST_CASE("frontend with Holistic's detector weights: body, hands, face within the bounds on messi5 and astronaut") {
-  const StillCheck cases[] = {{"messi5.jpg", true}, {"astronaut.png", true}};
-  run_stills(cases, 2, "blazepose-detector-holistic", 0);
-}
-// ... and grace_hopper's body stays just outside (2.04% against 2%): known shortfall.
-TEST_CASE("frontend with Holistic's detector weights: grace_hopper body (known shortfall, 2.04%)" * doctest::may_fail()) {
-  const StillCheck cases[] = {{"grace_hopper.jpg", true}};
-  run_stills(cases, 1, "blazepose-detector-holistic", 0);
+// tools/holistic_peer/detector_weights.py), its letterbox as the browser makes it
+// (Border::kZeroOutside) and Holistic's single pass on a still, the first ROI is Holistic's: every
+// bound holds on all three stills (measured: messi5 0.34%, astronaut 0.00%, grace_hopper 1.33% of
+// the box height; grace_hopper's JPEG is decoded by stb_image here and by chromium there, and the
+// detector is sensitive to those 1-LSB differences: on a PNG of the same pixels it is 0.00%).
+TEST_CASE("frontend with Holistic's detector weights: body, hands, face within the bounds on all three stills") {
+  const StillCheck cases[] = {{"messi5.jpg", true}, {"astronaut.png", true}, {"grace_hopper.jpg", true}};
+  run_stills(cases, 3, "blazepose-detector-holistic", 0);
 }
 
 TEST_CASE("frontend output is identical for 1 and 2 threads; tracked frames run the nets concurrently, allocating nothing") {

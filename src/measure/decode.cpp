@@ -8,7 +8,8 @@ namespace measure {
 
 void refine_from_heatmap(const float* hm, int hw, int hh, int ch, int lm, float* nx, float* ny) {
   const int k = 7, off = k / 2;
-  const int cx = int(*nx * float(hw)), cy = int(*ny * float(hh));
+  const int cx = int(*nx * float(hw)), cy = int(*ny * float(hh));  // truncation, as MediaPipe
+  if (cx < 0 || cx >= hw || cy < 0 || cy >= hh) return;  // outside the heatmap: left as it is
   double sx = 0, sy = 0, sw = 0;
   float best = 0;
   for (int y = std::max(0, cy - off); y <= std::min(hh - 1, cy + off); ++y)

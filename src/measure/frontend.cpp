@@ -1,6 +1,6 @@
 // measure/frontend.cpp — see frontend.h. Pre/post-processing follows the rules of MediaPipe's
 // pose / hand / face graphs (re-derived; see detector.h, roi.h):
-//   detector: letterbox to 224x224, values [-1,1], zero border; SSD decode, weighted NMS 0.3.
+//   detector: letterbox to 224x224, values [-1,1], zero outside the image (kZeroOutside); SSD decode, weighted NMS 0.3.
 //   body: ROI crop 256x256, values [0,1]; ld_3d rows (x, y, z, visibility logit, presence logit)
 //         in crop px; heatmap refinement (kernel 7, confidence 0.5, MediaPipe's index/size
 //         convention); world_3d in metres in the crop's axes -> rotated by the ROI rotation.
@@ -173,7 +173,8 @@ namespace {
 Status detect_person(Frontend::Impl& m, const ImageU8& img, bool* found, RotatedRect* roi) {
   *found = false;
   const Affine2 L = letterbox_affine(img.width(), img.height(), 224, 224);
-  MTC_TRY(warp_to_tensor(img, L, 224, 224, {-1.f, 1.f}, Border::kZero, m.det.net.input_data(0)));
+  // letterbox bars as MediaPipe's GPU crop in the browser makes them (geometry.h kZeroOutside)
+  MTC_TRY(warp_to_tensor(img, L, 224, 224, {-1.f, 1.f}, Border::kZeroOutside, m.det.net.input_data(0)));
   MTC_TRY_CTX(m.det.net.forward(), "blazepose-detector");
   DecodeOptions o;
   o.min_score = m.opt.min_detection;
@@ -203,7 +204,7 @@ Status run_body(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, M
   const float s = A.scale();
   for (int i = 0; i < kBodyNetRows; ++i) {
     float nx = ld[5 * i] / 256.f, ny = ld[5 * i + 1] / 256.f;
-    if (m.opt.heatmap_refine && i < kBodyCount) refine_from_heatmap(hm, 64, 64, 39, i, &nx, &ny);
+    if (m.opt.heatmap_refine) refine_from_heatmap(hm, 64, 64, 39, i, &nx, &ny);
     const Vec2 p = A.apply({nx * 256.f, ny * 256.f});
     if (i < kBodyCount) {
       out->body[i] = {p.x, p.y, sigmoid(ld[5 * i + 3])};

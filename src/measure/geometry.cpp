@@ -78,6 +78,7 @@ Status warp_to_tensor(const ImageU8& src, const Affine2& A, int dst_w, int dst_h
   r.W = src.width();
   r.H = src.height();
   r.replicate = border == Border::kReplicate;
+  r.zero_outside = border == Border::kZeroOutside;
   r.k = (range.hi - range.lo) / 255.f;
   r.lo = range.lo;
   r.dx = A.a;

@@ -53,7 +53,14 @@ struct ValueRange {
 };
 
 // Border: what crop pixels outside the image get.
-enum class Border { kZero, kReplicate };
+//   kZero: taps outside the image count as 0 (a sample within 1 px of the edge fades to 0).
+//   kReplicate: taps are clamped to the nearest edge pixel.
+//   kZeroOutside: 0 where the sample point lies outside the image rectangle [0,W]x[0,H] (px,
+//     pixel edges at integers), taps clamped like kReplicate inside it. This is what MediaPipe's
+//     GPU crop does for BORDER_ZERO where the GL context has no clamp-to-border (WebGL: Holistic
+//     in the browser): measured on a 512x600 still, the person detector's letterbox made this way
+//     gives Holistic's detection to 0.005 px, kZero a detection 23 px away.
+enum class Border { kZero, kReplicate, kZeroOutside };
 
 // Fills DST (dst_w*dst_h*3 floats, NHWC RGB) by sampling the RGB8 image SRC bilinearly at
 // A(crop pixel centre). No allocation. Fails on a non-RGB source.

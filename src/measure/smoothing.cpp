@@ -37,9 +37,10 @@ void AlignmentSmoother::reset() {
 }
 
 void AlignmentSmoother::apply(double t_s, Vec2* p) {
-  // object scale: mean side of the points' axis-aligned box (px); too small -> no filtering
-  const float w = std::fabs(p[0].x - p[1].x), h = std::fabs(p[0].y - p[1].y);
-  const double scale = 0.5 * (double(w) + double(h));
+  // object scale: side of the alignment box, 2 |p1 - p0| px (see smoothing.h); too small -> no
+  // filtering
+  const double dx = double(p[1].x) - double(p[0].x), dy = double(p[1].y) - double(p[0].y);
+  const double scale = 2.0 * std::sqrt(dx * dx + dy * dy);
   if (!(scale > 1e-6)) return;
   const int64_t t_us = int64_t(std::llround(t_s * 1e6));
   const double vs = 1.0 / scale;

@@ -7,8 +7,10 @@
 //   derivative dx = (x - x_prev_raw) * value_scale * f, low-passed with alpha(d_cutoff);
 //   cutoff = min_cutoff + beta * |dx_hat|; x_hat = low-pass of x with alpha(cutoff);
 //   alpha(c) = 1 / (1 + tau / te), tau = 1 / (2 pi c), te = 1 / f.
-//   value_scale = 1 / object scale, object scale = mean of the width and height of the points'
-//   axis-aligned bounding box (px): the speed is measured relative to the object's size.
+//   value_scale = 1 / object scale: the speed is measured relative to the object's size. The
+//   object scale is that of the ROI the two points give (PoseLandmarkFiltering passes it as
+//   OBJECT_SCALE_ROI): the mean of the ROI's width and height in px, i.e. the box side
+//   2 |scale point - hip centre| before the 1.25 enlargement (AlignmentPointsRects).
 //   A sample whose time is not after the previous one passes through unfiltered and unrecorded
 //   (so a first sample at t = 0 only starts the clock, as in MediaPipe).
 // Units: points in image px, time in seconds. No allocation.
@@ -22,8 +24,8 @@ namespace measure {
 
 struct OneEuroOptions {
   double frequency = 30.0;     // Hz, used until two timestamps are known
-  double min_cutoff = 0.01;    // Hz (MediaPipe's setting for the auxiliary landmarks)
-  double beta = 1.0;
+  double min_cutoff = 0.01;    // Hz  } MediaPipe's setting for the auxiliary landmarks
+  double beta = 10.0;          //     } (pose_landmark_filtering.pbtxt)
   double derivative_cutoff = 1.0;  // Hz
 };
 

@@ -19,13 +19,21 @@ struct Row {
   size_t stride;        // bytes per image row
   int W, H;
   bool replicate;       // border: replicate (else zero)
+  bool zero_outside;    // Border::kZeroOutside: lo outside the image rectangle, else replicate;
+                        // set with replicate = false (the AVX2 row then sends every pixel
+                        // with a tap outside the image to pixel())
   float px0, py0, dx, dy;
   float k, lo;          // value = acc * k + lo
 };
 
 inline void pixel(const Row& r, int u, float* out) {
   float x = r.px0 + r.dx * float(u), y = r.py0 + r.dy * float(u);
-  if (r.replicate) {
+  const bool replicate = r.replicate || r.zero_outside;
+  if (r.zero_outside && !(x >= -0.5f && y >= -0.5f && x <= float(r.W) - 0.5f && y <= float(r.H) - 0.5f)) {
+    for (int ch = 0; ch < 3; ++ch) out[ch] = 0.f * r.k + r.lo;  // sample point outside the image
+    return;
+  }
+  if (replicate) {
     x = std::min(std::max(x, 0.f), float(r.W - 1));
     y = std::min(std::max(y, 0.f), float(r.H - 1));
   }
@@ -47,7 +55,7 @@ inline void pixel(const Row& r, int u, float* out) {
       for (int i = 0; i < 2; ++i) {
         int xi = x0 + i, yj = y0 + j;
         const float w = (i ? wx : 1 - wx) * (j ? wy : 1 - wy);
-        if (r.replicate) {
+        if (replicate) {
           xi = std::min(std::max(xi, 0), r.W - 1);
           yj = std::min(std::max(yj, 0), r.H - 1);
         } else if (xi < 0 || yj < 0 || xi >= r.W || yj >= r.H) {

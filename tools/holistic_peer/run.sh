@@ -8,10 +8,10 @@
 # Notes: the JS API has no static-image flag, so stills reset() the graph before send(); world
 # landmarks appear as results.za in the minified build; WebGL needs --use-angle=swiftshader even
 # though CPU inference is used (the page still creates a GL context for image input).
-# Repeatability seen here: stills and the face mesh come out identical run to run; the tracked
-# video body landmarks do not (two runs of franck differed by 1.0% of the box height on average,
-# up to 63 px on one frame) — read the body bound on franck against that. Timings depend on the
-# machine's load (recorded in the fixtures with the landmarks).
+# Repeatability: the public Holistic.send() stamps frames with performance.now(), so its one-euro
+# filter on the body ROI followed the machine's load (earlier runs of franck differed by 1.0% of the
+# box height); page.html gives the graph the frame times instead (see there), and stills and video
+# come out the same run to run. Timings depend on the machine's load (recorded in the fixtures).
 set -euo pipefail
 HERE=$(cd "$(dirname "$0")" && pwd)
 ROOT=$(cd "$HERE/../.." && pwd)
