@@ -4,6 +4,7 @@
 #   make bench-measure   tracked-frame speed, 1 and 2 threads, beside MediaPipe Holistic's time
 #   make eval-measure    agreement with MediaPipe Holistic on the stills and 100 franck.mp4 frames
 #   make holistic-peer   rerun the MediaPipe Holistic reference (rewrites fixtures/holistic/)
+#   make compare-nets    our TFJS nets vs the .tflite files Holistic runs (weights, shapes)
 MEASURE_NETS := blazepose-detector blazepose-full handlandmark-full facemesh
 MEASURE_MODELS := $(MEASURE_NETS:%=models/%.mtcnet) models/blazepose-detector-holistic.mtcnet
 MODEL_FILES += $(MEASURE_MODELS)
@@ -29,7 +30,7 @@ models/blazepose-detector-holistic.mtcnet: $(WT) tools/holistic_peer/detector_we
 	  "$$(tools/assets.sh models-dir)" $(HOLISTIC_DET_DIR)
 	$(WT) convert $(HOLISTIC_DET_DIR)/blazepose-detector-holistic.json -o $@
 
-.PHONY: bench-measure eval-measure holistic-peer
+.PHONY: bench-measure eval-measure holistic-peer compare-nets
 bench-measure: $(MTC) $(MEASURE_MODELS)
 	bash tools/holistic_peer/bench.sh $(MTC)
 
@@ -39,3 +40,9 @@ eval: eval-measure
 
 holistic-peer:
 	bash tools/holistic_peer/run.sh
+
+compare-nets:
+	tools/assets.sh file holistic_solution_packed_assets_loader.js >/dev/null
+	python3 tools/holistic_peer/compare_nets.py \
+	  "$$(dirname "$$(tools/assets.sh file holistic_solution_packed_assets.data)")" \
+	  "$$(tools/assets.sh models-dir)" "$$(tools/assets.sh pkg holistic)"
