@@ -683,6 +683,58 @@ TEST_CASE("frontend with Holistic's detector weights: body, hands, face within t
   run_stills(cases, 3, "blazepose-detector-holistic", 0);
 }
 
+// The tracked body ROI as Holistic makes it (detector letterbox, one-euro on the alignment points
+// with the frame times, heatmap-refined alignment rows): the first frames of franck.mp4, decoded by
+// ffmpeg to PNG as tools/holistic_peer/run.sh does for the peer, as one 25 fps sequence. Each frame
+// must hold the body bound (measured: 0.00% of the box height on all 100 frames, make
+// eval-measure). The check can fail: without the ROI smoothing (--no-roi-smoothing) frames 4-12
+// are 1.5-5.2% off, with the TFJS detector 1.7-5.5%.
+TEST_CASE("frontend tracks the body ROI as Holistic does: first 12 franck frames within the body bound") {
+  const int kFrames = 12;
+  const std::string models = mtc_test::model_path("blazepose-full.mtcnet");
+  REQUIRE(!models.empty());
+  const std::string mp4 = mtc_test::asset_path("franck.mp4");
+  REQUIRE(!mp4.empty());
+  char tmpl[] = "/tmp/mtc_franck_XXXXXX";
+  REQUIRE(mkdtemp(tmpl) != nullptr);
+  const std::string dir = tmpl;
+  int rc = 0;
+  const std::string msg = mtc_test::run_sh("ffmpeg -loglevel error -nostdin -y -i '" + mp4 + "' -frames:v " +
+                                     std::to_string(kFrames) + " -start_number 1 '" + dir + "/frame_%04d.png'",
+                                 &rc);
+  REQUIRE_MESSAGE(rc == 0, "ffmpeg failed (tools/deps.sh installs it): " << msg);
+  std::vector<HolisticFrame> ref(kFrames);
+  int n_ref = 0;
+  const Status ls = load_holistic_frames(mtc_test::repo_path("fixtures/holistic/franck_seq.txt"), ref.data(), kFrames,
+                                         &n_ref);
+  REQUIRE_MESSAGE(ls.ok(), ls.message());
+  REQUIRE(n_ref == kFrames);
+  measure::FrontendOptions opt;
+  opt.models_dir = models.substr(0, models.rfind('/'));
+  opt.hands = false;  // franck shows no hands; the face is checked by the still cases
+  opt.fps = 25;
+  measure::Frontend fe;
+  REQUIRE(fe.init(opt, nullptr).ok());
+  double sum = 0;
+  for (int i = 0; i < kFrames; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof name, "/frame_%04d.png", i + 1);
+    ImageU8 img;
+    REQUIRE(io::read_image(dir + name, &img).ok());
+    Measurements m;
+    REQUIRE(fe.process(img, i, &m, i / 25.0).ok());
+    CHECK(fe.times().detected == (i == 0));  // one detection, then tracking
+    const Agreement a = compare_with_holistic(m, ref[i], kMinVisible);
+    CHECK_MESSAGE(a.same_found, "frame " << i << ": " << a.found_note);
+    REQUIRE(a.body_n > 0);
+    const double frac = a.body_mean_px / a.body_box_h;
+    CHECK_MESSAGE(frac <= kBodyFracOfBoxHeight, "frame " << i << ": body " << 100 * frac << "% of the box height");
+    sum += frac;
+  }
+  MESSAGE("franck, first " << kFrames << " frames: body mean " << 100 * sum / kFrames << "% of the box height");
+  mtc_test::run_sh("rm -rf '" + dir + "'");
+}
+
 TEST_CASE("frontend output is identical for 1 and 2 threads; tracked frames run the nets concurrently, allocating nothing") {
   const std::string models = mtc_test::model_path("blazepose-full.mtcnet");
   REQUIRE(!models.empty());
