@@ -28,7 +28,11 @@ PAIRS = [("pose_detection/pose_detection.tflite", "blazepose-detector"),
          ("pose_landmark_full.tflite", "blazepose-full"),
          ("pose_landmark_heavy.tflite", "blazepose-heavy"),
          ("hand_landmark/hand_landmark_full.tflite", "handlandmark-full"),
-         ("face_landmark/face_landmark.tflite", "facemesh")]
+         ("face_landmark/face_landmark.tflite", "facemesh"),
+         # nets of Holistic's part pipelines we do not run (yet): its face re-crop detector, and
+         # the palm detector its package ships (Holistic's own graph re-finds hands from the pose)
+         ("face_detection/face_detection_short_range.tflite", "facemesh-detection-short"),
+         ("palm_detection/palm_detection_full.tflite", "handdetect")]
 
 
 def tflite_consts(d):
