@@ -560,6 +560,13 @@ TEST_CASE("holistic fixtures: present, parse, and hold what the peer found") {
   s = load_holistic_frames(dir + "franck_seq.txt", seq.data(), 100);
   REQUIRE_MESSAGE(s.ok(), s.message());
   CHECK(seq[99].face_n == kFaceCount);
+  // the peer's person detection on the first frame only (then tracking), a next-frame body ROI on
+  // every frame with a pose
+  CHECK(seq[0].has_detection);
+  CHECK(seq[0].detection_score >= 0.5f);
+  CHECK(!seq[1].has_detection);
+  CHECK(seq[99].has_roi);
+  CHECK(seq[99].next_roi.w > 0.f);
   CHECK(!load_holistic_frames(dir + "does_not_exist.txt", &f, 1).ok());
 }
 
@@ -685,11 +692,15 @@ TEST_CASE("frontend with Holistic's detector weights: body, hands, face within t
 
 // The tracked body ROI as Holistic makes it (detector letterbox, one-euro on the alignment points
 // with the frame times, heatmap-refined alignment rows): the first frames of franck.mp4, decoded by
-// ffmpeg to PNG as tools/holistic_peer/run.sh does for the peer, as one 25 fps sequence. Each frame
-// must hold the body bound (measured: 0.00% of the box height on all 100 frames, make
+// ffmpeg to PNG as tools/holistic_peer/run.sh does for the peer, as one 25 fps sequence. The ROI
+// the body net runs on must be the one Holistic's graph reported (the reference's pose_detection
+// and pose_roi lines, tools/holistic_peer/graph_outputs.py), and each frame must hold the body bound (measured: 0.00% of the box height on all 100 frames, make
 // eval-measure). The check can fail: without the ROI smoothing (--no-roi-smoothing) frames 4-12
 // are 1.5-5.2% off, with the TFJS detector 1.7-5.5%.
-TEST_CASE("frontend tracks the body ROI as Holistic does: first 12 franck frames within the body bound") {
+// ROI agreement bound: the fixture rounds px to 1e-4 and MediaPipe computes in normalised floats;
+// a side of ~1700 px turned by 1e-4 rad moves its corners 0.17 px.
+constexpr double kRoiTolPx = 0.1, kRoiTolRad = 1e-4;
+TEST_CASE("frontend tracks the body ROI as Holistic does: first 12 franck frames, ROI and body within bounds") {
   const int kFrames = 12;
   const std::string models = mtc_test::model_path("blazepose-full.mtcnet");
   REQUIRE(!models.empty());
@@ -715,7 +726,7 @@ TEST_CASE("frontend tracks the body ROI as Holistic does: first 12 franck frames
   opt.fps = 25;
   measure::Frontend fe;
   REQUIRE(fe.init(opt, nullptr).ok());
-  double sum = 0;
+  double sum = 0, worst_px = 0, worst_rad = 0;
   for (int i = 0; i < kFrames; ++i) {
     char name[32];
     std::snprintf(name, sizeof name, "/frame_%04d.png", i + 1);
@@ -724,6 +735,22 @@ TEST_CASE("frontend tracks the body ROI as Holistic does: first 12 franck frames
     Measurements m;
     REQUIRE(fe.process(img, i, &m, i / 25.0).ok());
     CHECK(fe.times().detected == (i == 0));  // one detection, then tracking
+    // the ROI the body net ran on: from Holistic's detection on frame 0, else the ROI Holistic made
+    // on the previous frame (the fixture's pose_detection / pose_roi lines)
+    REQUIRE(fe.body_roi_valid);
+    RotatedRect want;
+    if (i == 0) {
+      REQUIRE(ref[0].has_detection);
+      want = body_roi_from_alignment(ref[0].detection_kp[0], ref[0].detection_kp[1]);
+    } else {
+      REQUIRE(ref[i - 1].has_roi);
+      want = ref[i - 1].next_roi;
+    }
+    const RotatedRect& got = fe.body_roi;
+    const double droi = std::fmax(std::fmax(std::fabs(got.cx - want.cx), std::fabs(got.cy - want.cy)),
+                                  std::fmax(std::fabs(got.w - want.w), std::fabs(got.h - want.h)));
+    worst_px = std::fmax(worst_px, droi);
+    worst_rad = std::fmax(worst_rad, std::fabs(double(normalize_radians(got.rotation - want.rotation))));
     const Agreement a = compare_with_holistic(m, ref[i], kMinVisible);
     CHECK_MESSAGE(a.same_found, "frame " << i << ": " << a.found_note);
     REQUIRE(a.body_n > 0);
@@ -731,7 +758,11 @@ TEST_CASE("frontend tracks the body ROI as Holistic does: first 12 franck frames
     CHECK_MESSAGE(frac <= kBodyFracOfBoxHeight, "frame " << i << ": body " << 100 * frac << "% of the box height");
     sum += frac;
   }
-  MESSAGE("franck, first " << kFrames << " frames: body mean " << 100 * sum / kFrames << "% of the box height");
+  MESSAGE("franck, first " << kFrames << " frames: body mean " << 100 * sum / kFrames
+                             << "% of the box height; body ROI vs Holistic's: " << worst_px << " px, " << worst_rad
+                             << " rad at worst");
+  CHECK(worst_px <= kRoiTolPx);
+  CHECK(worst_rad <= kRoiTolRad);
   mtc_test::run_sh("rm -rf '" + dir + "'");
 }
 

@@ -34,10 +34,25 @@ Status load_holistic_frames(const std::string& path, HolisticFrame* out, int max
       f.send_ms = ms;
       f.tracked_ms = got == 5 ? tracked : 0.f;
       f.pose_n = f.face_n = f.hand_n[0] = f.hand_n[1] = 0;
+      f.has_detection = f.has_roi = false;
       continue;
     }
     if (n < 0) return bad("data before the first 'frame' line");
     HolisticFrame& f = out[n];
+    if (line.compare(0, 15, "pose_detection ") == 0) {
+      Vec2* k = f.detection_kp;
+      if (std::sscanf(line.c_str() + 15, "%f %f %f %f %f", &f.detection_score, &k[0].x, &k[0].y, &k[1].x, &k[1].y) != 5)
+        return bad("pose_detection: expected 5 numbers");
+      f.has_detection = true;
+      continue;
+    }
+    if (line.compare(0, 9, "pose_roi ") == 0) {
+      RotatedRect& r = f.next_roi;
+      if (std::sscanf(line.c_str() + 9, "%f %f %f %f %f", &r.cx, &r.cy, &r.w, &r.h, &r.rotation) != 5)
+        return bad("pose_roi: expected 5 numbers");
+      f.has_roi = true;
+      continue;
+    }
     char part[32];
     int k;
     if (std::sscanf(line.c_str(), "%31s %d", part, &k) != 2) return bad("expected '<part> <count>'");

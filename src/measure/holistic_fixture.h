@@ -6,6 +6,7 @@
 #include <string>
 
 #include "core/status.h"
+#include "measure/geometry.h"
 #include "measure/landmarks.h"
 #include "measure/measurements.h"
 
@@ -22,6 +23,14 @@ struct HolisticFrame {
   float pose_world[kBodyCount][4];
   float hand[2][kHandCount][4];
   float face[kFaceCount][4];
+  // the person detection, on frames that ran the detector: score, hip centre, scale point (px)
+  bool has_detection = false;
+  float detection_score = 0;
+  Vec2 detection_kp[2];
+  // the body ROI the peer made from this frame's filtered alignment landmarks for the next frame
+  // (px; rotation in radians, MediaPipe's sign = ours)
+  bool has_roi = false;
+  RotatedRect next_roi;
 };
 
 // Reads up to MAX frames from PATH into OUT; *COUNT (optional) = frames read. Fails naming the

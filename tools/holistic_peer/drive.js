@@ -5,6 +5,11 @@
 // Fixture format (parsed by tests/test_measure.cpp), one block per frame:
 //   frame NAME WIDTH HEIGHT SEND_MS [TRACKED_MS]   ms of holistic.send(); stills: SEND_MS from a
 //                       fresh graph (reset), TRACKED_MS = median of 5 re-sends without reset
+//   pose_detection SCORE X0 Y0 X1 Y1   (frames that ran the person detector) its score and its two
+//                       alignment keypoints (hip centre, scale point), image px
+//   pose_roi CX CY W H ROT   (frames with a pose) the body ROI the graph made from this frame's
+//                       filtered alignment landmarks for the next frame: centre, size (px), rotation
+//                       (radians, MediaPipe's sign)
 //   <part> N            part in pose pose_world left_hand right_hand face; N = 0 when not found
 //   x y z visibility    N lines; pose/hands/face x,y in image pixels (x right, y down, origin at
 //                       the image's top-left corner: MediaPipe's normalised x*W, y*H), z as given
@@ -18,9 +23,54 @@ const STILLS = (process.env.STILLS || 'messi5.jpg astronaut.png grace_hopper.jpg
 const SEQ_N = Number(process.env.SEQ_N || 100);
 const VERSION_PIN = '0.5.1675471629';
 
+// Protobuf fields of a message given as bytes: [[number, wire type, value]] (value: a number for
+// varints, the bytes for length-delimited fields, a float for fixed32).
+function pbFields(b) {
+  const out = [];
+  let i = 0;
+  const varint = () => { let v = 0, m = 1, c; do { c = b[i++]; v += (c & 0x7f) * m; m *= 128; } while (c & 0x80); return v; };
+  while (i < b.length) {
+    const key = varint(), num = Math.floor(key / 8), wt = key & 7;
+    if (wt === 0) out.push([num, wt, varint()]);
+    else if (wt === 2) { const n = varint(); out.push([num, wt, b.slice(i, i + n)]); i += n; }
+    else if (wt === 5) { out.push([num, wt, Buffer.from(b.slice(i, i + 4)).readFloatLE(0)]); i += 4; }
+    else if (wt === 1) i += 8;
+    else throw new Error('protobuf wire type ' + wt);
+  }
+  return out;
+}
+// mediapipe.NormalizedRect -> [x_center, y_center, width, height, rotation] (normalised, radians)
+function rectOf(b) {
+  const r = {};
+  for (const [n, , v] of pbFields(b)) r[n] = v;
+  return [r[1], r[2], r[4], r[3], r[5] || 0];
+}
+// mediapipe.Detection -> [score, keypoint 0 x, y, keypoint 1 x, y] (normalised)
+function detectionOf(b) {
+  let score = 0;
+  const kps = [];
+  for (const [n, wt, v] of pbFields(b)) {
+    if (n === 3) score = wt === 5 ? v : Buffer.from(v).readFloatLE(0);  // repeated float score
+    if (n === 4) for (const [m, , w] of pbFields(v)) if (m === 5) {    // location_data.relative_keypoints
+      const k = {};
+      for (const [q, , x] of pbFields(w)) k[q] = x;
+      kps.push([k[1], k[2]]);
+    }
+  }
+  return [score, kps[0][0], kps[0][1], kps[1][0], kps[1][1]];
+}
+
 function block(r, name) {
   const f = v => (Math.round(v * 1e4) / 1e4).toString();
   let s = `frame ${name} ${r.w} ${r.h} ${r.ms.toFixed(1)}${r.tracked_ms ? ' ' + r.tracked_ms.toFixed(1) : ''}\n`;
+  if (r.pose_detection) {
+    const [sc, x0, y0, x1, y1] = detectionOf(r.pose_detection);
+    s += `pose_detection ${f(sc)} ${f(x0 * r.w)} ${f(y0 * r.h)} ${f(x1 * r.w)} ${f(y1 * r.h)}\n`;
+  }
+  if (r.pose_roi) {
+    const [cx, cy, w, h, rot] = rectOf(r.pose_roi);
+    s += `pose_roi ${f(cx * r.w)} ${f(cy * r.h)} ${f(w * r.w)} ${f(h * r.h)} ${(Math.round(rot * 1e6) / 1e6).toString()}\n`;
+  }
   for (const part of ['pose', 'pose_world', 'left_hand', 'right_hand', 'face']) {
     const lms = r[part];
     s += `${part} ${lms ? lms.length : 0}\n`;

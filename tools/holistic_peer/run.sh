@@ -28,12 +28,18 @@ cd "$W"
 [ -d node_modules/puppeteer-core ] && [ -d node_modules/@mediapipe/holistic ] || \
   npm install --no-audit --no-fund --save-exact puppeteer-core@24.10.0 @mediapipe/holistic@0.5.1675471629
 rm -rf www && mkdir -p www/img www/franck
-ln -s "$W/node_modules/@mediapipe/holistic" www/holistic
+# the package as served: a copy whose graph also reports the person detection and the next
+# frame's body ROI (graph_outputs.py; observers only, the landmarks are unchanged)
+cp -rL "$W/node_modules/@mediapipe/holistic" www/holistic && chmod -R u+w www/holistic
+python3 "$HERE/graph_outputs.py" "$W/node_modules/@mediapipe/holistic" www/holistic
 cp "$HERE/page.html" www/page.html
 for f in messi5.jpg astronaut.png grace_hopper.jpg; do cp "$("$ROOT/tools/assets.sh" file "$f")" www/img/; done
-# a frame with nobody in it: a smooth synthetic gradient, made by ffmpeg (negative case)
-ffmpeg -v error -y -f lavfi -i "gradients=s=320x240:seed=7" -frames:v 1 www/img/noperson.png
-cp www/img/noperson.png "$OUT/noperson.png"  # the same frame, for our own negative test
+# a frame with nobody in it: a smooth synthetic gradient, made by ffmpeg once (negative case; the
+# gradients source is not repeatable run to run although seeded, so an existing frame is kept)
+NOPERSON="$ROOT/fixtures/holistic/noperson.png"
+[ -f "$NOPERSON" ] || ffmpeg -v error -y -f lavfi -i "gradients=s=320x240:seed=7" -frames:v 1 "$NOPERSON"
+cp "$NOPERSON" www/img/noperson.png
+[ "$OUT/noperson.png" -ef "$NOPERSON" ] || cp "$NOPERSON" "$OUT/noperson.png"  # for our own negative test
 ffmpeg -v error -y -i "$("$ROOT/tools/assets.sh" file franck.mp4)" -frames:v "$SEQ_N" -start_number 1 www/franck/frame_%04d.png
 node "$HERE/serve.js" "$W/www" "$PORT" > serve.log 2>&1 &
 SERVER=$!
