@@ -183,13 +183,31 @@ TEST_CASE("warp: bilinear warp of a linear ramp equals the ramp at the mapped po
   CHECK(t[0] == 0.f);
   REQUIRE(warp_to_tensor(img, B, 4, 4, {0.f, 1.f}, Border::kReplicate, t.data()).ok());
   CHECK(t[2] == doctest::Approx(77.f / 255.f).epsilon(1e-6));
+  REQUIRE(warp_to_tensor(img, B, 4, 4, {0.f, 1.f}, Border::kZeroOutside, t.data()).ok());
+  CHECK(t[2] == 0.f);
+  // kZeroOutside (MediaPipe's GPU zero border): a sample point within half a pixel outside the
+  // edge pixel's centre but inside the image rectangle gets the edge pixel (kZero fades it);
+  // just outside the rectangle it is 0
+  const Affine2 I;  // crop px = image px
+  std::vector<float> e(2 * 3);
+  Affine2 S = I;
+  S.c = -0.25f;  // crop pixel 0 samples image x = 0.25 px (pixel edges at integers): inside
+  REQUIRE(warp_to_tensor(img, S, 2, 1, {0.f, 1.f}, Border::kZeroOutside, e.data()).ok());
+  CHECK(e[2] == doctest::Approx(77.f / 255.f).epsilon(1e-6));
+  CHECK(e[0] == 0.f);  // R = x index 0 at the clamped tap
+  REQUIRE(warp_to_tensor(img, S, 2, 1, {0.f, 1.f}, Border::kZero, e.data()).ok());
+  CHECK(e[2] == doctest::Approx(0.75f * 77.f / 255.f).epsilon(1e-6));  // the tap at index -1 dropped
+  S.c = -0.75f;  // crop pixel 0 samples x = -0.25 px: outside the rectangle; pixel 1 x = 0.75
+  REQUIRE(warp_to_tensor(img, S, 2, 1, {0.f, 1.f}, Border::kZeroOutside, e.data()).ok());
+  CHECK(e[2] == 0.f);
+  CHECK(e[5] == doctest::Approx(77.f / 255.f).epsilon(1e-6));
   ImageU8 grey(10, 10, 1);
   const Status s = warp_to_tensor(grey, B, 4, 4, {0.f, 1.f}, Border::kZero, t.data());
   CHECK(!s.ok());
   CHECK(s.message().find("RGB8") != std::string::npos);
 }
 
-TEST_CASE("warp: the AVX2 row gives the scalar reference's bytes (rotated, scaled, both borders, edges)") {
+TEST_CASE("warp: the AVX2 row gives the scalar reference's bytes (rotated, scaled, all borders, edges)") {
   if (simd_level() < SimdLevel::Avx2) {
     MESSAGE("no AVX2 on this CPU: the scalar warp is the only one");
     return;
@@ -207,6 +225,7 @@ TEST_CASE("warp: the AVX2 row gives the scalar reference's bytes (rotated, scale
     r.W = img.width();
     r.H = img.height();
     r.replicate = (trial & 1) != 0;
+    r.zero_outside = trial % 4 == 2;  // modes: zero, replicate, zero outside the image, replicate
     const float ang = float(rng.uniform(-3.2, 3.2)), sc = float(rng.uniform(0.2, 2.5));
     r.dx = sc * std::cos(ang);
     r.dy = sc * std::sin(ang);
@@ -490,13 +509,16 @@ TEST_CASE("ROI smoothing: one-euro filter on the alignment points (constant, fir
   Vec2 q[2] = {{110.f, 200.f}, {100.f, 100.f}};
   sm.apply(0.04, q);
   CHECK(q[0].x == 110.f);
-  // closed form of the 1-euro update at 25 Hz for a 5 px step; object scale = mean side of the
-  // points' box = (15 + 100) / 2 px
+  // closed form of the 1-euro update at 25 Hz for a 5 px step, MediaPipe's settings for the
+  // alignment points (min cutoff 0.01 Hz, beta 10, derivative cutoff 1 Hz); object scale = side
+  // of the alignment box = 2 |p1 - p0| px
+  CHECK(sm.options.min_cutoff == 0.01);
+  CHECK(sm.options.beta == 10.0);
   Vec2 r[2] = {{115.f, 200.f}, {100.f, 100.f}};
   sm.apply(0.08, r);
-  const double f = 25.0, dx = (115.0 - 110.0) / 57.5 * f;
+  const double f = 25.0, dx = (115.0 - 110.0) / (2.0 * std::sqrt(15.0 * 15.0 + 100.0 * 100.0)) * f;
   const double dx_hat = alpha(1.0, f) * dx;  // derivative filter started at 0
-  const double a = alpha(0.01 + 1.0 * dx_hat, f);
+  const double a = alpha(0.01 + 10.0 * dx_hat, f);
   CHECK(r[0].x == doctest::Approx(110.0 + a * 5.0).epsilon(1e-6));
   CHECK(r[0].x > 110.f);
   CHECK(r[0].x < 115.f);
@@ -538,6 +560,13 @@ TEST_CASE("holistic fixtures: present, parse, and hold what the peer found") {
   s = load_holistic_frames(dir + "franck_seq.txt", seq.data(), 100);
   REQUIRE_MESSAGE(s.ok(), s.message());
   CHECK(seq[99].face_n == kFaceCount);
+  // the peer's person detection on the first frame only (then tracking), a next-frame body ROI on
+  // every frame with a pose
+  CHECK(seq[0].has_detection);
+  CHECK(seq[0].detection_score >= 0.5f);
+  CHECK(!seq[1].has_detection);
+  CHECK(seq[99].has_roi);
+  CHECK(seq[99].next_roi.w > 0.f);
   CHECK(!load_holistic_frames(dir + "does_not_exist.txt", &f, 1).ok());
 }
 
@@ -638,35 +667,103 @@ TEST_CASE("frontend agrees with MediaPipe Holistic: full body, hands, faces, par
   CHECK(bad.message().find("frame 4") != std::string::npos);
 }
 
-// Known shortfall, kept running so the numbers stay visible: on the two head-and-shoulders
-// stills our body keypoints differ from Holistic's by ~3-4.5% of the box height (bound 2%).
-// Diagnosis so far: crops, value ranges and landmark decoding match (faces agree to 1e-4 px on
-// franck, hands 2-3%); a coordinate search over the body ROI finds crops at which our body net
-// gives 1.7% on grace_hopper, so the gap is the first ROI, i.e. the person detector. The TFJS
-// blazepose-detector and Holistic's pose_detection.tflite (from the peer's packed assets) have the
-// same weight shapes (tflite: 6 more bias vectors) but different weights: none of our 62 bias
-// vectors occurs in the tflite, against 49/49 for handlandmark-full vs hand_landmark_full.tflite
-// and 24/30 for facemesh (tools/holistic_peer/compare_nets.py). Same architecture, another training
-// run: only Holistic's own detector weights would close this; a still gets one in-frame re-crop
-// from the body net's alignment rows meanwhile. On franck (tracked, heavily smoothed ROI) the same
-// first ROI keeps the body at ~3% of the box height.
-TEST_CASE("frontend body agreement on head-and-shoulders stills (known shortfall)" * doctest::may_fail()) {
+// Known shortfall of the TFJS person detector (kept selectable, numbers kept visible): on the two
+// head-and-shoulders stills its body keypoints differ from Holistic's by ~3-4.5% of the box height
+// (bound 2%) even after the in-frame re-crop. The TFJS blazepose-detector and Holistic's
+// pose_detection.tflite have the same weight shapes but different weights (none of our 62 bias
+// vectors occurs in the tflite, against 49/49 for handlandmark-full and 87/94 for blazepose-full,
+// whose other 7 differ by fp16 rounding: tools/holistic_peer/compare_nets.py): another training
+// run, hence another first ROI. The default detector is Holistic's own (next test case).
+TEST_CASE("frontend body agreement on head-and-shoulders stills, TFJS detector (known shortfall)" * doctest::may_fail()) {
   const StillCheck cases[] = {{"astronaut.png", true}, {"grace_hopper.jpg", true}};
   run_stills(cases, 2);
 }
 
 // With the weights of Holistic's own person detector (models/blazepose-detector-holistic.mtcnet,
-// tools/holistic_peer/detector_weights.py) and Holistic's single pass on a still, the first ROI
-// is Holistic's: every bound holds on messi5 and astronaut (measured 0.34% and 0.00% of the box
-// height) ...
-TEST_CASE("frontend with Holistic's detector weights: body, hands, face within the bounds on messi5 and astronaut") {
-  const StillCheck cases[] = {{"messi5.jpg", true}, {"astronaut.png", true}};
-  run_stills(cases, 2, "blazepose-detector-holistic", 0);
+// tools/holistic_peer/detector_weights.py), its letterbox as the browser makes it
+// (Border::kZeroOutside) and Holistic's single pass on a still, the first ROI is Holistic's: every
+// bound holds on all three stills (measured: messi5 0.34%, astronaut 0.00%, grace_hopper 1.33% of
+// the box height; grace_hopper's JPEG is decoded by stb_image here and by chromium there, and the
+// detector is sensitive to those 1-LSB differences: on a PNG of the same pixels it is 0.00%).
+TEST_CASE("frontend with Holistic's detector weights: body, hands, face within the bounds on all three stills") {
+  const StillCheck cases[] = {{"messi5.jpg", true}, {"astronaut.png", true}, {"grace_hopper.jpg", true}};
+  run_stills(cases, 3, "blazepose-detector-holistic", 0);
 }
-// ... and grace_hopper's body stays just outside (2.04% against 2%): known shortfall.
-TEST_CASE("frontend with Holistic's detector weights: grace_hopper body (known shortfall, 2.04%)" * doctest::may_fail()) {
-  const StillCheck cases[] = {{"grace_hopper.jpg", true}};
-  run_stills(cases, 1, "blazepose-detector-holistic", 0);
+
+// The tracked body ROI as Holistic makes it (detector letterbox, one-euro on the alignment points
+// with the frame times, heatmap-refined alignment rows): the first frames of franck.mp4, decoded by
+// ffmpeg to PNG as tools/holistic_peer/run.sh does for the peer, as one 25 fps sequence. The ROI
+// the body net runs on must be the one Holistic's graph reported (the reference's pose_detection
+// and pose_roi lines, tools/holistic_peer/graph_outputs.py), and each frame must hold the body bound (measured: 0.00% of the box height on all 100 frames, make
+// eval-measure). The check can fail: without the ROI smoothing (--no-roi-smoothing) frames 4-12
+// are 1.5-5.2% off, with the TFJS detector 1.7-5.5%.
+// ROI agreement bound: the fixture rounds px to 1e-4 and MediaPipe computes in normalised floats;
+// a side of ~1700 px turned by 1e-4 rad moves its corners 0.17 px.
+constexpr double kRoiTolPx = 0.1, kRoiTolRad = 1e-4;
+TEST_CASE("frontend tracks the body ROI as Holistic does: first 12 franck frames, ROI and body within bounds") {
+  const int kFrames = 12;
+  const std::string models = mtc_test::model_path("blazepose-full.mtcnet");
+  REQUIRE(!models.empty());
+  const std::string mp4 = mtc_test::asset_path("franck.mp4");
+  REQUIRE(!mp4.empty());
+  char tmpl[] = "/tmp/mtc_franck_XXXXXX";
+  REQUIRE(mkdtemp(tmpl) != nullptr);
+  const std::string dir = tmpl;
+  int rc = 0;
+  const std::string msg = mtc_test::run_sh("ffmpeg -loglevel error -nostdin -y -i '" + mp4 + "' -frames:v " +
+                                     std::to_string(kFrames) + " -start_number 1 '" + dir + "/frame_%04d.png'",
+                                 &rc);
+  REQUIRE_MESSAGE(rc == 0, "ffmpeg failed (tools/deps.sh installs it): " << msg);
+  std::vector<HolisticFrame> ref(kFrames);
+  int n_ref = 0;
+  const Status ls = load_holistic_frames(mtc_test::repo_path("fixtures/holistic/franck_seq.txt"), ref.data(), kFrames,
+                                         &n_ref);
+  REQUIRE_MESSAGE(ls.ok(), ls.message());
+  REQUIRE(n_ref == kFrames);
+  measure::FrontendOptions opt;
+  opt.models_dir = models.substr(0, models.rfind('/'));
+  opt.hands = false;  // franck shows no hands; the face is checked by the still cases
+  opt.fps = 25;
+  measure::Frontend fe;
+  REQUIRE(fe.init(opt, nullptr).ok());
+  double sum = 0, worst_px = 0, worst_rad = 0;
+  for (int i = 0; i < kFrames; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof name, "/frame_%04d.png", i + 1);
+    ImageU8 img;
+    REQUIRE(io::read_image(dir + name, &img).ok());
+    Measurements m;
+    REQUIRE(fe.process(img, i, &m, i / 25.0).ok());
+    CHECK(fe.times().detected == (i == 0));  // one detection, then tracking
+    // the ROI the body net ran on: from Holistic's detection on frame 0, else the ROI Holistic made
+    // on the previous frame (the fixture's pose_detection / pose_roi lines)
+    REQUIRE(fe.body_roi_valid);
+    RotatedRect want;
+    if (i == 0) {
+      REQUIRE(ref[0].has_detection);
+      want = body_roi_from_alignment(ref[0].detection_kp[0], ref[0].detection_kp[1]);
+    } else {
+      REQUIRE(ref[i - 1].has_roi);
+      want = ref[i - 1].next_roi;
+    }
+    const RotatedRect& got = fe.body_roi;
+    const double droi = std::fmax(std::fmax(std::fabs(got.cx - want.cx), std::fabs(got.cy - want.cy)),
+                                  std::fmax(std::fabs(got.w - want.w), std::fabs(got.h - want.h)));
+    worst_px = std::fmax(worst_px, droi);
+    worst_rad = std::fmax(worst_rad, std::fabs(double(normalize_radians(got.rotation - want.rotation))));
+    const Agreement a = compare_with_holistic(m, ref[i], kMinVisible);
+    CHECK_MESSAGE(a.same_found, "frame " << i << ": " << a.found_note);
+    REQUIRE(a.body_n > 0);
+    const double frac = a.body_mean_px / a.body_box_h;
+    CHECK_MESSAGE(frac <= kBodyFracOfBoxHeight, "frame " << i << ": body " << 100 * frac << "% of the box height");
+    sum += frac;
+  }
+  MESSAGE("franck, first " << kFrames << " frames: body mean " << 100 * sum / kFrames
+                             << "% of the box height; body ROI vs Holistic's: " << worst_px << " px, " << worst_rad
+                             << " rad at worst");
+  CHECK(worst_px <= kRoiTolPx);
+  CHECK(worst_rad <= kRoiTolRad);
+  mtc_test::run_sh("rm -rf '" + dir + "'");
 }
 
 TEST_CASE("frontend output is identical for 1 and 2 threads; tracked frames run the nets concurrently, allocating nothing") {
