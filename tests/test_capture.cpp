@@ -13,11 +13,15 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <memory>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include "capture/capture.h"
+#include "capture/outputs.h"
+#include "capture/pipeline.h"
+#include "io/frame_source.h"
 #include "core/json.h"
 #include <doctest/doctest.h>
 #include "io/image_codec.h"
@@ -232,6 +236,28 @@ TEST_CASE("library: messi5 gives a fitted person whose joints project onto the m
     CHECK(ac.count() == 0);
   }
   CHECK(r.person);
+}
+
+TEST_CASE("capture::run refuses to pipeline a Capture whose stages 1 and 3 share a pool of 2") {
+  const std::string y4m = franck_y4m(4);
+  std::unique_ptr<io::FrameSource> src;
+  REQUIRE(io::open_frame_source(y4m, {}, &src).ok());
+  capture::CaptureOptions o;
+  o.models_dir = models_dir();
+  ThreadPool pool(2), one(1);
+  capture::Capture cap;
+  REQUIRE(cap.init(o, src->width(), src->height(), &pool).ok());
+  CHECK_FALSE(cap.can_pipeline());  // concurrent run() on one pool would mix the two stages' jobs
+  capture::Outputs out;  // never opened: run() must stop before touching it
+  capture::RunOptions ro;
+  ro.pipelined = true;
+  capture::RunStats rs;
+  capture::run(src.get(), &cap, &out, ro, &rs);
+  CHECK(rs.frames == 0);
+  CHECK_MESSAGE(rs.fail.message().find("share a thread pool") != std::string::npos, rs.fail.message());
+  capture::Capture cap2;
+  REQUIRE(cap2.init(o, src->width(), src->height(), &one).ok());
+  CHECK(cap2.can_pipeline());  // a pool of 1 without guests runs every task on its caller
 }
 
 TEST_CASE("library: a frame with nobody in it gives person = false and no error") {

@@ -38,6 +38,7 @@ Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPoo
 
 Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPool* pool1, ThreadPool* pool23) {
   opt_ = opt;
+  pool1_ = pool1, pool23_ = pool23;
   if (width <= 0 || height <= 0) return Status::Errorf("capture: frame size %dx%d", width, height);
   if (opt.model != "body" && opt.model != "skeleton")
     return Status::Errorf("model '%s': expected body or skeleton", opt.model.c_str());

@@ -149,6 +149,11 @@ class Capture {
   const fit::Layout& layout() const { return src_->layout(); }
   void reset();  // forget tracking and the shared shape
 
+  // front() and back() may run at the same time on two threads: their pools are distinct, or
+  // are the same pool that never runs tasks on other threads (null, or size 1 without guests).
+  bool can_pipeline() const {
+    return pool1_ != pool23_ || !pool1_ || (pool1_->size() == 1 && !pool1_->guests_allowed());
+  }
   const PinholeCamera& camera() const { return cam_; }
   const measure::Measurements& measurements() const { return front_.meas; }  // of the last process()
   const measure::Frontend& frontend() const { return fe_; }
@@ -192,6 +197,7 @@ class Capture {
   int shape_count_ = 0;
   fit::FitOptions fit_opt_;
   FrontResult front_;  // process()'s
+  ThreadPool *pool1_ = nullptr, *pool23_ = nullptr;
   model::Evaluator fin_ev_;  // finish_'s (ev_ is the outputs' pose_mesh)
   model::Params final_;
   double psi_[fit::kMaxParams] = {};

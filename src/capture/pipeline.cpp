@@ -197,6 +197,10 @@ void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt
   const int w = src->width(), h = src->height();
   std::unique_ptr<FrameResult> res(new FrameResult);  // ~10 KB each: off the stack, once
   Status read_fail;
+  if (opt.pipelined && !cap->can_pipeline()) {
+    stats->fail = Status::Error("capture::run: pipelined, but stages 1 and 3 share a thread pool (Capture::init with two)");
+    return;
+  }
   if (!opt.pipelined) {
     ImageU8 frame;
     frame.reserve(w, h, 3);
