@@ -160,14 +160,17 @@ void Tracker::add_joint_(int m, double weight, double* X, double* dX) const {
 }
 
 // Posed vertex v into X and its Jacobian in sparse form: for the NS touched free joints SLOTS[k],
-// D[k][a][i] = dX_i / dθ_{slot,a}; dX/dt = I (skinning weights sum to 1). Same maths as add_vertex_.
+// D[k][a][i] = dX_i / dθ_{slot,a}; dX/dt = I (skinning weights sum to 1). Same maths as add_vertex_,
+// regrouped: Σ_q w_q ω_{k,a} × (y_q − T_k) = ω_{k,a} × (Y_k − W_k T_k) with Y_k = Σ w_q y_q and
+// W_k = Σ w_q over the influences q that have k as an ancestor (one cross product per joint).
 int Tracker::vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], bool jac) const {
   const int32_t* js = m_->skin_joints() + model::kMaxInfluences * size_t(v);
   const float* ws = m_->skin_weights() + model::kMaxInfluences * size_t(v);
   const double* x = &shaped_[3 * size_t(v)];
   double wsum = 0;
   for (int q = 0; q < model::kMaxInfluences; ++q) wsum += ws[q];
-  int ns = 0;
+  int ns = 0, kj[model::kNumJoints];
+  double Y[model::kNumJoints][3], W[model::kNumJoints];
   X[0] = X[1] = X[2] = 0;
   for (int q = 0; q < model::kMaxInfluences; ++q) {
     if (ws[q] == 0) continue;
@@ -187,15 +190,17 @@ int Tracker::vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], boo
       while (t < ns && slots[t] != s) ++t;
       if (t == ns) {
         slots[ns++] = s;
-        for (int a = 0; a < 3; ++a) D[t][a][0] = D[t][a][1] = D[t][a][2] = 0;
+        kj[t] = k;
+        Y[t][0] = Y[t][1] = Y[t][2] = W[t] = 0;
       }
-      const double e[3] = {y[0] - tj_[k][0], y[1] - tj_[k][1], y[2] - tj_[k][2]};
-      for (int a = 0; a < 3; ++a) {
-        double c[3];
-        cross(omega_[k][a], e, c);
-        for (int i = 0; i < 3; ++i) D[t][a][i] += w * c[i];
-      }
+      for (int a = 0; a < 3; ++a) Y[t][a] += w * y[a];
+      W[t] += w;
     }
+  }
+  for (int t = 0; t < ns; ++t) {
+    const int k = kj[t];
+    const double e[3] = {Y[t][0] - W[t] * tj_[k][0], Y[t][1] - W[t] * tj_[k][1], Y[t][2] - W[t] * tj_[k][2]};
+    for (int a = 0; a < 3; ++a) cross(omega_[k][a], e, D[t][a]);
   }
   return ns;
 }
@@ -289,7 +294,8 @@ bool Tracker::tex_rows_(int i0, int i1, double* r, double* J) const {
 }
 
 // F_tex vertices [i0, i1) straight into the lower triangle of A and g (not cleared; row stride
-// NF): A += Σ_rows Jᵀ J, g += Σ_rows Jᵀ r over each vertex's compact columns.
+// NF): A += Σ_rows Jᵀ J, g += Σ_rows Jᵀ r over each vertex's compact columns, which come in
+// groups of 3 consecutive ones (a joint's θ, then t): 3 x 3 blocks.
 bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g) const {
   const int nf = last_num_parameters();
   int cols[kMaxFree];
@@ -300,11 +306,22 @@ bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g) const
     const double* J0 = J2;
     const double* J1 = J2 + nc;
     const double r0 = r[2 * i], r1 = r[2 * i + 1];
-    for (int a = 0; a < nc; ++a) {
-      const double u = J0[a], v = J1[a];
-      g[cols[a]] += u * r0 + v * r1;
-      double* Ar = A + size_t(cols[a]) * nf;
-      for (int b = 0; b <= a; ++b) Ar[cols[b]] += u * J0[b] + v * J1[b];
+    for (int a = 0; a < nc; ++a) g[cols[a]] += J0[a] * r0 + J1[a] * r1;
+    for (int p = 0; p < nc; p += 3) {
+      double* Ap = A + size_t(cols[p]) * nf;
+      for (int q = 0; q < p; q += 3) {  // off-diagonal block (p, q): all 3 x 3
+        const int cq = cols[q];
+        for (int u = 0; u < 3; ++u) {
+          double* Ar = Ap + size_t(u) * nf + cq;
+          const double a0 = J0[p + u], a1 = J1[p + u];
+          for (int v = 0; v < 3; ++v) Ar[v] += a0 * J0[q + v] + a1 * J1[q + v];
+        }
+      }
+      for (int u = 0; u < 3; ++u) {  // diagonal block: lower triangle
+        double* Ar = Ap + size_t(u) * nf + cols[p];
+        const double a0 = J0[p + u], a1 = J1[p + u];
+        for (int v = 0; v <= u; ++v) Ar[v] += a0 * J0[p + v] + a1 * J1[p + v];
+      }
     }
   }
   return true;
