@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <map>
 #include <sstream>
 #include <string>
@@ -309,6 +310,20 @@ TEST_CASE("refinement with body POF observations; no allocation per frame") {
   CHECK(rep.free_params == 3 * nfree + 3);
   CHECK(rep.refined);
   CHECK(a_px < b_px);
+
+  // Threads: the same refine() on a pool of 2 (texture bands, flow bands, LM tasks) gives the same
+  // bytes: the task boundaries do not depend on the thread count.
+  {
+    ThreadPool pool(2);
+    track::Tracker tp;
+    REQUIRE(tp.init(&sc.model, sc.src.layout(), sc.cam, kW, kH, track::TrackOptions(), &pool).ok());
+    model::Params plus2;
+    track::TrackReport rep2;
+    REQUIRE(tp.refine(f0, g0, f1, stage2, &obs, &plus2, &rep2).ok());
+    CHECK(std::memcmp(&plus2, &plus, sizeof(plus)) == 0);
+    CHECK(rep2.lm_iterations == rep.lm_iterations);
+    CHECK(std::memcmp(tp.synthetic().data(), tracker.synthetic().data(), tracker.synthetic().size()) == 0);
+  }
 
   // Bad input: a frame of the wrong size is refused with a message naming it.
   ImageU8 small(kW / 2, kH / 2, 3);

@@ -353,37 +353,46 @@ bool Tracker::evaluate_last_normal(const double* x, double* r, double* A, double
   forward_(x, true);
   const int nf = last_num_parameters();
   const size_t nn = size_t(nf) * nf;
-  // F_tex in kTexBlocks fixed blocks of vertices, each into its own partial (A, g), summed in
-  // block order: the same sums whatever the thread count.
+  // kTexBlocks + 1 fixed tasks, each into its own partial (A, g): task 0 the other terms' rows
+  // (dense, few, added row by row skipping zeros), task 1 + k the k-th block of F_tex vertices.
+  // The partials are summed in task order: the same sums whatever the thread count.
   const int per = (n_tex_ + kTexBlocks - 1) / kTexBlocks;
+  const int row = 2 * n_tex_, rows = last_num_residuals() - row;
   auto task = [&](int k) {
     double* Ak = &tex_part_[size_t(k) * (nn + nf)];
     double* gk = Ak + nn;
     for (int a = 0; a < nf; ++a) std::memset(Ak + size_t(a) * nf, 0, sizeof(double) * size_t(a + 1));
     std::memset(gk, 0, sizeof(double) * size_t(nf));
-    chunk_ok_[k] = tex_normal_(std::min(n_tex_, k * per), std::min(n_tex_, (k + 1) * per), r, Ak, gk) ? 1 : 0;
+    bool ok;
+    if (k == 0) {
+      ok = other_rows_(r + row, other_jac_.data());
+      if (ok)
+        fit::LmSolver::accumulate_rows(other_jac_.data(), r + row, 0, rows, nf, Ak, gk, other_nz_.data(),
+                                       other_val_.data());
+    } else {
+      const int b = k - 1;
+      ok = tex_normal_(std::min(n_tex_, b * per), std::min(n_tex_, (b + 1) * per), r, Ak, gk);
+    }
+    chunk_ok_[k] = ok ? 1 : 0;
   };
-  if (pool_) pool_->parallel_for(kTexBlocks, task);
-  else for (int k = 0; k < kTexBlocks; ++k) task(k);
-  for (int k = 0; k < kTexBlocks; ++k)
+  const int tasks = kTexBlocks + 1;
+  if (pool_) pool_->parallel_for(tasks, task);
+  else for (int k = 0; k < tasks; ++k) task(k);
+  for (int k = 0; k < tasks; ++k)
     if (!chunk_ok_[k]) return false;
   for (int a = 0; a < nf; ++a) {
     double* Ar = A + size_t(a) * nf;
     const double* P0 = &tex_part_[size_t(a) * nf];
     for (int b = 0; b <= a; ++b) Ar[b] = P0[b];
-    for (int k = 1; k < kTexBlocks; ++k) {
+    for (int k = 1; k < tasks; ++k) {
       const double* Pk = &tex_part_[size_t(k) * (nn + nf) + size_t(a) * nf];
       for (int b = 0; b <= a; ++b) Ar[b] += Pk[b];
     }
   }
   for (int a = 0; a < nf; ++a) {
     g[a] = tex_part_[nn + a];
-    for (int k = 1; k < kTexBlocks; ++k) g[a] += tex_part_[size_t(k) * (nn + nf) + nn + a];
+    for (int k = 1; k < tasks; ++k) g[a] += tex_part_[size_t(k) * (nn + nf) + nn + a];
   }
-  // The other terms' rows: dense, few; added row by row skipping zeros.
-  const int row = 2 * n_tex_, rows = last_num_residuals() - row;
-  if (!other_rows_(r + row, other_jac_.data())) return false;
-  fit::LmSolver::accumulate_rows(other_jac_.data(), r + row, 0, rows, nf, A, g, other_nz_.data(), other_val_.data());
   return true;
 }
 
@@ -584,8 +593,8 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   kp_.assign(3 * size_t(fit::kMaxKeypoints), 0.0);
   kjac_.assign(3 * size_t(fit::kMaxKeypoints) * kMaxFree, 0.0);
   pjac_.assign(3 * size_t(kMaxFree), 0.0);
-  chunk_ok_.assign(size_t(std::max(max_tex_ / kTexChunk + 1, kTexBlocks)), 1);
-  tex_part_.assign(size_t(kTexBlocks) * (size_t(kMaxFree) * kMaxFree + kMaxFree), 0.0);
+  chunk_ok_.assign(size_t(std::max(max_tex_ / kTexChunk + 1, kTexBlocks + 1)), 1);
+  tex_part_.assign(size_t(kTexBlocks + 1) * (size_t(kMaxFree) * kMaxFree + kMaxFree), 0.0);
   const int max_other = 2 * model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints;
   other_jac_.assign(size_t(max_other) * kMaxFree, 0.0);
   other_nz_.assign(kMaxFree, 0);

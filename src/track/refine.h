@@ -54,8 +54,8 @@
 // Memory: init() plans every buffer (rasterizer, atlas, flow, LM, Jacobians) for the camera's
 // frame size; refine() allocates nothing (tests/test_track.cpp counts).
 // Threads: POOL (optional) is used by the texture mapper, the flow and the F_tex rows of the LM
-// evaluation with its normal equations (evaluate_last_normal: fixed blocks of F_tex vertices, one
-// partial JᵀJ each, summed in block order), whose outputs do not depend on the thread count; the
+// evaluation with its normal equations (evaluate_last_normal: the other terms' rows and fixed
+// blocks of F_tex vertices as tasks, one partial JᵀJ each, summed in task order), whose outputs do not depend on the thread count; the
 // rest of the LM (Cholesky of the unknowns in post-order, envelope_cholesky) is single-threaded.
 #pragma once
 #include <cstdint>
@@ -177,7 +177,7 @@ class Tracker {
   static constexpr int kTexBlocks = 4;  // F_tex blocks of evaluate_last_normal (fixed, each its own partial)
   ThreadPool* pool_ = nullptr;
   std::vector<uint8_t> chunk_ok_;
-  std::vector<double> tex_part_;        // kTexBlocks x (A [kMaxFree^2 at stride n], g [n])
+  std::vector<double> tex_part_;        // kTexBlocks + 1 partials (A [n x n], g [n]) of evaluate_last_normal
   std::vector<double> other_jac_;       // dense Jacobian of the non-F_tex rows
   std::vector<int> other_nz_;           // scratch of LmSolver::accumulate_rows
   std::vector<double> other_val_;
