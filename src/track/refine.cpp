@@ -517,6 +517,7 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   opt_ = opt;
   V_ = model->num_vertices();
   MTC_TRY(ev_.init(model));
+  MTC_TRY(ev_tex_.init(model));
   MTC_TRY(raster_.init(max_width, max_height, V_));
   MTC_TRY(raster_tex_.init(max_width, max_height, V_));
   // The model's UVs have v up (OBJ); render/texture.h wants v down.
@@ -627,20 +628,34 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
   mesh_view(verts_.data(), &mv);
   mesh_view(verts_tex_.data(), &mv_tex);
 
-  // Eq. 3.12: T_i from I_i and M(Ψ_i^+): its z-buffer here; the texels themselves once the
-  // synthetic image says which it reads (below).
+  base_ = psi_stage2;
+  std::memcpy(base_.phi, prev_psi_plus.phi, sizeof(base_.phi));  // φ_{i+1}^+ = φ_i^+
+
+  // Eq. 3.12: T_i from I_i and M(Ψ_i^+): its z-buffer here (the texels themselves once the
+  // synthetic image says which it reads, below); beside it, as a second task, the first round's
+  // mesh M(Ψ_{i+1}) and its raster. Two fixed tasks, each with its own evaluator and rasterizer.
   Clock::time_point t0 = Clock::now();
-  ev_.vertices(prev_psi_plus, verts_tex_.data(), nullptr, 0, nullptr);
-  MTC_TRY(raster_tex_.rasterize(cam_, mv_tex, opt_.raster));
+  {
+    Status st[2];
+    auto task = [&](int k) {
+      if (k == 0) {
+        ev_tex_.vertices(prev_psi_plus, verts_tex_.data(), nullptr, 0, nullptr);
+        st[0] = raster_tex_.rasterize(cam_, mv_tex, opt_.raster);
+      } else {
+        ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
+        st[1] = raster_.rasterize(cam_, mv, opt_.raster);
+      }
+    };
+    if (pool_) pool_->parallel_for(2, task);
+    else for (int k = 0; k < 2; ++k) task(k);
+    for (const Status& e : st) MTC_TRY(e);
+  }
   std::fill(need_.begin(), need_.end(), uint8_t(0));
   std::fill(atlas_.valid.data(), atlas_.valid.data() + atlas_.valid.size(), uint8_t(0));
   atlas_.num_valid = 0;
   ev_.joints(prev_psi_plus, &tj_[0][0], nullptr);
   for (int m = 0; m < model::kNumBodyJoints; ++m) prev_jz_[m] = tj_[m][2];
   rep.ms_texture = ms_between(t0, Clock::now());
-
-  base_ = psi_stage2;
-  std::memcpy(base_.phi, prev_psi_plus.phi, sizeof(base_.phi));  // φ_{i+1}^+ = φ_i^+
   // Rest joints J(φ) and the shaped rest mesh (φ, σ fixed during the LM).
   ev_.joints(base_, &tj_[0][0], nullptr);
   std::memcpy(&jrest_[0][0], ev_.rest_joints(), sizeof(jrest_));
@@ -743,8 +758,10 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     if (round > 0) base_ = *psi_plus_out;
     t0 = Clock::now();
     // Eq. 3.13: the synthetic image R(M(Ψ_{i+1}), T_i) over I_{i+1}, and its flow to I_{i+1}.
-    ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
-    MTC_TRY(raster_.rasterize(cam_, mv, opt_.raster));
+    if (round > 0) {  // round 0's mesh and raster were made beside T_i's above
+      ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
+      MTC_TRY(raster_.rasterize(cam_, mv, opt_.raster));
+    }
     mapper_.mark_needed(raster_, need_.data());
     const Clock::time_point te = Clock::now();
     MTC_TRY(mapper_.extract_needed(prev_frame, cam_, mv_tex, raster_tex_, need_.data(), &atlas_, opt_.raster));

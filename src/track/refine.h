@@ -114,8 +114,10 @@ struct TrackReport {
   bool refined = false;  // false: too few vertices, Ψ_{i+1} returned as is
   fit::LmSummary lm;     // of the last round
   int lm_iterations = 0; // over all rounds
-  // wall-clock ms of the phases, summed over rounds: texture T_i (raster + extract), synthetic
-  // image (skinning + raster + render), flow (both directions + FB check), LM
+  // wall-clock ms of the phases, summed over rounds: texture T_i (skinning + raster of M(Ψ_i^+),
+  // in parallel with the first round's skinning + raster of M(Ψ_{i+1}), + extraction), synthetic
+  // image (texels to extract, render; later rounds also skinning + raster), flow (both
+  // directions + FB check), LM
   double ms_texture = 0, ms_synth = 0, ms_flow = 0, ms_lm = 0;
   double ms_lm_eval = 0;  // of ms_lm: residuals and Jacobians (the rest: normal equations, Cholesky)
   int lm_evaluations = 0;
@@ -188,6 +190,7 @@ class Tracker {
   PinholeCamera cam_;
   TrackOptions opt_;
   model::Evaluator ev_;
+  model::Evaluator ev_tex_;             // M(Ψ_i^+), in a task beside ev_'s first-round mesh
   render::Rasterizer raster_;           // M(Ψ_{i+1}) (or the round's estimate): the synthetic image
   render::Rasterizer raster_tex_;       // M(Ψ_i^+) over I_i: the z-buffer of the texture T_i
   render::TextureMapper mapper_;
