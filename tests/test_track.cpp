@@ -431,26 +431,31 @@ TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite diff
   {
     std::vector<double> A(size_t(n) * n, 0.0), g(n, 0.0), r2(m);
     REQUIRE(tracker.evaluate_last_normal(x.data(), r2.data(), A.data(), g.data()));
-    double rerr = 0, aerr = 0, abig = 0, gerr = 0, gbig = 0;
-    for (int i = 0; i < m; ++i) rerr = std::max(rerr, std::fabs(r2[i] - r[i]));
+    // Each entry against its own scale: |(JᵀJ)_ab| <= sqrt((JᵀJ)_aa (JᵀJ)_bb), |(Jᵀr)_a| <= |J_a| |r|.
+    std::vector<double> diag(n, 0.0);
+    double rr = 0;
+    for (int i = 0; i < m; ++i) rr += r[i] * r[i];
+    for (int a = 0; a < n; ++a)
+      for (int i = 0; i < m; ++i) diag[a] += J[size_t(i) * n + a] * J[size_t(i) * n + a];
+    double rerr = 0, aerr = 0, gerr = 0, abig = 0;
+    for (int i = 0; i < m; ++i) rerr = std::max(rerr, std::fabs(r2[i] - r[i]) / (1 + std::fabs(r[i])));
     for (int a = 0; a < n; ++a) {
       double ga = 0;
       for (int i = 0; i < m; ++i) ga += J[size_t(i) * n + a] * r[i];
-      gerr = std::max(gerr, std::fabs(g[a] - ga));
-      gbig = std::max(gbig, std::fabs(ga));
+      gerr = std::max(gerr, std::fabs(g[a] - ga) / (std::sqrt(diag[a] * rr) + 1e-300));
       for (int b = 0; b <= a; ++b) {
         double s = 0;
         for (int i = 0; i < m; ++i) s += J[size_t(i) * n + a] * J[size_t(i) * n + b];
-        aerr = std::max(aerr, std::fabs(A[size_t(a) * n + b] - s));
+        aerr = std::max(aerr, std::fabs(A[size_t(a) * n + b] - s) / (std::sqrt(diag[a] * diag[b]) + 1e-300));
         abig = std::max(abig, std::fabs(s));
       }
     }
-    MESSAGE("normal equations from compact F_tex rows: max |r - r_dense| " << rerr << ", max |A - JᵀJ| " << aerr << " (largest "
-            << abig << "), max |g - Jᵀr| " << gerr << " (largest " << gbig << ")");
-    CHECK(rerr == 0);
+    MESSAGE("normal equations from the F_tex moments (tex_normal_) and the other rows: max relative |r - r_dense| " << rerr
+            << ", |A - JᵀJ| " << aerr << ", |g - Jᵀr| " << gerr << " (each entry over its Cauchy-Schwarz scale)");
+    CHECK(rerr < 1e-12);
     CHECK(abig > 0);
-    CHECK(aerr <= 1e-10 * abig);
-    CHECK(gerr <= 1e-10 * std::max(1.0, gbig));
+    CHECK(aerr <= 1e-11);
+    CHECK(gerr <= 1e-11);
   }
 }
 

@@ -205,17 +205,71 @@ int Tracker::vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], boo
   return ns;
 }
 
-// Eq. 3.14 rows of F_tex vertex I: r = sqrt(2 w_tex stride) g (Π(v_n^+) − v'_n) into R2[0..1]; with
-// COLS non-null also its Jacobian in compact form: the NC = return value columns COLS (ascending:
-// the touched free joints' θ, then t) and rows J2[0..nc), J2[nc..2nc). Returns -1 when the vertex
-// is behind the camera.
-int Tracker::tex_vertex_(int i, double* r2, int* cols, double* J2) const {
+// Posed vertex v into X, the lowest common ancestor LCA of its skinning joints, and the Jacobian
+// blocks of its "partial" free joints only (below the LCA, moving some of the skinning joints):
+// D[k][a] = ω_{k,a} × (Y_k − W_k T_k) as in vertex_sparse_, for the returned number of them
+// (slots in SLOTS). The common joints (the LCA and its ancestors) need no per-vertex block
+// (tex_normal_'s moments).
+int Tracker::vertex_partial_(int v, double* X, int* lca_out, int* slots, double (*D)[3][3]) const {
+  const int32_t* js = m_->skin_joints() + model::kMaxInfluences * size_t(v);
+  const float* ws = m_->skin_weights() + model::kMaxInfluences * size_t(v);
+  const double* x = &shaped_[3 * size_t(v)];
+  double wsum = 0;
+  int lca = -1;
+  for (int q = 0; q < model::kMaxInfluences; ++q) {
+    wsum += ws[q];
+    if (ws[q] == 0) continue;
+    int j = js[q];
+    if (lca < 0) {
+      lca = j;
+      continue;
+    }
+    while (j != lca) {  // parent < child: walk the larger index up
+      if (j > lca) j = model::kJointParents[j];
+      else lca = model::kJointParents[lca];
+    }
+  }
+  if (lca < 0) lca = 0;
+  *lca_out = lca;
+  int ns = 0, kj[model::kNumJoints];
+  double Y[model::kNumJoints][3], W[model::kNumJoints];
+  X[0] = X[1] = X[2] = 0;
+  for (int q = 0; q < model::kMaxInfluences; ++q) {
+    if (ws[q] == 0) continue;
+    const int j = js[q];
+    const double w = double(ws[q]) / wsum;
+    double d[3], y[3];
+    for (int a = 0; a < 3; ++a) d[a] = x[a] - jrest_[j][a];
+    mat_vec(rg_[j], d, y);
+    for (int a = 0; a < 3; ++a) y[a] += tj_[j][a];
+    for (int a = 0; a < 3; ++a) X[a] += w * y[a];
+    for (int k = j; k != lca; k = model::kJointParents[k]) {
+      const int s = slot_[k];
+      if (s < 0) continue;
+      int t = 0;
+      while (t < ns && slots[t] != s) ++t;
+      if (t == ns) {
+        slots[ns++] = s;
+        kj[t] = k;
+        Y[t][0] = Y[t][1] = Y[t][2] = W[t] = 0;
+      }
+      for (int a = 0; a < 3; ++a) Y[t][a] += w * y[a];
+      W[t] += w;
+    }
+  }
+  for (int t = 0; t < ns; ++t) {
+    const int k = kj[t];
+    const double e[3] = {Y[t][0] - W[t] * tj_[k][0], Y[t][1] - W[t] * tj_[k][1], Y[t][2] - W[t] * tj_[k][2]};
+    for (int a = 0; a < 3; ++a) cross(omega_[k][a], e, D[t][a]);
+  }
+  return ns;
+}
+
+// Eq. 3.14 residual pair of F_tex vertex I at its posed position X (camera frame): r = sqrt(2 w_tex
+// stride) g (Π(X) − v'_i) into R2; W gets (a00, a01, a11), the symmetric 2 x 2 factor with
+// dr = W dΠ (robust weight and its derivative).
+void Tracker::tex_residual_(int i, const double X[3], double r2[2], double w[3]) const {
   const double s_tex = std::sqrt(2.0 * opt_.w_tex * opt_.vertex_stride);
-  int slots[model::kNumJoints];
-  double D[model::kNumJoints][3][3];
-  double X[3];
-  const int ns = vertex_sparse_(tex_ids_[i], X, slots, D, cols != nullptr);
-  if (!(X[2] > opt_.raster.near_z)) return -1;
   double uv[2];
   cam_.project(X, uv);
   // Robust F_tex: ρ(s) = c² log(1 + s / c²) of s = |Π(v) − v'|² (Cauchy, scale c =
@@ -235,6 +289,23 @@ int Tracker::tex_vertex_(int i, double* r2, int* cols, double* J2) const {
   }
   r2[0] = s_tex * g * e0;
   r2[1] = s_tex * g * e1;
+  w[0] = s_tex * (g + 2 * dg * e0 * e0);
+  w[1] = s_tex * 2 * dg * e0 * e1;
+  w[2] = s_tex * (g + 2 * dg * e1 * e1);
+}
+
+// Eq. 3.14 rows of F_tex vertex I into R2[0..1]; with COLS non-null also its Jacobian in compact
+// form: the NC = return value columns COLS (ascending: the touched free joints' θ, then t) and
+// rows J2[0..nc), J2[nc..2nc). Returns -1 when the vertex is behind the camera.
+int Tracker::tex_vertex_(int i, double* r2, int* cols, double* J2) const {
+  int slots[model::kNumJoints];
+  double D[model::kNumJoints][3][3];
+  double X[3];
+  const int ns = vertex_sparse_(tex_ids_[i], X, slots, D, cols != nullptr);
+  if (!(X[2] > opt_.raster.near_z)) return -1;
+  double wr[3];
+  tex_residual_(i, X, r2, wr);
+  const double a00 = wr[0], a01 = wr[1], a11 = wr[2];
   if (!cols) return 0;
   // Slots ascending (insertion sort of the few touched joints, D along), so COLS ascend.
   int order[model::kNumJoints];
@@ -251,8 +322,6 @@ int Tracker::tex_vertex_(int i, double* r2, int* cols, double* J2) const {
   const int nc = 3 * ns + 3;
   double* J0 = J2;
   double* J1 = J2 + nc;
-  const double a00 = s_tex * (g + 2 * dg * e0 * e0), a01 = s_tex * 2 * dg * e0 * e1;
-  const double a11 = s_tex * (g + 2 * dg * e1 * e1);
   int c = 0;
   for (int q = 0; q < ns; ++q) {
     const int k = order[q];
@@ -293,36 +362,187 @@ bool Tracker::tex_rows_(int i0, int i1, double* r, double* J) const {
   return true;
 }
 
-// F_tex vertices [i0, i1) straight into the lower triangle of A and g (not cleared; row stride
-// NF): A += Σ_rows Jᵀ J, g += Σ_rows Jᵀ r over each vertex's compact columns, which come in
-// groups of 3 consecutive ones (a joint's θ, then t): 3 x 3 blocks.
-bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g) const {
-  const int nf = last_num_parameters();
-  int cols[kMaxFree];
-  double J2[2 * kMaxFree];
+namespace {
+// 3 x 3 helpers, row-major.
+inline void skew(const double v[3], double S[9]) {  // [v]× : [v]× u = v × u
+  S[0] = 0, S[1] = -v[2], S[2] = v[1], S[3] = v[2], S[4] = 0, S[5] = -v[0], S[6] = -v[1], S[7] = v[0], S[8] = 0;
+}
+inline void mul33(const double* A, const double* B, double* C) {
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) C[3 * i + j] = A[3 * i] * B[j] + A[3 * i + 1] * B[3 + j] + A[3 * i + 2] * B[6 + j];
+}
+inline void mul33_tn(const double* A, const double* B, double* C) {  // Aᵀ B
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) C[3 * i + j] = A[i] * B[j] + A[3 + i] * B[3 + j] + A[6 + i] * B[6 + j];
+}
+// Moments of one joint's bucket (see tex_normal_): S0 = Σ Q, S1 = Σ Q [X]×, S2 = Σ [X]×ᵀ Q [X]×,
+// b0 = Σ b, b1 = Σ X × b, with X (and every T_k) taken about the pelvis T_0.
+constexpr int kS0 = 0, kS1 = 9, kS2 = 18, kB0 = 27, kB1 = 30;
+}  // namespace
+
+// F_tex vertices [i0, i1) into the lower triangle of A and g (not cleared; row stride NF), equal to
+// Σ Jᵀ J and Σ Jᵀ r of their rows up to rounding, at a cost linear in the tree depth per vertex.
+// A vertex's rows are J = G dX/dx (G = W dΠ/dX, 2 x 3) with Q = GᵀG, b = Gᵀ r. For a joint k that is
+// an ancestor of every skinning joint of the vertex ("common": the ancestors of their lowest common
+// ancestor c), dX/dθ_k = −[X − T_k]× Ω_k (Ω_k: columns ω_{k,a}), so for two common joints l (an
+// ancestor of k) the block Σ_v D_lᵀ Q D_k = Ω_lᵀ (S2 − S1ᵀ[T_k]× − [T_l]×ᵀ S1 + [T_l]×ᵀ S0 [T_k]×) Ω_k
+// needs only the moments S0, S1, S2 summed over the vertices whose c lies in k's subtree: each
+// vertex adds to the bucket of its c, buckets are summed up the tree, then every (ancestor, joint)
+// pair is formed once. Likewise (t, k) = −(S1 − S0 [T_k]×) Ω_k, (t, t) = S0, g_k = Ω_kᵀ (b1 − T_k ×
+// b0), g_t = b0. Joints below c that move only some of the skinning joints ("partial", LBS blends
+// across a joint) get their blocks with each other, with t and g explicitly from their D, and with
+// the common joints through per-(partial joint, c) sums U, V formed once after the loop.
+bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g, double* mom, double* pacc,
+                          uint8_t* ptouched) const {
+  const int nf = last_num_parameters(), tc = 3 * n_free_joints_;
+  std::memset(mom, 0, sizeof(double) * kMomentsPerJoint * model::kNumJoints);
+  std::memset(ptouched, 0, size_t(model::kNumJoints) * model::kNumJoints);
+  int slots[model::kNumJoints];
+  double D[model::kNumJoints][3][3];
   for (int i = i0; i < i1; ++i) {
-    const int nc = tex_vertex_(i, r + 2 * i, cols, J2);
-    if (nc < 0) return false;
-    const double* J0 = J2;
-    const double* J1 = J2 + nc;
-    const double r0 = r[2 * i], r1 = r[2 * i + 1];
-    for (int a = 0; a < nc; ++a) g[cols[a]] += J0[a] * r0 + J1[a] * r1;
-    for (int p = 0; p < nc; p += 3) {
-      double* Ap = A + size_t(cols[p]) * nf;
-      for (int q = 0; q < p; q += 3) {  // off-diagonal block (p, q): all 3 x 3
-        const int cq = cols[q];
-        for (int u = 0; u < 3; ++u) {
-          double* Ar = Ap + size_t(u) * nf + cq;
-          const double a0 = J0[p + u], a1 = J1[p + u];
-          for (int v = 0; v < 3; ++v) Ar[v] += a0 * J0[q + v] + a1 * J1[q + v];
-        }
+    double X[3];
+    int lca;
+    const int ns = vertex_partial_(tex_ids_[i], X, &lca, slots, D);
+    if (!(X[2] > opt_.raster.near_z)) return false;
+    double w[3], P[6];
+    tex_residual_(i, X, r + 2 * i, w);
+    cam_.project_jacobian(X, P);
+    double G[6];  // W P
+    for (int c = 0; c < 3; ++c) G[c] = w[0] * P[c] + w[1] * P[3 + c], G[3 + c] = w[1] * P[c] + w[2] * P[3 + c];
+    double Q[9], bq[3];
+    for (int a = 0; a < 3; ++a) {
+      for (int c = 0; c < 3; ++c) Q[3 * a + c] = G[a] * G[c] + G[3 + a] * G[3 + c];
+      bq[a] = G[a] * r[2 * i] + G[3 + a] * r[2 * i + 1];
+    }
+    double* M = mom + kMomentsPerJoint * size_t(lca);
+    // Moments about the pelvis T_0 (translation-invariant maths, smaller numbers to cancel).
+    const double Xc[3] = {X[0] - tj_[0][0], X[1] - tj_[0][1], X[2] - tj_[0][2]};
+    double Sx[9], QX[9], XQX[9];
+    skew(Xc, Sx);
+    mul33(Q, Sx, QX);
+    mul33_tn(Sx, QX, XQX);
+    for (int e = 0; e < 9; ++e) M[kS0 + e] += Q[e], M[kS1 + e] += QX[e], M[kS2 + e] += XQX[e];
+    double xb[3];
+    cross(Xc, bq, xb);
+    for (int a = 0; a < 3; ++a) M[kB0 + a] += bq[a], M[kB1 + a] += xb[a];
+    // Partial joints k: blocks with the other partial ones explicitly; with a common joint l
+    // (an ancestor of c) D_lᵀ Q D_k = Ω_lᵀ ([X]× − [T_l]×) Q D_k, accumulated as U = Σ [X]× Q D_k,
+    // V = Σ Q D_k in the slot (k, c) and formed after the loop; (t, k) = Q D_k, g_k = D_kᵀ b here.
+    for (int t = 0; t < ns; ++t) {
+      const int k = free_joint_[slots[t]];
+      double Dt[9], QD[9];  // Dt[i][a] = dX_i/dθ_{k,a}; QD = Q Dt
+      for (int a = 0; a < 3; ++a)
+        for (int c = 0; c < 3; ++c) Dt[3 * c + a] = D[t][a][c];
+      mul33(Q, Dt, QD);
+      const int ct = 3 * slots[t];
+      for (int u = 0; u < ns; ++u) {
+        if (slots[u] < slots[t]) continue;  // each partial pair once, rows = higher slot
+        double Du[9], B[9];
+        for (int a = 0; a < 3; ++a)
+          for (int c = 0; c < 3; ++c) Du[3 * c + a] = D[u][a][c];
+        mul33_tn(Du, QD, B);  // D_uᵀ Q D_t: rows u, cols t
+        const int rr = 3 * slots[u];
+        for (int a = 0; a < 3; ++a)
+          for (int c = 0; c < 3; ++c)
+            if (rr != ct || c <= a) A[size_t(rr + a) * nf + ct + c] += B[3 * a + c];
       }
-      for (int u = 0; u < 3; ++u) {  // diagonal block: lower triangle
-        double* Ar = Ap + size_t(u) * nf + cols[p];
-        const double a0 = J0[p + u], a1 = J1[p + u];
-        for (int v = 0; v <= u; ++v) Ar[v] += a0 * J0[p + v] + a1 * J1[p + v];
+      double XQD[9];
+      mul33(Sx, QD, XQD);
+      const size_t slot_kc = size_t(k) * model::kNumJoints + lca;
+      double* UV = pacc + kPartialPerPair * slot_kc;
+      if (!ptouched[slot_kc]) {
+        ptouched[slot_kc] = 1;
+        std::memset(UV, 0, sizeof(double) * kPartialPerPair);
+      }
+      for (int e = 0; e < 9; ++e) UV[e] += XQD[e], UV[9 + e] += QD[e];
+      for (int a = 0; a < 3; ++a) {  // (t, k) = Q D_k; g_k = D_kᵀ b
+        for (int c = 0; c < 3; ++c) A[size_t(tc + a) * nf + ct + c] += QD[3 * a + c];
+        g[ct + a] += Dt[a] * bq[0] + Dt[3 + a] * bq[1] + Dt[6 + a] * bq[2];
       }
     }
+  }
+  // (common l, partial k) blocks: walking up k's chain, U, V summed over the slots (k, c) with c
+  // at or below l, then Ω_lᵀ (U − [T_l]× V) at every free l.
+  for (int sk = 0; sk < n_free_joints_; ++sk) {
+    const int k = free_joint_[sk];
+    double U[9] = {}, V[9] = {};
+    bool any = false;
+    for (int n = 1; n < nanc_[k]; ++n) {
+      const int l = anc_[k][n];
+      const size_t slot_kc = size_t(k) * model::kNumJoints + l;
+      if (ptouched[slot_kc]) {
+        const double* UV = pacc + kPartialPerPair * slot_kc;
+        for (int e = 0; e < 9; ++e) U[e] += UV[e], V[e] += UV[9 + e];
+        any = true;
+      }
+      const int sl = slot_[l];
+      if (!any || sl < 0) continue;
+      double Tl[9], TV[9], W[9], Ol[9], B[9];
+      const double tl[3] = {tj_[l][0] - tj_[0][0], tj_[l][1] - tj_[0][1], tj_[l][2] - tj_[0][2]};
+      skew(tl, Tl);
+      mul33(Tl, V, TV);
+      for (int e = 0; e < 9; ++e) W[e] = U[e] - TV[e];
+      for (int a = 0; a < 3; ++a)
+        for (int c = 0; c < 3; ++c) Ol[3 * c + a] = omega_[l][a][c];
+      mul33_tn(Ol, W, B);  // rows l (after k in post-order), cols k
+      for (int a = 0; a < 3; ++a)
+        for (int c = 0; c < 3; ++c) A[size_t(3 * sl + a) * nf + 3 * sk + c] += B[3 * a + c];
+    }
+  }
+  // Buckets summed up the tree (parent < child), then the common blocks.
+  for (int j = model::kNumJoints - 1; j > 0; --j) {
+    const double* Mj = mom + kMomentsPerJoint * size_t(j);
+    double* Mp = mom + kMomentsPerJoint * size_t(model::kJointParents[j]);
+    for (int e = 0; e < kMomentsPerJoint; ++e) Mp[e] += Mj[e];
+  }
+  for (int sk = 0; sk < n_free_joints_; ++sk) {
+    const int k = free_joint_[sk];
+    const double* M = mom + kMomentsPerJoint * size_t(k);
+    double Ok[9], Tk[9];  // Ω_k (columns ω_{k,a}), [T_k − T_0]×
+    for (int a = 0; a < 3; ++a)
+      for (int c = 0; c < 3; ++c) Ok[3 * c + a] = omega_[k][a][c];
+    const double tk[3] = {tj_[k][0] - tj_[0][0], tj_[k][1] - tj_[0][1], tj_[k][2] - tj_[0][2]};
+    skew(tk, Tk);
+    // H = S1 − S0 [T_k]× (so the (t, k) block is −H Ω_k and M_lk = S2 − S1ᵀ[T_k] − [T_l]ᵀ H ... below)
+    double S0T[9], H[9];
+    mul33(M + kS0, Tk, S0T);
+    for (int e = 0; e < 9; ++e) H[e] = M[kS1 + e] - S0T[e];
+    // K = S2 − S1ᵀ [T_k]×: M_lk = K − [T_l]×ᵀ H
+    double S1tT[9], K[9];
+    mul33_tn(M + kS1, Tk, S1tT);
+    for (int e = 0; e < 9; ++e) K[e] = M[kS2 + e] - S1tT[e];
+    for (int n = 0; n < nanc_[k]; ++n) {
+      const int l = anc_[k][n];
+      const int sl = slot_[l];
+      if (sl < 0) continue;
+      double Tl[9], TlH[9], Mlk[9], MO[9], Ol[9], B[9];
+      const double tl[3] = {tj_[l][0] - tj_[0][0], tj_[l][1] - tj_[0][1], tj_[l][2] - tj_[0][2]};
+      skew(tl, Tl);
+      mul33_tn(Tl, H, TlH);
+      for (int e = 0; e < 9; ++e) Mlk[e] = K[e] - TlH[e];
+      for (int a = 0; a < 3; ++a)
+        for (int c = 0; c < 3; ++c) Ol[3 * c + a] = omega_[l][a][c];
+      mul33(Mlk, Ok, MO);
+      mul33_tn(Ol, MO, B);  // Ω_lᵀ M_lk Ω_k: rows l (slot >= sk in post-order), cols k
+      const int rr = 3 * sl, cc = 3 * sk;
+      for (int a = 0; a < 3; ++a)
+        for (int c = 0; c < 3; ++c)
+          if (rr != cc || c <= a) A[size_t(rr + a) * nf + cc + c] += B[3 * a + c];
+    }
+    double HO[9];
+    mul33(H, Ok, HO);
+    double tb[3], gb[3];
+    cross(tk, M + kB0, tb);
+    for (int a = 0; a < 3; ++a) gb[a] = M[kB1 + a] - tb[a];
+    for (int a = 0; a < 3; ++a) {
+      for (int c = 0; c < 3; ++c) A[size_t(tc + a) * nf + 3 * sk + c] -= HO[3 * a + c];
+      g[3 * sk + a] += Ok[a] * gb[0] + Ok[3 + a] * gb[1] + Ok[6 + a] * gb[2];
+    }
+  }
+  const double* M0 = mom;  // the root's bucket: every vertex
+  for (int a = 0; a < 3; ++a) {
+    for (int c = 0; c <= a; ++c) A[size_t(tc + a) * nf + tc + c] += M0[kS0 + 3 * a + c];
+    g[tc + a] += M0[kB0 + a];
   }
   return true;
 }
@@ -371,7 +591,10 @@ bool Tracker::evaluate_last_normal(const double* x, double* r, double* A, double
                                        other_val_.data());
     } else {
       const int b = k - 1;
-      ok = tex_normal_(std::min(n_tex_, b * per), std::min(n_tex_, (b + 1) * per), r, Ak, gk);
+      const size_t pairs = size_t(model::kNumJoints) * model::kNumJoints;
+      ok = tex_normal_(std::min(n_tex_, b * per), std::min(n_tex_, (b + 1) * per), r, Ak, gk,
+                       &moments_[size_t(b) * kMomentsPerJoint * model::kNumJoints],
+                       &partial_acc_[size_t(b) * kPartialPerPair * pairs], &partial_touched_[size_t(b) * pairs]);
     }
     chunk_ok_[k] = ok ? 1 : 0;
   };
@@ -599,6 +822,9 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   const int max_other = 2 * model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints;
   other_jac_.assign(size_t(max_other) * kMaxFree, 0.0);
   other_nz_.assign(kMaxFree, 0);
+  moments_.assign(size_t(kTexBlocks) * kMomentsPerJoint * model::kNumJoints, 0.0);
+  partial_acc_.assign(size_t(kTexBlocks) * kPartialPerPair * model::kNumJoints * model::kNumJoints, 0.0);
+  partial_touched_.assign(size_t(kTexBlocks) * model::kNumJoints * model::kNumJoints, 0);
   other_val_.assign(kMaxFree, 0.0);
   pool_ = pool;
   for (int k = 0; k < fit::kMaxKeypoints; ++k) kp_slot_[k] = -1;

@@ -171,9 +171,14 @@ class Tracker {
   void add_vertex_(int v, double weight, double* X, double* dX) const;
   void add_joint_(int m, double weight, double* X, double* dX) const;
   int vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], bool jac) const;
+  int vertex_partial_(int v, double* X, int* lca, int* slots, double (*D)[3][3]) const;
+  void tex_residual_(int i, const double X[3], double r2[2], double w[3]) const;
   int tex_vertex_(int i, double* r2, int* cols, double* J2) const;
   bool tex_rows_(int i0, int i1, double* r, double* J) const;
-  bool tex_normal_(int i0, int i1, double* r, double* A, double* g) const;
+  bool tex_normal_(int i0, int i1, double* r, double* A, double* g, double* moments, double* partial_acc,
+                   uint8_t* partial_touched) const;
+  static constexpr int kMomentsPerJoint = 33;  // S0, S1, S2 (3 x 3), b0, b1 of tex_normal_
+  static constexpr int kPartialPerPair = 18;   // U, V (3 x 3) per (partial joint, c) of tex_normal_
   bool other_rows_(double* r, double* J);
   static constexpr int kTexChunk = 96;  // F_tex vertices per pool task (fixed: thread-count independent)
   static constexpr int kTexBlocks = 4;  // F_tex blocks of evaluate_last_normal (fixed, each its own partial)
@@ -183,6 +188,9 @@ class Tracker {
   std::vector<double> other_jac_;       // dense Jacobian of the non-F_tex rows
   std::vector<int> other_nz_;           // scratch of LmSolver::accumulate_rows
   std::vector<double> other_val_;
+  std::vector<double> moments_;         // kTexBlocks x joints x kMomentsPerJoint (tex_normal_)
+  std::vector<double> partial_acc_;     // kTexBlocks x joints x joints x kPartialPerPair (tex_normal_)
+  std::vector<uint8_t> partial_touched_;  // kTexBlocks x joints x joints
   void forward_(const double* x, bool want_jac);
 
   const model::BodyModel* m_ = nullptr;
