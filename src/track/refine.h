@@ -51,12 +51,20 @@
 // TextureMapper::mark_needed / extract_needed), so texture() holds T_i there only; the synthetic
 // image is the same as with the whole atlas.
 //
+// The LM (fit::LmSolver) gets JᵀJ and Jᵀr from the problem (LmProblem::evaluate_normal), never a
+// dense J: F_tex's from per-joint moments (tex_normal_ in refine.cpp: a vertex costs O(tree
+// depth), not O(columns²)), the other terms' from their dense rows. The unknowns are ordered
+// children-first (post-order of the joint tree, t last), so JᵀJ's envelope is small and the LM
+// factorises it with envelope_cholesky. evaluate_last() still gives the dense J (for the tests).
+//
 // Memory: init() plans every buffer (rasterizer, atlas, flow, LM, Jacobians) for the camera's
 // frame size; refine() allocates nothing (tests/test_track.cpp counts).
-// Threads: POOL (optional) is used by the texture mapper, the flow and the F_tex rows of the LM
-// evaluation with its normal equations (evaluate_last_normal: the other terms' rows and fixed
-// blocks of F_tex vertices as tasks, one partial JᵀJ each, summed in task order), whose outputs do not depend on the thread count; the
-// rest of the LM (Cholesky of the unknowns in post-order, envelope_cholesky) is single-threaded.
+// Threads: POOL (optional) is used by the texture mapper, the flow, the two meshes' rasterization
+// (M(Ψ_i^+) and M(Ψ_{i+1}) as two tasks) and the LM evaluation with its normal equations
+// (evaluate_last_normal: the other terms' rows and 4 fixed blocks of F_tex vertices as tasks, one
+// partial JᵀJ each, summed in task order); every output is independent of the thread count
+// (tests/test_track.cpp compares a pool of 2 with none). The rest of the LM (Cholesky, step) is
+// single-threaded.
 #pragma once
 #include <cstdint>
 #include <vector>
