@@ -160,14 +160,17 @@ void Tracker::add_joint_(int m, double weight, double* X, double* dX) const {
 }
 
 // Posed vertex v into X and its Jacobian in sparse form: for the NS touched free joints SLOTS[k],
-// D[k][a][i] = dX_i / dθ_{slot,a}; dX/dt = I (skinning weights sum to 1). Same maths as add_vertex_.
+// D[k][a][i] = dX_i / dθ_{slot,a}; dX/dt = I (skinning weights sum to 1). Same maths as add_vertex_,
+// regrouped: Σ_q w_q ω_{k,a} × (y_q − T_k) = ω_{k,a} × (Y_k − W_k T_k) with Y_k = Σ w_q y_q and
+// W_k = Σ w_q over the influences q that have k as an ancestor (one cross product per joint).
 int Tracker::vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], bool jac) const {
   const int32_t* js = m_->skin_joints() + model::kMaxInfluences * size_t(v);
   const float* ws = m_->skin_weights() + model::kMaxInfluences * size_t(v);
   const double* x = &shaped_[3 * size_t(v)];
   double wsum = 0;
   for (int q = 0; q < model::kMaxInfluences; ++q) wsum += ws[q];
-  int ns = 0;
+  int ns = 0, kj[model::kNumJoints];
+  double Y[model::kNumJoints][3], W[model::kNumJoints];
   X[0] = X[1] = X[2] = 0;
   for (int q = 0; q < model::kMaxInfluences; ++q) {
     if (ws[q] == 0) continue;
@@ -187,30 +190,86 @@ int Tracker::vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], boo
       while (t < ns && slots[t] != s) ++t;
       if (t == ns) {
         slots[ns++] = s;
-        for (int a = 0; a < 3; ++a) D[t][a][0] = D[t][a][1] = D[t][a][2] = 0;
+        kj[t] = k;
+        Y[t][0] = Y[t][1] = Y[t][2] = W[t] = 0;
       }
-      const double e[3] = {y[0] - tj_[k][0], y[1] - tj_[k][1], y[2] - tj_[k][2]};
-      for (int a = 0; a < 3; ++a) {
-        double c[3];
-        cross(omega_[k][a], e, c);
-        for (int i = 0; i < 3; ++i) D[t][a][i] += w * c[i];
-      }
+      for (int a = 0; a < 3; ++a) Y[t][a] += w * y[a];
+      W[t] += w;
     }
+  }
+  for (int t = 0; t < ns; ++t) {
+    const int k = kj[t];
+    const double e[3] = {Y[t][0] - W[t] * tj_[k][0], Y[t][1] - W[t] * tj_[k][1], Y[t][2] - W[t] * tj_[k][2]};
+    for (int a = 0; a < 3; ++a) cross(omega_[k][a], e, D[t][a]);
   }
   return ns;
 }
 
-// Eq. 3.14 rows of F_tex vertex I: r = sqrt(2 w_tex stride) g (Π(v_n^+) − v'_n) into R2[0..1]; with
-// COLS non-null also its Jacobian in compact form: the NC = return value columns COLS (ascending:
-// the touched free joints' θ, then t) and rows J2[0..nc), J2[nc..2nc). Returns -1 when the vertex
-// is behind the camera.
-int Tracker::tex_vertex_(int i, double* r2, int* cols, double* J2) const {
+// Posed vertex v into X, the lowest common ancestor LCA of its skinning joints, and the Jacobian
+// blocks of its "partial" free joints only (below the LCA, moving some of the skinning joints):
+// D[k][a] = ω_{k,a} × (Y_k − W_k T_k) as in vertex_sparse_, for the returned number of them
+// (slots in SLOTS). The common joints (the LCA and its ancestors) need no per-vertex block
+// (tex_normal_'s moments).
+int Tracker::vertex_partial_(int v, double* X, int* lca_out, int* slots, double (*D)[3][3]) const {
+  const int32_t* js = m_->skin_joints() + model::kMaxInfluences * size_t(v);
+  const float* ws = m_->skin_weights() + model::kMaxInfluences * size_t(v);
+  const double* x = &shaped_[3 * size_t(v)];
+  double wsum = 0;
+  int lca = -1;
+  for (int q = 0; q < model::kMaxInfluences; ++q) {
+    wsum += ws[q];
+    if (ws[q] == 0) continue;
+    int j = js[q];
+    if (lca < 0) {
+      lca = j;
+      continue;
+    }
+    while (j != lca) {  // parent < child: walk the larger index up
+      if (j > lca) j = model::kJointParents[j];
+      else lca = model::kJointParents[lca];
+    }
+  }
+  if (lca < 0) lca = 0;
+  *lca_out = lca;
+  int ns = 0, kj[model::kNumJoints];
+  double Y[model::kNumJoints][3], W[model::kNumJoints];
+  X[0] = X[1] = X[2] = 0;
+  for (int q = 0; q < model::kMaxInfluences; ++q) {
+    if (ws[q] == 0) continue;
+    const int j = js[q];
+    const double w = double(ws[q]) / wsum;
+    double d[3], y[3];
+    for (int a = 0; a < 3; ++a) d[a] = x[a] - jrest_[j][a];
+    mat_vec(rg_[j], d, y);
+    for (int a = 0; a < 3; ++a) y[a] += tj_[j][a];
+    for (int a = 0; a < 3; ++a) X[a] += w * y[a];
+    for (int k = j; k != lca; k = model::kJointParents[k]) {
+      const int s = slot_[k];
+      if (s < 0) continue;
+      int t = 0;
+      while (t < ns && slots[t] != s) ++t;
+      if (t == ns) {
+        slots[ns++] = s;
+        kj[t] = k;
+        Y[t][0] = Y[t][1] = Y[t][2] = W[t] = 0;
+      }
+      for (int a = 0; a < 3; ++a) Y[t][a] += w * y[a];
+      W[t] += w;
+    }
+  }
+  for (int t = 0; t < ns; ++t) {
+    const int k = kj[t];
+    const double e[3] = {Y[t][0] - W[t] * tj_[k][0], Y[t][1] - W[t] * tj_[k][1], Y[t][2] - W[t] * tj_[k][2]};
+    for (int a = 0; a < 3; ++a) cross(omega_[k][a], e, D[t][a]);
+  }
+  return ns;
+}
+
+// Eq. 3.14 residual pair of F_tex vertex I at its posed position X (camera frame): r = sqrt(2 w_tex
+// stride) g (Π(X) − v'_i) into R2; W gets (a00, a01, a11), the symmetric 2 x 2 factor with
+// dr = W dΠ (robust weight and its derivative).
+void Tracker::tex_residual_(int i, const double X[3], double r2[2], double w[3]) const {
   const double s_tex = std::sqrt(2.0 * opt_.w_tex * opt_.vertex_stride);
-  int slots[model::kNumJoints];
-  double D[model::kNumJoints][3][3];
-  double X[3];
-  const int ns = vertex_sparse_(tex_ids_[i], X, slots, D, cols != nullptr);
-  if (!(X[2] > opt_.raster.near_z)) return -1;
   double uv[2];
   cam_.project(X, uv);
   // Robust F_tex: ρ(s) = c² log(1 + s / c²) of s = |Π(v) − v'|² (Cauchy, scale c =
@@ -230,6 +289,23 @@ int Tracker::tex_vertex_(int i, double* r2, int* cols, double* J2) const {
   }
   r2[0] = s_tex * g * e0;
   r2[1] = s_tex * g * e1;
+  w[0] = s_tex * (g + 2 * dg * e0 * e0);
+  w[1] = s_tex * 2 * dg * e0 * e1;
+  w[2] = s_tex * (g + 2 * dg * e1 * e1);
+}
+
+// Eq. 3.14 rows of F_tex vertex I into R2[0..1]; with COLS non-null also its Jacobian in compact
+// form: the NC = return value columns COLS (ascending: the touched free joints' θ, then t) and
+// rows J2[0..nc), J2[nc..2nc). Returns -1 when the vertex is behind the camera.
+int Tracker::tex_vertex_(int i, double* r2, int* cols, double* J2) const {
+  int slots[model::kNumJoints];
+  double D[model::kNumJoints][3][3];
+  double X[3];
+  const int ns = vertex_sparse_(tex_ids_[i], X, slots, D, cols != nullptr);
+  if (!(X[2] > opt_.raster.near_z)) return -1;
+  double wr[3];
+  tex_residual_(i, X, r2, wr);
+  const double a00 = wr[0], a01 = wr[1], a11 = wr[2];
   if (!cols) return 0;
   // Slots ascending (insertion sort of the few touched joints, D along), so COLS ascend.
   int order[model::kNumJoints];
@@ -246,8 +322,6 @@ int Tracker::tex_vertex_(int i, double* r2, int* cols, double* J2) const {
   const int nc = 3 * ns + 3;
   double* J0 = J2;
   double* J1 = J2 + nc;
-  const double a00 = s_tex * (g + 2 * dg * e0 * e0), a01 = s_tex * 2 * dg * e0 * e1;
-  const double a11 = s_tex * (g + 2 * dg * e1 * e1);
   int c = 0;
   for (int q = 0; q < ns; ++q) {
     const int k = order[q];
@@ -288,24 +362,187 @@ bool Tracker::tex_rows_(int i0, int i1, double* r, double* J) const {
   return true;
 }
 
-// F_tex vertices [i0, i1) straight into the lower triangle of A and g (not cleared; row stride
-// NF): A += Σ_rows Jᵀ J, g += Σ_rows Jᵀ r over each vertex's compact columns.
-bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g) const {
-  const int nf = last_num_parameters();
-  int cols[kMaxFree];
-  double J2[2 * kMaxFree];
+namespace {
+// 3 x 3 helpers, row-major.
+inline void skew(const double v[3], double S[9]) {  // [v]× : [v]× u = v × u
+  S[0] = 0, S[1] = -v[2], S[2] = v[1], S[3] = v[2], S[4] = 0, S[5] = -v[0], S[6] = -v[1], S[7] = v[0], S[8] = 0;
+}
+inline void mul33(const double* A, const double* B, double* C) {
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) C[3 * i + j] = A[3 * i] * B[j] + A[3 * i + 1] * B[3 + j] + A[3 * i + 2] * B[6 + j];
+}
+inline void mul33_tn(const double* A, const double* B, double* C) {  // Aᵀ B
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) C[3 * i + j] = A[i] * B[j] + A[3 + i] * B[3 + j] + A[6 + i] * B[6 + j];
+}
+// Moments of one joint's bucket (see tex_normal_): S0 = Σ Q, S1 = Σ Q [X]×, S2 = Σ [X]×ᵀ Q [X]×,
+// b0 = Σ b, b1 = Σ X × b, with X (and every T_k) taken about the pelvis T_0.
+constexpr int kS0 = 0, kS1 = 9, kS2 = 18, kB0 = 27, kB1 = 30;
+}  // namespace
+
+// F_tex vertices [i0, i1) into the lower triangle of A and g (not cleared; row stride NF), equal to
+// Σ Jᵀ J and Σ Jᵀ r of their rows up to rounding, at a cost linear in the tree depth per vertex.
+// A vertex's rows are J = G dX/dx (G = W dΠ/dX, 2 x 3) with Q = GᵀG, b = Gᵀ r. For a joint k that is
+// an ancestor of every skinning joint of the vertex ("common": the ancestors of their lowest common
+// ancestor c), dX/dθ_k = −[X − T_k]× Ω_k (Ω_k: columns ω_{k,a}), so for two common joints l (an
+// ancestor of k) the block Σ_v D_lᵀ Q D_k = Ω_lᵀ (S2 − S1ᵀ[T_k]× − [T_l]×ᵀ S1 + [T_l]×ᵀ S0 [T_k]×) Ω_k
+// needs only the moments S0, S1, S2 summed over the vertices whose c lies in k's subtree: each
+// vertex adds to the bucket of its c, buckets are summed up the tree, then every (ancestor, joint)
+// pair is formed once. Likewise (t, k) = −(S1 − S0 [T_k]×) Ω_k, (t, t) = S0, g_k = Ω_kᵀ (b1 − T_k ×
+// b0), g_t = b0. Joints below c that move only some of the skinning joints ("partial", LBS blends
+// across a joint) get their blocks with each other, with t and g explicitly from their D, and with
+// the common joints through per-(partial joint, c) sums U, V formed once after the loop.
+bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g, double* mom, double* pacc,
+                          uint8_t* ptouched) const {
+  const int nf = last_num_parameters(), tc = 3 * n_free_joints_;
+  std::memset(mom, 0, sizeof(double) * kMomentsPerJoint * model::kNumJoints);
+  std::memset(ptouched, 0, size_t(model::kNumJoints) * model::kNumJoints);
+  int slots[model::kNumJoints];
+  double D[model::kNumJoints][3][3];
   for (int i = i0; i < i1; ++i) {
-    const int nc = tex_vertex_(i, r + 2 * i, cols, J2);
-    if (nc < 0) return false;
-    const double* J0 = J2;
-    const double* J1 = J2 + nc;
-    const double r0 = r[2 * i], r1 = r[2 * i + 1];
-    for (int a = 0; a < nc; ++a) {
-      const double u = J0[a], v = J1[a];
-      g[cols[a]] += u * r0 + v * r1;
-      double* Ar = A + size_t(cols[a]) * nf;
-      for (int b = 0; b <= a; ++b) Ar[cols[b]] += u * J0[b] + v * J1[b];
+    double X[3];
+    int lca;
+    const int ns = vertex_partial_(tex_ids_[i], X, &lca, slots, D);
+    if (!(X[2] > opt_.raster.near_z)) return false;
+    double w[3], P[6];
+    tex_residual_(i, X, r + 2 * i, w);
+    cam_.project_jacobian(X, P);
+    double G[6];  // W P
+    for (int c = 0; c < 3; ++c) G[c] = w[0] * P[c] + w[1] * P[3 + c], G[3 + c] = w[1] * P[c] + w[2] * P[3 + c];
+    double Q[9], bq[3];
+    for (int a = 0; a < 3; ++a) {
+      for (int c = 0; c < 3; ++c) Q[3 * a + c] = G[a] * G[c] + G[3 + a] * G[3 + c];
+      bq[a] = G[a] * r[2 * i] + G[3 + a] * r[2 * i + 1];
     }
+    double* M = mom + kMomentsPerJoint * size_t(lca);
+    // Moments about the pelvis T_0 (translation-invariant maths, smaller numbers to cancel).
+    const double Xc[3] = {X[0] - tj_[0][0], X[1] - tj_[0][1], X[2] - tj_[0][2]};
+    double Sx[9], QX[9], XQX[9];
+    skew(Xc, Sx);
+    mul33(Q, Sx, QX);
+    mul33_tn(Sx, QX, XQX);
+    for (int e = 0; e < 9; ++e) M[kS0 + e] += Q[e], M[kS1 + e] += QX[e], M[kS2 + e] += XQX[e];
+    double xb[3];
+    cross(Xc, bq, xb);
+    for (int a = 0; a < 3; ++a) M[kB0 + a] += bq[a], M[kB1 + a] += xb[a];
+    // Partial joints k: blocks with the other partial ones explicitly; with a common joint l
+    // (an ancestor of c) D_lᵀ Q D_k = Ω_lᵀ ([X]× − [T_l]×) Q D_k, accumulated as U = Σ [X]× Q D_k,
+    // V = Σ Q D_k in the slot (k, c) and formed after the loop; (t, k) = Q D_k, g_k = D_kᵀ b here.
+    for (int t = 0; t < ns; ++t) {
+      const int k = free_joint_[slots[t]];
+      double Dt[9], QD[9];  // Dt[i][a] = dX_i/dθ_{k,a}; QD = Q Dt
+      for (int a = 0; a < 3; ++a)
+        for (int c = 0; c < 3; ++c) Dt[3 * c + a] = D[t][a][c];
+      mul33(Q, Dt, QD);
+      const int ct = 3 * slots[t];
+      for (int u = 0; u < ns; ++u) {
+        if (slots[u] < slots[t]) continue;  // each partial pair once, rows = higher slot
+        double Du[9], B[9];
+        for (int a = 0; a < 3; ++a)
+          for (int c = 0; c < 3; ++c) Du[3 * c + a] = D[u][a][c];
+        mul33_tn(Du, QD, B);  // D_uᵀ Q D_t: rows u, cols t
+        const int rr = 3 * slots[u];
+        for (int a = 0; a < 3; ++a)
+          for (int c = 0; c < 3; ++c)
+            if (rr != ct || c <= a) A[size_t(rr + a) * nf + ct + c] += B[3 * a + c];
+      }
+      double XQD[9];
+      mul33(Sx, QD, XQD);
+      const size_t slot_kc = size_t(k) * model::kNumJoints + lca;
+      double* UV = pacc + kPartialPerPair * slot_kc;
+      if (!ptouched[slot_kc]) {
+        ptouched[slot_kc] = 1;
+        std::memset(UV, 0, sizeof(double) * kPartialPerPair);
+      }
+      for (int e = 0; e < 9; ++e) UV[e] += XQD[e], UV[9 + e] += QD[e];
+      for (int a = 0; a < 3; ++a) {  // (t, k) = Q D_k; g_k = D_kᵀ b
+        for (int c = 0; c < 3; ++c) A[size_t(tc + a) * nf + ct + c] += QD[3 * a + c];
+        g[ct + a] += Dt[a] * bq[0] + Dt[3 + a] * bq[1] + Dt[6 + a] * bq[2];
+      }
+    }
+  }
+  // (common l, partial k) blocks: walking up k's chain, U, V summed over the slots (k, c) with c
+  // at or below l, then Ω_lᵀ (U − [T_l]× V) at every free l.
+  for (int sk = 0; sk < n_free_joints_; ++sk) {
+    const int k = free_joint_[sk];
+    double U[9] = {}, V[9] = {};
+    bool any = false;
+    for (int n = 1; n < nanc_[k]; ++n) {
+      const int l = anc_[k][n];
+      const size_t slot_kc = size_t(k) * model::kNumJoints + l;
+      if (ptouched[slot_kc]) {
+        const double* UV = pacc + kPartialPerPair * slot_kc;
+        for (int e = 0; e < 9; ++e) U[e] += UV[e], V[e] += UV[9 + e];
+        any = true;
+      }
+      const int sl = slot_[l];
+      if (!any || sl < 0) continue;
+      double Tl[9], TV[9], W[9], Ol[9], B[9];
+      const double tl[3] = {tj_[l][0] - tj_[0][0], tj_[l][1] - tj_[0][1], tj_[l][2] - tj_[0][2]};
+      skew(tl, Tl);
+      mul33(Tl, V, TV);
+      for (int e = 0; e < 9; ++e) W[e] = U[e] - TV[e];
+      for (int a = 0; a < 3; ++a)
+        for (int c = 0; c < 3; ++c) Ol[3 * c + a] = omega_[l][a][c];
+      mul33_tn(Ol, W, B);  // rows l (after k in post-order), cols k
+      for (int a = 0; a < 3; ++a)
+        for (int c = 0; c < 3; ++c) A[size_t(3 * sl + a) * nf + 3 * sk + c] += B[3 * a + c];
+    }
+  }
+  // Buckets summed up the tree (parent < child), then the common blocks.
+  for (int j = model::kNumJoints - 1; j > 0; --j) {
+    const double* Mj = mom + kMomentsPerJoint * size_t(j);
+    double* Mp = mom + kMomentsPerJoint * size_t(model::kJointParents[j]);
+    for (int e = 0; e < kMomentsPerJoint; ++e) Mp[e] += Mj[e];
+  }
+  for (int sk = 0; sk < n_free_joints_; ++sk) {
+    const int k = free_joint_[sk];
+    const double* M = mom + kMomentsPerJoint * size_t(k);
+    double Ok[9], Tk[9];  // Ω_k (columns ω_{k,a}), [T_k − T_0]×
+    for (int a = 0; a < 3; ++a)
+      for (int c = 0; c < 3; ++c) Ok[3 * c + a] = omega_[k][a][c];
+    const double tk[3] = {tj_[k][0] - tj_[0][0], tj_[k][1] - tj_[0][1], tj_[k][2] - tj_[0][2]};
+    skew(tk, Tk);
+    // H = S1 − S0 [T_k]× (so the (t, k) block is −H Ω_k and M_lk = S2 − S1ᵀ[T_k] − [T_l]ᵀ H ... below)
+    double S0T[9], H[9];
+    mul33(M + kS0, Tk, S0T);
+    for (int e = 0; e < 9; ++e) H[e] = M[kS1 + e] - S0T[e];
+    // K = S2 − S1ᵀ [T_k]×: M_lk = K − [T_l]×ᵀ H
+    double S1tT[9], K[9];
+    mul33_tn(M + kS1, Tk, S1tT);
+    for (int e = 0; e < 9; ++e) K[e] = M[kS2 + e] - S1tT[e];
+    for (int n = 0; n < nanc_[k]; ++n) {
+      const int l = anc_[k][n];
+      const int sl = slot_[l];
+      if (sl < 0) continue;
+      double Tl[9], TlH[9], Mlk[9], MO[9], Ol[9], B[9];
+      const double tl[3] = {tj_[l][0] - tj_[0][0], tj_[l][1] - tj_[0][1], tj_[l][2] - tj_[0][2]};
+      skew(tl, Tl);
+      mul33_tn(Tl, H, TlH);
+      for (int e = 0; e < 9; ++e) Mlk[e] = K[e] - TlH[e];
+      for (int a = 0; a < 3; ++a)
+        for (int c = 0; c < 3; ++c) Ol[3 * c + a] = omega_[l][a][c];
+      mul33(Mlk, Ok, MO);
+      mul33_tn(Ol, MO, B);  // Ω_lᵀ M_lk Ω_k: rows l (slot >= sk in post-order), cols k
+      const int rr = 3 * sl, cc = 3 * sk;
+      for (int a = 0; a < 3; ++a)
+        for (int c = 0; c < 3; ++c)
+          if (rr != cc || c <= a) A[size_t(rr + a) * nf + cc + c] += B[3 * a + c];
+    }
+    double HO[9];
+    mul33(H, Ok, HO);
+    double tb[3], gb[3];
+    cross(tk, M + kB0, tb);
+    for (int a = 0; a < 3; ++a) gb[a] = M[kB1 + a] - tb[a];
+    for (int a = 0; a < 3; ++a) {
+      for (int c = 0; c < 3; ++c) A[size_t(tc + a) * nf + 3 * sk + c] -= HO[3 * a + c];
+      g[3 * sk + a] += Ok[a] * gb[0] + Ok[3 + a] * gb[1] + Ok[6 + a] * gb[2];
+    }
+  }
+  const double* M0 = mom;  // the root's bucket: every vertex
+  for (int a = 0; a < 3; ++a) {
+    for (int c = 0; c <= a; ++c) A[size_t(tc + a) * nf + tc + c] += M0[kS0 + 3 * a + c];
+    g[tc + a] += M0[kB0 + a];
   }
   return true;
 }
@@ -336,37 +573,49 @@ bool Tracker::evaluate_last_normal(const double* x, double* r, double* A, double
   forward_(x, true);
   const int nf = last_num_parameters();
   const size_t nn = size_t(nf) * nf;
-  // F_tex in kTexBlocks fixed blocks of vertices, each into its own partial (A, g), summed in
-  // block order: the same sums whatever the thread count.
+  // kTexBlocks + 1 fixed tasks, each into its own partial (A, g): task 0 the other terms' rows
+  // (dense, few, added row by row skipping zeros), task 1 + k the k-th block of F_tex vertices.
+  // The partials are summed in task order: the same sums whatever the thread count.
   const int per = (n_tex_ + kTexBlocks - 1) / kTexBlocks;
+  const int row = 2 * n_tex_, rows = last_num_residuals() - row;
   auto task = [&](int k) {
     double* Ak = &tex_part_[size_t(k) * (nn + nf)];
     double* gk = Ak + nn;
     for (int a = 0; a < nf; ++a) std::memset(Ak + size_t(a) * nf, 0, sizeof(double) * size_t(a + 1));
     std::memset(gk, 0, sizeof(double) * size_t(nf));
-    chunk_ok_[k] = tex_normal_(std::min(n_tex_, k * per), std::min(n_tex_, (k + 1) * per), r, Ak, gk) ? 1 : 0;
+    bool ok;
+    if (k == 0) {
+      ok = other_rows_(r + row, other_jac_.data());
+      if (ok)
+        fit::LmSolver::accumulate_rows(other_jac_.data(), r + row, 0, rows, nf, Ak, gk, other_nz_.data(),
+                                       other_val_.data());
+    } else {
+      const int b = k - 1;
+      const size_t pairs = size_t(model::kNumJoints) * model::kNumJoints;
+      ok = tex_normal_(std::min(n_tex_, b * per), std::min(n_tex_, (b + 1) * per), r, Ak, gk,
+                       &moments_[size_t(b) * kMomentsPerJoint * model::kNumJoints],
+                       &partial_acc_[size_t(b) * kPartialPerPair * pairs], &partial_touched_[size_t(b) * pairs]);
+    }
+    chunk_ok_[k] = ok ? 1 : 0;
   };
-  if (pool_) pool_->parallel_for(kTexBlocks, task);
-  else for (int k = 0; k < kTexBlocks; ++k) task(k);
-  for (int k = 0; k < kTexBlocks; ++k)
+  const int tasks = kTexBlocks + 1;
+  if (pool_) pool_->parallel_for(tasks, task);
+  else for (int k = 0; k < tasks; ++k) task(k);
+  for (int k = 0; k < tasks; ++k)
     if (!chunk_ok_[k]) return false;
   for (int a = 0; a < nf; ++a) {
     double* Ar = A + size_t(a) * nf;
     const double* P0 = &tex_part_[size_t(a) * nf];
     for (int b = 0; b <= a; ++b) Ar[b] = P0[b];
-    for (int k = 1; k < kTexBlocks; ++k) {
+    for (int k = 1; k < tasks; ++k) {
       const double* Pk = &tex_part_[size_t(k) * (nn + nf) + size_t(a) * nf];
       for (int b = 0; b <= a; ++b) Ar[b] += Pk[b];
     }
   }
   for (int a = 0; a < nf; ++a) {
     g[a] = tex_part_[nn + a];
-    for (int k = 1; k < kTexBlocks; ++k) g[a] += tex_part_[size_t(k) * (nn + nf) + nn + a];
+    for (int k = 1; k < tasks; ++k) g[a] += tex_part_[size_t(k) * (nn + nf) + nn + a];
   }
-  // The other terms' rows: dense, few; added row by row skipping zeros.
-  const int row = 2 * n_tex_, rows = last_num_residuals() - row;
-  if (!other_rows_(r + row, other_jac_.data())) return false;
-  fit::LmSolver::accumulate_rows(other_jac_.data(), r + row, 0, rows, nf, A, g, other_nz_.data(), other_val_.data());
   return true;
 }
 
@@ -491,6 +740,7 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   opt_ = opt;
   V_ = model->num_vertices();
   MTC_TRY(ev_.init(model));
+  MTC_TRY(ev_tex_.init(model));
   MTC_TRY(raster_.init(max_width, max_height, V_));
   MTC_TRY(raster_tex_.init(max_width, max_height, V_));
   // The model's UVs have v up (OBJ); render/texture.h wants v down.
@@ -567,11 +817,14 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   kp_.assign(3 * size_t(fit::kMaxKeypoints), 0.0);
   kjac_.assign(3 * size_t(fit::kMaxKeypoints) * kMaxFree, 0.0);
   pjac_.assign(3 * size_t(kMaxFree), 0.0);
-  chunk_ok_.assign(size_t(std::max(max_tex_ / kTexChunk + 1, kTexBlocks)), 1);
-  tex_part_.assign(size_t(kTexBlocks) * (size_t(kMaxFree) * kMaxFree + kMaxFree), 0.0);
+  chunk_ok_.assign(size_t(std::max(max_tex_ / kTexChunk + 1, kTexBlocks + 1)), 1);
+  tex_part_.assign(size_t(kTexBlocks + 1) * (size_t(kMaxFree) * kMaxFree + kMaxFree), 0.0);
   const int max_other = 2 * model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints;
   other_jac_.assign(size_t(max_other) * kMaxFree, 0.0);
   other_nz_.assign(kMaxFree, 0);
+  moments_.assign(size_t(kTexBlocks) * kMomentsPerJoint * model::kNumJoints, 0.0);
+  partial_acc_.assign(size_t(kTexBlocks) * kPartialPerPair * model::kNumJoints * model::kNumJoints, 0.0);
+  partial_touched_.assign(size_t(kTexBlocks) * model::kNumJoints * model::kNumJoints, 0);
   other_val_.assign(kMaxFree, 0.0);
   pool_ = pool;
   for (int k = 0; k < fit::kMaxKeypoints; ++k) kp_slot_[k] = -1;
@@ -601,20 +854,34 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
   mesh_view(verts_.data(), &mv);
   mesh_view(verts_tex_.data(), &mv_tex);
 
-  // Eq. 3.12: T_i from I_i and M(Ψ_i^+): its z-buffer here; the texels themselves once the
-  // synthetic image says which it reads (below).
+  base_ = psi_stage2;
+  std::memcpy(base_.phi, prev_psi_plus.phi, sizeof(base_.phi));  // φ_{i+1}^+ = φ_i^+
+
+  // Eq. 3.12: T_i from I_i and M(Ψ_i^+): its z-buffer here (the texels themselves once the
+  // synthetic image says which it reads, below); beside it, as a second task, the first round's
+  // mesh M(Ψ_{i+1}) and its raster. Two fixed tasks, each with its own evaluator and rasterizer.
   Clock::time_point t0 = Clock::now();
-  ev_.vertices(prev_psi_plus, verts_tex_.data(), nullptr, 0, nullptr);
-  MTC_TRY(raster_tex_.rasterize(cam_, mv_tex, opt_.raster));
+  {
+    Status st[2];
+    auto task = [&](int k) {
+      if (k == 0) {
+        ev_tex_.vertices(prev_psi_plus, verts_tex_.data(), nullptr, 0, nullptr);
+        st[0] = raster_tex_.rasterize(cam_, mv_tex, opt_.raster);
+      } else {
+        ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
+        st[1] = raster_.rasterize(cam_, mv, opt_.raster);
+      }
+    };
+    if (pool_) pool_->parallel_for(2, task);
+    else for (int k = 0; k < 2; ++k) task(k);
+    for (const Status& e : st) MTC_TRY(e);
+  }
   std::fill(need_.begin(), need_.end(), uint8_t(0));
   std::fill(atlas_.valid.data(), atlas_.valid.data() + atlas_.valid.size(), uint8_t(0));
   atlas_.num_valid = 0;
   ev_.joints(prev_psi_plus, &tj_[0][0], nullptr);
   for (int m = 0; m < model::kNumBodyJoints; ++m) prev_jz_[m] = tj_[m][2];
   rep.ms_texture = ms_between(t0, Clock::now());
-
-  base_ = psi_stage2;
-  std::memcpy(base_.phi, prev_psi_plus.phi, sizeof(base_.phi));  // φ_{i+1}^+ = φ_i^+
   // Rest joints J(φ) and the shaped rest mesh (φ, σ fixed during the LM).
   ev_.joints(base_, &tj_[0][0], nullptr);
   std::memcpy(&jrest_[0][0], ev_.rest_joints(), sizeof(jrest_));
@@ -717,8 +984,10 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     if (round > 0) base_ = *psi_plus_out;
     t0 = Clock::now();
     // Eq. 3.13: the synthetic image R(M(Ψ_{i+1}), T_i) over I_{i+1}, and its flow to I_{i+1}.
-    ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
-    MTC_TRY(raster_.rasterize(cam_, mv, opt_.raster));
+    if (round > 0) {  // round 0's mesh and raster were made beside T_i's above
+      ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
+      MTC_TRY(raster_.rasterize(cam_, mv, opt_.raster));
+    }
     mapper_.mark_needed(raster_, need_.data());
     const Clock::time_point te = Clock::now();
     MTC_TRY(mapper_.extract_needed(prev_frame, cam_, mv_tex, raster_tex_, need_.data(), &atlas_, opt_.raster));

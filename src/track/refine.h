@@ -51,12 +51,20 @@
 // TextureMapper::mark_needed / extract_needed), so texture() holds T_i there only; the synthetic
 // image is the same as with the whole atlas.
 //
+// The LM (fit::LmSolver) gets JᵀJ and Jᵀr from the problem (LmProblem::evaluate_normal), never a
+// dense J: F_tex's from per-joint moments (tex_normal_ in refine.cpp: a vertex costs O(tree
+// depth), not O(columns²)), the other terms' from their dense rows. The unknowns are ordered
+// children-first (post-order of the joint tree, t last), so JᵀJ's envelope is small and the LM
+// factorises it with envelope_cholesky. evaluate_last() still gives the dense J (for the tests).
+//
 // Memory: init() plans every buffer (rasterizer, atlas, flow, LM, Jacobians) for the camera's
 // frame size; refine() allocates nothing (tests/test_track.cpp counts).
-// Threads: POOL (optional) is used by the texture mapper, the flow and the F_tex rows of the LM
-// evaluation with its normal equations (evaluate_last_normal: fixed blocks of F_tex vertices, one
-// partial JᵀJ each, summed in block order), whose outputs do not depend on the thread count; the
-// rest of the LM (Cholesky of the unknowns in post-order, envelope_cholesky) is single-threaded.
+// Threads: POOL (optional) is used by the texture mapper, the flow, the two meshes' rasterization
+// (M(Ψ_i^+) and M(Ψ_{i+1}) as two tasks) and the LM evaluation with its normal equations
+// (evaluate_last_normal: the other terms' rows and 4 fixed blocks of F_tex vertices as tasks, one
+// partial JᵀJ each, summed in task order); every output is independent of the thread count
+// (tests/test_track.cpp compares a pool of 2 with none). The rest of the LM (Cholesky, step) is
+// single-threaded.
 #pragma once
 #include <cstdint>
 #include <vector>
@@ -114,8 +122,10 @@ struct TrackReport {
   bool refined = false;  // false: too few vertices, Ψ_{i+1} returned as is
   fit::LmSummary lm;     // of the last round
   int lm_iterations = 0; // over all rounds
-  // wall-clock ms of the phases, summed over rounds: texture T_i (raster + extract), synthetic
-  // image (skinning + raster + render), flow (both directions + FB check), LM
+  // wall-clock ms of the phases, summed over rounds: texture T_i (skinning + raster of M(Ψ_i^+),
+  // in parallel with the first round's skinning + raster of M(Ψ_{i+1}), + extraction), synthetic
+  // image (texels to extract, render; later rounds also skinning + raster), flow (both
+  // directions + FB check), LM
   double ms_texture = 0, ms_synth = 0, ms_flow = 0, ms_lm = 0;
   double ms_lm_eval = 0;  // of ms_lm: residuals and Jacobians (the rest: normal equations, Cholesky)
   int lm_evaluations = 0;
@@ -169,18 +179,26 @@ class Tracker {
   void add_vertex_(int v, double weight, double* X, double* dX) const;
   void add_joint_(int m, double weight, double* X, double* dX) const;
   int vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], bool jac) const;
+  int vertex_partial_(int v, double* X, int* lca, int* slots, double (*D)[3][3]) const;
+  void tex_residual_(int i, const double X[3], double r2[2], double w[3]) const;
   int tex_vertex_(int i, double* r2, int* cols, double* J2) const;
   bool tex_rows_(int i0, int i1, double* r, double* J) const;
-  bool tex_normal_(int i0, int i1, double* r, double* A, double* g) const;
+  bool tex_normal_(int i0, int i1, double* r, double* A, double* g, double* moments, double* partial_acc,
+                   uint8_t* partial_touched) const;
+  static constexpr int kMomentsPerJoint = 33;  // S0, S1, S2 (3 x 3), b0, b1 of tex_normal_
+  static constexpr int kPartialPerPair = 18;   // U, V (3 x 3) per (partial joint, c) of tex_normal_
   bool other_rows_(double* r, double* J);
   static constexpr int kTexChunk = 96;  // F_tex vertices per pool task (fixed: thread-count independent)
   static constexpr int kTexBlocks = 4;  // F_tex blocks of evaluate_last_normal (fixed, each its own partial)
   ThreadPool* pool_ = nullptr;
   std::vector<uint8_t> chunk_ok_;
-  std::vector<double> tex_part_;        // kTexBlocks x (A [kMaxFree^2 at stride n], g [n])
+  std::vector<double> tex_part_;        // kTexBlocks + 1 partials (A [n x n], g [n]) of evaluate_last_normal
   std::vector<double> other_jac_;       // dense Jacobian of the non-F_tex rows
   std::vector<int> other_nz_;           // scratch of LmSolver::accumulate_rows
   std::vector<double> other_val_;
+  std::vector<double> moments_;         // kTexBlocks x joints x kMomentsPerJoint (tex_normal_)
+  std::vector<double> partial_acc_;     // kTexBlocks x joints x joints x kPartialPerPair (tex_normal_)
+  std::vector<uint8_t> partial_touched_;  // kTexBlocks x joints x joints
   void forward_(const double* x, bool want_jac);
 
   const model::BodyModel* m_ = nullptr;
@@ -188,6 +206,7 @@ class Tracker {
   PinholeCamera cam_;
   TrackOptions opt_;
   model::Evaluator ev_;
+  model::Evaluator ev_tex_;             // M(Ψ_i^+), in a task beside ev_'s first-round mesh
   render::Rasterizer raster_;           // M(Ψ_{i+1}) (or the round's estimate): the synthetic image
   render::Rasterizer raster_tex_;       // M(Ψ_i^+) over I_i: the z-buffer of the texture T_i
   render::TextureMapper mapper_;
