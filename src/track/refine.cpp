@@ -28,7 +28,14 @@ double group_weight(fit::Group g, const TrackOptions& o) {
 
 TrackOptions::TrackOptions() {
   lm.max_iterations = 15;
-  flow.downscale = 2;  // the person's ROI at half resolution: a quarter of the flow work
+  // Flow at full resolution with a 7 px Gaussian window (not OpenCV's 15 px box at half
+  // resolution): on the synthetic check (track_eval --mode oracle) the person's flow over a
+  // static background is pulled towards zero by the background inside the window — the flow
+  // destinations recovered 4.1 -> 3.1 px of stage 2's median vertex error at half resolution,
+  // 4.0 -> 1.6 px at full resolution with 2 rounds (docs/track.md).
+  flow.downscale = 1;
+  flow.params.winsize = 7;
+  flow.params.gaussian_window = true;
   lm.function_tolerance = 1e-6;  // 1e-3: 1.7 fewer iterations, same synthetic accuracy, but franck.mp4 got jerkier
   lm.parameter_tolerance = 1e-8;
   lm.gradient_tolerance = 1e-10;
@@ -55,8 +62,8 @@ class Tracker::Problem : public fit::LmProblem {
 };
 
 int Tracker::last_num_residuals() const {
-  return 2 * n_tex_ + model::kNumBodyJoints + (opt_.w_dz_rel > 0 ? model::kNumBodyJoints - 1 : 0) + 3 * n_parts_ +
-         2 * n_face_;
+  return 2 * n_tex_ + model::kNumBodyJoints + (opt_.w_dz_rel > 0 ? model::kNumBodyJoints - 1 : 0) +
+         (opt_.w_stage2 > 0 ? 3 * model::kNumBodyJoints : 0) + 3 * n_unseen_ + 3 * n_parts_ + 2 * n_face_;
 }
 
 void Tracker::pack(const model::Params& p, double* x) const {
@@ -295,6 +302,40 @@ bool Tracker::evaluate_last(const double* x, double* r, double* J) {
     }
   }
 
+  // Optional (not in the paper): r = sqrt(2 w_s2) (J_m^+ − J_m(Ψ_{i+1})), m = 0..21, x y z, cm.
+  if (opt_.w_stage2 > 0) {
+    const double s_s2 = std::sqrt(2.0 * opt_.w_stage2) * kCmPerM;
+    for (int m = 0; m < model::kNumBodyJoints; ++m, row += 3) {
+      double X[3] = {0, 0, 0};
+      if (want) std::memset(pj, 0, sizeof(double) * 3 * size_t(nf));
+      add_joint_(m, 1.0, X, want ? pj : nullptr);
+      for (int a = 0; a < 3; ++a) r[row + a] = s_s2 * (X[a] - s2_j_[m][a]);
+      if (!want) continue;
+      for (int a = 0; a < 3; ++a) {
+        double* Jr = J + size_t(row + a) * nf;
+        for (int c = 0; c < nf; ++c) Jr[c] = s_s2 * pj[a * nf + c];
+      }
+    }
+  }
+
+  // Optional (not in the paper): F_Δz's smoothness extended to x, y for the joints no F_tex
+  // vertex moves (outside the frame): r = sqrt(2 w) (J_m^{x,y} − J_m^{x,y}(i)), cm.
+  if (n_unseen_ > 0) {
+    const double s_u = std::sqrt(2.0 * opt_.w_dxy_unseen) * kCmPerM;
+    for (int q = 0; q < n_unseen_; ++q, row += 3) {
+      const int m = unseen_[q];
+      double X[3] = {0, 0, 0};
+      if (want) std::memset(pj, 0, sizeof(double) * 3 * size_t(nf));
+      add_joint_(m, 1.0, X, want ? pj : nullptr);
+      for (int a = 0; a < 3; ++a) r[row + a] = s_u * (X[a] - prev_j_[m][a]);
+      if (!want) continue;
+      for (int a = 0; a < 3; ++a) {
+        double* Jr = J + size_t(row + a) * nf;
+        for (int c = 0; c < nf; ++c) Jr[c] = s_u * pj[a * nf + c];
+      }
+    }
+  }
+
   // Layout keypoints used by F_POF and F^F (model keypoint terms, model/body_model.h).
   if (n_kp_ > 0) {
     if (want) std::memset(kjac_.data(), 0, sizeof(double) * 3 * size_t(n_kp_) * nf);
@@ -398,6 +439,17 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   synth_.reserve(max_width, max_height, 3);
 
   // Ancestors (self first, root last) and which joints may be freed.
+  for (int j = 1; j < model::kNumJoints; ++j)
+    if (model::kJointParents[j] >= j) return Status::Error("track: joint parents must precede their children");
+  main_joint_.assign(size_t(model->num_vertices()), 0);
+  for (int v = 0; v < model->num_vertices(); ++v) {
+    const int32_t* js = model->skin_joints() + model::kMaxInfluences * size_t(v);
+    const float* ws = model->skin_weights() + model::kMaxInfluences * size_t(v);
+    int best = 0;
+    for (int q = 1; q < model::kMaxInfluences; ++q)
+      if (ws[q] > ws[best]) best = q;
+    main_joint_[size_t(v)] = js[best];
+  }
   for (int j = 0; j < model::kNumJoints; ++j) {
     nanc_[j] = 0;
     for (int k = j; k >= 0; k = model::kJointParents[k]) anc_[j][nanc_[j]++] = k;
@@ -440,7 +492,7 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   chunk_ok_.assign(size_t(max_tex_ / kTexChunk + 1), 1);
   pool_ = pool;
   for (int k = 0; k < fit::kMaxKeypoints; ++k) kp_slot_[k] = -1;
-  const int max_m = 2 * max_tex_ + 2 * model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints;
+  const int max_m = 2 * max_tex_ + 8 * model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints;
   return lm_.init(max_m, kMaxFree);
 }
 
@@ -472,6 +524,7 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
   MTC_TRY(mapper_.extract(prev_frame, cam_, mv, raster_, &atlas_, opt_.raster));
   ev_.joints(prev_psi_plus, &tj_[0][0], nullptr);
   for (int m = 0; m < model::kNumBodyJoints; ++m) prev_jz_[m] = tj_[m][2];
+  std::memcpy(&prev_j_[0][0], &tj_[0][0], sizeof(prev_j_));
   rep.ms_texture = ms_between(t0, Clock::now());
 
   base_ = psi_stage2;
@@ -479,6 +532,7 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
   // Rest joints J(φ) and the shaped rest mesh (φ, σ fixed during the LM).
   ev_.joints(base_, &tj_[0][0], nullptr);
   std::memcpy(&jrest_[0][0], ev_.rest_joints(), sizeof(jrest_));
+  std::memcpy(&s2_j_[0][0], &tj_[0][0], sizeof(s2_j_));  // stage 2's joints J_m(Ψ_{i+1}), camera frame
   {
     const int S = m_->num_shape(), E = m_->num_expr(), F = m_->num_expr_vertices();
     const float* rest = m_->rest_vertices();
@@ -557,16 +611,6 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     for (int i = 0; i < n_kp_; ++i) kp_slot_[kp_ids_[i]] = -1;
   }
   rep.pof_parts = n_parts_;
-  n_free_joints_ = 0;
-  for (int j = 0; j < model::kNumJoints; ++j) {
-    slot_[j] = -1;
-    const int hand = layout_.joint_is_hand[j];  // 0 body, 1 left, 2 right
-    const bool free = j < model::kNumBodyJoints || (hand > 0 && hand_seen[hand - 1] && joint_can_free_[j]);
-    if (!free) continue;
-    slot_[j] = n_free_joints_;
-    free_joint_[n_free_joints_++] = j;
-  }
-  rep.free_params = last_num_parameters();
 
   *psi_plus_out = base_;
   // Each round: synthetic image at the current estimate, flow, LM (round 1 is the paper's).
@@ -598,6 +642,29 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     }
     rep.tex_vertices = n_tex_;
     if (n_tex_ < opt_.min_tex_vertices) break;
+    // Free joints of this round. Not in the paper: a body joint other than the root is free only
+    // when at least min_joint_evidence F_tex vertices move with it (main skinning joint in its
+    // subtree); others keep stage 2's θ — a limb outside the frame (franck.mp4's arms and legs)
+    // has no flow to refine it, and freeing it lets it swing on the weak POF/F_Δz terms alone.
+    int evidence[model::kNumJoints] = {};
+    for (int i = 0; i < n_tex_; ++i) ++evidence[main_joint_[size_t(tex_ids_[i])]];
+    for (int j = model::kNumJoints - 1; j > 0; --j) evidence[model::kJointParents[j]] += evidence[j];
+    n_free_joints_ = 0;
+    for (int j = 0; j < model::kNumJoints; ++j) {
+      slot_[j] = -1;
+      const int hand = layout_.joint_is_hand[j];  // 0 body, 1 left, 2 right
+      bool free = j < model::kNumBodyJoints || (hand > 0 && hand_seen[hand - 1] && joint_can_free_[j]);
+      if (opt_.w_dxy_unseen <= 0 && j > 0 && j < model::kNumBodyJoints && evidence[j] < opt_.min_joint_evidence)
+        free = false;
+      if (!free) continue;
+      slot_[j] = n_free_joints_;
+      free_joint_[n_free_joints_++] = j;
+    }
+    rep.free_params = last_num_parameters();
+    n_unseen_ = 0;
+    if (opt_.w_dxy_unseen > 0)
+      for (int m = 1; m < model::kNumBodyJoints; ++m)
+        if (evidence[model::kJointParents[m]] < opt_.min_joint_evidence) unseen_[n_unseen_++] = m;
     // Eq. 3.16, initialised from Ψ_{i+1} (first round) or the previous round.
     double x[kMaxFree];
     pack(base_, x);

@@ -85,13 +85,18 @@ struct TrackOptions {
   // Not in the paper: a second depth-smoothness term on depths relative to the pelvis,
   // w Σ_{m=1..21} ((J_m^z − J_0^z) − (J_m^z(i) − J_0^z(i)))², cm^-2 (0 = off): smooths the limbs'
   // depth jitter F_tex cannot see without holding back the body's depth motion.
-  double w_dz_rel = 0;
+  double w_dz_rel = 2;
+  // Not in the paper: a body joint (not the root) is free only with at least this many F_tex
+  // vertices in its subtree (main skinning joint); others keep stage 2's θ (0 = always free).
+  int min_joint_evidence = 2;
+  double w_dxy_unseen = 64;    // not in the paper: > 0 keeps those joints free with x, y smoothness, cm^-2
+  double w_stage2 = 4;          // not in the paper: w Σ_m |J_m − J_m(Ψ_{i+1})|², cm^-2, 22 body joints (0 = off)
   bool free_hands = true;      // θ of an observed hand's joints are free (false: hands keep stage 2's θ,
                                // hand POF terms dropped; 69 instead of up to 189 unknowns)
   int atlas_size = 512;        // UV atlas texels per side
   // Rounds of (synthetic image at the current estimate, flow, LM). 1 = the paper's single
   // flow + refit; more rounds re-render at the refined Ψ (same T_i) and refit, for larger jitter.
-  int rounds = 1;
+  int rounds = 2;
   flow::TargetOptions flow;    // downscale 2 by default (TrackOptions())
   fit::LmOptions lm;
   render::RasterOptions raster;
@@ -182,8 +187,12 @@ class Tracker {
   std::vector<double> vpx_, dest_;      // [V][2]
   std::vector<uint8_t> vis_, ok_;       // [V]
   std::vector<int> tex_ids_;            // selected vertex ids
+  std::vector<int> main_joint_;         // [V] joint of the largest skinning weight
   std::vector<double> tex_dest_;        // their flow destinations [n][2]
   double prev_jz_[model::kNumBodyJoints] = {};  // J_m^z(i), metres
+  double s2_j_[model::kNumBodyJoints][3] = {};
+  double prev_j_[model::kNumBodyJoints][3] = {};  // J_m(i), camera frame, metres
+  int unseen_[model::kNumBodyJoints] = {}, n_unseen_ = 0;  // joints without F_tex evidence (w_dxy_unseen)  // J_m(Ψ_{i+1}) of stage 2, camera frame, metres
   // Forward kinematics at the current x: rest joints J(φ) (model frame), global rotations,
   // joint positions (camera frame), world rotation axes ω [62][3 axes][3].
   double jrest_[model::kNumJoints][3] = {}, rg_[model::kNumJoints][9] = {}, tj_[model::kNumJoints][3] = {};

@@ -382,6 +382,40 @@ Metrics metrics(const std::vector<double>& pred, const std::vector<double>& gt, 
   return m;
 }
 
+// --breakdown: per body joint, the pelvis-aligned acceleration error of both runs (no tracking /
+// tracking) and its mean per camera axis |a_pred − a_gt|_x, _y, _z (mm / frame²), to see where
+// the error comes from (limb depth z vs image-plane x, y).
+void print_breakdown(const std::vector<double>* preds, const std::vector<double>& gt, int N) {
+  const int K = M::kNumBodyJoints;
+  auto at = [&](const std::vector<double>& X, int f, int j, int k) {
+    return X[(size_t(f) * K + j) * 3 + k] - X[(size_t(f) * K) * 3 + k];
+  };
+  std::printf("  per-joint pelvis-aligned accel error, mm/frame^2: joint  no-track [x y z]  track [x y z]\n");
+  double tot[2][4] = {};
+  for (int j = 1; j < K; ++j) {
+    double s[2][4] = {};
+    for (int run = 0; run < 2; ++run)
+      for (int f = 1; f + 1 < N; ++f) {
+        double d2 = 0;
+        for (int k = 0; k < 3; ++k) {
+          const double e = at(preds[run], f + 1, j, k) - 2 * at(preds[run], f, j, k) + at(preds[run], f - 1, j, k) -
+                           (at(gt, f + 1, j, k) - 2 * at(gt, f, j, k) + at(gt, f - 1, j, k));
+          s[run][1 + k] += std::fabs(e);
+          d2 += e * e;
+        }
+        s[run][0] += std::sqrt(d2);
+      }
+    std::printf("    %2d %-12s %6.1f [%5.1f %5.1f %5.1f]  %6.1f [%5.1f %5.1f %5.1f]\n", j, M::kJointNames[j],
+                1000 * s[0][0] / (N - 2), 1000 * s[0][1] / (N - 2), 1000 * s[0][2] / (N - 2), 1000 * s[0][3] / (N - 2),
+                1000 * s[1][0] / (N - 2), 1000 * s[1][1] / (N - 2), 1000 * s[1][2] / (N - 2), 1000 * s[1][3] / (N - 2));
+    for (int run = 0; run < 2; ++run)
+      for (int q = 0; q < 4; ++q) tot[run][q] += s[run][q] / (N - 2) / K;
+  }
+  std::printf("    all (22, pelvis 0)  %6.1f [%5.1f %5.1f %5.1f]  %6.1f [%5.1f %5.1f %5.1f]\n", 1000 * tot[0][0],
+              1000 * tot[0][1], 1000 * tot[0][2], 1000 * tot[0][3], 1000 * tot[1][0], 1000 * tot[1][1], 1000 * tot[1][2],
+              1000 * tot[1][3]);
+}
+
 bool parse_size(const char* s, int* w, int* h) { return std::sscanf(s, "%dx%d", w, h) == 2 && *w > 16 && *h > 16; }
 
 // Stage-3 options, overridable for experiments by XT_* environment variables (printed when set).
@@ -410,6 +444,12 @@ track::TrackOptions options_from_env() {
   num("XT_W2D", &to.w_2d_body);
   num("XT_FTOL", &to.lm.function_tolerance);
   num("XT_DZREL", &to.w_dz_rel);
+  num("XT_FACE", &to.w_face);
+  num("XT_S2", &to.w_stage2);
+  num("XT_UNSEEN", &to.w_dxy_unseen);
+  if (v = to.min_joint_evidence, num("XT_EVID", &v), true) to.min_joint_evidence = int(v);
+  if (v = to.flow.params.gaussian_window, num("XT_GAUSS", &v), true) to.flow.params.gaussian_window = v != 0;
+  num("XT_FB", &to.flow.fb_max_error_px);
   if (v = to.free_hands, num("XT_HANDS", &v), true) to.free_hands = v != 0;
   return to;
 }
@@ -418,12 +458,16 @@ int run_synth(int argc, char** argv) {
   std::string bvh_path, bg_path, models = "models", mode = "gt", write_dir;
   int frames = 150, step = 4, W = 640, H = 480, threads = 2;
   double yaw = 60;
-  bool verbose = false;
+  bool verbose = false, breakdown = false;
   uint64_t seed = 1;
   for (int i = 2; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--verbose") {
       verbose = true;
+      continue;
+    }
+    if (a == "--breakdown") {
+      breakdown = true;
       continue;
     }
     const char* v = i + 1 < argc ? argv[i + 1] : nullptr;
@@ -515,6 +559,10 @@ int run_synth(int argc, char** argv) {
     double roi_w = 0, roi_h = 0;
     int its = 0;
     std::vector<double> all_ms;
+    double oracle_mp[2] = {0, 0}, oracle_med[2] = {0, 0}, reg_n[5] = {}, reg_e0[5] = {}, reg_e[5] = {};
+    const double oracle_tnoise = std::getenv("XT_ORACLE_TNOISE") ? std::atof(std::getenv("XT_ORACLE_TNOISE")) : 0.0;
+    const double oracle_noise = std::getenv("XT_ORACLE_NOISE") ? std::atof(std::getenv("XT_ORACLE_NOISE")) : 0.03;
+    int oracle_n = 0;
     Prng rng(seed);
     std::vector<double> V(3 * size_t(model.num_vertices()));
     for (int f = 1; f < N; ++f) {
@@ -522,7 +570,8 @@ int run_synth(int argc, char** argv) {
       measure_gt(msrc, cam, motion.frames[f], rng, &ff);
       M::Params s2 = motion.frames[f], plus;
       for (int j = 0; j < 22; ++j)
-        for (int a = 0; a < 3; ++a) s2.theta[j][a] += 0.03 * rng.normal();
+        for (int a = 0; a < 3; ++a) s2.theta[j][a] += oracle_noise * rng.normal();
+      for (int a = 0; a < 2; ++a) s2.t[a] += oracle_tnoise * rng.normal();
       track::TrackReport rep;
       const auto c0 = std::chrono::steady_clock::now();
       if (!(st = tr.refine(images[f - 1], motion.frames[f - 1], images[f], s2, &ff, &plus, &rep)).ok()) return fail(st.message());
@@ -535,13 +584,28 @@ int run_synth(int argc, char** argv) {
       all_ms.push_back(ms);
       if (mode == "bench") continue;
       ev.vertices(motion.frames[f], V.data(), nullptr, 0, nullptr);
-      std::vector<double> e;
+      std::vector<double> e, e0, V2(V.size());
+      ev.vertices(s2, V2.data(), nullptr, 0, nullptr);
       for (int i = 0; i < tr.num_tex_vertices(); ++i) {
-        double uv[2];
+        double uv[2], uv2[2];
         cam.project(&V[3 * size_t(tr.tex_vertex_ids()[i])], uv);
+        cam.project(&V2[3 * size_t(tr.tex_vertex_ids()[i])], uv2);
         e.push_back(std::hypot(uv[0] - tr.tex_destinations()[2 * i], uv[1] - tr.tex_destinations()[2 * i + 1]));
+        e0.push_back(std::hypot(uv[0] - uv2[0], uv[1] - uv2[1]));
+        const int v = tr.tex_vertex_ids()[i];
+        const int32_t* js = model.skin_joints() + M::kMaxInfluences * size_t(v);
+        const float* ws = model.skin_weights() + M::kMaxInfluences * size_t(v);
+        int best = 0;
+        for (int q = 1; q < M::kMaxInfluences; ++q)
+          if (ws[q] > ws[best]) best = q;
+        const int j = js[best];
+        const int g = j >= 22 ? 4 : (j == M::kHead || j == M::kNeck) ? 3 : (j >= M::kCollarL && j != M::kHead) ? 2
+                      : (j == M::kKneeL || j == M::kKneeR || j == M::kAnkleL || j == M::kAnkleR || j == M::kToeL || j == M::kToeR) ? 1 : 0;
+        reg_n[g] += 1, reg_e0[g] += e0.back(), reg_e[g] += e.back();
       }
       std::sort(e.begin(), e.end());
+      std::sort(e0.begin(), e0.end());
+      if (!e.empty()) oracle_med[0] += e0[e0.size() / 2], oracle_med[1] += e[e.size() / 2], ++oracle_n;
       auto jerr = [&](const M::Params& p) {
         std::vector<double> a(186), b(186);
         ev.joints(p, a.data(), nullptr);
@@ -550,11 +614,21 @@ int run_synth(int argc, char** argv) {
         for (int j = 0; j < 22; ++j) s += std::sqrt(std::pow(a[3*j]-a[0]-b[3*j]+b[0],2)+std::pow(a[3*j+1]-a[1]-b[3*j+1]+b[1],2)+std::pow(a[3*j+2]-a[2]-b[3*j+2]+b[2],2));
         return 1000 * s / 22;
       };
-      std::printf("frame %d: dest err median %.2f px p90 %.2f px (%d verts), LM %s its %d; aligned MPJPE stage2 %.1f -> %.1f mm\n", f,
+      oracle_mp[0] += jerr(s2), oracle_mp[1] += jerr(plus);
+      std::printf("frame %d: stage-2 err median %.2f px; dest err median %.2f px p90 %.2f px (%d verts), LM %s its %d; aligned MPJPE stage2 %.1f -> %.1f mm\n", f, e0.empty() ? 0 : e0[e0.size() / 2],
                   e.empty() ? 0 : e[e.size() / 2], e.empty() ? 0 : e[e.size() * 9 / 10], int(e.size()),
                   fit::termination_name(rep.lm.termination), rep.lm.iterations, jerr(s2), jerr(plus));
     }
     const int n = N - 1;
+    if (oracle_n > 0)
+      std::printf("oracle: mean over frames of the median vertex error: stage 2 %.2f px, flow destinations %.2f px; "
+                  "aligned MPJPE %.1f -> %.1f mm\n",
+                  oracle_med[0] / oracle_n, oracle_med[1] / oracle_n, oracle_mp[0] / oracle_n, oracle_mp[1] / oracle_n);
+    const char* rn[5] = {"torso+hips", "legs", "arms", "head+neck", "hands"};
+    for (int g = 0; g < 5; ++g)
+      if (reg_n[g] > 0)
+        std::printf("oracle region %-10s: %5.1f vertices/frame, mean err stage 2 %.2f px, flow destinations %.2f px\n", rn[g],
+                    reg_n[g] / n, reg_e0[g] / reg_n[g], reg_e[g] / reg_n[g]);
     std::sort(all_ms.begin(), all_ms.end());
     std::printf("track_eval bench: stage 3 (track::Tracker::refine) at %dx%d, %d threads, %d rounds, %d frames of the "
                 "synthetic 01_03 video (shared machine: noisy)\n",
@@ -571,6 +645,7 @@ int run_synth(int argc, char** argv) {
   }
   ThreadPool pool(threads);
   Metrics res[2];
+  std::vector<double> preds[2];
   int found[2] = {0, 0}, tracked = 0;
   double ms3 = 0;
   for (int run = 0; run < 2; ++run) {
@@ -621,7 +696,9 @@ int run_synth(int argc, char** argv) {
     for (int f = 0; f < first; ++f)
       std::copy(pred.begin() + size_t(first) * 66, pred.begin() + size_t(first + 1) * 66, pred.begin() + size_t(f) * 66);
     res[run] = metrics(pred, gt, N, cam);
+    preds[run] = pred;
   }
+  if (breakdown) print_breakdown(preds, gt, N);
   std::printf("track_eval synth: %s, %d frames (every %d-th of %s, %d Hz), %dx%d, seed %llu, %d threads\n",
               mode == "gt" ? "stage 1 replaced by ground-truth measurements with noise (2 px + 2 px per-frame shift, "
                              "5 deg + 2 deg per-frame rotation)"
@@ -809,6 +886,31 @@ int run_capture(int argc, char** argv) {
         sum[g][0] += acc[1], sum[g][1] += acc[0];
         ++n[g];
       }
+    }
+  }
+  if (std::getenv("XT_BREAKDOWN")) {  // per joint and axis: mean |a| of both runs (camera frame, mm/frame²)
+    for (int j = 0; j < 22; ++j) {
+      double a[2][4] = {};
+      int cnt = 0;
+      for (int f = 1; f + 1 < N; ++f) {
+        bool ok = true;
+        for (int s = 0; s < 2; ++s)
+          for (int d = -1; d <= 1; ++d) ok = ok && !X[s][f + d].empty();
+        if (!ok) continue;
+        ++cnt;
+        for (int s = 0; s < 2; ++s) {
+          double d2 = 0;
+          for (int k = 0; k < 3; ++k) {
+            const double e = X[s][f + 1][5 * j + k] - 2 * X[s][f][5 * j + k] + X[s][f - 1][5 * j + k];
+            a[s][1 + k] += std::fabs(e), d2 += e * e;
+          }
+          a[s][0] += std::sqrt(d2);
+        }
+      }
+      if (cnt)
+        std::printf("    %2d %-12s no-track %6.1f [%5.1f %5.1f %5.1f]  track %6.1f [%5.1f %5.1f %5.1f]\n", j, M::kJointNames[j],
+                    1000 * a[0][0] / cnt, 1000 * a[0][1] / cnt, 1000 * a[0][2] / cnt, 1000 * a[0][3] / cnt,
+                    1000 * a[1][0] / cnt, 1000 * a[1][1] / cnt, 1000 * a[1][2] / cnt, 1000 * a[1][3] / cnt);
     }
   }
   for (int g = 0; g < 2; ++g)
