@@ -324,6 +324,8 @@ TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite diff
   to.rounds = 1;
   to.w_2d_body = 0.5;  // the optional anchor shares the F^F rows
   to.w_dz_rel = 2.5;   // the optional pelvis-relative depth rows follow the F_dz rows
+  to.w_stage2 = 3;     // then the stage-2 joint anchor rows
+  to.w_dxy_unseen = 50, to.min_joint_evidence = 1 << 20;  // every joint "unseen": all smoothness rows
   track::Tracker tracker;
   REQUIRE(tracker.init(&sc.model, sc.src.layout(), sc.cam, kW, kH, to).ok());
   ImageU8 f0, f1;
@@ -389,13 +391,16 @@ TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite diff
     for (int i = 0; i < m; ++i) Jn[size_t(i) * n + c] = (rp[i] - rm[i]) / (2 * h);
   }
   const int nt = 2 * rep.tex_vertices, nz = 2 * model::kNumBodyJoints - 1, npof = 3 * rep.pof_parts, nf = 2 * (rep.face_points + rep.body_points);
-  REQUIRE(nt + nz + npof + nf == m);
+  const int ns = 3 * model::kNumBodyJoints + 3 * rep.unseen_joints;
+  REQUIRE(rep.unseen_joints == model::kNumBodyJoints - 1);
+  REQUIRE(nt + nz + ns + npof + nf == m);
   REQUIRE(rep.pof_parts > 40);  // body + both hands
   REQUIRE(rep.face_points > 0);
   REQUIRE(rep.body_points > 0);
-  const char* names[4] = {"F_tex (Eq. 3.14)", "F_dz (Eq. 3.15) + pelvis-relative", "F_POF (Eq. 3.5, body + hands)", "F^F (Eq. 3.9) + body 2D anchor"};
-  const int first[5] = {0, nt, nt + nz, nt + nz + npof, m};
-  for (int b = 0; b < 4; ++b) {
+  const char* names[5] = {"F_tex (Eq. 3.14)", "F_dz (Eq. 3.15) + pelvis-relative", "stage-2 joint anchor + unseen smoothness",
+                          "F_POF (Eq. 3.5, body + hands)", "F^F (Eq. 3.9) + body 2D anchor"};
+  const int first[6] = {0, nt, nt + nz, nt + nz + ns, nt + nz + ns + npof, m};
+  for (int b = 0; b < 5; ++b) {
     double err = 0, big = 0;
     for (int i = first[b]; i < first[b + 1]; ++i)
       for (int c = 0; c < n; ++c) {

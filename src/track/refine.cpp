@@ -665,6 +665,7 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     if (opt_.w_dxy_unseen > 0)
       for (int m = 1; m < model::kNumBodyJoints; ++m)
         if (evidence[model::kJointParents[m]] < opt_.min_joint_evidence) unseen_[n_unseen_++] = m;
+    rep.unseen_joints = n_unseen_;
     // Eq. 3.16, initialised from Ψ_{i+1} (first round) or the previous round.
     double x[kMaxFree];
     pack(base_, x);

@@ -29,6 +29,22 @@
 //   - Free parameters: θ of the 22 body joints (root included), θ of each hand's joints (those
 //     whose layout joint_stage >= 0) when that hand has an observed POF part, and t. Shape φ is
 //     taken from Ψ_i^+ (φ_{i+1}^+ = φ_i^+), expression σ and the other θ stay at stage 2's values.
+//   Terms NOT in the paper (each measured in docs/track.md with tools/track_eval; 0 turns it off):
+//   - F_Δz,rel (w_dz_rel = 2 cm^-2): the same smoothness on pelvis-relative depths, joints 1..21.
+//     F_tex sees only x, y, and the absolute F_Δz (0.25) lets each limb's depth follow the noisy
+//     POF measurement; 94 % of the synthetic pelvis-aligned acceleration error is that depth
+//     (31 of 38 mm/frame², track_eval --breakdown).
+//   - F_s2 (w_stage2 = 4 cm^-2): w Σ_{m=0..21} |J_m − J_m(Ψ_{i+1})|² (stage 2's 3D joints, camera
+//     frame). The recursion otherwise drifts (T_i extracted with a misaligned Ψ_i^+ carries the
+//     error into frame i+1; with better flow and 2 rounds the absolute MPJPE went 56 → 108 mm on
+//     the synthetic video): a weak pull towards the per-frame estimate, a complementary filter.
+//   - Joints without image evidence: a body joint whose subtree has fewer than min_joint_evidence
+//     F_tex vertices (main skinning joint) gives its child joints the smoothness
+//     w_dxy_unseen Σ |J_m − J_m(i)|² in x, y, z (64 cm^-2): arms and legs below franck.mp4's frame
+//     have no flow, and freed on the weak POF / F_Δz terms alone they swung 6x more than stage 2
+//     (wrists 450 mm/frame²). w_dxy_unseen = 0: those joints keep stage 2's θ instead.
+//   - Rounds (2): the flow shrinks large displacements (on the synthetic oracle it recovered
+//     only ~30 % of stage 2's error); a second render + flow + LM at the refined estimate.
 //   - F_tex is robust by default (not in the paper): each vertex contributes ρ(|Π(v) − v'|²) with
 //     the Cauchy ρ(s) = c² log(1 + s/c²), c = tex_robust_px, because a few percent of the flow
 //     destinations are off by 5–15 px (self-occlusions, silhouettes) and squares let them pull the
@@ -36,7 +52,8 @@
 //   - LmSolver minimises 1/2 |r|² = F^+ exactly: r_tex = sqrt(2 w_tex stride) g (Π(v) − v'),
 //     g = sqrt(ρ(s)/s) (1 for squares),
 //     r_Δz = sqrt(2 w_Δz) 100 (J^z − J^z_prev), r_POF = sqrt(w_g c) (P̃ − P̂) (|P̃ − P̂|² =
-//     2 (1 − P̂·P̃)), r_F = sqrt(2 w_F c) (Π(K) − k̂).
+//     2 (1 − P̂·P̃)), r_F = sqrt(2 w_F c) (Π(K) − k̂); the optional terms r = sqrt(2 w) 100 (...)
+//     in cm like r_Δz. Row order: F_tex, F_Δz, F_Δz,rel, F_s2, unseen smoothness, F_POF, F^F.
 //   Jacobians are analytic and computed here in the free columns only (the model is plain linear
 //   blend skinning, model/body_model.h): a posed point y = Rg_j (x − J_j) + T_j of joint j moves
 //   with θ_{k,a} of every ancestor k (self included) by ω_{k,a} × (y − T_k), ω_{k,a} = Rg_parent(k)
@@ -89,15 +106,15 @@ struct TrackOptions {
   // Not in the paper: a body joint (not the root) is free only with at least this many F_tex
   // vertices in its subtree (main skinning joint); others keep stage 2's θ (0 = always free).
   int min_joint_evidence = 2;
-  double w_dxy_unseen = 64;    // not in the paper: > 0 keeps those joints free with x, y smoothness, cm^-2
-  double w_stage2 = 4;          // not in the paper: w Σ_m |J_m − J_m(Ψ_{i+1})|², cm^-2, 22 body joints (0 = off)
+  double w_dxy_unseen = 64;    // not in the paper: > 0 keeps those joints free with x, y, z smoothness, cm^-2
+  double w_stage2 = 4;         // not in the paper: w Σ_m |J_m − J_m(Ψ_{i+1})|², cm^-2, 22 body joints (0 = off)
   bool free_hands = true;      // θ of an observed hand's joints are free (false: hands keep stage 2's θ,
                                // hand POF terms dropped; 69 instead of up to 189 unknowns)
   int atlas_size = 512;        // UV atlas texels per side
   // Rounds of (synthetic image at the current estimate, flow, LM). 1 = the paper's single
-  // flow + refit; more rounds re-render at the refined Ψ (same T_i) and refit, for larger jitter.
+  // flow + refit; more rounds re-render at the refined Ψ (same T_i) and refit (not in the paper).
   int rounds = 2;
-  flow::TargetOptions flow;    // downscale 2 by default (TrackOptions())
+  flow::TargetOptions flow;    // full resolution, 7 px Gaussian window by default (TrackOptions())
   fit::LmOptions lm;
   render::RasterOptions raster;
   TrackOptions();
@@ -111,6 +128,7 @@ struct TrackReport {
   int face_points = 0;   // keypoints in F^F
   int body_points = 0;   // body keypoints of the 2D anchor (w_2d_body > 0)
   int free_params = 0;   // LM unknowns (3 per free joint + 3)
+  int unseen_joints = 0; // body joints given the x, y, z smoothness (no F_tex evidence; w_dxy_unseen > 0)
   bool refined = false;  // false: too few vertices, Ψ_{i+1} returned as is
   fit::LmSummary lm;     // of the last round
   int lm_iterations = 0; // over all rounds
@@ -190,9 +208,9 @@ class Tracker {
   std::vector<int> main_joint_;         // [V] joint of the largest skinning weight
   std::vector<double> tex_dest_;        // their flow destinations [n][2]
   double prev_jz_[model::kNumBodyJoints] = {};  // J_m^z(i), metres
-  double s2_j_[model::kNumBodyJoints][3] = {};
+  double s2_j_[model::kNumBodyJoints][3] = {};   // J_m(Ψ_{i+1}) of stage 2, camera frame, metres
   double prev_j_[model::kNumBodyJoints][3] = {};  // J_m(i), camera frame, metres
-  int unseen_[model::kNumBodyJoints] = {}, n_unseen_ = 0;  // joints without F_tex evidence (w_dxy_unseen)  // J_m(Ψ_{i+1}) of stage 2, camera frame, metres
+  int unseen_[model::kNumBodyJoints] = {}, n_unseen_ = 0;  // joints without F_tex evidence (w_dxy_unseen)
   // Forward kinematics at the current x: rest joints J(φ) (model frame), global rotations,
   // joint positions (camera frame), world rotation axes ω [62][3 axes][3].
   double jrest_[model::kNumJoints][3] = {}, rg_[model::kNumJoints][9] = {}, tj_[model::kNumJoints][3] = {};
