@@ -54,7 +54,7 @@ Status LmSolver::init(int max_residuals, int max_parameters) {
                           max_residuals, max_parameters);
   release();
   const int64_t m = max_residuals, n = max_parameters;
-  const int64_t total = 2 * m + 2 * m * n + 2 * n * n + 6 * n;
+  const int64_t total = 2 * m + 2 * m * n + 3 * n * n + 7 * n;
   mem_ = static_cast<double*>(std::malloc(sizeof(double) * size_t(total)));
   nz_ = static_cast<int*>(std::malloc(sizeof(int) * size_t(n)));
   if (!mem_ || !nz_) {
@@ -74,6 +74,8 @@ Status LmSolver::init(int max_residuals, int max_parameters) {
   d_ = p; p += n;
   h_ = p; p += n;
   x_try_ = p; p += n;
+  A_try_ = p; p += n * n;
+  g_try_ = p; p += n;
   max_m_ = max_residuals;
   max_n_ = max_parameters;
   return Status::Ok();
@@ -82,24 +84,56 @@ Status LmSolver::init(int max_residuals, int max_parameters) {
 void LmSolver::normal_equations(const double* J, const double* r, int m, int n) {
   std::memset(A_, 0, sizeof(double) * size_t(n) * size_t(n));
   std::memset(g_, 0, sizeof(double) * size_t(n));
-  double* val = h_;  // scratch: the row's nonzero values (h_ is free here)
-  for (int i = 0; i < m; ++i) {
+  accumulate_rows(J, r, 0, m, n, A_, g_, nz_, h_);  // scratch: h_ is free here
+}
+
+void LmSolver::accumulate_rows(const double* J, const double* r, int i0, int i1, int n, double* A, double* g,
+                               int* nz, double* val) {
+  for (int i = i0; i < i1; ++i) {
     const double* row = J + int64_t(i) * n;
     int k = 0;
     for (int j = 0; j < n; ++j)
       if (row[j] != 0.0) {
-        nz_[k] = j;
+        nz[k] = j;
         val[k++] = row[j];
       }
     const double ri = r[i];
     for (int a = 0; a < k; ++a) {
-      const int ja = nz_[a];
+      const int ja = nz[a];
       const double va = val[a];
-      g_[ja] += va * ri;
-      double* Arow = A_ + int64_t(ja) * n;  // lower triangle: A(ja, jb), jb <= ja
-      for (int b = 0; b <= a; ++b) Arow[nz_[b]] += va * val[b];
+      g[ja] += va * ri;
+      double* Arow = A + int64_t(ja) * n;  // lower triangle: A(ja, jb), jb <= ja
+      for (int b = 0; b <= a; ++b) Arow[nz[b]] += va * val[b];
     }
   }
+}
+
+// With f_i the first nonzero column of row i (lower triangle), L_ij = 0 for j < f_i (the factor
+// stays inside the envelope), so the dot products run over [max(f_i, f_j), j).
+bool cholesky_envelope_inplace(double* M, int n, int* first) {
+  for (int i = 0; i < n; ++i) {
+    const double* Mi = M + int64_t(i) * n;
+    int f = 0;
+    while (f < i && Mi[f] == 0.0) ++f;
+    first[i] = f;
+  }
+  for (int j = 0; j < n; ++j) {
+    double* Mj = M + int64_t(j) * n;
+    const int fj = first[j];
+    const double d = Mj[j] - CVec(Mj + fj, j - fj).squaredNorm();
+    if (!(d > 0.0) || !std::isfinite(d)) return false;
+    const double ljj = std::sqrt(d);
+    Mj[j] = ljj;
+    const double inv = 1.0 / ljj;
+    for (int i = j + 1; i < n; ++i) {
+      const int fi = first[i];
+      if (fi > j) continue;  // L_ij = 0 (left as the zero of M)
+      double* Mi = M + int64_t(i) * n;
+      const int f = std::max(fi, fj);
+      Mi[j] = (Mi[j] - CVec(Mi + f, j - f).dot(CVec(Mj + f, j - f))) * inv;
+    }
+  }
+  return true;
 }
 
 bool cholesky_inplace(double* M, int n) {
@@ -151,8 +185,16 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
     return Status::Ok();
   };
 
+  const bool normal = problem.has_normal_equations();
+  // diag(A) and g finite <=> every J entry finite (A_jj = Σ_i J_ij²) for evaluate_normal.
+  auto normal_finite = [n](const double* A, const double* gv) {
+    for (int j = 0; j < n; ++j)
+      if (!std::isfinite(A[int64_t(j) * n + j]) || !std::isfinite(gv[j])) return false;
+    return true;
+  };
   ++s.evaluations;
-  if (!problem.evaluate(x, r_, J) || !finite_all(r_, m) || !finite_all(J, int64_t(m) * n)) {
+  if (normal ? (!problem.evaluate_normal(x, r_, A_, g_) || !finite_all(r_, m) || !normal_finite(A_, g_))
+             : (!problem.evaluate(x, r_, J) || !finite_all(r_, m) || !finite_all(J, int64_t(m) * n))) {
     s.initial_cost = s.final_cost = 0.5 * sq(r_);
     return finish(LmTermination::kInvalidStart);
   }
@@ -163,7 +205,7 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
 
   while (true) {
     if (fresh) {
-      normal_equations(J, r_, m, n);
+      if (!normal) normal_equations(J, r_, m, n);  // evaluate_normal wrote A_, g_ at x
       s.gradient_max_norm = g.lpNorm<Eigen::Infinity>();
       if (!std::isfinite(s.gradient_max_norm)) return finish(LmTermination::kNumericalFailure);
       // Stop: ||g||_inf <= gradient_tolerance.
@@ -194,7 +236,7 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
       Mi[i] = Ai[i] * di * di + mu;
       gs_[i] = g_[i] * di;
     }
-    if (!cholesky_inplace(M_, n)) {
+    if (!(o.envelope_cholesky ? cholesky_envelope_inplace(M_, n, nz_) : cholesky_inplace(M_, n))) {
       mu *= nu;
       nu *= 2.0;
       continue;
@@ -208,12 +250,18 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
       return finish(LmTermination::kParameterTolerance);
     xt = xv + h;
     ++s.evaluations;
-    const bool ok = problem.evaluate(x_try_, r_try_, Jt) && finite_all(r_try_, m);
+    const bool ok = (normal ? problem.evaluate_normal(x_try_, r_try_, A_try_, g_try_)
+                            : problem.evaluate(x_try_, r_try_, Jt)) &&
+                    finite_all(r_try_, m);
     const double new_cost = ok ? 0.5 * sq(r_try_) : HUGE_VAL;
     const double rho = (ok && model_decrease > 0) ? (cost - new_cost) / model_decrease : -1.0;
-    if (rho > 0 && finite_all(Jt, int64_t(m) * n)) {
+    if (rho > 0 && (normal ? normal_finite(A_try_, g_try_) : finite_all(Jt, int64_t(m) * n))) {
       const double decrease = cost - new_cost;
       xv = xt;
+      if (normal) {
+        std::swap(A_, A_try_);
+        std::memcpy(g_, g_try_, sizeof(double) * size_t(n));  // g stays mapped on g_
+      }
       std::swap(J, Jt);
       std::swap(r_, r_try_);
       cost = new_cost;
@@ -225,8 +273,10 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
       nu = 2.0;
       // Stop: F(x) - F(x+h) <= function_tolerance F(x) on an accepted step.
       if (decrease <= o.function_tolerance * (cost + decrease)) {
-        g.setZero();  // g = Jᵀ r at the returned x (for the summary)
-        for (int i = 0; i < m; ++i) g += CVec(J + int64_t(i) * n, n) * r_[i];
+        if (!normal) {  // g = Jᵀ r at the returned x (for the summary; evaluate_normal gave it)
+          g.setZero();
+          for (int i = 0; i < m; ++i) g += CVec(J + int64_t(i) * n, n) * r_[i];
+        }
         s.gradient_max_norm = g.lpNorm<Eigen::Infinity>();
         s.final_damping = mu;
         J_ = J;

@@ -39,6 +39,7 @@ TrackOptions::TrackOptions() {
   lm.function_tolerance = 1e-6;  // 1e-3: 1.7 fewer iterations, same synthetic accuracy, but franck.mp4 got jerkier
   lm.parameter_tolerance = 1e-8;
   lm.gradient_tolerance = 1e-10;
+  lm.envelope_cholesky = true;  // the unknowns are ordered children-first (Tracker::post_order_)
 }
 
 // The LM problem of Eq. 3.16 over x = (θ of the free joints, t); everything else fixed at base_.
@@ -50,6 +51,15 @@ class Tracker::Problem : public fit::LmProblem {
   bool evaluate(const double* x, double* r, double* J) override {
     const auto a = Clock::now();
     const bool ok = t_->evaluate_last(x, r, J);
+    ms_eval += ms_between(a, Clock::now());
+    ++evals;
+    return ok;
+  }
+  // The LM gets JᵀJ and Jᵀr from the compact F_tex Jacobians (no dense m x n J).
+  bool has_normal_equations() const override { return true; }
+  bool evaluate_normal(const double* x, double* r, double* A, double* g) override {
+    const auto a = Clock::now();
+    const bool ok = t_->evaluate_last_normal(x, r, A, g);
     ms_eval += ms_between(a, Clock::now());
     ++evals;
     return ok;
@@ -157,14 +167,17 @@ void Tracker::add_joint_(int m, double weight, double* X, double* dX) const {
 }
 
 // Posed vertex v into X and its Jacobian in sparse form: for the NS touched free joints SLOTS[k],
-// D[k][a][i] = dX_i / dθ_{slot,a}; dX/dt = I (skinning weights sum to 1). Same maths as add_vertex_.
+// D[k][a][i] = dX_i / dθ_{slot,a}; dX/dt = I (skinning weights sum to 1). Same maths as add_vertex_,
+// regrouped: Σ_q w_q ω_{k,a} × (y_q − T_k) = ω_{k,a} × (Y_k − W_k T_k) with Y_k = Σ w_q y_q and
+// W_k = Σ w_q over the influences q that have k as an ancestor (one cross product per joint).
 int Tracker::vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], bool jac) const {
   const int32_t* js = m_->skin_joints() + model::kMaxInfluences * size_t(v);
   const float* ws = m_->skin_weights() + model::kMaxInfluences * size_t(v);
   const double* x = &shaped_[3 * size_t(v)];
   double wsum = 0;
   for (int q = 0; q < model::kMaxInfluences; ++q) wsum += ws[q];
-  int ns = 0;
+  int ns = 0, kj[model::kNumJoints];
+  double Y[model::kNumJoints][3], W[model::kNumJoints];
   X[0] = X[1] = X[2] = 0;
   for (int q = 0; q < model::kMaxInfluences; ++q) {
     if (ws[q] == 0) continue;
@@ -184,72 +197,359 @@ int Tracker::vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], boo
       while (t < ns && slots[t] != s) ++t;
       if (t == ns) {
         slots[ns++] = s;
-        for (int a = 0; a < 3; ++a) D[t][a][0] = D[t][a][1] = D[t][a][2] = 0;
+        kj[t] = k;
+        Y[t][0] = Y[t][1] = Y[t][2] = W[t] = 0;
       }
-      const double e[3] = {y[0] - tj_[k][0], y[1] - tj_[k][1], y[2] - tj_[k][2]};
-      for (int a = 0; a < 3; ++a) {
-        double c[3];
-        cross(omega_[k][a], e, c);
-        for (int i = 0; i < 3; ++i) D[t][a][i] += w * c[i];
-      }
+      for (int a = 0; a < 3; ++a) Y[t][a] += w * y[a];
+      W[t] += w;
     }
+  }
+  for (int t = 0; t < ns; ++t) {
+    const int k = kj[t];
+    const double e[3] = {Y[t][0] - W[t] * tj_[k][0], Y[t][1] - W[t] * tj_[k][1], Y[t][2] - W[t] * tj_[k][2]};
+    for (int a = 0; a < 3; ++a) cross(omega_[k][a], e, D[t][a]);
   }
   return ns;
 }
 
-// Eq. 3.14 rows of the F_tex vertices [i0, i1): r = sqrt(2 w_tex stride) g (Π(v_n^+) − v'_n), rows
-// 2i, 2i+1 of R and J (J may be null). False when a vertex is behind the camera.
+// Posed vertex v into X, the lowest common ancestor LCA of its skinning joints, and the Jacobian
+// blocks of its "partial" free joints only (below the LCA, moving some of the skinning joints):
+// D[k][a] = ω_{k,a} × (Y_k − W_k T_k) as in vertex_sparse_, for the returned number of them
+// (slots in SLOTS). The common joints (the LCA and its ancestors) need no per-vertex block
+// (tex_normal_'s moments).
+int Tracker::vertex_partial_(int v, double* X, int* lca_out, int* slots, double (*D)[3][3]) const {
+  const int32_t* js = m_->skin_joints() + model::kMaxInfluences * size_t(v);
+  const float* ws = m_->skin_weights() + model::kMaxInfluences * size_t(v);
+  const double* x = &shaped_[3 * size_t(v)];
+  double wsum = 0;
+  int lca = -1;
+  for (int q = 0; q < model::kMaxInfluences; ++q) {
+    wsum += ws[q];
+    if (ws[q] == 0) continue;
+    int j = js[q];
+    if (lca < 0) {
+      lca = j;
+      continue;
+    }
+    while (j != lca) {  // parent < child: walk the larger index up
+      if (j > lca) j = model::kJointParents[j];
+      else lca = model::kJointParents[lca];
+    }
+  }
+  if (lca < 0) lca = 0;
+  *lca_out = lca;
+  int ns = 0, kj[model::kNumJoints];
+  double Y[model::kNumJoints][3], W[model::kNumJoints];
+  X[0] = X[1] = X[2] = 0;
+  for (int q = 0; q < model::kMaxInfluences; ++q) {
+    if (ws[q] == 0) continue;
+    const int j = js[q];
+    const double w = double(ws[q]) / wsum;
+    double d[3], y[3];
+    for (int a = 0; a < 3; ++a) d[a] = x[a] - jrest_[j][a];
+    mat_vec(rg_[j], d, y);
+    for (int a = 0; a < 3; ++a) y[a] += tj_[j][a];
+    for (int a = 0; a < 3; ++a) X[a] += w * y[a];
+    for (int k = j; k != lca; k = model::kJointParents[k]) {
+      const int s = slot_[k];
+      if (s < 0) continue;
+      int t = 0;
+      while (t < ns && slots[t] != s) ++t;
+      if (t == ns) {
+        slots[ns++] = s;
+        kj[t] = k;
+        Y[t][0] = Y[t][1] = Y[t][2] = W[t] = 0;
+      }
+      for (int a = 0; a < 3; ++a) Y[t][a] += w * y[a];
+      W[t] += w;
+    }
+  }
+  for (int t = 0; t < ns; ++t) {
+    const int k = kj[t];
+    const double e[3] = {Y[t][0] - W[t] * tj_[k][0], Y[t][1] - W[t] * tj_[k][1], Y[t][2] - W[t] * tj_[k][2]};
+    for (int a = 0; a < 3; ++a) cross(omega_[k][a], e, D[t][a]);
+  }
+  return ns;
+}
+
+// Eq. 3.14 residual pair of F_tex vertex I at its posed position X (camera frame): r = sqrt(2 w_tex
+// stride) g (Π(X) − v'_i) into R2; W gets (a00, a01, a11), the symmetric 2 x 2 factor with
+// dr = W dΠ (robust weight and its derivative).
+void Tracker::tex_residual_(int i, const double X[3], double r2[2], double w[3]) const {
+  const double s_tex = std::sqrt(2.0 * opt_.w_tex * opt_.vertex_stride);
+  double uv[2];
+  cam_.project(X, uv);
+  // Robust F_tex: ρ(s) = c² log(1 + s / c²) of s = |Π(v) − v'|² (Cauchy, scale c =
+  // tex_robust_px; 0 = the paper's plain squares). Residual pair r̃ = g(s) e with g = sqrt(ρ(s)/s),
+  // so |r̃|² = ρ(s); exact Jacobian dr̃ = g de + 2 g'(s) e (eᵀ de).
+  const double e0 = uv[0] - tex_dest_[2 * i], e1 = uv[1] - tex_dest_[2 * i + 1];
+  double g = 1, dg = 0;
+  if (opt_.tex_robust_px > 0) {
+    const double c2 = opt_.tex_robust_px * opt_.tex_robust_px, sq = e0 * e0 + e1 * e1;
+    if (sq > 1e-12) {
+      const double rho = c2 * std::log1p(sq / c2), drho = 1 / (1 + sq / c2);
+      g = std::sqrt(rho / sq);
+      dg = (drho / sq - rho / (sq * sq)) / (2 * g);  // d/ds sqrt(ρ/s)
+    } else {
+      g = 1, dg = -1 / (4 * c2);  // series: ρ/s ≈ 1 − s/(2c²)
+    }
+  }
+  r2[0] = s_tex * g * e0;
+  r2[1] = s_tex * g * e1;
+  w[0] = s_tex * (g + 2 * dg * e0 * e0);
+  w[1] = s_tex * 2 * dg * e0 * e1;
+  w[2] = s_tex * (g + 2 * dg * e1 * e1);
+}
+
+// Eq. 3.14 rows of F_tex vertex I into R2[0..1]; with COLS non-null also its Jacobian in compact
+// form: the NC = return value columns COLS (ascending: the touched free joints' θ, then t) and
+// rows J2[0..nc), J2[nc..2nc). Returns -1 when the vertex is behind the camera.
+int Tracker::tex_vertex_(int i, double* r2, int* cols, double* J2) const {
+  int slots[model::kNumJoints];
+  double D[model::kNumJoints][3][3];
+  double X[3];
+  const int ns = vertex_sparse_(tex_ids_[i], X, slots, D, cols != nullptr);
+  if (!(X[2] > opt_.raster.near_z)) return -1;
+  double wr[3];
+  tex_residual_(i, X, r2, wr);
+  const double a00 = wr[0], a01 = wr[1], a11 = wr[2];
+  if (!cols) return 0;
+  // Slots ascending (insertion sort of the few touched joints, D along), so COLS ascend.
+  int order[model::kNumJoints];
+  for (int k = 0; k < ns; ++k) {
+    int q = k;
+    while (q > 0 && slots[order[q - 1]] > slots[k]) {
+      order[q] = order[q - 1];
+      --q;
+    }
+    order[q] = k;
+  }
+  double P[6];
+  cam_.project_jacobian(X, P);  // [du/dX du/dY du/dZ; dv/dX dv/dY dv/dZ]
+  const int nc = 3 * ns + 3;
+  double* J0 = J2;
+  double* J1 = J2 + nc;
+  int c = 0;
+  for (int q = 0; q < ns; ++q) {
+    const int k = order[q];
+    for (int a = 0; a < 3; ++a, ++c) {
+      const double* d = D[k][a];
+      const double du = P[0] * d[0] + P[1] * d[1] + P[2] * d[2];
+      const double dv = P[3] * d[0] + P[4] * d[1] + P[5] * d[2];
+      cols[c] = 3 * slots[k] + a;
+      J0[c] = a00 * du + a01 * dv;
+      J1[c] = a01 * du + a11 * dv;
+    }
+  }
+  const int tc = 3 * n_free_joints_;
+  for (int a = 0; a < 3; ++a, ++c) {  // dX/dt = I
+    const double du = P[a], dv = P[3 + a];
+    cols[c] = tc + a;
+    J0[c] = a00 * du + a01 * dv;
+    J1[c] = a01 * du + a11 * dv;
+  }
+  return nc;
+}
+
+// Rows 2i, 2i+1 of R and J (dense, may be null) for the F_tex vertices [i0, i1). False when a
+// vertex is behind the camera.
 bool Tracker::tex_rows_(int i0, int i1, double* r, double* J) const {
   const int nf = last_num_parameters();
-  const double s_tex = std::sqrt(2.0 * opt_.w_tex * opt_.vertex_stride);
+  int cols[kMaxFree];
+  double J2[2 * kMaxFree];
+  for (int i = i0; i < i1; ++i) {
+    const int nc = tex_vertex_(i, r + 2 * i, J ? cols : nullptr, J2);
+    if (nc < 0) return false;
+    if (!J) continue;
+    double* J0 = J + size_t(2 * i) * nf;
+    double* J1 = J0 + nf;
+    std::memset(J0, 0, sizeof(double) * 2 * size_t(nf));
+    for (int c = 0; c < nc; ++c) J0[cols[c]] = J2[c], J1[cols[c]] = J2[nc + c];
+  }
+  return true;
+}
+
+namespace {
+// 3 x 3 helpers, row-major.
+inline void skew(const double v[3], double S[9]) {  // [v]× : [v]× u = v × u
+  S[0] = 0, S[1] = -v[2], S[2] = v[1], S[3] = v[2], S[4] = 0, S[5] = -v[0], S[6] = -v[1], S[7] = v[0], S[8] = 0;
+}
+inline void mul33(const double* A, const double* B, double* C) {
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) C[3 * i + j] = A[3 * i] * B[j] + A[3 * i + 1] * B[3 + j] + A[3 * i + 2] * B[6 + j];
+}
+inline void mul33_tn(const double* A, const double* B, double* C) {  // Aᵀ B
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) C[3 * i + j] = A[i] * B[j] + A[3 + i] * B[3 + j] + A[6 + i] * B[6 + j];
+}
+// Moments of one joint's bucket (see tex_normal_): S0 = Σ Q, S1 = Σ Q [X]×, S2 = Σ [X]×ᵀ Q [X]×,
+// b0 = Σ b, b1 = Σ X × b, with X (and every T_k) taken about the pelvis T_0.
+constexpr int kS0 = 0, kS1 = 9, kS2 = 18, kB0 = 27, kB1 = 30;
+}  // namespace
+
+// F_tex vertices [i0, i1) into the lower triangle of A and g (not cleared; row stride NF), equal to
+// Σ Jᵀ J and Σ Jᵀ r of their rows up to rounding, at a cost linear in the tree depth per vertex.
+// A vertex's rows are J = G dX/dx (G = W dΠ/dX, 2 x 3) with Q = GᵀG, b = Gᵀ r. For a joint k that is
+// an ancestor of every skinning joint of the vertex ("common": the ancestors of their lowest common
+// ancestor c), dX/dθ_k = −[X − T_k]× Ω_k (Ω_k: columns ω_{k,a}), so for two common joints l (an
+// ancestor of k) the block Σ_v D_lᵀ Q D_k = Ω_lᵀ (S2 − S1ᵀ[T_k]× − [T_l]×ᵀ S1 + [T_l]×ᵀ S0 [T_k]×) Ω_k
+// needs only the moments S0, S1, S2 summed over the vertices whose c lies in k's subtree: each
+// vertex adds to the bucket of its c, buckets are summed up the tree, then every (ancestor, joint)
+// pair is formed once. Likewise (t, k) = −(S1 − S0 [T_k]×) Ω_k, (t, t) = S0, g_k = Ω_kᵀ (b1 − T_k ×
+// b0), g_t = b0. Joints below c that move only some of the skinning joints ("partial", LBS blends
+// across a joint) get their blocks with each other, with t and g explicitly from their D, and with
+// the common joints through per-(partial joint, c) sums U, V formed once after the loop.
+bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g, double* mom, double* pacc,
+                          uint8_t* ptouched) const {
+  const int nf = last_num_parameters(), tc = 3 * n_free_joints_;
+  std::memset(mom, 0, sizeof(double) * kMomentsPerJoint * model::kNumJoints);
+  std::memset(ptouched, 0, size_t(model::kNumJoints) * model::kNumJoints);
   int slots[model::kNumJoints];
   double D[model::kNumJoints][3][3];
   for (int i = i0; i < i1; ++i) {
-    const int row = 2 * i;
     double X[3];
-    const int ns = vertex_sparse_(tex_ids_[i], X, slots, D, J != nullptr);
+    int lca;
+    const int ns = vertex_partial_(tex_ids_[i], X, &lca, slots, D);
     if (!(X[2] > opt_.raster.near_z)) return false;
-    double uv[2];
-    cam_.project(X, uv);
-    // Robust F_tex: ρ(s) = c² log(1 + s / c²) of s = |Π(v) − v'|² (Cauchy, scale c =
-    // tex_robust_px; 0 = the paper's plain squares). Residual pair r̃ = g(s) e with g = sqrt(ρ(s)/s),
-    // so |r̃|² = ρ(s); exact Jacobian dr̃ = g de + 2 g'(s) e (eᵀ de).
-    const double e0 = uv[0] - tex_dest_[2 * i], e1 = uv[1] - tex_dest_[2 * i + 1];
-    double g = 1, dg = 0;
-    if (opt_.tex_robust_px > 0) {
-      const double c2 = opt_.tex_robust_px * opt_.tex_robust_px, sq = e0 * e0 + e1 * e1;
-      if (sq > 1e-12) {
-        const double rho = c2 * std::log1p(sq / c2), drho = 1 / (1 + sq / c2);
-        g = std::sqrt(rho / sq);
-        dg = (drho / sq - rho / (sq * sq)) / (2 * g);  // d/ds sqrt(ρ/s)
-      } else {
-        g = 1, dg = -1 / (4 * c2);  // series: ρ/s ≈ 1 − s/(2c²)
+    double w[3], P[6];
+    tex_residual_(i, X, r + 2 * i, w);
+    cam_.project_jacobian(X, P);
+    double G[6];  // W P
+    for (int c = 0; c < 3; ++c) G[c] = w[0] * P[c] + w[1] * P[3 + c], G[3 + c] = w[1] * P[c] + w[2] * P[3 + c];
+    double Q[9], bq[3];
+    for (int a = 0; a < 3; ++a) {
+      for (int c = 0; c < 3; ++c) Q[3 * a + c] = G[a] * G[c] + G[3 + a] * G[3 + c];
+      bq[a] = G[a] * r[2 * i] + G[3 + a] * r[2 * i + 1];
+    }
+    double* M = mom + kMomentsPerJoint * size_t(lca);
+    // Moments about the pelvis T_0 (translation-invariant maths, smaller numbers to cancel).
+    const double Xc[3] = {X[0] - tj_[0][0], X[1] - tj_[0][1], X[2] - tj_[0][2]};
+    double Sx[9], QX[9], XQX[9];
+    skew(Xc, Sx);
+    mul33(Q, Sx, QX);
+    mul33_tn(Sx, QX, XQX);
+    for (int e = 0; e < 9; ++e) M[kS0 + e] += Q[e], M[kS1 + e] += QX[e], M[kS2 + e] += XQX[e];
+    double xb[3];
+    cross(Xc, bq, xb);
+    for (int a = 0; a < 3; ++a) M[kB0 + a] += bq[a], M[kB1 + a] += xb[a];
+    // Partial joints k: blocks with the other partial ones explicitly; with a common joint l
+    // (an ancestor of c) D_lᵀ Q D_k = Ω_lᵀ ([X]× − [T_l]×) Q D_k, accumulated as U = Σ [X]× Q D_k,
+    // V = Σ Q D_k in the slot (k, c) and formed after the loop; (t, k) = Q D_k, g_k = D_kᵀ b here.
+    for (int t = 0; t < ns; ++t) {
+      const int k = free_joint_[slots[t]];
+      double Dt[9], QD[9];  // Dt[i][a] = dX_i/dθ_{k,a}; QD = Q Dt
+      for (int a = 0; a < 3; ++a)
+        for (int c = 0; c < 3; ++c) Dt[3 * c + a] = D[t][a][c];
+      mul33(Q, Dt, QD);
+      const int ct = 3 * slots[t];
+      for (int u = 0; u < ns; ++u) {
+        if (slots[u] < slots[t]) continue;  // each partial pair once, rows = higher slot
+        double Du[9], B[9];
+        for (int a = 0; a < 3; ++a)
+          for (int c = 0; c < 3; ++c) Du[3 * c + a] = D[u][a][c];
+        mul33_tn(Du, QD, B);  // D_uᵀ Q D_t: rows u, cols t
+        const int rr = 3 * slots[u];
+        for (int a = 0; a < 3; ++a)
+          for (int c = 0; c < 3; ++c)
+            if (rr != ct || c <= a) A[size_t(rr + a) * nf + ct + c] += B[3 * a + c];
+      }
+      double XQD[9];
+      mul33(Sx, QD, XQD);
+      const size_t slot_kc = size_t(k) * model::kNumJoints + lca;
+      double* UV = pacc + kPartialPerPair * slot_kc;
+      if (!ptouched[slot_kc]) {
+        ptouched[slot_kc] = 1;
+        std::memset(UV, 0, sizeof(double) * kPartialPerPair);
+      }
+      for (int e = 0; e < 9; ++e) UV[e] += XQD[e], UV[9 + e] += QD[e];
+      for (int a = 0; a < 3; ++a) {  // (t, k) = Q D_k; g_k = D_kᵀ b
+        for (int c = 0; c < 3; ++c) A[size_t(tc + a) * nf + ct + c] += QD[3 * a + c];
+        g[ct + a] += Dt[a] * bq[0] + Dt[3 + a] * bq[1] + Dt[6 + a] * bq[2];
       }
     }
-    r[row] = s_tex * g * e0;
-    r[row + 1] = s_tex * g * e1;
-    if (!J) continue;
-    double P[6];
-    cam_.project_jacobian(X, P);  // [du/dX du/dY du/dZ; dv/dX dv/dY dv/dZ]
-    double* J0 = J + size_t(row) * nf;
-    double* J1 = J0 + nf;
-    std::memset(J0, 0, sizeof(double) * 2 * size_t(nf));
-    const double a00 = s_tex * (g + 2 * dg * e0 * e0), a01 = s_tex * 2 * dg * e0 * e1;
-    const double a11 = s_tex * (g + 2 * dg * e1 * e1);
-    for (int k = 0; k < ns; ++k)
-      for (int a = 0; a < 3; ++a) {
-        const double* d = D[k][a];
-        const double du = P[0] * d[0] + P[1] * d[1] + P[2] * d[2];
-        const double dv = P[3] * d[0] + P[4] * d[1] + P[5] * d[2];
-        J0[3 * slots[k] + a] = a00 * du + a01 * dv;
-        J1[3 * slots[k] + a] = a01 * du + a11 * dv;
+  }
+  // (common l, partial k) blocks: walking up k's chain, U, V summed over the slots (k, c) with c
+  // at or below l, then Ω_lᵀ (U − [T_l]× V) at every free l.
+  for (int sk = 0; sk < n_free_joints_; ++sk) {
+    const int k = free_joint_[sk];
+    double U[9] = {}, V[9] = {};
+    bool any = false;
+    for (int n = 1; n < nanc_[k]; ++n) {
+      const int l = anc_[k][n];
+      const size_t slot_kc = size_t(k) * model::kNumJoints + l;
+      if (ptouched[slot_kc]) {
+        const double* UV = pacc + kPartialPerPair * slot_kc;
+        for (int e = 0; e < 9; ++e) U[e] += UV[e], V[e] += UV[9 + e];
+        any = true;
       }
-    const int tc = 3 * n_free_joints_;
-    for (int a = 0; a < 3; ++a) {  // dX/dt = I
-      const double du = P[a], dv = P[3 + a];
-      J0[tc + a] = a00 * du + a01 * dv;
-      J1[tc + a] = a01 * du + a11 * dv;
+      const int sl = slot_[l];
+      if (!any || sl < 0) continue;
+      double Tl[9], TV[9], W[9], Ol[9], B[9];
+      const double tl[3] = {tj_[l][0] - tj_[0][0], tj_[l][1] - tj_[0][1], tj_[l][2] - tj_[0][2]};
+      skew(tl, Tl);
+      mul33(Tl, V, TV);
+      for (int e = 0; e < 9; ++e) W[e] = U[e] - TV[e];
+      for (int a = 0; a < 3; ++a)
+        for (int c = 0; c < 3; ++c) Ol[3 * c + a] = omega_[l][a][c];
+      mul33_tn(Ol, W, B);  // rows l (after k in post-order), cols k
+      for (int a = 0; a < 3; ++a)
+        for (int c = 0; c < 3; ++c) A[size_t(3 * sl + a) * nf + 3 * sk + c] += B[3 * a + c];
     }
+  }
+  // Buckets summed up the tree (parent < child), then the common blocks.
+  for (int j = model::kNumJoints - 1; j > 0; --j) {
+    const double* Mj = mom + kMomentsPerJoint * size_t(j);
+    double* Mp = mom + kMomentsPerJoint * size_t(model::kJointParents[j]);
+    for (int e = 0; e < kMomentsPerJoint; ++e) Mp[e] += Mj[e];
+  }
+  for (int sk = 0; sk < n_free_joints_; ++sk) {
+    const int k = free_joint_[sk];
+    const double* M = mom + kMomentsPerJoint * size_t(k);
+    double Ok[9], Tk[9];  // Ω_k (columns ω_{k,a}), [T_k − T_0]×
+    for (int a = 0; a < 3; ++a)
+      for (int c = 0; c < 3; ++c) Ok[3 * c + a] = omega_[k][a][c];
+    const double tk[3] = {tj_[k][0] - tj_[0][0], tj_[k][1] - tj_[0][1], tj_[k][2] - tj_[0][2]};
+    skew(tk, Tk);
+    // H = S1 − S0 [T_k]× (so the (t, k) block is −H Ω_k and M_lk = S2 − S1ᵀ[T_k] − [T_l]ᵀ H ... below)
+    double S0T[9], H[9];
+    mul33(M + kS0, Tk, S0T);
+    for (int e = 0; e < 9; ++e) H[e] = M[kS1 + e] - S0T[e];
+    // K = S2 − S1ᵀ [T_k]×: M_lk = K − [T_l]×ᵀ H
+    double S1tT[9], K[9];
+    mul33_tn(M + kS1, Tk, S1tT);
+    for (int e = 0; e < 9; ++e) K[e] = M[kS2 + e] - S1tT[e];
+    for (int n = 0; n < nanc_[k]; ++n) {
+      const int l = anc_[k][n];
+      const int sl = slot_[l];
+      if (sl < 0) continue;
+      double Tl[9], TlH[9], Mlk[9], MO[9], Ol[9], B[9];
+      const double tl[3] = {tj_[l][0] - tj_[0][0], tj_[l][1] - tj_[0][1], tj_[l][2] - tj_[0][2]};
+      skew(tl, Tl);
+      mul33_tn(Tl, H, TlH);
+      for (int e = 0; e < 9; ++e) Mlk[e] = K[e] - TlH[e];
+      for (int a = 0; a < 3; ++a)
+        for (int c = 0; c < 3; ++c) Ol[3 * c + a] = omega_[l][a][c];
+      mul33(Mlk, Ok, MO);
+      mul33_tn(Ol, MO, B);  // Ω_lᵀ M_lk Ω_k: rows l (slot >= sk in post-order), cols k
+      const int rr = 3 * sl, cc = 3 * sk;
+      for (int a = 0; a < 3; ++a)
+        for (int c = 0; c < 3; ++c)
+          if (rr != cc || c <= a) A[size_t(rr + a) * nf + cc + c] += B[3 * a + c];
+    }
+    double HO[9];
+    mul33(H, Ok, HO);
+    double tb[3], gb[3];
+    cross(tk, M + kB0, tb);
+    for (int a = 0; a < 3; ++a) gb[a] = M[kB1 + a] - tb[a];
+    for (int a = 0; a < 3; ++a) {
+      for (int c = 0; c < 3; ++c) A[size_t(tc + a) * nf + 3 * sk + c] -= HO[3 * a + c];
+      g[3 * sk + a] += Ok[a] * gb[0] + Ok[3 + a] * gb[1] + Ok[6 + a] * gb[2];
+    }
+  }
+  const double* M0 = mom;  // the root's bucket: every vertex
+  for (int a = 0; a < 3; ++a) {
+    for (int c = 0; c <= a; ++c) A[size_t(tc + a) * nf + tc + c] += M0[kS0 + 3 * a + c];
+    g[tc + a] += M0[kB0 + a];
   }
   return true;
 }
@@ -258,8 +558,6 @@ bool Tracker::evaluate_last(const double* x, double* r, double* J) {
   const bool want = J != nullptr;
   forward_(x, want);
   const int nf = last_num_parameters();
-  double* pj = pjac_.data();
-  int row = 0;
 
   // Eq. 3.14 (tex_rows_), in fixed chunks of kTexChunk vertices over the pool: every row is
   // computed the same way whatever the thread count.
@@ -273,8 +571,67 @@ bool Tracker::evaluate_last(const double* x, double* r, double* J) {
     else for (int c = 0; c < chunks; ++c) task(c);
     for (int c = 0; c < chunks; ++c)
       if (!chunk_ok_[c]) return false;
-    row = 2 * n_tex_;
   }
+  const int row = 2 * n_tex_;
+  return other_rows_(r + row, want ? J + size_t(row) * nf : nullptr);
+}
+
+bool Tracker::evaluate_last_normal(const double* x, double* r, double* A, double* g) {
+  forward_(x, true);
+  const int nf = last_num_parameters();
+  const size_t nn = size_t(nf) * nf;
+  // kTexBlocks + 1 fixed tasks, each into its own partial (A, g): task 0 the other terms' rows
+  // (dense, few, added row by row skipping zeros), task 1 + k the k-th block of F_tex vertices.
+  // The partials are summed in task order: the same sums whatever the thread count.
+  const int per = (n_tex_ + kTexBlocks - 1) / kTexBlocks;
+  const int row = 2 * n_tex_, rows = last_num_residuals() - row;
+  auto task = [&](int k) {
+    double* Ak = &tex_part_[size_t(k) * (nn + nf)];
+    double* gk = Ak + nn;
+    for (int a = 0; a < nf; ++a) std::memset(Ak + size_t(a) * nf, 0, sizeof(double) * size_t(a + 1));
+    std::memset(gk, 0, sizeof(double) * size_t(nf));
+    bool ok;
+    if (k == 0) {
+      ok = other_rows_(r + row, other_jac_.data());
+      if (ok)
+        fit::LmSolver::accumulate_rows(other_jac_.data(), r + row, 0, rows, nf, Ak, gk, other_nz_.data(),
+                                       other_val_.data());
+    } else {
+      const int b = k - 1;
+      const size_t pairs = size_t(model::kNumJoints) * model::kNumJoints;
+      ok = tex_normal_(std::min(n_tex_, b * per), std::min(n_tex_, (b + 1) * per), r, Ak, gk,
+                       &moments_[size_t(b) * kMomentsPerJoint * model::kNumJoints],
+                       &partial_acc_[size_t(b) * kPartialPerPair * pairs], &partial_touched_[size_t(b) * pairs]);
+    }
+    chunk_ok_[k] = ok ? 1 : 0;
+  };
+  const int tasks = kTexBlocks + 1;
+  if (pool_) pool_->parallel_for(tasks, task);
+  else for (int k = 0; k < tasks; ++k) task(k);
+  for (int k = 0; k < tasks; ++k)
+    if (!chunk_ok_[k]) return false;
+  for (int a = 0; a < nf; ++a) {
+    double* Ar = A + size_t(a) * nf;
+    const double* P0 = &tex_part_[size_t(a) * nf];
+    for (int b = 0; b <= a; ++b) Ar[b] = P0[b];
+    for (int k = 1; k < tasks; ++k) {
+      const double* Pk = &tex_part_[size_t(k) * (nn + nf) + size_t(a) * nf];
+      for (int b = 0; b <= a; ++b) Ar[b] += Pk[b];
+    }
+  }
+  for (int a = 0; a < nf; ++a) {
+    g[a] = tex_part_[nn + a];
+    for (int k = 1; k < tasks; ++k) g[a] += tex_part_[size_t(k) * (nn + nf) + nn + a];
+  }
+  return true;
+}
+
+// Rows of F_Δz, F_POF and F^F (after the F_tex rows) into R and, when non-null, the dense J.
+bool Tracker::other_rows_(double* r, double* J) {
+  const bool want = J != nullptr;
+  const int nf = last_num_parameters();
+  double* pj = pjac_.data();
+  int row = 0;
 
   // Eq. 3.15: r = sqrt(2 w_Δz) (J_m^{+z} − J_m^z(i)), centimetres.
   const double s_dz = std::sqrt(2.0 * opt_.w_dz) * kCmPerM;
@@ -424,7 +781,9 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   opt_ = opt;
   V_ = model->num_vertices();
   MTC_TRY(ev_.init(model));
+  MTC_TRY(ev_tex_.init(model));
   MTC_TRY(raster_.init(max_width, max_height, V_));
+  MTC_TRY(raster_tex_.init(max_width, max_height, V_));
   // The model's UVs have v up (OBJ); render/texture.h wants v down.
   const int nuv = model->num_uvs();
   uv_flipped_.resize(2 * size_t(nuv));
@@ -455,6 +814,25 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
     for (int k = j; k >= 0; k = model::kJointParents[k]) anc_[j][nanc_[j]++] = k;
     joint_can_free_[j] = layout.joint_stage[j] >= 0;
   }
+  // Post-order of the joint tree (parent < child): children in index order, then the joint.
+  {
+    int n = 0, stack[model::kNumJoints], next_child[model::kNumJoints], top = 0;
+    for (int j = 0; j < model::kNumJoints; ++j) next_child[j] = j + 1;
+    stack[top++] = 0;
+    while (top > 0) {
+      const int j = stack[top - 1];
+      int c = next_child[j];
+      while (c < model::kNumJoints && model::kJointParents[c] != j) ++c;
+      if (c < model::kNumJoints) {
+        next_child[j] = c + 1;
+        stack[top++] = c;
+      } else {
+        post_order_[n++] = j;
+        --top;
+      }
+    }
+    if (n != model::kNumJoints) return Status::Errorf("track: joint tree reaches %d of %d joints", n, model::kNumJoints);
+  }
   // Layout keypoint -> model keypoints (fit/source.h meas_kind / side / row).
   for (int k = 0; k < layout.num_keypoints; ++k) {
     kpn_[k] = 0;
@@ -479,6 +857,8 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
 
   max_tex_ = (V_ + opt.vertex_stride - 1) / opt.vertex_stride;
   verts_.assign(3 * size_t(V_), 0.0);
+  verts_tex_.assign(3 * size_t(V_), 0.0);
+  need_.assign(size_t(opt.atlas_size) * opt.atlas_size, 0);
   shaped_.assign(3 * size_t(V_), 0.0);
   vpx_.assign(2 * size_t(V_), 0.0);
   dest_.assign(2 * size_t(V_), 0.0);
@@ -489,7 +869,16 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   kp_.assign(3 * size_t(fit::kMaxKeypoints), 0.0);
   kjac_.assign(3 * size_t(fit::kMaxKeypoints) * kMaxFree, 0.0);
   pjac_.assign(3 * size_t(kMaxFree), 0.0);
-  chunk_ok_.assign(size_t(max_tex_ / kTexChunk + 1), 1);
+  chunk_ok_.assign(size_t(std::max(max_tex_ / kTexChunk + 1, kTexBlocks + 1)), 1);
+  tex_part_.assign(size_t(kTexBlocks + 1) * (size_t(kMaxFree) * kMaxFree + kMaxFree), 0.0);
+  // F_Δz (22), F_Δz,rel (21), F_s2 (66), unseen smoothness (3 x 21), F_POF, F^F
+  const int max_other = 8 * model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints;
+  other_jac_.assign(size_t(max_other) * kMaxFree, 0.0);
+  other_nz_.assign(kMaxFree, 0);
+  moments_.assign(size_t(kTexBlocks) * kMomentsPerJoint * model::kNumJoints, 0.0);
+  partial_acc_.assign(size_t(kTexBlocks) * kPartialPerPair * model::kNumJoints * model::kNumJoints, 0.0);
+  partial_touched_.assign(size_t(kTexBlocks) * model::kNumJoints * model::kNumJoints, 0);
+  other_val_.assign(kMaxFree, 0.0);
   pool_ = pool;
   for (int k = 0; k < fit::kMaxKeypoints; ++k) kp_slot_[k] = -1;
   const int max_m = 2 * max_tex_ + 8 * model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints;
@@ -514,21 +903,39 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
                             im == &frame ? "current" : "previous", im->width(), im->height(), im->channels(),
                             cam_.width, cam_.height);
   TrackReport rep;
-  render::MeshView mv;
+  render::MeshView mv, mv_tex;
   mesh_view(verts_.data(), &mv);
+  mesh_view(verts_tex_.data(), &mv_tex);
 
-  // Eq. 3.12: T_i from I_i and M(Ψ_i^+).
+  base_ = psi_stage2;
+  std::memcpy(base_.phi, prev_psi_plus.phi, sizeof(base_.phi));  // φ_{i+1}^+ = φ_i^+
+
+  // Eq. 3.12: T_i from I_i and M(Ψ_i^+): its z-buffer here (the texels themselves once the
+  // synthetic image says which it reads, below); beside it, as a second task, the first round's
+  // mesh M(Ψ_{i+1}) and its raster. Two fixed tasks, each with its own evaluator and rasterizer.
   Clock::time_point t0 = Clock::now();
-  ev_.vertices(prev_psi_plus, verts_.data(), nullptr, 0, nullptr);
-  MTC_TRY(raster_.rasterize(cam_, mv, opt_.raster));
-  MTC_TRY(mapper_.extract(prev_frame, cam_, mv, raster_, &atlas_, opt_.raster));
+  {
+    Status st[2];
+    auto task = [&](int k) {
+      if (k == 0) {
+        ev_tex_.vertices(prev_psi_plus, verts_tex_.data(), nullptr, 0, nullptr);
+        st[0] = raster_tex_.rasterize(cam_, mv_tex, opt_.raster);
+      } else {
+        ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
+        st[1] = raster_.rasterize(cam_, mv, opt_.raster);
+      }
+    };
+    if (pool_) pool_->parallel_for(2, task);
+    else for (int k = 0; k < 2; ++k) task(k);
+    for (const Status& e : st) MTC_TRY(e);
+  }
+  std::fill(need_.begin(), need_.end(), uint8_t(0));
+  std::fill(atlas_.valid.data(), atlas_.valid.data() + atlas_.valid.size(), uint8_t(0));
+  atlas_.num_valid = 0;
   ev_.joints(prev_psi_plus, &tj_[0][0], nullptr);
   for (int m = 0; m < model::kNumBodyJoints; ++m) prev_jz_[m] = tj_[m][2];
   std::memcpy(&prev_j_[0][0], &tj_[0][0], sizeof(prev_j_));
   rep.ms_texture = ms_between(t0, Clock::now());
-
-  base_ = psi_stage2;
-  std::memcpy(base_.phi, prev_psi_plus.phi, sizeof(base_.phi));  // φ_{i+1}^+ = φ_i^+
   // Rest joints J(φ) and the shaped rest mesh (φ, σ fixed during the LM).
   ev_.joints(base_, &tj_[0][0], nullptr);
   std::memcpy(&jrest_[0][0], ev_.rest_joints(), sizeof(jrest_));
@@ -611,6 +1018,20 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     for (int i = 0; i < n_kp_; ++i) kp_slot_[kp_ids_[i]] = -1;
   }
   rep.pof_parts = n_parts_;
+  // Unknowns in post-order of the kinematic tree (every joint after its descendants, the root
+  // and t last): a joint's θ only meets those of its ancestors and descendants in JᵀJ, so with this
+  // order the envelope Cholesky of the LM touches little more than each subtree.
+  n_free_joints_ = 0;
+  for (int j = 0; j < model::kNumJoints; ++j) slot_[j] = -1;
+  for (int q = 0; q < model::kNumJoints; ++q) {
+    const int j = post_order_[q];
+    const int hand = layout_.joint_is_hand[j];  // 0 body, 1 left, 2 right
+    const bool free = j < model::kNumBodyJoints || (hand > 0 && hand_seen[hand - 1] && joint_can_free_[j]);
+    if (!free) continue;
+    slot_[j] = n_free_joints_;
+    free_joint_[n_free_joints_++] = j;
+  }
+  rep.free_params = last_num_parameters();
 
   *psi_plus_out = base_;
   // Each round: synthetic image at the current estimate, flow, LM (round 1 is the paper's).
@@ -618,11 +1039,18 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     if (round > 0) base_ = *psi_plus_out;
     t0 = Clock::now();
     // Eq. 3.13: the synthetic image R(M(Ψ_{i+1}), T_i) over I_{i+1}, and its flow to I_{i+1}.
-    ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
-    MTC_TRY(raster_.rasterize(cam_, mv, opt_.raster));
+    if (round > 0) {  // round 0's mesh and raster were made beside T_i's above
+      ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
+      MTC_TRY(raster_.rasterize(cam_, mv, opt_.raster));
+    }
+    mapper_.mark_needed(raster_, need_.data());
+    const Clock::time_point te = Clock::now();
+    MTC_TRY(mapper_.extract_needed(prev_frame, cam_, mv_tex, raster_tex_, need_.data(), &atlas_, opt_.raster));
+    const Clock::time_point tr = Clock::now();
+    rep.ms_texture += ms_between(te, tr);
     MTC_TRY(mapper_.render(raster_, atlas_, &frame, &synth_, nullptr));
     Clock::time_point t1 = Clock::now();
-    rep.ms_synth += ms_between(t0, t1);
+    rep.ms_synth += ms_between(t0, te) + ms_between(tr, t1);
     std::memcpy(vpx_.data(), raster_.vertex_pixels(), sizeof(double) * 2 * size_t(V_));
     std::memcpy(vis_.data(), raster_.vertex_visible(), size_t(V_));
     rep.visible = 0;
@@ -642,25 +1070,13 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     }
     rep.tex_vertices = n_tex_;
     if (n_tex_ < opt_.min_tex_vertices) break;
-    // Free joints of this round. Not in the paper: a body joint other than the root is free only
-    // when at least min_joint_evidence F_tex vertices move with it (main skinning joint in its
-    // subtree); others keep stage 2's θ — a limb outside the frame (franck.mp4's arms and legs)
-    // has no flow to refine it, and freeing it lets it swing on the weak POF/F_Δz terms alone.
+    // Not in the paper: joints no F_tex vertex moves (fewer than min_joint_evidence with their
+    // main skinning joint in the parent's subtree: a limb outside the frame, franck.mp4's arms
+    // and legs) get F_Δz's smoothness in x, y, z (w_dxy_unseen) — freed on the weak POF / F_Δz
+    // terms alone they swing far more than stage 2 (refine.h).
     int evidence[model::kNumJoints] = {};
     for (int i = 0; i < n_tex_; ++i) ++evidence[main_joint_[size_t(tex_ids_[i])]];
     for (int j = model::kNumJoints - 1; j > 0; --j) evidence[model::kJointParents[j]] += evidence[j];
-    n_free_joints_ = 0;
-    for (int j = 0; j < model::kNumJoints; ++j) {
-      slot_[j] = -1;
-      const int hand = layout_.joint_is_hand[j];  // 0 body, 1 left, 2 right
-      bool free = j < model::kNumBodyJoints || (hand > 0 && hand_seen[hand - 1] && joint_can_free_[j]);
-      if (opt_.w_dxy_unseen <= 0 && j > 0 && j < model::kNumBodyJoints && evidence[j] < opt_.min_joint_evidence)
-        free = false;
-      if (!free) continue;
-      slot_[j] = n_free_joints_;
-      free_joint_[n_free_joints_++] = j;
-    }
-    rep.free_params = last_num_parameters();
     n_unseen_ = 0;
     if (opt_.w_dxy_unseen > 0)
       for (int m = 1; m < model::kNumBodyJoints; ++m)

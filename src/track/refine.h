@@ -42,7 +42,7 @@
 //     F_tex vertices (main skinning joint) gives its child joints the smoothness
 //     w_dxy_unseen Σ |J_m − J_m(i)|² in x, y, z (64 cm^-2): arms and legs below franck.mp4's frame
 //     have no flow, and freed on the weak POF / F_Δz terms alone they swung 6x more than stage 2
-//     (wrists 450 mm/frame²). w_dxy_unseen = 0: those joints keep stage 2's θ instead.
+//     (wrists 450 mm/frame²). w_dxy_unseen = 0: the paper's (no such term).
 //   - Rounds (2): the flow shrinks large displacements (on the synthetic oracle it recovered
 //     only ~30 % of stage 2's error); a second render + flow + LM at the refined estimate.
 //   - F_tex is robust by default (not in the paper): each vertex contributes ρ(|Π(v) − v'|²) with
@@ -64,11 +64,24 @@
 // Rounds: TrackOptions::rounds repeats (synthetic image at the current estimate, flow, LM) with
 // the same T_i; rounds = 1 is the paper's single flow + refit.
 //
+// T_i is extracted only at the texels the synthetic image(s) of the frame read (render::
+// TextureMapper::mark_needed / extract_needed), so texture() holds T_i there only; the synthetic
+// image is the same as with the whole atlas.
+//
+// The LM (fit::LmSolver) gets JᵀJ and Jᵀr from the problem (LmProblem::evaluate_normal), never a
+// dense J: F_tex's from per-joint moments (tex_normal_ in refine.cpp: a vertex costs O(tree
+// depth), not O(columns²)), the other terms' from their dense rows. The unknowns are ordered
+// children-first (post-order of the joint tree, t last), so JᵀJ's envelope is small and the LM
+// factorises it with envelope_cholesky. evaluate_last() still gives the dense J (for the tests).
+//
 // Memory: init() plans every buffer (rasterizer, atlas, flow, LM, Jacobians) for the camera's
 // frame size; refine() allocates nothing (tests/test_track.cpp counts).
-// Threads: POOL (optional) is used by the texture mapper, the flow and the F_tex rows of the LM
-// evaluation (fixed chunks of vertices), whose outputs do not depend on the thread count; the
-// rest of the LM is single-threaded.
+// Threads: POOL (optional) is used by the texture mapper, the flow, the two meshes' rasterization
+// (M(Ψ_i^+) and M(Ψ_{i+1}) as two tasks) and the LM evaluation with its normal equations
+// (evaluate_last_normal: the other terms' rows and 4 fixed blocks of F_tex vertices as tasks, one
+// partial JᵀJ each, summed in task order); every output is independent of the thread count
+// (tests/test_track.cpp compares a pool of 2 with none). The rest of the LM (Cholesky, step) is
+// single-threaded.
 #pragma once
 #include <cstdint>
 #include <vector>
@@ -103,10 +116,11 @@ struct TrackOptions {
   // w Σ_{m=1..21} ((J_m^z − J_0^z) − (J_m^z(i) − J_0^z(i)))², cm^-2 (0 = off): smooths the limbs'
   // depth jitter F_tex cannot see without holding back the body's depth motion.
   double w_dz_rel = 2;
-  // Not in the paper: a body joint (not the root) is free only with at least this many F_tex
-  // vertices in its subtree (main skinning joint); others keep stage 2's θ (0 = always free).
+  // Not in the paper: body joint m > 0 is "unseen" when fewer than min_joint_evidence F_tex
+  // vertices have their main skinning joint in the subtree of m's parent; unseen joints get
+  // w_dxy_unseen Σ |J_m − J_m(i)|² (x, y, z, cm^-2; 0 = off).
   int min_joint_evidence = 2;
-  double w_dxy_unseen = 64;    // not in the paper: > 0 keeps those joints free with x, y, z smoothness, cm^-2
+  double w_dxy_unseen = 64;
   double w_stage2 = 4;         // not in the paper: w Σ_m |J_m − J_m(Ψ_{i+1})|², cm^-2, 22 body joints (0 = off)
   bool free_hands = true;      // θ of an observed hand's joints are free (false: hands keep stage 2's θ,
                                // hand POF terms dropped; 69 instead of up to 189 unknowns)
@@ -132,8 +146,10 @@ struct TrackReport {
   bool refined = false;  // false: too few vertices, Ψ_{i+1} returned as is
   fit::LmSummary lm;     // of the last round
   int lm_iterations = 0; // over all rounds
-  // wall-clock ms of the phases, summed over rounds: texture T_i (raster + extract), synthetic
-  // image (skinning + raster + render), flow (both directions + FB check), LM
+  // wall-clock ms of the phases, summed over rounds: texture T_i (skinning + raster of M(Ψ_i^+),
+  // in parallel with the first round's skinning + raster of M(Ψ_{i+1}), + extraction), synthetic
+  // image (texels to extract, render; later rounds also skinning + raster), flow (both
+  // directions + FB check), LM
   double ms_texture = 0, ms_synth = 0, ms_flow = 0, ms_lm = 0;
   double ms_lm_eval = 0;  // of ms_lm: residuals and Jacobians (the rest: normal equations, Cholesky)
   int lm_evaluations = 0;
@@ -169,8 +185,15 @@ class Tracker {
   // r(x), J(x) (m x n row-major, may be nullptr). Valid after a refine() that refined.
   int last_num_residuals() const;
   int last_num_parameters() const { return 3 * n_free_joints_ + 3; }
+  // x = (θ of free_joint(0), ..., θ of free_joint(num_free_joints() - 1), t); joints in post-order.
+  int num_free_joints() const { return n_free_joints_; }
+  int free_joint(int s) const { return free_joint_[s]; }
   void pack(const model::Params& params, double* x) const;
   bool evaluate_last(const double* x, double* r, double* J);
+  // The same r and, instead of J, the lower triangle of A = JᵀJ (n x n, row-major) and g = Jᵀr,
+  // formed from each F_tex vertex's compact Jacobian (what the LM uses; equals evaluate_last's
+  // J up to rounding).
+  bool evaluate_last_normal(const double* x, double* r, double* A, double* g);
 
  private:
   class Problem;
@@ -180,10 +203,26 @@ class Tracker {
   void add_vertex_(int v, double weight, double* X, double* dX) const;
   void add_joint_(int m, double weight, double* X, double* dX) const;
   int vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], bool jac) const;
+  int vertex_partial_(int v, double* X, int* lca, int* slots, double (*D)[3][3]) const;
+  void tex_residual_(int i, const double X[3], double r2[2], double w[3]) const;
+  int tex_vertex_(int i, double* r2, int* cols, double* J2) const;
   bool tex_rows_(int i0, int i1, double* r, double* J) const;
+  bool tex_normal_(int i0, int i1, double* r, double* A, double* g, double* moments, double* partial_acc,
+                   uint8_t* partial_touched) const;
+  static constexpr int kMomentsPerJoint = 33;  // S0, S1, S2 (3 x 3), b0, b1 of tex_normal_
+  static constexpr int kPartialPerPair = 18;   // U, V (3 x 3) per (partial joint, c) of tex_normal_
+  bool other_rows_(double* r, double* J);
   static constexpr int kTexChunk = 96;  // F_tex vertices per pool task (fixed: thread-count independent)
+  static constexpr int kTexBlocks = 4;  // F_tex blocks of evaluate_last_normal (fixed, each its own partial)
   ThreadPool* pool_ = nullptr;
   std::vector<uint8_t> chunk_ok_;
+  std::vector<double> tex_part_;        // kTexBlocks + 1 partials (A [n x n], g [n]) of evaluate_last_normal
+  std::vector<double> other_jac_;       // dense Jacobian of the non-F_tex rows
+  std::vector<int> other_nz_;           // scratch of LmSolver::accumulate_rows
+  std::vector<double> other_val_;
+  std::vector<double> moments_;         // kTexBlocks x joints x kMomentsPerJoint (tex_normal_)
+  std::vector<double> partial_acc_;     // kTexBlocks x joints x joints x kPartialPerPair (tex_normal_)
+  std::vector<uint8_t> partial_touched_;  // kTexBlocks x joints x joints
   void forward_(const double* x, bool want_jac);
 
   const model::BodyModel* m_ = nullptr;
@@ -191,7 +230,9 @@ class Tracker {
   PinholeCamera cam_;
   TrackOptions opt_;
   model::Evaluator ev_;
-  render::Rasterizer raster_;
+  model::Evaluator ev_tex_;             // M(Ψ_i^+), in a task beside ev_'s first-round mesh
+  render::Rasterizer raster_;           // M(Ψ_{i+1}) (or the round's estimate): the synthetic image
+  render::Rasterizer raster_tex_;       // M(Ψ_i^+) over I_i: the z-buffer of the texture T_i
   render::TextureMapper mapper_;
   render::TextureAtlas atlas_;
   flow::VertexFlowTargets targets_;
@@ -199,7 +240,9 @@ class Tracker {
   ImageU8 synth_;
   int V_ = 0, max_tex_ = 0;
   std::vector<float> uv_flipped_;       // model UVs with v down (render/texture.h)
-  std::vector<double> verts_;           // [V][3] scratch mesh
+  std::vector<double> verts_;           // [V][3] scratch mesh (the synthetic image's)
+  std::vector<double> verts_tex_;       // [V][3] M(Ψ_i^+), camera frame
+  std::vector<uint8_t> need_;           // atlas texels R(M_{i+1}, T_i) reads (render/texture.h)
   std::vector<double> shaped_;          // rest mesh with φ, σ of the frame [V][3], model frame
   std::vector<int> expr_slot_;          // vertex -> row of the expression basis or -1
   std::vector<double> vpx_, dest_;      // [V][2]
@@ -219,6 +262,7 @@ class Tracker {
   // Free joints of this frame: slot_[j] = index among them or -1.
   int free_joint_[model::kNumJoints] = {}, slot_[model::kNumJoints] = {}, n_free_joints_ = 0;
   bool joint_can_free_[model::kNumJoints] = {};
+  int post_order_[model::kNumJoints] = {};  // joints, each after its descendants (root last)
   // Layout keypoint k = Σ_q kpw_[k][q] · model keypoint kpm_[k][q] (q < kpn_[k]; kpn_ 0: unmapped),
   // each model keypoint in turn Σ joint terms + Σ vertex terms (BodyModel::keypoint_*_terms).
   int kpm_[fit::kMaxKeypoints][2] = {}, kpn_[fit::kMaxKeypoints] = {};
