@@ -36,15 +36,19 @@
 //     (31 of 38 mm/frame², track_eval --breakdown).
 //   - F_s2 (w_stage2 = 4 cm^-2): w Σ_{m=0..21} |J_m − J_m(Ψ_{i+1})|² (stage 2's 3D joints, camera
 //     frame). The recursion otherwise drifts (T_i extracted with a misaligned Ψ_i^+ carries the
-//     error into frame i+1; with better flow and 2 rounds the absolute MPJPE went 56 → 108 mm on
-//     the synthetic video): a weak pull towards the per-frame estimate, a complementary filter.
-//   - Joints without image evidence: a body joint whose subtree has fewer than min_joint_evidence
-//     F_tex vertices (main skinning joint) gives its child joints the smoothness
+//     error into frame i+1; with better flow and 2 rounds the absolute MPJPE went 56 → 108–139 mm
+//     on the synthetic video): a weak pull towards the per-frame estimate, a complementary filter.
+//   - Joints without image evidence: body joint m > 0 whose parent's subtree has fewer than
+//     min_joint_evidence F_tex vertices (by main skinning joint) gets the smoothness
 //     w_dxy_unseen Σ |J_m − J_m(i)|² in x, y, z (64 cm^-2): arms and legs below franck.mp4's frame
 //     have no flow, and freed on the weak POF / F_Δz terms alone they swung 6x more than stage 2
 //     (wrists 450 mm/frame²). w_dxy_unseen = 0: the paper's (no such term).
-//   - Rounds (2): the flow shrinks large displacements (on the synthetic oracle it recovered
-//     only ~30 % of stage 2's error); a second render + flow + LM at the refined estimate.
+//   - Flow (TrackOptions()): full resolution, 7 px Gaussian window, instead of half resolution
+//     and OpenCV's 15 px box: the static background inside the window pulls the person's flow
+//     towards zero (synthetic oracle: median vertex error 4.1 → 3.1 px at half resolution,
+//     4.0 → 1.6 px at full resolution with 2 rounds).
+//   - Rounds (2): a second render + flow + LM at the refined estimate, for what the first flow
+//     fell short of.
 //   - F_tex is robust by default (not in the paper): each vertex contributes ρ(|Π(v) − v'|²) with
 //     the Cauchy ρ(s) = c² log(1 + s/c²), c = tex_robust_px, because a few percent of the flow
 //     destinations are off by 5–15 px (self-occlusions, silhouettes) and squares let them pull the
