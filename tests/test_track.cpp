@@ -490,7 +490,7 @@ TEST_CASE("synthetic 01_03 video, stages 2-3 on noisy ground-truth measurements 
   const bool met = r["accel1"] <= 0.7 * r["accel0"] && r["mpjpe1"] <= r["mpjpe0"];
   MESSAGE("pelvis-aligned accel error " << r["accel0"] << " -> " << r["accel1"] << " mm/frame^2, MPJPE " << r["mpjpe0"]
                                         << " -> " << r["mpjpe1"] << " mm (issue: accel -30 %, MPJPE not worse: "
-                                        << (met ? "met" : "not met on this short run") << ")");
+                                        << std::string(met ? "met" : "not met on this short run") << ")");
 }
 
 }  // TEST_SUITE
