@@ -383,6 +383,23 @@ TEST_CASE("mtc capture --start/--frames select frames; indices in params.jsonl a
   CHECK(check_params(d / "params.jsonl", &persons, 2) == 1);
 }
 
+TEST_CASE("mtc capture --track fast refines video frames; an unknown preset is refused by name") {
+  const std::string y4m = franck_y4m(4);
+  TmpDir d;
+  int rc = 0;
+  std::string out = run_sh(mtc_bin() + " capture '" + y4m + "' -o '" + d.path + "' --track fast --upper-body --models '" +
+                               models_dir() + "' --no-hands 2>&1",
+                           &rc);
+  REQUIRE_MESSAGE(rc == 0, out);
+  int persons = 0;
+  CHECK(check_params(d / "params.jsonl", &persons, 0) == 4);
+  CHECK(out.find("stage 3") != std::string::npos);
+  CHECK(out.find("3 frames refined") != std::string::npos);  // every frame after the first
+  out = run_sh(mtc_bin() + " capture '" + y4m + "' -o '" + d.path + "' --track turbo 2>&1", &rc);
+  CHECK(rc == 2);
+  CHECK(out.find("--track turbo: expected accurate or fast") != std::string::npos);
+}
+
 TEST_CASE("mtc capture bad input: messages name the file (and frame), processed frames are kept") {
   TmpDir d;
   int rc = 0;

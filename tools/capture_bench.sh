@@ -9,9 +9,10 @@
 # machine the wall figures are low and noisy; the CPU figures and the estimate are what carries
 # over to an idle one (an estimate: it leaves out memory-bandwidth and cache contention).
 # REPS=k repeats every run k times (compare the best: load only ever slows a run down).
+# Stage 3 runs with each preset of TRACK_PRESETS (default "accurate fast"; mtc capture --track).
 # No peer runs this whole pipeline; stage peers are in bench-measure / bench-flow.
 set -euo pipefail
-MTC=${1:-build/mtc}; N=${N:-60}; MODES=${PIPELINE_MODES:-share}; REPS=${REPS:-1}
+MTC=${1:-build/mtc}; N=${N:-60}; MODES=${PIPELINE_MODES:-share}; REPS=${REPS:-1}; PRESETS=${TRACK_PRESETS:-accurate fast}
 cd "$(dirname "$0")/.."
 FRANCK=$(bash tools/assets.sh file franck.mp4)
 T=$(mktemp -d); trap 'rm -rf "$T"' EXIT
@@ -25,8 +26,8 @@ run() {  # label, args...
     rm -rf "$T/out"
   done
 }
-for track in "" "--no-track"; do
-  tl=${track:-"stage 3 on"}
-  run "$tl, --threads 1" --threads 1 $track
-  for m in $MODES; do run "$tl, --threads 2 --pipeline $m" --threads 2 --pipeline "$m" $track; done
+for track in $(for p in $PRESETS; do echo "--track=$p"; done) "--no-track"; do
+  if [ "$track" = --no-track ]; then tl=--no-track; set -- --no-track; else tl="stage 3 ${track#--track=}"; set -- --track "${track#--track=}"; fi
+  run "$tl, --threads 1" --threads 1 "$@"
+  for m in $MODES; do run "$tl, --threads 2 --pipeline $m" --threads 2 --pipeline "$m" "$@"; done
 done

@@ -51,6 +51,8 @@ int usage() {
                "                   build defaults to embedded:, the weights linked in, no file opened)\n"
                "  --model M        body (models/body.mtcmodel, default) | skeleton (62 joints, proxy mesh)\n"
                "  --no-track       no stage-3 tracking refinement (default on for video with the body model)\n"
+               "  --track PRESET   accurate (default): full-resolution flow, 2 rounds; fast: half-resolution\n"
+               "                   flow, 1 round, ~3x cheaper stage 3 with less jitter reduction (docs/track.md)\n"
                "  --no-hands --no-face   skip those nets\n"
                "  --quiet          no progress line\n");
   return 2;
@@ -157,6 +159,16 @@ int run(int argc, char** argv) {
       co.model = v;
     } else if (a == "--no-track") {
       co.track = false;
+    } else if (a == "--track") {
+      if (!(v = val("--track"))) return usage();
+      if (std::string(v) == "accurate") {
+        co.track_options = track::TrackOptions();
+      } else if (std::string(v) == "fast") {
+        co.track_options = track::TrackOptions::fast();
+      } else {
+        std::fprintf(stderr, "mtc capture: --track %s: expected accurate or fast\n", v);
+        return 2;
+      }
     } else if (a == "--no-hands") {
       co.hands = false;
     } else if (a == "--no-face") {

@@ -42,6 +42,15 @@ TrackOptions::TrackOptions() {
   lm.envelope_cholesky = true;  // the unknowns are ordered children-first (Tracker::post_order_)
 }
 
+TrackOptions TrackOptions::fast() {
+  TrackOptions o;
+  o.flow.downscale = 2;
+  o.flow.params.winsize = 5;
+  o.flow.params.gaussian_window = true;
+  o.rounds = 1;
+  return o;
+}
+
 // The LM problem of Eq. 3.16 over x = (θ of the free joints, t); everything else fixed at base_.
 class Tracker::Problem : public fit::LmProblem {
  public:

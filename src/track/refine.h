@@ -40,9 +40,11 @@
 //     on the synthetic video): a weak pull towards the per-frame estimate, a complementary filter.
 //   - Joints without image evidence: body joint m > 0 whose parent's subtree has fewer than
 //     min_joint_evidence F_tex vertices (by main skinning joint) gets the smoothness
-//     w_dxy_unseen Σ |J_m − J_m(i)|² in x, y, z (64 cm^-2): arms and legs below franck.mp4's frame
+//     w_dxy_unseen Σ |J_m − J_m(i)|² in x, y, z (256 cm^-2): arms and legs below franck.mp4's frame
 //     have no flow, and freed on the weak POF / F_Δz terms alone they swung 6x more than stage 2
-//     (wrists 450 mm/frame²). w_dxy_unseen = 0: the paper's (no such term).
+//     (wrists 450 mm/frame²). w_dxy_unseen = 0: the paper's (no such term). 64 -> 256 after the
+//     stage-1 ROI changes of session 3 (franck 0-299 inside the frame −26 % -> −40 %; frames 288-587
+//     −43.2 % both; synthetic seeds 1-3 within 0.4 points): docs/track.md.
 //   - Flow (TrackOptions()): full resolution, 7 px Gaussian window, instead of half resolution
 //     and OpenCV's 15 px box: the static background inside the window pulls the person's flow
 //     towards zero (synthetic oracle: median vertex error 4.1 → 3.1 px at half resolution,
@@ -124,7 +126,7 @@ struct TrackOptions {
   // vertices have their main skinning joint in the subtree of m's parent; unseen joints get
   // w_dxy_unseen Σ |J_m − J_m(i)|² (x, y, z, cm^-2; 0 = off).
   int min_joint_evidence = 2;
-  double w_dxy_unseen = 64;
+  double w_dxy_unseen = 256;
   double w_stage2 = 4;         // not in the paper: w Σ_m |J_m − J_m(Ψ_{i+1})|², cm^-2, 22 body joints (0 = off)
   bool free_hands = true;      // θ of an observed hand's joints are free (false: hands keep stage 2's θ,
                                // hand POF terms dropped; 69 instead of up to 189 unknowns)
@@ -136,6 +138,11 @@ struct TrackOptions {
   fit::LmOptions lm;
   render::RasterOptions raster;
   TrackOptions();
+  // The "fast" preset (`mtc capture --track fast`): flow at half resolution with a 5 px Gaussian
+  // window and one round (the paper's single flow + refit), everything else as the defaults
+  // ("accurate"). About 3x cheaper (make bench-track at 640x480, 2 threads: 13 vs 38 ms per frame
+  // on an idle machine), but its jitter reduction has less margin: docs/track.md "Presets".
+  static TrackOptions fast();
 };
 
 struct TrackReport {

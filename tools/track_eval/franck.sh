@@ -3,7 +3,8 @@
 # the first FRAMES (300) frames of franck.mp4 (decoded by ffmpeg to Y4M, as tools/capture_demo.sh
 # does), mtc capture --upper-body with tracking (default, with --overlay: OUT/track/overlay/*.png
 # and OUT/track/overlay.avi for a person to look at) and with --no-track, then track_eval video
-# compares the mean joint acceleration of the two joints.csv files.
+# compares the mean joint acceleration of the two joints.csv files. TRACK_ARGS (environment) adds
+# options to the tracked run, e.g. TRACK_ARGS="--track fast".
 set -euo pipefail
 MTC=${1:-build/mtc}; EVAL=${2:-build/track_eval}; OUT=${3:-build/track_video}; FRAMES=${4:-300}
 cd "$(dirname "$0")/../.."
@@ -14,7 +15,7 @@ Y4M="$OUT/franck_$FRAMES.y4m"
 [ -s "$Y4M" ] || ffmpeg -loglevel error -nostdin -y -i "$FRANCK" -frames:v "$FRAMES" -f yuv4mpegpipe -pix_fmt yuv420p "$Y4M"
 rm -rf "$OUT/track" "$OUT/notrack"
 echo "== mtc capture (tracking) -> $OUT/track"
-"$MTC" capture "$Y4M" -o "$OUT/track" --upper-body --overlay --quiet
+"$MTC" capture "$Y4M" -o "$OUT/track" --upper-body --overlay --quiet ${TRACK_ARGS:-}
 echo "== mtc capture --no-track -> $OUT/notrack"
 "$MTC" capture "$Y4M" -o "$OUT/notrack" --upper-body --no-track --quiet
 size=$(ffprobe -v error -select_streams v:0 -show_entries stream=width,height -of csv=s=x:p=0 "$FRANCK")
