@@ -125,6 +125,17 @@ TEST_CASE("lm: a problem giving JᵀJ and Jᵀr itself (evaluate_normal) follows
   }
   CHECK(sq.final_cost == doctest::Approx(sp.final_cost).epsilon(1e-9));
   CHECK(sq.final_cost > 1e-4);
+  // Planned without Jacobian storage: the normal-equation problem solves the same; a dense one
+  // is refused with a message, not run into a null buffer.
+  LmSolver t;
+  REQUIRE(t.init(12, 3, /*dense_jacobian=*/false).ok());
+  double w[3] = {0, 0, 1}, v[3] = {0, 0, 1};
+  LmSummary sw, sv;
+  REQUIRE(t.solve(q, LmOptions(), w, &sw).ok());
+  for (int k = 0; k < 3; ++k) CHECK(w[k] == y[k]);
+  const Status st = t.solve(p, LmOptions(), v, &sv);
+  CHECK(!st.ok());
+  CHECK(st.message().find("no normal equations") != std::string::npos);
 }
 
 TEST_CASE("lm: envelope Cholesky equals the dense one on a matrix with leading zeros") {

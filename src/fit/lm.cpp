@@ -47,14 +47,15 @@ void LmSolver::release() {
   max_m_ = max_n_ = 0;
 }
 
-Status LmSolver::init(int max_residuals, int max_parameters) {
+Status LmSolver::init(int max_residuals, int max_parameters, bool dense_jacobian) {
   if (max_residuals < 1 || max_parameters < 1 || max_residuals > (1 << 20) ||
       max_parameters > 4096)
     return Status::Errorf("LmSolver::init: sizes %d x %d outside [1, 2^20] x [1, 4096]",
                           max_residuals, max_parameters);
   release();
   const int64_t m = max_residuals, n = max_parameters;
-  const int64_t total = 2 * m + 2 * m * n + 3 * n * n + 7 * n;
+  const int64_t jac = dense_jacobian ? m * n : 0;  // doubles per Jacobian buffer (J, J_try)
+  const int64_t total = 2 * m + 2 * jac + 3 * n * n + 7 * n;
   mem_ = static_cast<double*>(std::malloc(sizeof(double) * size_t(total)));
   nz_ = static_cast<int*>(std::malloc(sizeof(int) * size_t(n)));
   if (!mem_ || !nz_) {
@@ -65,8 +66,8 @@ Status LmSolver::init(int max_residuals, int max_parameters) {
   double* p = mem_;
   r_ = p; p += m;
   r_try_ = p; p += m;
-  J_ = p; p += m * n;
-  J_try_ = p; p += m * n;
+  J_ = jac ? p : nullptr; p += jac;
+  J_try_ = jac ? p : nullptr; p += jac;
   A_ = p; p += n * n;
   M_ = p; p += n * n;
   g_ = p; p += n;
@@ -78,6 +79,7 @@ Status LmSolver::init(int max_residuals, int max_parameters) {
   g_try_ = p; p += n;
   max_m_ = max_residuals;
   max_n_ = max_parameters;
+  dense_jacobian_ = dense_jacobian;
   return Status::Ok();
 }
 
@@ -186,6 +188,9 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
   };
 
   const bool normal = problem.has_normal_equations();
+  if (!normal && !dense_jacobian_)
+    return Status::Error("LmSolver::solve: the problem gives no normal equations and the solver was "
+                         "planned without Jacobian storage (LmSolver::init dense_jacobian = false)");
   // diag(A) and g finite <=> every J entry finite (A_jj = Σ_i J_ij²) for evaluate_normal.
   auto normal_finite = [n](const double* A, const double* gv) {
     for (int j = 0; j < n; ++j)

@@ -105,7 +105,9 @@ class LmSolver {
   LmSolver& operator=(const LmSolver&) = delete;
 
   // Allocates every buffer for problems of up to max_residuals x max_parameters.
-  Status init(int max_residuals, int max_parameters);
+  // DENSE_JACOBIAN false: no storage for J (2 x m x n doubles); solve() then takes only problems
+  // that give their normal equations (LmProblem::has_normal_equations), as stage 3's does.
+  Status init(int max_residuals, int max_parameters, bool dense_jacobian = true);
   int max_residuals() const { return max_m_; }
   int max_parameters() const { return max_n_; }
 
@@ -127,6 +129,7 @@ class LmSolver {
   // Rows [i0, i1) of the same sums into A, g (not cleared); NZ, VAL: scratch of n entries.
 
   int max_m_ = 0, max_n_ = 0;
+  bool dense_jacobian_ = true;
   double* mem_ = nullptr;   // one block holding every buffer below
   int* nz_ = nullptr;       // per-row nonzero column indices (n)
   double *r_ = nullptr, *J_ = nullptr, *r_try_ = nullptr, *J_try_ = nullptr;

@@ -891,7 +891,7 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   pool_ = pool;
   for (int k = 0; k < fit::kMaxKeypoints; ++k) kp_slot_[k] = -1;
   const int max_m = 2 * max_tex_ + 8 * model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints;
-  return lm_.init(max_m, kMaxFree);
+  return lm_.init(max_m, kMaxFree, /*dense_jacobian=*/false);  // Problem gives JᵀJ, Jᵀr (no m x n J: 13 MB)
 }
 
 void Tracker::mesh_view(const double* verts, render::MeshView* mv) const {
