@@ -12,6 +12,7 @@
 #include <map>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "core/container.h"
@@ -689,6 +690,48 @@ TEST_CASE("drop_output: the segmentation head of blazepose-full is skipped, the 
     CHECK_MESSAGE(std::memcmp(full.output_data(a), pruned.output_data(b), full.output_size(a) * sizeof(float)) == 0,
                   name);
   }
+}
+
+TEST_CASE("replicate: a second instance shares the weights, has its own arena, and gives the same bytes concurrently") {
+  const std::string p = mtc_test::model_path("handlandmark-full.mtcnet");
+  REQUIRE(!p.empty());
+  nn::Net a, b, unloaded, none;
+  REQUIRE(nn::Net::load_file(p, nullptr, &a).ok());
+  CHECK(!unloaded.replicate(nullptr, &none).ok());
+  REQUIRE(a.replicate(nullptr, &b).ok());
+  CHECK(b.weight_bytes() == a.weight_bytes());
+  CHECK(b.arena_bytes() == a.arena_bytes());
+  CHECK(b.input_data(0) != a.input_data(0));
+  const size_t n = a.input_shape(0)[1] * size_t(a.input_shape(0)[2]) * 3;
+  // Reference: A alone on input X; then A on Y and B on X at the same time.
+  Prng rng(11);
+  std::vector<float> x(n), y(n);
+  for (size_t i = 0; i < n; ++i) { x[i] = float(rng.uniform()); y[i] = float(rng.uniform()); }
+  std::copy(x.begin(), x.end(), a.input_data(0));
+  REQUIRE(a.forward().ok());
+  std::vector<std::vector<float>> ref;
+  for (int o = 0; o < a.output_count(); ++o) ref.emplace_back(a.output_data(o), a.output_data(o) + a.output_size(o));
+  std::copy(y.begin(), y.end(), a.input_data(0));
+  std::copy(x.begin(), x.end(), b.input_data(0));
+  uint64_t allocs = 0;
+  Status sa, sb;
+  {
+    mtc_test::AllocCounter count;
+    std::thread t([&] { sa = a.forward(); });
+    sb = b.forward();
+    t.join();
+    allocs = count.count();
+  }
+  REQUIRE(sa.ok());
+  REQUIRE(sb.ok());
+  CHECK(allocs <= 1);  // std::thread's own state; forward() itself allocates nothing
+  for (int o = 0; o < b.output_count(); ++o)
+    CHECK_MESSAGE(std::memcmp(b.output_data(o), ref[size_t(o)].data(), ref[size_t(o)].size() * sizeof(float)) == 0,
+                  b.output_name(o));
+  bool a_differs = false;  // and A really computed Y (not X): the arenas are separate
+  for (int o = 0; o < a.output_count(); ++o)
+    a_differs |= std::memcmp(a.output_data(o), ref[size_t(o)].data(), ref[size_t(o)].size() * sizeof(float)) != 0;
+  CHECK(a_differs);
 }
 
 }  // TEST_SUITE

@@ -81,6 +81,13 @@ struct NetIo {
     in_h = expect_h;
     return Status::Ok();
   }
+  // A second instance of SRC's net (nn::Net::replicate: own arena, shared weights).
+  Status replicate(const NetIo& src, ThreadPool* pool) {
+    MTC_TRY(src.net.replicate(pool, &net));
+    in_w = src.in_w;
+    in_h = src.in_h;
+    return Status::Ok();
+  }
   // Output by signature name, checking its element count.
   Status output(const std::string& path, const char* name, size_t count, int* index) {
     *index = net.output_index(name);
@@ -141,8 +148,8 @@ Status Frontend::init(const FrontendOptions& opt, ThreadPool* pool) {
   MTC_TRY(m.body.net.drop_output("activation_segmentation"));
   if (!opt.heatmap_refine) MTC_TRY(m.body.net.drop_output("activation_heatmap"));
   if (opt.hands) {
-    for (int side = 0; side < 2; ++side) {
-      MTC_TRY(m.hand[side].load(phand, pool, 224, 224));
+    for (int side = 0; side < 2; ++side) {  // the right hand's net shares the left's weights
+      MTC_TRY(side == 0 ? m.hand[0].load(phand, pool, 224, 224) : m.hand[1].replicate(m.hand[0], pool));
       MTC_TRY(m.hand[side].output(phand, "Identity", 63, &m.hand_lm));
       MTC_TRY(m.hand[side].output(phand, "Identity_3", 63, &m.hand_world));
       MTC_TRY(m.hand[side].output(phand, "Identity_1", 1, &m.hand_flag));

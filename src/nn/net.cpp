@@ -45,7 +45,7 @@ struct Net::Op {
   int axis = 0, block = 0;
 };
 
-Net::Net() : arena_(nullptr, free_floats), weights_(nullptr, free_floats) {}
+Net::Net() : arena_(nullptr, free_floats) {}
 Net::~Net() = default;
 Net::Net(Net&&) noexcept = default;
 Net& Net::operator=(Net&&) noexcept = default;
@@ -237,10 +237,10 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
   }
 
   // --- weights: convert to float32 and pack ---
-  n.weights_.reset(alloc_floats(weight_floats));
-  if (!n.weights_) return bad("out of memory for " + std::to_string(weight_floats * 4) + " bytes of weights");
+  float* W = alloc_floats(weight_floats);
+  if (!W) return bad("out of memory for " + std::to_string(weight_floats * 4) + " bytes of weights");
+  n.weights_ = std::shared_ptr<const float>(W, free_floats);
   n.weight_bytes_ = weight_floats * sizeof(float);
-  float* W = n.weights_.get();
   std::vector<float> tmp;
   auto to_float = [&](const TensorView* tv, float* dst) {
     const size_t cnt = size_t(tv->element_count());
@@ -328,6 +328,29 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
   n.unplanned_bytes_ = size_t(unplanned) * sizeof(float);
   for (const GraphIo& io : g.inputs) n.inputs_.push_back(io.value);
   for (const GraphIo& io : g.outputs) n.outputs_.push_back(io.value);
+  *out = std::move(n);
+  return Status::Ok();
+}
+
+Status Net::replicate(ThreadPool* pool, Net* out) const {
+  if (!arena_) return Status::Error("replicate() of a net that was not loaded");
+  Net n;
+  n.label_ = label_;
+  n.graph_ = graph_;
+  n.ops_ = ops_;
+  n.value_offset_ = value_offset_;
+  n.value_size_ = value_size_;
+  n.inputs_ = inputs_;
+  n.outputs_ = outputs_;
+  n.arena_.reset(alloc_floats(arena_bytes_ / sizeof(float)));
+  if (!n.arena_) return Status::Error(label_ + ": out of memory for an arena of " + std::to_string(arena_bytes_) + " bytes");
+  n.weights_ = weights_;
+  n.arena_bytes_ = arena_bytes_;
+  n.unplanned_bytes_ = unplanned_bytes_;
+  n.weight_bytes_ = weight_bytes_;
+  n.pool_ = pool;
+  n.output_dropped_ = output_dropped_;
+  n.op_live_ = op_live_;
   *out = std::move(n);
   return Status::Ok();
 }

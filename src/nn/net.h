@@ -55,6 +55,11 @@ class Net {
   static Status load_file(const std::string& path, ThreadPool* pool, Net* out);
   // DATA must be 64-byte aligned and outlive the Net (weights linked into the binary).
   static Status load_memory(const void* data, size_t size, const std::string& label, ThreadPool* pool, Net* out);
+  // A second instance of this net for concurrent use (start-up; allocates): the same plan,
+  // outputs kept or dropped as here, its own activation arena, and the packed weights shared
+  // read-only (not copied; both instances keep them alive). The two may run forward() on
+  // different threads at the same time; outputs are byte-identical to this net's on equal input.
+  Status replicate(ThreadPool* pool, Net* out) const;
 
   int input_count() const { return int(inputs_.size()); }
   const std::vector<int>& input_shape(int i) const;
@@ -104,7 +109,7 @@ class Net {
   std::vector<size_t> value_size_;    // element counts
   std::vector<int> inputs_, outputs_;  // value ids
   std::unique_ptr<float[], void (*)(float*)> arena_;
-  std::unique_ptr<float[], void (*)(float*)> weights_;
+  std::shared_ptr<const float> weights_;  // packed float32, read-only once built (replicate shares it)
   size_t arena_bytes_ = 0, unplanned_bytes_ = 0, weight_bytes_ = 0;
   ThreadPool* pool_ = nullptr;
   std::vector<char> output_dropped_;  // per output; empty = none dropped
