@@ -21,6 +21,7 @@
 #include "app/commands.h"
 #include "core/image.h"
 #include "core/thread_pool.h"
+#include "core/timing.h"
 #include "nn/embedded.h"
 #include "nn/net.h"
 #include "nn/preprocess.h"
@@ -52,12 +53,6 @@ int landmark_stride(const std::string& net, const std::string& out) {
   if (net.rfind("handlandmark", 0) == 0 && (out == "Identity" || out == "Identity_3")) return 3;
   if (net.rfind("facemesh", 0) == 0 && out == "output_mesh") return 3;
   return 0;
-}
-
-double thread_cpu_ms() {
-  timespec ts;
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
 }
 
 int usage() {
@@ -171,7 +166,7 @@ int run(int argc, char** argv) {
     // Per op type: calling-thread CPU time (robust on a loaded machine; with --threads > 1 it
     // misses the workers' share), summed over `repeat` passes, reported per pass.
     std::vector<double> op_ms;
-    for (int r = 0; r < repeat; ++r) net.forward_profiled(&thread_cpu_ms, &op_ms);
+    for (int r = 0; r < repeat; ++r) net.forward_profiled(&mtc::thread_cpu_ms, &op_ms);
     std::map<std::string, std::pair<double, int>> by_type;
     double total = 0;
     for (int k = 0; k < net.op_count(); ++k) {

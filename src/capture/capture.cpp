@@ -9,6 +9,7 @@
 #include <map>
 #include <utility>
 
+#include "core/timing.h"
 #include "fit/from_measurements.h"
 
 namespace mtc {
@@ -17,16 +18,6 @@ namespace capture {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double ms_since(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
-
-// CPU time of the calling thread, ms
-double thread_cpu_ms() {
-  timespec ts;
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return double(ts.tv_sec) * 1e3 + double(ts.tv_nsec) * 1e-6;
-}
 
 float clamp01(float v) { return v < 0 ? 0 : (v > 1 ? 1 : v); }
 

@@ -13,6 +13,7 @@
 #include <ctime>
 #include <thread>
 
+#include "core/timing.h"
 #include "measure/decode.h"
 #include "measure/landmarks.h"
 #include "measure/roi.h"
@@ -36,20 +37,6 @@ namespace {
 // (geometry.h roi_in_frame); below it the part has left the frame and is searched afresh.
 constexpr float kBodyMinOverlap = 0.3f;
 constexpr float kPartMinOverlap = 0.3f;
-double now_ms() {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
-// CPU time of the whole process (all threads) / of the calling thread, ms
-double cpu_ms() {
-  timespec ts;
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-  return double(ts.tv_sec) * 1e3 + double(ts.tv_nsec) * 1e-6;
-}
-double thread_cpu_ms() {
-  timespec ts;
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return double(ts.tv_sec) * 1e3 + double(ts.tv_nsec) * 1e-6;
-}
 void copy_face(const Measurements& src, Measurements* dst) {
   dst->face_found = src.face_found;
   dst->face_flag = src.face_flag;
@@ -289,7 +276,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out,
     return Status::Errorf("frame %d: expected an RGB8 image, got %dx%dx%d", frame_index, img.width(), img.height(),
                           img.channels());
   if (!m.opt.tracking) reset();
-  const double c0 = cpu_ms(), tc0 = thread_cpu_ms();
+  const double c0 = process_cpu_ms(), tc0 = thread_cpu_ms();
   const std::thread::id caller = std::this_thread::get_id();
   double caller_task_cpu = 0;  // CPU time of the concurrent tasks that ran on this thread
   // Concurrent tracked frame: with 2+ threads and ROIs from the previous frame, the body net, the
@@ -417,7 +404,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out,
     out->height = img.height();
     m.track_hand[0] = m.track_hand[1] = m.track_face = false;
     times_.total = now_ms() - t0;
-    times_.cpu = cpu_ms() - c0;
+    times_.cpu = process_cpu_ms() - c0;
     return Status::Ok();
   }
   // hands (side 0 = subject's left)
@@ -505,7 +492,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out,
   }
   times_.face += now_ms() - tf;
   times_.total = now_ms() - t0;
-  times_.cpu = cpu_ms() - c0;
+  times_.cpu = process_cpu_ms() - c0;
   times_.serial_cpu = thread_cpu_ms() - tc0 - caller_task_cpu;
   return Status::Ok();
 }

@@ -669,37 +669,29 @@ bool Tracker::other_rows_(double* r, double* J) {
   }
 
   // Optional (not in the paper): r = sqrt(2 w_s2) (J_m^+ − J_m(Ψ_{i+1})), m = 0..21, x y z, cm.
-  if (opt_.w_stage2 > 0) {
-    const double s_s2 = std::sqrt(2.0 * opt_.w_stage2) * kCmPerM;
-    for (int m = 0; m < model::kNumBodyJoints; ++m, row += 3) {
-      double X[3] = {0, 0, 0};
-      if (want) std::memset(pj, 0, sizeof(double) * 3 * size_t(nf));
-      add_joint_(m, 1.0, X, want ? pj : nullptr);
-      for (int a = 0; a < 3; ++a) r[row + a] = s_s2 * (X[a] - s2_j_[m][a]);
-      if (!want) continue;
+  // Three rows r = scale (J_m^+ − target) in x, y, z and their Jacobian (shared by the two terms below).
+  const auto joint_rows = [&](int m, double scale, const double* target) {
+    double X[3] = {0, 0, 0};
+    if (want) std::memset(pj, 0, sizeof(double) * 3 * size_t(nf));
+    add_joint_(m, 1.0, X, want ? pj : nullptr);
+    for (int a = 0; a < 3; ++a) r[row + a] = scale * (X[a] - target[a]);
+    if (want)
       for (int a = 0; a < 3; ++a) {
         double* Jr = J + size_t(row + a) * nf;
-        for (int c = 0; c < nf; ++c) Jr[c] = s_s2 * pj[a * nf + c];
+        for (int c = 0; c < nf; ++c) Jr[c] = scale * pj[a * nf + c];
       }
-    }
+    row += 3;
+  };
+  if (opt_.w_stage2 > 0) {
+    const double s_s2 = std::sqrt(2.0 * opt_.w_stage2) * kCmPerM;
+    for (int m = 0; m < model::kNumBodyJoints; ++m) joint_rows(m, s_s2, s2_j_[m]);
   }
 
   // Optional (not in the paper): F_Δz's smoothness extended to x, y for the joints no F_tex
   // vertex moves (outside the frame): r = sqrt(2 w) (J_m^{x,y} − J_m^{x,y}(i)), cm.
   if (n_unseen_ > 0) {
     const double s_u = std::sqrt(2.0 * opt_.w_dxy_unseen) * kCmPerM;
-    for (int q = 0; q < n_unseen_; ++q, row += 3) {
-      const int m = unseen_[q];
-      double X[3] = {0, 0, 0};
-      if (want) std::memset(pj, 0, sizeof(double) * 3 * size_t(nf));
-      add_joint_(m, 1.0, X, want ? pj : nullptr);
-      for (int a = 0; a < 3; ++a) r[row + a] = s_u * (X[a] - prev_j_[m][a]);
-      if (!want) continue;
-      for (int a = 0; a < 3; ++a) {
-        double* Jr = J + size_t(row + a) * nf;
-        for (int c = 0; c < nf; ++c) Jr[c] = s_u * pj[a * nf + c];
-      }
-    }
+    for (int q = 0; q < n_unseen_; ++q) joint_rows(unseen_[q], s_u, prev_j_[unseen_[q]]);
   }
 
   // Layout keypoints used by F_POF and F^F (model keypoint terms, model/body_model.h).
