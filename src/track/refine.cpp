@@ -21,6 +21,32 @@ double ms_between(Clock::time_point a, Clock::time_point b) {
 }
 
 // Weight of a part's group in F_POF (App. D: body 25, left hand 1, right hand 1).
+// Per-vertex sums over its skinning influences q, for each touched free joint k (slot s):
+// Y_k = Σ w_q y_q and W_k = Σ w_q over the influences that k moves; blocks() turns them into the
+// Jacobian blocks D[t][a] = ω_{k,a} × (Y_k − W_k T_k) (vertex_sparse_, vertex_partial_).
+struct JointSums {
+  int ns = 0, kj[model::kNumJoints];
+  double Y[model::kNumJoints][3], W[model::kNumJoints];
+  void add(int s, int k, double w, const double* y, int* slots) {
+    int t = 0;
+    while (t < ns && slots[t] != s) ++t;
+    if (t == ns) {
+      slots[ns++] = s;
+      kj[t] = k;
+      Y[t][0] = Y[t][1] = Y[t][2] = W[t] = 0;
+    }
+    for (int a = 0; a < 3; ++a) Y[t][a] += w * y[a];
+    W[t] += w;
+  }
+  void blocks(const double (*tj)[3], const double (*omega)[3][3], double (*D)[3][3]) const {
+    for (int t = 0; t < ns; ++t) {
+      const int k = kj[t];
+      const double e[3] = {Y[t][0] - W[t] * tj[k][0], Y[t][1] - W[t] * tj[k][1], Y[t][2] - W[t] * tj[k][2]};
+      for (int a = 0; a < 3; ++a) cross(omega[k][a], e, D[t][a]);
+    }
+  }
+};
+
 double group_weight(fit::Group g, const TrackOptions& o) {
   return (g == fit::Group::kHandL || g == fit::Group::kHandR) ? o.w_pof_hand : o.w_pof_body;
 }
@@ -185,8 +211,7 @@ int Tracker::vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], boo
   const double* x = &shaped_[3 * size_t(v)];
   double wsum = 0;
   for (int q = 0; q < model::kMaxInfluences; ++q) wsum += ws[q];
-  int ns = 0, kj[model::kNumJoints];
-  double Y[model::kNumJoints][3], W[model::kNumJoints];
+  JointSums acc;
   X[0] = X[1] = X[2] = 0;
   for (int q = 0; q < model::kMaxInfluences; ++q) {
     if (ws[q] == 0) continue;
@@ -202,23 +227,11 @@ int Tracker::vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], boo
       const int k = anc_[j][n];
       const int s = slot_[k];
       if (s < 0) continue;
-      int t = 0;
-      while (t < ns && slots[t] != s) ++t;
-      if (t == ns) {
-        slots[ns++] = s;
-        kj[t] = k;
-        Y[t][0] = Y[t][1] = Y[t][2] = W[t] = 0;
-      }
-      for (int a = 0; a < 3; ++a) Y[t][a] += w * y[a];
-      W[t] += w;
+      acc.add(s, k, w, y, slots);
     }
   }
-  for (int t = 0; t < ns; ++t) {
-    const int k = kj[t];
-    const double e[3] = {Y[t][0] - W[t] * tj_[k][0], Y[t][1] - W[t] * tj_[k][1], Y[t][2] - W[t] * tj_[k][2]};
-    for (int a = 0; a < 3; ++a) cross(omega_[k][a], e, D[t][a]);
-  }
-  return ns;
+  acc.blocks(tj_, omega_, D);
+  return acc.ns;
 }
 
 // Posed vertex v into X, the lowest common ancestor LCA of its skinning joints, and the Jacobian
@@ -247,8 +260,7 @@ int Tracker::vertex_partial_(int v, double* X, int* lca_out, int* slots, double 
   }
   if (lca < 0) lca = 0;
   *lca_out = lca;
-  int ns = 0, kj[model::kNumJoints];
-  double Y[model::kNumJoints][3], W[model::kNumJoints];
+  JointSums acc;
   X[0] = X[1] = X[2] = 0;
   for (int q = 0; q < model::kMaxInfluences; ++q) {
     if (ws[q] == 0) continue;
@@ -262,23 +274,11 @@ int Tracker::vertex_partial_(int v, double* X, int* lca_out, int* slots, double 
     for (int k = j; k != lca; k = model::kJointParents[k]) {
       const int s = slot_[k];
       if (s < 0) continue;
-      int t = 0;
-      while (t < ns && slots[t] != s) ++t;
-      if (t == ns) {
-        slots[ns++] = s;
-        kj[t] = k;
-        Y[t][0] = Y[t][1] = Y[t][2] = W[t] = 0;
-      }
-      for (int a = 0; a < 3; ++a) Y[t][a] += w * y[a];
-      W[t] += w;
+      acc.add(s, k, w, y, slots);
     }
   }
-  for (int t = 0; t < ns; ++t) {
-    const int k = kj[t];
-    const double e[3] = {Y[t][0] - W[t] * tj_[k][0], Y[t][1] - W[t] * tj_[k][1], Y[t][2] - W[t] * tj_[k][2]};
-    for (int a = 0; a < 3; ++a) cross(omega_[k][a], e, D[t][a]);
-  }
-  return ns;
+  acc.blocks(tj_, omega_, D);
+  return acc.ns;
 }
 
 // Eq. 3.14 residual pair of F_tex vertex I at its posed position X (camera frame): r = sqrt(2 w_tex
