@@ -5,6 +5,7 @@
 #                         both measurement modes (gt: noisy ground-truth measurements; net: stages 1-3)
 #   make eval-track-video franck.mp4, first 300 frames, --upper-body: mean joint acceleration with and
 #                         without tracking; overlays of the tracked run in $(TRACK_VIDEO_OUT)/track/overlay/
+#   make eval-track-bars  every accuracy bar of #6 in one table (tools/track_eval/bars.sh)
 #   make bench-track      stage 3 per frame at 640x480, 2 threads (and the OpenCV Farneback peer)
 TRACK_EVAL := $(BUILD)/track_eval
 TRACK_EVAL_OBJ := $(BUILD)/obj/tools/track_eval/track_eval.o $(BUILD)/obj/weights_tool/body_assets.o
@@ -22,13 +23,18 @@ TRACK_BVH = $$(bash tools/assets.sh file 01_03.bvh)
 TRACK_BG = $$(bash tools/assets.sh file building.jpg)  # a real photo with nobody in it (the body net must find ours)
 TRACK_VIDEO_OUT ?= $(BUILD)/track_video
 
-.PHONY: eval-track eval-track-video bench-track
+.PHONY: eval-track eval-track-video eval-track-bars bench-track
 eval-track: $(TRACK_EVAL) $(CAPTURE_MODELS)
 	$(TRACK_EVAL) synth --bvh $(TRACK_BVH) --background $(TRACK_BG) --mode gt --frames 150
 	$(TRACK_EVAL) synth --bvh $(TRACK_BVH) --background $(TRACK_BG) --mode net --frames 150
 
 eval-track-video: $(TRACK_EVAL) $(MTC) $(CAPTURE_MODELS)
 	bash tools/track_eval/franck.sh $(MTC) $(TRACK_EVAL) $(TRACK_VIDEO_OUT)
+
+# every accuracy bar of #6 in one table (synthetic seeds 1-3, franck 0-299, 288-587, 640x480);
+# TRACK_ARGS / XT_* / BARS from the environment (tools/track_eval/bars.sh)
+eval-track-bars: $(TRACK_EVAL) $(MTC) $(CAPTURE_MODELS)
+	bash tools/track_eval/bars.sh $(MTC) $(TRACK_EVAL) build/track_bars
 
 eval: eval-track eval-track-video
 
