@@ -3,7 +3,7 @@
 # stage 3 (issue #6) in one table, for one setting of the tracker:
 #   synthetic 01_03 (track_eval synth --mode gt, 150 frames): seeds 1, 2 and 3 (seed 3 at yaw 30°);
 #     bar: pelvis-aligned acceleration error −30 % or better, MPJPE not worse;
-#   franck.mp4 --upper-body, frames 0–299 and 288–587 at 1920x1080, and 0–299 scaled to 640x480
+#   franck.mp4 --upper-body, frames 0–299 and 288–587 at its own 360x288, and 0–299 scaled to 640x480
 #     (the bench clip's size); bar: mean joint acceleration −30 % or better, all joints and the
 #     joints inside the frame (those with image evidence).
 # TRACK_ARGS (environment) adds options to the tracked mtc capture runs (e.g. "--track fast");
@@ -15,6 +15,7 @@ cd "$(dirname "$0")/../.."
 BARS=${BARS:-s1 s2 s3 f0 f288 f640}
 BVH=$(bash tools/assets.sh file 01_03.bvh); BG=$(bash tools/assets.sh file building.jpg)
 FRANCK=$(bash tools/assets.sh file franck.mp4)
+FRANCK_SIZE=$(ffprobe -v error -select_streams v:0 -show_entries stream=width,height -of csv=s=x:p=0 "$FRANCK")
 mkdir -p "$OUT"
 rows=()
 pct() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%+.1f", 100 * (a / b - 1) }'; }
@@ -38,9 +39,11 @@ for b in $BARS; do
         -vf "select=between(n\,$start\,$((start + 299)))$vf" -vsync 0 -frames:v 300 \
         -f yuv4mpegpipe -pix_fmt yuv420p "$y4m"
       rm -rf "$OUT/$tag-track" "$OUT/$tag-notrack"
-      "$MTC" capture "$y4m" -o "$OUT/$tag-track" --upper-body --quiet ${TRACK_ARGS:-} >/dev/null
-      "$MTC" capture "$y4m" -o "$OUT/$tag-notrack" --upper-body --no-track --quiet >/dev/null
-      size=1920x1080; [ "$b" = f640 ] && size=640x480
+      "$MTC" capture "$y4m" -o "$OUT/$tag-track" --upper-body --quiet ${TRACK_ARGS:-} >"$OUT/$tag-track.log" 2>&1 ||
+        { cat "$OUT/$tag-track.log" >&2; exit 1; }
+      "$MTC" capture "$y4m" -o "$OUT/$tag-notrack" --upper-body --no-track --quiet >"$OUT/$tag-notrack.log" 2>&1 ||
+        { cat "$OUT/$tag-notrack.log" >&2; exit 1; }
+      size=$FRANCK_SIZE; [ "$b" = f640 ] && size=640x480
       line=$("$EVAL" video "$OUT/$tag-track/joints.csv" "$OUT/$tag-notrack/joints.csv" --size "$size" | grep '^RESULT')
       get() { echo "$line" | sed -n "s/.* $1=\([-0-9.e+]*\).*/\1/p"; }
       pa=$(pct "$(get accel_track)" "$(get accel_notrack)"); ps=$(pct "$(get seen_accel_track)" "$(get seen_accel_notrack)")
