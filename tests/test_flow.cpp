@@ -18,6 +18,7 @@
 
 #include "core/container.h"
 #include "core/crc32.h"
+#include "core/prng.h"
 #include "core/thread_pool.h"
 #include "flow/farneback.h"
 #include "support.h"
@@ -376,6 +377,87 @@ TEST_CASE("forward-backward check keeps consistent points and drops occluded one
   CHECK(clear_kept >= 0.95 * clear_n);
   CHECK(occ_kept <= 0.5 * occ_n);
   CHECK(med < kMedianEpeTol);
+}
+
+TEST_CASE("compute_pair_at: the dense flow bit for bit where the forward-backward check reads it") {
+  ImageU8 src;
+  REQUIRE(messi(&src));
+  constexpr int kW = 260, kH = 200;
+  ImageU8 f0, f1;
+  render(src, 120, 40, rot_shift(1.5, 1.3, -0.8, 130, 100), kW, kH, &f0);
+  render(src, 120, 40, rot_shift(-1.5, -1.3, 0.8, 130, 100), kW, kH, &f1);
+  // Points: a sparse random scatter over a blob (as stage 3's subsampled vertices over the
+  // person), a dense cluster, the ROI's edges and corners, and some outside the ROI.
+  const Roi roi{17, 9, 221, 178};
+  Prng rng(6);
+  std::vector<double> pts;
+  for (int i = 0; i < 300; ++i) {
+    const double a = rng.uniform(0, 6.283185307179586), r = 70 * std::sqrt(rng.uniform());
+    pts.push_back(110 + r * std::cos(a) * 0.8);
+    pts.push_back(90 + r * std::sin(a));
+  }
+  for (int i = 0; i < 40; ++i) {
+    pts.push_back(rng.uniform(180, 190));
+    pts.push_back(rng.uniform(20, 30));
+  }
+  const double edge[][2] = {{0, 0}, {0.2, 177.9}, {220.99, 0.1}, {220.5, 177.5}, {0, 80}, {110, 0}, {220.9, 90}, {-3, 5},
+                            {5, -0.01}, {221, 4}, {30, 178}, {1e9, 3}};
+  for (const auto& e : edge) {
+    pts.push_back(e[0]);
+    pts.push_back(e[1]);
+  }
+  const int n = int(pts.size() / 2);
+  for (const bool gaussian : {true, false}) {
+    CAPTURE(gaussian);
+    FarnebackParams p;
+    p.winsize = gaussian ? 7 : 15;
+    p.gaussian_window = gaussian;
+    ThreadPool pool(2);
+    Farneback dense, sparse;
+    REQUIRE(dense.init(kW, kH, p).ok());
+    REQUIRE(sparse.init(kW, kH, p, &pool).ok());
+    ImageF fd, bd, fs, bs;
+    for (ImageF* f : {&fd, &bd, &fs, &bs}) f->reserve(kW, kH, 2);
+    REQUIRE(dense.compute_pair(f0, f1, &fd, &bd, roi).ok());
+    {
+      mtc_test::AllocCounter ac;
+      REQUIRE(sparse.compute_pair_at(f0, f1, pts.data(), n, &fs, &bs, roi).ok());
+      CHECK(ac.count() == 0);
+    }
+    REQUIRE(fs.width() == roi.width);
+    REQUIRE(fs.height() == roi.height);
+    std::vector<double> dd(2 * n), ds(2 * n);
+    std::vector<uint8_t> od(n), os(n);
+    const int gd = forward_backward_check(fd, bd, pts.data(), n, 0.3, dd.data(), od.data());
+    const int gs = forward_backward_check(fs, bs, pts.data(), n, 0.3, ds.data(), os.data());
+    CHECK(gs == gd);
+    CHECK(od == os);
+    CHECK(std::memcmp(dd.data(), ds.data(), sizeof(double) * dd.size()) == 0);
+    int differ = 0, inside = 0;
+    for (int i = 0; i < n; ++i) {  // both flows at both ends of every round trip
+      const double px = pts[2 * i], py = pts[2 * i + 1];
+      if (!(px >= 0 && py >= 0 && px < roi.width && py < roi.height)) continue;
+      ++inside;
+      double a[2], b[2];
+      sample_flow(fd, px, py, a);
+      sample_flow(fs, px, py, b);
+      differ += a[0] != b[0] || a[1] != b[1];
+      const double qx = px + a[0], qy = py + a[1];
+      if (!(qx >= 0 && qy >= 0 && qx < roi.width && qy < roi.height)) continue;
+      sample_flow(bd, qx, qy, a);
+      sample_flow(bs, qx, qy, b);
+      differ += a[0] != b[0] || a[1] != b[1];
+    }
+    CHECK(inside == n - 5);
+    CHECK(differ == 0);
+    // Gaussian window: only the sampled pixels are set (the rest is 0), a small part of the ROI.
+    int set = 0;
+    for (size_t i = 0; i < fs.size(); i += 2) set += fs.data()[i] != 0 || fs.data()[i + 1] != 0;
+    MESSAGE(std::string(gaussian ? "gaussian" : "box") << " window: " << set << " of " << fs.size() / 2 << " forward pixels set, "
+                                            << gs << "/" << n << " points kept");
+    if (gaussian) CHECK(set < int(fs.size() / 2) / 4);
+    else CHECK(std::equal(fd.data(), fd.data() + fd.size(), fs.data()));
+  }
 }
 
 TEST_CASE("large frame with many pyramid levels (big smoothing kernels)") {

@@ -48,6 +48,24 @@ inline void resample_coord(int d, double scale, int n_src, int* i0, int* i1, flo
   *a = float(t);
 }
 
+// sample_flow's bilinear read of a W x H x 2 flow at (x, y) (core/image.h pixel frame): the first
+// of the 2x2 pixels it reads (*X0, *Y0) and, when OUT, the value.
+inline void sample_flow_raw(const float* flow, int w, int h, double x, double y, double out[2], int* x0p = nullptr,
+                            int* y0p = nullptr) {
+  const double fx = std::min(std::max(x - 0.5, 0.0), double(w - 1)), fy = std::min(std::max(y - 0.5, 0.0), double(h - 1));
+  const int x0 = std::min(int(fx), std::max(w - 2, 0)), y0 = std::min(int(fy), std::max(h - 2, 0));
+  if (x0p) *x0p = x0;
+  if (y0p) *y0p = y0;
+  if (!out) return;
+  const int x1 = std::min(x0 + 1, w - 1), y1 = std::min(y0 + 1, h - 1);
+  const double ax = fx - x0, ay = fy - y0;
+  for (int c = 0; c < 2; ++c) {
+    const double top = (1 - ax) * flow[(size_t(y0) * w + x0) * 2 + c] + ax * flow[(size_t(y0) * w + x1) * 2 + c];
+    const double bot = (1 - ax) * flow[(size_t(y1) * w + x0) * 2 + c] + ax * flow[(size_t(y1) * w + x1) * 2 + c];
+    out[c] = (1 - ay) * top + ay * bot;
+  }
+}
+
 }  // namespace
 
 template <class F>
@@ -103,6 +121,17 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
     }
   }
   level_kernel_.assign(size_t(max_ksize), 0.f);
+  if (p_.gaussian_window) {  // sparse evaluation (compute_pair_at)
+    for (auto& sd : sup_) {
+      sd.resize(size_t(p_.iterations) + 1);
+      for (Support& su : sd) {
+        su.count.assign(size_t(max_height), 0);
+        su.span.assign(size_t(max_height) * kMaxSpans * 2, 0);
+      }
+    }
+    mask_.assign(np, 0);
+    pos_.assign(size_t(p_.winsize) + 1, 0);
+  }
   const int n = p_.poly_n, m = p_.winsize / 2;
   scratch_per_band_ = std::max(size_t(3) * (max_width + 2 * n), size_t(5) * (2 * max_width + 2 * m + 2)) + 16;
   const int bands = (max_height + kBandRows - 1) / kBandRows;
@@ -297,60 +326,68 @@ void Farneback::poly_expand(const float* src, int w, int h, float* R) {
 
 // Per-pixel G = A^T A and h = A^T delta_b (Farnebäck 2003, Sec. 4, Eqs. for A(x), delta_b(x)).
 // M per pixel: [G11, G12, G22, h1, h2] (1 = x, 2 = y).
-void Farneback::update_matrices(const float* R0, const float* R1, const float* flow, int w, int h, float* M) {
+void Farneback::update_matrices(const float* R0, const float* R1, const float* flow, int w, int h, float* M,
+                                const Support* sup) {
   for_bands(h, [&](int y0, int y1, float*) {
     for (int y = y0; y < y1; ++y) {
       const float* r0 = R0 + size_t(y) * w * 5;
       const float* fl = flow + size_t(y) * w * 2;
       float* m = M + size_t(y) * w * 5;
-      for (int x = 0; x < w; ++x) {
-        const float dx = fl[2 * x], dy = fl[2 * x + 1];
-        float fx = x + dx, fy = y + dy;
-        const int x1 = int(std::floor(fx)), y1i = int(std::floor(fy));
-        float bx1, by1, a11, a22, a12;
-        if (x1 >= 0 && y1i >= 0 && x1 < w - 1 && y1i < h - 1) {
-          fx -= x1;
-          fy -= y1i;
-          const float w00 = (1 - fx) * (1 - fy), w01 = fx * (1 - fy), w10 = (1 - fx) * fy, w11 = fx * fy;
-          const float* p = R1 + (size_t(y1i) * w + x1) * 5;
-          const float* q = p + size_t(w) * 5;
-          float r[5];
-          for (int c = 0; c < 5; ++c) r[c] = w00 * p[c] + w01 * p[5 + c] + w10 * q[c] + w11 * q[5 + c];
-          bx1 = r[0];
-          by1 = r[1];
-          a11 = 0.5f * (r0[5 * x + 2] + r[2]);   // A = (A1 + A2) / 2
-          a22 = 0.5f * (r0[5 * x + 3] + r[3]);
-          a12 = 0.25f * (r0[5 * x + 4] + r[4]);  // off-diagonal is rxy / 2
-        } else {  // displaced outside: keep A1, no b2
-          bx1 = by1 = 0;
-          a11 = r0[5 * x + 2];
-          a22 = r0[5 * x + 3];
-          a12 = 0.5f * r0[5 * x + 4];
+      const int dense[2] = {0, w};
+      const int* sp = sup ? sup->row(y) : dense;
+      const int ns = sup ? sup->count[size_t(y)] : 1;
+      for (int si = 0; si < ns; ++si) {
+        const int xa = sp[2 * si], xb = sp[2 * si + 1];
+        for (int x = xa; x < xb; ++x) {
+          const float dx = fl[2 * x], dy = fl[2 * x + 1];
+          float fx = x + dx, fy = y + dy;
+          const int x1 = int(std::floor(fx)), y1i = int(std::floor(fy));
+          float bx1, by1, a11, a22, a12;
+          if (x1 >= 0 && y1i >= 0 && x1 < w - 1 && y1i < h - 1) {
+            fx -= x1;
+            fy -= y1i;
+            const float w00 = (1 - fx) * (1 - fy), w01 = fx * (1 - fy), w10 = (1 - fx) * fy, w11 = fx * fy;
+            const float* p = R1 + (size_t(y1i) * w + x1) * 5;
+            const float* q = p + size_t(w) * 5;
+            float r[5];
+            for (int c = 0; c < 5; ++c) r[c] = w00 * p[c] + w01 * p[5 + c] + w10 * q[c] + w11 * q[5 + c];
+            bx1 = r[0];
+            by1 = r[1];
+            a11 = 0.5f * (r0[5 * x + 2] + r[2]);   // A = (A1 + A2) / 2
+            a22 = 0.5f * (r0[5 * x + 3] + r[3]);
+            a12 = 0.25f * (r0[5 * x + 4] + r[4]);  // off-diagonal is rxy / 2
+          } else {  // displaced outside: keep A1, no b2
+            bx1 = by1 = 0;
+            a11 = r0[5 * x + 2];
+            a22 = r0[5 * x + 3];
+            a12 = 0.5f * r0[5 * x + 4];
+          }
+          // delta_b = -(b2 - b1) / 2 + A d
+          float h1 = 0.5f * (r0[5 * x] - bx1) + a11 * dx + a12 * dy;
+          float h2 = 0.5f * (r0[5 * x + 1] - by1) + a12 * dx + a22 * dy;
+          if (x < kBorder || y < kBorder || x >= w - kBorder || y >= h - kBorder) {
+            const float s = (x < kBorder ? kBorderWeight[x] : 1.f) * (x >= w - kBorder ? kBorderWeight[w - 1 - x] : 1.f) *
+                            (y < kBorder ? kBorderWeight[y] : 1.f) * (y >= h - kBorder ? kBorderWeight[h - 1 - y] : 1.f);
+            a11 *= s;
+            a22 *= s;
+            a12 *= s;
+            h1 *= s;
+            h2 *= s;
+          }
+          m[5 * x + 0] = a11 * a11 + a12 * a12;  // G11
+          m[5 * x + 1] = a12 * (a11 + a22);      // G12 = G21
+          m[5 * x + 2] = a22 * a22 + a12 * a12;  // G22
+          m[5 * x + 3] = a11 * h1 + a12 * h2;    // h1
+          m[5 * x + 4] = a12 * h1 + a22 * h2;    // h2
         }
-        // delta_b = -(b2 - b1) / 2 + A d
-        float h1 = 0.5f * (r0[5 * x] - bx1) + a11 * dx + a12 * dy;
-        float h2 = 0.5f * (r0[5 * x + 1] - by1) + a12 * dx + a22 * dy;
-        if (x < kBorder || y < kBorder || x >= w - kBorder || y >= h - kBorder) {
-          const float s = (x < kBorder ? kBorderWeight[x] : 1.f) * (x >= w - kBorder ? kBorderWeight[w - 1 - x] : 1.f) *
-                          (y < kBorder ? kBorderWeight[y] : 1.f) * (y >= h - kBorder ? kBorderWeight[h - 1 - y] : 1.f);
-          a11 *= s;
-          a22 *= s;
-          a12 *= s;
-          h1 *= s;
-          h2 *= s;
-        }
-        m[5 * x + 0] = a11 * a11 + a12 * a12;  // G11
-        m[5 * x + 1] = a12 * (a11 + a22);      // G12 = G21
-        m[5 * x + 2] = a22 * a22 + a12 * a12;  // G22
-        m[5 * x + 3] = a11 * h1 + a12 * h2;    // h1
-        m[5 * x + 4] = a12 * h1 + a22 * h2;    // h2
       }
     }
   });
 }
 
 // Averages M over the window (box or Gaussian, replicated border) and solves G d = h per pixel.
-void Farneback::update_flow(float* flow, int w, int h, const float* M) {
+// SUP (Gaussian window only): just its spans; the window reads M within m of them.
+void Farneback::update_flow(float* flow, int w, int h, const float* M, const Support* sup) {
   const int m = p_.winsize / 2;
   const bool gauss = p_.gaussian_window;
   const float* wk = win_kernel_.data();
@@ -359,16 +396,46 @@ void Farneback::update_flow(float* flow, int w, int h, const float* M) {
     float* vs = scratch + 5 * (m + 1);  // vertical sums, 5 per pixel, padded m + 1 pixels each side
     const int w5 = w * 5;
     for (int y = y0; y < y1; ++y) {
+      float* fl = flow + size_t(y) * w * 2;
       if (gauss) {
+        const int dense[2] = {0, w};
+        const int* sp = sup ? sup->row(y) : dense;
+        const int ns = sup ? sup->count[size_t(y)] : 1;
+        float* hs = vs + w5 + 5 * (m + 1);  // horizontal sums, 5 per pixel
         const float* c = M + size_t(y) * w5;
-        for (int i = 0; i < w5; ++i) vs[i] = wk[0] * c[i];
-        for (int k = 1; k <= m; ++k) {
-          const float* up = M + size_t(std::max(y - k, 0)) * w5;
-          const float* dn = M + size_t(std::min(y + k, h - 1)) * w5;
-          const float wt = wk[k];
-          for (int i = 0; i < w5; ++i) vs[i] += wt * (up[i] + dn[i]);
+        for (int si = 0; si < ns; ++si) {
+          const int xa = sp[2 * si], xb = sp[2 * si + 1];
+          const int va = 5 * std::max(xa - m, 0), vb = 5 * std::min(xb + m, w);  // vs needed
+          for (int i = va; i < vb; ++i) vs[i] = wk[0] * c[i];
+          for (int k = 1; k <= m; ++k) {
+            const float* up = M + size_t(std::max(y - k, 0)) * w5;
+            const float* dn = M + size_t(std::min(y + k, h - 1)) * w5;
+            const float wt = wk[k];
+            for (int i = va; i < vb; ++i) vs[i] += wt * (up[i] + dn[i]);
+          }
+          for (int k = 1; k <= m + 1; ++k)
+            for (int ch = 0; ch < 5; ++ch) {
+              if (va == 0) vs[-5 * k + ch] = vs[ch];
+              if (vb == w5) vs[w5 - 5 + 5 * k + ch] = vs[w5 - 5 + ch];
+            }
+          for (int i = 5 * xa; i < 5 * xb; ++i) hs[i] = wk[0] * vs[i];
+          for (int k = 1; k <= m; ++k) {
+            const float wt = wk[k];
+            const float* a = vs + 5 * k;
+            const float* b = vs - 5 * k;
+            for (int i = 5 * xa; i < 5 * xb; ++i) hs[i] += wt * (a[i] + b[i]);
+          }
+          for (int x = xa; x < xb; ++x) {
+            const float* s = hs + 5 * x;
+            const double g11 = s[0], g12 = s[1], g22 = s[2], h1 = s[3], h2 = s[4];
+            const double idet = 1.0 / (g11 * g22 - g12 * g12 + kDetRegulariser);
+            fl[2 * x] = float((g22 * h1 - g12 * h2) * idet);
+            fl[2 * x + 1] = float((g11 * h2 - g12 * h1) * idet);
+          }
         }
-      } else if (y == y0) {
+        continue;
+      }
+      if (y == y0) {
         for (int i = 0; i < w5; ++i) vs[i] = 0;
         for (int k = -m; k <= m; ++k) {
           const float* r = M + size_t(clampi(y + k, 0, h - 1)) * w5;
@@ -384,50 +451,124 @@ void Farneback::update_flow(float* flow, int w, int h, const float* M) {
           vs[-5 * k + c] = vs[c];
           vs[w5 - 5 + 5 * k + c] = vs[w5 - 5 + c];
         }
-      float* fl = flow + size_t(y) * w * 2;
-      if (gauss) {
-        float* hs = vs + w5 + 5 * (m + 1);  // horizontal sums, 5 per pixel
-        for (int i = 0; i < w5; ++i) hs[i] = wk[0] * vs[i];
-        for (int k = 1; k <= m; ++k) {
-          const float wt = wk[k];
-          const float* a = vs + 5 * k;
-          const float* b = vs - 5 * k;
-          for (int i = 0; i < w5; ++i) hs[i] += wt * (a[i] + b[i]);
-        }
-        for (int x = 0; x < w; ++x) {
-          const float* s = hs + 5 * x;
-          const double g11 = s[0], g12 = s[1], g22 = s[2], h1 = s[3], h2 = s[4];
-          const double idet = 1.0 / (g11 * g22 - g12 * g12 + kDetRegulariser);
-          fl[2 * x] = float((g22 * h1 - g12 * h2) * idet);
-          fl[2 * x + 1] = float((g11 * h2 - g12 * h1) * idet);
-        }
-      } else {
-        double s[5] = {0, 0, 0, 0, 0};
-        for (int k = -m - 1; k < m; ++k)
-          for (int c = 0; c < 5; ++c) s[c] += vs[5 * k + c];
-        for (int x = 0; x < w; ++x) {
-          for (int c = 0; c < 5; ++c) s[c] += double(vs[5 * (x + m) + c]) - vs[5 * (x - m - 1) + c];
-          const double g11 = s[0] * box_scale, g12 = s[1] * box_scale, g22 = s[2] * box_scale;
-          const double h1 = s[3] * box_scale, h2 = s[4] * box_scale;
-          const double idet = 1.0 / (g11 * g22 - g12 * g12 + kDetRegulariser);
-          fl[2 * x] = float((g22 * h1 - g12 * h2) * idet);
-          fl[2 * x + 1] = float((g11 * h2 - g12 * h1) * idet);
-        }
+      double s[5] = {0, 0, 0, 0, 0};
+      for (int k = -m - 1; k < m; ++k)
+        for (int c = 0; c < 5; ++c) s[c] += vs[5 * k + c];
+      for (int x = 0; x < w; ++x) {
+        for (int c = 0; c < 5; ++c) s[c] += double(vs[5 * (x + m) + c]) - vs[5 * (x - m - 1) + c];
+        const double g11 = s[0] * box_scale, g12 = s[1] * box_scale, g22 = s[2] * box_scale;
+        const double h1 = s[3] * box_scale, h2 = s[4] * box_scale;
+        const double idet = 1.0 / (g11 * g22 - g12 * g12 + kDetRegulariser);
+        fl[2 * x] = float((g22 * h1 - g12 * h2) * idet);
+        fl[2 * x + 1] = float((g11 * h2 - g12 * h1) * idet);
       }
     }
   });
 }
 
 Status Farneback::compute(const ImageU8& prev, const ImageU8& next, ImageF* out, Roi roi) {
-  return run(prev, next, out, nullptr, roi);
+  return run(prev, next, out, nullptr, roi, nullptr, 0);
 }
 
 Status Farneback::compute_pair(const ImageU8& prev, const ImageU8& next, ImageF* fwd, ImageF* bwd, Roi roi) {
   if (!bwd) return Status::Error("farneback: compute_pair needs a backward flow image");
-  return run(prev, next, fwd, bwd, roi);
+  return run(prev, next, fwd, bwd, roi, nullptr, 0);
 }
 
-Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, ImageF* out_bwd, Roi roi) {
+Status Farneback::compute_pair_at(const ImageU8& prev, const ImageU8& next, const double* points, int n, ImageF* fwd,
+                                  ImageF* bwd, Roi roi) {
+  if (!bwd) return Status::Error("farneback: compute_pair_at needs a backward flow image");
+  if (n < 0 || (n > 0 && !points)) return Status::Errorf("farneback: compute_pair_at with %d points", n);
+  return run(prev, next, fwd, bwd, roi, points, n);
+}
+
+// The footprints (2x2 pixels) sample_flow reads at POINTS (dir 0) or at their forward
+// destinations p + F(p) (dir 1, F = FWD, the finished forward flow), inside the level, as
+// sup_[dir][0]; then sup_[dir][j] = sup_[dir][j - 1] grown by the window radius, j = 1..K.
+void Farneback::plan_support(int dir, const double* points, int n, int w, int h, const float* fwd) {
+  uint8_t* mask = mask_.data();
+  std::fill(mask, mask + size_t(w) * h, uint8_t(0));
+  for (int i = 0; i < n; ++i) {
+    double px = points[2 * i], py = points[2 * i + 1];
+    if (!(px >= 0 && py >= 0 && px < w && py < h)) continue;  // forward_backward_check skips it
+    if (dir == 1) {
+      double f[2];
+      sample_flow_raw(fwd, w, h, px, py, f);
+      px += f[0];
+      py += f[1];
+      if (!(px >= 0 && py >= 0 && px < w && py < h)) continue;
+    }
+    int x0, y0;
+    sample_flow_raw(nullptr, w, h, px, py, nullptr, &x0, &y0);
+    const int x1 = std::min(x0 + 1, w - 1), y1 = std::min(y0 + 1, h - 1);
+    mask[size_t(y0) * w + x0] = mask[size_t(y0) * w + x1] = 1;
+    mask[size_t(y1) * w + x0] = mask[size_t(y1) * w + x1] = 1;
+  }
+  Support& s0 = sup_[dir][0];
+  for (int y = 0; y < h; ++y) {
+    const uint8_t* r = mask + size_t(y) * w;
+    int* sp = s0.span.data() + size_t(y) * kMaxSpans * 2;
+    int ns = 0;
+    for (int x = 0; x < w;) {
+      if (!r[x]) {
+        ++x;
+        continue;
+      }
+      int e = x + 1;
+      while (e < w && r[e]) ++e;
+      if (ns > 0 && (x - sp[2 * ns - 1] < kSpanGap || ns == kMaxSpans)) {
+        sp[2 * ns - 1] = e;  // merge into the previous span
+      } else {
+        sp[2 * ns] = x;
+        sp[2 * ns + 1] = e;
+        ++ns;
+      }
+      x = e;
+    }
+    s0.count[size_t(y)] = ns;
+  }
+  const int m = p_.winsize / 2;
+  for (int j = 1; j <= p_.iterations; ++j) dilate_support(sup_[dir][j - 1], m, w, h, &sup_[dir][j]);
+}
+
+// OUT = IN grown by R pixels in x and y (square), clipped to the w x h level; a superset stays a
+// superset (merged gaps and spans only add pixels).
+void Farneback::dilate_support(const Support& in, int r, int w, int h, Support* out) {
+  for (int y = 0; y < h; ++y) {
+    // Spans of rows y - r .. y + r, each grown by r, merged in order of x0: a k-way merge of the
+    // rows' sorted lists (few spans each).
+    const int ya = std::max(y - r, 0), yb = std::min(y + r, h - 1);
+    int* pos = pos_.data();  // next span of each row (2 r + 1 <= winsize rows)
+    for (int t = ya; t <= yb; ++t) pos[t - ya] = 0;
+    int* sp = out->span.data() + size_t(y) * kMaxSpans * 2;
+    int ns = 0;
+    for (;;) {
+      int best = -1, bx = 0;
+      for (int t = ya; t <= yb; ++t) {
+        if (pos[t - ya] >= in.count[size_t(t)]) continue;
+        const int x0 = in.row(t)[2 * pos[t - ya]];
+        if (best < 0 || x0 < bx) {
+          best = t;
+          bx = x0;
+        }
+      }
+      if (best < 0) break;
+      const int x0 = std::max(bx - r, 0), x1 = std::min(in.row(best)[2 * pos[best - ya] + 1] + r, w);
+      ++pos[best - ya];
+      if (ns > 0 && (x0 - sp[2 * ns - 1] < kSpanGap || ns == kMaxSpans)) {
+        sp[2 * ns - 1] = std::max(sp[2 * ns - 1], x1);
+      } else {
+        sp[2 * ns] = x0;
+        sp[2 * ns + 1] = x1;
+        ++ns;
+      }
+    }
+    out->count[size_t(y)] = ns;
+  }
+}
+
+Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, ImageF* out_bwd, Roi roi,
+                      const double* points, int npoints) {
   if (prev.empty() || next.empty()) return Status::Error("farneback: empty image");
   if (prev.width() != next.width() || prev.height() != next.height() || prev.channels() != next.channels())
     return Status::Errorf("farneback: frames differ in size (%dx%dx%d vs %dx%dx%d)", prev.width(), prev.height(),
@@ -474,6 +615,11 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
       poly_expand(f.level.data(), lw, lh, f.R.data());
     }
     for (int d = 0; d < dirs; ++d) {
+      // Sparse evaluation: only the finest level, and only when the window is Gaussian.
+      const bool sparse = points && k == 0 && p_.gaussian_window;
+      if (sparse) plan_support(d, points, npoints, lw, lh, prv[0]);  // prv[0]: the forward flow, for d = 1
+      const Support* sup = sparse ? sup_[d].data() : nullptr;  // sup[j]: needed after the last j iterations
+      const int K = p_.iterations;
       if (k == levels) {
         std::fill(cur[d], cur[d] + size_t(lw) * lh * 2, 0.f);
       } else {  // upsample the coarser flow and rescale its vectors
@@ -486,26 +632,31 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
             int r0, r1;
             float ay;
             resample_coord(y, sy, ph, &r0, &r1, &ay);
-            for (int x = 0; x < lw; ++x) {
-              int c0, c1;
-              float ax;
-              resample_coord(x, sx, pw, &c0, &c1, &ax);
-              for (int c = 0; c < 2; ++c) {
-                const float a = src[(size_t(r0) * pw + c0) * 2 + c], b = src[(size_t(r0) * pw + c1) * 2 + c];
-                const float e = src[(size_t(r1) * pw + c0) * 2 + c], f = src[(size_t(r1) * pw + c1) * 2 + c];
-                const float top = a + ax * (b - a), bot = e + ax * (f - e);
-                dst[(size_t(y) * lw + x) * 2 + c] = (top + ay * (bot - top)) * up;
+            const int dense[2] = {0, lw};
+            const int* sp = sup ? sup[K].row(y) : dense;
+            const int ns = sup ? sup[K].count[size_t(y)] : 1;
+            for (int si = 0; si < ns; ++si)
+              for (int x = sp[2 * si]; x < sp[2 * si + 1]; ++x) {
+                int c0, c1;
+                float ax;
+                resample_coord(x, sx, pw, &c0, &c1, &ax);
+                for (int c = 0; c < 2; ++c) {
+                  const float a = src[(size_t(r0) * pw + c0) * 2 + c], b = src[(size_t(r0) * pw + c1) * 2 + c];
+                  const float e = src[(size_t(r1) * pw + c0) * 2 + c], f = src[(size_t(r1) * pw + c1) * 2 + c];
+                  const float top = a + ax * (b - a), bot = e + ax * (f - e);
+                  dst[(size_t(y) * lw + x) * 2 + c] = (top + ay * (bot - top)) * up;
+                }
               }
-            }
           }
         });
       }
       const float* Ra = fr_[d].R.data();
       const float* Rb = fr_[1 - d].R.data();
-      update_matrices(Ra, Rb, cur[d], lw, lh, M_.data());
-      for (int it = 0; it < p_.iterations; ++it) {
-        update_flow(cur[d], lw, lh, M_.data());
-        if (it + 1 < p_.iterations) update_matrices(Ra, Rb, cur[d], lw, lh, M_.data());
+      update_matrices(Ra, Rb, cur[d], lw, lh, M_.data(), sup ? &sup[K] : nullptr);
+      for (int it = 0; it < K; ++it) {
+        const Support* s = sup ? &sup[K - 1 - it] : nullptr;
+        update_flow(cur[d], lw, lh, M_.data(), s);
+        if (it + 1 < K) update_matrices(Ra, Rb, cur[d], lw, lh, M_.data(), s);
       }
       std::swap(cur[d], prv[d]);
     }
@@ -515,22 +666,24 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
   ImageF* outs[2] = {out, out_bwd};
   for (int d = 0; d < dirs; ++d) {
     outs[d]->reset(W_, H_, 2);
-    std::copy(prv[d], prv[d] + size_t(W_) * H_ * 2, outs[d]->data());
+    if (!(points && p_.gaussian_window)) {
+      std::copy(prv[d], prv[d] + size_t(W_) * H_ * 2, outs[d]->data());
+      continue;
+    }
+    float* o = outs[d]->data();  // the sampled pixels (sup_[d][0]), 0 elsewhere
+    std::fill(o, o + size_t(W_) * H_ * 2, 0.f);
+    const Support& s0 = sup_[d][0];
+    for (int y = 0; y < H_; ++y)
+      for (int si = 0; si < s0.count[size_t(y)]; ++si) {
+        const size_t a = (size_t(y) * W_ + s0.row(y)[2 * si]) * 2, b = (size_t(y) * W_ + s0.row(y)[2 * si + 1]) * 2;
+        std::copy(prv[d] + a, prv[d] + b, o + a);
+      }
   }
   return Status::Ok();
 }
 
 void sample_flow(const ImageF& flow, double x, double y, double out[2]) {
-  const int w = flow.width(), h = flow.height();
-  double fx = std::min(std::max(x - 0.5, 0.0), double(w - 1)), fy = std::min(std::max(y - 0.5, 0.0), double(h - 1));
-  int x0 = std::min(int(fx), std::max(w - 2, 0)), y0 = std::min(int(fy), std::max(h - 2, 0));
-  const int x1 = std::min(x0 + 1, w - 1), y1 = std::min(y0 + 1, h - 1);
-  const double ax = fx - x0, ay = fy - y0;
-  for (int c = 0; c < 2; ++c) {
-    const double top = (1 - ax) * flow.at(x0, y0, c) + ax * flow.at(x1, y0, c);
-    const double bot = (1 - ax) * flow.at(x0, y1, c) + ax * flow.at(x1, y1, c);
-    out[c] = (1 - ay) * top + ay * bot;
-  }
+  sample_flow_raw(flow.data(), flow.width(), flow.height(), x, y, out);
 }
 
 int forward_backward_check(const ImageF& fwd, const ImageF& bwd, const double* points, int n, double max_error_px,

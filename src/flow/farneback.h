@@ -25,6 +25,15 @@
 //     border have their A and delta_b attenuated (certainty). `iterations` times per level,
 //     coarse to fine, the flow is upsampled bilinearly and scaled by 1 / pyr_scale.
 //
+// Sparse evaluation (compute_pair with points): a reader that samples the flow at a few points
+// (sample_flow, bilinear) reads 2x2 pixels per point. At the finest level the flow at those
+// pixels depends on the last iteration's matrices in a winsize window around them, which depend
+// on the previous iteration's flow there, and so on: with K iterations and window radius m the
+// work is confined to the pixels within K m of the sampled ones (row spans, Support below); the
+// values there are bit for bit those of the dense computation. Coarser levels stay dense (their
+// support grows by K m coarse pixels a level, little short of the ROI). Gaussian window only
+// (the box window's running sums would change their rounding): the box runs dense.
+//
 // Memory: init() plans every buffer for max_width x max_height; compute() allocates nothing.
 // Threads: rows are split into fixed bands, each written by one task, so the output is
 // bit-identical for any ThreadPool size (or none).
@@ -63,6 +72,12 @@ class Farneback {
   // Both directions at once (prev -> next into FWD, next -> prev into BWD), sharing the pyramids
   // and polynomial expansions; each output equals the corresponding compute() bit for bit.
   Status compute_pair(const ImageU8& prev, const ImageU8& next, ImageF* fwd, ImageF* bwd, Roi roi = Roi());
+  // The same, evaluated only where a forward-backward check at POINTS (N x 2, ROI-local pixels)
+  // reads it: FWD equals compute_pair's at the 2x2 pixels sample_flow reads at each point inside
+  // the ROI, BWD at those it reads at each destination p + FWD(p) inside the ROI; all other
+  // pixels of both are 0 (gaussian_window; with the box window both are dense).
+  Status compute_pair_at(const ImageU8& prev, const ImageU8& next, const double* points, int n, ImageF* fwd,
+                         ImageF* bwd, Roi roi = Roi());
   // The ROI actually used by the last compute() (after clipping).
   Roi last_roi() const { return roi_; }
   const FarnebackParams& params() const { return p_; }
@@ -74,12 +89,26 @@ class Farneback {
     std::vector<float> level;    // resampled level image
     std::vector<float> R;        // 5 coefficients per pixel: rx, ry, rxx, ryy, rxy
   };
-  Status run(const ImageU8& prev, const ImageU8& next, ImageF* fwd, ImageF* bwd, Roi roi);
+  // Rows of pixel spans [x0, x1), sorted and disjoint (gaps under kSpanGap merged): the part of
+  // the finest level an iteration computes.
+  struct Support {
+    std::vector<int> count;  // spans per row
+    std::vector<int> span;   // row y's spans at [y * kMaxSpans * 2, ...): x0, x1, x0, x1, ...
+    const int* row(int y) const { return span.data() + size_t(y) * kMaxSpans * 2; }
+  };
+  static constexpr int kMaxSpans = 16;  // per row; more are merged into the last one
+  static constexpr int kSpanGap = 8;    // px: closer spans are merged (shorter loops cost more)
+  Status run(const ImageU8& prev, const ImageU8& next, ImageF* fwd, ImageF* bwd, Roi roi, const double* points, int n);
+  // Support of the sampled pixels of POINTS (dir 0) or of their destinations under the forward
+  // flow FWD (dir 1), then its dilations by j * (winsize / 2), j = 1..iterations (sup_[dir][j]).
+  void plan_support(int dir, const double* points, int n, int w, int h, const float* fwd);
+  void dilate_support(const Support& in, int r, int w, int h, Support* out);
   void load(const ImageU8& img, const Roi& roi, Frame* f);
   void build_level(Frame* f, int lw, int lh, double sigma, int ksize);
   void poly_expand(const float* src, int w, int h, float* R);
-  void update_matrices(const float* R0, const float* R1, const float* flow, int w, int h, float* M);
-  void update_flow(float* flow, int w, int h, const float* M);
+  void update_matrices(const float* R0, const float* R1, const float* flow, int w, int h, float* M,
+                       const Support* sup = nullptr);
+  void update_flow(float* flow, int w, int h, const float* M, const Support* sup = nullptr);
   template <class F>
   void for_bands(int rows, F&& f);
 
@@ -99,6 +128,10 @@ class Farneback {
   double ig_lin_ = 0, ig_c_sq_ = 0, ig_sq_sq_ = 0, ig_xy_ = 0;
   std::vector<float> win_kernel_;  // Gaussian window taps 0..m
   std::vector<float> level_kernel_;  // pyramid smoothing taps
+  // Sparse evaluation: per direction, sup_[d][j] = the pixels needed after the last j iterations.
+  std::vector<Support> sup_[2];
+  std::vector<uint8_t> mask_;  // footprints of the sampled pixels (max_width x max_height)
+  std::vector<int> pos_;       // dilate_support's cursor per row
 };
 
 constexpr int kBandRows = 8;  // rows per task (fixed, so output does not depend on threads)

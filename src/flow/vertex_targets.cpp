@@ -13,6 +13,7 @@ Status VertexFlowTargets::init(int max_width, int max_height, int max_vertices, 
   if (!(opt.fb_max_error_px > 0)) return Status::Errorf("vertex flow targets: fb_max_error_px %g", opt.fb_max_error_px);
   if (opt.downscale != 1 && opt.downscale != 2)
     return Status::Errorf("vertex flow targets: downscale %d, expected 1 or 2", opt.downscale);
+  if (opt.vertex_stride < 1) return Status::Errorf("vertex flow targets: vertex_stride %d", opt.vertex_stride);
   for (ImageU8& h : half_) h.reserve(max_width / 2 + 1, max_height / 2 + 1, 3);
   MTC_TRY(fb_.init(max_width, max_height, opt.params, pool));
   opt_ = opt;
@@ -31,7 +32,7 @@ Status VertexFlowTargets::compute(const ImageU8& synthetic, const ImageU8& frame
   if (n < 0 || n > max_v_) return Status::Errorf("vertex flow targets: %d vertices, planned for %d", n, max_v_);
   if (kept) *kept = 0;
   double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
-  int m = 0;
+  int m = 0;  // targets (the ROI bounds every visible vertex)
   for (int i = 0; i < n; ++i) {
     ok[i] = 0;
     dest[2 * i] = vertex_px[2 * i];
@@ -43,9 +44,9 @@ Status VertexFlowTargets::compute(const ImageU8& synthetic, const ImageU8& frame
     y0 = std::min(y0, v);
     x1 = std::max(x1, u);
     y1 = std::max(y1, v);
-    index_[m++] = i;
+    if (i % opt_.vertex_stride == 0) index_[m++] = i;
   }
-  if (m == 0) return Status::Ok();  // nothing visible: no targets, not an error
+  if (m == 0) return Status::Ok();  // no target visible: no targets, not an error
   const int g = opt_.roi_margin_px;
   Roi roi{int(std::floor(x0)) - g, int(std::floor(y0)) - g, 0, 0};
   roi.width = int(std::ceil(x1)) + g - roi.x;
@@ -55,9 +56,15 @@ Status VertexFlowTargets::compute(const ImageU8& synthetic, const ImageU8& frame
   roi.width = std::min(roi.width, frame.width() - roi.x);
   roi.height = std::min(roi.height, frame.height() - roi.y);
   const double s = opt_.downscale;  // full-res px per flow px
+  for (int k = 0; k < m; ++k) {  // flow-image pixels (ROI-local, at 1/downscale)
+    local_[2 * k] = (vertex_px[2 * index_[k]] - roi.x) / s;
+    local_[2 * k + 1] = (vertex_px[2 * index_[k] + 1] - roi.y) / s;
+  }
   if (opt_.downscale == 1) {
-    MTC_TRY(fb_.compute_pair(synthetic, frame, &fwd_, &bwd_, roi).prepend("synthetic <-> frame flow"));
+    MTC_TRY(fb_.compute_pair_at(synthetic, frame, local_.data(), m, &fwd_, &bwd_, roi).prepend("synthetic <-> frame flow"));
     roi_ = fb_.last_roi();
+    if (roi_.x != roi.x || roi_.y != roi.y)
+      return Status::Errorf("synthetic <-> frame flow: ROI moved from (%d,%d) to (%d,%d)", roi.x, roi.y, roi_.x, roi_.y);
   } else {
     // 2x2 box average of the ROI (full-res pixel 2i, 2i+1 -> half-res pixel i, whose area is
     // full-res [2i, 2i + 2), so a full-res position x is x / 2 there).
@@ -80,12 +87,9 @@ Status VertexFlowTargets::compute(const ImageU8& synthetic, const ImageU8& frame
           }
       }
     }
-    MTC_TRY(fb_.compute_pair(half_[0], half_[1], &fwd_, &bwd_).prepend("synthetic <-> frame flow (half resolution)"));
+    MTC_TRY(fb_.compute_pair_at(half_[0], half_[1], local_.data(), m, &fwd_, &bwd_)
+                .prepend("synthetic <-> frame flow (half resolution)"));
     roi_ = Roi{roi.x, roi.y, 2 * hw, 2 * hh};
-  }
-  for (int k = 0; k < m; ++k) {
-    local_[2 * k] = (vertex_px[2 * index_[k]] - roi_.x) / s;
-    local_[2 * k + 1] = (vertex_px[2 * index_[k] + 1] - roi_.y) / s;
   }
   const int good = forward_backward_check(fwd_, bwd_, local_.data(), m, opt_.fb_max_error_px / s, local_dest_.data(),
                                           local_ok_.data());

@@ -25,6 +25,11 @@ struct TargetOptions {
   // 1: flow at full resolution; 2: the ROI of both images is averaged 2x2 first and the flow
   // (computed at half resolution, a quarter of the work) is scaled back to full-resolution px.
   int downscale = 1;
+  // Targets only for vertices 0, k, 2k, ... (the others get ok = 0), e.g. F_tex's
+  // TrackOptions::vertex_stride; the ROI still bounds every visible vertex. The flow is evaluated
+  // only where their forward-backward check reads it (Farneback::compute_pair_at), so the work
+  // shrinks with the number of targets (Gaussian window; the box window runs dense).
+  int vertex_stride = 1;
 };
 
 class VertexFlowTargets {
@@ -32,14 +37,16 @@ class VertexFlowTargets {
   Status init(int max_width, int max_height, int max_vertices, const TargetOptions& opt, ThreadPool* pool = nullptr);
 
   // SYNTHETIC = R(M_{i+1}, T_i) and FRAME = I_{i+1}, same size. For each vertex n with
-  // visible[n], dest[2n..2n+1] = vertex_px + forward flow at vertex_px and ok[n] = 1 when the
+  // visible[n] (and n a multiple of vertex_stride), dest[2n..2n+1] = vertex_px + forward flow at vertex_px and ok[n] = 1 when the
   // round trip (forward, then backward flow at the destination) returns within
   // fb_max_error_px; other vertices get ok[n] = 0 and dest = vertex_px. Returns (via *kept) the
   // number of ok vertices.
   Status compute(const ImageU8& synthetic, const ImageU8& frame, const double* vertex_px, const uint8_t* visible,
                  int num_vertices, double* dest, uint8_t* ok, int* kept = nullptr);
 
-  const ImageF& forward_flow() const { return fwd_; }  // of the last compute, ROI-local (at 1/downscale)
+  // Of the last compute, ROI-local (at 1/downscale); only the pixels the check read are set, the
+  // rest is 0 (Farneback::compute_pair_at).
+  const ImageF& forward_flow() const { return fwd_; }
   Roi roi() const { return roi_; }
 
  private:

@@ -795,7 +795,9 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   render::UvView uv{uv_flipped_.data(), nuv, model->triangle_uvs()};
   MTC_TRY(mapper_.init(opt.atlas_size, opt.atlas_size, 3, model->num_triangles(), model->triangles(), V_, uv, pool));
   mapper_.make_atlas(&atlas_);
-  MTC_TRY(targets_.init(max_width, max_height, V_, opt.flow, pool));
+  flow::TargetOptions flow_opt = opt.flow;
+  flow_opt.vertex_stride = opt.vertex_stride;  // F_tex reads only these: the flow is evaluated for them alone
+  MTC_TRY(targets_.init(max_width, max_height, V_, flow_opt, pool));
   synth_.reserve(max_width, max_height, 3);
 
   // Ancestors (self first, root last) and which joints may be freed.
