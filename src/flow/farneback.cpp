@@ -133,7 +133,8 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
     pos_.assign(size_t(p_.winsize) + 1, 0);
   }
   const int n = p_.poly_n, m = p_.winsize / 2;
-  scratch_per_band_ = std::max(size_t(3) * (max_width + 2 * n), size_t(5) * (2 * max_width + 2 * m + 2)) + 16;
+  scratch_per_band_ = std::max(size_t(3) * (max_width + 2 * n) + size_t(6) * max_width,  // poly_expand
+                               size_t(5) * (2 * max_width + 2 * m + 2)) + 16;                 // update_flow
   const int bands = (max_height + kBandRows - 1) / kBandRows;
   scratch_.assign(scratch_per_band_ * bands, 0.f);
 
@@ -214,13 +215,17 @@ void Farneback::build_level(Frame* f, int lw, int lh, double sigma, int ksize) {
     for (int y = y0; y < y1; ++y) {
       const float* s = src + size_t(y) * W;
       float* d = tmp + size_t(y) * W;
-      for (int x = 0; x < W; ++x) {
+      // Interior with i outermost so the x loop vectorises (the same sums, in the same order).
+      const int xa = std::min(r, W), xb = std::max(W - r, xa);
+      for (int x = xa; x < xb; ++x) d[x] = 0;
+      for (int i = 0; i < ksize; ++i) {
+        const float ki = k[i];
+        const float* si = s - r + i;
+        for (int x = xa; x < xb; ++x) d[x] += ki * si[x];
+      }
+      for (int x = 0; x < W; x = x + 1 == xa ? xb : x + 1) {  // the border columns
         float acc = 0;
-        if (x >= r && x + r < W) {
-          for (int i = 0; i < ksize; ++i) acc += k[i] * s[x - r + i];
-        } else {
-          for (int i = 0; i < ksize; ++i) acc += k[i] * s[reflect101(x - r + i, W)];
-        }
+        for (int i = 0; i < ksize; ++i) acc += k[i] * s[reflect101(x - r + i, W)];
         d[x] = acc;
       }
     }
@@ -302,23 +307,41 @@ void Farneback::poly_expand(const float* src, int w, int h, float* R) {
         v1[w - 1 + k] = v1[w - 1];
         v2[w - 1 + k] = v2[w - 1];
       }
+      // Horizontal pass, k outermost so the x loops vectorise (each sum still adds its terms in
+      // the order k = 0, 1, ..., n: the same floats as the per-pixel loop).
+      float* b1 = scratch + 3 * pw;  // sums of g, x g, x^2 g times v0, v1, v2 (6 rows of w)
+      float* bx = b1 + w;
+      float* bxx = bx + w;
+      float* by = bxx + w;
+      float* bxy = by + w;
+      float* byy = bxy + w;
+      for (int x = 0; x < w; ++x) {
+        b1[x] = g[0] * v0[x];
+        bx[x] = 0;
+        bxx[x] = 0;
+        by[x] = g[0] * v1[x];
+        bxy[x] = 0;
+        byy[x] = g[0] * v2[x];
+      }
+      for (int k = 1; k <= n; ++k) {
+        const float gk = g[k], xgk = xg[k], xxgk = xxg[k];
+        for (int x = 0; x < w; ++x) {
+          const float p0 = v0[x + k] + v0[x - k], m0 = v0[x + k] - v0[x - k];
+          b1[x] += gk * p0;
+          bx[x] += xgk * m0;
+          bxx[x] += xxgk * p0;
+          by[x] += gk * (v1[x + k] + v1[x - k]);
+          bxy[x] += xgk * (v1[x + k] - v1[x - k]);
+          byy[x] += gk * (v2[x + k] + v2[x - k]);
+        }
+      }
       float* out = R + size_t(y) * w * 5;
       for (int x = 0; x < w; ++x) {
-        float b1 = g[0] * v0[x], bx = 0, bxx = 0, by = g[0] * v1[x], bxy = 0, byy = g[0] * v2[x];
-        for (int k = 1; k <= n; ++k) {
-          const float p0 = v0[x + k] + v0[x - k], m0 = v0[x + k] - v0[x - k];
-          b1 += g[k] * p0;
-          bx += xg[k] * m0;
-          bxx += xxg[k] * p0;
-          by += g[k] * (v1[x + k] + v1[x - k]);
-          bxy += xg[k] * (v1[x + k] - v1[x - k]);
-          byy += g[k] * (v2[x + k] + v2[x - k]);
-        }
-        out[5 * x + 0] = bx * ig_lin;               // rx
-        out[5 * x + 1] = by * ig_lin;               // ry
-        out[5 * x + 2] = b1 * ig_c + bxx * ig_sq;   // rxx
-        out[5 * x + 3] = b1 * ig_c + byy * ig_sq;   // ryy
-        out[5 * x + 4] = bxy * ig_xy;               // rxy
+        out[5 * x + 0] = bx[x] * ig_lin;                  // rx
+        out[5 * x + 1] = by[x] * ig_lin;                  // ry
+        out[5 * x + 2] = b1[x] * ig_c + bxx[x] * ig_sq;   // rxx
+        out[5 * x + 3] = b1[x] * ig_c + byy[x] * ig_sq;   // ryy
+        out[5 * x + 4] = bxy[x] * ig_xy;                  // rxy
       }
     }
   });
