@@ -9,7 +9,8 @@
 //       stride, the quantisation and CRC-32s of the two grey frames (so the test can tell when
 //       its decoded frames differ from the ones the golden was made from).
 //   opencv_flow compare PREV NEXT [--gaussian]     mean / max |mtc - OpenCV| (dense)
-//   opencv_flow bench PREV NEXT [W H [REPS]]       both single-threaded, same run, frames
+//   opencv_flow bench PREV NEXT [W H [REPS]] [--gaussian] [--winsize N]
+//                                                  both single-threaded, same run, frames
 //                                                  resized to W x H (default 640 x 480)
 //   opencv_flow chain PREV NEXT [THREADS [REPS]]   times the stage-3 image chain at 640x480 on
 //       a synthetic person-sized textured mesh (6962 vertices, ROI ~230 x 410 px): rasterize,
@@ -17,7 +18,8 @@
 //       forward-backward check (mtc::flow::VertexFlowTargets), with an mtc ThreadPool; PREV
 //       and NEXT provide the texture and background. For reference, OpenCV's flow on the same
 //       ROI (both ways) with cv::setNumThreads(THREADS).
-// Parameters: pyr_scale 0.5, levels 3, winsize 15, iterations 3, poly_n 5, poly_sigma 1.2.
+// Parameters: pyr_scale 0.5, levels 3, winsize 15 (--winsize N), iterations 3, poly_n 5, poly_sigma 1.2,
+// box window (--gaussian: Gaussian).
 // Images are read with cv::imread as grey.
 #include <opencv2/core.hpp>
 #include <opencv2/core/utility.hpp>
@@ -112,8 +114,13 @@ int main(int argc, char** argv) {
     return 1;
   }
   bool gaussian = false;
-  for (int i = 4; i < argc; ++i) gaussian = gaussian || std::string(argv[i]) == "--gaussian";
-  const mtc::flow::FarnebackParams p = params(gaussian);
+  int winsize = 0;  // 0: the default 15
+  for (int i = 4; i < argc; ++i) {
+    gaussian = gaussian || std::string(argv[i]) == "--gaussian";
+    if (std::string(argv[i]) == "--winsize" && i + 1 < argc) winsize = std::atoi(argv[i + 1]);
+  }
+  mtc::flow::FarnebackParams p = params(gaussian);
+  if (winsize > 0) p.winsize = winsize;
 
   if (mode == "golden") {
     if (argc < 6) return usage();
