@@ -3,6 +3,8 @@
 // agree to a fraction of a pixel (tools/opencv_flow checks it).
 #include "flow/farneback.h"
 
+#include "flow/farneback_kernels.h"
+
 // The inner loops are plain element-wise loops over rows; let GCC vectorise them with its
 // dynamic cost model (at -O2 it only takes the "very cheap" ones). Portable: SSE2 baseline.
 #if defined(__GNUC__) && !defined(__clang__)
@@ -19,14 +21,8 @@ namespace {
 
 constexpr int kMinLevelSide = 32;  // coarsest level keeps both sides >= this
 constexpr int kBorder = 5;         // certainty ramp at the image border (update_matrices)
-constexpr float kBorderWeight[kBorder] = {0.14f, 0.14f, 0.4472f, 0.4472f, 0.4472f};
-constexpr double kDetRegulariser = 1e-3;  // d = G^-1 h with det(G) + this
+constexpr double kDetRegulariser = 1e-3;  // d = G^-1 h with det(G) + this (box window; as in the kernels)
 
-inline int reflect101(int i, int n) {
-  if (n == 1) return 0;
-  while (i < 0 || i >= n) i = i < 0 ? -i : 2 * n - 2 - i;
-  return i;
-}
 inline int clampi(int i, int lo, int hi) { return i < lo ? lo : i > hi ? hi : i; }
 
 // Bilinear source coordinate for destination index d when resampling n_src -> n_dst (pixel
@@ -95,6 +91,7 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
     return Status::Errorf("farneback: poly_sigma %g, expected in [0, 100)", params.poly_sigma);
   p_ = params;
   pool_ = pool;
+  k_ = &kernels::kernels_for(simd_level());
   max_w_ = max_width;
   max_h_ = max_height;
   const size_t np = size_t(max_width) * max_height;
@@ -191,7 +188,7 @@ void Farneback::load(const ImageU8& img, const Roi& roi, Frame* f) {
 }
 
 void Farneback::build_level(Frame* f, int lw, int lh, double sigma, int ksize) {
-  const int W = W_, H = H_, r = ksize / 2;
+  const int W = W_, H = H_;
   float* k = level_kernel_.data();  // sized in init() for the largest level kernel
   if (sigma <= 0) {  // 3-tap binomial (the k = 0 level)
     k[0] = 0.25f;
@@ -212,35 +209,11 @@ void Farneback::build_level(Frame* f, int lw, int lh, double sigma, int ksize) {
   float* tmp = tmp_.data();
   // Horizontal pass (reflect-101 border), then vertical.
   for_bands(H, [&](int y0, int y1, float*) {
-    for (int y = y0; y < y1; ++y) {
-      const float* s = src + size_t(y) * W;
-      float* d = tmp + size_t(y) * W;
-      // Interior with i outermost so the x loop vectorises (the same sums, in the same order).
-      const int xa = std::min(r, W), xb = std::max(W - r, xa);
-      for (int x = xa; x < xb; ++x) d[x] = 0;
-      for (int i = 0; i < ksize; ++i) {
-        const float ki = k[i];
-        const float* si = s - r + i;
-        for (int x = xa; x < xb; ++x) d[x] += ki * si[x];
-      }
-      for (int x = 0; x < W; x = x + 1 == xa ? xb : x + 1) {  // the border columns
-        float acc = 0;
-        for (int i = 0; i < ksize; ++i) acc += k[i] * s[reflect101(x - r + i, W)];
-        d[x] = acc;
-      }
-    }
+    for (int y = y0; y < y1; ++y) k_->blur_h_row(src + size_t(y) * W, W, k, ksize, tmp + size_t(y) * W);
   });
   float* blurred = f->blurred.data();
   for_bands(H, [&](int y0, int y1, float*) {
-    for (int y = y0; y < y1; ++y) {
-      float* d = blurred + size_t(y) * W;
-      for (int x = 0; x < W; ++x) d[x] = 0;
-      for (int i = 0; i < ksize; ++i) {
-        const float ki = k[i];
-        const float* s = tmp + size_t(reflect101(y - r + i, H)) * W;
-        for (int x = 0; x < W; ++x) d[x] += ki * s[x];
-      }
-    }
+    for (int y = y0; y < y1; ++y) k_->blur_v_row(tmp, W, H, y, k, ksize, blurred + size_t(y) * W);
   });
   float* level = f->level.data();
   if (lw == W && lh == H) {
@@ -271,139 +244,33 @@ void Farneback::build_level(Frame* f, int lw, int lh, double sigma, int ksize) {
 // separable correlation with g, x g, x^2 g. R per pixel: [rx, ry, rxx, ryy, rxy] where
 // b = (rx, ry), A = [[rxx, rxy / 2], [rxy / 2, ryy]].
 void Farneback::poly_expand(const float* src, int w, int h, float* R) {
-  const int n = p_.poly_n;
-  const float* g = g_.data() + n;
-  const float* xg = xg_.data() + n;
-  const float* xxg = xxg_.data() + n;
-  const float ig_lin = float(ig_lin_), ig_c = float(ig_c_sq_), ig_sq = float(ig_sq_sq_), ig_xy = float(ig_xy_);
+  kernels::PolyTaps t;
+  t.n = p_.poly_n;
+  t.g = g_.data() + t.n;
+  t.xg = xg_.data() + t.n;
+  t.xxg = xxg_.data() + t.n;
+  t.ig_lin = float(ig_lin_);
+  t.ig_c = float(ig_c_sq_);
+  t.ig_sq = float(ig_sq_sq_);
+  t.ig_xy = float(ig_xy_);
   for_bands(h, [&](int y0, int y1, float* scratch) {
-    const int pw = w + 2 * n;
-    float* v0 = scratch + n;           // sum g(k) f(y + k)
-    float* v1 = scratch + pw + n;      // sum k g(k) f(y + k)
-    float* v2 = scratch + 2 * pw + n;  // sum k^2 g(k) f(y + k)
-    for (int y = y0; y < y1; ++y) {
-      const float* s0 = src + size_t(y) * w;
-      for (int x = 0; x < w; ++x) {
-        v0[x] = g[0] * s0[x];
-        v1[x] = 0;
-        v2[x] = 0;
-      }
-      for (int k = 1; k <= n; ++k) {
-        const float* up = src + size_t(std::max(y - k, 0)) * w;
-        const float* dn = src + size_t(std::min(y + k, h - 1)) * w;
-        const float gk = g[k], xgk = xg[k], xxgk = xxg[k];
-        for (int x = 0; x < w; ++x) {
-          const float sum = up[x] + dn[x];
-          v0[x] += gk * sum;
-          v1[x] += xgk * (dn[x] - up[x]);
-          v2[x] += xxgk * sum;
-        }
-      }
-      for (int k = 1; k <= n; ++k) {  // replicated border for the horizontal pass
-        v0[-k] = v0[0];
-        v1[-k] = v1[0];
-        v2[-k] = v2[0];
-        v0[w - 1 + k] = v0[w - 1];
-        v1[w - 1 + k] = v1[w - 1];
-        v2[w - 1 + k] = v2[w - 1];
-      }
-      // Horizontal pass, k outermost so the x loops vectorise (each sum still adds its terms in
-      // the order k = 0, 1, ..., n: the same floats as the per-pixel loop).
-      float* b1 = scratch + 3 * pw;  // sums of g, x g, x^2 g times v0, v1, v2 (6 rows of w)
-      float* bx = b1 + w;
-      float* bxx = bx + w;
-      float* by = bxx + w;
-      float* bxy = by + w;
-      float* byy = bxy + w;
-      for (int x = 0; x < w; ++x) {
-        b1[x] = g[0] * v0[x];
-        bx[x] = 0;
-        bxx[x] = 0;
-        by[x] = g[0] * v1[x];
-        bxy[x] = 0;
-        byy[x] = g[0] * v2[x];
-      }
-      for (int k = 1; k <= n; ++k) {
-        const float gk = g[k], xgk = xg[k], xxgk = xxg[k];
-        for (int x = 0; x < w; ++x) {
-          const float p0 = v0[x + k] + v0[x - k], m0 = v0[x + k] - v0[x - k];
-          b1[x] += gk * p0;
-          bx[x] += xgk * m0;
-          bxx[x] += xxgk * p0;
-          by[x] += gk * (v1[x + k] + v1[x - k]);
-          bxy[x] += xgk * (v1[x + k] - v1[x - k]);
-          byy[x] += gk * (v2[x + k] + v2[x - k]);
-        }
-      }
-      float* out = R + size_t(y) * w * 5;
-      for (int x = 0; x < w; ++x) {
-        out[5 * x + 0] = bx[x] * ig_lin;                  // rx
-        out[5 * x + 1] = by[x] * ig_lin;                  // ry
-        out[5 * x + 2] = b1[x] * ig_c + bxx[x] * ig_sq;   // rxx
-        out[5 * x + 3] = b1[x] * ig_c + byy[x] * ig_sq;   // ryy
-        out[5 * x + 4] = bxy[x] * ig_xy;                  // rxy
-      }
-    }
+    for (int y = y0; y < y1; ++y) k_->poly_expand_row(src, w, h, y, t, scratch, R + size_t(y) * w * 5);
   });
 }
 
-// Per-pixel G = A^T A and h = A^T delta_b (Farnebäck 2003, Sec. 4, Eqs. for A(x), delta_b(x)).
-// M per pixel: [G11, G12, G22, h1, h2] (1 = x, 2 = y).
+// Per-pixel G = A^T A and h = A^T delta_b (Farnebäck 2003, Sec. 4; farneback_kernels_impl.h),
+// over the rows' spans of SUP (all pixels without).
 void Farneback::update_matrices(const float* R0, const float* R1, const float* flow, int w, int h, float* M,
                                 const Support* sup) {
   for_bands(h, [&](int y0, int y1, float*) {
     for (int y = y0; y < y1; ++y) {
-      const float* r0 = R0 + size_t(y) * w * 5;
-      const float* fl = flow + size_t(y) * w * 2;
-      float* m = M + size_t(y) * w * 5;
-      const int dense[2] = {0, w};
-      const int* sp = sup ? sup->row(y) : dense;
-      const int ns = sup ? sup->count[size_t(y)] : 1;
-      for (int si = 0; si < ns; ++si) {
-        const int xa = sp[2 * si], xb = sp[2 * si + 1];
-        for (int x = xa; x < xb; ++x) {
-          const float dx = fl[2 * x], dy = fl[2 * x + 1];
-          float fx = x + dx, fy = y + dy;
-          const int x1 = int(std::floor(fx)), y1i = int(std::floor(fy));
-          float bx1, by1, a11, a22, a12;
-          if (x1 >= 0 && y1i >= 0 && x1 < w - 1 && y1i < h - 1) {
-            fx -= x1;
-            fy -= y1i;
-            const float w00 = (1 - fx) * (1 - fy), w01 = fx * (1 - fy), w10 = (1 - fx) * fy, w11 = fx * fy;
-            const float* p = R1 + (size_t(y1i) * w + x1) * 5;
-            const float* q = p + size_t(w) * 5;
-            float r[5];
-            for (int c = 0; c < 5; ++c) r[c] = w00 * p[c] + w01 * p[5 + c] + w10 * q[c] + w11 * q[5 + c];
-            bx1 = r[0];
-            by1 = r[1];
-            a11 = 0.5f * (r0[5 * x + 2] + r[2]);   // A = (A1 + A2) / 2
-            a22 = 0.5f * (r0[5 * x + 3] + r[3]);
-            a12 = 0.25f * (r0[5 * x + 4] + r[4]);  // off-diagonal is rxy / 2
-          } else {  // displaced outside: keep A1, no b2
-            bx1 = by1 = 0;
-            a11 = r0[5 * x + 2];
-            a22 = r0[5 * x + 3];
-            a12 = 0.5f * r0[5 * x + 4];
-          }
-          // delta_b = -(b2 - b1) / 2 + A d
-          float h1 = 0.5f * (r0[5 * x] - bx1) + a11 * dx + a12 * dy;
-          float h2 = 0.5f * (r0[5 * x + 1] - by1) + a12 * dx + a22 * dy;
-          if (x < kBorder || y < kBorder || x >= w - kBorder || y >= h - kBorder) {
-            const float s = (x < kBorder ? kBorderWeight[x] : 1.f) * (x >= w - kBorder ? kBorderWeight[w - 1 - x] : 1.f) *
-                            (y < kBorder ? kBorderWeight[y] : 1.f) * (y >= h - kBorder ? kBorderWeight[h - 1 - y] : 1.f);
-            a11 *= s;
-            a22 *= s;
-            a12 *= s;
-            h1 *= s;
-            h2 *= s;
-          }
-          m[5 * x + 0] = a11 * a11 + a12 * a12;  // G11
-          m[5 * x + 1] = a12 * (a11 + a22);      // G12 = G21
-          m[5 * x + 2] = a22 * a22 + a12 * a12;  // G22
-          m[5 * x + 3] = a11 * h1 + a12 * h2;    // h1
-          m[5 * x + 4] = a12 * h1 + a22 * h2;    // h2
-        }
+      if (!sup) {
+        k_->update_matrices_span(R0, R1, flow, w, h, y, 0, w, M);
+        continue;
       }
+      const int* sp = sup->row(y);
+      for (int si = 0; si < sup->count[size_t(y)]; ++si)
+        k_->update_matrices_span(R0, R1, flow, w, h, y, sp[2 * si], sp[2 * si + 1], M);
     }
   });
 }
@@ -421,41 +288,14 @@ void Farneback::update_flow(float* flow, int w, int h, const float* M, const Sup
     for (int y = y0; y < y1; ++y) {
       float* fl = flow + size_t(y) * w * 2;
       if (gauss) {
-        const int dense[2] = {0, w};
-        const int* sp = sup ? sup->row(y) : dense;
-        const int ns = sup ? sup->count[size_t(y)] : 1;
         float* hs = vs + w5 + 5 * (m + 1);  // horizontal sums, 5 per pixel
-        const float* c = M + size_t(y) * w5;
-        for (int si = 0; si < ns; ++si) {
-          const int xa = sp[2 * si], xb = sp[2 * si + 1];
-          const int va = 5 * std::max(xa - m, 0), vb = 5 * std::min(xb + m, w);  // vs needed
-          for (int i = va; i < vb; ++i) vs[i] = wk[0] * c[i];
-          for (int k = 1; k <= m; ++k) {
-            const float* up = M + size_t(std::max(y - k, 0)) * w5;
-            const float* dn = M + size_t(std::min(y + k, h - 1)) * w5;
-            const float wt = wk[k];
-            for (int i = va; i < vb; ++i) vs[i] += wt * (up[i] + dn[i]);
-          }
-          for (int k = 1; k <= m + 1; ++k)
-            for (int ch = 0; ch < 5; ++ch) {
-              if (va == 0) vs[-5 * k + ch] = vs[ch];
-              if (vb == w5) vs[w5 - 5 + 5 * k + ch] = vs[w5 - 5 + ch];
-            }
-          for (int i = 5 * xa; i < 5 * xb; ++i) hs[i] = wk[0] * vs[i];
-          for (int k = 1; k <= m; ++k) {
-            const float wt = wk[k];
-            const float* a = vs + 5 * k;
-            const float* b = vs - 5 * k;
-            for (int i = 5 * xa; i < 5 * xb; ++i) hs[i] += wt * (a[i] + b[i]);
-          }
-          for (int x = xa; x < xb; ++x) {
-            const float* s = hs + 5 * x;
-            const double g11 = s[0], g12 = s[1], g22 = s[2], h1 = s[3], h2 = s[4];
-            const double idet = 1.0 / (g11 * g22 - g12 * g12 + kDetRegulariser);
-            fl[2 * x] = float((g22 * h1 - g12 * h2) * idet);
-            fl[2 * x + 1] = float((g11 * h2 - g12 * h1) * idet);
-          }
+        if (!sup) {
+          k_->update_flow_gauss_span(M, w, h, y, m, wk, 0, w, vs, hs, fl);
+          continue;
         }
+        const int* sp = sup->row(y);
+        for (int si = 0; si < sup->count[size_t(y)]; ++si)
+          k_->update_flow_gauss_span(M, w, h, y, m, wk, sp[2 * si], sp[2 * si + 1], vs, hs, fl);
         continue;
       }
       if (y == y0) {
@@ -487,6 +327,10 @@ void Farneback::update_flow(float* flow, int w, int h, const float* M, const Sup
       }
     }
   });
+}
+
+void Farneback::use_simd(SimdLevel level) {
+  k_ = &kernels::kernels_for(std::min(level, simd_level(), [](SimdLevel a, SimdLevel b) { return int(a) < int(b); }));
 }
 
 Status Farneback::compute(const ImageU8& prev, const ImageU8& next, ImageF* out, Roi roi) {

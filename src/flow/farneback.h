@@ -41,12 +41,16 @@
 #include <cstdint>
 #include <vector>
 
+#include "core/cpu.h"
 #include "core/image.h"
 #include "core/status.h"
 #include "core/thread_pool.h"
 
 namespace mtc {
 namespace flow {
+namespace kernels {
+struct Kernels;  // farneback_kernels.h
+}
 
 struct FarnebackParams {
   double pyr_scale = 0.5;  // < 1
@@ -81,6 +85,9 @@ class Farneback {
   // The ROI actually used by the last compute() (after clipping).
   Roi last_roi() const { return roi_; }
   const FarnebackParams& params() const { return p_; }
+  // The loops' instruction set (init picks core/cpu.h's simd_level(); capped at it). All give
+  // the same bytes (farneback_kernels.h); tests compare them.
+  void use_simd(SimdLevel level);
 
  private:
   struct Frame {
@@ -114,6 +121,7 @@ class Farneback {
 
   FarnebackParams p_;
   ThreadPool* pool_ = nullptr;
+  const kernels::Kernels* k_ = nullptr;
   int max_w_ = 0, max_h_ = 0, W_ = 0, H_ = 0;
   Roi roi_;
   Frame fr_[2];

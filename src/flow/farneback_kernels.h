@@ -1,0 +1,60 @@
+// flow/farneback_kernels.h — the per-row loops of flow::Farneback (Farnebäck, SCIA 2003), one
+// portable C++ source (farneback_kernels_impl.h) compiled three times: for the x86-64 baseline
+// (farneback_kernels.cpp), AVX2 (_avx2.cpp) and AVX-512 (_avx512.cpp), chosen at run time
+// (core/cpu.h). Every build adds and multiplies the same floats in the same order (element-wise
+// vectorisation only, no FMA contraction: fp-contract=off), so all three give the same bytes.
+// Internal to src/flow.
+#pragma once
+#include "core/cpu.h"
+
+namespace mtc {
+namespace flow {
+namespace kernels {
+
+// Polynomial expansion taps (Farneback::init): g, x g, x^2 g indexed -n..n (pointers to the
+// centre tap) and the inverse-moment entries.
+struct PolyTaps {
+  int n = 0;
+  const float *g = nullptr, *xg = nullptr, *xxg = nullptr;
+  float ig_lin = 0, ig_c = 0, ig_sq = 0, ig_xy = 0;
+};
+
+#define MTC_FLOW_KERNEL_DECLS                                                                                         \
+  /* Row Y of the polynomial expansion of SRC (w x h) into R_ROW (5 per pixel); SCRATCH holds */                    \
+  /* 3 (w + 2 n) + 6 w floats. */                                                                                   \
+  void poly_expand_row(const float* src, int w, int h, int y, const PolyTaps& t, float* scratch, float* r_row);      \
+  /* Horizontal pass of the pyramid blur (KSIZE taps, reflect-101 border), one row. */                              \
+  void blur_h_row(const float* s, int w, const float* k, int ksize, float* d);                                     \
+  /* Vertical pass, row Y of TMP (w x h) into D. */                                                                 \
+  void blur_v_row(const float* tmp, int w, int h, int y, const float* k, int ksize, float* d);                     \
+  /* G = A^T A, h = A^T delta_b (5 per pixel) for pixels XA..XB-1 of row Y. */                                      \
+  void update_matrices_span(const float* R0, const float* R1, const float* flow, int w, int h, int y, int xa, int xb, \
+                            float* M);                                                                              \
+  /* Gaussian-window average of M (radius m, taps WK[0..m]) and d = G^-1 h for pixels XA..XB-1 of row Y into */      \
+  /* FL_ROW; VS and HS are row buffers (vs padded m + 1 pixels each side). */                                      \
+  void update_flow_gauss_span(const float* M, int w, int h, int y, int m, const float* wk, int xa, int xb, float* vs, \
+                              float* hs, float* fl_row);
+
+namespace scalar {
+MTC_FLOW_KERNEL_DECLS
+}
+namespace avx2 {
+MTC_FLOW_KERNEL_DECLS
+}
+namespace avx512 {
+MTC_FLOW_KERNEL_DECLS
+}
+#undef MTC_FLOW_KERNEL_DECLS
+
+struct Kernels {
+  decltype(&scalar::poly_expand_row) poly_expand_row;
+  decltype(&scalar::blur_h_row) blur_h_row;
+  decltype(&scalar::blur_v_row) blur_v_row;
+  decltype(&scalar::update_matrices_span) update_matrices_span;
+  decltype(&scalar::update_flow_gauss_span) update_flow_gauss_span;
+};
+const Kernels& kernels_for(SimdLevel level);
+
+}  // namespace kernels
+}  // namespace flow
+}  // namespace mtc

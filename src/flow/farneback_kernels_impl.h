@@ -1,0 +1,219 @@
+// flow/farneback_kernels_impl.h — the loops of farneback_kernels.h, included once by each of
+// farneback_kernels.cpp (x86-64 baseline), farneback_kernels_avx2.cpp and _avx512.cpp inside
+// namespace mtc::flow::kernels::MTC_FLOW_KERNEL_NS. Plain C++: the compiler vectorises the pixel
+// loops element-wise for the file's instruction set; nothing here reassociates a sum, and the
+// including files forbid FMA contraction, so the three builds agree bit for bit.
+// Farnebäck 2003: polynomial expansion (Sec. 2), displacement estimation (Sec. 4-7).
+#if !defined(MTC_FLOW_KERNEL_NS)
+#error "farneback_kernels_impl.h is included by farneback_kernels*.cpp only"
+#endif
+#include <algorithm>
+#include <cmath>
+
+#include "flow/farneback_kernels.h"
+
+namespace mtc {
+namespace flow {
+namespace kernels {
+namespace MTC_FLOW_KERNEL_NS {
+namespace {
+
+constexpr int kBorder = 5;  // certainty ramp at the image border (update_matrices)
+constexpr float kBorderWeight[kBorder] = {0.14f, 0.14f, 0.4472f, 0.4472f, 0.4472f};
+constexpr double kDetRegulariser = 1e-3;  // d = G^-1 h with det(G) + this
+
+inline int reflect101(int i, int n) {
+  if (n == 1) return 0;
+  while (i < 0 || i >= n) i = i < 0 ? -i : 2 * n - 2 - i;
+  return i;
+}
+
+}  // namespace
+
+// Polynomial expansion (Farnebäck 2003, Sec. 2): f ~ x^T A x + b^T x + c per pixel, by
+// separable correlation with g, x g, x^2 g. R per pixel: [rx, ry, rxx, ryy, rxy] where
+// b = (rx, ry), A = [[rxx, rxy / 2], [rxy / 2, ryy]].
+void poly_expand_row(const float* src, int w, int h, int y, const PolyTaps& t, float* scratch, float* out) {
+  const int n = t.n;
+  const float *g = t.g, *xg = t.xg, *xxg = t.xxg;
+  const int pw = w + 2 * n;
+  float* v0 = scratch + n;           // sum g(k) f(y + k)
+  float* v1 = scratch + pw + n;      // sum k g(k) f(y + k)
+  float* v2 = scratch + 2 * pw + n;  // sum k^2 g(k) f(y + k)
+  const float* s0 = src + size_t(y) * w;
+  for (int x = 0; x < w; ++x) {
+    v0[x] = g[0] * s0[x];
+    v1[x] = 0;
+    v2[x] = 0;
+  }
+  for (int k = 1; k <= n; ++k) {
+    const float* up = src + size_t(std::max(y - k, 0)) * w;
+    const float* dn = src + size_t(std::min(y + k, h - 1)) * w;
+    const float gk = g[k], xgk = xg[k], xxgk = xxg[k];
+    for (int x = 0; x < w; ++x) {
+      const float sum = up[x] + dn[x];
+      v0[x] += gk * sum;
+      v1[x] += xgk * (dn[x] - up[x]);
+      v2[x] += xxgk * sum;
+    }
+  }
+  for (int k = 1; k <= n; ++k) {  // replicated border for the horizontal pass
+    v0[-k] = v0[0];
+    v1[-k] = v1[0];
+    v2[-k] = v2[0];
+    v0[w - 1 + k] = v0[w - 1];
+    v1[w - 1 + k] = v1[w - 1];
+    v2[w - 1 + k] = v2[w - 1];
+  }
+  // Horizontal pass, k outermost so the x loops vectorise (each sum adds its terms in the order
+  // k = 0, 1, ..., n, as a per-pixel loop would).
+  float* b1 = scratch + 3 * pw;  // sums of g, x g, x^2 g times v0, v1, v2 (6 rows of w)
+  float* bx = b1 + w;
+  float* bxx = bx + w;
+  float* by = bxx + w;
+  float* bxy = by + w;
+  float* byy = bxy + w;
+  for (int x = 0; x < w; ++x) {
+    b1[x] = g[0] * v0[x];
+    bx[x] = 0;
+    bxx[x] = 0;
+    by[x] = g[0] * v1[x];
+    bxy[x] = 0;
+    byy[x] = g[0] * v2[x];
+  }
+  for (int k = 1; k <= n; ++k) {
+    const float gk = g[k], xgk = xg[k], xxgk = xxg[k];
+    for (int x = 0; x < w; ++x) {
+      const float p0 = v0[x + k] + v0[x - k], m0 = v0[x + k] - v0[x - k];
+      b1[x] += gk * p0;
+      bx[x] += xgk * m0;
+      bxx[x] += xxgk * p0;
+      by[x] += gk * (v1[x + k] + v1[x - k]);
+      bxy[x] += xgk * (v1[x + k] - v1[x - k]);
+      byy[x] += gk * (v2[x + k] + v2[x - k]);
+    }
+  }
+  for (int x = 0; x < w; ++x) {
+    out[5 * x + 0] = bx[x] * t.ig_lin;                    // rx
+    out[5 * x + 1] = by[x] * t.ig_lin;                    // ry
+    out[5 * x + 2] = b1[x] * t.ig_c + bxx[x] * t.ig_sq;   // rxx
+    out[5 * x + 3] = b1[x] * t.ig_c + byy[x] * t.ig_sq;   // ryy
+    out[5 * x + 4] = bxy[x] * t.ig_xy;                    // rxy
+  }
+}
+
+void blur_h_row(const float* s, int w, const float* k, int ksize, float* d) {
+  const int r = ksize / 2;
+  // Interior with the tap loop outermost so the x loop vectorises (the same sums, same order).
+  const int xa = std::min(r, w), xb = std::max(w - r, xa);
+  for (int x = xa; x < xb; ++x) d[x] = 0;
+  for (int i = 0; i < ksize; ++i) {
+    const float ki = k[i];
+    const float* si = s - r + i;
+    for (int x = xa; x < xb; ++x) d[x] += ki * si[x];
+  }
+  for (int x = 0; x < w; x = x + 1 == xa ? xb : x + 1) {  // the border columns
+    float acc = 0;
+    for (int i = 0; i < ksize; ++i) acc += k[i] * s[reflect101(x - r + i, w)];
+    d[x] = acc;
+  }
+}
+
+void blur_v_row(const float* tmp, int w, int h, int y, const float* k, int ksize, float* d) {
+  const int r = ksize / 2;
+  for (int x = 0; x < w; ++x) d[x] = 0;
+  for (int i = 0; i < ksize; ++i) {
+    const float ki = k[i];
+    const float* s = tmp + size_t(reflect101(y - r + i, h)) * w;
+    for (int x = 0; x < w; ++x) d[x] += ki * s[x];
+  }
+}
+
+// Per-pixel G = A^T A and h = A^T delta_b (Farnebäck 2003, Sec. 4, Eqs. for A(x), delta_b(x)).
+// M per pixel: [G11, G12, G22, h1, h2] (1 = x, 2 = y).
+void update_matrices_span(const float* R0, const float* R1, const float* flow, int w, int h, int y, int xa, int xb,
+                          float* M) {
+  const float* r0 = R0 + size_t(y) * w * 5;
+  const float* fl = flow + size_t(y) * w * 2;
+  float* m = M + size_t(y) * w * 5;
+  for (int x = xa; x < xb; ++x) {
+    const float dx = fl[2 * x], dy = fl[2 * x + 1];
+    float fx = x + dx, fy = y + dy;
+    const int x1 = int(std::floor(fx)), y1i = int(std::floor(fy));
+    float bx1, by1, a11, a22, a12;
+    if (x1 >= 0 && y1i >= 0 && x1 < w - 1 && y1i < h - 1) {
+      fx -= x1;
+      fy -= y1i;
+      const float w00 = (1 - fx) * (1 - fy), w01 = fx * (1 - fy), w10 = (1 - fx) * fy, w11 = fx * fy;
+      const float* p = R1 + (size_t(y1i) * w + x1) * 5;
+      const float* q = p + size_t(w) * 5;
+      float r[5];
+      for (int c = 0; c < 5; ++c) r[c] = w00 * p[c] + w01 * p[5 + c] + w10 * q[c] + w11 * q[5 + c];
+      bx1 = r[0];
+      by1 = r[1];
+      a11 = 0.5f * (r0[5 * x + 2] + r[2]);   // A = (A1 + A2) / 2
+      a22 = 0.5f * (r0[5 * x + 3] + r[3]);
+      a12 = 0.25f * (r0[5 * x + 4] + r[4]);  // off-diagonal is rxy / 2
+    } else {  // displaced outside: keep A1, no b2
+      bx1 = by1 = 0;
+      a11 = r0[5 * x + 2];
+      a22 = r0[5 * x + 3];
+      a12 = 0.5f * r0[5 * x + 4];
+    }
+    // delta_b = -(b2 - b1) / 2 + A d
+    float h1 = 0.5f * (r0[5 * x] - bx1) + a11 * dx + a12 * dy;
+    float h2 = 0.5f * (r0[5 * x + 1] - by1) + a12 * dx + a22 * dy;
+    if (x < kBorder || y < kBorder || x >= w - kBorder || y >= h - kBorder) {
+      const float s = (x < kBorder ? kBorderWeight[x] : 1.f) * (x >= w - kBorder ? kBorderWeight[w - 1 - x] : 1.f) *
+                      (y < kBorder ? kBorderWeight[y] : 1.f) * (y >= h - kBorder ? kBorderWeight[h - 1 - y] : 1.f);
+      a11 *= s;
+      a22 *= s;
+      a12 *= s;
+      h1 *= s;
+      h2 *= s;
+    }
+    m[5 * x + 0] = a11 * a11 + a12 * a12;  // G11
+    m[5 * x + 1] = a12 * (a11 + a22);      // G12 = G21
+    m[5 * x + 2] = a22 * a22 + a12 * a12;  // G22
+    m[5 * x + 3] = a11 * h1 + a12 * h2;    // h1
+    m[5 * x + 4] = a12 * h1 + a22 * h2;    // h2
+  }
+}
+
+void update_flow_gauss_span(const float* M, int w, int h, int y, int m, const float* wk, int xa, int xb, float* vs,
+                            float* hs, float* fl) {
+  const int w5 = w * 5;
+  const float* c = M + size_t(y) * w5;
+  const int va = 5 * std::max(xa - m, 0), vb = 5 * std::min(xb + m, w);  // vertical sums needed
+  for (int i = va; i < vb; ++i) vs[i] = wk[0] * c[i];
+  for (int k = 1; k <= m; ++k) {
+    const float* up = M + size_t(std::max(y - k, 0)) * w5;
+    const float* dn = M + size_t(std::min(y + k, h - 1)) * w5;
+    const float wt = wk[k];
+    for (int i = va; i < vb; ++i) vs[i] += wt * (up[i] + dn[i]);
+  }
+  for (int k = 1; k <= m + 1; ++k)  // replicated border
+    for (int ch = 0; ch < 5; ++ch) {
+      if (va == 0) vs[-5 * k + ch] = vs[ch];
+      if (vb == w5) vs[w5 - 5 + 5 * k + ch] = vs[w5 - 5 + ch];
+    }
+  for (int i = 5 * xa; i < 5 * xb; ++i) hs[i] = wk[0] * vs[i];
+  for (int k = 1; k <= m; ++k) {
+    const float wt = wk[k];
+    const float* a = vs + 5 * k;
+    const float* b = vs - 5 * k;
+    for (int i = 5 * xa; i < 5 * xb; ++i) hs[i] += wt * (a[i] + b[i]);
+  }
+  for (int x = xa; x < xb; ++x) {  // d = G^-1 h, det regularised (OpenCV's constant)
+    const float* s = hs + 5 * x;
+    const double g11 = s[0], g12 = s[1], g22 = s[2], h1 = s[3], h2 = s[4];
+    const double idet = 1.0 / (g11 * g22 - g12 * g12 + kDetRegulariser);
+    fl[2 * x] = float((g22 * h1 - g12 * h2) * idet);
+    fl[2 * x + 1] = float((g11 * h2 - g12 * h1) * idet);
+  }
+}
+
+}  // namespace MTC_FLOW_KERNEL_NS
+}  // namespace kernels
+}  // namespace flow
+}  // namespace mtc
