@@ -118,6 +118,8 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
     }
   }
   level_kernel_.assign(size_t(max_ksize), 0.f);
+  up_col_.assign(2 * size_t(max_width), 0);
+  up_w_.assign(size_t(max_width), 0.f);
   if (p_.gaussian_window) {  // sparse evaluation (compute_pair_at)
     for (auto& sd : sup_) {
       sd.resize(size_t(p_.iterations) + 1);
@@ -221,6 +223,10 @@ void Farneback::build_level(Frame* f, int lw, int lh, double sigma, int ksize) {
     return;
   }
   const double sx = double(W) / lw, sy = double(H) / lh;
+  int* col0 = up_col_.data();  // per level column: source columns and weight
+  int* col1 = col0 + lw;
+  float* colw = up_w_.data();
+  for (int x = 0; x < lw; ++x) resample_coord(x, sx, W, &col0[x], &col1[x], &colw[x]);
   for_bands(lh, [&](int y0, int y1, float*) {
     for (int y = y0; y < y1; ++y) {
       int r0, r1;
@@ -230,9 +236,8 @@ void Farneback::build_level(Frame* f, int lw, int lh, double sigma, int ksize) {
       const float* b = blurred + size_t(r1) * W;
       float* d = level + size_t(y) * lw;
       for (int x = 0; x < lw; ++x) {
-        int c0, c1;
-        float ax;
-        resample_coord(x, sx, W, &c0, &c1, &ax);
+        const int c0 = col0[x], c1 = col1[x];
+        const float ax = colw[x];
         const float top = a[c0] + ax * (a[c1] - a[c0]), bot = b[c0] + ax * (b[c1] - b[c0]);
         d[x] = top + ay * (bot - top);
       }
@@ -494,6 +499,10 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
         const float up = float(1.0 / p_.pyr_scale);
         const float* src = prv[d];
         float* dst = cur[d];
+        int* col0 = up_col_.data();  // per destination column: source columns and weight
+        int* col1 = col0 + lw;
+        float* colw = up_w_.data();
+        for (int x = 0; x < lw; ++x) resample_coord(x, sx, pw, &col0[x], &col1[x], &colw[x]);
         for_bands(lh, [&](int yb0, int yb1, float*) {
           for (int y = yb0; y < yb1; ++y) {
             int r0, r1;
@@ -504,9 +513,8 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
             const int ns = sup ? sup[K].count[size_t(y)] : 1;
             for (int si = 0; si < ns; ++si)
               for (int x = sp[2 * si]; x < sp[2 * si + 1]; ++x) {
-                int c0, c1;
-                float ax;
-                resample_coord(x, sx, pw, &c0, &c1, &ax);
+                const int c0 = col0[x], c1 = col1[x];
+                const float ax = colw[x];
                 for (int c = 0; c < 2; ++c) {
                   const float a = src[(size_t(r0) * pw + c0) * 2 + c], b = src[(size_t(r0) * pw + c1) * 2 + c];
                   const float e = src[(size_t(r1) * pw + c0) * 2 + c], f = src[(size_t(r1) * pw + c1) * 2 + c];

@@ -136,6 +136,8 @@ class Farneback {
   double ig_lin_ = 0, ig_c_sq_ = 0, ig_sq_sq_ = 0, ig_xy_ = 0;
   std::vector<float> win_kernel_;  // Gaussian window taps 0..m
   std::vector<float> level_kernel_;  // pyramid smoothing taps
+  std::vector<int> up_col_;          // level / flow resampling: source columns c0, c1 per column
+  std::vector<float> up_w_;          // and the weight of c1
   // Sparse evaluation: per direction, sup_[d][j] = the pixels needed after the last j iterations.
   std::vector<Support> sup_[2];
   std::vector<uint8_t> mask_;  // footprints of the sampled pixels (max_width x max_height)
