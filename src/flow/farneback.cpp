@@ -97,7 +97,6 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
   const size_t np = size_t(max_width) * max_height;
   for (Frame& f : fr_) {
     f.full.assign(np, 0.f);
-    f.blurred.assign(np, 0.f);
     f.level.assign(np, 0.f);
     f.R.assign(np * 5, 0.f);
   }
@@ -213,15 +212,15 @@ void Farneback::build_level(Frame* f, int lw, int lh, double sigma, int ksize) {
   for_bands(H, [&](int y0, int y1, float*) {
     for (int y = y0; y < y1; ++y) k_->blur_h_row(src + size_t(y) * W, W, k, ksize, tmp + size_t(y) * W);
   });
-  float* blurred = f->blurred.data();
+  // The full-resolution blur goes straight into the level image when no resampling follows, else
+  // into the frame's R (free until poly_expand overwrites it with this level's expansion).
+  float* level = f->level.data();
+  const bool same = lw == W && lh == H;
+  float* blurred = same ? level : f->R.data();
   for_bands(H, [&](int y0, int y1, float*) {
     for (int y = y0; y < y1; ++y) k_->blur_v_row(tmp, W, H, y, k, ksize, blurred + size_t(y) * W);
   });
-  float* level = f->level.data();
-  if (lw == W && lh == H) {
-    std::copy(blurred, blurred + size_t(W) * H, level);
-    return;
-  }
+  if (same) return;
   const double sx = double(W) / lw, sy = double(H) / lh;
   int* col0 = up_col_.data();  // per level column: source columns and weight
   int* col1 = col0 + lw;

@@ -92,9 +92,9 @@ class Farneback {
  private:
   struct Frame {
     std::vector<float> full;     // ROI-sized grey float image
-    std::vector<float> blurred;  // full-resolution blur for the current level
     std::vector<float> level;    // resampled level image
-    std::vector<float> R;        // 5 coefficients per pixel: rx, ry, rxx, ryy, rxy
+    std::vector<float> R;        // 5 coefficients per pixel: rx, ry, rxx, ryy, rxy (build_level's
+                                 // scratch for the full-resolution blur before that)
   };
   // Rows of pixel spans [x0, x1), sorted and disjoint (gaps under kSpanGap merged): the part of
   // the finest level an iteration computes.
