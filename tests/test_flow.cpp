@@ -314,33 +314,44 @@ TEST_CASE("the baseline, AVX2 and AVX-512 loops give the same bytes") {
   ImageU8 src;
   REQUIRE(messi(&src));
   constexpr int kW = 203, kH = 157;  // odd sizes: vector loops with remainders
-  ImageU8 f0, f1;
-  render(src, 150, 60, rot_shift(2, 1.7, -0.9, 100, 80), kW, kH, &f0);
-  render(src, 150, 60, rot_shift(-2, -1.7, 0.9, 100, 80), kW, kH, &f1);
   std::vector<double> pts;
   Prng rng(3);
   for (int i = 0; i < 200; ++i) {
     pts.push_back(rng.uniform(0, kW));
     pts.push_back(rng.uniform(0, kH));
   }
-  for (const bool gaussian : {false, true}) {
-    FarnebackParams p;
-    p.gaussian_window = gaussian;
-    p.winsize = gaussian ? 7 : 15;
-    std::vector<float> ref[3];
-    for (const SimdLevel level : {SimdLevel::Scalar, SimdLevel::Avx2, SimdLevel::Avx512}) {
-      CAPTURE(simd_level_name(level));
-      Farneback fb;
-      REQUIRE(fb.init(kW, kH, p).ok());
-      fb.use_simd(level);
-      ImageF a, b, c, d;
-      REQUIRE(fb.compute_pair(f0, f1, &a, &b).ok());
-      REQUIRE(fb.compute_pair_at(f0, f1, pts.data(), int(pts.size() / 2), &c, &d).ok());
-      const std::vector<float> got[3] = {{a.data(), a.data() + a.size()}, {b.data(), b.data() + b.size()},
-                                         {c.data(), c.data() + c.size()}};
-      for (int i = 0; i < 3; ++i) {
-        if (level == SimdLevel::Scalar) ref[i] = got[i];
-        else CHECK(got[i] == ref[i]);
+  // A 2 degree rotation with a small shift; a 14 px shift, where the flow near the borders points
+  // outside the image (update_matrices' "displaced outside" lanes).
+  for (const double shift : {1.7, 7.0}) {
+    CAPTURE(shift);
+    ImageU8 f0, f1;
+    render(src, 150, 60, rot_shift(shift < 5 ? 2 : 0, shift, -0.9, 100, 80), kW, kH, &f0);
+    render(src, 150, 60, rot_shift(shift < 5 ? -2 : 0, -shift, 0.9, 100, 80), kW, kH, &f1);
+    for (const bool gaussian : {false, true}) {
+      FarnebackParams p;
+      p.gaussian_window = gaussian;
+      p.winsize = gaussian ? 7 : 15;
+      std::vector<float> ref[3];
+      for (const SimdLevel level : {SimdLevel::Scalar, SimdLevel::Avx2, SimdLevel::Avx512}) {
+        CAPTURE(simd_level_name(level));
+        Farneback fb;
+        REQUIRE(fb.init(kW, kH, p).ok());
+        fb.use_simd(level);
+        ImageF a, b, c, d;
+        REQUIRE(fb.compute_pair(f0, f1, &a, &b).ok());
+        REQUIRE(fb.compute_pair_at(f0, f1, pts.data(), int(pts.size() / 2), &c, &d).ok());
+        if (shift > 5 && level == SimdLevel::Scalar) {  // the case is there: interior pixels flowing out
+          int out = 0;
+          for (int y = 5; y < kH - 5; ++y)
+            for (int x = 5; x < kW - 5; ++x) out += x + a.at(x, y, 0) >= kW - 1 || x + a.at(x, y, 0) < 0;
+          CHECK(out > 100);
+        }
+        const std::vector<float> got[3] = {{a.data(), a.data() + a.size()}, {b.data(), b.data() + b.size()},
+                                           {c.data(), c.data() + c.size()}};
+        for (int i = 0; i < 3; ++i) {
+          if (level == SimdLevel::Scalar) ref[i] = got[i];
+          else CHECK(got[i] == ref[i]);
+        }
       }
     }
   }

@@ -98,7 +98,7 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
   for (Frame& f : fr_) {
     f.full.assign(np, 0.f);
     f.level.assign(np, 0.f);
-    f.R.assign(np * 5, 0.f);
+    f.R.assign(np * 5 + 8, 0.f);  // + 8: the AVX2 update_matrices reads 8 floats at a pixel's 5
   }
   tmp_.assign(np, 0.f);
   M_.assign(np * 5, 0.f);

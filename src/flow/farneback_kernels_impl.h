@@ -11,6 +11,9 @@
 #include <cmath>
 
 #include "flow/farneback_kernels.h"
+#if defined(__AVX2__)
+#include "flow/farneback_update_avx2.h"  // update_matrices_8: 8 interior pixels at a time
+#endif
 
 namespace mtc {
 namespace flow {
@@ -129,10 +132,11 @@ void blur_v_row(const float* tmp, int w, int h, int y, const float* k, int ksize
   }
 }
 
+namespace {
 // Per-pixel G = A^T A and h = A^T delta_b (Farnebäck 2003, Sec. 4, Eqs. for A(x), delta_b(x)).
-// M per pixel: [G11, G12, G22, h1, h2] (1 = x, 2 = y).
-void update_matrices_span(const float* R0, const float* R1, const float* flow, int w, int h, int y, int xa, int xb,
-                          float* M) {
+// M per pixel: [G11, G12, G22, h1, h2] (1 = x, 2 = y). The reference loop.
+void update_matrices_ref(const float* R0, const float* R1, const float* flow, int w, int h, int y, int xa, int xb,
+                         float* M) {
   const float* r0 = R0 + size_t(y) * w * 5;
   const float* fl = flow + size_t(y) * w * 2;
   float* m = M + size_t(y) * w * 5;
@@ -178,6 +182,24 @@ void update_matrices_span(const float* R0, const float* R1, const float* flow, i
     m[5 * x + 3] = a11 * h1 + a12 * h2;    // h1
     m[5 * x + 4] = a12 * h1 + a22 * h2;    // h2
   }
+}
+}  // namespace
+
+void update_matrices_span(const float* R0, const float* R1, const float* flow, int w, int h, int y, int xa, int xb,
+                          float* M) {
+#if defined(__AVX2__)
+  if (y >= kBorder && y < h - kBorder) {  // interior pixels 8 at a time, the same floats
+    const int ia = std::max(xa, kBorder), ib = std::min(xb, w - kBorder);
+    if (ib - ia >= 8) {
+      update_matrices_ref(R0, R1, flow, w, h, y, xa, ia, M);
+      int x = ia;
+      for (; x + 8 <= ib; x += 8) update_matrices_8(R0, R1, flow, w, h, y, x, M);
+      update_matrices_ref(R0, R1, flow, w, h, y, x, xb, M);
+      return;
+    }
+  }
+#endif
+  update_matrices_ref(R0, R1, flow, w, h, y, xa, xb, M);
 }
 
 void update_flow_gauss_span(const float* M, int w, int h, int y, int m, const float* wk, int xa, int xb, float* vs,

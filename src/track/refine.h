@@ -108,7 +108,9 @@ namespace mtc {
 namespace track {
 
 struct TrackOptions {
-  int vertex_stride = 8;       // F_tex uses vertices 0, k, 2k, ... (those visible and FB-checked)
+  // F_tex uses vertices 0, k, 2k, ... (those visible and FB-checked); the flow is evaluated only
+  // where their forward-backward check reads it (flow::VertexFlowTargets::vertex_stride).
+  int vertex_stride = 8;
   int min_tex_vertices = 30;   // fewer usable vertices: Ψ_{i+1} is returned unchanged
   double w_tex = 1.0;          // per vertex, px^-2 (Eq. 3.14 has no weight)
   double tex_robust_px = 3.0;  // Cauchy scale of F_tex (px); 0 = plain squares as in Eq. 3.14
@@ -147,7 +149,7 @@ struct TrackOptions {
 
 struct TrackReport {
   int visible = 0;       // vertices visible at Ψ_{i+1}
-  int flow_kept = 0;     // of those, kept by the forward-backward check
+  int flow_kept = 0;     // of those with index 0, k, 2k, ... (vertex_stride), kept by the forward-backward check
   int tex_vertices = 0;  // used by F_tex (subsample of the kept)
   int pof_parts = 0;     // body + hand parts in F_POF
   int face_points = 0;   // keypoints in F^F
