@@ -53,12 +53,10 @@ void poly_expand_row(const float* src, int w, int h, int y, const PolyTaps& t, f
     const float* up = src + size_t(std::max(y - k, 0)) * w;
     const float* dn = src + size_t(std::min(y + k, h - 1)) * w;
     const float gk = g[k], xgk = xg[k], xxgk = xxg[k];
-    for (int x = 0; x < w; ++x) {
-      const float sum = up[x] + dn[x];
-      v0[x] += gk * sum;
-      v1[x] += xgk * (dn[x] - up[x]);
-      v2[x] += xxgk * sum;
-    }
+    // One output array per loop: few enough pointers for the vectoriser's aliasing checks.
+    for (int x = 0; x < w; ++x) v0[x] += gk * (up[x] + dn[x]);
+    for (int x = 0; x < w; ++x) v1[x] += xgk * (dn[x] - up[x]);
+    for (int x = 0; x < w; ++x) v2[x] += xxgk * (up[x] + dn[x]);
   }
   for (int k = 1; k <= n; ++k) {  // replicated border for the horizontal pass
     v0[-k] = v0[0];
@@ -86,15 +84,13 @@ void poly_expand_row(const float* src, int w, int h, int y, const PolyTaps& t, f
   }
   for (int k = 1; k <= n; ++k) {
     const float gk = g[k], xgk = xg[k], xxgk = xxg[k];
-    for (int x = 0; x < w; ++x) {
-      const float p0 = v0[x + k] + v0[x - k], m0 = v0[x + k] - v0[x - k];
-      b1[x] += gk * p0;
-      bx[x] += xgk * m0;
-      bxx[x] += xxgk * p0;
-      by[x] += gk * (v1[x + k] + v1[x - k]);
-      bxy[x] += xgk * (v1[x + k] - v1[x - k]);
-      byy[x] += gk * (v2[x + k] + v2[x - k]);
-    }
+    const float *a0 = v0 + k, *c0 = v0 - k, *a1 = v1 + k, *c1 = v1 - k, *a2 = v2 + k, *c2 = v2 - k;
+    for (int x = 0; x < w; ++x) b1[x] += gk * (a0[x] + c0[x]);
+    for (int x = 0; x < w; ++x) bx[x] += xgk * (a0[x] - c0[x]);
+    for (int x = 0; x < w; ++x) bxx[x] += xxgk * (a0[x] + c0[x]);
+    for (int x = 0; x < w; ++x) by[x] += gk * (a1[x] + c1[x]);
+    for (int x = 0; x < w; ++x) bxy[x] += xgk * (a1[x] - c1[x]);
+    for (int x = 0; x < w; ++x) byy[x] += gk * (a2[x] + c2[x]);
   }
   for (int x = 0; x < w; ++x) {
     out[5 * x + 0] = bx[x] * t.ig_lin;                    // rx
