@@ -190,7 +190,8 @@ void update_matrices_span(const float* R0, const float* R1, const float* flow, i
       update_matrices_ref(R0, R1, flow, w, h, y, xa, ia, M);
       int x = ia;
       for (; x + 8 <= ib; x += 8) update_matrices_8(R0, R1, flow, w, h, y, x, M);
-      update_matrices_ref(R0, R1, flow, w, h, y, x, xb, M);
+      if (x < ib) update_matrices_8(R0, R1, flow, w, h, y, ib - 8, M);  // overlaps: rewrites the same values
+      update_matrices_ref(R0, R1, flow, w, h, y, ib, xb, M);
       return;
     }
   }
