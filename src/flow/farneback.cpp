@@ -128,7 +128,7 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
       }
     }
     mask_.assign(np, 0);
-    pos_.assign(size_t(p_.winsize) + 1, 0);
+    pos_.assign(size_t((max_height + kBandRows - 1) / kBandRows) * (p_.winsize + 1), 0);
   }
   const int n = p_.poly_n, m = p_.winsize / 2;
   scratch_per_band_ = std::max(size_t(3) * (max_width + 2 * n) + size_t(6) * max_width,  // poly_expand
@@ -405,37 +405,40 @@ void Farneback::plan_support(int dir, const double* points, int n, int w, int h,
 // OUT = IN grown by R pixels in x and y (square), clipped to the w x h level; a superset stays a
 // superset (merged gaps and spans only add pixels).
 void Farneback::dilate_support(const Support& in, int r, int w, int h, Support* out) {
-  for (int y = 0; y < h; ++y) {
-    // Spans of rows y - r .. y + r, each grown by r, merged in order of x0: a k-way merge of the
-    // rows' sorted lists (few spans each).
-    const int ya = std::max(y - r, 0), yb = std::min(y + r, h - 1);
-    int* pos = pos_.data();  // next span of each row (2 r + 1 <= winsize rows)
-    for (int t = ya; t <= yb; ++t) pos[t - ya] = 0;
-    int* sp = out->span.data() + size_t(y) * kMaxSpans * 2;
-    int ns = 0;
-    for (;;) {
-      int best = -1, bx = 0;
-      for (int t = ya; t <= yb; ++t) {
-        if (pos[t - ya] >= in.count[size_t(t)]) continue;
-        const int x0 = in.row(t)[2 * pos[t - ya]];
-        if (best < 0 || x0 < bx) {
-          best = t;
-          bx = x0;
+  for_bands(h, [&](int y0, int y1, float*) {  // rows are independent: bands, as the kernels
+    int* pos = pos_.data() + size_t(y0 / kBandRows) * (p_.winsize + 1);  // next span of each row
+    for (int y = y0; y < y1; ++y) {
+      // Spans of rows y - r .. y + r, each grown by r, merged in order of x0: a k-way merge of the
+      // rows' sorted lists (few spans each).
+      const int ya = std::max(y - r, 0), yb = std::min(y + r, h - 1), nr = yb - ya + 1;  // nr <= winsize
+      const int* cnt = in.count.data() + ya;
+      for (int t = 0; t < nr; ++t) pos[t] = 0;
+      int* sp = out->span.data() + size_t(y) * kMaxSpans * 2;
+      int ns = 0;
+      for (;;) {
+        int best = -1, bx = 0;
+        for (int t = 0; t < nr; ++t) {
+          if (pos[t] >= cnt[t]) continue;
+          const int x0 = in.row(ya + t)[2 * pos[t]];
+          if (best < 0 || x0 < bx) {
+            best = t;
+            bx = x0;
+          }
+        }
+        if (best < 0) break;
+        const int x0 = std::max(bx - r, 0), x1 = std::min(in.row(ya + best)[2 * pos[best] + 1] + r, w);
+        ++pos[best];
+        if (ns > 0 && (x0 - sp[2 * ns - 1] < kSpanGap || ns == kMaxSpans)) {
+          sp[2 * ns - 1] = std::max(sp[2 * ns - 1], x1);
+        } else {
+          sp[2 * ns] = x0;
+          sp[2 * ns + 1] = x1;
+          ++ns;
         }
       }
-      if (best < 0) break;
-      const int x0 = std::max(bx - r, 0), x1 = std::min(in.row(best)[2 * pos[best - ya] + 1] + r, w);
-      ++pos[best - ya];
-      if (ns > 0 && (x0 - sp[2 * ns - 1] < kSpanGap || ns == kMaxSpans)) {
-        sp[2 * ns - 1] = std::max(sp[2 * ns - 1], x1);
-      } else {
-        sp[2 * ns] = x0;
-        sp[2 * ns + 1] = x1;
-        ++ns;
-      }
+      out->count[size_t(y)] = ns;
     }
-    out->count[size_t(y)] = ns;
-  }
+  });
 }
 
 Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, ImageF* out_bwd, Roi roi,

@@ -141,7 +141,7 @@ class Farneback {
   // Sparse evaluation: per direction, sup_[d][j] = the pixels needed after the last j iterations.
   std::vector<Support> sup_[2];
   std::vector<uint8_t> mask_;  // footprints of the sampled pixels (max_width x max_height)
-  std::vector<int> pos_;       // dilate_support's cursor per row
+  std::vector<int> pos_;       // dilate_support's cursor per row, winsize + 1 per band
 };
 
 constexpr int kBandRows = 8;  // rows per task (fixed, so output does not depend on threads)
