@@ -2,8 +2,9 @@
 // portable C++ source (farneback_kernels_impl.h) compiled three times: for the x86-64 baseline
 // (farneback_kernels.cpp), AVX2 (_avx2.cpp) and AVX-512 (_avx512.cpp), chosen at run time
 // (core/cpu.h). Every build adds and multiplies the same floats in the same order (element-wise
-// vectorisation only, no FMA contraction: fp-contract=off), so all three give the same bytes.
-// Internal to src/flow.
+// vectorisation only, no FMA contraction: fp-contract=off), so all three give the same bytes. The
+// AVX builds also run update_matrices 8 pixels at a time (farneback_update_avx2.h), with the same
+// floats as the scalar loop. Internal to src/flow.
 #pragma once
 #include "core/cpu.h"
 
