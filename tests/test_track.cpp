@@ -301,12 +301,14 @@ TEST_CASE("refinement with body POF observations; no allocation per frame") {
   MESSAGE("with " << rep.pof_parts << " POF parts, " << rep.face_points << " face points: LM " << std::string(fit::termination_name(rep.lm.termination)) << ", "
                   << b_px << " px (" << b_mm << " mm) jittered -> " << a_px << " px (" << a_mm << " mm) refined");
   int np = 0, nface = 0;
-  for (int p = 0; p < L.num_parts; ++p) np += obs.dir_conf[p] > 0;
+  const bool hands = track::TrackOptions().free_hands;  // false (default): no hand POF, hands' θ fixed
+  for (int p = 0; p < L.num_parts; ++p)
+    np += obs.dir_conf[p] > 0 && (hands || (L.parts[p].group != fit::Group::kHandL && L.parts[p].group != fit::Group::kHandR));
   for (int k = 0; k < L.num_keypoints; ++k) nface += L.kp_group[k] == fit::Group::kFace && obs.kp_conf[k] > 0;
   CHECK(rep.pof_parts == np);
   CHECK(rep.face_points == nface);
-  int nfree = 0;  // body joints, and every hand joint that moves a keypoint (both hands observed)
-  for (int j = 0; j < model::kNumJoints; ++j) nfree += j < model::kNumBodyJoints || L.joint_stage[j] >= 0;
+  int nfree = 0;  // body joints, and (free_hands) every hand joint that moves a keypoint (both hands observed)
+  for (int j = 0; j < model::kNumJoints; ++j) nfree += j < model::kNumBodyJoints || (hands && L.joint_stage[j] >= 0);
   CHECK(rep.free_params == 3 * nfree + 3);
   CHECK(rep.refined);
   CHECK(a_px < b_px);
@@ -341,6 +343,7 @@ TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite diff
   to.w_dz_rel = 2.5;   // the optional pelvis-relative depth rows follow the F_dz rows
   to.w_stage2 = 3;     // then the stage-2 joint anchor rows
   to.w_dxy_unseen = 50, to.min_joint_evidence = 1 << 20;  // every joint "unseen": all smoothness rows
+  to.free_hands = true;  // the hands' joints free too (not the default): their blocks are checked as well
   track::Tracker tracker;
   REQUIRE(tracker.init(&sc.model, sc.src.layout(), sc.cam, kW, kH, to).ok());
   ImageU8 f0, f1;
@@ -431,32 +434,75 @@ TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite diff
     CHECK(err <= 1e-5 * std::max(1.0, big));
   }
 
-  // What the LM uses: JᵀJ (lower triangle) and Jᵀr from the compact F_tex Jacobians must be those
-  // of the dense J checked above, and the residuals the same.
+  // What the LM uses: g = Jᵀr from the compact F_tex Jacobians must be that of the dense J checked
+  // above, the residuals the same, and A (lower triangle) = JᵀJ, except that with tex_irls (the default)
+  // each F_tex vertex's 2 rows J_v = W_v K_v (K_v = dΠ/dx, W_v = dr̃/de, the 2 x 2 robust factor)
+  // enter as 2 w_tex stride ρ'(s_v) K_vᵀ K_v (IRLS curvature): K_v recovered here as W_v⁻¹ J_v with
+  // W_v from the vertex's own residual (refine.h: W = s_tex (g I + 2 g'(s) e eᵀ)).
+  // Both forms: this tracker (tex_irls false, the default) and a second one with tex_irls, set up by
+  // the same refine() (one round: the F_tex vertices and flow destinations come before the LM).
+  REQUIRE(!to.tex_irls);
+  track::TrackOptions to_irls = to;
+  to_irls.tex_irls = true;
+  track::Tracker tracker_irls;
+  REQUIRE(tracker_irls.init(&sc.model, sc.src.layout(), sc.cam, kW, kH, to_irls).ok());
   {
+    model::Params plus_irls;
+    REQUIRE(tracker_irls.refine(f0, g0, f1, jittered(g1, 3), &obs, &plus_irls, nullptr).ok());
+    REQUIRE(tracker_irls.num_tex_vertices() == tracker.num_tex_vertices());
+    REQUIRE(tracker_irls.last_num_residuals() == m);
+    REQUIRE(std::memcmp(tracker_irls.tex_destinations(), tracker.tex_destinations(),
+                        sizeof(double) * 2 * size_t(tracker.num_tex_vertices())) == 0);
+  }
+  for (const bool irls : {false, true}) {
     std::vector<double> A(size_t(n) * n, 0.0), g(n, 0.0), r2(m);
-    REQUIRE(tracker.evaluate_last_normal(x.data(), r2.data(), A.data(), g.data()));
-    // Each entry against its own scale: |(JᵀJ)_ab| <= sqrt((JᵀJ)_aa (JᵀJ)_bb), |(Jᵀr)_a| <= |J_a| |r|.
-    std::vector<double> diag(n, 0.0);
+    REQUIRE((irls ? tracker_irls : tracker).evaluate_last_normal(x.data(), r2.data(), A.data(), g.data()));
+    // Reference rows: the dense J; with IRLS the F_tex pairs replaced by sqrt(2 w_tex stride ρ') K_v.
+    std::vector<double> Jh = J;
+    const double st = std::sqrt(2.0 * to.w_tex * to.vertex_stride), c2 = to.tex_robust_px * to.tex_robust_px;
+    for (int i = 0; irls && i < tracker.num_tex_vertices(); ++i) {
+      const double gi = r[2 * i] / st, gj = r[2 * i + 1] / st;  // g e
+      const double ge = std::hypot(gi, gj);                     // g |e| = sqrt(ρ(s))
+      // s from ρ(s) = c² log(1 + s/c²) = ge²
+      const double sq = c2 * std::expm1(ge * ge / c2);
+      const double rho = ge * ge, drho = 1 / (1 + sq / c2);
+      const double gv = sq > 1e-12 ? std::sqrt(rho / sq) : 1.0;
+      const double dg = sq > 1e-12 ? (drho / sq - rho / (sq * sq)) / (2 * gv) : -1 / (4 * c2);
+      const double e0 = gi / gv, e1 = gj / gv;
+      const double w00 = st * (gv + 2 * dg * e0 * e0), w01 = st * 2 * dg * e0 * e1, w11 = st * (gv + 2 * dg * e1 * e1);
+      const double det = w00 * w11 - w01 * w01, k = st * std::sqrt(drho);
+      for (int c = 0; c < n; ++c) {
+        const double j0 = J[size_t(2 * i) * n + c], j1 = J[size_t(2 * i + 1) * n + c];
+        Jh[size_t(2 * i) * n + c] = k * (w11 * j0 - w01 * j1) / det;
+        Jh[size_t(2 * i + 1) * n + c] = k * (-w01 * j0 + w00 * j1) / det;
+      }
+    }
+    // Each entry against its own scale: |A_ab| <= sqrt(A_aa A_bb), |(Jᵀr)_a| <= |J_a| |r|.
+    std::vector<double> diag(n, 0.0), diagh(n, 0.0);
     double rr = 0;
     for (int i = 0; i < m; ++i) rr += r[i] * r[i];
     for (int a = 0; a < n; ++a)
-      for (int i = 0; i < m; ++i) diag[a] += J[size_t(i) * n + a] * J[size_t(i) * n + a];
-    double rerr = 0, aerr = 0, gerr = 0, abig = 0;
+      for (int i = 0; i < m; ++i)
+        diag[a] += J[size_t(i) * n + a] * J[size_t(i) * n + a], diagh[a] += Jh[size_t(i) * n + a] * Jh[size_t(i) * n + a];
+    double rerr = 0, aerr = 0, gerr = 0, abig = 0, adiff = 0;
     for (int i = 0; i < m; ++i) rerr = std::max(rerr, std::fabs(r2[i] - r[i]) / (1 + std::fabs(r[i])));
     for (int a = 0; a < n; ++a) {
       double ga = 0;
       for (int i = 0; i < m; ++i) ga += J[size_t(i) * n + a] * r[i];
       gerr = std::max(gerr, std::fabs(g[a] - ga) / (std::sqrt(diag[a] * rr) + 1e-300));
       for (int b = 0; b <= a; ++b) {
-        double s = 0;
-        for (int i = 0; i < m; ++i) s += J[size_t(i) * n + a] * J[size_t(i) * n + b];
-        aerr = std::max(aerr, std::fabs(A[size_t(a) * n + b] - s) / (std::sqrt(diag[a] * diag[b]) + 1e-300));
+        double s = 0, s_gn = 0;
+        for (int i = 0; i < m; ++i) s += Jh[size_t(i) * n + a] * Jh[size_t(i) * n + b], s_gn += J[size_t(i) * n + a] * J[size_t(i) * n + b];
+        aerr = std::max(aerr, std::fabs(A[size_t(a) * n + b] - s) / (std::sqrt(diagh[a] * diagh[b]) + 1e-300));
+        adiff = std::max(adiff, std::fabs(s - s_gn) / (std::sqrt(diagh[a] * diagh[b]) + 1e-300));
         abig = std::max(abig, std::fabs(s));
       }
     }
+    MESSAGE(std::string(irls ? "IRLS" : "Gauss-Newton") << " curvature vs JᵀJ: max relative difference " << adiff);
+    if (irls) CHECK(adiff > 1e-3);  // the robust F_tex makes them differ (the check below tells them apart)
+    else CHECK(adiff == 0);
     MESSAGE("normal equations from the F_tex moments (tex_normal_) and the other rows: max relative |r - r_dense| " << rerr
-            << ", |A - JᵀJ| " << aerr << ", |g - Jᵀr| " << gerr << " (each entry over its Cauchy-Schwarz scale)");
+            << ", |A - A_ref| " << aerr << ", |g - Jᵀr| " << gerr << " (each entry over its Cauchy-Schwarz scale)");
     CHECK(rerr < 1e-12);
     CHECK(abig > 0);
     CHECK(aerr <= 1e-11);

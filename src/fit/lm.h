@@ -18,6 +18,8 @@
 //       L(0) - L(h) = 1/2 (mu ||h~||^2 - h~ . g~).
 //   rho > 0: accept, mu *= max(1/3, 1 - (2 rho - 1)^3), nu = 2;  else: mu *= nu, nu *= 2.
 //   mu starts at initial_damping (the scaled diagonal is ~1, so this is Nielsen's tau).
+//   A problem with normal equations and residuals (has_residuals) is evaluated at a trial point
+//   x + h for r only; A and g there only when the step is accepted (same iterates, same bytes).
 //
 // Stop criteria (LmTermination), checked in this order each iteration:
 //   kGradientTolerance : ||g||_inf <= gradient_tolerance                  (at the current x)
@@ -52,6 +54,11 @@ class LmProblem {
   // evaluate(); the solver's results equal those from evaluate()'s J up to rounding.
   virtual bool has_normal_equations() const { return false; }
   virtual bool evaluate_normal(const double* /*x*/, double* /*r*/, double* /*A*/, double* /*g*/) { return false; }
+  // Optional, for problems with normal equations: when has_residuals(), the solver first evaluates
+  // only r at a trial point (evaluate_residuals, the same values evaluate_normal writes) and forms
+  // A, g there (evaluate_normal) only if the step is accepted: a rejected step costs residuals only.
+  virtual bool has_residuals() const { return false; }
+  virtual bool evaluate_residuals(const double* /*x*/, double* /*r*/) { return false; }
 };
 
 struct LmOptions {
@@ -92,7 +99,8 @@ struct LmSummary {
   double gradient_max_norm = 0;  // ||J^T r||_inf at the returned x
   int iterations = 0;         // steps tried (accepted + rejected)
   int accepted_steps = 0;
-  int evaluations = 0;        // calls of LmProblem::evaluate
+  int evaluations = 0;        // calls of LmProblem::evaluate (or evaluate_normal)
+  int residual_evaluations = 0;  // calls of LmProblem::evaluate_residuals (trial points)
   double final_damping = 0;
   LmTermination termination = LmTermination::kMaxIterations;
 };

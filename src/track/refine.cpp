@@ -7,6 +7,7 @@
 #include <cstring>
 
 #include "core/rotation.h"
+#include "core/timing.h"
 #include "measure/measurements.h"
 
 namespace mtc {
@@ -99,8 +100,18 @@ class Tracker::Problem : public fit::LmProblem {
     ++evals;
     return ok;
   }
+  // Trial points: r only (evaluate_last without J: vertex positions, no Jacobian blocks, same
+  // values as evaluate_last_normal's r); a rejected step then costs ~1/5 of a full evaluation.
+  bool has_residuals() const override { return true; }
+  bool evaluate_residuals(const double* x, double* r) override {
+    const auto a = Clock::now();
+    const bool ok = t_->evaluate_last(x, r, nullptr);
+    ms_eval += ms_between(a, Clock::now());
+    ++res_evals;
+    return ok;
+  }
   double ms_eval = 0;
-  int evals = 0;
+  int evals = 0, res_evals = 0;
 
  private:
   Tracker* t_;
@@ -284,7 +295,7 @@ int Tracker::vertex_partial_(int v, double* X, int* lca_out, int* slots, double 
 // Eq. 3.14 residual pair of F_tex vertex I at its posed position X (camera frame): r = sqrt(2 w_tex
 // stride) g (Π(X) − v'_i) into R2; W gets (a00, a01, a11), the symmetric 2 x 2 factor with
 // dr = W dΠ (robust weight and its derivative).
-void Tracker::tex_residual_(int i, const double X[3], double r2[2], double w[3]) const {
+double Tracker::tex_residual_(int i, const double X[3], double r2[2], double w[3], double e[2]) const {
   const double s_tex = std::sqrt(2.0 * opt_.w_tex * opt_.vertex_stride);
   double uv[2];
   cam_.project(X, uv);
@@ -292,22 +303,26 @@ void Tracker::tex_residual_(int i, const double X[3], double r2[2], double w[3])
   // tex_robust_px; 0 = the paper's plain squares). Residual pair r̃ = g(s) e with g = sqrt(ρ(s)/s),
   // so |r̃|² = ρ(s); exact Jacobian dr̃ = g de + 2 g'(s) e (eᵀ de).
   const double e0 = uv[0] - tex_dest_[2 * i], e1 = uv[1] - tex_dest_[2 * i + 1];
-  double g = 1, dg = 0;
+  double g = 1, dg = 0, drho = 1;
   if (opt_.tex_robust_px > 0) {
     const double c2 = opt_.tex_robust_px * opt_.tex_robust_px, sq = e0 * e0 + e1 * e1;
     if (sq > 1e-12) {
-      const double rho = c2 * std::log1p(sq / c2), drho = 1 / (1 + sq / c2);
+      const double rho = c2 * std::log1p(sq / c2);
+      drho = 1 / (1 + sq / c2);
       g = std::sqrt(rho / sq);
       dg = (drho / sq - rho / (sq * sq)) / (2 * g);  // d/ds sqrt(ρ/s)
     } else {
       g = 1, dg = -1 / (4 * c2);  // series: ρ/s ≈ 1 − s/(2c²)
+      drho = 1 / (1 + sq / c2);
     }
   }
+  if (e) e[0] = e0, e[1] = e1;
   r2[0] = s_tex * g * e0;
   r2[1] = s_tex * g * e1;
   w[0] = s_tex * (g + 2 * dg * e0 * e0);
   w[1] = s_tex * 2 * dg * e0 * e1;
   w[2] = s_tex * (g + 2 * dg * e1 * e1);
+  return s_tex * s_tex * drho;
 }
 
 // Eq. 3.14 rows of F_tex vertex I into R2[0..1]; with COLS non-null also its Jacobian in compact
@@ -320,7 +335,7 @@ int Tracker::tex_vertex_(int i, double* r2, int* cols, double* J2) const {
   const int ns = vertex_sparse_(tex_ids_[i], X, slots, D, cols != nullptr);
   if (!(X[2] > opt_.raster.near_z)) return -1;
   double wr[3];
-  tex_residual_(i, X, r2, wr);
+  tex_residual_(i, X, r2, wr, nullptr);
   const double a00 = wr[0], a01 = wr[1], a11 = wr[2];
   if (!cols) return 0;
   // Slots ascending (insertion sort of the few touched joints, D along), so COLS ascend.
@@ -420,15 +435,27 @@ bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g, doubl
     int lca;
     const int ns = vertex_partial_(tex_ids_[i], X, &lca, slots, D);
     if (!(X[2] > opt_.raster.near_z)) return false;
-    double w[3], P[6];
-    tex_residual_(i, X, r + 2 * i, w);
+    double w[3], P[6], e[2];
+    const double k = tex_residual_(i, X, r + 2 * i, w, e);
     cam_.project_jacobian(X, P);
-    double G[6];  // W P
-    for (int c = 0; c < 3; ++c) G[c] = w[0] * P[c] + w[1] * P[3 + c], G[3 + c] = w[1] * P[c] + w[2] * P[3 + c];
     double Q[9], bq[3];
-    for (int a = 0; a < 3; ++a) {
-      for (int c = 0; c < 3; ++c) Q[3 * a + c] = G[a] * G[c] + G[3 + a] * G[3 + c];
-      bq[a] = G[a] * r[2 * i] + G[3 + a] * r[2 * i + 1];
+    if (opt_.tex_irls) {
+      // IRLS curvature of the robust F_tex (what Ceres uses for a loss with negative second
+      // derivative): Q = K PᵀP, b = K Pᵀ e with K = 2 w_tex stride ρ'(s). b is the exact gradient
+      // (the same as Gᵀ r below); Q omits the negative curvature of ρ along e where GᵀG (G = W P,
+      // W = dr̃/de) overstates the curvature of the outliers (ρ/s > ρ' across e, a positive square
+      // along e), so the steps are longer and the LM needs fewer of them (docs/track.md).
+      for (int a = 0; a < 3; ++a) {
+        for (int c = 0; c < 3; ++c) Q[3 * a + c] = k * (P[a] * P[c] + P[3 + a] * P[3 + c]);
+        bq[a] = k * (P[a] * e[0] + P[3 + a] * e[1]);
+      }
+    } else {
+      double G[6];  // W P
+      for (int c = 0; c < 3; ++c) G[c] = w[0] * P[c] + w[1] * P[3 + c], G[3 + c] = w[1] * P[c] + w[2] * P[3 + c];
+      for (int a = 0; a < 3; ++a) {
+        for (int c = 0; c < 3; ++c) Q[3 * a + c] = G[a] * G[c] + G[3 + a] * G[3 + c];
+        bq[a] = G[a] * r[2 * i] + G[3 + a] * r[2 * i + 1];
+      }
     }
     double* M = mom + kMomentsPerJoint * size_t(lca);
     // Moments about the pelvis T_0 (translation-invariant maths, smaller numbers to cancel).
@@ -1087,7 +1114,10 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     double x[kMaxFree];
     pack(base_, x);
     Problem problem(this);
+    const double cpu0 = thread_cpu_ms();
     MTC_TRY(lm_.solve(problem, opt_.lm, x, &rep.lm));
+    rep.cpu_ms_lm += thread_cpu_ms() - cpu0;
+    rep.lm_residual_evaluations += problem.res_evals;
     rep.lm_iterations += rep.lm.iterations;
     rep.ms_lm_eval += problem.ms_eval;
     rep.lm_evaluations += problem.evals;

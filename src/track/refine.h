@@ -76,7 +76,12 @@
 //
 // The LM (fit::LmSolver) gets JᵀJ and Jᵀr from the problem (LmProblem::evaluate_normal), never a
 // dense J: F_tex's from per-joint moments (tex_normal_ in refine.cpp: a vertex costs O(tree
-// depth), not O(columns²)), the other terms' from their dense rows. The unknowns are ordered
+// depth), not O(columns²)), the other terms' from their dense rows (TrackOptions::tex_irls offers
+// the IRLS curvature 2 w_tex stride ρ'(s) KᵀK, K = dΠ(v)/dx, for F_tex instead: the same gradient;
+// the Gauss–Newton JᵀJ of r̃ overstates the outliers' curvature, ρ/s > ρ' across e and a positive
+// square along e where ρ bends down, so its steps are short). Trial points are evaluated for r
+// only (LmProblem::evaluate_residuals = evaluate_last without J): JᵀJ only where a step is
+// accepted, which leaves every iterate and output byte the same. The unknowns are ordered
 // children-first (post-order of the joint tree, t last), so JᵀJ's envelope is small and the LM
 // factorises it with envelope_cholesky. evaluate_last() still gives the dense J (for the tests).
 //
@@ -112,6 +117,13 @@ struct TrackOptions {
   int min_tex_vertices = 30;   // fewer usable vertices: Ψ_{i+1} is returned unchanged
   double w_tex = 1.0;          // per vertex, px^-2 (Eq. 3.14 has no weight)
   double tex_robust_px = 3.0;  // Cauchy scale of F_tex (px); 0 = plain squares as in Eq. 3.14
+  // Not in the paper (an LM detail): F_tex's curvature in the LM's matrix A. false (default): the
+  // Gauss–Newton JᵀJ of the residual r̃ = sqrt(2 w_tex stride ρ(s)/s) e; true: the IRLS form
+  // 2 w_tex stride ρ'(s) KᵀK per vertex (K = dΠ(v)/dx; what Ceres uses for a loss with ρ'' < 0).
+  // Same gradient, same minimum; IRLS reaches it in fewer iterations (many solves stop at 7-10
+  // instead of the cap 15) but the better-converged estimate is not smoother: franck 0-299 inside
+  // the frame −40.2 % -> −27.3 % (bar failed) with the hands free (docs/track.md "Cost").
+  bool tex_irls = false;
   double w_dz = 0.25;          // Eq. 3.15, cm^-2 (App. D)
   double w_pof_body = 25;      // Eq. 3.16 body POF (App. D)
   double w_pof_hand = 1;       // Eq. 3.16 left / right hand POF (App. D)
@@ -128,8 +140,15 @@ struct TrackOptions {
   int min_joint_evidence = 2;
   double w_dxy_unseen = 256;
   double w_stage2 = 4;         // not in the paper: w Σ_m |J_m − J_m(Ψ_{i+1})|², cm^-2, 22 body joints (0 = off)
-  bool free_hands = true;      // θ of an observed hand's joints are free (false: hands keep stage 2's θ,
-                               // hand POF terms dropped; 69 instead of up to 189 unknowns)
+  // θ of an observed hand's joints free in the LM (as the paper; false: the hands keep stage 2's θ,
+  // the hand POF terms are dropped; 69 instead of up to 189 unknowns). Kept on: off, the LM costs
+  // 2.5x less (7-9 vs 21 ms CPU per frame at 640x480) and franck 640x480 passes (−30.2 %), but the
+  // synthetic seed 1 MPJPE gets worse than stage 2's (+0.3 mm; bar: not worse), since the hand
+  // vertices' flow then pulls the wrists towards stage 2's finger pose. At these image sizes a
+  // finger has a handful of F_tex vertices and the hand POF leaves its twist unobserved: the LM
+  // takes steps of 10-800 rad in those null directions and 36 % of its trial steps are rejected
+  // (13 % without the hands); docs/track.md "Cost".
+  bool free_hands = true;
   int atlas_size = 512;        // UV atlas texels per side
   // Rounds of (synthetic image at the current estimate, flow, LM). 1 = the paper's single
   // flow + refit; more rounds re-render at the refined Ψ (same T_i) and refit (not in the paper).
@@ -163,7 +182,9 @@ struct TrackReport {
   // directions + FB check), LM
   double ms_texture = 0, ms_synth = 0, ms_flow = 0, ms_lm = 0;
   double ms_lm_eval = 0;  // of ms_lm: residuals and Jacobians (the rest: normal equations, Cholesky)
-  int lm_evaluations = 0;
+  int lm_evaluations = 0;           // full evaluations (r, JᵀJ, Jᵀr) over all rounds
+  int lm_residual_evaluations = 0;  // residual-only evaluations at trial points (fit::LmProblem::evaluate_residuals)
+  double cpu_ms_lm = 0;  // CPU time of the calling thread in the LM (all of it without a pool; diagnostics)
 };
 
 class Tracker {
@@ -215,7 +236,7 @@ class Tracker {
   void add_joint_(int m, double weight, double* X, double* dX) const;
   int vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], bool jac) const;
   int vertex_partial_(int v, double* X, int* lca, int* slots, double (*D)[3][3]) const;
-  void tex_residual_(int i, const double X[3], double r2[2], double w[3]) const;
+  double tex_residual_(int i, const double X[3], double r2[2], double w[3], double e[2]) const;
   int tex_vertex_(int i, double* r2, int* cols, double* J2) const;
   bool tex_rows_(int i0, int i1, double* r, double* J) const;
   bool tex_normal_(int i0, int i1, double* r, double* A, double* g, double* moments, double* partial_acc,

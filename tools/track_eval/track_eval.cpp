@@ -454,6 +454,7 @@ track::TrackOptions options_from_env() {
   if (v = to.flow.params.gaussian_window, num("XT_GAUSS", &v), true) to.flow.params.gaussian_window = v != 0;
   num("XT_FB", &to.flow.fb_max_error_px);
   if (v = to.free_hands, num("XT_HANDS", &v), true) to.free_hands = v != 0;
+  if (v = to.tex_irls, num("XT_IRLS", &v), true) to.tex_irls = v != 0;
   return to;
 }
 
@@ -558,7 +559,8 @@ int run_synth(int argc, char** argv) {
     const track::TrackOptions to = options_from_env();
     if (!(st = tr.init(&model, msrc.layout(), cam, W, H, to, &bpool)).ok()) return fail(st.message());
     double sum[6] = {0, 0, 0, 0, 0, 0};
-    int evals = 0;
+    int evals = 0, res_evals = 0;
+    double cpu_lm = 0;
     double roi_w = 0, roi_h = 0;
     int its = 0;
     std::vector<double> all_ms;
@@ -600,6 +602,7 @@ int run_synth(int argc, char** argv) {
       roi_w += tr.flow_targets().roi().width, roi_h += tr.flow_targets().roi().height;
       sum[5] += rep.ms_lm_eval;
       evals += rep.lm_evaluations;
+      res_evals += rep.lm_residual_evaluations, cpu_lm += rep.cpu_ms_lm;
       all_ms.push_back(ms);
       if (mode == "bench") continue;
       ev.vertices(motion.frames[f], V.data(), nullptr, 0, nullptr);
@@ -653,9 +656,9 @@ int run_synth(int argc, char** argv) {
                 "synthetic 01_03 video (shared machine: noisy)\n",
                 W, H, threads, to.rounds, n);
     std::printf("  per frame: mean %.1f ms, median %.1f ms (texture %.1f, synthetic image %.1f, flow %.1f, LM %.1f; %.1f "
-                "LM iterations, %.1f evaluations taking %.1f ms)\n",
+                "LM iterations, %.1f full + %.1f residual-only evaluations taking %.1f ms; LM CPU %.1f ms the calling thread)\n",
                 sum[0] / n, all_ms[all_ms.size() / 2], sum[1] / n, sum[2] / n, sum[3] / n, sum[4] / n, double(its) / n,
-                double(evals) / n, sum[5] / n);
+                double(evals) / n, double(res_evals) / n, sum[5] / n, cpu_lm / n);
     std::printf("  CPU time per frame: %.1f ms all threads (getrusage), %.1f ms the calling thread; LM problem %.0f F_tex "
                 "vertices, %.0f unknowns on average\n",
                 cpu_proc / n, cpu_thread / n, tex_v / n, free_p / n);
