@@ -143,8 +143,8 @@ struct TrackOptions {
   // θ of an observed hand's joints free in the LM (as the paper; false: the hands keep stage 2's θ,
   // the hand POF terms are dropped; 69 instead of up to 189 unknowns). Kept on: off, the LM costs
   // 2.5x less (7-9 vs 21 ms CPU per frame at 640x480) and franck 640x480 passes (−30.2 %), but the
-  // synthetic seed 1 MPJPE gets worse than stage 2's (+0.3 mm; bar: not worse), since the hand
-  // vertices' flow then pulls the wrists towards stage 2's finger pose. At these image sizes a
+  // synthetic seed 1 MPJPE gets worse than stage 2's (+0.3 mm; bar: not worse; not because of the
+  // finger vertices' flow: dropping them from F_tex made it worse still). At these image sizes a
   // finger has a handful of F_tex vertices and the hand POF leaves its twist unobserved: the LM
   // takes steps of 10-800 rad in those null directions and 36 % of its trial steps are rejected
   // (13 % without the hands); docs/track.md "Cost".
