@@ -66,6 +66,7 @@ Status Rasterizer::init(int max_width, int max_height, int max_vertices) {
   proj_.assign(size_t(max_vertices) * 2, 0.0);
   fixed_.assign(size_t(max_vertices) * 2, 0);
   front_.assign(size_t(max_vertices), 0);
+  inv_z_.assign(size_t(max_vertices), 0.0);
   width_ = height_ = clear_w_ = 0;  // buffers clean
   bx0_ = by0_ = bx1_ = by1_ = 0;
   return Status::Ok();
@@ -119,9 +120,10 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
     if (!(std::fabs(uv[0]) < kMaxAbsPixel && std::fabs(uv[1]) < kMaxAbsPixel)) continue;
     fixed_[2 * n] = snap(uv[0]);
     fixed_[2 * n + 1] = snap(uv[1]);
+    inv_z_[n] = 1.0 / X[2];
     front_[n] = 1;
   }
-  for (int t = 0; t < mesh.num_triangles; ++t) draw_triangle(t, mesh.triangles + 3 * t, mesh, opt);
+  for (int t = 0; t < mesh.num_triangles; ++t) draw_triangle(t, mesh.triangles + 3 * t, opt.cull_back_faces);
 
   for (int n = 0; n < mesh.num_vertices; ++n) {
     visible_[n] = 0;
@@ -136,31 +138,32 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
   return Status::Ok();
 }
 
-void Rasterizer::draw_triangle(int t, const int32_t* tri, const MeshView& mesh, const RasterOptions& opt) {
+// Per triangle, cheapest rejections first (most of a body mesh's triangles cover zero or one
+// pixel centre at 640x480): vertices behind the camera, zero area, back faces (when culled) from
+// the sign of the snapped screen area, then an empty pixel-centre bounding box.
+void Rasterizer::draw_triangle(int t, const int32_t* tri, bool cull_back_faces) {
   const int i0 = tri[0], i1 = tri[1], i2 = tri[2];
-  if (!front_[i0] || !front_[i1] || !front_[i2]) return;
-  const double* X0 = mesh.vertices + 3 * i0;
-  const double* X1 = mesh.vertices + 3 * i1;
-  const double* X2 = mesh.vertices + 3 * i2;
-  if (opt.cull_back_faces) {
-    const double e1[3] = {X1[0] - X0[0], X1[1] - X0[1], X1[2] - X0[2]};
-    const double e2[3] = {X2[0] - X0[0], X2[1] - X0[1], X2[2] - X0[2]};
-    const double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
-    if (n[0] * X0[0] + n[1] * X0[1] + n[2] * X0[2] >= 0) return;  // normal points away from the camera
-  }
+  if (!(front_[i0] & front_[i1] & front_[i2])) return;
   const int64_t* a = &fixed_[2 * i0];
   const int64_t* b = &fixed_[2 * i1];
   const int64_t* c = &fixed_[2 * i2];
-  // Inverse depths in the caller's vertex order (0, 1, 2); swapped below with the edges.
-  double iz[3] = {1.0 / X0[2], 1.0 / X1[2], 1.0 / X2[2]};
-  bool swapped;
-  const int64_t area = orient(a, b, c, &swapped);
-  if (area == 0) return;
-  if (swapped) std::swap(iz[1], iz[2]);  // now iz[k] belongs to oriented vertex k
+  // E(v0, v1, v2) = det[X0 X1 X2] fx fy / (z0 z1 z2) up to snapping, and det[X0 X1 X2] = n . X0 with
+  // n = (X1 - X0) x (X2 - X0): E >= 0 is a back face (normal away from the camera) or edge-on.
+  int64_t area = edge(a, b, c[0], c[1]);
+  if (area == 0 || (cull_back_faces && area > 0)) return;
   int x0, x1, y0, y1;
   centre_range(std::min({a[0], b[0], c[0]}), std::max({a[0], b[0], c[0]}), width_, &x0, &x1);
+  if (x0 > x1) return;
   centre_range(std::min({a[1], b[1], c[1]}), std::max({a[1], b[1], c[1]}), height_, &y0, &y1);
-  if (x0 > x1 || y0 > y1) return;
+  if (y0 > y1) return;
+  // Inverse depths in the caller's vertex order (0, 1, 2); swapped below with the edges.
+  double iz[3] = {inv_z_[i0], inv_z_[i1], inv_z_[i2]};
+  const bool swapped = area < 0;
+  if (swapped) {  // orient so that E(a, b, c) > 0 (see orient()); iz[k] then belongs to oriented vertex k
+    std::swap(b, c);
+    area = -area;
+    std::swap(iz[1], iz[2]);
+  }
   bx0_ = std::min(bx0_, x0), by0_ = std::min(by0_, y0), bx1_ = std::max(bx1_, x1 + 1), by1_ = std::max(by1_, y1 + 1);
   const int64_t bias0 = top_left(b, c) ? 0 : -1;
   const int64_t bias1 = top_left(c, a) ? 0 : -1;

@@ -19,7 +19,10 @@
 // Depth test: a fragment replaces the stored one when its depth is strictly smaller; ties keep
 // the earlier triangle (lower index), so output is deterministic. Both windings are drawn
 // unless cull_back_faces is set (back = clockwise on screen in y-down pixels as seen by the
-// camera, i.e. the triangle normal (v1-v0)x(v2-v0) points away from the camera).
+// camera, i.e. the triangle normal (v1-v0)x(v2-v0) points away from the camera; decided from the
+// sign of the snapped screen-space area, so edge-on triangles are dropped too). On a closed mesh
+// seen from outside the nearest surface along every pixel ray is a front face, so culling changes
+// (almost) no pixel and halves the triangles drawn (stage 3 culls; docs/track.md).
 //
 // Barycentrics: for a covered pixel of triangle t = (i0, i1, i2) the outputs b0, b1, b2 satisfy
 // X = b0 X0 + b1 X1 + b2 X2 for the 3D surface point X seen through the pixel centre
@@ -89,7 +92,7 @@ class Rasterizer {
   }
 
  private:
-  void draw_triangle(int t, const int32_t* tri, const MeshView& mesh, const RasterOptions& opt);
+  void draw_triangle(int t, const int32_t* tri, bool cull_back_faces);
 
   int max_w_ = 0, max_h_ = 0, max_v_ = 0;
   int width_ = 0, height_ = 0, covered_ = 0;
@@ -103,6 +106,7 @@ class Rasterizer {
   std::vector<double> proj_;     // 2 per vertex
   std::vector<int64_t> fixed_;   // 2 per vertex, snapped projections
   std::vector<uint8_t> front_;   // 1 per vertex: z > near
+  std::vector<double> inv_z_;    // 1 per vertex: 1 / z where front_
 };
 
 // Rasterizes a 2D triangle (pixel coordinates, no depth) into a per-pixel triangle id and

@@ -3,14 +3,16 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 namespace mtc {
 namespace render {
 namespace {
 
-template <class T>
+// C > 0: the channel count known at compile time (the stage-3 RGB path); C = 0: img.channels().
+template <int C, class T>
 void bilinear(const ImageT<T>& img, double x, double y, float* out) {
-  const int w = img.width(), h = img.height(), c = img.channels();
+  const int w = img.width(), h = img.height(), c = C > 0 ? C : img.channels();
   double fx = x - 0.5, fy = y - 0.5;
   if (fx < 0) fx = 0;
   if (fy < 0) fy = 0;
@@ -30,31 +32,49 @@ void bilinear(const ImageT<T>& img, double x, double y, float* out) {
   }
 }
 
-}  // namespace
-
-void sample_bilinear(const ImageF& img, double x, double y, float* out) { bilinear(img, x, y, out); }
-void sample_bilinear(const ImageU8& img, double x, double y, float* out) { bilinear(img, x, y, out); }
-
-bool sample_atlas(const TextureAtlas& atlas, double u, double v, float* out) {
-  const int w = atlas.color.width(), h = atlas.color.height(), c = atlas.color.channels();
+// sample_atlas with the channel count C known at compile time (C = 0: the atlas's). The four
+// neighbours are visited in the same order with the same arithmetic for every C.
+template <int C>
+bool atlas_lookup(const TextureAtlas& atlas, double u, double v, float* out) {
+  const int w = atlas.color.width(), h = atlas.color.height(), c = C > 0 ? C : atlas.color.channels();
   const double fx = u * w - 0.5, fy = v * h - 0.5;
   const int x0 = int(std::floor(fx)), y0 = int(std::floor(fy));
   const double ax = fx - x0, ay = fy - y0;
   double acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
   double wsum = 0;
-  for (int dy = 0; dy < 2; ++dy)
+  const uint8_t* valid = atlas.valid.data();
+  const float* color = atlas.color.data();
+  for (int dy = 0; dy < 2; ++dy) {
+    const int y = y0 + dy;
+    if (y < 0 || y >= h) continue;
     for (int dx = 0; dx < 2; ++dx) {
-      const int x = x0 + dx, y = y0 + dy;
-      if (x < 0 || y < 0 || x >= w || y >= h || !atlas.valid.at(x, y)) continue;
+      const int x = x0 + dx;
+      const size_t q = size_t(y) * w + x;
+      if (x < 0 || x >= w || !valid[q]) continue;
       const double wt = (dx ? ax : 1 - ax) * (dy ? ay : 1 - ay);
       if (wt <= 0) continue;
-      const float* px = &atlas.color.at(x, y, 0);
+      const float* px = color + q * c;
       for (int k = 0; k < c && k < 8; ++k) acc[k] += wt * px[k];
       wsum += wt;
     }
+  }
   if (wsum < 1e-6) return false;
   for (int k = 0; k < c && k < 8; ++k) out[k] = float(acc[k] / wsum);
   return true;
+}
+
+}  // namespace
+
+void sample_bilinear(const ImageF& img, double x, double y, float* out) { bilinear<0>(img, x, y, out); }
+void sample_bilinear(const ImageU8& img, double x, double y, float* out) {
+  if (img.channels() == 3)
+    bilinear<3>(img, x, y, out);
+  else
+    bilinear<0>(img, x, y, out);
+}
+
+bool sample_atlas(const TextureAtlas& atlas, double u, double v, float* out) {
+  return atlas.color.channels() == 3 ? atlas_lookup<3>(atlas, u, v, out) : atlas_lookup<0>(atlas, u, v, out);
 }
 
 namespace {
@@ -117,11 +137,6 @@ void TextureMapper::make_atlas(TextureAtlas* atlas) const {
   atlas->num_valid = 0;
 }
 
-void TextureMapper::corner_uv(int tri, int corner, double uv[2]) const {
-  uv[0] = corner_uv_[6 * tri + 2 * corner];
-  uv[1] = corner_uv_[6 * tri + 2 * corner + 1];
-}
-
 Status TextureMapper::check_extract(const ImageU8& image, const MeshView& mesh, const Rasterizer& raster,
                                     const TextureAtlas* out) const {
   if (image.channels() != channels_)
@@ -140,6 +155,7 @@ Status TextureMapper::check_extract(const ImageU8& image, const MeshView& mesh, 
 // Eq. 3.12 at one texel: its surface point X (affine barycentrics of its UV triangle applied to the
 // camera-frame vertices), visible when in front, inside the image and within the depth epsilon of
 // the z-buffer at its pixel; then the bilinear colour of IMAGE at its projection.
+template <int C>
 bool TextureMapper::extract_texel(size_t q, const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh,
                                   const float* depth, const RasterOptions& opt, float* col) const {
   const int t = texel_tri_[q];
@@ -157,7 +173,7 @@ bool TextureMapper::extract_texel(size_t q, const ImageU8& image, const PinholeC
   if (!(uv[0] >= 0 && uv[1] >= 0 && uv[0] < W && uv[1] < H)) return false;
   const size_t p = size_t(std::min(int(uv[1]), H - 1)) * W + std::min(int(uv[0]), W - 1);
   if (!(X[2] <= depth[p] + opt.depth_epsilon_abs + opt.depth_epsilon_rel * X[2])) return false;
-  sample_bilinear(image, uv[0], uv[1], col);
+  bilinear<C>(image, uv[0], uv[1], col);
   return true;
 }
 
@@ -165,38 +181,51 @@ bool TextureMapper::extract_texel(size_t q, const ImageU8& image, const PinholeC
 Status TextureMapper::extract(const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh,
                               const Rasterizer& raster, TextureAtlas* out, const RasterOptions& opt) const {
   MTC_TRY(check_extract(image, mesh, raster, out));
-  const float* depth = raster.depth();
-  run_bands(pool_, ah_, [&](int band, int ty0, int ty1) {
-    int nvalid = 0;
-    for (size_t q = size_t(ty0) * aw_; q < size_t(ty1) * aw_; ++q) {
-      const bool ok = extract_texel(q, image, cam, mesh, depth, opt, out->color.data() + q * channels_);
-      out->valid.data()[q] = ok ? 1 : 0;
-      nvalid += ok;
-    }
-    band_count_[band] = nvalid;
-  });
-  int nvalid = 0;
-  for (int c : band_count_) nvalid += c;
-  out->num_valid = nvalid;
-  return Status::Ok();
+  if (channels_ == 3) return extract_rows<3>(image, cam, mesh, raster, nullptr, out, opt);
+  return extract_rows<0>(image, cam, mesh, raster, nullptr, out, opt);
 }
 
 Status TextureMapper::extract_needed(const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh,
                                      const Rasterizer& raster, uint8_t* need, TextureAtlas* out,
                                      const RasterOptions& opt) const {
   MTC_TRY(check_extract(image, mesh, raster, out));
+  if (channels_ == 3) return extract_rows<3>(image, cam, mesh, raster, need, out, opt);
+  return extract_rows<0>(image, cam, mesh, raster, need, out, opt);
+}
+
+// extract() (NEED null: every texel, num_valid replaced) or extract_needed() (texels at 1 only,
+// num_valid increased), in fixed bands of atlas rows over the pool.
+template <int C>
+Status TextureMapper::extract_rows(const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh,
+                                   const Rasterizer& raster, uint8_t* need, TextureAtlas* out,
+                                   const RasterOptions& opt) const {
   const float* depth = raster.depth();
+  float* color = out->color.data();
+  uint8_t* valid = out->valid.data();
   run_bands(pool_, ah_, [&](int band, int ty0, int ty1) {
     int nvalid = 0;
-    for (size_t q = size_t(ty0) * aw_; q < size_t(ty1) * aw_; ++q) {
-      if (need[q] != 1) continue;
-      need[q] = 2;
-      const bool ok = extract_texel(q, image, cam, mesh, depth, opt, out->color.data() + q * channels_);
-      out->valid.data()[q] = ok ? 1 : 0;
+    const size_t q1 = size_t(ty1) * aw_;
+    for (size_t q = size_t(ty0) * aw_; q < q1; ++q) {
+      if (need) {
+        // Skip 8 texels at a time where none is at 1 (0 and 2 have bit 0 clear).
+        if ((q & 7) == 0 && q + 8 <= q1) {
+          uint64_t word;
+          std::memcpy(&word, need + q, 8);
+          if ((word & 0x0101010101010101ull) == 0) {
+            q += 7;
+            continue;
+          }
+        }
+        if (need[q] != 1) continue;
+        need[q] = 2;
+      }
+      const bool ok = extract_texel<C>(q, image, cam, mesh, depth, opt, color + q * channels_);
+      valid[q] = ok ? 1 : 0;
       nvalid += ok;
     }
     band_count_[band] = nvalid;
   });
+  if (!need) out->num_valid = 0;
   for (int c : band_count_) out->num_valid += c;
   return Status::Ok();
 }
@@ -205,34 +234,35 @@ void TextureMapper::mark_needed(const Rasterizer& raster, uint8_t* need) const {
   int bx0, by0, bx1, by1;
   raster.covered_bounds(&bx0, &by0, &bx1, &by1);
   const int W = raster.width();
+  const int32_t* ids = raster.triangle_ids();
+  const float* bary = raster.barycentrics();
   for (int y = by0; y < by1; ++y)
     for (int x = bx0; x < bx1; ++x) {
+      const size_t p = size_t(y) * W + x;
+      const int t = ids[p];
+      if (t < 0 || t >= num_tris_) continue;
       double uv[2];
-      if (!pixel_uv(raster, size_t(y) * W + x, uv)) continue;
+      uv_at(t, bary + 3 * p, uv);
       // The texels sample_atlas reads at (u, v).
       const double fx = uv[0] * aw_ - 0.5, fy = uv[1] * ah_ - 0.5;
       const int x0 = int(std::floor(fx)), y0 = int(std::floor(fy));
-      for (int dy = 0; dy < 2; ++dy)
+      for (int dy = 0; dy < 2; ++dy) {
+        const int ty = y0 + dy;
+        if (ty < 0 || ty >= ah_) continue;
         for (int dx = 0; dx < 2; ++dx) {
-          const int tx = x0 + dx, ty = y0 + dy;
-          if (tx < 0 || ty < 0 || tx >= aw_ || ty >= ah_) continue;
+          const int tx = x0 + dx;
+          if (tx < 0 || tx >= aw_) continue;
           uint8_t& n = need[size_t(ty) * aw_ + tx];
           if (n == 0) n = 1;
         }
+      }
     }
 }
 
 bool TextureMapper::pixel_uv(const Rasterizer& raster, size_t p, double uv[2]) const {
   const int t = raster.triangle_ids()[p];
   if (t < 0 || t >= num_tris_) return false;
-  const float* b = raster.barycentrics() + 3 * p;
-  uv[0] = uv[1] = 0;
-  for (int k = 0; k < 3; ++k) {
-    double c[2];
-    corner_uv(t, k, c);
-    uv[0] += b[k] * c[0];
-    uv[1] += b[k] * c[1];
-  }
+  uv_at(t, raster.barycentrics() + 3 * p, uv);
   return true;
 }
 
@@ -245,36 +275,49 @@ Status TextureMapper::render(const Rasterizer& raster, const TextureAtlas& atlas
                           background->height(), background->channels(), W, H, C);
   out->reset(W, H, C);
   if (mask) mask->reset(W, H, 1);
-  // Outside the raster's covered rectangle every pixel is background (or 0): copy it whole, then
-  // texture the rectangle only.
-  if (background)
-    std::copy(background->data(), background->data() + size_t(W) * H * C, out->data());
+  if (C == 3)
+    render_rows<3>(raster, atlas, background, out, mask);
   else
-    std::fill(out->data(), out->data() + size_t(W) * H * C, uint8_t(0));
-  if (mask) std::fill(mask->data(), mask->data() + size_t(W) * H, uint8_t(0));
+    render_rows<0>(raster, atlas, background, out, mask);
+  return Status::Ok();
+}
+
+// Fixed bands of image rows over the pool: each band copies its rows of BACKGROUND (or 0), then
+// textures the pixels of its rows inside the raster's covered rectangle.
+template <int C>
+void TextureMapper::render_rows(const Rasterizer& raster, const TextureAtlas& atlas, const ImageU8* background,
+                                ImageU8* out, ImageU8* mask) const {
+  const int W = raster.width(), H = raster.height(), c = C > 0 ? C : atlas.color.channels();
   int bx0, by0, bx1, by1;
   raster.covered_bounds(&bx0, &by0, &bx1, &by1);
-  if (bx0 >= bx1 || by0 >= by1) return Status::Ok();
-  run_bands(pool_, by1 - by0, [&](int, int r0, int r1) {
-    for (int y = by0 + r0; y < by0 + r1; ++y)
+  const int32_t* ids = raster.triangle_ids();
+  const float* bary = raster.barycentrics();
+  const uint8_t* bg = background ? background->data() : nullptr;
+  uint8_t* o_all = out->data();
+  run_bands(pool_, H, [&](int, int r0, int r1) {
+    const size_t n0 = size_t(r0) * W, n1 = size_t(r1) * W;
+    if (bg)
+      std::copy(bg + n0 * c, bg + n1 * c, o_all + n0 * c);
+    else
+      std::fill(o_all + n0 * c, o_all + n1 * c, uint8_t(0));
+    if (mask) std::fill(mask->data() + n0, mask->data() + n1, uint8_t(0));
+    for (int y = std::max(r0, by0); y < std::min(r1, by1); ++y)
       for (int x = bx0; x < bx1; ++x) {
         const size_t p = size_t(y) * W + x;
-        uint8_t* o = out->data() + p * C;
+        const int t = ids[p];
+        if (t < 0 || t >= num_tris_) continue;  // uncovered: background already there
         double uv[2];
         float col[8];
-        const bool hit = pixel_uv(raster, p, uv) && sample_atlas(atlas, uv[0], uv[1], col);
-        if (hit) {
-          for (int k = 0; k < C; ++k) {
-            const float v = std::round(col[k]);
-            o[k] = uint8_t(v < 0 ? 0 : v > 255 ? 255 : v);
-          }
-        } else {
-          for (int k = 0; k < C; ++k) o[k] = background ? background->data()[p * C + k] : 0;
+        uv_at(t, bary + 3 * p, uv);
+        if (!atlas_lookup<C>(atlas, uv[0], uv[1], col)) continue;  // no valid texel: background
+        uint8_t* o = o_all + p * c;
+        for (int k = 0; k < c; ++k) {
+          const float v = std::round(col[k]);
+          o[k] = uint8_t(v < 0 ? 0 : v > 255 ? 255 : v);
         }
-        if (mask) mask->data()[p] = hit ? 1 : 0;
+        if (mask) mask->data()[p] = 1;
       }
   });
-  return Status::Ok();
 }
 
 }  // namespace render

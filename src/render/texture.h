@@ -85,12 +85,29 @@ class TextureMapper {
   int atlas_height() const { return ah_; }
 
  private:
-  void corner_uv(int tri, int corner, double uv[2]) const;
   Status check_extract(const ImageU8& image, const MeshView& mesh, const Rasterizer& raster,
                        const TextureAtlas* out) const;
   // Eq. 3.12 for texel Q: true (colour written) when its surface point is visible in IMAGE.
+  // C: channels known at compile time (3), or 0 for channels_.
+  template <int C>
   bool extract_texel(size_t q, const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh,
                      const float* depth, const RasterOptions& opt, float* col) const;
+  template <int C>
+  Status extract_rows(const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh, const Rasterizer& raster,
+                      uint8_t* need, TextureAtlas* out, const RasterOptions& opt) const;
+  template <int C>
+  void render_rows(const Rasterizer& raster, const TextureAtlas& atlas, const ImageU8* background, ImageU8* out,
+                   ImageU8* mask) const;
+  // UV of triangle T's surface point with barycentrics B (corner UVs weighted in corner order).
+  void uv_at(int t, const float* b, double uv[2]) const {
+    const float* c = &corner_uv_[6 * size_t(t)];
+    uv[0] = b[0] * double(c[0]);
+    uv[1] = b[0] * double(c[1]);
+    uv[0] += b[1] * double(c[2]);
+    uv[1] += b[1] * double(c[3]);
+    uv[0] += b[2] * double(c[4]);
+    uv[1] += b[2] * double(c[5]);
+  }
   int aw_ = 0, ah_ = 0, channels_ = 0, num_tris_ = 0;
   std::vector<int32_t> tris_;     // mesh triangles (vertex indices)
   std::vector<float> corner_uv_;  // num_tris x 3 x 2

@@ -66,6 +66,10 @@ TrackOptions::TrackOptions() {
   lm.parameter_tolerance = 1e-8;
   lm.gradient_tolerance = 1e-10;
   lm.envelope_cholesky = true;  // the unknowns are ordered children-first (Tracker::post_order_)
+  // The body mesh is closed and wound outwards, so back faces never win the depth test (on the
+  // synthetic bench: 3 pixels differed in 60 rasterizations): culling them halves the triangles
+  // drawn (render/raster.h).
+  raster.cull_back_faces = true;
 }
 
 TrackOptions TrackOptions::fast() {
@@ -913,8 +917,12 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
 
   // Eq. 3.12: T_i from I_i and M(Ψ_i^+): its z-buffer here (the texels themselves once the
   // synthetic image says which it reads, below); beside it, as a second task, the first round's
-  // mesh M(Ψ_{i+1}) and its raster. Two fixed tasks, each with its own evaluator and rasterizer.
+  // mesh M(Ψ_{i+1}), its raster and the texels its synthetic image reads (need_). Two fixed
+  // tasks, each with its own evaluator and rasterizer.
   Clock::time_point t0 = Clock::now();
+  std::fill(need_.begin(), need_.end(), uint8_t(0));
+  std::fill(atlas_.valid.data(), atlas_.valid.data() + atlas_.valid.size(), uint8_t(0));
+  atlas_.num_valid = 0;
   {
     Status st[2];
     auto task = [&](int k) {
@@ -924,15 +932,13 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
       } else {
         ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
         st[1] = raster_.rasterize(cam_, mv, opt_.raster);
+        if (st[1].ok()) mapper_.mark_needed(raster_, need_.data());
       }
     };
     if (pool_) pool_->parallel_for(2, task);
     else for (int k = 0; k < 2; ++k) task(k);
     for (const Status& e : st) MTC_TRY(e);
   }
-  std::fill(need_.begin(), need_.end(), uint8_t(0));
-  std::fill(atlas_.valid.data(), atlas_.valid.data() + atlas_.valid.size(), uint8_t(0));
-  atlas_.num_valid = 0;
   ev_.joints(prev_psi_plus, &tj_[0][0], nullptr);
   for (int m = 0; m < model::kNumBodyJoints; ++m) prev_jz_[m] = tj_[m][2];
   std::memcpy(&prev_j_[0][0], &tj_[0][0], sizeof(prev_j_));
@@ -1040,11 +1046,11 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     if (round > 0) base_ = *psi_plus_out;
     t0 = Clock::now();
     // Eq. 3.13: the synthetic image R(M(Ψ_{i+1}), T_i) over I_{i+1}, and its flow to I_{i+1}.
-    if (round > 0) {  // round 0's mesh and raster were made beside T_i's above
+    if (round > 0) {  // round 0's mesh, raster and needed texels were made beside T_i's above
       ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
       MTC_TRY(raster_.rasterize(cam_, mv, opt_.raster));
+      mapper_.mark_needed(raster_, need_.data());
     }
-    mapper_.mark_needed(raster_, need_.data());
     const Clock::time_point te = Clock::now();
     MTC_TRY(mapper_.extract_needed(prev_frame, cam_, mv_tex, raster_tex_, need_.data(), &atlas_, opt_.raster));
     const Clock::time_point tr = Clock::now();
