@@ -301,6 +301,69 @@ TEST_CASE("perspective-correct barycentrics reconstruct the surface point on the
   CHECK(worst_sum < 1e-6);
 }
 
+TEST_CASE("back-face culling: facing decided as the 3D normal says; a closed cube keeps its pixels") {
+  const PinholeCamera cam = test_camera();
+  // A cube of half-size 0.4 m at z = 3 m, turned about two axes so that three faces show.
+  Scene s;
+  const double ca = std::cos(0.5), sa = std::sin(0.5), cb = std::cos(0.7), sb = std::sin(0.7);
+  for (int k = 0; k < 8; ++k) {
+    const double p[3] = {k & 1 ? 0.4 : -0.4, k & 2 ? 0.4 : -0.4, k & 4 ? 0.4 : -0.4};
+    const double q[3] = {ca * p[0] + sa * p[2], p[1], -sa * p[0] + ca * p[2]};  // about y
+    s.v.insert(s.v.end(), {q[0], cb * q[1] - sb * q[2], sb * q[1] + cb * q[2] + 3.0});  // about x
+  }
+  const int quads[6][4] = {{0, 1, 3, 2}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 3, 7, 6}, {0, 2, 6, 4}, {1, 3, 7, 5}};
+  const double centre[3] = {0, 0, 3.0};
+  // Reference facing from the 3D geometry alone: wind each triangle outwards (normal away from the
+  // cube's centre), then it is a front face when the normal points towards the camera.
+  std::vector<bool> facing;
+  for (const auto& f : quads)
+    for (int h = 0; h < 2; ++h) {
+      int a = f[0], b = f[1 + h], c = f[2 + h];
+      const double* A = &s.v[3 * a];
+      const double* B = &s.v[3 * b];
+      const double* C = &s.v[3 * c];
+      const double e1[3] = {B[0] - A[0], B[1] - A[1], B[2] - A[2]}, e2[3] = {C[0] - A[0], C[1] - A[1], C[2] - A[2]};
+      const double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+      double out = 0, view = 0;
+      for (int d = 0; d < 3; ++d) out += n[d] * ((A[d] + B[d] + C[d]) / 3 - centre[d]), view += n[d] * A[d];
+      if (out < 0) std::swap(b, c), view = -view;
+      s.tri(a, b, c);
+      facing.push_back(view < 0);
+    }
+  Rasterizer r;
+  REQUIRE(r.init(kW, kH, 8).ok());
+  RasterOptions cull;
+  cull.cull_back_faces = true;
+  int n_front = 0;
+  for (int t = 0; t < 12; ++t) {
+    REQUIRE(r.rasterize(cam, s.one(t), cull).ok());
+    const int with = count_covered(r);
+    REQUIRE(r.rasterize(cam, s.one(t)).ok());
+    const int without = count_covered(r);
+    CHECK(without > 0);
+    CHECK(with == (facing[size_t(t)] ? without : 0));
+    n_front += facing[size_t(t)];
+  }
+  CHECK(n_front == 6);  // three faces seen
+  // The whole cube: the same pixels covered, at the same depths (the nearest surface is a front
+  // face along every ray; only ties at the silhouette may pick a different triangle).
+  REQUIRE(r.rasterize(cam, s.view()).ok());
+  const std::vector<int32_t> ids(r.triangle_ids(), r.triangle_ids() + kW * kH);
+  const std::vector<float> depth(r.depth(), r.depth() + kW * kH);
+  REQUIRE(r.rasterize(cam, s.view(), cull).ok());
+  int covered = 0, differ = 0;
+  for (int p = 0; p < kW * kH; ++p) {
+    REQUIRE((ids[size_t(p)] >= 0) == (r.triangle_ids()[p] >= 0));
+    if (ids[size_t(p)] < 0) continue;
+    ++covered;
+    differ += ids[size_t(p)] != r.triangle_ids()[p];
+    CHECK(r.depth()[p] == doctest::Approx(depth[size_t(p)]).epsilon(1e-6));
+    CHECK(facing[size_t(r.triangle_ids()[p])]);
+  }
+  CHECK(covered > 200);
+  CHECK(differ == 0);
+}
+
 TEST_CASE("vertex visibility: vertices behind an occluder are hidden") {
   const PinholeCamera cam = test_camera();
   Rasterizer r;

@@ -1,6 +1,11 @@
 #include "core/thread_pool.h"
 
+#include <chrono>
+
 namespace mtc {
+namespace {
+constexpr std::chrono::microseconds kSpin{300};  // a worker's spin for the next job before it sleeps
+}  // namespace
 
 ThreadPool::ThreadPool(int threads) {
   if (threads < 1) threads = 1;
@@ -55,11 +60,19 @@ void ThreadPool::worker_loop() {
   uint64_t seen = 0;
   for (;;) {
     // Spin briefly for a new generation (low latency between the many small ops of a net),
-    // then sleep on the condition variable.
+    // then sleep on the condition variable. The spin is bounded in time (kSpin), not in yields:
+    // 20000 yields lasted 5-800 ms depending on the machine's load, so a worker spun through
+    // nearly every serial stretch of its caller (stage 3: the LM's steps, the rasterization of a
+    // round), burning a core for nothing. Gaps between jobs are mostly < 10 us (a net's ops, the
+    // flow's band loops) or 100-300 us (between LM evaluations); longer ones now sleep.
     uint64_t g = generation_.load(std::memory_order_acquire);
-    for (int spin = 0; g == seen && spin < 20000; ++spin) {
-      std::this_thread::yield();
-      g = generation_.load(std::memory_order_acquire);
+    if (g == seen) {
+      const auto t0 = std::chrono::steady_clock::now();
+      for (int spin = 0; g == seen; ++spin) {
+        if ((spin & 15) == 15 && std::chrono::steady_clock::now() - t0 > kSpin) break;
+        std::this_thread::yield();
+        g = generation_.load(std::memory_order_acquire);
+      }
     }
     if (g == seen) {
       std::unique_lock<std::mutex> lock(mutex_);
