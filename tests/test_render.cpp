@@ -301,6 +301,38 @@ TEST_CASE("perspective-correct barycentrics reconstruct the surface point on the
   CHECK(worst_sum < 1e-6);
 }
 
+TEST_CASE("rasterize with a pool (row bands in parallel) writes the same buffers as without") {
+  const PinholeCamera cam = test_camera();
+  // Overlapping random triangles at random depths, some partly off-screen.
+  Scene s;
+  Prng rng(7);
+  for (int k = 0; k < 60; ++k) {
+    int idx[3];
+    for (int c = 0; c < 3; ++c) idx[c] = s.add(cam, -8 + 80 * rng.uniform(), -6 + 60 * rng.uniform(), 1 + 3 * rng.uniform());
+    s.tri(idx[0], idx[1], idx[2]);
+  }
+  ThreadPool pool(2);
+  Rasterizer a, b;
+  REQUIRE(a.init(kW, kH, 256).ok());
+  REQUIRE(b.init(kW, kH, 256).ok());
+  for (int cull = 0; cull < 2; ++cull) {
+    RasterOptions o;
+    o.cull_back_faces = cull == 1;
+    REQUIRE(a.rasterize(cam, s.view(), o).ok());
+    REQUIRE(b.rasterize(cam, s.view(), o, &pool).ok());
+    CHECK(a.num_covered() > 300);
+    CHECK(a.num_covered() == b.num_covered());
+    CHECK(std::memcmp(a.triangle_ids(), b.triangle_ids(), sizeof(int32_t) * kW * kH) == 0);
+    CHECK(std::memcmp(a.depth(), b.depth(), sizeof(float) * kW * kH) == 0);
+    CHECK(std::memcmp(a.barycentrics(), b.barycentrics(), sizeof(float) * 3 * kW * kH) == 0);
+    CHECK(std::memcmp(a.vertex_visible(), b.vertex_visible(), size_t(s.v.size() / 3)) == 0);
+    int ra[4], rb[4];
+    a.covered_bounds(&ra[0], &ra[1], &ra[2], &ra[3]);
+    b.covered_bounds(&rb[0], &rb[1], &rb[2], &rb[3]);
+    for (int k = 0; k < 4; ++k) CHECK(ra[k] == rb[k]);
+  }
+}
+
 TEST_CASE("back-face culling: facing decided as the 3D normal says; a closed cube keeps its pixels") {
   const PinholeCamera cam = test_camera();
   // A cube of half-size 0.4 m at z = 3 m, turned about two axes so that three faces show.

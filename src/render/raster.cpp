@@ -72,7 +72,8 @@ Status Rasterizer::init(int max_width, int max_height, int max_vertices) {
   return Status::Ok();
 }
 
-Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, const RasterOptions& opt) {
+Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, const RasterOptions& opt,
+                             ThreadPool* pool) {
   if (cam.width <= 0 || cam.height <= 0 || cam.width > max_w_ || cam.height > max_h_)
     return Status::Errorf("rasterizer: camera image %dx%d outside the planned %dx%d", cam.width, cam.height, max_w_,
                           max_h_);
@@ -123,7 +124,40 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
     inv_z_[n] = 1.0 / X[2];
     front_[n] = 1;
   }
-  for (int t = 0; t < mesh.num_triangles; ++t) draw_triangle(t, mesh.triangles + 3 * t, opt.cull_back_faces);
+  // Draw: one band of rows, or with a pool kPoolBands bands splitting the rows the mesh projects
+  // to, each band drawing every triangle clipped to its rows. Every pixel still sees the triangles
+  // in index order, so the buffers, the count and the bounds do not depend on the split.
+  Band bands[kPoolBands];
+  int nb = 1;
+  bands[0].y0 = 0, bands[0].y1 = height_;
+  if (pool && pool->size() > 1 && mesh.num_triangles > 0) {
+    int64_t lo = std::numeric_limits<int64_t>::max(), hi = std::numeric_limits<int64_t>::min();
+    for (int n = 0; n < mesh.num_vertices; ++n)
+      if (front_[n]) lo = std::min(lo, fixed_[2 * n + 1]), hi = std::max(hi, fixed_[2 * n + 1]);
+    int r0 = 0, r1 = -1;
+    if (lo <= hi) centre_range(lo, hi, height_, &r0, &r1);
+    if (r1 - r0 + 1 >= 2 * kPoolBands) {
+      nb = kPoolBands;
+      for (int k = 0; k < nb; ++k) {
+        bands[k].y0 = k == 0 ? 0 : r0 + int(int64_t(r1 - r0 + 1) * k / nb);
+        bands[k].y1 = k == nb - 1 ? height_ : r0 + int(int64_t(r1 - r0 + 1) * (k + 1) / nb);
+      }
+    }
+  }
+  auto draw_band = [&](int k) {
+    Band& b = bands[k];
+    b.covered = 0, b.bx0 = width_, b.by0 = height_, b.bx1 = 0, b.by1 = 0;
+    for (int t = 0; t < mesh.num_triangles; ++t) draw_triangle(t, mesh.triangles + 3 * t, opt.cull_back_faces, &b);
+  };
+  if (nb > 1)
+    pool->parallel_for(nb, draw_band);
+  else
+    draw_band(0);
+  for (int k = 0; k < nb; ++k) {
+    const Band& b = bands[k];
+    covered_ += b.covered;
+    bx0_ = std::min(bx0_, b.bx0), by0_ = std::min(by0_, b.by0), bx1_ = std::max(bx1_, b.bx1), by1_ = std::max(by1_, b.by1);
+  }
 
   for (int n = 0; n < mesh.num_vertices; ++n) {
     visible_[n] = 0;
@@ -141,7 +175,7 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
 // Per triangle, cheapest rejections first (most of a body mesh's triangles cover zero or one
 // pixel centre at 640x480): vertices behind the camera, zero area, back faces (when culled) from
 // the sign of the snapped screen area, then an empty pixel-centre bounding box.
-void Rasterizer::draw_triangle(int t, const int32_t* tri, bool cull_back_faces) {
+void Rasterizer::draw_triangle(int t, const int32_t* tri, bool cull_back_faces, Band* band) {
   const int i0 = tri[0], i1 = tri[1], i2 = tri[2];
   if (!(front_[i0] & front_[i1] & front_[i2])) return;
   const int64_t* a = &fixed_[2 * i0];
@@ -152,10 +186,12 @@ void Rasterizer::draw_triangle(int t, const int32_t* tri, bool cull_back_faces) 
   int64_t area = edge(a, b, c[0], c[1]);
   if (area == 0 || (cull_back_faces && area > 0)) return;
   int x0, x1, y0, y1;
-  centre_range(std::min({a[0], b[0], c[0]}), std::max({a[0], b[0], c[0]}), width_, &x0, &x1);
-  if (x0 > x1) return;
   centre_range(std::min({a[1], b[1], c[1]}), std::max({a[1], b[1], c[1]}), height_, &y0, &y1);
-  if (y0 > y1) return;
+  if (y0 > y1) return;  // no pixel centre at all: not drawn in any band
+  const bool drawn_here = y1 >= band->y0 && y0 < band->y1;
+  y0 = std::max(y0, band->y0), y1 = std::min(y1, band->y1 - 1);
+  centre_range(std::min({a[0], b[0], c[0]}), std::max({a[0], b[0], c[0]}), width_, &x0, &x1);
+  if (x0 > x1 || !drawn_here) return;
   // Inverse depths in the caller's vertex order (0, 1, 2); swapped below with the edges.
   double iz[3] = {inv_z_[i0], inv_z_[i1], inv_z_[i2]};
   const bool swapped = area < 0;
@@ -164,7 +200,8 @@ void Rasterizer::draw_triangle(int t, const int32_t* tri, bool cull_back_faces) 
     area = -area;
     std::swap(iz[1], iz[2]);
   }
-  bx0_ = std::min(bx0_, x0), by0_ = std::min(by0_, y0), bx1_ = std::max(bx1_, x1 + 1), by1_ = std::max(by1_, y1 + 1);
+  band->bx0 = std::min(band->bx0, x0), band->bx1 = std::max(band->bx1, x1 + 1);
+  band->by0 = std::min(band->by0, y0), band->by1 = std::max(band->by1, y1 + 1);
   const int64_t bias0 = top_left(b, c) ? 0 : -1;
   const int64_t bias1 = top_left(c, a) ? 0 : -1;
   const int64_t bias2 = top_left(a, b) ? 0 : -1;
@@ -183,7 +220,7 @@ void Rasterizer::draw_triangle(int t, const int32_t* tri, bool cull_back_faces) 
       const double z = 1.0 / (q0 + q1 + q2);
       const size_t p = row + px;
       if (!(float(z) < depth_[p])) continue;
-      if (tri_id_[p] < 0) ++covered_;
+      if (tri_id_[p] < 0) ++band->covered;
       depth_[p] = float(z);
       tri_id_[p] = t;
       double bb[3] = {q0 * z, q1 * z, q2 * z};

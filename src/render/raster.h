@@ -42,6 +42,7 @@
 #include "core/camera.h"
 #include "core/image.h"
 #include "core/status.h"
+#include "core/thread_pool.h"
 
 namespace mtc {
 namespace render {
@@ -69,8 +70,11 @@ class Rasterizer {
   // Plans every buffer; the only allocating call.
   Status init(int max_width, int max_height, int max_vertices);
 
-  // Rasterizes MESH seen by CAM (cam.width x cam.height pixels) into the buffers below.
-  Status rasterize(const PinholeCamera& cam, const MeshView& mesh, const RasterOptions& opt = RasterOptions());
+  // Rasterizes MESH seen by CAM (cam.width x cam.height pixels) into the buffers below. POOL
+  // (optional; not from inside one of its own tasks) draws kPoolBands bands of rows in parallel;
+  // the output is the same with or without it.
+  Status rasterize(const PinholeCamera& cam, const MeshView& mesh, const RasterOptions& opt = RasterOptions(),
+                   ThreadPool* pool = nullptr);
 
   int width() const { return width_; }
   int height() const { return height_; }
@@ -92,7 +96,12 @@ class Rasterizer {
   }
 
  private:
-  void draw_triangle(int t, const int32_t* tri, bool cull_back_faces);
+  static constexpr int kPoolBands = 2;
+  // Rows [y0, y1) of one drawing task and what it drew there.
+  struct Band {
+    int y0 = 0, y1 = 0, covered = 0, bx0 = 0, by0 = 0, bx1 = 0, by1 = 0;
+  };
+  void draw_triangle(int t, const int32_t* tri, bool cull_back_faces, Band* band);
 
   int max_w_ = 0, max_h_ = 0, max_v_ = 0;
   int width_ = 0, height_ = 0, covered_ = 0;

@@ -162,11 +162,13 @@ bool TextureMapper::extract_texel(size_t q, const ImageU8& image, const PinholeC
   if (t < 0) return false;
   const int W = image.width(), H = image.height();
   const float* b = &texel_bary_[3 * q];
-  double X[3] = {0, 0, 0};
-  for (int k = 0; k < 3; ++k) {
-    const double* V = mesh.vertices + 3 * tris_[3 * t + k];
-    for (int d = 0; d < 3; ++d) X[d] += b[k] * V[d];
-  }
+  const int32_t* tri = &tris_[3 * size_t(t)];
+  const double* V0 = mesh.vertices + 3 * size_t(tri[0]);
+  const double* V1 = mesh.vertices + 3 * size_t(tri[1]);
+  const double* V2 = mesh.vertices + 3 * size_t(tri[2]);
+  const double b0 = b[0], b1 = b[1], b2 = b[2];
+  double X[3];
+  for (int d = 0; d < 3; ++d) X[d] = ((0.0 + b0 * V0[d]) + b1 * V1[d]) + b2 * V2[d];  // corner order
   if (!(X[2] > opt.near_z)) return false;
   double uv[2];
   cam.project(X, uv);

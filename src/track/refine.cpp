@@ -1048,7 +1048,7 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     // Eq. 3.13: the synthetic image R(M(Ψ_{i+1}), T_i) over I_{i+1}, and its flow to I_{i+1}.
     if (round > 0) {  // round 0's mesh, raster and needed texels were made beside T_i's above
       ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
-      MTC_TRY(raster_.rasterize(cam_, mv, opt_.raster));
+      MTC_TRY(raster_.rasterize(cam_, mv, opt_.raster, pool_));
       mapper_.mark_needed(raster_, need_.data());
     }
     const Clock::time_point te = Clock::now();
