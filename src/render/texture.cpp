@@ -9,6 +9,20 @@ namespace mtc {
 namespace render {
 namespace {
 
+// std::floor / std::round without a libm call (mtc is built for baseline x86-64, no SSE4.1
+// roundsd): the same results for the finite, int-range values used here.
+inline int floor_int(double x) {
+  const int i = int(x);
+  return x < double(i) ? i - 1 : i;
+}
+// round-half-away-from-zero of V, clamped to 0..255 (as std::round then the clamp).
+inline uint8_t round_u8(float v) {
+  if (!(v > 0)) return 0;
+  if (v >= 255) return 255;
+  const int i = int(v);
+  return uint8_t(v - float(i) >= 0.5f ? i + 1 : i);
+}
+
 // C > 0: the channel count known at compile time (the stage-3 RGB path); C = 0: img.channels().
 template <int C, class T>
 void bilinear(const ImageT<T>& img, double x, double y, float* out) {
@@ -38,7 +52,7 @@ template <int C>
 bool atlas_lookup(const TextureAtlas& atlas, double u, double v, float* out) {
   const int w = atlas.color.width(), h = atlas.color.height(), c = C > 0 ? C : atlas.color.channels();
   const double fx = u * w - 0.5, fy = v * h - 0.5;
-  const int x0 = int(std::floor(fx)), y0 = int(std::floor(fy));
+  const int x0 = floor_int(fx), y0 = floor_int(fy);
   const double ax = fx - x0, ay = fy - y0;
   double acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
   double wsum = 0;
@@ -247,7 +261,7 @@ void TextureMapper::mark_needed(const Rasterizer& raster, uint8_t* need) const {
       uv_at(t, bary + 3 * p, uv);
       // The texels sample_atlas reads at (u, v).
       const double fx = uv[0] * aw_ - 0.5, fy = uv[1] * ah_ - 0.5;
-      const int x0 = int(std::floor(fx)), y0 = int(std::floor(fy));
+      const int x0 = floor_int(fx), y0 = floor_int(fy);
       for (int dy = 0; dy < 2; ++dy) {
         const int ty = y0 + dy;
         if (ty < 0 || ty >= ah_) continue;
@@ -313,10 +327,7 @@ void TextureMapper::render_rows(const Rasterizer& raster, const TextureAtlas& at
         uv_at(t, bary + 3 * p, uv);
         if (!atlas_lookup<C>(atlas, uv[0], uv[1], col)) continue;  // no valid texel: background
         uint8_t* o = o_all + p * c;
-        for (int k = 0; k < c; ++k) {
-          const float v = std::round(col[k]);
-          o[k] = uint8_t(v < 0 ? 0 : v > 255 ? 255 : v);
-        }
+        for (int k = 0; k < c; ++k) o[k] = round_u8(col[k]);
         if (mask) mask->data()[p] = 1;
       }
   });
