@@ -22,7 +22,13 @@ inline bool top_left(const int64_t a[2], const int64_t b[2]) {
   const int64_t dx = b[0] - a[0], dy = b[1] - a[1];
   return dy < 0 || (dy == 0 && dx > 0);
 }
-inline int64_t snap(double u) { return int64_t(std::llround(u * kSubpixel)); }
+// std::llround(u * kSubpixel) (round half away from zero) without the libm call; |u| < kMaxAbsPixel.
+inline int64_t snap(double u) {
+  const double x = u * kSubpixel;
+  const int64_t i = int64_t(x);  // towards zero; x - i is exact here
+  const double f = x - double(i);
+  return f >= 0.5 ? i + 1 : f <= -0.5 ? i - 1 : i;
+}
 
 // Pixel index range [lo, hi] whose centres c = i*S + S/2 satisfy lo_f <= c <= hi_f.
 inline void centre_range(int64_t lo_f, int64_t hi_f, int n, int* lo, int* hi) {
