@@ -72,7 +72,10 @@
 //
 // T_i is extracted only at the texels the synthetic image(s) of the frame read (render::
 // TextureMapper::mark_needed / extract_needed), so texture() holds T_i there only; the synthetic
-// image is the same as with the whole atlas.
+// image is the same as with the whole atlas. Both rasterizations cull back faces (TrackOptions::
+// raster.cull_back_faces, set by TrackOptions()): the body mesh is closed and wound outwards, so
+// the nearest surface is a front face along every pixel ray and culling halves the triangles
+// drawn without changing the z-buffers (render/raster.h).
 //
 // The LM (fit::LmSolver) gets JᵀJ and Jᵀr from the problem (LmProblem::evaluate_normal), never a
 // dense J: F_tex's from per-joint moments (tex_normal_ in refine.cpp: a vertex costs O(tree
@@ -82,8 +85,10 @@
 //
 // Memory: init() plans every buffer (rasterizer, atlas, flow, LM, Jacobians) for the camera's
 // frame size; refine() allocates nothing (tests/test_track.cpp counts).
-// Threads: POOL (optional) is used by the texture mapper, the flow, the two meshes' rasterization
-// (M(Ψ_i^+) and M(Ψ_{i+1}) as two tasks) and the LM evaluation with its normal equations
+// Threads: POOL (optional) is used by the texture mapper (extraction and synthetic image in fixed
+// row bands), the flow, the two meshes' rasterization (M(Ψ_i^+) and M(Ψ_{i+1}) as two tasks, the
+// second also marking the texels its synthetic image reads), a later round's rasterization (two
+// row bands, render::Rasterizer::rasterize) and the LM evaluation with its normal equations
 // (evaluate_last_normal: the other terms' rows and 4 fixed blocks of F_tex vertices as tasks, one
 // partial JᵀJ each, summed in task order); every output is independent of the thread count
 // (tests/test_track.cpp compares a pool of 2 with none). The rest of the LM (Cholesky, step) is
@@ -158,9 +163,9 @@ struct TrackReport {
   fit::LmSummary lm;     // of the last round
   int lm_iterations = 0; // over all rounds
   // wall-clock ms of the phases, summed over rounds: texture T_i (skinning + raster of M(Ψ_i^+),
-  // in parallel with the first round's skinning + raster of M(Ψ_{i+1}), + extraction), synthetic
-  // image (texels to extract, render; later rounds also skinning + raster), flow (both
-  // directions + FB check), LM
+  // in parallel with the first round's skinning + raster of M(Ψ_{i+1}) + texels to extract, then
+  // the extraction), synthetic image (render; later rounds also skinning + raster + texels to
+  // extract), flow (both directions + FB check), LM
   double ms_texture = 0, ms_synth = 0, ms_flow = 0, ms_lm = 0;
   double ms_lm_eval = 0;  // of ms_lm: residuals and Jacobians (the rest: normal equations, Cholesky)
   int lm_evaluations = 0;
