@@ -72,7 +72,6 @@ Status Rasterizer::init(int max_width, int max_height, int max_vertices) {
   proj_.assign(size_t(max_vertices) * 2, 0.0);
   fixed_.assign(size_t(max_vertices) * 2, 0);
   front_.assign(size_t(max_vertices), 0);
-  inv_z_.assign(size_t(max_vertices), 0.0);
   width_ = height_ = clear_w_ = 0;  // buffers clean
   bx0_ = by0_ = bx1_ = by1_ = 0;
   return Status::Ok();
@@ -114,6 +113,7 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
   clear_w_ = width_;
   covered_ = 0;
   bx0_ = width_, by0_ = height_, bx1_ = 0, by1_ = 0;
+  verts_ = mesh.vertices;
 
   for (int n = 0; n < mesh.num_vertices; ++n) {
     const double* X = mesh.vertices + 3 * n;
@@ -127,7 +127,6 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
     if (!(std::fabs(uv[0]) < kMaxAbsPixel && std::fabs(uv[1]) < kMaxAbsPixel)) continue;
     fixed_[2 * n] = snap(uv[0]);
     fixed_[2 * n + 1] = snap(uv[1]);
-    inv_z_[n] = 1.0 / X[2];
     front_[n] = 1;
   }
   // Draw: one band of rows, or with a pool kPoolBands bands splitting the rows the mesh projects
@@ -199,7 +198,7 @@ void Rasterizer::draw_triangle(int t, const int32_t* tri, bool cull_back_faces, 
   centre_range(std::min({a[0], b[0], c[0]}), std::max({a[0], b[0], c[0]}), width_, &x0, &x1);
   if (x0 > x1 || !drawn_here) return;
   // Inverse depths in the caller's vertex order (0, 1, 2); swapped below with the edges.
-  double iz[3] = {inv_z_[i0], inv_z_[i1], inv_z_[i2]};
+  double iz[3] = {1.0 / verts_[3 * size_t(i0) + 2], 1.0 / verts_[3 * size_t(i1) + 2], 1.0 / verts_[3 * size_t(i2) + 2]};
   const bool swapped = area < 0;
   if (swapped) {  // orient so that E(a, b, c) > 0 (see orient()); iz[k] then belongs to oriented vertex k
     std::swap(b, c);

@@ -115,7 +115,7 @@ class Rasterizer {
   std::vector<double> proj_;     // 2 per vertex
   std::vector<int64_t> fixed_;   // 2 per vertex, snapped projections
   std::vector<uint8_t> front_;   // 1 per vertex: z > near
-  std::vector<double> inv_z_;    // 1 per vertex: 1 / z where front_
+  const double* verts_ = nullptr;  // the mesh of the rasterize() in progress
 };
 
 // Rasterizes a 2D triangle (pixel coordinates, no depth) into a per-pixel triangle id and
