@@ -135,7 +135,7 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
   Band bands[kPoolBands];
   int nb = 1;
   bands[0].y0 = 0, bands[0].y1 = height_;
-  if (pool && pool->size() > 1 && mesh.num_triangles > 0) {
+  if (pool && (pool->size() > 1 || pool->guests_allowed()) && mesh.num_triangles > 0) {
     int64_t lo = std::numeric_limits<int64_t>::max(), hi = std::numeric_limits<int64_t>::min();
     for (int n = 0; n < mesh.num_vertices; ++n)
       if (front_[n]) lo = std::min(lo, fixed_[2 * n + 1]), hi = std::max(hi, fixed_[2 * n + 1]);
