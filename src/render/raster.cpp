@@ -22,7 +22,13 @@ inline bool top_left(const int64_t a[2], const int64_t b[2]) {
   const int64_t dx = b[0] - a[0], dy = b[1] - a[1];
   return dy < 0 || (dy == 0 && dx > 0);
 }
-inline int64_t snap(double u) { return int64_t(std::llround(u * kSubpixel)); }
+// std::llround(u * kSubpixel) (round half away from zero) without the libm call; |u| < kMaxAbsPixel.
+inline int64_t snap(double u) {
+  const double x = u * kSubpixel;
+  const int64_t i = int64_t(x);  // towards zero; x - i is exact here
+  const double f = x - double(i);
+  return f >= 0.5 ? i + 1 : f <= -0.5 ? i - 1 : i;
+}
 
 // Pixel index range [lo, hi] whose centres c = i*S + S/2 satisfy lo_f <= c <= hi_f.
 inline void centre_range(int64_t lo_f, int64_t hi_f, int n, int* lo, int* hi) {
@@ -71,7 +77,8 @@ Status Rasterizer::init(int max_width, int max_height, int max_vertices) {
   return Status::Ok();
 }
 
-Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, const RasterOptions& opt) {
+Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, const RasterOptions& opt,
+                             ThreadPool* pool) {
   if (cam.width <= 0 || cam.height <= 0 || cam.width > max_w_ || cam.height > max_h_)
     return Status::Errorf("rasterizer: camera image %dx%d outside the planned %dx%d", cam.width, cam.height, max_w_,
                           max_h_);
@@ -106,6 +113,7 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
   clear_w_ = width_;
   covered_ = 0;
   bx0_ = width_, by0_ = height_, bx1_ = 0, by1_ = 0;
+  verts_ = mesh.vertices;
 
   for (int n = 0; n < mesh.num_vertices; ++n) {
     const double* X = mesh.vertices + 3 * n;
@@ -121,7 +129,40 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
     fixed_[2 * n + 1] = snap(uv[1]);
     front_[n] = 1;
   }
-  for (int t = 0; t < mesh.num_triangles; ++t) draw_triangle(t, mesh.triangles + 3 * t, mesh, opt);
+  // Draw: one band of rows, or with a pool kPoolBands bands splitting the rows the mesh projects
+  // to, each band drawing every triangle clipped to its rows. Every pixel still sees the triangles
+  // in index order, so the buffers, the count and the bounds do not depend on the split.
+  Band bands[kPoolBands];
+  int nb = 1;
+  bands[0].y0 = 0, bands[0].y1 = height_;
+  if (pool && (pool->size() > 1 || pool->guests_allowed()) && mesh.num_triangles > 0) {
+    int64_t lo = std::numeric_limits<int64_t>::max(), hi = std::numeric_limits<int64_t>::min();
+    for (int n = 0; n < mesh.num_vertices; ++n)
+      if (front_[n]) lo = std::min(lo, fixed_[2 * n + 1]), hi = std::max(hi, fixed_[2 * n + 1]);
+    int r0 = 0, r1 = -1;
+    if (lo <= hi) centre_range(lo, hi, height_, &r0, &r1);
+    if (r1 - r0 + 1 >= 2 * kPoolBands) {
+      nb = kPoolBands;
+      for (int k = 0; k < nb; ++k) {
+        bands[k].y0 = k == 0 ? 0 : r0 + int(int64_t(r1 - r0 + 1) * k / nb);
+        bands[k].y1 = k == nb - 1 ? height_ : r0 + int(int64_t(r1 - r0 + 1) * (k + 1) / nb);
+      }
+    }
+  }
+  auto draw_band = [&](int k) {
+    Band& b = bands[k];
+    b.covered = 0, b.bx0 = width_, b.by0 = height_, b.bx1 = 0, b.by1 = 0;
+    for (int t = 0; t < mesh.num_triangles; ++t) draw_triangle(t, mesh.triangles + 3 * t, opt.cull_back_faces, &b);
+  };
+  if (nb > 1)
+    pool->parallel_for(nb, draw_band);
+  else
+    draw_band(0);
+  for (int k = 0; k < nb; ++k) {
+    const Band& b = bands[k];
+    covered_ += b.covered;
+    bx0_ = std::min(bx0_, b.bx0), by0_ = std::min(by0_, b.by0), bx1_ = std::max(bx1_, b.bx1), by1_ = std::max(by1_, b.by1);
+  }
 
   for (int n = 0; n < mesh.num_vertices; ++n) {
     visible_[n] = 0;
@@ -136,32 +177,36 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
   return Status::Ok();
 }
 
-void Rasterizer::draw_triangle(int t, const int32_t* tri, const MeshView& mesh, const RasterOptions& opt) {
+// Per triangle, cheapest rejections first (most of a body mesh's triangles cover zero or one
+// pixel centre at 640x480): vertices behind the camera, zero area, back faces (when culled) from
+// the sign of the snapped screen area, then an empty pixel-centre bounding box.
+void Rasterizer::draw_triangle(int t, const int32_t* tri, bool cull_back_faces, Band* band) {
   const int i0 = tri[0], i1 = tri[1], i2 = tri[2];
-  if (!front_[i0] || !front_[i1] || !front_[i2]) return;
-  const double* X0 = mesh.vertices + 3 * i0;
-  const double* X1 = mesh.vertices + 3 * i1;
-  const double* X2 = mesh.vertices + 3 * i2;
-  if (opt.cull_back_faces) {
-    const double e1[3] = {X1[0] - X0[0], X1[1] - X0[1], X1[2] - X0[2]};
-    const double e2[3] = {X2[0] - X0[0], X2[1] - X0[1], X2[2] - X0[2]};
-    const double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
-    if (n[0] * X0[0] + n[1] * X0[1] + n[2] * X0[2] >= 0) return;  // normal points away from the camera
-  }
+  if (!(front_[i0] & front_[i1] & front_[i2])) return;
   const int64_t* a = &fixed_[2 * i0];
   const int64_t* b = &fixed_[2 * i1];
   const int64_t* c = &fixed_[2 * i2];
-  // Inverse depths in the caller's vertex order (0, 1, 2); swapped below with the edges.
-  double iz[3] = {1.0 / X0[2], 1.0 / X1[2], 1.0 / X2[2]};
-  bool swapped;
-  const int64_t area = orient(a, b, c, &swapped);
-  if (area == 0) return;
-  if (swapped) std::swap(iz[1], iz[2]);  // now iz[k] belongs to oriented vertex k
+  // E(v0, v1, v2) = det[X0 X1 X2] fx fy / (z0 z1 z2) up to snapping, and det[X0 X1 X2] = n . X0 with
+  // n = (X1 - X0) x (X2 - X0): E >= 0 is a back face (normal away from the camera) or edge-on.
+  int64_t area = edge(a, b, c[0], c[1]);
+  if (area == 0 || (cull_back_faces && area > 0)) return;
   int x0, x1, y0, y1;
-  centre_range(std::min({a[0], b[0], c[0]}), std::max({a[0], b[0], c[0]}), width_, &x0, &x1);
   centre_range(std::min({a[1], b[1], c[1]}), std::max({a[1], b[1], c[1]}), height_, &y0, &y1);
-  if (x0 > x1 || y0 > y1) return;
-  bx0_ = std::min(bx0_, x0), by0_ = std::min(by0_, y0), bx1_ = std::max(bx1_, x1 + 1), by1_ = std::max(by1_, y1 + 1);
+  if (y0 > y1) return;  // no pixel centre at all: not drawn in any band
+  const bool drawn_here = y1 >= band->y0 && y0 < band->y1;
+  y0 = std::max(y0, band->y0), y1 = std::min(y1, band->y1 - 1);
+  centre_range(std::min({a[0], b[0], c[0]}), std::max({a[0], b[0], c[0]}), width_, &x0, &x1);
+  if (x0 > x1 || !drawn_here) return;
+  // Inverse depths in the caller's vertex order (0, 1, 2); swapped below with the edges.
+  double iz[3] = {1.0 / verts_[3 * size_t(i0) + 2], 1.0 / verts_[3 * size_t(i1) + 2], 1.0 / verts_[3 * size_t(i2) + 2]};
+  const bool swapped = area < 0;
+  if (swapped) {  // orient so that E(a, b, c) > 0 (see orient()); iz[k] then belongs to oriented vertex k
+    std::swap(b, c);
+    area = -area;
+    std::swap(iz[1], iz[2]);
+  }
+  band->bx0 = std::min(band->bx0, x0), band->bx1 = std::max(band->bx1, x1 + 1);
+  band->by0 = std::min(band->by0, y0), band->by1 = std::max(band->by1, y1 + 1);
   const int64_t bias0 = top_left(b, c) ? 0 : -1;
   const int64_t bias1 = top_left(c, a) ? 0 : -1;
   const int64_t bias2 = top_left(a, b) ? 0 : -1;
@@ -180,7 +225,7 @@ void Rasterizer::draw_triangle(int t, const int32_t* tri, const MeshView& mesh, 
       const double z = 1.0 / (q0 + q1 + q2);
       const size_t p = row + px;
       if (!(float(z) < depth_[p])) continue;
-      if (tri_id_[p] < 0) ++covered_;
+      if (tri_id_[p] < 0) ++band->covered;
       depth_[p] = float(z);
       tri_id_[p] = t;
       double bb[3] = {q0 * z, q1 * z, q2 * z};
