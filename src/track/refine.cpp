@@ -1117,7 +1117,9 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     pack(base_, x);
     Problem problem(this);
     const double cpu0 = thread_cpu_ms();
-    MTC_TRY(lm_.solve(problem, opt_.lm, x, &rep.lm));
+    fit::LmOptions lm_opt = opt_.lm;  // round 1's own iteration budget (refine.h)
+    if (round == 0 && opt_.round1_max_iterations > 0) lm_opt.max_iterations = opt_.round1_max_iterations;
+    MTC_TRY(lm_.solve(problem, lm_opt, x, &rep.lm));
     rep.cpu_ms_lm += thread_cpu_ms() - cpu0;
     rep.lm_residual_evaluations += problem.res_evals;
     rep.lm_iterations += rep.lm.iterations;

@@ -155,6 +155,9 @@ struct TrackOptions {
   // Rounds of (synthetic image at the current estimate, flow, LM). 1 = the paper's single
   // flow + refit; more rounds re-render at the refined Ψ (same T_i) and refit (not in the paper).
   int rounds = 2;
+  // LM iteration cap of round 1 (0 = lm.max_iterations); later rounds use lm.max_iterations.
+  // Round 1's solution is only the start of round 2, which re-renders and re-flows.
+  int round1_max_iterations = 0;
   flow::TargetOptions flow;    // full resolution, 7 px Gaussian window by default (TrackOptions())
   fit::LmOptions lm;
   render::RasterOptions raster;

@@ -433,6 +433,7 @@ track::TrackOptions options_from_env() {
   double v;
   if (v = to.rounds, num("XT_ROUNDS", &v), true) to.rounds = int(v);
   if (v = to.lm.max_iterations, num("XT_ITS", &v), true) to.lm.max_iterations = int(v);
+  if (v = to.round1_max_iterations, num("XT_ITS1", &v), true) to.round1_max_iterations = int(v);
   if (v = to.vertex_stride, num("XT_STRIDE", &v), true) to.vertex_stride = int(v);
   if (v = to.flow.params.levels, num("XT_LEVELS", &v), true) to.flow.params.levels = int(v);
   if (v = to.flow.params.winsize, num("XT_WIN", &v), true) to.flow.params.winsize = int(v);
