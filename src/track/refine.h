@@ -156,7 +156,10 @@ struct TrackOptions {
   // flow + refit; more rounds re-render at the refined Ψ (same T_i) and refit (not in the paper).
   int rounds = 2;
   // LM iteration cap of round 1 (0 = lm.max_iterations); later rounds use lm.max_iterations.
-  // Round 1's solution is only the start of round 2, which re-renders and re-flows.
+  // Round 1's solution is only the start of round 2, which re-renders and re-flows, but capping it
+  // (6, 10, 12 of 15: 21, 25, 27 instead of 30 iterations a frame) or round 2 (15/12, 15/8) made
+  // franck's joints inside the frame jerkier (640x480: −30.5 % -> −24.0 to −28.5 % in track_eval
+  // capture) while the synthetic rows stayed within a point: off (docs/track.md "Per-round LM budget").
   int round1_max_iterations = 0;
   flow::TargetOptions flow;    // full resolution, 7 px Gaussian window by default (TrackOptions())
   fit::LmOptions lm;
