@@ -327,6 +327,22 @@ TEST_CASE("refinement with body POF observations; no allocation per frame") {
     CHECK(std::memcmp(tp.synthetic().data(), tracker.synthetic().data(), tracker.synthetic().size()) == 0);
   }
 
+  // round1_max_iterations caps round 1's LM only; round 2 keeps lm.max_iterations.
+  {
+    track::TrackOptions o;
+    o.round1_max_iterations = 2;
+    track::Tracker tc;
+    REQUIRE(tc.init(&sc.model, sc.src.layout(), sc.cam, kW, kH, o).ok());
+    model::Params plus3;
+    track::TrackReport rep3;
+    REQUIRE(tc.refine(f0, g0, f1, stage2, &obs, &plus3, &rep3).ok());
+    MESSAGE("LM iterations over " << o.rounds << " rounds: " << rep.lm_iterations << " (default), " << rep3.lm_iterations
+                                  << " (round 1 capped at 2; last round " << rep3.lm.iterations << ")");
+    REQUIRE(o.rounds == 2);
+    CHECK(rep3.lm_iterations - rep3.lm.iterations <= 2);  // o.rounds == 2: the difference is round 1's
+    CHECK(rep3.lm_iterations < rep.lm_iterations);
+  }
+
   // Bad input: a frame of the wrong size is refused with a message naming it.
   ImageU8 small(kW / 2, kH / 2, 3);
   Status st = tracker.refine(f0, g0, small, stage2, nullptr, &plus, nullptr);
