@@ -99,14 +99,17 @@ void LmSolver::accumulate_rows(const double* J, const double* r, int i0, int i1,
         nz[k] = j;
         val[k++] = row[j];
       }
-    const double ri = r[i];
-    for (int a = 0; a < k; ++a) {
-      const int ja = nz[a];
-      const double va = val[a];
-      g[ja] += va * ri;
-      double* Arow = A + int64_t(ja) * n;  // lower triangle: A(ja, jb), jb <= ja
-      for (int b = 0; b <= a; ++b) Arow[nz[b]] += va * val[b];
-    }
+    accumulate_sparse_row(nz, val, k, r[i], n, A, g);
+  }
+}
+
+void LmSolver::accumulate_sparse_row(const int* nz, const double* val, int k, double ri, int n, double* A, double* g) {
+  for (int a = 0; a < k; ++a) {
+    const int ja = nz[a];
+    const double va = val[a];
+    g[ja] += va * ri;
+    double* Arow = A + int64_t(ja) * n;  // lower triangle: A(ja, jb), jb <= ja
+    for (int b = 0; b <= a; ++b) Arow[nz[b]] += va * val[b];
   }
 }
 

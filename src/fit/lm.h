@@ -129,6 +129,9 @@ class LmSolver {
   // and to g, skipping each row's zeros; NZ, VAL: scratch of n entries.
   static void accumulate_rows(const double* J, const double* r, int i0, int i1, int n, double* A, double* g, int* nz,
                               double* val);
+  // Adds one row given by its K nonzeros (columns NZ, ascending; values VAL) and residual RI to the lower
+  // triangle of A (n x n) and to g: the same sums, in the same order, as accumulate_rows on the dense row.
+  static void accumulate_sparse_row(const int* nz, const double* val, int k, double ri, int n, double* A, double* g);
 
  private:
   void release();

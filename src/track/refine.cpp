@@ -160,8 +160,8 @@ void Tracker::forward_(const double* x, bool want_jac) {
 }
 
 // WEIGHT × posed vertex v (LBS: Σ_q w_q (Rg_j (x − J_j) + T_j)) into X; its free-column
-// Jacobian into dX (3 rows of stride nf) when non-null.
-void Tracker::add_vertex_(int v, double weight, double* X, double* dX) const {
+// Jacobian into dX (3 rows of stride nf) when non-null, MARK[s] = 1 for the free joints s written.
+void Tracker::add_vertex_(int v, double weight, double* X, double* dX, uint8_t* mark) const {
   const int nf = last_num_parameters(), tc = 3 * n_free_joints_;
   const int32_t* js = m_->skin_joints() + model::kMaxInfluences * size_t(v);
   const float* ws = m_->skin_weights() + model::kMaxInfluences * size_t(v);
@@ -182,6 +182,7 @@ void Tracker::add_vertex_(int v, double weight, double* X, double* dX) const {
       const int k = anc_[j][n];
       const int s = slot_[k];
       if (s < 0) continue;
+      if (mark) mark[s] = 1;
       const double e[3] = {y[0] - tj_[k][0], y[1] - tj_[k][1], y[2] - tj_[k][2]};
       for (int a = 0; a < 3; ++a) {
         double c[3];
@@ -194,7 +195,7 @@ void Tracker::add_vertex_(int v, double weight, double* X, double* dX) const {
 }
 
 // WEIGHT × posed joint m into X, Jacobian into dX (ω_k × (T_m − T_k) for the ancestors k).
-void Tracker::add_joint_(int m, double weight, double* X, double* dX) const {
+void Tracker::add_joint_(int m, double weight, double* X, double* dX, uint8_t* mark) const {
   const int nf = last_num_parameters(), tc = 3 * n_free_joints_;
   for (int a = 0; a < 3; ++a) X[a] += weight * tj_[m][a];
   if (!dX) return;
@@ -202,6 +203,7 @@ void Tracker::add_joint_(int m, double weight, double* X, double* dX) const {
     const int k = anc_[m][n];
     const int s = slot_[k];
     if (s < 0) continue;
+    if (mark) mark[s] = 1;
     const double e[3] = {tj_[m][0] - tj_[k][0], tj_[m][1] - tj_[k][1], tj_[m][2] - tj_[k][2]};
     for (int a = 0; a < 3; ++a) {
       double c[3];
@@ -210,6 +212,19 @@ void Tracker::add_joint_(int m, double weight, double* X, double* dX) const {
     }
   }
   for (int i = 0; i < 3; ++i) dX[i * nf + tc + i] += weight;
+}
+
+// The columns a point's Jacobian can touch, ascending: 3 s + a for the free joints s with MARK[s]
+// (cleared here), then the translation's 3; into COLS, returns their number.
+int Tracker::take_columns_(uint8_t* mark, int* cols) const {
+  int k = 0;
+  for (int s = 0; s < n_free_joints_; ++s)
+    if (mark[s]) {
+      mark[s] = 0;
+      for (int a = 0; a < 3; ++a) cols[k++] = 3 * s + a;
+    }
+  for (int a = 0; a < 3; ++a) cols[k++] = 3 * n_free_joints_ + a;
+  return k;
 }
 
 // Posed vertex v into X and its Jacobian in sparse form: for the NS touched free joints SLOTS[k],
@@ -617,10 +632,10 @@ bool Tracker::evaluate_last_normal(const double* x, double* r, double* A, double
   const int nf = last_num_parameters();
   const size_t nn = size_t(nf) * nf;
   // kTexBlocks + 1 fixed tasks, each into its own partial (A, g): task 0 the other terms' rows
-  // (dense, few, added row by row skipping zeros), task 1 + k the k-th block of F_tex vertices.
+  // (few, each added over its nonzeros only), task 1 + k the k-th block of F_tex vertices.
   // The partials are summed in task order: the same sums whatever the thread count.
   const int per = (n_tex_ + kTexBlocks - 1) / kTexBlocks;
-  const int row = 2 * n_tex_, rows = last_num_residuals() - row;
+  const int row = 2 * n_tex_;
   auto task = [&](int k) {
     double* Ak = &tex_part_[size_t(k) * (nn + nf)];
     double* gk = Ak + nn;
@@ -628,10 +643,7 @@ bool Tracker::evaluate_last_normal(const double* x, double* r, double* A, double
     std::memset(gk, 0, sizeof(double) * size_t(nf));
     bool ok;
     if (k == 0) {
-      ok = other_rows_(r + row, other_jac_.data());
-      if (ok)
-        fit::LmSolver::accumulate_rows(other_jac_.data(), r + row, 0, rows, nf, Ak, gk, other_nz_.data(),
-                                       other_val_.data());
+      ok = other_rows_(r + row, nullptr, Ak, gk);
     } else {
       const int b = k - 1;
       const size_t pairs = size_t(model::kNumJoints) * model::kNumJoints;
@@ -662,36 +674,65 @@ bool Tracker::evaluate_last_normal(const double* x, double* r, double* A, double
   return true;
 }
 
-// Rows of F_Δz, F_POF and F^F (after the F_tex rows) into R and, when non-null, the dense J.
-bool Tracker::other_rows_(double* r, double* J) {
-  const bool want = J != nullptr;
+// Rows of F_Δz, F_POF and F^F (after the F_tex rows) into R and, when non-null, the dense J
+// and/or (A, g): the lower triangle of JᵀJ and Jᵀr, added row by row. Each row is formed over
+// the columns its joint chains can touch only (take_columns_), its exact zeros dropped: the
+// nonzeros, values and order of the dense row, so (A, g) equal LmSolver::accumulate_rows on J.
+// The point Jacobians pjac_, kjac_ are kept zero between calls (only touched columns cleared).
+bool Tracker::other_rows_(double* r, double* J, double* A, double* g) {
+  const bool want = J || A;
   const int nf = last_num_parameters();
   double* pj = pjac_.data();
+  uint8_t* pm = want ? pmark_.data() : nullptr;
+  int* cand = other_cand_.data();  // candidate columns of the current point / row
+  int* cols = other_nz_.data();    // a row's nonzero columns
+  double* vals = other_val_.data();
   int row = 0;
+  // Row RW: VALS[e] for the columns CAND[e], e < K; exact zeros dropped (as accumulate_rows does).
+  const auto emit = [&](int rw, int k) {
+    int n = 0;
+    for (int e = 0; e < k; ++e)
+      if (vals[e] != 0.0) {
+        cols[n] = cand[e];
+        vals[n++] = vals[e];
+      }
+    if (J) {
+      double* Jr = J + size_t(rw) * nf;
+      std::memset(Jr, 0, sizeof(double) * size_t(nf));
+      for (int e = 0; e < n; ++e) Jr[cols[e]] = vals[e];
+    }
+    if (A) fit::LmSolver::accumulate_sparse_row(cols, vals, n, r[rw], nf, A, g);
+  };
+  const auto clear_pj = [&](int k) {
+    for (int e = 0; e < k; ++e)
+      for (int a = 0; a < 3; ++a) pj[a * nf + cand[e]] = 0;
+  };
 
   // Eq. 3.15: r = sqrt(2 w_Δz) (J_m^{+z} − J_m^z(i)), centimetres.
   const double s_dz = std::sqrt(2.0 * opt_.w_dz) * kCmPerM;
   for (int m = 0; m < model::kNumBodyJoints; ++m, ++row) {
     double X[3] = {0, 0, 0};
-    if (want) std::memset(pj, 0, sizeof(double) * 3 * size_t(nf));
-    add_joint_(m, 1.0, X, want ? pj : nullptr);
+    add_joint_(m, 1.0, X, want ? pj : nullptr, pm);
     r[row] = s_dz * (X[2] - prev_jz_[m]);
     if (!want) continue;
-    double* Jr = J + size_t(row) * nf;
-    for (int c = 0; c < nf; ++c) Jr[c] = s_dz * pj[2 * nf + c];
+    const int k = take_columns_(pm, cand);
+    for (int e = 0; e < k; ++e) vals[e] = s_dz * pj[2 * nf + cand[e]];
+    emit(row, k);
+    clear_pj(k);
   }
   // Optional (not in the paper): r = sqrt(2 w_Δz,rel) ((J_m^z − J_0^z) − (same at i)), m = 1..21, cm.
   if (opt_.w_dz_rel > 0) {
     const double s_rel = std::sqrt(2.0 * opt_.w_dz_rel) * kCmPerM;
     for (int m = 1; m < model::kNumBodyJoints; ++m, ++row) {
       double X[3] = {0, 0, 0};
-      if (want) std::memset(pj, 0, sizeof(double) * 3 * size_t(nf));
-      add_joint_(m, 1.0, X, want ? pj : nullptr);
-      add_joint_(0, -1.0, X, want ? pj : nullptr);
+      add_joint_(m, 1.0, X, want ? pj : nullptr, pm);
+      add_joint_(0, -1.0, X, want ? pj : nullptr, pm);
       r[row] = s_rel * (X[2] - (prev_jz_[m] - prev_jz_[0]));
       if (!want) continue;
-      double* Jr = J + size_t(row) * nf;
-      for (int c = 0; c < nf; ++c) Jr[c] = s_rel * pj[2 * nf + c];
+      const int k = take_columns_(pm, cand);
+      for (int e = 0; e < k; ++e) vals[e] = s_rel * pj[2 * nf + cand[e]];
+      emit(row, k);
+      clear_pj(k);
     }
   }
 
@@ -699,14 +740,16 @@ bool Tracker::other_rows_(double* r, double* J) {
   // Three rows r = scale (J_m^+ − target) in x, y, z and their Jacobian (shared by the two terms below).
   const auto joint_rows = [&](int m, double scale, const double* target) {
     double X[3] = {0, 0, 0};
-    if (want) std::memset(pj, 0, sizeof(double) * 3 * size_t(nf));
-    add_joint_(m, 1.0, X, want ? pj : nullptr);
+    add_joint_(m, 1.0, X, want ? pj : nullptr, pm);
     for (int a = 0; a < 3; ++a) r[row + a] = scale * (X[a] - target[a]);
-    if (want)
+    if (want) {
+      const int k = take_columns_(pm, cand);
       for (int a = 0; a < 3; ++a) {
-        double* Jr = J + size_t(row + a) * nf;
-        for (int c = 0; c < nf; ++c) Jr[c] = scale * pj[a * nf + c];
+        for (int e = 0; e < k; ++e) vals[e] = scale * pj[a * nf + cand[e]];
+        emit(row + a, k);
       }
+      clear_pj(k);
+    }
     row += 3;
   };
   if (opt_.w_stage2 > 0) {
@@ -721,23 +764,35 @@ bool Tracker::other_rows_(double* r, double* J) {
     for (int q = 0; q < n_unseen_; ++q) joint_rows(unseen_[q], s_u, prev_j_[unseen_[q]]);
   }
 
-  // Layout keypoints used by F_POF and F^F (model keypoint terms, model/body_model.h).
+  // Layout keypoints used by F_POF and F^F (model keypoint terms, model/body_model.h); keypoint s's
+  // touched free joints in kmark_[s] (kept until the end, then its kjac_ columns are cleared).
+  const int nj = model::kNumJoints;
+  uint8_t* um = pmark_.data();  // a row's union of keypoint marks (pj is not used below)
   if (n_kp_ > 0) {
-    if (want) std::memset(kjac_.data(), 0, sizeof(double) * 3 * size_t(n_kp_) * nf);
     for (int s = 0; s < n_kp_; ++s) {
       double* X = &kp_[3 * size_t(s)];
       X[0] = X[1] = X[2] = 0;
       double* dX = want ? &kjac_[3 * size_t(s) * nf] : nullptr;
+      uint8_t* km = want ? &kmark_[size_t(s) * nj] : nullptr;
       const int k = kp_ids_[s];
       for (int q = 0; q < kpn_[k]; ++q) {
         const model::Term* terms = nullptr;
-        const int nj = m_->keypoint_joint_terms(kpm_[k][q], &terms);
-        for (int e = 0; e < nj; ++e) add_joint_(terms[e].index, kpw_[k][q] * terms[e].weight, X, dX);
+        const int njt = m_->keypoint_joint_terms(kpm_[k][q], &terms);
+        for (int e = 0; e < njt; ++e) add_joint_(terms[e].index, kpw_[k][q] * terms[e].weight, X, dX, km);
         const int nv = m_->keypoint_vertex_terms(kpm_[k][q], &terms);
-        for (int e = 0; e < nv; ++e) add_vertex_(terms[e].index, kpw_[k][q] * terms[e].weight, X, dX);
+        for (int e = 0; e < nv; ++e) add_vertex_(terms[e].index, kpw_[k][q] * terms[e].weight, X, dX, km);
       }
     }
   }
+  const auto clear_kjac = [&]() {
+    if (!want) return;
+    for (int s = 0; s < n_kp_; ++s) {
+      const int k = take_columns_(&kmark_[size_t(s) * nj], cand);
+      double* D = &kjac_[3 * size_t(s) * nf];
+      for (int e = 0; e < k; ++e)
+        for (int a = 0; a < 3; ++a) D[a * nf + cand[e]] = 0;
+    }
+  };
 
   // Eq. 3.5 (and its hand versions) in 3.16: r = sqrt(w c) (P̃ − P̂), P̃ = d / |d|, d = K_n − K_m.
   for (int q = 0; q < n_parts_; ++q, row += 3) {
@@ -745,7 +800,10 @@ bool Tracker::other_rows_(double* r, double* J) {
     double d[3], u[3];
     for (int k = 0; k < 3; ++k) d[k] = kp_[3 * b + k] - kp_[3 * a + k];
     const double L = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-    if (!(L > 1e-9)) return false;
+    if (!(L > 1e-9)) {
+      clear_kjac();
+      return false;
+    }
     for (int k = 0; k < 3; ++k) u[k] = d[k] / L;
     const double w = part_w_[q];
     for (int k = 0; k < 3; ++k) r[row + k] = w * (u[k] - part_dir_[q][k]);
@@ -753,15 +811,18 @@ bool Tracker::other_rows_(double* r, double* J) {
     double G[9];  // w dP̃/dd = w (I − u uᵀ) / |d|
     for (int i = 0; i < 3; ++i)
       for (int k = 0; k < 3; ++k) G[3 * i + k] = w * ((i == k ? 1.0 : 0.0) - u[i] * u[k]) / L;
-    const double* A = &kjac_[3 * size_t(a) * nf];
-    const double* B = &kjac_[3 * size_t(b) * nf];
+    const double* KA = &kjac_[3 * size_t(a) * nf];
+    const double* KB = &kjac_[3 * size_t(b) * nf];
+    for (int j = 0; j < n_free_joints_; ++j) um[j] = kmark_[size_t(a) * nj + j] | kmark_[size_t(b) * nj + j];
+    const int kc = take_columns_(um, cand);
     for (int i = 0; i < 3; ++i) {
-      double* Jr = J + size_t(row + i) * nf;
-      for (int c = 0; c < nf; ++c) {
-        double s = 0;
-        for (int k = 0; k < 3; ++k) s += G[3 * i + k] * (B[k * nf + c] - A[k * nf + c]);
-        Jr[c] = s;
+      for (int e = 0; e < kc; ++e) {
+        const int c = cand[e];
+        double sum = 0;
+        for (int k = 0; k < 3; ++k) sum += G[3 * i + k] * (KB[k * nf + c] - KA[k * nf + c]);
+        vals[e] = sum;
       }
+      emit(row + i, kc);
     }
   }
 
@@ -770,7 +831,10 @@ bool Tracker::other_rows_(double* r, double* J) {
   for (int f = 0; f < n_face_; ++f, row += 2) {
     const int s = face_slot_[f];
     const double* X = &kp_[3 * size_t(s)];
-    if (!(X[2] > opt_.raster.near_z)) return false;
+    if (!(X[2] > opt_.raster.near_z)) {
+      clear_kjac();
+      return false;
+    }
     double uv[2];
     cam_.project(X, uv);
     const double w = face_w_[f];
@@ -780,13 +844,20 @@ bool Tracker::other_rows_(double* r, double* J) {
     double P[6];
     cam_.project_jacobian(X, P);
     const double* D = &kjac_[3 * size_t(s) * nf];
-    double* J0 = J + size_t(row) * nf;
-    double* J1 = J0 + nf;
-    for (int c = 0; c < nf; ++c) {
-      J0[c] = w * (P[0] * D[c] + P[1] * D[nf + c] + P[2] * D[2 * nf + c]);
-      J1[c] = w * (P[3] * D[c] + P[4] * D[nf + c] + P[5] * D[2 * nf + c]);
+    for (int j = 0; j < n_free_joints_; ++j) um[j] = kmark_[size_t(s) * nj + j];
+    const int kc = take_columns_(um, cand);
+    for (int e = 0; e < kc; ++e) {
+      const int c = cand[e];
+      vals[e] = w * (P[0] * D[c] + P[1] * D[nf + c] + P[2] * D[2 * nf + c]);
     }
+    emit(row, kc);
+    for (int e = 0; e < kc; ++e) {
+      const int c = cand[e];
+      vals[e] = w * (P[3] * D[c] + P[4] * D[nf + c] + P[5] * D[2 * nf + c]);
+    }
+    emit(row + 1, kc);
   }
+  clear_kjac();
   return true;
 }
 
@@ -899,10 +970,10 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   pjac_.assign(3 * size_t(kMaxFree), 0.0);
   chunk_ok_.assign(size_t(std::max(max_tex_ / kTexChunk + 1, kTexBlocks + 1)), 1);
   tex_part_.assign(size_t(kTexBlocks + 1) * (size_t(kMaxFree) * kMaxFree + kMaxFree), 0.0);
-  // F_Δz (22), F_Δz,rel (21), F_s2 (66), unseen smoothness (3 x 21), F_POF, F^F
-  const int max_other = 8 * model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints;
-  other_jac_.assign(size_t(max_other) * kMaxFree, 0.0);
   other_nz_.assign(kMaxFree, 0);
+  other_cand_.assign(kMaxFree, 0);
+  pmark_.assign(model::kNumJoints, 0);
+  kmark_.assign(size_t(fit::kMaxKeypoints) * model::kNumJoints, 0);
   moments_.assign(size_t(kTexBlocks) * kMomentsPerJoint * model::kNumJoints, 0.0);
   partial_acc_.assign(size_t(kTexBlocks) * kPartialPerPair * model::kNumJoints * model::kNumJoints, 0.0);
   partial_touched_.assign(size_t(kTexBlocks) * model::kNumJoints * model::kNumJoints, 0);

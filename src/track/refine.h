@@ -76,7 +76,8 @@
 //
 // The LM (fit::LmSolver) gets JᵀJ and Jᵀr from the problem (LmProblem::evaluate_normal), never a
 // dense J: F_tex's from per-joint moments (tex_normal_ in refine.cpp: a vertex costs O(tree
-// depth), not O(columns²)), the other terms' from their dense rows (TrackOptions::tex_irls offers
+// depth), not O(columns²)), the other terms' row by row over each row's nonzeros (other_rows_: the
+// columns of the joint chains it touches, no dense row; the same sums as from the dense J) (TrackOptions::tex_irls offers
 // the IRLS curvature 2 w_tex stride ρ'(s) KᵀK, K = dΠ(v)/dx, for F_tex instead: the same gradient;
 // the Gauss–Newton JᵀJ of r̃ overstates the outliers' curvature, ρ/s > ρ' across e and a positive
 // square along e where ρ bends down, so its steps are short). Trial points are evaluated for r
@@ -232,8 +233,9 @@ class Tracker {
   friend class Problem;
   void mesh_view(const double* verts, render::MeshView* mv) const;
   // Posed point, Jacobian in the free columns (3 rows, stride nf); uses fk_ state.
-  void add_vertex_(int v, double weight, double* X, double* dX) const;
-  void add_joint_(int m, double weight, double* X, double* dX) const;
+  void add_vertex_(int v, double weight, double* X, double* dX, uint8_t* mark = nullptr) const;
+  void add_joint_(int m, double weight, double* X, double* dX, uint8_t* mark = nullptr) const;
+  int take_columns_(uint8_t* mark, int* cols) const;
   int vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], bool jac) const;
   int vertex_partial_(int v, double* X, int* lca, int* slots, double (*D)[3][3]) const;
   double tex_residual_(int i, const double X[3], double r2[2], double w[3], double e[2]) const;
@@ -243,15 +245,15 @@ class Tracker {
                    uint8_t* partial_touched) const;
   static constexpr int kMomentsPerJoint = 33;  // S0, S1, S2 (3 x 3), b0, b1 of tex_normal_
   static constexpr int kPartialPerPair = 18;   // U, V (3 x 3) per (partial joint, c) of tex_normal_
-  bool other_rows_(double* r, double* J);
+  bool other_rows_(double* r, double* J, double* A = nullptr, double* g = nullptr);
   static constexpr int kTexChunk = 96;  // F_tex vertices per pool task (fixed: thread-count independent)
   static constexpr int kTexBlocks = 4;  // F_tex blocks of evaluate_last_normal (fixed, each its own partial)
   ThreadPool* pool_ = nullptr;
   std::vector<uint8_t> chunk_ok_;
   std::vector<double> tex_part_;        // kTexBlocks + 1 partials (A [n x n], g [n]) of evaluate_last_normal
-  std::vector<double> other_jac_;       // dense Jacobian of the non-F_tex rows
-  std::vector<int> other_nz_;           // scratch of LmSolver::accumulate_rows
-  std::vector<double> other_val_;
+  std::vector<int> other_nz_, other_cand_;  // other_rows_: a row's nonzero / candidate columns
+  std::vector<double> other_val_;          // and its values
+  std::vector<uint8_t> pmark_, kmark_;     // free joints touched by pjac_ [joints], kjac_ [K][joints]
   std::vector<double> moments_;         // kTexBlocks x joints x kMomentsPerJoint (tex_normal_)
   std::vector<double> partial_acc_;     // kTexBlocks x joints x joints x kPartialPerPair (tex_normal_)
   std::vector<uint8_t> partial_touched_;  // kTexBlocks x joints x joints
