@@ -103,6 +103,40 @@ void LmSolver::accumulate_rows(const double* J, const double* r, int i0, int i1,
   }
 }
 
+void LmSolver::accumulate_sparse_rows(const int* nz, const double* val, int k, int nr, int stride, const double* r,
+                                      int n, double* A, double* g) {
+  if (nr != 2 && nr != 3) {
+    for (int t = 0; t < nr; ++t) accumulate_sparse_row(nz, val + int64_t(t) * stride, k, r[t], n, A, g);
+    return;
+  }
+  const double* v0 = val;
+  const double* v1 = val + stride;
+  const double* v2 = nr == 3 ? val + 2 * int64_t(stride) : nullptr;
+  for (int a = 0; a < k; ++a) {
+    const int ja = nz[a];
+    double* Arow = A + int64_t(ja) * n;  // lower triangle: A(ja, jb), jb <= ja
+    const double a0 = v0[a], a1 = v1[a];
+    g[ja] += a0 * r[0];
+    g[ja] += a1 * r[1];
+    if (v2) {
+      const double a2 = v2[a];
+      g[ja] += a2 * r[2];
+      for (int b = 0; b <= a; ++b) {
+        double& c = Arow[nz[b]];
+        c += a0 * v0[b];
+        c += a1 * v1[b];
+        c += a2 * v2[b];
+      }
+    } else {
+      for (int b = 0; b <= a; ++b) {
+        double& c = Arow[nz[b]];
+        c += a0 * v0[b];
+        c += a1 * v1[b];
+      }
+    }
+  }
+}
+
 void LmSolver::accumulate_sparse_row(const int* nz, const double* val, int k, double ri, int n, double* A, double* g) {
   for (int a = 0; a < k; ++a) {
     const int ja = nz[a];

@@ -132,6 +132,10 @@ class LmSolver {
   // Adds one row given by its K nonzeros (columns NZ, ascending; values VAL) and residual RI to the lower
   // triangle of A (n x n) and to g: the same sums, in the same order, as accumulate_rows on the dense row.
   static void accumulate_sparse_row(const int* nz, const double* val, int k, double ri, int n, double* A, double* g);
+  // NR rows with the same K columns NZ (values VAL[t * stride + a], residuals R[t]), added cell by cell in
+  // row order: the same sums as NR accumulate_sparse_row calls (a zero value adds a zero product).
+  static void accumulate_sparse_rows(const int* nz, const double* val, int k, int nr, int stride, const double* r,
+                                     int n, double* A, double* g);
 
  private:
   void release();

@@ -676,8 +676,8 @@ bool Tracker::evaluate_last_normal(const double* x, double* r, double* A, double
 
 // Rows of F_Δz, F_POF and F^F (after the F_tex rows) into R and, when non-null, the dense J
 // and/or (A, g): the lower triangle of JᵀJ and Jᵀr, added row by row. Each row is formed over
-// the columns its joint chains can touch only (take_columns_), its exact zeros dropped: the
-// nonzeros, values and order of the dense row, so (A, g) equal LmSolver::accumulate_rows on J.
+// the columns its joint chains can touch only (take_columns_), its exact zeros dropped (rows sharing
+// columns go in together, accumulate_sparse_rows): the same sums as LmSolver::accumulate_rows on J.
 // The point Jacobians pjac_, kjac_ are kept zero between calls (only touched columns cleared).
 bool Tracker::other_rows_(double* r, double* J, double* A, double* g) {
   const bool want = J || A;
@@ -702,6 +702,17 @@ bool Tracker::other_rows_(double* r, double* J, double* A, double* g) {
       for (int e = 0; e < n; ++e) Jr[cols[e]] = vals[e];
     }
     if (A) fit::LmSolver::accumulate_sparse_row(cols, vals, n, r[rw], nf, A, g);
+  };
+  // NR rows from RW on over the same K candidate columns, values vals[t * kMaxFree + e]: into J as
+  // above, into (A, g) cell by cell in row order (zeros kept: a zero product leaves the sums as they are).
+  const auto emit_rows = [&](int rw, int nr, int k) {
+    if (J)
+      for (int t = 0; t < nr; ++t) {
+        double* Jr = J + size_t(rw + t) * nf;
+        std::memset(Jr, 0, sizeof(double) * size_t(nf));
+        for (int e = 0; e < k; ++e) Jr[cand[e]] = vals[t * kMaxFree + e];
+      }
+    if (A) fit::LmSolver::accumulate_sparse_rows(cand, vals, k, nr, kMaxFree, r + rw, nf, A, g);
   };
   const auto clear_pj = [&](int k) {
     for (int e = 0; e < k; ++e)
@@ -744,10 +755,9 @@ bool Tracker::other_rows_(double* r, double* J, double* A, double* g) {
     for (int a = 0; a < 3; ++a) r[row + a] = scale * (X[a] - target[a]);
     if (want) {
       const int k = take_columns_(pm, cand);
-      for (int a = 0; a < 3; ++a) {
-        for (int e = 0; e < k; ++e) vals[e] = scale * pj[a * nf + cand[e]];
-        emit(row + a, k);
-      }
+      for (int a = 0; a < 3; ++a)
+        for (int e = 0; e < k; ++e) vals[a * kMaxFree + e] = scale * pj[a * nf + cand[e]];
+      emit_rows(row, 3, k);
       clear_pj(k);
     }
     row += 3;
@@ -815,15 +825,14 @@ bool Tracker::other_rows_(double* r, double* J, double* A, double* g) {
     const double* KB = &kjac_[3 * size_t(b) * nf];
     for (int j = 0; j < n_free_joints_; ++j) um[j] = kmark_[size_t(a) * nj + j] | kmark_[size_t(b) * nj + j];
     const int kc = take_columns_(um, cand);
-    for (int i = 0; i < 3; ++i) {
+    for (int i = 0; i < 3; ++i)
       for (int e = 0; e < kc; ++e) {
         const int c = cand[e];
         double sum = 0;
         for (int k = 0; k < 3; ++k) sum += G[3 * i + k] * (KB[k * nf + c] - KA[k * nf + c]);
-        vals[e] = sum;
+        vals[i * kMaxFree + e] = sum;
       }
-      emit(row + i, kc);
-    }
+    emit_rows(row, 3, kc);
   }
 
   // Eq. 3.9 inside 3.16 (F^F): r = sqrt(2 w_F c) (Π(K_f) − k̂_f), pixels; then the optional body
@@ -849,13 +858,9 @@ bool Tracker::other_rows_(double* r, double* J, double* A, double* g) {
     for (int e = 0; e < kc; ++e) {
       const int c = cand[e];
       vals[e] = w * (P[0] * D[c] + P[1] * D[nf + c] + P[2] * D[2 * nf + c]);
+      vals[kMaxFree + e] = w * (P[3] * D[c] + P[4] * D[nf + c] + P[5] * D[2 * nf + c]);
     }
-    emit(row, kc);
-    for (int e = 0; e < kc; ++e) {
-      const int c = cand[e];
-      vals[e] = w * (P[3] * D[c] + P[4] * D[nf + c] + P[5] * D[2 * nf + c]);
-    }
-    emit(row + 1, kc);
+    emit_rows(row, 2, kc);
   }
   clear_kjac();
   return true;
@@ -977,7 +982,7 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   moments_.assign(size_t(kTexBlocks) * kMomentsPerJoint * model::kNumJoints, 0.0);
   partial_acc_.assign(size_t(kTexBlocks) * kPartialPerPair * model::kNumJoints * model::kNumJoints, 0.0);
   partial_touched_.assign(size_t(kTexBlocks) * model::kNumJoints * model::kNumJoints, 0);
-  other_val_.assign(kMaxFree, 0.0);
+  other_val_.assign(3 * size_t(kMaxFree), 0.0);
   pool_ = pool;
   for (int k = 0; k < fit::kMaxKeypoints; ++k) kp_slot_[k] = -1;
   const int max_m = 2 * max_tex_ + 8 * model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints;

@@ -252,7 +252,7 @@ class Tracker {
   std::vector<uint8_t> chunk_ok_;
   std::vector<double> tex_part_;        // kTexBlocks + 1 partials (A [n x n], g [n]) of evaluate_last_normal
   std::vector<int> other_nz_, other_cand_;  // other_rows_: a row's nonzero / candidate columns
-  std::vector<double> other_val_;          // and its values
+  std::vector<double> other_val_;          // and its values, [3][kMaxFree] (up to 3 rows)
   std::vector<uint8_t> pmark_, kmark_;     // free joints touched by pjac_ [joints], kjac_ [K][joints]
   std::vector<double> moments_;         // kTexBlocks x joints x kMomentsPerJoint (tex_normal_)
   std::vector<double> partial_acc_;     // kTexBlocks x joints x joints x kPartialPerPair (tex_normal_)
