@@ -866,6 +866,9 @@ int run_capture(int argc, char** argv) {
     co.upper_body = upper;
     co.track = run == 1;
     co.track_options = options_from_env();
+    // As mtc capture: the source's frame rate times stage 1's ROI smoothing (franck.mp4 is 24 fps;
+    // the default 30 gave different stage-1 ROIs, so this loop disagreed with bars.sh before).
+    if (src->fps() > 0) co.fps = src->fps();
     capture::Capture cap;
     if (!(st = cap.init(co, W, H, &pool)).ok()) return fail(st.message());
     ImageU8 frame;
