@@ -65,16 +65,11 @@ inline void sample_flow_raw(const float* flow, int w, int h, double x, double y,
 }  // namespace
 
 template <class F>
-void Farneback::for_bands(int rows, F&& f) {
-  const int bands = (rows + kBandRows - 1) / kBandRows;
-  auto task = [&](int b) {
-    const int y0 = b * kBandRows, y1 = std::min(rows, y0 + kBandRows);
-    f(y0, y1, scratch_.data() + size_t(b) * scratch_per_band_);
-  };
+void Farneback::two_tasks(F&& f) {
   if (pool_)
-    pool_->parallel_for(bands, task);
+    pool_->parallel_for(kSlots, f);
   else
-    for (int b = 0; b < bands; ++b) task(b);
+    for (int t = 0; t < kSlots; ++t) f(t);
 }
 
 Status Farneback::init(int max_width, int max_height, const FarnebackParams& params, ThreadPool* pool) {
@@ -98,10 +93,9 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
   for (Frame& f : fr_) {
     f.full.assign(np, 0.f);
     f.level.assign(np, 0.f);
+    f.tmp.assign(np, 0.f);
     f.R.assign(np * 5 + 8, 0.f);  // + 8: the AVX2 update_matrices reads 8 floats at a pixel's 5
   }
-  tmp_.assign(np, 0.f);
-  M_.assign(np * 5, 0.f);
   flow_a_.assign(np * 2, 0.f);
   flow_b_.assign(np * 2, 0.f);
   flow_c_.assign(np * 2, 0.f);
@@ -119,6 +113,8 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
   level_kernel_.assign(size_t(max_ksize), 0.f);
   up_col_.assign(2 * size_t(max_width), 0);
   up_w_.assign(size_t(max_width), 0.f);
+  flow_col_.assign(2 * size_t(max_width), 0);
+  flow_w_.assign(size_t(max_width), 0.f);
   if (p_.gaussian_window) {  // sparse evaluation (compute_pair_at)
     for (auto& sd : sup_) {
       sd.resize(size_t(p_.iterations) + 1);
@@ -128,13 +124,14 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
       }
     }
     mask_.assign(np, 0);
-    pos_.assign(size_t((max_height + kBandRows - 1) / kBandRows) * (p_.winsize + 1), 0);
+    pos_.assign(size_t(kSlots) * (p_.winsize + 1), 0);
   }
   const int n = p_.poly_n, m = p_.winsize / 2;
-  scratch_per_band_ = std::max(size_t(3) * (max_width + 2 * n) + size_t(6) * max_width,  // poly_expand
+  scratch_per_slot_ = std::max(size_t(3) * (max_width + 2 * n) + size_t(6) * max_width,  // poly_expand
                                size_t(5) * (2 * max_width + 2 * m + 2)) + 16;                 // update_flow
-  const int bands = (max_height + kBandRows - 1) / kBandRows;
-  scratch_.assign(scratch_per_band_ * bands, 0.f);
+  scratch_.assign(scratch_per_slot_ * kSlots, 0.f);
+  ring_per_slot_ = size_t(2 * m + 2) * 5 * max_width;
+  ring_.assign(ring_per_slot_ * kSlots, 0.f);
 
   // Applicability g(x) = exp(-x^2 / (2 sigma^2)), normalised to sum 1 (Sec. 2 of the paper).
   double sigma = p_.poly_sigma > 1e-7 ? p_.poly_sigma : n * 0.3;
@@ -188,66 +185,67 @@ void Farneback::load(const ImageU8& img, const Roi& roi, Frame* f) {
   }
 }
 
-void Farneback::build_level(Frame* f, int lw, int lh, double sigma, int ksize) {
-  const int W = W_, H = H_;
+// Pyramid smoothing taps: the 3-tap binomial at sigma 0 (the finest level), else a sampled
+// Gaussian of KSIZE taps normalised to sum 1. Once per level, before the frames' tasks read it.
+void Farneback::set_level_kernel(double sigma, int ksize) {
   float* k = level_kernel_.data();  // sized in init() for the largest level kernel
-  if (sigma <= 0) {  // 3-tap binomial (the k = 0 level)
+  if (sigma <= 0) {
     k[0] = 0.25f;
     k[1] = 0.5f;
     k[2] = 0.25f;
-  } else {
-    double s = 0;
-    for (int i = 0; i < ksize; ++i) {
-      const double x = i - (ksize - 1) * 0.5;
-      s += std::exp(-x * x / (2 * sigma * sigma));
-    }
-    for (int i = 0; i < ksize; ++i) {
-      const double x = i - (ksize - 1) * 0.5;
-      k[i] = float(std::exp(-x * x / (2 * sigma * sigma)) / s);
-    }
+    return;
   }
+  double s = 0;
+  for (int i = 0; i < ksize; ++i) {
+    const double x = i - (ksize - 1) * 0.5;
+    s += std::exp(-x * x / (2 * sigma * sigma));
+  }
+  for (int i = 0; i < ksize; ++i) {
+    const double x = i - (ksize - 1) * 0.5;
+    k[i] = float(std::exp(-x * x / (2 * sigma * sigma)) / s);
+  }
+}
+
+// One frame's level (its own tmp, level and R buffers; the taps and resampling columns are
+// shared and read-only here).
+void Farneback::build_level(Frame* f, int lw, int lh, int ksize) {
+  const int W = W_, H = H_;
+  const float* k = level_kernel_.data();
   const float* src = f->full.data();
-  float* tmp = tmp_.data();
+  float* tmp = f->tmp.data();
   // Horizontal pass (reflect-101 border), then vertical.
-  for_bands(H, [&](int y0, int y1, float*) {
-    for (int y = y0; y < y1; ++y) k_->blur_h_row(src + size_t(y) * W, W, k, ksize, tmp + size_t(y) * W);
-  });
+  for (int y = 0; y < H; ++y) k_->blur_h_row(src + size_t(y) * W, W, k, ksize, tmp + size_t(y) * W);
   // The full-resolution blur goes straight into the level image when no resampling follows, else
   // into the frame's R (free until poly_expand overwrites it with this level's expansion).
   float* level = f->level.data();
   const bool same = lw == W && lh == H;
   float* blurred = same ? level : f->R.data();
-  for_bands(H, [&](int y0, int y1, float*) {
-    for (int y = y0; y < y1; ++y) k_->blur_v_row(tmp, W, H, y, k, ksize, blurred + size_t(y) * W);
-  });
+  for (int y = 0; y < H; ++y) k_->blur_v_row(tmp, W, H, y, k, ksize, blurred + size_t(y) * W);
   if (same) return;
-  const double sx = double(W) / lw, sy = double(H) / lh;
-  int* col0 = up_col_.data();  // per level column: source columns and weight
-  int* col1 = col0 + lw;
-  float* colw = up_w_.data();
-  for (int x = 0; x < lw; ++x) resample_coord(x, sx, W, &col0[x], &col1[x], &colw[x]);
-  for_bands(lh, [&](int y0, int y1, float*) {
-    for (int y = y0; y < y1; ++y) {
-      int r0, r1;
-      float ay;
-      resample_coord(y, sy, H, &r0, &r1, &ay);
-      const float* a = blurred + size_t(r0) * W;
-      const float* b = blurred + size_t(r1) * W;
-      float* d = level + size_t(y) * lw;
-      for (int x = 0; x < lw; ++x) {
-        const int c0 = col0[x], c1 = col1[x];
-        const float ax = colw[x];
-        const float top = a[c0] + ax * (a[c1] - a[c0]), bot = b[c0] + ax * (b[c1] - b[c0]);
-        d[x] = top + ay * (bot - top);
-      }
+  const double sy = double(H) / lh;
+  const int* col0 = up_col_.data();  // per level column: source columns and weight
+  const int* col1 = col0 + lw;
+  const float* colw = up_w_.data();
+  for (int y = 0; y < lh; ++y) {
+    int r0, r1;
+    float ay;
+    resample_coord(y, sy, H, &r0, &r1, &ay);
+    const float* a = blurred + size_t(r0) * W;
+    const float* b = blurred + size_t(r1) * W;
+    float* d = level + size_t(y) * lw;
+    for (int x = 0; x < lw; ++x) {
+      const int c0 = col0[x], c1 = col1[x];
+      const float ax = colw[x];
+      const float top = a[c0] + ax * (a[c1] - a[c0]), bot = b[c0] + ax * (b[c1] - b[c0]);
+      d[x] = top + ay * (bot - top);
     }
-  });
+  }
 }
 
 // Polynomial expansion (Farnebäck 2003, Sec. 2): f ~ x^T A x + b^T x + c per pixel, by
 // separable correlation with g, x g, x^2 g. R per pixel: [rx, ry, rxx, ryy, rxy] where
 // b = (rx, ry), A = [[rxx, rxy / 2], [rxy / 2, ryy]].
-void Farneback::poly_expand(const float* src, int w, int h, float* R) {
+void Farneback::poly_expand(const float* src, int w, int h, float* R, float* scratch) {
   kernels::PolyTaps t;
   t.n = p_.poly_n;
   t.g = g_.data() + t.n;
@@ -257,80 +255,108 @@ void Farneback::poly_expand(const float* src, int w, int h, float* R) {
   t.ig_c = float(ig_c_sq_);
   t.ig_sq = float(ig_sq_sq_);
   t.ig_xy = float(ig_xy_);
-  for_bands(h, [&](int y0, int y1, float* scratch) {
-    for (int y = y0; y < y1; ++y) k_->poly_expand_row(src, w, h, y, t, scratch, R + size_t(y) * w * 5);
-  });
+  for (int y = 0; y < h; ++y) k_->poly_expand_row(src, w, h, y, t, scratch, R + size_t(y) * w * 5);
 }
 
-// Per-pixel G = A^T A and h = A^T delta_b (Farnebäck 2003, Sec. 4; farneback_kernels_impl.h),
-// over the rows' spans of SUP (all pixels without).
-void Farneback::update_matrices(const float* R0, const float* R1, const float* flow, int w, int h, float* M,
-                                const Support* sup) {
-  for_bands(h, [&](int y0, int y1, float*) {
-    for (int y = y0; y < y1; ++y) {
-      if (!sup) {
-        k_->update_matrices_span(R0, R1, flow, w, h, y, 0, w, M);
-        continue;
+void Farneback::upsample_rows(const float* src, int pw, int ph, float* dst, int lw, int lh, int y0, int y1,
+                              const Support* sup) {
+  const double sy = double(ph) / lh;
+  const float up = float(1.0 / p_.pyr_scale);
+  const int* col0 = flow_col_.data();
+  const int* col1 = col0 + lw;
+  const float* colw = flow_w_.data();
+  for (int y = y0; y < y1; ++y) {
+    int r0, r1;
+    float ay;
+    resample_coord(y, sy, ph, &r0, &r1, &ay);
+    const int dense[2] = {0, lw};
+    const int* sp = sup ? sup->row(y) : dense;
+    const int ns = sup ? sup->count[size_t(y)] : 1;
+    for (int si = 0; si < ns; ++si)
+      for (int x = sp[2 * si]; x < sp[2 * si + 1]; ++x) {
+        const int c0 = col0[x], c1 = col1[x];
+        const float ax = colw[x];
+        for (int c = 0; c < 2; ++c) {
+          const float a = src[(size_t(r0) * pw + c0) * 2 + c], b = src[(size_t(r0) * pw + c1) * 2 + c];
+          const float e = src[(size_t(r1) * pw + c0) * 2 + c], f = src[(size_t(r1) * pw + c1) * 2 + c];
+          const float top = a + ax * (b - a), bot = e + ax * (f - e);
+          dst[(size_t(y) * lw + x) * 2 + c] = (top + ay * (bot - top)) * up;
+        }
       }
-      const int* sp = sup->row(y);
-      for (int si = 0; si < sup->count[size_t(y)]; ++si)
-        k_->update_matrices_span(R0, R1, flow, w, h, y, sp[2 * si], sp[2 * si + 1], M);
-    }
-  });
+  }
 }
 
-// Averages M over the window (box or Gaussian, replicated border) and solves G d = h per pixel.
-// SUP (Gaussian window only): just its spans; the window reads M within m of them.
-void Farneback::update_flow(float* flow, int w, int h, const float* M, const Support* sup) {
-  const int m = p_.winsize / 2;
+// Per-pixel G = A^T A and h = A^T delta_b (Farnebäck 2003, Sec. 4; farneback_kernels_impl.h) on
+// MSUP's spans, then their average over the window (box or Gaussian, replicated border) and
+// d = G^-1 h on FSUP's (the window reads M within m of them). M lives in a ring of 2 m + 2 rows:
+// M's row r depends on FIN's row r only, and FOUT's row y on M's rows y - m .. y + m (the box
+// window's running sum also drops row y - m - 1), so each row of M is made once, just before the
+// first flow row that needs it; FIN and FOUT are different buffers, so tasks over neighbouring
+// rows can run at the same time. Every value is the one the whole-level passes gave.
+void Farneback::iterate_rows(const float* R0, const float* R1, const float* fin, float* fout, int w, int h, int y0,
+                             int y1, const Support* msup, const Support* fsup, int slot) {
+  const int m = p_.winsize / 2, nring = 2 * m + 2, w5 = w * 5;
+  float* ring = ring_.data() + size_t(slot) * ring_per_slot_;
+  float* scratch = scratch_.data() + size_t(slot) * scratch_per_slot_;
+  auto mrow = [&](int r) { return ring + size_t(r % nring) * w5; };
   const bool gauss = p_.gaussian_window;
   const float* wk = win_kernel_.data();
   const double box_scale = 1.0 / (double(p_.winsize) * p_.winsize);
-  for_bands(h, [&](int y0, int y1, float* scratch) {
-    float* vs = scratch + 5 * (m + 1);  // vertical sums, 5 per pixel, padded m + 1 pixels each side
-    const int w5 = w * 5;
-    for (int y = y0; y < y1; ++y) {
-      float* fl = flow + size_t(y) * w * 2;
-      if (gauss) {
-        float* hs = vs + w5 + 5 * (m + 1);  // horizontal sums, 5 per pixel
-        if (!sup) {
-          k_->update_flow_gauss_span(M, w, h, y, m, wk, 0, w, vs, hs, fl);
-          continue;
-        }
-        const int* sp = sup->row(y);
-        for (int si = 0; si < sup->count[size_t(y)]; ++si)
-          k_->update_flow_gauss_span(M, w, h, y, m, wk, sp[2 * si], sp[2 * si + 1], vs, hs, fl);
+  float* vs = scratch + 5 * (m + 1);  // vertical sums, 5 per pixel, padded m + 1 pixels each side
+  float* hs = vs + w5 + 5 * (m + 1);  // horizontal sums (Gaussian window), 5 per pixel
+  const float* rows[2 * 255 + 1];     // M's rows y - m .. y + m (winsize <= 255)
+  int next = std::max(y0 - m, 0);     // the next row of M to make
+  for (int y = y0; y < y1; ++y) {
+    for (const int last = std::min(y + m, h - 1); next <= last; ++next) {
+      float* mr = mrow(next);
+      if (!msup) {
+        k_->update_matrices_span(R0, R1, fin, w, h, next, 0, w, mr);
         continue;
       }
-      if (y == y0) {
-        for (int i = 0; i < w5; ++i) vs[i] = 0;
-        for (int k = -m; k <= m; ++k) {
-          const float* r = M + size_t(clampi(y + k, 0, h - 1)) * w5;
-          for (int i = 0; i < w5; ++i) vs[i] += r[i];
-        }
-      } else {  // slide the box down one row
-        const float* add = M + size_t(std::min(y + m, h - 1)) * w5;
-        const float* sub = M + size_t(std::max(y - m - 1, 0)) * w5;
-        for (int i = 0; i < w5; ++i) vs[i] += add[i] - sub[i];
-      }
-      for (int k = 1; k <= m + 1; ++k)
-        for (int c = 0; c < 5; ++c) {
-          vs[-5 * k + c] = vs[c];
-          vs[w5 - 5 + 5 * k + c] = vs[w5 - 5 + c];
-        }
-      double s[5] = {0, 0, 0, 0, 0};
-      for (int k = -m - 1; k < m; ++k)
-        for (int c = 0; c < 5; ++c) s[c] += vs[5 * k + c];
-      for (int x = 0; x < w; ++x) {
-        for (int c = 0; c < 5; ++c) s[c] += double(vs[5 * (x + m) + c]) - vs[5 * (x - m - 1) + c];
-        const double g11 = s[0] * box_scale, g12 = s[1] * box_scale, g22 = s[2] * box_scale;
-        const double h1 = s[3] * box_scale, h2 = s[4] * box_scale;
-        const double idet = 1.0 / (g11 * g22 - g12 * g12 + kDetRegulariser);
-        fl[2 * x] = float((g22 * h1 - g12 * h2) * idet);
-        fl[2 * x + 1] = float((g11 * h2 - g12 * h1) * idet);
-      }
+      const int* sp = msup->row(next);
+      for (int si = 0; si < msup->count[size_t(next)]; ++si)
+        k_->update_matrices_span(R0, R1, fin, w, h, next, sp[2 * si], sp[2 * si + 1], mr);
     }
-  });
+    float* fl = fout + size_t(y) * w * 2;
+    if (gauss) {
+      for (int k = -m; k <= m; ++k) rows[k + m] = mrow(clampi(y + k, 0, h - 1));
+      if (!fsup) {
+        k_->update_flow_gauss_span(rows, w, m, wk, 0, w, vs, hs, fl);
+        continue;
+      }
+      const int* sp = fsup->row(y);
+      for (int si = 0; si < fsup->count[size_t(y)]; ++si)
+        k_->update_flow_gauss_span(rows, w, m, wk, sp[2 * si], sp[2 * si + 1], vs, hs, fl);
+      continue;
+    }
+    if (y % kBandRows == 0 || y == y0) {  // the running sums restart every kBandRows rows (y0 is one)
+      for (int i = 0; i < w5; ++i) vs[i] = 0;
+      for (int k = -m; k <= m; ++k) {
+        const float* r = mrow(clampi(y + k, 0, h - 1));
+        for (int i = 0; i < w5; ++i) vs[i] += r[i];
+      }
+    } else {  // slide the box down one row
+      const float* add = mrow(std::min(y + m, h - 1));
+      const float* sub = mrow(std::max(y - m - 1, 0));
+      for (int i = 0; i < w5; ++i) vs[i] += add[i] - sub[i];
+    }
+    for (int k = 1; k <= m + 1; ++k)
+      for (int c = 0; c < 5; ++c) {
+        vs[-5 * k + c] = vs[c];
+        vs[w5 - 5 + 5 * k + c] = vs[w5 - 5 + c];
+      }
+    double s[5] = {0, 0, 0, 0, 0};
+    for (int k = -m - 1; k < m; ++k)
+      for (int c = 0; c < 5; ++c) s[c] += vs[5 * k + c];
+    for (int x = 0; x < w; ++x) {
+      for (int c = 0; c < 5; ++c) s[c] += double(vs[5 * (x + m) + c]) - vs[5 * (x - m - 1) + c];
+      const double g11 = s[0] * box_scale, g12 = s[1] * box_scale, g22 = s[2] * box_scale;
+      const double h1 = s[3] * box_scale, h2 = s[4] * box_scale;
+      const double idet = 1.0 / (g11 * g22 - g12 * g12 + kDetRegulariser);
+      fl[2 * x] = float((g22 * h1 - g12 * h2) * idet);
+      fl[2 * x + 1] = float((g11 * h2 - g12 * h1) * idet);
+    }
+  }
 }
 
 void Farneback::use_simd(SimdLevel level) {
@@ -399,14 +425,18 @@ void Farneback::plan_support(int dir, const double* points, int n, int w, int h,
     s0.count[size_t(y)] = ns;
   }
   const int m = p_.winsize / 2;
-  for (int j = 1; j <= p_.iterations; ++j) dilate_support(sup_[dir][j - 1], m, w, h, &sup_[dir][j]);
+  for (int j = 1; j <= p_.iterations; ++j)  // rows are independent: two halves
+    two_tasks([&](int t) {
+      dilate_support(sup_[dir][j - 1], m, w, h, t == 0 ? 0 : h / 2, t == 0 ? h / 2 : h,
+                     pos_.data() + size_t(t) * (p_.winsize + 1), &sup_[dir][j]);
+    });
 }
 
 // OUT = IN grown by R pixels in x and y (square), clipped to the w x h level; a superset stays a
 // superset (merged gaps and spans only add pixels).
-void Farneback::dilate_support(const Support& in, int r, int w, int h, Support* out) {
-  for_bands(h, [&](int y0, int y1, float*) {  // rows are independent: bands, as the kernels
-    int* pos = pos_.data() + size_t(y0 / kBandRows) * (p_.winsize + 1);  // next span of each row
+// Rows [Y0, Y1) of OUT; POS: winsize + 1 cursors.
+void Farneback::dilate_support(const Support& in, int r, int w, int h, int y0, int y1, int* pos, Support* out) {
+  {
     for (int y = y0; y < y1; ++y) {
       // Spans of rows y - r .. y + r, each grown by r, merged in order of x0: a k-way merge of the
       // rows' sorted lists (few spans each).
@@ -438,7 +468,7 @@ void Farneback::dilate_support(const Support& in, int r, int w, int h, Support* 
       }
       out->count[size_t(y)] = ns;
     }
-  });
+  }
 }
 
 Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, ImageF* out_bwd, Roi roi,
@@ -461,8 +491,7 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
     return Status::Errorf("farneback: ROI %dx%d exceeds the planned %dx%d", roi_.width, roi_.height, max_w_, max_h_);
   W_ = roi_.width;
   H_ = roi_.height;
-  load(prev, roi_, &fr_[0]);
-  load(next, roi_, &fr_[1]);
+  const ImageU8* img[2] = {&prev, &next};
 
   int levels = 0;
   {
@@ -474,9 +503,13 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
   }
   // Direction 0: frame 0 -> frame 1; direction 1 (pairs only): frame 1 -> frame 0. Both share
   // the pyramid and the polynomial expansions, and each equals a separate compute() bit for bit.
+  // Tasks (fixed, two at a time): the two frames' level images and expansions; then the two
+  // directions' whole level, or, when there is one direction or the backward one needs the
+  // finished forward flow (sparse finest level), each direction's iterations in two row ranges.
   const int dirs = out_bwd ? 2 : 1;
-  float* cur[2] = {flow_a_.data(), flow_c_.data()};
-  float* prv[2] = {flow_b_.data(), flow_d_.data()};
+  const int K = p_.iterations;
+  float* res[2] = {flow_a_.data(), flow_c_.data()};    // direction d's flow of the last level done
+  float* spare[2] = {flow_b_.data(), flow_d_.data()};  // and its other buffer
   int pw = 0, ph = 0;
   for (int k = levels; k >= 0; --k) {
     double scale = 1;
@@ -484,58 +517,78 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
     const double sigma = (1.0 / scale - 1) * 0.5;
     const int ksize = std::max(3, int(std::lrint(sigma * 5)) | 1);
     const int lw = int(std::lrint(W_ * scale)), lh = int(std::lrint(H_ * scale));
-    for (Frame& f : fr_) {
-      build_level(&f, lw, lh, k == 0 ? 0.0 : sigma, ksize);
-      poly_expand(f.level.data(), lw, lh, f.R.data());
-    }
-    for (int d = 0; d < dirs; ++d) {
-      // Sparse evaluation: only the finest level, and only when the window is Gaussian.
-      const bool sparse = points && k == 0 && p_.gaussian_window;
-      if (sparse) plan_support(d, points, npoints, lw, lh, prv[0]);  // prv[0]: the forward flow, for d = 1
-      const Support* sup = sparse ? sup_[d].data() : nullptr;  // sup[j]: needed after the last j iterations
-      const int K = p_.iterations;
-      if (k == levels) {
-        std::fill(cur[d], cur[d] + size_t(lw) * lh * 2, 0.f);
-      } else {  // upsample the coarser flow and rescale its vectors
-        const double sx = double(pw) / lw, sy = double(ph) / lh;
-        const float up = float(1.0 / p_.pyr_scale);
-        const float* src = prv[d];
-        float* dst = cur[d];
-        int* col0 = up_col_.data();  // per destination column: source columns and weight
-        int* col1 = col0 + lw;
-        float* colw = up_w_.data();
-        for (int x = 0; x < lw; ++x) resample_coord(x, sx, pw, &col0[x], &col1[x], &colw[x]);
-        for_bands(lh, [&](int yb0, int yb1, float*) {
-          for (int y = yb0; y < yb1; ++y) {
-            int r0, r1;
-            float ay;
-            resample_coord(y, sy, ph, &r0, &r1, &ay);
-            const int dense[2] = {0, lw};
-            const int* sp = sup ? sup[K].row(y) : dense;
-            const int ns = sup ? sup[K].count[size_t(y)] : 1;
-            for (int si = 0; si < ns; ++si)
-              for (int x = sp[2 * si]; x < sp[2 * si + 1]; ++x) {
-                const int c0 = col0[x], c1 = col1[x];
-                const float ax = colw[x];
-                for (int c = 0; c < 2; ++c) {
-                  const float a = src[(size_t(r0) * pw + c0) * 2 + c], b = src[(size_t(r0) * pw + c1) * 2 + c];
-                  const float e = src[(size_t(r1) * pw + c0) * 2 + c], f = src[(size_t(r1) * pw + c1) * 2 + c];
-                  const float top = a + ax * (b - a), bot = e + ax * (f - e);
-                  dst[(size_t(y) * lw + x) * 2 + c] = (top + ay * (bot - top)) * up;
-                }
-              }
+    set_level_kernel(k == 0 ? 0.0 : sigma, ksize);
+    for (int x = 0; x < lw; ++x) resample_coord(x, double(W_) / lw, W_, &up_col_[x], &up_col_[lw + x], &up_w_[x]);
+    two_tasks([&](int f) {
+      if (k == levels) load(*img[f], roi_, &fr_[f]);
+      build_level(&fr_[f], lw, lh, ksize);
+      poly_expand(fr_[f].level.data(), lw, lh, fr_[f].R.data(), scratch_.data() + size_t(f) * scratch_per_slot_);
+    });
+    if (k < levels)
+      for (int x = 0; x < lw; ++x)
+        resample_coord(x, double(pw) / lw, pw, &flow_col_[x], &flow_col_[lw + x], &flow_w_[x]);
+    // Sparse evaluation: only the finest level, and only when the window is Gaussian.
+    const bool sparse = points && k == 0 && p_.gaussian_window;
+    if (dirs == 2 && !sparse) {
+      two_tasks([&](int d) {
+        float* a = spare[d];  // this level's flow: upsampled, then K iterations alternating a, b
+        float* b = res[d];
+        if (k == levels) std::fill(a, a + size_t(lw) * lh * 2, 0.f);
+        else upsample_rows(res[d], pw, ph, a, lw, lh, 0, lh, nullptr);
+        for (int it = 0; it < K; ++it) {
+          iterate_rows(fr_[d].R.data(), fr_[1 - d].R.data(), a, b, lw, lh, 0, lh, nullptr, nullptr, d);
+          std::swap(a, b);
+        }
+        res[d] = a;
+        spare[d] = b;
+      });
+    } else {
+      for (int d = 0; d < dirs; ++d) {
+        if (sparse) plan_support(d, points, npoints, lw, lh, res[0]);  // res[0]: the forward flow, for d = 1
+        const Support* sup = sparse ? sup_[d].data() : nullptr;  // sup[j]: needed after the last j iterations
+        // Two row ranges [0, ys), [ys, lh), ys a multiple of kBandRows (the box window's restarts)
+        // near half of the flow pixels of SP (the split only balances the work, any gives the same bytes).
+        auto split = [&](const Support* sp) {
+          long total = 0;
+          for (int y = 0; y < lh; ++y) {
+            if (!sp) {
+              total += lw;
+              continue;
+            }
+            for (int si = 0; si < sp->count[size_t(y)]; ++si) total += sp->row(y)[2 * si + 1] - sp->row(y)[2 * si];
           }
-        });
+          long acc = 0;
+          for (int y = 0; y < lh; ++y) {
+            if (y % kBandRows == 0 && 2 * acc >= total) return y;
+            if (!sp) acc += lw;
+            else
+              for (int si = 0; si < sp->count[size_t(y)]; ++si) acc += sp->row(y)[2 * si + 1] - sp->row(y)[2 * si];
+          }
+          return lh;
+        };
+        float* a = spare[d];
+        float* b = res[d];
+        if (k == levels) {
+          std::fill(a, a + size_t(lw) * lh * 2, 0.f);
+        } else {
+          const int ys = split(sup ? &sup[K] : nullptr);
+          two_tasks([&](int t) {
+            upsample_rows(res[d], pw, ph, a, lw, lh, t == 0 ? 0 : ys, t == 0 ? ys : lh, sup ? &sup[K] : nullptr);
+          });
+        }
+        for (int it = 0; it < K; ++it) {
+          const Support* ms = sup ? &sup[K - it] : nullptr;  // M where this iteration's flow reads it
+          const Support* fs = sup ? &sup[K - 1 - it] : nullptr;
+          const int ys = split(fs);
+          two_tasks([&](int t) {
+            iterate_rows(fr_[d].R.data(), fr_[1 - d].R.data(), a, b, lw, lh, t == 0 ? 0 : ys, t == 0 ? ys : lh, ms, fs,
+                         t);
+          });
+          std::swap(a, b);
+        }
+        res[d] = a;
+        spare[d] = b;
       }
-      const float* Ra = fr_[d].R.data();
-      const float* Rb = fr_[1 - d].R.data();
-      update_matrices(Ra, Rb, cur[d], lw, lh, M_.data(), sup ? &sup[K] : nullptr);
-      for (int it = 0; it < K; ++it) {
-        const Support* s = sup ? &sup[K - 1 - it] : nullptr;
-        update_flow(cur[d], lw, lh, M_.data(), s);
-        if (it + 1 < K) update_matrices(Ra, Rb, cur[d], lw, lh, M_.data(), s);
-      }
-      std::swap(cur[d], prv[d]);
     }
     pw = lw;
     ph = lh;
@@ -544,7 +597,7 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
   for (int d = 0; d < dirs; ++d) {
     outs[d]->reset(W_, H_, 2);
     if (!(points && p_.gaussian_window)) {
-      std::copy(prv[d], prv[d] + size_t(W_) * H_ * 2, outs[d]->data());
+      std::copy(res[d], res[d] + size_t(W_) * H_ * 2, outs[d]->data());
       continue;
     }
     float* o = outs[d]->data();  // the sampled pixels (sup_[d][0]), 0 elsewhere
@@ -553,7 +606,7 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
     for (int y = 0; y < H_; ++y)
       for (int si = 0; si < s0.count[size_t(y)]; ++si) {
         const size_t a = (size_t(y) * W_ + s0.row(y)[2 * si]) * 2, b = (size_t(y) * W_ + s0.row(y)[2 * si + 1]) * 2;
-        std::copy(prv[d] + a, prv[d] + b, o + a);
+        std::copy(res[d] + a, res[d] + b, o + a);
       }
   }
   return Status::Ok();

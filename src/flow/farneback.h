@@ -93,6 +93,7 @@ class Farneback {
   struct Frame {
     std::vector<float> full;     // ROI-sized grey float image
     std::vector<float> level;    // resampled level image
+    std::vector<float> tmp;      // separable blur intermediate (full size)
     std::vector<float> R;        // 5 coefficients per pixel: rx, ry, rxx, ryy, rxy (build_level's
                                  // scratch for the full-resolution blur before that)
   };
@@ -105,19 +106,27 @@ class Farneback {
   };
   static constexpr int kMaxSpans = 16;  // per row; more are merged into the last one
   static constexpr int kSpanGap = 8;    // px: closer spans are merged (shorter loops cost more)
+  static constexpr int kSlots = 2;      // tasks at a time: each has its own M rows and scratch
   Status run(const ImageU8& prev, const ImageU8& next, ImageF* fwd, ImageF* bwd, Roi roi, const double* points, int n);
   // Support of the sampled pixels of POINTS (dir 0) or of their destinations under the forward
   // flow FWD (dir 1), then its dilations by j * (winsize / 2), j = 1..iterations (sup_[dir][j]).
   void plan_support(int dir, const double* points, int n, int w, int h, const float* fwd);
-  void dilate_support(const Support& in, int r, int w, int h, Support* out);
+  void dilate_support(const Support& in, int r, int w, int h, int y0, int y1, int* pos, Support* out);
   void load(const ImageU8& img, const Roi& roi, Frame* f);
-  void build_level(Frame* f, int lw, int lh, double sigma, int ksize);
-  void poly_expand(const float* src, int w, int h, float* R);
-  void update_matrices(const float* R0, const float* R1, const float* flow, int w, int h, float* M,
-                       const Support* sup = nullptr);
-  void update_flow(float* flow, int w, int h, const float* M, const Support* sup = nullptr);
+  void set_level_kernel(double sigma, int ksize);
+  void build_level(Frame* f, int lw, int lh, int ksize);
+  void poly_expand(const float* src, int w, int h, float* R, float* scratch);
+  // Bilinear upsampling of the coarser flow SRC (pw x ph) into rows [y0, y1) of DST (w x h, the
+  // spans of SUP), vectors scaled by 1 / pyr_scale; flow_col_ holds the columns.
+  void upsample_rows(const float* src, int pw, int ph, float* dst, int w, int h, int y0, int y1, const Support* sup);
+  // One iteration (Sec. 4-7) over rows [y0, y1): M = G, h from flow FIN on the spans of MSUP (rows
+  // y0 - m .. y1 + m - 1, kept in slot SLOT's ring of rows), then FOUT = G^-1 h on FSUP's spans
+  // (both dense when null).
+  void iterate_rows(const float* R0, const float* R1, const float* fin, float* fout, int w, int h, int y0, int y1,
+                    const Support* msup, const Support* fsup, int slot);
+  // Two fixed tasks (pool or not): the split never depends on the thread count.
   template <class F>
-  void for_bands(int rows, F&& f);
+  void two_tasks(F&& f);
 
   FarnebackParams p_;
   ThreadPool* pool_ = nullptr;
@@ -125,26 +134,28 @@ class Farneback {
   int max_w_ = 0, max_h_ = 0, W_ = 0, H_ = 0;
   Roi roi_;
   Frame fr_[2];
-  std::vector<float> tmp_;        // separable blur intermediate (full size)
-  std::vector<float> M_;          // 5 per pixel
+  std::vector<float> ring_;       // per slot: 2 m + 2 rows of M (5 per pixel), row y at y % (2 m + 2)
+  size_t ring_per_slot_ = 0;
   std::vector<float> flow_a_, flow_b_;  // 2 per pixel, current and previous level (forward)
   std::vector<float> flow_c_, flow_d_;  // the same for the backward direction of compute_pair
-  std::vector<float> scratch_;    // per band row buffers
-  size_t scratch_per_band_ = 0;
+  std::vector<float> scratch_;    // per slot row buffers
+  size_t scratch_per_slot_ = 0;
   // Polynomial expansion kernels g, x g, x^2 g (index k + poly_n) and inverse-moment entries.
   std::vector<float> g_, xg_, xxg_;
   double ig_lin_ = 0, ig_c_sq_ = 0, ig_sq_sq_ = 0, ig_xy_ = 0;
   std::vector<float> win_kernel_;  // Gaussian window taps 0..m
   std::vector<float> level_kernel_;  // pyramid smoothing taps
-  std::vector<int> up_col_;          // level / flow resampling: source columns c0, c1 per column
+  std::vector<int> up_col_;          // level resampling: source columns c0, c1 per column
   std::vector<float> up_w_;          // and the weight of c1
+  std::vector<int> flow_col_;        // the same for the flow's upsampling
+  std::vector<float> flow_w_;
   // Sparse evaluation: per direction, sup_[d][j] = the pixels needed after the last j iterations.
   std::vector<Support> sup_[2];
   std::vector<uint8_t> mask_;  // footprints of the sampled pixels (max_width x max_height)
-  std::vector<int> pos_;       // dilate_support's cursor per row, winsize + 1 per band
+  std::vector<int> pos_;       // dilate_support's cursor per row, winsize + 1 per slot
 };
 
-constexpr int kBandRows = 8;  // rows per task (fixed, so output does not depend on threads)
+constexpr int kBandRows = 8;  // the box window restarts its running sums every kBandRows rows
 
 // Forward-backward consistency: for each point p (pixels in the flows' frame), q = p + F(p)
 // (bilinear in FWD), r = q + B(q) (bilinear in BWD); the point is reliable when |r - p| <=

@@ -28,12 +28,13 @@ struct PolyTaps {
   void blur_h_row(const float* s, int w, const float* k, int ksize, float* d);                                     \
   /* Vertical pass, row Y of TMP (w x h) into D. */                                                                 \
   void blur_v_row(const float* tmp, int w, int h, int y, const float* k, int ksize, float* d);                     \
-  /* G = A^T A, h = A^T delta_b (5 per pixel) for pixels XA..XB-1 of row Y. */                                      \
+  /* G = A^T A, h = A^T delta_b (5 per pixel) for pixels XA..XB-1 of row Y into M_ROW (row Y of M, w x 5). */   \
   void update_matrices_span(const float* R0, const float* R1, const float* flow, int w, int h, int y, int xa, int xb, \
-                            float* M);                                                                              \
-  /* Gaussian-window average of M (radius m, taps WK[0..m]) and d = G^-1 h for pixels XA..XB-1 of row Y into */      \
-  /* FL_ROW; VS and HS are row buffers (vs padded m + 1 pixels each side). */                                      \
-  void update_flow_gauss_span(const float* M, int w, int h, int y, int m, const float* wk, int xa, int xb, float* vs, \
+                            float* m_row);                                                                          \
+  /* Gaussian-window average of M (radius m, taps WK[0..m]) and d = G^-1 h for pixels XA..XB-1 of one row into */    \
+  /* FL_ROW; M_ROWS[0..2m] are M's rows y - m .. y + m (replicated at the level's top and bottom, w x 5 each); */     \
+  /* VS and HS are row buffers (vs padded m + 1 pixels each side). */                                              \
+  void update_flow_gauss_span(const float* const* m_rows, int w, int m, const float* wk, int xa, int xb, float* vs,  \
                               float* hs, float* fl_row);
 
 namespace scalar {

@@ -132,10 +132,9 @@ namespace {
 // Per-pixel G = A^T A and h = A^T delta_b (Farnebäck 2003, Sec. 4, Eqs. for A(x), delta_b(x)).
 // M per pixel: [G11, G12, G22, h1, h2] (1 = x, 2 = y). The reference loop.
 void update_matrices_ref(const float* R0, const float* R1, const float* flow, int w, int h, int y, int xa, int xb,
-                         float* M) {
+                         float* m) {
   const float* r0 = R0 + size_t(y) * w * 5;
   const float* fl = flow + size_t(y) * w * 2;
-  float* m = M + size_t(y) * w * 5;
   for (int x = xa; x < xb; ++x) {
     const float dx = fl[2 * x], dy = fl[2 * x + 1];
     float fx = x + dx, fy = y + dy;
@@ -182,7 +181,7 @@ void update_matrices_ref(const float* R0, const float* R1, const float* flow, in
 }  // namespace
 
 void update_matrices_span(const float* R0, const float* R1, const float* flow, int w, int h, int y, int xa, int xb,
-                          float* M) {
+                          float* M) {  // M: row y's first pixel
 #if defined(__AVX2__)
   if (y >= kBorder && y < h - kBorder) {  // interior pixels 8 at a time, the same floats
     const int ia = std::max(xa, kBorder), ib = std::min(xb, w - kBorder);
@@ -199,15 +198,15 @@ void update_matrices_span(const float* R0, const float* R1, const float* flow, i
   update_matrices_ref(R0, R1, flow, w, h, y, xa, xb, M);
 }
 
-void update_flow_gauss_span(const float* M, int w, int h, int y, int m, const float* wk, int xa, int xb, float* vs,
+void update_flow_gauss_span(const float* const* rows, int w, int m, const float* wk, int xa, int xb, float* vs,
                             float* hs, float* fl) {
   const int w5 = w * 5;
-  const float* c = M + size_t(y) * w5;
+  const float* c = rows[m];
   const int va = 5 * std::max(xa - m, 0), vb = 5 * std::min(xb + m, w);  // vertical sums needed
   for (int i = va; i < vb; ++i) vs[i] = wk[0] * c[i];
   for (int k = 1; k <= m; ++k) {
-    const float* up = M + size_t(std::max(y - k, 0)) * w5;
-    const float* dn = M + size_t(std::min(y + k, h - 1)) * w5;
+    const float* up = rows[m - k];
+    const float* dn = rows[m + k];
     const float wt = wk[k];
     for (int i = va; i < vb; ++i) vs[i] += wt * (up[i] + dn[i]);
   }

@@ -33,9 +33,10 @@ inline void transpose8(__m256 r[8]) {
   r[7] = _mm256_permute2f128_ps(s3, s7, 0x31);
 }
 
-// Pixels x .. x + 7 of row y, all at least kBorder from every edge of the w x h level.
+// Pixels x .. x + 7 of row y, all at least kBorder from every edge of the w x h level, into
+// M_ROW (row y of M, 5 per pixel).
 inline void update_matrices_8(const float* R0, const float* R1, const float* flow, int w, int h, int y, int x,
-                              float* M) {
+                              float* m_row) {
   const float* fl = flow + (size_t(y) * w + x) * 2;
   const __m256 f0 = _mm256_loadu_ps(fl), f1 = _mm256_loadu_ps(fl + 8);
   // (dx, dy) pairs apart: shuffle within the 128-bit lanes, then order the 64-bit quarters.
@@ -99,7 +100,7 @@ inline void update_matrices_8(const float* R0, const float* R1, const float* flo
                  zero, zero, zero};
   transpose8(m);  // m[i]: pixel i's 5 values in lanes 0..4
   const __m256i five = _mm256_setr_epi32(-1, -1, -1, -1, -1, 0, 0, 0);
-  float* out = M + (size_t(y) * w + x) * 5;
+  float* out = m_row + size_t(x) * 5;
   for (int i = 0; i < 8; ++i) _mm256_maskstore_ps(out + 5 * i, five, m[i]);
 }
 

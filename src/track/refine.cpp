@@ -1167,8 +1167,11 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     std::memcpy(vis_.data(), raster_.vertex_visible(), size_t(V_));
     rep.visible = 0;
     for (int n = 0; n < V_; ++n) rep.visible += vis_[n];
+    const double fcpu0 = thread_cpu_ms(), fpcpu0 = process_cpu_ms();
     Status st = targets_.compute(synth_, frame, vpx_.data(), vis_.data(), V_, dest_.data(), ok_.data(), &rep.flow_kept);
     if (!st.ok()) return st.prepend("track: flow of the synthetic image: ");
+    rep.cpu_ms_flow += thread_cpu_ms() - fcpu0;
+    rep.cpu_ms_flow_all += process_cpu_ms() - fpcpu0;
     t0 = Clock::now();
     rep.ms_flow += ms_between(t1, t0);
 

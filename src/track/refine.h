@@ -199,6 +199,7 @@ struct TrackReport {
   int lm_evaluations = 0;           // full evaluations (r, JᵀJ, Jᵀr) over all rounds
   int lm_residual_evaluations = 0;  // residual-only evaluations at trial points (fit::LmProblem::evaluate_residuals)
   double cpu_ms_lm = 0;  // CPU time of the calling thread in the LM (all of it without a pool; diagnostics)
+  double cpu_ms_flow = 0, cpu_ms_flow_all = 0;  // CPU time in the flow: the calling thread's, the process's (diagnostics)
 };
 
 class Tracker {

@@ -583,7 +583,7 @@ int run_synth(int argc, char** argv) {
       clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
       return 1e3 * ts.tv_sec + 1e-6 * ts.tv_nsec;
     };
-    double cpu_proc = 0, cpu_thread = 0, tex_v = 0, free_p = 0;
+    double cpu_proc = 0, cpu_thread = 0, tex_v = 0, free_p = 0, cpu_flow = 0, cpu_flow_all = 0;
     for (int f = 1; f < N; ++f) {
       fit::FitFrame ff;
       measure_gt(msrc, cam, motion.frames[f], rng, &ff);
@@ -604,6 +604,7 @@ int run_synth(int argc, char** argv) {
       sum[5] += rep.ms_lm_eval;
       evals += rep.lm_evaluations;
       res_evals += rep.lm_residual_evaluations, cpu_lm += rep.cpu_ms_lm;
+      cpu_flow += rep.cpu_ms_flow, cpu_flow_all += rep.cpu_ms_flow_all;
       all_ms.push_back(ms);
       if (mode == "bench") continue;
       ev.vertices(motion.frames[f], V.data(), nullptr, 0, nullptr);
@@ -663,8 +664,10 @@ int run_synth(int argc, char** argv) {
     std::printf("  CPU time per frame: %.1f ms all threads (getrusage), %.1f ms the calling thread; LM problem %.0f F_tex "
                 "vertices, %.0f unknowns on average\n",
                 cpu_proc / n, cpu_thread / n, tex_v / n, free_p / n);
-    std::printf("  flow: person ROI %.0fx%.0f px on average, computed at 1/%d resolution (%.0fx%.0f), both directions\n",
-                roi_w / n, roi_h / n, to.flow.downscale, roi_w / n / to.flow.downscale, roi_h / n / to.flow.downscale);
+    std::printf("  flow: person ROI %.0fx%.0f px on average, computed at 1/%d resolution (%.0fx%.0f), both directions; "
+                "CPU %.1f ms all threads, %.1f ms the calling thread\n",
+                roi_w / n, roi_h / n, to.flow.downscale, roi_w / n / to.flow.downscale, roi_h / n / to.flow.downscale,
+                cpu_flow_all / n, cpu_flow / n);
     std::printf("RESULT stage3_ms=%.3f flow_ms=%.3f lm_ms=%.3f flow_w=%.0f flow_h=%.0f cpu_ms=%.3f\n", sum[0] / n,
                 sum[3] / n, sum[4] / n, roi_w / n / to.flow.downscale, roi_h / n / to.flow.downscale, cpu_proc / n);
     return 0;
