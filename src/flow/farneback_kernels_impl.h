@@ -9,6 +9,7 @@
 #endif
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include "flow/farneback_kernels.h"
 #if defined(__AVX2__)
@@ -24,6 +25,22 @@ namespace {
 constexpr int kBorder = 5;  // certainty ramp at the image border (update_matrices)
 constexpr float kBorderWeight[kBorder] = {0.14f, 0.14f, 0.4472f, 0.4472f, 0.4472f};
 constexpr double kDetRegulariser = 1e-3;  // d = G^-1 h with det(G) + this
+
+// 8 floats as one value (GCC/Clang vector extension): element-wise + - * only, each lane the
+// same float operation the scalar loop does (no FMA: fp-contract=off), so every build and the
+// scalar tails agree bit for bit. Lowered to two SSE2 registers in the baseline build, one AVX
+// register in the others. Loads and stores go through memcpy (unaligned, no aliasing issue).
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wpsabi"  // the baseline build passes V8 in memory: inline helpers only
+#endif
+typedef float V8 __attribute__((vector_size(32)));
+inline V8 ld8(const float* p) {
+  V8 v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+inline void st8(float* p, V8 v) { std::memcpy(p, &v, sizeof v); }
+inline V8 bc8(float a) { return V8{a, a, a, a, a, a, a, a}; }
 
 inline int reflect101(int i, int n) {
   if (n == 1) return 0;
@@ -44,19 +61,38 @@ void poly_expand_row(const float* src, int w, int h, int y, const PolyTaps& t, f
   float* v1 = scratch + pw + n;      // sum k g(k) f(y + k)
   float* v2 = scratch + 2 * pw + n;  // sum k^2 g(k) f(y + k)
   const float* s0 = src + size_t(y) * w;
-  for (int x = 0; x < w; ++x) {
-    v0[x] = g[0] * s0[x];
-    v1[x] = 0;
-    v2[x] = 0;
-  }
+  // Vertical pass, 8 columns at a time with the sums in registers over k = 1..n (each sum adds
+  // its terms in the order k = 1, 2, ..., n, as the scalar tail does).
+  const float* ups[16];
+  const float* dns[16];
   for (int k = 1; k <= n; ++k) {
-    const float* up = src + size_t(std::max(y - k, 0)) * w;
-    const float* dn = src + size_t(std::min(y + k, h - 1)) * w;
-    const float gk = g[k], xgk = xg[k], xxgk = xxg[k];
-    // One output array per loop: few enough pointers for the vectoriser's aliasing checks.
-    for (int x = 0; x < w; ++x) v0[x] += gk * (up[x] + dn[x]);
-    for (int x = 0; x < w; ++x) v1[x] += xgk * (dn[x] - up[x]);
-    for (int x = 0; x < w; ++x) v2[x] += xxgk * (up[x] + dn[x]);
+    ups[k] = src + size_t(std::max(y - k, 0)) * w;
+    dns[k] = src + size_t(std::min(y + k, h - 1)) * w;
+  }
+  int x = 0;
+  for (; x + 8 <= w; x += 8) {
+    V8 a0 = bc8(g[0]) * ld8(s0 + x), a1 = bc8(0.f), a2 = bc8(0.f);
+    for (int k = 1; k <= n; ++k) {
+      const V8 up = ld8(ups[k] + x), dn = ld8(dns[k] + x), sum = up + dn;
+      a0 = a0 + bc8(g[k]) * sum;
+      a1 = a1 + bc8(xg[k]) * (dn - up);
+      a2 = a2 + bc8(xxg[k]) * sum;
+    }
+    st8(v0 + x, a0);
+    st8(v1 + x, a1);
+    st8(v2 + x, a2);
+  }
+  for (; x < w; ++x) {
+    float a0 = g[0] * s0[x], a1 = 0, a2 = 0;
+    for (int k = 1; k <= n; ++k) {
+      const float up = ups[k][x], dn = dns[k][x];
+      a0 += g[k] * (up + dn);
+      a1 += xg[k] * (dn - up);
+      a2 += xxg[k] * (up + dn);
+    }
+    v0[x] = a0;
+    v1[x] = a1;
+    v2[x] = a2;
   }
   for (int k = 1; k <= n; ++k) {  // replicated border for the horizontal pass
     v0[-k] = v0[0];
@@ -74,23 +110,44 @@ void poly_expand_row(const float* src, int w, int h, int y, const PolyTaps& t, f
   float* by = bxx + w;
   float* bxy = by + w;
   float* byy = bxy + w;
-  for (int x = 0; x < w; ++x) {
-    b1[x] = g[0] * v0[x];
-    bx[x] = 0;
-    bxx[x] = 0;
-    by[x] = g[0] * v1[x];
-    bxy[x] = 0;
-    byy[x] = g[0] * v2[x];
+  for (x = 0; x + 8 <= w; x += 8) {
+    V8 s1 = bc8(g[0]) * ld8(v0 + x), sx = bc8(0.f), sxx = bc8(0.f);
+    V8 sy = bc8(g[0]) * ld8(v1 + x), sxy = bc8(0.f), syy = bc8(g[0]) * ld8(v2 + x);
+    for (int k = 1; k <= n; ++k) {
+      const V8 gk = bc8(g[k]), xgk = bc8(xg[k]);
+      const V8 a0 = ld8(v0 + x + k), c0 = ld8(v0 + x - k), a1 = ld8(v1 + x + k), c1 = ld8(v1 + x - k);
+      const V8 a2 = ld8(v2 + x + k), c2 = ld8(v2 + x - k), e0 = a0 + c0;
+      s1 = s1 + gk * e0;
+      sx = sx + xgk * (a0 - c0);
+      sxx = sxx + bc8(xxg[k]) * e0;
+      sy = sy + gk * (a1 + c1);
+      sxy = sxy + xgk * (a1 - c1);
+      syy = syy + gk * (a2 + c2);
+    }
+    st8(b1 + x, s1);
+    st8(bx + x, sx);
+    st8(bxx + x, sxx);
+    st8(by + x, sy);
+    st8(bxy + x, sxy);
+    st8(byy + x, syy);
   }
-  for (int k = 1; k <= n; ++k) {
-    const float gk = g[k], xgk = xg[k], xxgk = xxg[k];
-    const float *a0 = v0 + k, *c0 = v0 - k, *a1 = v1 + k, *c1 = v1 - k, *a2 = v2 + k, *c2 = v2 - k;
-    for (int x = 0; x < w; ++x) b1[x] += gk * (a0[x] + c0[x]);
-    for (int x = 0; x < w; ++x) bx[x] += xgk * (a0[x] - c0[x]);
-    for (int x = 0; x < w; ++x) bxx[x] += xxgk * (a0[x] + c0[x]);
-    for (int x = 0; x < w; ++x) by[x] += gk * (a1[x] + c1[x]);
-    for (int x = 0; x < w; ++x) bxy[x] += xgk * (a1[x] - c1[x]);
-    for (int x = 0; x < w; ++x) byy[x] += gk * (a2[x] + c2[x]);
+  for (; x < w; ++x) {
+    float s1 = g[0] * v0[x], sx = 0, sxx = 0, sy = g[0] * v1[x], sxy = 0, syy = g[0] * v2[x];
+    for (int k = 1; k <= n; ++k) {
+      const float a0 = v0[x + k], c0 = v0[x - k], a1 = v1[x + k], c1 = v1[x - k], a2 = v2[x + k], c2 = v2[x - k];
+      s1 += g[k] * (a0 + c0);
+      sx += xg[k] * (a0 - c0);
+      sxx += xxg[k] * (a0 + c0);
+      sy += g[k] * (a1 + c1);
+      sxy += xg[k] * (a1 - c1);
+      syy += g[k] * (a2 + c2);
+    }
+    b1[x] = s1;
+    bx[x] = sx;
+    bxx[x] = sxx;
+    by[x] = sy;
+    bxy[x] = sxy;
+    byy[x] = syy;
   }
   for (int x = 0; x < w; ++x) {
     out[5 * x + 0] = bx[x] * t.ig_lin;                    // rx
@@ -203,24 +260,33 @@ void update_flow_gauss_span(const float* const* rows, int w, int m, const float*
   const int w5 = w * 5;
   const float* c = rows[m];
   const int va = 5 * std::max(xa - m, 0), vb = 5 * std::min(xb + m, w);  // vertical sums needed
-  for (int i = va; i < vb; ++i) vs[i] = wk[0] * c[i];
-  for (int k = 1; k <= m; ++k) {
-    const float* up = rows[m - k];
-    const float* dn = rows[m + k];
-    const float wt = wk[k];
-    for (int i = va; i < vb; ++i) vs[i] += wt * (up[i] + dn[i]);
+  // Vertical sums, 8 floats at a time with the sum in a register over k = 1..m (the scalar
+  // tail adds in the same order).
+  int i = va;
+  for (; i + 8 <= vb; i += 8) {
+    V8 acc = bc8(wk[0]) * ld8(c + i);
+    for (int k = 1; k <= m; ++k) acc = acc + bc8(wk[k]) * (ld8(rows[m - k] + i) + ld8(rows[m + k] + i));
+    st8(vs + i, acc);
+  }
+  for (; i < vb; ++i) {
+    float acc = wk[0] * c[i];
+    for (int k = 1; k <= m; ++k) acc += wk[k] * (rows[m - k][i] + rows[m + k][i]);
+    vs[i] = acc;
   }
   for (int k = 1; k <= m + 1; ++k)  // replicated border
     for (int ch = 0; ch < 5; ++ch) {
       if (va == 0) vs[-5 * k + ch] = vs[ch];
       if (vb == w5) vs[w5 - 5 + 5 * k + ch] = vs[w5 - 5 + ch];
     }
-  for (int i = 5 * xa; i < 5 * xb; ++i) hs[i] = wk[0] * vs[i];
-  for (int k = 1; k <= m; ++k) {
-    const float wt = wk[k];
-    const float* a = vs + 5 * k;
-    const float* b = vs - 5 * k;
-    for (int i = 5 * xa; i < 5 * xb; ++i) hs[i] += wt * (a[i] + b[i]);
+  for (i = 5 * xa; i + 8 <= 5 * xb; i += 8) {  // horizontal sums, the same way
+    V8 acc = bc8(wk[0]) * ld8(vs + i);
+    for (int k = 1; k <= m; ++k) acc = acc + bc8(wk[k]) * (ld8(vs + i + 5 * k) + ld8(vs + i - 5 * k));
+    st8(hs + i, acc);
+  }
+  for (; i < 5 * xb; ++i) {
+    float acc = wk[0] * vs[i];
+    for (int k = 1; k <= m; ++k) acc += wk[k] * (vs[i + 5 * k] + vs[i - 5 * k]);
+    hs[i] = acc;
   }
   for (int x = xa; x < xb; ++x) {  // d = G^-1 h, det regularised (OpenCV's constant)
     const float* s = hs + 5 * x;
