@@ -260,33 +260,80 @@ void update_flow_gauss_span(const float* const* rows, int w, int m, const float*
   const int w5 = w * 5;
   const float* c = rows[m];
   const int va = 5 * std::max(xa - m, 0), vb = 5 * std::min(xb + m, w);  // vertical sums needed
-  // Vertical sums, 8 floats at a time with the sum in a register over k = 1..m (the scalar
-  // tail adds in the same order).
-  int i = va;
-  for (; i + 8 <= vb; i += 8) {
+  // Vertical sums, 32 or 8 floats at a time with the sums in registers over k = 1..m (each sum adds
+  // its terms in the order k = 1, 2, ..., m, as the scalar loop for spans under 8 floats does);
+  // the last 8 may overlap the previous block (they are rewritten with the same values).
+  auto vert8 = [&](int i) {
     V8 acc = bc8(wk[0]) * ld8(c + i);
     for (int k = 1; k <= m; ++k) acc = acc + bc8(wk[k]) * (ld8(rows[m - k] + i) + ld8(rows[m + k] + i));
     st8(vs + i, acc);
-  }
-  for (; i < vb; ++i) {
-    float acc = wk[0] * c[i];
-    for (int k = 1; k <= m; ++k) acc += wk[k] * (rows[m - k][i] + rows[m + k][i]);
-    vs[i] = acc;
+  };
+  auto horz8 = [&](int i) {
+    V8 acc = bc8(wk[0]) * ld8(vs + i);
+    for (int k = 1; k <= m; ++k) acc = acc + bc8(wk[k]) * (ld8(vs + i + 5 * k) + ld8(vs + i - 5 * k));
+    st8(hs + i, acc);
+  };
+  if (vb - va >= 8) {
+    int i = va;
+    for (; i + 32 <= vb; i += 32) {
+      const V8 w0 = bc8(wk[0]);
+      V8 a0 = w0 * ld8(c + i), a1 = w0 * ld8(c + i + 8), a2 = w0 * ld8(c + i + 16), a3 = w0 * ld8(c + i + 24);
+      for (int k = 1; k <= m; ++k) {
+        const float* u = rows[m - k] + i;
+        const float* d = rows[m + k] + i;
+        const V8 wt = bc8(wk[k]);
+        a0 = a0 + wt * (ld8(u) + ld8(d));
+        a1 = a1 + wt * (ld8(u + 8) + ld8(d + 8));
+        a2 = a2 + wt * (ld8(u + 16) + ld8(d + 16));
+        a3 = a3 + wt * (ld8(u + 24) + ld8(d + 24));
+      }
+      st8(vs + i, a0);
+      st8(vs + i + 8, a1);
+      st8(vs + i + 16, a2);
+      st8(vs + i + 24, a3);
+    }
+    for (; i + 8 <= vb; i += 8) vert8(i);
+    if (i < vb) vert8(vb - 8);
+  } else {
+    for (int i = va; i < vb; ++i) {
+      float acc = wk[0] * c[i];
+      for (int k = 1; k <= m; ++k) acc += wk[k] * (rows[m - k][i] + rows[m + k][i]);
+      vs[i] = acc;
+    }
   }
   for (int k = 1; k <= m + 1; ++k)  // replicated border
     for (int ch = 0; ch < 5; ++ch) {
       if (va == 0) vs[-5 * k + ch] = vs[ch];
       if (vb == w5) vs[w5 - 5 + 5 * k + ch] = vs[w5 - 5 + ch];
     }
-  for (i = 5 * xa; i + 8 <= 5 * xb; i += 8) {  // horizontal sums, the same way
-    V8 acc = bc8(wk[0]) * ld8(vs + i);
-    for (int k = 1; k <= m; ++k) acc = acc + bc8(wk[k]) * (ld8(vs + i + 5 * k) + ld8(vs + i - 5 * k));
-    st8(hs + i, acc);
-  }
-  for (; i < 5 * xb; ++i) {
-    float acc = wk[0] * vs[i];
-    for (int k = 1; k <= m; ++k) acc += wk[k] * (vs[i + 5 * k] + vs[i - 5 * k]);
-    hs[i] = acc;
+  const int ha = 5 * xa, hb = 5 * xb;  // horizontal sums, the same way
+  if (hb - ha >= 8) {
+    int i = ha;
+    for (; i + 32 <= hb; i += 32) {
+      const V8 w0 = bc8(wk[0]);
+      V8 a0 = w0 * ld8(vs + i), a1 = w0 * ld8(vs + i + 8), a2 = w0 * ld8(vs + i + 16), a3 = w0 * ld8(vs + i + 24);
+      for (int k = 1; k <= m; ++k) {
+        const float* u = vs + i + 5 * k;
+        const float* d = vs + i - 5 * k;
+        const V8 wt = bc8(wk[k]);
+        a0 = a0 + wt * (ld8(u) + ld8(d));
+        a1 = a1 + wt * (ld8(u + 8) + ld8(d + 8));
+        a2 = a2 + wt * (ld8(u + 16) + ld8(d + 16));
+        a3 = a3 + wt * (ld8(u + 24) + ld8(d + 24));
+      }
+      st8(hs + i, a0);
+      st8(hs + i + 8, a1);
+      st8(hs + i + 16, a2);
+      st8(hs + i + 24, a3);
+    }
+    for (; i + 8 <= hb; i += 8) horz8(i);
+    if (i < hb) horz8(hb - 8);
+  } else {
+    for (int i = ha; i < hb; ++i) {
+      float acc = wk[0] * vs[i];
+      for (int k = 1; k <= m; ++k) acc += wk[k] * (vs[i + 5 * k] + vs[i - 5 * k]);
+      hs[i] = acc;
+    }
   }
   for (int x = xa; x < xb; ++x) {  // d = G^-1 h, det regularised (OpenCV's constant)
     const float* s = hs + 5 * x;
