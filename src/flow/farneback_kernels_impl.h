@@ -69,8 +69,7 @@ void poly_expand_row(const float* src, int w, int h, int y, const PolyTaps& t, f
     ups[k] = src + size_t(std::max(y - k, 0)) * w;
     dns[k] = src + size_t(std::min(y + k, h - 1)) * w;
   }
-  int x = 0;
-  for (; x + 8 <= w; x += 8) {
+  auto vert8 = [&](int x) {
     V8 a0 = bc8(g[0]) * ld8(s0 + x), a1 = bc8(0.f), a2 = bc8(0.f);
     for (int k = 1; k <= n; ++k) {
       const V8 up = ld8(ups[k] + x), dn = ld8(dns[k] + x), sum = up + dn;
@@ -81,8 +80,11 @@ void poly_expand_row(const float* src, int w, int h, int y, const PolyTaps& t, f
     st8(v0 + x, a0);
     st8(v1 + x, a1);
     st8(v2 + x, a2);
-  }
-  for (; x < w; ++x) {
+  };
+  int x = 0;
+  for (; x + 8 <= w; x += 8) vert8(x);
+  if (x < w && w >= 8) vert8(w - 8);  // overlaps the last block: rewrites the same values
+  for (; w < 8 && x < w; ++x) {
     float a0 = g[0] * s0[x], a1 = 0, a2 = 0;
     for (int k = 1; k <= n; ++k) {
       const float up = ups[k][x], dn = dns[k][x];
@@ -110,7 +112,7 @@ void poly_expand_row(const float* src, int w, int h, int y, const PolyTaps& t, f
   float* by = bxx + w;
   float* bxy = by + w;
   float* byy = bxy + w;
-  for (x = 0; x + 8 <= w; x += 8) {
+  auto horz8 = [&](int x) {
     V8 s1 = bc8(g[0]) * ld8(v0 + x), sx = bc8(0.f), sxx = bc8(0.f);
     V8 sy = bc8(g[0]) * ld8(v1 + x), sxy = bc8(0.f), syy = bc8(g[0]) * ld8(v2 + x);
     for (int k = 1; k <= n; ++k) {
@@ -130,8 +132,10 @@ void poly_expand_row(const float* src, int w, int h, int y, const PolyTaps& t, f
     st8(by + x, sy);
     st8(bxy + x, sxy);
     st8(byy + x, syy);
-  }
-  for (; x < w; ++x) {
+  };
+  for (x = 0; x + 8 <= w; x += 8) horz8(x);
+  if (x < w && w >= 8) horz8(w - 8);  // overlapping, as above
+  for (; w < 8 && x < w; ++x) {
     float s1 = g[0] * v0[x], sx = 0, sxx = 0, sy = g[0] * v1[x], sxy = 0, syy = g[0] * v2[x];
     for (int k = 1; k <= n; ++k) {
       const float a0 = v0[x + k], c0 = v0[x - k], a1 = v1[x + k], c1 = v1[x - k], a2 = v2[x + k], c2 = v2[x - k];

@@ -71,6 +71,7 @@ inline void update_matrices_8(const float* R0, const float* R1, const float* flo
   const size_t row = size_t(w) * 5;
   __m256 r[8], a[8];
   const float* r0 = R0 + (size_t(y) * w + x) * 5;
+#pragma GCC unroll 8
   for (int i = 0; i < 8; ++i) {  // per pixel: lanes 0..4 = r[c] = w00 p[c] + w01 p[5 + c] + w10 q[c] + w11 q[5 + c]
     const float* p = R1 + off[i];
     const __m256 s = _mm256_add_ps(_mm256_mul_ps(_mm256_set1_ps(wt[0][i]), _mm256_loadu_ps(p)),
@@ -101,6 +102,7 @@ inline void update_matrices_8(const float* R0, const float* R1, const float* flo
   transpose8(m);  // m[i]: pixel i's 5 values in lanes 0..4
   const __m256i five = _mm256_setr_epi32(-1, -1, -1, -1, -1, 0, 0, 0);
   float* out = m_row + size_t(x) * 5;
+#pragma GCC unroll 8
   for (int i = 0; i < 8; ++i) _mm256_maskstore_ps(out + 5 * i, five, m[i]);
 }
 
