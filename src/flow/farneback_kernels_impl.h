@@ -9,6 +9,7 @@
 #endif
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <cstring>
 
 #include "flow/farneback_kernels.h"
@@ -162,16 +163,51 @@ void poly_expand_row(const float* src, int w, int h, int y, const PolyTaps& t, f
   }
 }
 
+namespace {
+// D[x] = 0 + k[0] ROW(0)[x] + k[1] ROW(1)[x] + ... + k[ksize - 1] ROW(ksize - 1)[x] for x in [XA, XB),
+// added in that order (as a loop over the taps outermost did), 32 or 8 columns at a time with
+// the sums in registers; the last 8 may overlap (rewritten with the same values).
+template <class Row>
+inline void tap_sums(Row row, const float* k, int ksize, int xa, int xb, float* d) {
+  if (xb - xa < 8) {
+    for (int x = xa; x < xb; ++x) {
+      float acc = 0;
+      for (int i = 0; i < ksize; ++i) acc += k[i] * row(i)[x];
+      d[x] = acc;
+    }
+    return;
+  }
+  auto block8 = [&](int x) {
+    V8 acc = bc8(0.f);
+    for (int i = 0; i < ksize; ++i) acc = acc + bc8(k[i]) * ld8(row(i) + x);
+    st8(d + x, acc);
+  };
+  int x = xa;
+  for (; x + 32 <= xb; x += 32) {
+    V8 a0 = bc8(0.f), a1 = a0, a2 = a0, a3 = a0;
+    for (int i = 0; i < ksize; ++i) {
+      const float* r = row(i) + x;
+      const V8 ki = bc8(k[i]);
+      a0 = a0 + ki * ld8(r);
+      a1 = a1 + ki * ld8(r + 8);
+      a2 = a2 + ki * ld8(r + 16);
+      a3 = a3 + ki * ld8(r + 24);
+    }
+    st8(d + x, a0);
+    st8(d + x + 8, a1);
+    st8(d + x + 16, a2);
+    st8(d + x + 24, a3);
+  }
+  for (; x + 8 <= xb; x += 8) block8(x);
+  if (x < xb) block8(xb - 8);
+}
+}  // namespace
+
 void blur_h_row(const float* s, int w, const float* k, int ksize, float* d) {
   const int r = ksize / 2;
-  // Interior with the tap loop outermost so the x loop vectorises (the same sums, same order).
+  // Interior (every tap inside the row), then the border columns.
   const int xa = std::min(r, w), xb = std::max(w - r, xa);
-  for (int x = xa; x < xb; ++x) d[x] = 0;
-  for (int i = 0; i < ksize; ++i) {
-    const float ki = k[i];
-    const float* si = s - r + i;
-    for (int x = xa; x < xb; ++x) d[x] += ki * si[x];
-  }
+  tap_sums([&](int i) { return s - r + i; }, k, ksize, xa, xb, d);
   for (int x = 0; x < w; x = x + 1 == xa ? xb : x + 1) {  // the border columns
     float acc = 0;
     for (int i = 0; i < ksize; ++i) acc += k[i] * s[reflect101(x - r + i, w)];
@@ -181,11 +217,11 @@ void blur_h_row(const float* s, int w, const float* k, int ksize, float* d) {
 
 void blur_v_row(const float* tmp, int w, int h, int y, const float* k, int ksize, float* d) {
   const int r = ksize / 2;
-  for (int x = 0; x < w; ++x) d[x] = 0;
-  for (int i = 0; i < ksize; ++i) {
-    const float ki = k[i];
-    const float* s = tmp + size_t(reflect101(y - r + i, h)) * w;
-    for (int x = 0; x < w; ++x) d[x] += ki * s[x];
+  if (y - r >= 0 && y + r < h) {  // rows y - r .. y + r all inside
+    const float* top = tmp + size_t(y - r) * w;
+    tap_sums([&](int i) { return top + size_t(i) * w; }, k, ksize, 0, w, d);
+  } else {
+    tap_sums([&](int i) { return tmp + size_t(reflect101(y - r + i, h)) * w; }, k, ksize, 0, w, d);
   }
 }
 
