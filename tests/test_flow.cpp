@@ -310,6 +310,54 @@ TEST_CASE("deterministic for any thread count; no allocation per frame") {
   CHECK(std::equal(fa.data(), fa.data() + fa.size(), fb.data()));
 }
 
+TEST_CASE("compute_pair and compute_pair_at: the same bytes with a pool as without") {
+  // The tasks (two frames, two directions, two row ranges per iteration) are fixed; every pixel
+  // of both outputs must match, for both windows, with an ROI.
+  ImageU8 src;
+  REQUIRE(messi(&src));
+  constexpr int kW = 230, kH = 190;
+  ImageU8 f0, f1;
+  render(src, 140, 50, rot_shift(1.2, 1.1, -0.6, 115, 95), kW, kH, &f0);
+  render(src, 140, 50, rot_shift(-1.2, -1.1, 0.6, 115, 95), kW, kH, &f1);
+  const Roi roi{11, 7, 203, 171};
+  Prng rng(9);
+  std::vector<double> pts;
+  for (int i = 0; i < 250; ++i) {
+    pts.push_back(rng.uniform(0, roi.width));
+    pts.push_back(rng.uniform(0, roi.height));
+  }
+  const int n = int(pts.size() / 2);
+  ThreadPool pool(2);
+  for (const bool gaussian : {true, false}) {
+    CAPTURE(gaussian);
+    FarnebackParams p;
+    p.gaussian_window = gaussian;
+    p.winsize = gaussian ? 9 : 13;
+    Farneback a, b;
+    REQUIRE(a.init(kW, kH, p).ok());
+    REQUIRE(b.init(kW, kH, p, &pool).ok());
+    ImageF fa, ba, fb, bb;
+    for (ImageF* f : {&fa, &ba, &fb, &bb}) f->reserve(kW, kH, 2);
+    for (const bool sparse : {false, true}) {
+      CAPTURE(sparse);
+      if (sparse) {
+        REQUIRE(a.compute_pair_at(f0, f1, pts.data(), n, &fa, &ba, roi).ok());
+        REQUIRE(b.compute_pair_at(f0, f1, pts.data(), n, &fb, &bb, roi).ok());
+      } else {
+        REQUIRE(a.compute_pair(f0, f1, &fa, &ba, roi).ok());
+        REQUIRE(b.compute_pair(f0, f1, &fb, &bb, roi).ok());
+      }
+      REQUIRE(fa.size() == fb.size());
+      REQUIRE(ba.size() == bb.size());
+      CHECK(std::memcmp(fa.data(), fb.data(), sizeof(float) * fa.size()) == 0);
+      CHECK(std::memcmp(ba.data(), bb.data(), sizeof(float) * ba.size()) == 0);
+      double mag = 0;  // not trivially equal: the flow is there
+      for (size_t i = 0; i < fa.size(); ++i) mag = std::max(mag, double(std::fabs(fa.data()[i])));
+      CHECK(mag > 0.5);
+    }
+  }
+}
+
 TEST_CASE("the baseline, AVX2 and AVX-512 loops give the same bytes") {
   ImageU8 src;
   REQUIRE(messi(&src));
