@@ -35,8 +35,16 @@
 // (the box window's running sums would change their rounding): the box runs dense.
 //
 // Memory: init() plans every buffer for max_width x max_height; compute() allocates nothing.
-// Threads: rows are split into fixed bands, each written by one task, so the output is
-// bit-identical for any ThreadPool size (or none).
+// The matrices G, h of an iteration live in a ring of 2 m + 2 rows per task (m = winsize / 2):
+// row r of them depends only on row r of the flow, and row y of the new flow on rows y - m ..
+// y + m of them, so each is made just before the first flow row that reads it.
+// Threads: a few coarse tasks, two at a time, fixed whatever the pool's size: the two frames'
+// level image and expansion; then per level the two directions (compute_pair), or, where one
+// direction waits for the other (compute_pair_at's finest level: the backward support comes from
+// the finished forward flow) or there is only one (compute), each iteration in two row ranges
+// (reading the previous iteration's flow, writing the other buffer). Every pixel is computed by
+// the same per-pixel code whichever task does it, so the output is bit-identical for any
+// ThreadPool size (or none).
 #pragma once
 #include <cstdint>
 #include <vector>

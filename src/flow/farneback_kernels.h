@@ -4,7 +4,9 @@
 // (core/cpu.h). Every build adds and multiplies the same floats in the same order (element-wise
 // vectorisation only, no FMA contraction: fp-contract=off), so all three give the same bytes. The
 // AVX builds also run update_matrices 8 pixels at a time (farneback_update_avx2.h), with the same
-// floats as the scalar loop. Internal to src/flow.
+// floats as the scalar loop. The tap sums (pyramid blur, polynomial expansion, window average)
+// keep 8 or 32 columns' sums in registers over the taps (a GCC/Clang vector type, 8 floats),
+// adding the taps in the order a loop over the taps outermost did. Internal to src/flow.
 #pragma once
 #include "core/cpu.h"
 
