@@ -402,28 +402,30 @@ void Farneback::plan_support(int dir, const double* points, int n, int w, int h,
     mask[size_t(y1) * w + x0] = mask[size_t(y1) * w + x1] = 1;
   }
   Support& s0 = sup_[dir][0];
-  for (int y = 0; y < h; ++y) {
-    const uint8_t* r = mask + size_t(y) * w;
-    int* sp = s0.span.data() + size_t(y) * kMaxSpans * 2;
-    int ns = 0;
-    for (int x = 0; x < w;) {
-      if (!r[x]) {
-        ++x;
-        continue;
+  two_tasks([&](int t) {  // rows are independent: two halves
+    for (int y = t == 0 ? 0 : h / 2; y < (t == 0 ? h / 2 : h); ++y) {
+      const uint8_t* r = mask + size_t(y) * w;
+      int* sp = s0.span.data() + size_t(y) * kMaxSpans * 2;
+      int ns = 0;
+      for (int x = 0; x < w;) {
+        if (!r[x]) {
+          ++x;
+          continue;
+        }
+        int e = x + 1;
+        while (e < w && r[e]) ++e;
+        if (ns > 0 && (x - sp[2 * ns - 1] < kSpanGap || ns == kMaxSpans)) {
+          sp[2 * ns - 1] = e;  // merge into the previous span
+        } else {
+          sp[2 * ns] = x;
+          sp[2 * ns + 1] = e;
+          ++ns;
+        }
+        x = e;
       }
-      int e = x + 1;
-      while (e < w && r[e]) ++e;
-      if (ns > 0 && (x - sp[2 * ns - 1] < kSpanGap || ns == kMaxSpans)) {
-        sp[2 * ns - 1] = e;  // merge into the previous span
-      } else {
-        sp[2 * ns] = x;
-        sp[2 * ns + 1] = e;
-        ++ns;
-      }
-      x = e;
+      s0.count[size_t(y)] = ns;
     }
-    s0.count[size_t(y)] = ns;
-  }
+  });
   const int m = p_.winsize / 2;
   for (int j = 1; j <= p_.iterations; ++j)  // rows are independent: two halves
     two_tasks([&](int t) {
@@ -594,11 +596,12 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
     ph = lh;
   }
   ImageF* outs[2] = {out, out_bwd};
-  for (int d = 0; d < dirs; ++d) {
-    outs[d]->reset(W_, H_, 2);
+  for (int d = 0; d < dirs; ++d) outs[d]->reset(W_, H_, 2);
+  two_tasks([&](int d) {  // one direction each
+    if (d >= dirs) return;
     if (!(points && p_.gaussian_window)) {
       std::copy(res[d], res[d] + size_t(W_) * H_ * 2, outs[d]->data());
-      continue;
+      return;
     }
     float* o = outs[d]->data();  // the sampled pixels (sup_[d][0]), 0 elsewhere
     std::fill(o, o + size_t(W_) * H_ * 2, 0.f);
@@ -608,7 +611,7 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
         const size_t a = (size_t(y) * W_ + s0.row(y)[2 * si]) * 2, b = (size_t(y) * W_ + s0.row(y)[2 * si + 1]) * 2;
         std::copy(res[d] + a, res[d] + b, o + a);
       }
-  }
+  });
   return Status::Ok();
 }
 
