@@ -9,6 +9,8 @@
 #endif
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
+#include <cstring>
 
 #include "flow/farneback_kernels.h"
 #if defined(__AVX2__)
@@ -24,6 +26,22 @@ namespace {
 constexpr int kBorder = 5;  // certainty ramp at the image border (update_matrices)
 constexpr float kBorderWeight[kBorder] = {0.14f, 0.14f, 0.4472f, 0.4472f, 0.4472f};
 constexpr double kDetRegulariser = 1e-3;  // d = G^-1 h with det(G) + this
+
+// 8 floats as one value (GCC/Clang vector extension): element-wise + - * only, each lane the
+// same float operation the scalar loop does (no FMA: fp-contract=off), so every build and the
+// scalar tails agree bit for bit. Lowered to two SSE2 registers in the baseline build, one AVX
+// register in the others. Loads and stores go through memcpy (unaligned, no aliasing issue).
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wpsabi"  // the baseline build passes V8 in memory: inline helpers only
+#endif
+typedef float V8 __attribute__((vector_size(32)));
+inline V8 ld8(const float* p) {
+  V8 v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+inline void st8(float* p, V8 v) { std::memcpy(p, &v, sizeof v); }
+inline V8 bc8(float a) { return V8{a, a, a, a, a, a, a, a}; }
 
 inline int reflect101(int i, int n) {
   if (n == 1) return 0;
@@ -44,19 +62,40 @@ void poly_expand_row(const float* src, int w, int h, int y, const PolyTaps& t, f
   float* v1 = scratch + pw + n;      // sum k g(k) f(y + k)
   float* v2 = scratch + 2 * pw + n;  // sum k^2 g(k) f(y + k)
   const float* s0 = src + size_t(y) * w;
-  for (int x = 0; x < w; ++x) {
-    v0[x] = g[0] * s0[x];
-    v1[x] = 0;
-    v2[x] = 0;
-  }
+  // Vertical pass, 8 columns at a time with the sums in registers over k = 1..n (each sum adds
+  // its terms in the order k = 1, 2, ..., n, as the scalar tail does).
+  const float* ups[16];
+  const float* dns[16];
   for (int k = 1; k <= n; ++k) {
-    const float* up = src + size_t(std::max(y - k, 0)) * w;
-    const float* dn = src + size_t(std::min(y + k, h - 1)) * w;
-    const float gk = g[k], xgk = xg[k], xxgk = xxg[k];
-    // One output array per loop: few enough pointers for the vectoriser's aliasing checks.
-    for (int x = 0; x < w; ++x) v0[x] += gk * (up[x] + dn[x]);
-    for (int x = 0; x < w; ++x) v1[x] += xgk * (dn[x] - up[x]);
-    for (int x = 0; x < w; ++x) v2[x] += xxgk * (up[x] + dn[x]);
+    ups[k] = src + size_t(std::max(y - k, 0)) * w;
+    dns[k] = src + size_t(std::min(y + k, h - 1)) * w;
+  }
+  auto vert8 = [&](int x) {
+    V8 a0 = bc8(g[0]) * ld8(s0 + x), a1 = bc8(0.f), a2 = bc8(0.f);
+    for (int k = 1; k <= n; ++k) {
+      const V8 up = ld8(ups[k] + x), dn = ld8(dns[k] + x), sum = up + dn;
+      a0 = a0 + bc8(g[k]) * sum;
+      a1 = a1 + bc8(xg[k]) * (dn - up);
+      a2 = a2 + bc8(xxg[k]) * sum;
+    }
+    st8(v0 + x, a0);
+    st8(v1 + x, a1);
+    st8(v2 + x, a2);
+  };
+  int x = 0;
+  for (; x + 8 <= w; x += 8) vert8(x);
+  if (x < w && w >= 8) vert8(w - 8);  // overlaps the last block: rewrites the same values
+  for (; w < 8 && x < w; ++x) {
+    float a0 = g[0] * s0[x], a1 = 0, a2 = 0;
+    for (int k = 1; k <= n; ++k) {
+      const float up = ups[k][x], dn = dns[k][x];
+      a0 += g[k] * (up + dn);
+      a1 += xg[k] * (dn - up);
+      a2 += xxg[k] * (up + dn);
+    }
+    v0[x] = a0;
+    v1[x] = a1;
+    v2[x] = a2;
   }
   for (int k = 1; k <= n; ++k) {  // replicated border for the horizontal pass
     v0[-k] = v0[0];
@@ -74,23 +113,46 @@ void poly_expand_row(const float* src, int w, int h, int y, const PolyTaps& t, f
   float* by = bxx + w;
   float* bxy = by + w;
   float* byy = bxy + w;
-  for (int x = 0; x < w; ++x) {
-    b1[x] = g[0] * v0[x];
-    bx[x] = 0;
-    bxx[x] = 0;
-    by[x] = g[0] * v1[x];
-    bxy[x] = 0;
-    byy[x] = g[0] * v2[x];
-  }
-  for (int k = 1; k <= n; ++k) {
-    const float gk = g[k], xgk = xg[k], xxgk = xxg[k];
-    const float *a0 = v0 + k, *c0 = v0 - k, *a1 = v1 + k, *c1 = v1 - k, *a2 = v2 + k, *c2 = v2 - k;
-    for (int x = 0; x < w; ++x) b1[x] += gk * (a0[x] + c0[x]);
-    for (int x = 0; x < w; ++x) bx[x] += xgk * (a0[x] - c0[x]);
-    for (int x = 0; x < w; ++x) bxx[x] += xxgk * (a0[x] + c0[x]);
-    for (int x = 0; x < w; ++x) by[x] += gk * (a1[x] + c1[x]);
-    for (int x = 0; x < w; ++x) bxy[x] += xgk * (a1[x] - c1[x]);
-    for (int x = 0; x < w; ++x) byy[x] += gk * (a2[x] + c2[x]);
+  auto horz8 = [&](int x) {
+    V8 s1 = bc8(g[0]) * ld8(v0 + x), sx = bc8(0.f), sxx = bc8(0.f);
+    V8 sy = bc8(g[0]) * ld8(v1 + x), sxy = bc8(0.f), syy = bc8(g[0]) * ld8(v2 + x);
+    for (int k = 1; k <= n; ++k) {
+      const V8 gk = bc8(g[k]), xgk = bc8(xg[k]);
+      const V8 a0 = ld8(v0 + x + k), c0 = ld8(v0 + x - k), a1 = ld8(v1 + x + k), c1 = ld8(v1 + x - k);
+      const V8 a2 = ld8(v2 + x + k), c2 = ld8(v2 + x - k), e0 = a0 + c0;
+      s1 = s1 + gk * e0;
+      sx = sx + xgk * (a0 - c0);
+      sxx = sxx + bc8(xxg[k]) * e0;
+      sy = sy + gk * (a1 + c1);
+      sxy = sxy + xgk * (a1 - c1);
+      syy = syy + gk * (a2 + c2);
+    }
+    st8(b1 + x, s1);
+    st8(bx + x, sx);
+    st8(bxx + x, sxx);
+    st8(by + x, sy);
+    st8(bxy + x, sxy);
+    st8(byy + x, syy);
+  };
+  for (x = 0; x + 8 <= w; x += 8) horz8(x);
+  if (x < w && w >= 8) horz8(w - 8);  // overlapping, as above
+  for (; w < 8 && x < w; ++x) {
+    float s1 = g[0] * v0[x], sx = 0, sxx = 0, sy = g[0] * v1[x], sxy = 0, syy = g[0] * v2[x];
+    for (int k = 1; k <= n; ++k) {
+      const float a0 = v0[x + k], c0 = v0[x - k], a1 = v1[x + k], c1 = v1[x - k], a2 = v2[x + k], c2 = v2[x - k];
+      s1 += g[k] * (a0 + c0);
+      sx += xg[k] * (a0 - c0);
+      sxx += xxg[k] * (a0 + c0);
+      sy += g[k] * (a1 + c1);
+      sxy += xg[k] * (a1 - c1);
+      syy += g[k] * (a2 + c2);
+    }
+    b1[x] = s1;
+    bx[x] = sx;
+    bxx[x] = sxx;
+    by[x] = sy;
+    bxy[x] = sxy;
+    byy[x] = syy;
   }
   for (int x = 0; x < w; ++x) {
     out[5 * x + 0] = bx[x] * t.ig_lin;                    // rx
@@ -101,16 +163,51 @@ void poly_expand_row(const float* src, int w, int h, int y, const PolyTaps& t, f
   }
 }
 
+namespace {
+// D[x] = 0 + k[0] ROW(0)[x] + k[1] ROW(1)[x] + ... + k[ksize - 1] ROW(ksize - 1)[x] for x in [XA, XB),
+// added in that order (as a loop over the taps outermost did), 32 or 8 columns at a time with
+// the sums in registers; the last 8 may overlap (rewritten with the same values).
+template <class Row>
+inline void tap_sums(Row row, const float* k, int ksize, int xa, int xb, float* d) {
+  if (xb - xa < 8) {
+    for (int x = xa; x < xb; ++x) {
+      float acc = 0;
+      for (int i = 0; i < ksize; ++i) acc += k[i] * row(i)[x];
+      d[x] = acc;
+    }
+    return;
+  }
+  auto block8 = [&](int x) {
+    V8 acc = bc8(0.f);
+    for (int i = 0; i < ksize; ++i) acc = acc + bc8(k[i]) * ld8(row(i) + x);
+    st8(d + x, acc);
+  };
+  int x = xa;
+  for (; x + 32 <= xb; x += 32) {
+    V8 a0 = bc8(0.f), a1 = a0, a2 = a0, a3 = a0;
+    for (int i = 0; i < ksize; ++i) {
+      const float* r = row(i) + x;
+      const V8 ki = bc8(k[i]);
+      a0 = a0 + ki * ld8(r);
+      a1 = a1 + ki * ld8(r + 8);
+      a2 = a2 + ki * ld8(r + 16);
+      a3 = a3 + ki * ld8(r + 24);
+    }
+    st8(d + x, a0);
+    st8(d + x + 8, a1);
+    st8(d + x + 16, a2);
+    st8(d + x + 24, a3);
+  }
+  for (; x + 8 <= xb; x += 8) block8(x);
+  if (x < xb) block8(xb - 8);
+}
+}  // namespace
+
 void blur_h_row(const float* s, int w, const float* k, int ksize, float* d) {
   const int r = ksize / 2;
-  // Interior with the tap loop outermost so the x loop vectorises (the same sums, same order).
+  // Interior (every tap inside the row), then the border columns.
   const int xa = std::min(r, w), xb = std::max(w - r, xa);
-  for (int x = xa; x < xb; ++x) d[x] = 0;
-  for (int i = 0; i < ksize; ++i) {
-    const float ki = k[i];
-    const float* si = s - r + i;
-    for (int x = xa; x < xb; ++x) d[x] += ki * si[x];
-  }
+  tap_sums([&](int i) { return s - r + i; }, k, ksize, xa, xb, d);
   for (int x = 0; x < w; x = x + 1 == xa ? xb : x + 1) {  // the border columns
     float acc = 0;
     for (int i = 0; i < ksize; ++i) acc += k[i] * s[reflect101(x - r + i, w)];
@@ -120,11 +217,11 @@ void blur_h_row(const float* s, int w, const float* k, int ksize, float* d) {
 
 void blur_v_row(const float* tmp, int w, int h, int y, const float* k, int ksize, float* d) {
   const int r = ksize / 2;
-  for (int x = 0; x < w; ++x) d[x] = 0;
-  for (int i = 0; i < ksize; ++i) {
-    const float ki = k[i];
-    const float* s = tmp + size_t(reflect101(y - r + i, h)) * w;
-    for (int x = 0; x < w; ++x) d[x] += ki * s[x];
+  if (y - r >= 0 && y + r < h) {  // rows y - r .. y + r all inside
+    const float* top = tmp + size_t(y - r) * w;
+    tap_sums([&](int i) { return top + size_t(i) * w; }, k, ksize, 0, w, d);
+  } else {
+    tap_sums([&](int i) { return tmp + size_t(reflect101(y - r + i, h)) * w; }, k, ksize, 0, w, d);
   }
 }
 
@@ -132,10 +229,9 @@ namespace {
 // Per-pixel G = A^T A and h = A^T delta_b (Farnebäck 2003, Sec. 4, Eqs. for A(x), delta_b(x)).
 // M per pixel: [G11, G12, G22, h1, h2] (1 = x, 2 = y). The reference loop.
 void update_matrices_ref(const float* R0, const float* R1, const float* flow, int w, int h, int y, int xa, int xb,
-                         float* M) {
+                         float* m) {
   const float* r0 = R0 + size_t(y) * w * 5;
   const float* fl = flow + size_t(y) * w * 2;
-  float* m = M + size_t(y) * w * 5;
   for (int x = xa; x < xb; ++x) {
     const float dx = fl[2 * x], dy = fl[2 * x + 1];
     float fx = x + dx, fy = y + dy;
@@ -182,7 +278,7 @@ void update_matrices_ref(const float* R0, const float* R1, const float* flow, in
 }  // namespace
 
 void update_matrices_span(const float* R0, const float* R1, const float* flow, int w, int h, int y, int xa, int xb,
-                          float* M) {
+                          float* M) {  // M: row y's first pixel
 #if defined(__AVX2__)
   if (y >= kBorder && y < h - kBorder) {  // interior pixels 8 at a time, the same floats
     const int ia = std::max(xa, kBorder), ib = std::min(xb, w - kBorder);
@@ -199,29 +295,85 @@ void update_matrices_span(const float* R0, const float* R1, const float* flow, i
   update_matrices_ref(R0, R1, flow, w, h, y, xa, xb, M);
 }
 
-void update_flow_gauss_span(const float* M, int w, int h, int y, int m, const float* wk, int xa, int xb, float* vs,
+void update_flow_gauss_span(const float* const* rows, int w, int m, const float* wk, int xa, int xb, float* vs,
                             float* hs, float* fl) {
   const int w5 = w * 5;
-  const float* c = M + size_t(y) * w5;
+  const float* c = rows[m];
   const int va = 5 * std::max(xa - m, 0), vb = 5 * std::min(xb + m, w);  // vertical sums needed
-  for (int i = va; i < vb; ++i) vs[i] = wk[0] * c[i];
-  for (int k = 1; k <= m; ++k) {
-    const float* up = M + size_t(std::max(y - k, 0)) * w5;
-    const float* dn = M + size_t(std::min(y + k, h - 1)) * w5;
-    const float wt = wk[k];
-    for (int i = va; i < vb; ++i) vs[i] += wt * (up[i] + dn[i]);
+  // Vertical sums, 32 or 8 floats at a time with the sums in registers over k = 1..m (each sum adds
+  // its terms in the order k = 1, 2, ..., m, as the scalar loop for spans under 8 floats does);
+  // the last 8 may overlap the previous block (they are rewritten with the same values).
+  auto vert8 = [&](int i) {
+    V8 acc = bc8(wk[0]) * ld8(c + i);
+    for (int k = 1; k <= m; ++k) acc = acc + bc8(wk[k]) * (ld8(rows[m - k] + i) + ld8(rows[m + k] + i));
+    st8(vs + i, acc);
+  };
+  auto horz8 = [&](int i) {
+    V8 acc = bc8(wk[0]) * ld8(vs + i);
+    for (int k = 1; k <= m; ++k) acc = acc + bc8(wk[k]) * (ld8(vs + i + 5 * k) + ld8(vs + i - 5 * k));
+    st8(hs + i, acc);
+  };
+  if (vb - va >= 8) {
+    int i = va;
+    for (; i + 32 <= vb; i += 32) {
+      const V8 w0 = bc8(wk[0]);
+      V8 a0 = w0 * ld8(c + i), a1 = w0 * ld8(c + i + 8), a2 = w0 * ld8(c + i + 16), a3 = w0 * ld8(c + i + 24);
+      for (int k = 1; k <= m; ++k) {
+        const float* u = rows[m - k] + i;
+        const float* d = rows[m + k] + i;
+        const V8 wt = bc8(wk[k]);
+        a0 = a0 + wt * (ld8(u) + ld8(d));
+        a1 = a1 + wt * (ld8(u + 8) + ld8(d + 8));
+        a2 = a2 + wt * (ld8(u + 16) + ld8(d + 16));
+        a3 = a3 + wt * (ld8(u + 24) + ld8(d + 24));
+      }
+      st8(vs + i, a0);
+      st8(vs + i + 8, a1);
+      st8(vs + i + 16, a2);
+      st8(vs + i + 24, a3);
+    }
+    for (; i + 8 <= vb; i += 8) vert8(i);
+    if (i < vb) vert8(vb - 8);
+  } else {
+    for (int i = va; i < vb; ++i) {
+      float acc = wk[0] * c[i];
+      for (int k = 1; k <= m; ++k) acc += wk[k] * (rows[m - k][i] + rows[m + k][i]);
+      vs[i] = acc;
+    }
   }
   for (int k = 1; k <= m + 1; ++k)  // replicated border
     for (int ch = 0; ch < 5; ++ch) {
       if (va == 0) vs[-5 * k + ch] = vs[ch];
       if (vb == w5) vs[w5 - 5 + 5 * k + ch] = vs[w5 - 5 + ch];
     }
-  for (int i = 5 * xa; i < 5 * xb; ++i) hs[i] = wk[0] * vs[i];
-  for (int k = 1; k <= m; ++k) {
-    const float wt = wk[k];
-    const float* a = vs + 5 * k;
-    const float* b = vs - 5 * k;
-    for (int i = 5 * xa; i < 5 * xb; ++i) hs[i] += wt * (a[i] + b[i]);
+  const int ha = 5 * xa, hb = 5 * xb;  // horizontal sums, the same way
+  if (hb - ha >= 8) {
+    int i = ha;
+    for (; i + 32 <= hb; i += 32) {
+      const V8 w0 = bc8(wk[0]);
+      V8 a0 = w0 * ld8(vs + i), a1 = w0 * ld8(vs + i + 8), a2 = w0 * ld8(vs + i + 16), a3 = w0 * ld8(vs + i + 24);
+      for (int k = 1; k <= m; ++k) {
+        const float* u = vs + i + 5 * k;
+        const float* d = vs + i - 5 * k;
+        const V8 wt = bc8(wk[k]);
+        a0 = a0 + wt * (ld8(u) + ld8(d));
+        a1 = a1 + wt * (ld8(u + 8) + ld8(d + 8));
+        a2 = a2 + wt * (ld8(u + 16) + ld8(d + 16));
+        a3 = a3 + wt * (ld8(u + 24) + ld8(d + 24));
+      }
+      st8(hs + i, a0);
+      st8(hs + i + 8, a1);
+      st8(hs + i + 16, a2);
+      st8(hs + i + 24, a3);
+    }
+    for (; i + 8 <= hb; i += 8) horz8(i);
+    if (i < hb) horz8(hb - 8);
+  } else {
+    for (int i = ha; i < hb; ++i) {
+      float acc = wk[0] * vs[i];
+      for (int k = 1; k <= m; ++k) acc += wk[k] * (vs[i + 5 * k] + vs[i - 5 * k]);
+      hs[i] = acc;
+    }
   }
   for (int x = xa; x < xb; ++x) {  // d = G^-1 h, det regularised (OpenCV's constant)
     const float* s = hs + 5 * x;
