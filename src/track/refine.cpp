@@ -413,17 +413,68 @@ bool Tracker::tex_rows_(int i0, int i1, double* r, double* J) const {
 }
 
 namespace {
-// 3 x 3 helpers, row-major.
-inline void skew(const double v[3], double S[9]) {  // [v]× : [v]× u = v × u
-  S[0] = 0, S[1] = -v[2], S[2] = v[1], S[3] = v[2], S[4] = 0, S[5] = -v[0], S[6] = -v[1], S[7] = v[0], S[8] = 0;
+// 3 x 3 helpers, row-major, written out. The products with a skew matrix [v]× skip its zeros: each
+// entry is the same two products and one subtraction mul33 / mul33_tn of the full [v]× formed
+// (x·0 added to a nonzero sum leaves it as it is), so the values are those of the full products.
+inline void mul33(const double* A, const double* B, double* C) {  // A B
+  for (int i = 0; i < 3; ++i) {
+    const double a0 = A[3 * i], a1 = A[3 * i + 1], a2 = A[3 * i + 2];
+    C[3 * i] = a0 * B[0] + a1 * B[3] + a2 * B[6];
+    C[3 * i + 1] = a0 * B[1] + a1 * B[4] + a2 * B[7];
+    C[3 * i + 2] = a0 * B[2] + a1 * B[5] + a2 * B[8];
+  }
 }
-inline void mul33(const double* A, const double* B, double* C) {
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) C[3 * i + j] = A[3 * i] * B[j] + A[3 * i + 1] * B[3 + j] + A[3 * i + 2] * B[6 + j];
+inline void mul33_nt(const double* A, const double (*B)[3], double* C) {  // A Bᵀ, B given by rows
+  for (int i = 0; i < 3; ++i) {
+    const double a0 = A[3 * i], a1 = A[3 * i + 1], a2 = A[3 * i + 2];
+    for (int j = 0; j < 3; ++j) C[3 * i + j] = a0 * B[j][0] + a1 * B[j][1] + a2 * B[j][2];
+  }
 }
-inline void mul33_tn(const double* A, const double* B, double* C) {  // Aᵀ B
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) C[3 * i + j] = A[i] * B[j] + A[3 + i] * B[3 + j] + A[6 + i] * B[6 + j];
+inline void mul33_tn(const double (*A)[3], const double* B, double* C) {  // Aᵀ B, Aᵀ given by rows (A[i] = column i)
+  for (int i = 0; i < 3; ++i) {
+    const double a0 = A[i][0], a1 = A[i][1], a2 = A[i][2];
+    C[3 * i] = a0 * B[0] + a1 * B[3] + a2 * B[6];
+    C[3 * i + 1] = a0 * B[1] + a1 * B[4] + a2 * B[7];
+    C[3 * i + 2] = a0 * B[2] + a1 * B[5] + a2 * B[8];
+  }
+}
+inline void mul33_tn_lower(const double (*A)[3], const double* B, double* C) {  // the lower triangle of Aᵀ B
+  for (int i = 0; i < 3; ++i) {
+    const double a0 = A[i][0], a1 = A[i][1], a2 = A[i][2];
+    for (int j = 0; j <= i; ++j) C[3 * i + j] = a0 * B[j] + a1 * B[3 + j] + a2 * B[6 + j];
+  }
+}
+inline void mul_skew_right(const double* A, const double v[3], double* C) {  // A [v]×: row i = A_i × v
+  for (int i = 0; i < 3; ++i) {
+    const double a0 = A[3 * i], a1 = A[3 * i + 1], a2 = A[3 * i + 2];
+    C[3 * i] = a1 * v[2] - a2 * v[1];
+    C[3 * i + 1] = a2 * v[0] - a0 * v[2];
+    C[3 * i + 2] = a0 * v[1] - a1 * v[0];
+  }
+}
+inline void mul_skew_left(const double v[3], const double* B, double* C) {  // [v]× B: column j = v × B_j
+  for (int j = 0; j < 3; ++j) {
+    const double b0 = B[j], b1 = B[3 + j], b2 = B[6 + j];
+    C[j] = v[1] * b2 - v[2] * b1;
+    C[3 + j] = v[2] * b0 - v[0] * b2;
+    C[6 + j] = v[0] * b1 - v[1] * b0;
+  }
+}
+inline void mul_skew_left_t(const double v[3], const double* B, double* C) {  // [v]×ᵀ B: column j = B_j × v
+  for (int j = 0; j < 3; ++j) {
+    const double b0 = B[j], b1 = B[3 + j], b2 = B[6 + j];
+    C[j] = v[2] * b1 - v[1] * b2;
+    C[3 + j] = v[0] * b2 - v[2] * b0;
+    C[6 + j] = v[1] * b0 - v[0] * b1;
+  }
+}
+inline void mul_t_skew_right(const double* A, const double v[3], double* C) {  // Aᵀ [v]×: row i = (column i of A) × v
+  for (int i = 0; i < 3; ++i) {
+    const double a0 = A[i], a1 = A[3 + i], a2 = A[6 + i];
+    C[3 * i] = a1 * v[2] - a2 * v[1];
+    C[3 * i + 1] = a2 * v[0] - a0 * v[2];
+    C[3 * i + 2] = a0 * v[1] - a1 * v[0];
+  }
 }
 // Moments of one joint's bucket (see tex_normal_): S0 = Σ Q, S1 = Σ Q [X]×, S2 = Σ [X]×ᵀ Q [X]×,
 // b0 = Σ b, b1 = Σ X × b, with X (and every T_k) taken about the pelvis T_0.
@@ -442,13 +493,15 @@ constexpr int kS0 = 0, kS1 = 9, kS2 = 18, kB0 = 27, kB1 = 30;
 // b0), g_t = b0. Joints below c that move only some of the skinning joints ("partial", LBS blends
 // across a joint) get their blocks with each other, with t and g explicitly from their D, and with
 // the common joints through per-(partial joint, c) sums U, V formed once after the loop.
+// Symmetric blocks on A's diagonal (and Q) are formed in their lower triangle only; the products
+// with skew matrices skip its zeros (mul_skew_*): the same values as the full products.
 bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g, double* mom, double* pacc,
                           uint8_t* ptouched) const {
   const int nf = last_num_parameters(), tc = 3 * n_free_joints_;
   std::memset(mom, 0, sizeof(double) * kMomentsPerJoint * model::kNumJoints);
   std::memset(ptouched, 0, size_t(model::kNumJoints) * model::kNumJoints);
   int slots[model::kNumJoints];
-  double D[model::kNumJoints][3][3];
+  double D[model::kNumJoints][3][3];  // D[t][a][i] = dX_i/dθ_{slot t, a}
   for (int i = i0; i < i1; ++i) {
     double X[3];
     int lca;
@@ -456,7 +509,7 @@ bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g, doubl
     if (!(X[2] > opt_.raster.near_z)) return false;
     double w[3], P[6], e[2];
     const double k = tex_residual_(i, X, r + 2 * i, w, e);
-    cam_.project_jacobian(X, P);
+    cam_.project_jacobian(X, P);  // P[1] = P[3] = 0
     double Q[9], bq[3];
     if (opt_.tex_irls) {
       // IRLS curvature of the robust F_tex (what Ceres uses for a loss with negative second
@@ -469,21 +522,31 @@ bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g, doubl
         bq[a] = k * (P[a] * e[0] + P[3 + a] * e[1]);
       }
     } else {
-      double G[6];  // W P
-      for (int c = 0; c < 3; ++c) G[c] = w[0] * P[c] + w[1] * P[3 + c], G[3 + c] = w[1] * P[c] + w[2] * P[3 + c];
-      for (int a = 0; a < 3; ++a) {
-        for (int c = 0; c < 3; ++c) Q[3 * a + c] = G[a] * G[c] + G[3 + a] * G[3 + c];
-        bq[a] = G[a] * r[2 * i] + G[3 + a] * r[2 * i + 1];
-      }
+      // G = W P (the products with P's two zeros skipped), Q = GᵀG (symmetric: 6 entries).
+      const double G[6] = {w[0] * P[0],
+                           w[1] * P[4],
+                           w[0] * P[2] + w[1] * P[5],
+                           w[1] * P[0],
+                           w[2] * P[4],
+                           w[1] * P[2] + w[2] * P[5]};
+      Q[0] = G[0] * G[0] + G[3] * G[3];
+      Q[1] = Q[3] = G[0] * G[1] + G[3] * G[4];
+      Q[2] = Q[6] = G[0] * G[2] + G[3] * G[5];
+      Q[4] = G[1] * G[1] + G[4] * G[4];
+      Q[5] = Q[7] = G[1] * G[2] + G[4] * G[5];
+      Q[8] = G[2] * G[2] + G[5] * G[5];
+      const double r0 = r[2 * i], r1 = r[2 * i + 1];
+      for (int a = 0; a < 3; ++a) bq[a] = G[a] * r0 + G[3 + a] * r1;
     }
     double* M = mom + kMomentsPerJoint * size_t(lca);
     // Moments about the pelvis T_0 (translation-invariant maths, smaller numbers to cancel).
     const double Xc[3] = {X[0] - tj_[0][0], X[1] - tj_[0][1], X[2] - tj_[0][2]};
-    double Sx[9], QX[9], XQX[9];
-    skew(Xc, Sx);
-    mul33(Q, Sx, QX);
-    mul33_tn(Sx, QX, XQX);
-    for (int e = 0; e < 9; ++e) M[kS0 + e] += Q[e], M[kS1 + e] += QX[e], M[kS2 + e] += XQX[e];
+    double QX[9], XQX[9];
+    mul_skew_right(Q, Xc, QX);       // Q [X]×
+    mul_skew_left_t(Xc, QX, XQX);    // [X]×ᵀ Q [X]×
+    for (int e = 0; e < 9; ++e) M[kS0 + e] += Q[e];
+    for (int e = 0; e < 9; ++e) M[kS1 + e] += QX[e];
+    for (int e = 0; e < 9; ++e) M[kS2 + e] += XQX[e];
     double xb[3];
     cross(Xc, bq, xb);
     for (int a = 0; a < 3; ++a) M[kB0 + a] += bq[a], M[kB1 + a] += xb[a];
@@ -491,35 +554,38 @@ bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g, doubl
     // (an ancestor of c) D_lᵀ Q D_k = Ω_lᵀ ([X]× − [T_l]×) Q D_k, accumulated as U = Σ [X]× Q D_k,
     // V = Σ Q D_k in the slot (k, c) and formed after the loop; (t, k) = Q D_k, g_k = D_kᵀ b here.
     for (int t = 0; t < ns; ++t) {
-      const int k = free_joint_[slots[t]];
-      double Dt[9], QD[9];  // Dt[i][a] = dX_i/dθ_{k,a}; QD = Q Dt
-      for (int a = 0; a < 3; ++a)
-        for (int c = 0; c < 3; ++c) Dt[3 * c + a] = D[t][a][c];
-      mul33(Q, Dt, QD);
-      const int ct = 3 * slots[t];
+      const int st = slots[t];
+      const int kj = free_joint_[st];
+      double QD[9];  // Q D_k (D_k[i][a] = dX_i/dθ_{k,a} = D[t][a][i])
+      mul33_nt(Q, D[t], QD);
+      const int ct = 3 * st;
+      {  // D_kᵀ Q D_k: the diagonal block, lower triangle
+        double B[9];
+        mul33_tn_lower(D[t], QD, B);
+        for (int a = 0; a < 3; ++a)
+          for (int c = 0; c <= a; ++c) A[size_t(ct + a) * nf + ct + c] += B[3 * a + c];
+      }
       for (int u = 0; u < ns; ++u) {
-        if (slots[u] < slots[t]) continue;  // each partial pair once, rows = higher slot
-        double Du[9], B[9];
-        for (int a = 0; a < 3; ++a)
-          for (int c = 0; c < 3; ++c) Du[3 * c + a] = D[u][a][c];
-        mul33_tn(Du, QD, B);  // D_uᵀ Q D_t: rows u, cols t
-        const int rr = 3 * slots[u];
-        for (int a = 0; a < 3; ++a)
-          for (int c = 0; c < 3; ++c)
-            if (rr != ct || c <= a) A[size_t(rr + a) * nf + ct + c] += B[3 * a + c];
+        if (slots[u] <= st) continue;  // each partial pair once, rows = higher slot
+        double B[9];
+        mul33_tn(D[u], QD, B);  // D_uᵀ Q D_t: rows u, cols t
+        double* Ar = A + size_t(3 * slots[u]) * nf + ct;
+        for (int a = 0; a < 3; ++a, Ar += nf) Ar[0] += B[3 * a], Ar[1] += B[3 * a + 1], Ar[2] += B[3 * a + 2];
       }
       double XQD[9];
-      mul33(Sx, QD, XQD);
-      const size_t slot_kc = size_t(k) * model::kNumJoints + lca;
+      mul_skew_left(Xc, QD, XQD);  // [X]× Q D_k
+      const size_t slot_kc = size_t(kj) * model::kNumJoints + lca;
       double* UV = pacc + kPartialPerPair * slot_kc;
       if (!ptouched[slot_kc]) {
         ptouched[slot_kc] = 1;
         std::memset(UV, 0, sizeof(double) * kPartialPerPair);
       }
-      for (int e = 0; e < 9; ++e) UV[e] += XQD[e], UV[9 + e] += QD[e];
-      for (int a = 0; a < 3; ++a) {  // (t, k) = Q D_k; g_k = D_kᵀ b
-        for (int c = 0; c < 3; ++c) A[size_t(tc + a) * nf + ct + c] += QD[3 * a + c];
-        g[ct + a] += Dt[a] * bq[0] + Dt[3 + a] * bq[1] + Dt[6 + a] * bq[2];
+      for (int e = 0; e < 9; ++e) UV[e] += XQD[e];
+      for (int e = 0; e < 9; ++e) UV[9 + e] += QD[e];
+      double* At = A + size_t(tc) * nf + ct;
+      for (int a = 0; a < 3; ++a, At += nf) {  // (t, k) = Q D_k; g_k = D_kᵀ b
+        At[0] += QD[3 * a], At[1] += QD[3 * a + 1], At[2] += QD[3 * a + 2];
+        g[ct + a] += D[t][a][0] * bq[0] + D[t][a][1] * bq[1] + D[t][a][2] * bq[2];
       }
     }
   }
@@ -539,16 +605,13 @@ bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g, doubl
       }
       const int sl = slot_[l];
       if (!any || sl < 0) continue;
-      double Tl[9], TV[9], W[9], Ol[9], B[9];
+      double TV[9], W[9], B[9];
       const double tl[3] = {tj_[l][0] - tj_[0][0], tj_[l][1] - tj_[0][1], tj_[l][2] - tj_[0][2]};
-      skew(tl, Tl);
-      mul33(Tl, V, TV);
+      mul_skew_left(tl, V, TV);  // [T_l]× V
       for (int e = 0; e < 9; ++e) W[e] = U[e] - TV[e];
-      for (int a = 0; a < 3; ++a)
-        for (int c = 0; c < 3; ++c) Ol[3 * c + a] = omega_[l][a][c];
-      mul33_tn(Ol, W, B);  // rows l (after k in post-order), cols k
-      for (int a = 0; a < 3; ++a)
-        for (int c = 0; c < 3; ++c) A[size_t(3 * sl + a) * nf + 3 * sk + c] += B[3 * a + c];
+      mul33_tn(omega_[l], W, B);  // Ω_lᵀ W: rows l (after k in post-order), cols k
+      double* Ar = A + size_t(3 * sl) * nf + 3 * sk;
+      for (int a = 0; a < 3; ++a, Ar += nf) Ar[0] += B[3 * a], Ar[1] += B[3 * a + 1], Ar[2] += B[3 * a + 2];
     }
   }
   // Buckets summed up the tree (parent < child), then the common blocks.
@@ -560,45 +623,45 @@ bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g, doubl
   for (int sk = 0; sk < n_free_joints_; ++sk) {
     const int k = free_joint_[sk];
     const double* M = mom + kMomentsPerJoint * size_t(k);
-    double Ok[9], Tk[9];  // Ω_k (columns ω_{k,a}), [T_k − T_0]×
-    for (int a = 0; a < 3; ++a)
-      for (int c = 0; c < 3; ++c) Ok[3 * c + a] = omega_[k][a][c];
+    const double(*Ok)[3] = omega_[k];  // Ω_k by columns: Ok[a] = ω_{k,a}
     const double tk[3] = {tj_[k][0] - tj_[0][0], tj_[k][1] - tj_[0][1], tj_[k][2] - tj_[0][2]};
-    skew(tk, Tk);
     // H = S1 − S0 [T_k]× (so the (t, k) block is −H Ω_k and M_lk = S2 − S1ᵀ[T_k] − [T_l]ᵀ H ... below)
     double S0T[9], H[9];
-    mul33(M + kS0, Tk, S0T);
+    mul_skew_right(M + kS0, tk, S0T);
     for (int e = 0; e < 9; ++e) H[e] = M[kS1 + e] - S0T[e];
     // K = S2 − S1ᵀ [T_k]×: M_lk = K − [T_l]×ᵀ H
     double S1tT[9], K[9];
-    mul33_tn(M + kS1, Tk, S1tT);
+    mul_t_skew_right(M + kS1, tk, S1tT);
     for (int e = 0; e < 9; ++e) K[e] = M[kS2 + e] - S1tT[e];
     for (int n = 0; n < nanc_[k]; ++n) {
       const int l = anc_[k][n];
       const int sl = slot_[l];
       if (sl < 0) continue;
-      double Tl[9], TlH[9], Mlk[9], MO[9], Ol[9], B[9];
+      double TlH[9], Mlk[9], MO[9], B[9];
       const double tl[3] = {tj_[l][0] - tj_[0][0], tj_[l][1] - tj_[0][1], tj_[l][2] - tj_[0][2]};
-      skew(tl, Tl);
-      mul33_tn(Tl, H, TlH);
+      mul_skew_left_t(tl, H, TlH);  // [T_l]×ᵀ H
       for (int e = 0; e < 9; ++e) Mlk[e] = K[e] - TlH[e];
-      for (int a = 0; a < 3; ++a)
-        for (int c = 0; c < 3; ++c) Ol[3 * c + a] = omega_[l][a][c];
-      mul33(Mlk, Ok, MO);
-      mul33_tn(Ol, MO, B);  // Ω_lᵀ M_lk Ω_k: rows l (slot >= sk in post-order), cols k
+      mul33_nt(Mlk, Ok, MO);  // M_lk Ω_k
       const int rr = 3 * sl, cc = 3 * sk;
-      for (int a = 0; a < 3; ++a)
-        for (int c = 0; c < 3; ++c)
-          if (rr != cc || c <= a) A[size_t(rr + a) * nf + cc + c] += B[3 * a + c];
+      if (n == 0) {  // l = k: the diagonal block, lower triangle
+        mul33_tn_lower(omega_[l], MO, B);
+        for (int a = 0; a < 3; ++a)
+          for (int c = 0; c <= a; ++c) A[size_t(rr + a) * nf + cc + c] += B[3 * a + c];
+      } else {
+        mul33_tn(omega_[l], MO, B);  // Ω_lᵀ M_lk Ω_k: rows l (slot > sk in post-order), cols k
+        double* Ar = A + size_t(rr) * nf + cc;
+        for (int a = 0; a < 3; ++a, Ar += nf) Ar[0] += B[3 * a], Ar[1] += B[3 * a + 1], Ar[2] += B[3 * a + 2];
+      }
     }
     double HO[9];
-    mul33(H, Ok, HO);
+    mul33_nt(H, Ok, HO);
     double tb[3], gb[3];
     cross(tk, M + kB0, tb);
     for (int a = 0; a < 3; ++a) gb[a] = M[kB1 + a] - tb[a];
-    for (int a = 0; a < 3; ++a) {
-      for (int c = 0; c < 3; ++c) A[size_t(tc + a) * nf + 3 * sk + c] -= HO[3 * a + c];
-      g[3 * sk + a] += Ok[a] * gb[0] + Ok[3 + a] * gb[1] + Ok[6 + a] * gb[2];
+    double* At = A + size_t(tc) * nf + 3 * sk;
+    for (int a = 0; a < 3; ++a, At += nf) {
+      At[0] -= HO[3 * a], At[1] -= HO[3 * a + 1], At[2] -= HO[3 * a + 2];
+      g[3 * sk + a] += Ok[a][0] * gb[0] + Ok[a][1] * gb[1] + Ok[a][2] * gb[2];
     }
   }
   const double* M0 = mom;  // the root's bucket: every vertex
