@@ -208,6 +208,21 @@ void cholesky_solve(const double* L, int n, double* b) {
   }
 }
 
+void cholesky_envelope_solve(const double* L, int n, const int* first, double* b) {
+  for (int i = 0; i < n; ++i) {  // L y = b over row i's envelope [first_i, i)
+    const double* Li = L + int64_t(i) * n;
+    double s = b[i];
+    for (int k = first[i]; k < i; ++k) s -= Li[k] * b[k];
+    b[i] = s / Li[i];
+  }
+  for (int i = n - 1; i >= 0; --i) {  // L^T x = y: column i below the diagonal, rows whose envelope reaches i
+    double s = b[i];
+    for (int k = i + 1; k < n; ++k)
+      if (first[k] <= i) s -= L[int64_t(k) * n + i] * b[k];
+    b[i] = s / L[int64_t(i) * n + i];
+  }
+}
+
 Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSummary* summary) {
   const int m = problem.num_residuals(), n = problem.num_parameters();
   if (m < 1 || n < 1 || m > max_m_ || n > max_n_)
@@ -285,7 +300,8 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
       continue;
     }
     h = -gs;
-    cholesky_solve(M_, n, h_);
+    if (o.envelope_cholesky) cholesky_envelope_solve(M_, n, nz_, h_);  // nz_: the envelope's first columns
+    else cholesky_solve(M_, n, h_);
     const double model_decrease = 0.5 * (mu * h.squaredNorm() - h.dot(gs));
     h.array() /= d.array();  // h = D^-1 h~ (h~ kept implicit below via D h)
     // Stop: ||h|| <= parameter_tolerance (||x|| + parameter_tolerance).

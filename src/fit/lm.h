@@ -161,6 +161,9 @@ bool cholesky_inplace(double* M, int n);
 bool cholesky_envelope_inplace(double* M, int n, int* first);
 // Solves L L^T y = b in place (b -> y) with the factor from cholesky_inplace.
 void cholesky_solve(const double* L, int n, double* b);
+// The same with the factor from cholesky_envelope_inplace and its FIRST columns: the products with
+// the zeros outside the envelope skipped, the others in cholesky_solve's order (the same values).
+void cholesky_envelope_solve(const double* L, int n, const int* first, double* b);
 
 }  // namespace fit
 }  // namespace mtc

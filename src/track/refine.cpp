@@ -725,14 +725,29 @@ bool Tracker::evaluate_last_normal(const double* x, double* r, double* A, double
   else for (int k = 0; k < tasks; ++k) task(k);
   for (int k = 0; k < tasks; ++k)
     if (!chunk_ok_[k]) return false;
+  // A = (((P0 + P1) + P2) + P3) + P4 cell by cell (the order of the partials), in one pass over the
+  // rows, two cells at a time (GCC vector extension: the same additions per cell).
+  static_assert(kTexBlocks == 4, "the sum below adds 1 + 4 partials");
+  typedef double V2 __attribute__((vector_size(16)));
+  const auto ld = [](const double* p) {
+    V2 v;
+    std::memcpy(&v, p, sizeof(v));
+    return v;
+  };
   for (int a = 0; a < nf; ++a) {
-    double* Ar = A + size_t(a) * nf;
-    const double* P0 = &tex_part_[size_t(a) * nf];
-    for (int b = 0; b <= a; ++b) Ar[b] = P0[b];
-    for (int k = 1; k < tasks; ++k) {
-      const double* Pk = &tex_part_[size_t(k) * (nn + nf) + size_t(a) * nf];
-      for (int b = 0; b <= a; ++b) Ar[b] += Pk[b];
+    const size_t off = size_t(a) * nf, stride = nn + nf;
+    double* o = A + off;
+    const double* p0 = &tex_part_[off];
+    const double* p1 = p0 + stride;
+    const double* p2 = p1 + stride;
+    const double* p3 = p2 + stride;
+    const double* p4 = p3 + stride;
+    int b = 0;
+    for (; b + 2 <= a + 1; b += 2) {
+      const V2 v = (((ld(p0 + b) + ld(p1 + b)) + ld(p2 + b)) + ld(p3 + b)) + ld(p4 + b);
+      std::memcpy(o + b, &v, sizeof(v));
     }
+    for (; b <= a; ++b) o[b] = (((p0[b] + p1[b]) + p2[b]) + p3[b]) + p4[b];
   }
   for (int a = 0; a < nf; ++a) {
     g[a] = tex_part_[nn + a];
