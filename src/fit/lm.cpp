@@ -109,6 +109,14 @@ void LmSolver::accumulate_sparse_rows(const int* nz, const double* val, int k, i
     for (int t = 0; t < nr; ++t) accumulate_sparse_row(nz, val + int64_t(t) * stride, k, r[t], n, A, g);
     return;
   }
+  // Two adjacent columns (nz[b + 1] = nz[b] + 1: a joint's 3 unknowns, chains in post-order) go
+  // together (GCC vector extension): per cell the same products and additions, in row order.
+  typedef double V2 __attribute__((vector_size(16)));
+  const auto ld = [](const double* p) {
+    V2 v;
+    std::memcpy(&v, p, sizeof(v));
+    return v;
+  };
   const double* v0 = val;
   const double* v1 = val + stride;
   const double* v2 = nr == 3 ? val + 2 * int64_t(stride) : nullptr;
@@ -116,19 +124,52 @@ void LmSolver::accumulate_sparse_rows(const int* nz, const double* val, int k, i
     const int ja = nz[a];
     double* Arow = A + int64_t(ja) * n;  // lower triangle: A(ja, jb), jb <= ja
     const double a0 = v0[a], a1 = v1[a];
+    const V2 a0v = {a0, a0}, a1v = {a1, a1};
     g[ja] += a0 * r[0];
     g[ja] += a1 * r[1];
+    int b = 0;
     if (v2) {
       const double a2 = v2[a];
+      const V2 a2v = {a2, a2};
       g[ja] += a2 * r[2];
-      for (int b = 0; b <= a; ++b) {
+      while (b < a) {
+        double* c = Arow + nz[b];
+        if (nz[b + 1] == nz[b] + 1) {
+          V2 cv = ld(c);
+          cv += a0v * ld(v0 + b);
+          cv += a1v * ld(v1 + b);
+          cv += a2v * ld(v2 + b);
+          std::memcpy(c, &cv, sizeof(cv));
+          b += 2;
+        } else {
+          *c += a0 * v0[b];
+          *c += a1 * v1[b];
+          *c += a2 * v2[b];
+          ++b;
+        }
+      }
+      if (b == a) {
         double& c = Arow[nz[b]];
         c += a0 * v0[b];
         c += a1 * v1[b];
         c += a2 * v2[b];
       }
     } else {
-      for (int b = 0; b <= a; ++b) {
+      while (b < a) {
+        double* c = Arow + nz[b];
+        if (nz[b + 1] == nz[b] + 1) {
+          V2 cv = ld(c);
+          cv += a0v * ld(v0 + b);
+          cv += a1v * ld(v1 + b);
+          std::memcpy(c, &cv, sizeof(cv));
+          b += 2;
+        } else {
+          *c += a0 * v0[b];
+          *c += a1 * v1[b];
+          ++b;
+        }
+      }
+      if (b == a) {
         double& c = Arow[nz[b]];
         c += a0 * v0[b];
         c += a1 * v1[b];

@@ -498,7 +498,9 @@ constexpr int kS0 = 0, kS1 = 9, kS2 = 18, kB0 = 27, kB1 = 30;
 bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g, double* mom, double* pacc,
                           uint8_t* ptouched) const {
   const int nf = last_num_parameters(), tc = 3 * n_free_joints_;
-  std::memset(mom, 0, sizeof(double) * kMomentsPerJoint * model::kNumJoints);
+  // A bucket is cleared when a vertex first adds to it (btouched); untouched ones stay out of the
+  // tree sums and the common blocks below (their moments and blocks are zeros).
+  bool btouched[model::kNumJoints] = {};
   std::memset(ptouched, 0, size_t(model::kNumJoints) * model::kNumJoints);
   int slots[model::kNumJoints];
   double D[model::kNumJoints][3][3];  // D[t][a][i] = dX_i/dθ_{slot t, a}
@@ -539,6 +541,10 @@ bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g, doubl
       for (int a = 0; a < 3; ++a) bq[a] = G[a] * r0 + G[3 + a] * r1;
     }
     double* M = mom + kMomentsPerJoint * size_t(lca);
+    if (!btouched[lca]) {
+      btouched[lca] = true;
+      std::memset(M, 0, sizeof(double) * kMomentsPerJoint);
+    }
     // Moments about the pelvis T_0 (translation-invariant maths, smaller numbers to cancel).
     const double Xc[3] = {X[0] - tj_[0][0], X[1] - tj_[0][1], X[2] - tj_[0][2]};
     double QX[9], XQX[9];
@@ -616,12 +622,21 @@ bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g, doubl
   }
   // Buckets summed up the tree (parent < child), then the common blocks.
   for (int j = model::kNumJoints - 1; j > 0; --j) {
+    if (!btouched[j]) continue;
     const double* Mj = mom + kMomentsPerJoint * size_t(j);
-    double* Mp = mom + kMomentsPerJoint * size_t(model::kJointParents[j]);
-    for (int e = 0; e < kMomentsPerJoint; ++e) Mp[e] += Mj[e];
+    const int p = model::kJointParents[j];
+    double* Mp = mom + kMomentsPerJoint * size_t(p);
+    if (btouched[p]) {
+      for (int e = 0; e < kMomentsPerJoint; ++e) Mp[e] += Mj[e];
+    } else {  // 0 + Mj: what the sum into a cleared bucket gives
+      btouched[p] = true;
+      for (int e = 0; e < kMomentsPerJoint; ++e) Mp[e] = 0.0 + Mj[e];
+    }
   }
+  if (!btouched[0]) return true;  // no vertex
   for (int sk = 0; sk < n_free_joints_; ++sk) {
     const int k = free_joint_[sk];
+    if (!btouched[k]) continue;  // no vertex with its c in k's subtree: zero blocks
     const double* M = mom + kMomentsPerJoint * size_t(k);
     const double(*Ok)[3] = omega_[k];  // Ω_k by columns: Ok[a] = ω_{k,a}
     const double tk[3] = {tj_[k][0] - tj_[0][0], tj_[k][1] - tj_[0][1], tj_[k][2] - tj_[0][2]};
