@@ -692,21 +692,24 @@ bool Tracker::evaluate_last(const double* x, double* r, double* J) {
   forward_(x, want);
   const int nf = last_num_parameters();
 
-  // Eq. 3.14 (tex_rows_), in fixed chunks of kTexChunk vertices over the pool: every row is
-  // computed the same way whatever the thread count.
-  {
-    const int chunks = (n_tex_ + kTexChunk - 1) / kTexChunk;
-    auto task = [&](int c) {
-      const int i0 = c * kTexChunk, i1 = std::min(n_tex_, i0 + kTexChunk);
-      chunk_ok_[c] = tex_rows_(i0, i1, r, J) ? 1 : 0;
-    };
-    if (pool_ && chunks > 1) pool_->parallel_for(chunks, task);
-    else for (int c = 0; c < chunks; ++c) task(c);
-    for (int c = 0; c < chunks; ++c)
-      if (!chunk_ok_[c]) return false;
-  }
+  // Eq. 3.14 (tex_rows_) in fixed chunks of kTexChunk vertices and the other terms' rows as one more
+  // task (task 0), over the pool in one job: every row is computed the same way whatever the
+  // thread count.
+  const int chunks = (n_tex_ + kTexChunk - 1) / kTexChunk;
   const int row = 2 * n_tex_;
-  return other_rows_(r + row, want ? J + size_t(row) * nf : nullptr);
+  auto task = [&](int c) {
+    if (c == 0) {
+      chunk_ok_[0] = other_rows_(r + row, want ? J + size_t(row) * nf : nullptr) ? 1 : 0;
+      return;
+    }
+    const int i0 = (c - 1) * kTexChunk, i1 = std::min(n_tex_, i0 + kTexChunk);
+    chunk_ok_[c] = tex_rows_(i0, i1, r, J) ? 1 : 0;
+  };
+  if (pool_) pool_->parallel_for(chunks + 1, task);
+  else for (int c = 0; c <= chunks; ++c) task(c);
+  for (int c = 0; c <= chunks; ++c)
+    if (!chunk_ok_[c]) return false;
+  return true;
 }
 
 bool Tracker::evaluate_last_normal(const double* x, double* r, double* A, double* g) {
@@ -1072,7 +1075,7 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   kp_.assign(3 * size_t(fit::kMaxKeypoints), 0.0);
   kjac_.assign(3 * size_t(fit::kMaxKeypoints) * kMaxFree, 0.0);
   pjac_.assign(3 * size_t(kMaxFree), 0.0);
-  chunk_ok_.assign(size_t(std::max(max_tex_ / kTexChunk + 1, kTexBlocks + 1)), 1);
+  chunk_ok_.assign(size_t(std::max(max_tex_ / kTexChunk + 2, kTexBlocks + 1)), 1);
   tex_part_.assign(size_t(kTexBlocks + 1) * (size_t(kMaxFree) * kMaxFree + kMaxFree), 0.0);
   other_nz_.assign(kMaxFree, 0);
   other_cand_.assign(kMaxFree, 0);
