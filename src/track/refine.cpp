@@ -925,13 +925,15 @@ bool Tracker::other_rows_(double* r, double* J, double* A, double* g) {
     const double* KB = &kjac_[3 * size_t(b) * nf];
     for (int j = 0; j < n_free_joints_; ++j) um[j] = kmark_[size_t(a) * nj + j] | kmark_[size_t(b) * nj + j];
     const int kc = take_columns_(um, cand);
-    for (int i = 0; i < 3; ++i)
-      for (int e = 0; e < kc; ++e) {
-        const int c = cand[e];
+    for (int e = 0; e < kc; ++e) {  // column c of G (K_n − K_m)'s Jacobian; the difference once per c
+      const int c = cand[e];
+      const double dd[3] = {KB[c] - KA[c], KB[nf + c] - KA[nf + c], KB[2 * nf + c] - KA[2 * nf + c]};
+      for (int i = 0; i < 3; ++i) {
         double sum = 0;
-        for (int k = 0; k < 3; ++k) sum += G[3 * i + k] * (KB[k * nf + c] - KA[k * nf + c]);
+        for (int k = 0; k < 3; ++k) sum += G[3 * i + k] * dd[k];
         vals[i * kMaxFree + e] = sum;
       }
+    }
     emit_rows(row, 3, kc);
   }
 
