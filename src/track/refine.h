@@ -96,9 +96,10 @@
 // second also marking the texels its synthetic image reads), a later round's rasterization (two
 // row bands, render::Rasterizer::rasterize) and the LM evaluation with its normal equations
 // (evaluate_last_normal: the other terms' rows and 4 fixed blocks of F_tex vertices as tasks, one
-// partial JᵀJ each, summed in task order); every output is independent of the thread count
-// (tests/test_track.cpp compares a pool of 2 with none). The rest of the LM (Cholesky, step) is
-// single-threaded.
+// partial JᵀJ each, summed in task order; a residual-only evaluation: the other terms' rows and
+// fixed chunks of F_tex vertices as the tasks of one job); every output is independent of the
+// thread count (tests/test_track.cpp compares a pool of 2 with none). The rest of the LM
+// (Cholesky, step) is single-threaded.
 #pragma once
 #include <cstdint>
 #include <vector>
