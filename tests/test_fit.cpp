@@ -150,8 +150,9 @@ TEST_CASE("lm: envelope Cholesky equals the dense one on a matrix with leading z
   std::copy(M, M + n * n, L);
   std::copy(M, M + n * n, E);
   int first[n];
+  double inv[n];
   REQUIRE(cholesky_inplace(L, n));
-  REQUIRE(cholesky_envelope_inplace(E, n, first));
+  REQUIRE(cholesky_envelope_inplace(E, n, first, inv));
   CHECK(first[0] == 0);
   CHECK(first[2] == 1);
   CHECK(first[4] == 4);
@@ -161,7 +162,7 @@ TEST_CASE("lm: envelope Cholesky equals the dense one on a matrix with leading z
   // A non-positive-definite matrix is refused the same way.
   M[4 * n + 4] = -1;
   std::copy(M, M + n * n, E);
-  CHECK(!cholesky_envelope_inplace(E, n, first));
+  CHECK(!cholesky_envelope_inplace(E, n, first, inv));
 }
 
 TEST_CASE("lm: linear least squares matches the QR solution") {

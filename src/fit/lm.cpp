@@ -189,29 +189,29 @@ void LmSolver::accumulate_sparse_row(const int* nz, const double* val, int k, do
 }
 
 // With f_i the first nonzero column of row i (lower triangle), L_ij = 0 for j < f_i (the factor
-// stays inside the envelope), so the dot products run over [max(f_i, f_j), j).
-bool cholesky_envelope_inplace(double* M, int n, int* first) {
+// stays inside the envelope), so the dot products run over [max(f_i, f_j), j). Row by row (row i
+// needs rows f_i..i-1 only): every entry is the same expression as in the column-by-column loop,
+// without its scan over the rows that do not reach column j.
+bool cholesky_envelope_inplace(double* M, int n, int* first, double* inv) {
   for (int i = 0; i < n; ++i) {
     const double* Mi = M + int64_t(i) * n;
     int f = 0;
     while (f < i && Mi[f] == 0.0) ++f;
     first[i] = f;
   }
-  for (int j = 0; j < n; ++j) {
-    double* Mj = M + int64_t(j) * n;
-    const int fj = first[j];
-    const double d = Mj[j] - CVec(Mj + fj, j - fj).squaredNorm();
-    if (!(d > 0.0) || !std::isfinite(d)) return false;
-    const double ljj = std::sqrt(d);
-    Mj[j] = ljj;
-    const double inv = 1.0 / ljj;
-    for (int i = j + 1; i < n; ++i) {
-      const int fi = first[i];
-      if (fi > j) continue;  // L_ij = 0 (left as the zero of M)
-      double* Mi = M + int64_t(i) * n;
-      const int f = std::max(fi, fj);
-      Mi[j] = (Mi[j] - CVec(Mi + f, j - f).dot(CVec(Mj + f, j - f))) * inv;
+  for (int i = 0; i < n; ++i) {
+    double* Mi = M + int64_t(i) * n;
+    const int fi = first[i];
+    for (int j = fi; j < i; ++j) {
+      const double* Mj = M + int64_t(j) * n;
+      const int f = std::max(fi, first[j]);
+      Mi[j] = (Mi[j] - CVec(Mi + f, j - f).dot(CVec(Mj + f, j - f))) * inv[j];
     }
+    const double d = Mi[i] - CVec(Mi + fi, i - fi).squaredNorm();
+    if (!(d > 0.0) || !std::isfinite(d)) return false;
+    const double lii = std::sqrt(d);
+    Mi[i] = lii;
+    inv[i] = 1.0 / lii;
   }
   return true;
 }
@@ -335,7 +335,8 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
       Mi[i] = Ai[i] * di * di + mu;
       gs_[i] = g_[i] * di;
     }
-    if (!(o.envelope_cholesky ? cholesky_envelope_inplace(M_, n, nz_) : cholesky_inplace(M_, n))) {
+    if (!(o.envelope_cholesky ? cholesky_envelope_inplace(M_, n, nz_, x_try_)  // x_try_: scratch until the step
+                              : cholesky_inplace(M_, n))) {
       mu *= nu;
       nu *= 2.0;
       continue;

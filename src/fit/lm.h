@@ -157,8 +157,9 @@ class LmSolver {
 // triangle read, L written to the lower triangle); false when a pivot is not positive.
 bool cholesky_inplace(double* M, int n);
 // The same factorisation skipping each row's leading zeros (its envelope, where L's nonzeros
-// stay); FIRST: scratch of n ints. Equal to cholesky_inplace up to rounding.
-bool cholesky_envelope_inplace(double* M, int n, int* first);
+// stay); FIRST (n ints) gets each row's first column; INV: scratch of n doubles (1 / L_ii).
+// Equal to cholesky_inplace up to rounding.
+bool cholesky_envelope_inplace(double* M, int n, int* first, double* inv);
 // Solves L L^T y = b in place (b -> y) with the factor from cholesky_inplace.
 void cholesky_solve(const double* L, int n, double* b);
 // The same with the factor from cholesky_envelope_inplace and its FIRST columns: the products with
