@@ -15,6 +15,12 @@ namespace mtc {
 namespace fit {
 
 namespace {
+typedef double V2 __attribute__((vector_size(16)));  // two doubles (SSE2 on x86-64)
+inline V2 ld2(const double* p) {
+  V2 v;
+  std::memcpy(&v, p, sizeof(v));
+  return v;
+}
 using Vec = Eigen::Map<Eigen::VectorXd>;
 using CVec = Eigen::Map<const Eigen::VectorXd>;
 bool finite_all(const double* v, int64_t k) {
@@ -111,12 +117,7 @@ void LmSolver::accumulate_sparse_rows(const int* nz, const double* val, int k, i
   }
   // Two adjacent columns (nz[b + 1] = nz[b] + 1: a joint's 3 unknowns, chains in post-order) go
   // together (GCC vector extension): per cell the same products and additions, in row order.
-  typedef double V2 __attribute__((vector_size(16)));
-  const auto ld = [](const double* p) {
-    V2 v;
-    std::memcpy(&v, p, sizeof(v));
-    return v;
-  };
+  const auto ld = ld2;
   const double* v0 = val;
   const double* v1 = val + stride;
   const double* v2 = nr == 3 ? val + 2 * int64_t(stride) : nullptr;
@@ -331,7 +332,12 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
       const double* Ai = A_ + int64_t(i) * n;
       double* Mi = M_ + int64_t(i) * n;
       const double di = 1.0 / d_[i];
-      for (int j = 0; j < i; ++j) Mi[j] = Ai[j] * di / d_[j];
+      int j = 0;
+      for (; j + 2 <= i; j += 2) {  // two at a time (GCC vector extension), the same two operations each
+        const V2 v = (ld2(Ai + j) * V2{di, di}) / ld2(d_ + j);
+        std::memcpy(Mi + j, &v, sizeof(v));
+      }
+      for (; j < i; ++j) Mi[j] = Ai[j] * di / d_[j];
       Mi[i] = Ai[i] * di * di + mu;
       gs_[i] = g_[i] * di;
     }
