@@ -5,6 +5,8 @@
 #define EIGEN_RUNTIME_NO_MALLOC
 #include "fit/lm.h"
 
+#include "core/thread_pool.h"
+
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
@@ -193,26 +195,58 @@ void LmSolver::accumulate_sparse_row(const int* nz, const double* val, int k, do
 // stays inside the envelope), so the dot products run over [max(f_i, f_j), j). Row by row (row i
 // needs rows f_i..i-1 only): every entry is the same expression as in the column-by-column loop,
 // without its scan over the rows that do not reach column j.
-bool cholesky_envelope_inplace(double* M, int n, int* first, double* inv) {
+// With POOL: the trailing rows whose envelope spans half the matrix or more (stage 3: the spine,
+// root and t, most of the work) are formed left of the first of them (column T) on the pool, two
+// halves of those rows as two tasks (each entry needs rows < T and its own row's earlier entries
+// only), then their T.. part and pivots in order. Every entry is the same expression either way.
+bool cholesky_envelope_inplace(double* M, int n, int* first, double* inv, ThreadPool* pool) {
   for (int i = 0; i < n; ++i) {
     const double* Mi = M + int64_t(i) * n;
     int f = 0;
     while (f < i && Mi[f] == 0.0) ++f;
     first[i] = f;
   }
-  for (int i = 0; i < n; ++i) {
+  const auto row_part = [&](int i, int j1) {  // row i's entries [f_i, j1)
     double* Mi = M + int64_t(i) * n;
     const int fi = first[i];
-    for (int j = fi; j < i; ++j) {
+    for (int j = fi; j < j1; ++j) {
       const double* Mj = M + int64_t(j) * n;
       const int f = std::max(fi, first[j]);
       Mi[j] = (Mi[j] - CVec(Mi + f, j - f).dot(CVec(Mj + f, j - f))) * inv[j];
     }
+  };
+  const auto pivot = [&](int i) {
+    double* Mi = M + int64_t(i) * n;
+    const int fi = first[i];
     const double d = Mi[i] - CVec(Mi + fi, i - fi).squaredNorm();
     if (!(d > 0.0) || !std::isfinite(d)) return false;
     const double lii = std::sqrt(d);
     Mi[i] = lii;
     inv[i] = 1.0 / lii;
+    return true;
+  };
+  int T = n;  // the trailing rows [T, n) with i − f_i >= n / 2 (so f_i < T)
+  while (T > 1 && (T - 1) - first[T - 1] >= n / 2) --T;
+  const bool split = pool && pool->size() > 1 && n - T >= 4;
+  const int serial_end = split ? T : n;
+  for (int i = 0; i < serial_end; ++i) {
+    row_part(i, i);
+    if (!pivot(i)) return false;
+  }
+  if (!split) return true;
+  const int mid = T + (n - T) / 2;
+  pool->parallel_for(2, [&](int t) {
+    for (int i = t == 0 ? T : mid; i < (t == 0 ? mid : n); ++i) row_part(i, T);
+  });
+  for (int i = T; i < n; ++i) {  // entries [T, i) and the pivot
+    double* Mi = M + int64_t(i) * n;
+    const int fi = first[i];
+    for (int j = T; j < i; ++j) {
+      const double* Mj = M + int64_t(j) * n;
+      const int f = std::max(fi, first[j]);
+      Mi[j] = (Mi[j] - CVec(Mi + f, j - f).dot(CVec(Mj + f, j - f))) * inv[j];
+    }
+    if (!pivot(i)) return false;
   }
   return true;
 }
@@ -341,7 +375,7 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
       Mi[i] = Ai[i] * di * di + mu;
       gs_[i] = g_[i] * di;
     }
-    if (!(o.envelope_cholesky ? cholesky_envelope_inplace(M_, n, nz_, x_try_)  // x_try_: scratch until the step
+    if (!(o.envelope_cholesky ? cholesky_envelope_inplace(M_, n, nz_, x_try_, pool_)  // x_try_: scratch until the step
                               : cholesky_inplace(M_, n))) {
       mu *= nu;
       nu *= 2.0;

@@ -37,6 +37,7 @@
 #include "core/status.h"
 
 namespace mtc {
+class ThreadPool;
 namespace fit {
 
 // The problem: fills r (m values) and, when J is non-null, the dense row-major Jacobian
@@ -116,6 +117,9 @@ class LmSolver {
   // DENSE_JACOBIAN false: no storage for J (2 x m x n doubles); solve() then takes only problems
   // that give their normal equations (LmProblem::has_normal_equations), as stage 3's does.
   Status init(int max_residuals, int max_parameters, bool dense_jacobian = true);
+  // POOL (optional, not owned): the envelope Cholesky forms its long trailing rows partly on it
+  // (cholesky_envelope_inplace; the same values with or without).
+  void set_pool(ThreadPool* pool) { pool_ = pool; }
   int max_residuals() const { return max_m_; }
   int max_parameters() const { return max_n_; }
 
@@ -144,6 +148,7 @@ class LmSolver {
   // Rows [i0, i1) of the same sums into A, g (not cleared); NZ, VAL: scratch of n entries.
 
   int max_m_ = 0, max_n_ = 0;
+  ThreadPool* pool_ = nullptr;
   bool dense_jacobian_ = true;
   double* mem_ = nullptr;   // one block holding every buffer below
   int* nz_ = nullptr;       // per-row nonzero column indices (n)
@@ -159,7 +164,8 @@ bool cholesky_inplace(double* M, int n);
 // The same factorisation skipping each row's leading zeros (its envelope, where L's nonzeros
 // stay); FIRST (n ints) gets each row's first column; INV: scratch of n doubles (1 / L_ii).
 // Equal to cholesky_inplace up to rounding.
-bool cholesky_envelope_inplace(double* M, int n, int* first, double* inv);
+// POOL (optional): the long trailing rows are formed partly on it; the same values.
+bool cholesky_envelope_inplace(double* M, int n, int* first, double* inv, ThreadPool* pool = nullptr);
 // Solves L L^T y = b in place (b -> y) with the factor from cholesky_inplace.
 void cholesky_solve(const double* L, int n, double* b);
 // The same with the factor from cholesky_envelope_inplace and its FIRST columns: the products with
