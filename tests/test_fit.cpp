@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "core/prng.h"
+#include "core/thread_pool.h"
 #include "fit/lm.h"
 #include "fit/nist_problems.h"
 #include "support.h"
@@ -163,6 +164,35 @@ TEST_CASE("lm: envelope Cholesky equals the dense one on a matrix with leading z
   M[4 * n + 4] = -1;
   std::copy(M, M + n * n, E);
   CHECK(!cholesky_envelope_inplace(E, n, first, inv));
+}
+
+TEST_CASE("lm: envelope Cholesky on a pool gives the same bits as without") {
+  // Banded rows 0..29 (3 below the diagonal), then 10 dense trailing rows: the pool forms the
+  // trailing rows' left part in two tasks.
+  const int n = 40;
+  std::vector<double> M(n * n, 0.0);
+  Prng rng(3);
+  for (int i = 0; i < n; ++i) {
+    const int f = i < 30 ? std::max(0, i - 3) : 0;
+    for (int j = f; j < i; ++j) M[i * n + j] = rng.normal();
+    M[i * n + i] = 2.0 * n;
+  }
+  std::vector<double> E1 = M, E2 = M, L = M, inv(n);
+  std::vector<int> first(n);
+  ThreadPool pool(2);
+  REQUIRE(cholesky_envelope_inplace(E1.data(), n, first.data(), inv.data()));
+  REQUIRE(cholesky_envelope_inplace(E2.data(), n, first.data(), inv.data(), &pool));
+  REQUIRE(cholesky_inplace(L.data(), n));
+  int differ = 0;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j <= i; ++j) {
+      differ += E1[i * n + j] != E2[i * n + j];
+      CHECK(E1[i * n + j] == doctest::Approx(L[i * n + j]).epsilon(1e-12));
+    }
+  CHECK(differ == 0);
+  M[35 * n + 35] = -1;  // a trailing pivot fails with the pool too
+  E2 = M;
+  CHECK(!cholesky_envelope_inplace(E2.data(), n, first.data(), inv.data(), &pool));
 }
 
 TEST_CASE("lm: linear least squares matches the QR solution") {

@@ -206,18 +206,19 @@ bool cholesky_envelope_inplace(double* M, int n, int* first, double* inv, Thread
     while (f < i && Mi[f] == 0.0) ++f;
     first[i] = f;
   }
-  const auto row_part = [&](int i, int j1) {  // row i's entries [f_i, j1)
+  int T = n;  // the trailing rows [T, n) with i − f_i >= n / 2 (so f_i < T)
+  while (T > 1 && (T - 1) - first[T - 1] >= n / 2) --T;
+  const bool split = pool && pool->size() > 1 && n - T >= 4;
+  // Row i's entries [max(f_i, j0), j1), then (PIVOT) its diagonal.
+  const auto row = [M, n, first, inv](int i, int j0, int j1, bool pivot) {
     double* Mi = M + int64_t(i) * n;
     const int fi = first[i];
-    for (int j = fi; j < j1; ++j) {
+    for (int j = std::max(fi, j0); j < j1; ++j) {
       const double* Mj = M + int64_t(j) * n;
       const int f = std::max(fi, first[j]);
       Mi[j] = (Mi[j] - CVec(Mi + f, j - f).dot(CVec(Mj + f, j - f))) * inv[j];
     }
-  };
-  const auto pivot = [&](int i) {
-    double* Mi = M + int64_t(i) * n;
-    const int fi = first[i];
+    if (!pivot) return true;
     const double d = Mi[i] - CVec(Mi + fi, i - fi).squaredNorm();
     if (!(d > 0.0) || !std::isfinite(d)) return false;
     const double lii = std::sqrt(d);
@@ -225,29 +226,31 @@ bool cholesky_envelope_inplace(double* M, int n, int* first, double* inv, Thread
     inv[i] = 1.0 / lii;
     return true;
   };
-  int T = n;  // the trailing rows [T, n) with i − f_i >= n / 2 (so f_i < T)
-  while (T > 1 && (T - 1) - first[T - 1] >= n / 2) --T;
-  const bool split = pool && pool->size() > 1 && n - T >= 4;
-  const int serial_end = split ? T : n;
-  for (int i = 0; i < serial_end; ++i) {
-    row_part(i, i);
-    if (!pivot(i)) return false;
+  if (!split) {
+    for (int i = 0; i < n; ++i) {
+      double* Mi = M + int64_t(i) * n;
+      const int fi = first[i];
+      for (int j = fi; j < i; ++j) {
+        const double* Mj = M + int64_t(j) * n;
+        const int f = std::max(fi, first[j]);
+        Mi[j] = (Mi[j] - CVec(Mi + f, j - f).dot(CVec(Mj + f, j - f))) * inv[j];
+      }
+      const double d = Mi[i] - CVec(Mi + fi, i - fi).squaredNorm();
+      if (!(d > 0.0) || !std::isfinite(d)) return false;
+      const double lii = std::sqrt(d);
+      Mi[i] = lii;
+      inv[i] = 1.0 / lii;
+    }
+    return true;
   }
-  if (!split) return true;
+  for (int i = 0; i < T; ++i)
+    if (!row(i, 0, i, true)) return false;
   const int mid = T + (n - T) / 2;
   pool->parallel_for(2, [&](int t) {
-    for (int i = t == 0 ? T : mid; i < (t == 0 ? mid : n); ++i) row_part(i, T);
+    for (int i = t == 0 ? T : mid; i < (t == 0 ? mid : n); ++i) row(i, 0, T, false);
   });
-  for (int i = T; i < n; ++i) {  // entries [T, i) and the pivot
-    double* Mi = M + int64_t(i) * n;
-    const int fi = first[i];
-    for (int j = T; j < i; ++j) {
-      const double* Mj = M + int64_t(j) * n;
-      const int f = std::max(fi, first[j]);
-      Mi[j] = (Mi[j] - CVec(Mi + f, j - f).dot(CVec(Mj + f, j - f))) * inv[j];
-    }
-    if (!pivot(i)) return false;
-  }
+  for (int i = T; i < n; ++i)  // entries [T, i) and the pivot
+    if (!row(i, T, i, true)) return false;
   return true;
 }
 
