@@ -98,8 +98,9 @@
 // (evaluate_last_normal: the other terms' rows and 4 fixed blocks of F_tex vertices as tasks, one
 // partial JᵀJ each, summed in task order; a residual-only evaluation: the other terms' rows and
 // fixed chunks of F_tex vertices as the tasks of one job); every output is independent of the
-// thread count (tests/test_track.cpp compares a pool of 2 with none). The rest of the LM
-// (Cholesky, step) is single-threaded.
+// thread count (tests/test_track.cpp compares a pool of 2 with none). The LM's envelope Cholesky
+// forms the dense trailing rows of JᵀJ (spine, root, t) partly on the pool (fit::LmSolver::
+// set_pool; the same values); the rest of the step is single-threaded.
 #pragma once
 #include <cstdint>
 #include <vector>
