@@ -5,6 +5,8 @@
 #define EIGEN_RUNTIME_NO_MALLOC
 #include "fit/lm.h"
 
+#include "core/thread_pool.h"
+
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
@@ -15,6 +17,12 @@ namespace mtc {
 namespace fit {
 
 namespace {
+typedef double V2 __attribute__((vector_size(16)));  // two doubles (SSE2 on x86-64)
+inline V2 ld2(const double* p) {
+  V2 v;
+  std::memcpy(&v, p, sizeof(v));
+  return v;
+}
 using Vec = Eigen::Map<Eigen::VectorXd>;
 using CVec = Eigen::Map<const Eigen::VectorXd>;
 bool finite_all(const double* v, int64_t k) {
@@ -109,6 +117,9 @@ void LmSolver::accumulate_sparse_rows(const int* nz, const double* val, int k, i
     for (int t = 0; t < nr; ++t) accumulate_sparse_row(nz, val + int64_t(t) * stride, k, r[t], n, A, g);
     return;
   }
+  // Two adjacent columns (nz[b + 1] = nz[b] + 1: a joint's 3 unknowns, chains in post-order) go
+  // together (GCC vector extension): per cell the same products and additions, in row order.
+  const auto ld = ld2;
   const double* v0 = val;
   const double* v1 = val + stride;
   const double* v2 = nr == 3 ? val + 2 * int64_t(stride) : nullptr;
@@ -116,19 +127,52 @@ void LmSolver::accumulate_sparse_rows(const int* nz, const double* val, int k, i
     const int ja = nz[a];
     double* Arow = A + int64_t(ja) * n;  // lower triangle: A(ja, jb), jb <= ja
     const double a0 = v0[a], a1 = v1[a];
+    const V2 a0v = {a0, a0}, a1v = {a1, a1};
     g[ja] += a0 * r[0];
     g[ja] += a1 * r[1];
+    int b = 0;
     if (v2) {
       const double a2 = v2[a];
+      const V2 a2v = {a2, a2};
       g[ja] += a2 * r[2];
-      for (int b = 0; b <= a; ++b) {
+      while (b < a) {
+        double* c = Arow + nz[b];
+        if (nz[b + 1] == nz[b] + 1) {
+          V2 cv = ld(c);
+          cv += a0v * ld(v0 + b);
+          cv += a1v * ld(v1 + b);
+          cv += a2v * ld(v2 + b);
+          std::memcpy(c, &cv, sizeof(cv));
+          b += 2;
+        } else {
+          *c += a0 * v0[b];
+          *c += a1 * v1[b];
+          *c += a2 * v2[b];
+          ++b;
+        }
+      }
+      if (b == a) {
         double& c = Arow[nz[b]];
         c += a0 * v0[b];
         c += a1 * v1[b];
         c += a2 * v2[b];
       }
     } else {
-      for (int b = 0; b <= a; ++b) {
+      while (b < a) {
+        double* c = Arow + nz[b];
+        if (nz[b + 1] == nz[b] + 1) {
+          V2 cv = ld(c);
+          cv += a0v * ld(v0 + b);
+          cv += a1v * ld(v1 + b);
+          std::memcpy(c, &cv, sizeof(cv));
+          b += 2;
+        } else {
+          *c += a0 * v0[b];
+          *c += a1 * v1[b];
+          ++b;
+        }
+      }
+      if (b == a) {
         double& c = Arow[nz[b]];
         c += a0 * v0[b];
         c += a1 * v1[b];
@@ -148,30 +192,65 @@ void LmSolver::accumulate_sparse_row(const int* nz, const double* val, int k, do
 }
 
 // With f_i the first nonzero column of row i (lower triangle), L_ij = 0 for j < f_i (the factor
-// stays inside the envelope), so the dot products run over [max(f_i, f_j), j).
-bool cholesky_envelope_inplace(double* M, int n, int* first) {
+// stays inside the envelope), so the dot products run over [max(f_i, f_j), j). Row by row (row i
+// needs rows f_i..i-1 only): every entry is the same expression as in the column-by-column loop,
+// without its scan over the rows that do not reach column j.
+// With POOL: the trailing rows whose envelope spans half the matrix or more (stage 3: the spine,
+// root and t, most of the work) are formed left of the first of them (column T) on the pool, two
+// halves of those rows as two tasks (each entry needs rows < T and its own row's earlier entries
+// only), then their T.. part and pivots in order. Every entry is the same expression either way.
+bool cholesky_envelope_inplace(double* M, int n, int* first, double* inv, ThreadPool* pool) {
   for (int i = 0; i < n; ++i) {
     const double* Mi = M + int64_t(i) * n;
     int f = 0;
     while (f < i && Mi[f] == 0.0) ++f;
     first[i] = f;
   }
-  for (int j = 0; j < n; ++j) {
-    double* Mj = M + int64_t(j) * n;
-    const int fj = first[j];
-    const double d = Mj[j] - CVec(Mj + fj, j - fj).squaredNorm();
-    if (!(d > 0.0) || !std::isfinite(d)) return false;
-    const double ljj = std::sqrt(d);
-    Mj[j] = ljj;
-    const double inv = 1.0 / ljj;
-    for (int i = j + 1; i < n; ++i) {
-      const int fi = first[i];
-      if (fi > j) continue;  // L_ij = 0 (left as the zero of M)
-      double* Mi = M + int64_t(i) * n;
-      const int f = std::max(fi, fj);
-      Mi[j] = (Mi[j] - CVec(Mi + f, j - f).dot(CVec(Mj + f, j - f))) * inv;
+  int T = n;  // the trailing rows [T, n) with i − f_i >= n / 2 (so f_i < T)
+  while (T > 1 && (T - 1) - first[T - 1] >= n / 2) --T;
+  const bool split = pool && pool->size() > 1 && n - T >= 4;
+  // Row i's entries [max(f_i, j0), j1), then (PIVOT) its diagonal.
+  const auto row = [M, n, first, inv](int i, int j0, int j1, bool pivot) {
+    double* Mi = M + int64_t(i) * n;
+    const int fi = first[i];
+    for (int j = std::max(fi, j0); j < j1; ++j) {
+      const double* Mj = M + int64_t(j) * n;
+      const int f = std::max(fi, first[j]);
+      Mi[j] = (Mi[j] - CVec(Mi + f, j - f).dot(CVec(Mj + f, j - f))) * inv[j];
     }
+    if (!pivot) return true;
+    const double d = Mi[i] - CVec(Mi + fi, i - fi).squaredNorm();
+    if (!(d > 0.0) || !std::isfinite(d)) return false;
+    const double lii = std::sqrt(d);
+    Mi[i] = lii;
+    inv[i] = 1.0 / lii;
+    return true;
+  };
+  if (!split) {
+    for (int i = 0; i < n; ++i) {
+      double* Mi = M + int64_t(i) * n;
+      const int fi = first[i];
+      for (int j = fi; j < i; ++j) {
+        const double* Mj = M + int64_t(j) * n;
+        const int f = std::max(fi, first[j]);
+        Mi[j] = (Mi[j] - CVec(Mi + f, j - f).dot(CVec(Mj + f, j - f))) * inv[j];
+      }
+      const double d = Mi[i] - CVec(Mi + fi, i - fi).squaredNorm();
+      if (!(d > 0.0) || !std::isfinite(d)) return false;
+      const double lii = std::sqrt(d);
+      Mi[i] = lii;
+      inv[i] = 1.0 / lii;
+    }
+    return true;
   }
+  for (int i = 0; i < T; ++i)
+    if (!row(i, 0, i, true)) return false;
+  const int mid = T + (n - T) / 2;
+  pool->parallel_for(2, [&](int t) {
+    for (int i = t == 0 ? T : mid; i < (t == 0 ? mid : n); ++i) row(i, 0, T, false);
+  });
+  for (int i = T; i < n; ++i)  // entries [T, i) and the pivot
+    if (!row(i, T, i, true)) return false;
   return true;
 }
 
@@ -204,6 +283,21 @@ void cholesky_solve(const double* L, int n, double* b) {
   for (int i = n - 1; i >= 0; --i) {  // L^T x = y
     double s = b[i];
     for (int k = i + 1; k < n; ++k) s -= L[int64_t(k) * n + i] * b[k];
+    b[i] = s / L[int64_t(i) * n + i];
+  }
+}
+
+void cholesky_envelope_solve(const double* L, int n, const int* first, double* b) {
+  for (int i = 0; i < n; ++i) {  // L y = b over row i's envelope [first_i, i)
+    const double* Li = L + int64_t(i) * n;
+    double s = b[i];
+    for (int k = first[i]; k < i; ++k) s -= Li[k] * b[k];
+    b[i] = s / Li[i];
+  }
+  for (int i = n - 1; i >= 0; --i) {  // L^T x = y: column i below the diagonal, rows whose envelope reaches i
+    double s = b[i];
+    for (int k = i + 1; k < n; ++k)
+      if (first[k] <= i) s -= L[int64_t(k) * n + i] * b[k];
     b[i] = s / L[int64_t(i) * n + i];
   }
 }
@@ -275,17 +369,24 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
       const double* Ai = A_ + int64_t(i) * n;
       double* Mi = M_ + int64_t(i) * n;
       const double di = 1.0 / d_[i];
-      for (int j = 0; j < i; ++j) Mi[j] = Ai[j] * di / d_[j];
+      int j = 0;
+      for (; j + 2 <= i; j += 2) {  // two at a time (GCC vector extension), the same two operations each
+        const V2 v = (ld2(Ai + j) * V2{di, di}) / ld2(d_ + j);
+        std::memcpy(Mi + j, &v, sizeof(v));
+      }
+      for (; j < i; ++j) Mi[j] = Ai[j] * di / d_[j];
       Mi[i] = Ai[i] * di * di + mu;
       gs_[i] = g_[i] * di;
     }
-    if (!(o.envelope_cholesky ? cholesky_envelope_inplace(M_, n, nz_) : cholesky_inplace(M_, n))) {
+    if (!(o.envelope_cholesky ? cholesky_envelope_inplace(M_, n, nz_, x_try_, pool_)  // x_try_: scratch until the step
+                              : cholesky_inplace(M_, n))) {
       mu *= nu;
       nu *= 2.0;
       continue;
     }
     h = -gs;
-    cholesky_solve(M_, n, h_);
+    if (o.envelope_cholesky) cholesky_envelope_solve(M_, n, nz_, h_);  // nz_: the envelope's first columns
+    else cholesky_solve(M_, n, h_);
     const double model_decrease = 0.5 * (mu * h.squaredNorm() - h.dot(gs));
     h.array() /= d.array();  // h = D^-1 h~ (h~ kept implicit below via D h)
     // Stop: ||h|| <= parameter_tolerance (||x|| + parameter_tolerance).
