@@ -39,6 +39,19 @@ void bilinear(const ImageT<T>& img, double x, double y, float* out) {
   const double ax = fx - x0, ay = fy - y0;
   const T* r0 = img.row(y0);
   const T* r1 = img.row(y1);
+  if (C == 3) {  // the stage-3 RGB path unrolled: the same operations in the same order as below
+    const double bx = 1 - ax, by = 1 - ay;
+    const T* p00 = r0 + x0 * 3;
+    const T* p01 = r0 + x1 * 3;
+    const T* p10 = r1 + x0 * 3;
+    const T* p11 = r1 + x1 * 3;
+    const double t0 = bx * p00[0] + ax * p01[0], t1 = bx * p00[1] + ax * p01[1], t2 = bx * p00[2] + ax * p01[2];
+    const double d0 = bx * p10[0] + ax * p11[0], d1 = bx * p10[1] + ax * p11[1], d2 = bx * p10[2] + ax * p11[2];
+    out[0] = float(by * t0 + ay * d0);
+    out[1] = float(by * t1 + ay * d1);
+    out[2] = float(by * t2 + ay * d2);
+    return;
+  }
   for (int k = 0; k < c; ++k) {
     const double top = (1 - ax) * r0[x0 * c + k] + ax * r0[x1 * c + k];
     const double bot = (1 - ax) * r1[x0 * c + k] + ax * r1[x1 * c + k];
@@ -48,8 +61,44 @@ void bilinear(const ImageT<T>& img, double x, double y, float* out) {
 
 // sample_atlas with the channel count C known at compile time (C = 0: the atlas's). The four
 // neighbours are visited in the same order with the same arithmetic for every C.
+//
+// C = 3 (stage 3's synthetic image, once per covered pixel) is unrolled: neighbour (x0 + dx,
+// y0 + dy) with weight wx(dx) * wy(dy), skipped when outside, invalid or of weight <= 0, and added
+// to the running sums in the order (0,0), (1,0), (0,1), (1,1), exactly as the loop below does.
 template <int C>
 bool atlas_lookup(const TextureAtlas& atlas, double u, double v, float* out) {
+  if (C == 3) {
+    const int w = atlas.color.width(), h = atlas.color.height();
+    const double fx = u * w - 0.5, fy = v * h - 0.5;
+    const int x0 = floor_int(fx), y0 = floor_int(fy);
+    const double ax = fx - x0, ay = fy - y0;
+    const double wx[2] = {1 - ax, ax}, wy[2] = {1 - ay, ay};
+    const bool in_x[2] = {x0 >= 0 && x0 < w, x0 + 1 >= 0 && x0 + 1 < w};
+    const uint8_t* valid = atlas.valid.data();
+    const float* color = atlas.color.data();
+    double a0 = 0, a1 = 0, a2 = 0, wsum = 0;
+    for (int dy = 0; dy < 2; ++dy) {
+      const int y = y0 + dy;
+      if (y < 0 || y >= h) continue;
+      const size_t row = size_t(y) * w;
+      for (int dx = 0; dx < 2; ++dx) {
+        const size_t q = row + size_t(x0 + dx);
+        if (!in_x[dx] || !valid[q]) continue;
+        const double wt = wx[dx] * wy[dy];
+        if (wt <= 0) continue;
+        const float* px = color + q * 3;
+        a0 += wt * px[0];
+        a1 += wt * px[1];
+        a2 += wt * px[2];
+        wsum += wt;
+      }
+    }
+    if (wsum < 1e-6) return false;
+    out[0] = float(a0 / wsum);
+    out[1] = float(a1 / wsum);
+    out[2] = float(a2 / wsum);
+    return true;
+  }
   const int w = atlas.color.width(), h = atlas.color.height(), c = C > 0 ? C : atlas.color.channels();
   const double fx = u * w - 0.5, fy = v * h - 0.5;
   const int x0 = floor_int(fx), y0 = floor_int(fy);
@@ -221,23 +270,32 @@ Status TextureMapper::extract_rows(const ImageU8& image, const PinholeCamera& ca
   run_bands(pool_, ah_, [&](int band, int ty0, int ty1) {
     int nvalid = 0;
     const size_t q1 = size_t(ty1) * aw_;
-    for (size_t q = size_t(ty0) * aw_; q < q1; ++q) {
-      if (need) {
-        // Skip 8 texels at a time where none is at 1 (0 and 2 have bit 0 clear).
-        if ((q & 7) == 0 && q + 8 <= q1) {
-          uint64_t word;
-          std::memcpy(&word, need + q, 8);
-          if ((word & 0x0101010101010101ull) == 0) {
-            q += 7;
-            continue;
-          }
-        }
-        if (need[q] != 1) continue;
-        need[q] = 2;
-      }
+    auto one = [&](size_t q) {
       const bool ok = extract_texel<C>(q, image, cam, mesh, depth, opt, color + q * channels_);
       valid[q] = ok ? 1 : 0;
       nvalid += ok;
+    };
+    size_t q = size_t(ty0) * aw_;
+    if (!need) {
+      for (; q < q1; ++q) one(q);
+    } else {
+      // 8 texels at a time: the bit 0 of each byte (set at 1, clear at 0 and 2) of a word, visited
+      // in increasing q (lowest set bit first; bytes are little-endian in the word).
+      for (; q < q1 && (q & 7) != 0; ++q)
+        if (need[q] == 1) need[q] = 2, one(q);
+      for (; q + 8 <= q1; q += 8) {
+        uint64_t word;
+        std::memcpy(&word, need + q, 8);
+        uint64_t bits = word & 0x0101010101010101ull;
+        while (bits) {
+          const size_t i = q + size_t(__builtin_ctzll(bits) >> 3);
+          bits &= bits - 1;
+          need[i] = 2;
+          one(i);
+        }
+      }
+      for (; q < q1; ++q)
+        if (need[q] == 1) need[q] = 2, one(q);
     }
     band_count_[band] = nvalid;
   });
