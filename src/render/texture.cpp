@@ -320,6 +320,13 @@ void TextureMapper::mark_needed(const Rasterizer& raster, uint8_t* need) const {
       // The texels sample_atlas reads at (u, v).
       const double fx = uv[0] * aw_ - 0.5, fy = uv[1] * ah_ - 0.5;
       const int x0 = floor_int(fx), y0 = floor_int(fy);
+      if (x0 >= 0 && y0 >= 0 && x0 + 1 < aw_ && y0 + 1 < ah_) {  // all four inside: 0 -> 1, 1 and 2 kept
+        uint8_t* n0 = need + size_t(y0) * aw_ + x0;
+        uint8_t* n1 = n0 + aw_;
+        n0[0] |= uint8_t(n0[0] == 0), n0[1] |= uint8_t(n0[1] == 0);
+        n1[0] |= uint8_t(n1[0] == 0), n1[1] |= uint8_t(n1[1] == 0);
+        continue;
+      }
       for (int dy = 0; dy < 2; ++dy) {
         const int ty = y0 + dy;
         if (ty < 0 || ty >= ah_) continue;
