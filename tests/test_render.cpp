@@ -567,6 +567,162 @@ TEST_CASE("texture extraction skips texels hidden behind an occluder") {
   CHECK(at.color.at(2, 2) == doctest::Approx(ref).epsilon(1e-3));
 }
 
+TEST_CASE("RGB paths of sample_bilinear and sample_atlas give the bits of the per-channel general path") {
+  // The 3-channel code (stage 3's hot path) is unrolled; the 1-channel code is the general loop.
+  // Channel k of a 3-channel lookup must equal, bit for bit, the lookup in channel k alone.
+  constexpr int kAw = 13, kAh = 11, kIw = 17, kIh = 9, kSamples = 20000;
+  Prng rng(7);
+  TextureAtlas rgb, grey[3];
+  rgb.color.reset(kAw, kAh, 3);
+  rgb.valid.reset(kAw, kAh, 1);
+  for (TextureAtlas& g : grey) g.color.reset(kAw, kAh, 1), g.valid.reset(kAw, kAh, 1);
+  for (int y = 0; y < kAh; ++y)
+    for (int x = 0; x < kAw; ++x) {
+      const uint8_t ok = rng.uniform() < 0.6 ? 1 : 0;
+      rgb.valid.at(x, y) = ok;
+      for (int k = 0; k < 3; ++k) {
+        const float c = float(rng.uniform(0, 255));
+        rgb.color.at(x, y, k) = c;
+        grey[k].color.at(x, y) = c;
+        grey[k].valid.at(x, y) = ok;
+      }
+    }
+  ImageU8 img(kIw, kIh, 3), chan[3];
+  for (ImageU8& c : chan) c.reset(kIw, kIh, 1);
+  for (int y = 0; y < kIh; ++y)
+    for (int x = 0; x < kIw; ++x)
+      for (int k = 0; k < 3; ++k) chan[k].at(x, y) = img.at(x, y, k) = uint8_t(rng.uniform(0, 256));
+  int found = 0, bits_differ = 0;
+  for (int s = 0; s < kSamples; ++s) {
+    // Half the samples on texel / pixel grid lines (zero weights), the rest anywhere, borders included.
+    double u = rng.uniform(-0.2, 1.2), v = rng.uniform(-0.2, 1.2);
+    if (s % 2) u = std::floor(u * kAw * 2) / (kAw * 2), v = std::floor(v * kAh * 2) / (kAh * 2);
+    float a3[3], a1[3], b3[3], b1[3];
+    const bool ok3 = sample_atlas(rgb, u, v, a3);
+    for (int k = 0; k < 3; ++k) {
+      const bool ok1 = sample_atlas(grey[k], u, v, &a1[k]);
+      REQUIRE(ok1 == ok3);
+    }
+    if (ok3) {
+      ++found;
+      bits_differ += std::memcmp(a3, a1, sizeof(a3)) != 0;
+    }
+    const double x = u * kIw, y = v * kIh;
+    sample_bilinear(img, x, y, b3);
+    for (int k = 0; k < 3; ++k) sample_bilinear(chan[k], x, y, &b1[k]);
+    bits_differ += std::memcmp(b3, b1, sizeof(b3)) != 0;
+  }
+  CHECK(found > kSamples / 3);
+  CHECK(found < kSamples);
+  CHECK(bits_differ == 0);
+}
+
+TEST_CASE("extract_needed after mark_needed: the texels render reads, the same bits as a full extract") {
+  // A bent sheet whose UVs span the whole atlas (pixels near its edges read texels outside it).
+  constexpr int kGx = 24, kGy = 18, kIw = 120, kIh = 90, kAw = 64, kAh = 48;
+  PinholeCamera cam = PinholeCamera::default_for(kIw, kIh);
+  std::vector<double> V, V2;
+  std::vector<float> UV;
+  std::vector<int32_t> T;
+  for (int j = 0; j <= kGy; ++j)
+    for (int i = 0; i <= kGx; ++i) {
+      const double s = double(i) / kGx, t = double(j) / kGy, ang = (s - 0.5) * 2.0;
+      V.insert(V.end(), {0.5 * std::sin(ang), (t - 0.5) * 0.8, 2.0 - 0.5 * std::cos(ang)});
+      UV.insert(UV.end(), {float(s), float(t)});
+    }
+  for (int j = 0; j < kGy; ++j)
+    for (int i = 0; i < kGx; ++i) {
+      const int a = j * (kGx + 1) + i, b = a + 1, c = a + kGx + 1, d = c + 1;
+      T.insert(T.end(), {a, b, d, a, d, c});
+    }
+  const int nv = int(V.size() / 3), nt = int(T.size() / 3);
+  const double shift[3] = {0.03, -0.02, 0.05};
+  pose(V, 0.15, shift, &V2);  // the next frame's mesh: it reads other texels
+  const MeshView mesh{V.data(), nv, T.data(), nt}, mesh2{V2.data(), nv, T.data(), nt};
+  TextureMapper tm;
+  REQUIRE(tm.init(kAw, kAh, 3, nt, T.data(), nv, UvView{UV.data(), nv, nullptr}).ok());
+  ImageU8 image(kIw, kIh, 3), bg(kIw, kIh, 3);
+  for (int y = 0; y < kIh; ++y)
+    for (int x = 0; x < kIw; ++x)
+      for (int k = 0; k < 3; ++k) {
+        image.at(x, y, k) = uint8_t((x * (3 + k) + y * (5 - k)) & 255);
+        bg.at(x, y, k) = uint8_t((x + 2 * y + 40 * k) & 255);
+      }
+  Rasterizer r_tex, r;
+  REQUIRE(r_tex.init(kIw, kIh, nv).ok());
+  REQUIRE(r.init(kIw, kIh, nv).ok());
+  REQUIRE(r_tex.rasterize(cam, mesh).ok());
+  REQUIRE(r.rasterize(cam, mesh2).ok());
+  TextureAtlas full, part;
+  tm.make_atlas(&full);
+  tm.make_atlas(&part);
+  REQUIRE(tm.extract(image, cam, mesh, r_tex, &full).ok());
+  std::vector<uint8_t> need(size_t(kAw) * kAh, 0);
+  tm.mark_needed(r, need.data());
+  REQUIRE(tm.extract_needed(image, cam, mesh, r_tex, need.data(), &part).ok());
+  int needed = 0, edge = 0, differ = 0, stray = 0, valid_needed = 0;
+  for (int y = 0; y < kAh; ++y)
+    for (int x = 0; x < kAw; ++x) {
+      const size_t q = size_t(y) * kAw + x;
+      CHECK(need[q] != 1);
+      if (need[q] == 2) {
+        ++needed;
+        edge += x == 0 || y == 0 || x == kAw - 1 || y == kAh - 1;
+        valid_needed += full.valid.data()[q];
+        differ += part.valid.data()[q] != full.valid.data()[q] ||
+                  (full.valid.data()[q] && std::memcmp(&part.color.data()[3 * q], &full.color.data()[3 * q], 12) != 0);
+      } else {
+        stray += part.valid.data()[q];
+      }
+    }
+  CHECK(needed > 200);
+  CHECK(needed < kAw * kAh);
+  CHECK(edge > 0);  // the border (partial neighbourhood) case was exercised
+  CHECK(differ == 0);
+  CHECK(stray == 0);
+  CHECK(part.num_valid == valid_needed);
+  // The synthetic image from the partial atlas is the one from the full atlas, byte for byte.
+  ImageU8 a, b;
+  REQUIRE(tm.render(r, full, &bg, &a, nullptr).ok());
+  REQUIRE(tm.render(r, part, &bg, &b, nullptr).ok());
+  CHECK(std::equal(a.data(), a.data() + a.size(), b.data()));
+  // A second extract_needed with nothing newly marked changes nothing.
+  const int before = part.num_valid;
+  REQUIRE(tm.extract_needed(image, cam, mesh, r_tex, need.data(), &part).ok());
+  CHECK(part.num_valid == before);
+}
+
+TEST_CASE("a rasterization after a larger or smaller previous one writes the buffers of a fresh one") {
+  // The rasterizer clears only the rectangle the previous call wrote: compare against a fresh one.
+  Scene big, small;
+  const PinholeCamera c = test_camera();
+  {
+    const int a = big.add(c, 2, 2, 2.0), b = big.add(c, 60, 3, 2.5), d = big.add(c, 30, 45, 3.0);
+    big.tri(a, b, d);
+    const int e = small.add(c, 20, 20, 1.5), f = small.add(c, 28, 22, 1.6), g = small.add(c, 24, 30, 1.7);
+    small.tri(e, f, g);
+  }
+  const int np = kW * kH;
+  auto same = [&](const Rasterizer& x, const Rasterizer& y) {
+    return std::memcmp(x.triangle_ids(), y.triangle_ids(), sizeof(int32_t) * np) == 0 &&
+           std::memcmp(x.depth(), y.depth(), sizeof(float) * np) == 0 &&
+           std::memcmp(x.barycentrics(), y.barycentrics(), sizeof(float) * 3 * np) == 0 &&
+           x.num_covered() == y.num_covered();
+  };
+  for (int order = 0; order < 2; ++order) {
+    const Scene& first = order == 0 ? big : small;
+    const Scene& second = order == 0 ? small : big;
+    Rasterizer reused, fresh;
+    REQUIRE(reused.init(kW, kH, 3).ok());
+    REQUIRE(fresh.init(kW, kH, 3).ok());
+    REQUIRE(reused.rasterize(c, first.view()).ok());
+    REQUIRE(reused.rasterize(c, second.view()).ok());
+    REQUIRE(fresh.rasterize(c, second.view()).ok());
+    CHECK(reused.num_covered() > 0);
+    CHECK(same(reused, fresh));
+  }
+}
+
 TEST_CASE("overlays: line pixel count, shaded facing square, skeleton bounds") {
   ImageU8 f(40, 30, 3);
   std::memset(f.data(), 0, f.size());
