@@ -179,8 +179,9 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
 
 // Per triangle, cheapest rejections first (most of a body mesh's triangles cover zero or one
 // pixel centre at 640x480): vertices behind the camera, zero area, back faces (when culled) from
-// the sign of the snapped screen area, then an empty pixel-centre bounding box.
-void Rasterizer::draw_triangle(int t, const int32_t* tri, bool cull_back_faces, Band* band) {
+// the sign of the snapped screen area, then an empty pixel-centre bounding box. These tests are
+// inlined in the caller's loop over the triangles; fill_triangle (out of line) draws the rest.
+__attribute__((always_inline)) inline void Rasterizer::draw_triangle(int t, const int32_t* tri, bool cull_back_faces, Band* band) {
   const int i0 = tri[0], i1 = tri[1], i2 = tri[2];
   if (!(front_[i0] & front_[i1] & front_[i2])) return;
   const int64_t* a = &fixed_[2 * i0];
@@ -188,7 +189,7 @@ void Rasterizer::draw_triangle(int t, const int32_t* tri, bool cull_back_faces, 
   const int64_t* c = &fixed_[2 * i2];
   // E(v0, v1, v2) = det[X0 X1 X2] fx fy / (z0 z1 z2) up to snapping, and det[X0 X1 X2] = n . X0 with
   // n = (X1 - X0) x (X2 - X0): E >= 0 is a back face (normal away from the camera) or edge-on.
-  int64_t area = edge(a, b, c[0], c[1]);
+  const int64_t area = edge(a, b, c[0], c[1]);
   if (area == 0 || (cull_back_faces && area > 0)) return;
   int x0, x1, y0, y1;
   centre_range(std::min({a[1], b[1], c[1]}), std::max({a[1], b[1], c[1]}), height_, &y0, &y1);
@@ -197,6 +198,16 @@ void Rasterizer::draw_triangle(int t, const int32_t* tri, bool cull_back_faces, 
   y0 = std::max(y0, band->y0), y1 = std::min(y1, band->y1 - 1);
   centre_range(std::min({a[0], b[0], c[0]}), std::max({a[0], b[0], c[0]}), width_, &x0, &x1);
   if (x0 > x1 || !drawn_here) return;
+  fill_triangle(t, tri, area, x0, x1, y0, y1, band);
+}
+
+// Rows y0..y1, columns x0..x1 (clipped pixel-centre box, non-empty) of triangle T with snapped
+// screen area AREA (non-zero) as computed by draw_triangle.
+void Rasterizer::fill_triangle(int t, const int32_t* tri, int64_t area, int x0, int x1, int y0, int y1, Band* band) {
+  const int i0 = tri[0], i1 = tri[1], i2 = tri[2];
+  const int64_t* a = &fixed_[2 * i0];
+  const int64_t* b = &fixed_[2 * i1];
+  const int64_t* c = &fixed_[2 * i2];
   // Inverse depths in the caller's vertex order (0, 1, 2); swapped below with the edges.
   double iz[3] = {1.0 / verts_[3 * size_t(i0) + 2], 1.0 / verts_[3 * size_t(i1) + 2], 1.0 / verts_[3 * size_t(i2) + 2]};
   const bool swapped = area < 0;

@@ -102,6 +102,7 @@ class Rasterizer {
     int y0 = 0, y1 = 0, covered = 0, bx0 = 0, by0 = 0, bx1 = 0, by1 = 0;
   };
   void draw_triangle(int t, const int32_t* tri, bool cull_back_faces, Band* band);
+  void fill_triangle(int t, const int32_t* tri, int64_t area, int x0, int x1, int y0, int y1, Band* band);
 
   int max_w_ = 0, max_h_ = 0, max_v_ = 0;
   int width_ = 0, height_ = 0, covered_ = 0;
