@@ -686,6 +686,24 @@ TEST_CASE("extract_needed after mark_needed: the texels render reads, the same b
   REQUIRE(tm.render(r, full, &bg, &a, nullptr).ok());
   REQUIRE(tm.render(r, part, &bg, &b, nullptr).ok());
   CHECK(std::equal(a.data(), a.data() + a.size(), b.data()));
+  // render_again over an earlier render (another raster, other bounds) = a fresh render, both ways.
+  for (int order = 0; order < 2; ++order) {
+    const Rasterizer& first = order == 0 ? r_tex : r;
+    const Rasterizer& second = order == 0 ? r : r_tex;
+    ImageU8 fresh, again;
+    REQUIRE(tm.render(second, full, &bg, &fresh, nullptr).ok());
+    REQUIRE(tm.render(first, full, &bg, &again, nullptr).ok());
+    int pb[4];
+    first.covered_bounds(&pb[0], &pb[1], &pb[2], &pb[3]);
+    CHECK(pb[0] < pb[2]);
+    REQUIRE(tm.render_again(second, full, bg, pb, &again).ok());
+    CHECK(std::equal(fresh.data(), fresh.data() + fresh.size(), again.data()));
+  }
+  {  // a re-render into an image of another size is refused
+    ImageU8 wrong(kIw / 2, kIh, 3);
+    const int pb[4] = {0, 0, kIw, kIh};
+    CHECK_FALSE(tm.render_again(r, full, bg, pb, &wrong).ok());
+  }
   // A second extract_needed with nothing newly marked changes nothing.
   const int before = part.num_valid;
   REQUIRE(tm.extract_needed(image, cam, mesh, r_tex, need.data(), &part).ok());

@@ -230,8 +230,9 @@ bool TextureMapper::extract_texel(size_t q, const ImageU8& image, const PinholeC
   const double* V1 = mesh.vertices + 3 * size_t(tri[1]);
   const double* V2 = mesh.vertices + 3 * size_t(tri[2]);
   const double b0 = b[0], b1 = b[1], b2 = b[2];
-  double X[3];
-  for (int d = 0; d < 3; ++d) X[d] = ((0.0 + b0 * V0[d]) + b1 * V1[d]) + b2 * V2[d];  // corner order
+  const double X[3] = {((0.0 + b0 * V0[0]) + b1 * V1[0]) + b2 * V2[0],  // corner order
+                       ((0.0 + b0 * V0[1]) + b1 * V1[1]) + b2 * V2[1],
+                       ((0.0 + b0 * V0[2]) + b1 * V1[2]) + b2 * V2[2]};
   if (!(X[2] > opt.near_z)) return false;
   double uv[2];
   cam.project(X, uv);
@@ -363,11 +364,31 @@ Status TextureMapper::render(const Rasterizer& raster, const TextureAtlas& atlas
   return Status::Ok();
 }
 
-// Fixed bands of image rows over the pool: each band copies its rows of BACKGROUND (or 0), then
-// textures the pixels of its rows inside the raster's covered rectangle.
+Status TextureMapper::render_again(const Rasterizer& raster, const TextureAtlas& atlas, const ImageU8& background,
+                                   const int prev_bounds[4], ImageU8* out) const {
+  const int W = raster.width(), H = raster.height(), C = atlas.color.channels();
+  if (background.width() != W || background.height() != H || background.channels() != C)
+    return Status::Errorf("synthetic image: background is %dx%dx%d, expected %dx%dx%d", background.width(),
+                          background.height(), background.channels(), W, H, C);
+  if (out->width() != W || out->height() != H || out->channels() != C)
+    return Status::Errorf("synthetic image: re-render into a %dx%dx%d image, expected the earlier %dx%dx%d",
+                          out->width(), out->height(), out->channels(), W, H, C);
+  int r[4] = {std::max(prev_bounds[0], 0), std::max(prev_bounds[1], 0), std::min(prev_bounds[2], W),
+              std::min(prev_bounds[3], H)};
+  if (r[0] >= r[2] || r[1] >= r[3]) r[0] = r[1] = r[2] = r[3] = 0;  // nothing to restore
+  if (C == 3)
+    render_rows<3>(raster, atlas, &background, out, nullptr, r);
+  else
+    render_rows<0>(raster, atlas, &background, out, nullptr, r);
+  return Status::Ok();
+}
+
+// Fixed bands of image rows over the pool: each band copies its rows of BACKGROUND (or 0) — only
+// the columns RESTORE[0]..RESTORE[2] of rows RESTORE[1]..RESTORE[3] when RESTORE is given
+// (render_again) — then textures the pixels of its rows inside the raster's covered rectangle.
 template <int C>
 void TextureMapper::render_rows(const Rasterizer& raster, const TextureAtlas& atlas, const ImageU8* background,
-                                ImageU8* out, ImageU8* mask) const {
+                                ImageU8* out, ImageU8* mask, const int* restore) const {
   const int W = raster.width(), H = raster.height(), c = C > 0 ? C : atlas.color.channels();
   int bx0, by0, bx1, by1;
   raster.covered_bounds(&bx0, &by0, &bx1, &by1);
@@ -377,7 +398,13 @@ void TextureMapper::render_rows(const Rasterizer& raster, const TextureAtlas& at
   uint8_t* o_all = out->data();
   run_bands(pool_, H, [&](int, int r0, int r1) {
     const size_t n0 = size_t(r0) * W, n1 = size_t(r1) * W;
-    if (bg)
+    if (restore) {
+      const size_t a = size_t(restore[0]) * c, b = size_t(restore[2]) * c;
+      for (int y = std::max(r0, restore[1]); y < std::min(r1, restore[3]); ++y) {
+        const size_t row = size_t(y) * W * c;
+        std::copy(bg + row + a, bg + row + b, o_all + row + a);
+      }
+    } else if (bg)
       std::copy(bg + n0 * c, bg + n1 * c, o_all + n0 * c);
     else
       std::fill(o_all + n0 * c, o_all + n1 * c, uint8_t(0));

@@ -75,6 +75,14 @@ class TextureMapper {
   Status render(const Rasterizer& raster, const TextureAtlas& atlas, const ImageU8* background, ImageU8* out,
                 ImageU8* mask) const;
 
+  // render() into an OUT that already holds an earlier render() over the same BACKGROUND whose
+  // raster's covered_bounds were PREV_BOUNDS (x0, y0, x1, y1): outside that rectangle OUT already
+  // equals BACKGROUND, so only the rectangle is reset to it before texturing. The result is
+  // byte-identical to render(raster, atlas, &background, out, nullptr) (stage 3's later rounds:
+  // one full-frame copy per frame instead of one per round).
+  Status render_again(const Rasterizer& raster, const TextureAtlas& atlas, const ImageU8& background,
+                      const int prev_bounds[4], ImageU8* out) const;
+
   // The UV of the surface point seen at raster pixel p (false if uncovered).
   bool pixel_uv(const Rasterizer& raster, size_t p, double uv[2]) const;
 
@@ -97,7 +105,7 @@ class TextureMapper {
                       uint8_t* need, TextureAtlas* out, const RasterOptions& opt) const;
   template <int C>
   void render_rows(const Rasterizer& raster, const TextureAtlas& atlas, const ImageU8* background, ImageU8* out,
-                   ImageU8* mask) const;
+                   ImageU8* mask, const int* restore = nullptr) const;
   // UV of triangle T's surface point with barycentrics B (corner UVs weighted in corner order).
   void uv_at(int t, const float* b, double uv[2]) const {
     const float* c = &corner_uv_[6 * size_t(t)];

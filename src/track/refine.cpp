@@ -1151,6 +1151,8 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     if (round > 0) base_ = *psi_plus_out;
     t0 = Clock::now();
     // Eq. 3.13: the synthetic image R(M(Ψ_{i+1}), T_i) over I_{i+1}, and its flow to I_{i+1}.
+    int prev_bounds[4];  // round > 0: synth_ is round - 1's image, != frame only inside its raster's bounds
+    raster_.covered_bounds(&prev_bounds[0], &prev_bounds[1], &prev_bounds[2], &prev_bounds[3]);
     if (round > 0) {  // round 0's mesh, raster and needed texels were made beside T_i's above
       ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
       MTC_TRY(raster_.rasterize(cam_, mv, opt_.raster, pool_));
@@ -1160,7 +1162,10 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     MTC_TRY(mapper_.extract_needed(prev_frame, cam_, mv_tex, raster_tex_, need_.data(), &atlas_, opt_.raster));
     const Clock::time_point tr = Clock::now();
     rep.ms_texture += ms_between(te, tr);
-    MTC_TRY(mapper_.render(raster_, atlas_, &frame, &synth_, nullptr));
+    if (round == 0)
+      MTC_TRY(mapper_.render(raster_, atlas_, &frame, &synth_, nullptr));
+    else
+      MTC_TRY(mapper_.render_again(raster_, atlas_, frame, prev_bounds, &synth_));
     Clock::time_point t1 = Clock::now();
     rep.ms_synth += ms_between(t0, te) + ms_between(tr, t1);
     std::memcpy(vpx_.data(), raster_.vertex_pixels(), sizeof(double) * 2 * size_t(V_));
