@@ -704,6 +704,14 @@ TEST_CASE("extract_needed after mark_needed: the texels render reads, the same b
     const int pb[4] = {0, 0, kIw, kIh};
     CHECK_FALSE(tm.render_again(r, full, bg, pb, &wrong).ok());
   }
+  {  // marking on a pool (row bands at once) = marking on one thread, also over earlier marks (2)
+    ThreadPool pool(3);
+    std::vector<uint8_t> serial = need, pooled = need;
+    tm.mark_needed(r_tex, serial.data());
+    tm.mark_needed(r_tex, pooled.data(), &pool);
+    CHECK(std::count(serial.begin(), serial.end(), uint8_t(1)) > 0);
+    CHECK(serial == pooled);
+  }
   // A second extract_needed with nothing newly marked changes nothing.
   const int before = part.num_valid;
   REQUIRE(tm.extract_needed(image, cam, mesh, r_tex, need.data(), &part).ok());

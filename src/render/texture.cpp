@@ -305,40 +305,55 @@ Status TextureMapper::extract_rows(const ImageU8& image, const PinholeCamera& ca
   return Status::Ok();
 }
 
-void TextureMapper::mark_needed(const Rasterizer& raster, uint8_t* need) const {
+namespace {
+constexpr int kMarkBands = 4;  // mark_needed's tasks: fixed bands of the covered rows
+// NEED byte 0 -> 1, 1 and 2 kept. Relaxed atomic byte accesses (plain moves on x86): with a pool,
+// two bands may mark the same texel at once; the result, the union of the marks, is the same in
+// any order.
+inline void mark(uint8_t* n) {
+  if (__atomic_load_n(n, __ATOMIC_RELAXED) == 0) __atomic_store_n(n, uint8_t(1), __ATOMIC_RELAXED);
+}
+}  // namespace
+
+void TextureMapper::mark_needed(const Rasterizer& raster, uint8_t* need, ThreadPool* pool) const {
   int bx0, by0, bx1, by1;
   raster.covered_bounds(&bx0, &by0, &bx1, &by1);
+  if (bx0 >= bx1 || by0 >= by1) return;
   const int W = raster.width();
   const int32_t* ids = raster.triangle_ids();
   const float* bary = raster.barycentrics();
-  for (int y = by0; y < by1; ++y)
-    for (int x = bx0; x < bx1; ++x) {
-      const size_t p = size_t(y) * W + x;
-      const int t = ids[p];
-      if (t < 0 || t >= num_tris_) continue;
-      double uv[2];
-      uv_at(t, bary + 3 * p, uv);
-      // The texels sample_atlas reads at (u, v).
-      const double fx = uv[0] * aw_ - 0.5, fy = uv[1] * ah_ - 0.5;
-      const int x0 = floor_int(fx), y0 = floor_int(fy);
-      if (x0 >= 0 && y0 >= 0 && x0 + 1 < aw_ && y0 + 1 < ah_) {  // all four inside: 0 -> 1, 1 and 2 kept
-        uint8_t* n0 = need + size_t(y0) * aw_ + x0;
-        uint8_t* n1 = n0 + aw_;
-        n0[0] |= uint8_t(n0[0] == 0), n0[1] |= uint8_t(n0[1] == 0);
-        n1[0] |= uint8_t(n1[0] == 0), n1[1] |= uint8_t(n1[1] == 0);
-        continue;
-      }
-      for (int dy = 0; dy < 2; ++dy) {
-        const int ty = y0 + dy;
-        if (ty < 0 || ty >= ah_) continue;
-        for (int dx = 0; dx < 2; ++dx) {
-          const int tx = x0 + dx;
-          if (tx < 0 || tx >= aw_) continue;
-          uint8_t& n = need[size_t(ty) * aw_ + tx];
-          if (n == 0) n = 1;
+  auto band = [&](int k) {
+    const int y_lo = by0 + int(int64_t(by1 - by0) * k / kMarkBands);
+    const int y_hi = by0 + int(int64_t(by1 - by0) * (k + 1) / kMarkBands);
+    for (int y = y_lo; y < y_hi; ++y)
+      for (int x = bx0; x < bx1; ++x) {
+        const size_t p = size_t(y) * W + x;
+        const int t = ids[p];
+        if (t < 0 || t >= num_tris_) continue;
+        double uv[2];
+        uv_at(t, bary + 3 * p, uv);
+        // The texels sample_atlas reads at (u, v).
+        const double fx = uv[0] * aw_ - 0.5, fy = uv[1] * ah_ - 0.5;
+        const int x0 = floor_int(fx), y0 = floor_int(fy);
+        if (x0 >= 0 && y0 >= 0 && x0 + 1 < aw_ && y0 + 1 < ah_) {  // all four inside
+          uint8_t* n0 = need + size_t(y0) * aw_ + x0;
+          mark(n0), mark(n0 + 1), mark(n0 + aw_), mark(n0 + aw_ + 1);
+          continue;
+        }
+        for (int dy = 0; dy < 2; ++dy) {
+          const int ty = y0 + dy;
+          if (ty < 0 || ty >= ah_) continue;
+          for (int dx = 0; dx < 2; ++dx) {
+            const int tx = x0 + dx;
+            if (tx >= 0 && tx < aw_) mark(need + size_t(ty) * aw_ + tx);
+          }
         }
       }
-    }
+  };
+  if (pool)
+    pool->parallel_for(kMarkBands, band);
+  else
+    for (int k = 0; k < kMarkBands; ++k) band(k);
 }
 
 bool TextureMapper::pixel_uv(const Rasterizer& raster, size_t p, double uv[2]) const {

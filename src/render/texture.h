@@ -65,8 +65,9 @@ class TextureMapper {
   Status extract_needed(const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh, const Rasterizer& raster,
                         uint8_t* need, TextureAtlas* out, const RasterOptions& opt = RasterOptions()) const;
   // Sets NEED to 1 (where it is 0) at the texels render(RASTER, ...) reads: the four bilinear
-  // neighbours of every covered pixel's UV. Single-threaded (a few ten thousand pixels).
-  void mark_needed(const Rasterizer& raster, uint8_t* need) const;
+  // neighbours of every covered pixel's UV. POOL (optional; not from inside one of its tasks)
+  // marks 4 fixed bands of the covered rows in parallel; NEED ends the same with or without.
+  void mark_needed(const Rasterizer& raster, uint8_t* need, ThreadPool* pool = nullptr) const;
 
   // Eq. 3.13, R(M_{i+1}, T_i): colours every pixel RASTER covers with the atlas colour at the
   // pixel's perspective-correct UV; other pixels (and pixels whose texels are all invalid) copy

@@ -1156,7 +1156,7 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     if (round > 0) {  // round 0's mesh, raster and needed texels were made beside T_i's above
       ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
       MTC_TRY(raster_.rasterize(cam_, mv, opt_.raster, pool_));
-      mapper_.mark_needed(raster_, need_.data());
+      mapper_.mark_needed(raster_, need_.data(), pool_);
     }
     const Clock::time_point te = Clock::now();
     MTC_TRY(mapper_.extract_needed(prev_frame, cam_, mv_tex, raster_tex_, need_.data(), &atlas_, opt_.raster));
