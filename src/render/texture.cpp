@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <type_traits>
 
 namespace mtc {
 namespace render {
@@ -28,6 +29,21 @@ template <int C, class T>
 void bilinear(const ImageT<T>& img, double x, double y, float* out) {
   const int w = img.width(), h = img.height(), c = C > 0 ? C : img.channels();
   double fx = x - 0.5, fy = y - 0.5;
+  if (C == 3 && fx >= 0 && fy >= 0 && fx < w - 1 && fy < h - 1) {
+    // Interior (w, h > 1 then): the clamps below change nothing; the same arithmetic without them.
+    const int x0 = int(fx), y0 = int(fy);
+    const double ax = fx - x0, ay = fy - y0, bx = 1 - ax, by = 1 - ay;
+    const T* p00 = img.row(y0) + x0 * 3;
+    const T* p10 = img.row(y0 + 1) + x0 * 3;
+    const T* p01 = p00 + 3;
+    const T* p11 = p10 + 3;
+    const double t0 = bx * p00[0] + ax * p01[0], t1 = bx * p00[1] + ax * p01[1], t2 = bx * p00[2] + ax * p01[2];
+    const double d0 = bx * p10[0] + ax * p11[0], d1 = bx * p10[1] + ax * p11[1], d2 = bx * p10[2] + ax * p11[2];
+    out[0] = float(by * t0 + ay * d0);
+    out[1] = float(by * t1 + ay * d1);
+    out[2] = float(by * t2 + ay * d2);
+    return;
+  }
   if (fx < 0) fx = 0;
   if (fy < 0) fy = 0;
   if (fx > w - 1) fx = w - 1;
@@ -77,6 +93,24 @@ bool atlas_lookup(const TextureAtlas& atlas, double u, double v, float* out) {
     const uint8_t* valid = atlas.valid.data();
     const float* color = atlas.color.data();
     double a0 = 0, a1 = 0, a2 = 0, wsum = 0;
+    if (x0 >= 0 && y0 >= 0 && x0 + 1 < w && y0 + 1 < h) {  // the four neighbours inside: no bounds tests
+      const size_t q = size_t(y0) * w + x0;
+      const size_t qs[4] = {q, q + 1, q + w, q + w + 1};
+      const double ws[4] = {wx[0] * wy[0], wx[1] * wy[0], wx[0] * wy[1], wx[1] * wy[1]};
+      for (int i = 0; i < 4; ++i) {
+        if (!valid[qs[i]] || ws[i] <= 0) continue;
+        const float* px = color + qs[i] * 3;
+        a0 += ws[i] * px[0];
+        a1 += ws[i] * px[1];
+        a2 += ws[i] * px[2];
+        wsum += ws[i];
+      }
+      if (wsum < 1e-6) return false;
+      out[0] = float(a0 / wsum);
+      out[1] = float(a1 / wsum);
+      out[2] = float(a2 / wsum);
+      return true;
+    }
     for (int dy = 0; dy < 2; ++dy) {
       const int y = y0 + dy;
       if (y < 0 || y >= h) continue;
@@ -307,11 +341,16 @@ Status TextureMapper::extract_rows(const ImageU8& image, const PinholeCamera& ca
 
 namespace {
 constexpr int kMarkBands = 4;  // mark_needed's tasks: fixed bands of the covered rows
-// NEED byte 0 -> 1, 1 and 2 kept. Relaxed atomic byte accesses (plain moves on x86): with a pool,
-// two bands may mark the same texel at once; the result, the union of the marks, is the same in
-// any order.
+// NEED byte 0 -> 1, 1 and 2 kept. SHARED (marking on a pool): relaxed atomic byte accesses (plain
+// moves on x86), as two bands may mark the same texel at once; bytes only go 0 -> 1 while marking,
+// so the result, the union of the marks, is the same in any order.
+template <bool kShared>
 inline void mark(uint8_t* n) {
-  if (__atomic_load_n(n, __ATOMIC_RELAXED) == 0) __atomic_store_n(n, uint8_t(1), __ATOMIC_RELAXED);
+  if (kShared) {
+    if (__atomic_load_n(n, __ATOMIC_RELAXED) == 0) __atomic_store_n(n, uint8_t(1), __ATOMIC_RELAXED);
+  } else {
+    *n |= uint8_t(*n == 0);
+  }
 }
 }  // namespace
 
@@ -322,7 +361,8 @@ void TextureMapper::mark_needed(const Rasterizer& raster, uint8_t* need, ThreadP
   const int W = raster.width();
   const int32_t* ids = raster.triangle_ids();
   const float* bary = raster.barycentrics();
-  auto band = [&](int k) {
+  auto rows = [&](int k, auto shared) {
+    constexpr bool kShared = decltype(shared)::value;
     const int y_lo = by0 + int(int64_t(by1 - by0) * k / kMarkBands);
     const int y_hi = by0 + int(int64_t(by1 - by0) * (k + 1) / kMarkBands);
     for (int y = y_lo; y < y_hi; ++y)
@@ -337,7 +377,7 @@ void TextureMapper::mark_needed(const Rasterizer& raster, uint8_t* need, ThreadP
         const int x0 = floor_int(fx), y0 = floor_int(fy);
         if (x0 >= 0 && y0 >= 0 && x0 + 1 < aw_ && y0 + 1 < ah_) {  // all four inside
           uint8_t* n0 = need + size_t(y0) * aw_ + x0;
-          mark(n0), mark(n0 + 1), mark(n0 + aw_), mark(n0 + aw_ + 1);
+          mark<kShared>(n0), mark<kShared>(n0 + 1), mark<kShared>(n0 + aw_), mark<kShared>(n0 + aw_ + 1);
           continue;
         }
         for (int dy = 0; dy < 2; ++dy) {
@@ -345,15 +385,15 @@ void TextureMapper::mark_needed(const Rasterizer& raster, uint8_t* need, ThreadP
           if (ty < 0 || ty >= ah_) continue;
           for (int dx = 0; dx < 2; ++dx) {
             const int tx = x0 + dx;
-            if (tx >= 0 && tx < aw_) mark(need + size_t(ty) * aw_ + tx);
+            if (tx >= 0 && tx < aw_) mark<kShared>(need + size_t(ty) * aw_ + tx);
           }
         }
       }
   };
-  if (pool)
-    pool->parallel_for(kMarkBands, band);
+  if (pool && (pool->size() > 1 || pool->guests_allowed()))
+    pool->parallel_for(kMarkBands, [&](int k) { rows(k, std::true_type()); });
   else
-    for (int k = 0; k < kMarkBands; ++k) band(k);
+    for (int k = 0; k < kMarkBands; ++k) rows(k, std::false_type());
 }
 
 bool TextureMapper::pixel_uv(const Rasterizer& raster, size_t p, double uv[2]) const {
