@@ -75,57 +75,37 @@ void bilinear(const ImageT<T>& img, double x, double y, float* out) {
   }
 }
 
-// sample_atlas with the channel count C known at compile time (C = 0: the atlas's). The four
-// neighbours are visited in the same order with the same arithmetic for every C.
-//
-// C = 3 (stage 3's synthetic image, once per covered pixel) is unrolled: neighbour (x0 + dx,
+// The RGB atlas as plain values (callers keep it in a local, so their byte stores do not force
+// reloads of the atlas fields).
+struct AtlasRgb {
+  int w, h;
+  const uint8_t* valid;
+  const float* color;
+};
+// atlas_lookup<3> (stage 3's synthetic image, once per covered pixel) unrolled: neighbour (x0 + dx,
 // y0 + dy) with weight wx(dx) * wy(dy), skipped when outside, invalid or of weight <= 0, and added
-// to the running sums in the order (0,0), (1,0), (0,1), (1,1), exactly as the loop below does.
-template <int C>
-bool atlas_lookup(const TextureAtlas& atlas, double u, double v, float* out) {
-  if (C == 3) {
-    const int w = atlas.color.width(), h = atlas.color.height();
-    const double fx = u * w - 0.5, fy = v * h - 0.5;
-    const int x0 = floor_int(fx), y0 = floor_int(fy);
-    const double ax = fx - x0, ay = fy - y0;
-    const double wx[2] = {1 - ax, ax}, wy[2] = {1 - ay, ay};
-    const bool in_x[2] = {x0 >= 0 && x0 < w, x0 + 1 >= 0 && x0 + 1 < w};
-    const uint8_t* valid = atlas.valid.data();
-    const float* color = atlas.color.data();
-    double a0 = 0, a1 = 0, a2 = 0, wsum = 0;
-    if (x0 >= 0 && y0 >= 0 && x0 + 1 < w && y0 + 1 < h) {  // the four neighbours inside: no bounds tests
-      const size_t q = size_t(y0) * w + x0;
-      const size_t qs[4] = {q, q + 1, q + w, q + w + 1};
-      const double ws[4] = {wx[0] * wy[0], wx[1] * wy[0], wx[0] * wy[1], wx[1] * wy[1]};
-      for (int i = 0; i < 4; ++i) {
-        if (!valid[qs[i]] || ws[i] <= 0) continue;
-        const float* px = color + qs[i] * 3;
-        a0 += ws[i] * px[0];
-        a1 += ws[i] * px[1];
-        a2 += ws[i] * px[2];
-        wsum += ws[i];
-      }
-      if (wsum < 1e-6) return false;
-      out[0] = float(a0 / wsum);
-      out[1] = float(a1 / wsum);
-      out[2] = float(a2 / wsum);
-      return true;
-    }
-    for (int dy = 0; dy < 2; ++dy) {
-      const int y = y0 + dy;
-      if (y < 0 || y >= h) continue;
-      const size_t row = size_t(y) * w;
-      for (int dx = 0; dx < 2; ++dx) {
-        const size_t q = row + size_t(x0 + dx);
-        if (!in_x[dx] || !valid[q]) continue;
-        const double wt = wx[dx] * wy[dy];
-        if (wt <= 0) continue;
-        const float* px = color + q * 3;
-        a0 += wt * px[0];
-        a1 += wt * px[1];
-        a2 += wt * px[2];
-        wsum += wt;
-      }
+// to the running sums in the order (0,0), (1,0), (0,1), (1,1), exactly as atlas_lookup's loop does.
+inline bool lookup_rgb(const AtlasRgb& a, double u, double v, float* out) {
+  const int w = a.w, h = a.h;
+  const double fx = u * w - 0.5, fy = v * h - 0.5;
+  const int x0 = floor_int(fx), y0 = floor_int(fy);
+  const double ax = fx - x0, ay = fy - y0;
+  const double wx[2] = {1 - ax, ax}, wy[2] = {1 - ay, ay};
+  const bool in_x[2] = {x0 >= 0 && x0 < w, x0 + 1 >= 0 && x0 + 1 < w};
+  const uint8_t* valid = a.valid;
+  const float* color = a.color;
+  double a0 = 0, a1 = 0, a2 = 0, wsum = 0;
+  if (x0 >= 0 && y0 >= 0 && x0 + 1 < w && y0 + 1 < h) {  // the four neighbours inside: no bounds tests
+    const size_t q = size_t(y0) * w + x0;
+    const size_t qs[4] = {q, q + 1, q + w, q + w + 1};
+    const double ws[4] = {wx[0] * wy[0], wx[1] * wy[0], wx[0] * wy[1], wx[1] * wy[1]};
+    for (int i = 0; i < 4; ++i) {
+      if (!valid[qs[i]] || ws[i] <= 0) continue;
+      const float* px = color + qs[i] * 3;
+      a0 += ws[i] * px[0];
+      a1 += ws[i] * px[1];
+      a2 += ws[i] * px[2];
+      wsum += ws[i];
     }
     if (wsum < 1e-6) return false;
     out[0] = float(a0 / wsum);
@@ -133,6 +113,35 @@ bool atlas_lookup(const TextureAtlas& atlas, double u, double v, float* out) {
     out[2] = float(a2 / wsum);
     return true;
   }
+  for (int dy = 0; dy < 2; ++dy) {
+    const int y = y0 + dy;
+    if (y < 0 || y >= h) continue;
+    const size_t row = size_t(y) * w;
+    for (int dx = 0; dx < 2; ++dx) {
+      const size_t q = row + size_t(x0 + dx);
+      if (!in_x[dx] || !valid[q]) continue;
+      const double wt = wx[dx] * wy[dy];
+      if (wt <= 0) continue;
+      const float* px = color + q * 3;
+      a0 += wt * px[0];
+      a1 += wt * px[1];
+      a2 += wt * px[2];
+      wsum += wt;
+    }
+  }
+  if (wsum < 1e-6) return false;
+  out[0] = float(a0 / wsum);
+  out[1] = float(a1 / wsum);
+  out[2] = float(a2 / wsum);
+  return true;
+}
+
+// sample_atlas with the channel count C known at compile time (C = 0: the atlas's). The four
+// neighbours are visited in the same order with the same arithmetic for every C.
+template <int C>
+bool atlas_lookup(const TextureAtlas& atlas, double u, double v, float* out) {
+  if (C == 3)
+    return lookup_rgb(AtlasRgb{atlas.color.width(), atlas.color.height(), atlas.valid.data(), atlas.color.data()}, u, v, out);
   const int w = atlas.color.width(), h = atlas.color.height(), c = C > 0 ? C : atlas.color.channels();
   const double fx = u * w - 0.5, fy = v * h - 0.5;
   const int x0 = floor_int(fx), y0 = floor_int(fy);
@@ -363,29 +372,33 @@ void TextureMapper::mark_needed(const Rasterizer& raster, uint8_t* need, ThreadP
   const float* bary = raster.barycentrics();
   auto rows = [&](int k, auto shared) {
     constexpr bool kShared = decltype(shared)::value;
+    // Locals: the byte stores below may alias anything, so members would be reloaded after each.
+    const int aw = aw_, ah = ah_, nt = num_tris_;
+    const float* cuv = corner_uv_.data();
+    uint8_t* const nd = need;
     const int y_lo = by0 + int(int64_t(by1 - by0) * k / kMarkBands);
     const int y_hi = by0 + int(int64_t(by1 - by0) * (k + 1) / kMarkBands);
     for (int y = y_lo; y < y_hi; ++y)
       for (int x = bx0; x < bx1; ++x) {
         const size_t p = size_t(y) * W + x;
         const int t = ids[p];
-        if (t < 0 || t >= num_tris_) continue;
+        if (t < 0 || t >= nt) continue;
         double uv[2];
-        uv_at(t, bary + 3 * p, uv);
+        corner_uv(cuv, t, bary + 3 * p, uv);
         // The texels sample_atlas reads at (u, v).
-        const double fx = uv[0] * aw_ - 0.5, fy = uv[1] * ah_ - 0.5;
+        const double fx = uv[0] * aw - 0.5, fy = uv[1] * ah - 0.5;
         const int x0 = floor_int(fx), y0 = floor_int(fy);
-        if (x0 >= 0 && y0 >= 0 && x0 + 1 < aw_ && y0 + 1 < ah_) {  // all four inside
-          uint8_t* n0 = need + size_t(y0) * aw_ + x0;
-          mark<kShared>(n0), mark<kShared>(n0 + 1), mark<kShared>(n0 + aw_), mark<kShared>(n0 + aw_ + 1);
+        if (x0 >= 0 && y0 >= 0 && x0 + 1 < aw && y0 + 1 < ah) {  // all four inside
+          uint8_t* n0 = nd + size_t(y0) * aw + x0;
+          mark<kShared>(n0), mark<kShared>(n0 + 1), mark<kShared>(n0 + aw), mark<kShared>(n0 + aw + 1);
           continue;
         }
         for (int dy = 0; dy < 2; ++dy) {
           const int ty = y0 + dy;
-          if (ty < 0 || ty >= ah_) continue;
+          if (ty < 0 || ty >= ah) continue;
           for (int dx = 0; dx < 2; ++dx) {
             const int tx = x0 + dx;
-            if (tx >= 0 && tx < aw_) mark<kShared>(need + size_t(ty) * aw_ + tx);
+            if (tx >= 0 && tx < aw) mark<kShared>(nd + size_t(ty) * aw + tx);
           }
         }
       }
@@ -451,6 +464,10 @@ void TextureMapper::render_rows(const Rasterizer& raster, const TextureAtlas& at
   const float* bary = raster.barycentrics();
   const uint8_t* bg = background ? background->data() : nullptr;
   uint8_t* o_all = out->data();
+  // Locals (the byte stores below may alias anything, members would be reloaded after each).
+  const AtlasRgb rgb{atlas.color.width(), atlas.color.height(), atlas.valid.data(), atlas.color.data()};
+  const int nt = num_tris_;
+  const float* cuv = corner_uv_.data();
   run_bands(pool_, H, [&](int, int r0, int r1) {
     const size_t n0 = size_t(r0) * W, n1 = size_t(r1) * W;
     if (restore) {
@@ -468,11 +485,12 @@ void TextureMapper::render_rows(const Rasterizer& raster, const TextureAtlas& at
       for (int x = bx0; x < bx1; ++x) {
         const size_t p = size_t(y) * W + x;
         const int t = ids[p];
-        if (t < 0 || t >= num_tris_) continue;  // uncovered: background already there
+        if (t < 0 || t >= nt) continue;  // uncovered: background already there
         double uv[2];
         float col[8];
-        uv_at(t, bary + 3 * p, uv);
-        if (!atlas_lookup<C>(atlas, uv[0], uv[1], col)) continue;  // no valid texel: background
+        corner_uv(cuv, t, bary + 3 * p, uv);
+        const bool ok = C == 3 ? lookup_rgb(rgb, uv[0], uv[1], col) : atlas_lookup<C>(atlas, uv[0], uv[1], col);
+        if (!ok) continue;  // no valid texel: background
         uint8_t* o = o_all + p * c;
         for (int k = 0; k < c; ++k) o[k] = round_u8(col[k]);
         if (mask) mask->data()[p] = 1;

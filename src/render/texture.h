@@ -108,8 +108,10 @@ class TextureMapper {
   void render_rows(const Rasterizer& raster, const TextureAtlas& atlas, const ImageU8* background, ImageU8* out,
                    ImageU8* mask, const int* restore = nullptr) const;
   // UV of triangle T's surface point with barycentrics B (corner UVs weighted in corner order).
-  void uv_at(int t, const float* b, double uv[2]) const {
-    const float* c = &corner_uv_[6 * size_t(t)];
+  void uv_at(int t, const float* b, double uv[2]) const { corner_uv(corner_uv_.data(), t, b, uv); }
+  // The same from CORNER_UVS (num_tris x 3 x 2), for loops that keep the pointer in a local.
+  static void corner_uv(const float* corner_uvs, int t, const float* b, double uv[2]) {
+    const float* c = corner_uvs + 6 * size_t(t);
     uv[0] = b[0] * double(c[0]);
     uv[1] = b[0] * double(c[1]);
     uv[0] += b[1] * double(c[2]);
