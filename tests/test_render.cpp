@@ -430,6 +430,10 @@ TEST_CASE("bad input is refused with a message; rasterize does not allocate") {
   Status st = r.rasterize(cam, MeshView{v, 3, bad, 1});
   CHECK(!st.ok());
   CHECK(st.message().find("vertex 7") != std::string::npos);
+  const int32_t bad2[6] = {0, 1, 2, 2, -1, 0};  // the second triangle, a negative index
+  st = r.rasterize(cam, MeshView{v, 3, bad2, 2});
+  CHECK(!st.ok());
+  CHECK(st.message().find("triangle 1 refers to vertex -1") != std::string::npos);
   PinholeCamera big = cam;
   big.width = 2 * kW;
   st = r.rasterize(big, MeshView{v, 3, bad, 0});

@@ -86,12 +86,19 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
     return Status::Errorf("rasterizer: mesh has %d vertices, planned for at most %d", mesh.num_vertices, max_v_);
   if (mesh.num_triangles < 0 || (mesh.num_triangles > 0 && (!mesh.triangles || !mesh.vertices)))
     return Status::Error("rasterizer: mesh arrays missing");
-  for (int t = 0; t < mesh.num_triangles; ++t)
-    for (int k = 0; k < 3; ++k) {
-      const int32_t i = mesh.triangles[3 * t + k];
-      if (i < 0 || i >= mesh.num_vertices)
-        return Status::Errorf("rasterizer: triangle %d refers to vertex %d of %d", t, int(i), mesh.num_vertices);
-    }
+  {
+    // Every index in [0, num_vertices): one branch-free pass (unsigned compare, GCC vectorizes it),
+    // then, only when one is out of range, the first of them for the message.
+    const size_t ni = 3 * size_t(mesh.num_triangles);
+    const uint32_t nv = uint32_t(mesh.num_vertices);
+    uint32_t bad = 0;
+    for (size_t i = 0; i < ni; ++i) bad |= uint32_t(uint32_t(mesh.triangles[i]) >= nv);
+    if (bad)
+      for (size_t i = 0; i < ni; ++i)
+        if (uint32_t(mesh.triangles[i]) >= nv)
+          return Status::Errorf("rasterizer: triangle %d refers to vertex %d of %d", int(i / 3), int(mesh.triangles[i]),
+                                mesh.num_vertices);
+  }
   // Reset the buffers to "uncovered": only the rectangle the last call wrote, when the layout is
   // the same (init() leaves them clean); everything else still holds the cleared values.
   const float inf = std::numeric_limits<float>::infinity();
