@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <type_traits>
 
 namespace mtc {
 namespace render {
@@ -28,6 +29,21 @@ template <int C, class T>
 void bilinear(const ImageT<T>& img, double x, double y, float* out) {
   const int w = img.width(), h = img.height(), c = C > 0 ? C : img.channels();
   double fx = x - 0.5, fy = y - 0.5;
+  if (C == 3 && fx >= 0 && fy >= 0 && fx < w - 1 && fy < h - 1) {
+    // Interior (w, h > 1 then): the clamps below change nothing; the same arithmetic without them.
+    const int x0 = int(fx), y0 = int(fy);
+    const double ax = fx - x0, ay = fy - y0, bx = 1 - ax, by = 1 - ay;
+    const T* p00 = img.row(y0) + x0 * 3;
+    const T* p10 = img.row(y0 + 1) + x0 * 3;
+    const T* p01 = p00 + 3;
+    const T* p11 = p10 + 3;
+    const double t0 = bx * p00[0] + ax * p01[0], t1 = bx * p00[1] + ax * p01[1], t2 = bx * p00[2] + ax * p01[2];
+    const double d0 = bx * p10[0] + ax * p11[0], d1 = bx * p10[1] + ax * p11[1], d2 = bx * p10[2] + ax * p11[2];
+    out[0] = float(by * t0 + ay * d0);
+    out[1] = float(by * t1 + ay * d1);
+    out[2] = float(by * t2 + ay * d2);
+    return;
+  }
   if (fx < 0) fx = 0;
   if (fy < 0) fy = 0;
   if (fx > w - 1) fx = w - 1;
@@ -39,6 +55,19 @@ void bilinear(const ImageT<T>& img, double x, double y, float* out) {
   const double ax = fx - x0, ay = fy - y0;
   const T* r0 = img.row(y0);
   const T* r1 = img.row(y1);
+  if (C == 3) {  // the stage-3 RGB path unrolled: the same operations in the same order as below
+    const double bx = 1 - ax, by = 1 - ay;
+    const T* p00 = r0 + x0 * 3;
+    const T* p01 = r0 + x1 * 3;
+    const T* p10 = r1 + x0 * 3;
+    const T* p11 = r1 + x1 * 3;
+    const double t0 = bx * p00[0] + ax * p01[0], t1 = bx * p00[1] + ax * p01[1], t2 = bx * p00[2] + ax * p01[2];
+    const double d0 = bx * p10[0] + ax * p11[0], d1 = bx * p10[1] + ax * p11[1], d2 = bx * p10[2] + ax * p11[2];
+    out[0] = float(by * t0 + ay * d0);
+    out[1] = float(by * t1 + ay * d1);
+    out[2] = float(by * t2 + ay * d2);
+    return;
+  }
   for (int k = 0; k < c; ++k) {
     const double top = (1 - ax) * r0[x0 * c + k] + ax * r0[x1 * c + k];
     const double bot = (1 - ax) * r1[x0 * c + k] + ax * r1[x1 * c + k];
@@ -46,10 +75,73 @@ void bilinear(const ImageT<T>& img, double x, double y, float* out) {
   }
 }
 
+// The RGB atlas as plain values (callers keep it in a local, so their byte stores do not force
+// reloads of the atlas fields).
+struct AtlasRgb {
+  int w, h;
+  const uint8_t* valid;
+  const float* color;
+};
+// atlas_lookup<3> (stage 3's synthetic image, once per covered pixel) unrolled: neighbour (x0 + dx,
+// y0 + dy) with weight wx(dx) * wy(dy), skipped when outside, invalid or of weight <= 0, and added
+// to the running sums in the order (0,0), (1,0), (0,1), (1,1), exactly as atlas_lookup's loop does.
+inline bool lookup_rgb(const AtlasRgb& a, double u, double v, float* out) {
+  const int w = a.w, h = a.h;
+  const double fx = u * w - 0.5, fy = v * h - 0.5;
+  const int x0 = floor_int(fx), y0 = floor_int(fy);
+  const double ax = fx - x0, ay = fy - y0;
+  const double wx[2] = {1 - ax, ax}, wy[2] = {1 - ay, ay};
+  const bool in_x[2] = {x0 >= 0 && x0 < w, x0 + 1 >= 0 && x0 + 1 < w};
+  const uint8_t* valid = a.valid;
+  const float* color = a.color;
+  double a0 = 0, a1 = 0, a2 = 0, wsum = 0;
+  if (x0 >= 0 && y0 >= 0 && x0 + 1 < w && y0 + 1 < h) {  // the four neighbours inside: no bounds tests
+    const size_t q = size_t(y0) * w + x0;
+    const size_t qs[4] = {q, q + 1, q + w, q + w + 1};
+    const double ws[4] = {wx[0] * wy[0], wx[1] * wy[0], wx[0] * wy[1], wx[1] * wy[1]};
+    for (int i = 0; i < 4; ++i) {
+      if (!valid[qs[i]] || ws[i] <= 0) continue;
+      const float* px = color + qs[i] * 3;
+      a0 += ws[i] * px[0];
+      a1 += ws[i] * px[1];
+      a2 += ws[i] * px[2];
+      wsum += ws[i];
+    }
+    if (wsum < 1e-6) return false;
+    out[0] = float(a0 / wsum);
+    out[1] = float(a1 / wsum);
+    out[2] = float(a2 / wsum);
+    return true;
+  }
+  for (int dy = 0; dy < 2; ++dy) {
+    const int y = y0 + dy;
+    if (y < 0 || y >= h) continue;
+    const size_t row = size_t(y) * w;
+    for (int dx = 0; dx < 2; ++dx) {
+      const size_t q = row + size_t(x0 + dx);
+      if (!in_x[dx] || !valid[q]) continue;
+      const double wt = wx[dx] * wy[dy];
+      if (wt <= 0) continue;
+      const float* px = color + q * 3;
+      a0 += wt * px[0];
+      a1 += wt * px[1];
+      a2 += wt * px[2];
+      wsum += wt;
+    }
+  }
+  if (wsum < 1e-6) return false;
+  out[0] = float(a0 / wsum);
+  out[1] = float(a1 / wsum);
+  out[2] = float(a2 / wsum);
+  return true;
+}
+
 // sample_atlas with the channel count C known at compile time (C = 0: the atlas's). The four
 // neighbours are visited in the same order with the same arithmetic for every C.
 template <int C>
 bool atlas_lookup(const TextureAtlas& atlas, double u, double v, float* out) {
+  if (C == 3)
+    return lookup_rgb(AtlasRgb{atlas.color.width(), atlas.color.height(), atlas.valid.data(), atlas.color.data()}, u, v, out);
   const int w = atlas.color.width(), h = atlas.color.height(), c = C > 0 ? C : atlas.color.channels();
   const double fx = u * w - 0.5, fy = v * h - 0.5;
   const int x0 = floor_int(fx), y0 = floor_int(fy);
@@ -181,8 +273,9 @@ bool TextureMapper::extract_texel(size_t q, const ImageU8& image, const PinholeC
   const double* V1 = mesh.vertices + 3 * size_t(tri[1]);
   const double* V2 = mesh.vertices + 3 * size_t(tri[2]);
   const double b0 = b[0], b1 = b[1], b2 = b[2];
-  double X[3];
-  for (int d = 0; d < 3; ++d) X[d] = ((0.0 + b0 * V0[d]) + b1 * V1[d]) + b2 * V2[d];  // corner order
+  const double X[3] = {((0.0 + b0 * V0[0]) + b1 * V1[0]) + b2 * V2[0],  // corner order
+                       ((0.0 + b0 * V0[1]) + b1 * V1[1]) + b2 * V2[1],
+                       ((0.0 + b0 * V0[2]) + b1 * V1[2]) + b2 * V2[2]};
   if (!(X[2] > opt.near_z)) return false;
   double uv[2];
   cam.project(X, uv);
@@ -221,23 +314,32 @@ Status TextureMapper::extract_rows(const ImageU8& image, const PinholeCamera& ca
   run_bands(pool_, ah_, [&](int band, int ty0, int ty1) {
     int nvalid = 0;
     const size_t q1 = size_t(ty1) * aw_;
-    for (size_t q = size_t(ty0) * aw_; q < q1; ++q) {
-      if (need) {
-        // Skip 8 texels at a time where none is at 1 (0 and 2 have bit 0 clear).
-        if ((q & 7) == 0 && q + 8 <= q1) {
-          uint64_t word;
-          std::memcpy(&word, need + q, 8);
-          if ((word & 0x0101010101010101ull) == 0) {
-            q += 7;
-            continue;
-          }
-        }
-        if (need[q] != 1) continue;
-        need[q] = 2;
-      }
+    auto one = [&](size_t q) {
       const bool ok = extract_texel<C>(q, image, cam, mesh, depth, opt, color + q * channels_);
       valid[q] = ok ? 1 : 0;
       nvalid += ok;
+    };
+    size_t q = size_t(ty0) * aw_;
+    if (!need) {
+      for (; q < q1; ++q) one(q);
+    } else {
+      // 8 texels at a time: the bit 0 of each byte (set at 1, clear at 0 and 2) of a word, visited
+      // in increasing q (lowest set bit first; bytes are little-endian in the word).
+      for (; q < q1 && (q & 7) != 0; ++q)
+        if (need[q] == 1) need[q] = 2, one(q);
+      for (; q + 8 <= q1; q += 8) {
+        uint64_t word;
+        std::memcpy(&word, need + q, 8);
+        uint64_t bits = word & 0x0101010101010101ull;
+        while (bits) {
+          const size_t i = q + size_t(__builtin_ctzll(bits) >> 3);
+          bits &= bits - 1;
+          need[i] = 2;
+          one(i);
+        }
+      }
+      for (; q < q1; ++q)
+        if (need[q] == 1) need[q] = 2, one(q);
     }
     band_count_[band] = nvalid;
   });
@@ -246,33 +348,65 @@ Status TextureMapper::extract_rows(const ImageU8& image, const PinholeCamera& ca
   return Status::Ok();
 }
 
-void TextureMapper::mark_needed(const Rasterizer& raster, uint8_t* need) const {
+namespace {
+constexpr int kMarkBands = 4;  // mark_needed's tasks: fixed bands of the covered rows
+// NEED byte 0 -> 1, 1 and 2 kept. SHARED (marking on a pool): relaxed atomic byte accesses (plain
+// moves on x86), as two bands may mark the same texel at once; bytes only go 0 -> 1 while marking,
+// so the result, the union of the marks, is the same in any order.
+template <bool kShared>
+inline void mark(uint8_t* n) {
+  if (kShared) {
+    if (__atomic_load_n(n, __ATOMIC_RELAXED) == 0) __atomic_store_n(n, uint8_t(1), __ATOMIC_RELAXED);
+  } else {
+    *n |= uint8_t(*n == 0);
+  }
+}
+}  // namespace
+
+void TextureMapper::mark_needed(const Rasterizer& raster, uint8_t* need, ThreadPool* pool) const {
   int bx0, by0, bx1, by1;
   raster.covered_bounds(&bx0, &by0, &bx1, &by1);
+  if (bx0 >= bx1 || by0 >= by1) return;
   const int W = raster.width();
   const int32_t* ids = raster.triangle_ids();
   const float* bary = raster.barycentrics();
-  for (int y = by0; y < by1; ++y)
-    for (int x = bx0; x < bx1; ++x) {
-      const size_t p = size_t(y) * W + x;
-      const int t = ids[p];
-      if (t < 0 || t >= num_tris_) continue;
-      double uv[2];
-      uv_at(t, bary + 3 * p, uv);
-      // The texels sample_atlas reads at (u, v).
-      const double fx = uv[0] * aw_ - 0.5, fy = uv[1] * ah_ - 0.5;
-      const int x0 = floor_int(fx), y0 = floor_int(fy);
-      for (int dy = 0; dy < 2; ++dy) {
-        const int ty = y0 + dy;
-        if (ty < 0 || ty >= ah_) continue;
-        for (int dx = 0; dx < 2; ++dx) {
-          const int tx = x0 + dx;
-          if (tx < 0 || tx >= aw_) continue;
-          uint8_t& n = need[size_t(ty) * aw_ + tx];
-          if (n == 0) n = 1;
+  auto rows = [&](int k, auto shared) {
+    constexpr bool kShared = decltype(shared)::value;
+    // Locals: the byte stores below may alias anything, so members would be reloaded after each.
+    const int aw = aw_, ah = ah_, nt = num_tris_;
+    const float* cuv = corner_uv_.data();
+    uint8_t* const nd = need;
+    const int y_lo = by0 + int(int64_t(by1 - by0) * k / kMarkBands);
+    const int y_hi = by0 + int(int64_t(by1 - by0) * (k + 1) / kMarkBands);
+    for (int y = y_lo; y < y_hi; ++y)
+      for (int x = bx0; x < bx1; ++x) {
+        const size_t p = size_t(y) * W + x;
+        const int t = ids[p];
+        if (t < 0 || t >= nt) continue;
+        double uv[2];
+        corner_uv(cuv, t, bary + 3 * p, uv);
+        // The texels sample_atlas reads at (u, v).
+        const double fx = uv[0] * aw - 0.5, fy = uv[1] * ah - 0.5;
+        const int x0 = floor_int(fx), y0 = floor_int(fy);
+        if (x0 >= 0 && y0 >= 0 && x0 + 1 < aw && y0 + 1 < ah) {  // all four inside
+          uint8_t* n0 = nd + size_t(y0) * aw + x0;
+          mark<kShared>(n0), mark<kShared>(n0 + 1), mark<kShared>(n0 + aw), mark<kShared>(n0 + aw + 1);
+          continue;
+        }
+        for (int dy = 0; dy < 2; ++dy) {
+          const int ty = y0 + dy;
+          if (ty < 0 || ty >= ah) continue;
+          for (int dx = 0; dx < 2; ++dx) {
+            const int tx = x0 + dx;
+            if (tx >= 0 && tx < aw) mark<kShared>(nd + size_t(ty) * aw + tx);
+          }
         }
       }
-    }
+  };
+  if (pool && (pool->size() > 1 || pool->guests_allowed()))
+    pool->parallel_for(kMarkBands, [&](int k) { rows(k, std::true_type()); });
+  else
+    for (int k = 0; k < kMarkBands; ++k) rows(k, std::false_type());
 }
 
 bool TextureMapper::pixel_uv(const Rasterizer& raster, size_t p, double uv[2]) const {
@@ -298,11 +432,31 @@ Status TextureMapper::render(const Rasterizer& raster, const TextureAtlas& atlas
   return Status::Ok();
 }
 
-// Fixed bands of image rows over the pool: each band copies its rows of BACKGROUND (or 0), then
-// textures the pixels of its rows inside the raster's covered rectangle.
+Status TextureMapper::render_again(const Rasterizer& raster, const TextureAtlas& atlas, const ImageU8& background,
+                                   const int prev_bounds[4], ImageU8* out) const {
+  const int W = raster.width(), H = raster.height(), C = atlas.color.channels();
+  if (background.width() != W || background.height() != H || background.channels() != C)
+    return Status::Errorf("synthetic image: background is %dx%dx%d, expected %dx%dx%d", background.width(),
+                          background.height(), background.channels(), W, H, C);
+  if (out->width() != W || out->height() != H || out->channels() != C)
+    return Status::Errorf("synthetic image: re-render into a %dx%dx%d image, expected the earlier %dx%dx%d",
+                          out->width(), out->height(), out->channels(), W, H, C);
+  int r[4] = {std::max(prev_bounds[0], 0), std::max(prev_bounds[1], 0), std::min(prev_bounds[2], W),
+              std::min(prev_bounds[3], H)};
+  if (r[0] >= r[2] || r[1] >= r[3]) r[0] = r[1] = r[2] = r[3] = 0;  // nothing to restore
+  if (C == 3)
+    render_rows<3>(raster, atlas, &background, out, nullptr, r);
+  else
+    render_rows<0>(raster, atlas, &background, out, nullptr, r);
+  return Status::Ok();
+}
+
+// Fixed bands of image rows over the pool: each band copies its rows of BACKGROUND (or 0) — only
+// the columns RESTORE[0]..RESTORE[2] of rows RESTORE[1]..RESTORE[3] when RESTORE is given
+// (render_again) — then textures the pixels of its rows inside the raster's covered rectangle.
 template <int C>
 void TextureMapper::render_rows(const Rasterizer& raster, const TextureAtlas& atlas, const ImageU8* background,
-                                ImageU8* out, ImageU8* mask) const {
+                                ImageU8* out, ImageU8* mask, const int* restore) const {
   const int W = raster.width(), H = raster.height(), c = C > 0 ? C : atlas.color.channels();
   int bx0, by0, bx1, by1;
   raster.covered_bounds(&bx0, &by0, &bx1, &by1);
@@ -310,9 +464,19 @@ void TextureMapper::render_rows(const Rasterizer& raster, const TextureAtlas& at
   const float* bary = raster.barycentrics();
   const uint8_t* bg = background ? background->data() : nullptr;
   uint8_t* o_all = out->data();
+  // Locals (the byte stores below may alias anything, members would be reloaded after each).
+  const AtlasRgb rgb{atlas.color.width(), atlas.color.height(), atlas.valid.data(), atlas.color.data()};
+  const int nt = num_tris_;
+  const float* cuv = corner_uv_.data();
   run_bands(pool_, H, [&](int, int r0, int r1) {
     const size_t n0 = size_t(r0) * W, n1 = size_t(r1) * W;
-    if (bg)
+    if (restore) {
+      const size_t a = size_t(restore[0]) * c, b = size_t(restore[2]) * c;
+      for (int y = std::max(r0, restore[1]); y < std::min(r1, restore[3]); ++y) {
+        const size_t row = size_t(y) * W * c;
+        std::copy(bg + row + a, bg + row + b, o_all + row + a);
+      }
+    } else if (bg)
       std::copy(bg + n0 * c, bg + n1 * c, o_all + n0 * c);
     else
       std::fill(o_all + n0 * c, o_all + n1 * c, uint8_t(0));
@@ -321,11 +485,12 @@ void TextureMapper::render_rows(const Rasterizer& raster, const TextureAtlas& at
       for (int x = bx0; x < bx1; ++x) {
         const size_t p = size_t(y) * W + x;
         const int t = ids[p];
-        if (t < 0 || t >= num_tris_) continue;  // uncovered: background already there
+        if (t < 0 || t >= nt) continue;  // uncovered: background already there
         double uv[2];
         float col[8];
-        uv_at(t, bary + 3 * p, uv);
-        if (!atlas_lookup<C>(atlas, uv[0], uv[1], col)) continue;  // no valid texel: background
+        corner_uv(cuv, t, bary + 3 * p, uv);
+        const bool ok = C == 3 ? lookup_rgb(rgb, uv[0], uv[1], col) : atlas_lookup<C>(atlas, uv[0], uv[1], col);
+        if (!ok) continue;  // no valid texel: background
         uint8_t* o = o_all + p * c;
         for (int k = 0; k < c; ++k) o[k] = round_u8(col[k]);
         if (mask) mask->data()[p] = 1;

@@ -65,8 +65,9 @@ class TextureMapper {
   Status extract_needed(const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh, const Rasterizer& raster,
                         uint8_t* need, TextureAtlas* out, const RasterOptions& opt = RasterOptions()) const;
   // Sets NEED to 1 (where it is 0) at the texels render(RASTER, ...) reads: the four bilinear
-  // neighbours of every covered pixel's UV. Single-threaded (a few ten thousand pixels).
-  void mark_needed(const Rasterizer& raster, uint8_t* need) const;
+  // neighbours of every covered pixel's UV. POOL (optional; not from inside one of its tasks)
+  // marks 4 fixed bands of the covered rows in parallel; NEED ends the same with or without.
+  void mark_needed(const Rasterizer& raster, uint8_t* need, ThreadPool* pool = nullptr) const;
 
   // Eq. 3.13, R(M_{i+1}, T_i): colours every pixel RASTER covers with the atlas colour at the
   // pixel's perspective-correct UV; other pixels (and pixels whose texels are all invalid) copy
@@ -74,6 +75,14 @@ class TextureMapper {
   // 1 channel) gets 1 where the texture was used.
   Status render(const Rasterizer& raster, const TextureAtlas& atlas, const ImageU8* background, ImageU8* out,
                 ImageU8* mask) const;
+
+  // render() into an OUT that already holds an earlier render() over the same BACKGROUND whose
+  // raster's covered_bounds were PREV_BOUNDS (x0, y0, x1, y1): outside that rectangle OUT already
+  // equals BACKGROUND, so only the rectangle is reset to it before texturing. The result is
+  // byte-identical to render(raster, atlas, &background, out, nullptr) (stage 3's later rounds:
+  // one full-frame copy per frame instead of one per round).
+  Status render_again(const Rasterizer& raster, const TextureAtlas& atlas, const ImageU8& background,
+                      const int prev_bounds[4], ImageU8* out) const;
 
   // The UV of the surface point seen at raster pixel p (false if uncovered).
   bool pixel_uv(const Rasterizer& raster, size_t p, double uv[2]) const;
@@ -97,10 +106,12 @@ class TextureMapper {
                       uint8_t* need, TextureAtlas* out, const RasterOptions& opt) const;
   template <int C>
   void render_rows(const Rasterizer& raster, const TextureAtlas& atlas, const ImageU8* background, ImageU8* out,
-                   ImageU8* mask) const;
+                   ImageU8* mask, const int* restore = nullptr) const;
   // UV of triangle T's surface point with barycentrics B (corner UVs weighted in corner order).
-  void uv_at(int t, const float* b, double uv[2]) const {
-    const float* c = &corner_uv_[6 * size_t(t)];
+  void uv_at(int t, const float* b, double uv[2]) const { corner_uv(corner_uv_.data(), t, b, uv); }
+  // The same from CORNER_UVS (num_tris x 3 x 2), for loops that keep the pointer in a local.
+  static void corner_uv(const float* corner_uvs, int t, const float* b, double uv[2]) {
+    const float* c = corner_uvs + 6 * size_t(t);
     uv[0] = b[0] * double(c[0]);
     uv[1] = b[0] * double(c[1]);
     uv[0] += b[1] * double(c[2]);
