@@ -682,6 +682,32 @@ TEST_CASE("stage-3 chain: flow of the synthetic image moves jittered vertices on
   CHECK(mb > 2.0);  // the jitter is real
   CHECK(ma < kDestTolPx);
   CHECK(ma < kJitterRatio * mb);
+
+  // ROI-size-adaptive resolution (TargetOptions::half_resolution_min_roi_px): a threshold above the
+  // ROI's area gives the full-resolution targets, one at or below it downscale 2's, byte for byte.
+  const int roi_area = vt.roi().width * vt.roi().height;
+  REQUIRE(vt.last_downscale() == 1);
+  flow::TargetOptions half_opt;
+  half_opt.downscale = 2;
+  flow::VertexFlowTargets vh;
+  REQUIRE(vh.init(kIw, kIh, nv, half_opt).ok());
+  std::vector<double> dest_half(2 * nv);
+  std::vector<uint8_t> ok_half(nv);
+  REQUIRE(vh.compute(synth, I1, vhat.data(), vis.data(), nv, dest_half.data(), ok_half.data()).ok());
+  CHECK(dest_half != dest);  // the two resolutions differ, so the comparisons below can fail
+  for (const int threshold : {roi_area + 1, roi_area}) {
+    flow::TargetOptions ad_opt;
+    ad_opt.half_resolution_min_roi_px = threshold;
+    flow::VertexFlowTargets va;
+    REQUIRE(va.init(kIw, kIh, nv, ad_opt).ok());
+    std::vector<double> dest_ad(2 * nv);
+    std::vector<uint8_t> ok_ad(nv);
+    REQUIRE(va.compute(synth, I1, vhat.data(), vis.data(), nv, dest_ad.data(), ok_ad.data()).ok());
+    const bool half = threshold <= roi_area;
+    CHECK(va.last_downscale() == (half ? 2 : 1));
+    CHECK(dest_ad == (half ? dest_half : dest));
+    CHECK(ok_ad == (half ? ok_half : ok));
+  }
 }
 
 }  // TEST_SUITE

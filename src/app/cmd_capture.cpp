@@ -268,10 +268,10 @@ int run(int argc, char** argv) {
   else
     std::snprintf(mode, sizeof mode, "one frame at a time on %d thread%s", threads, threads > 1 ? "s" : "");
   const double dn = n > 0 ? double(n) : 1.0;
-  char stage3[96];
+  char stage3[160];
   if (cap.tracking())
-    std::snprintf(stage3, sizeof stage3, "%.1f (cpu %.1f; %lld frames refined)", rs.ms_stage3 / dn,
-                  rs.cpu_stage3 / dn, (long long)n_tracked);
+    std::snprintf(stage3, sizeof stage3, "%.1f (cpu %.1f; %lld frames refined, %lld flows at half resolution)",
+                  rs.ms_stage3 / dn, rs.cpu_stage3 / dn, (long long)n_tracked, (long long)rs.half_res_flows);
   else
     std::snprintf(stage3, sizeof stage3, "off");
   std::fprintf(stderr,

@@ -424,6 +424,7 @@ Status Capture::back(const ImageU8& frame, const FrontResult& fr, FrameResult* o
     if (!st.ok()) return Status::Errorf("frame %d: stage 3: %s", frame_index, st.message().c_str());
     out->tracked = trep.refined;
     out->track_vertices = trep.tex_vertices;
+    out->track_half_res_flows = trep.half_res_flows;
   }
   prev_plus_ = plus_;
   prev_frame_.reset(frame.width(), frame.height(), 3);

@@ -102,6 +102,7 @@ struct FrameResult {
   double rms_reproj_px = 0;
   bool tracked = false;              // stage 3 refined this frame (θ, t are Ψ^+)
   int track_vertices = 0;            // F_tex vertices of stage 3
+  int track_half_res_flows = 0;      // stage 3's flows at half resolution (track::TrackReport::half_res_flows)
   double ms_stage1 = 0, ms_stage2 = 0, ms_stage3 = 0;  // wall clock
   // CPU time of the thread that ran each stage (CLOCK_THREAD_CPUTIME_ID; a pool's workers are not
   // included): with single-threaded stages, the work itself, whatever the machine's load.

@@ -149,6 +149,7 @@ struct Loop {
     ++s.frames;
     s.with_person += res->person ? 1 : 0;
     s.tracked += res->tracked ? 1 : 0;
+    s.half_res_flows += res->track_half_res_flows;
     s.ms_stage1 += res->ms_stage1, s.ms_stage2 += res->ms_stage2, s.ms_stage3 += res->ms_stage3;
     s.cpu_stage1 += res->cpu_stage1, s.cpu_stage2 += res->cpu_stage2, s.cpu_stage3 += res->cpu_stage3;
     const measure::FrontendTimes& ft = res->stage1_times;

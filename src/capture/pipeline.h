@@ -47,6 +47,7 @@ namespace capture {
 // thread that ran the step (a pool's workers not included).
 struct RunStats {
   int64_t frames = 0, with_person = 0, tracked = 0;
+  int64_t half_res_flows = 0;  // stage 3's flows at half resolution (capture::FrameResult)
   double ms_stage1 = 0, ms_stage2 = 0, ms_stage3 = 0, ms_out = 0;
   double cpu_stage1 = 0, cpu_stage2 = 0, cpu_stage3 = 0, cpu_out = 0;
   double ms_read = 0, cpu_read = 0;  // frame source next() (decoding), all frames read

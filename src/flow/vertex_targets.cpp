@@ -13,6 +13,8 @@ Status VertexFlowTargets::init(int max_width, int max_height, int max_vertices, 
   if (!(opt.fb_max_error_px > 0)) return Status::Errorf("vertex flow targets: fb_max_error_px %g", opt.fb_max_error_px);
   if (opt.downscale != 1 && opt.downscale != 2)
     return Status::Errorf("vertex flow targets: downscale %d, expected 1 or 2", opt.downscale);
+  if (opt.half_resolution_min_roi_px < 0)
+    return Status::Errorf("vertex flow targets: half_resolution_min_roi_px %d", opt.half_resolution_min_roi_px);
   if (opt.vertex_stride < 1) return Status::Errorf("vertex flow targets: vertex_stride %d", opt.vertex_stride);
   for (ImageU8& h : half_) h.reserve(max_width / 2 + 1, max_height / 2 + 1, 3);
   MTC_TRY(fb_.init(max_width, max_height, opt.params, pool));
@@ -55,12 +57,17 @@ Status VertexFlowTargets::compute(const ImageU8& synthetic, const ImageU8& frame
   roi.y = std::max(roi.y, 0);
   roi.width = std::min(roi.width, frame.width() - roi.x);
   roi.height = std::min(roi.height, frame.height() - roi.y);
-  const double s = opt_.downscale;  // full-res px per flow px
+  const int ds = (opt_.downscale == 2 || (opt_.half_resolution_min_roi_px > 0 &&
+                                          int64_t(roi.width) * roi.height >= opt_.half_resolution_min_roi_px))
+                     ? 2
+                     : 1;
+  last_downscale_ = ds;
+  const double s = ds;  // full-res px per flow px
   for (int k = 0; k < m; ++k) {  // flow-image pixels (ROI-local, at 1/downscale)
     local_[2 * k] = (vertex_px[2 * index_[k]] - roi.x) / s;
     local_[2 * k + 1] = (vertex_px[2 * index_[k] + 1] - roi.y) / s;
   }
-  if (opt_.downscale == 1) {
+  if (ds == 1) {
     MTC_TRY(fb_.compute_pair_at(synthetic, frame, local_.data(), m, &fwd_, &bwd_, roi).prepend("synthetic <-> frame flow"));
     roi_ = fb_.last_roi();
     if (roi_.x != roi.x || roi_.y != roi.y)

@@ -25,6 +25,13 @@ struct TargetOptions {
   // 1: flow at full resolution; 2: the ROI of both images is averaged 2x2 first and the flow
   // (computed at half resolution, a quarter of the work) is scaled back to full-resolution px.
   int downscale = 1;
+  // ROI-size-adaptive resolution (0 = off): with downscale 1, a compute() whose ROI (the visible
+  // vertices' bounding box grown by roi_margin_px and clipped to the frame) covers at least this
+  // many full-resolution pixels runs at half resolution as downscale 2 does. Decided per call
+  // from the ROI alone (deterministic, independent of the thread count); both resolutions are
+  // planned by init(). A large person has large displacements and texture features, so half
+  // resolution loses little there and costs a quarter of the flow (docs/track.md "Session 5, sweep").
+  int half_resolution_min_roi_px = 0;
   // Targets only for vertices 0, k, 2k, ... (the others get ok = 0), e.g. F_tex's
   // TrackOptions::vertex_stride; the ROI still bounds every visible vertex. The flow is evaluated
   // only where their forward-backward check reads it (Farneback::compute_pair_at), so the work
@@ -44,10 +51,11 @@ class VertexFlowTargets {
   Status compute(const ImageU8& synthetic, const ImageU8& frame, const double* vertex_px, const uint8_t* visible,
                  int num_vertices, double* dest, uint8_t* ok, int* kept = nullptr);
 
-  // Of the last compute, ROI-local (at 1/downscale); only the pixels the check read are set, the
-  // rest is 0 (Farneback::compute_pair_at).
+  // Of the last compute, ROI-local (at 1/last_downscale()); only the pixels the check read are
+  // set, the rest is 0 (Farneback::compute_pair_at).
   const ImageF& forward_flow() const { return fwd_; }
   Roi roi() const { return roi_; }
+  int last_downscale() const { return last_downscale_; }  // 1 or 2: the resolution of the last compute
 
  private:
   TargetOptions opt_;
@@ -55,6 +63,7 @@ class VertexFlowTargets {
   ImageF fwd_, bwd_;
   ImageU8 half_[2];  // downscale 2: the ROI of both images at half resolution
   Roi roi_;
+  int last_downscale_ = 1;
   int max_v_ = 0;
   std::vector<double> local_, local_dest_;
   std::vector<uint8_t> local_ok_;

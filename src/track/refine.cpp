@@ -1171,6 +1171,7 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     if (!st.ok()) return st.prepend("track: flow of the synthetic image: ");
     t0 = Clock::now();
     rep.ms_flow += ms_between(t1, t0);
+    if (targets_.last_downscale() == 2) ++rep.half_res_flows;
 
     n_tex_ = 0;
     for (int n = 0; n < V_; n += opt_.vertex_stride) {

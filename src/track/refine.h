@@ -190,6 +190,7 @@ struct TrackReport {
   bool refined = false;  // false: too few vertices, Ψ_{i+1} returned as is
   fit::LmSummary lm;     // of the last round
   int lm_iterations = 0; // over all rounds
+  int half_res_flows = 0; // rounds whose flow ran at half resolution (flow.downscale 2 or flow.half_resolution_min_roi_px)
   // wall-clock ms of the phases, summed over rounds: texture T_i (skinning + raster of M(Ψ_i^+),
   // in parallel with the first round's skinning + raster of M(Ψ_{i+1}) + texels to extract, then
   // the extraction), synthetic image (render; later rounds also skinning + raster + texels to

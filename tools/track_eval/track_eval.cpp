@@ -440,6 +440,7 @@ track::TrackOptions options_from_env() {
   if (v = to.flow.params.iterations, num("XT_FITS", &v), true) to.flow.params.iterations = int(v);
   if (v = to.atlas_size, num("XT_ATLAS", &v), true) to.atlas_size = int(v);
   if (v = to.flow.downscale, num("XT_DOWN", &v), true) to.flow.downscale = int(v);
+  if (v = to.flow.half_resolution_min_roi_px, num("XT_HALF_ROI", &v), true) to.flow.half_resolution_min_roi_px = int(v);
   num("XT_DZ", &to.w_dz);
   num("XT_POF", &to.w_pof_body);
   num("XT_HAND", &to.w_pof_hand);
@@ -672,7 +673,7 @@ int run_synth(int argc, char** argv) {
   ThreadPool pool(threads);
   Metrics res[2];
   std::vector<double> preds[2];
-  int found[2] = {0, 0}, tracked = 0;
+  int found[2] = {0, 0}, tracked = 0, half_flows = 0;
   double ms3 = 0;
   for (int run = 0; run < 2; ++run) {
     capture::CaptureOptions co;
@@ -695,7 +696,7 @@ int run_synth(int argc, char** argv) {
       }
       if (!st.ok()) return fail(st.message());
       found[run] += r->person;
-      if (run == 1) tracked += r->tracked, ms3 += r->ms_stage3;
+      if (run == 1) tracked += r->tracked, ms3 += r->ms_stage3, half_flows += r->track_half_res_flows;
       if (verbose) {
         double e = 0;
         for (int j = 0; j < 22; ++j) {
@@ -731,8 +732,9 @@ int run_synth(int argc, char** argv) {
                            : "stages 1-3 on the rendered frames",
               N, step, bvh_path.c_str(), int(std::lround(1.0 / (bvh.frame_time * step))), W, H,
               (unsigned long long)seed, threads);
-  std::printf("  person found: %d / %d frames without tracking, %d / %d with; stage 3 refined %d frames, %.1f ms/frame\n",
-              found[0], N, found[1], N, tracked, ms3 / N);
+  std::printf("  person found: %d / %d frames without tracking, %d / %d with; stage 3 refined %d frames, %.1f ms/frame, "
+              "%d flows at half resolution\n",
+              found[0], N, found[1], N, tracked, ms3 / N, half_flows);
   const char* label[2] = {"stages 1-2 (no tracking)", "stages 1-3 (tracking)   "};
   for (int run = 0; run < 2; ++run)
     std::printf("  %s: MPJPE %.1f mm, accel error %.2f mm/frame^2 (pelvis-aligned); absolute: MPJPE %.1f mm, accel "
