@@ -63,6 +63,13 @@ TrackOptions::TrackOptions() {
   flow.downscale = 1;
   flow.params.winsize = 7;
   flow.params.gaussian_window = true;
+  // ...except for a large person: a flow ROI of 150000 px or more (e.g. 390x390; franck.mp4 scaled
+  // to 640x480, the make bench-capture clip, is 150000+ px in every frame) runs at half resolution,
+  // a quarter of the flow. The synthetic checks (~210x410 px) and franck at its 360x288 (<= 103680
+  // px, the frame) never reach it, so their output is that of full resolution; franck at 640x480
+  // got smoother (inside the frame −32.1 % -> −32.5 %, stage 3 63 -> 37 ms CPU; docs/track.md
+  // "Session 5, sweep").
+  flow.half_resolution_min_roi_px = 150000;
   lm.function_tolerance = 1e-6;  // 1e-3: 1.7 fewer iterations, same synthetic accuracy, but franck.mp4 got jerkier
   lm.parameter_tolerance = 1e-8;
   lm.gradient_tolerance = 1e-10;

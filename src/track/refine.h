@@ -49,6 +49,9 @@
 //     and OpenCV's 15 px box: the static background inside the window pulls the person's flow
 //     towards zero (synthetic oracle: median vertex error 4.1 → 3.1 px at half resolution,
 //     4.0 → 1.6 px at full resolution with 2 rounds).
+//     A large person's ROI (>= 150000 px, flow.half_resolution_min_roi_px; franck at 640x480) is
+//     flowed at half resolution with the same 7 px window: a quarter of the flow, and no worse
+//     there (franck 640x480 inside the frame −32.1 % -> −32.5 %); smaller ROIs stay at full.
 //   - Rounds (2): a second render + flow + LM at the refined estimate, for what the first flow
 //     fell short of.
 //   - F_tex is robust by default (not in the paper): each vertex contributes ρ(|Π(v) − v'|²) with
