@@ -30,7 +30,8 @@ Status VertexFlowTargets::init(int max_width, int max_height, int max_vertices, 
 }
 
 Status VertexFlowTargets::compute(const ImageU8& synthetic, const ImageU8& frame, const double* vertex_px,
-                                  const uint8_t* visible, int n, double* dest, uint8_t* ok, int* kept) {
+                                  const uint8_t* visible, int n, double* dest, uint8_t* ok, int* kept,
+                                  bool half_resolution) {
   if (n < 0 || n > max_v_) return Status::Errorf("vertex flow targets: %d vertices, planned for %d", n, max_v_);
   if (kept) *kept = 0;
   double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
@@ -57,7 +58,7 @@ Status VertexFlowTargets::compute(const ImageU8& synthetic, const ImageU8& frame
   roi.y = std::max(roi.y, 0);
   roi.width = std::min(roi.width, frame.width() - roi.x);
   roi.height = std::min(roi.height, frame.height() - roi.y);
-  const int ds = (opt_.downscale == 2 || (opt_.half_resolution_min_roi_px > 0 &&
+  const int ds = (half_resolution || opt_.downscale == 2 || (opt_.half_resolution_min_roi_px > 0 &&
                                           int64_t(roi.width) * roi.height >= opt_.half_resolution_min_roi_px))
                      ? 2
                      : 1;

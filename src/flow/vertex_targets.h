@@ -47,9 +47,9 @@ class VertexFlowTargets {
   // visible[n] (and n a multiple of vertex_stride), dest[2n..2n+1] = vertex_px + forward flow at vertex_px and ok[n] = 1 when the
   // round trip (forward, then backward flow at the destination) returns within
   // fb_max_error_px; other vertices get ok[n] = 0 and dest = vertex_px. Returns (via *kept) the
-  // number of ok vertices.
+  // number of ok vertices. HALF_RESOLUTION: this call at half resolution whatever the options.
   Status compute(const ImageU8& synthetic, const ImageU8& frame, const double* vertex_px, const uint8_t* visible,
-                 int num_vertices, double* dest, uint8_t* ok, int* kept = nullptr);
+                 int num_vertices, double* dest, uint8_t* ok, int* kept = nullptr, bool half_resolution = false);
 
   // Of the last compute, ROI-local (at 1/last_downscale()); only the pixels the check read are
   // set, the rest is 0 (Farneback::compute_pair_at).

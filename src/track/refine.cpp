@@ -1174,7 +1174,8 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     std::memcpy(vis_.data(), raster_.vertex_visible(), size_t(V_));
     rep.visible = 0;
     for (int n = 0; n < V_; ++n) rep.visible += vis_[n];
-    Status st = targets_.compute(synth_, frame, vpx_.data(), vis_.data(), V_, dest_.data(), ok_.data(), &rep.flow_kept);
+    Status st = targets_.compute(synth_, frame, vpx_.data(), vis_.data(), V_, dest_.data(), ok_.data(), &rep.flow_kept,
+                                 round == 0 && opt_.rounds > 1 && opt_.round1_half_resolution);
     if (!st.ok()) return st.prepend("track: flow of the synthetic image: ");
     t0 = Clock::now();
     rep.ms_flow += ms_between(t1, t0);

@@ -170,6 +170,10 @@ struct TrackOptions {
   // franck's joints inside the frame jerkier (640x480: −30.5 % -> −24.0 to −28.5 % in track_eval
   // capture) while the synthetic rows stayed within a point: off (docs/track.md "Per-round LM budget").
   int round1_max_iterations = 0;
+  // Not in the paper: round 1's flow at half resolution (later rounds at flow's resolution), on the
+  // idea that round 2 re-flows from the refined estimate what round 1 left (docs/track.md
+  // "Session 5, sweep"). Off.
+  bool round1_half_resolution = false;
   flow::TargetOptions flow;    // full resolution, 7 px Gaussian window by default (TrackOptions())
   fit::LmOptions lm;
   render::RasterOptions raster;

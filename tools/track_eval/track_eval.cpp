@@ -440,6 +440,7 @@ track::TrackOptions options_from_env() {
   if (v = to.flow.params.iterations, num("XT_FITS", &v), true) to.flow.params.iterations = int(v);
   if (v = to.atlas_size, num("XT_ATLAS", &v), true) to.atlas_size = int(v);
   if (v = to.flow.downscale, num("XT_DOWN", &v), true) to.flow.downscale = int(v);
+  if (v = to.round1_half_resolution, num("XT_R1HALF", &v), true) to.round1_half_resolution = v != 0;
   if (v = to.flow.half_resolution_min_roi_px, num("XT_HALF_ROI", &v), true) to.flow.half_resolution_min_roi_px = int(v);
   num("XT_DZ", &to.w_dz);
   num("XT_POF", &to.w_pof_body);
