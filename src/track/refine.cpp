@@ -70,6 +70,8 @@ TrackOptions::TrackOptions() {
   // got smoother (inside the frame −32.1 % -> −32.5 %, stage 3 63 -> 37 ms CPU; docs/track.md
   // "Session 5, sweep").
   flow.half_resolution_min_roi_px = 150000;
+  // Round 1's flow at half resolution, round 2's at full (docs/track.md "Session 5, sweep").
+  round1_half_resolution = true;
   lm.function_tolerance = 1e-6;  // 1e-3: 1.7 fewer iterations, same synthetic accuracy, but franck.mp4 got jerkier
   lm.parameter_tolerance = 1e-8;
   lm.gradient_tolerance = 1e-10;

@@ -53,6 +53,7 @@
 //     flowed at half resolution with the same 7 px window: a quarter of the flow, and no worse
 //     there (franck 640x480 inside the frame −32.1 % -> −32.5 %); smaller ROIs stay at full.
 //   - Rounds (2): a second render + flow + LM at the refined estimate, for what the first flow
+//     (at half resolution by default: round1_half_resolution)
 //     fell short of.
 //   - F_tex is robust by default (not in the paper): each vertex contributes ρ(|Π(v) − v'|²) with
 //     the Cauchy ρ(s) = c² log(1 + s/c²), c = tex_robust_px, because a few percent of the flow
@@ -170,9 +171,11 @@ struct TrackOptions {
   // franck's joints inside the frame jerkier (640x480: −30.5 % -> −24.0 to −28.5 % in track_eval
   // capture) while the synthetic rows stayed within a point: off (docs/track.md "Per-round LM budget").
   int round1_max_iterations = 0;
-  // Not in the paper: round 1's flow at half resolution (later rounds at flow's resolution), on the
-  // idea that round 2 re-flows from the refined estimate what round 1 left (docs/track.md
-  // "Session 5, sweep"). Off.
+  // Not in the paper: round 1's flow at half resolution (later rounds at flow's resolution): round 2
+  // re-renders at round 1's estimate and re-flows at full resolution what round 1 left. On in
+  // TrackOptions() (with rounds >= 2): a quarter of round 1's flow, stage 3 about 12 % less CPU on
+  // the synthetic bench; make eval-track-bars still passes every row, franck 288–587 inside the
+  // frame −42.2 % -> −31.4 % being the row that lost most (docs/track.md "Session 5, sweep").
   bool round1_half_resolution = false;
   flow::TargetOptions flow;    // full resolution, 7 px Gaussian window by default (TrackOptions())
   fit::LmOptions lm;
