@@ -708,6 +708,13 @@ TEST_CASE("stage-3 chain: flow of the synthetic image moves jittered vertices on
     CHECK(dest_ad == (half ? dest_half : dest));
     CHECK(ok_ad == (half ? ok_half : ok));
   }
+  // compute(..., half_resolution = true) (TrackOptions::round1_half_resolution): downscale 2's.
+  std::vector<double> dest_forced(2 * nv);
+  std::vector<uint8_t> ok_forced(nv);
+  REQUIRE(vt.compute(synth, I1, vhat.data(), vis.data(), nv, dest_forced.data(), ok_forced.data(), nullptr, true).ok());
+  CHECK(vt.last_downscale() == 2);
+  CHECK(dest_forced == dest_half);
+  CHECK(ok_forced == ok_half);
 }
 
 }  // TEST_SUITE
