@@ -63,6 +63,15 @@ TrackOptions::TrackOptions() {
   flow.downscale = 1;
   flow.params.winsize = 7;
   flow.params.gaussian_window = true;
+  // ...except for a large person: a flow ROI of 150000 px or more (e.g. 390x390; franck.mp4 scaled
+  // to 640x480, the make bench-capture clip, is 150000+ px in every frame) runs at half resolution,
+  // a quarter of the flow. The synthetic checks (~210x410 px) and franck at its 360x288 (<= 103680
+  // px, the frame) never reach it, so their output is that of full resolution; franck at 640x480
+  // got smoother (inside the frame −32.1 % -> −32.5 %, stage 3 63 -> 37 ms CPU; docs/track.md
+  // "Session 5, sweep").
+  flow.half_resolution_min_roi_px = 150000;
+  // Round 1's flow at half resolution, round 2's at full (docs/track.md "Session 5, sweep").
+  round1_half_resolution = true;
   lm.function_tolerance = 1e-6;  // 1e-3: 1.7 fewer iterations, same synthetic accuracy, but franck.mp4 got jerkier
   lm.parameter_tolerance = 1e-8;
   lm.gradient_tolerance = 1e-10;
@@ -1272,12 +1281,14 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     rep.visible = 0;
     for (int n = 0; n < V_; ++n) rep.visible += vis_[n];
     const double fcpu0 = thread_cpu_ms(), fpcpu0 = process_cpu_ms();
-    Status st = targets_.compute(synth_, frame, vpx_.data(), vis_.data(), V_, dest_.data(), ok_.data(), &rep.flow_kept);
+    Status st = targets_.compute(synth_, frame, vpx_.data(), vis_.data(), V_, dest_.data(), ok_.data(), &rep.flow_kept,
+                                 round == 0 && opt_.rounds > 1 && opt_.round1_half_resolution);
     if (!st.ok()) return st.prepend("track: flow of the synthetic image: ");
     rep.cpu_ms_flow += thread_cpu_ms() - fcpu0;
     rep.cpu_ms_flow_all += process_cpu_ms() - fpcpu0;
     t0 = Clock::now();
     rep.ms_flow += ms_between(t1, t0);
+    if (targets_.last_downscale() == 2) ++rep.half_res_flows;
 
     n_tex_ = 0;
     for (int n = 0; n < V_; n += opt_.vertex_stride) {
