@@ -118,6 +118,24 @@ void pose(const std::vector<double>& rest, double angle, const double t[3], std:
   }
 }
 
+// A bent sheet (a section of a vertical cylinder, camera frame, metres): GX x GY quads of two
+// triangles over the angle span BEND (rad), radius R, height H, axis at x = 0, z = 2 + DZ; UVs
+// span [0, 1]^2 with u along the bend.
+void bent_sheet(int gx, int gy, double bend, double r, double h, double dz, std::vector<double>* V,
+                std::vector<float>* UV, std::vector<int32_t>* T) {
+  for (int j = 0; j <= gy; ++j)
+    for (int i = 0; i <= gx; ++i) {
+      const double s = double(i) / gx, t = double(j) / gy, ang = (s - 0.5) * bend;
+      V->insert(V->end(), {r * std::sin(ang), (t - 0.5) * h, 2.0 - r * std::cos(ang) + dz});
+      UV->insert(UV->end(), {float(s), float(t)});
+    }
+  for (int j = 0; j < gy; ++j)
+    for (int i = 0; i < gx; ++i) {
+      const int a = j * (gx + 1) + i, b = a + 1, c = a + gx + 1, d = c + 1;
+      T->insert(T->end(), {a, b, d, a, d, c});
+    }
+}
+
 }  // namespace
 
 TEST_SUITE("render") {
@@ -454,17 +472,7 @@ TEST_CASE("texture round trip: render a textured surface, extract T (Eq. 3.12), 
   std::vector<double> V;
   std::vector<float> UV;
   std::vector<int32_t> T;
-  for (int j = 0; j <= kGy; ++j)
-    for (int i = 0; i <= kGx; ++i) {
-      const double s = double(i) / kGx, t = double(j) / kGy, ang = (s - 0.5) * 2.2;
-      V.insert(V.end(), {0.5 * std::sin(ang), (t - 0.5) * 0.8, 2.0 - 0.5 * std::cos(ang)});
-      UV.insert(UV.end(), {float(s), float(t)});
-    }
-  for (int j = 0; j < kGy; ++j)
-    for (int i = 0; i < kGx; ++i) {
-      const int a = j * (kGx + 1) + i, b = a + 1, c = a + kGx + 1, d = c + 1;
-      T.insert(T.end(), {a, b, d, a, d, c});
-    }
+  bent_sheet(kGx, kGy, 2.2, 0.5, 0.8, 0.0, &V, &UV, &T);
   const int nv = int(V.size() / 3), nt = int(T.size() / 3);
   const MeshView mesh{V.data(), nv, T.data(), nt};
   TextureMapper tm;
@@ -628,17 +636,7 @@ TEST_CASE("extract_needed after mark_needed: the texels render reads, the same b
   std::vector<double> V, V2;
   std::vector<float> UV;
   std::vector<int32_t> T;
-  for (int j = 0; j <= kGy; ++j)
-    for (int i = 0; i <= kGx; ++i) {
-      const double s = double(i) / kGx, t = double(j) / kGy, ang = (s - 0.5) * 2.0;
-      V.insert(V.end(), {0.5 * std::sin(ang), (t - 0.5) * 0.8, 2.0 - 0.5 * std::cos(ang)});
-      UV.insert(UV.end(), {float(s), float(t)});
-    }
-  for (int j = 0; j < kGy; ++j)
-    for (int i = 0; i < kGx; ++i) {
-      const int a = j * (kGx + 1) + i, b = a + 1, c = a + kGx + 1, d = c + 1;
-      T.insert(T.end(), {a, b, d, a, d, c});
-    }
+  bent_sheet(kGx, kGy, 2.0, 0.5, 0.8, 0.0, &V, &UV, &T);
   const int nv = int(V.size() / 3), nt = int(T.size() / 3);
   const double shift[3] = {0.03, -0.02, 0.05};
   pose(V, 0.15, shift, &V2);  // the next frame's mesh: it reads other texels
@@ -790,17 +788,7 @@ TEST_CASE("stage-3 chain: flow of the synthetic image moves jittered vertices on
   std::vector<double> rest;
   std::vector<float> uvs;
   std::vector<int32_t> tris;
-  for (int j = 0; j <= kGy; ++j)
-    for (int i = 0; i <= kGx; ++i) {
-      const double s = double(i) / kGx, t = double(j) / kGy, ang = (s - 0.5) * 2.0;
-      rest.insert(rest.end(), {0.6 * std::sin(ang), (t - 0.5) * 0.9, 2.0 - 0.6 * std::cos(ang) + 0.3});
-      uvs.insert(uvs.end(), {float(s), float(t)});
-    }
-  for (int j = 0; j < kGy; ++j)
-    for (int i = 0; i < kGx; ++i) {
-      const int a = j * (kGx + 1) + i, b = a + 1, c = a + kGx + 1, d = c + 1;
-      tris.insert(tris.end(), {a, b, d, a, d, c});
-    }
+  bent_sheet(kGx, kGy, 2.0, 0.6, 0.9, 0.3, &rest, &uvs, &tris);
   const int nv = int(rest.size() / 3), nt = int(tris.size() / 3);
   TextureMapper tm;
   REQUIRE(tm.init(kA, kA, 3, nt, tris.data(), nv, UvView{uvs.data(), nv, nullptr}).ok());
