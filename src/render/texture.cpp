@@ -29,29 +29,20 @@ template <int C, class T>
 void bilinear(const ImageT<T>& img, double x, double y, float* out) {
   const int w = img.width(), h = img.height(), c = C > 0 ? C : img.channels();
   double fx = x - 0.5, fy = y - 0.5;
-  if (C == 3 && fx >= 0 && fy >= 0 && fx < w - 1 && fy < h - 1) {
-    // Interior (w, h > 1 then): the clamps below change nothing; the same arithmetic without them.
-    const int x0 = int(fx), y0 = int(fy);
-    const double ax = fx - x0, ay = fy - y0, bx = 1 - ax, by = 1 - ay;
-    const T* p00 = img.row(y0) + x0 * 3;
-    const T* p10 = img.row(y0 + 1) + x0 * 3;
-    const T* p01 = p00 + 3;
-    const T* p11 = p10 + 3;
-    const double t0 = bx * p00[0] + ax * p01[0], t1 = bx * p00[1] + ax * p01[1], t2 = bx * p00[2] + ax * p01[2];
-    const double d0 = bx * p10[0] + ax * p11[0], d1 = bx * p10[1] + ax * p11[1], d2 = bx * p10[2] + ax * p11[2];
-    out[0] = float(by * t0 + ay * d0);
-    out[1] = float(by * t1 + ay * d1);
-    out[2] = float(by * t2 + ay * d2);
-    return;
+  int x0, y0, x1, y1;
+  if (fx >= 0 && fy >= 0 && fx < w - 1 && fy < h - 1) {
+    // Interior (w, h > 1 then): the clamps below would change nothing, so they are skipped.
+    x0 = int(fx), y0 = int(fy), x1 = x0 + 1, y1 = y0 + 1;
+  } else {
+    if (fx < 0) fx = 0;
+    if (fy < 0) fy = 0;
+    if (fx > w - 1) fx = w - 1;
+    if (fy > h - 1) fy = h - 1;
+    x0 = int(fx), y0 = int(fy);
+    if (x0 > w - 2) x0 = w > 1 ? w - 2 : 0;
+    if (y0 > h - 2) y0 = h > 1 ? h - 2 : 0;
+    x1 = w > 1 ? x0 + 1 : x0, y1 = h > 1 ? y0 + 1 : y0;
   }
-  if (fx < 0) fx = 0;
-  if (fy < 0) fy = 0;
-  if (fx > w - 1) fx = w - 1;
-  if (fy > h - 1) fy = h - 1;
-  int x0 = int(fx), y0 = int(fy);
-  if (x0 > w - 2) x0 = w > 1 ? w - 2 : 0;
-  if (y0 > h - 2) y0 = h > 1 ? h - 2 : 0;
-  const int x1 = w > 1 ? x0 + 1 : x0, y1 = h > 1 ? y0 + 1 : y0;
   const double ax = fx - x0, ay = fy - y0;
   const T* r0 = img.row(y0);
   const T* r1 = img.row(y1);
