@@ -111,74 +111,50 @@ void LmSolver::accumulate_rows(const double* J, const double* r, int i0, int i1,
   }
 }
 
-void LmSolver::accumulate_sparse_rows(const int* nz, const double* val, int k, int nr, int stride, const double* r,
-                                      int n, double* A, double* g) {
-  if (nr != 2 && nr != 3) {
-    for (int t = 0; t < nr; ++t) accumulate_sparse_row(nz, val + int64_t(t) * stride, k, r[t], n, A, g);
-    return;
-  }
-  // Two adjacent columns (nz[b + 1] = nz[b] + 1: a joint's 3 unknowns, chains in post-order) go
-  // together (GCC vector extension): per cell the same products and additions, in row order.
-  const auto ld = ld2;
-  const double* v0 = val;
-  const double* v1 = val + stride;
-  const double* v2 = nr == 3 ? val + 2 * int64_t(stride) : nullptr;
+namespace {
+
+// NR rows (2 or 3) sharing the nonzero columns NZ (values VAL + t * STRIDE): two adjacent columns
+// (nz[b + 1] = nz[b] + 1: a joint's 3 unknowns, chains in post-order) go together (GCC vector
+// extension); per cell the same products and additions as accumulate_sparse_row, in row order.
+template <int NR>
+void accumulate_row_group(const int* nz, const double* val, int k, int64_t stride, const double* r, int n, double* A,
+                          double* g) {
+  const double* v[NR];
+  for (int t = 0; t < NR; ++t) v[t] = val + t * stride;
   for (int a = 0; a < k; ++a) {
     const int ja = nz[a];
     double* Arow = A + int64_t(ja) * n;  // lower triangle: A(ja, jb), jb <= ja
-    const double a0 = v0[a], a1 = v1[a];
-    const V2 a0v = {a0, a0}, a1v = {a1, a1};
-    g[ja] += a0 * r[0];
-    g[ja] += a1 * r[1];
+    double at[NR];
+    V2 atv[NR];
+    for (int t = 0; t < NR; ++t) at[t] = v[t][a], atv[t] = V2{at[t], at[t]};
+    for (int t = 0; t < NR; ++t) g[ja] += at[t] * r[t];
     int b = 0;
-    if (v2) {
-      const double a2 = v2[a];
-      const V2 a2v = {a2, a2};
-      g[ja] += a2 * r[2];
-      while (b < a) {
-        double* c = Arow + nz[b];
-        if (nz[b + 1] == nz[b] + 1) {
-          V2 cv = ld(c);
-          cv += a0v * ld(v0 + b);
-          cv += a1v * ld(v1 + b);
-          cv += a2v * ld(v2 + b);
-          std::memcpy(c, &cv, sizeof(cv));
-          b += 2;
-        } else {
-          *c += a0 * v0[b];
-          *c += a1 * v1[b];
-          *c += a2 * v2[b];
-          ++b;
-        }
-      }
-      if (b == a) {
-        double& c = Arow[nz[b]];
-        c += a0 * v0[b];
-        c += a1 * v1[b];
-        c += a2 * v2[b];
-      }
-    } else {
-      while (b < a) {
-        double* c = Arow + nz[b];
-        if (nz[b + 1] == nz[b] + 1) {
-          V2 cv = ld(c);
-          cv += a0v * ld(v0 + b);
-          cv += a1v * ld(v1 + b);
-          std::memcpy(c, &cv, sizeof(cv));
-          b += 2;
-        } else {
-          *c += a0 * v0[b];
-          *c += a1 * v1[b];
-          ++b;
-        }
-      }
-      if (b == a) {
-        double& c = Arow[nz[b]];
-        c += a0 * v0[b];
-        c += a1 * v1[b];
+    while (b < a) {
+      double* c = Arow + nz[b];
+      if (nz[b + 1] == nz[b] + 1) {
+        V2 cv = ld2(c);
+        for (int t = 0; t < NR; ++t) cv += atv[t] * ld2(v[t] + b);
+        std::memcpy(c, &cv, sizeof(cv));
+        b += 2;
+      } else {
+        for (int t = 0; t < NR; ++t) *c += at[t] * v[t][b];
+        ++b;
       }
     }
+    if (b == a) {
+      double& c = Arow[nz[b]];
+      for (int t = 0; t < NR; ++t) c += at[t] * v[t][b];
+    }
   }
+}
+
+}  // namespace
+
+void LmSolver::accumulate_sparse_rows(const int* nz, const double* val, int k, int nr, int stride, const double* r,
+                                      int n, double* A, double* g) {
+  if (nr == 2) return accumulate_row_group<2>(nz, val, k, stride, r, n, A, g);
+  if (nr == 3) return accumulate_row_group<3>(nz, val, k, stride, r, n, A, g);
+  for (int t = 0; t < nr; ++t) accumulate_sparse_row(nz, val + int64_t(t) * stride, k, r[t], n, A, g);
 }
 
 void LmSolver::accumulate_sparse_row(const int* nz, const double* val, int k, double ri, int n, double* A, double* g) {
