@@ -195,6 +195,103 @@ TEST_CASE("lm: envelope Cholesky on a pool gives the same bits as without") {
   CHECK(!cholesky_envelope_inplace(E2.data(), n, first.data(), inv.data(), &pool));
 }
 
+// The envelope factorisation as it was written with Eigen's dot products, row by row (the
+// reference for the bits of cholesky_envelope_inplace's own dot products and row groups).
+bool envelope_reference(double* M, int n) {
+  using CV = Eigen::Map<const Eigen::VectorXd>;
+  std::vector<int> first(n);
+  std::vector<double> inv(n);
+  for (int i = 0; i < n; ++i) {
+    int f = 0;
+    while (f < i && M[i * n + f] == 0.0) ++f;
+    first[i] = f;
+  }
+  for (int i = 0; i < n; ++i) {
+    double* Mi = M + i * n;
+    for (int j = first[i]; j < i; ++j) {
+      const int f = std::max(first[i], first[j]);
+      Mi[j] = (Mi[j] - CV(Mi + f, j - f).dot(CV(M + j * n + f, j - f))) * inv[j];
+    }
+    const double d = Mi[i] - CV(Mi + first[i], i - first[i]).squaredNorm();
+    if (!(d > 0.0)) return false;
+    Mi[i] = std::sqrt(d);
+    inv[i] = 1.0 / Mi[i];
+  }
+  return true;
+}
+
+// A symmetric positive definite matrix (diagonally dominant) shaped like stage 3's: 3 unknowns per
+// node of a random tree (parents after children), each row coupled to the columns from its node's
+// earliest descendant on (envelopes nested or not), plus a few dense trailing rows.
+std::vector<double> tree_spd(int nodes, int dense_rows, Prng& rng) {
+  std::vector<int> parent(nodes), first_node(nodes);
+  for (int v = 0; v < nodes; ++v) first_node[v] = v;
+  // post-order: node v's parent is a later node; its subtree is [first_node, v]
+  for (int v = 0; v + 1 < nodes; ++v) parent[v] = v + 1 + int(rng.uniform() * std::min(3, nodes - 1 - v));
+  for (int v = 0; v + 1 < nodes; ++v)  // v's own first is final here (its children are < v)
+    first_node[parent[v]] = std::min(first_node[parent[v]], first_node[v]);
+  const int n = 3 * nodes + dense_rows;
+  std::vector<double> M(size_t(n) * n, 0.0);
+  for (int v = 0; v < nodes; ++v)
+    for (int a = 0; a < 3; ++a) {
+      const int i = 3 * v + a;
+      for (int j = 3 * first_node[v]; j < i; ++j) M[size_t(i) * n + j] = rng.normal();
+      M[size_t(i) * n + i] = 3.0 * n;
+    }
+  for (int i = 3 * nodes; i < n; ++i) {
+    for (int j = 0; j < i; ++j) M[size_t(i) * n + j] = rng.normal();
+    M[size_t(i) * n + i] = 3.0 * n;
+  }
+  return M;
+}
+
+TEST_CASE("lm: envelope Cholesky and its solve give the bits of the Eigen row-by-row form") {
+  // Every dot-product length from 0 up appears (envelopes of 0..n columns), rows in groups of 3
+  // with one first column and groups cut short: the factor bit for bit as the reference's; the
+  // solve with envelope_columns equal to the scanning one; with a pool the same bits.
+  Prng rng(17);
+  ThreadPool pool(2);
+  for (int trial = 0; trial < 4; ++trial) {
+    const int nodes = 6 + 9 * trial, dense = trial % 2 == 0 ? 3 : 2;
+    const std::vector<double> M = tree_spd(nodes, dense, rng);
+    const int n = 3 * nodes + dense;
+    std::vector<double> R = M, E = M, P = M, inv(n);
+    std::vector<int> first(n), start(n + 1), rows(size_t(n) * (n - 1) / 2 + 1);
+    REQUIRE(envelope_reference(R.data(), n));
+    REQUIRE(cholesky_envelope_inplace(E.data(), n, first.data(), inv.data()));
+    REQUIRE(cholesky_envelope_inplace(P.data(), n, first.data(), inv.data(), &pool));
+    int differ = 0, differ_pool = 0;
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j <= i; ++j) {
+        differ += R[size_t(i) * n + j] != E[size_t(i) * n + j];
+        differ_pool += P[size_t(i) * n + j] != E[size_t(i) * n + j];
+      }
+    CHECK(differ == 0);
+    CHECK(differ_pool == 0);
+    int reach = 0;  // the column lists against a direct count
+    for (int k = 0; k < n; ++k) reach += k - first[k];
+    CHECK(envelope_columns(first.data(), n, start.data(), rows.data()) == reach);
+    std::vector<double> b0(n), b1(n), b2(n);
+    for (int i = 0; i < n; ++i) b0[i] = b1[i] = b2[i] = rng.normal();
+    cholesky_envelope_solve(E.data(), n, first.data(), b1.data());
+    cholesky_envelope_solve(E.data(), n, first.data(), b2.data(), start.data(), rows.data());
+    int differ_solve = 0;
+    for (int i = 0; i < n; ++i) differ_solve += b1[i] != b2[i];
+    CHECK(differ_solve == 0);
+    // And the factor solves the system: M x = b0 (M's lower triangle mirrored).
+    std::vector<double> Mx(n, 0.0);
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j <= i; ++j) {
+        const double a = M[size_t(i) * n + j];
+        Mx[i] += a * b2[j];
+        if (j < i) Mx[j] += a * b2[i];
+      }
+    double err = 0;
+    for (int i = 0; i < n; ++i) err = std::max(err, std::fabs(Mx[i] - b0[i]));
+    CHECK(err < 1e-12);
+  }
+}
+
 TEST_CASE("lm: linear least squares matches the QR solution") {
   Prng rng(11);
   LinearLs p;

@@ -65,7 +65,9 @@ Status LmSolver::init(int max_residuals, int max_parameters, bool dense_jacobian
   const int64_t jac = dense_jacobian ? m * n : 0;  // doubles per Jacobian buffer (J, J_try)
   const int64_t total = 2 * m + 2 * jac + 3 * n * n + 7 * n;
   mem_ = static_cast<double*>(std::malloc(sizeof(double) * size_t(total)));
-  nz_ = static_cast<int*>(std::malloc(sizeof(int) * size_t(n)));
+  // nz_: scratch / the envelope's first columns (n), then envelope_columns' start (n + 1) and rows
+  // (the first columns of a dense-Jacobian problem after them: nz_ is normal_equations' scratch)
+  nz_ = static_cast<int*>(std::malloc(sizeof(int) * size_t(3 * n + 1 + n * (n - 1) / 2)));
   if (!mem_ || !nz_) {
     release();
     return Status::Errorf("LmSolver::init: cannot allocate %lld doubles", (long long)total);
@@ -85,6 +87,8 @@ Status LmSolver::init(int max_residuals, int max_parameters, bool dense_jacobian
   x_try_ = p; p += n;
   A_try_ = p; p += n * n;
   g_try_ = p; p += n;
+  col_start_ = nz_ + n;
+  col_rows_ = col_start_ + n + 1;
   max_m_ = max_residuals;
   max_n_ = max_parameters;
   dense_jacobian_ = dense_jacobian;
@@ -167,67 +171,182 @@ void LmSolver::accumulate_sparse_row(const int* nz, const double* val, int k, do
   }
 }
 
+namespace {
+
+#define LM_UNROLL _Pragma("GCC unroll 4")  // the loops over a row group's R <= 3 rows, written out
+
+// Eigen 3.4's dot product of two unaligned maps (CVec(a, len).dot(CVec(b, len)), squaredNorm with
+// a = b), written out for R rows against the same B so that they share its loads: its redux over
+// SSE2 packets of two (lm.cpp is compiled without -mavx) adds the products in this order —
+// len < 2: the one product (0 when empty); else two packet sums s0 (elements 4k, 4k+1) and s1
+// (4k+2, 4k+3) while four fit, s0 + s1, s0 + the packet at (len & ~3) when len & 2, the two halves
+// of s0, then the odd last product. tests/test_fit.cpp compares it with Eigen's bit for bit.
+template <int R>
+__attribute__((always_inline)) inline void dots_eigen_order(const double* const* a, const double* b, int len, double* out) {
+  if (len < 2) {
+    LM_UNROLL for (int r = 0; r < R; ++r) out[r] = len == 0 ? 0.0 : a[r][0] * b[0];
+    return;
+  }
+  const int e1 = len & ~1, e2 = len & ~3;
+  V2 s0[R];
+  const V2 b0 = ld2(b);
+  LM_UNROLL for (int r = 0; r < R; ++r) s0[r] = ld2(a[r]) * b0;
+  if (e1 > 2) {
+    V2 s1[R];
+    const V2 b1 = ld2(b + 2);
+    LM_UNROLL for (int r = 0; r < R; ++r) s1[r] = ld2(a[r] + 2) * b1;
+    for (int k = 4; k < e2; k += 4) {
+      const V2 bk = ld2(b + k), bk2 = ld2(b + k + 2);
+      LM_UNROLL for (int r = 0; r < R; ++r) {
+        s0[r] += ld2(a[r] + k) * bk;
+        s1[r] += ld2(a[r] + k + 2) * bk2;
+      }
+    }
+    LM_UNROLL for (int r = 0; r < R; ++r) s0[r] += s1[r];
+    if (e1 > e2) {
+      const V2 bk = ld2(b + e2);
+      LM_UNROLL for (int r = 0; r < R; ++r) s0[r] += ld2(a[r] + e2) * bk;
+    }
+  }
+  LM_UNROLL for (int r = 0; r < R; ++r) {
+    double s = s0[r][0] + s0[r][1];
+    if (len & 1) s += a[r][len - 1] * b[len - 1];
+    out[r] = s;
+  }
+}
+
+// Rows [i0, i0 + R) of the factor (all with first column FI) at the columns [j0, j1), j1 <= i0:
+// L_ij = (M_ij − L_i,f:j · L_j,f:j) / L_jj, f = max(FI, f_j), the R rows in step (each entry the
+// expression of the row-by-row loop).
+template <int R>
+inline void envelope_rows(double* M, int n, const int* first, const double* inv, int i0, int fi, int j0, int j1) {
+  double* Mi[R];
+  LM_UNROLL for (int r = 0; r < R; ++r) Mi[r] = M + int64_t(i0 + r) * n;
+  for (int j = std::max(fi, j0); j < j1; ++j) {
+    const double* Mj = M + int64_t(j) * n;
+    const int f = std::max(fi, first[j]);
+    const double* a[R];
+    LM_UNROLL for (int r = 0; r < R; ++r) a[r] = Mi[r] + f;
+    double d[R];
+    dots_eigen_order<R>(a, Mj + f, j - f, d);
+    LM_UNROLL for (int r = 0; r < R; ++r) Mi[r][j] = (Mi[r][j] - d[r]) * inv[j];
+  }
+}
+
+// Rows [r0, r1) of the factorisation left of column JEND (JEND < 0: each row complete, with its
+// pivot; false when a pivot is not positive). Rows go in groups of up to 3 with the same first
+// column (a joint's 3 unknowns in stage 3): the group's columns left of its first row in step
+// (one load of row j for the 3), then its rows one by one (the entries between the group's rows
+// in step for the rows below), each entry and pivot the expression of the plain row-by-row loop.
+bool envelope_range(double* M, int n, const int* first, double* inv, int r0, int r1, int jend) {
+  const auto block = [&](int i, int g, int j0, int j1) {
+    const int fi = first[i];
+    if (g == 3) envelope_rows<3>(M, n, first, inv, i, fi, j0, j1);
+    else if (g == 2) envelope_rows<2>(M, n, first, inv, i, fi, j0, j1);
+    else envelope_rows<1>(M, n, first, inv, i, fi, j0, j1);
+  };
+  int i = r0;
+  while (i < r1) {
+    int g = 1;
+    while (g < 3 && i + g < r1 && first[i + g] == first[i]) ++g;
+    if (jend >= 0) {
+      block(i, g, 0, jend);
+      i += g;
+      continue;
+    }
+    block(i, g, 0, i);
+    for (int r = 0; r < g; ++r) {
+      const int ii = i + r;
+      double* Mi = M + int64_t(ii) * n;
+      const int fi = first[ii];
+      const double* a[1] = {Mi + fi};
+      double d;
+      dots_eigen_order<1>(a, Mi + fi, ii - fi, &d);
+      d = Mi[ii] - d;
+      if (!(d > 0.0) || !std::isfinite(d)) return false;
+      const double lii = std::sqrt(d);
+      Mi[ii] = lii;
+      inv[ii] = 1.0 / lii;
+      if (r + 1 < g) block(ii + 1, g - r - 1, ii, ii + 1);  // column ii of the group's rows below
+    }
+    i += g;
+  }
+  return true;
+}
+
+}  // namespace
+
 // With f_i the first nonzero column of row i (lower triangle), L_ij = 0 for j < f_i (the factor
 // stays inside the envelope), so the dot products run over [max(f_i, f_j), j). Row by row (row i
 // needs rows f_i..i-1 only): every entry is the same expression as in the column-by-column loop,
-// without its scan over the rows that do not reach column j.
+// without its scan over the rows that do not reach column j; rows with the same first column go
+// in step (envelope_range).
 // With POOL: the trailing rows whose envelope spans half the matrix or more (stage 3: the spine,
 // root and t, most of the work) are formed left of the first of them (column T) on the pool, two
 // halves of those rows as two tasks (each entry needs rows < T and its own row's earlier entries
 // only), then their T.. part and pivots in order. Every entry is the same expression either way.
-bool cholesky_envelope_inplace(double* M, int n, int* first, double* inv, ThreadPool* pool) {
-  for (int i = 0; i < n; ++i) {
-    const double* Mi = M + int64_t(i) * n;
-    int f = 0;
-    while (f < i && Mi[f] == 0.0) ++f;
-    first[i] = f;
-  }
+bool cholesky_envelope_inplace(double* M, int n, int* first, double* inv, ThreadPool* pool, bool first_known) {
+  if (!first_known)
+    for (int i = 0; i < n; ++i) {
+      const double* Mi = M + int64_t(i) * n;
+      int f = 0;
+      while (f < i && Mi[f] == 0.0) ++f;
+      first[i] = f;
+    }
   int T = n;  // the trailing rows [T, n) with i − f_i >= n / 2 (so f_i < T)
   while (T > 1 && (T - 1) - first[T - 1] >= n / 2) --T;
   const bool split = pool && pool->size() > 1 && n - T >= 4;
-  // Row i's entries [max(f_i, j0), j1), then (PIVOT) its diagonal.
-  const auto row = [M, n, first, inv](int i, int j0, int j1, bool pivot) {
-    double* Mi = M + int64_t(i) * n;
-    const int fi = first[i];
-    for (int j = std::max(fi, j0); j < j1; ++j) {
-      const double* Mj = M + int64_t(j) * n;
-      const int f = std::max(fi, first[j]);
-      Mi[j] = (Mi[j] - CVec(Mi + f, j - f).dot(CVec(Mj + f, j - f))) * inv[j];
-    }
-    if (!pivot) return true;
-    const double d = Mi[i] - CVec(Mi + fi, i - fi).squaredNorm();
-    if (!(d > 0.0) || !std::isfinite(d)) return false;
-    const double lii = std::sqrt(d);
-    Mi[i] = lii;
-    inv[i] = 1.0 / lii;
-    return true;
-  };
-  if (!split) {
-    for (int i = 0; i < n; ++i) {
-      double* Mi = M + int64_t(i) * n;
-      const int fi = first[i];
-      for (int j = fi; j < i; ++j) {
-        const double* Mj = M + int64_t(j) * n;
-        const int f = std::max(fi, first[j]);
-        Mi[j] = (Mi[j] - CVec(Mi + f, j - f).dot(CVec(Mj + f, j - f))) * inv[j];
-      }
-      const double d = Mi[i] - CVec(Mi + fi, i - fi).squaredNorm();
-      if (!(d > 0.0) || !std::isfinite(d)) return false;
-      const double lii = std::sqrt(d);
-      Mi[i] = lii;
-      inv[i] = 1.0 / lii;
-    }
-    return true;
-  }
-  for (int i = 0; i < T; ++i)
-    if (!row(i, 0, i, true)) return false;
+  if (!split) return envelope_range(M, n, first, inv, 0, n, -1);
+  if (!envelope_range(M, n, first, inv, 0, T, -1)) return false;
   const int mid = T + (n - T) / 2;
   pool->parallel_for(2, [&](int t) {
-    for (int i = t == 0 ? T : mid; i < (t == 0 ? mid : n); ++i) row(i, 0, T, false);
+    if (t == 0) envelope_range(M, n, first, inv, T, mid, T);
+    else envelope_range(M, n, first, inv, mid, n, T);
   });
-  for (int i = T; i < n; ++i)  // entries [T, i) and the pivot
-    if (!row(i, T, i, true)) return false;
+  // entries [T, i) and the pivots: rows already formed left of T (block's j0 = T skips them)
+  int i = T;
+  while (i < n) {
+    int g = 1;
+    while (g < 3 && i + g < n && first[i + g] == first[i]) ++g;
+    // as envelope_range's complete rows, from column T
+    for (int r = 0; r < g; ++r) {
+      const int ii = i + r;
+      if (r == 0) {
+        const int fi = first[i];
+        if (g == 3) envelope_rows<3>(M, n, first, inv, i, fi, T, i);
+        else if (g == 2) envelope_rows<2>(M, n, first, inv, i, fi, T, i);
+        else envelope_rows<1>(M, n, first, inv, i, fi, T, i);
+      }
+      double* Mi = M + int64_t(ii) * n;
+      const int fi = first[ii];
+      const double* a[1] = {Mi + fi};
+      double d;
+      dots_eigen_order<1>(a, Mi + fi, ii - fi, &d);
+      d = Mi[ii] - d;
+      if (!(d > 0.0) || !std::isfinite(d)) return false;
+      const double lii = std::sqrt(d);
+      Mi[ii] = lii;
+      inv[ii] = 1.0 / lii;
+      const int rest = g - r - 1;
+      if (rest == 2) envelope_rows<2>(M, n, first, inv, ii + 1, first[ii + 1], ii, ii + 1);
+      else if (rest == 1) envelope_rows<1>(M, n, first, inv, ii + 1, first[ii + 1], ii, ii + 1);
+    }
+    i += g;
+  }
   return true;
+}
+
+int envelope_columns(const int* first, int n, int* start, int* rows) {
+  // Column i's count = #{k : first[k] <= i < k}: +1 at first[k], −1 at k, summed up.
+  for (int i = 0; i <= n; ++i) start[i] = 0;
+  for (int k = 0; k < n; ++k) ++start[first[k] + 1], --start[k + 1];
+  for (int i = 0; i < n; ++i) start[i + 1] += start[i];
+  for (int i = 0; i < n; ++i) start[i + 1] += start[i];  // counts -> offsets
+  for (int k = 0; k < n; ++k)  // k ascending: each column's rows ascending
+    for (int i = first[k]; i < k; ++i) rows[start[i]++] = k;
+  for (int i = n; i > 0; --i) start[i] = start[i - 1];  // start[i] was advanced to start[i + 1]
+  start[0] = 0;
+  return start[n];
 }
 
 bool cholesky_inplace(double* M, int n) {
@@ -263,17 +382,26 @@ void cholesky_solve(const double* L, int n, double* b) {
   }
 }
 
-void cholesky_envelope_solve(const double* L, int n, const int* first, double* b) {
+void cholesky_envelope_solve(const double* L, int n, const int* first, double* b, const int* start, const int* rows) {
   for (int i = 0; i < n; ++i) {  // L y = b over row i's envelope [first_i, i)
     const double* Li = L + int64_t(i) * n;
     double s = b[i];
     for (int k = first[i]; k < i; ++k) s -= Li[k] * b[k];
     b[i] = s / Li[i];
   }
-  for (int i = n - 1; i >= 0; --i) {  // L^T x = y: column i below the diagonal, rows whose envelope reaches i
+  // L^T x = y: column i below the diagonal, the rows whose envelope reaches i, ascending (from
+  // envelope_columns when given; else a scan over every row below).
+  for (int i = n - 1; i >= 0; --i) {
     double s = b[i];
-    for (int k = i + 1; k < n; ++k)
-      if (first[k] <= i) s -= L[int64_t(k) * n + i] * b[k];
+    if (start) {
+      for (int e = start[i]; e < start[i + 1]; ++e) {
+        const int k = rows[e];
+        s -= L[int64_t(k) * n + i] * b[k];
+      }
+    } else {
+      for (int k = i + 1; k < n; ++k)
+        if (first[k] <= i) s -= L[int64_t(k) * n + i] * b[k];
+    }
     b[i] = s / L[int64_t(i) * n + i];
   }
 }
@@ -315,6 +443,10 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
   s.initial_cost = s.final_cost = cost;
   double mu = o.initial_damping, nu = 2.0;
   bool fresh = true;  // A, g must be rebuilt from J at x
+  // The envelope's first columns (computed after normal_equations' use of nz_ as scratch: the dense
+  // path keeps no first columns, so its columns are rebuilt at every fresh A).
+  int* first = normal ? nz_ : col_rows_ + max_n_ * (max_n_ - 1) / 2;
+  bool columns_valid = false;  // col_start_, col_rows_ are envelope_columns(first) (this solve)
 
   while (true) {
     if (fresh) {
@@ -332,6 +464,33 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
         // Moré's rule: the scale of a parameter never shrinks during one solve.
         d_[j] = (s.accepted_steps == 0 || !o.jacobi_scaling) ? dj : std::max(d_[j], dj);
       }
+      // A's lower triangle -> D^-1 A D^-1 in place (A is not read again until it is replaced at
+      // the next accepted step): rejected steps reuse it, only mu changes.
+      for (int i = 0; i < n; ++i) {
+        double* Ai = A_ + int64_t(i) * n;
+        const double di = 1.0 / d_[i];
+        int j = 0;
+        for (; j + 2 <= i; j += 2) {  // two at a time (GCC vector extension), the same two operations each
+          const V2 v = (ld2(Ai + j) * V2{di, di}) / ld2(d_ + j);
+          std::memcpy(Ai + j, &v, sizeof(v));
+        }
+        for (; j < i; ++j) Ai[j] = Ai[j] * di / d_[j];
+        Ai[i] = Ai[i] * di * di;
+        gs_[i] = g_[i] * di;
+      }
+      if (o.envelope_cholesky) {  // the envelope of every M until the next accepted step
+        bool same = columns_valid;
+        for (int i = 0; i < n; ++i) {
+          const double* Ai = A_ + int64_t(i) * n;
+          int f = 0;
+          while (f + 4 <= i && Ai[f] == 0.0 && Ai[f + 1] == 0.0 && Ai[f + 2] == 0.0 && Ai[f + 3] == 0.0) f += 4;
+          while (f < i && Ai[f] == 0.0) ++f;
+          same = same && first[i] == f;
+          first[i] = f;
+        }
+        if (!same) envelope_columns(first, n, col_start_, col_rows_);  // the same envelope: the same columns
+        columns_valid = true;
+      }
       fresh = false;
     }
     // Stop: max_iterations steps tried.
@@ -340,28 +499,21 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
     if (mu > o.max_damping) return finish(LmTermination::kDampingLimit);
     ++s.iterations;
 
-    // (D^-1 A D^-1 + mu I) h~ = -D^-1 g, lower triangle.
+    // (D^-1 A D^-1 + mu I) h~ = -D^-1 g, lower triangle (A_ holds D^-1 A D^-1, gs_ = D^-1 g).
     for (int i = 0; i < n; ++i) {
       const double* Ai = A_ + int64_t(i) * n;
       double* Mi = M_ + int64_t(i) * n;
-      const double di = 1.0 / d_[i];
-      int j = 0;
-      for (; j + 2 <= i; j += 2) {  // two at a time (GCC vector extension), the same two operations each
-        const V2 v = (ld2(Ai + j) * V2{di, di}) / ld2(d_ + j);
-        std::memcpy(Mi + j, &v, sizeof(v));
-      }
-      for (; j < i; ++j) Mi[j] = Ai[j] * di / d_[j];
-      Mi[i] = Ai[i] * di * di + mu;
-      gs_[i] = g_[i] * di;
+      std::memcpy(Mi, Ai, sizeof(double) * size_t(i));
+      Mi[i] = Ai[i] + mu;
     }
-    if (!(o.envelope_cholesky ? cholesky_envelope_inplace(M_, n, nz_, x_try_, pool_)  // x_try_: scratch until the step
+    if (!(o.envelope_cholesky ? cholesky_envelope_inplace(M_, n, first, x_try_, pool_, true)  // x_try_: scratch until the step
                               : cholesky_inplace(M_, n))) {
       mu *= nu;
       nu *= 2.0;
       continue;
     }
     h = -gs;
-    if (o.envelope_cholesky) cholesky_envelope_solve(M_, n, nz_, h_);  // nz_: the envelope's first columns
+    if (o.envelope_cholesky) cholesky_envelope_solve(M_, n, first, h_, col_start_, col_rows_);
     else cholesky_solve(M_, n, h_);
     const double model_decrease = 0.5 * (mu * h.squaredNorm() - h.dot(gs));
     h.array() /= d.array();  // h = D^-1 h~ (h~ kept implicit below via D h)

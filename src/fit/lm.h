@@ -151,7 +151,8 @@ class LmSolver {
   ThreadPool* pool_ = nullptr;
   bool dense_jacobian_ = true;
   double* mem_ = nullptr;   // one block holding every buffer below
-  int* nz_ = nullptr;       // per-row nonzero column indices (n)
+  int* nz_ = nullptr;       // per-row nonzero column indices (n); the envelope's first columns
+  int *col_start_ = nullptr, *col_rows_ = nullptr;  // envelope_columns of the envelope (in nz_'s block)
   double *r_ = nullptr, *J_ = nullptr, *r_try_ = nullptr, *J_try_ = nullptr;
   double *A_ = nullptr, *M_ = nullptr, *g_ = nullptr, *gs_ = nullptr, *d_ = nullptr;
   double *h_ = nullptr, *x_try_ = nullptr;
@@ -162,15 +163,25 @@ class LmSolver {
 // triangle read, L written to the lower triangle); false when a pivot is not positive.
 bool cholesky_inplace(double* M, int n);
 // The same factorisation skipping each row's leading zeros (its envelope, where L's nonzeros
-// stay); FIRST (n ints) gets each row's first column; INV: scratch of n doubles (1 / L_ii).
-// Equal to cholesky_inplace up to rounding.
+// stay); FIRST (n ints) gets each row's first column (FIRST_KNOWN: the caller gives them, the
+// leading zeros of M's rows); INV: scratch of n doubles (1 / L_ii). Equal to cholesky_inplace up to
+// rounding; the dot products are Eigen's (its order of additions), rows with the same first
+// column formed in step.
 // POOL (optional): the long trailing rows are formed partly on it; the same values.
-bool cholesky_envelope_inplace(double* M, int n, int* first, double* inv, ThreadPool* pool = nullptr);
+bool cholesky_envelope_inplace(double* M, int n, int* first, double* inv, ThreadPool* pool = nullptr,
+                               bool first_known = false);
 // Solves L L^T y = b in place (b -> y) with the factor from cholesky_inplace.
 void cholesky_solve(const double* L, int n, double* b);
+// The rows below the diagonal whose envelope [FIRST[k], k) reaches column i, for every column i:
+// ROWS[START[i] .. START[i + 1]) ascending (START: n + 1 ints; ROWS: up to n (n − 1) / 2 ints);
+// returns START[n].
+int envelope_columns(const int* first, int n, int* start, int* rows);
 // The same with the factor from cholesky_envelope_inplace and its FIRST columns: the products with
 // the zeros outside the envelope skipped, the others in cholesky_solve's order (the same values).
-void cholesky_envelope_solve(const double* L, int n, const int* first, double* b);
+// START, ROWS (optional, from envelope_columns): the back substitution visits only the rows that
+// reach each column instead of scanning every row below.
+void cholesky_envelope_solve(const double* L, int n, const int* first, double* b, const int* start = nullptr,
+                             const int* rows = nullptr);
 
 }  // namespace fit
 }  // namespace mtc
