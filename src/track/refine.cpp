@@ -144,6 +144,8 @@ void Tracker::pack(const model::Params& p, double* x) const {
 // Forward kinematics of cur_ = base_ with x; same recursion as model::Evaluator (Rg_j = Rg_p R(θ_j),
 // T_j = T_p + Rg_p (J_j − J_p), root: Rg_0 = C R(θ_0), T_0 = t), plus ω of the free joints.
 void Tracker::forward_(const double* x, bool want_jac) {
+  tex_cache_hit_ = want_jac && tex_cache_ok_ &&
+                   std::memcmp(x, tex_cache_x_, sizeof(double) * size_t(last_num_parameters())) == 0;
   cur_ = base_;
   for (int s = 0; s < n_free_joints_; ++s)
     for (int a = 0; a < 3; ++a) cur_.theta[free_joint_[s]][a] = x[3 * s + a];
@@ -240,25 +242,56 @@ int Tracker::take_columns_(uint8_t* mark, int* cols) const {
   return k;
 }
 
-// Posed vertex v into X and its Jacobian in sparse form: for the NS touched free joints SLOTS[k],
-// D[k][a][i] = dX_i / dθ_{slot,a}; dX/dt = I (skinning weights sum to 1). Same maths as add_vertex_,
-// regrouped: Σ_q w_q ω_{k,a} × (y_q − T_k) = ω_{k,a} × (Y_k − W_k T_k) with Y_k = Σ w_q y_q and
-// W_k = Σ w_q over the influences q that have k as an ancestor (one cross product per joint).
-int Tracker::vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], bool jac) const {
-  const int32_t* js = m_->skin_joints() + model::kMaxInfluences * size_t(v);
-  const float* ws = m_->skin_weights() + model::kMaxInfluences * size_t(v);
-  const double* x = &shaped_[3 * size_t(v)];
-  double wsum = 0;
-  for (int q = 0; q < model::kMaxInfluences; ++q) wsum += ws[q];
+// Skinning influences of the round's F_tex vertices (tex_infl_; fixed during the LM: φ, σ and the
+// vertex set do not change in it): for each vertex its influences with a nonzero weight, in the
+// model's order, with w_q / Σ w and the rest offset x − J_j (model frame) as vertex_sparse_ and
+// vertex_partial_ formed them per call, and the lowest common ancestor of their joints.
+void Tracker::prepare_tex_() {
+  for (int i = 0; i < n_tex_; ++i) {
+    const int v = tex_ids_[i];
+    const int32_t* js = m_->skin_joints() + model::kMaxInfluences * size_t(v);
+    const float* ws = m_->skin_weights() + model::kMaxInfluences * size_t(v);
+    const double* x = &shaped_[3 * size_t(v)];
+    TexInfluences& t = tex_infl_[size_t(i)];
+    double wsum = 0;
+    for (int q = 0; q < model::kMaxInfluences; ++q) wsum += ws[q];
+    int lca = -1;
+    t.n = 0;
+    for (int q = 0; q < model::kMaxInfluences; ++q) {
+      if (ws[q] == 0) continue;
+      int j = js[q];
+      t.j[t.n] = j;
+      t.w[t.n] = double(ws[q]) / wsum;
+      for (int a = 0; a < 3; ++a) t.d[t.n][a] = x[a] - jrest_[j][a];
+      ++t.n;
+      if (lca < 0) {
+        lca = j;
+        continue;
+      }
+      while (j != lca) {  // parent < child: walk the larger index up
+        if (j > lca) j = model::kJointParents[j];
+        else lca = model::kJointParents[lca];
+      }
+    }
+    t.lca = lca < 0 ? 0 : lca;
+  }
+  tex_cache_ok_ = false;  // new vertices, destinations or fixed parameters
+}
+
+// Posed F_tex vertex I (tex_infl_) into X and its Jacobian in sparse form: for the NS touched free
+// joints SLOTS[k], D[k][a][i] = dX_i / dθ_{slot,a}; dX/dt = I (skinning weights sum to 1). Same maths
+// as add_vertex_, regrouped: Σ_q w_q ω_{k,a} × (y_q − T_k) = ω_{k,a} × (Y_k − W_k T_k) with Y_k =
+// Σ w_q y_q and W_k = Σ w_q over the influences q that have k as an ancestor (one cross product per
+// joint).
+int Tracker::vertex_sparse_(int i, double* X, int* slots, double (*D)[3][3], bool jac) const {
+  const TexInfluences& t = tex_infl_[size_t(i)];
   JointSums acc;
   X[0] = X[1] = X[2] = 0;
-  for (int q = 0; q < model::kMaxInfluences; ++q) {
-    if (ws[q] == 0) continue;
-    const int j = js[q];
-    const double w = double(ws[q]) / wsum;
-    double d[3], y[3];
-    for (int a = 0; a < 3; ++a) d[a] = x[a] - jrest_[j][a];
-    mat_vec(rg_[j], d, y);
+  for (int q = 0; q < t.n; ++q) {
+    const int j = t.j[q];
+    const double w = t.w[q];
+    double y[3];
+    mat_vec(rg_[j], t.d[q], y);
     for (int a = 0; a < 3; ++a) y[a] += tj_[j][a];
     for (int a = 0; a < 3; ++a) X[a] += w * y[a];
     if (!jac) continue;
@@ -273,43 +306,27 @@ int Tracker::vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], boo
   return acc.ns;
 }
 
-// Posed vertex v into X, the lowest common ancestor LCA of its skinning joints, and the Jacobian
-// blocks of its "partial" free joints only (below the LCA, moving some of the skinning joints):
-// D[k][a] = ω_{k,a} × (Y_k − W_k T_k) as in vertex_sparse_, for the returned number of them
-// (slots in SLOTS). The common joints (the LCA and its ancestors) need no per-vertex block
-// (tex_normal_'s moments).
-int Tracker::vertex_partial_(int v, double* X, int* lca_out, int* slots, double (*D)[3][3]) const {
-  const int32_t* js = m_->skin_joints() + model::kMaxInfluences * size_t(v);
-  const float* ws = m_->skin_weights() + model::kMaxInfluences * size_t(v);
-  const double* x = &shaped_[3 * size_t(v)];
-  double wsum = 0;
-  int lca = -1;
-  for (int q = 0; q < model::kMaxInfluences; ++q) {
-    wsum += ws[q];
-    if (ws[q] == 0) continue;
-    int j = js[q];
-    if (lca < 0) {
-      lca = j;
-      continue;
-    }
-    while (j != lca) {  // parent < child: walk the larger index up
-      if (j > lca) j = model::kJointParents[j];
-      else lca = model::kJointParents[lca];
-    }
-  }
-  if (lca < 0) lca = 0;
+// Posed F_tex vertex I into X (HAVE_X: X is given, the residual-only evaluation's at this x), the
+// lowest common ancestor LCA of its skinning joints, and the Jacobian blocks of its "partial" free
+// joints only (below the LCA, moving some of the skinning joints): D[k][a] = ω_{k,a} × (Y_k − W_k T_k)
+// as in vertex_sparse_, for the returned number of them (slots in SLOTS). The common joints (the
+// LCA and its ancestors) need no per-vertex block (tex_normal_'s moments); with HAVE_X the
+// influences of the LCA itself (no partial joint) are not posed at all.
+int Tracker::vertex_partial_(int i, double* X, int* lca_out, int* slots, double (*D)[3][3], bool have_x) const {
+  const TexInfluences& t = tex_infl_[size_t(i)];
+  const int lca = t.lca;
   *lca_out = lca;
   JointSums acc;
-  X[0] = X[1] = X[2] = 0;
-  for (int q = 0; q < model::kMaxInfluences; ++q) {
-    if (ws[q] == 0) continue;
-    const int j = js[q];
-    const double w = double(ws[q]) / wsum;
-    double d[3], y[3];
-    for (int a = 0; a < 3; ++a) d[a] = x[a] - jrest_[j][a];
-    mat_vec(rg_[j], d, y);
+  if (!have_x) X[0] = X[1] = X[2] = 0;
+  for (int q = 0; q < t.n; ++q) {
+    const int j = t.j[q];
+    if (have_x && j == lca) continue;
+    const double w = t.w[q];
+    double y[3];
+    mat_vec(rg_[j], t.d[q], y);
     for (int a = 0; a < 3; ++a) y[a] += tj_[j][a];
-    for (int a = 0; a < 3; ++a) X[a] += w * y[a];
+    if (!have_x)
+      for (int a = 0; a < 3; ++a) X[a] += w * y[a];
     for (int k = j; k != lca; k = model::kJointParents[k]) {
       const int s = slot_[k];
       if (s < 0) continue;
@@ -360,12 +377,18 @@ int Tracker::tex_vertex_(int i, double* r2, int* cols, double* J2) const {
   int slots[model::kNumJoints];
   double D[model::kNumJoints][3][3];
   double X[3];
-  const int ns = vertex_sparse_(tex_ids_[i], X, slots, D, cols != nullptr);
+  const int ns = vertex_sparse_(i, X, slots, D, cols != nullptr);
   if (!(X[2] > opt_.raster.near_z)) return -1;
   double wr[3];
+  if (!cols) {  // residual only: kept for a full evaluation at the same x (tex_normal_)
+    TexPoint& p = tex_cache_[size_t(i)];
+    p.k = tex_residual_(i, X, r2, p.w, p.e);
+    for (int a = 0; a < 3; ++a) p.X[a] = X[a];
+    p.r2[0] = r2[0], p.r2[1] = r2[1];
+    return 0;
+  }
   tex_residual_(i, X, r2, wr, nullptr);
   const double a00 = wr[0], a01 = wr[1], a11 = wr[2];
-  if (!cols) return 0;
   // Slots ascending (insertion sort of the few touched joints, D along), so COLS ascend.
   int order[model::kNumJoints];
   for (int k = 0; k < ns; ++k) {
@@ -511,15 +534,24 @@ bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g, doubl
   // tree sums and the common blocks below (their moments and blocks are zeros).
   bool btouched[model::kNumJoints] = {};
   std::memset(ptouched, 0, size_t(model::kNumJoints) * model::kNumJoints);
+  const bool hit = tex_cache_hit_;  // forward_: a residual-only evaluation at this x came just before
   int slots[model::kNumJoints];
   double D[model::kNumJoints][3][3];  // D[t][a][i] = dX_i/dθ_{slot t, a}
   for (int i = i0; i < i1; ++i) {
     double X[3];
     int lca;
-    const int ns = vertex_partial_(tex_ids_[i], X, &lca, slots, D);
-    if (!(X[2] > opt_.raster.near_z)) return false;
-    double w[3], P[6], e[2];
-    const double k = tex_residual_(i, X, r + 2 * i, w, e);
+    double w[3], P[6], e[2], k;
+    if (hit) {  // X, r, W, e, ρ' from the residual-only evaluation at this x (the same values)
+      const TexPoint& p = tex_cache_[size_t(i)];
+      for (int a = 0; a < 3; ++a) X[a] = p.X[a], w[a] = p.w[a];
+      e[0] = p.e[0], e[1] = p.e[1], k = p.k;
+      r[2 * i] = p.r2[0], r[2 * i + 1] = p.r2[1];
+    }
+    const int ns = vertex_partial_(i, X, &lca, slots, D, hit);
+    if (!hit) {
+      if (!(X[2] > opt_.raster.near_z)) return false;
+      k = tex_residual_(i, X, r + 2 * i, w, e);
+    }
     cam_.project_jacobian(X, P);  // P[1] = P[3] = 0
     double Q[9], bq[3];
     if (opt_.tex_irls) {
@@ -701,23 +733,26 @@ bool Tracker::evaluate_last(const double* x, double* r, double* J) {
   forward_(x, want);
   const int nf = last_num_parameters();
 
-  // Eq. 3.14 (tex_rows_) in fixed chunks of kTexChunk vertices and the other terms' rows as one more
-  // task (task 0), over the pool in one job: every row is computed the same way whatever the
-  // thread count.
-  const int chunks = (n_tex_ + kTexChunk - 1) / kTexChunk;
+  // Eq. 3.14 (tex_rows_) and the other terms' rows in two fixed tasks of one pool job: task 0 the
+  // other rows and the first kTexShare0 of the F_tex vertices, task 1 the rest (about equal work;
+  // every row is computed the same way whatever the thread count). A residual-only evaluation keeps
+  // its F_tex values (tex_cache_) for a full evaluation at the same x.
+  if (!want) tex_cache_ok_ = false;
+  const int split = int(int64_t(n_tex_) * kTexShare0 / 256);
   const int row = 2 * n_tex_;
   auto task = [&](int c) {
-    if (c == 0) {
-      chunk_ok_[0] = other_rows_(r + row, want ? J + size_t(row) * nf : nullptr) ? 1 : 0;
-      return;
-    }
-    const int i0 = (c - 1) * kTexChunk, i1 = std::min(n_tex_, i0 + kTexChunk);
-    chunk_ok_[c] = tex_rows_(i0, i1, r, J) ? 1 : 0;
+    bool ok = true;
+    if (c == 0) ok = other_rows_(r + row, want ? J + size_t(row) * nf : nullptr);
+    ok = ok && tex_rows_(c == 0 ? 0 : split, c == 0 ? split : n_tex_, r, J);
+    chunk_ok_[c] = ok ? 1 : 0;
   };
-  if (pool_) pool_->parallel_for(chunks + 1, task);
-  else for (int c = 0; c <= chunks; ++c) task(c);
-  for (int c = 0; c <= chunks; ++c)
-    if (!chunk_ok_[c]) return false;
+  if (pool_) pool_->parallel_for(2, task);
+  else for (int c = 0; c < 2; ++c) task(c);
+  if (!chunk_ok_[0] || !chunk_ok_[1]) return false;
+  if (!want) {
+    std::memcpy(tex_cache_x_, x, sizeof(double) * size_t(nf));
+    tex_cache_ok_ = true;
+  }
   return true;
 }
 
@@ -1086,7 +1121,10 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   kp_.assign(3 * size_t(fit::kMaxKeypoints), 0.0);
   kjac_.assign(3 * size_t(fit::kMaxKeypoints) * kMaxFree, 0.0);
   pjac_.assign(3 * size_t(kMaxFree), 0.0);
-  chunk_ok_.assign(size_t(std::max(max_tex_ / kTexChunk + 2, kTexBlocks + 1)), 1);
+  chunk_ok_.assign(size_t(kTexBlocks + 1), 1);
+  tex_infl_.assign(size_t(max_tex_), TexInfluences());
+  tex_cache_.assign(size_t(max_tex_), TexPoint());
+  tex_cache_ok_ = tex_cache_hit_ = false;
   tex_part_.assign(size_t(kTexBlocks + 1) * (size_t(kMaxFree) * kMaxFree + kMaxFree), 0.0);
   other_nz_.assign(kMaxFree, 0);
   other_cand_.assign(kMaxFree, 0);
@@ -1300,6 +1338,7 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     }
     rep.tex_vertices = n_tex_;
     if (n_tex_ < opt_.min_tex_vertices) break;
+    prepare_tex_();
     // Not in the paper: joints no F_tex vertex moves (fewer than min_joint_evidence with their
     // main skinning joint in the parent's subtree: a limb outside the frame, franck.mp4's arms
     // and legs) get F_Δz's smoothness in x, y, z (w_dxy_unseen) — freed on the weak POF / F_Δz

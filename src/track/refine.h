@@ -263,8 +263,9 @@ class Tracker {
   void add_vertex_(int v, double weight, double* X, double* dX, uint8_t* mark = nullptr) const;
   void add_joint_(int m, double weight, double* X, double* dX, uint8_t* mark = nullptr) const;
   int take_columns_(uint8_t* mark, int* cols) const;
-  int vertex_sparse_(int v, double* X, int* slots, double (*D)[3][3], bool jac) const;
-  int vertex_partial_(int v, double* X, int* lca, int* slots, double (*D)[3][3]) const;
+  void prepare_tex_();
+  int vertex_sparse_(int i, double* X, int* slots, double (*D)[3][3], bool jac) const;
+  int vertex_partial_(int i, double* X, int* lca, int* slots, double (*D)[3][3], bool have_x) const;
   double tex_residual_(int i, const double X[3], double r2[2], double w[3], double e[2]) const;
   int tex_vertex_(int i, double* r2, int* cols, double* J2) const;
   bool tex_rows_(int i0, int i1, double* r, double* J) const;
@@ -273,7 +274,27 @@ class Tracker {
   static constexpr int kMomentsPerJoint = 33;  // S0, S1, S2 (3 x 3), b0, b1 of tex_normal_
   static constexpr int kPartialPerPair = 18;   // U, V (3 x 3) per (partial joint, c) of tex_normal_
   bool other_rows_(double* r, double* J, double* A = nullptr, double* g = nullptr);
-  static constexpr int kTexChunk = 96;  // F_tex vertices per pool task (fixed: thread-count independent)
+  // evaluate_last's task 0 takes the other rows and n_tex_ * kTexShare0 / 256 of the F_tex vertices,
+  // task 1 the rest (fixed: thread-count independent).
+  static constexpr int kTexShare0 = 96;
+  // Per F_tex vertex of the round (prepare_tex_): skinning influences with a nonzero weight (joint,
+  // w_q / Σ w, rest offset x − J_j in the model frame) and their lowest common ancestor.
+  struct TexInfluences {
+    int n = 0, lca = 0;
+    int j[model::kMaxInfluences] = {};
+    double w[model::kMaxInfluences] = {}, d[model::kMaxInfluences][3] = {};
+  };
+  std::vector<TexInfluences> tex_infl_;
+  // The last residual-only evaluation's F_tex values at x = tex_cache_x_ (valid: tex_cache_ok_):
+  // posed X, r, the factor W and e of tex_residual_ and its return value. forward_ sets
+  // tex_cache_hit_ for a full evaluation at the same x (the LM's accepted trial points), and
+  // tex_normal_ then takes them instead of posing and projecting each vertex again.
+  struct TexPoint {
+    double X[3] = {}, r2[2] = {}, w[3] = {}, e[2] = {}, k = 0;
+  };
+  mutable std::vector<TexPoint> tex_cache_;  // written by tex_vertex_ (each task its own vertices)
+  double tex_cache_x_[kMaxFree] = {};
+  bool tex_cache_ok_ = false, tex_cache_hit_ = false;
   static constexpr int kTexBlocks = 4;  // F_tex blocks of evaluate_last_normal (fixed, each its own partial)
   ThreadPool* pool_ = nullptr;
   std::vector<uint8_t> chunk_ok_;
