@@ -508,6 +508,19 @@ inline void mul_t_skew_right(const double* A, const double v[3], double* C) {  /
     C[3 * i + 2] = a0 * v[1] - a1 * v[0];
   }
 }
+// DST[e] += SRC[e], e < N, two at a time (GCC vector extension; the same addition per element).
+inline void add_to(double* dst, const double* src, int n) {
+  typedef double V2 __attribute__((vector_size(16)));
+  int e = 0;
+  for (; e + 2 <= n; e += 2) {
+    V2 a, b;
+    std::memcpy(&a, dst + e, sizeof(a));
+    std::memcpy(&b, src + e, sizeof(b));
+    a += b;
+    std::memcpy(dst + e, &a, sizeof(a));
+  }
+  for (; e < n; ++e) dst[e] += src[e];
+}
 // Moments of one joint's bucket (see tex_normal_): S0 = Σ Q, S1 = Σ Q [X]×, S2 = Σ [X]×ᵀ Q [X]×,
 // b0 = Σ b, b1 = Σ X × b, with X (and every T_k) taken about the pelvis T_0.
 constexpr int kS0 = 0, kS1 = 9, kS2 = 18, kB0 = 27, kB1 = 30;
@@ -553,7 +566,11 @@ bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g, doubl
       k = tex_residual_(i, X, r + 2 * i, w, e);
     }
     cam_.project_jacobian(X, P);  // P[1] = P[3] = 0
-    double Q[9], bq[3];
+    // The vertex's moment terms side by side as the bucket holds them (Q, Q [X]×, [X]×ᵀ Q [X]×, b, X × b):
+    // one elementwise sum into the bucket (add_to).
+    double QQ[kMomentsPerJoint];
+    double* Q = QQ + kS0;
+    double* bq = QQ + kB0;
     if (opt_.tex_irls) {
       // IRLS curvature of the robust F_tex (what Ceres uses for a loss with negative second
       // derivative): Q = K PᵀP, b = K Pᵀ e with K = 2 w_tex stride ρ'(s). b is the exact gradient
@@ -588,22 +605,18 @@ bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g, doubl
     }
     // Moments about the pelvis T_0 (translation-invariant maths, smaller numbers to cancel).
     const double Xc[3] = {X[0] - tj_[0][0], X[1] - tj_[0][1], X[2] - tj_[0][2]};
-    double QX[9], XQX[9];
-    mul_skew_right(Q, Xc, QX);       // Q [X]×
-    mul_skew_left_t(Xc, QX, XQX);    // [X]×ᵀ Q [X]×
-    for (int e = 0; e < 9; ++e) M[kS0 + e] += Q[e];
-    for (int e = 0; e < 9; ++e) M[kS1 + e] += QX[e];
-    for (int e = 0; e < 9; ++e) M[kS2 + e] += XQX[e];
-    double xb[3];
-    cross(Xc, bq, xb);
-    for (int a = 0; a < 3; ++a) M[kB0 + a] += bq[a], M[kB1 + a] += xb[a];
+    mul_skew_right(Q, Xc, QQ + kS1);              // Q [X]×
+    mul_skew_left_t(Xc, QQ + kS1, QQ + kS2);      // [X]×ᵀ Q [X]×
+    cross(Xc, bq, QQ + kB1);
+    add_to(M, QQ, kMomentsPerJoint);
     // Partial joints k: blocks with the other partial ones explicitly; with a common joint l
     // (an ancestor of c) D_lᵀ Q D_k = Ω_lᵀ ([X]× − [T_l]×) Q D_k, accumulated as U = Σ [X]× Q D_k,
     // V = Σ Q D_k in the slot (k, c) and formed after the loop; (t, k) = Q D_k, g_k = D_kᵀ b here.
     for (int t = 0; t < ns; ++t) {
       const int st = slots[t];
       const int kj = free_joint_[st];
-      double QD[9];  // Q D_k (D_k[i][a] = dX_i/dθ_{k,a} = D[t][a][i])
+      double XV[kPartialPerPair];  // [X]× Q D_k, Q D_k: the terms of U, V (one sum into them)
+      double* QD = XV + 9;  // Q D_k (D_k[i][a] = dX_i/dθ_{k,a} = D[t][a][i])
       mul33_nt(Q, D[t], QD);
       const int ct = 3 * st;
       {  // D_kᵀ Q D_k: the diagonal block, lower triangle
@@ -619,16 +632,14 @@ bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g, doubl
         double* Ar = A + size_t(3 * slots[u]) * nf + ct;
         for (int a = 0; a < 3; ++a, Ar += nf) Ar[0] += B[3 * a], Ar[1] += B[3 * a + 1], Ar[2] += B[3 * a + 2];
       }
-      double XQD[9];
-      mul_skew_left(Xc, QD, XQD);  // [X]× Q D_k
+      mul_skew_left(Xc, QD, XV);  // [X]× Q D_k
       const size_t slot_kc = size_t(kj) * model::kNumJoints + lca;
       double* UV = pacc + kPartialPerPair * slot_kc;
       if (!ptouched[slot_kc]) {
         ptouched[slot_kc] = 1;
         std::memset(UV, 0, sizeof(double) * kPartialPerPair);
       }
-      for (int e = 0; e < 9; ++e) UV[e] += XQD[e];
-      for (int e = 0; e < 9; ++e) UV[9 + e] += QD[e];
+      add_to(UV, XV, kPartialPerPair);
       double* At = A + size_t(tc) * nf + ct;
       for (int a = 0; a < 3; ++a, At += nf) {  // (t, k) = Q D_k; g_k = D_kᵀ b
         At[0] += QD[3 * a], At[1] += QD[3 * a + 1], At[2] += QD[3 * a + 2];
@@ -668,7 +679,7 @@ bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g, doubl
     const int p = model::kJointParents[j];
     double* Mp = mom + kMomentsPerJoint * size_t(p);
     if (btouched[p]) {
-      for (int e = 0; e < kMomentsPerJoint; ++e) Mp[e] += Mj[e];
+      add_to(Mp, Mj, kMomentsPerJoint);
     } else {  // 0 + Mj: what the sum into a cleared bucket gives
       btouched[p] = true;
       for (int e = 0; e < kMomentsPerJoint; ++e) Mp[e] = 0.0 + Mj[e];
