@@ -341,7 +341,7 @@ int Tracker::vertex_partial_(int i, double* X, int* lca_out, int* slots, double 
 // stride) g (Π(X) − v'_i) into R2; W gets (a00, a01, a11), the symmetric 2 x 2 factor with
 // dr = W dΠ (robust weight and its derivative).
 double Tracker::tex_residual_(int i, const double X[3], double r2[2], double w[3], double e[2]) const {
-  const double s_tex = std::sqrt(2.0 * opt_.w_tex * opt_.vertex_stride);
+  const double s_tex = s_tex_;  // sqrt(2 w_tex stride), set by init()
   double uv[2];
   cam_.project(X, uv);
   // Robust F_tex: ρ(s) = c² log(1 + s / c²) of s = |Π(v) − v'|² (Cauchy, scale c =
@@ -1040,6 +1040,7 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   layout_ = layout;
   cam_ = cam;
   opt_ = opt;
+  s_tex_ = std::sqrt(2.0 * opt_.w_tex * opt_.vertex_stride);
   V_ = model->num_vertices();
   MTC_TRY(ev_.init(model));
   MTC_TRY(ev_tex_.init(model));

@@ -295,6 +295,7 @@ class Tracker {
   mutable std::vector<TexPoint> tex_cache_;  // written by tex_vertex_ (each task its own vertices)
   double tex_cache_x_[kMaxFree] = {};
   bool tex_cache_ok_ = false, tex_cache_hit_ = false;
+  double s_tex_ = 0;  // sqrt(2 w_tex vertex_stride): F_tex's residual scale (tex_residual_)
   static constexpr int kTexBlocks = 4;  // F_tex blocks of evaluate_last_normal (fixed, each its own partial)
   ThreadPool* pool_ = nullptr;
   std::vector<uint8_t> chunk_ok_;
