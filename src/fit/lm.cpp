@@ -25,6 +25,18 @@ inline V2 ld2(const double* p) {
 }
 using Vec = Eigen::Map<Eigen::VectorXd>;
 using CVec = Eigen::Map<const Eigen::VectorXd>;
+// The number of leading entries of V[0..n) that are ±0 (== 0.0), four at a time: a double is ±0
+// iff its bits without the sign are all zero.
+int leading_zeros(const double* v, int n) {
+  int f = 0;
+  for (; f + 4 <= n; f += 4) {
+    uint64_t u[4];
+    std::memcpy(u, v + f, sizeof(u));
+    if (((u[0] | u[1] | u[2] | u[3]) << 1) != 0) break;
+  }
+  while (f < n && v[f] == 0.0) ++f;
+  return f;
+}
 bool finite_all(const double* v, int64_t k) {
   for (int64_t i = 0; i < k; ++i)
     if (!std::isfinite(v[i])) return false;
@@ -288,10 +300,7 @@ bool envelope_range(double* M, int n, const int* first, double* inv, int r0, int
 bool cholesky_envelope_inplace(double* M, int n, int* first, double* inv, ThreadPool* pool, bool first_known) {
   if (!first_known)
     for (int i = 0; i < n; ++i) {
-      const double* Mi = M + int64_t(i) * n;
-      int f = 0;
-      while (f < i && Mi[f] == 0.0) ++f;
-      first[i] = f;
+      first[i] = leading_zeros(M + int64_t(i) * n, i);
     }
   int T = n;  // the trailing rows [T, n) with i − f_i >= n / 2 (so f_i < T)
   while (T > 1 && (T - 1) - first[T - 1] >= n / 2) --T;
@@ -482,9 +491,7 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
         bool same = columns_valid;
         for (int i = 0; i < n; ++i) {
           const double* Ai = A_ + int64_t(i) * n;
-          int f = 0;
-          while (f + 4 <= i && Ai[f] == 0.0 && Ai[f + 1] == 0.0 && Ai[f + 2] == 0.0 && Ai[f + 3] == 0.0) f += 4;
-          while (f < i && Ai[f] == 0.0) ++f;
+          const int f = leading_zeros(Ai, i);
           same = same && first[i] == f;
           first[i] = f;
         }

@@ -17,6 +17,8 @@
 //   Gain ratio rho = (F(x) - F(x+h)) / (L(0) - L(h)), with the model decrease
 //       L(0) - L(h) = 1/2 (mu ||h~||^2 - h~ . g~).
 //   rho > 0: accept, mu *= max(1/3, 1 - (2 rho - 1)^3), nu = 2;  else: mu *= nu, nu *= 2.
+//   D^-1 A D^-1 and D^-1 g are formed once per accepted step (in A's buffer; with
+//   envelope_cholesky also the envelope and its column lists): a rejected step only changes mu.
 //   mu starts at initial_damping (the scaled diagonal is ~1, so this is Nielsen's tau).
 //   A problem with normal equations and residuals (has_residuals) is evaluated at a trial point
 //   x + h for r only; A and g there only when the step is accepted (same iterates, same bytes).

@@ -89,7 +89,10 @@
 // the Gauss–Newton JᵀJ of r̃ overstates the outliers' curvature, ρ/s > ρ' across e and a positive
 // square along e where ρ bends down, so its steps are short). Trial points are evaluated for r
 // only (LmProblem::evaluate_residuals = evaluate_last without J): JᵀJ only where a step is
-// accepted, which leaves every iterate and output byte the same. The unknowns are ordered
+// accepted, which leaves every iterate and output byte the same; the full evaluation at an accepted
+// trial point then takes the residual-only one's posed F_tex vertices, residuals and robust factors
+// (tex_cache_; the same values, not formed twice). The F_tex vertices' skinning influences (weights
+// w_q / Σ w, rest offsets x − J_j, their common ancestor) are formed once per round (prepare_tex_). The unknowns are ordered
 // children-first (post-order of the joint tree, t last), so JᵀJ's envelope is small and the LM
 // factorises it with envelope_cholesky. evaluate_last() still gives the dense J (for the tests).
 //
@@ -100,8 +103,8 @@
 // second also marking the texels its synthetic image reads), a later round's rasterization (two
 // row bands, render::Rasterizer::rasterize) and the LM evaluation with its normal equations
 // (evaluate_last_normal: the other terms' rows and 4 fixed blocks of F_tex vertices as tasks, one
-// partial JᵀJ each, summed in task order; a residual-only evaluation: the other terms' rows and
-// fixed chunks of F_tex vertices as the tasks of one job); every output is independent of the
+// partial JᵀJ each, summed in task order; a residual-only evaluation: two fixed tasks, the other
+// terms' rows with the first 3/8 of the F_tex vertices and the rest of them); every output is independent of the
 // thread count (tests/test_track.cpp compares a pool of 2 with none). The LM's envelope Cholesky
 // forms the dense trailing rows of JᵀJ (spine, root, t) partly on the pool (fit::LmSolver::
 // set_pool; the same values); the rest of the step is single-threaded.
