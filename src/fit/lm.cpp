@@ -245,12 +245,13 @@ inline void envelope_rows(double* M, int n, const int* first, const double* inv,
   }
 }
 
-// Rows [r0, r1) of the factorisation left of column JEND (JEND < 0: each row complete, with its
-// pivot; false when a pivot is not positive). Rows go in groups of up to 3 with the same first
+// Rows [r0, r1) of the factorisation from column J0 on (the entries left of J0 already formed), up
+// to column JEND (JEND < 0: each row complete, with its pivot; false when a pivot is not positive).
+// Rows go in groups of up to 3 with the same first
 // column (a joint's 3 unknowns in stage 3): the group's columns left of its first row in step
 // (one load of row j for the 3), then its rows one by one (the entries between the group's rows
 // in step for the rows below), each entry and pivot the expression of the plain row-by-row loop.
-bool envelope_range(double* M, int n, const int* first, double* inv, int r0, int r1, int jend) {
+bool envelope_range(double* M, int n, const int* first, double* inv, int r0, int r1, int j0, int jend) {
   const auto block = [&](int i, int g, int j0, int j1) {
     const int fi = first[i];
     if (g == 3) envelope_rows<3>(M, n, first, inv, i, fi, j0, j1);
@@ -262,11 +263,11 @@ bool envelope_range(double* M, int n, const int* first, double* inv, int r0, int
     int g = 1;
     while (g < 3 && i + g < r1 && first[i + g] == first[i]) ++g;
     if (jend >= 0) {
-      block(i, g, 0, jend);
+      block(i, g, j0, jend);
       i += g;
       continue;
     }
-    block(i, g, 0, i);
+    block(i, g, j0, i);
     for (int r = 0; r < g; ++r) {
       const int ii = i + r;
       double* Mi = M + int64_t(ii) * n;
@@ -286,6 +287,8 @@ bool envelope_range(double* M, int n, const int* first, double* inv, int r0, int
   return true;
 }
 
+#undef LM_UNROLL
+
 }  // namespace
 
 // With f_i the first nonzero column of row i (lower triangle), L_ij = 0 for j < f_i (the factor
@@ -299,50 +302,18 @@ bool envelope_range(double* M, int n, const int* first, double* inv, int r0, int
 // only), then their T.. part and pivots in order. Every entry is the same expression either way.
 bool cholesky_envelope_inplace(double* M, int n, int* first, double* inv, ThreadPool* pool, bool first_known) {
   if (!first_known)
-    for (int i = 0; i < n; ++i) {
-      first[i] = leading_zeros(M + int64_t(i) * n, i);
-    }
+    for (int i = 0; i < n; ++i) first[i] = leading_zeros(M + int64_t(i) * n, i);
   int T = n;  // the trailing rows [T, n) with i − f_i >= n / 2 (so f_i < T)
   while (T > 1 && (T - 1) - first[T - 1] >= n / 2) --T;
   const bool split = pool && pool->size() > 1 && n - T >= 4;
-  if (!split) return envelope_range(M, n, first, inv, 0, n, -1);
-  if (!envelope_range(M, n, first, inv, 0, T, -1)) return false;
+  if (!split) return envelope_range(M, n, first, inv, 0, n, 0, -1);
+  if (!envelope_range(M, n, first, inv, 0, T, 0, -1)) return false;
   const int mid = T + (n - T) / 2;
   pool->parallel_for(2, [&](int t) {
-    if (t == 0) envelope_range(M, n, first, inv, T, mid, T);
-    else envelope_range(M, n, first, inv, mid, n, T);
+    if (t == 0) envelope_range(M, n, first, inv, T, mid, 0, T);
+    else envelope_range(M, n, first, inv, mid, n, 0, T);
   });
-  // entries [T, i) and the pivots: rows already formed left of T (block's j0 = T skips them)
-  int i = T;
-  while (i < n) {
-    int g = 1;
-    while (g < 3 && i + g < n && first[i + g] == first[i]) ++g;
-    // as envelope_range's complete rows, from column T
-    for (int r = 0; r < g; ++r) {
-      const int ii = i + r;
-      if (r == 0) {
-        const int fi = first[i];
-        if (g == 3) envelope_rows<3>(M, n, first, inv, i, fi, T, i);
-        else if (g == 2) envelope_rows<2>(M, n, first, inv, i, fi, T, i);
-        else envelope_rows<1>(M, n, first, inv, i, fi, T, i);
-      }
-      double* Mi = M + int64_t(ii) * n;
-      const int fi = first[ii];
-      const double* a[1] = {Mi + fi};
-      double d;
-      dots_eigen_order<1>(a, Mi + fi, ii - fi, &d);
-      d = Mi[ii] - d;
-      if (!(d > 0.0) || !std::isfinite(d)) return false;
-      const double lii = std::sqrt(d);
-      Mi[ii] = lii;
-      inv[ii] = 1.0 / lii;
-      const int rest = g - r - 1;
-      if (rest == 2) envelope_rows<2>(M, n, first, inv, ii + 1, first[ii + 1], ii, ii + 1);
-      else if (rest == 1) envelope_rows<1>(M, n, first, inv, ii + 1, first[ii + 1], ii, ii + 1);
-    }
-    i += g;
-  }
-  return true;
+  return envelope_range(M, n, first, inv, T, n, T, -1);  // entries [T, i) and the pivots
 }
 
 int envelope_columns(const int* first, int n, int* start, int* rows) {
@@ -452,8 +423,8 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
   s.initial_cost = s.final_cost = cost;
   double mu = o.initial_damping, nu = 2.0;
   bool fresh = true;  // A, g must be rebuilt from J at x
-  // The envelope's first columns (computed after normal_equations' use of nz_ as scratch: the dense
-  // path keeps no first columns, so its columns are rebuilt at every fresh A).
+  // The envelope's first columns: in nz_, or for a dense-Jacobian problem (normal_equations uses nz_
+  // as scratch) behind the column lists.
   int* first = normal ? nz_ : col_rows_ + max_n_ * (max_n_ - 1) / 2;
   bool columns_valid = false;  // col_start_, col_rows_ are envelope_columns(first) (this solve)
 
