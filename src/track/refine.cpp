@@ -1349,8 +1349,8 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
       ++n_tex_;
     }
     rep.tex_vertices = n_tex_;
+    prepare_tex_();  // (also when the round stops here: evaluate_last() follows tex_ids_)
     if (n_tex_ < opt_.min_tex_vertices) break;
-    prepare_tex_();
     // Not in the paper: joints no F_tex vertex moves (fewer than min_joint_evidence with their
     // main skinning joint in the parent's subtree: a limb outside the frame, franck.mp4's arms
     // and legs) get F_Δz's smoothness in x, y, z (w_dxy_unseen) — freed on the weak POF / F_Δz
