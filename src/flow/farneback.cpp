@@ -302,8 +302,11 @@ void Farneback::iterate_rows(const float* R0, const float* R1, const float* fin,
   const bool gauss = p_.gaussian_window;
   const float* wk = win_kernel_.data();
   const double box_scale = 1.0 / (double(p_.winsize) * p_.winsize);
-  float* vs = scratch + 5 * (m + 1);  // vertical sums, 5 per pixel, padded m + 1 pixels each side
-  float* hs = vs + w5 + 5 * (m + 1);  // horizontal sums (Gaussian window), 5 per pixel
+  // Vertical sums: 5 planes of w + 2 (m + 1) floats (padded m + 1 pixels each side); horizontal
+  // sums (Gaussian window): 5 planes of w.
+  const int vstride = w + 2 * (m + 1);
+  float* vbuf = scratch;
+  float* hs = vbuf + 5 * size_t(vstride);
   const float* rows[2 * 255 + 1];     // M's rows y - m .. y + m (winsize <= 255)
   int next = std::max(y0 - m, 0);     // the next row of M to make
   for (int y = y0; y < y1; ++y) {
@@ -321,35 +324,42 @@ void Farneback::iterate_rows(const float* R0, const float* R1, const float* fin,
     if (gauss) {
       for (int k = -m; k <= m; ++k) rows[k + m] = mrow(clampi(y + k, 0, h - 1));
       if (!fsup) {
-        k_->update_flow_gauss_span(rows, w, m, wk, 0, w, vs, hs, fl);
+        k_->update_flow_gauss_span(rows, w, m, wk, 0, w, vbuf, hs, fl);
         continue;
       }
       const int* sp = fsup->row(y);
       for (int si = 0; si < fsup->count[size_t(y)]; ++si)
-        k_->update_flow_gauss_span(rows, w, m, wk, sp[2 * si], sp[2 * si + 1], vs, hs, fl);
+        k_->update_flow_gauss_span(rows, w, m, wk, sp[2 * si], sp[2 * si + 1], vbuf, hs, fl);
       continue;
     }
-    if (y % kBandRows == 0 || y == y0) {  // the running sums restart every kBandRows rows (y0 is one)
-      for (int i = 0; i < w5; ++i) vs[i] = 0;
-      for (int k = -m; k <= m; ++k) {
-        const float* r = mrow(clampi(y + k, 0, h - 1));
-        for (int i = 0; i < w5; ++i) vs[i] += r[i];
+    // Box window: running sums, vertical (restarting every kBandRows rows; y0 is one) then
+    // horizontal in double, plane by plane.
+    for (int c = 0; c < 5; ++c) {
+      float* vs = vbuf + size_t(c) * vstride + m + 1;
+      const size_t off = size_t(c) * w;
+      if (y % kBandRows == 0 || y == y0) {
+        for (int x = 0; x < w; ++x) vs[x] = 0;
+        for (int k = -m; k <= m; ++k) {
+          const float* r = mrow(clampi(y + k, 0, h - 1)) + off;
+          for (int x = 0; x < w; ++x) vs[x] += r[x];
+        }
+      } else {  // slide the box down one row
+        const float* add = mrow(std::min(y + m, h - 1)) + off;
+        const float* sub = mrow(std::max(y - m - 1, 0)) + off;
+        for (int x = 0; x < w; ++x) vs[x] += add[x] - sub[x];
       }
-    } else {  // slide the box down one row
-      const float* add = mrow(std::min(y + m, h - 1));
-      const float* sub = mrow(std::max(y - m - 1, 0));
-      for (int i = 0; i < w5; ++i) vs[i] += add[i] - sub[i];
+      for (int k = 1; k <= m + 1; ++k) {
+        vs[-k] = vs[0];
+        vs[w - 1 + k] = vs[w - 1];
+      }
     }
-    for (int k = 1; k <= m + 1; ++k)
-      for (int c = 0; c < 5; ++c) {
-        vs[-5 * k + c] = vs[c];
-        vs[w5 - 5 + 5 * k + c] = vs[w5 - 5 + c];
-      }
+    const float* v[5];
+    for (int c = 0; c < 5; ++c) v[c] = vbuf + size_t(c) * vstride + m + 1;
     double s[5] = {0, 0, 0, 0, 0};
     for (int k = -m - 1; k < m; ++k)
-      for (int c = 0; c < 5; ++c) s[c] += vs[5 * k + c];
+      for (int c = 0; c < 5; ++c) s[c] += v[c][k];
     for (int x = 0; x < w; ++x) {
-      for (int c = 0; c < 5; ++c) s[c] += double(vs[5 * (x + m) + c]) - vs[5 * (x - m - 1) + c];
+      for (int c = 0; c < 5; ++c) s[c] += double(v[c][x + m]) - v[c][x - m - 1];
       const double g11 = s[0] * box_scale, g12 = s[1] * box_scale, g22 = s[2] * box_scale;
       const double h1 = s[3] * box_scale, h2 = s[4] * box_scale;
       const double idet = 1.0 / (g11 * g22 - g12 * g12 + kDetRegulariser);

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstring>
+#include <utility>
 
 #include "flow/farneback_kernels.h"
 #if defined(__AVX2__)
@@ -226,8 +227,15 @@ void blur_v_row(const float* tmp, int w, int h, int y, const float* k, int ksize
 }
 
 namespace {
+// The certainty of pixel (x, y) of a w x h level: 1 inside, ramped over the kBorder pixels next
+// to each edge (the product of the applicable ramps, multiplied left to right).
+inline float border_scale(int x, int y, int w, int h) {
+  return (x < kBorder ? kBorderWeight[x] : 1.f) * (x >= w - kBorder ? kBorderWeight[w - 1 - x] : 1.f) *
+         (y < kBorder ? kBorderWeight[y] : 1.f) * (y >= h - kBorder ? kBorderWeight[h - 1 - y] : 1.f);
+}
+
 // Per-pixel G = A^T A and h = A^T delta_b (Farnebäck 2003, Sec. 4, Eqs. for A(x), delta_b(x)).
-// M per pixel: [G11, G12, G22, h1, h2] (1 = x, 2 = y). The reference loop.
+// M's row: 5 planes of w floats, [G11, G12, G22, h1, h2] (1 = x, 2 = y). The reference loop.
 void update_matrices_ref(const float* R0, const float* R1, const float* flow, int w, int h, int y, int xa, int xb,
                          float* m) {
   const float* r0 = R0 + size_t(y) * w * 5;
@@ -260,19 +268,18 @@ void update_matrices_ref(const float* R0, const float* R1, const float* flow, in
     float h1 = 0.5f * (r0[5 * x] - bx1) + a11 * dx + a12 * dy;
     float h2 = 0.5f * (r0[5 * x + 1] - by1) + a12 * dx + a22 * dy;
     if (x < kBorder || y < kBorder || x >= w - kBorder || y >= h - kBorder) {
-      const float s = (x < kBorder ? kBorderWeight[x] : 1.f) * (x >= w - kBorder ? kBorderWeight[w - 1 - x] : 1.f) *
-                      (y < kBorder ? kBorderWeight[y] : 1.f) * (y >= h - kBorder ? kBorderWeight[h - 1 - y] : 1.f);
+      const float s = border_scale(x, y, w, h);
       a11 *= s;
       a22 *= s;
       a12 *= s;
       h1 *= s;
       h2 *= s;
     }
-    m[5 * x + 0] = a11 * a11 + a12 * a12;  // G11
-    m[5 * x + 1] = a12 * (a11 + a22);      // G12 = G21
-    m[5 * x + 2] = a22 * a22 + a12 * a12;  // G22
-    m[5 * x + 3] = a11 * h1 + a12 * h2;    // h1
-    m[5 * x + 4] = a12 * h1 + a22 * h2;    // h2
+    m[x] = a11 * a11 + a12 * a12;              // G11
+    m[w + x] = a12 * (a11 + a22);              // G12 = G21
+    m[2 * w + x] = a22 * a22 + a12 * a12;      // G22
+    m[3 * w + x] = a11 * h1 + a12 * h2;        // h1
+    m[4 * w + x] = a12 * h1 + a22 * h2;        // h2
   }
 }
 }  // namespace
@@ -280,104 +287,115 @@ void update_matrices_ref(const float* R0, const float* R1, const float* flow, in
 void update_matrices_span(const float* R0, const float* R1, const float* flow, int w, int h, int y, int xa, int xb,
                           float* M) {  // M: row y's first pixel
 #if defined(__AVX2__)
-  if (y >= kBorder && y < h - kBorder) {  // interior pixels 8 at a time, the same floats
-    const int ia = std::max(xa, kBorder), ib = std::min(xb, w - kBorder);
-    if (ib - ia >= 8) {
-      update_matrices_ref(R0, R1, flow, w, h, y, xa, ia, M);
-      int x = ia;
-      for (; x + 8 <= ib; x += 8) update_matrices_8(R0, R1, flow, w, h, y, x, M);
-      if (x < ib) update_matrices_8(R0, R1, flow, w, h, y, ib - 8, M);  // overlaps: rewrites the same values
-      update_matrices_ref(R0, R1, flow, w, h, y, ib, xb, M);
-      return;
-    }
+  if (xb - xa >= 8) {  // 8 pixels at a time, the same floats (the last 8 may overlap: rewritten alike)
+    const bool rows_in = y >= kBorder && y < h - kBorder;
+    alignas(32) float s[8];
+    auto block = [&](int x) {
+      if (rows_in && x >= kBorder && x + 8 <= w - kBorder) {
+        update_matrices_8(R0, R1, flow, w, h, y, x, M, nullptr);
+        return;
+      }
+      for (int i = 0; i < 8; ++i) s[i] = border_scale(x + i, y, w, h);  // 1 inside: a product by 1 is exact
+      update_matrices_8(R0, R1, flow, w, h, y, x, M, s);
+    };
+    int x = xa;
+    for (; x + 8 <= xb; x += 8) block(x);
+    if (x < xb) block(xb - 8);
+    return;
   }
 #endif
   update_matrices_ref(R0, R1, flow, w, h, y, xa, xb, M);
 }
 
-void update_flow_gauss_span(const float* const* rows, int w, int m, const float* wk, int xa, int xb, float* vs,
+namespace {
+typedef double V8d __attribute__((vector_size(64)));
+inline V8d cvt8d(V8 v) { return __builtin_convertvector(v, V8d); }
+inline V8d bc8d(double a) { return V8d{a, a, a, a, a, a, a, a}; }
+
+// D[x] = 0 + K[0] C(x) + sum_{k=1..m} K[k] (U_k(x) + D_k(x)) for x in [XA, XB), the sums in
+// registers, 32 or 8 at a time (the last 8 may overlap the block before; rewritten alike), the
+// terms added in the order k = 1, 2, ..., m whatever the path. TAP(k, x) returns the pointers
+// of U_k and D_k at x (k = 0: the centre in both).
+template <class Tap>
+inline void window_sums(Tap tap, const float* K, int m, int xa, int xb, float* d) {
+  if (xb - xa < 8) {
+    for (int x = xa; x < xb; ++x) {
+      float acc = K[0] * *tap(0, x).first;
+      for (int k = 1; k <= m; ++k) {
+        const auto p = tap(k, x);
+        acc += K[k] * (*p.first + *p.second);
+      }
+      d[x] = acc;
+    }
+    return;
+  }
+  auto block8 = [&](int x) {
+    V8 acc = bc8(K[0]) * ld8(tap(0, x).first);
+    for (int k = 1; k <= m; ++k) {
+      const auto p = tap(k, x);
+      acc = acc + bc8(K[k]) * (ld8(p.first) + ld8(p.second));
+    }
+    st8(d + x, acc);
+  };
+  int x = xa;
+  for (; x + 32 <= xb; x += 32) {
+    const V8 w0 = bc8(K[0]);
+    const float* c = tap(0, x).first;
+    V8 a0 = w0 * ld8(c), a1 = w0 * ld8(c + 8), a2 = w0 * ld8(c + 16), a3 = w0 * ld8(c + 24);
+    for (int k = 1; k <= m; ++k) {
+      const auto p = tap(k, x);
+      const float *u = p.first, *v = p.second;
+      const V8 wt = bc8(K[k]);
+      a0 = a0 + wt * (ld8(u) + ld8(v));
+      a1 = a1 + wt * (ld8(u + 8) + ld8(v + 8));
+      a2 = a2 + wt * (ld8(u + 16) + ld8(v + 16));
+      a3 = a3 + wt * (ld8(u + 24) + ld8(v + 24));
+    }
+    st8(d + x, a0);
+    st8(d + x + 8, a1);
+    st8(d + x + 16, a2);
+    st8(d + x + 24, a3);
+  }
+  for (; x + 8 <= xb; x += 8) block8(x);
+  if (x < xb) block8(xb - 8);
+}
+}  // namespace
+
+void update_flow_gauss_span(const float* const* rows, int w, int m, const float* wk, int xa, int xb, float* vbuf,
                             float* hs, float* fl) {
-  const int w5 = w * 5;
-  const float* c = rows[m];
-  const int va = 5 * std::max(xa - m, 0), vb = 5 * std::min(xb + m, w);  // vertical sums needed
-  // Vertical sums, 32 or 8 floats at a time with the sums in registers over k = 1..m (each sum adds
-  // its terms in the order k = 1, 2, ..., m, as the scalar loop for spans under 8 floats does);
-  // the last 8 may overlap the previous block (they are rewritten with the same values).
-  auto vert8 = [&](int i) {
-    V8 acc = bc8(wk[0]) * ld8(c + i);
-    for (int k = 1; k <= m; ++k) acc = acc + bc8(wk[k]) * (ld8(rows[m - k] + i) + ld8(rows[m + k] + i));
-    st8(vs + i, acc);
-  };
-  auto horz8 = [&](int i) {
-    V8 acc = bc8(wk[0]) * ld8(vs + i);
-    for (int k = 1; k <= m; ++k) acc = acc + bc8(wk[k]) * (ld8(vs + i + 5 * k) + ld8(vs + i - 5 * k));
-    st8(hs + i, acc);
-  };
-  if (vb - va >= 8) {
-    int i = va;
-    for (; i + 32 <= vb; i += 32) {
-      const V8 w0 = bc8(wk[0]);
-      V8 a0 = w0 * ld8(c + i), a1 = w0 * ld8(c + i + 8), a2 = w0 * ld8(c + i + 16), a3 = w0 * ld8(c + i + 24);
-      for (int k = 1; k <= m; ++k) {
-        const float* u = rows[m - k] + i;
-        const float* d = rows[m + k] + i;
-        const V8 wt = bc8(wk[k]);
-        a0 = a0 + wt * (ld8(u) + ld8(d));
-        a1 = a1 + wt * (ld8(u + 8) + ld8(d + 8));
-        a2 = a2 + wt * (ld8(u + 16) + ld8(d + 16));
-        a3 = a3 + wt * (ld8(u + 24) + ld8(d + 24));
-      }
-      st8(vs + i, a0);
-      st8(vs + i + 8, a1);
-      st8(vs + i + 16, a2);
-      st8(vs + i + 24, a3);
-    }
-    for (; i + 8 <= vb; i += 8) vert8(i);
-    if (i < vb) vert8(vb - 8);
-  } else {
-    for (int i = va; i < vb; ++i) {
-      float acc = wk[0] * c[i];
-      for (int k = 1; k <= m; ++k) acc += wk[k] * (rows[m - k][i] + rows[m + k][i]);
-      vs[i] = acc;
-    }
+  const int pad = m + 1, vstride = w + 2 * pad;
+  const int va = std::max(xa - m, 0), vb = std::min(xb + m, w);  // vertical sums needed
+  for (int c = 0; c < 5; ++c) {  // plane by plane: vertical sums over rows y - m .. y + m, then horizontal
+    const size_t off = size_t(c) * w;
+    float* vs = vbuf + size_t(c) * vstride + pad;
+    window_sums([&](int k, int x) { return std::make_pair(rows[m - k] + off + x, rows[m + k] + off + x); }, wk, m, va,
+                vb, vs);
+    if (va == 0)
+      for (int k = 1; k <= m; ++k) vs[-k] = vs[0];  // replicated border
+    if (vb == w)
+      for (int k = 1; k <= m; ++k) vs[w - 1 + k] = vs[w - 1];
+    window_sums([&](int k, int x) { return std::make_pair(vs + x + k, vs + x - k); }, wk, m, xa, xb, hs + off);
   }
-  for (int k = 1; k <= m + 1; ++k)  // replicated border
-    for (int ch = 0; ch < 5; ++ch) {
-      if (va == 0) vs[-5 * k + ch] = vs[ch];
-      if (vb == w5) vs[w5 - 5 + 5 * k + ch] = vs[w5 - 5 + ch];
-    }
-  const int ha = 5 * xa, hb = 5 * xb;  // horizontal sums, the same way
-  if (hb - ha >= 8) {
-    int i = ha;
-    for (; i + 32 <= hb; i += 32) {
-      const V8 w0 = bc8(wk[0]);
-      V8 a0 = w0 * ld8(vs + i), a1 = w0 * ld8(vs + i + 8), a2 = w0 * ld8(vs + i + 16), a3 = w0 * ld8(vs + i + 24);
-      for (int k = 1; k <= m; ++k) {
-        const float* u = vs + i + 5 * k;
-        const float* d = vs + i - 5 * k;
-        const V8 wt = bc8(wk[k]);
-        a0 = a0 + wt * (ld8(u) + ld8(d));
-        a1 = a1 + wt * (ld8(u + 8) + ld8(d + 8));
-        a2 = a2 + wt * (ld8(u + 16) + ld8(d + 16));
-        a3 = a3 + wt * (ld8(u + 24) + ld8(d + 24));
-      }
-      st8(hs + i, a0);
-      st8(hs + i + 8, a1);
-      st8(hs + i + 16, a2);
-      st8(hs + i + 24, a3);
-    }
-    for (; i + 8 <= hb; i += 8) horz8(i);
-    if (i < hb) horz8(hb - 8);
-  } else {
-    for (int i = ha; i < hb; ++i) {
-      float acc = wk[0] * vs[i];
-      for (int k = 1; k <= m; ++k) acc += wk[k] * (vs[i + 5 * k] + vs[i - 5 * k]);
-      hs[i] = acc;
-    }
+  // d = G^-1 h, det regularised (OpenCV's constant), in double; 8 pixels at a time (the last 8 may
+  // overlap) or one by one, the same operations.
+  const float *g11p = hs, *g12p = hs + w, *g22p = hs + 2 * w, *h1p = hs + 3 * w, *h2p = hs + 4 * w;
+  if (xb - xa >= 8) {
+    auto solve8 = [&](int x) {
+      const V8d g11 = cvt8d(ld8(g11p + x)), g12 = cvt8d(ld8(g12p + x)), g22 = cvt8d(ld8(g22p + x));
+      const V8d h1 = cvt8d(ld8(h1p + x)), h2 = cvt8d(ld8(h2p + x));
+      const V8d idet = bc8d(1.0) / (g11 * g22 - g12 * g12 + bc8d(kDetRegulariser));
+      const V8 dx = __builtin_convertvector((g22 * h1 - g12 * h2) * idet, V8);
+      const V8 dy = __builtin_convertvector((g11 * h2 - g12 * h1) * idet, V8);
+      st8(fl + 2 * x, __builtin_shufflevector(dx, dy, 0, 8, 1, 9, 2, 10, 3, 11));
+      st8(fl + 2 * x + 8, __builtin_shufflevector(dx, dy, 4, 12, 5, 13, 6, 14, 7, 15));
+    };
+    int x = xa;
+    for (; x + 8 <= xb; x += 8) solve8(x);
+    if (x < xb) solve8(xb - 8);
+    return;
   }
-  for (int x = xa; x < xb; ++x) {  // d = G^-1 h, det regularised (OpenCV's constant)
-    const float* s = hs + 5 * x;
-    const double g11 = s[0], g12 = s[1], g22 = s[2], h1 = s[3], h2 = s[4];
+  for (int x = xa; x < xb; ++x) {
+    const double g11 = g11p[x], g12 = g12p[x], g22 = g22p[x], h1 = h1p[x], h2 = h2p[x];
     const double idet = 1.0 / (g11 * g22 - g12 * g12 + kDetRegulariser);
     fl[2 * x] = float((g22 * h1 - g12 * h2) * idet);
     fl[2 * x + 1] = float((g11 * h2 - g12 * h1) * idet);

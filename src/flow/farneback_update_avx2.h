@@ -33,10 +33,11 @@ inline void transpose8(__m256 r[8]) {
   r[7] = _mm256_permute2f128_ps(s3, s7, 0x31);
 }
 
-// Pixels x .. x + 7 of row y, all at least kBorder from every edge of the w x h level, into
-// M_ROW (row y of M, 5 per pixel).
+// Pixels x .. x + 7 of row y (0 <= x, x + 8 <= w) into M_ROW (row y of M: 5 planes of w floats).
+// SCALE: null for pixels at least kBorder from every edge, else the 8 pixels' certainties
+// (border_scale; 1 inside, and a product by 1 is exact).
 inline void update_matrices_8(const float* R0, const float* R1, const float* flow, int w, int h, int y, int x,
-                              float* m_row) {
+                              float* m_row, const float* scale) {
   const float* fl = flow + (size_t(y) * w + x) * 2;
   const __m256 f0 = _mm256_loadu_ps(fl), f1 = _mm256_loadu_ps(fl + 8);
   // (dx, dy) pairs apart: shuffle within the 128-bit lanes, then order the 64-bit quarters.
@@ -85,25 +86,28 @@ inline void update_matrices_8(const float* R0, const float* R1, const float* flo
   const __m256 half = _mm256_set1_ps(0.5f), quarter = _mm256_set1_ps(0.25f);
   // Inside: A = (A1 + A2) / 2 and b2 sampled; outside: A1 alone, no b2.
   const __m256 bx1 = _mm256_and_ps(r[0], in), by1 = _mm256_and_ps(r[1], in);
-  const __m256 a11 = _mm256_blendv_ps(a[2], _mm256_mul_ps(half, _mm256_add_ps(a[2], r[2])), in);
-  const __m256 a22 = _mm256_blendv_ps(a[3], _mm256_mul_ps(half, _mm256_add_ps(a[3], r[3])), in);
-  const __m256 a12 = _mm256_blendv_ps(_mm256_mul_ps(half, a[4]), _mm256_mul_ps(quarter, _mm256_add_ps(a[4], r[4])), in);
+  __m256 a11 = _mm256_blendv_ps(a[2], _mm256_mul_ps(half, _mm256_add_ps(a[2], r[2])), in);
+  __m256 a22 = _mm256_blendv_ps(a[3], _mm256_mul_ps(half, _mm256_add_ps(a[3], r[3])), in);
+  __m256 a12 = _mm256_blendv_ps(_mm256_mul_ps(half, a[4]), _mm256_mul_ps(quarter, _mm256_add_ps(a[4], r[4])), in);
   // delta_b = -(b2 - b1) / 2 + A d
-  const __m256 h1 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(half, _mm256_sub_ps(a[0], bx1)), _mm256_mul_ps(a11, dx)),
+  __m256 h1 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(half, _mm256_sub_ps(a[0], bx1)), _mm256_mul_ps(a11, dx)),
                                   _mm256_mul_ps(a12, dy));
-  const __m256 h2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(half, _mm256_sub_ps(a[1], by1)), _mm256_mul_ps(a12, dx)),
+  __m256 h2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(half, _mm256_sub_ps(a[1], by1)), _mm256_mul_ps(a12, dx)),
                                   _mm256_mul_ps(a22, dy));
-  __m256 m[8] = {_mm256_add_ps(_mm256_mul_ps(a11, a11), _mm256_mul_ps(a12, a12)),  // G11
-                 _mm256_mul_ps(a12, _mm256_add_ps(a11, a22)),                      // G12
-                 _mm256_add_ps(_mm256_mul_ps(a22, a22), _mm256_mul_ps(a12, a12)),  // G22
-                 _mm256_add_ps(_mm256_mul_ps(a11, h1), _mm256_mul_ps(a12, h2)),    // h1
-                 _mm256_add_ps(_mm256_mul_ps(a12, h1), _mm256_mul_ps(a22, h2)),    // h2
-                 zero, zero, zero};
-  transpose8(m);  // m[i]: pixel i's 5 values in lanes 0..4
-  const __m256i five = _mm256_setr_epi32(-1, -1, -1, -1, -1, 0, 0, 0);
-  float* out = m_row + size_t(x) * 5;
-#pragma GCC unroll 8
-  for (int i = 0; i < 8; ++i) _mm256_maskstore_ps(out + 5 * i, five, m[i]);
+  if (scale) {  // certainty at the border (update_matrices_ref: after delta_b, before the products)
+    const __m256 sc = _mm256_loadu_ps(scale);
+    a11 = _mm256_mul_ps(a11, sc);
+    a22 = _mm256_mul_ps(a22, sc);
+    a12 = _mm256_mul_ps(a12, sc);
+    h1 = _mm256_mul_ps(h1, sc);
+    h2 = _mm256_mul_ps(h2, sc);
+  }
+  float* out = m_row + x;  // plane c at out + c w
+  _mm256_storeu_ps(out, _mm256_add_ps(_mm256_mul_ps(a11, a11), _mm256_mul_ps(a12, a12)));          // G11
+  _mm256_storeu_ps(out + w, _mm256_mul_ps(a12, _mm256_add_ps(a11, a22)));                          // G12
+  _mm256_storeu_ps(out + 2 * size_t(w), _mm256_add_ps(_mm256_mul_ps(a22, a22), _mm256_mul_ps(a12, a12)));  // G22
+  _mm256_storeu_ps(out + 3 * size_t(w), _mm256_add_ps(_mm256_mul_ps(a11, h1), _mm256_mul_ps(a12, h2)));    // h1
+  _mm256_storeu_ps(out + 4 * size_t(w), _mm256_add_ps(_mm256_mul_ps(a12, h1), _mm256_mul_ps(a22, h2)));    // h2
 }
 
 }  // namespace
