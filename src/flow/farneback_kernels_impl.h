@@ -312,52 +312,69 @@ typedef double V8d __attribute__((vector_size(64)));
 inline V8d cvt8d(V8 v) { return __builtin_convertvector(v, V8d); }
 inline V8d bc8d(double a) { return V8d{a, a, a, a, a, a, a, a}; }
 
-// D[x] = 0 + K[0] C(x) + sum_{k=1..m} K[k] (U_k(x) + D_k(x)) for x in [XA, XB), the sums in
-// registers, 32 or 8 at a time (the last 8 may overlap the block before; rewritten alike), the
-// terms added in the order k = 1, 2, ..., m whatever the path. TAP(k, x) returns the pointers
-// of U_k and D_k at x (k = 0: the centre in both).
-template <class Tap>
-inline void window_sums(Tap tap, const float* K, int m, int xa, int xb, float* d) {
-  if (xb - xa < 8) {
-    for (int x = xa; x < xb; ++x) {
-      float acc = K[0] * *tap(0, x).first;
-      for (int k = 1; k <= m; ++k) {
-        const auto p = tap(k, x);
-        acc += K[k] * (*p.first + *p.second);
-      }
-      d[x] = acc;
+// The Gaussian window's sums for the 5 planes of M at once: plane c of D at x gets
+//   K[0] S_c(x) + K[1] (S_c(x + o_1) + S_c(x - o_1)) + ... + K[m] (S_c(x + o_m) + S_c(x - o_m))
+// (the terms added in that order whatever the path), where S_c = SRC + c SSTRIDE and o_k = k ROW
+// (ROW = 1: along the row; else the M rows are given by pointer, UP[k] / DN[k] = rows y -/+ k).
+// 8 or 16 pixels of all 5 planes at a time with the sums in registers (the last 8 may overlap the
+// block before; rewritten alike); spans under 8 pixels one by one.
+template <int NB, class Ptr>
+inline void window_block(Ptr ptr, size_t sstride, const float* K, int m, int x, float* d, size_t dstride) {
+  V8 acc[5][NB];
+  const V8 w0 = bc8(K[0]);
+  const size_t s1 = sstride, s2 = 2 * sstride, s3 = 3 * sstride, s4 = 4 * sstride;
+  {
+    const float* c = ptr(0, 0) + x;
+#pragma GCC unroll 4
+    for (int b = 0; b < NB; ++b) {
+      acc[0][b] = w0 * ld8(c + 8 * b);
+      acc[1][b] = w0 * ld8(c + s1 + 8 * b);
+      acc[2][b] = w0 * ld8(c + s2 + 8 * b);
+      acc[3][b] = w0 * ld8(c + s3 + 8 * b);
+      acc[4][b] = w0 * ld8(c + s4 + 8 * b);
     }
+  }
+  for (int k = 1; k <= m; ++k) {
+    const V8 wt = bc8(K[k]);
+    const float* u = ptr(k, 0) + x;
+    const float* v = ptr(k, 1) + x;
+#pragma GCC unroll 4
+    for (int b = 0; b < NB; ++b) {
+      acc[0][b] = acc[0][b] + wt * (ld8(u + 8 * b) + ld8(v + 8 * b));
+      acc[1][b] = acc[1][b] + wt * (ld8(u + s1 + 8 * b) + ld8(v + s1 + 8 * b));
+      acc[2][b] = acc[2][b] + wt * (ld8(u + s2 + 8 * b) + ld8(v + s2 + 8 * b));
+      acc[3][b] = acc[3][b] + wt * (ld8(u + s3 + 8 * b) + ld8(v + s3 + 8 * b));
+      acc[4][b] = acc[4][b] + wt * (ld8(u + s4 + 8 * b) + ld8(v + s4 + 8 * b));
+    }
+  }
+  float* o = d + x;
+#pragma GCC unroll 4
+  for (int b = 0; b < NB; ++b) {
+    st8(o + 8 * b, acc[0][b]);
+    st8(o + dstride + 8 * b, acc[1][b]);
+    st8(o + 2 * dstride + 8 * b, acc[2][b]);
+    st8(o + 3 * dstride + 8 * b, acc[3][b]);
+    st8(o + 4 * dstride + 8 * b, acc[4][b]);
+  }
+}
+
+// PTR(k, 0) / PTR(k, 1): plane 0 of the two rows (or shifted rows) of tap k (k = 0: the centre).
+template <class Ptr>
+inline void window_sums5(Ptr ptr, size_t sstride, const float* K, int m, int xa, int xb, float* d, size_t dstride) {
+  if (xb - xa < 8) {
+    for (int c = 0; c < 5; ++c)
+      for (int x = xa; x < xb; ++x) {
+        const size_t o = c * sstride + x;
+        float acc = K[0] * ptr(0, 0)[o];
+        for (int k = 1; k <= m; ++k) acc += K[k] * (ptr(k, 0)[o] + ptr(k, 1)[o]);
+        d[c * dstride + x] = acc;
+      }
     return;
   }
-  auto block8 = [&](int x) {
-    V8 acc = bc8(K[0]) * ld8(tap(0, x).first);
-    for (int k = 1; k <= m; ++k) {
-      const auto p = tap(k, x);
-      acc = acc + bc8(K[k]) * (ld8(p.first) + ld8(p.second));
-    }
-    st8(d + x, acc);
-  };
   int x = xa;
-  for (; x + 32 <= xb; x += 32) {
-    const V8 w0 = bc8(K[0]);
-    const float* c = tap(0, x).first;
-    V8 a0 = w0 * ld8(c), a1 = w0 * ld8(c + 8), a2 = w0 * ld8(c + 16), a3 = w0 * ld8(c + 24);
-    for (int k = 1; k <= m; ++k) {
-      const auto p = tap(k, x);
-      const float *u = p.first, *v = p.second;
-      const V8 wt = bc8(K[k]);
-      a0 = a0 + wt * (ld8(u) + ld8(v));
-      a1 = a1 + wt * (ld8(u + 8) + ld8(v + 8));
-      a2 = a2 + wt * (ld8(u + 16) + ld8(v + 16));
-      a3 = a3 + wt * (ld8(u + 24) + ld8(v + 24));
-    }
-    st8(d + x, a0);
-    st8(d + x + 8, a1);
-    st8(d + x + 16, a2);
-    st8(d + x + 24, a3);
-  }
-  for (; x + 8 <= xb; x += 8) block8(x);
-  if (x < xb) block8(xb - 8);
+  for (; x + 16 <= xb; x += 16) window_block<2>(ptr, sstride, K, m, x, d, dstride);
+  for (; x + 8 <= xb; x += 8) window_block<1>(ptr, sstride, K, m, x, d, dstride);
+  if (x < xb) window_block<1>(ptr, sstride, K, m, xb - 8, d, dstride);
 }
 }  // namespace
 
@@ -365,17 +382,18 @@ void update_flow_gauss_span(const float* const* rows, int w, int m, const float*
                             float* hs, float* fl) {
   const int pad = m + 1, vstride = w + 2 * pad;
   const int va = std::max(xa - m, 0), vb = std::min(xb + m, w);  // vertical sums needed
-  for (int c = 0; c < 5; ++c) {  // plane by plane: vertical sums over rows y - m .. y + m, then horizontal
-    const size_t off = size_t(c) * w;
-    float* vs = vbuf + size_t(c) * vstride + pad;
-    window_sums([&](int k, int x) { return std::make_pair(rows[m - k] + off + x, rows[m + k] + off + x); }, wk, m, va,
-                vb, vs);
+  // Vertical sums over M's rows y - m .. y + m, then the replicated border, then horizontal sums.
+  float* vs = vbuf + pad;  // plane c at vs + c vstride
+  window_sums5([&](int k, int side) { return side ? rows[m + k] : rows[m - k]; }, size_t(w), wk, m, va, vb, vs,
+               size_t(vstride));
+  for (int c = 0; c < 5; ++c) {
+    float* v = vs + size_t(c) * vstride;
     if (va == 0)
-      for (int k = 1; k <= m; ++k) vs[-k] = vs[0];  // replicated border
+      for (int k = 1; k <= m; ++k) v[-k] = v[0];
     if (vb == w)
-      for (int k = 1; k <= m; ++k) vs[w - 1 + k] = vs[w - 1];
-    window_sums([&](int k, int x) { return std::make_pair(vs + x + k, vs + x - k); }, wk, m, xa, xb, hs + off);
+      for (int k = 1; k <= m; ++k) v[w - 1 + k] = v[w - 1];
   }
+  window_sums5([&](int k, int side) { return side ? vs - k : vs + k; }, size_t(vstride), wk, m, xa, xb, hs, size_t(w));
   // d = G^-1 h, det regularised (OpenCV's constant), in double; 8 pixels at a time (the last 8 may
   // overlap) or one by one, the same operations.
   const float *g11p = hs, *g12p = hs + w, *g22p = hs + 2 * w, *h1p = hs + 3 * w, *h2p = hs + 4 * w;
