@@ -273,16 +273,8 @@ void Farneback::upsample_rows(const float* src, int pw, int ph, float* dst, int 
     const int* sp = sup ? sup->row(y) : dense;
     const int ns = sup ? sup->count[size_t(y)] : 1;
     for (int si = 0; si < ns; ++si)
-      for (int x = sp[2 * si]; x < sp[2 * si + 1]; ++x) {
-        const int c0 = col0[x], c1 = col1[x];
-        const float ax = colw[x];
-        for (int c = 0; c < 2; ++c) {
-          const float a = src[(size_t(r0) * pw + c0) * 2 + c], b = src[(size_t(r0) * pw + c1) * 2 + c];
-          const float e = src[(size_t(r1) * pw + c0) * 2 + c], f = src[(size_t(r1) * pw + c1) * 2 + c];
-          const float top = a + ax * (b - a), bot = e + ax * (f - e);
-          dst[(size_t(y) * lw + x) * 2 + c] = (top + ay * (bot - top)) * up;
-        }
-      }
+      k_->upsample_span(src + size_t(r0) * pw * 2, src + size_t(r1) * pw * 2, ay, up, col0, col1, colw, sp[2 * si],
+                        sp[2 * si + 1], dst + size_t(y) * lw * 2);
   }
 }
 

@@ -37,7 +37,11 @@ struct PolyTaps {
   /* FL_ROW; M_ROWS[0..2m] are M's rows y - m .. y + m (replicated at the level's top and bottom, w x 5 each); */     \
   /* VS and HS are row buffers (vs padded m + 1 pixels each side). */                                              \
   void update_flow_gauss_span(const float* const* m_rows, int w, int m, const float* wk, int xa, int xb, float* vs,  \
-                              float* hs, float* fl_row);
+                              float* hs, float* fl_row);                                                      \
+  /* Bilinear upsampling of a 2-channel flow, pixels XA..XB-1 of one row: from the coarser rows A and B (pw x 2 */ \
+  /* each) with row weight AY, columns COL0[x], COL1[x] with weight COLW[x], times UP, into DST (the row). */        \
+  void upsample_span(const float* a, const float* b, float ay, float up, const int* col0, const int* col1,            \
+                     const float* colw, int xa, int xb, float* dst);
 
 namespace scalar {
 MTC_FLOW_KERNEL_DECLS
@@ -56,6 +60,7 @@ struct Kernels {
   decltype(&scalar::blur_v_row) blur_v_row;
   decltype(&scalar::update_matrices_span) update_matrices_span;
   decltype(&scalar::update_flow_gauss_span) update_flow_gauss_span;
+  decltype(&scalar::upsample_span) upsample_span;
 };
 const Kernels& kernels_for(SimdLevel level);
 

@@ -420,6 +420,41 @@ void update_flow_gauss_span(const float* const* rows, int w, int m, const float*
   }
 }
 
+void upsample_span(const float* a, const float* b, float ay, float up, const int* col0, const int* col1,
+                   const float* colw, int xa, int xb, float* dst) {
+  // Per channel: top = a0 + ax (a1 - a0), bot = b0 + ax (b1 - b0), (top + ay (bot - top)) up.
+  int x = xa;
+#if defined(__AVX2__)
+  // 4 pixels at a time: each (dx, dy) pair is one 64-bit load, so 4 of them fill a vector in the
+  // output's own interleaved order; every lane does the scalar loop's operations.
+  auto pairs = [](const float* src, const int* c) {
+    const __m128 lo = _mm_castpd_ps(_mm_loadh_pd(_mm_load_sd(reinterpret_cast<const double*>(src + 2 * c[0])),
+                                                 reinterpret_cast<const double*>(src + 2 * c[1])));
+    const __m128 hi = _mm_castpd_ps(_mm_loadh_pd(_mm_load_sd(reinterpret_cast<const double*>(src + 2 * c[2])),
+                                                 reinterpret_cast<const double*>(src + 2 * c[3])));
+    return _mm256_set_m128(hi, lo);
+  };
+  const __m256 vay = _mm256_set1_ps(ay), vup = _mm256_set1_ps(up);
+  for (; x + 4 <= xb; x += 4) {
+    const __m128 w4 = _mm_loadu_ps(colw + x);
+    const __m256 ax = _mm256_set_m128(_mm_unpackhi_ps(w4, w4), _mm_unpacklo_ps(w4, w4));  // each weight twice
+    const __m256 a0 = pairs(a, col0 + x), a1 = pairs(a, col1 + x), b0 = pairs(b, col0 + x), b1 = pairs(b, col1 + x);
+    const __m256 top = _mm256_add_ps(a0, _mm256_mul_ps(ax, _mm256_sub_ps(a1, a0)));
+    const __m256 bot = _mm256_add_ps(b0, _mm256_mul_ps(ax, _mm256_sub_ps(b1, b0)));
+    _mm256_storeu_ps(dst + 2 * x, _mm256_mul_ps(_mm256_add_ps(top, _mm256_mul_ps(vay, _mm256_sub_ps(bot, top))), vup));
+  }
+#endif
+  for (; x < xb; ++x) {
+    const int c0 = col0[x], c1 = col1[x];
+    const float ax = colw[x];
+    for (int c = 0; c < 2; ++c) {
+      const float a0 = a[2 * c0 + c], a1 = a[2 * c1 + c], b0 = b[2 * c0 + c], b1 = b[2 * c1 + c];
+      const float top = a0 + ax * (a1 - a0), bot = b0 + ax * (b1 - b0);
+      dst[2 * x + c] = (top + ay * (bot - top)) * up;
+    }
+  }
+}
+
 }  // namespace MTC_FLOW_KERNEL_NS
 }  // namespace kernels
 }  // namespace flow
