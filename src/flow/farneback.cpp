@@ -14,6 +14,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 namespace mtc {
 namespace flow {
@@ -124,7 +125,11 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
       }
     }
     mask_.assign(np, 0);
-    pos_.assign(size_t(kSlots) * (p_.winsize + 1), 0);
+    for (auto& ds : dil_)
+      for (Support& su : ds) {
+        su.count.assign(size_t(max_height), 0);
+        su.span.assign(size_t(max_height) * kMaxSpans * 2, 0);
+      }
   }
   const int n = p_.poly_n, m = p_.winsize / 2;
   scratch_per_slot_ = std::max(size_t(3) * (max_width + 2 * n) + size_t(6) * max_width,  // poly_expand
@@ -411,7 +416,9 @@ void Farneback::plan_support(int dir, const double* points, int n, int w, int h,
       int ns = 0;
       for (int x = 0; x < w;) {
         if (!r[x]) {
-          ++x;
+          uint64_t eight;  // mostly zero: skip 8 at a time
+          while (x + 8 <= w && (std::memcpy(&eight, r + x, 8), eight == 0)) x += 8;
+          if (x < w && !r[x]) ++x;
           continue;
         }
         int e = x + 1;
@@ -431,47 +438,56 @@ void Farneback::plan_support(int dir, const double* points, int n, int w, int h,
   const int m = p_.winsize / 2;
   for (int j = 1; j <= p_.iterations; ++j)  // rows are independent: two halves
     two_tasks([&](int t) {
-      dilate_support(sup_[dir][j - 1], m, w, h, t == 0 ? 0 : h / 2, t == 0 ? h / 2 : h,
-                     pos_.data() + size_t(t) * (p_.winsize + 1), &sup_[dir][j]);
+      dilate_support(sup_[dir][j - 1], m, w, h, t == 0 ? 0 : h / 2, t == 0 ? h / 2 : h, t, &sup_[dir][j]);
     });
 }
 
-// OUT = IN grown by R pixels in x and y (square), clipped to the w x h level; a superset stays a
-// superset (merged gaps and spans only add pixels).
-// Rows [Y0, Y1) of OUT; POS: winsize + 1 cursors.
-void Farneback::dilate_support(const Support& in, int r, int w, int h, int y0, int y1, int* pos, Support* out) {
-  {
-    for (int y = y0; y < y1; ++y) {
-      // Spans of rows y - r .. y + r, each grown by r, merged in order of x0: a k-way merge of the
-      // rows' sorted lists (few spans each).
-      const int ya = std::max(y - r, 0), yb = std::min(y + r, h - 1), nr = yb - ya + 1;  // nr <= winsize
-      const int* cnt = in.count.data() + ya;
-      for (int t = 0; t < nr; ++t) pos[t] = 0;
-      int* sp = out->span.data() + size_t(y) * kMaxSpans * 2;
-      int ns = 0;
-      for (;;) {
-        int best = -1, bx = 0;
-        for (int t = 0; t < nr; ++t) {
-          if (pos[t] >= cnt[t]) continue;
-          const int x0 = in.row(ya + t)[2 * pos[t]];
-          if (best < 0 || x0 < bx) {
-            best = t;
-            bx = x0;
-          }
-        }
-        if (best < 0) break;
-        const int x0 = std::max(bx - r, 0), x1 = std::min(in.row(ya + best)[2 * pos[best] + 1] + r, w);
-        ++pos[best];
-        if (ns > 0 && (x0 - sp[2 * ns - 1] < kSpanGap || ns == kMaxSpans)) {
-          sp[2 * ns - 1] = std::max(sp[2 * ns - 1], x1);
-        } else {
-          sp[2 * ns] = x0;
-          sp[2 * ns + 1] = x1;
-          ++ns;
-        }
-      }
-      out->count[size_t(y)] = ns;
+// Span lists A (NA spans) and B (NB) merged in order of x0 into OUT, each span grown by G
+// pixels (clipped to [0, w)); a span less than kSpanGap from the last one, or beyond kMaxSpans,
+// joins it. Returns the number of spans. The result covers both inputs' grown spans.
+int Farneback::merge_spans(const int* a, int na, const int* b, int nb, int g, int w, int* out) {
+  int ns = 0, i = 0, j = 0;
+  while (i < na || j < nb) {
+    const int* s = (j >= nb || (i < na && a[2 * i] <= b[2 * j])) ? a + 2 * i++ : b + 2 * j++;
+    const int x0 = std::max(s[0] - g, 0), x1 = std::min(s[1] + g, w);
+    if (ns > 0 && (x0 - out[2 * ns - 1] < kSpanGap || ns == kMaxSpans)) {
+      out[2 * ns - 1] = std::max(out[2 * ns - 1], x1);
+    } else {
+      out[2 * ns] = x0;
+      out[2 * ns + 1] = x1;
+      ++ns;
     }
+  }
+  return ns;
+}
+
+// Rows [Y0, Y1) of OUT = IN grown by R pixels in x and y (square), clipped to the w x h level; a
+// superset stays a superset (merged gaps and spans only add pixels). With L the largest power of
+// two <= 2 R + 1 and U_L(t) the union of rows t .. t + L - 1 of IN (by doubling: U_2k(t) = U_k(t)
+// + U_k(t + k), rows past the level empty), row y of OUT is U_L(y - R) + U_L(y + R - L + 1) (row
+// indices clamped to the level: that only adds rows) grown by R: three 2-way merges a row for
+// R = 3. The U rows live in slot SLOT's two scratch supports.
+void Farneback::dilate_support(const Support& in, int r, int w, int h, int y0, int y1, int slot, Support* out) {
+  int L = 1;
+  while (2 * L <= 2 * r + 1) L *= 2;
+  const int ta = clampi(y0 - r, 0, h - 1), tb = clampi(y1 + r - L, 0, h - 1);  // U_L's rows needed
+  const Support* cur = &in;
+  int parity = 0;
+  for (int k = 1; k < L; k *= 2) {
+    Support* nxt = &dil_[slot][parity];
+    parity ^= 1;
+    for (int t = ta, te = std::min(tb + L - 2 * k, h - 1); t <= te; ++t) {
+      const bool two = t + k <= h - 1;
+      nxt->count[size_t(t)] = merge_spans(cur->row(t), cur->count[size_t(t)], two ? cur->row(t + k) : nullptr,
+                                          two ? cur->count[size_t(t + k)] : 0, 0, w,
+                                          nxt->span.data() + size_t(t) * kMaxSpans * 2);
+    }
+    cur = nxt;
+  }
+  for (int y = y0; y < y1; ++y) {
+    const int a = clampi(y - r, 0, h - 1), b = clampi(y + r - L + 1, 0, h - 1);
+    out->count[size_t(y)] = merge_spans(cur->row(a), cur->count[size_t(a)], cur->row(b), b == a ? 0 : cur->count[size_t(b)],
+                                        r, w, out->span.data() + size_t(y) * kMaxSpans * 2);
   }
 }
 

@@ -119,7 +119,8 @@ class Farneback {
   // Support of the sampled pixels of POINTS (dir 0) or of their destinations under the forward
   // flow FWD (dir 1), then its dilations by j * (winsize / 2), j = 1..iterations (sup_[dir][j]).
   void plan_support(int dir, const double* points, int n, int w, int h, const float* fwd);
-  void dilate_support(const Support& in, int r, int w, int h, int y0, int y1, int* pos, Support* out);
+  void dilate_support(const Support& in, int r, int w, int h, int y0, int y1, int slot, Support* out);
+  static int merge_spans(const int* a, int na, const int* b, int nb, int g, int w, int* out);
   void load(const ImageU8& img, const Roi& roi, Frame* f);
   void set_level_kernel(double sigma, int ksize);
   void build_level(Frame* f, int lw, int lh, int ksize);
@@ -160,7 +161,7 @@ class Farneback {
   // Sparse evaluation: per direction, sup_[d][j] = the pixels needed after the last j iterations.
   std::vector<Support> sup_[2];
   std::vector<uint8_t> mask_;  // footprints of the sampled pixels (max_width x max_height)
-  std::vector<int> pos_;       // dilate_support's cursor per row, winsize + 1 per slot
+  Support dil_[kSlots][2];     // dilate_support's unions of row ranges, two per slot
 };
 
 constexpr int kBandRows = 8;  // the box window restarts its running sums every kBandRows rows
