@@ -132,8 +132,9 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
       }
   }
   const int n = p_.poly_n, m = p_.winsize / 2;
-  scratch_per_slot_ = std::max(size_t(3) * (max_width + 2 * n) + size_t(6) * max_width,  // poly_expand
-                               size_t(5) * (2 * max_width + 2 * m + 2)) + 16;                 // update_flow
+  scratch_per_slot_ = std::max({size_t(3) * (max_width + 2 * n) + size_t(6) * max_width,  // poly_expand
+                                size_t(5) * (2 * max_width + 2 * m + 2),                   // update_flow
+                                size_t(max_width) + size_t(max_ksize)}) + 16;              // blur_h_row
   scratch_.assign(scratch_per_slot_ * kSlots, 0.f);
   ring_per_slot_ = size_t(2 * m + 2) * 5 * max_width;
   ring_.assign(ring_per_slot_ * kSlots, 0.f);
@@ -179,15 +180,8 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
 
 void Farneback::load(const ImageU8& img, const Roi& roi, Frame* f) {
   const int c = img.channels();
-  for (int y = 0; y < roi.height; ++y) {
-    const uint8_t* s = img.row(roi.y + y) + size_t(roi.x) * c;
-    float* d = f->full.data() + size_t(y) * roi.width;
-    if (c == 1) {
-      for (int x = 0; x < roi.width; ++x) d[x] = s[x];
-    } else {
-      for (int x = 0; x < roi.width; ++x) d[x] = 0.299f * s[3 * x] + 0.587f * s[3 * x + 1] + 0.114f * s[3 * x + 2];
-    }
-  }
+  for (int y = 0; y < roi.height; ++y)
+    k_->grey_row(img.row(roi.y + y) + size_t(roi.x) * c, c, roi.width, f->full.data() + size_t(y) * roi.width);
 }
 
 // Pyramid smoothing taps: the 3-tap binomial at sigma 0 (the finest level), else a sampled
@@ -213,13 +207,13 @@ void Farneback::set_level_kernel(double sigma, int ksize) {
 
 // One frame's level (its own tmp, level and R buffers; the taps and resampling columns are
 // shared and read-only here).
-void Farneback::build_level(Frame* f, int lw, int lh, int ksize) {
+void Farneback::build_level(Frame* f, int lw, int lh, int ksize, float* scratch) {
   const int W = W_, H = H_;
   const float* k = level_kernel_.data();
   const float* src = f->full.data();
   float* tmp = f->tmp.data();
   // Horizontal pass (reflect-101 border), then vertical.
-  for (int y = 0; y < H; ++y) k_->blur_h_row(src + size_t(y) * W, W, k, ksize, tmp + size_t(y) * W);
+  for (int y = 0; y < H; ++y) k_->blur_h_row(src + size_t(y) * W, W, k, ksize, scratch, tmp + size_t(y) * W);
   // The full-resolution blur goes straight into the level image when no resampling follows, else
   // into the frame's R (free until poly_expand overwrites it with this level's expansion).
   float* level = f->level.data();
@@ -541,7 +535,7 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
     for (int x = 0; x < lw; ++x) resample_coord(x, double(W_) / lw, W_, &up_col_[x], &up_col_[lw + x], &up_w_[x]);
     two_tasks([&](int f) {
       if (k == levels) load(*img[f], roi_, &fr_[f]);
-      build_level(&fr_[f], lw, lh, ksize);
+      build_level(&fr_[f], lw, lh, ksize, scratch_.data() + size_t(f) * scratch_per_slot_);
       poly_expand(fr_[f].level.data(), lw, lh, fr_[f].R.data(), scratch_.data() + size_t(f) * scratch_per_slot_);
     });
     if (k < levels)

@@ -123,7 +123,7 @@ class Farneback {
   static int merge_spans(const int* a, int na, const int* b, int nb, int g, int w, int* out);
   void load(const ImageU8& img, const Roi& roi, Frame* f);
   void set_level_kernel(double sigma, int ksize);
-  void build_level(Frame* f, int lw, int lh, int ksize);
+  void build_level(Frame* f, int lw, int lh, int ksize, float* scratch);
   void poly_expand(const float* src, int w, int h, float* R, float* scratch);
   // Bilinear upsampling of the coarser flow SRC (pw x ph) into rows [y0, y1) of DST (w x h, the
   // spans of SUP), vectors scaled by 1 / pyr_scale; flow_col_ holds the columns.

@@ -14,11 +14,11 @@ namespace kernels {
 
 const Kernels& kernels_for(SimdLevel level) {
   static const Kernels k_scalar{scalar::poly_expand_row, scalar::blur_h_row, scalar::blur_v_row,
-                                scalar::update_matrices_span, scalar::update_flow_gauss_span, scalar::upsample_span};
+                                scalar::update_matrices_span, scalar::update_flow_gauss_span, scalar::upsample_span, scalar::grey_row};
   static const Kernels k_avx2{avx2::poly_expand_row, avx2::blur_h_row, avx2::blur_v_row, avx2::update_matrices_span,
-                              avx2::update_flow_gauss_span, avx2::upsample_span};
+                              avx2::update_flow_gauss_span, avx2::upsample_span, avx2::grey_row};
   static const Kernels k_avx512{avx512::poly_expand_row, avx512::blur_h_row, avx512::blur_v_row,
-                                avx512::update_matrices_span, avx512::update_flow_gauss_span, avx512::upsample_span};
+                                avx512::update_matrices_span, avx512::update_flow_gauss_span, avx512::upsample_span, avx512::grey_row};
   switch (level) {
     case SimdLevel::Avx512: return k_avx512;
     case SimdLevel::Avx2: return k_avx2;

@@ -26,8 +26,8 @@ struct PolyTaps {
   /* Row Y of the polynomial expansion of SRC (w x h) into R_ROW (5 per pixel); SCRATCH holds */                    \
   /* 3 (w + 2 n) + 6 w floats. */                                                                                   \
   void poly_expand_row(const float* src, int w, int h, int y, const PolyTaps& t, float* scratch, float* r_row);      \
-  /* Horizontal pass of the pyramid blur (KSIZE taps, reflect-101 border), one row. */                              \
-  void blur_h_row(const float* s, int w, const float* k, int ksize, float* d);                                     \
+  /* Horizontal pass of the pyramid blur (KSIZE taps, reflect-101 border), one row; PAD: w + ksize floats. */     \
+  void blur_h_row(const float* s, int w, const float* k, int ksize, float* pad, float* d);                         \
   /* Vertical pass, row Y of TMP (w x h) into D. */                                                                 \
   void blur_v_row(const float* tmp, int w, int h, int y, const float* k, int ksize, float* d);                     \
   /* G = A^T A, h = A^T delta_b (5 per pixel) for pixels XA..XB-1 of row Y into M_ROW (row Y of M, w x 5). */   \
@@ -41,7 +41,9 @@ struct PolyTaps {
   /* Bilinear upsampling of a 2-channel flow, pixels XA..XB-1 of one row: from the coarser rows A and B (pw x 2 */ \
   /* each) with row weight AY, columns COL0[x], COL1[x] with weight COLW[x], times UP, into DST (the row). */        \
   void upsample_span(const float* a, const float* b, float ay, float up, const int* col0, const int* col1,            \
-                     const float* colw, int xa, int xb, float* dst);
+                     const float* colw, int xa, int xb, float* dst);                                               \
+  /* One row of W pixels of 1 (grey) or 3 (RGB, 0.299 R + 0.587 G + 0.114 B) channels as floats. */                 \
+  void grey_row(const unsigned char* s, int channels, int w, float* d);
 
 namespace scalar {
 MTC_FLOW_KERNEL_DECLS
@@ -61,6 +63,7 @@ struct Kernels {
   decltype(&scalar::update_matrices_span) update_matrices_span;
   decltype(&scalar::update_flow_gauss_span) update_flow_gauss_span;
   decltype(&scalar::upsample_span) upsample_span;
+  decltype(&scalar::grey_row) grey_row;
 };
 const Kernels& kernels_for(SimdLevel level);
 

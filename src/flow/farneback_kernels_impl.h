@@ -155,7 +155,31 @@ void poly_expand_row(const float* src, int w, int h, int y, const PolyTaps& t, f
     bxy[x] = sxy;
     byy[x] = syy;
   }
-  for (int x = 0; x < w; ++x) {
+  int xs = 0;  // the scalar loop's first pixel
+#if defined(__AVX2__)
+  if (w >= 8) {  // 8 pixels at a time: the 5 coefficients as vectors, then transposed to pixels
+    const __m256 il = _mm256_set1_ps(t.ig_lin), ic = _mm256_set1_ps(t.ig_c), isq = _mm256_set1_ps(t.ig_sq);
+    const __m256 ixy = _mm256_set1_ps(t.ig_xy), zero = _mm256_setzero_ps();
+    auto block = [&](int x) {
+      const __m256 c1 = _mm256_mul_ps(_mm256_loadu_ps(b1 + x), ic);
+      __m256 r[8] = {_mm256_mul_ps(_mm256_loadu_ps(bx + x), il), _mm256_mul_ps(_mm256_loadu_ps(by + x), il),
+                     _mm256_add_ps(c1, _mm256_mul_ps(_mm256_loadu_ps(bxx + x), isq)),
+                     _mm256_add_ps(c1, _mm256_mul_ps(_mm256_loadu_ps(byy + x), isq)),
+                     _mm256_mul_ps(_mm256_loadu_ps(bxy + x), ixy), zero, zero, zero};
+      transpose8(r);  // r[i]: pixel x + i's 5 values, then 3 zeros
+      float* o = out + 5 * size_t(x);
+      // Each 8-float store spills 3 floats into the next pixel, which the next store rewrites; the
+      // last pixel is stored as 4 + 1 floats, so nothing past the block is touched.
+      for (int i = 0; i < 7; ++i) _mm256_storeu_ps(o + 5 * i, r[i]);
+      _mm_storeu_ps(o + 35, _mm256_castps256_ps128(r[7]));
+      _mm_store_ss(o + 39, _mm256_extractf128_ps(r[7], 1));
+    };
+    for (x = 0; x + 8 <= w; x += 8) block(x);
+    if (x < w) block(w - 8);  // overlaps: rewrites the same values
+    xs = w;
+  }
+#endif
+  for (int x = xs; x < w; ++x) {
     out[5 * x + 0] = bx[x] * t.ig_lin;                    // rx
     out[5 * x + 1] = by[x] * t.ig_lin;                    // ry
     out[5 * x + 2] = b1[x] * t.ig_c + bxx[x] * t.ig_sq;   // rxx
@@ -204,16 +228,16 @@ inline void tap_sums(Row row, const float* k, int ksize, int xa, int xb, float* 
 }
 }  // namespace
 
-void blur_h_row(const float* s, int w, const float* k, int ksize, float* d) {
+void blur_h_row(const float* s, int w, const float* k, int ksize, float* pad, float* d) {
   const int r = ksize / 2;
-  // Interior (every tap inside the row), then the border columns.
-  const int xa = std::min(r, w), xb = std::max(w - r, xa);
-  tap_sums([&](int i) { return s - r + i; }, k, ksize, xa, xb, d);
-  for (int x = 0; x < w; x = x + 1 == xa ? xb : x + 1) {  // the border columns
-    float acc = 0;
-    for (int i = 0; i < ksize; ++i) acc += k[i] * s[reflect101(x - r + i, w)];
-    d[x] = acc;
+  // The row with its reflect-101 border in PAD, then every column's taps from there (the border
+  // columns add the same reflected values in the same order as a per-pixel loop would).
+  std::memcpy(pad + r, s, sizeof(float) * size_t(w));
+  for (int i = 1; i <= r; ++i) {
+    pad[r - i] = s[reflect101(-i, w)];
+    pad[r + w - 1 + i] = s[reflect101(w - 1 + i, w)];
   }
+  tap_sums([&](int i) { return pad + i; }, k, ksize, 0, w, d);
 }
 
 void blur_v_row(const float* tmp, int w, int h, int y, const float* k, int ksize, float* d) {
@@ -453,6 +477,42 @@ void upsample_span(const float* a, const float* b, float ay, float up, const int
       dst[2 * x + c] = (top + ay * (bot - top)) * up;
     }
   }
+}
+
+void grey_row(const unsigned char* s, int channels, int w, float* d) {
+  if (channels == 1) {
+    for (int x = 0; x < w; ++x) d[x] = s[x];
+    return;
+  }
+  int xs = 0;
+#if defined(__AVX2__)
+  if (w >= 8) {  // 8 pixels (24 bytes) at a time: bytes to channels, widened, then as the scalar loop
+    // Byte c + 3 i of the 24 for pixels i = 0..4 from the first 16 bytes, i = 5..7 from bytes 8..23.
+    const __m128i lo_idx[3] = {_mm_setr_epi8(0, 3, 6, 9, 12, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1),
+                               _mm_setr_epi8(1, 4, 7, 10, 13, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1),
+                               _mm_setr_epi8(2, 5, 8, 11, 14, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1)};
+    const __m128i hi_idx[3] = {_mm_setr_epi8(-1, -1, -1, -1, -1, 7, 10, 13, -1, -1, -1, -1, -1, -1, -1, -1),
+                               _mm_setr_epi8(-1, -1, -1, -1, -1, 8, 11, 14, -1, -1, -1, -1, -1, -1, -1, -1),
+                               _mm_setr_epi8(-1, -1, -1, -1, -1, 9, 12, 15, -1, -1, -1, -1, -1, -1, -1, -1)};
+    const __m256 kr = _mm256_set1_ps(0.299f), kg = _mm256_set1_ps(0.587f), kb = _mm256_set1_ps(0.114f);
+    auto block = [&](int x) {
+      const __m128i lo = _mm_loadu_si128(reinterpret_cast<const __m128i*>(s + 3 * x));      // bytes 0..15
+      const __m128i hi = _mm_loadu_si128(reinterpret_cast<const __m128i*>(s + 3 * x + 8));  // bytes 8..23
+      __m256 ch[3];
+      for (int c = 0; c < 3; ++c) {
+        const __m128i b8 = _mm_or_si128(_mm_shuffle_epi8(lo, lo_idx[c]), _mm_shuffle_epi8(hi, hi_idx[c]));
+        ch[c] = _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(b8));  // exact
+      }
+      _mm256_storeu_ps(d + x, _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(kr, ch[0]), _mm256_mul_ps(kg, ch[1])),
+                                            _mm256_mul_ps(kb, ch[2])));
+    };
+    int x = 0;
+    for (; x + 8 <= w; x += 8) block(x);
+    if (x < w) block(w - 8);  // overlaps: rewrites the same values
+    xs = w;
+  }
+#endif
+  for (int x = xs; x < w; ++x) d[x] = 0.299f * s[3 * x] + 0.587f * s[3 * x + 1] + 0.114f * s[3 * x + 2];
 }
 
 }  // namespace MTC_FLOW_KERNEL_NS

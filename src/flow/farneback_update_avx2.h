@@ -69,6 +69,9 @@ inline void update_matrices_8(const float* R0, const float* R1, const float* flo
   _mm256_store_ps(wt[1], _mm256_mul_ps(tx, uy));  // w01
   _mm256_store_ps(wt[2], _mm256_mul_ps(ux, ty));  // w10
   _mm256_store_ps(wt[3], _mm256_mul_ps(tx, ty));  // w11
+  // Read the weights and offsets back from memory (one broadcast or load each) rather than let
+  // the compiler shuffle them out of registers (two instructions each, and spills).
+  __asm__ __volatile__("" : : "r"(wt), "r"(off) : "memory");
   const size_t row = size_t(w) * 5;
   __m256 r[8], a[8];
   const float* r0 = R0 + (size_t(y) * w + x) * 5;
