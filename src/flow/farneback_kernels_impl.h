@@ -170,6 +170,7 @@ void poly_expand_row(const float* src, int w, int h, int y, const PolyTaps& t, f
       float* o = out + 5 * size_t(x);
       // Each 8-float store spills 3 floats into the next pixel, which the next store rewrites; the
       // last pixel is stored as 4 + 1 floats, so nothing past the block is touched.
+#pragma GCC unroll 8
       for (int i = 0; i < 7; ++i) _mm256_storeu_ps(o + 5 * i, r[i]);
       _mm_storeu_ps(o + 35, _mm256_castps256_ps128(r[7]));
       _mm_store_ss(o + 39, _mm256_extractf128_ps(r[7], 1));
