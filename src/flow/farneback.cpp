@@ -344,15 +344,26 @@ void Farneback::iterate_rows(const float* R0, const float* R1, const float* fin,
         vs[w - 1 + k] = vs[w - 1];
       }
     }
-    const float* v[5];
-    for (int c = 0; c < 5; ++c) v[c] = vbuf + size_t(c) * vstride + m + 1;
-    double s[5] = {0, 0, 0, 0, 0};
-    for (int k = -m - 1; k < m; ++k)
-      for (int c = 0; c < 5; ++c) s[c] += v[c][k];
+    // The 5 running sums in registers (spelled out: a loop over the planes kept them in memory).
+    const float* v0 = vbuf + m + 1;
+    const float *v1 = v0 + vstride, *v2 = v1 + vstride, *v3 = v2 + vstride, *v4 = v3 + vstride;
+    double s0 = 0, s1 = 0, s2 = 0, s3 = 0, s4 = 0;
+    for (int k = -m - 1; k < m; ++k) {
+      s0 += v0[k];
+      s1 += v1[k];
+      s2 += v2[k];
+      s3 += v3[k];
+      s4 += v4[k];
+    }
     for (int x = 0; x < w; ++x) {
-      for (int c = 0; c < 5; ++c) s[c] += double(v[c][x + m]) - v[c][x - m - 1];
-      const double g11 = s[0] * box_scale, g12 = s[1] * box_scale, g22 = s[2] * box_scale;
-      const double h1 = s[3] * box_scale, h2 = s[4] * box_scale;
+      const int a = x + m, b = x - m - 1;
+      s0 += double(v0[a]) - v0[b];
+      s1 += double(v1[a]) - v1[b];
+      s2 += double(v2[a]) - v2[b];
+      s3 += double(v3[a]) - v3[b];
+      s4 += double(v4[a]) - v4[b];
+      const double g11 = s0 * box_scale, g12 = s1 * box_scale, g22 = s2 * box_scale;
+      const double h1 = s3 * box_scale, h2 = s4 * box_scale;
       const double idet = 1.0 / (g11 * g22 - g12 * g12 + kDetRegulariser);
       fl[2 * x] = float((g22 * h1 - g12 * h2) * idet);
       fl[2 * x + 1] = float((g11 * h2 - g12 * h1) * idet);

@@ -37,7 +37,9 @@
 // Memory: init() plans every buffer for max_width x max_height; compute() allocates nothing.
 // The matrices G, h of an iteration live in a ring of 2 m + 2 rows per task (m = winsize / 2):
 // row r of them depends only on row r of the flow, and row y of the new flow on rows y - m ..
-// y + m of them, so each is made just before the first flow row that reads it.
+// y + m of them, so each is made just before the first flow row that reads it. A row of them is
+// 5 planes of w floats (G11, G12, G22, h1, h2), so the window sums and the 2x2 solve d = G^-1 h
+// run 8 pixels at a time (farneback_kernels.h).
 // Threads: a few coarse tasks, two at a time, fixed whatever the pool's size: the two frames'
 // level image and expansion; then per level the two directions (compute_pair), or, where one
 // direction waits for the other (compute_pair_at's finest level: the backward support comes from
@@ -143,7 +145,7 @@ class Farneback {
   int max_w_ = 0, max_h_ = 0, W_ = 0, H_ = 0;
   Roi roi_;
   Frame fr_[2];
-  std::vector<float> ring_;       // per slot: 2 m + 2 rows of M (5 per pixel), row y at y % (2 m + 2)
+  std::vector<float> ring_;       // per slot: 2 m + 2 rows of M (5 planes of w), row y at y % (2 m + 2)
   size_t ring_per_slot_ = 0;
   std::vector<float> flow_a_, flow_b_;  // 2 per pixel, current and previous level (forward)
   std::vector<float> flow_c_, flow_d_;  // the same for the backward direction of compute_pair
@@ -161,7 +163,7 @@ class Farneback {
   // Sparse evaluation: per direction, sup_[d][j] = the pixels needed after the last j iterations.
   std::vector<Support> sup_[2];
   std::vector<uint8_t> mask_;  // footprints of the sampled pixels (max_width x max_height)
-  Support dil_[kSlots][2];     // dilate_support's unions of row ranges, two per slot
+  Support dil_[kSlots][2];     // dilate_support's unions of row ranges (two buffers per slot)
 };
 
 constexpr int kBandRows = 8;  // the box window restarts its running sums every kBandRows rows

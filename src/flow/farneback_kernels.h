@@ -3,10 +3,15 @@
 // (farneback_kernels.cpp), AVX2 (_avx2.cpp) and AVX-512 (_avx512.cpp), chosen at run time
 // (core/cpu.h). Every build adds and multiplies the same floats in the same order (element-wise
 // vectorisation only, no FMA contraction: fp-contract=off), so all three give the same bytes. The
-// AVX builds also run update_matrices 8 pixels at a time (farneback_update_avx2.h), with the same
-// floats as the scalar loop. The tap sums (pyramid blur, polynomial expansion, window average)
-// keep 8 or 32 columns' sums in registers over the taps (a GCC/Clang vector type, 8 floats),
-// adding the taps in the order a loop over the taps outermost did. Internal to src/flow.
+// AVX builds also run update_matrices 8 pixels at a time, border pixels included (their certainty
+// as a per-lane factor; farneback_update_avx2.h), the flow's upsampling 4 pixels and the RGB to
+// grey conversion 8 pixels at a time, and poly_expand's coefficients go to pixels by an 8x8
+// transpose, all with the same floats as the scalar loops. The tap sums (pyramid blur, polynomial
+// expansion) keep 8 or 32 columns' sums in registers over the taps (a GCC/Clang vector type, 8
+// floats), the Gaussian window average 8 or 16 pixels of all 5 planes of M (M's rows are 5 planes
+// of w floats), adding the taps in the order a loop over the taps outermost did; d = G^-1 h is
+// solved 8 pixels at a time in double (IEEE operations, the same in every lane). Internal to
+// src/flow.
 #pragma once
 #include "core/cpu.h"
 
@@ -30,12 +35,12 @@ struct PolyTaps {
   void blur_h_row(const float* s, int w, const float* k, int ksize, float* pad, float* d);                         \
   /* Vertical pass, row Y of TMP (w x h) into D. */                                                                 \
   void blur_v_row(const float* tmp, int w, int h, int y, const float* k, int ksize, float* d);                     \
-  /* G = A^T A, h = A^T delta_b (5 per pixel) for pixels XA..XB-1 of row Y into M_ROW (row Y of M, w x 5). */   \
+  /* G = A^T A, h = A^T delta_b for pixels XA..XB-1 of row Y into M_ROW (row Y of M: 5 planes of w). */      \
   void update_matrices_span(const float* R0, const float* R1, const float* flow, int w, int h, int y, int xa, int xb, \
                             float* m_row);                                                                          \
   /* Gaussian-window average of M (radius m, taps WK[0..m]) and d = G^-1 h for pixels XA..XB-1 of one row into */    \
-  /* FL_ROW; M_ROWS[0..2m] are M's rows y - m .. y + m (replicated at the level's top and bottom, w x 5 each); */     \
-  /* VS and HS are row buffers (vs padded m + 1 pixels each side). */                                              \
+  /* FL_ROW; M_ROWS[0..2m] are M's rows y - m .. y + m (replicated at the level's top and bottom, 5 planes of w */  \
+  /* each); VS: 5 planes of w + 2 (m + 1) floats (padded m + 1 each side), HS: 5 planes of w. */                  \
   void update_flow_gauss_span(const float* const* m_rows, int w, int m, const float* wk, int xa, int xb, float* vs,  \
                               float* hs, float* fl_row);                                                      \
   /* Bilinear upsampling of a 2-channel flow, pixels XA..XB-1 of one row: from the coarser rows A and B (pw x 2 */ \

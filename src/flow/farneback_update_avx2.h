@@ -1,10 +1,12 @@
 // flow/farneback_update_avx2.h — Farneback's update_matrices (Farnebäck 2003, Sec. 4) for 8
-// interior pixels at a time with AVX2, included by farneback_kernels_impl.h in the AVX2 and
-// AVX-512 builds. Each pixel's bilinear read of the next frame's 5 coefficients is 4 contiguous
-// loads weighted across the channel lanes (as the scalar loop's SLP code does), then an 8x8
-// transpose turns pixels x channels into channels x pixels for the rest. Lane by lane the same
-// operations in the same order as update_matrices_ref without FMA: bit for bit the same floats
-// (the flow test compares the builds). Reads up to 3 floats past a pixel's 5 (R is padded).
+// pixels at a time with AVX2, included by farneback_kernels_impl.h in the AVX2 and AVX-512
+// builds. Each pixel's bilinear read of the next frame's 5 coefficients is 4 contiguous loads
+// weighted across the channel lanes (as the scalar loop's SLP code does), then an 8x8 transpose
+// turns pixels x channels into channels x pixels for the rest; the 5 results are stored as the 5
+// planes of M's row, and pixels near the border get their certainty as a per-lane factor. Lane by
+// lane the same operations in the same order as update_matrices_ref without FMA: bit for bit the
+// same floats (the flow test compares the builds). Reads up to 3 floats past a pixel's 5 (R is
+// padded).
 #pragma once
 #include <immintrin.h>
 
