@@ -14,6 +14,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 namespace mtc {
 namespace flow {
@@ -124,11 +125,16 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
       }
     }
     mask_.assign(np, 0);
-    pos_.assign(size_t(kSlots) * (p_.winsize + 1), 0);
+    for (auto& ds : dil_)
+      for (Support& su : ds) {
+        su.count.assign(size_t(max_height), 0);
+        su.span.assign(size_t(max_height) * kMaxSpans * 2, 0);
+      }
   }
   const int n = p_.poly_n, m = p_.winsize / 2;
-  scratch_per_slot_ = std::max(size_t(3) * (max_width + 2 * n) + size_t(6) * max_width,  // poly_expand
-                               size_t(5) * (2 * max_width + 2 * m + 2)) + 16;                 // update_flow
+  scratch_per_slot_ = std::max({size_t(3) * (max_width + 2 * n) + size_t(6) * max_width,  // poly_expand
+                                size_t(5) * (2 * max_width + 2 * m + 2),                   // update_flow
+                                size_t(max_width) + size_t(max_ksize)}) + 16;              // blur_h_row
   scratch_.assign(scratch_per_slot_ * kSlots, 0.f);
   ring_per_slot_ = size_t(2 * m + 2) * 5 * max_width;
   ring_.assign(ring_per_slot_ * kSlots, 0.f);
@@ -174,15 +180,8 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
 
 void Farneback::load(const ImageU8& img, const Roi& roi, Frame* f) {
   const int c = img.channels();
-  for (int y = 0; y < roi.height; ++y) {
-    const uint8_t* s = img.row(roi.y + y) + size_t(roi.x) * c;
-    float* d = f->full.data() + size_t(y) * roi.width;
-    if (c == 1) {
-      for (int x = 0; x < roi.width; ++x) d[x] = s[x];
-    } else {
-      for (int x = 0; x < roi.width; ++x) d[x] = 0.299f * s[3 * x] + 0.587f * s[3 * x + 1] + 0.114f * s[3 * x + 2];
-    }
-  }
+  for (int y = 0; y < roi.height; ++y)
+    k_->grey_row(img.row(roi.y + y) + size_t(roi.x) * c, c, roi.width, f->full.data() + size_t(y) * roi.width);
 }
 
 // Pyramid smoothing taps: the 3-tap binomial at sigma 0 (the finest level), else a sampled
@@ -208,13 +207,13 @@ void Farneback::set_level_kernel(double sigma, int ksize) {
 
 // One frame's level (its own tmp, level and R buffers; the taps and resampling columns are
 // shared and read-only here).
-void Farneback::build_level(Frame* f, int lw, int lh, int ksize) {
+void Farneback::build_level(Frame* f, int lw, int lh, int ksize, float* scratch) {
   const int W = W_, H = H_;
   const float* k = level_kernel_.data();
   const float* src = f->full.data();
   float* tmp = f->tmp.data();
   // Horizontal pass (reflect-101 border), then vertical.
-  for (int y = 0; y < H; ++y) k_->blur_h_row(src + size_t(y) * W, W, k, ksize, tmp + size_t(y) * W);
+  for (int y = 0; y < H; ++y) k_->blur_h_row(src + size_t(y) * W, W, k, ksize, scratch, tmp + size_t(y) * W);
   // The full-resolution blur goes straight into the level image when no resampling follows, else
   // into the frame's R (free until poly_expand overwrites it with this level's expansion).
   float* level = f->level.data();
@@ -273,16 +272,8 @@ void Farneback::upsample_rows(const float* src, int pw, int ph, float* dst, int 
     const int* sp = sup ? sup->row(y) : dense;
     const int ns = sup ? sup->count[size_t(y)] : 1;
     for (int si = 0; si < ns; ++si)
-      for (int x = sp[2 * si]; x < sp[2 * si + 1]; ++x) {
-        const int c0 = col0[x], c1 = col1[x];
-        const float ax = colw[x];
-        for (int c = 0; c < 2; ++c) {
-          const float a = src[(size_t(r0) * pw + c0) * 2 + c], b = src[(size_t(r0) * pw + c1) * 2 + c];
-          const float e = src[(size_t(r1) * pw + c0) * 2 + c], f = src[(size_t(r1) * pw + c1) * 2 + c];
-          const float top = a + ax * (b - a), bot = e + ax * (f - e);
-          dst[(size_t(y) * lw + x) * 2 + c] = (top + ay * (bot - top)) * up;
-        }
-      }
+      k_->upsample_span(src + size_t(r0) * pw * 2, src + size_t(r1) * pw * 2, ay, up, col0, col1, colw, sp[2 * si],
+                        sp[2 * si + 1], dst + size_t(y) * lw * 2);
   }
 }
 
@@ -302,8 +293,11 @@ void Farneback::iterate_rows(const float* R0, const float* R1, const float* fin,
   const bool gauss = p_.gaussian_window;
   const float* wk = win_kernel_.data();
   const double box_scale = 1.0 / (double(p_.winsize) * p_.winsize);
-  float* vs = scratch + 5 * (m + 1);  // vertical sums, 5 per pixel, padded m + 1 pixels each side
-  float* hs = vs + w5 + 5 * (m + 1);  // horizontal sums (Gaussian window), 5 per pixel
+  // Vertical sums: 5 planes of w + 2 (m + 1) floats (padded m + 1 pixels each side); horizontal
+  // sums (Gaussian window): 5 planes of w.
+  const int vstride = w + 2 * (m + 1);
+  float* vbuf = scratch;
+  float* hs = vbuf + 5 * size_t(vstride);
   const float* rows[2 * 255 + 1];     // M's rows y - m .. y + m (winsize <= 255)
   int next = std::max(y0 - m, 0);     // the next row of M to make
   for (int y = y0; y < y1; ++y) {
@@ -321,37 +315,55 @@ void Farneback::iterate_rows(const float* R0, const float* R1, const float* fin,
     if (gauss) {
       for (int k = -m; k <= m; ++k) rows[k + m] = mrow(clampi(y + k, 0, h - 1));
       if (!fsup) {
-        k_->update_flow_gauss_span(rows, w, m, wk, 0, w, vs, hs, fl);
+        k_->update_flow_gauss_span(rows, w, m, wk, 0, w, vbuf, hs, fl);
         continue;
       }
       const int* sp = fsup->row(y);
       for (int si = 0; si < fsup->count[size_t(y)]; ++si)
-        k_->update_flow_gauss_span(rows, w, m, wk, sp[2 * si], sp[2 * si + 1], vs, hs, fl);
+        k_->update_flow_gauss_span(rows, w, m, wk, sp[2 * si], sp[2 * si + 1], vbuf, hs, fl);
       continue;
     }
-    if (y % kBandRows == 0 || y == y0) {  // the running sums restart every kBandRows rows (y0 is one)
-      for (int i = 0; i < w5; ++i) vs[i] = 0;
-      for (int k = -m; k <= m; ++k) {
-        const float* r = mrow(clampi(y + k, 0, h - 1));
-        for (int i = 0; i < w5; ++i) vs[i] += r[i];
+    // Box window: running sums, vertical (restarting every kBandRows rows; y0 is one) then
+    // horizontal in double, plane by plane.
+    for (int c = 0; c < 5; ++c) {
+      float* vs = vbuf + size_t(c) * vstride + m + 1;
+      const size_t off = size_t(c) * w;
+      if (y % kBandRows == 0 || y == y0) {
+        for (int x = 0; x < w; ++x) vs[x] = 0;
+        for (int k = -m; k <= m; ++k) {
+          const float* r = mrow(clampi(y + k, 0, h - 1)) + off;
+          for (int x = 0; x < w; ++x) vs[x] += r[x];
+        }
+      } else {  // slide the box down one row
+        const float* add = mrow(std::min(y + m, h - 1)) + off;
+        const float* sub = mrow(std::max(y - m - 1, 0)) + off;
+        for (int x = 0; x < w; ++x) vs[x] += add[x] - sub[x];
       }
-    } else {  // slide the box down one row
-      const float* add = mrow(std::min(y + m, h - 1));
-      const float* sub = mrow(std::max(y - m - 1, 0));
-      for (int i = 0; i < w5; ++i) vs[i] += add[i] - sub[i];
+      for (int k = 1; k <= m + 1; ++k) {
+        vs[-k] = vs[0];
+        vs[w - 1 + k] = vs[w - 1];
+      }
     }
-    for (int k = 1; k <= m + 1; ++k)
-      for (int c = 0; c < 5; ++c) {
-        vs[-5 * k + c] = vs[c];
-        vs[w5 - 5 + 5 * k + c] = vs[w5 - 5 + c];
-      }
-    double s[5] = {0, 0, 0, 0, 0};
-    for (int k = -m - 1; k < m; ++k)
-      for (int c = 0; c < 5; ++c) s[c] += vs[5 * k + c];
+    // The 5 running sums in registers (spelled out: a loop over the planes kept them in memory).
+    const float* v0 = vbuf + m + 1;
+    const float *v1 = v0 + vstride, *v2 = v1 + vstride, *v3 = v2 + vstride, *v4 = v3 + vstride;
+    double s0 = 0, s1 = 0, s2 = 0, s3 = 0, s4 = 0;
+    for (int k = -m - 1; k < m; ++k) {
+      s0 += v0[k];
+      s1 += v1[k];
+      s2 += v2[k];
+      s3 += v3[k];
+      s4 += v4[k];
+    }
     for (int x = 0; x < w; ++x) {
-      for (int c = 0; c < 5; ++c) s[c] += double(vs[5 * (x + m) + c]) - vs[5 * (x - m - 1) + c];
-      const double g11 = s[0] * box_scale, g12 = s[1] * box_scale, g22 = s[2] * box_scale;
-      const double h1 = s[3] * box_scale, h2 = s[4] * box_scale;
+      const int a = x + m, b = x - m - 1;
+      s0 += double(v0[a]) - v0[b];
+      s1 += double(v1[a]) - v1[b];
+      s2 += double(v2[a]) - v2[b];
+      s3 += double(v3[a]) - v3[b];
+      s4 += double(v4[a]) - v4[b];
+      const double g11 = s0 * box_scale, g12 = s1 * box_scale, g22 = s2 * box_scale;
+      const double h1 = s3 * box_scale, h2 = s4 * box_scale;
       const double idet = 1.0 / (g11 * g22 - g12 * g12 + kDetRegulariser);
       fl[2 * x] = float((g22 * h1 - g12 * h2) * idet);
       fl[2 * x + 1] = float((g11 * h2 - g12 * h1) * idet);
@@ -409,7 +421,9 @@ void Farneback::plan_support(int dir, const double* points, int n, int w, int h,
       int ns = 0;
       for (int x = 0; x < w;) {
         if (!r[x]) {
-          ++x;
+          uint64_t eight;  // mostly zero: skip 8 at a time
+          while (x + 8 <= w && (std::memcpy(&eight, r + x, 8), eight == 0)) x += 8;
+          if (x < w && !r[x]) ++x;
           continue;
         }
         int e = x + 1;
@@ -429,47 +443,56 @@ void Farneback::plan_support(int dir, const double* points, int n, int w, int h,
   const int m = p_.winsize / 2;
   for (int j = 1; j <= p_.iterations; ++j)  // rows are independent: two halves
     two_tasks([&](int t) {
-      dilate_support(sup_[dir][j - 1], m, w, h, t == 0 ? 0 : h / 2, t == 0 ? h / 2 : h,
-                     pos_.data() + size_t(t) * (p_.winsize + 1), &sup_[dir][j]);
+      dilate_support(sup_[dir][j - 1], m, w, h, t == 0 ? 0 : h / 2, t == 0 ? h / 2 : h, t, &sup_[dir][j]);
     });
 }
 
-// OUT = IN grown by R pixels in x and y (square), clipped to the w x h level; a superset stays a
-// superset (merged gaps and spans only add pixels).
-// Rows [Y0, Y1) of OUT; POS: winsize + 1 cursors.
-void Farneback::dilate_support(const Support& in, int r, int w, int h, int y0, int y1, int* pos, Support* out) {
-  {
-    for (int y = y0; y < y1; ++y) {
-      // Spans of rows y - r .. y + r, each grown by r, merged in order of x0: a k-way merge of the
-      // rows' sorted lists (few spans each).
-      const int ya = std::max(y - r, 0), yb = std::min(y + r, h - 1), nr = yb - ya + 1;  // nr <= winsize
-      const int* cnt = in.count.data() + ya;
-      for (int t = 0; t < nr; ++t) pos[t] = 0;
-      int* sp = out->span.data() + size_t(y) * kMaxSpans * 2;
-      int ns = 0;
-      for (;;) {
-        int best = -1, bx = 0;
-        for (int t = 0; t < nr; ++t) {
-          if (pos[t] >= cnt[t]) continue;
-          const int x0 = in.row(ya + t)[2 * pos[t]];
-          if (best < 0 || x0 < bx) {
-            best = t;
-            bx = x0;
-          }
-        }
-        if (best < 0) break;
-        const int x0 = std::max(bx - r, 0), x1 = std::min(in.row(ya + best)[2 * pos[best] + 1] + r, w);
-        ++pos[best];
-        if (ns > 0 && (x0 - sp[2 * ns - 1] < kSpanGap || ns == kMaxSpans)) {
-          sp[2 * ns - 1] = std::max(sp[2 * ns - 1], x1);
-        } else {
-          sp[2 * ns] = x0;
-          sp[2 * ns + 1] = x1;
-          ++ns;
-        }
-      }
-      out->count[size_t(y)] = ns;
+// Span lists A (NA spans) and B (NB) merged in order of x0 into OUT, each span grown by G
+// pixels (clipped to [0, w)); a span less than kSpanGap from the last one, or beyond kMaxSpans,
+// joins it. Returns the number of spans. The result covers both inputs' grown spans.
+int Farneback::merge_spans(const int* a, int na, const int* b, int nb, int g, int w, int* out) {
+  int ns = 0, i = 0, j = 0;
+  while (i < na || j < nb) {
+    const int* s = (j >= nb || (i < na && a[2 * i] <= b[2 * j])) ? a + 2 * i++ : b + 2 * j++;
+    const int x0 = std::max(s[0] - g, 0), x1 = std::min(s[1] + g, w);
+    if (ns > 0 && (x0 - out[2 * ns - 1] < kSpanGap || ns == kMaxSpans)) {
+      out[2 * ns - 1] = std::max(out[2 * ns - 1], x1);
+    } else {
+      out[2 * ns] = x0;
+      out[2 * ns + 1] = x1;
+      ++ns;
     }
+  }
+  return ns;
+}
+
+// Rows [Y0, Y1) of OUT = IN grown by R pixels in x and y (square), clipped to the w x h level; a
+// superset stays a superset (merged gaps and spans only add pixels). With L the largest power of
+// two <= 2 R + 1 and U_L(t) the union of rows t .. t + L - 1 of IN (by doubling: U_2k(t) = U_k(t)
+// + U_k(t + k), rows past the level empty), row y of OUT is U_L(y - R) + U_L(y + R - L + 1) (row
+// indices clamped to the level: that only adds rows) grown by R: three 2-way merges a row for
+// R = 3. The U rows live in slot SLOT's two scratch supports.
+void Farneback::dilate_support(const Support& in, int r, int w, int h, int y0, int y1, int slot, Support* out) {
+  int L = 1;
+  while (2 * L <= 2 * r + 1) L *= 2;
+  const int ta = clampi(y0 - r, 0, h - 1), tb = clampi(y1 + r - L, 0, h - 1);  // U_L's rows needed
+  const Support* cur = &in;
+  int parity = 0;
+  for (int k = 1; k < L; k *= 2) {
+    Support* nxt = &dil_[slot][parity];
+    parity ^= 1;
+    for (int t = ta, te = std::min(tb + L - 2 * k, h - 1); t <= te; ++t) {
+      const bool two = t + k <= h - 1;
+      nxt->count[size_t(t)] = merge_spans(cur->row(t), cur->count[size_t(t)], two ? cur->row(t + k) : nullptr,
+                                          two ? cur->count[size_t(t + k)] : 0, 0, w,
+                                          nxt->span.data() + size_t(t) * kMaxSpans * 2);
+    }
+    cur = nxt;
+  }
+  for (int y = y0; y < y1; ++y) {
+    const int a = clampi(y - r, 0, h - 1), b = clampi(y + r - L + 1, 0, h - 1);
+    out->count[size_t(y)] = merge_spans(cur->row(a), cur->count[size_t(a)], cur->row(b), b == a ? 0 : cur->count[size_t(b)],
+                                        r, w, out->span.data() + size_t(y) * kMaxSpans * 2);
   }
 }
 
@@ -523,7 +546,7 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
     for (int x = 0; x < lw; ++x) resample_coord(x, double(W_) / lw, W_, &up_col_[x], &up_col_[lw + x], &up_w_[x]);
     two_tasks([&](int f) {
       if (k == levels) load(*img[f], roi_, &fr_[f]);
-      build_level(&fr_[f], lw, lh, ksize);
+      build_level(&fr_[f], lw, lh, ksize, scratch_.data() + size_t(f) * scratch_per_slot_);
       poly_expand(fr_[f].level.data(), lw, lh, fr_[f].R.data(), scratch_.data() + size_t(f) * scratch_per_slot_);
     });
     if (k < levels)

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstring>
+#include <utility>
 
 #include "flow/farneback_kernels.h"
 #if defined(__AVX2__)
@@ -154,7 +155,32 @@ void poly_expand_row(const float* src, int w, int h, int y, const PolyTaps& t, f
     bxy[x] = sxy;
     byy[x] = syy;
   }
-  for (int x = 0; x < w; ++x) {
+  int xs = 0;  // the scalar loop's first pixel
+#if defined(__AVX2__)
+  if (w >= 8) {  // 8 pixels at a time: the 5 coefficients as vectors, then transposed to pixels
+    const __m256 il = _mm256_set1_ps(t.ig_lin), ic = _mm256_set1_ps(t.ig_c), isq = _mm256_set1_ps(t.ig_sq);
+    const __m256 ixy = _mm256_set1_ps(t.ig_xy), zero = _mm256_setzero_ps();
+    auto block = [&](int x) {
+      const __m256 c1 = _mm256_mul_ps(_mm256_loadu_ps(b1 + x), ic);
+      __m256 r[8] = {_mm256_mul_ps(_mm256_loadu_ps(bx + x), il), _mm256_mul_ps(_mm256_loadu_ps(by + x), il),
+                     _mm256_add_ps(c1, _mm256_mul_ps(_mm256_loadu_ps(bxx + x), isq)),
+                     _mm256_add_ps(c1, _mm256_mul_ps(_mm256_loadu_ps(byy + x), isq)),
+                     _mm256_mul_ps(_mm256_loadu_ps(bxy + x), ixy), zero, zero, zero};
+      transpose8(r);  // r[i]: pixel x + i's 5 values, then 3 zeros
+      float* o = out + 5 * size_t(x);
+      // Each 8-float store spills 3 floats into the next pixel, which the next store rewrites; the
+      // last pixel is stored as 4 + 1 floats, so nothing past the block is touched.
+#pragma GCC unroll 8
+      for (int i = 0; i < 7; ++i) _mm256_storeu_ps(o + 5 * i, r[i]);
+      _mm_storeu_ps(o + 35, _mm256_castps256_ps128(r[7]));
+      _mm_store_ss(o + 39, _mm256_extractf128_ps(r[7], 1));
+    };
+    for (x = 0; x + 8 <= w; x += 8) block(x);
+    if (x < w) block(w - 8);  // overlaps: rewrites the same values
+    xs = w;
+  }
+#endif
+  for (int x = xs; x < w; ++x) {
     out[5 * x + 0] = bx[x] * t.ig_lin;                    // rx
     out[5 * x + 1] = by[x] * t.ig_lin;                    // ry
     out[5 * x + 2] = b1[x] * t.ig_c + bxx[x] * t.ig_sq;   // rxx
@@ -203,16 +229,16 @@ inline void tap_sums(Row row, const float* k, int ksize, int xa, int xb, float* 
 }
 }  // namespace
 
-void blur_h_row(const float* s, int w, const float* k, int ksize, float* d) {
+void blur_h_row(const float* s, int w, const float* k, int ksize, float* pad, float* d) {
   const int r = ksize / 2;
-  // Interior (every tap inside the row), then the border columns.
-  const int xa = std::min(r, w), xb = std::max(w - r, xa);
-  tap_sums([&](int i) { return s - r + i; }, k, ksize, xa, xb, d);
-  for (int x = 0; x < w; x = x + 1 == xa ? xb : x + 1) {  // the border columns
-    float acc = 0;
-    for (int i = 0; i < ksize; ++i) acc += k[i] * s[reflect101(x - r + i, w)];
-    d[x] = acc;
+  // The row with its reflect-101 border in PAD, then every column's taps from there (the border
+  // columns add the same reflected values in the same order as a per-pixel loop would).
+  std::memcpy(pad + r, s, sizeof(float) * size_t(w));
+  for (int i = 1; i <= r; ++i) {
+    pad[r - i] = s[reflect101(-i, w)];
+    pad[r + w - 1 + i] = s[reflect101(w - 1 + i, w)];
   }
+  tap_sums([&](int i) { return pad + i; }, k, ksize, 0, w, d);
 }
 
 void blur_v_row(const float* tmp, int w, int h, int y, const float* k, int ksize, float* d) {
@@ -226,8 +252,15 @@ void blur_v_row(const float* tmp, int w, int h, int y, const float* k, int ksize
 }
 
 namespace {
+// The certainty of pixel (x, y) of a w x h level: 1 inside, ramped over the kBorder pixels next
+// to each edge (the product of the applicable ramps, multiplied left to right).
+inline float border_scale(int x, int y, int w, int h) {
+  return (x < kBorder ? kBorderWeight[x] : 1.f) * (x >= w - kBorder ? kBorderWeight[w - 1 - x] : 1.f) *
+         (y < kBorder ? kBorderWeight[y] : 1.f) * (y >= h - kBorder ? kBorderWeight[h - 1 - y] : 1.f);
+}
+
 // Per-pixel G = A^T A and h = A^T delta_b (Farnebäck 2003, Sec. 4, Eqs. for A(x), delta_b(x)).
-// M per pixel: [G11, G12, G22, h1, h2] (1 = x, 2 = y). The reference loop.
+// M's row: 5 planes of w floats, [G11, G12, G22, h1, h2] (1 = x, 2 = y). The reference loop.
 void update_matrices_ref(const float* R0, const float* R1, const float* flow, int w, int h, int y, int xa, int xb,
                          float* m) {
   const float* r0 = R0 + size_t(y) * w * 5;
@@ -260,19 +293,18 @@ void update_matrices_ref(const float* R0, const float* R1, const float* flow, in
     float h1 = 0.5f * (r0[5 * x] - bx1) + a11 * dx + a12 * dy;
     float h2 = 0.5f * (r0[5 * x + 1] - by1) + a12 * dx + a22 * dy;
     if (x < kBorder || y < kBorder || x >= w - kBorder || y >= h - kBorder) {
-      const float s = (x < kBorder ? kBorderWeight[x] : 1.f) * (x >= w - kBorder ? kBorderWeight[w - 1 - x] : 1.f) *
-                      (y < kBorder ? kBorderWeight[y] : 1.f) * (y >= h - kBorder ? kBorderWeight[h - 1 - y] : 1.f);
+      const float s = border_scale(x, y, w, h);
       a11 *= s;
       a22 *= s;
       a12 *= s;
       h1 *= s;
       h2 *= s;
     }
-    m[5 * x + 0] = a11 * a11 + a12 * a12;  // G11
-    m[5 * x + 1] = a12 * (a11 + a22);      // G12 = G21
-    m[5 * x + 2] = a22 * a22 + a12 * a12;  // G22
-    m[5 * x + 3] = a11 * h1 + a12 * h2;    // h1
-    m[5 * x + 4] = a12 * h1 + a22 * h2;    // h2
+    m[x] = a11 * a11 + a12 * a12;              // G11
+    m[w + x] = a12 * (a11 + a22);              // G12 = G21
+    m[2 * w + x] = a22 * a22 + a12 * a12;      // G22
+    m[3 * w + x] = a11 * h1 + a12 * h2;        // h1
+    m[4 * w + x] = a12 * h1 + a22 * h2;        // h2
   }
 }
 }  // namespace
@@ -280,108 +312,208 @@ void update_matrices_ref(const float* R0, const float* R1, const float* flow, in
 void update_matrices_span(const float* R0, const float* R1, const float* flow, int w, int h, int y, int xa, int xb,
                           float* M) {  // M: row y's first pixel
 #if defined(__AVX2__)
-  if (y >= kBorder && y < h - kBorder) {  // interior pixels 8 at a time, the same floats
-    const int ia = std::max(xa, kBorder), ib = std::min(xb, w - kBorder);
-    if (ib - ia >= 8) {
-      update_matrices_ref(R0, R1, flow, w, h, y, xa, ia, M);
-      int x = ia;
-      for (; x + 8 <= ib; x += 8) update_matrices_8(R0, R1, flow, w, h, y, x, M);
-      if (x < ib) update_matrices_8(R0, R1, flow, w, h, y, ib - 8, M);  // overlaps: rewrites the same values
-      update_matrices_ref(R0, R1, flow, w, h, y, ib, xb, M);
-      return;
-    }
+  if (xb - xa >= 8) {  // 8 pixels at a time, the same floats (the last 8 may overlap: rewritten alike)
+    const bool rows_in = y >= kBorder && y < h - kBorder;
+    alignas(32) float s[8];
+    auto block = [&](int x) {
+      if (rows_in && x >= kBorder && x + 8 <= w - kBorder) {
+        update_matrices_8(R0, R1, flow, w, h, y, x, M, nullptr);
+        return;
+      }
+      for (int i = 0; i < 8; ++i) s[i] = border_scale(x + i, y, w, h);  // 1 inside: a product by 1 is exact
+      update_matrices_8(R0, R1, flow, w, h, y, x, M, s);
+    };
+    int x = xa;
+    for (; x + 8 <= xb; x += 8) block(x);
+    if (x < xb) block(xb - 8);
+    return;
   }
 #endif
   update_matrices_ref(R0, R1, flow, w, h, y, xa, xb, M);
 }
 
-void update_flow_gauss_span(const float* const* rows, int w, int m, const float* wk, int xa, int xb, float* vs,
+namespace {
+typedef double V8d __attribute__((vector_size(64)));
+inline V8d cvt8d(V8 v) { return __builtin_convertvector(v, V8d); }
+inline V8d bc8d(double a) { return V8d{a, a, a, a, a, a, a, a}; }
+
+// The Gaussian window's sums for the 5 planes of M at once: plane c of D at x gets
+//   K[0] S_c(x) + K[1] (S_c(x + o_1) + S_c(x - o_1)) + ... + K[m] (S_c(x + o_m) + S_c(x - o_m))
+// (the terms added in that order whatever the path), where S_c = SRC + c SSTRIDE and o_k = k ROW
+// (ROW = 1: along the row; else the M rows are given by pointer, UP[k] / DN[k] = rows y -/+ k).
+// 8 or 16 pixels of all 5 planes at a time with the sums in registers (the last 8 may overlap the
+// block before; rewritten alike); spans under 8 pixels one by one.
+template <int NB, class Ptr>
+inline void window_block(Ptr ptr, size_t sstride, const float* K, int m, int x, float* d, size_t dstride) {
+  V8 acc[5][NB];
+  const V8 w0 = bc8(K[0]);
+  const size_t s1 = sstride, s2 = 2 * sstride, s3 = 3 * sstride, s4 = 4 * sstride;
+  {
+    const float* c = ptr(0, 0) + x;
+#pragma GCC unroll 4
+    for (int b = 0; b < NB; ++b) {
+      acc[0][b] = w0 * ld8(c + 8 * b);
+      acc[1][b] = w0 * ld8(c + s1 + 8 * b);
+      acc[2][b] = w0 * ld8(c + s2 + 8 * b);
+      acc[3][b] = w0 * ld8(c + s3 + 8 * b);
+      acc[4][b] = w0 * ld8(c + s4 + 8 * b);
+    }
+  }
+  for (int k = 1; k <= m; ++k) {
+    const V8 wt = bc8(K[k]);
+    const float* u = ptr(k, 0) + x;
+    const float* v = ptr(k, 1) + x;
+#pragma GCC unroll 4
+    for (int b = 0; b < NB; ++b) {
+      acc[0][b] = acc[0][b] + wt * (ld8(u + 8 * b) + ld8(v + 8 * b));
+      acc[1][b] = acc[1][b] + wt * (ld8(u + s1 + 8 * b) + ld8(v + s1 + 8 * b));
+      acc[2][b] = acc[2][b] + wt * (ld8(u + s2 + 8 * b) + ld8(v + s2 + 8 * b));
+      acc[3][b] = acc[3][b] + wt * (ld8(u + s3 + 8 * b) + ld8(v + s3 + 8 * b));
+      acc[4][b] = acc[4][b] + wt * (ld8(u + s4 + 8 * b) + ld8(v + s4 + 8 * b));
+    }
+  }
+  float* o = d + x;
+#pragma GCC unroll 4
+  for (int b = 0; b < NB; ++b) {
+    st8(o + 8 * b, acc[0][b]);
+    st8(o + dstride + 8 * b, acc[1][b]);
+    st8(o + 2 * dstride + 8 * b, acc[2][b]);
+    st8(o + 3 * dstride + 8 * b, acc[3][b]);
+    st8(o + 4 * dstride + 8 * b, acc[4][b]);
+  }
+}
+
+// PTR(k, 0) / PTR(k, 1): plane 0 of the two rows (or shifted rows) of tap k (k = 0: the centre).
+template <class Ptr>
+inline void window_sums5(Ptr ptr, size_t sstride, const float* K, int m, int xa, int xb, float* d, size_t dstride) {
+  if (xb - xa < 8) {
+    for (int c = 0; c < 5; ++c)
+      for (int x = xa; x < xb; ++x) {
+        const size_t o = c * sstride + x;
+        float acc = K[0] * ptr(0, 0)[o];
+        for (int k = 1; k <= m; ++k) acc += K[k] * (ptr(k, 0)[o] + ptr(k, 1)[o]);
+        d[c * dstride + x] = acc;
+      }
+    return;
+  }
+  int x = xa;
+  for (; x + 16 <= xb; x += 16) window_block<2>(ptr, sstride, K, m, x, d, dstride);
+  for (; x + 8 <= xb; x += 8) window_block<1>(ptr, sstride, K, m, x, d, dstride);
+  if (x < xb) window_block<1>(ptr, sstride, K, m, xb - 8, d, dstride);
+}
+}  // namespace
+
+void update_flow_gauss_span(const float* const* rows, int w, int m, const float* wk, int xa, int xb, float* vbuf,
                             float* hs, float* fl) {
-  const int w5 = w * 5;
-  const float* c = rows[m];
-  const int va = 5 * std::max(xa - m, 0), vb = 5 * std::min(xb + m, w);  // vertical sums needed
-  // Vertical sums, 32 or 8 floats at a time with the sums in registers over k = 1..m (each sum adds
-  // its terms in the order k = 1, 2, ..., m, as the scalar loop for spans under 8 floats does);
-  // the last 8 may overlap the previous block (they are rewritten with the same values).
-  auto vert8 = [&](int i) {
-    V8 acc = bc8(wk[0]) * ld8(c + i);
-    for (int k = 1; k <= m; ++k) acc = acc + bc8(wk[k]) * (ld8(rows[m - k] + i) + ld8(rows[m + k] + i));
-    st8(vs + i, acc);
-  };
-  auto horz8 = [&](int i) {
-    V8 acc = bc8(wk[0]) * ld8(vs + i);
-    for (int k = 1; k <= m; ++k) acc = acc + bc8(wk[k]) * (ld8(vs + i + 5 * k) + ld8(vs + i - 5 * k));
-    st8(hs + i, acc);
-  };
-  if (vb - va >= 8) {
-    int i = va;
-    for (; i + 32 <= vb; i += 32) {
-      const V8 w0 = bc8(wk[0]);
-      V8 a0 = w0 * ld8(c + i), a1 = w0 * ld8(c + i + 8), a2 = w0 * ld8(c + i + 16), a3 = w0 * ld8(c + i + 24);
-      for (int k = 1; k <= m; ++k) {
-        const float* u = rows[m - k] + i;
-        const float* d = rows[m + k] + i;
-        const V8 wt = bc8(wk[k]);
-        a0 = a0 + wt * (ld8(u) + ld8(d));
-        a1 = a1 + wt * (ld8(u + 8) + ld8(d + 8));
-        a2 = a2 + wt * (ld8(u + 16) + ld8(d + 16));
-        a3 = a3 + wt * (ld8(u + 24) + ld8(d + 24));
-      }
-      st8(vs + i, a0);
-      st8(vs + i + 8, a1);
-      st8(vs + i + 16, a2);
-      st8(vs + i + 24, a3);
-    }
-    for (; i + 8 <= vb; i += 8) vert8(i);
-    if (i < vb) vert8(vb - 8);
-  } else {
-    for (int i = va; i < vb; ++i) {
-      float acc = wk[0] * c[i];
-      for (int k = 1; k <= m; ++k) acc += wk[k] * (rows[m - k][i] + rows[m + k][i]);
-      vs[i] = acc;
-    }
+  const int pad = m + 1, vstride = w + 2 * pad;
+  const int va = std::max(xa - m, 0), vb = std::min(xb + m, w);  // vertical sums needed
+  // Vertical sums over M's rows y - m .. y + m, then the replicated border, then horizontal sums.
+  float* vs = vbuf + pad;  // plane c at vs + c vstride
+  window_sums5([&](int k, int side) { return side ? rows[m + k] : rows[m - k]; }, size_t(w), wk, m, va, vb, vs,
+               size_t(vstride));
+  for (int c = 0; c < 5; ++c) {
+    float* v = vs + size_t(c) * vstride;
+    if (va == 0)
+      for (int k = 1; k <= m; ++k) v[-k] = v[0];
+    if (vb == w)
+      for (int k = 1; k <= m; ++k) v[w - 1 + k] = v[w - 1];
   }
-  for (int k = 1; k <= m + 1; ++k)  // replicated border
-    for (int ch = 0; ch < 5; ++ch) {
-      if (va == 0) vs[-5 * k + ch] = vs[ch];
-      if (vb == w5) vs[w5 - 5 + 5 * k + ch] = vs[w5 - 5 + ch];
-    }
-  const int ha = 5 * xa, hb = 5 * xb;  // horizontal sums, the same way
-  if (hb - ha >= 8) {
-    int i = ha;
-    for (; i + 32 <= hb; i += 32) {
-      const V8 w0 = bc8(wk[0]);
-      V8 a0 = w0 * ld8(vs + i), a1 = w0 * ld8(vs + i + 8), a2 = w0 * ld8(vs + i + 16), a3 = w0 * ld8(vs + i + 24);
-      for (int k = 1; k <= m; ++k) {
-        const float* u = vs + i + 5 * k;
-        const float* d = vs + i - 5 * k;
-        const V8 wt = bc8(wk[k]);
-        a0 = a0 + wt * (ld8(u) + ld8(d));
-        a1 = a1 + wt * (ld8(u + 8) + ld8(d + 8));
-        a2 = a2 + wt * (ld8(u + 16) + ld8(d + 16));
-        a3 = a3 + wt * (ld8(u + 24) + ld8(d + 24));
-      }
-      st8(hs + i, a0);
-      st8(hs + i + 8, a1);
-      st8(hs + i + 16, a2);
-      st8(hs + i + 24, a3);
-    }
-    for (; i + 8 <= hb; i += 8) horz8(i);
-    if (i < hb) horz8(hb - 8);
-  } else {
-    for (int i = ha; i < hb; ++i) {
-      float acc = wk[0] * vs[i];
-      for (int k = 1; k <= m; ++k) acc += wk[k] * (vs[i + 5 * k] + vs[i - 5 * k]);
-      hs[i] = acc;
-    }
+  window_sums5([&](int k, int side) { return side ? vs - k : vs + k; }, size_t(vstride), wk, m, xa, xb, hs, size_t(w));
+  // d = G^-1 h, det regularised (OpenCV's constant), in double; 8 pixels at a time (the last 8 may
+  // overlap) or one by one, the same operations.
+  const float *g11p = hs, *g12p = hs + w, *g22p = hs + 2 * w, *h1p = hs + 3 * w, *h2p = hs + 4 * w;
+  if (xb - xa >= 8) {
+    auto solve8 = [&](int x) {
+      const V8d g11 = cvt8d(ld8(g11p + x)), g12 = cvt8d(ld8(g12p + x)), g22 = cvt8d(ld8(g22p + x));
+      const V8d h1 = cvt8d(ld8(h1p + x)), h2 = cvt8d(ld8(h2p + x));
+      const V8d idet = bc8d(1.0) / (g11 * g22 - g12 * g12 + bc8d(kDetRegulariser));
+      const V8 dx = __builtin_convertvector((g22 * h1 - g12 * h2) * idet, V8);
+      const V8 dy = __builtin_convertvector((g11 * h2 - g12 * h1) * idet, V8);
+      st8(fl + 2 * x, __builtin_shufflevector(dx, dy, 0, 8, 1, 9, 2, 10, 3, 11));
+      st8(fl + 2 * x + 8, __builtin_shufflevector(dx, dy, 4, 12, 5, 13, 6, 14, 7, 15));
+    };
+    int x = xa;
+    for (; x + 8 <= xb; x += 8) solve8(x);
+    if (x < xb) solve8(xb - 8);
+    return;
   }
-  for (int x = xa; x < xb; ++x) {  // d = G^-1 h, det regularised (OpenCV's constant)
-    const float* s = hs + 5 * x;
-    const double g11 = s[0], g12 = s[1], g22 = s[2], h1 = s[3], h2 = s[4];
+  for (int x = xa; x < xb; ++x) {
+    const double g11 = g11p[x], g12 = g12p[x], g22 = g22p[x], h1 = h1p[x], h2 = h2p[x];
     const double idet = 1.0 / (g11 * g22 - g12 * g12 + kDetRegulariser);
     fl[2 * x] = float((g22 * h1 - g12 * h2) * idet);
     fl[2 * x + 1] = float((g11 * h2 - g12 * h1) * idet);
   }
+}
+
+void upsample_span(const float* a, const float* b, float ay, float up, const int* col0, const int* col1,
+                   const float* colw, int xa, int xb, float* dst) {
+  // Per channel: top = a0 + ax (a1 - a0), bot = b0 + ax (b1 - b0), (top + ay (bot - top)) up.
+  int x = xa;
+#if defined(__AVX2__)
+  // 4 pixels at a time: each (dx, dy) pair is one 64-bit load, so 4 of them fill a vector in the
+  // output's own interleaved order; every lane does the scalar loop's operations.
+  auto pairs = [](const float* src, const int* c) {
+    const __m128 lo = _mm_castpd_ps(_mm_loadh_pd(_mm_load_sd(reinterpret_cast<const double*>(src + 2 * c[0])),
+                                                 reinterpret_cast<const double*>(src + 2 * c[1])));
+    const __m128 hi = _mm_castpd_ps(_mm_loadh_pd(_mm_load_sd(reinterpret_cast<const double*>(src + 2 * c[2])),
+                                                 reinterpret_cast<const double*>(src + 2 * c[3])));
+    return _mm256_set_m128(hi, lo);
+  };
+  const __m256 vay = _mm256_set1_ps(ay), vup = _mm256_set1_ps(up);
+  for (; x + 4 <= xb; x += 4) {
+    const __m128 w4 = _mm_loadu_ps(colw + x);
+    const __m256 ax = _mm256_set_m128(_mm_unpackhi_ps(w4, w4), _mm_unpacklo_ps(w4, w4));  // each weight twice
+    const __m256 a0 = pairs(a, col0 + x), a1 = pairs(a, col1 + x), b0 = pairs(b, col0 + x), b1 = pairs(b, col1 + x);
+    const __m256 top = _mm256_add_ps(a0, _mm256_mul_ps(ax, _mm256_sub_ps(a1, a0)));
+    const __m256 bot = _mm256_add_ps(b0, _mm256_mul_ps(ax, _mm256_sub_ps(b1, b0)));
+    _mm256_storeu_ps(dst + 2 * x, _mm256_mul_ps(_mm256_add_ps(top, _mm256_mul_ps(vay, _mm256_sub_ps(bot, top))), vup));
+  }
+#endif
+  for (; x < xb; ++x) {
+    const int c0 = col0[x], c1 = col1[x];
+    const float ax = colw[x];
+    for (int c = 0; c < 2; ++c) {
+      const float a0 = a[2 * c0 + c], a1 = a[2 * c1 + c], b0 = b[2 * c0 + c], b1 = b[2 * c1 + c];
+      const float top = a0 + ax * (a1 - a0), bot = b0 + ax * (b1 - b0);
+      dst[2 * x + c] = (top + ay * (bot - top)) * up;
+    }
+  }
+}
+
+void grey_row(const unsigned char* s, int channels, int w, float* d) {
+  if (channels == 1) {
+    for (int x = 0; x < w; ++x) d[x] = s[x];
+    return;
+  }
+  int xs = 0;
+#if defined(__AVX2__)
+  if (w >= 8) {  // 8 pixels (24 bytes) at a time: bytes to channels, widened, then as the scalar loop
+    // Byte c + 3 i of the 24 for pixels i = 0..4 from the first 16 bytes, i = 5..7 from bytes 8..23.
+    const __m128i lo_idx[3] = {_mm_setr_epi8(0, 3, 6, 9, 12, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1),
+                               _mm_setr_epi8(1, 4, 7, 10, 13, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1),
+                               _mm_setr_epi8(2, 5, 8, 11, 14, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1)};
+    const __m128i hi_idx[3] = {_mm_setr_epi8(-1, -1, -1, -1, -1, 7, 10, 13, -1, -1, -1, -1, -1, -1, -1, -1),
+                               _mm_setr_epi8(-1, -1, -1, -1, -1, 8, 11, 14, -1, -1, -1, -1, -1, -1, -1, -1),
+                               _mm_setr_epi8(-1, -1, -1, -1, -1, 9, 12, 15, -1, -1, -1, -1, -1, -1, -1, -1)};
+    const __m256 kr = _mm256_set1_ps(0.299f), kg = _mm256_set1_ps(0.587f), kb = _mm256_set1_ps(0.114f);
+    auto block = [&](int x) {
+      const __m128i lo = _mm_loadu_si128(reinterpret_cast<const __m128i*>(s + 3 * x));      // bytes 0..15
+      const __m128i hi = _mm_loadu_si128(reinterpret_cast<const __m128i*>(s + 3 * x + 8));  // bytes 8..23
+      __m256 ch[3];
+      for (int c = 0; c < 3; ++c) {
+        const __m128i b8 = _mm_or_si128(_mm_shuffle_epi8(lo, lo_idx[c]), _mm_shuffle_epi8(hi, hi_idx[c]));
+        ch[c] = _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(b8));  // exact
+      }
+      _mm256_storeu_ps(d + x, _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(kr, ch[0]), _mm256_mul_ps(kg, ch[1])),
+                                            _mm256_mul_ps(kb, ch[2])));
+    };
+    int x = 0;
+    for (; x + 8 <= w; x += 8) block(x);
+    if (x < w) block(w - 8);  // overlaps: rewrites the same values
+    xs = w;
+  }
+#endif
+  for (int x = xs; x < w; ++x) d[x] = 0.299f * s[3 * x] + 0.587f * s[3 * x + 1] + 0.114f * s[3 * x + 2];
 }
 
 }  // namespace MTC_FLOW_KERNEL_NS
