@@ -189,6 +189,20 @@ Status BodyModel::parse_(const Container& c) {
     for (int k = 0; k < kMaxInfluences; ++k) s += skin_w_[kMaxInfluences * i + k];
     for (int k = 0; k < kMaxInfluences; ++k) skin_wd_[kMaxInfluences * i + k] = skin_w_[kMaxInfluences * i + k] / s;
   }
+  skin_order_.clear();
+  skin_q_.assign(size_t(V), 0);
+  for (int n = 0; n <= kMaxInfluences; ++n) {
+    skin_group_[n] = int(skin_order_.size());
+    for (int i = 0; i < V; ++i) {
+      int cnt = 0, code = 0;
+      for (int k = 0; k < kMaxInfluences; ++k)
+        if (skin_wd_[kMaxInfluences * i + k] != 0) code |= k << (2 * cnt++);
+      if (cnt != n) continue;
+      skin_order_.push_back(i);
+      skin_q_[size_t(i)] = uint8_t(code);
+    }
+  }
+  skin_group_[kMaxInfluences + 1] = int(skin_order_.size());
   MTC_TRY(c.get("shape_basis", DType::F32, {-1, V, 3}, &t));
   num_shape_ = int(t->shape[0]);
   if (num_shape_ > kMaxShape) return Status::Errorf("%s: %d shape bases, at most %d supported", label_.c_str(), num_shape_, kMaxShape);
@@ -386,6 +400,7 @@ Status Evaluator::init(const BodyModel* model) {
   gphi_.assign(size_t(kNumJoints) * 3 * (S > 0 ? S : 1), 0);
   bj_.assign(kNumJoints * 3, 0);
   shaped_.assign(size_t(model->num_vertices()) * 3, 0);
+  shaped_ok_ = false;
   acc_w_.assign(kNumJoints, 0);
   acc_y_.assign(kNumJoints * 3, 0);
   touched_.assign(kNumJoints, 0);
@@ -592,43 +607,73 @@ void Evaluator::keypoints(const Params& p, const int* ids, int n, double* out, d
   }
 }
 
+namespace {
+// Linear blend skinning of the N-influence vertices ORDER[0..n) (BodyModel::skin_order_):
+// x' = M x + b with M = Σ_q w_q Rg_{j_q} and b = Σ_q w_q b_{j_q} summed over the vertex's non-zero
+// weights in increasing q from +0 — the operations, in the order, of a loop over every q that skips
+// w == 0 — then x'_a = ((M_a0 x_0 + M_a1 x_1) + M_a2 x_2) + b_a.
+template <int N>
+void skin_group(const int32_t* order, int n, const uint8_t* qs, const int32_t* js, const double* ws, const double* rg,
+                const double* bj, const double* x, double* out) {
+  for (int i = 0; i < n; ++i) {
+    const int v = order[i];
+    const int code = qs[v];
+    double M[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0}, b[3] = {0, 0, 0};
+    for (int k = 0; k < N; ++k) {
+      const int q = kMaxInfluences * v + ((code >> (2 * k)) & 3);
+      const double w = ws[q];
+      const double* R = rg + 9 * js[q];
+      const double* B = bj + 3 * js[q];
+      for (int e = 0; e < 9; ++e) M[e] += w * R[e];
+      for (int a = 0; a < 3; ++a) b[a] += w * B[a];
+    }
+    const double* xv = x + 3 * size_t(v);
+    double* o = out + 3 * size_t(v);
+    for (int a = 0; a < 3; ++a) o[a] = M[3 * a] * xv[0] + M[3 * a + 1] * xv[1] + M[3 * a + 2] * xv[2] + b[a];
+  }
+}
+static_assert(kMaxInfluences == 4, "Evaluator::vertices calls skin_group<0..4>");
+}  // namespace
+
 void Evaluator::vertices(const Params& p, double* out, const int* jac_ids, int n_jac, double* jac) {
   forward_(p, jac != nullptr && n_jac > 0);
   if (out) {
     const int V = m_->num_vertices(), S = m_->num_shape(), E = m_->num_expr(), F = m_->num_expr_vertices();
     // Blend shapes (Σ φ_k S_k, Σ σ_k E_k) into the rest mesh, then skin: x' = Σ w (Rg x + b).
     double* x = shaped_.data();
-    const float* rest = m_->rest_.data();
-    for (int i = 0; i < 3 * V; ++i) x[i] = rest[i];
-    for (int k = 0; k < S; ++k) {
-      const double c = p.phi[k];
-      if (c == 0) continue;
-      const float* s = m_->shape_.data() + size_t(k) * 3 * V;
-      for (int i = 0; i < 3 * V; ++i) x[i] += c * s[i];
-    }
-    for (int k = 0; k < E; ++k) {
-      const double c = p.sigma[k];
-      if (c == 0) continue;
-      const float* e = m_->expr_.data() + size_t(k) * 3 * F;
-      const int32_t* fv = m_->expr_v_.data();
-      for (int f = 0; f < F; ++f)
-        for (int a = 0; a < 3; ++a) x[3 * fv[f] + a] += c * e[3 * f + a];
+    const bool same_shape = shaped_ok_ && std::memcmp(shaped_phi_, p.phi, sizeof(double) * size_t(S)) == 0 &&
+                            std::memcmp(shaped_sigma_, p.sigma, sizeof(double) * size_t(E)) == 0;
+    if (!same_shape) {  // else shaped_ already holds this blend (the same operations on the same φ, σ)
+      const float* rest = m_->rest_.data();
+      for (int i = 0; i < 3 * V; ++i) x[i] = rest[i];
+      for (int k = 0; k < S; ++k) {
+        const double c = p.phi[k];
+        if (c == 0) continue;
+        const float* s = m_->shape_.data() + size_t(k) * 3 * V;
+        for (int i = 0; i < 3 * V; ++i) x[i] += c * s[i];
+      }
+      for (int k = 0; k < E; ++k) {
+        const double c = p.sigma[k];
+        if (c == 0) continue;
+        const float* e = m_->expr_.data() + size_t(k) * 3 * F;
+        const int32_t* fv = m_->expr_v_.data();
+        for (int f = 0; f < F; ++f)
+          for (int a = 0; a < 3; ++a) x[3 * fv[f] + a] += c * e[3 * f + a];
+      }
+      std::memcpy(shaped_phi_, p.phi, sizeof(double) * size_t(S));
+      std::memcpy(shaped_sigma_, p.sigma, sizeof(double) * size_t(E));
+      shaped_ok_ = true;
     }
     const int32_t* js = m_->skin_j_.data();
     const double* ws = m_->skin_wd_.data();
-    for (int v = 0; v < V; ++v) {
-      double M[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0}, b[3] = {0, 0, 0};
-      for (int q = 0; q < kMaxInfluences; ++q) {
-        const double w = ws[kMaxInfluences * v + q];
-        if (w == 0) continue;
-        const int j = js[kMaxInfluences * v + q];
-        const double* R = &rg_[9 * j];
-        for (int i = 0; i < 9; ++i) M[i] += w * R[i];
-        for (int a = 0; a < 3; ++a) b[a] += w * bj_[3 * j + a];
-      }
-      const double* xv = x + 3 * v;
-      for (int a = 0; a < 3; ++a) out[3 * v + a] = M[3 * a] * xv[0] + M[3 * a + 1] * xv[1] + M[3 * a + 2] * xv[2] + b[a];
-    }
+    const int32_t* order = m_->skin_order_.data();
+    const uint8_t* qs = m_->skin_q_.data();
+    const int* g = m_->skin_group_;
+    skin_group<0>(order + g[0], g[1] - g[0], qs, js, ws, rg_.data(), bj_.data(), x, out);
+    skin_group<1>(order + g[1], g[2] - g[1], qs, js, ws, rg_.data(), bj_.data(), x, out);
+    skin_group<2>(order + g[2], g[3] - g[2], qs, js, ws, rg_.data(), bj_.data(), x, out);
+    skin_group<3>(order + g[3], g[4] - g[3], qs, js, ws, rg_.data(), bj_.data(), x, out);
+    skin_group<4>(order + g[4], g[5] - g[4], qs, js, ws, rg_.data(), bj_.data(), x, out);
   }
   if (jac && n_jac > 0) {
     std::memset(jac, 0, sizeof(double) * size_t(3 * n_jac) * P_);

@@ -198,6 +198,13 @@ class BodyModel {
   std::vector<int32_t> expr_slot_;  // vertex -> index in expr_vertices or -1
   std::vector<double> holdout_;
   std::vector<double> skin_wd_;  // skin weights renormalised in double (Σ = 1 to rounding)
+  // The vertices grouped by their count n of non-zero skin weights (n = 0..kMaxInfluences; group
+  // n is skin_order_[skin_group_[n] .. skin_group_[n+1])), and per vertex the positions q of those
+  // weights, 2 bits each in increasing q: Evaluator::vertices skins each group with a loop of fixed
+  // length (no per-influence branch; the same operations in the same order as skipping w == 0).
+  std::vector<int32_t> skin_order_;
+  std::vector<uint8_t> skin_q_;
+  int skin_group_[kMaxInfluences + 2] = {};
 };
 
 // ||A (θ_flat[first_dof..] − μ)||² of a prior (Eq. 3.6 without w_p); THETA_FLAT has kNumDof entries.
@@ -244,6 +251,10 @@ class Evaluator {
   std::vector<double> dtj_dphi_;  // dT_j/dφ [62][3][S]
   std::vector<double> gphi_;      // dT_j/dφ − Rg_j dJ_j/dφ [62][3][S]
   std::vector<double> shaped_;    // blended rest mesh [V][3]
+  // The φ and σ that shaped_ was last blended with (shaped_ok_): vertices() with the same ones
+  // (bit for bit) reuses it instead of blending again (stage 3 poses one shape several times).
+  double shaped_phi_[kMaxShape] = {}, shaped_sigma_[kMaxExpr] = {};
+  bool shaped_ok_ = false;
   std::vector<double> acc_w_, acc_y_;  // per-joint accumulators of one vertex's Jacobian
   std::vector<char> touched_;
   int touch_list_[kNumJoints] = {};
