@@ -39,6 +39,9 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace mtc {
 namespace model {
@@ -615,9 +618,13 @@ namespace {
 template <int N>
 void skin_group(const int32_t* order, int n, const uint8_t* qs, const int32_t* js, const double* ws, const double* rg,
                 const double* bj, const double* x, double* out) {
+  // With SSE2 (every x86-64) two of these sums per instruction, each lane one scalar sum (so every
+  // rounding is the scalar one): rows 0 and 1 of M column by column (c0 = (M_00, M_10), c1, c2) with
+  // (b_0, b_1); row 2 as (M_20, M_21) and (M_22, b_2).
   for (int i = 0; i < n; ++i) {
     const int v = order[i];
     const int code = qs[v];
+#if !defined(__SSE2__)
     double M[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0}, b[3] = {0, 0, 0};
     for (int k = 0; k < N; ++k) {
       const int q = kMaxInfluences * v + ((code >> (2 * k)) & 3);
@@ -628,8 +635,33 @@ void skin_group(const int32_t* order, int n, const uint8_t* qs, const int32_t* j
       for (int a = 0; a < 3; ++a) b[a] += w * B[a];
     }
     const double* xv = x + 3 * size_t(v);
+    for (int a = 0; a < 3; ++a) out[3 * size_t(v) + a] = M[3 * a] * xv[0] + M[3 * a + 1] * xv[1] + M[3 * a + 2] * xv[2] + b[a];
+#else
+    __m128d c0 = _mm_setzero_pd(), c1 = c0, c2 = c0, b01 = c0, r2 = c0, m22b2 = c0;
+    for (int k = 0; k < N; ++k) {
+      const int q = kMaxInfluences * v + ((code >> (2 * k)) & 3);
+      const __m128d w = _mm_set1_pd(ws[q]);
+      const double* R = rg + 9 * js[q];
+      const double* B = bj + 3 * js[q];
+      c0 = _mm_add_pd(c0, _mm_mul_pd(w, _mm_loadh_pd(_mm_load_sd(R + 0), R + 3)));
+      c1 = _mm_add_pd(c1, _mm_mul_pd(w, _mm_loadh_pd(_mm_load_sd(R + 1), R + 4)));
+      c2 = _mm_add_pd(c2, _mm_mul_pd(w, _mm_loadh_pd(_mm_load_sd(R + 2), R + 5)));
+      b01 = _mm_add_pd(b01, _mm_mul_pd(w, _mm_loadu_pd(B)));
+      r2 = _mm_add_pd(r2, _mm_mul_pd(w, _mm_loadu_pd(R + 6)));
+      m22b2 = _mm_add_pd(m22b2, _mm_mul_pd(w, _mm_loadh_pd(_mm_load_sd(R + 8), B + 2)));
+    }
+    const double* xv = x + 3 * size_t(v);
     double* o = out + 3 * size_t(v);
-    for (int a = 0; a < 3; ++a) o[a] = M[3 * a] * xv[0] + M[3 * a + 1] * xv[1] + M[3 * a + 2] * xv[2] + b[a];
+    // Rows 0, 1: ((M_a0 x_0 + M_a1 x_1) + M_a2 x_2) + b_a in both lanes at once.
+    const __m128d x0 = _mm_set1_pd(xv[0]), x1 = _mm_set1_pd(xv[1]), x2 = _mm_set1_pd(xv[2]);
+    __m128d o01 = _mm_add_pd(_mm_mul_pd(c0, x0), _mm_mul_pd(c1, x1));
+    o01 = _mm_add_pd(_mm_add_pd(o01, _mm_mul_pd(c2, x2)), b01);
+    _mm_storeu_pd(o, o01);
+    double m2[2], mb[2];
+    _mm_storeu_pd(m2, r2);
+    _mm_storeu_pd(mb, m22b2);
+    o[2] = m2[0] * xv[0] + m2[1] * xv[1] + mb[0] * xv[2] + mb[1];
+#endif
   }
 }
 static_assert(kMaxInfluences == 4, "Evaluator::vertices calls skin_group<0..4>");
