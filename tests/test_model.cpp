@@ -729,6 +729,72 @@ TEST_CASE("corrupt, wrong-kind and wrong-version model files fail with a clear m
   }
 }
 
+// The mesh as the plain formula: blend (rest + Σ φ_k S_k + Σ σ_k E_k, zero coefficients skipped),
+// then per vertex M = Σ_q w_q Rg_j, b = Σ_q w_q (T_j − Rg_j J_j) over every q with w_q != 0 in
+// increasing q, x' = M x + b, from the evaluator's own forward kinematics of the same call.
+void direct_vertices(const BodyModel& m, const Evaluator& ev, const Params& p, std::vector<double>* out) {
+  const int V = m.num_vertices(), S = m.num_shape(), E = m.num_expr(), F = m.num_expr_vertices();
+  std::vector<double> x(3 * size_t(V));
+  for (size_t i = 0; i < x.size(); ++i) x[i] = m.rest_vertices()[i];
+  for (int k = 0; k < S; ++k)
+    if (p.phi[k] != 0)
+      for (size_t i = 0; i < x.size(); ++i) x[i] += p.phi[k] * m.shape_basis()[size_t(k) * 3 * V + i];
+  for (int k = 0; k < E; ++k)
+    if (p.sigma[k] != 0)
+      for (int f = 0; f < F; ++f)
+        for (int a = 0; a < 3; ++a)
+          x[3 * size_t(m.expr_vertices()[f]) + a] += p.sigma[k] * m.expr_basis()[(size_t(k) * F + f) * 3 + a];
+  const double* rg = ev.global_rotations();
+  const double* tj = ev.joint_positions();
+  const double* jr = ev.rest_joints();
+  out->assign(3 * size_t(V), 0);
+  for (int v = 0; v < V; ++v) {
+    double s = 0;
+    for (int q = 0; q < kMaxInfluences; ++q) s += m.skin_weights()[kMaxInfluences * v + q];
+    double M[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0}, b[3] = {0, 0, 0};
+    for (int q = 0; q < kMaxInfluences; ++q) {
+      const double w = m.skin_weights()[kMaxInfluences * v + q] / s;
+      if (w == 0) continue;
+      const int j = m.skin_joints()[kMaxInfluences * v + q];
+      const double* R = rg + 9 * j;
+      for (int e = 0; e < 9; ++e) M[e] += w * R[e];
+      for (int a = 0; a < 3; ++a) {
+        const double bj = tj[3 * j + a] - (R[3 * a] * jr[3 * j] + R[3 * a + 1] * jr[3 * j + 1] + R[3 * a + 2] * jr[3 * j + 2]);
+        b[a] += w * bj;
+      }
+    }
+    const double* xv = &x[3 * size_t(v)];
+    for (int a = 0; a < 3; ++a)
+      (*out)[3 * size_t(v) + a] = M[3 * a] * xv[0] + M[3 * a + 1] * xv[1] + M[3 * a + 2] * xv[2] + b[a];
+  }
+}
+
+TEST_CASE("vertices: the grouped SSE2 skinning and the reused blend equal the plain formula bit for bit") {
+  const BodyModel* m = shared_model();
+  REQUIRE(m);
+  Evaluator ev, fresh;
+  REQUIRE(ev.init(m).ok());
+  REQUIRE(fresh.init(m).ok());
+  const size_t n = 3 * size_t(m->num_vertices());
+  std::vector<double> got(n), ref, again(n);
+  Params p = random_params(*m, 7);
+  p.phi[2] = 0;    // a skipped shape coefficient
+  p.sigma[3] = 0;  // and a skipped expression one
+  for (int call = 0; call < 4; ++call) {
+    // 0: fresh blend; 1: new pose, same φ, σ (the blend reused); 2: σ changed; 3: φ changed.
+    if (call == 1) p.theta[5][1] += 0.2, p.t[0] += 0.05;
+    if (call == 2) p.sigma[0] += 0.1;
+    if (call == 3) p.phi[1] = -p.phi[1];
+    CAPTURE(call);
+    ev.vertices(p, got.data(), nullptr, 0, nullptr);
+    direct_vertices(*m, ev, p, &ref);
+    CHECK(std::memcmp(got.data(), ref.data(), n * sizeof(double)) == 0);
+    fresh.init(m);  // a new evaluator: no blend to reuse
+    fresh.vertices(p, again.data(), nullptr, 0, nullptr);
+    CHECK(std::memcmp(got.data(), again.data(), n * sizeof(double)) == 0);
+  }
+}
+
 TEST_CASE("evaluator calls allocate nothing") {
   const BodyModel* m = shared_model();
   REQUIRE(m);
