@@ -5,6 +5,9 @@
 #include <cmath>
 #include <cstring>
 #include <type_traits>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace mtc {
 namespace render {
@@ -88,6 +91,37 @@ inline bool lookup_rgb(const AtlasRgb& a, double u, double v, float* out) {
   double a0 = 0, a1 = 0, a2 = 0, wsum = 0;
   if (x0 >= 0 && y0 >= 0 && x0 + 1 < w && y0 + 1 < h) {  // the four neighbours inside: no bounds tests
     const size_t q = size_t(y0) * w + x0;
+#if defined(__SSE2__)
+    // Two lanes per instruction, each lane one of the scalar sums (same roundings): (a0, a1) and
+    // (a2, wsum), the latter adding w * (c2, 1). A skipped neighbour's product is masked to +0,
+    // and s + (+0) = s for every s reached here (the sums start at +0), so the sums are the
+    // branchy loop's below bit for bit.
+    const __m128d wxv = _mm_set_pd(wx[1], wx[0]);
+    const __m128d zero = _mm_setzero_pd(), one = _mm_set1_pd(1.0);
+    const __m128d wt = _mm_mul_pd(wxv, _mm_set1_pd(wy[0])), wb = _mm_mul_pd(wxv, _mm_set1_pd(wy[1]));
+    auto keep = [&](size_t qa, const __m128d& wv) {  // lanes: neighbours qa, qa + 1 valid and of weight > 0
+      const __m128i vm = _mm_set_epi64x(-int64_t(valid[qa + 1] != 0), -int64_t(valid[qa] != 0));
+      return _mm_and_pd(_mm_castsi128_pd(vm), _mm_cmpgt_pd(wv, zero));
+    };
+    const __m128d kt = keep(q, wt), kb = keep(q + w, wb);
+    __m128d s01 = zero, s2w = zero;
+    auto add = [&](size_t qi, const __m128d& wv, const __m128d& kv) {  // WV, KV: the weight, mask in both lanes
+      const float* px = color + qi * 3;
+      const __m128d c01 = _mm_cvtps_pd(_mm_castpd_ps(_mm_load_sd(reinterpret_cast<const double*>(px))));
+      const __m128d c2 = _mm_unpacklo_pd(_mm_cvtss_sd(zero, _mm_load_ss(px + 2)), one);
+      s01 = _mm_add_pd(s01, _mm_and_pd(kv, _mm_mul_pd(wv, c01)));
+      s2w = _mm_add_pd(s2w, _mm_and_pd(kv, _mm_mul_pd(wv, c2)));
+    };
+    add(q, _mm_unpacklo_pd(wt, wt), _mm_unpacklo_pd(kt, kt));
+    add(q + 1, _mm_unpackhi_pd(wt, wt), _mm_unpackhi_pd(kt, kt));
+    add(q + w, _mm_unpacklo_pd(wb, wb), _mm_unpacklo_pd(kb, kb));
+    add(q + w + 1, _mm_unpackhi_pd(wb, wb), _mm_unpackhi_pd(kb, kb));
+    const __m128d wsv = _mm_unpackhi_pd(s2w, s2w);
+    if (_mm_cvtsd_f64(wsv) < 1e-6) return false;
+    _mm_storel_pi(reinterpret_cast<__m64*>(out), _mm_cvtpd_ps(_mm_div_pd(s01, wsv)));
+    out[2] = float(_mm_cvtsd_f64(_mm_div_sd(s2w, wsv)));
+    return true;
+#else
     const size_t qs[4] = {q, q + 1, q + w, q + w + 1};
     const double ws[4] = {wx[0] * wy[0], wx[1] * wy[0], wx[0] * wy[1], wx[1] * wy[1]};
     for (int i = 0; i < 4; ++i) {
@@ -103,6 +137,7 @@ inline bool lookup_rgb(const AtlasRgb& a, double u, double v, float* out) {
     out[1] = float(a1 / wsum);
     out[2] = float(a2 / wsum);
     return true;
+#endif
   }
   for (int dy = 0; dy < 2; ++dy) {
     const int y = y0 + dy;
@@ -249,33 +284,84 @@ Status TextureMapper::check_extract(const ImageU8& image, const MeshView& mesh, 
   return Status::Ok();
 }
 
+namespace {
+// What extract_texel reads, as plain values: extract_rows keeps a copy per band in a local, so the
+// atlas byte stores of its loop cannot alias any of it and nothing is reloaded per texel.
+struct TexelSource {
+  const int32_t* texel_tri;  // per texel: its UV triangle or -1
+  const float* texel_bary;   // per texel: 3 affine barycentrics
+  const int32_t* tris;       // mesh triangles
+  const double* verts;       // camera-frame vertices
+  const float* depth;        // the raster's z-buffer
+  const ImageU8* image;
+  int W, H;
+  PinholeCamera cam;
+  double near_z, eps_abs, eps_rel;
+};
+
 // Eq. 3.12 at one texel: its surface point X (affine barycentrics of its UV triangle applied to the
 // camera-frame vertices), visible when in front, inside the image and within the depth epsilon of
-// the z-buffer at its pixel; then the bilinear colour of IMAGE at its projection.
+// the z-buffer at its pixel; then the bilinear colour of IMAGE at its projection (true; COL
+// written) or false.
 template <int C>
-bool TextureMapper::extract_texel(size_t q, const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh,
-                                  const float* depth, const RasterOptions& opt, float* col) const {
-  const int t = texel_tri_[q];
+__attribute__((always_inline)) inline bool extract_texel(const TexelSource& s, size_t q, float* col) {
+  const int t = s.texel_tri[q];
   if (t < 0) return false;
-  const int W = image.width(), H = image.height();
-  const float* b = &texel_bary_[3 * q];
-  const int32_t* tri = &tris_[3 * size_t(t)];
-  const double* V0 = mesh.vertices + 3 * size_t(tri[0]);
-  const double* V1 = mesh.vertices + 3 * size_t(tri[1]);
-  const double* V2 = mesh.vertices + 3 * size_t(tri[2]);
+  const float* b = s.texel_bary + 3 * q;
+  const int32_t* tri = s.tris + 3 * size_t(t);
+  const double* V0 = s.verts + 3 * size_t(tri[0]);
+  const double* V1 = s.verts + 3 * size_t(tri[1]);
+  const double* V2 = s.verts + 3 * size_t(tri[2]);
   const double b0 = b[0], b1 = b[1], b2 = b[2];
   const double X[3] = {((0.0 + b0 * V0[0]) + b1 * V1[0]) + b2 * V2[0],  // corner order
                        ((0.0 + b0 * V0[1]) + b1 * V1[1]) + b2 * V2[1],
                        ((0.0 + b0 * V0[2]) + b1 * V1[2]) + b2 * V2[2]};
-  if (!(X[2] > opt.near_z)) return false;
+  if (!(X[2] > s.near_z)) return false;
   double uv[2];
-  cam.project(X, uv);
+  s.cam.project(X, uv);
+  const int W = s.W, H = s.H;
   if (!(uv[0] >= 0 && uv[1] >= 0 && uv[0] < W && uv[1] < H)) return false;
   const size_t p = size_t(std::min(int(uv[1]), H - 1)) * W + std::min(int(uv[0]), W - 1);
-  if (!(X[2] <= depth[p] + opt.depth_epsilon_abs + opt.depth_epsilon_rel * X[2])) return false;
-  bilinear<C>(image, uv[0], uv[1], col);
+  if (!(X[2] <= s.depth[p] + s.eps_abs + s.eps_rel * X[2])) return false;
+#if defined(__SSE2__)
+  if (C == 3) {
+    // bilinear<3>'s interior case with two channels per instruction, each lane one of its scalar
+    // expressions (same operations, same roundings): (t0, t1), (d0, d1), (t2, d2).
+    const double fx = uv[0] - 0.5, fy = uv[1] - 0.5;
+    if (fx >= 0 && fy >= 0 && fx < W - 1 && fy < H - 1) {
+      const int x0 = int(fx), y0 = int(fy);
+      const double ax = fx - x0, ay = fy - y0;
+      const size_t stride = size_t(W) * 3;
+      const uint8_t* p0 = s.image->data() + size_t(y0) * stride + size_t(x0) * 3;  // pixels x0, x0 + 1
+      const uint8_t* p1 = p0 + stride;                                             // the row below
+      uint32_t lo0, lo1;
+      uint16_t hi0, hi1;
+      std::memcpy(&lo0, p0, 4), std::memcpy(&hi0, p0 + 4, 2), std::memcpy(&lo1, p1, 4), std::memcpy(&hi1, p1 + 4, 2);
+      const __m128i z = _mm_setzero_si128();
+      const __m128i top = _mm_unpacklo_epi8(_mm_cvtsi64_si128(int64_t(lo0 | uint64_t(hi0) << 32)), z);  // c0..c5 (u16)
+      const __m128i bot = _mm_unpacklo_epi8(_mm_cvtsi64_si128(int64_t(lo1 | uint64_t(hi1) << 32)), z);  // e0..e5
+      const __m128i t03 = _mm_unpacklo_epi16(top, z), t45 = _mm_unpackhi_epi16(top, z);  // (c0, c1, c2, c3), (c4, c5, 0, 0)
+      const __m128i b03 = _mm_unpacklo_epi16(bot, z), b45 = _mm_unpackhi_epi16(bot, z);
+      const __m128d c01 = _mm_cvtepi32_pd(t03), e01 = _mm_cvtepi32_pd(b03);                      // p00[0..1], p10[0..1]
+      const __m128d c34 = _mm_cvtepi32_pd(_mm_or_si128(_mm_srli_si128(t03, 12), _mm_slli_si128(t45, 4)));  // p01[0..1]
+      const __m128d e34 = _mm_cvtepi32_pd(_mm_or_si128(_mm_srli_si128(b03, 12), _mm_slli_si128(b45, 4)));  // p11[0..1]
+      const __m128d c2e2 = _mm_cvtepi32_pd(_mm_unpacklo_epi32(_mm_srli_si128(t03, 8), _mm_srli_si128(b03, 8)));  // p00[2], p10[2]
+      const __m128d c5e5 = _mm_cvtepi32_pd(_mm_unpacklo_epi32(_mm_srli_si128(t45, 4), _mm_srli_si128(b45, 4)));  // p01[2], p11[2]
+      const __m128d vax = _mm_set1_pd(ax), vbx = _mm_set1_pd(1 - ax), vay = _mm_set1_pd(ay), vby = _mm_set1_pd(1 - ay);
+      const __m128d t01 = _mm_add_pd(_mm_mul_pd(vbx, c01), _mm_mul_pd(vax, c34));   // t0, t1
+      const __m128d d01 = _mm_add_pd(_mm_mul_pd(vbx, e01), _mm_mul_pd(vax, e34));   // d0, d1
+      const __m128d t2d2 = _mm_add_pd(_mm_mul_pd(vbx, c2e2), _mm_mul_pd(vax, c5e5));  // t2, d2
+      _mm_storel_pi(reinterpret_cast<__m64*>(col), _mm_cvtpd_ps(_mm_add_pd(_mm_mul_pd(vby, t01), _mm_mul_pd(vay, d01))));
+      const __m128d o2 = _mm_mul_pd(_mm_unpacklo_pd(vby, vay), t2d2);  // by t2, ay d2
+      col[2] = float(_mm_cvtsd_f64(_mm_add_sd(o2, _mm_unpackhi_pd(o2, o2))));
+      return true;
+    }
+  }
+#endif
+  bilinear<C>(*s.image, uv[0], uv[1], col);
   return true;
 }
+}  // namespace
 
 // Eq. 3.12
 Status TextureMapper::extract(const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh,
@@ -299,38 +385,45 @@ template <int C>
 Status TextureMapper::extract_rows(const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh,
                                    const Rasterizer& raster, uint8_t* need, TextureAtlas* out,
                                    const RasterOptions& opt) const {
-  const float* depth = raster.depth();
-  float* color = out->color.data();
-  uint8_t* valid = out->valid.data();
+  const TexelSource src{texel_tri_.data(), texel_bary_.data(), tris_.data(), mesh.vertices, raster.depth(), &image,
+                        image.width(), image.height(), cam, opt.near_z, opt.depth_epsilon_abs, opt.depth_epsilon_rel};
+  float* const color = out->color.data();
+  uint8_t* const valid = out->valid.data();
+  const int aw = aw_, nch = channels_;
   run_bands(pool_, ah_, [&](int band, int ty0, int ty1) {
+    const TexelSource s = src;  // locals (see TexelSource)
+    float* const col = color;
+    uint8_t* const val = valid;
+    uint8_t* const nd = need;
+    const int ch = nch;
     int nvalid = 0;
-    const size_t q1 = size_t(ty1) * aw_;
+    const size_t q1 = size_t(ty1) * aw;
     auto one = [&](size_t q) {
-      const bool ok = extract_texel<C>(q, image, cam, mesh, depth, opt, color + q * channels_);
-      valid[q] = ok ? 1 : 0;
+      const bool ok = extract_texel<C>(s, q, col + q * ch);
+      val[q] = ok ? 1 : 0;
       nvalid += ok;
     };
-    size_t q = size_t(ty0) * aw_;
-    if (!need) {
+    size_t q = size_t(ty0) * aw;
+    if (!nd) {
       for (; q < q1; ++q) one(q);
     } else {
       // 8 texels at a time: the bit 0 of each byte (set at 1, clear at 0 and 2) of a word, visited
       // in increasing q (lowest set bit first; bytes are little-endian in the word).
       for (; q < q1 && (q & 7) != 0; ++q)
-        if (need[q] == 1) need[q] = 2, one(q);
+        if (nd[q] == 1) nd[q] = 2, one(q);
       for (; q + 8 <= q1; q += 8) {
         uint64_t word;
-        std::memcpy(&word, need + q, 8);
+        std::memcpy(&word, nd + q, 8);
         uint64_t bits = word & 0x0101010101010101ull;
         while (bits) {
           const size_t i = q + size_t(__builtin_ctzll(bits) >> 3);
           bits &= bits - 1;
-          need[i] = 2;
+          nd[i] = 2;
           one(i);
         }
       }
       for (; q < q1; ++q)
-        if (need[q] == 1) need[q] = 2, one(q);
+        if (nd[q] == 1) nd[q] = 2, one(q);
     }
     band_count_[band] = nvalid;
   });

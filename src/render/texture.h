@@ -96,11 +96,8 @@ class TextureMapper {
  private:
   Status check_extract(const ImageU8& image, const MeshView& mesh, const Rasterizer& raster,
                        const TextureAtlas* out) const;
-  // Eq. 3.12 for texel Q: true (colour written) when its surface point is visible in IMAGE.
-  // C: channels known at compile time (3), or 0 for channels_.
-  template <int C>
-  bool extract_texel(size_t q, const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh,
-                     const float* depth, const RasterOptions& opt, float* col) const;
+  // C: channels known at compile time (3), or 0 for channels_ (texture.cpp's extract_texel does
+  // one texel).
   template <int C>
   Status extract_rows(const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh, const Rasterizer& raster,
                       uint8_t* need, TextureAtlas* out, const RasterOptions& opt) const;
