@@ -720,6 +720,69 @@ TEST_CASE("extract_needed after mark_needed: the texels render reads, the same b
   CHECK(part.num_valid == before);
 }
 
+TEST_CASE("RGB extraction and synthetic image (SSE2 lanes) give the bits of the per-channel general path") {
+  // The 3-channel extract (bilinear's interior case in SSE2 lanes) and render (branch-free masked
+  // atlas lookup) against the same scene through 1-channel mappers (the scalar general path), one
+  // channel at a time; some texels invalidated so that the masked neighbours are exercised.
+  constexpr int kGx = 24, kGy = 18, kIw = 120, kIh = 90, kAw = 64, kAh = 48;
+  PinholeCamera cam = PinholeCamera::default_for(kIw, kIh);
+  std::vector<double> V, V2;
+  std::vector<float> UV;
+  std::vector<int32_t> T;
+  bent_sheet(kGx, kGy, 2.0, 0.5, 0.8, 0.0, &V, &UV, &T);
+  const int nv = int(V.size() / 3), nt = int(T.size() / 3);
+  const double shift[3] = {0.03, -0.02, 0.05};
+  pose(V, 0.15, shift, &V2);
+  const MeshView mesh{V.data(), nv, T.data(), nt}, mesh2{V2.data(), nv, T.data(), nt};
+  ImageU8 image(kIw, kIh, 3), bg(kIw, kIh, 3);
+  for (int y = 0; y < kIh; ++y)
+    for (int x = 0; x < kIw; ++x)
+      for (int k = 0; k < 3; ++k) {
+        image.at(x, y, k) = uint8_t((x * (7 + k) + y * (5 - k) + x * y) & 255);
+        bg.at(x, y, k) = uint8_t((x + 2 * y + 40 * k) & 255);
+      }
+  Rasterizer r_tex, r;
+  REQUIRE(r_tex.init(kIw, kIh, nv).ok());
+  REQUIRE(r.init(kIw, kIh, nv).ok());
+  REQUIRE(r_tex.rasterize(cam, mesh).ok());
+  REQUIRE(r.rasterize(cam, mesh2).ok());
+  TextureMapper rgb, one;
+  REQUIRE(rgb.init(kAw, kAh, 3, nt, T.data(), nv, UvView{UV.data(), nv, nullptr}).ok());
+  REQUIRE(one.init(kAw, kAh, 1, nt, T.data(), nv, UvView{UV.data(), nv, nullptr}).ok());
+  TextureAtlas a3, a1[3];
+  rgb.make_atlas(&a3);
+  REQUIRE(rgb.extract(image, cam, mesh, r_tex, &a3).ok());
+  CHECK(a3.num_valid > kAw * kAh / 4);
+  int invalidated = 0;
+  for (size_t q = 0; q < a3.valid.size(); q += 7) invalidated += a3.valid.data()[q], a3.valid.data()[q] = 0;
+  CHECK(invalidated > 50);
+  ImageU8 out3, mask3;
+  REQUIRE(rgb.render(r, a3, &bg, &out3, &mask3).ok());
+  int differ_tex = 0, differ_px = 0, textured = 0;
+  for (int k = 0; k < 3; ++k) {
+    ImageU8 ch(kIw, kIh, 1), bgk(kIw, kIh, 1), out1, mask1;
+    for (int y = 0; y < kIh; ++y)
+      for (int x = 0; x < kIw; ++x) ch.at(x, y, 0) = image.at(x, y, k), bgk.at(x, y, 0) = bg.at(x, y, k);
+    one.make_atlas(&a1[k]);
+    REQUIRE(one.extract(ch, cam, mesh, r_tex, &a1[k]).ok());
+    for (size_t q = 0; q < a1[k].valid.size(); ++q) {
+      if (q % 7 == 0) a1[k].valid.data()[q] = 0;
+      const bool d = a1[k].valid.data()[q] != a3.valid.data()[q] ||
+                     (a3.valid.data()[q] && std::memcmp(&a1[k].color.data()[q], &a3.color.data()[3 * q + k], 4) != 0);
+      differ_tex += d;
+    }
+    REQUIRE(one.render(r, a1[k], &bgk, &out1, &mask1).ok());
+    for (int y = 0; y < kIh; ++y)
+      for (int x = 0; x < kIw; ++x) {
+        differ_px += out1.at(x, y, 0) != out3.at(x, y, k) || mask1.at(x, y, 0) != mask3.at(x, y, 0);
+        textured += k == 0 && mask3.at(x, y, 0);
+      }
+  }
+  CHECK(differ_tex == 0);
+  CHECK(differ_px == 0);
+  CHECK(textured > 1000);
+}
+
 TEST_CASE("a rasterization after a larger or smaller previous one writes the buffers of a fresh one") {
   // The rasterizer clears only the rectangle the previous call wrote: compare against a fresh one.
   Scene big, small;
