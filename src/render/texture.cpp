@@ -27,6 +27,23 @@ inline uint8_t round_u8(float v) {
   return uint8_t(v - float(i) >= 0.5f ? i + 1 : i);
 }
 
+// round_u8 of V[0..2] into O[0..2]. With SSE2 the three at once: clamping to [0, 255] first (maxps
+// gives 0 for NaN, as round_u8's !(v > 0)) leaves round_u8's result unchanged, then the same
+// truncation, fraction test and increment per lane.
+inline void round3_u8(const float* v, uint8_t* o) {
+#if defined(__SSE2__)
+  const __m128 x = _mm_min_ps(_mm_max_ps(_mm_setr_ps(v[0], v[1], v[2], 0.f), _mm_setzero_ps()), _mm_set1_ps(255.f));
+  const __m128i i = _mm_cvttps_epi32(x);
+  const __m128 up = _mm_cmpge_ps(_mm_sub_ps(x, _mm_cvtepi32_ps(i)), _mm_set1_ps(0.5f));
+  const __m128i r = _mm_sub_epi32(i, _mm_castps_si128(up));  // + 1 where the fraction is >= 0.5
+  const __m128i b = _mm_packus_epi16(_mm_packs_epi32(r, r), _mm_setzero_si128());
+  const uint32_t bytes = uint32_t(_mm_cvtsi128_si32(b));
+  o[0] = uint8_t(bytes), o[1] = uint8_t(bytes >> 8), o[2] = uint8_t(bytes >> 16);
+#else
+  for (int k = 0; k < 3; ++k) o[k] = round_u8(v[k]);
+#endif
+}
+
 // C > 0: the channel count known at compile time (the stage-3 RGB path); C = 0: img.channels().
 template <int C, class T>
 void bilinear(const ImageT<T>& img, double x, double y, float* out) {
@@ -79,13 +96,12 @@ struct AtlasRgb {
 // atlas_lookup<3> (stage 3's synthetic image, once per covered pixel) unrolled: neighbour (x0 + dx,
 // y0 + dy) with weight wx(dx) * wy(dy), skipped when outside, invalid or of weight <= 0, and added
 // to the running sums in the order (0,0), (1,0), (0,1), (1,1), exactly as atlas_lookup's loop does.
-inline bool lookup_rgb(const AtlasRgb& a, double u, double v, float* out) {
+__attribute__((always_inline)) inline bool lookup_rgb(const AtlasRgb& a, double u, double v, float* out) {
   const int w = a.w, h = a.h;
   const double fx = u * w - 0.5, fy = v * h - 0.5;
   const int x0 = floor_int(fx), y0 = floor_int(fy);
   const double ax = fx - x0, ay = fy - y0;
   const double wx[2] = {1 - ax, ax}, wy[2] = {1 - ay, ay};
-  const bool in_x[2] = {x0 >= 0 && x0 < w, x0 + 1 >= 0 && x0 + 1 < w};
   const uint8_t* valid = a.valid;
   const float* color = a.color;
   double a0 = 0, a1 = 0, a2 = 0, wsum = 0;
@@ -139,6 +155,7 @@ inline bool lookup_rgb(const AtlasRgb& a, double u, double v, float* out) {
     return true;
 #endif
   }
+  const bool in_x[2] = {x0 >= 0 && x0 < w, x0 + 1 >= 0 && x0 + 1 < w};
   for (int dy = 0; dy < 2; ++dy) {
     const int y = y0 + dy;
     if (y < 0 || y >= h) continue;
@@ -576,7 +593,10 @@ void TextureMapper::render_rows(const Rasterizer& raster, const TextureAtlas& at
         const bool ok = C == 3 ? lookup_rgb(rgb, uv[0], uv[1], col) : atlas_lookup<C>(atlas, uv[0], uv[1], col);
         if (!ok) continue;  // no valid texel: background
         uint8_t* o = o_all + p * c;
-        for (int k = 0; k < c; ++k) o[k] = round_u8(col[k]);
+        if (C == 3)
+          round3_u8(col, o);
+        else
+          for (int k = 0; k < c; ++k) o[k] = round_u8(col[k]);
         if (mask) mask->data()[p] = 1;
       }
   });
