@@ -235,6 +235,9 @@ class Evaluator {
   const double* global_rotations() const { return rg_.data(); }
   const double* joint_positions() const { return tj_.data(); }
   const double* rest_joints() const { return jr_.data(); }
+  // The blended rest mesh rest + Σ φ_k S_k + Σ σ_k E_k [V][3] (model frame; zero coefficients
+  // skipped, bases in index order) of the last vertices() call with an OUT; unset before one.
+  const double* blended_rest() const { return shaped_.data(); }
 
  private:
   void forward_(const Params& p, bool want_jac);

@@ -1160,25 +1160,8 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
   ev_.joints(base_, &tj_[0][0], nullptr);
   std::memcpy(&jrest_[0][0], ev_.rest_joints(), sizeof(jrest_));
   std::memcpy(&s2_j_[0][0], &tj_[0][0], sizeof(s2_j_));  // stage 2's joints J_m(Ψ_{i+1}), camera frame
-  {
-    const int S = m_->num_shape(), E = m_->num_expr(), F = m_->num_expr_vertices();
-    const float* rest = m_->rest_vertices();
-    for (size_t i = 0; i < 3 * size_t(V_); ++i) shaped_[i] = rest[i];
-    for (int k = 0; k < S; ++k) {
-      const double c = base_.phi[k];
-      if (c == 0) continue;
-      const float* s = m_->shape_basis() + size_t(k) * 3 * V_;
-      for (size_t i = 0; i < 3 * size_t(V_); ++i) shaped_[i] += c * s[i];
-    }
-    for (int k = 0; k < E; ++k) {
-      const double c = base_.sigma[k];
-      if (c == 0) continue;
-      const float* e = m_->expr_basis() + size_t(k) * 3 * F;
-      const int32_t* fv = m_->expr_vertices();
-      for (int f = 0; f < F; ++f)
-        for (int a = 0; a < 3; ++a) shaped_[3 * size_t(fv[f]) + a] += c * e[3 * f + a];
-    }
-  }
+  // The same blend ev_ made for M(Ψ_{i+1}) in the second task above (same operations on the same φ, σ).
+  std::memcpy(shaped_.data(), ev_.blended_rest(), sizeof(double) * 3 * size_t(V_));
 
   // Observations: parts of F_POF (weights by group), face points of F^F, free hand joints.
   n_parts_ = n_face_ = n_kp_ = 0;
