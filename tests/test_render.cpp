@@ -783,6 +783,70 @@ TEST_CASE("RGB extraction and synthetic image (SSE2 lanes) give the bits of the 
   CHECK(textured > 1000);
 }
 
+TEST_CASE("a depth-only rasterization writes the full one's depth, count and bounds, and extraction from it is the same") {
+  constexpr int kGx = 24, kGy = 18, kIw = 120, kIh = 90, kAw = 64, kAh = 48;
+  PinholeCamera cam = PinholeCamera::default_for(kIw, kIh);
+  std::vector<double> V, V2;
+  std::vector<float> UV;
+  std::vector<int32_t> T;
+  bent_sheet(kGx, kGy, 2.0, 0.5, 0.8, 0.0, &V, &UV, &T);
+  const int nv = int(V.size() / 3), nt = int(T.size() / 3);
+  const double shift[3] = {0.03, -0.02, 0.05};
+  pose(V, 0.15, shift, &V2);
+  std::vector<int32_t> Tf = T;  // the other winding: front faces under culling
+  for (int t = 0; t < nt; ++t) std::swap(Tf[3 * t + 1], Tf[3 * t + 2]);
+  ImageU8 image(kIw, kIh, 3);
+  for (int y = 0; y < kIh; ++y)
+    for (int x = 0; x < kIw; ++x)
+      for (int k = 0; k < 3; ++k) image.at(x, y, k) = uint8_t((x * (3 + k) + y * (5 - k)) & 255);
+  for (int cull = 0; cull < 2; ++cull) {
+    CAPTURE(cull);
+    const int32_t* tris = cull ? Tf.data() : T.data();
+    const MeshView mesh{V.data(), nv, tris, nt}, mesh2{V2.data(), nv, tris, nt};
+    RasterOptions full_opt, depth_opt;
+    full_opt.cull_back_faces = depth_opt.cull_back_faces = cull == 1;
+    depth_opt.depth_only = true;
+    Rasterizer full, zonly;
+    REQUIRE(full.init(kIw, kIh, nv).ok());
+    REQUIRE(zonly.init(kIw, kIh, nv).ok());
+    // zonly first draws another mesh fully, so its depth-only pass also clears what that wrote.
+    REQUIRE(zonly.rasterize(cam, mesh2, full_opt).ok());
+    REQUIRE(full.rasterize(cam, mesh, full_opt).ok());
+    REQUIRE(zonly.rasterize(cam, mesh, depth_opt).ok());
+    const size_t np = size_t(kIw) * kIh;
+    CHECK(full.num_covered() > 1000);
+    CHECK(zonly.num_covered() == full.num_covered());
+    CHECK(std::memcmp(full.depth(), zonly.depth(), np * sizeof(float)) == 0);
+    int fb[4], zb[4];
+    full.covered_bounds(&fb[0], &fb[1], &fb[2], &fb[3]);
+    zonly.covered_bounds(&zb[0], &zb[1], &zb[2], &zb[3]);
+    CHECK(std::equal(fb, fb + 4, zb));
+    CHECK(std::all_of(zonly.triangle_ids(), zonly.triangle_ids() + np, [](int32_t t) { return t == -1; }));
+    CHECK(std::all_of(zonly.barycentrics(), zonly.barycentrics() + 3 * np, [](float b) { return b == 0.f; }));
+    CHECK(std::all_of(zonly.vertex_visible(), zonly.vertex_visible() + nv, [](uint8_t v) { return v == 0; }));
+    TextureMapper tm;
+    REQUIRE(tm.init(kAw, kAh, 3, nt, tris, nv, UvView{UV.data(), nv, nullptr}).ok());
+    TextureAtlas a, b;
+    tm.make_atlas(&a);
+    tm.make_atlas(&b);
+    REQUIRE(tm.extract(image, cam, mesh, full, &a).ok());
+    REQUIRE(tm.extract(image, cam, mesh, zonly, &b).ok());
+    CHECK(a.num_valid > 500);
+    CHECK(a.num_valid == b.num_valid);
+    CHECK(std::memcmp(a.valid.data(), b.valid.data(), a.valid.size()) == 0);
+    CHECK(std::memcmp(a.color.data(), b.color.data(), a.color.size() * sizeof(float)) == 0);
+    // A full rasterization after the depth-only one is a fresh one.
+    Rasterizer fresh;
+    REQUIRE(fresh.init(kIw, kIh, nv).ok());
+    REQUIRE(fresh.rasterize(cam, mesh2, full_opt).ok());
+    REQUIRE(zonly.rasterize(cam, mesh2, full_opt).ok());
+    CHECK(std::memcmp(fresh.triangle_ids(), zonly.triangle_ids(), np * sizeof(int32_t)) == 0);
+    CHECK(std::memcmp(fresh.barycentrics(), zonly.barycentrics(), 3 * np * sizeof(float)) == 0);
+    CHECK(std::memcmp(fresh.depth(), zonly.depth(), np * sizeof(float)) == 0);
+    CHECK(std::memcmp(fresh.vertex_visible(), zonly.vertex_visible(), size_t(nv)) == 0);
+  }
+}
+
 TEST_CASE("a rasterization after a larger or smaller previous one writes the buffers of a fresh one") {
   // The rasterizer clears only the rectangle the previous call wrote: compare against a fresh one.
   Scene big, small;

@@ -159,7 +159,10 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
   auto draw_band = [&](int k) {
     Band& b = bands[k];
     b.covered = 0, b.bx0 = width_, b.by0 = height_, b.bx1 = 0, b.by1 = 0;
-    for (int t = 0; t < mesh.num_triangles; ++t) draw_triangle(t, mesh.triangles + 3 * t, opt.cull_back_faces, &b);
+    if (opt.depth_only)
+      for (int t = 0; t < mesh.num_triangles; ++t) draw_triangle<true>(t, mesh.triangles + 3 * t, opt.cull_back_faces, &b);
+    else
+      for (int t = 0; t < mesh.num_triangles; ++t) draw_triangle<false>(t, mesh.triangles + 3 * t, opt.cull_back_faces, &b);
   };
   if (nb > 1)
     pool->parallel_for(nb, draw_band);
@@ -171,6 +174,10 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
     bx0_ = std::min(bx0_, b.bx0), by0_ = std::min(by0_, b.by0), bx1_ = std::max(bx1_, b.bx1), by1_ = std::max(by1_, b.by1);
   }
 
+  if (opt.depth_only) {
+    std::fill(visible_.begin(), visible_.begin() + mesh.num_vertices, uint8_t(0));
+    return Status::Ok();
+  }
   for (int n = 0; n < mesh.num_vertices; ++n) {
     visible_[n] = 0;
     if (!front_[n]) continue;
@@ -188,6 +195,7 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
 // pixel centre at 640x480): vertices behind the camera, zero area, back faces (when culled) from
 // the sign of the snapped screen area, then an empty pixel-centre bounding box. These tests are
 // inlined in the caller's loop over the triangles; fill_triangle (out of line) draws the rest.
+template <bool kDepthOnly>
 __attribute__((always_inline)) inline void Rasterizer::draw_triangle(int t, const int32_t* tri, bool cull_back_faces, Band* band) {
   const int i0 = tri[0], i1 = tri[1], i2 = tri[2];
   if (!(front_[i0] & front_[i1] & front_[i2])) return;
@@ -205,11 +213,14 @@ __attribute__((always_inline)) inline void Rasterizer::draw_triangle(int t, cons
   y0 = std::max(y0, band->y0), y1 = std::min(y1, band->y1 - 1);
   centre_range(std::min({a[0], b[0], c[0]}), std::max({a[0], b[0], c[0]}), width_, &x0, &x1);
   if (x0 > x1 || !drawn_here) return;
-  fill_triangle(t, tri, area, x0, x1, y0, y1, band);
+  fill_triangle<kDepthOnly>(t, tri, area, x0, x1, y0, y1, band);
 }
 
 // Rows y0..y1, columns x0..x1 (clipped pixel-centre box, non-empty) of triangle T with snapped
-// screen area AREA (non-zero) as computed by draw_triangle.
+// screen area AREA (non-zero) as computed by draw_triangle. kDepthOnly: the depth test and depth
+// alone (a pixel is newly covered when its depth is still +inf, which every fragment's finite z
+// replaces), the same depths as the full path.
+template <bool kDepthOnly>
 void Rasterizer::fill_triangle(int t, const int32_t* tri, int64_t area, int x0, int x1, int y0, int y1, Band* band) {
   const int i0 = tri[0], i1 = tri[1], i2 = tri[2];
   const int64_t* a = &fixed_[2 * i0];
@@ -243,6 +254,11 @@ void Rasterizer::fill_triangle(int t, const int32_t* tri, int64_t area, int x0, 
       const double z = 1.0 / (q0 + q1 + q2);
       const size_t p = row + px;
       if (!(float(z) < depth_[p])) continue;
+      if (kDepthOnly) {
+        band->covered += depth_[p] == std::numeric_limits<float>::infinity();
+        depth_[p] = float(z);
+        continue;
+      }
       if (tri_id_[p] < 0) ++band->covered;
       depth_[p] = float(z);
       tri_id_[p] = t;

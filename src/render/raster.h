@@ -63,6 +63,10 @@ struct RasterOptions {
   bool cull_back_faces = false;
   double depth_epsilon_abs = 2e-3;  // metres, for the vertex visibility test
   double depth_epsilon_rel = 1e-3;  // fraction of the vertex depth
+  // Only the z-buffer: depth(), num_covered() and covered_bounds() as in a full rasterization (the
+  // same values), but triangle_ids() stays -1, barycentrics() 0 and vertex_visible() 0 (stage 3's
+  // T_i needs the depth alone: its texels come from the atlas's own triangle table, Eq. 3.12).
+  bool depth_only = false;
 };
 
 class Rasterizer {
@@ -101,7 +105,9 @@ class Rasterizer {
   struct Band {
     int y0 = 0, y1 = 0, covered = 0, bx0 = 0, by0 = 0, bx1 = 0, by1 = 0;
   };
+  template <bool kDepthOnly>
   void draw_triangle(int t, const int32_t* tri, bool cull_back_faces, Band* band);
+  template <bool kDepthOnly>
   void fill_triangle(int t, const int32_t* tri, int64_t area, int x0, int x1, int y0, int y1, Band* band);
 
   int max_w_ = 0, max_h_ = 0, max_v_ = 0;

@@ -1141,7 +1141,9 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     auto task = [&](int k) {
       if (k == 0) {
         ev_tex_.vertices(prev_psi_plus, verts_tex_.data(), nullptr, 0, nullptr);
-        st[0] = raster_tex_.rasterize(cam_, mv_tex, opt_.raster);
+        render::RasterOptions zbuf = opt_.raster;
+        zbuf.depth_only = true;  // T_i reads the z-buffer alone
+        st[0] = raster_tex_.rasterize(cam_, mv_tex, zbuf);
       } else {
         ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
         st[1] = raster_.rasterize(cam_, mv, opt_.raster);
