@@ -452,6 +452,15 @@ TEST_CASE("bad input is refused with a message; rasterize does not allocate") {
   st = r.rasterize(cam, MeshView{v, 3, bad2, 2});
   CHECK(!st.ok());
   CHECK(st.message().find("triangle 1 refers to vertex -1") != std::string::npos);
+  for (int pos = 0; pos < 15; ++pos)  // every position of the 4-wide check and its scalar tail
+    for (int badv : {-1, 3, 1 << 30}) {
+      int32_t tris[15] = {0, 1, 2, 2, 1, 0, 0, 2, 1, 1, 0, 2, 2, 0, 1};
+      tris[pos] = badv;
+      st = r.rasterize(cam, MeshView{v, 3, tris, 5});
+      CHECK(!st.ok());
+      const std::string want = "triangle " + std::to_string(pos / 3) + " refers to vertex " + std::to_string(badv);
+      CHECK(st.message().find(want) != std::string::npos);
+    }
   PinholeCamera big = cam;
   big.width = 2 * kW;
   st = r.rasterize(big, MeshView{v, 3, bad, 0});

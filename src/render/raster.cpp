@@ -4,6 +4,9 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace mtc {
 namespace render {
@@ -92,7 +95,19 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
     const size_t ni = 3 * size_t(mesh.num_triangles);
     const uint32_t nv = uint32_t(mesh.num_vertices);
     uint32_t bad = 0;
-    for (size_t i = 0; i < ni; ++i) bad |= uint32_t(uint32_t(mesh.triangles[i]) >= nv);
+    size_t i0 = 0;
+#if defined(__SSE2__)
+    {  // 4 at a time: unsigned a >= nv as signed (a ^ 2^31) >= (nv ^ 2^31)
+      const __m128i flip = _mm_set1_epi32(int32_t(0x80000000u)), lim = _mm_set1_epi32(int32_t(nv ^ 0x80000000u));
+      __m128i ok = _mm_set1_epi32(-1);
+      for (; i0 + 4 <= ni; i0 += 4) {
+        const __m128i a = _mm_xor_si128(_mm_loadu_si128(reinterpret_cast<const __m128i*>(mesh.triangles + i0)), flip);
+        ok = _mm_and_si128(ok, _mm_cmplt_epi32(a, lim));
+      }
+      bad = uint32_t(_mm_movemask_epi8(ok) != 0xffff);
+    }
+#endif
+    for (size_t i = i0; i < ni; ++i) bad |= uint32_t(uint32_t(mesh.triangles[i]) >= nv);
     if (bad)
       for (size_t i = 0; i < ni; ++i)
         if (uint32_t(mesh.triangles[i]) >= nv)
@@ -243,9 +258,13 @@ void Rasterizer::fill_triangle(int t, const int32_t* tri, int64_t area, int x0, 
   const int64_t sx0 = -(c[1] - b[1]) * kSubpixel, sx1 = -(a[1] - c[1]) * kSubpixel, sx2 = -(b[1] - a[1]) * kSubpixel;
   const double inv_area = 1.0 / double(area);
   const int64_t h = kSubpixel / 2;
-  for (int py = y0; py <= y1; ++py) {
-    const int64_t fy = int64_t(py) * kSubpixel + h, fx = int64_t(x0) * kSubpixel + h;
-    int64_t w0 = edge(b, c, fx, fy), w1 = edge(c, a, fx, fy), w2 = edge(a, b, fx, fy);
+  // The edge functions at the first pixel centre of row y0, stepped by their exact integer
+  // per-row increments dE/dpy = dx * S (the values edge() gives at every row).
+  const int64_t fx = int64_t(x0) * kSubpixel + h, fy0 = int64_t(y0) * kSubpixel + h;
+  int64_t e0 = edge(b, c, fx, fy0), e1 = edge(c, a, fx, fy0), e2 = edge(a, b, fx, fy0);
+  const int64_t sy0 = (c[0] - b[0]) * kSubpixel, sy1 = (a[0] - c[0]) * kSubpixel, sy2 = (b[0] - a[0]) * kSubpixel;
+  for (int py = y0; py <= y1; ++py, e0 += sy0, e1 += sy1, e2 += sy2) {
+    int64_t w0 = e0, w1 = e1, w2 = e2;
     const size_t row = size_t(py) * width_;
     for (int px = x0; px <= x1; ++px, w0 += sx0, w1 += sx1, w2 += sx2) {
       if ((w0 + bias0) < 0 || (w1 + bias1) < 0 || (w2 + bias2) < 0) continue;

@@ -106,7 +106,7 @@ class Rasterizer {
     int y0 = 0, y1 = 0, covered = 0, bx0 = 0, by0 = 0, bx1 = 0, by1 = 0;
   };
   template <bool kDepthOnly>
-  void draw_triangle(int t, const int32_t* tri, bool cull_back_faces, Band* band);
+  __attribute__((always_inline)) inline void draw_triangle(int t, const int32_t* tri, bool cull_back_faces, Band* band);
   template <bool kDepthOnly>
   void fill_triangle(int t, const int32_t* tri, int64_t area, int x0, int x1, int y0, int y1, Band* band);
 
