@@ -293,7 +293,7 @@ class Tracker {
   model::Evaluator ev_;
   model::Evaluator ev_tex_;             // M(Ψ_i^+), in a task beside ev_'s first-round mesh
   render::Rasterizer raster_;           // M(Ψ_{i+1}) (or the round's estimate): the synthetic image
-  render::Rasterizer raster_tex_;       // M(Ψ_i^+) over I_i: the z-buffer of the texture T_i
+  render::Rasterizer raster_tex_;       // M(Ψ_i^+) over I_i: the z-buffer of the texture T_i (depth_only)
   render::TextureMapper mapper_;
   render::TextureAtlas atlas_;
   flow::VertexFlowTargets targets_;
