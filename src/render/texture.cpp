@@ -123,7 +123,7 @@ __attribute__((always_inline)) inline bool lookup_rgb(const AtlasRgb& a, double 
     __m128d s01 = zero, s2w = zero;
     auto add = [&](size_t qi, const __m128d& wv, const __m128d& kv) {  // WV, KV: the weight, mask in both lanes
       const float* px = color + qi * 3;
-      const __m128d c01 = _mm_cvtps_pd(_mm_castpd_ps(_mm_load_sd(reinterpret_cast<const double*>(px))));
+      const __m128d c01 = _mm_cvtps_pd(_mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(px))));  // movq: unaligned
       const __m128d c2 = _mm_unpacklo_pd(_mm_cvtss_sd(zero, _mm_load_ss(px + 2)), one);
       s01 = _mm_add_pd(s01, _mm_and_pd(kv, _mm_mul_pd(wv, c01)));
       s2w = _mm_add_pd(s2w, _mm_and_pd(kv, _mm_mul_pd(wv, c2)));
