@@ -452,6 +452,15 @@ TEST_CASE("bad input is refused with a message; rasterize does not allocate") {
   st = r.rasterize(cam, MeshView{v, 3, bad2, 2});
   CHECK(!st.ok());
   CHECK(st.message().find("triangle 1 refers to vertex -1") != std::string::npos);
+  for (int pos = 0; pos < 15; ++pos)  // every position of the 4-wide check and its scalar tail
+    for (int badv : {-1, 3, 1 << 30}) {
+      int32_t tris[15] = {0, 1, 2, 2, 1, 0, 0, 2, 1, 1, 0, 2, 2, 0, 1};
+      tris[pos] = badv;
+      st = r.rasterize(cam, MeshView{v, 3, tris, 5});
+      CHECK(!st.ok());
+      const std::string want = "triangle " + std::to_string(pos / 3) + " refers to vertex " + std::to_string(badv);
+      CHECK(st.message().find(want) != std::string::npos);
+    }
   PinholeCamera big = cam;
   big.width = 2 * kW;
   st = r.rasterize(big, MeshView{v, 3, bad, 0});
@@ -718,6 +727,133 @@ TEST_CASE("extract_needed after mark_needed: the texels render reads, the same b
   const int before = part.num_valid;
   REQUIRE(tm.extract_needed(image, cam, mesh, r_tex, need.data(), &part).ok());
   CHECK(part.num_valid == before);
+}
+
+TEST_CASE("RGB extraction and synthetic image (SSE2 lanes) give the bits of the per-channel general path") {
+  // The 3-channel extract (bilinear's interior case in SSE2 lanes) and render (branch-free masked
+  // atlas lookup) against the same scene through 1-channel mappers (the scalar general path), one
+  // channel at a time; some texels invalidated so that the masked neighbours are exercised.
+  constexpr int kGx = 24, kGy = 18, kIw = 120, kIh = 90, kAw = 64, kAh = 48;
+  PinholeCamera cam = PinholeCamera::default_for(kIw, kIh);
+  std::vector<double> V, V2;
+  std::vector<float> UV;
+  std::vector<int32_t> T;
+  bent_sheet(kGx, kGy, 2.0, 0.5, 0.8, 0.0, &V, &UV, &T);
+  const int nv = int(V.size() / 3), nt = int(T.size() / 3);
+  const double shift[3] = {0.03, -0.02, 0.05};
+  pose(V, 0.15, shift, &V2);
+  const MeshView mesh{V.data(), nv, T.data(), nt}, mesh2{V2.data(), nv, T.data(), nt};
+  ImageU8 image(kIw, kIh, 3), bg(kIw, kIh, 3);
+  for (int y = 0; y < kIh; ++y)
+    for (int x = 0; x < kIw; ++x)
+      for (int k = 0; k < 3; ++k) {
+        image.at(x, y, k) = uint8_t((x * (7 + k) + y * (5 - k) + x * y) & 255);
+        bg.at(x, y, k) = uint8_t((x + 2 * y + 40 * k) & 255);
+      }
+  Rasterizer r_tex, r;
+  REQUIRE(r_tex.init(kIw, kIh, nv).ok());
+  REQUIRE(r.init(kIw, kIh, nv).ok());
+  REQUIRE(r_tex.rasterize(cam, mesh).ok());
+  REQUIRE(r.rasterize(cam, mesh2).ok());
+  TextureMapper rgb, one;
+  REQUIRE(rgb.init(kAw, kAh, 3, nt, T.data(), nv, UvView{UV.data(), nv, nullptr}).ok());
+  REQUIRE(one.init(kAw, kAh, 1, nt, T.data(), nv, UvView{UV.data(), nv, nullptr}).ok());
+  TextureAtlas a3, a1[3];
+  rgb.make_atlas(&a3);
+  REQUIRE(rgb.extract(image, cam, mesh, r_tex, &a3).ok());
+  CHECK(a3.num_valid > kAw * kAh / 4);
+  int invalidated = 0;
+  for (size_t q = 0; q < a3.valid.size(); q += 7) invalidated += a3.valid.data()[q], a3.valid.data()[q] = 0;
+  CHECK(invalidated > 50);
+  ImageU8 out3, mask3;
+  REQUIRE(rgb.render(r, a3, &bg, &out3, &mask3).ok());
+  int differ_tex = 0, differ_px = 0, textured = 0;
+  for (int k = 0; k < 3; ++k) {
+    ImageU8 ch(kIw, kIh, 1), bgk(kIw, kIh, 1), out1, mask1;
+    for (int y = 0; y < kIh; ++y)
+      for (int x = 0; x < kIw; ++x) ch.at(x, y, 0) = image.at(x, y, k), bgk.at(x, y, 0) = bg.at(x, y, k);
+    one.make_atlas(&a1[k]);
+    REQUIRE(one.extract(ch, cam, mesh, r_tex, &a1[k]).ok());
+    for (size_t q = 0; q < a1[k].valid.size(); ++q) {
+      if (q % 7 == 0) a1[k].valid.data()[q] = 0;
+      const bool d = a1[k].valid.data()[q] != a3.valid.data()[q] ||
+                     (a3.valid.data()[q] && std::memcmp(&a1[k].color.data()[q], &a3.color.data()[3 * q + k], 4) != 0);
+      differ_tex += d;
+    }
+    REQUIRE(one.render(r, a1[k], &bgk, &out1, &mask1).ok());
+    for (int y = 0; y < kIh; ++y)
+      for (int x = 0; x < kIw; ++x) {
+        differ_px += out1.at(x, y, 0) != out3.at(x, y, k) || mask1.at(x, y, 0) != mask3.at(x, y, 0);
+        textured += k == 0 && mask3.at(x, y, 0);
+      }
+  }
+  CHECK(differ_tex == 0);
+  CHECK(differ_px == 0);
+  CHECK(textured > 1000);
+}
+
+TEST_CASE("a depth-only rasterization writes the full one's depth, count and bounds, and extraction from it is the same") {
+  constexpr int kGx = 24, kGy = 18, kIw = 120, kIh = 90, kAw = 64, kAh = 48;
+  PinholeCamera cam = PinholeCamera::default_for(kIw, kIh);
+  std::vector<double> V, V2;
+  std::vector<float> UV;
+  std::vector<int32_t> T;
+  bent_sheet(kGx, kGy, 2.0, 0.5, 0.8, 0.0, &V, &UV, &T);
+  const int nv = int(V.size() / 3), nt = int(T.size() / 3);
+  const double shift[3] = {0.03, -0.02, 0.05};
+  pose(V, 0.15, shift, &V2);
+  std::vector<int32_t> Tf = T;  // the other winding: front faces under culling
+  for (int t = 0; t < nt; ++t) std::swap(Tf[3 * t + 1], Tf[3 * t + 2]);
+  ImageU8 image(kIw, kIh, 3);
+  for (int y = 0; y < kIh; ++y)
+    for (int x = 0; x < kIw; ++x)
+      for (int k = 0; k < 3; ++k) image.at(x, y, k) = uint8_t((x * (3 + k) + y * (5 - k)) & 255);
+  for (int cull = 0; cull < 2; ++cull) {
+    CAPTURE(cull);
+    const int32_t* tris = cull ? Tf.data() : T.data();
+    const MeshView mesh{V.data(), nv, tris, nt}, mesh2{V2.data(), nv, tris, nt};
+    RasterOptions full_opt, depth_opt;
+    full_opt.cull_back_faces = depth_opt.cull_back_faces = cull == 1;
+    depth_opt.depth_only = true;
+    Rasterizer full, zonly;
+    REQUIRE(full.init(kIw, kIh, nv).ok());
+    REQUIRE(zonly.init(kIw, kIh, nv).ok());
+    // zonly first draws another mesh fully, so its depth-only pass also clears what that wrote.
+    REQUIRE(zonly.rasterize(cam, mesh2, full_opt).ok());
+    REQUIRE(full.rasterize(cam, mesh, full_opt).ok());
+    REQUIRE(zonly.rasterize(cam, mesh, depth_opt).ok());
+    const size_t np = size_t(kIw) * kIh;
+    CHECK(full.num_covered() > 1000);
+    CHECK(zonly.num_covered() == full.num_covered());
+    CHECK(std::memcmp(full.depth(), zonly.depth(), np * sizeof(float)) == 0);
+    int fb[4], zb[4];
+    full.covered_bounds(&fb[0], &fb[1], &fb[2], &fb[3]);
+    zonly.covered_bounds(&zb[0], &zb[1], &zb[2], &zb[3]);
+    CHECK(std::equal(fb, fb + 4, zb));
+    CHECK(std::all_of(zonly.triangle_ids(), zonly.triangle_ids() + np, [](int32_t t) { return t == -1; }));
+    CHECK(std::all_of(zonly.barycentrics(), zonly.barycentrics() + 3 * np, [](float b) { return b == 0.f; }));
+    CHECK(std::all_of(zonly.vertex_visible(), zonly.vertex_visible() + nv, [](uint8_t v) { return v == 0; }));
+    TextureMapper tm;
+    REQUIRE(tm.init(kAw, kAh, 3, nt, tris, nv, UvView{UV.data(), nv, nullptr}).ok());
+    TextureAtlas a, b;
+    tm.make_atlas(&a);
+    tm.make_atlas(&b);
+    REQUIRE(tm.extract(image, cam, mesh, full, &a).ok());
+    REQUIRE(tm.extract(image, cam, mesh, zonly, &b).ok());
+    CHECK(a.num_valid > 500);
+    CHECK(a.num_valid == b.num_valid);
+    CHECK(std::memcmp(a.valid.data(), b.valid.data(), a.valid.size()) == 0);
+    CHECK(std::memcmp(a.color.data(), b.color.data(), a.color.size() * sizeof(float)) == 0);
+    // A full rasterization after the depth-only one is a fresh one.
+    Rasterizer fresh;
+    REQUIRE(fresh.init(kIw, kIh, nv).ok());
+    REQUIRE(fresh.rasterize(cam, mesh2, full_opt).ok());
+    REQUIRE(zonly.rasterize(cam, mesh2, full_opt).ok());
+    CHECK(std::memcmp(fresh.triangle_ids(), zonly.triangle_ids(), np * sizeof(int32_t)) == 0);
+    CHECK(std::memcmp(fresh.barycentrics(), zonly.barycentrics(), 3 * np * sizeof(float)) == 0);
+    CHECK(std::memcmp(fresh.depth(), zonly.depth(), np * sizeof(float)) == 0);
+    CHECK(std::memcmp(fresh.vertex_visible(), zonly.vertex_visible(), size_t(nv)) == 0);
+  }
 }
 
 TEST_CASE("a rasterization after a larger or smaller previous one writes the buffers of a fresh one") {

@@ -4,6 +4,9 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace mtc {
 namespace render {
@@ -92,7 +95,19 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
     const size_t ni = 3 * size_t(mesh.num_triangles);
     const uint32_t nv = uint32_t(mesh.num_vertices);
     uint32_t bad = 0;
-    for (size_t i = 0; i < ni; ++i) bad |= uint32_t(uint32_t(mesh.triangles[i]) >= nv);
+    size_t i0 = 0;
+#if defined(__SSE2__)
+    {  // 4 at a time: unsigned a >= nv as signed (a ^ 2^31) >= (nv ^ 2^31)
+      const __m128i flip = _mm_set1_epi32(int32_t(0x80000000u)), lim = _mm_set1_epi32(int32_t(nv ^ 0x80000000u));
+      __m128i ok = _mm_set1_epi32(-1);
+      for (; i0 + 4 <= ni; i0 += 4) {
+        const __m128i a = _mm_xor_si128(_mm_loadu_si128(reinterpret_cast<const __m128i*>(mesh.triangles + i0)), flip);
+        ok = _mm_and_si128(ok, _mm_cmplt_epi32(a, lim));
+      }
+      bad = uint32_t(_mm_movemask_epi8(ok) != 0xffff);
+    }
+#endif
+    for (size_t i = i0; i < ni; ++i) bad |= uint32_t(uint32_t(mesh.triangles[i]) >= nv);
     if (bad)
       for (size_t i = 0; i < ni; ++i)
         if (uint32_t(mesh.triangles[i]) >= nv)
@@ -159,7 +174,10 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
   auto draw_band = [&](int k) {
     Band& b = bands[k];
     b.covered = 0, b.bx0 = width_, b.by0 = height_, b.bx1 = 0, b.by1 = 0;
-    for (int t = 0; t < mesh.num_triangles; ++t) draw_triangle(t, mesh.triangles + 3 * t, opt.cull_back_faces, &b);
+    if (opt.depth_only)
+      for (int t = 0; t < mesh.num_triangles; ++t) draw_triangle<true>(t, mesh.triangles + 3 * t, opt.cull_back_faces, &b);
+    else
+      for (int t = 0; t < mesh.num_triangles; ++t) draw_triangle<false>(t, mesh.triangles + 3 * t, opt.cull_back_faces, &b);
   };
   if (nb > 1)
     pool->parallel_for(nb, draw_band);
@@ -171,6 +189,10 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
     bx0_ = std::min(bx0_, b.bx0), by0_ = std::min(by0_, b.by0), bx1_ = std::max(bx1_, b.bx1), by1_ = std::max(by1_, b.by1);
   }
 
+  if (opt.depth_only) {
+    std::fill(visible_.begin(), visible_.begin() + mesh.num_vertices, uint8_t(0));
+    return Status::Ok();
+  }
   for (int n = 0; n < mesh.num_vertices; ++n) {
     visible_[n] = 0;
     if (!front_[n]) continue;
@@ -188,6 +210,7 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
 // pixel centre at 640x480): vertices behind the camera, zero area, back faces (when culled) from
 // the sign of the snapped screen area, then an empty pixel-centre bounding box. These tests are
 // inlined in the caller's loop over the triangles; fill_triangle (out of line) draws the rest.
+template <bool kDepthOnly>
 __attribute__((always_inline)) inline void Rasterizer::draw_triangle(int t, const int32_t* tri, bool cull_back_faces, Band* band) {
   const int i0 = tri[0], i1 = tri[1], i2 = tri[2];
   if (!(front_[i0] & front_[i1] & front_[i2])) return;
@@ -205,11 +228,14 @@ __attribute__((always_inline)) inline void Rasterizer::draw_triangle(int t, cons
   y0 = std::max(y0, band->y0), y1 = std::min(y1, band->y1 - 1);
   centre_range(std::min({a[0], b[0], c[0]}), std::max({a[0], b[0], c[0]}), width_, &x0, &x1);
   if (x0 > x1 || !drawn_here) return;
-  fill_triangle(t, tri, area, x0, x1, y0, y1, band);
+  fill_triangle<kDepthOnly>(t, tri, area, x0, x1, y0, y1, band);
 }
 
 // Rows y0..y1, columns x0..x1 (clipped pixel-centre box, non-empty) of triangle T with snapped
-// screen area AREA (non-zero) as computed by draw_triangle.
+// screen area AREA (non-zero) as computed by draw_triangle. kDepthOnly: the depth test and depth
+// alone (a pixel is newly covered when its depth is still +inf, which every fragment's finite z
+// replaces), the same depths as the full path.
+template <bool kDepthOnly>
 void Rasterizer::fill_triangle(int t, const int32_t* tri, int64_t area, int x0, int x1, int y0, int y1, Band* band) {
   const int i0 = tri[0], i1 = tri[1], i2 = tri[2];
   const int64_t* a = &fixed_[2 * i0];
@@ -232,9 +258,13 @@ void Rasterizer::fill_triangle(int t, const int32_t* tri, int64_t area, int x0, 
   const int64_t sx0 = -(c[1] - b[1]) * kSubpixel, sx1 = -(a[1] - c[1]) * kSubpixel, sx2 = -(b[1] - a[1]) * kSubpixel;
   const double inv_area = 1.0 / double(area);
   const int64_t h = kSubpixel / 2;
-  for (int py = y0; py <= y1; ++py) {
-    const int64_t fy = int64_t(py) * kSubpixel + h, fx = int64_t(x0) * kSubpixel + h;
-    int64_t w0 = edge(b, c, fx, fy), w1 = edge(c, a, fx, fy), w2 = edge(a, b, fx, fy);
+  // The edge functions at the first pixel centre of row y0, stepped by their exact integer
+  // per-row increments dE/dpy = dx * S (the values edge() gives at every row).
+  const int64_t fx = int64_t(x0) * kSubpixel + h, fy0 = int64_t(y0) * kSubpixel + h;
+  int64_t e0 = edge(b, c, fx, fy0), e1 = edge(c, a, fx, fy0), e2 = edge(a, b, fx, fy0);
+  const int64_t sy0 = (c[0] - b[0]) * kSubpixel, sy1 = (a[0] - c[0]) * kSubpixel, sy2 = (b[0] - a[0]) * kSubpixel;
+  for (int py = y0; py <= y1; ++py, e0 += sy0, e1 += sy1, e2 += sy2) {
+    int64_t w0 = e0, w1 = e1, w2 = e2;
     const size_t row = size_t(py) * width_;
     for (int px = x0; px <= x1; ++px, w0 += sx0, w1 += sx1, w2 += sx2) {
       if ((w0 + bias0) < 0 || (w1 + bias1) < 0 || (w2 + bias2) < 0) continue;
@@ -243,6 +273,11 @@ void Rasterizer::fill_triangle(int t, const int32_t* tri, int64_t area, int x0, 
       const double z = 1.0 / (q0 + q1 + q2);
       const size_t p = row + px;
       if (!(float(z) < depth_[p])) continue;
+      if (kDepthOnly) {
+        band->covered += depth_[p] == std::numeric_limits<float>::infinity();
+        depth_[p] = float(z);
+        continue;
+      }
       if (tri_id_[p] < 0) ++band->covered;
       depth_[p] = float(z);
       tri_id_[p] = t;
