@@ -524,6 +524,60 @@ TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite diff
     CHECK(aerr <= 1e-11);
     CHECK(gerr <= 1e-11);
   }
+
+  // The other rows alone (F_Δz, F_Δz,rel, F_s2, unseen, F_POF with the hands, F^F, the body 2D
+  // anchor; other_normal_'s moments), where F_tex's larger entries cannot hide their errors: a
+  // tracker with w_tex = 0 (its F_tex rows are zeros), set up by the same refine() (one round: the
+  // same vertices and rows before the LM), against JᵀJ, Jᵀr of its dense rows, each entry over the
+  // Cauchy-Schwarz scale of the other rows.
+  track::TrackOptions to_rows = to;
+  to_rows.w_tex = 0;
+  track::Tracker tracker_rows;
+  REQUIRE(tracker_rows.init(&sc.model, sc.src.layout(), sc.cam, kW, kH, to_rows).ok());
+  {
+    model::Params plus_rows;
+    track::TrackReport rep_rows;
+    REQUIRE(tracker_rows.refine(f0, g0, f1, jittered(g1, 3), &obs, &plus_rows, &rep_rows).ok());
+    REQUIRE(tracker_rows.last_num_residuals() == m);
+    REQUIRE(tracker_rows.last_num_parameters() == n);
+    REQUIRE(rep_rows.unseen_joints == rep.unseen_joints);
+    REQUIRE(rep_rows.pof_parts == rep.pof_parts);
+    REQUIRE(rep_rows.face_points == rep.face_points);
+  }
+  {
+    std::vector<double> Jo(size_t(m) * n), ro(m), A(size_t(n) * n, 0.0), g(n, 0.0), r2(m);
+    REQUIRE(tracker_rows.evaluate_last(x.data(), ro.data(), Jo.data()));
+    REQUIRE(tracker_rows.evaluate_last_normal(x.data(), r2.data(), A.data(), g.data()));
+    double tex_abs = 0, rerr = 0;
+    for (int i = 0; i < nt; ++i)
+      for (int c = 0; c < n; ++c) tex_abs = std::max(tex_abs, std::fabs(Jo[size_t(i) * n + c]));
+    for (int i = 0; i < m; ++i) rerr = std::max(rerr, std::fabs(r2[i] - ro[i]));
+    CHECK(tex_abs == 0);  // only the other rows are left
+    CHECK(rerr == 0);     // the same residuals (other_rows_)
+    std::vector<double> diag(n, 0.0);
+    double rr = 0;
+    for (int i = nt; i < m; ++i) rr += ro[i] * ro[i];
+    for (int a = 0; a < n; ++a)
+      for (int i = nt; i < m; ++i) diag[a] += Jo[size_t(i) * n + a] * Jo[size_t(i) * n + a];
+    double aerr = 0, gerr = 0;
+    int zero_cols = 0;
+    for (int a = 0; a < n; ++a) {
+      zero_cols += diag[a] == 0;
+      double ga = 0;
+      for (int i = nt; i < m; ++i) ga += Jo[size_t(i) * n + a] * ro[i];
+      gerr = std::max(gerr, std::fabs(g[a] - ga) / (std::sqrt(diag[a] * rr) + 1e-300));
+      for (int b = 0; b <= a; ++b) {
+        double s = 0;
+        for (int i = nt; i < m; ++i) s += Jo[size_t(i) * n + a] * Jo[size_t(i) * n + b];
+        aerr = std::max(aerr, std::fabs(A[size_t(a) * n + b] - s) / (std::sqrt(diag[a] * diag[b]) + 1e-300));
+      }
+    }
+    MESSAGE("normal equations of the other rows alone (other_normal_'s moments): " << m - nt << " rows, max relative |A - JᵀJ| "
+            << aerr << ", |g - Jᵀr| " << gerr << " (each entry over its Cauchy-Schwarz scale; " << zero_cols
+            << " columns no other row touches)");
+    CHECK(aerr <= 1e-9);
+    CHECK(gerr <= 1e-9);
+  }
 }
 
 TEST_CASE("synthetic 01_03 video, stages 2-3 on noisy ground-truth measurements (short make-test version of make eval-track)") {

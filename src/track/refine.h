@@ -273,6 +273,28 @@ class Tracker {
   static constexpr int kMomentsPerJoint = 33;  // S0, S1, S2 (3 x 3), b0, b1 of tex_normal_
   static constexpr int kPartialPerPair = 18;   // U, V (3 x 3) per (partial joint, c) of tex_normal_
   bool other_rows_(double* r, double* J, double* A = nullptr, double* g = nullptr);
+  // The same rows' (A, g) from per-joint moments, linear in the tree depth per point (other_normal_
+  // in refine.cpp; r from other_rows_). A point term: weight W of a posed point Y that moves with θ
+  // of J and its ancestors (J = -1: with t only).
+  struct PointTerm {
+    int j;
+    double w, y[3];
+  };
+  bool other_normal_(double* r, double* A, double* g);
+  int point_terms_(int k, PointTerm* out) const;
+  void point_normal_(const PointTerm* pa, int na, const PointTerm* pb, int nb, const double Q[9], const double b[3],
+                     double* A, double* g);
+  void joint_normal_(int m, const double Q[9], const double b[3], const double Qt[9], const double bt[3]);
+  double* other_bucket_(int c);
+  void other_form_(double* A, double* g);
+  static constexpr int kOtherMomentsPerJoint = 51;  // kMomentsPerJoint + S0t, S1t (3 x 3) of other_normal_
+  std::vector<PointTerm> kp_terms_;     // other_normal_: the point terms of the frame's keypoint slots
+  int kp_t0_[fit::kMaxKeypoints] = {}, kp_tn_[fit::kMaxKeypoints] = {};  // slot s: kp_terms_[kp_t0_[s] ..][kp_tn_[s]]
+  std::vector<double> other_mom_;       // joints x kOtherMomentsPerJoint (other_normal_)
+  std::vector<double> other_pacc_;      // joints x joints x kPartialPerPair (other_normal_)
+  std::vector<uint8_t> other_ptouched_;  // joints x joints
+  bool other_btouched_[model::kNumJoints] = {};
+  double other_tt_[9] = {}, other_gt_[3] = {};  // other_normal_'s (t, t) block and g_t
   static constexpr int kTexChunk = 96;  // F_tex vertices per pool task (fixed: thread-count independent)
   static constexpr int kTexBlocks = 4;  // F_tex blocks of evaluate_last_normal (fixed, each its own partial)
   ThreadPool* pool_ = nullptr;
