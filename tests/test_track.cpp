@@ -526,7 +526,7 @@ TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite diff
   }
 
   // The other rows alone (F_Δz, F_Δz,rel, F_s2, unseen, F_POF with the hands, F^F, the body 2D
-  // anchor; other_normal_'s moments), where F_tex's larger entries cannot hide their errors: a
+  // anchor; other_moments_), where F_tex's larger entries cannot hide their errors: a
   // tracker with w_tex = 0 (its F_tex rows are zeros), set up by the same refine() (one round: the
   // same vertices and rows before the LM), against JᵀJ, Jᵀr of its dense rows, each entry over the
   // Cauchy-Schwarz scale of the other rows.
@@ -572,7 +572,7 @@ TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite diff
         aerr = std::max(aerr, std::fabs(A[size_t(a) * n + b] - s) / (std::sqrt(diag[a] * diag[b]) + 1e-300));
       }
     }
-    MESSAGE("normal equations of the other rows alone (other_normal_'s moments): " << m - nt << " rows, max relative |A - JᵀJ| "
+    MESSAGE("normal equations of the other rows alone (other_moments_): " << m - nt << " rows, max relative |A - JᵀJ| "
             << aerr << ", |g - Jᵀr| " << gerr << " (each entry over its Cauchy-Schwarz scale; " << zero_cols
             << " columns no other row touches)");
     CHECK(aerr <= 1e-9);

@@ -505,7 +505,7 @@ constexpr int kS0 = 0, kS1 = 9, kS2 = 18, kB0 = 27, kB1 = 30;
 // Symmetric blocks on A's diagonal (and Q) are formed in their lower triangle only; the products
 // with skew matrices skip its zeros (mul_skew_*): the same values as the full products.
 bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g, double* mom, double* pacc,
-                          uint8_t* ptouched) const {
+                          uint8_t* ptouched, double* r_other) {
   const int nf = last_num_parameters(), tc = 3 * n_free_joints_;
   // A bucket is cleared when a vertex first adds to it (btouched); untouched ones stay out of the
   // tree sums and the common blocks below (their moments and blocks are zeros).
@@ -604,6 +604,8 @@ bool Tracker::tex_normal_(int i0, int i1, double* r, double* A, double* g, doubl
       }
     }
   }
+  // The other terms' rows (Eqs. 3.15, 3.5, 3.9; other_moments_) into the same buckets and sums.
+  if (r_other && !other_moments_(r_other, MomentSink{mom, btouched, pacc, ptouched, A, g})) return false;
   // (common l, partial k) blocks: walking up k's chain, U, V summed over the slots (k, c) with c
   // at or below l, then Ω_lᵀ (U − [T_l]× V) at every free l.
   for (int sk = 0; sk < n_free_joints_; ++sk) {
@@ -725,36 +727,33 @@ bool Tracker::evaluate_last_normal(const double* x, double* r, double* A, double
   forward_(x, true);
   const int nf = last_num_parameters();
   const size_t nn = size_t(nf) * nf;
-  // kTexBlocks + 1 fixed tasks, each into its own partial (A, g): task 0 the other terms' rows
-  // (few, each added over its nonzeros only), task 1 + k the k-th block of F_tex vertices.
-  // The partials are summed in task order: the same sums whatever the thread count.
-  const int per = (n_tex_ + kTexBlocks - 1) / kTexBlocks;
+  // kTexBlocks fixed tasks, each into its own partial (A, g): task k the k-th block of F_tex
+  // vertices, task 0 also the other terms' rows (into the same moments: other_moments_), so its
+  // block is smaller by what they cost, kOtherRowsVertices F_tex vertices per point (each joint,
+  // POF part and face point; a fixed estimate from callgrind counts). The partials are summed in
+  // task order: the same sums whatever the thread count.
+  static_assert(kTexBlocks == 2, "the split and the sum below are for 2 blocks");
   const int row = 2 * n_tex_;
+  const int other = int(kOtherRowsVertices * (model::kNumBodyJoints + n_parts_ + n_face_));
+  const int split = std::max(0, std::min(n_tex_, (n_tex_ - other + 1) / 2));
   auto task = [&](int k) {
     double* Ak = &tex_part_[size_t(k) * (nn + nf)];
     double* gk = Ak + nn;
     for (int a = 0; a < nf; ++a) std::memset(Ak + size_t(a) * nf, 0, sizeof(double) * size_t(a + 1));
     std::memset(gk, 0, sizeof(double) * size_t(nf));
-    bool ok;
-    if (k == 0) {
-      ok = other_normal_(r + row, Ak, gk);  // Eqs. 3.15, 3.5, 3.9 from moments
-    } else {
-      const int b = k - 1;
-      const size_t pairs = size_t(model::kNumJoints) * model::kNumJoints;
-      ok = tex_normal_(std::min(n_tex_, b * per), std::min(n_tex_, (b + 1) * per), r, Ak, gk,
-                       &moments_[size_t(b) * kMomentsPerJoint * model::kNumJoints],
-                       &partial_acc_[size_t(b) * kPartialPerPair * pairs], &partial_touched_[size_t(b) * pairs]);
-    }
+    const size_t pairs = size_t(model::kNumJoints) * model::kNumJoints;
+    const bool ok = tex_normal_(k == 0 ? 0 : split, k == 0 ? split : n_tex_, r, Ak, gk,
+                                &moments_[size_t(k) * kMomentsPerJoint * model::kNumJoints],
+                                &partial_acc_[size_t(k) * kPartialPerPair * pairs], &partial_touched_[size_t(k) * pairs],
+                                k == 0 ? r + row : nullptr);
     chunk_ok_[k] = ok ? 1 : 0;
   };
-  const int tasks = kTexBlocks + 1;
-  if (pool_) pool_->parallel_for(tasks, task);
-  else for (int k = 0; k < tasks; ++k) task(k);
-  for (int k = 0; k < tasks; ++k)
+  if (pool_) pool_->parallel_for(kTexBlocks, task);
+  else for (int k = 0; k < kTexBlocks; ++k) task(k);
+  for (int k = 0; k < kTexBlocks; ++k)
     if (!chunk_ok_[k]) return false;
-  // A = (((P0 + P1) + P2) + P3) + P4 cell by cell (the order of the partials), in one pass over the
-  // rows, two cells at a time (GCC vector extension: the same additions per cell).
-  static_assert(kTexBlocks == 4, "the sum below adds 1 + 4 partials");
+  // A = P0 + P1 cell by cell, in one pass over the rows, two cells at a time (GCC vector extension:
+  // the same additions per cell).
   typedef double V2 __attribute__((vector_size(16)));
   const auto ld = [](const double* p) {
     V2 v;
@@ -766,20 +765,14 @@ bool Tracker::evaluate_last_normal(const double* x, double* r, double* A, double
     double* o = A + off;
     const double* p0 = &tex_part_[off];
     const double* p1 = p0 + stride;
-    const double* p2 = p1 + stride;
-    const double* p3 = p2 + stride;
-    const double* p4 = p3 + stride;
     int b = 0;
     for (; b + 2 <= a + 1; b += 2) {
-      const V2 v = (((ld(p0 + b) + ld(p1 + b)) + ld(p2 + b)) + ld(p3 + b)) + ld(p4 + b);
+      const V2 v = ld(p0 + b) + ld(p1 + b);
       std::memcpy(o + b, &v, sizeof(v));
     }
-    for (; b <= a; ++b) o[b] = (((p0[b] + p1[b]) + p2[b]) + p3[b]) + p4[b];
+    for (; b <= a; ++b) o[b] = p0[b] + p1[b];
   }
-  for (int a = 0; a < nf; ++a) {
-    g[a] = tex_part_[nn + a];
-    for (int k = 1; k < tasks; ++k) g[a] += tex_part_[size_t(k) * (nn + nf) + nn + a];
-  }
+  for (int a = 0; a < nf; ++a) g[a] = tex_part_[nn + a] + tex_part_[(nn + nf) + nn + a];
   return true;
 }
 
@@ -977,29 +970,32 @@ bool Tracker::other_rows_(double* r, double* J, double* A, double* g) {
   return true;
 }
 
-// ---- The other rows' normal equations from moments (what evaluate_last_normal uses) ----
+// ---- The other rows' normal equations from moments (task 0 of evaluate_last_normal) ----
 // Every row of F_Δz (Eq. 3.15), F_Δz,rel, F_s2, the unseen smoothness, F_POF (Eq. 3.5 in 3.16) and
 // F^F (Eq. 3.9 in 3.16) is G dP/dx for a "point" P = Σ_c w_c y_c over point terms c (a posed joint
-// T_m, moving with θ of m's proper ancestors, or one skinning influence y_q = Rg_j (x − J_j) + T_j of
-// a keypoint's vertex, moving with θ of j and its ancestors) and a row factor G (1 x 3, 3 x 3 or 2 x 3):
-// Q = GᵀG, b = Gᵀr. With W = Σ_c w_c: dP/dt = W I, and for a joint k that moves every term of P
-// ("common": the lowest common ancestor c of the terms' joints and its ancestors) dP/dθ_k =
-// −[P − W T_k]× Ω_k; so, as for the F_tex vertices (tex_normal_, whose W = 1), the blocks with the
-// common joints need only the moments S0 = Σ W² Q, S1 = Σ W Q [P]×, S2 = Σ [P]×ᵀ Q [P]×, b0 = Σ W b,
-// b1 = Σ P × b about the pelvis, in the bucket of c, summed up the tree, each (ancestor, joint) pair
-// formed once (other_form_). Joints below c that move some terms only ("partial": a POF part's
-// parent joint, a face keypoint's vertices blended across the neck) are explicit, as in tex_normal_.
-// - A joint T_m (m > 0) is one term at c = parent(m), W = 1: its F_Δz, F_s2 and unseen rows fold into
-//   one Q, b (joint_normal_).
-// - F_Δz,rel's d = T_m − T_0 has the θ-Jacobian of T_m and no t dependence (T_0 = t): it joins T_m's
-//   Q, b but not the t moments S0t = Σ W_t W Q, S1t = Σ W_t Q [P]× ((t, k) = −(S1t − S0t [T_k]×) Ω_k),
-//   (t, t) = Σ W_t² Q, g_t = Σ W_t b, W_t the weight of P's t-Jacobian (W_t = W for every other row).
-// - A POF direction d = K_b − K_a (Eq. 3.5) is a point with the terms of K_b and those of K_a negated:
-//   W = 0 for joint keypoints, so its common blocks are S2's only, with b1 = d × b.
-// - A face keypoint (Eq. 3.9) is a point whose terms' weights need not sum to 1 (W is exact).
+// T_m, or one skinning influence y_q = Rg_j (x − J_j) + T_j of a keypoint's vertex) and a row
+// factor G (1 x 3, 3 x 3 or 2 x 3): Q = GᵀG, b = Gᵀr. Term c moves with θ of its joint j_c and j_c's
+// ancestors (T_m: j = parent(m), as add_joint_; or j = m, the same Jacobian since ω_m × (T_m − T_m)
+// = 0; j = -1: with t only). With W = Σ_c w_c: dP/dt = W I, and for a joint k that moves every term
+// ("common": the terms' lowest common ancestor c and its ancestors) dP/dθ_k = −[P − W T_k]× Ω_k. So,
+// as a vertex of tex_normal_ (whose W = 1), a point adds S0 += W² Q, S1 += W Q [P]×, S2 += [P]×ᵀ Q
+// [P]×, b0 += W b, b1 += P × b (about the pelvis) to the bucket of c, in the same buckets as the
+// F_tex vertices of its block; the tree sums and the (ancestor, joint) blocks are formed once for
+// both. Joints below c that move some terms only ("partial") are explicit as in tex_normal_, with
+// (t, k) = W Q D_k and V += W Q D_k.
+// - A joint T_m (m > 0) is one term at c = parent(m), W = 1 (no cancellation in θ_m's column): its
+//   F_Δz, F_Δz,rel, F_s2 and unseen rows fold into one Q, b. T_0 = t: its rows go to (t, t), g_t.
+// - F_Δz,rel's d = T_m − T_0 has the θ-Jacobian of T_m and no t dependence: it is added as part of
+//   T_m, then its t blocks are taken out explicitly ((t, t) −= Q, g_t −= b, (t, k) −= Q D_k along
+//   m's chain; Q = q e_z e_zᵀ, so the z row only).
+// - A POF direction d = K_b − K_a (Eq. 3.5) is a point with the terms of K_b and those of K_a negated,
+//   the keypoints' joints attached at themselves (j = m): W = 0 for joint keypoints, so a part's
+//   moments are S2's and b1 = d × b only, and a part between a joint and its child has no partial
+//   joint at all.
+// - A face keypoint (Eq. 3.9; and the optional body 2D anchor) is a point whose terms' weights need
+//   not sum to 1 (W is the sum).
 // Same sums as JᵀJ, Jᵀr of evaluate_last's dense rows up to rounding (tests/test_track.cpp).
 namespace {
-constexpr int kS0t = 33, kS1t = 42;  // the t moments after tex_normal_'s kS0 .. kB1
 // Lowest common ancestor of joints A, B (-1: the t-only "joint" above the root; parent < child).
 inline int common_ancestor(int a, int b) {
   while (a != b) {
@@ -1011,8 +1007,9 @@ inline int common_ancestor(int a, int b) {
 }  // namespace
 
 // The point terms of layout keypoint K (Σ_q kpw_ · model keypoint, each Σ joint terms + Σ vertex
-// terms, as other_rows_ adds them) into OUT; returns their number.
-int Tracker::point_terms_(int k, PointTerm* out) const {
+// terms, as other_rows_ adds them) into OUT; returns their number. A joint term T_m gets j = m when
+// JOINTS_AT_SELF, else parent(m).
+int Tracker::point_terms_(int k, bool joints_at_self, PointTerm* out) const {
   int n = 0;
   for (int q = 0; q < kpn_[k]; ++q) {
     const model::Term* terms = nullptr;
@@ -1020,7 +1017,8 @@ int Tracker::point_terms_(int k, PointTerm* out) const {
     for (int e = 0; e < njt; ++e) {
       const int m = terms[e].index;
       PointTerm& p = out[n++];
-      p.j = model::kJointParents[m];  // T_m moves with its proper ancestors (add_joint_)
+      p.j = joints_at_self ? m : model::kJointParents[m];
+      p.joint = true;
       p.w = kpw_[k][q] * terms[e].weight;
       for (int a = 0; a < 3; ++a) p.y[a] = tj_[m][a];
     }
@@ -1037,6 +1035,7 @@ int Tracker::point_terms_(int k, PointTerm* out) const {
         const int j = js[i];
         PointTerm& p = out[n++];
         p.j = j;
+        p.joint = false;
         p.w = kpw_[k][q] * terms[e].weight * double(ws[i]) / wsum;
         double d[3];
         for (int a = 0; a < 3; ++a) d[a] = x[a] - jrest_[j][a];
@@ -1048,45 +1047,22 @@ int Tracker::point_terms_(int k, PointTerm* out) const {
   return n;
 }
 
-// Joint C's moment bucket of other_normal_, cleared when first used in an evaluation.
-double* Tracker::other_bucket_(int c) {
-  double* M = &other_mom_[kOtherMomentsPerJoint * size_t(c)];
-  if (!other_btouched_[c]) {
-    other_btouched_[c] = true;
-    std::memset(M, 0, sizeof(double) * kOtherMomentsPerJoint);
+// Joint C's bucket of S, cleared when first used (tex_normal_'s convention).
+double* Tracker::MomentSink::bucket(int c) const {
+  double* M = mom + kMomentsPerJoint * size_t(c);
+  if (!btouched[c]) {
+    btouched[c] = true;
+    std::memset(M, 0, sizeof(double) * kMomentsPerJoint);
   }
   return M;
 }
 
-// Joint m's rows (F_Δz, F_Δz,rel, F_s2, unseen; Eq. 3.15): Q, b of all of them (θ), QT, BT of those
-// with a t dependence (all but F_Δz,rel). T_m is one term at parent(m) with W = 1; T_0 = t.
-void Tracker::joint_normal_(int m, const double Q[9], const double b[3], const double Qt[9], const double bt[3]) {
-  for (int e = 0; e < 9; ++e) other_tt_[e] += Qt[e];
-  for (int a = 0; a < 3; ++a) other_gt_[a] += bt[a];
-  if (m == 0) return;  // dT_0/dθ = 0
-  double* M = other_bucket_(model::kJointParents[m]);
-  const double Y[3] = {tj_[m][0] - tj_[0][0], tj_[m][1] - tj_[0][1], tj_[m][2] - tj_[0][2]};
-  double QY[9], YQY[9], QtY[9], yb[3];
-  mul_skew_right(Q, Y, QY);       // Q [P]×
-  mul_skew_left_t(Y, QY, YQY);    // [P]×ᵀ Q [P]×
-  mul_skew_right(Qt, Y, QtY);
-  cross(Y, b, yb);
-  for (int e = 0; e < 9; ++e) {
-    M[kS0 + e] += Q[e];
-    M[kS1 + e] += QY[e];
-    M[kS2 + e] += YQY[e];
-    M[kS0t + e] += Qt[e];
-    M[kS1t + e] += QtY[e];
-  }
-  for (int a = 0; a < 3; ++a) M[kB0 + a] += b[a], M[kB1 + a] += yb[a];
-}
-
-// A point P = Σ PA's terms − Σ PB's terms with row factor Q = GᵀG, b = Gᵀr (W_t = W): moments into
-// the bucket of the terms' lowest common ancestor c, its partial joints' blocks into A, g (lower
-// triangle, row stride nf) and their (k, c) sums U = Σ [P]× Q D_k, V = Σ W Q D_k (tex_normal_'s).
+// The point P = Σ PA's terms − Σ PB's terms with row factor Q = GᵀG, b = Gᵀr (see above) into S.
 void Tracker::point_normal_(const PointTerm* pa, int na, const PointTerm* pb, int nb, const double Q[9],
-                            const double b[3], double* A, double* g) {
+                            const double b[3], const MomentSink& S) const {
   const int nf = last_num_parameters(), tc = 3 * n_free_joints_;
+  double* A = S.A;
+  double* g = S.g;
   double Y[3] = {0, 0, 0}, W = 0;  // P − W T_0 (about the pelvis), W
   int lca = -2;
   for (int side = 0; side < 2; ++side) {
@@ -1119,23 +1095,19 @@ void Tracker::point_normal_(const PointTerm* pa, int na, const PointTerm* pb, in
   double WQ[9], Wb[3];
   for (int e = 0; e < 9; ++e) WQ[e] = W * Q[e];
   for (int a = 0; a < 3; ++a) Wb[a] = W * b[a];
-  for (int e = 0; e < 9; ++e) other_tt_[e] += W * WQ[e];
-  for (int a = 0; a < 3; ++a) other_gt_[a] += Wb[a];
-  if (lca >= 0) {  // common joints: moments (W_t = W: the t moments are S0's and S1's)
-    double* M = other_bucket_(lca);
+  if (lca >= 0) {  // the common joints' moments
+    double* M = S.bucket(lca);
     double QY[9], YQY[9], yb[3];
-    mul_skew_right(Q, Y, QY);
-    mul_skew_left_t(Y, QY, YQY);
+    mul_skew_right(Q, Y, QY);     // Q [P]×
+    mul_skew_left_t(Y, QY, YQY);  // [P]×ᵀ Q [P]×
     cross(Y, b, yb);
-    for (int e = 0; e < 9; ++e) {
-      const double s0 = W * WQ[e], s1 = W * QY[e];
-      M[kS0 + e] += s0;
-      M[kS1 + e] += s1;
-      M[kS2 + e] += YQY[e];
-      M[kS0t + e] += s0;
-      M[kS1t + e] += s1;
-    }
+    for (int e = 0; e < 9; ++e) M[kS0 + e] += W * WQ[e], M[kS1 + e] += W * QY[e], M[kS2 + e] += YQY[e];
     for (int a = 0; a < 3; ++a) M[kB0 + a] += Wb[a], M[kB1 + a] += yb[a];
+  } else {  // no common joint: (t, t), g_t here (else from the root's bucket)
+    for (int a = 0; a < 3; ++a) {
+      for (int c = 0; c <= a; ++c) A[size_t(tc + a) * nf + tc + c] += W * WQ[3 * a + c];
+      g[tc + a] += Wb[a];
+    }
   }
   for (int t = 0; t < ns; ++t) {
     const int st = slots[t];
@@ -1160,9 +1132,9 @@ void Tracker::point_normal_(const PointTerm* pa, int na, const PointTerm* pb, in
       double YQD[9];
       mul_skew_left(Y, QD, YQD);  // [P]× Q D_k
       const size_t slot_kc = size_t(kj) * model::kNumJoints + lca;
-      double* UV = &other_pacc_[kPartialPerPair * slot_kc];
-      if (!other_ptouched_[slot_kc]) {
-        other_ptouched_[slot_kc] = 1;
+      double* UV = S.pacc + kPartialPerPair * slot_kc;
+      if (!S.ptouched[slot_kc]) {
+        S.ptouched[slot_kc] = 1;
         std::memset(UV, 0, sizeof(double) * kPartialPerPair);
       }
       for (int e = 0; e < 9; ++e) UV[e] += YQD[e], UV[9 + e] += W * QD[e];
@@ -1175,114 +1147,25 @@ void Tracker::point_normal_(const PointTerm* pa, int na, const PointTerm* pb, in
   }
 }
 
-// The blocks of other_normal_'s moments: (common l, partial k) from U, V; buckets summed up the
-// tree; every (ancestor l, joint k) pair, (t, k), g_k; (t, t), g_t. As tex_normal_'s, with the t
-// moments S0t, S1t in (t, k).
-void Tracker::other_form_(double* A, double* g) {
-  const int nf = last_num_parameters(), tc = 3 * n_free_joints_;
-  for (int sk = 0; sk < n_free_joints_; ++sk) {
-    const int k = free_joint_[sk];
-    double U[9] = {}, V[9] = {};
-    bool any = false;
-    for (int n = 1; n < nanc_[k]; ++n) {
-      const int l = anc_[k][n];
-      const size_t slot_kc = size_t(k) * model::kNumJoints + l;
-      if (other_ptouched_[slot_kc]) {
-        const double* UV = &other_pacc_[kPartialPerPair * slot_kc];
-        for (int e = 0; e < 9; ++e) U[e] += UV[e], V[e] += UV[9 + e];
-        any = true;
-      }
-      const int sl = slot_[l];
-      if (!any || sl < 0) continue;
-      double TV[9], Wm[9], B[9];
-      const double tl[3] = {tj_[l][0] - tj_[0][0], tj_[l][1] - tj_[0][1], tj_[l][2] - tj_[0][2]};
-      mul_skew_left(tl, V, TV);
-      for (int e = 0; e < 9; ++e) Wm[e] = U[e] - TV[e];
-      mul33_tn(omega_[l], Wm, B);  // Ω_lᵀ (U − [T_l]× V)
-      double* Ar = A + size_t(3 * sl) * nf + 3 * sk;
-      for (int a = 0; a < 3; ++a, Ar += nf) Ar[0] += B[3 * a], Ar[1] += B[3 * a + 1], Ar[2] += B[3 * a + 2];
-    }
-  }
-  for (int j = model::kNumJoints - 1; j > 0; --j) {
-    if (!other_btouched_[j]) continue;
-    const double* Mj = &other_mom_[kOtherMomentsPerJoint * size_t(j)];
-    double* Mp = other_bucket_(model::kJointParents[j]);
-    for (int e = 0; e < kOtherMomentsPerJoint; ++e) Mp[e] += Mj[e];
-  }
-  for (int sk = 0; sk < n_free_joints_; ++sk) {
-    const int k = free_joint_[sk];
-    if (!other_btouched_[k]) continue;
-    const double* M = &other_mom_[kOtherMomentsPerJoint * size_t(k)];
-    const double(*Ok)[3] = omega_[k];
-    const double tk[3] = {tj_[k][0] - tj_[0][0], tj_[k][1] - tj_[0][1], tj_[k][2] - tj_[0][2]};
-    double S0T[9], H[9], S1tT[9], K[9];
-    mul_skew_right(M + kS0, tk, S0T);
-    for (int e = 0; e < 9; ++e) H[e] = M[kS1 + e] - S0T[e];  // S1 − S0 [T_k]×
-    mul_t_skew_right(M + kS1, tk, S1tT);
-    for (int e = 0; e < 9; ++e) K[e] = M[kS2 + e] - S1tT[e];  // S2 − S1ᵀ [T_k]×
-    for (int n = 0; n < nanc_[k]; ++n) {
-      const int l = anc_[k][n];
-      const int sl = slot_[l];
-      if (sl < 0) continue;
-      double TlH[9], Mlk[9], MO[9], B[9];
-      const double tl[3] = {tj_[l][0] - tj_[0][0], tj_[l][1] - tj_[0][1], tj_[l][2] - tj_[0][2]};
-      mul_skew_left_t(tl, H, TlH);
-      for (int e = 0; e < 9; ++e) Mlk[e] = K[e] - TlH[e];
-      mul33_nt(Mlk, Ok, MO);
-      const int rr = 3 * sl, cc = 3 * sk;
-      if (n == 0) {
-        mul33_tn_lower(omega_[l], MO, B);
-        for (int a = 0; a < 3; ++a)
-          for (int c = 0; c <= a; ++c) A[size_t(rr + a) * nf + cc + c] += B[3 * a + c];
-      } else {
-        mul33_tn(omega_[l], MO, B);
-        double* Ar = A + size_t(rr) * nf + cc;
-        for (int a = 0; a < 3; ++a, Ar += nf) Ar[0] += B[3 * a], Ar[1] += B[3 * a + 1], Ar[2] += B[3 * a + 2];
-      }
-    }
-    double S0tT[9], Ht[9], HO[9];
-    mul_skew_right(M + kS0t, tk, S0tT);
-    for (int e = 0; e < 9; ++e) Ht[e] = M[kS1t + e] - S0tT[e];  // S1t − S0t [T_k]×
-    mul33_nt(Ht, Ok, HO);
-    double tb[3], gb[3];
-    cross(tk, M + kB0, tb);
-    for (int a = 0; a < 3; ++a) gb[a] = M[kB1 + a] - tb[a];
-    double* At = A + size_t(tc) * nf + 3 * sk;
-    for (int a = 0; a < 3; ++a, At += nf) {
-      At[0] -= HO[3 * a], At[1] -= HO[3 * a + 1], At[2] -= HO[3 * a + 2];
-      g[3 * sk + a] += Ok[a][0] * gb[0] + Ok[a][1] * gb[1] + Ok[a][2] * gb[2];
-    }
-  }
-  for (int a = 0; a < 3; ++a) {
-    for (int c = 0; c <= a; ++c) A[size_t(tc + a) * nf + tc + c] += other_tt_[3 * a + c];
-    g[tc + a] += other_gt_[a];
-  }
-}
-
 // The rows of other_rows_ (after the F_tex rows): R as other_rows_ gives it (the same values), and
-// their JᵀJ, Jᵀr added to the lower triangle of A and to g from moments (see above): a point costs
-// O(tree depth), not O(columns²).
-bool Tracker::other_normal_(double* r, double* A, double* g) {
+// their JᵀJ, Jᵀr as moments into S's buckets (formed by tex_normal_ with its vertices' ones), the
+// partial and t-only blocks into S.A, S.g (see above): a point costs O(tree depth), not O(columns²).
+bool Tracker::other_moments_(double* r, const MomentSink& S) {
   if (!other_rows_(r, nullptr)) return false;  // r and the keypoints kp_
-  for (int j = 0; j < model::kNumJoints; ++j) other_btouched_[j] = false;
-  std::memset(other_ptouched_.data(), 0, other_ptouched_.size());
-  for (int e = 0; e < 9; ++e) other_tt_[e] = 0;
-  for (int a = 0; a < 3; ++a) other_gt_[a] = 0;
+  const int nf = last_num_parameters(), tc = 3 * n_free_joints_;
+  double* A = S.A;
+  double* g = S.g;
   const int nb = model::kNumBodyJoints;
   // Row offsets as other_rows_ lays them out.
   const int r_dz = 0, r_rel = nb, r_s2 = r_rel + (opt_.w_dz_rel > 0 ? nb - 1 : 0);
   const int r_u = r_s2 + (opt_.w_stage2 > 0 ? 3 * nb : 0), r_pof = r_u + 3 * n_unseen_, r_face = r_pof + 3 * n_parts_;
-  // Joint rows (Eq. 3.15 and the optional ones), one Q, b per joint: G = s e_zᵀ (F_Δz, F_Δz,rel) or
-  // s I (F_s2, unseen).
+  // Joint rows (Eq. 3.15 and the optional ones), one diagonal Q, b per joint: G = s e_zᵀ (F_Δz,
+  // F_Δz,rel) or s I (F_s2, unseen).
   {
-    double Qj[model::kNumBodyJoints][3] = {}, bj[model::kNumBodyJoints][3] = {};  // diagonal Q, b (θ and t)
-    double qrel[model::kNumBodyJoints] = {}, brel[model::kNumBodyJoints] = {};      // F_Δz,rel's (θ only), z
+    double Qj[model::kNumBodyJoints][3] = {}, bj[model::kNumBodyJoints][3] = {};
+    double qrel[model::kNumBodyJoints] = {}, brel[model::kNumBodyJoints] = {};  // F_Δz,rel's (z)
     const double s_dz = std::sqrt(2.0 * opt_.w_dz) * kCmPerM;
     for (int m = 0; m < nb; ++m) Qj[m][2] += s_dz * s_dz, bj[m][2] += s_dz * r[r_dz + m];
-    if (opt_.w_dz_rel > 0) {
-      const double s = std::sqrt(2.0 * opt_.w_dz_rel) * kCmPerM;
-      for (int m = 1; m < nb; ++m) qrel[m] = s * s, brel[m] = s * r[r_rel + m - 1];
-    }
     if (opt_.w_stage2 > 0) {
       const double s = std::sqrt(2.0 * opt_.w_stage2) * kCmPerM;
       for (int m = 0; m < nb; ++m)
@@ -1293,18 +1176,50 @@ bool Tracker::other_normal_(double* r, double* A, double* g) {
       for (int q = 0; q < n_unseen_; ++q)
         for (int a = 0; a < 3; ++a) Qj[unseen_[q]][a] += s * s, bj[unseen_[q]][a] += s * r[r_u + 3 * q + a];
     }
-    for (int m = 0; m < nb; ++m) {
-      const double Qt[9] = {Qj[m][0], 0, 0, 0, Qj[m][1], 0, 0, 0, Qj[m][2]};
-      const double Q[9] = {Qj[m][0], 0, 0, 0, Qj[m][1], 0, 0, 0, Qj[m][2] + qrel[m]};
+    if (opt_.w_dz_rel > 0) {
+      const double s = std::sqrt(2.0 * opt_.w_dz_rel) * kCmPerM;
+      for (int m = 1; m < nb; ++m) qrel[m] = s * s, brel[m] = s * r[r_rel + m - 1];
+    }
+    // T_0 = t: (t, t) and g_t only.
+    for (int a = 0; a < 3; ++a) {
+      A[size_t(tc + a) * nf + tc + a] += Qj[0][a];
+      g[tc + a] += bj[0][a];
+    }
+    for (int m = 1; m < nb; ++m) {
+      double* M = S.bucket(model::kJointParents[m]);
+      const double q[3] = {Qj[m][0], Qj[m][1], Qj[m][2] + qrel[m]};
       const double b[3] = {bj[m][0], bj[m][1], bj[m][2] + brel[m]};
-      joint_normal_(m, Q, b, Qt, bj[m]);
+      const double Y[3] = {tj_[m][0] - tj_[0][0], tj_[m][1] - tj_[0][1], tj_[m][2] - tj_[0][2]};
+      const double Q[9] = {q[0], 0, 0, 0, q[1], 0, 0, 0, q[2]};
+      double QY[9], YQY[9], yb[3];
+      mul_skew_right(Q, Y, QY);
+      mul_skew_left_t(Y, QY, YQY);
+      cross(Y, b, yb);
+      for (int e = 0; e < 9; ++e) M[kS0 + e] += Q[e], M[kS1 + e] += QY[e], M[kS2 + e] += YQY[e];
+      for (int a = 0; a < 3; ++a) M[kB0 + a] += b[a], M[kB1 + a] += yb[a];
+      if (qrel[m] == 0) continue;
+      // F_Δz,rel has no t dependence: take its (t, t), g_t and (t_z, k) = q (dT_m/dθ_k)_z out again.
+      A[size_t(tc + 2) * nf + tc + 2] -= qrel[m];
+      g[tc + 2] -= brel[m];
+      double* At = A + size_t(tc + 2) * nf;
+      for (int n = 1; n < nanc_[m]; ++n) {
+        const int k = anc_[m][n];
+        const int s = slot_[k];
+        if (s < 0) continue;
+        const double e0 = tj_[m][0] - tj_[k][0], e1 = tj_[m][1] - tj_[k][1];
+        for (int a = 0; a < 3; ++a) {
+          const double* w = omega_[k][a];
+          At[3 * s + a] -= qrel[m] * (w[0] * e1 - w[1] * e0);  // (ω × (T_m − T_k))_z
+        }
+      }
     }
   }
-  // The keypoints' point terms.
+  // The keypoints' point terms (joints at themselves: used by the POF parts below; a face or body
+  // 2D point at a joint keypoint gets its own terms, joints at their parents).
   int nt = 0;
   for (int s = 0; s < n_kp_; ++s) {
     kp_t0_[s] = nt;
-    kp_tn_[s] = point_terms_(kp_ids_[s], &kp_terms_[size_t(nt)]);
+    kp_tn_[s] = point_terms_(kp_ids_[s], true, &kp_terms_[size_t(nt)]);
     nt += kp_tn_[s];
   }
   // Eq. 3.5: d = K_b − K_a, G = w (I − u uᵀ) / |d| (symmetric), Q = G², b = G r.
@@ -1321,9 +1236,10 @@ bool Tracker::other_normal_(double* r, double* A, double* g) {
     mul33(G, G, Q);
     const double* rr = r + r_pof + 3 * q;
     for (int i = 0; i < 3; ++i) b[i] = G[3 * i] * rr[0] + G[3 * i + 1] * rr[1] + G[3 * i + 2] * rr[2];
-    point_normal_(&kp_terms_[size_t(kp_t0_[bb])], kp_tn_[bb], &kp_terms_[size_t(kp_t0_[a])], kp_tn_[a], Q, b, A, g);
+    point_normal_(&kp_terms_[size_t(kp_t0_[bb])], kp_tn_[bb], &kp_terms_[size_t(kp_t0_[a])], kp_tn_[a], Q, b, S);
   }
   // Eq. 3.9: G = w dΠ/dX (2 x 3) at the keypoint (and the optional body 2D anchor).
+  PointTerm* own = &kp_terms_[size_t(nt)];  // a keypoint's terms with its joints at their parents
   for (int f = 0; f < n_face_; ++f) {
     const int s = face_slot_[f];
     double P[6];
@@ -1335,9 +1251,16 @@ bool Tracker::other_normal_(double* r, double* A, double* g) {
       for (int k = 0; k < 3; ++k) Q[3 * i + k] = w * w * (P[i] * P[k] + P[3 + i] * P[3 + k]);
       b[i] = w * (P[i] * r0 + P[3 + i] * r1);
     }
-    point_normal_(&kp_terms_[size_t(kp_t0_[s])], kp_tn_[s], nullptr, 0, Q, b, A, g);
+    const PointTerm* pt = &kp_terms_[size_t(kp_t0_[s])];
+    int n = kp_tn_[s];
+    bool joints = false;
+    for (int e = 0; e < n; ++e) joints |= pt[e].joint;
+    if (joints) {  // W != 0: a joint term at its own joint would cancel in θ_m's column only to rounding
+      n = point_terms_(kp_ids_[s], false, own);
+      pt = own;
+    }
+    point_normal_(pt, n, nullptr, 0, Q, b, S);
   }
-  other_form_(A, g);
   return true;
 }
 
@@ -1451,7 +1374,7 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   kjac_.assign(3 * size_t(fit::kMaxKeypoints) * kMaxFree, 0.0);
   pjac_.assign(3 * size_t(kMaxFree), 0.0);
   chunk_ok_.assign(size_t(std::max(max_tex_ / kTexChunk + 2, kTexBlocks + 1)), 1);
-  tex_part_.assign(size_t(kTexBlocks + 1) * (size_t(kMaxFree) * kMaxFree + kMaxFree), 0.0);
+  tex_part_.assign(size_t(kTexBlocks) * (size_t(kMaxFree) * kMaxFree + kMaxFree), 0.0);
   other_nz_.assign(kMaxFree, 0);
   other_cand_.assign(kMaxFree, 0);
   pmark_.assign(model::kNumJoints, 0);
@@ -1460,19 +1383,20 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   partial_acc_.assign(size_t(kTexBlocks) * kPartialPerPair * model::kNumJoints * model::kNumJoints, 0.0);
   partial_touched_.assign(size_t(kTexBlocks) * model::kNumJoints * model::kNumJoints, 0);
   other_val_.assign(3 * size_t(kMaxFree), 0.0);
-  {  // other_normal_: point terms of every layout keypoint at most, moments, partial sums
-    size_t terms = 0;
-    for (int k = 0; k < layout.num_keypoints; ++k)
+  {  // other_moments_: the point terms of every layout keypoint at most, and one keypoint's again
+    size_t terms = 0, most = 0;
+    for (int k = 0; k < layout.num_keypoints; ++k) {
+      size_t n = 0;
       for (int q = 0; q < kpn_[k]; ++q) {
         const model::Term* t = nullptr;
-        terms += size_t(model->keypoint_joint_terms(kpm_[k][q], &t));
-        terms += size_t(model::kMaxInfluences) * model->keypoint_vertex_terms(kpm_[k][q], &t);
+        n += size_t(model->keypoint_joint_terms(kpm_[k][q], &t));
+        n += size_t(model::kMaxInfluences) * model->keypoint_vertex_terms(kpm_[k][q], &t);
       }
-    kp_terms_.assign(std::max<size_t>(terms, 1), PointTerm{});
+      terms += n;
+      most = std::max(most, n);
+    }
+    kp_terms_.assign(terms + most + 1, PointTerm{});
   }
-  other_mom_.assign(size_t(kOtherMomentsPerJoint) * model::kNumJoints, 0.0);
-  other_pacc_.assign(size_t(kPartialPerPair) * model::kNumJoints * model::kNumJoints, 0.0);
-  other_ptouched_.assign(size_t(model::kNumJoints) * model::kNumJoints, 0);
   pool_ = pool;
   for (int k = 0; k < fit::kMaxKeypoints; ++k) kp_slot_[k] = -1;
   const int max_m = 2 * max_tex_ + 8 * model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints;

@@ -268,38 +268,41 @@ class Tracker {
   double tex_residual_(int i, const double X[3], double r2[2], double w[3], double e[2]) const;
   int tex_vertex_(int i, double* r2, int* cols, double* J2) const;
   bool tex_rows_(int i0, int i1, double* r, double* J) const;
+  // R_OTHER non-null: the other terms' rows too (other_moments_, their residuals into R_OTHER).
   bool tex_normal_(int i0, int i1, double* r, double* A, double* g, double* moments, double* partial_acc,
-                   uint8_t* partial_touched) const;
+                   uint8_t* partial_touched, double* r_other = nullptr);
   static constexpr int kMomentsPerJoint = 33;  // S0, S1, S2 (3 x 3), b0, b1 of tex_normal_
   static constexpr int kPartialPerPair = 18;   // U, V (3 x 3) per (partial joint, c) of tex_normal_
   bool other_rows_(double* r, double* J, double* A = nullptr, double* g = nullptr);
-  // The same rows' (A, g) from per-joint moments, linear in the tree depth per point (other_normal_
-  // in refine.cpp; r from other_rows_). A point term: weight W of a posed point Y that moves with θ
-  // of J and its ancestors (J = -1: with t only).
+  // The same rows' (A, g) as moments into a block of tex_normal_ (other_moments_ in refine.cpp; r
+  // from other_rows_). A point term: weight W of a posed point Y that moves with θ of J and its
+  // ancestors (J = -1: with t only); JOINT: a posed joint (else a skinning influence of a vertex).
   struct PointTerm {
     int j;
+    bool joint;
     double w, y[3];
   };
-  bool other_normal_(double* r, double* A, double* g);
-  int point_terms_(int k, PointTerm* out) const;
+  // One block's accumulators of tex_normal_: moments, (partial joint, c) sums, A and g.
+  struct MomentSink {
+    double* mom;
+    bool* btouched;
+    double* pacc;
+    uint8_t* ptouched;
+    double *A, *g;
+    double* bucket(int c) const;
+  };
+  bool other_moments_(double* r, const MomentSink& S);
+  int point_terms_(int k, bool joints_at_self, PointTerm* out) const;
   void point_normal_(const PointTerm* pa, int na, const PointTerm* pb, int nb, const double Q[9], const double b[3],
-                     double* A, double* g);
-  void joint_normal_(int m, const double Q[9], const double b[3], const double Qt[9], const double bt[3]);
-  double* other_bucket_(int c);
-  void other_form_(double* A, double* g);
-  static constexpr int kOtherMomentsPerJoint = 51;  // kMomentsPerJoint + S0t, S1t (3 x 3) of other_normal_
-  std::vector<PointTerm> kp_terms_;     // other_normal_: the point terms of the frame's keypoint slots
+                     const MomentSink& S) const;
+  std::vector<PointTerm> kp_terms_;     // other_moments_: the point terms of the frame's keypoint slots
   int kp_t0_[fit::kMaxKeypoints] = {}, kp_tn_[fit::kMaxKeypoints] = {};  // slot s: kp_terms_[kp_t0_[s] ..][kp_tn_[s]]
-  std::vector<double> other_mom_;       // joints x kOtherMomentsPerJoint (other_normal_)
-  std::vector<double> other_pacc_;      // joints x joints x kPartialPerPair (other_normal_)
-  std::vector<uint8_t> other_ptouched_;  // joints x joints
-  bool other_btouched_[model::kNumJoints] = {};
-  double other_tt_[9] = {}, other_gt_[3] = {};  // other_normal_'s (t, t) block and g_t
   static constexpr int kTexChunk = 96;  // F_tex vertices per pool task (fixed: thread-count independent)
-  static constexpr int kTexBlocks = 4;  // F_tex blocks of evaluate_last_normal (fixed, each its own partial)
+  static constexpr int kTexBlocks = 2;  // F_tex blocks of evaluate_last_normal (fixed, each its own partial)
+  static constexpr double kOtherRowsVertices = 1.2;  // block 0 has this many F_tex vertices fewer per other-rows point
   ThreadPool* pool_ = nullptr;
   std::vector<uint8_t> chunk_ok_;
-  std::vector<double> tex_part_;        // kTexBlocks + 1 partials (A [n x n], g [n]) of evaluate_last_normal
+  std::vector<double> tex_part_;        // kTexBlocks partials (A [n x n], g [n]) of evaluate_last_normal
   std::vector<int> other_nz_, other_cand_;  // other_rows_: a row's nonzero / candidate columns
   std::vector<double> other_val_;          // and its values, [3][kMaxFree] (up to 3 rows)
   std::vector<uint8_t> pmark_, kmark_;     // free joints touched by pjac_ [joints], kjac_ [K][joints]
