@@ -776,13 +776,13 @@ bool Tracker::evaluate_last_normal(const double* x, double* r, double* A, double
   return true;
 }
 
-// Rows of F_Δz, F_POF and F^F (after the F_tex rows) into R and, when non-null, the dense J
-// and/or (A, g): the lower triangle of JᵀJ and Jᵀr, added row by row. Each row is formed over
-// the columns its joint chains can touch only (take_columns_), its exact zeros dropped (rows sharing
-// columns go in together, accumulate_sparse_rows): the same sums as LmSolver::accumulate_rows on J.
+// Rows of F_Δz, F_POF and F^F (after the F_tex rows) into R and, when non-null, the dense J. Each
+// row is formed over the columns its joint chains can touch only (take_columns_). The LM's JᵀJ, Jᵀr
+// of these rows come from other_moments_ instead (this row-by-row form into (A, g), quadratic in
+// the chain length, was evaluate_last_normal's task 0 until session 6).
 // The point Jacobians pjac_, kjac_ are kept zero between calls (only touched columns cleared).
-bool Tracker::other_rows_(double* r, double* J, double* A, double* g) {
-  const bool want = J || A;
+bool Tracker::other_rows_(double* r, double* J) {
+  const bool want = J != nullptr;
   const int nf = last_num_parameters();
   double* pj = pjac_.data();
   uint8_t* pm = want ? pmark_.data() : nullptr;
@@ -790,7 +790,7 @@ bool Tracker::other_rows_(double* r, double* J, double* A, double* g) {
   int* cols = other_nz_.data();    // a row's nonzero columns
   double* vals = other_val_.data();
   int row = 0;
-  // Row RW: VALS[e] for the columns CAND[e], e < K; exact zeros dropped (as accumulate_rows does).
+  // Row RW: VALS[e] for the columns CAND[e], e < K, into J (exact zeros dropped).
   const auto emit = [&](int rw, int k) {
     int n = 0;
     for (int e = 0; e < k; ++e)
@@ -798,23 +798,17 @@ bool Tracker::other_rows_(double* r, double* J, double* A, double* g) {
         cols[n] = cand[e];
         vals[n++] = vals[e];
       }
-    if (J) {
-      double* Jr = J + size_t(rw) * nf;
-      std::memset(Jr, 0, sizeof(double) * size_t(nf));
-      for (int e = 0; e < n; ++e) Jr[cols[e]] = vals[e];
-    }
-    if (A) fit::LmSolver::accumulate_sparse_row(cols, vals, n, r[rw], nf, A, g);
+    double* Jr = J + size_t(rw) * nf;
+    std::memset(Jr, 0, sizeof(double) * size_t(nf));
+    for (int e = 0; e < n; ++e) Jr[cols[e]] = vals[e];
   };
-  // NR rows from RW on over the same K candidate columns, values vals[t * kMaxFree + e]: into J as
-  // above, into (A, g) cell by cell in row order (zeros kept: a zero product leaves the sums as they are).
+  // NR rows from RW on over the same K candidate columns, values vals[t * kMaxFree + e], into J.
   const auto emit_rows = [&](int rw, int nr, int k) {
-    if (J)
-      for (int t = 0; t < nr; ++t) {
-        double* Jr = J + size_t(rw + t) * nf;
-        std::memset(Jr, 0, sizeof(double) * size_t(nf));
-        for (int e = 0; e < k; ++e) Jr[cand[e]] = vals[t * kMaxFree + e];
-      }
-    if (A) fit::LmSolver::accumulate_sparse_rows(cand, vals, k, nr, kMaxFree, r + rw, nf, A, g);
+    for (int t = 0; t < nr; ++t) {
+      double* Jr = J + size_t(rw + t) * nf;
+      std::memset(Jr, 0, sizeof(double) * size_t(nf));
+      for (int e = 0; e < k; ++e) Jr[cand[e]] = vals[t * kMaxFree + e];
+    }
   };
   const auto clear_pj = [&](int k) {
     for (int e = 0; e < k; ++e)

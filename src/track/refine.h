@@ -82,9 +82,11 @@
 // drawn without changing the z-buffers (render/raster.h).
 //
 // The LM (fit::LmSolver) gets JᵀJ and Jᵀr from the problem (LmProblem::evaluate_normal), never a
-// dense J: F_tex's from per-joint moments (tex_normal_ in refine.cpp: a vertex costs O(tree
-// depth), not O(columns²)), the other terms' row by row over each row's nonzeros (other_rows_: the
-// columns of the joint chains it touches, no dense row; the same sums as from the dense J) (TrackOptions::tex_irls offers
+// dense J: from per-joint moments, F_tex's (tex_normal_ in refine.cpp: a vertex costs O(tree
+// depth), not O(columns²)) and the other terms' in the same buckets (other_moments_: every F_Δz,
+// F_s2, unseen, F_POF and F^F row is G dP/dx of a point P — a joint, the difference K_b − K_a of a
+// POF part, a face keypoint — so a point also costs O(depth); the same sums as from the dense J up
+// to rounding; the dense J and r still come from other_rows_) (TrackOptions::tex_irls offers
 // the IRLS curvature 2 w_tex stride ρ'(s) KᵀK, K = dΠ(v)/dx, for F_tex instead: the same gradient;
 // the Gauss–Newton JᵀJ of r̃ overstates the outliers' curvature, ρ/s > ρ' across e and a positive
 // square along e where ρ bends down, so its steps are short). Trial points are evaluated for r
@@ -99,8 +101,9 @@
 // row bands), the flow, the two meshes' rasterization (M(Ψ_i^+) and M(Ψ_{i+1}) as two tasks, the
 // second also marking the texels its synthetic image reads), a later round's rasterization (two
 // row bands, render::Rasterizer::rasterize) and the LM evaluation with its normal equations
-// (evaluate_last_normal: the other terms' rows and 4 fixed blocks of F_tex vertices as tasks, one
-// partial JᵀJ each, summed in task order; a residual-only evaluation: the other terms' rows and
+// (evaluate_last_normal: 2 fixed blocks of F_tex vertices as tasks, the first with the other
+// terms' rows and fewer vertices, one partial JᵀJ each, summed in task order; a residual-only
+// evaluation: the other terms' rows and
 // fixed chunks of F_tex vertices as the tasks of one job); every output is independent of the
 // thread count (tests/test_track.cpp compares a pool of 2 with none). The LM's envelope Cholesky
 // forms the dense trailing rows of JᵀJ (spine, root, t) partly on the pool (fit::LmSolver::
@@ -273,7 +276,7 @@ class Tracker {
                    uint8_t* partial_touched, double* r_other = nullptr);
   static constexpr int kMomentsPerJoint = 33;  // S0, S1, S2 (3 x 3), b0, b1 of tex_normal_
   static constexpr int kPartialPerPair = 18;   // U, V (3 x 3) per (partial joint, c) of tex_normal_
-  bool other_rows_(double* r, double* J, double* A = nullptr, double* g = nullptr);
+  bool other_rows_(double* r, double* J);
   // The same rows' (A, g) as moments into a block of tex_normal_ (other_moments_ in refine.cpp; r
   // from other_rows_). A point term: weight W of a posed point Y that moves with θ of J and its
   // ancestors (J = -1: with t only); JOINT: a posed joint (else a skinning influence of a vertex).
