@@ -82,9 +82,11 @@
 // drawn without changing the z-buffers (render/raster.h).
 //
 // The LM (fit::LmSolver) gets JᵀJ and Jᵀr from the problem (LmProblem::evaluate_normal), never a
-// dense J: F_tex's from per-joint moments (tex_normal_ in refine.cpp: a vertex costs O(tree
-// depth), not O(columns²)), the other terms' row by row over each row's nonzeros (other_rows_: the
-// columns of the joint chains it touches, no dense row; the same sums as from the dense J) (TrackOptions::tex_irls offers
+// dense J: from per-joint moments, F_tex's (tex_normal_ in refine.cpp: a vertex costs O(tree
+// depth), not O(columns²)) and the other terms' in the same buckets (other_moments_: every F_Δz,
+// F_s2, unseen, F_POF and F^F row is G dP/dx of a point P — a joint, the difference K_b − K_a of a
+// POF part, a face keypoint — so a point also costs O(depth); the same sums as from the dense J up
+// to rounding; the dense J and r still come from other_rows_) (TrackOptions::tex_irls offers
 // the IRLS curvature 2 w_tex stride ρ'(s) KᵀK, K = dΠ(v)/dx, for F_tex instead: the same gradient;
 // the Gauss–Newton JᵀJ of r̃ overstates the outliers' curvature, ρ/s > ρ' across e and a positive
 // square along e where ρ bends down, so its steps are short). Trial points are evaluated for r
@@ -102,9 +104,10 @@
 // row bands), the flow, the two meshes' rasterization (M(Ψ_i^+) and M(Ψ_{i+1}) as two tasks, the
 // second also marking the texels its synthetic image reads), a later round's rasterization (two
 // row bands, render::Rasterizer::rasterize) and the LM evaluation with its normal equations
-// (evaluate_last_normal: the other terms' rows and 4 fixed blocks of F_tex vertices as tasks, one
-// partial JᵀJ each, summed in task order; a residual-only evaluation: two fixed tasks, the other
-// terms' rows with the first 3/8 of the F_tex vertices and the rest of them); every output is independent of the
+// (evaluate_last_normal: 2 fixed blocks of F_tex vertices as tasks, the first with the other
+// terms' rows and fewer vertices, one partial JᵀJ each, summed in task order; a residual-only
+// evaluation: two fixed tasks, the other terms' rows with the first 3/8 of the F_tex vertices and
+// the rest of them); every output is independent of the
 // thread count (tests/test_track.cpp compares a pool of 2 with none). The LM's envelope Cholesky
 // forms the dense trailing rows of JᵀJ (spine, root, t) partly on the pool (fit::LmSolver::
 // set_pool; the same values); the rest of the step is single-threaded.
@@ -272,11 +275,11 @@ class Tracker {
   double tex_residual_(int i, const double X[3], double r2[2], double w[3], double e[2]) const;
   int tex_vertex_(int i, double* r2, int* cols, double* J2) const;
   bool tex_rows_(int i0, int i1, double* r, double* J) const;
+  // R_OTHER non-null: the other terms' rows too (other_moments_, their residuals into R_OTHER).
   bool tex_normal_(int i0, int i1, double* r, double* A, double* g, double* moments, double* partial_acc,
-                   uint8_t* partial_touched) const;
+                   uint8_t* partial_touched, double* r_other = nullptr);
   static constexpr int kMomentsPerJoint = 33;  // S0, S1, S2 (3 x 3), b0, b1 of tex_normal_
   static constexpr int kPartialPerPair = 18;   // U, V (3 x 3) per (partial joint, c) of tex_normal_
-  bool other_rows_(double* r, double* J, double* A = nullptr, double* g = nullptr);
   // evaluate_last's task 0 takes the other rows and n_tex_ * kTexShare0 / 256 of the F_tex vertices,
   // task 1 the rest (fixed: thread-count independent).
   static constexpr int kTexShare0 = 96;
@@ -299,10 +302,35 @@ class Tracker {
   double tex_cache_x_[kMaxFree] = {};
   bool tex_cache_ok_ = false, tex_cache_hit_ = false;
   double s_tex_ = 0;  // sqrt(2 w_tex vertex_stride): F_tex's residual scale (tex_residual_)
-  static constexpr int kTexBlocks = 4;  // F_tex blocks of evaluate_last_normal (fixed, each its own partial)
+  bool other_rows_(double* r, double* J);
+  // The same rows' (A, g) as moments into a block of tex_normal_ (other_moments_ in refine.cpp; r
+  // from other_rows_). A point term: weight W of a posed point Y that moves with θ of J and its
+  // ancestors (J = -1: with t only); JOINT: a posed joint (else a skinning influence of a vertex).
+  struct PointTerm {
+    int j;
+    bool joint;
+    double w, y[3];
+  };
+  // One block's accumulators of tex_normal_: moments, (partial joint, c) sums, A and g.
+  struct MomentSink {
+    double* mom;
+    bool* btouched;
+    double* pacc;
+    uint8_t* ptouched;
+    double *A, *g;
+    double* bucket(int c) const;
+  };
+  bool other_moments_(double* r, const MomentSink& S);
+  int point_terms_(int k, bool joints_at_self, PointTerm* out) const;
+  void point_normal_(const PointTerm* pa, int na, const PointTerm* pb, int nb, const double Q[9], const double b[3],
+                     const MomentSink& S) const;
+  std::vector<PointTerm> kp_terms_;     // other_moments_: the point terms of the frame's keypoint slots
+  int kp_t0_[fit::kMaxKeypoints] = {}, kp_tn_[fit::kMaxKeypoints] = {};  // slot s: kp_terms_[kp_t0_[s] ..][kp_tn_[s]]
+  static constexpr int kTexBlocks = 2;  // F_tex blocks of evaluate_last_normal (fixed, each its own partial)
+  static constexpr double kOtherRowsVertices = 1.2;  // block 0 has this many F_tex vertices fewer per other-rows point
   ThreadPool* pool_ = nullptr;
   std::vector<uint8_t> chunk_ok_;
-  std::vector<double> tex_part_;        // kTexBlocks + 1 partials (A [n x n], g [n]) of evaluate_last_normal
+  std::vector<double> tex_part_;        // kTexBlocks partials (A [n x n], g [n]) of evaluate_last_normal
   std::vector<int> other_nz_, other_cand_;  // other_rows_: a row's nonzero / candidate columns
   std::vector<double> other_val_;          // and its values, [3][kMaxFree] (up to 3 rows)
   std::vector<uint8_t> pmark_, kmark_;     // free joints touched by pjac_ [joints], kjac_ [K][joints]
