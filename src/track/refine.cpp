@@ -1,3 +1,5 @@
+#include <cstdlib>
+#include <cstdio>
 // track/refine.cpp — stage 3 refinement (paper Sec. 3.4, Eqs. 3.12–3.16); see refine.h.
 #include "track/refine.h"
 
@@ -132,7 +134,7 @@ class Tracker::Problem : public fit::LmProblem {
 
 int Tracker::last_num_residuals() const {
   return 2 * n_tex_ + model::kNumBodyJoints + (opt_.w_dz_rel > 0 ? model::kNumBodyJoints - 1 : 0) +
-         (opt_.w_stage2 > 0 ? 3 * model::kNumBodyJoints : 0) + 3 * n_unseen_ + 3 * n_parts_ + 2 * n_face_;
+         (opt_.w_stage2 > 0 ? 3 * model::kNumBodyJoints : 0) + 3 * n_unseen_ + 3 * n_parts_ + 2 * n_face_ + 3 * n_prior_;
 }
 
 void Tracker::pack(const model::Params& p, double* x) const {
@@ -961,6 +963,20 @@ bool Tracker::other_rows_(double* r, double* J) {
     emit_rows(row, 2, kc);
   }
   clear_kjac();
+  // Optional (not in the paper): r = sqrt(2 w_theta_prior) (θ_k − θ_k(Ψ_{i+1})), every free joint k, rad.
+  if (n_prior_ > 0) {
+    const double s = std::sqrt(2.0 * opt_.w_theta_prior);
+    for (int sl = 0; sl < n_prior_; ++sl) {
+      const int j = free_joint_[sl];
+      for (int a = 0; a < 3; ++a, ++row) {
+        r[row] = s * (cur_.theta[j][a] - s2_theta_[j][a]);
+        if (!want) continue;
+        double* Jr = J + size_t(row) * nf;
+        std::memset(Jr, 0, sizeof(double) * size_t(nf));
+        Jr[3 * sl + a] = s;
+      }
+    }
+  }
   return true;
 }
 
@@ -1255,6 +1271,17 @@ bool Tracker::other_moments_(double* r, const MomentSink& S) {
     }
     point_normal_(pt, n, nullptr, 0, Q, b, S);
   }
+  // The θ prior (w_theta_prior): J = s I on the free joints' θ columns, so s² on A's diagonal, s r in g.
+  if (n_prior_ > 0) {
+    const double s = std::sqrt(2.0 * opt_.w_theta_prior);
+    const int r_prior = r_face + 2 * n_face_;
+    for (int q = 0; q < n_prior_; ++q)
+      for (int a = 0; a < 3; ++a) {
+        const int c = 3 * q + a;
+        A[size_t(c) * nf + c] += s * s;
+        g[c] += s * r[r_prior + 3 * q + a];
+      }
+  }
   return true;
 }
 
@@ -1393,7 +1420,8 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   }
   pool_ = pool;
   for (int k = 0; k < fit::kMaxKeypoints; ++k) kp_slot_[k] = -1;
-  const int max_m = 2 * max_tex_ + 8 * model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints;
+  const int max_m = 2 * max_tex_ + 8 * model::kNumBodyJoints + 3 * layout.num_parts + 2 * layout.num_keypoints +
+                    (opt_.w_theta_prior > 0 ? 3 * model::kNumJoints : 0);  // + the θ prior
   lm_.set_pool(pool);  // the envelope Cholesky's long trailing rows (the spine, root, t) partly on the pool
   return lm_.init(max_m, kMaxFree, /*dense_jacobian=*/false);  // Problem gives JᵀJ, Jᵀr (no m x n J: 13 MB)
 }
@@ -1547,6 +1575,8 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
     free_joint_[n_free_joints_++] = j;
   }
   rep.free_params = last_num_parameters();
+  n_prior_ = opt_.w_theta_prior > 0 ? n_free_joints_ : 0;  // θ prior rows: every free joint (w_theta_prior)
+  std::memcpy(&s2_theta_[0][0], &psi_stage2.theta[0][0], sizeof(s2_theta_));
 
   *psi_plus_out = base_;
   // Each round: synthetic image at the current estimate, flow, LM (round 1 is the paper's).

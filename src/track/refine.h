@@ -166,6 +166,16 @@ struct TrackOptions {
   // takes steps of 10-800 rad in those null directions and 36 % of its trial steps are rejected
   // (13 % without the hands); docs/track.md "Cost".
   bool free_hands = true;
+  // Not in the paper: a prior on the free joints' θ towards stage 2's, w Σ_k |θ_k − θ_k(Ψ_{i+1})|² over
+  // every joint free in the LM (axis-angle components, rad^-2; 0 = off; the root's θ too, not t).
+  // Without it JᵀJ is near-singular: the hand POF (Eq. 3.5, finger bone directions) leaves each
+  // finger bone's twist unobserved, a toe's θ moves no joint (F_Δz, F_s2 see joints) and only its
+  // few F_tex vertices, and so on; the LM took steps of 10-1700 rad there, a third of its trial
+  // steps were rejected, it always ran to its cap, and its result (and the bars) followed the
+  // rounding of A. With 1000 (F_tex's cost is ~1e4-1e5 a frame) the steps stay under 0.6 rad, 15 %
+  // are rejected and about half the solves stop at function_tolerance (docs/track.md "Session 6,
+  // nullspace"; 1000 and 3000 were tried, 3000 failed franck 288-587 inside the frame).
+  double w_theta_prior = 1000;
   int atlas_size = 512;        // UV atlas texels per side
   // Rounds of (synthetic image at the current estimate, flow, LM). 1 = the paper's single
   // flow + refit; more rounds re-render at the refined Ψ (same T_i) and refit (not in the paper).
@@ -341,6 +351,8 @@ class Tracker {
   std::vector<double> tex_dest_;        // their flow destinations [n][2]
   double prev_jz_[model::kNumBodyJoints] = {};  // J_m^z(i), metres
   double s2_j_[model::kNumBodyJoints][3] = {};   // J_m(Ψ_{i+1}) of stage 2, camera frame, metres
+  double s2_theta_[model::kNumJoints][3] = {};   // θ of stage 2's Ψ_{i+1} (w_theta_prior)
+  int n_prior_ = 0;                              // free joints with θ prior rows (all of them, or 0)
   double prev_j_[model::kNumBodyJoints][3] = {};  // J_m(i), camera frame, metres
   int unseen_[model::kNumBodyJoints] = {}, n_unseen_ = 0;  // joints without F_tex evidence (w_dxy_unseen)
   // Forward kinematics at the current x: rest joints J(φ) (model frame), global rotations,

@@ -453,6 +453,7 @@ track::TrackOptions options_from_env() {
   num("XT_FACE", &to.w_face);
   num("XT_S2", &to.w_stage2);
   num("XT_UNSEEN", &to.w_dxy_unseen);
+  num("XT_THETA", &to.w_theta_prior);
   if (v = to.min_joint_evidence, num("XT_EVID", &v), true) to.min_joint_evidence = int(v);
   if (v = to.flow.params.gaussian_window, num("XT_GAUSS", &v), true) to.flow.params.gaussian_window = v != 0;
   num("XT_FB", &to.flow.fb_max_error_px);
