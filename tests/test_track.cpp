@@ -360,6 +360,7 @@ TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite diff
   to.w_stage2 = 3;     // then the stage-2 joint anchor rows
   to.w_dxy_unseen = 50, to.min_joint_evidence = 1 << 20;  // every joint "unseen": all smoothness rows
   to.free_hands = true;  // the hands' joints free too (not the default): their blocks are checked as well
+  to.w_theta_prior = 700;  // the θ prior rows last (a weight other than the default's)
   track::Tracker tracker;
   REQUIRE(tracker.init(&sc.model, sc.src.layout(), sc.cam, kW, kH, to).ok());
   ImageU8 f0, f1;
@@ -429,14 +430,24 @@ TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite diff
   const int nt = 2 * rep.tex_vertices, nz = 2 * model::kNumBodyJoints - 1, npof = 3 * rep.pof_parts, nf = 2 * (rep.face_points + rep.body_points);
   const int ns = 3 * model::kNumBodyJoints + 3 * rep.unseen_joints;
   REQUIRE(rep.unseen_joints == model::kNumBodyJoints - 1);
-  REQUIRE(nt + nz + ns + npof + nf == m);
+  const int nth = 3 * tracker.num_free_joints();  // θ prior: 3 rows per free joint
+  REQUIRE(nt + nz + ns + npof + nf + nth == m);
+  {  // the θ prior's residuals: sqrt(2 w) (θ_k − θ_k of stage 2's input), in the free joints' order
+    const model::Params s2 = jittered(g1, 3);
+    double worst = 0;
+    for (int q = 0; q < tracker.num_free_joints(); ++q)
+      for (int a = 0; a < 3; ++a)
+        worst = std::max(worst, std::fabs(r[m - nth + 3 * q + a] -
+                                          std::sqrt(2.0 * to.w_theta_prior) * (x[3 * q + a] - s2.theta[tracker.free_joint(q)][a])));
+    CHECK(worst < 1e-12);
+  }
   REQUIRE(rep.pof_parts > 40);  // body + both hands
   REQUIRE(rep.face_points > 0);
   REQUIRE(rep.body_points > 0);
-  const char* names[5] = {"F_tex (Eq. 3.14)", "F_dz (Eq. 3.15) + pelvis-relative", "stage-2 joint anchor + unseen smoothness",
-                          "F_POF (Eq. 3.5, body + hands)", "F^F (Eq. 3.9) + body 2D anchor"};
-  const int first[6] = {0, nt, nt + nz, nt + nz + ns, nt + nz + ns + npof, m};
-  for (int b = 0; b < 5; ++b) {
+  const char* names[6] = {"F_tex (Eq. 3.14)", "F_dz (Eq. 3.15) + pelvis-relative", "stage-2 joint anchor + unseen smoothness",
+                          "F_POF (Eq. 3.5, body + hands)", "F^F (Eq. 3.9) + body 2D anchor", "θ prior (w_theta_prior)"};
+  const int first[7] = {0, nt, nt + nz, nt + nz + ns, nt + nz + ns + npof, nt + nz + ns + npof + nf, m};
+  for (int b = 0; b < 6; ++b) {
     double err = 0, big = 0;
     for (int i = first[b]; i < first[b + 1]; ++i)
       for (int c = 0; c < n; ++c) {
