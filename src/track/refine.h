@@ -163,8 +163,9 @@ struct TrackOptions {
   // synthetic seed 1 MPJPE gets worse than stage 2's (+0.3 mm; bar: not worse; not because of the
   // finger vertices' flow: dropping them from F_tex made it worse still). At these image sizes a
   // finger has a handful of F_tex vertices and the hand POF leaves its twist unobserved: the LM
-  // takes steps of 10-800 rad in those null directions and 36 % of its trial steps are rejected
-  // (13 % without the hands); docs/track.md "Cost".
+  // took steps of 10-800 rad in those null directions and 36 % of its trial steps were rejected
+  // (13 % without the hands); docs/track.md "Cost". (Measured before w_theta_prior below, which
+  // gives those directions curvature.)
   bool free_hands = true;
   // Not in the paper: a prior on the free joints' θ towards stage 2's, w Σ_k |θ_k − θ_k(Ψ_{i+1})|² over
   // every joint free in the LM (axis-angle components, rad^-2; 0 = off; the root's θ too, not t).
