@@ -56,7 +56,11 @@ double group_weight(fit::Group g, const TrackOptions& o) {
 }  // namespace
 
 TrackOptions::TrackOptions() {
-  lm.max_iterations = 15;
+  // 10 (was 15): with w_theta_prior the LM stops before 15 in about half its solves; capped at 10
+  // make eval-track-bars still passes every row, on this code and on a rounding-only variant
+  // (franck inside the frame −41.2 / −39.9 / −51.1 % instead of −47.5 / −45.5 / −44.0 %; 17.6
+  // instead of 20.7 iterations a frame on the synthetic bench; docs/track.md "Session 6, nullspace").
+  lm.max_iterations = 10;
   // Flow at full resolution with a 7 px Gaussian window (not OpenCV's 15 px box at half
   // resolution): on the synthetic check (track_eval --mode oracle) the person's flow over a
   // static background is pulled towards zero by the background inside the window — the flow

@@ -185,7 +185,8 @@ struct TrackOptions {
   // Round 1's solution is only the start of round 2, which re-renders and re-flows, but capping it
   // (6, 10, 12 of 15: 21, 25, 27 instead of 30 iterations a frame) or round 2 (15/12, 15/8) made
   // franck's joints inside the frame jerkier (640x480: −30.5 % -> −24.0 to −28.5 % in track_eval
-  // capture) while the synthetic rows stayed within a point: off (docs/track.md "Per-round LM budget").
+  // capture) while the synthetic rows stayed within a point: off (docs/track.md "Per-round LM budget";
+  // measured with the cap at 15, before w_theta_prior).
   int round1_max_iterations = 0;
   // Not in the paper: round 1's flow at half resolution (later rounds at flow's resolution): round 2
   // re-renders at round 1's estimate and re-flows at full resolution what round 1 left. On in
