@@ -289,6 +289,35 @@ bool envelope_range(double* M, int n, const int* first, double* inv, int r0, int
 
 #undef LM_UNROLL
 
+// A row S in (0, T) such that every row in [S, T) has its first column >= S (rows [S, T) then
+// need nothing of rows [0, S), nor do the trailing rows' columns [S, T) need columns < S: stage 3's
+// envelope, its joints in post-order, splits between subtrees), the one that balances the two
+// sides' estimated work best; 0 when there is none or the better side would still carry more
+// than 3/4 of it. Row k is estimated at w_k = (k − f_k)(k − f_k) / 2 + (n − T)(k − f_k) (its own
+// dot products plus those of the trailing rows in column k). Depends on FIRST, n and T only.
+int independent_split(const int* first, int n, int T) {
+  if (T < 2) return 0;
+  double total = 0;
+  for (int k = 0; k < T; ++k) {
+    const double e = k - first[k];
+    total += e * (0.5 * e + (n - T)) + 1.0;
+  }
+  int best = 0;
+  double best_gap = 0.5 * total;  // accepted: |left − right| < total / 2 (each side <= 3/4)
+  int min_first = T;  // min first[k] over k in [S, T), built from the top down below
+  // Walk S from T − 1 down to 1, with the work above S: right = total − left(S).
+  double right = 0;
+  for (int S = T - 1; S >= 1; --S) {
+    const double e = S - first[S];
+    right += e * (0.5 * e + (n - T)) + 1.0;
+    min_first = std::min(min_first, first[S]);
+    if (min_first < S) continue;
+    const double gap = std::abs((total - right) - right);
+    if (gap < best_gap) best_gap = gap, best = S;
+  }
+  return best;
+}
+
 }  // namespace
 
 // With f_i the first nonzero column of row i (lower triangle), L_ij = 0 for j < f_i (the factor
@@ -299,7 +328,12 @@ bool envelope_range(double* M, int n, const int* first, double* inv, int r0, int
 // With POOL: the trailing rows whose envelope spans half the matrix or more (stage 3: the spine,
 // root and t, most of the work) are formed left of the first of them (column T) on the pool, two
 // halves of those rows as two tasks (each entry needs rows < T and its own row's earlier entries
-// only), then their T.. part and pivots in order. Every entry is the same expression either way.
+// only), then their T.. part and pivots in order. When rows [0, T) split at a row S that no row
+// of [S, T) reaches left of (independent_split; stage 3: between two subtrees of the skeleton),
+// the one job's two tasks are instead rows [0, S) + the trailing rows' columns [0, S), and rows
+// [S, T) + their columns [S, T): the rows before T are formed side by side too (session 6: 24.4
+// vs 27.7 us per factorisation on 2 threads, mean of 3 alternated bench runs). Every entry is the
+// same expression either way.
 bool cholesky_envelope_inplace(double* M, int n, int* first, double* inv, ThreadPool* pool, bool first_known) {
   if (!first_known)
     for (int i = 0; i < n; ++i) first[i] = leading_zeros(M + int64_t(i) * n, i);
@@ -307,6 +341,20 @@ bool cholesky_envelope_inplace(double* M, int n, int* first, double* inv, Thread
   while (T > 1 && (T - 1) - first[T - 1] >= n / 2) --T;
   const bool split = pool && pool->size() > 1 && n - T >= 4;
   if (!split) return envelope_range(M, n, first, inv, 0, n, 0, -1);
+  const int S = independent_split(first, n, T);
+  if (S > 0) {
+    // Rows [S, T) reach no column left of S: rows [0, S) with the trailing rows' columns [0, S)
+    // (task 0) and rows [S, T) with the trailing rows' columns [S, T) (task 1) read disjoint
+    // entries, so they are formed side by side; then the trailing rows' T.. part and pivots.
+    int ok[2] = {1, 1};
+    pool->parallel_for(2, [&](int t) {
+      const int r0 = t == 0 ? 0 : S, r1 = t == 0 ? S : T;
+      ok[t] = envelope_range(M, n, first, inv, r0, r1, 0, -1) ? 1 : 0;
+      if (ok[t]) envelope_range(M, n, first, inv, T, n, r0, r1);
+    });
+    if (!ok[0] || !ok[1]) return false;
+    return envelope_range(M, n, first, inv, T, n, T, -1);
+  }
   if (!envelope_range(M, n, first, inv, 0, T, 0, -1)) return false;
   const int mid = T + (n - T) / 2;
   pool->parallel_for(2, [&](int t) {

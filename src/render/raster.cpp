@@ -117,19 +117,47 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
   // Reset the buffers to "uncovered": only the rectangle the last call wrote, when the layout is
   // the same (init() leaves them clean); everything else still holds the cleared values.
   const float inf = std::numeric_limits<float>::infinity();
-  if (clear_w_ == cam.width && cam.height == height_) {
-    for (int y = by0_; y < by1_; ++y) {
-      const size_t p0 = size_t(y) * clear_w_ + bx0_, n = size_t(bx1_ - bx0_);
-      std::fill(tri_id_.begin() + p0, tri_id_.begin() + p0 + n, -1);
-      std::fill(bary_.begin() + 3 * p0, bary_.begin() + 3 * (p0 + n), 0.f);
-      std::fill(depth_.begin() + p0, depth_.begin() + p0 + n, inf);
-    }
-  } else if (clear_w_ != 0 || height_ != 0) {
+  const bool rect_clear = clear_w_ == cam.width && cam.height == height_;
+  if (!rect_clear && (clear_w_ != 0 || height_ != 0)) {
     const size_t np = size_t(max_w_) * size_t(max_h_);
     std::fill(tri_id_.begin(), tri_id_.begin() + np, -1);
     std::fill(bary_.begin(), bary_.begin() + np * 3, 0.f);
     std::fill(depth_.begin(), depth_.begin() + np, inf);
   }
+  const int cy0 = by0_, cy1 = by1_, cx0 = bx0_, cw = bx1_ - bx0_, cstride = clear_w_;
+  // Reset the last call's rectangle (when the layout is the same) and project the vertices: with
+  // a pool two fixed tasks, each half of the rectangle's rows and half of the vertices (every
+  // value the same as in one pass).
+  const auto prepare = [&](int k, int parts) {
+    if (rect_clear) {
+      const int y_lo = cy0 + int(int64_t(cy1 - cy0) * k / parts), y_hi = cy0 + int(int64_t(cy1 - cy0) * (k + 1) / parts);
+      for (int y = y_lo; y < y_hi; ++y) {
+        const size_t p0 = size_t(y) * cstride + cx0, n = size_t(cw);
+        std::fill(tri_id_.begin() + p0, tri_id_.begin() + p0 + n, -1);
+        std::fill(bary_.begin() + 3 * p0, bary_.begin() + 3 * (p0 + n), 0.f);
+        std::fill(depth_.begin() + p0, depth_.begin() + p0 + n, inf);
+      }
+    }
+    const int n_lo = int(int64_t(mesh.num_vertices) * k / parts), n_hi = int(int64_t(mesh.num_vertices) * (k + 1) / parts);
+    for (int n = n_lo; n < n_hi; ++n) {
+      const double* X = mesh.vertices + 3 * n;
+      front_[n] = 0;
+      proj_[2 * n] = proj_[2 * n + 1] = 0;
+      if (!(X[2] > opt.near_z)) continue;
+      double uv[2];
+      cam.project(X, uv);
+      proj_[2 * n] = uv[0];
+      proj_[2 * n + 1] = uv[1];
+      if (!(std::fabs(uv[0]) < kMaxAbsPixel && std::fabs(uv[1]) < kMaxAbsPixel)) continue;
+      fixed_[2 * n] = snap(uv[0]);
+      fixed_[2 * n + 1] = snap(uv[1]);
+      front_[n] = 1;
+    }
+  };
+  if (pool && (pool->size() > 1 || pool->guests_allowed()))
+    pool->parallel_for(2, [&](int k) { prepare(k, 2); });
+  else
+    prepare(0, 1);
   width_ = cam.width;
   height_ = cam.height;
   clear_w_ = width_;
@@ -137,20 +165,6 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
   bx0_ = width_, by0_ = height_, bx1_ = 0, by1_ = 0;
   verts_ = mesh.vertices;
 
-  for (int n = 0; n < mesh.num_vertices; ++n) {
-    const double* X = mesh.vertices + 3 * n;
-    front_[n] = 0;
-    proj_[2 * n] = proj_[2 * n + 1] = 0;
-    if (!(X[2] > opt.near_z)) continue;
-    double uv[2];
-    cam.project(X, uv);
-    proj_[2 * n] = uv[0];
-    proj_[2 * n + 1] = uv[1];
-    if (!(std::fabs(uv[0]) < kMaxAbsPixel && std::fabs(uv[1]) < kMaxAbsPixel)) continue;
-    fixed_[2 * n] = snap(uv[0]);
-    fixed_[2 * n + 1] = snap(uv[1]);
-    front_[n] = 1;
-  }
   // Draw: one band of rows, or with a pool kPoolBands bands splitting the rows the mesh projects
   // to, each band drawing every triangle clipped to its rows. Every pixel still sees the triangles
   // in index order, so the buffers, the count and the bounds do not depend on the split.
@@ -193,16 +207,24 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
     std::fill(visible_.begin(), visible_.begin() + mesh.num_vertices, uint8_t(0));
     return Status::Ok();
   }
-  for (int n = 0; n < mesh.num_vertices; ++n) {
-    visible_[n] = 0;
-    if (!front_[n]) continue;
-    const double u = proj_[2 * n], v = proj_[2 * n + 1];
-    if (!(u >= 0 && v >= 0 && u < width_ && v < height_)) continue;
-    const int px = std::min(int(u), width_ - 1), py = std::min(int(v), height_ - 1);
-    const double z = mesh.vertices[3 * n + 2];
-    const double zb = depth_[size_t(py) * width_ + px];
-    visible_[n] = z <= zb + opt.depth_epsilon_abs + opt.depth_epsilon_rel * z ? 1 : 0;
-  }
+  // Per vertex (with a pool two fixed tasks, each half of the vertices).
+  const auto visibility = [&](int k, int parts) {
+    const int n_lo = int(int64_t(mesh.num_vertices) * k / parts), n_hi = int(int64_t(mesh.num_vertices) * (k + 1) / parts);
+    for (int n = n_lo; n < n_hi; ++n) {
+      visible_[n] = 0;
+      if (!front_[n]) continue;
+      const double u = proj_[2 * n], v = proj_[2 * n + 1];
+      if (!(u >= 0 && v >= 0 && u < width_ && v < height_)) continue;
+      const int px = std::min(int(u), width_ - 1), py = std::min(int(v), height_ - 1);
+      const double z = mesh.vertices[3 * n + 2];
+      const double zb = depth_[size_t(py) * width_ + px];
+      visible_[n] = z <= zb + opt.depth_epsilon_abs + opt.depth_epsilon_rel * z ? 1 : 0;
+    }
+  };
+  if (pool && (pool->size() > 1 || pool->guests_allowed()))
+    pool->parallel_for(2, [&](int k) { visibility(k, 2); });
+  else
+    visibility(0, 1);
   return Status::Ok();
 }
 

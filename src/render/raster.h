@@ -75,8 +75,9 @@ class Rasterizer {
   Status init(int max_width, int max_height, int max_vertices);
 
   // Rasterizes MESH seen by CAM (cam.width x cam.height pixels) into the buffers below. POOL
-  // (optional; not from inside one of its own tasks) draws kPoolBands bands of rows in parallel;
-  // the output is the same with or without it.
+  // (optional; not from inside one of its own tasks) draws kPoolBands bands of rows in parallel,
+  // and also splits the buffer reset + vertex projection and the per-vertex visibility pass into
+  // two fixed tasks each (halves of the rows / vertices); the output is the same with or without it.
   Status rasterize(const PinholeCamera& cam, const MeshView& mesh, const RasterOptions& opt = RasterOptions(),
                    ThreadPool* pool = nullptr);
 
