@@ -195,6 +195,38 @@ TEST_CASE("lm: envelope Cholesky on a pool gives the same bits as without") {
   CHECK(!cholesky_envelope_inplace(E2.data(), n, first.data(), inv.data(), &pool));
 }
 
+TEST_CASE("lm: envelope Cholesky on a pool, rows before the trailing ones in two independent halves") {
+  // Two independent blocks (rows 0..13 banded from column 0, rows 14..27 reaching no column left of
+  // 14), then 12 dense trailing rows: the pool forms the blocks (and the trailing rows' columns
+  // under each) side by side. Same bits as without the pool, close to the dense factor.
+  const int n = 40;
+  std::vector<double> M(n * n, 0.0);
+  Prng rng(5);
+  for (int i = 0; i < n; ++i) {
+    const int f = i < 14 ? std::max(0, i - 4) : i < 28 ? std::max(14, i - 5) : 0;
+    for (int j = f; j < i; ++j) M[i * n + j] = rng.normal();
+    M[i * n + i] = 2.0 * n;
+  }
+  std::vector<double> E1 = M, E2 = M, L = M, inv(n);
+  std::vector<int> first(n);
+  ThreadPool pool(2);
+  REQUIRE(cholesky_envelope_inplace(E1.data(), n, first.data(), inv.data()));
+  REQUIRE(cholesky_envelope_inplace(E2.data(), n, first.data(), inv.data(), &pool));
+  REQUIRE(cholesky_inplace(L.data(), n));
+  int differ = 0;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j <= i; ++j) {
+      differ += E1[i * n + j] != E2[i * n + j];
+      CHECK(E1[i * n + j] == doctest::Approx(L[i * n + j]).epsilon(1e-12));
+    }
+  CHECK(differ == 0);
+  for (const int bad : {5, 20, 33}) {  // a failing pivot in either half or the trailing rows
+    std::vector<double> Mb = M;
+    Mb[bad * n + bad] = -1;
+    CHECK(!cholesky_envelope_inplace(Mb.data(), n, first.data(), inv.data(), &pool));
+  }
+}
+
 // The envelope factorisation as it was written with Eigen's dot products, row by row (the
 // reference for the bits of cholesky_envelope_inplace's own dot products and row groups).
 bool envelope_reference(double* M, int n) {
