@@ -26,6 +26,36 @@ constexpr double kClosedFormAbs = 1e-8;
 
 using NistLm = nist::LmAdapter;
 
+// An n x n lower triangle with standard-normal entries from column FIRST(i) to i − 1 in row i and
+// 2n on the diagonal (diagonally dominant: positive definite), seeded.
+template <class First>
+std::vector<double> banded_spd(int n, uint64_t seed, First first) {
+  std::vector<double> M(size_t(n) * n, 0.0);
+  Prng rng(seed);
+  for (int i = 0; i < n; ++i) {
+    for (int j = first(i); j < i; ++j) M[size_t(i) * n + j] = rng.normal();
+    M[size_t(i) * n + i] = 2.0 * n;
+  }
+  return M;
+}
+
+// M (n x n, lower triangle) factored by cholesky_envelope_inplace without and with POOL: the same
+// bits both ways, and close to the dense factor.
+void check_envelope_pool_bits(const std::vector<double>& M, int n, ThreadPool* pool) {
+  std::vector<double> E1 = M, E2 = M, L = M, inv(n);
+  std::vector<int> first(n);
+  REQUIRE(cholesky_envelope_inplace(E1.data(), n, first.data(), inv.data()));
+  REQUIRE(cholesky_envelope_inplace(E2.data(), n, first.data(), inv.data(), pool));
+  REQUIRE(cholesky_inplace(L.data(), n));
+  int differ = 0;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j <= i; ++j) {
+      differ += E1[i * n + j] != E2[i * n + j];
+      CHECK(E1[i * n + j] == doctest::Approx(L[i * n + j]).epsilon(1e-12));
+    }
+  CHECK(differ == 0);
+}
+
 // Overdetermined linear least squares r = A x - b (random, seeded).
 struct LinearLs : LmProblem {
   Eigen::MatrixXd A;
@@ -170,29 +200,13 @@ TEST_CASE("lm: envelope Cholesky on a pool gives the same bits as without") {
   // Banded rows 0..29 (3 below the diagonal), then 10 dense trailing rows: the pool forms the
   // trailing rows' left part in two tasks.
   const int n = 40;
-  std::vector<double> M(n * n, 0.0);
-  Prng rng(3);
-  for (int i = 0; i < n; ++i) {
-    const int f = i < 30 ? std::max(0, i - 3) : 0;
-    for (int j = f; j < i; ++j) M[i * n + j] = rng.normal();
-    M[i * n + i] = 2.0 * n;
-  }
-  std::vector<double> E1 = M, E2 = M, L = M, inv(n);
+  std::vector<double> M = banded_spd(n, 3, [](int i) { return i < 30 ? std::max(0, i - 3) : 0; });
   std::vector<int> first(n);
+  std::vector<double> inv(n);
   ThreadPool pool(2);
-  REQUIRE(cholesky_envelope_inplace(E1.data(), n, first.data(), inv.data()));
-  REQUIRE(cholesky_envelope_inplace(E2.data(), n, first.data(), inv.data(), &pool));
-  REQUIRE(cholesky_inplace(L.data(), n));
-  int differ = 0;
-  for (int i = 0; i < n; ++i)
-    for (int j = 0; j <= i; ++j) {
-      differ += E1[i * n + j] != E2[i * n + j];
-      CHECK(E1[i * n + j] == doctest::Approx(L[i * n + j]).epsilon(1e-12));
-    }
-  CHECK(differ == 0);
+  check_envelope_pool_bits(M, n, &pool);
   M[35 * n + 35] = -1;  // a trailing pivot fails with the pool too
-  E2 = M;
-  CHECK(!cholesky_envelope_inplace(E2.data(), n, first.data(), inv.data(), &pool));
+  CHECK(!cholesky_envelope_inplace(M.data(), n, first.data(), inv.data(), &pool));
 }
 
 TEST_CASE("lm: envelope Cholesky on a pool, rows before the trailing ones in two independent halves") {
@@ -200,26 +214,12 @@ TEST_CASE("lm: envelope Cholesky on a pool, rows before the trailing ones in two
   // 14), then 12 dense trailing rows: the pool forms the blocks (and the trailing rows' columns
   // under each) side by side. Same bits as without the pool, close to the dense factor.
   const int n = 40;
-  std::vector<double> M(n * n, 0.0);
-  Prng rng(5);
-  for (int i = 0; i < n; ++i) {
-    const int f = i < 14 ? std::max(0, i - 4) : i < 28 ? std::max(14, i - 5) : 0;
-    for (int j = f; j < i; ++j) M[i * n + j] = rng.normal();
-    M[i * n + i] = 2.0 * n;
-  }
-  std::vector<double> E1 = M, E2 = M, L = M, inv(n);
+  std::vector<double> M =
+      banded_spd(n, 5, [](int i) { return i < 14 ? std::max(0, i - 4) : i < 28 ? std::max(14, i - 5) : 0; });
   std::vector<int> first(n);
+  std::vector<double> inv(n);
   ThreadPool pool(2);
-  REQUIRE(cholesky_envelope_inplace(E1.data(), n, first.data(), inv.data()));
-  REQUIRE(cholesky_envelope_inplace(E2.data(), n, first.data(), inv.data(), &pool));
-  REQUIRE(cholesky_inplace(L.data(), n));
-  int differ = 0;
-  for (int i = 0; i < n; ++i)
-    for (int j = 0; j <= i; ++j) {
-      differ += E1[i * n + j] != E2[i * n + j];
-      CHECK(E1[i * n + j] == doctest::Approx(L[i * n + j]).epsilon(1e-12));
-    }
-  CHECK(differ == 0);
+  check_envelope_pool_bits(M, n, &pool);
   for (const int bad : {5, 20, 33}) {  // a failing pivot in either half or the trailing rows
     std::vector<double> Mb = M;
     Mb[bad * n + bad] = -1;

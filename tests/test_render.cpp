@@ -136,6 +136,32 @@ void bent_sheet(int gx, int gy, double bend, double r, double h, double dz, std:
     }
 }
 
+// R_TEX sized W x H and drawn with MESH (T_i's raster), R with MESH2 (the next frame's).
+void rasterize_pair(const PinholeCamera& cam, int w, int h, const MeshView& mesh, const MeshView& mesh2,
+                    Rasterizer* r_tex, Rasterizer* r) {
+  REQUIRE(r_tex->init(w, h, mesh.num_vertices).ok());
+  REQUIRE(r->init(w, h, mesh2.num_vertices).ok());
+  REQUIRE(r_tex->rasterize(cam, mesh).ok());
+  REQUIRE(r->rasterize(cam, mesh2).ok());
+}
+
+// The 24x18-cell bent sheet of the SSE2 / depth-only tests (120x90 image) at rest (V) and moved
+// by pose(0.15, (0.03, -0.02, 0.05)) (V2), with its UVs and triangles.
+struct SheetPair {
+  static constexpr int kIw = 120, kIh = 90;
+  PinholeCamera cam = PinholeCamera::default_for(kIw, kIh);
+  std::vector<double> V, V2;
+  std::vector<float> UV;
+  std::vector<int32_t> T;
+  int nv = 0, nt = 0;
+  SheetPair() {
+    bent_sheet(24, 18, 2.0, 0.5, 0.8, 0.0, &V, &UV, &T);
+    nv = int(V.size() / 3), nt = int(T.size() / 3);
+    const double shift[3] = {0.03, -0.02, 0.05};
+    pose(V, 0.15, shift, &V2);
+  }
+};
+
 }  // namespace
 
 TEST_SUITE("render") {
@@ -660,10 +686,7 @@ TEST_CASE("extract_needed after mark_needed: the texels render reads, the same b
         bg.at(x, y, k) = uint8_t((x + 2 * y + 40 * k) & 255);
       }
   Rasterizer r_tex, r;
-  REQUIRE(r_tex.init(kIw, kIh, nv).ok());
-  REQUIRE(r.init(kIw, kIh, nv).ok());
-  REQUIRE(r_tex.rasterize(cam, mesh).ok());
-  REQUIRE(r.rasterize(cam, mesh2).ok());
+  rasterize_pair(cam, kIw, kIh, mesh, mesh2, &r_tex, &r);
   TextureAtlas full, part;
   tm.make_atlas(&full);
   tm.make_atlas(&part);
@@ -733,15 +756,9 @@ TEST_CASE("RGB extraction and synthetic image (SSE2 lanes) give the bits of the 
   // The 3-channel extract (bilinear's interior case in SSE2 lanes) and render (branch-free masked
   // atlas lookup) against the same scene through 1-channel mappers (the scalar general path), one
   // channel at a time; some texels invalidated so that the masked neighbours are exercised.
-  constexpr int kGx = 24, kGy = 18, kIw = 120, kIh = 90, kAw = 64, kAh = 48;
-  PinholeCamera cam = PinholeCamera::default_for(kIw, kIh);
-  std::vector<double> V, V2;
-  std::vector<float> UV;
-  std::vector<int32_t> T;
-  bent_sheet(kGx, kGy, 2.0, 0.5, 0.8, 0.0, &V, &UV, &T);
-  const int nv = int(V.size() / 3), nt = int(T.size() / 3);
-  const double shift[3] = {0.03, -0.02, 0.05};
-  pose(V, 0.15, shift, &V2);
+  constexpr int kIw = SheetPair::kIw, kIh = SheetPair::kIh, kAw = 64, kAh = 48;
+  const SheetPair sp;
+  const auto& [cam, V, V2, UV, T, nv, nt] = sp;
   const MeshView mesh{V.data(), nv, T.data(), nt}, mesh2{V2.data(), nv, T.data(), nt};
   ImageU8 image(kIw, kIh, 3), bg(kIw, kIh, 3);
   for (int y = 0; y < kIh; ++y)
@@ -751,10 +768,7 @@ TEST_CASE("RGB extraction and synthetic image (SSE2 lanes) give the bits of the 
         bg.at(x, y, k) = uint8_t((x + 2 * y + 40 * k) & 255);
       }
   Rasterizer r_tex, r;
-  REQUIRE(r_tex.init(kIw, kIh, nv).ok());
-  REQUIRE(r.init(kIw, kIh, nv).ok());
-  REQUIRE(r_tex.rasterize(cam, mesh).ok());
-  REQUIRE(r.rasterize(cam, mesh2).ok());
+  rasterize_pair(cam, kIw, kIh, mesh, mesh2, &r_tex, &r);
   TextureMapper rgb, one;
   REQUIRE(rgb.init(kAw, kAh, 3, nt, T.data(), nv, UvView{UV.data(), nv, nullptr}).ok());
   REQUIRE(one.init(kAw, kAh, 1, nt, T.data(), nv, UvView{UV.data(), nv, nullptr}).ok());
@@ -793,15 +807,9 @@ TEST_CASE("RGB extraction and synthetic image (SSE2 lanes) give the bits of the 
 }
 
 TEST_CASE("a depth-only rasterization writes the full one's depth, count and bounds, and extraction from it is the same") {
-  constexpr int kGx = 24, kGy = 18, kIw = 120, kIh = 90, kAw = 64, kAh = 48;
-  PinholeCamera cam = PinholeCamera::default_for(kIw, kIh);
-  std::vector<double> V, V2;
-  std::vector<float> UV;
-  std::vector<int32_t> T;
-  bent_sheet(kGx, kGy, 2.0, 0.5, 0.8, 0.0, &V, &UV, &T);
-  const int nv = int(V.size() / 3), nt = int(T.size() / 3);
-  const double shift[3] = {0.03, -0.02, 0.05};
-  pose(V, 0.15, shift, &V2);
+  constexpr int kIw = SheetPair::kIw, kIh = SheetPair::kIh, kAw = 64, kAh = 48;
+  const SheetPair sp;
+  const auto& [cam, V, V2, UV, T, nv, nt] = sp;
   std::vector<int32_t> Tf = T;  // the other winding: front faces under culling
   for (int t = 0; t < nt; ++t) std::swap(Tf[3 * t + 1], Tf[3 * t + 2]);
   ImageU8 image(kIw, kIh, 3);
