@@ -180,10 +180,8 @@ void Tracker::forward_(const double* x, bool want_jac) {
   }
 }
 
-// WEIGHT × posed vertex v (LBS: Σ_q w_q (Rg_j (x − J_j) + T_j)) into X; its free-column
-// Jacobian into dX (3 rows of stride nf) when non-null, MARK[s] = 1 for the free joints s written.
-void Tracker::add_vertex_(int v, double weight, double* X, double* dX, uint8_t* mark) const {
-  const int nf = last_num_parameters(), tc = 3 * n_free_joints_;
+template <class F>
+void Tracker::for_each_influence_(int v, F&& f) const {
   const int32_t* js = m_->skin_joints() + model::kMaxInfluences * size_t(v);
   const float* ws = m_->skin_weights() + model::kMaxInfluences * size_t(v);
   const double* x = &shaped_[3 * size_t(v)];
@@ -192,13 +190,22 @@ void Tracker::add_vertex_(int v, double weight, double* X, double* dX, uint8_t* 
   for (int q = 0; q < model::kMaxInfluences; ++q) {
     if (ws[q] == 0) continue;
     const int j = js[q];
-    const double w = weight * double(ws[q]) / wsum;
-    double d[3], y[3];
-    for (int a = 0; a < 3; ++a) d[a] = x[a] - jrest_[j][a];
+    const double d[3] = {x[0] - jrest_[j][0], x[1] - jrest_[j][1], x[2] - jrest_[j][2]};
+    f(j, double(ws[q]), wsum, d);
+  }
+}
+
+// WEIGHT × posed vertex v (LBS: Σ_q w_q (Rg_j (x − J_j) + T_j)) into X; its free-column
+// Jacobian into dX (3 rows of stride nf) when non-null, MARK[s] = 1 for the free joints s written.
+void Tracker::add_vertex_(int v, double weight, double* X, double* dX, uint8_t* mark) const {
+  const int nf = last_num_parameters(), tc = 3 * n_free_joints_;
+  for_each_influence_(v, [&](int j, double wq, double wsum, const double d[3]) {
+    const double w = weight * wq / wsum;
+    double y[3];
     mat_vec(rg_[j], d, y);
     for (int a = 0; a < 3; ++a) y[a] += tj_[j][a];
     for (int a = 0; a < 3; ++a) X[a] += w * y[a];
-    if (!dX) continue;
+    if (!dX) return;
     for (int n = 0; n < nanc_[j]; ++n) {
       const int k = anc_[j][n];
       const int s = slot_[k];
@@ -212,7 +219,7 @@ void Tracker::add_vertex_(int v, double weight, double* X, double* dX, uint8_t* 
       }
     }
     for (int i = 0; i < 3; ++i) dX[i * nf + tc + i] += w;
-  }
+  });
 }
 
 // WEIGHT × posed joint m into X, Jacobian into dX (ω_k × (T_m − T_k) for the ancestors k).
@@ -254,31 +261,23 @@ int Tracker::take_columns_(uint8_t* mark, int* cols) const {
 // vertex_partial_ formed them per call, and the lowest common ancestor of their joints.
 void Tracker::prepare_tex_() {
   for (int i = 0; i < n_tex_; ++i) {
-    const int v = tex_ids_[i];
-    const int32_t* js = m_->skin_joints() + model::kMaxInfluences * size_t(v);
-    const float* ws = m_->skin_weights() + model::kMaxInfluences * size_t(v);
-    const double* x = &shaped_[3 * size_t(v)];
     TexInfluences& t = tex_infl_[size_t(i)];
-    double wsum = 0;
-    for (int q = 0; q < model::kMaxInfluences; ++q) wsum += ws[q];
     int lca = -1;
     t.n = 0;
-    for (int q = 0; q < model::kMaxInfluences; ++q) {
-      if (ws[q] == 0) continue;
-      int j = js[q];
+    for_each_influence_(tex_ids_[i], [&](int j, double wq, double wsum, const double d[3]) {
       t.j[t.n] = j;
-      t.w[t.n] = double(ws[q]) / wsum;
-      for (int a = 0; a < 3; ++a) t.d[t.n][a] = x[a] - jrest_[j][a];
+      t.w[t.n] = wq / wsum;
+      for (int a = 0; a < 3; ++a) t.d[t.n][a] = d[a];
       ++t.n;
       if (lca < 0) {
         lca = j;
-        continue;
+        return;
       }
       while (j != lca) {  // parent < child: walk the larger index up
         if (j > lca) j = model::kJointParents[j];
         else lca = model::kJointParents[lca];
       }
-    }
+    });
     t.lca = lca < 0 ? 0 : lca;
   }
   tex_cache_ok_ = false;  // new vertices, destinations or fixed parameters
@@ -1084,24 +1083,14 @@ int Tracker::point_terms_(int k, bool joints_at_self, PointTerm* out) const {
     }
     const int nv = m_->keypoint_vertex_terms(kpm_[k][q], &terms);
     for (int e = 0; e < nv; ++e) {
-      const int v = terms[e].index;
-      const int32_t* js = m_->skin_joints() + model::kMaxInfluences * size_t(v);
-      const float* ws = m_->skin_weights() + model::kMaxInfluences * size_t(v);
-      const double* x = &shaped_[3 * size_t(v)];
-      double wsum = 0;
-      for (int i = 0; i < model::kMaxInfluences; ++i) wsum += ws[i];
-      for (int i = 0; i < model::kMaxInfluences; ++i) {
-        if (ws[i] == 0) continue;
-        const int j = js[i];
+      for_each_influence_(terms[e].index, [&](int j, double wq, double wsum, const double d[3]) {
         PointTerm& p = out[n++];
         p.j = j;
         p.joint = false;
-        p.w = kpw_[k][q] * terms[e].weight * double(ws[i]) / wsum;
-        double d[3];
-        for (int a = 0; a < 3; ++a) d[a] = x[a] - jrest_[j][a];
+        p.w = kpw_[k][q] * terms[e].weight * wq / wsum;
         mat_vec(rg_[j], d, p.y);
         for (int a = 0; a < 3; ++a) p.y[a] += tj_[j][a];
-      }
+      });
     }
   }
   return n;

@@ -279,6 +279,11 @@ class Tracker {
   void mesh_view(const double* verts, render::MeshView* mv) const;
   // Posed point, Jacobian in the free columns (3 rows, stride nf); uses fk_ state.
   void add_vertex_(int v, double weight, double* X, double* dX, uint8_t* mark = nullptr) const;
+  // F(j, w_q, Σ w, d) for each skinning influence q of vertex v with a nonzero weight: its joint j,
+  // its weight and the vertex's weight sum (as doubles, for the caller's own w_q / Σ w), and the
+  // rest offset d = x − J_j of the shaped rest vertex (model frame, metres).
+  template <class F>
+  void for_each_influence_(int v, F&& f) const;
   void add_joint_(int m, double weight, double* X, double* dX, uint8_t* mark = nullptr) const;
   int take_columns_(uint8_t* mark, int* cols) const;
   void prepare_tex_();
