@@ -1,0 +1,323 @@
+// measure/identity.cpp — see identity.h.
+#include "measure/identity.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace mtc {
+namespace measure {
+
+namespace {
+
+// COCO keypoint evaluation constants sigma_i (cocoeval.py's kpt_oks_sigmas), COCO-17 order.
+constexpr float kCocoSigma[kIdKeypoints] = {0.026f, 0.025f, 0.025f, 0.035f, 0.035f, 0.079f, 0.079f, 0.072f, 0.072f,
+                                            0.062f, 0.062f, 0.107f, 0.107f, 0.087f, 0.087f, 0.089f, 0.089f};
+constexpr float kMinKeypointVis = 0.3f;  // a keypoint counts as seen from this visibility on
+constexpr double kMaxPredictS = 1.0;     // a hidden track's predicted position stops moving after this
+constexpr int kMaxObservations = kMaxPeople * 4;
+constexpr int kHistGrid = 24;            // samples per side of a region
+constexpr float kMinRegionInside = 0.1f; // fraction of a region's samples inside the image to measure it
+
+float area(const PersonObservation& o) {
+  return std::max(0.f, o.xmax - o.xmin) * std::max(0.f, o.ymax - o.ymin);
+}
+Vec2 centre(const PersonObservation& o) { return {0.5f * (o.xmin + o.xmax), 0.5f * (o.ymin + o.ymax)}; }
+
+// O moved by (DX, DY): box and keypoints.
+PersonObservation shifted(const PersonObservation& o, float dx, float dy) {
+  PersonObservation s = o;
+  s.xmin += dx;
+  s.xmax += dx;
+  s.ymin += dy;
+  s.ymax += dy;
+  for (int i = 0; i < kIdKeypoints; ++i) {
+    s.kp[i].x += dx;
+    s.kp[i].y += dy;
+  }
+  return s;
+}
+
+bool measured(const float* h) {
+  float s = 0;
+  for (int i = 0; i < kHistBins; ++i) s += h[i];
+  return s > 0;
+}
+
+// Minimum-cost assignment of a K x K cost matrix (Hungarian method with row/column potentials,
+// O(K^3)). ROW_OF_COL[j] = the row assigned to column j. K <= kMaxObservations.
+void hungarian(const float cost[][kMaxObservations], int k, int* row_of_col) {
+  // 1-based arrays as in the method's usual statement; index 0 is the virtual column.
+  double u[kMaxObservations + 1] = {}, v[kMaxObservations + 1] = {}, minv[kMaxObservations + 1];
+  int p[kMaxObservations + 1] = {}, way[kMaxObservations + 1] = {};
+  bool used[kMaxObservations + 1];
+  for (int i = 1; i <= k; ++i) {
+    p[0] = i;
+    int j0 = 0;
+    for (int j = 0; j <= k; ++j) {
+      minv[j] = 1e300;
+      used[j] = false;
+    }
+    do {
+      used[j0] = true;
+      const int i0 = p[j0];
+      double delta = 1e300;
+      int j1 = 0;
+      for (int j = 1; j <= k; ++j) {
+        if (used[j]) continue;
+        const double cur = cost[i0 - 1][j - 1] - u[i0] - v[j];
+        if (cur < minv[j]) {
+          minv[j] = cur;
+          way[j] = j0;
+        }
+        if (minv[j] < delta) {
+          delta = minv[j];
+          j1 = j;
+        }
+      }
+      for (int j = 0; j <= k; ++j) {
+        if (used[j]) {
+          u[p[j]] += delta;
+          v[j] -= delta;
+        } else {
+          minv[j] -= delta;
+        }
+      }
+      j0 = j1;
+    } while (p[j0] != 0);
+    do {
+      const int j1 = way[j0];
+      p[j0] = p[j1];
+      j0 = j1;
+    } while (j0);
+  }
+  for (int j = 1; j <= k; ++j) row_of_col[j - 1] = p[j] - 1;
+}
+
+}  // namespace
+
+float box_iou(const PersonObservation& a, const PersonObservation& b) {
+  const float ix = std::min(a.xmax, b.xmax) - std::max(a.xmin, b.xmin);
+  const float iy = std::min(a.ymax, b.ymax) - std::max(a.ymin, b.ymin);
+  if (ix <= 0 || iy <= 0) return 0.f;
+  const float inter = ix * iy, uni = area(a) + area(b) - inter;
+  return uni > 0 ? inter / uni : 0.f;
+}
+
+float keypoint_similarity(const PersonObservation& a, const PersonObservation& b) {
+  const float s2 = std::max(area(b), 1.f);
+  float sum = 0;
+  int n = 0;
+  for (int i = 0; i < kIdKeypoints; ++i) {
+    if (a.kp_vis[i] < kMinKeypointVis || b.kp_vis[i] < kMinKeypointVis) continue;
+    const float dx = a.kp[i].x - b.kp[i].x, dy = a.kp[i].y - b.kp[i].y;
+    const float k = 2.f * kCocoSigma[i];
+    sum += std::exp(-(dx * dx + dy * dy) / (2.f * s2 * k * k));
+    ++n;
+  }
+  return n ? sum / n : 0.f;
+}
+
+float histogram_similarity(const float* a, const float* b) {
+  float sa = 0, sb = 0, bc = 0;
+  for (int i = 0; i < kHistBins; ++i) {
+    sa += a[i];
+    sb += b[i];
+    bc += std::sqrt(std::max(0.f, a[i]) * std::max(0.f, b[i]));
+  }
+  if (sa <= 0 || sb <= 0) return 0.f;
+  return std::min(1.f, bc / std::sqrt(sa * sb));
+}
+
+float appearance_similarity(const PersonObservation& a, const PersonObservation& b, float neutral) {
+  float sum = 0;
+  int n = 0;
+  for (int r = 0; r < kIdRegions; ++r) {
+    if (!measured(a.hist[r]) || !measured(b.hist[r])) continue;
+    sum += histogram_similarity(a.hist[r], b.hist[r]);
+    ++n;
+  }
+  return n ? sum / n : neutral;
+}
+
+namespace {
+
+// Histogram of IMG over the quadrilateral Q (corners in order: top-left, top-right, bottom-right,
+// bottom-left in the region's own axes) restricted to the parameter ranges [U0,U1] x [V0,V1].
+void region_histogram(const ImageU8& img, const Vec2 q[4], float u0, float u1, float v0, float v1, float* h) {
+  for (int i = 0; i < kHistBins; ++i) h[i] = 0;
+  if (img.channels() != 3 || img.width() <= 0 || img.height() <= 0) return;
+  int inside = 0;
+  for (int gy = 0; gy < kHistGrid; ++gy) {
+    const float v = v0 + (v1 - v0) * (gy + 0.5f) / kHistGrid;
+    for (int gx = 0; gx < kHistGrid; ++gx) {
+      const float u = u0 + (u1 - u0) * (gx + 0.5f) / kHistGrid;
+      // bilinear point of the quadrilateral
+      const float x = (1 - v) * ((1 - u) * q[0].x + u * q[1].x) + v * ((1 - u) * q[3].x + u * q[2].x);
+      const float y = (1 - v) * ((1 - u) * q[0].y + u * q[1].y) + v * ((1 - u) * q[3].y + u * q[2].y);
+      if (!(x >= 0 && y >= 0 && x < img.width() && y < img.height())) continue;
+      const uint8_t* p = img.row(int(y)) + 3 * int(x);
+      h[(p[0] >> 6) * 16 + (p[1] >> 6) * 4 + (p[2] >> 6)] += 1.f;
+      ++inside;
+    }
+  }
+  if (inside < kMinRegionInside * kHistGrid * kHistGrid) {
+    for (int i = 0; i < kHistBins; ++i) h[i] = 0;
+    return;
+  }
+  for (int i = 0; i < kHistBins; ++i) h[i] /= float(inside);
+}
+
+}  // namespace
+
+void person_histograms(const ImageU8& img, PersonObservation* o) {
+  const bool torso_kp = o->kp_vis[kCocoLeftShoulder] >= kMinKeypointVis &&
+                        o->kp_vis[kCocoRightShoulder] >= kMinKeypointVis && o->kp_vis[kCocoLeftHip] >= kMinKeypointVis &&
+                        o->kp_vis[kCocoRightHip] >= kMinKeypointVis;
+  const bool legs_kp = torso_kp && o->kp_vis[kCocoLeftAnkle] >= kMinKeypointVis &&
+                       o->kp_vis[kCocoRightAnkle] >= kMinKeypointVis;
+  if (torso_kp) {
+    const Vec2 q[4] = {o->kp[kCocoLeftShoulder], o->kp[kCocoRightShoulder], o->kp[kCocoRightHip], o->kp[kCocoLeftHip]};
+    region_histogram(img, q, 0.2f, 0.8f, 0.2f, 0.8f, o->hist[kIdTorso]);
+  }
+  if (legs_kp) {
+    const Vec2 q[4] = {o->kp[kCocoLeftHip], o->kp[kCocoRightHip], o->kp[kCocoRightAnkle], o->kp[kCocoLeftAnkle]};
+    region_histogram(img, q, 0.1f, 0.9f, 0.1f, 0.9f, o->hist[kIdLegs]);
+  }
+  if (!torso_kp || !legs_kp) {
+    const float w = o->xmax - o->xmin;
+    const Vec2 q[4] = {{o->xmin + w / 3, o->ymin}, {o->xmax - w / 3, o->ymin}, {o->xmax - w / 3, o->ymax},
+                       {o->xmin + w / 3, o->ymax}};
+    if (!torso_kp) region_histogram(img, q, 0.f, 1.f, 0.2f, 0.5f, o->hist[kIdTorso]);
+    if (!legs_kp) region_histogram(img, q, 0.f, 1.f, 0.55f, 0.9f, o->hist[kIdLegs]);
+  }
+}
+
+int wrist_owner(Vec2 wrist, const Vec2* wrists, const float* vis, int n, float max_dist, float min_vis) {
+  int best = -1;
+  float best_d2 = max_dist * max_dist;
+  for (int w = 0; w < 2 * n; ++w) {
+    if (vis[w] < min_vis) continue;
+    const float dx = wrists[w].x - wrist.x, dy = wrists[w].y - wrist.y, d2 = dx * dx + dy * dy;
+    if (d2 <= best_d2) {
+      // ties go to the lower person index (deterministic)
+      if (d2 < best_d2 || best < 0) best = w / 2;
+      best_d2 = d2;
+    }
+  }
+  return best;
+}
+
+void IdentityTracker::reset() {
+  for (int i = 0; i < kMaxPeople; ++i) tracks_[i] = IdTrack();
+  count_ = 0;
+}
+
+Status IdentityTracker::update(const PersonObservation* obs, int n, double time_s, int* ids) {
+  if (n < 0 || n > kMaxObservations)
+    return Status::Errorf("identity: %d observations in one frame, at most %d", n, kMaxObservations);
+  for (int i = 0; i < n; ++i) ids[i] = -1;
+  // 1. forget the tracks hidden too long (stable order)
+  int kept = 0;
+  for (int t = 0; t < count_; ++t) {
+    if (time_s - tracks_[t].last_seen_s > opt_.max_hidden_s) continue;
+    if (kept != t) tracks_[kept] = tracks_[t];
+    ++kept;
+  }
+  for (int t = kept; t < count_; ++t) tracks_[t] = IdTrack();
+  count_ = kept;
+
+  // 2. scores of the gated pairs; costs for the assignment
+  static_assert(kMaxObservations >= kMaxPeople, "assignment size");
+  constexpr float kNoMatch = 1000.f;  // cost of a pair that may not match (and of padding)
+  float cost[kMaxObservations][kMaxObservations];
+  const int k = std::max(count_, n);
+  const float wsum = opt_.w_iou + opt_.w_oks + opt_.w_app;
+  for (int t = 0; t < k; ++t)
+    for (int o = 0; o < k; ++o) cost[t][o] = kNoMatch;
+  for (int t = 0; t < count_; ++t) {
+    const IdTrack& tr = tracks_[t];
+    const double dt = std::min(std::max(0.0, time_s - tr.last_seen_s), kMaxPredictS);
+    const PersonObservation pred = shifted(tr.last, float(tr.vx * dt), float(tr.vy * dt));
+    for (int o = 0; o < n; ++o) {
+      const float iou = box_iou(pred, obs[o]);
+      const float oks = keypoint_similarity(pred, obs[o]);
+      const float app = appearance_similarity(pred, obs[o]);
+      const Vec2 cp = centre(pred), co = centre(obs[o]);
+      const float dist = std::hypot(cp.x - co.x, cp.y - co.y);
+      const float hgt = std::max(1.f, obs[o].ymax - obs[o].ymin);
+      const bool gate = iou >= opt_.min_iou || oks >= opt_.min_oks ||
+                        (app >= opt_.min_reid_appearance && dist <= opt_.reid_radius * hgt);
+      if (!gate) continue;
+      const float score = (opt_.w_iou * iou + opt_.w_oks * oks + opt_.w_app * app) / wsum;
+      if (score >= opt_.min_score) cost[t][o] = 1.f - score;
+    }
+  }
+  int track_of_obs[kMaxObservations];
+  bool obs_matched[kMaxObservations] = {};
+  bool track_matched[kMaxPeople] = {};
+  if (k > 0) hungarian(cost, k, track_of_obs);
+
+  // 3. matched pairs update their track
+  for (int o = 0; o < n; ++o) {
+    const int t = track_of_obs[o];
+    if (t < 0 || t >= count_ || cost[t][o] >= kNoMatch) continue;
+    IdTrack& tr = tracks_[t];
+    const double dt = time_s - tr.last_seen_s;
+    const Vec2 c0 = centre(tr.last), c1 = centre(obs[o]);
+    if (dt > 0) {
+      const float vx = float((c1.x - c0.x) / dt), vy = float((c1.y - c0.y) / dt);
+      const float a = tr.hits <= 1 ? 1.f : opt_.velocity_smoothing;
+      tr.vx = a * vx + (1 - a) * tr.vx;
+      tr.vy = a * vy + (1 - a) * tr.vy;
+    }
+    float model[kIdRegions][kHistBins];
+    for (int r = 0; r < kIdRegions; ++r)
+      for (int b = 0; b < kHistBins; ++b) model[r][b] = tr.last.hist[r][b];
+    tr.last = obs[o];
+    for (int r = 0; r < kIdRegions; ++r) {
+      if (!measured(model[r])) continue;  // the new histogram (or none) as it is
+      if (!measured(obs[o].hist[r])) {
+        for (int b = 0; b < kHistBins; ++b) tr.last.hist[r][b] = model[r][b];
+        continue;
+      }
+      const float a = opt_.appearance_smoothing;
+      for (int b = 0; b < kHistBins; ++b) tr.last.hist[r][b] = a * obs[o].hist[r][b] + (1 - a) * model[r][b];
+    }
+    tr.last_seen_s = time_s;
+    ++tr.hits;
+    ids[o] = tr.id;
+    obs_matched[o] = true;
+    track_matched[t] = true;
+  }
+  for (int t = 0; t < count_; ++t) tracks_[t].visible = track_matched[t];
+
+  // 4. new people, most confident first (ties: lower index)
+  int order[kMaxObservations];
+  int m = 0;
+  for (int o = 0; o < n; ++o)
+    if (!obs_matched[o]) order[m++] = o;
+  std::stable_sort(order, order + m, [&](int a, int b) { return obs[a].score > obs[b].score; });
+  for (int q = 0; q < m; ++q) {
+    const int o = order[q];
+    int slot = -1;
+    if (count_ < kMaxPeople) {
+      slot = count_++;
+    } else {  // full: the track hidden longest gives way
+      for (int t = 0; t < count_; ++t)
+        if (!tracks_[t].visible && (slot < 0 || tracks_[t].last_seen_s < tracks_[slot].last_seen_s)) slot = t;
+      if (slot < 0) continue;  // every track is visible: this observation is not followed
+    }
+    IdTrack& tr = tracks_[slot];
+    tr = IdTrack();
+    tr.id = next_id_++;
+    tr.last = obs[o];
+    tr.last_seen_s = time_s;
+    tr.hits = 1;
+    tr.visible = true;
+    ids[o] = tr.id;
+  }
+  return Status::Ok();
+}
+
+}  // namespace measure
+}  // namespace mtc

@@ -1,0 +1,113 @@
+// measure/identity.h — who is who across frames: the people seen in a frame (boxes, keypoints,
+// colour histograms) matched to the people of earlier frames, so that each keeps one id.
+//
+// Matching (IdentityTracker::update): every pair (track, observation) that passes a gate gets a
+// score in [0, 1],
+//   score = (w_iou * IoU(predicted box, box) + w_oks * OKS(predicted keypoints, keypoints)
+//            + w_app * appearance) / (w_iou + w_oks + w_app),
+// where the prediction moves the track's last box and keypoints by its centre velocity over the
+// time since it was last seen, OKS is the COCO keypoint similarity (per-keypoint constants of
+// COCO's evaluation, scale s^2 = box area), and appearance is the mean Bhattacharyya coefficient
+// of the torso and leg colour histograms. The assignment maximising the summed score over gated
+// pairs is found exactly (Hungarian method); a pair scoring under min_score stays unmatched.
+// Gate: IoU >= min_iou, or OKS >= min_oks, or (after a gap, re-identification) appearance >=
+// min_reid_appearance with the centres at most reid_radius box heights apart.
+// Ids: a new observation gets the next id of a counter that starts at 0 and is never reset
+// within a run (reset() keeps it), so an id is never reused. A track unseen for more than
+// max_hidden_s is forgotten; seen again within it, it keeps its id.
+// Capacity: kMaxPeople tracks (visible and hidden). When full, a new observation replaces the
+// track hidden longest, or gets id -1 (not followed) when every track is visible.
+// Frames and units: image px (x right, y down), seconds. No allocation after construction.
+#pragma once
+#include "core/image.h"
+#include "core/status.h"
+#include "measure/geometry.h"
+
+namespace mtc {
+namespace measure {
+
+constexpr int kMaxPeople = 16;     // tracks held at once
+constexpr int kIdKeypoints = 17;   // COCO order: nose, eyes, ears, shoulders, elbows, wrists, hips, knees, ankles
+constexpr int kHistBins = 64;      // 4 x 4 x 4 RGB bins per region
+enum IdRegion { kIdTorso = 0, kIdLegs = 1, kIdRegions = 2 };
+
+// COCO-17 keypoint indices used below.
+enum CocoKeypoint {
+  kCocoNose = 0, kCocoLeftShoulder = 5, kCocoRightShoulder = 6, kCocoLeftWrist = 9, kCocoRightWrist = 10,
+  kCocoLeftHip = 11, kCocoRightHip = 12, kCocoLeftAnkle = 15, kCocoRightAnkle = 16
+};
+
+struct PersonObservation {
+  float xmin = 0, ymin = 0, xmax = 0, ymax = 0;  // box, image px
+  float score = 0;                               // detector confidence
+  Vec2 kp[kIdKeypoints];                         // image px, COCO order
+  float kp_vis[kIdKeypoints] = {};               // [0, 1]; 0 = not seen
+  // Colour histograms (sum 1 each; all zero = not measured), person_histograms() fills them.
+  float hist[kIdRegions][kHistBins] = {};
+};
+
+struct IdentityOptions {
+  double max_hidden_s = 2.0;        // a track unseen longer than this is forgotten
+  float w_iou = 1.f, w_oks = 1.f, w_app = 1.f;
+  float min_iou = 0.05f;            // gate (see header)
+  float min_oks = 0.1f;
+  float min_reid_appearance = 0.8f;
+  float reid_radius = 1.5f;         // box heights (of the observation)
+  float min_score = 0.2f;           // a gated pair scoring under this stays unmatched
+  float velocity_smoothing = 0.5f;  // weight of the newest velocity in its running mean
+  float appearance_smoothing = 0.3f;  // weight of the newest histogram in the track's model
+};
+
+// Per-track state (read-only to callers, for overlays and tests).
+struct IdTrack {
+  int id = -1;
+  PersonObservation last;    // last matched observation
+  double last_seen_s = 0;
+  float vx = 0, vy = 0;      // box-centre velocity, px/s
+  int hits = 0;              // frames matched
+  bool visible = false;      // matched in the last update
+};
+
+class IdentityTracker {
+ public:
+  explicit IdentityTracker(const IdentityOptions& opt = IdentityOptions()) : opt_(opt) {}
+  // Forgets every track; ids keep counting up (never reused within a run).
+  void reset();
+  // Matches the N observations of the frame at TIME_S (seconds, non-decreasing) to the tracks;
+  // IDS[i] receives observation i's id (-1: not followed, capacity). N <= kMaxPeople * 4.
+  Status update(const PersonObservation* obs, int n, double time_s, int* ids);
+  int track_count() const { return count_; }
+  const IdTrack& track(int i) const { return tracks_[i]; }
+  int next_id() const { return next_id_; }
+
+ private:
+  IdentityOptions opt_;
+  IdTrack tracks_[kMaxPeople];
+  int count_ = 0;
+  int next_id_ = 0;
+};
+
+// IoU of two boxes (0 when either is empty).
+float box_iou(const PersonObservation& a, const PersonObservation& b);
+// COCO object keypoint similarity over the keypoints both see (0 when none): mean of
+// exp(-d_i^2 / (2 s^2 k_i^2)), s^2 = area of B's box, k_i = 2 sigma_i of COCO's evaluation.
+float keypoint_similarity(const PersonObservation& a, const PersonObservation& b);
+// Bhattacharyya coefficient of two histograms of kHistBins (1 = identical; 0 when either is empty).
+float histogram_similarity(const float* a, const float* b);
+// Mean over the regions both have measured; NEUTRAL when none.
+float appearance_similarity(const PersonObservation& a, const PersonObservation& b, float neutral = 0.5f);
+
+// Fills O's torso and leg histograms from IMG (RGB8): torso = the quadrilateral hull of the
+// shoulders and hips shrunk to its middle 60 %, legs = hips to ankles, each sampled on a grid of
+// at most 24 x 24 points. Without those keypoints, the upper and lower halves of the box's middle
+// third. A region outside the image stays unmeasured (all zero). No allocation.
+void person_histograms(const ImageU8& img, PersonObservation* o);
+
+// The person with a wrist (either side) nearest to WRIST, or -1 when no wrist seen at least
+// MIN_VIS lies within MAX_DIST px. WRISTS[2 * p + side] and VIS[2 * p + side] (side 0 left, 1
+// right) for the N people. A hand found from person p's wrist is attached to p only when
+// wrist_owner(hand's wrist, ...) == p: a hand nearer someone else's wrist is theirs.
+int wrist_owner(Vec2 wrist, const Vec2* wrists, const float* vis, int n, float max_dist, float min_vis = 0.1f);
+
+}  // namespace measure
+}  // namespace mtc
