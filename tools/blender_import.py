@@ -1,7 +1,7 @@
 # tools/blender_import.py — imports mtc capture's motion.bvh and motion.glb into Blender headless and
 # prints what Blender sees (tests/test_capture.cpp reads the two lines):
 #   blender -b --factory-startup --python tools/blender_import.py -- motion.bvh motion.glb
-# Workarounds for Debian's Blender 3.4 on Python 3.11 / numpy >= 1.24 (ASSETS.md): its BVH importer
+# Workarounds for Debian's Blender 3.4 on Python 3.11 / numpy >= 1.24: its BVH importer
 # opens files with mode "rU", its glTF add-on uses numpy.bool.
 import bpy, builtins, sys
 import numpy

@@ -5,7 +5,7 @@
 //   mtc fit DIR -o OUT.jsonl                           every *.json in DIR, natural order
 //   mtc fit IMAGE|FRAMES_DIR|VIDEO --stage1 -o OUT.jsonl [--models DIR]   run stage 1 first
 // Options: --model FILE (the body model; default models/body.mtcmodel from `make models`, and
-// when that is missing the synthetic skeleton of fit/skeleton.h), --focal F (px; default max(W, H), DESIGN.md), --shape-frames N (φ estimated over the
+// when that is missing the synthetic skeleton of fit/skeleton.h), --focal F (px; default max(W, H), core/camera.h), --shape-frames N (φ estimated over the
 // first N frames, then fixed; default 5), --pof-scale S (multiplies App. D's w_POF: the
 // orientations from the nets' world landmarks are less precise than the paper's POFs), --overlay DIR (PNG per frame: measured 2D keypoints red,
 // fitted keypoints and parts green; needs image input), --cold (no warm start).

@@ -2,7 +2,7 @@
 //
 // Camera frame: metres, x right, y down, z forward (into the scene). Image frame: pixels as in
 // core/image.h. K = [fx 0 cx; 0 fy cy; 0 0 1]; a point X = (x, y, z), z > 0, projects to
-// u = fx x / z + cx, v = fy y / z + cy. Default intrinsics for a W x H frame (DESIGN.md):
+// u = fx x / z + cx, v = fy y / z + cy. Default intrinsics for a W x H frame:
 // fx = fy = max(W, H), cx = W / 2, cy = H / 2 (about 53 degrees across the larger side).
 #pragma once
 #include <algorithm>

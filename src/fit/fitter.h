@@ -7,7 +7,7 @@
 //   dir[p]  : measured unit part orientation P̂ (camera frame, Eq. 3.1) and its confidence.
 //   upper_body: only the upper body is visible; the torso and legs are assumed to point
 //             straight down in the camera frame (Section 4.5) and leg keypoints are ignored.
-// Camera: core/camera.h pinhole, K from --focal or PinholeCamera::default_for (DESIGN.md).
+// Camera: core/camera.h pinhole, K from --focal or PinholeCamera::default_for (core/camera.h).
 // Output: the flat parameter vector psi (source layout: θ axis-angle radians, φ, σ, t metres).
 //
 // Objective (what LmSolver minimises, 1/2 ||r||^2 equals F below exactly):

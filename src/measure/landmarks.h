@@ -1,6 +1,6 @@
 // measure/landmarks.h — named landmark indices of the nets stage 1 runs, so no code uses bare
 // numbers. Index meaning is fixed by the nets (Google's BlazePose GHUM 3D, hand landmark, face
-// mesh; see ../shared/ASSETS.md), documented in MediaPipe's pose/hand/face topology notes.
+// mesh, as `make models` converts them), documented in MediaPipe's pose/hand/face topology notes.
 // "Left"/"right" are the subject's own sides throughout mtc.
 #pragma once
 

@@ -2,7 +2,7 @@
 # prints what arrived, one "MTC file=F key=value ..." line per file, for tests/test_io.cpp. Run:
 #   blender -b --factory-startup --python tools/blender/import_check.py -- FILE...
 # Debian's Blender 3.4 BVH importer opens files with mode 'rU', which Python 3.11 refuses; the
-# wrapper below drops the 'U' (see ASSETS.md). Its glTF importer uses numpy's `np.bool`, which
+# wrapper below drops the 'U'. Its glTF importer uses numpy's `np.bool`, which
 # Debian's numpy 1.24 removed; the alias is put back before importing.
 import builtins
 import sys

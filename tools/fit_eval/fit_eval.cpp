@@ -17,7 +17,7 @@ using namespace mtc;
 using namespace mtc::fit;
 
 namespace {
-// A square 1280 px frame, f = 1280 px by DESIGN.md's default: at 2 m it sees 2 m x 2 m, so the
+// A square 1280 px frame, f = 1280 px by core/camera.h's default: at 2 m it sees 2 m x 2 m, so the
 // whole person is usually in view (hands out of view are not scored, see JointErrors).
 constexpr int kWidth = 1280, kHeight = 1280;
 struct Cond {
