@@ -1,4 +1,4 @@
-// tests/test_track.cpp — stage 3 refinement (track/refine.h) on synthetic frames with ground truth:
+// tests/test_track.cpp — stage 3 refinement (track/tracker.h) on synthetic frames with ground truth:
 // the body model, its UV atlas painted with a procedural pattern (value noise + checker), is
 // rendered over a real photo at known poses; the tracker gets a jittered stage-2 estimate and
 // must bring the mesh back towards the truth.
@@ -23,7 +23,7 @@
 #include "render/raster.h"
 #include "render/texture.h"
 #include "support.h"
-#include "track/refine.h"
+#include "track/tracker.h"
 
 using namespace mtc;
 
@@ -350,244 +350,302 @@ TEST_CASE("refinement with body POF observations; no allocation per frame") {
   CHECK(st.message().find("current frame") != std::string::npos);
 }
 
-TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite differences") {
+namespace {
+// The Jacobian test's problem, built once for all its subcases (doctest runs a test case once per
+// subcase): one refine() with every term on, the dense J at an x off the optimum, and its central
+// differences (step 1e-6 rad / m).
+struct JacobianFixture {
   Scene sc;
-  if (!sc.init()) return;
   track::TrackOptions to;
-  to.rounds = 1;
-  to.w_2d_body = 0.5;  // the optional anchor shares the F^F rows
-  to.w_dz_rel = 2.5;   // the optional pelvis-relative depth rows follow the F_dz rows
-  to.w_stage2 = 3;     // then the stage-2 joint anchor rows
-  to.w_dxy_unseen = 50, to.min_joint_evidence = 1 << 20;  // every joint "unseen": all smoothness rows
-  to.free_hands = true;  // the hands' joints free too (not the default): their blocks are checked as well
-  to.w_theta_prior = 700;  // the θ prior rows last (a weight other than the default's)
   track::Tracker tracker;
-  REQUIRE(tracker.init(&sc.model, sc.src.layout(), sc.cam, kW, kH, to).ok());
   ImageU8 f0, f1;
-  model::Params g0 = truth_pose(0), g1 = truth_pose(1);
-  // Fingers bent, a non-zero shape and expression, so every term has non-trivial derivatives.
-  for (int j = model::kNumBodyJoints; j < model::kNumJoints; ++j) g1.theta[j][0] = 0.2 + 0.01 * j, g1.theta[j][2] = 0.1;
-  g0.phi[0] = g1.phi[0] = 0.5;
-  g1.sigma[0] = 0.3;
-  sc.render_frame(g0, &f0);
-  sc.render_frame(g1, &f1);
+  model::Params g0, g1, plus;
   fit::FitFrame obs;
-  observe(sc, g1, 0.05, 1.0, 9, &obs);
-  model::Params plus;
   track::TrackReport rep;
-  REQUIRE(tracker.refine(f0, g0, f1, jittered(g1, 3), &obs, &plus, &rep).ok());
-  REQUIRE(rep.refined);
-  const int m = tracker.last_num_residuals(), n = tracker.last_num_parameters();
-  REQUIRE(n == rep.free_params);
-  REQUIRE(n > 3 * model::kNumBodyJoints + 3);  // the hand joints are free
-  std::vector<double> x(n), r(m), J(size_t(m) * n), rp(m), rm(m);
-  tracker.pack(plus, x.data());
-  for (int c = 0; c < n; ++c) x[c] += 0.01 * std::sin(1.3 * c);  // off the optimum
-  REQUIRE(tracker.evaluate_last(x.data(), r.data(), J.data()));
+  int m = 0, n = 0;
+  std::vector<double> x, r, J, Jn;
+  bool built = false, ok = false;
 
-  // Residual values: F_tex rows are sqrt(2 w stride) (Π(v) − v') with v from model::Evaluator.
+  bool build() {
+    if (!sc.init()) return false;
+    to.rounds = 1;
+    to.w_2d_body = 0.5;  // the optional anchor follows the F^F rows
+    to.w_dz_rel = 2.5;   // the optional pelvis-relative depth rows follow the F_dz rows
+    to.w_stage2 = 3;     // then the stage-2 joint anchor rows
+    to.w_dxy_unseen = 50, to.min_joint_evidence = 1 << 20;  // every joint "unseen": all smoothness rows
+    to.free_hands = true;    // the hands' joints free too: their blocks are checked as well
+    to.w_theta_prior = 700;  // the θ prior rows last (a weight other than the default's)
+    REQUIRE(tracker.init(&sc.model, sc.src.layout(), sc.cam, kW, kH, to).ok());
+    g0 = truth_pose(0), g1 = truth_pose(1);
+    // Fingers bent, a non-zero shape and expression, so every term has non-trivial derivatives.
+    for (int j = model::kNumBodyJoints; j < model::kNumJoints; ++j) g1.theta[j][0] = 0.2 + 0.01 * j, g1.theta[j][2] = 0.1;
+    g0.phi[0] = g1.phi[0] = 0.5;
+    g1.sigma[0] = 0.3;
+    sc.render_frame(g0, &f0);
+    sc.render_frame(g1, &f1);
+    observe(sc, g1, 0.05, 1.0, 9, &obs);
+    REQUIRE(tracker.refine(f0, g0, f1, jittered(g1, 3), &obs, &plus, &rep).ok());
+    REQUIRE(rep.refined);
+    m = tracker.last_num_residuals(), n = tracker.last_num_parameters();
+    REQUIRE(n == rep.free_params);
+    REQUIRE(n > 3 * model::kNumBodyJoints + 3);  // the hand joints are free
+    x.resize(n), r.resize(m), J.resize(size_t(m) * n), Jn.resize(size_t(m) * n);
+    tracker.pack(plus, x.data());
+    for (int c = 0; c < n; ++c) x[c] += 0.01 * std::sin(1.3 * c);  // off the optimum
+    REQUIRE(tracker.evaluate_last(x.data(), r.data(), J.data()));
+    const double h = 1e-6;
+    std::vector<double> rp(m), rm(m);
+    for (int c = 0; c < n; ++c) {
+      std::vector<double> xp = x, xm = x;
+      xp[c] += h, xm[c] -= h;
+      REQUIRE(tracker.evaluate_last(xp.data(), rp.data(), nullptr));
+      REQUIRE(tracker.evaluate_last(xm.data(), rm.data(), nullptr));
+      for (int i = 0; i < m; ++i) Jn[size_t(i) * n + c] = (rp[i] - rm[i]) / (2 * h);
+    }
+    return true;
+  }
+  // The rows each term must have, from the report (independent of the tracker's row list).
+  int expected_rows(track::Term t) const {
+    switch (t) {
+      case track::Term::kTexture: return 2 * rep.tex_vertices;
+      case track::Term::kDepth: return model::kNumBodyJoints;
+      case track::Term::kDepthRelative: return model::kNumBodyJoints - 1;
+      case track::Term::kStage2Pull: return 3 * model::kNumBodyJoints;
+      case track::Term::kUnseen: return 3 * rep.unseen_joints;
+      case track::Term::kPof: return 3 * rep.pof_parts;
+      case track::Term::kFace: return 2 * rep.face_points;
+      case track::Term::kBody2d: return 2 * rep.body_points;
+      case track::Term::kThetaPrior: return 3 * tracker.num_free_joints();
+    }
+    return -1;
+  }
+};
+}  // namespace
+
+TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite differences") {
+  static JacobianFixture fx;
+  if (!fx.built) {
+    fx.built = true;
+    fx.ok = fx.build();
+  }
+  if (!fx.ok) return;  // no model (or the build failed above, reported there)
+  Scene& sc = fx.sc;
+  const track::TrackOptions& to = fx.to;
+  track::Tracker& tracker = fx.tracker;
+  const track::TrackReport& rep = fx.rep;
+  const int m = fx.m, n = fx.n;
+  const std::vector<double>& x = fx.x;
+  const std::vector<double>& r = fx.r;
+  const std::vector<double>& J = fx.J;
+
+  // The term list's rows: each term where the report says, in the list's order, covering r.
   {
-    model::Params p = plus;
-    p.phi[0] = g0.phi[0];  // φ_{i+1}^+ = φ_i^+
-    // x = (θ of the free joints in the tracker's order, t); free: the body and the hands' joints.
-    int s = 0;
-    for (int j = 0; j < model::kNumJoints; ++j) {
-      const bool body = j < model::kNumBodyJoints, hand = sc.src.layout().joint_stage[j] >= 0;
-      if (body || hand) ++s;
+    int row = 0;
+    for (int t = 0; t < track::kNumTerms; ++t) {
+      CHECK(tracker.term_first_row(track::Term(t)) == row);
+      CHECK(tracker.term_rows(track::Term(t)) == fx.expected_rows(track::Term(t)));
+      row += fx.expected_rows(track::Term(t));
     }
-    REQUIRE(tracker.num_free_joints() == s);
-    for (s = 0; s < tracker.num_free_joints(); ++s)
-      for (int a = 0; a < 3; ++a) p.theta[tracker.free_joint(s)][a] = x[3 * s + a];
-    for (int a = 0; a < 3; ++a) p.t[a] = x[3 * s + a];
-    std::vector<double> V(3 * size_t(sc.model.num_vertices()));
-    sc.ev.vertices(p, V.data(), nullptr, 0, nullptr);
-    const double st = std::sqrt(2.0 * to.w_tex * to.vertex_stride);
-    double worst = 0;
-    for (int i = 0; i < tracker.num_tex_vertices(); ++i) {
-      double uv[2];
-      sc.cam.project(&V[3 * size_t(tracker.tex_vertex_ids()[i])], uv);
-      // robust F_tex: r = st g e, g = sqrt(ρ(|e|²) / |e|²), ρ(s) = c² log(1 + s / c²)
-      const double e[2] = {uv[0] - tracker.tex_destinations()[2 * i], uv[1] - tracker.tex_destinations()[2 * i + 1]};
-      const double sq = e[0] * e[0] + e[1] * e[1], c2 = to.tex_robust_px * to.tex_robust_px;
-      const double g = sq > 1e-12 ? std::sqrt(c2 * std::log1p(sq / c2) / sq) : 1.0;
-      for (int a = 0; a < 2; ++a) worst = std::max(worst, std::fabs(r[2 * i + a] - st * g * e[a]));
-    }
-    MESSAGE("F_tex residuals vs the robust residual of model::Evaluator projections: max difference " << worst);
-    REQUIRE(to.tex_robust_px > 0);
-    CHECK(worst < 1e-9);
+    REQUIRE(row == m);
+    REQUIRE(rep.unseen_joints == model::kNumBodyJoints - 1);
+    REQUIRE(rep.pof_parts > 40);  // body + both hands
+    REQUIRE(rep.face_points > 0);
+    REQUIRE(rep.body_points > 0);
   }
 
-  // Central differences, step 1e-6 (rad / m); errors per block relative to the block's largest entry.
-  const double h = 1e-6;
-  std::vector<double> Jn(size_t(m) * n);
-  for (int c = 0; c < n; ++c) {
-    std::vector<double> xp = x, xm = x;
-    xp[c] += h, xm[c] -= h;
-    REQUIRE(tracker.evaluate_last(xp.data(), rp.data(), nullptr));
-    REQUIRE(tracker.evaluate_last(xm.data(), rm.data(), nullptr));
-    for (int i = 0; i < m; ++i) Jn[size_t(i) * n + c] = (rp[i] - rm[i]) / (2 * h);
-  }
-  const int nt = 2 * rep.tex_vertices, nz = 2 * model::kNumBodyJoints - 1, npof = 3 * rep.pof_parts, nf = 2 * (rep.face_points + rep.body_points);
-  const int ns = 3 * model::kNumBodyJoints + 3 * rep.unseen_joints;
-  REQUIRE(rep.unseen_joints == model::kNumBodyJoints - 1);
-  const int nth = 3 * tracker.num_free_joints();  // θ prior: 3 rows per free joint
-  REQUIRE(nt + nz + ns + npof + nf + nth == m);
-  {  // the θ prior's residuals: sqrt(2 w) (θ_k − θ_k of stage 2's input), in the free joints' order
-    const model::Params s2 = jittered(g1, 3);
-    double worst = 0;
-    for (int q = 0; q < tracker.num_free_joints(); ++q)
-      for (int a = 0; a < 3; ++a)
-        worst = std::max(worst, std::fabs(r[m - nth + 3 * q + a] -
-                                          std::sqrt(2.0 * to.w_theta_prior) * (x[3 * q + a] - s2.theta[tracker.free_joint(q)][a])));
-    CHECK(worst < 1e-12);
-  }
-  REQUIRE(rep.pof_parts > 40);  // body + both hands
-  REQUIRE(rep.face_points > 0);
-  REQUIRE(rep.body_points > 0);
-  const char* names[6] = {"F_tex (Eq. 3.14)", "F_dz (Eq. 3.15) + pelvis-relative", "stage-2 joint anchor + unseen smoothness",
-                          "F_POF (Eq. 3.5, body + hands)", "F^F (Eq. 3.9) + body 2D anchor", "θ prior (w_theta_prior)"};
-  const int first[7] = {0, nt, nt + nz, nt + nz + ns, nt + nz + ns + npof, nt + nz + ns + npof + nf, m};
-  for (int b = 0; b < 6; ++b) {
-    double err = 0, big = 0;
-    for (int i = first[b]; i < first[b + 1]; ++i)
-      for (int c = 0; c < n; ++c) {
-        const double a = J[size_t(i) * n + c], d = Jn[size_t(i) * n + c];
-        err = std::max(err, std::fabs(a - d));
-        big = std::max(big, std::fabs(d));
+  // One subcase per term: its rows of J against the central differences, relative to the block's
+  // largest entry.
+  for (int t = 0; t < track::kNumTerms; ++t) {
+    const track::Term term = track::Term(t);
+    SUBCASE(track::term_name(term)) {
+      const int first = tracker.term_first_row(term), rows = tracker.term_rows(term);
+      REQUIRE(rows > 0);
+      double err = 0, big = 0;
+      for (int i = first; i < first + rows; ++i)
+        for (int c = 0; c < n; ++c) {
+          const double a = J[size_t(i) * n + c], d = fx.Jn[size_t(i) * n + c];
+          err = std::max(err, std::fabs(a - d));
+          big = std::max(big, std::fabs(d));
+        }
+      MESSAGE(std::string(track::term_name(term)) << ": rows " << rows << ", max |J - J_fd| " << err << " (largest entry " << big << ")");
+      CHECK(big > 0);
+      CHECK(err <= 1e-5 * std::max(1.0, big));
+
+      if (term == track::Term::kTexture) {
+        // Residual values: F_tex rows are sqrt(2 w stride) g (Π(v) − v') with v from model::Evaluator.
+        model::Params p = fx.plus;
+        p.phi[0] = fx.g0.phi[0];  // φ_{i+1}^+ = φ_i^+
+        // x = (θ of the free joints in the tracker's order, t); free: the body and the hands' joints.
+        int s = 0;
+        for (int j = 0; j < model::kNumJoints; ++j) {
+          const bool body = j < model::kNumBodyJoints, hand = sc.src.layout().joint_stage[j] >= 0;
+          if (body || hand) ++s;
+        }
+        REQUIRE(tracker.num_free_joints() == s);
+        for (s = 0; s < tracker.num_free_joints(); ++s)
+          for (int a = 0; a < 3; ++a) p.theta[tracker.free_joint(s)][a] = x[3 * s + a];
+        for (int a = 0; a < 3; ++a) p.t[a] = x[3 * s + a];
+        std::vector<double> V(3 * size_t(sc.model.num_vertices()));
+        sc.ev.vertices(p, V.data(), nullptr, 0, nullptr);
+        const double st = std::sqrt(2.0 * to.w_tex * to.vertex_stride);
+        double worst = 0;
+        for (int i = 0; i < tracker.num_tex_vertices(); ++i) {
+          double uv[2];
+          sc.cam.project(&V[3 * size_t(tracker.tex_vertex_ids()[i])], uv);
+          // robust F_tex: r = st g e, g = sqrt(ρ(|e|²) / |e|²), ρ(s) = c² log(1 + s / c²)
+          const double e[2] = {uv[0] - tracker.tex_destinations()[2 * i], uv[1] - tracker.tex_destinations()[2 * i + 1]};
+          const double sq = e[0] * e[0] + e[1] * e[1], c2 = to.tex_robust_px * to.tex_robust_px;
+          const double g = sq > 1e-12 ? std::sqrt(c2 * std::log1p(sq / c2) / sq) : 1.0;
+          for (int a = 0; a < 2; ++a) worst = std::max(worst, std::fabs(r[2 * i + a] - st * g * e[a]));
+        }
+        MESSAGE("F_tex residuals vs the robust residual of model::Evaluator projections: max difference " << worst);
+        REQUIRE(to.tex_robust_px > 0);
+        CHECK(worst < 1e-9);
       }
-    MESSAGE(std::string(names[b]) << ": rows " << first[b + 1] - first[b] << ", max |J - J_fd| " << err << " (largest entry " << big
-                     << ")");
-    CHECK(big > 0);
-    CHECK(err <= 1e-5 * std::max(1.0, big));
+      if (term == track::Term::kThetaPrior) {
+        // Residuals: sqrt(2 w) (θ_k − θ_k of stage 2's input), in the free joints' order.
+        const model::Params s2 = jittered(fx.g1, 3);
+        double worst = 0;
+        for (int q = 0; q < tracker.num_free_joints(); ++q)
+          for (int a = 0; a < 3; ++a)
+            worst = std::max(worst, std::fabs(r[first + 3 * q + a] - std::sqrt(2.0 * to.w_theta_prior) *
+                                                                        (x[3 * q + a] - s2.theta[tracker.free_joint(q)][a])));
+        CHECK(worst < 1e-12);
+      }
+    }
   }
-
   // What the LM uses: g = Jᵀr from the compact F_tex Jacobians must be that of the dense J checked
   // above, the residuals the same, and A (lower triangle) = JᵀJ, except that with tex_irls (the default)
   // each F_tex vertex's 2 rows J_v = W_v K_v (K_v = dΠ/dx, W_v = dr̃/de, the 2 x 2 robust factor)
   // enter as 2 w_tex stride ρ'(s_v) K_vᵀ K_v (IRLS curvature): K_v recovered here as W_v⁻¹ J_v with
-  // W_v from the vertex's own residual (refine.h: W = s_tex (g I + 2 g'(s) e eᵀ)).
+  // W_v from the vertex's own residual (track/term_texture.h: W = s_tex (g I + 2 g'(s) e eᵀ)).
   // Both forms: this tracker (tex_irls false, the default) and a second one with tex_irls, set up by
   // the same refine() (one round: the F_tex vertices and flow destinations come before the LM).
-  REQUIRE(!to.tex_irls);
-  track::TrackOptions to_irls = to;
-  to_irls.tex_irls = true;
-  track::Tracker tracker_irls;
-  REQUIRE(tracker_irls.init(&sc.model, sc.src.layout(), sc.cam, kW, kH, to_irls).ok());
-  {
-    model::Params plus_irls;
-    REQUIRE(tracker_irls.refine(f0, g0, f1, jittered(g1, 3), &obs, &plus_irls, nullptr).ok());
-    REQUIRE(tracker_irls.num_tex_vertices() == tracker.num_tex_vertices());
-    REQUIRE(tracker_irls.last_num_residuals() == m);
-    REQUIRE(std::memcmp(tracker_irls.tex_destinations(), tracker.tex_destinations(),
-                        sizeof(double) * 2 * size_t(tracker.num_tex_vertices())) == 0);
-  }
-  for (const bool irls : {false, true}) {
-    std::vector<double> A(size_t(n) * n, 0.0), g(n, 0.0), r2(m);
-    REQUIRE((irls ? tracker_irls : tracker).evaluate_last_normal(x.data(), r2.data(), A.data(), g.data()));
-    // Reference rows: the dense J; with IRLS the F_tex pairs replaced by sqrt(2 w_tex stride ρ') K_v.
-    std::vector<double> Jh = J;
-    const double st = std::sqrt(2.0 * to.w_tex * to.vertex_stride), c2 = to.tex_robust_px * to.tex_robust_px;
-    for (int i = 0; irls && i < tracker.num_tex_vertices(); ++i) {
-      const double gi = r[2 * i] / st, gj = r[2 * i + 1] / st;  // g e
-      const double ge = std::hypot(gi, gj);                     // g |e| = sqrt(ρ(s))
-      // s from ρ(s) = c² log(1 + s/c²) = ge²
-      const double sq = c2 * std::expm1(ge * ge / c2);
-      const double rho = ge * ge, drho = 1 / (1 + sq / c2);
-      const double gv = sq > 1e-12 ? std::sqrt(rho / sq) : 1.0;
-      const double dg = sq > 1e-12 ? (drho / sq - rho / (sq * sq)) / (2 * gv) : -1 / (4 * c2);
-      const double e0 = gi / gv, e1 = gj / gv;
-      const double w00 = st * (gv + 2 * dg * e0 * e0), w01 = st * 2 * dg * e0 * e1, w11 = st * (gv + 2 * dg * e1 * e1);
-      const double det = w00 * w11 - w01 * w01, k = st * std::sqrt(drho);
-      for (int c = 0; c < n; ++c) {
-        const double j0 = J[size_t(2 * i) * n + c], j1 = J[size_t(2 * i + 1) * n + c];
-        Jh[size_t(2 * i) * n + c] = k * (w11 * j0 - w01 * j1) / det;
-        Jh[size_t(2 * i + 1) * n + c] = k * (-w01 * j0 + w00 * j1) / det;
-      }
+  SUBCASE("normal equations, Gauss-Newton and IRLS curvature of F_tex") {
+    REQUIRE(!to.tex_irls);
+    track::TrackOptions to_irls = to;
+    to_irls.tex_irls = true;
+    track::Tracker tracker_irls;
+    REQUIRE(tracker_irls.init(&sc.model, sc.src.layout(), sc.cam, kW, kH, to_irls).ok());
+    {
+      model::Params plus_irls;
+      REQUIRE(tracker_irls.refine(fx.f0, fx.g0, fx.f1, jittered(fx.g1, 3), &fx.obs, &plus_irls, nullptr).ok());
+      REQUIRE(tracker_irls.num_tex_vertices() == tracker.num_tex_vertices());
+      REQUIRE(tracker_irls.last_num_residuals() == m);
+      REQUIRE(std::memcmp(tracker_irls.tex_destinations(), tracker.tex_destinations(),
+                          sizeof(double) * 2 * size_t(tracker.num_tex_vertices())) == 0);
     }
-    // Each entry against its own scale: |A_ab| <= sqrt(A_aa A_bb), |(Jᵀr)_a| <= |J_a| |r|.
-    std::vector<double> diag(n, 0.0), diagh(n, 0.0);
-    double rr = 0;
-    for (int i = 0; i < m; ++i) rr += r[i] * r[i];
-    for (int a = 0; a < n; ++a)
-      for (int i = 0; i < m; ++i)
-        diag[a] += J[size_t(i) * n + a] * J[size_t(i) * n + a], diagh[a] += Jh[size_t(i) * n + a] * Jh[size_t(i) * n + a];
-    double rerr = 0, aerr = 0, gerr = 0, abig = 0, adiff = 0;
-    for (int i = 0; i < m; ++i) rerr = std::max(rerr, std::fabs(r2[i] - r[i]) / (1 + std::fabs(r[i])));
-    for (int a = 0; a < n; ++a) {
-      double ga = 0;
-      for (int i = 0; i < m; ++i) ga += J[size_t(i) * n + a] * r[i];
-      gerr = std::max(gerr, std::fabs(g[a] - ga) / (std::sqrt(diag[a] * rr) + 1e-300));
-      for (int b = 0; b <= a; ++b) {
-        double s = 0, s_gn = 0;
-        for (int i = 0; i < m; ++i) s += Jh[size_t(i) * n + a] * Jh[size_t(i) * n + b], s_gn += J[size_t(i) * n + a] * J[size_t(i) * n + b];
-        aerr = std::max(aerr, std::fabs(A[size_t(a) * n + b] - s) / (std::sqrt(diagh[a] * diagh[b]) + 1e-300));
-        adiff = std::max(adiff, std::fabs(s - s_gn) / (std::sqrt(diagh[a] * diagh[b]) + 1e-300));
-        abig = std::max(abig, std::fabs(s));
+    for (const bool irls : {false, true}) {
+      std::vector<double> A(size_t(n) * n, 0.0), g(n, 0.0), r2(m);
+      REQUIRE((irls ? tracker_irls : tracker).evaluate_last_normal(x.data(), r2.data(), A.data(), g.data()));
+      // Reference rows: the dense J; with IRLS the F_tex pairs replaced by sqrt(2 w_tex stride ρ') K_v.
+      std::vector<double> Jh = J;
+      const double st = std::sqrt(2.0 * to.w_tex * to.vertex_stride), c2 = to.tex_robust_px * to.tex_robust_px;
+      for (int i = 0; irls && i < tracker.num_tex_vertices(); ++i) {
+        const double gi = r[2 * i] / st, gj = r[2 * i + 1] / st;  // g e
+        const double ge = std::hypot(gi, gj);                     // g |e| = sqrt(ρ(s))
+        // s from ρ(s) = c² log(1 + s/c²) = ge²
+        const double sq = c2 * std::expm1(ge * ge / c2);
+        const double rho = ge * ge, drho = 1 / (1 + sq / c2);
+        const double gv = sq > 1e-12 ? std::sqrt(rho / sq) : 1.0;
+        const double dg = sq > 1e-12 ? (drho / sq - rho / (sq * sq)) / (2 * gv) : -1 / (4 * c2);
+        const double e0 = gi / gv, e1 = gj / gv;
+        const double w00 = st * (gv + 2 * dg * e0 * e0), w01 = st * 2 * dg * e0 * e1, w11 = st * (gv + 2 * dg * e1 * e1);
+        const double det = w00 * w11 - w01 * w01, k = st * std::sqrt(drho);
+        for (int c = 0; c < n; ++c) {
+          const double j0 = J[size_t(2 * i) * n + c], j1 = J[size_t(2 * i + 1) * n + c];
+          Jh[size_t(2 * i) * n + c] = k * (w11 * j0 - w01 * j1) / det;
+          Jh[size_t(2 * i + 1) * n + c] = k * (-w01 * j0 + w00 * j1) / det;
+        }
       }
+      // Each entry against its own scale: |A_ab| <= sqrt(A_aa A_bb), |(Jᵀr)_a| <= |J_a| |r|.
+      std::vector<double> diag(n, 0.0), diagh(n, 0.0);
+      double rr = 0;
+      for (int i = 0; i < m; ++i) rr += r[i] * r[i];
+      for (int a = 0; a < n; ++a)
+        for (int i = 0; i < m; ++i)
+          diag[a] += J[size_t(i) * n + a] * J[size_t(i) * n + a], diagh[a] += Jh[size_t(i) * n + a] * Jh[size_t(i) * n + a];
+      double rerr = 0, aerr = 0, gerr = 0, abig = 0, adiff = 0;
+      for (int i = 0; i < m; ++i) rerr = std::max(rerr, std::fabs(r2[i] - r[i]) / (1 + std::fabs(r[i])));
+      for (int a = 0; a < n; ++a) {
+        double ga = 0;
+        for (int i = 0; i < m; ++i) ga += J[size_t(i) * n + a] * r[i];
+        gerr = std::max(gerr, std::fabs(g[a] - ga) / (std::sqrt(diag[a] * rr) + 1e-300));
+        for (int b = 0; b <= a; ++b) {
+          double s = 0, s_gn = 0;
+          for (int i = 0; i < m; ++i) s += Jh[size_t(i) * n + a] * Jh[size_t(i) * n + b], s_gn += J[size_t(i) * n + a] * J[size_t(i) * n + b];
+          aerr = std::max(aerr, std::fabs(A[size_t(a) * n + b] - s) / (std::sqrt(diagh[a] * diagh[b]) + 1e-300));
+          adiff = std::max(adiff, std::fabs(s - s_gn) / (std::sqrt(diagh[a] * diagh[b]) + 1e-300));
+          abig = std::max(abig, std::fabs(s));
+        }
+      }
+      MESSAGE(std::string(irls ? "IRLS" : "Gauss-Newton") << " curvature vs JᵀJ: max relative difference " << adiff);
+      if (irls) CHECK(adiff > 1e-3);  // the robust F_tex makes them differ (the check below tells them apart)
+      else CHECK(adiff == 0);
+      MESSAGE("normal equations from the F_tex moments (term_texture.h) and the other rows: max relative |r - r_dense| " << rerr
+              << ", |A - A_ref| " << aerr << ", |g - Jᵀr| " << gerr << " (each entry over its Cauchy-Schwarz scale)");
+      CHECK(rerr < 1e-12);
+      CHECK(abig > 0);
+      CHECK(aerr <= 1e-11);
+      CHECK(gerr <= 1e-11);
     }
-    MESSAGE(std::string(irls ? "IRLS" : "Gauss-Newton") << " curvature vs JᵀJ: max relative difference " << adiff);
-    if (irls) CHECK(adiff > 1e-3);  // the robust F_tex makes them differ (the check below tells them apart)
-    else CHECK(adiff == 0);
-    MESSAGE("normal equations from the F_tex moments (tex_normal_) and the other rows: max relative |r - r_dense| " << rerr
-            << ", |A - A_ref| " << aerr << ", |g - Jᵀr| " << gerr << " (each entry over its Cauchy-Schwarz scale)");
-    CHECK(rerr < 1e-12);
-    CHECK(abig > 0);
-    CHECK(aerr <= 1e-11);
-    CHECK(gerr <= 1e-11);
   }
 
   // The other rows alone (F_Δz, F_Δz,rel, F_s2, unseen, F_POF with the hands, F^F, the body 2D
-  // anchor; other_moments_), where F_tex's larger entries cannot hide their errors: a
+  // anchor; Tracker::other_normal_), where F_tex's larger entries cannot hide their errors: a
   // tracker with w_tex = 0 (its F_tex rows are zeros), set up by the same refine() (one round: the
   // same vertices and rows before the LM), against JᵀJ, Jᵀr of its dense rows, each entry over the
   // Cauchy-Schwarz scale of the other rows.
-  track::TrackOptions to_rows = to;
-  to_rows.w_tex = 0;
-  track::Tracker tracker_rows;
-  REQUIRE(tracker_rows.init(&sc.model, sc.src.layout(), sc.cam, kW, kH, to_rows).ok());
-  {
-    model::Params plus_rows;
-    track::TrackReport rep_rows;
-    REQUIRE(tracker_rows.refine(f0, g0, f1, jittered(g1, 3), &obs, &plus_rows, &rep_rows).ok());
-    REQUIRE(tracker_rows.last_num_residuals() == m);
-    REQUIRE(tracker_rows.last_num_parameters() == n);
-    REQUIRE(rep_rows.unseen_joints == rep.unseen_joints);
-    REQUIRE(rep_rows.pof_parts == rep.pof_parts);
-    REQUIRE(rep_rows.face_points == rep.face_points);
-  }
-  {
-    std::vector<double> Jo(size_t(m) * n), ro(m), A(size_t(n) * n, 0.0), g(n, 0.0), r2(m);
-    REQUIRE(tracker_rows.evaluate_last(x.data(), ro.data(), Jo.data()));
-    REQUIRE(tracker_rows.evaluate_last_normal(x.data(), r2.data(), A.data(), g.data()));
-    double tex_abs = 0, rerr = 0;
-    for (int i = 0; i < nt; ++i)
-      for (int c = 0; c < n; ++c) tex_abs = std::max(tex_abs, std::fabs(Jo[size_t(i) * n + c]));
-    for (int i = 0; i < m; ++i) rerr = std::max(rerr, std::fabs(r2[i] - ro[i]));
-    CHECK(tex_abs == 0);  // only the other rows are left
-    CHECK(rerr == 0);     // the same residuals (other_rows_)
-    std::vector<double> diag(n, 0.0);
-    double rr = 0;
-    for (int i = nt; i < m; ++i) rr += ro[i] * ro[i];
-    for (int a = 0; a < n; ++a)
-      for (int i = nt; i < m; ++i) diag[a] += Jo[size_t(i) * n + a] * Jo[size_t(i) * n + a];
-    double aerr = 0, gerr = 0;
-    int zero_cols = 0;
-    for (int a = 0; a < n; ++a) {
-      zero_cols += diag[a] == 0;
-      double ga = 0;
-      for (int i = nt; i < m; ++i) ga += Jo[size_t(i) * n + a] * ro[i];
-      gerr = std::max(gerr, std::fabs(g[a] - ga) / (std::sqrt(diag[a] * rr) + 1e-300));
-      for (int b = 0; b <= a; ++b) {
-        double s = 0;
-        for (int i = nt; i < m; ++i) s += Jo[size_t(i) * n + a] * Jo[size_t(i) * n + b];
-        aerr = std::max(aerr, std::fabs(A[size_t(a) * n + b] - s) / (std::sqrt(diag[a] * diag[b]) + 1e-300));
-      }
+  SUBCASE("normal equations of the rows after F_tex alone") {
+    const int nt = tracker.term_rows(track::Term::kTexture);
+    track::TrackOptions to_rows = to;
+    to_rows.w_tex = 0;
+    track::Tracker tracker_rows;
+    REQUIRE(tracker_rows.init(&sc.model, sc.src.layout(), sc.cam, kW, kH, to_rows).ok());
+    {
+      model::Params plus_rows;
+      track::TrackReport rep_rows;
+      REQUIRE(tracker_rows.refine(fx.f0, fx.g0, fx.f1, jittered(fx.g1, 3), &fx.obs, &plus_rows, &rep_rows).ok());
+      REQUIRE(tracker_rows.last_num_residuals() == m);
+      REQUIRE(tracker_rows.last_num_parameters() == n);
+      REQUIRE(rep_rows.unseen_joints == rep.unseen_joints);
+      REQUIRE(rep_rows.pof_parts == rep.pof_parts);
+      REQUIRE(rep_rows.face_points == rep.face_points);
     }
-    MESSAGE("normal equations of the other rows alone (other_moments_): " << m - nt << " rows, max relative |A - JᵀJ| "
-            << aerr << ", |g - Jᵀr| " << gerr << " (each entry over its Cauchy-Schwarz scale; " << zero_cols
-            << " columns no other row touches)");
-    CHECK(aerr <= 1e-9);
-    CHECK(gerr <= 1e-9);
+    {
+      std::vector<double> Jo(size_t(m) * n), ro(m), A(size_t(n) * n, 0.0), g(n, 0.0), r2(m);
+      REQUIRE(tracker_rows.evaluate_last(x.data(), ro.data(), Jo.data()));
+      REQUIRE(tracker_rows.evaluate_last_normal(x.data(), r2.data(), A.data(), g.data()));
+      double tex_abs = 0, rerr = 0;
+      for (int i = 0; i < nt; ++i)
+        for (int c = 0; c < n; ++c) tex_abs = std::max(tex_abs, std::fabs(Jo[size_t(i) * n + c]));
+      for (int i = 0; i < m; ++i) rerr = std::max(rerr, std::fabs(r2[i] - ro[i]));
+      CHECK(tex_abs == 0);  // only the other rows are left
+      CHECK(rerr == 0);     // the same residuals (Tracker::other_residuals_)
+      std::vector<double> diag(n, 0.0);
+      double rr = 0;
+      for (int i = nt; i < m; ++i) rr += ro[i] * ro[i];
+      for (int a = 0; a < n; ++a)
+        for (int i = nt; i < m; ++i) diag[a] += Jo[size_t(i) * n + a] * Jo[size_t(i) * n + a];
+      double aerr = 0, gerr = 0;
+      int zero_cols = 0;
+      for (int a = 0; a < n; ++a) {
+        zero_cols += diag[a] == 0;
+        double ga = 0;
+        for (int i = nt; i < m; ++i) ga += Jo[size_t(i) * n + a] * ro[i];
+        gerr = std::max(gerr, std::fabs(g[a] - ga) / (std::sqrt(diag[a] * rr) + 1e-300));
+        for (int b = 0; b <= a; ++b) {
+          double s = 0;
+          for (int i = nt; i < m; ++i) s += Jo[size_t(i) * n + a] * Jo[size_t(i) * n + b];
+          aerr = std::max(aerr, std::fabs(A[size_t(a) * n + b] - s) / (std::sqrt(diag[a] * diag[b]) + 1e-300));
+        }
+      }
+      MESSAGE("normal equations of the other rows alone: " << m - nt << " rows, max relative |A - JᵀJ| "
+              << aerr << ", |g - Jᵀr| " << gerr << " (each entry over its Cauchy-Schwarz scale; " << zero_cols
+              << " columns no other row touches)");
+      CHECK(aerr <= 1e-9);
+      CHECK(gerr <= 1e-9);
+    }
   }
 }
 

@@ -54,7 +54,7 @@
 #include "io/desc.h"
 #include "measure/frontend.h"
 #include "measure/measurements.h"
-#include "track/refine.h"
+#include "track/tracker.h"
 
 namespace mtc {
 namespace capture {
@@ -78,7 +78,7 @@ struct CaptureOptions {
   bool upper_body = false;  // Section 4.5: torso and legs assumed to point down, legs ignored
   double focal_px = 0;      // 0: default_for (max(W, H))
   bool track = true;        // stage 3 on video with the body model (--no-track: off)
-  track::TrackOptions track_options;  // stage 3's weights, rounds, flow (track/refine.h)
+  track::TrackOptions track_options;  // stage 3's weights, rounds, flow (track/options.h)
   bool video = true;        // frames are consecutive (ROI tracking, warm starts)
   double fps = 30;          // frame rate of the input (timestamps of the ROI smoothing, stage 1)
   int shape_frames = 5;     // frames over which φ is averaged before it is held (Section 3.3.2)

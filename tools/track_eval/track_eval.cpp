@@ -57,7 +57,7 @@
 #include "model/body_model.h"
 #include "render/raster.h"
 #include "render/texture.h"
-#include "track/refine.h"
+#include "track/tracker.h"
 
 using namespace mtc;
 namespace M = mtc::model;
