@@ -6,7 +6,7 @@
 namespace mtc {
 namespace track {
 
-void KeypointTerm::init(Kind kind, const TrackOptions& opt, const PinholeCamera& cam) {
+void FaceTerm::init(Kind kind, const TrackOptions& opt, const PinholeCamera& cam) {
   kind_ = kind;
   weight_ = kind == Kind::kFace ? opt.w_face : opt.w_2d_body;
   min_conf_ = opt.min_confidence;
@@ -15,7 +15,7 @@ void KeypointTerm::init(Kind kind, const TrackOptions& opt, const PinholeCamera&
   n_ = 0;
 }
 
-void KeypointTerm::collect(const fit::Layout& L, const fit::FitFrame& obs, Keypoints* kp) {
+void FaceTerm::collect(const fit::Layout& L, const fit::FitFrame& obs, Keypoints* kp) {
   const double w = weight_;
   if (!(w > 0)) return;
   const bool want_face = kind_ == Kind::kFace;
@@ -37,7 +37,7 @@ void KeypointTerm::collect(const fit::Layout& L, const fit::FitFrame& obs, Keypo
   }
 }
 
-bool KeypointTerm::residuals(const Kinematics& kin, const Keypoints& kp, PointRows& rows, double* r, double* J) const {
+bool FaceTerm::residuals(const Kinematics& kin, const Keypoints& kp, PointRows& rows, double* r, double* J) const {
   const bool want = J != nullptr;
   const int nf = kin.num_params();
   uint8_t* um = rows.marks.data();
@@ -69,7 +69,7 @@ bool KeypointTerm::residuals(const Kinematics& kin, const Keypoints& kp, PointRo
 }
 
 // Q = w² dΠᵀdΠ, b = w dΠᵀ r.
-void KeypointTerm::add_normal(const Kinematics& kin, Keypoints& kp, const double* r, MomentSink& S) const {
+void FaceTerm::add_normal(const Kinematics& kin, Keypoints& kp, const double* r, MomentSink& S) const {
   for (int f = 0; f < n_; ++f) {
     const int s = slot_[f];
     double P[6];

@@ -21,7 +21,7 @@
 namespace mtc {
 namespace track {
 
-class KeypointTerm {
+class FaceTerm {
  public:
   enum class Kind { kFace, kBody2d };
   void init(Kind kind, const TrackOptions& opt, const PinholeCamera& cam);

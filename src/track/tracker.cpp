@@ -254,8 +254,8 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   pull_.init(opt);
   unseen_.init(opt);
   pof_.clear();
-  face_.init(KeypointTerm::Kind::kFace, opt, cam);
-  body2d_.init(KeypointTerm::Kind::kBody2d, opt, cam);
+  face_.init(FaceTerm::Kind::kFace, opt, cam);
+  body2d_.init(FaceTerm::Kind::kBody2d, opt, cam);
   prior_.init(opt);
   point_rows_.init();
   normal_.init();
@@ -270,10 +270,24 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   ok_.assign(V_, 0);
   chunk_ok_.assign(size_t(NormalEquations::kBlocks + 1), 1);
   pool_ = pool;
-  // The most rows each term can have, in the term list's order.
-  const int max_m = 2 * max_tex + model::kNumBodyJoints + (model::kNumBodyJoints - 1) + 3 * model::kNumBodyJoints +
-                    3 * (model::kNumBodyJoints - 1) + 3 * layout.num_parts + 2 * layout.num_keypoints +
-                    (opt_.w_theta_prior > 0 ? 3 * model::kNumJoints : 0);
+  // The most rows each term can have (the LM's planned size), in the term list's order.
+  int max_face = 0, max_body = 0;  // keypoints of F^F's and the body anchor's groups
+  for (int k = 0; k < layout.num_keypoints; ++k) {
+    const fit::Group g = layout.kp_group[k];
+    max_face += g == fit::Group::kFace;
+    max_body += g == fit::Group::kTorso || g == fit::Group::kLimb || g == fit::Group::kFoot;
+  }
+  const int max_rows[kNumTerms] = {2 * max_tex,
+                                   model::kNumBodyJoints,
+                                   opt.w_dz_rel > 0 ? model::kNumBodyJoints - 1 : 0,
+                                   opt.w_stage2 > 0 ? 3 * model::kNumBodyJoints : 0,
+                                   opt.w_dxy_unseen > 0 ? 3 * (model::kNumBodyJoints - 1) : 0,
+                                   3 * layout.num_parts,
+                                   opt.w_face > 0 ? 2 * max_face : 0,
+                                   opt.w_2d_body > 0 ? 2 * max_body : 0,
+                                   opt.w_theta_prior > 0 ? 3 * model::kNumJoints : 0};
+  int max_m = 0;
+  for (int t = 0; t < kNumTerms; ++t) max_m += max_rows[t];
   lm_.set_pool(pool);  // the envelope Cholesky's long trailing rows (the spine, root, t) partly on the pool
   return lm_.init(max_m, kMaxFree, /*dense_jacobian=*/false);  // Problem gives JᵀJ, Jᵀr (no m x n J: 13 MB)
 }

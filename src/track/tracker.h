@@ -186,7 +186,7 @@ class Tracker {
   Stage2Pull pull_;
   UnseenSmoothness unseen_;
   PofTerm pof_;
-  KeypointTerm face_, body2d_;
+  FaceTerm face_, body2d_;
   ThetaPrior prior_;
   PointRows point_rows_;
   NormalEquations normal_;
