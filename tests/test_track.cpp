@@ -670,8 +670,8 @@ TEST_CASE("synthetic 01_03 video, stages 2-3 on noisy ground-truth measurements 
   // What stage 3 achieves here: camera-frame joint acceleration error lower than stage 2's alone.
   CHECK(r["absaccel1"] < r["absaccel0"]);
   // The issue's bar (pelvis-aligned acceleration error -30 %, MPJPE not worse) is met by the
-  // 150-frame `make eval-track` (docs/track.md: -42 %, 20.1 -> 19.4 mm) but NOT by these first
-  // 12 frames of the recursion at 320x240 (-6 %, MPJPE +8 mm): printed, not asserted.
+  // 150-frame `make eval-track` (docs/track.md "Results": seed 1 -46.9 %, MPJPE -2.0 mm) but NOT
+  // by these first 12 frames of the recursion at 320x240 (-8 %, MPJPE +7 mm): printed, not asserted.
   const bool met = r["accel1"] <= 0.7 * r["accel0"] && r["mpjpe1"] <= r["mpjpe0"];
   MESSAGE("pelvis-aligned accel error " << r["accel0"] << " -> " << r["accel1"] << " mm/frame^2, MPJPE " << r["mpjpe0"]
                                         << " -> " << r["mpjpe1"] << " mm (issue: accel -30 %, MPJPE not worse: "
