@@ -11,6 +11,9 @@
 namespace mtc {
 namespace track {
 
+// 3D terms are in centimetres: the paper's Adam model is in cm, and App. D's weights apply to cm.
+constexpr double kCmPerM = 100.0;
+
 struct TrackOptions {
   // F_tex (Eq. 3.14), docs/track.md "F_tex"
   int vertex_stride = 8;        // F_tex uses vertices 0, k, 2k, ... (visible, flow-checked); each weighted by k

@@ -6,10 +6,6 @@
 namespace mtc {
 namespace track {
 
-namespace {
-constexpr double kCmPerM = 100.0;  // Eq. 3.15 in centimetres (Adam's unit)
-}  // namespace
-
 void DepthTerm::init(const TrackOptions& opt) {
   s_dz_ = std::sqrt(2.0 * opt.w_dz) * kCmPerM;
   relative_ = opt.w_dz_rel > 0;

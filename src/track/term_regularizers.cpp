@@ -8,8 +8,6 @@ namespace mtc {
 namespace track {
 
 namespace {
-constexpr double kCmPerM = 100.0;  // 3D terms in centimetres, as F_Δz (Eq. 3.15)
-
 // Three rows r = SCALE (T_m − TARGET) in x, y, z into R[0..2], and their Jacobian into J's rows 0..2.
 void joint_rows(const Kinematics& kin, PointRows& rows, int m, double scale, const double* target, double* r,
                 double* J) {
