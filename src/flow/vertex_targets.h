@@ -30,7 +30,7 @@ struct TargetOptions {
   // many full-resolution pixels runs at half resolution as downscale 2 does. Decided per call
   // from the ROI alone (deterministic, independent of the thread count); both resolutions are
   // planned by init(). A large person has large displacements and texture features, so half
-  // resolution loses little there and costs a quarter of the flow (docs/track.md "Session 5, sweep").
+  // resolution loses little there and costs a quarter of the flow (docs/track.md, "Rounds and flow").
   int half_resolution_min_roi_px = 0;
   // Targets only for vertices 0, k, 2k, ... (the others get ok = 0), e.g. F_tex's
   // TrackOptions::vertex_stride; the ROI still bounds every visible vertex. The flow is evaluated
