@@ -1,37 +1,4 @@
 // model/body_model.cpp — loader of .mtcmodel files and the evaluator (see body_model.h).
-//
-// ===================================== .mtcmodel (model_version 1) ================================
-// Container (core/container.h) of kind "BODY". Metadata lines: format=mtc-body, model_version=1,
-// shape_names=a,b,..., expr_names=a,b,..., source_* provenance lines. Tensors (V vertices,
-// T triangles, NUV uvs, S shape bases, E expression bases, F face-region vertices, K = 543 keypoints):
-//   rest_vertices          f32 [V,3]      model frame metres (Y up, facing +Z, left = +X)
-//   triangles              i32 [T,3]      vertex indices, counter-clockwise seen from outside
-//   uvs                    f32 [NUV,2]    texture coordinates (v up)
-//   triangle_uvs           i32 [T,3]      uv indices per corner
-//   joint_parents          i32 [62]       must equal kJointParents
-//   skin_joints            i32 [V,4]      LBS joints per vertex
-//   skin_weights           f32 [V,4]      >= 0, sum 1
-//   joint_regressor_ptr    i32 [63]       CSR rows of R_J (rest joints from rest vertices)
-//   joint_regressor_vertex i32 [nnz]
-//   joint_regressor_weight f32 [nnz]
-//   shape_basis            f32 [S,V,3]    metres per unit φ_k
-//   expr_vertices          i32 [F]        face-region vertex indices (strictly increasing)
-//   expr_basis             f32 [E,F,3]    metres per unit σ_k
-//   keypoint_joint_ptr     i32 [K+1]      CSR: joint terms of each keypoint
-//   keypoint_joint_index   i32 [nj]
-//   keypoint_joint_weight  f32 [nj]
-//   keypoint_vertex_ptr    i32 [K+1]      CSR: vertex terms of each keypoint
-//   keypoint_vertex_index  i32 [nv]
-//   keypoint_vertex_weight f32 [nv]
-//   body_parts             i32 [Pb,2]     (parent, child) BlazePose keypoint indices
-//   hand_parts             i32 [20,2]     (parent, child) hand keypoint indices 0..20
-//   body_prior_mean        f32 [63]       μ_θ of θ_1..θ_21 (Eq. 3.6)
-//   body_prior_A           f32 [63,63]    A_θ
-//   hand_prior_mean        f32 [2,60]     per side (left, right), θ of the 20 hand joints
-//   hand_prior_A           f32 [2,60,60]
-//   joint_limits           f32 [62,3,2]   (lo, hi) radians per θ component
-//   cmu_holdout_theta      f32 [N,63]     CMU frames NOT used to learn the body prior (validation)
-// ====================================================================================================
 #include "model/body_model.h"
 
 #include "core/rotation.h"
@@ -141,9 +108,9 @@ Status BodyModel::parse_(const Container& c) {
   if (meta_value(metadata_, "format") != "mtc-body")
     return Status::Error(label_ + ": metadata lacks format=mtc-body (not a body model)");
   const std::string ver = meta_value(metadata_, "model_version");
-  if (ver != "1")
+  if (ver != std::to_string(kModelVersion))
     return Status::Error(label_ + ": model_version=" + (ver.empty() ? std::string("<missing>") : ver) +
-                         ", this build reads model_version=1");
+                         ", this build reads model_version=" + std::to_string(kModelVersion));
   const TensorView* t = nullptr;
   MTC_TRY(c.get("rest_vertices", DType::F32, {-1, 3}, &t));
   num_vertices_ = int(t->shape[0]);

@@ -25,6 +25,51 @@
 //   column 186 + S + E + a    t_a
 //   rows: 3 per point (x, y, z of the camera-frame position), in the order the points are given.
 // Helpers col_theta/col_phi/col_sigma/col_t below give these offsets.
+//
+// ===================================== .mtcmodel (model_version 1) ================================
+// A container (core/container.h) of kind "BODY", written by `weights_tool build-body`
+// (weights_tool/body_write.cpp) and read by BodyModel::load_file, which refuses any tensor whose
+// name, dtype or shape differs from this table.
+//
+//   metadata: "key=value" lines
+//     format=mtc-body           what the file holds
+//     model_version=1           this table's version (kModelVersion)
+//     shape_names=a,b,...       the S shape bases in order (stature, leg_length, ...)
+//     expr_names=a,b,...        the E expression bases in order (jaw_open, smile_l, ...)
+//     source_mesh=, source_face=, source_mocap=   provenance of the open assets
+//
+//   tensors, in file order. V vertices, T triangles, NUV uv points, S <= kMaxShape shape bases,
+//   E <= kMaxExpr expression bases, F face-region vertices, K = kNumKeypoints (543), N held-out
+//   mocap frames. Positions and displacements are in the model frame (metres, Y up, facing +Z,
+//   the person's left = +X); angles are radians.
+//     rest_vertices          f32 [V,3]      rest mesh x̄ (A-pose, θ = 0), metres
+//     triangles              i32 [T,3]      vertex indices, counter-clockwise seen from outside
+//     uvs                    f32 [NUV,2]    texture coordinates, v up (OBJ style)
+//     triangle_uvs           i32 [T,3]      uv index of each triangle corner
+//     joint_parents          i32 [62]       the skeleton; must equal kJointParents
+//     skin_joints            i32 [V,4]      LBS joints of each vertex (kMaxInfluences)
+//     skin_weights           f32 [V,4]      their weights, >= 0, summing to 1
+//     joint_regressor_ptr    i32 [63]       CSR rows of R_J: joint j's terms are [ptr[j], ptr[j+1])
+//     joint_regressor_vertex i32 [nnz]      vertex of each term
+//     joint_regressor_weight f32 [nnz]      its weight; each row sums to 1 (a weighted mean)
+//     shape_basis            f32 [S,V,3]    S_k, metres of displacement per unit φ_k
+//     expr_vertices          i32 [F]        the face-region vertices E_k moves (strictly increasing)
+//     expr_basis             f32 [E,F,3]    E_k over those vertices, metres per unit σ_k
+//     keypoint_joint_ptr     i32 [K+1]      CSR: joint terms of each keypoint (global numbering)
+//     keypoint_joint_index   i32 [nj]       posed joint of each term
+//     keypoint_joint_weight  f32 [nj]
+//     keypoint_vertex_ptr    i32 [K+1]      CSR: vertex terms of each keypoint
+//     keypoint_vertex_index  i32 [nv]       posed vertex of each term
+//     keypoint_vertex_weight f32 [nv]
+//     body_parts             i32 [Pb,2]     POF parts (parent, child) over BlazePose keypoints 0..32
+//     hand_parts             i32 [20,2]     POF parts (parent, child) over hand keypoints 0..20
+//     body_prior_mean        f32 [63]       μ of θ_1..θ_21 (Eq. 3.6), radians
+//     body_prior_A           f32 [63,63]    A = Σ^(-1/2), row-major
+//     hand_prior_mean        f32 [2,60]     per side (left, right): μ of the 20 hand joints' θ
+//     hand_prior_A           f32 [2,60,60]  per side: A
+//     joint_limits           f32 [62,3,2]   (lo, hi) per θ component, radians
+//     cmu_holdout_theta      f32 [N,63]     CMU frames not used to learn the body prior (θ_1..θ_21)
+// ====================================================================================================
 #pragma once
 #include <cstdint>
 #include <string>
@@ -41,8 +86,11 @@ constexpr int kNumJoints = 62;
 constexpr int kNumBodyJoints = 22;
 constexpr int kJointsPerHand = 20;  // 5 fingers x 4 (the 4th is the fingertip, a leaf)
 constexpr int kNumDof = 3 * kNumJoints;
-constexpr int kMaxShape = 30;   // capacity of Params::phi (paper: K_phi = 30)
-constexpr int kMaxExpr = 200;   // capacity of Params::sigma (paper: K_sigma = 200)
+// Capacities of Params::phi / Params::sigma, and so the most bases a .mtcmodel may hold (the
+// paper's K_phi = 30, K_sigma = 200); every fixed array of φ or σ coefficients is sized by these.
+constexpr int kMaxShape = 30;
+constexpr int kMaxExpr = 200;
+constexpr int kModelVersion = 1;  // the .mtcmodel table above
 constexpr int kMaxInfluences = 4;  // skinning joints per vertex
 
 enum Joint : int {
@@ -121,9 +169,9 @@ struct Params {
 // ---------------------------------------------------------------- the model
 class BodyModel {
  public:
-  // Reads a .mtcmodel (core/container.h, kind "BODY"); the tensor table is documented in
-  // model/body_model.cpp. Refuses other kinds, other model versions, and any tensor whose name,
-  // dtype or shape differs from what this code expects, naming the file and the tensor.
+  // Reads a .mtcmodel (the table at the top of this file). Refuses other kinds, other model
+  // versions, and any tensor whose name, dtype or shape differs from the table, naming the file
+  // and the tensor.
   static Status load_file(const std::string& path, BodyModel* out);
   static Status load_memory(const void* data, size_t size, const std::string& label, BodyModel* out);
 
