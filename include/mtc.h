@@ -30,8 +30,14 @@
  *           (model: Y up, facing +Z; joint 0 = global rotation; camera = diag(1,-1,-1) * model).
  *   t     : camera-frame position of the pelvis, metres.
  * Joint numbering: mtc_joint_name(j) / mtc_joint_parent(j) (Adam's 62: 22 body + 2 x 20 hand).
- * Stage-2 model of this build: see README "Limits" (a 62-joint skeleton while the body model is
- * pending: num_shape = 10 bone-length modes, num_expr = 0).
+ * Parts: mtc_result.confidence and .seen are indexed by mtc_part (body, left hand, right hand,
+ *   face, feet).
+ * Stage-2 model: the open total-body model models/body.mtcmodel (62 joints, num_shape shape
+ *   coefficients φ, num_expr expression coefficients σ; at most MTC_MAX_SHAPE / MTC_MAX_EXPR).
+ * Linking: every function is declared MTC_API, which gives it default visibility, so it stays
+ *   exported from a shared library built with -fvisibility=hidden; in a static library it is
+ *   an ordinary extern function. Windows DLLs: define MTC_SHARED for the build and the users of
+ *   the DLL, and MTC_BUILDING while building it.
  */
 #ifndef MTC_H
 #define MTC_H
@@ -43,10 +49,38 @@
 extern "C" {
 #endif
 
+#if defined(_WIN32) && defined(MTC_SHARED)
+#if defined(MTC_BUILDING)
+#define MTC_API __declspec(dllexport)
+#else
+#define MTC_API __declspec(dllimport)
+#endif
+#elif defined(__GNUC__) || defined(__clang__)
+#define MTC_API __attribute__((visibility("default")))
+#else
+#define MTC_API
+#endif
+
+/* The library's release; mtc_version() returns the one it was built as. */
+#define MTC_VERSION_MAJOR 0
+#define MTC_VERSION_MINOR 1
+#define MTC_VERSION_PATCH 0
+#define MTC_VERSION "0.1.0"
+
 #define MTC_JOINTS 62
-#define MTC_MAX_SHAPE 30
-#define MTC_MAX_EXPR 200
-#define MTC_API_VERSION 2  /* 2: mtc_config.track, mtc_result.tracked / ms_stage3 */
+#define MTC_MAX_SHAPE 30   /* capacity of mtc_result.phi (the body model's shape bases at most) */
+#define MTC_MAX_EXPR 200   /* capacity of mtc_result.sigma */
+#define MTC_API_VERSION 2  /* layout of mtc_config / mtc_result; mtc_create checks it */
+
+/* Index of mtc_result.confidence[] and .seen[]. */
+typedef enum mtc_part {
+  MTC_PART_BODY = 0,
+  MTC_PART_LEFT_HAND = 1,
+  MTC_PART_RIGHT_HAND = 2,
+  MTC_PART_FACE = 3,
+  MTC_PART_FEET = 4,
+  MTC_NUM_PARTS = 5
+} mtc_part;
 
 typedef struct mtc_context mtc_context;
 
@@ -75,25 +109,26 @@ typedef struct mtc_result {
   float t[3];                            /* camera frame, metres */
   float joints3d[MTC_JOINTS][3];         /* camera frame, metres */
   float joints2d[MTC_JOINTS][2];         /* image px */
-  float confidence[5];                   /* body, left hand, right hand, face, feet in [0, 1] */
-  int seen[5];                           /* 0 for parts not measured this frame */
+  float confidence[MTC_NUM_PARTS];       /* per mtc_part, in [0, 1] */
+  int seen[MTC_NUM_PARTS];               /* per mtc_part; 0 for parts not measured this frame */
   int tracked;                           /* 1: stage 3 refined this frame's theta and t */
   double ms_stage1, ms_stage2, ms_stage3;  /* wall-clock time of this call's stages */
 } mtc_result;
 
 /* Fills CFG with the defaults (models_dir "models", or "embedded:" in an EMBED=1 build, body_net "full", threads 1, hands, face, video, track). */
-void mtc_config_init(mtc_config* cfg);
+MTC_API void mtc_config_init(mtc_config* cfg);
 /* NULL on failure, with a message naming the file/net/value in ERR (ERR_SIZE bytes, may be 0). */
-mtc_context* mtc_create(const mtc_config* cfg, char* err, size_t err_size);
+MTC_API mtc_context* mtc_create(const mtc_config* cfg, char* err, size_t err_size);
 /* One frame. Returns 0 on success (res->person says whether anybody was found), -1 on error
  * (mtc_last_error). Allocation-free. */
-int mtc_process(mtc_context* ctx, const uint8_t* rgb, size_t stride_bytes, int frame_index, mtc_result* res);
+MTC_API int mtc_process(mtc_context* ctx, const uint8_t* rgb, size_t stride_bytes, int frame_index, mtc_result* res);
 /* Forget tracking state and the shared shape (a new clip). */
-void mtc_reset(mtc_context* ctx);
-const char* mtc_last_error(const mtc_context* ctx);
-void mtc_destroy(mtc_context* ctx);
-const char* mtc_joint_name(int j);  /* "pelvis", ..., "r_pinky4"; "" out of range */
-int mtc_joint_parent(int j);        /* -1 for the pelvis and out of range */
+MTC_API void mtc_reset(mtc_context* ctx);
+MTC_API const char* mtc_last_error(const mtc_context* ctx);
+MTC_API void mtc_destroy(mtc_context* ctx);
+MTC_API const char* mtc_joint_name(int j);  /* "pelvis", ..., "r_pinky4"; "" out of range */
+MTC_API int mtc_joint_parent(int j);        /* -1 for the pelvis and out of range */
+MTC_API const char* mtc_version(void);      /* MTC_VERSION of the library linked in */
 
 #ifdef __cplusplus
 }

@@ -4,6 +4,7 @@
 // TensorFlow.js goldens of fixtures/golden/ (tools/reference/make_goldens.sh).
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -25,6 +26,7 @@
 #include "nn/net.h"
 #include "nn/preprocess.h"
 #include "nn/tfjs_import.h"
+#include "nn/tfjs_ops.h"
 #include "support.h"
 
 using namespace mtc;
@@ -379,6 +381,26 @@ TEST_CASE("tfjs import: an unsupported op is refused naming the op and node") {
   write_bytes(dir + "/tiny.bin", bin);
   s = nn::convert_tfjs(dir + "/tiny.json", true, dir + "/bad.mtcnet", nullptr);
   CHECK(s.message().find("weight 'p' needs bytes") != std::string::npos);
+}
+
+TEST_CASE("tfjs import: the op table finds each of its ops by exact name, and the refusal lists them") {
+  const std::string& list = nn::tfjs::supported_ops();
+  std::vector<std::string> names;
+  for (size_t p = 0; p < list.size();) {
+    const size_t e = std::min(list.find(", ", p), list.size());
+    names.push_back(list.substr(p, e - p));
+    p = e + 2;
+  }
+  CHECK(names.size() == 29);
+  for (const std::string& n : names) CHECK_MESSAGE(bool(nn::tfjs::find_op(n)), n);
+  for (const char* n : {"Softplus", "", "conv2d", "Conv2D ", "Relu7"}) CHECK_MESSAGE(!nn::tfjs::find_op(n), n);
+  CHECK((nn::tfjs::find_op("Conv2D") == nn::tfjs::find_op("_FusedConv2D")));  // one conversion, fused or not
+  CHECK((nn::tfjs::find_op("Conv2D") != nn::tfjs::find_op("MatMul")));
+  const std::string dir = tmp_dir();
+  write_tiny_model(dir, "Softplus", nullptr, nullptr, nullptr);
+  const Status s = nn::convert_tfjs(dir + "/tiny.json", true, dir + "/bad.mtcnet", nullptr);
+  REQUIRE(!s.ok());
+  CHECK(s.message().find("mtc supports " + list) != std::string::npos);
 }
 
 TEST_CASE("loader: broken .mtcnet files fail with a clear message, never crash") {

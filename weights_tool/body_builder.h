@@ -114,7 +114,7 @@ struct BodyBuilder {
   Status place_joints();
   Status place_hand(int s, const VSet& wrist_ring);
   int child_of(int j) const;       // the child that ends joint j's bone (-1 for leaves)
-  Vector3d bone_end(int j) const;  // that child, or the surface point ending a leaf bone
+  Vector3d bone_end(int j) const;  // that child; head top / toe tip for those leaves; J[j] for fingertips
   static int side_of_joint(int j);  // 0 left, 1 right, -1 midline
   static bool in_subtree(int k, int j);  // is k in the subtree of j (inclusive)?
 

@@ -1,7 +1,6 @@
 // weights_tool/body_face.cpp — build-body step 5: the MediaPipe canonical face registered onto
 // the head (similarity ICP, each landmark snapped to a barycentric point of a head triangle), and
 // the 18 expression bases placed from the registered landmarks.
-
 #if defined(__GNUC__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // false positives inside Eigen's products

@@ -1,7 +1,6 @@
 // weights_tool/body_keypoints.cpp — build-body step 6: the 543 measurement keypoints (App. C.2)
 // as fixed combinations of posed joints and vertices: BlazePose 33 from joints, face landmarks and
 // foot vertices, the hands from their joints, the 468 face landmarks from their barycentric points.
-
 #include <algorithm>
 
 #include "body_builder.h"

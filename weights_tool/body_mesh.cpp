@@ -1,7 +1,6 @@
 // weights_tool/body_mesh.cpp — build-body step 1: the MakeHuman base mesh (quads split into
 // triangles (a,b,c)+(a,c,d), per-corner UVs kept, edge adjacency with lengths), and the
 // vertex-set geometry the skeleton and shape steps measure with (body_builder.h).
-
 #include <algorithm>
 #include <cstring>
 #include <map>
@@ -56,7 +55,6 @@ WSet torso_slab(const Mesh& m, double y, double h, double xlo, double xhi, doubl
     if (q.second > 0) r.w.push_back(q);
   return r;
 }
-
 
 Vector3d principal_axis(const Mesh& m, const VSet& s, Vector3d* mean) {
   *mean = centroid(m, s);

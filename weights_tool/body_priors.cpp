@@ -1,6 +1,5 @@
 // weights_tool/body_priors.cpp — build-body step 7: the body pose prior (Eq. 3.6) from CMU mocap
 // retargeted onto the skeleton, the hand prior from anatomical finger frames, the joint limits.
-
 #include <algorithm>
 
 #include "body_builder.h"

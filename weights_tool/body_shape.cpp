@@ -1,7 +1,6 @@
 // weights_tool/body_shape.cpp — build-body step 4: 12 hand-designed displacement fields of one
 // standard deviation of adult variation, Gram–Schmidt under the mesh-edge (Dirichlet) inner
 // product in priority order, each rescaled so one unit keeps its named measurement's 1-SD change.
-
 #include <algorithm>
 
 #include "body_builder.h"

@@ -1,7 +1,6 @@
 // weights_tool/body_skeleton.cpp — build-body step 2: the 62 joints (Adam layout) placed from
 // the geometry of the A-pose mesh, each the centroid of a vertex set that is also its row of the
 // joint regressor R_J (build_body.cpp describes the sets), and the skeleton's bone topology.
-
 #include <algorithm>
 #include <functional>
 #include <queue>

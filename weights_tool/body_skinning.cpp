@@ -1,7 +1,6 @@
 // weights_tool/body_skinning.cpp — build-body step 3: bone-heat skinning weights
 // (weights_tool/skin_heat.h) restricted by region, the face faded onto the head, arm weights
 // faded off the torso flank, then the 4 largest kept and normalised.
-
 #include <algorithm>
 #include <functional>
 #include <queue>

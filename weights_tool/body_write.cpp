@@ -1,6 +1,5 @@
 // weights_tool/body_write.cpp — build-body step 8: the .mtcmodel container, tensor by tensor in
 // the order of the table in src/model/body_model.h.
-
 #include <cstdint>
 
 #include "body_builder.h"

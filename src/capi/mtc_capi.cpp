@@ -8,8 +8,19 @@
 #include "capture/capture.h"
 #include "core/thread_pool.h"
 #include "io/frame_source.h"
+#include "io/params_jsonl.h"
 #include "nn/embedded.h"
 #include "mtc.h"
+
+// The C header restates bounds of the C++ side; they must agree.
+static_assert(MTC_JOINTS == mtc::capture::kJoints, "mtc.h MTC_JOINTS");
+static_assert(MTC_MAX_SHAPE == mtc::model::kMaxShape, "mtc.h MTC_MAX_SHAPE");
+static_assert(MTC_MAX_EXPR == mtc::model::kMaxExpr, "mtc.h MTC_MAX_EXPR");
+static_assert(MTC_NUM_PARTS == mtc::capture::kParts, "mtc.h MTC_NUM_PARTS");
+static_assert(int(MTC_PART_BODY) == mtc::io::kPartBody && int(MTC_PART_LEFT_HAND) == mtc::io::kPartLeftHand &&
+                  int(MTC_PART_RIGHT_HAND) == mtc::io::kPartRightHand && int(MTC_PART_FACE) == mtc::io::kPartFace &&
+                  int(MTC_PART_FEET) == mtc::io::kPartFeet,
+              "mtc_part follows io::Part, the order of FrameResult::confidence / seen");
 
 struct mtc_context {
   mtc::ThreadPool* pool = nullptr;
@@ -113,7 +124,7 @@ int mtc_process(mtc_context* ctx, const uint8_t* rgb, size_t stride_bytes, int f
   res->num_expr = r.num_expr;
   for (int k = 0; k < MTC_MAX_EXPR; ++k) res->sigma[k] = k < r.num_expr ? float(r.sigma[k]) : 0.f;
   for (int a = 0; a < 3; ++a) res->t[a] = float(r.t[a]);
-  for (int k = 0; k < 5; ++k) {
+  for (int k = 0; k < MTC_NUM_PARTS; ++k) {
     res->confidence[k] = r.confidence[k];
     res->seen[k] = r.seen[k] ? 1 : 0;
   }
@@ -139,5 +150,7 @@ void mtc_destroy(mtc_context* ctx) {
 
 const char* mtc_joint_name(int j) { return j >= 0 && j < MTC_JOINTS ? mtc::capture::kJointNames[j] : ""; }
 int mtc_joint_parent(int j) { return j >= 0 && j < MTC_JOINTS ? mtc::capture::kJointParents[j] : -1; }
+
+const char* mtc_version(void) { return MTC_VERSION; }
 
 }  // extern "C"

@@ -90,9 +90,9 @@ struct FrameResult {
   bool person = false;               // stage 1 found a body and stage 2 fitted it
   double theta[kJoints][3] = {};     // θ
   int num_shape = 0;
-  double phi[30] = {};               // φ
+  double phi[model::kMaxShape] = {};   // φ
   int num_expr = 0;
-  double sigma[200] = {};            // σ (empty with the skeleton model)
+  double sigma[model::kMaxExpr] = {};  // σ (empty with the skeleton model)
   double t[3] = {};
   double joints3d[kJoints][3] = {};  // camera frame, metres
   double joints2d[kJoints][2] = {};  // image px
@@ -162,26 +162,13 @@ class Capture {
   bool tracking() const { return track_on_; }
   const std::string& model_name() const { return opt_.model; }
   bool has_body_model() const { return use_body_; }
-
-  // Skeleton and mesh of the outputs in the rest pose (θ = 0, t = 0: camera axes, pelvis at the
-  // origin) with shape PHI (the sequence's shared φ; nullptr = mean shape). The mesh has one
-  // vertex per distinct (vertex, uv) pair of the model; morph targets = the first
-  // morph_targets expression bases (camera axes). Allocates (call at start-up / at the end).
-  Status export_rest(const double* phi, io::SkeletonDesc* skel, io::SkinnedMeshDesc* mesh);
-  // Posed mesh of R for the overlay / OBJ: OUT (render_vertex_count() x 3, camera frame) and
-  // the triangles to draw (render_triangles(), render_triangle_count()). No allocation.
-  void pose_mesh(const FrameResult& r, double* out);
-  int render_vertex_count() const;
-  const int32_t* render_triangles() const;
-  int render_triangle_count() const;
-  // Export vertex i of export_rest's mesh is render vertex export_vertex_source()[i].
-  const std::vector<int>& export_vertex_source() const { return exp_src_; }
+  const model::BodyModel* body_model() const { return use_body_ ? &body_ : nullptr; }  // null: skeleton
+  const CaptureOptions& options() const { return opt_; }
 
  private:
   Status check_frame_(const ImageU8& frame, int frame_index) const;
   Status fit_stage2_(int frame_index, std::chrono::steady_clock::time_point t1, FrontResult* fr);
   void finish_(const double* psi_out, FrameResult* out);  // θ, φ, σ, t, joints of PSI_OUT
-  void build_proxy_mesh();
   void to_params(const double* psi, model::Params* p) const;
   CaptureOptions opt_;
   PinholeCamera cam_;
@@ -189,25 +176,17 @@ class Capture {
   fit::SkeletonSource skel_src_;
   model::BodyModel body_;
   fit::ModelSource model_src_;
-  model::Evaluator ev_;
-  model::Params params_;
   fit::KeypointSource* src_ = nullptr;
   bool use_body_ = false;
   fit::Fitter fitter_;
-  double phi_sum_[32] = {};
+  double phi_sum_[model::kMaxShape] = {};
   int shape_count_ = 0;
   fit::FitOptions fit_opt_;
   FrontResult front_;  // process()'s
   ThreadPool *pool1_ = nullptr, *pool23_ = nullptr;
-  model::Evaluator fin_ev_;  // finish_'s (ev_ is the outputs' pose_mesh)
+  model::Evaluator fin_ev_;  // finish_'s (the outputs pose their mesh with their own)
   model::Params final_;
   double psi_[fit::kMaxParams] = {};
-  // proxy mesh (skeleton model): rest (camera axes, pelvis at 0), vertex -> joint, triangles
-  std::vector<double> proxy_rest_, rest_joints_;
-  std::vector<int> proxy_joint_;
-  std::vector<int32_t> proxy_tris_;
-  std::vector<float> proxy_uv_;
-  std::vector<int> exp_src_;
   bool have_prev_ = false;
   // stage 3
   bool track_on_ = false, have_track_prev_ = false;

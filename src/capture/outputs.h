@@ -1,4 +1,5 @@
-// capture/outputs.h — everything `mtc capture` writes into -o DIR (README "Outputs"):
+// capture/outputs.h — everything `mtc capture` writes into -o DIR (README "Outputs"), and the
+// mesh those files export and draw (ExportMesh):
 //   params.jsonl      io/params_jsonl.h schema, one line per frame (with or without a person),
 //                     flushed after every line
 //   joints.csv        io/joints_csv.h: the 62 fitted joints per frame with a person, camera frame
@@ -34,6 +35,42 @@ namespace capture {
 // Frames of motion reserved at open() when the stream length is unknown (10 min at 30 fps).
 constexpr int64_t kMotionReserveFrames = 18000;
 
+// The mesh the outputs export (motion.glb, OBJ) and draw (overlay): the body model's skinned
+// mesh, or with the skeleton model a proxy of one octahedron per bone. It poses with its own
+// evaluator, so it runs beside the Capture it was set up from.
+class ExportMesh {
+ public:
+  // From CAP's model (CAP initialised; it must outlive this). Allocates (start-up).
+  Status init(const Capture& cap);
+  // Skeleton and mesh in the rest pose (θ = 0, t = 0: camera axes, pelvis at the origin) with
+  // shape PHI (the sequence's shared φ; nullptr = mean shape). The mesh has one vertex per
+  // distinct (vertex, uv) pair of the model; morph targets = the first
+  // CaptureOptions::morph_targets expression bases (camera axes). Allocates (start-up / end).
+  Status export_rest(const double* phi, io::SkeletonDesc* skel, io::SkinnedMeshDesc* mesh);
+  // Posed mesh of R for the overlay / OBJ: OUT (vertex_count() x 3, camera frame); the
+  // triangles to draw are triangles(), triangle_count(). No allocation.
+  void pose(const FrameResult& r, double* out);
+  int vertex_count() const;
+  const int32_t* triangles() const;
+  int triangle_count() const;
+  // Vertex i of export_rest's mesh is posed vertex export_vertex_source()[i].
+  const std::vector<int>& export_vertex_source() const { return exp_src_; }
+
+ private:
+  void build_proxy_();
+  const Capture* cap_ = nullptr;
+  const model::BodyModel* body_ = nullptr;  // null: the skeleton model
+  model::Evaluator ev_;
+  model::Params params_;
+  fit::SkeletonSource skel_src_;
+  // proxy mesh (skeleton model): rest (camera axes, pelvis at 0), vertex -> joint, triangles
+  std::vector<double> proxy_rest_, rest_joints_;
+  std::vector<int> proxy_joint_;
+  std::vector<int32_t> proxy_tris_;
+  std::vector<float> proxy_uv_;
+  std::vector<int> exp_src_;
+};
+
 struct OutputOptions {
   std::string dir;
   bool obj = false, overlay = false;
@@ -58,8 +95,9 @@ class Outputs {
   OutputOptions opt_;
   Capture* cap_ = nullptr;
   io::SkeletonDesc skel_;
+  ExportMesh export_;
   io::SkinnedMeshDesc mesh_;  // export mesh (rest), refreshed with the shared φ at close()
-  double last_phi_[30] = {};
+  double last_phi_[model::kMaxShape] = {};
   int num_phi_ = 0;
   std::vector<float> last_morph_;
   io::ParamsWriter params_;
@@ -70,7 +108,7 @@ class Outputs {
   std::vector<double> posed_;
   std::vector<float> obj_pos_;
   io::MotionFrames motion_;
-  float theta_f_[kJoints * 3], xyz_f_[kJoints * 3], uv_f_[kJoints * 2], phi_f_[30], sigma_f_[200];
+  float theta_f_[kJoints * 3], xyz_f_[kJoints * 3], uv_f_[kJoints * 2], phi_f_[model::kMaxShape], sigma_f_[model::kMaxExpr];
   std::vector<float> last_rot_;  // last pose (J x 9) and root
   float last_root_[3] = {0, 0, 0};
   int64_t frames_ = 0;

@@ -13,7 +13,13 @@ namespace mtc {
 namespace fit {
 
 namespace {
-constexpr int kMaxRows = 2 * kMaxKeypoints + 3 * kMaxParts + 63 + 120 + 30 + 200 + 8;
+// Residual rows of the largest stage (FitProblem::setup's m_): 2 per 2D keypoint (Eqs. 3.4,
+// 3.7–3.9), 3 per POF part (Eq. 3.5), the body prior and both hand priors (Eq. 3.6), R_φ and R_σ
+// (Eq. 3.10). FitProblem::init refuses a source whose layout or priors exceed these.
+constexpr int kMaxBodyPriorDim = 3 * (model::kNumBodyJoints - 1);  // θ_1..θ_21
+constexpr int kMaxHandPriorDim = 3 * model::kJointsPerHand;        // one hand's 20 joints
+constexpr int kMaxRows = 2 * kMaxKeypoints + 3 * kMaxParts + kMaxBodyPriorDim + 2 * kMaxHandPriorDim +
+                         model::kMaxShape + model::kMaxExpr;
 const double kC[9] = {1, 0, 0, 0, -1, 0, 0, 0, -1};  // model frame -> camera frame (Y, Z flip)
 
 bool stage_has_group(int stage, Group g) {
@@ -62,6 +68,13 @@ class FitProblem : public LmProblem {
       return Status::Errorf("fit: source layout %d params / %d keypoints / %d parts exceeds the "
                             "planned %d / %d / %d", P_, L.num_keypoints, L.num_parts, kMaxParams,
                             kMaxKeypoints, kMaxParts);
+    if (L.num_shape > model::kMaxShape || L.num_expr > model::kMaxExpr)
+      return Status::Errorf("fit: source layout has %d shape / %d expression coefficients, at most %d / %d",
+                            L.num_shape, L.num_expr, model::kMaxShape, model::kMaxExpr);
+    const int body_dim = src->body_prior().dim, hand_dim[2] = {src->hand_prior(0).dim, src->hand_prior(1).dim};
+    if (body_dim > kMaxBodyPriorDim || hand_dim[0] > kMaxHandPriorDim || hand_dim[1] > kMaxHandPriorDim)
+      return Status::Errorf("fit: source priors of %d (body) / %d, %d (hands) dofs exceed the planned %d / %d",
+                            body_dim, hand_dim[0], hand_dim[1], kMaxBodyPriorDim, kMaxHandPriorDim);
     jx_ = static_cast<double*>(std::malloc(sizeof(double) * 3 * kMaxKeypoints * size_t(P_)));
     if (!jx_) return Status::Error("fit: out of memory planning the keypoint Jacobian");
     return Status::Ok();
@@ -603,10 +616,10 @@ Status SequenceFitter::init(KeypointSource* source, const PinholeCamera& cam, in
   shape_frames_ = std::max(1, shape_frames);
   frame_ = 0;
   num_params_ = source->layout().num_params();
-  num_shape_ = std::min(32, source->layout().num_shape);
+  num_shape_ = std::min(model::kMaxShape, source->layout().num_shape);
   col_phi_ = source->layout().col_phi(0);
   std::fill(psi_, psi_ + kMaxParams, 0.0);
-  std::fill(phi_sum_, phi_sum_ + 32, 0.0);
+  std::fill(phi_sum_, phi_sum_ + model::kMaxShape, 0.0);
   return fitter_.init(source, cam);
 }
 
@@ -618,7 +631,7 @@ Status SequenceFitter::fit(const FitFrame& f, const FitOptions& o, double* psi_o
     MTC_TRY(fitter_.fit_cold(f, oo, psi_, rep));
   } else {
     MTC_TRY(fitter_.fit_warm(f, oo, psi_, rep));
-    if (!rep->converged && rep->rms_reproj_px > 20) {  // lost track: restart from scratch
+    if (!rep->converged && rep->rms_reproj_px > kLostReprojPx) {  // lost track: restart cold
       MTC_TRY(fitter_.fit_cold(f, oo, psi_, rep));
     }
   }

@@ -145,6 +145,11 @@ class Fitter {
   class FitProblem* prob_ = nullptr;
 };
 
+// A warm-started fit that did not converge and leaves an RMS reprojection error above this
+// (image px, FitReport::rms_reproj_px) has lost the person: it is restarted cold
+// (SequenceFitter, capture::Capture).
+constexpr double kLostReprojPx = 20;
+
 // Sequences: frame 0 cold, then warm from the previous frame; φ is estimated over the first
 // shape_frames frames (averaged), then shared and held fixed.
 class SequenceFitter {
@@ -159,7 +164,7 @@ class SequenceFitter {
  private:
   Fitter fitter_;
   int shape_frames_ = 5, frame_ = 0, num_params_ = 0, num_shape_ = 0, col_phi_ = 0;
-  double psi_[kMaxParams] = {}, phi_sum_[32] = {};
+  double psi_[kMaxParams] = {}, phi_sum_[model::kMaxShape] = {};
 };
 
 }  // namespace fit

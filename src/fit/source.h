@@ -4,14 +4,16 @@
 // keypoint positions (metres, x right, y down, z forward; core/camera.h) and the dense
 // row-major Jacobian d keypoint / dΨ (3 rows per keypoint, num_params() columns). The column
 // layout follows model/body_model.h: θ (3 per joint, joint-major), then φ (shape), then σ
-// (expression), then t. Two implementations: fit/skeleton.h (a synthetic articulated skeleton
-// used by the tests and `make eval` while the body model is being built) and, once it lands,
-// an adapter of model::Evaluator.
+// (expression), then t. Two implementations: fit/model_source.h (the body model through
+// model::Evaluator) and fit/skeleton.h (a synthetic articulated skeleton for the tests and
+// `make eval`).
 //
 // The layout() tells the fitter what each keypoint and each joint is for (body / hand / foot /
 // face, torso or limb) so it can stage the solve (Section 3.3.2) and pick weights (App. D).
 #pragma once
 #include <cstdint>
+
+#include "model/body_model.h"
 
 namespace mtc {
 namespace fit {
@@ -19,7 +21,7 @@ namespace fit {
 constexpr int kMaxKeypoints = 160;
 constexpr int kMaxParts = 80;
 constexpr int kMaxJoints = 62;
-constexpr int kMaxParams = 3 * kMaxJoints + 30 + 200 + 3;
+constexpr int kMaxParams = 3 * kMaxJoints + model::kMaxShape + model::kMaxExpr + 3;  // θ, φ, σ, t
 
 // Which term a keypoint / part belongs to. Torso items are fitted in stage 1, limbs added in
 // stage 2, hands/feet/face and the fingers in stage 3 (Section 3.3.2).

@@ -7,7 +7,7 @@
 //     A synthetic video with ground truth: the body model (models/body.mtcmodel), its UV atlas
 //     painted with a procedural pattern (skin on head and hands, a checked shirt, striped
 //     trousers, value noise everywhere so the flow has texture), moves through the CMU clip
-//     (every K-th frame of the 120 Hz BVH, retargeted as weights_tool/build_body.cpp does for the
+//     (every K-th frame of the 120 Hz BVH, retargeted as weights_tool/body_priors.cpp does for the
 //     pose prior: global bone rotations through the rest-pose bone alignment) in front of a real
 //     photo. Then capture::Capture runs twice on the rendered frames, with and without stage 3:
 //       --mode net  stages 1-3 (the body, hand and face nets on the rendered frames);
@@ -175,7 +175,7 @@ struct Motion {
 
 Status retarget(const wt::Bvh& b, const M::BodyModel& model, int step, int max_frames, double yaw_deg, Motion* out) {
   struct Map { int ours; const char* cmu; int our_child; const char* cmu_child; };
-  // Same correspondences as weights_tool/build_body.cpp's prior (head and toes: no child bone
+  // Same correspondences as weights_tool/body_priors.cpp's prior (head and toes: no child bone
   // here, they take the parent's alignment).
   const Map maps[] = {
       {M::kPelvis, "Hips", -1, nullptr},
