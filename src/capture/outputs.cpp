@@ -257,13 +257,13 @@ Status Outputs::open(const OutputOptions& opt, Capture* cap) {
   if (opt.overlay) {
     MTC_TRY(raster_.init(cam.width, cam.height, V));
     canvas_.reserve(cam.width, cam.height, 3);
-    MTC_TRY(avi_.open(opt.dir + "/overlay.avi", cam.width, cam.height, opt.fps > 0 ? opt.fps : 30, 90,
+    MTC_TRY(avi_.open(opt.dir + "/overlay.avi", cam.width, cam.height, opt.fps > 0 ? opt.fps : kDefaultFps, 90,
                       opt.expected_frames));
     avi_open_ = true;
   }
   motion_ = io::MotionFrames();
   motion_.joint_count = kJoints;
-  motion_.fps = opt.fps > 0 ? opt.fps : 30;
+  motion_.fps = opt.fps > 0 ? opt.fps : kDefaultFps;
   motion_.kind = io::RotationKind::Matrix;
   // Motion for BVH/glTF is kept for close(): reserved for the known frame count, or for
   // kMotionReserveFrames when the length is unknown (Y4M on stdin). Reserved, untouched pages

@@ -34,6 +34,8 @@ namespace capture {
 
 // Frames of motion reserved at open() when the stream length is unknown (10 min at 30 fps).
 constexpr int64_t kMotionReserveFrames = 18000;
+// Frame rate of motion.bvh, motion.glb and overlay.avi when the input's is unknown.
+constexpr double kDefaultFps = 30;
 
 // The mesh the outputs export (motion.glb, OBJ) and draw (overlay): the body model's skinned
 // mesh, or with the skeleton model a proxy of one octahedron per bone. It poses with its own
@@ -74,7 +76,7 @@ class ExportMesh {
 struct OutputOptions {
   std::string dir;
   bool obj = false, overlay = false;
-  double fps = 0;             // 0: unknown (time null in params.jsonl; 30 for BVH/glTF/AVI)
+  double fps = 0;             // 0: unknown (time null in params.jsonl; kDefaultFps for BVH/glTF/AVI)
   int64_t expected_frames = 0;
 };
 

@@ -1,6 +1,6 @@
-// fit/skeleton.h — a synthetic articulated total-body skeleton implementing KeypointSource,
-// used by the fitting tests, `make eval` and the Ceres comparison until the real body model
-// (model/body_model.h) is available, and kept afterwards as a model-independent fixture.
+// fit/skeleton.h — a synthetic articulated total-body skeleton implementing KeypointSource: a
+// fixture independent of the body model (model/body_model.h) for the fitting tests, `make eval`
+// and the Ceres comparison, and the --model skeleton of `mtc capture`.
 //
 // Frames and units: model frame metres, Y up, facing +Z, the person's LEFT is +X, rest pose an
 // A-pose standing with the pelvis 0.95 m high. Camera frame as core/camera.h. Posing follows

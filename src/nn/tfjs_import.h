@@ -16,7 +16,8 @@
 //     has no other reader.
 //  4. Writes weights (f16 when --dtype f16 and every value is exactly representable, which is
 //     the case for the TFJS float16 weights; otherwise f32) in order of first use.
-// An op we do not support stops the conversion with its type and node name.
+// Each supported TF op is one entry of the op table (nn/tfjs_ops.h); an op we do not support
+// stops the conversion with its type, its node's name and the list of supported ops.
 #pragma once
 #include <string>
 
