@@ -727,6 +727,27 @@ TEST_CASE("corrupt, wrong-kind and wrong-version model files fail with a clear m
     CHECK(s.message().find("skin_weights") != std::string::npos);
     MESSAGE(s.message());
   }
+  // One basis more than Params holds (kMaxShape φ, kMaxExpr σ): refused at load, naming the bound.
+  for (const char* basis : {"shape_basis", "expr_basis"}) {
+    const int64_t cap = std::string(basis) == "shape_basis" ? kMaxShape : kMaxExpr;
+    ContainerWriter w("BODY");
+    std::vector<float> grown;
+    for (const TensorView& t : c.tensors()) {
+      if (t.name != basis) {
+        REQUIRE(w.add(t.name, t.dtype, t.shape, t.data, size_t(t.byte_size)).ok());
+        continue;
+      }
+      REQUIRE(t.shape[0] <= cap);
+      grown.assign(size_t(cap + 1) * size_t(t.shape[1]) * 3, 0.f);
+      std::memcpy(grown.data(), t.data, size_t(t.byte_size));
+      REQUIRE(w.add(t.name, t.dtype, {cap + 1, t.shape[1], 3}, grown.data(), grown.size() * 4).ok());
+    }
+    w.set_metadata(meta);
+    const Status s = aligned_load(w.serialize(), "grown.mtcmodel");
+    CHECK(!s.ok());
+    CHECK_MESSAGE(s.message().find("grown.mtcmodel") != std::string::npos, s.message());
+    CHECK_MESSAGE(s.message().find("at most " + std::to_string(cap)) != std::string::npos, s.message());
+  }
 }
 
 // The mesh as the plain formula: blend (rest + Σ φ_k S_k + Σ σ_k E_k, zero coefficients skipped),
