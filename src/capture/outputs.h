@@ -24,6 +24,7 @@
 
 #include "capture/capture.h"
 #include "io/avi_writer.h"
+#include "io/desc.h"
 #include "io/joints_csv.h"
 #include "io/params_jsonl.h"
 #include "io/stb_arena.h"
