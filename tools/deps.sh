@@ -7,7 +7,8 @@
 #           scripts in tools/, e.g. tools/holistic_peer/detector_weights.py)
 # Extra groups, when asked: `tools/deps.sh bench` (libopencv-dev libceres-dev), `tools/deps.sh
 # fuzz` (clang libclang-rt-14-dev), `tools/deps.sh blender` (blender python3-numpy), `valgrind`,
-# `strace` (mk/harden.mk).
+# `strace` (mk/harden.mk), `slurm` (slurmctld slurmd munge slurm-client: the single-node cluster
+# of `make test-slurm`, mk/batch.mk), `parallel` (GNU parallel, the README's batch recipe).
 set -euo pipefail
 want=(g++ make libeigen3-dev libstb-dev doctest-dev ffmpeg ca-certificates python3)
 for g in "$@"; do
@@ -18,6 +19,8 @@ for g in "$@"; do
     chromium) want+=(chromium) ;;
     valgrind) want+=(valgrind) ;;
     strace) want+=(strace) ;;
+    slurm) want+=(slurmctld slurmd munge slurm-client) ;;
+    parallel) want+=(parallel) ;;
     *) echo "deps.sh: unknown group '$g'" >&2; exit 2 ;;
   esac
 done
