@@ -77,7 +77,7 @@ std::string stable_name(const std::string& abs_path) {
   }
   if (s.empty()) s = "input";
   if (s[0] == '.') s[0] = '_';
-  return s + "-" + hex(fnv1a64(abs_path) & 0xffffffffull, 8);
+  return s + "-" + hex(fnv1a64(abs_path) >> 32, 8);  // the high half: the low bits of FNV mix poorly
 }
 
 Status split_words(const std::string& line, std::vector<std::string>* words) {

@@ -8,7 +8,7 @@
 //
 // Output names: every input gets ROOT/<name>/ with name = <sanitized basename>-<8 hex digits>,
 // the basename without its extension reduced to [A-Za-z0-9._-] (others become '_', at most 40
-// characters, no leading '.'), the hex digits the low 32 bits of FNV-1a-64 of the input's
+// characters, no leading '.'), the hex digits the high 32 bits of FNV-1a-64 of the input's
 // absolute path (made absolute against the current directory and normalised lexically: "." and
 // ".." components and repeated '/' removed, symlinks not resolved). So the name is stable across
 // runs from the same directory and readable, and two inputs with the same basename in different
