@@ -538,7 +538,8 @@ TEST_CASE("mtc batch: two batches on one ROOT at once share the work, each input
   CHECK(wait_rc(b) == 0);
   const std::string logs = slurp(d / "log_a") + slurp(d / "log_b");
   CHECK_MESSAGE(count_of(logs, "] empty ") == 6, logs);  // each input ran in exactly one batch
-  CHECK_MESSAGE(count_of(logs, "] skip ") + count_of(logs, "] locked ") == 6, logs);
+  CHECK_MESSAGE(count_of(logs, "] skip ") == 6, logs);     // and was found finished by the other
+  CHECK_MESSAGE(count_of(logs, "shard 0/1, 6 of 6 inputs") == 2, logs);
   CHECK(entries(root).size() == 6);
   check_final_folders_complete(root);
 }

@@ -4,9 +4,11 @@
 //
 // Per input (NAME = batch::stable_name of its absolute path):
 //   1. lock ROOT/.locks/NAME.lock (flock, non-blocking). Held elsewhere: another batch on the same
-//      ROOT is doing this input, so it is skipped here. Two batches (Slurm array tasks, GNU parallel
-//      jobs, a requeued task beside its killed predecessor) thus share a ROOT safely, each input
-//      done once; the kernel drops a lock when its holders exit, however they die.
+//      ROOT is doing this input; the batch goes on with the others and comes back to it at the end
+//      (then, usually, finds it finished). Two batches (Slurm array tasks, GNU parallel jobs, two
+//      users, a requeued task beside a leftover process of its first run) thus share a ROOT
+//      safely, each input done once; the kernel drops a lock when its holders exit, however they
+//      die.
 //   2. ROOT/NAME/status.json decides: done or empty with the same options hash: skip; failed with
 //      the same hash: skip unless --retry-failed; otherwise (absent, unreadable, other hash): run.
 //   3. a stale ROOT/NAME.tmp/ (an abandoned run) is removed; the capture writes into a new one:
@@ -22,15 +24,17 @@
 // Signals: the first SIGINT/SIGTERM stops launching and passes SIGTERM to the running captures,
 // which finish their current frame, close their files and exit 130; their NAME.tmp folders stay
 // as they are (never renamed), the next run redoes them. A second signal SIGKILLs the captures.
-// A capture that exits 0 meanwhile is finished normally.
+// A capture that exits 0 meanwhile is finished normally. A capture ended by SIGKILL (the OOM
+// killer, or a user's kill -9) is failed and the batch goes on.
 // Full disk: a capture that fails with "disk full", or a status.json / rename that fails, stops
 // the batch (exit 1, the message names the path): ROOT cannot take more output, and marking those
 // inputs failed would make a rerun skip them.
 //
 // Exit codes: 0 every input of the shard is finished (done, empty or failed: see the report),
 // skipped as finished, or left to another batch holding its lock; 1 the batch could not go on
-// (unreadable or invalid LIST, ROOT not writable or full) or a capture was stopped by a signal
-// from outside (SIGTERM/SIGINT to that process alone: left NAME.tmp); 2 usage; 130 interrupted.
+// (unreadable or invalid LIST, ROOT not writable or full); 2 usage; 130 interrupted (a SIGINT or
+// SIGTERM to the batch, or to one of its captures: Slurm signals the job's processes, not
+// always the batch first).
 #include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
@@ -165,7 +169,7 @@ struct Batch {
   int threads = 2, jobs = 1;
   bool retry_failed = false, quiet = false;
   size_t total = 0, finished = 0;
-  int n_done = 0, n_empty = 0, n_failed = 0, n_skipped = 0, n_locked = 0, n_abandoned = 0;
+  int n_done = 0, n_empty = 0, n_failed = 0, n_skipped = 0, n_busy = 0, n_abandoned = 0;
   std::string fatal;  // set when ROOT cannot take more output
   std::vector<Running> running;
 
@@ -175,20 +179,23 @@ struct Batch {
                  it.input.c_str(), detail.empty() ? "" : ": ", detail.c_str());
   }
 
-  // Steps 1-3 of the header. False when ROOT failed (fatal set).
-  bool start(const batch::Item& it) {
+  enum Outcome { kStarted, kSkipped, kBusy, kFatal };
+  // Steps 1-3 of the header. kBusy: another batch holds the input's lock (the caller comes back
+  // to it); kFatal: ROOT failed (fatal set).
+  Outcome start(const batch::Item& it, bool first_try) {
     const std::string lock_path = root + "/.locks/" + it.name + ".lock";
     const int fd = ::open(lock_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
     if (fd < 0) {
       fatal = io::io_error_message(lock_path, "opening the lock file", errno);
-      return false;
+      return kFatal;
     }
     if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
       ::close(fd);
-      ++finished;
-      ++n_locked;
-      say("locked", it, "another batch on this ROOT is running it");
-      return true;
+      if (first_try) {
+        ++n_busy;
+        say("busy", it, "another batch on this ROOT is running it; coming back to it at the end");
+      }
+      return kBusy;
     }
     std::vector<std::string> opts = global;
     opts.insert(opts.end(), it.options.begin(), it.options.end());
@@ -204,7 +211,7 @@ struct Batch {
       ++finished;
       ++n_skipped;
       say("skip", it, old.state + (old.state == "failed" ? " before (--retry-failed runs it again)" : ""));
-      return true;
+      return kSkipped;
     } else if (rst.ok()) {
       why = "retrying a failed input";
     } else if (is_dir(final_dir)) {
@@ -223,7 +230,7 @@ struct Batch {
     if (!st.ok()) {
       fatal = st.message();
       ::close(fd);
-      return false;
+      return kFatal;
     }
     if (!why.empty() && !quiet) std::fprintf(stderr, "mtc batch: %s: %s\n", it.name.c_str(), why.c_str());
     std::vector<std::string> args = {exe, "capture", it.input, "-o", r.tmp, "--quiet", "--threads", std::to_string(threads)};
@@ -258,11 +265,11 @@ struct Batch {
     if (pid < 0) {
       fatal = std::string("fork failed: ") + std::strerror(errno);
       ::close(fd);
-      return false;
+      return kFatal;
     }
     r.pid = pid;
     running.push_back(r);
-    return true;
+    return kStarted;
   }
 
   // Step 4 for the process that ended with wait status WS and usage RU.
@@ -277,9 +284,16 @@ struct Batch {
     const std::string log = slurp(r.tmp + "/capture.log");
     std::string err = batch::capture_error(log);
     if (interrupted || (stopping && WIFSIGNALED(ws) && WTERMSIG(ws) == SIGKILL)) {
+      // A capture stopped by SIGTERM/SIGINT that the batch did not send: the job is being
+      // stopped (Slurm's scancel and requeue signal the job's processes, the batch's children
+      // first), so the batch stops too.
+      if (!stopping) {
+        g_last_signal = WIFSIGNALED(ws) ? WTERMSIG(ws) : SIGTERM;
+        g_signals = 1;
+      }
       ++n_abandoned;
       say("stopped", it, std::string("left as ") + it.name + ".tmp, not finished" +
-                             (stopping ? "" : " (the capture was signalled from outside the batch)"));
+                             (stopping ? "" : " (the capture was signalled from outside: stopping the batch)"));
       ::close(r.lock_fd);
       return;
     }
@@ -354,8 +368,9 @@ struct Batch {
     say(s.state.c_str(), it, d);
   }
 
-  // Waits for one capture to end (polling, so a signal is seen within 50 ms even between checks).
-  void reap_one() {
+  // Waits for one capture to end (polling, so a signal is seen within 50 ms even between checks);
+  // with POLL, returns after one 50 ms step if none has.
+  void reap_one(bool poll = false) {
     int sent_term = -1;
     for (;;) {
       if (g_signals > 0 && sent_term != int(g_signals)) {
@@ -377,12 +392,14 @@ struct Batch {
         }
         return;
       }
+      struct timespec ts = {0, 50 * 1000 * 1000};
       if (pid < 0 && errno == ECHILD) {
         running.clear();
+        if (poll) ::nanosleep(&ts, nullptr);
         return;
       }
-      struct timespec ts = {0, 50 * 1000 * 1000};
       ::nanosleep(&ts, nullptr);
+      if (poll) return;
     }
   }
 };
@@ -534,10 +551,26 @@ int run(int argc, char** argv) {
   sigaction(SIGTERM, &sa, nullptr);
 
   const double t0 = now_s();
+  // First pass: every input of the shard; inputs another batch is running are kept for the
+  // second pass, which retries their locks (every 50 ms, reaping meanwhile) until that batch has
+  // finished or left them, so an exit 0 means every input of the shard is finished.
+  std::vector<const batch::Item*> busy;
   for (const batch::Item* it : mine) {
     while (int(b.running.size()) >= b.jobs) b.reap_one();
     if (g_signals > 0 || !b.fatal.empty()) break;
-    if (!b.start(*it)) break;
+    const Batch::Outcome o = b.start(*it, true);
+    if (o == Batch::kFatal) break;
+    if (o == Batch::kBusy) busy.push_back(it);
+  }
+  for (size_t k = 0; k < busy.size() && g_signals == 0 && b.fatal.empty();) {
+    while (int(b.running.size()) >= b.jobs) b.reap_one();
+    if (g_signals > 0 || !b.fatal.empty()) break;
+    const Batch::Outcome o = b.start(*busy[k], false);
+    if (o == Batch::kFatal) break;
+    if (o == Batch::kBusy)
+      b.reap_one(true);
+    else
+      ++k;
   }
   while (!b.running.empty()) {
     if (!b.fatal.empty() && g_signals == 0) g_signals = 1;  // stop the others: ROOT takes no more
@@ -546,8 +579,8 @@ int run(int argc, char** argv) {
   const double wall = now_s() - t0;
   std::fprintf(stderr,
                "mtc batch: shard %ld/%ld, %zu of %zu inputs: %d done, %d empty, %d failed, %d skipped (finished "
-               "before), %d left to another batch, %d stopped unfinished; %.1f s\n",
-               shard_i, shard_n, b.total, items.size(), b.n_done, b.n_empty, b.n_failed, b.n_skipped, b.n_locked,
+               "before; %d of them after waiting for another batch), %d stopped unfinished; %.1f s\n",
+               shard_i, shard_n, b.total, items.size(), b.n_done, b.n_empty, b.n_failed, b.n_skipped, b.n_busy,
                b.n_abandoned, wall);
   if (!b.fatal.empty()) {
     std::fprintf(stderr, "mtc batch: stopped: %s\n", b.fatal.c_str());
@@ -557,11 +590,6 @@ int run(int argc, char** argv) {
     std::fprintf(stderr, "mtc batch: interrupted by signal %d; unfinished inputs stay NAME.tmp and run again next time\n",
                  int(g_last_signal));
     return 130;
-  }
-  if (b.n_abandoned > 0) {
-    std::fprintf(stderr, "mtc batch: %d captures were stopped by a signal from outside the batch; run the batch again\n",
-                 b.n_abandoned);
-    return 1;
   }
   return 0;
 }
