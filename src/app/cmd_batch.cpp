@@ -78,6 +78,7 @@ int usage() {
   std::fprintf(stderr,
                "usage: mtc batch LIST -o ROOT [options] [-- capture options for every input]\n"
                "       mtc batch --report ROOT [--json FILE]\n"
+               "       mtc batch --name-of INPUT...\n"
                "  LIST            text file, one input per line: INPUT [capture options], or - for stdin;\n"
                "                  blank lines and lines starting with # are skipped\n"
                "  -o ROOT         output root: each input goes to ROOT/<name>/ (name: its basename and a\n"
@@ -89,6 +90,8 @@ int usage() {
                "  --quiet         no line per finished input\n"
                "  --report ROOT   print done / empty / failed, frames, frames/s, the slowest and the failed\n"
                "                  inputs, and write them as JSON to ROOT/report.json (or --json FILE)\n"
+               "  --name-of INPUT...  print the output folder name of each INPUT (as the batch names it from\n"
+               "                  the current folder) and exit\n"
                "exit: 0 every input finished or skipped (failed inputs are in the report), 1 the batch could\n"
                "not go on (bad LIST, ROOT full or not writable), 2 usage, 130 interrupted\n");
   return 2;
@@ -471,6 +474,11 @@ int run(int argc, char** argv) {
         std::fprintf(stderr, "mtc batch: --shard %s: expected I/N with 0 <= I < N\n", x);
         return 2;
       }
+    } else if (a == "--name-of") {
+      char cwd[4096];
+      if (i + 1 >= argc || !::getcwd(cwd, sizeof cwd)) return usage();
+      for (++i; i < argc; ++i) std::printf("%s\n", batch::stable_name(batch::absolute_path(argv[i], cwd)).c_str());
+      return 0;
     } else if (a == "--retry-failed") {
       b.retry_failed = true;
     } else if (a == "--quiet") {
@@ -577,10 +585,12 @@ int run(int argc, char** argv) {
     b.reap_one();
   }
   const double wall = now_s() - t0;
+  char waited[96] = "";
+  if (b.n_busy > 0) std::snprintf(waited, sizeof waited, " (%d after waiting for another batch)", b.n_busy);
   std::fprintf(stderr,
-               "mtc batch: shard %ld/%ld, %zu of %zu inputs: %d done, %d empty, %d failed, %d skipped (finished "
-               "before; %d of them after waiting for another batch), %d stopped unfinished; %.1f s\n",
-               shard_i, shard_n, b.total, items.size(), b.n_done, b.n_empty, b.n_failed, b.n_skipped, b.n_busy,
+               "mtc batch: shard %ld/%ld, %zu of %zu inputs: %d done, %d empty, %d failed, %d skipped as finished "
+               "before%s, %d stopped unfinished; %.1f s\n",
+               shard_i, shard_n, b.total, items.size(), b.n_done, b.n_empty, b.n_failed, b.n_skipped, waited,
                b.n_abandoned, wall);
   if (!b.fatal.empty()) {
     std::fprintf(stderr, "mtc batch: stopped: %s\n", b.fatal.c_str());
