@@ -3,7 +3,7 @@
 # the README's GNU parallel recipe. Needs root (the daemons run as root with SlurmUser=root) and
 # the Debian packages of `tools/deps.sh slurm parallel`.
 #
-#  1. Inputs: 7 clips cut from franck.mp4 by ffmpeg, 180x144 Y4M: five of 4 frames, one of 30
+#  1. Inputs: 7 clips cut from franck.mp4 by ffmpeg, 180x144 Y4M: five of 4 frames, one of 90
 #     (the one killed midway), one corrupt (a 4-frame clip cut inside its third frame).
 #  2. A cluster in a temporary folder: munged with its own key and socket, slurmctld and slurmd
 #     (slurm.conf: SlurmUser=root, auth/munge on that socket, proctrack/linuxproc, task/none,
@@ -64,7 +64,7 @@ clip() {  # name start_s frames
   ffmpeg -loglevel error -nostdin -y -ss "$2" -i "$FRANCK" -frames:v "$3" -vf scale=180:144 -f yuv4mpegpipe \
     -pix_fmt yuv420p "$T/in/$1.y4m"
 }
-clip long 1 30
+clip long 1 90
 for i in 0 1 2 3 4; do clip "c$i" $((10 + 20 * i)) 4; done
 clip corrupt_src 150 4
 fsize=$(( $(stat -c %s "$T/in/corrupt_src.y4m") * 5 / 8 ))  # ends inside the third frame
@@ -73,7 +73,7 @@ rm "$T/in/corrupt_src.y4m"
 # shard 0: long, corrupt, c4; shard 1: c0, c2; shard 2: c1, c3 (every 3rd line from 0, 1, 2)
 printf '%s\n' "$T/in/long.y4m" "$T/in/c0.y4m" "$T/in/c1.y4m" "$T/in/corrupt.y4m" "$T/in/c2.y4m" "$T/in/c3.y4m" \
   "$T/in/c4.y4m" > "$T/list"
-declare -A FRAMES=([long]=30 [c0]=4 [c1]=4 [c2]=4 [c3]=4 [c4]=4)
+declare -A FRAMES=([long]=90 [c0]=4 [c1]=4 [c2]=4 [c3]=4 [c4]=4)
 name_of() { "$MTC" batch --name-of "$T/in/$1.y4m"; }
 
 # 2. the cluster
