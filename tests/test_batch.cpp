@@ -454,6 +454,12 @@ TEST_CASE("mtc batch: an unreadable LIST, a duplicate input, a bad line stop it 
   CHECK_MESSAGE(out.find("list:1: --threads is set by mtc batch") != std::string::npos, out);
   out = run_sh(batch_cmd(sq(d / "list") + " -o " + sq(d / "root") + " --frobnicate"), &rc);
   CHECK(rc == 2);
+  out = run_sh(sq(mtc_bin()) + " batch --report " + sq(d / "noroot"), &rc);
+  CHECK(rc == 1);
+  CHECK_MESSAGE(out.find(d / "noroot: cannot open the batch folder") != std::string::npos, out);
+  out = run_sh(sq(mtc_bin()) + " batch --name-of " + sq(d / "g.y4m") + " " + sq(d.path + "/x/../g.y4m"), &rc);
+  CHECK(rc == 0);
+  CHECK(out == name_of(d / "g.y4m") + "\n" + name_of(d / "g.y4m") + "\n");
   // an option the capture refuses marks that input failed with capture's message
   spit(d / "list", d / "g.y4m --frobnicate\n");
   out = run_sh(batch_cmd(sq(d / "list") + " -o " + sq(d / "root")), &rc);
