@@ -32,11 +32,12 @@
 #include <vector>
 
 #include "core/status.h"
+#include "mtc.h"
 
 namespace mtc {
 namespace batch {
 
-constexpr const char* kMtcVersion = "0.1.0";  // written into status.json as "mtc_version"
+constexpr const char* kMtcVersion = MTC_VERSION;  // include/mtc.h; written into status.json as "mtc_version"
 constexpr const char* kStatusSchema = "mtc.batch.status/1";
 constexpr const char* kReportSchema = "mtc.batch.report/1";
 
