@@ -21,6 +21,7 @@
 #include "capture/capture.h"
 #include "capture/outputs.h"
 #include "capture/pipeline.h"
+#include "capture/retarget.h"
 #include "core/image.h"
 #include "core/thread_pool.h"
 #include "io/frame_source.h"
@@ -30,8 +31,8 @@ namespace {
 volatile sig_atomic_t g_stop = 0;  // set by the signal handler only (async-signal-safe)
 extern "C" void on_signal(int sig) { g_stop = sig; }
 
-int usage() {
-  std::fprintf(stderr,
+int usage(FILE* to = stderr) {
+  std::fprintf(to,
                "usage: mtc capture INPUT -o DIR [options]\n"
                "  INPUT            image (jpg/png/bmp), folder of frames, Y4M file, - (Y4M on stdin), MJPEG AVI\n"
                "  -o DIR           output folder (params.jsonl, joints.csv, motion.bvh, motion.glb)\n"
@@ -54,8 +55,17 @@ int usage() {
                "  --track PRESET   accurate (default): full-resolution flow, 2 rounds; fast: half-resolution\n"
                "                   flow, 1 round, ~3x cheaper stage 3 with less jitter reduction (docs/track.md)\n"
                "  --no-hands --no-face   skip those nets\n"
-               "  --quiet          no progress line\n");
-  return 2;
+               "  --quiet          no progress line\n"
+               "  --frame F        world (default): BVH/GLB/VMC on the floor, Y up, the person starting at the\n"
+               "                   origin facing +Z (params.jsonl schema 0.2 adds the transform and foot\n"
+               "                   contacts); camera: today's camera-frame output (mtc names, A-pose, cm)\n"
+               "  --skeleton S     joint names in BVH/GLB: mixamo (default), unity (HumanBodyBones), mtc\n"
+               "  --rest R         BVH rest pose: tpose (default) or apose (the model's own)\n"
+               "  --bvh-units U    m (default; Blender's unit) or cm\n"
+               "  --expressions E  GLB morph targets: arkit (default: ARKit names, weights in [0,1]) or mtc\n"
+               "  --vmc HOST:PORT  stream every frame as an OSC bundle over UDP (VMC protocol, port 39539 by\n"
+               "                   convention)     --vmc-unbundled   one datagram per message instead\n");
+  return to == stderr ? 2 : 0;
 }
 
 double now_s() {
@@ -99,6 +109,10 @@ int run(int argc, char** argv) {
   double fps = 0, start = 0, frames = -1;
   bool quiet = false, obj = false, overlay = false;
   std::string pipeline = "share";
+  // Output conventions (capture/outputs.h): empty = the frame's default (world: mixamo, tpose, m,
+  // arkit; camera: mtc, apose, cm, mtc, which is the camera-frame output byte for byte).
+  bool frame_world = true, vmc_bundled = true;
+  std::string skeleton, rest, bvh_units, expressions, vmc;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto val = [&](const char* what) -> const char* {
@@ -173,9 +187,49 @@ int run(int argc, char** argv) {
       co.hands = false;
     } else if (a == "--no-face") {
       co.face = false;
+    } else if (a == "--frame") {
+      if (!(v = val("--frame"))) return usage();
+      if (std::string(v) != "world" && std::string(v) != "camera") {
+        std::fprintf(stderr, "mtc capture: --frame %s: expected world or camera\n", v);
+        return 2;
+      }
+      frame_world = std::string(v) == "world";
+    } else if (a == "--skeleton") {
+      if (!(v = val("--skeleton"))) return usage();
+      capture::SkeletonNames sn;
+      if (!capture::parse_skeleton_names(v, &sn)) {
+        std::fprintf(stderr, "mtc capture: --skeleton %s: expected mixamo, unity or mtc\n", v);
+        return 2;
+      }
+      skeleton = v;
+    } else if (a == "--rest") {
+      if (!(v = val("--rest"))) return usage();
+      if (std::string(v) != "tpose" && std::string(v) != "apose") {
+        std::fprintf(stderr, "mtc capture: --rest %s: expected tpose or apose\n", v);
+        return 2;
+      }
+      rest = v;
+    } else if (a == "--bvh-units") {
+      if (!(v = val("--bvh-units"))) return usage();
+      if (std::string(v) != "m" && std::string(v) != "cm") {
+        std::fprintf(stderr, "mtc capture: --bvh-units %s: expected m or cm\n", v);
+        return 2;
+      }
+      bvh_units = v;
+    } else if (a == "--expressions") {
+      if (!(v = val("--expressions"))) return usage();
+      if (std::string(v) != "arkit" && std::string(v) != "mtc") {
+        std::fprintf(stderr, "mtc capture: --expressions %s: expected arkit or mtc\n", v);
+        return 2;
+      }
+      expressions = v;
+    } else if (a == "--vmc") {
+      if (!(v = val("--vmc"))) return usage();
+      vmc = v;
+    } else if (a == "--vmc-unbundled") {
+      vmc_bundled = false;
     } else if (a == "-h" || a == "--help") {
-      usage();
-      return 0;
+      return usage(stdout);
     } else if (!a.empty() && a[0] == '-' && a != "-") {
       std::fprintf(stderr, "mtc capture: unknown option %s\n", a.c_str());
       return usage();
@@ -188,6 +242,11 @@ int run(int argc, char** argv) {
   }
   if (input.empty() || outdir.empty()) return usage();
 
+  if (skeleton.empty()) skeleton = frame_world ? "mixamo" : "mtc";
+  if (rest.empty()) rest = frame_world ? "tpose" : "apose";
+  if (bvh_units.empty()) bvh_units = frame_world ? "m" : "cm";
+  if (expressions.empty()) expressions = frame_world ? "arkit" : "mtc";
+  if (expressions == "arkit") co.morph_targets = 1000;  // every expression basis (capture/arkit.h maps them)
   io::FrameSourceOptions so;
   so.fps = fps;
   so.start = int64_t(start);
@@ -227,6 +286,13 @@ int run(int argc, char** argv) {
   oo.overlay = overlay;
   oo.fps = src->fps();
   oo.expected_frames = expected > 0 ? expected : 0;
+  oo.world = frame_world;
+  capture::parse_skeleton_names(skeleton, &oo.names);
+  oo.tpose = rest == "tpose";
+  oo.bvh_scale = bvh_units == "cm" ? 100 : 1;
+  oo.arkit = expressions == "arkit";
+  oo.vmc = vmc;
+  oo.vmc_bundled = vmc_bundled;
   capture::Outputs out;
   st = out.open(oo, &cap);
   if (!st.ok()) {

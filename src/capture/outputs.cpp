@@ -3,6 +3,7 @@
 
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -12,6 +13,7 @@
 #include "io/gltf_writer.h"
 #include "io/image_codec.h"
 #include "io/obj_writer.h"
+#include "io/text.h"
 #include "render/overlay.h"
 
 namespace mtc {
@@ -32,6 +34,23 @@ Status make_dirs(const std::string& dir) {
   struct stat sb;
   if (::stat(dir.c_str(), &sb) != 0 || !S_ISDIR(sb.st_mode)) return Status::Errorf("%s: not a folder", dir.c_str());
   return Status::Ok();
+}
+
+const int kSoleJoint[kSolePoints] = {model::kAnkleL, model::kToeL, model::kAnkleR, model::kToeR};
+
+void mul3(const double* A, const double* B, double* O) {
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) O[3 * r + c] = A[3 * r] * B[c] + A[3 * r + 1] * B[3 + c] + A[3 * r + 2] * B[6 + c];
+}
+
+// Right-handed Y-up (model / world axes) to Unity's left-handed Y-up: x -> −x; a rotation R ->
+// S R S with S = diag(−1, 1, 1), i.e. quaternion (x, y, z, w) -> (x, −y, −z, w).
+void to_unity(const double R[9], const double p[3], io::VmcBone* b) {
+  float Rf[9], q[4];
+  for (int k = 0; k < 9; ++k) Rf[k] = float(R[k]);
+  io::matrix_to_quaternion(Rf, q);
+  b->q[0] = q[0], b->q[1] = -q[1], b->q[2] = -q[2], b->q[3] = q[3];
+  b->p[0] = float(-p[0]), b->p[1] = float(p[1]), b->p[2] = float(p[2]);
 }
 
 // Q = C R C with C = diag(1, −1, −1): the local rotation R(θ_j) (model axes) acting on the
@@ -84,6 +103,31 @@ Status Outputs::open(const OutputOptions& opt, Capture* cap) {
   motion_.morph_count = int(mesh_.morph_names.size());
   motion_.morph_weights.reserve(reserve * mesh_.morph_names.size());
   motion_.root_translation.reserve(reserve * 3);
+  // Rest heights of the sole points (export_rest: camera axes, pelvis at the origin, y down;
+  // the rest body stands on the floor, the mesh's lowest point).
+  {
+    double floor_y = -1e300;
+    for (size_t v = 0; v < mesh_.positions.size() / 3; ++v) floor_y = std::fmax(floor_y, double(mesh_.positions[3 * v + 1]));
+    std::vector<double> P(kJoints * 3, 0.0);
+    for (int j = 1; j < kJoints; ++j)
+      for (int c = 0; c < 3; ++c) P[3 * j + c] = P[3 * size_t(kJointParents[j]) + c] + skel_.offsets[3 * size_t(j) + c];
+    for (int q = 0; q < kSolePoints; ++q) sole_h_[q] = std::fmax(0.0, floor_y - P[3 * size_t(kSoleJoint[q]) + 1]);
+  }
+  west_.reset();
+  contact_.reset();
+  samples_.clear();
+  if (opt.world) samples_.reserve(reserve);
+  build_arkit_map(mesh_.morph_names, &arkit_);
+  {
+    const double down[3] = {0, 1, 0};  // camera axes
+    tpose_rest(skel_, down, &tpose_B_);
+  }
+  vmc_on_ = false;
+  if (!opt.vmc.empty()) {
+    MTC_TRY(vmc_.open(opt.vmc, opt.vmc_bundled, kJoints, kArkitCount));
+    vmc_bones_.reserve(kJoints);
+    vmc_on_ = true;
+  }
   last_rot_.assign(kJoints * 9, 0.f);
   for (int j = 0; j < kJoints; ++j) last_rot_[9 * j] = last_rot_[9 * j + 4] = last_rot_[9 * j + 8] = 1;
   last_root_[0] = last_root_[1] = last_root_[2] = 0;
@@ -118,6 +162,24 @@ Status Outputs::write(const FrameResult& r, const ImageU8& frame) {
     p.confidence[k] = r.confidence[k];
     p.seen[k] = r.seen[k];
   }
+  WorldFrame W;
+  FootSample fs;
+  bool contact[kSolePoints] = {false, false, false, false};
+  if (opt_.world || vmc_on_) {
+    foot_sample(r, &fs);
+    west_.add(fs);
+    W = west_.current();
+    if (opt_.world) {
+      samples_.push_back(fs);
+      for (int k = 0; k < 9; ++k) world_R_[k] = W.R[k];
+      W.translation(world_t_);
+      p.world_R = world_R_;
+      p.world_t = world_t_;
+      p.world_known = W.valid;
+      contact_.update(fs, W, 1.0 / motion_.fps, contact);
+      for (int q = 0; q < kSolePoints; ++q) p.contact[q] = contact[q];
+    }
+  }
   char name[32];
   Status st = params_.write(p);
   if (!st.ok()) return Status::Errorf("frame %d: %s", r.frame, st.message().c_str());
@@ -140,6 +202,10 @@ Status Outputs::write(const FrameResult& r, const ImageU8& frame) {
   motion_.root_translation.insert(motion_.root_translation.end(), last_root_, last_root_ + 3);
   motion_.morph_weights.insert(motion_.morph_weights.end(), last_morph_.begin(), last_morph_.end());
   ++motion_.frame_count;
+  if (vmc_on_ && r.person) {
+    st = send_vmc(r, W);
+    if (!st.ok()) return Status::Errorf("frame %d: %s", r.frame, st.message().c_str());
+  }
   if (r.person && (opt_.obj || opt_.overlay)) cap_->pose_mesh(r, posed_.data());
   if (r.person && opt_.obj) {
     const std::vector<int>& src = cap_->export_vertex_source();
@@ -199,6 +265,87 @@ Status Outputs::write_overlay(const FrameResult& r, const ImageU8& frame) {
   return Status::Ok();
 }
 
+void Outputs::foot_sample(const FrameResult& r, FootSample* s) const {
+  s->person = r.person;
+  if (!r.person) return;
+  for (int k = 0; k < 3; ++k) {
+    s->pelvis[k] = r.joints3d[0][k];
+    s->neck[k] = r.joints3d[model::kNeck][k];
+    s->forward[k] = r.rot_global[0][3 * k + 2];  // Rg_0 (0, 0, 1): the model's forward
+  }
+  // a sole point hangs below its joint by the joint's rest height, along the joint's own
+  // model-frame down (0, −1, 0): X − h Rg_j e_y
+  for (int q = 0; q < kSolePoints; ++q) {
+    const int j = kSoleJoint[q];
+    for (int k = 0; k < 3; ++k) s->sole[q][k] = r.joints3d[j][k] - sole_h_[q] * r.rot_global[j][3 * k + 1];
+  }
+}
+
+// One VMC frame: local T-pose-relative rotations of the HumanBodyBones in Unity's axes, the Hips
+// in the causal world frame, the ARKit weights (io/vmc.h).
+Status Outputs::send_vmc(const FrameResult& r, const WorldFrame& W) {
+  static const double C[9] = {1, 0, 0, 0, -1, 0, 0, 0, -1};
+  vmc_bones_.clear();
+  for (int j = 0; j < kJoints; ++j) {
+    if (!is_humanoid_bone(j)) continue;
+    double Q[9], BT[9], T[9], Qt[9], A[9], R[9], p[3];
+    for (int k = 0; k < 9; ++k) Q[k] = last_rot_[9 * size_t(j) + size_t(k)];
+    const double* Bj = &tpose_B_[9 * size_t(j)];
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) BT[3 * a + b] = Bj[3 * b + a];
+    mul3(Q, BT, T);
+    const int par = kJointParents[j];
+    io::VmcBone b;
+    b.name = joint_name(SkeletonNames::kUnity, j);
+    if (par < 0) {
+      // world rotation acting on model-axis offsets: R_wc Q'_0 C; position R_wc (t − o)
+      mul3(W.R, T, A);
+      mul3(A, C, R);
+      W.to_world(r.t, p);
+    } else {
+      mul3(&tpose_B_[9 * size_t(par)], T, Qt);  // B_p Q B_jᵀ, camera axes
+      mul3(C, Qt, A);
+      mul3(A, C, R);  // model axes
+      const float* o = &skel_.offsets[3 * size_t(j)];
+      const double* Bp = &tpose_B_[9 * size_t(par)];
+      for (int a = 0; a < 3; ++a) {
+        const double v = Bp[3 * a] * o[0] + Bp[3 * a + 1] * o[1] + Bp[3 * a + 2] * o[2];
+        p[a] = a ? -v : v;  // camera axes -> model axes
+      }
+    }
+    to_unity(R, p, &b);
+    vmc_bones_.push_back(b);
+  }
+  arkit_weights(arkit_, r.sigma, r.num_expr, vmc_blend_);
+  io::VmcFrame f;
+  f.time = r.frame / motion_.fps;
+  f.bones = vmc_bones_.data();
+  f.bone_count = int(vmc_bones_.size());
+  f.blend_names = kArkitNames;
+  f.blend_values = vmc_blend_;
+  f.blend_count = kArkitCount;
+  return vmc_.send_frame(f);
+}
+
+Status Outputs::write_world_json(const WorldFrame& W) {
+  std::string s = "{\"schema\":\"mtc.world/0.1\",\"valid\":";
+  s.append(W.valid ? "true" : "false");
+  s.append(",\"camera_to_world\":{\"R\":[");
+  double t[3];
+  W.translation(t);
+  for (int k = 0; k < 9; ++k) {
+    if (k) s.push_back(',');
+    io::append_json_double(&s, W.R[k]);
+  }
+  s.append("],\"t\":[");
+  for (int k = 0; k < 3; ++k) {
+    if (k) s.push_back(',');
+    io::append_json_double(&s, t[k]);
+  }
+  s.append("]},\"units\":\"m\",\"up\":\"+y\",\"floor\":\"y=0\"}\n");
+  return io::write_file_atomic(opt_.dir + "/world.json", s.data(), s.size());
+}
+
 Status Outputs::close() {
   if (!open_) return Status::Ok();
   open_ = false;
@@ -213,14 +360,90 @@ Status Outputs::close() {
   if (motion_.frame_count > 0) {
     // the rest pose with the sequence's shared shape φ (the last fitted frame's)
     keep(cap_->export_rest(num_phi_ > 0 ? last_phi_ : nullptr, &skel_, &mesh_));
+    const bool legacy = !opt_.world && opt_.names == SkeletonNames::kMtc && !opt_.tpose && !opt_.arkit;
     io::BvhOptions bo;
-    bo.scale = 100;  // centimetres, what Blender's and most BVH importers expect
+    bo.scale = opt_.bvh_scale;
     bo.camera_to_yup = true;
-    keep(io::write_bvh(opt_.dir + "/motion.bvh", skel_, motion_, bo));
     io::GltfOptions go;
     go.camera_to_yup = true;
     go.generator = "mtc capture";
-    keep(io::write_glb(opt_.dir + "/motion.glb", skel_, mesh_, &motion_, go));
+    if (legacy) {  // the camera-frame output, written from the recorded motion as it is
+      keep(io::write_bvh(opt_.dir + "/motion.bvh", skel_, motion_, bo));
+      keep(io::write_glb(opt_.dir + "/motion.glb", skel_, mesh_, &motion_, go));
+      return first;
+    }
+    go.animation_extras = true;
+    go.lit = true;
+    io::SkeletonDesc sk = skel_;
+    for (int j = 0; j < kJoints; ++j) sk.names[size_t(j)] = joint_name(opt_.names, j);
+    io::MotionFrames m = motion_;
+    if (opt_.world) {
+      const WorldFrame W = estimate_world_frame(samples_);
+      keep(write_world_json(W));
+      files_extra_.assign(1, opt_.dir + "/world.json");
+      int f0 = -1;
+      for (size_t f = 0; f < samples_.size() && f0 < 0; ++f)
+        if (samples_[f].person) f0 = int(f);
+      if (W.valid && f0 >= 0 && f0 < m.frame_count) {
+        const size_t J9 = size_t(kJoints) * 9, M = size_t(m.morph_count);
+        for (int f = 0; f < f0; ++f) {  // before the first person: its first pose, where it is first seen
+          std::copy_n(&m.rotations[size_t(f0) * J9], J9, &m.rotations[size_t(f) * J9]);
+          std::copy_n(&m.root_translation[size_t(f0) * 3], 3, &m.root_translation[size_t(f) * 3]);
+          if (M) std::copy_n(&m.morph_weights[size_t(f0) * M], M, &m.morph_weights[size_t(f) * M]);
+        }
+        // Camera-axes root (capture.h: Q_0 = C R(θ_0) C, t) such that the writers' camera_to_yup
+        // gives the world frame: Q_0' = C R_wc Q_0, t' = C R_wc (t − o).
+        static const double C[9] = {1, 0, 0, 0, -1, 0, 0, 0, -1};
+        double Mw[9];
+        mul3(C, W.R, Mw);
+        for (int f = 0; f < m.frame_count; ++f) {
+          float* Q = &m.rotations[size_t(f) * J9];
+          double Qd[9], O[9];
+          for (int k = 0; k < 9; ++k) Qd[k] = Q[k];
+          mul3(Mw, Qd, O);
+          for (int k = 0; k < 9; ++k) Q[k] = float(O[k]);
+          float* t = &m.root_translation[size_t(f) * 3];
+          const double v[3] = {t[0] - W.o[0], t[1] - W.o[1], t[2] - W.o[2]};
+          for (int a = 0; a < 3; ++a) t[a] = float(Mw[3 * a] * v[0] + Mw[3 * a + 1] * v[1] + Mw[3 * a + 2] * v[2]);
+        }
+      }
+    }
+    io::SkinnedMeshDesc* mesh = &mesh_;
+    io::SkinnedMeshDesc arkit_mesh;
+    if (opt_.arkit && m.morph_count > 0) {
+      std::vector<int> names;
+      arkit_mesh = mesh_;
+      arkit_targets(arkit_, mesh_.morph_deltas, &names, &arkit_mesh.morph_deltas);
+      arkit_mesh.morph_names.clear();
+      for (int a : names) arkit_mesh.morph_names.push_back(kArkitNames[a]);
+      std::vector<float> w(size_t(m.frame_count) * names.size());
+      std::vector<double> sigma(size_t(m.morph_count));
+      float aw[kArkitCount];
+      for (int f = 0; f < m.frame_count; ++f) {
+        for (int k = 0; k < m.morph_count; ++k) sigma[size_t(k)] = m.morph_weights[size_t(f) * size_t(m.morph_count) + size_t(k)];
+        arkit_weights(arkit_, sigma.data(), m.morph_count, aw);
+        for (size_t q = 0; q < names.size(); ++q) w[size_t(f) * names.size() + q] = aw[names[q]];
+      }
+      m.morph_count = int(names.size());
+      m.morph_weights.swap(w);
+      mesh = &arkit_mesh;
+    }
+    keep(io::write_glb(opt_.dir + "/motion.glb", sk, *mesh, &m, go));
+    if (opt_.names != SkeletonNames::kMtc) {  // fingertips as End Sites, as Mixamo/Unity rigs end
+      bo.end_site.assign(size_t(kJoints), false);
+      for (int j = 0; j < kJoints; ++j) bo.end_site[size_t(j)] = is_fingertip(j);
+    }
+    if (opt_.tpose) {
+      std::vector<double> B;
+      const double down[3] = {0, 1, 0};  // camera axes
+      tpose_rest(sk, down, &B);
+      io::SkeletonDesc skt;
+      tpose_offsets(sk, B, &skt);
+      tpose_motion(sk, B, &m);
+      keep(io::write_bvh(opt_.dir + "/motion.bvh", skt, m, bo));
+    } else {
+      keep(io::write_bvh(opt_.dir + "/motion.bvh", sk, m, bo));
+    }
   }
   return first;
 }
@@ -236,6 +459,7 @@ std::vector<std::string> Outputs::files() const {
     f.push_back(opt_.dir + "/overlay/");
   }
   if (opt_.obj) f.push_back(opt_.dir + "/obj/");
+  f.insert(f.end(), files_extra_.begin(), files_extra_.end());
   return f;
 }
 

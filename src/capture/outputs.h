@@ -8,6 +8,10 @@
 //                     person repeat the last pose; before the first, the rest pose)
 //   motion.glb        io/gltf_writer.h: skinned mesh (rest pose with the sequence's shared φ) +
 //                     skeleton + expression morph targets + animation, Y up
+//   world.json        (world mode) the camera-to-world transform motion.bvh/.glb use
+// OutputOptions::world puts BVH/glTF in the world frame estimated from the whole sequence at
+// close() (capture/world_frame.h); params.jsonl lines carry the causal estimate and contacts;
+// --vmc streams each frame as it is written (io/vmc.h), in the causal world frame.
 //   obj/frame_NNNNNN.obj   (--obj) posed mesh with UVs, camera frame, per frame with a person
 //   overlay/frame_NNNNNN.png (--overlay) the fitted mesh shaded over the frame plus the
 //                     projected skeleton, and overlay.avi (MJPEG) of the same frames
@@ -21,11 +25,15 @@
 #include <string>
 #include <vector>
 
+#include "capture/arkit.h"
 #include "capture/capture.h"
+#include "capture/retarget.h"
+#include "capture/world_frame.h"
 #include "io/avi_writer.h"
 #include "io/joints_csv.h"
 #include "io/params_jsonl.h"
 #include "io/stb_arena.h"
+#include "io/vmc.h"
 #include "render/raster.h"
 
 namespace mtc {
@@ -34,11 +42,24 @@ namespace capture {
 // Frames of motion reserved at open() when the stream length is unknown (10 min at 30 fps).
 constexpr int64_t kMotionReserveFrames = 18000;
 
+// The defaults are the camera-frame output (mtc names, A-pose rest, centimetre BVH, the first
+// expression bases as morph targets); `mtc capture` sets the world-frame defaults (README
+// "Outputs and coordinate frames").
 struct OutputOptions {
   std::string dir;
   bool obj = false, overlay = false;
   double fps = 0;             // 0: unknown (time null in params.jsonl; 30 for BVH/glTF/AVI)
   int64_t expected_frames = 0;
+  // World frame (capture/world_frame.h) for motion.bvh / motion.glb / VMC, params.jsonl schema
+  // 0.2 with the transform and foot contacts; frames before the first person hold its first
+  // pose. false: camera frame (schema 0.1, the rest pose at the camera before the first person).
+  bool world = false;
+  SkeletonNames names = SkeletonNames::kMtc;  // joint names in BVH / glTF (capture/retarget.h)
+  bool tpose = false;          // BVH rest: T-pose (capture/retarget.h) instead of the model's A-pose
+  double bvh_scale = 100;      // BVH units per metre (100: centimetres, 1: metres)
+  bool arkit = false;          // glTF morph targets and weights as ARKit names (capture/arkit.h)
+  std::string vmc;             // HOST:PORT: stream every frame over the VMC protocol (io/vmc.h)
+  bool vmc_bundled = true;
 };
 
 class Outputs {
@@ -80,6 +101,22 @@ class Outputs {
   // frame from what that frame needed (last_demand, + 25 %), so later frames stay off the heap.
   io::StbArena enc_arena_;
   io::OutFile png_file_;  // reused for every overlay PNG
+  // world frame, contacts, VMC
+  Status write_world_json(const WorldFrame& W);
+  void foot_sample(const FrameResult& r, FootSample* s) const;
+  Status send_vmc(const FrameResult& r, const WorldFrame& W);
+  double sole_h_[kSolePoints] = {};  // rest height of the sole point under each joint, m
+  std::vector<FootSample> samples_;  // one per frame (world mode)
+  WorldFrameEstimator west_;
+  FootContactDetector contact_;
+  double world_R_[9] = {}, world_t_[3] = {};
+  ArkitMap arkit_;
+  std::vector<double> tpose_B_;      // T-pose rest rotations of the open()-time skeleton
+  io::VmcSender vmc_;
+  std::vector<io::VmcBone> vmc_bones_;
+  float vmc_blend_[kArkitCount] = {};
+  bool vmc_on_ = false;
+  std::vector<std::string> files_extra_;
 };
 
 }  // namespace capture

@@ -50,8 +50,25 @@ Status write_bvh(const std::string& path, const SkeletonDesc& skel, const Motion
   MTC_TRY(motion.validate(path, skel.joint_count()));
   if (!(opt.scale > 0) || !std::isfinite(opt.scale)) return Status::Errorf("%s: scale %g must be positive", path.c_str(), opt.scale);
   const int J = skel.joint_count();
+  if (!opt.end_site.empty() && opt.end_site.size() != size_t(J))
+    return Status::Errorf("%s: end_site has %zu entries for %d joints", path.c_str(), opt.end_site.size(), J);
+  auto is_end = [&](int j) { return !opt.end_site.empty() && opt.end_site[size_t(j)]; };
   std::vector<std::vector<int>> children(static_cast<size_t>(J));
-  for (int j = 1; j < J; ++j) children[size_t(skel.parents[size_t(j)])].push_back(j);
+  std::vector<int> end_child(size_t(J), -1), all_children(size_t(J), 0);
+  for (int j = 1; j < J; ++j) {
+    const int p = skel.parents[size_t(j)];
+    ++all_children[size_t(p)];
+    if (is_end(j)) {
+      end_child[size_t(p)] = j;
+    } else {
+      children[size_t(p)].push_back(j);
+    }
+  }
+  for (int j = 1; j < J; ++j)
+    if (is_end(j) && (all_children[size_t(j)] != 0 || all_children[size_t(skel.parents[size_t(j)])] != 1))
+      return Status::Errorf("%s: joint %d ('%s') cannot be an End Site: it has children or siblings", path.c_str(), j,
+                            skel.names[size_t(j)].c_str());
+  if (is_end(0)) return Status::Error(path + ": the root cannot be an End Site");
   const double sy = opt.camera_to_yup ? -1 : 1;
   auto off = [&](int j, int k) { return double(skel.offsets[size_t(3 * j + k)]) * opt.scale * (k ? sy : 1); };
 
@@ -77,6 +94,10 @@ Status write_bvh(const std::string& path, const SkeletonDesc& skel, const Motion
       indent(&s, it.depth + 2);
       s.append("OFFSET ");
       double ex = 0.5 * off(it.joint, 0), ey = 0.5 * off(it.joint, 1), ez = 0.5 * off(it.joint, 2);
+      if (end_child[size_t(it.joint)] >= 0) {
+        const int e = end_child[size_t(it.joint)];
+        ex = off(e, 0), ey = off(e, 1), ez = off(e, 2);
+      }
       if (it.joint == 0 || (ex == 0 && ey == 0 && ez == 0)) { ex = 0; ey = 0.05 * opt.scale; ez = 0; }
       append_vec(&s, ex, ey, ez);
       s.push_back('\n');

@@ -13,6 +13,7 @@
 // Numbers: fixed 6 decimals (BVH readers use scanf-style parsing). Written atomically.
 #pragma once
 #include <string>
+#include <vector>
 
 #include "core/status.h"
 #include "io/desc.h"
@@ -23,6 +24,10 @@ namespace io {
 struct BvhOptions {
   double scale = 1.0;          // metres -> BVH units (100 for centimetres)
   bool camera_to_yup = false;  // see io/desc.h
+  // Per joint (empty: none): a leaf joint marked here is not a JOINT but its parent's "End
+  // Site", at its own offset (fingertips: leaves whose rotation moves nothing). Its parent must
+  // have no other child.
+  std::vector<bool> end_site;
 };
 
 Status write_bvh(const std::string& path, const SkeletonDesc& skel, const MotionFrames& motion, const BvhOptions& opt);

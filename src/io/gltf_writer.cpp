@@ -125,9 +125,27 @@ Status build_glb(const SkeletonDesc& skel, const SkinnedMeshDesc& mesh, const Mo
   flip3(mesh.positions.data(), 3 * V, &pos);
   const int a_pos = b.float_accessor(pos, 3, "VEC3", kArrayBuffer, true);
   int a_nrm = -1, a_uv = -1;
-  if (!mesh.normals.empty()) {
+  std::vector<float> computed_normals;
+  if (mesh.normals.empty() && opt.lit) {
+    // area-weighted face normals (cross products unnormalised), summed per vertex, in the input axes
+    computed_normals.assign(3 * V, 0.f);
+    std::vector<double> acc(3 * V, 0.0);
+    for (size_t t = 0; t + 2 < mesh.triangles.size(); t += 3) {
+      const float* a = &mesh.positions[3 * size_t(mesh.triangles[t])];
+      const float* b = &mesh.positions[3 * size_t(mesh.triangles[t + 1])];
+      const float* c = &mesh.positions[3 * size_t(mesh.triangles[t + 2])];
+      const double e1[3] = {double(b[0]) - a[0], double(b[1]) - a[1], double(b[2]) - a[2]};
+      const double e2[3] = {double(c[0]) - a[0], double(c[1]) - a[1], double(c[2]) - a[2]};
+      const double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+      for (int k = 0; k < 3; ++k)
+        for (int q = 0; q < 3; ++q) acc[3 * size_t(mesh.triangles[t + size_t(k)]) + size_t(q)] += n[q];
+    }
+    for (size_t i = 0; i < 3 * V; ++i) computed_normals[i] = float(acc[i]);
+  }
+  const std::vector<float>& normals = mesh.normals.empty() ? computed_normals : mesh.normals;
+  if (!normals.empty()) {
     std::vector<float> n;
-    flip3(mesh.normals.data(), 3 * V, &n);
+    flip3(normals.data(), 3 * V, &n);
     for (size_t v = 0; v < V; ++v) {
       float* p = &n[3 * v];
       const double l = std::sqrt(double(p[0]) * p[0] + double(p[1]) * p[1] + double(p[2]) * p[2]);
@@ -255,7 +273,16 @@ Status build_glb(const SkeletonDesc& skel, const SkinnedMeshDesc& mesh, const Mo
     flip3(motion->root_translation.data(), 3 * size_t(F), &tr);
     add_channel(b.float_accessor(tr, 3, "VEC3", 0, false), 0, "translation");
     if (M > 0 && motion->morph_count == M) add_channel(b.float_accessor(motion->morph_weights, 1, "SCALAR", 0, false), J, "weights");
-    anim = ",\"animations\":[{\"name\":\"capture\",\"samplers\":[" + samplers + "],\"channels\":[" + channels + "]}]";
+    std::string extras;
+    if (opt.animation_extras) {
+      extras = ",\"extras\":{\"fps\":";
+      append_double(&extras, motion->fps);
+      extras.append(",\"frames\":");
+      append_int(&extras, F);
+      extras.push_back('}');
+    }
+    anim = ",\"animations\":[{\"name\":\"capture\",\"samplers\":[" + samplers + "],\"channels\":[" + channels + "]" +
+           extras + "}]";
   }
 
   // JSON.
@@ -303,6 +330,7 @@ Status build_glb(const SkeletonDesc& skel, const SkinnedMeshDesc& mesh, const Mo
   js.append("},\"indices\":");
   append_int(&js, a_idx);
   js.append(",\"mode\":4");
+  if (opt.lit) js.append(",\"material\":0");
   if (M > 0) {
     js.append(",\"targets\":[");
     for (int m = 0; m < M; ++m) {
@@ -333,6 +361,9 @@ Status build_glb(const SkeletonDesc& skel, const SkinnedMeshDesc& mesh, const Mo
   }
   js.append("]}]");
   js.append(anim);
+  if (opt.lit)
+    js.append(",\"materials\":[{\"name\":\"skin\",\"pbrMetallicRoughness\":{\"baseColorFactor\":[0.8,0.62,0.52,1],"
+              "\"metallicFactor\":0,\"roughnessFactor\":0.6}}]");
   while (b.bin.size() % 4) b.bin.push_back(0);
   js.append(",\"accessors\":[" + b.acc + "],\"bufferViews\":[" + b.views + "],\"buffers\":[{\"byteLength\":");
   append_int(&js, (long long)b.bin.size());

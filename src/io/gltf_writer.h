@@ -28,6 +28,13 @@ struct GltfOptions {
   bool camera_to_yup = false;
   std::string mesh_name = "body";
   std::string generator = "mtc io/gltf_writer";
+  // The animation's "extras": {"fps": motion fps, "frames": frame count}, for importers that
+  // key at t x their scene rate and keep their own frame range (tools/blender/import_mtc.py).
+  bool animation_extras = false;
+  // A metallic-roughness material (skin-toned base colour, roughness 0.6, no metal) and vertex
+  // normals computed from the rest mesh when it has none (area-weighted face normals), so
+  // viewers light the body.
+  bool lit = false;
 };
 
 // MOTION may be null (rest pose only). Its morph_count must be 0 or the mesh's target count.

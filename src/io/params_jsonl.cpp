@@ -19,7 +19,8 @@ Status ParamsWriter::open(const std::string& path, size_t line_capacity) {
 void ParamsWriter::format(const FrameParams& p, std::string* s) {
   s->clear();
   s->append("{\"schema\":\"");
-  s->append(kParamsSchema);
+  const bool v2 = p.world_R != nullptr;
+  s->append(v2 ? kParamsSchemaWorld : kParamsSchema);
   s->append("\",\"frame\":");
   append_int(s, p.frame);
   s->append(",\"time\":");
@@ -42,6 +43,24 @@ void ParamsWriter::format(const FrameParams& p, std::string* s) {
   s->append(",\"cy\":");
   append_json_double(s, p.cy);
   s->append("}");
+  if (v2) {
+    s->append(",\"world\":");
+    if (!p.world_known) {
+      s->append("null");
+    } else {
+      s->append("{\"R\":[");
+      for (int k = 0; k < 9; ++k) {
+        if (k) s->push_back(',');
+        append_json_double(s, p.world_R[k]);
+      }
+      s->append("],\"t\":[");
+      for (int k = 0; k < 3; ++k) {
+        if (k) s->push_back(',');
+        append_json_double(s, p.world_t[k]);
+      }
+      s->append("]}");
+    }
+  }
   if (p.person) {
     s->append(",\"theta\":[");
     for (int j = 0; j < p.joint_count; ++j) {
@@ -85,6 +104,18 @@ void ParamsWriter::format(const FrameParams& p, std::string* s) {
       s->append(p.seen[i] ? "true" : "false");
     }
     s->append("}");
+    if (v2) {
+      static const char* kContact[4] = {"left_heel", "left_toe", "right_heel", "right_toe"};
+      s->append(",\"contact\":{");
+      for (int i = 0; i < 4; ++i) {
+        if (i) s->push_back(',');
+        s->push_back('"');
+        s->append(kContact[i]);
+        s->append("\":");
+        s->append(p.contact[i] ? "true" : "false");
+      }
+      s->append("}");
+    }
   }
   s->append("}");
 }

@@ -21,6 +21,18 @@
 //   "confidence": {"body","left_hand","right_hand","face","feet"} each in [0,1]
 //   "seen":    {"body","left_hand","right_hand","face","feet"} false for parts not measured in
 //              this frame (their parameters come from the prior / previous frame)
+// Schema "mtc.params/0.2" (the default world-frame output, `mtc capture` without --frame camera)
+// has every key above plus:
+//   "world":   after "camera", on every line: {"R": [9 numbers, row-major], "t": [x,y,z]}, the
+//              camera-to-world transform X_world = R X_cam + t (capture/world_frame.h: metres,
+//              Y up, floor y = 0, origin under the first seen pelvis, +Z its facing direction),
+//              as estimated causally from the frames up to this one (so a reader of a live
+//              stream can use it at once; motion.bvh/.glb use the whole-sequence estimate, in
+//              world.json); null before the first frame with a person.
+//   "contact": after "seen", with a person: {"left_heel","left_toe","right_heel","right_toe"}
+//              booleans, the sole point under that joint touching the floor in this frame
+//              (capture/world_frame.h, FootContactDetector).
+// --frame camera writes the 0.1 lines unchanged.
 // Numbers: shortest round-trip decimal of the float value (io/text.h); NaN/Inf are written as
 // null. Output is byte-identical for identical inputs.
 // ===========================================================================================================
@@ -35,6 +47,7 @@ namespace mtc {
 namespace io {
 
 constexpr const char* kParamsSchema = "mtc.params/0.1";
+constexpr const char* kParamsSchemaWorld = "mtc.params/0.2";
 
 enum Part { kPartBody = 0, kPartLeftHand, kPartRightHand, kPartFace, kPartFeet, kPartCount };
 const char* part_name(int part);  // "body", "left_hand", ...
@@ -56,7 +69,14 @@ struct FrameParams {
   float t[3] = {0, 0, 0};
   float confidence[kPartCount] = {0, 0, 0, 0, 0};
   bool seen[kPartCount] = {false, false, false, false, false};
+  // Schema 0.2 (null world_R: the 0.1 line): camera-to-world R (9, row-major) and t (3), or
+  // world_known false for "world":null; foot contacts in io::Contact order.
+  const double* world_R = nullptr;
+  const double* world_t = nullptr;
+  bool world_known = false;
+  bool contact[4] = {false, false, false, false};
 };
+enum Contact { kLeftHeel = 0, kLeftToe, kRightHeel, kRightToe };
 
 class ParamsWriter {
  public:
