@@ -116,7 +116,7 @@ int check_params(const std::string& path, int* persons, int first_frame = 0) {
     const Status st = Json::parse(lines[i], path + ":" + std::to_string(i + 1), &j);
     REQUIRE_MESSAGE(st.ok(), st.message());
     REQUIRE(j.find("schema"));
-    CHECK(j.find("schema")->as_string() == "mtc.params/0.1");
+    CHECK(j.find("schema")->as_string() == "mtc.params/0.2");  // the default world-frame output
     int64_t f = -1;
     REQUIRE(j.find("frame"));
     CHECK(j.find("frame")->as_int64(&f));
@@ -293,7 +293,7 @@ TEST_CASE("mtc capture on messi5.jpg: person found, every output parses and vali
   CHECK(persons == 1);
   CHECK(count_rows(d / "o/joints.csv") == 62);
   const Bvh b = read_bvh(d / "o/motion.bvh");
-  CHECK(b.joints == 62);
+  CHECK(b.joints == 52);  // Mixamo skeleton: the 10 fingertips are End Sites
   CHECK(b.frames == 1);
   CHECK(b.lines == 1);
   CHECK(b.bad_lines == 0);
@@ -336,7 +336,7 @@ TEST_CASE("mtc capture on franck frames (Y4M file and stdin, --upper-body): coun
     CHECK(persons == N);  // franck is in every frame
     CHECK(count_rows(dir + "/joints.csv") == 62 * persons);
     const Bvh b = read_bvh(dir + "/motion.bvh");
-    CHECK(b.joints == 62);
+    CHECK(b.joints == 52);  // Mixamo skeleton: the 10 fingertips are End Sites
     CHECK(b.frames == N);
     CHECK(b.lines == N);
     CHECK(b.bad_lines == 0);
@@ -629,8 +629,8 @@ TEST_CASE("Blender (Debian blender -b) imports motion.bvh and motion.glb: joints
   out = run_sh("blender -b --factory-startup --python '" + mtc_test::repo_path("tools/blender_import.py") + "' -- '" +
                    d / "motion.bvh" + "' '" + d / "motion.glb" + "'",
                &rc);
-  CHECK_MESSAGE(out.find("BVH bones 62 frames " + std::to_string(N) + "\n") != std::string::npos, out);
+  CHECK_MESSAGE(out.find("BVH bones 52 frames " + std::to_string(N) + "\n") != std::string::npos, out);
   CHECK_MESSAGE(out.find("GLB bones 62 meshes 1 ") != std::string::npos, out);
-  CHECK_MESSAGE(out.find(" shapekeys 10 ") != std::string::npos, out);
+  CHECK_MESSAGE(out.find(" shapekeys 17 ") != std::string::npos, out);  // the driven ARKit names (capture/arkit.h)
 }
 }  // TEST_SUITE
