@@ -631,6 +631,6 @@ TEST_CASE("Blender (Debian blender -b) imports motion.bvh and motion.glb: joints
                &rc);
   CHECK_MESSAGE(out.find("BVH bones 52 frames " + std::to_string(N) + "\n") != std::string::npos, out);
   CHECK_MESSAGE(out.find("GLB bones 62 meshes 1 ") != std::string::npos, out);
-  CHECK_MESSAGE(out.find(" shapekeys 17 ") != std::string::npos, out);  // the driven ARKit names (capture/arkit.h)
+  CHECK_MESSAGE(out.find(" shapekeys 19 ") != std::string::npos, out);  // the driven ARKit names (capture/arkit.h)
 }
 }  // TEST_SUITE

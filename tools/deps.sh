@@ -16,6 +16,7 @@ for g in "$@"; do
     fuzz) want+=(clang libclang-rt-14-dev) ;;
     blender) want+=(blender python3-numpy) ;;
     chromium) want+=(chromium) ;;
+    plot) want+=(gnuplot-nox) ;;
     valgrind) want+=(valgrind) ;;
     strace) want+=(strace) ;;
     *) echo "deps.sh: unknown group '$g'" >&2; exit 2 ;;

@@ -246,7 +246,10 @@ int run(int argc, char** argv) {
   if (rest.empty()) rest = frame_world ? "tpose" : "apose";
   if (bvh_units.empty()) bvh_units = frame_world ? "m" : "cm";
   if (expressions.empty()) expressions = frame_world ? "arkit" : "mtc";
-  if (expressions == "arkit") co.morph_targets = 1000;  // every expression basis (capture/arkit.h maps them)
+  if (expressions == "arkit") {
+    co.morph_targets = 1000;  // every expression basis (capture/arkit.h maps them)
+    co.bound_sigma = true;    // σ in [0, 1]: weights never negative
+  }
   io::FrameSourceOptions so;
   so.fps = fps;
   so.start = int64_t(start);

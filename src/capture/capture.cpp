@@ -373,6 +373,7 @@ Status Capture::fit_stage2_(int frame_index, std::chrono::steady_clock::time_poi
   const int S = L.num_shape, cphi = L.col_phi(0);
   fit::FitOptions o = fit_opt_;
   o.estimate_shape = shape_count_ < opt_.shape_frames;
+  if (opt_.bound_sigma) o.weights.sigma_min = 0, o.weights.sigma_max = 1;
   fit::FitReport rep;
   if (!have_prev_) {
     for (int d = 0; d < 3 * kJoints; ++d) psi_[d] = 0;

@@ -82,6 +82,7 @@ struct CaptureOptions {
   bool video = true;        // frames are consecutive (ROI tracking, warm starts)
   double fps = 30;          // frame rate of the input (timestamps of the ROI smoothing, stage 1)
   int shape_frames = 5;     // frames over which φ is averaged before it is held (Section 3.3.2)
+  bool bound_sigma = false;  // σ fitted in [0, 1] (fit::FitWeights::sigma_min/max; ARKit weights)
 };
 
 // One frame's result. Fixed size; copying it is a memcpy.

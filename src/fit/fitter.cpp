@@ -89,6 +89,7 @@ class FitProblem : public LmProblem {
       face_seen |= L.kp_group[k] == Group::kFace && f.kp_conf[k] >= w.min_confidence;
     n_expr_ = std::min(L.num_expr, L.num_expr_fit);
     sigma_on_ = stage == 2 && n_expr_ > 0 && face_seen;
+    sig0_ = L.col_sigma(0);
     if (sigma_on_)
       for (int k = 0; k < n_expr_; ++k) cols_[n_++] = L.col_sigma(k);
     for (int c = 0; c < 3; ++c) cols_[n_++] = L.col_t() + c;
@@ -167,6 +168,11 @@ class FitProblem : public LmProblem {
   }
   void scatter(const double* x, double* psi_full) const {
     for (int a = 0; a < n_; ++a) psi_full[cols_[a]] = x[a];
+    if (sigma_on_)  // bounded σ (FitWeights::sigma_min/max); unbounded: unchanged
+      for (int k = 0; k < n_expr_; ++k) {
+        double& v = psi_full[sig0_ + k];
+        v = v < w_->sigma_min ? w_->sigma_min : (v > w_->sigma_max ? w_->sigma_max : v);
+      }
   }
 
   bool evaluate(const double* x, double* r, double* J) override {
@@ -286,11 +292,18 @@ class FitProblem : public LmProblem {
     if (prior_on_body_) prior(body_prior_, prior_boost_ * w.prior_body);
     for (int s = 0; s < 2; ++s)
       if (prior_on_hand_[s]) prior(hand_prior_[s], w.prior_hand);
-    // ---- R_φ, R_σ, Eq. 3.10.
+    // Bounded σ outside its bounds: no data gradient (clamp' = 0), R_σ below pulls it back.
+    if (J && sigma_on_)
+      for (int k = 0; k < n_expr_; ++k) {
+        const int a = col_slot_[sig0_ + k];
+        if (x[a] >= w.sigma_min && x[a] <= w.sigma_max) continue;
+        for (int i = 0; i < row; ++i) J[int64_t(i) * n_ + a] = 0;
+      }
+    // ---- R_φ, R_σ, Eq. 3.10 (on the free variables x: equal to Ψ's φ and in-bounds σ).
     auto ridge = [&](int first_col, int count, double wr) {
       const double sw = std::sqrt(2 * wr);
       for (int k = 0; k < count; ++k) {
-        r[row] = sw * work_[first_col + k];
+        r[row] = sw * x[col_slot_[first_col + k]];
         if (J) {
           double* Jr = J + int64_t(row) * n_;
           Jr[col_slot_[first_col + k]] = sw;
@@ -375,6 +388,7 @@ class FitProblem : public LmProblem {
   double* psi_ = nullptr;
   int P_ = 0, n_ = 0, m_ = 0, n_expr_ = 0;
   int cols_[kMaxParams], col_slot_[kMaxParams];
+  int sig0_ = 0;  // column of σ_0
   bool phi_on_ = false, sigma_on_ = false, prior_on_body_ = false, prior_on_hand_[2] = {};
   int n2d_ = 0, kp2d_[kMaxKeypoints];
   int npart_ = 0, part_[kMaxParts];

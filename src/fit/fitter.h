@@ -34,6 +34,7 @@
 // [1, kappa_max] when the residuals show the data more precise than the nominal sd those
 // weights stand for (removes the prior's bias on exact data; κ = 1 on noisy data).
 #pragma once
+#include <cmath>
 #include <cstdint>
 
 #include "core/camera.h"
@@ -58,6 +59,12 @@ struct FitWeights {  // App. D
   double pof_body = 5000, pof_hand = 2500;  // App. D 22500 x 0.22 (see above) / 2500
   double prior_body = 5, prior_hand = 1;     // App. D 200 x 0.025 / 10 x 0.1 (see above)
   double phi = 10, sigma = 10;             // App. D 0.01 x 1000 / 100 x 0.1 (see above)
+  // Bounds of the expression coefficients σ (each basis is meant for σ in [0, 1]): a bounded
+  // σ_k enters the model as clamp(x_k, sigma_min, sigma_max); while x_k is outside, its data
+  // Jacobian column is zero and R_σ (on x_k itself) pulls it back, so the solution's σ lies in
+  // the bounds and the LM stays unconstrained (a projection through the parameterisation).
+  // The defaults leave σ unbounded; `mtc capture` bounds it to [0, 1] for ARKit weights.
+  double sigma_min = -HUGE_VAL, sigma_max = HUGE_VAL;
   double robust_scale = 20;   // δ of the Cauchy loss, 368-crop px
   // Stage 2 of the cold start (torso + limbs) multiplies w_p^B by this (prior annealing as in
   // SMPLify: a stiffer prior while the limbs are placed steers them away from anatomically
