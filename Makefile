@@ -118,7 +118,11 @@ test: deps
 	$(MAKE) -j$(JOBS) all models $(TEST_PREREQS)
 	MTC_ROOT=$(CURDIR) bash tools/run_tests.sh $(TESTS) $(TEST_ARGS)
 
-bench: all models $(BENCH_TARGETS)
+# bench installs its peers first (OpenCV, Ceres, Chromium for the MediaPipe peer), as test does
+bench: deps
+	bash tools/deps.sh bench chromium
+	$(MAKE) -j$(JOBS) all models
+	$(MAKE) $(BENCH_TARGETS)
 
 demo: deps
 	$(MAKE) -j$(JOBS) all models

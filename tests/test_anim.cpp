@@ -382,7 +382,7 @@ TEST_CASE("mtc capture --vmc: npm osc receives every frame with HumanBodyBones, 
   run_sh("rm -rf '" + dir + "'");
 }
 
-TEST_CASE("Blender recipe (tools/blender/import_mtc.py): BVH and GLB land on the floor, upright, the whole clip at its fps") {
+TEST_CASE("Blender recipe (tools/blender/import_mtc.py): BVH and GLB land on the floor, upright, the whole clip at its fps; Rokoko maps every bone") {
   int rc = 0;
   run_sh("command -v blender", &rc);
   REQUIRE_MESSAGE(rc == 0, "blender is missing: `make test` installs it (tools/deps.sh blender)");
@@ -397,6 +397,13 @@ TEST_CASE("Blender recipe (tools/blender/import_mtc.py): BVH and GLB land on the
                                models.substr(0, models.rfind('/')) + "'",
                            &rc);
   REQUIRE_MESSAGE(rc == 0, out);
+  CHECK_MESSAGE(out.find('\r') == std::string::npos, out);  // stderr is not a terminal: no \r progress
+  // the Mixamo names map fully in the Rokoko add-on's detection (tools/retarget_check)
+  const std::string rk = run_sh("python3 '" + mtc_test::repo_path("tools/retarget_check/rokoko_check.py") + "' '" + dir +
+                                    "/o/motion.bvh' --expect",
+                                &rc);
+  CHECK_MESSAGE(rc == 0, rk);
+  CHECK_MESSAGE(rk.find("RESULT rokoko joints=52 mapped=52 unmapped=0 wrong=0") != std::string::npos, rk);
   out = run_sh("timeout 300 blender -b --factory-startup --python '" + mtc_test::repo_path("tools/blender/import_mtc.py") +
                    "' -- '" + dir + "/o/motion.bvh' '" + dir + "/o/motion.glb' --check",
                &rc);

@@ -8,6 +8,7 @@
 // ends mid-frame, disk full, ...: every frame before it is written and the files are closed
 // validly); 2 usage; 130 interrupted by SIGINT/SIGTERM (current frame finished, files closed).
 #include <signal.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <cmath>
@@ -16,6 +17,7 @@
 #include <cstring>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "app/commands.h"
 #include "capture/capture.h"
@@ -25,6 +27,7 @@
 #include "core/image.h"
 #include "core/thread_pool.h"
 #include "io/frame_source.h"
+#include "nn/embedded.h"
 
 namespace {
 
@@ -73,15 +76,28 @@ double now_s() {
 }
 
 // The progress line (stderr), after every written frame.
+// On a terminal one line rewritten with \r; otherwise (a log file, a pipe) a plain line every
+// kLogEvery seconds.
 struct Progress {
-  bool quiet = false, open = false;
+  static constexpr double kLogEvery = 5;
+  bool quiet = false, open = false, tty = false;
   int64_t expected = 0;
-  double t_start = 0;
+  double t_start = 0, t_last = 0;
   static void on_frame(void* ctx, const mtc::capture::FrameResult& r, const mtc::capture::RunStats& s) {
     Progress& p = *static_cast<Progress*>(ctx);
     if (p.quiet) return;
     const int64_t n = s.frames;
-    const double el = now_s() - p.t_start, rate = el > 0 ? n / el : 0;
+    const double now = now_s(), el = now - p.t_start, rate = el > 0 ? n / el : 0;
+    if (!p.tty) {
+      if (now - p.t_last < kLogEvery) return;
+      p.t_last = now;
+      if (p.expected > 0)
+        std::fprintf(stderr, "mtc capture: frame %d (%lld/%lld)  %.1f fps  ETA %.0f s\n", r.frame, (long long)n,
+                     (long long)p.expected, rate, rate > 0 ? (p.expected - n) / rate : 0.0);
+      else
+        std::fprintf(stderr, "mtc capture: frame %d (%lld)  %.1f fps\n", r.frame, (long long)n, rate);
+      return;
+    }
     if (p.expected > 0) {
       const double eta = rate > 0 ? (p.expected - n) / rate : 0;
       std::fprintf(stderr, "\rframe %d (%lld/%lld)  %.1f fps  ETA %.0f s  %s   ", r.frame, (long long)n,
@@ -94,6 +110,39 @@ struct Progress {
   }
 };
 
+// The models folder when neither --models nor $MTC_MODELS names one: the first of ./models (the
+// working folder), BIN/models (next to the binary), BIN/../share/mtc/models (an installed tree),
+// BIN/../models (a checkout's build/mtc) that holds the detector, else embedded: in a build with the weights linked in. TRIED lists them.
+bool find_models(std::string* dir, std::string* tried) {
+  std::string bin;
+  char buf[4096];
+  const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
+  if (n > 0) {
+    bin.assign(buf, size_t(n));
+    bin.erase(bin.rfind('/'));
+  }
+  std::vector<std::string> cands = {"models"};
+  if (!bin.empty()) {
+    cands.push_back(bin + "/models");
+    cands.push_back(bin + "/../share/mtc/models");
+    cands.push_back(bin + "/../models");  // a checkout's build/mtc
+  }
+  for (const std::string& c : cands) {
+    tried->append("  " + c + "/\n");
+    if (access((c + "/blazepose-detector-holistic.mtcnet").c_str(), R_OK) == 0) {
+      *dir = c;
+      return true;
+    }
+  }
+  tried->append("  $MTC_MODELS (not set)\n");
+  if (std::string(mtc::nn::default_models_dir()) == mtc::nn::kEmbeddedDir) {
+    *dir = mtc::nn::kEmbeddedDir;
+    return true;
+  }
+  tried->append("  embedded: (this build has no weights linked in; make EMBED=1)\n");
+  return false;
+}
+
 bool parse_num(const char* s, double* v) {
   char* end = nullptr;
   *v = std::strtod(s, &end);
@@ -103,7 +152,8 @@ bool parse_num(const char* s, double* v) {
 int run(int argc, char** argv) {
   using namespace mtc;
   capture::CaptureOptions co;
-  if (const char* m = std::getenv("MTC_MODELS")) co.models_dir = m;
+  bool models_given = false;
+  if (const char* m = std::getenv("MTC_MODELS")) co.models_dir = m, models_given = true;
   std::string input, outdir;
   int threads = 2;
   double fps = 0, start = 0, frames = -1;
@@ -168,6 +218,7 @@ int run(int argc, char** argv) {
     } else if (a == "--models") {
       if (!(v = val("--models"))) return usage();
       co.models_dir = v;
+      models_given = true;
     } else if (a == "--model") {
       if (!(v = val("--model"))) return usage();
       co.model = v;
@@ -250,6 +301,16 @@ int run(int argc, char** argv) {
     co.morph_targets = 1000;  // every expression basis (capture/arkit.h maps them)
     co.bound_sigma = true;    // σ in [0, 1]: weights never negative
   }
+  if (!models_given) {
+    std::string tried;
+    if (!find_models(&co.models_dir, &tried)) {
+      std::fprintf(stderr,
+                   "mtc capture: no models found (blazepose-detector-holistic.mtcnet, body.mtcmodel, ...); looked in:\n%s"
+                   "  pass --models DIR or set MTC_MODELS=DIR (`make models` builds them into models/)\n",
+                   tried.c_str());
+      return 1;
+    }
+  }
   io::FrameSourceOptions so;
   so.fps = fps;
   so.start = int64_t(start);
@@ -313,7 +374,8 @@ int run(int argc, char** argv) {
   Progress prog;
   prog.quiet = quiet;
   prog.expected = expected;
-  prog.t_start = now_s();
+  prog.t_start = prog.t_last = now_s();
+  prog.tty = isatty(2) != 0;
   capture::RunOptions ro;
   ro.pipelined = pipelined;
   ro.pool1 = &pool1;
