@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "capture/arkit.h"
+#include "capture/foot_contact.h"
 #include "capture/retarget.h"
 #include "capture/world_frame.h"
 #include "core/json.h"
@@ -429,4 +430,65 @@ TEST_CASE("Blender recipe (tools/blender/import_mtc.py): BVH and GLB land on the
   run_sh("rm -rf '" + dir + "'");
 }
 
+}  // TEST_SUITE
+
+TEST_SUITE("anim") {
+TEST_CASE("foot planting: a standing skeleton with a jittering root keeps its feet still, bones unchanged") {
+  // legs straight down (camera axes: +y down), the pelvis 1.03 m up; the heel sole point 8 cm
+  // below the ankle is on the floor (space S of capture/foot_contact.h: world height = −S_y)
+  io::SkeletonDesc sk;
+  for (int j = 0; j < model::kNumJoints; ++j) {
+    sk.names.push_back(capture::joint_name(capture::SkeletonNames::kMixamo, j));
+    sk.parents.push_back(model::kJointParents[j]);
+    float o[3] = {0, -0.1f, 0};  // everything else: 10 cm up from its parent
+    if (j == model::kHipL || j == model::kHipR) o[0] = j == model::kHipL ? 0.1f : -0.1f, o[1] = 0.05f;
+    if (j == model::kKneeL || j == model::kKneeR || j == model::kAnkleL || j == model::kAnkleR) o[0] = 0, o[1] = 0.45f;
+    if (j == model::kToeL || j == model::kToeR) o[0] = 0, o[1] = 0.05f, o[2] = -0.12f;
+    if (j == 0) o[1] = 0;
+    sk.offsets.insert(sk.offsets.end(), o, o + 3);
+  }
+  const int F = 30;
+  io::MotionFrames m;
+  m.frame_count = F;
+  m.joint_count = model::kNumJoints;
+  m.fps = 30;
+  m.kind = io::RotationKind::Matrix;
+  std::mt19937 rng(9);
+  std::normal_distribution<double> n01(0, 1);
+  for (int f = 0; f < F; ++f) {
+    for (int j = 0; j < model::kNumJoints; ++j) m.rotations.insert(m.rotations.end(), {1, 0, 0, 0, 1, 0, 0, 0, 1});
+    m.root_translation.insert(m.root_translation.end(), {float(0.03 * n01(rng)), -1.03f, float(2 + 0.03 * n01(rng))});
+  }
+  const double sole_h[4] = {0.08, 0.02, 0.08, 0.02};
+  auto ankle_path = [&](const io::MotionFrames& mm, int side) {
+    std::vector<std::vector<double>> P;
+    for (int f = 0; f < F; ++f) P.push_back(fk(sk.offsets, &mm.rotations[size_t(f) * 62 * 9], &mm.root_translation[3 * size_t(f)]));
+    double slide = 0;
+    const int a = side ? model::kAnkleR : model::kAnkleL;
+    for (int f = 1; f < F; ++f)
+      slide += std::hypot(P[size_t(f)][3 * a] - P[size_t(f - 1)][3 * a], P[size_t(f)][3 * a + 2] - P[size_t(f - 1)][3 * a + 2]);
+    return std::make_pair(slide / (F - 1), P);
+  };
+  const auto before = ankle_path(m, 0);
+  io::MotionFrames p = m;
+  capture::FootPlantReport rep;
+  capture::plant_feet(sk, sole_h, capture::FootPlantOptions(), &p, &rep);
+  CHECK(rep.stances == 2);  // both feet, the whole clip
+  CHECK(rep.planted_frames[0] == F);
+  const auto after = ankle_path(p, 0), after_r = ankle_path(p, 1);
+  CHECK(before.first > 0.02);
+  CHECK(after.first < 0.1 * before.first);
+  CHECK(after_r.first < 0.1 * before.first);
+  // bone lengths of the legs are those of the skeleton
+  for (int f = 0; f < F; ++f)
+    for (int j : {model::kKneeL, model::kAnkleL, model::kToeL, model::kKneeR, model::kAnkleR}) {
+      const int q = model::kJointParents[j];
+      const auto& P = after.second[size_t(f)];
+      const double L = std::sqrt(std::pow(P[3 * j] - P[3 * q], 2) + std::pow(P[3 * j + 1] - P[3 * q + 1], 2) +
+                                 std::pow(P[3 * j + 2] - P[3 * q + 2], 2));
+      const double L0 = std::sqrt(sk.offsets[3 * j] * sk.offsets[3 * j] + sk.offsets[3 * j + 1] * sk.offsets[3 * j + 1] +
+                                  sk.offsets[3 * j + 2] * sk.offsets[3 * j + 2]);
+      CHECK(L == doctest::Approx(L0).epsilon(1e-4));
+    }
+}
 }  // TEST_SUITE

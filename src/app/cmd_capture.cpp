@@ -67,7 +67,8 @@ int usage(FILE* to = stderr) {
                "  --bvh-units U    m (default; Blender's unit) or cm\n"
                "  --expressions E  GLB morph targets: arkit (default: ARKit names, weights in [0,1]) or mtc\n"
                "  --vmc HOST:PORT  stream every frame as an OSC bundle over UDP (VMC protocol, port 39539 by\n"
-               "                   convention)     --vmc-unbundled   one datagram per message instead\n");
+               "                   convention)     --vmc-unbundled   one datagram per message instead\n"
+               "  --no-plant       world frame without the foot-contact clean-up of BVH/GLB (feet planted)\n");
   return to == stderr ? 2 : 0;
 }
 
@@ -161,7 +162,7 @@ int run(int argc, char** argv) {
   std::string pipeline = "share";
   // Output conventions (capture/outputs.h): empty = the frame's default (world: mixamo, tpose, m,
   // arkit; camera: mtc, apose, cm, mtc, which is the camera-frame output byte for byte).
-  bool frame_world = true, vmc_bundled = true;
+  bool frame_world = true, vmc_bundled = true, plant = true;
   std::string skeleton, rest, bvh_units, expressions, vmc;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -279,6 +280,8 @@ int run(int argc, char** argv) {
       vmc = v;
     } else if (a == "--vmc-unbundled") {
       vmc_bundled = false;
+    } else if (a == "--no-plant") {
+      plant = false;
     } else if (a == "-h" || a == "--help") {
       return usage(stdout);
     } else if (!a.empty() && a[0] == '-' && a != "-") {
@@ -357,6 +360,7 @@ int run(int argc, char** argv) {
   oo.arkit = expressions == "arkit";
   oo.vmc = vmc;
   oo.vmc_bundled = vmc_bundled;
+  oo.plant_feet = frame_world && plant;
   capture::Outputs out;
   st = out.open(oo, &cap);
   if (!st.ok()) {

@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <cstring>
 
+#include "capture/foot_contact.h"
 #include "io/bvh_writer.h"
 #include "io/gltf_writer.h"
 #include "io/image_codec.h"
@@ -407,6 +408,10 @@ Status Outputs::close() {
           for (int a = 0; a < 3; ++a) t[a] = float(Mw[3 * a] * v[0] + Mw[3 * a + 1] * v[1] + Mw[3 * a + 2] * v[2]);
         }
       }
+    }
+    if (opt_.world && opt_.plant_feet) {  // feet planted while they touch the floor (foot_contact.h)
+      FootPlantReport rep;
+      plant_feet(sk, sole_h_, FootPlantOptions(), &m, &rep);
     }
     io::SkinnedMeshDesc* mesh = &mesh_;
     io::SkinnedMeshDesc arkit_mesh;

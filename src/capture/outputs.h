@@ -58,6 +58,7 @@ struct OutputOptions {
   bool tpose = false;          // BVH rest: T-pose (capture/retarget.h) instead of the model's A-pose
   double bvh_scale = 100;      // BVH units per metre (100: centimetres, 1: metres)
   bool arkit = false;          // glTF morph targets and weights as ARKit names (capture/arkit.h)
+  bool plant_feet = false;     // world: contact-aware clean-up of BVH/glTF (capture/foot_contact.h)
   std::string vmc;             // HOST:PORT: stream every frame over the VMC protocol (io/vmc.h)
   bool vmc_bundled = true;
 };

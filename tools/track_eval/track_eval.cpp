@@ -4,6 +4,7 @@
 //   track_eval synth [--bvh 01_03.bvh] [--background IMG] [--models DIR] [--frames N] [--step K]
 //                    [--size WxH] [--seed S] [--mode gt|net|oracle|bench] [--threads T] [--yaw DEG]
 //                    [--write DIR] [--verbose]
+//     (--write DIR: the rendered frames as DIR/frame_NNNN.png and the truth as DIR/gt_joints.csv)
 //     A synthetic video with ground truth: the body model (models/body.mtcmodel), its UV atlas
 //     painted with a procedural pattern (skin on head and hands, a checked shirt, striped
 //     trousers, value noise everywhere so the flow has texture), moves through the CMU clip
@@ -552,6 +553,16 @@ int run_synth(int argc, char** argv) {
     }
   }
 
+  if (!write_dir.empty()) {  // the ground truth beside the frames (tools/anim/foot_sliding.sh)
+    std::ofstream g(write_dir + "/gt_joints.csv");
+    g << "# fps " << 1.0 / (bvh.frame_time * step) << "; frame, then the 22 body joints x, y, z (camera frame, metres)\n";
+    for (int f = 0; f < N; ++f) {
+      g << f;
+      for (int i = 0; i < 66; ++i) g << ',' << gt[size_t(f) * 66 + size_t(i)];
+      g << '\n';
+    }
+    if (!g) return fail(write_dir + "/gt_joints.csv: cannot write");
+  }
   // stages (1-)2-3 with and without tracking
   fit::ModelSource msrc;
   if (!(st = msrc.init(&model)).ok()) return fail(st.message());
