@@ -399,6 +399,23 @@ TEST_CASE("Blender recipe (tools/blender/import_mtc.py): BVH and GLB land on the
                            &rc);
   REQUIRE_MESSAGE(rc == 0, out);
   CHECK_MESSAGE(out.find('\r') == std::string::npos, out);  // stderr is not a terminal: no \r progress
+  // --texture: the GLB carries a JPEG base-colour texture and still passes the Khronos validator
+  out = run_sh("ffmpeg -loglevel error -nostdin -i '" + mp4 + "' -frames:v 2 -f yuv4mpegpipe -pix_fmt yuv420p - | '" +
+                   mtc_test::repo_path("build/mtc") + "' capture - -o '" + dir + "/t' --quiet --upper-body --no-hands --texture --models '" +
+                   models.substr(0, models.rfind('/')) + "'",
+               &rc);
+  REQUIRE_MESSAGE(rc == 0, out);
+  {
+    const std::string v = run_sh("node '" + mtc_test::repo_path("tools/validate_gltf/validate.js") + "' '" + dir + "/t/motion.glb'", &rc);
+    CHECK_MESSAGE(v.find("errors=0") != std::string::npos, v);
+    FILE* g = std::fopen((dir + "/t/motion.glb").c_str(), "rb");
+    REQUIRE(g);
+    std::string head(1 << 16, '\0');  // header and JSON chunk (the JSON comes first)
+    head.resize(std::fread(&head[0], 1, head.size(), g));
+    std::fclose(g);
+    CHECK(head.find("\"baseColorTexture\":{\"index\":0}") != std::string::npos);
+    CHECK(head.find("\"mimeType\":\"image/jpeg\"") != std::string::npos);
+  }
   // the Mixamo names map fully in the Rokoko add-on's detection (tools/retarget_check)
   const std::string rk = run_sh("python3 '" + mtc_test::repo_path("tools/retarget_check/rokoko_check.py") + "' '" + dir +
                                     "/o/motion.bvh' --expect",

@@ -68,7 +68,8 @@ int usage(FILE* to = stderr) {
                "  --expressions E  GLB morph targets: arkit (default: ARKit names, weights in [0,1]) or mtc\n"
                "  --vmc HOST:PORT  stream every frame as an OSC bundle over UDP (VMC protocol, port 39539 by\n"
                "                   convention)     --vmc-unbundled   one datagram per message instead\n"
-               "  --no-plant       world frame without the foot-contact clean-up of BVH/GLB (feet planted)\n");
+               "  --no-plant       world frame without the foot-contact clean-up of BVH/GLB (feet planted)\n"
+               "  --texture        bake the person's appearance (stage 3's texture, Eq. 3.12) into the GLB\n");
   return to == stderr ? 2 : 0;
 }
 
@@ -162,7 +163,7 @@ int run(int argc, char** argv) {
   std::string pipeline = "share";
   // Output conventions (capture/outputs.h): empty = the frame's default (world: mixamo, tpose, m,
   // arkit; camera: mtc, apose, cm, mtc, which is the camera-frame output byte for byte).
-  bool frame_world = true, vmc_bundled = true, plant = true;
+  bool frame_world = true, vmc_bundled = true, plant = true, texture = false;
   std::string skeleton, rest, bvh_units, expressions, vmc;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -282,6 +283,8 @@ int run(int argc, char** argv) {
       vmc_bundled = false;
     } else if (a == "--no-plant") {
       plant = false;
+    } else if (a == "--texture") {
+      texture = true;
     } else if (a == "-h" || a == "--help") {
       return usage(stdout);
     } else if (!a.empty() && a[0] == '-' && a != "-") {
@@ -361,6 +364,7 @@ int run(int argc, char** argv) {
   oo.vmc = vmc;
   oo.vmc_bundled = vmc_bundled;
   oo.plant_feet = frame_world && plant;
+  oo.texture = texture;
   capture::Outputs out;
   st = out.open(oo, &cap);
   if (!st.ok()) {

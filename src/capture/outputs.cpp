@@ -123,6 +123,19 @@ Status Outputs::open(const OutputOptions& opt, Capture* cap) {
     const double down[3] = {0, 1, 0};  // camera axes
     tpose_rest(skel_, down, &tpose_B_);
   }
+  tex_on_ = opt.texture && cap->has_body_model();
+  tex_extractions_ = tex_seen_ = 0;
+  if (tex_on_) {
+    const int Ve = mesh_.vertex_count(), T = int(mesh_.triangles.size() / 3);
+    tex_tris_.assign(mesh_.triangles.begin(), mesh_.triangles.end());
+    MTC_TRY(tex_mapper_.init(kTextureSize, kTextureSize, 3, T, tex_tris_.data(), Ve,
+                             render::UvView{mesh_.uvs.data(), Ve, nullptr}));
+    tex_mapper_.make_atlas(&tex_frame_);
+    MTC_TRY(tex_raster_.init(cam.width, cam.height, Ve));
+    tex_sum_.assign(size_t(kTextureSize) * kTextureSize * 3, 0.f);
+    tex_n_.assign(size_t(kTextureSize) * kTextureSize, 0);
+    tex_pos_.assign(size_t(Ve) * 3, 0.0);
+  }
   vmc_on_ = false;
   if (!opt.vmc.empty()) {
     MTC_TRY(vmc_.open(opt.vmc, opt.vmc_bundled, kJoints, kArkitCount));
@@ -203,6 +216,10 @@ Status Outputs::write(const FrameResult& r, const ImageU8& frame) {
   motion_.root_translation.insert(motion_.root_translation.end(), last_root_, last_root_ + 3);
   motion_.morph_weights.insert(motion_.morph_weights.end(), last_morph_.begin(), last_morph_.end());
   ++motion_.frame_count;
+  if (tex_on_ && r.person) {
+    st = add_texture(r, frame);
+    if (!st.ok()) return Status::Errorf("frame %d: %s", r.frame, st.message().c_str());
+  }
   if (vmc_on_ && r.person) {
     st = send_vmc(r, W);
     if (!st.ok()) return Status::Errorf("frame %d: %s", r.frame, st.message().c_str());
@@ -328,6 +345,78 @@ Status Outputs::send_vmc(const FrameResult& r, const WorldFrame& W) {
   return vmc_.send_frame(f);
 }
 
+// Eq. 3.12 on the export mesh posed at R, accumulated per texel (every kTextureStep-th frame
+// with a person, at most kTextureFrames).
+Status Outputs::add_texture(const FrameResult& r, const ImageU8& frame) {
+  if (tex_extractions_ >= kTextureFrames || (tex_seen_++ % kTextureStep) != 0) return Status::Ok();
+  cap_->pose_mesh(r, posed_.data());
+  const std::vector<int>& src = cap_->export_vertex_source();
+  for (size_t i = 0; i < src.size(); ++i)
+    for (int c = 0; c < 3; ++c) tex_pos_[3 * i + size_t(c)] = posed_[3 * size_t(src[i]) + size_t(c)];
+  render::MeshView mv{tex_pos_.data(), int(src.size()), tex_tris_.data(), int(tex_tris_.size() / 3)};
+  MTC_TRY(tex_raster_.rasterize(cap_->camera(), mv));
+  MTC_TRY(tex_mapper_.extract(frame, cap_->camera(), mv, tex_raster_, &tex_frame_));
+  const size_t N = size_t(kTextureSize) * kTextureSize;
+  const float* col = tex_frame_.color.data();
+  const uint8_t* ok = tex_frame_.valid.data();
+  for (size_t i = 0; i < N; ++i) {
+    if (!ok[i]) continue;
+    for (int c = 0; c < 3; ++c) tex_sum_[3 * i + size_t(c)] += col[3 * i + size_t(c)];
+    ++tex_n_[i];
+  }
+  ++tex_extractions_;
+  return Status::Ok();
+}
+
+// The mean colour per texel; texels never seen take the mean of their seen 4-neighbours, grown
+// outwards for 8 passes (so bilinear lookups at the edges of seen regions and across UV seams
+// stay in colour), and what is still empty the skin tone of the untextured material (parts the
+// video never showed stay neutral rather than borrowing a neighbouring atlas island's colour).
+void Outputs::bake_texture(std::vector<uint8_t>* jpeg) {
+  const int S = kTextureSize;
+  const size_t N = size_t(S) * S;
+  std::vector<float> c(3 * N, 0.f);
+  std::vector<uint8_t> have(N, 0);
+  for (size_t i = 0; i < N; ++i)
+    if (tex_n_[i]) {
+      for (int k = 0; k < 3; ++k) c[3 * i + size_t(k)] = tex_sum_[3 * i + size_t(k)] / tex_n_[i];
+      have[i] = 1;
+    }
+  std::vector<uint8_t> next = have;
+  for (int pass = 0; pass < 8; ++pass) {
+    bool grew = false;
+    for (int y = 0; y < S; ++y)
+      for (int x = 0; x < S; ++x) {
+        const size_t i = size_t(y) * S + size_t(x);
+        if (have[i]) continue;
+        float acc[3] = {0, 0, 0};
+        int n = 0;
+        const int nb[4][2] = {{x - 1, y}, {x + 1, y}, {x, y - 1}, {x, y + 1}};
+        for (const auto& q : nb) {
+          if (q[0] < 0 || q[1] < 0 || q[0] >= S || q[1] >= S) continue;
+          const size_t j = size_t(q[1]) * S + size_t(q[0]);
+          if (!have[j]) continue;
+          for (int k = 0; k < 3; ++k) acc[k] += c[3 * j + size_t(k)];
+          ++n;
+        }
+        if (!n) continue;
+        for (int k = 0; k < 3; ++k) c[3 * i + size_t(k)] = acc[k] / n;
+        next[i] = 1;
+        grew = true;
+      }
+    have = next;
+    if (!grew) break;
+  }
+  ImageU8 img(S, S, 3);
+  static const float skin[3] = {204, 158, 133};
+  for (size_t i = 0; i < N; ++i)
+    for (int k = 0; k < 3; ++k) {
+      const float v = have[i] ? c[3 * i + size_t(k)] : skin[k];
+      img.data()[3 * i + size_t(k)] = uint8_t(v < 0 ? 0 : (v > 255 ? 255 : v + 0.5f));
+    }
+  if (!io::encode_jpeg(img, 90, jpeg).ok()) jpeg->clear();
+}
+
 Status Outputs::write_world_json(const WorldFrame& W) {
   std::string s = "{\"schema\":\"mtc.world/0.1\",\"valid\":";
   s.append(W.valid ? "true" : "false");
@@ -432,6 +521,11 @@ Status Outputs::close() {
       m.morph_count = int(names.size());
       m.morph_weights.swap(w);
       mesh = &arkit_mesh;
+    }
+    std::vector<uint8_t> jpeg;
+    if (tex_on_ && tex_extractions_ > 0) {
+      bake_texture(&jpeg);
+      go.base_color_jpeg = &jpeg;
     }
     keep(io::write_glb(opt_.dir + "/motion.glb", sk, *mesh, &m, go));
     if (opt_.names != SkeletonNames::kMtc) {  // fingertips as End Sites, as Mixamo/Unity rigs end

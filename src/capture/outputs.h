@@ -35,6 +35,7 @@
 #include "io/stb_arena.h"
 #include "io/vmc.h"
 #include "render/raster.h"
+#include "render/texture.h"
 
 namespace mtc {
 namespace capture {
@@ -59,6 +60,10 @@ struct OutputOptions {
   double bvh_scale = 100;      // BVH units per metre (100: centimetres, 1: metres)
   bool arkit = false;          // glTF morph targets and weights as ARKit names (capture/arkit.h)
   bool plant_feet = false;     // world: contact-aware clean-up of BVH/glTF (capture/foot_contact.h)
+  // The person's appearance baked into the glTF's UV atlas: Eq. 3.12's texture T_i extracted
+  // from up to kTextureFrames frames (every kTextureStep-th with a person), averaged per texel,
+  // holes filled from their neighbours (body model only).
+  bool texture = false;
   std::string vmc;             // HOST:PORT: stream every frame over the VMC protocol (io/vmc.h)
   bool vmc_bundled = true;
 };
@@ -117,6 +122,19 @@ class Outputs {
   std::vector<io::VmcBone> vmc_bones_;
   float vmc_blend_[kArkitCount] = {};
   bool vmc_on_ = false;
+  // --texture
+  static constexpr int kTextureSize = 1024, kTextureFrames = 40, kTextureStep = 5;
+  Status add_texture(const FrameResult& r, const ImageU8& frame);
+  void bake_texture(std::vector<uint8_t>* jpeg);
+  bool tex_on_ = false;
+  render::TextureMapper tex_mapper_;
+  render::Rasterizer tex_raster_;
+  render::TextureAtlas tex_frame_;
+  std::vector<float> tex_sum_;
+  std::vector<uint16_t> tex_n_;
+  std::vector<double> tex_pos_;
+  std::vector<int32_t> tex_tris_;
+  int tex_extractions_ = 0, tex_seen_ = 0;
   std::vector<std::string> files_extra_;
 };
 

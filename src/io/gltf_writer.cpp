@@ -285,6 +285,9 @@ Status build_glb(const SkeletonDesc& skel, const SkinnedMeshDesc& mesh, const Mo
            extras + "}]";
   }
 
+  const bool textured = opt.lit && opt.base_color_jpeg && !opt.base_color_jpeg->empty() && a_uv >= 0;
+  int img_view = -1;
+  if (textured) img_view = b.view(opt.base_color_jpeg->data(), opt.base_color_jpeg->size(), 0);
   // JSON.
   std::string js;
   js.append("{\"asset\":{\"version\":\"2.0\",\"generator\":");
@@ -361,9 +364,16 @@ Status build_glb(const SkeletonDesc& skel, const SkinnedMeshDesc& mesh, const Mo
   }
   js.append("]}]");
   js.append(anim);
-  if (opt.lit)
+  if (textured) {
+    js.append(",\"materials\":[{\"name\":\"skin\",\"pbrMetallicRoughness\":{\"baseColorTexture\":{\"index\":0},"
+              "\"metallicFactor\":0,\"roughnessFactor\":0.6}}],\"images\":[{\"bufferView\":");
+    append_int(&js, img_view);
+    js.append(",\"mimeType\":\"image/jpeg\"}],\"samplers\":[{\"magFilter\":9729,\"minFilter\":9729,\"wrapS\":33071,"
+              "\"wrapT\":33071}],\"textures\":[{\"sampler\":0,\"source\":0}]");
+  } else if (opt.lit) {
     js.append(",\"materials\":[{\"name\":\"skin\",\"pbrMetallicRoughness\":{\"baseColorFactor\":[0.8,0.62,0.52,1],"
               "\"metallicFactor\":0,\"roughnessFactor\":0.6}}]");
+  }
   while (b.bin.size() % 4) b.bin.push_back(0);
   js.append(",\"accessors\":[" + b.acc + "],\"bufferViews\":[" + b.views + "],\"buffers\":[{\"byteLength\":");
   append_int(&js, (long long)b.bin.size());

@@ -35,6 +35,9 @@ struct GltfOptions {
   // normals computed from the rest mesh when it has none (area-weighted face normals), so
   // viewers light the body.
   bool lit = false;
+  // With lit: a JPEG (e.g. io::encode_jpeg of a UV atlas, v down like TEXCOORD_0) embedded as
+  // the material's baseColorTexture (base colour factor 1); null: the skin-toned factor only.
+  const std::vector<uint8_t>* base_color_jpeg = nullptr;
 };
 
 // MOTION may be null (rest pose only). Its morph_count must be 0 or the mesh's target count.

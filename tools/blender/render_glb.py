@@ -1,6 +1,7 @@
 # tools/blender/render_glb.py — renders an mtc motion.glb lit (its PBR material and normals) with
 # Cycles on the CPU, for docs/glb_render.png:
-#   blender -b --factory-startup --python tools/blender/render_glb.py -- motion.glb OUT.png [FRAME]
+#   blender -b --factory-startup --python tools/blender/render_glb.py -- motion.glb OUT.png [FRAME] [head]
+# (head: a close-up of the head and shoulders instead of the whole body)
 # The GLB is in mtc's world frame (Y up, the person at the origin facing +Z), which Blender's
 # glTF importer turns into Z up facing -Y; the camera stands 4.6 m in front at hip height.
 # Debian's Blender 3.4 has no OpenImageDenoise: denoising is off.
@@ -31,6 +32,9 @@ cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
 scene.collection.objects.link(cam)
 cam.location = (0.8, -4.6, 0.95)
 cam.rotation_euler = (math.radians(89), 0, math.radians(10))
+if len(args) > 3 and args[3] == "head":
+    cam.location = (0.25, -1.3, 1.45)
+    cam.rotation_euler = (math.radians(90), 0, math.radians(10))
 scene.camera = cam
 sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
 sun.data.energy = 3.0
