@@ -9,11 +9,16 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <memory>
 #include <random>
 #include <string>
 #include <vector>
 
 #include "capture/arkit.h"
+#include "capture/outputs.h"
+#include "capture/pipeline.h"
+#include "core/thread_pool.h"
+#include "io/frame_source.h"
 #include "capture/foot_contact.h"
 #include "capture/retarget.h"
 #include "capture/world_frame.h"
@@ -507,5 +512,67 @@ TEST_CASE("foot planting: a standing skeleton with a jittering root keeps its fe
                                   sk.offsets[3 * j + 2] * sk.offsets[3 * j + 2]);
       CHECK(L == doctest::Approx(L0).epsilon(1e-4));
     }
+}
+}  // TEST_SUITE
+
+TEST_SUITE("anim") {
+TEST_CASE("the capture loop with the world frame, contacts, ARKit, --texture and --vmc allocates nothing per frame") {
+  const std::string mp4 = mtc_test::asset_path("franck.mp4");
+  REQUIRE(!mp4.empty());
+  char tmpl[] = "/tmp/mtc_anim_XXXXXX";
+  REQUIRE(mkdtemp(tmpl));
+  const std::string dir = tmpl, y4m = dir + "/f.y4m";
+  int rc = 0;
+  const int N = 6;
+  std::string out = run_sh("ffmpeg -loglevel error -nostdin -y -i '" + mp4 + "' -frames:v " + std::to_string(N) +
+                               " -f yuv4mpegpipe -pix_fmt yuv420p '" + y4m + "'",
+                           &rc);
+  REQUIRE_MESSAGE(rc == 0, out);
+  std::unique_ptr<io::FrameSource> src;
+  REQUIRE(io::open_frame_source(y4m, {}, &src).ok());
+  const std::string models = mtc_test::model_path("body.mtcmodel");
+  capture::CaptureOptions co;
+  co.models_dir = models.substr(0, models.rfind('/'));
+  co.video = true;
+  co.morph_targets = 1000;
+  co.bound_sigma = true;
+  co.upper_body = true;
+  ThreadPool pool1(1), pool23(1);
+  capture::Capture cap;
+  REQUIRE(cap.init(co, src->width(), src->height(), &pool1, &pool23).ok());
+  capture::OutputOptions oo;
+  oo.dir = dir + "/o";
+  oo.fps = src->fps();
+  oo.expected_frames = N;
+  oo.world = true;
+  oo.names = capture::SkeletonNames::kMixamo;
+  oo.tpose = true;
+  oo.bvh_scale = 1;
+  oo.arkit = true;
+  oo.plant_feet = true;
+  oo.texture = true;
+  oo.vmc = "127.0.0.1:9";  // discard port: nobody listens, sends must still not fail
+  capture::Outputs outs;
+  REQUIRE(outs.open(oo, &cap).ok());
+  struct Counter {
+    std::unique_ptr<mtc_test::AllocCounter> ac;
+    static void on_frame(void* ctx, const capture::FrameResult& r, const capture::RunStats&) {
+      if (r.frame == 1) static_cast<Counter*>(ctx)->ac.reset(new mtc_test::AllocCounter);
+    }
+  } counter;
+  capture::RunOptions ro;
+  ro.pipelined = true;
+  ro.pool1 = &pool1;
+  ro.pool23 = &pool23;
+  ro.on_frame = &Counter::on_frame;
+  ro.ctx = &counter;
+  capture::RunStats rs;
+  capture::run(src.get(), &cap, &outs, ro, &rs);
+  const uint64_t allocs = counter.ac ? counter.ac->count() : ~uint64_t(0);
+  REQUIRE_MESSAGE(rs.fail.ok(), rs.fail.message());
+  REQUIRE(outs.close().ok());
+  CHECK(rs.frames == N);
+  CHECK_MESSAGE(allocs == 0, allocs << " heap allocations in frames 2.." << N - 1);
+  run_sh("rm -rf '" + dir + "'");
 }
 }  // TEST_SUITE
