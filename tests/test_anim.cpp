@@ -404,6 +404,26 @@ TEST_CASE("Blender recipe (tools/blender/import_mtc.py): BVH and GLB land on the
                            &rc);
   REQUIRE_MESSAGE(rc == 0, out);
   CHECK_MESSAGE(out.find('\r') == std::string::npos, out);  // stderr is not a terminal: no \r progress
+  {  // joints.csv of the world-frame output: the contact column, 0/1 on the ankles and toes only
+    FILE* c = std::fopen((dir + "/o/joints.csv").c_str(), "rb");
+    REQUIRE(c);
+    char line[256];
+    REQUIRE(std::fgets(line, sizeof line, c));
+    CHECK(std::string(line) == "frame,time,joint,name,x,y,z,u,v,contact\n");
+    int flagged = 0, rows = 0;
+    while (std::fgets(line, sizeof line, c)) {
+      const std::string l(line);
+      const std::string last = l.substr(l.rfind(',') + 1);
+      const int j = std::atoi(l.substr(l.find(',', l.find(',') + 1) + 1).c_str());
+      const bool foot = j == model::kAnkleL || j == model::kAnkleR || j == model::kToeL || j == model::kToeR;
+      CHECK_MESSAGE((foot ? (last == "0\n" || last == "1\n") : last == "\n"), l);
+      flagged += foot;
+      ++rows;
+    }
+    std::fclose(c);
+    CHECK(rows == 4 * 62);
+    CHECK(flagged == 4 * 4);
+  }
   // --texture: the GLB carries a JPEG base-colour texture and still passes the Khronos validator
   out = run_sh("ffmpeg -loglevel error -nostdin -i '" + mp4 + "' -frames:v 2 -f yuv4mpegpipe -pix_fmt yuv420p - | '" +
                    mtc_test::repo_path("build/mtc") + "' capture - -o '" + dir + "/t' --quiet --upper-body --no-hands --texture --models '" +

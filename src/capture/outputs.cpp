@@ -76,7 +76,7 @@ Status Outputs::open(const OutputOptions& opt, Capture* cap) {
   if (opt.overlay) MTC_TRY(make_dirs(opt.dir + "/overlay"));
   MTC_TRY(params_.open(opt.dir + "/params.jsonl"));
   std::vector<std::string> names(kJointNames, kJointNames + kJoints);
-  MTC_TRY(csv_.open(opt.dir + "/joints.csv", names));
+  MTC_TRY(csv_.open(opt.dir + "/joints.csv", names, opt.world));
   const PinholeCamera& cam = cap->camera();
   MTC_TRY(cap->export_rest(nullptr, &skel_, &mesh_));
   const int V = cap->render_vertex_count();
@@ -203,7 +203,10 @@ Status Outputs::write(const FrameResult& r, const ImageU8& frame) {
       uv_f_[2 * j] = float(r.joints2d[j][0]);
       uv_f_[2 * j + 1] = float(r.joints2d[j][1]);
     }
-    st = csv_.write(r.frame, p.time_known ? p.time : r.frame, xyz_f_, uv_f_);
+    int8_t jc[kJoints];
+    for (int j = 0; j < kJoints; ++j) jc[j] = -1;
+    for (int q = 0; q < kSolePoints; ++q) jc[kSoleJoint[q]] = contact[q] ? 1 : 0;
+    st = csv_.write(r.frame, p.time_known ? p.time : r.frame, xyz_f_, uv_f_, opt_.world ? jc : nullptr);
     if (!st.ok()) return Status::Errorf("frame %d: %s", r.frame, st.message().c_str());
     for (int j = 0; j < kJoints; ++j) local_rotation_camera_axes(r.theta[j], &last_rot_[9 * j]);
     for (int a = 0; a < 3; ++a) last_root_[a] = float(r.t[a]);

@@ -6,7 +6,8 @@
 namespace mtc {
 namespace io {
 
-Status JointsCsvWriter::open(const std::string& path, const std::vector<std::string>& joint_names) {
+Status JointsCsvWriter::open(const std::string& path, const std::vector<std::string>& joint_names, bool contact_column) {
+  contact_ = contact_column;
   if (joint_names.empty()) return Status::Error(path + ": no joint names");
   for (const auto& n : joint_names)
     if (n.find_first_of(",\"\n\r") != std::string::npos)
@@ -16,11 +17,11 @@ Status JointsCsvWriter::open(const std::string& path, const std::vector<std::str
   for (const auto& n : names_) len += n.size() + 120;
   buf_.reserve(len);
   MTC_TRY(f_.open(path));
-  MTC_TRY(f_.write(std::string("frame,time,joint,name,x,y,z,u,v\n")));
+  MTC_TRY(f_.write(std::string(contact_ ? "frame,time,joint,name,x,y,z,u,v,contact\n" : "frame,time,joint,name,x,y,z,u,v\n")));
   return f_.flush();
 }
 
-Status JointsCsvWriter::write(int64_t frame, double time, const float* xyz, const float* uv) {
+Status JointsCsvWriter::write(int64_t frame, double time, const float* xyz, const float* uv, const int8_t* contact) {
   buf_.clear();
   for (size_t j = 0; j < names_.size(); ++j) {
     append_int(&buf_, frame);
@@ -37,6 +38,10 @@ Status JointsCsvWriter::write(int64_t frame, double time, const float* xyz, cons
     for (int k = 0; k < 2; ++k) {
       buf_.push_back(',');
       append_float(&buf_, uv[2 * j + size_t(k)]);
+    }
+    if (contact_) {
+      buf_.push_back(',');
+      if (contact && contact[j] >= 0) buf_.push_back(contact[j] ? '1' : '0');
     }
     buf_.push_back('\n');
   }

@@ -5,6 +5,9 @@
 // one row per joint per frame; x,y,z in the camera frame (core/camera.h: x right, y down,
 // z forward), metres; u,v the projection in image pixels (x right, y down, origin at the
 // top-left pixel corner). Frames without a person write no rows. Numbers as in io/text.h.
+// With the contact column (header "...,u,v,contact"): 1 / 0 on the ankle (heel) and toe rows,
+// whether that sole point touches the floor this frame (capture/world_frame.h,
+// FootContactDetector), empty on the other joints.
 #pragma once
 #include <string>
 #include <vector>
@@ -17,15 +20,19 @@ namespace io {
 
 class JointsCsvWriter {
  public:
-  Status open(const std::string& path, const std::vector<std::string>& joint_names);
-  // XYZ: joint_count x 3 metres; UV: joint_count x 2 pixels.
-  Status write(int64_t frame, double time, const float* xyz, const float* uv);
+  // CONTACT_COLUMN: a tenth column "contact" (the world-frame output of mtc capture).
+  Status open(const std::string& path, const std::vector<std::string>& joint_names, bool contact_column = false);
+  // XYZ: joint_count x 3 metres; UV: joint_count x 2 pixels; CONTACT (with the contact column):
+  // joint_count values, 1 = that joint's sole point touches the floor, 0 = not, −1 = the joint
+  // has no contact test (written empty).
+  Status write(int64_t frame, double time, const float* xyz, const float* uv, const int8_t* contact = nullptr);
   Status close();
 
  private:
   OutFile f_;
   std::vector<std::string> names_;
   std::string buf_;
+  bool contact_ = false;
 };
 
 }  // namespace io

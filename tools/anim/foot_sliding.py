@@ -40,7 +40,7 @@ def read_csv(path):
     for line in open(path):
         if line.startswith("frame"):
             continue
-        f, t, j, name, x, y, z, u, v = line.strip().split(",")
+        f, t, j, name, x, y, z, u, v = line.strip().split(",")[:9]
         if int(j) < 22:
             out.setdefault(int(f), [None] * 22)[int(j)] = [float(x), float(y), float(z)]
     return out
