@@ -7,7 +7,9 @@
 // pipe), decodes each datagram and checks per frame: /VMC/Ext/OK, /VMC/Ext/T, /VMC/Ext/Root/Pos,
 // one /VMC/Ext/Bone/Pos per Unity HumanBodyBones bone that mtc drives (names from Unity's
 // HumanBodyBones enum, transcribed below), unit quaternions (|q| within 1e-3 of 1), finite
-// positions, /VMC/Ext/Blend/Val with the 52 ARKit names and values in [0, 1], then
+// positions (the Hips 0.3-1.5 m above the floor, the shin hanging below the knee, the left
+// upper arm at −X of its clavicle),
+// /VMC/Ext/Blend/Val with the 52 ARKit names and values in [0, 1], then
 // /VMC/Ext/Blend/Apply. Prints "RESULT ..." and exits 1 on any failure, 2 on timeout.
 "use strict";
 const osc = require("osc");
@@ -66,6 +68,12 @@ function checkFrame(msgs) {
       maxNormErr = Math.max(maxNormErr, Math.abs(n - 1));
       if (Math.abs(n - 1) > 1e-3) fail(`${m.address} ${v[0]}: |q| = ${n}`);
       if (m.address === "/VMC/Ext/Bone/Pos") {
+        // the Hips in the world frame (Unity axes: Y up, the floor at 0): a standing pelvis height
+        if (v[0] === "Hips" && !(v[2] > 0.3 && v[2] < 1.5)) fail(`frame ${frames}: Hips at height ${v[2]} m`);
+        // a leg bone hangs below its parent (local position y < 0 in the T-pose rest)
+        if (v[0] === "LeftLowerLeg" && !(v[2] < -0.2)) fail(`frame ${frames}: LeftLowerLeg offset y ${v[2]}`);
+        // Unity is left-handed: an avatar facing +Z has its left at −X
+        if (v[0] === "LeftUpperArm" && !(v[1] < -0.03)) fail(`frame ${frames}: LeftUpperArm offset x ${v[1]}`);
         if (!BODY.includes(v[0])) fail(`bone ${v[0]} is not a HumanBodyBones name`);
         if (bones.has(v[0])) fail(`bone ${v[0]} twice`);
         bones.add(v[0]);
