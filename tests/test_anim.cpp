@@ -123,6 +123,14 @@ std::vector<double> fk(const std::vector<float>& off, const float* R, const floa
   return P;
 }
 
+// The mtc binary beside this test binary (build/, build-san/, build-embed/).
+std::string mtc_bin() {
+  char buf[4096];
+  const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
+  std::string s = n > 0 ? std::string(buf, size_t(n)) : mtc_test::repo_path("build/x");
+  return s.substr(0, s.rfind('/')) + "/mtc";
+}
+
 }  // namespace
 
 TEST_SUITE("anim") {
@@ -376,7 +384,7 @@ TEST_CASE("mtc capture --vmc: npm osc receives every frame with HumanBodyBones, 
   REQUIRE_MESSAGE(rc == 0, out);
   const std::string models = mtc_test::model_path("body.mtcmodel");
   const std::string mdir = models.substr(0, models.rfind('/'));
-  const std::string bin = mtc_test::repo_path("build/mtc");
+  const std::string bin = mtc_bin();
   for (const char* mode : {"", " --unbundled"}) {
     out = run_sh("timeout 200 node '" + mtc_test::repo_path("tools/vmc_check/check.js") + "' --mtc '" + bin +
                      "' --input '" + y4m + "' --models '" + mdir + "' --timeout 150" + mode + " -- --upper-body --no-hands",
@@ -399,7 +407,7 @@ TEST_CASE("Blender recipe (tools/blender/import_mtc.py): BVH and GLB land on the
   const std::string dir = tmpl;
   const std::string models = mtc_test::model_path("body.mtcmodel");
   std::string out = run_sh("ffmpeg -loglevel error -nostdin -i '" + mp4 + "' -frames:v 4 -f yuv4mpegpipe -pix_fmt yuv420p - | '" +
-                               mtc_test::repo_path("build/mtc") + "' capture - -o '" + dir + "/o' --quiet --upper-body --no-hands --models '" +
+                               mtc_bin() + "' capture - -o '" + dir + "/o' --quiet --upper-body --no-hands --models '" +
                                models.substr(0, models.rfind('/')) + "'",
                            &rc);
   REQUIRE_MESSAGE(rc == 0, out);
@@ -426,7 +434,7 @@ TEST_CASE("Blender recipe (tools/blender/import_mtc.py): BVH and GLB land on the
   }
   // --texture: the GLB carries a JPEG base-colour texture and still passes the Khronos validator
   out = run_sh("ffmpeg -loglevel error -nostdin -i '" + mp4 + "' -frames:v 2 -f yuv4mpegpipe -pix_fmt yuv420p - | '" +
-                   mtc_test::repo_path("build/mtc") + "' capture - -o '" + dir + "/t' --quiet --upper-body --no-hands --texture --models '" +
+                   mtc_bin() + "' capture - -o '" + dir + "/t' --quiet --upper-body --no-hands --texture --models '" +
                    models.substr(0, models.rfind('/')) + "'",
                &rc);
   REQUIRE_MESSAGE(rc == 0, out);
