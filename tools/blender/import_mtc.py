@@ -86,7 +86,7 @@ def check(path):
            scene.render.fps / scene.render.fps_base, len(names), lo, hi, up / max(n, 1)))
 
 
-args = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+args = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv and __name__ == "__main__" else []
 for p in [a for a in args if not a.startswith("--")]:
     if os.path.isdir(p):
         p = os.path.join(p, "motion.bvh")
