@@ -17,6 +17,7 @@ for g in "$@"; do
     fuzz) want+=(clang libclang-rt-14-dev) ;;
     blender) want+=(blender python3-numpy) ;;
     chromium) want+=(chromium) ;;
+    plot) want+=(gnuplot-nox) ;;
     valgrind) want+=(valgrind) ;;
     strace) want+=(strace) ;;
     slurm) want+=(slurmctld slurmd munge slurm-client) ;;

@@ -8,6 +8,7 @@
 // ends mid-frame, disk full, ...: every frame before it is written and the files are closed
 // validly); 2 usage; 130 interrupted by SIGINT/SIGTERM (current frame finished, files closed).
 #include <signal.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <cmath>
@@ -16,22 +17,25 @@
 #include <cstring>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "app/commands.h"
 #include "capture/capture.h"
 #include "capture/outputs.h"
 #include "capture/pipeline.h"
+#include "capture/retarget.h"
 #include "core/image.h"
 #include "core/thread_pool.h"
 #include "io/frame_source.h"
+#include "nn/embedded.h"
 
 namespace {
 
 volatile sig_atomic_t g_stop = 0;  // set by the signal handler only (async-signal-safe)
 extern "C" void on_signal(int sig) { g_stop = sig; }
 
-int usage() {
-  std::fprintf(stderr,
+int usage(FILE* to = stderr) {
+  std::fprintf(to,
                "usage: mtc capture INPUT -o DIR [options]\n"
                "  INPUT            image (jpg/png/bmp), folder of frames, Y4M file, - (Y4M on stdin), MJPEG AVI\n"
                "  -o DIR           output folder (params.jsonl, joints.csv, motion.bvh, motion.glb)\n"
@@ -54,8 +58,19 @@ int usage() {
                "  --track PRESET   accurate (default): full-resolution flow, 2 rounds; fast: half-resolution\n"
                "                   flow, 1 round, ~3x cheaper stage 3 with less jitter reduction (docs/track.md)\n"
                "  --no-hands --no-face   skip those nets\n"
-               "  --quiet          no progress line\n");
-  return 2;
+               "  --quiet          no progress line\n"
+               "  --frame F        world (default): BVH/GLB/VMC on the floor, Y up, the person starting at the\n"
+               "                   origin facing +Z (params.jsonl schema 0.2 adds the transform and foot\n"
+               "                   contacts); camera: today's camera-frame output (mtc names, A-pose, cm)\n"
+               "  --skeleton S     joint names in BVH/GLB: mixamo (default), unity (HumanBodyBones), mtc\n"
+               "  --rest R         BVH rest pose: tpose (default) or apose (the model's own)\n"
+               "  --bvh-units U    m (default; Blender's unit) or cm\n"
+               "  --expressions E  GLB morph targets: arkit (default: ARKit names, weights in [0,1]) or mtc\n"
+               "  --vmc HOST:PORT  stream every frame as an OSC bundle over UDP (VMC protocol, port 39539 by\n"
+               "                   convention)     --vmc-unbundled   one datagram per message instead\n"
+               "  --no-plant       world frame without the foot-contact clean-up of BVH/GLB (feet planted)\n"
+               "  --texture        bake the person's appearance (stage 3's texture, Eq. 3.12) into the GLB\n");
+  return to == stderr ? 2 : 0;
 }
 
 double now_s() {
@@ -63,15 +78,28 @@ double now_s() {
 }
 
 // The progress line (stderr), after every written frame.
+// On a terminal one line rewritten with \r; otherwise (a log file, a pipe) a plain line every
+// kLogEvery seconds.
 struct Progress {
-  bool quiet = false, open = false;
+  static constexpr double kLogEvery = 5;
+  bool quiet = false, open = false, tty = false;
   int64_t expected = 0;
-  double t_start = 0;
+  double t_start = 0, t_last = 0;
   static void on_frame(void* ctx, const mtc::capture::FrameResult& r, const mtc::capture::RunStats& s) {
     Progress& p = *static_cast<Progress*>(ctx);
     if (p.quiet) return;
     const int64_t n = s.frames;
-    const double el = now_s() - p.t_start, rate = el > 0 ? n / el : 0;
+    const double now = now_s(), el = now - p.t_start, rate = el > 0 ? n / el : 0;
+    if (!p.tty) {
+      if (now - p.t_last < kLogEvery) return;
+      p.t_last = now;
+      if (p.expected > 0)
+        std::fprintf(stderr, "mtc capture: frame %d (%lld/%lld)  %.1f fps  ETA %.0f s\n", r.frame, (long long)n,
+                     (long long)p.expected, rate, rate > 0 ? (p.expected - n) / rate : 0.0);
+      else
+        std::fprintf(stderr, "mtc capture: frame %d (%lld)  %.1f fps\n", r.frame, (long long)n, rate);
+      return;
+    }
     if (p.expected > 0) {
       const double eta = rate > 0 ? (p.expected - n) / rate : 0;
       std::fprintf(stderr, "\rframe %d (%lld/%lld)  %.1f fps  ETA %.0f s  %s   ", r.frame, (long long)n,
@@ -84,6 +112,39 @@ struct Progress {
   }
 };
 
+// The models folder when neither --models nor $MTC_MODELS names one: the first of ./models (the
+// working folder), BIN/models (next to the binary), BIN/../share/mtc/models (an installed tree),
+// BIN/../models (a checkout's build/mtc) that holds the detector, else embedded: in a build with the weights linked in. TRIED lists them.
+bool find_models(std::string* dir, std::string* tried) {
+  std::string bin;
+  char buf[4096];
+  const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
+  if (n > 0) {
+    bin.assign(buf, size_t(n));
+    bin.erase(bin.rfind('/'));
+  }
+  std::vector<std::string> cands = {"models"};
+  if (!bin.empty()) {
+    cands.push_back(bin + "/models");
+    cands.push_back(bin + "/../share/mtc/models");
+    cands.push_back(bin + "/../models");  // a checkout's build/mtc
+  }
+  for (const std::string& c : cands) {
+    tried->append("  " + c + "/\n");
+    if (access((c + "/blazepose-detector-holistic.mtcnet").c_str(), R_OK) == 0) {
+      *dir = c;
+      return true;
+    }
+  }
+  tried->append("  $MTC_MODELS (not set)\n");
+  if (std::string(mtc::nn::default_models_dir()) == mtc::nn::kEmbeddedDir) {
+    *dir = mtc::nn::kEmbeddedDir;
+    return true;
+  }
+  tried->append("  embedded: (this build has no weights linked in; make EMBED=1)\n");
+  return false;
+}
+
 bool parse_num(const char* s, double* v) {
   char* end = nullptr;
   *v = std::strtod(s, &end);
@@ -93,12 +154,17 @@ bool parse_num(const char* s, double* v) {
 int run(int argc, char** argv) {
   using namespace mtc;
   capture::CaptureOptions co;
-  if (const char* m = std::getenv("MTC_MODELS")) co.models_dir = m;
+  bool models_given = false;
+  if (const char* m = std::getenv("MTC_MODELS")) co.models_dir = m, models_given = true;
   std::string input, outdir;
   int threads = 2;
   double fps = 0, start = 0, frames = -1;
   bool quiet = false, obj = false, overlay = false;
   std::string pipeline = "share";
+  // Output conventions (capture/outputs.h): empty = the frame's default (world: mixamo, tpose, m,
+  // arkit; camera: mtc, apose, cm, mtc, which is the camera-frame output byte for byte).
+  bool frame_world = true, vmc_bundled = true, plant = true, texture = false;
+  std::string skeleton, rest, bvh_units, expressions, vmc;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto val = [&](const char* what) -> const char* {
@@ -154,6 +220,7 @@ int run(int argc, char** argv) {
     } else if (a == "--models") {
       if (!(v = val("--models"))) return usage();
       co.models_dir = v;
+      models_given = true;
     } else if (a == "--model") {
       if (!(v = val("--model"))) return usage();
       co.model = v;
@@ -173,9 +240,53 @@ int run(int argc, char** argv) {
       co.hands = false;
     } else if (a == "--no-face") {
       co.face = false;
+    } else if (a == "--frame") {
+      if (!(v = val("--frame"))) return usage();
+      if (std::string(v) != "world" && std::string(v) != "camera") {
+        std::fprintf(stderr, "mtc capture: --frame %s: expected world or camera\n", v);
+        return 2;
+      }
+      frame_world = std::string(v) == "world";
+    } else if (a == "--skeleton") {
+      if (!(v = val("--skeleton"))) return usage();
+      capture::SkeletonNames sn;
+      if (!capture::parse_skeleton_names(v, &sn)) {
+        std::fprintf(stderr, "mtc capture: --skeleton %s: expected mixamo, unity or mtc\n", v);
+        return 2;
+      }
+      skeleton = v;
+    } else if (a == "--rest") {
+      if (!(v = val("--rest"))) return usage();
+      if (std::string(v) != "tpose" && std::string(v) != "apose") {
+        std::fprintf(stderr, "mtc capture: --rest %s: expected tpose or apose\n", v);
+        return 2;
+      }
+      rest = v;
+    } else if (a == "--bvh-units") {
+      if (!(v = val("--bvh-units"))) return usage();
+      if (std::string(v) != "m" && std::string(v) != "cm") {
+        std::fprintf(stderr, "mtc capture: --bvh-units %s: expected m or cm\n", v);
+        return 2;
+      }
+      bvh_units = v;
+    } else if (a == "--expressions") {
+      if (!(v = val("--expressions"))) return usage();
+      if (std::string(v) != "arkit" && std::string(v) != "mtc") {
+        std::fprintf(stderr, "mtc capture: --expressions %s: expected arkit or mtc\n", v);
+        return 2;
+      }
+      expressions = v;
+    } else if (a == "--vmc") {
+      if (!(v = val("--vmc"))) return usage();
+      vmc = v;
+    } else if (a == "--vmc-unbundled") {
+      vmc_bundled = false;
+    } else if (a == "--no-plant") {
+      plant = false;
+    } else if (a == "--texture") {
+      texture = true;
     } else if (a == "-h" || a == "--help") {
-      usage();
-      return 0;
+      return usage(stdout);
     } else if (!a.empty() && a[0] == '-' && a != "-") {
       std::fprintf(stderr, "mtc capture: unknown option %s\n", a.c_str());
       return usage();
@@ -188,6 +299,24 @@ int run(int argc, char** argv) {
   }
   if (input.empty() || outdir.empty()) return usage();
 
+  if (skeleton.empty()) skeleton = frame_world ? "mixamo" : "mtc";
+  if (rest.empty()) rest = frame_world ? "tpose" : "apose";
+  if (bvh_units.empty()) bvh_units = frame_world ? "m" : "cm";
+  if (expressions.empty()) expressions = frame_world ? "arkit" : "mtc";
+  if (expressions == "arkit") {
+    co.morph_targets = 1000;  // every expression basis (capture/arkit.h maps them)
+    co.bound_sigma = true;    // σ in [0, 1]: weights never negative
+  }
+  if (!models_given) {
+    std::string tried;
+    if (!find_models(&co.models_dir, &tried)) {
+      std::fprintf(stderr,
+                   "mtc capture: no models found (blazepose-detector-holistic.mtcnet, body.mtcmodel, ...); looked in:\n%s"
+                   "  pass --models DIR or set MTC_MODELS=DIR (`make models` builds them into models/)\n",
+                   tried.c_str());
+      return 1;
+    }
+  }
   io::FrameSourceOptions so;
   so.fps = fps;
   so.start = int64_t(start);
@@ -227,6 +356,15 @@ int run(int argc, char** argv) {
   oo.overlay = overlay;
   oo.fps = src->fps();
   oo.expected_frames = expected > 0 ? expected : 0;
+  oo.world = frame_world;
+  capture::parse_skeleton_names(skeleton, &oo.names);
+  oo.tpose = rest == "tpose";
+  oo.bvh_scale = bvh_units == "cm" ? 100 : 1;
+  oo.arkit = expressions == "arkit";
+  oo.vmc = vmc;
+  oo.vmc_bundled = vmc_bundled;
+  oo.plant_feet = frame_world && plant;
+  oo.texture = texture;
   capture::Outputs out;
   st = out.open(oo, &cap);
   if (!st.ok()) {
@@ -244,7 +382,8 @@ int run(int argc, char** argv) {
   Progress prog;
   prog.quiet = quiet;
   prog.expected = expected;
-  prog.t_start = now_s();
+  prog.t_start = prog.t_last = now_s();
+  prog.tty = isatty(2) != 0;
   capture::RunOptions ro;
   ro.pipelined = pipelined;
   ro.pool1 = &pool1;
