@@ -1,5 +1,9 @@
 #include "core/container.h"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <cerrno>
 #include <cstdio>
 #include <cstdlib>
@@ -99,20 +103,41 @@ struct Cursor {
 
 }  // namespace
 
+Status open_regular_file(const std::string& path, std::FILE** out, uint64_t* size) {
+  *out = nullptr;
+  errno = 0;
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+  if (fd < 0) return Status::Errorf("%s: cannot open: %s", path.c_str(), std::strerror(errno));
+  struct stat st;
+  if (::fstat(fd, &st) != 0) {
+    const int e = errno;
+    ::close(fd);
+    return Status::Errorf("%s: cannot stat: %s", path.c_str(), std::strerror(e));
+  }
+  if (!S_ISREG(st.st_mode)) {
+    ::close(fd);
+    const char* what = S_ISDIR(st.st_mode) ? "a folder" : S_ISFIFO(st.st_mode) ? "a FIFO (named pipe)"
+                       : S_ISSOCK(st.st_mode) ? "a socket" : S_ISCHR(st.st_mode) || S_ISBLK(st.st_mode) ? "a device"
+                       : "not a regular file";
+    return Status::Errorf("%s: is %s, not a regular file", path.c_str(), what);
+  }
+  const int fl = ::fcntl(fd, F_GETFL);
+  if (fl >= 0) (void)::fcntl(fd, F_SETFL, fl & ~O_NONBLOCK);
+  std::FILE* f = ::fdopen(fd, "rb");
+  if (!f) {
+    const int e = errno;
+    ::close(fd);
+    return Status::Errorf("%s: cannot open: %s", path.c_str(), std::strerror(e));
+  }
+  *out = f;
+  *size = uint64_t(st.st_size);
+  return Status::Ok();
+}
+
 Status Container::open_file(const std::string& path, Container* out) {
-  FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) return Status::Errorf("%s: cannot open: %s", path.c_str(), std::strerror(errno));
-  if (std::fseek(f, 0, SEEK_END) != 0) {
-    std::fclose(f);
-    return Status::Errorf("%s: cannot seek (not a regular file?)", path.c_str());
-  }
-  const long end = std::ftell(f);
-  std::fseek(f, 0, SEEK_SET);
-  if (end < 0) {
-    std::fclose(f);
-    return Status::Errorf("%s: cannot determine size", path.c_str());
-  }
-  const uint64_t size = uint64_t(end);
+  FILE* f = nullptr;
+  uint64_t size = 0;
+  MTC_TRY(open_regular_file(path, &f, &size));
   if (size > kMaxContainerBytes) {
     std::fclose(f);
     return Status::Errorf("%s: file is %llu bytes, over the %llu-byte limit", path.c_str(),

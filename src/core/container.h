@@ -35,6 +35,7 @@
 #pragma once
 #include <cstddef>
 #include <cstdint>
+#include <cstdio>
 #include <memory>
 #include <string>
 #include <vector>
@@ -65,6 +66,11 @@ struct TensorView {
 };
 
 std::string shape_to_string(const std::vector<int64_t>& shape);
+
+// Opens PATH for reading only when it is a regular file: O_NONBLOCK, so a FIFO does not block
+// the open, then fstat; a folder, FIFO, socket or device is refused by name ("PATH: is a folder,
+// not a file"). *SIZE: its size in bytes. The caller closes *OUT.
+Status open_regular_file(const std::string& path, std::FILE** out, uint64_t* size);
 
 class Container {
  public:

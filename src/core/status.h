@@ -21,14 +21,28 @@ class Status {
     s.message_ = std::move(message);
     return s;
   }
-  // printf-style constructor for messages with numbers in them.
+  // printf-style constructor for messages with numbers in them. Any length: a message longer
+  // than the 1 KiB stack buffer (a long path) is formatted again into a string of its size.
   static Status Errorf(const char* fmt, ...) __attribute__((format(printf, 1, 2))) {
     char buf[1024];
-    va_list ap;
+    va_list ap, ap2;
     va_start(ap, fmt);
-    std::vsnprintf(buf, sizeof buf, fmt, ap);
+    va_copy(ap2, ap);
+    const int n = std::vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
-    return Error(buf);
+    if (n < 0) {
+      va_end(ap2);
+      return Error(std::string("(unformattable message: ") + fmt + ")");
+    }
+    if (size_t(n) < sizeof buf) {
+      va_end(ap2);
+      return Error(buf);
+    }
+    std::string big(size_t(n) + 1, '\0');
+    std::vsnprintf(&big[0], big.size(), fmt, ap2);
+    va_end(ap2);
+    big.resize(size_t(n));
+    return Error(std::move(big));
   }
   bool ok() const { return !failed_; }
   explicit operator bool() const { return ok(); }

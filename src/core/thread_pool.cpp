@@ -1,5 +1,8 @@
 #include "core/thread_pool.h"
 
+#include <new>
+#include <system_error>
+
 #include <chrono>
 
 namespace mtc {
@@ -9,8 +12,16 @@ constexpr std::chrono::microseconds kSpin{300};  // a worker's spin for the next
 
 ThreadPool::ThreadPool(int threads) {
   if (threads < 1) threads = 1;
-  workers_.reserve(size_t(threads - 1));
-  for (int i = 1; i < threads; ++i) workers_.emplace_back([this] { worker_loop(); });
+  try {
+    workers_.reserve(size_t(threads - 1));
+    for (int i = 1; i < threads; ++i) workers_.emplace_back([this] { worker_loop(); });
+  } catch (const std::system_error& e) {
+    status_ = Status::Errorf("cannot start worker thread %d of a pool of %d: %s (a process/thread limit, ulimit -u?)",
+                             int(workers_.size()) + 2, threads, e.code().message().c_str());
+  } catch (const std::bad_alloc&) {
+    status_ = Status::Errorf("cannot start worker thread %d of a pool of %d: out of memory", int(workers_.size()) + 2,
+                             threads);
+  }
 }
 
 ThreadPool::~ThreadPool() {

@@ -13,8 +13,11 @@
 #include <atomic>
 #include <condition_variable>
 #include <mutex>
+#include <string>
 #include <thread>
 #include <vector>
+
+#include "core/status.h"
 
 namespace mtc {
 
@@ -22,13 +25,18 @@ class ThreadPool {
  public:
   using TaskFn = void (*)(void* ctx, int task);
 
-  // threads >= 1; the calling thread is one of them, so threads - 1 workers are started.
+  // threads >= 1; the calling thread is one of them, so threads - 1 workers are started. A worker
+  // that cannot be started (thread limit, no memory for its stack) ends the start-up: the pool
+  // then has the workers started so far (it still works, with fewer threads) and status() says
+  // which thread could not be had and why. Nothing is thrown.
   explicit ThreadPool(int threads);
   ~ThreadPool();
   ThreadPool(const ThreadPool&) = delete;
   ThreadPool& operator=(const ThreadPool&) = delete;
 
   int size() const { return int(workers_.size()) + 1; }
+  // Ok when every requested worker started; otherwise the reason (see the constructor).
+  const Status& status() const { return status_; }
 
   // Runs fn(ctx, i) for i in [0, n); returns when all are done. Not re-entrant.
   void run(int n, TaskFn fn, void* ctx);
@@ -86,6 +94,7 @@ class ThreadPool {
   std::atomic<int> active_{0};  // workers inside drain(); changed by workers only under mutex_ (+1)
   std::atomic<bool> stop_{false};
   bool guests_ = false;
+  Status status_;
   int count_ = 0;
   TaskFn fn_ = nullptr;
   void* ctx_ = nullptr;
