@@ -277,7 +277,14 @@ class AviSource : public FrameSource {
     if (!found) return Status::Error(label_ + ": no video stream in the AVI header");
     if (frame_count_ < 0 && strh_length_ > 0) frame_count_ = strh_length_;
     if (frame_count_ < 0 && avih_frames > 0) frame_count_ = avih_frames;
-    if (fps_ <= 0 && usec > 0) fps_ = 1e6 / double(usec);
+    if (fps_ <= 0 && usec > 0) {
+      fps_ = 1e6 / double(usec);
+      if (opt_->fps <= 0) {
+        char what[80];
+        std::snprintf(what, sizeof what, "the frame rate of the avih header (%u us per frame)", usec);
+        MTC_TRY(check_header_fps(label_, what, fps_));
+      }
+    }
     uint64_t px = uint64_t(width_) * uint64_t(height_);  // both capped, no overflow
     uint64_t cap = px * 16 + (1u << 20);
     max_chunk_ = cap < kMaxEncodedBytes ? cap : kMaxEncodedBytes;
@@ -319,7 +326,14 @@ class AviSource : public FrameSource {
                                 stream, length, (long long)kMaxFrames);
         width_ = w;
         height_ = int(hh);
-        if (scale > 0 && rate > 0) fps_ = double(rate) / double(scale);
+        if (scale > 0 && rate > 0) {
+          fps_ = double(rate) / double(scale);
+          if (opt_->fps <= 0) {
+            char what[96];
+            std::snprintf(what, sizeof what, "stream %d's frame rate (strh rate %u / scale %u)", stream, rate, scale);
+            MTC_TRY(check_header_fps(label_, what, fps_));
+          }
+        }
         strh_length_ = length;
         *found = true;
         std::snprintf(dc_, sizeof dc_, "%02ddc", stream % 100);

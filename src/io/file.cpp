@@ -1,6 +1,8 @@
 // io/file.cpp — see file.h.
 #include "io/file.h"
 
+#include "core/container.h"
+
 #include <cerrno>
 #include <cstring>
 #include <stdio_ext.h>
@@ -16,6 +18,7 @@ std::string io_error_message(const std::string& path, const char* what, int e) {
 #endif
   )
     return path + ": disk full while " + what;
+  if (e == EFBIG) return path + ": file size limit reached (ulimit -f, RLIMIT_FSIZE) while " + what;
   if (e == 0) return path + ": error while " + what;
   return path + ": " + what + " failed: " + std::strerror(e);
 }
@@ -134,18 +137,10 @@ Status OutFile::close() {
 }
 
 Status read_file(const std::string& path, uint64_t max_bytes, std::vector<uint8_t>* out) {
-  errno = 0;
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) return Status::Error(io_error_message(path, "opening", errno));
-  if (std::fseek(f, 0, SEEK_END) != 0) {
-    std::fclose(f);
-    return Status::Error(path + ": not a seekable file");
-  }
-  const long sz = std::ftell(f);
-  if (sz < 0) {
-    std::fclose(f);
-    return Status::Error(path + ": cannot tell its size");
-  }
+  std::FILE* f = nullptr;
+  uint64_t usz = 0;
+  MTC_TRY(open_regular_file(path, &f, &usz));  // a folder or FIFO is refused, never read or waited on
+  const long sz = long(usz);
   if (uint64_t(sz) > max_bytes) {
     std::fclose(f);
     return Status::Errorf("%s: file is %ld bytes, over the limit of %llu bytes", path.c_str(), sz,

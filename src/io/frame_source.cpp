@@ -64,8 +64,15 @@ Status check_frame_size(const std::string& label, long long w, long long h, cons
   return Status::Ok();
 }
 
+Status check_header_fps(const std::string& label, const char* what, double fps) {
+  if (fps >= kMinFps && fps <= kMaxFps) return Status::Ok();
+  return Status::Errorf("%s: %s is %g fps, outside %g..%g (a corrupt header? override with --fps)", label.c_str(), what,
+                        fps, kMinFps, kMaxFps);
+}
+
 Status finish_open(FrameSource* s, const FrameSourceOptions& opt) {
-  if (opt.fps < 0 || opt.fps > 1e6) return Status::Errorf("%s: --fps %g is out of range", s->label_.c_str(), opt.fps);
+  if (opt.fps != 0 && !(opt.fps >= kMinFps && opt.fps <= kMaxFps))
+    return Status::Errorf("%s: --fps %g is outside %g..%g", s->label_.c_str(), opt.fps, kMinFps, kMaxFps);
   if (opt.start < 0) return Status::Errorf("%s: --start %lld is negative", s->label_.c_str(), (long long)opt.start);
   if (opt.fps > 0) s->fps_ = opt.fps;
   s->label_buf_.reserve(s->label_.size() + 32);

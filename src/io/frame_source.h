@@ -39,6 +39,11 @@ namespace mtc {
 namespace io {
 
 constexpr int64_t kMaxFrames = int64_t(1) << 24;  // 16.7 M frames (6.5 days at 30 fps)
+// Frame rates mtc accepts, from --fps or from a header (Y4M F, AVI strh rate/scale or avih):
+// a header outside this range is refused at open, before any frame, unless --fps overrides it.
+constexpr double kMinFps = 0.001, kMaxFps = 1e4;
+// "LABEL: WHAT is F fps, outside 0.001..10000 (override with --fps)" when F is out of range.
+Status check_header_fps(const std::string& label, const char* what, double fps);
 
 struct FrameSourceOptions {
   double fps = 0;            // > 0: overrides / supplies the frame rate

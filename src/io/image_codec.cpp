@@ -1,6 +1,7 @@
 // io/image_codec.cpp — see image_codec.h.
 #include "io/image_codec.h"
 
+#include <climits>
 #include <cstring>
 
 #include "core/checked.h"
@@ -101,7 +102,8 @@ Status check_jpeg_tables(const uint8_t* d, size_t n, const std::string& label) {
 // grows its IDAT buffer to a chunk's claimed length before reading it, so a 100-byte file
 // claiming a 2 GiB chunk would make it allocate 2 GiB (found by fuzz/fuzz_image.cpp as a slow
 // unit under ASan; regression input fixtures/io/fuzz_png_chunk_claims_8mb.png).
-Status check_png_chunks(const uint8_t* d, size_t n, const std::string& label) {
+Status check_png_chunks(const uint8_t* d, size_t n, const std::string& label, uint64_t* idat_bytes) {
+  *idat_bytes = 0;
   size_t p = 8;
   bool idat_data = false;
   while (p + 8 <= n) {
@@ -119,6 +121,7 @@ Status check_png_chunks(const uint8_t* d, size_t n, const std::string& label) {
       if (len == 0 && !idat_data)
         return Status::Errorf("%s: corrupt PNG (empty IDAT chunk at byte %zu before any image data)", label.c_str(), p);
       if (len > 0) idat_data = true;
+      *idat_bytes += len;
     }
     p += 12 + size_t(len);
   }
@@ -158,6 +161,57 @@ Status check_bmp_palette(const uint8_t* d, size_t n, int w, int h, const std::st
   return Status::Ok();
 }
 
+// Pixel data the header promises against the bytes the file holds, so a small file claiming a
+// large image is refused before the decoder sizes its buffers from the header (stb allocates the
+// whole output, and for PNG the whole inflated stream, up front, then fills what is missing with
+// zeros). The bounds only refuse files that cannot be whole:
+//   PNG  zlib's deflate codes at most 1032 bytes per compressed byte (258-byte matches in about
+//        2 bits), so the IDAT chunks must hold at least raw / 1032 bytes, raw = the filtered rows
+//        (1 filter byte + row bytes per row; an interlaced image has more, never fewer);
+//   JPEG every 8x8 block of every component costs at least one bit of entropy-coded data (its DC
+//        code), and the chroma planes of 4:2:0 cover the image with (W/16) x (H/16) blocks, so the
+//        file needs at least that many bits;
+//   BMP  an uncompressed BMP (BI_RGB, BI_BITFIELDS) stores |H| rows of ((W bpp + 31) / 32) * 4
+//        bytes from its pixel-data offset: a shorter file is truncated (stb would fill zeros).
+Status check_png_size(const uint8_t* d, size_t n, int w, int h, uint64_t idat_bytes, const std::string& label) {
+  if (n < 29 || std::memcmp(d + 12, "IHDR", 4) != 0) return Status::Ok();
+  const int depth = d[24], type = d[25];
+  const int samples = type == 0 ? 1 : type == 2 ? 3 : type == 3 ? 1 : type == 4 ? 2 : type == 6 ? 4 : 0;
+  if (samples == 0 || depth < 1 || depth > 16) return Status::Ok();  // stb names the problem
+  const uint64_t row = (uint64_t(w) * uint64_t(samples) * uint64_t(depth) + 7) / 8 + 1;
+  const uint64_t raw = row * uint64_t(h);
+  if (idat_bytes * 1032 + 1024 < raw)
+    return Status::Errorf("%s: truncated PNG: %dx%d needs %llu bytes of filtered rows, its %llu bytes of compressed "
+                          "data can hold at most %llu", label.c_str(), w, h, (unsigned long long)raw,
+                          (unsigned long long)idat_bytes, (unsigned long long)(idat_bytes * 1032 + 1024));
+  return Status::Ok();
+}
+
+Status check_jpeg_size(size_t n, int w, int h, const std::string& label) {
+  const uint64_t blocks = ((uint64_t(w) + 15) / 16) * ((uint64_t(h) + 15) / 16);
+  if (uint64_t(n) * 8 < blocks)
+    return Status::Errorf("%s: truncated JPEG: %dx%d has at least %llu 8x8 blocks of at least one bit each, the "
+                          "file has %zu bytes", label.c_str(), w, h, (unsigned long long)blocks, n);
+  return Status::Ok();
+}
+
+Status check_bmp_size(const uint8_t* d, size_t n, int w, int h, const std::string& label) {
+  if (n < 30) return Status::Ok();
+  auto u16 = [&](size_t o) { return uint32_t(d[o]) | uint32_t(d[o + 1]) << 8; };
+  auto u32 = [&](size_t o) { return u16(o) | u16(o + 2) << 16; };
+  const uint64_t offset = u32(10), hsz = u32(14);
+  const uint32_t bpp = hsz == 12 ? u16(24) : u16(28);
+  const uint32_t compress = hsz == 12 || n < 34 ? 0 : u32(30);
+  if (compress != 0 && compress != 3) return Status::Ok();  // RLE: stb checks its runs
+  if (bpp == 0 || bpp > 32) return Status::Ok();
+  const uint64_t stride = ((uint64_t(w) * bpp + 31) / 32) * 4, need = offset + stride * uint64_t(h);
+  if (need > n)
+    return Status::Errorf("%s: truncated BMP: %dx%d at %u bits per pixel needs %llu bytes (pixel data from byte "
+                          "%llu), the file has %zu", label.c_str(), w, h, bpp, (unsigned long long)need,
+                          (unsigned long long)offset, n);
+  return Status::Ok();
+}
+
 }  // namespace
 
 Status ImageDecoder::probe(const uint8_t* data, size_t n, const std::string& label, ImageInfo* info) {
@@ -171,7 +225,8 @@ Status ImageDecoder::probe(const uint8_t* data, size_t n, const std::string& lab
   if (fmt == ImageFormat::Unknown)
     return Status::Error(label + ": not a JPEG, PNG or BMP file (unrecognised magic bytes)");
   if (fmt == ImageFormat::Jpeg) MTC_TRY(check_jpeg_tables(data, n, label));
-  if (fmt == ImageFormat::Png) MTC_TRY(check_png_chunks(data, n, label));
+  uint64_t idat_bytes = 0;
+  if (fmt == ImageFormat::Png) MTC_TRY(check_png_chunks(data, n, label, &idat_bytes));
   if (fmt == ImageFormat::Png && n >= 24 && std::memcmp(data + 12, "IHDR", 4) == 0) {
     // stb refuses PNGs over 2^30 bytes with a vague message; name the size and mtc's cap first.
     const uint32_t pw = uint32_t(data[16]) << 24 | uint32_t(data[17]) << 16 | uint32_t(data[18]) << 8 | data[19];
@@ -186,10 +241,20 @@ Status ImageDecoder::probe(const uint8_t* data, size_t n, const std::string& lab
   }
   if (!ok) {
     const char* why = stbi_failure_reason();
+    const size_t oom = detail::stb_take_failed_alloc();
+    if (oom > 0)
+      return Status::Errorf("%s: out of memory reading the %s header (%zu bytes could not be had)", label.c_str(),
+                            image_format_name(fmt), oom);
     return Status::Errorf("%s: cannot read the %s header (%s)", label.c_str(), image_format_name(fmt),
-                          why ? why : "corrupt");
+                          why && *why ? why : "corrupt");
   }
+  // A BMP whose height is negative stores its rows top-down; stb's header read reports the signed
+  // height and its decoder flips accordingly.
+  if (fmt == ImageFormat::Bmp && h < 0 && h != INT_MIN) h = -h;
   MTC_TRY(check_image_size(label.c_str(), w, h));
+  if (fmt == ImageFormat::Png) MTC_TRY(check_png_size(data, n, w, h, idat_bytes, label));
+  if (fmt == ImageFormat::Jpeg) MTC_TRY(check_jpeg_size(n, w, h, label));
+  if (fmt == ImageFormat::Bmp) MTC_TRY(check_bmp_size(data, n, w, h, label));
   if (fmt == ImageFormat::Bmp) MTC_TRY(check_bmp_palette(data, n, w, h, label));
   if (max_pixels_ > 0 && uint64_t(w) * uint64_t(h) > max_pixels_)
     return Status::Errorf("%s: image is %dx%d, over this decoder's limit of %llu pixels", label.c_str(), w, h,
@@ -209,11 +274,16 @@ Status ImageDecoder::decode(const uint8_t* data, size_t n, const std::string& la
   Status st;
   {
     StbArenaScope scope(&arena_);
+    (void)detail::stb_take_failed_alloc();
     uint8_t* px = stbi_load_from_memory(data, int(n), &w, &h, &c, 3);
-    if (!px) {
+    const size_t oom = detail::stb_take_failed_alloc();
+    if (!px && oom > 0) {
+      st = Status::Errorf("%s: out of memory decoding the %dx%d %s image (a request of %zu bytes could not be had)",
+                          label.c_str(), info.width, info.height, image_format_name(info.format), oom);
+    } else if (!px) {
       const char* why = stbi_failure_reason();
       st = Status::Errorf("%s: corrupt or unsupported %s data (%s)", label.c_str(), image_format_name(info.format),
-                          why ? why : "decode failed");
+                          why && *why ? why : "the decoder gave no reason");
     } else if (w != info.width || h != info.height) {
       st = Status::Errorf("%s: decoded size %dx%d differs from its header %dx%d", label.c_str(), w, h, info.width,
                           info.height);

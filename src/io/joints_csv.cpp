@@ -1,6 +1,8 @@
 // io/joints_csv.cpp — see joints_csv.h.
 #include "io/joints_csv.h"
 
+#include <cmath>
+
 #include "io/text.h"
 
 namespace mtc {
@@ -32,11 +34,13 @@ Status JointsCsvWriter::write(int64_t frame, double time, const float* xyz, cons
     buf_.append(names_[j]);
     for (int k = 0; k < 3; ++k) {
       buf_.push_back(',');
-      append_float(&buf_, xyz[3 * j + size_t(k)]);
+      const float v = xyz[3 * j + size_t(k)];
+      if (std::isfinite(v)) append_float(&buf_, v);  // else an empty field (header comment)
     }
     for (int k = 0; k < 2; ++k) {
       buf_.push_back(',');
-      append_float(&buf_, uv[2 * j + size_t(k)]);
+      const float v = uv[2 * j + size_t(k)];
+      if (std::isfinite(v)) append_float(&buf_, v);
     }
     buf_.push_back('\n');
   }

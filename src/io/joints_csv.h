@@ -5,6 +5,9 @@
 // one row per joint per frame; x,y,z in the camera frame (core/camera.h: x right, y down,
 // z forward), metres; u,v the projection in image pixels (x right, y down, origin at the
 // top-left pixel corner). Frames without a person write no rows. Numbers as in io/text.h.
+// A value that is not finite is written as an empty field: u,v of a joint at or behind the
+// camera's plane (z <= 0, no projection) read "...,z,," ; x,y,z are finite in every fitted frame,
+// and would be empty the same way otherwise. No row holds "nan" or "inf".
 #pragma once
 #include <string>
 #include <vector>

@@ -22,6 +22,7 @@
 // co-sited with even luma columns horizontally (weights 1 or 1/2, 1/2) and centred vertically;
 // 4:2:2 is co-sited horizontally like 420mpeg2 (ffmpeg's default chroma location for it).
 // ================================================================================================
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -34,6 +35,7 @@ namespace io {
 namespace {
 
 constexpr size_t kMaxHeaderLine = 4096;
+constexpr size_t kFirstChunk = size_t(1) << 20;  // the frame buffer at open; doubled as bytes arrive
 
 enum class Chroma { C420jpeg, C420mpeg2, C422, C444, Mono };
 
@@ -99,7 +101,14 @@ class Y4mSource : public FrameSource {
                            "-pix_fmt yuv420p)");
     width_ = int(w);
     height_ = int(h);
-    if (fn > 0 && fd > 0) fps_ = double(fn) / double(fd);
+    if (fn > 0 && fd > 0) {
+      fps_ = double(fn) / double(fd);
+      if (opt.fps <= 0) {
+        char what[64];
+        std::snprintf(what, sizeof what, "the Y4M frame rate F%lld:%lld", (long long)fn, (long long)fd);
+        MTC_TRY(check_header_fps(label_, what, fps_));
+      }
+    }
     cw_ = chroma_ == Chroma::C444 ? width_ : (width_ + 1) / 2;
     ch_ = (chroma_ == Chroma::C420jpeg || chroma_ == Chroma::C420mpeg2) ? (height_ + 1) / 2 : height_;
     if (chroma_ == Chroma::Mono) cw_ = ch_ = 0;
@@ -110,7 +119,9 @@ class Y4mSource : public FrameSource {
     ysize_ = size_t(ysz);
     csize_ = size_t(csz);
     frame_bytes_ = size_t(total);
-    buf_.resize(frame_bytes_);  // start-up: one frame of planes, reused for every frame
+    // One frame of planes, reused for every frame. It grows while the first frame's bytes arrive
+    // (read_frame), so a header claiming a large frame costs memory only for the bytes that come.
+    buf_.resize(std::min(frame_bytes_, kFirstChunk));
     MTC_TRY(finish_open(this, opt));
     return Status::Ok();
   }
@@ -130,7 +141,13 @@ class Y4mSource : public FrameSource {
     MTC_TRY(read_line(line, &len, "FRAME header"));
     if (len < 5 || std::memcmp(line, "FRAME", 5) != 0 || (len > 5 && line[5] != ' '))
       return Status::Error(frame_label() + ": expected a FRAME header, found something else (corrupt stream?)");
-    const size_t got = std::fread(buf_.data(), 1, frame_bytes_, f_);
+    size_t got = 0;
+    while (got < frame_bytes_) {
+      if (got == buf_.size()) buf_.resize(std::min(frame_bytes_, std::max(buf_.size() * 2, kFirstChunk)));
+      const size_t want = buf_.size() - got, r = std::fread(buf_.data() + got, 1, want, f_);
+      got += r;
+      if (r < want) break;
+    }
     if (got != frame_bytes_)
       return Status::Errorf("%s: truncated, the stream ends after %zu of the frame's %zu bytes", frame_label().c_str(),
                             got, frame_bytes_);
