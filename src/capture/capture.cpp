@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstring>
 #include <map>
+#include <new>
 #include <utility>
 
 #include "core/timing.h"
@@ -94,11 +95,24 @@ Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPoo
   if (!use_body_) build_proxy_mesh();
   // Stage 3 (Sec. 3.4): on video with the body model; it plans its buffers for this frame size.
   track_on_ = opt.track && opt.video && use_body_;
-  if (track_on_) {
-    MTC_TRY(tracker_.init(&body_, L, cam_, width, height, opt.track_options, pool23).prepend("capture: stage 3: "));
-    prev_frame_.reserve(width, height, 3);
-  }
+  track_planned_ = false;
+  if (track_on_ && !opt.plan_track_at_first_frame) MTC_TRY(plan_track_());
   reset();
+  return Status::Ok();
+}
+
+Status Capture::plan_track_() {
+  if (track_planned_) return Status::Ok();
+  try {
+    MTC_TRY(tracker_.init(&body_, src_->layout(), cam_, cam_.width, cam_.height, opt_.track_options, pool23_)
+                .prepend("capture: stage 3"));
+    prev_frame_.reserve(cam_.width, cam_.height, 3);
+  } catch (const std::bad_alloc&) {
+    return Status::Errorf("capture: stage 3: out of memory planning the tracker's buffers for %dx%d frames "
+                          "(about %llu MB)", cam_.width, cam_.height,
+                          (unsigned long long)(uint64_t(cam_.width) * uint64_t(cam_.height) * 170 / 1000000));
+  }
+  track_planned_ = true;
   return Status::Ok();
 }
 
@@ -406,6 +420,10 @@ Status Capture::back(const ImageU8& frame, const FrontResult& fr, FrameResult* o
   std::memcpy(static_cast<void*>(out), &fr.r, sizeof *out);
   const int frame_index = fr.r.frame;
   MTC_TRY(check_frame_(frame, frame_index));
+  if (track_on_ && !track_planned_) {  // the first frame (CaptureOptions::plan_track_at_first_frame)
+    const Status st = plan_track_();
+    if (!st.ok()) return Status::Errorf("frame %d: %s", frame_index, st.message().c_str());
+  }
   if (!fr.r.person) {
     have_track_prev_ = false;  // stage 3 restarts (Ψ^+ = Ψ) at the next person
     return Status::Ok();

@@ -82,6 +82,11 @@ struct CaptureOptions {
   bool video = true;        // frames are consecutive (ROI tracking, warm starts)
   double fps = 30;          // frame rate of the input (timestamps of the ROI smoothing, stage 1)
   int shape_frames = 5;     // frames over which φ is averaged before it is held (Section 3.3.2)
+  // Stage 3's buffers (~170 B per frame pixel, track::Tracker::init) are planned by init() (false)
+  // or by the first back() (true), once a whole frame has been read: `mtc capture` sets it, so a
+  // stream whose header claims a large frame and whose pixels never arrive costs no more than
+  // the pixels read. Either way nothing is allocated after the first frame.
+  bool plan_track_at_first_frame = false;
 };
 
 // One frame's result. Fixed size; copying it is a memcpy.
@@ -211,6 +216,8 @@ class Capture {
   bool have_prev_ = false;
   // stage 3
   bool track_on_ = false, have_track_prev_ = false;
+  bool track_planned_ = false;  // tracker_.init done (see CaptureOptions::plan_track_at_first_frame)
+  Status plan_track_();
   track::Tracker tracker_;
   ImageU8 prev_frame_;         // I_i
   model::Params prev_plus_;    // Ψ_i^+

@@ -1,12 +1,17 @@
 // capture/outputs.cpp — writers of `mtc capture` (see outputs.h).
 #include "capture/outputs.h"
 
+#include <dirent.h>
+#include <fcntl.h>
+#include <sys/file.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <new>
 
 #include "io/bvh_writer.h"
 #include "io/gltf_writer.h"
@@ -45,13 +50,99 @@ void local_rotation_camera_axes(const double aa[3], float Q[9]) {
     for (int b = 0; b < 3; ++b) Q[3 * a + b] = c[a] * c[b] * R[3 * a + b];
 }
 
+// Removes the files of SUB (a folder of DIR) whose names start with PREFIX and end with one of
+// SUFFIXES: an earlier run's per-frame outputs. Other files are left alone.
+Status remove_matching(const std::string& dir, const char* prefix, const char* const* suffixes, int n_suffixes) {
+  DIR* d = ::opendir(dir.c_str());
+  if (!d) return Status::Ok();  // no such folder: nothing left from before
+  Status st;
+  const size_t plen = std::strlen(prefix);
+  while (dirent* e = ::readdir(d)) {
+    const std::string name = e->d_name;
+    if (name.compare(0, plen, prefix) != 0) continue;
+    bool match = false;
+    for (int k = 0; k < n_suffixes; ++k) {
+      const size_t sl = std::strlen(suffixes[k]);
+      if (name.size() > plen + sl && name.compare(name.size() - sl, sl, suffixes[k]) == 0) match = true;
+    }
+    if (!match) continue;
+    const std::string path = dir + "/" + name;
+    if (::unlink(path.c_str()) != 0 && errno != ENOENT && st.ok())
+      st = Status::Errorf("%s: cannot remove the earlier run's file: %s", path.c_str(), std::strerror(errno));
+  }
+  ::closedir(d);
+  return st;
+}
+
 }  // namespace
 
+Outputs::~Outputs() { unlock_dir_(); }
+
+void Outputs::unlock_dir_() {
+  if (lock_fd_ >= 0) ::close(lock_fd_);  // closing the descriptor ends the flock
+  lock_fd_ = -1;
+}
+
+Status Outputs::lock_dir_() {
+  if (lock_fd_ >= 0) return Status::Ok();
+  const std::string path = opt_.dir + "/.mtc.lock";
+  const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd < 0) return Status::Errorf("%s: cannot create the folder's lock file: %s", path.c_str(), std::strerror(errno));
+  if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+    const int e = errno;
+    char buf[32] = {0};
+    const ssize_t n = ::pread(fd, buf, sizeof buf - 1, 0);
+    ::close(fd);
+    if (e != EWOULDBLOCK)
+      return Status::Errorf("%s: cannot lock the output folder: %s", path.c_str(), std::strerror(e));
+    const long pid = n > 0 ? std::strtol(buf, nullptr, 10) : 0;
+    if (pid > 0)
+      return Status::Errorf("%s: another mtc (pid %ld) is writing into this folder (lock %s); wait for it or choose "
+                            "another -o", opt_.dir.c_str(), pid, path.c_str());
+    return Status::Errorf("%s: another mtc is writing into this folder (lock %s); wait for it or choose another -o",
+                          opt_.dir.c_str(), path.c_str());
+  }
+  char pid[32];
+  const int len = std::snprintf(pid, sizeof pid, "%ld\n", long(::getpid()));
+  if (::ftruncate(fd, 0) != 0 || ::pwrite(fd, pid, size_t(len), 0) != len) {
+    const int e = errno;
+    ::close(fd);
+    return Status::Errorf("%s: cannot write the lock file: %s", path.c_str(), std::strerror(e));
+  }
+  lock_fd_ = fd;
+  return Status::Ok();
+}
+
 Status Outputs::open(const OutputOptions& opt, Capture* cap) {
+  try {
+    return open_impl_(opt, cap);
+  } catch (const std::bad_alloc&) {
+    return Status::Errorf("%s: out of memory while opening the outputs (motion kept for %lld frames, %s%s)",
+                          opt.dir.c_str(), (long long)(opt.expected_frames > 0 ? opt.expected_frames : kMotionReserveFrames),
+                          opt.overlay ? "overlay rasterizer and canvas" : "no overlay", opt.obj ? ", OBJ meshes" : "");
+  }
+}
+
+Status Outputs::open_impl_(const OutputOptions& opt, Capture* cap) {
   opt_ = opt;
   cap_ = cap;
   frames_ = 0;
   MTC_TRY(make_dirs(opt.dir));
+  MTC_TRY(lock_dir_());
+  {  // an earlier run's outputs (the files this class writes, and their .tmp)
+    static const char* const kFixed[] = {"params.jsonl", "joints.csv", "motion.bvh", "motion.glb", "overlay.avi"};
+    for (const char* f : kFixed) {
+      for (const char* ext : {"", ".tmp"}) {
+        const std::string path = opt.dir + "/" + f + ext;
+        if (::unlink(path.c_str()) != 0 && errno != ENOENT)
+          return Status::Errorf("%s: cannot remove the earlier run's file: %s", path.c_str(), std::strerror(errno));
+      }
+    }
+    static const char* const kObj[] = {".obj", ".obj.tmp"};
+    static const char* const kPng[] = {".png", ".png.tmp"};
+    MTC_TRY(remove_matching(opt.dir + "/obj", "frame_", kObj, 2));
+    MTC_TRY(remove_matching(opt.dir + "/overlay", "frame_", kPng, 2));
+  }
   if (opt.obj) MTC_TRY(make_dirs(opt.dir + "/obj"));
   if (opt.overlay) MTC_TRY(make_dirs(opt.dir + "/overlay"));
   MTC_TRY(params_.open(opt.dir + "/params.jsonl"));
@@ -211,17 +302,29 @@ Status Outputs::close() {
   if (avi_open_) keep(avi_.close());
   avi_open_ = false;
   if (motion_.frame_count > 0) {
-    // the rest pose with the sequence's shared shape φ (the last fitted frame's)
-    keep(cap_->export_rest(num_phi_ > 0 ? last_phi_ : nullptr, &skel_, &mesh_));
-    io::BvhOptions bo;
-    bo.scale = 100;  // centimetres, what Blender's and most BVH importers expect
-    bo.camera_to_yup = true;
-    keep(io::write_bvh(opt_.dir + "/motion.bvh", skel_, motion_, bo));
-    io::GltfOptions go;
-    go.camera_to_yup = true;
-    go.generator = "mtc capture";
-    keep(io::write_glb(opt_.dir + "/motion.glb", skel_, mesh_, &motion_, go));
+    // the rest pose with the sequence's shared shape φ (the last fitted frame's). Each writer is
+    // atomic (PATH.tmp, then rename), so a file that could not be finished, for want of memory
+    // or disk, is absent, never cut.
+    const char* doing = "building the rest pose";
+    try {
+      keep(cap_->export_rest(num_phi_ > 0 ? last_phi_ : nullptr, &skel_, &mesh_));
+      io::BvhOptions bo;
+      bo.scale = 100;  // centimetres, what Blender's and most BVH importers expect
+      bo.camera_to_yup = true;
+      doing = "writing motion.bvh";
+      keep(io::write_bvh(opt_.dir + "/motion.bvh", skel_, motion_, bo));
+      io::GltfOptions go;
+      go.camera_to_yup = true;
+      go.generator = "mtc capture";
+      doing = "writing motion.glb";
+      keep(io::write_glb(opt_.dir + "/motion.glb", skel_, mesh_, &motion_, go));
+    } catch (const std::bad_alloc&) {
+      keep(Status::Errorf("%s: out of memory while %s (%d frames of motion)", opt_.dir.c_str(), doing,
+                          motion_.frame_count));
+      for (const char* f : {"/motion.bvh.tmp", "/motion.glb.tmp"}) ::unlink((opt_.dir + f).c_str());
+    }
   }
+  unlock_dir_();
   return first;
 }
 

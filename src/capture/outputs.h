@@ -14,6 +14,11 @@
 // Stream outputs (jsonl, csv, avi) are written as frames arrive; BVH and glTF at close() (both
 // atomically), from motion kept in memory (reserved for the expected frame count, or
 // kMotionReserveFrames for an unknown-length stream; beyond that it grows geometrically).
+// One writer per folder: open() takes an exclusive flock on DIR/.mtc.lock (the file holds the
+// writer's pid and stays after the run; the lock ends with the process or close()). A second
+// writer is refused with the holder's pid. open() then removes what an earlier run left of the
+// outputs above (the fixed names, *.tmp, obj/frame_*.obj, overlay/frame_*.png; nothing else), so
+// the folder never mixes two runs.
 // Once warm, write() allocates nothing (tests/test_harden.cpp counts, --overlay included). Every write error names the file and
 // the frame (disk full, ...).
 #pragma once
@@ -43,7 +48,12 @@ struct OutputOptions {
 
 class Outputs {
  public:
-  // Creates DIR (and obj/, overlay/), opens the stream files. CAP must be initialised and outlive.
+  Outputs() = default;
+  ~Outputs();  // releases the folder lock (close() first to write the motion files)
+  Outputs(const Outputs&) = delete;
+  Outputs& operator=(const Outputs&) = delete;
+  // Creates DIR (and obj/, overlay/), locks it, removes an earlier run's outputs, opens the
+  // stream files. CAP must be initialised and outlive. Out of memory is a Status, not a throw.
   Status open(const OutputOptions& opt, Capture* cap);
   // FRAME is the input image (for the overlay). Writes and flushes everything of this frame.
   Status write(const FrameResult& r, const ImageU8& frame);
@@ -55,6 +65,10 @@ class Outputs {
 
  private:
   Status write_overlay(const FrameResult& r, const ImageU8& frame);
+  Status open_impl_(const OutputOptions& opt, Capture* cap);
+  Status lock_dir_();
+  void unlock_dir_();
+  int lock_fd_ = -1;  // DIR/.mtc.lock, flock'ed
   OutputOptions opt_;
   Capture* cap_ = nullptr;
   io::SkeletonDesc skel_;

@@ -2,14 +2,19 @@
 #include "capture/pipeline.h"
 
 #include <pthread.h>
+#include <sys/resource.h>
+#include <unistd.h>
 #include <time.h>
 
 #include <atomic>
 #include <algorithm>
 #include <chrono>
 #include <condition_variable>
+#include <cstdio>
 #include <memory>
 #include <mutex>
+#include <new>
+#include <system_error>
 #include <thread>
 
 #include "core/timing.h"
@@ -21,6 +26,13 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+constexpr int kStopSignals[] = {SIGINT, SIGTERM, SIGHUP, SIGPIPE, SIGXCPU, SIGXFSZ};
+
+// Allocation failure inside a frame: the frame and what was being done, as a Status.
+Status out_of_memory(const std::string& label, int64_t frame, const char* what) {
+  return Status::Errorf("%s: frame %lld: out of memory while %s", label.c_str(), (long long)frame, what);
+}
+
 struct Loop;
 
 // The front thread: runs jobs {Capture::front of frame B, then the next read into frame C}, one
@@ -28,7 +40,8 @@ struct Loop;
 // caller waits for it in wait(), the caller serves POOL1 (stage 1's): each side lends its idle
 // time to the other's parallel loops (a pool that is null or does not allow guests: the side
 // just sleeps). Signals: SIGINT/SIGTERM are blocked in the caller while this thread exists and
-// left as they were here, so they interrupt a blocking read of stdin, which happens here.
+// left as they were here, so they interrupt a blocking read of stdin, which happens here. The
+// same for every signal `mtc capture` handles as a stop (kStopSignals).
 class FrontThread {
  public:
   FrontThread(Capture* cap, Loop* loop, ThreadPool* pool1, ThreadPool* pool23)
@@ -36,12 +49,21 @@ class FrontThread {
         pool23_(pool23 && pool23->guests_allowed() ? pool23 : nullptr) {
     sigset_t block;
     sigemptyset(&block);
-    sigaddset(&block, SIGINT);
-    sigaddset(&block, SIGTERM);
+    for (int sig : kStopSignals) sigaddset(&block, sig);
     pthread_sigmask(SIG_BLOCK, &block, &caller_mask_);
-    th_ = std::thread([this] { run_thread(); });
+    try {
+      th_ = std::thread([this] { run_thread(); });
+    } catch (const std::system_error& e) {
+      start_error_ = Status::Errorf("cannot start the pipeline's front thread: %s (a process/thread limit, ulimit -u?)",
+                                    e.code().message().c_str());
+    } catch (const std::bad_alloc&) {
+      start_error_ = Status::Error("cannot start the pipeline's front thread: out of memory");
+    }
+    if (!start_error_.ok()) pthread_sigmask(SIG_SETMASK, &caller_mask_, nullptr);
   }
+  const Status& start_error() const { return start_error_; }
   ~FrontThread() {
+    if (!th_.joinable()) return;
     quit_.store(true);
     notify(pool23_);
     th_.join();
@@ -99,6 +121,7 @@ class FrontThread {
   FrontResult* out_ = nullptr;
   ImageU8* read_into_ = nullptr;
   Status status_;
+  Status start_error_;
   std::thread th_;
 };
 
@@ -117,7 +140,12 @@ struct Loop {
     const auto t0 = Clock::now();
     const double c0 = thread_cpu_ms();
     bool end = false;
-    const Status st = src->next(f, &end);
+    Status st;
+    try {
+      st = src->next(f, &end);
+    } catch (const std::bad_alloc&) {
+      st = out_of_memory(src->label(), src->frame_index() + 1, "reading and decoding it");
+    }
     *ms += ms_since(t0);
     *cpu += thread_cpu_ms() - c0;
     if (stopped()) return false;
@@ -131,14 +159,24 @@ struct Loop {
   }
   // Stage 3 and the outputs of a frame through front(); false (stats->fail set) on an error.
   bool finish(const ImageU8& frame, const FrontResult& fr, FrameResult* res) {
-    Status st = cap->back(frame, fr, res);
+    Status st;
+    try {
+      st = cap->back(frame, fr, res);
+    } catch (const std::bad_alloc&) {
+      stats->fail = out_of_memory(src->label(), fr.r.frame, "running stage 3");
+      return false;
+    }
     if (!st.ok()) {
       stats->fail = Status::Errorf("%s: %s", src->label().c_str(), st.message().c_str());
       return false;
     }
     const auto t0 = Clock::now();
     const double c0 = thread_cpu_ms();
-    st = out->write(*res, frame);
+    try {
+      st = out->write(*res, frame);
+    } catch (const std::bad_alloc&) {
+      st = out_of_memory(src->label(), fr.r.frame, "writing its outputs");
+    }
     stats->ms_out += ms_since(t0);
     stats->cpu_out += thread_cpu_ms() - c0;
     if (!st.ok()) {
@@ -174,7 +212,11 @@ void FrontThread::run_thread() {
       cv_.wait(lk, posted);
     }
     if (quit_.load()) return;
-    status_ = frame_ ? cap_->front(*frame_, index_, out_) : Status::Ok();
+    try {
+      status_ = frame_ ? cap_->front(*frame_, index_, out_) : Status::Ok();
+    } catch (const std::bad_alloc&) {
+      status_ = Status::Errorf("frame %d: out of memory while running stages 1-2", index_);
+    }
     got_frame = false;
     read_fail = Status::Ok();
     read_ms = read_cpu = 0;
@@ -183,6 +225,9 @@ void FrontThread::run_thread() {
     notify(pool1_);
   }
 }
+
+void run_loop(Loop& L, io::FrameSource* src, Capture* cap, const RunOptions& opt, RunStats* stats, FrameResult* res,
+              Status* read_fail);
 
 }  // namespace
 
@@ -196,19 +241,42 @@ void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt
     stats->fail = Status::Error("capture::run: pipelined, but stages 1 and 3 share a thread pool (Capture::init with two)");
     return;
   }
+  try {
+    run_loop(L, src, cap, opt, stats, res.get(), &read_fail);
+  } catch (const std::bad_alloc&) {  // the run's own buffers (frames, results): before any frame
+    stats->fail = Status::Errorf("%s: out of memory for the run's %dx%d frame buffers", src->label().c_str(), w, h);
+  }
+  if (L.stopped()) stats->stopped = true;
+  // A read error counts only when every frame before it went through (the sequential order
+  // would not have read past an earlier failure) and the run was not stopped.
+  if (stats->fail.ok() && !stats->stopped && !read_fail.ok()) stats->fail = read_fail;
+}
+
+namespace {
+
+// The loop of run(). Frame buffers are sized by the source as the first frame arrives (the
+// pipeline's other two after it), not from the header alone.
+void run_loop(Loop& L, io::FrameSource* src, Capture* cap, const RunOptions& opt, RunStats* stats, FrameResult* res,
+              Status* read_failp) {
+  const int w = src->width(), h = src->height();
+  Status& read_fail = *read_failp;
   if (!opt.pipelined) {
     ImageU8 frame;
-    frame.reserve(w, h, 3);
     std::unique_ptr<FrontResult> fr(new FrontResult);
     int idx = 0;
     double c_prev = thread_cpu_ms();
     while (L.read(&frame, &idx, &read_fail, &stats->ms_read, &stats->cpu_read)) {
-      const Status st = cap->front(frame, idx, fr.get());
+      Status st;
+      try {
+        st = cap->front(frame, idx, fr.get());
+      } catch (const std::bad_alloc&) {
+        st = Status::Errorf("frame %d: out of memory while running stages 1-2", idx);
+      }
       if (!st.ok()) {
         L.front_failed(st);
         break;
       }
-      if (!L.finish(frame, *fr, res.get())) break;
+      if (!L.finish(frame, *fr, res)) break;
       const double c = thread_cpu_ms();
       stats->cpu_caller += c - c_prev;
       stats->cpu_critical += c - c_prev;
@@ -218,10 +286,13 @@ void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt
   } else {
     // Frame q of the run lives in frames[q % 3], its front() result in fr[q % 2] (pipeline.h).
     ImageU8 frames[3];
-    for (ImageU8& f : frames) f.reserve(w, h, 3);
     std::unique_ptr<FrontResult[]> fr(new FrontResult[2]);
     int index[3] = {0, 0, 0};
     FrontThread helper(cap, &L, opt.pool1, opt.pool23);
+    if (!helper.start_error().ok()) {
+      stats->fail = helper.start_error();
+      return;
+    }
     bool reading = true, have_a = false, have_b = false;
     int64_t qa = -1, qb = -1, q_next = 0;
     double c_prev = thread_cpu_ms(), h_prev = helper.cpu_ms();
@@ -230,7 +301,7 @@ void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt
       if (!have_a && !have_b && !want_read) break;
       helper.submit(have_b ? &frames[qb % 3] : nullptr, have_b ? index[qb % 3] : 0, have_b ? &fr[qb % 2] : nullptr,
                     want_read ? &frames[q_next % 3] : nullptr);
-      const bool ok_a = !have_a || L.finish(frames[qa % 3], fr[qa % 2], res.get());
+      const bool ok_a = !have_a || L.finish(frames[qa % 3], fr[qa % 2], res);
       const Status st_b = helper.wait();
       stats->ms_read += helper.read_ms;
       stats->cpu_read += helper.read_cpu;
@@ -238,6 +309,8 @@ void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt
       if (want_read && st_b.ok()) {
         got = helper.got_frame;
         if (got) index[q_next % 3] = helper.read_index;
+        if (got && q_next == 0)  // the first frame is whole: the other two buffers take its size
+          for (int k = 1; k < 3; ++k) frames[k].reserve(w, h, 3);
         if (!got) {
           reading = false;
           read_fail = helper.read_fail;
@@ -256,7 +329,7 @@ void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt
         break;
       }
       if (L.stopped()) {  // finish the frame whose front() is done; drop the one only read
-        if (have_b) L.finish(frames[qb % 3], fr[qb % 2], res.get());
+        if (have_b) L.finish(frames[qb % 3], fr[qb % 2], res);
         break;
       }
       have_a = have_b, qa = qb;
@@ -264,10 +337,86 @@ void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt
       if (got) qb = q_next++;
     }
   }
-  if (L.stopped()) stats->stopped = true;
-  // A read error counts only when every frame before it went through (the sequential order
-  // would not have read past an earlier failure) and the run was not stopped.
-  if (stats->fail.ok() && !stats->stopped && !read_fail.ok()) stats->fail = read_fail;
+}
+
+}  // namespace
+
+}  // namespace capture
+}  // namespace mtc
+
+namespace mtc {
+namespace capture {
+
+// Peak RSS of `mtc capture` measured at several frame sizes (README "Limits"), as a frame-size-free
+// part plus bytes per frame pixel, each rounded up.
+namespace {
+constexpr uint64_t kFixedBytes = 160ull << 20;        // nets + body model + arenas + stage 1-2
+constexpr uint64_t kFrameBytesPerPx = 3;              // one RGB8 frame
+constexpr uint64_t kDecodeBytesPerPx = 12;            // stb: inflated rows / planes + its RGB output
+constexpr uint64_t kStage3BytesPerPx = 176;           // track::Tracker::init's plan
+constexpr uint64_t kOverlayBytesPerPx = 24;           // rasterizer (depth, ids, barycentrics) + canvas
+}  // namespace
+
+MemoryEstimate estimate_run_memory(int width, int height, bool encoded_frames, bool tracking, bool pipelined,
+                                   bool overlay) {
+  const uint64_t px = uint64_t(width > 0 ? width : 0) * uint64_t(height > 0 ? height : 0);
+  MemoryEstimate e;
+  e.fixed = kFixedBytes;
+  // the loop's frames (3 pipelined, 1 sequential) + the source's own planes / decode output
+  e.frames = px * kFrameBytesPerPx * ((pipelined ? 3 : 1) + 1);
+  e.decode = encoded_frames ? px * kDecodeBytesPerPx : 0;
+  e.stage3 = tracking ? px * (kStage3BytesPerPx + kFrameBytesPerPx) : 0;  // + the previous frame
+  e.overlay = overlay ? px * kOverlayBytesPerPx : 0;
+  return e;
+}
+
+uint64_t default_memory_budget(std::string* why) {
+  char buf[128];
+  const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGESIZE);
+  uint64_t ram = pages > 0 && page > 0 ? uint64_t(pages) * uint64_t(page) : (4ull << 30);
+  uint64_t budget = ram / 4 * 3;
+  std::snprintf(buf, sizeof buf, "3/4 of the machine's %.1f GB", double(ram) / 1e9);
+  std::string src = buf;
+  // cgroup v2 limit of this process's group (containers)
+  if (std::FILE* f = std::fopen("/sys/fs/cgroup/memory.max", "r")) {
+    unsigned long long v = 0;
+    if (std::fscanf(f, "%llu", &v) == 1 && v > 0 && v / 4 * 3 < budget) {
+      budget = v / 4 * 3;
+      std::snprintf(buf, sizeof buf, "3/4 of the cgroup's memory.max %.1f GB", double(v) / 1e9);
+      src = buf;
+    }
+    std::fclose(f);
+  }
+  // ulimit -v: what is left of the address space now (threads reserve stacks, malloc its arenas:
+  // half of what is left is taken as usable for the run's buffers)
+  struct rlimit rl;
+  if (getrlimit(RLIMIT_AS, &rl) == 0 && rl.rlim_cur != RLIM_INFINITY) {
+    uint64_t vm = 0;
+    if (std::FILE* f = std::fopen("/proc/self/statm", "r")) {
+      unsigned long long pages_vm = 0;
+      if (std::fscanf(f, "%llu", &pages_vm) == 1) vm = pages_vm * uint64_t(page > 0 ? page : 4096);
+      std::fclose(f);
+    }
+    const uint64_t left = uint64_t(rl.rlim_cur) > vm ? uint64_t(rl.rlim_cur) - vm : 0;
+    if (left / 2 < budget) {
+      budget = left / 2;
+      std::snprintf(buf, sizeof buf, "half the address space ulimit -v leaves, %.0f MB", double(left) / 1e6);
+      src = buf;
+    }
+  }
+  if (why) *why = src;
+  return budget;
+}
+
+Status check_memory_budget(const std::string& label, int width, int height, const MemoryEstimate& e, uint64_t budget,
+                           const std::string& why) {
+  if (e.total() <= budget) return Status::Ok();
+  auto mb = [](uint64_t b) { return (unsigned long long)((b + 999999) / 1000000); };
+  return Status::Errorf("%s: %dx%d frames need an estimated %llu MB (models and stages 1-2 %llu, frames %llu, "
+                        "decoding %llu, stage 3 %llu, overlay %llu), over the memory budget of %llu MB (%s; "
+                        "--max-memory MB sets it)",
+                        label.c_str(), width, height, mb(e.total()), mb(e.fixed), mb(e.frames), mb(e.decode),
+                        mb(e.stage3), mb(e.overlay), mb(budget), why.c_str());
 }
 
 }  // namespace capture

@@ -34,6 +34,7 @@
 #include <signal.h>
 
 #include <cstdint>
+#include <string>
 
 #include "capture/capture.h"
 #include "capture/outputs.h"
@@ -74,8 +75,31 @@ struct RunOptions {
   ThreadPool* pool23 = nullptr;
 };
 
+// Memory budget of a run (`mtc capture --max-memory`), checked from the header's frame size
+// before anything is sized from it. The estimate is the sum of the parts below (bytes); the
+// per-pixel figures are peak-RSS measurements of `mtc capture` (README "Limits") rounded up.
+struct MemoryEstimate {
+  uint64_t fixed = 0;    // nets, body model, their arenas and the stage 1-2 buffers (frame-size free)
+  uint64_t frames = 0;   // input frames kept by the loop and the source (3 B/px each)
+  uint64_t decode = 0;   // image decoding (stb's inflated rows and output, the encoded bytes)
+  uint64_t stage3 = 0;   // the tracker's planned buffers (texture, flow pyramids, renders)
+  uint64_t overlay = 0;  // --overlay: rasterizer buffers and canvas
+  uint64_t total() const { return fixed + frames + decode + stage3 + overlay; }
+};
+MemoryEstimate estimate_run_memory(int width, int height, bool encoded_frames, bool tracking, bool pipelined,
+                                   bool overlay);
+// The default budget: 3/4 of the machine's memory, lowered to what RLIMIT_AS (ulimit -v) and a
+// cgroup memory.max leave; *WHY names the source ("3/4 of 24.0 GB of RAM", "ulimit -v").
+uint64_t default_memory_budget(std::string* why);
+// "LABEL: WxH frames need an estimated N MB (...), over the memory budget of M MB (WHY)" when
+// EST is over BUDGET.
+Status check_memory_budget(const std::string& label, int width, int height, const MemoryEstimate& est,
+                           uint64_t budget, const std::string& why);
+
 // Runs SRC through CAP (initialised for SRC's frame size) into OUT (open) until the end of the
-// input, an error or a stop; OUT is not closed. Allocates only before the first frame.
+// input, an error or a stop; OUT is not closed. Allocates only before the first frame and while
+// it arrives (frame buffers take the size of the frame read). An allocation failure or a thread
+// that cannot be started ends the run with stats->fail naming the frame; nothing is thrown.
 void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt, RunStats* stats);
 
 }  // namespace capture
