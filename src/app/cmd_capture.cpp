@@ -5,8 +5,12 @@
 // (capture/outputs.h: params.jsonl, joints.csv, motion.bvh, motion.glb, --obj, --overlay).
 //
 // Exit codes: 0 all frames processed; 1 the run could not go on (unreadable input, a video that
-// ends mid-frame, disk full, ...: every frame before it is written and the files are closed
-// validly); 2 usage; 130 interrupted by SIGINT/SIGTERM (current frame finished, files closed).
+// ends mid-frame, disk full, a file size limit, out of memory, a thread that cannot be started,
+// a frame over the memory budget, another run writing into -o DIR, ...: every frame before it is
+// written and the files are closed validly); 2 usage; 130 stopped by SIGINT, SIGTERM, SIGHUP or
+// SIGXCPU (the frame being fitted is finished, files closed). SIGXFSZ (ulimit -f) stops the run
+// the same way and its failed write exits 1; SIGPIPE is ignored (the only pipe written is stderr:
+// `mtc capture ... 2>&1 | head` loses the progress line, not the capture).
 #include <signal.h>
 
 #include <chrono>
@@ -15,6 +19,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <memory>
+#include <new>
 #include <string>
 
 #include "app/commands.h"
@@ -29,12 +34,14 @@ namespace {
 
 volatile sig_atomic_t g_stop = 0;  // set by the signal handler only (async-signal-safe)
 extern "C" void on_signal(int sig) { g_stop = sig; }
+constexpr int kStopSignals[] = {SIGINT, SIGTERM, SIGHUP, SIGXCPU, SIGXFSZ};
 
 int usage() {
   std::fprintf(stderr,
                "usage: mtc capture INPUT -o DIR [options]\n"
                "  INPUT            image (jpg/png/bmp), folder of frames, Y4M file, - (Y4M on stdin), MJPEG AVI\n"
-               "  -o DIR           output folder (params.jsonl, joints.csv, motion.bvh, motion.glb)\n"
+               "  -o DIR           output folder (params.jsonl, joints.csv, motion.bvh, motion.glb); one run at\n"
+               "                   a time (DIR/.mtc.lock); an earlier run's outputs in DIR are removed first\n"
                "  --upper-body     head-and-shoulders footage (paper Section 4.5)\n"
                "  --focal PX       focal length in pixels (default max(width, height))\n"
                "  --threads N      worker threads (1..64, default 2); output does not depend on it\n"
@@ -54,7 +61,11 @@ int usage() {
                "  --track PRESET   accurate (default): full-resolution flow, 2 rounds; fast: half-resolution\n"
                "                   flow, 1 round, ~3x cheaper stage 3 with less jitter reduction (docs/track.md)\n"
                "  --no-hands --no-face   skip those nets\n"
-               "  --quiet          no progress line\n");
+               "  --max-memory MB  refuse frames whose estimated memory is over MB (default: 3/4 of RAM, less\n"
+               "                   under ulimit -v or a cgroup limit); checked from the header\n"
+               "  --quiet          no progress line\n"
+               "exit status: 0 done, 1 the run could not go on (frames before it written), 2 usage,\n"
+               "  130 stopped by SIGINT/SIGTERM/SIGHUP/SIGXCPU (outputs closed whole)\n");
   return 2;
 }
 
@@ -99,6 +110,7 @@ int run(int argc, char** argv) {
   double fps = 0, start = 0, frames = -1;
   bool quiet = false, obj = false, overlay = false;
   std::string pipeline = "share";
+  double max_memory_mb = 0;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto val = [&](const char* what) -> const char* {
@@ -142,6 +154,8 @@ int run(int argc, char** argv) {
         std::fprintf(stderr, "mtc capture: --pipeline %s: expected share, split or off\n", v);
         return 2;
       }
+    } else if (a == "--max-memory") {
+      if (!num("--max-memory", 1, 1e9, &max_memory_mb)) return 2;
     } else if (a == "--quiet") {
       quiet = true;
     } else if (a == "--obj") {
@@ -151,12 +165,20 @@ int run(int argc, char** argv) {
     } else if (a == "--body-net") {
       if (!(v = val("--body-net"))) return usage();
       co.body_net = v;
+      if (co.body_net != "lite" && co.body_net != "full" && co.body_net != "heavy") {
+        std::fprintf(stderr, "mtc capture: --body-net %s: expected lite, full or heavy\n", v);
+        return 2;
+      }
     } else if (a == "--models") {
       if (!(v = val("--models"))) return usage();
       co.models_dir = v;
     } else if (a == "--model") {
       if (!(v = val("--model"))) return usage();
       co.model = v;
+      if (co.model != "body" && co.model != "skeleton") {
+        std::fprintf(stderr, "mtc capture: --model %s: expected body or skeleton\n", v);
+        return 2;
+      }
     } else if (a == "--no-track") {
       co.track = false;
     } else if (a == "--track") {
@@ -187,13 +209,26 @@ int run(int argc, char** argv) {
     }
   }
   if (input.empty() || outdir.empty()) return usage();
+  // Stop signals: the frame being fitted is finished and every file closed whole (above). Taken
+  // from here on, so a signal during start-up leaves no half-made folder behind either.
+  struct sigaction sa;
+  std::memset(&sa, 0, sizeof sa);
+  sa.sa_handler = on_signal;  // no SA_RESTART: a blocking read on stdin returns
+  sigemptyset(&sa.sa_mask);
+  for (int sig : kStopSignals) sigaction(sig, &sa, nullptr);
+  ::signal(SIGPIPE, SIG_IGN);
 
   io::FrameSourceOptions so;
   so.fps = fps;
   so.start = int64_t(start);
   so.max_frames = frames > 0 ? int64_t(frames) : -1;
   std::unique_ptr<io::FrameSource> src;
-  Status st = io::open_frame_source(input, so, &src);
+  Status st;
+  try {
+    st = io::open_frame_source(input, so, &src);
+  } catch (const std::bad_alloc&) {
+    st = Status::Error(input + ": out of memory while reading the input's header");
+  }
   if (!st.ok()) {
     std::fprintf(stderr, "mtc capture: %s\n", st.message().c_str());
     return 1;
@@ -205,14 +240,48 @@ int run(int argc, char** argv) {
   // that each stage uses in turn.
   const bool pipelined = pipeline != "off" && threads >= 2, share = pipelined && pipeline == "share";
   const int threads1 = pipelined ? threads / 2 : threads;
+  // The memory budget, from the header's frame size, before anything is sized from it.
+  {
+    std::string why;
+    uint64_t budget = 0;
+    if (max_memory_mb > 0) {
+      budget = uint64_t(max_memory_mb * 1e6);
+      why = "--max-memory";
+    } else {
+      budget = capture::default_memory_budget(&why);
+    }
+    const bool encoded = std::strcmp(src->kind(), "y4m") != 0;
+    const bool tracking = co.track && co.video && co.model == "body";
+    const capture::MemoryEstimate est =
+        capture::estimate_run_memory(src->width(), src->height(), encoded, tracking, pipelined, overlay);
+    st = capture::check_memory_budget(src->label(), src->width(), src->height(), est, budget, why);
+    if (!st.ok()) {
+      std::fprintf(stderr, "mtc capture: %s\n", st.message().c_str());
+      return 1;
+    }
+  }
   ThreadPool pool1(threads1), pool23(pipelined ? threads - threads1 : 1);
+  for (const ThreadPool* p : {&pool1, &pool23})
+    if (!p->status().ok()) {
+      std::fprintf(stderr, "mtc capture: --threads %d: %s\n", threads, p->status().message().c_str());
+      return 1;
+    }
   // share: the front thread, when idle, runs tasks of stage 3's loops (texture, flow, F_tex rows),
   // which scale on a second thread. Not the other way round: the nets' per-layer tasks are too
   // small for a guest (measured: with --no-track, the caller helping stage 1 made it slower, 48
   // vs 55 fps), so stage 1's pool takes no guests.
   if (share) pool23.allow_guests();
-  capture::Capture cap;
-  st = cap.init(co, src->width(), src->height(), &pool1, pipelined ? &pool23 : &pool1);
+  // Capture and Outputs are large (fixed-size per-frame results, nets): on the heap, so that the
+  // stack of this function stays small (mtc runs under ulimit -s 256).
+  co.plan_track_at_first_frame = true;  // stage 3's buffers once the first frame is whole
+  std::unique_ptr<capture::Capture> capp(new capture::Capture);
+  capture::Capture& cap = *capp;
+  try {
+    st = cap.init(co, src->width(), src->height(), &pool1, pipelined ? &pool23 : &pool1);
+  } catch (const std::bad_alloc&) {
+    st = Status::Errorf("out of memory while loading the nets and the body model and planning the buffers for "
+                        "%dx%d frames", src->width(), src->height());
+  }
   if (!st.ok()) {
     std::fprintf(stderr, "mtc capture: %s\n", st.message().c_str());
     return 1;
@@ -227,19 +296,13 @@ int run(int argc, char** argv) {
   oo.overlay = overlay;
   oo.fps = src->fps();
   oo.expected_frames = expected > 0 ? expected : 0;
-  capture::Outputs out;
+  std::unique_ptr<capture::Outputs> outp(new capture::Outputs);
+  capture::Outputs& out = *outp;
   st = out.open(oo, &cap);
   if (!st.ok()) {
     std::fprintf(stderr, "mtc capture: %s\n", st.message().c_str());
     return 1;
   }
-
-  struct sigaction sa;
-  std::memset(&sa, 0, sizeof sa);
-  sa.sa_handler = on_signal;  // no SA_RESTART: a blocking read on stdin returns
-  sigemptyset(&sa.sa_mask);
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
 
   Progress prog;
   prog.quiet = quiet;
@@ -312,9 +375,9 @@ int run(int argc, char** argv) {
     rc = 1;
   }
   if (rs.stopped) {
-    std::fprintf(stderr, "mtc capture: interrupted by signal %d after %lld frames; outputs closed\n", int(g_stop),
-                 (long long)n);
-    rc = 130;
+    std::fprintf(stderr, "mtc capture: stopped by signal %d (%s) after %lld frames; outputs closed\n", int(g_stop),
+                 strsignal(int(g_stop)), (long long)n);
+    if (rc == 0) rc = 130;  // a failed write (SIGXFSZ's) or close stays 1
   }
   return rc;
 }

@@ -1,7 +1,10 @@
 // capi/mtc_capi.cpp — include/mtc.h over capture::Capture (frames and units: see mtc.h).
 // A context owns its thread pool, its frame buffer and the whole pipeline; nothing is global.
+// No C++ exception crosses the C boundary: an allocation failure (std::bad_alloc) or a thread that
+// cannot be started becomes an error message and a NULL context / a -1 return.
 #include <cstdio>
 #include <cstring>
+#include <exception>
 #include <new>
 #include <string>
 
@@ -38,7 +41,22 @@ static void set_err(char* err, size_t n, const std::string& msg) {
   if (err && n > 0) std::snprintf(err, n, "%s", msg.c_str());
 }
 
+static mtc_context* create_(const mtc_config* cfg, char* err, size_t err_size);
+
 mtc_context* mtc_create(const mtc_config* cfg, char* err, size_t err_size) {
+  try {
+    return create_(cfg, err, err_size);
+  } catch (const std::bad_alloc&) {
+    set_err(err, err_size, "mtc_create: out of memory while loading the nets and planning the buffers");
+  } catch (const std::exception& e) {
+    set_err(err, err_size, std::string("mtc_create: ") + e.what());
+  } catch (...) {
+    set_err(err, err_size, "mtc_create: unexpected failure");
+  }
+  return nullptr;
+}
+
+static mtc_context* create_(const mtc_config* cfg, char* err, size_t err_size) {
   if (!cfg) {
     set_err(err, err_size, "mtc_create: config is NULL");
     return nullptr;
@@ -62,7 +80,12 @@ mtc_context* mtc_create(const mtc_config* cfg, char* err, size_t err_size) {
     set_err(err, err_size, "mtc_create: out of memory");
     return nullptr;
   }
-  ctx->pool = new mtc::ThreadPool(cfg->threads);
+  ctx->pool = new (std::nothrow) mtc::ThreadPool(cfg->threads);
+  if (!ctx->pool || !ctx->pool->status().ok()) {
+    set_err(err, err_size, ctx->pool ? "mtc_create: " + ctx->pool->status().message() : "mtc_create: out of memory");
+    mtc_destroy(ctx);
+    return nullptr;
+  }
   mtc::capture::CaptureOptions o;
   o.models_dir = cfg->models_dir ? cfg->models_dir : mtc::nn::default_models_dir();
   o.body_net = cfg->body_net ? cfg->body_net : "full";
@@ -72,14 +95,19 @@ mtc_context* mtc_create(const mtc_config* cfg, char* err, size_t err_size) {
   o.face = cfg->face != 0;
   o.video = cfg->video != 0;
   o.track = cfg->track != 0;
-  st = ctx->cap.init(o, cfg->width, cfg->height, ctx->pool);
+  try {
+    st = ctx->cap.init(o, cfg->width, cfg->height, ctx->pool);
+  } catch (const std::bad_alloc&) {
+    st = mtc::Status::Errorf("mtc_create: out of memory while loading the nets and planning the buffers for %dx%d "
+                             "frames", cfg->width, cfg->height);
+  }
   if (!st.ok()) {
     set_err(err, err_size, st.message());
     mtc_destroy(ctx);
     return nullptr;
   }
   ctx->frame.reserve(cfg->width, cfg->height, 3);
-  ctx->error.reserve(512);
+  ctx->error.reserve(2048);
   return ctx;
 }
 
@@ -93,9 +121,20 @@ int mtc_process(mtc_context* ctx, const uint8_t* rgb, size_t stride_bytes, int f
   ctx->frame.reset(w, h, 3);
   for (int y = 0; y < h; ++y) std::memcpy(ctx->frame.row(y), rgb + size_t(y) * stride_bytes, size_t(w) * 3);
   mtc::capture::FrameResult& r = ctx->res;
-  const mtc::Status st = ctx->cap.process(ctx->frame, frame_index, &r);
+  mtc::Status st;
+  try {
+    st = ctx->cap.process(ctx->frame, frame_index, &r);
+  } catch (const std::bad_alloc&) {
+    st = mtc::Status::Errorf("mtc_process: frame %d: out of memory", frame_index);
+  } catch (...) {
+    st = mtc::Status::Errorf("mtc_process: frame %d: unexpected failure", frame_index);
+  }
   if (!st.ok()) {
-    ctx->error.assign(st.message());  // capacity reserved at create; long messages may allocate
+    try {
+      ctx->error.assign(st.message());  // capacity reserved at create; long messages may allocate
+    } catch (...) {
+      ctx->error.clear();  // reserved capacity: never throws; the message is lost, not the call
+    }
     return -1;
   }
   res->frame = r.frame;
