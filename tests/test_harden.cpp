@@ -10,14 +10,17 @@
 #include <signal.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
+#include <grp.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <functional>
+#include <map>
 #include <memory>
 #include <sstream>
 #include <string>
@@ -191,6 +194,19 @@ std::string franck_y4m(const std::string& dir, int frames) {
                           " -f yuv4mpegpipe -pix_fmt yuv420p '" + out + "' 2>&1";
   REQUIRE_MESSAGE(std::system(cmd.c_str()) == 0, cmd);
   return out;
+}
+
+// franck_y4m(FRAMES) made once per process, in a folder kept until exit (issue-22 tests share it).
+std::string shared_franck_y4m(int frames) {
+  static std::unique_ptr<Dir> keep;
+  static std::map<int, std::string> made;
+  if (!keep) {
+    keep.reset(new Dir);
+    ::chmod(keep->path.c_str(), 0755);  // readable by the unprivileged user of the ulimit -u test
+  }
+  std::string& p = made[frames];
+  if (p.empty()) p = franck_y4m(keep->path, frames);
+  return p;
 }
 
 std::string models_dir() {
@@ -576,6 +592,494 @@ TEST_CASE("disk full (tmpfs of 160 KiB, root only): the message names the file, 
   }
   for (const char* f : {"/o/motion.bvh.tmp", "/o/motion.glb.tmp"})
     CHECK_MESSAGE(::stat((mnt + f).c_str(), &sb) != 0, f << " left behind");
+}
+
+}  // TEST_SUITE
+
+// ---- issue 22: out of memory, lying headers, signals, one writer per folder, messages -------
+
+namespace {
+
+// CMD under bash (ulimit -s/-v/-f/-u are bash builtins); output and exit code as run_sh.
+std::string bash(const std::string& cmd, int* rc) {
+  std::string q = "'";
+  for (char c : cmd) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  q += "'";
+  return mtc_test::run_sh("bash -c " + q, rc);
+}
+std::string q(const std::string& s) { return "'" + s + "'"; }
+std::string mtc_capture() { return q(mtc_bin()) + " capture --models " + q(models_dir()) + " "; }
+
+// Outputs of a capture folder checked whole: every params.jsonl line parses (frames consecutive),
+// every joints.csv row has its 9 fields and each frame its 62 rows, motion.bvh / motion.glb are
+// complete (BVH: MOTION, "Frames: N" with N motion lines; GLB: magic, header length = file size,
+// its JSON chunk parses) or absent, and no .tmp is left. Returns the params.jsonl line count.
+int check_outputs_whole(const std::string& dir, bool want_motion) {
+  INFO("folder " << dir);
+  const int lines = valid_jsonl_lines(dir + "/params.jsonl");
+  const std::string csv = slurp(dir + "/joints.csv");
+  CHECK_MESSAGE((csv.empty() || csv.back() == '\n'), "joints.csv: the last row is cut");
+  int rows = 0;
+  for (size_t a = 0; a < csv.size();) {
+    size_t b = csv.find('\n', a);
+    if (b == std::string::npos) b = csv.size();
+    int commas = 0;
+    for (size_t i = a; i < b; ++i) commas += csv[i] == ',';
+    CHECK_MESSAGE(commas == 8, "joints.csv row " << rows << " has " << commas + 1 << " fields");
+    CHECK(csv.compare(a, b - a, "nan") != 0);
+    ++rows;
+    a = b + 1;
+  }
+  if (rows > 0) CHECK((rows - 1) % 62 == 0);  // header + 62 rows per frame with a person
+  struct stat sb;
+  const bool have_bvh = ::stat((dir + "/motion.bvh").c_str(), &sb) == 0;
+  const bool have_glb = ::stat((dir + "/motion.glb").c_str(), &sb) == 0;
+  if (want_motion) {
+    CHECK_MESSAGE(have_bvh, dir << "/motion.bvh missing");
+    CHECK_MESSAGE(have_glb, dir << "/motion.glb missing");
+  }
+  if (have_bvh) {
+    const std::string b = slurp(dir + "/motion.bvh");
+    const size_t m = b.find("MOTION\nFrames: ");
+    REQUIRE(m != std::string::npos);
+    const int frames = std::atoi(b.c_str() + m + 15);
+    const size_t ft = b.find("Frame Time:", m);
+    REQUIRE(ft != std::string::npos);
+    int motion_lines = 0;
+    for (size_t i = b.find('\n', ft) + 1; i < b.size(); ++i) motion_lines += b[i] == '\n';
+    CHECK(b.back() == '\n');
+    CHECK(frames == motion_lines);
+    CHECK(frames == lines);
+  }
+  if (have_glb) {
+    const std::string g = slurp(dir + "/motion.glb");
+    REQUIRE(g.size() >= 20);
+    uint32_t len = 0, jlen = 0;
+    std::memcpy(&len, g.data() + 8, 4);
+    std::memcpy(&jlen, g.data() + 12, 4);
+    CHECK(g.compare(0, 4, "glTF") == 0);
+    CHECK(len == g.size());
+    REQUIRE(20 + size_t(jlen) <= g.size());
+    Json j;
+    const Status st = Json::parse(g.substr(20, jlen), dir + "/motion.glb JSON", &j);
+    CHECK_MESSAGE(st.ok(), st.message());
+  }
+  for (const char* f : {"/motion.bvh.tmp", "/motion.glb.tmp", "/params.jsonl.tmp", "/joints.csv.tmp"})
+    CHECK_MESSAGE(::stat((dir + f).c_str(), &sb) != 0, dir << f << " left behind");
+  return lines;
+}
+
+// Starts `mtc capture ARGS -o DIR` (stderr to DIR.err), waits until LINES params.jsonl lines are
+// on disk; returns the pid (the run still going), or -1 when it ended first.
+pid_t start_capture(const std::vector<std::string>& args, const std::string& dir, int lines) {
+  const pid_t pid = fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    const std::string bin = mtc_bin(), mdir = models_dir(), err = dir + ".err";
+    if (!freopen(err.c_str(), "w", stderr)) _exit(126);
+    std::vector<const char*> av = {bin.c_str(), "capture", "--models", mdir.c_str(), "-o", dir.c_str()};
+    for (const std::string& a : args) av.push_back(a.c_str());
+    av.push_back(nullptr);
+    execv(bin.c_str(), const_cast<char* const*>(av.data()));
+    _exit(127);
+  }
+  for (int i = 0; i < 2400; ++i) {  // up to 120 s on a loaded machine
+    int st = 0;
+    if (waitpid(pid, &st, WNOHANG) == pid) return -1;
+    const std::string t = slurp(dir + "/params.jsonl");
+    int n = 0;
+    for (char c : t) n += c == '\n';
+    if (n >= lines) return pid;
+    usleep(50000);
+  }
+  return pid;
+}
+int wait_exit(pid_t pid) {
+  int st = 0;
+  REQUIRE(waitpid(pid, &st, 0) == pid);
+  return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+}
+
+// A W x H 24-bit BMP of a gradient, bottom-up (positive height) or top-down (negative).
+std::vector<uint8_t> bmp24(int w, int h, bool top_down, ImageU8* pixels) {
+  pixels->reset(w, h, 3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 3; ++c) pixels->at(x, y, c) = uint8_t((x * 37 + y * 11 + c * 70) & 255);
+  const size_t stride = (size_t(w) * 3 + 3) & ~size_t(3), data = stride * size_t(h);
+  std::vector<uint8_t> b(54 + data, 0);
+  auto p32 = [&](size_t o, uint32_t v) {
+    for (int k = 0; k < 4; ++k) b[o + size_t(k)] = uint8_t(v >> (8 * k));
+  };
+  b[0] = 'B', b[1] = 'M';
+  p32(2, uint32_t(b.size()));
+  p32(10, 54);
+  p32(14, 40);
+  p32(18, uint32_t(w));
+  p32(22, uint32_t(top_down ? -h : h));
+  b[26] = 1, b[28] = 24;
+  p32(34, uint32_t(data));
+  for (int y = 0; y < h; ++y) {
+    const int row = top_down ? y : h - 1 - y;  // file row index of image row y
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 3; ++c) b[54 + size_t(row) * stride + size_t(x) * 3 + size_t(2 - c)] = pixels->at(x, y, c);
+  }
+  return b;
+}
+
+// A W x H RGB PNG with one IDAT chunk holding DATA (not necessarily a whole zlib stream).
+std::vector<uint8_t> png_with_idat(uint32_t w, uint32_t h, const std::vector<uint8_t>& data) {
+  std::vector<uint8_t> b = png_claiming(w, h);
+  b.resize(b.size() - 12);  // drop IEND
+  std::vector<uint8_t> chunk = {'I', 'D', 'A', 'T'};
+  chunk.insert(chunk.end(), data.begin(), data.end());
+  put_be32(&b, uint32_t(data.size()));
+  b.insert(b.end(), chunk.begin(), chunk.end());
+  put_be32(&b, crc32(chunk.data(), chunk.size()));
+  const uint8_t iend[] = {0, 0, 0, 0, 'I', 'E', 'N', 'D', 0xAE, 0x42, 0x60, 0x82};
+  b.insert(b.end(), iend, iend + 12);
+  return b;
+}
+
+}  // namespace
+
+TEST_SUITE("harden") {
+
+TEST_CASE("issue 22: usage and messages: ulimit -s 256, unknown --body-net / --model exit 2, long messages whole") {
+  int rc = 0;
+  std::string out = bash("ulimit -s 256; " + q(mtc_bin()) + " capture", &rc);
+  CHECK_MESSAGE(rc == 2, out);
+  CHECK(out.find("usage: mtc capture") != std::string::npos);
+  out = bash(q(mtc_bin()) + " capture x.png -o /tmp/x --body-net huge", &rc);
+  CHECK(rc == 2);
+  CHECK_MESSAGE(out.find("--body-net huge: expected lite, full or heavy") != std::string::npos, out);
+  out = bash(q(mtc_bin()) + " capture x.png -o /tmp/x --model smpl", &rc);
+  CHECK(rc == 2);
+  CHECK_MESSAGE(out.find("--model smpl: expected body or skeleton") != std::string::npos, out);
+  out = bash(q(mtc_bin()) + " capture x.png -o /tmp/x --max-memory 0", &rc);
+  CHECK(rc == 2);
+  // a message longer than Errorf's 1 KiB buffer keeps its end
+  const std::string path(3000, 'p');
+  const Status st = Status::Errorf("%s: the reason at the end (%d)", path.c_str(), 42);
+  CHECK(st.message().size() == 3000 + std::strlen(": the reason at the end (42)"));
+  CHECK(st.message().find("the reason at the end (42)") != std::string::npos);
+}
+
+TEST_CASE("issue 22: ulimit -s 256: a real capture runs (no 275 KB stack frame)") {
+  Dir d;
+  int rc = 0;
+  const std::string out =
+      bash("ulimit -s 256; " + mtc_capture() + q(mtc_test::asset_path("messi5.jpg")) + " -o " + q(d / "o") + " --quiet", &rc);
+  CHECK_MESSAGE(rc == 0, out);
+  CHECK(check_outputs_whole(d / "o", true) == 1);
+}
+
+TEST_CASE("issue 22: a folder or a FIFO given as a model file is refused at once, by name") {
+  Dir d;
+  REQUIRE(::mkdir((d / "dir.mtcnet").c_str(), 0755) == 0);
+  REQUIRE(::mkfifo((d / "fifo.mtcnet").c_str(), 0644) == 0);
+  Container c;
+  Status st = Container::open_file(d / "dir.mtcnet", &c);
+  CHECK_MESSAGE(st.message().find("dir.mtcnet: is a folder, not a regular file") != std::string::npos, st.message());
+  st = Container::open_file(d / "fifo.mtcnet", &c);  // returns: O_NONBLOCK open, then fstat
+  CHECK_MESSAGE(st.message().find("fifo.mtcnet: is a FIFO (named pipe), not a regular file") != std::string::npos,
+                st.message());
+  std::vector<uint8_t> bytes;
+  st = io::read_file(d.path, 1 << 20, &bytes);
+  CHECK_MESSAGE(st.message().find("is a folder") != std::string::npos, st.message());
+  // the CLI: a models folder whose detector is a FIFO ends in a message, not a hang
+  const std::string m = d / "models";
+  REQUIRE(::mkdir(m.c_str(), 0755) == 0);
+  int rc = 0;
+  bash("for f in " + q(models_dir()) + "/*; do ln -s \"$f\" " + q(m) + "/; done; rm " + q(m) +
+           "/blazepose-detector-holistic.mtcnet; mkfifo " + q(m) + "/blazepose-detector-holistic.mtcnet",
+       &rc);
+  REQUIRE(rc == 0);
+  const std::string out = bash("timeout 60 " + q(mtc_bin()) + " capture " + q(mtc_test::asset_path("messi5.jpg")) +
+                                   " -o " + q(d / "o") + " --models " + q(m),
+                               &rc);
+  CHECK_MESSAGE(rc == 1, out);
+  CHECK_MESSAGE(out.find("blazepose-detector-holistic.mtcnet: is a FIFO") != std::string::npos, out);
+}
+
+TEST_CASE("issue 22: frame rates are checked where the header is read (Y4M F, AVI strh rate/scale)") {
+  Dir d;
+  const std::string y = d / "fast.y4m";
+  {
+    std::ofstream f(y, std::ios::binary);
+    f << "YUV4MPEG2 W16 H16 F20000:1 Cmono\nFRAME\n" << std::string(256, '\x80');
+  }
+  std::unique_ptr<io::FrameSource> src;
+  Status st = io::open_frame_source(y, {}, &src);
+  CHECK_MESSAGE(st.message().find("fast.y4m: the Y4M frame rate F20000:1 is 20000 fps, outside 0.001..10000") !=
+                    std::string::npos,
+                st.message());
+  io::FrameSourceOptions fo;
+  fo.fps = 25;  // --fps overrides the header: accepted
+  CHECK(io::open_frame_source(y, fo, &src).ok());
+  // AVI: our writer's file, then strh rate/scale patched
+  ImageU8 img(16, 16, 3);
+  std::memset(img.data(), 90, img.size());
+  io::AviWriter w;
+  REQUIRE(w.open(d / "a.avi", 16, 16, 25).ok());
+  REQUIRE(w.add(img).ok());
+  REQUIRE(w.close().ok());
+  const std::string avi = slurp(d / "a.avi");
+  const size_t strh = avi.find("strh");
+  REQUIRE(strh != std::string::npos);
+  for (auto rs : {std::make_pair(12000u, 1u), std::make_pair(1u, 0xFFFFFFFFu)}) {
+    std::string b = avi;
+    std::memcpy(&b[strh + 8 + 20], &rs.second, 4);  // scale
+    std::memcpy(&b[strh + 8 + 24], &rs.first, 4);   // rate
+    std::ofstream(d / "b.avi", std::ios::binary) << b;
+    st = io::open_frame_source(d / "b.avi", {}, &src);
+    INFO("rate " << rs.first << " scale " << rs.second << ": " << st.message());
+    CHECK(st.message().find("b.avi: stream 0's frame rate (strh rate") != std::string::npos);
+    CHECK(st.message().find("outside 0.001..10000") != std::string::npos);
+  }
+  // the CLI refuses before any frame: exit 1, no output folder made
+  int rc = 0;
+  const std::string out = bash(mtc_capture() + q(y) + " -o " + q(d / "o"), &rc);
+  CHECK(rc == 1);
+  CHECK_MESSAGE(out.find("F20000:1 is 20000 fps") != std::string::npos, out);
+  struct stat sb;
+  CHECK(::stat((d / "o").c_str(), &sb) != 0);
+}
+
+TEST_CASE("issue 22: BMP: top-down rows decode, a truncated BMP is refused") {
+  for (bool td : {false, true}) {
+    ImageU8 want, got;
+    const std::vector<uint8_t> b = bmp24(7, 5, td, &want);
+    io::ImageDecoder dec;
+    const Status st = dec.decode(b.data(), b.size(), "t.bmp", &got);
+    REQUIRE_MESSAGE(st.ok(), st.message());
+    REQUIRE(got.width() == 7);
+    REQUIRE(got.height() == 5);
+    CHECK(std::memcmp(got.data(), want.data(), want.size()) == 0);
+    // cut to a third
+    const std::vector<uint8_t> cut(b.begin(), b.begin() + long(b.size() / 3));
+    const Status sc = dec.decode(cut.data(), cut.size(), "cut.bmp", &got);
+    CHECK_MESSAGE(sc.message().find("cut.bmp: truncated BMP: 7x5 at 24 bits per pixel needs 174 bytes") !=
+                      std::string::npos,
+                  sc.message());
+    const std::vector<uint8_t> one_short(b.begin(), b.end() - 1);
+    CHECK_FALSE(dec.decode(one_short.data(), one_short.size(), "s.bmp", &got).ok());
+  }
+}
+
+TEST_CASE("issue 22: headers within the caps that lie about the data are refused before the pixels are sized") {
+  // PNG 8192x8192 whose IDAT holds 100 bytes: deflate cannot expand that to 201 MB of rows
+  std::vector<uint8_t> z(100, 0);
+  std::vector<uint8_t> p = png_with_idat(8192, 8192, z);
+  io::ImageDecoder dec;
+  ImageU8 img;
+  Status st = dec.decode(p.data(), p.size(), "lie.png", &img);
+  CHECK_MESSAGE(st.message().find("lie.png: truncated PNG: 8192x8192 needs 201334784 bytes") != std::string::npos,
+                st.message());
+  // a 304-byte JPEG claiming 16384x4096 (SOF0 patched into a real 16x16 JPEG)
+  ImageU8 small(16, 16, 3);
+  std::memset(small.data(), 128, small.size());
+  std::vector<uint8_t> j;
+  REQUIRE(io::encode_jpeg(small, 90, &j).ok());
+  for (size_t i = 2; i + 9 < j.size(); ++i)
+    if (j[i] == 0xFF && j[i + 1] == 0xC0) {
+      j[i + 5] = 4096 >> 8, j[i + 6] = 4096 & 255, j[i + 7] = 16384 >> 8, j[i + 8] = 16384 & 255;
+      break;
+    }
+  st = dec.decode(j.data(), j.size(), "lie.jpg", &img);
+  CHECK_MESSAGE(st.message().find("lie.jpg: truncated JPEG: 16384x4096") != std::string::npos, st.message());
+  // Y4M claiming 16384x4096 with one FRAME line and no pixels, through the CLI: the stream's
+  // truncation is reported after reading what came (no stage-3 plan, no full-frame buffers).
+  Dir d;
+  int rc = 0;
+  const std::string out = bash("printf 'YUV4MPEG2 W16384 H4096 F25:1 Cmono\\nFRAME\\n' | " + mtc_capture() +
+                                   "- -o " + q(d / "o") + "; echo rc=$?; grep VmHWM /proc/$$/status >/dev/null",
+                               &rc);
+  CHECK_MESSAGE(out.find("rc=1") != std::string::npos, out);
+  CHECK_MESSAGE(out.find("stdin: frame 0: truncated, the stream ends after 0 of the frame's 67108864 bytes") !=
+                    std::string::npos,
+                out);
+  struct rusage ru;
+  REQUIRE(getrusage(RUSAGE_CHILDREN, &ru) == 0);
+  MESSAGE("largest child peak RSS so far: " << ru.ru_maxrss / 1024 << " MB");
+#ifndef MTC_TEST_ASAN
+  CHECK(ru.ru_maxrss < 1500 * 1024);  // was 11.3 GB; every child of this test binary so far counts
+#endif
+  check_outputs_whole(d / "o", false);
+}
+
+TEST_CASE("issue 22: the memory budget: --max-memory and ulimit -v refuse a frame too large, with the numbers") {
+  Dir d;
+  const std::string img = mtc_test::asset_path("messi5.jpg");
+  int rc = 0;
+  std::string out = bash(mtc_capture() + q(img) + " -o " + q(d / "o") + " --max-memory 100", &rc);
+  CHECK(rc == 1);
+  CHECK_MESSAGE(out.find("frames need an estimated") != std::string::npos, out);
+  CHECK_MESSAGE(out.find("over the memory budget of 100 MB (--max-memory") != std::string::npos, out);
+  struct stat sb;
+  CHECK(::stat((d / "o").c_str(), &sb) != 0);  // refused before the outputs exist
+  // the default budget admits a 67 Mpx video frame with stage 3 on this machine's RAM (the
+  // estimate is checked, nothing is allocated: the header's frame never arrives)
+  capture::MemoryEstimate e = capture::estimate_run_memory(8192, 8192, false, true, true, false);
+  MESSAGE("67 Mpx video estimate " << e.total() / 1000000 << " MB");
+  CHECK(e.total() < 16000ull * 1000000);
+#ifndef MTC_TEST_ASAN
+  // an 8192x8192 black PNG (196 KB) under ulimit -v 600000: refused by the budget, not SIGABRT
+  // (the IDAT holds as many bytes as zlib needs for 8192x8192 zeros; the budget refuses the
+  // file from its header, before the data is inflated)
+  write_file(d / "big.png", png_with_idat(8192, 8192, std::vector<uint8_t>(196 << 10, 0)));
+  out = bash("ulimit -v 600000; " + mtc_capture() + q(d / "big.png") + " -o " + q(d / "o2"), &rc);
+  CHECK_MESSAGE(rc == 1, out);
+  CHECK_MESSAGE(out.find("8192x8192 frames need an estimated") != std::string::npos, out);
+  CHECK_MESSAGE(out.find("ulimit -v") != std::string::npos, out);
+#endif
+}
+
+TEST_CASE("issue 22: out of memory and thread limits end the run with a message, exit 1, never SIGABRT") {
+#ifdef MTC_TEST_ASAN
+  MESSAGE("not run under ASan (RLIMIT_AS cannot be used with its shadow memory)");
+#else
+  Dir d;
+  const std::string y = shared_franck_y4m(4);
+  int rc = 0;
+  // a small video under ulimit -v 150000: whatever cannot be had is named, nothing aborts
+  std::string out = bash("ulimit -v 150000; " + mtc_capture() + q(y) + " -o " + q(d / "o") + " --quiet", &rc);
+  CHECK_MESSAGE(rc == 1, out);
+  CHECK_MESSAGE((out.find("out of memory") != std::string::npos || out.find("memory budget") != std::string::npos ||
+                 out.find("cannot start") != std::string::npos),
+                out);
+  // the C API under a capped address space: mtc_create returns NULL with a message
+  bool capped = false;
+  const std::string m = in_capped_child(
+      [&] {
+        capture::CaptureOptions co;
+        co.models_dir = models_dir();
+        struct rlimit rl;
+        getrlimit(RLIMIT_AS, &rl);
+        rl.rlim_cur = vm_bytes() + (24u << 20);
+        setrlimit(RLIMIT_AS, &rl);
+        ThreadPool pool(1);
+        capture::Capture* cap = new (std::nothrow) capture::Capture;
+        if (!cap) return Status::Error("out of memory (new Capture)");
+        Status st;
+        try {
+          st = cap->init(co, 640, 480, &pool);
+        } catch (const std::bad_alloc&) {
+          st = Status::Error("THROWN bad_alloc");
+        }
+        delete cap;
+        return st;
+      },
+      &capped);
+  INFO(m);
+  CHECK(m.find("child died") == std::string::npos);
+  // --threads 2 with no thread to be had (an unprivileged user under ulimit -u 1): exit 1, message
+  if (geteuid() == 0) {
+    REQUIRE(::chmod(d.path.c_str(), 0777) == 0);
+    // one frame at a time: the pool's worker cannot start; pipelined: the front thread cannot
+    for (const char* mode : {"off", "share"}) {
+      const std::string err = d / ("threads_" + std::string(mode) + ".err"), dir = d / ("t_" + std::string(mode));
+      const pid_t pid = fork();
+      REQUIRE(pid >= 0);
+      if (pid == 0) {
+        const std::string bin = mtc_bin(), mdir = models_dir();
+        if (!freopen(err.c_str(), "w", stderr)) _exit(126);
+        struct rlimit rl;
+        rl.rlim_cur = rl.rlim_max = 1;
+        if (setgroups(0, nullptr) != 0 || setgid(65534) != 0 || setuid(65534) != 0 || setrlimit(RLIMIT_NPROC, &rl) != 0)
+          _exit(125);
+        execl(bin.c_str(), bin.c_str(), "capture", y.c_str(), "-o", dir.c_str(), "--models", mdir.c_str(), "--threads",
+              "2", "--pipeline", mode, "--quiet", (char*)nullptr);
+        _exit(127);
+      }
+      const int trc = wait_exit(pid);
+      const std::string e = slurp(err);
+      INFO("--pipeline " << std::string(mode) << ": " << e);
+      CHECK(trc == 1);
+      if (std::string(mode) == "off")
+        CHECK(e.find("--threads 2: cannot start worker thread 2 of a pool of 2: Resource temporarily unavailable") !=
+              std::string::npos);
+      else
+        CHECK(e.find("cannot start the pipeline's front thread: Resource temporarily unavailable") != std::string::npos);
+    }
+  } else {
+    MESSAGE("ulimit -u part needs root (to run as an unprivileged user)");
+  }
+#endif
+}
+
+TEST_CASE("issue 22: SIGHUP and SIGXCPU stop the run like SIGINT: exit 130, every file whole") {
+  Dir d;
+  const std::string y = shared_franck_y4m(40);
+  for (int sig : {SIGHUP, SIGXCPU}) {
+    const std::string dir = d / ("s" + std::to_string(sig));
+    const pid_t pid = start_capture({y, "--upper-body", "--no-track"}, dir, 2);
+    REQUIRE(pid > 0);
+    kill(pid, sig);
+    const int rc = wait_exit(pid);
+    INFO("signal " << sig << ": " << slurp(dir + ".err"));
+    CHECK(rc == 130);
+    const int n = check_outputs_whole(dir, true);
+    CHECK(n >= 2);
+    CHECK(n < 40);
+  }
+}
+
+TEST_CASE("issue 22: stderr a closed pipe (SIGPIPE) does not lose the capture; ulimit -f (SIGXFSZ) leaves whole files") {
+  Dir d;
+  const std::string y = shared_franck_y4m(4);
+  int rc = 0;
+  std::string out = bash(mtc_capture() + q(y) + " -o " + q(d / "p") + " --no-track 2>&1 | head -c 20 >/dev/null; "
+                         "echo \"rc=${PIPESTATUS[0]}\"",
+                         &rc);
+  CHECK_MESSAGE(out.find("rc=0") != std::string::npos, out);
+  CHECK(check_outputs_whole(d / "p", true) == 4);
+  // ulimit -f 160 (KiB): params.jsonl outgrows it; the write fails, exit 1, files whole
+  out = bash("ulimit -f 160; " + mtc_capture() + q(y) + " -o " + q(d / "f") + " --no-track --obj; echo rc=$?", &rc);
+  CHECK_MESSAGE(out.find("rc=1") != std::string::npos, out);
+  CHECK_MESSAGE(out.find("file size limit reached") != std::string::npos, out);
+  check_outputs_whole(d / "f", false);
+}
+
+TEST_CASE("issue 22: one writer per output folder; a rerun removes the earlier run's outputs") {
+  Dir d;
+  const std::string y = shared_franck_y4m(40);
+  const std::string dir = d / "o";
+  const pid_t pid = start_capture({y, "--upper-body", "--no-track", "--obj"}, dir, 1);
+  REQUIRE(pid > 0);
+  int rc = 0;
+  std::string out = bash(mtc_capture() + q(y) + " -o " + q(dir) + " --no-track", &rc);
+  CHECK(rc == 1);
+  CHECK_MESSAGE(out.find("another mtc (pid " + std::to_string(pid) + ") is writing into this folder") !=
+                    std::string::npos,
+                out);
+  kill(pid, SIGINT);
+  CHECK(wait_exit(pid) == 130);
+  const int n1 = check_outputs_whole(dir, true);
+  CHECK(n1 >= 1);
+  struct stat sb;
+  CHECK(::stat((dir + "/obj/frame_000000.obj").c_str(), &sb) == 0);
+  // a rerun with 2 frames and no --obj: the first run's OBJs and motion are gone, not mixed in
+  REQUIRE(::mkdir((dir + "/mine").c_str(), 0755) == 0);  // not an mtc output: left alone
+  out = bash(mtc_capture() + q(y) + " -o " + q(dir) + " --no-track --frames 2 --quiet", &rc);
+  CHECK_MESSAGE(rc == 0, out);
+  CHECK(check_outputs_whole(dir, true) == 2);
+  CHECK(::stat((dir + "/obj/frame_000000.obj").c_str(), &sb) != 0);
+  CHECK(::stat((dir + "/mine").c_str(), &sb) == 0);
+  CHECK(slurp(dir + "/.mtc.lock").size() > 0);
+}
+
+TEST_CASE("issue 22: joints.csv writes a joint with no projection (behind the camera) as empty fields") {
+  Dir d;
+  io::JointsCsvWriter w;
+  REQUIRE(w.open(d / "j.csv", {"a", "b"}).ok());
+  const float xyz[6] = {0.1f, 0.2f, 1.5f, 0.f, 0.f, -0.5f};
+  const float uv[4] = {10.f, 20.f, NAN, NAN};
+  REQUIRE(w.write(0, 0.0, xyz, uv).ok());
+  REQUIRE(w.close().ok());
+  const std::string t = slurp(d / "j.csv");
+  CHECK(t.find("nan") == std::string::npos);
+  CHECK_MESSAGE(t.find("0,0,1,b,0,0,-0.5,,\n") != std::string::npos, t);
 }
 
 }  // TEST_SUITE
