@@ -1066,7 +1066,7 @@ TEST_CASE("issue 22: one writer per output folder; a rerun removes the earlier r
   CHECK(check_outputs_whole(dir, true) == 2);
   CHECK(::stat((dir + "/obj/frame_000000.obj").c_str(), &sb) != 0);
   CHECK(::stat((dir + "/mine").c_str(), &sb) == 0);
-  CHECK(slurp(dir + "/.mtc.lock").size() > 0);
+  CHECK(::stat((dir + "/.mtc.lock").c_str(), &sb) != 0);  // removed by the run that held it
 }
 
 TEST_CASE("issue 22: joints.csv writes a joint with no projection (behind the camera) as empty fields") {

@@ -79,38 +79,53 @@ Status remove_matching(const std::string& dir, const char* prefix, const char* c
 Outputs::~Outputs() { unlock_dir_(); }
 
 void Outputs::unlock_dir_() {
-  if (lock_fd_ >= 0) ::close(lock_fd_);  // closing the descriptor ends the flock
+  if (lock_fd_ < 0) return;
+  ::unlink((opt_.dir + "/.mtc.lock").c_str());  // while still locked: see lock_dir_
+  ::close(lock_fd_);                             // closing the descriptor ends the flock
   lock_fd_ = -1;
 }
 
+// flock(2) on DIR/.mtc.lock, which holds the holder's pid and is removed by the holder before it
+// unlocks. A run that locked a file another run had just removed holds nothing: after the lock it
+// checks that the path still names its file (same inode) and otherwise starts again.
 Status Outputs::lock_dir_() {
   if (lock_fd_ >= 0) return Status::Ok();
   const std::string path = opt_.dir + "/.mtc.lock";
-  const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-  if (fd < 0) return Status::Errorf("%s: cannot create the folder's lock file: %s", path.c_str(), std::strerror(errno));
-  if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
-    const int e = errno;
-    char buf[32] = {0};
-    const ssize_t n = ::pread(fd, buf, sizeof buf - 1, 0);
-    ::close(fd);
-    if (e != EWOULDBLOCK)
-      return Status::Errorf("%s: cannot lock the output folder: %s", path.c_str(), std::strerror(e));
-    const long pid = n > 0 ? std::strtol(buf, nullptr, 10) : 0;
-    if (pid > 0)
-      return Status::Errorf("%s: another mtc (pid %ld) is writing into this folder (lock %s); wait for it or choose "
-                            "another -o", opt_.dir.c_str(), pid, path.c_str());
-    return Status::Errorf("%s: another mtc is writing into this folder (lock %s); wait for it or choose another -o",
-                          opt_.dir.c_str(), path.c_str());
+  for (int attempt = 0; attempt < 100; ++attempt) {
+    const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (fd < 0)
+      return Status::Errorf("%s: cannot create the folder's lock file: %s", path.c_str(), std::strerror(errno));
+    if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+      const int e = errno;
+      char buf[32] = {0};
+      const ssize_t n = ::pread(fd, buf, sizeof buf - 1, 0);
+      ::close(fd);
+      if (e != EWOULDBLOCK)
+        return Status::Errorf("%s: cannot lock the output folder: %s", path.c_str(), std::strerror(e));
+      const long pid = n > 0 ? std::strtol(buf, nullptr, 10) : 0;
+      if (pid > 0)
+        return Status::Errorf("%s: another mtc (pid %ld) is writing into this folder (lock %s); wait for it or "
+                              "choose another -o", opt_.dir.c_str(), pid, path.c_str());
+      return Status::Errorf("%s: another mtc is writing into this folder (lock %s); wait for it or choose another -o",
+                            opt_.dir.c_str(), path.c_str());
+    }
+    struct stat held, named;
+    if (::fstat(fd, &held) != 0 || ::stat(path.c_str(), &named) != 0 || held.st_ino != named.st_ino ||
+        held.st_dev != named.st_dev) {
+      ::close(fd);  // the file was removed by the run that held it: lock the new one
+      continue;
+    }
+    char pid[32];
+    const int len = std::snprintf(pid, sizeof pid, "%ld\n", long(::getpid()));
+    if (::ftruncate(fd, 0) != 0 || ::pwrite(fd, pid, size_t(len), 0) != len) {
+      const int e = errno;
+      ::close(fd);
+      return Status::Errorf("%s: cannot write the lock file: %s", path.c_str(), std::strerror(e));
+    }
+    lock_fd_ = fd;
+    return Status::Ok();
   }
-  char pid[32];
-  const int len = std::snprintf(pid, sizeof pid, "%ld\n", long(::getpid()));
-  if (::ftruncate(fd, 0) != 0 || ::pwrite(fd, pid, size_t(len), 0) != len) {
-    const int e = errno;
-    ::close(fd);
-    return Status::Errorf("%s: cannot write the lock file: %s", path.c_str(), std::strerror(e));
-  }
-  lock_fd_ = fd;
-  return Status::Ok();
+  return Status::Errorf("%s: cannot lock the output folder (its lock file keeps being replaced)", path.c_str());
 }
 
 Status Outputs::open(const OutputOptions& opt, Capture* cap) {

@@ -15,8 +15,9 @@
 // atomically), from motion kept in memory (reserved for the expected frame count, or
 // kMotionReserveFrames for an unknown-length stream; beyond that it grows geometrically).
 // One writer per folder: open() takes an exclusive flock on DIR/.mtc.lock (the file holds the
-// writer's pid and stays after the run; the lock ends with the process or close()). A second
-// writer is refused with the holder's pid. open() then removes what an earlier run left of the
+// writer's pid; close() or the destructor removes it, and a killed run's lock ends with the
+// process, its file left behind and taken over by the next run). A second writer is refused with
+// the holder's pid. open() then removes what an earlier run left of the
 // outputs above (the fixed names, *.tmp, obj/frame_*.obj, overlay/frame_*.png; nothing else), so
 // the folder never mixes two runs.
 // Once warm, write() allocates nothing (tests/test_harden.cpp counts, --overlay included). Every write error names the file and

@@ -347,14 +347,20 @@ void run_loop(Loop& L, io::FrameSource* src, Capture* cap, const RunOptions& opt
 namespace mtc {
 namespace capture {
 
-// Peak RSS of `mtc capture` measured at several frame sizes (README "Limits"), as a frame-size-free
-// part plus bytes per frame pixel, each rounded up.
+// Peak RSS of `mtc capture` (3 frames, --threads 2) at two frame sizes, split into a part that
+// does not depend on the frame size and bytes per frame pixel, each rounded up:
+//   video, --no-track   640x480 92.8 MB, 1920x1080 106.6 MB: 90 MB + 7.8 B/px
+//   video, stage 3      640x480 157.9 MB, 1920x1080 449.1 MB: + 15 MB + 165 B/px
+//   PNG/JPEG stills     2048^2 151 MB, 4096^2 360 MB: 81 MB + 16.6 B/px (decode + frames)
+//   --overlay           1920x1080 +70 MB, 640x480 +11.3 MB: 34-37 B/px
+// (stb's PNG inflate buffer grows by doubling, so an 8192^2 PNG peaks near 28 B/px.)
 namespace {
-constexpr uint64_t kFixedBytes = 160ull << 20;        // nets + body model + arenas + stage 1-2
+constexpr uint64_t kFixedBytes = 100ull << 20;        // nets + body model + arenas + stage 1-2
 constexpr uint64_t kFrameBytesPerPx = 3;              // one RGB8 frame
-constexpr uint64_t kDecodeBytesPerPx = 12;            // stb: inflated rows / planes + its RGB output
-constexpr uint64_t kStage3BytesPerPx = 176;           // track::Tracker::init's plan
-constexpr uint64_t kOverlayBytesPerPx = 24;           // rasterizer (depth, ids, barycentrics) + canvas
+constexpr uint64_t kDecodeBytesPerPx = 16;            // stb: inflated rows / planes + its RGB output
+constexpr uint64_t kStage3FixedBytes = 16ull << 20;   // stage 3's frame-size-free part (mesh, LM)
+constexpr uint64_t kStage3BytesPerPx = 176;           // track::Tracker::init's plan per pixel
+constexpr uint64_t kOverlayBytesPerPx = 40;           // rasterizer (depth, ids, barycentrics) + canvas
 }  // namespace
 
 MemoryEstimate estimate_run_memory(int width, int height, bool encoded_frames, bool tracking, bool pipelined,
@@ -365,7 +371,7 @@ MemoryEstimate estimate_run_memory(int width, int height, bool encoded_frames, b
   // the loop's frames (3 pipelined, 1 sequential) + the source's own planes / decode output
   e.frames = px * kFrameBytesPerPx * ((pipelined ? 3 : 1) + 1);
   e.decode = encoded_frames ? px * kDecodeBytesPerPx : 0;
-  e.stage3 = tracking ? px * (kStage3BytesPerPx + kFrameBytesPerPx) : 0;  // + the previous frame
+  e.stage3 = tracking ? kStage3FixedBytes + px * (kStage3BytesPerPx + kFrameBytesPerPx) : 0;  // + previous frame
   e.overlay = overlay ? px * kOverlayBytesPerPx : 0;
   return e;
 }
@@ -387,8 +393,9 @@ uint64_t default_memory_budget(std::string* why) {
     }
     std::fclose(f);
   }
-  // ulimit -v: what is left of the address space now (threads reserve stacks, malloc its arenas:
-  // half of what is left is taken as usable for the run's buffers)
+  // ulimit -v: what is left of the address space now; thread stacks and malloc's arenas take
+  // address space beyond the RSS the estimate counts, so 3/4 of it is the budget (measured: a
+  // 640x480 video whose estimate is 181 MB runs under ulimit -v 250000, not under 200000)
   struct rlimit rl;
   if (getrlimit(RLIMIT_AS, &rl) == 0 && rl.rlim_cur != RLIM_INFINITY) {
     uint64_t vm = 0;
@@ -398,9 +405,9 @@ uint64_t default_memory_budget(std::string* why) {
       std::fclose(f);
     }
     const uint64_t left = uint64_t(rl.rlim_cur) > vm ? uint64_t(rl.rlim_cur) - vm : 0;
-    if (left / 2 < budget) {
-      budget = left / 2;
-      std::snprintf(buf, sizeof buf, "half the address space ulimit -v leaves, %.0f MB", double(left) / 1e6);
+    if (left / 4 * 3 < budget) {
+      budget = left / 4 * 3;
+      std::snprintf(buf, sizeof buf, "3/4 of the address space ulimit -v leaves, %.0f MB", double(left) / 1e6);
       src = buf;
     }
   }

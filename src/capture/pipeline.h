@@ -88,8 +88,10 @@ struct MemoryEstimate {
 };
 MemoryEstimate estimate_run_memory(int width, int height, bool encoded_frames, bool tracking, bool pipelined,
                                    bool overlay);
-// The default budget: 3/4 of the machine's memory, lowered to what RLIMIT_AS (ulimit -v) and a
-// cgroup memory.max leave; *WHY names the source ("3/4 of 24.0 GB of RAM", "ulimit -v").
+// The default budget: 3/4 of the machine's memory, lowered to 3/4 of what a cgroup memory.max
+// allows and of the address space RLIMIT_AS (ulimit -v) leaves; *WHY names the source. On a
+// 24 GB machine that is 18 GB: every frame up to the 67 Mpx cap passes (a 67 Mpx video with
+// stage 3 estimates 13 GB), so the default refuses only what the machine or a limit cannot hold.
 uint64_t default_memory_budget(std::string* why);
 // "LABEL: WxH frames need an estimated N MB (...), over the memory budget of M MB (WHY)" when
 // EST is over BUDGET.
