@@ -26,6 +26,29 @@ static ImageU8 pattern(int w, int h, int c, uint64_t seed) {
   return img;
 }
 
+// IMG as a 24-bit BMP with a negative height (rows stored top-down), which no ffmpeg pixel format
+// writes: BITMAPFILEHEADER + BITMAPINFOHEADER, rows padded to 4 bytes, BGR.
+static Status write_bmp_top_down(const std::string& path, const ImageU8& img) {
+  const int w = img.width(), h = img.height();
+  const size_t stride = (size_t(w) * 3 + 3) & ~size_t(3), data = stride * size_t(h);
+  std::vector<uint8_t> b(54 + data, 0);
+  auto p32 = [&](size_t o, uint32_t v) {
+    for (int k = 0; k < 4; ++k) b[o + size_t(k)] = uint8_t(v >> (8 * k));
+  };
+  b[0] = 'B', b[1] = 'M';
+  p32(2, uint32_t(b.size()));
+  p32(10, 54);
+  p32(14, 40);
+  p32(18, uint32_t(w));
+  p32(22, uint32_t(-h));
+  b[26] = 1, b[28] = 24;
+  p32(34, uint32_t(data));
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 3; ++c) b[54 + size_t(y) * stride + size_t(x) * 3 + size_t(2 - c)] = img.at(x, y, c);
+  return io::write_file_atomic(path, b.data(), b.size());
+}
+
 static int fail(const Status& s) {
   std::fprintf(stderr, "make_corpus: %s\n", s.message().c_str());
   return 1;
@@ -72,6 +95,7 @@ int main(int argc, char** argv) {
   if (!(s = io::write_png(out + "/image/rgba.png", pattern(4, 4, 4, 4))).ok()) return fail(s);
   if (!(s = io::write_jpeg(out + "/image/tiny.jpg", pattern(16, 16, 3, 5), 75)).ok()) return fail(s);
   if (!(s = io::write_jpeg(out + "/image/grey.jpg", pattern(9, 7, 1, 6), 75)).ok()) return fail(s);
+  if (!(s = write_bmp_top_down(out + "/image/top_down_13x7.bmp", pattern(13, 7, 3, 7))).ok()) return fail(s);
   io::AviWriter aw;
   if (!(s = aw.open(out + "/avi/ours_16x16x3.avi", 16, 16, 25, 70, 3)).ok()) return fail(s);
   for (int f = 0; f < 3; ++f)

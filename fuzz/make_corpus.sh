@@ -26,6 +26,17 @@ ff -i "$video" -frames:v 2 -vf "scale=17:13" -pix_fmt yuv420p -f yuv4mpegpipe "$
 ff -i "$video" -frames:v 3 -vf "scale=16:16" -c:v mjpeg -q:v 8 -an "$out/avi/ffmpeg_mjpeg_16x16x3.avi"
 ff -i "$video" -frames:v 2 -vf "scale=24:16" -c:v mjpeg -q:v 8 -an -write_index 0 "$out/avi/ffmpeg_noindex_24x16x2.avi" 2>/dev/null ||
   ff -i "$video" -frames:v 2 -vf "scale=24:16" -c:v mjpeg -q:v 8 -an "$out/avi/ffmpeg_24x16x2.avi"
+# fuzz/fuzz_lies.cpp seeds: a 5-byte prefix (format, claimed width - 1, height - 1 as u16 LE)
+# before a real seed above; the harness writes the claimed size into the file's header.
+mkdir -p "$out/lies"
+pre() { printf "\\x%02x\\x%02x\\x%02x\\x%02x\\x%02x" "$@" | xargs -0 printf; }
+{ pre 0 0xff 0x1f 0xff 0x1f; cat "$out/image/astronaut_24x16.png"; } > "$out/lies/png_claims_8192x8192.bin"
+{ pre 1 0xff 0x3f 0xff 0x0f; cat "$out/image/astronaut_24x16.jpg"; } > "$out/lies/jpeg_claims_16384x4096.bin"
+{ pre 2 0xff 0x0f 0xff 0x0f; cat "$out/image/astronaut_24x16.bmp"; } > "$out/lies/bmp_claims_4096x4096.bin"
+{ pre 2 0xff 0x0f 0xff 0x0f; cat "$out/image/top_down_13x7.bmp"; } > "$out/lies/bmp_top_down_claims_4096x4096.bin"
+{ pre 3 0xff 0x3f 0xff 0x0f; cat "$out/y4m/franck_yuv420p.y4m"; } > "$out/lies/y4m_claims_16384x4096.bin"
+{ pre 0 0x17 0x00 0x0f 0x00; cat "$out/image/astronaut_24x16.png"; } > "$out/lies/png_true_24x16.bin"
+{ pre 3 0x11 0x00 0x0d 0x00; cat "$out/y4m/franck_yuv420p.y4m"; } > "$out/lies/y4m_true_18x14.bin"
 du -sh "$out"
 ls -l "$out"/*
 bash fuzz/make_corpus_models.sh

@@ -38,6 +38,7 @@
 #include "io/joints_csv.h"
 #include "io/params_jsonl.h"
 #include "nn/net.h"
+#include "mtc.h"
 #include <doctest/doctest.h>
 #include "support.h"
 
@@ -865,6 +866,26 @@ TEST_CASE("issue 22: BMP: top-down rows decode, a truncated BMP is refused") {
     const std::vector<uint8_t> one_short(b.begin(), b.end() - 1);
     CHECK_FALSE(dec.decode(one_short.data(), one_short.size(), "s.bmp", &got).ok());
   }
+  // found by fuzz/fuzz_lies.cpp: stb sizes its output from the header before it refuses these
+  ImageU8 px, got;
+  io::ImageDecoder dec;
+  auto p32 = [](std::vector<uint8_t>* v, size_t o, uint32_t x) {
+    for (int k = 0; k < 4; ++k) (*v)[o + size_t(k)] = uint8_t(x >> (8 * k));
+  };
+  std::vector<uint8_t> b = bmp24(24, 16, false, &px);
+  p32(&b, 18, 4096), p32(&b, 22, 4096), p32(&b, 30, 0xda000010u);  // a compression stb reads as rows
+  Status st = dec.decode(b.data(), b.size(), "c.bmp", &got);
+  CHECK_MESSAGE(st.message().find("c.bmp: truncated BMP: 4096x4096") != std::string::npos, st.message());
+  b = bmp24(24, 16, false, &px);
+  b[28] = 0x18, b[29] = 0x19;  // 6424 bits per pixel
+  st = dec.decode(b.data(), b.size(), "d.bmp", &got);
+  CHECK_MESSAGE(st.message().find("d.bmp: corrupt or unsupported BMP (6424 bits per pixel") != std::string::npos,
+                st.message());
+  b.resize(27);  // the header cut short: stb reads the rest as zeros
+  st = dec.decode(b.data(), b.size(), "e.bmp", &got);
+  CHECK_MESSAGE((st.message().find("e.bmp: truncated BMP") != std::string::npos ||
+                 st.message().find("e.bmp: cannot read the BMP header") != std::string::npos),
+                st.message());
 }
 
 TEST_CASE("issue 22: headers within the caps that lie about the data are refused before the pixels are sized") {
@@ -950,29 +971,30 @@ TEST_CASE("issue 22: out of memory and thread limits end the run with a message,
                 out);
   // the C API under a capped address space: mtc_create returns NULL with a message
   bool capped = false;
+  const std::string mdir = models_dir();
   const std::string m = in_capped_child(
       [&] {
-        capture::CaptureOptions co;
-        co.models_dir = models_dir();
         struct rlimit rl;
         getrlimit(RLIMIT_AS, &rl);
         rl.rlim_cur = vm_bytes() + (24u << 20);
         setrlimit(RLIMIT_AS, &rl);
-        ThreadPool pool(1);
-        capture::Capture* cap = new (std::nothrow) capture::Capture;
-        if (!cap) return Status::Error("out of memory (new Capture)");
-        Status st;
-        try {
-          st = cap->init(co, 640, 480, &pool);
-        } catch (const std::bad_alloc&) {
-          st = Status::Error("THROWN bad_alloc");
+        mtc_config cfg;
+        mtc_config_init(&cfg);
+        cfg.width = 640;
+        cfg.height = 480;
+        cfg.models_dir = mdir.c_str();
+        char err[512] = {0};
+        mtc_context* ctx = mtc_create(&cfg, err, sizeof err);
+        if (ctx) {
+          mtc_destroy(ctx);
+          return Status::Ok();
         }
-        delete cap;
-        return st;
+        return Status::Error(err);
       },
       &capped);
   INFO(m);
   CHECK(m.find("child died") == std::string::npos);
+  CHECK(m.find("out of memory") != std::string::npos);
   // --threads 2 with no thread to be had (an unprivileged user under ulimit -u 1): exit 1, message
   if (geteuid() == 0) {
     REQUIRE(::chmod(d.path.c_str(), 0777) == 0);

@@ -37,12 +37,19 @@ void ImageDecoder::reserve(int w, int h, size_t encoded_bytes) {
   // Planning estimate (stb_image 2.27): baseline JPEG keeps one plane per component plus line
   // buffers and the RGB output (~6 bytes/px for 4:2:0); PNG holds the compressed stream, the
   // inflated rows (3-4 bytes/px, grown in place) and the output. decode() re-plans from what a
-  // frame really used when this was short.
-  uint64_t px = 0, bytes = 0;
+  // frame really used when this was short. The plan comes from a header, so it is also bounded
+  // by the data: at most 64 bytes per encoded byte + 1 MiB (it binds only for files holding more
+  // than 8 px per byte). A small file claiming a large image (say a BMP of a compression stb
+  // refuses only once it decodes) then reserves no more than its size justifies; a very
+  // compressible real frame takes the heap once and the arena is re-planned to what it used.
+  uint64_t px = 0, bytes = 0, by_data = 0;
   if (w <= 0 || h <= 0 || !checked_mul(uint64_t(w), uint64_t(h), &px)) return;
   if (!checked_mul(px, 8, &bytes) || !checked_add(bytes, encoded_bytes, &bytes) ||
       !checked_add(bytes, 256u << 10, &bytes))
     return;
+  if (checked_mul(uint64_t(encoded_bytes), 64, &by_data) && checked_add(by_data, 1u << 20, &by_data) &&
+      bytes > by_data)
+    bytes = by_data;
   if (bytes > kMaxDecodeArena) bytes = kMaxDecodeArena;
   arena_.reserve(size_t(bytes));
 }
@@ -171,8 +178,9 @@ Status check_bmp_palette(const uint8_t* d, size_t n, int w, int h, const std::st
 //   JPEG every 8x8 block of every component costs at least one bit of entropy-coded data (its DC
 //        code), and the chroma planes of 4:2:0 cover the image with (W/16) x (H/16) blocks, so the
 //        file needs at least that many bits;
-//   BMP  an uncompressed BMP (BI_RGB, BI_BITFIELDS) stores |H| rows of ((W bpp + 31) / 32) * 4
-//        bytes from its pixel-data offset: a shorter file is truncated (stb would fill zeros).
+//   BMP  a BMP that is not RLE (stb reads every other compression value as plain rows) stores
+//        |H| rows of ((W bpp + 31) / 32) * 4 bytes from its pixel-data offset: a shorter file is
+//        truncated (stb would fill zeros).
 Status check_png_size(const uint8_t* d, size_t n, int w, int h, uint64_t idat_bytes, const std::string& label) {
   if (n < 29 || std::memcmp(d + 12, "IHDR", 4) != 0) return Status::Ok();
   const int depth = d[24], type = d[25];
@@ -196,14 +204,20 @@ Status check_jpeg_size(size_t n, int w, int h, const std::string& label) {
 }
 
 Status check_bmp_size(const uint8_t* d, size_t n, int w, int h, const std::string& label) {
-  if (n < 30) return Status::Ok();
-  auto u16 = [&](size_t o) { return uint32_t(d[o]) | uint32_t(d[o + 1]) << 8; };
+  auto u16 = [&](size_t o) { return o + 1 < n ? uint32_t(d[o]) | uint32_t(d[o + 1]) << 8 : 0u; };
   auto u32 = [&](size_t o) { return u16(o) | u16(o + 2) << 16; };
   const uint64_t offset = u32(10), hsz = u32(14);
+  if (n < 18 || n < 14 + hsz)  // stb reads missing header bytes as 0 and sizes its output first
+    return Status::Errorf("%s: truncated BMP: its header is %llu bytes, the file has %zu", label.c_str(),
+                          (unsigned long long)(14 + hsz), n);
   const uint32_t bpp = hsz == 12 ? u16(24) : u16(28);
   const uint32_t compress = hsz == 12 || n < 34 ? 0 : u32(30);
-  if (compress != 0 && compress != 3) return Status::Ok();  // RLE: stb checks its runs
-  if (bpp == 0 || bpp > 32) return Status::Ok();
+  if (compress == 1 || compress == 2) return Status::Ok();  // RLE: stb refuses it ("BMP RLE")
+  // any other value is read by stb as uncompressed rows (BI_RGB, BI_BITFIELDS and the rest)
+  // stb sizes its output before it refuses a bit depth it does not read: refuse those first
+  if (bpp != 1 && bpp != 4 && bpp != 8 && bpp != 16 && bpp != 24 && bpp != 32)
+    return Status::Errorf("%s: corrupt or unsupported BMP (%u bits per pixel; 1, 4, 8, 16, 24 or 32 are read)",
+                          label.c_str(), bpp);
   const uint64_t stride = ((uint64_t(w) * bpp + 31) / 32) * 4, need = offset + stride * uint64_t(h);
   if (need > n)
     return Status::Errorf("%s: truncated BMP: %dx%d at %u bits per pixel needs %llu bytes (pixel data from byte "
