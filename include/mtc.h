@@ -83,10 +83,11 @@ typedef struct mtc_result {
 
 /* Fills CFG with the defaults (models_dir "models", or "embedded:" in an EMBED=1 build, body_net "full", threads 1, hands, face, video, track). */
 void mtc_config_init(mtc_config* cfg);
-/* NULL on failure, with a message naming the file/net/value in ERR (ERR_SIZE bytes, may be 0). */
+/* NULL on failure, with a message naming the file/net/value in ERR (ERR_SIZE bytes, may be 0); out
+ * of memory or a worker thread that cannot be started is such a failure (no exception escapes). */
 mtc_context* mtc_create(const mtc_config* cfg, char* err, size_t err_size);
 /* One frame. Returns 0 on success (res->person says whether anybody was found), -1 on error
- * (mtc_last_error). Allocation-free. */
+ * (mtc_last_error), out of memory included: no exception escapes. Allocation-free. */
 int mtc_process(mtc_context* ctx, const uint8_t* rgb, size_t stride_bytes, int frame_index, mtc_result* res);
 /* Forget tracking state and the shared shape (a new clip). */
 void mtc_reset(mtc_context* ctx);

@@ -80,10 +80,15 @@ static mtc_context* create_(const mtc_config* cfg, char* err, size_t err_size) {
     set_err(err, err_size, "mtc_create: out of memory");
     return nullptr;
   }
+  struct Guard {  // destroys CTX on every early return and on a throw (caught in mtc_create)
+    mtc_context* c;
+    ~Guard() {
+      if (c) mtc_destroy(c);
+    }
+  } guard{ctx};
   ctx->pool = new (std::nothrow) mtc::ThreadPool(cfg->threads);
   if (!ctx->pool || !ctx->pool->status().ok()) {
     set_err(err, err_size, ctx->pool ? "mtc_create: " + ctx->pool->status().message() : "mtc_create: out of memory");
-    mtc_destroy(ctx);
     return nullptr;
   }
   mtc::capture::CaptureOptions o;
@@ -103,11 +108,16 @@ static mtc_context* create_(const mtc_config* cfg, char* err, size_t err_size) {
   }
   if (!st.ok()) {
     set_err(err, err_size, st.message());
-    mtc_destroy(ctx);
     return nullptr;
   }
-  ctx->frame.reserve(cfg->width, cfg->height, 3);
-  ctx->error.reserve(2048);
+  try {
+    ctx->frame.reserve(cfg->width, cfg->height, 3);
+    ctx->error.reserve(2048);
+  } catch (const std::bad_alloc&) {
+    set_err(err, err_size, "mtc_create: out of memory for the frame buffer");
+    return nullptr;
+  }
+  guard.c = nullptr;
   return ctx;
 }
 

@@ -39,9 +39,9 @@ struct Loop;
 // at a time. While it has no job it serves POOL23 (stage 3's pool) as a guest, and while the
 // caller waits for it in wait(), the caller serves POOL1 (stage 1's): each side lends its idle
 // time to the other's parallel loops (a pool that is null or does not allow guests: the side
-// just sleeps). Signals: SIGINT/SIGTERM are blocked in the caller while this thread exists and
-// left as they were here, so they interrupt a blocking read of stdin, which happens here. The
-// same for every signal `mtc capture` handles as a stop (kStopSignals).
+// just sleeps). Signals: the ones `mtc capture` takes as a stop (kStopSignals) are blocked in
+// the caller while this thread exists and left as they were here, so they interrupt a blocking
+// read of stdin, which happens here.
 class FrontThread {
  public:
   FrontThread(Capture* cap, Loop* loop, ThreadPool* pool1, ThreadPool* pool23)
