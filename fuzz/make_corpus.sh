@@ -29,7 +29,7 @@ ff -i "$video" -frames:v 2 -vf "scale=24:16" -c:v mjpeg -q:v 8 -an -write_index 
 # fuzz/fuzz_lies.cpp seeds: a 5-byte prefix (format, claimed width - 1, height - 1 as u16 LE)
 # before a real seed above; the harness writes the claimed size into the file's header.
 mkdir -p "$out/lies"
-pre() { printf "\\x%02x\\x%02x\\x%02x\\x%02x\\x%02x" "$@" | xargs -0 printf; }
+pre() { for b in "$@"; do printf "\\$(printf %03o "$b")"; done; }
 { pre 0 0xff 0x1f 0xff 0x1f; cat "$out/image/astronaut_24x16.png"; } > "$out/lies/png_claims_8192x8192.bin"
 { pre 1 0xff 0x3f 0xff 0x0f; cat "$out/image/astronaut_24x16.jpg"; } > "$out/lies/jpeg_claims_16384x4096.bin"
 { pre 2 0xff 0x0f 0xff 0x0f; cat "$out/image/astronaut_24x16.bmp"; } > "$out/lies/bmp_claims_4096x4096.bin"
