@@ -8,6 +8,9 @@
 // With the contact column (header "...,u,v,contact"): 1 / 0 on the ankle (heel) and toe rows,
 // whether that sole point touches the floor this frame (capture/world_frame.h,
 // FootContactDetector), empty on the other joints.
+// A value that is not finite is written as an empty field: u,v of a joint at or behind the
+// camera's plane (z <= 0, no projection) read "...,z,," ; x,y,z are finite in every fitted frame,
+// and would be empty the same way otherwise. No row holds "nan" or "inf".
 #pragma once
 #include <string>
 #include <vector>
