@@ -612,7 +612,7 @@ std::string q(const std::string& s) { return "'" + s + "'"; }
 std::string mtc_capture() { return q(mtc_bin()) + " capture --models " + q(models_dir()) + " "; }
 
 // Outputs of a capture folder checked whole: every params.jsonl line parses (frames consecutive),
-// every joints.csv row has its 9 fields and each frame its 62 rows, motion.bvh / motion.glb are
+// every joints.csv row has the header's 9 (10 with contacts) fields and each frame its 62 rows, motion.bvh / motion.glb are
 // complete (BVH: MOTION, "Frames: N" with N motion lines; GLB: magic, header length = file size,
 // its JSON chunk parses) or absent, and no .tmp is left. Returns the params.jsonl line count.
 int check_outputs_whole(const std::string& dir, bool want_motion) {
@@ -620,13 +620,17 @@ int check_outputs_whole(const std::string& dir, bool want_motion) {
   const int lines = valid_jsonl_lines(dir + "/params.jsonl");
   const std::string csv = slurp(dir + "/joints.csv");
   CHECK_MESSAGE((csv.empty() || csv.back() == '\n'), "joints.csv: the last row is cut");
-  int rows = 0;
+  int rows = 0, header_commas = -1;
   for (size_t a = 0; a < csv.size();) {
     size_t b = csv.find('\n', a);
     if (b == std::string::npos) b = csv.size();
     int commas = 0;
     for (size_t i = a; i < b; ++i) commas += csv[i] == ',';
-    CHECK_MESSAGE(commas == 8, "joints.csv row " << rows << " has " << commas + 1 << " fields");
+    if (header_commas < 0) {  // 9 fields, or 10 with the world frame's contact column
+      header_commas = commas;
+      CHECK_MESSAGE((commas == 8 || commas == 9), "joints.csv header has " << commas + 1 << " fields");
+    }
+    CHECK_MESSAGE(commas == header_commas, "joints.csv row " << rows << " has " << commas + 1 << " fields");
     CHECK(csv.compare(a, b - a, "nan") != 0);
     ++rows;
     a = b + 1;
@@ -969,32 +973,24 @@ TEST_CASE("issue 22: out of memory and thread limits end the run with a message,
   CHECK_MESSAGE((out.find("out of memory") != std::string::npos || out.find("memory budget") != std::string::npos ||
                  out.find("cannot start") != std::string::npos),
                 out);
-  // the C API under a capped address space: mtc_create returns NULL with a message
-  bool capped = false;
-  const std::string mdir = models_dir();
-  const std::string m = in_capped_child(
-      [&] {
-        struct rlimit rl;
-        getrlimit(RLIMIT_AS, &rl);
-        rl.rlim_cur = vm_bytes() + (24u << 20);
-        setrlimit(RLIMIT_AS, &rl);
-        mtc_config cfg;
-        mtc_config_init(&cfg);
-        cfg.width = 640;
-        cfg.height = 480;
-        cfg.models_dir = mdir.c_str();
-        char err[512] = {0};
-        mtc_context* ctx = mtc_create(&cfg, err, sizeof err);
-        if (ctx) {
-          mtc_destroy(ctx);
-          return Status::Ok();
-        }
-        return Status::Error(err);
-      },
-      &capped);
-  INFO(m);
-  CHECK(m.find("child died") == std::string::npos);
-  CHECK(m.find("out of memory") != std::string::npos);
+  // the C API under a capped address space, in a fresh process (examples/capture_example.c: a
+  // forked child of this test binary would reuse the heap earlier cases freed, so a cap relative
+  // to its size need not bite): mtc_create returns NULL with a message naming out of memory
+  {
+    const std::string ex = mtc_bin().substr(0, mtc_bin().rfind('/')) + "/examples/capture_example";
+    REQUIRE_MESSAGE(access(ex.c_str(), X_OK) == 0, ex << " is missing (make test builds it)");
+    const std::string ppm = d / "frame.ppm";
+    {
+      std::ofstream f(ppm, std::ios::binary);
+      f << "P6\n640 480\n255\n" << std::string(640 * 480 * 3, '\0');
+    }
+    int erc = 0;
+    const std::string eout = bash("ulimit -v 60000; " + q(ex) + " " + q(models_dir()) + " " + q(ppm), &erc);
+    INFO(eout);
+    CHECK(erc == 1);  // not 134 (abort) or 139
+    CHECK(eout.find("mtc_create") != std::string::npos);
+    CHECK(eout.find("out of memory") != std::string::npos);
+  }
   // --threads 2 with no thread to be had (an unprivileged user under ulimit -u 1): exit 1, message
   if (geteuid() == 0) {
     REQUIRE(::chmod(d.path.c_str(), 0777) == 0);
