@@ -1,0 +1,392 @@
+// tools/e2e/score.cpp — `e2e score`: the four systems on the rendered frames, the metrics of
+// tools/e2e/metrics.h per frame and per condition, one table printed and the same as JSON.
+//   holistic   MediaPipe Holistic itself (CPU), its world landmarks (tools/e2e/holistic.sh)
+//   body_world BlazePose's world landmarks inside mtc's stage 1 (measure::Measurements::body_world)
+//   mtc_s2     mtc stages 1-2 per frame (video warm starts, no stage 3)
+//   mtc_s3     mtc stages 1-3 on the clip
+// mtc runs with the true focal length (CaptureOptions::focal_px), as a user who knows the camera.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "capture/capture.h"
+#include "core/thread_pool.h"
+#include "gt.h"
+#include "io/image_codec.h"
+#include "metrics.h"
+#include "model/body_model.h"
+
+using namespace mtc;
+using namespace mtc::e2e;
+namespace M = mtc::model;
+
+namespace {
+
+int fail(const std::string& msg) {
+  std::fprintf(stderr, "e2e score: %s\n", msg.c_str());
+  return 1;
+}
+
+constexpr int kSystems = 4;
+const char* const kSystemNames[kSystems] = {"holistic", "body_world", "mtc_s2", "mtc_s3"};
+
+// Holistic's landmarks of one clip (tools/e2e/holistic_drive.js): per frame
+//   frame INDEX
+//   pose N / pose_world N / left_hand N / right_hand N, each followed by N rows "x y z visibility"
+//   (image px, z scaled like x; world in metres)
+struct HolisticFrame {
+  std::vector<double> pose, world, hand[2];  // 4 numbers per landmark
+};
+Status read_holistic(const std::string& path, std::vector<HolisticFrame>* out) {
+  std::ifstream in(path);
+  if (!in) return Status::Error(path + ": cannot open (run tools/e2e/holistic.sh)");
+  std::string key;
+  int idx = -1;
+  while (in >> key) {
+    if (key == "#") {
+      std::getline(in, key);
+      continue;
+    }
+    if (key == "frame") {
+      in >> idx;
+      if (idx < 0 || idx > 100000) return Status::Error(path + ": bad frame index");
+      if (int(out->size()) <= idx) out->resize(idx + 1);
+      continue;
+    }
+    int n = 0;
+    in >> n;
+    if (!in || idx < 0 || n < 0 || n > 1000) return Status::Error(path + ": bad block '" + key + "'");
+    std::vector<double>* v = key == "pose" ? &(*out)[idx].pose : key == "pose_world" ? &(*out)[idx].world
+                           : key == "left_hand" ? &(*out)[idx].hand[0] : key == "right_hand" ? &(*out)[idx].hand[1] : nullptr;
+    std::vector<double> tmp(4 * size_t(n));
+    for (double& x : tmp) in >> x;
+    if (!in) return Status::Error(path + ": truncated block '" + key + "'");
+    if (v) *v = tmp;
+  }
+  return Status::Ok();
+}
+
+std::string bin_dist(double d) { return d < 3 ? "dist <3m" : d < 5 ? "dist 3-5m" : "dist >=5m"; }
+std::string bin_az(double a) {
+  const double x = std::fabs(a);
+  return x <= 45 ? "az front" : x <= 135 ? "az side" : "az back";
+}
+std::string bin_el(double e) { return e < 15 ? "el <15" : e < 30 ? "el 15-30" : "el >=30"; }
+
+std::vector<std::string> groups_of(const GtClip& c, const GtFrame& g) {
+  const std::string p = c.part + "/";
+  char res[32];
+  std::snprintf(res, sizeof res, "%dx%d", c.width, c.height);
+  return {"all", c.part, p + bin_dist(g.distance_m), p + bin_az(g.azimuth_deg), p + bin_el(g.elevation_deg),
+          p + (g.partial ? "partial" : "whole body"), p + (g.occluded ? "occluded" : "unoccluded"), p + res};
+}
+
+Truth truth_of(const GtFrame& g) {
+  Truth t;
+  for (int j = 0; j < kCommon; ++j) {
+    const int o = kCommonJoints[j][0];
+    for (int k = 0; k < 3; ++k) t.body[j][k] = g.joints[o][k];
+    t.uv[j][0] = g.uv[o][0], t.uv[j][1] = g.uv[o][1];
+    t.vis[j] = g.vis[o];
+  }
+  for (int h = 0; h < 2; ++h) {
+    const int w = h == 0 ? M::kWristL : M::kWristR, b = h == 0 ? M::kHandL : M::kHandR;
+    for (int k = 0; k < 3; ++k) t.hand[h][0][k] = g.joints[w][k];
+    for (int q = 0; q < 20; ++q)
+      for (int k = 0; k < 3; ++k) t.hand[h][1 + q][k] = g.joints[b + q][k];
+  }
+  t.box_h = std::max(1.0, g.box[3] - g.box[1]);
+  return t;
+}
+
+void params_of(const capture::FrameResult& r, M::Params* p) {
+  *p = M::Params();
+  std::memcpy(p->theta, r.theta, sizeof p->theta);
+  for (int k = 0; k < r.num_shape && k < M::kMaxShape; ++k) p->phi[k] = r.phi[k];
+  for (int k = 0; k < r.num_expr && k < M::kMaxExpr; ++k) p->sigma[k] = r.sigma[k];
+  std::memcpy(p->t, r.t, sizeof p->t);
+}
+
+// PVE (depth-aligned, root-aligned) and the expression error of an mtc frame, mm.
+struct MeshScorer {
+  const M::BodyModel* m = nullptr;
+  M::Evaluator ev;
+  std::vector<double> vp, vg;
+  void score(const capture::FrameResult& r, const GtFrame& g, Pred* p) {
+    M::Params pp;
+    params_of(r, &pp);
+    const int V = m->num_vertices();
+    vp.resize(3 * size_t(V)), vg.resize(3 * size_t(V));
+    ev.vertices(pp, vp.data(), nullptr, 0, nullptr);
+    ev.vertices(g.psi, vg.data(), nullptr, 0, nullptr);
+    double rp[3], rg[3];
+    for (int k = 0; k < 3; ++k) rp[k] = 0.5 * (r.joints3d[1][k] + r.joints3d[2][k]), rg[k] = 0.5 * (g.joints[1][k] + g.joints[2][k]);
+    const double s = rp[2] > 1e-6 ? rg[2] / rp[2] : 1.0;
+    double e = 0;
+    for (int v = 0; v < V; ++v) {
+      double d2 = 0;
+      for (int k = 0; k < 3; ++k) d2 += std::pow(s * (vp[3 * v + k] - rp[k]) - (vg[3 * v + k] - rg[k]), 2);
+      e += std::sqrt(d2);
+    }
+    p->pve_mm = 1000 * e / V;
+    const int F = m->num_expr_vertices(), E = m->num_expr();
+    double ee = 0;
+    for (int i = 0; i < F; ++i) {
+      double d[3] = {0, 0, 0};
+      for (int k = 0; k < E; ++k) {
+        const double ds = pp.sigma[k] - g.psi.sigma[k];
+        if (ds == 0) continue;
+        const float* b = m->expr_basis() + (size_t(k) * F + i) * 3;
+        for (int a = 0; a < 3; ++a) d[a] += ds * b[a];
+      }
+      ee += std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    }
+    p->expr_mm = F ? 1000 * ee / F : -1;
+  }
+};
+
+Pred pred_mtc(const capture::FrameResult& r) {
+  Pred p;
+  p.found = r.person;
+  if (!p.found) return p;
+  p.camera_frame = true, p.has_uv = true;
+  for (int j = 0; j < kCommon; ++j) {
+    const int o = kCommonJoints[j][0];
+    for (int k = 0; k < 3; ++k) p.body[j][k] = r.joints3d[o][k];
+    p.uv[j][0] = r.joints2d[o][0], p.uv[j][1] = r.joints2d[o][1];
+  }
+  for (int h = 0; h < 2; ++h) {
+    p.has_hand[h] = r.seen[1 + h];
+    const int w = h == 0 ? M::kWristL : M::kWristR, b = h == 0 ? M::kHandL : M::kHandR;
+    for (int k = 0; k < 3; ++k) p.hand[h][0][k] = r.joints3d[w][k];
+    for (int q = 0; q < 20; ++q)
+      for (int k = 0; k < 3; ++k) p.hand[h][1 + q][k] = r.joints3d[b + q][k];
+  }
+  return p;
+}
+
+Pred pred_world(const measure::Measurements& m) {
+  Pred p;
+  p.found = m.body_found;
+  if (!p.found) return p;
+  p.has_uv = true;
+  for (int j = 0; j < kCommon; ++j) {
+    const int b = kCommonJoints[j][1];
+    p.body[j][0] = m.body_world[b].x, p.body[j][1] = m.body_world[b].y, p.body[j][2] = m.body_world[b].z;
+    p.uv[j][0] = m.body[b].x, p.uv[j][1] = m.body[b].y;
+  }
+  for (int h = 0; h < 2; ++h) {
+    p.has_hand[h] = m.hand[h].found;
+    for (int q = 0; q < 21; ++q)
+      p.hand[h][q][0] = m.hand[h].world[q].x, p.hand[h][q][1] = m.hand[h].world[q].y, p.hand[h][q][2] = m.hand[h].world[q].z;
+  }
+  return p;
+}
+
+Pred pred_holistic(const HolisticFrame& f) {
+  Pred p;
+  p.found = f.world.size() >= 4 * 33 && f.pose.size() >= 4 * 33;
+  if (!p.found) return p;
+  p.has_uv = true;
+  for (int j = 0; j < kCommon; ++j) {
+    const int b = kCommonJoints[j][1];
+    for (int k = 0; k < 3; ++k) p.body[j][k] = f.world[4 * b + k];
+    p.uv[j][0] = f.pose[4 * b], p.uv[j][1] = f.pose[4 * b + 1];
+  }
+  for (int h = 0; h < 2; ++h) {
+    p.has_hand[h] = f.hand[h].size() >= 4 * 21;
+    if (p.has_hand[h])
+      for (int q = 0; q < 21; ++q)
+        for (int k = 0; k < 3; ++k) p.hand[h][q][k] = f.hand[h][4 * q + k];
+  }
+  return p;
+}
+
+std::string jnum(double v, int prec = 2) {
+  if (!std::isfinite(v)) return "null";
+  char b[48];
+  std::snprintf(b, sizeof b, "%.*f", prec, v);
+  return b;
+}
+std::string cell(double v, int prec = 1) { return std::isfinite(v) ? jnum(v, prec) : "-"; }
+
+}  // namespace
+
+int cmd_score(int argc, char** argv) {
+  std::string data, frames, holistic, json_out, models = "models";
+  int threads = 2;
+  bool per_frame = false, no_track = false;
+  for (int i = 2; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--per-frame") { per_frame = true; continue; }
+    if (a == "--no-track") { no_track = true; continue; }
+    if (i + 1 >= argc) return fail("option " + a + " needs a value");
+    const std::string v = argv[++i];
+    if (a == "--data") data = v;
+    else if (a == "--frames") frames = v;
+    else if (a == "--holistic") holistic = v;
+    else if (a == "--json") json_out = v;
+    else if (a == "--models") models = v;
+    else if (a == "--threads") threads = std::atoi(v.c_str());
+    else return fail("unknown option " + a);
+  }
+  if (data.empty()) return fail("needs --data DIR (e2e gen's output)");
+  if (frames.empty()) frames = data;
+  std::vector<std::string> clips;
+  {
+    std::ifstream in(data + "/clips.txt");
+    if (!in) return fail(data + "/clips.txt: cannot open (run e2e gen)");
+    std::string line;
+    while (std::getline(in, line))
+      if (!line.empty()) clips.push_back(line.substr(0, line.find(' ')));
+  }
+  M::BodyModel model;
+  Status st = M::BodyModel::load_file(models + "/body.mtcmodel", &model);
+  if (!st.ok()) return fail(st.message());
+  MeshScorer ms;
+  ms.m = &model;
+  if (!(st = ms.ev.init(&model)).ok()) return fail(st.message());
+  ThreadPool pool(threads);
+  std::map<std::string, Acc> acc[kSystems];
+  std::vector<std::string> group_order;
+  std::string frames_json;
+  long total = 0;
+  for (const std::string& name : clips) {
+    GtClip gt;
+    if (!(st = read_gt(data + "/" + name + "/gt.txt", &gt)).ok()) return fail(st.message());
+    const int N = int(gt.frames.size());
+    std::vector<ImageU8> img(N);
+    for (int f = 0; f < N; ++f) {
+      const std::string p = frames + "/" + name + "/" + gt.frames[f].image;
+      if (!(st = io::read_image(p, &img[f])).ok()) return fail(st.message());
+      if (img[f].width() != gt.width || img[f].height() != gt.height || img[f].channels() != 3)
+        return fail(p + ": expected " + std::to_string(gt.width) + "x" + std::to_string(gt.height) + " RGB");
+    }
+    std::vector<std::vector<Pred>> preds(kSystems, std::vector<Pred>(N));
+    std::vector<HolisticFrame> hol;
+    if (!holistic.empty()) {
+      if (!(st = read_holistic(holistic + "/" + name + ".txt", &hol)).ok()) return fail(st.message());
+      for (int f = 0; f < N && f < int(hol.size()); ++f) preds[0][f] = pred_holistic(hol[f]);
+    }
+    capture::FrameResult* r = new capture::FrameResult;
+    for (int run = 0; run < 2; ++run) {
+      if (run == 1 && no_track) break;
+      capture::CaptureOptions co;
+      co.models_dir = models;
+      co.track = run == 1;
+      co.video = true;
+      co.fps = gt.fps;
+      co.focal_px = gt.focal_px;
+      capture::Capture cap;
+      if (!(st = cap.init(co, gt.width, gt.height, &pool)).ok()) return fail(st.message());
+      for (int f = 0; f < N; ++f) {
+        if (!(st = cap.process(img[f], f, r)).ok()) return fail(name + ": " + st.message());
+        Pred p = pred_mtc(*r);
+        if (r->person) ms.score(*r, gt.frames[f], &p);
+        preds[2 + run][f] = p;
+        if (run == 0) preds[1][f] = pred_world(cap.measurements());
+      }
+    }
+    delete r;
+    std::vector<Truth> truth(N);
+    for (int f = 0; f < N; ++f) truth[f] = truth_of(gt.frames[f]);
+    if (std::getenv("E2E_DEBUG"))  // root-aligned joints of every system next to the truth, frame 0
+      for (int j = 0; j < kCommon; ++j) {
+        double rg[3], rp[3];
+        root_of(truth[0].body, rg);
+        std::fprintf(stderr, "%2d gt %7.3f %7.3f %7.3f", kCommonJoints[j][0], truth[0].body[j][0] - rg[0], truth[0].body[j][1] - rg[1],
+                     truth[0].body[j][2] - rg[2]);
+        for (int s = 1; s < kSystems; ++s) {
+          root_of(preds[s][0].body, rp);
+          std::fprintf(stderr, " | %s %7.3f %7.3f %7.3f", kSystemNames[s], preds[s][0].body[j][0] - rp[0], preds[s][0].body[j][1] - rp[1],
+                       preds[s][0].body[j][2] - rp[2]);
+        }
+        std::fprintf(stderr, "\n");
+      }
+    for (int f = 0; f < N; ++f) {
+      const std::vector<std::string> gs = groups_of(gt, gt.frames[f]);
+      for (const std::string& g : gs)
+        if (std::find(group_order.begin(), group_order.end(), g) == group_order.end()) group_order.push_back(g);
+      std::string fj;
+      for (int s = 0; s < kSystems; ++s) {
+        if (s == 0 && holistic.empty()) continue;
+        if (s == 3 && no_track) continue;
+        const FrameScores fs = score_frame(preds[s][f], truth[f]);
+        double accel = NAN;
+        if (f > 0 && f + 1 < N && preds[s][f - 1].found && preds[s][f].found && preds[s][f + 1].found) {
+          const Pred* p3[3] = {&preds[s][f - 1], &preds[s][f], &preds[s][f + 1]};
+          const Truth* g3[3] = {&truth[f - 1], &truth[f], &truth[f + 1]};
+          accel = accel_error(p3, g3);
+        }
+        for (const std::string& g : gs) {
+          Acc& a = acc[s][g];
+          a.add_frame(preds[s][f].found, fs);
+          a.add(4, accel);
+        }
+        if (per_frame) {
+          fj += std::string(fj.empty() ? "" : ", ") + "\"" + kSystemNames[s] + "\": {\"found\": " + (preds[s][f].found ? "true" : "false") +
+                ", \"mpjpe_da_mm\": " + jnum(fs.mpjpe_da) + ", \"pa_mpjpe_mm\": " + jnum(fs.pa) + ", \"err2d_px\": " + jnum(fs.e2d) +
+                ", \"accel_mm_f2\": " + jnum(accel) + "}";
+        }
+      }
+      if (per_frame) {
+        const GtFrame& g = gt.frames[f];
+        frames_json += std::string(frames_json.empty() ? "" : ",\n") + "    {\"clip\": \"" + name + "\", \"frame\": " + std::to_string(f) +
+                       ", \"part\": \"" + gt.part + "\", \"azimuth\": " + jnum(g.azimuth_deg, 1) + ", \"elevation\": " +
+                       jnum(g.elevation_deg, 1) + ", \"distance\": " + jnum(g.distance_m) + ", \"person_px\": " + jnum(g.person_px, 0) +
+                       ", \"partial\": " + (g.partial ? "true" : "false") + ", \"occluded\": " + (g.occluded ? "true" : "false") + ", " + fj + "}";
+      }
+    }
+    total += N;
+    std::fprintf(stderr, "e2e score: %s done (%d frames, %s)\n", name.c_str(), N, gt.part.c_str());
+  }
+  // table
+  std::printf("e2e: %ld frames, %zu clips; 12 common body joints (docs/e2e.md); mm unless noted\n", total, clips.size());
+  std::printf("%-28s %-10s %5s %7s %7s %7s %6s %7s %7s %6s %5s %6s\n", "group", "system", "det%", "MPJPE-DA", "MPJPE-RA", "PA-MPJPE",
+              "PVE", "accel", "hand-PA", "2D px", "PCK", "expr");
+  for (const std::string& g : group_order) {
+    for (int s = 0; s < kSystems; ++s) {
+      auto it = acc[s].find(g);
+      if (it == acc[s].end()) continue;
+      const Acc& a = it->second;
+      std::printf("%-28s %-10s %5.0f %8s %8s %8s %6s %7s %7s %6s %5s %6s\n", g.c_str(), kSystemNames[s], 100 * a.det(),
+                  cell(a.mean(0)).c_str(), cell(a.mean(1)).c_str(), cell(a.mean(2)).c_str(), cell(a.mean(3)).c_str(),
+                  cell(a.mean(4), 2).c_str(), cell(a.mean(5)).c_str(), cell(a.mean(6)).c_str(), cell(a.mean(7), 2).c_str(),
+                  cell(a.mean(8), 2).c_str());
+    }
+  }
+  if (!json_out.empty()) {
+    std::string js = "{\n  \"frames\": " + std::to_string(total) + ",\n  \"groups\": {\n";
+    bool first_g = true;
+    for (const std::string& g : group_order) {
+      js += std::string(first_g ? "" : ",\n") + "    \"" + g + "\": {";
+      first_g = false;
+      bool first_s = true;
+      for (int s = 0; s < kSystems; ++s) {
+        auto it = acc[s].find(g);
+        if (it == acc[s].end()) continue;
+        const Acc& a = it->second;
+        js += std::string(first_s ? "" : ", ") + "\"" + kSystemNames[s] + "\": {\"frames\": " + std::to_string(a.frames) +
+              ", \"detection\": " + jnum(a.det(), 4);
+        first_s = false;
+        for (int m = 0; m < Acc::kN; ++m) js += std::string(", \"") + kMetricNames[m] + "\": " + jnum(a.mean(m), 3);
+        js += "}";
+      }
+      js += "}";
+    }
+    js += "\n  }";
+    if (per_frame) js += ",\n  \"per_frame\": [\n" + frames_json + "\n  ]";
+    js += "\n}\n";
+    FILE* f = std::fopen(json_out.c_str(), "w");
+    if (!f || std::fwrite(js.data(), 1, js.size(), f) != js.size() || std::fclose(f) != 0) return fail(json_out + ": cannot write");
+    std::printf("wrote %s\n", json_out.c_str());
+  }
+  return 0;
+}
