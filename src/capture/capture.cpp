@@ -4,6 +4,7 @@
 #include <time.h>
 
 #include <chrono>
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <map>
@@ -92,6 +93,22 @@ Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPoo
                             kJointNames[p]);
   }
   if (!use_body_) build_proxy_mesh();
+  // Plausibility: the body prior's score on the CMU frames held out of its training set.
+  prior_max_ = 0;
+  if (use_body_) {
+    const fit::PriorDef pd = src_->body_prior();
+    double th[fit::kMaxParams] = {};
+    for (int i = 0; i < body_.num_holdout() && pd.dim == 63; ++i) {
+      for (int d = 0; d < 63; ++d) th[3 + d] = body_.holdout_theta()[63 * size_t(i) + d];
+      double sc = 0;
+      for (int r = 0; r < pd.dim; ++r) {
+        double acc = 0;
+        for (int c = 0; c < pd.dim; ++c) acc += pd.A[r * pd.dim + c] * (th[pd.first_dof + c] - pd.mean[c]);
+        sc += acc * acc;
+      }
+      prior_max_ = std::max(prior_max_, sc);
+    }
+  }
   // Stage 3 (Sec. 3.4): on video with the body model; it plans its buffers for this frame size.
   track_on_ = opt.track && opt.video && use_body_;
   if (track_on_) {
@@ -118,6 +135,60 @@ void Capture::reset() {
   shape_count_ = 0;
   have_prev_ = false;
   have_track_prev_ = false;
+  last_root_frame_ = -1;
+}
+
+// Bits of kImplausible* for stage 2's fit psi_ of FF (capture.h). Allocation-free.
+int Capture::implausible_(const fit::FitFrame& ff, const fit::FitReport& rep, int frame_index) {
+  const fit::Layout& L = src_->layout();
+  int bad = 0;
+  // prior score and joint limits (body model: joints 1..21)
+  const fit::PriorDef pd = src_->body_prior();
+  if (use_body_ && prior_max_ > 0 && pd.dim > 0) {
+    double sc = 0;
+    for (int r = 0; r < pd.dim; ++r) {
+      double acc = 0;
+      for (int c = 0; c < pd.dim; ++c) acc += pd.A[r * pd.dim + c] * (psi_[pd.first_dof + c] - pd.mean[c]);
+      sc += acc * acc;
+    }
+    if (sc > kPriorScoreFactor * prior_max_) bad |= kImplausiblePrior;
+    for (int d = 3; d < 3 * model::kNumBodyJoints; ++d)
+      if (psi_[d] < body_.limit_lo()[d] - kLimitMarginRad || psi_[d] > body_.limit_hi()[d] + kLimitMarginRad) {
+        bad |= kImplausibleLimits;
+        break;
+      }
+  }
+  // the detected torso (measured mid-hip -> mid-shoulder, px) against the fitted one
+  const int ids[4] = {L.kp_shoulder[0], L.kp_shoulder[1], L.kp_hip[0], L.kp_hip[1]};
+  bool measured = true;
+  for (int k : ids) measured = measured && ff.kp_conf[k] > 0;
+  if (measured) {
+    double X[12], uv[4][2];
+    src_->keypoints(psi_, ids, 4, X, nullptr);
+    bool front = true;
+    for (int k = 0; k < 4; ++k) {
+      front = front && X[3 * k + 2] > 1e-6;
+      if (front) cam_.project(&X[3 * k], uv[k]);
+    }
+    const double mx = 0.5 * (ff.kp[ids[0]][0] + ff.kp[ids[1]][0]) - 0.5 * (ff.kp[ids[2]][0] + ff.kp[ids[3]][0]);
+    const double my = 0.5 * (ff.kp[ids[0]][1] + ff.kp[ids[1]][1]) - 0.5 * (ff.kp[ids[2]][1] + ff.kp[ids[3]][1]);
+    const double torso = std::hypot(mx, my);
+    if (!front) {
+      bad |= kImplausibleUpsideDown;
+    } else if (torso > 1) {
+      const double fx = 0.5 * (uv[0][0] + uv[1][0]) - 0.5 * (uv[2][0] + uv[3][0]);
+      const double fy = 0.5 * (uv[0][1] + uv[1][1]) - 0.5 * (uv[2][1] + uv[3][1]);
+      if (fx * mx + fy * my < 0) bad |= kImplausibleUpsideDown;
+      if (rep.rms_reproj_px > kReprojTorsoFraction * torso) bad |= kImplausibleReproj;
+    }
+  }
+  // root speed against the previous frame's written pelvis
+  if (opt_.video && last_root_frame_ >= 0 && last_root_frame_ == frame_index - 1 && opt_.fps > 0) {
+    const double* t = psi_ + L.col_t();
+    const double d = std::sqrt(std::pow(t[0] - last_root_[0], 2) + std::pow(t[1] - last_root_[1], 2) + std::pow(t[2] - last_root_[2], 2));
+    if (d * opt_.fps > kMaxRootSpeed) bad |= kImplausibleRootSpeed;
+  }
+  return bad;
 }
 
 void Capture::build_proxy_mesh() {
@@ -386,6 +457,36 @@ Status Capture::fit_stage2_(int frame_index, std::chrono::steady_clock::time_poi
     }
   }
   if (!st.ok()) return Status::Errorf("frame %d: stage 2: %s", frame_index, st.message().c_str());
+  // Plausibility (capture.h): an implausible warm fit is re-initialised (a cold fit); a fit still
+  // implausible is rejected: person = false, and the next frame starts cold.
+  int bad = implausible_(fr->ff, rep, frame_index);
+  if (bad && have_prev_) {
+    out->reinitialised = true;
+    out->implausible = bad;
+    for (int d = 0; d < 3 * kJoints; ++d) psi_[d] = 0;
+    st = fitter_.fit_cold(fr->ff, o, psi_, &rep);
+    if (!st.ok()) return Status::Errorf("frame %d: stage 2: %s", frame_index, st.message().c_str());
+    bad = implausible_(fr->ff, rep, frame_index);
+  }
+  // A pose the model itself scores as unlikely (prior, joint limits) is kept but not confident:
+  // the body confidence drops to kImplausibleConfidence. One that contradicts the measurements
+  // (reprojection, torso upside down) or physics (root speed) is rejected.
+  if (bad & (kImplausiblePrior | kImplausibleLimits)) {
+    out->implausible = bad;
+    out->confidence[0] = std::min(out->confidence[0], kImplausibleConfidence);
+  }
+  if (bad & (kImplausibleReproj | kImplausibleUpsideDown | kImplausibleRootSpeed)) {
+    out->implausible = bad;
+    out->person = false;
+    out->rms_reproj_px = rep.rms_reproj_px;
+    have_prev_ = false;
+    last_root_frame_ = -1;
+    out->ms_stage2 = ms_since(t1);
+    out->cpu_stage2 = thread_cpu_ms() - c1;
+    return Status::Ok();
+  }
+  for (int a = 0; a < 3; ++a) last_root_[a] = psi_[L.col_t() + a];
+  last_root_frame_ = frame_index;
   if (shape_count_ < opt_.shape_frames) {
     for (int k = 0; k < S; ++k) phi_sum_[k] += psi_[cphi + k];
     ++shape_count_;

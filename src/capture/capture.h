@@ -84,6 +84,22 @@ struct CaptureOptions {
   int shape_frames = 5;     // frames over which φ is averaged before it is held (Section 3.3.2)
 };
 
+// Why a stage-2 fit is not written as a confident pose (FrameResult::implausible), each measured
+// on the fit's own Ψ and the frame's stage-1 measurements:
+enum : int {
+  kImplausiblePrior = 1,      // body pose prior score (Eq. 3.6) above kPriorScoreFactor x the largest
+                              // score of the prior's held-out CMU frames
+  kImplausibleLimits = 2,     // a body joint angle beyond the model's limits by more than kLimitMarginRad
+  kImplausibleReproj = 4,     // RMS reprojection error above kReprojTorsoFraction x the measured torso (px)
+  kImplausibleUpsideDown = 8, // fitted torso (hips -> shoulders) against the detected one: more than 90 deg
+  kImplausibleRootSpeed = 16, // pelvis faster than kMaxRootSpeed since the previous frame (video)
+};
+constexpr double kPriorScoreFactor = 4.0;
+constexpr double kLimitMarginRad = 0.35;
+constexpr double kReprojTorsoFraction = 0.5;
+constexpr double kMaxRootSpeed = 10.0;  // m/s
+constexpr float kImplausibleConfidence = 0.1f;  // body confidence of a kept implausible pose
+
 // One frame's result. Fixed size; copying it is a memcpy.
 struct FrameResult {
   int frame = 0;
@@ -100,6 +116,12 @@ struct FrameResult {
   float confidence[kParts] = {};     // io::Part order
   bool seen[kParts] = {};
   double rms_reproj_px = 0;
+  // Plausibility of stage 2's fit (Capture::implausible_): bits of kImplausible* of the written
+  // fit (prior, limits: kept with body confidence <= kImplausibleConfidence; reprojection, upside
+  // down, root speed: rejected, person = false) or, with reinitialised and no bit of the final fit,
+  // of the warm fit that a cold one replaced.
+  int implausible = 0;
+  bool reinitialised = false;
   bool tracked = false;              // stage 3 refined this frame (θ, t are Ψ^+)
   int track_vertices = 0;            // F_tex vertices of stage 3
   int track_half_res_flows = 0;      // stage 3's flows at half resolution (track::TrackReport::half_res_flows)
@@ -180,6 +202,7 @@ class Capture {
  private:
   Status check_frame_(const ImageU8& frame, int frame_index) const;
   Status fit_stage2_(int frame_index, std::chrono::steady_clock::time_point t1, FrontResult* fr);
+  int implausible_(const fit::FitFrame& ff, const fit::FitReport& rep, int frame_index);
   void finish_(const double* psi_out, FrameResult* out);  // θ, φ, σ, t, joints of PSI_OUT
   void build_proxy_mesh();
   void to_params(const double* psi, model::Params* p) const;
@@ -209,6 +232,9 @@ class Capture {
   std::vector<float> proxy_uv_;
   std::vector<int> exp_src_;
   bool have_prev_ = false;
+  double prior_max_ = 0;           // plausibility: the largest prior score of the held-out frames
+  double last_root_[3] = {};       // pelvis of the last written frame (camera frame, m)
+  int last_root_frame_ = -1;       // its frame index (-1: none, or not the previous frame)
   // stage 3
   bool track_on_ = false, have_track_prev_ = false;
   track::Tracker tracker_;

@@ -1,9 +1,10 @@
 // tools/e2e/e2e.cpp — the rendered end-to-end benchmark (make eval-e2e, mk/e2e.mk). Not part of mtc.
 //
-//   e2e gen --out DIR [--full] [--bvh-dir DIR | --bvh FILE] [--models DIR]
+//   e2e gen --out DIR [--full | --fixture] [--bvh-dir DIR | --bvh FILE] [--models DIR]
 //     Scenes for Blender and their ground truth: DIR/mesh.bin (topology, UVs, clothing part per
 //     triangle), and per clip DIR/<clip>/{verts.bin, scene.json, gt.txt}. The subset is the fixed
 //     table of gen.h; --full adds the full set (40 clips of 40 frames drawn from a fixed seed).
+//     --fixture: only the clip of tests/test_e2e.cpp's fixture (tools/e2e/make_fixture.sh).
 //     --bvh FILE makes clips of any CMU-named clip instead (held-out part, the conditions of the
 //     subset). Formats: tools/e2e/README.md.
 //   e2e score --data DIR --frames DIR [--holistic DIR] [--json OUT] [--models DIR] [--threads T]
@@ -68,7 +69,7 @@ Status write_bytes(const std::string& path, const void* data, size_t n) {
 // ------------------------------------------------------------------ clothing parts
 // Part of a triangle by the main skinning joint of its vertices (majority): 0 head and neck,
 // 1 hands, 2 torso, 3 upper arms, 4 forearms, 5 hips and thighs, 6 shins, 7 feet, 8 hair
-// (head vertices above the forehead or behind the head's joint).
+// (head vertices above the forehead or behind the head's joint), 9 eyes, 10 brows, 11 lips.
 int part_of_joint(int j) {
   if (j == M::kWristL || j == M::kWristR || j >= M::kHandL) return 1;
   switch (j) {
@@ -81,6 +82,11 @@ int part_of_joint(int j) {
     default: return 2;
   }
 }
+
+struct V3d {
+  double x, y, z;
+};
+double dist(V3d a, V3d b) { return std::sqrt((a.x - b.x) * (a.x - b.x) + (a.y - b.y) * (a.y - b.y) + (a.z - b.z) * (a.z - b.z)); }
 
 std::vector<uint8_t> triangle_parts(const M::BodyModel& m) {
   const int V = m.num_vertices(), T = m.num_triangles();
@@ -97,12 +103,40 @@ std::vector<uint8_t> triangle_parts(const M::BodyModel& m) {
     const float* r = m.rest_vertices() + 3 * size_t(v);
     if (vp[v] == 0 && (r[1] > hy + 0.085 || (r[2] < hz - 0.02 && r[1] > hy - 0.02))) vp[v] = 8;
   }
+  // face features on the head (the body net's detector looks for a face): eyes (9) around
+  // BlazePose's eye keypoints, brows (10) above them, lips (11) along the mouth corners; the
+  // keypoints at rest come from the model's keypoint map (camera axes, pelvis at 0 -> model frame)
+  M::Evaluator ev;
+  if (ev.init(&m).ok()) {
+    const int ids[4] = {2, 5, 9, 10};  // left eye, right eye, mouth left, mouth right
+    double K[12];
+    ev.keypoints(M::Params(), ids, 4, K, nullptr);
+    V3d kp[4];
+    for (int i = 0; i < 4; ++i) kp[i] = {K[3 * i] + J[0], -K[3 * i + 1] + J[1], -K[3 * i + 2] + J[2]};
+    for (int v = 0; v < V; ++v) {
+      if (vp[v] != 0) continue;
+      const float* r = m.rest_vertices() + 3 * size_t(v);
+      const V3d x{r[0], r[1], r[2]};
+      if (x.z < hz) continue;  // front half of the head only
+      for (int e = 0; e < 2; ++e) {
+        if (dist(x, kp[e]) < 0.013) vp[v] = 9;
+        const V3d brow{kp[e].x, kp[e].y + 0.022, kp[e].z};
+        if (dist(x, brow) < 0.009 || dist(x, V3d{brow.x + (e ? -0.009 : 0.009), brow.y, brow.z}) < 0.008) vp[v] = 10;
+      }
+      // lips: near the segment between the mouth corners
+      const V3d a = kp[2], b = kp[3];
+      const V3d ab{b.x - a.x, b.y - a.y, b.z - a.z};
+      const double L2 = ab.x * ab.x + ab.y * ab.y + ab.z * ab.z;
+      const double t = std::clamp(((x.x - a.x) * ab.x + (x.y - a.y) * ab.y + (x.z - a.z) * ab.z) / L2, 0.0, 1.0);
+      if (dist(x, V3d{a.x + t * ab.x, a.y + t * ab.y, a.z + t * ab.z}) < 0.006) vp[v] = 11;
+    }
+  }
   std::vector<uint8_t> tp(T);
   for (int t = 0; t < T; ++t) {
-    int votes[9] = {};
+    int votes[12] = {};
     for (int k = 0; k < 3; ++k) ++votes[vp[m.triangles()[3 * t + k]]];
     int best = 0;
-    for (int p = 1; p < 9; ++p)
+    for (int p = 1; p < 12; ++p)
       if (votes[p] > votes[best]) best = p;
     tp[t] = uint8_t(best);
   }
@@ -302,10 +336,11 @@ std::vector<ClipSpec> full_clips() {
 
 int cmd_gen(int argc, char** argv) {
   std::string out, models = "models", bvh_dir, bvh_file;
-  bool full = false;
+  bool full = false, fixture = false;
   for (int i = 2; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--full") { full = true; continue; }
+    if (a == "--fixture") { fixture = true; continue; }
     if (i + 1 >= argc) return fail("option " + a + " needs a value");
     const std::string v = argv[++i];
     if (a == "--out") out = v;
@@ -325,6 +360,7 @@ int cmd_gen(int argc, char** argv) {
     const std::vector<ClipSpec> f = full_clips();
     clips.insert(clips.end(), f.begin(), f.end());
   }
+  if (fixture) clips = fixture_clips();
   if (!bvh_file.empty()) {  // any CMU-named clip: the held-out conditions of the subset, from its start
     std::vector<ClipSpec> c = subset_clips();
     clips.clear();

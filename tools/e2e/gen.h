@@ -51,5 +51,11 @@ inline std::vector<ClipSpec> subset_clips() {
   return v;
 }
 
+// The clip behind tests/test_e2e.cpp's fixture (fixtures/e2e/, tools/e2e/make_fixture.sh): 3
+// frames at 320x240 of a held-out motion, a three-quarter front view.
+inline std::vector<ClipSpec> fixture_clips() {
+  return {{"t00", "heldout", "01_03.bvh", 600, 3, 25, 8, 2.6, 320, 240, 1.0, 0, false, "sun", "home.jpg", 3001}};
+}
+
 }  // namespace e2e
 }  // namespace mtc

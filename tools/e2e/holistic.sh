@@ -8,6 +8,8 @@ set -euo pipefail
 CLIPS=${1:?usage: holistic.sh CLIPS_TXT FRAMES_DIR OUT_DIR}
 FRAMES=${2:?}
 OUT=${3:?}
+mkdir -p "$OUT"
+CLIPS=$(realpath "$CLIPS"); FRAMES=$(realpath "$FRAMES"); OUT=$(realpath "$OUT")
 HERE=$(cd "$(dirname "$0")" && pwd)
 ROOT=$(cd "$HERE/../.." && pwd)
 W=${W:-$ROOT/build/holistic_peer}

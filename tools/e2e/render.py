@@ -99,16 +99,18 @@ def patterned(name, c1, c2, pattern):
 
 
 d = scene_desc
-skin = principled("skin", d["skin"], 0.5, 0.05)[0]
+skin = principled("skin", d["skin"], 0.5)[0]  # no subsurface: its noise at few samples speckles the skin
 shirt = patterned("shirt", d["shirt"], d["shirt2"], d["pattern"])
 trousers = patterned("trousers", d["trousers"], [0.8 * c for c in d["trousers"]], "noise")
 shoes = principled("shoes", d["shoes"], 0.4)[0]
 hair = principled("hair", d["hair"], 0.7)[0]
-for m in (skin, shirt, trousers, shoes, hair):
+eyes = principled("eyes", [0.03, 0.025, 0.02], 0.2)[0]
+lips = principled("lips", [0.75 * d["skin"][0], 0.5 * d["skin"][1], 0.5 * d["skin"][2]], 0.4)[0]
+for m in (skin, shirt, trousers, shoes, hair, eyes, lips):
     me.materials.append(m)
 # part -> material slot: 0 head/neck, 1 hands, 2 torso, 3 upper arms, 4 forearms, 5 hips/thighs,
-# 6 shins, 7 feet, 8 hair
-slot = {0: 0, 1: 0, 2: 1, 3: 1, 4: 0 if d["short_sleeves"] else 1, 5: 2, 6: 0 if d["shorts"] else 2, 7: 3, 8: 4}
+# 6 shins, 7 feet, 8 hair, 9 eyes, 10 brows, 11 lips
+slot = {0: 0, 1: 0, 2: 1, 3: 1, 4: 0 if d["short_sleeves"] else 1, 5: 2, 6: 0 if d["shorts"] else 2, 7: 3, 8: 4, 9: 5, 10: 4, 11: 6}
 me.polygons.foreach_set("material_index", np.array([slot[int(p)] for p in parts], dtype=np.int32))
 
 
@@ -140,7 +142,7 @@ if d["light"] == "sun":
     sdir = np.array(d["sun_dir"])
     sky.sun_direction = tuple(-sdir / np.linalg.norm(sdir))
     world.node_tree.links.new(sky.outputs["Color"], bg.inputs["Color"])
-    bg.inputs["Strength"].default_value = 0.3 * d["world_strength"]
+    bg.inputs["Strength"].default_value = 0.1 * d["world_strength"]  # the sky model is bright: the sun leads
     sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
     scn.collection.objects.link(sun)
     sun.data.energy = d["sun_energy"]
@@ -178,6 +180,8 @@ scn.cycles.use_adaptive_sampling = False
 scn.cycles.use_denoising = False
 scn.cycles.seed = int(d["seed"]) % 100000
 scn.cycles.max_bounces = 3
+scn.cycles.sample_clamp_direct = 4.0  # no fireflies at a few samples per pixel
+scn.cycles.sample_clamp_indirect = 0.5
 scn.cycles.diffuse_bounces = 2
 scn.cycles.glossy_bounces = 1
 scn.cycles.transmission_bounces = 2

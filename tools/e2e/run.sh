@@ -4,7 +4,7 @@
 #   FULL=1           also the full set (40 clips x 40 frames)
 #   BVH=FILE         clips of any CMU-named BVH instead (the held-out conditions)
 #   E2E_HOLISTIC=0   skip the Holistic peer
-#   E2E_SAMPLES=N    Cycles samples per pixel (default 8; part of the cache key)
+#   E2E_SAMPLES=N    Cycles samples per pixel (default 12; part of the cache key)
 #   E2E_RENDER_ONLY=1  stop after the renders
 # Cache: ${MTC_CACHE:-~/.cache/mtc}/e2e/<sha256 of mesh.bin, verts.bin, scene.json, render.py, the
 # background photo and the sample count>/frame_NNNN.jpg — the same scene never renders twice.
@@ -13,7 +13,7 @@ E2E=${1:?usage: run.sh path/to/e2e OUT_DIR}
 OUT=${2:?usage: run.sh path/to/e2e OUT_DIR}
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 CACHE=${MTC_CACHE:-$HOME/.cache/mtc}/e2e
-SAMPLES=${E2E_SAMPLES:-8}
+SAMPLES=${E2E_SAMPLES:-12}
 command -v blender >/dev/null || bash "$ROOT/tools/deps.sh" blender
 mkdir -p "$OUT" "$CACHE"
 BVH_DIR=$(dirname "$(bash "$ROOT/tools/assets.sh" file 01_01.bvh)")

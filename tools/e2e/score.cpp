@@ -291,6 +291,16 @@ int cmd_score(int argc, char** argv) {
         Pred p = pred_mtc(*r);
         if (r->person) ms.score(*r, gt.frames[f], &p);
         preds[2 + run][f] = p;
+        if (std::getenv("E2E_DEBUG"))
+          std::fprintf(stderr, "%s run %d frame %d: person %d implausible %d reinit %d rms %.1f px\n", name.c_str(), run, f,
+                       int(r->person), r->implausible, int(r->reinitialised), r->rms_reproj_px);
+        if (std::getenv("E2E_DEBUG"))
+          for (int d = 3; d < 66; ++d) {
+            const double v = r->theta[d / 3][d % 3], g = gt.frames[f].psi.theta[d / 3][d % 3];
+            if (v < model.limit_lo()[d] - 0.35 || v > model.limit_hi()[d] + 0.35 || g < model.limit_lo()[d] - 0.35 || g > model.limit_hi()[d] + 0.35)
+              std::fprintf(stderr, "   dof %d (%s) fit %.2f gt %.2f limits [%.2f, %.2f]\n", d, M::kJointNames[d / 3], v, g,
+                           model.limit_lo()[d], model.limit_hi()[d]);
+          }
         if (run == 0) preds[1][f] = pred_world(cap.measurements());
       }
     }
