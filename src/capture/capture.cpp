@@ -158,27 +158,32 @@ int Capture::implausible_(const fit::FitFrame& ff, const fit::FitReport& rep, in
         break;
       }
   }
-  // the detected torso (measured mid-hip -> mid-shoulder, px) against the fitted one
+  // the detected torso (measured mid-hip -> mid-shoulder, px) against the fitted one (pelvis ->
+  // neck joints, projected): pointing the other way, or foreshortened to less than
+  // kTorsoMinFraction of the detected length (a torso folded toward the camera), contradicts it
   const int ids[4] = {L.kp_shoulder[0], L.kp_shoulder[1], L.kp_hip[0], L.kp_hip[1]};
   bool measured = true;
   for (int k : ids) measured = measured && ff.kp_conf[k] > 0;
   if (measured) {
-    double X[12], uv[4][2];
-    src_->keypoints(psi_, ids, 4, X, nullptr);
-    bool front = true;
-    for (int k = 0; k < 4; ++k) {
-      front = front && X[3 * k + 2] > 1e-6;
-      if (front) cam_.project(&X[3 * k], uv[k]);
-    }
     const double mx = 0.5 * (ff.kp[ids[0]][0] + ff.kp[ids[1]][0]) - 0.5 * (ff.kp[ids[2]][0] + ff.kp[ids[3]][0]);
     const double my = 0.5 * (ff.kp[ids[0]][1] + ff.kp[ids[1]][1]) - 0.5 * (ff.kp[ids[2]][1] + ff.kp[ids[3]][1]);
     const double torso = std::hypot(mx, my);
-    if (!front) {
+    double Jp[kJoints * 3];
+    src_->joints(psi_, Jp);
+    const double* P = &Jp[3 * model::kPelvis];
+    const double* N = &Jp[3 * model::kNeck];
+    if (!(P[2] > 1e-6 && N[2] > 1e-6)) {
       bad |= kImplausibleUpsideDown;
     } else if (torso > 1) {
-      const double fx = 0.5 * (uv[0][0] + uv[1][0]) - 0.5 * (uv[2][0] + uv[3][0]);
-      const double fy = 0.5 * (uv[0][1] + uv[1][1]) - 0.5 * (uv[2][1] + uv[3][1]);
-      if (fx * mx + fy * my < 0) bad |= kImplausibleUpsideDown;
+      double up[2], un[2];
+      cam_.project(P, up);
+      cam_.project(N, un);
+      const double fx = un[0] - up[0], fy = un[1] - up[1];
+      if (fx * mx + fy * my < 0 || std::hypot(fx, fy) < kTorsoMinFraction * torso) bad |= kImplausibleUpsideDown;
+      // upside down in the image: the torso within 45 deg of the image's down direction (the
+      // landmarks themselves come out inverted on small people; ordinary footage has nobody
+      // upside down, so a handstand or a camera rolled by 180 deg is refused too)
+      if (fy > std::fabs(fx)) bad |= kImplausibleUpsideDown;
       if (rep.rms_reproj_px > kReprojTorsoFraction * torso) bad |= kImplausibleReproj;
     }
   }

@@ -91,12 +91,15 @@ enum : int {
                               // score of the prior's held-out CMU frames
   kImplausibleLimits = 2,     // a body joint angle beyond the model's limits by more than kLimitMarginRad
   kImplausibleReproj = 4,     // RMS reprojection error above kReprojTorsoFraction x the measured torso (px)
-  kImplausibleUpsideDown = 8, // fitted torso (hips -> shoulders) against the detected one: more than 90 deg
+  kImplausibleUpsideDown = 8, // fitted torso (pelvis -> neck, projected) against the detected one (mid-hip ->
+                              // mid-shoulder): more than 90 deg apart, or shorter than kTorsoMinFraction of it;
+                              // or the fitted torso within 45 deg of the image's down direction
   kImplausibleRootSpeed = 16, // pelvis faster than kMaxRootSpeed since the previous frame (video)
 };
 constexpr double kPriorScoreFactor = 4.0;
 constexpr double kLimitMarginRad = 0.35;
 constexpr double kReprojTorsoFraction = 0.5;
+constexpr double kTorsoMinFraction = 0.3;
 constexpr double kMaxRootSpeed = 10.0;  // m/s
 constexpr float kImplausibleConfidence = 0.1f;  // body confidence of a kept implausible pose
 

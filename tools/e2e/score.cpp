@@ -258,6 +258,9 @@ int cmd_score(int argc, char** argv) {
   std::vector<std::string> group_order;
   std::string frames_json;
   long total = 0;
+  // plausibility (capture.h) per mtc run: frames rejected (person = false after stage 1 found a
+  // body), kept with low confidence, re-initialised
+  long rejected[2] = {0, 0}, lowconf[2] = {0, 0}, reinit[2] = {0, 0}, bits[2][5] = {};
   for (const std::string& name : clips) {
     GtClip gt;
     if (!(st = read_gt(data + "/" + name + "/gt.txt", &gt)).ok()) return fail(st.message());
@@ -291,6 +294,12 @@ int cmd_score(int argc, char** argv) {
         Pred p = pred_mtc(*r);
         if (r->person) ms.score(*r, gt.frames[f], &p);
         preds[2 + run][f] = p;
+        if (r->implausible) {
+          const bool rej = !r->person && cap.measurements().body_found;
+          rejected[run] += rej, lowconf[run] += r->person && r->confidence[0] <= capture::kImplausibleConfidence;
+          for (int b = 0; b < 5; ++b) bits[run][b] += (r->implausible >> b) & 1;
+        }
+        reinit[run] += r->reinitialised;
         if (std::getenv("E2E_DEBUG"))
           std::fprintf(stderr, "%s run %d frame %d: person %d implausible %d reinit %d rms %.1f px\n", name.c_str(), run, f,
                        int(r->person), r->implausible, int(r->reinitialised), r->rms_reproj_px);
@@ -372,6 +381,11 @@ int cmd_score(int argc, char** argv) {
                   cell(a.mean(8), 2).c_str());
     }
   }
+  for (int run = 0; run < 2; ++run)
+    std::printf("plausibility %s: %ld frames rejected, %ld kept with low confidence, %ld re-initialised; bits prior %ld, limits %ld, "
+                "reprojection %ld, upside-down %ld, root speed %ld\n",
+                kSystemNames[2 + run], rejected[run], lowconf[run], reinit[run], bits[run][0], bits[run][1], bits[run][2], bits[run][3],
+                bits[run][4]);
   if (!json_out.empty()) {
     std::string js = "{\n  \"frames\": " + std::to_string(total) + ",\n  \"groups\": {\n";
     bool first_g = true;
