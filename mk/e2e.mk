@@ -1,6 +1,6 @@
 # mk/e2e.mk — the end-to-end benchmark rendered by Blender (tools/e2e, docs/e2e.md).
 #   $(BUILD)/e2e     tools/e2e (libmtc.a + the BVH reader of weights_tool/); not part of mtc
-#   make eval-e2e    the fixed subset (8 clips, 80 frames): scenes, Blender renders (cached by checksum
+#   make eval-e2e    the fixed subset (8 clips, 64 frames): scenes, Blender renders (cached by checksum
 #                    under ~/.cache/mtc/e2e), MediaPipe Holistic on the frames, the four systems scored;
 #                    FULL=1 adds the 1,600-frame full set; E2E_HOLISTIC=0 skips the Holistic peer.
 E2E := $(BUILD)/e2e

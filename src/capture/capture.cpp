@@ -153,7 +153,8 @@ int Capture::implausible_(const fit::FitFrame& ff, const fit::FitReport& rep, in
     }
     if (sc > kPriorScoreFactor * prior_max_) bad |= kImplausiblePrior;
     for (int d = 3; d < 3 * model::kNumBodyJoints; ++d)
-      if (psi_[d] < body_.limit_lo()[d] - kLimitMarginRad || psi_[d] > body_.limit_hi()[d] + kLimitMarginRad) {
+      if (d / 3 != model::kToeL && d / 3 != model::kToeR &&  // the toes are barely observed: not judged
+          (psi_[d] < body_.limit_lo()[d] - kLimitMarginRad || psi_[d] > body_.limit_hi()[d] + kLimitMarginRad)) {
         bad |= kImplausibleLimits;
         break;
       }
@@ -462,10 +463,12 @@ Status Capture::fit_stage2_(int frame_index, std::chrono::steady_clock::time_poi
     }
   }
   if (!st.ok()) return Status::Errorf("frame %d: stage 2: %s", frame_index, st.message().c_str());
-  // Plausibility (capture.h): an implausible warm fit is re-initialised (a cold fit); a fit still
-  // implausible is rejected: person = false, and the next frame starts cold.
+  // Plausibility (capture.h): a warm fit that contradicts the measurements or physics is
+  // re-initialised (a cold fit); one still doing so is rejected: person = false, and the next
+  // frame starts cold. (A cold re-fit of a merely unlikely pose made the trajectory jerkier.)
+  const int hard = kImplausibleReproj | kImplausibleUpsideDown | kImplausibleRootSpeed;
   int bad = implausible_(fr->ff, rep, frame_index);
-  if (bad && have_prev_) {
+  if ((bad & hard) && have_prev_) {
     out->reinitialised = true;
     out->implausible = bad;
     for (int d = 0; d < 3 * kJoints; ++d) psi_[d] = 0;
@@ -480,7 +483,7 @@ Status Capture::fit_stage2_(int frame_index, std::chrono::steady_clock::time_poi
     out->implausible = bad;
     out->confidence[0] = std::min(out->confidence[0], kImplausibleConfidence);
   }
-  if (bad & (kImplausibleReproj | kImplausibleUpsideDown | kImplausibleRootSpeed)) {
+  if (bad & hard) {
     out->implausible = bad;
     out->person = false;
     out->rms_reproj_px = rep.rms_reproj_px;

@@ -89,7 +89,7 @@ struct CaptureOptions {
 enum : int {
   kImplausiblePrior = 1,      // body pose prior score (Eq. 3.6) above kPriorScoreFactor x the largest
                               // score of the prior's held-out CMU frames
-  kImplausibleLimits = 2,     // a body joint angle beyond the model's limits by more than kLimitMarginRad
+  kImplausibleLimits = 2,     // a body joint angle (toes excepted) beyond the model's limits by more than kLimitMarginRad
   kImplausibleReproj = 4,     // RMS reprojection error above kReprojTorsoFraction x the measured torso (px)
   kImplausibleUpsideDown = 8, // fitted torso (pelvis -> neck, projected) against the detected one (mid-hip ->
                               // mid-shoulder): more than 90 deg apart, or shorter than kTorsoMinFraction of it;
@@ -121,8 +121,8 @@ struct FrameResult {
   double rms_reproj_px = 0;
   // Plausibility of stage 2's fit (Capture::implausible_): bits of kImplausible* of the written
   // fit (prior, limits: kept with body confidence <= kImplausibleConfidence; reprojection, upside
-  // down, root speed: rejected, person = false) or, with reinitialised and no bit of the final fit,
-  // of the warm fit that a cold one replaced.
+  // down, root speed: re-initialised, then rejected, person = false) or, with reinitialised, of
+  // the warm fit that a cold one replaced.
   int implausible = 0;
   bool reinitialised = false;
   bool tracked = false;              // stage 3 refined this frame (θ, t are Ψ^+)

@@ -5,6 +5,8 @@
 //   mtc_s2     mtc stages 1-2 per frame (video warm starts, no stage 3)
 //   mtc_s3     mtc stages 1-3 on the clip
 // mtc runs with the true focal length (CaptureOptions::focal_px), as a user who knows the camera.
+// E2E_DEBUG=1: per frame the plausibility outcome (capture.h) and the joint angles beyond the
+// model's limits, and frame 0's root-aligned joints of every system, on stderr.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
