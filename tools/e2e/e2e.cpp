@@ -8,7 +8,7 @@
 //     --bvh FILE makes clips of any CMU-named clip instead (held-out part, the conditions of the
 //     subset). Formats: tools/e2e/README.md.
 //   e2e score --data DIR --frames DIR [--holistic DIR] [--json OUT] [--models DIR] [--threads T]
-//             [--per-frame]
+//             [--per-frame] [--no-track] [--body-net lite|full|heavy]
 //     Runs mtc in-process on the rendered frames (stage 2 per frame without stage 3, and with
 //     stage 3), takes stage 1's BlazePose world landmarks and, with --holistic, MediaPipe
 //     Holistic's (tools/e2e/holistic.sh), and prints the metrics table (tools/e2e/metrics.h),

@@ -222,7 +222,7 @@ std::string cell(double v, int prec = 1) { return std::isfinite(v) ? jnum(v, pre
 }  // namespace
 
 int cmd_score(int argc, char** argv) {
-  std::string data, frames, holistic, json_out, models = "models";
+  std::string data, frames, holistic, json_out, models = "models", body_net = "full";
   int threads = 2;
   bool per_frame = false, no_track = false;
   for (int i = 2; i < argc; ++i) {
@@ -236,6 +236,7 @@ int cmd_score(int argc, char** argv) {
     else if (a == "--holistic") holistic = v;
     else if (a == "--json") json_out = v;
     else if (a == "--models") models = v;
+    else if (a == "--body-net") body_net = v;
     else if (a == "--threads") threads = std::atoi(v.c_str());
     else return fail("unknown option " + a);
   }
@@ -285,6 +286,7 @@ int cmd_score(int argc, char** argv) {
       if (run == 1 && no_track) break;
       capture::CaptureOptions co;
       co.models_dir = models;
+      co.body_net = body_net;
       co.track = run == 1;
       co.video = true;
       co.fps = gt.fps;
