@@ -6,11 +6,13 @@
 # appending to MODEL_FILES / TEST_PREREQS / BENCH_TARGETS / DEMO_TARGETS in mk/<module>.mk.
 #
 # Options: STATIC=1 (fully static mtc), SAN=1 (ASan+UBSan, own build dir), EMBED=1 (weights
-# linked into mtc as const arrays), DEBUG=1 (-O0), CXX=clang++.
+# linked into mtc as const arrays), DEBUG=1 (-O0), CXX=clang++, ARCH=aarch64|armv7 (cross build
+# into build-$(ARCH)/, mk/cross.mk).
 
 CXX ?= g++
 CC ?= gcc
 BUILD ?= build
+include mk/cross.mk
 ifeq ($(SAN),1)
 BUILD := $(BUILD)-san
 endif
@@ -44,11 +46,11 @@ endif
 ISA_avx2 := -mavx2 -mfma -mf16c
 ISA_avx512 := -mavx512f -mavx512bw -mavx512vl -mavx512dq -mfma -mf16c
 
-LIB_SRC := $(filter-out src/app/%,$(sort $(wildcard src/*/*.cpp)))
+LIB_SRC := $(filter-out src/app/% $(ISA_EXCLUDE),$(sort $(wildcard src/*/*.cpp)))
 APP_SRC := $(sort $(wildcard src/app/*.cpp))
 APP_OBJ := $(APP_SRC:%.cpp=$(BUILD)/obj/%.o)
 LIB_OBJ := $(LIB_SRC:%.cpp=$(BUILD)/obj/%.o)
-TEST_SRC := $(sort $(wildcard tests/*.cpp))
+TEST_SRC := $(filter-out $(ISA_EXCLUDE),$(sort $(wildcard tests/*.cpp)))
 TEST_OBJ := $(TEST_SRC:%.cpp=$(BUILD)/obj/%.o)
 WT_SRC := $(sort $(wildcard weights_tool/*.cpp))
 WT_OBJ := $(WT_SRC:%.cpp=$(BUILD)/obj/%.o)
@@ -87,6 +89,9 @@ $(BUILD)/obj/%_avx2.o: %_avx2.cpp
 $(BUILD)/obj/%_avx512.o: %_avx512.cpp
 	@mkdir -p $(dir $@)
 	$(CXX) $(CPPFLAGS) $(CXXFLAGS) $(ISA_avx512) -c $< -o $@
+$(BUILD)/obj/%_neon.o: %_neon.cpp
+	@mkdir -p $(dir $@)
+	$(CXX) $(CPPFLAGS) $(CXXFLAGS) $(ISA_neon) -c $< -o $@
 $(BUILD)/obj/%.o: %.cpp
 	@mkdir -p $(dir $@)
 	$(CXX) $(CPPFLAGS) $(CXXFLAGS) -c $< -o $@
@@ -114,9 +119,13 @@ models: $(MODEL_FILES)
 # Packages first (deps), then the build in parallel (JOBS, default: all cores), then the run.
 # Tests read models/ and fetched fixtures (messi5.jpg, ...) through tools/assets.sh's cache.
 JOBS ?= $(shell nproc 2>/dev/null || echo 2)
+ifneq ($(MTC_ARM),)
+test: test-arm
+else
 test: deps
 	$(MAKE) -j$(JOBS) all models $(TEST_PREREQS)
 	MTC_ROOT=$(CURDIR) bash tools/run_tests.sh $(TESTS) $(TEST_ARGS)
+endif
 
 bench: all models $(BENCH_TARGETS)
 
@@ -125,6 +134,6 @@ demo: deps
 	$(MAKE) $(DEMO_TARGETS)
 
 clean:
-	rm -rf build build-san build-embed
+	rm -rf build build-san build-embed build-aarch64 build-armv7
 
 -include $(LIB_OBJ:.o=.d) $(TEST_OBJ:.o=.d) $(WT_OBJ:.o=.d) $(APP_OBJ:.o=.d)

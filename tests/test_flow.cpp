@@ -380,7 +380,7 @@ TEST_CASE("the baseline, AVX2 and AVX-512 loops give the same bytes") {
       p.gaussian_window = gaussian;
       p.winsize = gaussian ? 7 : 15;
       std::vector<float> ref[3];
-      for (const SimdLevel level : {SimdLevel::Scalar, SimdLevel::Avx2, SimdLevel::Avx512}) {
+      for (const SimdLevel level : {SimdLevel::Scalar, SimdLevel::Avx2, SimdLevel::Avx512, SimdLevel::Neon}) {
         CAPTURE(simd_level_name(level));
         Farneback fb;
         REQUIRE(fb.init(kW, kH, p).ok());

@@ -207,8 +207,9 @@ TEST_CASE("warp: bilinear warp of a linear ramp equals the ramp at the mapped po
   CHECK(s.message().find("RGB8") != std::string::npos);
 }
 
+#if defined(MTC_X86)  // the AVX2 row is compiled for x86-64 only
 TEST_CASE("warp: the AVX2 row gives the scalar reference's bytes (rotated, scaled, all borders, edges)") {
-  if (simd_level() < SimdLevel::Avx2) {
+  if (simd_level() != SimdLevel::Avx2 && simd_level() != SimdLevel::Avx512) {
     MESSAGE("no AVX2 on this CPU: the scalar warp is the only one");
     return;
   }
@@ -239,6 +240,7 @@ TEST_CASE("warp: the AVX2 row gives the scalar reference's bytes (rotated, scale
   }
   CHECK(rows == 200);
 }
+#endif
 
 TEST_CASE("warp + back-projection: a landmark found in the crop maps back to its image position") {
   ImageU8 img(120, 90, 3);

@@ -55,7 +55,8 @@ void check_exact(const std::vector<float>& got, const std::vector<float>& want) 
   }
 }
 
-const SimdLevel kLevels[] = {SimdLevel::Scalar, SimdLevel::Avx2, SimdLevel::Avx512};
+// Every optimised path; a level this build or CPU lacks runs the best one it has (cap_simd_level).
+const SimdLevel kLevels[] = {SimdLevel::Scalar, SimdLevel::Avx2, SimdLevel::Avx512, SimdLevel::Neon};
 
 // TF SAME padding: out = ceil(in / s); total pad = max((out-1)*s + (k-1)*d + 1 - in, 0), top half
 // rounded down.

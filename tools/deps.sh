@@ -7,7 +7,8 @@
 #           scripts in tools/, e.g. tools/holistic_peer/detector_weights.py)
 # Extra groups, when asked: `tools/deps.sh bench` (libopencv-dev libceres-dev), `tools/deps.sh
 # fuzz` (clang libclang-rt-14-dev), `tools/deps.sh blender` (blender python3-numpy), `valgrind`,
-# `strace` (mk/harden.mk).
+# `strace` (mk/harden.mk), `cross` (the aarch64 and armv7 cross compilers and qemu-user-static:
+# mk/cross.mk).
 set -euo pipefail
 want=(g++ make libeigen3-dev libstb-dev doctest-dev ffmpeg ca-certificates python3)
 for g in "$@"; do
@@ -18,6 +19,7 @@ for g in "$@"; do
     chromium) want+=(chromium) ;;
     valgrind) want+=(valgrind) ;;
     strace) want+=(strace) ;;
+    cross) want+=(g++-aarch64-linux-gnu g++-arm-linux-gnueabihf qemu-user-static) ;;
     *) echo "deps.sh: unknown group '$g'" >&2; exit 2 ;;
   esac
 done

@@ -372,7 +372,7 @@ void Farneback::iterate_rows(const float* R0, const float* R1, const float* fin,
 }
 
 void Farneback::use_simd(SimdLevel level) {
-  k_ = &kernels::kernels_for(std::min(level, simd_level(), [](SimdLevel a, SimdLevel b) { return int(a) < int(b); }));
+  k_ = &kernels::kernels_for(cap_simd_level(level, simd_level()));
 }
 
 Status Farneback::compute(const ImageU8& prev, const ImageU8& next, ImageF* out, Roi roi) {

@@ -1,4 +1,5 @@
-// flow/farneback_kernels.cpp — farneback_kernels_impl.h built for the x86-64 baseline (SSE2).
+// flow/farneback_kernels.cpp — farneback_kernels_impl.h built for the baseline of the target
+// (x86-64: SSE2; AArch64: Advanced SIMD; ARMv7: the -mfpu of the build).
 // fp-contract=off: no fused multiply-adds, so every build rounds as the baseline does.
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC optimize("tree-vectorize", "vect-cost-model=dynamic", "fp-contract=off")
@@ -15,6 +16,7 @@ namespace kernels {
 const Kernels& kernels_for(SimdLevel level) {
   static const Kernels k_scalar{scalar::poly_expand_row, scalar::blur_h_row, scalar::blur_v_row,
                                 scalar::update_matrices_span, scalar::update_flow_gauss_span, scalar::upsample_span, scalar::grey_row};
+#if defined(MTC_X86)
   static const Kernels k_avx2{avx2::poly_expand_row, avx2::blur_h_row, avx2::blur_v_row, avx2::update_matrices_span,
                               avx2::update_flow_gauss_span, avx2::upsample_span, avx2::grey_row};
   static const Kernels k_avx512{avx512::poly_expand_row, avx512::blur_h_row, avx512::blur_v_row,
@@ -24,6 +26,10 @@ const Kernels& kernels_for(SimdLevel level) {
     case SimdLevel::Avx2: return k_avx2;
     default: return k_scalar;
   }
+#else
+  (void)level;  // ARM: the portable build (element-wise NEON where the compiler vectorises it)
+  return k_scalar;
+#endif
 }
 
 }  // namespace kernels

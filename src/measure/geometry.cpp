@@ -84,14 +84,21 @@ Status warp_to_tensor(const ImageU8& src, const Affine2& A, int dst_w, int dst_h
   r.dx = A.a;
   r.dy = A.d;
   // the AVX2 row gathers taps with 32-bit byte offsets (images are far below 2 GB: core/image.h)
-  const bool simd = simd_level() >= SimdLevel::Avx2 && r.stride * size_t(r.H) < (size_t(1) << 31);
+#if defined(MTC_X86)
+  const bool simd = (simd_level() == SimdLevel::Avx2 || simd_level() == SimdLevel::Avx512) &&
+                    r.stride * size_t(r.H) < (size_t(1) << 31);
+#else
+  const bool simd = false;
+#endif
   for (int v = 0; v < dst_h; ++v) {
     float* out = dst + size_t(v) * size_t(dst_w) * 3;
     // image position of crop pixel centre (u + 1/2, v + 1/2), in pixel-index units (minus 1/2)
     r.px0 = A.a * 0.5f + A.b * (float(v) + 0.5f) + A.c - 0.5f;
     r.py0 = A.d * 0.5f + A.e * (float(v) + 0.5f) + A.f - 0.5f;
     if (simd) {
+#if defined(MTC_X86)
       warp_detail::row_avx2(r, dst_w, out);
+#endif
     } else {
       for (int u = 0; u < dst_w; ++u) warp_detail::pixel(r, u, out + size_t(u) * 3);
     }

@@ -1,5 +1,6 @@
 // nn/kernels.cpp — weight packing (layouts: kernels_internal.h) and the dispatchers nn::*,
-// which pick the AVX-512, AVX2 or portable build of kernels_impl.h for the requested level;
+// which pick the AVX-512, AVX2 (x86-64), NEON (ARM) or portable build of kernels_impl.h for the
+// requested level;
 // plus the portable max_pool, resize_bilinear and the depthwise fallback for multiplier > 1.
 #include <algorithm>
 #include <cmath>
@@ -15,17 +16,19 @@ namespace nn {
 SimdLevel clamp_simd_level(SimdLevel level) {
   static const SimdLevel best = [] {
     SimdLevel b = SimdLevel::Scalar;
-#if defined(__x86_64__) || defined(__i386__)
+#if defined(MTC_X86)
     __builtin_cpu_init();
     if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) b = SimdLevel::Avx2;
     if (b == SimdLevel::Avx2 && __builtin_cpu_supports("avx512f") &&
         __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl") &&
         __builtin_cpu_supports("avx512dq"))
       b = SimdLevel::Avx512;
+#elif defined(MTC_ARM_NEON)
+    b = SimdLevel::Neon;
 #endif
     return b;
   }();
-  return int(level) < int(best) ? level : best;
+  return cap_simd_level(level, best);
 }
 
 namespace {
@@ -73,9 +76,13 @@ void conv2d_pack_weights(const Conv2DParams& p, const float* hwio, float* packed
 void conv2d(const Conv2DParams& p, const float* input, const float* packed, const float* bias,
             float* output, ThreadPool* pool, SimdLevel level) {
   switch (clamp_simd_level(level)) {
+#if defined(MTC_X86)
     case SimdLevel::Avx512: return avx512::conv2d(p, input, packed, bias, output, pool);
     case SimdLevel::Avx2: return avx2::conv2d(p, input, packed, bias, output, pool);
-    case SimdLevel::Scalar: break;
+#elif defined(MTC_ARM_NEON)
+    case SimdLevel::Neon: return neon::conv2d(p, input, packed, bias, output, pool);
+#endif
+    default: break;
   }
   portable::conv2d(p, input, packed, bias, output, pool);
 }
@@ -124,9 +131,13 @@ void depthwise_conv2d(const DepthwiseParams& p, const float* input, const float*
                       const float* bias, float* output, ThreadPool* pool, SimdLevel level) {
   if (p.multiplier != 1) return depthwise_multiplier(p, input, packed, bias, output, pool);
   switch (clamp_simd_level(level)) {
+#if defined(MTC_X86)
     case SimdLevel::Avx512: return avx512::depthwise_conv2d(p, input, packed, bias, output, pool);
     case SimdLevel::Avx2: return avx2::depthwise_conv2d(p, input, packed, bias, output, pool);
-    case SimdLevel::Scalar: break;
+#elif defined(MTC_ARM_NEON)
+    case SimdLevel::Neon: return neon::depthwise_conv2d(p, input, packed, bias, output, pool);
+#endif
+    default: break;
   }
   portable::depthwise_conv2d(p, input, packed, bias, output, pool);
 }
@@ -154,9 +165,13 @@ void conv2d_transpose_pack_weights(const Conv2DParams& p, const float* hwio, flo
 void conv2d_transpose(const Conv2DParams& p, const float* input, const float* packed,
                       const float* bias, float* output, ThreadPool* pool, SimdLevel level) {
   switch (clamp_simd_level(level)) {
+#if defined(MTC_X86)
     case SimdLevel::Avx512: return avx512::conv2d_transpose(p, input, packed, bias, output, pool);
     case SimdLevel::Avx2: return avx2::conv2d_transpose(p, input, packed, bias, output, pool);
-    case SimdLevel::Scalar: break;
+#elif defined(MTC_ARM_NEON)
+    case SimdLevel::Neon: return neon::conv2d_transpose(p, input, packed, bias, output, pool);
+#endif
+    default: break;
   }
   portable::conv2d_transpose(p, input, packed, bias, output, pool);
 }
@@ -205,9 +220,13 @@ void activation(Activation act, const float* alpha, int channels, const float* x
     return;
   }
   switch (clamp_simd_level(level)) {
+#if defined(MTC_X86)
     case SimdLevel::Avx512: return avx512::activation(act, alpha, channels, x, y, n, pool);
     case SimdLevel::Avx2: return avx2::activation(act, alpha, channels, x, y, n, pool);
-    case SimdLevel::Scalar: break;
+#elif defined(MTC_ARM_NEON)
+    case SimdLevel::Neon: return neon::activation(act, alpha, channels, x, y, n, pool);
+#endif
+    default: break;
   }
   portable::activation(act, alpha, channels, x, y, n, pool);
 }

@@ -30,8 +30,9 @@ inline int round_up16(int n) { return (n + 15) / 16 * 16; }
                   size_t n, ThreadPool* pool);                                                \
   }
 MTC_NN_DECLARE_ISA(portable)
-MTC_NN_DECLARE_ISA(avx2)
-MTC_NN_DECLARE_ISA(avx512)
+MTC_NN_DECLARE_ISA(avx2)    // x86-64 builds only (kernels_conv_avx2.cpp)
+MTC_NN_DECLARE_ISA(avx512)  // x86-64 builds only (kernels_conv_avx512.cpp)
+MTC_NN_DECLARE_ISA(neon)    // ARM builds only (kernels_conv_neon.cpp)
 #undef MTC_NN_DECLARE_ISA
 
 }  // namespace nn
