@@ -17,7 +17,7 @@ ifeq ($(SAN),1)
 BUILD := $(BUILD)-san
 endif
 ifeq ($(EMBED),1)
-BUILD := $(BUILD)-embed
+BUILD := $(BUILD)-embed$(if $(NETS),-$(NETS))
 endif
 
 OPT := -O2
@@ -78,7 +78,8 @@ help:
 	@echo "make test       deps + models + build + run every test"
 	@echo "make bench      speed tables against the peers (tfjs-wasm, OpenCV, Ceres, MediaPipe)"
 	@echo "make demo       deps + models + capture on real samples into demo_out/"
-	@echo "options: STATIC=1 SAN=1 EMBED=1 DEBUG=1 CXX=clang++"
+	@echo "make install    PREFIX=/usr/local: bin/mtc lib/libmtc.a include/mtc.h share/mtc/models lib/pkgconfig/mtc.pc (make uninstall)"
+	@echo "options: STATIC=1 SAN=1 EMBED=1 [NETS=lite] DEBUG=1 CXX=clang++ ARCH=aarch64|armv7"
 
 deps:
 	@bash tools/deps.sh
@@ -134,6 +135,6 @@ demo: deps
 	$(MAKE) $(DEMO_TARGETS)
 
 clean:
-	rm -rf build build-san build-embed build-aarch64 build-armv7
+	rm -rf build build-san build-embed build-embed-lite build-aarch64 build-armv7
 
 -include $(LIB_OBJ:.o=.d) $(TEST_OBJ:.o=.d) $(WT_OBJ:.o=.d) $(APP_OBJ:.o=.d)

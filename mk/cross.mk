@@ -42,6 +42,11 @@ CXX := $(CROSS_PREFIX)g++
 CC := $(CROSS_PREFIX)gcc
 BUILD := build-$(MTC_ARM)
 CXXFLAGS += $(ISA_ARCH_FLAGS)
+# GCC's notes that the ARM EABI passing of some std::vector iterators changed in GCC 7.1: every
+# object of the build comes from one compiler, so nothing mixes the two conventions.
+ifeq ($(MTC_ARM),armv7)
+CXXFLAGS += -Wno-psabi
+endif
 CFLAGS += $(ISA_ARCH_FLAGS)
 LDFLAGS += $(ISA_ARCH_FLAGS)
 ISA_EXCLUDE := %_avx2.cpp %_avx512.cpp
@@ -50,6 +55,31 @@ ISA_neon :=
 QEMU_LD_PREFIX ?= /usr/$(patsubst %-,%,$(CROSS_PREFIX))
 else
 ISA_EXCLUDE := %_neon.cpp
+endif
+
+else  # second read (the mk/*.mk wildcard): rules, now that TESTS, MTC and the rest are defined
+
+.PHONY: cross-deps test-arm
+cross-deps:
+	@bash tools/deps.sh cross
+
+ifneq ($(MTC_ARM),)
+# The ARM test subset (docs/arm.md): the suites whose tests run inside the test binary. The other
+# suites start mtc, the C example or host tools as child processes, which qemu-user cannot
+# follow without a binfmt_misc registration (a container has none); the cross-ISA capture
+# check below runs the ARM mtc under qemu directly instead.
+ARM_TEST_SUITES ?= core,nn,nn_kernels,measure,flow,fit,model,render,track
+ARM_CAPTURE_FRAMES ?= 10
+# Nets of the TFJS golden test (tests/test_nn.cpp, MTC_TEST_NETS); empty: all eight.
+ARM_TEST_NETS ?=
+# `make test ARCH=...`: models/ and the reference capture come from the host build (its
+# weights_tool converts the nets natively); then the ARM tests under qemu and the capture check.
+test-arm: deps cross-deps
+	$(MAKE) ARCH=x86_64 STATIC= -j$(JOBS) build/mtc models
+	$(MAKE) -j$(JOBS) $(MTC) $(TESTS)
+	MTC_ROOT=$(CURDIR) QEMU_LD_PREFIX=$(QEMU_LD_PREFIX) MTC_TEST_NETS=$(ARM_TEST_NETS) \
+	  bash tools/run_tests.sh $(QEMU) $(TESTS) -ts=$(ARM_TEST_SUITES) $(TEST_ARGS)
+	QEMU=$(QEMU) QEMU_LD_PREFIX=$(QEMU_LD_PREFIX) bash tools/arm_capture_check.sh $(MTC) build/mtc $(ARM_CAPTURE_FRAMES)
 endif
 
 endif  # MTC_CROSS_MK

@@ -207,12 +207,17 @@ TEST_CASE("warp: bilinear warp of a linear ramp equals the ramp at the mapped po
   CHECK(s.message().find("RGB8") != std::string::npos);
 }
 
-#if defined(MTC_X86)  // the AVX2 row is compiled for x86-64 only
-TEST_CASE("warp: the AVX2 row gives the scalar reference's bytes (rotated, scaled, all borders, edges)") {
+#if defined(MTC_X86) || defined(MTC_ARM_NEON)  // the AVX2 row (x86-64 builds), the NEON row (ARM builds)
+TEST_CASE("warp: the AVX2 / NEON row gives the scalar reference's bytes (rotated, scaled, all borders, edges)") {
+#if defined(MTC_X86)
   if (simd_level() != SimdLevel::Avx2 && simd_level() != SimdLevel::Avx512) {
     MESSAGE("no AVX2 on this CPU: the scalar warp is the only one");
     return;
   }
+  const auto simd_row = warp_detail::row_avx2;
+#else
+  const auto simd_row = warp_detail::row_neon;
+#endif
   Prng rng(11);
   ImageU8 img(97, 61, 3);
   for (size_t i = 0; i < img.size(); ++i) img.data()[i] = uint8_t(rng.next_u64() & 0xff);
@@ -234,7 +239,7 @@ TEST_CASE("warp: the AVX2 row gives the scalar reference's bytes (rotated, scale
     r.py0 = float(rng.uniform(-30.0, 90.0));
     r.k = trial % 3 ? 1.f / 255.f : 2.f / 255.f;
     r.lo = trial % 3 ? 0.f : -1.f;
-    warp_detail::row_avx2(r, n, a.data());
+    simd_row(r, n, a.data());
     for (int u = 0; u < n; ++u) warp_detail::pixel(r, u, b.data() + size_t(u) * 3);
     rows += std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
   }

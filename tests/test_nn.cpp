@@ -517,9 +517,20 @@ TEST_CASE("preprocess: centre crop + half-pixel bilinear on a synthetic ramp") {
   CHECK(out[0] == doctest::Approx(-1 + 2 * 25.0 / 255).epsilon(1e-6));
 }
 
+// MTC_TEST_NETS=a,b limits the golden comparison to those nets (the emulated ARM CI subset,
+// docs/arm.md); unset: every net. The tolerances are the same either way.
+bool net_selected(const std::string& name) {
+  const char* sel = std::getenv("MTC_TEST_NETS");
+  if (!sel || !*sel) return true;
+  return ("," + std::string(sel) + ",").find("," + name + ",") != std::string::npos;
+}
+
 TEST_CASE("net: every converted net matches TensorFlow.js on every image") {
   ThreadPool pool(2);
+  int compared = 0;
   for (const char* net_name : kNets) {
+    if (!net_selected(net_name)) continue;
+    ++compared;
     nn::Net* net = cached_net(net_name, &pool);
     if (!net) continue;
     double worst_lm = 0, worst_other = 0, worst_ratio = 0;
@@ -584,6 +595,7 @@ TEST_CASE("net: every converted net matches TensorFlow.js on every image") {
     MESSAGE(std::string(net_name) << ": max |ours - TFJS| landmarks " << worst_lm << " px, other outputs " << worst_other
                      << "; worst error / tolerance " << worst_ratio);
   }
+  CHECK_MESSAGE(compared > 0, "MTC_TEST_NETS=" << std::getenv("MTC_TEST_NETS") << " names none of the nets");
 }
 
 TEST_CASE("net: no person on a sky image -> low pose and hand flags") {

@@ -8,7 +8,8 @@
 # Extra groups, when asked: `tools/deps.sh bench` (libopencv-dev libceres-dev), `tools/deps.sh
 # fuzz` (clang libclang-rt-14-dev), `tools/deps.sh blender` (blender python3-numpy), `valgrind`,
 # `strace` (mk/harden.mk), `cross` (the aarch64 and armv7 cross compilers and qemu-user-static:
-# mk/cross.mk).
+# mk/cross.mk), `cross-count` (Debian's dynamic qemu-user, which loads the instruction-count plugin
+# of tools/insn_count.sh).
 set -euo pipefail
 want=(g++ make libeigen3-dev libstb-dev doctest-dev ffmpeg ca-certificates python3)
 for g in "$@"; do
@@ -20,6 +21,7 @@ for g in "$@"; do
     valgrind) want+=(valgrind) ;;
     strace) want+=(strace) ;;
     cross) want+=(g++-aarch64-linux-gnu g++-arm-linux-gnueabihf qemu-user-static) ;;
+    cross-count) want+=(qemu-user) ;;
     *) echo "deps.sh: unknown group '$g'" >&2; exit 2 ;;
   esac
 done

@@ -8,6 +8,7 @@
 // ends mid-frame, disk full, ...: every frame before it is written and the files are closed
 // validly); 2 usage; 130 interrupted by SIGINT/SIGTERM (current frame finished, files closed).
 #include <signal.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <cmath>
@@ -26,6 +27,28 @@
 #include "io/frame_source.h"
 
 namespace {
+
+// ---- installed layout: models in ../share/mtc/models beside the binary's folder -------------
+// `make install` (mk/install.mk) puts mtc in PREFIX/bin and the models in PREFIX/share/mtc/models.
+// When neither --models nor $MTC_MODELS is given and the default folder (models/ of the working
+// directory) has no body.mtcmodel, that installed folder is used if it has one. Only for the
+// default "models" folder: an EMBED=1 build's "embedded:" default is kept.
+bool has_body_model(const std::string& dir) {
+  FILE* f = std::fopen((dir + "/body.mtcmodel").c_str(), "rb");
+  if (f) std::fclose(f);
+  return f != nullptr;
+}
+std::string installed_models_dir() {
+  char buf[4096];
+  const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
+  if (n <= 0) return "";
+  const std::string exe(buf, size_t(n));
+  const size_t slash = exe.rfind('/');
+  if (slash == std::string::npos) return "";
+  const std::string dir = exe.substr(0, slash) + "/../share/mtc/models";
+  return has_body_model(dir) ? dir : "";
+}
+// ---------------------------------------------------------------------------------------------
 
 volatile sig_atomic_t g_stop = 0;  // set by the signal handler only (async-signal-safe)
 extern "C" void on_signal(int sig) { g_stop = sig; }
@@ -48,7 +71,8 @@ int usage() {
                "  --overlay        per-frame PNG overlays (DIR/overlay/) and DIR/overlay.avi\n"
                "  --body-net NET   lite | full | heavy (default full)\n"
                "  --models DIR     where the .mtcnet files are (default models, or $MTC_MODELS; an EMBED=1\n"
-               "                   build defaults to embedded:, the weights linked in, no file opened)\n"
+               "                   build defaults to embedded:, the weights linked in, no file opened;\n"
+               "                   an installed mtc falls back to ../share/mtc/models beside its folder)\n"
                "  --model M        body (models/body.mtcmodel, default) | skeleton (62 joints, proxy mesh)\n"
                "  --no-track       no stage-3 tracking refinement (default on for video with the body model)\n"
                "  --track PRESET   accurate (default): full-resolution flow, 2 rounds; fast: half-resolution\n"
@@ -187,6 +211,10 @@ int run(int argc, char** argv) {
     }
   }
   if (input.empty() || outdir.empty()) return usage();
+  if (co.models_dir == "models" && !has_body_model(co.models_dir)) {
+    const std::string installed = installed_models_dir();
+    if (!installed.empty()) co.models_dir = installed;
+  }
 
   io::FrameSourceOptions so;
   so.fps = fps;

@@ -87,6 +87,8 @@ Status warp_to_tensor(const ImageU8& src, const Affine2& A, int dst_w, int dst_h
 #if defined(MTC_X86)
   const bool simd = (simd_level() == SimdLevel::Avx2 || simd_level() == SimdLevel::Avx512) &&
                     r.stride * size_t(r.H) < (size_t(1) << 31);
+#elif defined(MTC_ARM_NEON)
+  const bool simd = simd_level() == SimdLevel::Neon;
 #else
   const bool simd = false;
 #endif
@@ -98,6 +100,8 @@ Status warp_to_tensor(const ImageU8& src, const Affine2& A, int dst_w, int dst_h
     if (simd) {
 #if defined(MTC_X86)
       warp_detail::row_avx2(r, dst_w, out);
+#elif defined(MTC_ARM_NEON)
+      warp_detail::row_neon(r, dst_w, out);
 #endif
     } else {
       for (int u = 0; u < dst_w; ++u) warp_detail::pixel(r, u, out + size_t(u) * 3);

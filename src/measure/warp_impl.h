@@ -68,8 +68,10 @@ inline void pixel(const Row& r, int u, float* out) {
   for (int ch = 0; ch < 3; ++ch) out[ch] = acc[ch] * r.k + r.lo;
 }
 
-// AVX2 row (geometry_avx2.cpp): crop pixels [0, n) into OUT (3 floats each).
+// AVX2 row (geometry_avx2.cpp, x86-64 builds): crop pixels [0, n) into OUT (3 floats each).
 void row_avx2(const Row& r, int n, float* out);
+// NEON row (geometry_neon.cpp, ARM builds): the same, 4 pixels at a time.
+void row_neon(const Row& r, int n, float* out);
 
 }  // namespace warp_detail
 }  // namespace measure
