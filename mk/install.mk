@@ -8,8 +8,10 @@
 #       $(PREFIX)/lib/pkgconfig/mtc.pc         pkg-config: cflags and libs for libmtc.a
 #   make uninstall [PREFIX=...]                removes exactly those files (and the folders
 #                                              share/mtc/models, share/mtc when left empty)
-# The installed mtc finds its models without flags: it looks in ../share/mtc/models next to its
+# The model files are copied as they are in models/ (`make models` makes them; install does not
+# convert). The installed mtc finds its models without flags: it looks in ../share/mtc/models next to its
 # own folder (src/app/cmd_capture.cpp) when ./models has none.
+#   make test-install                          the same install into a temporary prefix, checked (make test runs it)
 #   make size EMBED=1 [NETS=lite]              `size` of build-embed/mtc (text, data, bss) and the
 #                                              bytes of the weights linked in
 # NETS=lite (EMBED=1, own build dir build-embed-lite/): the smallest footprint, the detector and
@@ -28,7 +30,8 @@ I_SHARE := $(DESTDIR)$(PREFIX)/share/mtc/models
 I_PC := $(DESTDIR)$(PREFIX)/lib/pkgconfig
 
 .PHONY: install uninstall size
-install: $(MTC) $(LIB) $(INSTALL_MODELS)
+install: $(MTC) $(LIB)
+	@for f in $(INSTALL_MODELS); do [ -f $$f ] || { echo "install: $$f is missing: run make models first"; exit 1; }; done
 	install -d $(I_BIN) $(I_LIB) $(I_INC) $(I_SHARE) $(I_PC)
 	install -m 755 $(MTC) $(I_BIN)/mtc
 	install -m 644 $(LIB) $(I_LIB)/libmtc.a
@@ -54,3 +57,11 @@ size: $(MTC)
 	  w=$$(size -t $(filter $(BUILD)/obj/$(BUILD)/embed/%,$(EXTRA_MTC_OBJ)) | awk 'END {print $$1 + $$2}'); \
 	  t=$$(size $(MTC) | awk 'NR == 2 {print $$1 + $$2}'); \
 	  echo "weights: $$w bytes; code and other data: $$((t - w)) bytes"; fi
+
+# `make test` runs the install check (tools/install_check.sh: install into a temporary prefix,
+# capture from another folder without --models, build the C example through pkg-config,
+# uninstall; a few seconds of CPU).
+TEST_PREREQS += test-install
+.PHONY: test-install
+test-install: $(MTC) $(LIB) $(CAPTURE_MODELS)
+	bash tools/install_check.sh
