@@ -26,5 +26,5 @@ for net in $NETS; do
   s1=$(count scalar 1 "$net"); s3=$(count scalar 3 "$net")
   n1=$(count neon 1 "$net"); n3=$(count neon 3 "$net")
   s=$(((s3 - s1) / 2)); n=$(((n3 - n1) / 2))
-  awk -v net="$net" -v s="$s" -v n="$n" 'BEGIN { printf "%-30s %16d %16d %8.2f\n", net, s, n, s / n }'
+  awk -v net="$net" -v s="$s" -v n="$n" 'BEGIN { printf "%-30s %16.0f %16.0f %8.2f\n", net, s, n, s / n }'
 done
