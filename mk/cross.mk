@@ -51,6 +51,11 @@ CFLAGS += $(ISA_ARCH_FLAGS)
 LDFLAGS += $(ISA_ARCH_FLAGS)
 ISA_EXCLUDE := %_avx2.cpp %_avx512.cpp
 ISA_neon :=
+# GCC contracts a * b + c into one fused multiply-add on ARM (FMA is baseline there, not on
+# x86-64). The crop warp's scalar pixel (measure/warp_impl.h, inline in geometry.cpp and in the
+# test that compares it with the NEON row) must round like the x86-64 baseline and the NEON row,
+# so those two files are compiled without contraction.
+ARM_NO_CONTRACT_OBJ := $(BUILD)/obj/src/measure/geometry.o $(BUILD)/obj/tests/test_measure.o
 # qemu-user reads the target's shared libraries from here (dynamic builds).
 QEMU_LD_PREFIX ?= /usr/$(patsubst %-,%,$(CROSS_PREFIX))
 else
@@ -64,6 +69,8 @@ cross-deps:
 	@bash tools/deps.sh cross
 
 ifneq ($(MTC_ARM),)
+$(ARM_NO_CONTRACT_OBJ): CXXFLAGS += -ffp-contract=off
+
 # The ARM test subset (docs/arm.md): the suites whose tests run inside the test binary. The other
 # suites start mtc, the C example or host tools as child processes, which qemu-user cannot
 # follow without a binfmt_misc registration (a container has none); the cross-ISA capture
