@@ -71,11 +71,13 @@ cross-deps:
 ifneq ($(MTC_ARM),)
 $(ARM_NO_CONTRACT_OBJ): CXXFLAGS += -ffp-contract=off
 
-# The ARM test subset (docs/arm.md): the suites whose tests run inside the test binary. The other
-# suites start mtc, the C example or host tools as child processes, which qemu-user cannot
-# follow without a binfmt_misc registration (a container has none); the cross-ISA capture
-# check below runs the ARM mtc under qemu directly instead.
-ARM_TEST_SUITES ?= core,nn,nn_kernels,measure,flow,fit,model,render,track
+# The ARM test subset (docs/arm.md): suites whose tests run inside the test binary and that have
+# been run under emulation. capture, harden, io and embed start the ARM mtc or the C example as
+# child processes, which a host shell cannot run without a binfmt_misc registration of qemu (a
+# container has none); the cross-ISA capture check below runs the ARM mtc under qemu directly
+# instead. fit, model, render and track also run in-process but have not been run under
+# emulation yet (ARM_TEST_SUITES=fit,model,render,track to try them).
+ARM_TEST_SUITES ?= core,nn_kernels,flow,measure,nn
 ARM_CAPTURE_FRAMES ?= 10
 # Nets of the TFJS golden test (tests/test_nn.cpp, MTC_TEST_NETS); empty: all eight.
 ARM_TEST_NETS ?=
