@@ -8,7 +8,9 @@
 # Extra groups, when asked: `tools/deps.sh bench` (libopencv-dev libceres-dev), `tools/deps.sh
 # fuzz` (clang libclang-rt-14-dev), `tools/deps.sh blender` (blender python3-numpy), `valgrind`,
 # `strace` (mk/harden.mk), `slurm` (slurmctld slurmd munge slurm-client: the single-node cluster
-# of `make test-slurm`, mk/batch.mk), `parallel` (GNU parallel, the README's batch recipe).
+# of `make test-slurm`, mk/batch.mk), `parallel` (GNU parallel, the README's batch recipe), `cross` (the aarch64 and armv7 cross compilers and qemu-user-static:
+# mk/cross.mk), `cross-count` (Debian's dynamic qemu-user, which loads the instruction-count plugin
+# of tools/insn_count.sh).
 set -euo pipefail
 want=(g++ make libeigen3-dev libstb-dev doctest-dev ffmpeg ca-certificates python3)
 for g in "$@"; do
@@ -22,6 +24,8 @@ for g in "$@"; do
     strace) want+=(strace) ;;
     slurm) want+=(slurmctld slurmd munge slurm-client) ;;
     parallel) want+=(parallel) ;;
+    cross) want+=(g++-aarch64-linux-gnu g++-arm-linux-gnueabihf qemu-user-static) ;;
+    cross-count) want+=(qemu-user) ;;
     *) echo "deps.sh: unknown group '$g'" >&2; exit 2 ;;
   esac
 done

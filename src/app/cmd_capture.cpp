@@ -36,6 +36,9 @@
 
 namespace {
 
+// ---- installed layout: models in ../share/mtc/models beside the binary's folder -------------
+// ---------------------------------------------------------------------------------------------
+
 volatile sig_atomic_t g_stop = 0;  // set by the signal handler only (async-signal-safe)
 extern "C" void on_signal(int sig) { g_stop = sig; }
 constexpr int kStopSignals[] = {SIGINT, SIGTERM, SIGHUP, SIGXCPU, SIGXFSZ};
@@ -59,7 +62,8 @@ int usage(FILE* to = stderr) {
                "  --overlay        per-frame PNG overlays (DIR/overlay/) and DIR/overlay.avi\n"
                "  --body-net NET   lite | full | heavy (default full)\n"
                "  --models DIR     where the .mtcnet files are (default models, or $MTC_MODELS; an EMBED=1\n"
-               "                   build defaults to embedded:, the weights linked in, no file opened)\n"
+               "                   build defaults to embedded:, the weights linked in, no file opened;\n"
+               "                   an installed mtc falls back to ../share/mtc/models beside its folder)\n"
                "  --model M        body (models/body.mtcmodel, default) | skeleton (62 joints, proxy mesh)\n"
                "  --no-track       no stage-3 tracking refinement (default on for video with the body model)\n"
                "  --track PRESET   accurate (default): full-resolution flow, 2 rounds; fast: half-resolution\n"
