@@ -331,7 +331,7 @@ int independent_split(const int* first, int n, int T) {
 // only), then their T.. part and pivots in order. When rows [0, T) split at a row S that no row
 // of [S, T) reaches left of (independent_split; stage 3: between two subtrees of the skeleton),
 // the one job's two tasks are instead rows [0, S) + the trailing rows' columns [0, S), and rows
-// [S, T) + their columns [S, T): the rows before T are formed side by side too (session 6: 24.4
+// [S, T) + their columns [S, T): the rows before T are formed side by side too (24.4
 // vs 27.7 us per factorisation on 2 threads, mean of 3 alternated bench runs). Every entry is the
 // same expression either way.
 bool cholesky_envelope_inplace(double* M, int n, int* first, double* inv, ThreadPool* pool, bool first_known) {
