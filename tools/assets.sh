@@ -33,6 +33,8 @@ MEMBERS='
 messi5.jpg|opencv-doc|./usr/share/doc/opencv-doc/examples/data/messi5.jpg
 handSrc.jpg|opencv-doc|./usr/share/doc/opencv-doc/opencv4/html/handSrc.jpg
 building.jpg|opencv-doc|./usr/share/doc/opencv-doc/examples/data/building.jpg
+basketball1.png|opencv-doc|./usr/share/doc/opencv-doc/examples/data/basketball1.png
+vtest.avi|opencv-doc|./usr/share/doc/opencv-doc/examples/data/vtest.avi
 grace_hopper.jpg|matplotlib-data|./usr/share/matplotlib/mpl-data/sample_data/grace_hopper.jpg
 astronaut.png|skimage|./usr/lib/python3/dist-packages/skimage/data/astronaut.png
 human.zae|assimp-testmodels|./usr/share/assimp/models/Collada/human.zae

@@ -155,6 +155,36 @@ Status Frontend::init(const FrontendOptions& opt, ThreadPool* pool) {
   return Status::Ok();
 }
 
+Status Frontend::init_shared(const Frontend& src, ThreadPool* pool) {
+  Impl& m = *impl_;
+  const Impl& o = *src.impl_;
+  if (!o.det.net.input_count()) return Status::Error("frontend: init_shared() from a frontend that was not initialised");
+  m.opt = o.opt;
+  m.pool = pool;
+  MTC_TRY(m.det.replicate(o.det, pool));
+  MTC_TRY(m.body.replicate(o.body, pool));
+  if (o.opt.hands)
+    for (int side = 0; side < 2; ++side) MTC_TRY(m.hand[side].replicate(o.hand[side], pool));
+  if (o.opt.face) MTC_TRY(m.face.replicate(o.face, pool));
+  m.det_out = o.det_out;
+  m.body_ld = o.body_ld, m.body_world = o.body_world, m.body_flag = o.body_flag, m.body_hm = o.body_hm;
+  m.hand_lm = o.hand_lm, m.hand_world = o.hand_world, m.hand_flag = o.hand_flag, m.hand_handed = o.hand_handed;
+  m.face_mesh = o.face_mesh, m.face_flag = o.face_flag;
+  for (int i = 0; i < o.num_anchors; ++i) m.anchors[i] = o.anchors[i];
+  m.num_anchors = o.num_anchors;
+  reset();
+  return Status::Ok();
+}
+
+void Frontend::seed_body_roi(const RotatedRect& roi) {
+  reset();
+  impl_->track_body = true;
+  impl_->next_body = roi;
+}
+
+bool Frontend::tracking_body() const { return impl_->track_body; }
+RotatedRect Frontend::next_body_roi() const { return impl_->next_body; }
+
 void Frontend::reset() {
   impl_->aux_filter.reset();
   impl_->track_body = impl_->track_face = false;
@@ -179,6 +209,28 @@ Status detect_person(Frontend::Impl& m, const ImageU8& img, bool* found, Rotated
   const Detection d = detection_to_image(m.dets[0], L, 224, 224);
   *roi = body_roi_from_alignment(d.kp[0], d.kp[1]);
   *found = true;
+  return Status::Ok();
+}
+
+// Person detector on the whole frame: every detection after weighted NMS, image px.
+Status detect_all(Frontend::Impl& m, const ImageU8& img, float min_score, PersonDetection* out, int capacity,
+                  int* count) {
+  *count = 0;
+  const Affine2 L = letterbox_affine(img.width(), img.height(), 224, 224);
+  MTC_TRY(warp_to_tensor(img, L, 224, 224, {-1.f, 1.f}, Border::kZeroOutside, m.det.net.input_data(0)));
+  MTC_TRY_CTX(m.det.net.forward(), "blazepose-detector");
+  DecodeOptions o;
+  o.min_score = min_score;
+  int n = 0;
+  MTC_TRY(decode_detections(m.det.net.output_data(m.det_out), m.anchors, m.num_anchors, o, m.dets, &n));
+  n = weighted_nms(m.dets, n, 0.3f);
+  for (int i = 0; i < n && *count < capacity; ++i) {
+    const Detection d = detection_to_image(m.dets[i], L, 224, 224);
+    PersonDetection& p = out[(*count)++];
+    p.score = d.score;
+    p.xmin = d.xmin, p.ymin = d.ymin, p.xmax = d.xmax, p.ymax = d.ymax;
+    p.roi = body_roi_from_alignment(d.kp[0], d.kp[1]);
+  }
   return Status::Ok();
 }
 
@@ -261,6 +313,14 @@ Status run_face(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, M
 }
 
 }  // namespace
+
+Status Frontend::detect_people(const ImageU8& img, float min_score, PersonDetection* out, int capacity, int* n) {
+  *n = 0;
+  if (img.channels() != 3 || img.empty())
+    return Status::Errorf("detect_people: expected an RGB8 image, got %dx%dx%d", img.width(), img.height(),
+                          img.channels());
+  return detect_all(*impl_, img, min_score, out, capacity, n);
+}
 
 Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out, double time_s) {
   Impl& m = *impl_;

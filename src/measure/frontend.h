@@ -74,6 +74,16 @@ struct FrontendTimes {
   double serial_cpu = 0;  // CPU time of the calling thread outside the concurrent tasks
 };
 
+// Detector score from which detect_people() candidates are tried by the body net (see there).
+constexpr float kMinPeopleDetection = 0.2f;
+
+// One person found by the person detector (Frontend::detect_people), image px.
+struct PersonDetection {
+  float score = 0;                               // detector confidence (sigmoid)
+  float xmin = 0, ymin = 0, xmax = 0, ymax = 0;  // the detector's box
+  RotatedRect roi;                               // the body net's alignment ROI for this person
+};
+
 class Frontend {
  public:
   Frontend();
@@ -83,6 +93,22 @@ class Frontend {
 
   // Loads the nets (allocates; start-up). POOL may be null; it must outlive the Frontend.
   Status init(const FrontendOptions& opt, ThreadPool* pool);
+  // The same options and nets as SRC (initialised), sharing its weights with arenas and tracking
+  // state of its own (nn::Net::replicate): one Frontend per person, one copy of the weights.
+  Status init_shared(const Frontend& src, ThreadPool* pool);
+  // Every person the detector finds in FRAME with a score of at least MIN_SCORE (weighted NMS; at
+  // most CAPACITY, most confident first); *N = how many. Changes no tracking state. No allocation.
+  // The detector keys on the face and head: a person seen from behind scores low (0.22 for the
+  // man facing away in basketball1.png, against 0.89 for the one facing the camera), so a search
+  // for several people takes kMinPeopleDetection and lets the body net's pose flag confirm.
+  Status detect_people(const ImageU8& frame, float min_score, PersonDetection* out, int capacity, int* n);
+  // The next process() starts its body from ROI as if it had been tracked from the previous
+  // frame (a detection assigned to this Frontend's person), with the ROI smoothing restarted;
+  // hands and face are searched afresh from the body.
+  void seed_body_roi(const RotatedRect& roi);
+  // Whether process() will start from a tracked body ROI, and that ROI (image px).
+  bool tracking_body() const;
+  RotatedRect next_body_roi() const;
   // One frame. FRAME_INDEX is recorded in the output. TIME_S: the frame's time in seconds (for
   // the ROI smoothing); negative -> frame_index / opt.fps. An image with nobody gives an empty
   // Measurements (body_found false) and Ok.
