@@ -3,7 +3,9 @@
 // nets' weights, each seeded with its own detection, and their bodies staying on their own person.
 #include <doctest/doctest.h>
 
+#include <cmath>
 #include <cstring>
+#include <vector>
 
 #include "io/image_codec.h"
 #include "measure/frontend.h"
@@ -101,6 +103,76 @@ TEST_CASE("two people in a real photo: both detected, one Frontend each, no land
 TEST_CASE("init_shared of a Frontend that was never initialised is refused") {
   Frontend a, b;
   CHECK_FALSE(b.init_shared(a, nullptr).ok());
+}
+
+}  // TEST_SUITE
+
+#include "capture/people.h"
+
+namespace {
+
+capture::CaptureOptions people_capture_options(const std::string& models_dir, bool video) {
+  capture::CaptureOptions o;
+  o.models_dir = models_dir;
+  o.video = video;
+  o.track = false;  // stages 1-2 here; stage 3 per person is the same Capture as one person's
+  return o;
+}
+
+}  // namespace
+
+TEST_SUITE("people") {
+
+TEST_CASE("People on a photo of two: two fits with ids 0 and 1, each on its own person; a repeated frame keeps the ids") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  const std::string dir = model.substr(0, model.rfind('/'));
+  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
+  for (int video = 0; video < 2; ++video) {
+    capture::People people;
+    capture::PeopleOptions po;
+    po.max_people = 4;
+    REQUIRE(people.init(people_capture_options(dir, video == 1), po, img.width(), img.height(), nullptr).ok());
+    std::vector<capture::PersonFrame> out(4);
+    const int frames = video ? 5 : 1;
+    for (int f = 0; f < frames; ++f) {
+      int n = 0;
+      REQUIRE(people.process(img, f, out.data(), &n).ok());
+      REQUIRE(n == 2);
+      CHECK(out[0].person_id == 0);
+      CHECK(out[1].person_id == 1);
+      const float c0 = 0.5f * (out[0].box[0] + out[0].box[2]), c1 = 0.5f * (out[1].box[0] + out[1].box[2]);
+      CHECK(std::fabs(c0 - c1) > 250.f);
+      for (int p = 0; p < 2; ++p) {
+        // the fitted pelvis projects inside this person's landmark box, not the other's
+        const double* u = out[p].r.joints2d[0];
+        CHECK(u[0] >= out[p].box[0] - 20);
+        CHECK(u[0] <= out[p].box[2] + 20);
+      }
+    }
+    CHECK(people.capped_detections() == 0);
+  }
+}
+
+TEST_CASE("People with max_people 1 follows one person and counts the one it leaves out") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
+  capture::People people;
+  capture::PeopleOptions po;
+  po.max_people = 1;
+  REQUIRE(people.init(people_capture_options(model.substr(0, model.rfind('/')), false), po, img.width(), img.height(),
+                      nullptr)
+              .ok());
+  capture::PersonFrame out[1];
+  int n = 0;
+  REQUIRE(people.process(img, 0, out, &n).ok());
+  CHECK(n == 1);
+  CHECK(people.capped_detections() == 1);
+  capture::PeopleOptions bad;
+  bad.max_people = 0;
+  capture::People p2;
+  CHECK_FALSE(p2.init(people_capture_options(model.substr(0, model.rfind('/')), false), bad, 64, 64, nullptr).ok());
 }
 
 }  // TEST_SUITE

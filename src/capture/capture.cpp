@@ -28,6 +28,16 @@ Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPoo
 }
 
 Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPool* pool1, ThreadPool* pool23) {
+  return init_(opt, width, height, pool1, pool23, nullptr);
+}
+
+Status Capture::init_shared(const Capture& src, ThreadPool* pool1, ThreadPool* pool23) {
+  if (src.cam_.width <= 0) return Status::Error("capture: init_shared() from a capture that was not initialised");
+  return init_(src.opt_, src.cam_.width, src.cam_.height, pool1, pool23, &src);
+}
+
+Status Capture::init_(const CaptureOptions& opt, int width, int height, ThreadPool* pool1, ThreadPool* pool23,
+                      const Capture* share) {
   opt_ = opt;
   pool1_ = pool1, pool23_ = pool23;
   if (width <= 0 || height <= 0) return Status::Errorf("capture: frame size %dx%d", width, height);
@@ -41,9 +51,19 @@ Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPoo
   fo.face = opt.face;
   fo.tracking = opt.video;
   if (opt.fps > 0) fo.fps = opt.fps;
-  MTC_TRY(fe_.init(fo, pool1));
+  if (share) {
+    MTC_TRY(fe_.init_shared(share->fe_, pool1));
+  } else {
+    MTC_TRY(fe_.init(fo, pool1));
+  }
   use_body_ = opt.model == "body";
-  if (use_body_) {
+  if (use_body_ && share) {
+    body_ = share->body_;
+    MTC_TRY(model_src_.init(&body_));
+    MTC_TRY(ev_.init(&body_));
+    MTC_TRY(fin_ev_.init(&body_));
+    src_ = &model_src_;
+  } else if (use_body_) {
     const std::string path = opt.model_file.empty() ? opt.models_dir + "/body.mtcmodel" : opt.model_file;
     if (nn::is_embedded_path(path)) {  // linked in (make EMBED=1): no file access
       const mtc_embedded_net* e = nn::find_embedded_file(path);
@@ -311,6 +331,24 @@ Status Capture::check_frame_(const ImageU8& frame, int frame_index) const {
 }
 
 Status Capture::front(const ImageU8& frame, int frame_index, FrontResult* fr) {
+  MTC_TRY(measure(frame, frame_index, fr));
+  return fit(frame_index, fr);
+}
+
+void Capture::restart_fit() {
+  std::memset(psi_, 0, sizeof psi_);
+  std::memset(phi_sum_, 0, sizeof phi_sum_);
+  shape_count_ = 0;
+  have_prev_ = false;
+  have_track_prev_ = false;
+}
+
+void Capture::seed_body_roi(const measure::RotatedRect& roi) {
+  reset();
+  fe_.seed_body_roi(roi);
+}
+
+Status Capture::measure(const ImageU8& frame, int frame_index, FrontResult* fr) {
   FrameResult* out = &fr->r;
   std::memset(static_cast<void*>(out), 0, sizeof *out);
   out->frame = frame_index;
@@ -334,6 +372,16 @@ Status Capture::front(const ImageU8& frame, int frame_index, FrontResult* fr) {
   }
   out->seen[3] = m.face_found;
   out->confidence[3] = m.face_found ? clamp01(m.face_flag) : 0.f;
+  return Status::Ok();
+}
+
+Status Capture::fit(int frame_index, FrontResult* fr) {
+  FrameResult* out = &fr->r;
+  const measure::Measurements& m = fr->meas;
+  for (int s = 0; s < 2; ++s) {  // stage 1's hands as they are now (a caller may have dropped one)
+    out->seen[1 + s] = m.hand[s].found;
+    out->confidence[1 + s] = m.hand[s].found ? clamp01(m.hand[s].flag) : 0.f;
+  }
   if (!m.body_found) {
     have_prev_ = false;  // the next person starts cold (shape φ stays shared); back() restarts stage 3
     return Status::Ok();

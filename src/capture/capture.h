@@ -131,6 +131,9 @@ class Capture {
   // and back() concurrently on two threads: the pools must then be distinct (a ThreadPool
   // serves one caller at a time) or null. Either may be null. (Stage 2 is single-threaded.)
   Status init(const CaptureOptions& opt, int width, int height, ThreadPool* pool1, ThreadPool* pool23);
+  // Another person's Capture: SRC's options, frame size and model, its nets' weights shared
+  // (measure::Frontend::init_shared), every state and arena of its own (capture/people.h).
+  Status init_shared(const Capture& src, ThreadPool* pool1, ThreadPool* pool23);
   // One frame (width x height x 3, RGB8). A frame with nobody gives person = false and Ok; the
   // next frame with a person starts the fit cold. = front() then back().
   Status process(const ImageU8& frame, int frame_index, FrameResult* out);
@@ -141,6 +144,24 @@ class Capture {
   // another (distinct pools, see init()). Every frame goes through front() and then back(), both
   // in frame order.
   Status front(const ImageU8& frame, int frame_index, FrontResult* fr);
+  // front() in its two halves, for callers that look at stage 1's measurements before stage 2
+  // (capture/people.h drops a hand that belongs to another person): measure() = stage 1 into
+  // FR->meas and the confidences; fit() = stage 2 from FR->meas (after any edits of its hands).
+  Status measure(const ImageU8& frame, int frame_index, FrontResult* fr);
+  Status fit(int frame_index, FrontResult* fr);
+  // The next frame starts a new person from ROI (a detection, image px): tracking, the warm
+  // start and the shared shape are forgotten (reset()), and stage 1 begins at ROI.
+  void seed_body_roi(const measure::RotatedRect& roi);
+  // Stage 1 runs the person detector when it has lost its person (on: one person per Capture,
+  // the default) or measures only seeded and tracked ROIs (off: one person of several).
+  void set_person_search(bool on) { fe_.set_detect(on); }
+  bool tracking_person() const { return fe_.tracking_body(); }
+  // Stage 2 and 3 start cold at the next frame (the slot now holds someone else), stage 1 goes on.
+  void restart_fit();
+  // Every person the detector finds (measure::Frontend::detect_people); changes no state.
+  Status detect_people(const ImageU8& frame, float min_score, measure::PersonDetection* out, int capacity, int* n) {
+    return fe_.detect_people(frame, min_score, out, capacity, n);
+  }
   // Stage 3 and the posed joints of the frame FR came from (FRAME: the same image).
   Status back(const ImageU8& frame, const FrontResult& fr, FrameResult* out);
   // Stages 2-3 only, on measurements FF given in the stage-2 layout (fit/source.h) instead of
@@ -178,6 +199,8 @@ class Capture {
   const std::vector<int>& export_vertex_source() const { return exp_src_; }
 
  private:
+  Status init_(const CaptureOptions& opt, int width, int height, ThreadPool* pool1, ThreadPool* pool23,
+               const Capture* share);
   Status check_frame_(const ImageU8& frame, int frame_index) const;
   Status fit_stage2_(int frame_index, std::chrono::steady_clock::time_point t1, FrontResult* fr);
   void finish_(const double* psi_out, FrameResult* out);  // θ, φ, σ, t, joints of PSI_OUT

@@ -108,6 +108,7 @@ struct Frontend::Impl {
   Measurements spec_face;  // face fields only
   bool spec_face_ok = false;
   Status task_status[4];
+  bool seeded = false;  // seed_body_roi() since the last process()
 };
 
 Frontend::Frontend() : impl_(new Impl) {}
@@ -180,7 +181,10 @@ void Frontend::seed_body_roi(const RotatedRect& roi) {
   reset();
   impl_->track_body = true;
   impl_->next_body = roi;
+  impl_->seeded = true;
 }
+
+void Frontend::set_detect(bool on) { impl_->opt.detect = on; }
 
 bool Frontend::tracking_body() const { return impl_->track_body; }
 RotatedRect Frontend::next_body_roi() const { return impl_->next_body; }
@@ -335,7 +339,8 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out,
   if (img.channels() != 3 || img.empty())
     return Status::Errorf("frame %d: expected an RGB8 image, got %dx%dx%d", frame_index, img.width(), img.height(),
                           img.channels());
-  if (!m.opt.tracking) reset();
+  if (!m.opt.tracking && !m.seeded) reset();  // a still starts afresh, unless given a person's ROI
+  m.seeded = false;
   const double c0 = process_cpu_ms(), tc0 = thread_cpu_ms();
   const std::thread::id caller = std::this_thread::get_id();
   double caller_task_cpu = 0;  // CPU time of the concurrent tasks that ran on this thread
@@ -399,6 +404,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out,
     if (m.track_body) {
       roi = m.next_body;
     } else {
+      if (!m.opt.detect) break;  // one person of several: lost, not replaced by another
       const double td = now_ms();
       bool found = false;
       MTC_TRY_CTX(detect_person(m, img, &found, &roi), "frame " + std::to_string(frame_index));

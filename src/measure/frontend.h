@@ -59,6 +59,9 @@ struct FrontendOptions {
   bool smooth_body_roi = true;        // one-euro filter on the alignment points that give the next
                                       // frame's body ROI (MediaPipe's pose graph; smoothing.h)
   double fps = 30;                    // frame rate for timestamps when process() gets none
+  bool detect = true;                 // process() runs the person detector when it has no body ROI;
+                                      // false: only a seeded or tracked ROI is measured (one person
+                                      // of several, capture/people.h, never jumps to another one)
 };
 
 // Timings of the last process() call, ms. detector..total: wall clock (with concurrent nets, the
@@ -106,6 +109,7 @@ class Frontend {
   // frame (a detection assigned to this Frontend's person), with the ROI smoothing restarted;
   // hands and face are searched afresh from the body.
   void seed_body_roi(const RotatedRect& roi);
+  void set_detect(bool on);  // FrontendOptions::detect
   // Whether process() will start from a tracked body ROI, and that ROI (image px).
   bool tracking_body() const;
   RotatedRect next_body_roi() const;

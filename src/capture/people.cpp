@@ -1,0 +1,215 @@
+// capture/people.cpp — see people.h.
+#include "capture/people.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "measure/landmarks.h"
+
+namespace mtc {
+namespace capture {
+
+namespace {
+
+using measure::kBodyCount;
+constexpr float kMinLandmarkVis = 0.5f;  // a body landmark counts as seen from this visibility on
+
+// BlazePose landmark of each COCO-17 keypoint (measure/landmarks.h, measure/identity.h).
+constexpr int kCocoFromBlazePose[measure::kIdKeypoints] = {
+    measure::kNose,      measure::kLeftEye,   measure::kRightEye,      measure::kLeftEar,   measure::kRightEar,
+    measure::kLeftShoulder, measure::kRightShoulder, measure::kLeftElbow, measure::kRightElbow,
+    measure::kLeftWrist, measure::kRightWrist, measure::kLeftHip,      measure::kRightHip,  measure::kLeftKnee,
+    measure::kRightKnee, measure::kLeftAnkle, measure::kRightAnkle};
+
+// Box of the visible body landmarks (image px); false when fewer than 3 are visible.
+bool body_box(const measure::Measurements& m, float* box, int* visible) {
+  float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
+  int n = 0;
+  for (int i = 0; i < kBodyCount; ++i) {
+    if (m.body[i].conf < kMinLandmarkVis) continue;
+    x0 = std::min(x0, m.body[i].x), x1 = std::max(x1, m.body[i].x);
+    y0 = std::min(y0, m.body[i].y), y1 = std::max(y1, m.body[i].y);
+    ++n;
+  }
+  *visible = n;
+  if (n < 3) return false;
+  box[0] = x0, box[1] = y0, box[2] = x1, box[3] = y1;
+  return true;
+}
+
+float iou(const float* a, const float* b) {
+  const float ix = std::min(a[2], b[2]) - std::max(a[0], b[0]), iy = std::min(a[3], b[3]) - std::max(a[1], b[1]);
+  if (ix <= 0 || iy <= 0) return 0.f;
+  const float inter = ix * iy;
+  const float uni = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter;
+  return uni > 0 ? inter / uni : 0.f;
+}
+
+// True when detection D's alignment ROI centre lies within BOX (grown by a quarter of its height).
+bool on_person(const measure::PersonDetection& d, const float* box) {
+  const float g = 0.25f * (box[3] - box[1]);
+  return d.roi.cx >= box[0] - g && d.roi.cx <= box[2] + g && d.roi.cy >= box[1] - g && d.roi.cy <= box[3] + g;
+}
+
+}  // namespace
+
+Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int width, int height, ThreadPool* pool) {
+  if (popt.max_people < 1 || popt.max_people > kMaxPeopleSlots)
+    return Status::Errorf("--max-people %d: expected 1 to %d", popt.max_people, kMaxPeopleSlots);
+  opt_ = opt;
+  popt_ = popt;
+  width_ = width;
+  height_ = height;
+  slot_.clear();
+  st_.assign(size_t(popt.max_people), Slot());
+  for (int s = 0; s < popt.max_people; ++s) {
+    slot_.emplace_back(new Capture);
+    if (s == 0) {
+      MTC_TRY(slot_[0]->init(opt, width, height, pool));
+    } else {
+      MTC_TRY(slot_[size_t(s)]->init_shared(*slot_[0], pool, pool).prepend("person slot " + std::to_string(s)));
+    }
+    slot_[size_t(s)]->set_person_search(false);
+  }
+  ids_ = measure::IdentityTracker(popt.identity);
+  frames_ = 0;
+  lost_ = false;
+  capped_ = 0;
+  return Status::Ok();
+}
+
+Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, int* n) {
+  *n = 0;
+  const int S = popt_.max_people;
+  const double time_s = frame_index / (opt_.fps > 0 ? opt_.fps : 30.0);
+  const bool still = !opt_.video;
+  if (still) {  // every frame on its own: nobody is followed
+    for (int s = 0; s < S; ++s) st_[size_t(s)].active = false;
+    ids_.reset();
+  }
+  // 1. detection
+  if (still || frames_ % std::max(1, popt_.redetect_every) == 0 || lost_) {
+    int nd = 0;
+    MTC_TRY(slot_[0]->detect_people(frame, popt_.min_detection, dets_, measure::kMaxDetections, &nd)
+                .prepend("frame " + std::to_string(frame_index)));
+    for (int d = 0; d < nd; ++d) {
+      bool followed = false;
+      for (int s = 0; s < S && !followed; ++s) {
+        const Slot& sl = st_[size_t(s)];
+        followed = sl.active && sl.age > 0 && on_person(dets_[d], sl.box);
+      }
+      if (followed) continue;
+      int free_slot = -1;
+      for (int s = 0; s < S && free_slot < 0; ++s)
+        if (!st_[size_t(s)].active) free_slot = s;
+      if (free_slot < 0) {
+        ++capped_;
+        continue;
+      }
+      Slot& sl = st_[size_t(free_slot)];
+      sl.active = true;
+      sl.id = -1;
+      sl.age = 0;
+      slot_[size_t(free_slot)]->seed_body_roi(dets_[d].roi);
+    }
+  }
+  lost_ = false;
+  // 2. stage 1 per followed person
+  for (int s = 0; s < S; ++s) {
+    Slot& sl = st_[size_t(s)];
+    if (!sl.active) continue;
+    if (!slot_[size_t(s)]->tracking_person()) {
+      sl.active = false;
+      lost_ = true;
+      continue;
+    }
+    MTC_TRY(slot_[size_t(s)]->measure(frame, frame_index, &sl.fr));
+    int visible = 0;
+    if (!sl.fr.meas.body_found || !body_box(sl.fr.meas, sl.box, &visible)) {
+      sl.active = false;
+      lost_ = true;
+      continue;
+    }
+    ++sl.age;
+  }
+  // 3. one person, one body: duplicates (the slot whose person has the newer id gives way)
+  for (int a = 0; a < S; ++a)
+    for (int b = 0; b < S; ++b) {
+      Slot &sa = st_[size_t(a)], &sb = st_[size_t(b)];
+      if (a == b || !sa.active || !sb.active || iou(sa.box, sb.box) <= popt_.max_duplicate_iou) continue;
+      const bool a_older = sa.id >= 0 && (sb.id < 0 || sa.id < sb.id || (sa.id == sb.id && a < b));
+      const bool b_older = sb.id >= 0 && (sa.id < 0 || sb.id < sa.id);
+      if (a_older || (!b_older && a < b)) sb.active = false;
+    }
+  // 4. identities
+  int nobs = 0;
+  for (int s = 0; s < S; ++s) {
+    const Slot& sl = st_[size_t(s)];
+    if (!sl.active) continue;
+    measure::PersonObservation& o = obs_[nobs];
+    o = measure::PersonObservation();
+    o.xmin = sl.box[0], o.ymin = sl.box[1], o.xmax = sl.box[2], o.ymax = sl.box[3];
+    o.score = sl.fr.meas.body_flag;
+    for (int k = 0; k < measure::kIdKeypoints; ++k) {
+      const measure::Keypoint& p = sl.fr.meas.body[kCocoFromBlazePose[k]];
+      o.kp[k] = {p.x, p.y};
+      o.kp_vis[k] = p.conf;
+    }
+    measure::person_histograms(frame, &o);
+    obs_slot_[nobs++] = s;
+  }
+  int ids[kMaxPeopleSlots];
+  MTC_TRY(ids_.update(obs_, nobs, time_s, ids));
+  for (int i = 0; i < nobs; ++i) {
+    Slot& sl = st_[size_t(obs_slot_[i])];
+    if (sl.id >= 0 && ids[i] != sl.id) slot_[size_t(obs_slot_[i])]->restart_fit();
+    sl.id = ids[i];
+    if (sl.id < 0) sl.active = false;
+  }
+  // 5. hands belong to the person whose wrist is nearest
+  measure::Vec2 wrists[2 * kMaxPeopleSlots];
+  float vis[2 * kMaxPeopleSlots];
+  int who[kMaxPeopleSlots], np = 0;
+  for (int s = 0; s < S; ++s) {
+    const Slot& sl = st_[size_t(s)];
+    if (!sl.active) continue;
+    for (int side = 0; side < 2; ++side) {
+      const measure::Keypoint& w = sl.fr.meas.body[side ? measure::kRightWrist : measure::kLeftWrist];
+      wrists[2 * np + side] = {w.x, w.y};
+      vis[2 * np + side] = w.conf;
+    }
+    who[np++] = s;
+  }
+  for (int p = 0; p < np; ++p) {
+    Slot& sl = st_[size_t(who[p])];
+    for (int side = 0; side < 2; ++side) {
+      measure::HandMeasurements& h = sl.fr.meas.hand[side];
+      if (!h.found) continue;
+      const int owner = measure::wrist_owner({h.kp[0].x, h.kp[0].y}, wrists, vis, np, 1e9f, 0.f);
+      if (owner != p) h = measure::HandMeasurements();
+    }
+  }
+  // 6. stages 2-3: people too small or cut at the frame edge are followed but not fitted
+  for (int s = 0; s < S; ++s) {
+    Slot& sl = st_[size_t(s)];
+    if (!sl.active) continue;
+    const float h = sl.box[3] - sl.box[1];
+    int visible = 0;
+    for (int i = 0; i < kBodyCount; ++i) visible += sl.fr.meas.body[i].conf >= kMinLandmarkVis;
+    const bool edge = sl.box[0] <= 1 || sl.box[1] <= 1 || sl.box[2] >= width_ - 1 || sl.box[3] >= height_ - 1;
+    if (h < popt_.min_person_px || (edge && !opt_.upper_body && 2 * visible < kBodyCount)) continue;
+    MTC_TRY(slot_[size_t(s)]->fit(frame_index, &sl.fr));
+    PersonFrame& pf = out[*n];
+    MTC_TRY(slot_[size_t(s)]->back(frame, sl.fr, &pf.r));
+    if (!pf.r.person) continue;
+    pf.person_id = sl.id;
+    for (int c = 0; c < 4; ++c) pf.box[c] = sl.box[c];
+    ++*n;
+  }
+  std::sort(out, out + *n, [](const PersonFrame& a, const PersonFrame& b) { return a.person_id < b.person_id; });
+  ++frames_;
+  return Status::Ok();
+}
+
+}  // namespace capture
+}  // namespace mtc
