@@ -116,7 +116,7 @@ int check_params(const std::string& path, int* persons, int first_frame = 0) {
     const Status st = Json::parse(lines[i], path + ":" + std::to_string(i + 1), &j);
     REQUIRE_MESSAGE(st.ok(), st.message());
     REQUIRE(j.find("schema"));
-    CHECK(j.find("schema")->as_string() == "mtc.params/0.1");
+    CHECK(j.find("schema")->as_string() == "mtc.params/0.2");
     int64_t f = -1;
     REQUIRE(j.find("frame"));
     CHECK(j.find("frame")->as_int64(&f));

@@ -20,6 +20,8 @@
 #include "app/commands.h"
 #include "capture/capture.h"
 #include "capture/outputs.h"
+#include "capture/people.h"
+#include "capture/people_outputs.h"
 #include "capture/pipeline.h"
 #include "core/image.h"
 #include "core/thread_pool.h"
@@ -54,6 +56,8 @@ int usage() {
                "  --track PRESET   accurate (default): full-resolution flow, 2 rounds; fast: half-resolution\n"
                "                   flow, 1 round, ~3x cheaper stage 3 with less jitter reduction (docs/track.md)\n"
                "  --no-hands --no-face   skip those nets\n"
+               "  --max-people N   up to N people per frame (1..8, default 1): N > 1 writes person_id in\n"
+               "                   params.jsonl and joints.csv, motion_<id>.bvh/.glb per person (docs/people.md)\n"
                "  --quiet          no progress line\n");
   return 2;
 }
@@ -90,6 +94,94 @@ bool parse_num(const char* s, double* v) {
   return end != s && *end == 0 && std::isfinite(*v);
 }
 
+// `--max-people N`, N > 1: capture::People and capture::PeopleOutputs, one frame at a time on
+// one pool of THREADS (capture/pipeline.h run_people).
+int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co, int max_people, int threads,
+               const std::string& outdir, bool obj, bool overlay, bool quiet, const mtc::io::FrameSourceOptions& so) {
+  using namespace mtc;
+  ThreadPool pool(threads);
+  capture::People people;
+  capture::PeopleOptions po;
+  po.max_people = max_people;
+  Status st = people.init(co, po, src->width(), src->height(), &pool);
+  if (!st.ok()) {
+    std::fprintf(stderr, "mtc capture: %s\n", st.message().c_str());
+    return 1;
+  }
+  int64_t expected = src->frame_count() >= 0 ? src->frame_count() - so.start : -1;
+  if (expected >= 0 && so.max_frames > 0 && expected > so.max_frames) expected = so.max_frames;
+  capture::OutputOptions oo;
+  oo.dir = outdir;
+  oo.obj = obj;
+  oo.overlay = overlay;
+  oo.fps = src->fps();
+  oo.expected_frames = expected > 0 ? expected : 0;
+  capture::PeopleOutputs out;
+  st = out.open(oo, &people.first());
+  if (!st.ok()) {
+    std::fprintf(stderr, "mtc capture: %s\n", st.message().c_str());
+    return 1;
+  }
+  struct sigaction sa;
+  std::memset(&sa, 0, sizeof sa);
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+  Progress prog;
+  prog.quiet = quiet;
+  prog.expected = expected;
+  prog.t_start = now_s();
+  capture::RunOptions ro;
+  ro.stop = &g_stop;
+  ro.on_frame = &Progress::on_frame;
+  ro.ctx = &prog;
+  capture::RunStats rs;
+  capture::run_people(src, &people, &out, ro, &rs);
+  if (prog.open) std::fprintf(stderr, "\n");
+  const Status cst = out.close();
+  const double el = now_s() - prog.t_start;
+  const int64_t n = rs.frames;
+  const double dn = n > 0 ? double(n) : 1.0, dp = rs.people > 0 ? double(rs.people) : 1.0;
+  std::fprintf(stderr,
+               "mtc capture: %lld frames, %lld with a person, %lld person-frames fitted (mean %.2f, most %d per "
+               "frame), %d people (ids), %.2f s (%.1f fps), up to %d people, one frame at a time on %d thread%s\n"
+               "  mean ms per person-frame (wall): stage 1 %.1f, stage 2 %.1f, stage 3 %.1f; per frame: outputs "
+               "%.1f, reading %.1f; thread cpu per frame %.1f\n",
+               (long long)n, (long long)rs.with_person, (long long)rs.people, rs.people / dn, rs.max_people_in_frame,
+               out.people_seen(), el, el > 0 ? n / el : 0.0, max_people, threads, threads > 1 ? "s" : "",
+               rs.ms_stage1 / dp, rs.ms_stage2 / dp, rs.ms_stage3 / dp, rs.ms_out / dn, rs.ms_read / dn,
+               rs.cpu_critical / dn);
+  if (people.capped_detections() > 0)
+    std::fprintf(stderr,
+                 "mtc capture: note: %lld detections were not followed because %d people were already followed "
+                 "(--max-people %d keeps the most confident)\n",
+                 (long long)people.capped_detections(), max_people, max_people);
+  if (n > 0 && rs.with_person == 0)
+    std::fprintf(stderr, "mtc capture: warning: no person found in any frame of %s\n", src->label().c_str());
+  if (cst.ok()) {
+    std::fprintf(stderr, "  wrote:");
+    for (const std::string& f : out.files()) std::fprintf(stderr, " %s", f.c_str());
+    std::fprintf(stderr, "\n");
+  }
+  int rc = 0;
+  if (!rs.fail.ok()) {
+    std::fprintf(stderr, "mtc capture: %s\n  (%lld frames before it were written)\n", rs.fail.message().c_str(),
+                 (long long)n);
+    rc = 1;
+  }
+  if (!cst.ok()) {
+    std::fprintf(stderr, "mtc capture: %s\n", cst.message().c_str());
+    rc = 1;
+  }
+  if (rs.stopped) {
+    std::fprintf(stderr, "mtc capture: interrupted by signal %d after %lld frames; outputs closed\n", int(g_stop),
+                 (long long)n);
+    rc = 130;
+  }
+  return rc;
+}
+
 int run(int argc, char** argv) {
   using namespace mtc;
   capture::CaptureOptions co;
@@ -99,6 +191,7 @@ int run(int argc, char** argv) {
   double fps = 0, start = 0, frames = -1;
   bool quiet = false, obj = false, overlay = false;
   std::string pipeline = "share";
+  int max_people = 1;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto val = [&](const char* what) -> const char* {
@@ -142,6 +235,13 @@ int run(int argc, char** argv) {
         std::fprintf(stderr, "mtc capture: --pipeline %s: expected share, split or off\n", v);
         return 2;
       }
+    } else if (a == "--max-people") {
+      if (!num("--max-people", 1, capture::kMaxPeopleSlots, &d)) return 2;
+      if (d != std::floor(d)) {
+        std::fprintf(stderr, "mtc capture: --max-people %g: expected a whole number\n", d);
+        return 2;
+      }
+      max_people = int(d);
     } else if (a == "--quiet") {
       quiet = true;
     } else if (a == "--obj") {
@@ -200,6 +300,7 @@ int run(int argc, char** argv) {
   }
   co.video = std::strcmp(src->kind(), "image") != 0;
   if (src->fps() > 0) co.fps = src->fps();
+  if (max_people > 1) return run_people(src.get(), co, max_people, threads, outdir, obj, overlay, quiet, so);
   // Pipelined (2+ threads): reading and stages 1-2 on a second thread with a pool of threads / 2
   // for stage 1, stage 3 and the outputs on this one with the rest (capture/pipeline.h); size 1 = single-threaded. Otherwise one pool
   // that each stage uses in turn.

@@ -162,6 +162,10 @@ class Capture {
   Status detect_people(const ImageU8& frame, float min_score, measure::PersonDetection* out, int capacity, int* n) {
     return fe_.detect_people(frame, min_score, out, capacity, n);
   }
+  Status detect_people_tiled(const ImageU8& frame, float min_score, int tile_rows, measure::PersonDetection* out,
+                             int capacity, int* n) {
+    return fe_.detect_people_tiled(frame, min_score, tile_rows, out, capacity, n);
+  }
   // Stage 3 and the posed joints of the frame FR came from (FRAME: the same image).
   Status back(const ImageU8& frame, const FrontResult& fr, FrameResult* out);
   // Stages 2-3 only, on measurements FF given in the stage-2 layout (fit/source.h) instead of

@@ -241,3 +241,12 @@ std::vector<std::string> Outputs::files() const {
 
 }  // namespace capture
 }  // namespace mtc
+
+namespace mtc {
+namespace capture {
+
+void bvh_local_rotation(const double aa[3], float Q[9]) { local_rotation_camera_axes(aa, Q); }
+Status make_output_dirs(const std::string& dir) { return make_dirs(dir); }
+
+}  // namespace capture
+}  // namespace mtc

@@ -41,6 +41,12 @@ struct OutputOptions {
   int64_t expected_frames = 0;
 };
 
+// The local rotation of one joint as motion.bvh / motion.glb store it (camera axes), from θ_j
+// (axis-angle, model axes): what Outputs records per frame (capture/people_outputs.h too).
+void bvh_local_rotation(const double aa[3], float Q[9]);
+// DIR and its parents, as open() makes them.
+Status make_output_dirs(const std::string& dir);
+
 class Outputs {
  public:
   // Creates DIR (and obj/, overlay/), opens the stream files. CAP must be initialised and outlive.

@@ -45,6 +45,14 @@ float iou(const float* a, const float* b) {
   return uni > 0 ? inter / uni : 0.f;
 }
 
+// Intersection of A and B over the smaller one's area.
+float contained(const float* a, const float* b) {
+  const float ix = std::min(a[2], b[2]) - std::max(a[0], b[0]), iy = std::min(a[3], b[3]) - std::max(a[1], b[1]);
+  if (ix <= 0 || iy <= 0) return 0.f;
+  const float small = std::min((a[2] - a[0]) * (a[3] - a[1]), (b[2] - b[0]) * (b[3] - b[1]));
+  return small > 0 ? ix * iy / small : 0.f;
+}
+
 // True when detection D's alignment ROI centre lies within BOX (grown by a quarter of its height).
 bool on_person(const measure::PersonDetection& d, const float* box) {
   const float g = 0.25f * (box[3] - box[1]);
@@ -90,7 +98,7 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
   // 1. detection
   if (still || frames_ % std::max(1, popt_.redetect_every) == 0 || lost_) {
     int nd = 0;
-    MTC_TRY(slot_[0]->detect_people(frame, popt_.min_detection, dets_, measure::kMaxDetections, &nd)
+    MTC_TRY(slot_[0]->detect_people_tiled(frame, popt_.min_detection, popt_.detect_tile_rows, dets_, measure::kMaxDetections, &nd)
                 .prepend("frame " + std::to_string(frame_index)));
     for (int d = 0; d < nd; ++d) {
       bool followed = false;
@@ -98,6 +106,9 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
         const Slot& sl = st_[size_t(s)];
         followed = sl.active && sl.age > 0 && on_person(dets_[d], sl.box);
       }
+      for (int e = 0; e < d && !followed; ++e)  // the same person as an earlier detection of this frame
+        followed = std::fabs(dets_[d].roi.cx - dets_[e].roi.cx) < 0.35f * dets_[e].roi.w &&
+                   std::fabs(dets_[d].roi.cy - dets_[e].roi.cy) < 0.35f * dets_[e].roi.h;
       if (followed) continue;
       int free_slot = -1;
       for (int s = 0; s < S && free_slot < 0; ++s)
@@ -136,7 +147,9 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
   for (int a = 0; a < S; ++a)
     for (int b = 0; b < S; ++b) {
       Slot &sa = st_[size_t(a)], &sb = st_[size_t(b)];
-      if (a == b || !sa.active || !sb.active || iou(sa.box, sb.box) <= popt_.max_duplicate_iou) continue;
+      if (a == b || !sa.active || !sb.active) continue;
+      if (iou(sa.box, sb.box) <= popt_.max_duplicate_iou && contained(sa.box, sb.box) <= popt_.max_duplicate_contained)
+        continue;
       const bool a_older = sa.id >= 0 && (sb.id < 0 || sa.id < sb.id || (sa.id == sb.id && a < b));
       const bool b_older = sb.id >= 0 && (sa.id < 0 || sb.id < sa.id);
       if (a_older || (!b_older && a < b)) sb.active = false;

@@ -10,7 +10,8 @@
 //   2. stage 1 per followed person from its tracked ROI only (the slot never runs the detector
 //      itself, so it cannot jump to someone else); a slot whose body net loses its person is freed.
 //   3. one person, one body: two slots on the same person (body boxes overlapping by more than
-//      max_duplicate_iou) keep the older id; a person whose body box is under min_person_px tall,
+//      max_duplicate_iou, or the smaller inside the other by more than max_duplicate_contained)
+//      keep the older id; a person whose body box is under min_person_px tall,
 //      or touches the frame edge with under half its landmarks visible, is not fitted.
 //   4. identities (measure::IdentityTracker): box, COCO keypoints and torso/leg colour; a slot
 //      whose id changes (someone else now) restarts stages 2-3 cold.
@@ -38,7 +39,9 @@ struct PeopleOptions {
   int max_people = 8;                   // 1..kMaxPeopleSlots
   int redetect_every = 10;              // frames between detector runs (video)
   float min_detection = measure::kMinPeopleDetection;
+  int detect_tile_rows = 2;             // detector tiles besides the whole frame (Frontend::detect_people_tiled)
   float max_duplicate_iou = 0.5f;
+  float max_duplicate_contained = 0.7f;  // or the smaller body box lying this much inside the other
   float min_person_px = 48;             // body box height below which a person is not fitted
   measure::IdentityOptions identity;
 };

@@ -12,6 +12,8 @@
 #include <mutex>
 #include <thread>
 
+#include "capture/people.h"
+#include "capture/people_outputs.h"
 #include "core/timing.h"
 
 namespace mtc {
@@ -268,6 +270,67 @@ void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt
   // A read error counts only when every frame before it went through (the sequential order
   // would not have read past an earlier failure) and the run was not stopped.
   if (stats->fail.ok() && !stats->stopped && !read_fail.ok()) stats->fail = read_fail;
+}
+
+void run_people(io::FrameSource* src, People* people, PeopleOutputs* out, const RunOptions& opt, RunStats* stats) {
+  *stats = RunStats();
+  RunStats& s = *stats;
+  const auto stopped = [&opt] { return opt.stop && *opt.stop; };
+  ImageU8 frame;
+  frame.reserve(src->width(), src->height(), 3);
+  std::unique_ptr<PersonFrame[]> pf(new PersonFrame[kMaxPeopleSlots]);
+  std::unique_ptr<FrameResult> progress(new FrameResult);
+  Status read_fail;
+  double c_prev = thread_cpu_ms();
+  while (!stopped()) {
+    const auto t0 = Clock::now();
+    const double c0 = thread_cpu_ms();
+    bool end = false;
+    const Status rs = src->next(&frame, &end);
+    s.ms_read += ms_since(t0);
+    s.cpu_read += thread_cpu_ms() - c0;
+    if (stopped()) break;
+    if (!rs.ok()) {
+      read_fail = rs;
+      break;
+    }
+    if (end) break;
+    const int idx = int(src->frame_index());
+    int n = 0;
+    Status st = people->process(frame, idx, pf.get(), &n);
+    if (!st.ok()) {
+      s.fail = Status::Errorf("%s: %s", src->label().c_str(), st.message().c_str());
+      break;
+    }
+    const auto t1 = Clock::now();
+    const double c1 = thread_cpu_ms();
+    st = out->write(idx, pf.get(), n, frame);
+    s.ms_out += ms_since(t1);
+    s.cpu_out += thread_cpu_ms() - c1;
+    if (!st.ok()) {
+      s.fail = st;
+      break;
+    }
+    ++s.frames;
+    s.with_person += n > 0 ? 1 : 0;
+    s.people += n;
+    s.max_people_in_frame = std::max(s.max_people_in_frame, n);
+    for (int i = 0; i < n; ++i) {
+      const FrameResult& r = pf[size_t(i)].r;
+      s.tracked += r.tracked ? 1 : 0;
+      s.ms_stage1 += r.ms_stage1, s.ms_stage2 += r.ms_stage2, s.ms_stage3 += r.ms_stage3;
+      s.cpu_stage1 += r.cpu_stage1, s.cpu_stage2 += r.cpu_stage2, s.cpu_stage3 += r.cpu_stage3;
+    }
+    const double c = thread_cpu_ms();
+    s.cpu_caller += c - c_prev;
+    s.cpu_critical += c - c_prev;
+    c_prev = c;
+    progress->frame = idx;
+    progress->person = n > 0;
+    if (opt.on_frame) opt.on_frame(opt.ctx, *progress, s);
+  }
+  if (stopped()) s.stopped = true;
+  if (s.fail.ok() && !s.stopped && !read_fail.ok()) s.fail = read_fail;
 }
 
 }  // namespace capture

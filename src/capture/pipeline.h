@@ -57,6 +57,8 @@ struct RunStats {
   // the wall time the loop would take if each thread had a core to itself -- an estimate of the
   // idle-machine time (pool workers of a sequential run are not counted).
   double cpu_caller = 0, cpu_helper = 0, cpu_critical = 0;
+  int64_t people = 0;    // run_people: person-frames fitted (sum over frames of the people in each)
+  int max_people_in_frame = 0;
   Status fail;           // the first error in frame order; the frames before it were written
   bool stopped = false;  // *RunOptions::stop ended the run
 };
@@ -77,6 +79,15 @@ struct RunOptions {
 // Runs SRC through CAP (initialised for SRC's frame size) into OUT (open) until the end of the
 // input, an error or a stop; OUT is not closed. Allocates only before the first frame.
 void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt, RunStats* stats);
+
+class People;
+class PeopleOutputs;
+// Several people (capture/people.h): read, People::process, PeopleOutputs::write, one frame at a
+// time on the caller's thread (the pools are People's; RunOptions::pipelined is ignored). Faults
+// and stops as run(). on_frame gets a FrameResult whose frame is the input index and person is
+// true when anybody was fitted. Allocates before the first frame, and when a new person appears
+// (their motion record, capture/people_outputs.h).
+void run_people(io::FrameSource* src, People* people, PeopleOutputs* out, const RunOptions& opt, RunStats* stats);
 
 }  // namespace capture
 }  // namespace mtc

@@ -16,7 +16,8 @@ Status JointsCsvWriter::open(const std::string& path, const std::vector<std::str
   for (const auto& n : names_) len += n.size() + 120;
   buf_.reserve(len);
   MTC_TRY(f_.open(path));
-  MTC_TRY(f_.write(std::string("frame,time,joint,name,x,y,z,u,v\n")));
+  MTC_TRY(f_.write(std::string(person_column_ ? "frame,time,person_id,joint,name,x,y,z,u,v\n"
+                                              : "frame,time,joint,name,x,y,z,u,v\n")));
   return f_.flush();
 }
 
@@ -27,6 +28,10 @@ Status JointsCsvWriter::write(int64_t frame, double time, const float* xyz, cons
     buf_.push_back(',');
     append_double(&buf_, time);
     buf_.push_back(',');
+    if (person_column_) {
+      append_int(&buf_, person_id_);
+      buf_.push_back(',');
+    }
     append_int(&buf_, (long long)j);
     buf_.push_back(',');
     buf_.append(names_[j]);
@@ -45,6 +50,16 @@ Status JointsCsvWriter::write(int64_t frame, double time, const float* xyz, cons
   if (s.ok()) s = f_.flush();
   if (!s.ok()) (void)f_.truncate_to(start);  // disk full halfway: keep whole frames only
   return s;
+}
+
+Status JointsCsvWriter::open_people(const std::string& path, const std::vector<std::string>& joint_names) {
+  person_column_ = true;
+  return open(path, joint_names);
+}
+
+Status JointsCsvWriter::write_person(int64_t frame, double time, int person_id, const float* xyz, const float* uv) {
+  person_id_ = person_id;
+  return write(frame, time, xyz, uv);
 }
 
 Status JointsCsvWriter::close() { return f_.close(); }

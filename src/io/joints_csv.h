@@ -5,6 +5,8 @@
 // one row per joint per frame; x,y,z in the camera frame (core/camera.h: x right, y down,
 // z forward), metres; u,v the projection in image pixels (x right, y down, origin at the
 // top-left pixel corner). Frames without a person write no rows. Numbers as in io/text.h.
+// Several people (open_people): frame,time,person_id,joint,name,x,y,z,u,v, one block of rows per
+// fitted person per frame, in ascending person_id (io/params_jsonl.h).
 #pragma once
 #include <string>
 #include <vector>
@@ -20,12 +22,17 @@ class JointsCsvWriter {
   Status open(const std::string& path, const std::vector<std::string>& joint_names);
   // XYZ: joint_count x 3 metres; UV: joint_count x 2 pixels.
   Status write(int64_t frame, double time, const float* xyz, const float* uv);
+  // The same file with a person_id column after time (several people); write_person's rows.
+  Status open_people(const std::string& path, const std::vector<std::string>& joint_names);
+  Status write_person(int64_t frame, double time, int person_id, const float* xyz, const float* uv);
   Status close();
 
  private:
   OutFile f_;
   std::vector<std::string> names_;
   std::string buf_;
+  int person_id_ = -1;  // write()'s rows carry this id when >= 0 (open_people)
+  bool person_column_ = false;
 };
 
 }  // namespace io

@@ -22,6 +22,10 @@ void ParamsWriter::format(const FrameParams& p, std::string* s) {
   s->append(kParamsSchema);
   s->append("\",\"frame\":");
   append_int(s, p.frame);
+  if (p.person_id >= 0) {
+    s->append(",\"person_id\":");
+    append_int(s, p.person_id);
+  }
   s->append(",\"time\":");
   if (p.time_known)
     append_json_double(s, p.time);
@@ -89,8 +93,37 @@ void ParamsWriter::format(const FrameParams& p, std::string* s) {
   s->append("}");
 }
 
+void ParamsWriter::format_people(int64_t frame, bool time_known, double time, const int* ids, int n,
+                                 std::string* s) {
+  s->clear();
+  s->append("{\"schema\":\"");
+  s->append(kParamsSchema);
+  s->append("\",\"frame\":");
+  append_int(s, frame);
+  s->append(",\"time\":");
+  if (time_known)
+    append_json_double(s, time);
+  else
+    s->append("null");
+  s->append(",\"people\":[");
+  for (int i = 0; i < n; ++i) {
+    if (i) s->push_back(',');
+    append_int(s, ids[i]);
+  }
+  s->append("]}");
+}
+
+Status ParamsWriter::write_people(int64_t frame, bool time_known, double time, const int* ids, int n) {
+  format_people(frame, time_known, time, ids, n, &line_);
+  return write_line_();
+}
+
 Status ParamsWriter::write(const FrameParams& p) {
   format(p, &line_);
+  return write_line_();
+}
+
+Status ParamsWriter::write_line_() {
   line_.push_back('\n');
   const uint64_t start = f_.position();  // every earlier line is flushed: the file ends here
   Status s = f_.write(line_);

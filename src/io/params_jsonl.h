@@ -2,10 +2,10 @@
 // every line (a killed run leaves a file that is valid line by line; at most the line being
 // written is lost, and a partial last line has no '\n').
 //
-// ===================================== SCHEMA "mtc.params/0.1" (draft) ===================================
+// ===================================== SCHEMA "mtc.params/0.2" (draft) ===================================
 // Every line is one object with these keys, in this order (readers must ignore unknown keys;
 // a change that removes or re-means a key bumps the version):
-//   "schema":  "mtc.params/0.1"
+//   "schema":  "mtc.params/0.2"
 //   "frame":   integer, 0-based index of the frame in the input stream
 //   "time":    seconds, frame / fps (null when the input has no frame rate)
 //   "person":  true when a person was found and fitted in this frame; when false, the model
@@ -21,6 +21,13 @@
 //   "confidence": {"body","left_hand","right_hand","face","feet"} each in [0,1]
 //   "seen":    {"body","left_hand","right_hand","face","feet"} false for parts not measured in
 //              this frame (their parameters come from the prior / previous frame)
+// Several people (`mtc capture --max-people N`, N > 1): each frame writes one line per fitted
+// person, the keys above with "person_id" (integer, never reused within a run) after "frame",
+// then one line listing who is present:
+//   {"schema":"mtc.params/0.2","frame":F,"time":T,"people":[id, ...]}   (ids ascending, may be [])
+// A person line always has "person": true. With N = 1 the file is one line per frame as above,
+// without "person_id" and without the "people" line.
+// 0.1 -> 0.2: "person_id" and the "people" line (several people).
 // Numbers: shortest round-trip decimal of the float value (io/text.h); NaN/Inf are written as
 // null. Output is byte-identical for identical inputs.
 // ===========================================================================================================
@@ -34,7 +41,7 @@
 namespace mtc {
 namespace io {
 
-constexpr const char* kParamsSchema = "mtc.params/0.1";
+constexpr const char* kParamsSchema = "mtc.params/0.2";
 
 enum Part { kPartBody = 0, kPartLeftHand, kPartRightHand, kPartFace, kPartFeet, kPartCount };
 const char* part_name(int part);  // "body", "left_hand", ...
@@ -42,6 +49,7 @@ const char* part_name(int part);  // "body", "left_hand", ...
 // One frame's record. Arrays are borrowed (caller-owned), so filling it does not allocate.
 struct FrameParams {
   int64_t frame = 0;
+  int person_id = -1;  // >= 0: written as "person_id" (several people); -1: omitted
   double time = 0;
   bool time_known = true;
   bool person = false;
@@ -64,11 +72,15 @@ class ParamsWriter {
   Status open(const std::string& path, size_t line_capacity = 16384);
   // Formats, writes and flushes one line.
   Status write(const FrameParams& p);
+  // The frame's "people" line (several people): IDS[0..N), ascending.
+  Status write_people(int64_t frame, bool time_known, double time, const int* ids, int n);
   Status close();
   // The line write() would produce, without the newline (tests, stdout output).
   static void format(const FrameParams& p, std::string* line);
+  static void format_people(int64_t frame, bool time_known, double time, const int* ids, int n, std::string* line);
 
  private:
+  Status write_line_();
   OutFile f_;
   std::string line_;
 };

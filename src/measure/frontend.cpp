@@ -216,11 +216,10 @@ Status detect_person(Frontend::Impl& m, const ImageU8& img, bool* found, Rotated
   return Status::Ok();
 }
 
-// Person detector on the whole frame: every detection after weighted NMS, image px.
-Status detect_all(Frontend::Impl& m, const ImageU8& img, float min_score, PersonDetection* out, int capacity,
-                  int* count) {
-  *count = 0;
-  const Affine2 L = letterbox_affine(img.width(), img.height(), 224, 224);
+// Person detector on the crop of IMG that L maps the 224 x 224 input to (the whole frame
+// letterboxed, or a tile): every detection after weighted NMS, image px, appended to OUT.
+Status detect_all(Frontend::Impl& m, const ImageU8& img, const Affine2& L, float min_score, PersonDetection* out,
+                  int capacity, int* count) {
   MTC_TRY(warp_to_tensor(img, L, 224, 224, {-1.f, 1.f}, Border::kZeroOutside, m.det.net.input_data(0)));
   MTC_TRY_CTX(m.det.net.forward(), "blazepose-detector");
   DecodeOptions o;
@@ -319,11 +318,55 @@ Status run_face(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, M
 }  // namespace
 
 Status Frontend::detect_people(const ImageU8& img, float min_score, PersonDetection* out, int capacity, int* n) {
+  return detect_people_tiled(img, min_score, 0, out, capacity, n);
+}
+
+Status Frontend::detect_people_tiled(const ImageU8& img, float min_score, int tile_rows, PersonDetection* out,
+                                     int capacity, int* n) {
   *n = 0;
   if (img.channels() != 3 || img.empty())
     return Status::Errorf("detect_people: expected an RGB8 image, got %dx%dx%d", img.width(), img.height(),
                           img.channels());
-  return detect_all(*impl_, img, min_score, out, capacity, n);
+  MTC_TRY(detect_all(*impl_, img, letterbox_affine(img.width(), img.height(), 224, 224), min_score, out, capacity, n));
+  if (tile_rows < 1) return Status::Ok();
+  // Square tiles of side T = 2H / (tile_rows + 1) (half-overlapping rows), columns spaced alike.
+  const int W = img.width(), H = img.height();
+  const float T = std::min(2.f * float(H) / float(tile_rows + 1), float(std::min(W, H)));
+  const int cols = std::max(1, int(std::ceil((float(W) - T) / (0.5f * T))) + 1);
+  int count = *n;
+  for (int r = 0; r < tile_rows; ++r)
+    for (int c = 0; c < cols; ++c) {
+      Affine2 A;  // p_img = p_tensor * T / 224 + origin
+      A.a = A.e = T / 224.f;
+      A.c = cols > 1 ? (float(W) - T) * float(c) / float(cols - 1) : 0.5f * (float(W) - T);
+      A.f = tile_rows > 1 ? (float(H) - T) * float(r) / float(tile_rows - 1) : 0.5f * (float(H) - T);
+      const int before = count;
+      MTC_TRY(detect_all(*impl_, img, A, min_score, out, capacity, &count));
+      // a person the tile cuts (body ROI reaching beyond the tile by more than a tenth of it) is
+      // left to the whole-frame pass or the tile that holds them
+      int k = before;
+      for (int i = before; i < count; ++i) {
+        const RotatedRect& q = out[i].roi;
+        const float m = 0.1f * T, hw = 0.5f * q.w, hh = 0.5f * q.h;
+        if (q.cx - hw >= A.c - m && q.cx + hw <= A.c + T + m && q.cy - hh >= A.f - m && q.cy + hh <= A.f + T + m)
+          out[k++] = out[i];
+      }
+      count = k;
+    }
+  // merge: a detection whose body-ROI centre lies in the middle of a more confident one's body
+  // ROI (within 0.35 of its size) is the same person; most confident first
+  std::stable_sort(out, out + count, [](const PersonDetection& a, const PersonDetection& b) { return a.score > b.score; });
+  int kept = 0;
+  for (int i = 0; i < count; ++i) {
+    bool dup = false;
+    for (int k = 0; k < kept && !dup; ++k) {
+      const RotatedRect &a = out[i].roi, &b = out[k].roi;
+      dup = std::fabs(a.cx - b.cx) < 0.35f * b.w && std::fabs(a.cy - b.cy) < 0.35f * b.h;
+    }
+    if (!dup) out[kept++] = out[i];
+  }
+  *n = kept;
+  return Status::Ok();
 }
 
 Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out, double time_s) {

@@ -105,6 +105,14 @@ class Frontend {
   // man facing away in basketball1.png, against 0.89 for the one facing the camera), so a search
   // for several people takes kMinPeopleDetection and lets the body net's pose flag confirm.
   Status detect_people(const ImageU8& frame, float min_score, PersonDetection* out, int capacity, int* n);
+  // detect_people() on the whole frame and, TILE_ROWS >= 1, also on square tiles of side
+  // 2H / (TILE_ROWS + 1) overlapping by half (rows x columns covering the frame): the detector
+  // sees the frame at 224 px, where a 100 px tall person of a 480 px frame has a face of a few
+  // pixels; a tile enlarges it (TILE_ROWS + 1) / 2 times. A tile's detection whose body ROI the
+  // tile cuts is dropped (a tile sees part of a large person); detections whose body-ROI centres
+  // lie within 0.35 ROI sizes of a more confident one's are that person; OUT most confident first.
+  Status detect_people_tiled(const ImageU8& frame, float min_score, int tile_rows, PersonDetection* out, int capacity,
+                             int* n);
   // The next process() starts its body from ROI as if it had been tracked from the previous
   // frame (a detection assigned to this Frontend's person), with the ROI smoothing restarted;
   // hands and face are searched afresh from the body.

@@ -84,5 +84,50 @@ void draw_skeleton(ImageU8* frame, const double* points, int num_points, const i
   for (int i = 0; i < num_points; ++i) draw_point(frame, points[2 * i], points[2 * i + 1], thickness, joint);
 }
 
+namespace {
+
+// 3 x 5 glyphs of 0-9, one row per 3-bit value (bit 2 = left column).
+constexpr uint8_t kDigits[10][5] = {{7, 5, 5, 5, 7}, {2, 6, 2, 2, 7}, {7, 1, 7, 4, 7}, {7, 1, 7, 1, 7},
+                                    {5, 5, 7, 1, 1}, {7, 4, 7, 1, 7}, {7, 4, 7, 5, 7}, {7, 1, 1, 1, 1},
+                                    {7, 5, 7, 5, 7}, {7, 5, 7, 1, 7}};
+
+void fill_rect(ImageU8* f, int x0, int y0, int x1, int y1, Rgb c) {
+  x0 = std::max(x0, 0), y0 = std::max(y0, 0), x1 = std::min(x1, f->width()), y1 = std::min(y1, f->height());
+  for (int y = y0; y < y1; ++y)
+    for (int x = x0; x < x1; ++x) {
+      uint8_t* px = f->row(y) + 3 * x;
+      px[0] = c.r, px[1] = c.g, px[2] = c.b;
+    }
+}
+
+}  // namespace
+
+void draw_number(ImageU8* frame, int x, int y, int value, int scale, Rgb color) {
+  if (value < 0 || scale < 1 || frame->channels() != 3) return;
+  char d[12];
+  int n = 0;
+  do {
+    d[n++] = char(value % 10);
+    value /= 10;
+  } while (value > 0 && n < 11);
+  const int cell = scale, w = (4 * n - 1) * cell, h = 5 * cell;
+  fill_rect(frame, x - cell, y - cell, x + w + cell, y + h + cell, Rgb{0, 0, 0});
+  for (int i = 0; i < n; ++i) {
+    const uint8_t* g = kDigits[int(d[n - 1 - i])];
+    for (int r = 0; r < 5; ++r)
+      for (int c = 0; c < 3; ++c)
+        if (g[r] & (4 >> c)) {
+          const int px = x + (4 * i + c) * cell, py = y + r * cell;
+          fill_rect(frame, px, py, px + cell, py + cell, color);
+        }
+  }
+}
+
+Rgb person_color(int id) {
+  static const Rgb kPalette[8] = {{90, 170, 255}, {255, 120, 60},  {90, 220, 110}, {230, 90, 220},
+                                  {250, 220, 60}, {60, 220, 220},  {255, 90, 110}, {170, 130, 255}};
+  return kPalette[(id < 0 ? 0 : id) % 8];
+}
+
 }  // namespace render
 }  // namespace mtc

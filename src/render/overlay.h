@@ -32,5 +32,12 @@ void draw_point(ImageU8* frame, double x, double y, double radius, Rgb color);
 void draw_skeleton(ImageU8* frame, const double* points, int num_points, const int* pairs, int num_pairs, Rgb line,
                    Rgb joint, double thickness = 2.0);
 
+// The decimal digits of VALUE (>= 0) at (x, y) (top-left corner of the first digit), each digit a
+// 3 x 5 block font scaled to SCALE pixels per cell, on a dark box one cell wider on every side
+// so it reads over any frame; clipped to the frame.
+void draw_number(ImageU8* frame, int x, int y, int value, int scale, Rgb color);
+// A distinct colour for person ID (a fixed palette of 8, then repeating).
+Rgb person_color(int id);
+
 }  // namespace render
 }  // namespace mtc

@@ -1,0 +1,244 @@
+// capture/people_outputs.cpp — see people_outputs.h.
+#include "capture/people_outputs.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <cstring>
+
+#include "io/bvh_writer.h"
+#include "io/gltf_writer.h"
+#include "io/image_codec.h"
+#include "io/obj_writer.h"
+#include "render/overlay.h"
+
+namespace mtc {
+namespace capture {
+
+Status PeopleOutputs::open(const OutputOptions& opt, Capture* cap) {
+  opt_ = opt;
+  cap_ = cap;
+  frames_ = 0;
+  tracks_.clear();
+  MTC_TRY(make_output_dirs(opt.dir));
+  if (opt.obj) MTC_TRY(make_output_dirs(opt.dir + "/obj"));
+  if (opt.overlay) MTC_TRY(make_output_dirs(opt.dir + "/overlay"));
+  MTC_TRY(params_.open(opt.dir + "/params.jsonl"));
+  std::vector<std::string> names(kJointNames, kJointNames + kJoints);
+  MTC_TRY(csv_.open_people(opt.dir + "/joints.csv", names));
+  const PinholeCamera& cam = cap->camera();
+  MTC_TRY(cap->export_rest(nullptr, &skel_, &mesh_));
+  const int V = cap->render_vertex_count();
+  posed_.assign(size_t(V) * 3, 0.0);
+  obj_pos_.assign(size_t(mesh_.vertex_count()) * 3, 0.f);
+  if (opt.overlay) {
+    MTC_TRY(raster_.init(cam.width, cam.height, V));
+    canvas_.reserve(cam.width, cam.height, 3);
+    MTC_TRY(avi_.open(opt.dir + "/overlay.avi", cam.width, cam.height, opt.fps > 0 ? opt.fps : 30, 90,
+                      opt.expected_frames));
+    avi_open_ = true;
+  }
+  rest_rot_.assign(kJoints * 9, 0.f);
+  for (int j = 0; j < kJoints; ++j) rest_rot_[9 * j] = rest_rot_[9 * j + 4] = rest_rot_[9 * j + 8] = 1;
+  tracks_.reserve(64);
+  path_buf_.reserve(opt.dir.size() + 64);
+  open_ = true;
+  return Status::Ok();
+}
+
+PeopleOutputs::Track* PeopleOutputs::track_(int id) {
+  for (auto& t : tracks_)
+    if (t->id == id) return t.get();
+  std::unique_ptr<Track> t(new Track);
+  t->id = id;
+  io::MotionFrames& m = t->motion;
+  m.joint_count = kJoints;
+  m.fps = opt_.fps > 0 ? opt_.fps : 30;
+  m.kind = io::RotationKind::Matrix;
+  m.morph_count = int(mesh_.morph_names.size());
+  const size_t reserve = size_t(std::max<int64_t>(opt_.expected_frames, frames_ + 1));
+  m.rotations.reserve(reserve * kJoints * 9);
+  m.root_translation.reserve(reserve * 3);
+  m.morph_weights.reserve(reserve * mesh_.morph_names.size());
+  t->rot = rest_rot_;
+  t->morph.assign(mesh_.morph_names.size(), 0.f);
+  for (int64_t f = 0; f < frames_; ++f) {  // the rest pose before the person's first frame
+    m.rotations.insert(m.rotations.end(), t->rot.begin(), t->rot.end());
+    m.root_translation.insert(m.root_translation.end(), t->root, t->root + 3);
+    m.morph_weights.insert(m.morph_weights.end(), t->morph.begin(), t->morph.end());
+    ++m.frame_count;
+  }
+  tracks_.push_back(std::move(t));
+  return tracks_.back().get();
+}
+
+Status PeopleOutputs::write(int frame_index, const PersonFrame* people, int n, const ImageU8& frame) {
+  if (!open_) return Status::Error("capture outputs: not open");
+  if (n < 0 || n > kMaxPeopleSlots) return Status::Errorf("frame %d: %d people", frame_index, n);
+  const PinholeCamera& cam = cap_->camera();
+  const bool time_known = opt_.fps > 0;
+  const double time = time_known ? frame_index / opt_.fps : 0;
+  Status st;
+  char name[48];
+  for (int i = 0; i < n; ++i) {
+    const FrameResult& r = people[i].r;
+    ids_[i] = people[i].person_id;
+    io::FrameParams p;
+    p.frame = frame_index;
+    p.person_id = people[i].person_id;
+    p.time_known = time_known;
+    p.time = time;
+    p.person = true;
+    p.width = cam.width;
+    p.height = cam.height;
+    p.fx = cam.fx, p.fy = cam.fy, p.cx = cam.cx, p.cy = cam.cy;
+    for (int j = 0; j < kJoints; ++j)
+      for (int a = 0; a < 3; ++a) theta_f_[3 * j + a] = float(r.theta[j][a]);
+    for (int k = 0; k < r.num_shape; ++k) phi_f_[k] = float(r.phi[k]);
+    for (int k = 0; k < r.num_expr; ++k) sigma_f_[k] = float(r.sigma[k]);
+    p.theta = theta_f_;
+    p.joint_count = kJoints;
+    p.phi = phi_f_;
+    p.phi_count = r.num_shape;
+    p.sigma = sigma_f_;
+    p.sigma_count = r.num_expr;
+    for (int a = 0; a < 3; ++a) p.t[a] = float(r.t[a]);
+    for (int k = 0; k < kParts; ++k) {
+      p.confidence[k] = r.confidence[k];
+      p.seen[k] = r.seen[k];
+    }
+    st = params_.write(p);
+    if (!st.ok()) return Status::Errorf("frame %d: %s", frame_index, st.message().c_str());
+    for (int j = 0; j < kJoints; ++j) {
+      for (int a = 0; a < 3; ++a) xyz_f_[3 * j + a] = float(r.joints3d[j][a]);
+      uv_f_[2 * j] = float(r.joints2d[j][0]);
+      uv_f_[2 * j + 1] = float(r.joints2d[j][1]);
+    }
+    st = csv_.write_person(frame_index, time_known ? time : frame_index, people[i].person_id, xyz_f_, uv_f_);
+    if (!st.ok()) return Status::Errorf("frame %d: %s", frame_index, st.message().c_str());
+    Track* t = track_(people[i].person_id);
+    for (int j = 0; j < kJoints; ++j) bvh_local_rotation(r.theta[j], &t->rot[9 * size_t(j)]);
+    for (int a = 0; a < 3; ++a) t->root[a] = float(r.t[a]);
+    t->num_phi = r.num_shape;
+    for (int k = 0; k < r.num_shape; ++k) t->phi[k] = r.phi[k];
+    for (size_t k = 0; k < t->morph.size(); ++k) t->morph[k] = int(k) < r.num_expr ? float(r.sigma[k]) : 0.f;
+    if (opt_.obj) {
+      cap_->pose_mesh(r, posed_.data());
+      const std::vector<int>& src = cap_->export_vertex_source();
+      for (size_t v = 0; v < src.size(); ++v)
+        for (int c = 0; c < 3; ++c) obj_pos_[3 * v + c] = float(posed_[3 * size_t(src[v]) + c]);
+      std::snprintf(name, sizeof name, "/obj/frame_%06d_%d.obj", frame_index, people[i].person_id);
+      path_buf_.assign(opt_.dir);
+      path_buf_.append(name);
+      st = io::write_obj(path_buf_, mesh_, obj_pos_.data(), io::ObjOptions());
+      if (!st.ok()) return Status::Errorf("frame %d: %s", frame_index, st.message().c_str());
+    }
+  }
+  st = params_.write_people(frame_index, time_known, time, ids_, n);
+  if (!st.ok()) return Status::Errorf("frame %d: %s", frame_index, st.message().c_str());
+  // motion: one entry per frame for everyone seen so far (the last pose held)
+  for (auto& tp : tracks_) {
+    Track& t = *tp;
+    io::MotionFrames& m = t.motion;
+    m.rotations.insert(m.rotations.end(), t.rot.begin(), t.rot.end());
+    m.root_translation.insert(m.root_translation.end(), t.root, t.root + 3);
+    m.morph_weights.insert(m.morph_weights.end(), t.morph.begin(), t.morph.end());
+    ++m.frame_count;
+  }
+  if (opt_.overlay) {
+    st = write_overlay_(frame_index, people, n, frame);
+    if (!st.ok()) return Status::Errorf("frame %d: %s", frame_index, st.message().c_str());
+  }
+  ++frames_;
+  return Status::Ok();
+}
+
+Status PeopleOutputs::write_overlay_(int frame_index, const PersonFrame* people, int n, const ImageU8& frame) {
+  canvas_.reset(frame.width(), frame.height(), 3);
+  std::memcpy(canvas_.data(), frame.data(), size_t(frame.width()) * frame.height() * 3);
+  int order[kMaxPeopleSlots];
+  for (int i = 0; i < n; ++i) order[i] = i;
+  // far to near (insertion sort, n <= 8): the nearer person is drawn over
+  for (int i = 1; i < n; ++i)
+    for (int j = i; j > 0 && people[order[j]].r.t[2] > people[order[j - 1]].r.t[2]; --j) std::swap(order[j], order[j - 1]);
+  for (int k = 0; k < n; ++k) {
+    const PersonFrame& pf = people[order[k]];
+    const FrameResult& r = pf.r;
+    const render::Rgb col = render::person_color(pf.person_id);
+    cap_->pose_mesh(r, posed_.data());
+    render::MeshView mv;
+    mv.vertices = posed_.data();
+    mv.num_vertices = cap_->render_vertex_count();
+    mv.triangles = cap_->render_triangles();
+    mv.num_triangles = cap_->render_triangle_count();
+    MTC_TRY(raster_.rasterize(cap_->camera(), mv));
+    MTC_TRY(render::draw_shaded_mesh(&canvas_, raster_, mv, col, 0.6f));
+    double pts[kJoints * 2];
+    int pairs[(kJoints - 1) * 2];
+    double top = 1e30, cx = 0;
+    for (int j = 0; j < kJoints; ++j) {
+      pts[2 * j] = r.joints2d[j][0];
+      pts[2 * j + 1] = r.joints2d[j][1];
+      if (r.joints2d[j][1] < top) top = r.joints2d[j][1], cx = r.joints2d[j][0];
+      if (j > 0) {
+        pairs[2 * (j - 1)] = kJointParents[j];
+        pairs[2 * (j - 1) + 1] = j;
+      }
+    }
+    render::draw_skeleton(&canvas_, pts, kJoints, pairs, kJoints - 1, col, render::Rgb{255, 255, 255}, 1.5);
+    const int scale = std::max(2, frame.height() / 160);
+    render::draw_number(&canvas_, int(cx) - 2 * scale, int(top) - 9 * scale, pf.person_id, scale, col);
+  }
+  char name[40];
+  std::snprintf(name, sizeof name, "/overlay/frame_%06d.png", frame_index);
+  path_buf_.assign(opt_.dir);
+  path_buf_.append(name);
+  {
+    io::StbArenaScope scope(&enc_arena_);
+    MTC_TRY(io::write_png(path_buf_, canvas_, &png_file_));
+    MTC_TRY(avi_.add(canvas_));
+    const size_t need = enc_arena_.last_demand();
+    if (need > enc_arena_.capacity()) enc_arena_.reserve(need + need / 4);
+  }
+  return Status::Ok();
+}
+
+Status PeopleOutputs::close() {
+  if (!open_) return Status::Ok();
+  open_ = false;
+  Status first;
+  auto keep = [&](Status s) {
+    if (!s.ok() && first.ok()) first = s;
+  };
+  keep(params_.close());
+  keep(csv_.close());
+  if (avi_open_) keep(avi_.close());
+  avi_open_ = false;
+  for (auto& tp : tracks_) {
+    const Track& t = *tp;
+    const std::string stem = opt_.dir + "/motion_" + std::to_string(t.id);
+    keep(cap_->export_rest(t.num_phi > 0 ? t.phi : nullptr, &skel_, &mesh_));
+    io::BvhOptions bo;
+    bo.scale = 100;  // centimetres, as motion.bvh
+    bo.camera_to_yup = true;
+    keep(io::write_bvh(stem + ".bvh", skel_, t.motion, bo));
+    io::GltfOptions go;
+    go.camera_to_yup = true;
+    go.generator = "mtc capture";
+    keep(io::write_glb(stem + ".glb", skel_, mesh_, &t.motion, go));
+  }
+  return first;
+}
+
+std::vector<std::string> PeopleOutputs::files() const {
+  std::vector<std::string> f = {opt_.dir + "/params.jsonl", opt_.dir + "/joints.csv"};
+  for (const auto& t : tracks_) f.push_back(opt_.dir + "/motion_" + std::to_string(t->id) + ".{bvh,glb}");
+  if (opt_.overlay) {
+    f.push_back(opt_.dir + "/overlay.avi");
+    f.push_back(opt_.dir + "/overlay/");
+  }
+  if (opt_.obj) f.push_back(opt_.dir + "/obj/");
+  return f;
+}
+
+}  // namespace capture
+}  // namespace mtc

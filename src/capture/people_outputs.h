@@ -1,0 +1,79 @@
+// capture/people_outputs.h — what `mtc capture --max-people N` (N > 1) writes into -o DIR:
+//   params.jsonl      per frame, one line per fitted person with "person_id", then a "people"
+//                     line listing the ids present (io/params_jsonl.h, schema 0.2)
+//   joints.csv        io/joints_csv.h with a person_id column (open_people)
+//   motion_<id>.bvh   per person, the 62-joint skeleton as motion.bvh (centimetres, Y up), one
+//                     motion line per input frame so that the files line up in time when
+//                     imported together: the rest pose before the person's first frame, the
+//                     last pose held while they are not fitted
+//   motion_<id>.glb   per person, skinned mesh with that person's shape φ + animation, as
+//                     motion.glb. One file per person rather than one scene with several skins:
+//                     each person has its own shape (own rest mesh and inverse binds), the
+//                     single-person writer (io/gltf_writer.h) is used unchanged, and importers
+//                     (Blender, three.js) bring in one character per file.
+//   obj/frame_NNNNNN_<id>.obj  (--obj) posed mesh per person
+//   overlay/frame_NNNNNN.png + overlay.avi (--overlay): every person's mesh shaded in their own
+//                     colour (render::person_color), far to near, their skeleton, and their id
+//                     printed above their head.
+// Memory: motion is kept per person for close(), reserved for the expected frame count when a
+// person first appears (~2.3 KB per frame per person); a new person allocates, a frame of
+// people already seen does not (once the reserve is not exceeded).
+#pragma once
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "capture/outputs.h"
+#include "capture/people.h"
+
+namespace mtc {
+namespace capture {
+
+class PeopleOutputs {
+ public:
+  // Creates DIR (and obj/, overlay/) and the stream files. CAP: any person's Capture (camera,
+  // rest export, posed mesh); it must outlive this.
+  Status open(const OutputOptions& opt, Capture* cap);
+  // One frame: PEOPLE[0..N) sorted by person_id (capture::People::process); FRAME the input.
+  Status write(int frame_index, const PersonFrame* people, int n, const ImageU8& frame);
+  // Closes the streams, writes motion_<id>.bvh / .glb. Returns the first error.
+  Status close();
+  int64_t frames_written() const { return frames_; }
+  int people_seen() const { return int(tracks_.size()); }
+  std::vector<std::string> files() const;
+
+ private:
+  struct Track {
+    int id = -1;
+    io::MotionFrames motion;
+    std::vector<float> rot, morph;  // last pose (J x 9), expression weights
+    float root[3] = {0, 0, 0};
+    double phi[30] = {};
+    int num_phi = 0;
+  };
+  Track* track_(int id);  // existing or new (padded with the rest pose up to this frame)
+  Status write_overlay_(int frame_index, const PersonFrame* people, int n, const ImageU8& frame);
+  OutputOptions opt_;
+  Capture* cap_ = nullptr;
+  io::SkeletonDesc skel_;
+  io::SkinnedMeshDesc mesh_;
+  io::ParamsWriter params_;
+  io::JointsCsvWriter csv_;
+  io::AviWriter avi_;
+  render::Rasterizer raster_;
+  ImageU8 canvas_;
+  std::vector<double> posed_;
+  std::vector<float> obj_pos_;
+  std::vector<std::unique_ptr<Track>> tracks_;  // in order of first appearance
+  std::vector<float> rest_rot_;
+  float theta_f_[kJoints * 3], xyz_f_[kJoints * 3], uv_f_[kJoints * 2], phi_f_[30], sigma_f_[200];
+  int ids_[kMaxPeopleSlots] = {};
+  int64_t frames_ = 0;
+  bool open_ = false, avi_open_ = false;
+  std::string path_buf_;
+  io::StbArena enc_arena_;
+  io::OutFile png_file_;
+};
+
+}  // namespace capture
+}  // namespace mtc
