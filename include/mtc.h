@@ -95,6 +95,31 @@ void mtc_destroy(mtc_context* ctx);
 const char* mtc_joint_name(int j);  /* "pelvis", ..., "r_pinky4"; "" out of range */
 int mtc_joint_parent(int j);        /* -1 for the pelvis and out of range */
 
+/* ---- Several people per frame (src/capture/people.h, docs/people.md) ----
+ *   mtc_context* ctx = mtc_create_people(&cfg, 4, err, sizeof err);   // up to 4 people
+ *   mtc_person people[MTC_MAX_PEOPLE];                                // caller-owned, fixed size
+ *   int n;
+ *   for (each frame) mtc_process_people(ctx, rgb, stride, i, people, MTC_MAX_PEOPLE, &n);
+ * people[0..n) are the persons fitted in this frame, ascending person_id; an id stays with its
+ * person across frames (a person hidden for up to 2 s keeps it) and is never reused. No
+ * allocation per frame. mtc_process is refused on such a context, and mtc_process_people on
+ * one from mtc_create. */
+#define MTC_MAX_PEOPLE 8
+
+typedef struct mtc_person {
+  int person_id;      /* >= 0, never reused within the context's life */
+  float box[4];       /* the person's visible body landmarks: xmin, ymin, xmax, ymax (image px) */
+  mtc_result result;  /* as mtc_process's (person = 1) */
+} mtc_person;
+
+/* As mtc_create, following up to MAX_PEOPLE (1..MTC_MAX_PEOPLE) people per frame; the nets'
+ * weights are loaded once and shared. */
+mtc_context* mtc_create_people(const mtc_config* cfg, int max_people, char* err, size_t err_size);
+/* One frame: at most CAPACITY people into PEOPLE (caller-owned), *N how many. 0 on success, -1
+ * on error (mtc_last_error). Allocation-free. */
+int mtc_process_people(mtc_context* ctx, const uint8_t* rgb, size_t stride_bytes, int frame_index, mtc_person* people,
+                       int capacity, int* n);
+
 #ifdef __cplusplus
 }
 #endif

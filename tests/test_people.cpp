@@ -176,3 +176,188 @@ TEST_CASE("People with max_people 1 follows one person and counts the one it lea
 }
 
 }  // TEST_SUITE
+
+#include <sys/stat.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "capture/people_outputs.h"
+#include "core/thread_pool.h"
+#include "mtc.h"
+
+namespace {
+
+std::string slurp(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+// IMG shifted right by DX px (edge columns repeated): a small camera pan, for a short video.
+ImageU8 shifted(const ImageU8& img, int dx) {
+  ImageU8 out;
+  out.reset(img.width(), img.height(), 3);
+  for (int y = 0; y < img.height(); ++y)
+    for (int x = 0; x < img.width(); ++x) {
+      const int sx = std::min(img.width() - 1, std::max(0, x - dx));
+      for (int c = 0; c < 3; ++c) out.row(y)[3 * x + c] = img.row(y)[3 * sx + c];
+    }
+  return out;
+}
+
+}  // namespace
+
+TEST_SUITE("people") {
+
+TEST_CASE("PeopleOutputs: a person_id line per person and a people line per frame, joints.csv person_id, a BVH and GLB per person") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
+  capture::People people;
+  capture::PeopleOptions po;
+  po.max_people = 4;
+  REQUIRE(people.init(people_capture_options(model.substr(0, model.rfind('/')), false), po, img.width(), img.height(),
+                      nullptr)
+              .ok());
+  char tmpl[] = "/tmp/mtc_people_XXXXXX";
+  REQUIRE(mkdtemp(tmpl) != nullptr);
+  const std::string dir = tmpl;
+  capture::OutputOptions oo;
+  oo.dir = dir;
+  capture::PeopleOutputs out;
+  REQUIRE(out.open(oo, &people.first()).ok());
+  capture::PersonFrame pf[4];
+  int n = 0;
+  REQUIRE(people.process(img, 0, pf, &n).ok());
+  REQUIRE(n == 2);
+  REQUIRE(out.write(0, pf, n, img).ok());
+  REQUIRE(out.close().ok());
+  std::istringstream lines(slurp(dir + "/params.jsonl"));
+  std::vector<std::string> l;
+  for (std::string s; std::getline(lines, s);) l.push_back(s);
+  REQUIRE(l.size() == 3);
+  CHECK(l[0].find("{\"schema\":\"mtc.params/0.2\",\"frame\":0,\"person_id\":0,\"time\":null,\"person\":true,") == 0);
+  CHECK(l[1].find("{\"schema\":\"mtc.params/0.2\",\"frame\":0,\"person_id\":1,\"time\":null,\"person\":true,") == 0);
+  CHECK(l[2] == "{\"schema\":\"mtc.params/0.2\",\"frame\":0,\"time\":null,\"people\":[0,1]}");
+  std::istringstream csv(slurp(dir + "/joints.csv"));
+  std::string header;
+  std::getline(csv, header);
+  CHECK(header == "frame,time,person_id,joint,name,x,y,z,u,v");
+  int rows[2] = {0, 0};
+  for (std::string s; std::getline(csv, s);) {
+    const int id = std::atoi(s.c_str() + s.find(',', s.find(',') + 1) + 1);
+    REQUIRE((id == 0 || id == 1));
+    ++rows[id];
+  }
+  CHECK(rows[0] == capture::kJoints);
+  CHECK(rows[1] == capture::kJoints);
+  for (int id = 0; id < 2; ++id) {
+    const std::string bvh = slurp(dir + "/motion_" + std::to_string(id) + ".bvh");
+    CHECK(bvh.find("Frames: 1\n") != std::string::npos);
+    CHECK(slurp(dir + "/motion_" + std::to_string(id) + ".glb").compare(0, 4, "glTF") == 0);
+  }
+  CHECK_FALSE(mtc_test::file_exists(dir + "/motion.bvh"));
+  mtc_test::run_sh("rm -rf '" + dir + "'");
+}
+
+TEST_CASE("People: the same results on 1 and 2 threads (a panning clip of two, stage 3 on)") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
+  const ImageU8 frames[3] = {img, shifted(img, 3), shifted(img, 6)};
+  capture::CaptureOptions co = people_capture_options(model.substr(0, model.rfind('/')), true);
+  co.track = true;
+  co.face = false;  // keeps the test short; faces are per-person nets like the hands
+  std::vector<capture::PersonFrame> res[2];
+  for (int t = 0; t < 2; ++t) {
+    ThreadPool pool(t + 1);
+    capture::People people;
+    capture::PeopleOptions po;
+    po.max_people = 3;
+    REQUIRE(people.init(co, po, img.width(), img.height(), &pool).ok());
+    for (int f = 0; f < 3; ++f) {
+      capture::PersonFrame pf[3];
+      int n = 0;
+      REQUIRE(people.process(frames[f], f, pf, &n).ok());
+      CHECK(n == 2);
+      for (int i = 0; i < n; ++i) res[t].push_back(pf[i]);
+    }
+  }
+  REQUIRE(res[0].size() == res[1].size());
+  int tracked = 0;
+  for (size_t i = 0; i < res[0].size(); ++i) {
+    const capture::FrameResult &a = res[0][i].r, &b = res[1][i].r;
+    CHECK(res[0][i].person_id == res[1][i].person_id);
+    CHECK(std::memcmp(a.theta, b.theta, sizeof a.theta) == 0);
+    CHECK(std::memcmp(a.joints3d, b.joints3d, sizeof a.joints3d) == 0);
+    CHECK(std::memcmp(a.t, b.t, sizeof a.t) == 0);
+    tracked += a.tracked;
+  }
+  CHECK(tracked >= 2);  // stage 3 (its pool-parallel loops) ran for frames after the first
+}
+
+TEST_CASE("People: two people leave (a second of empty frames) and return with their ids") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
+  ImageU8 empty;
+  empty.reset(img.width(), img.height(), 3);
+  std::memset(empty.data(), 128, size_t(img.width()) * img.height() * 3);
+  capture::CaptureOptions co = people_capture_options(model.substr(0, model.rfind('/')), true);
+  co.hands = co.face = false;
+  capture::People people;
+  capture::PeopleOptions po;
+  po.max_people = 4;
+  REQUIRE(people.init(co, po, img.width(), img.height(), nullptr).ok());
+  capture::PersonFrame pf[4];
+  int f = 0, n = 0;
+  for (; f < 2; ++f) {
+    REQUIRE(people.process(img, f, pf, &n).ok());
+    REQUIRE(n == 2);
+  }
+  const int ids[2] = {pf[0].person_id, pf[1].person_id};
+  for (; f < 2 + 30; ++f) {  // one second at 30 fps: nobody
+    REQUIRE(people.process(empty, f, pf, &n).ok());
+    CHECK(n == 0);
+  }
+  REQUIRE(people.process(img, f, pf, &n).ok());
+  REQUIRE(n == 2);
+  CHECK(pf[0].person_id == ids[0]);
+  CHECK(pf[1].person_id == ids[1]);
+}
+
+TEST_CASE("C API: mtc_process_people fills caller-owned arrays; capacity caps; the one-person call is refused") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  const std::string dir = model.substr(0, model.rfind('/'));
+  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
+  mtc_config cfg;
+  mtc_config_init(&cfg);
+  cfg.width = img.width();
+  cfg.height = img.height();
+  cfg.models_dir = dir.c_str();
+  cfg.video = 0;
+  char err[256];
+  CHECK(mtc_create_people(&cfg, 0, err, sizeof err) == nullptr);
+  CHECK(std::string(err).find("max_people 0") != std::string::npos);
+  mtc_context* ctx = mtc_create_people(&cfg, 4, err, sizeof err);
+  REQUIRE_MESSAGE(ctx != nullptr, err);
+  mtc_person people[MTC_MAX_PEOPLE];
+  int n = -1;
+  REQUIRE(mtc_process_people(ctx, img.data(), size_t(img.width()) * 3, 0, people, MTC_MAX_PEOPLE, &n) == 0);
+  REQUIRE(n == 2);
+  CHECK(people[0].person_id == 0);
+  CHECK(people[1].person_id == 1);
+  CHECK(people[0].result.person == 1);
+  CHECK(std::fabs(people[0].result.joints2d[0][0] - people[1].result.joints2d[0][0]) > 250.f);
+  REQUIRE(mtc_process_people(ctx, img.data(), size_t(img.width()) * 3, 1, people, 1, &n) == 0);
+  CHECK(n == 1);
+  mtc_result one;
+  CHECK(mtc_process(ctx, img.data(), size_t(img.width()) * 3, 2, &one) == -1);
+  CHECK(std::string(mtc_last_error(ctx)).find("mtc_process_people") != std::string::npos);
+  mtc_destroy(ctx);
+}
+
+}  // TEST_SUITE

@@ -5,7 +5,10 @@
 #include <new>
 #include <string>
 
+#include <memory>
+
 #include "capture/capture.h"
+#include "capture/people.h"
 #include "core/thread_pool.h"
 #include "io/frame_source.h"
 #include "nn/embedded.h"
@@ -17,7 +20,41 @@ struct mtc_context {
   mtc::ImageU8 frame;
   mtc::capture::FrameResult res;
   std::string error;
+  // mtc_create_people: the people's pipeline instead of cap (which is then left uninitialised)
+  std::unique_ptr<mtc::capture::People> people;
+  std::unique_ptr<mtc::capture::PersonFrame[]> people_out;
+  int max_people = 0;
 };
+
+namespace {
+
+void fill_result(const mtc::capture::FrameResult& r, mtc_result* res) {
+  res->frame = r.frame;
+  res->person = r.person ? 1 : 0;
+  for (int j = 0; j < MTC_JOINTS; ++j) {
+    for (int a = 0; a < 3; ++a) {
+      res->theta[j][a] = float(r.theta[j][a]);
+      res->joints3d[j][a] = float(r.joints3d[j][a]);
+    }
+    res->joints2d[j][0] = float(r.joints2d[j][0]);
+    res->joints2d[j][1] = float(r.joints2d[j][1]);
+  }
+  res->num_shape = r.num_shape;
+  for (int k = 0; k < MTC_MAX_SHAPE; ++k) res->phi[k] = k < r.num_shape ? float(r.phi[k]) : 0.f;
+  res->num_expr = r.num_expr;
+  for (int k = 0; k < MTC_MAX_EXPR; ++k) res->sigma[k] = k < r.num_expr ? float(r.sigma[k]) : 0.f;
+  for (int a = 0; a < 3; ++a) res->t[a] = float(r.t[a]);
+  for (int k = 0; k < 5; ++k) {
+    res->confidence[k] = r.confidence[k];
+    res->seen[k] = r.seen[k] ? 1 : 0;
+  }
+  res->ms_stage1 = r.ms_stage1;
+  res->ms_stage2 = r.ms_stage2;
+  res->ms_stage3 = r.ms_stage3;
+  res->tracked = r.tracked ? 1 : 0;
+}
+
+}  // namespace
 
 extern "C" {
 
@@ -85,6 +122,10 @@ mtc_context* mtc_create(const mtc_config* cfg, char* err, size_t err_size) {
 
 int mtc_process(mtc_context* ctx, const uint8_t* rgb, size_t stride_bytes, int frame_index, mtc_result* res) {
   if (!ctx || !rgb || !res) return -1;
+  if (ctx->people) {
+    ctx->error.assign("mtc_process: a context from mtc_create_people takes mtc_process_people");
+    return -1;
+  }
   const int w = ctx->cap.camera().width, h = ctx->cap.camera().height;
   if (stride_bytes < size_t(w) * 3) {
     ctx->error.assign("mtc_process: stride smaller than 3 x width");
@@ -98,34 +139,105 @@ int mtc_process(mtc_context* ctx, const uint8_t* rgb, size_t stride_bytes, int f
     ctx->error.assign(st.message());  // capacity reserved at create; long messages may allocate
     return -1;
   }
-  res->frame = r.frame;
-  res->person = r.person ? 1 : 0;
-  for (int j = 0; j < MTC_JOINTS; ++j) {
-    for (int a = 0; a < 3; ++a) {
-      res->theta[j][a] = float(r.theta[j][a]);
-      res->joints3d[j][a] = float(r.joints3d[j][a]);
-    }
-    res->joints2d[j][0] = float(r.joints2d[j][0]);
-    res->joints2d[j][1] = float(r.joints2d[j][1]);
-  }
-  res->num_shape = r.num_shape;
-  for (int k = 0; k < MTC_MAX_SHAPE; ++k) res->phi[k] = k < r.num_shape ? float(r.phi[k]) : 0.f;
-  res->num_expr = r.num_expr;
-  for (int k = 0; k < MTC_MAX_EXPR; ++k) res->sigma[k] = k < r.num_expr ? float(r.sigma[k]) : 0.f;
-  for (int a = 0; a < 3; ++a) res->t[a] = float(r.t[a]);
-  for (int k = 0; k < 5; ++k) {
-    res->confidence[k] = r.confidence[k];
-    res->seen[k] = r.seen[k] ? 1 : 0;
-  }
-  res->ms_stage1 = r.ms_stage1;
-  res->ms_stage2 = r.ms_stage2;
-  res->ms_stage3 = r.ms_stage3;
-  res->tracked = r.tracked ? 1 : 0;
+  fill_result(r, res);
   return 0;
 }
 
 void mtc_reset(mtc_context* ctx) {
-  if (ctx) ctx->cap.reset();
+  if (ctx && !ctx->people) ctx->cap.reset();
+}
+
+mtc_context* mtc_create_people(const mtc_config* cfg, int max_people, char* err, size_t err_size) {
+  if (max_people < 1 || max_people > MTC_MAX_PEOPLE) {
+    set_err(err, err_size,
+            "mtc_create_people: max_people " + std::to_string(max_people) + ", expected 1.." +
+                std::to_string(MTC_MAX_PEOPLE));
+    return nullptr;
+  }
+  if (!cfg) {
+    set_err(err, err_size, "mtc_create_people: config is NULL");
+    return nullptr;
+  }
+  if (cfg->api_version != MTC_API_VERSION) {
+    set_err(err, err_size, "mtc_create_people: config api_version " + std::to_string(cfg->api_version) +
+                               ", expected " + std::to_string(MTC_API_VERSION) + " (call mtc_config_init first)");
+    return nullptr;
+  }
+  mtc::Status st =
+      mtc::io::check_frame_size("mtc_create_people", cfg->width, cfg->height, mtc::io::FrameSourceOptions());
+  if (!st.ok()) {
+    set_err(err, err_size, st.message());
+    return nullptr;
+  }
+  if (cfg->threads < 1 || cfg->threads > 64) {
+    set_err(err, err_size, "mtc_create_people: threads " + std::to_string(cfg->threads) + ", expected 1..64");
+    return nullptr;
+  }
+  mtc_context* ctx = new (std::nothrow) mtc_context;
+  if (!ctx) {
+    set_err(err, err_size, "mtc_create_people: out of memory");
+    return nullptr;
+  }
+  ctx->pool = new mtc::ThreadPool(cfg->threads);
+  mtc::capture::CaptureOptions o;
+  o.models_dir = cfg->models_dir ? cfg->models_dir : mtc::nn::default_models_dir();
+  o.body_net = cfg->body_net ? cfg->body_net : "full";
+  o.focal_px = cfg->focal_px;
+  o.upper_body = cfg->upper_body != 0;
+  o.hands = cfg->hands != 0;
+  o.face = cfg->face != 0;
+  o.video = cfg->video != 0;
+  o.track = cfg->track != 0;
+  mtc::capture::PeopleOptions po;
+  po.max_people = max_people;
+  ctx->people.reset(new mtc::capture::People);
+  ctx->people_out.reset(new mtc::capture::PersonFrame[size_t(max_people)]);
+  ctx->max_people = max_people;
+  st = ctx->people->init(o, po, cfg->width, cfg->height, ctx->pool);
+  if (!st.ok()) {
+    set_err(err, err_size, st.message());
+    mtc_destroy(ctx);
+    return nullptr;
+  }
+  ctx->frame.reserve(cfg->width, cfg->height, 3);
+  ctx->error.reserve(512);
+  return ctx;
+}
+
+int mtc_process_people(mtc_context* ctx, const uint8_t* rgb, size_t stride_bytes, int frame_index, mtc_person* people,
+                       int capacity, int* n) {
+  if (!ctx || !rgb || !people || !n) return -1;
+  *n = 0;
+  if (!ctx->people) {
+    ctx->error.assign("mtc_process_people: a context from mtc_create takes mtc_process (use mtc_create_people)");
+    return -1;
+  }
+  if (capacity < 0) {
+    ctx->error.assign("mtc_process_people: negative capacity");
+    return -1;
+  }
+  const int w = ctx->people->first().camera().width, h = ctx->people->first().camera().height;
+  if (stride_bytes < size_t(w) * 3) {
+    ctx->error.assign("mtc_process_people: stride smaller than 3 x width");
+    return -1;
+  }
+  ctx->frame.reset(w, h, 3);
+  for (int y = 0; y < h; ++y) std::memcpy(ctx->frame.row(y), rgb + size_t(y) * stride_bytes, size_t(w) * 3);
+  int got = 0;
+  const mtc::Status st = ctx->people->process(ctx->frame, frame_index, ctx->people_out.get(), &got);
+  if (!st.ok()) {
+    ctx->error.assign(st.message());
+    return -1;
+  }
+  // people beyond CAPACITY (the highest ids) are left out
+  for (int i = 0; i < got && i < capacity; ++i) {
+    const mtc::capture::PersonFrame& pf = ctx->people_out[size_t(i)];
+    people[i].person_id = pf.person_id;
+    for (int c = 0; c < 4; ++c) people[i].box[c] = pf.box[c];
+    fill_result(pf.r, &people[i].result);
+  }
+  *n = got < capacity ? got : capacity;
+  return 0;
 }
 
 const char* mtc_last_error(const mtc_context* ctx) { return ctx ? ctx->error.c_str() : "mtc: NULL context"; }

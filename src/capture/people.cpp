@@ -96,7 +96,9 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
     ids_.reset();
   }
   // 1. detection
-  if (still || frames_ % std::max(1, popt_.redetect_every) == 0 || lost_) {
+  bool anyone = false;
+  for (int s = 0; s < S; ++s) anyone = anyone || st_[size_t(s)].active;
+  if (still || frames_ % std::max(1, popt_.redetect_every) == 0 || lost_ || !anyone) {
     int nd = 0;
     MTC_TRY(slot_[0]->detect_people_tiled(frame, popt_.min_detection, popt_.detect_tile_rows, dets_, measure::kMaxDetections, &nd)
                 .prepend("frame " + std::to_string(frame_index)));

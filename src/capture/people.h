@@ -2,7 +2,8 @@
 // nets' weights, with identities kept across frames.
 //
 // Per frame:
-//   1. detection: on the first frame, every redetect_every frames and after a person is lost, the
+//   1. detection: on the first frame, every redetect_every frames, after a person is lost and
+//      while nobody is followed, the
 //      person detector's full set (measure::Frontend::detect_people, score >= min_detection);
 //      a detection whose alignment ROI lies on a person already followed is skipped, the others
 //      start a free slot at their ROI (most confident first), up to max_people; the rest are
@@ -64,6 +65,7 @@ class People {
   Status process(const ImageU8& frame, int frame_index, PersonFrame* out, int* n);
   // Detections not followed because every slot was taken (summed over the run).
   int64_t capped_detections() const { return capped_; }
+  const measure::IdentityTracker& identities() const { return ids_; }
   // The first person's Capture (camera, layout, export of the rest mesh for the outputs).
   Capture& first() { return *slot_[0]; }
 

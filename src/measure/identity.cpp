@@ -242,8 +242,10 @@ Status IdentityTracker::update(const PersonObservation* obs, int n, double time_
       const float iou = box_iou(pred, obs[o]);
       const float oks = keypoint_similarity(pred, obs[o]);
       const float app = appearance_similarity(pred, obs[o]);
-      const Vec2 cp = centre(pred), co = centre(obs[o]);
-      const float dist = std::hypot(cp.x - co.x, cp.y - co.y);
+      const Vec2 cp = centre(pred), cl = centre(tr.last), co = centre(obs[o]);
+      // re-identification distance: to the predicted or the last seen position, whichever is
+      // nearer (a velocity measured over a frame or two may point the prediction astray)
+      const float dist = std::min(std::hypot(cp.x - co.x, cp.y - co.y), std::hypot(cl.x - co.x, cl.y - co.y));
       const float hgt = std::max(1.f, obs[o].ymax - obs[o].ymin);
       const bool gate = iou >= opt_.min_iou || oks >= opt_.min_oks ||
                         (app >= opt_.min_reid_appearance && dist <= opt_.reid_radius * hgt);
@@ -269,6 +271,11 @@ Status IdentityTracker::update(const PersonObservation* obs, int n, double time_
       const float a = tr.hits <= 1 ? 1.f : opt_.velocity_smoothing;
       tr.vx = a * vx + (1 - a) * tr.vx;
       tr.vy = a * vy + (1 - a) * tr.vy;
+      // at most max_speed box heights per second (a walker covers about 0.8, a sprinter 5; the
+      // first frames of a person, whose box goes from the detector's to the landmarks', can
+      // measure ten times that)
+      const float vmax = opt_.max_speed * std::max(1.f, obs[o].ymax - obs[o].ymin), v = std::hypot(tr.vx, tr.vy);
+      if (v > vmax) tr.vx *= vmax / v, tr.vy *= vmax / v;
     }
     float model[kIdRegions][kHistBins];
     for (int r = 0; r < kIdRegions; ++r)

@@ -11,7 +11,9 @@
 // of the torso and leg colour histograms. The assignment maximising the summed score over gated
 // pairs is found exactly (Hungarian method); a pair scoring under min_score stays unmatched.
 // Gate: IoU >= min_iou, or OKS >= min_oks, or (after a gap, re-identification) appearance >=
-// min_reid_appearance with the centres at most reid_radius box heights apart.
+// min_reid_appearance with the centres at most reid_radius box heights apart (the observation's
+// centre from the predicted or the last seen one, whichever is nearer). Velocities are clamped to
+// max_speed box heights per second.
 // Ids: a new observation gets the next id of a counter that starts at 0 and is never reset
 // within a run (reset() keeps it), so an id is never reused. A track unseen for more than
 // max_hidden_s is forgotten; seen again within it, it keeps its id.
@@ -55,6 +57,7 @@ struct IdentityOptions {
   float reid_radius = 1.5f;         // box heights (of the observation)
   float min_score = 0.2f;           // a gated pair scoring under this stays unmatched
   float velocity_smoothing = 0.5f;  // weight of the newest velocity in its running mean
+  float max_speed = 2.f;            // box heights per second the velocity is clamped to
   float appearance_smoothing = 0.3f;  // weight of the newest histogram in the track's model
 };
 
