@@ -58,10 +58,10 @@ Status Capture::init_(const CaptureOptions& opt, int width, int height, ThreadPo
   }
   use_body_ = opt.model == "body";
   if (use_body_ && share) {
-    body_ = share->body_;
-    MTC_TRY(model_src_.init(&body_));
-    MTC_TRY(ev_.init(&body_));
-    MTC_TRY(fin_ev_.init(&body_));
+    model_ = share->model_;  // read-only after loading: one copy for every person
+    MTC_TRY(model_src_.init(model_));
+    MTC_TRY(ev_.init(model_));
+    MTC_TRY(fin_ev_.init(model_));
     src_ = &model_src_;
   } else if (use_body_) {
     const std::string path = opt.model_file.empty() ? opt.models_dir + "/body.mtcmodel" : opt.model_file;
@@ -114,7 +114,12 @@ Status Capture::init_(const CaptureOptions& opt, int width, int height, ThreadPo
   if (!use_body_) build_proxy_mesh();
   // Stage 3 (Sec. 3.4): on video with the body model; it plans its buffers for this frame size.
   track_on_ = opt.track && opt.video && use_body_;
-  if (track_on_) {
+  if (track_on_ && share && share->track_on_) {
+    // Stage 3 keeps no state between refine() calls (I_i and Ψ_i^+ are this Capture's): one
+    // tracker's buffers serve every person whose back() runs in turn (capture/people.h).
+    trk_ = share->trk_;
+    prev_frame_.reserve(width, height, 3);
+  } else if (track_on_) {
     MTC_TRY(tracker_.init(&body_, L, cam_, width, height, opt.track_options, pool23).prepend("capture: stage 3: "));
     prev_frame_.reserve(width, height, 3);
   }
@@ -198,11 +203,11 @@ void Capture::build_proxy_mesh() {
 }
 
 int Capture::render_vertex_count() const {
-  return use_body_ ? body_.num_vertices() : int(proxy_rest_.size() / 3);
+  return use_body_ ? model_->num_vertices() : int(proxy_rest_.size() / 3);
 }
-const int32_t* Capture::render_triangles() const { return use_body_ ? body_.triangles() : proxy_tris_.data(); }
+const int32_t* Capture::render_triangles() const { return use_body_ ? model_->triangles() : proxy_tris_.data(); }
 int Capture::render_triangle_count() const {
-  return use_body_ ? body_.num_triangles() : int(proxy_tris_.size() / 3);
+  return use_body_ ? model_->num_triangles() : int(proxy_tris_.size() / 3);
 }
 
 void Capture::pose_mesh(const FrameResult& r, double* out) {
@@ -273,10 +278,10 @@ Status Capture::export_rest(const double* phi, io::SkeletonDesc* skel, io::Skinn
     return Status::Ok();
   }
   // body model: split vertices so each (vertex, uv) pair is one glTF/OBJ vertex
-  const int T = body_.num_triangles();
-  const int32_t* tri = body_.triangles();
-  const int32_t* tuv = body_.triangle_uvs();
-  const float* uv = body_.uvs();
+  const int T = model_->num_triangles();
+  const int32_t* tri = model_->triangles();
+  const int32_t* tuv = model_->triangle_uvs();
+  const float* uv = model_->uvs();
   std::map<std::pair<int, int>, uint32_t> id;
   for (int t = 0; t < T; ++t) {
     for (int k = 0; k < 3; ++k) {
@@ -289,25 +294,25 @@ Status Capture::export_rest(const double* phi, io::SkeletonDesc* skel, io::Skinn
         mesh->uvs.push_back(uv[2 * u]);
         mesh->uvs.push_back(1.f - uv[2 * u + 1]);  // model: v up (OBJ); io: v down
         for (int i = 0; i < 4; ++i) {
-          mesh->joints.push_back(uint16_t(body_.skin_joints()[4 * v + i]));
-          mesh->weights.push_back(body_.skin_weights()[4 * v + i]);
+          mesh->joints.push_back(uint16_t(model_->skin_joints()[4 * v + i]));
+          mesh->weights.push_back(model_->skin_weights()[4 * v + i]);
         }
       }
       mesh->triangles.push_back(it->second);
     }
   }
   // expression bases as morph targets (camera axes: (x, y, z) -> (x, −y, −z))
-  const int E = std::min(opt_.morph_targets, body_.num_expr());
-  const int F = body_.num_expr_vertices();
-  std::vector<int> slot(size_t(body_.num_vertices()), -1);
-  for (int i = 0; i < F; ++i) slot[size_t(body_.expr_vertices()[i])] = i;
+  const int E = std::min(opt_.morph_targets, model_->num_expr());
+  const int F = model_->num_expr_vertices();
+  std::vector<int> slot(size_t(model_->num_vertices()), -1);
+  for (int i = 0; i < F; ++i) slot[size_t(model_->expr_vertices()[i])] = i;
   for (int e = 0; e < E; ++e) {
-    mesh->morph_names.push_back(body_.expr_name(e));
+    mesh->morph_names.push_back(model_->expr_name(e));
     std::vector<float> d(exp_src_.size() * 3, 0.f);
     for (size_t i = 0; i < exp_src_.size(); ++i) {
       const int s = slot[size_t(exp_src_[i])];
       if (s < 0) continue;
-      const float* b = body_.expr_basis() + (size_t(e) * F + size_t(s)) * 3;
+      const float* b = model_->expr_basis() + (size_t(e) * F + size_t(s)) * 3;
       d[3 * i] = b[0], d[3 * i + 1] = -b[1], d[3 * i + 2] = -b[2];
     }
     mesh->morph_deltas.push_back(std::move(d));
@@ -468,7 +473,7 @@ Status Capture::back(const ImageU8& frame, const FrontResult& fr, FrameResult* o
   plus_ = stage2_;
   if (have_track_prev_) {
     track::TrackReport trep;
-    Status st = tracker_.refine(prev_frame_, prev_plus_, frame, stage2_, &fr.ff, &plus_, &trep);
+    Status st = trk_->refine(prev_frame_, prev_plus_, frame, stage2_, &fr.ff, &plus_, &trep);
     if (!st.ok()) return Status::Errorf("frame %d: stage 3: %s", frame_index, st.message().c_str());
     out->tracked = trep.refined;
     out->track_vertices = trep.tex_vertices;

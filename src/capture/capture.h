@@ -132,7 +132,9 @@ class Capture {
   // serves one caller at a time) or null. Either may be null. (Stage 2 is single-threaded.)
   Status init(const CaptureOptions& opt, int width, int height, ThreadPool* pool1, ThreadPool* pool23);
   // Another person's Capture: SRC's options, frame size and model, its nets' weights shared
-  // (measure::Frontend::init_shared), every state and arena of its own (capture/people.h).
+  // (measure::Frontend::init_shared), every state and arena of its own (capture/people.h) except
+  // stage 3's scratch buffers (track::Tracker keeps no state between frames), which are SRC's:
+  // back() of SRC and of this Capture must not run at the same time.
   Status init_shared(const Capture& src, ThreadPool* pool1, ThreadPool* pool23);
   // One frame (width x height x 3, RGB8). A frame with nobody gives person = false and Ok; the
   // next frame with a person starts the fit cold. = front() then back().
@@ -215,6 +217,7 @@ class Capture {
   measure::Frontend fe_;
   fit::SkeletonSource skel_src_;
   model::BodyModel body_;
+  const model::BodyModel* model_ = &body_;  // init_shared: the source's
   fit::ModelSource model_src_;
   model::Evaluator ev_;
   model::Params params_;
@@ -239,6 +242,7 @@ class Capture {
   // stage 3
   bool track_on_ = false, have_track_prev_ = false;
   track::Tracker tracker_;
+  track::Tracker* trk_ = &tracker_;  // init_shared: the source's (its back() and ours never overlap)
   ImageU8 prev_frame_;         // I_i
   model::Params prev_plus_;    // Ψ_i^+
   model::Params stage2_, plus_;
