@@ -70,12 +70,17 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
   height_ = height;
   slot_.clear();
   st_.assign(size_t(popt.max_people), Slot());
+  pool_ = pool;
+  parallel_ = pool && pool->size() > 1 && popt.max_people > 1;
   for (int s = 0; s < popt.max_people; ++s) {
     slot_.emplace_back(new Capture);
+    // 2+ threads: stages 1-2 of the people run side by side, each single-threaded; stage 3 (one
+    // shared tracker) runs person after person with the pool inside it
+    ThreadPool* pool1 = parallel_ ? nullptr : pool;
     if (s == 0) {
-      MTC_TRY(slot_[0]->init(opt, width, height, pool));
+      MTC_TRY(slot_[0]->init(opt, width, height, pool1, pool));
     } else {
-      MTC_TRY(slot_[size_t(s)]->init_shared(*slot_[0], pool, pool).prepend("person slot " + std::to_string(s)));
+      MTC_TRY(slot_[size_t(s)]->init_shared(*slot_[0], pool1, pool).prepend("person slot " + std::to_string(s)));
     }
     slot_[size_t(s)]->set_person_search(false);
   }
@@ -127,7 +132,8 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
     }
   }
   lost_ = false;
-  // 2. stage 1 per followed person
+  // 2. stage 1 per followed person (side by side on 2+ threads; each slot's work is its own)
+  int run[kMaxPeopleSlots], nrun = 0;
   for (int s = 0; s < S; ++s) {
     Slot& sl = st_[size_t(s)];
     if (!sl.active) continue;
@@ -136,7 +142,18 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
       lost_ = true;
       continue;
     }
-    MTC_TRY(slot_[size_t(s)]->measure(frame, frame_index, &sl.fr));
+    run[nrun++] = s;
+  }
+  Status st1[kMaxPeopleSlots];
+  auto measure_task = [&](int i) { st1[i] = slot_[size_t(run[i])]->measure(frame, frame_index, &st_[size_t(run[i])].fr); };
+  if (parallel_ && nrun > 1) {
+    pool_->parallel_for(nrun, measure_task);
+  } else {
+    for (int i = 0; i < nrun; ++i) measure_task(i);
+  }
+  for (int i = 0; i < nrun; ++i) {
+    MTC_TRY(st1[i]);
+    Slot& sl = st_[size_t(run[i])];
     int visible = 0;
     if (!sl.fr.meas.body_found || !body_box(sl.fr.meas, sl.box, &visible)) {
       sl.active = false;
@@ -204,7 +221,9 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
       if (owner != p) h = measure::HandMeasurements();
     }
   }
-  // 6. stages 2-3: people too small or cut at the frame edge are followed but not fitted
+  // 6. stages 2-3: people too small or cut at the frame edge are followed but not fitted. Stage 2
+  // side by side on 2+ threads, stage 3 person after person (one tracker), in slot order.
+  int fit_slot[kMaxPeopleSlots], nfit = 0;
   for (int s = 0; s < S; ++s) {
     Slot& sl = st_[size_t(s)];
     if (!sl.active) continue;
@@ -213,9 +232,20 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
     for (int i = 0; i < kBodyCount; ++i) visible += sl.fr.meas.body[i].conf >= kMinLandmarkVis;
     const bool edge = sl.box[0] <= 1 || sl.box[1] <= 1 || sl.box[2] >= width_ - 1 || sl.box[3] >= height_ - 1;
     if (h < popt_.min_person_px || (edge && !opt_.upper_body && 2 * visible < kBodyCount)) continue;
-    MTC_TRY(slot_[size_t(s)]->fit(frame_index, &sl.fr));
+    fit_slot[nfit++] = s;
+  }
+  Status st2[kMaxPeopleSlots];
+  auto fit_task = [&](int i) { st2[i] = slot_[size_t(fit_slot[i])]->fit(frame_index, &st_[size_t(fit_slot[i])].fr); };
+  if (parallel_ && nfit > 1) {
+    pool_->parallel_for(nfit, fit_task);
+  } else {
+    for (int i = 0; i < nfit; ++i) fit_task(i);
+  }
+  for (int i = 0; i < nfit; ++i) {
+    MTC_TRY(st2[i]);
+    Slot& sl = st_[size_t(fit_slot[i])];
     PersonFrame& pf = out[*n];
-    MTC_TRY(slot_[size_t(s)]->back(frame, sl.fr, &pf.r));
+    MTC_TRY(slot_[size_t(fit_slot[i])]->back(frame, sl.fr, &pf.r));
     if (!pf.r.person) continue;
     pf.person_id = sl.id;
     for (int c = 0; c < 4; ++c) pf.box[c] = sl.box[c];

@@ -19,9 +19,12 @@
 //   5. hands: a hand found from a person's wrist is kept only when its own wrist lies nearer to that
 //      person's wrists than to anyone else's (measure::wrist_owner).
 //   6. stages 2-3 per person, in slot order.
-// Output: one PersonFrame per fitted person, sorted by id. Slots are processed in a fixed order
-// and each Capture's result does not depend on the thread count, so the output is the same for
-// any thread count. Frames and units are capture.h's (image px; camera frame, metres).
+// Output: one PersonFrame per fitted person, sorted by id. Threads: with a pool of 2+, stages 1
+// and 2 of the people run side by side (one person per task, each single-threaded; the detector
+// too runs single-threaded), and stage 3 runs person after person with the pool inside it (one
+// shared tracker). Each person's work reads only their own state and shared read-only weights,
+// results are gathered in slot order and no result depends on the thread count, so the output
+// is the same for any thread count. Frames and units are capture.h's (image px; camera frame, metres).
 // Memory: init() allocates max_people Captures (each with its own arenas, stage-2 and stage-3
 // buffers and a copy of the body model; the nets' weights are shared); process() allocates nothing.
 #pragma once
@@ -89,6 +92,8 @@ class People {
   bool lost_ = false;  // a person was lost in the last frame: detect in this one
   int64_t capped_ = 0;
   int width_ = 0, height_ = 0;
+  ThreadPool* pool_ = nullptr;
+  bool parallel_ = false;  // stages 1-2 of several people side by side on pool_ (size >= 2)
 };
 
 }  // namespace capture
