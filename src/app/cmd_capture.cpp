@@ -2,7 +2,9 @@
 // (JPEG/PNG/BMP), a folder of frames, a Y4M file, "-" (Y4M on stdin: `ffmpeg -i clip.mp4 -f
 // yuv4mpegpipe - | mtc capture - -o out/`) or an MJPEG AVI (io/frame_source.h). Every frame goes
 // through capture::Capture (stage 1 + 2, capture/capture.h) and capture::Outputs
-// (capture/outputs.h: params.jsonl, joints.csv, motion.bvh, motion.glb, --obj, --overlay).
+// (capture/outputs.h: params.jsonl, joints.csv, motion.bvh, motion.glb, --obj, --overlay);
+// with --max-people N > 1 through capture::People and capture::PeopleOutputs instead
+// (capture/people.h, capture/people_outputs.h; docs/people.md).
 //
 // Exit codes: 0 all frames processed; 1 the run could not go on (unreadable input, a video that
 // ends mid-frame, disk full, ...: every frame before it is written and the files are closed
