@@ -7,3 +7,22 @@ BENCH_TARGETS += bench-people
 .PHONY: bench-people
 bench-people: $(MTC) $(CAPTURE_MODELS)
 	bash tools/people_eval/bench_people.sh $(MTC)
+
+#   $(BUILD)/people_eval  tools/people_eval (libmtc.a + tools/track_eval's renderer, the BVH reader
+#                         of weights_tool/); not part of mtc
+#   make eval-people      synthetic scenes with ground truth (2 and 3 bodies crossing and occluding):
+#                         recall, precision, IDSW, per-person MPJPE, mixed joints
+PEOPLE_EVAL := $(BUILD)/people_eval
+PEOPLE_EVAL_OBJ := $(BUILD)/obj/tools/people_eval/people_eval.o $(BUILD)/obj/weights_tool/body_assets.o
+
+$(BUILD)/obj/tools/people_eval/people_eval.o: tools/people_eval/people_eval.cpp
+	@mkdir -p $(dir $@)
+	$(CXX) $(CPPFLAGS) -Iweights_tool $(CXXFLAGS) -c $< -o $@
+$(PEOPLE_EVAL): $(PEOPLE_EVAL_OBJ) $(LIB)
+	$(CXX) $(PEOPLE_EVAL_OBJ) $(LIB) $(LDFLAGS) -o $@
+-include $(BUILD)/obj/tools/people_eval/people_eval.d
+
+.PHONY: eval-people
+eval-people: $(PEOPLE_EVAL) $(CAPTURE_MODELS)
+	$(PEOPLE_EVAL) --bvh $(TRACK_BVH) --background $(TRACK_BG) --scene cross --frames 40
+	$(PEOPLE_EVAL) --bvh $(TRACK_BVH) --background $(TRACK_BG) --scene three --frames 40

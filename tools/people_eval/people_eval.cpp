@@ -1,0 +1,242 @@
+// tools/people_eval/people_eval.cpp — several people against ground truth. Not part of mtc;
+// `make eval-people` (mk/people.mk) runs it.
+//
+//   people_eval --bvh 01_03.bvh --background IMG [--models DIR] [--scene cross|three]
+//               [--frames N] [--threads T] [--write DIR]
+//     Renders 2 (cross) or 3 (three) copies of the textured body model of tools/track_eval (its
+//     atlas painter and CMU retarget, the same translation unit) moving through the CMU clip in
+//     front of a real photo, in one mesh so that they occlude one another: body 0 walks left to
+//     right at 4 m, body 1 right to left at 5 m, crossing behind body 0 mid-clip; body 2 (three)
+//     stands at the left at 4.5 m, turned the other way. Then capture::People (stages 1-3,
+//     --max-people 4) runs on the frames, and per frame the fitted people are matched to the
+//     bodies by the mean image distance of the 22 body joints (under 0.25 of the body's height;
+//     closest pairs first). Prints:
+//       recall, precision  detection over the bodies at least 100 px tall (joint extent) and at
+//                          least half visible (pixels of the body in the scene / alone); a fitted
+//                          person matching no body counts against precision
+//       IDSW               MOT identity switches: a body matched to an id other than the one it
+//                          was last matched to
+//       MPJPE              per body, mean |x_fit − x_gt| of the 22 body joints after subtracting
+//                          the pelvis (mm, camera frame), over its matched frames
+//       mixed joints       joints (all 62) of a matched person whose projection lies nearer to
+//                          the same joint of another body than to their own body's (and more
+//                          than 10 px from their own): limbs assigned to the wrong person
+//     and a RESULT line with the same figures.
+#define main track_eval_main
+#include "../track_eval/track_eval.cpp"
+#undef main
+
+#include "capture/people.h"
+
+namespace {
+
+constexpr int kBody = 22;
+
+struct Body {
+  double x0, x1, z, yaw;
+};
+
+int people_eval(int argc, char** argv) {
+  std::string bvh_path, bg_path, models = "models", scene = "cross", write_dir;
+  int frames = 40, threads = 2;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    const char* v = i + 1 < argc ? argv[i + 1] : nullptr;
+    if (!v) return fail("option " + a + " needs a value");
+    ++i;
+    if (a == "--bvh") bvh_path = v;
+    else if (a == "--background") bg_path = v;
+    else if (a == "--models") models = v;
+    else if (a == "--scene") scene = v;
+    else if (a == "--write") write_dir = v;
+    else if (a == "--frames") frames = std::atoi(v);
+    else if (a == "--threads") threads = std::atoi(v);
+    else return fail("unknown option " + a);
+  }
+  if (bvh_path.empty() || bg_path.empty()) return fail("people_eval needs --bvh and --background");
+  if (scene != "cross" && scene != "three") return fail("--scene " + scene + ": expected cross or three");
+  if (frames < 3 || threads < 1) return fail("bad --frames / --threads");
+  const int W = 640, H = 480;
+  std::vector<Body> bodies = {{-1.3, 1.3, 4.0, 30}, {1.3, -1.3, 5.0, 60}};
+  if (scene == "three") bodies.push_back({-1.9, -1.9, 4.5, 150});
+  const int K = int(bodies.size());
+
+  M::BodyModel model;
+  Status st = M::BodyModel::load_file(models + "/body.mtcmodel", &model);
+  if (!st.ok()) return fail(st.message());
+  std::ifstream bf(bvh_path);
+  if (!bf) return fail(bvh_path + ": cannot open");
+  std::stringstream ss;
+  ss << bf.rdbuf();
+  wt::Bvh bvh;
+  if (!(st = wt::bvh_read(ss.str(), bvh_path, &bvh)).ok()) return fail(st.message());
+  std::vector<Motion> motion(static_cast<size_t>(K));
+  for (int k = 0; k < K; ++k)
+    if (!(st = retarget(bvh, model, 4, frames, bodies[size_t(k)].yaw, &motion[size_t(k)])).ok()) return fail(st.message());
+  const int N = int(motion[0].frames.size());
+  for (int k = 0; k < K; ++k)  // the clip in place (retarget removed its drift), moved along x
+    for (int f = 0; f < N; ++f) {
+      M::Params& p = motion[size_t(k)].frames[size_t(f)];
+      const Body& b = bodies[size_t(k)];
+      p.t[0] += b.x0 + (b.x1 - b.x0) * f / double(N - 1);
+      p.t[2] += b.z - 3.4;
+    }
+
+  // one mesh of K copies (shared texture): the rasterizer resolves who hides whom
+  const int V = model.num_vertices(), T = model.num_triangles(), U = model.num_uvs();
+  std::vector<int32_t> tris(size_t(K) * T * 3), tuv(size_t(K) * T * 3);
+  std::vector<float> uvd(2 * size_t(U) * K);
+  for (int k = 0; k < K; ++k) {
+    for (int i = 0; i < 3 * T; ++i) {
+      tris[size_t(k) * 3 * T + i] = model.triangles()[i] + k * V;
+      tuv[size_t(k) * 3 * T + i] = model.triangle_uvs()[i] + k * U;
+    }
+    for (int i = 0; i < U; ++i) {
+      uvd[2 * (size_t(k) * U + i)] = model.uvs()[2 * i];
+      uvd[2 * (size_t(k) * U + i) + 1] = 1.0f - model.uvs()[2 * i + 1];
+    }
+  }
+  const PinholeCamera cam = PinholeCamera::default_for(W, H);
+  render::TextureMapper mapper;
+  if (!(st = mapper.init(1024, 1024, 3, K * T, tris.data(), K * V, render::UvView{uvd.data(), K * U, tuv.data()})).ok())
+    return fail(st.message());
+  render::TextureAtlas atlas;
+  mapper.make_atlas(&atlas);
+  paint_atlas(model, std::vector<float>(uvd.begin(), uvd.begin() + 2 * size_t(U)), &atlas);
+  ImageU8 photo, bg(W, H, 3);
+  if (!(st = io::read_image(bg_path, &photo)).ok()) return fail(st.message());
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      float c[3];
+      render::sample_bilinear(photo, (x + 0.5) * photo.width() / W, (y + 0.5) * photo.height() / H, c);
+      for (int k = 0; k < 3; ++k) bg.at(x, y, k) = uint8_t(std::clamp(c[std::min(k, photo.channels() - 1)], 0.f, 255.f));
+    }
+  M::Evaluator ev;
+  render::Rasterizer raster, alone;
+  if (!(st = ev.init(&model)).ok() || !(st = raster.init(W, H, K * V)).ok() || !(st = alone.init(W, H, V)).ok())
+    return fail(st.message());
+  std::vector<double> verts(3 * size_t(V) * K);
+  std::vector<ImageU8> images(static_cast<size_t>(N));
+  // truth per frame and body: joints (camera, 62 x 3), projections, height px, visible fraction
+  std::vector<double> gt3(size_t(N) * K * 62 * 3), gt2(size_t(N) * K * 62 * 2), hpx(size_t(N) * K), vis(size_t(N) * K);
+  for (int f = 0; f < N; ++f) {
+    for (int k = 0; k < K; ++k) {
+      const M::Params& p = motion[size_t(k)].frames[size_t(f)];
+      ev.vertices(p, verts.data() + 3 * size_t(V) * k, nullptr, 0, nullptr);
+      double* J = &gt3[((size_t(f) * K + k) * 62) * 3];
+      ev.joints(p, J, nullptr);
+      double y0 = 1e30, y1 = -1e30;
+      for (int j = 0; j < 62; ++j) {
+        cam.project(J + 3 * j, &gt2[((size_t(f) * K + k) * 62 + j) * 2]);
+        if (j < kBody) {
+          const double y = gt2[((size_t(f) * K + k) * 62 + j) * 2 + 1];
+          y0 = std::min(y0, y), y1 = std::max(y1, y);
+        }
+      }
+      hpx[size_t(f) * K + k] = y1 - y0;
+    }
+    render::MeshView mv{verts.data(), K * V, tris.data(), K * T};
+    if (!(st = raster.rasterize(cam, mv)).ok()) return fail(st.message());
+    if (!(st = mapper.render(raster, atlas, &bg, &images[size_t(f)], nullptr)).ok()) return fail(st.message());
+    std::vector<long> seen(static_cast<size_t>(K), 0);
+    for (int i = 0; i < W * H; ++i)
+      if (raster.triangle_ids()[i] >= 0) ++seen[size_t(raster.triangle_ids()[i] / T)];
+    for (int k = 0; k < K; ++k) {
+      render::MeshView m1{verts.data() + 3 * size_t(V) * k, V, model.triangles(), T};
+      if (!(st = alone.rasterize(cam, m1)).ok()) return fail(st.message());
+      long all = 0;
+      for (int i = 0; i < W * H; ++i) all += alone.triangle_ids()[i] >= 0;
+      vis[size_t(f) * K + k] = all > 0 ? double(seen[size_t(k)]) / double(all) : 0;
+    }
+    if (!write_dir.empty()) {
+      char name[512];
+      std::snprintf(name, sizeof name, "%s/frame_%04d.png", write_dir.c_str(), f);
+      if (!(st = io::write_png(name, images[size_t(f)])).ok()) return fail(st.message());
+    }
+  }
+
+  // capture::People on the rendered clip
+  ThreadPool pool(threads);
+  capture::CaptureOptions co;
+  co.models_dir = models;
+  co.fps = 30;
+  capture::People people;
+  capture::PeopleOptions po;
+  po.max_people = 4;
+  if (!(st = people.init(co, po, W, H, &pool)).ok()) return fail(st.message());
+  capture::PersonFrame pf[capture::kMaxPeopleSlots];
+  long eligible = 0, found = 0, fitted = 0, matched_fits = 0, idsw = 0, mixed = 0, mixed_of = 0;
+  std::vector<int> last_id(static_cast<size_t>(K), -1);
+  std::vector<double> mpjpe(static_cast<size_t>(K), 0);
+  std::vector<long> mp_n(static_cast<size_t>(K), 0);
+  for (int f = 0; f < N; ++f) {
+    int n = 0;
+    if (!(st = people.process(images[size_t(f)], f, pf, &n)).ok()) return fail(st.message());
+    fitted += n;
+    // pairs (person, body) by mean 2D body-joint distance / body height, closest first
+    struct Pair { double c; int p, k; };
+    std::vector<Pair> pairs;
+    for (int p = 0; p < n; ++p)
+      for (int k = 0; k < K; ++k) {
+        double d = 0;
+        for (int j = 0; j < kBody; ++j) {
+          const double* g = &gt2[((size_t(f) * K + k) * 62 + j) * 2];
+          d += std::hypot(pf[p].r.joints2d[j][0] - g[0], pf[p].r.joints2d[j][1] - g[1]);
+        }
+        pairs.push_back({d / kBody / std::max(1.0, hpx[size_t(f) * K + k]), p, k});
+      }
+    std::sort(pairs.begin(), pairs.end(), [](const Pair& a, const Pair& b) { return a.c < b.c; });
+    std::vector<int> body_of(static_cast<size_t>(n), -1), person_of(static_cast<size_t>(K), -1);
+    for (const Pair& q : pairs)
+      if (q.c < 0.25 && body_of[size_t(q.p)] < 0 && person_of[size_t(q.k)] < 0) body_of[size_t(q.p)] = q.k, person_of[size_t(q.k)] = q.p;
+    for (int k = 0; k < K; ++k) {
+      const bool el = hpx[size_t(f) * K + k] >= 100 && vis[size_t(f) * K + k] >= 0.5;
+      eligible += el;
+      const int p = person_of[size_t(k)];
+      if (p < 0) continue;
+      found += el;
+      if (last_id[size_t(k)] >= 0 && pf[p].person_id != last_id[size_t(k)]) ++idsw;
+      last_id[size_t(k)] = pf[p].person_id;
+      const double* G = &gt3[((size_t(f) * K + k) * 62) * 3];
+      double e = 0;
+      for (int j = 0; j < kBody; ++j) {
+        double s = 0;
+        for (int a = 0; a < 3; ++a) s += std::pow((pf[p].r.joints3d[j][a] - pf[p].r.joints3d[0][a]) - (G[3 * j + a] - G[a]), 2);
+        e += std::sqrt(s);
+      }
+      mpjpe[size_t(k)] += 1000 * e / kBody;
+      ++mp_n[size_t(k)];
+      for (int j = 0; j < 62; ++j) {
+        const double* u = pf[p].r.joints2d[j];
+        const double* g = &gt2[((size_t(f) * K + k) * 62 + j) * 2];
+        const double own = std::hypot(u[0] - g[0], u[1] - g[1]);
+        double other = 1e30;
+        for (int h = 0; h < K; ++h)
+          if (h != k) {
+            const double* o = &gt2[((size_t(f) * K + h) * 62 + j) * 2];
+            other = std::min(other, std::hypot(u[0] - o[0], u[1] - o[1]));
+          }
+        ++mixed_of;
+        mixed += other < own && own > 10;
+      }
+    }
+    for (int p = 0; p < n; ++p) matched_fits += body_of[size_t(p)] >= 0;
+  }
+  const double recall = eligible ? double(found) / eligible : 0, precision = fitted ? double(matched_fits) / fitted : 0;
+  std::printf("scene %s: %d bodies, %d frames 640x480; bodies >= 100 px and >= half visible: %ld body-frames\n",
+              scene.c_str(), K, N, eligible);
+  std::printf("  recall %.3f (%ld/%ld)  precision %.3f (%ld/%ld fitted)  IDSW %ld  mixed joints %ld of %ld\n", recall,
+              found, eligible, precision, matched_fits, fitted, idsw, mixed, mixed_of);
+  std::printf("  MPJPE (root-aligned, 22 body joints, mm):");
+  for (int k = 0; k < K; ++k)
+    std::printf(" body %d %.1f (%ld frames)", k, mp_n[size_t(k)] ? mpjpe[size_t(k)] / mp_n[size_t(k)] : 0.0, mp_n[size_t(k)]);
+  std::printf("\nRESULT people_eval scene=%s recall=%.3f precision=%.3f idsw=%ld mixed=%ld", scene.c_str(), recall,
+              precision, idsw, mixed);
+  for (int k = 0; k < K; ++k) std::printf(" mpjpe%d=%.1f", k, mp_n[size_t(k)] ? mpjpe[size_t(k)] / mp_n[size_t(k)] : 0.0);
+  std::printf("\n");
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) { return people_eval(argc, argv); }
