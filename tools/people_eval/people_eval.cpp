@@ -2,10 +2,11 @@
 // `make eval-people` (mk/people.mk) runs it.
 //
 //   people_eval --bvh 01_03.bvh --background IMG [--models DIR] [--scene cross|three]
-//               [--frames N] [--threads T] [--write DIR]
+//               [--frames N] [--threads T] [--write DIR] [--verbose]
 //     Renders 2 (cross) or 3 (three) copies of the textured body model of tools/track_eval (its
 //     atlas painter and CMU retarget, the same translation unit) moving through the CMU clip in
-//     front of a real photo, in one mesh so that they occlude one another: body 0 walks left to
+//     front of a real photo, in one mesh so that they occlude one another (one texture for all:
+//     their clothes do not tell them apart): body 0 walks left to
 //     right at 4 m, body 1 right to left at 5 m, crossing behind body 0 mid-clip; body 2 (three)
 //     stands at the left at 4.5 m, turned the other way. Then capture::People (stages 1-3,
 //     --max-people 4) runs on the frames, and per frame the fitted people are matched to the
@@ -39,8 +40,13 @@ struct Body {
 int people_eval(int argc, char** argv) {
   std::string bvh_path, bg_path, models = "models", scene = "cross", write_dir;
   int frames = 40, threads = 2;
+  bool verbose = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
+    if (a == "--verbose") {
+      verbose = true;
+      continue;
+    }
     const char* v = i + 1 < argc ? argv[i + 1] : nullptr;
     if (!v) return fail("option " + a + " needs a value");
     ++i;
@@ -221,6 +227,15 @@ int people_eval(int argc, char** argv) {
       }
     }
     for (int p = 0; p < n; ++p) matched_fits += body_of[size_t(p)] >= 0;
+    if (verbose) {
+      std::printf("frame %d:", f);
+      for (int k = 0; k < K; ++k)
+        std::printf(" body %d (%.0f px, vis %.2f) -> %d", k, hpx[size_t(f) * K + k], vis[size_t(f) * K + k],
+                    person_of[size_t(k)] >= 0 ? pf[person_of[size_t(k)]].person_id : -1);
+      std::printf("; fitted");
+      for (int p = 0; p < n; ++p) std::printf(" %d (x %.0f)", pf[p].person_id, pf[p].r.joints2d[0][0]);
+      std::printf("; mixed so far %ld\n", mixed);
+    }
   }
   const double recall = eligible ? double(found) / eligible : 0, precision = fitted ? double(matched_fits) / fitted : 0;
   std::printf("scene %s: %d bodies, %d frames 640x480; bodies >= 100 px and >= half visible: %ld body-frames\n",
