@@ -361,3 +361,39 @@ TEST_CASE("C API: mtc_process_people fills caller-owned arrays; capacity caps; t
 }
 
 }  // TEST_SUITE
+
+#include <unistd.h>
+
+TEST_SUITE("people") {
+
+TEST_CASE("mtc capture --max-people: 2 writes person_id files, bad values exit 2 naming the option") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  char buf[4096];
+  const ssize_t len = readlink("/proc/self/exe", buf, sizeof buf - 1);
+  REQUIRE(len > 0);
+  const std::string exe(buf, size_t(len));
+  const std::string mtc = exe.substr(0, exe.rfind('/')) + "/mtc";
+  REQUIRE_MESSAGE(mtc_test::file_exists(mtc), mtc << " is missing: `make test` builds it");
+  const std::string img = mtc_test::asset_path("basketball1.png");
+  char tmpl[] = "/tmp/mtc_people_cli_XXXXXX";
+  REQUIRE(mkdtemp(tmpl) != nullptr);
+  const std::string dir = tmpl, models = model.substr(0, model.rfind('/'));
+  int rc = -1;
+  std::string out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/o' --max-people 2 --quiet --models '" +
+                                         models + "' 2>&1",
+                                     &rc);
+  CHECK_MESSAGE(rc == 0, out);
+  CHECK(out.find("2 person-frames fitted") != std::string::npos);
+  CHECK(mtc_test::file_exists(dir + "/o/motion_0.bvh"));
+  CHECK(mtc_test::file_exists(dir + "/o/motion_1.glb"));
+  CHECK(slurp(dir + "/o/joints.csv").compare(0, 24, "frame,time,person_id,joi") == 0);
+  for (const char* bad : {"0", "9", "2.5", "x"}) {
+    out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/b' --max-people " + bad + " 2>&1", &rc);
+    CHECK(rc == 2);
+    CHECK_MESSAGE(out.find("--max-people") != std::string::npos, out);
+  }
+  mtc_test::run_sh("rm -rf '" + dir + "'");
+}
+
+}  // TEST_SUITE
