@@ -31,9 +31,12 @@ Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPoo
   return init_(opt, width, height, pool1, pool23, nullptr);
 }
 
-Status Capture::init_shared(const Capture& src, ThreadPool* pool1, ThreadPool* pool23) {
+Status Capture::init_shared(const Capture& src, ThreadPool* pool1, ThreadPool* pool23, bool detector) {
   if (src.cam_.width <= 0) return Status::Error("capture: init_shared() from a capture that was not initialised");
-  return init_(src.opt_, src.cam_.width, src.cam_.height, pool1, pool23, &src);
+  share_detector_ = detector;
+  MTC_TRY(init_(src.opt_, src.cam_.width, src.cam_.height, pool1, pool23, &src));
+  if (!detector) set_person_search(false);
+  return Status::Ok();
 }
 
 Status Capture::init_(const CaptureOptions& opt, int width, int height, ThreadPool* pool1, ThreadPool* pool23,
@@ -52,7 +55,7 @@ Status Capture::init_(const CaptureOptions& opt, int width, int height, ThreadPo
   fo.tracking = opt.video;
   if (opt.fps > 0) fo.fps = opt.fps;
   if (share) {
-    MTC_TRY(fe_.init_shared(share->fe_, pool1));
+    MTC_TRY(fe_.init_shared(share->fe_, pool1, share_detector_));
   } else {
     MTC_TRY(fe_.init(fo, pool1));
   }

@@ -134,8 +134,9 @@ class Capture {
   // Another person's Capture: SRC's options, frame size and model, its nets' weights shared
   // (measure::Frontend::init_shared), every state and arena of its own (capture/people.h) except
   // stage 3's scratch buffers (track::Tracker keeps no state between frames), which are SRC's:
-  // back() of SRC and of this Capture must not run at the same time.
-  Status init_shared(const Capture& src, ThreadPool* pool1, ThreadPool* pool23);
+  // back() of SRC and of this Capture must not run at the same time. DETECTOR false: no person
+  // detector of its own (its arena saved; set_person_search(true) and detect_people then fail).
+  Status init_shared(const Capture& src, ThreadPool* pool1, ThreadPool* pool23, bool detector = true);
   // One frame (width x height x 3, RGB8). A frame with nobody gives person = false and Ok; the
   // next frame with a person starts the fit cold. = front() then back().
   Status process(const ImageU8& frame, int frame_index, FrameResult* out);
@@ -242,6 +243,7 @@ class Capture {
   // stage 3
   bool track_on_ = false, have_track_prev_ = false;
   track::Tracker tracker_;
+  bool share_detector_ = true;  // init_shared's DETECTOR
   track::Tracker* trk_ = &tracker_;  // init_shared: the source's (its back() and ours never overlap)
   ImageU8 prev_frame_;         // I_i
   model::Params prev_plus_;    // Ψ_i^+

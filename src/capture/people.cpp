@@ -80,7 +80,7 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
     if (s == 0) {
       MTC_TRY(slot_[0]->init(opt, width, height, pool1, pool));
     } else {
-      MTC_TRY(slot_[size_t(s)]->init_shared(*slot_[0], pool1, pool).prepend("person slot " + std::to_string(s)));
+      MTC_TRY(slot_[size_t(s)]->init_shared(*slot_[0], pool1, pool, false).prepend("person slot " + std::to_string(s)));
     }
     slot_[size_t(s)]->set_person_search(false);
   }

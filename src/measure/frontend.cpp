@@ -156,13 +156,13 @@ Status Frontend::init(const FrontendOptions& opt, ThreadPool* pool) {
   return Status::Ok();
 }
 
-Status Frontend::init_shared(const Frontend& src, ThreadPool* pool) {
+Status Frontend::init_shared(const Frontend& src, ThreadPool* pool, bool with_detector) {
   Impl& m = *impl_;
   const Impl& o = *src.impl_;
   if (!o.det.net.input_count()) return Status::Error("frontend: init_shared() from a frontend that was not initialised");
   m.opt = o.opt;
   m.pool = pool;
-  MTC_TRY(m.det.replicate(o.det, pool));
+  if (with_detector) MTC_TRY(m.det.replicate(o.det, pool));
   MTC_TRY(m.body.replicate(o.body, pool));
   if (o.opt.hands)
     for (int side = 0; side < 2; ++side) MTC_TRY(m.hand[side].replicate(o.hand[side], pool));
@@ -200,6 +200,7 @@ namespace {
 // Person detector on the whole frame; best detection's alignment ROI.
 Status detect_person(Frontend::Impl& m, const ImageU8& img, bool* found, RotatedRect* roi) {
   *found = false;
+  if (!m.det.net.input_count()) return Status::Error("frontend: no person detector here (init_shared without it)");
   const Affine2 L = letterbox_affine(img.width(), img.height(), 224, 224);
   // letterbox bars as MediaPipe's GPU crop in the browser makes them (geometry.h kZeroOutside)
   MTC_TRY(warp_to_tensor(img, L, 224, 224, {-1.f, 1.f}, Border::kZeroOutside, m.det.net.input_data(0)));
@@ -220,6 +221,7 @@ Status detect_person(Frontend::Impl& m, const ImageU8& img, bool* found, Rotated
 // letterboxed, or a tile): every detection after weighted NMS, image px, appended to OUT.
 Status detect_all(Frontend::Impl& m, const ImageU8& img, const Affine2& L, float min_score, PersonDetection* out,
                   int capacity, int* count) {
+  if (!m.det.net.input_count()) return Status::Error("frontend: no person detector here (init_shared without it)");
   MTC_TRY(warp_to_tensor(img, L, 224, 224, {-1.f, 1.f}, Border::kZeroOutside, m.det.net.input_data(0)));
   MTC_TRY_CTX(m.det.net.forward(), "blazepose-detector");
   DecodeOptions o;

@@ -98,7 +98,10 @@ class Frontend {
   Status init(const FrontendOptions& opt, ThreadPool* pool);
   // The same options and nets as SRC (initialised), sharing its weights with arenas and tracking
   // state of its own (nn::Net::replicate): one Frontend per person, one copy of the weights.
-  Status init_shared(const Frontend& src, ThreadPool* pool);
+  // WITH_DETECTOR false: no person detector (a person of several, seeded with seed_body_roi and
+  // set_detect(false)): its activation arena is not allocated, and a call that needs the
+  // detector returns an error.
+  Status init_shared(const Frontend& src, ThreadPool* pool, bool with_detector = true);
   // Every person the detector finds in FRAME with a score of at least MIN_SCORE (weighted NMS; at
   // most CAPACITY, most confident first); *N = how many. Changes no tracking state. No allocation.
   // The detector keys on the face and head: a person seen from behind scores low (0.22 for the
