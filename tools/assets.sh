@@ -38,6 +38,7 @@ leuvenA.jpg|opencv-doc|./usr/share/doc/opencv-doc/examples/data/leuvenA.jpg
 leuvenB.jpg|opencv-doc|./usr/share/doc/opencv-doc/examples/data/leuvenB.jpg
 aero1.jpg|opencv-doc|./usr/share/doc/opencv-doc/examples/data/aero1.jpg
 aero3.jpg|opencv-doc|./usr/share/doc/opencv-doc/examples/data/aero3.jpg
+basketball1.png|opencv-doc|./usr/share/doc/opencv-doc/examples/data/basketball1.png
 vtest.avi|opencv-doc|./usr/share/doc/opencv-doc/examples/data/vtest.avi
 grace_hopper.jpg|matplotlib-data|./usr/share/matplotlib/mpl-data/sample_data/grace_hopper.jpg
 astronaut.png|skimage|./usr/lib/python3/dist-packages/skimage/data/astronaut.png

@@ -31,6 +31,19 @@ Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPoo
 }
 
 Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPool* pool1, ThreadPool* pool23) {
+  return init_(opt, width, height, pool1, pool23, nullptr);
+}
+
+Status Capture::init_shared(const Capture& src, ThreadPool* pool1, ThreadPool* pool23, bool detector) {
+  if (src.cam_.width <= 0) return Status::Error("capture: init_shared() from a capture that was not initialised");
+  share_detector_ = detector;
+  MTC_TRY(init_(src.opt_, src.cam_.width, src.cam_.height, pool1, pool23, &src));
+  if (!detector) set_person_search(false);
+  return Status::Ok();
+}
+
+Status Capture::init_(const CaptureOptions& opt, int width, int height, ThreadPool* pool1, ThreadPool* pool23,
+                      const Capture* share) {
   opt_ = opt;
   pool1_ = pool1, pool23_ = pool23;
   if (width <= 0 || height <= 0) return Status::Errorf("capture: frame size %dx%d", width, height);
@@ -44,9 +57,18 @@ Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPoo
   fo.face = opt.face;
   fo.tracking = opt.video;
   if (opt.fps > 0) fo.fps = opt.fps;
-  MTC_TRY(fe_.init(fo, pool1));
+  if (share) {
+    MTC_TRY(fe_.init_shared(share->fe_, pool1, share_detector_));
+  } else {
+    MTC_TRY(fe_.init(fo, pool1));
+  }
   use_body_ = opt.model == "body";
-  if (use_body_) {
+  if (use_body_ && share) {
+    model_ = share->model_;  // read-only after loading: one copy for every person
+    MTC_TRY(model_src_.init(model_));
+    MTC_TRY(fin_ev_.init(model_));
+    src_ = &model_src_;
+  } else if (use_body_) {
     const std::string path = opt.model_file.empty() ? opt.models_dir + "/body.mtcmodel" : opt.model_file;
     if (nn::is_embedded_path(path)) {  // linked in (make EMBED=1): no file access
       const mtc_embedded_net* e = nn::find_embedded_file(path);
@@ -97,8 +119,8 @@ Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPoo
   if (use_body_) {
     const fit::PriorDef pd = src_->body_prior();
     double th[fit::kMaxParams] = {};
-    for (int i = 0; i < body_.num_holdout() && pd.dim == 63; ++i) {
-      for (int d = 0; d < 63; ++d) th[3 + d] = body_.holdout_theta()[63 * size_t(i) + d];
+    for (int i = 0; i < model_->num_holdout() && pd.dim == 63; ++i) {
+      for (int d = 0; d < 63; ++d) th[3 + d] = model_->holdout_theta()[63 * size_t(i) + d];
       double sc = 0;
       for (int r = 0; r < pd.dim; ++r) {
         double acc = 0;
@@ -111,7 +133,17 @@ Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPoo
   // Stage 3 (Sec. 3.4): on video with the body model; it plans its buffers for this frame size.
   track_on_ = opt.track && opt.video && use_body_;
   track_planned_ = false;
-  if (track_on_ && !opt.plan_track_at_first_frame) MTC_TRY(plan_track_());
+  if (track_on_ && share && share->track_on_) {
+    // Stage 3 keeps no state between refine() calls (I_i and Ψ_i^+ are this Capture's): one
+    // tracker's buffers serve every person whose back() runs in turn (capture/people.h, which
+    // plans them at init: CaptureOptions::plan_track_at_first_frame is off there).
+    if (!share->track_planned_) return Status::Error("capture: init_shared() from a capture whose stage 3 is not planned");
+    trk_ = share->trk_;
+    prev_frame_.reserve(width, height, 3);
+    track_planned_ = true;
+  } else if (track_on_ && !opt.plan_track_at_first_frame) {
+    MTC_TRY(plan_track_());
+  }
   reset();
   return Status::Ok();
 }
@@ -166,7 +198,7 @@ int Capture::implausible_(const fit::FitFrame& ff, const fit::FitReport& rep, in
     if (sc > kPriorScoreFactor * prior_max_) bad |= kImplausiblePrior;
     for (int d = 3; d < 3 * model::kNumBodyJoints; ++d)
       if (d / 3 != model::kToeL && d / 3 != model::kToeR &&  // the toes are barely observed: not judged
-          (psi_[d] < body_.limit_lo()[d] - kLimitMarginRad || psi_[d] > body_.limit_hi()[d] + kLimitMarginRad)) {
+          (psi_[d] < model_->limit_lo()[d] - kLimitMarginRad || psi_[d] > model_->limit_hi()[d] + kLimitMarginRad)) {
         bad |= kImplausibleLimits;
         break;
       }
@@ -225,6 +257,24 @@ Status Capture::check_frame_(const ImageU8& frame, int frame_index) const {
 }
 
 Status Capture::front(const ImageU8& frame, int frame_index, FrontResult* fr) {
+  MTC_TRY(measure(frame, frame_index, fr));
+  return fit(frame_index, fr);
+}
+
+void Capture::restart_fit() {
+  std::memset(psi_, 0, sizeof psi_);
+  std::memset(phi_sum_, 0, sizeof phi_sum_);
+  shape_count_ = 0;
+  have_prev_ = false;
+  have_track_prev_ = false;
+}
+
+void Capture::seed_body_roi(const measure::RotatedRect& roi) {
+  reset();
+  fe_.seed_body_roi(roi);
+}
+
+Status Capture::measure(const ImageU8& frame, int frame_index, FrontResult* fr) {
   FrameResult* out = &fr->r;
   std::memset(static_cast<void*>(out), 0, sizeof *out);
   out->frame = frame_index;
@@ -248,6 +298,16 @@ Status Capture::front(const ImageU8& frame, int frame_index, FrontResult* fr) {
   }
   out->seen[io::kPartFace] = m.face_found;
   out->confidence[io::kPartFace] = m.face_found ? clamp01(m.face_flag) : 0.f;
+  return Status::Ok();
+}
+
+Status Capture::fit(int frame_index, FrontResult* fr) {
+  FrameResult* out = &fr->r;
+  const measure::Measurements& m = fr->meas;
+  for (int s = 0; s < 2; ++s) {  // stage 1's hands as they are now (a caller may have dropped one)
+    out->seen[io::kPartLeftHand + s] = m.hand[s].found;
+    out->confidence[io::kPartLeftHand + s] = m.hand[s].found ? clamp01(m.hand[s].flag) : 0.f;
+  }
   if (!m.body_found) {
     have_prev_ = false;  // the next person starts cold (shape φ stays shared); back() restarts stage 3
     return Status::Ok();
@@ -371,7 +431,7 @@ Status Capture::back(const ImageU8& frame, const FrontResult& fr, FrameResult* o
   plus_ = stage2_;
   if (have_track_prev_) {
     track::TrackReport trep;
-    Status st = tracker_.refine(prev_frame_, prev_plus_, frame, stage2_, &fr.ff, &plus_, &trep);
+    Status st = trk_->refine(prev_frame_, prev_plus_, frame, stage2_, &fr.ff, &plus_, &trep);
     if (!st.ok()) return Status::Errorf("frame %d: stage 3: %s", frame_index, st.message().c_str());
     out->tracked = trep.refined;
     out->track_vertices = trep.tex_vertices;

@@ -162,6 +162,12 @@ class Capture {
   // and back() concurrently on two threads: the pools must then be distinct (a ThreadPool
   // serves one caller at a time) or null. Either may be null. (Stage 2 is single-threaded.)
   Status init(const CaptureOptions& opt, int width, int height, ThreadPool* pool1, ThreadPool* pool23);
+  // Another person's Capture: SRC's options, frame size and model, its nets' weights shared
+  // (measure::Frontend::init_shared), every state and arena of its own (capture/people.h) except
+  // stage 3's scratch buffers (track::Tracker keeps no state between frames), which are SRC's:
+  // back() of SRC and of this Capture must not run at the same time. DETECTOR false: no person
+  // detector of its own (its arena saved; set_person_search(true) and detect_people then fail).
+  Status init_shared(const Capture& src, ThreadPool* pool1, ThreadPool* pool23, bool detector = true);
   // One frame (width x height x 3, RGB8). A frame with nobody gives person = false and Ok; the
   // next frame with a person starts the fit cold. = front() then back().
   Status process(const ImageU8& frame, int frame_index, FrameResult* out);
@@ -172,6 +178,28 @@ class Capture {
   // another (distinct pools, see init()). Every frame goes through front() and then back(), both
   // in frame order.
   Status front(const ImageU8& frame, int frame_index, FrontResult* fr);
+  // front() in its two halves, for callers that look at stage 1's measurements before stage 2
+  // (capture/people.h drops a hand that belongs to another person): measure() = stage 1 into
+  // FR->meas and the confidences; fit() = stage 2 from FR->meas (after any edits of its hands).
+  Status measure(const ImageU8& frame, int frame_index, FrontResult* fr);
+  Status fit(int frame_index, FrontResult* fr);
+  // The next frame starts a new person from ROI (a detection, image px): tracking, the warm
+  // start and the shared shape are forgotten (reset()), and stage 1 begins at ROI.
+  void seed_body_roi(const measure::RotatedRect& roi);
+  // Stage 1 runs the person detector when it has lost its person (on: one person per Capture,
+  // the default) or measures only seeded and tracked ROIs (off: one person of several).
+  void set_person_search(bool on) { fe_.set_detect(on); }
+  bool tracking_person() const { return fe_.tracking_body(); }
+  // Stage 2 and 3 start cold at the next frame (the slot now holds someone else), stage 1 goes on.
+  void restart_fit();
+  // Every person the detector finds (measure::Frontend::detect_people); changes no state.
+  Status detect_people(const ImageU8& frame, float min_score, measure::PersonDetection* out, int capacity, int* n) {
+    return fe_.detect_people(frame, min_score, out, capacity, n);
+  }
+  Status detect_people_tiled(const ImageU8& frame, float min_score, int tile_rows, measure::PersonDetection* out,
+                             int capacity, int* n) {
+    return fe_.detect_people_tiled(frame, min_score, tile_rows, out, capacity, n);
+  }
   // Stage 3 and the posed joints of the frame FR came from (FRAME: the same image).
   Status back(const ImageU8& frame, const FrontResult& fr, FrameResult* out);
   // Stages 2-3 only, on measurements FF given in the stage-2 layout (fit/source.h) instead of
@@ -193,10 +221,12 @@ class Capture {
   bool tracking() const { return track_on_; }
   const std::string& model_name() const { return opt_.model; }
   bool has_body_model() const { return use_body_; }
-  const model::BodyModel* body_model() const { return use_body_ ? &body_ : nullptr; }  // null: skeleton
+  const model::BodyModel* body_model() const { return use_body_ ? model_ : nullptr; }  // null: skeleton
   const CaptureOptions& options() const { return opt_; }
 
  private:
+  Status init_(const CaptureOptions& opt, int width, int height, ThreadPool* pool1, ThreadPool* pool23,
+               const Capture* share);
   Status check_frame_(const ImageU8& frame, int frame_index) const;
   Status fit_stage2_(int frame_index, std::chrono::steady_clock::time_point t1, FrontResult* fr);
   int implausible_(const fit::FitFrame& ff, const fit::FitReport& rep, int frame_index);
@@ -207,6 +237,7 @@ class Capture {
   measure::Frontend fe_;
   fit::SkeletonSource skel_src_;
   model::BodyModel body_;
+  const model::BodyModel* model_ = &body_;  // init_shared: the source's
   fit::ModelSource model_src_;
   fit::KeypointSource* src_ = nullptr;
   bool use_body_ = false;
@@ -228,6 +259,8 @@ class Capture {
   bool track_planned_ = false;  // tracker_.init done (see CaptureOptions::plan_track_at_first_frame)
   Status plan_track_();
   track::Tracker tracker_;
+  bool share_detector_ = true;  // init_shared's DETECTOR
+  track::Tracker* trk_ = &tracker_;  // init_shared: the source's (its back() and ours never overlap)
   ImageU8 prev_frame_;         // I_i
   model::Params prev_plus_;    // Ψ_i^+
   model::Params stage2_, plus_;

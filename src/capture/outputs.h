@@ -114,6 +114,12 @@ struct OutputOptions {
   bool vmc_bundled = true;
 };
 
+// The local rotation of one joint as motion.bvh / motion.glb store it (camera axes), from θ_j
+// (axis-angle, model axes): what Outputs records per frame (capture/people_outputs.h too).
+void bvh_local_rotation(const double aa[3], float Q[9]);
+// DIR and its parents, as open() makes them.
+Status make_output_dirs(const std::string& dir);
+
 class Outputs {
  public:
   Outputs() = default;

@@ -58,6 +58,8 @@ struct RunStats {
   // the wall time the loop would take if each thread had a core to itself -- an estimate of the
   // idle-machine time (pool workers of a sequential run are not counted).
   double cpu_caller = 0, cpu_helper = 0, cpu_critical = 0;
+  int64_t people = 0;    // run_people: person-frames fitted (sum over frames of the people in each)
+  int max_people_in_frame = 0;
   Status fail;           // the first error in frame order; the frames before it were written
   bool stopped = false;  // *RunOptions::stop ended the run
 };
@@ -103,6 +105,15 @@ Status check_memory_budget(const std::string& label, int width, int height, cons
 // it arrives (frame buffers take the size of the frame read). An allocation failure or a thread
 // that cannot be started ends the run with stats->fail naming the frame; nothing is thrown.
 void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt, RunStats* stats);
+
+class People;
+class PeopleOutputs;
+// Several people (capture/people.h): read, People::process, PeopleOutputs::write, one frame at a
+// time on the caller's thread (the pools are People's; RunOptions::pipelined is ignored). Faults
+// and stops as run(). on_frame gets a FrameResult whose frame is the input index and person is
+// true when anybody was fitted. Allocates before the first frame, and when a new person appears
+// (their motion record, capture/people_outputs.h).
+void run_people(io::FrameSource* src, People* people, PeopleOutputs* out, const RunOptions& opt, RunStats* stats);
 
 }  // namespace capture
 }  // namespace mtc

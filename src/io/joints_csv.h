@@ -11,6 +11,8 @@
 // A value that is not finite is written as an empty field: u,v of a joint at or behind the
 // camera's plane (z <= 0, no projection) read "...,z,," ; x,y,z are finite in every fitted frame,
 // and would be empty the same way otherwise. No row holds "nan" or "inf".
+// Several people (open_people): frame,time,person_id,joint,name,x,y,z,u,v, one block of rows per
+// fitted person per frame, in ascending person_id (io/params_jsonl.h).
 #pragma once
 #include <string>
 #include <vector>
@@ -29,6 +31,9 @@ class JointsCsvWriter {
   // joint_count values, 1 = that joint's sole point touches the floor, 0 = not, −1 = the joint
   // has no contact test (written empty).
   Status write(int64_t frame, double time, const float* xyz, const float* uv, const int8_t* contact = nullptr);
+  // The same file with a person_id column after time (several people; no contact column).
+  Status open_people(const std::string& path, const std::vector<std::string>& joint_names);
+  Status write_person(int64_t frame, double time, int person_id, const float* xyz, const float* uv);
   Status close();
 
  private:
@@ -36,6 +41,8 @@ class JointsCsvWriter {
   std::vector<std::string> names_;
   std::string buf_;
   bool contact_ = false;
+  int person_id_ = -1;  // write()'s rows carry this id when >= 0 (open_people)
+  bool person_column_ = false;
 };
 
 }  // namespace io

@@ -19,10 +19,14 @@ Status ParamsWriter::open(const std::string& path, size_t line_capacity) {
 void ParamsWriter::format(const FrameParams& p, std::string* s) {
   s->clear();
   s->append("{\"schema\":\"");
-  const bool v2 = p.world_R != nullptr;
+  const bool v2 = p.world_R != nullptr || p.person_id >= 0;  // several people: 0.2 (params_jsonl.h)
   s->append(v2 ? kParamsSchemaWorld : kParamsSchema);
   s->append("\",\"frame\":");
   append_int(s, p.frame);
+  if (p.person_id >= 0) {
+    s->append(",\"person_id\":");
+    append_int(s, p.person_id);
+  }
   s->append(",\"time\":");
   if (p.time_known)
     append_json_double(s, p.time);
@@ -120,8 +124,37 @@ void ParamsWriter::format(const FrameParams& p, std::string* s) {
   s->append("}");
 }
 
+void ParamsWriter::format_people(int64_t frame, bool time_known, double time, const int* ids, int n,
+                                 std::string* s) {
+  s->clear();
+  s->append("{\"schema\":\"");
+  s->append(kParamsSchemaWorld);
+  s->append("\",\"frame\":");
+  append_int(s, frame);
+  s->append(",\"time\":");
+  if (time_known)
+    append_json_double(s, time);
+  else
+    s->append("null");
+  s->append(",\"people\":[");
+  for (int i = 0; i < n; ++i) {
+    if (i) s->push_back(',');
+    append_int(s, ids[i]);
+  }
+  s->append("]}");
+}
+
+Status ParamsWriter::write_people(int64_t frame, bool time_known, double time, const int* ids, int n) {
+  format_people(frame, time_known, time, ids, n, &line_);
+  return write_line_();
+}
+
 Status ParamsWriter::write(const FrameParams& p) {
   format(p, &line_);
+  return write_line_();
+}
+
+Status ParamsWriter::write_line_() {
   line_.push_back('\n');
   const uint64_t start = f_.position();  // every earlier line is flushed: the file ends here
   Status s = f_.write(line_);

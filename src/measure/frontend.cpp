@@ -108,6 +108,7 @@ struct Frontend::Impl {
   Measurements spec_face;  // face fields only
   bool spec_face_ok = false;
   Status task_status[4];
+  bool seeded = false;  // seed_body_roi() since the last process()
 };
 
 Frontend::Frontend() : impl_(new Impl) {}
@@ -155,6 +156,39 @@ Status Frontend::init(const FrontendOptions& opt, ThreadPool* pool) {
   return Status::Ok();
 }
 
+Status Frontend::init_shared(const Frontend& src, ThreadPool* pool, bool with_detector) {
+  Impl& m = *impl_;
+  const Impl& o = *src.impl_;
+  if (!o.det.net.input_count()) return Status::Error("frontend: init_shared() from a frontend that was not initialised");
+  m.opt = o.opt;
+  m.pool = pool;
+  if (with_detector) MTC_TRY(m.det.replicate(o.det, pool));
+  MTC_TRY(m.body.replicate(o.body, pool));
+  if (o.opt.hands)
+    for (int side = 0; side < 2; ++side) MTC_TRY(m.hand[side].replicate(o.hand[side], pool));
+  if (o.opt.face) MTC_TRY(m.face.replicate(o.face, pool));
+  m.det_out = o.det_out;
+  m.body_ld = o.body_ld, m.body_world = o.body_world, m.body_flag = o.body_flag, m.body_hm = o.body_hm;
+  m.hand_lm = o.hand_lm, m.hand_world = o.hand_world, m.hand_flag = o.hand_flag, m.hand_handed = o.hand_handed;
+  m.face_mesh = o.face_mesh, m.face_flag = o.face_flag;
+  for (int i = 0; i < o.num_anchors; ++i) m.anchors[i] = o.anchors[i];
+  m.num_anchors = o.num_anchors;
+  reset();
+  return Status::Ok();
+}
+
+void Frontend::seed_body_roi(const RotatedRect& roi) {
+  reset();
+  impl_->track_body = true;
+  impl_->next_body = roi;
+  impl_->seeded = true;
+}
+
+void Frontend::set_detect(bool on) { impl_->opt.detect = on; }
+
+bool Frontend::tracking_body() const { return impl_->track_body; }
+RotatedRect Frontend::next_body_roi() const { return impl_->next_body; }
+
 void Frontend::reset() {
   impl_->aux_filter.reset();
   impl_->track_body = impl_->track_face = false;
@@ -166,6 +200,7 @@ namespace {
 // Person detector on the whole frame; best detection's alignment ROI.
 Status detect_person(Frontend::Impl& m, const ImageU8& img, bool* found, RotatedRect* roi) {
   *found = false;
+  if (!m.det.net.input_count()) return Status::Error("frontend: no person detector here (init_shared without it)");
   const Affine2 L = letterbox_affine(img.width(), img.height(), 224, 224);
   // letterbox bars as MediaPipe's GPU crop in the browser makes them (geometry.h kZeroOutside)
   MTC_TRY(warp_to_tensor(img, L, 224, 224, {-1.f, 1.f}, Border::kZeroOutside, m.det.net.input_data(0)));
@@ -179,6 +214,28 @@ Status detect_person(Frontend::Impl& m, const ImageU8& img, bool* found, Rotated
   const Detection d = detection_to_image(m.dets[0], L, 224, 224);
   *roi = body_roi_from_alignment(d.kp[0], d.kp[1]);
   *found = true;
+  return Status::Ok();
+}
+
+// Person detector on the crop of IMG that L maps the 224 x 224 input to (the whole frame
+// letterboxed, or a tile): every detection after weighted NMS, image px, appended to OUT.
+Status detect_all(Frontend::Impl& m, const ImageU8& img, const Affine2& L, float min_score, PersonDetection* out,
+                  int capacity, int* count) {
+  if (!m.det.net.input_count()) return Status::Error("frontend: no person detector here (init_shared without it)");
+  MTC_TRY(warp_to_tensor(img, L, 224, 224, {-1.f, 1.f}, Border::kZeroOutside, m.det.net.input_data(0)));
+  MTC_TRY_CTX(m.det.net.forward(), "blazepose-detector");
+  DecodeOptions o;
+  o.min_score = min_score;
+  int n = 0;
+  MTC_TRY(decode_detections(m.det.net.output_data(m.det_out), m.anchors, m.num_anchors, o, m.dets, &n));
+  n = weighted_nms(m.dets, n, 0.3f);
+  for (int i = 0; i < n && *count < capacity; ++i) {
+    const Detection d = detection_to_image(m.dets[i], L, 224, 224);
+    PersonDetection& p = out[(*count)++];
+    p.score = d.score;
+    p.xmin = d.xmin, p.ymin = d.ymin, p.xmax = d.xmax, p.ymax = d.ymax;
+    p.roi = body_roi_from_alignment(d.kp[0], d.kp[1]);
+  }
   return Status::Ok();
 }
 
@@ -262,6 +319,58 @@ Status run_face(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, M
 
 }  // namespace
 
+Status Frontend::detect_people(const ImageU8& img, float min_score, PersonDetection* out, int capacity, int* n) {
+  return detect_people_tiled(img, min_score, 0, out, capacity, n);
+}
+
+Status Frontend::detect_people_tiled(const ImageU8& img, float min_score, int tile_rows, PersonDetection* out,
+                                     int capacity, int* n) {
+  *n = 0;
+  if (img.channels() != 3 || img.empty())
+    return Status::Errorf("detect_people: expected an RGB8 image, got %dx%dx%d", img.width(), img.height(),
+                          img.channels());
+  MTC_TRY(detect_all(*impl_, img, letterbox_affine(img.width(), img.height(), 224, 224), min_score, out, capacity, n));
+  if (tile_rows < 1) return Status::Ok();
+  // Square tiles of side T = 2H / (tile_rows + 1) (half-overlapping rows), columns spaced alike.
+  const int W = img.width(), H = img.height();
+  const float T = std::min(2.f * float(H) / float(tile_rows + 1), float(std::min(W, H)));
+  const int cols = std::max(1, int(std::ceil((float(W) - T) / (0.5f * T))) + 1);
+  int count = *n;
+  for (int r = 0; r < tile_rows; ++r)
+    for (int c = 0; c < cols; ++c) {
+      Affine2 A;  // p_img = p_tensor * T / 224 + origin
+      A.a = A.e = T / 224.f;
+      A.c = cols > 1 ? (float(W) - T) * float(c) / float(cols - 1) : 0.5f * (float(W) - T);
+      A.f = tile_rows > 1 ? (float(H) - T) * float(r) / float(tile_rows - 1) : 0.5f * (float(H) - T);
+      const int before = count;
+      MTC_TRY(detect_all(*impl_, img, A, min_score, out, capacity, &count));
+      // a person the tile cuts (body ROI reaching beyond the tile by more than a tenth of it) is
+      // left to the whole-frame pass or the tile that holds them
+      int k = before;
+      for (int i = before; i < count; ++i) {
+        const RotatedRect& q = out[i].roi;
+        const float m = 0.1f * T, hw = 0.5f * q.w, hh = 0.5f * q.h;
+        if (q.cx - hw >= A.c - m && q.cx + hw <= A.c + T + m && q.cy - hh >= A.f - m && q.cy + hh <= A.f + T + m)
+          out[k++] = out[i];
+      }
+      count = k;
+    }
+  // merge: a detection whose body-ROI centre lies in the middle of a more confident one's body
+  // ROI (within 0.35 of its size) is the same person; most confident first
+  std::stable_sort(out, out + count, [](const PersonDetection& a, const PersonDetection& b) { return a.score > b.score; });
+  int kept = 0;
+  for (int i = 0; i < count; ++i) {
+    bool dup = false;
+    for (int k = 0; k < kept && !dup; ++k) {
+      const RotatedRect &a = out[i].roi, &b = out[k].roi;
+      dup = std::fabs(a.cx - b.cx) < 0.35f * b.w && std::fabs(a.cy - b.cy) < 0.35f * b.h;
+    }
+    if (!dup) out[kept++] = out[i];
+  }
+  *n = kept;
+  return Status::Ok();
+}
+
 Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out, double time_s) {
   Impl& m = *impl_;
   const double t0 = now_ms();
@@ -275,7 +384,8 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out,
   if (img.channels() != 3 || img.empty())
     return Status::Errorf("frame %d: expected an RGB8 image, got %dx%dx%d", frame_index, img.width(), img.height(),
                           img.channels());
-  if (!m.opt.tracking) reset();
+  if (!m.opt.tracking && !m.seeded) reset();  // a still starts afresh, unless given a person's ROI
+  m.seeded = false;
   const double c0 = process_cpu_ms(), tc0 = thread_cpu_ms();
   const std::thread::id caller = std::this_thread::get_id();
   double caller_task_cpu = 0;  // CPU time of the concurrent tasks that ran on this thread
@@ -339,6 +449,7 @@ Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out,
     if (m.track_body) {
       roi = m.next_body;
     } else {
+      if (!m.opt.detect) break;  // one person of several: lost, not replaced by another
       const double td = now_ms();
       bool found = false;
       MTC_TRY_CTX(detect_person(m, img, &found, &roi), "frame " + std::to_string(frame_index));

@@ -1,0 +1,399 @@
+// Tests of several people in stage 1: the person detector's full set of detections on a real
+// photo of two people (basketball1.png, Debian opencv-doc), one Frontend per person sharing the
+// nets' weights, each seeded with its own detection, and their bodies staying on their own person.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <cstring>
+#include <vector>
+
+#include "io/image_codec.h"
+#include "measure/frontend.h"
+#include "measure/identity.h"
+#include "measure/landmarks.h"
+#include "support.h"
+
+using namespace mtc;
+using namespace mtc::measure;
+
+namespace {
+
+ImageU8 load_rgb(const std::string& path) {
+  ImageU8 img;
+  REQUIRE_MESSAGE(io::read_image(path, &img).ok(), path);
+  REQUIRE(img.channels() == 3);
+  return img;
+}
+
+// Mean x of the body landmarks the net sees (visibility >= 0.5), image px.
+float mean_visible_x(const Measurements& m) {
+  float s = 0;
+  int n = 0;
+  for (int i = 0; i < kBodyCount; ++i)
+    if (m.body[i].conf >= 0.5f) s += m.body[i].x, ++n;
+  return n ? s / n : -1.f;
+}
+
+}  // namespace
+
+TEST_SUITE("people") {
+
+TEST_CASE("two people in a real photo: both detected, one Frontend each, no landmarks on the other person") {
+  const std::string model = mtc_test::model_path("blazepose-full.mtcnet");
+  REQUIRE(!model.empty());
+  const std::string photo = mtc_test::asset_path("basketball1.png");
+  REQUIRE(!photo.empty());
+  const ImageU8 img = load_rgb(photo);  // 640x480: one man left (x about 40-160), one right (x about 440-640)
+  FrontendOptions opt;
+  opt.models_dir = model.substr(0, model.rfind('/'));
+  opt.tracking = true;
+  Frontend first;
+  REQUIRE(first.init(opt, nullptr).ok());
+  PersonDetection det[8];
+  int n = 0;
+  REQUIRE(first.detect_people(img, kMinPeopleDetection, det, 8, &n).ok());
+  MESSAGE(n << " detections");
+  for (int i = 0; i < n; ++i)
+    MESSAGE("  score " << det[i].score << " box x " << det[i].xmin << ".." << det[i].xmax << " y " << det[i].ymin << ".."
+                       << det[i].ymax);
+  REQUIRE(n >= 2);
+  // at the single-person threshold only the man facing the camera is found
+  PersonDetection strict[8];
+  int ns = 0;
+  REQUIRE(first.detect_people(img, opt.min_detection, strict, 8, &ns).ok());
+  CHECK(ns == 1);
+  // the two most confident are the two people, one on each side
+  const float c0 = 0.5f * (det[0].xmin + det[0].xmax), c1 = 0.5f * (det[1].xmin + det[1].xmax);
+  CHECK(std::min(c0, c1) < 250.f);
+  CHECK(std::max(c0, c1) > 400.f);
+  // detect_people is repeatable and leaves no tracking state behind
+  PersonDetection again[8];
+  int n2 = 0;
+  REQUIRE(first.detect_people(img, kMinPeopleDetection, again, 8, &n2).ok());
+  CHECK(n2 == n);
+  CHECK(std::memcmp(&again[0].roi, &det[0].roi, sizeof det[0].roi) == 0);
+  CHECK_FALSE(first.tracking_body());
+
+  Frontend second;
+  REQUIRE(second.init_shared(first, nullptr).ok());
+  Measurements m[2];
+  Frontend* fe[2] = {&first, &second};
+  for (int p = 0; p < 2; ++p) {
+    fe[p]->seed_body_roi(det[p].roi);
+    CHECK(fe[p]->tracking_body());
+    REQUIRE(fe[p]->process(img, 0, &m[p]).ok());
+    REQUIRE(m[p].body_found);
+    const float cx = 0.5f * (det[p].xmin + det[p].xmax);
+    const float mx = mean_visible_x(m[p]);
+    MESSAGE("person " << p << ": box centre x " << cx << ", landmarks' mean x " << mx);
+    // one person, one body: the landmarks stay on this person's side of the photo
+    if (cx < 320) CHECK(mx < 320.f);
+    else CHECK(mx > 320.f);
+  }
+  // a replica computes exactly what the original does from the same ROI (shared weights)
+  Measurements r;
+  second.seed_body_roi(det[0].roi);
+  REQUIRE(second.process(img, 0, &r).ok());
+  for (int i = 0; i < kBodyCount; ++i) {
+    CHECK(r.body[i].x == m[0].body[i].x);
+    CHECK(r.body[i].y == m[0].body[i].y);
+  }
+}
+
+TEST_CASE("init_shared of a Frontend that was never initialised is refused") {
+  Frontend a, b;
+  CHECK_FALSE(b.init_shared(a, nullptr).ok());
+}
+
+}  // TEST_SUITE
+
+#include "capture/people.h"
+
+namespace {
+
+capture::CaptureOptions people_capture_options(const std::string& models_dir, bool video) {
+  capture::CaptureOptions o;
+  o.models_dir = models_dir;
+  o.video = video;
+  o.track = false;  // stages 1-2 here; stage 3 per person is the same Capture as one person's
+  return o;
+}
+
+}  // namespace
+
+TEST_SUITE("people") {
+
+TEST_CASE("People on a photo of two: two fits with ids 0 and 1, each on its own person; a repeated frame keeps the ids") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  const std::string dir = model.substr(0, model.rfind('/'));
+  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
+  for (int video = 0; video < 2; ++video) {
+    capture::People people;
+    capture::PeopleOptions po;
+    po.max_people = 4;
+    REQUIRE(people.init(people_capture_options(dir, video == 1), po, img.width(), img.height(), nullptr).ok());
+    std::vector<capture::PersonFrame> out(4);
+    const int frames = video ? 5 : 1;
+    for (int f = 0; f < frames; ++f) {
+      int n = 0;
+      REQUIRE(people.process(img, f, out.data(), &n).ok());
+      REQUIRE(n == 2);
+      CHECK(out[0].person_id == 0);
+      CHECK(out[1].person_id == 1);
+      const float c0 = 0.5f * (out[0].box[0] + out[0].box[2]), c1 = 0.5f * (out[1].box[0] + out[1].box[2]);
+      CHECK(std::fabs(c0 - c1) > 250.f);
+      for (int p = 0; p < 2; ++p) {
+        // the fitted pelvis projects inside this person's landmark box, not the other's
+        const double* u = out[p].r.joints2d[0];
+        CHECK(u[0] >= out[p].box[0] - 20);
+        CHECK(u[0] <= out[p].box[2] + 20);
+      }
+    }
+    CHECK(people.capped_detections() == 0);
+  }
+}
+
+TEST_CASE("People with max_people 1 follows one person and counts the one it leaves out") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
+  capture::People people;
+  capture::PeopleOptions po;
+  po.max_people = 1;
+  REQUIRE(people.init(people_capture_options(model.substr(0, model.rfind('/')), false), po, img.width(), img.height(),
+                      nullptr)
+              .ok());
+  capture::PersonFrame out[1];
+  int n = 0;
+  REQUIRE(people.process(img, 0, out, &n).ok());
+  CHECK(n == 1);
+  CHECK(people.capped_detections() == 1);
+  capture::PeopleOptions bad;
+  bad.max_people = 0;
+  capture::People p2;
+  CHECK_FALSE(p2.init(people_capture_options(model.substr(0, model.rfind('/')), false), bad, 64, 64, nullptr).ok());
+}
+
+}  // TEST_SUITE
+
+#include <sys/stat.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "capture/people_outputs.h"
+#include "core/thread_pool.h"
+#include "mtc.h"
+
+namespace {
+
+std::string slurp(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+// IMG shifted right by DX px (edge columns repeated): a small camera pan, for a short video.
+ImageU8 shifted(const ImageU8& img, int dx) {
+  ImageU8 out;
+  out.reset(img.width(), img.height(), 3);
+  for (int y = 0; y < img.height(); ++y)
+    for (int x = 0; x < img.width(); ++x) {
+      const int sx = std::min(img.width() - 1, std::max(0, x - dx));
+      for (int c = 0; c < 3; ++c) out.row(y)[3 * x + c] = img.row(y)[3 * sx + c];
+    }
+  return out;
+}
+
+}  // namespace
+
+TEST_SUITE("people") {
+
+TEST_CASE("PeopleOutputs: a person_id line per person and a people line per frame, joints.csv person_id, a BVH and GLB per person") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
+  capture::People people;
+  capture::PeopleOptions po;
+  po.max_people = 4;
+  REQUIRE(people.init(people_capture_options(model.substr(0, model.rfind('/')), false), po, img.width(), img.height(),
+                      nullptr)
+              .ok());
+  char tmpl[] = "/tmp/mtc_people_XXXXXX";
+  REQUIRE(mkdtemp(tmpl) != nullptr);
+  const std::string dir = tmpl;
+  capture::OutputOptions oo;
+  oo.dir = dir;
+  capture::PeopleOutputs out;
+  REQUIRE(out.open(oo, &people.first()).ok());
+  capture::PersonFrame pf[4];
+  int n = 0;
+  REQUIRE(people.process(img, 0, pf, &n).ok());
+  REQUIRE(n == 2);
+  REQUIRE(out.write(0, pf, n, img).ok());
+  REQUIRE(out.close().ok());
+  std::istringstream lines(slurp(dir + "/params.jsonl"));
+  std::vector<std::string> l;
+  for (std::string s; std::getline(lines, s);) l.push_back(s);
+  REQUIRE(l.size() == 3);
+  CHECK(l[0].find("{\"schema\":\"mtc.params/0.2\",\"frame\":0,\"person_id\":0,\"time\":null,\"person\":true,") == 0);
+  CHECK(l[1].find("{\"schema\":\"mtc.params/0.2\",\"frame\":0,\"person_id\":1,\"time\":null,\"person\":true,") == 0);
+  CHECK(l[2] == "{\"schema\":\"mtc.params/0.2\",\"frame\":0,\"time\":null,\"people\":[0,1]}");
+  std::istringstream csv(slurp(dir + "/joints.csv"));
+  std::string header;
+  std::getline(csv, header);
+  CHECK(header == "frame,time,person_id,joint,name,x,y,z,u,v");
+  int rows[2] = {0, 0};
+  for (std::string s; std::getline(csv, s);) {
+    const int id = std::atoi(s.c_str() + s.find(',', s.find(',') + 1) + 1);
+    REQUIRE((id == 0 || id == 1));
+    ++rows[id];
+  }
+  CHECK(rows[0] == capture::kJoints);
+  CHECK(rows[1] == capture::kJoints);
+  for (int id = 0; id < 2; ++id) {
+    const std::string bvh = slurp(dir + "/motion_" + std::to_string(id) + ".bvh");
+    CHECK(bvh.find("Frames: 1\n") != std::string::npos);
+    CHECK(slurp(dir + "/motion_" + std::to_string(id) + ".glb").compare(0, 4, "glTF") == 0);
+  }
+  CHECK_FALSE(mtc_test::file_exists(dir + "/motion.bvh"));
+  mtc_test::run_sh("rm -rf '" + dir + "'");
+}
+
+TEST_CASE("People: the same results on 1 and 2 threads (a panning clip of two, stage 3 on)") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
+  const ImageU8 frames[3] = {img, shifted(img, 3), shifted(img, 6)};
+  capture::CaptureOptions co = people_capture_options(model.substr(0, model.rfind('/')), true);
+  co.track = true;
+  co.face = false;  // keeps the test short; faces are per-person nets like the hands
+  std::vector<capture::PersonFrame> res[2];
+  for (int t = 0; t < 2; ++t) {
+    ThreadPool pool(t + 1);
+    capture::People people;
+    capture::PeopleOptions po;
+    po.max_people = 3;
+    REQUIRE(people.init(co, po, img.width(), img.height(), &pool).ok());
+    for (int f = 0; f < 3; ++f) {
+      capture::PersonFrame pf[3];
+      int n = 0;
+      REQUIRE(people.process(frames[f], f, pf, &n).ok());
+      CHECK(n == 2);
+      for (int i = 0; i < n; ++i) res[t].push_back(pf[i]);
+    }
+  }
+  REQUIRE(res[0].size() == res[1].size());
+  int tracked = 0;
+  for (size_t i = 0; i < res[0].size(); ++i) {
+    const capture::FrameResult &a = res[0][i].r, &b = res[1][i].r;
+    CHECK(res[0][i].person_id == res[1][i].person_id);
+    CHECK(std::memcmp(a.theta, b.theta, sizeof a.theta) == 0);
+    CHECK(std::memcmp(a.joints3d, b.joints3d, sizeof a.joints3d) == 0);
+    CHECK(std::memcmp(a.t, b.t, sizeof a.t) == 0);
+    tracked += a.tracked;
+  }
+  CHECK(tracked >= 2);  // stage 3 (its pool-parallel loops) ran for frames after the first
+}
+
+TEST_CASE("People: two people leave (a second of empty frames) and return with their ids") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
+  ImageU8 empty;
+  empty.reset(img.width(), img.height(), 3);
+  std::memset(empty.data(), 128, size_t(img.width()) * img.height() * 3);
+  capture::CaptureOptions co = people_capture_options(model.substr(0, model.rfind('/')), true);
+  co.hands = co.face = false;
+  capture::People people;
+  capture::PeopleOptions po;
+  po.max_people = 4;
+  REQUIRE(people.init(co, po, img.width(), img.height(), nullptr).ok());
+  capture::PersonFrame pf[4];
+  int f = 0, n = 0;
+  for (; f < 2; ++f) {
+    REQUIRE(people.process(img, f, pf, &n).ok());
+    REQUIRE(n == 2);
+  }
+  const int ids[2] = {pf[0].person_id, pf[1].person_id};
+  for (; f < 2 + 30; ++f) {  // one second at 30 fps: nobody
+    REQUIRE(people.process(empty, f, pf, &n).ok());
+    CHECK(n == 0);
+  }
+  REQUIRE(people.process(img, f, pf, &n).ok());
+  REQUIRE(n == 2);
+  CHECK(pf[0].person_id == ids[0]);
+  CHECK(pf[1].person_id == ids[1]);
+}
+
+TEST_CASE("C API: mtc_process_people fills caller-owned arrays; capacity caps; the one-person call is refused") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  const std::string dir = model.substr(0, model.rfind('/'));
+  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
+  mtc_config cfg;
+  mtc_config_init(&cfg);
+  cfg.width = img.width();
+  cfg.height = img.height();
+  cfg.models_dir = dir.c_str();
+  cfg.video = 0;
+  char err[256];
+  CHECK(mtc_create_people(&cfg, 0, err, sizeof err) == nullptr);
+  CHECK(std::string(err).find("max_people 0") != std::string::npos);
+  mtc_context* ctx = mtc_create_people(&cfg, 4, err, sizeof err);
+  REQUIRE_MESSAGE(ctx != nullptr, err);
+  mtc_person people[MTC_MAX_PEOPLE];
+  int n = -1;
+  REQUIRE(mtc_process_people(ctx, img.data(), size_t(img.width()) * 3, 0, people, MTC_MAX_PEOPLE, &n) == 0);
+  REQUIRE(n == 2);
+  CHECK(people[0].person_id == 0);
+  CHECK(people[1].person_id == 1);
+  CHECK(people[0].result.person == 1);
+  CHECK(std::fabs(people[0].result.joints2d[0][0] - people[1].result.joints2d[0][0]) > 250.f);
+  REQUIRE(mtc_process_people(ctx, img.data(), size_t(img.width()) * 3, 1, people, 1, &n) == 0);
+  CHECK(n == 1);
+  mtc_result one;
+  CHECK(mtc_process(ctx, img.data(), size_t(img.width()) * 3, 2, &one) == -1);
+  CHECK(std::string(mtc_last_error(ctx)).find("mtc_process_people") != std::string::npos);
+  mtc_destroy(ctx);
+}
+
+}  // TEST_SUITE
+
+#include <unistd.h>
+
+TEST_SUITE("people") {
+
+TEST_CASE("mtc capture --max-people: 2 writes person_id files, bad values exit 2 naming the option") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  char buf[4096];
+  const ssize_t len = readlink("/proc/self/exe", buf, sizeof buf - 1);
+  REQUIRE(len > 0);
+  const std::string exe(buf, size_t(len));
+  const std::string mtc = exe.substr(0, exe.rfind('/')) + "/mtc";
+  REQUIRE_MESSAGE(mtc_test::file_exists(mtc), mtc << " is missing: `make test` builds it");
+  const std::string img = mtc_test::asset_path("basketball1.png");
+  char tmpl[] = "/tmp/mtc_people_cli_XXXXXX";
+  REQUIRE(mkdtemp(tmpl) != nullptr);
+  const std::string dir = tmpl, models = model.substr(0, model.rfind('/'));
+  int rc = -1;
+  std::string out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/o' --max-people 2 --quiet --models '" +
+                                         models + "' 2>&1",
+                                     &rc);
+  CHECK_MESSAGE(rc == 0, out);
+  CHECK(out.find("2 person-frames fitted") != std::string::npos);
+  CHECK(mtc_test::file_exists(dir + "/o/motion_0.bvh"));
+  CHECK(mtc_test::file_exists(dir + "/o/motion_1.glb"));
+  CHECK(slurp(dir + "/o/joints.csv").compare(0, 24, "frame,time,person_id,joi") == 0);
+  for (const char* bad : {"0", "9", "2.5", "x"}) {
+    out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/b' --max-people " + bad + " 2>&1", &rc);
+    CHECK(rc == 2);
+    CHECK_MESSAGE(out.find("--max-people") != std::string::npos, out);
+  }
+  mtc_test::run_sh("rm -rf '" + dir + "'");
+}
+
+}  // TEST_SUITE
