@@ -26,8 +26,9 @@ Status PeopleOutputs::open(const OutputOptions& opt, Capture* cap) {
   std::vector<std::string> names(kJointNames, kJointNames + kJoints);
   MTC_TRY(csv_.open_people(opt.dir + "/joints.csv", names));
   const PinholeCamera& cam = cap->camera();
-  MTC_TRY(cap->export_rest(nullptr, &skel_, &mesh_));
-  const int V = cap->render_vertex_count();
+  MTC_TRY(export_.init(*cap));
+  MTC_TRY(export_.export_rest(nullptr, &skel_, &mesh_));
+  const int V = export_.vertex_count();
   posed_.assign(size_t(V) * 3, 0.0);
   obj_pos_.assign(size_t(mesh_.vertex_count()) * 3, 0.f);
   if (opt.overlay) {
@@ -122,8 +123,8 @@ Status PeopleOutputs::write(int frame_index, const PersonFrame* people, int n, c
     for (int k = 0; k < r.num_shape; ++k) t->phi[k] = r.phi[k];
     for (size_t k = 0; k < t->morph.size(); ++k) t->morph[k] = int(k) < r.num_expr ? float(r.sigma[k]) : 0.f;
     if (opt_.obj) {
-      cap_->pose_mesh(r, posed_.data());
-      const std::vector<int>& src = cap_->export_vertex_source();
+      export_.pose(r, posed_.data());
+      const std::vector<int>& src = export_.export_vertex_source();
       for (size_t v = 0; v < src.size(); ++v)
         for (int c = 0; c < 3; ++c) obj_pos_[3 * v + c] = float(posed_[3 * size_t(src[v]) + c]);
       std::snprintf(name, sizeof name, "/obj/frame_%06d_%d.obj", frame_index, people[i].person_id);
@@ -164,12 +165,12 @@ Status PeopleOutputs::write_overlay_(int frame_index, const PersonFrame* people,
     const PersonFrame& pf = people[order[k]];
     const FrameResult& r = pf.r;
     const render::Rgb col = render::person_color(pf.person_id);
-    cap_->pose_mesh(r, posed_.data());
+    export_.pose(r, posed_.data());
     render::MeshView mv;
     mv.vertices = posed_.data();
-    mv.num_vertices = cap_->render_vertex_count();
-    mv.triangles = cap_->render_triangles();
-    mv.num_triangles = cap_->render_triangle_count();
+    mv.num_vertices = export_.vertex_count();
+    mv.triangles = export_.triangles();
+    mv.num_triangles = export_.triangle_count();
     MTC_TRY(raster_.rasterize(cap_->camera(), mv));
     MTC_TRY(render::draw_shaded_mesh(&canvas_, raster_, mv, col, 0.6f));
     double pts[kJoints * 2];
@@ -216,7 +217,7 @@ Status PeopleOutputs::close() {
   for (auto& tp : tracks_) {
     const Track& t = *tp;
     const std::string stem = opt_.dir + "/motion_" + std::to_string(t.id);
-    keep(cap_->export_rest(t.num_phi > 0 ? t.phi : nullptr, &skel_, &mesh_));
+    keep(export_.export_rest(t.num_phi > 0 ? t.phi : nullptr, &skel_, &mesh_));
     io::BvhOptions bo;
     bo.scale = 100;  // centimetres, as motion.bvh
     bo.camera_to_yup = true;

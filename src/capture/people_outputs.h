@@ -55,6 +55,7 @@ class PeopleOutputs {
   Status write_overlay_(int frame_index, const PersonFrame* people, int n, const ImageU8& frame);
   OutputOptions opt_;
   Capture* cap_ = nullptr;
+  ExportMesh export_;  // the mesh of every person (the shared body model)
   io::SkeletonDesc skel_;
   io::SkinnedMeshDesc mesh_;
   io::ParamsWriter params_;
