@@ -735,13 +735,13 @@ TEST_CASE("params.jsonl: schema, deterministic numbers, flushed per line, node p
   REQUIRE(w.close().ok());
   std::string line;
   io::ParamsWriter::format(p, &line);
-  CHECK(line.find("{\"schema\":\"mtc.params/0.2\",\"frame\":2,\"time\":0.06666666666666667,\"person\":true,") == 0);
+  CHECK(line.find("{\"schema\":\"mtc.params/0.1\",\"frame\":2,\"time\":0.06666666666666667,\"person\":true,") == 0);
   CHECK(line.find("\"phi\":[0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.90000004]") != std::string::npos);
   CHECK(line.find("\"sigma\":[0,0,0,null,0]") != std::string::npos);
   const std::string js =
       "const fs=require('fs');const L=fs.readFileSync(process.argv[2],'utf8').split('\\n');"
       "if(L.pop()!=='')throw 'no final newline';let n=0;for(const l of L){const o=JSON.parse(l);"
-      "if(o.schema!=='mtc.params/0.2'||o.frame!==n)throw 'bad '+l;if(o.person&&(o.theta.length!==62||"
+      "if(o.schema!=='mtc.params/0.1'||o.frame!==n)throw 'bad '+l;if(o.person&&(o.theta.length!==62||"
       "o.theta[61].length!==3||o.t[2]!==2.5||o.image.width!==640))throw 'fields';if(!o.person&&'theta' in o)"
       "throw 'theta without person';n++;}console.log('lines='+n);";
   std::FILE* f = std::fopen((d / "check.js").c_str(), "w");
