@@ -133,10 +133,16 @@ struct Progress {
   }
 };
 
-// The models folder when neither --models nor $MTC_MODELS names one: the first of ./models (the
-// working folder), BIN/models (next to the binary), BIN/../share/mtc/models (an installed tree),
-// BIN/../models (a checkout's build/mtc) that holds the detector, else embedded: in a build with the weights linked in. TRIED lists them.
+// The models folder when neither --models nor $MTC_MODELS names one: embedded: in a build with
+// the weights linked in (make EMBED=1); otherwise the first of ./models (the working folder),
+// BIN/models (next to the binary), BIN/../share/mtc/models (an installed tree) and BIN/../models
+// (a checkout's build/mtc) that holds the detector. TRIED lists the places looked in.
 bool find_models(std::string* dir, std::string* tried) {
+  // An EMBED=1 build reads the weights linked into it and opens no model file (--help, README)
+  if (std::string(mtc::nn::default_models_dir()) == mtc::nn::kEmbeddedDir) {
+    *dir = mtc::nn::kEmbeddedDir;
+    return true;
+  }
   std::string bin;
   char buf[4096];
   const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
@@ -158,10 +164,6 @@ bool find_models(std::string* dir, std::string* tried) {
     }
   }
   tried->append("  $MTC_MODELS (not set)\n");
-  if (std::string(mtc::nn::default_models_dir()) == mtc::nn::kEmbeddedDir) {
-    *dir = mtc::nn::kEmbeddedDir;
-    return true;
-  }
   tried->append("  embedded: (this build has no weights linked in; make EMBED=1)\n");
   return false;
 }
