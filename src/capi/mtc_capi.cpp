@@ -42,6 +42,33 @@ struct mtc_context {
 
 namespace {
 
+static void set_err(char* err, size_t n, const std::string& msg) {
+  if (err && n > 0) std::snprintf(err, n, "%s", msg.c_str());
+}
+
+// The checks both create functions make of CFG; FN names the caller in the message.
+bool check_config(const mtc_config* cfg, const std::string& fn, char* err, size_t err_size) {
+  if (!cfg) {
+    set_err(err, err_size, fn + ": config is NULL");
+    return false;
+  }
+  if (cfg->api_version != MTC_API_VERSION) {
+    set_err(err, err_size, fn + ": config api_version " + std::to_string(cfg->api_version) + ", expected " +
+                               std::to_string(MTC_API_VERSION) + " (call mtc_config_init first)");
+    return false;
+  }
+  const mtc::Status st = mtc::io::check_frame_size(fn, cfg->width, cfg->height, mtc::io::FrameSourceOptions());
+  if (!st.ok()) {
+    set_err(err, err_size, st.message());
+    return false;
+  }
+  if (cfg->threads < 1 || cfg->threads > 64) {
+    set_err(err, err_size, fn + ": threads " + std::to_string(cfg->threads) + ", expected 1..64");
+    return false;
+  }
+  return true;
+}
+
 void fill_result(const mtc::capture::FrameResult& r, mtc_result* res) {
   res->frame = r.frame;
   res->person = r.person ? 1 : 0;
@@ -85,10 +112,6 @@ void mtc_config_init(mtc_config* cfg) {
   cfg->track = 1;
 }
 
-static void set_err(char* err, size_t n, const std::string& msg) {
-  if (err && n > 0) std::snprintf(err, n, "%s", msg.c_str());
-}
-
 static mtc_context* create_(const mtc_config* cfg, char* err, size_t err_size);
 
 mtc_context* mtc_create(const mtc_config* cfg, char* err, size_t err_size) {
@@ -105,24 +128,7 @@ mtc_context* mtc_create(const mtc_config* cfg, char* err, size_t err_size) {
 }
 
 static mtc_context* create_(const mtc_config* cfg, char* err, size_t err_size) {
-  if (!cfg) {
-    set_err(err, err_size, "mtc_create: config is NULL");
-    return nullptr;
-  }
-  if (cfg->api_version != MTC_API_VERSION) {
-    set_err(err, err_size, "mtc_create: config api_version " + std::to_string(cfg->api_version) + ", expected " +
-                               std::to_string(MTC_API_VERSION) + " (call mtc_config_init first)");
-    return nullptr;
-  }
-  mtc::Status st = mtc::io::check_frame_size("mtc_create", cfg->width, cfg->height, mtc::io::FrameSourceOptions());
-  if (!st.ok()) {
-    set_err(err, err_size, st.message());
-    return nullptr;
-  }
-  if (cfg->threads < 1 || cfg->threads > 64) {
-    set_err(err, err_size, "mtc_create: threads " + std::to_string(cfg->threads) + ", expected 1..64");
-    return nullptr;
-  }
+  if (!check_config(cfg, "mtc_create", err, err_size)) return nullptr;
   mtc_context* ctx = new (std::nothrow) mtc_context;
   if (!ctx) {
     set_err(err, err_size, "mtc_create: out of memory");
@@ -148,6 +154,7 @@ static mtc_context* create_(const mtc_config* cfg, char* err, size_t err_size) {
   o.face = cfg->face != 0;
   o.video = cfg->video != 0;
   o.track = cfg->track != 0;
+  mtc::Status st;
   try {
     st = ctx->cap.init(o, cfg->width, cfg->height, ctx->pool);
   } catch (const std::bad_alloc&) {
@@ -214,25 +221,7 @@ mtc_context* mtc_create_people(const mtc_config* cfg, int max_people, char* err,
                 std::to_string(MTC_MAX_PEOPLE));
     return nullptr;
   }
-  if (!cfg) {
-    set_err(err, err_size, "mtc_create_people: config is NULL");
-    return nullptr;
-  }
-  if (cfg->api_version != MTC_API_VERSION) {
-    set_err(err, err_size, "mtc_create_people: config api_version " + std::to_string(cfg->api_version) +
-                               ", expected " + std::to_string(MTC_API_VERSION) + " (call mtc_config_init first)");
-    return nullptr;
-  }
-  mtc::Status st =
-      mtc::io::check_frame_size("mtc_create_people", cfg->width, cfg->height, mtc::io::FrameSourceOptions());
-  if (!st.ok()) {
-    set_err(err, err_size, st.message());
-    return nullptr;
-  }
-  if (cfg->threads < 1 || cfg->threads > 64) {
-    set_err(err, err_size, "mtc_create_people: threads " + std::to_string(cfg->threads) + ", expected 1..64");
-    return nullptr;
-  }
+  if (!check_config(cfg, "mtc_create_people", err, err_size)) return nullptr;
   mtc_context* ctx = new (std::nothrow) mtc_context;
   if (!ctx) {
     set_err(err, err_size, "mtc_create_people: out of memory");
@@ -253,7 +242,7 @@ mtc_context* mtc_create_people(const mtc_config* cfg, int max_people, char* err,
   ctx->people.reset(new mtc::capture::People);
   ctx->people_out.reset(new mtc::capture::PersonFrame[size_t(max_people)]);
   ctx->max_people = max_people;
-  st = ctx->people->init(o, po, cfg->width, cfg->height, ctx->pool);
+  const mtc::Status st = ctx->people->init(o, po, cfg->width, cfg->height, ctx->pool);
   if (!st.ok()) {
     set_err(err, err_size, st.message());
     mtc_destroy(ctx);
