@@ -112,7 +112,26 @@ void mtc_config_init(mtc_config* cfg) {
   cfg->track = 1;
 }
 
+// Destroys C on every early return of a create function and on a throw (caught by its caller).
+struct ContextGuard {
+  mtc_context* c;
+  ~ContextGuard() {
+    if (c) mtc_destroy(c);
+  }
+};
+
+// CTX's thread pool of cfg->threads; false with the message in ERR when it cannot be had.
+static bool start_pool(mtc_context* ctx, const mtc_config* cfg, const std::string& fn, char* err, size_t err_size) {
+  ctx->pool = new (std::nothrow) mtc::ThreadPool(cfg->threads);
+  if (!ctx->pool || !ctx->pool->status().ok()) {
+    set_err(err, err_size, ctx->pool ? fn + ": " + ctx->pool->status().message() : fn + ": out of memory");
+    return false;
+  }
+  return true;
+}
+
 static mtc_context* create_(const mtc_config* cfg, char* err, size_t err_size);
+static mtc_context* create_people_(const mtc_config* cfg, int max_people, char* err, size_t err_size);
 
 mtc_context* mtc_create(const mtc_config* cfg, char* err, size_t err_size) {
   try {
@@ -134,17 +153,8 @@ static mtc_context* create_(const mtc_config* cfg, char* err, size_t err_size) {
     set_err(err, err_size, "mtc_create: out of memory");
     return nullptr;
   }
-  struct Guard {  // destroys CTX on every early return and on a throw (caught in mtc_create)
-    mtc_context* c;
-    ~Guard() {
-      if (c) mtc_destroy(c);
-    }
-  } guard{ctx};
-  ctx->pool = new (std::nothrow) mtc::ThreadPool(cfg->threads);
-  if (!ctx->pool || !ctx->pool->status().ok()) {
-    set_err(err, err_size, ctx->pool ? "mtc_create: " + ctx->pool->status().message() : "mtc_create: out of memory");
-    return nullptr;
-  }
+  ContextGuard guard{ctx};
+  if (!start_pool(ctx, cfg, "mtc_create", err, err_size)) return nullptr;
   mtc::capture::CaptureOptions o;
   o.models_dir = cfg->models_dir ? cfg->models_dir : mtc::nn::default_models_dir();
   o.body_net = cfg->body_net ? cfg->body_net : "full";
@@ -215,6 +225,19 @@ void mtc_reset(mtc_context* ctx) {
 }
 
 mtc_context* mtc_create_people(const mtc_config* cfg, int max_people, char* err, size_t err_size) {
+  try {
+    return create_people_(cfg, max_people, err, err_size);
+  } catch (const std::bad_alloc&) {
+    set_err(err, err_size, "mtc_create_people: out of memory while loading the nets and planning the buffers");
+  } catch (const std::exception& e) {
+    set_err(err, err_size, std::string("mtc_create_people: ") + e.what());
+  } catch (...) {
+    set_err(err, err_size, "mtc_create_people: unexpected failure");
+  }
+  return nullptr;
+}
+
+static mtc_context* create_people_(const mtc_config* cfg, int max_people, char* err, size_t err_size) {
   if (max_people < 1 || max_people > MTC_MAX_PEOPLE) {
     set_err(err, err_size,
             "mtc_create_people: max_people " + std::to_string(max_people) + ", expected 1.." +
@@ -227,7 +250,8 @@ mtc_context* mtc_create_people(const mtc_config* cfg, int max_people, char* err,
     set_err(err, err_size, "mtc_create_people: out of memory");
     return nullptr;
   }
-  ctx->pool = new mtc::ThreadPool(cfg->threads);
+  ContextGuard guard{ctx};
+  if (!start_pool(ctx, cfg, "mtc_create_people", err, err_size)) return nullptr;
   mtc::capture::CaptureOptions o;
   o.models_dir = cfg->models_dir ? cfg->models_dir : mtc::nn::default_models_dir();
   o.body_net = cfg->body_net ? cfg->body_net : "full";
@@ -245,11 +269,11 @@ mtc_context* mtc_create_people(const mtc_config* cfg, int max_people, char* err,
   const mtc::Status st = ctx->people->init(o, po, cfg->width, cfg->height, ctx->pool);
   if (!st.ok()) {
     set_err(err, err_size, st.message());
-    mtc_destroy(ctx);
     return nullptr;
   }
   ctx->frame.reserve(cfg->width, cfg->height, 3);
-  ctx->error.reserve(512);
+  ctx->error.reserve(2048);
+  guard.c = nullptr;
   return ctx;
 }
 
@@ -273,9 +297,20 @@ int mtc_process_people(mtc_context* ctx, const uint8_t* rgb, size_t stride_bytes
   ctx->frame.reset(w, h, 3);
   for (int y = 0; y < h; ++y) std::memcpy(ctx->frame.row(y), rgb + size_t(y) * stride_bytes, size_t(w) * 3);
   int got = 0;
-  const mtc::Status st = ctx->people->process(ctx->frame, frame_index, ctx->people_out.get(), &got);
+  mtc::Status st;
+  try {
+    st = ctx->people->process(ctx->frame, frame_index, ctx->people_out.get(), &got);
+  } catch (const std::bad_alloc&) {
+    st = mtc::Status::Errorf("mtc_process_people: frame %d: out of memory", frame_index);
+  } catch (...) {
+    st = mtc::Status::Errorf("mtc_process_people: frame %d: unexpected failure", frame_index);
+  }
   if (!st.ok()) {
-    ctx->error.assign(st.message());
+    try {
+      ctx->error.assign(st.message());  // capacity reserved at create; long messages may allocate
+    } catch (...) {
+      ctx->error.clear();
+    }
     return -1;
   }
   // people beyond CAPACITY (the highest ids) are left out
