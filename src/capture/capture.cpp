@@ -89,6 +89,9 @@ Status Capture::init_(const CaptureOptions& opt, int width, int height, ThreadPo
     return Status::Errorf("capture: model has %d shape / %d expression coefficients, at most %d / %d", L.num_shape,
                           L.num_expr, model::kMaxShape, model::kMaxExpr);
   MTC_TRY(fitter_.init(src_, cam_));
+  // The body model is fitted to the nets' landmarks with the weights for them (fit/fitter.h);
+  // the synthetic skeleton keeps the defaults its checks were made with.
+  if (use_body_) fit_opt_.weights = fit::FitWeights::for_landmark_nets();
   // The parent table check: a joint's distance to its parent is the same at rest (θ = 0, t = 0:
   // camera axes, pelvis at 0) and in any pose (rigid bones).
   double psi[fit::kMaxParams] = {};

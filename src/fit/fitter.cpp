@@ -46,6 +46,13 @@ FitWeights FitWeights::matched_to_noise(double sigma_2d_crop_px, double sigma_de
   return w;
 }
 
+FitWeights FitWeights::for_landmark_nets() {
+  FitWeights w;
+  w.pof_body = 500;
+  w.prior_body = 20;
+  return w;
+}
+
 FitOptions::FitOptions() {
   for (int s = 0; s < 3; ++s) {
     lm_stage[s].max_iterations = s < 2 ? 15 : 60;

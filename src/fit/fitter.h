@@ -80,6 +80,13 @@ struct FitWeights {  // App. D
   // App. D's weights correspond to far more accurate orientations than 2D keypoints (w_POF /
   // w_2D = 22500); this profile is for measurements whose noise is known (the synthetic checks).
   static FitWeights matched_to_noise(double sigma_2d_crop_px, double sigma_deg);
+  // The profile for stage 1's real measurements (`mtc capture`): the body's part orientations
+  // come from BlazePose's world landmarks, whose limb depths are off by 100-200 mm on rendered
+  // footage (docs/e2e.md), far more than the 5 degrees the defaults were chosen for. So POF^B
+  // weighs 10 x less (w_POF^B = 500) and the body prior 4 x more (w_p^B = 20); the rest as the
+  // defaults. Chosen on the e2e benchmark's tuning part with a prior not learnt from the tuning
+  // motion (docs/fit.md, "Weights for real measurements").
+  static FitWeights for_landmark_nets();
 };
 
 struct FitOptions {

@@ -1,14 +1,15 @@
 // tools/e2e/e2e.cpp — the rendered end-to-end benchmark (make eval-e2e, mk/e2e.mk). Not part of mtc.
 //
-//   e2e gen --out DIR [--full | --fixture] [--bvh-dir DIR | --bvh FILE] [--models DIR]
+//   e2e gen --out DIR [--full | --fixture] [--tuning-extra] [--bvh-dir DIR | --bvh FILE] [--models DIR]
 //     Scenes for Blender and their ground truth: DIR/mesh.bin (topology, UVs, clothing part per
 //     triangle), and per clip DIR/<clip>/{verts.bin, scene.json, gt.txt}. The subset is the fixed
 //     table of gen.h; --full adds the full set (40 clips of 40 frames drawn from a fixed seed).
+//     --tuning-extra adds 6 tuning clips to choose settings on (gen.h tuning_extra_clips).
 //     --fixture: only the clip of tests/test_e2e.cpp's fixture (tools/e2e/make_fixture.sh).
 //     --bvh FILE makes clips of any CMU-named clip instead (held-out part, the conditions of the
 //     subset). Formats: tools/e2e/README.md.
 //   e2e score --data DIR --frames DIR [--holistic DIR] [--json OUT] [--models DIR] [--threads T]
-//             [--per-frame] [--no-track] [--body-net lite|full|heavy]
+//             [--per-frame] [--no-track] [--body-net lite|full|heavy] [--part tuning|heldout]
 //     Runs mtc in-process on the rendered frames (stage 2 per frame without stage 3, and with
 //     stage 3), takes stage 1's BlazePose world landmarks and, with --holistic, MediaPipe
 //     Holistic's (tools/e2e/holistic.sh), and prints the metrics table (tools/e2e/metrics.h),
@@ -336,11 +337,12 @@ std::vector<ClipSpec> full_clips() {
 
 int cmd_gen(int argc, char** argv) {
   std::string out, models = "models", bvh_dir, bvh_file;
-  bool full = false, fixture = false;
+  bool full = false, fixture = false, tuning_extra = false;
   for (int i = 2; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--full") { full = true; continue; }
     if (a == "--fixture") { fixture = true; continue; }
+    if (a == "--tuning-extra") { tuning_extra = true; continue; }
     if (i + 1 >= argc) return fail("option " + a + " needs a value");
     const std::string v = argv[++i];
     if (a == "--out") out = v;
@@ -359,6 +361,10 @@ int cmd_gen(int argc, char** argv) {
   if (full) {
     const std::vector<ClipSpec> f = full_clips();
     clips.insert(clips.end(), f.begin(), f.end());
+  }
+  if (tuning_extra) {
+    const std::vector<ClipSpec> t = tuning_extra_clips();
+    clips.insert(clips.end(), t.begin(), t.end());
   }
   if (fixture) clips = fixture_clips();
   if (!bvh_file.empty()) {  // any CMU-named clip: the held-out conditions of the subset, from its start

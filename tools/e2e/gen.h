@@ -51,6 +51,22 @@ inline std::vector<ClipSpec> subset_clips() {
   return v;
 }
 
+// More tuning clips (`e2e gen --tuning-extra`, TUNE=1 make eval-e2e): the subset's tuning part
+// has 3 views a fitting setting can be chosen on; these add 6 clips of 8 frames of the tuning
+// motion, backgrounds and shape seeds, spread over azimuth (3 back views) and elevation, at
+// 640x480 so they render in minutes. Never used to report: only to choose settings.
+inline std::vector<ClipSpec> tuning_extra_clips() {
+  // name part bvh first frames az el dist W H focal cut occl light bg seed
+  return {
+      {"u00", "tuning", "01_01.bvh", 100, 8, 150, 10, 3.5, 640, 480, 1.0, 0, false, "sun", "leuvenA.jpg", 1005},
+      {"u01", "tuning", "01_01.bvh", 500, 8, 225, 20, 5.0, 640, 480, 1.4, 0, false, "indoor", "aero1.jpg", 1006},
+      {"u02", "tuning", "01_01.bvh", 900, 8, 300, 0, 2.6, 640, 480, 0.9, 0, false, "sun", "building.jpg", 1007},
+      {"u03", "tuning", "01_01.bvh", 1500, 8, 170, 30, 4.0, 640, 480, 1.2, 0, false, "indoor", "leuvenA.jpg", 1008},
+      {"u04", "tuning", "01_01.bvh", 2100, 8, 60, 5, 3.0, 640, 480, 1.0, 0, false, "sun", "aero1.jpg", 1009},
+      {"u05", "tuning", "01_01.bvh", 2500, 8, 200, 45, 6.0, 640, 480, 1.5, 0, false, "indoor", "building.jpg", 1010},
+  };
+}
+
 // The clip behind tests/test_e2e.cpp's fixture (fixtures/e2e/, tools/e2e/make_fixture.sh): 3
 // frames at 320x240 of a held-out motion, a three-quarter front view.
 inline std::vector<ClipSpec> fixture_clips() {

@@ -2,6 +2,7 @@
 # tools/e2e/run.sh E2E OUT — make eval-e2e: scenes (e2e gen), Blender renders cached by checksum,
 # MediaPipe Holistic on the frames (tools/e2e/holistic.sh), the four systems scored (e2e score).
 #   FULL=1           also the full set (40 clips x 40 frames)
+#   TUNE=1           also 6 more tuning clips (gen.h tuning_extra_clips), for choosing settings
 #   BVH=FILE         clips of any CMU-named BVH instead (the held-out conditions)
 #   E2E_HOLISTIC=0   skip the Holistic peer
 #   E2E_SAMPLES=N    Cycles samples per pixel (default 12; part of the cache key)
@@ -20,6 +21,7 @@ BVH_DIR=$(dirname "$(bash "$ROOT/tools/assets.sh" file 01_01.bvh)")
 bash "$ROOT/tools/assets.sh" file 01_03.bvh >/dev/null
 GEN_ARGS=(--out "$OUT/scenes" --bvh-dir "$BVH_DIR" --models "$ROOT/models")
 [ "${FULL:-0}" = 1 ] && GEN_ARGS+=(--full)
+[ "${TUNE:-0}" = 1 ] && GEN_ARGS+=(--tuning-extra)
 [ -n "${BVH:-}" ] && GEN_ARGS+=(--bvh "$BVH")
 rm -rf "$OUT/scenes" && mkdir -p "$OUT/scenes" "$OUT/frames"
 "$E2E" gen "${GEN_ARGS[@]}"

@@ -7,6 +7,11 @@
 // mtc runs with the true focal length (CaptureOptions::focal_px), as a user who knows the camera.
 // E2E_DEBUG=1: per frame the plausibility outcome (capture.h) and the joint angles beyond the
 // model's limits, and frame 0's root-aligned joints of every system, on stderr.
+// E2E_DUMP=FILE: appends per frame one line for the truth and one per system: clip, frame, part,
+// system (gt, holistic, body_world, mtc_s2, mtc_s3), found, azimuth (deg), distance (m), then the 12
+// common joints x y z (camera frame for gt and mtc, the landmarks' own hip-centred frame for the
+// world landmarks; metres), for error analyses outside this tool.
+// --part tuning|heldout scores only that part's clips.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -222,7 +227,7 @@ std::string cell(double v, int prec = 1) { return std::isfinite(v) ? jnum(v, pre
 }  // namespace
 
 int cmd_score(int argc, char** argv) {
-  std::string data, frames, holistic, json_out, models = "models", body_net = "full";
+  std::string data, frames, holistic, json_out, models = "models", body_net = "full", only_part;
   int threads = 2;
   bool per_frame = false, no_track = false;
   for (int i = 2; i < argc; ++i) {
@@ -238,6 +243,7 @@ int cmd_score(int argc, char** argv) {
     else if (a == "--models") models = v;
     else if (a == "--body-net") body_net = v;
     else if (a == "--threads") threads = std::atoi(v.c_str());
+    else if (a == "--part") only_part = v;
     else return fail("unknown option " + a);
   }
   if (data.empty()) return fail("needs --data DIR (e2e gen's output)");
@@ -248,7 +254,12 @@ int cmd_score(int argc, char** argv) {
     if (!in) return fail(data + "/clips.txt: cannot open (run e2e gen)");
     std::string line;
     while (std::getline(in, line))
-      if (!line.empty()) clips.push_back(line.substr(0, line.find(' ')));
+      if (!line.empty()) {
+        std::istringstream ls(line);
+        std::string name, part;
+        ls >> name >> part;
+        if (only_part.empty() || part == only_part) clips.push_back(name);
+      }
   }
   M::BodyModel model;
   Status st = M::BodyModel::load_file(models + "/body.mtcmodel", &model);
@@ -333,6 +344,18 @@ int cmd_score(int argc, char** argv) {
         }
         std::fprintf(stderr, "\n");
       }
+    if (const char* dump = std::getenv("E2E_DUMP")) {  // per frame and system: the 12 joints (camera frame, m)
+      FILE* df = std::fopen(dump, "a");
+      for (int f = 0; df && f < N; ++f)
+        for (int s = -1; s < kSystems; ++s) {
+          const double(*X)[3] = s < 0 ? truth[f].body : preds[s][f].body;
+          std::fprintf(df, "%s %d %s %s %d %.1f %.1f", name.c_str(), f, gt.part.c_str(), s < 0 ? "gt" : kSystemNames[s],
+                       s < 0 ? 1 : int(preds[s][f].found), gt.frames[f].azimuth_deg, gt.frames[f].distance_m);
+          for (int j = 0; j < kCommon; ++j) std::fprintf(df, " %.4f %.4f %.4f", X[j][0], X[j][1], X[j][2]);
+          std::fprintf(df, "\n");
+        }
+      if (df) std::fclose(df);
+    }
     for (int f = 0; f < N; ++f) {
       const std::vector<std::string> gs = groups_of(gt, gt.frames[f]);
       for (const std::string& g : gs)
