@@ -91,7 +91,8 @@ Status Capture::init_(const CaptureOptions& opt, int width, int height, ThreadPo
   MTC_TRY(fitter_.init(src_, cam_));
   // The body model is fitted to the nets' landmarks with the weights for them (fit/fitter.h);
   // the synthetic skeleton keeps the defaults its checks were made with.
-  if (use_body_) fit_opt_.weights = fit::FitWeights::for_landmark_nets();
+  fit_opt_ = fit::FitOptions();
+  if (use_body_ && opt.landmark_weights) fit_opt_.weights = fit::FitWeights::for_landmark_nets();
   // The parent table check: a joint's distance to its parent is the same at rest (θ = 0, t = 0:
   // camera axes, pelvis at 0) and in any pose (rigid bones).
   double psi[fit::kMaxParams] = {};

@@ -83,6 +83,10 @@ struct CaptureOptions {
   double fps = 30;          // frame rate of the input (timestamps of the ROI smoothing, stage 1)
   int shape_frames = 5;     // frames over which φ is averaged before it is held (Section 3.3.2)
   bool bound_sigma = false;  // σ fitted in [0, 1] (fit::FitWeights::sigma_min/max; ARKit weights)
+  // Stage 2's weights for the body model: fit::FitWeights::for_landmark_nets() (true: measurements
+  // from the nets, docs/fit.md "Weights for real measurements") or the FitWeights defaults
+  // (false: measurements as precise as the synthetic checks', e.g. track_eval --mode gt).
+  bool landmark_weights = true;
   // Stage 3's buffers (~170 B per frame pixel, track::Tracker::init) are planned by init() (false)
   // or by the first back() (true), once a whole frame has been read: `mtc capture` sets it, so a
   // stream whose header claims a large frame and whose pixels never arrive costs no more than

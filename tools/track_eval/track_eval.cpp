@@ -575,6 +575,7 @@ int run_synth(int argc, char** argv) {
     co.track = run == 1;
     co.track_options = options_from_env();
     co.video = true;
+    co.landmark_weights = mode != "gt";  // gt: measurements with the synthetic checks' noise
     capture::Capture cap;
     if (!(st = cap.init(co, W, H, &pool)).ok()) return fail(st.message());
     Prng rng(seed);  // same measurement noise in both runs
