@@ -26,3 +26,19 @@ $(PEOPLE_EVAL): $(PEOPLE_EVAL_OBJ) $(LIB)
 eval-people: $(PEOPLE_EVAL) $(CAPTURE_MODELS)
 	$(PEOPLE_EVAL) --bvh $(TRACK_BVH) --background $(TRACK_BG) --scene cross --frames 40
 	$(PEOPLE_EVAL) --bvh $(TRACK_BVH) --background $(TRACK_BG) --scene three --frames 40
+
+#   $(BUILD)/detect_list  tools/people_eval/detect_list.cpp: the person detector's detections on
+#                         images (whole frame and tiled), for tools/people_eval/detections.sh
+#   make eval-detections  the person detector against MoveNet MultiPose (TFJS) on vtest.avi frames,
+#                         photos of several people and the synthetic scenes (tools/people_eval/detections.sh)
+DETECT_LIST := $(BUILD)/detect_list
+$(BUILD)/obj/tools/people_eval/detect_list.o: tools/people_eval/detect_list.cpp
+	@mkdir -p $(dir $@)
+	$(CXX) $(CPPFLAGS) $(CXXFLAGS) -c $< -o $@
+$(DETECT_LIST): $(BUILD)/obj/tools/people_eval/detect_list.o $(LIB)
+	$(CXX) $< $(LIB) $(LDFLAGS) -o $@
+-include $(BUILD)/obj/tools/people_eval/detect_list.d
+
+.PHONY: eval-detections
+eval-detections: $(DETECT_LIST) $(PEOPLE_EVAL) $(CAPTURE_MODELS)
+	bash tools/people_eval/detections.sh $(DETECT_LIST) $(PEOPLE_EVAL)

@@ -53,10 +53,28 @@ float contained(const float* a, const float* b) {
   return small > 0 ? ix * iy / small : 0.f;
 }
 
-// True when detection D's alignment ROI centre lies within BOX (grown by a quarter of its height).
-bool on_person(const measure::PersonDetection& d, const float* box) {
-  const float g = 0.25f * (box[3] - box[1]);
-  return d.roi.cx >= box[0] - g && d.roi.cx <= box[2] + g && d.roi.cy >= box[1] - g && d.roi.cy <= box[3] + g;
+// True when detection D is the person whose landmarks M and body box BOX are: D's face box centre
+// lies in the box of M's visible head landmarks (nose to mouth, grown by its size), or D's
+// alignment ROI centre (the hip centre) lies within a fifth of BOX's height of M's hip centre.
+// (A neighbour's detection lies inside a person's grown body box in a group photo; their head
+// and hips do not.)
+bool on_person(const measure::PersonDetection& d, const measure::Measurements& m, const float* box) {
+  float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
+  int n = 0;
+  for (int i = measure::kNose; i <= measure::kMouthRight; ++i) {
+    if (m.body[i].conf < kMinLandmarkVis) continue;
+    x0 = std::min(x0, m.body[i].x), x1 = std::max(x1, m.body[i].x);
+    y0 = std::min(y0, m.body[i].y), y1 = std::max(y1, m.body[i].y);
+    ++n;
+  }
+  const float fx = 0.5f * (d.xmin + d.xmax), fy = 0.5f * (d.ymin + d.ymax);
+  if (n >= 2) {
+    const float g = std::max(x1 - x0, y1 - y0);
+    if (fx >= x0 - g && fx <= x1 + g && fy >= y0 - g && fy <= y1 + g) return true;
+  }
+  const measure::Keypoint &l = m.body[measure::kLeftHip], &r = m.body[measure::kRightHip];
+  const float hx = 0.5f * (l.x + r.x), hy = 0.5f * (l.y + r.y), tol = 0.2f * (box[3] - box[1]);
+  return std::fabs(d.roi.cx - hx) <= tol && std::fabs(d.roi.cy - hy) <= tol;
 }
 
 }  // namespace
@@ -112,11 +130,10 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
       bool followed = false;
       for (int s = 0; s < S && !followed; ++s) {
         const Slot& sl = st_[size_t(s)];
-        followed = sl.active && sl.age > 0 && on_person(dets_[d], sl.box);
+        followed = sl.active && sl.age > 0 && on_person(dets_[d], sl.fr.meas, sl.box);
       }
       for (int e = 0; e < d && !followed; ++e)  // the same person as an earlier detection of this frame
-        followed = std::fabs(dets_[d].roi.cx - dets_[e].roi.cx) < 0.35f * dets_[e].roi.w &&
-                   std::fabs(dets_[d].roi.cy - dets_[e].roi.cy) < 0.35f * dets_[e].roi.h;
+        followed = measure::same_face(dets_[d], dets_[e]);
       if (followed) continue;
       int free_slot = -1;
       for (int s = 0; s < S && free_slot < 0; ++s)

@@ -319,6 +319,16 @@ Status run_face(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, M
 
 }  // namespace
 
+bool same_face(const PersonDetection& a, const PersonDetection& b) {
+  const float ix = std::min(a.xmax, b.xmax) - std::max(a.xmin, b.xmin);
+  const float iy = std::min(a.ymax, b.ymax) - std::max(a.ymin, b.ymin);
+  if (ix <= 0 || iy <= 0) return false;
+  const float inter = ix * iy;
+  const float sa = (a.xmax - a.xmin) * (a.ymax - a.ymin), sb = (b.xmax - b.xmin) * (b.ymax - b.ymin);
+  const float small = std::min(sa, sb), uni = sa + sb - inter;
+  return (uni > 0 && inter > 0.3f * uni) || (small > 0 && inter > 0.6f * small);
+}
+
 Status Frontend::detect_people(const ImageU8& img, float min_score, PersonDetection* out, int capacity, int* n) {
   return detect_people_tiled(img, min_score, 0, out, capacity, n);
 }
@@ -355,16 +365,15 @@ Status Frontend::detect_people_tiled(const ImageU8& img, float min_score, int ti
       }
       count = k;
     }
-  // merge: a detection whose body-ROI centre lies in the middle of a more confident one's body
-  // ROI (within 0.35 of its size) is the same person; most confident first
+  // merge: a detection whose face box overlaps a more confident one's is the same person seen by
+  // two passes; most confident first. (The body ROIs of people standing side by side overlap by
+  // most of their size, their faces do not: merging by body-ROI centres, within 0.35 ROI sizes,
+  // left 1 of the 4 people of a group photo.)
   std::stable_sort(out, out + count, [](const PersonDetection& a, const PersonDetection& b) { return a.score > b.score; });
   int kept = 0;
   for (int i = 0; i < count; ++i) {
     bool dup = false;
-    for (int k = 0; k < kept && !dup; ++k) {
-      const RotatedRect &a = out[i].roi, &b = out[k].roi;
-      dup = std::fabs(a.cx - b.cx) < 0.35f * b.w && std::fabs(a.cy - b.cy) < 0.35f * b.h;
-    }
+    for (int k = 0; k < kept && !dup; ++k) dup = same_face(out[i], out[k]);
     if (!dup) out[kept++] = out[i];
   }
   *n = kept;

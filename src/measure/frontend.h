@@ -87,6 +87,11 @@ struct PersonDetection {
   RotatedRect roi;                               // the body net's alignment ROI for this person
 };
 
+// Whether two detections are one person: their face boxes (the detector's box) overlap by more
+// than 0.3 of their union or 0.6 of the smaller one. People side by side have body ROIs that
+// overlap by most of their size, but faces apart.
+bool same_face(const PersonDetection& a, const PersonDetection& b);
+
 class Frontend {
  public:
   Frontend();
@@ -112,8 +117,8 @@ class Frontend {
   // 2H / (TILE_ROWS + 1) overlapping by half (rows x columns covering the frame): the detector
   // sees the frame at 224 px, where a 100 px tall person of a 480 px frame has a face of a few
   // pixels; a tile enlarges it (TILE_ROWS + 1) / 2 times. A tile's detection whose body ROI the
-  // tile cuts is dropped (a tile sees part of a large person); detections whose body-ROI centres
-  // lie within 0.35 ROI sizes of a more confident one's are that person; OUT most confident first.
+  // tile cuts is dropped (a tile sees part of a large person); a detection whose face box is the
+  // same as a more confident one's (same_face) is that person; OUT most confident first.
   Status detect_people_tiled(const ImageU8& frame, float min_score, int tile_rows, PersonDetection* out, int capacity,
                              int* n);
   // The next process() starts its body from ROI as if it had been tracked from the previous

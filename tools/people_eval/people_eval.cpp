@@ -2,7 +2,7 @@
 // `make eval-people` (mk/people.mk) runs it.
 //
 //   people_eval --bvh 01_03.bvh --background IMG [--models DIR] [--scene cross|three]
-//               [--frames N] [--threads T] [--write DIR] [--verbose]
+//               [--frames N] [--threads T] [--write DIR] [--no-capture] [--verbose]
 //     Renders 2 (cross) or 3 (three) copies of the textured body model of tools/track_eval (its
 //     atlas painter and CMU retarget, the same translation unit) moving through the CMU clip in
 //     front of a real photo, in one mesh so that they occlude one another (one texture for all:
@@ -23,6 +23,10 @@
 //                          the same joint of another body than to their own body's (and more
 //                          than 10 px from their own): limbs assigned to the wrong person
 //     and a RESULT line with the same figures.
+//     --write DIR: the rendered frames as DIR/frame_NNNN.png and the truth as DIR/truth.txt, one
+//     line per frame and body in view: `truth FRAME.png BODY XMIN YMIN XMAX YMAX HEIGHT VIS` (the
+//     silhouette box of the body rendered alone, px; the joint extent height, px; the visible
+//     fraction). --no-capture: stop after rendering (for tools/people_eval/detections.sh).
 #define main track_eval_main
 #include "../track_eval/track_eval.cpp"
 #undef main
@@ -40,11 +44,11 @@ struct Body {
 int people_eval(int argc, char** argv) {
   std::string bvh_path, bg_path, models = "models", scene = "cross", write_dir;
   int frames = 40, threads = 2;
-  bool verbose = false;
+  bool verbose = false, no_capture = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--verbose") {
-      verbose = true;
+    if (a == "--verbose" || a == "--no-capture") {
+      (a == "--verbose" ? verbose : no_capture) = true;
       continue;
     }
     const char* v = i + 1 < argc ? argv[i + 1] : nullptr;
@@ -123,6 +127,9 @@ int people_eval(int argc, char** argv) {
     return fail(st.message());
   std::vector<double> verts(3 * size_t(V) * K);
   std::vector<ImageU8> images(static_cast<size_t>(N));
+  FILE* truth = nullptr;  // --write: DIR/truth.txt, one line per frame and body (see the header)
+  if (!write_dir.empty() && !(truth = std::fopen((write_dir + "/truth.txt").c_str(), "w")))
+    return fail(write_dir + "/truth.txt: cannot write");
   // truth per frame and body: joints (camera, 62 x 3), projections, height px, visible fraction
   std::vector<double> gt3(size_t(N) * K * 62 * 3), gt2(size_t(N) * K * 62 * 2), hpx(size_t(N) * K), vis(size_t(N) * K);
   for (int f = 0; f < N; ++f) {
@@ -151,8 +158,16 @@ int people_eval(int argc, char** argv) {
       render::MeshView m1{verts.data() + 3 * size_t(V) * k, V, model.triangles(), T};
       if (!(st = alone.rasterize(cam, m1)).ok()) return fail(st.message());
       long all = 0;
-      for (int i = 0; i < W * H; ++i) all += alone.triangle_ids()[i] >= 0;
+      int x0 = W, y0 = H, x1 = -1, y1 = -1;  // silhouette box of the body alone
+      for (int i = 0; i < W * H; ++i)
+        if (alone.triangle_ids()[i] >= 0) {
+          ++all;
+          x0 = std::min(x0, i % W), x1 = std::max(x1, i % W), y0 = std::min(y0, i / W), y1 = std::max(y1, i / W);
+        }
       vis[size_t(f) * K + k] = all > 0 ? double(seen[size_t(k)]) / double(all) : 0;
+      if (truth && all > 0)
+        std::fprintf(truth, "truth frame_%04d.png %d %d %d %d %d %.0f %.3f\n", f, k, x0, y0, x1 + 1, y1 + 1,
+                     hpx[size_t(f) * K + k], vis[size_t(f) * K + k]);
     }
     if (!write_dir.empty()) {
       char name[512];
@@ -161,6 +176,8 @@ int people_eval(int argc, char** argv) {
     }
   }
 
+  if (truth) std::fclose(truth);
+  if (no_capture) return 0;
   // capture::People on the rendered clip
   ThreadPool pool(threads);
   capture::CaptureOptions co;
