@@ -42,3 +42,12 @@ $(DETECT_LIST): $(BUILD)/obj/tools/people_eval/detect_list.o $(LIB)
 .PHONY: eval-detections
 eval-detections: $(DETECT_LIST) $(PEOPLE_EVAL) $(CAPTURE_MODELS)
 	bash tools/people_eval/detections.sh $(DETECT_LIST) $(PEOPLE_EVAL)
+
+#   models/movenet-multipose.mtcnet  MoveNet MultiPose converted up to its six heads (the graph's
+#                         own decoding, top-k and gathers, is measure::movenet_decode in C++)
+MOVENET_HEADS := StatefulPartitionedCall/Sigmoid,StatefulPartitionedCall/Sigmoid_1,StatefulPartitionedCall/kpt_regress_0/conv2d_8/BiasAdd,StatefulPartitionedCall/kpt_offset_0/conv2d_9/BiasAdd,StatefulPartitionedCall/box_scale_0/conv2d_5/BiasAdd,StatefulPartitionedCall/box_offset_0/conv2d_6/BiasAdd
+models/movenet-multipose.mtcnet: $(WT)
+	@mkdir -p models
+	$(WT) convert "$$(tools/assets.sh models-dir)/movenet-multipose.json" -o $@ --dtype $(NN_DTYPE) --outputs $(MOVENET_HEADS)
+MODEL_FILES += models/movenet-multipose.mtcnet
+TEST_PREREQS += models/movenet-multipose.mtcnet

@@ -22,6 +22,7 @@
 #include "core/json.h"
 #include "core/prng.h"
 #include "core/thread_pool.h"
+#include "measure/movenet.h"
 #include "nn/graph.h"
 #include "nn/net.h"
 #include "nn/preprocess.h"
@@ -39,7 +40,8 @@ constexpr double kAbsTol = 1e-3;
 constexpr double kRelTol = 1e-3;
 
 const char* kNets[] = {"blazepose-detector", "blazepose-lite",    "blazepose-full", "blazepose-heavy",
-                       "handlandmark-lite",  "handlandmark-full", "handdetect",     "facemesh"};
+                       "handlandmark-lite",  "handlandmark-full", "handdetect",     "facemesh",
+                       "movenet-multipose"};
 const char* kImages[] = {"astronaut.png", "grace_hopper.jpg", "messi5.jpg", "handSrc.jpg", "sky.png"};
 
 bool is_landmark_output(const std::string& net, const std::string& out) {
@@ -618,6 +620,64 @@ TEST_CASE("net: every converted net matches TensorFlow.js on every image") {
                      << "; worst error / tolerance " << worst_ratio);
   }
   CHECK_MESSAGE(compared > 0, "MTC_TEST_NETS=" << std::getenv("MTC_TEST_NETS") << " names none of the nets");
+}
+
+// MoveNet MultiPose: mtc runs the net up to its heads and decodes them in C++
+// (measure::movenet_decode); TFJS runs the whole graph, decoding included. On the same input the
+// six candidates must agree: person score, box, every keypoint score, and the position of each
+// keypoint whose score passes the net's threshold (0.127). Tolerances: 0.01 for scores, 0.004 of
+// the input side (1 px at 256) for boxes and keypoints; the heads differ from TFJS's by float
+// rounding only (the golden loop above).
+TEST_CASE("movenet: the C++ decoding of the heads gives TFJS's whole-graph output") {
+  const std::string mp = mtc_test::model_path("movenet-multipose.mtcnet");
+  REQUIRE_MESSAGE(!mp.empty(), "models/movenet-multipose.mtcnet (make models)");
+  measure::MoveNet mn;
+  REQUIRE(mn.init(mp.substr(0, mp.rfind('/')), nullptr).ok());
+  int compared = 0;
+  double worst_score = 0, worst_box = 0, worst_kp = 0;
+  for (const char* img : kImages) {
+    std::string stem = img;
+    stem = stem.substr(0, stem.rfind('.'));
+    Golden g;
+    const std::string gpath = mtc_test::repo_path("fixtures/golden/movenet-multipose-output__" + stem + ".txt");
+    REQUIRE_MESSAGE(parse_golden(gpath, &g), gpath << " (tools/reference/make_goldens.sh)");
+    REQUIRE(g.outputs.size() == 1);
+    REQUIRE(g.outputs[0].values.size() == size_t(measure::kMoveNetPeople * 56));
+    const std::string ip = image_path(img);
+    if (ip.empty()) continue;
+    REQUIRE(prepare_input(&mn.net(), "movenet-multipose", ip).ok());
+    REQUIRE(mn.net().forward().ok());
+    measure::MoveNetPerson p[measure::kMoveNetPeople];
+    REQUIRE(mn.decode(p).ok());
+    const std::vector<double>& v = g.outputs[0].values;
+    for (int i = 0; i < measure::kMoveNetPeople; ++i) {
+      const double* r = &v[size_t(i) * 56];
+      INFO(img << " candidate " << i);
+      const double ds = std::fabs(p[i].score - r[55]);
+      CHECK(ds <= 0.01);
+      worst_score = std::max(worst_score, ds);
+      if (r[55] < 0.05f) continue;  // an empty candidate: its box and keypoints mean nothing
+      const float box[4] = {p[i].ymin, p[i].xmin, p[i].ymax, p[i].xmax};
+      for (int c = 0; c < 4; ++c) {
+        CHECK(std::fabs(box[c] - r[51 + c]) <= 0.004);
+        worst_box = std::max(worst_box, double(std::fabs(box[c] - r[51 + c])));
+      }
+      for (int k = 0; k < measure::kMoveNetKeypoints; ++k) {
+        const double ry = r[3 * k], rx = r[3 * k + 1], rs = r[3 * k + 2];
+        INFO("keypoint " << k << " ours (" << p[i].kp[k].x << ", " << p[i].kp[k].y << ") score " << p[i].kp_score[k]
+                         << ", TFJS (" << rx << ", " << ry << ") score " << rs);
+        CHECK(std::fabs(p[i].kp_score[k] - rs) <= 0.01);
+        if (rs <= 0.127) continue;  // under the net's keypoint threshold
+        const double d = std::max(std::fabs(p[i].kp[k].x - rx), std::fabs(p[i].kp[k].y - ry));
+        CHECK(d <= 0.004);
+        worst_kp = std::max(worst_kp, d);
+      }
+      ++compared;
+    }
+  }
+  MESSAGE("movenet decode vs TFJS: " << compared << " candidates; max |score| " << worst_score << ", box " << worst_box
+                                     << ", keypoint " << worst_kp << " (input-normalised)");
+  CHECK(compared >= 3);
 }
 
 TEST_CASE("net: no person on a sky image -> low pose and hand flags") {

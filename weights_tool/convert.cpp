@@ -1,4 +1,4 @@
-// weights_tool convert MODEL.json -o OUT.mtcnet [--dtype f16|f32]
+// weights_tool convert MODEL.json -o OUT.mtcnet [--dtype f16|f32] [--outputs T1,T2,..]
 // TFJS graph model -> .mtcnet; the conversion itself (folding, fusion, what is refused) is
 // nn/tfjs_import.h, so the tests can run it too.
 #include <cstdio>
@@ -10,12 +10,14 @@
 namespace {
 
 int run_convert(int argc, char** argv) {
-  std::string in, out;
+  std::string in, out, outputs;
   bool f16 = true;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "-o" && i + 1 < argc) {
       out = argv[++i];
+    } else if (a == "--outputs" && i + 1 < argc) {
+      outputs = argv[++i];
     } else if (a == "--dtype" && i + 1 < argc) {
       const std::string d = argv[++i];
       if (d != "f16" && d != "f32") {
@@ -31,11 +33,11 @@ int run_convert(int argc, char** argv) {
     }
   }
   if (in.empty() || out.empty()) {
-    std::fprintf(stderr, "usage: weights_tool convert MODEL.json -o OUT.mtcnet [--dtype f16|f32]\n");
+    std::fprintf(stderr, "usage: weights_tool convert MODEL.json -o OUT.mtcnet [--dtype f16|f32] [--outputs T1,T2,..]\n");
     return 2;
   }
   std::string summary;
-  mtc::Status s = mtc::nn::convert_tfjs(in, f16, out, &summary);
+  mtc::Status s = mtc::nn::convert_tfjs(in, f16, out, &summary, outputs);
   if (!s.ok()) {
     std::fprintf(stderr, "weights_tool convert: %s\n", s.message().c_str());
     return 1;

@@ -12,6 +12,7 @@ namespace nn {
 InputRange input_range_for(const std::string& net_name) {
   InputRange r;
   if (net_name == "blazepose-detector") r.lo = -1.f;
+  if (net_name == "movenet-multipose") r.hi = 255.f, r.integer = true;
   return r;
 }
 
@@ -41,7 +42,8 @@ void preprocess_square(const ImageU8& img, int n, InputRange range, float* out) 
         const double v00 = img.at(x0 + xa, y0 + ya, c), v01 = img.at(x0 + xb, y0 + ya, c);
         const double v10 = img.at(x0 + xa, y0 + yb, c), v11 = img.at(x0 + xb, y0 + yb, c);
         const double v = (v00 * (1 - fx) + v01 * fx) * (1 - fy) + (v10 * (1 - fx) + v11 * fx) * fy;
-        out[(size_t(i) * n + j) * 3 + c] = float(range.lo + v * k);
+        const double x = range.lo + v * k;
+        out[(size_t(i) * n + j) * 3 + c] = float(range.integer ? std::nearbyint(x) : x);
       }
     }
   }

@@ -10,7 +10,8 @@
 //      neighbours clamped to the crop, weights in double;
 //   3. RGB order, value v / 255 mapped linearly onto the net's input range [lo, hi]:
 //      [-1, 1] for blazepose-detector (MediaPipe pose detection), [0, 1] for every other net
-//      (pose/hand/face landmark nets, palm detector).
+//      (pose/hand/face landmark nets, palm detector); movenet-multipose (MoveNet MultiPose, an
+//      int32 input) takes [0, 255] rounded to integers.
 // The result is an N x N x 3 float32 tensor, NHWC with batch 1. The goldens are made by feeding
 // TFJS this exact tensor (tools/reference/make_goldens.sh dumps it with `mtc nn-run
 // --dump-input`), so resize differences between libraries never enter the comparison.
@@ -25,6 +26,7 @@ namespace nn {
 
 struct InputRange {
   float lo = 0.f, hi = 1.f;
+  bool integer = false;  // values rounded to the nearest integer (a net with an int32 input)
 };
 // The input range of a net by its model name (file stem, e.g. "blazepose-detector").
 InputRange input_range_for(const std::string& net_name);

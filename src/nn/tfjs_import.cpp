@@ -50,7 +50,9 @@ Status read_file(const std::string& path, uint64_t cap, std::vector<uint8_t>* ou
 
 class Converter {
  public:
-  Converter(std::string json_path, bool f16) : f16_(f16) { st_.path = std::move(json_path); }
+  Converter(std::string json_path, bool f16, std::string outputs) : f16_(f16), outputs_(std::move(outputs)) {
+    st_.path = std::move(json_path);
+  }
   Status run(const std::string& out_path, std::string* summary);
 
  private:
@@ -62,6 +64,7 @@ class Converter {
 
   tfjs::ImportState st_;  // path, weights, tensors and the graph being built
   bool f16_;
+  std::string outputs_;  // comma-separated tensor names; empty: the signature's outputs
   Json doc_;
   std::map<std::string, const Json*> nodes_;   // node by name
   std::map<std::string, Sym> syms_;            // converted nodes by name
@@ -232,8 +235,29 @@ Status Converter::build_graph() {
   }
   const Json* sig = doc_.find("signature");
   const Json* outs = sig ? sig->find("outputs") : nullptr;
+  const Json* ins = sig ? sig->find("inputs") : nullptr;
+  if (ins && ins->is_object() && ins->members().size() == 1) {
+    const Json* ts = ins->members()[0].second.find("tensorShape");
+    const Json* dims = ts ? ts->find("dim") : nullptr;
+    if (dims && dims->is_array())
+      for (const Json& d : dims->items()) {
+        const Json* sz = d.find("size");
+        int64_t v = -1;
+        st_.signature_input.push_back(sz && sz->as_int64(&v) && v > 0 && v <= (1 << 16) ? int(v) : -1);
+      }
+  }
   std::vector<std::pair<std::string, std::string>> sorted;  // tensor, signature key
-  if (outs && outs->is_object() && !outs->members().empty()) {
+  if (!outputs_.empty()) {
+    size_t a = 0;
+    while (a <= outputs_.size()) {
+      const size_t b = std::min(outputs_.find(',', a), outputs_.size());
+      const std::string t = outputs_.substr(a, b - a);
+      if (t.empty()) return Status::Error(st_.path + ": empty name in the output list '" + outputs_ + "'");
+      if (!nodes_.count(t.substr(0, t.find(':')))) return Status::Error(st_.path + ": no node '" + t + "' for an output");
+      sorted.emplace_back(t, t);
+      a = b + 1;
+    }
+  } else if (outs && outs->is_object() && !outs->members().empty()) {
     for (const auto& m : outs->members()) {
       const Json* tn = m.second.find("name");
       if (!tn || !tn->is_string()) return Status::Error(st_.path + ": signature output '" + m.first + "' has no name");
@@ -457,8 +481,9 @@ Status Converter::run(const std::string& out_path, std::string* summary) {
 
 }  // namespace
 
-Status convert_tfjs(const std::string& json_path, bool f16, const std::string& out_path, std::string* summary) {
-  Converter c(json_path, f16);
+Status convert_tfjs(const std::string& json_path, bool f16, const std::string& out_path, std::string* summary,
+                    const std::string& outputs) {
+  Converter c(json_path, f16, outputs);
   return c.run(out_path, summary);
 }
 

@@ -27,8 +27,13 @@ namespace mtc {
 namespace nn {
 
 // Converts JSON_PATH (+ its shards) into OUT_PATH. F16: store weights as float16 when exact.
-// SUMMARY (optional) receives "N ops, N values, N tensors (...)".
-Status convert_tfjs(const std::string& json_path, bool f16, const std::string& out_path, std::string* summary);
+// SUMMARY (optional) receives "N ops, N values, N tensors (...)". OUTPUTS (optional, comma-
+// separated tensor names): convert the graph up to these tensors instead of the signature's
+// outputs, each output named by its tensor (a net whose decoding the graph does with ops mtc
+// does not run, such as MoveNet MultiPose's top-k and gathers, is converted up to its heads and
+// decoded in C++).
+Status convert_tfjs(const std::string& json_path, bool f16, const std::string& out_path, std::string* summary,
+                    const std::string& outputs = std::string());
 
 }  // namespace nn
 }  // namespace mtc

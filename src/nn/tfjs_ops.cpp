@@ -213,9 +213,21 @@ Status convert_placeholder(OpContext& ctx, Sym& r) {
     if (!sz || !sz->as_int64(&v) || v == 0 || v < -1 || v > (1 << 16)) return ctx.err("bad placeholder dimension");
     shape.push_back(v < 0 ? 1 : int(v));  // batch -1 -> 1
   }
+  // unknown spatial dims (-1): the signature's input shape (MoveNet MultiPose: 256 x 256)
+  const std::vector<int>& sig = ctx.st->signature_input;
+  for (size_t k = 1; k < shape.size(); ++k) {
+    int64_t v;
+    if (dims->items()[k].find("size")->as_int64(&v) && v < 0) {
+      if (sig.size() != shape.size() || sig[k] <= 0) return ctx.err("input dimension unknown (-1) and not in the signature");
+      shape[k] = sig[k];
+    }
+  }
   const Json* dt = attr(ctx.node, "dtype");
   const Json* t = dt ? dt->find("type") : nullptr;
-  if (t && t->as_string() != "DT_FLOAT") return ctx.err("only float inputs are supported");
+  // DT_INT32 (MoveNet's image input): the net runs on floats, so the caller feeds the integer
+  // values as floats and the Cast to float that follows is dropped (convert_cast)
+  if (t && t->as_string() != "DT_FLOAT" && t->as_string() != "DT_INT32")
+    return ctx.err("only float and int32 inputs are supported");
   r.value = int(ctx.st->g.values.size());
   ctx.st->g.values.push_back(shape);
   ctx.st->g.inputs.push_back(nn::GraphIo{r.value, ctx.name, ctx.name});
@@ -422,11 +434,18 @@ Status convert_add_mul(OpContext& ctx, Sym& r) {
   if (in[0]->is_const && in[1]->is_const) {
     const ConstT& a = in[0]->c;
     const ConstT& b = in[1]->c;
-    if (a.is_int || b.is_int || !(a.shape == b.shape || b.numel() == 1 || a.numel() == 1))
+    if (a.is_int != b.is_int || !(a.shape == b.shape || b.numel() == 1 || a.numel() == 1))
       return ctx.err("folding this constant arithmetic is not supported");
     r.is_const = true;
     r.const_name = ctx.name;
     r.c = a.numel() >= b.numel() ? a : b;
+    if (a.is_int) {  // shape arithmetic (e.g. the output size of an upsampling: size * 2)
+      for (size_t k = 0; k < r.c.i.size(); ++k) {
+        const int64_t x = a.i[a.numel() == 1 ? 0 : k], y = b.i[b.numel() == 1 ? 0 : k];
+        r.c.i[k] = mul ? x * y : x + y;
+      }
+      return Status::Ok();
+    }
     for (size_t k = 0; k < r.c.f.size(); ++k) {
       const float x = a.f[a.numel() == 1 ? 0 : k], y = b.f[b.numel() == 1 ? 0 : k];
       r.c.f[k] = mul ? x * y : x + y;
@@ -445,6 +464,47 @@ Status convert_add_mul(OpContext& ctx, Sym& r) {
     }
     MTC_TRY(ctx.st->emit(o, {}, &r.value));
   }
+  return Status::Ok();
+}
+
+// Sub: activation minus a float constant becomes Add of the negated constant; two constants fold.
+Status convert_sub(OpContext& ctx, Sym& r) {
+  const std::vector<Sym*>& in = ctx.in;
+  MTC_TRY(ctx.need(2));
+  if (!in[1]->is_const) return ctx.err("only x - constant is supported");
+  if (in[1]->c.is_int) return ctx.err("int constant operand");
+  ConstT neg = in[1]->c;
+  for (float& v : neg.f) v = -v;
+  if (in[0]->is_const) {
+    const ConstT& a = in[0]->c;
+    if (a.is_int || !(a.shape == neg.shape || neg.numel() == 1 || a.numel() == 1))
+      return ctx.err("folding this constant arithmetic is not supported");
+    r.is_const = true;
+    r.const_name = ctx.name;
+    r.c = a.numel() >= neg.numel() ? a : neg;
+    for (size_t k = 0; k < r.c.f.size(); ++k) r.c.f[k] = a.f[a.numel() == 1 ? 0 : k] + neg.f[neg.numel() == 1 ? 0 : k];
+    return Status::Ok();
+  }
+  OpDesc o;
+  o.type = OpType::Add;
+  o.node = ctx.name;
+  o.in = {in[0]->value};
+  o.c = ctx.st->add_tensor(ctx.name + "/negated", neg);
+  MTC_TRY(ctx.st->emit(o, {}, &r.value));
+  return Status::Ok();
+}
+
+// Cast int32 -> float of an activation: the values already are floats (convert_placeholder).
+Status convert_cast(OpContext& ctx, Sym& r) {
+  MTC_TRY(ctx.need(1));
+  MTC_TRY(ctx.need_act(0));
+  const Json* src = attr(ctx.node, "SrcT");
+  const Json* dst = attr(ctx.node, "DstT");
+  const Json* st = src ? src->find("type") : nullptr;
+  const Json* dt = dst ? dst->find("type") : nullptr;
+  if (!st || !dt || st->as_string() != "DT_INT32" || dt->as_string() != "DT_FLOAT")
+    return ctx.err("only a Cast of an int32 input to float is supported");
+  r = *ctx.in[0];
   return Status::Ok();
 }
 
@@ -607,6 +667,8 @@ const OpEntry kOps[] = {
     {"AddV2", convert_add_mul},
     {"AddN", convert_add_n},
     {"Mul", convert_add_mul},
+    {"Sub", convert_sub},
+    {"Cast", convert_cast},
     {"Relu", convert_activation},
     {"Relu6", convert_activation},
     {"Prelu", convert_activation},

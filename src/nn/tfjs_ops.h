@@ -39,6 +39,7 @@ struct ImportState {
   std::map<std::string, ConstT> weights;  // weightsManifest entries by name
   std::map<std::string, ConstT> tensors;  // float weights referenced by ops, by tensor name
   GraphDesc g;                            // the graph being built
+  std::vector<int> signature_input;       // the signature's input shape (one input), for unknown placeholder dims
   std::vector<int64_t> tshape(const std::string& name) const;  // empty when NAME is no tensor
   std::string add_tensor(const std::string& name, const ConstT& c);
   // Appends OP with its output shape (DECLARED, or inferred by nn::infer_shape when empty);

@@ -7,6 +7,8 @@
 // `tiled`: detect_people_tiled with 2 tile rows, what capture::People runs) one line per
 // detection: `det FILE ours-PASS SCORE XMIN YMIN XMAX YMAX`, the box being the axis-aligned bounds
 // of the body net's alignment ROI (image px), i.e. where the detector says the whole body is.
+// And `ours-movenet`: MoveNet MultiPose through mtc's own forward pass and decoding
+// (measure::MoveNet, at the converted net's 256 x 256 input), its box.
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -14,6 +16,7 @@
 
 #include "io/image_codec.h"
 #include "measure/frontend.h"
+#include "measure/movenet.h"
 
 using namespace mtc;
 
@@ -28,6 +31,11 @@ int main(int argc, char** argv) {
   measure::Frontend fe;
   Status st = fe.init(opt, nullptr);
   if (!st.ok()) {
+    std::fprintf(stderr, "detect_list: %s\n", st.message().c_str());
+    return 1;
+  }
+  measure::MoveNet mn;
+  if (!(st = mn.init(opt.models_dir, nullptr)).ok()) {
     std::fprintf(stderr, "detect_list: %s\n", st.message().c_str());
     return 1;
   }
@@ -54,6 +62,15 @@ int main(int argc, char** argv) {
                     r.cx - hw, r.cy - hh, r.cx + hw, r.cy + hh);
       }
     }
+    measure::MoveNetPerson mp[measure::kMoveNetPeople];
+    int n = 0;
+    if (!(st = mn.detect(img, 0.f, mp, &n)).ok()) {
+      std::fprintf(stderr, "detect_list: %s: %s\n", argv[i], st.message().c_str());
+      return 1;
+    }
+    for (int d = 0; d < n; ++d)
+      std::printf("det %s ours-movenet %.4f %.1f %.1f %.1f %.1f\n", name.c_str(), mp[d].score, mp[d].xmin, mp[d].ymin,
+                  mp[d].xmax, mp[d].ymax);
   }
   return 0;
 }

@@ -2,7 +2,10 @@
 // input tensor written by `mtc nn-run --dump-input` (raw little-endian float32, NHWC, batch 1),
 // and writes the outputs as a golden text file (format below). Used by make_goldens.sh.
 //
-// usage: node run_tfjs.js MODELS_DIR NET INPUT.f32 IMAGE_NAME OUT.txt
+// usage: node run_tfjs.js MODELS_DIR NET INPUT.f32 IMAGE_NAME OUT.txt [TENSOR,TENSOR,..]
+//   TENSORs: write these graph tensors (named by tensor) instead of the signature outputs (a net
+//   mtc converts up to its heads: MoveNet MultiPose). A model with an int32 input is fed the
+//   input values as int32 (they must be integers: mtc rounds them, src/nn/preprocess.h).
 //
 // Golden format (one record per line, '#' lines are comments):
 //   golden net=<net> image=<image> tfjs=<version> backend=<backend>
@@ -64,7 +67,7 @@ function stats(d) {
 }
 
 async function main() {
-  const [modelsDir, net, inputPath, imageName, outPath] = process.argv.slice(2);
+  const [modelsDir, net, inputPath, imageName, outPath, tensorList] = process.argv.slice(2);
   if (!outPath) {
     console.error('usage: node run_tfjs.js MODELS_DIR NET INPUT.f32 IMAGE_NAME OUT.txt');
     process.exit(2);
@@ -77,19 +80,31 @@ async function main() {
   const sig = JSON.parse(fs.readFileSync(jsonPath, 'utf8')).signature;
   const model = await tf.loadGraphModel(localModel(jsonPath));
   const inSpec = model.inputs[0];
-  const shape = inSpec.shape.map((d) => (d < 0 ? 1 : d));
+  // unknown dims: batch 1, the others from the signature's input (MoveNet MultiPose: 256 x 256)
+  const sigIn = sig && sig.inputs ? Object.values(sig.inputs)[0] : null;
+  const sigDims = sigIn && sigIn.tensorShape ? sigIn.tensorShape.dim.map((d) => +d.size) : [];
+  const shape = inSpec.shape.map((d, k) => (d > 0 ? d : k > 0 && sigDims[k] > 0 ? sigDims[k] : 1));
   const count = shape.reduce((a, b) => a * b, 1);
   const raw = fs.readFileSync(inputPath);
   if (raw.length !== count * 4) throw new Error(`${inputPath}: ${raw.length} bytes, expected ${count * 4} for ${shape}`);
   const input = new Float32Array(count);
   for (let i = 0; i < count; i++) input[i] = raw.readFloatLE(4 * i);
-  const x = tf.tensor(input, shape, 'float32');
+  let x;
+  if (inSpec.dtype === 'int32') {
+    const ints = Int32Array.from(input);
+    for (let i = 0; i < count; i++) if (ints[i] !== input[i]) throw new Error(`${inputPath}: value ${input[i]} at ${i} is not an integer (int32 input)`);
+    x = tf.tensor(ints, shape, 'int32');
+  } else {
+    x = tf.tensor(input, shape, 'float32');
+  }
 
-  // Signature outputs, sorted by signature name; requested by tensor name.
-  const outs = Object.keys(sig.outputs).sort().map((key) => ({
-    key: key.replace(/:0$/, ''),
-    tensor: sig.outputs[key].name,
-  }));
+  // Signature outputs, sorted by signature name; requested by tensor name. Or the TENSORs given.
+  const outs = tensorList
+    ? tensorList.split(',').sort().map((t) => ({ key: t, tensor: t }))
+    : Object.keys(sig.outputs).sort().map((key) => ({
+      key: key.replace(/:0$/, ''),
+      tensor: sig.outputs[key].name,
+    }));
   const result = model.execute(x, outs.map((o) => o.tensor));
   const tensors = Array.isArray(result) ? result : [result];
 
