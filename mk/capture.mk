@@ -5,7 +5,7 @@
 #                   300 frames of franck.mp4 (ffmpeg -> Y4M pipe, --upper-body) into demo_out/
 #   make bench      adds bench-capture: end-to-end frames/s at 640x480, 1 and 2 threads
 CAPTURE_EXAMPLE := $(BUILD)/examples/capture_example
-CAPTURE_NETS := blazepose-detector-holistic blazepose-full handlandmark-full facemesh
+CAPTURE_NETS := blazepose-detector-holistic blazepose-full handlandmark-full facemesh movenet-multipose
 CAPTURE_MODELS := $(CAPTURE_NETS:%=models/%.mtcnet) models/body.mtcmodel
 TEST_PREREQS += $(MTC) $(CAPTURE_EXAMPLE) $(CAPTURE_MODELS)
 DEMO_TARGETS += demo-capture

@@ -266,7 +266,7 @@ TEST_CASE("People: the same results on 1 and 2 threads (a panning clip of two, s
   const std::string model = mtc_test::model_path("body.mtcmodel");
   REQUIRE(!model.empty());
   const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
-  const ImageU8 frames[3] = {img, shifted(img, 3), shifted(img, 6)};
+  const ImageU8 frames[3] = {img, shifted(img, -3), shifted(img, -6)};  // panning away from the right man's frame edge
   capture::CaptureOptions co = people_capture_options(model.substr(0, model.rfind('/')), true);
   co.track = true;
   co.face = false;  // keeps the test short; faces are per-person nets like the hands

@@ -52,6 +52,7 @@ Status Capture::init_(const CaptureOptions& opt, int width, int height, ThreadPo
   cam_ = PinholeCamera::default_for(width, height, opt.focal_px);
   measure::FrontendOptions fo;
   fo.models_dir = opt.models_dir;
+  fo.people_detector = opt.people_detector;
   fo.body_net = opt.body_net;
   fo.hands = opt.hands;
   fo.face = opt.face;

@@ -73,6 +73,7 @@ struct CaptureOptions {
   // Folder of the .mtcnet files and body.mtcmodel; nn::kEmbeddedDir ("embedded:", the default in
   // a make EMBED=1 build) reads the copies linked into the binary and opens no file.
   std::string models_dir = nn::default_models_dir();
+  std::string people_detector = "blazepose";  // measure::FrontendOptions::people_detector (capture/people.h)
   std::string body_net = "full";  // lite | full | heavy
   bool hands = true, face = true;
   bool upper_body = false;  // Section 4.5: torso and legs assumed to point down, legs ignored

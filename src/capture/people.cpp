@@ -84,6 +84,7 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
     return Status::Errorf("--max-people %d: expected 1 to %d", popt.max_people, kMaxPeopleSlots);
   opt_ = opt;
   opt_.plan_track_at_first_frame = false;  // the slots share the first one's stage-3 buffers
+  opt_.people_detector = popt.detector;     // loaded by the first slot only (the others never detect)
   popt_ = popt;
   width_ = width;
   height_ = height;
@@ -122,7 +123,13 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
   // 1. detection
   bool anyone = false;
   for (int s = 0; s < S; ++s) anyone = anyone || st_[size_t(s)].active;
-  if (still || frames_ % std::max(1, popt_.redetect_every) == 0 || lost_ || !anyone) {
+  // someone recently followed is out of sight (behind another person, or out of the frame):
+  // look for them every hidden_redetect_every frames, so that they are found soon after they
+  // reappear and their limbs are not left to the person in front
+  bool hidden = false;
+  for (int t = 0; t < ids_.track_count(); ++t) hidden = hidden || !ids_.track(t).visible;
+  const bool look = hidden && frames_ % std::max(1, popt_.hidden_redetect_every) == 0;
+  if (still || frames_ % std::max(1, popt_.redetect_every) == 0 || lost_ || !anyone || look) {
     int nd = 0;
     MTC_TRY(slot_[0]->detect_people_tiled(frame, popt_.min_detection, popt_.detect_tile_rows, dets_, measure::kMaxDetections, &nd)
                 .prepend("frame " + std::to_string(frame_index)));
@@ -173,6 +180,7 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
     MTC_TRY(st1[i]);
     Slot& sl = st_[size_t(run[i])];
     int visible = 0;
+    for (int c = 0; c < 4; ++c) sl.prev_box[c] = sl.box[c];
     if (!sl.fr.meas.body_found || !body_box(sl.fr.meas, sl.box, &visible)) {
       sl.active = false;
       lost_ = true;
@@ -180,16 +188,27 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
     }
     ++sl.age;
   }
-  // 3. one person, one body: duplicates (the slot whose person has the newer id gives way)
+  // 3. one person, one body: two slots on one person are one too many. The slot that stayed
+  // where it was keeps the person (its box overlapping its own box of the previous frame the
+  // most: the other one slid over from someone they hide or who hides them, its box jumping in
+  // place and size); a slot new this frame gives way to one followed before; then the older id.
   for (int a = 0; a < S; ++a)
     for (int b = 0; b < S; ++b) {
       Slot &sa = st_[size_t(a)], &sb = st_[size_t(b)];
       if (a == b || !sa.active || !sb.active) continue;
       if (iou(sa.box, sb.box) <= popt_.max_duplicate_iou && contained(sa.box, sb.box) <= popt_.max_duplicate_contained)
         continue;
-      const bool a_older = sa.id >= 0 && (sb.id < 0 || sa.id < sb.id || (sa.id == sb.id && a < b));
-      const bool b_older = sb.id >= 0 && (sa.id < 0 || sb.id < sa.id);
-      if (a_older || (!b_older && a < b)) sb.active = false;
+      const float ca = sa.age > 1 ? iou(sa.prev_box, sa.box) : -1.f, cb = sb.age > 1 ? iou(sb.prev_box, sb.box) : -1.f;
+      bool a_keeps;
+      if (ca != cb && std::fabs(ca - cb) > 0.05f) {
+        a_keeps = ca > cb;
+      } else {
+        const bool a_older = sa.id >= 0 && (sb.id < 0 || sa.id < sb.id || (sa.id == sb.id && a < b));
+        const bool b_older = sb.id >= 0 && (sa.id < 0 || sb.id < sa.id);
+        a_keeps = a_older || (!b_older && a < b);
+      }
+      (a_keeps ? sb : sa).active = false;
+      lost_ = true;  // the one given up may still be there, behind: look again next frame
     }
   // 4. identities
   int nobs = 0;
@@ -208,8 +227,9 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
     measure::person_histograms(frame, &o);
     obs_slot_[nobs++] = s;
   }
-  int ids[kMaxPeopleSlots];
-  MTC_TRY(ids_.update(obs_, nobs, time_s, ids));
+  int ids[kMaxPeopleSlots], hint[kMaxPeopleSlots];
+  for (int i = 0; i < nobs; ++i) hint[i] = st_[size_t(obs_slot_[i])].id;  // the person the slot followed
+  MTC_TRY(ids_.update(obs_, nobs, time_s, ids, hint));
   for (int i = 0; i < nobs; ++i) {
     Slot& sl = st_[size_t(obs_slot_[i])];
     if (sl.id >= 0 && ids[i] != sl.id) slot_[size_t(obs_slot_[i])]->restart_fit();

@@ -2,8 +2,8 @@
 // nets' weights, with identities kept across frames.
 //
 // Per frame:
-//   1. detection: on the first frame, every redetect_every frames, after a person is lost and
-//      while nobody is followed, the
+//   1. detection: on the first frame, every redetect_every frames (hidden_redetect_every while
+//      someone followed is out of sight), after a person is lost and while nobody is followed, the
 //      person detector's full set (measure::Frontend::detect_people, score >= min_detection);
 //      a detection whose alignment ROI lies on a person already followed is skipped, the others
 //      start a free slot at their ROI (most confident first), up to max_people; the rest are
@@ -12,7 +12,7 @@
 //      itself, so it cannot jump to someone else); a slot whose body net loses its person is freed.
 //   3. one person, one body: two slots on the same person (body boxes overlapping by more than
 //      max_duplicate_iou, or the smaller inside the other by more than max_duplicate_contained)
-//      keep the older id; a person whose body box is under min_person_px tall,
+//      keep the one whose box moved least since the previous frame (then the older id); a person whose body box is under min_person_px tall,
 //      or touches the frame edge with under half its landmarks visible, is not fitted.
 //   4. identities (measure::IdentityTracker): box, COCO keypoints and torso/leg colour; a slot
 //      whose id changes (someone else now) restarts stages 2-3 cold.
@@ -42,8 +42,10 @@ constexpr int kMaxPeopleSlots = 8;
 struct PeopleOptions {
   int max_people = 8;                   // 1..kMaxPeopleSlots
   int redetect_every = 10;              // frames between detector runs (video)
+  int hidden_redetect_every = 3;        // the same while someone followed is out of sight
   float min_detection = measure::kMinPeopleDetection;
   int detect_tile_rows = 2;             // detector tiles besides the whole frame (Frontend::detect_people_tiled)
+  std::string detector = "movenet";     // measure::FrontendOptions::people_detector: blazepose, movenet, both
   float max_duplicate_iou = 0.5f;
   float max_duplicate_contained = 0.7f;  // or the smaller body box lying this much inside the other
   float min_person_px = 48;             // body box height below which a person is not fitted
@@ -78,6 +80,7 @@ class People {
     int id = -1;     // identity of the person this slot follows (-1: not yet known)
     int age = 0;     // frames followed
     float box[4] = {};
+    float prev_box[4] = {};  // box of the previous frame (valid from age 2)
     FrontResult fr;
   };
   CaptureOptions opt_;

@@ -16,6 +16,7 @@
 #include "core/timing.h"
 #include "measure/decode.h"
 #include "measure/landmarks.h"
+#include "measure/movenet.h"
 #include "measure/roi.h"
 #include "measure/smoothing.h"
 
@@ -109,6 +110,8 @@ struct Frontend::Impl {
   bool spec_face_ok = false;
   Status task_status[4];
   bool seeded = false;  // seed_body_roi() since the last process()
+  MoveNet movenet;      // FrontendOptions::people_detector movenet / both
+  MoveNetPerson mn[kMoveNetPeople];
 };
 
 Frontend::Frontend() : impl_(new Impl) {}
@@ -150,6 +153,9 @@ Status Frontend::init(const FrontendOptions& opt, ThreadPool* pool) {
     MTC_TRY(m.face.output(pface, "output_faceflag", 1, &m.face_flag));
     MTC_TRY(m.face.net.drop_output("output_contours"));
   }
+  if (opt.people_detector != "blazepose" && opt.people_detector != "movenet" && opt.people_detector != "both")
+    return Status::Errorf("people detector '%s': expected blazepose, movenet or both", opt.people_detector.c_str());
+  if (opt.people_detector != "blazepose") MTC_TRY(m.movenet.init(opt.models_dir, pool));
   MTC_TRY(generate_anchors(pose_detector_anchor_options(), m.anchors, &m.num_anchors));
   if (m.num_anchors != 2254) return Status::Errorf("pose detector anchors: %d, expected 2254", m.num_anchors);
   reset();
@@ -163,6 +169,7 @@ Status Frontend::init_shared(const Frontend& src, ThreadPool* pool, bool with_de
   m.opt = o.opt;
   m.pool = pool;
   if (with_detector) MTC_TRY(m.det.replicate(o.det, pool));
+  if (with_detector && o.movenet.ready()) MTC_TRY(m.movenet.replicate(o.movenet, pool));
   MTC_TRY(m.body.replicate(o.body, pool));
   if (o.opt.hands)
     for (int side = 0; side < 2; ++side) MTC_TRY(m.hand[side].replicate(o.hand[side], pool));
@@ -319,6 +326,49 @@ Status run_face(Frontend::Impl& m, const ImageU8& img, const RotatedRect& roi, M
 
 }  // namespace
 
+PersonDetection detection_from_movenet(const MoveNetPerson& p) {
+  constexpr float kSeen = 0.127f;  // MoveNet's own keypoint threshold (measure/movenet.h)
+  PersonDetection d;
+  d.score = p.score;
+  const float bw = p.xmax - p.xmin, bh = p.ymax - p.ymin;
+  // face box: nose, eyes, ears (COCO 0-4)
+  float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
+  int nf = 0;
+  for (int k = 0; k <= 4; ++k) {
+    if (p.kp_score[k] <= kSeen) continue;
+    x0 = std::min(x0, p.kp[k].x), x1 = std::max(x1, p.kp[k].x);
+    y0 = std::min(y0, p.kp[k].y), y1 = std::max(y1, p.kp[k].y);
+    ++nf;
+  }
+  if (nf >= 2) {
+    const float side = std::max(1.5f * std::max(x1 - x0, y1 - y0), 0.1f * bh);
+    const float cx = 0.5f * (x0 + x1), cy = 0.5f * (y0 + y1);
+    d.xmin = cx - 0.5f * side, d.xmax = cx + 0.5f * side, d.ymin = cy - 0.5f * side, d.ymax = cy + 0.5f * side;
+  } else {
+    d.xmin = p.xmin, d.xmax = p.xmax, d.ymin = p.ymin, d.ymax = p.ymin + 0.2f * bh;
+  }
+  // body ROI: hip centre and a scale point towards the shoulders, from keypoints MoveNet is sure
+  // of (kSure; its keypoints on a man seen from behind in basketball1.png score 0.1-0.3 and put
+  // his hips 90 px low, which gave a ROI twice his size that the body net rejected); else the box
+  constexpr float kSure = 0.3f;
+  Vec2 hip{p.xmin + 0.5f * bw, p.ymin + 0.5f * bh};
+  float r = 0.55f * std::max(bw, bh);
+  if (p.kp_score[11] >= kSure && p.kp_score[12] >= kSure) {
+    hip = {0.5f * (p.kp[11].x + p.kp[12].x), 0.5f * (p.kp[11].y + p.kp[12].y)};
+    r = 0.5f * bh;
+    for (int k = 0; k < kMoveNetKeypoints; ++k)
+      if (p.kp_score[k] >= kSure) r = std::max(r, 1.1f * std::hypot(p.kp[k].x - hip.x, p.kp[k].y - hip.y));
+  }
+  Vec2 up{0.f, -1.f};
+  if (p.kp_score[5] >= kSure && p.kp_score[6] >= kSure) {
+    const float ux = 0.5f * (p.kp[5].x + p.kp[6].x) - hip.x, uy = 0.5f * (p.kp[5].y + p.kp[6].y) - hip.y;
+    const float l = std::hypot(ux, uy);
+    if (l > 1e-3f) up = {ux / l, uy / l};
+  }
+  d.roi = body_roi_from_alignment(hip, {hip.x + r * up.x, hip.y + r * up.y});
+  return d;
+}
+
 bool same_face(const PersonDetection& a, const PersonDetection& b) {
   const float ix = std::min(a.xmax, b.xmax) - std::max(a.xmin, b.xmin);
   const float iy = std::min(a.ymax, b.ymax) - std::max(a.ymin, b.ymin);
@@ -339,13 +389,25 @@ Status Frontend::detect_people_tiled(const ImageU8& img, float min_score, int ti
   if (img.channels() != 3 || img.empty())
     return Status::Errorf("detect_people: expected an RGB8 image, got %dx%dx%d", img.width(), img.height(),
                           img.channels());
-  MTC_TRY(detect_all(*impl_, img, letterbox_affine(img.width(), img.height(), 224, 224), min_score, out, capacity, n));
-  if (tile_rows < 1) return Status::Ok();
+  Impl& m = *impl_;
+  int count = 0;
+  if (m.opt.people_detector != "blazepose") {
+    if (!m.movenet.ready()) return Status::Error("detect_people: no MoveNet here (init_shared without the detector)");
+    int nm = 0;
+    MTC_TRY(m.movenet.detect(img, min_score, m.mn, &nm));
+    for (int i = 0; i < nm && count < capacity; ++i) out[count++] = detection_from_movenet(m.mn[i]);
+    if (m.opt.people_detector == "movenet") {
+      *n = count;
+      return Status::Ok();
+    }
+  }
+  MTC_TRY(detect_all(m, img, letterbox_affine(img.width(), img.height(), 224, 224), min_score, out, capacity, &count));
+  *n = count;
+  if (tile_rows < 1 && m.opt.people_detector == "blazepose") return Status::Ok();
   // Square tiles of side T = 2H / (tile_rows + 1) (half-overlapping rows), columns spaced alike.
   const int W = img.width(), H = img.height();
   const float T = std::min(2.f * float(H) / float(tile_rows + 1), float(std::min(W, H)));
   const int cols = std::max(1, int(std::ceil((float(W) - T) / (0.5f * T))) + 1);
-  int count = *n;
   for (int r = 0; r < tile_rows; ++r)
     for (int c = 0; c < cols; ++c) {
       Affine2 A;  // p_img = p_tensor * T / 224 + origin
@@ -353,7 +415,7 @@ Status Frontend::detect_people_tiled(const ImageU8& img, float min_score, int ti
       A.c = cols > 1 ? (float(W) - T) * float(c) / float(cols - 1) : 0.5f * (float(W) - T);
       A.f = tile_rows > 1 ? (float(H) - T) * float(r) / float(tile_rows - 1) : 0.5f * (float(H) - T);
       const int before = count;
-      MTC_TRY(detect_all(*impl_, img, A, min_score, out, capacity, &count));
+      MTC_TRY(detect_all(m, img, A, min_score, out, capacity, &count));
       // a person the tile cuts (body ROI reaching beyond the tile by more than a tenth of it) is
       // left to the whole-frame pass or the tile that holds them
       int k = before;

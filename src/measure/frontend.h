@@ -51,6 +51,11 @@ struct FrontendOptions {
                                     // 0 = Holistic's single pass on a still (right for its detector)
   int refine_part_roi = 1;          // same for a fresh (body-derived) hand or face ROI
   float min_detection = 0.5f;       // detector score
+  // The detector of detect_people_tiled (several people): "blazepose" (the person detector
+  // above, on the frame and on tiles), "movenet" (MoveNet MultiPose on the whole frame,
+  // models/movenet-multipose.mtcnet, measure/movenet.h: up to 6 people) or "both" (the union,
+  // one detection per person). "movenet" and "both" load MoveNet at init; process() never uses it.
+  std::string people_detector = "blazepose";
   float min_tracking = 0.5f;        // body pose flag
   float min_hand_flag = 0.5f;
   float min_face_flag = 0.5f;
@@ -92,6 +97,16 @@ struct PersonDetection {
 // overlap by most of their size, but faces apart.
 bool same_face(const PersonDetection& a, const PersonDetection& b);
 
+struct MoveNetPerson;
+// A MoveNet person (image px) as a detection: the box is the face's (the square around the
+// nose, eyes and ears that MoveNet sees, side 1.5 times their extent and at least a tenth of the
+// body's; without them, the top fifth of the person's box), so that same_face() compares like
+// with like; the body ROI is the BlazePose alignment rule's (body_roi_from_alignment) with the
+// hip centre and a scale point at the distance of the farthest keypoint (times 1.1, at least
+// half the box height), towards the shoulders, from keypoints scoring 0.3 or more; without both
+// hips that sure, the box centre and 0.55 times the box's longer side.
+PersonDetection detection_from_movenet(const MoveNetPerson& p);
+
 class Frontend {
  public:
   Frontend();
@@ -119,6 +134,8 @@ class Frontend {
   // pixels; a tile enlarges it (TILE_ROWS + 1) / 2 times. A tile's detection whose body ROI the
   // tile cuts is dropped (a tile sees part of a large person); a detection whose face box is the
   // same as a more confident one's (same_face) is that person; OUT most confident first.
+  // FrontendOptions::people_detector "movenet": MoveNet's people instead (detection_from_movenet;
+  // TILE_ROWS unused); "both": MoveNet's and the person detector's, merged as above.
   Status detect_people_tiled(const ImageU8& frame, float min_score, int tile_rows, PersonDetection* out, int capacity,
                              int* n);
   // The next process() starts its body from ROI as if it had been tracked from the previous

@@ -23,6 +23,21 @@ float area(const PersonObservation& o) {
 }
 Vec2 centre(const PersonObservation& o) { return {0.5f * (o.xmin + o.xmax), 0.5f * (o.ymin + o.ymax)}; }
 
+// How far the person moved from A to B: the mean motion of the shoulders and hips both see (the
+// box centre of the landmarks jumps with every arm swing: 17 to 470 px/s between two frames of a
+// steady walker), the box centre's when they share none.
+Vec2 motion(const PersonObservation& a, const PersonObservation& b) {
+  static const int kTorso[4] = {kCocoLeftShoulder, kCocoRightShoulder, kCocoLeftHip, kCocoRightHip};
+  float x = 0, y = 0;
+  int n = 0;
+  for (int k : kTorso)
+    if (a.kp_vis[k] >= kMinKeypointVis && b.kp_vis[k] >= kMinKeypointVis)
+      x += b.kp[k].x - a.kp[k].x, y += b.kp[k].y - a.kp[k].y, ++n;
+  if (n) return {x / n, y / n};
+  const Vec2 ca = centre(a), cb = centre(b);
+  return {cb.x - ca.x, cb.y - ca.y};
+}
+
 // O moved by (DX, DY): box and keypoints.
 PersonObservation shifted(const PersonObservation& o, float dx, float dy) {
   PersonObservation s = o;
@@ -212,7 +227,7 @@ void IdentityTracker::reset() {
   count_ = 0;
 }
 
-Status IdentityTracker::update(const PersonObservation* obs, int n, double time_s, int* ids) {
+Status IdentityTracker::update(const PersonObservation* obs, int n, double time_s, int* ids, const int* hint) {
   if (n < 0 || n > kMaxObservations)
     return Status::Errorf("identity: %d observations in one frame, at most %d", n, kMaxObservations);
   for (int i = 0; i < n; ++i) ids[i] = -1;
@@ -250,14 +265,34 @@ Status IdentityTracker::update(const PersonObservation* obs, int n, double time_
       const bool gate = iou >= opt_.min_iou || oks >= opt_.min_oks ||
                         (app >= opt_.min_reid_appearance && dist <= opt_.reid_radius * hgt);
       if (!gate) continue;
-      const float score = (opt_.w_iou * iou + opt_.w_oks * oks + opt_.w_app * app) / wsum;
+      const float score = (opt_.w_iou * iou + opt_.w_oks * oks + opt_.w_app * app) / wsum +
+                          (hint && hint[o] >= 0 && hint[o] == tr.id ? opt_.w_hint : 0.f);
       if (score >= opt_.min_score) cost[t][o] = 1.f - score;
     }
   }
+  // Matching cascade: the tracks seen in the previous update first, then the hidden ones for
+  // the observations left (a person who has just gone behind another must not take the front
+  // person's observation from that person's own track, however near the hidden one's prediction).
   int track_of_obs[kMaxObservations];
+  for (int o = 0; o < kMaxObservations; ++o) track_of_obs[o] = -1;
   bool obs_matched[kMaxObservations] = {};
   bool track_matched[kMaxPeople] = {};
-  if (k > 0) hungarian(cost, k, track_of_obs);
+  if (k > 0) {
+    float stage[kMaxObservations][kMaxObservations];
+    int row_of_col[kMaxObservations];
+    for (int pass = 0; pass < 2; ++pass) {
+      for (int t = 0; t < k; ++t)
+        for (int o = 0; o < k; ++o) {
+          const bool in_pass = t < count_ && tracks_[t].visible == (pass == 0) && o < n && track_of_obs[o] < 0;
+          stage[t][o] = in_pass ? cost[t][o] : kNoMatch;
+        }
+      hungarian(stage, k, row_of_col);
+      for (int o = 0; o < n; ++o) {
+        const int t = row_of_col[o];
+        if (track_of_obs[o] < 0 && t >= 0 && t < count_ && stage[t][o] < kNoMatch) track_of_obs[o] = t;
+      }
+    }
+  }
 
   // 3. matched pairs update their track
   for (int o = 0; o < n; ++o) {
@@ -265,9 +300,9 @@ Status IdentityTracker::update(const PersonObservation* obs, int n, double time_
     if (t < 0 || t >= count_ || cost[t][o] >= kNoMatch) continue;
     IdTrack& tr = tracks_[t];
     const double dt = time_s - tr.last_seen_s;
-    const Vec2 c0 = centre(tr.last), c1 = centre(obs[o]);
+    const Vec2 d = motion(tr.last, obs[o]);
     if (dt > 0) {
-      const float vx = float((c1.x - c0.x) / dt), vy = float((c1.y - c0.y) / dt);
+      const float vx = float(d.x / dt), vy = float(d.y / dt);
       const float a = tr.hits <= 1 ? 1.f : opt_.velocity_smoothing;
       tr.vx = a * vx + (1 - a) * tr.vx;
       tr.vy = a * vy + (1 - a) * tr.vy;

@@ -9,7 +9,11 @@
 // time since it was last seen, OKS is the COCO keypoint similarity (per-keypoint constants of
 // COCO's evaluation, scale s^2 = box area), and appearance is the mean Bhattacharyya coefficient
 // of the torso and leg colour histograms. The assignment maximising the summed score over gated
-// pairs is found exactly (Hungarian method); a pair scoring under min_score stays unmatched.
+// pairs is found exactly (Hungarian method), first between the tracks seen in the previous
+// update and the observations, then between the hidden tracks and the observations left (a
+// matching cascade: someone who has just gone behind another person cannot take that person's
+// observation); a pair scoring under min_score stays unmatched. The velocity is that of the
+// shoulders and hips (the box centre when the two observations share none of them).
 // Gate: IoU >= min_iou, or OKS >= min_oks, or (after a gap, re-identification) appearance >=
 // min_reid_appearance with the centres at most reid_radius box heights apart (the observation's
 // centre from the predicted or the last seen one, whichever is nearer). Velocities are clamped to
@@ -59,6 +63,7 @@ struct IdentityOptions {
   float velocity_smoothing = 0.5f;  // weight of the newest velocity in its running mean
   float max_speed = 2.f;            // box heights per second the velocity is clamped to
   float appearance_smoothing = 0.3f;  // weight of the newest histogram in the track's model
+  float w_hint = 0.2f;              // added to the score of the pair (an observation, the track it continues)
 };
 
 // Per-track state (read-only to callers, for overlays and tests).
@@ -78,7 +83,10 @@ class IdentityTracker {
   void reset();
   // Matches the N observations of the frame at TIME_S (seconds, non-decreasing) to the tracks;
   // IDS[i] receives observation i's id (-1: not followed, capacity). N <= kMaxPeople * 4.
-  Status update(const PersonObservation* obs, int n, double time_s, int* ids);
+  // HINT (optional): HINT[i] = the id observation i's source followed in the previous frame (a
+  // person's ROI tracked from frame to frame), -1 none; that pair's score gets w_hint more, so
+  // the tracker's own continuity counts as evidence (it still loses to a clearly better pair).
+  Status update(const PersonObservation* obs, int n, double time_s, int* ids, const int* hint = nullptr);
   int track_count() const { return count_; }
   const IdTrack& track(int i) const { return tracks_[i]; }
   int next_id() const { return next_id_; }

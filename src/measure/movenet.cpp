@@ -113,6 +113,13 @@ Status MoveNet::init(const std::string& models_dir, ThreadPool* pool) {
   return Status::Ok();
 }
 
+Status MoveNet::replicate(const MoveNet& src, ThreadPool* pool) {
+  if (!src.ready()) return Status::Error("movenet: replicate() of a MoveNet that was not initialised");
+  MTC_TRY(src.net_.replicate(pool, &net_));
+  for (int h = 0; h < 6; ++h) out_[h] = src.out_[h];
+  return Status::Ok();
+}
+
 Status MoveNet::decode(MoveNetPerson out[kMoveNetPeople]) const {
   const std::vector<int>& s = net_.output_shape(out_[0]);
   const int h = s[1], w = s[2];

@@ -55,6 +55,8 @@ class MoveNet {
  public:
   // Loads MODELS_DIR/movenet-multipose.mtcnet (start-up; allocates). POOL may be null.
   Status init(const std::string& models_dir, ThreadPool* pool);
+  // A second instance of SRC (initialised): its own arena, the weights shared (nn::Net::replicate).
+  Status replicate(const MoveNet& src, ThreadPool* pool);
   bool ready() const { return net_.input_count() == 1; }
   // FRAME (RGB8) scaled so that its longer side fills the net's input, top-left aligned and
   // padded with black (as the TFJS peer of tools/people_eval feeds it), values rounded to

@@ -2,7 +2,8 @@
 // `make eval-people` (mk/people.mk) runs it.
 //
 //   people_eval --bvh 01_03.bvh --background IMG [--models DIR] [--scene cross|three]
-//               [--frames N] [--threads T] [--write DIR] [--no-capture] [--verbose]
+//               [--frames N] [--threads T] [--detector blazepose|movenet|both] [--seed S] [--write DIR]
+//               [--no-capture] [--verbose]
 //     Renders 2 (cross) or 3 (three) copies of the textured body model of tools/track_eval (its
 //     atlas painter and CMU retarget, the same translation unit) moving through the CMU clip in
 //     front of a real photo, in one mesh so that they occlude one another (one texture for all:
@@ -42,8 +43,9 @@ struct Body {
 };
 
 int people_eval(int argc, char** argv) {
-  std::string bvh_path, bg_path, models = "models", scene = "cross", write_dir;
+  std::string bvh_path, bg_path, models = "models", scene = "cross", write_dir, detector = capture::PeopleOptions().detector;
   int frames = 40, threads = 2;
+  uint64_t seed = 0;
   bool verbose = false, no_capture = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -60,6 +62,8 @@ int people_eval(int argc, char** argv) {
     else if (a == "--scene") scene = v;
     else if (a == "--write") write_dir = v;
     else if (a == "--frames") frames = std::atoi(v);
+    else if (a == "--detector") detector = v;
+    else if (a == "--seed") seed = std::strtoull(v, nullptr, 10);
     else if (a == "--threads") threads = std::atoi(v);
     else return fail("unknown option " + a);
   }
@@ -70,6 +74,21 @@ int people_eval(int argc, char** argv) {
   std::vector<Body> bodies = {{-1.3, 1.3, 4.0, 30}, {1.3, -1.3, 5.0, 60}};
   if (scene == "three") bodies.push_back({-1.9, -1.9, 4.5, 150});
   const int K = int(bodies.size());
+  // --seed S > 0: the same scene with every body's path, depth and heading moved at random
+  // (start and end x +-0.4 m, depth +-0.5 m, yaw +-40 degrees; the standing body stays put) and
+  // the clip entered at a random frame (0-80 output frames in); seed 0 is the scene as above
+  int clip_start = 0;
+  if (seed) {
+    Prng rng(seed);
+    for (Body& b : bodies) {
+      const bool standing = b.x0 == b.x1;
+      b.x0 += rng.uniform(-0.4, 0.4);
+      b.x1 = standing ? b.x0 : b.x1 + rng.uniform(-0.4, 0.4);
+      b.z += rng.uniform(-0.5, 0.5);
+      b.yaw += rng.uniform(-40, 40);
+    }
+    clip_start = int(rng.below(81));
+  }
 
   M::BodyModel model;
   Status st = M::BodyModel::load_file(models + "/body.mtcmodel", &model);
@@ -81,8 +100,12 @@ int people_eval(int argc, char** argv) {
   wt::Bvh bvh;
   if (!(st = wt::bvh_read(ss.str(), bvh_path, &bvh)).ok()) return fail(st.message());
   std::vector<Motion> motion(static_cast<size_t>(K));
-  for (int k = 0; k < K; ++k)
-    if (!(st = retarget(bvh, model, 4, frames, bodies[size_t(k)].yaw, &motion[size_t(k)])).ok()) return fail(st.message());
+  for (int k = 0; k < K; ++k) {
+    Motion& mo = motion[size_t(k)];
+    if (!(st = retarget(bvh, model, 4, clip_start + frames, bodies[size_t(k)].yaw, &mo)).ok()) return fail(st.message());
+    mo.frames.erase(mo.frames.begin(), mo.frames.begin() + std::min<size_t>(size_t(clip_start), mo.frames.size()));
+    if (mo.frames.size() < 3) return fail("--seed: the clip is too short for this start");
+  }
   const int N = int(motion[0].frames.size());
   for (int k = 0; k < K; ++k)  // the clip in place (retarget removed its drift), moved along x
     for (int f = 0; f < N; ++f) {
@@ -186,6 +209,7 @@ int people_eval(int argc, char** argv) {
   capture::People people;
   capture::PeopleOptions po;
   po.max_people = 4;
+  po.detector = detector;
   if (!(st = people.init(co, po, W, H, &pool)).ok()) return fail(st.message());
   capture::PersonFrame pf[capture::kMaxPeopleSlots];
   long eligible = 0, found = 0, fitted = 0, matched_fits = 0, idsw = 0, mixed = 0, mixed_of = 0;
@@ -262,8 +286,8 @@ int people_eval(int argc, char** argv) {
   std::printf("  MPJPE (root-aligned, 22 body joints, mm):");
   for (int k = 0; k < K; ++k)
     std::printf(" body %d %.1f (%ld frames)", k, mp_n[size_t(k)] ? mpjpe[size_t(k)] / mp_n[size_t(k)] : 0.0, mp_n[size_t(k)]);
-  std::printf("\nRESULT people_eval scene=%s recall=%.3f precision=%.3f idsw=%ld mixed=%ld", scene.c_str(), recall,
-              precision, idsw, mixed);
+  std::printf("\nRESULT people_eval scene=%s seed=%llu recall=%.3f precision=%.3f idsw=%ld mixed=%ld", scene.c_str(),
+              (unsigned long long)seed, recall, precision, idsw, mixed);
   for (int k = 0; k < K; ++k) std::printf(" mpjpe%d=%.1f", k, mp_n[size_t(k)] ? mpjpe[size_t(k)] / mp_n[size_t(k)] : 0.0);
   std::printf("\n");
   return 0;
