@@ -5,7 +5,8 @@
 //               [--frames N] [--threads T] [--detector blazepose|movenet|both] [--seed S] [--write DIR]
 //               [--no-capture] [--verbose]
 //     Renders 2 (cross) or 3 (three) copies of the textured body model of tools/track_eval (its
-//     atlas painter and CMU retarget, the same translation unit) moving through the CMU clip in
+//     scene setup, load_scene / scene_texture / scene_background, and CMU retarget: the same
+//     translation unit) moving through the CMU clip in
 //     front of a real photo, in one mesh so that they occlude one another (one texture for all:
 //     their clothes do not tell them apart): body 0 walks left to
 //     right at 4 m, body 1 right to left at 5 m, crossing behind body 0 mid-clip; body 2 (three)
@@ -91,14 +92,9 @@ int people_eval(int argc, char** argv) {
   }
 
   M::BodyModel model;
-  Status st = M::BodyModel::load_file(models + "/body.mtcmodel", &model);
-  if (!st.ok()) return fail(st.message());
-  std::ifstream bf(bvh_path);
-  if (!bf) return fail(bvh_path + ": cannot open");
-  std::stringstream ss;
-  ss << bf.rdbuf();
   wt::Bvh bvh;
-  if (!(st = wt::bvh_read(ss.str(), bvh_path, &bvh)).ok()) return fail(st.message());
+  Status st = load_scene(models, bvh_path, &model, &bvh);
+  if (!st.ok()) return fail(st.message());
   std::vector<Motion> motion(static_cast<size_t>(K));
   for (int k = 0; k < K; ++k) {
     Motion& mo = motion[size_t(k)];
@@ -116,34 +112,15 @@ int people_eval(int argc, char** argv) {
     }
 
   // one mesh of K copies (shared texture): the rasterizer resolves who hides whom
-  const int V = model.num_vertices(), T = model.num_triangles(), U = model.num_uvs();
-  std::vector<int32_t> tris(size_t(K) * T * 3), tuv(size_t(K) * T * 3);
-  std::vector<float> uvd(2 * size_t(U) * K);
-  for (int k = 0; k < K; ++k) {
-    for (int i = 0; i < 3 * T; ++i) {
-      tris[size_t(k) * 3 * T + i] = model.triangles()[i] + k * V;
-      tuv[size_t(k) * 3 * T + i] = model.triangle_uvs()[i] + k * U;
-    }
-    for (int i = 0; i < U; ++i) {
-      uvd[2 * (size_t(k) * U + i)] = model.uvs()[2 * i];
-      uvd[2 * (size_t(k) * U + i) + 1] = 1.0f - model.uvs()[2 * i + 1];
-    }
-  }
+  const int V = model.num_vertices(), T = model.num_triangles();
   const PinholeCamera cam = PinholeCamera::default_for(W, H);
+  SceneMesh mesh;
   render::TextureMapper mapper;
-  if (!(st = mapper.init(1024, 1024, 3, K * T, tris.data(), K * V, render::UvView{uvd.data(), K * U, tuv.data()})).ok())
-    return fail(st.message());
   render::TextureAtlas atlas;
-  mapper.make_atlas(&atlas);
-  paint_atlas(model, std::vector<float>(uvd.begin(), uvd.begin() + 2 * size_t(U)), &atlas);
-  ImageU8 photo, bg(W, H, 3);
-  if (!(st = io::read_image(bg_path, &photo)).ok()) return fail(st.message());
-  for (int y = 0; y < H; ++y)
-    for (int x = 0; x < W; ++x) {
-      float c[3];
-      render::sample_bilinear(photo, (x + 0.5) * photo.width() / W, (y + 0.5) * photo.height() / H, c);
-      for (int k = 0; k < 3; ++k) bg.at(x, y, k) = uint8_t(std::clamp(c[std::min(k, photo.channels() - 1)], 0.f, 255.f));
-    }
+  if (!(st = scene_texture(model, K, &mesh, &mapper, &atlas)).ok()) return fail(st.message());
+  const std::vector<int32_t>& tris = mesh.tris;
+  ImageU8 bg;
+  if (!(st = scene_background(bg_path, W, H, &bg)).ok()) return fail(st.message());
   M::Evaluator ev;
   render::Rasterizer raster, alone;
   if (!(st = ev.init(&model)).ok() || !(st = raster.init(W, H, K * V)).ok() || !(st = alone.init(W, H, V)).ok())

@@ -151,6 +151,62 @@ void paint_atlas(const M::BodyModel& m, const std::vector<float>& uv_down, rende
   atlas->num_valid = W * H;
 }
 
+// ------------------------------------------------------------------ scene setup (track_eval and people_eval)
+
+// The body model of MODELS/body.mtcmodel and the BVH clip BVH_PATH.
+Status load_scene(const std::string& models, const std::string& bvh_path, M::BodyModel* model, wt::Bvh* bvh) {
+  MTC_TRY(M::BodyModel::load_file(models + "/body.mtcmodel", model));
+  std::ifstream bf(bvh_path);
+  if (!bf) return Status::Error(bvh_path + ": cannot open");
+  std::stringstream ss;
+  ss << bf.rdbuf();
+  return wt::bvh_read(ss.str(), bvh_path, bvh);
+}
+
+// The photo BG_PATH resampled (bilinear) to W x H RGB.
+Status scene_background(const std::string& bg_path, int W, int H, ImageU8* bg) {
+  ImageU8 photo;
+  MTC_TRY(io::read_image(bg_path, &photo));
+  bg->reset(W, H, 3);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      float c[3];
+      render::sample_bilinear(photo, (x + 0.5) * photo.width() / W, (y + 0.5) * photo.height() / H, c);
+      for (int k = 0; k < 3; ++k) bg->at(x, y, k) = uint8_t(std::clamp(c[std::min(k, photo.channels() - 1)], 0.f, 255.f));
+    }
+  return Status::Ok();
+}
+
+// K copies of the textured body in one mesh (copy k's vertices at k * V, one shared painted
+// atlas, so the copies look alike): triangles, UV triangles and V-flipped UVs, the mapper over
+// them and the atlas.
+struct SceneMesh {
+  std::vector<int32_t> tris, tuv;
+  std::vector<float> uvd;
+};
+Status scene_texture(const M::BodyModel& model, int K, SceneMesh* mesh, render::TextureMapper* mapper,
+                     render::TextureAtlas* atlas) {
+  const int V = model.num_vertices(), T = model.num_triangles(), U = model.num_uvs();
+  mesh->tris.assign(size_t(K) * T * 3, 0);
+  mesh->tuv.assign(size_t(K) * T * 3, 0);
+  mesh->uvd.assign(2 * size_t(U) * K, 0.f);
+  for (int k = 0; k < K; ++k) {
+    for (int i = 0; i < 3 * T; ++i) {
+      mesh->tris[size_t(k) * 3 * T + i] = model.triangles()[i] + k * V;
+      mesh->tuv[size_t(k) * 3 * T + i] = model.triangle_uvs()[i] + k * U;
+    }
+    for (int i = 0; i < U; ++i) {
+      mesh->uvd[2 * (size_t(k) * U + i)] = model.uvs()[2 * i];
+      mesh->uvd[2 * (size_t(k) * U + i) + 1] = 1.0f - model.uvs()[2 * i + 1];
+    }
+  }
+  MTC_TRY(mapper->init(1024, 1024, 3, K * T, mesh->tris.data(), K * V,
+                       render::UvView{mesh->uvd.data(), K * U, mesh->tuv.data()}));
+  mapper->make_atlas(atlas);
+  paint_atlas(model, std::vector<float>(mesh->uvd.begin(), mesh->uvd.begin() + 2 * size_t(U)), atlas);
+  return Status::Ok();
+}
+
 // ------------------------------------------------------------------ synthetic measurements
 // Noisy stage-2 measurements of Ψ in LAYOUT (see the header comment for the noise model).
 void measure_gt(fit::ModelSource& src, const PinholeCamera& cam, const M::Params& p, Prng& rng, fit::FitFrame* f) {
@@ -379,38 +435,21 @@ int run_synth(int argc, char** argv) {
   if (frames < 3 || step < 1 || threads < 1) return fail("bad --frames / --step / --threads");
 
   M::BodyModel model;
-  Status st = M::BodyModel::load_file(models + "/body.mtcmodel", &model);
-  if (!st.ok()) return fail(st.message());
-  std::ifstream bf(bvh_path);
-  if (!bf) return fail(bvh_path + ": cannot open");
-  std::stringstream ss;
-  ss << bf.rdbuf();
   wt::Bvh bvh;
-  if (!(st = wt::bvh_read(ss.str(), bvh_path, &bvh)).ok()) return fail(st.message());
+  Status st = load_scene(models, bvh_path, &model, &bvh);
+  if (!st.ok()) return fail(st.message());
   Motion motion;
   if (!(st = retarget(bvh, model, step, frames, yaw, &motion)).ok()) return fail(st.message());
   const int N = int(motion.frames.size());
 
   // renderer: atlas, background, camera (the capture's default: f = max(W, H))
   const PinholeCamera cam = PinholeCamera::default_for(W, H);
-  std::vector<float> uvd(2 * size_t(model.num_uvs()));
-  for (int i = 0; i < model.num_uvs(); ++i) uvd[2 * i] = model.uvs()[2 * i], uvd[2 * i + 1] = 1.0f - model.uvs()[2 * i + 1];
+  SceneMesh mesh;
   render::TextureMapper mapper;
-  if (!(st = mapper.init(1024, 1024, 3, model.num_triangles(), model.triangles(), model.num_vertices(),
-                         render::UvView{uvd.data(), model.num_uvs(), model.triangle_uvs()}))
-           .ok())
-    return fail(st.message());
   render::TextureAtlas atlas;
-  mapper.make_atlas(&atlas);
-  paint_atlas(model, uvd, &atlas);
-  ImageU8 photo, bg(W, H, 3);
-  if (!(st = io::read_image(bg_path, &photo)).ok()) return fail(st.message());
-  for (int y = 0; y < H; ++y)
-    for (int x = 0; x < W; ++x) {
-      float c[3];
-      render::sample_bilinear(photo, (x + 0.5) * photo.width() / W, (y + 0.5) * photo.height() / H, c);
-      for (int k = 0; k < 3; ++k) bg.at(x, y, k) = uint8_t(std::clamp(c[std::min(k, photo.channels() - 1)], 0.f, 255.f));
-    }
+  if (!(st = scene_texture(model, 1, &mesh, &mapper, &atlas)).ok()) return fail(st.message());
+  ImageU8 bg;
+  if (!(st = scene_background(bg_path, W, H, &bg)).ok()) return fail(st.message());
   M::Evaluator ev;
   render::Rasterizer raster;
   if (!(st = ev.init(&model)).ok() || !(st = raster.init(W, H, model.num_vertices())).ok()) return fail(st.message());
