@@ -96,6 +96,49 @@ TEST_CASE("two people crossing keep their ids; ids never swap") {
   CHECK(tr.next_id() == 2);
 }
 
+TEST_CASE("one person goes behind another: the observation left is the front person's, whoever is nearer") {
+  // A (front) walks right, B walks left; same clothes. Both seen at frame 0; from frame 1 only A
+  // is observed (B is behind A), at a position that B's own prediction reaches as well as A's.
+  // The matching cascade gives it to A, the track seen in the previous update; B stays hidden.
+  IdentityTracker tr;
+  int ids[2];
+  PersonObservation both[2] = {person(200, 50, 200, 5, 9), person(280, 50, 200, 5, 9)};
+  REQUIRE(tr.update(both, 2, 0.0, ids).ok());
+  const int id_a = ids[0], id_b = ids[1];
+  REQUIRE(id_a != id_b);
+  // frame 1: both still seen (B now overlapping A), so both tracks count as seen
+  PersonObservation f1[2] = {person(208, 50, 200, 5, 9), person(250, 50, 200, 5, 9)};
+  REQUIRE(tr.update(f1, 2, 1 / 30.0, ids).ok());
+  REQUIRE(ids[0] == id_a);
+  REQUIRE(ids[1] == id_b);
+  // frame 2: B hidden; frame 3: one observation half way between A's and B's predictions
+  PersonObservation f2[1] = {person(216, 50, 200, 5, 9)};
+  REQUIRE(tr.update(f2, 1, 2 / 30.0, ids).ok());
+  CHECK(ids[0] == id_a);
+  PersonObservation f3[1] = {person(218, 50, 200, 5, 9)};
+  REQUIRE(tr.update(f3, 1, 3 / 30.0, ids).ok());
+  CHECK(ids[0] == id_a);
+  // without the cascade the hidden B, predicted at 250 - 2 * 42 = 166 .. 246, would compete for it
+  int hidden = 0;
+  for (int t = 0; t < tr.track_count(); ++t) hidden += tr.track(t).id == id_b && !tr.track(t).visible;
+  CHECK(hidden == 1);
+}
+
+TEST_CASE("the hint: between two equally good tracks, the observation goes to the one its source followed") {
+  for (int h = 0; h < 2; ++h) {
+    IdentityTracker tr;
+    int ids[2];
+    // two people standing on the same spot in the same clothes (one hides the other exactly)
+    PersonObservation two[2] = {person(200, 50, 200, 5, 9), person(200, 50, 200, 5, 9)};
+    REQUIRE(tr.update(two, 2, 0.0, ids).ok());
+    const int want = ids[h];
+    PersonObservation one[1] = {person(200, 50, 200, 5, 9)};
+    const int hint[1] = {want};
+    REQUIRE(tr.update(one, 1, 1 / 30.0, ids, hint).ok());
+    CHECK(ids[0] == want);
+  }
+}
+
 TEST_CASE("crossing without appearance: motion prediction alone keeps the ids") {
   // Fast walkers (15 px per frame each) whose positions straddle the crossing between two frames:
   // at the frame after it, each one's last box is nearer the other's new box.

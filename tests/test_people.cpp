@@ -100,6 +100,48 @@ TEST_CASE("two people in a real photo: both detected, one Frontend each, no land
   }
 }
 
+TEST_CASE("same_face: people side by side are two, two passes on one face are one") {
+  PersonDetection a, b;
+  a.xmin = 100, a.xmax = 140, a.ymin = 50, a.ymax = 90;
+  b = a;
+  b.xmin += 4, b.xmax += 6, b.ymin -= 2;  // the same face seen by another pass
+  CHECK(same_face(a, b));
+  b = a;
+  b.xmin += 60, b.xmax += 60;  // the neighbour's face, 20 px to the side
+  CHECK_FALSE(same_face(a, b));
+  b = a;
+  b.xmin += 10, b.xmax -= 10, b.ymin += 10, b.ymax -= 10;  // a smaller box inside: the same face
+  CHECK(same_face(a, b));
+}
+
+TEST_CASE("MoveNet as the people detector: both men of basketball1.png, one on each side, ROIs on their bodies") {
+  const std::string model = mtc_test::model_path("movenet-multipose.mtcnet");
+  REQUIRE_MESSAGE(!model.empty(), "models/movenet-multipose.mtcnet (make models)");
+  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
+  FrontendOptions opt;
+  opt.models_dir = model.substr(0, model.rfind('/'));
+  opt.people_detector = "movenet";
+  Frontend fe;
+  REQUIRE(fe.init(opt, nullptr).ok());
+  PersonDetection det[8];
+  int n = 0;
+  REQUIRE(fe.detect_people(img, kMinPeopleDetection, det, 8, &n).ok());
+  REQUIRE(n == 2);  // MoveNet's other 4 candidates score under 0.04 here
+  const bool left_first = det[0].roi.cx < det[1].roi.cx;
+  const PersonDetection &l = det[left_first ? 0 : 1], &r = det[left_first ? 1 : 0];
+  CHECK(l.roi.cx > 30.f);   // the man at x 40-160 (facing the camera)
+  CHECK(l.roi.cx < 170.f);
+  CHECK(r.roi.cx > 430.f);  // the man at x 440-640 (turned away)
+  CHECK(r.roi.w < 700.f);   // from the box, not from his unsure hips (968 px)
+  CHECK_FALSE(same_face(l, r));
+  FrontendOptions bad = opt;
+  bad.people_detector = "yolo";
+  Frontend fb;
+  const Status st = fb.init(bad, nullptr);
+  CHECK_FALSE(st.ok());
+  CHECK(st.message().find("people detector 'yolo'") != std::string::npos);
+}
+
 TEST_CASE("init_shared of a Frontend that was never initialised is refused") {
   Frontend a, b;
   CHECK_FALSE(b.init_shared(a, nullptr).ok());
