@@ -368,6 +368,34 @@ TEST_CASE("tfjs import: tiny seeded model converts, fuses Pad/bias/activation an
   CHECK(std::memcmp(net32.output_data(0), net.output_data(0), net.output_size(0) * 4) == 0);
 }
 
+TEST_CASE("tfjs import: Sub of a constant is Add of its negation; --outputs converts up to a named tensor") {
+  const std::string dir = tmp_dir();
+  std::vector<float> w, b, c;
+  write_tiny_model(dir, "AddV2", &w, &b, &c);
+  REQUIRE(nn::convert_tfjs(dir + "/tiny.json", true, dir + "/add.mtcnet", nullptr).ok());
+  REQUIRE(nn::convert_tfjs(dir + "/tiny.json", true, dir + "/conv.mtcnet", nullptr, "conv").ok());
+  write_tiny_model(dir, "Sub", nullptr, nullptr, nullptr);
+  REQUIRE(nn::convert_tfjs(dir + "/tiny.json", true, dir + "/sub.mtcnet", nullptr).ok());
+  nn::Net add, conv, sub;
+  REQUIRE(nn::Net::load_file(dir + "/add.mtcnet", nullptr, &add).ok());
+  REQUIRE(nn::Net::load_file(dir + "/conv.mtcnet", nullptr, &conv).ok());
+  REQUIRE(nn::Net::load_file(dir + "/sub.mtcnet", nullptr, &sub).ok());
+  CHECK(conv.op_count() == 1);              // the graph stops at the conv
+  REQUIRE(conv.output_index("conv") == 0);  // named by its tensor
+  for (nn::Net* n : {&add, &conv, &sub})
+    for (int i = 0; i < 6 * 6 * 2; ++i) n->input_data(0)[i] = float(Prng(5 + i).uniform(-1, 1));
+  REQUIRE(add.forward().ok());
+  REQUIRE(conv.forward().ok());
+  REQUIRE(sub.forward().ok());
+  for (int i = 0; i < 3 * 3 * 4; ++i) {
+    const float y = conv.output_data(0)[i], k = c[size_t(i % 4)];
+    CHECK(add.output_data(0)[i] == doctest::Approx(y + k).epsilon(1e-6));
+    CHECK(sub.output_data(0)[i] == doctest::Approx(y - k).epsilon(1e-6));
+  }
+  const Status bad = nn::convert_tfjs(dir + "/tiny.json", true, dir + "/x.mtcnet", nullptr, "conv,nope");
+  CHECK(bad.message().find("no node 'nope'") != std::string::npos);
+}
+
 TEST_CASE("tfjs import: an unsupported op is refused naming the op and node") {
   const std::string dir = tmp_dir();
   write_tiny_model(dir, "Softplus", nullptr, nullptr, nullptr);
@@ -393,7 +421,7 @@ TEST_CASE("tfjs import: the op table finds each of its ops by exact name, and th
     names.push_back(list.substr(p, e - p));
     p = e + 2;
   }
-  CHECK(names.size() == 29);
+  CHECK(names.size() == 31);
   for (const std::string& n : names) CHECK_MESSAGE(bool(nn::tfjs::find_op(n)), n);
   for (const char* n : {"Softplus", "", "conv2d", "Conv2D ", "Relu7"}) CHECK_MESSAGE(!nn::tfjs::find_op(n), n);
   CHECK((nn::tfjs::find_op("Conv2D") == nn::tfjs::find_op("_FusedConv2D")));  // one conversion, fused or not
