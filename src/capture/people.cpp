@@ -236,7 +236,7 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
     sl.id = ids[i];
     if (sl.id < 0) sl.active = false;
   }
-  // 5. hands belong to the person whose wrist is nearest
+  // 5. hands belong to the person whose wrist is nearest, faces to the one whose nose is
   measure::Vec2 wrists[2 * kMaxPeopleSlots];
   float vis[2 * kMaxPeopleSlots];
   int who[kMaxPeopleSlots], np = 0;
@@ -258,6 +258,21 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
       const int owner = measure::wrist_owner({h.kp[0].x, h.kp[0].y}, wrists, vis, np, 1e9f, 0.f);
       if (owner != p) h = measure::HandMeasurements();
     }
+  }
+  // and the face to the person whose nose is nearest the face mesh's centre (wrist_owner with
+  // each person's nose as both of their points)
+  for (int p = 0; p < np; ++p) {
+    const measure::Keypoint& nose = st_[size_t(who[p])].fr.meas.body[measure::kNose];
+    wrists[2 * p] = wrists[2 * p + 1] = {nose.x, nose.y};
+    vis[2 * p] = vis[2 * p + 1] = nose.conf;
+  }
+  for (int p = 0; p < np; ++p) {
+    measure::Measurements& m = st_[size_t(who[p])].fr.meas;
+    if (!m.face_found) continue;
+    float fx = 0, fy = 0;
+    for (int i = 0; i < measure::kFaceCount; ++i) fx += m.face[i].x, fy += m.face[i].y;
+    const int owner = measure::wrist_owner({fx / measure::kFaceCount, fy / measure::kFaceCount}, wrists, vis, np, 1e9f, 0.f);
+    if (owner != p) m.clear_face();
   }
   // 6. stages 2-3: people too small or cut at the frame edge are followed but not fitted. Stage 2
   // side by side on 2+ threads, stage 3 person after person (one tracker), in slot order.

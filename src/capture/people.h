@@ -17,7 +17,8 @@
 //   4. identities (measure::IdentityTracker): box, COCO keypoints and torso/leg colour; a slot
 //      whose id changes (someone else now) restarts stages 2-3 cold.
 //   5. hands: a hand found from a person's wrist is kept only when its own wrist lies nearer to that
-//      person's wrists than to anyone else's (measure::wrist_owner).
+//      person's wrists than to anyone else's (measure::wrist_owner); a face only when its mesh's
+//      centre lies nearer to that person's nose than to anyone else's.
 //   6. stages 2-3 per person, in slot order.
 // Output: one PersonFrame per fitted person, sorted by id. Threads: with a pool of 2+, stages 1
 // and 2 of the people run side by side (one person per task, each single-threaded; the detector
