@@ -9,7 +9,7 @@ models/body.mtcmodel: $(WT)
 	  --mesh "$$($(MODEL_ASSETS) file human.zae)" \
 	  --face "$$($(MODEL_ASSETS) file face_mesh_solution_packed_assets.data)" \
 	  --face-js "$$($(MODEL_ASSETS) file face_mesh_solution_packed_assets_loader.js)" \
-	  --bvh "$$($(MODEL_ASSETS) file 01_01.bvh)" --bvh "$$($(MODEL_ASSETS) file 01_03.bvh)" \
+	  --bvh "$$($(MODEL_ASSETS) file 01_01.bvh)" \
 	  -o $@
 
 .PHONY: body-render

@@ -85,7 +85,7 @@ TEST_CASE("e2e fixture: capture on rendered frames scores within loose bounds") 
   }
   delete r;
   REQUIRE(found == 3);
-  // measured when the fixture was made: MPJPE-DA 189 mm, PA-MPJPE 114 mm, 2D 5.0 px (mean of 3)
+  // measured when the fixture was made: MPJPE-DA 210 mm, PA-MPJPE 126 mm, 2D 4.9 px (mean of 3)
   CHECK(da / found < 350);
   CHECK(pa / found < 200);
   CHECK(e2d / found < 10);

@@ -260,14 +260,40 @@ TEST_CASE("rest pose reproduces the source mesh") {
   p.t[2] = -J[2];
   std::vector<double> v(src.size());
   ev.vertices(p, v.data(), nullptr, 0, nullptr);
-  double worst = 0;
+  // The rest mesh is the source made sex-neutral: only the front of the chest moves, back along
+  // −z (half the source's breasts taken off). Everywhere else, and in x and y everywhere, it is
+  // the source.
+  double worst = 0, worst_chest_z = 0;
+  int moved = 0, outside = 0;
   for (int i = 0; i < m->num_vertices(); ++i) {
     worst = std::fmax(worst, std::fabs(v[3 * i] - src[3 * i]));
     worst = std::fmax(worst, std::fabs(-v[3 * i + 1] - src[3 * i + 1]));
-    worst = std::fmax(worst, std::fabs(-v[3 * i + 2] - src[3 * i + 2]));
+    const double dz = -v[3 * i + 2] - src[3 * i + 2];
+    if (std::fabs(dz) < kRestTol) continue;
+    ++moved;
+    worst_chest_z = std::fmax(worst_chest_z, std::fabs(dz));
+    // the torso's front half (z > 0; its back is at z ≈ −0.08) between the waist and the neck
+    const bool chest = std::fabs(src[3 * i]) < 0.2 && src[3 * i + 1] > 1.0 && src[3 * i + 1] < 1.46 && src[3 * i + 2] > 0;
+    if (!chest) ++outside;
   }
-  MESSAGE("rest pose vs human.dae: max abs difference " << worst << " m");
+  MESSAGE("rest pose vs human.dae: max abs difference in x, y " << worst << " m; " << moved << " vertices moved in z, at most "
+                                                                  << worst_chest_z << " m, " << outside << " outside the front chest");
   CHECK(worst < kRestTol);
+  CHECK(outside == 0);
+  CHECK(moved > 100);
+  CHECK(worst_chest_z > 0.005);  // the breasts were there
+  CHECK(worst_chest_z < 0.03);
+  // φ_sex = +1 gives back the source's chest: the sex basis's z part is what the rest took off.
+  int ks = -1;
+  for (int k = 0; k < m->num_shape(); ++k)
+    if (m->shape_name(k) == "sex") ks = k;
+  REQUIRE(ks >= 0);
+  const float* S = m->shape_basis() + size_t(ks) * 3 * m->num_vertices();
+  double worst_f = 0;
+  for (int i = 0; i < m->num_vertices(); ++i)
+    worst_f = std::fmax(worst_f, std::fabs(double(m->rest_vertices()[3 * i + 2]) + S[3 * i + 2] - src[3 * i + 2]));
+  MESSAGE("rest + sex basis vs human.dae, z: max abs difference " << worst_f << " m");
+  CHECK(worst_f < kRestTol);
 }
 
 TEST_CASE("rotating one joint moves only its subtree") {
@@ -514,11 +540,13 @@ TEST_CASE("each named shape basis changes what its name says, by an adult-sized 
   // φ ~ N(0, I) gives plausible adults: 200 seeded draws; stature within adult range, every other
   // measurement within ±25 % of the rest body's (adult ±3 SD of breadths and lengths is ~±20 %;
   // girths ±35 %).
-  Prng r(2024);
+  // The first 12 bases draw from one stream (the same draws as a 12-basis model), the sex axis
+  // from its own.
+  Prng r(2024), rsex(2025);
   double smin = 1e9, smax = 0, worst_rel = 0, rel[12] = {};
   for (int n = 0; n < 200; ++n) {
     Params q;
-    for (int k = 0; k < m->num_shape(); ++k) q.phi[k] = r.normal();
+    for (int k = 0; k < m->num_shape(); ++k) q.phi[k] = m->shape_name(k) == "sex" ? rsex.normal() : r.normal();
     const BodyMeasures b = measure_body(*m, ev, q, verts);
     smin = std::fmin(smin, b.v[0]);
     smax = std::fmax(smax, b.v[0]);
@@ -533,8 +561,9 @@ TEST_CASE("each named shape basis changes what its name says, by an adult-sized 
   for (int k = 1; k < 12; ++k) {
     CAPTURE(k);
     // Girths vary more (body mass); the neck joint pair is only 12 cm apart, so the few mm that
-    // stature, torso and head bases move those joints show up large in relative terms.
-    CHECK(rel[k] < (k == 6 || k == 7 ? 0.35 : k == 11 ? 0.30 : 0.25));
+    // stature, torso and head bases move those joints show up large in relative terms; shoulder
+    // width also spans the two sexes (the sex axis: 2 cm per unit on 27 cm between the joints).
+    CHECK(rel[k] < (k == 6 || k == 7 ? 0.35 : k == 11 || k == 4 ? 0.30 : 0.25));
   }
   MESSAGE("rest measurements (m): stature " << b0.v[0] << ", leg " << b0.v[1] << ", arm " << b0.v[2] << ", torso " << b0.v[3]
           << ", shoulder " << b0.v[4] << ", hip " << b0.v[5] << ", waist r " << b0.v[6] << ", thigh r " << b0.v[7]
@@ -567,11 +596,127 @@ TEST_CASE("shape bases are orthogonal in the mesh-edge inner product") {
           d += (double(A[3 * e.first + c]) - A[3 * e.second + c]) * (double(B[3 * e.first + c]) - B[3 * e.second + c]);
       G[size_t(a) * S + b] = G[size_t(b) * S + a] = d;
     }
-  double worst = 0;
+  // The sex axis is left out of Gram–Schmidt by design (chest, shoulders and hips together);
+  // it must still be no duplicate of another basis.
+  double worst = 0, worst_sex = 0;
   for (int a = 0; a < S; ++a)
-    for (int b = a + 1; b < S; ++b) worst = std::fmax(worst, std::fabs(G[size_t(a) * S + b]) / std::sqrt(G[size_t(a) * S + a] * G[size_t(b) * S + b]));
-  MESSAGE("largest |cos| between two shape bases: " << worst);
+    for (int b = a + 1; b < S; ++b) {
+      const double c = std::fabs(G[size_t(a) * S + b]) / std::sqrt(G[size_t(a) * S + a] * G[size_t(b) * S + b]);
+      if (m->shape_name(a) == "sex" || m->shape_name(b) == "sex")
+        worst_sex = std::fmax(worst_sex, c);
+      else
+        worst = std::fmax(worst, c);
+    }
+  MESSAGE("largest |cos| between two shape bases: " << worst << "; between sex and another: " << worst_sex);
   CHECK(worst < 1e-3);  // float storage of the bases
+  CHECK(worst_sex < 0.95);
+}
+
+TEST_CASE("the sex basis flattens or fills the chest, moves shoulders and hips, leaves hands and face alone") {
+  const BodyModel* m = shared_model();
+  REQUIRE(m);
+  const int V = m->num_vertices();
+  int ks = -1;
+  for (int k = 0; k < m->num_shape(); ++k)
+    if (m->shape_name(k) == "sex") ks = k;
+  REQUIRE(ks >= 0);
+  const float* R = m->rest_vertices();
+  const float* S = m->shape_basis() + size_t(ks) * 3 * V;
+  // 1. Chest projection (model frame): the foremost point of each breast box (4–13 cm off the
+  //    midline, 1.15–1.28 m high) ahead of the foremost midline point in the same height band.
+  auto projection = [&](double phi) {
+    double mid = -1e9, side[2] = {-1e9, -1e9};
+    for (int i = 0; i < V; ++i) {
+      const double x = R[3 * i] + phi * S[3 * i], y = R[3 * i + 1] + phi * S[3 * i + 1], z = R[3 * i + 2] + phi * S[3 * i + 2];
+      if (y < 1.15 || y > 1.28) continue;
+      if (std::fabs(x) < 0.015) mid = std::fmax(mid, z);
+      if (std::fabs(x) > 0.04 && std::fabs(x) < 0.13) side[x > 0] = std::fmax(side[x > 0], z);
+    }
+    return 0.5 * (side[0] + side[1]) - mid;
+  };
+  const double pm = projection(-1), p0 = projection(0), pp = projection(1);
+  MESSAGE("chest ahead of the sternum: male end (-1) " << pm << " m, rest " << p0 << " m, female end (+1) " << pp << " m");
+  CHECK(pp - pm > 0.01);
+  CHECK(pm < p0);
+  CHECK(p0 < pp);
+  CHECK(pm < 0.006);  // flat: at most a few mm of pectoral ahead of the sternum
+  // 2. Joints: shoulders closer and hips wider at +1; left and right mirror each other; midline
+  //    joints stay on the midline; every hand joint moves exactly with its wrist.
+  std::vector<double> J0(3 * kNumJoints), J1(3 * kNumJoints);
+  Evaluator ev;
+  REQUIRE(ev.init(m).ok());
+  Params q;
+  ev.joints(q, J0.data(), nullptr);
+  q.phi[ks] = 1;
+  ev.joints(q, J1.data(), nullptr);
+  auto dist = [](const std::vector<double>& J, int a, int b) {
+    return std::sqrt(std::pow(J[3 * a] - J[3 * b], 2) + std::pow(J[3 * a + 1] - J[3 * b + 1], 2) + std::pow(J[3 * a + 2] - J[3 * b + 2], 2));
+  };
+  const double dsh = dist(J1, kShoulderL, kShoulderR) - dist(J0, kShoulderL, kShoulderR);
+  const double dhip = dist(J1, kHipL, kHipR) - dist(J0, kHipL, kHipR);
+  MESSAGE("sex +1: shoulder joints " << dsh << " m apart, hip joints " << dhip << " m");
+  CHECK(dsh < -0.01);
+  CHECK(dsh > -0.04);
+  CHECK(dhip > 0.003);
+  CHECK(dhip < 0.03);
+  // Joint offsets relative to the pelvis (the evaluator's frame follows the pelvis).
+  auto d = [&](int j, int a) { return (J1[3 * j + a] - J1[a]) - (J0[3 * j + a] - J0[a]); };
+  const int pairs[][2] = {{kHipL, kHipR}, {kKneeL, kKneeR}, {kAnkleL, kAnkleR}, {kCollarL, kCollarR},
+                          {kShoulderL, kShoulderR}, {kElbowL, kElbowR}, {kWristL, kWristR}};
+  double asym = 0, off_mid = 0, hand_off = 0;
+  for (auto& pr : pairs)
+    asym = std::fmax(asym, std::fabs(d(pr[0], 0) + d(pr[1], 0)) + std::fabs(d(pr[0], 1) - d(pr[1], 1)) + std::fabs(d(pr[0], 2) - d(pr[1], 2)));
+  for (int j : {kSpine1, kSpine2, kSpine3, kNeck, kHead}) off_mid = std::fmax(off_mid, std::fabs(d(j, 0)));
+  for (int s = 0; s < 2; ++s)
+    for (int k = 0; k < 20; ++k)
+      for (int a = 0; a < 3; ++a)
+        hand_off = std::fmax(hand_off, std::fabs(d((s ? kHandR : kHandL) + k, a) - d(s ? kWristR : kWristL, a)));
+  MESSAGE("sex +1: left/right asymmetry of joint moves " << asym << " m; midline joints off the midline by " << off_mid
+                                                          << " m; hand joints off their wrist's move by " << hand_off << " m");
+  CHECK(asym < 2e-3);
+  CHECK(off_mid < 1e-3);
+  CHECK(hand_off < 1e-6);
+  // 3. Hands and face keep their shape: the face (the expression region's vertices skinned
+  //    mainly to the head; the region's neck part follows the shoulders by a mm) does not move, a
+  //    hand's vertices move with its wrist joint (rigidly, a translation).
+  double face = 0, hand = 0;
+  for (int f = 0; f < m->num_expr_vertices(); ++f) {
+    const int i = m->expr_vertices()[f];
+    if (m->skin_joints()[4 * i] != kHead) continue;
+    face = std::fmax(face, std::fabs(S[3 * i]) + std::fabs(S[3 * i + 1]) + std::fabs(S[3 * i + 2]));
+  }
+  const double* dJ = m->joint_shape_jacobian();
+  const int NS = m->num_shape();
+  for (int i = 0; i < V; ++i) {
+    const int j0 = m->skin_joints()[4 * i];
+    const bool in_hand = (j0 >= kHandL || j0 == kWristL || j0 == kWristR) && m->skin_weights()[4 * i] > 0.999;
+    if (!in_hand) continue;
+    const int w = (j0 >= kHandR || j0 == kWristR) ? kWristR : kWristL;
+    for (int a = 0; a < 3; ++a) hand = std::fmax(hand, std::fabs(S[3 * i + a] - dJ[size_t(3 * w + a) * NS + ks]));
+  }
+  MESSAGE("sex basis: largest face-region move " << face << " m; hand vertices off their wrist's move by " << hand << " m");
+  CHECK(face < 1e-5);  // 10 µm: float storage and the shoulder field's fade at the neck
+  CHECK(hand < 1e-5);
+  // 4. Smooth: no vertex moves much unlike its neighbours (a speck or a crease would). The largest
+  //    gap between a vertex's move and its neighbours' mean, against the largest move.
+  std::vector<std::vector<int>> nb(V);
+  for (int t = 0; t < m->num_triangles(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const int a = m->triangles()[3 * t + k], b = m->triangles()[3 * t + (k + 1) % 3];
+      nb[a].push_back(b);
+      nb[b].push_back(a);
+    }
+  double gap = 0, big = 0;
+  for (int i = 0; i < V; ++i) {
+    if (nb[i].empty()) continue;
+    double mean[3] = {0, 0, 0};
+    for (int o : nb[i])
+      for (int a = 0; a < 3; ++a) mean[a] += S[3 * o + a] / double(nb[i].size());
+    gap = std::fmax(gap, std::sqrt(std::pow(S[3 * i] - mean[0], 2) + std::pow(S[3 * i + 1] - mean[1], 2) + std::pow(S[3 * i + 2] - mean[2], 2)));
+    big = std::fmax(big, std::sqrt(std::pow(S[3 * i], 2) + std::pow(S[3 * i + 1], 2) + std::pow(S[3 * i + 2], 2)));
+  }
+  MESSAGE("sex basis: largest move " << big << " m, largest gap to the neighbours' mean " << gap << " m (" << gap / big << ")");
+  CHECK(gap < 0.1 * big);
 }
 
 TEST_CASE("expression bases: jaw open parts the lips, every basis stays on the face") {

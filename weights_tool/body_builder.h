@@ -86,6 +86,7 @@ WSet torso_slab(const Mesh& m, double y, double h, double xlo, double xhi, doubl
 Vector3d principal_axis(const Mesh& m, const VSet& s, Vector3d* mean);
 Matrix3d rot_between(const Vector3d& a, const Vector3d& b);  // minimal rotation taking a to b
 Vector3d log_so3(const Matrix3d& R);
+Eigen::VectorXd mirror_pose(const Eigen::VectorXd& th);  // θ of joints 1..21 [63], mirrored through x = 0
 inline double smoothstep(double e0, double e1, double x) {
   double t = std::min(1.0, std::max(0.0, (x - e0) / (e1 - e0)));
   return t * t * (3 - 2 * t);
@@ -141,6 +142,12 @@ struct BodyBuilder {
   double shape_dot(const VectorXd& d1, const VectorXd& d2);
   Vector3d joint_at(const VectorXd& x, int j) const;
   double measure_shape(int k, const VectorXd& x) const;
+  // Share of the chest field taken off the rest mesh: 0.5 a sex-neutral rest (the default), 1 a
+  // male rest (build-body --rest-chest). The sex basis adds kSexChestPerUnit of it per unit.
+  double rest_chest_share = 0.5;
+  static constexpr double kSexChestPerUnit = 0.5;
+  VectorXd chest_bulge();           // the rest mesh's breasts ahead of a flat chest wall [3V]
+  int chest_peak_v[2] = {0, 0}, sternum_v = 0;  // the sex basis's measurement points
 
   // 5. face and expressions (body_face.cpp)
   std::vector<std::array<int, 3>> lm_tri;  // [468] head triangle of each face landmark
@@ -167,7 +174,10 @@ struct BodyBuilder {
   std::vector<double> body_mu, body_A, hand_mu[2], hand_A[2], lim_lo, lim_hi;
   std::vector<float> holdout;  // held-out CMU frames [N][63]
   int n_holdout = 0;
-  Status build_body_prior(const std::vector<wt::Bvh>& clips, const std::vector<std::string>& labels);
+  bool mirror_prior = true;    // train on each frame and its mirror image too (mirror_pose)
+  // CLIPS train (the last one's final 30% held out); SCORE_CLIPS are only scored (-v log).
+  Status build_body_prior(const std::vector<wt::Bvh>& clips, const std::vector<std::string>& labels,
+                          const std::vector<wt::Bvh>& score_clips = {});
   void build_hand_prior_and_limits();
 
   // 8. the file (body_write.cpp): the tensor table of src/model/body_model.h

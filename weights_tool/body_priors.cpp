@@ -21,7 +21,27 @@ Vector3d log_so3(const Matrix3d& R) {
   return w;
 }
 
-Status BodyBuilder::build_body_prior(const std::vector<wt::Bvh>& clips, const std::vector<std::string>& labels) {
+// The pose seen in a mirror through the model's midplane x = 0: joint j takes the rotation of its
+// left/right counterpart, reflected (R -> S R S with S = diag(-1, 1, 1): axis-angle (x, y, z) ->
+// (x, -y, -z)). θ is parent-relative in the rest axes, and the rest skeleton is left/right
+// symmetric (the MakeHuman mesh is), so the mirrored pose is a pose of the same body.
+VectorXd mirror_pose(const VectorXd& th) {  // θ of joints 1..21, [63]
+  static const int pairs[][2] = {{M::kHipL, M::kHipR},           {M::kKneeL, M::kKneeR},         {M::kAnkleL, M::kAnkleR},
+                                 {M::kToeL, M::kToeR},           {M::kCollarL, M::kCollarR},     {M::kShoulderL, M::kShoulderR},
+                                 {M::kElbowL, M::kElbowR},       {M::kWristL, M::kWristR}};
+  int other[22];
+  for (int j = 0; j < 22; ++j) other[j] = j;
+  for (auto& p : pairs) other[p[0]] = p[1], other[p[1]] = p[0];
+  VectorXd r(63);
+  for (int j = 1; j < 22; ++j) {
+    const int o = other[j];
+    r.segment<3>(3 * (j - 1)) = Vector3d(th[3 * (o - 1)], -th[3 * (o - 1) + 1], -th[3 * (o - 1) + 2]);
+  }
+  return r;
+}
+
+Status BodyBuilder::build_body_prior(const std::vector<wt::Bvh>& clips, const std::vector<std::string>& labels,
+                                     const std::vector<wt::Bvh>& score_clips) {
   // CMU joint driving each of our body joints (global rotation), and the CMU child whose rest
   // offset gives the bone direction.
   struct Map { int ours; const char* cmu; const char* cmu_child; };
@@ -38,9 +58,14 @@ Status BodyBuilder::build_body_prior(const std::vector<wt::Bvh>& clips, const st
       {M::kCollarR, "RightShoulder", "RightArm"}, {M::kShoulderR, "RightArm", "RightForeArm"},
       {M::kElbowR, "RightForeArm", "RightHand"}, {M::kWristR, "RightHand", "RFingers"},
   };
-  std::vector<Eigen::VectorXd> train, test;
-  for (size_t c = 0; c < clips.size(); ++c) {
-    const wt::Bvh& b = clips[c];
+  std::vector<Eigen::VectorXd> train, test, scored;
+  const size_t n_train_clips = clips.size();
+  std::vector<const wt::Bvh*> all;
+  for (auto& b : clips) all.push_back(&b);
+  for (auto& b : score_clips) all.push_back(&b);
+  for (size_t c = 0; c < all.size(); ++c) {
+    const wt::Bvh& b = *all[c];
+    const std::string label = c < n_train_clips ? labels[c] : "scored clip";
     auto find = [&](const char* name, int after) {
       for (int i = std::max(0, after); i < int(b.joints.size()); ++i)
         if (b.joints[i].name == name && (after < 0 || b.joints[i].parent == after || std::string(name) != "End")) {
@@ -59,17 +84,19 @@ Status BodyBuilder::build_body_prior(const std::vector<wt::Bvh>& clips, const st
     wt::bvh_pose(rest, 0, &r0, &p0);
     for (const Map& mp : maps) {
       cj[mp.ours] = find(mp.cmu, -1);
-      if (cj[mp.ours] < 0) return Status::Error(labels[c] + ": no joint " + mp.cmu);
+      if (cj[mp.ours] < 0) return Status::Error(label + ": no joint " + mp.cmu);
       if (!mp.cmu_child) { D[mp.ours] = Matrix3d::Identity(); continue; }
       cc[mp.ours] = std::string(mp.cmu_child) == "End" ? find("End", cj[mp.ours]) : find(mp.cmu_child, -1);
-      if (cc[mp.ours] < 0) return Status::Error(labels[c] + ": no joint " + mp.cmu_child);
+      if (cc[mp.ours] < 0) return Status::Error(label + ": no joint " + mp.cmu_child);
       const Vector3d cmu_dir(p0[3 * cc[mp.ours]] - p0[3 * cj[mp.ours]], p0[3 * cc[mp.ours] + 1] - p0[3 * cj[mp.ours] + 1],
                              p0[3 * cc[mp.ours] + 2] - p0[3 * cj[mp.ours] + 2]);
       const Vector3d our_dir = bone_end(mp.ours) - J[mp.ours];
       D[mp.ours] = rot_between(our_dir, cmu_dir);
     }
-    // Frames: every 4th (30 Hz); clip 0 and the first 70% of clip 1 train, the rest of clip 1
-    // is held out.
+    // Frames: every 4th (30 Hz); every training clip but the last trains whole, the last one's
+    // first 70% trains and its rest is held out (the model stores those frames: the capture's
+    // plausibility check scales from their scores). Each training frame also trains mirrored
+    // (left and right swapped, see mirror_pose). Frames of the scored clips only score.
     std::vector<double> rg, pg;
     for (int f = 0; f < b.num_frames; f += 4) {
       wt::bvh_pose(b, f, &rg, &pg);
@@ -81,8 +108,13 @@ Status BodyBuilder::build_body_prior(const std::vector<wt::Bvh>& clips, const st
       }
       VectorXd th(63);
       for (int j = 1; j < 22; ++j) th.segment<3>(3 * (j - 1)) = log_so3(G[M::kJointParents[j]].transpose() * G[j]);
-      const bool held = c + 1 == clips.size() && f >= int(0.7 * b.num_frames);
+      if (c >= n_train_clips) {
+        scored.push_back(th);
+        continue;
+      }
+      const bool held = c + 1 == n_train_clips && f >= int(0.7 * b.num_frames);
       (held ? test : train).push_back(th);
+      if (!held && mirror_prior) train.push_back(mirror_pose(th));
     }
   }
   const int N = int(train.size());
@@ -105,8 +137,20 @@ Status BodyBuilder::build_body_prior(const std::vector<wt::Bvh>& clips, const st
   double tr = 0, te = 0;
   for (auto& t : train) tr += (A * (t - mu)).squaredNorm();
   for (auto& t : test) te += (A * (t - mu)).squaredNorm();
-  LOG("body prior: %d training frames, %d held out; mean ||A(θ-μ)||² train %.1f, held-out %.1f\n", N, n_holdout,
-      tr / N, te / std::max(1, n_holdout));
+  double sc = 0, sc_max = 0, te_max = 0;
+  for (auto& t : test) te_max = std::max(te_max, (A * (t - mu)).squaredNorm());
+  for (auto& t : scored) {
+    const double q = (A * (t - mu)).squaredNorm();
+    sc += q;
+    sc_max = std::max(sc_max, q);
+  }
+  LOG("body prior: %d training frames%s, %d held out; mean ||A(θ-μ)||² train %.1f, held-out %.1f (max %.1f)\n", N,
+      mirror_prior ? " (half of them mirrored)" : "", n_holdout, tr / N, te / std::max(1, n_holdout), te_max);
+  if (!scored.empty())
+    LOG("body prior: %zu frames of the scored clips: mean ||A(θ-μ)||² %.1f, max %.1f, over 4 x the held-out max: %.1f %%\n",
+        scored.size(), sc / double(scored.size()), sc_max,
+        100.0 * double(std::count_if(scored.begin(), scored.end(), [&](const VectorXd& t) { return (A * (t - mu)).squaredNorm() > 4 * te_max; })) /
+            double(scored.size()));
   return Status::Ok();
 }
 

@@ -397,9 +397,16 @@ int cmd_gen(int argc, char** argv) {
     if (!(st = cmu::retarget(seg, model, step, cs.frames, 0.0, &motion)).ok()) return fail(cs.name + ": " + st.message());
     const int N = int(motion.frames.size());
     Prng rng(cs.seed);
-    // shape, hands, expressions: two draws interpolated over the clip
+    // shape, hands, expressions: two draws interpolated over the clip. Shape: every basis
+    // ~ N(0, 0.8²) clamped to ±2, except the sex axis: a woman (odd seed) or a man (even seed)
+    // at ±(1 + N(0, 0.25²)), clamped to 0.5–1.5 from the neutral rest, so each part has both
+    // (drawn from its own stream, so the other draws do not depend on it).
     double phi[M::kMaxShape] = {};
-    for (int k = 0; k < model.num_shape(); ++k) phi[k] = std::clamp(0.8 * rng.normal(), -2.0, 2.0);
+    const bool woman = cs.seed % 2 == 1;
+    Prng rng_sex(cs.seed ^ 0x5e7a5e7aULL);
+    for (int k = 0; k < model.num_shape(); ++k)
+      phi[k] = model.shape_name(k) == "sex" ? (woman ? 1 : -1) * std::clamp(1 + 0.25 * rng_sex.normal(), 0.5, 1.5)
+                                            : std::clamp(0.8 * rng.normal(), -2.0, 2.0);
     std::vector<double> hand0(M::kNumDof, 0.0), hand1(M::kNumDof, 0.0);
     for (M::Side s : {M::kLeft, M::kRight}) draw_hand(model, s, rng, 0.7, hand0.data()), draw_hand(model, s, rng, 0.7, hand1.data());
     const int NE = std::min(model.num_expr(), int(fit::ModelSource::kExprFit));
