@@ -88,7 +88,7 @@ VectorXd BodyBuilder::chest_bulge() {
   constexpr int kSmoothRounds = 4, kFillRounds = 400;
   const double ylo = J[M::kSpine2].y(), yhi = J[M::kNeck].y(), zfront = J[M::kSpine3].z();
   // Sternum profile: per 5 mm band of height, the foremost midline vertex.
-  const int nb = int(std::ceil((yhi - ylo) / 0.005)) + 1;
+  const int nb = std::max(1, int(std::ceil((yhi - ylo) / 0.005)) + 1);
   std::vector<double> zst(nb, -1e9);
   for (int i = 0; i < V; ++i) {
     const Vector3d& p = m.v[i];
@@ -96,6 +96,7 @@ VectorXd BodyBuilder::chest_bulge() {
     const int b = std::min(nb - 1, int((p.y() - ylo) / 0.005));
     zst[b] = std::max(zst[b], p.z());
   }
+  if (std::all_of(zst.begin(), zst.end(), [](double z) { return z < -1e8; })) zst.assign(nb, zfront);
   for (int b = 0; b < nb; ++b)  // fill empty bands from the nearest filled ones
     if (zst[b] < -1e8) {
       int lo = b, hi = b;
@@ -104,6 +105,7 @@ VectorXd BodyBuilder::chest_bulge() {
       zst[b] = lo < 0 ? zst[hi] : hi >= nb ? zst[lo] : 0.5 * (zst[lo] + zst[hi]);
     }
   auto sternum_z = [&](double y) {
+    if (nb < 2) return zst[0];
     const double f = std::min(double(nb - 1), std::max(0.0, (y - ylo) / 0.005 - 0.5));
     const int b = std::min(nb - 2, int(f));
     return zst[b] + (f - b) * (zst[b + 1] - zst[b]);
@@ -161,6 +163,7 @@ VectorXd BodyBuilder::chest_bulge() {
     if (std::fabs(m.v[i].x()) < 0.015 && std::fabs(m.v[i].y() - yp) < 0.02 && m.v[i].z() > zfront &&
         (sternum_v < 0 || m.v[i].z() > m.v[sternum_v].z()))
       sternum_v = i;
+  if (sternum_v < 0) sternum_v = chest_peak_v[0];  // no midline vertex there: the measurement reads 0
   LOG("chest: bulge %.4f m (left) %.4f m (right) at y %.3f, x %+.3f / %+.3f; sternum vertex %d z %.3f\n", h[chest_peak_v[0]],
       h[chest_peak_v[1]], yp, m.v[chest_peak_v[0]].x(), m.v[chest_peak_v[1]].x(), sternum_v, m.v[sternum_v].z());
   return d;
