@@ -861,6 +861,18 @@ TEST_CASE("a depth-only rasterization writes the full one's depth, count and bou
     CHECK(std::memcmp(fresh.barycentrics(), zonly.barycentrics(), 3 * np * sizeof(float)) == 0);
     CHECK(std::memcmp(fresh.depth(), zonly.depth(), np * sizeof(float)) == 0);
     CHECK(std::memcmp(fresh.vertex_visible(), zonly.vertex_visible(), size_t(nv)) == 0);
+    // Two depth-only passes in a row (the second resets depth alone: ids are still clean after the
+    // first), then a full one: again a fresh one's buffers.
+    REQUIRE(zonly.rasterize(cam, mesh, depth_opt).ok());
+    REQUIRE(zonly.rasterize(cam, mesh2, depth_opt).ok());
+    CHECK(std::all_of(zonly.triangle_ids(), zonly.triangle_ids() + np, [](int32_t t) { return t == -1; }));
+    CHECK(std::all_of(zonly.barycentrics(), zonly.barycentrics() + 3 * np, [](float b) { return b == 0.f; }));
+    REQUIRE(zonly.rasterize(cam, mesh, full_opt).ok());
+    REQUIRE(fresh.init(kIw, kIh, nv).ok());
+    REQUIRE(fresh.rasterize(cam, mesh, full_opt).ok());
+    CHECK(std::memcmp(fresh.triangle_ids(), zonly.triangle_ids(), np * sizeof(int32_t)) == 0);
+    CHECK(std::memcmp(fresh.barycentrics(), zonly.barycentrics(), 3 * np * sizeof(float)) == 0);
+    CHECK(std::memcmp(fresh.depth(), zonly.depth(), np * sizeof(float)) == 0);
   }
 }
 

@@ -88,11 +88,18 @@ Status VertexFlowTargets::compute(const ImageU8& synthetic, const ImageU8& frame
         const uint8_t* r0 = src[q]->row(roi.y + 2 * y) + size_t(roi.x) * C;
         const uint8_t* r1 = src[q]->row(roi.y + 2 * y + 1) + size_t(roi.x) * C;
         uint8_t* o = half_[q].row(y);
-        for (int x = 0; x < hw; ++x)
-          for (int c = 0; c < C; ++c) {
-            const int a = 2 * x * C + c, b = a + C;
-            o[x * C + c] = uint8_t((r0[a] + r0[b] + r1[a] + r1[b] + 2) >> 2);
+        if (C == 3)  // the RGB frames of stage 3: the channel loop unrolled (the same sums)
+          for (int x = 0; x < hw; ++x, r0 += 6, r1 += 6, o += 3) {
+            o[0] = uint8_t((r0[0] + r0[3] + r1[0] + r1[3] + 2) >> 2);
+            o[1] = uint8_t((r0[1] + r0[4] + r1[1] + r1[4] + 2) >> 2);
+            o[2] = uint8_t((r0[2] + r0[5] + r1[2] + r1[5] + 2) >> 2);
           }
+        else
+          for (int x = 0; x < hw; ++x)
+            for (int c = 0; c < C; ++c) {
+              const int a = 2 * x * C + c, b = a + C;
+              o[x * C + c] = uint8_t((r0[a] + r0[b] + r1[a] + r1[b] + 2) >> 2);
+            }
       }
     }
     MTC_TRY(fb_.compute_pair_at(half_[0], half_[1], local_.data(), m, &fwd_, &bwd_)

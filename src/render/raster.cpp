@@ -76,6 +76,7 @@ Status Rasterizer::init(int max_width, int max_height, int max_vertices) {
   fixed_.assign(size_t(max_vertices) * 2, 0);
   front_.assign(size_t(max_vertices), 0);
   width_ = height_ = clear_w_ = 0;  // buffers clean
+  ids_clean_ = true;
   bx0_ = by0_ = bx1_ = by1_ = 0;
   return Status::Ok();
 }
@@ -123,7 +124,11 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
     std::fill(tri_id_.begin(), tri_id_.begin() + np, -1);
     std::fill(bary_.begin(), bary_.begin() + np * 3, 0.f);
     std::fill(depth_.begin(), depth_.begin() + np, inf);
+    ids_clean_ = true;
   }
+  // A depth-only pass writes neither ids nor barycentrics: when they are still clean (-1 and 0
+  // everywhere), the rectangle's reset leaves them alone.
+  const bool clear_ids = !ids_clean_;
   const int cy0 = by0_, cy1 = by1_, cx0 = bx0_, cw = bx1_ - bx0_, cstride = clear_w_;
   // Reset the last call's rectangle (when the layout is the same) and project the vertices: with
   // a pool two fixed tasks, each half of the rectangle's rows and half of the vertices (every
@@ -133,8 +138,10 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
       const int y_lo = cy0 + int(int64_t(cy1 - cy0) * k / parts), y_hi = cy0 + int(int64_t(cy1 - cy0) * (k + 1) / parts);
       for (int y = y_lo; y < y_hi; ++y) {
         const size_t p0 = size_t(y) * cstride + cx0, n = size_t(cw);
-        std::fill(tri_id_.begin() + p0, tri_id_.begin() + p0 + n, -1);
-        std::fill(bary_.begin() + 3 * p0, bary_.begin() + 3 * (p0 + n), 0.f);
+        if (clear_ids) {
+          std::fill(tri_id_.begin() + p0, tri_id_.begin() + p0 + n, -1);
+          std::fill(bary_.begin() + 3 * p0, bary_.begin() + 3 * (p0 + n), 0.f);
+        }
         std::fill(depth_.begin() + p0, depth_.begin() + p0 + n, inf);
       }
     }
@@ -161,6 +168,8 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
   width_ = cam.width;
   height_ = cam.height;
   clear_w_ = width_;
+  if (rect_clear) ids_clean_ = true;  // the last rectangle, the only one written, is reset now
+  if (!opt.depth_only) ids_clean_ = false;
   covered_ = 0;
   bx0_ = width_, by0_ = height_, bx1_ = 0, by1_ = 0;
   verts_ = mesh.vertices;

@@ -116,6 +116,7 @@ class Rasterizer {
   // Written region of the last rasterize() (see covered_bounds), so the next one clears only it;
   // clear_w_ = the width it was recorded at (0: the buffers are clean).
   int bx0_ = 0, by0_ = 0, bx1_ = 0, by1_ = 0, clear_w_ = 0;
+  bool ids_clean_ = true;  // tri_id_ all -1 and bary_ all 0 (true after init and after depth-only passes)
   std::vector<int32_t> tri_id_;
   std::vector<float> bary_;
   std::vector<float> depth_;
