@@ -2,8 +2,10 @@
 #   make bench          adds bench-rss: peak RSS of mtc capture, 100 vs 300 frames (tools/bench_rss.sh)
 #   make valgrind       Valgrind memcheck over a 3-frame end-to-end capture (tools/valgrind_capture.sh)
 #   make test-embed     builds build-embed/ (make EMBED=1: capture nets + body model linked in) and
-#                       runs the "embed" test suite: build-embed/mtc capture and the C example from
-#                       an empty folder with no models/, checked with strace for model file access
+#                       build-embed-lite/ (make EMBED=1 NETS=lite: the smallest footprint), prints the
+#                       lite build's size (make size) and runs the "embed" test suite: both mtc
+#                       capture and the C example from an empty folder with no models/, checked with
+#                       strace for model file access
 #   make test-san       the whole suite under ASan+UBSan (build-san/) against the models/ the
 #                       normal build made. `make test SAN=1` does the same but, as models/ depend
 #                       on $(WT), first reconverts every model with the sanitized weights_tool
@@ -37,8 +39,14 @@ test-embed: $(TESTS) $(CAPTURE_MODELS)
 	  find build-embed/obj -name '*.d' -exec sed -i 's#build/obj/#build-embed/obj/#g' {} + && \
 	  for f in $$(grep -l MTC_EMBED $(LIB_SRC) $(APP_SRC)); do rm -f build-embed/obj/$${f%.cpp}.o; done; fi
 	$(MAKE) EMBED=1 -j$(JOBS) build-embed/mtc build-embed/examples/capture_example
+	@if [ ! -d build-embed-lite/obj ]; then echo "test-embed: seeding build-embed-lite/obj from build-embed/obj"; \
+	  mkdir -p build-embed-lite && cp -a build-embed/obj build-embed-lite/ && rm -rf build-embed-lite/obj/build-embed && \
+	  find build-embed-lite/obj -name '*.d' -exec sed -i 's#build-embed/obj/#build-embed-lite/obj/#g' {} +; fi
+	$(MAKE) EMBED=1 NETS=lite -j$(JOBS) build-embed-lite/mtc
+	$(MAKE) EMBED=1 NETS=lite size
 	bash tools/deps.sh strace
-	MTC_ROOT=$(CURDIR) MTC_EMBED_BIN=$(CURDIR)/build-embed bash tools/run_tests.sh $(TESTS) -ts=embed
+	MTC_ROOT=$(CURDIR) MTC_EMBED_BIN=$(CURDIR)/build-embed MTC_EMBED_LITE_BIN=$(CURDIR)/build-embed-lite \
+	  bash tools/run_tests.sh $(TESTS) -ts=embed
 
 # mk/capture.mk (and this file) are read before mk/nn.mk appends the embedded weights to
 # EXTRA_MTC_OBJ, so the C example's link line gets them by second expansion (the recipe links $^).

@@ -14,6 +14,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -1154,6 +1155,35 @@ TEST_CASE("EMBED=1: build-embed/mtc capture runs from an empty folder with no mo
   rc = run_in(d.path, "'" + eb + "/mtc' capture '" + img + "' -o o2 --quiet --models nowhere", &out);
   CHECK(rc == 1);
   CHECK_MESSAGE(out.find("nowhere/blazepose-detector-holistic.mtcnet") != std::string::npos, out);
+}
+
+TEST_CASE("EMBED=1 NETS=lite: build-embed-lite/mtc capture --body-net lite --no-hands --no-face runs with no model file; other nets are refused by name") {
+  const char* e = std::getenv("MTC_EMBED_LITE_BIN");
+  if (!e || !*e) {
+    MESSAGE("not run: MTC_EMBED_LITE_BIN is unset (make test-embed builds build-embed-lite/)");
+    return;
+  }
+  const std::string eb = e;
+  Dir d;
+  const std::string img = mtc_test::asset_path("messi5.jpg");
+  std::string out;
+  int rc = run_in(d.path, "strace -f -qq -e trace=%file -o trace.txt '" + eb +
+                              "/mtc' capture '" + img + "' -o out --quiet --body-net lite --no-hands --no-face", &out);
+  REQUIRE_MESSAGE(rc == 0, out);
+  CHECK_MESSAGE(out.find("1 frames, 1 with a person") != std::string::npos, out);
+  const std::string bad = model_file_accesses(d / "trace.txt");
+  CHECK_MESSAGE(bad.empty(), "model files touched:\n" << bad);
+  const std::string params = slurp(d / "out/params.jsonl");
+  CHECK(std::count(params.begin(), params.end(), '\n') == 1);
+  // The same command with the file build and models/: the same params (the same weights).
+  rc = run_in(d.path, "'" + mtc_bin() + "' capture '" + img + "' -o ref --quiet --body-net lite --no-hands --no-face --models '" +
+                          models_dir() + "'", &out);
+  REQUIRE_MESSAGE(rc == 0, out);
+  CHECK_MESSAGE(params == slurp(d / "ref/params.jsonl"), "embedded lite and file weights give different params.jsonl");
+  // The full body net is not linked in: the default capture stops with a message naming it.
+  rc = run_in(d.path, "'" + eb + "/mtc' capture '" + img + "' -o o2 --quiet", &out);
+  CHECK(rc == 1);
+  CHECK_MESSAGE(out.find("blazepose-full") != std::string::npos, out);
 }
 
 TEST_CASE("EMBED=1: examples/capture_example links the embed library and runs through the C API with no file access for weights") {
