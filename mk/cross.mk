@@ -70,6 +70,15 @@ cross-deps:
 
 ifneq ($(MTC_ARM),)
 $(ARM_NO_CONTRACT_OBJ): CXXFLAGS += -ffp-contract=off
+ifeq ($(MTC_ARM),armv7)
+# ARMv7 GCC lowers float vector code (the flow's GCC vector types) to NEON only under
+# -funsafe-math-optimizations, because ARMv7 NEON flushes subnormals to zero. The NEON flow
+# build takes it with the parts that would change the arithmetic turned back off (no
+# reassociation, no reciprocals, signed zeros and trapping kept), so its operations are the
+# scalar build's, in the same order; the flow test compares the two builds' bytes.
+$(BUILD)/obj/src/flow/farneback_kernels_neon.o: CXXFLAGS += -funsafe-math-optimizations -fno-associative-math \
+  -fno-reciprocal-math -fsigned-zeros -ftrapping-math
+endif
 
 # The ARM test subset (docs/arm.md): suites whose tests run inside the test binary and that have
 # been run under emulation. capture, harden, io and embed start the ARM mtc or the C example as

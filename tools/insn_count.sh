@@ -8,7 +8,31 @@
 # build, itself auto-vectorised by GCC where it can); NEON: the default level.
 #   QEMU (default qemu-aarch64; qemu-arm for an armv7 build): the dynamic emulator of Debian's
 #   qemu-user package (tools/deps.sh cross-count); qemu-user-static cannot load plugins.
+# tools/insn_count.sh --test MTC_TESTS CASE... — instructions of whole test cases of the ARM
+# mtc_tests (doctest -tc=CASE, MTC_ROOT set) at MTC_SIMD=scalar and at the default level: for
+# kernels outside the nets, such as the Farneback flow ("synthetic pairs from a photo..." runs
+# only the flow at the default level). The counts include the case's own setup, the same at both
+# levels, so the ratio understates the kernels' own.
 set -euo pipefail
+if [ "${1:-}" = --test ]; then
+  shift
+  TESTS=$1; shift
+  QEMU=${QEMU:-qemu-aarch64}
+  cd "$(dirname "$0")/.."
+  OUT=$(dirname "$TESTS")
+  cc -O2 -shared -fPIC -fvisibility=hidden -o "$OUT/insn_count.so" tools/insn_count/insn_count.c
+  case "$(file -b "$TESTS")" in *aarch64*) LDP=/usr/aarch64-linux-gnu ;; *ARM*) LDP=/usr/arm-linux-gnueabihf ;; *) LDP=/ ;; esac
+  printf '%-60s %16s %16s %8s\n' "test case" "scalar insn" "neon insn" ratio
+  for tc in "$@"; do
+    c=()
+    for simd in scalar neon; do
+      c+=("$(MTC_ROOT=$PWD MTC_SIMD=$simd QEMU_LD_PREFIX=$LDP "$QEMU" -plugin "$OUT/insn_count.so" "$TESTS" -tc="$tc" \
+        2>&1 >/dev/null | sed -n 's/^insn_count: //p')")
+    done
+    awk -v tc="$tc" -v s="${c[0]}" -v n="${c[1]}" 'BEGIN { printf "%-60s %16.0f %16.0f %8.2f\n", substr(tc, 1, 60), s, n, s / n }'
+  done
+  exit 0
+fi
 MTC=$1; shift
 NETS=${*:-blazepose-detector-holistic blazepose-lite blazepose-full handlandmark-full facemesh}
 QEMU=${QEMU:-qemu-aarch64}

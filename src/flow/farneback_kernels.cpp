@@ -26,8 +26,14 @@ const Kernels& kernels_for(SimdLevel level) {
     case SimdLevel::Avx2: return k_avx2;
     default: return k_scalar;
   }
+#elif defined(MTC_ARM_NEON)
+  // The portable build vectorises element-wise where the compiler can (AArch64); the NEON build
+  // adds the intrinsics paths.
+  static const Kernels k_neon{neon::poly_expand_row, neon::blur_h_row, neon::blur_v_row, neon::update_matrices_span,
+                              neon::update_flow_gauss_span, neon::upsample_span, neon::grey_row};
+  return level == SimdLevel::Neon ? k_neon : k_scalar;
 #else
-  (void)level;  // ARM: the portable build (element-wise NEON where the compiler vectorises it)
+  (void)level;
   return k_scalar;
 #endif
 }

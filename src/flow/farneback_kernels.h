@@ -1,12 +1,16 @@
 // flow/farneback_kernels.h — the per-row loops of flow::Farneback (Farnebäck, SCIA 2003), one
-// portable C++ source (farneback_kernels_impl.h) compiled three times: for the x86-64 baseline
-// (farneback_kernels.cpp), AVX2 (_avx2.cpp) and AVX-512 (_avx512.cpp), chosen at run time
+// portable C++ source (farneback_kernels_impl.h) compiled once per instruction set: the x86-64
+// baseline (farneback_kernels.cpp), AVX2 (_avx2.cpp) and AVX-512 (_avx512.cpp) on x86-64; the
+// ARM baseline (farneback_kernels.cpp) and NEON (_neon.cpp) on ARM; chosen at run time
 // (core/cpu.h). Every build adds and multiplies the same floats in the same order (element-wise
-// vectorisation only, no FMA contraction: fp-contract=off), so all three give the same bytes. The
-// AVX builds also run update_matrices 8 pixels at a time, border pixels included (their certainty
-// as a per-lane factor; farneback_update_avx2.h), the flow's upsampling 4 pixels and the RGB to
-// grey conversion 8 pixels at a time, and poly_expand's coefficients go to pixels by an 8x8
-// transpose, all with the same floats as the scalar loops. The tap sums (pyramid blur, polynomial
+// vectorisation only, no FMA contraction: fp-contract=off), so all give the same bytes (ARMv7
+// NEON flushes subnormals to zero, which the flow never meets in practice; the flow test
+// compares the builds). The AVX builds also run update_matrices 8 pixels at a time, border
+// pixels included (their certainty as a per-lane factor; farneback_update_avx2.h), the flow's
+// upsampling 4 pixels and the RGB to grey conversion 8 pixels at a time, and poly_expand's
+// coefficients go to pixels by an 8x8 transpose; the NEON build runs update_matrices 4 pixels
+// at a time (farneback_update_neon.h) and the grey conversion 8; all with the same floats as the
+// scalar loops. The tap sums (pyramid blur, polynomial
 // expansion) keep 8 or 32 columns' sums in registers over the taps (a GCC/Clang vector type, 8
 // floats), the Gaussian window average 8 or 16 pixels of all 5 planes of M (M's rows are 5 planes
 // of w floats), adding the taps in the order a loop over the taps outermost did; d = G^-1 h is
@@ -57,6 +61,9 @@ namespace avx2 {
 MTC_FLOW_KERNEL_DECLS
 }
 namespace avx512 {
+MTC_FLOW_KERNEL_DECLS
+}
+namespace neon {
 MTC_FLOW_KERNEL_DECLS
 }
 #undef MTC_FLOW_KERNEL_DECLS

@@ -1,5 +1,6 @@
 // flow/farneback_kernels_impl.h — the loops of farneback_kernels.h, included once by each of
-// farneback_kernels.cpp (x86-64 baseline), farneback_kernels_avx2.cpp and _avx512.cpp inside
+// farneback_kernels.cpp (the target's baseline), farneback_kernels_avx2.cpp and _avx512.cpp (x86-64)
+// or farneback_kernels_neon.cpp (ARM, MTC_FLOW_NEON) inside
 // namespace mtc::flow::kernels::MTC_FLOW_KERNEL_NS. Plain C++: the compiler vectorises the pixel
 // loops element-wise for the file's instruction set; nothing here reassociates a sum, and the
 // including files forbid FMA contraction, so the three builds agree bit for bit.
@@ -16,6 +17,8 @@
 #include "flow/farneback_kernels.h"
 #if defined(__AVX2__)
 #include "flow/farneback_update_avx2.h"  // update_matrices_8: 8 interior pixels at a time
+#elif defined(MTC_FLOW_NEON)
+#include "flow/farneback_update_neon.h"  // update_matrices_4: 4 pixels at a time
 #endif
 
 namespace mtc {
@@ -328,6 +331,23 @@ void update_matrices_span(const float* R0, const float* R1, const float* flow, i
     if (x < xb) block(xb - 8);
     return;
   }
+#elif defined(MTC_FLOW_NEON)
+  if (xb - xa >= 4) {  // 4 pixels at a time, the same floats (the last 4 may overlap: rewritten alike)
+    const bool rows_in = y >= kBorder && y < h - kBorder;
+    float s[4];
+    auto block = [&](int x) {
+      if (rows_in && x >= kBorder && x + 4 <= w - kBorder) {
+        update_matrices_4(R0, R1, flow, w, h, y, x, M, nullptr);
+        return;
+      }
+      for (int i = 0; i < 4; ++i) s[i] = border_scale(x + i, y, w, h);  // 1 inside: a product by 1 is exact
+      update_matrices_4(R0, R1, flow, w, h, y, x, M, s);
+    };
+    int x = xa;
+    for (; x + 4 <= xb; x += 4) block(x);
+    if (x < xb) block(xb - 4);
+    return;
+  }
 #endif
   update_matrices_ref(R0, R1, flow, w, h, y, xa, xb, M);
 }
@@ -506,6 +526,26 @@ void grey_row(const unsigned char* s, int channels, int w, float* d) {
       }
       _mm256_storeu_ps(d + x, _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(kr, ch[0]), _mm256_mul_ps(kg, ch[1])),
                                             _mm256_mul_ps(kb, ch[2])));
+    };
+    int x = 0;
+    for (; x + 8 <= w; x += 8) block(x);
+    if (x < w) block(w - 8);  // overlaps: rewrites the same values
+    xs = w;
+  }
+#elif defined(MTC_FLOW_NEON)
+  if (w >= 8) {  // 8 pixels (24 bytes) at a time: de-interleaved by the load, widened exactly, then as the scalar loop
+    const float32x4_t kr = vdupq_n_f32(0.299f), kg = vdupq_n_f32(0.587f), kb = vdupq_n_f32(0.114f);
+    auto block = [&](int x) {
+      const uint8x8x3_t px = vld3_u8(s + 3 * x);
+      float32x4_t ch[3][2];
+      for (int c = 0; c < 3; ++c) {
+        const uint16x8_t v = vmovl_u8(px.val[c]);
+        ch[c][0] = vcvtq_f32_u32(vmovl_u16(vget_low_u16(v)));
+        ch[c][1] = vcvtq_f32_u32(vmovl_u16(vget_high_u16(v)));
+      }
+      for (int k = 0; k < 2; ++k)
+        vst1q_f32(d + x + 4 * k, vaddq_f32(vaddq_f32(vmulq_f32(kr, ch[0][k]), vmulq_f32(kg, ch[1][k])),
+                                           vmulq_f32(kb, ch[2][k])));
     };
     int x = 0;
     for (; x + 8 <= w; x += 8) block(x);
