@@ -294,18 +294,11 @@ void Rasterizer::fill_triangle(int t, const int32_t* tri, int64_t area, int x0, 
   const int64_t fx = int64_t(x0) * kSubpixel + h, fy0 = int64_t(y0) * kSubpixel + h;
   int64_t e0 = edge(b, c, fx, fy0), e1 = edge(c, a, fx, fy0), e2 = edge(a, b, fx, fy0);
   const int64_t sy0 = (c[0] - b[0]) * kSubpixel, sy1 = (a[0] - c[0]) * kSubpixel, sy2 = (b[0] - a[0]) * kSubpixel;
-  // A row's covered pixels are one run (the intersection of three half-lines): the first
-  // uncovered pixel after a covered one ends the row.
   for (int py = y0; py <= y1; ++py, e0 += sy0, e1 += sy1, e2 += sy2) {
     int64_t w0 = e0, w1 = e1, w2 = e2;
     const size_t row = size_t(py) * width_;
-    bool in_run = false;
     for (int px = x0; px <= x1; ++px, w0 += sx0, w1 += sx1, w2 += sx2) {
-      if ((w0 + bias0) < 0 || (w1 + bias1) < 0 || (w2 + bias2) < 0) {
-        if (in_run) break;
-        continue;
-      }
-      in_run = true;
+      if ((w0 + bias0) < 0 || (w1 + bias1) < 0 || (w2 + bias2) < 0) continue;
       const double l0 = double(w0) * inv_area, l1 = double(w1) * inv_area, l2 = double(w2) * inv_area;
       const double q0 = l0 * iz[0], q1 = l1 * iz[1], q2 = l2 * iz[2];
       const double z = 1.0 / (q0 + q1 + q2);
