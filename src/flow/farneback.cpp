@@ -73,7 +73,8 @@ void Farneback::two_tasks(F&& f) {
     for (int t = 0; t < kSlots; ++t) f(t);
 }
 
-Status Farneback::init(int max_width, int max_height, const FarnebackParams& params, ThreadPool* pool) {
+Status Farneback::init(int max_width, int max_height, const FarnebackParams& params, ThreadPool* pool,
+                       int64_t max_pixels) {
   MTC_TRY(check_image_size("farneback plan", max_width, max_height));
   if (!(params.pyr_scale > 0 && params.pyr_scale < 1))
     return Status::Errorf("farneback: pyr_scale %g, expected in (0, 1)", params.pyr_scale);
@@ -90,7 +91,10 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
   k_ = &kernels::kernels_for(simd_level());
   max_w_ = max_width;
   max_h_ = max_height;
-  const size_t np = size_t(max_width) * max_height;
+  if (max_pixels < 0) return Status::Errorf("farneback: max_pixels %lld", (long long)max_pixels);
+  const size_t frame_px = size_t(max_width) * size_t(max_height);
+  const size_t np = max_pixels > 0 ? std::min(frame_px, size_t(max_pixels)) : frame_px;
+  max_px_ = np;
   for (Frame& f : fr_) {
     f.full.assign(np, 0.f);
     f.level.assign(np, 0.f);
@@ -514,6 +518,9 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
   roi_ = Roi{x0, y0, x1 - x0, y1 - y0};
   if (roi_.width > max_w_ || roi_.height > max_h_)
     return Status::Errorf("farneback: ROI %dx%d exceeds the planned %dx%d", roi_.width, roi_.height, max_w_, max_h_);
+  if (size_t(roi_.width) * size_t(roi_.height) > max_px_)
+    return Status::Errorf("farneback: ROI %dx%d (%zu px) exceeds the planned %zu px", roi_.width, roi_.height,
+                          size_t(roi_.width) * size_t(roi_.height), max_px_);
   W_ = roi_.width;
   H_ = roi_.height;
   const ImageU8* img[2] = {&prev, &next};

@@ -34,7 +34,11 @@
 // support grows by K m coarse pixels a level, little short of the ROI). Gaussian window only
 // (the box window's running sums would change their rounding): the box runs dense.
 //
-// Memory: init() plans every buffer for max_width x max_height; compute() allocates nothing.
+// Memory: init() plans every buffer for a ROI of at most max_width x max_height and at most
+// max_pixels pixels (0: max_width * max_height): per-pixel planes (frames, expansions, flows,
+// mask) for max_pixels, per-row and per-column buffers for max_height and max_width (a caller
+// whose ROI area is bounded, e.g. by a resolution switch, plans for that area); compute()
+// allocates nothing and refuses a larger ROI.
 // The matrices G, h of an iteration live in a ring of 2 m + 2 rows per task (m = winsize / 2):
 // row r of them depends only on row r of the flow, and row y of the new flow on rows y - m ..
 // y + m of them, so each is made just before the first flow row that reads it. A row of them is
@@ -78,7 +82,8 @@ struct Roi {
 
 class Farneback {
  public:
-  Status init(int max_width, int max_height, const FarnebackParams& params, ThreadPool* pool = nullptr);
+  Status init(int max_width, int max_height, const FarnebackParams& params, ThreadPool* pool = nullptr,
+              int64_t max_pixels = 0);
 
   // Dense flow prev -> next over ROI (clipped to the image; both images the same size).
   // FLOW is reset to roi.width x roi.height x 2 (reserve it at start-up to avoid allocation).
@@ -143,6 +148,7 @@ class Farneback {
   ThreadPool* pool_ = nullptr;
   const kernels::Kernels* k_ = nullptr;
   int max_w_ = 0, max_h_ = 0, W_ = 0, H_ = 0;
+  size_t max_px_ = 0;  // planned ROI area (pixels)
   Roi roi_;
   Frame fr_[2];
   std::vector<float> ring_;       // per slot: 2 m + 2 rows of M (5 planes of w), row y at y % (2 m + 2)
@@ -162,7 +168,7 @@ class Farneback {
   std::vector<float> flow_w_;
   // Sparse evaluation: per direction, sup_[d][j] = the pixels needed after the last j iterations.
   std::vector<Support> sup_[2];
-  std::vector<uint8_t> mask_;  // footprints of the sampled pixels (max_width x max_height)
+  std::vector<uint8_t> mask_;  // footprints of the sampled pixels (max_px_)
   Support dil_[kSlots][2];     // dilate_support's unions of row ranges (two buffers per slot)
 };
 

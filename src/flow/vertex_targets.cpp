@@ -7,6 +7,14 @@
 namespace mtc {
 namespace flow {
 
+int64_t max_flow_pixels(int max_width, int max_height, const TargetOptions& opt) {
+  const int64_t frame = int64_t(std::max(max_width, 0)) * std::max(max_height, 0);
+  const int64_t half = int64_t(std::max(max_width, 0) / 2) * (std::max(max_height, 0) / 2);
+  if (opt.downscale == 2) return half;
+  if (opt.half_resolution_min_roi_px > 0) return std::max(half, std::min(frame, int64_t(opt.half_resolution_min_roi_px) - 1));
+  return frame;
+}
+
 Status VertexFlowTargets::init(int max_width, int max_height, int max_vertices, const TargetOptions& opt,
                                ThreadPool* pool) {
   if (max_vertices < 0) return Status::Errorf("vertex flow targets: %d vertices", max_vertices);
@@ -17,11 +25,12 @@ Status VertexFlowTargets::init(int max_width, int max_height, int max_vertices, 
     return Status::Errorf("vertex flow targets: half_resolution_min_roi_px %d", opt.half_resolution_min_roi_px);
   if (opt.vertex_stride < 1) return Status::Errorf("vertex flow targets: vertex_stride %d", opt.vertex_stride);
   for (ImageU8& h : half_) h.reserve(max_width / 2 + 1, max_height / 2 + 1, 3);
-  MTC_TRY(fb_.init(max_width, max_height, opt.params, pool));
+  const int64_t px = max_flow_pixels(max_width, max_height, opt);
+  MTC_TRY(fb_.init(max_width, max_height, opt.params, pool, px));
   opt_ = opt;
   max_v_ = max_vertices;
-  fwd_.reserve(max_width, max_height, 2);
-  bwd_.reserve(max_width, max_height, 2);
+  fwd_.reserve(int(px), 1, 2);
+  bwd_.reserve(int(px), 1, 2);
   local_.assign(size_t(max_vertices) * 2, 0.0);
   local_dest_.assign(size_t(max_vertices) * 2, 0.0);
   local_ok_.assign(size_t(max_vertices), 0);

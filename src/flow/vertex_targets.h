@@ -39,6 +39,12 @@ struct TargetOptions {
   int vertex_stride = 1;
 };
 
+// The most pixels one compute()'s flow can span for frames up to MAX_WIDTH x MAX_HEIGHT (what
+// init() plans the flow for): a full-resolution ROI is smaller than half_resolution_min_roi_px
+// (when set), a half-resolution one at most (max_width / 2) x (max_height / 2), so with the
+// resolution switch the flow's planes grow with a quarter of the frame, not the whole frame.
+int64_t max_flow_pixels(int max_width, int max_height, const TargetOptions& opt);
+
 class VertexFlowTargets {
  public:
   Status init(int max_width, int max_height, int max_vertices, const TargetOptions& opt, ThreadPool* pool = nullptr);
