@@ -111,6 +111,24 @@ struct Frontend::Impl {
   bool seeded = false;  // seed_body_roi() since the last process()
 };
 
+// Nets that never run at once share one activation arena and weight scratch (nn::Net::
+// share_buffers): the person detector runs alone (its detections are decoded before the body net
+// runs); with a pool of fewer than 2 threads every net runs alone (process() runs the body, hand
+// and face nets as concurrent tasks only on 2+ threads), so all of them share.
+static Status share_net_buffers(Frontend::Impl& m) {
+  nn::Net* nets[5];
+  int n = 0;
+  const bool concurrent = m.pool && m.pool->size() >= 2;
+  if (m.det.net.input_count()) nets[n++] = &m.det.net;
+  nets[n++] = &m.body.net;
+  if (!concurrent) {
+    if (m.opt.hands)
+      for (int side = 0; side < 2; ++side) nets[n++] = &m.hand[side].net;
+    if (m.opt.face) nets[n++] = &m.face.net;
+  }
+  return n > 1 ? nn::Net::share_buffers(nets, n) : Status::Ok();
+}
+
 Frontend::Frontend() : impl_(new Impl) {}
 Frontend::~Frontend() { delete impl_; }
 
@@ -152,6 +170,7 @@ Status Frontend::init(const FrontendOptions& opt, ThreadPool* pool) {
   }
   MTC_TRY(generate_anchors(pose_detector_anchor_options(), m.anchors, &m.num_anchors));
   if (m.num_anchors != 2254) return Status::Errorf("pose detector anchors: %d, expected 2254", m.num_anchors);
+  MTC_TRY(share_net_buffers(m));
   reset();
   return Status::Ok();
 }
@@ -173,6 +192,7 @@ Status Frontend::init_shared(const Frontend& src, ThreadPool* pool, bool with_de
   m.face_mesh = o.face_mesh, m.face_flag = o.face_flag;
   for (int i = 0; i < o.num_anchors; ++i) m.anchors[i] = o.anchors[i];
   m.num_anchors = o.num_anchors;
+  MTC_TRY(share_net_buffers(m));
   reset();
   return Status::Ok();
 }

@@ -7,15 +7,28 @@
 #include <cstdlib>
 #include <cstring>
 
+#include <sys/mman.h>
+
 #include "core/checked.h"
 #include "core/fp16.h"
 #include "nn/ops.h"
+#include "nn/widen.h"
 
 namespace mtc {
 namespace nn {
 
 namespace {
 void free_floats(float* p) { std::free(p); }
+void free_halves(uint16_t* p) { std::free(p); }
+// One 64-byte aligned block of N halves; nullptr on failure.
+uint16_t* alloc_halves(size_t n) {
+  size_t bytes = (n * sizeof(uint16_t) + 63) & ~size_t(63);
+  if (bytes == 0) bytes = 64;
+  void* p = nullptr;
+  if (posix_memalign(&p, 64, bytes) != 0) return nullptr;
+  std::memset(p, 0, bytes);
+  return static_cast<uint16_t*>(p);
+}
 // One 64-byte aligned block of N floats (N may be 0); nullptr on failure.
 float* alloc_floats(size_t n) {
   size_t bytes = (n * sizeof(float) + 63) & ~size_t(63);
@@ -26,6 +39,18 @@ float* alloc_floats(size_t n) {
   return static_cast<float*>(p);
 }
 size_t round16(size_t n) { return (n + 15) & ~size_t(15); }  // floats -> 64-byte multiples
+// A zeroed block of N floats for an arena or scratch (nullptr on failure): 1 MiB and more from
+// an anonymous mapping, whose pages take memory only once written (nets that end up sharing one
+// arena, Net::share_buffers, never touch their own), smaller ones from alloc_floats.
+std::shared_ptr<float> alloc_buffer(size_t n) {
+  const size_t bytes = (n * sizeof(float) + 4095) & ~size_t(4095);
+  if (bytes >= (size_t(1) << 20)) {
+    void* p = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (p == MAP_FAILED) return nullptr;
+    return std::shared_ptr<float>(static_cast<float*>(p), [bytes](float* q) { munmap(q, bytes); });
+  }
+  return std::shared_ptr<float>(alloc_floats(n), free_floats);
+}
 }  // namespace
 
 struct Net::Op {
@@ -37,15 +62,18 @@ struct Net::Op {
   MatMulParams mm;
   PoolParams pool;
   ResizeParams resize;
-  // Offsets (in floats) into the weight buffer; SIZE_MAX = absent.
+  // Offsets (in floats) into the weight buffer; SIZE_MAX = absent. W_HALF: the packed weights
+  // are f16, at offset w (in halves) of the f16 buffer, widened to the scratch before the op.
   size_t w = SIZE_MAX, b = SIZE_MAX, alpha = SIZE_MAX, c = SIZE_MAX;
+  size_t w_count = 0;  // packed weight elements
+  bool w_half = false;
   size_t c_count = 0;
   Activation act = Activation::None;
   std::vector<int> pads, axes;
   int axis = 0, block = 0;
 };
 
-Net::Net() : arena_(nullptr, free_floats) {}
+Net::Net() = default;
 Net::~Net() = default;
 Net::Net(Net&&) noexcept = default;
 Net& Net::operator=(Net&&) noexcept = default;
@@ -132,7 +160,7 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
     const TensorView *w, *b, *alpha, *c;
   };
   std::vector<Tens> tens(g.ops.size());
-  size_t weight_floats = 0;
+  size_t weight_floats = 0, weight_halves = 0, scratch_floats = 0;
   n.ops_.resize(g.ops.size());
   for (size_t k = 0; k < g.ops.size(); ++k) {
     const OpDesc& o = g.ops[k];
@@ -220,8 +248,18 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
       default: break;
     }
     if (wf) {
-      op.w = weight_floats;
-      weight_floats += round16(wf);
+      // An f16 tensor stays f16 packed (packing only reorders and pads with zeros, so the widened
+      // block holds exactly the floats an f32 packing would): half the bytes resident.
+      op.w_count = wf;
+      op.w_half = t.w->dtype == DType::F16;
+      if (op.w_half) {
+        op.w = weight_halves;
+        weight_halves += round16(wf);
+        scratch_floats = std::max(scratch_floats, round16(wf));
+      } else {
+        op.w = weight_floats;
+        weight_floats += round16(wf);
+      }
     }
     for (const TensorView* tv : {t.b, t.alpha, t.c})
       if (tv) {
@@ -236,12 +274,18 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
       }
   }
 
-  // --- weights: convert to float32 and pack ---
+  // --- weights: convert to float32 and pack (f16 tensors: pack, then store as f16) ---
   float* W = alloc_floats(weight_floats);
   if (!W) return bad("out of memory for " + std::to_string(weight_floats * 4) + " bytes of weights");
   n.weights_ = std::shared_ptr<const float>(W, free_floats);
-  n.weight_bytes_ = weight_floats * sizeof(float);
-  std::vector<float> tmp;
+  uint16_t* W16 = alloc_halves(weight_halves);
+  if (!W16) return bad("out of memory for " + std::to_string(weight_halves * 2) + " bytes of f16 weights");
+  n.weights16_ = std::shared_ptr<const uint16_t>(W16, free_halves);
+  n.scratch_ = alloc_buffer(scratch_floats);
+  if (!n.scratch_) return bad("out of memory for " + std::to_string(scratch_floats * 4) + " bytes of weight scratch");
+  n.scratch_floats_ = scratch_floats;
+  n.weight_bytes_ = weight_floats * sizeof(float) + weight_halves * sizeof(uint16_t);
+  std::vector<float> tmp, packed;
   auto to_float = [&](const TensorView* tv, float* dst) {
     const size_t cnt = size_t(tv->element_count());
     if (tv->dtype == DType::F32) {
@@ -267,12 +311,26 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
     if (op.w == SIZE_MAX) continue;
     tmp.resize(size_t(t.w->element_count()));
     to_float(t.w, tmp.data());
+    float* dst = W + op.w;
+    if (op.w_half) {
+      packed.assign(op.w_count, 0.f);
+      dst = packed.data();
+    }
     switch (op.type) {
-      case OpType::Conv2D: conv2d_pack_weights(op.conv, tmp.data(), W + op.w); break;
-      case OpType::Conv2DTranspose: conv2d_transpose_pack_weights(op.conv, tmp.data(), W + op.w); break;
-      case OpType::DepthwiseConv2D: depthwise_pack_weights(op.dw, tmp.data(), W + op.w); break;
-      case OpType::MatMul: matmul_pack_weights(op.mm, tmp.data(), W + op.w); break;
+      case OpType::Conv2D: conv2d_pack_weights(op.conv, tmp.data(), dst); break;
+      case OpType::Conv2DTranspose: conv2d_transpose_pack_weights(op.conv, tmp.data(), dst); break;
+      case OpType::DepthwiseConv2D: depthwise_pack_weights(op.dw, tmp.data(), dst); break;
+      case OpType::MatMul: matmul_pack_weights(op.mm, tmp.data(), dst); break;
       default: break;
+    }
+    if (op.w_half) {
+      for (size_t i = 0; i < op.w_count; ++i) {
+        const uint16_t h = float_to_half(packed[i]);
+        // exact: every packed value is an f16 value of the file or a zero of the padding
+        const float back = half_to_float(h);
+        if (!(back == packed[i]) && packed[i] == packed[i]) return bad("f16 weight repacking is not exact");
+        W16[op.w + i] = h;
+      }
     }
   }
 
@@ -322,7 +380,7 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
   if (arena_floats > kMaxArenaBytes / sizeof(float))  // refused before allocating it
     return bad("the planned activation arena is " + std::to_string(arena_floats * sizeof(float)) +
                " bytes, over the limit of " + std::to_string(kMaxArenaBytes >> 20) + " MiB");
-  n.arena_.reset(alloc_floats(arena_floats));
+  n.arena_ = alloc_buffer(arena_floats);
   if (!n.arena_) return bad("out of memory for an arena of " + std::to_string(arena_floats * 4) + " bytes");
   n.arena_bytes_ = arena_floats * sizeof(float);
   n.unplanned_bytes_ = size_t(unplanned) * sizeof(float);
@@ -342,9 +400,14 @@ Status Net::replicate(ThreadPool* pool, Net* out) const {
   n.value_size_ = value_size_;
   n.inputs_ = inputs_;
   n.outputs_ = outputs_;
-  n.arena_.reset(alloc_floats(arena_bytes_ / sizeof(float)));
+  n.arena_ = alloc_buffer(arena_bytes_ / sizeof(float));
   if (!n.arena_) return Status::Error(label_ + ": out of memory for an arena of " + std::to_string(arena_bytes_) + " bytes");
   n.weights_ = weights_;
+  n.weights16_ = weights16_;
+  n.scratch_ = alloc_buffer(scratch_floats_);
+  if (!n.scratch_)
+    return Status::Error(label_ + ": out of memory for " + std::to_string(scratch_floats_ * 4) + " bytes of weight scratch");
+  n.scratch_floats_ = scratch_floats_;
   n.arena_bytes_ = arena_bytes_;
   n.unplanned_bytes_ = unplanned_bytes_;
   n.weight_bytes_ = weight_bytes_;
@@ -352,6 +415,23 @@ Status Net::replicate(ThreadPool* pool, Net* out) const {
   n.output_dropped_ = output_dropped_;
   n.op_live_ = op_live_;
   *out = std::move(n);
+  return Status::Ok();
+}
+
+Status Net::share_buffers(Net* const* nets, int count) {
+  size_t arena = 0, scratch = 0;
+  for (int i = 0; i < count; ++i) {
+    if (!nets[i]->arena_) return Status::Error("share_buffers() of a net that was not loaded");
+    arena = std::max(arena, nets[i]->arena_bytes_ / sizeof(float));
+    scratch = std::max(scratch, nets[i]->scratch_floats_);
+  }
+  std::shared_ptr<float> a = alloc_buffer(arena), w = alloc_buffer(scratch);
+  if (!a || !w)
+    return Status::Errorf("out of memory for a shared arena of %zu bytes and scratch of %zu bytes", arena * 4, scratch * 4);
+  for (int i = 0; i < count; ++i) {
+    nets[i]->arena_ = a;
+    nets[i]->scratch_ = w;
+  }
   return Status::Ok();
 }
 
@@ -403,11 +483,20 @@ Status Net::run_ops(double (*timer)(), double* op_ms) {
     const std::vector<int>& ys = graph_.values[op.out];
     const float* b = op.b != SIZE_MAX ? W + op.b : nullptr;
     const size_t ny = value_size_[op.out];
+    const float* pw = nullptr;  // the op's packed f32 weights
+    if (op.w != SIZE_MAX) {
+      if (op.w_half) {
+        widen_f16(weights16_.get() + op.w, scratch_.get(), op.w_count);
+        pw = scratch_.get();
+      } else {
+        pw = W + op.w;
+      }
+    }
     switch (op.type) {
-      case OpType::Conv2D: conv2d(op.conv, x, W + op.w, b, y, pool); break;
-      case OpType::Conv2DTranspose: conv2d_transpose(op.conv, x, W + op.w, b, y, pool); break;
-      case OpType::DepthwiseConv2D: depthwise_conv2d(op.dw, x, W + op.w, b, y, pool); break;
-      case OpType::MatMul: matmul(op.mm, x, W + op.w, b, y, pool); break;
+      case OpType::Conv2D: conv2d(op.conv, x, pw, b, y, pool); break;
+      case OpType::Conv2DTranspose: conv2d_transpose(op.conv, x, pw, b, y, pool); break;
+      case OpType::DepthwiseConv2D: depthwise_conv2d(op.dw, x, pw, b, y, pool); break;
+      case OpType::MatMul: matmul(op.mm, x, pw, b, y, pool); break;
       case OpType::MaxPool: max_pool(op.pool, x, y, pool); break;
       case OpType::ResizeBilinear: resize_bilinear(op.resize, x, y, pool); break;
       case OpType::Add:

@@ -10,12 +10,17 @@
 //   2. graph text parsed, every value id/op order checked, every op's output shape re-derived
 //      from its inputs and weight shapes and compared with the declared one ("tensor 'w' has
 //      shape [..], expected [..]");
-//   3. weights converted to float32 and packed for the kernels (nn/kernels.h) into one buffer;
+//   3. weights packed for the kernels (nn/kernels.h): an op's f16 weight tensor stays f16 in
+//      memory in the packed layout (one f16 buffer), f32 tensors, biases, PReLU slopes and
+//      constants are converted to float32 (one f32 buffer);
 //   4. planning: each value lives from the op that writes it to the last op that reads it
 //      (inputs and outputs live for the whole pass); values are placed greedily, largest first,
 //      at the lowest 64-byte aligned offset not overlapping any placed value with an
 //      overlapping lifetime. The arena is one allocation of arena_bytes().
-// forward() runs the ops in order on the arena, allocates nothing, and gives bit-identical
+// forward() runs the ops in order on the arena; an op with f16 weights first widens its packed
+// block into the net's scratch (nn/widen.h; the largest op's block, planned at load), so the
+// kernels read exactly the floats an f32 packing would hold at half the resident bytes (the
+// weights of the default nets: 39 MB as f32, 19 MB as f16). forward() allocates nothing, and gives bit-identical
 // outputs for any pool size (kernels and the ops here split work into tasks whose bounds do
 // not depend on the thread count; no op sums across tasks).
 //
@@ -60,6 +65,12 @@ class Net {
   // read-only (not copied; both instances keep them alive). The two may run forward() on
   // different threads at the same time; outputs are byte-identical to this net's on equal input.
   Status replicate(ThreadPool* pool, Net* out) const;
+  // Makes the COUNT nets of NETS (loaded; start-up, allocates) use one activation arena and one
+  // weight scratch, each the largest of theirs, in place of their own: for nets that never run
+  // at the same time (one's forward() clobbers the other's inputs and outputs, so a caller
+  // writes a net's input, runs it and reads its outputs before running another). Outputs are
+  // unchanged byte for byte. A later replicate() of one of them gets its own buffers again.
+  static Status share_buffers(Net* const* nets, int count);
 
   int input_count() const { return int(inputs_.size()); }
   const std::vector<int>& input_shape(int i) const;
@@ -92,7 +103,8 @@ class Net {
   const std::string& label() const { return label_; }
   size_t arena_bytes() const { return arena_bytes_; }        // planned activation memory
   size_t unplanned_bytes() const { return unplanned_bytes_; }  // sum of all values (no reuse)
-  size_t weight_bytes() const { return weight_bytes_; }      // packed float32 weights
+  size_t weight_bytes() const { return weight_bytes_; }      // packed weights as kept (f16 and f32)
+  size_t scratch_bytes() const { return scratch_floats_ * sizeof(float); }  // widened block of one op
   int op_count() const;
   const GraphDesc& graph() const { return graph_; }
   void set_pool(ThreadPool* pool) { pool_ = pool; }
@@ -108,8 +120,11 @@ class Net {
   std::vector<size_t> value_offset_;  // in floats, into arena_
   std::vector<size_t> value_size_;    // element counts
   std::vector<int> inputs_, outputs_;  // value ids
-  std::unique_ptr<float[], void (*)(float*)> arena_;
+  std::shared_ptr<float> arena_;  // own, or one shared by nets that never run at once (share_buffers)
   std::shared_ptr<const float> weights_;  // packed float32, read-only once built (replicate shares it)
+  std::shared_ptr<const uint16_t> weights16_;  // packed f16 weights (replicate shares them)
+  std::shared_ptr<float> scratch_;  // one op's weights widened (own, or shared as arena_)
+  size_t scratch_floats_ = 0;
   size_t arena_bytes_ = 0, unplanned_bytes_ = 0, weight_bytes_ = 0;
   ThreadPool* pool_ = nullptr;
   std::vector<char> output_dropped_;  // per output; empty = none dropped

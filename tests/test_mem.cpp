@@ -1,0 +1,177 @@
+// tests/test_mem.cpp — the memory levers keep results: f16 weights widened per op (nn/widen.h,
+// nn/net.h), nets sharing one arena (nn::Net::share_buffers), the flow planned for its largest
+// ROI rather than the frame (flow::max_flow_pixels, Farneback's max_pixels), and the run's
+// memory estimate (capture/pipeline.h).
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <vector>
+
+#include "capture/pipeline.h"
+#include "core/cpu.h"
+#include "core/fp16.h"
+#include "core/prng.h"
+#include "flow/farneback.h"
+#include "flow/vertex_targets.h"
+#include "nn/net.h"
+#include "nn/widen.h"
+#include "support.h"
+
+using namespace mtc;
+
+TEST_CASE("widen_f16: every level gives half_to_float's bits for all 65536 halves (signaling NaNs: a NaN)") {
+  std::vector<uint16_t> h(65536 + 3);  // + 3: a tail the vector loops leave to the scalar path
+  for (size_t i = 0; i < h.size(); ++i) h[i] = uint16_t(i);
+  std::vector<float> want(h.size()), got(h.size());
+  for (size_t i = 0; i < h.size(); ++i) want[i] = half_to_float(h[i]);
+  for (const SimdLevel lv : {SimdLevel::Scalar, SimdLevel::Avx2, SimdLevel::Avx512, SimdLevel::Neon}) {
+    CAPTURE(simd_level_name(lv));
+    std::fill(got.begin(), got.end(), 12345.f);
+    nn::widen_f16(h.data(), got.data(), h.size(), lv);
+    int differ = 0;
+    for (size_t i = 0; i < h.size(); ++i) {
+      const bool snan = (h[i] & 0x7C00u) == 0x7C00u && (h[i] & 0x3FFu) != 0 && (h[i] & 0x200u) == 0;
+      if (snan) {
+        CHECK(std::isnan(got[i]));
+        continue;
+      }
+      differ += std::memcmp(&got[i], &want[i], 4) != 0;
+    }
+    CHECK(differ == 0);
+  }
+}
+
+namespace {
+long file_size(const std::string& p) {
+  std::ifstream f(p, std::ios::binary | std::ios::ate);
+  return f ? long(f.tellg()) : -1;
+}
+void fill_input(nn::Net* n, uint64_t seed) {
+  Prng rng(seed);
+  const size_t k = size_t(n->input_shape(0)[1]) * n->input_shape(0)[2] * n->input_shape(0)[3];
+  for (size_t i = 0; i < k; ++i) n->input_data(0)[i] = float(rng.uniform());
+}
+std::vector<float> outputs(const nn::Net& n) {
+  std::vector<float> v;
+  for (int o = 0; o < n.output_count(); ++o) v.insert(v.end(), n.output_data(o), n.output_data(o) + n.output_size(o));
+  return v;
+}
+}  // namespace
+
+TEST_CASE("f16 weights stay f16 in memory: fewer resident bytes than the file's f32 packing would take") {
+  // The shipped .mtcnet files hold f16 tensors; packed as f32 they took twice the file (12.9 MB
+  // for blazepose-full's 6.4 MB); kept as f16 they take about the file's size.
+  for (const char* name : {"blazepose-full.mtcnet", "handlandmark-full.mtcnet"}) {
+    CAPTURE(name);
+    const std::string p = mtc_test::model_path(name);
+    REQUIRE(!p.empty());
+    nn::Net n;
+    REQUIRE(nn::Net::load_file(p, nullptr, &n).ok());
+    const long fs = file_size(p);
+    REQUIRE(fs > 0);
+    MESSAGE(name << ": file " << fs << " B, weights kept " << n.weight_bytes() << " B, scratch " << n.scratch_bytes()
+                 << " B");
+    CHECK(double(n.weight_bytes()) < 1.1 * double(fs));
+    CHECK(n.scratch_bytes() > 0);
+    CHECK(n.scratch_bytes() < n.weight_bytes() / 4);
+  }
+}
+
+TEST_CASE("share_buffers: nets run one at a time on one arena give the bytes they give alone") {
+  const std::string pb = mtc_test::model_path("blazepose-full.mtcnet");
+  const std::string ph = mtc_test::model_path("handlandmark-full.mtcnet");
+  REQUIRE(!pb.empty());
+  REQUIRE(!ph.empty());
+  nn::Net body, hand, body_s, hand_s;
+  REQUIRE(nn::Net::load_file(pb, nullptr, &body).ok());
+  REQUIRE(nn::Net::load_file(ph, nullptr, &hand).ok());
+  REQUIRE(nn::Net::load_file(pb, nullptr, &body_s).ok());
+  REQUIRE(nn::Net::load_file(ph, nullptr, &hand_s).ok());
+  nn::Net unloaded;
+  nn::Net* bad[2] = {&body_s, &unloaded};
+  CHECK(!nn::Net::share_buffers(bad, 2).ok());
+  nn::Net* both[2] = {&body_s, &hand_s};
+  REQUIRE(nn::Net::share_buffers(both, 2).ok());
+  // alone
+  fill_input(&body, 1);
+  REQUIRE(body.forward().ok());
+  fill_input(&hand, 2);
+  REQUIRE(hand.forward().ok());
+  const std::vector<float> want_body = outputs(body), want_hand = outputs(hand);
+  // interleaved on the shared arena, each read before the other runs
+  for (int round = 0; round < 2; ++round) {
+    fill_input(&hand_s, 2);
+    REQUIRE(hand_s.forward().ok());
+    CHECK(outputs(hand_s) == want_hand);
+    fill_input(&body_s, 1);
+    uint64_t allocs = 0;
+    {
+      mtc_test::AllocCounter count;
+      REQUIRE(body_s.forward().ok());
+      allocs = count.count();
+    }
+    CHECK(allocs == 0);
+    CHECK(outputs(body_s) == want_body);
+    CHECK(outputs(hand_s) != want_hand);  // one arena: the body net's pass overwrote the hand's outputs
+  }
+}
+
+namespace {
+// A smooth RGB pattern (sum of sines) shifted by (DX, DY) px.
+ImageU8 pattern(int w, int h, double dx, double dy) {
+  ImageU8 im(w, h, 3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const double u = x - dx, v = y - dy;
+      const double g = 128 + 50 * std::sin(0.21 * u) * std::cos(0.17 * v) + 40 * std::sin(0.05 * u + 0.09 * v);
+      for (int c = 0; c < 3; ++c) im.row(y)[3 * x + c] = uint8_t(std::lround(std::min(255.0, std::max(0.0, g + 8 * c))));
+    }
+  return im;
+}
+}  // namespace
+
+TEST_CASE("Farneback planned for a ROI area: the same bytes as planned for the frame, a larger ROI refused") {
+  constexpr int kW = 320, kH = 240;
+  const ImageU8 f0 = pattern(kW, kH, 0, 0), f1 = pattern(kW, kH, 1.6, -0.9);
+  const flow::Roi roi{70, 40, 150, 120};  // 18000 px
+  std::vector<double> pts;
+  Prng rng(4);
+  for (int i = 0; i < 120; ++i) {
+    pts.push_back(rng.uniform(0, roi.width));
+    pts.push_back(rng.uniform(0, roi.height));
+  }
+  flow::FarnebackParams p;
+  p.gaussian_window = true;
+  p.winsize = 7;
+  flow::Farneback frame_sized, roi_sized;
+  REQUIRE(frame_sized.init(kW, kH, p).ok());
+  REQUIRE(roi_sized.init(kW, kH, p, nullptr, int64_t(roi.width) * roi.height).ok());
+  ImageF fa, ba, fb, bb;
+  REQUIRE(frame_sized.compute_pair_at(f0, f1, pts.data(), 120, &fa, &ba, roi).ok());
+  REQUIRE(roi_sized.compute_pair_at(f0, f1, pts.data(), 120, &fb, &bb, roi).ok());
+  REQUIRE(fa.size() == fb.size());
+  CHECK(std::memcmp(fa.data(), fb.data(), sizeof(float) * fa.size()) == 0);
+  CHECK(std::memcmp(ba.data(), bb.data(), sizeof(float) * ba.size()) == 0);
+  double mag = 0;
+  for (size_t i = 0; i < fa.size(); ++i) mag = std::max(mag, double(std::fabs(fa.data()[i])));
+  CHECK(mag > 0.5);  // the flow is there
+  const flow::Roi big{60, 40, 160, 120};
+  const Status st = roi_sized.compute_pair_at(f0, f1, pts.data(), 120, &fb, &bb, big);
+  CHECK(!st.ok());
+  CHECK(st.message().find("exceeds the planned 18000 px") != std::string::npos);
+}
+
+TEST_CASE("max_flow_pixels: under the half-resolution switch at full resolution, a quarter frame at half") {
+  flow::TargetOptions o;
+  o.downscale = 1;
+  o.half_resolution_min_roi_px = 150000;
+  CHECK(flow::max_flow_pixels(640, 480, o) == 149999);
+  CHECK(flow::max_flow_pixels(1920, 1080, o) == 960 * 540);
+  CHECK(flow::max_flow_pixels(320, 240, o) == 320 * 240);  // the frame itself is smaller
+  o.half_resolution_min_roi_px = 0;
+  CHECK(flow::max_flow_pixels(1920, 1080, o) == 1920 * 1080);
+  o.downscale = 2;
+  CHECK(flow::max_flow_pixels(1920, 1080, o) == 960 * 540);
+}
