@@ -570,6 +570,7 @@ int run(int argc, char** argv) {
   const Status& fail = rs.fail;
   const int64_t n = rs.frames, n_person = rs.with_person, n_tracked = rs.tracked;
   if (progress_open) std::fprintf(stderr, "\n");
+  cap.release_frame_buffers();  // the nets and stage 3's buffers are not needed to write the outputs
   const Status cst = out.close();
   const double el = now_s() - t_start;
   char mode[96];

@@ -34,6 +34,12 @@ Status Capture::init(const CaptureOptions& opt, int width, int height, ThreadPoo
   return init_(opt, width, height, pool1, pool23, nullptr);
 }
 
+void Capture::release_frame_buffers() {
+  fe_.release_nets();
+  tracker_.release_frame_buffers();
+  track_planned_ = false;
+}
+
 Status Capture::init_shared(const Capture& src, ThreadPool* pool1, ThreadPool* pool23, bool detector) {
   if (src.cam_.width <= 0) return Status::Error("capture: init_shared() from a capture that was not initialised");
   share_detector_ = detector;

@@ -168,6 +168,10 @@ class Capture {
   // back() of SRC and of this Capture must not run at the same time. DETECTOR false: no person
   // detector of its own (its arena saved; set_person_search(true) and detect_people then fail).
   Status init_shared(const Capture& src, ThreadPool* pool1, ThreadPool* pool23, bool detector = true);
+  // After the last frame: frees the nets and stage 3's planned buffers, so that writing the
+  // outputs (the GLB is built in memory) does not add to the run's peak; camera(), the body
+  // model and the motion record stay. No frame can be processed afterwards.
+  void release_frame_buffers();
   // One frame (width x height x 3, RGB8). A frame with nobody gives person = false and Ok; the
   // next frame with a person starts the fit cold. = front() then back().
   Status process(const ImageU8& frame, int frame_index, FrameResult* out);

@@ -209,6 +209,11 @@ void Frontend::set_detect(bool on) { impl_->opt.detect = on; }
 bool Frontend::tracking_body() const { return impl_->track_body; }
 RotatedRect Frontend::next_body_roi() const { return impl_->next_body; }
 
+void Frontend::release_nets() {
+  Impl& m = *impl_;
+  for (NetIo* io : {&m.det, &m.body, &m.hand[0], &m.hand[1], &m.face}) io->net = nn::Net();
+}
+
 void Frontend::reset() {
   impl_->aux_filter.reset();
   impl_->track_body = impl_->track_face = false;

@@ -129,6 +129,9 @@ class Frontend {
   // Measurements (body_found false) and Ok.
   Status process(const ImageU8& frame, int frame_index, Measurements* out, double time_s = -1);
   void reset();  // forget all tracking state (next frame runs the detector)
+  // Frees the nets (weights, arenas) once no frame is left to measure (a run's outputs are
+  // written after it); process() then fails until init() again.
+  void release_nets();
 
   const FrontendTimes& times() const { return times_; }
   // ROIs used in the last frame (image px), for overlays; valid when the part was searched.

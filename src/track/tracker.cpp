@@ -292,6 +292,14 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   return lm_.init(max_m, kMaxFree, /*dense_jacobian=*/false);  // Problem gives JᵀJ, Jᵀr (no m x n J: 13 MB)
 }
 
+void Tracker::release_frame_buffers() {
+  raster_ = render::Rasterizer();
+  raster_tex_ = render::Rasterizer();
+  targets_ = flow::VertexFlowTargets();
+  synth_ = ImageU8();
+  m_ = nullptr;  // refine() refuses to run ("refine before init")
+}
+
 void Tracker::mesh_view(const double* verts, render::MeshView* mv) const {
   mv->vertices = verts;
   mv->num_vertices = V_;

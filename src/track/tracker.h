@@ -123,6 +123,10 @@ class Tracker {
                 const model::Params& psi_stage2, const fit::FitFrame* obs, model::Params* psi_plus_out,
                 TrackReport* report = nullptr);
 
+  // Frees the frame-sized buffers (rasterizers, flow, synthetic image); refine() then fails
+  // until init() again.
+  void release_frame_buffers();
+
   // Buffers of the last refine(), for overlays and tests.
   const ImageU8& synthetic() const { return synth_; }          // R(M(Ψ_{i+1}), T_i)
   const render::TextureAtlas& texture() const { return atlas_; }  // T_i
