@@ -17,6 +17,7 @@
 #include "flow/vertex_targets.h"
 #include "nn/net.h"
 #include "nn/widen.h"
+#include "render/raster.h"
 #include "support.h"
 
 using namespace mtc;
@@ -174,4 +175,33 @@ TEST_CASE("max_flow_pixels: under the half-resolution switch at full resolution,
   CHECK(flow::max_flow_pixels(1920, 1080, o) == 1920 * 1080);
   o.downscale = 2;
   CHECK(flow::max_flow_pixels(1920, 1080, o) == 960 * 540);
+}
+
+TEST_CASE("Rasterizer planned for the depth alone: the same z-buffer as a full plan, other passes refused") {
+  // Two overlapping quads at different depths (camera frame, metres), drawn twice so the second
+  // pass clears the first one's rectangle.
+  const double V[8][3] = {{-0.3, -0.2, 2.0}, {0.3, -0.2, 2.0}, {0.3, 0.25, 2.1}, {-0.3, 0.25, 2.1},
+                          {-0.1, -0.4, 1.5}, {0.4, -0.3, 1.6}, {0.4, 0.1, 2.6},  {-0.1, 0.1, 2.5}};
+  const int32_t T[4][3] = {{0, 1, 2}, {0, 2, 3}, {4, 5, 6}, {4, 6, 7}};
+  render::MeshView mv;
+  mv.vertices = &V[0][0];
+  mv.num_vertices = 8;
+  mv.triangles = &T[0][0];
+  mv.num_triangles = 4;
+  const PinholeCamera cam = PinholeCamera::default_for(160, 120);
+  render::Rasterizer full, depth;
+  REQUIRE(full.init(160, 120, 8).ok());
+  REQUIRE(depth.init(160, 120, 8, true).ok());
+  render::RasterOptions o;
+  o.depth_only = true;
+  for (int pass = 0; pass < 2; ++pass) {
+    REQUIRE(full.rasterize(cam, mv, o).ok());
+    REQUIRE(depth.rasterize(cam, mv, o).ok());
+    CHECK(full.num_covered() > 1000);
+    CHECK(depth.num_covered() == full.num_covered());
+    CHECK(std::memcmp(full.depth(), depth.depth(), sizeof(float) * 160 * 120) == 0);
+  }
+  CHECK(depth.triangle_ids() == nullptr);
+  CHECK(depth.barycentrics() == nullptr);
+  CHECK(!depth.rasterize(cam, mv, render::RasterOptions()).ok());
 }

@@ -61,15 +61,17 @@ inline int64_t orient(const int64_t*& a, const int64_t*& b, const int64_t*& c, b
 
 }  // namespace
 
-Status Rasterizer::init(int max_width, int max_height, int max_vertices) {
+Status Rasterizer::init(int max_width, int max_height, int max_vertices, bool depth_only) {
   MTC_TRY(check_image_size("rasterizer plan", max_width, max_height));
   if (max_vertices < 0) return Status::Errorf("rasterizer plan: %d vertices", max_vertices);
   max_w_ = max_width;
   max_h_ = max_height;
   max_v_ = max_vertices;
   const size_t np = size_t(max_width) * size_t(max_height);
-  tri_id_.assign(np, -1);
-  bary_.assign(np * 3, 0.f);
+  tri_id_.assign(depth_only ? 0 : np, -1);
+  bary_.assign(depth_only ? 0 : np * 3, 0.f);
+  if (depth_only) tri_id_.shrink_to_fit(), bary_.shrink_to_fit();
+  depth_only_plan_ = depth_only;
   depth_.assign(np, std::numeric_limits<float>::infinity());
   visible_.assign(size_t(max_vertices), 0);
   proj_.assign(size_t(max_vertices) * 2, 0.0);
@@ -116,12 +118,17 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
   }
   // Reset the buffers to "uncovered": only the rectangle the last call wrote, when the layout is
   // the same (init() leaves them clean); everything else still holds the cleared values.
+  if (depth_only_plan_ && !opt.depth_only)
+    return Status::Error("rasterizer: planned for the depth alone (init depth_only), asked for triangle ids");
   const float inf = std::numeric_limits<float>::infinity();
+  const bool ids = !depth_only_plan_;  // triangle ids and barycentrics planned
   const bool rect_clear = clear_w_ == cam.width && cam.height == height_;
   if (!rect_clear && (clear_w_ != 0 || height_ != 0)) {
     const size_t np = size_t(max_w_) * size_t(max_h_);
-    std::fill(tri_id_.begin(), tri_id_.begin() + np, -1);
-    std::fill(bary_.begin(), bary_.begin() + np * 3, 0.f);
+    if (ids) {
+      std::fill(tri_id_.begin(), tri_id_.begin() + np, -1);
+      std::fill(bary_.begin(), bary_.begin() + np * 3, 0.f);
+    }
     std::fill(depth_.begin(), depth_.begin() + np, inf);
   }
   const int cy0 = by0_, cy1 = by1_, cx0 = bx0_, cw = bx1_ - bx0_, cstride = clear_w_;
@@ -133,8 +140,10 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
       const int y_lo = cy0 + int(int64_t(cy1 - cy0) * k / parts), y_hi = cy0 + int(int64_t(cy1 - cy0) * (k + 1) / parts);
       for (int y = y_lo; y < y_hi; ++y) {
         const size_t p0 = size_t(y) * cstride + cx0, n = size_t(cw);
-        std::fill(tri_id_.begin() + p0, tri_id_.begin() + p0 + n, -1);
-        std::fill(bary_.begin() + 3 * p0, bary_.begin() + 3 * (p0 + n), 0.f);
+        if (ids) {
+          std::fill(tri_id_.begin() + p0, tri_id_.begin() + p0 + n, -1);
+          std::fill(bary_.begin() + 3 * p0, bary_.begin() + 3 * (p0 + n), 0.f);
+        }
         std::fill(depth_.begin() + p0, depth_.begin() + p0 + n, inf);
       }
     }

@@ -71,8 +71,10 @@ struct RasterOptions {
 
 class Rasterizer {
  public:
-  // Plans every buffer; the only allocating call.
-  Status init(int max_width, int max_height, int max_vertices);
+  // Plans every buffer; the only allocating call. DEPTH_ONLY: only the z-buffer is planned
+  // (4 B per pixel instead of 20): every rasterize() must then be RasterOptions::depth_only,
+  // and triangle_ids() / barycentrics() are nullptr.
+  Status init(int max_width, int max_height, int max_vertices, bool depth_only = false);
 
   // Rasterizes MESH seen by CAM (cam.width x cam.height pixels) into the buffers below. POOL
   // (optional; not from inside one of its own tasks) draws kPoolBands bands of rows in parallel,
@@ -84,9 +86,9 @@ class Rasterizer {
   int width() const { return width_; }
   int height() const { return height_; }
   // Per pixel (row-major, width() x height()): triangle index or -1.
-  const int32_t* triangle_ids() const { return tri_id_.data(); }
+  const int32_t* triangle_ids() const { return tri_id_.empty() ? nullptr : tri_id_.data(); }
   // Per pixel: 3 floats b0, b1, b2 (perspective-correct), zeros where uncovered.
-  const float* barycentrics() const { return bary_.data(); }
+  const float* barycentrics() const { return bary_.empty() ? nullptr : bary_.data(); }
   // Per pixel: depth z in metres, +inf where uncovered.
   const float* depth() const { return depth_.data(); }
   // Per vertex: 1 when visible (rule in the header comment), else 0.
@@ -112,6 +114,7 @@ class Rasterizer {
   void fill_triangle(int t, const int32_t* tri, int64_t area, int x0, int x1, int y0, int y1, Band* band);
 
   int max_w_ = 0, max_h_ = 0, max_v_ = 0;
+  bool depth_only_plan_ = false;  // init(..., depth_only): no tri_id_ / bary_
   int width_ = 0, height_ = 0, covered_ = 0;
   // Written region of the last rasterize() (see covered_bounds), so the next one clears only it;
   // clear_w_ = the width it was recorded at (0: the buffers are clean).

@@ -230,7 +230,7 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   MTC_TRY(ev_.init(model));
   MTC_TRY(ev_tex_.init(model));
   MTC_TRY(raster_.init(max_width, max_height, V_));
-  MTC_TRY(raster_tex_.init(max_width, max_height, V_));
+  MTC_TRY(raster_tex_.init(max_width, max_height, V_, /*depth_only=*/true));  // T_i reads its depth alone
   // The model's UVs have v up (OBJ); render/texture.h wants v down.
   const int nuv = model->num_uvs();
   uv_flipped_.resize(2 * size_t(nuv));
