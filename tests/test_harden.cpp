@@ -937,10 +937,10 @@ TEST_CASE("issue 22: the memory budget: --max-memory and ulimit -v refuse a fram
   Dir d;
   const std::string img = mtc_test::asset_path("messi5.jpg");
   int rc = 0;
-  std::string out = bash(mtc_capture() + q(img) + " -o " + q(d / "o") + " --max-memory 100", &rc);
+  std::string out = bash(mtc_capture() + q(img) + " -o " + q(d / "o") + " --max-memory 40", &rc);
   CHECK(rc == 1);
   CHECK_MESSAGE(out.find("frames need an estimated") != std::string::npos, out);
-  CHECK_MESSAGE(out.find("over the memory budget of 100 MB (--max-memory") != std::string::npos, out);
+  CHECK_MESSAGE(out.find("over the memory budget of 40 MB (--max-memory") != std::string::npos, out);
   struct stat sb;
   CHECK(::stat((d / "o").c_str(), &sb) != 0);  // refused before the outputs exist
   // the default budget admits a 67 Mpx video frame with stage 3 on this machine's RAM (the
@@ -967,8 +967,8 @@ TEST_CASE("issue 22: out of memory and thread limits end the run with a message,
   Dir d;
   const std::string y = shared_franck_y4m(4);
   int rc = 0;
-  // a small video under ulimit -v 150000: whatever cannot be had is named, nothing aborts
-  std::string out = bash("ulimit -v 150000; " + mtc_capture() + q(y) + " -o " + q(d / "o") + " --quiet", &rc);
+  // a small video under ulimit -v 100000: whatever cannot be had is named, nothing aborts
+  std::string out = bash("ulimit -v 100000; " + mtc_capture() + q(y) + " -o " + q(d / "o") + " --quiet", &rc);
   CHECK_MESSAGE(rc == 1, out);
   CHECK_MESSAGE((out.find("out of memory") != std::string::npos || out.find("memory budget") != std::string::npos ||
                  out.find("cannot start") != std::string::npos),

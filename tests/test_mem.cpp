@@ -4,9 +4,14 @@
 // memory estimate (capture/pipeline.h).
 #include <doctest/doctest.h>
 
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <string>
 #include <vector>
 
 #include "capture/pipeline.h"
@@ -72,7 +77,7 @@ TEST_CASE("f16 weights stay f16 in memory: fewer resident bytes than the file's 
     REQUIRE(nn::Net::load_file(p, nullptr, &n).ok());
     const long fs = file_size(p);
     REQUIRE(fs > 0);
-    MESSAGE(name << ": file " << fs << " B, weights kept " << n.weight_bytes() << " B, scratch " << n.scratch_bytes()
+    MESSAGE(std::string(name) << ": file " << fs << " B, weights kept " << n.weight_bytes() << " B, scratch " << n.scratch_bytes()
                  << " B");
     CHECK(double(n.weight_bytes()) < 1.1 * double(fs));
     CHECK(n.scratch_bytes() > 0);
@@ -204,4 +209,77 @@ TEST_CASE("Rasterizer planned for the depth alone: the same z-buffer as a full p
   CHECK(depth.triangle_ids() == nullptr);
   CHECK(depth.barycentrics() == nullptr);
   CHECK(!depth.rasterize(cam, mv, render::RasterOptions()).ok());
+}
+
+namespace {
+// Peak RSS (bytes) of one child process running ARGS (wait4's ru_maxrss: that child alone);
+// -1 when it could not run or did not exit 0.
+int64_t child_peak_rss(const std::vector<std::string>& args) {
+  std::vector<char*> argv;
+  for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  const pid_t pid = fork();
+  if (pid < 0) return -1;
+  if (pid == 0) {
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  int status = 0;
+  struct rusage ru;
+  if (wait4(pid, &status, 0, &ru) != pid || !WIFEXITED(status) || WEXITSTATUS(status) != 0) return -1;
+  return int64_t(ru.ru_maxrss) * 1024;
+}
+std::string self_dir() {
+  char buf[4096];
+  const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
+  REQUIRE(n > 0);
+  const std::string s(buf, size_t(n));
+  return s.substr(0, s.rfind('/'));
+}
+}  // namespace
+
+#ifndef MTC_TEST_ASAN
+TEST_CASE("estimate_run_memory: above the measured peak RSS of a 640x480 capture, and within 25 % of it") {
+  // 3 frames of franck.mp4 scaled to 640x480 (ffmpeg, tools/deps.sh), default capture and
+  // --no-track, each in its own child process.
+  const std::string mp4 = mtc_test::asset_path("franck.mp4");
+  REQUIRE(!mp4.empty());
+  char tmpl[] = "/tmp/mtc_test_mem_XXXXXX";
+  REQUIRE(mkdtemp(tmpl) != nullptr);
+  const std::string dir = tmpl, y4m = dir + "/f.y4m";
+  int rc = 0;
+  const std::string msg = mtc_test::run_sh("ffmpeg -loglevel error -nostdin -y -i '" + mp4 +
+                                               "' -frames:v 3 -vf scale=640:480 -f yuv4mpegpipe -pix_fmt yuv420p '" +
+                                               y4m + "'",
+                                           &rc);
+  REQUIRE_MESSAGE(rc == 0, "ffmpeg failed (tools/deps.sh installs it): " << msg);
+  const std::string p = mtc_test::model_path("blazepose-full.mtcnet");
+  REQUIRE(!p.empty());
+  const std::string models = p.substr(0, p.rfind('/'));
+  for (const bool track : {true, false}) {
+    CAPTURE(track);
+    std::vector<std::string> args = {self_dir() + "/mtc", "capture", y4m, "-o", dir + "/o", "--quiet", "--models", models};
+    if (!track) args.push_back("--no-track");
+    const int64_t rss = child_peak_rss(args);
+    REQUIRE(rss > 0);
+    const capture::MemoryEstimate e = capture::estimate_run_memory(640, 480, false, track, true, false);
+    MESSAGE(std::string(track ? "stage 3" : "--no-track") << ": peak RSS " << rss / 1000000.0 << " MB, estimate "
+                                                << e.total() / 1000000.0 << " MB");
+    CHECK(uint64_t(rss) <= e.total());
+    CHECK(double(e.total()) <= 1.25 * double(rss));
+  }
+  mtc_test::run_sh("rm -rf '" + dir + "'");
+}
+#endif
+
+TEST_CASE("estimate_run_memory: stage 3's flow part stops growing with the frame at the half-resolution bound") {
+  const capture::MemoryEstimate a = capture::estimate_run_memory(640, 480, false, true, true, false);
+  const capture::MemoryEstimate b = capture::estimate_run_memory(1920, 1080, false, true, true, false);
+  const capture::MemoryEstimate n = capture::estimate_run_memory(1920, 1080, false, false, true, false);
+  CHECK(n.stage3 == 0);
+  CHECK(b.fixed == a.fixed);
+  // 6.75x the pixels, well under 6.75x the stage-3 bytes (the flow is planned for 150000 px at
+  // 640x480 and a quarter frame at 1920x1080; the rasterizer and images for the frame)
+  CHECK(double(b.stage3) < 4.5 * double(a.stage3));
+  CHECK(b.stage3 > a.stage3);
 }

@@ -20,6 +20,8 @@
 #include "capture/people.h"
 #include "capture/people_outputs.h"
 #include "core/timing.h"
+#include "flow/vertex_targets.h"
+#include "track/options.h"
 
 namespace mtc {
 namespace capture {
@@ -349,19 +351,24 @@ void run_loop(Loop& L, io::FrameSource* src, Capture* cap, const RunOptions& opt
 namespace mtc {
 namespace capture {
 
-// Peak RSS of `mtc capture` (3 frames, --threads 2) at two frame sizes, split into a part that
-// does not depend on the frame size and bytes per frame pixel, each rounded up:
-//   video, --no-track   640x480 92.8 MB, 1920x1080 106.6 MB: 90 MB + 7.8 B/px
-//   video, stage 3      640x480 157.9 MB, 1920x1080 449.1 MB: + 15 MB + 165 B/px
-//   PNG/JPEG stills     2048^2 151 MB, 4096^2 360 MB: 81 MB + 16.6 B/px (decode + frames)
+// Peak RSS of `mtc capture` (3 frames of franck.mp4 scaled, --threads 2) at two frame sizes,
+// split into a part that does not depend on the frame size and bytes per pixel, each rounded up:
+//   video, --no-track   640x480 54.3 MB, 1920x1080 74.8 MB: 52 MB + 11.8 B/px (4 frames of 3 B),
+//                       the fixed part given 2 MiB of headroom
+//   video, stage 3      640x480 96.5 MB, 1920x1080 213.2 MB: + 17 MB + 31.5 B per frame pixel
+//                       (rasterizer 20, z-buffer 4, synthetic image 3, previous frame 3, half-
+//                       resolution ROI 1.5) + 113 B per flow pixel (flow::max_flow_pixels:
+//                       Farneback's two frames' planes 64, four flows 32, mask 1, both outputs 16)
+//   PNG/JPEG stills     2048^2 125 MB: decode + frames (16 + 12 B/px, an upper bound)
 //   --overlay           1920x1080 +70 MB, 640x480 +11.3 MB: 34-37 B/px
 // (stb's PNG inflate buffer grows by doubling, so an 8192^2 PNG peaks near 28 B/px.)
 namespace {
-constexpr uint64_t kFixedBytes = 100ull << 20;        // nets + body model + arenas + stage 1-2
+constexpr uint64_t kFixedBytes = 52ull << 20;         // nets (f16 weights, shared arena) + body model + stage 1-2
 constexpr uint64_t kFrameBytesPerPx = 3;              // one RGB8 frame
 constexpr uint64_t kDecodeBytesPerPx = 16;            // stb: inflated rows / planes + its RGB output
-constexpr uint64_t kStage3FixedBytes = 16ull << 20;   // stage 3's frame-size-free part (mesh, LM)
-constexpr uint64_t kStage3BytesPerPx = 176;           // track::Tracker::init's plan per pixel
+constexpr uint64_t kStage3FixedBytes = 18ull << 20;   // stage 3's frame-size-free part (mesh, atlas, LM)
+constexpr uint64_t kStage3BytesPerPx = 29;            // track::Tracker::init's frame-sized plan per pixel
+constexpr uint64_t kStage3BytesPerFlowPx = 113;       // its flow plan per flow pixel
 constexpr uint64_t kOverlayBytesPerPx = 40;           // rasterizer (depth, ids, barycentrics) + canvas
 }  // namespace
 
@@ -373,7 +380,11 @@ MemoryEstimate estimate_run_memory(int width, int height, bool encoded_frames, b
   // the loop's frames (3 pipelined, 1 sequential) + the source's own planes / decode output
   e.frames = px * kFrameBytesPerPx * ((pipelined ? 3 : 1) + 1);
   e.decode = encoded_frames ? px * kDecodeBytesPerPx : 0;
-  e.stage3 = tracking ? kStage3FixedBytes + px * (kStage3BytesPerPx + kFrameBytesPerPx) : 0;  // + previous frame
+  // stage 3: the frame-sized plan + the previous frame, and the flow planned for its largest ROI
+  // (the default "accurate" preset's, the largest of the presets)
+  const uint64_t flow_px = uint64_t(flow::max_flow_pixels(width, height, track::TrackOptions().flow));
+  e.stage3 = tracking ? kStage3FixedBytes + px * (kStage3BytesPerPx + kFrameBytesPerPx) + flow_px * kStage3BytesPerFlowPx
+                      : 0;
   e.overlay = overlay ? px * kOverlayBytesPerPx : 0;
   return e;
 }

@@ -84,7 +84,7 @@ struct MemoryEstimate {
   uint64_t fixed = 0;    // nets, body model, their arenas and the stage 1-2 buffers (frame-size free)
   uint64_t frames = 0;   // input frames kept by the loop and the source (3 B/px each)
   uint64_t decode = 0;   // image decoding (stb's inflated rows and output, the encoded bytes)
-  uint64_t stage3 = 0;   // the tracker's planned buffers (texture, flow pyramids, renders)
+  uint64_t stage3 = 0;   // the tracker's planned buffers (texture, renders; flow planes for its largest ROI)
   uint64_t overlay = 0;  // --overlay: rasterizer buffers and canvas
   uint64_t total() const { return fixed + frames + decode + stage3 + overlay; }
 };
