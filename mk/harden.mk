@@ -1,5 +1,6 @@
 # mk/harden.mk — issue 8 (hostile input and faults) and the EMBED=1 checks of issue 7.
-#   make bench          adds bench-rss: peak RSS of mtc capture, 100 vs 300 frames (tools/bench_rss.sh)
+#   make bench          adds bench-rss: peak RSS of mtc capture, 100 vs 300 frames, 640x480 and
+#                       1920x1080 with and without stage 3, --max-people 3 (tools/bench_rss.sh)
 #   make valgrind       Valgrind memcheck over a 3-frame end-to-end capture (tools/valgrind_capture.sh)
 #   make test-embed     builds build-embed/ (make EMBED=1: capture nets + body model linked in) and
 #                       runs the "embed" test suite: build-embed/mtc capture and the C example from

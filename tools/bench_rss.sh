@@ -5,7 +5,8 @@
 # Prints one row per run and the 300 - 100 difference; issue 8's target is <= 128 MB and the
 # same for both lengths (what grows per frame is only the motion kept for BVH/glTF, ~2.3 KB).
 # Also run from a pipe (Y4M on stdin, unknown length) for 300 frames, and at 640x480 and 1920x1080
-# with and without stage 3 (rows at the end, SIZE_FRAMES frames each).
+# with and without stage 3 (rows at the end, SIZE_FRAMES frames each, the default capture: no
+# --upper-body), and at 640x480 with --max-people 3 (the per-person cost beside the 1-person row).
 set -euo pipefail
 MTC=${1:-build/mtc}
 cd "$(dirname "$0")/.."
@@ -26,7 +27,9 @@ printf '%-34s %8s %7.1f MB\n' "y4m on stdin (unknown length)" 300 "$(echo "$(rss
 a=$(rss "$T/t100"); b=$(rss "$T/t300")
 printf '300 - 100 frames: %+.1f MB (target <= 128 MB peak, constant in frames)\n' "$(echo "($b - $a) / 1024" | bc -l)"
 # Frame-size rows (issue 19's targets): the first SIZE_FRAMES (default 30) frames of franck.mp4
-# scaled by ffmpeg to 640x480 and 1920x1080, default capture (stage 3 on) and --no-track.
+# scaled by ffmpeg to 640x480 and 1920x1080, default capture (stage 3 on) and --no-track; then
+# 640x480 with --max-people 3 (franck has one person: the other slots' nets and arenas are planned
+# all the same).
 SIZE_FRAMES=${SIZE_FRAMES:-30}
 for size in 640x480 1920x1080; do
   ffmpeg -loglevel error -nostdin -i "$FRANCK" -frames:v "$SIZE_FRAMES" -vf "scale=${size/x/:}" -f yuv4mpegpipe \
@@ -34,10 +37,14 @@ for size in 640x480 1920x1080; do
   for mode in track no-track; do
     extra=; [ "$mode" = no-track ] && extra=--no-track
     case "$size/$mode" in 640x480/track) target=64 ;; 1920x1080/track) target=96 ;; 640x480/no-track) target=48 ;; *) target=- ;; esac
-    /usr/bin/time -v "$MTC" capture "$T/s$size.y4m" -o "$T/s$size$mode" --upper-body --quiet $extra 2> "$T/ts" >/dev/null ||
+    /usr/bin/time -v "$MTC" capture "$T/s$size.y4m" -o "$T/s$size$mode" --quiet $extra 2> "$T/ts" >/dev/null ||
       { cat "$T/ts"; exit 1; }
     printf '%-34s %8s %7.1f MB  (target %s MB)\n' "$size ${extra:-stage 3 on}" "$SIZE_FRAMES" \
       "$(echo "$(rss "$T/ts") / 1024" | bc -l)" "$target"
     rm -rf "$T/s$size$mode"
   done
 done
+/usr/bin/time -v "$MTC" capture "$T/s640x480.y4m" -o "$T/people" --quiet --max-people 3 2> "$T/ts" >/dev/null ||
+  { cat "$T/ts"; exit 1; }
+printf '%-34s %8s %7.1f MB  (1 person: the 640x480 stage 3 row)\n' "640x480 --max-people 3" "$SIZE_FRAMES" \
+  "$(echo "$(rss "$T/ts") / 1024" | bc -l)"
