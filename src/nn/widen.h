@@ -12,8 +12,8 @@
 namespace mtc {
 namespace nn {
 
-// DST[i] = half_to_float(SRC[i]) for i < N, at simd_level() (x86: F16C with AVX2; ARM: NEON
-// vcvt where the FPU has half precision), or at LEVEL clamped to what this CPU has.
+// DST[i] = half_to_float(SRC[i]) for i < N, at simd_level() (x86: F16C with AVX2; AArch64: NEON
+// vcvt; ARMv7: the scalar loop), or at LEVEL clamped to what this CPU has.
 void widen_f16(const uint16_t* src, float* dst, size_t n);
 void widen_f16(const uint16_t* src, float* dst, size_t n, SimdLevel level);
 
@@ -22,7 +22,7 @@ void widen_f16_scalar(const uint16_t* src, float* dst, size_t n);
 #if defined(MTC_X86)
 void widen_f16_f16c(const uint16_t* src, float* dst, size_t n);  // widen_avx2.cpp (-mf16c)
 #elif defined(MTC_ARM_NEON)
-bool widen_f16_neon(const uint16_t* src, float* dst, size_t n);  // widen_neon.cpp; false: no fp16 unit
+bool widen_f16_neon(const uint16_t* src, float* dst, size_t n);  // widen_neon.cpp; false: not AArch64
 #endif
 }  // namespace detail
 
