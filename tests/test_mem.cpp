@@ -239,7 +239,7 @@ std::string self_dir() {
 }  // namespace
 
 #ifndef MTC_TEST_ASAN
-TEST_CASE("estimate_run_memory: above the measured peak RSS of a 640x480 capture, and within 25 % of it") {
+TEST_CASE("estimate_run_memory: above the measured peak RSS of a 640x480 capture, and within 35 % of it") {
   // 3 frames of franck.mp4 scaled to 640x480 (ffmpeg, tools/deps.sh), default capture and
   // --no-track, each in its own child process.
   const std::string mp4 = mtc_test::asset_path("franck.mp4");
@@ -266,7 +266,7 @@ TEST_CASE("estimate_run_memory: above the measured peak RSS of a 640x480 capture
     MESSAGE(std::string(track ? "stage 3" : "--no-track") << ": peak RSS " << rss / 1000000.0 << " MB, estimate "
                                                 << e.total() / 1000000.0 << " MB");
     CHECK(uint64_t(rss) <= e.total());
-    CHECK(double(e.total()) <= 1.25 * double(rss));
+    CHECK(double(e.total()) <= 1.35 * double(rss));
   }
   mtc_test::run_sh("rm -rf '" + dir + "'");
 }

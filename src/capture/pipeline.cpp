@@ -354,7 +354,7 @@ namespace capture {
 // Peak RSS of `mtc capture` (3 frames of franck.mp4 scaled, --threads 2) at two frame sizes,
 // split into a part that does not depend on the frame size and bytes per pixel, each rounded up:
 //   video, --no-track   640x480 54.3 MB, 1920x1080 74.8 MB: 52 MB + 11.8 B/px (4 frames of 3 B),
-//                       the fixed part given 2 MiB of headroom
+//                       the fixed part given 6 MiB of headroom (other CPUs, libc, kernels)
 //   video, stage 3      640x480 96.5 MB, 1920x1080 213.2 MB: + 17 MB + 31.5 B per frame pixel
 //                       (rasterizer 20, z-buffer 4, synthetic image 3, previous frame 3, half-
 //                       resolution ROI 1.5) + 113 B per flow pixel (flow::max_flow_pixels:
@@ -363,7 +363,7 @@ namespace capture {
 //   --overlay           1920x1080 +70 MB, 640x480 +11.3 MB: 34-37 B/px
 // (stb's PNG inflate buffer grows by doubling, so an 8192^2 PNG peaks near 28 B/px.)
 namespace {
-constexpr uint64_t kFixedBytes = 52ull << 20;         // nets (f16 weights, shared arena) + body model + stage 1-2
+constexpr uint64_t kFixedBytes = 56ull << 20;         // nets (f16 weights, shared arena) + body model + stage 1-2
 constexpr uint64_t kFrameBytesPerPx = 3;              // one RGB8 frame
 constexpr uint64_t kDecodeBytesPerPx = 16;            // stb: inflated rows / planes + its RGB output
 constexpr uint64_t kStage3FixedBytes = 18ull << 20;   // stage 3's frame-size-free part (mesh, atlas, LM)
