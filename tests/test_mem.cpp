@@ -49,6 +49,19 @@ TEST_CASE("widen_f16: every level gives half_to_float's bits for all 65536 halve
   }
 }
 
+TEST_CASE("float_to_half_exact: the inverse of half_to_float for all 65536 halves, false elsewhere") {
+  int wrong = 0;
+  for (uint32_t i = 0; i < 65536; ++i) {
+    uint16_t h = 0;
+    const bool ok = nn::float_to_half_exact(half_to_float(uint16_t(i)), &h);
+    wrong += !ok || h != i;
+  }
+  CHECK(wrong == 0);
+  uint16_t h = 0;
+  for (const float f : {0.1f, 1.0f + 0x1p-12f, 65536.f, 0x1p-25f, 1e-30f})
+    CHECK_MESSAGE(!nn::float_to_half_exact(f, &h), f);
+}
+
 namespace {
 long file_size(const std::string& p) {
   std::ifstream f(p, std::ios::binary | std::ios::ate);

@@ -324,13 +324,10 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
       default: break;
     }
     if (op.w_half) {
-      for (size_t i = 0; i < op.w_count; ++i) {
-        const uint16_t h = float_to_half(packed[i]);
-        // exact: every packed value is an f16 value of the file or a zero of the padding
-        const float back = half_to_float(h);
-        if (!(back == packed[i]) && packed[i] == packed[i]) return bad("f16 weight repacking is not exact");
-        W16[op.w + i] = h;
-      }
+      // every packed value is an f16 value of the file or a zero of the padding: back to f16
+      // exactly (NaN payloads too), or refused
+      for (size_t i = 0; i < op.w_count; ++i)
+        if (!float_to_half_exact(packed[i], &W16[op.w + i])) return bad("f16 weight repacking is not exact");
     }
   }
 

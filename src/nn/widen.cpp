@@ -28,6 +28,28 @@ void widen_f16_scalar(const uint16_t* src, float* dst, size_t n) {
 }
 }  // namespace detail
 
+bool float_to_half_exact(float f, uint16_t* h) {
+  uint32_t x;
+  std::memcpy(&x, &f, 4);
+  const uint32_t sign = (x >> 16) & 0x8000u, e = (x >> 23) & 0xFFu, m = x & 0x7FFFFFu;
+  if (e == 0xFFu) {  // inf, NaN: the half's mantissa in the top 10 bits
+    if (m & 0x1FFFu) return false;
+    *h = uint16_t(sign | 0x7C00u | (m >> 13));
+  } else if (e == 0 && m == 0) {
+    *h = uint16_t(sign);
+  } else if (e >= 113 && e <= 142) {  // a normal half
+    if (m & 0x1FFFu) return false;
+    *h = uint16_t(sign | ((e - 112) << 10) | (m >> 13));
+  } else if (e >= 103 && e <= 112) {  // a subnormal half: (m | 2^23) 2^(e - 150) = k 2^-24
+    const uint32_t full = m | 0x800000u, shift = 126 - e;
+    if (full & ((1u << shift) - 1)) return false;
+    *h = uint16_t(sign | (full >> shift));
+  } else {
+    return false;
+  }
+  return true;
+}
+
 void widen_f16(const uint16_t* src, float* dst, size_t n, SimdLevel level) {
   switch (clamp_simd_level(level)) {
 #if defined(MTC_X86)

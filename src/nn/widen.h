@@ -17,6 +17,10 @@ namespace nn {
 void widen_f16(const uint16_t* src, float* dst, size_t n);
 void widen_f16(const uint16_t* src, float* dst, size_t n, SimdLevel level);
 
+// *H = the half whose half_to_float is F; false when there is none (the repacking at load
+// keeps f16 only where this inverse is exact).
+bool float_to_half_exact(float f, uint16_t* h);
+
 namespace detail {
 void widen_f16_scalar(const uint16_t* src, float* dst, size_t n);
 #if defined(MTC_X86)
