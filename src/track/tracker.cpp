@@ -230,7 +230,7 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   MTC_TRY(ev_.init(model));
   MTC_TRY(ev_tex_.init(model));
   MTC_TRY(raster_.init(max_width, max_height, V_));
-  MTC_TRY(raster_tex_.init(max_width, max_height, V_));
+  MTC_TRY(raster_tex_.init(max_width, max_height, V_, /*depth_only=*/true));  // T_i reads its depth alone
   // The model's UVs have v up (OBJ); render/texture.h wants v down.
   const int nuv = model->num_uvs();
   uv_flipped_.resize(2 * size_t(nuv));
@@ -290,6 +290,14 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   for (int t = 0; t < kNumTerms; ++t) max_m += max_rows[t];
   lm_.set_pool(pool);  // the envelope Cholesky's long trailing rows (the spine, root, t) partly on the pool
   return lm_.init(max_m, kMaxFree, /*dense_jacobian=*/false);  // Problem gives JᵀJ, Jᵀr (no m x n J: 13 MB)
+}
+
+void Tracker::release_frame_buffers() {
+  raster_ = render::Rasterizer();
+  raster_tex_ = render::Rasterizer();
+  targets_ = flow::VertexFlowTargets();
+  synth_ = ImageU8();
+  m_ = nullptr;  // refine() refuses to run ("refine before init")
 }
 
 void Tracker::mesh_view(const double* verts, render::MeshView* mv) const {
