@@ -396,4 +396,44 @@ TEST_CASE("mtc capture --max-people: 2 writes person_id files, bad values exit 2
   mtc_test::run_sh("rm -rf '" + dir + "'");
 }
 
+
+TEST_CASE("mtc capture --max-people 3: pipelined on 2 threads (share, split) writes the bytes of 1 thread") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  char buf[4096];
+  const ssize_t len = readlink("/proc/self/exe", buf, sizeof buf - 1);
+  REQUIRE(len > 0);
+  const std::string exe(buf, size_t(len));
+  const std::string mtc = exe.substr(0, exe.rfind('/')) + "/mtc";
+  REQUIRE_MESSAGE(mtc_test::file_exists(mtc), mtc << " is missing: `make test` builds it");
+  char tmpl[] = "/tmp/mtc_people_pipe_XXXXXX";
+  REQUIRE(mkdtemp(tmpl) != nullptr);
+  const std::string dir = tmpl, models = model.substr(0, model.rfind('/'));
+  // a clip of two people panning: frames 0-3 of basketball1.png shifted by 3 px per frame (stage 3 on)
+  mtc_test::run_sh("mkdir -p '" + dir + "/in'");
+  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
+  for (int f = 0; f < 4; ++f) {
+    char name[64];
+    std::snprintf(name, sizeof name, "/in/f%d.png", f);
+    REQUIRE(io::write_png(dir + name, shifted(img, 3 * f)).ok());
+  }
+  const char* runs[3] = {"--threads 1", "--threads 2", "--threads 2 --pipeline split"};
+  for (int r = 0; r < 3; ++r) {
+    int rc = -1;
+    const std::string out = mtc_test::run_sh(mtc + " capture '" + dir + "/in' -o '" + dir + "/o" + std::to_string(r) +
+                                                 "' --max-people 3 --no-face --quiet " + runs[r] + " --models '" +
+                                                 models + "' 2>&1",
+                                             &rc);
+    REQUIRE_MESSAGE(rc == 0, out);
+    CHECK_MESSAGE(out.find(r == 0 ? "one frame at a time" : "pipelined") != std::string::npos, out);
+    CHECK_MESSAGE(out.find("8 person-frames fitted") != std::string::npos, out);
+  }
+  for (const char* f : {"params.jsonl", "joints.csv", "motion_0.bvh", "motion_1.bvh", "motion_0.glb", "motion_1.glb"}) {
+    const std::string a = slurp(dir + "/o0/" + f);
+    CHECK_MESSAGE(!a.empty(), f);
+    for (int r = 1; r < 3; ++r) CHECK_MESSAGE(a == slurp(dir + "/o" + std::to_string(r) + "/" + f), f << " of " << runs[r]);
+  }
+  mtc_test::run_sh("rm -rf '" + dir + "'");
+}
+
 }  // TEST_SUITE

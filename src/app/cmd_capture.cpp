@@ -174,16 +174,31 @@ bool parse_num(const char* s, double* v) {
   return end != s && *end == 0 && std::isfinite(*v);
 }
 
-// `--max-people N`, N > 1: capture::People and capture::PeopleOutputs, one frame at a time on
-// one pool of THREADS (capture/pipeline.h run_people).
+// `--max-people N`, N > 1: capture::People and capture::PeopleOutputs (capture/pipeline.h
+// run_people). Pipelined on 2+ threads as the one-person path: reading, detection and the
+// people's stages 1-2 on the front thread with a pool of threads / 2 that takes guests (the
+// caller runs whole people's stage 1-2 tasks while it waits: coarse tasks, unlike the nets'
+// layers), stage 3 and the outputs on the caller with the rest (the front thread helps stage 3's
+// loops with --pipeline share). One thread or --pipeline off: one frame at a time on one pool.
 int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co, int max_people, int threads,
-               const std::string& outdir, bool obj, bool overlay, bool quiet, const mtc::io::FrameSourceOptions& so) {
+               const std::string& pipeline, const std::string& outdir, bool obj, bool overlay, bool quiet,
+               const mtc::io::FrameSourceOptions& so) {
   using namespace mtc;
-  ThreadPool pool(threads);
-  capture::People people;
+  const bool pipelined = pipeline != "off" && threads >= 2, share = pipelined && pipeline == "share";
+  const int threads1 = pipelined ? threads / 2 : threads;
+  ThreadPool pool1(threads1), pool23(pipelined ? threads - threads1 : 1);
+  for (const ThreadPool* p : {&pool1, &pool23})
+    if (!p->status().ok()) {
+      std::fprintf(stderr, "mtc capture: --threads %d: %s\n", threads, p->status().message().c_str());
+      return 1;
+    }
+  if (pipelined) pool1.allow_guests();
+  if (share) pool23.allow_guests();
+  std::unique_ptr<capture::People> peoplep(new capture::People);
+  capture::People& people = *peoplep;
   capture::PeopleOptions po;
   po.max_people = max_people;
-  Status st = people.init(co, po, src->width(), src->height(), &pool);
+  Status st = people.init(co, po, src->width(), src->height(), &pool1, pipelined ? &pool23 : &pool1);
   if (!st.ok()) {
     std::fprintf(stderr, "mtc capture: %s\n", st.message().c_str());
     return 1;
@@ -213,6 +228,9 @@ int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co
   prog.expected = expected;
   prog.t_start = now_s();
   capture::RunOptions ro;
+  ro.pipelined = pipelined;
+  ro.pool1 = &pool1;
+  ro.pool23 = &pool23;
   ro.stop = &g_stop;
   ro.on_frame = &Progress::on_frame;
   ro.ctx = &prog;
@@ -223,15 +241,32 @@ int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co
   const double el = now_s() - prog.t_start;
   const int64_t n = rs.frames;
   const double dn = n > 0 ? double(n) : 1.0, dp = rs.people > 0 ? double(rs.people) : 1.0;
+  char mode[96];
+  if (pipelined)
+    std::snprintf(mode, sizeof mode, "pipelined (%s): stages 1-2 on %d thread%s beside stage 3 + outputs on %d",
+                  pipeline.c_str(), threads1, threads1 > 1 ? "s" : "", threads - threads1);
+  else
+    std::snprintf(mode, sizeof mode, "one frame at a time on %d thread%s", threads, threads > 1 ? "s" : "");
   std::fprintf(stderr,
                "mtc capture: %lld frames, %lld with a person, %lld person-frames fitted (mean %.2f, most %d per "
-               "frame), %d people (ids), %.2f s (%.1f fps), up to %d people, one frame at a time on %d thread%s\n"
-               "  mean ms per person-frame (wall): stage 1 %.1f, stage 2 %.1f, stage 3 %.1f; per frame: outputs "
-               "%.1f, reading %.1f; thread cpu per frame %.1f\n",
+               "frame), %d people (ids), %.2f s (%.1f fps), up to %d people, %s\n"
+               "  mean ms per person-frame (wall; cpu = the stage's own thread): stage 1 %.1f (cpu %.1f), stage 2 "
+               "%.1f (cpu %.1f), stage 3 %.1f (cpu %.1f); per frame: detector %.1f, outputs %.1f, reading %.1f\n",
                (long long)n, (long long)rs.with_person, (long long)rs.people, rs.people / dn, rs.max_people_in_frame,
-               out.people_seen(), el, el > 0 ? n / el : 0.0, max_people, threads, threads > 1 ? "s" : "",
-               rs.ms_stage1 / dp, rs.ms_stage2 / dp, rs.ms_stage3 / dp, rs.ms_out / dn, rs.ms_read / dn,
-               rs.cpu_critical / dn);
+               out.people_seen(), el, el > 0 ? n / el : 0.0, max_people, mode, rs.ms_stage1 / dp, rs.cpu_stage1 / dp,
+               rs.ms_stage2 / dp, rs.cpu_stage2 / dp, rs.ms_stage3 / dp, rs.cpu_stage3 / dp, rs.ms_detector / dn,
+               rs.ms_out / dn, rs.ms_read / dn);
+  if (n > 0) {
+    const double crit = rs.cpu_critical / dn;
+    if (pipelined)
+      std::fprintf(stderr,
+                   "  thread cpu ms per frame: caller (stage 3, outputs) %.1f, front thread (reading, detection, "
+                   "stages 1-2) %.1f; critical path sum max(caller, front) %.1f ms = %.1f fps estimated with a free "
+                   "core per thread (wall here: %.1f ms)\n",
+                   rs.cpu_caller / dn, rs.cpu_helper / dn, crit, crit > 0 ? 1000 / crit : 0.0, 1000 * el / dn);
+    else
+      std::fprintf(stderr, "  thread cpu ms per frame (caller): %.1f (wall here: %.1f ms)\n", crit, 1000 * el / dn);
+  }
   if (people.capped_detections() > 0)
     std::fprintf(stderr,
                  "mtc capture: note: %lld detections were not followed because %d people were already followed "
@@ -472,7 +507,7 @@ int run(int argc, char** argv) {
   }
   co.video = std::strcmp(src->kind(), "image") != 0;
   if (src->fps() > 0) co.fps = src->fps();
-  if (max_people > 1) return run_people(src.get(), co, max_people, threads, outdir, obj, overlay, quiet, so);
+  if (max_people > 1) return run_people(src.get(), co, max_people, threads, pipeline, outdir, obj, overlay, quiet, so);
   // Pipelined (2+ threads): reading and stages 1-2 on a second thread with a pool of threads / 2
   // for stage 1, stage 3 and the outputs on this one with the rest (capture/pipeline.h); size 1 = single-threaded. Otherwise one pool
   // that each stage uses in turn.

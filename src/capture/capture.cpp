@@ -172,14 +172,18 @@ void Capture::to_params(const double* psi, model::Params* p) const {
   for (int a = 0; a < 3; ++a) p->t[a] = psi[L.col_t() + a];
 }
 
-void Capture::reset() {
+void Capture::reset_front_() {
   fe_.reset();
   std::memset(psi_, 0, sizeof psi_);
   std::memset(phi_sum_, 0, sizeof phi_sum_);
   shape_count_ = 0;
   have_prev_ = false;
-  have_track_prev_ = false;
   last_root_frame_ = -1;
+}
+
+void Capture::reset() {
+  reset_front_();
+  have_track_prev_ = false;
 }
 
 // Bits of kImplausible* for stage 2's fit psi_ of FF (capture.h). Allocation-free.
@@ -266,11 +270,10 @@ void Capture::restart_fit() {
   std::memset(phi_sum_, 0, sizeof phi_sum_);
   shape_count_ = 0;
   have_prev_ = false;
-  have_track_prev_ = false;
 }
 
 void Capture::seed_body_roi(const measure::RotatedRect& roi) {
-  reset();
+  reset_front_();
   fe_.seed_body_roi(roi);
 }
 
@@ -417,6 +420,7 @@ Status Capture::back(const ImageU8& frame, const FrontResult& fr, FrameResult* o
     const Status st = plan_track_();
     if (!st.ok()) return Status::Errorf("frame %d: %s", frame_index, st.message().c_str());
   }
+  if (fr.restart_track) have_track_prev_ = false;
   if (!fr.r.person) {
     have_track_prev_ = false;  // stage 3 restarts (Ψ^+ = Ψ) at the next person
     return Status::Ok();

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/timing.h"
 #include "measure/landmarks.h"
 
 namespace mtc {
@@ -62,6 +63,11 @@ bool on_person(const measure::PersonDetection& d, const float* box) {
 }  // namespace
 
 Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int width, int height, ThreadPool* pool) {
+  return init(opt, popt, width, height, pool, pool);
+}
+
+Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int width, int height, ThreadPool* pool1,
+                    ThreadPool* pool23) {
   if (popt.max_people < 1 || popt.max_people > kMaxPeopleSlots)
     return Status::Errorf("--max-people %d: expected 1 to %d", popt.max_people, kMaxPeopleSlots);
   opt_ = opt;
@@ -71,17 +77,19 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
   height_ = height;
   slot_.clear();
   st_.assign(size_t(popt.max_people), Slot());
-  pool_ = pool;
-  parallel_ = pool && pool->size() > 1 && popt.max_people > 1;
+  pool1_ = pool1;
+  pool23_ = pool23;
+  parallel_ = pool1 && (pool1->size() > 1 || pool1->guests_allowed()) && popt.max_people > 1;
+  own_.reset(new PeopleFront);
   for (int s = 0; s < popt.max_people; ++s) {
     slot_.emplace_back(new Capture);
-    // 2+ threads: stages 1-2 of the people run side by side, each single-threaded; stage 3 (one
-    // shared tracker) runs person after person with the pool inside it
-    ThreadPool* pool1 = parallel_ ? nullptr : pool;
+    // stages 1-2 of the people side by side: each single-threaded; stage 3 (one shared tracker)
+    // runs person after person with its pool inside it
+    ThreadPool* p1 = parallel_ ? nullptr : pool1;
     if (s == 0) {
-      MTC_TRY(slot_[0]->init(opt_, width, height, pool1, pool));
+      MTC_TRY(slot_[0]->init(opt_, width, height, p1, pool23));
     } else {
-      MTC_TRY(slot_[size_t(s)]->init_shared(*slot_[0], pool1, pool, false).prepend("person slot " + std::to_string(s)));
+      MTC_TRY(slot_[size_t(s)]->init_shared(*slot_[0], p1, pool23, false).prepend("person slot " + std::to_string(s)));
     }
     slot_[size_t(s)]->set_person_search(false);
   }
@@ -94,6 +102,14 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
 
 Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, int* n) {
   *n = 0;
+  MTC_TRY(front(frame, frame_index, own_.get()));
+  return back(frame, *own_, out, n);
+}
+
+Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
+  pf->frame = frame_index;
+  pf->nfit = 0;
+  pf->ms_detect = pf->cpu_detect = 0;
   const int S = popt_.max_people;
   const double time_s = frame_index / (opt_.fps > 0 ? opt_.fps : 30.0);
   const bool still = !opt_.video;
@@ -106,8 +122,12 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
   for (int s = 0; s < S; ++s) anyone = anyone || st_[size_t(s)].active;
   if (still || frames_ % std::max(1, popt_.redetect_every) == 0 || lost_ || !anyone) {
     int nd = 0;
+    const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = thread_cpu_ms();
     MTC_TRY(slot_[0]->detect_people_tiled(frame, popt_.min_detection, popt_.detect_tile_rows, dets_, measure::kMaxDetections, &nd)
                 .prepend("frame " + std::to_string(frame_index)));
+    pf->ms_detect = ms_since(t0);
+    pf->cpu_detect = thread_cpu_ms() - c0;
     for (int d = 0; d < nd; ++d) {
       bool followed = false;
       for (int s = 0; s < S && !followed; ++s) {
@@ -129,6 +149,7 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
       sl.active = true;
       sl.id = -1;
       sl.age = 0;
+      sl.restart_track = true;
       slot_[size_t(free_slot)]->seed_body_roi(dets_[d].roi);
     }
   }
@@ -146,17 +167,18 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
     run[nrun++] = s;
   }
   Status st1[kMaxPeopleSlots];
-  auto measure_task = [&](int i) { st1[i] = slot_[size_t(run[i])]->measure(frame, frame_index, &st_[size_t(run[i])].fr); };
+  auto measure_task = [&](int i) { st1[i] = slot_[size_t(run[i])]->measure(frame, frame_index, &pf->fr[run[i]]); };
   if (parallel_ && nrun > 1) {
-    pool_->parallel_for(nrun, measure_task);
+    pool1_->parallel_for(nrun, measure_task);
   } else {
     for (int i = 0; i < nrun; ++i) measure_task(i);
   }
   for (int i = 0; i < nrun; ++i) {
     MTC_TRY(st1[i]);
     Slot& sl = st_[size_t(run[i])];
+    const FrontResult& fr = pf->fr[run[i]];
     int visible = 0;
-    if (!sl.fr.meas.body_found || !body_box(sl.fr.meas, sl.box, &visible)) {
+    if (!fr.meas.body_found || !body_box(fr.meas, sl.box, &visible)) {
       sl.active = false;
       lost_ = true;
       continue;
@@ -182,9 +204,10 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
     measure::PersonObservation& o = obs_[nobs];
     o = measure::PersonObservation();
     o.xmin = sl.box[0], o.ymin = sl.box[1], o.xmax = sl.box[2], o.ymax = sl.box[3];
-    o.score = sl.fr.meas.body_flag;
+    const measure::Measurements& m = pf->fr[s].meas;
+    o.score = m.body_flag;
     for (int k = 0; k < measure::kIdKeypoints; ++k) {
-      const measure::Keypoint& p = sl.fr.meas.body[kCocoFromBlazePose[k]];
+      const measure::Keypoint& p = m.body[kCocoFromBlazePose[k]];
       o.kp[k] = {p.x, p.y};
       o.kp_vis[k] = p.conf;
     }
@@ -195,7 +218,10 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
   MTC_TRY(ids_.update(obs_, nobs, time_s, ids));
   for (int i = 0; i < nobs; ++i) {
     Slot& sl = st_[size_t(obs_slot_[i])];
-    if (sl.id >= 0 && ids[i] != sl.id) slot_[size_t(obs_slot_[i])]->restart_fit();
+    if (sl.id >= 0 && ids[i] != sl.id) {
+      slot_[size_t(obs_slot_[i])]->restart_fit();
+      sl.restart_track = true;
+    }
     sl.id = ids[i];
     if (sl.id < 0) sl.active = false;
   }
@@ -207,16 +233,15 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
     const Slot& sl = st_[size_t(s)];
     if (!sl.active) continue;
     for (int side = 0; side < 2; ++side) {
-      const measure::Keypoint& w = sl.fr.meas.body[side ? measure::kRightWrist : measure::kLeftWrist];
+      const measure::Keypoint& w = pf->fr[s].meas.body[side ? measure::kRightWrist : measure::kLeftWrist];
       wrists[2 * np + side] = {w.x, w.y};
       vis[2 * np + side] = w.conf;
     }
     who[np++] = s;
   }
   for (int p = 0; p < np; ++p) {
-    Slot& sl = st_[size_t(who[p])];
     for (int side = 0; side < 2; ++side) {
-      measure::HandMeasurements& h = sl.fr.meas.hand[side];
+      measure::HandMeasurements& h = pf->fr[who[p]].meas.hand[side];
       if (!h.found) continue;
       const int owner = measure::wrist_owner({h.kp[0].x, h.kp[0].y}, wrists, vis, np, 1e9f, 0.f);
       if (owner != p) h = measure::HandMeasurements();
@@ -230,30 +255,45 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
     if (!sl.active) continue;
     const float h = sl.box[3] - sl.box[1];
     int visible = 0;
-    for (int i = 0; i < kBodyCount; ++i) visible += sl.fr.meas.body[i].conf >= kMinLandmarkVis;
+    for (int i = 0; i < kBodyCount; ++i) visible += pf->fr[s].meas.body[i].conf >= kMinLandmarkVis;
     const bool edge = sl.box[0] <= 1 || sl.box[1] <= 1 || sl.box[2] >= width_ - 1 || sl.box[3] >= height_ - 1;
     if (h < popt_.min_person_px || (edge && !opt_.upper_body && 2 * visible < kBodyCount)) continue;
     fit_slot[nfit++] = s;
   }
   Status st2[kMaxPeopleSlots];
-  auto fit_task = [&](int i) { st2[i] = slot_[size_t(fit_slot[i])]->fit(frame_index, &st_[size_t(fit_slot[i])].fr); };
+  auto fit_task = [&](int i) { st2[i] = slot_[size_t(fit_slot[i])]->fit(frame_index, &pf->fr[fit_slot[i]]); };
   if (parallel_ && nfit > 1) {
-    pool_->parallel_for(nfit, fit_task);
+    pool1_->parallel_for(nfit, fit_task);
   } else {
     for (int i = 0; i < nfit; ++i) fit_task(i);
   }
   for (int i = 0; i < nfit; ++i) {
     MTC_TRY(st2[i]);
-    Slot& sl = st_[size_t(fit_slot[i])];
-    PersonFrame& pf = out[*n];
-    MTC_TRY(slot_[size_t(fit_slot[i])]->back(frame, sl.fr, &pf.r));
-    if (!pf.r.person) continue;
-    pf.person_id = sl.id;
-    for (int c = 0; c < 4; ++c) pf.box[c] = sl.box[c];
+    const int s = fit_slot[i];
+    Slot& sl = st_[size_t(s)];
+    FrontResult& fr = pf->fr[s];
+    fr.restart_track = sl.restart_track;
+    sl.restart_track = false;
+    pf->slot[i] = s;
+    pf->id[i] = sl.id;
+    for (int c = 0; c < 4; ++c) pf->box[i][c] = sl.box[c];
+  }
+  pf->nfit = nfit;
+  ++frames_;
+  return Status::Ok();
+}
+
+Status People::back(const ImageU8& frame, const PeopleFront& pf, PersonFrame* out, int* n) {
+  *n = 0;
+  for (int i = 0; i < pf.nfit; ++i) {
+    PersonFrame& o = out[*n];
+    MTC_TRY(slot_[size_t(pf.slot[i])]->back(frame, pf.fr[pf.slot[i]], &o.r));
+    if (!o.r.person) continue;
+    o.person_id = pf.id[i];
+    for (int c = 0; c < 4; ++c) o.box[c] = pf.box[i][c];
     ++*n;
   }
   std::sort(out, out + *n, [](const PersonFrame& a, const PersonFrame& b) { return a.person_id < b.person_id; });
-  ++frames_;
   return Status::Ok();
 }
 

@@ -19,14 +19,22 @@
 //   5. hands: a hand found from a person's wrist is kept only when its own wrist lies nearer to that
 //      person's wrists than to anyone else's (measure::wrist_owner).
 //   6. stages 2-3 per person, in slot order.
-// Output: one PersonFrame per fitted person, sorted by id. Threads: with a pool of 2+, stages 1
-// and 2 of the people run side by side (one person per task, each single-threaded; the detector
-// too runs single-threaded), and stage 3 runs person after person with the pool inside it (one
-// shared tracker). Each person's work reads only their own state and shared read-only weights,
-// results are gathered in slot order and no result depends on the thread count, so the output
-// is the same for any thread count. Frames and units are capture.h's (image px; camera frame, metres).
-// Memory: init() allocates max_people Captures (each with its own arenas, stage-2 and stage-3
-// buffers and a copy of the body model; the nets' weights are shared); process() allocates nothing.
+// Output: one PersonFrame per fitted person, sorted by id.
+// Pipelining: process() = front() (steps 1-5 and stage 2) then back() (stage 3 per person, in
+// slot order). front() of frame i+1 may run on one thread while back() of frame i runs on another
+// (capture/pipeline.h run_people), for the reason capture.h gives for one person: each person's
+// stage 1-2 state is front()'s, stage 3's is back()'s, and a slot that now follows someone else
+// restarts stage 3 through FrontResult::restart_track, inside back(). So the pipelined order
+// computes the same bytes as the sequential one.
+// Threads: with a front pool of 2+ threads, or one that takes guests, the people's stages 1 and 2
+// run side by side (one single-threaded task per person; the detector runs single-threaded too);
+// stage 3 runs person after person with the stage-3 pool inside it (one shared tracker). Each
+// person's work reads only their own state and shared read-only weights, results are gathered
+// in slot order and no result depends on the thread count, so the output is the same for any
+// thread count. Frames and units are capture.h's (image px; camera frame, metres).
+// Memory: init() allocates max_people Captures (each with its own arenas, stage-2 buffers and
+// previous frame; the nets' weights, the body model and stage 3's tracker are shared);
+// front(), back() and process() allocate nothing.
 #pragma once
 #include <memory>
 #include <vector>
@@ -50,6 +58,17 @@ struct PeopleOptions {
   measure::IdentityOptions identity;
 };
 
+// Stages 1-2 of one frame for everyone followed (People::front), what People::back needs.
+struct PeopleFront {
+  int frame = 0;
+  int nfit = 0;                          // people for stage 3, in slot order
+  double ms_detect = 0, cpu_detect = 0;  // the person detector in this frame (wall, thread CPU)
+  int slot[kMaxPeopleSlots] = {};
+  int id[kMaxPeopleSlots] = {};
+  float box[kMaxPeopleSlots][4] = {};    // body boxes (image px), as PersonFrame::box
+  FrontResult fr[kMaxPeopleSlots];       // by slot
+};
+
 struct PersonFrame {
   int person_id = -1;
   float box[4] = {};  // body box from the visible landmarks: xmin, ymin, xmax, ymax (image px)
@@ -62,10 +81,24 @@ class People {
   People(const People&) = delete;
   People& operator=(const People&) = delete;
 
-  // Loads the nets once and plans every person's buffers for WIDTH x HEIGHT frames.
+  // Loads the nets once and plans every person's buffers for WIDTH x HEIGHT frames. One POOL for
+  // everything (process() one frame at a time), or a front pool POOL1 (the people's stages 1-2
+  // side by side when it has 2+ threads or takes guests) and a stage-3 pool POOL23, distinct, for
+  // front() and back() on two threads. Pools may be null and must outlive the People.
   Status init(const CaptureOptions& opt, const PeopleOptions& popt, int width, int height, ThreadPool* pool);
+  Status init(const CaptureOptions& opt, const PeopleOptions& popt, int width, int height, ThreadPool* pool1,
+              ThreadPool* pool23);
   // One RGB8 frame. OUT (capacity >= max_people) gets one entry per fitted person, by id; *N = count.
+  // = front() then back().
   Status process(const ImageU8& frame, int frame_index, PersonFrame* out, int* n);
+  // Steps 1-5 and stage 2 of FRAME into PF. Every frame goes through front() and then back(),
+  // both in frame order; front() of the next frame may run beside back() of this one.
+  Status front(const ImageU8& frame, int frame_index, PeopleFront* pf);
+  // Stage 3 of the people PF holds (FRAME: the image PF came from), as process()'s OUT and *N.
+  Status back(const ImageU8& frame, const PeopleFront& pf, PersonFrame* out, int* n);
+  // front() and back() may run on two threads at once (distinct pools, as Capture::can_pipeline).
+  bool can_pipeline() const { return pool1_ != pool23_ || !pool1_; }
+  int max_people() const { return popt_.max_people; }
   // Detections not followed because every slot was taken (summed over the run).
   int64_t capped_detections() const { return capped_; }
   const measure::IdentityTracker& identities() const { return ids_; }
@@ -78,7 +111,7 @@ class People {
     int id = -1;     // identity of the person this slot follows (-1: not yet known)
     int age = 0;     // frames followed
     float box[4] = {};
-    FrontResult fr;
+    bool restart_track = false;  // seeded or restarted since its last stage 3: restart stage 3
   };
   CaptureOptions opt_;
   PeopleOptions popt_;
@@ -92,8 +125,9 @@ class People {
   bool lost_ = false;  // a person was lost in the last frame: detect in this one
   int64_t capped_ = 0;
   int width_ = 0, height_ = 0;
-  ThreadPool* pool_ = nullptr;
-  bool parallel_ = false;  // stages 1-2 of several people side by side on pool_ (size >= 2)
+  ThreadPool *pool1_ = nullptr, *pool23_ = nullptr;
+  bool parallel_ = false;  // stages 1-2 of several people side by side on pool1_
+  std::unique_ptr<PeopleFront> own_;  // process()'s
 };
 
 }  // namespace capture

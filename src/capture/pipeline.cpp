@@ -37,7 +37,28 @@ Status out_of_memory(const std::string& label, int64_t frame, const char* what) 
 
 struct Loop;
 
-// The front thread: runs jobs {Capture::front of frame B, then the next read into frame C}, one
+// One fitted frame's (or person-frame's) stage figures into S.
+void add_frame(const FrameResult& r, RunStats* s) {
+  s->tracked += r.tracked ? 1 : 0;
+  s->half_res_flows += r.track_half_res_flows;
+  s->ms_stage1 += r.ms_stage1, s->ms_stage2 += r.ms_stage2, s->ms_stage3 += r.ms_stage3;
+  s->cpu_stage1 += r.cpu_stage1, s->cpu_stage2 += r.cpu_stage2, s->cpu_stage3 += r.cpu_stage3;
+  const measure::FrontendTimes& ft = r.stage1_times;
+  s->ms_detector += ft.detector, s->ms_body += ft.body, s->ms_hands += ft.hands, s->ms_face += ft.face;
+}
+
+// What the loop runs per frame: front() = stages 1-2 of a frame into result buffer BUF (0 or 1),
+// finish() = stage 3 and the outputs of the frame whose front() filled BUF, with the run's
+// statistics; false on an error (stats->fail set). One person (Capture + Outputs) or several
+// (People + PeopleOutputs).
+class Stages {
+ public:
+  virtual ~Stages() = default;
+  virtual Status front(const ImageU8& frame, int index, int buf) = 0;
+  virtual bool finish(Loop& L, const ImageU8& frame, int buf) = 0;
+};
+
+// The front thread: runs jobs {Stages::front of frame B, then the next read into frame C}, one
 // at a time. While it has no job it serves POOL23 (stage 3's pool) as a guest, and while the
 // caller waits for it in wait(), the caller serves POOL1 (stage 1's): each side lends its idle
 // time to the other's parallel loops (a pool that is null or does not allow guests: the side
@@ -46,8 +67,8 @@ struct Loop;
 // read of stdin, which happens here.
 class FrontThread {
  public:
-  FrontThread(Capture* cap, Loop* loop, ThreadPool* pool1, ThreadPool* pool23)
-      : cap_(cap), loop_(loop), pool1_(pool1 && pool1->guests_allowed() ? pool1 : nullptr),
+  FrontThread(Stages* stages, Loop* loop, ThreadPool* pool1, ThreadPool* pool23)
+      : stages_(stages), loop_(loop), pool1_(pool1 && pool1->guests_allowed() ? pool1 : nullptr),
         pool23_(pool23 && pool23->guests_allowed() ? pool23 : nullptr) {
     sigset_t block;
     sigemptyset(&block);
@@ -71,9 +92,9 @@ class FrontThread {
     th_.join();
     pthread_sigmask(SIG_SETMASK, &caller_mask_, nullptr);  // a signal kept pending arrives now
   }
-  // FRAME (null: none) into OUT, then (READ_INTO non-null) the next frame into READ_INTO.
-  void submit(const ImageU8* frame, int index, FrontResult* out, ImageU8* read_into) {
-    frame_ = frame, index_ = index, out_ = out, read_into_ = read_into;
+  // FRAME (null: none) into result buffer BUF, then (READ_INTO non-null) the next frame into READ_INTO.
+  void submit(const ImageU8* frame, int index, int buf, ImageU8* read_into) {
+    frame_ = frame, index_ = index, buf_ = buf, read_into_ = read_into;
     state_.store(kPosted, std::memory_order_release);
     notify(pool23_);
   }
@@ -110,7 +131,7 @@ class FrontThread {
     if (pool) pool->wake_guests();
   }
   void run_thread();
-  Capture* cap_;
+  Stages* stages_;
   Loop* loop_;
   ThreadPool *pool1_, *pool23_;
   sigset_t caller_mask_;
@@ -120,7 +141,7 @@ class FrontThread {
   std::atomic<bool> quit_{false};
   const ImageU8* frame_ = nullptr;
   int index_ = 0;
-  FrontResult* out_ = nullptr;
+  int buf_ = 0;
   ImageU8* read_into_ = nullptr;
   Status status_;
   Status start_error_;
@@ -129,8 +150,6 @@ class FrontThread {
 
 struct Loop {
   io::FrameSource* src;
-  Capture* cap;
-  Outputs* out;
   const RunOptions* opt;
   RunStats* stats;
   bool stopped() const { return opt->stop && *opt->stop; }
@@ -159,25 +178,26 @@ struct Loop {
     *index = int(src->frame_index());
     return true;
   }
-  // Stage 3 and the outputs of a frame through front(); false (stats->fail set) on an error.
-  bool finish(const ImageU8& frame, const FrontResult& fr, FrameResult* res) {
-    Status st;
-    try {
-      st = cap->back(frame, fr, res);
-    } catch (const std::bad_alloc&) {
-      stats->fail = out_of_memory(src->label(), fr.r.frame, "running stage 3");
-      return false;
-    }
-    if (!st.ok()) {
-      stats->fail = Status::Errorf("%s: %s", src->label().c_str(), st.message().c_str());
-      return false;
-    }
+  bool front_failed(const Status& st) {
+    stats->fail = Status::Errorf("%s: %s", src->label().c_str(), st.message().c_str());
+    return false;
+  }
+  // Stage 3 (BACK, run under the out-of-memory guard) failed or threw: stats->fail; false.
+  bool back_failed(const Status& st, int64_t frame) {
+    stats->fail = st.message() == "bad_alloc" ? out_of_memory(src->label(), frame, "running stage 3")
+                                              : Status::Errorf("%s: %s", src->label().c_str(), st.message().c_str());
+    return false;
+  }
+  // Runs WRITE (the outputs of FRAME) with its time in the stats; false (stats->fail) on an error.
+  template <class W>
+  bool write(int64_t frame, W&& write_fn) {
     const auto t0 = Clock::now();
     const double c0 = thread_cpu_ms();
+    Status st;
     try {
-      st = out->write(*res, frame);
+      st = write_fn();
     } catch (const std::bad_alloc&) {
-      st = out_of_memory(src->label(), fr.r.frame, "writing its outputs");
+      st = out_of_memory(src->label(), frame, "writing its outputs");
     }
     stats->ms_out += ms_since(t0);
     stats->cpu_out += thread_cpu_ms() - c0;
@@ -185,22 +205,86 @@ struct Loop {
       stats->fail = st;
       return false;
     }
-    RunStats& s = *stats;
-    ++s.frames;
-    s.with_person += res->person ? 1 : 0;
-    s.tracked += res->tracked ? 1 : 0;
-    s.half_res_flows += res->track_half_res_flows;
-    s.ms_stage1 += res->ms_stage1, s.ms_stage2 += res->ms_stage2, s.ms_stage3 += res->ms_stage3;
-    s.cpu_stage1 += res->cpu_stage1, s.cpu_stage2 += res->cpu_stage2, s.cpu_stage3 += res->cpu_stage3;
-    const measure::FrontendTimes& ft = res->stage1_times;
-    s.ms_detector += ft.detector, s.ms_body += ft.body, s.ms_hands += ft.hands, s.ms_face += ft.face;
-    if (opt->on_frame) opt->on_frame(opt->ctx, *res, s);
     return true;
   }
-  bool front_failed(const Status& st) {
-    stats->fail = Status::Errorf("%s: %s", src->label().c_str(), st.message().c_str());
-    return false;
+};
+
+// One person: Capture::front / back, Outputs::write.
+class OneStages final : public Stages {
+ public:
+  OneStages(Capture* cap, Outputs* out) : cap_(cap), out_(out), fr_(new FrontResult[2]), res_(new FrameResult) {}
+  Status front(const ImageU8& frame, int index, int buf) override { return cap_->front(frame, index, &fr_[buf]); }
+  bool finish(Loop& L, const ImageU8& frame, int buf) override {
+    const FrontResult& fr = fr_[buf];
+    FrameResult* res = res_.get();
+    Status st;
+    try {
+      st = cap_->back(frame, fr, res);
+    } catch (const std::bad_alloc&) {
+      L.stats->fail = out_of_memory(L.src->label(), fr.r.frame, "running stage 3");
+      return false;
+    }
+    if (!st.ok()) {
+      L.stats->fail = Status::Errorf("%s: %s", L.src->label().c_str(), st.message().c_str());
+      return false;
+    }
+    if (!L.write(fr.r.frame, [&] { return out_->write(*res, frame); })) return false;
+    RunStats& s = *L.stats;
+    ++s.frames;
+    s.with_person += res->person ? 1 : 0;
+    add_frame(*res, &s);
+    if (L.opt->on_frame) L.opt->on_frame(L.opt->ctx, *res, s);
+    return true;
   }
+
+ private:
+  Capture* cap_;
+  Outputs* out_;
+  std::unique_ptr<FrontResult[]> fr_;  // ~30 KB each: off the stack, once
+  std::unique_ptr<FrameResult> res_;
+};
+
+// Several people: People::front / back, PeopleOutputs::write.
+class PeopleStages final : public Stages {
+ public:
+  PeopleStages(People* people, PeopleOutputs* out)
+      : people_(people), out_(out), pf_(new PeopleFront[2]), pers_(new PersonFrame[kMaxPeopleSlots]),
+        progress_(new FrameResult) {}
+  Status front(const ImageU8& frame, int index, int buf) override { return people_->front(frame, index, &pf_[buf]); }
+  bool finish(Loop& L, const ImageU8& frame, int buf) override {
+    const PeopleFront& pf = pf_[buf];
+    int n = 0;
+    Status st;
+    try {
+      st = people_->back(frame, pf, pers_.get(), &n);
+    } catch (const std::bad_alloc&) {
+      L.stats->fail = out_of_memory(L.src->label(), pf.frame, "running stage 3");
+      return false;
+    }
+    if (!st.ok()) {
+      L.stats->fail = Status::Errorf("%s: %s", L.src->label().c_str(), st.message().c_str());
+      return false;
+    }
+    if (!L.write(pf.frame, [&] { return out_->write(pf.frame, pers_.get(), n, frame); })) return false;
+    RunStats& s = *L.stats;
+    ++s.frames;
+    s.with_person += n > 0 ? 1 : 0;
+    s.people += n;
+    s.max_people_in_frame = std::max(s.max_people_in_frame, n);
+    for (int i = 0; i < n; ++i) add_frame(pers_[size_t(i)].r, &s);
+    s.ms_detector += pf.ms_detect;  // the people's detection (their own stage 1 does not detect)
+    progress_->frame = pf.frame;
+    progress_->person = n > 0;
+    if (L.opt->on_frame) L.opt->on_frame(L.opt->ctx, *progress_, s);
+    return true;
+  }
+
+ private:
+  People* people_;
+  PeopleOutputs* out_;
+  std::unique_ptr<PeopleFront[]> pf_;      // ~250 KB each
+  std::unique_ptr<PersonFrame[]> pers_;
+  std::unique_ptr<FrameResult> progress_;  // what on_frame sees: the frame, and whether anybody was fitted
 };
 
 void FrontThread::run_thread() {
@@ -215,7 +299,7 @@ void FrontThread::run_thread() {
     }
     if (quit_.load()) return;
     try {
-      status_ = frame_ ? cap_->front(*frame_, index_, out_) : Status::Ok();
+      status_ = frame_ ? stages_->front(*frame_, index_, buf_) : Status::Ok();
     } catch (const std::bad_alloc&) {
       status_ = Status::Errorf("frame %d: out of memory while running stages 1-2", index_);
     }
@@ -228,25 +312,17 @@ void FrontThread::run_thread() {
   }
 }
 
-void run_loop(Loop& L, io::FrameSource* src, Capture* cap, const RunOptions& opt, RunStats* stats, FrameResult* res,
-              Status* read_fail);
+void run_loop(Loop& L, Stages* stages, const RunOptions& opt, Status* read_fail);
 
-}  // namespace
-
-void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt, RunStats* stats) {
-  *stats = RunStats();
-  Loop L{src, cap, out, &opt, stats};
-  const int w = src->width(), h = src->height();
-  std::unique_ptr<FrameResult> res(new FrameResult);  // ~10 KB each: off the stack, once
+// run() and run_people(): the loop over STAGES with its start-up and fault rules (pipeline.h).
+void run_stages(io::FrameSource* src, Stages* stages, const RunOptions& opt, RunStats* stats) {
+  Loop L{src, &opt, stats};
   Status read_fail;
-  if (opt.pipelined && !cap->can_pipeline()) {
-    stats->fail = Status::Error("capture::run: pipelined, but stages 1 and 3 share a thread pool (Capture::init with two)");
-    return;
-  }
   try {
-    run_loop(L, src, cap, opt, stats, res.get(), &read_fail);
+    run_loop(L, stages, opt, &read_fail);
   } catch (const std::bad_alloc&) {  // the run's own buffers (frames, results): before any frame
-    stats->fail = Status::Errorf("%s: out of memory for the run's %dx%d frame buffers", src->label().c_str(), w, h);
+    stats->fail = Status::Errorf("%s: out of memory for the run's %dx%d frame buffers", src->label().c_str(),
+                                 src->width(), src->height());
   }
   if (L.stopped()) stats->stopped = true;
   // A read error counts only when every frame before it went through (the sequential order
@@ -254,23 +330,58 @@ void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt
   if (stats->fail.ok() && !stats->stopped && !read_fail.ok()) stats->fail = read_fail;
 }
 
+}  // namespace
+
+void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt, RunStats* stats) {
+  *stats = RunStats();
+  if (opt.pipelined && !cap->can_pipeline()) {
+    stats->fail = Status::Error("capture::run: pipelined, but stages 1 and 3 share a thread pool (Capture::init with two)");
+    return;
+  }
+  std::unique_ptr<OneStages> stages;
+  try {
+    stages.reset(new OneStages(cap, out));
+  } catch (const std::bad_alloc&) {
+    stats->fail = Status::Errorf("%s: out of memory for the run's frame results", src->label().c_str());
+    return;
+  }
+  run_stages(src, stages.get(), opt, stats);
+}
+
+void run_people(io::FrameSource* src, People* people, PeopleOutputs* out, const RunOptions& opt, RunStats* stats) {
+  *stats = RunStats();
+  if (opt.pipelined && !people->can_pipeline()) {
+    stats->fail =
+        Status::Error("capture::run_people: pipelined, but stages 1 and 3 share a thread pool (People::init with two)");
+    return;
+  }
+  std::unique_ptr<PeopleStages> stages;
+  try {
+    stages.reset(new PeopleStages(people, out));
+  } catch (const std::bad_alloc&) {
+    stats->fail = Status::Errorf("%s: out of memory for the run's frame results", src->label().c_str());
+    return;
+  }
+  run_stages(src, stages.get(), opt, stats);
+}
+
 namespace {
 
-// The loop of run(). Frame buffers are sized by the source as the first frame arrives (the
-// pipeline's other two after it), not from the header alone.
-void run_loop(Loop& L, io::FrameSource* src, Capture* cap, const RunOptions& opt, RunStats* stats, FrameResult* res,
-              Status* read_failp) {
+// The loop of run_stages(). Frame buffers are sized by the source as the first frame arrives
+// (the pipeline's other two after it), not from the header alone.
+void run_loop(Loop& L, Stages* stages, const RunOptions& opt, Status* read_failp) {
+  io::FrameSource* src = L.src;
+  RunStats* stats = L.stats;
   const int w = src->width(), h = src->height();
   Status& read_fail = *read_failp;
   if (!opt.pipelined) {
     ImageU8 frame;
-    std::unique_ptr<FrontResult> fr(new FrontResult);
     int idx = 0;
     double c_prev = thread_cpu_ms();
     while (L.read(&frame, &idx, &read_fail, &stats->ms_read, &stats->cpu_read)) {
       Status st;
       try {
-        st = cap->front(frame, idx, fr.get());
+        st = stages->front(frame, idx, 0);
       } catch (const std::bad_alloc&) {
         st = Status::Errorf("frame %d: out of memory while running stages 1-2", idx);
       }
@@ -278,7 +389,7 @@ void run_loop(Loop& L, io::FrameSource* src, Capture* cap, const RunOptions& opt
         L.front_failed(st);
         break;
       }
-      if (!L.finish(frame, *fr, res)) break;
+      if (!stages->finish(L, frame, 0)) break;
       const double c = thread_cpu_ms();
       stats->cpu_caller += c - c_prev;
       stats->cpu_critical += c - c_prev;
@@ -286,11 +397,10 @@ void run_loop(Loop& L, io::FrameSource* src, Capture* cap, const RunOptions& opt
       if (L.stopped()) break;
     }
   } else {
-    // Frame q of the run lives in frames[q % 3], its front() result in fr[q % 2] (pipeline.h).
+    // Frame q of the run lives in frames[q % 3], its front() result in buffer q % 2 (pipeline.h).
     ImageU8 frames[3];
-    std::unique_ptr<FrontResult[]> fr(new FrontResult[2]);
     int index[3] = {0, 0, 0};
-    FrontThread helper(cap, &L, opt.pool1, opt.pool23);
+    FrontThread helper(stages, &L, opt.pool1, opt.pool23);
     if (!helper.start_error().ok()) {
       stats->fail = helper.start_error();
       return;
@@ -301,9 +411,9 @@ void run_loop(Loop& L, io::FrameSource* src, Capture* cap, const RunOptions& opt
     for (;;) {
       const bool want_read = reading && !L.stopped();
       if (!have_a && !have_b && !want_read) break;
-      helper.submit(have_b ? &frames[qb % 3] : nullptr, have_b ? index[qb % 3] : 0, have_b ? &fr[qb % 2] : nullptr,
+      helper.submit(have_b ? &frames[qb % 3] : nullptr, have_b ? index[qb % 3] : 0, have_b ? int(qb % 2) : 0,
                     want_read ? &frames[q_next % 3] : nullptr);
-      const bool ok_a = !have_a || L.finish(frames[qa % 3], fr[qa % 2], res);
+      const bool ok_a = !have_a || stages->finish(L, frames[qa % 3], int(qa % 2));
       const Status st_b = helper.wait();
       stats->ms_read += helper.read_ms;
       stats->cpu_read += helper.read_cpu;
@@ -331,7 +441,7 @@ void run_loop(Loop& L, io::FrameSource* src, Capture* cap, const RunOptions& opt
         break;
       }
       if (L.stopped()) {  // finish the frame whose front() is done; drop the one only read
-        if (have_b) L.finish(frames[qb % 3], fr[qb % 2], res);
+        if (have_b) stages->finish(L, frames[qb % 3], int(qb % 2));
         break;
       }
       have_a = have_b, qa = qb;
@@ -426,67 +536,6 @@ Status check_memory_budget(const std::string& label, int width, int height, cons
                         "--max-memory MB sets it)",
                         label.c_str(), width, height, mb(e.total()), mb(e.fixed), mb(e.frames), mb(e.decode),
                         mb(e.stage3), mb(e.overlay), mb(budget), why.c_str());
-}
-
-void run_people(io::FrameSource* src, People* people, PeopleOutputs* out, const RunOptions& opt, RunStats* stats) {
-  *stats = RunStats();
-  RunStats& s = *stats;
-  const auto stopped = [&opt] { return opt.stop && *opt.stop; };
-  ImageU8 frame;
-  frame.reserve(src->width(), src->height(), 3);
-  std::unique_ptr<PersonFrame[]> pf(new PersonFrame[kMaxPeopleSlots]);
-  std::unique_ptr<FrameResult> progress(new FrameResult);
-  Status read_fail;
-  double c_prev = thread_cpu_ms();
-  while (!stopped()) {
-    const auto t0 = Clock::now();
-    const double c0 = thread_cpu_ms();
-    bool end = false;
-    const Status rs = src->next(&frame, &end);
-    s.ms_read += ms_since(t0);
-    s.cpu_read += thread_cpu_ms() - c0;
-    if (stopped()) break;
-    if (!rs.ok()) {
-      read_fail = rs;
-      break;
-    }
-    if (end) break;
-    const int idx = int(src->frame_index());
-    int n = 0;
-    Status st = people->process(frame, idx, pf.get(), &n);
-    if (!st.ok()) {
-      s.fail = Status::Errorf("%s: %s", src->label().c_str(), st.message().c_str());
-      break;
-    }
-    const auto t1 = Clock::now();
-    const double c1 = thread_cpu_ms();
-    st = out->write(idx, pf.get(), n, frame);
-    s.ms_out += ms_since(t1);
-    s.cpu_out += thread_cpu_ms() - c1;
-    if (!st.ok()) {
-      s.fail = st;
-      break;
-    }
-    ++s.frames;
-    s.with_person += n > 0 ? 1 : 0;
-    s.people += n;
-    s.max_people_in_frame = std::max(s.max_people_in_frame, n);
-    for (int i = 0; i < n; ++i) {
-      const FrameResult& r = pf[size_t(i)].r;
-      s.tracked += r.tracked ? 1 : 0;
-      s.ms_stage1 += r.ms_stage1, s.ms_stage2 += r.ms_stage2, s.ms_stage3 += r.ms_stage3;
-      s.cpu_stage1 += r.cpu_stage1, s.cpu_stage2 += r.cpu_stage2, s.cpu_stage3 += r.cpu_stage3;
-    }
-    const double c = thread_cpu_ms();
-    s.cpu_caller += c - c_prev;
-    s.cpu_critical += c - c_prev;
-    c_prev = c;
-    progress->frame = idx;
-    progress->person = n > 0;
-    if (opt.on_frame) opt.on_frame(opt.ctx, *progress, s);
-  }
-  if (stopped()) s.stopped = true;
-  if (s.fail.ok() && !s.stopped && !read_fail.ok()) s.fail = read_fail;
 }
 
 }  // namespace capture
