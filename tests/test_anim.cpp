@@ -407,7 +407,7 @@ TEST_CASE("Blender recipe (tools/blender/import_mtc.py): BVH and GLB land on the
   const std::string dir = tmpl;
   const std::string models = mtc_test::model_path("body.mtcmodel");
   std::string out = run_sh("ffmpeg -loglevel error -nostdin -i '" + mp4 + "' -frames:v 4 -f yuv4mpegpipe -pix_fmt yuv420p - | '" +
-                               mtc_bin() + "' capture - -o '" + dir + "/o' --quiet --upper-body --no-hands --models '" +
+                               mtc_bin() + "' capture --max-people 1 - -o '" + dir + "/o' --quiet --upper-body --no-hands --models '" +
                                models.substr(0, models.rfind('/')) + "'",
                            &rc);
   REQUIRE_MESSAGE(rc == 0, out);
@@ -434,7 +434,7 @@ TEST_CASE("Blender recipe (tools/blender/import_mtc.py): BVH and GLB land on the
   }
   // --texture: the GLB carries a JPEG base-colour texture and still passes the Khronos validator
   out = run_sh("ffmpeg -loglevel error -nostdin -i '" + mp4 + "' -frames:v 2 -f yuv4mpegpipe -pix_fmt yuv420p - | '" +
-                   mtc_bin() + "' capture - -o '" + dir + "/t' --quiet --upper-body --no-hands --texture --models '" +
+                   mtc_bin() + "' capture --max-people 1 - -o '" + dir + "/t' --quiet --upper-body --no-hands --texture --models '" +
                    models.substr(0, models.rfind('/')) + "'",
                &rc);
   REQUIRE_MESSAGE(rc == 0, out);

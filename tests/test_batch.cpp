@@ -144,8 +144,14 @@ void check_final_folders_complete(const std::string& root) {
     const Status st = batch::read_status(d + "/status.json", &s);
     CHECK_MESSAGE(st.ok(), d << ": " << st.message());
     if (st.ok() && s.state != "failed")
-      for (const char* f : {"params.jsonl", "joints.csv", "motion.bvh", "motion.glb"})
+      for (const char* f : {"params.jsonl", "joints.csv"})
         CHECK_MESSAGE(exists(d + "/" + f), d << " is marked " << s.state << " without " << f);
+    // the one person's motion.bvh / .glb (--max-people 1), or with the default (several people)
+    // motion_<id>.bvh / .glb per person found, the first id 0; none where nobody was found
+    if (st.ok() && s.state == "done")
+      for (const std::string ext : {".bvh", ".glb"})
+        CHECK_MESSAGE((exists(d + "/motion" + ext) || exists(d + "/motion_0" + ext)),
+                      d << " is marked done without motion" << ext << " or motion_0" << ext);
   }
 }
 
@@ -502,7 +508,8 @@ TEST_CASE("mtc batch: SIGTERM stops it, the unfinished input stays NAME.tmp, the
   write_grey_y4m(d / "later.y4m", 2, false);
   spit(d / "list", clip + "\n" + d / "later.y4m\n");
   const std::string root = d / "root", name = name_of(clip), tmp = root + "/" + name + ".tmp";
-  const pid_t pid = spawn_batch({d / "list", "-o", root, "--threads", "1"}, d / "log");
+  // one person per frame (--max-people 1): one params.jsonl line per frame
+  const pid_t pid = spawn_batch({d / "list", "-o", root, "--threads", "1", "--", "--max-people", "1"}, d / "log");
   const bool started = wait_for([&] { return whole_lines(tmp + "/params.jsonl") >= 1; }, 60);
   CHECK(started);
   kill(pid, SIGTERM);
@@ -519,7 +526,7 @@ TEST_CASE("mtc batch: SIGTERM stops it, the unfinished input stays NAME.tmp, the
   std::string out = run_sh(sq(mtc_bin()) + " batch --report " + sq(root), &r2);
   CHECK_MESSAGE(out.find("incomplete (NAME.tmp) 1") != std::string::npos, out);
   // the next run removes the abandoned folder and does the input from the start
-  out = run_sh(batch_cmd(sq(d / "list") + " -o " + sq(root) + " --threads 2"), &r2);
+  out = run_sh(batch_cmd(sq(d / "list") + " -o " + sq(root) + " --threads 2 -- --max-people 1"), &r2);
   CHECK_MESSAGE(r2 == 0, out);
   CHECK(!exists(tmp));
   const batch::InputStatus s = status_of(root + "/" + name);

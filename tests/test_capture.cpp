@@ -283,7 +283,7 @@ TEST_CASE("mtc capture on messi5.jpg: person found, every output parses and vali
   TmpDir d;
   int rc = 0;
   const std::string img = mtc_test::asset_path("messi5.jpg");
-  const std::string out = run_sh(mtc_bin() + " capture '" + img + "' -o '" + d.path + "/o' --models '" +
+  const std::string out = run_sh(mtc_bin() + " capture --max-people 1 '" + img + "' -o '" + d.path + "/o' --models '" +
                                      models_dir() + "' --overlay --obj --quiet",
                                  &rc);
   REQUIRE_MESSAGE(rc == 0, out);
@@ -326,7 +326,7 @@ TEST_CASE("mtc capture on franck frames (Y4M file and stdin, --upper-body): coun
   for (int t = 1; t <= 4; ++t) {
     int rc = 0;
     const std::string dir = d / ("t" + std::to_string(t));
-    const std::string cmd = t != 2 ? mtc_bin() + " capture '" + y4m + "'" : "cat '" + y4m + "' | " + mtc_bin() + " capture -";
+    const std::string cmd = t != 2 ? mtc_bin() + " capture --max-people 1 '" + y4m + "'" : "cat '" + y4m + "' | " + mtc_bin() + " capture --max-people 1 -";
     outs[t - 1] = run_sh(cmd + " -o '" + dir + "' --upper-body --quiet --overlay " + extra[t - 1] + " --models '" +
                              models_dir() + "'",
                          &rc);
@@ -375,7 +375,7 @@ TEST_CASE("mtc capture --start/--frames select frames; indices in params.jsonl a
   const std::string y4m = franck_y4m(4);
   TmpDir d;
   int rc = 0;
-  const std::string out = run_sh(mtc_bin() + " capture '" + y4m + "' -o '" + d.path + "' --start 2 --frames 1 --quiet --models '" +
+  const std::string out = run_sh(mtc_bin() + " capture --max-people 1 '" + y4m + "' -o '" + d.path + "' --start 2 --frames 1 --quiet --models '" +
                                      models_dir() + "' --no-hands",
                                  &rc);
   REQUIRE_MESSAGE(rc == 0, out);
@@ -387,7 +387,7 @@ TEST_CASE("mtc capture --track fast refines video frames; an unknown preset is r
   const std::string y4m = franck_y4m(4);
   TmpDir d;
   int rc = 0;
-  std::string out = run_sh(mtc_bin() + " capture '" + y4m + "' -o '" + d.path + "' --track fast --upper-body --models '" +
+  std::string out = run_sh(mtc_bin() + " capture --max-people 1 '" + y4m + "' -o '" + d.path + "' --track fast --upper-body --models '" +
                                models_dir() + "' --no-hands 2>&1",
                            &rc);
   REQUIRE_MESSAGE(rc == 0, out);
@@ -395,7 +395,7 @@ TEST_CASE("mtc capture --track fast refines video frames; an unknown preset is r
   CHECK(check_params(d / "params.jsonl", &persons, 0) == 4);
   CHECK(out.find("stage 3") != std::string::npos);
   CHECK(out.find("3 frames refined") != std::string::npos);  // every frame after the first
-  out = run_sh(mtc_bin() + " capture '" + y4m + "' -o '" + d.path + "' --track turbo 2>&1", &rc);
+  out = run_sh(mtc_bin() + " capture --max-people 1 '" + y4m + "' -o '" + d.path + "' --track turbo 2>&1", &rc);
   CHECK(rc == 2);
   CHECK(out.find("--track turbo: expected accurate or fast") != std::string::npos);
 }
@@ -405,7 +405,7 @@ TEST_CASE("mtc capture bad input: messages name the file (and frame), processed 
   int rc = 0;
   // empty folder
   ::mkdir((d / "empty").c_str(), 0700);
-  std::string out = run_sh(mtc_bin() + " capture '" + d / "empty" + "' -o '" + d / "o1" + "' --models '" + models_dir() + "'", &rc);
+  std::string out = run_sh(mtc_bin() + " capture --max-people 1 '" + d / "empty" + "' -o '" + d / "o1" + "' --models '" + models_dir() + "'", &rc);
   CHECK(rc == 1);
   CHECK_MESSAGE(out.find(d / "empty") != std::string::npos, out);
   // unsupported file
@@ -413,11 +413,11 @@ TEST_CASE("mtc capture bad input: messages name the file (and frame), processed 
     std::ofstream f(d / "notes.txt");
     f << "this is not an image\n";
   }
-  out = run_sh(mtc_bin() + " capture '" + d / "notes.txt" + "' -o '" + d / "o2" + "' --models '" + models_dir() + "'", &rc);
+  out = run_sh(mtc_bin() + " capture --max-people 1 '" + d / "notes.txt" + "' -o '" + d / "o2" + "' --models '" + models_dir() + "'", &rc);
   CHECK(rc == 1);
   CHECK_MESSAGE(out.find("notes.txt") != std::string::npos, out);
   // unreadable path
-  out = run_sh(mtc_bin() + " capture '" + d / "missing.jpg" + "' -o '" + d / "o3" + "' --models '" + models_dir() + "'", &rc);
+  out = run_sh(mtc_bin() + " capture --max-people 1 '" + d / "missing.jpg" + "' -o '" + d / "o3" + "' --models '" + models_dir() + "'", &rc);
   CHECK(rc == 1);
   CHECK_MESSAGE(out.find("missing.jpg") != std::string::npos, out);
   // a video that ends mid-frame: 3 whole frames then half of the 4th
@@ -428,7 +428,7 @@ TEST_CASE("mtc capture bad input: messages name the file (and frame), processed 
     std::ofstream f(d / "cut.y4m", std::ios::binary);
     f.write(full.data(), std::streamsize(header + 3 * frame_bytes + frame_bytes / 2));
   }
-  out = run_sh(mtc_bin() + " capture '" + d / "cut.y4m" + "' -o '" + d / "o4" + "' --quiet --no-hands --models '" +
+  out = run_sh(mtc_bin() + " capture --max-people 1 '" + d / "cut.y4m" + "' -o '" + d / "o4" + "' --quiet --no-hands --models '" +
                    models_dir() + "'",
                &rc);
   CHECK(rc == 1);
@@ -440,7 +440,7 @@ TEST_CASE("mtc capture bad input: messages name the file (and frame), processed 
   check_glb_valid(d / "o4/motion.glb");
   // the same one frame at a time (the default above is pipelined: the cut is read while frames
   // 1 and 2 are still in flight, and they are written before the error is reported)
-  out = run_sh(mtc_bin() + " capture '" + d / "cut.y4m" + "' -o '" + d / "o4s" + "' --quiet --no-hands --threads 1 --models '" +
+  out = run_sh(mtc_bin() + " capture --max-people 1 '" + d / "cut.y4m" + "' -o '" + d / "o4s" + "' --quiet --no-hands --threads 1 --models '" +
                    models_dir() + "'",
                &rc);
   CHECK(rc == 1);
@@ -452,11 +452,11 @@ TEST_CASE("mtc capture bad input: messages name the file (and frame), processed 
     std::ofstream f(d / "huge.y4m", std::ios::binary);
     f << "YUV4MPEG2 W20000 H20000 F25:1 C420jpeg\nFRAME\n";
   }
-  out = run_sh(mtc_bin() + " capture '" + d / "huge.y4m" + "' -o '" + d / "o5" + "' --models '" + models_dir() + "'", &rc);
+  out = run_sh(mtc_bin() + " capture --max-people 1 '" + d / "huge.y4m" + "' -o '" + d / "o5" + "' --models '" + models_dir() + "'", &rc);
   CHECK(rc == 1);
   CHECK_MESSAGE(out.find("huge.y4m") != std::string::npos, out);
   // usage errors
-  out = run_sh(mtc_bin() + " capture '" + d / "cut.y4m" + "' -o '" + d / "o6" + "' --threads 0", &rc);
+  out = run_sh(mtc_bin() + " capture --max-people 1 '" + d / "cut.y4m" + "' -o '" + d / "o6" + "' --threads 0", &rc);
   CHECK(rc == 2);
 }
 
@@ -468,7 +468,7 @@ TEST_CASE("mtc capture: SIGINT finishes the frame, closes every output validly, 
   if (pid == 0) {
     const std::string bin = mtc_bin(), mdir = models_dir(), out = d / "o";
     freopen("/dev/null", "w", stderr);
-    execl(bin.c_str(), bin.c_str(), "capture", y4m.c_str(), "-o", out.c_str(), "--models", mdir.c_str(), "--no-hands",
+    execl(bin.c_str(), bin.c_str(), "capture", "--max-people", "1", y4m.c_str(), "-o", out.c_str(), "--models", mdir.c_str(), "--no-hands",
           "--upper-body", (char*)nullptr);
     _exit(127);
   }
@@ -519,7 +519,7 @@ TEST_CASE("mtc capture: SIGINT while stdin stalls mid-stream (writer alive) inte
       close(fds[1]);
       const std::string bin = mtc_bin(), mdir = models_dir(), out = d / "o";
       if (!freopen("/dev/null", "w", stderr)) _exit(126);
-      execl(bin.c_str(), bin.c_str(), "capture", "-", "-o", out.c_str(), "--models", mdir.c_str(), "--no-hands",
+      execl(bin.c_str(), bin.c_str(), "capture", "--max-people", "1", "-", "-o", out.c_str(), "--models", mdir.c_str(), "--no-hands",
             "--upper-body", "--threads", threads, (char*)nullptr);
       _exit(127);
     }
@@ -576,7 +576,7 @@ TEST_CASE("mtc capture: a full disk stops the run with a message naming the file
     ~Unmount() { std::system(("umount '" + p + "'").c_str()); }
   } um{mnt};
   const std::string y4m = franck_y4m(60);
-  const std::string out = run_sh(mtc_bin() + " capture '" + y4m + "' -o '" + mnt + "/o' --overlay --quiet --no-hands --upper-body --models '" +
+  const std::string out = run_sh(mtc_bin() + " capture --max-people 1 '" + y4m + "' -o '" + mnt + "/o' --overlay --quiet --no-hands --upper-body --models '" +
                                      models_dir() + "'",
                                  &rc);
   CHECK(rc == 1);
@@ -622,7 +622,7 @@ TEST_CASE("Blender (Debian blender -b) imports motion.bvh and motion.glb: joints
   }
   const int N = 3;
   TmpDir d;
-  std::string out = run_sh(mtc_bin() + " capture '" + franck_y4m(4) + "' --frames 3 -o '" + d.path +
+  std::string out = run_sh(mtc_bin() + " capture --max-people 1 '" + franck_y4m(4) + "' --frames 3 -o '" + d.path +
                                "' --upper-body --quiet --no-hands --models '" + models_dir() + "'",
                            &rc);
   REQUIRE_MESSAGE(rc == 0, out);

@@ -316,7 +316,7 @@ TEST_CASE("SIGKILL mid-run leaves a params.jsonl whose every line parses, and no
     if (pid == 0) {
       const std::string bin = mtc_bin(), mdir = models_dir();
       if (!freopen("/dev/null", "w", stderr)) _exit(126);
-      execl(bin.c_str(), bin.c_str(), "capture", y4m.c_str(), "-o", dir.c_str(), "--models", mdir.c_str(),
+      execl(bin.c_str(), bin.c_str(), "capture", "--max-people", "1", y4m.c_str(), "-o", dir.c_str(), "--models", mdir.c_str(),
             "--upper-body", "--overlay", (char*)nullptr);
       _exit(127);
     }
@@ -566,7 +566,7 @@ TEST_CASE("disk full (tmpfs of 160 KiB, root only): the message names the file, 
     ~Unmount() { std::system(("umount '" + p + "'").c_str()); }
   } um{mnt};
   const std::string log = d / "log.txt";
-  const std::string cmd = "'" + mtc_bin() + "' capture '" + y4m + "' -o '" + mnt + "/o' --quiet --upper-body --models '" +
+  const std::string cmd = "'" + mtc_bin() + "' capture --max-people 1 '" + y4m + "' -o '" + mnt + "/o' --quiet --upper-body --models '" +
                           models_dir() + "' > '" + log + "' 2>&1";
   const int st = std::system(cmd.c_str());
   const std::string msg = slurp(log);
@@ -609,7 +609,7 @@ std::string bash(const std::string& cmd, int* rc) {
   return mtc_test::run_sh("bash -c " + q, rc);
 }
 std::string q(const std::string& s) { return "'" + s + "'"; }
-std::string mtc_capture() { return q(mtc_bin()) + " capture --models " + q(models_dir()) + " "; }
+std::string mtc_capture() { return q(mtc_bin()) + " capture --max-people 1 --models " + q(models_dir()) + " "; }
 
 // Outputs of a capture folder checked whole: every params.jsonl line parses (frames consecutive),
 // every joints.csv row has the header's 9 (10 with contacts) fields and each frame its 62 rows, motion.bvh / motion.glb are
@@ -682,7 +682,7 @@ pid_t start_capture(const std::vector<std::string>& args, const std::string& dir
   if (pid == 0) {
     const std::string bin = mtc_bin(), mdir = models_dir(), err = dir + ".err";
     if (!freopen(err.c_str(), "w", stderr)) _exit(126);
-    std::vector<const char*> av = {bin.c_str(), "capture", "--models", mdir.c_str(), "-o", dir.c_str()};
+    std::vector<const char*> av = {bin.c_str(), "capture", "--max-people", "1", "--models", mdir.c_str(), "-o", dir.c_str()};
     for (const std::string& a : args) av.push_back(a.c_str());
     av.push_back(nullptr);
     execv(bin.c_str(), const_cast<char* const*>(av.data()));
@@ -800,7 +800,7 @@ TEST_CASE("issue 22: a folder or a FIFO given as a model file is refused at once
            "/blazepose-detector-holistic.mtcnet; mkfifo " + q(m) + "/blazepose-detector-holistic.mtcnet",
        &rc);
   REQUIRE(rc == 0);
-  const std::string out = bash("timeout 60 " + q(mtc_bin()) + " capture " + q(mtc_test::asset_path("messi5.jpg")) +
+  const std::string out = bash("timeout 60 " + q(mtc_bin()) + " capture --max-people 1 " + q(mtc_test::asset_path("messi5.jpg")) +
                                    " -o " + q(d / "o") + " --models " + q(m),
                                &rc);
   CHECK_MESSAGE(rc == 1, out);
@@ -1006,7 +1006,7 @@ TEST_CASE("issue 22: out of memory and thread limits end the run with a message,
         rl.rlim_cur = rl.rlim_max = 1;
         if (setgroups(0, nullptr) != 0 || setgid(65534) != 0 || setuid(65534) != 0 || setrlimit(RLIMIT_NPROC, &rl) != 0)
           _exit(125);
-        execl(bin.c_str(), bin.c_str(), "capture", y.c_str(), "-o", dir.c_str(), "--models", mdir.c_str(), "--threads",
+        execl(bin.c_str(), bin.c_str(), "capture", "--max-people", "1", y.c_str(), "-o", dir.c_str(), "--models", mdir.c_str(), "--threads",
               "2", "--pipeline", mode, "--quiet", (char*)nullptr);
         _exit(127);
       }
@@ -1138,20 +1138,20 @@ TEST_CASE("EMBED=1: build-embed/mtc capture runs from an empty folder with no mo
   Dir d;  // empty cwd: no models/ anywhere below it
   const std::string img = mtc_test::asset_path("messi5.jpg");
   std::string out;
-  int rc = run_in(d.path, "strace -f -qq -e trace=%file -o trace.txt '" + eb + "/mtc' capture '" + img + "' -o out --quiet", &out);
+  int rc = run_in(d.path, "strace -f -qq -e trace=%file -o trace.txt '" + eb + "/mtc' capture --max-people 1 '" + img + "' -o out --quiet", &out);
   REQUIRE_MESSAGE(rc == 0, out);
   CHECK_MESSAGE(out.find("1 frames, 1 with a person") != std::string::npos, out);
   const std::string bad = model_file_accesses(d / "trace.txt");
   CHECK_MESSAGE(bad.empty(), "model files touched:\n" << bad);
   CHECK(slurp(d / "trace.txt").find("messi5.jpg") != std::string::npos);  // strace did see file calls
   // the linked-in weights are the same bytes as models/: params.jsonl is identical
-  rc = run_in(d.path, "'" + mtc_bin() + "' capture '" + img + "' -o ref --quiet --models '" + models_dir() + "'", &out);
+  rc = run_in(d.path, "'" + mtc_bin() + "' capture --max-people 1 '" + img + "' -o ref --quiet --models '" + models_dir() + "'", &out);
   REQUIRE_MESSAGE(rc == 0, out);
   const std::string a = slurp(d / "out/params.jsonl"), b = slurp(d / "ref/params.jsonl");
   CHECK(!a.empty());
   CHECK_MESSAGE(a == b, "embedded and file weights give different params.jsonl");
   // a models folder that does not exist is still an error naming the file (explicit --models)
-  rc = run_in(d.path, "'" + eb + "/mtc' capture '" + img + "' -o o2 --quiet --models nowhere", &out);
+  rc = run_in(d.path, "'" + eb + "/mtc' capture --max-people 1 '" + img + "' -o o2 --quiet --models nowhere", &out);
   CHECK(rc == 1);
   CHECK_MESSAGE(out.find("nowhere/blazepose-detector-holistic.mtcnet") != std::string::npos, out);
 }

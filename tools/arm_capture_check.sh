@@ -18,12 +18,12 @@ MODELS=${MTC_MODELS:-models}
 FRANCK=$(bash tools/assets.sh file franck.mp4)
 T=$(mktemp -d); trap 'rm -rf "$T"' EXIT
 ffmpeg -loglevel error -nostdin -i "$FRANCK" -frames:v "$N" -vf scale=640:480 -f yuv4mpegpipe -pix_fmt yuv420p "$T/in.y4m"
-"$HOST_MTC" capture "$T/in.y4m" -o "$T/host" --upper-body --quiet --threads 1 --models "$MODELS" > "$T/host.log" 2>&1 ||
+"$HOST_MTC" capture "$T/in.y4m" -o "$T/host" --upper-body --quiet --threads 1 --max-people 1 --models "$MODELS" > "$T/host.log" 2>&1 ||
   { cat "$T/host.log"; echo "arm_capture_check: host capture failed" >&2; exit 1; }
-MTC_SIMD=scalar "$HOST_MTC" capture "$T/in.y4m" -o "$T/host_scalar" --upper-body --quiet --threads 1 --models "$MODELS" \
+MTC_SIMD=scalar "$HOST_MTC" capture "$T/in.y4m" -o "$T/host_scalar" --upper-body --quiet --threads 1 --max-people 1 --models "$MODELS" \
   > "$T/host_scalar.log" 2>&1 || { cat "$T/host_scalar.log"; echo "arm_capture_check: host scalar capture failed" >&2; exit 1; }
 t0=$SECONDS
-"$QEMU" "$ARM_MTC" capture "$T/in.y4m" -o "$T/arm" --upper-body --quiet --threads 1 --models "$MODELS" > "$T/arm.log" 2>&1 ||
+"$QEMU" "$ARM_MTC" capture "$T/in.y4m" -o "$T/arm" --upper-body --quiet --threads 1 --max-people 1 --models "$MODELS" > "$T/arm.log" 2>&1 ||
   { cat "$T/arm.log"; echo "arm_capture_check: ARM capture under $QEMU failed" >&2; exit 1; }
 echo "arm_capture_check: $N frames under $QEMU in $((SECONDS - t0)) s"
 # max |a - b| over every joint of every frame: "xyz_m uv_px rows_a rows_b missing"

@@ -58,7 +58,7 @@ EOF
 ffmpeg -loglevel error -nostdin -ss 5 -i "$FRANCK" -frames:v 1 -vf scale=640:480 -f yuv4mpegpipe -pix_fmt yuv420p "$T/one.y4m"
 best=
 for k in 1 2 3; do
-  /usr/bin/time -f '%U %S' -o "$T/one.t" "$MTC" capture "$T/one.y4m" -o "$T/one" --upper-body --quiet --threads 1 2>/dev/null
+  /usr/bin/time -f '%U %S' -o "$T/one.t" "$MTC" capture "$T/one.y4m" -o "$T/one" --upper-body --quiet --threads 1 --max-people 1 2>/dev/null
   c=$(awk '{print $1 + $2}' "$T/one.t")
   if [ -z "$best" ] || [ "$(echo "$c < $best" | bc -l)" = 1 ]; then best=$c; fi
 done
@@ -69,7 +69,7 @@ for ((r = 1; r <= REPS; ++r)); do
     set -- $cfg
     rm -rf "$T/root"
     t0=$(date +%s.%N)
-    "$MTC" batch "$T/list" -o "$T/root" --jobs "$1" --threads "$2" --quiet 2> "$T/log" &
+    "$MTC" batch "$T/list" -o "$T/root" --jobs "$1" --threads "$2" --quiet -- --max-people 1 2> "$T/log" &
     bpid=$!
     peak=$(tree_rss_peak $bpid)
     wait $bpid || { cat "$T/log"; exit 1; }
@@ -86,7 +86,7 @@ for ((r = 1; r <= REPS; ++r)); do
   t0=$(date +%s.%N)
   (
     for i in 0 1 2 3 4 5; do
-      /usr/bin/time -f %M -o "$T/loop$i.rss" "$MTC" capture "$T/clip$i.y4m" -o "$T/loop/$i" --upper-body --quiet \
+      /usr/bin/time -f %M -o "$T/loop$i.rss" "$MTC" capture "$T/clip$i.y4m" -o "$T/loop/$i" --upper-body --quiet --max-people 1 \
         --threads 2 2> "$T/loop$i.log"
     done
     times > "$T/times"

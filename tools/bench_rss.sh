@@ -17,11 +17,11 @@ done
 rss() { grep 'Maximum resident set size' "$1" | grep -o '[0-9]*$'; }
 printf '%-34s %8s %10s\n' "run" "frames" "peak RSS"
 for n in 100 300; do
-  /usr/bin/time -v "$MTC" capture "$T/f$n.y4m" -o "$T/o$n" --upper-body --quiet 2> "$T/t$n" >/dev/null ||
+  /usr/bin/time -v "$MTC" capture "$T/f$n.y4m" -o "$T/o$n" --upper-body --quiet --max-people 1 2> "$T/t$n" >/dev/null ||
     { cat "$T/t$n"; exit 1; }
   printf '%-34s %8s %7.1f MB\n' "y4m file, --threads 2 (default)" "$n" "$(echo "$(rss "$T/t$n") / 1024" | bc -l)"
 done
-/usr/bin/time -v sh -c "cat '$T/f300.y4m' | '$MTC' capture - -o '$T/p300' --upper-body --quiet" 2> "$T/tp" >/dev/null
+/usr/bin/time -v sh -c "cat '$T/f300.y4m' | '$MTC' capture - -o '$T/p300' --upper-body --quiet --max-people 1" 2> "$T/tp" >/dev/null
 printf '%-34s %8s %7.1f MB\n' "y4m on stdin (unknown length)" 300 "$(echo "$(rss "$T/tp") / 1024" | bc -l)"
 a=$(rss "$T/t100"); b=$(rss "$T/t300")
 printf '300 - 100 frames: %+.1f MB (target <= 128 MB peak, constant in frames)\n' "$(echo "($b - $a) / 1024" | bc -l)"
@@ -34,7 +34,7 @@ for size in 640x480 1920x1080; do
   for mode in track no-track; do
     extra=; [ "$mode" = no-track ] && extra=--no-track
     case "$size/$mode" in 640x480/track) target=64 ;; 1920x1080/track) target=96 ;; 640x480/no-track) target=48 ;; *) target=- ;; esac
-    /usr/bin/time -v "$MTC" capture "$T/s$size.y4m" -o "$T/s$size$mode" --upper-body --quiet $extra 2> "$T/ts" >/dev/null ||
+    /usr/bin/time -v "$MTC" capture "$T/s$size.y4m" -o "$T/s$size$mode" --upper-body --quiet --max-people 1 $extra 2> "$T/ts" >/dev/null ||
       { cat "$T/ts"; exit 1; }
     printf '%-34s %8s %7.1f MB  (target %s MB)\n' "$size ${extra:-stage 3 on}" "$SIZE_FRAMES" \
       "$(echo "$(rss "$T/ts") / 1024" | bc -l)" "$target"

@@ -11,10 +11,10 @@ FRANCK=$(bash tools/assets.sh file franck.mp4)
 rm -rf "$OUT/messi5" "$OUT/franck"
 mkdir -p "$OUT"
 echo "== mtc capture messi5.jpg -> $OUT/messi5"
-"$MTC" capture "$MESSI" -o "$OUT/messi5" --overlay --obj
+"$MTC" capture "$MESSI" -o "$OUT/messi5" --overlay --obj --max-people 1
 echo "== ffmpeg franck.mp4 (first $FRAMES frames) | mtc capture - --upper-body -> $OUT/franck"
 ffmpeg -loglevel error -nostdin -i "$FRANCK" -frames:v "$FRAMES" -f yuv4mpegpipe -pix_fmt yuv420p - |
-  "$MTC" capture - -o "$OUT/franck" --upper-body --overlay
+  "$MTC" capture - -o "$OUT/franck" --upper-body --overlay --max-people 1
 echo
 echo "demo outputs:"
 for d in messi5 franck; do

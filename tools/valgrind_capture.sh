@@ -15,7 +15,7 @@ ffmpeg -loglevel error -nostdin -i "$FRANCK" -frames:v "$N" -f yuv4mpegpipe -pix
 set +e
 MTC_SIMD=avx2 valgrind --tool=memcheck --error-exitcode=1 --leak-check=full --show-leak-kinds=definite,indirect \
   --errors-for-leak-kinds=definite,indirect --track-origins=yes --log-file="$T/vg.log" \
-  "$MTC" capture "$T/in.y4m" -o "$T/out" --upper-body --overlay --threads 2 --quiet
+  "$MTC" capture "$T/in.y4m" -o "$T/out" --upper-body --overlay --threads 2 --quiet --max-people 1
 rc=$?
 set -e
 grep -E "ERROR SUMMARY|definitely lost|indirectly lost|possibly lost|still reachable|All heap blocks" "$T/vg.log" | sed 's/^==[0-9]*== //'

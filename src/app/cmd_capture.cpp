@@ -73,22 +73,24 @@ int usage(FILE* to = stderr) {
                "  --track PRESET   accurate (default): full-resolution flow, 2 rounds; fast: half-resolution\n"
                "                   flow, 1 round, ~3x cheaper stage 3 with less jitter reduction (docs/track.md)\n"
                "  --no-hands --no-face   skip those nets\n"
-               "  --max-memory MB  refuse frames whose estimated memory is over MB (default: 3/4 of RAM, less\n"
+               "  --max-memory MB  [1] refuse frames whose estimated memory is over MB (default: 3/4 of RAM, less\n"
                "                   under ulimit -v or a cgroup limit); checked from the header\n"
-               "  --max-people N   up to N people per frame (1..8, default 1): N > 1 writes person_id in\n"
-               "                   params.jsonl and joints.csv, motion_<id>.bvh/.glb per person (docs/people.md)\n"
+               "  --max-people N   up to N people per frame (1..8, default 8): person_id in params.jsonl and\n"
+               "                   joints.csv, motion_<id>.bvh/.glb per person, camera frame (docs/people.md);\n"
+               "                   1: the most prominent person with the one-person outputs below. The options\n"
+               "                   marked [1] are one-person outputs: given without --max-people they set 1\n"
                "  --quiet          no progress line\n"
-               "  --frame F        world (default): BVH/GLB/VMC on the floor, Y up, the person starting at the\n"
+               "  --frame F        [1] world (default): BVH/GLB/VMC on the floor, Y up, the person starting at the\n"
                "                   origin facing +Z (params.jsonl schema 0.2 adds the transform and foot\n"
                "                   contacts); camera: today's camera-frame output (mtc names, A-pose, cm)\n"
-               "  --skeleton S     joint names in BVH/GLB: mixamo (default), unity (HumanBodyBones), mtc\n"
-               "  --rest R         BVH rest pose: tpose (default) or apose (the model's own)\n"
-               "  --bvh-units U    m (default; Blender's unit) or cm\n"
-               "  --expressions E  GLB morph targets: arkit (default: ARKit names, weights in [0,1]) or mtc\n"
-               "  --vmc HOST:PORT  stream every frame as an OSC bundle over UDP (VMC protocol, port 39539 by\n"
+               "  --skeleton S     [1] joint names in BVH/GLB: mixamo (default), unity (HumanBodyBones), mtc\n"
+               "  --rest R         [1] BVH rest pose: tpose (default) or apose (the model's own)\n"
+               "  --bvh-units U    [1] m (default; Blender's unit) or cm\n"
+               "  --expressions E  [1] GLB morph targets: arkit (default: ARKit names, weights in [0,1]) or mtc\n"
+               "  --vmc HOST:PORT  [1] stream every frame as an OSC bundle over UDP (VMC protocol, port 39539 by\n"
                "                   convention)     --vmc-unbundled   one datagram per message instead\n"
-               "  --no-plant       world frame without the foot-contact clean-up of BVH/GLB (feet planted)\n"
-               "  --texture        bake the person's appearance (stage 3's texture, Eq. 3.12) into the GLB\n"
+               "  --no-plant       [1] world frame without the foot-contact clean-up of BVH/GLB (feet planted)\n"
+               "  --texture        [1] bake the person's appearance (stage 3's texture, Eq. 3.12) into the GLB\n"
                "exit status: 0 done, 1 the run could not go on (frames before it written), 2 usage,\n"
                "  130 stopped by SIGINT/SIGTERM/SIGHUP/SIGXCPU (outputs closed whole)\n");
   return to == stderr ? 2 : 0;
@@ -174,7 +176,7 @@ bool parse_num(const char* s, double* v) {
   return end != s && *end == 0 && std::isfinite(*v);
 }
 
-// `--max-people N`, N > 1: capture::People and capture::PeopleOutputs (capture/pipeline.h
+// `--max-people N`, N > 1 (the default 8): capture::People and capture::PeopleOutputs (capture/pipeline.h
 // run_people). Pipelined on 2+ threads as the one-person path: reading, detection and the
 // people's stages 1-2 on the front thread with a pool of threads / 2 that takes guests (the
 // caller runs whole people's stage 1-2 tasks while it waits: coarse tasks, unlike the nets'
@@ -198,6 +200,7 @@ int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co
   capture::People& people = *peoplep;
   capture::PeopleOptions po;
   po.max_people = max_people;
+  po.lazy_slots = true;  // the memory of the most people followed at once, not of max_people
   Status st = people.init(co, po, src->width(), src->height(), &pool1, pipelined ? &pool23 : &pool1);
   if (!st.ok()) {
     std::fprintf(stderr, "mtc capture: %s\n", st.message().c_str());
@@ -243,7 +246,7 @@ int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co
   const double dn = n > 0 ? double(n) : 1.0, dp = rs.people > 0 ? double(rs.people) : 1.0;
   char mode[96];
   if (pipelined)
-    std::snprintf(mode, sizeof mode, "pipelined (%s): stages 1-2 on %d thread%s beside stage 3 + outputs on %d",
+    std::snprintf(mode, sizeof mode, "pipelined (%s): detection + stage 1 on %d thread%s beside stages 2-3 + outputs on %d",
                   pipeline.c_str(), threads1, threads1 > 1 ? "s" : "", threads - threads1);
   else
     std::snprintf(mode, sizeof mode, "one frame at a time on %d thread%s", threads, threads > 1 ? "s" : "");
@@ -251,21 +254,22 @@ int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co
                "mtc capture: %lld frames, %lld with a person, %lld person-frames fitted (mean %.2f, most %d per "
                "frame), %d people (ids), %.2f s (%.1f fps), up to %d people, %s\n"
                "  mean ms per person-frame (wall; cpu = the stage's own thread): stage 1 %.1f (cpu %.1f), stage 2 "
-               "%.1f (cpu %.1f), stage 3 %.1f (cpu %.1f); per frame: detector %.1f, outputs %.1f, reading %.1f\n",
+               "%.1f (cpu %.1f), stage 3 %.1f (cpu %.1f); per frame: detector %.1f (cpu %.1f), outputs %.1f, reading %.1f\n",
                (long long)n, (long long)rs.with_person, (long long)rs.people, rs.people / dn, rs.max_people_in_frame,
                out.people_seen(), el, el > 0 ? n / el : 0.0, max_people, mode, rs.ms_stage1 / dp, rs.cpu_stage1 / dp,
                rs.ms_stage2 / dp, rs.cpu_stage2 / dp, rs.ms_stage3 / dp, rs.cpu_stage3 / dp, rs.ms_detector / dn,
-               rs.ms_out / dn, rs.ms_read / dn);
+               rs.cpu_detector / dn, rs.ms_out / dn, rs.ms_read / dn);
   if (n > 0) {
     const double crit = rs.cpu_critical / dn;
     if (pipelined)
       std::fprintf(stderr,
-                   "  thread cpu ms per frame: caller (stage 3, outputs) %.1f, front thread (reading, detection, "
-                   "stages 1-2) %.1f; critical path sum max(caller, front) %.1f ms = %.1f fps estimated with a free "
+                   "  thread cpu ms per frame: caller (stages 2-3, outputs) %.1f, front thread (reading, detection, "
+                   "stage 1) %.1f; critical path sum max(caller, front) %.1f ms = %.1f fps estimated with a free "
                    "core per thread (wall here: %.1f ms)\n",
                    rs.cpu_caller / dn, rs.cpu_helper / dn, crit, crit > 0 ? 1000 / crit : 0.0, 1000 * el / dn);
     else
-      std::fprintf(stderr, "  thread cpu ms per frame (caller): %.1f (wall here: %.1f ms)\n", crit, 1000 * el / dn);
+      std::fprintf(stderr, "  thread cpu ms per frame: %.1f = %.1f fps estimated on a free core (wall here: %.1f ms)\n",
+                   crit, crit > 0 ? 1000 / crit : 0.0, 1000 * el / dn);
   }
   if (people.capped_detections() > 0)
     std::fprintf(stderr,
@@ -312,9 +316,13 @@ int run(int argc, char** argv) {
   bool frame_world = true, vmc_bundled = true, plant = true, texture = false;
   std::string skeleton, rest, bvh_units, expressions, vmc;
   double max_memory_mb = 0;
-  int max_people = 1;
+  int max_people = 0;  // 0: not given (8, or 1 with a one-person option)
+  const char* one_person_opt = nullptr;  // the first one-person option given ([1] in usage())
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
+    for (const char* o : {"--skeleton", "--rest", "--bvh-units", "--expressions", "--vmc", "--vmc-unbundled",
+                          "--no-plant", "--texture", "--max-memory"})
+      if (a == o && !one_person_opt) one_person_opt = o;
     auto val = [&](const char* what) -> const char* {
       if (i + 1 >= argc) {
         std::fprintf(stderr, "mtc capture: %s needs a value\n", what);
@@ -412,6 +420,7 @@ int run(int argc, char** argv) {
         return 2;
       }
       frame_world = std::string(v) == "world";
+      if (frame_world && !one_person_opt) one_person_opt = "--frame world";
     } else if (a == "--skeleton") {
       if (!(v = val("--skeleton"))) return usage();
       capture::SkeletonNames sn;
@@ -463,6 +472,12 @@ int run(int argc, char** argv) {
     }
   }
   if (input.empty() || outdir.empty()) return usage();
+  if (max_people > 1 && one_person_opt) {
+    std::fprintf(stderr, "mtc capture: %s is a one-person output: use it with --max-people 1 (or without --max-people)\n",
+                 one_person_opt);
+    return 2;
+  }
+  if (max_people == 0) max_people = one_person_opt ? 1 : capture::PeopleOptions().max_people;
   // Stop signals: the frame being fitted is finished and every file closed whole (above). Taken
   // from here on, so a signal during start-up leaves no half-made folder behind either.
   struct sigaction sa;

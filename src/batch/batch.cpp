@@ -287,11 +287,20 @@ Status count_frames(const std::string& params_path, int64_t* frames, int64_t* wi
     ++line;
     Json j;
     MTC_TRY(Json::parse(text.substr(a, b - a), params_path + ":" + std::to_string(line), &j));
+    a = b + 1;
+    // several people (schema 0.2, `--max-people` 2+): one line per fitted person, counted by the
+    // frame's closing {"frame":F,"people":[ids]} line: a frame, with a person when ids is not empty
+    if (const Json* ids = j.find("people")) {
+      if (!ids->is_array()) return Status::Error(params_path + ":" + std::to_string(line) + ": \"people\" is not a list");
+      ++*frames;
+      if (ids->size() > 0) ++*with_person;
+      continue;
+    }
+    if (j.find("person_id")) continue;
     const Json* p = j.find("person");
     if (!p || !p->is_bool()) return Status::Error(params_path + ":" + std::to_string(line) + ": no \"person\" flag");
     ++*frames;
     if (p->as_bool()) ++*with_person;
-    a = b + 1;
   }
   return Status::Ok();
 }

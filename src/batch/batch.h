@@ -79,7 +79,9 @@ struct InputStatus {
 std::string status_json(const InputStatus& s);
 Status read_status(const std::string& path, InputStatus* s);
 
-// Counts the lines of a params.jsonl and those with "person": true (each line parsed as JSON).
+// Counts the frames of a params.jsonl and those with a person (each line parsed as JSON): a
+// one-person line is a frame, with "person": true or false; with several people the frame's
+// "people" line is the frame, with a person when its id list is not empty.
 // A missing file counts as 0 frames; an unterminated last line (a killed writer) is not counted.
 Status count_frames(const std::string& params_path, int64_t* frames, int64_t* with_person);
 

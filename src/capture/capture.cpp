@@ -172,8 +172,7 @@ void Capture::to_params(const double* psi, model::Params* p) const {
   for (int a = 0; a < 3; ++a) p->t[a] = psi[L.col_t() + a];
 }
 
-void Capture::reset_front_() {
-  fe_.reset();
+void Capture::reset_fit_() {
   std::memset(psi_, 0, sizeof psi_);
   std::memset(phi_sum_, 0, sizeof phi_sum_);
   shape_count_ = 0;
@@ -182,7 +181,8 @@ void Capture::reset_front_() {
 }
 
 void Capture::reset() {
-  reset_front_();
+  fe_.reset();
+  reset_fit_();
   have_track_prev_ = false;
 }
 
@@ -265,15 +265,8 @@ Status Capture::front(const ImageU8& frame, int frame_index, FrontResult* fr) {
   return fit(frame_index, fr);
 }
 
-void Capture::restart_fit() {
-  std::memset(psi_, 0, sizeof psi_);
-  std::memset(phi_sum_, 0, sizeof phi_sum_);
-  shape_count_ = 0;
-  have_prev_ = false;
-}
-
 void Capture::seed_body_roi(const measure::RotatedRect& roi) {
-  reset_front_();
+  fe_.reset();
   fe_.seed_body_roi(roi);
 }
 
@@ -305,6 +298,7 @@ Status Capture::measure(const ImageU8& frame, int frame_index, FrontResult* fr) 
 }
 
 Status Capture::fit(int frame_index, FrontResult* fr) {
+  if (fr->restart) reset_fit_();
   FrameResult* out = &fr->r;
   const measure::Measurements& m = fr->meas;
   for (int s = 0; s < 2; ++s) {  // stage 1's hands as they are now (a caller may have dropped one)
@@ -420,7 +414,7 @@ Status Capture::back(const ImageU8& frame, const FrontResult& fr, FrameResult* o
     const Status st = plan_track_();
     if (!st.ok()) return Status::Errorf("frame %d: %s", frame_index, st.message().c_str());
   }
-  if (fr.restart_track) have_track_prev_ = false;
+  if (fr.restart) have_track_prev_ = false;
   if (!fr.r.person) {
     have_track_prev_ = false;  // stage 3 restarts (Ψ^+ = Ψ) at the next person
     return Status::Ok();

@@ -147,10 +147,10 @@ struct FrontResult {
   measure::Measurements meas;  // stage 1: image px / camera axes as measure/measurements.h
   fit::FitFrame ff;            // stage 2's observations (stage 3 reuses them)
   double psi[fit::kMaxParams] = {};  // stage 2's Ψ (valid when r.person)
-  // Stage 3 restarts (Ψ^+ = Ψ) at this frame: set by a caller whose Capture now follows someone
-  // else (capture/people.h, after seed_body_roi() or restart_fit()), so that the restart happens
-  // in back(), on stage 3's side of the pipeline.
-  bool restart_track = false;
+  // Stages 2 and 3 restart at this frame (stage 2 cold with the shared shape φ forgotten, stage 3
+  // with Ψ^+ = Ψ): set by a caller whose Capture now follows someone else (capture/people.h),
+  // so that each restart happens in fit() and back(), on its own stage's side of a pipeline.
+  bool restart = false;
 };
 
 class Capture {
@@ -187,17 +187,14 @@ class Capture {
   // FR->meas and the confidences; fit() = stage 2 from FR->meas (after any edits of its hands).
   Status measure(const ImageU8& frame, int frame_index, FrontResult* fr);
   Status fit(int frame_index, FrontResult* fr);
-  // The next frame starts a new person from ROI (a detection, image px): stage 1's tracking, the
-  // warm start and the shared shape are forgotten, and stage 1 begins at ROI. Stage 3's state is
-  // front()'s neighbour's: the caller restarts it with FrontResult::restart_track.
+  // The next frame starts a new person from ROI (a detection, image px): stage 1's tracking is
+  // forgotten and stage 1 begins at ROI. Stages 2 and 3 restart when the caller sets
+  // FrontResult::restart on the next frame fitted (capture/people.h).
   void seed_body_roi(const measure::RotatedRect& roi);
   // Stage 1 runs the person detector when it has lost its person (on: one person per Capture,
   // the default) or measures only seeded and tracked ROIs (off: one person of several).
   void set_person_search(bool on) { fe_.set_detect(on); }
   bool tracking_person() const { return fe_.tracking_body(); }
-  // Stage 2 starts cold at the next frame (the slot now holds someone else), stage 1 goes on;
-  // stage 3 restarts with FrontResult::restart_track (see seed_body_roi).
-  void restart_fit();
   // Every person the detector finds (measure::Frontend::detect_people); changes no state.
   Status detect_people(const ImageU8& frame, float min_score, measure::PersonDetection* out, int capacity, int* n) {
     return fe_.detect_people(frame, min_score, out, capacity, n);
@@ -234,7 +231,7 @@ class Capture {
   Status init_(const CaptureOptions& opt, int width, int height, ThreadPool* pool1, ThreadPool* pool23,
                const Capture* share);
   Status check_frame_(const ImageU8& frame, int frame_index) const;
-  void reset_front_();  // reset() of front()'s state (stages 1-2)
+  void reset_fit_();  // reset() of stage 2's state (warm start, shared shape, root speed)
   Status fit_stage2_(int frame_index, std::chrono::steady_clock::time_point t1, FrontResult* fr);
   int implausible_(const fit::FitFrame& ff, const fit::FitReport& rep, int frame_index);
   void finish_(const double* psi_out, FrameResult* out);  // θ, φ, σ, t, joints of PSI_OUT

@@ -75,28 +75,40 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
   popt_ = popt;
   width_ = width;
   height_ = height;
-  slot_.clear();
+  for (auto& c : slot_) c.reset();
+  nslots_ = 0;
   st_.assign(size_t(popt.max_people), Slot());
   pool1_ = pool1;
   pool23_ = pool23;
   parallel_ = pool1 && (pool1->size() > 1 || pool1->guests_allowed()) && popt.max_people > 1;
   own_.reset(new PeopleFront);
-  for (int s = 0; s < popt.max_people; ++s) {
-    slot_.emplace_back(new Capture);
-    // stages 1-2 of the people side by side: each single-threaded; stage 3 (one shared tracker)
-    // runs person after person with its pool inside it
-    ThreadPool* p1 = parallel_ ? nullptr : pool1;
-    if (s == 0) {
-      MTC_TRY(slot_[0]->init(opt_, width, height, p1, pool23));
-    } else {
-      MTC_TRY(slot_[size_t(s)]->init_shared(*slot_[0], p1, pool23, false).prepend("person slot " + std::to_string(s)));
-    }
-    slot_[size_t(s)]->set_person_search(false);
-  }
+  // stages 1-2 of the people side by side: each single-threaded; stage 3 (one shared tracker)
+  // runs person after person with its pool inside it
+  slot_[0].reset(new Capture);
+  MTC_TRY(slot_[0]->init(opt_, width, height, parallel_ ? nullptr : pool1, pool23));
+  slot_[0]->set_person_search(false);
+  nslots_ = 1;
+  while (!popt.lazy_slots && nslots_ < popt.max_people) MTC_TRY(add_slot_());
+  periodic_ = 0;
   ids_ = measure::IdentityTracker(popt.identity);
   frames_ = 0;
   lost_ = false;
   capped_ = 0;
+  return Status::Ok();
+}
+
+Status People::add_slot_() {
+  const int s = nslots_;
+  try {
+    slot_[s].reset(new Capture);
+    MTC_TRY(slot_[s]->init_shared(*slot_[0], parallel_ ? nullptr : pool1_, pool23_, false)
+                .prepend("person slot " + std::to_string(s)));
+  } catch (const std::bad_alloc&) {
+    slot_[s].reset();
+    return Status::Errorf("person slot %d: out of memory for another person's buffers", s);
+  }
+  slot_[s]->set_person_search(false);
+  nslots_ = s + 1;
   return Status::Ok();
 }
 
@@ -110,7 +122,7 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   pf->frame = frame_index;
   pf->nfit = 0;
   pf->ms_detect = pf->cpu_detect = 0;
-  const int S = popt_.max_people;
+  int S = nslots_;
   const double time_s = frame_index / (opt_.fps > 0 ? opt_.fps : 30.0);
   const bool still = !opt_.video;
   if (still) {  // every frame on its own: nobody is followed
@@ -120,11 +132,14 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   // 1. detection
   bool anyone = false;
   for (int s = 0; s < S; ++s) anyone = anyone || st_[size_t(s)].active;
-  if (still || frames_ % std::max(1, popt_.redetect_every) == 0 || lost_ || !anyone) {
+  const bool periodic = frames_ % std::max(1, popt_.redetect_every) == 0;
+  if (still || periodic || lost_ || !anyone) {
+    // the tiles: always, but for a periodic detection with everyone followed on tiles_every-th ones
+    const bool tiles = still || lost_ || !anyone || periodic_++ % std::max(1, popt_.tiles_every) == 0;
     int nd = 0;
     const auto t0 = std::chrono::steady_clock::now();
     const double c0 = thread_cpu_ms();
-    MTC_TRY(slot_[0]->detect_people_tiled(frame, popt_.min_detection, popt_.detect_tile_rows, dets_, measure::kMaxDetections, &nd)
+    MTC_TRY(slot_[0]->detect_people_tiled(frame, popt_.min_detection, tiles ? popt_.detect_tile_rows : 0, dets_, measure::kMaxDetections, &nd)
                 .prepend("frame " + std::to_string(frame_index)));
     pf->ms_detect = ms_since(t0);
     pf->cpu_detect = thread_cpu_ms() - c0;
@@ -141,6 +156,10 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
       int free_slot = -1;
       for (int s = 0; s < S && free_slot < 0; ++s)
         if (!st_[size_t(s)].active) free_slot = s;
+      if (free_slot < 0 && S < popt_.max_people) {  // lazy_slots: one more
+        MTC_TRY(add_slot_().prepend("frame " + std::to_string(frame_index)));
+        free_slot = S++;
+      }
       if (free_slot < 0) {
         ++capped_;
         continue;
@@ -149,7 +168,7 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
       sl.active = true;
       sl.id = -1;
       sl.age = 0;
-      sl.restart_track = true;
+      sl.restart = true;
       slot_[size_t(free_slot)]->seed_body_roi(dets_[d].roi);
     }
   }
@@ -218,10 +237,7 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   MTC_TRY(ids_.update(obs_, nobs, time_s, ids));
   for (int i = 0; i < nobs; ++i) {
     Slot& sl = st_[size_t(obs_slot_[i])];
-    if (sl.id >= 0 && ids[i] != sl.id) {
-      slot_[size_t(obs_slot_[i])]->restart_fit();
-      sl.restart_track = true;
-    }
+    if (sl.id >= 0 && ids[i] != sl.id) sl.restart = true;  // someone else now: stages 2-3 restart
     sl.id = ids[i];
     if (sl.id < 0) sl.active = false;
   }
@@ -247,8 +263,8 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
       if (owner != p) h = measure::HandMeasurements();
     }
   }
-  // 6. stages 2-3: people too small or cut at the frame edge are followed but not fitted. Stage 2
-  // side by side on 2+ threads, stage 3 person after person (one tracker), in slot order.
+  // 6. the people for stages 2-3 (back()): those too small or cut at the frame edge are followed
+  // but not fitted
   int fit_slot[kMaxPeopleSlots], nfit = 0;
   for (int s = 0; s < S; ++s) {
     Slot& sl = st_[size_t(s)];
@@ -260,20 +276,11 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     if (h < popt_.min_person_px || (edge && !opt_.upper_body && 2 * visible < kBodyCount)) continue;
     fit_slot[nfit++] = s;
   }
-  Status st2[kMaxPeopleSlots];
-  auto fit_task = [&](int i) { st2[i] = slot_[size_t(fit_slot[i])]->fit(frame_index, &pf->fr[fit_slot[i]]); };
-  if (parallel_ && nfit > 1) {
-    pool1_->parallel_for(nfit, fit_task);
-  } else {
-    for (int i = 0; i < nfit; ++i) fit_task(i);
-  }
   for (int i = 0; i < nfit; ++i) {
-    MTC_TRY(st2[i]);
     const int s = fit_slot[i];
     Slot& sl = st_[size_t(s)];
-    FrontResult& fr = pf->fr[s];
-    fr.restart_track = sl.restart_track;
-    sl.restart_track = false;
+    pf->fr[s].restart = sl.restart;
+    sl.restart = false;
     pf->slot[i] = s;
     pf->id[i] = sl.id;
     for (int c = 0; c < 4; ++c) pf->box[i][c] = sl.box[c];
@@ -283,11 +290,21 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   return Status::Ok();
 }
 
-Status People::back(const ImageU8& frame, const PeopleFront& pf, PersonFrame* out, int* n) {
+Status People::back(const ImageU8& frame, PeopleFront& pf, PersonFrame* out, int* n) {
   *n = 0;
+  // stage 2 side by side (single-threaded tasks on the stage-3 pool), then stage 3 person after
+  // person (one shared tracker), in slot order
+  Status st2[kMaxPeopleSlots];
+  auto fit_task = [&](int i) { st2[i] = slot_[pf.slot[i]]->fit(pf.frame, &pf.fr[pf.slot[i]]); };
+  if (parallel_ && pf.nfit > 1) {
+    pool23_->parallel_for(pf.nfit, fit_task);
+  } else {
+    for (int i = 0; i < pf.nfit; ++i) fit_task(i);
+  }
+  for (int i = 0; i < pf.nfit; ++i) MTC_TRY(st2[i]);
   for (int i = 0; i < pf.nfit; ++i) {
     PersonFrame& o = out[*n];
-    MTC_TRY(slot_[size_t(pf.slot[i])]->back(frame, pf.fr[pf.slot[i]], &o.r));
+    MTC_TRY(slot_[pf.slot[i]]->back(frame, pf.fr[pf.slot[i]], &o.r));
     if (!o.r.person) continue;
     o.person_id = pf.id[i];
     for (int c = 0; c < 4; ++c) o.box[c] = pf.box[i][c];

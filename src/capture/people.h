@@ -18,23 +18,29 @@
 //      whose id changes (someone else now) restarts stages 2-3 cold.
 //   5. hands: a hand found from a person's wrist is kept only when its own wrist lies nearer to that
 //      person's wrists than to anyone else's (measure::wrist_owner).
-//   6. stages 2-3 per person, in slot order.
+//   6. stages 2-3 per person, in slot order (back()).
 // Output: one PersonFrame per fitted person, sorted by id.
-// Pipelining: process() = front() (steps 1-5 and stage 2) then back() (stage 3 per person, in
-// slot order). front() of frame i+1 may run on one thread while back() of frame i runs on another
-// (capture/pipeline.h run_people), for the reason capture.h gives for one person: each person's
-// stage 1-2 state is front()'s, stage 3's is back()'s, and a slot that now follows someone else
-// restarts stage 3 through FrontResult::restart_track, inside back(). So the pipelined order
-// computes the same bytes as the sequential one.
-// Threads: with a front pool of 2+ threads, or one that takes guests, the people's stages 1 and 2
-// run side by side (one single-threaded task per person; the detector runs single-threaded too);
-// stage 3 runs person after person with the stage-3 pool inside it (one shared tracker). Each
-// person's work reads only their own state and shared read-only weights, results are gathered
-// in slot order and no result depends on the thread count, so the output is the same for any
-// thread count. Frames and units are capture.h's (image px; camera frame, metres).
-// Memory: init() allocates max_people Captures (each with its own arenas, stage-2 buffers and
-// previous frame; the nets' weights, the body model and stage 3's tracker are shared);
-// front(), back() and process() allocate nothing.
+// Pipelining: process() = front() (steps 1-5) then back() (stages 2-3 per person, in slot
+// order). front() of frame i+1 may run on one thread while back() of frame i runs on another
+// (capture/pipeline.h run_people). Stage 1 of frame i+1 needs only stage 1's own state (the
+// frontend's ROIs and filter), stage 2 only its own warm start and stage 3 its own I_i, Ψ_i⁺
+// (capture.h); here stage 1 is front()'s and stages 2-3 are back()'s, and a slot that now
+// follows someone else (a new detection, an id change) restarts them through
+// FrontResult::restart, which Capture::fit() and Capture::back() apply on their side. So the
+// pipelined order computes the same bytes as the sequential one. (Stage 2 is on the caller's
+// side, unlike one person's: with one person the front thread then does reading, detection and
+// stage 1, and the caller stages 2-3, whose loops the front thread helps with while it waits.)
+// Threads: with a front pool of 2+ threads, or one that takes guests, the people's stage 1 runs
+// side by side (one single-threaded task per person; the detector runs single-threaded), and so
+// does stage 2 on the stage-3 pool; stage 3 runs person after person with the stage-3 pool
+// inside it (one shared tracker). Each person's work reads only their own state and shared
+// read-only weights, results are gathered in slot order and no result depends on the thread
+// count, so the output is the same for any thread count. Frames and units are capture.h's
+// (image px; camera frame, metres).
+// Memory: init() makes max_people Captures, or with lazy_slots one, the others when a detection
+// needs them (each with its own arenas, stage-2 buffers and previous frame; the nets' weights,
+// the body model and stage 3's tracker are shared); otherwise front(), back() and process()
+// allocate nothing.
 #pragma once
 #include <memory>
 #include <vector>
@@ -55,6 +61,14 @@ struct PeopleOptions {
   float max_duplicate_iou = 0.5f;
   float max_duplicate_contained = 0.7f;  // or the smaller body box lying this much inside the other
   float min_person_px = 48;             // body box height below which a person is not fitted
+  // Periodic detections (everyone followed) run the tiles on every tiles_every-th one and the
+  // whole frame only on the others; the first frame, a frame after a loss and a frame with
+  // nobody followed always run the tiles.
+  int tiles_every = 3;
+  // false: init() makes all max_people slots (nothing is allocated afterwards); true: a slot is
+  // made when a detection needs one (the first at init()), so a run costs the memory of the
+  // most people followed at once, and a frame with a new person allocates (`mtc capture`).
+  bool lazy_slots = false;
   measure::IdentityOptions identity;
 };
 
@@ -91,11 +105,13 @@ class People {
   // One RGB8 frame. OUT (capacity >= max_people) gets one entry per fitted person, by id; *N = count.
   // = front() then back().
   Status process(const ImageU8& frame, int frame_index, PersonFrame* out, int* n);
-  // Steps 1-5 and stage 2 of FRAME into PF. Every frame goes through front() and then back(),
-  // both in frame order; front() of the next frame may run beside back() of this one.
+  // Steps 1-5 (detection, stage 1, identities, hands) of FRAME into PF. Every frame goes through
+  // front() and then back(), both in frame order; front() of the next frame may run beside
+  // back() of this one.
   Status front(const ImageU8& frame, int frame_index, PeopleFront* pf);
-  // Stage 3 of the people PF holds (FRAME: the image PF came from), as process()'s OUT and *N.
-  Status back(const ImageU8& frame, const PeopleFront& pf, PersonFrame* out, int* n);
+  // Stages 2 and 3 of the people PF holds (FRAME: the image PF came from), as process()'s OUT and
+  // *N; PF's stage-2 fields are filled in.
+  Status back(const ImageU8& frame, PeopleFront& pf, PersonFrame* out, int* n);
   // front() and back() may run on two threads at once (distinct pools, as Capture::can_pipeline).
   bool can_pipeline() const { return pool1_ != pool23_ || !pool1_; }
   int max_people() const { return popt_.max_people; }
@@ -111,11 +127,13 @@ class People {
     int id = -1;     // identity of the person this slot follows (-1: not yet known)
     int age = 0;     // frames followed
     float box[4] = {};
-    bool restart_track = false;  // seeded or restarted since its last stage 3: restart stage 3
+    bool restart = false;  // someone else since its last fitted frame: stages 2-3 restart
   };
   CaptureOptions opt_;
   PeopleOptions popt_;
-  std::vector<std::unique_ptr<Capture>> slot_;
+  Status add_slot_();  // the next slot's Capture (init_shared from slot 0)
+  std::unique_ptr<Capture> slot_[kMaxPeopleSlots];
+  int nslots_ = 0;  // slots made: max_people, or (lazy_slots) as many as were needed at once
   std::vector<Slot> st_;
   measure::IdentityTracker ids_;
   measure::PersonDetection dets_[measure::kMaxDetections];
@@ -123,6 +141,7 @@ class People {
   int obs_slot_[kMaxPeopleSlots] = {};
   int frames_ = 0;
   bool lost_ = false;  // a person was lost in the last frame: detect in this one
+  int64_t periodic_ = 0;  // periodic detections with everyone followed so far
   int64_t capped_ = 0;
   int width_ = 0, height_ = 0;
   ThreadPool *pool1_ = nullptr, *pool23_ = nullptr;

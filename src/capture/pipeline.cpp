@@ -47,7 +47,8 @@ void add_frame(const FrameResult& r, RunStats* s) {
   s->ms_detector += ft.detector, s->ms_body += ft.body, s->ms_hands += ft.hands, s->ms_face += ft.face;
 }
 
-// What the loop runs per frame: front() = stages 1-2 of a frame into result buffer BUF (0 or 1),
+// What the loop runs per frame: front() = the front half of a frame (stages 1-2 of one person;
+// detection, stage 1 and identities of several) into result buffer BUF (0 or 1),
 // finish() = stage 3 and the outputs of the frame whose front() filled BUF, with the run's
 // statistics; false on an error (stats->fail set). One person (Capture + Outputs) or several
 // (People + PeopleOutputs).
@@ -252,7 +253,7 @@ class PeopleStages final : public Stages {
         progress_(new FrameResult) {}
   Status front(const ImageU8& frame, int index, int buf) override { return people_->front(frame, index, &pf_[buf]); }
   bool finish(Loop& L, const ImageU8& frame, int buf) override {
-    const PeopleFront& pf = pf_[buf];
+    PeopleFront& pf = pf_[buf];
     int n = 0;
     Status st;
     try {
@@ -273,6 +274,7 @@ class PeopleStages final : public Stages {
     s.max_people_in_frame = std::max(s.max_people_in_frame, n);
     for (int i = 0; i < n; ++i) add_frame(pers_[size_t(i)].r, &s);
     s.ms_detector += pf.ms_detect;  // the people's detection (their own stage 1 does not detect)
+    s.cpu_detector += pf.cpu_detect;
     progress_->frame = pf.frame;
     progress_->person = n > 0;
     if (L.opt->on_frame) L.opt->on_frame(L.opt->ctx, *progress_, s);

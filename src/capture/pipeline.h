@@ -53,6 +53,7 @@ struct RunStats {
   double cpu_stage1 = 0, cpu_stage2 = 0, cpu_stage3 = 0, cpu_out = 0;
   double ms_read = 0, cpu_read = 0;  // frame source next() (decoding), all frames read
   double ms_detector = 0, ms_body = 0, ms_hands = 0, ms_face = 0;  // stage 1's nets (wall)
+  double cpu_detector = 0;  // run_people: the people's detection (thread CPU)
   // Thread CPU per iteration of the loop (one frame written each), summed: the caller's, the
   // front thread's (0 when sequential; guest work included), and Σ max(caller, front thread):
   // the wall time the loop would take if each thread had a core to itself -- an estimate of the
@@ -108,11 +109,14 @@ void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt
 
 class People;
 class PeopleOutputs;
-// Several people (capture/people.h): read, People::process, PeopleOutputs::write, one frame at a
-// time on the caller's thread (the pools are People's; RunOptions::pipelined is ignored). Faults
-// and stops as run(). on_frame gets a FrameResult whose frame is the input index and person is
-// true when anybody was fitted. Allocates before the first frame, and when a new person appears
-// (their motion record, capture/people_outputs.h).
+// Several people (capture/people.h): the same loop with People::front (detection, identities,
+// stages 1-2 of everyone) in place of Capture::front and People::back + PeopleOutputs::write in
+// place of Capture::back + Outputs::write; pipelined needs People::init with two pools (the front
+// pool may take guests: the caller then runs whole people's stage 1-2 tasks while it waits).
+// Exact for the reason above, per person (people.h). Faults and stops as run(). on_frame gets a
+// FrameResult whose frame is the input index and person is true when anybody was fitted.
+// Allocates before the first frame, and when a new person appears (their motion record,
+// capture/people_outputs.h; with PeopleOptions::lazy_slots, their slot).
 void run_people(io::FrameSource* src, People* people, PeopleOutputs* out, const RunOptions& opt, RunStats* stats);
 
 }  // namespace capture

@@ -14,7 +14,7 @@ bash "$(dirname "$0")/../deps.sh" plot
 MP4=$(bash "$(dirname "$0")/../assets.sh" file franck.mp4)
 T=$(mktemp -d); trap 'rm -rf "$T"' EXIT
 ffmpeg -loglevel error -nostdin -i "$MP4" -frames:v "$N" -f yuv4mpegpipe -pix_fmt yuv420p - |
-  "$MTC" capture - -o "$T/o" --upper-body --quiet
+  "$MTC" capture - -o "$T/o" --upper-body --quiet --max-people 1
 NAMES=$("$MTC" model-info --model "${MTC_MODELS:-models}/body.mtcmodel" | sed -n 's/^expr_names=//p')
 python3 - "$T/o/params.jsonl" "$NAMES" > "$T/w.dat" <<'PY'
 import json, sys

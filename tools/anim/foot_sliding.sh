@@ -16,7 +16,7 @@ for clip in "tuning 7 40" "held-out 2 0"; do
   "$B/track_eval" synth --bvh "$BVH" --background "$BG" --models models --mode gt --frames 120 --step 4 \
     --seed "$2" --yaw "$3" --threads 2 --write "$T/$1" > /dev/null
   for p in plant no-plant; do
-    "$B/mtc" capture "$T/$1" -o "$T/$1-$p" --fps 30 --quiet $([ $p = no-plant ] && echo --no-plant)
+    "$B/mtc" capture "$T/$1" -o "$T/$1-$p" --fps 30 --quiet --max-people 1 $([ $p = no-plant ] && echo --no-plant)
     echo -n "$1 (seed $2, yaw $3) $p: "
     python3 tools/anim/foot_sliding.py "$T/$1" "$T/$1-$p"
   done

@@ -133,7 +133,7 @@ say "cluster up in $((SECONDS - t_start)) s: $(sinfo -h -o '%P %t %c CPUs %N')"
 # 3. the array, and the requeue of task 0 midway
 cd "$T"
 export MTC MTC_MODELS=$MODELS
-JOB=$(sbatch --parsable --array=0-2 -c 1 "$REPO/tools/slurm/mtc-array.sbatch" "$T/list" "$T/root")
+JOB=$(sbatch --parsable --array=0-2 -c 1 "$REPO/tools/slurm/mtc-array.sbatch" "$T/list" "$T/root" -- --max-people 1)
 say "submitted array job $JOB"
 LONG_TMP="$T/root/$(name_of long).tmp"
 deadline=$((SECONDS + WAIT_S))
@@ -193,7 +193,7 @@ grep -q "\] stopped  $(name_of long)" "$log0" || fail "task 0's first run does n
 say "Slurm: 3 tasks COMPLETED, task 0 requeued midway and resumed; 6 done, 1 failed (corrupt), no NAME.tmp left"
 
 # 5. GNU parallel, the README recipe
-parallel -j2 "$MTC" batch "$T/list" -o "$T/root2" --shard '{}/2' --threads 1 ::: 0 1 > "$T/parallel.log" 2>&1 ||
+parallel -j2 "$MTC" batch "$T/list" -o "$T/root2" --shard '{}/2' --threads 1 -- --max-people 1 ::: 0 1 > "$T/parallel.log" 2>&1 ||
   { cat "$T/parallel.log"; fail "parallel run"; }
 check_root "$T/root2"
 for c in "${!FRAMES[@]}" corrupt; do

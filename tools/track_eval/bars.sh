@@ -39,9 +39,9 @@ for b in $BARS; do
         -vf "select=between(n\,$start\,$((start + 299)))$vf" -vsync 0 -frames:v 300 \
         -f yuv4mpegpipe -pix_fmt yuv420p "$y4m"
       rm -rf "$OUT/$tag-track" "$OUT/$tag-notrack"
-      "$MTC" capture "$y4m" -o "$OUT/$tag-track" --upper-body --quiet ${TRACK_ARGS:-} >"$OUT/$tag-track.log" 2>&1 ||
+      "$MTC" capture "$y4m" -o "$OUT/$tag-track" --upper-body --quiet --max-people 1 ${TRACK_ARGS:-} >"$OUT/$tag-track.log" 2>&1 ||
         { cat "$OUT/$tag-track.log" >&2; exit 1; }
-      "$MTC" capture "$y4m" -o "$OUT/$tag-notrack" --upper-body --no-track --quiet >"$OUT/$tag-notrack.log" 2>&1 ||
+      "$MTC" capture "$y4m" -o "$OUT/$tag-notrack" --upper-body --no-track --quiet --max-people 1 >"$OUT/$tag-notrack.log" 2>&1 ||
         { cat "$OUT/$tag-notrack.log" >&2; exit 1; }
       size=$FRANCK_SIZE; [ "$b" = f640 ] && size=640x480
       line=$("$EVAL" video "$OUT/$tag-track/joints.csv" "$OUT/$tag-notrack/joints.csv" --size "$size" | grep '^RESULT')

@@ -15,9 +15,9 @@ Y4M="$OUT/franck_$FRAMES.y4m"
 [ -s "$Y4M" ] || ffmpeg -loglevel error -nostdin -y -i "$FRANCK" -frames:v "$FRAMES" -f yuv4mpegpipe -pix_fmt yuv420p "$Y4M"
 rm -rf "$OUT/track" "$OUT/notrack"
 echo "== mtc capture (tracking) -> $OUT/track"
-"$MTC" capture "$Y4M" -o "$OUT/track" --upper-body --overlay --quiet ${TRACK_ARGS:-}
+"$MTC" capture "$Y4M" -o "$OUT/track" --upper-body --overlay --quiet --max-people 1 ${TRACK_ARGS:-}
 echo "== mtc capture --no-track -> $OUT/notrack"
-"$MTC" capture "$Y4M" -o "$OUT/notrack" --upper-body --no-track --quiet
+"$MTC" capture "$Y4M" -o "$OUT/notrack" --upper-body --no-track --quiet --max-people 1
 size=$(ffprobe -v error -select_streams v:0 -show_entries stream=width,height -of csv=s=x:p=0 "$FRANCK")
 "$EVAL" video "$OUT/track/joints.csv" "$OUT/notrack/joints.csv" --size "$size"
 echo "overlays of the tracked run: $OUT/track/overlay/ (PNG per frame), $OUT/track/overlay.avi"
