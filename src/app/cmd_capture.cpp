@@ -176,6 +176,33 @@ bool parse_num(const char* s, double* v) {
   return end != s && *end == 0 && std::isfinite(*v);
 }
 
+// The end of a run, both paths: the files written (when they closed whole), then the run's
+// failure, the close's and the stop, each on its own line; the exit code (README "Exit status").
+int finish_run(const mtc::capture::RunStats& rs, const mtc::Status& close_status,
+               const std::vector<std::string>& files) {
+  if (close_status.ok()) {
+    std::fprintf(stderr, "  wrote:");
+    for (const std::string& f : files) std::fprintf(stderr, " %s", f.c_str());
+    std::fprintf(stderr, "\n");
+  }
+  int rc = 0;
+  if (!rs.fail.ok()) {
+    std::fprintf(stderr, "mtc capture: %s\n  (%lld frames before it were written)\n", rs.fail.message().c_str(),
+                 (long long)rs.frames);
+    rc = 1;
+  }
+  if (!close_status.ok()) {
+    std::fprintf(stderr, "mtc capture: %s\n", close_status.message().c_str());
+    rc = 1;
+  }
+  if (rs.stopped) {
+    std::fprintf(stderr, "mtc capture: stopped by signal %d (%s) after %lld frames; outputs closed\n", int(g_stop),
+                 strsignal(int(g_stop)), (long long)rs.frames);
+    if (rc == 0) rc = 130;  // a failed write (SIGXFSZ's) or close stays 1
+  }
+  return rc;
+}
+
 // `--max-people N`, N > 1 (the default 8): capture::People and capture::PeopleOutputs (capture/pipeline.h
 // run_people). Pipelined on 2+ threads as the one-person path: reading, detection and the
 // people's stages 1-2 on the front thread with a pool of threads / 2 that takes guests (the
@@ -220,16 +247,11 @@ int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co
     std::fprintf(stderr, "mtc capture: %s\n", st.message().c_str());
     return 1;
   }
-  struct sigaction sa;
-  std::memset(&sa, 0, sizeof sa);
-  sa.sa_handler = on_signal;
-  sigemptyset(&sa.sa_mask);
-  for (int sig : kStopSignals) sigaction(sig, &sa, nullptr);
-  ::signal(SIGPIPE, SIG_IGN);
-  Progress prog;
+  Progress prog;  // (the stop signals are run()'s, taken before the start-up)
   prog.quiet = quiet;
   prog.expected = expected;
-  prog.t_start = now_s();
+  prog.t_start = prog.t_last = now_s();
+  prog.tty = isatty(2) != 0;
   capture::RunOptions ro;
   ro.pipelined = pipelined;
   ro.pool1 = &pool1;
@@ -278,27 +300,7 @@ int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co
                  (long long)people.capped_detections(), max_people, max_people);
   if (n > 0 && rs.with_person == 0)
     std::fprintf(stderr, "mtc capture: warning: no person found in any frame of %s\n", src->label().c_str());
-  if (cst.ok()) {
-    std::fprintf(stderr, "  wrote:");
-    for (const std::string& f : out.files()) std::fprintf(stderr, " %s", f.c_str());
-    std::fprintf(stderr, "\n");
-  }
-  int rc = 0;
-  if (!rs.fail.ok()) {
-    std::fprintf(stderr, "mtc capture: %s\n  (%lld frames before it were written)\n", rs.fail.message().c_str(),
-                 (long long)n);
-    rc = 1;
-  }
-  if (!cst.ok()) {
-    std::fprintf(stderr, "mtc capture: %s\n", cst.message().c_str());
-    rc = 1;
-  }
-  if (rs.stopped) {
-    std::fprintf(stderr, "mtc capture: interrupted by signal %d after %lld frames; outputs closed\n", int(g_stop),
-                 (long long)n);
-    rc = 130;
-  }
-  return rc;
+  return finish_run(rs, cst, out.files());
 }
 
 int run(int argc, char** argv) {
@@ -617,7 +619,6 @@ int run(int argc, char** argv) {
   capture::run(src.get(), &cap, &out, ro, &rs);
   const double t_start = prog.t_start;
   const bool progress_open = prog.open;
-  const Status& fail = rs.fail;
   const int64_t n = rs.frames, n_person = rs.with_person, n_tracked = rs.tracked;
   if (progress_open) std::fprintf(stderr, "\n");
   const Status cst = out.close();
@@ -657,27 +658,7 @@ int run(int argc, char** argv) {
   }
   if (n > 0 && n_person == 0)
     std::fprintf(stderr, "mtc capture: warning: no person found in any frame of %s\n", src->label().c_str());
-  if (cst.ok()) {
-    std::fprintf(stderr, "  wrote:");
-    for (const std::string& f : out.files()) std::fprintf(stderr, " %s", f.c_str());
-    std::fprintf(stderr, "\n");
-  }
-  int rc = 0;
-  if (!fail.ok()) {
-    std::fprintf(stderr, "mtc capture: %s\n  (%lld frames before it were written)\n", fail.message().c_str(),
-                 (long long)n);
-    rc = 1;
-  }
-  if (!cst.ok()) {
-    std::fprintf(stderr, "mtc capture: %s\n", cst.message().c_str());
-    rc = 1;
-  }
-  if (rs.stopped) {
-    std::fprintf(stderr, "mtc capture: stopped by signal %d (%s) after %lld frames; outputs closed\n", int(g_stop),
-                 strsignal(int(g_stop)), (long long)n);
-    if (rc == 0) rc = 130;  // a failed write (SIGXFSZ's) or close stays 1
-  }
-  return rc;
+  return finish_run(rs, cst, out.files());
 }
 
 mtc::app::Registrar reg{"capture", "images / folders / Y4M / MJPEG AVI -> params.jsonl, joints.csv, BVH, glTF, OBJ, overlays",

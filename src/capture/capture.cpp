@@ -298,7 +298,11 @@ Status Capture::measure(const ImageU8& frame, int frame_index, FrontResult* fr) 
 }
 
 Status Capture::fit(int frame_index, FrontResult* fr) {
-  if (fr->restart) reset_fit_();
+  if (fr->restart) {
+    const int last_root = last_root_frame_;
+    reset_fit_();
+    if (fr->restart < kRestartPerson) last_root_frame_ = last_root;
+  }
   FrameResult* out = &fr->r;
   const measure::Measurements& m = fr->meas;
   for (int s = 0; s < 2; ++s) {  // stage 1's hands as they are now (a caller may have dropped one)

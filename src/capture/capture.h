@@ -141,16 +141,19 @@ struct FrameResult {
   measure::FrontendTimes stage1_times;  // the frontend's per-net timings of this frame
 };
 
+enum : int { kRestartFit = 1, kRestartPerson = 2 };  // FrontResult::restart
+
 // Stages 1-2 of one frame (Capture::front), what stage 3 (Capture::back) needs. Fixed size.
 struct FrontResult {
   FrameResult r;               // everything but stage 3 (final when stage 3 is off)
   measure::Measurements meas;  // stage 1: image px / camera axes as measure/measurements.h
   fit::FitFrame ff;            // stage 2's observations (stage 3 reuses them)
   double psi[fit::kMaxParams] = {};  // stage 2's Ψ (valid when r.person)
-  // Stages 2 and 3 restart at this frame (stage 2 cold with the shared shape φ forgotten, stage 3
-  // with Ψ^+ = Ψ): set by a caller whose Capture now follows someone else (capture/people.h),
-  // so that each restart happens in fit() and back(), on its own stage's side of a pipeline.
-  bool restart = false;
+  // Stages 2 and 3 restart at this frame, set by a caller whose Capture now follows someone else
+  // (capture/people.h), so that each restart happens in fit() and back(), on its own stage's
+  // side of a pipeline: kRestartFit stage 2 cold with the shared shape φ forgotten and stage 3
+  // with Ψ^+ = Ψ; kRestartPerson also the last root position (the root-speed check's).
+  int restart = 0;
 };
 
 class Capture {

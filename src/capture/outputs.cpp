@@ -338,14 +338,8 @@ Status Outputs::write(const FrameResult& r, const ImageU8& frame) {
   }
   if (r.person && (opt_.obj || opt_.overlay)) export_.pose(r, posed_.data());
   if (r.person && opt_.obj) {
-    const std::vector<int>& src = export_.export_vertex_source();
-    for (size_t i = 0; i < src.size(); ++i)
-      for (int c = 0; c < 3; ++c) obj_pos_[3 * i + c] = float(posed_[3 * size_t(src[i]) + c]);
     std::snprintf(name, sizeof name, "/obj/frame_%06d.obj", r.frame);
-    path_buf_.assign(opt_.dir);
-    path_buf_.append(name);
-    io::ObjOptions oo;
-    st = io::write_obj(path_buf_, mesh_, obj_pos_.data(), oo);
+    st = write_posed_obj(opt_.dir, name, export_, mesh_, posed_.data(), &obj_pos_, &path_buf_);
     if (!st.ok()) return Status::Errorf("frame %d: %s", r.frame, st.message().c_str());
   }
   if (opt_.overlay) {
@@ -359,39 +353,57 @@ Status Outputs::write(const FrameResult& r, const ImageU8& frame) {
 Status Outputs::write_overlay(const FrameResult& r, const ImageU8& frame) {
   canvas_.reset(frame.width(), frame.height(), 3);
   std::memcpy(canvas_.data(), frame.data(), size_t(frame.width()) * frame.height() * 3);
-  if (r.person) {
-    render::MeshView mv;
-    mv.vertices = posed_.data();
-    mv.num_vertices = export_.vertex_count();
-    mv.triangles = export_.triangles();
-    mv.num_triangles = export_.triangle_count();
-    MTC_TRY(raster_.rasterize(cap_->camera(), mv));
-    render::Rgb body{90, 170, 255};
-    MTC_TRY(render::draw_shaded_mesh(&canvas_, raster_, mv, body, 0.6f));
-    double pts[kJoints * 2];
-    int pairs[(kJoints - 1) * 2];
-    for (int j = 0; j < kJoints; ++j) {
-      pts[2 * j] = r.joints2d[j][0];
-      pts[2 * j + 1] = r.joints2d[j][1];
-      if (j > 0) {
-        pairs[2 * (j - 1)] = kJointParents[j];
-        pairs[2 * (j - 1) + 1] = j;
-      }
+  if (r.person)
+    MTC_TRY(draw_person(&canvas_, &raster_, cap_->camera(), export_, posed_.data(), r, render::Rgb{90, 170, 255},
+                        render::Rgb{255, 220, 60}, render::Rgb{255, 60, 60}));
+  return write_overlay_frame(opt_.dir, r.frame, canvas_, &png_file_, &avi_, &enc_arena_, &path_buf_);
+}
+
+Status write_posed_obj(const std::string& dir, const char* name, const ExportMesh& em, const io::SkinnedMeshDesc& mesh,
+                       const double* posed, std::vector<float>* obj_pos, std::string* path) {
+  const std::vector<int>& src = em.export_vertex_source();
+  for (size_t i = 0; i < src.size(); ++i)
+    for (int c = 0; c < 3; ++c) (*obj_pos)[3 * i + c] = float(posed[3 * size_t(src[i]) + c]);
+  path->assign(dir);
+  path->append(name);
+  return io::write_obj(*path, mesh, obj_pos->data(), io::ObjOptions());
+}
+
+Status draw_person(ImageU8* canvas, render::Rasterizer* raster, const PinholeCamera& cam, const ExportMesh& em,
+                   const double* posed, const FrameResult& r, render::Rgb mesh_colour, render::Rgb bone_colour,
+                   render::Rgb joint_colour) {
+  render::MeshView mv;
+  mv.vertices = posed;
+  mv.num_vertices = em.vertex_count();
+  mv.triangles = em.triangles();
+  mv.num_triangles = em.triangle_count();
+  MTC_TRY(raster->rasterize(cam, mv));
+  MTC_TRY(render::draw_shaded_mesh(canvas, *raster, mv, mesh_colour, 0.6f));
+  double pts[kJoints * 2];
+  int pairs[(kJoints - 1) * 2];
+  for (int j = 0; j < kJoints; ++j) {
+    pts[2 * j] = r.joints2d[j][0];
+    pts[2 * j + 1] = r.joints2d[j][1];
+    if (j > 0) {
+      pairs[2 * (j - 1)] = kJointParents[j];
+      pairs[2 * (j - 1) + 1] = j;
     }
-    render::draw_skeleton(&canvas_, pts, kJoints, pairs, kJoints - 1, render::Rgb{255, 220, 60},
-                          render::Rgb{255, 60, 60}, 1.5);
   }
+  render::draw_skeleton(canvas, pts, kJoints, pairs, kJoints - 1, bone_colour, joint_colour, 1.5);
+  return Status::Ok();
+}
+
+Status write_overlay_frame(const std::string& dir, int frame_index, const ImageU8& canvas, io::OutFile* file,
+                           io::AviWriter* avi, io::StbArena* arena, std::string* path) {
   char name[40];
-  std::snprintf(name, sizeof name, "/overlay/frame_%06d.png", r.frame);
-  path_buf_.assign(opt_.dir);
-  path_buf_.append(name);
-  {
-    io::StbArenaScope scope(&enc_arena_);
-    MTC_TRY(io::write_png(path_buf_, canvas_, &png_file_));
-    MTC_TRY(avi_.add(canvas_));
-    const size_t need = enc_arena_.last_demand();
-    if (need > enc_arena_.capacity()) enc_arena_.reserve(need + need / 4);  // first frame (rare later)
-  }
+  std::snprintf(name, sizeof name, "/overlay/frame_%06d.png", frame_index);
+  path->assign(dir);
+  path->append(name);
+  io::StbArenaScope scope(arena);
+  MTC_TRY(io::write_png(*path, canvas, file));
+  MTC_TRY(avi->add(canvas));
+  const size_t need = arena->last_demand();
+  if (need > arena->capacity()) arena->reserve(need + need / 4);  // first frame (rare later)
   return Status::Ok();
 }
 

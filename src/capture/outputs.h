@@ -42,6 +42,8 @@
 #include "io/params_jsonl.h"
 #include "io/stb_arena.h"
 #include "io/vmc.h"
+#include "io/file.h"
+#include "render/overlay.h"
 #include "render/raster.h"
 #include "render/texture.h"
 
@@ -119,6 +121,22 @@ struct OutputOptions {
 void bvh_local_rotation(const double aa[3], float Q[9]);
 // DIR and its parents, as open() makes them.
 Status make_output_dirs(const std::string& dir);
+
+// The per-frame pieces Outputs and PeopleOutputs (capture/people_outputs.h) both write; no
+// allocation once the scratch buffers are sized.
+// The OBJ of a posed mesh at DIR + NAME: POSED is ExportMesh::pose's output (camera frame, m),
+// MESH the rest export; OBJ_POS (MESH's vertex count x 3) and PATH are the caller's scratch.
+Status write_posed_obj(const std::string& dir, const char* name, const ExportMesh& em, const io::SkinnedMeshDesc& mesh,
+                       const double* posed, std::vector<float>* obj_pos, std::string* path);
+// R's mesh (POSED, as above) shaded in MESH_COLOUR over CANVAS (image px, through CAM), and R's
+// projected skeleton: bones in BONE_COLOUR, joints in JOINT_COLOUR.
+Status draw_person(ImageU8* canvas, render::Rasterizer* raster, const PinholeCamera& cam, const ExportMesh& em,
+                   const double* posed, const FrameResult& r, render::Rgb mesh_colour, render::Rgb bone_colour,
+                   render::Rgb joint_colour);
+// CANVAS as DIR/overlay/frame_NNNNNN.png (FRAME_INDEX; written through FILE) and as the next
+// frame of AVI. ARENA holds stb_image_write's scratch and grows after a frame that needed more.
+Status write_overlay_frame(const std::string& dir, int frame_index, const ImageU8& canvas, io::OutFile* file,
+                           io::AviWriter* avi, io::StbArena* arena, std::string* path);
 
 class Outputs {
  public:

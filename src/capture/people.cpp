@@ -90,6 +90,7 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
   nslots_ = 1;
   while (!popt.lazy_slots && nslots_ < popt.max_people) MTC_TRY(add_slot_());
   periodic_ = 0;
+  last_loss_s_ = -1e30;
   ids_ = measure::IdentityTracker(popt.identity);
   frames_ = 0;
   lost_ = false;
@@ -134,8 +135,12 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   for (int s = 0; s < S; ++s) anyone = anyone || st_[size_t(s)].active;
   const bool periodic = frames_ % std::max(1, popt_.redetect_every) == 0;
   if (still || periodic || lost_ || !anyone) {
-    // the tiles: always, but for a periodic detection with everyone followed on tiles_every-th ones
-    const bool tiles = still || lost_ || !anyone || periodic_++ % std::max(1, popt_.tiles_every) == 0;
+    // the tiles: always, but for a periodic detection of one person followed alone, with nobody
+    // lost within max_hidden_s (who may come back), on every tiles_every-th one
+    int followed = 0;
+    for (int s = 0; s < S; ++s) followed += st_[size_t(s)].active;
+    const bool calm = followed == 1 && time_s - last_loss_s_ > popt_.identity.max_hidden_s;
+    const bool tiles = still || lost_ || !calm || periodic_++ % std::max(1, popt_.tiles_every) == 0;
     int nd = 0;
     const auto t0 = std::chrono::steady_clock::now();
     const double c0 = thread_cpu_ms();
@@ -168,7 +173,7 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
       sl.active = true;
       sl.id = -1;
       sl.age = 0;
-      sl.restart = true;
+      sl.restart = kRestartPerson;
       slot_[size_t(free_slot)]->seed_body_roi(dets_[d].roi);
     }
   }
@@ -181,6 +186,7 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     if (!slot_[size_t(s)]->tracking_person()) {
       sl.active = false;
       lost_ = true;
+      last_loss_s_ = time_s;
       continue;
     }
     run[nrun++] = s;
@@ -200,6 +206,7 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     if (!fr.meas.body_found || !body_box(fr.meas, sl.box, &visible)) {
       sl.active = false;
       lost_ = true;
+      last_loss_s_ = time_s;
       continue;
     }
     ++sl.age;
@@ -237,7 +244,7 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   MTC_TRY(ids_.update(obs_, nobs, time_s, ids));
   for (int i = 0; i < nobs; ++i) {
     Slot& sl = st_[size_t(obs_slot_[i])];
-    if (sl.id >= 0 && ids[i] != sl.id) sl.restart = true;  // someone else now: stages 2-3 restart
+    if (sl.id >= 0 && ids[i] != sl.id) sl.restart = std::max(sl.restart, int(kRestartFit));  // someone else now
     sl.id = ids[i];
     if (sl.id < 0) sl.active = false;
   }
@@ -280,7 +287,7 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     const int s = fit_slot[i];
     Slot& sl = st_[size_t(s)];
     pf->fr[s].restart = sl.restart;
-    sl.restart = false;
+    sl.restart = 0;
     pf->slot[i] = s;
     pf->id[i] = sl.id;
     for (int c = 0; c < 4; ++c) pf->box[i][c] = sl.box[c];

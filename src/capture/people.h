@@ -61,10 +61,11 @@ struct PeopleOptions {
   float max_duplicate_iou = 0.5f;
   float max_duplicate_contained = 0.7f;  // or the smaller body box lying this much inside the other
   float min_person_px = 48;             // body box height below which a person is not fitted
-  // Periodic detections (everyone followed) run the tiles on every tiles_every-th one and the
-  // whole frame only on the others; the first frame, a frame after a loss and a frame with
-  // nobody followed always run the tiles.
-  int tiles_every = 3;
+  // Periodic detections of one person followed alone, with nobody lost within
+  // identity.max_hidden_s, run the tiles on every tiles_every-th one and the whole frame only on
+  // the others; every other detection (first frame, after a loss, nobody or several people
+  // followed) runs the tiles.
+  int tiles_every = 2;
   // false: init() makes all max_people slots (nothing is allocated afterwards); true: a slot is
   // made when a detection needs one (the first at init()), so a run costs the memory of the
   // most people followed at once, and a frame with a new person allocates (`mtc capture`).
@@ -127,7 +128,7 @@ class People {
     int id = -1;     // identity of the person this slot follows (-1: not yet known)
     int age = 0;     // frames followed
     float box[4] = {};
-    bool restart = false;  // someone else since its last fitted frame: stages 2-3 restart
+    int restart = 0;  // someone else since its last fitted frame: FrontResult::restart
   };
   CaptureOptions opt_;
   PeopleOptions popt_;
@@ -141,7 +142,8 @@ class People {
   int obs_slot_[kMaxPeopleSlots] = {};
   int frames_ = 0;
   bool lost_ = false;  // a person was lost in the last frame: detect in this one
-  int64_t periodic_ = 0;  // periodic detections with everyone followed so far
+  int64_t periodic_ = 0;      // periodic detections of one person followed alone so far
+  double last_loss_s_ = -1e30;  // when a person was last lost (s)
   int64_t capped_ = 0;
   int width_ = 0, height_ = 0;
   ThreadPool *pool1_ = nullptr, *pool23_ = nullptr;

@@ -124,13 +124,8 @@ Status PeopleOutputs::write(int frame_index, const PersonFrame* people, int n, c
     for (size_t k = 0; k < t->morph.size(); ++k) t->morph[k] = int(k) < r.num_expr ? float(r.sigma[k]) : 0.f;
     if (opt_.obj) {
       export_.pose(r, posed_.data());
-      const std::vector<int>& src = export_.export_vertex_source();
-      for (size_t v = 0; v < src.size(); ++v)
-        for (int c = 0; c < 3; ++c) obj_pos_[3 * v + c] = float(posed_[3 * size_t(src[v]) + c]);
       std::snprintf(name, sizeof name, "/obj/frame_%06d_%d.obj", frame_index, people[i].person_id);
-      path_buf_.assign(opt_.dir);
-      path_buf_.append(name);
-      st = io::write_obj(path_buf_, mesh_, obj_pos_.data(), io::ObjOptions());
+      st = write_posed_obj(opt_.dir, name, export_, mesh_, posed_.data(), &obj_pos_, &path_buf_);
       if (!st.ok()) return Status::Errorf("frame %d: %s", frame_index, st.message().c_str());
     }
   }
@@ -166,41 +161,15 @@ Status PeopleOutputs::write_overlay_(int frame_index, const PersonFrame* people,
     const FrameResult& r = pf.r;
     const render::Rgb col = render::person_color(pf.person_id);
     export_.pose(r, posed_.data());
-    render::MeshView mv;
-    mv.vertices = posed_.data();
-    mv.num_vertices = export_.vertex_count();
-    mv.triangles = export_.triangles();
-    mv.num_triangles = export_.triangle_count();
-    MTC_TRY(raster_.rasterize(cap_->camera(), mv));
-    MTC_TRY(render::draw_shaded_mesh(&canvas_, raster_, mv, col, 0.6f));
-    double pts[kJoints * 2];
-    int pairs[(kJoints - 1) * 2];
-    double top = 1e30, cx = 0;
-    for (int j = 0; j < kJoints; ++j) {
-      pts[2 * j] = r.joints2d[j][0];
-      pts[2 * j + 1] = r.joints2d[j][1];
+    MTC_TRY(draw_person(&canvas_, &raster_, cap_->camera(), export_, posed_.data(), r, col, col,
+                        render::Rgb{255, 255, 255}));
+    double top = 1e30, cx = 0;  // the id above the topmost joint
+    for (int j = 0; j < kJoints; ++j)
       if (r.joints2d[j][1] < top) top = r.joints2d[j][1], cx = r.joints2d[j][0];
-      if (j > 0) {
-        pairs[2 * (j - 1)] = kJointParents[j];
-        pairs[2 * (j - 1) + 1] = j;
-      }
-    }
-    render::draw_skeleton(&canvas_, pts, kJoints, pairs, kJoints - 1, col, render::Rgb{255, 255, 255}, 1.5);
     const int scale = std::max(2, frame.height() / 160);
     render::draw_number(&canvas_, int(cx) - 2 * scale, int(top) - 9 * scale, pf.person_id, scale, col);
   }
-  char name[40];
-  std::snprintf(name, sizeof name, "/overlay/frame_%06d.png", frame_index);
-  path_buf_.assign(opt_.dir);
-  path_buf_.append(name);
-  {
-    io::StbArenaScope scope(&enc_arena_);
-    MTC_TRY(io::write_png(path_buf_, canvas_, &png_file_));
-    MTC_TRY(avi_.add(canvas_));
-    const size_t need = enc_arena_.last_demand();
-    if (need > enc_arena_.capacity()) enc_arena_.reserve(need + need / 4);
-  }
-  return Status::Ok();
+  return write_overlay_frame(opt_.dir, frame_index, canvas_, &png_file_, &avi_, &enc_arena_, &path_buf_);
 }
 
 Status PeopleOutputs::close() {
