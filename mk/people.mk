@@ -26,3 +26,28 @@ $(PEOPLE_EVAL): $(PEOPLE_EVAL_OBJ) $(LIB)
 eval-people: $(PEOPLE_EVAL) $(CAPTURE_MODELS)
 	$(PEOPLE_EVAL) --bvh $(TRACK_BVH) --background $(TRACK_BG) --scene cross --frames 40
 	$(PEOPLE_EVAL) --bvh $(TRACK_BVH) --background $(TRACK_BG) --scene three --frames 40
+
+#   $(BUILD)/detect_list  tools/people_eval/detect_list.cpp: the person detector's detections on
+#                         images (whole frame and tiled), for tools/people_eval/detections.sh
+#   make eval-detections  the person detector against MoveNet MultiPose (TFJS) on vtest.avi frames,
+#                         photos of several people and the synthetic scenes (tools/people_eval/detections.sh)
+DETECT_LIST := $(BUILD)/detect_list
+$(BUILD)/obj/tools/people_eval/detect_list.o: tools/people_eval/detect_list.cpp
+	@mkdir -p $(dir $@)
+	$(CXX) $(CPPFLAGS) $(CXXFLAGS) -c $< -o $@
+$(DETECT_LIST): $(BUILD)/obj/tools/people_eval/detect_list.o $(LIB)
+	$(CXX) $< $(LIB) $(LDFLAGS) -o $@
+-include $(BUILD)/obj/tools/people_eval/detect_list.d
+
+.PHONY: eval-detections
+eval-detections: $(DETECT_LIST) $(PEOPLE_EVAL) $(CAPTURE_MODELS)
+	bash tools/people_eval/detections.sh $(DETECT_LIST) $(PEOPLE_EVAL)
+
+#   models/movenet-multipose.mtcnet  MoveNet MultiPose converted up to its six heads (the graph's
+#                         own decoding, top-k and gathers, is measure::movenet_decode in C++)
+MOVENET_HEADS := StatefulPartitionedCall/Sigmoid,StatefulPartitionedCall/Sigmoid_1,StatefulPartitionedCall/kpt_regress_0/conv2d_8/BiasAdd,StatefulPartitionedCall/kpt_offset_0/conv2d_9/BiasAdd,StatefulPartitionedCall/box_scale_0/conv2d_5/BiasAdd,StatefulPartitionedCall/box_offset_0/conv2d_6/BiasAdd
+models/movenet-multipose.mtcnet: $(WT)
+	@mkdir -p models
+	$(WT) convert "$$(tools/assets.sh models-dir)/movenet-multipose.json" -o $@ --dtype $(NN_DTYPE) --outputs $(MOVENET_HEADS)
+MODEL_FILES += models/movenet-multipose.mtcnet
+TEST_PREREQS += models/movenet-multipose.mtcnet

@@ -52,6 +52,7 @@ Status Capture::init_(const CaptureOptions& opt, int width, int height, ThreadPo
   cam_ = PinholeCamera::default_for(width, height, opt.focal_px);
   measure::FrontendOptions fo;
   fo.models_dir = opt.models_dir;
+  fo.people_detector = opt.people_detector;
   fo.body_net = opt.body_net;
   fo.hands = opt.hands;
   fo.face = opt.face;
@@ -89,6 +90,10 @@ Status Capture::init_(const CaptureOptions& opt, int width, int height, ThreadPo
     return Status::Errorf("capture: model has %d shape / %d expression coefficients, at most %d / %d", L.num_shape,
                           L.num_expr, model::kMaxShape, model::kMaxExpr);
   MTC_TRY(fitter_.init(src_, cam_));
+  // The body model is fitted to the nets' landmarks with the weights for them (fit/fitter.h);
+  // the synthetic skeleton keeps the defaults its checks were made with.
+  fit_opt_ = fit::FitOptions();
+  if (use_body_ && opt.landmark_weights) fit_opt_.weights = fit::FitWeights::for_landmark_nets();
   // The parent table check: a joint's distance to its parent is the same at rest (θ = 0, t = 0:
   // camera axes, pelvis at 0) and in any pose (rigid bones).
   double psi[fit::kMaxParams] = {};

@@ -73,6 +73,7 @@ struct CaptureOptions {
   // Folder of the .mtcnet files and body.mtcmodel; nn::kEmbeddedDir ("embedded:", the default in
   // a make EMBED=1 build) reads the copies linked into the binary and opens no file.
   std::string models_dir = nn::default_models_dir();
+  std::string people_detector = "blazepose";  // measure::FrontendOptions::people_detector (capture/people.h)
   std::string body_net = "full";  // lite | full | heavy
   bool hands = true, face = true;
   bool upper_body = false;  // Section 4.5: torso and legs assumed to point down, legs ignored
@@ -83,6 +84,10 @@ struct CaptureOptions {
   double fps = 30;          // frame rate of the input (timestamps of the ROI smoothing, stage 1)
   int shape_frames = 5;     // frames over which φ is averaged before it is held (Section 3.3.2)
   bool bound_sigma = false;  // σ fitted in [0, 1] (fit::FitWeights::sigma_min/max; ARKit weights)
+  // Stage 2's weights for the body model: fit::FitWeights::for_landmark_nets() (true: measurements
+  // from the nets, docs/fit.md "Weights for real measurements") or the FitWeights defaults
+  // (false: measurements as precise as the synthetic checks', e.g. track_eval --mode gt).
+  bool landmark_weights = true;
   // Stage 3's buffers (~170 B per frame pixel, track::Tracker::init) are planned by init() (false)
   // or by the first back() (true), once a whole frame has been read: `mtc capture` sets it, so a
   // stream whose header claims a large frame and whose pixels never arrive costs no more than

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include "core/timing.h"
 #include "measure/landmarks.h"
@@ -54,10 +55,28 @@ float contained(const float* a, const float* b) {
   return small > 0 ? ix * iy / small : 0.f;
 }
 
-// True when detection D's alignment ROI centre lies within BOX (grown by a quarter of its height).
-bool on_person(const measure::PersonDetection& d, const float* box) {
-  const float g = 0.25f * (box[3] - box[1]);
-  return d.roi.cx >= box[0] - g && d.roi.cx <= box[2] + g && d.roi.cy >= box[1] - g && d.roi.cy <= box[3] + g;
+// True when detection D is the person whose body landmarks BODY and body box BOX are: D's face box centre
+// lies in the box of M's visible head landmarks (nose to mouth, grown by its size), or D's
+// alignment ROI centre (the hip centre) lies within a fifth of BOX's height of M's hip centre.
+// (A neighbour's detection lies inside a person's grown body box in a group photo; their head
+// and hips do not.)
+bool on_person(const measure::PersonDetection& d, const measure::Keypoint* body, const float* box) {
+  float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
+  int n = 0;
+  for (int i = measure::kNose; i <= measure::kMouthRight; ++i) {
+    if (body[i].conf < kMinLandmarkVis) continue;
+    x0 = std::min(x0, body[i].x), x1 = std::max(x1, body[i].x);
+    y0 = std::min(y0, body[i].y), y1 = std::max(y1, body[i].y);
+    ++n;
+  }
+  const float fx = 0.5f * (d.xmin + d.xmax), fy = 0.5f * (d.ymin + d.ymax);
+  if (n >= 2) {
+    const float g = std::max(x1 - x0, y1 - y0);
+    if (fx >= x0 - g && fx <= x1 + g && fy >= y0 - g && fy <= y1 + g) return true;
+  }
+  const measure::Keypoint &l = body[measure::kLeftHip], &r = body[measure::kRightHip];
+  const float hx = 0.5f * (l.x + r.x), hy = 0.5f * (l.y + r.y), tol = 0.2f * (box[3] - box[1]);
+  return std::fabs(d.roi.cx - hx) <= tol && std::fabs(d.roi.cy - hy) <= tol;
 }
 
 }  // namespace
@@ -72,6 +91,7 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
     return Status::Errorf("--max-people %d: expected 1 to %d", popt.max_people, kMaxPeopleSlots);
   opt_ = opt;
   opt_.plan_track_at_first_frame = false;  // the slots share the first one's stage-3 buffers
+  opt_.people_detector = popt.detector;     // loaded by the first slot only (the others never detect)
   popt_ = popt;
   width_ = width;
   height_ = height;
@@ -133,13 +153,19 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   // 1. detection
   bool anyone = false;
   for (int s = 0; s < S; ++s) anyone = anyone || st_[size_t(s)].active;
+  // someone recently followed is out of sight (behind another person, or out of the frame):
+  // look for them every hidden_redetect_every frames, so that they are found soon after they
+  // reappear and their limbs are not left to the person in front
+  bool hidden = false;
+  for (int t = 0; t < ids_.track_count(); ++t) hidden = hidden || !ids_.track(t).visible;
+  const bool look = hidden && frames_ % std::max(1, popt_.hidden_redetect_every) == 0;
   const bool periodic = frames_ % std::max(1, popt_.redetect_every) == 0;
-  if (still || periodic || lost_ || !anyone) {
+  if (still || periodic || lost_ || !anyone || look) {
     // the tiles: always, but for a periodic detection of one person followed alone, with nobody
-    // lost within max_hidden_s (who may come back), on every tiles_every-th one
+    // hidden or lost within max_hidden_s (who may come back), on every tiles_every-th one
     int followed = 0;
     for (int s = 0; s < S; ++s) followed += st_[size_t(s)].active;
-    const bool calm = followed == 1 && time_s - last_loss_s_ > popt_.identity.max_hidden_s;
+    const bool calm = followed == 1 && !hidden && time_s - last_loss_s_ > popt_.identity.max_hidden_s;
     const bool tiles = still || lost_ || !calm || periodic_++ % std::max(1, popt_.tiles_every) == 0;
     int nd = 0;
     const auto t0 = std::chrono::steady_clock::now();
@@ -152,11 +178,10 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
       bool followed = false;
       for (int s = 0; s < S && !followed; ++s) {
         const Slot& sl = st_[size_t(s)];
-        followed = sl.active && sl.age > 0 && on_person(dets_[d], sl.box);
+        followed = sl.active && sl.age > 0 && on_person(dets_[d], sl.body, sl.box);
       }
       for (int e = 0; e < d && !followed; ++e)  // the same person as an earlier detection of this frame
-        followed = std::fabs(dets_[d].roi.cx - dets_[e].roi.cx) < 0.35f * dets_[e].roi.w &&
-                   std::fabs(dets_[d].roi.cy - dets_[e].roi.cy) < 0.35f * dets_[e].roi.h;
+        followed = measure::same_face(dets_[d], dets_[e]);
       if (followed) continue;
       int free_slot = -1;
       for (int s = 0; s < S && free_slot < 0; ++s)
@@ -203,24 +228,37 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     Slot& sl = st_[size_t(run[i])];
     const FrontResult& fr = pf->fr[run[i]];
     int visible = 0;
+    for (int c = 0; c < 4; ++c) sl.prev_box[c] = sl.box[c];
     if (!fr.meas.body_found || !body_box(fr.meas, sl.box, &visible)) {
       sl.active = false;
       lost_ = true;
       last_loss_s_ = time_s;
       continue;
     }
+    std::memcpy(sl.body, fr.meas.body, sizeof sl.body);  // for the next frame's detections
     ++sl.age;
   }
-  // 3. one person, one body: duplicates (the slot whose person has the newer id gives way)
+  // 3. one person, one body: two slots on one person are one too many. The slot that stayed
+  // where it was keeps the person (its box overlapping its own box of the previous frame the
+  // most: the other one slid over from someone they hide or who hides them, its box jumping in
+  // place and size); a slot new this frame gives way to one followed before; then the older id.
   for (int a = 0; a < S; ++a)
     for (int b = 0; b < S; ++b) {
       Slot &sa = st_[size_t(a)], &sb = st_[size_t(b)];
       if (a == b || !sa.active || !sb.active) continue;
       if (iou(sa.box, sb.box) <= popt_.max_duplicate_iou && contained(sa.box, sb.box) <= popt_.max_duplicate_contained)
         continue;
-      const bool a_older = sa.id >= 0 && (sb.id < 0 || sa.id < sb.id || (sa.id == sb.id && a < b));
-      const bool b_older = sb.id >= 0 && (sa.id < 0 || sb.id < sa.id);
-      if (a_older || (!b_older && a < b)) sb.active = false;
+      const float ca = sa.age > 1 ? iou(sa.prev_box, sa.box) : -1.f, cb = sb.age > 1 ? iou(sb.prev_box, sb.box) : -1.f;
+      bool a_keeps;
+      if (ca != cb && std::fabs(ca - cb) > 0.05f) {
+        a_keeps = ca > cb;
+      } else {
+        const bool a_older = sa.id >= 0 && (sb.id < 0 || sa.id < sb.id || (sa.id == sb.id && a < b));
+        const bool b_older = sb.id >= 0 && (sa.id < 0 || sb.id < sa.id);
+        a_keeps = a_older || (!b_older && a < b);
+      }
+      (a_keeps ? sb : sa).active = false;
+      lost_ = true;  // the one given up may still be there, behind: look again next frame
     }
   // 4. identities
   int nobs = 0;
@@ -240,15 +278,16 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     measure::person_histograms(frame, &o);
     obs_slot_[nobs++] = s;
   }
-  int ids[kMaxPeopleSlots];
-  MTC_TRY(ids_.update(obs_, nobs, time_s, ids));
+  int ids[kMaxPeopleSlots], hint[kMaxPeopleSlots];
+  for (int i = 0; i < nobs; ++i) hint[i] = st_[size_t(obs_slot_[i])].id;  // the person the slot followed
+  MTC_TRY(ids_.update(obs_, nobs, time_s, ids, hint));
   for (int i = 0; i < nobs; ++i) {
     Slot& sl = st_[size_t(obs_slot_[i])];
     if (sl.id >= 0 && ids[i] != sl.id) sl.restart = std::max(sl.restart, int(kRestartFit));  // someone else now
     sl.id = ids[i];
     if (sl.id < 0) sl.active = false;
   }
-  // 5. hands belong to the person whose wrist is nearest
+  // 5. hands belong to the person whose wrist is nearest, faces to the one whose nose is
   measure::Vec2 wrists[2 * kMaxPeopleSlots];
   float vis[2 * kMaxPeopleSlots];
   int who[kMaxPeopleSlots], np = 0;
@@ -269,6 +308,21 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
       const int owner = measure::wrist_owner({h.kp[0].x, h.kp[0].y}, wrists, vis, np, 1e9f, 0.f);
       if (owner != p) h = measure::HandMeasurements();
     }
+  }
+  // and the face to the person whose nose is nearest the face mesh's centre (wrist_owner with
+  // each person's nose as both of their points)
+  for (int p = 0; p < np; ++p) {
+    const measure::Keypoint& nose = pf->fr[who[p]].meas.body[measure::kNose];
+    wrists[2 * p] = wrists[2 * p + 1] = {nose.x, nose.y};
+    vis[2 * p] = vis[2 * p + 1] = nose.conf;
+  }
+  for (int p = 0; p < np; ++p) {
+    measure::Measurements& m = pf->fr[who[p]].meas;
+    if (!m.face_found) continue;
+    float fx = 0, fy = 0;
+    for (int i = 0; i < measure::kFaceCount; ++i) fx += m.face[i].x, fy += m.face[i].y;
+    const int owner = measure::wrist_owner({fx / measure::kFaceCount, fy / measure::kFaceCount}, wrists, vis, np, 1e9f, 0.f);
+    if (owner != p) m.clear_face();
   }
   // 6. the people for stages 2-3 (back()): those too small or cut at the frame edge are followed
   // but not fitted

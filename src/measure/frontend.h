@@ -51,6 +51,11 @@ struct FrontendOptions {
                                     // 0 = Holistic's single pass on a still (right for its detector)
   int refine_part_roi = 1;          // same for a fresh (body-derived) hand or face ROI
   float min_detection = 0.5f;       // detector score
+  // The detector of detect_people_tiled (several people): "blazepose" (the person detector
+  // above, on the frame and on tiles), "movenet" (MoveNet MultiPose on the whole frame,
+  // models/movenet-multipose.mtcnet, measure/movenet.h: up to 6 people) or "both" (the union,
+  // one detection per person). "movenet" and "both" load MoveNet at init; process() never uses it.
+  std::string people_detector = "blazepose";
   float min_tracking = 0.5f;        // body pose flag
   float min_hand_flag = 0.5f;
   float min_face_flag = 0.5f;
@@ -87,6 +92,21 @@ struct PersonDetection {
   RotatedRect roi;                               // the body net's alignment ROI for this person
 };
 
+// Whether two detections are one person: their face boxes (the detector's box) overlap by more
+// than 0.3 of their union or 0.6 of the smaller one. People side by side have body ROIs that
+// overlap by most of their size, but faces apart.
+bool same_face(const PersonDetection& a, const PersonDetection& b);
+
+struct MoveNetPerson;
+// A MoveNet person (image px) as a detection: the box is the face's (the square around the
+// nose, eyes and ears that MoveNet sees, side 1.5 times their extent and at least a tenth of the
+// body's; without them, the top fifth of the person's box), so that same_face() compares like
+// with like; the body ROI is the BlazePose alignment rule's (body_roi_from_alignment) with the
+// hip centre and a scale point at the distance of the farthest keypoint (times 1.1, at least
+// half the box height), towards the shoulders, from keypoints scoring 0.3 or more; without both
+// hips that sure, the box centre and 0.55 times the box's longer side.
+PersonDetection detection_from_movenet(const MoveNetPerson& p);
+
 class Frontend {
  public:
   Frontend();
@@ -112,8 +132,10 @@ class Frontend {
   // 2H / (TILE_ROWS + 1) overlapping by half (rows x columns covering the frame): the detector
   // sees the frame at 224 px, where a 100 px tall person of a 480 px frame has a face of a few
   // pixels; a tile enlarges it (TILE_ROWS + 1) / 2 times. A tile's detection whose body ROI the
-  // tile cuts is dropped (a tile sees part of a large person); detections whose body-ROI centres
-  // lie within 0.35 ROI sizes of a more confident one's are that person; OUT most confident first.
+  // tile cuts is dropped (a tile sees part of a large person); a detection whose face box is the
+  // same as a more confident one's (same_face) is that person; OUT most confident first.
+  // FrontendOptions::people_detector "movenet": MoveNet's people instead (detection_from_movenet;
+  // TILE_ROWS unused); "both": MoveNet's and the person detector's, merged as above.
   Status detect_people_tiled(const ImageU8& frame, float min_score, int tile_rows, PersonDetection* out, int capacity,
                              int* n);
   // The next process() starts its body from ROI as if it had been tracked from the previous

@@ -2,9 +2,11 @@
 // `make eval-people` (mk/people.mk) runs it.
 //
 //   people_eval --bvh 01_03.bvh --background IMG [--models DIR] [--scene cross|three]
-//               [--frames N] [--threads T] [--write DIR] [--verbose]
+//               [--frames N] [--threads T] [--detector blazepose|movenet|both] [--seed S] [--write DIR]
+//               [--no-capture] [--verbose]
 //     Renders 2 (cross) or 3 (three) copies of the textured body model of tools/track_eval (its
-//     atlas painter and CMU retarget, the same translation unit) moving through the CMU clip in
+//     scene setup, load_scene / scene_texture / scene_background, and CMU retarget: the same
+//     translation unit) moving through the CMU clip in
 //     front of a real photo, in one mesh so that they occlude one another (one texture for all:
 //     their clothes do not tell them apart): body 0 walks left to
 //     right at 4 m, body 1 right to left at 5 m, crossing behind body 0 mid-clip; body 2 (three)
@@ -23,6 +25,10 @@
 //                          the same joint of another body than to their own body's (and more
 //                          than 10 px from their own): limbs assigned to the wrong person
 //     and a RESULT line with the same figures.
+//     --write DIR: the rendered frames as DIR/frame_NNNN.png and the truth as DIR/truth.txt, one
+//     line per frame and body in view: `truth FRAME.png BODY XMIN YMIN XMAX YMAX HEIGHT VIS` (the
+//     silhouette box of the body rendered alone, px; the joint extent height, px; the visible
+//     fraction). --no-capture: stop after rendering (for tools/people_eval/detections.sh).
 #define main track_eval_main
 #include "../track_eval/track_eval.cpp"
 #undef main
@@ -38,13 +44,14 @@ struct Body {
 };
 
 int people_eval(int argc, char** argv) {
-  std::string bvh_path, bg_path, models = "models", scene = "cross", write_dir;
+  std::string bvh_path, bg_path, models = "models", scene = "cross", write_dir, detector = capture::PeopleOptions().detector;
   int frames = 40, threads = 2;
-  bool verbose = false;
+  uint64_t seed = 0;
+  bool verbose = false, no_capture = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--verbose") {
-      verbose = true;
+    if (a == "--verbose" || a == "--no-capture") {
+      (a == "--verbose" ? verbose : no_capture) = true;
       continue;
     }
     const char* v = i + 1 < argc ? argv[i + 1] : nullptr;
@@ -56,6 +63,8 @@ int people_eval(int argc, char** argv) {
     else if (a == "--scene") scene = v;
     else if (a == "--write") write_dir = v;
     else if (a == "--frames") frames = std::atoi(v);
+    else if (a == "--detector") detector = v;
+    else if (a == "--seed") seed = std::strtoull(v, nullptr, 10);
     else if (a == "--threads") threads = std::atoi(v);
     else return fail("unknown option " + a);
   }
@@ -66,19 +75,33 @@ int people_eval(int argc, char** argv) {
   std::vector<Body> bodies = {{-1.3, 1.3, 4.0, 30}, {1.3, -1.3, 5.0, 60}};
   if (scene == "three") bodies.push_back({-1.9, -1.9, 4.5, 150});
   const int K = int(bodies.size());
+  // --seed S > 0: the same scene with every body's path, depth and heading moved at random
+  // (start and end x +-0.4 m, depth +-0.5 m, yaw +-40 degrees; the standing body stays put) and
+  // the clip entered at a random frame (0-80 output frames in); seed 0 is the scene as above
+  int clip_start = 0;
+  if (seed) {
+    Prng rng(seed);
+    for (Body& b : bodies) {
+      const bool standing = b.x0 == b.x1;
+      b.x0 += rng.uniform(-0.4, 0.4);
+      b.x1 = standing ? b.x0 : b.x1 + rng.uniform(-0.4, 0.4);
+      b.z += rng.uniform(-0.5, 0.5);
+      b.yaw += rng.uniform(-40, 40);
+    }
+    clip_start = int(rng.below(81));
+  }
 
   M::BodyModel model;
-  Status st = M::BodyModel::load_file(models + "/body.mtcmodel", &model);
-  if (!st.ok()) return fail(st.message());
-  std::ifstream bf(bvh_path);
-  if (!bf) return fail(bvh_path + ": cannot open");
-  std::stringstream ss;
-  ss << bf.rdbuf();
   wt::Bvh bvh;
-  if (!(st = wt::bvh_read(ss.str(), bvh_path, &bvh)).ok()) return fail(st.message());
+  Status st = load_scene(models, bvh_path, &model, &bvh);
+  if (!st.ok()) return fail(st.message());
   std::vector<Motion> motion(static_cast<size_t>(K));
-  for (int k = 0; k < K; ++k)
-    if (!(st = retarget(bvh, model, 4, frames, bodies[size_t(k)].yaw, &motion[size_t(k)])).ok()) return fail(st.message());
+  for (int k = 0; k < K; ++k) {
+    Motion& mo = motion[size_t(k)];
+    if (!(st = retarget(bvh, model, 4, clip_start + frames, bodies[size_t(k)].yaw, &mo)).ok()) return fail(st.message());
+    mo.frames.erase(mo.frames.begin(), mo.frames.begin() + std::min<size_t>(size_t(clip_start), mo.frames.size()));
+    if (mo.frames.size() < 3) return fail("--seed: the clip is too short for this start");
+  }
   const int N = int(motion[0].frames.size());
   for (int k = 0; k < K; ++k)  // the clip in place (retarget removed its drift), moved along x
     for (int f = 0; f < N; ++f) {
@@ -89,40 +112,24 @@ int people_eval(int argc, char** argv) {
     }
 
   // one mesh of K copies (shared texture): the rasterizer resolves who hides whom
-  const int V = model.num_vertices(), T = model.num_triangles(), U = model.num_uvs();
-  std::vector<int32_t> tris(size_t(K) * T * 3), tuv(size_t(K) * T * 3);
-  std::vector<float> uvd(2 * size_t(U) * K);
-  for (int k = 0; k < K; ++k) {
-    for (int i = 0; i < 3 * T; ++i) {
-      tris[size_t(k) * 3 * T + i] = model.triangles()[i] + k * V;
-      tuv[size_t(k) * 3 * T + i] = model.triangle_uvs()[i] + k * U;
-    }
-    for (int i = 0; i < U; ++i) {
-      uvd[2 * (size_t(k) * U + i)] = model.uvs()[2 * i];
-      uvd[2 * (size_t(k) * U + i) + 1] = 1.0f - model.uvs()[2 * i + 1];
-    }
-  }
+  const int V = model.num_vertices(), T = model.num_triangles();
   const PinholeCamera cam = PinholeCamera::default_for(W, H);
+  SceneMesh mesh;
   render::TextureMapper mapper;
-  if (!(st = mapper.init(1024, 1024, 3, K * T, tris.data(), K * V, render::UvView{uvd.data(), K * U, tuv.data()})).ok())
-    return fail(st.message());
   render::TextureAtlas atlas;
-  mapper.make_atlas(&atlas);
-  paint_atlas(model, std::vector<float>(uvd.begin(), uvd.begin() + 2 * size_t(U)), &atlas);
-  ImageU8 photo, bg(W, H, 3);
-  if (!(st = io::read_image(bg_path, &photo)).ok()) return fail(st.message());
-  for (int y = 0; y < H; ++y)
-    for (int x = 0; x < W; ++x) {
-      float c[3];
-      render::sample_bilinear(photo, (x + 0.5) * photo.width() / W, (y + 0.5) * photo.height() / H, c);
-      for (int k = 0; k < 3; ++k) bg.at(x, y, k) = uint8_t(std::clamp(c[std::min(k, photo.channels() - 1)], 0.f, 255.f));
-    }
+  if (!(st = scene_texture(model, K, &mesh, &mapper, &atlas)).ok()) return fail(st.message());
+  const std::vector<int32_t>& tris = mesh.tris;
+  ImageU8 bg;
+  if (!(st = scene_background(bg_path, W, H, &bg)).ok()) return fail(st.message());
   M::Evaluator ev;
   render::Rasterizer raster, alone;
   if (!(st = ev.init(&model)).ok() || !(st = raster.init(W, H, K * V)).ok() || !(st = alone.init(W, H, V)).ok())
     return fail(st.message());
   std::vector<double> verts(3 * size_t(V) * K);
   std::vector<ImageU8> images(static_cast<size_t>(N));
+  FILE* truth = nullptr;  // --write: DIR/truth.txt, one line per frame and body (see the header)
+  if (!write_dir.empty() && !(truth = std::fopen((write_dir + "/truth.txt").c_str(), "w")))
+    return fail(write_dir + "/truth.txt: cannot write");
   // truth per frame and body: joints (camera, 62 x 3), projections, height px, visible fraction
   std::vector<double> gt3(size_t(N) * K * 62 * 3), gt2(size_t(N) * K * 62 * 2), hpx(size_t(N) * K), vis(size_t(N) * K);
   for (int f = 0; f < N; ++f) {
@@ -151,8 +158,16 @@ int people_eval(int argc, char** argv) {
       render::MeshView m1{verts.data() + 3 * size_t(V) * k, V, model.triangles(), T};
       if (!(st = alone.rasterize(cam, m1)).ok()) return fail(st.message());
       long all = 0;
-      for (int i = 0; i < W * H; ++i) all += alone.triangle_ids()[i] >= 0;
+      int x0 = W, y0 = H, x1 = -1, y1 = -1;  // silhouette box of the body alone
+      for (int i = 0; i < W * H; ++i)
+        if (alone.triangle_ids()[i] >= 0) {
+          ++all;
+          x0 = std::min(x0, i % W), x1 = std::max(x1, i % W), y0 = std::min(y0, i / W), y1 = std::max(y1, i / W);
+        }
       vis[size_t(f) * K + k] = all > 0 ? double(seen[size_t(k)]) / double(all) : 0;
+      if (truth && all > 0)
+        std::fprintf(truth, "truth frame_%04d.png %d %d %d %d %d %.0f %.3f\n", f, k, x0, y0, x1 + 1, y1 + 1,
+                     hpx[size_t(f) * K + k], vis[size_t(f) * K + k]);
     }
     if (!write_dir.empty()) {
       char name[512];
@@ -161,6 +176,8 @@ int people_eval(int argc, char** argv) {
     }
   }
 
+  if (truth) std::fclose(truth);
+  if (no_capture) return 0;
   // capture::People on the rendered clip
   ThreadPool pool(threads);
   capture::CaptureOptions co;
@@ -169,6 +186,7 @@ int people_eval(int argc, char** argv) {
   capture::People people;
   capture::PeopleOptions po;
   po.max_people = 4;
+  po.detector = detector;
   if (!(st = people.init(co, po, W, H, &pool)).ok()) return fail(st.message());
   capture::PersonFrame pf[capture::kMaxPeopleSlots];
   long eligible = 0, found = 0, fitted = 0, matched_fits = 0, idsw = 0, mixed = 0, mixed_of = 0;
@@ -245,8 +263,8 @@ int people_eval(int argc, char** argv) {
   std::printf("  MPJPE (root-aligned, 22 body joints, mm):");
   for (int k = 0; k < K; ++k)
     std::printf(" body %d %.1f (%ld frames)", k, mp_n[size_t(k)] ? mpjpe[size_t(k)] / mp_n[size_t(k)] : 0.0, mp_n[size_t(k)]);
-  std::printf("\nRESULT people_eval scene=%s recall=%.3f precision=%.3f idsw=%ld mixed=%ld", scene.c_str(), recall,
-              precision, idsw, mixed);
+  std::printf("\nRESULT people_eval scene=%s seed=%llu recall=%.3f precision=%.3f idsw=%ld mixed=%ld", scene.c_str(),
+              (unsigned long long)seed, recall, precision, idsw, mixed);
   for (int k = 0; k < K; ++k) std::printf(" mpjpe%d=%.1f", k, mp_n[size_t(k)] ? mpjpe[size_t(k)] / mp_n[size_t(k)] : 0.0);
   std::printf("\n");
   return 0;
