@@ -23,6 +23,8 @@
 
 #include <doctest/doctest.h>
 
+#include <algorithm>
+
 #include "batch/batch.h"
 #include "core/json.h"
 #include "support.h"
@@ -77,9 +79,13 @@ std::string models_dir() {
   mtc_test::model_path("body.mtcmodel");
   return p.substr(0, p.rfind('/'));
 }
-// `mtc batch ARGS` with the models found through MTC_MODELS (so no option enters the hash).
+// `mtc batch ARGS` with the models found through MTC_MODELS (so no option enters the hash). The
+// captures follow one person (`-- --max-people 1` unless ARGS give capture options): the counts
+// and states below are one-person runs' (the default follows several: motion_<id>, people lines).
 std::string batch_cmd(const std::string& args) {
-  return "MTC_MODELS=" + sq(models_dir()) + " " + sq(mtc_bin()) + " batch " + args;
+  const bool capture_opts = args.find(" -- ") != std::string::npos;
+  return "MTC_MODELS=" + sq(models_dir()) + " " + sq(mtc_bin()) + " batch " + args +
+         (capture_opts ? "" : " -- --max-people 1");
 }
 
 // A Y4M file of FRAMES grey 64x48 frames (nobody in them); TRUNCATE cuts the last frame in half.
@@ -160,6 +166,8 @@ pid_t spawn_batch(const std::vector<std::string>& args, const std::string& log) 
   const std::string bin = mtc_bin(), models = models_dir();
   std::vector<std::string> a = {bin, "batch"};
   a.insert(a.end(), args.begin(), args.end());
+  if (std::find(args.begin(), args.end(), "--") == args.end())  // one person, as batch_cmd
+    a.insert(a.end(), {"--", "--max-people", "1"});
   std::vector<char*> argv;
   for (std::string& s : a) argv.push_back(&s[0]);
   argv.push_back(nullptr);
@@ -353,7 +361,7 @@ TEST_CASE("mtc batch: done / empty / failed, rerun skips, --retry-failed, change
   CHECK(s.error.empty());
   s = status_of(root + "/" + n_sky);
   CHECK(s.state == "empty");
-  CHECK(s.options == std::vector<std::string>{"--upper-body"});
+  CHECK(s.options == std::vector<std::string>{"--max-people", "1", "--upper-body"});  // batch_cmd's, then the line's
   s = status_of(root + "/" + n_grey);
   CHECK(s.state == "empty");
   CHECK(s.frames == 3);
@@ -388,8 +396,8 @@ TEST_CASE("mtc batch: done / empty / failed, rerun skips, --retry-failed, change
   CHECK_MESSAGE(count_of(out, "] done     " + n_img) == 1, out);
   s = status_of(root + "/" + n_img);
   CHECK(s.state == "done");
-  CHECK(s.options == std::vector<std::string>{"--no-face"});
-  CHECK(s.options_hash == batch::options_hash({}, {"--no-face"}));
+  CHECK(s.options == std::vector<std::string>{"--max-people", "1", "--no-face"});
+  CHECK(s.options_hash == batch::options_hash({"--max-people", "1"}, {"--no-face"}));
   check_final_folders_complete(root);
   CHECK(entries(root).size() == 4);  // the previous result was replaced, nothing left beside it
 
@@ -508,8 +516,7 @@ TEST_CASE("mtc batch: SIGTERM stops it, the unfinished input stays NAME.tmp, the
   write_grey_y4m(d / "later.y4m", 2, false);
   spit(d / "list", clip + "\n" + d / "later.y4m\n");
   const std::string root = d / "root", name = name_of(clip), tmp = root + "/" + name + ".tmp";
-  // one person per frame (--max-people 1): one params.jsonl line per frame
-  const pid_t pid = spawn_batch({d / "list", "-o", root, "--threads", "1", "--", "--max-people", "1"}, d / "log");
+  const pid_t pid = spawn_batch({d / "list", "-o", root, "--threads", "1"}, d / "log");
   const bool started = wait_for([&] { return whole_lines(tmp + "/params.jsonl") >= 1; }, 60);
   CHECK(started);
   kill(pid, SIGTERM);
@@ -526,7 +533,7 @@ TEST_CASE("mtc batch: SIGTERM stops it, the unfinished input stays NAME.tmp, the
   std::string out = run_sh(sq(mtc_bin()) + " batch --report " + sq(root), &r2);
   CHECK_MESSAGE(out.find("incomplete (NAME.tmp) 1") != std::string::npos, out);
   // the next run removes the abandoned folder and does the input from the start
-  out = run_sh(batch_cmd(sq(d / "list") + " -o " + sq(root) + " --threads 2 -- --max-people 1"), &r2);
+  out = run_sh(batch_cmd(sq(d / "list") + " -o " + sq(root) + " --threads 2"), &r2);
   CHECK_MESSAGE(r2 == 0, out);
   CHECK(!exists(tmp));
   const batch::InputStatus s = status_of(root + "/" + name);

@@ -205,10 +205,11 @@ int finish_run(const mtc::capture::RunStats& rs, const mtc::Status& close_status
 
 // `--max-people N`, N > 1 (the default 8): capture::People and capture::PeopleOutputs (capture/pipeline.h
 // run_people). Pipelined on 2+ threads as the one-person path: reading, detection and the
-// people's stages 1-2 on the front thread with a pool of threads / 2 that takes guests (the
-// caller runs whole people's stage 1-2 tasks while it waits: coarse tasks, unlike the nets'
-// layers), stage 3 and the outputs on the caller with the rest (the front thread helps stage 3's
-// loops with --pipeline share). One thread or --pipeline off: one frame at a time on one pool.
+// people's stage 1 on the front thread with a pool of threads / 2 that takes guests (the caller
+// runs whole people's stage 1 tasks while it waits: coarse tasks, unlike the nets' layers),
+// stages 2-3 and the outputs on the caller with the rest (with --pipeline share the front thread
+// helps stage 2's per-person tasks and stage 3's loops). One thread or --pipeline off: one frame
+// at a time on one pool.
 int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co, int max_people, int threads,
                const std::string& pipeline, const std::string& outdir, bool obj, bool overlay, bool quiet,
                const mtc::io::FrameSourceOptions& so) {

@@ -100,9 +100,10 @@ class People {
   People& operator=(const People&) = delete;
 
   // Loads the nets once and plans every person's buffers for WIDTH x HEIGHT frames. One POOL for
-  // everything (process() one frame at a time), or a front pool POOL1 (the people's stages 1-2
-  // side by side when it has 2+ threads or takes guests) and a stage-3 pool POOL23, distinct, for
-  // front() and back() on two threads. Pools may be null and must outlive the People.
+  // everything (process() one frame at a time), or a front pool POOL1 (the people's stage 1 side
+  // by side when it has 2+ threads or takes guests) and a stage-3 pool POOL23 (their stage 2 side
+  // by side, then stage 3), distinct, for front() and back() on two threads. Pools may be null
+  // and must outlive the People.
   Status init(const CaptureOptions& opt, const PeopleOptions& popt, int width, int height, ThreadPool* pool);
   Status init(const CaptureOptions& opt, const PeopleOptions& popt, int width, int height, ThreadPool* pool1,
               ThreadPool* pool23);
