@@ -146,12 +146,19 @@ struct FrameResult {
   measure::FrontendTimes stage1_times;  // the frontend's per-net timings of this frame
 };
 
+enum : int { kRestartFit = 1, kRestartPerson = 2 };  // FrontResult::restart
+
 // Stages 1-2 of one frame (Capture::front), what stage 3 (Capture::back) needs. Fixed size.
 struct FrontResult {
   FrameResult r;               // everything but stage 3 (final when stage 3 is off)
   measure::Measurements meas;  // stage 1: image px / camera axes as measure/measurements.h
   fit::FitFrame ff;            // stage 2's observations (stage 3 reuses them)
   double psi[fit::kMaxParams] = {};  // stage 2's Ψ (valid when r.person)
+  // Stages 2 and 3 restart at this frame, set by a caller whose Capture now follows someone else
+  // (capture/people.h), so that each restart happens in fit() and back(), on its own stage's
+  // side of a pipeline: kRestartFit stage 2 cold with the shared shape φ forgotten and stage 3
+  // with Ψ^+ = Ψ; kRestartPerson also the last root position (the root-speed check's).
+  int restart = 0;
 };
 
 class Capture {
@@ -192,15 +199,14 @@ class Capture {
   // FR->meas and the confidences; fit() = stage 2 from FR->meas (after any edits of its hands).
   Status measure(const ImageU8& frame, int frame_index, FrontResult* fr);
   Status fit(int frame_index, FrontResult* fr);
-  // The next frame starts a new person from ROI (a detection, image px): tracking, the warm
-  // start and the shared shape are forgotten (reset()), and stage 1 begins at ROI.
+  // The next frame starts a new person from ROI (a detection, image px): stage 1's tracking is
+  // forgotten and stage 1 begins at ROI. Stages 2 and 3 restart when the caller sets
+  // FrontResult::restart on the next frame fitted (capture/people.h).
   void seed_body_roi(const measure::RotatedRect& roi);
   // Stage 1 runs the person detector when it has lost its person (on: one person per Capture,
   // the default) or measures only seeded and tracked ROIs (off: one person of several).
   void set_person_search(bool on) { fe_.set_detect(on); }
   bool tracking_person() const { return fe_.tracking_body(); }
-  // Stage 2 and 3 start cold at the next frame (the slot now holds someone else), stage 1 goes on.
-  void restart_fit();
   // Every person the detector finds (measure::Frontend::detect_people); changes no state.
   Status detect_people(const ImageU8& frame, float min_score, measure::PersonDetection* out, int capacity, int* n) {
     return fe_.detect_people(frame, min_score, out, capacity, n);
@@ -237,6 +243,7 @@ class Capture {
   Status init_(const CaptureOptions& opt, int width, int height, ThreadPool* pool1, ThreadPool* pool23,
                const Capture* share);
   Status check_frame_(const ImageU8& frame, int frame_index) const;
+  void reset_fit_();  // reset() of stage 2's state (warm start, shared shape, root speed)
   Status fit_stage2_(int frame_index, std::chrono::steady_clock::time_point t1, FrontResult* fr);
   int implausible_(const fit::FitFrame& ff, const fit::FitReport& rep, int frame_index);
   void finish_(const double* psi_out, FrameResult* out);  // θ, φ, σ, t, joints of PSI_OUT

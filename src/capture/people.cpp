@@ -3,7 +3,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
+#include "core/timing.h"
 #include "measure/landmarks.h"
 
 namespace mtc {
@@ -53,18 +55,18 @@ float contained(const float* a, const float* b) {
   return small > 0 ? ix * iy / small : 0.f;
 }
 
-// True when detection D is the person whose landmarks M and body box BOX are: D's face box centre
+// True when detection D is the person whose body landmarks BODY and body box BOX are: D's face box centre
 // lies in the box of M's visible head landmarks (nose to mouth, grown by its size), or D's
 // alignment ROI centre (the hip centre) lies within a fifth of BOX's height of M's hip centre.
 // (A neighbour's detection lies inside a person's grown body box in a group photo; their head
 // and hips do not.)
-bool on_person(const measure::PersonDetection& d, const measure::Measurements& m, const float* box) {
+bool on_person(const measure::PersonDetection& d, const measure::Keypoint* body, const float* box) {
   float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
   int n = 0;
   for (int i = measure::kNose; i <= measure::kMouthRight; ++i) {
-    if (m.body[i].conf < kMinLandmarkVis) continue;
-    x0 = std::min(x0, m.body[i].x), x1 = std::max(x1, m.body[i].x);
-    y0 = std::min(y0, m.body[i].y), y1 = std::max(y1, m.body[i].y);
+    if (body[i].conf < kMinLandmarkVis) continue;
+    x0 = std::min(x0, body[i].x), x1 = std::max(x1, body[i].x);
+    y0 = std::min(y0, body[i].y), y1 = std::max(y1, body[i].y);
     ++n;
   }
   const float fx = 0.5f * (d.xmin + d.xmax), fy = 0.5f * (d.ymin + d.ymax);
@@ -72,7 +74,7 @@ bool on_person(const measure::PersonDetection& d, const measure::Measurements& m
     const float g = std::max(x1 - x0, y1 - y0);
     if (fx >= x0 - g && fx <= x1 + g && fy >= y0 - g && fy <= y1 + g) return true;
   }
-  const measure::Keypoint &l = m.body[measure::kLeftHip], &r = m.body[measure::kRightHip];
+  const measure::Keypoint &l = body[measure::kLeftHip], &r = body[measure::kRightHip];
   const float hx = 0.5f * (l.x + r.x), hy = 0.5f * (l.y + r.y), tol = 0.2f * (box[3] - box[1]);
   return std::fabs(d.roi.cx - hx) <= tol && std::fabs(d.roi.cy - hy) <= tol;
 }
@@ -80,6 +82,11 @@ bool on_person(const measure::PersonDetection& d, const measure::Measurements& m
 }  // namespace
 
 Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int width, int height, ThreadPool* pool) {
+  return init(opt, popt, width, height, pool, pool);
+}
+
+Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int width, int height, ThreadPool* pool1,
+                    ThreadPool* pool23) {
   if (popt.max_people < 1 || popt.max_people > kMaxPeopleSlots)
     return Status::Errorf("--max-people %d: expected 1 to %d", popt.max_people, kMaxPeopleSlots);
   opt_ = opt;
@@ -88,22 +95,22 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
   popt_ = popt;
   width_ = width;
   height_ = height;
-  slot_.clear();
+  for (auto& c : slot_) c.reset();
+  nslots_ = 0;
   st_.assign(size_t(popt.max_people), Slot());
-  pool_ = pool;
-  parallel_ = pool && pool->size() > 1 && popt.max_people > 1;
-  for (int s = 0; s < popt.max_people; ++s) {
-    slot_.emplace_back(new Capture);
-    // 2+ threads: stages 1-2 of the people run side by side, each single-threaded; stage 3 (one
-    // shared tracker) runs person after person with the pool inside it
-    ThreadPool* pool1 = parallel_ ? nullptr : pool;
-    if (s == 0) {
-      MTC_TRY(slot_[0]->init(opt_, width, height, pool1, pool));
-    } else {
-      MTC_TRY(slot_[size_t(s)]->init_shared(*slot_[0], pool1, pool, false).prepend("person slot " + std::to_string(s)));
-    }
-    slot_[size_t(s)]->set_person_search(false);
-  }
+  pool1_ = pool1;
+  pool23_ = pool23;
+  parallel_ = pool1 && (pool1->size() > 1 || pool1->guests_allowed()) && popt.max_people > 1;
+  own_.reset(new PeopleFront);
+  // stages 1-2 of the people side by side: each single-threaded; stage 3 (one shared tracker)
+  // runs person after person with its pool inside it
+  slot_[0].reset(new Capture);
+  MTC_TRY(slot_[0]->init(opt_, width, height, parallel_ ? nullptr : pool1, pool23));
+  slot_[0]->set_person_search(false);
+  nslots_ = 1;
+  while (!popt.lazy_slots && nslots_ < popt.max_people) MTC_TRY(add_slot_());
+  periodic_ = 0;
+  last_loss_s_ = -1e30;
   ids_ = measure::IdentityTracker(popt.identity);
   frames_ = 0;
   lost_ = false;
@@ -111,9 +118,32 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
   return Status::Ok();
 }
 
+Status People::add_slot_() {
+  const int s = nslots_;
+  try {
+    slot_[s].reset(new Capture);
+    MTC_TRY(slot_[s]->init_shared(*slot_[0], parallel_ ? nullptr : pool1_, pool23_, false)
+                .prepend("person slot " + std::to_string(s)));
+  } catch (const std::bad_alloc&) {
+    slot_[s].reset();
+    return Status::Errorf("person slot %d: out of memory for another person's buffers", s);
+  }
+  slot_[s]->set_person_search(false);
+  nslots_ = s + 1;
+  return Status::Ok();
+}
+
 Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, int* n) {
   *n = 0;
-  const int S = popt_.max_people;
+  MTC_TRY(front(frame, frame_index, own_.get()));
+  return back(frame, *own_, out, n);
+}
+
+Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
+  pf->frame = frame_index;
+  pf->nfit = 0;
+  pf->ms_detect = pf->cpu_detect = 0;
+  int S = nslots_;
   const double time_s = frame_index / (opt_.fps > 0 ? opt_.fps : 30.0);
   const bool still = !opt_.video;
   if (still) {  // every frame on its own: nobody is followed
@@ -129,15 +159,26 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
   bool hidden = false;
   for (int t = 0; t < ids_.track_count(); ++t) hidden = hidden || !ids_.track(t).visible;
   const bool look = hidden && frames_ % std::max(1, popt_.hidden_redetect_every) == 0;
-  if (still || frames_ % std::max(1, popt_.redetect_every) == 0 || lost_ || !anyone || look) {
+  const bool periodic = frames_ % std::max(1, popt_.redetect_every) == 0;
+  if (still || periodic || lost_ || !anyone || look) {
+    // the tiles: always, but for a periodic detection of one person followed alone, with nobody
+    // hidden or lost within max_hidden_s (who may come back), on every tiles_every-th one
+    int followed = 0;
+    for (int s = 0; s < S; ++s) followed += st_[size_t(s)].active;
+    const bool calm = followed == 1 && !hidden && time_s - last_loss_s_ > popt_.identity.max_hidden_s;
+    const bool tiles = still || lost_ || !calm || periodic_++ % std::max(1, popt_.tiles_every) == 0;
     int nd = 0;
-    MTC_TRY(slot_[0]->detect_people_tiled(frame, popt_.min_detection, popt_.detect_tile_rows, dets_, measure::kMaxDetections, &nd)
+    const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = thread_cpu_ms();
+    MTC_TRY(slot_[0]->detect_people_tiled(frame, popt_.min_detection, tiles ? popt_.detect_tile_rows : 0, dets_, measure::kMaxDetections, &nd)
                 .prepend("frame " + std::to_string(frame_index)));
+    pf->ms_detect = ms_since(t0);
+    pf->cpu_detect = thread_cpu_ms() - c0;
     for (int d = 0; d < nd; ++d) {
       bool followed = false;
       for (int s = 0; s < S && !followed; ++s) {
         const Slot& sl = st_[size_t(s)];
-        followed = sl.active && sl.age > 0 && on_person(dets_[d], sl.fr.meas, sl.box);
+        followed = sl.active && sl.age > 0 && on_person(dets_[d], sl.body, sl.box);
       }
       for (int e = 0; e < d && !followed; ++e)  // the same person as an earlier detection of this frame
         followed = measure::same_face(dets_[d], dets_[e]);
@@ -145,6 +186,10 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
       int free_slot = -1;
       for (int s = 0; s < S && free_slot < 0; ++s)
         if (!st_[size_t(s)].active) free_slot = s;
+      if (free_slot < 0 && S < popt_.max_people) {  // lazy_slots: one more
+        MTC_TRY(add_slot_().prepend("frame " + std::to_string(frame_index)));
+        free_slot = S++;
+      }
       if (free_slot < 0) {
         ++capped_;
         continue;
@@ -153,6 +198,7 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
       sl.active = true;
       sl.id = -1;
       sl.age = 0;
+      sl.restart = kRestartPerson;
       slot_[size_t(free_slot)]->seed_body_roi(dets_[d].roi);
     }
   }
@@ -165,27 +211,31 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
     if (!slot_[size_t(s)]->tracking_person()) {
       sl.active = false;
       lost_ = true;
+      last_loss_s_ = time_s;
       continue;
     }
     run[nrun++] = s;
   }
   Status st1[kMaxPeopleSlots];
-  auto measure_task = [&](int i) { st1[i] = slot_[size_t(run[i])]->measure(frame, frame_index, &st_[size_t(run[i])].fr); };
+  auto measure_task = [&](int i) { st1[i] = slot_[size_t(run[i])]->measure(frame, frame_index, &pf->fr[run[i]]); };
   if (parallel_ && nrun > 1) {
-    pool_->parallel_for(nrun, measure_task);
+    pool1_->parallel_for(nrun, measure_task);
   } else {
     for (int i = 0; i < nrun; ++i) measure_task(i);
   }
   for (int i = 0; i < nrun; ++i) {
     MTC_TRY(st1[i]);
     Slot& sl = st_[size_t(run[i])];
+    const FrontResult& fr = pf->fr[run[i]];
     int visible = 0;
     for (int c = 0; c < 4; ++c) sl.prev_box[c] = sl.box[c];
-    if (!sl.fr.meas.body_found || !body_box(sl.fr.meas, sl.box, &visible)) {
+    if (!fr.meas.body_found || !body_box(fr.meas, sl.box, &visible)) {
       sl.active = false;
       lost_ = true;
+      last_loss_s_ = time_s;
       continue;
     }
+    std::memcpy(sl.body, fr.meas.body, sizeof sl.body);  // for the next frame's detections
     ++sl.age;
   }
   // 3. one person, one body: two slots on one person are one too many. The slot that stayed
@@ -218,9 +268,10 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
     measure::PersonObservation& o = obs_[nobs];
     o = measure::PersonObservation();
     o.xmin = sl.box[0], o.ymin = sl.box[1], o.xmax = sl.box[2], o.ymax = sl.box[3];
-    o.score = sl.fr.meas.body_flag;
+    const measure::Measurements& m = pf->fr[s].meas;
+    o.score = m.body_flag;
     for (int k = 0; k < measure::kIdKeypoints; ++k) {
-      const measure::Keypoint& p = sl.fr.meas.body[kCocoFromBlazePose[k]];
+      const measure::Keypoint& p = m.body[kCocoFromBlazePose[k]];
       o.kp[k] = {p.x, p.y};
       o.kp_vis[k] = p.conf;
     }
@@ -232,7 +283,7 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
   MTC_TRY(ids_.update(obs_, nobs, time_s, ids, hint));
   for (int i = 0; i < nobs; ++i) {
     Slot& sl = st_[size_t(obs_slot_[i])];
-    if (sl.id >= 0 && ids[i] != sl.id) slot_[size_t(obs_slot_[i])]->restart_fit();
+    if (sl.id >= 0 && ids[i] != sl.id) sl.restart = std::max(sl.restart, int(kRestartFit));  // someone else now
     sl.id = ids[i];
     if (sl.id < 0) sl.active = false;
   }
@@ -244,16 +295,15 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
     const Slot& sl = st_[size_t(s)];
     if (!sl.active) continue;
     for (int side = 0; side < 2; ++side) {
-      const measure::Keypoint& w = sl.fr.meas.body[side ? measure::kRightWrist : measure::kLeftWrist];
+      const measure::Keypoint& w = pf->fr[s].meas.body[side ? measure::kRightWrist : measure::kLeftWrist];
       wrists[2 * np + side] = {w.x, w.y};
       vis[2 * np + side] = w.conf;
     }
     who[np++] = s;
   }
   for (int p = 0; p < np; ++p) {
-    Slot& sl = st_[size_t(who[p])];
     for (int side = 0; side < 2; ++side) {
-      measure::HandMeasurements& h = sl.fr.meas.hand[side];
+      measure::HandMeasurements& h = pf->fr[who[p]].meas.hand[side];
       if (!h.found) continue;
       const int owner = measure::wrist_owner({h.kp[0].x, h.kp[0].y}, wrists, vis, np, 1e9f, 0.f);
       if (owner != p) h = measure::HandMeasurements();
@@ -262,50 +312,66 @@ Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, 
   // and the face to the person whose nose is nearest the face mesh's centre (wrist_owner with
   // each person's nose as both of their points)
   for (int p = 0; p < np; ++p) {
-    const measure::Keypoint& nose = st_[size_t(who[p])].fr.meas.body[measure::kNose];
+    const measure::Keypoint& nose = pf->fr[who[p]].meas.body[measure::kNose];
     wrists[2 * p] = wrists[2 * p + 1] = {nose.x, nose.y};
     vis[2 * p] = vis[2 * p + 1] = nose.conf;
   }
   for (int p = 0; p < np; ++p) {
-    measure::Measurements& m = st_[size_t(who[p])].fr.meas;
+    measure::Measurements& m = pf->fr[who[p]].meas;
     if (!m.face_found) continue;
     float fx = 0, fy = 0;
     for (int i = 0; i < measure::kFaceCount; ++i) fx += m.face[i].x, fy += m.face[i].y;
     const int owner = measure::wrist_owner({fx / measure::kFaceCount, fy / measure::kFaceCount}, wrists, vis, np, 1e9f, 0.f);
     if (owner != p) m.clear_face();
   }
-  // 6. stages 2-3: people too small or cut at the frame edge are followed but not fitted. Stage 2
-  // side by side on 2+ threads, stage 3 person after person (one tracker), in slot order.
+  // 6. the people for stages 2-3 (back()): those too small or cut at the frame edge are followed
+  // but not fitted
   int fit_slot[kMaxPeopleSlots], nfit = 0;
   for (int s = 0; s < S; ++s) {
     Slot& sl = st_[size_t(s)];
     if (!sl.active) continue;
     const float h = sl.box[3] - sl.box[1];
     int visible = 0;
-    for (int i = 0; i < kBodyCount; ++i) visible += sl.fr.meas.body[i].conf >= kMinLandmarkVis;
+    for (int i = 0; i < kBodyCount; ++i) visible += pf->fr[s].meas.body[i].conf >= kMinLandmarkVis;
     const bool edge = sl.box[0] <= 1 || sl.box[1] <= 1 || sl.box[2] >= width_ - 1 || sl.box[3] >= height_ - 1;
     if (h < popt_.min_person_px || (edge && !opt_.upper_body && 2 * visible < kBodyCount)) continue;
     fit_slot[nfit++] = s;
   }
-  Status st2[kMaxPeopleSlots];
-  auto fit_task = [&](int i) { st2[i] = slot_[size_t(fit_slot[i])]->fit(frame_index, &st_[size_t(fit_slot[i])].fr); };
-  if (parallel_ && nfit > 1) {
-    pool_->parallel_for(nfit, fit_task);
-  } else {
-    for (int i = 0; i < nfit; ++i) fit_task(i);
-  }
   for (int i = 0; i < nfit; ++i) {
-    MTC_TRY(st2[i]);
-    Slot& sl = st_[size_t(fit_slot[i])];
-    PersonFrame& pf = out[*n];
-    MTC_TRY(slot_[size_t(fit_slot[i])]->back(frame, sl.fr, &pf.r));
-    if (!pf.r.person) continue;
-    pf.person_id = sl.id;
-    for (int c = 0; c < 4; ++c) pf.box[c] = sl.box[c];
+    const int s = fit_slot[i];
+    Slot& sl = st_[size_t(s)];
+    pf->fr[s].restart = sl.restart;
+    sl.restart = 0;
+    pf->slot[i] = s;
+    pf->id[i] = sl.id;
+    for (int c = 0; c < 4; ++c) pf->box[i][c] = sl.box[c];
+  }
+  pf->nfit = nfit;
+  ++frames_;
+  return Status::Ok();
+}
+
+Status People::back(const ImageU8& frame, PeopleFront& pf, PersonFrame* out, int* n) {
+  *n = 0;
+  // stage 2 side by side (single-threaded tasks on the stage-3 pool), then stage 3 person after
+  // person (one shared tracker), in slot order
+  Status st2[kMaxPeopleSlots];
+  auto fit_task = [&](int i) { st2[i] = slot_[pf.slot[i]]->fit(pf.frame, &pf.fr[pf.slot[i]]); };
+  if (parallel_ && pf.nfit > 1) {
+    pool23_->parallel_for(pf.nfit, fit_task);
+  } else {
+    for (int i = 0; i < pf.nfit; ++i) fit_task(i);
+  }
+  for (int i = 0; i < pf.nfit; ++i) MTC_TRY(st2[i]);
+  for (int i = 0; i < pf.nfit; ++i) {
+    PersonFrame& o = out[*n];
+    MTC_TRY(slot_[pf.slot[i]]->back(frame, pf.fr[pf.slot[i]], &o.r));
+    if (!o.r.person) continue;
+    o.person_id = pf.id[i];
+    for (int c = 0; c < 4; ++c) o.box[c] = pf.box[i][c];
     ++*n;
   }
   std::sort(out, out + *n, [](const PersonFrame& a, const PersonFrame& b) { return a.person_id < b.person_id; });
-  ++frames_;
   return Status::Ok();
 }
 

@@ -19,15 +19,29 @@
 //   5. hands: a hand found from a person's wrist is kept only when its own wrist lies nearer to that
 //      person's wrists than to anyone else's (measure::wrist_owner); a face only when its mesh's
 //      centre lies nearer to that person's nose than to anyone else's.
-//   6. stages 2-3 per person, in slot order.
-// Output: one PersonFrame per fitted person, sorted by id. Threads: with a pool of 2+, stages 1
-// and 2 of the people run side by side (one person per task, each single-threaded; the detector
-// too runs single-threaded), and stage 3 runs person after person with the pool inside it (one
-// shared tracker). Each person's work reads only their own state and shared read-only weights,
-// results are gathered in slot order and no result depends on the thread count, so the output
-// is the same for any thread count. Frames and units are capture.h's (image px; camera frame, metres).
-// Memory: init() allocates max_people Captures (each with its own arenas, stage-2 and stage-3
-// buffers and a copy of the body model; the nets' weights are shared); process() allocates nothing.
+//   6. stages 2-3 per person, in slot order (back()).
+// Output: one PersonFrame per fitted person, sorted by id.
+// Pipelining: process() = front() (steps 1-5) then back() (stages 2-3 per person, in slot
+// order). front() of frame i+1 may run on one thread while back() of frame i runs on another
+// (capture/pipeline.h run_people). Stage 1 of frame i+1 needs only stage 1's own state (the
+// frontend's ROIs and filter), stage 2 only its own warm start and stage 3 its own I_i, Ψ_i⁺
+// (capture.h); here stage 1 is front()'s and stages 2-3 are back()'s, and a slot that now
+// follows someone else (a new detection, an id change) restarts them through
+// FrontResult::restart, which Capture::fit() and Capture::back() apply on their side. So the
+// pipelined order computes the same bytes as the sequential one. (Stage 2 is on the caller's
+// side, unlike one person's: with one person the front thread then does reading, detection and
+// stage 1, and the caller stages 2-3, whose loops the front thread helps with while it waits.)
+// Threads: with a front pool of 2+ threads, or one that takes guests, the people's stage 1 runs
+// side by side (one single-threaded task per person; the detector runs single-threaded), and so
+// does stage 2 on the stage-3 pool; stage 3 runs person after person with the stage-3 pool
+// inside it (one shared tracker). Each person's work reads only their own state and shared
+// read-only weights, results are gathered in slot order and no result depends on the thread
+// count, so the output is the same for any thread count. Frames and units are capture.h's
+// (image px; camera frame, metres).
+// Memory: init() makes max_people Captures, or with lazy_slots one, the others when a detection
+// needs them (each with its own arenas, stage-2 buffers and previous frame; the nets' weights,
+// the body model and stage 3's tracker are shared); otherwise front(), back() and process()
+// allocate nothing.
 #pragma once
 #include <memory>
 #include <vector>
@@ -50,7 +64,27 @@ struct PeopleOptions {
   float max_duplicate_iou = 0.5f;
   float max_duplicate_contained = 0.7f;  // or the smaller body box lying this much inside the other
   float min_person_px = 48;             // body box height below which a person is not fitted
+  // Periodic detections of one person followed alone, with nobody lost within
+  // identity.max_hidden_s, run the tiles on every tiles_every-th one and the whole frame only on
+  // the others; every other detection (first frame, after a loss, nobody or several people
+  // followed) runs the tiles.
+  int tiles_every = 2;
+  // false: init() makes all max_people slots (nothing is allocated afterwards); true: a slot is
+  // made when a detection needs one (the first at init()), so a run costs the memory of the
+  // most people followed at once, and a frame with a new person allocates (`mtc capture`).
+  bool lazy_slots = false;
   measure::IdentityOptions identity;
+};
+
+// Stages 1-2 of one frame for everyone followed (People::front), what People::back needs.
+struct PeopleFront {
+  int frame = 0;
+  int nfit = 0;                          // people for stage 3, in slot order
+  double ms_detect = 0, cpu_detect = 0;  // the person detector in this frame (wall, thread CPU)
+  int slot[kMaxPeopleSlots] = {};
+  int id[kMaxPeopleSlots] = {};
+  float box[kMaxPeopleSlots][4] = {};    // body boxes (image px), as PersonFrame::box
+  FrontResult fr[kMaxPeopleSlots];       // by slot
 };
 
 struct PersonFrame {
@@ -65,10 +99,27 @@ class People {
   People(const People&) = delete;
   People& operator=(const People&) = delete;
 
-  // Loads the nets once and plans every person's buffers for WIDTH x HEIGHT frames.
+  // Loads the nets once and plans every person's buffers for WIDTH x HEIGHT frames. One POOL for
+  // everything (process() one frame at a time), or a front pool POOL1 (the people's stage 1 side
+  // by side when it has 2+ threads or takes guests) and a stage-3 pool POOL23 (their stage 2 side
+  // by side, then stage 3), distinct, for front() and back() on two threads. Pools may be null
+  // and must outlive the People.
   Status init(const CaptureOptions& opt, const PeopleOptions& popt, int width, int height, ThreadPool* pool);
+  Status init(const CaptureOptions& opt, const PeopleOptions& popt, int width, int height, ThreadPool* pool1,
+              ThreadPool* pool23);
   // One RGB8 frame. OUT (capacity >= max_people) gets one entry per fitted person, by id; *N = count.
+  // = front() then back().
   Status process(const ImageU8& frame, int frame_index, PersonFrame* out, int* n);
+  // Steps 1-5 (detection, stage 1, identities, hands) of FRAME into PF. Every frame goes through
+  // front() and then back(), both in frame order; front() of the next frame may run beside
+  // back() of this one.
+  Status front(const ImageU8& frame, int frame_index, PeopleFront* pf);
+  // Stages 2 and 3 of the people PF holds (FRAME: the image PF came from), as process()'s OUT and
+  // *N; PF's stage-2 fields are filled in.
+  Status back(const ImageU8& frame, PeopleFront& pf, PersonFrame* out, int* n);
+  // front() and back() may run on two threads at once (distinct pools, as Capture::can_pipeline).
+  bool can_pipeline() const { return pool1_ != pool23_ || !pool1_; }
+  int max_people() const { return popt_.max_people; }
   // Detections not followed because every slot was taken (summed over the run).
   int64_t capped_detections() const { return capped_; }
   const measure::IdentityTracker& identities() const { return ids_; }
@@ -81,12 +132,15 @@ class People {
     int id = -1;     // identity of the person this slot follows (-1: not yet known)
     int age = 0;     // frames followed
     float box[4] = {};
+    int restart = 0;  // someone else since its last fitted frame: FrontResult::restart
     float prev_box[4] = {};  // box of the previous frame (valid from age 2)
-    FrontResult fr;
+    measure::Keypoint body[measure::kBodyCount] = {};  // body landmarks of the last frame measured
   };
   CaptureOptions opt_;
   PeopleOptions popt_;
-  std::vector<std::unique_ptr<Capture>> slot_;
+  Status add_slot_();  // the next slot's Capture (init_shared from slot 0)
+  std::unique_ptr<Capture> slot_[kMaxPeopleSlots];
+  int nslots_ = 0;  // slots made: max_people, or (lazy_slots) as many as were needed at once
   std::vector<Slot> st_;
   measure::IdentityTracker ids_;
   measure::PersonDetection dets_[measure::kMaxDetections];
@@ -94,10 +148,13 @@ class People {
   int obs_slot_[kMaxPeopleSlots] = {};
   int frames_ = 0;
   bool lost_ = false;  // a person was lost in the last frame: detect in this one
+  int64_t periodic_ = 0;      // periodic detections of one person followed alone so far
+  double last_loss_s_ = -1e30;  // when a person was last lost (s)
   int64_t capped_ = 0;
   int width_ = 0, height_ = 0;
-  ThreadPool* pool_ = nullptr;
-  bool parallel_ = false;  // stages 1-2 of several people side by side on pool_ (size >= 2)
+  ThreadPool *pool1_ = nullptr, *pool23_ = nullptr;
+  bool parallel_ = false;  // stages 1-2 of several people side by side on pool1_
+  std::unique_ptr<PeopleFront> own_;  // process()'s
 };
 
 }  // namespace capture
