@@ -408,7 +408,7 @@ TEST_CASE("C API: mtc_process_people fills caller-owned arrays; capacity caps; t
 
 TEST_SUITE("people") {
 
-TEST_CASE("mtc capture --max-people: 2 and the default write person_id files, a one-person option sets 1 and is refused beside 2, bad values exit 2 naming the option") {
+TEST_CASE("mtc capture --max-people: 2 writes person_id files, the default writes the one-person files, a one-person option is refused beside 2, bad values exit 2 naming the option") {
   const std::string model = mtc_test::model_path("body.mtcmodel");
   REQUIRE(!model.empty());
   char buf[4096];
@@ -430,21 +430,13 @@ TEST_CASE("mtc capture --max-people: 2 and the default write person_id files, a 
   CHECK(mtc_test::file_exists(dir + "/o/motion_0.bvh"));
   CHECK(mtc_test::file_exists(dir + "/o/motion_1.glb"));
   CHECK(slurp(dir + "/o/joints.csv").compare(0, 24, "frame,time,person_id,joi") == 0);
-  // the default follows up to 8 people: the same two fits without --max-people
+  // the default is one person: the one-person files, no person ids
   out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/d' --quiet --models '" + models + "' 2>&1", &rc);
   CHECK_MESSAGE(rc == 0, out);
-  CHECK_MESSAGE(out.find("2 person-frames fitted") != std::string::npos, out);
-  CHECK_MESSAGE(out.find("up to 8 people") != std::string::npos, out);
-  CHECK(mtc_test::file_exists(dir + "/d/motion_1.bvh"));
-  CHECK_FALSE(mtc_test::file_exists(dir + "/d/motion.bvh"));
-  // a one-person output option without --max-people: one person, the one-person files
-  out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/w' --quiet --frame world --models '" + models +
-                             "' 2>&1",
-                         &rc);
-  CHECK_MESSAGE(rc == 0, out);
-  CHECK(mtc_test::file_exists(dir + "/w/motion.bvh"));
-  CHECK(mtc_test::file_exists(dir + "/w/world.json"));
-  CHECK_FALSE(mtc_test::file_exists(dir + "/w/motion_0.bvh"));
+  CHECK(mtc_test::file_exists(dir + "/d/motion.bvh"));
+  CHECK(mtc_test::file_exists(dir + "/d/world.json"));
+  CHECK_FALSE(mtc_test::file_exists(dir + "/d/motion_0.bvh"));
+  CHECK(slurp(dir + "/d/joints.csv").find("person_id") == std::string::npos);
   // ... and with --max-people 2 it is refused, naming the option
   for (const char* opt : {"--vmc 127.0.0.1:39539", "--texture", "--frame world", "--skeleton unity"}) {
     out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/r' --max-people 2 " + opt + " 2>&1", &rc);

@@ -75,10 +75,10 @@ int usage(FILE* to = stderr) {
                "  --no-hands --no-face   skip those nets\n"
                "  --max-memory MB  [1] refuse frames whose estimated memory is over MB (default: 3/4 of RAM, less\n"
                "                   under ulimit -v or a cgroup limit); checked from the header\n"
-               "  --max-people N   up to N people per frame (1..8, default 8): person_id in params.jsonl and\n"
-               "                   joints.csv, motion_<id>.bvh/.glb per person, camera frame (docs/people.md);\n"
-               "                   1: the most prominent person with the one-person outputs below. The options\n"
-               "                   marked [1] are one-person outputs: given without --max-people they set 1\n"
+               "  --max-people N   up to N people per frame (1..8, default 1: the most prominent person, with\n"
+               "                   the one-person outputs below); N > 1: person_id in params.jsonl and joints.csv,\n"
+               "                   motion_<id>.bvh/.glb per person, camera frame (docs/people.md). The options\n"
+               "                   marked [1] are one-person outputs, refused beside N > 1\n"
                "  --quiet          no progress line\n"
                "  --frame F        [1] world (default): BVH/GLB/VMC on the floor, Y up, the person starting at the\n"
                "                   origin facing +Z (params.jsonl schema 0.2 adds the transform and foot\n"
@@ -203,7 +203,7 @@ int finish_run(const mtc::capture::RunStats& rs, const mtc::Status& close_status
   return rc;
 }
 
-// `--max-people N`, N > 1 (the default 8): capture::People and capture::PeopleOutputs (capture/pipeline.h
+// `--max-people N`, N > 1: capture::People and capture::PeopleOutputs (capture/pipeline.h
 // run_people). Pipelined on 2+ threads as the one-person path: reading, detection and the
 // people's stage 1 on the front thread with a pool of threads / 2 that takes guests (the caller
 // runs whole people's stage 1 tasks while it waits: coarse tasks, unlike the nets' layers),
@@ -319,7 +319,7 @@ int run(int argc, char** argv) {
   bool frame_world = true, vmc_bundled = true, plant = true, texture = false;
   std::string skeleton, rest, bvh_units, expressions, vmc;
   double max_memory_mb = 0;
-  int max_people = 0;  // 0: not given (8, or 1 with a one-person option)
+  int max_people = 0;  // 0: not given (1)
   const char* one_person_opt = nullptr;  // the first one-person option given ([1] in usage())
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -480,7 +480,9 @@ int run(int argc, char** argv) {
                  one_person_opt);
     return 2;
   }
-  if (max_people == 0) max_people = one_person_opt ? 1 : capture::PeopleOptions().max_people;
+  // One person unless asked for more: the several-people path fits no one at the frame edge (a
+  // close-up or a webcam's upper body) and writes camera-frame motion, so it is opt-in.
+  if (max_people == 0) max_people = 1;
   // Stop signals: the frame being fitted is finished and every file closed whole (above). Taken
   // from here on, so a signal during start-up leaves no half-made folder behind either.
   struct sigaction sa;
