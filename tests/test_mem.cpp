@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <string>
@@ -225,22 +226,26 @@ TEST_CASE("Rasterizer planned for the depth alone: the same z-buffer as a full p
 }
 
 namespace {
-// Peak RSS (bytes) of one child process running ARGS (wait4's ru_maxrss: that child alone);
-// -1 when it could not run or did not exit 0.
+// Peak RSS (bytes) of one process running ARGS; -1 when it could not run or did not exit 0.
+// A child forked from this test binary starts with the binary's resident pages counted in its
+// high-water mark (Linux keeps the larger of the pre-exec and post-exec peaks), and after other
+// test cases that is more than a capture's own peak. So a small python3 process (tools/deps.sh)
+// forks the run and reports wait4's ru_maxrss of that grandchild, whose pre-exec copy is python's.
 int64_t child_peak_rss(const std::vector<std::string>& args) {
-  std::vector<char*> argv;
-  for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-  argv.push_back(nullptr);
-  const pid_t pid = fork();
-  if (pid < 0) return -1;
-  if (pid == 0) {
-    execv(argv[0], argv.data());
-    _exit(127);
-  }
-  int status = 0;
-  struct rusage ru;
-  if (wait4(pid, &status, 0, &ru) != pid || !WIFEXITED(status) || WEXITSTATUS(status) != 0) return -1;
-  return int64_t(ru.ru_maxrss) * 1024;
+  std::string cmd =
+      "python3 -c 'import os, sys\n"
+      "pid = os.fork()\n"
+      "if pid == 0:\n"
+      "    fd = os.open(os.devnull, os.O_WRONLY); os.dup2(fd, 1); os.dup2(fd, 2)\n"
+      "    os.execv(sys.argv[1], sys.argv[1:])\n"
+      "_, st, ru = os.wait4(pid, 0)\n"
+      "print(ru.ru_maxrss if os.WIFEXITED(st) and os.WEXITSTATUS(st) == 0 else -1)'";
+  for (const std::string& a : args) cmd += " '" + a + "'";
+  int rc = -1;
+  const std::string out = mtc_test::run_sh(cmd + " 2>&1", &rc);
+  if (rc != 0) return -1;
+  const long long kb = std::atoll(out.c_str());
+  return kb > 0 ? int64_t(kb) * 1024 : -1;
 }
 std::string self_dir() {
   char buf[4096];
