@@ -14,26 +14,7 @@ const path = require('path');
 const tf = require('@tensorflow/tfjs');
 require('@tensorflow/tfjs-backend-wasm');
 
-function localModel(jsonPath) {
-  return {
-    load: async () => {
-      const model = JSON.parse(fs.readFileSync(jsonPath, 'utf8'));
-      const dir = path.dirname(jsonPath);
-      const weightSpecs = [];
-      const parts = [];
-      for (const group of model.weightsManifest) {
-        for (const spec of group.weights) weightSpecs.push(spec);
-        for (const file of group.paths) parts.push(fs.readFileSync(path.join(dir, file)));
-      }
-      const all = Buffer.concat(parts);
-      return {
-        modelTopology: model.modelTopology, format: model.format, generatedBy: model.generatedBy,
-        convertedBy: model.convertedBy, signature: model.signature, weightSpecs,
-        weightData: all.buffer.slice(all.byteOffset, all.byteOffset + all.byteLength),
-      };
-    },
-  };
-}
+const { localModel } = require('../reference/tfjs_local_model');
 
 // Binary PPM P6, maxval 255 -> {w, h, data}
 function readPpm(file) {

@@ -26,32 +26,7 @@ const FULL_MAX = 4096;
 const SAMPLES = 1024;
 const TOP_ROWS = 16;
 
-// IOHandler reading model.json and its weight shards from the local file system.
-function localModel(jsonPath) {
-  return {
-    load: async () => {
-      const model = JSON.parse(fs.readFileSync(jsonPath, 'utf8'));
-      const dir = path.dirname(jsonPath);
-      const weightSpecs = [];
-      const parts = [];
-      for (const group of model.weightsManifest) {
-        for (const spec of group.weights) weightSpecs.push(spec);
-        for (const file of group.paths) parts.push(fs.readFileSync(path.join(dir, file)));
-      }
-      const all = Buffer.concat(parts);
-      return {
-        modelTopology: model.modelTopology,
-        format: model.format,
-        generatedBy: model.generatedBy,
-        convertedBy: model.convertedBy,
-        signature: model.signature,
-        userDefinedMetadata: model.userDefinedMetadata,
-        weightSpecs,
-        weightData: all.buffer.slice(all.byteOffset, all.byteOffset + all.byteLength),
-      };
-    },
-  };
-}
+const { localModel } = require('./tfjs_local_model');
 
 const g9 = (v) => (Number.isFinite(v) ? Number(v.toPrecision(9)).toString() : String(v));
 
