@@ -5,6 +5,16 @@
 //  - run_sh(cmd, &rc): a shell command's output and exit code.
 //  - AllocCounter: counts calls to the global operator new while alive (tests/alloc_counter.cpp).
 #pragma once
+
+// MTC_TEST_ASAN: this build runs under AddressSanitizer (make test-san), whose shadow memory
+// makes peak-RSS and address-space measurements meaningless.
+#if defined(__SANITIZE_ADDRESS__)
+#define MTC_TEST_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define MTC_TEST_ASAN 1
+#endif
+#endif
 #include <cstdint>
 #include <string>
 

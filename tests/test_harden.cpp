@@ -43,14 +43,6 @@
 #include <doctest/doctest.h>
 #include "support.h"
 
-#if defined(__SANITIZE_ADDRESS__)
-#define MTC_TEST_ASAN 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define MTC_TEST_ASAN 1
-#endif
-#endif
-
 namespace {
 
 using namespace mtc;
