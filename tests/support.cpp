@@ -8,12 +8,34 @@
 #include <new>
 #include <sys/stat.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 namespace mtc_test {
 
 std::string repo_path(const std::string& rel) {
   const char* root = std::getenv("MTC_ROOT");
   return std::string(root && *root ? root : ".") + "/" + rel;
+}
+
+TmpDir::TmpDir() {
+  char tmpl[] = "/tmp/mtc_test_XXXXXX";
+  const char* p = mkdtemp(tmpl);
+  REQUIRE(p != nullptr);
+  path = p;
+}
+TmpDir::~TmpDir() { run_sh("rm -rf '" + path + "'"); }
+
+std::string bin_dir() {
+  char buf[4096];
+  const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
+  if (n <= 0) return repo_path("build");
+  const std::string s(buf, size_t(n));
+  return s.substr(0, s.rfind('/'));
+}
+std::string mtc_bin() {
+  const std::string p = bin_dir() + "/mtc";
+  if (!file_exists(p)) FAIL_CHECK(p << " is missing: `make test` builds it (TEST_PREREQS)");
+  return p;
 }
 
 bool file_exists(const std::string& path) {

@@ -4,6 +4,9 @@
 //    fails the current test with the name of the missing asset rather than skipping silently.
 //  - run_sh(cmd, &rc): a shell command's output and exit code.
 //  - AllocCounter: counts calls to the global operator new while alive (tests/alloc_counter.cpp).
+//  - TmpDir: a fresh /tmp/mtc_test_XXXXXX folder, removed with everything in it at scope exit.
+//  - bin_dir(), mtc_bin(): the folder of this test binary (build/ or build-san/) and the mtc
+//    binary beside it.
 #pragma once
 
 // MTC_TEST_ASAN: this build runs under AddressSanitizer (make test-san), whose shadow memory
@@ -29,6 +32,20 @@ bool file_exists(const std::string& path);
 // Runs CMD through /bin/sh; returns its stdout and stderr together. *RC (if given): the exit code,
 // 128 + the signal number when it was killed, -1 when it could not be started.
 std::string run_sh(const std::string& cmd, int* rc = nullptr);
+
+struct TmpDir {
+  TmpDir();  // fails the current test when the folder cannot be made
+  ~TmpDir();
+  TmpDir(const TmpDir&) = delete;
+  TmpDir& operator=(const TmpDir&) = delete;
+  std::string operator/(const std::string& name) const { return path + "/" + name; }
+  std::string path;
+};
+
+// The folder of the running test binary; the mtc binary `make test` builds beside it (a failed
+// check naming it when it is missing).
+std::string bin_dir();
+std::string mtc_bin();
 
 class AllocCounter {
  public:

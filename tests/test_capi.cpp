@@ -18,20 +18,9 @@
 #include "support.h"
 
 namespace {
+using mtc_test::TmpDir;
 
 using namespace mtc;
-
-struct TmpDir {
-  TmpDir() {
-    char tmpl[] = "/tmp/mtc_capi_XXXXXX";
-    const char* p = mkdtemp(tmpl);
-    REQUIRE(p != nullptr);
-    path = p;
-  }
-  ~TmpDir() { std::system(("rm -rf '" + path + "'").c_str()); }
-  std::string operator/(const std::string& n) const { return path + "/" + n; }
-  std::string path;
-};
 
 TEST_SUITE("capi") {
 

@@ -28,6 +28,9 @@
 #include "support.h"
 
 namespace {
+using mtc_test::bin_dir;
+using mtc_test::mtc_bin;
+using mtc_test::TmpDir;
 
 using namespace mtc;
 
@@ -44,31 +47,6 @@ bool exists(const std::string& p) {
   return ::stat(p.c_str(), &sb) == 0;
 }
 
-struct TmpDir {
-  TmpDir() {
-    char tmpl[] = "/tmp/mtc_capture_XXXXXX";
-    const char* p = mkdtemp(tmpl);
-    REQUIRE(p != nullptr);
-    path = p;
-  }
-  ~TmpDir() { std::system(("rm -rf '" + path + "'").c_str()); }
-  std::string operator/(const std::string& n) const { return path + "/" + n; }
-  std::string path;
-};
-
-// The mtc binary and the example sit beside this test binary (build/ or build-san/).
-std::string bin_dir() {
-  char buf[4096];
-  const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
-  if (n <= 0) return mtc_test::repo_path("build");
-  std::string s(buf, size_t(n));
-  return s.substr(0, s.rfind('/'));
-}
-std::string mtc_bin() {
-  const std::string p = bin_dir() + "/mtc";
-  if (!exists(p)) FAIL_CHECK(p << " is missing: `make test` builds it (TEST_PREREQS)");
-  return p;
-}
 std::string models_dir() {
   const std::string p = mtc_test::model_path("blazepose-full.mtcnet");
   mtc_test::model_path("blazepose-detector-holistic.mtcnet");

@@ -247,13 +247,6 @@ int64_t child_peak_rss(const std::vector<std::string>& args) {
   const long long kb = std::atoll(out.c_str());
   return kb > 0 ? int64_t(kb) * 1024 : -1;
 }
-std::string self_dir() {
-  char buf[4096];
-  const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
-  REQUIRE(n > 0);
-  const std::string s(buf, size_t(n));
-  return s.substr(0, s.rfind('/'));
-}
 }  // namespace
 
 #ifndef MTC_TEST_ASAN
@@ -276,7 +269,7 @@ TEST_CASE("estimate_run_memory: above the measured peak RSS of a 640x480 capture
   const std::string models = p.substr(0, p.rfind('/'));
   for (const bool track : {true, false}) {
     CAPTURE(track);
-    std::vector<std::string> args = {self_dir() + "/mtc", "capture", y4m, "-o", dir + "/o", "--quiet", "--models", models};
+    std::vector<std::string> args = {mtc_test::mtc_bin(), "capture", y4m, "-o", dir + "/o", "--quiet", "--models", models};
     if (!track) args.push_back("--no-track");
     const int64_t rss = child_peak_rss(args);
     REQUIRE(rss > 0);
