@@ -267,24 +267,7 @@ Status Outputs::write(const FrameResult& r, const ImageU8& frame) {
   p.time_known = opt_.fps > 0;
   p.time = opt_.fps > 0 ? r.frame / opt_.fps : 0;
   p.person = r.person;
-  p.width = cam.width;
-  p.height = cam.height;
-  p.fx = cam.fx, p.fy = cam.fy, p.cx = cam.cx, p.cy = cam.cy;
-  for (int j = 0; j < kJoints; ++j)
-    for (int a = 0; a < 3; ++a) theta_f_[3 * j + a] = float(r.theta[j][a]);
-  for (int k = 0; k < r.num_shape; ++k) phi_f_[k] = float(r.phi[k]);
-  for (int k = 0; k < r.num_expr; ++k) sigma_f_[k] = float(r.sigma[k]);
-  p.theta = theta_f_;
-  p.joint_count = kJoints;
-  p.phi = phi_f_;
-  p.phi_count = r.num_shape;
-  p.sigma = sigma_f_;
-  p.sigma_count = r.num_expr;
-  for (int a = 0; a < 3; ++a) p.t[a] = float(r.t[a]);
-  for (int k = 0; k < kParts; ++k) {
-    p.confidence[k] = r.confidence[k];
-    p.seen[k] = r.seen[k];
-  }
+  fill_frame_params(r, cam, theta_f_, phi_f_, sigma_f_, &p);
   WorldFrame W;
   FootSample fs;
   bool contact[kSolePoints] = {false, false, false, false};
@@ -357,6 +340,29 @@ Status Outputs::write_overlay(const FrameResult& r, const ImageU8& frame) {
     MTC_TRY(draw_person(&canvas_, &raster_, cap_->camera(), export_, posed_.data(), r, render::Rgb{90, 170, 255},
                         render::Rgb{255, 220, 60}, render::Rgb{255, 60, 60}));
   return write_overlay_frame(opt_.dir, r.frame, canvas_, &png_file_, &avi_, &enc_arena_, &path_buf_);
+}
+
+void fill_frame_params(const FrameResult& r, const PinholeCamera& cam, float* theta_f, float* phi_f, float* sigma_f,
+                       io::FrameParams* out) {
+  io::FrameParams& p = *out;
+  p.width = cam.width;
+  p.height = cam.height;
+  p.fx = cam.fx, p.fy = cam.fy, p.cx = cam.cx, p.cy = cam.cy;
+  for (int j = 0; j < kJoints; ++j)
+    for (int a = 0; a < 3; ++a) theta_f[3 * j + a] = float(r.theta[j][a]);
+  for (int k = 0; k < r.num_shape; ++k) phi_f[k] = float(r.phi[k]);
+  for (int k = 0; k < r.num_expr; ++k) sigma_f[k] = float(r.sigma[k]);
+  p.theta = theta_f;
+  p.joint_count = kJoints;
+  p.phi = phi_f;
+  p.phi_count = r.num_shape;
+  p.sigma = sigma_f;
+  p.sigma_count = r.num_expr;
+  for (int a = 0; a < 3; ++a) p.t[a] = float(r.t[a]);
+  for (int k = 0; k < kParts; ++k) {
+    p.confidence[k] = r.confidence[k];
+    p.seen[k] = r.seen[k];
+  }
 }
 
 Status write_posed_obj(const std::string& dir, const char* name, const ExportMesh& em, const io::SkinnedMeshDesc& mesh,

@@ -126,6 +126,11 @@ Status make_output_dirs(const std::string& dir);
 // allocation once the scratch buffers are sized.
 // The OBJ of a posed mesh at DIR + NAME: POSED is ExportMesh::pose's output (camera frame, m),
 // MESH the rest export; OBJ_POS (MESH's vertex count x 3) and PATH are the caller's scratch.
+// P's camera, Ψ (θ, φ, σ, t; as floats in THETA_F / PHI_F / SIGMA_F, the caller's scratch of
+// kJoints x 3, model::kMaxShape and model::kMaxExpr floats, which P then points to), part
+// confidences and seen flags, from R and CAM; the other fields are the caller's.
+void fill_frame_params(const FrameResult& r, const PinholeCamera& cam, float* theta_f, float* phi_f, float* sigma_f,
+                       io::FrameParams* p);
 Status write_posed_obj(const std::string& dir, const char* name, const ExportMesh& em, const io::SkinnedMeshDesc& mesh,
                        const double* posed, std::vector<float>* obj_pos, std::string* path);
 // R's mesh (POSED, as above) shaded in MESH_COLOUR over CANVAS (image px, through CAM), and R's

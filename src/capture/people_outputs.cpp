@@ -89,24 +89,7 @@ Status PeopleOutputs::write(int frame_index, const PersonFrame* people, int n, c
     p.time_known = time_known;
     p.time = time;
     p.person = true;
-    p.width = cam.width;
-    p.height = cam.height;
-    p.fx = cam.fx, p.fy = cam.fy, p.cx = cam.cx, p.cy = cam.cy;
-    for (int j = 0; j < kJoints; ++j)
-      for (int a = 0; a < 3; ++a) theta_f_[3 * j + a] = float(r.theta[j][a]);
-    for (int k = 0; k < r.num_shape; ++k) phi_f_[k] = float(r.phi[k]);
-    for (int k = 0; k < r.num_expr; ++k) sigma_f_[k] = float(r.sigma[k]);
-    p.theta = theta_f_;
-    p.joint_count = kJoints;
-    p.phi = phi_f_;
-    p.phi_count = r.num_shape;
-    p.sigma = sigma_f_;
-    p.sigma_count = r.num_expr;
-    for (int a = 0; a < 3; ++a) p.t[a] = float(r.t[a]);
-    for (int k = 0; k < kParts; ++k) {
-      p.confidence[k] = r.confidence[k];
-      p.seen[k] = r.seen[k];
-    }
+    fill_frame_params(r, cam, theta_f_, phi_f_, sigma_f_, &p);
     st = params_.write(p);
     if (!st.ok()) return Status::Errorf("frame %d: %s", frame_index, st.message().c_str());
     for (int j = 0; j < kJoints; ++j) {

@@ -67,7 +67,7 @@ class PeopleOutputs {
   std::vector<float> obj_pos_;
   std::vector<std::unique_ptr<Track>> tracks_;  // in order of first appearance
   std::vector<float> rest_rot_;
-  float theta_f_[kJoints * 3], xyz_f_[kJoints * 3], uv_f_[kJoints * 2], phi_f_[30], sigma_f_[200];
+  float theta_f_[kJoints * 3], xyz_f_[kJoints * 3], uv_f_[kJoints * 2], phi_f_[model::kMaxShape], sigma_f_[model::kMaxExpr];
   int ids_[kMaxPeopleSlots] = {};
   int64_t frames_ = 0;
   bool open_ = false, avi_open_ = false;
