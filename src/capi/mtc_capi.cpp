@@ -130,6 +130,20 @@ static bool start_pool(mtc_context* ctx, const mtc_config* cfg, const std::strin
   return true;
 }
 
+// The capture options a checked mtc_config asks for (both create functions).
+static mtc::capture::CaptureOptions capture_options(const mtc_config* cfg) {
+  mtc::capture::CaptureOptions o;
+  o.models_dir = cfg->models_dir ? cfg->models_dir : mtc::nn::default_models_dir();
+  o.body_net = cfg->body_net ? cfg->body_net : "full";
+  o.focal_px = cfg->focal_px;
+  o.upper_body = cfg->upper_body != 0;
+  o.hands = cfg->hands != 0;
+  o.face = cfg->face != 0;
+  o.video = cfg->video != 0;
+  o.track = cfg->track != 0;
+  return o;
+}
+
 static mtc_context* create_(const mtc_config* cfg, char* err, size_t err_size);
 static mtc_context* create_people_(const mtc_config* cfg, int max_people, char* err, size_t err_size);
 
@@ -155,15 +169,7 @@ static mtc_context* create_(const mtc_config* cfg, char* err, size_t err_size) {
   }
   ContextGuard guard{ctx};
   if (!start_pool(ctx, cfg, "mtc_create", err, err_size)) return nullptr;
-  mtc::capture::CaptureOptions o;
-  o.models_dir = cfg->models_dir ? cfg->models_dir : mtc::nn::default_models_dir();
-  o.body_net = cfg->body_net ? cfg->body_net : "full";
-  o.focal_px = cfg->focal_px;
-  o.upper_body = cfg->upper_body != 0;
-  o.hands = cfg->hands != 0;
-  o.face = cfg->face != 0;
-  o.video = cfg->video != 0;
-  o.track = cfg->track != 0;
+  const mtc::capture::CaptureOptions o = capture_options(cfg);
   mtc::Status st;
   try {
     st = ctx->cap.init(o, cfg->width, cfg->height, ctx->pool);
@@ -252,15 +258,7 @@ static mtc_context* create_people_(const mtc_config* cfg, int max_people, char* 
   }
   ContextGuard guard{ctx};
   if (!start_pool(ctx, cfg, "mtc_create_people", err, err_size)) return nullptr;
-  mtc::capture::CaptureOptions o;
-  o.models_dir = cfg->models_dir ? cfg->models_dir : mtc::nn::default_models_dir();
-  o.body_net = cfg->body_net ? cfg->body_net : "full";
-  o.focal_px = cfg->focal_px;
-  o.upper_body = cfg->upper_body != 0;
-  o.hands = cfg->hands != 0;
-  o.face = cfg->face != 0;
-  o.video = cfg->video != 0;
-  o.track = cfg->track != 0;
+  const mtc::capture::CaptureOptions o = capture_options(cfg);
   mtc::capture::PeopleOptions po;
   po.max_people = max_people;
   ctx->people.reset(new mtc::capture::People);
