@@ -135,6 +135,32 @@ struct Progress {
   }
 };
 
+// Frames the run will read: the source's count from the start frame, capped by --frames; -1
+// when the source does not know its length.
+int64_t expected_frames(const mtc::io::FrameSource& src, const mtc::io::FrameSourceOptions& so) {
+  int64_t expected = src.frame_count() >= 0 ? src.frame_count() - so.start : -1;
+  if (expected >= 0 && so.max_frames > 0 && expected > so.max_frames) expected = so.max_frames;
+  return expected;
+}
+
+// PROG started now, and the run options both capture paths give capture::run / run_people:
+// the pools, the stop flag and PROG's progress line.
+mtc::capture::RunOptions start_run(Progress* prog, bool quiet, int64_t expected, bool pipelined,
+                                   mtc::ThreadPool* pool1, mtc::ThreadPool* pool23) {
+  prog->quiet = quiet;
+  prog->expected = expected;
+  prog->t_start = prog->t_last = now_s();
+  prog->tty = isatty(2) != 0;
+  mtc::capture::RunOptions ro;
+  ro.pipelined = pipelined;
+  ro.pool1 = pool1;
+  ro.pool23 = pool23;
+  ro.stop = &g_stop;
+  ro.on_frame = &Progress::on_frame;
+  ro.ctx = prog;
+  return ro;
+}
+
 // The models folder when neither --models nor $MTC_MODELS names one: embedded: in a build with
 // the weights linked in (make EMBED=1); otherwise the first of ./models (the working folder),
 // BIN/models (next to the binary), BIN/../share/mtc/models (an installed tree) and BIN/../models
@@ -234,8 +260,7 @@ int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co
     std::fprintf(stderr, "mtc capture: %s\n", st.message().c_str());
     return 1;
   }
-  int64_t expected = src->frame_count() >= 0 ? src->frame_count() - so.start : -1;
-  if (expected >= 0 && so.max_frames > 0 && expected > so.max_frames) expected = so.max_frames;
+  const int64_t expected = expected_frames(*src, so);
   capture::OutputOptions oo;
   oo.dir = outdir;
   oo.obj = obj;
@@ -249,17 +274,7 @@ int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co
     return 1;
   }
   Progress prog;  // (the stop signals are run()'s, taken before the start-up)
-  prog.quiet = quiet;
-  prog.expected = expected;
-  prog.t_start = prog.t_last = now_s();
-  prog.tty = isatty(2) != 0;
-  capture::RunOptions ro;
-  ro.pipelined = pipelined;
-  ro.pool1 = &pool1;
-  ro.pool23 = &pool23;
-  ro.stop = &g_stop;
-  ro.on_frame = &Progress::on_frame;
-  ro.ctx = &prog;
+  const capture::RunOptions ro = start_run(&prog, quiet, expected, pipelined, &pool1, &pool23);
   capture::RunStats rs;
   capture::run_people(src, &people, &out, ro, &rs);
   if (prog.open) std::fprintf(stderr, "\n");
@@ -581,8 +596,7 @@ int run(int argc, char** argv) {
   }
   if (co.track && co.video && !cap.tracking() && !quiet)
     std::fprintf(stderr, "mtc capture: note: stage 3 tracking needs the body model (--model body); running stages 1-2\n");
-  int64_t expected = src->frame_count() >= 0 ? src->frame_count() - so.start : -1;
-  if (expected >= 0 && so.max_frames > 0 && expected > so.max_frames) expected = so.max_frames;
+  const int64_t expected = expected_frames(*src, so);
   capture::OutputOptions oo;
   oo.dir = outdir;
   oo.obj = obj;
@@ -607,17 +621,7 @@ int run(int argc, char** argv) {
   }
 
   Progress prog;
-  prog.quiet = quiet;
-  prog.expected = expected;
-  prog.t_start = prog.t_last = now_s();
-  prog.tty = isatty(2) != 0;
-  capture::RunOptions ro;
-  ro.pipelined = pipelined;
-  ro.pool1 = &pool1;
-  ro.pool23 = &pool23;
-  ro.stop = &g_stop;
-  ro.on_frame = &Progress::on_frame;
-  ro.ctx = &prog;
+  const capture::RunOptions ro = start_run(&prog, quiet, expected, pipelined, &pool1, &pool23);
   capture::RunStats rs;
   capture::run(src.get(), &cap, &out, ro, &rs);
   const double t_start = prog.t_start;
