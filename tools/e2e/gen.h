@@ -47,6 +47,14 @@ inline std::vector<ClipSpec> subset_clips() {
       {"c05", "heldout", "01_03.bvh", 1000, 8, 200, 15, 2.5, 640, 480, 0.9, 0, true, "indoor", "leuvenB.jpg", 2002},
       {"c06", "heldout", "01_03.bvh", 2000, 8, 270, 40, 7.5, 1280, 720, 1.6, 0, false, "sun", "aero3.jpg", 2003},
       {"c07", "heldout", "01_03.bvh", 3000, 8, 330, 5, 1.6, 640, 480, 0.8, 2, false, "indoor", "home.jpg", 2004},
+      // Six more held-out clips, so that each viewpoint and elevation bin of the held-out part has
+      // more than one clip: 2 back views, 2 sides, a frontal high elevation, one far (6 m).
+      {"c08", "heldout", "01_03.bvh", 400, 8, 160, 10, 3.0, 640, 480, 1.0, 0, false, "sun", "leuvenB.jpg", 2005},
+      {"c09", "heldout", "01_03.bvh", 1400, 8, 100, 25, 4.0, 640, 480, 1.2, 0, false, "indoor", "aero3.jpg", 2006},
+      {"c10", "heldout", "01_03.bvh", 2400, 8, 0, 50, 5.0, 640, 480, 1.4, 0, false, "sun", "home.jpg", 2007},
+      {"c11", "heldout", "01_03.bvh", 3400, 8, 230, 5, 6.0, 640, 480, 1.5, 0, false, "indoor", "leuvenB.jpg", 2008},
+      {"c12", "heldout", "01_03.bvh", 3800, 8, 300, 20, 2.2, 640, 480, 0.9, 0, false, "sun", "aero3.jpg", 2009},
+      {"c13", "heldout", "01_03.bvh", 4200, 8, 180, 30, 3.5, 640, 480, 1.1, 0, false, "indoor", "home.jpg", 2010},
   };
   return v;
 }
