@@ -23,6 +23,8 @@
 #include <cstring>
 #include <vector>
 
+#include "core/json.h"
+
 namespace mtc {
 namespace measure {
 
@@ -259,218 +261,72 @@ std::string to_json(const Measurements& m) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// reader: a small recursive-descent JSON parser (objects, arrays, numbers, strings, literals)
+// reader: the document parsed by core/json (strict, bounded), then checked field by field
 
 namespace {
-struct JVal {
-  enum Type { kNull, kBool, kNum, kStr, kArr, kObj } type = kNull;
-  double num = 0;
-  bool b = false;
-  std::string str;
-  std::vector<JVal> arr;
-  std::vector<std::pair<std::string, JVal>> obj;
-  const JVal* get(const char* key) const {
-    for (const auto& kv : obj)
-      if (kv.first == key) return &kv.second;
-    return nullptr;
-  }
-};
-
-struct Parser {
-  const char* p;
-  const char* end;
-  std::string err;
-  int depth = 0;
-  void ws() {
-    while (p < end && (*p == ' ' || *p == '\n' || *p == '\r' || *p == '\t')) ++p;
-  }
-  bool fail(const char* what) {
-    if (err.empty()) err = what;
-    return false;
-  }
-  bool value(JVal* v) {
-    ws();
-    if (p >= end) return fail("unexpected end of text");
-    if (++depth > 64) return fail("nesting deeper than 64");
-    bool ok = true;
-    if (*p == '{') {
-      v->type = JVal::kObj;
-      ++p;
-      ws();
-      if (p < end && *p == '}') {
-        ++p;
-      } else {
-        for (;;) {
-          ws();
-          JVal key;
-          if (p >= end || *p != '"' || !string(&key.str)) {
-            ok = fail("expected a string key");
-            break;
-          }
-          ws();
-          if (p >= end || *p != ':') {
-            ok = fail("expected ':'");
-            break;
-          }
-          ++p;
-          v->obj.emplace_back(key.str, JVal());
-          if (!value(&v->obj.back().second)) {
-            ok = false;
-            break;
-          }
-          ws();
-          if (p < end && *p == ',') {
-            ++p;
-            continue;
-          }
-          if (p < end && *p == '}') {
-            ++p;
-            break;
-          }
-          ok = fail("expected ',' or '}'");
-          break;
-        }
-      }
-    } else if (*p == '[') {
-      v->type = JVal::kArr;
-      ++p;
-      ws();
-      if (p < end && *p == ']') {
-        ++p;
-      } else {
-        for (;;) {
-          v->arr.emplace_back();
-          if (!value(&v->arr.back())) {
-            ok = false;
-            break;
-          }
-          ws();
-          if (p < end && *p == ',') {
-            ++p;
-            continue;
-          }
-          if (p < end && *p == ']') {
-            ++p;
-            break;
-          }
-          ok = fail("expected ',' or ']'");
-          break;
-        }
-      }
-    } else if (*p == '"') {
-      v->type = JVal::kStr;
-      ok = string(&v->str);
-    } else if (end - p >= 4 && !std::strncmp(p, "true", 4)) {
-      v->type = JVal::kBool;
-      v->b = true;
-      p += 4;
-    } else if (end - p >= 5 && !std::strncmp(p, "false", 5)) {
-      v->type = JVal::kBool;
-      p += 5;
-    } else if (end - p >= 4 && !std::strncmp(p, "null", 4)) {
-      p += 4;
-    } else {
-      char buf[64];
-      size_t n = 0;
-      while (p + n < end && n < sizeof buf - 1 && std::strchr("+-0123456789.eE", p[n])) ++n;
-      if (n == 0) {
-        ok = fail("unexpected character");
-      } else {
-        std::memcpy(buf, p, n);
-        buf[n] = 0;
-        char* e = nullptr;
-        v->type = JVal::kNum;
-        v->num = std::strtod(buf, &e);
-        if (e != buf + n) ok = fail("malformed number");
-        p += n;
-      }
-    }
-    --depth;
-    return ok;
-  }
-  bool string(std::string* s) {
-    ++p;  // opening quote
-    while (p < end && *p != '"') {
-      if (*p == '\\') {
-        ++p;
-        if (p >= end) break;
-      }
-      s->push_back(*p++);
-    }
-    if (p >= end) return fail("unterminated string");
-    ++p;
-    return true;
-  }
-};
-
 struct Reader {
-  const char* label;
   std::string err;
-  bool need(const JVal* v, JVal::Type t, const char* what) {
-    if (v && v->type == t) return true;
+  bool need(const Json* v, Json::Type t, const char* what) {
+    if (v && v->type() == t) return true;
     if (err.empty()) err = std::string("'") + what + "' missing or of the wrong type";
     return false;
   }
-  bool number(const JVal* o, const char* key, float* out) {
-    const JVal* v = o->get(key);
-    if (!need(v, JVal::kNum, key)) return false;
-    *out = float(v->num);
+  bool number(const Json* o, const char* key, float* out) {
+    const Json* v = o->find(key);
+    if (!need(v, Json::Type::Number, key)) return false;
+    *out = float(v->as_double());
     return true;
   }
-  bool flag(const JVal* o, const char* key, bool* out) {
-    const JVal* v = o->get(key);
-    if (!need(v, JVal::kBool, key)) return false;
-    *out = v->b;
+  bool flag(const Json* o, const char* key, bool* out) {
+    const Json* v = o->find(key);
+    if (!need(v, Json::Type::Bool, key)) return false;
+    *out = v->as_bool();
     return true;
   }
   // rows x 3 numbers
-  bool rows3(const JVal* o, const char* key, int rows, float* out) {
-    const JVal* v = o->get(key);
-    if (!need(v, JVal::kArr, key)) return false;
-    if (int(v->arr.size()) != rows) {
-      err = std::string("'") + key + "' has " + std::to_string(v->arr.size()) + " rows, expected " + std::to_string(rows);
+  bool rows3(const Json* o, const char* key, int rows, float* out) {
+    const Json* v = o->find(key);
+    if (!need(v, Json::Type::Array, key)) return false;
+    if (int(v->size()) != rows) {
+      err = std::string("'") + key + "' has " + std::to_string(v->size()) + " rows, expected " + std::to_string(rows);
       return false;
     }
     for (int i = 0; i < rows; ++i) {
-      const JVal& r = v->arr[i];
-      if (r.type != JVal::kArr || r.arr.size() != 3) {
+      const Json& r = (*v)[size_t(i)];
+      bool ok = r.is_array() && r.size() == 3;
+      for (size_t c = 0; ok && c < 3; ++c) ok = r[c].is_number();
+      if (!ok) {
         err = std::string("'") + key + "' row " + std::to_string(i) + " is not 3 numbers";
         return false;
       }
-      for (int c = 0; c < 3; ++c) {
-        if (r.arr[c].type != JVal::kNum) {
-          err = std::string("'") + key + "' row " + std::to_string(i) + " is not 3 numbers";
-          return false;
-        }
-        out[3 * i + c] = float(r.arr[c].num);
-      }
+      for (int c = 0; c < 3; ++c) out[3 * i + c] = float(r[size_t(c)].as_double());
     }
     return true;
   }
-  bool parts(const JVal* o, int n, const PartPair* list, Orientation* out) {
-    const JVal* v = o->get("parts");
-    if (!need(v, JVal::kArr, "parts")) return false;
-    if (int(v->arr.size()) != n) {
-      err = "'parts' has " + std::to_string(v->arr.size()) + " entries, expected " + std::to_string(n);
+  bool parts(const Json* o, int n, const PartPair* list, Orientation* out) {
+    const Json* v = o->find("parts");
+    if (!need(v, Json::Type::Array, "parts")) return false;
+    if (int(v->size()) != n) {
+      err = "'parts' has " + std::to_string(v->size()) + " entries, expected " + std::to_string(n);
       return false;
     }
     for (int i = 0; i < n; ++i) {
-      const JVal& e = v->arr[i];
-      const JVal* name = e.get("name");
-      if (!need(name, JVal::kStr, "parts.name")) return false;
-      if (name->str != list[i].name) {
-        err = "part " + std::to_string(i) + " is '" + name->str + "', expected '" + list[i].name + "'";
+      const Json& e = (*v)[size_t(i)];
+      const Json* name = e.find("name");
+      if (!need(name, Json::Type::String, "parts.name")) return false;
+      if (name->as_string() != list[i].name) {
+        err = "part " + std::to_string(i) + " is '" + name->as_string() + "', expected '" + list[i].name + "'";
         return false;
       }
-      float d[3];
-      const JVal* dir = e.get("dir");
-      if (!need(dir, JVal::kArr, "parts.dir") || dir->arr.size() != 3) {
+      const Json* dir = e.find("dir");
+      if (!need(dir, Json::Type::Array, "parts.dir") || dir->size() != 3) {
         if (err.empty()) err = "parts.dir is not 3 numbers";
         return false;
       }
+      float d[3];
       for (int c = 0; c < 3; ++c) {
-        if (!need(&dir->arr[c], JVal::kNum, "parts.dir")) return false;
-        d[c] = float(dir->arr[c].num);
+        if (!need(&(*dir)[size_t(c)], Json::Type::Number, "parts.dir")) return false;
+        d[c] = float((*dir)[size_t(c)].as_double());
       }
       out[i].x = d[0];
       out[i].y = d[1];
@@ -479,8 +335,8 @@ struct Reader {
     }
     return true;
   }
-  bool hand(const JVal* h, HandMeasurements* out) {
-    if (!need(h, JVal::kObj, "hand")) return false;
+  bool hand(const Json* h, HandMeasurements* out) {
+    if (!need(h, Json::Type::Object, "hand")) return false;
     if (!flag(h, "found", &out->found) || !number(h, "flag", &out->flag) || !number(h, "handedness", &out->handedness) ||
         !flag(h, "handedness_agrees", &out->handedness_agrees))
       return false;
@@ -498,18 +354,16 @@ struct Reader {
 
 Status from_json(const std::string& text, const char* label, Measurements* out) {
   out->clear();
-  Parser ps{text.data(), text.data() + text.size(), {}};
-  JVal root;
-  if (!ps.value(&root))
-    return Status::Errorf("%s: JSON parse error at byte %lld: %s", label, (long long)(ps.p - text.data()),
-                          ps.err.c_str());
-  Reader rd{label, {}};
+  Json root;
+  const Status parsed = Json::parse(text, label, &root);
+  if (!parsed.ok()) return parsed;
+  Reader rd;
   auto bad = [&]() { return Status::Errorf("%s: %s", label, rd.err.c_str()); };
-  if (!rd.need(&root, JVal::kObj, "top level")) return bad();
-  const JVal* schema = root.get("schema");
-  if (!rd.need(schema, JVal::kStr, "schema")) return bad();
-  if (schema->str != "mtc.measurements/1")
-    return Status::Errorf("%s: schema '%s', expected 'mtc.measurements/1'", label, schema->str.c_str());
+  if (!rd.need(&root, Json::Type::Object, "top level")) return bad();
+  const Json* schema = root.find("schema");
+  if (!rd.need(schema, Json::Type::String, "schema")) return bad();
+  if (schema->as_string() != "mtc.measurements/1")
+    return Status::Errorf("%s: schema '%s', expected 'mtc.measurements/1'", label, schema->as_string().c_str());
   float f = 0;
   if (!rd.number(&root, "frame", &f)) return bad();
   out->frame = int(f);
@@ -517,8 +371,8 @@ Status from_json(const std::string& text, const char* label, Measurements* out) 
   out->width = int(f);
   if (!rd.number(&root, "height", &f)) return bad();
   out->height = int(f);
-  const JVal* body = root.get("body");
-  if (!rd.need(body, JVal::kObj, "body")) return bad();
+  const Json* body = root.find("body");
+  if (!rd.need(body, Json::Type::Object, "body")) return bad();
   if (!rd.flag(body, "found", &out->body_found) || !rd.number(body, "flag", &out->body_flag)) return bad();
   if (out->body_found) {
     float kp[3 * kBodyKpCount], w[3 * kBodyKpCount];
@@ -533,11 +387,11 @@ Status from_json(const std::string& text, const char* label, Measurements* out) 
     out->foot[1].heel = out->body[kRightHeel];
     out->foot[1].toe = out->body[kRightFootIndex];
   }
-  const JVal* hands = root.get("hands");
-  if (!rd.need(hands, JVal::kObj, "hands")) return bad();
-  if (!rd.hand(hands->get("left"), &out->hand[0]) || !rd.hand(hands->get("right"), &out->hand[1])) return bad();
-  const JVal* face = root.get("face");
-  if (!rd.need(face, JVal::kObj, "face")) return bad();
+  const Json* hands = root.find("hands");
+  if (!rd.need(hands, Json::Type::Object, "hands")) return bad();
+  if (!rd.hand(hands->find("left"), &out->hand[0]) || !rd.hand(hands->find("right"), &out->hand[1])) return bad();
+  const Json* face = root.find("face");
+  if (!rd.need(face, Json::Type::Object, "face")) return bad();
   if (!rd.flag(face, "found", &out->face_found) || !rd.number(face, "flag", &out->face_flag)) return bad();
   if (out->face_found) {
     static_assert(kFaceCount == 468, "face mesh size");
