@@ -4,6 +4,9 @@
 # headless and renders it with the Workbench engine (flat studio light, shows ledges/specks
 # plainly) from the front, the three-quarter side and a torso close-up, the face and the left hand:
 #   build/body_renders/<pose>_{front,side,close,face,hand}.png
+# and, with ImageMagick's montage and the default poses, build/body_renders/model_renders.png: the
+# strip docs/model.md shows (arm raised, knee bent, the demo pose, left fist, an expression, the
+# sex axis at its female and male ends, torso close-ups).
 #   usage: tools/render_body_poses.sh [POSE.txt ...]    (needs build/mtc, models/body.mtcmodel, blender)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -68,3 +71,10 @@ for path in paths:
         scn.render.filepath = base + '_hand.png'
         bpy.ops.render.render(write_still=True)
 " 2>&1 | grep -E "^Saved|Error|error" | sed 's/^/  /' || true
+R=$OUT
+strip=("$R/arm_raised_close.png" "$R/knee_bent_close.png" "$R/body_pose_demo_close.png" "$R/fist_hand.png"
+       "$R/expression_face.png" "$R/sex_female_close.png" "$R/sex_male_close.png")
+if command -v montage >/dev/null && ls "${strip[@]}" >/dev/null 2>&1; then
+  montage "${strip[@]}" -tile 7x1 -geometry 200x267+1+0 -background white "$R/model_renders.png"
+  echo "render_body_poses.sh: wrote $R/model_renders.png (docs/model_renders.png)"
+fi
