@@ -138,6 +138,44 @@ TEST_CASE("share_buffers: nets run one at a time on one arena give the bytes the
   }
 }
 
+TEST_CASE("use_buffers: replicas taking turns on one borrowed set give the bytes they give alone") {
+  const std::string pb = mtc_test::model_path("blazepose-full.mtcnet");
+  const std::string ph = mtc_test::model_path("handlandmark-full.mtcnet");
+  REQUIRE(!pb.empty());
+  REQUIRE(!ph.empty());
+  nn::Net body, hand, a, b;
+  REQUIRE(nn::Net::load_file(pb, nullptr, &body).ok());
+  REQUIRE(nn::Net::load_file(ph, nullptr, &hand).ok());
+  REQUIRE(body.replicate(nullptr, &a).ok());
+  REQUIRE(body.replicate(nullptr, &b).ok());
+  REQUIRE(hand.arena_bytes() < body.arena_bytes());
+  CHECK(!b.use_buffers(hand.buffers()).ok());  // a set smaller than the body net's plan
+  CHECK(!b.use_buffers(nn::Net::Buffers()).ok());
+  fill_input(&body, 1);
+  REQUIRE(body.forward().ok());
+  const std::vector<float> want1 = outputs(body);
+  fill_input(&body, 2);
+  REQUIRE(body.forward().ok());
+  const std::vector<float> want2 = outputs(body);
+  uint64_t allocs = 0;
+  {
+    mtc_test::AllocCounter count;
+    REQUIRE(b.use_buffers(a.buffers()).ok());
+    allocs = count.count();
+  }
+  CHECK(allocs == 0);
+  CHECK(b.buffers().arena == a.buffers().arena);
+  for (int round = 0; round < 2; ++round) {
+    fill_input(&a, 1);
+    REQUIRE(a.forward().ok());
+    CHECK(outputs(a) == want1);
+    fill_input(&b, 2);
+    REQUIRE(b.forward().ok());
+    CHECK(outputs(b) == want2);
+    CHECK(outputs(a) != want1);  // one set: b's pass overwrote a's outputs
+  }
+}
+
 namespace {
 // A smooth RGB pattern (sum of sines) shifted by (DX, DY) px.
 ImageU8 pattern(int w, int h, double dx, double dy) {

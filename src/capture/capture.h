@@ -232,6 +232,10 @@ class Capture {
   const PinholeCamera& camera() const { return cam_; }
   const measure::Measurements& measurements() const { return front_.meas; }  // of the last process()
   const measure::Frontend& frontend() const { return fe_; }
+  // Stage 1's net buffers (measure::Frontend::buffers / use_buffers): the people of
+  // capture/people.h take turns on one set per concurrent task.
+  measure::Frontend::Buffers net_buffers() const { return fe_.buffers(); }
+  Status use_net_buffers(const measure::Frontend::Buffers& b) { return fe_.use_buffers(b); }
   // Stage 3 runs: body model, video input, CaptureOptions::track.
   bool tracking() const { return track_on_; }
   const std::string& model_name() const { return opt_.model; }

@@ -108,6 +108,9 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
   MTC_TRY(slot_[0]->init(opt_, width, height, parallel_ ? nullptr : pool1, pool23));
   slot_[0]->set_person_search(false);
   nslots_ = 1;
+  ntasks_ = parallel_ ? std::min(popt.max_people, pool1->size() + (pool1->guests_allowed() ? 1 : 0)) : 1;
+  for (auto& b : task_buf_) b = measure::Frontend::Buffers();
+  task_buf_[0] = slot_[0]->net_buffers();
   while (!popt.lazy_slots && nslots_ < popt.max_people) MTC_TRY(add_slot_());
   periodic_ = 0;
   last_loss_s_ = -1e30;
@@ -129,6 +132,7 @@ Status People::add_slot_() {
     return Status::Errorf("person slot %d: out of memory for another person's buffers", s);
   }
   slot_[s]->set_person_search(false);
+  if (s < ntasks_) task_buf_[s] = slot_[s]->net_buffers();
   nslots_ = s + 1;
   return Status::Ok();
 }
@@ -216,12 +220,21 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     }
     run[nrun++] = s;
   }
+  // task k measures the people k, k + T, ... on the k-th set of net buffers (the slots made so
+  // far are at least nrun >= T, so the sets exist)
   Status st1[kMaxPeopleSlots];
-  auto measure_task = [&](int i) { st1[i] = slot_[size_t(run[i])]->measure(frame, frame_index, &pf->fr[run[i]]); };
-  if (parallel_ && nrun > 1) {
-    pool1_->parallel_for(nrun, measure_task);
+  const int T = std::max(1, std::min(nrun, ntasks_));
+  auto measure_task = [&](int k) {
+    for (int i = k; i < nrun; i += T) {
+      Capture& c = *slot_[size_t(run[i])];
+      st1[i] = c.use_net_buffers(task_buf_[k]);
+      if (st1[i].ok()) st1[i] = c.measure(frame, frame_index, &pf->fr[run[i]]);
+    }
+  };
+  if (parallel_ && T > 1) {
+    pool1_->parallel_for(T, measure_task);
   } else {
-    for (int i = 0; i < nrun; ++i) measure_task(i);
+    measure_task(0);
   }
   for (int i = 0; i < nrun; ++i) {
     MTC_TRY(st1[i]);

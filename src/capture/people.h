@@ -32,16 +32,18 @@
 // side, unlike one person's: with one person the front thread then does reading, detection and
 // stage 1, and the caller stages 2-3, whose loops the front thread helps with while it waits.)
 // Threads: with a front pool of 2+ threads, or one that takes guests, the people's stage 1 runs
-// side by side (one single-threaded task per person; the detector runs single-threaded), and so
+// side by side (single-threaded tasks, one per concurrent thread, each measuring its share of
+// the people in slot order on its own set of net buffers; the detector runs single-threaded), and so
 // does stage 2 on the stage-3 pool; stage 3 runs person after person with the stage-3 pool
 // inside it (one shared tracker). Each person's work reads only their own state and shared
 // read-only weights, results are gathered in slot order and no result depends on the thread
 // count, so the output is the same for any thread count. Frames and units are capture.h's
 // (image px; camera frame, metres).
 // Memory: init() makes max_people Captures, or with lazy_slots one, the others when a detection
-// needs them (each with its own arenas, stage-2 buffers and previous frame; the nets' weights,
-// the body model and stage 3's tracker are shared); otherwise front(), back() and process()
-// allocate nothing.
+// needs them (each with its own stage-2 buffers and previous frame; the nets' weights, the body
+// model and stage 3's tracker are shared, and stage 1's nets run on one set of activation
+// buffers per concurrent task, borrowed by the person being measured); otherwise front(), back()
+// and process() allocate nothing.
 #pragma once
 #include <memory>
 #include <vector>
@@ -154,6 +156,11 @@ class People {
   int width_ = 0, height_ = 0;
   ThreadPool *pool1_ = nullptr, *pool23_ = nullptr;
   bool parallel_ = false;  // stages 1-2 of several people side by side on pool1_
+  // Stage 1's net buffers, one set per concurrent task (the first ntasks_ slots' own): task k
+  // runs the people k, k + T, k + 2T, ... of a frame on set k, so no two people run on one set
+  // at once and the other slots' own buffers are never touched (they take no memory).
+  int ntasks_ = 1;
+  measure::Frontend::Buffers task_buf_[kMaxPeopleSlots];
   std::unique_ptr<PeopleFront> own_;  // process()'s
 };
 

@@ -213,6 +213,25 @@ void Frontend::seed_body_roi(const RotatedRect& roi) {
 
 void Frontend::set_detect(bool on) { impl_->opt.detect = on; }
 
+Frontend::Buffers Frontend::buffers() const {
+  const Impl& m = *impl_;
+  Buffers b;
+  b.body = m.body.net.buffers();
+  for (int side = 0; side < 2; ++side)
+    if (m.opt.hands) b.hand[side] = m.hand[side].net.buffers();
+  if (m.opt.face) b.face = m.face.net.buffers();
+  return b;
+}
+
+Status Frontend::use_buffers(const Buffers& b) {
+  Impl& m = *impl_;
+  MTC_TRY(m.body.net.use_buffers(b.body));
+  for (int side = 0; side < 2; ++side)
+    if (m.opt.hands) MTC_TRY(m.hand[side].net.use_buffers(b.hand[side]));
+  if (m.opt.face) MTC_TRY(m.face.net.use_buffers(b.face));
+  return Status::Ok();
+}
+
 bool Frontend::tracking_body() const { return impl_->track_body; }
 RotatedRect Frontend::next_body_roi() const { return impl_->next_body; }
 

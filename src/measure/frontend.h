@@ -26,11 +26,9 @@
 #include "measure/detector.h"
 #include "measure/geometry.h"
 #include "measure/measurements.h"
+#include "nn/net.h"
 
 namespace mtc {
-namespace nn {
-class Net;
-}
 namespace measure {
 
 struct FrontendOptions {
@@ -143,6 +141,16 @@ class Frontend {
   // hands and face are searched afresh from the body.
   void seed_body_roi(const RotatedRect& roi);
   void set_detect(bool on);  // FrontendOptions::detect
+  // The activation buffers process() runs its body, hand and face nets on (nn::Net::Buffers),
+  // and a switch to another set: several people's Frontends (replicas of one, init_shared) take
+  // turns on one set per concurrent task instead of one set each (capture/people.h). use_buffers
+  // copies pointers (no allocation) and fails when a set is smaller than a net's plan; the person
+  // detector and MoveNet keep their own. Outputs are unchanged byte for byte.
+  struct Buffers {
+    nn::Net::Buffers body, hand[2], face;
+  };
+  Buffers buffers() const;
+  Status use_buffers(const Buffers& b);
   // Whether process() will start from a tracked body ROI, and that ROI (image px).
   bool tracking_body() const;
   RotatedRect next_body_roi() const;

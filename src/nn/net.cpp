@@ -284,6 +284,7 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
   n.scratch_ = alloc_buffer(scratch_floats);
   if (!n.scratch_) return bad("out of memory for " + std::to_string(scratch_floats * 4) + " bytes of weight scratch");
   n.scratch_floats_ = scratch_floats;
+  n.scratch_cap_floats_ = scratch_floats;
   n.weight_bytes_ = weight_floats * sizeof(float) + weight_halves * sizeof(uint16_t);
   std::vector<float> tmp, packed;
   auto to_float = [&](const TensorView* tv, float* dst) {
@@ -380,6 +381,7 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
   n.arena_ = alloc_buffer(arena_floats);
   if (!n.arena_) return bad("out of memory for an arena of " + std::to_string(arena_floats * 4) + " bytes");
   n.arena_bytes_ = arena_floats * sizeof(float);
+  n.arena_cap_floats_ = arena_floats;
   n.unplanned_bytes_ = size_t(unplanned) * sizeof(float);
   for (const GraphIo& io : g.inputs) n.inputs_.push_back(io.value);
   for (const GraphIo& io : g.outputs) n.outputs_.push_back(io.value);
@@ -405,7 +407,9 @@ Status Net::replicate(ThreadPool* pool, Net* out) const {
   if (!n.scratch_)
     return Status::Error(label_ + ": out of memory for " + std::to_string(scratch_floats_ * 4) + " bytes of weight scratch");
   n.scratch_floats_ = scratch_floats_;
+  n.scratch_cap_floats_ = scratch_floats_;
   n.arena_bytes_ = arena_bytes_;
+  n.arena_cap_floats_ = arena_bytes_ / sizeof(float);
   n.unplanned_bytes_ = unplanned_bytes_;
   n.weight_bytes_ = weight_bytes_;
   n.pool_ = pool;
@@ -428,7 +432,31 @@ Status Net::share_buffers(Net* const* nets, int count) {
   for (int i = 0; i < count; ++i) {
     nets[i]->arena_ = a;
     nets[i]->scratch_ = w;
+    nets[i]->arena_cap_floats_ = arena;
+    nets[i]->scratch_cap_floats_ = scratch;
   }
+  return Status::Ok();
+}
+
+Net::Buffers Net::buffers() const {
+  Buffers b;
+  b.arena = arena_;
+  b.scratch = scratch_;
+  b.arena_floats = arena_cap_floats_;
+  b.scratch_floats = scratch_cap_floats_;
+  return b;
+}
+
+Status Net::use_buffers(const Buffers& b) {
+  if (!arena_) return Status::Error("use_buffers() on a net that was not loaded");
+  if (!b.arena || b.arena_floats < arena_bytes_ / sizeof(float) || (scratch_floats_ && !b.scratch) ||
+      b.scratch_floats < scratch_floats_)
+    return Status::Errorf("%s: use_buffers: a set of %zu + %zu floats, the net needs %zu + %zu", label_.c_str(),
+                          b.arena_floats, b.scratch_floats, arena_bytes_ / sizeof(float), scratch_floats_);
+  arena_ = b.arena;
+  scratch_ = b.scratch;
+  arena_cap_floats_ = b.arena_floats;
+  scratch_cap_floats_ = b.scratch_floats;
   return Status::Ok();
 }
 

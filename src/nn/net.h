@@ -71,6 +71,19 @@ class Net {
   // writes a net's input, runs it and reads its outputs before running another). Outputs are
   // unchanged byte for byte. A later replicate() of one of them gets its own buffers again.
   static Status share_buffers(Net* const* nets, int count);
+  // The activation arena and weight scratch forward() runs on, with their sizes in floats (one
+  // net's own, or one shared by several): a set a caller keeps to lend to other nets.
+  struct Buffers {
+    std::shared_ptr<float> arena, scratch;
+    size_t arena_floats = 0, scratch_floats = 0;
+  };
+  Buffers buffers() const;
+  // Runs on B from now on (no allocation: shared pointers are copied), in place of the buffers
+  // it had: for nets that take turns on one set (a person's nets borrowing the set of the task
+  // that runs them, capture/people.h). Fails when B is smaller than this net's plan. The caller
+  // makes sure no two nets run forward() on one set at once; outputs are unchanged byte for byte
+  // (no op reads a value before writing it).
+  Status use_buffers(const Buffers& b);
 
   int input_count() const { return int(inputs_.size()); }
   const std::vector<int>& input_shape(int i) const;
@@ -125,6 +138,7 @@ class Net {
   std::shared_ptr<const uint16_t> weights16_;  // packed f16 weights (replicate shares them)
   std::shared_ptr<float> scratch_;  // one op's weights widened (own, or shared as arena_)
   size_t scratch_floats_ = 0;
+  size_t arena_cap_floats_ = 0, scratch_cap_floats_ = 0;  // sizes of the buffers arena_ and scratch_ point to
   size_t arena_bytes_ = 0, unplanned_bytes_ = 0, weight_bytes_ = 0;
   ThreadPool* pool_ = nullptr;
   std::vector<char> output_dropped_;  // per output; empty = none dropped
