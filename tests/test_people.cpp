@@ -494,3 +494,52 @@ TEST_CASE("mtc capture --max-people 3: pipelined on 2 threads (share, split) wri
 }
 
 }  // TEST_SUITE
+
+TEST_SUITE("people") {
+
+// The several-people path on one-person footage finds the person whenever the one-person path
+// does: franck.mp4 at its own 360x288 is a head-and-shoulders close-up cut by the frame's bottom
+// edge, which MoveNet scores under its threshold (the BlazePose detector's best detection is added)
+// and whose visible landmarks (the face) span under min_person_px (the person's height is that of
+// all 33 landmarks; a close-up with the face and a shoulder in view is fitted at the edge).
+TEST_CASE("mtc capture --max-people 8 on a one-person close-up (franck.mp4 360x288): every frame --max-people 1 fits") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  const std::string mp4 = mtc_test::asset_path("franck.mp4");
+  REQUIRE(!mp4.empty());
+  char buf[4096];
+  const ssize_t len = readlink("/proc/self/exe", buf, sizeof buf - 1);
+  REQUIRE(len > 0);
+  const std::string exe(buf, size_t(len));
+  const std::string mtc = exe.substr(0, exe.rfind('/')) + "/mtc";
+  REQUIRE_MESSAGE(mtc_test::file_exists(mtc), mtc << " is missing: `make test` builds it");
+  char tmpl[] = "/tmp/mtc_people_one_XXXXXX";
+  REQUIRE(mkdtemp(tmpl) != nullptr);
+  const std::string dir = tmpl, models = model.substr(0, model.rfind('/')), y4m = dir + "/f.y4m";
+  int rc = -1;
+  std::string out = mtc_test::run_sh("ffmpeg -loglevel error -nostdin -y -i '" + mp4 +
+                                         "' -frames:v 12 -f yuv4mpegpipe -pix_fmt yuv420p '" + y4m + "' 2>&1",
+                                     &rc);
+  REQUIRE_MESSAGE(rc == 0, "ffmpeg failed (tools/deps.sh installs it): " << out);
+  auto count = [](const std::string& text, const std::string& what) {
+    int n = 0;
+    for (size_t p = text.find(what); p != std::string::npos; p = text.find(what, p + 1)) ++n;
+    return n;
+  };
+  for (const char* mode : {"", " --upper-body"}) {
+    const std::string common = " --quiet --no-track --no-hands --models '" + models + "'" + mode + " 2>&1";
+    out = mtc_test::run_sh(mtc + " capture '" + y4m + "' -o '" + dir + "/one' --max-people 1" + common, &rc);
+    REQUIRE_MESSAGE(rc == 0, out);
+    const std::string one = slurp(dir + "/one/params.jsonl");
+    out = mtc_test::run_sh(mtc + " capture '" + y4m + "' -o '" + dir + "/eight' --max-people 8" + common, &rc);
+    REQUIRE_MESSAGE(rc == 0, out);
+    const std::string eight = slurp(dir + "/eight/params.jsonl");
+    CHECK_MESSAGE(count(one, "\"person\":true") == 12, mode);
+    // one person in every frame: person 0 on each of the 12 frames, nobody else
+    CHECK_MESSAGE(count(eight, "\"person_id\":0,") == 12, mode);
+    CHECK_MESSAGE(count(eight, "\"people\":[0]") == 12, mode);
+  }
+  mtc_test::run_sh("rm -rf '" + dir + "'");
+}
+
+}  // TEST_SUITE

@@ -215,6 +215,10 @@ class Capture {
                              int capacity, int* n) {
     return fe_.detect_people_tiled(frame, min_score, tile_rows, out, capacity, n);
   }
+  // The person the one-person path starts from (measure::Frontend::detect_best); changes no state.
+  Status detect_best(const ImageU8& frame, measure::PersonDetection* out, bool* found) {
+    return fe_.detect_best(frame, out, found);
+  }
   // Stage 3 and the posed joints of the frame FR came from (FRAME: the same image).
   Status back(const ImageU8& frame, const FrontResult& fr, FrameResult* out);
   // Stages 2-3 only, on measurements FF given in the stage-2 layout (fit/source.h) instead of

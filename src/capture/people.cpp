@@ -172,6 +172,16 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     const double c0 = thread_cpu_ms();
     MTC_TRY(slot_[0]->detect_people_tiled(frame, popt_.min_detection, tiles ? popt_.detect_tile_rows : 0, dets_, measure::kMaxDetections, &nd)
                 .prepend("frame " + std::to_string(frame_index)));
+    // movenet: the person the one-person path would start from (the BlazePose detector's best
+    // whole-frame detection at its own threshold) comes after MoveNet's people, so that a person
+    // --max-people 1 finds is found here too (MoveNet scores a head-and-shoulders close-up under
+    // 0.2: 0.10-0.13 on franck.mp4); when MoveNet has found them, same_face() below drops it
+    if (popt_.with_best_detection && popt_.detector == "movenet") {
+      measure::PersonDetection best;
+      bool found = false;
+      MTC_TRY(slot_[0]->detect_best(frame, &best, &found).prepend("frame " + std::to_string(frame_index)));
+      if (found && nd < measure::kMaxDetections) dets_[nd++] = best;
+    }
     pf->ms_detect = ms_since(t0);
     pf->cpu_detect = thread_cpu_ms() - c0;
     for (int d = 0; d < nd; ++d) {
@@ -330,11 +340,25 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   for (int s = 0; s < S; ++s) {
     Slot& sl = st_[size_t(s)];
     if (!sl.active) continue;
-    const float h = sl.box[3] - sl.box[1];
+    const measure::Keypoint* body = pf->fr[s].meas.body;
+    // the person's height: the extent of all 33 landmarks, seen or not (the net places the unseen
+    // ones too): a close-up whose visible landmarks are the face alone is not a small person
+    float y0 = 1e30f, y1 = -1e30f;
     int visible = 0;
-    for (int i = 0; i < kBodyCount; ++i) visible += pf->fr[s].meas.body[i].conf >= kMinLandmarkVis;
+    for (int i = 0; i < kBodyCount; ++i) {
+      y0 = std::min(y0, body[i].y), y1 = std::max(y1, body[i].y);
+      visible += body[i].conf >= kMinLandmarkVis;
+    }
+    const float h = y1 - y0;
     const bool edge = sl.box[0] <= 1 || sl.box[1] <= 1 || sl.box[2] >= width_ - 1 || sl.box[3] >= height_ - 1;
-    if (h < popt_.min_person_px || (edge && !opt_.upper_body && 2 * visible < kBodyCount)) continue;
+    // cut by the frame edge, but with the face (nose, both eyes) and a shoulder in view: a
+    // close-up, which the one-person path fits; fitted, as with --upper-body
+    const bool head_and_shoulders =
+        body[measure::kNose].conf >= kMinLandmarkVis && body[measure::kLeftEye].conf >= kMinLandmarkVis &&
+        body[measure::kRightEye].conf >= kMinLandmarkVis &&
+        (body[measure::kLeftShoulder].conf >= kMinLandmarkVis || body[measure::kRightShoulder].conf >= kMinLandmarkVis);
+    if (h < popt_.min_person_px || (edge && !opt_.upper_body && !head_and_shoulders && 2 * visible < kBodyCount))
+      continue;
     fit_slot[nfit++] = s;
   }
   for (int i = 0; i < nfit; ++i) {

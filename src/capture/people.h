@@ -61,6 +61,10 @@ struct PeopleOptions {
   float min_detection = measure::kMinPeopleDetection;
   int detect_tile_rows = 2;             // detector tiles besides the whole frame (Frontend::detect_people_tiled)
   std::string detector = "movenet";     // measure::FrontendOptions::people_detector: blazepose, movenet, both
+  // detector "movenet": every detection also runs the BlazePose person detector on the whole
+  // frame and puts its best detection at the one-person threshold first (Capture::detect_best:
+  // the person --max-people 1 would follow), so that nobody the one-person path finds is missed
+  bool with_best_detection = true;
   float max_duplicate_iou = 0.5f;
   float max_duplicate_contained = 0.7f;  // or the smaller body box lying this much inside the other
   float min_person_px = 48;             // body box height below which a person is not fitted

@@ -467,6 +467,18 @@ Status Frontend::detect_people_tiled(const ImageU8& img, float min_score, int ti
   return Status::Ok();
 }
 
+Status Frontend::detect_best(const ImageU8& img, PersonDetection* out, bool* found) {
+  *found = false;
+  if (img.channels() != 3 || img.empty())
+    return Status::Errorf("detect_best: expected an RGB8 image, got %dx%dx%d", img.width(), img.height(),
+                          img.channels());
+  int count = 0;
+  MTC_TRY(detect_all(*impl_, img, letterbox_affine(img.width(), img.height(), 224, 224), impl_->opt.min_detection, out,
+                     1, &count));
+  *found = count == 1;
+  return Status::Ok();
+}
+
 Status Frontend::process(const ImageU8& img, int frame_index, Measurements* out, double time_s) {
   Impl& m = *impl_;
   const double t0 = now_ms();

@@ -138,6 +138,10 @@ class Frontend {
   // TILE_ROWS unused); "both": MoveNet's and the person detector's, merged as above.
   Status detect_people_tiled(const ImageU8& frame, float min_score, int tile_rows, PersonDetection* out, int capacity,
                              int* n);
+  // The person process() starts from when it has no body ROI: the person detector on the whole
+  // frame (letterboxed to 224 px) at FrontendOptions::min_detection, its most confident
+  // detection after weighted NMS; *FOUND false when none. Changes no tracking state. No allocation.
+  Status detect_best(const ImageU8& frame, PersonDetection* out, bool* found);
   // The next process() starts its body from ROI as if it had been tracked from the previous
   // frame (a detection assigned to this Frontend's person), with the ROI smoothing restarted;
   // hands and face are searched afresh from the body.
