@@ -95,16 +95,19 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
   const size_t frame_px = size_t(max_width) * size_t(max_height);
   const size_t np = max_pixels > 0 ? std::min(frame_px, size_t(max_pixels)) : frame_px;
   max_px_ = np;
+  // The per-pixel planes on pages of their own (core/zero_pages.h): resident only as far as the
+  // largest ROI of the run writes them.
+  bool mapped = true;
   for (Frame& f : fr_) {
-    f.full.assign(np, 0.f);
-    f.level.assign(np, 0.f);
-    f.tmp.assign(np, 0.f);
-    f.R.assign(np * 5 + 8, 0.f);  // + 8: the AVX2 update_matrices reads 8 floats at a pixel's 5
+    mapped &= f.full.allocate(np);
+    mapped &= f.level.allocate(np);
+    mapped &= f.tmp.allocate(np);
+    mapped &= f.R.allocate(np * 5 + 8);  // + 8: the AVX2 update_matrices reads 8 floats at a pixel's 5
   }
-  flow_a_.assign(np * 2, 0.f);
-  flow_b_.assign(np * 2, 0.f);
-  flow_c_.assign(np * 2, 0.f);
-  flow_d_.assign(np * 2, 0.f);
+  mapped &= flow_a_.allocate(np * 2);
+  mapped &= flow_b_.allocate(np * 2);
+  mapped &= flow_c_.allocate(np * 2);
+  mapped &= flow_d_.allocate(np * 2);
   // Largest pyramid smoothing kernel any planned size can need (levels stop at 32 px a side).
   int max_ksize = 3;
   {
@@ -128,7 +131,7 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
         su.span.assign(size_t(max_height) * kMaxSpans * 2, 0);
       }
     }
-    mask_.assign(np, 0);
+    mapped &= mask_.allocate(np);
     for (auto& ds : dil_)
       for (Support& su : ds) {
         su.count.assign(size_t(max_height), 0);
@@ -142,6 +145,7 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
   scratch_.assign(scratch_per_slot_ * kSlots, 0.f);
   ring_per_slot_ = size_t(2 * m + 2) * 5 * max_width;
   ring_.assign(ring_per_slot_ * kSlots, 0.f);
+  if (!mapped) return Status::Errorf("farneback: out of memory planning %zu px", np);
 
   // Applicability g(x) = exp(-x^2 / (2 sigma^2)), normalised to sum 1 (Sec. 2 of the paper).
   double sigma = p_.poly_sigma > 1e-7 ? p_.poly_sigma : n * 0.3;

@@ -38,7 +38,9 @@
 // max_pixels pixels (0: max_width * max_height): per-pixel planes (frames, expansions, flows,
 // mask) for max_pixels, per-row and per-column buffers for max_height and max_width (a caller
 // whose ROI area is bounded, e.g. by a resolution switch, plans for that area); compute()
-// allocates nothing and refuses a larger ROI.
+// allocates nothing and refuses a larger ROI. The per-pixel planes are core/zero_pages.h
+// buffers laid out for the ROI (stride = ROI width), so only the pages of the largest ROI a run
+// computes become resident, not the whole plan.
 // The matrices G, h of an iteration live in a ring of 2 m + 2 rows per task (m = winsize / 2):
 // row r of them depends only on row r of the flow, and row y of the new flow on rows y - m ..
 // y + m of them, so each is made just before the first flow row that reads it. A row of them is
@@ -58,6 +60,7 @@
 #include "core/cpu.h"
 #include "core/image.h"
 #include "core/status.h"
+#include "core/zero_pages.h"
 #include "core/thread_pool.h"
 
 namespace mtc {
@@ -106,10 +109,10 @@ class Farneback {
 
  private:
   struct Frame {
-    std::vector<float> full;     // ROI-sized grey float image
-    std::vector<float> level;    // resampled level image
-    std::vector<float> tmp;      // separable blur intermediate (full size)
-    std::vector<float> R;        // 5 coefficients per pixel: rx, ry, rxx, ryy, rxy (build_level's
+    ZeroPages<float> full;       // ROI-sized grey float image
+    ZeroPages<float> level;      // resampled level image
+    ZeroPages<float> tmp;        // separable blur intermediate (full size)
+    ZeroPages<float> R;          // 5 coefficients per pixel: rx, ry, rxx, ryy, rxy (build_level's
                                  // scratch for the full-resolution blur before that)
   };
   // Rows of pixel spans [x0, x1), sorted and disjoint (gaps under kSpanGap merged): the part of
@@ -153,8 +156,8 @@ class Farneback {
   Frame fr_[2];
   std::vector<float> ring_;       // per slot: 2 m + 2 rows of M (5 planes of w), row y at y % (2 m + 2)
   size_t ring_per_slot_ = 0;
-  std::vector<float> flow_a_, flow_b_;  // 2 per pixel, current and previous level (forward)
-  std::vector<float> flow_c_, flow_d_;  // the same for the backward direction of compute_pair
+  ZeroPages<float> flow_a_, flow_b_;  // 2 per pixel, current and previous level (forward)
+  ZeroPages<float> flow_c_, flow_d_;  // the same for the backward direction of compute_pair
   std::vector<float> scratch_;    // per slot row buffers
   size_t scratch_per_slot_ = 0;
   // Polynomial expansion kernels g, x g, x^2 g (index k + poly_n) and inverse-moment entries.
@@ -168,7 +171,7 @@ class Farneback {
   std::vector<float> flow_w_;
   // Sparse evaluation: per direction, sup_[d][j] = the pixels needed after the last j iterations.
   std::vector<Support> sup_[2];
-  std::vector<uint8_t> mask_;  // footprints of the sampled pixels (max_px_)
+  ZeroPages<uint8_t> mask_;    // footprints of the sampled pixels (max_px_)
   Support dil_[kSlots][2];     // dilate_support's unions of row ranges (two buffers per slot)
 };
 

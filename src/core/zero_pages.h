@@ -1,0 +1,67 @@
+// core/zero_pages.h — a fixed-size array of zero-filled T on anonymous pages of its own (mmap).
+// The kernel maps a page only when it is first written, so a buffer planned at start-up for the
+// largest case (for example a frame-sized plane of which a run uses only the person's region)
+// adds to the resident set only the pages a run writes; reading an unwritten element gives 0 (T's
+// all-zero bit pattern: integers 0, floats +0). No allocation after allocate(); movable, not
+// copyable.
+#pragma once
+#include <sys/mman.h>
+
+#include <cstddef>
+#include <cstdint>
+#include <type_traits>
+#include <utility>
+
+namespace mtc {
+
+template <class T>
+class ZeroPages {
+  static_assert(std::is_trivially_copyable<T>::value, "ZeroPages holds plain values");
+
+ public:
+  ZeroPages() = default;
+  ~ZeroPages() { release(); }
+  ZeroPages(const ZeroPages&) = delete;
+  ZeroPages& operator=(const ZeroPages&) = delete;
+  ZeroPages(ZeroPages&& o) noexcept : p_(o.p_), n_(o.n_) { o.p_ = nullptr, o.n_ = 0; }
+  ZeroPages& operator=(ZeroPages&& o) noexcept {
+    if (this != &o) {
+      release();
+      p_ = o.p_, n_ = o.n_;
+      o.p_ = nullptr, o.n_ = 0;
+    }
+    return *this;
+  }
+
+  // N zero elements (N = 0: empty); false when the pages cannot be mapped (then empty).
+  bool allocate(size_t n) {
+    release();
+    if (n == 0) return true;
+    if (n > SIZE_MAX / sizeof(T)) return false;
+    void* p = mmap(nullptr, n * sizeof(T), PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (p == MAP_FAILED) return false;
+    p_ = static_cast<T*>(p), n_ = n;
+    return true;
+  }
+  void release() {
+    if (p_) munmap(p_, n_ * sizeof(T));
+    p_ = nullptr, n_ = 0;
+  }
+
+  T* data() { return p_; }
+  const T* data() const { return p_; }
+  size_t size() const { return n_; }
+  bool empty() const { return n_ == 0; }
+  T& operator[](size_t i) { return p_[i]; }
+  const T& operator[](size_t i) const { return p_[i]; }
+  T* begin() { return p_; }
+  T* end() { return p_ + n_; }
+  const T* begin() const { return p_; }
+  const T* end() const { return p_ + n_; }
+
+ private:
+  T* p_ = nullptr;
+  size_t n_ = 0;
+};
+
+}  // namespace mtc
