@@ -23,6 +23,7 @@
 #include "flow/vertex_targets.h"
 #include "nn/net.h"
 #include "nn/widen.h"
+#include "core/thread_pool.h"
 #include "render/raster.h"
 #include "support.h"
 
@@ -223,6 +224,83 @@ TEST_CASE("Rasterizer planned for the depth alone: the same z-buffer as a full p
   CHECK(depth.triangle_ids() == nullptr);
   CHECK(depth.barycentrics() == nullptr);
   CHECK(!depth.rasterize(cam, mv, render::RasterOptions()).ok());
+}
+
+namespace {
+// A bumpy sheet of NX x NY quads (camera frame, metres) centred at (CX, CY, CZ), half-size SX x SY.
+void sheet(int nx, int ny, double cx, double cy, double cz, double sx, double sy, std::vector<double>* v,
+           std::vector<int32_t>* t) {
+  v->clear(), t->clear();
+  for (int j = 0; j <= ny; ++j)
+    for (int i = 0; i <= nx; ++i) {
+      const double u = 2.0 * i / nx - 1, w = 2.0 * j / ny - 1;
+      v->insert(v->end(), {cx + sx * u, cy + sy * w, cz + 0.15 * std::sin(3 * u) * std::cos(2 * w)});
+    }
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      const int a = j * (nx + 1) + i, b = a + 1, c = a + nx + 1, d = c + 1;
+      t->insert(t->end(), {a, b, d, a, d, c});
+    }
+}
+}  // namespace
+
+TEST_CASE("Rasterizer planned for the mesh viewport: every pixel as the whole-image plan, the viewport bounds the mesh") {
+  constexpr int kW = 200, kH = 150;
+  const PinholeCamera cam = PinholeCamera::default_for(kW, kH);
+  render::Rasterizer full, vp, vp_depth;
+  REQUIRE(full.init(kW, kH, 2000).ok());
+  REQUIRE(vp.init(kW, kH, 2000, false, true).ok());
+  REQUIRE(vp_depth.init(kW, kH, 2000, true, true).ok());
+  ThreadPool pool(2);
+  std::vector<double> V;
+  std::vector<int32_t> T;
+  // small, large, off the left edge, small again (each pass resets a viewport of another shape)
+  const double place[4][5] = {{0.0, 0.0, 3.0, 0.2, 0.15}, {0.1, 0.05, 2.0, 0.9, 0.7}, {-0.8, 0.1, 2.5, 0.5, 0.3},
+                              {0.2, -0.1, 4.0, 0.15, 0.2}};
+  for (int pass = 0; pass < 8; ++pass) {
+    CAPTURE(pass);
+    const double* q = place[pass % 4];
+    sheet(20, 16, q[0], q[1], q[2], q[3], q[4], &V, &T);
+    if (pass % 2 == 1)  // culled passes: the other winding (front faces towards the camera)
+      for (size_t k = 0; k < T.size(); k += 3) std::swap(T[k + 1], T[k + 2]);
+    render::MeshView mv;
+    mv.vertices = V.data(), mv.num_vertices = int(V.size() / 3), mv.triangles = T.data(), mv.num_triangles = int(T.size() / 3);
+    render::RasterOptions o;
+    o.cull_back_faces = pass % 2 == 1;
+    ThreadPool* pl = pass >= 4 ? &pool : nullptr;
+    REQUIRE(full.rasterize(cam, mv, o, pl).ok());
+    REQUIRE(vp.rasterize(cam, mv, o, pl).ok());
+    render::RasterOptions od = o;
+    od.depth_only = true;
+    REQUIRE(vp_depth.rasterize(cam, mv, od, pl).ok());
+    CHECK(full.num_covered() > 100);
+    CHECK(vp.num_covered() == full.num_covered());
+    CHECK(vp_depth.num_covered() == full.num_covered());
+    const render::Rasterizer::Viewport w = vp.viewport();
+    CHECK(w.width > 0);
+    CHECK(w.height > 0);
+    if (pass % 4 != 1) CHECK(int64_t(w.width) * w.height < int64_t(kW) * kH / 2);  // only the large sheet fills the image
+    int differ = 0, covered_outside = 0;
+    for (int y = 0; y < kH; ++y)
+      for (int x = 0; x < kW; ++x) {
+        const size_t p = size_t(y) * kW + x;
+        const bool in = w.contains(x, y);
+        const int32_t id = in ? vp.triangle_ids()[w.index(x, y)] : -1;
+        covered_outside += !in && full.triangle_ids()[p] >= 0;
+        differ += id != full.triangle_ids()[p];
+        const float dv = vp.depth_at(x, y), dd = vp_depth.depth_at(x, y);
+        differ += std::memcmp(&full.depth()[p], &dv, 4) != 0;
+        differ += std::memcmp(&full.depth()[p], &dd, 4) != 0;
+        if (in) differ += std::memcmp(full.barycentrics() + 3 * p, vp.barycentrics() + 3 * w.index(x, y), 12) != 0;
+      }
+    CHECK(covered_outside == 0);
+    CHECK(differ == 0);
+    CHECK(std::memcmp(full.vertex_visible(), vp.vertex_visible(), V.size() / 3) == 0);
+    int a[4], b[4];
+    full.covered_bounds(&a[0], &a[1], &a[2], &a[3]);
+    vp.covered_bounds(&b[0], &b[1], &b[2], &b[3]);
+    CHECK(std::memcmp(a, b, sizeof a) == 0);
+  }
 }
 
 namespace {

@@ -61,18 +61,24 @@ inline int64_t orient(const int64_t*& a, const int64_t*& b, const int64_t*& c, b
 
 }  // namespace
 
-Status Rasterizer::init(int max_width, int max_height, int max_vertices, bool depth_only) {
+Status Rasterizer::init(int max_width, int max_height, int max_vertices, bool depth_only, bool mesh_viewport) {
   MTC_TRY(check_image_size("rasterizer plan", max_width, max_height));
   if (max_vertices < 0) return Status::Errorf("rasterizer plan: %d vertices", max_vertices);
   max_w_ = max_width;
   max_h_ = max_height;
   max_v_ = max_vertices;
   const size_t np = size_t(max_width) * size_t(max_height);
-  tri_id_.assign(depth_only ? 0 : np, -1);
-  bary_.assign(depth_only ? 0 : np * 3, 0.f);
-  if (depth_only) tri_id_.shrink_to_fit(), bary_.shrink_to_fit();
+  if (!tri_id_.allocate(depth_only ? 0 : np) || !bary_.allocate(depth_only ? 0 : np * 3) || !depth_.allocate(np))
+    return Status::Errorf("rasterizer plan: out of memory for %dx%d pixels", max_width, max_height);
+  // The whole-image plan starts "uncovered" everywhere (rasterize() then resets only what it
+  // wrote); the mesh-viewport plan resets each viewport as it draws, so its pages stay untouched.
+  if (!mesh_viewport) {
+    std::fill(tri_id_.begin(), tri_id_.end(), -1);
+    std::fill(depth_.begin(), depth_.end(), std::numeric_limits<float>::infinity());
+  }
   depth_only_plan_ = depth_only;
-  depth_.assign(np, std::numeric_limits<float>::infinity());
+  mesh_viewport_ = mesh_viewport;
+  vp_ = Viewport();
   visible_.assign(size_t(max_vertices), 0);
   proj_.assign(size_t(max_vertices) * 2, 0.0);
   fixed_.assign(size_t(max_vertices) * 2, 0);
@@ -123,8 +129,8 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
     return Status::Error("rasterizer: planned for the depth alone (init depth_only), asked for triangle ids");
   const float inf = std::numeric_limits<float>::infinity();
   const bool ids = !depth_only_plan_;  // triangle ids and barycentrics planned
-  const bool rect_clear = clear_w_ == cam.width && cam.height == height_;
-  if (!rect_clear && (clear_w_ != 0 || height_ != 0)) {
+  const bool rect_clear = !mesh_viewport_ && clear_w_ == cam.width && cam.height == height_;
+  if (!mesh_viewport_ && !rect_clear && (clear_w_ != 0 || height_ != 0)) {
     const size_t np = size_t(max_w_) * size_t(max_h_);
     if (ids) {
       std::fill(tri_id_.begin(), tri_id_.begin() + np, -1);
@@ -180,6 +186,27 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
   covered_ = 0;
   bx0_ = width_, by0_ = height_, bx1_ = 0, by1_ = 0;
   verts_ = mesh.vertices;
+  // The rows and columns whose pixel centres lie within the front vertices' snapped extent.
+  int64_t lo_x = std::numeric_limits<int64_t>::max(), hi_x = std::numeric_limits<int64_t>::min();
+  int64_t lo_y = lo_x, hi_y = hi_x;
+  const bool banded = pool && (pool->size() > 1 || pool->guests_allowed()) && mesh.num_triangles > 0;
+  if (mesh_viewport_ || banded)
+    for (int n = 0; n < mesh.num_vertices; ++n)
+      if (front_[n]) {
+        lo_x = std::min(lo_x, fixed_[2 * n]), hi_x = std::max(hi_x, fixed_[2 * n]);
+        lo_y = std::min(lo_y, fixed_[2 * n + 1]), hi_y = std::max(hi_y, fixed_[2 * n + 1]);
+      }
+  int r0 = 0, r1 = -1;  // rows of the mesh (when computed)
+  if (lo_y <= hi_y) centre_range(lo_y, hi_y, height_, &r0, &r1);
+  if (mesh_viewport_) {
+    int c0 = 0, c1 = -1;
+    if (lo_x <= hi_x) centre_range(lo_x, hi_x, width_, &c0, &c1);
+    vp_ = Viewport();
+    if (c0 <= c1 && r0 <= r1) vp_.x0 = c0, vp_.y0 = r0, vp_.width = c1 - c0 + 1, vp_.height = r1 - r0 + 1;
+  } else {
+    vp_ = Viewport{0, 0, width_, height_};
+  }
+  const bool clear_viewport_ids = mesh_viewport_ && ids;  // every pass resets its viewport's ids too
 
   // Draw: one band of rows, or with a pool kPoolBands bands splitting the rows the mesh projects
   // to, each band drawing every triangle clipped to its rows. Every pixel still sees the triangles
@@ -187,12 +214,7 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
   Band bands[kPoolBands];
   int nb = 1;
   bands[0].y0 = 0, bands[0].y1 = height_;
-  if (pool && (pool->size() > 1 || pool->guests_allowed()) && mesh.num_triangles > 0) {
-    int64_t lo = std::numeric_limits<int64_t>::max(), hi = std::numeric_limits<int64_t>::min();
-    for (int n = 0; n < mesh.num_vertices; ++n)
-      if (front_[n]) lo = std::min(lo, fixed_[2 * n + 1]), hi = std::max(hi, fixed_[2 * n + 1]);
-    int r0 = 0, r1 = -1;
-    if (lo <= hi) centre_range(lo, hi, height_, &r0, &r1);
+  if (banded) {
     if (r1 - r0 + 1 >= 2 * kPoolBands) {
       nb = kPoolBands;
       for (int k = 0; k < nb; ++k) {
@@ -204,6 +226,17 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
   auto draw_band = [&](int k) {
     Band& b = bands[k];
     b.covered = 0, b.bx0 = width_, b.by0 = height_, b.bx1 = 0, b.by1 = 0;
+    if (mesh_viewport_) {  // reset this band's rows of the viewport (contiguous in the buffers)
+      const int y_lo = std::max(b.y0, vp_.y0), y_hi = std::min(b.y1, vp_.y0 + vp_.height);
+      if (y_lo < y_hi) {
+        const size_t p0 = vp_.index(vp_.x0, y_lo), p1 = p0 + size_t(y_hi - y_lo) * size_t(vp_.width);
+        std::fill(depth_.begin() + p0, depth_.begin() + p1, inf);
+        if (clear_viewport_ids) {
+          std::fill(tri_id_.begin() + p0, tri_id_.begin() + p1, -1);
+          std::fill(bary_.begin() + 3 * p0, bary_.begin() + 3 * p1, 0.f);
+        }
+      }
+    }
     if (opt.depth_only)
       for (int t = 0; t < mesh.num_triangles; ++t) draw_triangle<true>(t, mesh.triangles + 3 * t, opt.cull_back_faces, &b);
     else
@@ -233,7 +266,7 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
       if (!(u >= 0 && v >= 0 && u < width_ && v < height_)) continue;
       const int px = std::min(int(u), width_ - 1), py = std::min(int(v), height_ - 1);
       const double z = mesh.vertices[3 * n + 2];
-      const double zb = depth_[size_t(py) * width_ + px];
+      const double zb = depth_at(px, py);
       visible_[n] = z <= zb + opt.depth_epsilon_abs + opt.depth_epsilon_rel * z ? 1 : 0;
     }
   };
@@ -303,7 +336,8 @@ void Rasterizer::fill_triangle(int t, const int32_t* tri, int64_t area, int x0, 
   const int64_t sy0 = (c[0] - b[0]) * kSubpixel, sy1 = (a[0] - c[0]) * kSubpixel, sy2 = (b[0] - a[0]) * kSubpixel;
   for (int py = y0; py <= y1; ++py, e0 += sy0, e1 += sy1, e2 += sy2) {
     int64_t w0 = e0, w1 = e1, w2 = e2;
-    const size_t row = size_t(py) * width_;
+    // element of pixel (px, py): row + px (unsigned arithmetic, wraps back into the viewport)
+    const size_t row = size_t(py - vp_.y0) * size_t(vp_.width) - size_t(vp_.x0);
     for (int px = x0; px <= x1; ++px, w0 += sx0, w1 += sx1, w2 += sx2) {
       if ((w0 + bias0) < 0 || (w1 + bias1) < 0 || (w2 + bias2) < 0) continue;
       const double l0 = double(w0) * inv_area, l1 = double(w1) * inv_area, l2 = double(w2) * inv_area;

@@ -35,14 +35,25 @@
 //
 // Buffers are sized once by init(max_width, max_height, max_vertices); rasterize() allocates
 // nothing and refuses sizes over the plan with a Status naming needed vs available.
+//
+// Viewport: the per-pixel buffers (ids, barycentrics, depth) cover viewport() = x0, y0, width,
+// height in image pixels, row-major with stride viewport().width: pixel (x, y) is element
+// (y - y0) * width + (x - x0). Planned with mesh_viewport = false it is the whole image. With
+// mesh_viewport = true each rasterize() sets it to the pixels whose centres lie in the bounding
+// box of the mesh's projected front vertices (clipped to the image; every covered pixel is inside
+// it), and the buffers live on core/zero_pages.h pages, so only the largest viewport of a run
+// becomes resident: the cost follows the person's region, not the frame. Pixels outside the
+// viewport are uncovered (id -1, depth +inf). Both plans give the same values at every pixel.
 #pragma once
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "core/camera.h"
 #include "core/image.h"
 #include "core/status.h"
 #include "core/thread_pool.h"
+#include "core/zero_pages.h"
 
 namespace mtc {
 namespace render {
@@ -74,7 +85,8 @@ class Rasterizer {
   // Plans every buffer; the only allocating call. DEPTH_ONLY: only the z-buffer is planned
   // (4 B per pixel instead of 20): every rasterize() must then be RasterOptions::depth_only,
   // and triangle_ids() / barycentrics() are nullptr.
-  Status init(int max_width, int max_height, int max_vertices, bool depth_only = false);
+  // MESH_VIEWPORT: buffers for the mesh's viewport (header comment).
+  Status init(int max_width, int max_height, int max_vertices, bool depth_only = false, bool mesh_viewport = false);
 
   // Rasterizes MESH seen by CAM (cam.width x cam.height pixels) into the buffers below. POOL
   // (optional; not from inside one of its own tasks) draws kPoolBands bands of rows in parallel,
@@ -85,12 +97,24 @@ class Rasterizer {
 
   int width() const { return width_; }
   int height() const { return height_; }
-  // Per pixel (row-major, width() x height()): triangle index or -1.
+  // The pixels the buffers below hold (header comment, "Viewport"): image pixels
+  // [x0, x0 + width) x [y0, y0 + height), row-major with stride width.
+  struct Viewport {
+    int x0 = 0, y0 = 0, width = 0, height = 0;
+    bool contains(int x, int y) const { return unsigned(x - x0) < unsigned(width) && unsigned(y - y0) < unsigned(height); }
+    size_t index(int x, int y) const { return size_t(y - y0) * size_t(width) + size_t(x - x0); }
+  };
+  const Viewport& viewport() const { return vp_; }
+  // Per viewport pixel: triangle index or -1.
   const int32_t* triangle_ids() const { return tri_id_.empty() ? nullptr : tri_id_.data(); }
-  // Per pixel: 3 floats b0, b1, b2 (perspective-correct), zeros where uncovered.
+  // Per viewport pixel: 3 floats b0, b1, b2 (perspective-correct), zeros where uncovered.
   const float* barycentrics() const { return bary_.empty() ? nullptr : bary_.data(); }
-  // Per pixel: depth z in metres, +inf where uncovered.
+  // Per viewport pixel: depth z in metres, +inf where uncovered.
   const float* depth() const { return depth_.data(); }
+  // Depth at image pixel (x, y) (inside the image): +inf outside the viewport.
+  float depth_at(int x, int y) const {
+    return vp_.contains(x, y) ? depth_[vp_.index(x, y)] : std::numeric_limits<float>::infinity();
+  }
   // Per vertex: 1 when visible (rule in the header comment), else 0.
   const uint8_t* vertex_visible() const { return visible_.data(); }
   // Per vertex: projected pixel position (u, v); meaningless where z <= near_z.
@@ -115,14 +139,16 @@ class Rasterizer {
 
   int max_w_ = 0, max_h_ = 0, max_v_ = 0;
   bool depth_only_plan_ = false;  // init(..., depth_only): no tri_id_ / bary_
+  bool mesh_viewport_ = false;    // init(..., mesh_viewport): vp_ follows the mesh
+  Viewport vp_;
   int width_ = 0, height_ = 0, covered_ = 0;
   // Written region of the last rasterize() (see covered_bounds), so the next one clears only it;
   // clear_w_ = the width it was recorded at (0: the buffers are clean).
   int bx0_ = 0, by0_ = 0, bx1_ = 0, by1_ = 0, clear_w_ = 0;
   bool ids_clean_ = true;  // tri_id_ all -1 and bary_ all 0 (true after init and after depth-only passes)
-  std::vector<int32_t> tri_id_;
-  std::vector<float> bary_;
-  std::vector<float> depth_;
+  ZeroPages<int32_t> tri_id_;
+  ZeroPages<float> bary_;
+  ZeroPages<float> depth_;
   std::vector<uint8_t> visible_;
   std::vector<double> proj_;     // 2 per vertex
   std::vector<int64_t> fixed_;   // 2 per vertex, snapped projections

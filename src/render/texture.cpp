@@ -309,7 +309,8 @@ struct TexelSource {
   const float* texel_bary;   // per texel: 3 affine barycentrics
   const int32_t* tris;       // mesh triangles
   const double* verts;       // camera-frame vertices
-  const float* depth;        // the raster's z-buffer
+  const float* depth;        // the raster's z-buffer (over its viewport)
+  Rasterizer::Viewport vp;   // the pixels depth holds
   const ImageU8* image;
   int W, H;
   PinholeCamera cam;
@@ -338,8 +339,9 @@ __attribute__((always_inline)) inline bool extract_texel(const TexelSource& s, s
   s.cam.project(X, uv);
   const int W = s.W, H = s.H;
   if (!(uv[0] >= 0 && uv[1] >= 0 && uv[0] < W && uv[1] < H)) return false;
-  const size_t p = size_t(std::min(int(uv[1]), H - 1)) * W + std::min(int(uv[0]), W - 1);
-  if (!(X[2] <= s.depth[p] + s.eps_abs + s.eps_rel * X[2])) return false;
+  const int px = std::min(int(uv[0]), W - 1), py = std::min(int(uv[1]), H - 1);
+  // outside the viewport no triangle covers the pixel: depth +inf, the texel is visible
+  if (s.vp.contains(px, py) && !(X[2] <= s.depth[s.vp.index(px, py)] + s.eps_abs + s.eps_rel * X[2])) return false;
 #if defined(__SSE2__)
   if (C == 3) {
     // bilinear<3>'s interior case with two channels per instruction, each lane one of its scalar
@@ -402,8 +404,8 @@ template <int C>
 Status TextureMapper::extract_rows(const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh,
                                    const Rasterizer& raster, uint8_t* need, TextureAtlas* out,
                                    const RasterOptions& opt) const {
-  const TexelSource src{texel_tri_.data(), texel_bary_.data(), tris_.data(), mesh.vertices, raster.depth(), &image,
-                        image.width(), image.height(), cam, opt.near_z, opt.depth_epsilon_abs, opt.depth_epsilon_rel};
+  const TexelSource src{texel_tri_.data(), texel_bary_.data(), tris_.data(), mesh.vertices, raster.depth(),
+                        raster.viewport(), &image, image.width(), image.height(), cam, opt.near_z, opt.depth_epsilon_abs, opt.depth_epsilon_rel};
   float* const color = out->color.data();
   uint8_t* const valid = out->valid.data();
   const int aw = aw_, nch = channels_;
@@ -468,7 +470,7 @@ void TextureMapper::mark_needed(const Rasterizer& raster, uint8_t* need, ThreadP
   int bx0, by0, bx1, by1;
   raster.covered_bounds(&bx0, &by0, &bx1, &by1);
   if (bx0 >= bx1 || by0 >= by1) return;
-  const int W = raster.width();
+  const Rasterizer::Viewport vp = raster.viewport();  // holds the covered rectangle
   const int32_t* ids = raster.triangle_ids();
   const float* bary = raster.barycentrics();
   auto rows = [&](int k, auto shared) {
@@ -481,7 +483,7 @@ void TextureMapper::mark_needed(const Rasterizer& raster, uint8_t* need, ThreadP
     const int y_hi = by0 + int(int64_t(by1 - by0) * (k + 1) / kMarkBands);
     for (int y = y_lo; y < y_hi; ++y)
       for (int x = bx0; x < bx1; ++x) {
-        const size_t p = size_t(y) * W + x;
+        const size_t p = vp.index(x, y);
         const int t = ids[p];
         if (t < 0 || t >= nt) continue;
         double uv[2];
@@ -561,6 +563,7 @@ void TextureMapper::render_rows(const Rasterizer& raster, const TextureAtlas& at
   const int W = raster.width(), H = raster.height(), c = C > 0 ? C : atlas.color.channels();
   int bx0, by0, bx1, by1;
   raster.covered_bounds(&bx0, &by0, &bx1, &by1);
+  const Rasterizer::Viewport vp = raster.viewport();  // holds the covered rectangle
   const int32_t* ids = raster.triangle_ids();
   const float* bary = raster.barycentrics();
   const uint8_t* bg = background ? background->data() : nullptr;
@@ -584,12 +587,12 @@ void TextureMapper::render_rows(const Rasterizer& raster, const TextureAtlas& at
     if (mask) std::fill(mask->data() + n0, mask->data() + n1, uint8_t(0));
     for (int y = std::max(r0, by0); y < std::min(r1, by1); ++y)
       for (int x = bx0; x < bx1; ++x) {
-        const size_t p = size_t(y) * W + x;
-        const int t = ids[p];
+        const size_t p = size_t(y) * W + x, q = vp.index(x, y);  // image pixel, raster element
+        const int t = ids[q];
         if (t < 0 || t >= nt) continue;  // uncovered: background already there
         double uv[2];
         float col[8];
-        corner_uv(cuv, t, bary + 3 * p, uv);
+        corner_uv(cuv, t, bary + 3 * q, uv);
         const bool ok = C == 3 ? lookup_rgb(rgb, uv[0], uv[1], col) : atlas_lookup<C>(atlas, uv[0], uv[1], col);
         if (!ok) continue;  // no valid texel: background
         uint8_t* o = o_all + p * c;

@@ -84,7 +84,7 @@ class TextureMapper {
   Status render_again(const Rasterizer& raster, const TextureAtlas& atlas, const ImageU8& background,
                       const int prev_bounds[4], ImageU8* out) const;
 
-  // The UV of the surface point seen at raster pixel p (false if uncovered).
+  // The UV of the surface point seen at raster element P (of its viewport; false if uncovered).
   bool pixel_uv(const Rasterizer& raster, size_t p, double uv[2]) const;
 
   // Allocates an atlas of this mapper's size (start-up).

@@ -229,8 +229,10 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   V_ = model->num_vertices();
   MTC_TRY(ev_.init(model));
   MTC_TRY(ev_tex_.init(model));
-  MTC_TRY(raster_.init(max_width, max_height, V_));
-  MTC_TRY(raster_tex_.init(max_width, max_height, V_, /*depth_only=*/true));  // T_i reads its depth alone
+  // Both planned for the mesh's viewport (render/raster.h): resident memory follows the person's
+  // region, not the frame.
+  MTC_TRY(raster_.init(max_width, max_height, V_, /*depth_only=*/false, /*mesh_viewport=*/true));
+  MTC_TRY(raster_tex_.init(max_width, max_height, V_, /*depth_only=*/true, /*mesh_viewport=*/true));  // T_i: depth alone
   // The model's UVs have v up (OBJ); render/texture.h wants v down.
   const int nuv = model->num_uvs();
   uv_flipped_.resize(2 * size_t(nuv));
