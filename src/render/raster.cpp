@@ -77,6 +77,7 @@ Status Rasterizer::init(int max_width, int max_height, int max_vertices, bool de
   proj_.assign(size_t(max_vertices) * 2, 0.0);
   fixed_.assign(size_t(max_vertices) * 2, 0);
   front_.assign(size_t(max_vertices), 0);
+  outcode_.assign(size_t(max_vertices), 0);
   width_ = height_ = clear_w_ = 0;  // buffers clean
   ids_clean_ = true;
   bx0_ = by0_ = bx1_ = by1_ = 0;
@@ -137,6 +138,9 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
   // everywhere), the rectangle's reset leaves them alone; a depth-only plan has none to reset.
   const bool clear_ids = ids && !ids_clean_;
   const int cy0 = by0_, cy1 = by1_, cx0 = bx0_, cw = bx1_ - bx0_, cstride = clear_w_;
+  // The first and last pixel centres, snapped (outcode_).
+  const int64_t h = kSubpixel / 2, last_x = int64_t(cam.width - 1) * kSubpixel + h,
+                last_y = int64_t(cam.height - 1) * kSubpixel + h;
   // Reset the last call's rectangle (when the layout is the same) and project the vertices: with
   // a pool two fixed tasks, each half of the rectangle's rows and half of the vertices (every
   // value the same as in one pass).
@@ -163,9 +167,11 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
       proj_[2 * n] = uv[0];
       proj_[2 * n + 1] = uv[1];
       if (!(std::fabs(uv[0]) < kMaxAbsPixel && std::fabs(uv[1]) < kMaxAbsPixel)) continue;
-      fixed_[2 * n] = snap(uv[0]);
-      fixed_[2 * n + 1] = snap(uv[1]);
+      const int64_t fx = snap(uv[0]), fy = snap(uv[1]);
+      fixed_[2 * n] = fx;
+      fixed_[2 * n + 1] = fy;
       front_[n] = 1;
+      outcode_[n] = uint8_t((fx < h ? 1 : 0) | (fx > last_x ? 2 : 0) | (fy < h ? 4 : 0) | (fy > last_y ? 8 : 0));
     }
   };
   if (pool && (pool->size() > 1 || pool->guests_allowed()))
@@ -245,13 +251,17 @@ Status Rasterizer::rasterize(const PinholeCamera& cam, const MeshView& mesh, con
 }
 
 // Per triangle, cheapest rejections first (most of a body mesh's triangles cover zero or one
-// pixel centre at 640x480): vertices behind the camera, zero area, back faces (when culled) from
-// the sign of the snapped screen area, then an empty pixel-centre bounding box. These tests are
+// pixel centre at 640x480): vertices behind the camera, all three vertices beyond one side of the
+// image, zero area, back faces (when culled) from the sign of the snapped screen area, then an
+// empty pixel-centre bounding box. These tests are
 // inlined in the caller's loop over the triangles; fill_triangle (out of line) draws the rest.
 template <bool kDepthOnly>
 __attribute__((always_inline)) inline void Rasterizer::draw_triangle(int t, const int32_t* tri, bool cull_back_faces, Band* band) {
   const int i0 = tri[0], i1 = tri[1], i2 = tri[2];
   if (!(front_[i0] & front_[i1] & front_[i2])) return;
+  // All three beyond the same side of the pixel-centre grid: no pixel centre (centre_range below
+  // would find none on that axis), decided without the triangle's area and ranges.
+  if (outcode_[i0] & outcode_[i1] & outcode_[i2]) return;
   const int64_t* a = &fixed_[2 * i0];
   const int64_t* b = &fixed_[2 * i1];
   const int64_t* c = &fixed_[2 * i2];

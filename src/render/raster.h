@@ -127,6 +127,10 @@ class Rasterizer {
   std::vector<double> proj_;     // 2 per vertex
   std::vector<int64_t> fixed_;   // 2 per vertex, snapped projections
   std::vector<uint8_t> front_;   // 1 per vertex: z > near
+  // 1 per vertex with front_: bit 0 / 1 left of the first / right of the last pixel-centre column,
+  // bit 2 / 3 above the first / below the last pixel-centre row (snapped). A triangle whose three
+  // vertices share a bit covers no pixel centre (its centre range on that axis is empty).
+  std::vector<uint8_t> outcode_;
   const double* verts_ = nullptr;  // the mesh of the rasterize() in progress
 };
 
