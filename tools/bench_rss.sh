@@ -6,7 +6,9 @@
 # same for both lengths (what grows per frame is only the motion kept for BVH/glTF, ~2.3 KB).
 # Also run from a pipe (Y4M on stdin, unknown length) for 300 frames, and at 640x480 and 1920x1080
 # with and without stage 3 (rows at the end, SIZE_FRAMES frames each, the default capture: no
-# --upper-body), and at 640x480 with --max-people 3 (the per-person cost beside the 1-person row).
+# --upper-body), at 1920x1080 with franck at 640x480 in its middle (padded: stage 3's rasterizers
+# and flow are resident only over the person's region, so this row sits between the two frame
+# sizes), and at 640x480 with --max-people 3 (the per-person cost beside the 1-person row).
 set -euo pipefail
 MTC=${1:-build/mtc}
 cd "$(dirname "$0")/.."
@@ -44,6 +46,13 @@ for size in 640x480 1920x1080; do
     rm -rf "$T/s$size$mode"
   done
 done
+ffmpeg -loglevel error -nostdin -i "$FRANCK" -frames:v "$SIZE_FRAMES" -vf "scale=640:480,pad=1920:1080:640:300" \
+  -f yuv4mpegpipe -pix_fmt yuv420p "$T/pad.y4m"
+/usr/bin/time -v "$MTC" capture "$T/pad.y4m" -o "$T/pad" --quiet --max-people 1 2> "$T/ts" >/dev/null ||
+  { cat "$T/ts"; exit 1; }
+printf '%-34s %8s %7.1f MB  (the person 640x480)\n' "1920x1080 padded, stage 3 on" "$SIZE_FRAMES" \
+  "$(echo "$(rss "$T/ts") / 1024" | bc -l)"
+rm -rf "$T/pad" "$T/pad.y4m"
 /usr/bin/time -v "$MTC" capture "$T/s640x480.y4m" -o "$T/people" --quiet --max-people 3 2> "$T/ts" >/dev/null ||
   { cat "$T/ts"; exit 1; }
 printf '%-34s %8s %7.1f MB  (1 person: the 640x480 stage 3 row)\n' "640x480 --max-people 3" "$SIZE_FRAMES" \

@@ -467,10 +467,15 @@ namespace capture {
 // split into a part that does not depend on the frame size and bytes per pixel, each rounded up:
 //   video, --no-track   640x480 54.3 MB, 1920x1080 74.8 MB: 52 MB + 11.8 B/px (4 frames of 3 B),
 //                       the fixed part given 6 MiB of headroom (other CPUs, libc, kernels)
-//   video, stage 3      640x480 96.5 MB, 1920x1080 213.2 MB: + 17 MB + 31.5 B per frame pixel
+//   video, stage 3      640x480 87.2 MB, 1920x1080 190.4 MB: + 17 MB + 31.5 B per frame pixel
 //                       (rasterizer 20, z-buffer 4, synthetic image 3, previous frame 3, half-
 //                       resolution ROI 1.5) + 113 B per flow pixel (flow::max_flow_pixels:
-//                       Farneback's two frames' planes 64, four flows 32, mask 1, both outputs 16)
+//                       Farneback's two frames' planes 64, four flows 32, mask 1, both outputs 16).
+//                       The rasterizers' and Farneback's planes are zero pages resident only over
+//                       the person's region (render/raster.h "Viewport", flow/farneback.h
+//                       "Memory"): franck fills the frame, so this is the bound a person filling
+//                       the frame reaches; the same video padded into 1920x1080 (the person
+//                       640x480) peaks at 146.4 MB, under the estimate.
 //   PNG/JPEG stills     2048^2 125 MB: decode + frames (16 + 12 B/px, an upper bound)
 //   --overlay           1920x1080 +70 MB, 640x480 +11.3 MB: 34-37 B/px
 // (stb's PNG inflate buffer grows by doubling, so an 8192^2 PNG peaks near 28 B/px.)

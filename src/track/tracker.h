@@ -31,7 +31,9 @@
 // still gives the dense J (for the tests, which check every term against finite differences).
 //
 // Memory: init() plans every buffer (rasterizer, atlas, flow, LM, Jacobians) for the camera's frame
-// size; refine() allocates nothing (tests/test_track.cpp counts).
+// size; refine() allocates nothing (tests/test_track.cpp counts). The rasterizers (mesh viewport,
+// render/raster.h) and the flow's planes (flow/farneback.h) become resident only over the
+// person's region.
 // Threads: POOL (optional) is used by the texture mapper (fixed row bands), the flow, the two meshes'
 // rasterization (M(Ψ_i^+) and M(Ψ_{i+1}) as two tasks), a later round's rasterization (two row bands)
 // and the LM evaluation (2 fixed blocks of F_tex vertices as tasks, the first with the other terms'
