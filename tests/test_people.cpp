@@ -408,7 +408,7 @@ TEST_CASE("C API: mtc_process_people fills caller-owned arrays; capacity caps; t
 
 TEST_SUITE("people") {
 
-TEST_CASE("mtc capture --max-people: 2 writes person_id files, the default writes the one-person files, a one-person option is refused beside 2, bad values exit 2 naming the option") {
+TEST_CASE("mtc capture --max-people: 2 writes person_id files in the world frame, the default writes the one-person files, a one-person option is refused beside 2, bad values exit 2 naming the option") {
   const std::string model = mtc_test::model_path("body.mtcmodel");
   REQUIRE(!model.empty());
   char buf[4096];
@@ -430,6 +430,21 @@ TEST_CASE("mtc capture --max-people: 2 writes person_id files, the default write
   CHECK(mtc_test::file_exists(dir + "/o/motion_0.bvh"));
   CHECK(mtc_test::file_exists(dir + "/o/motion_1.glb"));
   CHECK(slurp(dir + "/o/joints.csv").compare(0, 24, "frame,time,person_id,joi") == 0);
+  // the one-person motion options: world frame (world.json), Mixamo names, metres by default ...
+  CHECK(mtc_test::file_exists(dir + "/o/world.json"));
+  CHECK(slurp(dir + "/o/motion_0.bvh").find("ROOT Hips") != std::string::npos);
+  // ... and the camera frame, the model's names and centimetres on request
+  out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/c' --max-people 2 --frame camera --quiet --models '" +
+                             models + "' 2>&1",
+                         &rc);
+  CHECK_MESSAGE(rc == 0, out);
+  CHECK_FALSE(mtc_test::file_exists(dir + "/c/world.json"));
+  CHECK(slurp(dir + "/c/motion_1.bvh").find("ROOT pelvis") != std::string::npos);
+  out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/u' --max-people 2 --skeleton unity --rest apose " +
+                             "--bvh-units cm --expressions mtc --no-plant --quiet --models '" + models + "' 2>&1",
+                         &rc);
+  CHECK_MESSAGE(rc == 0, out);
+  CHECK(slurp(dir + "/u/motion_0.bvh").find("ROOT Hips") != std::string::npos);
   // the default is one person: the one-person files, no person ids
   out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/d' --quiet --models '" + models + "' 2>&1", &rc);
   CHECK_MESSAGE(rc == 0, out);
@@ -438,7 +453,7 @@ TEST_CASE("mtc capture --max-people: 2 writes person_id files, the default write
   CHECK_FALSE(mtc_test::file_exists(dir + "/d/motion_0.bvh"));
   CHECK(slurp(dir + "/d/joints.csv").find("person_id") == std::string::npos);
   // ... and with --max-people 2 it is refused, naming the option
-  for (const char* opt : {"--vmc 127.0.0.1:39539", "--texture", "--frame world", "--skeleton unity"}) {
+  for (const char* opt : {"--vmc 127.0.0.1:39539", "--vmc-unbundled", "--texture", "--max-memory 900"}) {
     out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/r' --max-people 2 " + opt + " 2>&1", &rc);
     CHECK_MESSAGE(rc == 2, opt << ": " << out);
     const std::string name = std::string(opt).substr(0, std::string(opt).find(' '));
@@ -538,6 +553,11 @@ TEST_CASE("mtc capture --max-people 8 on a one-person close-up (franck.mp4 360x2
     // one person in every frame: person 0 on each of the 12 frames, nobody else
     CHECK_MESSAGE(count(eight, "\"person_id\":0,") == 12, mode);
     CHECK_MESSAGE(count(eight, "\"people\":[0]") == 12, mode);
+    // the same person from the same detection: person 0's motion files are the one-person
+    // path's, byte for byte, in the same world frame
+    CHECK_MESSAGE(slurp(dir + "/eight/motion_0.bvh") == slurp(dir + "/one/motion.bvh"), mode);
+    CHECK_MESSAGE(slurp(dir + "/eight/motion_0.glb") == slurp(dir + "/one/motion.glb"), mode);
+    CHECK_MESSAGE(slurp(dir + "/eight/world.json") == slurp(dir + "/one/world.json"), mode);
   }
   mtc_test::run_sh("rm -rf '" + dir + "'");
 }

@@ -75,21 +75,21 @@ int usage(FILE* to = stderr) {
                "  --no-hands --no-face   skip those nets\n"
                "  --max-memory MB  [1] refuse frames whose estimated memory is over MB (default: 3/4 of RAM, less\n"
                "                   under ulimit -v or a cgroup limit); checked from the header\n"
-               "  --max-people N   up to N people per frame (1..8, default 1: the most prominent person, with\n"
-               "                   the one-person outputs below); N > 1: person_id in params.jsonl and joints.csv,\n"
-               "                   motion_<id>.bvh/.glb per person, camera frame (docs/people.md). The options\n"
-               "                   marked [1] are one-person outputs, refused beside N > 1\n"
+               "  --max-people N   up to N people per frame (1..8, default 1: the most prominent person);\n"
+               "                   N > 1: person_id in params.jsonl and joints.csv,\n"
+               "                   motion_<id>.bvh/.glb per person with the options below, one world frame for\n"
+               "                   all (docs/people.md). The options marked [1] are refused beside N > 1\n"
                "  --quiet          no progress line\n"
-               "  --frame F        [1] world (default): BVH/GLB/VMC on the floor, Y up, the person starting at the\n"
+               "  --frame F            world (default): BVH/GLB/VMC on the floor, Y up, the person starting at the\n"
                "                   origin facing +Z (params.jsonl schema 0.2 adds the transform and foot\n"
                "                   contacts); camera: today's camera-frame output (mtc names, A-pose, cm)\n"
-               "  --skeleton S     [1] joint names in BVH/GLB: mixamo (default), unity (HumanBodyBones), mtc\n"
-               "  --rest R         [1] BVH rest pose: tpose (default) or apose (the model's own)\n"
-               "  --bvh-units U    [1] m (default; Blender's unit) or cm\n"
-               "  --expressions E  [1] GLB morph targets: arkit (default: ARKit names, weights in [0,1]) or mtc\n"
+               "  --skeleton S         joint names in BVH/GLB: mixamo (default), unity (HumanBodyBones), mtc\n"
+               "  --rest R             BVH rest pose: tpose (default) or apose (the model's own)\n"
+               "  --bvh-units U        m (default; Blender's unit) or cm\n"
+               "  --expressions E      GLB morph targets: arkit (default: ARKit names, weights in [0,1]) or mtc\n"
                "  --vmc HOST:PORT  [1] stream every frame as an OSC bundle over UDP (VMC protocol, port 39539 by\n"
                "                   convention)     --vmc-unbundled   one datagram per message instead\n"
-               "  --no-plant       [1] world frame without the foot-contact clean-up of BVH/GLB (feet planted)\n"
+               "  --no-plant           world frame without the foot-contact clean-up of BVH/GLB (feet planted)\n"
                "  --texture        [1] bake the person's appearance (stage 3's texture, Eq. 3.12) into the GLB\n"
                "exit status: 0 done, 1 the run could not go on (frames before it written), 2 usage,\n"
                "  130 stopped by SIGINT/SIGTERM/SIGHUP/SIGXCPU (outputs closed whole)\n");
@@ -236,8 +236,10 @@ int finish_run(const mtc::capture::RunStats& rs, const mtc::Status& close_status
 // stages 2-3 and the outputs on the caller with the rest (with --pipeline share the front thread
 // helps stage 2's per-person tasks and stage 3's loops). One thread or --pipeline off: one frame
 // at a time on one pool.
+// MOTION: the folder, --obj, --overlay and the motion files' frame, joint names, rest, units,
+// expressions and foot planting (as the one-person outputs').
 int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co, int max_people, int threads,
-               const std::string& pipeline, const std::string& outdir, bool obj, bool overlay, bool quiet,
+               const std::string& pipeline, const mtc::capture::OutputOptions& motion, bool quiet,
                const mtc::io::FrameSourceOptions& so) {
   using namespace mtc;
   const bool pipelined = pipeline != "off" && threads >= 2, share = pipelined && pipeline == "share";
@@ -261,10 +263,7 @@ int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co
     return 1;
   }
   const int64_t expected = expected_frames(*src, so);
-  capture::OutputOptions oo;
-  oo.dir = outdir;
-  oo.obj = obj;
-  oo.overlay = overlay;
+  capture::OutputOptions oo = motion;
   oo.fps = src->fps();
   oo.expected_frames = expected > 0 ? expected : 0;
   capture::PeopleOutputs out;
@@ -338,8 +337,7 @@ int run(int argc, char** argv) {
   const char* one_person_opt = nullptr;  // the first one-person option given ([1] in usage())
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    for (const char* o : {"--skeleton", "--rest", "--bvh-units", "--expressions", "--vmc", "--vmc-unbundled",
-                          "--no-plant", "--texture", "--max-memory"})
+    for (const char* o : {"--vmc", "--vmc-unbundled", "--texture", "--max-memory"})
       if (a == o && !one_person_opt) one_person_opt = o;
     auto val = [&](const char* what) -> const char* {
       if (i + 1 >= argc) {
@@ -438,7 +436,6 @@ int run(int argc, char** argv) {
         return 2;
       }
       frame_world = std::string(v) == "world";
-      if (frame_world && !one_person_opt) one_person_opt = "--frame world";
     } else if (a == "--skeleton") {
       if (!(v = val("--skeleton"))) return usage();
       capture::SkeletonNames sn;
@@ -495,8 +492,8 @@ int run(int argc, char** argv) {
                  one_person_opt);
     return 2;
   }
-  // One person unless asked for more: the several-people path fits no one at the frame edge (a
-  // close-up or a webcam's upper body) and writes camera-frame motion, so it is opt-in.
+  // One person unless asked for more: the several-people path still drops some frames that the
+  // one-person path fits (docs/people.md "One person, both paths") and costs MoveNet's memory.
   if (max_people == 0) max_people = 1;
   // Stop signals: the frame being fitted is finished and every file closed whole (above). Taken
   // from here on, so a signal during start-up leaves no half-made folder behind either.
@@ -542,7 +539,19 @@ int run(int argc, char** argv) {
   }
   co.video = std::strcmp(src->kind(), "image") != 0;
   if (src->fps() > 0) co.fps = src->fps();
-  if (max_people > 1) return run_people(src.get(), co, max_people, threads, pipeline, outdir, obj, overlay, quiet, so);
+  if (max_people > 1) {
+    capture::OutputOptions mo;
+    mo.dir = outdir;
+    mo.obj = obj;
+    mo.overlay = overlay;
+    mo.world = frame_world;
+    capture::parse_skeleton_names(skeleton, &mo.names);
+    mo.tpose = rest == "tpose";
+    mo.bvh_scale = bvh_units == "cm" ? 100 : 1;
+    mo.arkit = expressions == "arkit";
+    mo.plant_feet = frame_world && plant;
+    return run_people(src.get(), co, max_people, threads, pipeline, mo, quiet, so);
+  }
   // Pipelined (2+ threads): reading and stages 1-2 on a second thread with a pool of threads / 2
   // for stage 1, stage 3 and the outputs on this one with the rest (capture/pipeline.h); size 1 = single-threaded. Otherwise one pool
   // that each stage uses in turn.

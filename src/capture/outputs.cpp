@@ -215,14 +215,7 @@ Status Outputs::open_impl_(const OutputOptions& opt, Capture* cap) {
   motion_.root_translation.reserve(reserve * 3);
   // Rest heights of the sole points (export_rest: camera axes, pelvis at the origin, y down;
   // the rest body stands on the floor, the mesh's lowest point).
-  {
-    double floor_y = -1e300;
-    for (size_t v = 0; v < mesh_.positions.size() / 3; ++v) floor_y = std::fmax(floor_y, double(mesh_.positions[3 * v + 1]));
-    std::vector<double> P(kJoints * 3, 0.0);
-    for (int j = 1; j < kJoints; ++j)
-      for (int c = 0; c < 3; ++c) P[3 * j + c] = P[3 * size_t(kJointParents[j]) + c] + skel_.offsets[3 * size_t(j) + c];
-    for (int q = 0; q < kSolePoints; ++q) sole_h_[q] = std::fmax(0.0, floor_y - P[3 * size_t(kSoleJoint[q]) + 1]);
-  }
+  sole_heights(skel_, mesh_, sole_h_);
   west_.reset();
   contact_.reset();
   samples_.clear();
@@ -272,7 +265,7 @@ Status Outputs::write(const FrameResult& r, const ImageU8& frame) {
   FootSample fs;
   bool contact[kSolePoints] = {false, false, false, false};
   if (opt_.world || vmc_on_) {
-    foot_sample(r, &fs);
+    foot_sample(r, sole_h_, &fs);
     west_.add(fs);
     W = west_.current();
     if (opt_.world) {
@@ -413,7 +406,16 @@ Status write_overlay_frame(const std::string& dir, int frame_index, const ImageU
   return Status::Ok();
 }
 
-void Outputs::foot_sample(const FrameResult& r, FootSample* s) const {
+void sole_heights(const io::SkeletonDesc& skel, const io::SkinnedMeshDesc& mesh, double sole_h[kSolePoints]) {
+  double floor_y = -1e300;
+  for (size_t v = 0; v < mesh.positions.size() / 3; ++v) floor_y = std::fmax(floor_y, double(mesh.positions[3 * v + 1]));
+  std::vector<double> P(kJoints * 3, 0.0);
+  for (int j = 1; j < kJoints; ++j)
+    for (int c = 0; c < 3; ++c) P[3 * j + c] = P[3 * size_t(kJointParents[j]) + c] + skel.offsets[3 * size_t(j) + c];
+  for (int q = 0; q < kSolePoints; ++q) sole_h[q] = std::fmax(0.0, floor_y - P[3 * size_t(kSoleJoint[q]) + 1]);
+}
+
+void foot_sample(const FrameResult& r, const double sole_h[kSolePoints], FootSample* s) {
   s->person = r.person;
   if (!r.person) return;
   for (int k = 0; k < 3; ++k) {
@@ -425,7 +427,7 @@ void Outputs::foot_sample(const FrameResult& r, FootSample* s) const {
   // model-frame down (0, −1, 0): X − h Rg_j e_y
   for (int q = 0; q < kSolePoints; ++q) {
     const int j = kSoleJoint[q];
-    for (int k = 0; k < 3; ++k) s->sole[q][k] = r.joints3d[j][k] - sole_h_[q] * r.rot_global[j][3 * k + 1];
+    for (int k = 0; k < 3; ++k) s->sole[q][k] = r.joints3d[j][k] - sole_h[q] * r.rot_global[j][3 * k + 1];
   }
 }
 
@@ -547,7 +549,7 @@ void Outputs::bake_texture(std::vector<uint8_t>* jpeg) {
   if (!io::encode_jpeg(img, 90, jpeg).ok()) jpeg->clear();
 }
 
-Status Outputs::write_world_json(const WorldFrame& W) {
+Status write_world_json(const std::string& dir, const WorldFrame& W) {
   std::string s = "{\"schema\":\"mtc.world/0.1\",\"valid\":";
   s.append(W.valid ? "true" : "false");
   s.append(",\"camera_to_world\":{\"R\":[");
@@ -563,53 +565,48 @@ Status Outputs::write_world_json(const WorldFrame& W) {
     io::append_json_double(&s, t[k]);
   }
   s.append("]},\"units\":\"m\",\"up\":\"+y\",\"floor\":\"y=0\"}\n");
-  return io::write_file_atomic(opt_.dir + "/world.json", s.data(), s.size());
+  return io::write_file_atomic(dir + "/world.json", s.data(), s.size());
 }
 
-Status Outputs::close() {
-  if (!open_) return Status::Ok();
-  open_ = false;
+Status write_motion_files(const OutputOptions& opt, const std::string& stem, ExportMesh* em, const PersonMotion& pm,
+                          const WorldFrame& W, const double sole_h[kSolePoints], const ArkitMap& arkit) {
+  if (pm.motion->frame_count <= 0) return Status::Ok();
   Status first;
   auto keep = [&](Status s) {
     if (!s.ok() && first.ok()) first = s;
   };
-  keep(params_.close());
-  keep(csv_.close());
-  if (avi_open_) keep(avi_.close());
-  avi_open_ = false;
-  if (motion_.frame_count > 0) {
-    // the rest pose with the sequence's shared shape φ (the last fitted frame's). Each writer is
-    // atomic (PATH.tmp, then rename), so a file that could not be finished, for want of memory
-    // or disk, is absent, never cut.
-    const char* doing = "building the rest pose";
-    auto write_motion = [&]() {
-    keep(export_.export_rest(num_phi_ > 0 ? last_phi_ : nullptr, &skel_, &mesh_));
-    const bool legacy = !opt_.world && opt_.names == SkeletonNames::kMtc && !opt_.tpose && !opt_.arkit;
+  // the rest pose with the sequence's shared shape φ (the last fitted frame's). Each writer is
+  // atomic (PATH.tmp, then rename), so a file that could not be finished, for want of memory
+  // or disk, is absent, never cut.
+  std::string doing = "building the rest pose";
+  const std::string bvh_path = stem + ".bvh", glb_path = stem + ".glb";
+  const size_t slash = stem.rfind('/');
+  const std::string dir = slash == std::string::npos ? "." : stem.substr(0, slash), base = stem.substr(slash + 1);
+  io::SkeletonDesc skel;
+  io::SkinnedMeshDesc rest_mesh;
+  auto write_motion = [&]() {
+    keep(em->export_rest(pm.num_phi > 0 ? pm.phi : nullptr, &skel, &rest_mesh));
+    const bool legacy = !opt.world && opt.names == SkeletonNames::kMtc && !opt.tpose && !opt.arkit;
     io::BvhOptions bo;
-    bo.scale = opt_.bvh_scale;
+    bo.scale = opt.bvh_scale;
     bo.camera_to_yup = true;
     io::GltfOptions go;
     go.camera_to_yup = true;
     go.generator = "mtc capture";
     if (legacy) {  // the camera-frame output, written from the recorded motion as it is
-      doing = "writing motion.bvh";
-      keep(io::write_bvh(opt_.dir + "/motion.bvh", skel_, motion_, bo));
-      doing = "writing motion.glb";
-      keep(io::write_glb(opt_.dir + "/motion.glb", skel_, mesh_, &motion_, go));
+      doing = "writing " + base + ".bvh";
+      keep(io::write_bvh(bvh_path, skel, *pm.motion, bo));
+      doing = "writing " + base + ".glb";
+      keep(io::write_glb(glb_path, skel, rest_mesh, pm.motion, go));
       return;
     }
     go.animation_extras = true;
     go.lit = true;
-    io::SkeletonDesc sk = skel_;
-    for (int j = 0; j < kJoints; ++j) sk.names[size_t(j)] = joint_name(opt_.names, j);
-    io::MotionFrames m = motion_;
-    if (opt_.world) {
-      const WorldFrame W = estimate_world_frame(samples_);
-      keep(write_world_json(W));
-      files_extra_.assign(1, opt_.dir + "/world.json");
-      int f0 = -1;
-      for (size_t f = 0; f < samples_.size() && f0 < 0; ++f)
-        if (samples_[f].person) f0 = int(f);
+    io::SkeletonDesc sk = skel;
+    for (int j = 0; j < kJoints; ++j) sk.names[size_t(j)] = joint_name(opt.names, j);
+    io::MotionFrames m = *pm.motion;
+    if (opt.world) {
+      const int f0 = pm.first_frame;
       if (W.valid && f0 >= 0 && f0 < m.frame_count) {
         const size_t J9 = size_t(kJoints) * 9, M = size_t(m.morph_count);
         for (int f = 0; f < f0; ++f) {  // before the first person: its first pose, where it is first seen
@@ -634,16 +631,16 @@ Status Outputs::close() {
         }
       }
     }
-    if (opt_.world && opt_.plant_feet) {  // feet planted while they touch the floor (foot_contact.h)
+    if (opt.world && opt.plant_feet) {  // feet planted while they touch the floor (foot_contact.h)
       FootPlantReport rep;
-      plant_feet(sk, sole_h_, FootPlantOptions(), &m, &rep);
+      plant_feet(sk, sole_h, FootPlantOptions(), &m, &rep);
     }
-    io::SkinnedMeshDesc* mesh = &mesh_;
+    io::SkinnedMeshDesc* mesh = &rest_mesh;
     io::SkinnedMeshDesc arkit_mesh;
-    if (opt_.arkit && m.morph_count > 0) {
+    if (opt.arkit && m.morph_count > 0) {
       std::vector<int> names;
-      arkit_mesh = mesh_;
-      arkit_targets(arkit_, mesh_.morph_deltas, &names, &arkit_mesh.morph_deltas);
+      arkit_mesh = rest_mesh;
+      arkit_targets(arkit, rest_mesh.morph_deltas, &names, &arkit_mesh.morph_deltas);
       arkit_mesh.morph_names.clear();
       for (int a : names) arkit_mesh.morph_names.push_back(kArkitNames[a]);
       std::vector<float> w(size_t(m.frame_count) * names.size());
@@ -651,44 +648,80 @@ Status Outputs::close() {
       float aw[kArkitCount];
       for (int f = 0; f < m.frame_count; ++f) {
         for (int k = 0; k < m.morph_count; ++k) sigma[size_t(k)] = m.morph_weights[size_t(f) * size_t(m.morph_count) + size_t(k)];
-        arkit_weights(arkit_, sigma.data(), m.morph_count, aw);
+        arkit_weights(arkit, sigma.data(), m.morph_count, aw);
         for (size_t q = 0; q < names.size(); ++q) w[size_t(f) * names.size() + q] = aw[names[q]];
       }
       m.morph_count = int(names.size());
       m.morph_weights.swap(w);
       mesh = &arkit_mesh;
     }
-    std::vector<uint8_t> jpeg;
-    if (tex_on_ && tex_extractions_ > 0) {
-      bake_texture(&jpeg);
-      go.base_color_jpeg = &jpeg;
-    }
-    doing = "writing motion.glb";
-    keep(io::write_glb(opt_.dir + "/motion.glb", sk, *mesh, &m, go));
-    doing = "writing motion.bvh";
-    if (opt_.names != SkeletonNames::kMtc) {  // fingertips as End Sites, as Mixamo/Unity rigs end
+    go.base_color_jpeg = pm.texture_jpeg;
+    doing = "writing " + base + ".glb";
+    keep(io::write_glb(glb_path, sk, *mesh, &m, go));
+    doing = "writing " + base + ".bvh";
+    if (opt.names != SkeletonNames::kMtc) {  // fingertips as End Sites, as Mixamo/Unity rigs end
       bo.end_site.assign(size_t(kJoints), false);
       for (int j = 0; j < kJoints; ++j) bo.end_site[size_t(j)] = is_fingertip(j);
     }
-    if (opt_.tpose) {
+    if (opt.tpose) {
       std::vector<double> B;
       const double down[3] = {0, 1, 0};  // camera axes
       tpose_rest(sk, down, &B);
       io::SkeletonDesc skt;
       tpose_offsets(sk, B, &skt);
       tpose_motion(sk, B, &m);
-      keep(io::write_bvh(opt_.dir + "/motion.bvh", skt, m, bo));
+      keep(io::write_bvh(bvh_path, skt, m, bo));
     } else {
-      keep(io::write_bvh(opt_.dir + "/motion.bvh", sk, m, bo));
+      keep(io::write_bvh(bvh_path, sk, m, bo));
     }
-    };
+  };
+  try {
+    write_motion();
+  } catch (const std::bad_alloc&) {
+    keep(Status::Errorf("%s: out of memory while %s (%d frames of motion)", dir.c_str(), doing.c_str(),
+                        pm.motion->frame_count));
+    ::unlink((bvh_path + ".tmp").c_str());
+    ::unlink((glb_path + ".tmp").c_str());
+  }
+  return first;
+}
+
+Status Outputs::close() {
+  if (!open_) return Status::Ok();
+  open_ = false;
+  Status first;
+  auto keep = [&](Status s) {
+    if (!s.ok() && first.ok()) first = s;
+  };
+  keep(params_.close());
+  keep(csv_.close());
+  if (avi_open_) keep(avi_.close());
+  avi_open_ = false;
+  if (motion_.frame_count > 0) {
+    const bool legacy = !opt_.world && opt_.names == SkeletonNames::kMtc && !opt_.tpose && !opt_.arkit;
+    PersonMotion pm;
+    pm.motion = &motion_;
+    pm.phi = last_phi_;
+    pm.num_phi = num_phi_;
+    WorldFrame W;
+    std::vector<uint8_t> jpeg;
     try {
-      write_motion();
+      if (opt_.world) {
+        W = estimate_world_frame(samples_);
+        keep(write_world_json(opt_.dir, W));
+        files_extra_.assign(1, opt_.dir + "/world.json");
+        for (size_t f = 0; f < samples_.size() && pm.first_frame < 0; ++f)
+          if (samples_[f].person) pm.first_frame = int(f);
+      }
+      if (!legacy && tex_on_ && tex_extractions_ > 0) {
+        bake_texture(&jpeg);
+        pm.texture_jpeg = &jpeg;
+      }
     } catch (const std::bad_alloc&) {
-      keep(Status::Errorf("%s: out of memory while %s (%d frames of motion)", opt_.dir.c_str(), doing,
-                          motion_.frame_count));
-      for (const char* f : {"/motion.bvh.tmp", "/motion.glb.tmp"}) ::unlink((opt_.dir + f).c_str());
+      keep(Status::Errorf("%s: out of memory while estimating the world frame or baking the texture (%d frames of motion)",
+                          opt_.dir.c_str(), motion_.frame_count));
     }
+    keep(write_motion_files(opt_, opt_.dir + "/motion", &export_, pm, W, sole_h_, arkit_));
   }
   unlock_dir_();
   return first;

@@ -143,6 +143,32 @@ Status draw_person(ImageU8* canvas, render::Rasterizer* raster, const PinholeCam
 Status write_overlay_frame(const std::string& dir, int frame_index, const ImageU8& canvas, io::OutFile* file,
                            io::AviWriter* avi, io::StbArena* arena, std::string* path);
 
+// Rest heights of the sole points (capture/world_frame.h SolePoint) under their joints, m: from
+// SKEL and MESH as ExportMesh::export_rest gives them (camera axes, pelvis at the origin, y
+// down; the rest body stands on the floor, the mesh's lowest point).
+void sole_heights(const io::SkeletonDesc& skel, const io::SkinnedMeshDesc& mesh, double sole_h[kSolePoints]);
+// One frame's FootSample (camera frame, m) of R; SOLE_H from sole_heights(). No allocation.
+void foot_sample(const FrameResult& r, const double sole_h[kSolePoints], FootSample* s);
+// DIR/world.json: W as the camera-to-world transform the motion files use (atomic).
+Status write_world_json(const std::string& dir, const WorldFrame& W);
+
+// One person's recorded motion for write_motion_files().
+struct PersonMotion {
+  const io::MotionFrames* motion = nullptr;  // one entry per input frame, camera axes (Outputs::write)
+  const double* phi = nullptr;               // shape of the rest pose (num_phi 0: the mean shape)
+  int num_phi = 0;
+  int first_frame = -1;  // the person's first fitted frame (world: the frames before hold its pose)
+  const std::vector<uint8_t>* texture_jpeg = nullptr;  // baked UV atlas for the GLB, or null
+};
+// STEM.bvh and STEM.glb of one person, as motion.bvh / motion.glb (README "Outputs"): with
+// OPT.world in the world frame W, feet planted (OPT.plant_feet, SOLE_H), OPT's joint names,
+// T-pose rest, BVH units and ARKit targets (ARKIT from build_arkit_map of EM's morph names);
+// otherwise the camera-frame files of schema 0.1 as recorded. Outputs::close and
+// PeopleOutputs::close (motion_<id>.*, one W for everyone) both write through it. Each file is
+// atomic; out of memory is a Status. Allocates (end of the run).
+Status write_motion_files(const OutputOptions& opt, const std::string& stem, ExportMesh* em, const PersonMotion& pm,
+                          const WorldFrame& W, const double sole_h[kSolePoints], const ArkitMap& arkit);
+
 class Outputs {
  public:
   Outputs() = default;
@@ -193,8 +219,6 @@ class Outputs {
   io::StbArena enc_arena_;
   io::OutFile png_file_;  // reused for every overlay PNG
   // world frame, contacts, VMC
-  Status write_world_json(const WorldFrame& W);
-  void foot_sample(const FrameResult& r, FootSample* s) const;
   Status send_vmc(const FrameResult& r, const WorldFrame& W);
   double sole_h_[kSolePoints] = {};  // rest height of the sole point under each joint, m
   std::vector<FootSample> samples_;  // one per frame (world mode)

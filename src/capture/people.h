@@ -4,7 +4,8 @@
 // Per frame:
 //   1. detection: on the first frame, every redetect_every frames (hidden_redetect_every while
 //      someone followed is out of sight), after a person is lost and while nobody is followed, the
-//      person detector's full set (measure::Frontend::detect_people, score >= min_detection);
+//      person detector's full set (measure::Frontend::detect_people, score >= min_detection;
+//      with MoveNet also the BlazePose detector's best, with_best_detection);
 //      a detection whose alignment ROI lies on a person already followed is skipped, the others
 //      start a free slot at their ROI (most confident first), up to max_people; the rest are
 //      counted in capped_detections().
@@ -12,8 +13,10 @@
 //      itself, so it cannot jump to someone else); a slot whose body net loses its person is freed.
 //   3. one person, one body: two slots on the same person (body boxes overlapping by more than
 //      max_duplicate_iou, or the smaller inside the other by more than max_duplicate_contained)
-//      keep the one whose box moved least since the previous frame (then the older id); a person whose body box is under min_person_px tall,
-//      or touches the frame edge with under half its landmarks visible, is not fitted.
+//      keep the one whose box moved least since the previous frame (then the older id); a person
+//      under min_person_px tall (all 33 landmarks, seen or not), or touching the frame edge with
+//      under half its landmarks visible and without the face and a shoulder in view (a close-up
+//      is fitted), is not fitted.
 //   4. identities (measure::IdentityTracker): box, COCO keypoints and torso/leg colour; a slot
 //      whose id changes (someone else now) restarts stages 2-3 cold.
 //   5. hands: a hand found from a person's wrist is kept only when its own wrist lies nearer to that
@@ -67,7 +70,7 @@ struct PeopleOptions {
   bool with_best_detection = true;
   float max_duplicate_iou = 0.5f;
   float max_duplicate_contained = 0.7f;  // or the smaller body box lying this much inside the other
-  float min_person_px = 48;             // body box height below which a person is not fitted
+  float min_person_px = 48;             // height of all 33 landmarks below which a person is not fitted
   // Periodic detections of one person followed alone, with nobody lost within
   // identity.max_hidden_s, run the tiles on every tiles_every-th one and the whole frame only on
   // the others; every other detection (first frame, after a loss, nobody or several people

@@ -5,8 +5,6 @@
 #include <cstdio>
 #include <cstring>
 
-#include "io/bvh_writer.h"
-#include "io/gltf_writer.h"
 #include "io/image_codec.h"
 #include "io/obj_writer.h"
 #include "render/overlay.h"
@@ -38,6 +36,10 @@ Status PeopleOutputs::open(const OutputOptions& opt, Capture* cap) {
                       opt.expected_frames));
     avi_open_ = true;
   }
+  sole_heights(skel_, mesh_, sole_h_);
+  build_arkit_map(mesh_.morph_names, &arkit_);
+  samples_.clear();
+  if (opt.world) samples_.reserve(size_t(std::max<int64_t>(opt.expected_frames, 1)) * 2);
   rest_rot_.assign(kJoints * 9, 0.f);
   for (int j = 0; j < kJoints; ++j) rest_rot_[9 * j] = rest_rot_[9 * j + 4] = rest_rot_[9 * j + 8] = 1;
   tracks_.reserve(64);
@@ -100,6 +102,12 @@ Status PeopleOutputs::write(int frame_index, const PersonFrame* people, int n, c
     st = csv_.write_person(frame_index, time_known ? time : frame_index, people[i].person_id, xyz_f_, uv_f_);
     if (!st.ok()) return Status::Errorf("frame %d: %s", frame_index, st.message().c_str());
     Track* t = track_(people[i].person_id);
+    if (t->first_frame < 0) t->first_frame = int(frames_);
+    if (opt_.world) {  // everyone's feet and body vertical give the one world frame of the run
+      FootSample fs;
+      foot_sample(r, sole_h_, &fs);
+      samples_.push_back(fs);
+    }
     for (int j = 0; j < kJoints; ++j) bvh_local_rotation(r.theta[j], &t->rot[9 * size_t(j)]);
     for (int a = 0; a < 3; ++a) t->root[a] = float(r.t[a]);
     t->num_phi = r.num_shape;
@@ -166,18 +174,23 @@ Status PeopleOutputs::close() {
   keep(csv_.close());
   if (avi_open_) keep(avi_.close());
   avi_open_ = false;
+  WorldFrame W;
+  if (opt_.world && !tracks_.empty()) {
+    try {
+      W = estimate_world_frame(samples_);
+    } catch (const std::bad_alloc&) {
+      keep(Status::Errorf("%s: out of memory while estimating the world frame", opt_.dir.c_str()));
+    }
+    keep(write_world_json(opt_.dir, W));
+  }
   for (auto& tp : tracks_) {
     const Track& t = *tp;
-    const std::string stem = opt_.dir + "/motion_" + std::to_string(t.id);
-    keep(export_.export_rest(t.num_phi > 0 ? t.phi : nullptr, &skel_, &mesh_));
-    io::BvhOptions bo;
-    bo.scale = 100;  // centimetres, as motion.bvh
-    bo.camera_to_yup = true;
-    keep(io::write_bvh(stem + ".bvh", skel_, t.motion, bo));
-    io::GltfOptions go;
-    go.camera_to_yup = true;
-    go.generator = "mtc capture";
-    keep(io::write_glb(stem + ".glb", skel_, mesh_, &t.motion, go));
+    PersonMotion pm;
+    pm.motion = &t.motion;
+    pm.phi = t.phi;
+    pm.num_phi = t.num_phi;
+    pm.first_frame = t.first_frame;
+    keep(write_motion_files(opt_, opt_.dir + "/motion_" + std::to_string(t.id), &export_, pm, W, sole_h_, arkit_));
   }
   return first;
 }
@@ -185,6 +198,7 @@ Status PeopleOutputs::close() {
 std::vector<std::string> PeopleOutputs::files() const {
   std::vector<std::string> f = {opt_.dir + "/params.jsonl", opt_.dir + "/joints.csv"};
   for (const auto& t : tracks_) f.push_back(opt_.dir + "/motion_" + std::to_string(t->id) + ".{bvh,glb}");
+  if (opt_.world && !tracks_.empty()) f.push_back(opt_.dir + "/world.json");
   if (opt_.overlay) {
     f.push_back(opt_.dir + "/overlay.avi");
     f.push_back(opt_.dir + "/overlay/");

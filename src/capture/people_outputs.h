@@ -2,15 +2,20 @@
 //   params.jsonl      per frame, one line per fitted person with "person_id", then a "people"
 //                     line listing the ids present (io/params_jsonl.h, schema 0.2)
 //   joints.csv        io/joints_csv.h with a person_id column (open_people)
-//   motion_<id>.bvh   per person, the 62-joint skeleton as motion.bvh (centimetres, Y up), one
-//                     motion line per input frame so that the files line up in time when
-//                     imported together: the rest pose before the person's first frame, the
-//                     last pose held while they are not fitted
-//   motion_<id>.glb   per person, skinned mesh with that person's shape φ + animation, as
-//                     motion.glb. One file per person rather than one scene with several skins:
-//                     each person has its own shape (own rest mesh and inverse binds), the
-//                     single-person writer (io/gltf_writer.h) is used unchanged, and importers
-//                     (Blender, three.js) bring in one character per file.
+//   motion_<id>.bvh   per person, written as motion.bvh is (write_motion_files, capture/outputs.h:
+//   motion_<id>.glb   the same joint names, rest pose, BVH units, morph targets and foot
+//                     planting), with that person's shape φ, one motion line per input frame so
+//                     that the files line up in time when imported together: the last pose held
+//                     while they are not fitted; before their first frame the rest pose (camera
+//                     frame) or their first pose (world frame). One file per person rather than
+//                     one scene with several skins: each person has their own shape (own rest
+//                     mesh and inverse binds), and importers (Blender, three.js) bring in one
+//                     character per file.
+//   world.json        (OutputOptions::world) the one world frame of all the people's files:
+//                     estimate_world_frame (capture/world_frame.h) over every fitted person of
+//                     every frame (each person's sole points are their own contact candidates),
+//                     so everyone stands on one floor; the origin is under the pelvis of the
+//                     lowest id of the first frame with anyone, facing as they do.
 //   obj/frame_NNNNNN_<id>.obj  (--obj) posed mesh per person
 //   overlay/frame_NNNNNN.png + overlay.avi (--overlay): every person's mesh shaded in their own
 //                     colour (render::person_color), far to near, their skeleton, and their id
@@ -48,8 +53,9 @@ class PeopleOutputs {
     io::MotionFrames motion;
     std::vector<float> rot, morph;  // last pose (J x 9), expression weights
     float root[3] = {0, 0, 0};
-    double phi[30] = {};
+    double phi[model::kMaxShape] = {};
     int num_phi = 0;
+    int first_frame = -1;  // the first input frame they were fitted in
   };
   Track* track_(int id);  // existing or new (padded with the rest pose up to this frame)
   Status write_overlay_(int frame_index, const PersonFrame* people, int n, const ImageU8& frame);
@@ -67,6 +73,9 @@ class PeopleOutputs {
   std::vector<float> obj_pos_;
   std::vector<std::unique_ptr<Track>> tracks_;  // in order of first appearance
   std::vector<float> rest_rot_;
+  double sole_h_[kSolePoints] = {};  // sole_heights() of the rest export
+  ArkitMap arkit_;
+  std::vector<FootSample> samples_;  // OutputOptions::world: every fitted person of every frame, in order
   float theta_f_[kJoints * 3], xyz_f_[kJoints * 3], uv_f_[kJoints * 2], phi_f_[model::kMaxShape], sigma_f_[model::kMaxExpr];
   int ids_[kMaxPeopleSlots] = {};
   int64_t frames_ = 0;
