@@ -170,8 +170,13 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     int nd = 0;
     const auto t0 = std::chrono::steady_clock::now();
     const double c0 = thread_cpu_ms();
-    MTC_TRY(slot_[0]->detect_people_tiled(frame, popt_.min_detection, tiles ? popt_.detect_tile_rows : 0, dets_, measure::kMaxDetections, &nd)
-                .prepend("frame " + std::to_string(frame_index)));
+    // movenet, the same calm periodic detections: the BlazePose detector's best alone (below; about
+    // a tenth of MoveNet's cost), MoveNet on every tiles_every-th
+    const bool best_only = popt_.detector == "movenet" && popt_.with_best_detection && !tiles;
+    if (!best_only)
+      MTC_TRY(slot_[0]->detect_people_tiled(frame, popt_.min_detection, tiles ? popt_.detect_tile_rows : 0, dets_,
+                                            measure::kMaxDetections, &nd)
+                  .prepend("frame " + std::to_string(frame_index)));
     // movenet: the person the one-person path would start from (the BlazePose detector's best
     // whole-frame detection at its own threshold) comes after MoveNet's people, so that a person
     // --max-people 1 finds is found here too (MoveNet scores a head-and-shoulders close-up under

@@ -74,7 +74,8 @@ struct PeopleOptions {
   // Periodic detections of one person followed alone, with nobody lost within
   // identity.max_hidden_s, run the tiles on every tiles_every-th one and the whole frame only on
   // the others; every other detection (first frame, after a loss, nobody or several people
-  // followed) runs the tiles.
+  // followed) runs the tiles. With detector "movenet" (and with_best_detection) the others run
+  // only the BlazePose detector's whole-frame pass: MoveNet on every tiles_every-th.
   int tiles_every = 2;
   // false: init() makes all max_people slots (nothing is allocated afterwards); true: a slot is
   // made when a detection needs one (the first at init()), so a run costs the memory of the
