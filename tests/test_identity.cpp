@@ -270,4 +270,58 @@ TEST_CASE("update allocates nothing") {
   CHECK(count.count() == 0);
 }
 
+TEST_CASE("person regions: another person's pixels are greyed outside one's own, and inside it when they are in front") {
+  // A (box left at x 100) and B (x 140), 200 px tall stick figures overlapping in the image
+  const PersonObservation a = person(100, 20, 200, -1, -1), b = person(140, 20, 200, -1, -1);
+  PersonRegion ra, rb, empty;
+  person_region(a.kp, a.kp_vis, 200, &ra);
+  person_region(b.kp, b.kp_vis, 200, &rb);
+  REQUIRE(ra.n > 10);
+  // on A's left hip-knee segment (radius 0.05 * 200 = 10 px), off it by 12 px, far away
+  const Vec2 hip = a.kp[kCocoLeftHip], knee = a.kp[13];
+  CHECK(in_region(ra, 0.5f * (hip.x + knee.x), 0.5f * (hip.y + knee.y)));
+  CHECK(in_region(ra, 0.5f * (hip.x + knee.x) - 9, 0.5f * (hip.y + knee.y)));
+  CHECK(!in_region(ra, 0.5f * (hip.x + knee.x) - 12, 0.5f * (hip.y + knee.y)));
+  CHECK(!in_region(ra, 10, 10));
+  CHECK(!in_region(empty, ra.ax[0], ra.ay[0]));
+  // a visible keypoint missing drops its segments: no left forearm without the left wrist
+  PersonObservation a2 = a;
+  a2.kp_vis[kCocoLeftWrist] = 0;
+  PersonRegion ra2;
+  person_region(a2.kp, a2.kp_vis, 200, &ra2);
+  const Vec2 elbow = a.kp[7], wrist = a.kp[kCocoLeftWrist];
+  CHECK(in_region(ra, 0.3f * elbow.x + 0.7f * wrist.x, 0.3f * elbow.y + 0.7f * wrist.y));
+  CHECK(!in_region(ra2, 0.3f * elbow.x + 0.7f * wrist.x, 0.3f * elbow.y + 0.7f * wrist.y));
+
+  ImageU8 img(320, 240, 3), out;
+  std::memset(img.data(), 200, img.size());
+  out.reserve(320, 240, 3);
+  const Vec2 bw = b.kp[kCocoRightWrist];          // B's right wrist: outside A
+  const Vec2 torso = {0.5f * (a.kp[kCocoRightShoulder].x + a.kp[kCocoRightHip].x),
+                      0.5f * (a.kp[kCocoRightShoulder].y + a.kp[kCocoRightHip].y)};  // A's right side
+  REQUIRE(in_region(rb, torso.x, torso.y));       // ... which B's torso covers too
+  REQUIRE(!in_region(ra, bw.x, bw.y));
+  const bool behind = false, in_front = true;
+  uint64_t allocs = 0;
+  {
+    mtc_test::AllocCounter count;
+    grey_out_others(img, ra, &rb, &behind, 1, &out);
+    allocs = count.count();
+  }
+  CHECK(allocs == 0);
+  auto px = [&](Vec2 p) { return int(out.at(int(p.x), int(p.y), 1)); };
+  CHECK(px(bw) == 128);
+  CHECK(px(torso) == 200);  // B is behind: A's own pixels stay
+  CHECK(px({10, 10}) == 200);
+  CHECK(px(a.kp[kCocoNose]) == 200);
+  grey_out_others(img, ra, &rb, &in_front, 1, &out);
+  CHECK(px(bw) == 128);
+  CHECK(px(torso) == 128);  // B in front: those pixels are B's
+  CHECK(px({10, 10}) == 200);
+  CHECK(px({float(a.kp[kCocoLeftAnkle].x), float(a.kp[kCocoLeftAnkle].y)}) == 200);  // A's, and B does not reach it
+  CHECK(!in_region(rb, a.kp[kCocoLeftAnkle].x, a.kp[kCocoLeftAnkle].y));
+  // the source is untouched
+  CHECK(img.at(int(bw.x), int(bw.y), 1) == 200);
+}
+
 }  // TEST_SUITE

@@ -111,6 +111,8 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
   ntasks_ = parallel_ ? std::min(popt.max_people, pool1->size() + (pool1->guests_allowed() ? 1 : 0)) : 1;
   for (auto& b : task_buf_) b = measure::Frontend::Buffers();
   task_buf_[0] = slot_[0]->net_buffers();
+  if (popt.mask_others && popt.max_people > 1)
+    for (int k = 0; k < ntasks_; ++k) masked_[k].reserve(width, height, 3);
   while (!popt.lazy_slots && nslots_ < popt.max_people) MTC_TRY(add_slot_());
   periodic_ = 0;
   last_loss_s_ = -1e30;
@@ -220,15 +222,40 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     }
     run[nrun++] = s;
   }
+  // the regions the people's crops keep the others out of (mask_others)
+  nhidden_ = 0;
+  if (popt_.mask_others && popt_.max_people > 1) {
+    float vis[measure::kIdKeypoints];
+    measure::Vec2 kp[measure::kIdKeypoints];
+    for (int s = 0; s < S; ++s) {
+      const Slot& sl = st_[size_t(s)];
+      region_[s] = measure::PersonRegion();
+      if (!sl.active || sl.age < 1) continue;
+      for (int k = 0; k < measure::kIdKeypoints; ++k) {
+        const measure::Keypoint& p = sl.body[kCocoFromBlazePose[k]];
+        kp[k] = {p.x, p.y};
+        vis[k] = p.conf;
+      }
+      measure::person_region(kp, vis, sl.box[3] - sl.box[1], &region_[s]);
+    }
+    for (int t = 0; t < ids_.track_count(); ++t) {
+      const measure::IdTrack& tr = ids_.track(t);
+      if (tr.visible || time_s - tr.last_seen_s > popt_.identity.max_hidden_s) continue;
+      bool followed = false;
+      for (int s = 0; s < S; ++s) followed = followed || (st_[size_t(s)].active && st_[size_t(s)].id == tr.id);
+      if (followed) continue;
+      const float dt = float(time_s - tr.last_seen_s);
+      for (int k = 0; k < measure::kIdKeypoints; ++k) kp[k] = {tr.last.kp[k].x + tr.vx * dt, tr.last.kp[k].y + tr.vy * dt};
+      measure::person_region(kp, tr.last.kp_vis, tr.last.ymax - tr.last.ymin, &hidden_region_[nhidden_++]);
+    }
+  }
   // task k measures the people k, k + T, ... on the k-th set of net buffers (the slots made so
   // far are at least nrun >= T, so the sets exist)
   Status st1[kMaxPeopleSlots];
   const int T = std::max(1, std::min(nrun, ntasks_));
   auto measure_task = [&](int k) {
     for (int i = k; i < nrun; i += T) {
-      Capture& c = *slot_[size_t(run[i])];
-      st1[i] = c.use_net_buffers(task_buf_[k]);
-      if (st1[i].ok()) st1[i] = c.measure(frame, frame_index, &pf->fr[run[i]]);
+      st1[i] = measure_person_(frame, frame_index, run[i], k, &pf->fr[run[i]]);
     }
   };
   if (parallel_ && T > 1) {
@@ -263,7 +290,13 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
         continue;
       const float ca = sa.age > 1 ? iou(sa.prev_box, sa.box) : -1.f, cb = sb.age > 1 ? iou(sb.prev_box, sb.box) : -1.f;
       bool a_keeps;
-      if (ca != cb && std::fabs(ca - cb) > 0.05f) {
+      // depth order: the one whose feet were lower in the previous frame stood in front; the
+      // person both now see is the one in front (the other has gone behind them)
+      const float depth_margin = popt_.duplicate_depth_margin * std::min(sa.box[3] - sa.box[1], sb.box[3] - sb.box[1]);
+      if (popt_.duplicate_depth_margin > 0 && sa.age > 1 && sb.age > 1 &&
+          std::fabs(sa.prev_box[3] - sb.prev_box[3]) > depth_margin) {
+        a_keeps = sa.prev_box[3] > sb.prev_box[3];
+      } else if (ca != cb && std::fabs(ca - cb) > 0.05f) {
         a_keeps = ca > cb;
       } else {
         const bool a_older = sa.id >= 0 && (sb.id < 0 || sa.id < sb.id || (sa.id == sb.id && a < b));
@@ -362,6 +395,35 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   pf->nfit = nfit;
   ++frames_;
   return Status::Ok();
+}
+
+Status People::measure_person_(const ImageU8& frame, int frame_index, int s, int task, FrontResult* fr) {
+  Capture& c = *slot_[size_t(s)];
+  MTC_TRY(c.use_net_buffers(task_buf_[task]));
+  if (!popt_.mask_others || popt_.max_people < 2) return c.measure(frame, frame_index, fr);
+  // the others whose regions come within 0.75 of the body ROI's longer side of its centre
+  const Slot& me = st_[size_t(s)];
+  const measure::RotatedRect roi = c.frontend().next_body_roi();
+  const float g = 0.75f * std::max(roi.w, roi.h);
+  const float bx0 = roi.cx - g, bx1 = roi.cx + g, by0 = roi.cy - g, by1 = roi.cy + g;
+  measure::PersonRegion others[kMaxPeopleSlots + measure::kMaxPeople];
+  bool front[kMaxPeopleSlots + measure::kMaxPeople];
+  int n = 0;
+  auto near = [&](const measure::PersonRegion& r) { return r.n > 0 && r.x1 >= bx0 && r.x0 <= bx1 && r.y1 >= by0 && r.y0 <= by1; };
+  for (int q = 0; q < nslots_; ++q) {
+    const Slot& o = st_[size_t(q)];
+    if (q == s || !o.active || !near(region_[q])) continue;
+    others[n] = region_[q];
+    front[n++] = me.age >= 1 && o.box[3] > me.box[3];  // feet lower in the image: nearer the camera
+  }
+  for (int h = 0; h < nhidden_; ++h)
+    if (near(hidden_region_[h])) {
+      others[n] = hidden_region_[h];
+      front[n++] = false;
+    }
+  if (n == 0) return c.measure(frame, frame_index, fr);
+  measure::grey_out_others(frame, region_[s], others, front, n, &masked_[task]);
+  return c.measure(masked_[task], frame_index, fr);
 }
 
 Status People::back(const ImageU8& frame, PeopleFront& pf, PersonFrame* out, int* n) {

@@ -9,10 +9,13 @@
 //      start a free slot at their ROI (most confident first), up to max_people; the rest are
 //      counted in capped_detections().
 //   2. stage 1 per followed person from its tracked ROI only (the slot never runs the detector
-//      itself, so it cannot jump to someone else); a slot whose body net loses its person is freed.
+//      itself, so it cannot jump to someone else), on the frame with the other people's pixels
+//      greyed (mask_others); a slot whose body net loses its person is freed.
 //   3. one person, one body: two slots on the same person (body boxes overlapping by more than
 //      max_duplicate_iou, or the smaller inside the other by more than max_duplicate_contained)
-//      keep the one whose box moved least since the previous frame (then the older id); a person whose body box is under min_person_px tall,
+//      keep the one that stood in front in the previous frame (box bottom lower by more than
+//      duplicate_depth_margin), else the one whose box moved least since the previous frame
+//      (then the older id); a person whose body box is under min_person_px tall,
 //      or touches the frame edge with under half its landmarks visible, is not fitted.
 //   4. identities (measure::IdentityTracker): box, COCO keypoints and torso/leg colour; a slot
 //      whose id changes (someone else now) restarts stages 2-3 cold.
@@ -65,7 +68,16 @@ struct PeopleOptions {
   std::string detector = "movenet";     // measure::FrontendOptions::people_detector: blazepose, movenet, both
   float max_duplicate_iou = 0.5f;
   float max_duplicate_contained = 0.7f;  // or the smaller body box lying this much inside the other
+  // Of two slots on one person, the one whose box bottom lay lower in the previous frame (by more
+  // than this many box heights: in front, on a ground plane) keeps them; <= 0: not used
+  float duplicate_depth_margin = 0.05f;
   float min_person_px = 48;             // body box height below which a person is not fitted
+  // Stage 1 of a person sees the frame with the other people's pixels greyed
+  // (measure::grey_out_others): the regions of the others followed (their landmarks of the
+  // previous frame) where they lie outside this person's region or in front of them (lower box
+  // bottom), and of the people hidden within identity.max_hidden_s (their last keypoints moved
+  // by their velocity) outside this person's region.
+  bool mask_others = true;
   // Periodic detections of one person followed alone, with nobody lost within
   // identity.max_hidden_s, run the tiles on every tiles_every-th one and the whole frame only on
   // the others; every other detection (first frame, after a loss, nobody or several people
@@ -161,6 +173,11 @@ class People {
   // at once and the other slots' own buffers are never touched (they take no memory).
   int ntasks_ = 1;
   measure::Frontend::Buffers task_buf_[kMaxPeopleSlots];
+  ImageU8 masked_[kMaxPeopleSlots];  // per task (mask_others): the frame with the others greyed
+  // mask_others, per frame: each slot's region and box bottom, the hidden people's regions
+  measure::PersonRegion region_[kMaxPeopleSlots], hidden_region_[measure::kMaxPeople];
+  int nhidden_ = 0;
+  Status measure_person_(const ImageU8& frame, int frame_index, int s, int task, FrontResult* fr);
   std::unique_ptr<PeopleFront> own_;  // process()'s
 };
 

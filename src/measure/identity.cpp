@@ -361,5 +361,70 @@ Status IdentityTracker::update(const PersonObservation* obs, int n, double time_
   return Status::Ok();
 }
 
+void person_region(const Vec2* kp, const float* vis, float height, PersonRegion* out) {
+  PersonRegion& R = *out;
+  R = PersonRegion();
+  const float h = std::max(1.f, height);
+  auto seen = [&](int k) { return vis[k] >= kMinKeypointVis; };
+  auto add = [&](float ax, float ay, float bx, float by, float r) {
+    if (R.n >= kRegionSegments) return;
+    R.ax[R.n] = ax, R.ay[R.n] = ay, R.bx[R.n] = bx, R.by[R.n] = by, R.r[R.n] = r;
+    if (R.n == 0) R.x0 = R.x1 = ax, R.y0 = R.y1 = ay;
+    R.x0 = std::min({R.x0, ax - r, bx - r}), R.x1 = std::max({R.x1, ax + r, bx + r});
+    R.y0 = std::min({R.y0, ay - r, by - r}), R.y1 = std::max({R.y1, ay + r, by + r});
+    ++R.n;
+  };
+  auto seg = [&](int a, int b, float r) {
+    if (seen(a) && seen(b)) add(kp[a].x, kp[a].y, kp[b].x, kp[b].y, r * h);
+  };
+  constexpr int kLS = 5, kRS = 6, kLE = 7, kRE = 8, kLW = 9, kRW = 10, kLH = 11, kRH = 12, kLK = 13, kRK = 14, kLA = 15,
+                kRA = 16;
+  static const int kTorso[6][2] = {{kLS, kRS}, {kLH, kRH}, {kLS, kLH}, {kRS, kRH}, {kLS, kRH}, {kRS, kLH}};
+  static const int kLimbs[8][2] = {{kLS, kLE}, {kLE, kLW}, {kRS, kRE}, {kRE, kRW},
+                                   {kLH, kLK}, {kLK, kLA}, {kRH, kRK}, {kRK, kRA}};
+  for (const auto& p : kTorso) seg(p[0], p[1], 0.08f);
+  for (const auto& p : kLimbs) seg(p[0], p[1], 0.05f);
+  for (int a : {kLA, kRA})
+    if (seen(a)) add(kp[a].x, kp[a].y, kp[a].x, kp[a].y + 0.06f * h, 0.05f * h);
+  if (seen(kCocoNose)) {
+    add(kp[kCocoNose].x, kp[kCocoNose].y, kp[kCocoNose].x, kp[kCocoNose].y, 0.1f * h);
+    if (seen(kLS) && seen(kRS))
+      add(kp[kCocoNose].x, kp[kCocoNose].y, 0.5f * (kp[kLS].x + kp[kRS].x), 0.5f * (kp[kLS].y + kp[kRS].y), 0.06f * h);
+  }
+}
+
+bool in_region(const PersonRegion& R, float x, float y) {
+  if (R.n == 0 || x < R.x0 || x > R.x1 || y < R.y0 || y > R.y1) return false;
+  for (int i = 0; i < R.n; ++i) {
+    const float dx = R.bx[i] - R.ax[i], dy = R.by[i] - R.ay[i], l2 = dx * dx + dy * dy;
+    float t = l2 > 0 ? ((x - R.ax[i]) * dx + (y - R.ay[i]) * dy) / l2 : 0.f;
+    t = std::min(1.f, std::max(0.f, t));
+    const float ex = R.ax[i] + t * dx - x, ey = R.ay[i] + t * dy - y;
+    if (ex * ex + ey * ey <= R.r[i] * R.r[i]) return true;
+  }
+  return false;
+}
+
+void grey_out_others(const ImageU8& src, const PersonRegion& own, const PersonRegion* others,
+                     const bool* others_in_front, int n, ImageU8* dst) {
+  const int W = src.width(), H = src.height(), C = src.channels();
+  dst->reset(W, H, C);
+  std::copy(src.data(), src.data() + src.size(), dst->data());
+  for (int i = 0; i < n; ++i) {
+    const PersonRegion& R = others[i];
+    if (R.n == 0) continue;
+    const int x0 = std::max(0, int(std::floor(R.x0))), x1 = std::min(W - 1, int(std::ceil(R.x1)));
+    const int y0 = std::max(0, int(std::floor(R.y0))), y1 = std::min(H - 1, int(std::ceil(R.y1)));
+    for (int y = y0; y <= y1; ++y) {
+      uint8_t* row = dst->row(y);
+      for (int x = x0; x <= x1; ++x) {
+        const float px = x + 0.5f, py = y + 0.5f;
+        if (!in_region(R, px, py) || (!others_in_front[i] && in_region(own, px, py))) continue;
+        for (int c = 0; c < C; ++c) row[C * x + c] = 128;
+      }
+    }
+  }
+}
+
 }  // namespace measure
 }  // namespace mtc

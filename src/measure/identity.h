@@ -120,5 +120,25 @@ void person_histograms(const ImageU8& img, PersonObservation* o);
 // wrist_owner(hand's wrist, ...) == p: a hand nearer someone else's wrist is theirs.
 int wrist_owner(Vec2 wrist, const Vec2* wrists, const float* vis, int n, float max_dist, float min_vis = 0.1f);
 
+// A person's extent in the image, for keeping one person's pixels out of another's crops:
+// capsules (segments with a radius) along the COCO skeleton, image px. person_region() builds it
+// from COCO-17 keypoints KP seen at least 0.3 (VIS) of a person HEIGHT px tall (their landmark
+// box): the torso (shoulders, hips and both diagonals) at radius 0.08 HEIGHT, the arms and legs
+// at 0.05 (the ankles' to 0.06 HEIGHT below them, for the feet), the head a disc of 0.1 HEIGHT
+// around the nose joined to the shoulders' middle. An empty region (n = 0) contains nothing.
+constexpr int kRegionSegments = 20;
+struct PersonRegion {
+  int n = 0;
+  float ax[kRegionSegments], ay[kRegionSegments], bx[kRegionSegments], by[kRegionSegments], r[kRegionSegments];
+  float x0 = 0, y0 = 0, x1 = -1, y1 = -1;  // bounding box of the capsules
+};
+void person_region(const Vec2* kp, const float* vis, float height, PersonRegion* out);
+bool in_region(const PersonRegion& r, float x, float y);
+// DST = SRC (RGB8; DST reset to its size: reserve it at start-up) with the pixels of other people
+// greyed (128): a pixel inside OTHERS[i] is greyed when it lies outside OWN, or when
+// OTHERS_IN_FRONT[i] (that person hides this one there). No allocation once DST is reserved.
+void grey_out_others(const ImageU8& src, const PersonRegion& own, const PersonRegion* others,
+                     const bool* others_in_front, int n, ImageU8* dst);
+
 }  // namespace measure
 }  // namespace mtc
