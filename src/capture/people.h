@@ -45,8 +45,8 @@
 // Memory: init() makes max_people Captures, or with lazy_slots one, the others when a detection
 // needs them (each with its own stage-2 buffers and previous frame; the nets' weights, the body
 // model and stage 3's tracker are shared, and stage 1's nets run on one set of activation
-// buffers per concurrent task, borrowed by the person being measured); otherwise front(), back()
-// and process() allocate nothing.
+// buffers per concurrent task, borrowed by the person being measured, as is the task's copy of
+// the frame with the others greyed); otherwise front(), back() and process() allocate nothing.
 #pragma once
 #include <memory>
 #include <vector>

@@ -413,8 +413,10 @@ void grey_out_others(const ImageU8& src, const PersonRegion& own, const PersonRe
   for (int i = 0; i < n; ++i) {
     const PersonRegion& R = others[i];
     if (R.n == 0) continue;
-    const int x0 = std::max(0, int(std::floor(R.x0))), x1 = std::min(W - 1, int(std::ceil(R.x1)));
-    const int y0 = std::max(0, int(std::floor(R.y0))), y1 = std::min(H - 1, int(std::ceil(R.y1)));
+    auto clamp = [](float v, int hi) { return int(std::min(float(hi), std::max(0.f, v))); };  // also for far-off boxes
+    const int x0 = clamp(std::floor(R.x0), W - 1), x1 = clamp(std::ceil(R.x1), W - 1);
+    const int y0 = clamp(std::floor(R.y0), H - 1), y1 = clamp(std::ceil(R.y1), H - 1);
+    if (!(R.x1 >= 0 && R.y1 >= 0 && R.x0 <= W && R.y0 <= H)) continue;  // off the frame (or not a number)
     for (int y = y0; y <= y1; ++y) {
       uint8_t* row = dst->row(y);
       for (int x = x0; x <= x1; ++x) {
