@@ -304,40 +304,44 @@ TEST_CASE("PeopleOutputs: a person_id line per person and a people line per fram
   mtc_test::run_sh("rm -rf '" + dir + "'");
 }
 
-TEST_CASE("People: the same results on 1 and 2 threads (a panning clip of two, stage 3 on)") {
-  const std::string model = mtc_test::model_path("body.mtcmodel");
-  REQUIRE(!model.empty());
-  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
-  const ImageU8 frames[3] = {img, shifted(img, -3), shifted(img, -6)};  // panning away from the right man's frame edge
-  capture::CaptureOptions co = people_capture_options(model.substr(0, model.rfind('/')), true);
-  co.track = true;
-  co.face = false;  // keeps the test short; faces are per-person nets like the hands
-  std::vector<capture::PersonFrame> res[2];
-  for (int t = 0; t < 2; ++t) {
-    ThreadPool pool(t + 1);
-    capture::People people;
-    capture::PeopleOptions po;
-    po.max_people = 3;
-    REQUIRE(people.init(co, po, img.width(), img.height(), &pool).ok());
-    for (int f = 0; f < 3; ++f) {
-      capture::PersonFrame pf[3];
-      int n = 0;
-      REQUIRE(people.process(frames[f], f, pf, &n).ok());
-      CHECK(n == 2);
-      for (int i = 0; i < n; ++i) res[t].push_back(pf[i]);
+TEST_CASE("People: the same results on 1 and 2 threads (a panning clip of two, stage 3 on; with and without masks)") {
+  for (const bool mask : {false, true}) {
+    CAPTURE(mask);
+    const std::string model = mtc_test::model_path("body.mtcmodel");
+    REQUIRE(!model.empty());
+    const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
+    const ImageU8 frames[3] = {img, shifted(img, -3), shifted(img, -6)};  // panning away from the right man's frame edge
+    capture::CaptureOptions co = people_capture_options(model.substr(0, model.rfind('/')), true);
+    co.track = true;
+    co.face = false;  // keeps the test short; faces are per-person nets like the hands
+    std::vector<capture::PersonFrame> res[2];
+    for (int t = 0; t < 2; ++t) {
+      ThreadPool pool(t + 1);
+      capture::People people;
+      capture::PeopleOptions po;
+      po.max_people = 3;
+      po.mask_others = mask;
+      REQUIRE(people.init(co, po, img.width(), img.height(), &pool).ok());
+      for (int f = 0; f < 3; ++f) {
+        capture::PersonFrame pf[3];
+        int n = 0;
+        REQUIRE(people.process(frames[f], f, pf, &n).ok());
+        CHECK(n == 2);
+        for (int i = 0; i < n; ++i) res[t].push_back(pf[i]);
+      }
     }
+    REQUIRE(res[0].size() == res[1].size());
+    int tracked = 0;
+    for (size_t i = 0; i < res[0].size(); ++i) {
+      const capture::FrameResult &a = res[0][i].r, &b = res[1][i].r;
+      CHECK(res[0][i].person_id == res[1][i].person_id);
+      CHECK(std::memcmp(a.theta, b.theta, sizeof a.theta) == 0);
+      CHECK(std::memcmp(a.joints3d, b.joints3d, sizeof a.joints3d) == 0);
+      CHECK(std::memcmp(a.t, b.t, sizeof a.t) == 0);
+      tracked += a.tracked;
+    }
+    CHECK(tracked >= 2);  // stage 3 (its pool-parallel loops) ran for frames after the first
   }
-  REQUIRE(res[0].size() == res[1].size());
-  int tracked = 0;
-  for (size_t i = 0; i < res[0].size(); ++i) {
-    const capture::FrameResult &a = res[0][i].r, &b = res[1][i].r;
-    CHECK(res[0][i].person_id == res[1][i].person_id);
-    CHECK(std::memcmp(a.theta, b.theta, sizeof a.theta) == 0);
-    CHECK(std::memcmp(a.joints3d, b.joints3d, sizeof a.joints3d) == 0);
-    CHECK(std::memcmp(a.t, b.t, sizeof a.t) == 0);
-    tracked += a.tracked;
-  }
-  CHECK(tracked >= 2);  // stage 3 (its pool-parallel loops) ran for frames after the first
 }
 
 TEST_CASE("People: two people leave (a second of empty frames) and return with their ids") {

@@ -9,8 +9,8 @@
 //      start a free slot at their ROI (most confident first), up to max_people; the rest are
 //      counted in capped_detections().
 //   2. stage 1 per followed person from its tracked ROI only (the slot never runs the detector
-//      itself, so it cannot jump to someone else), on the frame with the other people's pixels
-//      greyed (mask_others); a slot whose body net loses its person is freed.
+//      itself, so it cannot jump to someone else), with mask_others on the frame with the other
+//      people's pixels greyed; a slot whose body net loses its person is freed.
 //   3. one person, one body: two slots on the same person (body boxes overlapping by more than
 //      max_duplicate_iou, or the smaller inside the other by more than max_duplicate_contained)
 //      keep the one that stood in front in the previous frame (box bottom lower by more than
@@ -76,8 +76,9 @@ struct PeopleOptions {
   // (measure::grey_out_others): the regions of the others followed (their landmarks of the
   // previous frame) where they lie outside this person's region or in front of them (lower box
   // bottom), and of the people hidden within identity.max_hidden_s (their last keypoints moved
-  // by their velocity) outside this person's region.
-  bool mask_others = true;
+  // by their velocity) outside this person's region. Off by default: on the synthetic scenes it
+  // helps only the clips it was tuned on (docs/people.md, "Measured").
+  bool mask_others = false;
   // Periodic detections of one person followed alone, with nobody lost within
   // identity.max_hidden_s, run the tiles on every tiles_every-th one and the whole frame only on
   // the others; every other detection (first frame, after a loss, nobody or several people

@@ -3,7 +3,7 @@
 //
 //   people_eval --bvh 01_03.bvh --background IMG [--models DIR] [--scene cross|three]
 //               [--frames N] [--threads T] [--detector blazepose|movenet|both] [--seed S] [--write DIR]
-//               [--no-capture] [--no-mask] [--no-depth-order] [--verbose]
+//               [--no-capture] [--mask] [--no-depth-order] [--verbose]
 //     Renders 2 (cross) or 3 (three) copies of the textured body model of tools/track_eval (its
 //     scene setup, load_scene / scene_texture / scene_background, and CMU retarget: the same
 //     translation unit) moving through the CMU clip in
@@ -29,8 +29,8 @@
 //     line per frame and body in view: `truth FRAME.png BODY XMIN YMIN XMAX YMAX HEIGHT VIS` (the
 //     silhouette box of the body rendered alone, px; the joint extent height, px; the visible
 //     fraction). --no-capture: stop after rendering (for tools/people_eval/detections.sh).
-//     --no-mask, --no-depth-order: capture::PeopleOptions mask_others false, duplicate_depth_margin
-//     0 (the measurements of docs/people.md without each).
+//     --mask, --no-depth-order: capture::PeopleOptions mask_others true, duplicate_depth_margin 0
+//     (the measurements of docs/people.md with and without each).
 #define main track_eval_main
 #include "../track_eval/track_eval.cpp"
 #undef main
@@ -49,11 +49,11 @@ int people_eval(int argc, char** argv) {
   std::string bvh_path, bg_path, models = "models", scene = "cross", write_dir, detector = capture::PeopleOptions().detector;
   int frames = 40, threads = 2;
   uint64_t seed = 0;
-  bool verbose = false, no_capture = false, no_mask = false, no_depth = false;
+  bool verbose = false, no_capture = false, mask = false, no_depth = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--verbose" || a == "--no-capture" || a == "--no-mask" || a == "--no-depth-order") {
-      (a == "--verbose" ? verbose : a == "--no-capture" ? no_capture : a == "--no-mask" ? no_mask : no_depth) = true;
+    if (a == "--verbose" || a == "--no-capture" || a == "--mask" || a == "--no-depth-order") {
+      (a == "--verbose" ? verbose : a == "--no-capture" ? no_capture : a == "--mask" ? mask : no_depth) = true;
       continue;
     }
     const char* v = i + 1 < argc ? argv[i + 1] : nullptr;
@@ -189,7 +189,7 @@ int people_eval(int argc, char** argv) {
   capture::PeopleOptions po;
   po.max_people = 4;
   po.detector = detector;
-  if (no_mask) po.mask_others = false;
+  po.mask_others = mask;
   if (no_depth) po.duplicate_depth_margin = 0;
   if (!(st = people.init(co, po, W, H, &pool)).ok()) return fail(st.message());
   capture::PersonFrame pf[capture::kMaxPeopleSlots];
