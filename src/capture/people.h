@@ -175,7 +175,7 @@ class People {
   int ntasks_ = 1;
   measure::Frontend::Buffers task_buf_[kMaxPeopleSlots];
   ImageU8 masked_[kMaxPeopleSlots];  // per task (mask_others): the frame with the others greyed
-  // mask_others, per frame: each slot's region and box bottom, the hidden people's regions
+  // mask_others, per frame: each slot's region and the hidden people's (measure::person_region)
   measure::PersonRegion region_[kMaxPeopleSlots], hidden_region_[measure::kMaxPeople];
   int nhidden_ = 0;
   Status measure_person_(const ImageU8& frame, int frame_index, int s, int task, FrontResult* fr);
