@@ -13,6 +13,7 @@
 #include "core/timing.h"
 #include "fit/from_measurements.h"
 #include "io/params_jsonl.h"
+#include "measure/facing.h"
 
 namespace mtc {
 namespace capture {
@@ -324,6 +325,12 @@ Status Capture::fit(int frame_index, FrontResult* fr) {
     have_prev_ = false;  // the next person starts cold (shape φ stays shared); back() restarts stage 3
     return Status::Ok();
   }
+  // Front/back guard (CaptureOptions::facing_check, measure::FacingGuard): no person turns by the
+  // 60 degrees or more that a jump of BlazePose's facing from clearly front to clearly back takes
+  // within one video frame, so such a jump is a relabelling and the previous frame's facing is
+  // continued. A cold fit (the first frame of a person) takes BlazePose's labelling.
+  if (opt_.facing_check && opt_.video && use_body_ && facing_.update(measure::world_facing(m), have_prev_))
+    measure::swap_facing(&fr->meas);
   // Measurements -> stage 2's observations
   const auto t1 = Clock::now();
   fit::frame_from_measurements(m, src_->layout(), &fr->ff);
@@ -412,6 +419,7 @@ Status Capture::fit_stage2_(int frame_index, std::chrono::steady_clock::time_poi
       for (int k = 0; k < S; ++k) psi_[cphi + k] = phi_sum_[k] / opt_.shape_frames;
   }
   have_prev_ = true;
+  out->facing_swapped = facing_.swap && opt_.facing_check && opt_.video;
   std::memcpy(fr->psi, psi_, sizeof fr->psi);
   out->person = true;
   out->rms_reproj_px = rep.rms_reproj_px;

@@ -52,6 +52,7 @@
 #include "fit/skeleton.h"
 #include "model/body_model.h"
 #include "io/desc.h"
+#include "measure/facing.h"
 #include "measure/frontend.h"
 #include "measure/measurements.h"
 #include "track/tracker.h"
@@ -93,6 +94,12 @@ struct CaptureOptions {
   // stream whose header claims a large frame and whose pixels never arrive costs no more than
   // the pixels read. Either way nothing is allocated after the first frame.
   bool plan_track_at_first_frame = false;
+  // Front/back guard on video (measure::FacingGuard, docs/e2e.md "Front/back"): a frame whose
+  // BlazePose facing jumps from clearly front to clearly back (or the reverse) against the
+  // previous frame is fitted with its left/right labelling swapped and its depths mirrored, so
+  // the facing continues. Off by default: on the benchmark's tuning clips it never fires, and
+  // on track_eval's synthetic clip the one jump is BlazePose correcting a wrong first frame.
+  bool facing_check = false;
 };
 
 // Why a stage-2 fit is not written as a confident pose (FrameResult::implausible), each measured
@@ -112,6 +119,10 @@ constexpr double kLimitMarginRad = 0.35;
 constexpr double kReprojTorsoFraction = 0.5;
 constexpr double kTorsoMinFraction = 0.3;
 constexpr double kMaxRootSpeed = 10.0;  // m/s
+// Front/back guard: BlazePose's facing (measure::world_facing) beyond ±kFacingClear m² is
+// clearly front or back: about ±0.2 m² straight on, 0.10–0.15 m² at 55–60 degrees from the
+// front, within ±0.075 m² in the side views of the benchmark's tuning clips (docs/e2e.md)
+constexpr float kFacingClear = 0.1f;
 constexpr float kImplausibleConfidence = 0.1f;  // body confidence of a kept implausible pose
 
 // One frame's result. Fixed size; copying it is a memcpy.
@@ -136,6 +147,9 @@ struct FrameResult {
   // the warm fit that a cold one replaced.
   int implausible = 0;
   bool reinitialised = false;
+  // Front/back guard (CaptureOptions::facing_check): stage 2 fitted stage 1's body with its
+  // left/right labelling swapped (measure::swap_facing)
+  bool facing_swapped = false;
   bool tracked = false;              // stage 3 refined this frame (θ, t are Ψ^+)
   int track_vertices = 0;            // F_tex vertices of stage 3
   int track_half_res_flows = 0;      // stage 3's flows at half resolution (track::TrackReport::half_res_flows)
@@ -267,6 +281,7 @@ class Capture {
   model::Params final_;
   double psi_[fit::kMaxParams] = {};
   bool have_prev_ = false;
+  measure::FacingGuard facing_{kFacingClear};  // front/back guard (CaptureOptions::facing_check)
   double prior_max_ = 0;           // plausibility: the largest prior score of the held-out frames
   double last_root_[3] = {};       // pelvis of the last written frame (camera frame, m)
   int last_root_frame_ = -1;       // its frame index (-1: none, or not the previous frame)

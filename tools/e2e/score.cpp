@@ -11,6 +11,14 @@
 // system (gt, holistic, body_world, mtc_s2, mtc_s3), found, azimuth (deg), distance (m), then the 12
 // common joints x y z (camera frame for gt and mtc, the landmarks' own hip-centred frame for the
 // world landmarks; metres), for error analyses outside this tool.
+// E2E_CUES=FILE: appends per frame (mtc_s2 run) the front/back cues of docs/e2e.md "Front/back"
+// beside the truth: truth_front (the true torso normal points to the camera: (left x up).z < 0,
+// camera frame), stage 1's found flag, measure::world_facing of the measurements the fit used,
+// per hand found / flag / handedness, face found / flag, nose and ear visibilities, world z of
+// nose, ears, shoulders, the 2D labels' (left x up) sign term (image px², y down) of BlazePose and
+// of the truth, the fit's person flag and facing (m²), and FrameResult::facing_swapped.
+// E2E_FACING=1: CaptureOptions::facing_check on. E2E_COLD=1: the mtc_s2 run restarts (detection
+// and cold fit) at every frame.
 // --part tuning|heldout scores only that part's clips.
 #include <algorithm>
 #include <cmath>
@@ -302,9 +310,12 @@ int cmd_score(int argc, char** argv) {
       co.video = true;
       co.fps = gt.fps;
       co.focal_px = gt.focal_px;
+      if (const char* fc = std::getenv("E2E_FACING")) co.facing_check = std::atoi(fc) != 0;
+      if (std::getenv("E2E_COLD") && run == 0) co.video = false;  // every frame a cold fit (cue measurements)
       capture::Capture cap;
       if (!(st = cap.init(co, gt.width, gt.height, &pool)).ok()) return fail(st.message());
       for (int f = 0; f < N; ++f) {
+        if (!co.video) cap.reset();
         if (!(st = cap.process(img[f], f, r)).ok()) return fail(name + ": " + st.message());
         Pred p = pred_mtc(*r);
         if (r->person) ms.score(*r, gt.frames[f], &p);
@@ -326,6 +337,48 @@ int cmd_score(int argc, char** argv) {
                            model.limit_lo()[d], model.limit_hi()[d]);
           }
         if (run == 0) preds[1][f] = pred_world(cap.measurements());
+        if (run == 0) {
+          if (const char* cues = std::getenv("E2E_CUES")) {  // front/back cues beside the truth
+            FILE* cf = std::fopen(cues, "a");
+            const measure::Measurements& m = cap.measurements();
+            const GtFrame& g = gt.frames[f];
+            // truth: forward = left x up (camera frame); facing the camera when forward.z < 0
+            double lft[3], up[3];
+            for (int k = 0; k < 3; ++k) {
+              lft[k] = g.joints[M::kShoulderL][k] + g.joints[M::kHipL][k] - g.joints[M::kShoulderR][k] - g.joints[M::kHipR][k];
+              up[k] = g.joints[M::kNeck][k] - g.joints[M::kPelvis][k];
+            }
+            const double fz = lft[0] * up[1] - lft[1] * up[0];
+            double wl[3], wu[3];
+            const measure::Point3* W = m.body_world;
+            wl[0] = W[11].x + W[23].x - W[12].x - W[24].x, wl[1] = W[11].y + W[23].y - W[12].y - W[24].y;
+            wu[0] = 0.5 * (W[11].x + W[12].x - W[23].x - W[24].x), wu[1] = 0.5 * (W[11].y + W[12].y - W[23].y - W[24].y);
+            const double wfz = wl[0] * wu[1] - wl[1] * wu[0];
+            if (cf) {
+              std::fprintf(cf, "%s %d %s az %.0f truth_front %d found %d wfz %.4f", name.c_str(), f, gt.part.c_str(), g.azimuth_deg,
+                           int(fz < 0), int(m.body_found), wfz);
+              for (int h = 0; h < 2; ++h)
+                std::fprintf(cf, " hand%d %d %.3f %.3f", h, int(m.hand[h].found), m.hand[h].flag, m.hand[h].handedness);
+              std::fprintf(cf, " face %d %.3f vis_nose %.3f ear %.3f %.3f", int(m.face_found), m.face_flag, m.body[0].conf,
+                           m.body[7].conf, m.body[8].conf);
+              std::fprintf(cf, " nosez %.3f earz %.3f %.3f shz %.3f %.3f", W[0].z, W[7].z, W[8].z, W[11].z, W[12].z);
+              const measure::Keypoint* B = m.body;  // image: 2D labels' facing (same sign rule, y down)
+              const double il[2] = {B[11].x + B[23].x - B[12].x - B[24].x, B[11].y + B[23].y - B[12].y - B[24].y};
+              const double iu[2] = {B[11].x + B[12].x - B[23].x - B[24].x, B[11].y + B[12].y - B[23].y - B[24].y};
+              const double gl[2] = {g.uv[M::kShoulderL][0] + g.uv[M::kHipL][0] - g.uv[M::kShoulderR][0] - g.uv[M::kHipR][0],
+                                    g.uv[M::kShoulderL][1] + g.uv[M::kHipL][1] - g.uv[M::kShoulderR][1] - g.uv[M::kHipR][1]};
+              const double gu[2] = {g.uv[M::kNeck][0] - g.uv[M::kPelvis][0], g.uv[M::kNeck][1] - g.uv[M::kPelvis][1]};
+              double rl[3], ru[3];
+              for (int k = 0; k < 3; ++k) {
+                rl[k] = r->joints3d[M::kShoulderL][k] + r->joints3d[M::kHipL][k] - r->joints3d[M::kShoulderR][k] - r->joints3d[M::kHipR][k];
+                ru[k] = r->joints3d[M::kNeck][k] - r->joints3d[M::kPelvis][k];
+              }
+              std::fprintf(cf, " img2d %.1f gt2d %.1f fit %d %.4f swapped %d\n", il[0] * iu[1] - il[1] * iu[0],
+                           gl[0] * gu[1] - gl[1] * gu[0], int(r->person), rl[0] * ru[1] - rl[1] * ru[0], int(r->facing_swapped));
+              std::fclose(cf);
+            }
+          }
+        }
       }
     }
     delete r;

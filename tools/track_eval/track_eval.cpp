@@ -639,8 +639,10 @@ int run_synth(int argc, char** argv) {
             d2 += std::pow(r->joints3d[j][k] - r->joints3d[0][k] - gt[size_t(f) * 66 + 3 * j + k] + gt[size_t(f) * 66 + k], 2);
           e += std::sqrt(d2) / 22;
         }
-        std::fprintf(stderr, "run %d frame %d: person %d tracked %d tex %d, aligned MPJPE %.1f mm, stage 3 %.1f ms\n", run,
-                     f, int(r->person), int(r->tracked), r->track_vertices, 1000 * e, r->ms_stage3);
+        std::fprintf(stderr, "run %d frame %d: person %d tracked %d tex %d, aligned MPJPE %.1f mm, stage 3 %.1f ms, "
+                     "facing swapped %d (BlazePose facing %.3f m2)\n", run, f, int(r->person), int(r->tracked), r->track_vertices,
+                     1000 * e, r->ms_stage3, int(r->facing_swapped),
+                     (r->facing_swapped ? -1 : 1) * measure::world_facing(cap.measurements()));
       }
       if (r->person)
         for (int j = 0; j < 22; ++j)
