@@ -100,6 +100,11 @@ struct CaptureOptions {
   // the facing continues. Off by default: on the benchmark's tuning clips it never fires, and
   // on track_eval's synthetic clip the one jump is BlazePose correcting a wrong first frame.
   bool facing_check = false;
+  // Stage 1's person search falls back to MoveNet MultiPose when BlazePose's detector finds
+  // nobody (measure::FrontendOptions::movenet_fallback; docs/e2e.md "Detection fallback": it
+  // finds the people cut at the knees that the detector misses on the tuning part). Off by
+  // default: MoveNet is not linked into every build (EMBED=1 NETS=lite). false: the detector alone.
+  bool movenet_fallback = false;
 };
 
 // Why a stage-2 fit is not written as a confident pose (FrameResult::implausible), each measured

@@ -173,7 +173,7 @@ Status Frontend::init(const FrontendOptions& opt, ThreadPool* pool) {
   }
   if (opt.people_detector != "blazepose" && opt.people_detector != "movenet" && opt.people_detector != "both")
     return Status::Errorf("people detector '%s': expected blazepose, movenet or both", opt.people_detector.c_str());
-  if (opt.people_detector != "blazepose") MTC_TRY(m.movenet.init(opt.models_dir, pool));
+  if (opt.people_detector != "blazepose" || opt.movenet_fallback) MTC_TRY(m.movenet.init(opt.models_dir, pool));
   MTC_TRY(generate_anchors(pose_detector_anchor_options(), m.anchors, &m.num_anchors));
   if (m.num_anchors != 2254) return Status::Errorf("pose detector anchors: %d, expected 2254", m.num_anchors);
   MTC_TRY(share_net_buffers(m));
@@ -242,6 +242,14 @@ Status detect_person(Frontend::Impl& m, const ImageU8& img, bool* found, Rotated
   int n = 0;
   MTC_TRY(decode_detections(m.det.net.output_data(m.det_out), m.anchors, m.num_anchors, o, m.dets, &n));
   n = weighted_nms(m.dets, n, 0.3f);
+  if (n == 0 && m.opt.movenet_fallback && m.movenet.ready()) {
+    int nm = 0;
+    MTC_TRY(m.movenet.detect(img, kMinPeopleDetection, m.mn, &nm));
+    if (nm == 0) return Status::Ok();
+    *roi = detection_from_movenet(m.mn[0]).roi;  // the most confident (detect sorts by score)
+    *found = true;
+    return Status::Ok();
+  }
   if (n == 0) return Status::Ok();
   const Detection d = detection_to_image(m.dets[0], L, 224, 224);
   *roi = body_roi_from_alignment(d.kp[0], d.kp[1]);

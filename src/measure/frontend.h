@@ -56,6 +56,10 @@ struct FrontendOptions {
   // models/movenet-multipose.mtcnet, measure/movenet.h: up to 6 people) or "both" (the union,
   // one detection per person). "movenet" and "both" load MoveNet at init; process() never uses it.
   std::string people_detector = "blazepose";
+  // process(): when the person detector finds nobody, MoveNet MultiPose's most confident person
+  // (score >= kMinPeopleDetection) gives the body ROI (detection_from_movenet); the body net's
+  // flag still decides. Loads MoveNet at init. (docs/e2e.md "Detection fallback")
+  bool movenet_fallback = false;
   float min_tracking = 0.5f;        // body pose flag
   float min_hand_flag = 0.5f;
   float min_face_flag = 0.5f;

@@ -17,7 +17,7 @@
 // per hand found / flag / handedness, face found / flag, nose and ear visibilities, world z of
 // nose, ears, shoulders, the 2D labels' (left x up) sign term (image px², y down) of BlazePose and
 // of the truth, the fit's person flag and facing (m²), and FrameResult::facing_swapped.
-// E2E_FACING=1: CaptureOptions::facing_check on. E2E_COLD=1: the mtc_s2 run restarts (detection
+// E2E_FACING=1: CaptureOptions::facing_check on; E2E_MOVENET=1: CaptureOptions::movenet_fallback. E2E_COLD=1: the mtc_s2 run restarts (detection
 // and cold fit) at every frame.
 // --part tuning|heldout scores only that part's clips.
 #include <algorithm>
@@ -311,6 +311,7 @@ int cmd_score(int argc, char** argv) {
       co.fps = gt.fps;
       co.focal_px = gt.focal_px;
       if (const char* fc = std::getenv("E2E_FACING")) co.facing_check = std::atoi(fc) != 0;
+      if (const char* mf = std::getenv("E2E_MOVENET")) co.movenet_fallback = std::atoi(mf) != 0;
       if (std::getenv("E2E_COLD") && run == 0) co.video = false;  // every frame a cold fit (cue measurements)
       capture::Capture cap;
       if (!(st = cap.init(co, gt.width, gt.height, &pool)).ok()) return fail(st.message());
