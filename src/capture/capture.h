@@ -234,6 +234,10 @@ class Capture {
                              int capacity, int* n) {
     return fe_.detect_people_tiled(frame, min_score, tile_rows, out, capacity, n);
   }
+  // The person the one-person path starts from (measure::Frontend::detect_best); changes no state.
+  Status detect_best(const ImageU8& frame, measure::PersonDetection* out, bool* found) {
+    return fe_.detect_best(frame, out, found);
+  }
   // Stage 3 and the posed joints of the frame FR came from (FRAME: the same image).
   Status back(const ImageU8& frame, const FrontResult& fr, FrameResult* out);
   // Stages 2-3 only, on measurements FF given in the stage-2 layout (fit/source.h) instead of
@@ -251,6 +255,10 @@ class Capture {
   const PinholeCamera& camera() const { return cam_; }
   const measure::Measurements& measurements() const { return front_.meas; }  // of the last process()
   const measure::Frontend& frontend() const { return fe_; }
+  // Stage 1's net buffers (measure::Frontend::buffers / use_buffers): the people of
+  // capture/people.h take turns on one set per concurrent task.
+  measure::Frontend::Buffers net_buffers() const { return fe_.buffers(); }
+  Status use_net_buffers(const measure::Frontend::Buffers& b) { return fe_.use_buffers(b); }
   // Stage 3 runs: body model, video input, CaptureOptions::track.
   bool tracking() const { return track_on_; }
   const std::string& model_name() const { return opt_.model; }

@@ -26,11 +26,9 @@
 #include "measure/detector.h"
 #include "measure/geometry.h"
 #include "measure/measurements.h"
+#include "nn/net.h"
 
 namespace mtc {
-namespace nn {
-class Net;
-}
 namespace measure {
 
 struct FrontendOptions {
@@ -142,11 +140,25 @@ class Frontend {
   // TILE_ROWS unused); "both": MoveNet's and the person detector's, merged as above.
   Status detect_people_tiled(const ImageU8& frame, float min_score, int tile_rows, PersonDetection* out, int capacity,
                              int* n);
+  // The person process() starts from when it has no body ROI: the person detector on the whole
+  // frame (letterboxed to 224 px) at FrontendOptions::min_detection, its most confident
+  // detection after weighted NMS; *FOUND false when none. Changes no tracking state. No allocation.
+  Status detect_best(const ImageU8& frame, PersonDetection* out, bool* found);
   // The next process() starts its body from ROI as if it had been tracked from the previous
   // frame (a detection assigned to this Frontend's person), with the ROI smoothing restarted;
   // hands and face are searched afresh from the body.
   void seed_body_roi(const RotatedRect& roi);
   void set_detect(bool on);  // FrontendOptions::detect
+  // The activation buffers process() runs its body, hand and face nets on (nn::Net::Buffers),
+  // and a switch to another set: several people's Frontends (replicas of one, init_shared) take
+  // turns on one set per concurrent task instead of one set each (capture/people.h). use_buffers
+  // copies pointers (no allocation) and fails when a set is smaller than a net's plan; the person
+  // detector and MoveNet keep their own. Outputs are unchanged byte for byte.
+  struct Buffers {
+    nn::Net::Buffers body, hand[2], face;
+  };
+  Buffers buffers() const;
+  Status use_buffers(const Buffers& b);
   // Whether process() will start from a tracked body ROI, and that ROI (image px).
   bool tracking_body() const;
   RotatedRect next_body_roi() const;
