@@ -54,8 +54,10 @@ ISA_neon :=
 # GCC contracts a * b + c into one fused multiply-add on ARM (FMA is baseline there, not on
 # x86-64). The crop warp's scalar pixel (measure/warp_impl.h, inline in geometry.cpp and in the
 # test that compares it with the NEON row) must round like the x86-64 baseline and the NEON row,
-# so those two files are compiled without contraction.
-ARM_NO_CONTRACT_OBJ := $(BUILD)/obj/src/measure/geometry.o $(BUILD)/obj/tests/test_measure.o
+# so those two files are compiled without contraction; so is render/texture.cpp, whose NEON
+# lanes (stage 3's texture and synthetic image) promise its plain C++ paths' bytes.
+ARM_NO_CONTRACT_OBJ := $(BUILD)/obj/src/measure/geometry.o $(BUILD)/obj/tests/test_measure.o \
+  $(BUILD)/obj/src/render/texture.o
 # qemu-user reads the target's shared libraries from here (dynamic builds).
 QEMU_LD_PREFIX ?= /usr/$(patsubst %-,%,$(CROSS_PREFIX))
 else
@@ -84,8 +86,9 @@ endif
 # been run under emulation. capture, harden, io and embed start the ARM mtc or the C example as
 # child processes, which a host shell cannot run without a binfmt_misc registration of qemu (a
 # container has none); the cross-ISA capture check below runs the ARM mtc under qemu directly
-# instead. fit, model, render and track also run in-process but have not been run under
-# emulation yet (ARM_TEST_SUITES=fit,model,render,track to try them).
+# instead. fit, model, render and track also run in-process; render passes under qemu-aarch64
+# (docs/arm.md), the others have not been run under emulation yet
+# (ARM_TEST_SUITES=fit,model,render,track to try them).
 ARM_TEST_SUITES ?= core,nn_kernels,flow,measure,nn
 ARM_CAPTURE_FRAMES ?= 10
 # Nets of the TFJS golden test (tests/test_nn.cpp, MTC_TEST_NETS); empty: all eight.

@@ -806,6 +806,55 @@ TEST_CASE("RGB extraction and synthetic image (SSE2 lanes) give the bits of the 
   CHECK(textured > 1000);
 }
 
+TEST_CASE("the two-lane paths (SSE2, NEON) of the texture mapper give the plain paths' bytes") {
+  // Reference versus optimised: the bent sheet's extract, extract_needed, synthetic image and
+  // re-render with use_lanes(false) (the plain C++) and the default (SSE2 on x86-64; NEON on
+  // AArch64 at the level neon, else the plain paths again), some texels invalidated so that the
+  // masked neighbours of the atlas lookup are exercised.
+  Prng rng(77);
+  constexpr int kIw = SheetPair::kIw, kIh = SheetPair::kIh, kAw = 64, kAh = 48;
+  const SheetPair sp;
+  const auto& [scam, V, V2, UV, T, nv, nt] = sp;
+  const MeshView mesh{V.data(), nv, T.data(), nt}, mesh2{V2.data(), nv, T.data(), nt};
+  ImageU8 image(kIw, kIh, 3), bg(kIw, kIh, 3);
+  for (size_t i = 0; i < image.size(); ++i) image.data()[i] = uint8_t(rng.next_u64() & 0xff), bg.data()[i] = uint8_t(i * 7);
+  Rasterizer r_tex, r;
+  rasterize_pair(scam, kIw, kIh, mesh, mesh2, &r_tex, &r);
+  TextureMapper m[2];  // 0 plain, 1 lanes
+  TextureAtlas a[2], b[2];
+  ImageU8 out[2], mask[2], again[2];
+  std::vector<uint8_t> need[2];
+  for (int k = 0; k < 2; ++k) {
+    REQUIRE(m[k].init(kAw, kAh, 3, nt, T.data(), nv, UvView{UV.data(), nv, nullptr}).ok());
+    m[k].use_lanes(k == 1);
+    m[k].make_atlas(&a[k]);
+    m[k].make_atlas(&b[k]);
+    REQUIRE(m[k].extract(image, scam, mesh, r_tex, &a[k]).ok());
+    for (size_t q = 0; q < a[k].valid.size(); q += 5) a[k].valid.data()[q] = 0;  // masked neighbours
+    REQUIRE(m[k].render(r, a[k], &bg, &out[k], &mask[k]).ok());
+    need[k].assign(size_t(kAw) * kAh, 0);
+    m[k].mark_needed(r, need[k].data());
+    std::fill(b[k].valid.data(), b[k].valid.data() + b[k].valid.size(), uint8_t(0));
+    REQUIRE(m[k].extract_needed(image, scam, mesh, r_tex, need[k].data(), &b[k]).ok());
+    int bounds[4];
+    r.covered_bounds(&bounds[0], &bounds[1], &bounds[2], &bounds[3]);
+    again[k] = out[k];
+    REQUIRE(m[k].render_again(r, b[k], bg, bounds, &again[k]).ok());
+  }
+  CHECK(a[0].num_valid > kAw * kAh / 4);
+  CHECK(a[0].num_valid == a[1].num_valid);
+  CHECK(std::memcmp(a[0].valid.data(), a[1].valid.data(), a[0].valid.size()) == 0);
+  CHECK(std::memcmp(a[0].color.data(), a[1].color.data(), a[0].color.size() * sizeof(float)) == 0);
+  CHECK(b[0].num_valid == b[1].num_valid);
+  CHECK(std::memcmp(b[0].color.data(), b[1].color.data(), b[0].color.size() * sizeof(float)) == 0);
+  CHECK(std::memcmp(out[0].data(), out[1].data(), out[0].size()) == 0);
+  CHECK(std::memcmp(mask[0].data(), mask[1].data(), mask[0].size()) == 0);
+  CHECK(std::memcmp(again[0].data(), again[1].data(), again[0].size()) == 0);
+  int textured = 0;
+  for (size_t i = 0; i < mask[0].size(); ++i) textured += mask[0].data()[i];
+  CHECK(textured > 1000);
+}
+
 TEST_CASE("a depth-only rasterization writes the full one's depth, count and bounds, and extraction from it is the same") {
   constexpr int kIw = SheetPair::kIw, kIh = SheetPair::kIh, kAw = 64, kAh = 48;
   const SheetPair sp;

@@ -7,6 +7,11 @@
 #include <type_traits>
 #if defined(__SSE2__)
 #include <emmintrin.h>
+#elif defined(__aarch64__)
+#include <arm_neon.h>
+
+#include "core/cpu.h"
+#define MTC_TEXTURE_NEON 1
 #endif
 
 namespace mtc {
@@ -27,21 +32,50 @@ inline uint8_t round_u8(float v) {
   return uint8_t(v - float(i) >= 0.5f ? i + 1 : i);
 }
 
-// round_u8 of V[0..2] into O[0..2]. With SSE2 the three at once: clamping to [0, 255] first (maxps
-// gives 0 for NaN, as round_u8's !(v > 0)) leaves round_u8's result unchanged, then the same
-// truncation, fraction test and increment per lane.
+// The RGB paths below have a lane version: SSE2 on x86-64 (its baseline, always used) and NEON on
+// AArch64 (used at the run-time level neon, core/cpu.h; MTC_SIMD=scalar runs the plain C++). Each
+// lane version does the plain version's operations in the same order with the same roundings,
+// so both give the same bytes (on ARM this file is compiled without fused multiply-add
+// contraction, mk/cross.mk). KLANES selects the lane version where there is one.
+#if defined(__SSE2__)
+inline bool texture_lanes() { return true; }
+#elif defined(MTC_TEXTURE_NEON)
+inline bool texture_lanes() {
+  static const bool neon = simd_level() == SimdLevel::Neon;
+  return neon;
+}
+#else
+inline bool texture_lanes() { return false; }
+#endif
+
+// round_u8 of V[0..2] into O[0..2]. In lanes the three at once: clamping to [0, 255] first (SSE2
+// maxps and NEON fmaxnm give 0 for NaN, as round_u8's !(v > 0)) leaves round_u8's result
+// unchanged, then the same truncation, fraction test and increment per lane.
+template <bool kLanes>
 inline void round3_u8(const float* v, uint8_t* o) {
 #if defined(__SSE2__)
-  const __m128 x = _mm_min_ps(_mm_max_ps(_mm_setr_ps(v[0], v[1], v[2], 0.f), _mm_setzero_ps()), _mm_set1_ps(255.f));
-  const __m128i i = _mm_cvttps_epi32(x);
-  const __m128 up = _mm_cmpge_ps(_mm_sub_ps(x, _mm_cvtepi32_ps(i)), _mm_set1_ps(0.5f));
-  const __m128i r = _mm_sub_epi32(i, _mm_castps_si128(up));  // + 1 where the fraction is >= 0.5
-  const __m128i b = _mm_packus_epi16(_mm_packs_epi32(r, r), _mm_setzero_si128());
-  const uint32_t bytes = uint32_t(_mm_cvtsi128_si32(b));
-  o[0] = uint8_t(bytes), o[1] = uint8_t(bytes >> 8), o[2] = uint8_t(bytes >> 16);
-#else
-  for (int k = 0; k < 3; ++k) o[k] = round_u8(v[k]);
+  if (kLanes) {
+    const __m128 x = _mm_min_ps(_mm_max_ps(_mm_setr_ps(v[0], v[1], v[2], 0.f), _mm_setzero_ps()), _mm_set1_ps(255.f));
+    const __m128i i = _mm_cvttps_epi32(x);
+    const __m128 up = _mm_cmpge_ps(_mm_sub_ps(x, _mm_cvtepi32_ps(i)), _mm_set1_ps(0.5f));
+    const __m128i r = _mm_sub_epi32(i, _mm_castps_si128(up));  // + 1 where the fraction is >= 0.5
+    const __m128i b = _mm_packus_epi16(_mm_packs_epi32(r, r), _mm_setzero_si128());
+    const uint32_t bytes = uint32_t(_mm_cvtsi128_si32(b));
+    o[0] = uint8_t(bytes), o[1] = uint8_t(bytes >> 8), o[2] = uint8_t(bytes >> 16);
+    return;
+  }
+#elif defined(MTC_TEXTURE_NEON)
+  if (kLanes) {
+    const float32x4_t in = {v[0], v[1], v[2], 0.f};
+    const float32x4_t x = vminq_f32(vmaxnmq_f32(in, vdupq_n_f32(0.f)), vdupq_n_f32(255.f));
+    const int32x4_t i = vcvtq_s32_f32(x);  // towards zero
+    const uint32x4_t up = vcgeq_f32(vsubq_f32(x, vcvtq_f32_s32(i)), vdupq_n_f32(0.5f));
+    const int32x4_t r = vsubq_s32(i, vreinterpretq_s32_u32(up));  // + 1 where the fraction is >= 0.5
+    o[0] = uint8_t(vgetq_lane_s32(r, 0)), o[1] = uint8_t(vgetq_lane_s32(r, 1)), o[2] = uint8_t(vgetq_lane_s32(r, 2));
+    return;
+  }
 #endif
+  for (int k = 0; k < 3; ++k) o[k] = round_u8(v[k]);
 }
 
 // C > 0: the channel count known at compile time (the stage-3 RGB path); C = 0: img.channels().
@@ -96,6 +130,7 @@ struct AtlasRgb {
 // atlas_lookup<3> (stage 3's synthetic image, once per covered pixel) unrolled: neighbour (x0 + dx,
 // y0 + dy) with weight wx(dx) * wy(dy), skipped when outside, invalid or of weight <= 0, and added
 // to the running sums in the order (0,0), (1,0), (0,1), (1,1), exactly as atlas_lookup's loop does.
+template <bool kLanes>
 __attribute__((always_inline)) inline bool lookup_rgb(const AtlasRgb& a, double u, double v, float* out) {
   const int w = a.w, h = a.h;
   const double fx = u * w - 0.5, fy = v * h - 0.5;
@@ -108,52 +143,85 @@ __attribute__((always_inline)) inline bool lookup_rgb(const AtlasRgb& a, double 
   if (x0 >= 0 && y0 >= 0 && x0 + 1 < w && y0 + 1 < h) {  // the four neighbours inside: no bounds tests
     const size_t q = size_t(y0) * w + x0;
 #if defined(__SSE2__)
-    // Two lanes per instruction, each lane one of the scalar sums (same roundings): (a0, a1) and
-    // (a2, wsum), the latter adding w * (c2, 1). A skipped neighbour's product is masked to +0,
-    // and s + (+0) = s for every s reached here (the sums start at +0), so the sums are the
-    // branchy loop's below bit for bit.
-    const __m128d wxv = _mm_set_pd(wx[1], wx[0]);
-    const __m128d zero = _mm_setzero_pd(), one = _mm_set1_pd(1.0);
-    const __m128d wt = _mm_mul_pd(wxv, _mm_set1_pd(wy[0])), wb = _mm_mul_pd(wxv, _mm_set1_pd(wy[1]));
-    auto keep = [&](size_t qa, const __m128d& wv) {  // lanes: neighbours qa, qa + 1 valid and of weight > 0
-      const __m128i vm = _mm_set_epi64x(-int64_t(valid[qa + 1] != 0), -int64_t(valid[qa] != 0));
-      return _mm_and_pd(_mm_castsi128_pd(vm), _mm_cmpgt_pd(wv, zero));
-    };
-    const __m128d kt = keep(q, wt), kb = keep(q + w, wb);
-    __m128d s01 = zero, s2w = zero;
-    auto add = [&](size_t qi, const __m128d& wv, const __m128d& kv) {  // WV, KV: the weight, mask in both lanes
-      const float* px = color + qi * 3;
-      const __m128d c01 = _mm_cvtps_pd(_mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(px))));  // movq: unaligned
-      const __m128d c2 = _mm_unpacklo_pd(_mm_cvtss_sd(zero, _mm_load_ss(px + 2)), one);
-      s01 = _mm_add_pd(s01, _mm_and_pd(kv, _mm_mul_pd(wv, c01)));
-      s2w = _mm_add_pd(s2w, _mm_and_pd(kv, _mm_mul_pd(wv, c2)));
-    };
-    add(q, _mm_unpacklo_pd(wt, wt), _mm_unpacklo_pd(kt, kt));
-    add(q + 1, _mm_unpackhi_pd(wt, wt), _mm_unpackhi_pd(kt, kt));
-    add(q + w, _mm_unpacklo_pd(wb, wb), _mm_unpacklo_pd(kb, kb));
-    add(q + w + 1, _mm_unpackhi_pd(wb, wb), _mm_unpackhi_pd(kb, kb));
-    const __m128d wsv = _mm_unpackhi_pd(s2w, s2w);
-    if (_mm_cvtsd_f64(wsv) < 1e-6) return false;
-    _mm_storel_pi(reinterpret_cast<__m64*>(out), _mm_cvtpd_ps(_mm_div_pd(s01, wsv)));
-    out[2] = float(_mm_cvtsd_f64(_mm_div_sd(s2w, wsv)));
-    return true;
-#else
-    const size_t qs[4] = {q, q + 1, q + w, q + w + 1};
-    const double ws[4] = {wx[0] * wy[0], wx[1] * wy[0], wx[0] * wy[1], wx[1] * wy[1]};
-    for (int i = 0; i < 4; ++i) {
-      if (!valid[qs[i]] || ws[i] <= 0) continue;
-      const float* px = color + qs[i] * 3;
-      a0 += ws[i] * px[0];
-      a1 += ws[i] * px[1];
-      a2 += ws[i] * px[2];
-      wsum += ws[i];
+    if (kLanes) {
+      // Two lanes per instruction, each lane one of the scalar sums (same roundings): (a0, a1) and
+      // (a2, wsum), the latter adding w * (c2, 1). A skipped neighbour's product is masked to +0,
+      // and s + (+0) = s for every s reached here (the sums start at +0), so the sums are the
+      // branchy loop's below bit for bit.
+      const __m128d wxv = _mm_set_pd(wx[1], wx[0]);
+      const __m128d zero = _mm_setzero_pd(), one = _mm_set1_pd(1.0);
+      const __m128d wt = _mm_mul_pd(wxv, _mm_set1_pd(wy[0])), wb = _mm_mul_pd(wxv, _mm_set1_pd(wy[1]));
+      auto keep = [&](size_t qa, const __m128d& wv) {  // lanes: neighbours qa, qa + 1 valid and of weight > 0
+        const __m128i vm = _mm_set_epi64x(-int64_t(valid[qa + 1] != 0), -int64_t(valid[qa] != 0));
+        return _mm_and_pd(_mm_castsi128_pd(vm), _mm_cmpgt_pd(wv, zero));
+      };
+      const __m128d kt = keep(q, wt), kb = keep(q + w, wb);
+      __m128d s01 = zero, s2w = zero;
+      auto add = [&](size_t qi, const __m128d& wv, const __m128d& kv) {  // WV, KV: the weight, mask in both lanes
+        const float* px = color + qi * 3;
+        const __m128d c01 = _mm_cvtps_pd(_mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(px))));  // movq: unaligned
+        const __m128d c2 = _mm_unpacklo_pd(_mm_cvtss_sd(zero, _mm_load_ss(px + 2)), one);
+        s01 = _mm_add_pd(s01, _mm_and_pd(kv, _mm_mul_pd(wv, c01)));
+        s2w = _mm_add_pd(s2w, _mm_and_pd(kv, _mm_mul_pd(wv, c2)));
+      };
+      add(q, _mm_unpacklo_pd(wt, wt), _mm_unpacklo_pd(kt, kt));
+      add(q + 1, _mm_unpackhi_pd(wt, wt), _mm_unpackhi_pd(kt, kt));
+      add(q + w, _mm_unpacklo_pd(wb, wb), _mm_unpacklo_pd(kb, kb));
+      add(q + w + 1, _mm_unpackhi_pd(wb, wb), _mm_unpackhi_pd(kb, kb));
+      const __m128d wsv = _mm_unpackhi_pd(s2w, s2w);
+      if (_mm_cvtsd_f64(wsv) < 1e-6) return false;
+      _mm_storel_pi(reinterpret_cast<__m64*>(out), _mm_cvtpd_ps(_mm_div_pd(s01, wsv)));
+      out[2] = float(_mm_cvtsd_f64(_mm_div_sd(s2w, wsv)));
+      return true;
     }
-    if (wsum < 1e-6) return false;
-    out[0] = float(a0 / wsum);
-    out[1] = float(a1 / wsum);
-    out[2] = float(a2 / wsum);
-    return true;
+#elif defined(MTC_TEXTURE_NEON)
+    if (kLanes) {
+      // The SSE2 plan above in NEON lanes: (a0, a1) and (a2, wsum), a skipped neighbour's product
+      // masked to +0.
+      const float64x2_t zero = vdupq_n_f64(0.0);
+      const float64x2_t wxv = {wx[0], wx[1]};
+      const float64x2_t wt = vmulq_f64(wxv, vdupq_n_f64(wy[0])), wb = vmulq_f64(wxv, vdupq_n_f64(wy[1]));
+      auto keep = [&](size_t qa, const float64x2_t& wv) {  // lanes: neighbours qa, qa + 1 valid and of weight > 0
+        const uint64x2_t vm = {valid[qa] != 0 ? ~0ull : 0ull, valid[qa + 1] != 0 ? ~0ull : 0ull};
+        return vandq_u64(vm, vcgtq_f64(wv, zero));
+      };
+      const uint64x2_t kt = keep(q, wt), kb = keep(q + w, wb);
+      float64x2_t s01 = zero, s2w = zero;
+      auto add = [&](size_t qi, const float64x2_t& wv, const uint64x2_t& kv) {  // WV, KV: in both lanes
+        const float* px = color + qi * 3;
+        const float64x2_t c01 = vcvt_f64_f32(vld1_f32(px));
+        const float64x2_t c2 = {double(px[2]), 1.0};
+        s01 = vaddq_f64(s01, vreinterpretq_f64_u64(vandq_u64(kv, vreinterpretq_u64_f64(vmulq_f64(wv, c01)))));
+        s2w = vaddq_f64(s2w, vreinterpretq_f64_u64(vandq_u64(kv, vreinterpretq_u64_f64(vmulq_f64(wv, c2)))));
+      };
+      add(q, vdupq_laneq_f64(wt, 0), vdupq_laneq_u64(kt, 0));
+      add(q + 1, vdupq_laneq_f64(wt, 1), vdupq_laneq_u64(kt, 1));
+      add(q + w, vdupq_laneq_f64(wb, 0), vdupq_laneq_u64(kb, 0));
+      add(q + w + 1, vdupq_laneq_f64(wb, 1), vdupq_laneq_u64(kb, 1));
+      const double ws = vgetq_lane_f64(s2w, 1);
+      if (ws < 1e-6) return false;
+      vst1_f32(out, vcvt_f32_f64(vdivq_f64(s01, vdupq_n_f64(ws))));
+      out[2] = float(vgetq_lane_f64(s2w, 0) / ws);
+      return true;
+    }
 #endif
+    {
+      const size_t qs[4] = {q, q + 1, q + w, q + w + 1};
+      const double ws[4] = {wx[0] * wy[0], wx[1] * wy[0], wx[0] * wy[1], wx[1] * wy[1]};
+      for (int i = 0; i < 4; ++i) {
+        if (!valid[qs[i]] || ws[i] <= 0) continue;
+        const float* px = color + qs[i] * 3;
+        a0 += ws[i] * px[0];
+        a1 += ws[i] * px[1];
+        a2 += ws[i] * px[2];
+        wsum += ws[i];
+      }
+      if (wsum < 1e-6) return false;
+      out[0] = float(a0 / wsum);
+      out[1] = float(a1 / wsum);
+      out[2] = float(a2 / wsum);
+      return true;
+    }
   }
   const bool in_x[2] = {x0 >= 0 && x0 < w, x0 + 1 >= 0 && x0 + 1 < w};
   for (int dy = 0; dy < 2; ++dy) {
@@ -183,8 +251,10 @@ __attribute__((always_inline)) inline bool lookup_rgb(const AtlasRgb& a, double 
 // neighbours are visited in the same order with the same arithmetic for every C.
 template <int C>
 bool atlas_lookup(const TextureAtlas& atlas, double u, double v, float* out) {
-  if (C == 3)
-    return lookup_rgb(AtlasRgb{atlas.color.width(), atlas.color.height(), atlas.valid.data(), atlas.color.data()}, u, v, out);
+  if (C == 3) {
+    const AtlasRgb a{atlas.color.width(), atlas.color.height(), atlas.valid.data(), atlas.color.data()};
+    return texture_lanes() ? lookup_rgb<true>(a, u, v, out) : lookup_rgb<false>(a, u, v, out);
+  }
   const int w = atlas.color.width(), h = atlas.color.height(), c = C > 0 ? C : atlas.color.channels();
   const double fx = u * w - 0.5, fy = v * h - 0.5;
   const int x0 = floor_int(fx), y0 = floor_int(fy);
@@ -320,7 +390,7 @@ struct TexelSource {
 // camera-frame vertices), visible when in front, inside the image and within the depth epsilon of
 // the z-buffer at its pixel; then the bilinear colour of IMAGE at its projection (true; COL
 // written) or false.
-template <int C>
+template <int C, bool kLanes>
 __attribute__((always_inline)) inline bool extract_texel(const TexelSource& s, size_t q, float* col) {
   const int t = s.texel_tri[q];
   if (t < 0) return false;
@@ -341,7 +411,7 @@ __attribute__((always_inline)) inline bool extract_texel(const TexelSource& s, s
   const size_t p = size_t(std::min(int(uv[1]), H - 1)) * W + std::min(int(uv[0]), W - 1);
   if (!(X[2] <= s.depth[p] + s.eps_abs + s.eps_rel * X[2])) return false;
 #if defined(__SSE2__)
-  if (C == 3) {
+  if (C == 3 && kLanes) {
     // bilinear<3>'s interior case with two channels per instruction, each lane one of its scalar
     // expressions (same operations, same roundings): (t0, t1), (d0, d1), (t2, d2).
     const double fx = uv[0] - 0.5, fy = uv[1] - 0.5;
@@ -371,6 +441,39 @@ __attribute__((always_inline)) inline bool extract_texel(const TexelSource& s, s
       _mm_storel_pi(reinterpret_cast<__m64*>(col), _mm_cvtpd_ps(_mm_add_pd(_mm_mul_pd(vby, t01), _mm_mul_pd(vay, d01))));
       const __m128d o2 = _mm_mul_pd(_mm_unpacklo_pd(vby, vay), t2d2);  // by t2, ay d2
       col[2] = float(_mm_cvtsd_f64(_mm_add_sd(o2, _mm_unpackhi_pd(o2, o2))));
+      return true;
+    }
+  }
+#elif defined(MTC_TEXTURE_NEON)
+  if (C == 3 && kLanes) {
+    // The SSE2 plan above in NEON lanes: (t0, t1), (d0, d1), (t2, d2).
+    const double fx = uv[0] - 0.5, fy = uv[1] - 0.5;
+    if (fx >= 0 && fy >= 0 && fx < W - 1 && fy < H - 1) {
+      const int x0 = int(fx), y0 = int(fy);
+      const double ax = fx - x0, ay = fy - y0;
+      const size_t stride = size_t(W) * 3;
+      const uint8_t* p0 = s.image->data() + size_t(y0) * stride + size_t(x0) * 3;  // pixels x0, x0 + 1
+      const uint8_t* p1 = p0 + stride;                                             // the row below
+      uint32_t lo0, lo1;
+      uint16_t hi0, hi1;
+      std::memcpy(&lo0, p0, 4), std::memcpy(&hi0, p0 + 4, 2), std::memcpy(&lo1, p1, 4), std::memcpy(&hi1, p1 + 4, 2);
+      const uint16x8_t top = vmovl_u8(vcreate_u8(lo0 | uint64_t(hi0) << 32));  // c0..c5, 0, 0
+      const uint16x8_t bot = vmovl_u8(vcreate_u8(lo1 | uint64_t(hi1) << 32));  // e0..e5, 0, 0
+      const uint32x4_t t03 = vmovl_u16(vget_low_u16(top)), t47 = vmovl_u16(vget_high_u16(top));
+      const uint32x4_t b03 = vmovl_u16(vget_low_u16(bot)), b47 = vmovl_u16(vget_high_u16(bot));
+      auto f64 = [](uint32x4_t x) { return vcvtq_f64_u64(vmovl_u32(vget_low_u32(x))); };  // lanes 0, 1
+      const float64x2_t c01 = f64(t03), e01 = f64(b03);                                  // p00[0..1], p10[0..1]
+      const float64x2_t c34 = f64(vextq_u32(t03, t47, 3)), e34 = f64(vextq_u32(b03, b47, 3));  // p01[0..1], p11[0..1]
+      const float64x2_t c2e2 = f64(vzip1q_u32(vextq_u32(t03, t03, 2), vextq_u32(b03, b03, 2)));  // p00[2], p10[2]
+      const float64x2_t c5e5 = f64(vzip1q_u32(vextq_u32(t47, t47, 1), vextq_u32(b47, b47, 1)));  // p01[2], p11[2]
+      const float64x2_t vax = vdupq_n_f64(ax), vbx = vdupq_n_f64(1 - ax), vay = vdupq_n_f64(ay), vby = vdupq_n_f64(1 - ay);
+      const float64x2_t t01 = vaddq_f64(vmulq_f64(vbx, c01), vmulq_f64(vax, c34));    // t0, t1
+      const float64x2_t d01 = vaddq_f64(vmulq_f64(vbx, e01), vmulq_f64(vax, e34));    // d0, d1
+      const float64x2_t t2d2 = vaddq_f64(vmulq_f64(vbx, c2e2), vmulq_f64(vax, c5e5));  // t2, d2
+      vst1_f32(col, vcvt_f32_f64(vaddq_f64(vmulq_f64(vby, t01), vmulq_f64(vay, d01))));
+      const float64x2_t byay = {1 - ay, ay};
+      const float64x2_t o2 = vmulq_f64(byay, t2d2);  // by t2, ay d2
+      col[2] = float(vgetq_lane_f64(o2, 0) + vgetq_lane_f64(o2, 1));
       return true;
     }
   }
@@ -407,6 +510,7 @@ Status TextureMapper::extract_rows(const ImageU8& image, const PinholeCamera& ca
   float* const color = out->color.data();
   uint8_t* const valid = out->valid.data();
   const int aw = aw_, nch = channels_;
+  const bool lanes = lanes_ && texture_lanes();
   run_bands(pool_, ah_, [&](int band, int ty0, int ty1) {
     const TexelSource s = src;  // locals (see TexelSource)
     float* const col = color;
@@ -416,7 +520,7 @@ Status TextureMapper::extract_rows(const ImageU8& image, const PinholeCamera& ca
     int nvalid = 0;
     const size_t q1 = size_t(ty1) * aw;
     auto one = [&](size_t q) {
-      const bool ok = extract_texel<C>(s, q, col + q * ch);
+      const bool ok = lanes ? extract_texel<C, true>(s, q, col + q * ch) : extract_texel<C, false>(s, q, col + q * ch);
       val[q] = ok ? 1 : 0;
       nvalid += ok;
     };
@@ -569,37 +673,44 @@ void TextureMapper::render_rows(const Rasterizer& raster, const TextureAtlas& at
   const AtlasRgb rgb{atlas.color.width(), atlas.color.height(), atlas.valid.data(), atlas.color.data()};
   const int nt = num_tris_;
   const float* cuv = corner_uv_.data();
-  run_bands(pool_, H, [&](int, int r0, int r1) {
-    const size_t n0 = size_t(r0) * W, n1 = size_t(r1) * W;
-    if (restore) {
-      const size_t a = size_t(restore[0]) * c, b = size_t(restore[2]) * c;
-      for (int y = std::max(r0, restore[1]); y < std::min(r1, restore[3]); ++y) {
-        const size_t row = size_t(y) * W * c;
-        std::copy(bg + row + a, bg + row + b, o_all + row + a);
-      }
-    } else if (bg)
-      std::copy(bg + n0 * c, bg + n1 * c, o_all + n0 * c);
-    else
-      std::fill(o_all + n0 * c, o_all + n1 * c, uint8_t(0));
-    if (mask) std::fill(mask->data() + n0, mask->data() + n1, uint8_t(0));
-    for (int y = std::max(r0, by0); y < std::min(r1, by1); ++y)
-      for (int x = bx0; x < bx1; ++x) {
-        const size_t p = size_t(y) * W + x;
-        const int t = ids[p];
-        if (t < 0 || t >= nt) continue;  // uncovered: background already there
-        double uv[2];
-        float col[8];
-        corner_uv(cuv, t, bary + 3 * p, uv);
-        const bool ok = C == 3 ? lookup_rgb(rgb, uv[0], uv[1], col) : atlas_lookup<C>(atlas, uv[0], uv[1], col);
-        if (!ok) continue;  // no valid texel: background
-        uint8_t* o = o_all + p * c;
-        if (C == 3)
-          round3_u8(col, o);
-        else
-          for (int k = 0; k < c; ++k) o[k] = round_u8(col[k]);
-        if (mask) mask->data()[p] = 1;
-      }
-  });
+  auto bands = [&](auto lanes) {  // std::true_type: the lane versions (texture_lanes)
+    constexpr bool kLanes = decltype(lanes)::value;
+    run_bands(pool_, H, [&](int, int r0, int r1) {
+      const size_t n0 = size_t(r0) * W, n1 = size_t(r1) * W;
+      if (restore) {
+        const size_t a = size_t(restore[0]) * c, b = size_t(restore[2]) * c;
+        for (int y = std::max(r0, restore[1]); y < std::min(r1, restore[3]); ++y) {
+          const size_t row = size_t(y) * W * c;
+          std::copy(bg + row + a, bg + row + b, o_all + row + a);
+        }
+      } else if (bg)
+        std::copy(bg + n0 * c, bg + n1 * c, o_all + n0 * c);
+      else
+        std::fill(o_all + n0 * c, o_all + n1 * c, uint8_t(0));
+      if (mask) std::fill(mask->data() + n0, mask->data() + n1, uint8_t(0));
+      for (int y = std::max(r0, by0); y < std::min(r1, by1); ++y)
+        for (int x = bx0; x < bx1; ++x) {
+          const size_t p = size_t(y) * W + x;
+          const int t = ids[p];
+          if (t < 0 || t >= nt) continue;  // uncovered: background already there
+          double uv[2];
+          float col[8];
+          corner_uv(cuv, t, bary + 3 * p, uv);
+          const bool ok = C == 3 ? lookup_rgb<kLanes>(rgb, uv[0], uv[1], col) : atlas_lookup<C>(atlas, uv[0], uv[1], col);
+          if (!ok) continue;  // no valid texel: background
+          uint8_t* o = o_all + p * c;
+          if (C == 3)
+            round3_u8<kLanes>(col, o);
+          else
+            for (int k = 0; k < c; ++k) o[k] = round_u8(col[k]);
+          if (mask) mask->data()[p] = 1;
+        }
+    });
+  };
+  if (lanes_ && texture_lanes())
+    bands(std::true_type());
+  else
+    bands(std::false_type());
 }
 
 }  // namespace render

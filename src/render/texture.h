@@ -87,6 +87,11 @@ class TextureMapper {
   // The UV of the surface point seen at raster pixel p (false if uncovered).
   bool pixel_uv(const Rasterizer& raster, size_t p, double uv[2]) const;
 
+  // The lane versions of the RGB texel, lookup and rounding paths (SSE2 on x86-64, NEON on
+  // AArch64 at the run-time level neon) on (the default) or off (the plain C++). Both give the
+  // same bytes; tests compare them.
+  void use_lanes(bool on) { lanes_ = on; }
+
   // Allocates an atlas of this mapper's size (start-up).
   void make_atlas(TextureAtlas* atlas) const;
 
@@ -122,6 +127,7 @@ class TextureMapper {
   std::vector<int32_t> texel_tri_;
   std::vector<float> texel_bary_;
   ThreadPool* pool_ = nullptr;
+  bool lanes_ = true;  // use_lanes
   mutable std::vector<int> band_count_;  // valid texels per band of extract()
 };
 
