@@ -583,7 +583,10 @@ void TextureMapper::mark_needed(const Rasterizer& raster, uint8_t* need, ThreadP
     uint8_t* const nd = need;
     const int y_lo = by0 + int(int64_t(by1 - by0) * k / kMarkBands);
     const int y_hi = by0 + int(int64_t(by1 - by0) * (k + 1) / kMarkBands);
-    for (int y = y_lo; y < y_hi; ++y)
+    for (int y = y_lo; y < y_hi; ++y) {
+      // The last texel block this row marked: neighbouring pixels often read the same four texels
+      // (a face close-up covers several pixels per texel), and marking them again changes nothing.
+      int last_x0 = INT32_MIN, last_y0 = INT32_MIN;
       for (int x = bx0; x < bx1; ++x) {
         const size_t p = size_t(y) * W + x;
         const int t = ids[p];
@@ -593,6 +596,8 @@ void TextureMapper::mark_needed(const Rasterizer& raster, uint8_t* need, ThreadP
         // The texels sample_atlas reads at (u, v).
         const double fx = uv[0] * aw - 0.5, fy = uv[1] * ah - 0.5;
         const int x0 = floor_int(fx), y0 = floor_int(fy);
+        if (x0 == last_x0 && y0 == last_y0) continue;
+        last_x0 = x0, last_y0 = y0;
         if (x0 >= 0 && y0 >= 0 && x0 + 1 < aw && y0 + 1 < ah) {  // all four inside
           uint8_t* n0 = nd + size_t(y0) * aw + x0;
           mark<kShared>(n0), mark<kShared>(n0 + 1), mark<kShared>(n0 + aw), mark<kShared>(n0 + aw + 1);
@@ -607,6 +612,7 @@ void TextureMapper::mark_needed(const Rasterizer& raster, uint8_t* need, ThreadP
           }
         }
       }
+    }
   };
   if (pool && (pool->size() > 1 || pool->guests_allowed()))
     pool->parallel_for(kMarkBands, [&](int k) { rows(k, std::true_type()); });
