@@ -195,6 +195,10 @@ class FitProblem : public LmProblem {
       }
   }
 
+  // Trial points: r alone (the same values as with J; the keypoints without their Jacobian).
+  bool has_residuals() const override { return true; }
+  bool evaluate_residuals(const double* x, double* r) override { return evaluate(x, r, nullptr); }
+
   bool evaluate(const double* x, double* r, double* J) override {
     const Layout& L = src_->layout();
     std::memcpy(work_, psi_, sizeof(double) * P_);

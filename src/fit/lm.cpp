@@ -451,7 +451,7 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
   };
 
   const bool normal = problem.has_normal_equations();
-  const bool residuals_first = normal && problem.has_residuals();
+  const bool residuals_first = problem.has_residuals();
   if (!normal && !dense_jacobian_)
     return Status::Error("LmSolver::solve: the problem gives no normal equations and the solver was "
                          "planned without Jacobian storage (LmSolver::init dense_jacobian = false)");
@@ -558,9 +558,10 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
     }
     const double new_cost = ok ? 0.5 * sq(r_try_) : HUGE_VAL;
     const double rho = (ok && model_decrease > 0) ? (cost - new_cost) / model_decrease : -1.0;
-    if (rho > 0 && residuals_first) {
+    if (rho > 0 && residuals_first) {  // accepted on r alone: A, g (or J) there
       ++s.evaluations;
-      if (!problem.evaluate_normal(x_try_, r_try_, A_try_, g_try_)) return finish(LmTermination::kNumericalFailure);
+      if (!(normal ? problem.evaluate_normal(x_try_, r_try_, A_try_, g_try_) : problem.evaluate(x_try_, r_try_, Jt)))
+        return finish(LmTermination::kNumericalFailure);
     }
     if (rho > 0 && (normal ? normal_finite(A_try_, g_try_) : finite_all(Jt, int64_t(m) * n))) {
       const double decrease = cost - new_cost;

@@ -20,8 +20,8 @@
 //   D^-1 A D^-1 and D^-1 g are formed once per accepted step (in A's buffer; with
 //   envelope_cholesky also the envelope and its column lists): a rejected step only changes mu.
 //   mu starts at initial_damping (the scaled diagonal is ~1, so this is Nielsen's tau).
-//   A problem with normal equations and residuals (has_residuals) is evaluated at a trial point
-//   x + h for r only; A and g there only when the step is accepted (same iterates, same bytes).
+//   A problem with residuals (has_residuals) is evaluated at a trial point x + h for r only; A
+//   and g (or J) there only when the step is accepted (same iterates, same bytes).
 //
 // Stop criteria (LmTermination), checked in this order each iteration:
 //   kGradientTolerance : ||g||_inf <= gradient_tolerance                  (at the current x)
@@ -57,9 +57,10 @@ class LmProblem {
   // evaluate(); the solver's results equal those from evaluate()'s J up to rounding.
   virtual bool has_normal_equations() const { return false; }
   virtual bool evaluate_normal(const double* /*x*/, double* /*r*/, double* /*A*/, double* /*g*/) { return false; }
-  // Optional, for problems with normal equations: when has_residuals(), the solver first evaluates
-  // only r at a trial point (evaluate_residuals, the same values evaluate_normal writes) and forms
-  // A, g there (evaluate_normal) only if the step is accepted: a rejected step costs residuals only.
+  // Optional: when has_residuals(), the solver first evaluates only r at a trial point
+  // (evaluate_residuals, the same values evaluate_normal or evaluate writes) and forms A, g
+  // (evaluate_normal) or J (evaluate) there only if the step is accepted: a rejected step costs
+  // residuals only.
   virtual bool has_residuals() const { return false; }
   virtual bool evaluate_residuals(const double* /*x*/, double* /*r*/) { return false; }
 };
