@@ -492,6 +492,7 @@ TEST_CASE("lm: a solve allocates nothing (EIGEN_RUNTIME_NO_MALLOC + allocation c
 
 // ------------------------------------------------------------------ fitting (Section 3.3)
 #include "fit/fitter.h"
+#include "fit/from_measurements.h"
 #include "core/rotation.h"
 #include "fit/skeleton.h"
 #include "fit/synth.h"
@@ -633,6 +634,125 @@ TEST_CASE("fit: stage-2 residual Jacobian (2D Cauchy, POF, priors, R_phi) matche
     for (int i = 0; i < m; ++i) Jn[size_t(i) * n + c] = (rp[i] - rm[i]) / (2 * h);
   }
   CHECK(max_rel_diff(J, Jn) < kJacRelTol);
+}
+
+TEST_CASE("fit: orientations_to_gravity turns the image's down onto g and keeps angles") {
+  const double el = 35 * M_PI / 180;
+  const double g[3] = {0.1, std::cos(el), std::sin(el)};
+  const double gn = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+  const double gu[3] = {g[0] / gn, g[1] / gn, g[2] / gn};
+  FitFrame f;
+  f.dir[0][1] = 1;                                  // ŷ
+  f.dir[1][0] = 0.6, f.dir[1][2] = 0.8;             // a unit vector
+  f.dir[2][0] = 1;                                  // x̂
+  FitFrame f0 = f;
+  orientations_to_gravity(gu, &f);
+  for (int i = 0; i < 3; ++i) CHECK(f.dir[0][i] == doctest::Approx(gu[i]).epsilon(1e-12));
+  auto dot = [](const double* a, const double* b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; };
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) CHECK(dot(f.dir[a], f.dir[b]) == doctest::Approx(dot(f0.dir[a], f0.dir[b])).epsilon(1e-12));
+  const double down[3] = {0, 1, 0};
+  FitFrame f1 = f0;
+  orientations_to_gravity(down, &f1);  // a level camera: unchanged
+  for (int i = 0; i < 3; ++i) CHECK(f1.dir[1][i] == f0.dir[1][i]);
+}
+
+TEST_CASE("fit: gravity prior's residual Jacobian matches central differences") {
+  SkeletonSource sk;
+  Fitter fitter;
+  REQUIRE(fitter.init(&sk, kCam).ok());
+  const int P = sk.layout().num_params();
+  Prng rng(6);
+  std::vector<double> truth(P), psi(P, 0.0);
+  SynthOptions so;
+  synth_sample(sk, kCam, so, rng, truth.data());
+  FitFrame f;
+  synth_measure(sk, kCam, truth.data(), so, rng, &f);
+  f.has_gravity = true;
+  const double el = 0.6;  // camera 34 degrees below the horizontal
+  f.gravity_down[0] = 0, f.gravity_down[1] = std::cos(el), f.gravity_down[2] = std::sin(el);
+  FitOptions fo;
+  fo.weights.gravity_torso = 3000;
+  fo.weights.gravity_legs = 300;
+  fo.lm_stage[2].max_iterations = 2;
+  FitReport rep;
+  REQUIRE(fitter.fit_cold(f, fo, psi.data(), &rep).ok());
+  LmProblem* pr = fitter.problem();
+  const int m = pr->num_residuals(), n = pr->num_parameters();
+  // 5 gravity blocks (torso, 4 leg segments) of 3 residuals beside the rest
+  FitFrame f0 = f;
+  f0.has_gravity = false;
+  std::vector<double> x(n), r(m), J(size_t(m) * n), Jn(size_t(m) * n), rp(m), rm(m), psi0 = psi, x0(n);
+  LmProblem* pr0 = fitter.prepare_stage(2, f0, fo, psi0.data(), x0.data());
+  CHECK(pr0->num_residuals() + 15 == m);
+  pr = fitter.prepare_stage(2, f, fo, psi.data(), x.data());
+  REQUIRE(pr->num_residuals() == m);
+  for (double& v : x) v += 0.05 * rng.normal();
+  REQUIRE(pr->evaluate(x.data(), r.data(), J.data()));
+  const double h = 1e-6;
+  for (int c = 0; c < n; ++c) {
+    std::vector<double> q = x;
+    q[c] += h;
+    REQUIRE(pr->evaluate(q.data(), rp.data(), nullptr));
+    q[c] -= 2 * h;
+    REQUIRE(pr->evaluate(q.data(), rm.data(), nullptr));
+    for (int i = 0; i < m; ++i) Jn[size_t(i) * n + c] = (rp[i] - rm[i]) / (2 * h);
+  }
+  CHECK(max_rel_diff(J, Jn) < kJacRelTol);
+}
+
+TEST_CASE("fit: the gravity prior pulls the torso from orientations biased upright towards the known vertical") {
+  // The landmark nets' part orientations come out more upright in the camera frame than the body
+  // is, by about the camera's elevation (docs/e2e.md): here every measured orientation is turned
+  // by 25 degrees about the camera x axis, and the true down direction of the world is given.
+  SkeletonSource sk;
+  Fitter fitter;
+  REQUIRE(fitter.init(&sk, kCam).ok());
+  const Layout& L = sk.layout();
+  const int P = L.num_params();
+  const int kp_a = L.parts[0].parent_kp, kp_b = L.parts[0].child_kp;  // torso: mid-shoulder -> mid-hip
+  double err_off = 0, err_on = 0;
+  const int trials = 6;
+  for (int t = 0; t < trials; ++t) {
+    Prng rng(4000 + uint64_t(t));
+    std::vector<double> truth(P);
+    SynthOptions so;
+    synth_sample(sk, kCam, so, rng, truth.data());
+    FitFrame f;
+    synth_measure(sk, kCam, truth.data(), so, rng, &f);
+    const double b = 25 * M_PI / 180, cb = std::cos(b), sb = std::sin(b);
+    for (int p = 0; p < L.num_parts; ++p) {  // about x: y' = c y - s z, z' = s y + c z
+      const double y = f.dir[p][1], z = f.dir[p][2];
+      f.dir[p][1] = cb * y - sb * z;
+      f.dir[p][2] = sb * y + cb * z;
+    }
+    const int ids[2] = {kp_a, kp_b};
+    double X[6];
+    sk.keypoints(truth.data(), ids, 2, X, nullptr);
+    double g[3] = {X[3] - X[0], X[4] - X[1], X[5] - X[2]};  // the true torso: upright in this world
+    const double gn = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+    for (double& v : g) v /= gn;
+    for (int on = 0; on < 2; ++on) {
+      FitFrame fg = f;
+      fg.has_gravity = on == 1;
+      for (int i = 0; i < 3; ++i) fg.gravity_down[i] = g[i];
+      FitOptions fo;
+      fo.weights = FitWeights::for_landmark_nets();
+      fo.weights.gravity_torso = 10000;  // the term's effect at twice the default weight (POF^B 500)
+      fo.weights.gravity_legs = 200;
+      std::vector<double> psi(P, 0.0);
+      FitReport rep;
+      REQUIRE(fitter.fit_cold(fg, fo, psi.data(), &rep).ok());
+      sk.keypoints(psi.data(), ids, 2, X, nullptr);
+      double d[3] = {X[3] - X[0], X[4] - X[1], X[5] - X[2]};
+      const double dn = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+      const double ang = std::acos(std::min(1.0, (d[0] * g[0] + d[1] * g[1] + d[2] * g[2]) / dn)) * 180 / M_PI;
+      (on ? err_on : err_off) += ang / trials;
+    }
+  }
+  MESSAGE("torso direction error: " << err_off << " deg without the gravity prior, " << err_on << " deg with it");
+  CHECK(err_off > 10);  // the bias reaches the fit
+  CHECK(err_on < 0.5 * err_off);
 }
 
 TEST_CASE("fit: closed-form global init recovers root rotation and translation of a rest pose") {

@@ -55,6 +55,8 @@ int usage(FILE* to = stderr) {
                "                   a time (DIR/.mtc.lock); an earlier run's outputs in DIR are removed first\n"
                "  --upper-body     head-and-shoulders footage (paper Section 4.5)\n"
                "  --focal PX       focal length in pixels (default max(width, height))\n"
+               "  --camera-pitch DEG  the camera's optical axis DEG below the horizontal, not rolled (-90..90):\n"
+               "                   stage 2 then pulls the torso and legs towards the world's vertical\n"
                "  --threads N      worker threads (1..64, default 2); output does not depend on it\n"
                "  --pipeline MODE  with 2+ threads (capture/pipeline.h): share (default): stages 1-2 of\n"
                "                   frame i+1 (and reading) run beside stage 3 of frame i, half the threads\n"
@@ -366,6 +368,12 @@ int run(int argc, char** argv) {
       co.upper_body = true;
     } else if (a == "--focal") {
       if (!num("--focal", 1, 1e6, &co.focal_px)) return 2;
+    } else if (a == "--camera-pitch") {
+      if (!num("--camera-pitch", -90, 90, &d)) return 2;
+      co.has_gravity = true;  // the world's down in the camera frame (x right, y down, z forward)
+      co.gravity_down[0] = 0;
+      co.gravity_down[1] = std::cos(d * M_PI / 180);
+      co.gravity_down[2] = std::sin(d * M_PI / 180);
     } else if (a == "--threads") {
       if (!num("--threads", 1, 64, &d)) return 2;
       threads = int(d);

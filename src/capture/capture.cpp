@@ -327,6 +327,11 @@ Status Capture::fit(int frame_index, FrontResult* fr) {
   // Measurements -> stage 2's observations
   const auto t1 = Clock::now();
   fit::frame_from_measurements(m, src_->layout(), &fr->ff);
+  if (opt_.has_gravity) {  // a known camera pitch / roll: docs/fit.md "Gravity"
+    fr->ff.has_gravity = true;
+    for (int i = 0; i < 3; ++i) fr->ff.gravity_down[i] = opt_.gravity_down[i];
+    fit::orientations_to_gravity(opt_.gravity_down, &fr->ff);
+  }
   if (opt_.upper_body) fr->ff.upper_body = true;
   float feet = 0;
   if (!fr->ff.upper_body)

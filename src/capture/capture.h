@@ -78,6 +78,11 @@ struct CaptureOptions {
   bool hands = true, face = true;
   bool upper_body = false;  // Section 4.5: torso and legs assumed to point down, legs ignored
   double focal_px = 0;      // 0: default_for (max(W, H))
+  // The world's down direction in the camera frame (unit; camera frame of core/camera.h), when
+  // the camera's pitch and roll are known (a levelled tripod, a phone's IMU): stage 2's gravity
+  // prior (fit::FitWeights::gravity_torso / gravity_legs) pulls the body upright in the world.
+  bool has_gravity = false;
+  double gravity_down[3] = {0, 1, 0};
   bool track = true;        // stage 3 on video with the body model (--no-track: off)
   track::TrackOptions track_options;  // stage 3's weights, rounds, flow (track/options.h)
   bool video = true;        // frames are consecutive (ROI tracking, warm starts)

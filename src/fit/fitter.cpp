@@ -50,6 +50,8 @@ FitWeights FitWeights::for_landmark_nets() {
   FitWeights w;
   w.pof_body = 500;
   w.prior_body = 20;
+  w.gravity_torso = 5000;  // with a known gravity only (docs/fit.md "Gravity")
+  w.gravity_legs = 100;
   return w;
 }
 
@@ -137,6 +139,16 @@ class FitProblem : public LmProblem {
       part_[npart_] = p;
       part_down_[npart_++] = down;
     }
+    // Gravity prior: the torso (and, with its own weight, the legs) pulled towards the known
+    // down direction of the world in the camera frame (FitFrame::gravity_down).
+    // Those parts are the layout's down parts (the torso, the legs' upper and lower segments).
+    ngrav_ = 0;
+    for (int i = 0; f.has_gravity && i < L.num_down_parts; ++i) {
+      const int p = L.down_parts[i];
+      const bool torso = L.parts[p].group == Group::kTorso;
+      const double wg = torso ? w.gravity_torso : w.gravity_legs;
+      if (wg > 0 && stage_has_group(stage, L.parts[p].group) && (torso || !f.upper_body)) grav_[ngrav_++] = {p, wg};
+    }
     // Keypoints to evaluate: 2D ones and part endpoints.
     nids_ = 0;
     std::fill(kp_slot_, kp_slot_ + kMaxKeypoints, -1);
@@ -147,6 +159,10 @@ class FitProblem : public LmProblem {
     for (int i = 0; i < npart_; ++i) {
       need(L.parts[part_[i]].parent_kp);
       need(L.parts[part_[i]].child_kp);
+    }
+    for (int i = 0; i < ngrav_; ++i) {
+      need(L.parts[grav_[i].part].parent_kp);
+      need(L.parts[grav_[i].part].child_kp);
     }
     // Person crop scale s = 368 / crop_px.
     double crop = f.crop_px;
@@ -172,7 +188,7 @@ class FitProblem : public LmProblem {
     prior_boost_ = stage == 1 ? w.limb_stage_prior_boost : 1;
     prior_on_hand_[0] = stage == 2;
     prior_on_hand_[1] = stage == 2;
-    m_ = 2 * n2d_ + 3 * npart_ + (prior_on_body_ ? body_prior_.dim : 0) +
+    m_ = 2 * n2d_ + 3 * (npart_ + ngrav_) + (prior_on_body_ ? body_prior_.dim : 0) +
          (prior_on_hand_[0] ? hand_prior_[0].dim : 0) + (prior_on_hand_[1] ? hand_prior_[1].dim : 0) +
          (phi_on_ ? L.num_shape : 0) + (sigma_on_ ? n_expr_ : 0);
   }
@@ -255,9 +271,10 @@ class FitProblem : public LmProblem {
       }
       row += 2;
     }
-    // ---- POF, Eq. 3.5: r = sqrt(w c) (P̃ − P̂).
-    for (int i = 0; i < npart_; ++i) {
-      const int p = part_[i];
+    // ---- POF, Eq. 3.5: r = sqrt(w c) (P̃ − P̂); then the gravity prior, r = sqrt(w_g) (P̃ − g).
+    for (int i = 0; i < npart_ + ngrav_; ++i) {
+      const bool grav = i >= npart_;
+      const int p = grav ? grav_[i - npart_].part : part_[i];
       const PartDef& pd = L.parts[p];
       const int qa = kp_slot_[pd.parent_kp], qb = kp_slot_[pd.child_kp];
       double v[3];
@@ -266,11 +283,13 @@ class FitProblem : public LmProblem {
       if (!(len > 1e-9)) return false;
       const double u[3] = {v[0] / len, v[1] / len, v[2] / len};
       const bool hand = pd.group == Group::kHandL || pd.group == Group::kHandR;
-      const double conf = part_down_[i] ? 1.0 : f_->dir_conf[p];
-      const double target[3] = {part_down_[i] ? 0.0 : f_->dir[p][0],
-                                part_down_[i] ? 1.0 : f_->dir[p][1],
-                                part_down_[i] ? 0.0 : f_->dir[p][2]};
-      const double sw = std::sqrt(kappa_pof_ * (hand ? w.pof_hand : w.pof_body) * conf);
+      const bool down = !grav && part_down_[i];
+      const double conf = down ? 1.0 : grav ? 1.0 : f_->dir_conf[p];
+      double target[3] = {down ? 0.0 : f_->dir[p][0], down ? 1.0 : f_->dir[p][1], down ? 0.0 : f_->dir[p][2]};
+      if (grav)
+        for (int a = 0; a < 3; ++a) target[a] = f_->gravity_down[a];
+      const double sw = grav ? std::sqrt(grav_[i - npart_].weight)
+                             : std::sqrt(kappa_pof_ * (hand ? w.pof_hand : w.pof_body) * conf);
       for (int a = 0; a < 3; ++a) r[row + a] = sw * (u[a] - target[a]);
       if (J) {
         const double* Ja = jx_ + int64_t(3 * qa) * P_;
@@ -413,6 +432,9 @@ class FitProblem : public LmProblem {
   int n2d_ = 0, kp2d_[kMaxKeypoints];
   int npart_ = 0, part_[kMaxParts];
   bool part_down_[kMaxParts];
+  struct Grav { int part; double weight; };
+  int ngrav_ = 0;
+  Grav grav_[8];  // at most Layout::down_parts' 8
   int nids_ = 0, ids_[kMaxKeypoints], kp_slot_[kMaxKeypoints];
   int nnz_[kMaxKeypoints];
   int16_t nzc_[kMaxKeypoints][kMaxParams];  // per evaluated keypoint: active slots it moves

@@ -52,6 +52,11 @@ struct FitFrame {
   double dir_conf[kMaxParts] = {};
   bool upper_body = false;
   double crop_px = 0;  // 0: from the keypoints
+  // The world's down direction (gravity) in the camera frame, unit, when the camera's pitch and
+  // roll are known (CaptureOptions::gravity_down): the gravity prior below pulls the torso's
+  // and the legs' directions towards it.
+  bool has_gravity = false;
+  double gravity_down[3] = {0, 1, 0};
 };
 
 struct FitWeights {  // App. D
@@ -59,6 +64,11 @@ struct FitWeights {  // App. D
   double pof_body = 5000, pof_hand = 2500;  // App. D 22500 x 0.22 (see above) / 2500
   double prior_body = 5, prior_hand = 1;     // App. D 200 x 0.025 / 10 x 0.1 (see above)
   double phi = 10, sigma = 10;             // App. D 0.01 x 1000 / 100 x 0.1 (see above)
+  // Gravity prior (no term of the paper; docs/fit.md "Gravity prior"), used only when the frame
+  // has FitFrame::gravity_down: w_g^T (1 − g · P̃_torso) + w_g^L Σ_legs (1 − g · P̃_leg), P̃ the
+  // model's unit part directions (pelvis -> neck reversed: mid-shoulder -> mid-hip; hip -> knee,
+  // knee -> ankle), g the world's down direction in the camera frame.
+  double gravity_torso = 0, gravity_legs = 0;
   // Bounds of the expression coefficients σ (each basis is meant for σ in [0, 1]): a bounded
   // σ_k enters the model as clamp(x_k, sigma_min, sigma_max); while x_k is outside, its data
   // Jacobian column is zero and R_σ (on x_k itself) pulls it back, so the solution's σ lies in
@@ -86,6 +96,8 @@ struct FitWeights {  // App. D
   // weighs 10 x less (w_POF^B = 500) and the body prior 4 x more (w_p^B = 20); the rest as the
   // defaults. Chosen on the e2e benchmark's tuning part with a prior not learnt from the tuning
   // motion (docs/fit.md, "Weights for real measurements").
+  // With a known gravity (FitFrame::has_gravity) the gravity prior weighs w_g^T = 5000 on the
+  // torso and w_g^L = 100 on each leg segment, also chosen on the tuning part (docs/e2e.md).
   static FitWeights for_landmark_nets();
 };
 

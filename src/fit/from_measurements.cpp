@@ -79,5 +79,20 @@ void frame_from_measurements(const measure::Measurements& m, const Layout& L, Fi
   f->upper_body = m.body_found && !leg_seen[0] && !leg_seen[1];
 }
 
+void orientations_to_gravity(const double g[3], FitFrame* f) {
+  // axis ŷ × g = (g_z, 0, −g_x), angle acos(g_y); Rodrigues' formula on each direction
+  double ax[3] = {g[2], 0, -g[0]};
+  const double an = std::sqrt(ax[0] * ax[0] + ax[2] * ax[2]);
+  if (!(an > 1e-12)) return;  // g = ŷ: nothing to turn (g = −ŷ, a camera upside down, is left as it is)
+  for (double& v : ax) v /= an;
+  const double c = std::max(-1.0, std::min(1.0, g[1])), s = std::sqrt(1 - c * c);
+  for (int p = 0; p < kMaxParts; ++p) {
+    double* d = f->dir[p];
+    const double kd = ax[0] * d[0] + ax[2] * d[2];
+    const double cr[3] = {ax[1] * d[2] - ax[2] * d[1], ax[2] * d[0] - ax[0] * d[2], ax[0] * d[1] - ax[1] * d[0]};
+    for (int i = 0; i < 3; ++i) d[i] = d[i] * c + cr[i] * s + ax[i] * kd * (1 - c);
+  }
+}
+
 }  // namespace fit
 }  // namespace mtc

@@ -21,5 +21,12 @@ namespace fit {
 void frame_from_measurements(const measure::Measurements& m, const Layout& layout, FitFrame* f,
                              double min_leg_confidence = 0.5);
 
+// With the world's down direction g known in the camera frame (unit): turns every part
+// orientation f->dir by the smallest rotation taking the image's down direction ŷ = (0, 1, 0)
+// to g. The landmark nets' world landmarks come out upright in the camera frame as if the
+// camera were level (measured on the rendered benchmark: the body's tilt error is about the
+// camera's elevation, docs/e2e.md), so their vertical is the camera's ŷ, not gravity.
+void orientations_to_gravity(const double g[3], FitFrame* f);
+
 }  // namespace fit
 }  // namespace mtc

@@ -229,11 +229,13 @@ std::string cell(double v, int prec = 1) { return std::isfinite(v) ? jnum(v, pre
 int cmd_score(int argc, char** argv) {
   std::string data, frames, holistic, json_out, models = "models", body_net = "full", only_part;
   int threads = 2;
-  bool per_frame = false, no_track = false;
+  bool per_frame = false, no_track = false, known_gravity = false;
+  std::map<std::string, double> clip_elevation;  // the camera's pitch below the horizontal, degrees
   for (int i = 2; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--per-frame") { per_frame = true; continue; }
     if (a == "--no-track") { no_track = true; continue; }
+    if (a == "--known-gravity") { known_gravity = true; continue; }
     if (i + 1 >= argc) return fail("option " + a + " needs a value");
     const std::string v = argv[++i];
     if (a == "--data") data = v;
@@ -258,6 +260,8 @@ int cmd_score(int argc, char** argv) {
         std::istringstream ls(line);
         std::string name, part;
         ls >> name >> part;
+        for (std::string tok; ls >> tok;)
+          if (tok.rfind("el=", 0) == 0) clip_elevation[name] = std::atof(tok.c_str() + 3);
         if (only_part.empty() || part == only_part) clips.push_back(name);
       }
   }
@@ -302,6 +306,11 @@ int cmd_score(int argc, char** argv) {
       co.video = true;
       co.fps = gt.fps;
       co.focal_px = gt.focal_px;
+      if (known_gravity) {  // the camera's pitch (clips.txt el=, no roll: tools/e2e/e2e.cpp look_at)
+        const double el = clip_elevation[name] * M_PI / 180;
+        co.has_gravity = true;
+        co.gravity_down[0] = 0, co.gravity_down[1] = std::cos(el), co.gravity_down[2] = std::sin(el);
+      }
       capture::Capture cap;
       if (!(st = cap.init(co, gt.width, gt.height, &pool)).ok()) return fail(st.message());
       for (int f = 0; f < N; ++f) {
