@@ -286,7 +286,7 @@ class FitProblem : public LmProblem {
       const bool down = !grav && part_down_[i];
       const double conf = down ? 1.0 : grav ? 1.0 : f_->dir_conf[p];
       double target[3] = {down ? 0.0 : f_->dir[p][0], down ? 1.0 : f_->dir[p][1], down ? 0.0 : f_->dir[p][2]};
-      if (grav)
+      if (grav || (down && f_->has_gravity))  // Section 4.5's "down" is the world's when it is known
         for (int a = 0; a < 3; ++a) target[a] = f_->gravity_down[a];
       const double sw = grav ? std::sqrt(grav_[i - npart_].weight)
                              : std::sqrt(kappa_pof_ * (hand ? w.pof_hand : w.pof_body) * conf);
