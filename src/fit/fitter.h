@@ -15,6 +15,7 @@
 //     + Σ_parts  w_POF c_p (1 − P̂_p · P̃_p)                           Eq. 3.5, 3.7
 //     + w_p^B ||A^B (θ^B − μ^B)||^2 + Σ_hands w_p^H ||A^H (θ^H − μ^H)||^2   Eq. 3.6, 3.7
 //     + w_φ ||φ||^2 + w_σ ||σ||^2                                       Eq. 3.10
+//     + w_g^T (1 − g · P̃_torso) + w_g^L Σ_legs (1 − g · P̃)          only with FitFrame::has_gravity
 //   with residuals r_2D = sqrt(2 w c) α e (e = s (Π(J) − j), α = sqrt(ρ(|e|^2)) / |e|),
 //   r_POF = sqrt(w c) (P̃ − P̂) (|P̃ − P̂|^2 = 2 (1 − P̂·P̃) for unit vectors),
 //   r_p = sqrt(2 w_p) A (θ − μ), r_φ = sqrt(2 w_φ) φ.
