@@ -304,40 +304,44 @@ TEST_CASE("PeopleOutputs: a person_id line per person and a people line per fram
   mtc_test::run_sh("rm -rf '" + dir + "'");
 }
 
-TEST_CASE("People: the same results on 1 and 2 threads (a panning clip of two, stage 3 on)") {
-  const std::string model = mtc_test::model_path("body.mtcmodel");
-  REQUIRE(!model.empty());
-  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
-  const ImageU8 frames[3] = {img, shifted(img, -3), shifted(img, -6)};  // panning away from the right man's frame edge
-  capture::CaptureOptions co = people_capture_options(model.substr(0, model.rfind('/')), true);
-  co.track = true;
-  co.face = false;  // keeps the test short; faces are per-person nets like the hands
-  std::vector<capture::PersonFrame> res[2];
-  for (int t = 0; t < 2; ++t) {
-    ThreadPool pool(t + 1);
-    capture::People people;
-    capture::PeopleOptions po;
-    po.max_people = 3;
-    REQUIRE(people.init(co, po, img.width(), img.height(), &pool).ok());
-    for (int f = 0; f < 3; ++f) {
-      capture::PersonFrame pf[3];
-      int n = 0;
-      REQUIRE(people.process(frames[f], f, pf, &n).ok());
-      CHECK(n == 2);
-      for (int i = 0; i < n; ++i) res[t].push_back(pf[i]);
+TEST_CASE("People: the same results on 1 and 2 threads (a panning clip of two, stage 3 on; with and without masks)") {
+  for (const bool mask : {false, true}) {
+    CAPTURE(mask);
+    const std::string model = mtc_test::model_path("body.mtcmodel");
+    REQUIRE(!model.empty());
+    const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
+    const ImageU8 frames[3] = {img, shifted(img, -3), shifted(img, -6)};  // panning away from the right man's frame edge
+    capture::CaptureOptions co = people_capture_options(model.substr(0, model.rfind('/')), true);
+    co.track = true;
+    co.face = false;  // keeps the test short; faces are per-person nets like the hands
+    std::vector<capture::PersonFrame> res[2];
+    for (int t = 0; t < 2; ++t) {
+      ThreadPool pool(t + 1);
+      capture::People people;
+      capture::PeopleOptions po;
+      po.max_people = 3;
+      po.mask_others = mask;
+      REQUIRE(people.init(co, po, img.width(), img.height(), &pool).ok());
+      for (int f = 0; f < 3; ++f) {
+        capture::PersonFrame pf[3];
+        int n = 0;
+        REQUIRE(people.process(frames[f], f, pf, &n).ok());
+        CHECK(n == 2);
+        for (int i = 0; i < n; ++i) res[t].push_back(pf[i]);
+      }
     }
+    REQUIRE(res[0].size() == res[1].size());
+    int tracked = 0;
+    for (size_t i = 0; i < res[0].size(); ++i) {
+      const capture::FrameResult &a = res[0][i].r, &b = res[1][i].r;
+      CHECK(res[0][i].person_id == res[1][i].person_id);
+      CHECK(std::memcmp(a.theta, b.theta, sizeof a.theta) == 0);
+      CHECK(std::memcmp(a.joints3d, b.joints3d, sizeof a.joints3d) == 0);
+      CHECK(std::memcmp(a.t, b.t, sizeof a.t) == 0);
+      tracked += a.tracked;
+    }
+    CHECK(tracked >= 2);  // stage 3 (its pool-parallel loops) ran for frames after the first
   }
-  REQUIRE(res[0].size() == res[1].size());
-  int tracked = 0;
-  for (size_t i = 0; i < res[0].size(); ++i) {
-    const capture::FrameResult &a = res[0][i].r, &b = res[1][i].r;
-    CHECK(res[0][i].person_id == res[1][i].person_id);
-    CHECK(std::memcmp(a.theta, b.theta, sizeof a.theta) == 0);
-    CHECK(std::memcmp(a.joints3d, b.joints3d, sizeof a.joints3d) == 0);
-    CHECK(std::memcmp(a.t, b.t, sizeof a.t) == 0);
-    tracked += a.tracked;
-  }
-  CHECK(tracked >= 2);  // stage 3 (its pool-parallel loops) ran for frames after the first
 }
 
 TEST_CASE("People: two people leave (a second of empty frames) and return with their ids") {
@@ -408,7 +412,7 @@ TEST_CASE("C API: mtc_process_people fills caller-owned arrays; capacity caps; t
 
 TEST_SUITE("people") {
 
-TEST_CASE("mtc capture --max-people: 2 writes person_id files, the default writes the one-person files, a one-person option is refused beside 2, bad values exit 2 naming the option") {
+TEST_CASE("mtc capture --max-people: 2 writes person_id files in the world frame, the default writes the one-person files, a one-person option is refused beside 2, bad values exit 2 naming the option") {
   const std::string model = mtc_test::model_path("body.mtcmodel");
   REQUIRE(!model.empty());
   char buf[4096];
@@ -430,6 +434,21 @@ TEST_CASE("mtc capture --max-people: 2 writes person_id files, the default write
   CHECK(mtc_test::file_exists(dir + "/o/motion_0.bvh"));
   CHECK(mtc_test::file_exists(dir + "/o/motion_1.glb"));
   CHECK(slurp(dir + "/o/joints.csv").compare(0, 24, "frame,time,person_id,joi") == 0);
+  // the one-person motion options: world frame (world.json), Mixamo names, metres by default ...
+  CHECK(mtc_test::file_exists(dir + "/o/world.json"));
+  CHECK(slurp(dir + "/o/motion_0.bvh").find("ROOT Hips") != std::string::npos);
+  // ... and the camera frame, the model's names and centimetres on request
+  out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/c' --max-people 2 --frame camera --quiet --models '" +
+                             models + "' 2>&1",
+                         &rc);
+  CHECK_MESSAGE(rc == 0, out);
+  CHECK_FALSE(mtc_test::file_exists(dir + "/c/world.json"));
+  CHECK(slurp(dir + "/c/motion_1.bvh").find("ROOT pelvis") != std::string::npos);
+  out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/u' --max-people 2 --skeleton unity --rest apose " +
+                             "--bvh-units cm --expressions mtc --no-plant --quiet --models '" + models + "' 2>&1",
+                         &rc);
+  CHECK_MESSAGE(rc == 0, out);
+  CHECK(slurp(dir + "/u/motion_0.bvh").find("ROOT Hips") != std::string::npos);
   // the default is one person: the one-person files, no person ids
   out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/d' --quiet --models '" + models + "' 2>&1", &rc);
   CHECK_MESSAGE(rc == 0, out);
@@ -438,7 +457,7 @@ TEST_CASE("mtc capture --max-people: 2 writes person_id files, the default write
   CHECK_FALSE(mtc_test::file_exists(dir + "/d/motion_0.bvh"));
   CHECK(slurp(dir + "/d/joints.csv").find("person_id") == std::string::npos);
   // ... and with --max-people 2 it is refused, naming the option
-  for (const char* opt : {"--vmc 127.0.0.1:39539", "--texture", "--frame world", "--skeleton unity"}) {
+  for (const char* opt : {"--vmc 127.0.0.1:39539", "--vmc-unbundled", "--texture", "--max-memory 900"}) {
     out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/r' --max-people 2 " + opt + " 2>&1", &rc);
     CHECK_MESSAGE(rc == 2, opt << ": " << out);
     const std::string name = std::string(opt).substr(0, std::string(opt).find(' '));
@@ -538,6 +557,11 @@ TEST_CASE("mtc capture --max-people 8 on a one-person close-up (franck.mp4 360x2
     // one person in every frame: person 0 on each of the 12 frames, nobody else
     CHECK_MESSAGE(count(eight, "\"person_id\":0,") == 12, mode);
     CHECK_MESSAGE(count(eight, "\"people\":[0]") == 12, mode);
+    // the same person from the same detection: person 0's motion files are the one-person
+    // path's, byte for byte, in the same world frame
+    CHECK_MESSAGE(slurp(dir + "/eight/motion_0.bvh") == slurp(dir + "/one/motion.bvh"), mode);
+    CHECK_MESSAGE(slurp(dir + "/eight/motion_0.glb") == slurp(dir + "/one/motion.glb"), mode);
+    CHECK_MESSAGE(slurp(dir + "/eight/world.json") == slurp(dir + "/one/world.json"), mode);
   }
   mtc_test::run_sh("rm -rf '" + dir + "'");
 }

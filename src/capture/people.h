@@ -4,16 +4,21 @@
 // Per frame:
 //   1. detection: on the first frame, every redetect_every frames (hidden_redetect_every while
 //      someone followed is out of sight), after a person is lost and while nobody is followed, the
-//      person detector's full set (measure::Frontend::detect_people, score >= min_detection);
+//      person detector's full set (measure::Frontend::detect_people, score >= min_detection;
+//      with MoveNet also the BlazePose detector's best, with_best_detection);
 //      a detection whose alignment ROI lies on a person already followed is skipped, the others
 //      start a free slot at their ROI (most confident first), up to max_people; the rest are
 //      counted in capped_detections().
 //   2. stage 1 per followed person from its tracked ROI only (the slot never runs the detector
-//      itself, so it cannot jump to someone else); a slot whose body net loses its person is freed.
+//      itself, so it cannot jump to someone else), with mask_others on the frame with the other
+//      people's pixels greyed; a slot whose body net loses its person is freed.
 //   3. one person, one body: two slots on the same person (body boxes overlapping by more than
 //      max_duplicate_iou, or the smaller inside the other by more than max_duplicate_contained)
-//      keep the one whose box moved least since the previous frame (then the older id); a person whose body box is under min_person_px tall,
-//      or touches the frame edge with under half its landmarks visible, is not fitted.
+//      keep the one that stood in front in the previous frame (box bottom lower by more than
+//      duplicate_depth_margin), else the one whose box moved least since the previous frame
+//      (then the older id); a person under min_person_px tall (all 33 landmarks, seen or not),
+//      or touching the frame edge with under half its landmarks visible and without the face and
+//      a shoulder in view (a close-up is fitted), is not fitted.
 //   4. identities (measure::IdentityTracker): box, COCO keypoints and torso/leg colour; a slot
 //      whose id changes (someone else now) restarts stages 2-3 cold.
 //   5. hands: a hand found from a person's wrist is kept only when its own wrist lies nearer to that
@@ -42,8 +47,8 @@
 // Memory: init() makes max_people Captures, or with lazy_slots one, the others when a detection
 // needs them (each with its own stage-2 buffers and previous frame; the nets' weights, the body
 // model and stage 3's tracker are shared, and stage 1's nets run on one set of activation
-// buffers per concurrent task, borrowed by the person being measured); otherwise front(), back()
-// and process() allocate nothing.
+// buffers per concurrent task, borrowed by the person being measured, as is the task's copy of
+// the frame with the others greyed); otherwise front(), back() and process() allocate nothing.
 #pragma once
 #include <memory>
 #include <vector>
@@ -69,11 +74,22 @@ struct PeopleOptions {
   bool with_best_detection = true;
   float max_duplicate_iou = 0.5f;
   float max_duplicate_contained = 0.7f;  // or the smaller body box lying this much inside the other
-  float min_person_px = 48;             // body box height below which a person is not fitted
+  // Of two slots on one person, the one whose box bottom lay lower in the previous frame (by more
+  // than this many box heights: in front, on a ground plane) keeps them; <= 0: not used
+  float duplicate_depth_margin = 0.05f;
+  float min_person_px = 48;             // height of all 33 landmarks below which a person is not fitted
+  // Stage 1 of a person sees the frame with the other people's pixels greyed
+  // (measure::grey_out_others): the regions of the others followed (their landmarks of the
+  // previous frame) where they lie outside this person's region or in front of them (lower box
+  // bottom), and of the people hidden within identity.max_hidden_s (their last keypoints moved
+  // by their velocity) outside this person's region. Off by default: on the synthetic scenes it
+  // helps only the clips it was tuned on (docs/people.md, "Measured").
+  bool mask_others = false;
   // Periodic detections of one person followed alone, with nobody lost within
   // identity.max_hidden_s, run the tiles on every tiles_every-th one and the whole frame only on
   // the others; every other detection (first frame, after a loss, nobody or several people
-  // followed) runs the tiles.
+  // followed) runs the tiles. With detector "movenet" (and with_best_detection) the others run
+  // only the BlazePose detector's whole-frame pass: MoveNet on every tiles_every-th.
   int tiles_every = 2;
   // false: init() makes all max_people slots (nothing is allocated afterwards); true: a slot is
   // made when a detection needs one (the first at init()), so a run costs the memory of the
@@ -165,6 +181,11 @@ class People {
   // at once and the other slots' own buffers are never touched (they take no memory).
   int ntasks_ = 1;
   measure::Frontend::Buffers task_buf_[kMaxPeopleSlots];
+  ImageU8 masked_[kMaxPeopleSlots];  // per task (mask_others): the frame with the others greyed
+  // mask_others, per frame: each slot's region and the hidden people's (measure::person_region)
+  measure::PersonRegion region_[kMaxPeopleSlots], hidden_region_[measure::kMaxPeople];
+  int nhidden_ = 0;
+  Status measure_person_(const ImageU8& frame, int frame_index, int s, int task, FrontResult* fr);
   std::unique_ptr<PeopleFront> own_;  // process()'s
 };
 
