@@ -432,6 +432,19 @@ TEST_CASE("mtc capture --max-people: 2 writes person_id files in the world frame
   CHECK(slurp(dir + "/o/joints.csv").compare(0, 24, "frame,time,person_id,joi") == 0);
   // the one-person motion options: world frame (world.json), Mixamo names, metres by default ...
   CHECK(mtc_test::file_exists(dir + "/o/world.json"));
+  {  // each person line carries the frame's one causal world transform and that person's contacts
+    std::istringstream lines(slurp(dir + "/o/params.jsonl"));
+    std::vector<std::string> world;
+    for (std::string s; std::getline(lines, s);) {
+      if (s.find("\"person_id\":") == std::string::npos) continue;
+      const size_t w = s.find(",\"world\":{\"R\":["), e = s.find("]}", w);
+      REQUIRE_MESSAGE(w != std::string::npos, s);
+      world.push_back(s.substr(w, e - w));
+      CHECK_MESSAGE(s.find("\"contact\":{\"left_heel\":") != std::string::npos, s);
+    }
+    REQUIRE(world.size() == 2);
+    CHECK(world[0] == world[1]);
+  }
   CHECK(slurp(dir + "/o/motion_0.bvh").find("ROOT Hips") != std::string::npos);
   // ... and the camera frame, the model's names and centimetres on request
   out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/c' --max-people 2 --frame camera --quiet --models '" +
@@ -439,6 +452,8 @@ TEST_CASE("mtc capture --max-people: 2 writes person_id files in the world frame
                          &rc);
   CHECK_MESSAGE(rc == 0, out);
   CHECK_FALSE(mtc_test::file_exists(dir + "/c/world.json"));
+  CHECK(slurp(dir + "/c/params.jsonl").find("\"world\"") == std::string::npos);
+  CHECK(slurp(dir + "/c/params.jsonl").find("\"contact\"") == std::string::npos);
   CHECK(slurp(dir + "/c/motion_1.bvh").find("ROOT pelvis") != std::string::npos);
   out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/u' --max-people 2 --skeleton unity --rest apose " +
                              "--bvh-units cm --expressions mtc --no-plant --quiet --models '" + models + "' 2>&1",
@@ -558,6 +573,23 @@ TEST_CASE("mtc capture --max-people 8 on a one-person close-up (franck.mp4 360x2
     CHECK_MESSAGE(slurp(dir + "/eight/motion_0.bvh") == slurp(dir + "/one/motion.bvh"), mode);
     CHECK_MESSAGE(slurp(dir + "/eight/motion_0.glb") == slurp(dir + "/one/motion.glb"), mode);
     CHECK_MESSAGE(slurp(dir + "/eight/world.json") == slurp(dir + "/one/world.json"), mode);
+    // ... and person 0's params.jsonl lines are the one-person lines with "person_id" added:
+    // the same causal world transform and foot contacts on every frame
+    std::istringstream one_lines(one), eight_lines(eight);
+    std::vector<std::string> person0;
+    for (std::string s; std::getline(eight_lines, s);) {
+      const size_t at = s.find("\"person_id\":0,");
+      if (at == std::string::npos) continue;
+      CHECK_MESSAGE(s.find("\"world\":{\"R\":[") != std::string::npos, s);
+      CHECK_MESSAGE(s.find("\"contact\":{\"left_heel\":") != std::string::npos, s);
+      person0.push_back(s.erase(at, std::strlen("\"person_id\":0,")));
+    }
+    int k = 0;
+    for (std::string s; std::getline(one_lines, s); ++k) {
+      REQUIRE(k < int(person0.size()));
+      CHECK_MESSAGE(person0[size_t(k)] == s, mode << " frame " << k);
+    }
+    CHECK(k == int(person0.size()));
   }
   mtc_test::run_sh("rm -rf '" + dir + "'");
 }

@@ -39,6 +39,7 @@ Status PeopleOutputs::open(const OutputOptions& opt, Capture* cap) {
   sole_heights(skel_, mesh_, sole_h_);
   build_arkit_map(mesh_.morph_names, &arkit_);
   samples_.clear();
+  west_.reset();
   if (opt.world) samples_.reserve(size_t(std::max<int64_t>(opt.expected_frames, 1)) * 2);
   rest_rot_.assign(kJoints * 9, 0.f);
   for (int j = 0; j < kJoints; ++j) rest_rot_[9 * j] = rest_rot_[9 * j + 4] = rest_rot_[9 * j + 8] = 1;
@@ -82,6 +83,17 @@ Status PeopleOutputs::write(int frame_index, const PersonFrame* people, int n, c
   const double time = time_known ? frame_index / opt_.fps : 0;
   Status st;
   char name[48];
+  WorldFrame W;
+  if (opt_.world) {  // everyone's feet and body vertical give the one world frame of the run
+    for (int i = 0; i < n; ++i) {
+      foot_sample(people[i].r, sole_h_, &fs_[i]);
+      samples_.push_back(fs_[i]);
+      west_.add(fs_[i]);
+    }
+    W = west_.current();  // causal: the frames up to this one, everyone in them
+    for (int k = 0; k < 9; ++k) world_R_[k] = W.R[k];
+    W.translation(world_t_);
+  }
   for (int i = 0; i < n; ++i) {
     const FrameResult& r = people[i].r;
     ids_[i] = people[i].person_id;
@@ -92,6 +104,18 @@ Status PeopleOutputs::write(int frame_index, const PersonFrame* people, int n, c
     p.time = time;
     p.person = true;
     fill_frame_params(r, cam, theta_f_, phi_f_, sigma_f_, &p);
+    Track* t = track_(people[i].person_id);
+    if (t->first_frame < 0) t->first_frame = int(frames_);
+    if (opt_.world) {  // as Outputs::write: the causal world frame, this person's contacts
+      p.world_R = world_R_;
+      p.world_t = world_t_;
+      p.world_known = W.valid;
+      if (t->last_written != frames_ - 1) t->contact.reset();  // not fitted in the previous frame
+      bool contact[kSolePoints] = {false, false, false, false};
+      t->contact.update(fs_[i], W, 1.0 / t->motion.fps, contact);
+      for (int q = 0; q < kSolePoints; ++q) p.contact[q] = contact[q];
+    }
+    t->last_written = frames_;
     st = params_.write(p);
     if (!st.ok()) return Status::Errorf("frame %d: %s", frame_index, st.message().c_str());
     for (int j = 0; j < kJoints; ++j) {
@@ -101,13 +125,6 @@ Status PeopleOutputs::write(int frame_index, const PersonFrame* people, int n, c
     }
     st = csv_.write_person(frame_index, time_known ? time : frame_index, people[i].person_id, xyz_f_, uv_f_);
     if (!st.ok()) return Status::Errorf("frame %d: %s", frame_index, st.message().c_str());
-    Track* t = track_(people[i].person_id);
-    if (t->first_frame < 0) t->first_frame = int(frames_);
-    if (opt_.world) {  // everyone's feet and body vertical give the one world frame of the run
-      FootSample fs;
-      foot_sample(r, sole_h_, &fs);
-      samples_.push_back(fs);
-    }
     for (int j = 0; j < kJoints; ++j) bvh_local_rotation(r.theta[j], &t->rot[9 * size_t(j)]);
     for (int a = 0; a < 3; ++a) t->root[a] = float(r.t[a]);
     t->num_phi = r.num_shape;

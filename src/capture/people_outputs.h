@@ -1,6 +1,9 @@
 // capture/people_outputs.h — what `mtc capture --max-people N` (N > 1) writes into -o DIR:
 //   params.jsonl      per frame, one line per fitted person with "person_id", then a "people"
-//                     line listing the ids present (io/params_jsonl.h, schema 0.2)
+//                     line listing the ids present (io/params_jsonl.h, schema 0.2); in the
+//                     world frame each person line carries "world" (the causal estimate over
+//                     everyone fitted up to this frame, the same on every line of the frame) and
+//                     that person's "contact" as the one-person lines do
 //   joints.csv        io/joints_csv.h with a person_id column (open_people)
 //   motion_<id>.bvh   per person, written as motion.bvh is (write_motion_files, capture/outputs.h:
 //   motion_<id>.glb   the same joint names, rest pose, BVH units, morph targets and foot
@@ -56,6 +59,8 @@ class PeopleOutputs {
     double phi[model::kMaxShape] = {};
     int num_phi = 0;
     int first_frame = -1;  // the first input frame they were fitted in
+    int64_t last_written = -1;     // the last written frame (frames_ count) they were fitted in
+    FootContactDetector contact;   // their heel/toe contacts (params.jsonl "contact")
   };
   Track* track_(int id);  // existing or new (padded with the rest pose up to this frame)
   Status write_overlay_(int frame_index, const PersonFrame* people, int n, const ImageU8& frame);
@@ -76,6 +81,9 @@ class PeopleOutputs {
   double sole_h_[kSolePoints] = {};  // sole_heights() of the rest export
   ArkitMap arkit_;
   std::vector<FootSample> samples_;  // OutputOptions::world: every fitted person of every frame, in order
+  WorldFrameEstimator west_;         // the causal estimate over the same samples (params.jsonl "world")
+  FootSample fs_[kMaxPeopleSlots];   // this frame's samples, PersonFrame order
+  double world_R_[9] = {}, world_t_[3] = {};
   float theta_f_[kJoints * 3], xyz_f_[kJoints * 3], uv_f_[kJoints * 2], phi_f_[model::kMaxShape], sigma_f_[model::kMaxExpr];
   int ids_[kMaxPeopleSlots] = {};
   int64_t frames_ = 0;

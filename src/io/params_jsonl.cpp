@@ -19,8 +19,9 @@ Status ParamsWriter::open(const std::string& path, size_t line_capacity) {
 void ParamsWriter::format(const FrameParams& p, std::string* s) {
   s->clear();
   s->append("{\"schema\":\"");
-  const bool v2 = p.world_R != nullptr || p.person_id >= 0;  // several people: 0.2 (params_jsonl.h)
-  s->append(v2 ? kParamsSchemaWorld : kParamsSchema);
+  // several people: 0.2 (params_jsonl.h); "world" and "contact" only in the world frame
+  const bool v2 = p.world_R != nullptr;
+  s->append(v2 || p.person_id >= 0 ? kParamsSchemaWorld : kParamsSchema);
   s->append("\",\"frame\":");
   append_int(s, p.frame);
   if (p.person_id >= 0) {

@@ -37,9 +37,11 @@
 // person, the keys above with "person_id" (integer, never reused within a run) after "frame",
 // then one line listing who is present:
 //   {"schema":"mtc.params/0.2","frame":F,"time":T,"people":[id, ...]}   (ids ascending, may be [])
-// A person line always has "person": true. With N = 1 the file is one line per frame as above,
-// without "person_id" and without the "people" line.
-// Several-people lines always carry schema 0.2 (kParamsSchemaWorld).
+// A person line always has "person": true. In the world frame it carries "world" (the causal
+// estimate over every person fitted up to this frame, the same on every line of the frame) and
+// that person's "contact" as the one-person lines do; with --frame camera it has neither key.
+// With N = 1 the file is one line per frame as above, without "person_id" and without the
+// "people" line. Several-people lines always carry schema 0.2 (kParamsSchemaWorld).
 // Numbers: shortest round-trip decimal of the float value (io/text.h); NaN/Inf are written as
 // null. Output is byte-identical for identical inputs.
 // ===========================================================================================================
