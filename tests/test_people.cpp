@@ -454,6 +454,8 @@ TEST_CASE("mtc capture --max-people: 2 writes person_id files in the world frame
   CHECK_FALSE(mtc_test::file_exists(dir + "/c/world.json"));
   CHECK(slurp(dir + "/c/params.jsonl").find("\"world\"") == std::string::npos);
   CHECK(slurp(dir + "/c/params.jsonl").find("\"contact\"") == std::string::npos);
+  CHECK(slurp(dir + "/c/joints.csv").compare(0, 42, "frame,time,person_id,joint,name,x,y,z,u,v\n") == 0);
+  CHECK(slurp(dir + "/o/joints.csv").compare(0, 50, "frame,time,person_id,joint,name,x,y,z,u,v,contact\n") == 0);
   CHECK(slurp(dir + "/c/motion_1.bvh").find("ROOT pelvis") != std::string::npos);
   out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/u' --max-people 2 --skeleton unity --rest apose " +
                              "--bvh-units cm --expressions mtc --no-plant --quiet --models '" + models + "' 2>&1",
@@ -590,6 +592,23 @@ TEST_CASE("mtc capture --max-people 8 on a one-person close-up (franck.mp4 360x2
       CHECK_MESSAGE(person0[size_t(k)] == s, mode << " frame " << k);
     }
     CHECK(k == int(person0.size()));
+    // joints.csv: the one-person rows (with their contact column) with the person_id column added
+    std::istringstream one_csv(slurp(dir + "/one/joints.csv")), eight_csv(slurp(dir + "/eight/joints.csv"));
+    std::string a, b;
+    std::getline(one_csv, a);
+    std::getline(eight_csv, b);
+    CHECK(a == "frame,time,joint,name,x,y,z,u,v,contact");
+    CHECK(b == "frame,time,person_id,joint,name,x,y,z,u,v,contact");
+    int rows = 0;
+    while (std::getline(one_csv, a)) {
+      REQUIRE(std::getline(eight_csv, b));
+      const size_t c2 = b.find(',', b.find(',') + 1);
+      REQUIRE(b.compare(c2, 3, ",0,") == 0);
+      CHECK_MESSAGE(b.erase(c2, 2) == a, mode << " row " << rows);
+      ++rows;
+    }
+    CHECK(rows == 12 * capture::kJoints);
+    CHECK_FALSE(std::getline(eight_csv, b));
   }
   mtc_test::run_sh("rm -rf '" + dir + "'");
 }

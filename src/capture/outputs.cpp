@@ -43,8 +43,6 @@ Status make_dirs(const std::string& dir) {
   return Status::Ok();
 }
 
-const int kSoleJoint[kSolePoints] = {model::kAnkleL, model::kToeL, model::kAnkleR, model::kToeR};
-
 void mul3(const double* A, const double* B, double* O) {
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) O[3 * r + c] = A[3 * r] * B[c] + A[3 * r + 1] * B[3 + c] + A[3 * r + 2] * B[6 + c];

@@ -143,6 +143,8 @@ Status draw_person(ImageU8* canvas, render::Rasterizer* raster, const PinholeCam
 Status write_overlay_frame(const std::string& dir, int frame_index, const ImageU8& canvas, io::OutFile* file,
                            io::AviWriter* avi, io::StbArena* arena, std::string* path);
 
+// The joint above each sole point (capture/world_frame.h SolePoint order): joints.csv's contact rows.
+constexpr int kSoleJoint[kSolePoints] = {model::kAnkleL, model::kToeL, model::kAnkleR, model::kToeR};
 // Rest heights of the sole points (capture/world_frame.h SolePoint) under their joints, m: from
 // SKEL and MESH as ExportMesh::export_rest gives them (camera axes, pelvis at the origin, y
 // down; the rest body stands on the floor, the mesh's lowest point).

@@ -22,7 +22,7 @@ Status PeopleOutputs::open(const OutputOptions& opt, Capture* cap) {
   if (opt.overlay) MTC_TRY(make_output_dirs(opt.dir + "/overlay"));
   MTC_TRY(params_.open(opt.dir + "/params.jsonl"));
   std::vector<std::string> names(kJointNames, kJointNames + kJoints);
-  MTC_TRY(csv_.open_people(opt.dir + "/joints.csv", names));
+  MTC_TRY(csv_.open_people(opt.dir + "/joints.csv", names, opt.world));
   const PinholeCamera& cam = cap->camera();
   MTC_TRY(export_.init(*cap));
   MTC_TRY(export_.export_rest(nullptr, &skel_, &mesh_));
@@ -111,9 +111,7 @@ Status PeopleOutputs::write(int frame_index, const PersonFrame* people, int n, c
       p.world_t = world_t_;
       p.world_known = W.valid;
       if (t->last_written != frames_ - 1) t->contact.reset();  // not fitted in the previous frame
-      bool contact[kSolePoints] = {false, false, false, false};
-      t->contact.update(fs_[i], W, 1.0 / t->motion.fps, contact);
-      for (int q = 0; q < kSolePoints; ++q) p.contact[q] = contact[q];
+      t->contact.update(fs_[i], W, 1.0 / t->motion.fps, p.contact);
     }
     t->last_written = frames_;
     st = params_.write(p);
@@ -123,7 +121,11 @@ Status PeopleOutputs::write(int frame_index, const PersonFrame* people, int n, c
       uv_f_[2 * j] = float(r.joints2d[j][0]);
       uv_f_[2 * j + 1] = float(r.joints2d[j][1]);
     }
-    st = csv_.write_person(frame_index, time_known ? time : frame_index, people[i].person_id, xyz_f_, uv_f_);
+    int8_t jc[kJoints];  // the contact column (world frame): 1/0 under the sole joints, none elsewhere
+    for (int j = 0; j < kJoints; ++j) jc[j] = -1;
+    for (int q = 0; q < kSolePoints; ++q) jc[kSoleJoint[q]] = p.contact[q] ? 1 : 0;
+    st = csv_.write_person(frame_index, time_known ? time : frame_index, people[i].person_id, xyz_f_, uv_f_,
+                           opt_.world ? jc : nullptr);
     if (!st.ok()) return Status::Errorf("frame %d: %s", frame_index, st.message().c_str());
     for (int j = 0; j < kJoints; ++j) bvh_local_rotation(r.theta[j], &t->rot[9 * size_t(j)]);
     for (int a = 0; a < 3; ++a) t->root[a] = float(r.t[a]);

@@ -19,7 +19,8 @@ Status JointsCsvWriter::open(const std::string& path, const std::vector<std::str
   for (const auto& n : names_) len += n.size() + 120;
   buf_.reserve(len);
   MTC_TRY(f_.open(path));
-  MTC_TRY(f_.write(std::string(person_column_ ? "frame,time,person_id,joint,name,x,y,z,u,v\n"
+  MTC_TRY(f_.write(std::string(person_column_ ? (contact_ ? "frame,time,person_id,joint,name,x,y,z,u,v,contact\n"
+                                                          : "frame,time,person_id,joint,name,x,y,z,u,v\n")
                                 : contact_    ? "frame,time,joint,name,x,y,z,u,v,contact\n"
                                               : "frame,time,joint,name,x,y,z,u,v\n")));
   return f_.flush();
@@ -62,14 +63,16 @@ Status JointsCsvWriter::write(int64_t frame, double time, const float* xyz, cons
   return s;
 }
 
-Status JointsCsvWriter::open_people(const std::string& path, const std::vector<std::string>& joint_names) {
+Status JointsCsvWriter::open_people(const std::string& path, const std::vector<std::string>& joint_names,
+                                    bool contact_column) {
   person_column_ = true;
-  return open(path, joint_names);
+  return open(path, joint_names, contact_column);
 }
 
-Status JointsCsvWriter::write_person(int64_t frame, double time, int person_id, const float* xyz, const float* uv) {
+Status JointsCsvWriter::write_person(int64_t frame, double time, int person_id, const float* xyz, const float* uv,
+                                     const int8_t* contact) {
   person_id_ = person_id;
-  return write(frame, time, xyz, uv);
+  return write(frame, time, xyz, uv, contact);
 }
 
 Status JointsCsvWriter::close() { return f_.close(); }

@@ -11,8 +11,9 @@
 // A value that is not finite is written as an empty field: u,v of a joint at or behind the
 // camera's plane (z <= 0, no projection) read "...,z,," ; x,y,z are finite in every fitted frame,
 // and would be empty the same way otherwise. No row holds "nan" or "inf".
-// Several people (open_people): frame,time,person_id,joint,name,x,y,z,u,v, one block of rows per
-// fitted person per frame, in ascending person_id (io/params_jsonl.h).
+// Several people (open_people): frame,time,person_id,joint,name,x,y,z,u,v (then contact, with the
+// contact column), one block of rows per fitted person per frame, in ascending person_id
+// (io/params_jsonl.h).
 #pragma once
 #include <string>
 #include <vector>
@@ -31,9 +32,10 @@ class JointsCsvWriter {
   // joint_count values, 1 = that joint's sole point touches the floor, 0 = not, −1 = the joint
   // has no contact test (written empty).
   Status write(int64_t frame, double time, const float* xyz, const float* uv, const int8_t* contact = nullptr);
-  // The same file with a person_id column after time (several people; no contact column).
-  Status open_people(const std::string& path, const std::vector<std::string>& joint_names);
-  Status write_person(int64_t frame, double time, int person_id, const float* xyz, const float* uv);
+  // The same file with a person_id column after time (several people).
+  Status open_people(const std::string& path, const std::vector<std::string>& joint_names, bool contact_column = false);
+  Status write_person(int64_t frame, double time, int person_id, const float* xyz, const float* uv,
+                      const int8_t* contact = nullptr);
   Status close();
 
  private:
