@@ -1,7 +1,7 @@
 // tests/test_mem.cpp — the memory levers keep results: f16 weights widened per op (nn/widen.h,
 // nn/net.h), nets sharing one arena (nn::Net::share_buffers), the flow planned for its largest
 // ROI rather than the frame (flow::max_flow_pixels, Farneback's max_pixels), and the run's
-// memory estimate (capture/pipeline.h).
+// memory estimate (capture/pipeline.h), images reserved on zero pages (core/image.h).
 #include <doctest/doctest.h>
 
 #include <sys/resource.h>
@@ -18,6 +18,7 @@
 #include "capture/pipeline.h"
 #include "core/cpu.h"
 #include "core/fp16.h"
+#include "core/image.h"
 #include "core/prng.h"
 #include "flow/farneback.h"
 #include "flow/vertex_targets.h"
@@ -339,6 +340,41 @@ TEST_CASE("Rasterizer planned for the mesh viewport: every pixel as the whole-im
     vp.covered_bounds(&b[0], &b[1], &b[2], &b[3]);
     CHECK(std::memcmp(a, b, sizeof a) == 0);
   }
+}
+
+namespace {
+// Resident bytes of this process now (/proc/self/statm, second field in pages).
+int64_t resident_bytes() {
+  std::ifstream f("/proc/self/statm");
+  long long size = 0, res = 0;
+  f >> size >> res;
+  return f ? int64_t(res) * sysconf(_SC_PAGESIZE) : -1;
+}
+}  // namespace
+
+TEST_CASE("ImageT::reserve: a 48 MB plan reads as zeros and becomes resident only where written") {
+  const int64_t before = resident_bytes();
+  REQUIRE(before > 0);
+  ImageU8 img;
+  img.reserve(4096, 4096, 3);  // 48 MiB planned
+  const int64_t planned = resident_bytes();
+  MESSAGE("resident after reserving 48 MiB: +" << (planned - before) / 1e6 << " MB");
+  CHECK(planned - before < (4 << 20));
+  img.reset(512, 512, 3);  // a region's worth: 768 KiB written
+  bool zero = true;
+  for (size_t i = 0; i < img.size(); ++i) zero &= img.data()[i] == 0;
+  CHECK(zero);
+  for (size_t i = 0; i < img.size(); ++i) img.data()[i] = uint8_t(i * 7 + 1);
+  const int64_t used = resident_bytes();
+  CHECK(used - before >= int64_t(img.size()) - 4096);
+  CHECK(used - before < int64_t(img.size()) + (4 << 20));
+  const ImageU8 copy = img;  // copies keep the contents
+  REQUIRE(copy.width() == 512);
+  CHECK(std::memcmp(copy.data(), img.data(), img.size()) == 0);
+  ImageF small(3, 2, 2);  // under the mmap size: calloc, zero as well
+  bool small_zero = true;
+  for (size_t i = 0; i < small.size(); ++i) small_zero &= small.data()[i] == 0.f;
+  CHECK(small_zero);
 }
 
 namespace {

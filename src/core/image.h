@@ -5,13 +5,16 @@
 // ImageU8 owns interleaved 8-bit channels (RGB8 frames, grey); ImageF owns float planes or
 // interleaved floats (flow, network inputs). Both allocate only in reset()/reserve(), so a
 // buffer sized at start-up is reused frame after frame without touching the heap:
-// reset(w, h, c) reuses the capacity when w*h*c fits.
+// reset(w, h, c) reuses the capacity when w*h*c fits. Storage comes zero-filled from
+// ZeroPageAllocator (core/zero_pages.h): a buffer reserved for the largest frame and used over a
+// smaller region adds to the resident set only the pages written.
 #pragma once
 #include <cstddef>
 #include <cstdint>
 #include <vector>
 
 #include "core/status.h"
+#include "core/zero_pages.h"
 
 namespace mtc {
 
@@ -53,7 +56,7 @@ class ImageT {
 
  private:
   int width_ = 0, height_ = 0, channels_ = 0;
-  std::vector<T> data_;
+  std::vector<T, ZeroPageAllocator<T>> data_;
 };
 
 using ImageU8 = ImageT<uint8_t>;

@@ -9,6 +9,8 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <cstdlib>
+#include <new>
 #include <type_traits>
 #include <utility>
 
@@ -63,5 +65,61 @@ class ZeroPages {
   T* p_ = nullptr;
   size_t n_ = 0;
 };
+
+// A std::allocator replacement for vectors of plain values whose storage is zero when handed out:
+// blocks of kZeroPageAllocatorMinBytes or more come from their own anonymous pages (mmap), smaller
+// ones from calloc. Value-initialising construct() (what vector::resize(n) calls) writes nothing,
+// because the memory already holds T's all-zero bit pattern; so a vector resized at start-up to a
+// buffer's largest planned size reads as zeros and adds to the resident set only the pages a run
+// later writes (the same contents as std::allocator, without touching every byte up front).
+constexpr size_t kZeroPageAllocatorMinBytes = size_t(64) << 10;
+
+template <class T>
+struct ZeroPageAllocator {
+  static_assert(std::is_trivially_copyable<T>::value, "ZeroPageAllocator holds plain values");
+  using value_type = T;
+  ZeroPageAllocator() = default;
+  template <class U>
+  ZeroPageAllocator(const ZeroPageAllocator<U>&) {}
+
+  T* allocate(size_t n) {
+    if (n > SIZE_MAX / sizeof(T)) throw std::bad_alloc();
+    const size_t bytes = n * sizeof(T);
+    if (bytes >= kZeroPageAllocatorMinBytes) {
+      void* p = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+      if (p == MAP_FAILED) throw std::bad_alloc();
+      return static_cast<T*>(p);
+    }
+    void* p = std::calloc(n ? n : 1, sizeof(T));
+    if (!p) throw std::bad_alloc();
+    return static_cast<T*>(p);
+  }
+  void deallocate(T* p, size_t n) {
+    if (!p) return;
+    if (n * sizeof(T) >= kZeroPageAllocatorMinBytes)
+      munmap(p, n * sizeof(T));
+    else
+      std::free(p);
+  }
+  // Value-initialisation: the storage is already zero (see above).
+  template <class U>
+  void construct(U*) {}
+  template <class U, class A, class... Args>
+  void construct(U* p, A&& a, Args&&... args) {
+    ::new (static_cast<void*>(p)) U(std::forward<A>(a), std::forward<Args>(args)...);
+  }
+  template <class U>
+  struct rebind {
+    using other = ZeroPageAllocator<U>;
+  };
+};
+template <class T, class U>
+bool operator==(const ZeroPageAllocator<T>&, const ZeroPageAllocator<U>&) {
+  return true;
+}
+template <class T, class U>
+bool operator!=(const ZeroPageAllocator<T>&, const ZeroPageAllocator<U>&) {
+  return false;
+}
 
 }  // namespace mtc
