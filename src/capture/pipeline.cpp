@@ -471,7 +471,8 @@ namespace capture {
 //                       (rasterizer 20, z-buffer 4, synthetic image 3, previous frame 3, half-
 //                       resolution ROI 1.5) + 113 B per flow pixel (flow::max_flow_pixels:
 //                       Farneback's two frames' planes 64, four flows 32, mask 1, both outputs 16).
-//                       The rasterizers' and Farneback's planes are zero pages resident only over
+//                       The rasterizers' and Farneback's planes and the images (flow outputs,
+//                       synthetic image; core/image.h) are zero pages resident only over
 //                       the person's region (render/raster.h "Viewport", flow/farneback.h
 //                       "Memory"): franck fills the frame, so this is the bound a person filling
 //                       the frame reaches; the same video padded into 1920x1080 (the person
