@@ -359,15 +359,19 @@ TEST_CASE("ImageT::reserve: a 48 MB plan reads as zeros and becomes resident onl
   img.reserve(4096, 4096, 3);  // 48 MiB planned
   const int64_t planned = resident_bytes();
   MESSAGE("resident after reserving 48 MiB: +" << (planned - before) / 1e6 << " MB");
+#ifndef MTC_TEST_ASAN  // under ASan images come from calloc (core/zero_pages.h)
   CHECK(planned - before < (4 << 20));
+#endif
   img.reset(512, 512, 3);  // a region's worth: 768 KiB written
   bool zero = true;
   for (size_t i = 0; i < img.size(); ++i) zero &= img.data()[i] == 0;
   CHECK(zero);
   for (size_t i = 0; i < img.size(); ++i) img.data()[i] = uint8_t(i * 7 + 1);
+#ifndef MTC_TEST_ASAN
   const int64_t used = resident_bytes();
   CHECK(used - before >= int64_t(img.size()) - 4096);
   CHECK(used - before < int64_t(img.size()) + (4 << 20));
+#endif
   const ImageU8 copy = img;  // copies keep the contents
   REQUIRE(copy.width() == 512);
   CHECK(std::memcmp(copy.data(), img.data(), img.size()) == 0);

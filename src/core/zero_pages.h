@@ -85,7 +85,7 @@ struct ZeroPageAllocator {
   T* allocate(size_t n) {
     if (n > SIZE_MAX / sizeof(T)) throw std::bad_alloc();
     const size_t bytes = n * sizeof(T);
-    if (bytes >= kZeroPageAllocatorMinBytes) {
+    if (kUseMmap && bytes >= kZeroPageAllocatorMinBytes) {
       void* p = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
       if (p == MAP_FAILED) throw std::bad_alloc();
       return static_cast<T*>(p);
@@ -96,7 +96,7 @@ struct ZeroPageAllocator {
   }
   void deallocate(T* p, size_t n) {
     if (!p) return;
-    if (n * sizeof(T) >= kZeroPageAllocatorMinBytes)
+    if (kUseMmap && n * sizeof(T) >= kZeroPageAllocatorMinBytes)
       munmap(p, n * sizeof(T));
     else
       std::free(p);
@@ -108,6 +108,12 @@ struct ZeroPageAllocator {
   void construct(U* p, A&& a, Args&&... args) {
     ::new (static_cast<void*>(p)) U(std::forward<A>(a), std::forward<Args>(args)...);
   }
+  // Under AddressSanitizer every block comes from calloc, so ASan still checks image accesses.
+#if defined(__SANITIZE_ADDRESS__)
+  static constexpr bool kUseMmap = false;
+#else
+  static constexpr bool kUseMmap = true;
+#endif
   template <class U>
   struct rebind {
     using other = ZeroPageAllocator<U>;
