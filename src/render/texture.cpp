@@ -412,10 +412,11 @@ __attribute__((always_inline)) inline bool extract_texel(const TexelSource& s, s
   const int px = std::min(int(uv[0]), W - 1), py = std::min(int(uv[1]), H - 1);
   // outside the viewport no triangle covers the pixel: depth +inf, the texel is visible
   if (s.vp.contains(px, py) && !(X[2] <= s.depth[s.vp.index(px, py)] + s.eps_abs + s.eps_rel * X[2])) return false;
-#if defined(__SSE2__)
+#if defined(__SSE2__) || defined(MTC_TEXTURE_NEON)
   if (C == 3 && kLanes) {
     // bilinear<3>'s interior case with two channels per instruction, each lane one of its scalar
-    // expressions (same operations, same roundings): (t0, t1), (d0, d1), (t2, d2).
+    // expressions (same operations, same roundings): (t0, t1), (d0, d1), (t2, d2). The two pixel
+    // pairs are loaded as 6 bytes each; SSE2 and NEON then widen and blend them in their lanes.
     const double fx = uv[0] - 0.5, fy = uv[1] - 0.5;
     if (fx >= 0 && fy >= 0 && fx < W - 1 && fy < H - 1) {
       const int x0 = int(fx), y0 = int(fy);
@@ -426,6 +427,7 @@ __attribute__((always_inline)) inline bool extract_texel(const TexelSource& s, s
       uint32_t lo0, lo1;
       uint16_t hi0, hi1;
       std::memcpy(&lo0, p0, 4), std::memcpy(&hi0, p0 + 4, 2), std::memcpy(&lo1, p1, 4), std::memcpy(&hi1, p1 + 4, 2);
+#if defined(__SSE2__)
       const __m128i z = _mm_setzero_si128();
       const __m128i top = _mm_unpacklo_epi8(_mm_cvtsi64_si128(int64_t(lo0 | uint64_t(hi0) << 32)), z);  // c0..c5 (u16)
       const __m128i bot = _mm_unpacklo_epi8(_mm_cvtsi64_si128(int64_t(lo1 | uint64_t(hi1) << 32)), z);  // e0..e5
@@ -443,22 +445,7 @@ __attribute__((always_inline)) inline bool extract_texel(const TexelSource& s, s
       _mm_storel_pi(reinterpret_cast<__m64*>(col), _mm_cvtpd_ps(_mm_add_pd(_mm_mul_pd(vby, t01), _mm_mul_pd(vay, d01))));
       const __m128d o2 = _mm_mul_pd(_mm_unpacklo_pd(vby, vay), t2d2);  // by t2, ay d2
       col[2] = float(_mm_cvtsd_f64(_mm_add_sd(o2, _mm_unpackhi_pd(o2, o2))));
-      return true;
-    }
-  }
-#elif defined(MTC_TEXTURE_NEON)
-  if (C == 3 && kLanes) {
-    // The SSE2 plan above in NEON lanes: (t0, t1), (d0, d1), (t2, d2).
-    const double fx = uv[0] - 0.5, fy = uv[1] - 0.5;
-    if (fx >= 0 && fy >= 0 && fx < W - 1 && fy < H - 1) {
-      const int x0 = int(fx), y0 = int(fy);
-      const double ax = fx - x0, ay = fy - y0;
-      const size_t stride = size_t(W) * 3;
-      const uint8_t* p0 = s.image->data() + size_t(y0) * stride + size_t(x0) * 3;  // pixels x0, x0 + 1
-      const uint8_t* p1 = p0 + stride;                                             // the row below
-      uint32_t lo0, lo1;
-      uint16_t hi0, hi1;
-      std::memcpy(&lo0, p0, 4), std::memcpy(&hi0, p0 + 4, 2), std::memcpy(&lo1, p1, 4), std::memcpy(&hi1, p1 + 4, 2);
+#else
       const uint16x8_t top = vmovl_u8(vcreate_u8(lo0 | uint64_t(hi0) << 32));  // c0..c5, 0, 0
       const uint16x8_t bot = vmovl_u8(vcreate_u8(lo1 | uint64_t(hi1) << 32));  // e0..e5, 0, 0
       const uint32x4_t t03 = vmovl_u16(vget_low_u16(top)), t47 = vmovl_u16(vget_high_u16(top));
@@ -476,6 +463,7 @@ __attribute__((always_inline)) inline bool extract_texel(const TexelSource& s, s
       const float64x2_t byay = {1 - ay, ay};
       const float64x2_t o2 = vmulq_f64(byay, t2d2);  // by t2, ay d2
       col[2] = float(vgetq_lane_f64(o2, 0) + vgetq_lane_f64(o2, 1));
+#endif
       return true;
     }
   }
