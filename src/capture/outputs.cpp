@@ -684,17 +684,25 @@ Status write_motion_files(const OutputOptions& opt, const std::string& stem, Exp
   return first;
 }
 
+Status close_frame_streams(io::ParamsWriter* params, io::JointsCsvWriter* csv, io::AviWriter* avi, bool* avi_open) {
+  Status first = params->close();
+  const Status c = csv->close();
+  if (first.ok()) first = c;
+  if (*avi_open) {
+    const Status a = avi->close();
+    if (first.ok()) first = a;
+  }
+  *avi_open = false;
+  return first;
+}
+
 Status Outputs::close() {
   if (!open_) return Status::Ok();
   open_ = false;
-  Status first;
+  Status first = close_frame_streams(&params_, &csv_, &avi_, &avi_open_);
   auto keep = [&](Status s) {
     if (!s.ok() && first.ok()) first = s;
   };
-  keep(params_.close());
-  keep(csv_.close());
-  if (avi_open_) keep(avi_.close());
-  avi_open_ = false;
   if (motion_.frame_count > 0) {
     const bool legacy = !opt_.world && opt_.names == SkeletonNames::kMtc && !opt_.tpose && !opt_.arkit;
     PersonMotion pm;

@@ -142,6 +142,9 @@ Status draw_person(ImageU8* canvas, render::Rasterizer* raster, const PinholeCam
 // frame of AVI. ARENA holds stb_image_write's scratch and grows after a frame that needed more.
 Status write_overlay_frame(const std::string& dir, int frame_index, const ImageU8& canvas, io::OutFile* file,
                            io::AviWriter* avi, io::StbArena* arena, std::string* path);
+// Closes the per-frame streams of a run: PARAMS, CSV and, when *AVI_OPEN, AVI (then
+// *AVI_OPEN = false). Every stream is closed whatever the others gave; returns the first error.
+Status close_frame_streams(io::ParamsWriter* params, io::JointsCsvWriter* csv, io::AviWriter* avi, bool* avi_open);
 
 // The joint above each sole point (capture/world_frame.h SolePoint order): joints.csv's contact rows.
 constexpr int kSoleJoint[kSolePoints] = {model::kAnkleL, model::kToeL, model::kAnkleR, model::kToeR};

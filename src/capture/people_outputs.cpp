@@ -185,14 +185,10 @@ Status PeopleOutputs::write_overlay_(int frame_index, const PersonFrame* people,
 Status PeopleOutputs::close() {
   if (!open_) return Status::Ok();
   open_ = false;
-  Status first;
+  Status first = close_frame_streams(&params_, &csv_, &avi_, &avi_open_);
   auto keep = [&](Status s) {
     if (!s.ok() && first.ok()) first = s;
   };
-  keep(params_.close());
-  keep(csv_.close());
-  if (avi_open_) keep(avi_.close());
-  avi_open_ = false;
   WorldFrame W;
   if (opt_.world && !tracks_.empty()) {
     try {
