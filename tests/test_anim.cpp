@@ -124,12 +124,7 @@ std::vector<double> fk(const std::vector<float>& off, const float* R, const floa
 }
 
 // The mtc binary beside this test binary (build/, build-san/, build-embed/).
-std::string mtc_bin() {
-  char buf[4096];
-  const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
-  std::string s = n > 0 ? std::string(buf, size_t(n)) : mtc_test::repo_path("build/x");
-  return s.substr(0, s.rfind('/')) + "/mtc";
-}
+using mtc_test::mtc_bin;
 
 }  // namespace
 

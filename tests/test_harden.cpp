@@ -265,13 +265,7 @@ std::string slurp(const std::string& p) {
   return ss.str();
 }
 
-std::string mtc_bin() {
-  char buf[4096];
-  const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
-  REQUIRE(n > 0);
-  std::string s(buf, size_t(n));
-  return s.substr(0, s.rfind('/')) + "/mtc";
-}
+using mtc_test::mtc_bin;
 
 // Every line of a params.jsonl parses with core/json and carries consecutive frame indices;
 // the file ends with a newline. Returns the line count.

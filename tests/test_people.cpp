@@ -415,11 +415,7 @@ TEST_SUITE("people") {
 TEST_CASE("mtc capture --max-people: 2 writes person_id files in the world frame, the default writes the one-person files, a one-person option is refused beside 2, bad values exit 2 naming the option") {
   const std::string model = mtc_test::model_path("body.mtcmodel");
   REQUIRE(!model.empty());
-  char buf[4096];
-  const ssize_t len = readlink("/proc/self/exe", buf, sizeof buf - 1);
-  REQUIRE(len > 0);
-  const std::string exe(buf, size_t(len));
-  const std::string mtc = exe.substr(0, exe.rfind('/')) + "/mtc";
+  const std::string mtc = mtc_test::mtc_bin();
   REQUIRE_MESSAGE(mtc_test::file_exists(mtc), mtc << " is missing: `make test` builds it");
   const std::string img = mtc_test::asset_path("basketball1.png");
   char tmpl[] = "/tmp/mtc_people_cli_XXXXXX";
@@ -493,11 +489,7 @@ TEST_CASE("mtc capture --max-people: 2 writes person_id files in the world frame
 TEST_CASE("mtc capture --max-people 3: pipelined on 2 threads (share, split) writes the bytes of 1 thread") {
   const std::string model = mtc_test::model_path("body.mtcmodel");
   REQUIRE(!model.empty());
-  char buf[4096];
-  const ssize_t len = readlink("/proc/self/exe", buf, sizeof buf - 1);
-  REQUIRE(len > 0);
-  const std::string exe(buf, size_t(len));
-  const std::string mtc = exe.substr(0, exe.rfind('/')) + "/mtc";
+  const std::string mtc = mtc_test::mtc_bin();
   REQUIRE_MESSAGE(mtc_test::file_exists(mtc), mtc << " is missing: `make test` builds it");
   char tmpl[] = "/tmp/mtc_people_pipe_XXXXXX";
   REQUIRE(mkdtemp(tmpl) != nullptr);
@@ -543,11 +535,7 @@ TEST_CASE("mtc capture --max-people 8 on a one-person close-up (franck.mp4 360x2
   REQUIRE(!model.empty());
   const std::string mp4 = mtc_test::asset_path("franck.mp4");
   REQUIRE(!mp4.empty());
-  char buf[4096];
-  const ssize_t len = readlink("/proc/self/exe", buf, sizeof buf - 1);
-  REQUIRE(len > 0);
-  const std::string exe(buf, size_t(len));
-  const std::string mtc = exe.substr(0, exe.rfind('/')) + "/mtc";
+  const std::string mtc = mtc_test::mtc_bin();
   REQUIRE_MESSAGE(mtc_test::file_exists(mtc), mtc << " is missing: `make test` builds it");
   char tmpl[] = "/tmp/mtc_people_one_XXXXXX";
   REQUIRE(mkdtemp(tmpl) != nullptr);

@@ -206,14 +206,6 @@ std::map<std::string, double> result_line(const std::string& out) {
   return kv;
 }
 
-std::string exe_dir() {
-  char buf[4096];
-  const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
-  if (n <= 0) return mtc_test::repo_path("build");
-  std::string s(buf, size_t(n));
-  return s.substr(0, s.rfind('/'));
-}
-
 }  // namespace
 
 TEST_SUITE("track") {
@@ -650,7 +642,7 @@ TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite diff
 }
 
 TEST_CASE("synthetic 01_03 video, stages 2-3 on noisy ground-truth measurements (short make-test version of make eval-track)") {
-  const std::string tool = exe_dir() + "/track_eval";
+  const std::string tool = mtc_test::bin_dir() + "/track_eval";
   REQUIRE_MESSAGE(access(tool.c_str(), X_OK) == 0, tool << " is missing: make " << tool << " (make test does)");
   const std::string model = mtc_test::model_path("body.mtcmodel");
   REQUIRE(!model.empty());
