@@ -236,6 +236,9 @@ Status Outputs::open_impl_(const OutputOptions& opt, Capture* cap) {
     tex_n_.assign(size_t(kTextureSize) * kTextureSize, 0);
     tex_pos_.assign(size_t(Ve) * 3, 0.0);
   }
+  // Only --obj reads the rest mesh per frame; close() builds its own (write_motion_files), so
+  // without --obj its ~3 MB (positions, skin, morph targets) are not kept through the run.
+  if (!opt.obj) mesh_ = io::SkinnedMeshDesc();
   vmc_on_ = false;
   if (!opt.vmc.empty()) {
     MTC_TRY(vmc_.open(opt.vmc, opt.vmc_bundled, kJoints, kArkitCount));

@@ -201,7 +201,7 @@ class Outputs {
   Capture* cap_ = nullptr;
   io::SkeletonDesc skel_;
   ExportMesh export_;
-  io::SkinnedMeshDesc mesh_;  // export mesh (rest), refreshed with the shared φ at close()
+  io::SkinnedMeshDesc mesh_;  // export mesh (rest) for --obj's per-frame meshes; empty otherwise
   double last_phi_[model::kMaxShape] = {};
   int num_phi_ = 0;
   std::vector<float> last_morph_;

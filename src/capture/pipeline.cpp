@@ -2,6 +2,9 @@
 #include "capture/pipeline.h"
 
 #include <pthread.h>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 #include <sys/resource.h>
 #include <unistd.h>
 #include <time.h>
@@ -322,6 +325,12 @@ void run_loop(Loop& L, Stages* stages, const RunOptions& opt, Status* read_fail)
 void run_stages(io::FrameSource* src, Stages* stages, const RunOptions& opt, RunStats* stats) {
   Loop L{src, &opt, stats};
   Status read_fail;
+#if defined(__GLIBC__)
+  // Start-up is over: the load-time blocks freed by now (the nets' file images, model parsing,
+  // the outputs' rest mesh) leave free pages inside glibc's heap, which stays resident until
+  // trimmed. One malloc_trim returns them to the kernel before the first frame (about 3 MB).
+  malloc_trim(0);
+#endif
   try {
     run_loop(L, stages, opt, &read_fail);
   } catch (const std::bad_alloc&) {  // the run's own buffers (frames, results): before any frame

@@ -62,6 +62,7 @@ LmSolver::~LmSolver() { release(); }
 void LmSolver::release() {
   std::free(mem_);
   std::free(nz_);
+  jac_mem_.release();
   mem_ = nullptr;
   nz_ = nullptr;
   max_m_ = max_n_ = 0;
@@ -75,8 +76,12 @@ Status LmSolver::init(int max_residuals, int max_parameters, bool dense_jacobian
   release();
   const int64_t m = max_residuals, n = max_parameters;
   const int64_t jac = dense_jacobian ? m * n : 0;  // doubles per Jacobian buffer (J, J_try)
-  const int64_t total = 2 * m + 2 * jac + 3 * n * n + 7 * n;
+  const int64_t total = 2 * m + 3 * n * n + 7 * n;
   mem_ = static_cast<double*>(std::malloc(sizeof(double) * size_t(total)));
+  if (mem_ && !jac_mem_.allocate(size_t(2 * jac))) {
+    std::free(mem_);
+    mem_ = nullptr;
+  }
   // nz_: scratch / the envelope's first columns (n), then envelope_columns' start (n + 1) and rows
   // (the first columns of a dense-Jacobian problem after them: nz_ is normal_equations' scratch)
   nz_ = static_cast<int*>(std::malloc(sizeof(int) * size_t(3 * n + 1 + n * (n - 1) / 2)));
@@ -88,8 +93,8 @@ Status LmSolver::init(int max_residuals, int max_parameters, bool dense_jacobian
   double* p = mem_;
   r_ = p; p += m;
   r_try_ = p; p += m;
-  J_ = jac ? p : nullptr; p += jac;
-  J_try_ = jac ? p : nullptr; p += jac;
+  J_ = jac ? jac_mem_.data() : nullptr;
+  J_try_ = jac ? jac_mem_.data() + jac : nullptr;
   A_ = p; p += n * n;
   M_ = p; p += n * n;
   g_ = p; p += n;

@@ -37,6 +37,7 @@
 #include <cstdint>
 
 #include "core/status.h"
+#include "core/zero_pages.h"
 
 namespace mtc {
 class ThreadPool;
@@ -153,7 +154,10 @@ class LmSolver {
   int max_m_ = 0, max_n_ = 0;
   ThreadPool* pool_ = nullptr;
   bool dense_jacobian_ = true;
-  double* mem_ = nullptr;   // one block holding every buffer below
+  double* mem_ = nullptr;   // one block holding every buffer below but J_, J_try_
+  // J_, J_try_ (max_m x max_n each): zero pages, resident only for the rows a problem writes
+  // (stage 2 plans for its largest stage and uses fewer rows on most frames)
+  ZeroPages<double> jac_mem_;
   int* nz_ = nullptr;       // per-row nonzero column indices (n); the envelope's first columns
   int *col_start_ = nullptr, *col_rows_ = nullptr;  // envelope_columns of the envelope (in nz_'s block)
   double *r_ = nullptr, *J_ = nullptr, *r_try_ = nullptr, *J_try_ = nullptr;

@@ -124,7 +124,8 @@ Status ModelSource::init(const model::BodyModel* model) {
   const int P = L.num_params();
   ids_.assign(2 * kMaxKeypoints, 0);
   out_.assign(3 * 2 * kMaxKeypoints, 0.0);
-  jac_.assign(size_t(3 * 2 * kMaxKeypoints) * size_t(P), 0.0);
+  jac_ = decltype(jac_)();  // resize() of a fresh vector: zeros, no page written
+  jac_.resize(size_t(3 * 2 * kMaxKeypoints) * size_t(P));
   joints_.assign(3 * model::kNumJoints, 0.0);
   return Status::Ok();
 }

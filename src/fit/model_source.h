@@ -15,6 +15,7 @@
 #pragma once
 #include <vector>
 
+#include "core/zero_pages.h"
 #include "fit/source.h"
 #include "model/body_model.h"
 
@@ -48,7 +49,10 @@ class ModelSource : public KeypointSource {
   int model_id_[kNumKp];  // single model keypoint of each local keypoint (-1 for the averages)
   PriorDef body_, hand_[2];
   std::vector<int> ids_;
-  std::vector<double> out_, jac_, joints_;
+  std::vector<double> out_, joints_;
+  // keypoint Jacobian planned for 2 kMaxKeypoints rows of 3: zero pages, resident only for the
+  // rows evaluate() writes (the keypoints a frame has)
+  std::vector<double, ZeroPageAllocator<double>> jac_;
 };
 
 }  // namespace fit
