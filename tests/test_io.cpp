@@ -978,6 +978,51 @@ TEST_CASE("per-frame reading and writing do not allocate after the first frame")
   REQUIRE(aw.close().ok());
 }
 
+TEST_CASE("read() then decode() gives next()'s frames and errors (Y4M keeps its planes, AVI its own frame)") {
+  TempDir d;
+  std::vector<uint8_t> y = make_y4m(30, 20, 5, 7);
+  const size_t fb = 6 + 30 * 20 + 2 * 15 * 10;
+  y.resize(y.size() - fb / 2);  // frame 4 cut short
+  const std::vector<uint8_t> avi = make_avi(d / "a.avi", 64, 48, 5);
+  for (int kind = 0; kind < 2; ++kind) {
+    for (int64_t start : {0, 2}) {
+      CAPTURE(kind);
+      CAPTURE(start);
+      io::FrameSourceOptions o;
+      o.start = start;
+      std::unique_ptr<io::FrameSource> a, b;
+      const std::vector<uint8_t>& bytes = kind == 0 ? y : avi;
+      REQUIRE(io::open_frame_source_memory(bytes.data(), bytes.size(), "s", o, &a).ok());
+      REQUIRE(io::open_frame_source_memory(bytes.data(), bytes.size(), "s", o, &b).ok());
+      std::vector<ImageU8> ref;
+      const Status sa = read_all(a.get(), &ref);
+      // two buffers in turn, as the pipelined loop uses them: frame q read, then decoded into q % 2
+      ImageU8 buf[2];
+      buf[0].reserve(b->width(), b->height(), 3);
+      buf[1].reserve(b->width(), b->height(), 3);
+      Status sb;
+      size_t n = 0;
+      for (bool end = false;;) {
+        // after the first frame neither step allocates (Y4M: the planes' buffer; AVI: its frame)
+        std::unique_ptr<mtc_test::AllocCounter> ac(n >= 1 ? new mtc_test::AllocCounter : nullptr);
+        sb = b->read(&end);
+        if (!sb.ok() || end) break;
+        b->decode(&buf[n % 2]);
+        if (ac) CHECK(ac->count() == 0);
+        REQUIRE(n < ref.size());
+        CHECK(b->frame_index() == int64_t(start + n));
+        CHECK(buf[n % 2].width() == ref[n].width());
+        CHECK(std::memcmp(buf[n % 2].data(), ref[n].data(), ref[n].size()) == 0);
+        ++n;
+      }
+      CHECK(n == ref.size());
+      CHECK(sa.ok() == sb.ok());
+      CHECK(sa.message() == sb.message());
+      if (kind == 0) CHECK_MESSAGE(sb.message().find("s: frame 4: truncated") == 0, sb.message());
+    }
+  }
+}
+
 TEST_CASE("still-image decoding re-plans its arena once, then decodes without the heap") {
   TempDir d;
   REQUIRE(io::write_png(d / "a.png", seeded_image(320, 240, 3, 3)).ok());

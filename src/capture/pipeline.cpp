@@ -98,9 +98,10 @@ class FrontThread {
     th_.join();
     pthread_sigmask(SIG_SETMASK, &caller_mask_, nullptr);  // a signal kept pending arrives now
   }
-  // FRAME (null: none) into result buffer BUF, then (READ_INTO non-null) the next frame into READ_INTO.
-  void submit(const ImageU8* frame, int index, int buf, ImageU8* read_into) {
-    frame_ = frame, index_ = index, buf_ = buf, read_into_ = read_into;
+  // FRAME (null: none; the frame the last job read, decoded into it first) into result buffer
+  // BUF, then (READ) the next frame, kept in the source until the next job decodes it.
+  void submit(ImageU8* frame, int index, int buf, bool read) {
+    frame_ = frame, index_ = index, buf_ = buf, read_ = read;
     state_.store(kPosted, std::memory_order_release);
     notify(pool23_);
   }
@@ -145,10 +146,10 @@ class FrontThread {
   std::condition_variable cv_;
   std::atomic<int> state_{kIdle};
   std::atomic<bool> quit_{false};
-  const ImageU8* frame_ = nullptr;
+  ImageU8* frame_ = nullptr;
   int index_ = 0;
   int buf_ = 0;
-  ImageU8* read_into_ = nullptr;
+  bool read_ = false;
   Status status_;
   Status start_error_;
   std::thread th_;
@@ -160,8 +161,8 @@ struct Loop {
   RunStats* stats;
   bool stopped() const { return opt->stop && *opt->stop; }
 
-  // Next frame into F; false at the end, on a stop or on an error (*READ_FAIL). Adds its wall and
-  // thread CPU ms to *MS, *CPU.
+  // Next frame into F (null: kept in the source for decode()); false at the end, on a stop or on
+  // an error (*READ_FAIL). Adds its wall and thread CPU ms to *MS, *CPU.
   bool read(ImageU8* f, int* index, Status* read_fail, double* ms, double* cpu) {
     if (stopped()) return false;
     const auto t0 = Clock::now();
@@ -169,7 +170,7 @@ struct Loop {
     bool end = false;
     Status st;
     try {
-      st = src->next(f, &end);
+      st = f ? src->next(f, &end) : src->read(&end);
     } catch (const std::bad_alloc&) {
       st = out_of_memory(src->label(), src->frame_index() + 1, "reading and decoding it");
     }
@@ -183,6 +184,14 @@ struct Loop {
     if (end) return false;
     *index = int(src->frame_index());
     return true;
+  }
+  // The frame read(nullptr, ...) kept, into F (sized at start-up: no allocation); time as read().
+  void decode(ImageU8* f, double* ms, double* cpu) {
+    const auto t0 = Clock::now();
+    const double c0 = thread_cpu_ms();
+    src->decode(f);
+    *ms += ms_since(t0);
+    *cpu += thread_cpu_ms() - c0;
   }
   bool front_failed(const Status& st) {
     stats->fail = Status::Errorf("%s: %s", src->label().c_str(), st.message().c_str());
@@ -305,15 +314,16 @@ void FrontThread::run_thread() {
       cv_.wait(lk, posted);
     }
     if (quit_.load()) return;
+    read_ms = read_cpu = 0;
     try {
+      if (frame_) loop_->decode(frame_, &read_ms, &read_cpu);
       status_ = frame_ ? stages_->front(*frame_, index_, buf_) : Status::Ok();
     } catch (const std::bad_alloc&) {
       status_ = Status::Errorf("frame %d: out of memory while running stages 1-2", index_);
     }
     got_frame = false;
     read_fail = Status::Ok();
-    read_ms = read_cpu = 0;
-    if (read_into_ && status_.ok()) got_frame = loop_->read(read_into_, &read_index, &read_fail, &read_ms, &read_cpu);
+    if (read_ && status_.ok()) got_frame = loop_->read(nullptr, &read_index, &read_fail, &read_ms, &read_cpu);
     state_.store(kDone, std::memory_order_release);
     notify(pool1_);
   }
@@ -410,9 +420,11 @@ void run_loop(Loop& L, Stages* stages, const RunOptions& opt, Status* read_failp
       if (L.stopped()) break;
     }
   } else {
-    // Frame q of the run lives in frames[q % 3], its front() result in buffer q % 2 (pipeline.h).
-    ImageU8 frames[3];
-    int index[3] = {0, 0, 0};
+    // Frame q of the run is read into the source while frame q - 1 runs front() and q - 2 is
+    // finished; it is decoded into frames[q % 2] (free by then: frame q - 2 is done) at the start
+    // of its own front(), whose result goes to buffer q % 2 (pipeline.h).
+    ImageU8 frames[2];
+    int index[2] = {0, 0};
     FrontThread helper(stages, &L, opt.pool1, opt.pool23);
     if (!helper.start_error().ok()) {
       stats->fail = helper.start_error();
@@ -424,18 +436,18 @@ void run_loop(Loop& L, Stages* stages, const RunOptions& opt, Status* read_failp
     for (;;) {
       const bool want_read = reading && !L.stopped();
       if (!have_a && !have_b && !want_read) break;
-      helper.submit(have_b ? &frames[qb % 3] : nullptr, have_b ? index[qb % 3] : 0, have_b ? int(qb % 2) : 0,
-                    want_read ? &frames[q_next % 3] : nullptr);
-      const bool ok_a = !have_a || stages->finish(L, frames[qa % 3], int(qa % 2));
+      helper.submit(have_b ? &frames[qb % 2] : nullptr, have_b ? index[qb % 2] : 0, have_b ? int(qb % 2) : 0,
+                    want_read);
+      const bool ok_a = !have_a || stages->finish(L, frames[qa % 2], int(qa % 2));
       const Status st_b = helper.wait();
       stats->ms_read += helper.read_ms;
       stats->cpu_read += helper.read_cpu;
       bool got = false;
       if (want_read && st_b.ok()) {
         got = helper.got_frame;
-        if (got) index[q_next % 3] = helper.read_index;
-        if (got && q_next == 0)  // the first frame is whole: the other two buffers take its size
-          for (int k = 1; k < 3; ++k) frames[k].reserve(w, h, 3);
+        if (got) index[q_next % 2] = helper.read_index;
+        if (got && q_next == 0)  // the first frame is whole: both buffers take its size
+          for (int k = 0; k < 2; ++k) frames[k].reserve(w, h, 3);
         if (!got) {
           reading = false;
           read_fail = helper.read_fail;
@@ -454,7 +466,7 @@ void run_loop(Loop& L, Stages* stages, const RunOptions& opt, Status* read_failp
         break;
       }
       if (L.stopped()) {  // finish the frame whose front() is done; drop the one only read
-        if (have_b) stages->finish(L, frames[qb % 3], int(qb % 2));
+        if (have_b) stages->finish(L, frames[qb % 2], int(qb % 2));
         break;
       }
       have_a = have_b, qa = qb;
@@ -474,9 +486,10 @@ namespace capture {
 
 // Peak RSS of `mtc capture` (3 frames of franck.mp4 scaled, --threads 2) at two frame sizes,
 // split into a part that does not depend on the frame size and bytes per pixel, each rounded up:
-//   video, --no-track   640x480 54.3 MB, 1920x1080 74.8 MB: 52 MB + 11.8 B/px (4 frames of 3 B),
-//                       the fixed part given 6 MiB of headroom (other CPUs, libc, kernels)
-//   video, stage 3      640x480 87.2 MB, 1920x1080 190.4 MB: + 17 MB + 31.5 B per frame pixel
+//   video, --no-track   640x480 49.4 MB, 1920x1080 64.8 MB: 46.7 MB + 8.7 B/px (2 RGB frames and
+//                       the source's own: Y4M 4:2:0 planes 1.5 B, others an RGB frame, 3 B), the
+//                       fixed part given 6 MiB of headroom (other CPUs, libc, kernels)
+//   video, stage 3      640x480 82.5 MB, 1920x1080 180.1 MB: + 17 MB + 31.5 B per frame pixel
 //                       (rasterizer 20, z-buffer 4, synthetic image 3, previous frame 3, half-
 //                       resolution ROI 1.5) + 113 B per flow pixel (flow::max_flow_pixels:
 //                       Farneback's two frames' planes 64, four flows 32, mask 1, both outputs 16).
@@ -490,7 +503,7 @@ namespace capture {
 //   --overlay           1920x1080 +70 MB, 640x480 +11.3 MB: 34-37 B/px
 // (stb's PNG inflate buffer grows by doubling, so an 8192^2 PNG peaks near 28 B/px.)
 namespace {
-constexpr uint64_t kFixedBytes = 56ull << 20;         // nets (f16 weights, shared arena) + body model + stage 1-2
+constexpr uint64_t kFixedBytes = 53ull << 20;         // nets (f16 weights, shared arena) + body model + stage 1-2
 constexpr uint64_t kFrameBytesPerPx = 3;              // one RGB8 frame
 constexpr uint64_t kDecodeBytesPerPx = 16;            // stb: inflated rows / planes + its RGB output
 constexpr uint64_t kStage3FixedBytes = 18ull << 20;   // stage 3's frame-size-free part (mesh, atlas, LM)
@@ -504,8 +517,8 @@ MemoryEstimate estimate_run_memory(int width, int height, bool encoded_frames, b
   const uint64_t px = uint64_t(width > 0 ? width : 0) * uint64_t(height > 0 ? height : 0);
   MemoryEstimate e;
   e.fixed = kFixedBytes;
-  // the loop's frames (3 pipelined, 1 sequential) + the source's own planes / decode output
-  e.frames = px * kFrameBytesPerPx * ((pipelined ? 3 : 1) + 1);
+  // the loop's frames (2 pipelined, 1 sequential) + the source's own planes / decode output
+  e.frames = px * kFrameBytesPerPx * ((pipelined ? 2 : 1) + 1);
   e.decode = encoded_frames ? px * kDecodeBytesPerPx : 0;
   // stage 3: the frame-sized plan + the previous frame, and the flow planned for its largest ROI
   // (the default "accurate" preset's, the largest of the presets)

@@ -16,10 +16,12 @@
 // stage 1 slower).
 //
 // Timeline (pipelined, frames A = i, B = i+1, C = i+2):
-//   front thread :  front(B) = stages 1-2, read(C)  | serves the caller's pool while idle
+//   front thread :  decode(B), front(B) = stages 1-2, read(C)  | serves the caller's pool while idle
 //   caller thread:  back(A) = stage 3, write(A)     | waits for the front thread (serving stage 1's
 //                                                     pool if that allows guests; the CLI's does not)
-// Three frame buffers and two FrontResults rotate; all are allocated in run()'s start-up.
+// C is read into the frame source (io::FrameSource::read: a Y4M stream keeps its 4:2:0 planes,
+// 1.5 B/px) and decoded to RGB at the start of its own front(), into A's buffer, free by then.
+// Two RGB frame buffers and two FrontResults rotate; all are allocated in run()'s start-up.
 //
 // Faults: a read error (truncated frame, ...) stops the reading, but the frames already read are
 // still finished and written before it is reported; a stage or output error on frame i stops the

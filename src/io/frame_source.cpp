@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstring>
+#include <utility>
 #include <dirent.h>
 #include <sys/stat.h>
 
@@ -23,7 +24,27 @@ const std::string& FrameSource::frame_label() const {
   return label_buf_;
 }
 
-Status FrameSource::next(ImageU8* out, bool* end) {
+Status FrameSource::next(ImageU8* out, bool* end) { return advance(out, true, end); }
+
+Status FrameSource::read(bool* end) {
+  const bool later = decodes_later();
+  read_pending_ = false;
+  MTC_TRY(advance(later ? nullptr : &held_, !later, end));
+  read_pending_ = !*end;
+  return Status::Ok();
+}
+
+void FrameSource::decode(ImageU8* out) {
+  if (!read_pending_) return;
+  read_pending_ = false;
+  if (decodes_later()) {
+    decode_frame(out);
+  } else {
+    std::swap(*out, held_);
+  }
+}
+
+Status FrameSource::advance(ImageU8* out, bool decode, bool* end) {
   *end = false;
   if (failed_) return failure_;
   if (max_frames_ >= 0 && delivered_ >= max_frames_) {
@@ -44,7 +65,7 @@ Status FrameSource::next(ImageU8* out, bool* end) {
     }
     ++index_;
   }
-  Status s = read_frame(out, true, end);
+  Status s = read_frame(out, decode, end);
   if (!s.ok()) {
     failed_ = true;
     failure_ = s;

@@ -61,6 +61,14 @@ class FrameSource {
   // Delivers the next frame into *out (reset to width x height x 3) and sets *end = false; at a
   // clean end of stream sets *end = true and returns Ok. After an error the source stays failed.
   Status next(ImageU8* out, bool* end);
+  // next() in two steps, for a loop that reads a frame before a buffer is free to hold it
+  // (capture/pipeline.cpp): read() takes the next frame (end and errors as next()) and keeps it
+  // in the source; decode() writes it into *out (reset to width x height x 3; nothing when no
+  // frame is pending). A Y4M stream keeps the frame's planes (1.5 B/px for 4:2:0) until decode();
+  // the other sources decode in read() into an RGB frame of their own that decode() swaps with
+  // *out. The bytes are those of next().
+  Status read(bool* end);
+  void decode(ImageU8* out);
 
   int width() const { return width_; }
   int height() const { return height_; }
@@ -76,6 +84,10 @@ class FrameSource {
  protected:
   // Reads frame number index_+1 into *out (decode == false: skip it cheaply). *end at a clean end.
   virtual Status read_frame(ImageU8* out, bool decode, bool* end) = 0;
+  // true: read_frame(out, false, end) keeps the frame's bytes and decode_frame(out) converts
+  // them (cannot fail); read() then skips the RGB frame of its own.
+  virtual bool decodes_later() const { return false; }
+  virtual void decode_frame(ImageU8* /*out*/) {}
   // "LABEL: frame N" (N = 0-based index of the frame being read, as in params.jsonl); built in a buffer
   // reserved at open, so naming the frame on every decode does not allocate.
   const std::string& frame_label() const;
@@ -89,6 +101,9 @@ class FrameSource {
   bool failed_ = false;
   Status failure_;
   mutable std::string label_buf_;
+  ImageU8 held_;               // read()'s frame for sources that do not decode later
+  bool read_pending_ = false;  // read() took a frame that decode() has not written yet
+  Status advance(ImageU8* out, bool decode, bool* end);  // next() with read_frame's DECODE
   friend Status finish_open(FrameSource*, const FrameSourceOptions&);
 };
 

@@ -156,6 +156,11 @@ class Y4mSource : public FrameSource {
     convert(out);
     return Status::Ok();
   }
+  bool decodes_later() const override { return true; }
+  void decode_frame(ImageU8* out) override {  // the planes read_frame(out, false, end) kept
+    out->reset(width_, height_, 3);
+    convert(out);
+  }
 
  private:
   static bool parse_int(const std::string& s, long long* v) {
