@@ -25,6 +25,7 @@
 #include "io/frame_source.h"
 #include "io/gltf_writer.h"
 #include "io/image_codec.h"
+#include "io/yuv_rgb.h"
 #include "io/joints_csv.h"
 #include "io/obj_writer.h"
 #include "io/params_jsonl.h"
@@ -976,6 +977,71 @@ TEST_CASE("per-frame reading and writing do not allocate after the first frame")
     CHECK(ac.count() == 0);
   }
   REQUIRE(aw.close().ok());
+}
+
+TEST_CASE("Y4M's YCbCr -> RGB rows and chroma upsampling: the SIMD level gives the scalar bytes on random rows (every tail)") {
+  Prng r(19);
+  const SimdLevel best = simd_level();
+  MESSAGE("SIMD level " << std::string(simd_level_name(best)));
+  for (int w : {1, 7, 15, 16, 17, 31, 32, 33, 64, 100, 640}) {
+    std::vector<uint8_t> y(static_cast<size_t>(w));
+    std::vector<int16_t> u(static_cast<size_t>(w)), v(static_cast<size_t>(w));
+    for (int rep = 0; rep < 20; ++rep) {
+      for (int x = 0; x < w; ++x) {
+        y[size_t(x)] = uint8_t(r.next_u64() >> 56);
+        // the full range of 16 x a blended sample (0..4080); every 4th row only the extremes,
+        // where the clamps act
+        const bool edge = rep % 4 == 3;
+        u[size_t(x)] = int16_t(edge ? ((r.next_u64() >> 63) ? 4080 : 0) : int((r.next_u64() >> 32) % 4081));
+        v[size_t(x)] = int16_t(edge ? ((r.next_u64() >> 63) ? 4080 : 0) : int((r.next_u64() >> 32) % 4081));
+      }
+      for (const bool full : {false, true}) {
+        std::vector<uint8_t> ref(size_t(3 * w) + 16, 0xAB), got(size_t(3 * w) + 16, 0xAB);
+        io::detail::ycc_row_scalar(y.data(), u.data(), v.data(), 0, w, full, ref.data());
+        io::ycc_row_to_rgb(y.data(), u.data(), v.data(), w, full, got.data(), best);
+        CHECK_MESSAGE(ref == got, "w " << w << " full " << full << " level " << std::string(simd_level_name(best)));
+        std::vector<uint8_t> sc(size_t(3 * w) + 16, 0xAB);
+        io::ycc_row_to_rgb(y.data(), u.data(), v.data(), w, full, sc.data(), SimdLevel::Scalar);
+        CHECK(sc == ref);
+      }
+    }
+  }
+  // chroma_row: blend and both sitings' upsampling, every N (W = 2N and 2N - 1), both weightings
+  for (int n : {1, 2, 3, 15, 16, 17, 31, 32, 33, 47, 48, 49, 320}) {
+    std::vector<uint8_t> a(static_cast<size_t>(n)), b(static_cast<size_t>(n));
+    for (int rep = 0; rep < 10; ++rep) {
+      for (int k = 0; k < n; ++k) {
+        a[size_t(k)] = uint8_t(rep % 4 == 3 ? 255 : r.next_u64() >> 56);
+        b[size_t(k)] = uint8_t(r.next_u64() >> 56);
+      }
+      for (int wa : {3, 4})
+        for (int w : {2 * n, 2 * n - 1})
+          for (const bool co : {false, true}) {
+            if (w < 1) continue;
+            std::vector<int16_t> c0(size_t(n) + 8, -1), c1(size_t(n) + 8, -1), r0(size_t(w) + 8, -1), r1(size_t(w) + 8, -1);
+            io::detail::chroma_row_scalar(a.data(), b.data(), wa, 0, n, w, co, c0.data(), r0.data());
+            io::chroma_row(a.data(), b.data(), wa, n, w, co, c1.data(), r1.data(), best);
+            CHECK_MESSAGE(c0 == c1, "n " << n << " wa " << wa);
+            CHECK_MESSAGE(r0 == r1, "n " << n << " w " << w << " wa " << wa << " cosited " << co);
+            CHECK(r0[size_t(w)] == -1);  // nothing written past W
+            io::chroma_row(a.data(), b.data(), wa, n, w, co, c1.data(), nullptr, best);  // blend only
+            CHECK(c0 == c1);
+            if (n >= 2) {  // the documented siting at both ends
+              CHECK(r0[0] == 4 * c0[0]);
+              CHECK(r0[1] == (co ? 2 * c0[0] + 2 * c0[1] : 3 * c0[0] + c0[1]));
+              CHECK(r0[size_t(2 * n - 2)] == (co ? 4 * c0[size_t(n - 1)] : 3 * c0[size_t(n - 1)] + c0[size_t(n - 2)]));
+            }
+          }
+    }
+  }
+  // the scalar row is the documented formula (y4m.cpp): limited-range white, black and a grey
+  const uint8_t yy[3] = {235, 16, 126};
+  const int16_t uu[3] = {2048, 2048, 2048};
+  uint8_t o[9];
+  io::ycc_row_to_rgb(yy, uu, uu, 3, false, o, SimdLevel::Scalar);
+  CHECK(o[0] == 255);
+  CHECK(o[3] == 0);
+  CHECK(o[6] == 128);  // 1.164383 * 110 = 128.08
 }
 
 TEST_CASE("read() then decode() gives next()'s frames and errors (Y4M keeps its planes, AVI its own frame)") {

@@ -29,6 +29,7 @@
 
 #include "core/checked.h"
 #include "io/frame_source.h"
+#include "io/yuv_rgb.h"
 
 namespace mtc {
 namespace io {
@@ -122,6 +123,10 @@ class Y4mSource : public FrameSource {
     // One frame of planes, reused for every frame. It grows while the first frame's bytes arrive
     // (read_frame), so a header claiming a large frame costs memory only for the bytes that come.
     buf_.resize(std::min(frame_bytes_, kFirstChunk));
+    row_u_.assign(size_t(width_), 0);
+    row_v_.assign(size_t(width_), 0);
+    col_u_.assign(size_t(std::max(cw_, 1)), 0);
+    col_v_.assign(size_t(std::max(cw_, 1)), 0);
     MTC_TRY(finish_open(this, opt));
     return Status::Ok();
   }
@@ -195,44 +200,24 @@ class Y4mSource : public FrameSource {
     return Status::Ok();
   }
 
-  // YCbCr -> RGB for one pixel; U, V carry 4 fractional bits (value * 16).
-  inline void ycc(int y, int u16, int v16, uint8_t* rgb) const {
-    // Coefficients * 2^16; chroma already * 16, so chroma products use 2^12.
-    int r, g, b;
-    if (full_range_) {
-      const int Y = y << 16;
-      const int U = u16 - 128 * 16, V = v16 - 128 * 16;
-      r = Y + 5743 * V;           // 1.402    * 2^12
-      g = Y - 1410 * U - 2925 * V;  // 0.344136, 0.714136
-      b = Y + 7258 * U;           // 1.772
-    } else {
-      const int Y = 76309 * (y - 16);  // 1.164383 * 2^16
-      const int U = u16 - 128 * 16, V = v16 - 128 * 16;
-      r = Y + 6537 * V;             // 1.596027 * 2^12
-      g = Y - 1605 * U - 3330 * V;  // 0.391762, 0.812968
-      b = Y + 8263 * U;             // 2.017232
-    }
-    auto clamp8 = [](int v) -> uint8_t {
-      v = (v + (1 << 15)) >> 16;
-      return uint8_t(v < 0 ? 0 : v > 255 ? 255 : v);
-    };
-    rgb[0] = clamp8(r);
-    rgb[1] = clamp8(g);
-    rgb[2] = clamp8(b);
-  }
-
+  // Planes -> RGB8 row by row: each row's chroma upsampled to W samples carrying 4 fractional bits
+  // (value * 16: the vertical weights times the horizontal ones, out of 4 each), then
+  // io/yuv_rgb.h's conversion (SIMD where the CPU has it; the same bytes at every level).
   void convert(ImageU8* out) {
     const uint8_t* Y = buf_.data();
     const uint8_t* U = Y + ysize_;
     const uint8_t* V = U + csize_;
     const int W = width_, H = height_;
+    int16_t* ru = row_u_.data();
+    int16_t* rv = row_v_.data();
     if (chroma_ == Chroma::Mono) {
-      for (int y = 0; y < H; ++y) {
-        uint8_t* o = out->row(y);
-        for (int x = 0; x < W; ++x) ycc(Y[size_t(y) * W + x], 128 * 16, 128 * 16, o + 3 * x);
-      }
+      std::fill(ru, ru + W, int16_t(128 * 16));
+      std::fill(rv, rv + W, int16_t(128 * 16));
+      for (int y = 0; y < H; ++y) ycc_row_to_rgb(Y + size_t(y) * W, ru, rv, W, full_range_, out->row(y));
       return;
     }
+    int16_t* cu = col_u_.data();
+    int16_t* cv = col_v_.data();
     for (int y = 0; y < H; ++y) {
       // Vertical: the two chroma rows and weights (out of 4) for luma row y.
       int r0, r1, w0;
@@ -249,34 +234,18 @@ class Y4mSource : public FrameSource {
       const uint8_t* u1 = U + size_t(r1) * cw_;
       const uint8_t* v0 = V + size_t(r0) * cw_;
       const uint8_t* v1 = V + size_t(r1) * cw_;
-      uint8_t* o = out->row(y);
-      const uint8_t* yrow = Y + size_t(y) * W;
-      if (cw_ == W) {  // 4:4:4
+      // the vertical blend (* 4) into cu, cv, and for 4:2:0 / 4:2:2 the horizontal upsampling
+      // (* 16) into ru, rv: centred for 420jpeg, co-sited for 420mpeg2 and 422
+      const bool full = cw_ == W, cosited = chroma_ == Chroma::C420mpeg2 || chroma_ == Chroma::C422;
+      chroma_row(u0, u1, w0, cw_, W, cosited, cu, full ? nullptr : ru);
+      chroma_row(v0, v1, w0, cw_, W, cosited, cv, full ? nullptr : rv);
+      if (full) {  // 4:4:4
         for (int x = 0; x < W; ++x) {
-          const int u = (w0 * u0[x] + (4 - w0) * u1[x]) * 4;
-          const int v = (w0 * v0[x] + (4 - w0) * v1[x]) * 4;
-          ycc(yrow[x], u, v, o + 3 * x);
+          ru[x] = int16_t(cu[x] * 4);
+          rv[x] = int16_t(cv[x] * 4);
         }
-        continue;
       }
-      for (int x = 0; x < W; ++x) {
-        const int k = x >> 1;
-        int ka, kb, wa;  // horizontal samples and weight (out of 4)
-        if (chroma_ == Chroma::C420mpeg2 || chroma_ == Chroma::C422) {  // co-sited
-          ka = k;
-          kb = (x & 1) ? (k + 1 < cw_ ? k + 1 : cw_ - 1) : k;
-          wa = (x & 1) ? 2 : 4;
-        } else {  // centred siting (420jpeg)
-          ka = k;
-          kb = (x & 1) ? (k + 1 < cw_ ? k + 1 : cw_ - 1) : (k > 0 ? k - 1 : 0);
-          wa = 3;
-        }
-        const int ua = w0 * u0[ka] + (4 - w0) * u1[ka], ub = w0 * u0[kb] + (4 - w0) * u1[kb];
-        const int va = w0 * v0[ka] + (4 - w0) * v1[ka], vb = w0 * v0[kb] + (4 - w0) * v1[kb];
-        const int u = wa * ua + (4 - wa) * ub;  // * 16
-        const int v = wa * va + (4 - wa) * vb;
-        ycc(yrow[x], u, v, o + 3 * x);
-      }
+      ycc_row_to_rgb(Y + size_t(y) * W, ru, rv, W, full_range_, out->row(y));
     }
   }
 
@@ -287,6 +256,8 @@ class Y4mSource : public FrameSource {
   int cw_ = 0, ch_ = 0;
   size_t ysize_ = 0, csize_ = 0, frame_bytes_ = 0;
   std::vector<uint8_t> buf_;
+  std::vector<int16_t> row_u_, row_v_;  // one row's upsampled chroma (W), planned at open
+  std::vector<int16_t> col_u_, col_v_;  // one row's vertically blended chroma (cw)
 };
 
 }  // namespace
