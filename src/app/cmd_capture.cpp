@@ -56,7 +56,9 @@ int usage(FILE* to = stderr) {
                "  --upper-body     head-and-shoulders footage (paper Section 4.5)\n"
                "  --focal PX       focal length in pixels (default max(width, height))\n"
                "  --camera-pitch DEG  the camera's optical axis DEG below the horizontal, not rolled (-90..90):\n"
-               "                   stage 2 then pulls the torso and legs towards the world's vertical\n"
+               "                   stage 2 then pulls the torso and legs towards the world's vertical;\n"
+               "                   auto (default): the pitch estimated from the person (video: the running\n"
+               "                   median of the frames so far); off: no vertical assumed\n"
                "  --threads N      worker threads (1..64, default 2); output does not depend on it\n"
                "  --pipeline MODE  with 2+ threads (capture/pipeline.h): share (default): stages 1-2 of\n"
                "                   frame i+1 (and reading) run beside stage 3 of frame i, half the threads\n"
@@ -366,6 +368,9 @@ int run(int argc, char** argv) {
       co.upper_body = true;
     } else if (a == "--focal") {
       if (!num("--focal", 1, 1e6, &co.focal_px)) return 2;
+    } else if (a == "--camera-pitch" && i + 1 < argc && (std::strcmp(argv[i + 1], "auto") == 0 || std::strcmp(argv[i + 1], "off") == 0)) {
+      co.has_gravity = false;
+      co.estimate_pitch = std::strcmp(argv[++i], "auto") == 0;
     } else if (a == "--camera-pitch") {
       if (!num("--camera-pitch", -90, 90, &d)) return 2;
       co.has_gravity = true;  // the world's down in the camera frame (x right, y down, z forward)

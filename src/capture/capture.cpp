@@ -196,6 +196,7 @@ void Capture::reset_fit_() {
 void Capture::reset() {
   fe_.reset();
   reset_fit_();
+  pitch_est_.reset();
   have_track_prev_ = false;
 }
 
@@ -339,6 +340,15 @@ Status Capture::fit(int frame_index, FrontResult* fr) {
     fr->ff.has_gravity = true;
     for (int i = 0; i < 3; ++i) fr->ff.gravity_down[i] = opt_.gravity_down[i];
     fit::orientations_to_gravity(opt_.gravity_down, &fr->ff);
+  } else if (opt_.estimate_pitch && !opt_.upper_body) {  // the pitch from the measurements (fit/camera_pitch.h)
+    if (!opt_.video) pitch_est_.reset();  // separate images: each its own camera
+    double pitch;
+    if (fit::frame_pitch_deg(m, cam_, &pitch)) pitch_est_.add(pitch);
+    if (pitch_est_.count() > 0) {
+      fr->ff.has_gravity = true;
+      fit::gravity_from_pitch(pitch_est_.median_deg(), fr->ff.gravity_down);
+      fit::orientations_to_gravity(fr->ff.gravity_down, &fr->ff);
+    }
   }
   if (opt_.upper_body) fr->ff.upper_body = true;
   float feet = 0;

@@ -46,6 +46,7 @@
 #include "core/image.h"
 #include "core/status.h"
 #include "core/thread_pool.h"
+#include "fit/camera_pitch.h"
 #include "fit/fitter.h"
 #include "fit/model_source.h"
 #include "nn/embedded.h"
@@ -84,6 +85,10 @@ struct CaptureOptions {
   // prior (fit::FitWeights::gravity_torso / gravity_legs) pulls the body upright in the world.
   bool has_gravity = false;
   double gravity_down[3] = {0, 1, 0};
+  // Without a known gravity: the camera's pitch estimated from the body measurements
+  // (fit/camera_pitch.h; on video the running median of the frames so far, an image its own
+  // frame's) and used as a known pitch is (docs/e2e.md "The camera's pitch from the video").
+  bool estimate_pitch = true;
   bool track = true;        // stage 3 on video with the body model (--no-track: off)
   track::TrackOptions track_options;  // stage 3's weights, rounds, flow (track/options.h)
   bool video = true;        // frames are consecutive (ROI tracking, warm starts)
@@ -270,6 +275,13 @@ class Capture {
   bool has_body_model() const { return use_body_; }
   const model::BodyModel* body_model() const { return use_body_ ? model_ : nullptr; }  // null: skeleton
   const CaptureOptions& options() const { return opt_; }
+  // The camera pitch stage 2 used on the last fitted frame (CaptureOptions::estimate_pitch),
+  // degrees below the horizontal; false before any frame gave an estimate.
+  bool estimated_pitch(double* deg) const {
+    if (pitch_est_.count() == 0) return false;
+    *deg = pitch_est_.median_deg();
+    return true;
+  }
 
  private:
   Status init_(const CaptureOptions& opt, int width, int height, ThreadPool* pool1, ThreadPool* pool23,
@@ -290,6 +302,7 @@ class Capture {
   fit::KeypointSource* src_ = nullptr;
   bool use_body_ = false;
   fit::Fitter fitter_;
+  fit::PitchEstimate pitch_est_;  // CaptureOptions::estimate_pitch; cleared by reset()
   double phi_sum_[model::kMaxShape] = {};
   int shape_count_ = 0;
   fit::FitOptions fit_opt_;

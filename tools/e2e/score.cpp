@@ -238,12 +238,16 @@ int cmd_score(int argc, char** argv) {
   std::string data, frames, holistic, json_out, models = "models", body_net = "full", only_part;
   int threads = 2;
   bool per_frame = false, no_track = false, known_gravity = false;
+  int pitch_estimate = -1;  // CaptureOptions::estimate_pitch: -1 its default, 0 off, 1 on
+  std::string pitch_lines;  // per clip: the camera pitch mtc estimated beside the true one
   std::map<std::string, double> clip_elevation;  // the camera's pitch below the horizontal, degrees
   for (int i = 2; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--per-frame") { per_frame = true; continue; }
     if (a == "--no-track") { no_track = true; continue; }
     if (a == "--known-gravity") { known_gravity = true; continue; }
+    if (a == "--pitch-estimate") { pitch_estimate = 1; continue; }
+    if (a == "--no-pitch-estimate") { pitch_estimate = 0; continue; }
     if (i + 1 >= argc) return fail("option " + a + " needs a value");
     const std::string v = argv[++i];
     if (a == "--data") data = v;
@@ -319,6 +323,23 @@ int cmd_score(int argc, char** argv) {
         co.has_gravity = true;
         co.gravity_down[0] = 0, co.gravity_down[1] = std::cos(el), co.gravity_down[2] = std::sin(el);
       }
+      if (pitch_estimate >= 0) co.estimate_pitch = pitch_estimate == 1;
+      if (const char* pf = std::getenv("E2E_PITCH_FILE")) {  // per clip: "name degrees" lines
+        std::ifstream in(pf);
+        std::string cn;
+        double deg;
+        while (in >> cn >> deg)
+          if (cn == name) {
+            const double el = deg * M_PI / 180;
+            co.has_gravity = true;
+            co.gravity_down[0] = 0, co.gravity_down[1] = std::cos(el), co.gravity_down[2] = std::sin(el);
+          }
+      }
+      if (const char* fp = std::getenv("E2E_PITCH_FIXED")) {  // every clip's pitch set to one value (degrees)
+        const double el = std::atof(fp) * M_PI / 180;
+        co.has_gravity = true;
+        co.gravity_down[0] = 0, co.gravity_down[1] = std::cos(el), co.gravity_down[2] = std::sin(el);
+      }
       if (const char* fc = std::getenv("E2E_FACING")) co.facing_check = std::atoi(fc) != 0;
       if (const char* mf = std::getenv("E2E_MOVENET")) co.movenet_fallback = std::atoi(mf) != 0;
       if (std::getenv("E2E_COLD") && run == 0) co.video = false;  // every frame a cold fit (cue measurements)
@@ -347,6 +368,22 @@ int cmd_score(int argc, char** argv) {
                            model.limit_lo()[d], model.limit_hi()[d]);
           }
         if (run == 0) preds[1][f] = pred_world(cap.measurements());
+        if (run == 0)
+          if (const char* pl = std::getenv("E2E_PITCHLOG")) {  // stage 1's body (2D px, world m) and the fit, per frame
+            FILE* lf = std::fopen(pl, "a");
+            const measure::Measurements& m = cap.measurements();
+            if (lf) {
+              std::fprintf(lf, "%s %d %s %.2f %.2f %d %d %d %d", name.c_str(), f, gt.part.c_str(), clip_elevation[name], gt.focal_px,
+                           gt.width, gt.height, int(m.body_found), int(r->person));
+              for (int k = 0; k < 33; ++k) std::fprintf(lf, " %.2f %.2f %.3f", m.body[k].x, m.body[k].y, m.body[k].conf);
+              for (int k = 0; k < 33; ++k) std::fprintf(lf, " %.4f %.4f %.4f", m.body_world[k].x, m.body_world[k].y, m.body_world[k].z);
+              for (int j : {int(M::kPelvis), int(M::kNeck)}) std::fprintf(lf, " %.4f %.4f %.4f", r->joints3d[j][0], r->joints3d[j][1], r->joints3d[j][2]);
+              for (int j : {int(M::kPelvis), int(M::kNeck)})
+                std::fprintf(lf, " %.4f %.4f %.4f", gt.frames[f].joints[j][0], gt.frames[f].joints[j][1], gt.frames[f].joints[j][2]);
+              std::fprintf(lf, " %.3f\n", r->rms_reproj_px);
+              std::fclose(lf);
+            }
+          }
         if (run == 0) {
           if (const char* cues = std::getenv("E2E_CUES")) {  // front/back cues beside the truth
             FILE* cf = std::fopen(cues, "a");
@@ -389,6 +426,16 @@ int cmd_score(int argc, char** argv) {
             }
           }
         }
+      }
+      double pe;  // the camera pitch estimate at the clip's end (stage 2 per frame), against the true one
+      if (run == 0 && co.estimate_pitch && !co.has_gravity) {
+        char line[160];
+        if (cap.estimated_pitch(&pe))
+          std::snprintf(line, sizeof line, "camera pitch %s %s: true %.1f, estimated %.1f, error %+.1f degrees\n", name.c_str(),
+                        gt.part.c_str(), clip_elevation[name], pe, pe - clip_elevation[name]);
+        else
+          std::snprintf(line, sizeof line, "camera pitch %s %s: true %.1f, no estimate\n", name.c_str(), gt.part.c_str(), clip_elevation[name]);
+        pitch_lines += line;
       }
     }
     delete r;
@@ -476,6 +523,7 @@ int cmd_score(int argc, char** argv) {
                 "reprojection %ld, upside-down %ld, root speed %ld\n",
                 kSystemNames[2 + run], rejected[run], lowconf[run], reinit[run], bits[run][0], bits[run][1], bits[run][2], bits[run][3],
                 bits[run][4]);
+  std::fputs(pitch_lines.c_str(), stdout);
   if (!json_out.empty()) {
     std::string js = "{\n  \"frames\": " + std::to_string(total) + ",\n  \"groups\": {\n";
     bool first_g = true;
