@@ -197,6 +197,7 @@ void Capture::reset() {
   fe_.reset();
   reset_fit_();
   pitch_est_.reset();
+  last_pitch_deg_ = NAN;
   have_track_prev_ = false;
 }
 
@@ -341,12 +342,19 @@ Status Capture::fit(int frame_index, FrontResult* fr) {
     for (int i = 0; i < 3; ++i) fr->ff.gravity_down[i] = opt_.gravity_down[i];
     fit::orientations_to_gravity(opt_.gravity_down, &fr->ff);
   } else if (opt_.estimate_pitch && !opt_.upper_body) {  // the pitch from the measurements (fit/camera_pitch.h)
-    if (!opt_.video) pitch_est_.reset();  // separate images: each its own camera
+    // Separate images: each its own camera. Video: the median of the first pitch_frames frames'
+    // estimates, then held (the camera is static). While it still moves, a frame whose pitch
+    // differs from the previous frame's by 1° or more skips the root-speed check: the fit's
+    // vertical changed, not the person's place.
+    if (!opt_.video) pitch_est_.reset();
     double pitch;
-    if (fit::frame_pitch_deg(m, cam_, &pitch)) pitch_est_.add(pitch);
+    if (pitch_est_.count() < opt_.pitch_frames && fit::frame_pitch_deg(m, cam_, &pitch)) pitch_est_.add(pitch);
     if (pitch_est_.count() > 0) {
+      const double used = pitch_est_.median_deg();
+      if (std::fabs(used - last_pitch_deg_) >= 1) last_root_frame_ = -1;
+      last_pitch_deg_ = used;
       fr->ff.has_gravity = true;
-      fit::gravity_from_pitch(pitch_est_.median_deg(), fr->ff.gravity_down);
+      fit::gravity_from_pitch(used, fr->ff.gravity_down);
       fit::orientations_to_gravity(fr->ff.gravity_down, &fr->ff);
     }
   }

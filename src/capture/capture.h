@@ -86,9 +86,11 @@ struct CaptureOptions {
   bool has_gravity = false;
   double gravity_down[3] = {0, 1, 0};
   // Without a known gravity: the camera's pitch estimated from the body measurements
-  // (fit/camera_pitch.h; on video the running median of the frames so far, an image its own
-  // frame's) and used as a known pitch is (docs/e2e.md "The camera's pitch from the video").
+  // (fit/camera_pitch.h) and used as a known pitch is (docs/e2e.md "The camera's pitch from the
+  // video"). On video the running median of the first pitch_frames frames' estimates, then held;
+  // an image (video = false) uses its own. Not with upper_body (the estimate needs the legs).
   bool estimate_pitch = true;
+  int pitch_frames = 10;
   bool track = true;        // stage 3 on video with the body model (--no-track: off)
   track::TrackOptions track_options;  // stage 3's weights, rounds, flow (track/options.h)
   bool video = true;        // frames are consecutive (ROI tracking, warm starts)
@@ -303,6 +305,7 @@ class Capture {
   bool use_body_ = false;
   fit::Fitter fitter_;
   fit::PitchEstimate pitch_est_;  // CaptureOptions::estimate_pitch; cleared by reset()
+  double last_pitch_deg_ = NAN;   // the pitch the previous fitted frame used (NaN: none)
   double phi_sum_[model::kMaxShape] = {};
   int shape_count_ = 0;
   fit::FitOptions fit_opt_;
