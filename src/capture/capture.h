@@ -89,7 +89,8 @@ struct CaptureOptions {
   // (fit/camera_pitch.h) and used as a known pitch is (docs/e2e.md "The camera's pitch from the
   // video"). On video the running median of the first pitch_frames frames' estimates, then held;
   // an image (video = false) uses its own. Not with upper_body (the estimate needs the legs).
-  bool estimate_pitch = true;
+  // Off by default: it lowers the benchmark's tuning part's error, not its held-out part's.
+  bool estimate_pitch = false;
   int pitch_frames = 10;
   bool track = true;        // stage 3 on video with the body model (--no-track: off)
   track::TrackOptions track_options;  // stage 3's weights, rounds, flow (track/options.h)

@@ -20,6 +20,14 @@
 // E2E_FACING=1: CaptureOptions::facing_check on; E2E_MOVENET=1: CaptureOptions::movenet_fallback. E2E_COLD=1: the mtc_s2 run restarts (detection
 // and cold fit) at every frame.
 // --part tuning|heldout scores only that part's clips.
+// --pitch-estimate / --no-pitch-estimate: CaptureOptions::estimate_pitch on / off (default: its
+// default); with it on, one line per clip gives the estimate at the clip's end beside the truth.
+// E2E_PITCHLOG=FILE: appends per frame (mtc_s2 run) clip, frame, part, true elevation (deg), focal
+// (px), width, height, stage 1's found flag, the fit's person flag, the 33 BlazePose 2D landmarks
+// (x y visibility, px), the 33 world landmarks (x y z, m), the fit's and the truth's pelvis and
+// neck (camera frame, m) and the fit's rms reprojection (px), for pitch estimators outside this tool.
+// E2E_PITCH_FILE=FILE ("clip degrees" lines): mtc is given that pitch for the clip (a two-pass
+// estimate); E2E_PITCH_FIXED=DEG: the same pitch for every clip.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
