@@ -8,6 +8,7 @@
 #include "core/camera.h"
 #include "fit/camera_pitch.h"
 #include "measure/measurements.h"
+#include "support.h"
 
 using namespace mtc;
 
@@ -100,6 +101,22 @@ TEST_CASE("PitchEstimate: the running median of the pitches added, in 0.5 degree
   CHECK(p.count() == 6);
   p.reset();
   CHECK(p.count() == 0);
+}
+
+TEST_CASE("mtc capture --camera-pitch auto reports its estimate; an unknown word is a usage error") {
+  const std::string img = mtc_test::asset_path("messi5.jpg"), model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!img.empty());
+  REQUIRE(!model.empty());
+  const std::string models = model.substr(0, model.rfind('/'));
+  mtc_test::TmpDir d;
+  int rc = -1;
+  std::string out = mtc_test::run_sh("'" + mtc_test::mtc_bin() + "' capture '" + img + "' -o '" + d / "a" + "' --quiet --no-hands --no-face " +
+                                     "--camera-pitch auto --models '" + models + "'", &rc);
+  CHECK(rc == 0);
+  CHECK(out.find("camera pitch (--camera-pitch auto): ") != std::string::npos);
+  CHECK(out.find("degrees below the horizontal") != std::string::npos);
+  out = mtc_test::run_sh("'" + mtc_test::mtc_bin() + "' capture '" + img + "' -o '" + d / "b" + "' --quiet --camera-pitch sideways", &rc);
+  CHECK(rc == 2);
 }
 
 }  // TEST_SUITE

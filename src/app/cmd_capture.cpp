@@ -686,6 +686,13 @@ int run(int argc, char** argv) {
       std::fprintf(stderr, "  thread cpu ms per frame: %.1f = %.1f fps estimated on a free core (wall here: %.1f ms)\n",
                    crit, crit > 0 ? 1000 / crit : 0.0, 1000 * el / dn);
   }
+  if (co.estimate_pitch && !co.has_gravity && !co.upper_body) {  // --camera-pitch auto
+    double pitch;
+    if (cap.estimated_pitch(&pitch))
+      std::fprintf(stderr, "  camera pitch (--camera-pitch auto): %.1f degrees below the horizontal\n", pitch);
+    else
+      std::fprintf(stderr, "  camera pitch (--camera-pitch auto): no estimate (no frame showed the shoulders, hips, a knee and an ankle)\n");
+  }
   if (n > 0 && n_person == 0)
     std::fprintf(stderr, "mtc capture: warning: no person found in any frame of %s\n", src->label().c_str());
   return finish_run(rs, cst, out.files());
