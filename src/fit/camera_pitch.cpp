@@ -1,6 +1,7 @@
 // fit/camera_pitch.cpp — the camera's pitch from stage 1's body measurements (camera_pitch.h).
 #include "fit/camera_pitch.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace mtc {
@@ -156,9 +157,8 @@ void PitchEstimate::reset() {
 
 void PitchEstimate::add(double pitch_deg) {
   if (!std::isfinite(pitch_deg)) return;
-  int b = int(std::lround((pitch_deg - kPitchMinDeg) * 2));
-  b = b < 0 ? 0 : b >= kBins ? kBins - 1 : b;
-  ++hist_[b];
+  const double x = std::max(0.0, std::min(double(kBins - 1), (pitch_deg - kPitchMinDeg) * 2));  // beyond the grid: its ends
+  ++hist_[int(std::lround(x))];
   ++count_;
 }
 
