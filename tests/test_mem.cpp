@@ -439,14 +439,16 @@ TEST_CASE("estimate_run_memory: above the measured peak RSS of a 640x480 capture
 }
 #endif
 
-TEST_CASE("estimate_run_memory: stage 3's flow part stops growing with the frame at the half-resolution bound") {
+TEST_CASE("estimate_run_memory: stage 3's region part stops growing with the frame at the working-resolution bound") {
   const capture::MemoryEstimate a = capture::estimate_run_memory(640, 480, false, true, true, false);
   const capture::MemoryEstimate b = capture::estimate_run_memory(1920, 1080, false, true, true, false);
   const capture::MemoryEstimate n = capture::estimate_run_memory(1920, 1080, false, false, true, false);
   CHECK(n.stage3 == 0);
   CHECK(b.fixed == a.fixed);
-  // 6.75x the pixels, well under 6.75x the stage-3 bytes (the flow is planned for 150000 px at
-  // 640x480 and a quarter frame at 1920x1080; the rasterizer and images for the frame)
-  CHECK(double(b.stage3) < 4.5 * double(a.stage3));
-  CHECK(b.stage3 > a.stage3);
+  // 6.75x the pixels; the rasterizers and the flow are bounded by work_max_roi_px (150000 working
+  // px) at both sizes, so only the frame-sized images (7.5 B/px with the previous frame) grow.
+  const double grow = double(b.stage3) - double(a.stage3), px = 1920.0 * 1080 - 640.0 * 480;
+  CHECK(grow > 7 * px);
+  CHECK(grow < 9 * px);
+  CHECK(double(b.stage3) < 1.5 * double(a.stage3));
 }

@@ -12,6 +12,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 #include <cmath>
+#include <utility>
 #include <vector>
 
 #include "render/value_noise.h"
@@ -413,6 +414,82 @@ struct JacobianFixture {
   }
 };
 }  // namespace
+
+// The working resolution (TrackOptions::work_max_roi_px): the scene's frames with every pixel
+// repeated 2 x 2 and the camera's intrinsics doubled are, area-averaged by 2 with the intrinsics
+// halved, exactly the original frames and camera. So a tracker on the doubled frames that picks
+// working scale 2 must draw the original run's synthetic image and find its flow destinations,
+// times 2 in the doubled frame's pixels (fb_max_error_px doubled too: it is in frame pixels).
+TEST_CASE("working resolution: a 2x2-repeated frame at scale 2 gives the frame's own synthetic image and flow") {
+  Scene sc;
+  if (!sc.init()) return;
+  ImageU8 f0, f1, d0, d1;
+  const model::Params g0 = truth_pose(0), g1 = truth_pose(1), stage2 = jittered(g1, 7);
+  sc.render_frame(g0, &f0);
+  sc.render_frame(g1, &f1);
+  for (auto [src, dst] : {std::pair<ImageU8*, ImageU8*>{&f0, &d0}, {&f1, &d1}}) {
+    dst->reset(2 * kW, 2 * kH, 3);
+    for (int y = 0; y < 2 * kH; ++y)
+      for (int x = 0; x < 2 * kW; ++x)
+        for (int c = 0; c < 3; ++c) dst->at(x, y, c) = src->at(x / 2, y / 2, c);
+  }
+  const PinholeCamera cam2 = PinholeCamera::default_for(2 * kW, 2 * kH);
+  track::TrackOptions o;
+  o.rounds = 1;
+  o.work_max_roi_px = 40000;  // the person's region: about 25000 px in the scene, 69000 doubled
+  track::TrackOptions o2 = o;
+  o2.flow.fb_max_error_px = 2 * o.flow.fb_max_error_px;
+  track::Tracker t1, t2;
+  REQUIRE(t1.init(&sc.model, sc.src.layout(), sc.cam, kW, kH, o).ok());
+  REQUIRE(t2.init(&sc.model, sc.src.layout(), cam2, 2 * kW, 2 * kH, o2).ok());
+  model::Params p1, p2;
+  track::TrackReport r1, r2;
+  REQUIRE(t1.refine(f0, g0, f1, stage2, nullptr, &p1, &r1).ok());
+  REQUIRE(t2.refine(d0, g0, d1, stage2, nullptr, &p2, &r2).ok());
+  REQUIRE(r1.work_scale == 1);
+  REQUIRE(r2.work_scale == 2);
+  CHECK(r2.half_res_flows == 1);
+  CHECK(r1.half_res_flows == 0);
+  REQUIRE(t2.synthetic().width() == kW);
+  REQUIRE(t2.synthetic().height() == kH);
+  CHECK(std::memcmp(t2.synthetic().data(), t1.synthetic().data(), t1.synthetic().size()) == 0);
+  CHECK(r2.visible == r1.visible);
+  CHECK(r2.flow_kept == r1.flow_kept);
+  REQUIRE(t2.num_tex_vertices() == t1.num_tex_vertices());
+  REQUIRE(t1.num_tex_vertices() > 200);
+  int same_ids = 0, doubled = 0;
+  for (int i = 0; i < t1.num_tex_vertices(); ++i) {
+    same_ids += t2.tex_vertex_ids()[i] == t1.tex_vertex_ids()[i];
+    doubled += t2.tex_destinations()[2 * i] == 2 * t1.tex_destinations()[2 * i] &&
+               t2.tex_destinations()[2 * i + 1] == 2 * t1.tex_destinations()[2 * i + 1];
+  }
+  CHECK(same_ids == t1.num_tex_vertices());
+  CHECK(doubled == t1.num_tex_vertices());
+  // The refit at scale 2 (F_tex in the doubled frame's pixels) still moves towards the truth.
+  double b_px, b_mm, a_px, a_mm;
+  sc.compare(stage2, g1, &b_px, &b_mm);
+  sc.compare(p2, g1, &a_px, &a_mm);
+  MESSAGE("scale 2 on the doubled frame: " << b_px << " px jittered -> " << a_px << " px refined (original frame px)");
+  CHECK(r2.refined);
+  CHECK(a_px < b_px);
+  // At scale 2: no allocation in refine(), and the same bytes on a pool of 2 (the working images
+  // are made in two fixed tasks).
+  {
+    mtc_test::AllocCounter alloc;
+    const Status st = t2.refine(d0, g0, d1, stage2, nullptr, &p2, &r2);
+    const uint64_t allocs = alloc.count();
+    REQUIRE(st.ok());
+    CHECK(allocs == 0);
+  }
+  ThreadPool pool(2);
+  track::Tracker tp;
+  REQUIRE(tp.init(&sc.model, sc.src.layout(), cam2, 2 * kW, 2 * kH, o2, &pool).ok());
+  model::Params pp;
+  track::TrackReport rp;
+  REQUIRE(tp.refine(d0, g0, d1, stage2, nullptr, &pp, &rp).ok());
+  CHECK(rp.work_scale == 2);
+  CHECK(std::memcmp(&pp, &p2, sizeof(pp)) == 0);
+}
 
 TEST_CASE("every analytic Jacobian block of Eq. 3.16 matches central finite differences") {
   static JacobianFixture fx;

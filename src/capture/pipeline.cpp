@@ -467,16 +467,16 @@ namespace capture {
 // split into a part that does not depend on the frame size and bytes per pixel, each rounded up:
 //   video, --no-track   640x480 54.3 MB, 1920x1080 74.8 MB: 52 MB + 11.8 B/px (4 frames of 3 B),
 //                       the fixed part given 6 MiB of headroom (other CPUs, libc, kernels)
-//   video, stage 3      640x480 87.2 MB, 1920x1080 190.4 MB: + 17 MB + 31.5 B per frame pixel
-//                       (rasterizer 20, z-buffer 4, synthetic image 3, previous frame 3, half-
-//                       resolution ROI 1.5) + 113 B per flow pixel (flow::max_flow_pixels:
-//                       Farneback's two frames' planes 64, four flows 32, mask 1, both outputs 16).
-//                       The rasterizers' and Farneback's planes and the images (flow outputs,
-//                       synthetic image; core/image.h) are zero pages resident only over
-//                       the person's region (render/raster.h "Viewport", flow/farneback.h
-//                       "Memory"): franck fills the frame, so this is the bound a person filling
-//                       the frame reaches; the same video padded into 1920x1080 (the person
-//                       640x480) peaks at 146.4 MB, under the estimate.
+//   video, stage 3      640x480 @R640@ MB, 1920x1080 @R1080@ MB: + 17 MB + 7.5 B per frame pixel
+//                       (synthetic image 3, previous frame 3, the two working-resolution frames
+//                       1.5) + 138.5 B per pixel of the person's region, which the working
+//                       resolution keeps under TrackOptions::work_max_roi_px (150000) at any
+//                       frame size (rasterizer 20, z-buffer 4, half-resolution copies 1.5, and
+//                       the flow's 113: Farneback's two frames' planes 64, four flows 32, mask 1,
+//                       both outputs 16). The rasterizers' and Farneback's planes and the images
+//                       are zero pages resident only over the region (render/raster.h
+//                       "Viewport", flow/farneback.h "Memory"), so this is the bound a person
+//                       filling the frame reaches.
 //   PNG/JPEG stills     2048^2 125 MB: decode + frames (16 + 12 B/px, an upper bound)
 //   --overlay           1920x1080 +70 MB, 640x480 +11.3 MB: 34-37 B/px
 // (stb's PNG inflate buffer grows by doubling, so an 8192^2 PNG peaks near 28 B/px.)
@@ -485,8 +485,8 @@ constexpr uint64_t kFixedBytes = 56ull << 20;         // nets (f16 weights, shar
 constexpr uint64_t kFrameBytesPerPx = 3;              // one RGB8 frame
 constexpr uint64_t kDecodeBytesPerPx = 16;            // stb: inflated rows / planes + its RGB output
 constexpr uint64_t kStage3FixedBytes = 18ull << 20;   // stage 3's frame-size-free part (mesh, atlas, LM)
-constexpr uint64_t kStage3BytesPerPx = 29;            // track::Tracker::init's frame-sized plan per pixel
-constexpr uint64_t kStage3BytesPerFlowPx = 113;       // its flow plan per flow pixel
+constexpr uint64_t kStage3BytesPerPx = 5;             // stage 3's frame-sized images per pixel (synthetic, working frames)
+constexpr uint64_t kStage3BytesPerRoiPx = 139;        // its buffers per pixel of the person's region (rasterizers, flow)
 constexpr uint64_t kOverlayBytesPerPx = 40;           // rasterizer (depth, ids, barycentrics) + canvas
 }  // namespace
 
@@ -498,10 +498,10 @@ MemoryEstimate estimate_run_memory(int width, int height, bool encoded_frames, b
   // the loop's frames (3 pipelined, 1 sequential) + the source's own planes / decode output
   e.frames = px * kFrameBytesPerPx * ((pipelined ? 3 : 1) + 1);
   e.decode = encoded_frames ? px * kDecodeBytesPerPx : 0;
-  // stage 3: the frame-sized plan + the previous frame, and the flow planned for its largest ROI
-  // (the default "accurate" preset's, the largest of the presets)
-  const uint64_t flow_px = uint64_t(flow::max_flow_pixels(width, height, track::TrackOptions().flow));
-  e.stage3 = tracking ? kStage3FixedBytes + px * (kStage3BytesPerPx + kFrameBytesPerPx) + flow_px * kStage3BytesPerFlowPx
+  // stage 3: the frame-sized images + the previous frame, and the buffers of the person's region,
+  // at most work_max_roi_px working pixels (the default "accurate" preset's; "fast" has the same)
+  const uint64_t roi_px = std::min(px, uint64_t(track::TrackOptions().work_max_roi_px));
+  e.stage3 = tracking ? kStage3FixedBytes + px * (kStage3BytesPerPx + kFrameBytesPerPx) + roi_px * kStage3BytesPerRoiPx
                       : 0;
   e.overlay = overlay ? px * kOverlayBytesPerPx : 0;
   return e;

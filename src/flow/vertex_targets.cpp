@@ -40,8 +40,9 @@ Status VertexFlowTargets::init(int max_width, int max_height, int max_vertices, 
 
 Status VertexFlowTargets::compute(const ImageU8& synthetic, const ImageU8& frame, const double* vertex_px,
                                   const uint8_t* visible, int n, double* dest, uint8_t* ok, int* kept,
-                                  bool half_resolution) {
+                                  bool half_resolution, double frame_px_per_px) {
   if (n < 0 || n > max_v_) return Status::Errorf("vertex flow targets: %d vertices, planned for %d", n, max_v_);
+  if (!(frame_px_per_px >= 1)) return Status::Errorf("vertex flow targets: frame_px_per_px %g", frame_px_per_px);
   if (kept) *kept = 0;
   double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
   int m = 0;  // targets (the ROI bounds every visible vertex)
@@ -115,7 +116,7 @@ Status VertexFlowTargets::compute(const ImageU8& synthetic, const ImageU8& frame
                 .prepend("synthetic <-> frame flow (half resolution)"));
     roi_ = Roi{roi.x, roi.y, 2 * hw, 2 * hh};
   }
-  const int good = forward_backward_check(fwd_, bwd_, local_.data(), m, opt_.fb_max_error_px / s, local_dest_.data(),
+  const int good = forward_backward_check(fwd_, bwd_, local_.data(), m, opt_.fb_max_error_px / (s * frame_px_per_px), local_dest_.data(),
                                           local_ok_.data());
   for (int k = 0; k < m; ++k) {
     const int i = index_[k];

@@ -20,7 +20,7 @@ namespace flow {
 
 struct TargetOptions {
   FarnebackParams params;
-  double fb_max_error_px = 1.0;  // forward-backward round trip tolerance (full-resolution px)
+  double fb_max_error_px = 1.0;  // forward-backward round trip tolerance (frame px, see compute())
   int roi_margin_px = 24;
   // 1: flow at full resolution; 2: the ROI of both images is averaged 2x2 first and the flow
   // (computed at half resolution, a quarter of the work) is scaled back to full-resolution px.
@@ -54,8 +54,12 @@ class VertexFlowTargets {
   // round trip (forward, then backward flow at the destination) returns within
   // fb_max_error_px; other vertices get ok[n] = 0 and dest = vertex_px. Returns (via *kept) the
   // number of ok vertices. HALF_RESOLUTION: this call at half resolution whatever the options.
+  // FRAME_PX_PER_PX: the images are the frame scaled down by this factor (stage 3's working
+  // resolution); fb_max_error_px stays in the frame's pixels (the tolerance in the images' pixels
+  // is fb_max_error_px / FRAME_PX_PER_PX). Positions in and out are in the images' pixels.
   Status compute(const ImageU8& synthetic, const ImageU8& frame, const double* vertex_px, const uint8_t* visible,
-                 int num_vertices, double* dest, uint8_t* ok, int* kept = nullptr, bool half_resolution = false);
+                 int num_vertices, double* dest, uint8_t* ok, int* kept = nullptr, bool half_resolution = false,
+                 double frame_px_per_px = 1.0);
 
   // Of the last compute, ROI-local (at 1/last_downscale()); only the pixels the check read are
   // set, the rest is 0 (Farneback::compute_pair_at).

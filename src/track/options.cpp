@@ -17,6 +17,9 @@ TrackOptions::TrackOptions() {
   flow.params.gaussian_window = true;
   // A flow ROI of 150000 px or more (a large person) runs at half resolution: a quarter of the flow.
   flow.half_resolution_min_roi_px = 150000;
+  // A person's region of 150000 px or more: stage 3 works on the frame scaled down by 2, 4, ...
+  // until the region is under 150000 working px (the flow then runs at that working resolution).
+  work_max_roi_px = 150000;
   round1_half_resolution = true;  // round 2 re-flows at full resolution what round 1 left
   // The body mesh is closed and wound outwards: back faces never win the depth test, and culling
   // them halves the triangles drawn (render/raster.h).

@@ -37,6 +37,10 @@ struct TrackOptions {
   bool free_hands = true;       // θ of an observed hand's joints free in the LM ("Free hands")
   // Texture, rounds and solver, docs/track.md "Rounds and flow", "Solver"
   int atlas_size = 512;         // UV atlas texels per side
+  // Working resolution ("Working resolution"): stage 3 runs on the frame area-averaged by the
+  // smallest power of two s that puts the person's region under this many working pixels
+  // (TrackOptions(): 150000); 0 = always the frame's resolution.
+  int work_max_roi_px = 0;
   int rounds = 2;               // rounds of (synthetic image, flow, LM); 1 = the paper's single refit ("Rounds and flow")
   int round1_max_iterations = 0;    // LM cap of round 1, 0 = lm.max_iterations ("Rounds and flow")
   bool round1_half_resolution = false;  // round 1's flow at half resolution (TrackOptions(): true) ("Rounds and flow")

@@ -16,6 +16,43 @@ using Clock = std::chrono::steady_clock;
 double ms_between(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double, std::milli>(b - a).count();
 }
+
+constexpr int kMaxWorkScale = 32;
+
+// IN (RGB8) area-averaged by S (a power of two, >= 2) into OUT, (W / S) x (H / S): pixel (x, y) of
+// OUT is the rounded mean of IN's S x S pixels [S x, S x + S) x [S y, S y + S), so a frame position
+// p (pixel centres at i + 0.5, core/image.h) is p / S in OUT; a last partial block row or column is
+// dropped. SUMS: (W / S) x 3 scratch.
+void area_average(const ImageU8& in, int s, ImageU8* out, uint32_t* sums) {
+  const int ow = in.width() / s, oh = in.height() / s;
+  out->reset(ow, oh, 3);
+  int shift = 0;
+  while ((1 << shift) < s * s) ++shift;
+  const uint32_t half = uint32_t(s) * uint32_t(s) / 2;
+  for (int y = 0; y < oh; ++y) {
+    uint8_t* o = out->row(y);
+    if (s == 2) {  // the common case: two rows, 2 x 2 blocks
+      const uint8_t* r0 = in.row(2 * y);
+      const uint8_t* r1 = in.row(2 * y + 1);
+      for (int x = 0; x < ow; ++x, r0 += 6, r1 += 6, o += 3) {
+        o[0] = uint8_t((r0[0] + r0[3] + r1[0] + r1[3] + 2) >> 2);
+        o[1] = uint8_t((r0[1] + r0[4] + r1[1] + r1[4] + 2) >> 2);
+        o[2] = uint8_t((r0[2] + r0[5] + r1[2] + r1[5] + 2) >> 2);
+      }
+      continue;
+    }
+    std::fill(sums, sums + 3 * size_t(ow), uint32_t(0));
+    for (int dy = 0; dy < s; ++dy) {
+      const uint8_t* r = in.row(s * y + dy);
+      for (int x = 0; x < ow; ++x) {
+        uint32_t a = 0, b = 0, c = 0;
+        for (int dx = 0; dx < s; ++dx, r += 3) a += r[0], b += r[1], c += r[2];
+        sums[3 * x] += a, sums[3 * x + 1] += b, sums[3 * x + 2] += c;
+      }
+    }
+    for (int k = 0; k < 3 * ow; ++k) o[k] = uint8_t((sums[k] + half) >> shift);
+  }
+}
 }  // namespace
 
 const char* term_name(Term t) {
@@ -247,6 +284,13 @@ Status Tracker::init(const model::BodyModel* model, const fit::Layout& layout, c
   flow_opt.vertex_stride = opt.vertex_stride;  // F_tex reads only these: the flow is evaluated for them alone
   MTC_TRY(targets_.init(max_width, max_height, V_, flow_opt, pool));
   synth_.reserve(max_width, max_height, 3);
+  if (opt.work_max_roi_px > 0) {  // the working images: at most half the frame a side
+    frame_w_.reserve(max_width / 2, max_height / 2, 3);
+    prev_w_.reserve(max_width / 2, max_height / 2, 3);
+    for (std::vector<uint32_t>& a : area_sums_) a.assign(3 * size_t(max_width / 2 + 1), 0);
+  }
+  scale_ = 1;
+  cam_w_ = cam;
 
   MTC_TRY(kin_.init(model, layout));
   MTC_TRY(kp_.init(model, layout));
@@ -299,6 +343,8 @@ void Tracker::release_frame_buffers() {
   raster_tex_ = render::Rasterizer();
   targets_ = flow::VertexFlowTargets();
   synth_ = ImageU8();
+  frame_w_ = ImageU8();
+  prev_w_ = ImageU8();
   m_ = nullptr;  // refine() refuses to run ("refine before init")
 }
 
@@ -309,9 +355,53 @@ void Tracker::mesh_view(const double* verts, render::MeshView* mv) const {
   mv->num_triangles = m_->num_triangles();
 }
 
+// The working resolution: the smallest power of two s for which the region the flow would cover
+// at 1/s (the bounding box of M(Ψ_{i+1})'s in-frame vertices, in working px, grown by the flow's
+// roi_margin_px and clipped to the working frame, as flow::VertexFlowTargets forms its ROI from
+// the visible ones) is under work_max_roi_px; 1 when that is off or nothing is in the frame.
+int Tracker::choose_scale_() const {
+  if (opt_.work_max_roi_px <= 0) return 1;
+  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+  for (int n = 0; n < V_; ++n) {
+    const double* X = &verts_[3 * size_t(n)];
+    if (!(X[2] > opt_.raster.near_z)) continue;
+    double uv[2];
+    cam_.project(X, uv);
+    if (!(uv[0] >= 0 && uv[1] >= 0 && uv[0] < cam_.width && uv[1] < cam_.height)) continue;
+    x0 = std::min(x0, uv[0]), y0 = std::min(y0, uv[1]);
+    x1 = std::max(x1, uv[0]), y1 = std::max(y1, uv[1]);
+  }
+  if (!(x1 >= x0)) return 1;
+  const int g = opt_.flow.roi_margin_px;
+  int s = 1;
+  for (; 2 * s <= kMaxWorkScale && cam_.width / (2 * s) >= 16 && cam_.height / (2 * s) >= 16; s *= 2) {
+    const int w = cam_.width / s, h = cam_.height / s;
+    const int rx0 = std::max(int(std::floor(x0 / s)) - g, 0), ry0 = std::max(int(std::floor(y0 / s)) - g, 0);
+    const int rx1 = std::min(int(std::ceil(x1 / s)) + g, w), ry1 = std::min(int(std::ceil(y1 / s)) + g, h);
+    if (int64_t(rx1 - rx0) * (ry1 - ry0) < opt_.work_max_roi_px) break;
+  }
+  return s;
+}
+
+// I_i and I_{i+1} at the working resolution (scale_ > 1), and its camera: the intrinsics divided by
+// scale_ (a frame position p is p / scale_ in the working images). Two fixed tasks.
+void Tracker::make_working_images_(const ImageU8& prev_frame, const ImageU8& frame) {
+  cam_w_ = cam_;
+  if (scale_ == 1) return;
+  cam_w_.fx /= scale_, cam_w_.fy /= scale_, cam_w_.cx /= scale_, cam_w_.cy /= scale_;
+  cam_w_.width = cam_.width / scale_, cam_w_.height = cam_.height / scale_;
+  auto task = [&](int k) {
+    if (k == 0) area_average(prev_frame, scale_, &prev_w_, area_sums_[0].data());
+    else area_average(frame, scale_, &frame_w_, area_sums_[1].data());
+  };
+  if (pool_) pool_->parallel_for(2, task);
+  else for (int k = 0; k < 2; ++k) task(k);
+}
+
 // Eq. 3.12: T_i from I_i and M(Ψ_i^+): its z-buffer here (the texels themselves once the synthetic
-// image says which it reads, in run_round_); beside it, as a second task, the first round's mesh
-// M(Ψ_{i+1}), its raster and the texels its synthetic image reads (need_). Two fixed tasks, each with
+// image says which it reads, in run_round_); beside it, as a second task, the raster of the first
+// round's mesh M(Ψ_{i+1}) and the texels its synthetic image reads (need_). Both at the working
+// resolution (cam_w_). Two fixed tasks, each with
 // its own evaluator and rasterizer. Then the joints of Ψ_i^+ (F_Δz's and the unseen joints'
 // previous positions), of stage 2's Ψ_{i+1} (the pull's target) and the frame's rest pose.
 Status Tracker::start_texture_(const model::Params& prev_psi_plus, TrackReport* rep) {
@@ -328,10 +418,9 @@ Status Tracker::start_texture_(const model::Params& prev_psi_plus, TrackReport* 
       ev_tex_.vertices(prev_psi_plus, verts_tex_.data(), nullptr, 0, nullptr);
       render::RasterOptions zbuf = opt_.raster;
       zbuf.depth_only = true;  // T_i reads the z-buffer alone
-      st[0] = raster_tex_.rasterize(cam_, mv_tex, zbuf);
-    } else {
-      ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
-      st[1] = raster_.rasterize(cam_, mv, opt_.raster);
+      st[0] = raster_tex_.rasterize(cam_w_, mv_tex, zbuf);
+    } else {  // M(Ψ_{i+1}) is in verts_ already (refine(): the working resolution follows from it)
+      st[1] = raster_.rasterize(cam_w_, mv, opt_.raster);
       if (st[1].ok()) mapper_.mark_needed(raster_, need_.data());
     }
   };
@@ -391,17 +480,19 @@ Status Tracker::run_round_(int round, const ImageU8& prev_frame, const ImageU8& 
   raster_.covered_bounds(&prev_bounds[0], &prev_bounds[1], &prev_bounds[2], &prev_bounds[3]);
   if (round > 0) {  // round 0's mesh, raster and needed texels were made beside T_i's
     ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);
-    MTC_TRY(raster_.rasterize(cam_, mv, opt_.raster, pool_));
+    MTC_TRY(raster_.rasterize(cam_w_, mv, opt_.raster, pool_));
     mapper_.mark_needed(raster_, need_.data(), pool_);
   }
   const Clock::time_point te = Clock::now();
-  MTC_TRY(mapper_.extract_needed(prev_frame, cam_, mv_tex, raster_tex_, need_.data(), &atlas_, opt_.raster));
+  const ImageU8& prev_w = scale_ > 1 ? prev_w_ : prev_frame;  // I_i, I_{i+1} at the working resolution
+  const ImageU8& frame_w = scale_ > 1 ? frame_w_ : frame;
+  MTC_TRY(mapper_.extract_needed(prev_w, cam_w_, mv_tex, raster_tex_, need_.data(), &atlas_, opt_.raster));
   const Clock::time_point tr = Clock::now();
   rep->ms_texture += ms_between(te, tr);
   if (round == 0)
-    MTC_TRY(mapper_.render(raster_, atlas_, &frame, &synth_, nullptr));
+    MTC_TRY(mapper_.render(raster_, atlas_, &frame_w, &synth_, nullptr));
   else
-    MTC_TRY(mapper_.render_again(raster_, atlas_, frame, prev_bounds, &synth_));
+    MTC_TRY(mapper_.render_again(raster_, atlas_, frame_w, prev_bounds, &synth_));
   Clock::time_point t1 = Clock::now();
   rep->ms_synth += ms_between(t0, te) + ms_between(tr, t1);
   std::memcpy(vpx_.data(), raster_.vertex_pixels(), sizeof(double) * 2 * size_t(V_));
@@ -409,14 +500,19 @@ Status Tracker::run_round_(int round, const ImageU8& prev_frame, const ImageU8& 
   rep->visible = 0;
   for (int n = 0; n < V_; ++n) rep->visible += vis_[n];
   const double fcpu0 = thread_cpu_ms(), fpcpu0 = process_cpu_ms();
-  Status st = targets_.compute(synth_, frame, vpx_.data(), vis_.data(), V_, dest_.data(), ok_.data(), &rep->flow_kept,
-                               round == 0 && opt_.rounds > 1 && opt_.round1_half_resolution);
+  // Round 1 at half resolution only at the frame's resolution: a working resolution already is
+  // (at least) half of it.
+  Status st = targets_.compute(synth_, frame_w, vpx_.data(), vis_.data(), V_, dest_.data(), ok_.data(), &rep->flow_kept,
+                               round == 0 && opt_.rounds > 1 && opt_.round1_half_resolution && scale_ == 1,
+                               double(scale_));
   if (!st.ok()) return st.prepend("track: flow of the synthetic image: ");
+  if (scale_ > 1)  // F_tex's destinations v' in the frame's pixels (Eq. 3.14 with cam_)
+    for (int k = 0; k < 2 * V_; ++k) dest_[size_t(k)] *= scale_;
   rep->cpu_ms_flow += thread_cpu_ms() - fcpu0;
   rep->cpu_ms_flow_all += process_cpu_ms() - fpcpu0;
   t0 = Clock::now();
   rep->ms_flow += ms_between(t1, t0);
-  if (targets_.last_downscale() == 2) ++rep->half_res_flows;
+  if (scale_ * targets_.last_downscale() >= 2) ++rep->half_res_flows;
 
   tex_.select(ok_.data(), dest_.data(), V_, opt_.vertex_stride);
   rep->tex_vertices = tex_.num_vertices();
@@ -463,6 +559,10 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
   TrackReport rep;
   base_ = psi_stage2;
   std::memcpy(base_.phi, prev_psi_plus.phi, sizeof(base_.phi));  // φ_{i+1}^+ = φ_i^+
+  ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);  // M(Ψ_{i+1}): the first round's mesh
+  scale_ = choose_scale_();
+  rep.work_scale = scale_;
+  make_working_images_(prev_frame, frame);
   MTC_TRY(start_texture_(prev_psi_plus, &rep));
   bool hand_seen[2];
   collect_observations_(obs, hand_seen, &rep);

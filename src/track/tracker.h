@@ -80,7 +80,8 @@ struct TrackReport {
   bool refined = false;  // false: too few vertices, Ψ_{i+1} returned as is
   fit::LmSummary lm;     // of the last round
   int lm_iterations = 0; // over all rounds
-  int half_res_flows = 0; // rounds whose flow ran at half resolution (flow.downscale 2 or flow.half_resolution_min_roi_px)
+  int half_res_flows = 0; // rounds whose flow ran at half the frame's resolution or coarser (work_scale, flow.downscale 2 or flow.half_resolution_min_roi_px)
+  int work_scale = 1;     // the working resolution: the frame scaled down by this (1, 2, 4, ...; TrackOptions::work_max_roi_px)
   // wall-clock ms of the phases, summed over rounds: texture T_i (skinning + raster of M(Ψ_i^+),
   // in parallel with the first round's skinning + raster of M(Ψ_{i+1}) + texels to extract, then
   // the extraction), synthetic image (render; later rounds also skinning + raster + texels to
@@ -129,11 +130,14 @@ class Tracker {
   // until init() again.
   void release_frame_buffers();
 
-  // Buffers of the last refine(), for overlays and tests.
+  // Buffers of the last refine(), for overlays and tests; images and the flow's ROI at the working
+  // resolution (the frame scaled down by work_scale(), camera working_camera()).
   const ImageU8& synthetic() const { return synth_; }          // R(M(Ψ_{i+1}), T_i)
   const render::TextureAtlas& texture() const { return atlas_; }  // T_i
   const flow::VertexFlowTargets& flow_targets() const { return targets_; }  // ROI of the last flow
-  // F_tex of the last round: vertex ids and their flow destinations v' (px, [n][2]).
+  int work_scale() const { return scale_; }
+  const PinholeCamera& working_camera() const { return cam_w_; }
+  // F_tex of the last round: vertex ids and their flow destinations v' (frame px, [n][2]).
   int num_tex_vertices() const { return tex_.num_vertices(); }
   const int* tex_vertex_ids() const { return tex_.vertex_ids(); }
   const double* tex_destinations() const { return tex_.destinations(); }
@@ -162,6 +166,8 @@ class Tracker {
   RowLayout row_layout_() const;
   void mesh_view(const double* verts, render::MeshView* mv) const;
   // The steps of refine().
+  int choose_scale_() const;
+  void make_working_images_(const ImageU8& prev_frame, const ImageU8& frame);
   Status start_texture_(const model::Params& prev_psi_plus, TrackReport* rep);
   void collect_observations_(const fit::FitFrame* obs, bool hand_seen[2], TrackReport* rep);
   void choose_free_joints_(const bool hand_seen[2], const model::Params& psi_stage2, TrackReport* rep);
@@ -207,6 +213,12 @@ class Tracker {
   flow::VertexFlowTargets targets_;
   fit::LmSolver lm_;
   ImageU8 synth_;
+  // The working resolution of this refine(): the frame area-averaged by scale_ (a power of two)
+  // into frame_w_ and prev_w_ (scale_ > 1 only), seen by cam_w_ (cam_'s intrinsics / scale_).
+  int scale_ = 1;
+  PinholeCamera cam_w_;
+  ImageU8 frame_w_, prev_w_;
+  std::vector<uint32_t> area_sums_[2];  // row sums of the area average (one per image)
   int V_ = 0;
   std::vector<float> uv_flipped_;       // model UVs with v down (render/texture.h)
   std::vector<double> verts_;           // [V][3] scratch mesh (the synthetic image's)
