@@ -481,6 +481,49 @@ TEST_CASE("working resolution: a 2x2-repeated frame at scale 2 gives the frame's
     REQUIRE(st.ok());
     CHECK(allocs == 0);
   }
+  // The previous frame kept at the working resolution (Tracker::keep, what mtc capture holds): at
+  // the scale the current frame takes, or finer, refine() gives the same bytes as from the whole
+  // previous frame; kept coarser, it works at the kept scale.
+  {
+    track::KeptFrame kept;
+    kept.reserve(2 * kW, 2 * kH);
+    REQUIRE(t2.keep(d0, &g0, &kept).ok());
+    CHECK(kept.scale == 2);
+    CHECK(kept.image.width() == kW);
+    model::Params pk;
+    track::TrackReport rk;
+    {
+      mtc_test::AllocCounter alloc;
+      const Status st = t2.refine(kept, g0, d1, stage2, nullptr, &pk, &rk);
+      const Status st2 = t2.keep(d1, nullptr, &kept);  // the working copy of d1 from this refine()
+      const uint64_t allocs = alloc.count();
+      REQUIRE(st.ok());
+      REQUIRE(st2.ok());
+      CHECK(allocs == 0);
+    }
+    CHECK(rk.work_scale == 2);
+    CHECK(std::memcmp(&pk, &p2, sizeof(pk)) == 0);
+    // keep() of d1 is its area average by 2, i.e. f1
+    CHECK(kept.scale == 2);
+    CHECK(kept.image.size() == f1.size());
+    CHECK(std::memcmp(kept.image.data(), f1.data(), f1.size()) == 0);
+    model::Params far = g0;  // 3 m further: a small region, kept whole
+    far.t[2] += 3;
+    REQUIRE(t2.keep(d0, &far, &kept).ok());
+    CHECK(kept.scale == 1);
+    REQUIRE(t2.refine(kept, g0, d1, stage2, nullptr, &pk, &rk).ok());
+    CHECK(rk.work_scale == 2);
+    CHECK(std::memcmp(&pk, &p2, sizeof(pk)) == 0);
+    model::Params near = g0;  // 1.5 m closer: a region over the bound even at scale 2
+    near.t[2] -= 1.5;
+    REQUIRE(t2.keep(d0, &near, &kept).ok());
+    CHECK(kept.scale == 4);
+    REQUIRE(t2.refine(kept, g0, d1, stage2, nullptr, &pk, &rk).ok());
+    CHECK(rk.work_scale == 4);
+    CHECK(t2.synthetic().width() == kW / 2);
+    kept.scale = 3;
+    CHECK_FALSE(t2.refine(kept, g0, d1, stage2, nullptr, &pk, &rk).ok());
+  }
   ThreadPool pool(2);
   track::Tracker tp;
   REQUIRE(tp.init(&sc.model, sc.src.layout(), cam2, 2 * kW, 2 * kH, o2, &pool).ok());

@@ -6,9 +6,10 @@
 # same for both lengths (what grows per frame is only the motion kept for BVH/glTF, ~2.3 KB).
 # Also run from a pipe (Y4M on stdin, unknown length) for 300 frames, and at 640x480 and 1920x1080
 # with and without stage 3 (rows at the end, SIZE_FRAMES frames each, the default capture: no
-# --upper-body), at 1920x1080 with franck at 640x480 in its middle (padded: stage 3's rasterizers
-# and flow are resident only over the person's region, so this row sits between the two frame
-# sizes), and at 640x480 with --max-people 3 (the per-person cost beside the 1-person row).
+# --upper-body), at 1920x1080 with franck at 640x480 in its middle (padded: stage 3's working
+# resolution bounds its rasterizers and flow by the person's region, 150000 working px, at every
+# frame size, so the three stage-3 rows differ by the frame-sized images and I/O alone), and at
+# 640x480 with --max-people 3 (the per-person cost beside the 1-person row).
 set -euo pipefail
 MTC=${1:-build/mtc}
 cd "$(dirname "$0")/.."

@@ -152,7 +152,7 @@ Status Capture::init_(const CaptureOptions& opt, int width, int height, ThreadPo
     // plans them at init: CaptureOptions::plan_track_at_first_frame is off there).
     if (!share->track_planned_) return Status::Error("capture: init_shared() from a capture whose stage 3 is not planned");
     trk_ = share->trk_;
-    prev_frame_.reserve(width, height, 3);
+    prev_frame_.reserve(width, height);
     track_planned_ = true;
   } else if (track_on_ && !opt.plan_track_at_first_frame) {
     MTC_TRY(plan_track_());
@@ -166,7 +166,7 @@ Status Capture::plan_track_() {
   try {
     MTC_TRY(tracker_.init(&body_, src_->layout(), cam_, cam_.width, cam_.height, opt_.track_options, pool23_)
                 .prepend("capture: stage 3"));
-    prev_frame_.reserve(cam_.width, cam_.height, 3);
+    prev_frame_.reserve(cam_.width, cam_.height);
   } catch (const std::bad_alloc&) {
     return Status::Errorf("capture: stage 3: out of memory planning the tracker's buffers for %dx%d frames "
                           "(about %llu MB)", cam_.width, cam_.height,
@@ -465,8 +465,10 @@ Status Capture::back(const ImageU8& frame, const FrontResult& fr, FrameResult* o
     out->track_half_res_flows = trep.half_res_flows;
   }
   prev_plus_ = plus_;
-  prev_frame_.reset(frame.width(), frame.height(), 3);
-  std::memcpy(prev_frame_.data(), frame.data(), sizeof(uint8_t) * frame.stride() * size_t(frame.height()));
+  // I_{i+1} for the next frame, at the working resolution of the mesh just refined (or of stage 2's
+  // on a clip's first tracked frame)
+  const Status kst = trk_->keep(frame, have_track_prev_ ? nullptr : &plus_, &prev_frame_);
+  if (!kst.ok()) return Status::Errorf("frame %d: stage 3: %s", frame_index, kst.message().c_str());
   have_track_prev_ = true;
   double psi_plus[fit::kMaxParams];
   std::memcpy(psi_plus, fr.psi, sizeof psi_plus);

@@ -310,7 +310,7 @@ class Capture {
   track::Tracker tracker_;
   bool share_detector_ = true;  // init_shared's DETECTOR
   track::Tracker* trk_ = &tracker_;  // init_shared: the source's (its back() and ours never overlap)
-  ImageU8 prev_frame_;         // I_i
+  track::KeptFrame prev_frame_;  // I_i at stage 3's working resolution (track::Tracker::keep)
   model::Params prev_plus_;    // Ψ_i^+
   model::Params stage2_, plus_;
 };

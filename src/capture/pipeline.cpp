@@ -468,8 +468,8 @@ namespace capture {
 //   video, --no-track   640x480 54.3 MB, 1920x1080 74.8 MB: 52 MB + 11.8 B/px (4 frames of 3 B),
 //                       the fixed part given 6 MiB of headroom (other CPUs, libc, kernels)
 //   video, stage 3      640x480 @R640@ MB, 1920x1080 @R1080@ MB: + 17 MB + 7.5 B per frame pixel
-//                       (synthetic image 3, previous frame 3, the two working-resolution frames
-//                       1.5) + 138.5 B per pixel of the person's region, which the working
+//                       (synthetic image 3, previous frame 3 when kept whole, the two working-
+//                       resolution frames 1.5) + 138.5 B per pixel of the person's region, which the working
 //                       resolution keeps under TrackOptions::work_max_roi_px (150000) at any
 //                       frame size (rasterizer 20, z-buffer 4, half-resolution copies 1.5, and
 //                       the flow's 113: Farneback's two frames' planes 64, four flows 32, mask 1,

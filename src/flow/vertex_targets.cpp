@@ -68,10 +68,11 @@ Status VertexFlowTargets::compute(const ImageU8& synthetic, const ImageU8& frame
   roi.y = std::max(roi.y, 0);
   roi.width = std::min(roi.width, frame.width() - roi.x);
   roi.height = std::min(roi.height, frame.height() - roi.y);
-  const int ds = (half_resolution || opt_.downscale == 2 || (opt_.half_resolution_min_roi_px > 0 &&
-                                          int64_t(roi.width) * roi.height >= opt_.half_resolution_min_roi_px))
-                     ? 2
-                     : 1;
+  // downscale 2 and half_resolution_min_roi_px ask for half the frame's resolution: images at half
+  // of it or coarser (frame_px_per_px >= 2) already are; HALF_RESOLUTION halves them all the same.
+  const bool opt_half = opt_.downscale == 2 || (opt_.half_resolution_min_roi_px > 0 &&
+                                                int64_t(roi.width) * roi.height >= opt_.half_resolution_min_roi_px);
+  const int ds = (half_resolution || (opt_half && frame_px_per_px < 2)) ? 2 : 1;
   last_downscale_ = ds;
   const double s = ds;  // full-res px per flow px
   for (int k = 0; k < m; ++k) {  // flow-image pixels (ROI-local, at 1/downscale)

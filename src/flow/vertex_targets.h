@@ -56,7 +56,9 @@ class VertexFlowTargets {
   // number of ok vertices. HALF_RESOLUTION: this call at half resolution whatever the options.
   // FRAME_PX_PER_PX: the images are the frame scaled down by this factor (stage 3's working
   // resolution); fb_max_error_px stays in the frame's pixels (the tolerance in the images' pixels
-  // is fb_max_error_px / FRAME_PX_PER_PX). Positions in and out are in the images' pixels.
+  // is fb_max_error_px / FRAME_PX_PER_PX), and downscale 2 and half_resolution_min_roi_px, which
+  // ask for half the frame's resolution, do not halve images already at half of it or coarser.
+  // Positions in and out are in the images' pixels.
   Status compute(const ImageU8& synthetic, const ImageU8& frame, const double* vertex_px, const uint8_t* visible,
                  int num_vertices, double* dest, uint8_t* ok, int* kept = nullptr, bool half_resolution = false,
                  double frame_px_per_px = 1.0);

@@ -383,16 +383,21 @@ int Tracker::choose_scale_() const {
   return s;
 }
 
-// I_i and I_{i+1} at the working resolution (scale_ > 1), and its camera: the intrinsics divided by
-// scale_ (a frame position p is p / scale_ in the working images). Two fixed tasks.
-void Tracker::make_working_images_(const ImageU8& prev_frame, const ImageU8& frame) {
+// I_i and I_{i+1} at the working resolution (prev_use_, frame_use_), and its camera: the intrinsics
+// divided by scale_ (a frame position p is p / scale_ in the working images). PREV is I_i at
+// 1/PREV_SCALE (<= scale_). Two fixed tasks.
+void Tracker::make_working_images_(const ImageU8& prev, int prev_scale, const ImageU8& frame) {
   cam_w_ = cam_;
+  prev_use_ = &prev;
+  frame_use_ = &frame;
   if (scale_ == 1) return;
   cam_w_.fx /= scale_, cam_w_.fy /= scale_, cam_w_.cx /= scale_, cam_w_.cy /= scale_;
   cam_w_.width = cam_.width / scale_, cam_w_.height = cam_.height / scale_;
+  if (prev_scale < scale_) prev_use_ = &prev_w_;
+  frame_use_ = &frame_w_;
   auto task = [&](int k) {
-    if (k == 0) area_average(prev_frame, scale_, &prev_w_, area_sums_[0].data());
-    else area_average(frame, scale_, &frame_w_, area_sums_[1].data());
+    if (k == 0 && prev_scale < scale_) area_average(prev, scale_ / prev_scale, &prev_w_, area_sums_[0].data());
+    if (k == 1) area_average(frame, scale_, &frame_w_, area_sums_[1].data());
   };
   if (pool_) pool_->parallel_for(2, task);
   else for (int k = 0; k < 2; ++k) task(k);
@@ -469,7 +474,7 @@ void Tracker::choose_free_joints_(const bool hand_seen[2], const model::Params& 
 // One round: the synthetic image R(M(Ψ_{i+1}), T_i) at the current estimate base_ and its flow to
 // I_{i+1} (Eq. 3.13), the F_tex vertices and unseen joints, then the LM of Eq. 3.16 from base_.
 // GO_ON false: stop the rounds (too few F_tex vertices, or the LM could not start).
-Status Tracker::run_round_(int round, const ImageU8& prev_frame, const ImageU8& frame, model::Params* psi_plus,
+Status Tracker::run_round_(int round, const ImageU8& prev_w, const ImageU8& frame_w, model::Params* psi_plus,
                            TrackReport* rep, bool* go_on) {
   *go_on = false;
   render::MeshView mv, mv_tex;
@@ -484,8 +489,6 @@ Status Tracker::run_round_(int round, const ImageU8& prev_frame, const ImageU8& 
     mapper_.mark_needed(raster_, need_.data(), pool_);
   }
   const Clock::time_point te = Clock::now();
-  const ImageU8& prev_w = scale_ > 1 ? prev_w_ : prev_frame;  // I_i, I_{i+1} at the working resolution
-  const ImageU8& frame_w = scale_ > 1 ? frame_w_ : frame;
   MTC_TRY(mapper_.extract_needed(prev_w, cam_w_, mv_tex, raster_tex_, need_.data(), &atlas_, opt_.raster));
   const Clock::time_point tr = Clock::now();
   rep->ms_texture += ms_between(te, tr);
@@ -549,20 +552,39 @@ Status Tracker::run_round_(int round, const ImageU8& prev_frame, const ImageU8& 
 Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_plus, const ImageU8& frame,
                        const model::Params& psi_stage2, const fit::FitFrame* obs, model::Params* psi_plus_out,
                        TrackReport* report) {
+  if (prev_frame.width() != cam_.width || prev_frame.height() != cam_.height || prev_frame.channels() != 3)
+    return Status::Errorf("track: previous frame is %dx%dx%d, expected %dx%dx3 (the tracker's camera)",
+                          prev_frame.width(), prev_frame.height(), prev_frame.channels(), cam_.width, cam_.height);
+  return refine_(prev_frame, 1, prev_psi_plus, frame, psi_stage2, obs, psi_plus_out, report);
+}
+
+Status Tracker::refine(const KeptFrame& prev, const model::Params& prev_psi_plus, const ImageU8& frame,
+                       const model::Params& psi_stage2, const fit::FitFrame* obs, model::Params* psi_plus_out,
+                       TrackReport* report) {
+  const int s = prev.scale;
+  if (s < 1 || s > kMaxWorkScale || (s & (s - 1)) != 0 || prev.image.width() != cam_.width / s ||
+      prev.image.height() != cam_.height / s || prev.image.channels() != 3)
+    return Status::Errorf("track: kept previous frame is %dx%dx%d at scale %d, expected %dx%dx3",
+                          prev.image.width(), prev.image.height(), prev.image.channels(), s,
+                          s >= 1 ? cam_.width / s : 0, s >= 1 ? cam_.height / s : 0);
+  return refine_(prev.image, s, prev_psi_plus, frame, psi_stage2, obs, psi_plus_out, report);
+}
+
+Status Tracker::refine_(const ImageU8& prev, int prev_scale, const model::Params& prev_psi_plus, const ImageU8& frame,
+                        const model::Params& psi_stage2, const fit::FitFrame* obs, model::Params* psi_plus_out,
+                        TrackReport* report) {
   if (!m_) return Status::Error("track: refine before init");
   if (!psi_plus_out) return Status::Error("track: refine needs an output");
-  for (const ImageU8* im : {&prev_frame, &frame})
-    if (im->width() != cam_.width || im->height() != cam_.height || im->channels() != 3)
-      return Status::Errorf("track: %s frame is %dx%dx%d, expected %dx%dx3 (the tracker's camera)",
-                            im == &frame ? "current" : "previous", im->width(), im->height(), im->channels(),
-                            cam_.width, cam_.height);
+  if (frame.width() != cam_.width || frame.height() != cam_.height || frame.channels() != 3)
+    return Status::Errorf("track: current frame is %dx%dx%d, expected %dx%dx3 (the tracker's camera)", frame.width(),
+                          frame.height(), frame.channels(), cam_.width, cam_.height);
   TrackReport rep;
   base_ = psi_stage2;
   std::memcpy(base_.phi, prev_psi_plus.phi, sizeof(base_.phi));  // φ_{i+1}^+ = φ_i^+
   ev_.vertices(base_, verts_.data(), nullptr, 0, nullptr);  // M(Ψ_{i+1}): the first round's mesh
-  scale_ = choose_scale_();
+  scale_ = std::max(choose_scale_(), prev_scale);  // I_i cannot be made finer than it was kept
   rep.work_scale = scale_;
-  make_working_images_(prev_frame, frame);
+  make_working_images_(prev, prev_scale, frame);
   MTC_TRY(start_texture_(prev_psi_plus, &rep));
   bool hand_seen[2];
   collect_observations_(obs, hand_seen, &rep);
@@ -571,10 +593,30 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
   for (int round = 0; round < opt_.rounds; ++round) {
     if (round > 0) base_ = *psi_plus_out;
     bool go_on = false;
-    MTC_TRY(run_round_(round, prev_frame, frame, psi_plus_out, &rep, &go_on));
+    MTC_TRY(run_round_(round, *prev_use_, *frame_use_, psi_plus_out, &rep, &go_on));
     if (!go_on) break;
   }
   if (report) *report = rep;
+  return Status::Ok();
+}
+
+Status Tracker::keep(const ImageU8& frame, const model::Params* psi, KeptFrame* out) {
+  if (!m_) return Status::Error("track: keep before init");
+  if (frame.width() != cam_.width || frame.height() != cam_.height || frame.channels() != 3)
+    return Status::Errorf("track: frame to keep is %dx%dx%d, expected %dx%dx3 (the tracker's camera)", frame.width(),
+                          frame.height(), frame.channels(), cam_.width, cam_.height);
+  if (psi) ev_.vertices(*psi, verts_.data(), nullptr, 0, nullptr);
+  const int s = choose_scale_();
+  out->scale = s;
+  if (s == 1) {
+    out->image.reset(frame.width(), frame.height(), 3);
+    std::memcpy(out->image.data(), frame.data(), frame.size());
+  } else if (!psi && s == scale_) {  // the last refine()'s working copy of this frame
+    out->image.reset(frame_w_.width(), frame_w_.height(), 3);
+    std::memcpy(out->image.data(), frame_w_.data(), frame_w_.size());
+  } else {
+    area_average(frame, s, &out->image, area_sums_[1].data());
+  }
   return Status::Ok();
 }
 

@@ -30,13 +30,18 @@
 // evaluation at an accepted trial point takes the residual-only one's F_tex values. evaluate_last()
 // still gives the dense J (for the tests, which check every term against finite differences).
 //
+// Working resolution (TrackOptions::work_max_roi_px, docs/track.md "Working resolution"): when the
+// person's region is large, the texture, synthetic images and flow run on both frames area-averaged
+// by a power of two s, seen by the camera with fx, fy, cx, cy divided by s, so the region stays
+// under work_max_roi_px working pixels at any frame size; F_tex and every other image term stay in
+// the frame's pixels (the flow's destinations are multiplied by s).
 // Memory: init() plans every buffer (rasterizer, atlas, flow, LM, Jacobians) for the camera's frame
 // size; refine() allocates nothing (tests/test_track.cpp counts). The rasterizers (mesh viewport,
 // render/raster.h) and the flow's planes (flow/farneback.h) become resident only over the
-// person's region.
-// Threads: POOL (optional) is used by the texture mapper (fixed row bands), the flow, the two meshes'
-// rasterization (M(Ψ_i^+) and M(Ψ_{i+1}) as two tasks), a later round's rasterization (two row bands)
-// and the LM evaluation (2 fixed blocks of F_tex vertices as tasks, the first with the other terms'
+// person's region, which the working resolution bounds.
+// Threads: POOL (optional) is used for the two working frames (two tasks), by the texture mapper
+// (fixed row bands), the flow, the two meshes' rasterization (M(Ψ_i^+) and M(Ψ_{i+1}) as two
+// tasks), a later round's rasterization (two row bands) and the LM evaluation (2 fixed blocks of F_tex vertices as tasks, the first with the other terms'
 // rows and fewer vertices, one partial JᵀJ each, summed in block order; a residual-only evaluation:
 // two fixed tasks). Every output is independent of the thread count (tests/test_track.cpp compares a
 // pool of 2 with none). The LM's envelope Cholesky forms the dense trailing rows of JᵀJ (spine,
@@ -109,6 +114,16 @@ enum class Term : int {
 constexpr int kNumTerms = 9;
 const char* term_name(Term t);
 
+// The previous frame I_i as a caller keeps it between refine() calls (Tracker::keep): area-averaged
+// to the working resolution the tracker expects for the next frame, so a large person's frame is
+// not kept whole (scale 1: the frame itself).
+struct KeptFrame {
+  ImageU8 image;  // I_i area-averaged by scale, RGB8
+  int scale = 0;  // 1, 2, 4, ...; 0: nothing kept
+  // Plans the image for frames up to MAX_WIDTH x MAX_HEIGHT (zero pages: resident where written).
+  void reserve(int max_width, int max_height) { image.reserve(max_width, max_height, 3); }
+};
+
 class Tracker {
  public:
   static constexpr int kMaxFree = track::kMaxFree;
@@ -125,6 +140,15 @@ class Tracker {
   Status refine(const ImageU8& prev_frame, const model::Params& prev_psi_plus, const ImageU8& frame,
                 const model::Params& psi_stage2, const fit::FitFrame* obs, model::Params* psi_plus_out,
                 TrackReport* report = nullptr);
+  // The same with I_i as keep() left it: the working scale is the larger of the one chosen for this
+  // frame and PREV's (PREV is area-averaged further when this frame's is larger).
+  Status refine(const KeptFrame& prev, const model::Params& prev_psi_plus, const ImageU8& frame,
+                const model::Params& psi_stage2, const fit::FitFrame* obs, model::Params* psi_plus_out,
+                TrackReport* report = nullptr);
+  // FRAME (the camera's size) into OUT at the working scale chosen for the mesh M(PSI), or with
+  // PSI null for the last refine()'s last mesh; FRAME must then be that refine()'s current frame
+  // (its working copy is taken when the scales agree). Allocates nothing when OUT was reserved.
+  Status keep(const ImageU8& frame, const model::Params* psi, KeptFrame* out);
 
   // Frees the frame-sized buffers (rasterizers, flow, synthetic image); refine() then fails
   // until init() again.
@@ -167,11 +191,15 @@ class Tracker {
   void mesh_view(const double* verts, render::MeshView* mv) const;
   // The steps of refine().
   int choose_scale_() const;
-  void make_working_images_(const ImageU8& prev_frame, const ImageU8& frame);
+  void make_working_images_(const ImageU8& prev, int prev_scale, const ImageU8& frame);
+  Status refine_(const ImageU8& prev, int prev_scale, const model::Params& prev_psi_plus, const ImageU8& frame,
+                 const model::Params& psi_stage2, const fit::FitFrame* obs, model::Params* psi_plus_out,
+                 TrackReport* report);
   Status start_texture_(const model::Params& prev_psi_plus, TrackReport* rep);
   void collect_observations_(const fit::FitFrame* obs, bool hand_seen[2], TrackReport* rep);
   void choose_free_joints_(const bool hand_seen[2], const model::Params& psi_stage2, TrackReport* rep);
-  Status run_round_(int round, const ImageU8& prev_frame, const ImageU8& frame, model::Params* psi_plus,
+  // PREV_W, FRAME_W: I_i and I_{i+1} at the working resolution.
+  Status run_round_(int round, const ImageU8& prev_w, const ImageU8& frame_w, model::Params* psi_plus,
                     TrackReport* rep, bool* go_on);
   // The LM's evaluation: x into cur_ and the kinematics; the rows after F_tex (R, J from the first
   // of them), and their normal equations into S.
@@ -218,6 +246,8 @@ class Tracker {
   int scale_ = 1;
   PinholeCamera cam_w_;
   ImageU8 frame_w_, prev_w_;
+  const ImageU8* prev_use_ = nullptr;   // I_i at the working resolution: prev_w_ or the caller's
+  const ImageU8* frame_use_ = nullptr;  // I_{i+1} likewise: frame_w_ or the caller's
   std::vector<uint32_t> area_sums_[2];  // row sums of the area average (one per image)
   int V_ = 0;
   std::vector<float> uv_flipped_;       // model UVs with v down (render/texture.h)
