@@ -405,10 +405,10 @@ void Tracker::make_working_images_(const ImageU8& prev, int prev_scale, const Im
 
 // Eq. 3.12: T_i from I_i and M(Ψ_i^+): its z-buffer here (the texels themselves once the synthetic
 // image says which it reads, in run_round_); beside it, as a second task, the raster of the first
-// round's mesh M(Ψ_{i+1}) and the texels its synthetic image reads (need_). Both at the working
-// resolution (cam_w_). Two fixed tasks, each with
-// its own evaluator and rasterizer. Then the joints of Ψ_i^+ (F_Δz's and the unseen joints'
-// previous positions), of stage 2's Ψ_{i+1} (the pull's target) and the frame's rest pose.
+// round's mesh M(Ψ_{i+1}) and the texels its synthetic image reads (need_), both at the working
+// resolution (cam_w_): two fixed tasks, each with its own rasterizer. Then the joints of Ψ_i^+
+// (F_Δz's and the unseen joints' previous positions), of stage 2's Ψ_{i+1} (the pull's target) and
+// the frame's rest pose.
 Status Tracker::start_texture_(const model::Params& prev_psi_plus, TrackReport* rep) {
   const Clock::time_point t0 = Clock::now();
   render::MeshView mv, mv_tex;
@@ -552,6 +552,7 @@ Status Tracker::run_round_(int round, const ImageU8& prev_w, const ImageU8& fram
 Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_plus, const ImageU8& frame,
                        const model::Params& psi_stage2, const fit::FitFrame* obs, model::Params* psi_plus_out,
                        TrackReport* report) {
+  if (!m_) return Status::Error("track: refine before init");
   if (prev_frame.width() != cam_.width || prev_frame.height() != cam_.height || prev_frame.channels() != 3)
     return Status::Errorf("track: previous frame is %dx%dx%d, expected %dx%dx3 (the tracker's camera)",
                           prev_frame.width(), prev_frame.height(), prev_frame.channels(), cam_.width, cam_.height);
@@ -561,7 +562,10 @@ Status Tracker::refine(const ImageU8& prev_frame, const model::Params& prev_psi_
 Status Tracker::refine(const KeptFrame& prev, const model::Params& prev_psi_plus, const ImageU8& frame,
                        const model::Params& psi_stage2, const fit::FitFrame* obs, model::Params* psi_plus_out,
                        TrackReport* report) {
+  if (!m_) return Status::Error("track: refine before init");
   const int s = prev.scale;
+  if (s > 1 && opt_.work_max_roi_px <= 0)
+    return Status::Errorf("track: kept previous frame at scale %d, but the working resolution is off", s);
   if (s < 1 || s > kMaxWorkScale || (s & (s - 1)) != 0 || prev.image.width() != cam_.width / s ||
       prev.image.height() != cam_.height / s || prev.image.channels() != 3)
     return Status::Errorf("track: kept previous frame is %dx%dx%d at scale %d, expected %dx%dx3",
