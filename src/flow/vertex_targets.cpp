@@ -40,8 +40,9 @@ Status VertexFlowTargets::init(int max_width, int max_height, int max_vertices, 
 
 Status VertexFlowTargets::compute(const ImageU8& synthetic, const ImageU8& frame, const double* vertex_px,
                                   const uint8_t* visible, int n, double* dest, uint8_t* ok, int* kept,
-                                  bool half_resolution) {
+                                  bool half_resolution, double frame_px_per_px) {
   if (n < 0 || n > max_v_) return Status::Errorf("vertex flow targets: %d vertices, planned for %d", n, max_v_);
+  if (!(frame_px_per_px >= 1)) return Status::Errorf("vertex flow targets: frame_px_per_px %g", frame_px_per_px);
   if (kept) *kept = 0;
   double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
   int m = 0;  // targets (the ROI bounds every visible vertex)
@@ -67,10 +68,11 @@ Status VertexFlowTargets::compute(const ImageU8& synthetic, const ImageU8& frame
   roi.y = std::max(roi.y, 0);
   roi.width = std::min(roi.width, frame.width() - roi.x);
   roi.height = std::min(roi.height, frame.height() - roi.y);
-  const int ds = (half_resolution || opt_.downscale == 2 || (opt_.half_resolution_min_roi_px > 0 &&
-                                          int64_t(roi.width) * roi.height >= opt_.half_resolution_min_roi_px))
-                     ? 2
-                     : 1;
+  // downscale 2 and half_resolution_min_roi_px ask for half the frame's resolution: images at half
+  // of it or coarser (frame_px_per_px >= 2) already are; HALF_RESOLUTION halves them all the same.
+  const bool opt_half = opt_.downscale == 2 || (opt_.half_resolution_min_roi_px > 0 &&
+                                                int64_t(roi.width) * roi.height >= opt_.half_resolution_min_roi_px);
+  const int ds = (half_resolution || (opt_half && frame_px_per_px < 2)) ? 2 : 1;
   last_downscale_ = ds;
   const double s = ds;  // full-res px per flow px
   for (int k = 0; k < m; ++k) {  // flow-image pixels (ROI-local, at 1/downscale)
@@ -115,7 +117,7 @@ Status VertexFlowTargets::compute(const ImageU8& synthetic, const ImageU8& frame
                 .prepend("synthetic <-> frame flow (half resolution)"));
     roi_ = Roi{roi.x, roi.y, 2 * hw, 2 * hh};
   }
-  const int good = forward_backward_check(fwd_, bwd_, local_.data(), m, opt_.fb_max_error_px / s, local_dest_.data(),
+  const int good = forward_backward_check(fwd_, bwd_, local_.data(), m, opt_.fb_max_error_px / (s * frame_px_per_px), local_dest_.data(),
                                           local_ok_.data());
   for (int k = 0; k < m; ++k) {
     const int i = index_[k];
