@@ -233,10 +233,10 @@ int finish_run(const mtc::capture::RunStats& rs, const mtc::Status& close_status
 
 // `--max-people N`, N > 1: capture::People and capture::PeopleOutputs (capture/pipeline.h
 // run_people). Pipelined on 2+ threads as the one-person path: reading, detection and the
-// people's stage 1 on the front thread with a pool of threads / 2 that takes guests (the caller
-// runs whole people's stage 1 tasks while it waits: coarse tasks, unlike the nets' layers),
-// stages 2-3 and the outputs on the caller with the rest (with --pipeline share the front thread
-// helps stage 2's per-person tasks and stage 3's loops). One thread or --pipeline off: one frame
+// people's stages 1-2 on the front thread with a pool of threads / 2 that takes guests (the caller
+// runs whole people's stage 1 and 2 tasks while it waits: coarse tasks, unlike the nets' layers),
+// stage 3 and the outputs on the caller with the rest (with --pipeline share the front thread
+// helps stage 3's loops). One thread or --pipeline off: one frame
 // at a time on one pool.
 // MOTION: the folder, --obj, --overlay and the motion files' frame, joint names, rest, units,
 // expressions and foot planting (as the one-person outputs').
@@ -285,7 +285,7 @@ int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co
   const double dn = n > 0 ? double(n) : 1.0, dp = rs.people > 0 ? double(rs.people) : 1.0;
   char mode[96];
   if (pipelined)
-    std::snprintf(mode, sizeof mode, "pipelined (%s): detection + stage 1 on %d thread%s beside stages 2-3 + outputs on %d",
+    std::snprintf(mode, sizeof mode, "pipelined (%s): detection + stages 1-2 on %d thread%s beside stage 3 + outputs on %d",
                   pipeline.c_str(), threads1, threads1 > 1 ? "s" : "", threads - threads1);
   else
     std::snprintf(mode, sizeof mode, "one frame at a time on %d thread%s", threads, threads > 1 ? "s" : "");
@@ -302,8 +302,8 @@ int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co
     const double crit = rs.cpu_critical / dn;
     if (pipelined)
       std::fprintf(stderr,
-                   "  thread cpu ms per frame: caller (stages 2-3, outputs) %.1f, front thread (reading, detection, "
-                   "stage 1) %.1f; critical path sum max(caller, front) %.1f ms = %.1f fps estimated with a free "
+                   "  thread cpu ms per frame: caller (stage 3, outputs) %.1f, front thread (reading, detection, "
+                   "stages 1-2) %.1f; critical path sum max(caller, front) %.1f ms = %.1f fps estimated with a free "
                    "core per thread (wall here: %.1f ms)\n",
                    rs.cpu_caller / dn, rs.cpu_helper / dn, crit, crit > 0 ? 1000 / crit : 0.0, 1000 * el / dn);
     else

@@ -114,7 +114,6 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
   if (popt.mask_others && popt.max_people > 1)
     for (int k = 0; k < ntasks_; ++k) masked_[k].reserve(width, height, 3);
   while (!popt.lazy_slots && nslots_ < popt.max_people) MTC_TRY(add_slot_());
-  periodic_ = 0;
   last_loss_s_ = -1e30;
   ids_ = measure::IdentityTracker(popt.identity);
   frames_ = 0;
@@ -165,33 +164,43 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   bool hidden = false;
   for (int t = 0; t < ids_.track_count(); ++t) hidden = hidden || !ids_.track(t).visible;
   const bool look = hidden && frames_ % std::max(1, popt_.hidden_redetect_every) == 0;
-  const bool periodic = frames_ % std::max(1, popt_.redetect_every) == 0;
+  // calm: one person followed alone, nobody hidden and nobody lost within max_hidden_s (who may
+  // come back): the periodic detections, which are there to find people entering, come every
+  // calm_redetect_every frames instead of every redetect_every
+  int followed = 0;
+  for (int s = 0; s < S; ++s) followed += st_[size_t(s)].active;
+  const bool calm = !still && followed == 1 && !hidden && time_s - last_loss_s_ > popt_.identity.max_hidden_s;
+  const int period = std::max(1, calm ? popt_.calm_redetect_every : popt_.redetect_every);
+  const bool periodic = frames_ % period == 0;
   if (still || periodic || lost_ || !anyone || look) {
-    // the tiles: always, but for a periodic detection of one person followed alone, with nobody
-    // hidden or lost within max_hidden_s (who may come back), on every tiles_every-th one
-    int followed = 0;
-    for (int s = 0; s < S; ++s) followed += st_[size_t(s)].active;
-    const bool calm = followed == 1 && !hidden && time_s - last_loss_s_ > popt_.identity.max_hidden_s;
-    const bool tiles = still || lost_ || !calm || periodic_++ % std::max(1, popt_.tiles_every) == 0;
+    // a calm periodic detection looks only for someone new: the detector's own pass without the
+    // BlazePose detector's best (with one person followed, the person --max-people 1 follows)
+    const bool calm_periodic = calm && !lost_;
     int nd = 0;
     const auto t0 = std::chrono::steady_clock::now();
     const double c0 = thread_cpu_ms();
-    // movenet, the same calm periodic detections: the BlazePose detector's best alone (below; about
-    // a tenth of MoveNet's cost), MoveNet on every tiles_every-th
-    const bool best_only = popt_.detector == "movenet" && popt_.with_best_detection && !tiles;
-    if (!best_only)
-      MTC_TRY(slot_[0]->detect_people_tiled(frame, popt_.min_detection, tiles ? popt_.detect_tile_rows : 0, dets_,
-                                            measure::kMaxDetections, &nd)
-                  .prepend("frame " + std::to_string(frame_index)));
+    MTC_TRY(slot_[0]->detect_people_tiled(frame, popt_.min_detection, popt_.detect_tile_rows, dets_,
+                                          measure::kMaxDetections, &nd)
+                .prepend("frame " + std::to_string(frame_index)));
     // movenet: the person the one-person path would start from (the BlazePose detector's best
-    // whole-frame detection at its own threshold) comes after MoveNet's people, so that a person
-    // --max-people 1 finds is found here too (MoveNet scores a head-and-shoulders close-up under
-    // 0.2: 0.10-0.13 on franck.mp4); when MoveNet has found them, same_face() below drops it
-    if (popt_.with_best_detection && popt_.detector == "movenet") {
+    // whole-frame detection at its own threshold) is added, so that a person --max-people 1 finds
+    // is found here too (MoveNet scores a head-and-shoulders close-up under 0.2: 0.10-0.13 on
+    // franck.mp4); when MoveNet has found them, same_face() below drops the second detection.
+    // With MoveNet's only person that one, the BlazePose detection comes first, so that a
+    // lone person is followed from --max-people 1's ROI and fitted as --max-people 1 fits them;
+    // otherwise MoveNet's come first (with the BlazePose detection first on the synthetic scenes
+    // of several people, recall drops on 8 of the 14 clips of seeds 0-6: docs/people.md).
+    if (popt_.with_best_detection && popt_.detector == "movenet" && !calm_periodic) {
       measure::PersonDetection best;
       bool found = false;
       MTC_TRY(slot_[0]->detect_best(frame, &best, &found).prepend("frame " + std::to_string(frame_index)));
-      if (found && nd < measure::kMaxDetections) dets_[nd++] = best;
+      if (found && (nd == 0 || (nd == 1 && measure::same_face(dets_[0], best)))) {  // MoveNet's only person
+        for (int d = std::min(nd, measure::kMaxDetections - 1); d > 0; --d) dets_[d] = dets_[d - 1];
+        dets_[0] = best;
+        nd = std::min(nd + 1, measure::kMaxDetections);
+      } else if (found && nd < measure::kMaxDetections) {
+        dets_[nd++] = best;
+      }
     }
     pf->ms_detect = ms_since(t0);
     pf->cpu_detect = thread_cpu_ms() - c0;
@@ -423,6 +432,16 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   }
   pf->nfit = nfit;
   ++frames_;
+  // 7. stage 2 per fitted person, here on the front side as for one person (Capture::front), side
+  // by side on 2+ threads (single-threaded tasks; each person's fit reads only their own state)
+  Status st2[kMaxPeopleSlots];
+  auto fit_task = [&](int i) { st2[i] = slot_[pf->slot[i]]->fit(pf->frame, &pf->fr[pf->slot[i]]); };
+  if (parallel_ && nfit > 1) {
+    pool1_->parallel_for(nfit, fit_task);
+  } else {
+    for (int i = 0; i < nfit; ++i) fit_task(i);
+  }
+  for (int i = 0; i < nfit; ++i) MTC_TRY(st2[i]);
   return Status::Ok();
 }
 
@@ -457,16 +476,7 @@ Status People::measure_person_(const ImageU8& frame, int frame_index, int s, int
 
 Status People::back(const ImageU8& frame, PeopleFront& pf, PersonFrame* out, int* n) {
   *n = 0;
-  // stage 2 side by side (single-threaded tasks on the stage-3 pool), then stage 3 person after
-  // person (one shared tracker), in slot order
-  Status st2[kMaxPeopleSlots];
-  auto fit_task = [&](int i) { st2[i] = slot_[pf.slot[i]]->fit(pf.frame, &pf.fr[pf.slot[i]]); };
-  if (parallel_ && pf.nfit > 1) {
-    pool23_->parallel_for(pf.nfit, fit_task);
-  } else {
-    for (int i = 0; i < pf.nfit; ++i) fit_task(i);
-  }
-  for (int i = 0; i < pf.nfit; ++i) MTC_TRY(st2[i]);
+  // stage 3 person after person (one shared tracker), in slot order
   for (int i = 0; i < pf.nfit; ++i) {
     PersonFrame& o = out[*n];
     MTC_TRY(slot_[pf.slot[i]]->back(frame, pf.fr[pf.slot[i]], &o.r));

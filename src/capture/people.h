@@ -3,9 +3,11 @@
 //
 // Per frame:
 //   1. detection: on the first frame, every redetect_every frames (hidden_redetect_every while
-//      someone followed is out of sight), after a person is lost and while nobody is followed, the
+//      someone followed is out of sight, calm_redetect_every while one person is followed alone
+//      and nobody was lost lately), after a person is lost and while nobody is followed, the
 //      person detector's full set (measure::Frontend::detect_people, score >= min_detection;
-//      with MoveNet also the BlazePose detector's best, with_best_detection);
+//      with MoveNet also the BlazePose detector's best, with_best_detection, first when MoveNet
+//      sees only that person, so that a lone person starts from --max-people 1's ROI);
 //      a detection whose alignment ROI lies on a person already followed is skipped, the others
 //      start a free slot at their ROI (most confident first), up to max_people; the rest are
 //      counted in capped_detections().
@@ -24,22 +26,20 @@
 //   5. hands: a hand found from a person's wrist is kept only when its own wrist lies nearer to that
 //      person's wrists than to anyone else's (measure::wrist_owner); a face only when its mesh's
 //      centre lies nearer to that person's nose than to anyone else's.
-//   6. stages 2-3 per person, in slot order (back()).
+//   6. stage 2 per fitted person (front()), then stage 3 per person in slot order (back()).
 // Output: one PersonFrame per fitted person, sorted by id.
-// Pipelining: process() = front() (steps 1-5) then back() (stages 2-3 per person, in slot
-// order). front() of frame i+1 may run on one thread while back() of frame i runs on another
+// Pipelining: process() = front() (steps 1-5 and stage 2) then back() (stage 3 per person, in
+// slot order). front() of frame i+1 may run on one thread while back() of frame i runs on another
 // (capture/pipeline.h run_people). Stage 1 of frame i+1 needs only stage 1's own state (the
 // frontend's ROIs and filter), stage 2 only its own warm start and stage 3 its own I_i, Ψ_i⁺
-// (capture.h); here stage 1 is front()'s and stages 2-3 are back()'s, and a slot that now
-// follows someone else (a new detection, an id change) restarts them through
-// FrontResult::restart, which Capture::fit() and Capture::back() apply on their side. So the
-// pipelined order computes the same bytes as the sequential one. (Stage 2 is on the caller's
-// side, unlike one person's: with one person the front thread then does reading, detection and
-// stage 1, and the caller stages 2-3, whose loops the front thread helps with while it waits.)
+// (capture.h); here stages 1-2 are front()'s and stage 3 is back()'s, as in Capture::front() /
+// back(), and a slot that now follows someone else (a new detection, an id change) restarts
+// them through FrontResult::restart, which Capture::fit() and Capture::back() apply on their
+// side. So the pipelined order computes the same bytes as the sequential one.
 // Threads: with a front pool of 2+ threads, or one that takes guests, the people's stage 1 runs
 // side by side (single-threaded tasks, one per concurrent thread, each measuring its share of
 // the people in slot order on its own set of net buffers; the detector runs single-threaded), and so
-// does stage 2 on the stage-3 pool; stage 3 runs person after person with the stage-3 pool
+// does stage 2 on the same pool; stage 3 runs person after person with the stage-3 pool
 // inside it (one shared tracker). Each person's work reads only their own state and shared
 // read-only weights, results are gathered in slot order and no result depends on the thread
 // count, so the output is the same for any thread count. Frames and units are capture.h's
@@ -85,12 +85,10 @@ struct PeopleOptions {
   // by their velocity) outside this person's region. Off by default: on the synthetic scenes it
   // helps only the clips it was tuned on (docs/people.md, "Measured").
   bool mask_others = false;
-  // Periodic detections of one person followed alone, with nobody lost within
-  // identity.max_hidden_s, run the tiles on every tiles_every-th one and the whole frame only on
-  // the others; every other detection (first frame, after a loss, nobody or several people
-  // followed) runs the tiles. With detector "movenet" (and with_best_detection) the others run
-  // only the BlazePose detector's whole-frame pass: MoveNet on every tiles_every-th.
-  int tiles_every = 2;
+  // Periodic detections while one person is followed alone, with nobody hidden and nobody lost
+  // within identity.max_hidden_s (calm): every calm_redetect_every frames, the detector's own
+  // pass alone (MoveNet, or the tiles), without the BlazePose detector's best detection.
+  int calm_redetect_every = 30;
   // false: init() makes all max_people slots (nothing is allocated afterwards); true: a slot is
   // made when a detection needs one (the first at init()), so a run costs the memory of the
   // most people followed at once, and a frame with a new person allocates (`mtc capture`).
@@ -98,7 +96,7 @@ struct PeopleOptions {
   measure::IdentityOptions identity;
 };
 
-// Stages 1-2 of one frame for everyone followed (People::front), what People::back needs.
+// Detection and stages 1-2 of one frame for everyone followed (People::front), what People::back needs.
 struct PeopleFront {
   int frame = 0;
   int nfit = 0;                          // people for stage 3, in slot order
@@ -122,9 +120,9 @@ class People {
   People& operator=(const People&) = delete;
 
   // Loads the nets once and plans every person's buffers for WIDTH x HEIGHT frames. One POOL for
-  // everything (process() one frame at a time), or a front pool POOL1 (the people's stage 1 side
-  // by side when it has 2+ threads or takes guests) and a stage-3 pool POOL23 (their stage 2 side
-  // by side, then stage 3), distinct, for front() and back() on two threads. Pools may be null
+  // everything (process() one frame at a time), or a front pool POOL1 (the people's stages 1 and 2
+  // side by side when it has 2+ threads or takes guests) and a stage-3 pool POOL23, distinct, for
+  // front() and back() on two threads. Pools may be null
   // and must outlive the People.
   Status init(const CaptureOptions& opt, const PeopleOptions& popt, int width, int height, ThreadPool* pool);
   Status init(const CaptureOptions& opt, const PeopleOptions& popt, int width, int height, ThreadPool* pool1,
@@ -132,12 +130,11 @@ class People {
   // One RGB8 frame. OUT (capacity >= max_people) gets one entry per fitted person, by id; *N = count.
   // = front() then back().
   Status process(const ImageU8& frame, int frame_index, PersonFrame* out, int* n);
-  // Steps 1-5 (detection, stage 1, identities, hands) of FRAME into PF. Every frame goes through
+  // Steps 1-5 (detection, stage 1, identities, hands) and stage 2 of FRAME into PF. Every frame goes through
   // front() and then back(), both in frame order; front() of the next frame may run beside
   // back() of this one.
   Status front(const ImageU8& frame, int frame_index, PeopleFront* pf);
-  // Stages 2 and 3 of the people PF holds (FRAME: the image PF came from), as process()'s OUT and
-  // *N; PF's stage-2 fields are filled in.
+  // Stage 3 of the people PF holds (FRAME: the image PF came from), as process()'s OUT and *N.
   Status back(const ImageU8& frame, PeopleFront& pf, PersonFrame* out, int* n);
   // front() and back() may run on two threads at once (distinct pools, as Capture::can_pipeline).
   bool can_pipeline() const { return pool1_ != pool23_ || !pool1_; }
@@ -170,7 +167,6 @@ class People {
   int obs_slot_[kMaxPeopleSlots] = {};
   int frames_ = 0;
   bool lost_ = false;  // a person was lost in the last frame: detect in this one
-  int64_t periodic_ = 0;      // periodic detections of one person followed alone so far
   double last_loss_s_ = -1e30;  // when a person was last lost (s)
   int64_t capped_ = 0;
   int width_ = 0, height_ = 0;

@@ -30,7 +30,7 @@ for t in $THREADS; do
       nf=$(sed -n 's/^mtc capture: \([0-9]*\) frames, \([0-9]*\) with a person.*/\2 \1/p' "$T/log" | head -1)
       ppl=$(echo "$nf" | awk '{printf "%.2f", $1 / $2}'); most=1
     else
-      cpu=$(sed -n 's/.*caller (stages 2-3, outputs) \([0-9.]*\), front thread (reading, detection, stage 1) \([0-9.]*\).*/\1+\2/p; s/^  thread cpu ms per frame: \([0-9.]*\) = .*/\1/p' "$T/log" | head -1)
+      cpu=$(sed -n 's/.*caller (stage 3, outputs) \([0-9.]*\), front thread (reading, detection, stages 1-2) \([0-9.]*\).*/\1+\2/p; s/^  thread cpu ms per frame: \([0-9.]*\) = .*/\1/p' "$T/log" | head -1)
       ppl=$(sed -n 's/.*person-frames fitted (mean \([0-9.]*\), most \([0-9]*\).*/\1/p' "$T/log" | head -1)
       most=$(sed -n 's/.*person-frames fitted (mean \([0-9.]*\), most \([0-9]*\).*/\2/p' "$T/log" | head -1)
     fi

@@ -1,7 +1,7 @@
 // tools/people_eval/people_eval.cpp — several people against ground truth. Not part of mtc;
 // `make eval-people` (mk/people.mk) runs it.
 //
-//   people_eval --bvh 01_03.bvh --background IMG [--models DIR] [--scene cross|three]
+//   people_eval --bvh 01_03.bvh --background IMG [--models DIR] [--scene cross|three|enter]
 //               [--frames N] [--threads T] [--detector blazepose|movenet|both] [--seed S] [--write DIR]
 //               [--no-capture] [--mask] [--no-depth-order] [--verbose]
 //     Renders 2 (cross) or 3 (three) copies of the textured body model of tools/track_eval (its
@@ -10,7 +10,10 @@
 //     front of a real photo, in one mesh so that they occlude one another (one texture for all:
 //     their clothes do not tell them apart): body 0 walks left to
 //     right at 4 m, body 1 right to left at 5 m, crossing behind body 0 mid-clip; body 2 (three)
-//     stands at the left at 4.5 m, turned the other way. Then capture::People (stages 1-3,
+//     stands at the left at 4.5 m, turned the other way. enter: body 0 walks slowly near the
+//     middle at 4 m, alone, and body 1 walks in from beyond the right edge at 5 m (out of view at
+//     first, half in view about a third into the clip): how soon a person entering is found
+//     while one person is followed (run it with --frames 90 or more). Then capture::People (stages 1-3,
 //     --max-people 4) runs on the frames, and per frame the fitted people are matched to the
 //     bodies by the mean image distance of the 22 body joints (under 0.25 of the body's height;
 //     closest pairs first). Prints:
@@ -24,7 +27,10 @@
 //       mixed joints       joints (all 62) of a matched person whose projection lies nearer to
 //                          the same joint of another body than to their own body's (and more
 //                          than 10 px from their own): limbs assigned to the wrong person
-//     and a RESULT line with the same figures.
+//       found after        per body not in view (under 100 px or under half visible) on the
+//                          first frame: frames from the first frame it is (at least 100 px
+//                          tall and half visible) to the first frame it is matched, -1: never
+//     and a RESULT line with the same figures (found_after<k>=F for those bodies).
 //     --write DIR: the rendered frames as DIR/frame_NNNN.png and the truth as DIR/truth.txt, one
 //     line per frame and body in view: `truth FRAME.png BODY XMIN YMIN XMAX YMAX HEIGHT VIS` (the
 //     silhouette box of the body rendered alone, px; the joint extent height, px; the visible
@@ -71,10 +77,12 @@ int people_eval(int argc, char** argv) {
     else return fail("unknown option " + a);
   }
   if (bvh_path.empty() || bg_path.empty()) return fail("people_eval needs --bvh and --background");
-  if (scene != "cross" && scene != "three") return fail("--scene " + scene + ": expected cross or three");
+  if (scene != "cross" && scene != "three" && scene != "enter")
+    return fail("--scene " + scene + ": expected cross, three or enter");
   if (frames < 3 || threads < 1) return fail("bad --frames / --threads");
   const int W = 640, H = 480;
   std::vector<Body> bodies = {{-1.3, 1.3, 4.0, 30}, {1.3, -1.3, 5.0, 60}};
+  if (scene == "enter") bodies = {{-0.6, 0.0, 4.0, 30}, {3.6, 0.6, 5.0, 60}};  // at 5 m the view ends at x = 2.5 m
   if (scene == "three") bodies.push_back({-1.9, -1.9, 4.5, 150});
   const int K = int(bodies.size());
   // --seed S > 0: the same scene with every body's path, depth and heading moved at random
@@ -197,6 +205,8 @@ int people_eval(int argc, char** argv) {
   std::vector<int> last_id(static_cast<size_t>(K), -1);
   std::vector<double> mpjpe(static_cast<size_t>(K), 0);
   std::vector<long> mp_n(static_cast<size_t>(K), 0);
+  // found after: per body, its first eligible frame (-2: eligible on frame 0, not counted) and first matched one
+  std::vector<int> first_el(static_cast<size_t>(K), -1), first_found(static_cast<size_t>(K), -1);
   for (int f = 0; f < N; ++f) {
     int n = 0;
     if (!(st = people.process(images[size_t(f)], f, pf, &n)).ok()) return fail(st.message());
@@ -220,9 +230,11 @@ int people_eval(int argc, char** argv) {
     for (int k = 0; k < K; ++k) {
       const bool el = hpx[size_t(f) * K + k] >= 100 && vis[size_t(f) * K + k] >= 0.5;
       eligible += el;
+      if (el && first_el[size_t(k)] == -1) first_el[size_t(k)] = f == 0 ? -2 : f;
       const int p = person_of[size_t(k)];
       if (p < 0) continue;
       found += el;
+      if (el && first_el[size_t(k)] >= 0 && first_found[size_t(k)] < 0) first_found[size_t(k)] = f;
       if (last_id[size_t(k)] >= 0 && pf[p].person_id != last_id[size_t(k)]) ++idsw;
       last_id[size_t(k)] = pf[p].person_id;
       const double* G = &gt3[((size_t(f) * K + k) * 62) * 3];
@@ -267,9 +279,16 @@ int people_eval(int argc, char** argv) {
   std::printf("  MPJPE (root-aligned, 22 body joints, mm):");
   for (int k = 0; k < K; ++k)
     std::printf(" body %d %.1f (%ld frames)", k, mp_n[size_t(k)] ? mpjpe[size_t(k)] / mp_n[size_t(k)] : 0.0, mp_n[size_t(k)]);
+  for (int k = 0; k < K; ++k)
+    if (first_el[size_t(k)] >= 0)
+      std::printf("\n  body %d: in view from frame %d, found %d frames later (-1: never)", k, first_el[size_t(k)],
+                  first_found[size_t(k)] >= 0 ? first_found[size_t(k)] - first_el[size_t(k)] : -1);
   std::printf("\nRESULT people_eval scene=%s seed=%llu recall=%.3f precision=%.3f idsw=%ld mixed=%ld", scene.c_str(),
               (unsigned long long)seed, recall, precision, idsw, mixed);
   for (int k = 0; k < K; ++k) std::printf(" mpjpe%d=%.1f", k, mp_n[size_t(k)] ? mpjpe[size_t(k)] / mp_n[size_t(k)] : 0.0);
+  for (int k = 0; k < K; ++k)
+    if (first_el[size_t(k)] >= 0)
+      std::printf(" found_after%d=%d", k, first_found[size_t(k)] >= 0 ? first_found[size_t(k)] - first_el[size_t(k)] : -1);
   std::printf("\n");
   return 0;
 }
