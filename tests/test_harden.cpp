@@ -1162,7 +1162,7 @@ TEST_CASE("EMBED=1 NETS=lite: build-embed-lite/mtc capture --body-net lite --no-
   const std::string params = slurp(d / "out/params.jsonl");
   CHECK(std::count(params.begin(), params.end(), '\n') == 1);
   // The same command with the file build and models/: the same params (the same weights).
-  rc = run_in(d.path, "'" + mtc_bin() + "' capture '" + img + "' -o ref --quiet --body-net lite --no-hands --no-face --models '" +
+  rc = run_in(d.path, "'" + mtc_bin() + "' capture --max-people 1 '" + img + "' -o ref --quiet --body-net lite --no-hands --no-face --models '" +
                           models_dir() + "'", &out);
   REQUIRE_MESSAGE(rc == 0, out);
   CHECK_MESSAGE(params == slurp(d / "ref/params.jsonl"), "embedded lite and file weights give different params.jsonl");

@@ -412,7 +412,7 @@ TEST_CASE("C API: mtc_process_people fills caller-owned arrays; capacity caps; t
 
 TEST_SUITE("people") {
 
-TEST_CASE("mtc capture --max-people: 2 writes person_id files in the world frame, the default writes the one-person files, a one-person option is refused beside 2, bad values exit 2 naming the option") {
+TEST_CASE("mtc capture --max-people: 2 writes person_id files in the world frame, so does the default (8); 1 and a one-person option alone write the one-person files; a one-person option is refused beside 2, bad values exit 2 naming the option") {
   const std::string model = mtc_test::model_path("body.mtcmodel");
   REQUIRE(!model.empty());
   const std::string mtc = mtc_test::mtc_bin();
@@ -462,13 +462,25 @@ TEST_CASE("mtc capture --max-people: 2 writes person_id files in the world frame
                          &rc);
   CHECK_MESSAGE(rc == 0, out);
   CHECK(slurp(dir + "/u/motion_0.bvh").find("ROOT Hips") != std::string::npos);
-  // the default is one person: the one-person files, no person ids
-  out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/d' --quiet --models '" + models + "' 2>&1", &rc);
+  // the default is everyone, up to 8: both people, under their ids
+  out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/e' --quiet --models '" + models + "' 2>&1", &rc);
   CHECK_MESSAGE(rc == 0, out);
-  CHECK(mtc_test::file_exists(dir + "/d/motion.bvh"));
-  CHECK(mtc_test::file_exists(dir + "/d/world.json"));
-  CHECK_FALSE(mtc_test::file_exists(dir + "/d/motion_0.bvh"));
-  CHECK(slurp(dir + "/d/joints.csv").find("person_id") == std::string::npos);
+  CHECK_MESSAGE(out.find("2 person-frames fitted") != std::string::npos, out);
+  CHECK_MESSAGE(out.find("up to 8 people") != std::string::npos, out);
+  CHECK(mtc_test::file_exists(dir + "/e/motion_1.bvh"));
+  CHECK(slurp(dir + "/e/joints.csv").compare(0, 24, "frame,time,person_id,joi") == 0);
+  // --max-people 1, and a one-person option without --max-people: the one-person files, no person ids
+  for (const char* opt : {"--max-people 1", "--max-memory 4000"}) {
+    out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/d' " + opt + " --quiet --models '" + models +
+                               "' 2>&1",
+                           &rc);
+    CHECK_MESSAGE(rc == 0, opt << ": " << out);
+    CHECK_MESSAGE(mtc_test::file_exists(dir + "/d/motion.bvh"), opt);
+    CHECK_MESSAGE(mtc_test::file_exists(dir + "/d/world.json"), opt);
+    CHECK_FALSE_MESSAGE(mtc_test::file_exists(dir + "/d/motion_0.bvh"), opt);
+    CHECK_MESSAGE(slurp(dir + "/d/joints.csv").find("person_id") == std::string::npos, opt);
+    mtc_test::run_sh("rm -rf '" + dir + "/d'", &rc);
+  }
   // ... and with --max-people 2 it is refused, naming the option
   for (const char* opt : {"--vmc 127.0.0.1:39539", "--vmc-unbundled", "--texture", "--max-memory 900"}) {
     out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/r' --max-people 2 " + opt + " 2>&1", &rc);

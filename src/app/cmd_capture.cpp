@@ -77,10 +77,11 @@ int usage(FILE* to = stderr) {
                "  --no-hands --no-face   skip those nets\n"
                "  --max-memory MB  [1] refuse frames whose estimated memory is over MB (default: 3/4 of RAM, less\n"
                "                   under ulimit -v or a cgroup limit); checked from the header\n"
-               "  --max-people N   up to N people per frame (1..8, default 1: the most prominent person);\n"
-               "                   N > 1: person_id in params.jsonl and joints.csv,\n"
+               "  --max-people N   up to N people per frame (1..8, default 8; 1: the most prominent person,\n"
+               "                   motion.bvh/.glb); N > 1: person_id in params.jsonl and joints.csv,\n"
                "                   motion_<id>.bvh/.glb per person with the options below, one world frame for\n"
-               "                   all (docs/people.md). The options marked [1] are refused beside N > 1\n"
+               "                   all (docs/people.md). The options marked [1] are refused beside N > 1 and\n"
+               "                   make the default 1\n"
                "  --quiet          no progress line\n"
                "  --frame F            world (default): BVH/GLB/VMC on the floor, Y up, the person starting at the\n"
                "                   origin facing +Z (params.jsonl schema 0.2 adds the transform and foot\n"
@@ -500,9 +501,6 @@ int run(int argc, char** argv) {
                  one_person_opt);
     return 2;
   }
-  // One person unless asked for more: the several-people path still drops some frames that the
-  // one-person path fits (docs/people.md "One person, both paths") and costs MoveNet's memory.
-  if (max_people == 0) max_people = 1;
   // Stop signals: the frame being fitted is finished and every file closed whole (above). Taken
   // from here on, so a signal during start-up leaves no half-made folder behind either.
   struct sigaction sa;
@@ -530,6 +528,13 @@ int run(int argc, char** argv) {
       return 1;
     }
   }
+  // Everyone in view (up to 8) unless a one-person output is asked for, or the build has the
+  // weights linked in without MoveNet, the several-people detector (make EMBED=1 NETS=lite).
+  if (max_people == 0) {
+    const bool movenet = !nn::is_embedded_path(co.models_dir) ||
+                         nn::find_embedded_file(co.models_dir + "/movenet-multipose.mtcnet") != nullptr;
+    max_people = one_person_opt || !movenet ? 1 : capture::kMaxPeopleSlots;
+  }
   io::FrameSourceOptions so;
   so.fps = fps;
   so.start = int64_t(start);
@@ -547,6 +552,27 @@ int run(int argc, char** argv) {
   }
   co.video = std::strcmp(src->kind(), "image") != 0;
   if (src->fps() > 0) co.fps = src->fps();
+  // The memory budget, from the header's frame size, before anything is sized from it (several
+  // people: the one-person estimate, a lower bound of theirs).
+  {
+    std::string why;
+    uint64_t budget = 0;
+    if (max_memory_mb > 0) {
+      budget = uint64_t(max_memory_mb * 1e6);
+      why = "--max-memory";
+    } else {
+      budget = capture::default_memory_budget(&why);
+    }
+    const bool encoded = std::strcmp(src->kind(), "y4m") != 0;
+    const bool tracking = co.track && co.video && co.model == "body";
+    const capture::MemoryEstimate est =
+        capture::estimate_run_memory(src->width(), src->height(), encoded, tracking, threads >= 2 && pipeline != "off", overlay);
+    st = capture::check_memory_budget(src->label(), src->width(), src->height(), est, budget, why);
+    if (!st.ok()) {
+      std::fprintf(stderr, "mtc capture: %s\n", st.message().c_str());
+      return 1;
+    }
+  }
   if (max_people > 1) {
     capture::OutputOptions mo;
     mo.dir = outdir;
@@ -565,26 +591,6 @@ int run(int argc, char** argv) {
   // that each stage uses in turn.
   const bool pipelined = pipeline != "off" && threads >= 2, share = pipelined && pipeline == "share";
   const int threads1 = pipelined ? threads / 2 : threads;
-  // The memory budget, from the header's frame size, before anything is sized from it.
-  {
-    std::string why;
-    uint64_t budget = 0;
-    if (max_memory_mb > 0) {
-      budget = uint64_t(max_memory_mb * 1e6);
-      why = "--max-memory";
-    } else {
-      budget = capture::default_memory_budget(&why);
-    }
-    const bool encoded = std::strcmp(src->kind(), "y4m") != 0;
-    const bool tracking = co.track && co.video && co.model == "body";
-    const capture::MemoryEstimate est =
-        capture::estimate_run_memory(src->width(), src->height(), encoded, tracking, pipelined, overlay);
-    st = capture::check_memory_budget(src->label(), src->width(), src->height(), est, budget, why);
-    if (!st.ok()) {
-      std::fprintf(stderr, "mtc capture: %s\n", st.message().c_str());
-      return 1;
-    }
-  }
   ThreadPool pool1(threads1), pool23(pipelined ? threads - threads1 : 1);
   for (const ThreadPool* p : {&pool1, &pool23})
     if (!p->status().ok()) {

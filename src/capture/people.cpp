@@ -79,6 +79,34 @@ bool on_person(const measure::PersonDetection& d, const measure::Keypoint* body,
   return std::fabs(d.roi.cx - hx) <= tol && std::fabs(d.roi.cy - hy) <= tol;
 }
 
+// Mean luminance (R + 2G + B) / 4 of each cell of a kChangeCellsX x kChangeCellsY grid over FRAME,
+// from every second pixel of every second row, into OUT (row-major).
+void cell_luminance(const ImageU8& frame, float* out) {
+  const int W = frame.width(), H = frame.height();
+  for (int cy = 0; cy < kChangeCellsY; ++cy) {
+    const int y0 = cy * H / kChangeCellsY, y1 = std::max(y0 + 1, (cy + 1) * H / kChangeCellsY);
+    for (int cx = 0; cx < kChangeCellsX; ++cx) {
+      const int x0 = cx * W / kChangeCellsX, x1 = std::max(x0 + 1, (cx + 1) * W / kChangeCellsX);
+      uint32_t sum = 0, n = 0;
+      for (int y = y0; y < y1 && y < H; y += 2) {
+        const uint8_t* p = frame.row(y);
+        for (int x = x0; x < x1 && x < W; x += 2, ++n) sum += uint32_t(p[3 * x]) + 2u * p[3 * x + 1] + p[3 * x + 2];
+      }
+      out[cy * kChangeCellsX + cx] = n ? float(sum) / float(4 * n) : 0.f;
+    }
+  }
+}
+
+// True when cell (CX, CY) of a W x H frame lies within BOX grown by half its longer side and a
+// cell: the person's own hair, clothes and limbs beyond their landmarks (a close-up's head top
+// lies some 0.7 box heights above the eyes in franck.mp4).
+bool cell_near_box(int cx, int cy, int W, int H, const float* box) {
+  const float cw = float(W) / kChangeCellsX, ch = float(H) / kChangeCellsY;
+  const float g = 0.5f * std::max(box[2] - box[0], box[3] - box[1]), gx = g + cw, gy = g + ch;
+  const float x0 = cx * cw, x1 = x0 + cw, y0 = cy * ch, y1 = y0 + ch;
+  return x1 >= box[0] - gx && x0 <= box[2] + gx && y1 >= box[1] - gy && y0 <= box[3] + gy;
+}
+
 }  // namespace
 
 Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int width, int height, ThreadPool* pool) {
@@ -115,6 +143,7 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
     for (int k = 0; k < ntasks_; ++k) masked_[k].reserve(width, height, 3);
   while (!popt.lazy_slots && nslots_ < popt.max_people) MTC_TRY(add_slot_());
   last_loss_s_ = -1e30;
+  change_ref_valid_ = change_ref_box_valid_ = false;
   ids_ = measure::IdentityTracker(popt.identity);
   frames_ = 0;
   lost_ = false;
@@ -172,16 +201,55 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   const bool calm = !still && followed == 1 && !hidden && time_s - last_loss_s_ > popt_.identity.max_hidden_s;
   const int period = std::max(1, calm ? popt_.calm_redetect_every : popt_.redetect_every);
   const bool periodic = frames_ % period == 0;
-  if (still || periodic || lost_ || !anyone || look) {
+  // the change check between calm detections: someone entering changes cells away from the person
+  bool changed = false, have_cur = false;
+  if (calm && !periodic && !lost_ && popt_.calm_check_every > 0 && frames_ % popt_.calm_check_every == 0 &&
+      change_ref_valid_) {
+    cell_luminance(frame, change_cur_);
+    have_cur = true;
+    const float* now_box = nullptr;
+    for (int s = 0; s < S; ++s)
+      if (st_[size_t(s)].active) now_box = st_[size_t(s)].box;
+    int n = 0;
+    for (int cy = 0; cy < kChangeCellsY; ++cy)
+      for (int cx = 0; cx < kChangeCellsX; ++cx) {
+        if (now_box && cell_near_box(cx, cy, width_, height_, now_box)) continue;
+        if (change_ref_box_valid_ && cell_near_box(cx, cy, width_, height_, change_ref_box_)) continue;
+        const int c = cy * kChangeCellsX + cx;
+        n += std::fabs(change_cur_[c] - change_ref_[c]) > popt_.change_level;
+      }
+    changed = n >= popt_.change_min_cells;
+  }
+  if (still || periodic || lost_ || !anyone || look || changed) {
     // a calm periodic detection looks only for someone new: the detector's own pass without the
     // BlazePose detector's best (with one person followed, the person --max-people 1 follows)
     const bool calm_periodic = calm && !lost_;
     int nd = 0;
     const auto t0 = std::chrono::steady_clock::now();
     const double c0 = thread_cpu_ms();
-    MTC_TRY(slot_[0]->detect_people_tiled(frame, popt_.min_detection, popt_.detect_tile_rows, dets_,
-                                          measure::kMaxDetections, &nd)
-                .prepend("frame " + std::to_string(frame_index)));
+    // The detector's pass and (movenet) the BlazePose detector's best, side by side on 2+ threads
+    // (distinct nets, each with its own arena: MoveNet's is not shared with the other nets,
+    // measure/frontend.cpp share_net_buffers; on the first frame the caller has nothing else to
+    // do), one after the other otherwise.
+    const bool with_best = popt_.with_best_detection && popt_.detector == "movenet" && !calm_periodic;
+    measure::PersonDetection best;
+    bool found = false;
+    Status st_det[2];
+    auto detect_task = [&](int k) {
+      if (k == 0) {
+        st_det[0] = slot_[0]->detect_people_tiled(frame, popt_.min_detection, popt_.detect_tile_rows, dets_,
+                                                  measure::kMaxDetections, &nd);
+      } else if (with_best) {
+        st_det[1] = slot_[0]->detect_best(frame, &best, &found);
+      }
+    };
+    if (parallel_ && with_best) {
+      pool1_->parallel_for(2, detect_task);
+    } else {
+      detect_task(0);
+      detect_task(1);
+    }
+    for (const Status& st : st_det) MTC_TRY(Status(st).prepend("frame " + std::to_string(frame_index)));
     // movenet: the person the one-person path would start from (the BlazePose detector's best
     // whole-frame detection at its own threshold) is added, so that a person --max-people 1 finds
     // is found here too (MoveNet scores a head-and-shoulders close-up under 0.2: 0.10-0.13 on
@@ -190,16 +258,30 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     // lone person is followed from --max-people 1's ROI and fitted as --max-people 1 fits them;
     // otherwise MoveNet's come first (with the BlazePose detection first on the synthetic scenes
     // of several people, recall drops on 8 of the 14 clips of seeds 0-6: docs/people.md).
-    if (popt_.with_best_detection && popt_.detector == "movenet" && !calm_periodic) {
-      measure::PersonDetection best;
-      bool found = false;
-      MTC_TRY(slot_[0]->detect_best(frame, &best, &found).prepend("frame " + std::to_string(frame_index)));
+    if (with_best) {
       if (found && (nd == 0 || (nd == 1 && measure::same_face(dets_[0], best)))) {  // MoveNet's only person
         for (int d = std::min(nd, measure::kMaxDetections - 1); d > 0; --d) dets_[d] = dets_[d - 1];
         dets_[0] = best;
         nd = std::min(nd + 1, measure::kMaxDetections);
       } else if (found && nd < measure::kMaxDetections) {
         dets_[nd++] = best;
+      }
+    }
+    // the change check's reference: this frame, and the box of everyone followed
+    if (!still && popt_.calm_check_every > 0) {
+      if (!have_cur) cell_luminance(frame, change_cur_);
+      std::memcpy(change_ref_, change_cur_, sizeof change_ref_);
+      change_ref_valid_ = true;
+      change_ref_box_valid_ = false;
+      for (int s = 0; s < S; ++s) {
+        const Slot& sl = st_[size_t(s)];
+        if (!sl.active || sl.age < 1) continue;
+        if (!change_ref_box_valid_) {
+          std::memcpy(change_ref_box_, sl.box, sizeof change_ref_box_);
+          change_ref_box_valid_ = true;
+        }
+        change_ref_box_[0] = std::min(change_ref_box_[0], sl.box[0]), change_ref_box_[1] = std::min(change_ref_box_[1], sl.box[1]);
+        change_ref_box_[2] = std::max(change_ref_box_[2], sl.box[2]), change_ref_box_[3] = std::max(change_ref_box_[3], sl.box[3]);
       }
     }
     pf->ms_detect = ms_since(t0);

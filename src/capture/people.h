@@ -89,12 +89,22 @@ struct PeopleOptions {
   // within identity.max_hidden_s (calm): every calm_redetect_every frames, the detector's own
   // pass alone (MoveNet, or the tiles), without the BlazePose detector's best detection.
   int calm_redetect_every = 30;
+  // Between them, every calm_check_every frames, a change check: the frame's luminance on a grid
+  // of kChangeCellsX x kChangeCellsY cells against the frame of the last detection, outside the
+  // followed person's body box then and now (each grown by half its longer side and a cell); when
+  // at least change_min_cells cells moved by more than change_level (0-255), someone may have
+  // entered and the detection runs now. 0: no check.
+  int calm_check_every = 5;
+  float change_level = 10;
+  int change_min_cells = 2;
   // false: init() makes all max_people slots (nothing is allocated afterwards); true: a slot is
   // made when a detection needs one (the first at init()), so a run costs the memory of the
   // most people followed at once, and a frame with a new person allocates (`mtc capture`).
   bool lazy_slots = false;
   measure::IdentityOptions identity;
 };
+
+constexpr int kChangeCellsX = 32, kChangeCellsY = 24;  // PeopleOptions::calm_check_every's grid
 
 // Detection and stages 1-2 of one frame for everyone followed (People::front), what People::back needs.
 struct PeopleFront {
@@ -168,6 +178,11 @@ class People {
   int frames_ = 0;
   bool lost_ = false;  // a person was lost in the last frame: detect in this one
   double last_loss_s_ = -1e30;  // when a person was last lost (s)
+  // the change check (PeopleOptions::calm_check_every): cell luminance of the frame of the last
+  // detection and of this one, and the box of the people followed at the last detection (px)
+  float change_ref_[kChangeCellsX * kChangeCellsY] = {}, change_cur_[kChangeCellsX * kChangeCellsY] = {};
+  float change_ref_box_[4] = {};
+  bool change_ref_valid_ = false, change_ref_box_valid_ = false;
   int64_t capped_ = 0;
   int width_ = 0, height_ = 0;
   ThreadPool *pool1_ = nullptr, *pool23_ = nullptr;
