@@ -10,9 +10,9 @@
 # over to an idle one (an estimate: it leaves out memory-bandwidth and cache contention).
 # REPS=k repeats every run k times (compare the best: load only ever slows a run down).
 # Stage 3 runs with each preset of TRACK_PRESETS (default "accurate fast"; mtc capture --track).
-# Every run is the one-person pipeline (--max-people 1, the default); then --max-people 8 (the
+# Every run is the one-person pipeline (--max-people 1); then --max-people 8 (the default, the
 # several-people pipeline, capture/people.h) runs the first preset on 1 and 2 threads, to compare
-# its one-person rate with the one-person pipeline's (docs/people.md).
+# its one-person rate with the one-person pipeline's (docs/people.md "One person: the cost").
 # No peer runs this whole pipeline; stage peers are in bench-measure / bench-flow.
 set -euo pipefail
 MTC=${1:-build/mtc}; N=${N:-60}; MODES=${PIPELINE_MODES:-share}; REPS=${REPS:-1}; PRESETS=${TRACK_PRESETS:-accurate fast}

@@ -144,6 +144,7 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
   while (!popt.lazy_slots && nslots_ < popt.max_people) MTC_TRY(add_slot_());
   last_loss_s_ = -1e30;
   change_ref_valid_ = change_ref_box_valid_ = false;
+  last_detect_frame_ = 0;
   ids_ = measure::IdentityTracker(popt.identity);
   frames_ = 0;
   lost_ = false;
@@ -204,7 +205,7 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   // the change check between calm detections: someone entering changes cells away from the person
   bool changed = false, have_cur = false;
   if (calm && !periodic && !lost_ && popt_.calm_check_every > 0 && frames_ % popt_.calm_check_every == 0 &&
-      change_ref_valid_) {
+      change_ref_valid_ && frames_ - last_detect_frame_ >= popt_.redetect_every) {
     cell_luminance(frame, change_cur_);
     have_cur = true;
     const float* now_box = nullptr;
@@ -267,6 +268,7 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
         dets_[nd++] = best;
       }
     }
+    last_detect_frame_ = frames_;
     // the change check's reference: this frame, and the box of everyone followed
     if (!still && popt_.calm_check_every > 0) {
       if (!have_cur) cell_luminance(frame, change_cur_);

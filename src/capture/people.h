@@ -88,12 +88,13 @@ struct PeopleOptions {
   // Periodic detections while one person is followed alone, with nobody hidden and nobody lost
   // within identity.max_hidden_s (calm): every calm_redetect_every frames, the detector's own
   // pass alone (MoveNet, or the tiles), without the BlazePose detector's best detection.
-  int calm_redetect_every = 30;
+  int calm_redetect_every = 60;
   // Between them, every calm_check_every frames, a change check: the frame's luminance on a grid
   // of kChangeCellsX x kChangeCellsY cells against the frame of the last detection, outside the
   // followed person's body box then and now (each grown by half its longer side and a cell); when
   // at least change_min_cells cells moved by more than change_level (0-255), someone may have
-  // entered and the detection runs now. 0: no check.
+  // entered and the detection runs now, if the last one was redetect_every frames ago or more
+  // (a moving camera changes every cell: it then detects as often as a scene of several). 0: no check.
   int calm_check_every = 5;
   float change_level = 10;
   int change_min_cells = 2;
@@ -183,6 +184,7 @@ class People {
   float change_ref_[kChangeCellsX * kChangeCellsY] = {}, change_cur_[kChangeCellsX * kChangeCellsY] = {};
   float change_ref_box_[4] = {};
   bool change_ref_valid_ = false, change_ref_box_valid_ = false;
+  int last_detect_frame_ = 0;  // frames_ of the last detection
   int64_t capped_ = 0;
   int width_ = 0, height_ = 0;
   ThreadPool *pool1_ = nullptr, *pool23_ = nullptr;
