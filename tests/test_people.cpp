@@ -374,6 +374,43 @@ TEST_CASE("People: two people leave (a second of empty frames) and return with t
   CHECK(pf[1].person_id == ids[1]);
 }
 
+// One person followed alone is "calm": the detector runs every calm_redetect_every (60) frames,
+// and sooner when the frame changes away from that person (PeopleOptions::calm_check_every).
+TEST_CASE("People: a person entering while one is followed alone is found by the change check, not 60 frames later") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
+  ImageU8 alone = img;  // the right half grey: only the man on the left
+  for (int y = 0; y < img.height(); ++y)
+    for (int x = img.width() / 2; x < img.width(); ++x)
+      for (int c = 0; c < 3; ++c) alone.row(y)[3 * x + c] = 128;
+  capture::CaptureOptions co = people_capture_options(model.substr(0, model.rfind('/')), true);
+  co.hands = co.face = false;
+  co.track = false;
+  for (const int check : {5, 0}) {
+    capture::People people;
+    capture::PeopleOptions po;
+    po.max_people = 4;
+    po.calm_check_every = check;
+    REQUIRE(people.init(co, po, img.width(), img.height(), nullptr).ok());
+    capture::PersonFrame pf[4];
+    int n = 0;
+    for (int f = 0; f < 15; ++f) {
+      REQUIRE(people.process(alone, f, pf, &n).ok());
+      REQUIRE_MESSAGE(n == 1, "frame " << f);
+    }
+    // the man on the right walks in at frame 15: the check of frame 15 runs the detector and he
+    // is fitted there, under a new id; without the check nobody looks before frame 60
+    REQUIRE(people.process(img, 15, pf, &n).ok());
+    CHECK_MESSAGE(n == (check > 0 ? 2 : 1), "calm_check_every " << check);
+    if (check > 0 && n == 2) CHECK(pf[1].person_id == pf[0].person_id + 1);
+    for (int f = 16; f < 21 && check == 0; ++f) {
+      REQUIRE(people.process(img, f, pf, &n).ok());
+      CHECK_MESSAGE(n == 1, "frame " << f);
+    }
+  }
+}
+
 TEST_CASE("C API: mtc_process_people fills caller-owned arrays; capacity caps; the one-person call is refused") {
   const std::string model = mtc_test::model_path("body.mtcmodel");
   REQUIRE(!model.empty());
