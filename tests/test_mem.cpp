@@ -407,8 +407,8 @@ int64_t child_peak_rss(const std::vector<std::string>& args) {
 
 #ifndef MTC_TEST_ASAN
 TEST_CASE("estimate_run_memory: above the measured peak RSS of a 640x480 capture, and within 35 % of it") {
-  // 3 frames of franck.mp4 scaled to 640x480 (ffmpeg, tools/deps.sh), default capture and
-  // --no-track, each in its own child process.
+  // 3 frames of franck.mp4 scaled to 640x480 (ffmpeg, tools/deps.sh), one-person capture with
+  // and without stage 3, each in its own child process.
   const std::string mp4 = mtc_test::asset_path("franck.mp4");
   REQUIRE(!mp4.empty());
   char tmpl[] = "/tmp/mtc_test_mem_XXXXXX";
@@ -425,7 +425,9 @@ TEST_CASE("estimate_run_memory: above the measured peak RSS of a 640x480 capture
   const std::string models = p.substr(0, p.rfind('/'));
   for (const bool track : {true, false}) {
     CAPTURE(track);
-    std::vector<std::string> args = {mtc_test::mtc_bin(), "capture", y4m, "-o", dir + "/o", "--quiet", "--models", models};
+    // the one-person path, whose memory the estimate is (several people: docs/people.md)
+    std::vector<std::string> args = {mtc_test::mtc_bin(), "capture", "--max-people", "1", y4m, "-o", dir + "/o", "--quiet",
+                                     "--models", models};
     if (!track) args.push_back("--no-track");
     const int64_t rss = child_peak_rss(args);
     REQUIRE(rss > 0);
