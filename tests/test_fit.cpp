@@ -277,6 +277,41 @@ std::vector<double> tree_spd(int nodes, int dense_rows, Prng& rng) {
   return M;
 }
 
+TEST_CASE("lm: the dense Cholesky started past the rows' leading zeros gives the dense factor's bits") {
+  // tree_spd matrices (leading zeros of every length, rows sharing first columns) with rows of no
+  // leading zeros appended; the factor of cholesky_inplace(M, n, first) equals cholesky_inplace's
+  // bit for bit except that an exact zero may carry the other sign.
+  Prng rng(23);
+  int compared = 0, skipped_zeros = 0;
+  for (int trial = 0; trial < 8; ++trial) {
+    const int nodes = 3 + 7 * trial, dense = trial % 3;
+    const std::vector<double> M = tree_spd(nodes, dense, rng);
+    const int n = 3 * nodes + dense;
+    std::vector<double> A = M, B = M;
+    std::vector<int> first(size_t(n), -1);
+    REQUIRE(cholesky_inplace(A.data(), n));
+    REQUIRE(cholesky_inplace(B.data(), n, first.data()));
+    int differ = 0;
+    for (int i = 0; i < n; ++i) {
+      CHECK(first[size_t(i)] >= 0);
+      skipped_zeros += first[size_t(i)] / 4 * 4;
+      for (int j = 0; j <= i; ++j) {
+        const double a = A[size_t(i) * n + j], b = B[size_t(i) * n + j];
+        if (a == 0.0 && b == 0.0) continue;
+        differ += std::memcmp(&a, &b, sizeof a) != 0;
+        ++compared;
+      }
+    }
+    CHECK_MESSAGE(differ == 0, "trial " << trial << " n " << n);
+  }
+  MESSAGE(compared << " nonzero entries compared; " << skipped_zeros << " leading zeros skipped in whole chunks");
+  CHECK(skipped_zeros > 0);  // the skip happened
+  // a pivot that is not positive is refused as by the dense form
+  std::vector<double> bad = {1, 0, 0, 0, 0, 0, 0, 0, -1};
+  std::vector<int> f3(3);
+  CHECK_FALSE(cholesky_inplace(bad.data(), 3, f3.data()));
+}
+
 TEST_CASE("lm: envelope Cholesky and its solve give the bits of the Eigen row-by-row form") {
   // Every dot-product length from 0 up appears (envelopes of 0..n columns), rows in groups of 3
   // with one first column and groups cut short: the factor bit for bit as the reference's; the

@@ -294,6 +294,36 @@ bool envelope_range(double* M, int n, const int* first, double* inv, int r0, int
 
 #undef LM_UNROLL
 
+// dots_eigen_order<1>(A, B, LEN) when every product below K0 (a multiple of 4) is an exact zero
+// (A or B zero there): Eigen's two packet sums start at K0's chunk of four instead of 0. Each
+// lane then holds the same additions less some of ±0, and x + ±0 = x for x != 0, so the result
+// has the same bits, but for the sign a zero result may take.
+inline double dot_eigen_order_from(const double* a, const double* b, int len, int k0) {
+  const int e1 = len & ~1, e2 = len & ~3;
+  if (k0 < 4 || e1 <= 2) {
+    double d;
+    const double* aa[1] = {a};
+    dots_eigen_order<1>(aa, b, len, &d);
+    return d;
+  }
+  V2 s0;
+  if (k0 < e2) {
+    s0 = ld2(a + k0) * ld2(b + k0);
+    V2 s1 = ld2(a + k0 + 2) * ld2(b + k0 + 2);
+    for (int k = k0 + 4; k < e2; k += 4) {
+      s0 += ld2(a + k) * ld2(b + k);
+      s1 += ld2(a + k + 2) * ld2(b + k + 2);
+    }
+    s0 += s1;
+  } else {
+    s0 = V2{0.0, 0.0};
+  }
+  if (e1 > e2) s0 += ld2(a + e2) * ld2(b + e2);
+  double d = s0[0] + s0[1];
+  if (len & 1) d += a[len - 1] * b[len - 1];
+  return d;
+}
+
 // A row S in (0, T) such that every row in [S, T) has its first column >= S (rows [S, T) then
 // need nothing of rows [0, S), nor do the trailing rows' columns [S, T) need columns < S: stage 3's
 // envelope, its joints in post-order, splits between subtrees), the one that balances the two
@@ -396,6 +426,27 @@ bool cholesky_inplace(double* M, int n) {
     for (int i = j + 1; i < n; ++i) {
       double* Mi = M + int64_t(i) * n;
       Mi[j] = (Mi[j] - CVec(Mi, j).dot(lj)) * inv;
+    }
+  }
+  return true;
+}
+
+bool cholesky_inplace(double* M, int n, int* first) {
+  // cholesky_inplace's loop, each dot product L_i,0:j . L_j,0:j started at the chunk of four
+  // holding max(f_i, f_j) (f: the rows' leading zeros, which the factor keeps as exact zeros);
+  // the pivots' squared norms as there.
+  for (int i = 0; i < n; ++i) first[i] = leading_zeros(M + int64_t(i) * n, i);
+  for (int j = 0; j < n; ++j) {
+    double* Mj = M + int64_t(j) * n;
+    const double d = Mj[j] - CVec(Mj, j).squaredNorm();
+    if (!(d > 0.0) || !std::isfinite(d)) return false;
+    const double ljj = std::sqrt(d);
+    Mj[j] = ljj;
+    const double inv = 1.0 / ljj;
+    for (int i = j + 1; i < n; ++i) {
+      double* Mi = M + int64_t(i) * n;
+      const int k0 = std::min(std::max(first[i], first[j]), j) & ~3;
+      Mi[j] = (Mi[j] - dot_eigen_order_from(Mi, Mj, j, k0)) * inv;
     }
   }
   return true;
@@ -538,7 +589,7 @@ Status LmSolver::solve(LmProblem& problem, const LmOptions& o, double* x, LmSumm
       Mi[i] = Ai[i] + mu;
     }
     if (!(o.envelope_cholesky ? cholesky_envelope_inplace(M_, n, first, x_try_, pool_, true)  // x_try_: scratch until the step
-                              : cholesky_inplace(M_, n))) {
+                              : cholesky_inplace(M_, n, first))) {
       mu *= nu;
       nu *= 2.0;
       continue;

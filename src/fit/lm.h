@@ -169,6 +169,10 @@ class LmSolver {
 // In-place Cholesky of the symmetric positive definite n x n matrix M (row-major, lower
 // triangle read, L written to the lower triangle); false when a pivot is not positive.
 bool cholesky_inplace(double* M, int n);
+// The same factor, bit for bit but for the sign of zero entries, each dot product started past
+// the leading zeros of its two rows (in whole chunks of four: Eigen's order of additions kept);
+// FIRST: scratch of n ints (gets each row's first nonzero column). Stage 2's solver uses it.
+bool cholesky_inplace(double* M, int n, int* first);
 // The same factorisation skipping each row's leading zeros (its envelope, where L's nonzeros
 // stay); FIRST (n ints) gets each row's first column (FIRST_KNOWN: the caller gives them, the
 // leading zeros of M's rows); INV: scratch of n doubles (1 / L_ii). Equal to cholesky_inplace up to
