@@ -436,6 +436,11 @@ bool cholesky_inplace(double* M, int n, int* first) {
   // holding max(f_i, f_j) (f: the rows' leading zeros, which the factor keeps as exact zeros);
   // the pivots' squared norms as there.
   for (int i = 0; i < n; ++i) first[i] = leading_zeros(M + int64_t(i) * n, i);
+#if !defined(__SSE2__) && !defined(__aarch64__)
+  // Eigen's dot products add in dots_eigen_order's two-lane order only with packets of two
+  // doubles (SSE2, AArch64 NEON); elsewhere (ARMv7) this is the dense loop itself.
+  return cholesky_inplace(M, n);
+#endif
   for (int j = 0; j < n; ++j) {
     double* Mj = M + int64_t(j) * n;
     const double d = Mj[j] - CVec(Mj, j).squaredNorm();

@@ -172,6 +172,7 @@ bool cholesky_inplace(double* M, int n);
 // The same factor, bit for bit but for the sign of zero entries, each dot product started past
 // the leading zeros of its two rows (in whole chunks of four: Eigen's order of additions kept);
 // FIRST: scratch of n ints (gets each row's first nonzero column). Stage 2's solver uses it.
+// Where Eigen has no two-double packets (ARMv7) it is cholesky_inplace itself.
 bool cholesky_inplace(double* M, int n, int* first);
 // The same factorisation skipping each row's leading zeros (its envelope, where L's nonzeros
 // stay); FIRST (n ints) gets each row's first column (FIRST_KNOWN: the caller gives them, the
