@@ -103,14 +103,14 @@ TEST_CASE("PitchEstimate: the running median of the pitches added, in 0.5 degree
   CHECK(p.count() == 0);
 }
 
-TEST_CASE("mtc capture --camera-pitch auto reports its estimate; an unknown word is a usage error") {
+TEST_CASE("mtc capture --camera-pitch auto reports its estimate for one person; an unknown word is a usage error") {
   const std::string img = mtc_test::asset_path("messi5.jpg"), model = mtc_test::model_path("body.mtcmodel");
   REQUIRE(!img.empty());
   REQUIRE(!model.empty());
   const std::string models = model.substr(0, model.rfind('/'));
   mtc_test::TmpDir d;
   int rc = -1;
-  std::string out = mtc_test::run_sh("'" + mtc_test::mtc_bin() + "' capture '" + img + "' -o '" + d / "a" + "' --quiet --no-hands --no-face " +
+  std::string out = mtc_test::run_sh("'" + mtc_test::mtc_bin() + "' capture '" + img + "' -o '" + d / "a" + "' --quiet --no-hands --no-face --max-people 1 " +
                                      "--camera-pitch auto --models '" + models + "'", &rc);
   CHECK(rc == 0);
   CHECK(out.find("camera pitch (--camera-pitch auto): ") != std::string::npos);
