@@ -282,6 +282,7 @@ int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co
   capture::RunStats rs;
   capture::run_people(src, &people, &out, ro, &rs);
   if (prog.open) std::fprintf(stderr, "\n");
+  people.release_frame_buffers();  // the nets and stage 3's buffers are not needed to write the outputs
   const Status cst = out.close();
   const double el = now_s() - prog.t_start;
   const int64_t n = rs.frames;

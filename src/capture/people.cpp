@@ -168,6 +168,12 @@ Status People::add_slot_() {
   return Status::Ok();
 }
 
+void People::release_frame_buffers() {
+  for (int s = 0; s < nslots_; ++s) slot_[s]->release_frame_buffers();
+  for (auto& b : task_buf_) b = measure::Frontend::Buffers();
+  for (auto& m : masked_) m = ImageU8();
+}
+
 Status People::process(const ImageU8& frame, int frame_index, PersonFrame* out, int* n) {
   *n = 0;
   MTC_TRY(front(frame, frame_index, own_.get()));
@@ -228,28 +234,16 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     int nd = 0;
     const auto t0 = std::chrono::steady_clock::now();
     const double c0 = thread_cpu_ms();
-    // The detector's pass and (movenet) the BlazePose detector's best, side by side on 2+ threads
-    // (distinct nets, each with its own arena: MoveNet's is not shared with the other nets,
-    // measure/frontend.cpp share_net_buffers; on the first frame the caller has nothing else to
-    // do), one after the other otherwise.
+    // The detector's pass and (movenet) the BlazePose detector's best, one after the other: the
+    // two nets share one activation arena with the first slot's landmark nets (measure/
+    // frontend.cpp share_net_buffers), so a person beyond the first costs no detector arena.
     const bool with_best = popt_.with_best_detection && popt_.detector == "movenet" && !calm_periodic;
     measure::PersonDetection best;
     bool found = false;
     Status st_det[2];
-    auto detect_task = [&](int k) {
-      if (k == 0) {
-        st_det[0] = slot_[0]->detect_people_tiled(frame, popt_.min_detection, popt_.detect_tile_rows, dets_,
-                                                  measure::kMaxDetections, &nd);
-      } else if (with_best) {
-        st_det[1] = slot_[0]->detect_best(frame, &best, &found);
-      }
-    };
-    if (parallel_ && with_best) {
-      pool1_->parallel_for(2, detect_task);
-    } else {
-      detect_task(0);
-      detect_task(1);
-    }
+    st_det[0] = slot_[0]->detect_people_tiled(frame, popt_.min_detection, popt_.detect_tile_rows, dets_,
+                                              measure::kMaxDetections, &nd);
+    if (with_best) st_det[1] = slot_[0]->detect_best(frame, &best, &found);
     for (const Status& st : st_det) MTC_TRY(Status(st).prepend("frame " + std::to_string(frame_index)));
     // movenet: the person the one-person path would start from (the BlazePose detector's best
     // whole-frame detection at its own threshold) is added, so that a person --max-people 1 finds

@@ -155,6 +155,10 @@ class People {
   const measure::IdentityTracker& identities() const { return ids_; }
   // The first person's Capture (camera, layout, export of the rest mesh for the outputs).
   Capture& first() { return *slot_[0]; }
+  // After the last frame: every slot's Capture::release_frame_buffers and the tasks' net buffers
+  // and masked frames, so that writing the outputs (each person's GLB is built in memory) does
+  // not add to the run's peak. No frame can be processed afterwards.
+  void release_frame_buffers();
 
  private:
   struct Slot {

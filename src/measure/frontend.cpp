@@ -115,14 +115,17 @@ struct Frontend::Impl {
 };
 
 // Nets that never run at once share one activation arena and weight scratch (nn::Net::
-// share_buffers): the person detector runs alone (its detections are decoded before the body net
-// runs); with a pool of fewer than 2 threads every net runs alone (process() runs the body, hand
-// and face nets as concurrent tasks only on 2+ threads), so all of them share.
+// share_buffers): the person detector and MoveNet run alone (their detections are decoded before
+// the body net runs, and detect_people, detect_best and process() are called one after the
+// other); with a pool of fewer than 2 threads every net runs alone (process() runs the body, hand
+// and face nets as concurrent tasks only on 2+ threads), so all of them share. MoveNet's arena
+// (12.6 MB, the largest) then holds the BlazePose nets' (8.2 MB with the full body net).
 static Status share_net_buffers(Frontend::Impl& m) {
-  nn::Net* nets[5];
+  nn::Net* nets[6];
   int n = 0;
   const bool concurrent = m.pool && m.pool->size() >= 2;
   if (m.det.net.input_count()) nets[n++] = &m.det.net;
+  if (m.movenet.ready()) nets[n++] = &m.movenet.net();
   nets[n++] = &m.body.net;
   if (!concurrent) {
     if (m.opt.hands)
@@ -238,6 +241,7 @@ RotatedRect Frontend::next_body_roi() const { return impl_->next_body; }
 void Frontend::release_nets() {
   Impl& m = *impl_;
   for (NetIo* io : {&m.det, &m.body, &m.hand[0], &m.hand[1], &m.face}) io->net = nn::Net();
+  m.movenet = MoveNet();
 }
 
 void Frontend::reset() {

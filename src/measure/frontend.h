@@ -144,6 +144,9 @@ class Frontend {
   // frame (letterboxed to 224 px) at FrontendOptions::min_detection, its most confident
   // detection after weighted NMS; *FOUND false when none. Changes no tracking state. No allocation.
   Status detect_best(const ImageU8& frame, PersonDetection* out, bool* found);
+  // detect_people(_tiled), detect_best and process() of one Frontend run one after the other,
+  // never at once: the person detector, MoveNet and (on a pool of fewer than 2 threads) the
+  // landmark nets share one activation arena.
   // The next process() starts its body from ROI as if it had been tracked from the previous
   // frame (a detection assigned to this Frontend's person), with the ROI smoothing restarted;
   // hands and face are searched afresh from the body.
