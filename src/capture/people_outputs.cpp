@@ -27,8 +27,8 @@ Status PeopleOutputs::open(const OutputOptions& opt, Capture* cap) {
   MTC_TRY(export_.init(*cap));
   MTC_TRY(export_.export_rest(nullptr, &skel_, &mesh_));
   const int V = export_.vertex_count();
-  posed_.assign(size_t(V) * 3, 0.0);
-  obj_pos_.assign(size_t(mesh_.vertex_count()) * 3, 0.f);
+  if (opt.obj || opt.overlay) posed_.assign(size_t(V) * 3, 0.0);
+  if (opt.obj) obj_pos_.assign(size_t(mesh_.vertex_count()) * 3, 0.f);
   if (opt.overlay) {
     MTC_TRY(raster_.init(cam.width, cam.height, V));
     canvas_.reserve(cam.width, cam.height, 3);
@@ -38,6 +38,10 @@ Status PeopleOutputs::open(const OutputOptions& opt, Capture* cap) {
   }
   sole_heights(skel_, mesh_, sole_h_);
   build_arkit_map(mesh_.morph_names, &arkit_);
+  morph_count_ = mesh_.morph_names.size();
+  // Only --obj reads the rest mesh per frame; close() builds its own (write_motion_files), so
+  // without --obj its ~4 MB (positions, skin, morph targets) are not kept through the run.
+  if (!opt.obj) mesh_ = io::SkinnedMeshDesc();
   samples_.clear();
   west_.reset();
   if (opt.world) samples_.reserve(size_t(std::max<int64_t>(opt.expected_frames, 1)) * 2);
@@ -58,13 +62,13 @@ PeopleOutputs::Track* PeopleOutputs::track_(int id) {
   m.joint_count = kJoints;
   m.fps = opt_.fps > 0 ? opt_.fps : 30;
   m.kind = io::RotationKind::Matrix;
-  m.morph_count = int(mesh_.morph_names.size());
+  m.morph_count = int(morph_count_);
   const size_t reserve = size_t(std::max<int64_t>(opt_.expected_frames, frames_ + 1));
   m.rotations.reserve(reserve * kJoints * 9);
   m.root_translation.reserve(reserve * 3);
-  m.morph_weights.reserve(reserve * mesh_.morph_names.size());
+  m.morph_weights.reserve(reserve * morph_count_);
   t->rot = rest_rot_;
-  t->morph.assign(mesh_.morph_names.size(), 0.f);
+  t->morph.assign(morph_count_, 0.f);
   for (int64_t f = 0; f < frames_; ++f) {  // the rest pose before the person's first frame
     m.rotations.insert(m.rotations.end(), t->rot.begin(), t->rot.end());
     m.root_translation.insert(m.root_translation.end(), t->root, t->root + 3);

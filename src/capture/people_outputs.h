@@ -68,7 +68,8 @@ class PeopleOutputs {
   Capture* cap_ = nullptr;
   ExportMesh export_;  // the mesh of every person (the shared body model)
   io::SkeletonDesc skel_;
-  io::SkinnedMeshDesc mesh_;
+  io::SkinnedMeshDesc mesh_;  // the rest mesh, kept with --obj only
+  size_t morph_count_ = 0;    // its morph targets
   io::ParamsWriter params_;
   io::JointsCsvWriter csv_;
   io::AviWriter avi_;
