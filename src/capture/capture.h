@@ -272,6 +272,9 @@ class Capture {
   // capture/people.h take turns on one set per concurrent task.
   measure::Frontend::Buffers net_buffers() const { return fe_.buffers(); }
   Status use_net_buffers(const measure::Frontend::Buffers& b) { return fe_.use_buffers(b); }
+  // The person detector's (detect_best's) buffers (measure::Frontend::detector_buffers).
+  nn::Net::Buffers detector_buffers() const { return fe_.detector_buffers(); }
+  Status use_detector_buffers(const nn::Net::Buffers& b) { return fe_.use_detector_buffers(b); }
   // Stage 3 runs: body model, video input, CaptureOptions::track.
   bool tracking() const { return track_on_; }
   const std::string& model_name() const { return opt_.model; }

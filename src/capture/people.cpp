@@ -139,6 +139,7 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
   ntasks_ = parallel_ ? std::min(popt.max_people, pool1->size() + (pool1->guests_allowed() ? 1 : 0)) : 1;
   for (auto& b : task_buf_) b = measure::Frontend::Buffers();
   task_buf_[0] = slot_[0]->net_buffers();
+  det_own_ = slot_[0]->detector_buffers();
   if (popt.mask_others && popt.max_people > 1)
     for (int k = 0; k < ntasks_; ++k) masked_[k].reserve(width, height, 3);
   while (!popt.lazy_slots && nslots_ < popt.max_people) MTC_TRY(add_slot_());
@@ -171,6 +172,7 @@ Status People::add_slot_() {
 void People::release_frame_buffers() {
   for (int s = 0; s < nslots_; ++s) slot_[s]->release_frame_buffers();
   for (auto& b : task_buf_) b = measure::Frontend::Buffers();
+  det_own_ = nn::Net::Buffers();
   for (auto& m : masked_) m = ImageU8();
 }
 
@@ -234,16 +236,32 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     int nd = 0;
     const auto t0 = std::chrono::steady_clock::now();
     const double c0 = thread_cpu_ms();
-    // The detector's pass and (movenet) the BlazePose detector's best, one after the other: the
-    // two nets share one activation arena with the first slot's landmark nets (measure/
-    // frontend.cpp share_net_buffers), so a person beyond the first costs no detector arena.
+    // The detector's pass and (movenet) the BlazePose detector's best. Both nets share one
+    // activation arena with the first slot's landmark nets (measure/frontend.cpp
+    // share_net_buffers), so following one person costs no arena of the detectors' own: they run
+    // one after the other, or, once a second task's set exists (two people followed at once on
+    // 2+ threads), side by side with the BlazePose detector on that set (its person's stage 1
+    // comes later in this frame; which set a net runs on changes no byte of its output).
     const bool with_best = popt_.with_best_detection && popt_.detector == "movenet" && !calm_periodic;
     measure::PersonDetection best;
     bool found = false;
     Status st_det[2];
-    st_det[0] = slot_[0]->detect_people_tiled(frame, popt_.min_detection, popt_.detect_tile_rows, dets_,
-                                              measure::kMaxDetections, &nd);
-    if (with_best) st_det[1] = slot_[0]->detect_best(frame, &best, &found);
+    auto detect_task = [&](int k) {
+      if (k == 0) {
+        st_det[0] = slot_[0]->detect_people_tiled(frame, popt_.min_detection, popt_.detect_tile_rows, dets_,
+                                                  measure::kMaxDetections, &nd);
+      } else if (with_best) {
+        st_det[1] = slot_[0]->detect_best(frame, &best, &found);
+      }
+    };
+    if (parallel_ && with_best && ntasks_ >= 2 && task_buf_[1].body.arena &&
+        slot_[0]->use_detector_buffers(task_buf_[1].body).ok()) {
+      pool1_->parallel_for(2, detect_task);
+      MTC_TRY(slot_[0]->use_detector_buffers(det_own_).prepend("frame " + std::to_string(frame_index)));
+    } else {
+      detect_task(0);
+      detect_task(1);
+    }
     for (const Status& st : st_det) MTC_TRY(Status(st).prepend("frame " + std::to_string(frame_index)));
     // movenet: the person the one-person path would start from (the BlazePose detector's best
     // whole-frame detection at its own threshold) is added, so that a person --max-people 1 finds

@@ -198,6 +198,7 @@ class People {
   // at once and the other slots' own buffers are never touched (they take no memory).
   int ntasks_ = 1;
   measure::Frontend::Buffers task_buf_[kMaxPeopleSlots];
+  nn::Net::Buffers det_own_;  // the first slot's detector's own set (the BlazePose detector borrows set 1 beside MoveNet)
   ImageU8 masked_[kMaxPeopleSlots];  // per task (mask_others): the frame with the others greyed
   // mask_others, per frame: each slot's region and the hidden people's (measure::person_region)
   measure::PersonRegion region_[kMaxPeopleSlots], hidden_region_[measure::kMaxPeople];

@@ -235,6 +235,10 @@ Status Frontend::use_buffers(const Buffers& b) {
   return Status::Ok();
 }
 
+nn::Net::Buffers Frontend::detector_buffers() const { return impl_->det.net.buffers(); }
+
+Status Frontend::use_detector_buffers(const nn::Net::Buffers& b) { return impl_->det.net.use_buffers(b); }
+
 bool Frontend::tracking_body() const { return impl_->track_body; }
 RotatedRect Frontend::next_body_roi() const { return impl_->next_body; }
 

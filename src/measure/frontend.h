@@ -162,6 +162,11 @@ class Frontend {
   };
   Buffers buffers() const;
   Status use_buffers(const Buffers& b);
+  // The person detector's activation arena and weight scratch (nn::Net::buffers / use_buffers):
+  // a caller runs detect_best on another set while detect_people runs MoveNet on this one
+  // (capture/people.h); use_detector_buffers fails when B is smaller than the detector's plan.
+  nn::Net::Buffers detector_buffers() const;
+  Status use_detector_buffers(const nn::Net::Buffers& b);
   // Whether process() will start from a tracked body ROI, and that ROI (image px).
   bool tracking_body() const;
   RotatedRect next_body_roi() const;
