@@ -48,7 +48,9 @@
 // needs them (each with its own stage-2 buffers and previous frame; the nets' weights, the body
 // model and stage 3's tracker are shared, and stage 1's nets run on one set of activation
 // buffers per concurrent task, borrowed by the person being measured, as is the task's copy of
-// the frame with the others greyed); otherwise front(), back() and process() allocate nothing.
+// the frame with the others greyed; MoveNet and the BlazePose detector run on the first task's
+// set, or the detector on the second's beside MoveNet); otherwise front(), back() and process()
+// allocate nothing.
 #pragma once
 #include <memory>
 #include <vector>
