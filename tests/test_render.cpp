@@ -277,6 +277,38 @@ TEST_CASE("golden mask: random triangles match an analytic point-in-triangle tes
   CHECK(mismatched == 0);
 }
 
+TEST_CASE("barycentrics_2d recomputes rasterize_2d's weights bit for bit; the weights rebuild the pixel centre") {
+  Prng rng(77);
+  std::vector<int32_t> ids(size_t(kW) * kH), ids_only(ids.size());
+  std::vector<float> bary(3 * ids.size());
+  int covered = 0, differ = 0, far = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    double P[3][2];
+    for (int k = 0; k < 3; ++k) P[k][0] = rng.uniform(-10, kW + 10), P[k][1] = rng.uniform(-10, kH + 10);
+    std::fill(ids.begin(), ids.end(), -1);
+    std::fill(ids_only.begin(), ids_only.end(), -1);
+    rasterize_2d(P[0], P[1], P[2], 5, kW, kH, ids.data(), bary.data());
+    rasterize_2d(P[0], P[1], P[2], 5, kW, kH, ids_only.data(), nullptr);  // ids alone: the same coverage
+    REQUIRE(ids == ids_only);
+    for (int y = 0; y < kH; ++y)
+      for (int x = 0; x < kW; ++x) {
+        const size_t p = size_t(y) * kW + x;
+        if (ids[p] < 0) continue;
+        ++covered;
+        float b[3];
+        barycentrics_2d(P[0], P[1], P[2], x, y, b);
+        differ += std::memcmp(b, &bary[3 * p], sizeof b) != 0;
+        // Affine weights of the (snapped) corners: they rebuild the pixel centre within the snapping.
+        const double u = b[0] * P[0][0] + b[1] * P[1][0] + b[2] * P[2][0];
+        const double v = b[0] * P[0][1] + b[1] * P[1][1] + b[2] * P[2][1];
+        far += std::hypot(u - (x + 0.5), v - (y + 0.5)) > 0.05;
+      }
+  }
+  CHECK(covered > 20000);
+  CHECK(differ == 0);
+  CHECK(far == 0);
+}
+
 TEST_CASE("depth order of overlapping triangles does not depend on drawing order") {
   const PinholeCamera cam = test_camera();
   Rasterizer r;

@@ -372,6 +372,17 @@ void Rasterizer::fill_triangle(int t, const int32_t* tri, int64_t area, int x0, 
   }
 }
 
+// The affine barycentrics of a pixel centre from its three edge functions W0..W2 of the oriented
+// triangle (1 / its doubled area INV_AREA; SWAPPED: orient() exchanged corners 1 and 2), as
+// floats: rasterize_2d and barycentrics_2d share it, so both give the same bits.
+inline void weights_2d(bool swapped, double inv_area, int64_t w0, int64_t w1, int64_t w2, float* bary) {
+  double l[3] = {double(w0) * inv_area, double(w1) * inv_area, double(w2) * inv_area};
+  if (swapped) std::swap(l[1], l[2]);
+  bary[0] = float(l[0]);
+  bary[1] = float(l[1]);
+  bary[2] = float(l[2]);
+}
+
 void rasterize_2d(const double p0[2], const double p1[2], const double p2[2], int32_t tri_index, int width, int height,
                   int32_t* ids, float* bary) {
   for (const double* p : {p0, p1, p2})
@@ -394,14 +405,27 @@ void rasterize_2d(const double p0[2], const double p1[2], const double p2[2], in
       const int64_t fx = int64_t(px) * kSubpixel + kSubpixel / 2, fy = int64_t(py) * kSubpixel + kSubpixel / 2;
       const int64_t w0 = edge(b, c, fx, fy), w1 = edge(c, a, fx, fy), w2 = edge(a, b, fx, fy);
       if ((w0 + bias0) < 0 || (w1 + bias1) < 0 || (w2 + bias2) < 0) continue;
-      double l[3] = {double(w0) * inv_area, double(w1) * inv_area, double(w2) * inv_area};
-      if (swapped) std::swap(l[1], l[2]);
       const size_t p = size_t(py) * width + px;
       ids[p] = tri_index;
-      bary[3 * p] = float(l[0]);
-      bary[3 * p + 1] = float(l[1]);
-      bary[3 * p + 2] = float(l[2]);
+      if (bary) weights_2d(swapped, inv_area, w0, w1, w2, bary + 3 * p);
     }
+}
+
+void barycentrics_2d(const double p0[2], const double p1[2], const double p2[2], int px, int py, float bary[3]) {
+  const int64_t fa[2] = {snap(p0[0]), snap(p0[1])}, fb[2] = {snap(p1[0]), snap(p1[1])},
+                fc[2] = {snap(p2[0]), snap(p2[1])};
+  const int64_t* a = fa;
+  const int64_t* b = fb;
+  const int64_t* c = fc;
+  bool swapped;
+  const int64_t area = orient(a, b, c, &swapped);
+  if (area == 0) {
+    bary[0] = bary[1] = bary[2] = 0.f;
+    return;
+  }
+  const double inv_area = 1.0 / double(area);
+  const int64_t fx = int64_t(px) * kSubpixel + kSubpixel / 2, fy = int64_t(py) * kSubpixel + kSubpixel / 2;
+  weights_2d(swapped, inv_area, edge(b, c, fx, fy), edge(c, a, fx, fy), edge(a, b, fx, fy), bary);
 }
 
 }  // namespace render

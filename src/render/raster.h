@@ -163,8 +163,14 @@ class Rasterizer {
 // Rasterizes a 2D triangle (pixel coordinates, no depth) into a per-pixel triangle id and
 // affine barycentrics buffer (width x height, 3 floats per pixel), using the same fill rule.
 // Pixels already covered are overwritten (later triangles win). Used for UV-atlas coverage.
+// BARY may be null (the ids alone).
 void rasterize_2d(const double p0[2], const double p1[2], const double p2[2], int32_t tri_index, int width,
                   int height, int32_t* ids, float* bary);
+// The barycentrics rasterize_2d writes at pixel (px, py) for this triangle, by the same
+// arithmetic (the same floats), without its coverage test: a caller that keeps only the ids
+// recomputes a covered pixel's weights from its triangle (zeros for a degenerate triangle, which
+// covers nothing).
+void barycentrics_2d(const double p0[2], const double p1[2], const double p2[2], int px, int py, float bary[3]);
 
 }  // namespace render
 }  // namespace mtc

@@ -336,23 +336,25 @@ Status TextureMapper::init(int atlas_width, int atlas_height, int channels, int 
     }
   const size_t nt = size_t(aw_) * ah_;
   texel_tri_.assign(nt, -1);
-  texel_bary_.assign(nt * 3, 0.f);
   for (int t = 0; t < num_triangles; ++t) {
     double p[3][2];
     for (int k = 0; k < 3; ++k) {
       p[k][0] = corner_uv_[6 * t + 2 * k] * double(aw_);
       p[k][1] = corner_uv_[6 * t + 2 * k + 1] * double(ah_);
     }
-    rasterize_2d(p[0], p[1], p[2], t, aw_, ah_, texel_tri_.data(), texel_bary_.data());
+    rasterize_2d(p[0], p[1], p[2], t, aw_, ah_, texel_tri_.data(), nullptr);
   }
   return Status::Ok();
 }
 
 void TextureMapper::make_atlas(TextureAtlas* atlas) const {
+  // Fresh storage, which ZeroPageAllocator gives zero-filled (core/image.h): nothing is written
+  // here, so the colour plane (12 B per RGB texel) becomes resident only where extraction writes
+  // it (stage 3 extracts the few texels its synthetic images read: a small part of the atlas).
+  atlas->color = ImageF();
+  atlas->valid = ImageU8();
   atlas->color.reset(aw_, ah_, channels_);
   atlas->valid.reset(aw_, ah_, 1);
-  std::fill(atlas->color.data(), atlas->color.data() + atlas->color.size(), 0.f);
-  std::fill(atlas->valid.data(), atlas->valid.data() + atlas->valid.size(), uint8_t(0));
   atlas->num_valid = 0;
 }
 
@@ -376,7 +378,8 @@ namespace {
 // atlas byte stores of its loop cannot alias any of it and nothing is reloaded per texel.
 struct TexelSource {
   const int32_t* texel_tri;  // per texel: its UV triangle or -1
-  const float* texel_bary;   // per texel: 3 affine barycentrics
+  const float* corner_uv;    // per UV triangle: 3 corners (u, v), atlas units
+  int aw, ah;                // atlas size (texels)
   const int32_t* tris;       // mesh triangles
   const double* verts;       // camera-frame vertices
   const float* depth;        // the raster's z-buffer (over its viewport)
@@ -395,7 +398,16 @@ template <int C, bool kLanes>
 __attribute__((always_inline)) inline bool extract_texel(const TexelSource& s, size_t q, float* col) {
   const int t = s.texel_tri[q];
   if (t < 0) return false;
-  const float* b = s.texel_bary + 3 * q;
+  // The texel centre's affine barycentrics in its UV triangle, as TextureMapper::init's
+  // rasterize_2d found them (barycentrics_2d: the same floats from the same corners).
+  float b[3];
+  {
+    const float* c = s.corner_uv + 6 * size_t(t);
+    const double p[3][2] = {{c[0] * double(s.aw), c[1] * double(s.ah)},
+                            {c[2] * double(s.aw), c[3] * double(s.ah)},
+                            {c[4] * double(s.aw), c[5] * double(s.ah)}};
+    barycentrics_2d(p[0], p[1], p[2], int(q % size_t(s.aw)), int(q / size_t(s.aw)), b);
+  }
   const int32_t* tri = s.tris + 3 * size_t(t);
   const double* V0 = s.verts + 3 * size_t(tri[0]);
   const double* V1 = s.verts + 3 * size_t(tri[1]);
@@ -495,7 +507,7 @@ template <int C>
 Status TextureMapper::extract_rows(const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh,
                                    const Rasterizer& raster, uint8_t* need, TextureAtlas* out,
                                    const RasterOptions& opt) const {
-  const TexelSource src{texel_tri_.data(), texel_bary_.data(), tris_.data(), mesh.vertices, raster.depth(),
+  const TexelSource src{texel_tri_.data(), corner_uv_.data(), aw_, ah_, tris_.data(), mesh.vertices, raster.depth(),
                         raster.viewport(), &image, image.width(), image.height(), cam, opt.near_z, opt.depth_epsilon_abs, opt.depth_epsilon_rel};
   float* const color = out->color.data();
   uint8_t* const valid = out->valid.data();

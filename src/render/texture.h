@@ -44,8 +44,9 @@ bool sample_atlas(const TextureAtlas& atlas, double u, double v, float* out);
 
 class TextureMapper {
  public:
-  // Precomputes, for every texel centre, the UV triangle containing it and its (affine)
-  // barycentrics. The only allocating call; num_triangles is the mesh's triangle count.
+  // Precomputes, for every texel centre, the UV triangle containing it (its affine barycentrics
+  // are recomputed from the triangle where a texel is extracted: render::barycentrics_2d, the
+  // same floats, 12 B per texel not stored). The only allocating call; num_triangles is the mesh's triangle count.
   // POOL (optional) splits extract() and render() into fixed row bands (output identical for
   // any thread count).
   Status init(int atlas_width, int atlas_height, int channels, int num_triangles, const int32_t* triangles,
@@ -92,7 +93,7 @@ class TextureMapper {
   // same bytes; tests compare them.
   void use_lanes(bool on) { lanes_ = on; }
 
-  // Allocates an atlas of this mapper's size (start-up).
+  // Allocates an atlas of this mapper's size (start-up): every texel 0 and invalid.
   void make_atlas(TextureAtlas* atlas) const;
 
   int atlas_width() const { return aw_; }
@@ -124,8 +125,7 @@ class TextureMapper {
   int aw_ = 0, ah_ = 0, channels_ = 0, num_tris_ = 0;
   std::vector<int32_t> tris_;     // mesh triangles (vertex indices)
   std::vector<float> corner_uv_;  // num_tris x 3 x 2
-  std::vector<int32_t> texel_tri_;
-  std::vector<float> texel_bary_;
+  std::vector<int32_t> texel_tri_;  // per texel: its UV triangle or -1
   ThreadPool* pool_ = nullptr;
   bool lanes_ = true;  // use_lanes
   mutable std::vector<int> band_count_;  // valid texels per band of extract()
