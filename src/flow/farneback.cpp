@@ -101,7 +101,6 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
   for (Frame& f : fr_) {
     mapped &= f.full.allocate(np);
     mapped &= f.level.allocate(np);
-    mapped &= f.tmp.allocate(np);
     mapped &= f.R.allocate(np * 5 + 8);  // + 8: the AVX2 update_matrices reads 8 floats at a pixel's 5
   }
   mapped &= flow_a_.allocate(np * 2);
@@ -213,22 +212,26 @@ void Farneback::set_level_kernel(double sigma, int ksize) {
   }
 }
 
-// One frame's level (its own tmp, level and R buffers; the taps and resampling columns are
-// shared and read-only here).
-void Farneback::build_level(Frame* f, int lw, int lh, int ksize, float* scratch) {
+// One frame's level (its own full, level and R buffers; the taps and resampling columns are
+// shared and read-only here); returns where the level image is. The separable blur's intermediate
+// and (when resampling follows) the blurred full-resolution image go into the frame's R, free
+// until poly_expand overwrites it with this level's expansion (R holds 5 planes: the two fit).
+// FINEST (the last level of a run): full is not read again, so the level image (the frame blurred
+// without resampling) takes its place instead of the level plane, which then holds only the
+// coarser levels (a quarter of the ROI at most).
+const float* Farneback::build_level(Frame* f, int lw, int lh, int ksize, float* scratch, bool finest) {
   const int W = W_, H = H_;
   const float* k = level_kernel_.data();
-  const float* src = f->full.data();
-  float* tmp = f->tmp.data();
+  float* const full = f->full.data();
+  float* tmp = f->R.data();
   // Horizontal pass (reflect-101 border), then vertical.
-  for (int y = 0; y < H; ++y) k_->blur_h_row(src + size_t(y) * W, W, k, ksize, scratch, tmp + size_t(y) * W);
-  // The full-resolution blur goes straight into the level image when no resampling follows, else
-  // into the frame's R (free until poly_expand overwrites it with this level's expansion).
-  float* level = f->level.data();
+  for (int y = 0; y < H; ++y) k_->blur_h_row(full + size_t(y) * W, W, k, ksize, scratch, tmp + size_t(y) * W);
+  // The full-resolution blur goes straight into the level image when no resampling follows.
   const bool same = lw == W && lh == H;
-  float* blurred = same ? level : f->R.data();
+  float* level = same && finest ? full : f->level.data();
+  float* blurred = same ? level : f->R.data() + size_t(W) * H;
   for (int y = 0; y < H; ++y) k_->blur_v_row(tmp, W, H, y, k, ksize, blurred + size_t(y) * W);
-  if (same) return;
+  if (same) return level;
   const double sy = double(H) / lh;
   const int* col0 = up_col_.data();  // per level column: source columns and weight
   const int* col1 = col0 + lw;
@@ -247,6 +250,7 @@ void Farneback::build_level(Frame* f, int lw, int lh, int ksize, float* scratch)
       d[x] = top + ay * (bot - top);
     }
   }
+  return level;
 }
 
 // Polynomial expansion (Farnebäck 2003, Sec. 2): f ~ x^T A x + b^T x + c per pixel, by
@@ -557,8 +561,8 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
     for (int x = 0; x < lw; ++x) resample_coord(x, double(W_) / lw, W_, &up_col_[x], &up_col_[lw + x], &up_w_[x]);
     two_tasks([&](int f) {
       if (k == levels) load(*img[f], roi_, &fr_[f]);
-      build_level(&fr_[f], lw, lh, ksize, scratch_.data() + size_t(f) * scratch_per_slot_);
-      poly_expand(fr_[f].level.data(), lw, lh, fr_[f].R.data(), scratch_.data() + size_t(f) * scratch_per_slot_);
+      const float* level = build_level(&fr_[f], lw, lh, ksize, scratch_.data() + size_t(f) * scratch_per_slot_, k == 0);
+      poly_expand(level, lw, lh, fr_[f].R.data(), scratch_.data() + size_t(f) * scratch_per_slot_);
     });
     if (k < levels)
       for (int x = 0; x < lw; ++x)

@@ -109,11 +109,10 @@ class Farneback {
 
  private:
   struct Frame {
-    ZeroPages<float> full;       // ROI-sized grey float image
-    ZeroPages<float> level;      // resampled level image
-    ZeroPages<float> tmp;        // separable blur intermediate (full size)
+    ZeroPages<float> full;       // ROI-sized grey float image (the finest level's image after it)
+    ZeroPages<float> level;      // resampled level image (the coarser levels)
     ZeroPages<float> R;          // 5 coefficients per pixel: rx, ry, rxx, ryy, rxy (build_level's
-                                 // scratch for the full-resolution blur before that)
+                                 // scratch for the blur's intermediate and result before that)
   };
   // Rows of pixel spans [x0, x1), sorted and disjoint (gaps under kSpanGap merged): the part of
   // the finest level an iteration computes.
@@ -133,7 +132,7 @@ class Farneback {
   static int merge_spans(const int* a, int na, const int* b, int nb, int g, int w, int* out);
   void load(const ImageU8& img, const Roi& roi, Frame* f);
   void set_level_kernel(double sigma, int ksize);
-  void build_level(Frame* f, int lw, int lh, int ksize, float* scratch);
+  const float* build_level(Frame* f, int lw, int lh, int ksize, float* scratch, bool finest);
   void poly_expand(const float* src, int w, int h, float* R, float* scratch);
   // Bilinear upsampling of the coarser flow SRC (pw x ph) into rows [y0, y1) of DST (w x h, the
   // spans of SUP), vectors scaled by 1 / pyr_scale; flow_col_ holds the columns.
