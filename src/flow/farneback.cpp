@@ -550,6 +550,19 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
   const int K = p_.iterations;
   float* res[2] = {flow_a_.data(), flow_c_.data()};    // direction d's flow of the last level done
   float* spare[2] = {flow_b_.data(), flow_d_.data()};  // and its other buffer
+  float* free_fwd[2] = {nullptr, nullptr};  // sparse finest level: the forward buffers once it is done
+  // Direction d's output: the sampled pixels (sup_[d][0]) of its finest flow SRC, 0 elsewhere.
+  auto copy_sampled = [&](int d, const float* src, ImageF* out_d) {
+    out_d->reset(W_, H_, 2);
+    float* o = out_d->data();
+    std::fill(o, o + size_t(W_) * H_ * 2, 0.f);
+    const Support& s0 = sup_[d][0];
+    for (int y = 0; y < H_; ++y)
+      for (int si = 0; si < s0.count[size_t(y)]; ++si) {
+        const size_t a = (size_t(y) * W_ + s0.row(y)[2 * si]) * 2, b = (size_t(y) * W_ + s0.row(y)[2 * si + 1]) * 2;
+        std::copy(src + a, src + b, o + a);
+      }
+  };
   int pw = 0, ph = 0;
   for (int k = levels; k >= 0; --k) {
     double scale = 1;
@@ -584,7 +597,8 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
       });
     } else {
       for (int d = 0; d < dirs; ++d) {
-        if (sparse) plan_support(d, points, npoints, lw, lh, res[0]);  // res[0]: the forward flow, for d = 1
+        // d = 1 reads the forward flow from its output (the same values at the sampled pixels)
+        if (sparse) plan_support(d, points, npoints, lw, lh, d == 1 ? out->data() : res[0]);
         const Support* sup = sparse ? sup_[d].data() : nullptr;  // sup[j]: needed after the last j iterations
         // Two row ranges [0, ys), [ys, lh), ys a multiple of kBandRows (the box window's restarts)
         // near half of the flow pixels of SP (the split only balances the work, any gives the same bytes).
@@ -608,6 +622,13 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
         };
         float* a = spare[d];
         float* b = res[d];
+        if (sparse && d == 1) {
+          // The forward flow is final and already in its output (copied below, before this
+          // direction): its two buffers take the backward one's finest level, so the backward
+          // buffers hold only the coarser levels (a quarter of the ROI at most).
+          a = free_fwd[0];
+          b = free_fwd[1];
+        }
         if (k == levels) {
           std::fill(a, a + size_t(lw) * lh * 2, 0.f);
         } else {
@@ -628,27 +649,26 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
         }
         res[d] = a;
         spare[d] = b;
+        if (sparse && d == 0) {
+          copy_sampled(0, res[0], out);
+          free_fwd[0] = spare[0];
+          free_fwd[1] = res[0];
+          res[0] = nullptr;  // its buffers now belong to the backward direction
+        }
       }
     }
     pw = lw;
     ph = lh;
   }
   ImageF* outs[2] = {out, out_bwd};
-  for (int d = 0; d < dirs; ++d) outs[d]->reset(W_, H_, 2);
   two_tasks([&](int d) {  // one direction each
-    if (d >= dirs) return;
+    if (d >= dirs || !res[d]) return;  // (sparse: the forward one was copied before the backward ran)
     if (!(points && p_.gaussian_window)) {
+      outs[d]->reset(W_, H_, 2);
       std::copy(res[d], res[d] + size_t(W_) * H_ * 2, outs[d]->data());
       return;
     }
-    float* o = outs[d]->data();  // the sampled pixels (sup_[d][0]), 0 elsewhere
-    std::fill(o, o + size_t(W_) * H_ * 2, 0.f);
-    const Support& s0 = sup_[d][0];
-    for (int y = 0; y < H_; ++y)
-      for (int si = 0; si < s0.count[size_t(y)]; ++si) {
-        const size_t a = (size_t(y) * W_ + s0.row(y)[2 * si]) * 2, b = (size_t(y) * W_ + s0.row(y)[2 * si + 1]) * 2;
-        std::copy(res[d] + a, res[d] + b, o + a);
-      }
+    copy_sampled(d, res[d], outs[d]);
   });
   return Status::Ok();
 }
