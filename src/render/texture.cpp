@@ -321,7 +321,6 @@ Status TextureMapper::init(int atlas_width, int atlas_height, int channels, int 
   band_count_.assign(size_t((atlas_height + kBandRows - 1) / kBandRows), 0);
   channels_ = channels;
   num_tris_ = num_triangles;
-  tris_.assign(triangles, triangles + size_t(num_triangles) * 3);
   corner_uv_.assign(size_t(num_triangles) * 6, 0.f);
   for (int t = 0; t < num_triangles; ++t)
     for (int k = 0; k < 3; ++k) {
@@ -335,14 +334,23 @@ Status TextureMapper::init(int atlas_width, int atlas_height, int channels, int 
       corner_uv_[6 * t + 2 * k + 1] = uv.uvs[2 * ui + 1];
     }
   const size_t nt = size_t(aw_) * ah_;
-  texel_tri_.assign(nt, -1);
+  std::vector<int32_t> ids(nt, -1);
   for (int t = 0; t < num_triangles; ++t) {
     double p[3][2];
     for (int k = 0; k < 3; ++k) {
       p[k][0] = corner_uv_[6 * t + 2 * k] * double(aw_);
       p[k][1] = corner_uv_[6 * t + 2 * k + 1] * double(ah_);
     }
-    rasterize_2d(p[0], p[1], p[2], t, aw_, ah_, texel_tri_.data(), nullptr);
+    rasterize_2d(p[0], p[1], p[2], t, aw_, ah_, ids.data(), nullptr);
+  }
+  texel_tri16_.clear();
+  texel_tri_.clear();
+  if (num_triangles < 0xffff) {  // 2 B per texel: the triangle + 1, 0 for none
+    texel_tri16_.resize(nt);
+    for (size_t q = 0; q < nt; ++q) texel_tri16_[q] = uint16_t(ids[q] + 1);
+    texel_tri16_.shrink_to_fit();
+  } else {
+    texel_tri_.swap(ids);
   }
   return Status::Ok();
 }
@@ -365,6 +373,8 @@ Status TextureMapper::check_extract(const ImageU8& image, const MeshView& mesh, 
   if (image.width() != raster.width() || image.height() != raster.height())
     return Status::Errorf("texture extraction: image %dx%d but raster %dx%d", image.width(), image.height(),
                           raster.width(), raster.height());
+  if (num_tris_ > 0 && (!mesh.triangles || !mesh.vertices))
+    return Status::Error("texture extraction: mesh without triangles or vertices");
   if (mesh.num_triangles != num_tris_)
     return Status::Errorf("texture extraction: mesh has %d triangles, atlas planned for %d", mesh.num_triangles,
                           num_tris_);
@@ -377,7 +387,8 @@ namespace {
 // What extract_texel reads, as plain values: extract_rows keeps a copy per band in a local, so the
 // atlas byte stores of its loop cannot alias any of it and nothing is reloaded per texel.
 struct TexelSource {
-  const int32_t* texel_tri;  // per texel: its UV triangle or -1
+  const uint16_t* texel_tri16;  // per texel: its UV triangle + 1, or 0 (under 65535 triangles)
+  const int32_t* texel_tri;     // per texel: its UV triangle or -1 (more triangles)
   const float* corner_uv;    // per UV triangle: 3 corners (u, v), atlas units
   int aw, ah;                // atlas size (texels)
   const int32_t* tris;       // mesh triangles
@@ -396,7 +407,7 @@ struct TexelSource {
 // written) or false.
 template <int C, bool kLanes>
 __attribute__((always_inline)) inline bool extract_texel(const TexelSource& s, size_t q, float* col) {
-  const int t = s.texel_tri[q];
+  const int t = s.texel_tri16 ? int(s.texel_tri16[q]) - 1 : s.texel_tri[q];
   if (t < 0) return false;
   // The texel centre's affine barycentrics in its UV triangle, as TextureMapper::init's
   // rasterize_2d found them (barycentrics_2d: the same floats from the same corners).
@@ -507,7 +518,8 @@ template <int C>
 Status TextureMapper::extract_rows(const ImageU8& image, const PinholeCamera& cam, const MeshView& mesh,
                                    const Rasterizer& raster, uint8_t* need, TextureAtlas* out,
                                    const RasterOptions& opt) const {
-  const TexelSource src{texel_tri_.data(), corner_uv_.data(), aw_, ah_, tris_.data(), mesh.vertices, raster.depth(),
+  const TexelSource src{texel_tri16_.empty() ? nullptr : texel_tri16_.data(), texel_tri_.data(), corner_uv_.data(),
+                        aw_, ah_, mesh.triangles, mesh.vertices, raster.depth(),
                         raster.viewport(), &image, image.width(), image.height(), cam, opt.near_z, opt.depth_epsilon_abs, opt.depth_epsilon_rel};
   float* const color = out->color.data();
   uint8_t* const valid = out->valid.data();

@@ -52,6 +52,8 @@ class TextureMapper {
   Status init(int atlas_width, int atlas_height, int channels, int num_triangles, const int32_t* triangles,
               int num_vertices, const UvView& uv, ThreadPool* pool = nullptr);
 
+  // MESH in extract() and extract_needed(): the triangles given to init() (the same indices),
+  // posed; its triangles are read from it (the mapper keeps no copy).
   // Eq. 3.12, T_i = T(I_i, M(Psi_i)): every texel whose surface point is visible in IMAGE
   // (depth within the raster's epsilon of the z-buffer of RASTER, which must hold MESH rasterized
   // with CAM) takes the bilinear colour of IMAGE at its projection; others are marked invalid.
@@ -123,9 +125,11 @@ class TextureMapper {
     uv[1] += b[2] * double(c[5]);
   }
   int aw_ = 0, ah_ = 0, channels_ = 0, num_tris_ = 0;
-  std::vector<int32_t> tris_;     // mesh triangles (vertex indices)
   std::vector<float> corner_uv_;  // num_tris x 3 x 2
-  std::vector<int32_t> texel_tri_;  // per texel: its UV triangle or -1
+  // Per texel, its UV triangle: + 1 in 2 B (0: none) when the mesh has under 65535 triangles,
+  // else in texel_tri_ (-1: none).
+  std::vector<uint16_t> texel_tri16_;
+  std::vector<int32_t> texel_tri_;
   ThreadPool* pool_ = nullptr;
   bool lanes_ = true;  // use_lanes
   mutable std::vector<int> band_count_;  // valid texels per band of extract()
