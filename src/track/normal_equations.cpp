@@ -25,9 +25,12 @@ double* MomentSink::partial(int k, int c) {
 
 void NormalEquations::init() {
   const size_t pairs = size_t(model::kNumJoints) * model::kNumJoints;
-  part_.assign(size_t(kBlocks) * (size_t(kMaxFree) * kMaxFree + kMaxFree), 0.0);
+  // resize of fresh zero pages writes nothing (ZeroPageAllocator's construct)
+  part_ = decltype(part_)();
+  partial_ = decltype(partial_)();
+  part_.resize(size_t(kBlocks) * (size_t(kMaxFree) * kMaxFree + kMaxFree));
   moments_.assign(size_t(kBlocks) * kMomentsPerJoint * model::kNumJoints, 0.0);
-  partial_.assign(size_t(kBlocks) * kPartialPerPair * pairs, 0.0);
+  partial_.resize(size_t(kBlocks) * kPartialPerPair * pairs);
   touched_.assign(size_t(kBlocks) * pairs, 0);
 }
 

@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "core/rotation.h"
+#include "core/zero_pages.h"
 #include "track/kinematics.h"
 
 namespace mtc {
@@ -59,9 +60,12 @@ class NormalEquations {
   void sum(int nf, double* A, double* g) const;
 
  private:
-  std::vector<double> part_;      // kBlocks x (A [n x n], g [n])
+  // The two largest on zero pages (core/zero_pages.h), resident only where a problem writes them:
+  // A, g for the problem's n unknowns (n x n of the planned kMaxFree x kMaxFree), and the (partial
+  // joint, c) slots the terms touch (each cleared on first use, MomentSink::partial).
+  std::vector<double, ZeroPageAllocator<double>> part_;     // kBlocks x (A [n x n], g [n])
   std::vector<double> moments_;   // kBlocks x joints x kMomentsPerJoint
-  std::vector<double> partial_;   // kBlocks x joints x joints x kPartialPerPair
+  std::vector<double, ZeroPageAllocator<double>> partial_;  // kBlocks x joints x joints x kPartialPerPair
   std::vector<uint8_t> touched_;  // kBlocks x joints x joints
 };
 
