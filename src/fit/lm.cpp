@@ -60,7 +60,7 @@ const char* termination_name(LmTermination t) {
 LmSolver::~LmSolver() { release(); }
 
 void LmSolver::release() {
-  std::free(mem_);
+  mem_pages_.release();
   std::free(nz_);
   jac_mem_.release();
   mem_ = nullptr;
@@ -77,9 +77,11 @@ Status LmSolver::init(int max_residuals, int max_parameters, bool dense_jacobian
   const int64_t m = max_residuals, n = max_parameters;
   const int64_t jac = dense_jacobian ? m * n : 0;  // doubles per Jacobian buffer (J, J_try)
   const int64_t total = 2 * m + 3 * n * n + 7 * n;
-  mem_ = static_cast<double*>(std::malloc(sizeof(double) * size_t(total)));
+  // zero pages (core/zero_pages.h): a problem with fewer unknowns than planned writes, and so
+  // maps, only the part of A, M and the vectors its n uses
+  mem_ = mem_pages_.allocate(size_t(total)) ? mem_pages_.data() : nullptr;
   if (mem_ && !jac_mem_.allocate(size_t(2 * jac))) {
-    std::free(mem_);
+    mem_pages_.release();
     mem_ = nullptr;
   }
   // nz_: scratch / the envelope's first columns (n), then envelope_columns' start (n + 1) and rows
@@ -89,7 +91,6 @@ Status LmSolver::init(int max_residuals, int max_parameters, bool dense_jacobian
     release();
     return Status::Errorf("LmSolver::init: cannot allocate %lld doubles", (long long)total);
   }
-  std::memset(mem_, 0, sizeof(double) * size_t(total));
   double* p = mem_;
   r_ = p; p += m;
   r_try_ = p; p += m;

@@ -154,7 +154,8 @@ class LmSolver {
   int max_m_ = 0, max_n_ = 0;
   ThreadPool* pool_ = nullptr;
   bool dense_jacobian_ = true;
-  double* mem_ = nullptr;   // one block holding every buffer below but J_, J_try_
+  double* mem_ = nullptr;   // one block holding every buffer below but J_, J_try_ (mem_pages_, zeros)
+  ZeroPages<double> mem_pages_;
   // J_, J_try_ (max_m x max_n each): zero pages, resident only for the rows a problem writes
   // (stage 2 plans for its largest stage and uses fewer rows on most frames)
   ZeroPages<double> jac_mem_;

@@ -197,7 +197,8 @@ Status Keypoints::init(const model::BodyModel* model, const fit::Layout& layout)
     }
   }
   x_.assign(3 * size_t(fit::kMaxKeypoints), 0.0);
-  jac_.assign(3 * size_t(fit::kMaxKeypoints) * kMaxFree, 0.0);
+  jac_ = decltype(jac_)();  // fresh zero pages: resize writes nothing
+  jac_.resize(3 * size_t(fit::kMaxKeypoints) * kMaxFree);
   mark_.assign(size_t(fit::kMaxKeypoints) * model::kNumJoints, 0);
   // The point terms of every layout keypoint at most, and one keypoint's again (own_terms).
   size_t terms = 0, most = 0;

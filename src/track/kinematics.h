@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "core/status.h"
+#include "core/zero_pages.h"
 #include "fit/source.h"
 #include "model/body_model.h"
 
@@ -156,7 +157,10 @@ class Keypoints {
   int kpm_[fit::kMaxKeypoints][2] = {}, kpn_[fit::kMaxKeypoints] = {};
   double kpw_[fit::kMaxKeypoints][2] = {};
   int ids_[fit::kMaxKeypoints] = {}, slot_[fit::kMaxKeypoints] = {}, n_ = 0;
-  std::vector<double> x_, jac_;          // [K][3], [3K][kMaxFree]
+  std::vector<double> x_;                // [K][3]
+  // [3K][nf] for the problem's nf unknowns, planned for kMaxFree: zero pages (core/zero_pages.h),
+  // resident only where a problem writes them
+  std::vector<double, ZeroPageAllocator<double>> jac_;
   std::vector<uint8_t> mark_;            // [K][joints]
   std::vector<PointTerm> terms_;         // make_terms: every slot's terms, then one keypoint's own
   int t0_[fit::kMaxKeypoints] = {}, tn_[fit::kMaxKeypoints] = {}, n_terms_ = 0;
