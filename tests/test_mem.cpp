@@ -406,9 +406,11 @@ int64_t child_peak_rss(const std::vector<std::string>& args) {
 }  // namespace
 
 #ifndef MTC_TEST_ASAN
-TEST_CASE("estimate_run_memory: above the measured peak RSS of a 640x480 capture, and within 35 % of it") {
+TEST_CASE("estimate_run_memory: above the measured peak RSS of a 640x480 capture, and within 40 % of it") {
   // 3 frames of franck.mp4 scaled to 640x480 (ffmpeg, tools/deps.sh), one-person capture with
-  // and without stage 3, each in its own child process.
+  // and without stage 3, each in its own child process. Stage 3's estimate bounds a person's
+  // region of 150000 working px (113 B each); franck's is about 88000 at 640x480 (working scale
+  // 2), so the estimate is about 7 MB over its peak by construction.
   const std::string mp4 = mtc_test::asset_path("franck.mp4");
   REQUIRE(!mp4.empty());
   char tmpl[] = "/tmp/mtc_test_mem_XXXXXX";
@@ -435,7 +437,7 @@ TEST_CASE("estimate_run_memory: above the measured peak RSS of a 640x480 capture
     MESSAGE(std::string(track ? "stage 3" : "--no-track") << ": peak RSS " << rss / 1000000.0 << " MB, estimate "
                                                 << e.total() / 1000000.0 << " MB");
     CHECK(uint64_t(rss) <= e.total());
-    CHECK(double(e.total()) <= 1.35 * double(rss));
+    CHECK(double(e.total()) <= 1.4 * double(rss));
   }
   mtc_test::run_sh("rm -rf '" + dir + "'");
 }

@@ -489,9 +489,10 @@ namespace capture {
 //   video, --no-track   640x480 49.4 MB, 1920x1080 64.8 MB: 46.7 MB + 8.7 B/px (2 RGB frames and
 //                       the source's own: Y4M 4:2:0 planes 1.5 B, others an RGB frame, 3 B), the
 //                       fixed part given 6 MiB of headroom (other CPUs, libc, kernels)
-//   video, stage 3      640x480 @R640@ MB, 1920x1080 @R1080@ MB: + 14 MB (Tracker::init's heap,
-//                       7.3 MB: mesh, evaluators, atlas tables, LM, normal equations; the atlas's
-//                       colour plane, 3 MB at most; headroom) + 7.5 B per frame pixel
+//   video, stage 3      640x480 @R640@ MB, 1920x1080 @R1080@ MB: + 12 MB (8 MB measured on franck
+//                       at 640x480: mesh, evaluators, atlas tables and the 1 MB of its colour
+//                       plane extracted, LM, normal equations; the colour plane's other 2 MB; what
+//                       zero pages add over a long run, 2 MB in 300 frames) + 7.5 B per frame pixel
 //                       (synthetic image 3, previous frame 3 when kept whole, the two working-
 //                       resolution frames 1.5) + 112.5 B per pixel of the person's region, which the working
 //                       resolution keeps under TrackOptions::work_max_roi_px (150000) at any
@@ -509,7 +510,7 @@ namespace {
 constexpr uint64_t kFixedBytes = 53ull << 20;         // nets (f16 weights, shared arena) + body model + stage 1-2
 constexpr uint64_t kFrameBytesPerPx = 3;              // one RGB8 frame
 constexpr uint64_t kDecodeBytesPerPx = 16;            // stb: inflated rows / planes + its RGB output
-constexpr uint64_t kStage3FixedBytes = 14ull << 20;   // stage 3's frame-size-free part (mesh, atlas, LM)
+constexpr uint64_t kStage3FixedBytes = 12ull << 20;   // stage 3's frame-size-free part (mesh, atlas, LM)
 constexpr uint64_t kStage3BytesPerPx = 5;             // stage 3's frame-sized images per pixel (synthetic, working frames)
 constexpr uint64_t kStage3BytesPerRoiPx = 113;        // its buffers per pixel of the person's region (rasterizers, flow)
 constexpr uint64_t kOverlayBytesPerPx = 40;           // rasterizer (depth, ids, barycentrics) + canvas
