@@ -1,9 +1,6 @@
 // render/texture.cpp — see texture.h.
 #include "render/texture.h"
 
-#include <sys/mman.h>
-#include <unistd.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -367,26 +364,6 @@ void TextureMapper::make_atlas(TextureAtlas* atlas) const {
   atlas->color.reset(aw_, ah_, channels_);
   atlas->valid.reset(aw_, ah_, 1);
   atlas->num_valid = 0;
-}
-
-void clear_atlas(TextureAtlas* atlas) {
-  std::fill(atlas->valid.data(), atlas->valid.data() + atlas->valid.size(), uint8_t(0));
-  atlas->num_valid = 0;
-  float* const c = atlas->color.data();
-  const size_t bytes = atlas->color.size() * sizeof(float);
-  // make_atlas's storage: its own anonymous pages when ZeroPageAllocator maps a block this large
-  // (not under AddressSanitizer, where every block comes from calloc)
-  const bool own_pages = ZeroPageAllocator<float>::kUseMmap && bytes >= kZeroPageAllocatorMinBytes;
-  const uintptr_t page = uintptr_t(sysconf(_SC_PAGESIZE));
-  const uintptr_t b = uintptr_t(c), e = b + bytes;
-  const uintptr_t b_page = (b + page - 1) & ~(page - 1), e_page = e & ~(page - 1);
-  if (!own_pages || page == 0 || (page & (page - 1)) != 0 || e_page <= b_page ||
-      madvise(reinterpret_cast<void*>(b_page), e_page - b_page, MADV_DONTNEED) != 0) {
-    std::memset(c, 0, bytes);
-    return;
-  }
-  std::memset(c, 0, b_page - b);                                 // the partial pages at the ends
-  std::memset(reinterpret_cast<void*>(e_page), 0, e - e_page);
 }
 
 Status TextureMapper::check_extract(const ImageU8& image, const MeshView& mesh, const Rasterizer& raster,

@@ -34,12 +34,6 @@ struct TextureAtlas {
   int num_valid = 0;
 };
 
-// Every texel of ATLAS back to 0 and invalid (as make_atlas left it). The colour plane's whole
-// pages go back to the kernel (madvise MADV_DONTNEED on its zero pages: they read as 0 and are
-// mapped again only where a later extraction writes), so a caller that clears the atlas for each
-// source image keeps resident only the texels of the current one, not the union over a run.
-void clear_atlas(TextureAtlas* atlas);
-
 // Bilinear sample of a C-channel float image at pixel position (x, y) in core/image.h pixel
 // coordinates (centre of pixel i at i + 0.5), edge-clamped. Writes C floats.
 void sample_bilinear(const ImageF& img, double x, double y, float* out);

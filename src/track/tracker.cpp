@@ -415,7 +415,8 @@ Status Tracker::start_texture_(const model::Params& prev_psi_plus, TrackReport* 
   mesh_view(verts_.data(), &mv);
   mesh_view(verts_tex_.data(), &mv_tex);
   std::fill(need_.begin(), need_.end(), uint8_t(0));
-  render::clear_atlas(&atlas_);  // T_i anew: only this frame's texels become resident
+  std::fill(atlas_.valid.data(), atlas_.valid.data() + atlas_.valid.size(), uint8_t(0));
+  atlas_.num_valid = 0;
   Status st[2];
   auto task = [&](int k) {
     if (k == 0) {
