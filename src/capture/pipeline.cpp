@@ -492,7 +492,7 @@ namespace capture {
 //   video, stage 3      640x480 @R640@ MB, 1920x1080 @R1080@ MB: + 12 MB (8 MB measured on franck
 //                       at 640x480: mesh, evaluators, atlas tables and the 1 MB of its colour
 //                       plane extracted, LM, normal equations; the colour plane's other 2 MB; what
-//                       zero pages add over a long run, 2 MB in 300 frames) + 7.5 B per frame pixel
+//                       zero pages add over a long run, 2.5 MB in 300 frames) + 7.5 B per frame pixel
 //                       (synthetic image 3, previous frame 3 when kept whole, the two working-
 //                       resolution frames 1.5) + 112.5 B per pixel of the person's region, which the working
 //                       resolution keeps under TrackOptions::work_max_roi_px (150000) at any
