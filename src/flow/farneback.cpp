@@ -101,7 +101,6 @@ Status Farneback::init(int max_width, int max_height, const FarnebackParams& par
   for (Frame& f : fr_) {
     mapped &= f.full.allocate(np);
     mapped &= f.level.allocate(np);
-    mapped &= f.tmp.allocate(np);
     mapped &= f.R.allocate(np * 5 + 8);  // + 8: the AVX2 update_matrices reads 8 floats at a pixel's 5
   }
   mapped &= flow_a_.allocate(np * 2);
@@ -213,22 +212,26 @@ void Farneback::set_level_kernel(double sigma, int ksize) {
   }
 }
 
-// One frame's level (its own tmp, level and R buffers; the taps and resampling columns are
-// shared and read-only here).
-void Farneback::build_level(Frame* f, int lw, int lh, int ksize, float* scratch) {
+// One frame's level (its own full, level and R buffers; the taps and resampling columns are
+// shared and read-only here); returns where the level image is. The separable blur's intermediate
+// and (when resampling follows) the blurred full-resolution image go into the frame's R, free
+// until poly_expand overwrites it with this level's expansion (R holds 5 planes: the two fit).
+// FINEST (the last level of a run): full is not read again, so the level image (the frame blurred
+// without resampling) takes its place instead of the level plane, which then holds only the
+// coarser levels (a quarter of the ROI at most).
+const float* Farneback::build_level(Frame* f, int lw, int lh, int ksize, float* scratch, bool finest) {
   const int W = W_, H = H_;
   const float* k = level_kernel_.data();
-  const float* src = f->full.data();
-  float* tmp = f->tmp.data();
+  float* const full = f->full.data();
+  float* tmp = f->R.data();
   // Horizontal pass (reflect-101 border), then vertical.
-  for (int y = 0; y < H; ++y) k_->blur_h_row(src + size_t(y) * W, W, k, ksize, scratch, tmp + size_t(y) * W);
-  // The full-resolution blur goes straight into the level image when no resampling follows, else
-  // into the frame's R (free until poly_expand overwrites it with this level's expansion).
-  float* level = f->level.data();
+  for (int y = 0; y < H; ++y) k_->blur_h_row(full + size_t(y) * W, W, k, ksize, scratch, tmp + size_t(y) * W);
+  // The full-resolution blur goes straight into the level image when no resampling follows.
   const bool same = lw == W && lh == H;
-  float* blurred = same ? level : f->R.data();
+  float* level = same && finest ? full : f->level.data();
+  float* blurred = same ? level : f->R.data() + size_t(W) * H;
   for (int y = 0; y < H; ++y) k_->blur_v_row(tmp, W, H, y, k, ksize, blurred + size_t(y) * W);
-  if (same) return;
+  if (same) return level;
   const double sy = double(H) / lh;
   const int* col0 = up_col_.data();  // per level column: source columns and weight
   const int* col1 = col0 + lw;
@@ -247,6 +250,7 @@ void Farneback::build_level(Frame* f, int lw, int lh, int ksize, float* scratch)
       d[x] = top + ay * (bot - top);
     }
   }
+  return level;
 }
 
 // Polynomial expansion (Farnebäck 2003, Sec. 2): f ~ x^T A x + b^T x + c per pixel, by
@@ -546,6 +550,19 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
   const int K = p_.iterations;
   float* res[2] = {flow_a_.data(), flow_c_.data()};    // direction d's flow of the last level done
   float* spare[2] = {flow_b_.data(), flow_d_.data()};  // and its other buffer
+  float* free_fwd[2] = {nullptr, nullptr};  // sparse finest level: the forward buffers once it is done
+  // Direction d's output: the sampled pixels (sup_[d][0]) of its finest flow SRC, 0 elsewhere.
+  auto copy_sampled = [&](int d, const float* src, ImageF* out_d) {
+    out_d->reset(W_, H_, 2);
+    float* o = out_d->data();
+    std::fill(o, o + size_t(W_) * H_ * 2, 0.f);
+    const Support& s0 = sup_[d][0];
+    for (int y = 0; y < H_; ++y)
+      for (int si = 0; si < s0.count[size_t(y)]; ++si) {
+        const size_t a = (size_t(y) * W_ + s0.row(y)[2 * si]) * 2, b = (size_t(y) * W_ + s0.row(y)[2 * si + 1]) * 2;
+        std::copy(src + a, src + b, o + a);
+      }
+  };
   int pw = 0, ph = 0;
   for (int k = levels; k >= 0; --k) {
     double scale = 1;
@@ -557,8 +574,8 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
     for (int x = 0; x < lw; ++x) resample_coord(x, double(W_) / lw, W_, &up_col_[x], &up_col_[lw + x], &up_w_[x]);
     two_tasks([&](int f) {
       if (k == levels) load(*img[f], roi_, &fr_[f]);
-      build_level(&fr_[f], lw, lh, ksize, scratch_.data() + size_t(f) * scratch_per_slot_);
-      poly_expand(fr_[f].level.data(), lw, lh, fr_[f].R.data(), scratch_.data() + size_t(f) * scratch_per_slot_);
+      const float* level = build_level(&fr_[f], lw, lh, ksize, scratch_.data() + size_t(f) * scratch_per_slot_, k == 0);
+      poly_expand(level, lw, lh, fr_[f].R.data(), scratch_.data() + size_t(f) * scratch_per_slot_);
     });
     if (k < levels)
       for (int x = 0; x < lw; ++x)
@@ -580,7 +597,8 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
       });
     } else {
       for (int d = 0; d < dirs; ++d) {
-        if (sparse) plan_support(d, points, npoints, lw, lh, res[0]);  // res[0]: the forward flow, for d = 1
+        // d = 1 reads the forward flow from its output (the same values at the sampled pixels)
+        if (sparse) plan_support(d, points, npoints, lw, lh, d == 1 ? out->data() : res[0]);
         const Support* sup = sparse ? sup_[d].data() : nullptr;  // sup[j]: needed after the last j iterations
         // Two row ranges [0, ys), [ys, lh), ys a multiple of kBandRows (the box window's restarts)
         // near half of the flow pixels of SP (the split only balances the work, any gives the same bytes).
@@ -604,6 +622,13 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
         };
         float* a = spare[d];
         float* b = res[d];
+        if (sparse && d == 1) {
+          // The forward flow is final and already in its output (copied below, before this
+          // direction): its two buffers take the backward one's finest level, so the backward
+          // buffers hold only the coarser levels (a quarter of the ROI at most).
+          a = free_fwd[0];
+          b = free_fwd[1];
+        }
         if (k == levels) {
           std::fill(a, a + size_t(lw) * lh * 2, 0.f);
         } else {
@@ -624,27 +649,26 @@ Status Farneback::run(const ImageU8& prev, const ImageU8& next, ImageF* out, Ima
         }
         res[d] = a;
         spare[d] = b;
+        if (sparse && d == 0) {
+          copy_sampled(0, res[0], out);
+          free_fwd[0] = spare[0];
+          free_fwd[1] = res[0];
+          res[0] = nullptr;  // its buffers now belong to the backward direction
+        }
       }
     }
     pw = lw;
     ph = lh;
   }
   ImageF* outs[2] = {out, out_bwd};
-  for (int d = 0; d < dirs; ++d) outs[d]->reset(W_, H_, 2);
   two_tasks([&](int d) {  // one direction each
-    if (d >= dirs) return;
+    if (d >= dirs || !res[d]) return;  // (sparse: the forward one was copied before the backward ran)
     if (!(points && p_.gaussian_window)) {
+      outs[d]->reset(W_, H_, 2);
       std::copy(res[d], res[d] + size_t(W_) * H_ * 2, outs[d]->data());
       return;
     }
-    float* o = outs[d]->data();  // the sampled pixels (sup_[d][0]), 0 elsewhere
-    std::fill(o, o + size_t(W_) * H_ * 2, 0.f);
-    const Support& s0 = sup_[d][0];
-    for (int y = 0; y < H_; ++y)
-      for (int si = 0; si < s0.count[size_t(y)]; ++si) {
-        const size_t a = (size_t(y) * W_ + s0.row(y)[2 * si]) * 2, b = (size_t(y) * W_ + s0.row(y)[2 * si + 1]) * 2;
-        std::copy(res[d] + a, res[d] + b, o + a);
-      }
+    copy_sampled(d, res[d], outs[d]);
   });
   return Status::Ok();
 }

@@ -44,13 +44,16 @@ bool sample_atlas(const TextureAtlas& atlas, double u, double v, float* out);
 
 class TextureMapper {
  public:
-  // Precomputes, for every texel centre, the UV triangle containing it and its (affine)
-  // barycentrics. The only allocating call; num_triangles is the mesh's triangle count.
+  // Precomputes, for every texel centre, the UV triangle containing it (its affine barycentrics
+  // are recomputed from the triangle where a texel is extracted: render::barycentrics_2d, the
+  // same floats, 12 B per texel not stored). The only allocating call; num_triangles is the mesh's triangle count.
   // POOL (optional) splits extract() and render() into fixed row bands (output identical for
   // any thread count).
   Status init(int atlas_width, int atlas_height, int channels, int num_triangles, const int32_t* triangles,
               int num_vertices, const UvView& uv, ThreadPool* pool = nullptr);
 
+  // MESH in extract() and extract_needed(): the triangles given to init() (the same indices),
+  // posed; its triangles are read from it (the mapper keeps no copy).
   // Eq. 3.12, T_i = T(I_i, M(Psi_i)): every texel whose surface point is visible in IMAGE
   // (depth within the raster's epsilon of the z-buffer of RASTER, which must hold MESH rasterized
   // with CAM) takes the bilinear colour of IMAGE at its projection; others are marked invalid.
@@ -92,7 +95,7 @@ class TextureMapper {
   // same bytes; tests compare them.
   void use_lanes(bool on) { lanes_ = on; }
 
-  // Allocates an atlas of this mapper's size (start-up).
+  // Allocates an atlas of this mapper's size (start-up): every texel 0 and invalid.
   void make_atlas(TextureAtlas* atlas) const;
 
   int atlas_width() const { return aw_; }
@@ -122,10 +125,11 @@ class TextureMapper {
     uv[1] += b[2] * double(c[5]);
   }
   int aw_ = 0, ah_ = 0, channels_ = 0, num_tris_ = 0;
-  std::vector<int32_t> tris_;     // mesh triangles (vertex indices)
   std::vector<float> corner_uv_;  // num_tris x 3 x 2
+  // Per texel, its UV triangle: + 1 in 2 B (0: none) when the mesh has under 65535 triangles,
+  // else in texel_tri_ (-1: none).
+  std::vector<uint16_t> texel_tri16_;
   std::vector<int32_t> texel_tri_;
-  std::vector<float> texel_bary_;
   ThreadPool* pool_ = nullptr;
   bool lanes_ = true;  // use_lanes
   mutable std::vector<int> band_count_;  // valid texels per band of extract()
