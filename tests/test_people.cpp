@@ -499,13 +499,13 @@ TEST_CASE("mtc capture --max-people: 2 writes person_id files in the world frame
                          &rc);
   CHECK_MESSAGE(rc == 0, out);
   CHECK(slurp(dir + "/u/motion_0.bvh").find("ROOT Hips") != std::string::npos);
-  // the default is everyone, up to 8: both people, under their ids
+  // the default is the most prominent person: the one-person files, no person ids
   out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/e' --quiet --models '" + models + "' 2>&1", &rc);
   CHECK_MESSAGE(rc == 0, out);
-  CHECK_MESSAGE(out.find("2 person-frames fitted") != std::string::npos, out);
-  CHECK_MESSAGE(out.find("up to 8 people") != std::string::npos, out);
-  CHECK(mtc_test::file_exists(dir + "/e/motion_1.bvh"));
-  CHECK(slurp(dir + "/e/joints.csv").compare(0, 24, "frame,time,person_id,joi") == 0);
+  CHECK_MESSAGE(out.find("person-frames fitted") == std::string::npos, out);
+  CHECK(mtc_test::file_exists(dir + "/e/motion.bvh"));
+  CHECK_FALSE(mtc_test::file_exists(dir + "/e/motion_1.bvh"));
+  CHECK(slurp(dir + "/e/joints.csv").compare(0, 16, "frame,time,joint") == 0);
   // --max-people 1, and a one-person option without --max-people: the one-person files, no person ids
   for (const char* opt : {"--max-people 1", "--max-memory 4000"}) {
     out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/d' " + opt + " --quiet --models '" + models +

@@ -79,11 +79,10 @@ int usage(FILE* to = stderr) {
                "  --no-hands --no-face   skip those nets\n"
                "  --max-memory MB  [1] refuse frames whose estimated memory is over MB (default: 3/4 of RAM, less\n"
                "                   under ulimit -v or a cgroup limit); checked from the header\n"
-               "  --max-people N   up to N people per frame (1..8, default 8; 1: the most prominent person,\n"
+               "  --max-people N   up to N people per frame (1..8, default 1: the most prominent person,\n"
                "                   motion.bvh/.glb); N > 1: person_id in params.jsonl and joints.csv,\n"
                "                   motion_<id>.bvh/.glb per person with the options below, one world frame for\n"
-               "                   all (docs/people.md). The options marked [1] are refused beside N > 1 and\n"
-               "                   make the default 1\n"
+               "                   all (docs/people.md). The options marked [1] are refused beside N > 1\n"
                "  --quiet          no progress line\n"
                "  --frame F            world (default): BVH/GLB/VMC on the floor, Y up, the person starting at the\n"
                "                   origin facing +Z (params.jsonl schema 0.2 adds the transform and foot\n"
@@ -534,13 +533,9 @@ int run(int argc, char** argv) {
       return 1;
     }
   }
-  // Everyone in view (up to 8) unless a one-person output is asked for, or the build has the
-  // weights linked in without MoveNet, the several-people detector (make EMBED=1 NETS=lite).
-  if (max_people == 0) {
-    const bool movenet = !nn::is_embedded_path(co.models_dir) ||
-                         nn::find_embedded_file(co.models_dir + "/movenet-multipose.mtcnet") != nullptr;
-    max_people = one_person_opt || !movenet ? 1 : capture::kMaxPeopleSlots;
-  }
+  // One person unless --max-people asks for more: on one person the several-people path costs
+  // MoveNet's weights and arena in memory (docs/people.md "Memory on one person").
+  if (max_people == 0) max_people = 1;
   io::FrameSourceOptions so;
   so.fps = fps;
   so.start = int64_t(start);
