@@ -449,7 +449,7 @@ TEST_CASE("C API: mtc_process_people fills caller-owned arrays; capacity caps; t
 
 TEST_SUITE("people") {
 
-TEST_CASE("mtc capture --max-people: 2 writes person_id files in the world frame, so does the default (8); 1 and a one-person option alone write the one-person files; a one-person option is refused beside 2, bad values exit 2 naming the option") {
+TEST_CASE("mtc capture --max-people: 2 writes person_id files in the world frame; the default (1), 1 and a one-person option alone write the one-person files; a one-person option is refused beside 2, bad values exit 2 naming the option") {
   const std::string model = mtc_test::model_path("body.mtcmodel");
   REQUIRE(!model.empty());
   const std::string mtc = mtc_test::mtc_bin();

@@ -10,7 +10,7 @@
 # over to an idle one (an estimate: it leaves out memory-bandwidth and cache contention).
 # REPS=k repeats every run k times (compare the best: load only ever slows a run down).
 # Stage 3 runs with each preset of TRACK_PRESETS (default "accurate fast"; mtc capture --track).
-# Every run is the one-person pipeline (--max-people 1); then --max-people 8 (the default, the
+# Every run is the one-person pipeline (--max-people 1, the default); then --max-people 8 (the
 # several-people pipeline, capture/people.h) runs the first preset on 1 and 2 threads, to compare
 # its one-person rate with the one-person pipeline's (docs/people.md "One person: the cost").
 # No peer runs this whole pipeline; stage peers are in bench-measure / bench-flow.
