@@ -71,7 +71,28 @@ struct Net::Op {
   Activation act = Activation::None;
   std::vector<int> pads, axes;
   int axis = 0, block = 0;
+  // Head of a banded block (find_banded_blocks): FUSED ops from here (2: depthwise, project;
+  // 3: expand, depthwise, project) run as one, BAND_ROWS output rows of the depthwise at a time.
+  int fused = 0, band_rows = 0;
 };
+
+namespace {
+// Rows of the depthwise input that one band of BAND output rows reads (at most).
+int band_input_rows(const DepthwiseParams& d, int band) {
+  return std::min(d.in_h, (band - 1) * d.stride_h + (d.kernel_h - 1) * d.dilation_h + 1);
+}
+// A 1x1 convolution, stride 1, no padding: output pixel m reads input pixel m only, so any run
+// of whole rows of it is the same convolution on fewer rows.
+bool pointwise_conv(const Net::Op& op) {
+  const Conv2DParams& p = op.conv;
+  return op.type == OpType::Conv2D && p.kernel_h == 1 && p.kernel_w == 1 && p.stride_h == 1 && p.stride_w == 1 &&
+         p.pad_top == 0 && p.pad_left == 0 && p.in_h == p.out_h && p.in_w == p.out_w;
+}
+// Banded blocks are worth it from this many bytes of intermediate values; a band's strips take
+// about kBandStripBytes.
+constexpr size_t kBandMinBytes = size_t(2) << 20;
+constexpr size_t kBandStripBytes = size_t(1) << 20;
+}  // namespace
 
 Net::Net() = default;
 Net::~Net() = default;
@@ -274,6 +295,18 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
       }
   }
 
+  // --- banded blocks: their ops' f16 weights are widened side by side into the scratch ---
+  n.find_banded_blocks();
+  for (const Op& op : n.ops_)
+    if (op.fused) {
+      size_t sum = 0;
+      for (int j = 0; j < op.fused; ++j) {
+        const Op& o = (&op)[j];
+        if (o.w_half) sum += round16(o.w_count);
+      }
+      scratch_floats = std::max(scratch_floats, sum);
+    }
+
   // --- weights: convert to float32 and pack (f16 tensors: pack, then store as f16) ---
   float* W = alloc_floats(weight_floats);
   if (!W) return bad("out of memory for " + std::to_string(weight_floats * 4) + " bytes of weights");
@@ -333,48 +366,16 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
   }
 
   // --- memory plan ---
-  const int nops = int(g.ops.size());
-  std::vector<int> first(nv, 0), last(nv, 0);
   n.value_size_.resize(nv);
   for (int v = 0; v < nv; ++v) {
     uint64_t cnt;
     if (!element_count(g.values[v], &cnt)) return bad("value " + std::to_string(v) + " is too large");
     n.value_size_[v] = size_t(cnt);
-    first[v] = def[v] < 0 ? 0 : def[v];
-    last[v] = first[v];
   }
-  for (int k = 0; k < nops; ++k)
-    for (int v : g.ops[k].in) last[v] = std::max(last[v], k);
-  for (const GraphIo& io : g.inputs) {
-    first[io.value] = 0;
-    last[io.value] = nops;
-  }
-  for (const GraphIo& io : g.outputs) last[io.value] = nops;
-  std::vector<int> order;
-  for (int v = 0; v < nv; ++v)
-    if (def[v] != -2) order.push_back(v);
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return n.value_size_[a] > n.value_size_[b]; });
-  n.value_offset_.assign(nv, 0);
-  std::vector<int> placed;
-  size_t arena_floats = 0;
   uint64_t unplanned = 0;
-  for (int v : order) {
-    const size_t need = round16(n.value_size_[v]);
-    unplanned += need;
-    // Conflicting placed buffers sorted by offset; take the first gap that fits.
-    std::vector<std::pair<size_t, size_t>> busy;
-    for (int u : placed)
-      if (first[u] <= last[v] && first[v] <= last[u]) busy.emplace_back(n.value_offset_[u], round16(n.value_size_[u]));
-    std::sort(busy.begin(), busy.end());
-    size_t off = 0;
-    for (const auto& b : busy) {
-      if (off + need <= b.first) break;
-      off = std::max(off, b.first + b.second);
-    }
-    n.value_offset_[v] = off;
-    arena_floats = std::max(arena_floats, off + need);
-    placed.push_back(v);
-  }
+  for (int v = 0; v < nv; ++v)
+    if (def[v] != -2) unplanned += round16(n.value_size_[v]);
+  const size_t arena_floats = n.plan_arena();
   if (arena_floats > kMaxArenaBytes / sizeof(float))  // refused before allocating it
     return bad("the planned activation arena is " + std::to_string(arena_floats * sizeof(float)) +
                " bytes, over the limit of " + std::to_string(kMaxArenaBytes >> 20) + " MiB");
@@ -387,6 +388,177 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
   for (const GraphIo& io : g.outputs) n.outputs_.push_back(io.value);
   *out = std::move(n);
   return Status::Ok();
+}
+
+// Places every value in the arena (nn/net.h, load step 4) for the ops forward() runs: a value
+// lives from the op that writes it to the last live op that reads it, inputs and outputs for the
+// whole pass. Values no live op writes or reads (the heads of dropped outputs) are never
+// touched: they sit at offset 0, inside the arena (a dropped output's data stays readable).
+// Returns the arena size in floats.
+size_t Net::plan_arena() {
+  const GraphDesc& g = graph_;
+  const int nv = int(g.values.size()), nops = int(g.ops.size());
+  const bool pruned = !op_live_.empty();
+  auto live = [&](int k) { return !pruned || op_live_[size_t(k)]; };
+  std::vector<int> first(nv, nops + 1), last(nv, -1);
+  std::vector<char> defined(nv, 0);
+  for (const GraphIo& io : g.inputs) defined[io.value] = 1;
+  for (int k = 0; k < nops; ++k) {
+    defined[g.ops[k].out] = 1;
+    if (!live(k)) continue;
+    first[g.ops[k].out] = k;
+    last[g.ops[k].out] = std::max(last[g.ops[k].out], k);
+    for (int v : g.ops[k].in) last[v] = std::max(last[v], k);
+  }
+  for (const GraphIo& io : g.inputs) {
+    first[io.value] = 0;
+    last[io.value] = nops;
+  }
+  for (size_t i = 0; i < g.outputs.size(); ++i)
+    if (output_dropped_.empty() || !output_dropped_[i]) last[g.outputs[i].value] = nops;
+  std::vector<int> order;
+  // A banded block (find_banded_blocks) holds only strips of its intermediate values, for the
+  // block's whole run; it reads its input and writes its output from its first op to its last.
+  std::vector<size_t> need(value_size_.begin(), value_size_.end());
+  for (int k = 0; k < nops; ++k) {
+    const Op& h = ops_[size_t(k)];
+    if (!h.fused || !live(k)) continue;
+    const int end = k + h.fused - 1;
+    const Op& dw = ops_[size_t(end - 1)];
+    const Op& pj = ops_[size_t(end)];
+    const DepthwiseParams& d = dw.dw;
+    if (h.fused == 3) {  // the expanded value: a strip of the rows one band reads
+      need[size_t(h.out)] = size_t(band_input_rows(d, h.band_rows)) * d.in_w * d.in_c;
+      first[h.out] = k;
+      last[h.out] = end;
+    }
+    need[size_t(dw.out)] = size_t(h.band_rows) * d.out_w * d.in_c;
+    first[dw.out] = k;
+    last[dw.out] = end;
+    last[h.in[0]] = std::max(last[h.in[0]], end);
+    first[pj.out] = std::min(first[pj.out], k);
+  }
+  for (int v = 0; v < nv; ++v)
+    if (defined[v] && last[v] >= 0) order.push_back(v);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return need[a] > need[b]; });
+  value_offset_.assign(nv, 0);
+  std::vector<int> placed;
+  size_t arena_floats = 0;
+  for (int v : order) {
+    const size_t nf = round16(need[v]);
+    // Conflicting placed buffers sorted by offset; take the first gap that fits.
+    std::vector<std::pair<size_t, size_t>> busy;
+    for (int u : placed)
+      if (first[u] <= last[v] && first[v] <= last[u]) busy.emplace_back(value_offset_[u], round16(need[u]));
+    std::sort(busy.begin(), busy.end());
+    size_t off = 0;
+    for (const auto& b : busy) {
+      if (off + nf <= b.first) break;
+      off = std::max(off, b.first + b.second);
+    }
+    value_offset_[v] = off;
+    arena_floats = std::max(arena_floats, off + nf);
+    placed.push_back(v);
+  }
+  for (int v = 0; v < nv; ++v)  // dead (never touched): at offset 0, inside the arena
+    if (defined[v] && last[v] < 0) arena_floats = std::max(arena_floats, round16(value_size_[v]));
+  return arena_floats;
+}
+
+// Inverted-residual blocks run in row bands (nn/net.h "Banded blocks"): a DepthwiseConv2D
+// (multiplier 1) whose input is written by a pointwise Conv2D read by it alone (the expand) or
+// is any value (no expand), and whose output only a pointwise Conv2D (the project) reads, the
+// ops consecutive and the intermediates no graph output. Marks the head op of each.
+void Net::find_banded_blocks() {
+  const GraphDesc& g = graph_;
+  const int nops = int(ops_.size()), nv = int(g.values.size());
+  std::vector<int> readers(size_t(nv), 0);
+  for (const OpDesc& o : g.ops)
+    for (int v : o.in) ++readers[size_t(v)];
+  for (const GraphIo& io : g.outputs) readers[size_t(io.value)] += 2;  // never an intermediate
+  for (int k = 0; k + 1 < nops; ++k) {
+    const Op& dw = ops_[size_t(k)];
+    const Op& pj = ops_[size_t(k + 1)];
+    if (dw.type != OpType::DepthwiseConv2D || dw.dw.multiplier != 1 || !pointwise_conv(pj) || pj.in[0] != dw.out ||
+        readers[size_t(dw.out)] != 1)
+      continue;
+    const bool expand = k > 0 && pointwise_conv(ops_[size_t(k - 1)]) && ops_[size_t(k - 1)].out == dw.in[0] &&
+                        readers[size_t(dw.in[0])] == 1 && !ops_[size_t(k - 1)].fused;
+    const DepthwiseParams& d = dw.dw;
+    const size_t in_row = size_t(d.in_w) * d.in_c * sizeof(float), out_row = size_t(d.out_w) * d.in_c * sizeof(float);
+    const size_t whole = (expand ? in_row * size_t(d.in_h) : 0) + out_row * size_t(d.out_h);
+    if (whole < kBandMinBytes) continue;
+    int band = 1;  // the most output rows whose strips fit kBandStripBytes (at least one)
+    while (band < d.out_h &&
+           (expand ? in_row * size_t(band_input_rows(d, band + 1)) : 0) + out_row * size_t(band + 1) <= kBandStripBytes)
+      ++band;
+    Op& head = ops_[size_t(expand ? k - 1 : k)];
+    head.fused = expand ? 3 : 2;
+    head.band_rows = band;
+    ++k;  // the project is no head
+  }
+}
+
+// One banded block from head op K (find_banded_blocks): for each band of output rows of the
+// depthwise, the expand computes the input rows the band reads that the strip does not hold yet
+// (rows already computed for the previous band move to the strip's top: none is computed twice),
+// the depthwise the band's rows from the strip (its top padding moved to the strip's first row),
+// the project the band's rows of the block's output. Every output value is computed by the same
+// kernel with the same operands in the same order as unbanded (kernels_impl.h: per value one
+// fixed sequence, whatever the tile or task), so the outputs are the same bytes.
+void Net::run_banded(size_t k) {
+  float* A = arena_.get();
+  const float* W = weights_.get();
+  const Op& head = ops_[k];
+  const Op* ex = head.fused == 3 ? &head : nullptr;
+  const Op& dw = ops_[k + size_t(head.fused) - 2];
+  const Op& pj = ops_[k + size_t(head.fused) - 1];
+  size_t widened = 0;
+  auto weights = [&](const Op& o) -> const float* {
+    if (!o.w_half) return W + o.w;
+    float* dst = scratch_.get() + widened;
+    widen_f16(weights16_.get() + o.w, dst, o.w_count);
+    widened += round16(o.w_count);
+    return dst;
+  };
+  auto bias = [&](const Op& o) -> const float* { return o.b != SIZE_MAX ? W + o.b : nullptr; };
+  const float* w_ex = ex ? weights(*ex) : nullptr;
+  const float* w_dw = weights(dw);
+  const float* w_pj = weights(pj);
+  const DepthwiseParams& d = dw.dw;
+  const size_t row = size_t(d.in_w) * d.in_c;  // floats of one depthwise input row
+  const float* x = A + value_offset_[head.in[0]];
+  float* strip = ex ? A + value_offset_[ex->out] : nullptr;  // expanded rows [have0, have1)
+  float* mid = A + value_offset_[dw.out];                    // the band's depthwise output
+  float* y = A + value_offset_[pj.out];
+  int have0 = 0, have1 = 0;
+  for (int r0 = 0; r0 < d.out_h; r0 += head.band_rows) {
+    const int r1 = std::min(d.out_h, r0 + head.band_rows);
+    const int e0 = std::max(0, r0 * d.stride_h - d.pad_top);
+    const int e1 = std::min(d.in_h, (r1 - 1) * d.stride_h - d.pad_top + (d.kernel_h - 1) * d.dilation_h + 1);
+    const float* band_in = x + size_t(e0) * row;
+    if (ex) {
+      const int keep = std::max(0, have1 - e0);
+      if (keep > 0 && e0 != have0) std::memmove(strip, strip + size_t(e0 - have0) * row, size_t(keep) * row * sizeof(float));
+      const int c0 = std::max(e0, have1);
+      if (e1 > c0) {
+        Conv2DParams p = ex->conv;
+        p.in_h = p.out_h = e1 - c0;
+        conv2d(p, x + size_t(c0) * p.in_w * p.in_c, w_ex, bias(*ex), strip + size_t(c0 - e0) * row, pool_);
+      }
+      have0 = e0;
+      have1 = e1;
+      band_in = strip;
+    }
+    DepthwiseParams q = d;
+    q.in_h = e1 - e0;
+    q.out_h = r1 - r0;
+    q.pad_top = d.pad_top + e0 - r0 * d.stride_h;
+    depthwise_conv2d(q, band_in, w_dw, bias(dw), mid, pool_);
+    Conv2DParams p = pj.conv;
+    p.in_h = p.out_h = r1 - r0;
+    conv2d(p, mid, w_pj, bias(pj), y + size_t(r0) * p.out_w * p.out_c, pool_);
+  }
 }
 
 Status Net::replicate(ThreadPool* pool, Net* out) const {
@@ -475,6 +647,15 @@ Status Net::drop_output(const std::string& name) {
     op_live_[k] = 1;
     for (int v : ops_[k].in) needed[size_t(v)] = 1;
   }
+  // the plan for the ops that still run: the dropped heads' values take no arena room
+  const size_t arena_floats = plan_arena();
+  if (arena_floats > arena_cap_floats_) {  // greedy placement is not monotone: a larger plan gets its own buffer
+    std::shared_ptr<float> a = alloc_buffer(arena_floats);
+    if (!a) return Status::Errorf("%s: out of memory for an arena of %zu bytes", label_.c_str(), arena_floats * 4);
+    arena_ = a;
+    arena_cap_floats_ = arena_floats;
+  }
+  arena_bytes_ = arena_floats * sizeof(float);
   return Status::Ok();
 }
 
@@ -502,6 +683,12 @@ Status Net::run_ops(double (*timer)(), double* op_ms) {
     if (pruned && !op_live_[k]) continue;  // feeds only dropped outputs
     const Op& op = ops_[k];
     const double t0 = timer ? timer() : 0.0;
+    if (op.fused) {  // the block's ops run as one; its time is counted on the head op
+      run_banded(k);
+      if (timer) op_ms[k] += timer() - t0;
+      k += size_t(op.fused) - 1;
+      continue;
+    }
     const float* x = A + value_offset_[op.in[0]];
     float* y = A + value_offset_[op.out];
     const std::vector<int>& xs = graph_.values[op.in[0]];

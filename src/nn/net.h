@@ -102,7 +102,9 @@ class Net {
   // Marks the output with signature name NAME as not needed (start-up; may allocate): forward()
   // then skips every op whose result reaches no needed output (e.g. blazepose's segmentation
   // head when only the landmarks are read). The dropped output's data is left unspecified; the
-  // other outputs are unchanged, byte for byte. Fails when NAME is no output.
+  // other outputs are unchanged, byte for byte. The arena is planned again for the ops that
+  // still run (arena_bytes() falls; input_data()/output_data() pointers taken before are stale).
+  // Fails when NAME is no output.
   Status drop_output(const std::string& name);
   // Ops forward() runs (all of them unless outputs were dropped).
   int live_op_count() const;
@@ -126,6 +128,9 @@ class Net {
  private:
   static Status build(Container&& c, ThreadPool* pool, Net* out);
   Status run_ops(double (*timer)(), double* op_ms);
+  void find_banded_blocks();
+  void run_banded(size_t k);
+  size_t plan_arena();  // places the values of the live ops; returns the arena size in floats
 
   std::string label_;
   GraphDesc graph_;
