@@ -805,12 +805,53 @@ TEST_CASE("drop_output: the segmentation head of blazepose-full is skipped, the 
     allocs = count.count();
   }
   CHECK(allocs == 0);
+  CHECK(pruned.arena_bytes() < full.arena_bytes());  // planned again without the head's values
   for (const char* name : {"ld_3d", "world_3d", "output_poseflag", "activation_heatmap"}) {
     const int a = full.output_index(name), b = pruned.output_index(name);
     REQUIRE(a >= 0);
     REQUIRE(a == b);
     CHECK_MESSAGE(std::memcmp(full.output_data(a), pruned.output_data(b), full.output_size(a) * sizeof(float)) == 0,
                   name);
+  }
+}
+
+// Banded blocks (nn/net.h): the shipped nets' largest inverted-residual blocks run in row bands
+// (MoveNet: stride-2 depthwise after an expand and a block without expand; BlazePose: 5x5 stride
+// 2; hand: 3x3 stride 1 and 2), on 1 and 2 threads; the outputs are the bytes of the same net run
+// op by op on whole tensors, and the banded plan is smaller.
+TEST_CASE("banded blocks: the same output bytes as op by op, in a smaller arena") {
+  for (const char* name : {"movenet-multipose", "blazepose-full", "handlandmark-full"}) {
+    const std::string p = mtc_test::model_path(std::string(name) + ".mtcnet");
+    REQUIRE_MESSAGE(!p.empty(), name);
+    nn::Net banded, whole;
+    REQUIRE(nn::Net::load_file(p, nullptr, &banded).ok());
+    REQUIRE(nn::Net::load_file(p, nullptr, &whole).ok());
+    REQUIRE(whole.run_unbanded().ok());
+    CHECK(banded.banded_block_count() >= 2);
+    CHECK(whole.banded_block_count() == 0);
+    MESSAGE(std::string(name) << ": arena " << banded.arena_bytes() << " bytes banded (" << banded.banded_block_count()
+                 << " blocks), " << whole.arena_bytes() << " op by op");
+    CHECK(banded.arena_bytes() < whole.arena_bytes());
+    const std::vector<int>& is = banded.input_shape(0);
+    const size_t n = size_t(is[1]) * is[2] * is[3];
+    Prng rng(21);
+    for (size_t i = 0; i < n; ++i) banded.input_data(0)[i] = whole.input_data(0)[i] = float(rng.uniform());
+    REQUIRE(whole.forward().ok());
+    for (int threads : {1, 2}) {
+      ThreadPool pool(threads);
+      banded.set_pool(threads > 1 ? &pool : nullptr);
+      uint64_t allocs = 0;
+      {
+        mtc_test::AllocCounter count;
+        REQUIRE(banded.forward().ok());
+        allocs = count.count();
+      }
+      CHECK(allocs == 0);
+      for (int o = 0; o < banded.output_count(); ++o)
+        CHECK_MESSAGE(std::memcmp(banded.output_data(o), whole.output_data(o), banded.output_size(o) * sizeof(float)) == 0,
+                      std::string(name) << " output " << banded.output_name(o) << " on " << threads << " threads");
+      banded.set_pool(nullptr);
+    }
   }
 }
 

@@ -561,6 +561,24 @@ void Net::run_banded(size_t k) {
   }
 }
 
+Status Net::run_unbanded() {
+  if (!arena_) return Status::Error("run_unbanded() on a net that was not loaded");
+  for (Op& op : ops_) op.fused = op.band_rows = 0;
+  const size_t arena_floats = plan_arena();
+  std::shared_ptr<float> a = alloc_buffer(arena_floats);
+  if (!a) return Status::Errorf("%s: out of memory for an arena of %zu bytes", label_.c_str(), arena_floats * 4);
+  arena_ = a;
+  arena_cap_floats_ = arena_floats;
+  arena_bytes_ = arena_floats * sizeof(float);
+  return Status::Ok();
+}
+
+int Net::banded_block_count() const {
+  int n = 0;
+  for (const Op& op : ops_) n += op.fused ? 1 : 0;
+  return n;
+}
+
 Status Net::replicate(ThreadPool* pool, Net* out) const {
   if (!arena_) return Status::Error("replicate() of a net that was not loaded");
   Net n;

@@ -16,7 +16,19 @@
 //   4. planning: each value lives from the op that writes it to the last op that reads it
 //      (inputs and outputs live for the whole pass); values are placed greedily, largest first,
 //      at the lowest 64-byte aligned offset not overlapping any placed value with an
-//      overlapping lifetime. The arena is one allocation of arena_bytes().
+//      overlapping lifetime (a banded block's intermediates are its strips, living for the whole
+//      block, which reads its input and writes its output from its first op to its last). The
+//      arena is one allocation of arena_bytes().
+// Banded blocks: an inverted-residual block (a pointwise Conv2D expand, optional, then a
+// DepthwiseConv2D, then a pointwise Conv2D project, each intermediate read only by the next op)
+// whose intermediates take 2 MiB or more runs as one step, a band of the depthwise's output rows
+// at a time: the expand fills a strip of the rows the band reads (rows shared with the previous
+// band are kept, never recomputed), the depthwise writes the band into a second strip, the
+// project writes the band's rows of the block's output. The plan holds the two strips (about
+// 1 MiB together) in place of the whole intermediates, which never exist: the largest values of
+// the MobileNet-style nets (MoveNet's 128x128x144 expansion, 9.4 MB) are such intermediates.
+// Every output value comes from the same kernel call on the same operands in the same order as
+// op by op (nn/kernels_impl.h), so the outputs are the same bytes.
 // forward() runs the ops in order on the arena; an op with f16 weights first widens its packed
 // block into the net's scratch (nn/widen.h; the largest op's block, planned at load), so the
 // kernels read exactly the floats an f32 packing would hold at half the resident bytes (the
@@ -106,6 +118,11 @@ class Net {
   // still run (arena_bytes() falls; input_data()/output_data() pointers taken before are stale).
   // Fails when NAME is no output.
   Status drop_output(const std::string& name);
+  // Banded blocks (see "Banded blocks" above) found at load, and a switch back to running every
+  // op on whole tensors with the plan for that (start-up; allocates its own arena): for tests
+  // and measurements comparing the two; the outputs are the same bytes either way.
+  int banded_block_count() const;
+  Status run_unbanded();
   // Ops forward() runs (all of them unless outputs were dropped).
   int live_op_count() const;
 
