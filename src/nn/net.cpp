@@ -466,8 +466,9 @@ size_t Net::plan_arena() {
 }
 
 // Inverted-residual blocks run in row bands (nn/net.h "Banded blocks"): a DepthwiseConv2D
-// (multiplier 1) whose input is written by a pointwise Conv2D read by it alone (the expand) or
-// is any value (no expand), and whose output only a pointwise Conv2D (the project) reads, the
+// (multiplier 1) whose input is written by a Conv2D read by it alone (the expand: a 1x1 conv, or
+// a net's first strided conv) or is any value (no expand), and whose output only a pointwise
+// Conv2D (the project) reads, the
 // ops consecutive and the intermediates no graph output. Marks the head op of each.
 void Net::find_banded_blocks() {
   const GraphDesc& g = graph_;
@@ -482,7 +483,7 @@ void Net::find_banded_blocks() {
     if (dw.type != OpType::DepthwiseConv2D || dw.dw.multiplier != 1 || !pointwise_conv(pj) || pj.in[0] != dw.out ||
         readers[size_t(dw.out)] != 1)
       continue;
-    const bool expand = k > 0 && pointwise_conv(ops_[size_t(k - 1)]) && ops_[size_t(k - 1)].out == dw.in[0] &&
+    const bool expand = k > 0 && ops_[size_t(k - 1)].type == OpType::Conv2D && ops_[size_t(k - 1)].out == dw.in[0] &&
                         readers[size_t(dw.in[0])] == 1 && !ops_[size_t(k - 1)].fused;
     const DepthwiseParams& d = dw.dw;
     const size_t in_row = size_t(d.in_w) * d.in_c * sizeof(float), out_row = size_t(d.out_w) * d.in_c * sizeof(float);
@@ -501,7 +502,8 @@ void Net::find_banded_blocks() {
 
 // One banded block from head op K (find_banded_blocks): for each band of output rows of the
 // depthwise, the expand computes the input rows the band reads that the strip does not hold yet
-// (rows already computed for the previous band move to the strip's top: none is computed twice),
+// from the input rows those read, its top padding moved to the first of them (rows already
+// computed for the previous band move to the strip's top: none is computed twice),
 // the depthwise the band's rows from the strip (its top padding moved to the strip's first row),
 // the project the band's rows of the block's output. Every output value is computed by the same
 // kernel with the same operands in the same order as unbanded (kernels_impl.h: per value one
@@ -541,10 +543,14 @@ void Net::run_banded(size_t k) {
       const int keep = std::max(0, have1 - e0);
       if (keep > 0 && e0 != have0) std::memmove(strip, strip + size_t(e0 - have0) * row, size_t(keep) * row * sizeof(float));
       const int c0 = std::max(e0, have1);
-      if (e1 > c0) {
+      if (e1 > c0) {  // expanded rows [c0, e1) from the input rows [x0, x1) they read
         Conv2DParams p = ex->conv;
-        p.in_h = p.out_h = e1 - c0;
-        conv2d(p, x + size_t(c0) * p.in_w * p.in_c, w_ex, bias(*ex), strip + size_t(c0 - e0) * row, pool_);
+        const int x0 = std::max(0, c0 * p.stride_h - p.pad_top);
+        const int x1 = std::min(p.in_h, (e1 - 1) * p.stride_h - p.pad_top + (p.kernel_h - 1) * p.dilation_h + 1);
+        p.pad_top += x0 - c0 * p.stride_h;
+        p.in_h = x1 - x0;
+        p.out_h = e1 - c0;
+        conv2d(p, x + size_t(x0) * p.in_w * p.in_c, w_ex, bias(*ex), strip + size_t(c0 - e0) * row, pool_);
       }
       have0 = e0;
       have1 = e1;
