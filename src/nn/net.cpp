@@ -440,26 +440,50 @@ size_t Net::plan_arena() {
   }
   for (int v = 0; v < nv; ++v)
     if (defined[v] && last[v] >= 0) order.push_back(v);
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return need[a] > need[b]; });
-  value_offset_.assign(nv, 0);
-  std::vector<int> placed;
-  size_t arena_floats = 0;
-  for (int v : order) {
-    const size_t nf = round16(need[v]);
-    // Conflicting placed buffers sorted by offset; take the first gap that fits.
-    std::vector<std::pair<size_t, size_t>> busy;
-    for (int u : placed)
-      if (first[u] <= last[v] && first[v] <= last[u]) busy.emplace_back(value_offset_[u], round16(need[u]));
-    std::sort(busy.begin(), busy.end());
-    size_t off = 0;
-    for (const auto& b : busy) {
-      if (off + nf <= b.first) break;
-      off = std::max(off, b.first + b.second);
+  // Greedy placement in three orders (largest first; largest lifetime x size first; earliest
+  // first, then largest), the smallest arena kept: strips and whole values interleave, and no
+  // one order is best for every net.
+  std::vector<size_t> best_offset;
+  size_t arena_floats = SIZE_MAX;
+  std::vector<size_t> offset(size_t(nv), 0);
+  for (int pass = 0; pass < 3; ++pass) {
+    std::vector<int> ord = order;
+    if (pass == 0)
+      std::stable_sort(ord.begin(), ord.end(), [&](int a, int b) { return need[a] > need[b]; });
+    else if (pass == 1)
+      std::stable_sort(ord.begin(), ord.end(), [&](int a, int b) {
+        return double(need[a]) * (last[a] - first[a] + 1) > double(need[b]) * (last[b] - first[b] + 1);
+      });
+    else
+      std::stable_sort(ord.begin(), ord.end(), [&](int a, int b) {
+        return first[a] != first[b] ? first[a] < first[b] : need[a] > need[b];
+      });
+    std::vector<int> placed;
+    size_t total = 0;
+    for (int v : ord) {
+      const size_t nf = round16(need[v]);
+      // Conflicting placed buffers sorted by offset; take the first gap that fits.
+      std::vector<std::pair<size_t, size_t>> busy;
+      for (int u : placed)
+        if (first[u] <= last[v] && first[v] <= last[u]) busy.emplace_back(offset[size_t(u)], round16(need[u]));
+      std::sort(busy.begin(), busy.end());
+      size_t off = 0;
+      for (const auto& b : busy) {
+        if (off + nf <= b.first) break;
+        off = std::max(off, b.first + b.second);
+      }
+      offset[size_t(v)] = off;
+      total = std::max(total, off + nf);
+      placed.push_back(v);
     }
-    value_offset_[v] = off;
-    arena_floats = std::max(arena_floats, off + nf);
-    placed.push_back(v);
+    if (total < arena_floats) {
+      arena_floats = total;
+      best_offset = offset;
+    }
   }
+  if (arena_floats == SIZE_MAX) arena_floats = 0;
+  value_offset_.assign(nv, 0);
+  for (int v : order) value_offset_[size_t(v)] = best_offset[size_t(v)];
   for (int v = 0; v < nv; ++v)  // dead (never touched): at offset 0, inside the arena
     if (defined[v] && last[v] < 0) arena_floats = std::max(arena_floats, round16(value_size_[v]));
   return arena_floats;
