@@ -816,8 +816,9 @@ TEST_CASE("drop_output: the segmentation head of blazepose-full is skipped, the 
 }
 
 // Banded blocks (nn/net.h): the shipped nets' largest inverted-residual blocks run in row bands
-// (MoveNet: stride-2 depthwise after an expand and a block without expand; BlazePose: 5x5 stride
-// 2; hand: 3x3 stride 1 and 2), on 1 and 2 threads; the outputs are the bytes of the same net run
+// (MoveNet: stride-2 depthwise after a 1x1 expand, its first 3x3 stride-2 conv as an expand;
+// BlazePose: 5x5 stride 2; hand: 3x3 stride 1 and 2), on 1 and 2 threads (the SIMD levels by
+// MTC_SIMD=scalar|avx2|avx512 or on ARM); the outputs are the bytes of the same net run
 // op by op on whole tensors, and the banded plan is smaller.
 TEST_CASE("banded blocks: the same output bytes as op by op, in a smaller arena") {
   for (const char* name : {"movenet-multipose", "blazepose-full", "handlandmark-full"}) {

@@ -119,7 +119,7 @@ struct Frontend::Impl {
 // the body net runs, and detect_people, detect_best and process() are called one after the
 // other); with a pool of fewer than 2 threads every net runs alone (process() runs the body, hand
 // and face nets as concurrent tasks only on 2+ threads), so all of them share. MoveNet's arena
-// (6.5 MB, the largest) then holds the BlazePose nets' (3.9 MB with the full body net).
+// (4.2 MB, the largest) then holds the BlazePose nets' (3.4 MB with the full body net).
 static Status share_net_buffers(Frontend::Impl& m) {
   nn::Net* nets[6];
   int n = 0;

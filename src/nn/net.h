@@ -17,10 +17,12 @@
 //      (inputs and outputs live for the whole pass); values are placed greedily, largest first,
 //      at the lowest 64-byte aligned offset not overlapping any placed value with an
 //      overlapping lifetime (a banded block's intermediates are its strips, living for the whole
-//      block, which reads its input and writes its output from its first op to its last). The
-//      arena is one allocation of arena_bytes().
-// Banded blocks: an inverted-residual block (a pointwise Conv2D expand, optional, then a
-// DepthwiseConv2D, then a pointwise Conv2D project, each intermediate read only by the next op)
+//      block, which reads its input and writes its output from its first op to its last); three
+//      orders are tried (largest first, largest lifetime x size first, earliest first) and the
+//      smallest arena kept. The arena is one allocation of arena_bytes().
+// Banded blocks: an inverted-residual block (a Conv2D expand, optional: a 1x1 conv or a net's
+// first strided conv; then a DepthwiseConv2D; then a pointwise Conv2D project; each
+// intermediate read only by the next op)
 // whose intermediates take 2 MiB or more runs as one step, a band of the depthwise's output rows
 // at a time: the expand fills a strip of the rows the band reads (rows shared with the previous
 // band are kept, never recomputed), the depthwise writes the band into a second strip, the
