@@ -486,10 +486,10 @@ namespace capture {
 
 // Peak RSS of `mtc capture` (3 frames of franck.mp4 scaled, --threads 2) at two frame sizes,
 // split into a part that does not depend on the frame size and bytes per pixel, each rounded up:
-//   video, --no-track   640x480 49.4 MB, 1920x1080 64.8 MB: 46.7 MB + 8.7 B/px (2 RGB frames and
+//   video, --no-track   640x480 44.0 MB, 1920x1080 59.3 MB: 41.4 MB + 8.7 B/px (2 RGB frames and
 //                       the source's own: Y4M 4:2:0 planes 1.5 B, others an RGB frame, 3 B), the
 //                       fixed part given 6 MiB of headroom (other CPUs, libc, kernels)
-//   video, stage 3      640x480 @R640@ MB, 1920x1080 @R1080@ MB: + 12 MB (8 MB measured on franck
+//   video, stage 3      640x480 60.8 MB, 1920x1080 82.0 MB: + 12 MB (8 MB measured on franck
 //                       at 640x480: mesh, evaluators, atlas tables and the 1 MB of its colour
 //                       plane extracted, LM, normal equations; the colour plane's other 2 MB; what
 //                       zero pages add over a long run, 2.5 MB in 300 frames) + 7.5 B per frame pixel
@@ -507,7 +507,7 @@ namespace capture {
 //   --overlay           1920x1080 +70 MB, 640x480 +11.3 MB: 34-37 B/px
 // (stb's PNG inflate buffer grows by doubling, so an 8192^2 PNG peaks near 28 B/px.)
 namespace {
-constexpr uint64_t kFixedBytes = 53ull << 20;         // nets (f16 weights, shared arena) + body model + stage 1-2
+constexpr uint64_t kFixedBytes = 46ull << 20;         // nets (f16 weights, shared banded arena) + body model + stage 1-2
 constexpr uint64_t kFrameBytesPerPx = 3;              // one RGB8 frame
 constexpr uint64_t kDecodeBytesPerPx = 16;            // stb: inflated rows / planes + its RGB output
 constexpr uint64_t kStage3FixedBytes = 12ull << 20;   // stage 3's frame-size-free part (mesh, atlas, LM)
