@@ -1154,7 +1154,7 @@ TEST_CASE("EMBED=1 NETS=lite: build-embed-lite/mtc capture --body-net lite --no-
   const std::string img = mtc_test::asset_path("messi5.jpg");
   std::string out;
   int rc = run_in(d.path, "strace -f -qq -e trace=%file -o trace.txt '" + eb +
-                              "/mtc' capture '" + img + "' -o out --quiet --body-net lite --no-hands --no-face", &out);
+                              "/mtc' capture --max-people 1 '" + img + "' -o out --quiet --body-net lite --no-hands --no-face", &out);
   REQUIRE_MESSAGE(rc == 0, out);
   CHECK_MESSAGE(out.find("1 frames, 1 with a person") != std::string::npos, out);
   const std::string bad = model_file_accesses(d / "trace.txt");

@@ -411,6 +411,69 @@ TEST_CASE("People: a person entering while one is followed alone is found by the
   }
 }
 
+// PeopleOptions::movenet_on_demand (`mtc capture`): MoveNet is loaded only once a scene may hold
+// someone besides the one person followed; until then the BlazePose detector looks alone.
+TEST_CASE("People, MoveNet on demand: one person alone never loads it; a second one entering, or in view from the start, does and both are followed as with MoveNet loaded at init") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
+  ImageU8 alone = img;  // the right half grey: only the man on the left
+  for (int y = 0; y < img.height(); ++y)
+    for (int x = img.width() / 2; x < img.width(); ++x)
+      for (int c = 0; c < 3; ++c) alone.row(y)[3 * x + c] = 128;
+  capture::CaptureOptions co = people_capture_options(model.substr(0, model.rfind('/')), true);
+  co.hands = co.face = false;
+  capture::PeopleOptions po;
+  po.max_people = 4;
+  po.movenet_on_demand = true;
+  capture::PersonFrame pf[4];
+  int n = 0;
+  {
+    capture::People people;
+    REQUIRE(people.init(co, po, img.width(), img.height(), nullptr).ok());
+    CHECK_FALSE(people.movenet_loaded());
+    // one person for 62 frames: the first detection, the change checks and the calm detection of
+    // frame 60 all run the BlazePose detector alone, which sees nobody else
+    for (int f = 0; f < 62; ++f) {
+      REQUIRE(people.process(alone, f, pf, &n).ok());
+      REQUIRE_MESSAGE(n == 1, "frame " << f);
+    }
+    CHECK_FALSE(people.movenet_loaded());
+    CHECK(people.movenet_loaded_at() == -1);
+    // the man on the right walks in: the change check of frame 70 (10 frames after the calm
+    // detection of frame 60) loads MoveNet, which finds him
+    for (int f = 62; f < 71; ++f) {
+      REQUIRE(people.process(img, f, pf, &n).ok());
+      CHECK_MESSAGE(n == (f < 70 ? 1 : 2), "frame " << f);
+    }
+    CHECK(people.movenet_loaded());
+    CHECK(people.movenet_loaded_at() == 70);
+  }
+  // both in view from the first frame: the gate sees the second man (seen from behind, a score
+  // the BlazePose detector gives under 0.5) and loads MoveNet there; the people, their boxes and
+  // joints are those of a run with MoveNet loaded at init, frame by frame
+  capture::People lazy, eager;
+  REQUIRE(lazy.init(co, po, img.width(), img.height(), nullptr).ok());
+  capture::PeopleOptions po_eager = po;
+  po_eager.movenet_on_demand = false;
+  REQUIRE(eager.init(co, po_eager, img.width(), img.height(), nullptr).ok());
+  CHECK(eager.movenet_loaded());
+  for (int f = 0; f < 3; ++f) {
+    capture::PersonFrame pe[4];
+    int ne = 0;
+    REQUIRE(lazy.process(img, f, pf, &n).ok());
+    REQUIRE(eager.process(img, f, pe, &ne).ok());
+    if (f == 0) REQUIRE(n == 2);
+    REQUIRE_MESSAGE(ne == n, "frame " << f);
+    for (int i = 0; i < n; ++i) {
+      CHECK(pf[i].person_id == pe[i].person_id);
+      CHECK(std::memcmp(pf[i].box, pe[i].box, sizeof pf[i].box) == 0);
+      CHECK(std::memcmp(pf[i].r.joints2d, pe[i].r.joints2d, sizeof pf[i].r.joints2d) == 0);
+    }
+  }
+  CHECK(lazy.movenet_loaded_at() == 0);
+}
+
 TEST_CASE("C API: mtc_process_people fills caller-owned arrays; capacity caps; the one-person call is refused") {
   const std::string model = mtc_test::model_path("body.mtcmodel");
   REQUIRE(!model.empty());
@@ -449,7 +512,7 @@ TEST_CASE("C API: mtc_process_people fills caller-owned arrays; capacity caps; t
 
 TEST_SUITE("people") {
 
-TEST_CASE("mtc capture --max-people: 2 writes person_id files in the world frame; the default (1), 1 and a one-person option alone write the one-person files; a one-person option is refused beside 2, bad values exit 2 naming the option") {
+TEST_CASE("mtc capture --max-people: 2 and the default (8) write person_id files in the world frame; 1 and a one-person option alone write the one-person files; a one-person option is refused beside 2, bad values exit 2 naming the option") {
   const std::string model = mtc_test::model_path("body.mtcmodel");
   REQUIRE(!model.empty());
   const std::string mtc = mtc_test::mtc_bin();
@@ -499,13 +562,15 @@ TEST_CASE("mtc capture --max-people: 2 writes person_id files in the world frame
                          &rc);
   CHECK_MESSAGE(rc == 0, out);
   CHECK(slurp(dir + "/u/motion_0.bvh").find("ROOT Hips") != std::string::npos);
-  // the default is the most prominent person: the one-person files, no person ids
+  // the default is up to 8 people: both men of the photo, each with their files (a photo loads MoveNet)
   out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/e' --quiet --models '" + models + "' 2>&1", &rc);
   CHECK_MESSAGE(rc == 0, out);
-  CHECK_MESSAGE(out.find("person-frames fitted") == std::string::npos, out);
-  CHECK(mtc_test::file_exists(dir + "/e/motion.bvh"));
-  CHECK_FALSE(mtc_test::file_exists(dir + "/e/motion_1.bvh"));
-  CHECK(slurp(dir + "/e/joints.csv").compare(0, 16, "frame,time,joint") == 0);
+  CHECK_MESSAGE(out.find("2 person-frames fitted") != std::string::npos, out);
+  CHECK_MESSAGE(out.find("up to 8 people") != std::string::npos, out);
+  CHECK_MESSAGE(out.find("MoveNet loaded at frame 0") != std::string::npos, out);
+  CHECK(mtc_test::file_exists(dir + "/e/motion_1.bvh"));
+  CHECK_FALSE(mtc_test::file_exists(dir + "/e/motion.bvh"));
+  CHECK(slurp(dir + "/e/joints.csv").compare(0, 24, "frame,time,person_id,joi") == 0);
   // --max-people 1, and a one-person option without --max-people: the one-person files, no person ids
   for (const char* opt : {"--max-people 1", "--max-memory 4000"}) {
     out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/d' " + opt + " --quiet --models '" + models +
@@ -606,6 +671,8 @@ TEST_CASE("mtc capture --max-people 8 on a one-person close-up (franck.mp4 360x2
     const std::string one = slurp(dir + "/one/params.jsonl");
     out = mtc_test::run_sh(mtc + " capture '" + y4m + "' -o '" + dir + "/eight' --max-people 8" + common, &rc);
     REQUIRE_MESSAGE(rc == 0, out);
+    // one person all along: MoveNet is never loaded (the BlazePose detector alone looks for others)
+    CHECK_MESSAGE(out.find("MoveNet not loaded") != std::string::npos, out);
     const std::string eight = slurp(dir + "/eight/params.jsonl");
     CHECK_MESSAGE(count(one, "\"person\":true") == 12, mode);
     // one person in every frame: person 0 on each of the 12 frames, nobody else

@@ -2,10 +2,9 @@
 # tools/bench_rss.sh MTC — peak resident memory of `mtc capture` on the first 100 and 300 frames
 # of franck.mp4 (360x288, decoded by ffmpeg into Y4M files outside the measurement, --upper-body,
 # the demo's settings, tools/capture_demo.sh), from GNU time's "Maximum resident set size".
-# Every row is the default capture (--max-people 1, the one-person path), with the same run at
-# --max-people 8 (capture/people.h: MoveNet looks for others) beside it and the difference: what
-# following several people costs on a clip of one person (MoveNet's weights and the part of its
-# activation arena beyond the BlazePose nets' one it shares).
+# Every row is the default capture (--max-people 8, capture/people.h: MoveNet is loaded only once
+# a scene may hold a second person), with the same run at --max-people 1 (the one-person path)
+# beside it and the difference: what looking for others costs on a clip of one person.
 # Prints the 300 - 100 difference; issue 8's target is <= 128 MB and the same for both lengths
 # (what grows per frame is only the motion kept for BVH/glTF, ~2.3 KB).
 # Also run from a pipe (Y4M on stdin, unknown length) for 300 frames, and at 640x480 and 1920x1080
@@ -37,16 +36,16 @@ peak() {
   rm -rf "$T/out"
   rss "$T/t"
 }
-# row LABEL FRAMES NOTE INPUT ARGS...: the default capture and --max-people 8
+# row LABEL FRAMES NOTE INPUT ARGS...: the default capture (up to 8 people) and --max-people 1
 row() {
   local label=$1 frames=$2 note=$3; shift 3
   local a b
-  a=$(peak "$@"); b=$(peak "$@" --max-people 8)
+  a=$(peak "$@"); b=$(peak "$@" --max-people 1)
   printf '%-34s %6s %8.1f MB %8.1f MB %+7.1f MB  %s\n' "$label" "$frames" "$(mb "$a")" "$(mb "$b")" \
-    "$(mb "$((b - a))")" "$note"
+    "$(mb "$((a - b))")" "$note"
   last_default=$a
 }
-printf '%-34s %6s %11s %11s %10s\n' "run" "frames" "default" "up to 8" "difference"
+printf '%-34s %6s %11s %11s %10s\n' "run" "frames" "default" "1 person" "difference"
 row "y4m file, --threads 2 (default)" 100 "" "$T/f100.y4m" --upper-body; a=$last_default
 row "y4m file, --threads 2 (default)" 300 "" "$T/f300.y4m" --upper-body; b=$last_default
 row "y4m on stdin (unknown length)" 300 "" "stdin:$T/f300.y4m" --upper-body

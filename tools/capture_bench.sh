@@ -10,7 +10,7 @@
 # over to an idle one (an estimate: it leaves out memory-bandwidth and cache contention).
 # REPS=k repeats every run k times (compare the best: load only ever slows a run down).
 # Stage 3 runs with each preset of TRACK_PRESETS (default "accurate fast"; mtc capture --track).
-# Every run is the one-person pipeline (--max-people 1, the default); then --max-people 8 (the
+# Every run is the one-person pipeline (--max-people 1); then the default --max-people 8 (the
 # several-people pipeline, capture/people.h) runs the first preset on 1 and 2 threads, to compare
 # its one-person rate with the one-person pipeline's (docs/people.md "One person: the cost").
 # No peer runs this whole pipeline; stage peers are in bench-measure / bench-flow.
@@ -35,5 +35,5 @@ for track in $(for p in $PRESETS; do echo "--track=$p"; done) "--no-track"; do
   for m in $MODES; do run "$tl, --threads 2 --pipeline $m" --threads 2 --pipeline "$m" --max-people 1 "$@"; done
 done
 P1=${PRESETS%% *}
-run "stage 3 $P1, --threads 1, --max-people 8" --threads 1 --track "$P1" --max-people 8
-run "stage 3 $P1, --threads 2, --max-people 8" --threads 2 --track "$P1" --max-people 8
+run "stage 3 $P1, --threads 1, --max-people 8 (default)" --threads 1 --track "$P1" --max-people 8
+run "stage 3 $P1, --threads 2, --max-people 8 (default)" --threads 2 --track "$P1" --max-people 8

@@ -79,10 +79,10 @@ int usage(FILE* to = stderr) {
                "  --no-hands --no-face   skip those nets\n"
                "  --max-memory MB  [1] refuse frames whose estimated memory is over MB (default: 3/4 of RAM, less\n"
                "                   under ulimit -v or a cgroup limit); checked from the header\n"
-               "  --max-people N   up to N people per frame (1..8, default 1: the most prominent person,\n"
-               "                   motion.bvh/.glb); N > 1: person_id in params.jsonl and joints.csv,\n"
-               "                   motion_<id>.bvh/.glb per person with the options below, one world frame for\n"
-               "                   all (docs/people.md). The options marked [1] are refused beside N > 1\n"
+               "  --max-people N   up to N people per frame (1..8, default 8): person_id in params.jsonl and\n"
+               "                   joints.csv, motion_<id>.bvh/.glb per person with the options below, one world\n"
+               "                   frame for all (docs/people.md); 1: the most prominent person, motion.bvh/.glb.\n"
+               "                   The options marked [1] are refused beside N > 1 and imply 1 without it\n"
                "  --quiet          no progress line\n"
                "  --frame F            world (default): BVH/GLB/VMC on the floor, Y up, the person starting at the\n"
                "                   origin facing +Z (params.jsonl schema 0.2 adds the transform and foot\n"
@@ -261,6 +261,7 @@ int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co
   capture::PeopleOptions po;
   po.max_people = max_people;
   po.lazy_slots = true;  // the memory of the most people followed at once, not of max_people
+  po.movenet_on_demand = true;  // MoveNet only once a scene may hold a second person
   Status st = people.init(co, po, src->width(), src->height(), &pool1, pipelined ? &pool23 : &pool1);
   if (!st.ok()) {
     std::fprintf(stderr, "mtc capture: %s\n", st.message().c_str());
@@ -313,6 +314,11 @@ int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co
       std::fprintf(stderr, "  thread cpu ms per frame: %.1f = %.1f fps estimated on a free core (wall here: %.1f ms)\n",
                    crit, crit > 0 ? 1000 / crit : 0.0, 1000 * el / dn);
   }
+  if (people.movenet_loaded_at() >= 0)
+    std::fprintf(stderr, "  people detector: MoveNet loaded at frame %d (the scene may hold several people)\n",
+                 people.movenet_loaded_at());
+  else
+    std::fprintf(stderr, "  people detector: the BlazePose detector alone (one person at a time; MoveNet not loaded)\n");
   if (people.capped_detections() > 0)
     std::fprintf(stderr,
                  "mtc capture: note: %lld detections were not followed because %d people were already followed "
@@ -338,7 +344,7 @@ int run(int argc, char** argv) {
   bool frame_world = true, vmc_bundled = true, plant = true, texture = false;
   std::string skeleton, rest, bvh_units, expressions, vmc;
   double max_memory_mb = 0;
-  int max_people = 0;  // 0: not given (1)
+  int max_people = 0;  // 0: not given (8, or 1 beside a one-person option)
   const char* one_person_opt = nullptr;  // the first one-person option given ([1] in usage())
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -533,9 +539,9 @@ int run(int argc, char** argv) {
       return 1;
     }
   }
-  // One person unless --max-people asks for more: on one person the several-people path costs
-  // MoveNet's weights and arena in memory (docs/people.md "Memory on one person").
-  if (max_people == 0) max_people = 1;
+  // Up to 8 people unless --max-people says otherwise; a one-person option ([1] in usage())
+  // without --max-people keeps the one-person path.
+  if (max_people == 0) max_people = one_person_opt ? 1 : capture::kMaxPeopleSlots;
   io::FrameSourceOptions so;
   so.fps = fps;
   so.start = int64_t(start);

@@ -60,6 +60,7 @@ Status Capture::init_(const CaptureOptions& opt, int width, int height, ThreadPo
   measure::FrontendOptions fo;
   fo.models_dir = opt.models_dir;
   fo.people_detector = opt.people_detector;
+  fo.movenet_on_demand = opt.movenet_on_demand;
   fo.movenet_fallback = opt.movenet_fallback;
   fo.body_net = opt.body_net;
   fo.hands = opt.hands;

@@ -76,6 +76,7 @@ struct CaptureOptions {
   // a make EMBED=1 build) reads the copies linked into the binary and opens no file.
   std::string models_dir = nn::default_models_dir();
   std::string people_detector = "blazepose";  // measure::FrontendOptions::people_detector (capture/people.h)
+  bool movenet_on_demand = false;             // measure::FrontendOptions::movenet_on_demand
   std::string body_net = "full";  // lite | full | heavy
   bool hands = true, face = true;
   bool upper_body = false;  // Section 4.5: torso and legs assumed to point down, legs ignored
@@ -251,6 +252,16 @@ class Capture {
   Status detect_best(const ImageU8& frame, measure::PersonDetection* out, bool* found) {
     return fe_.detect_best(frame, out, found);
   }
+  // detect_best and the person detector's every detection from the same run
+  // (measure::Frontend::detect_best_and_people); changes no state.
+  Status detect_best_and_people(const ImageU8& frame, measure::PersonDetection* best, bool* found, float min_score,
+                                measure::PersonDetection* out, int capacity, int* n) {
+    return fe_.detect_best_and_people(frame, best, found, min_score, out, capacity, n);
+  }
+  // MoveNet on demand (CaptureOptions::movenet_on_demand; measure::Frontend::load_movenet).
+  Status load_movenet() { return fe_.load_movenet(); }
+  void release_movenet() { fe_.release_movenet(); }
+  bool movenet_loaded() const { return fe_.movenet_loaded(); }
   // Stage 3 and the posed joints of the frame FR came from (FRAME: the same image).
   Status back(const ImageU8& frame, const FrontResult& fr, FrameResult* out);
   // Stages 2-3 only, on measurements FF given in the stage-2 layout (fit/source.h) instead of

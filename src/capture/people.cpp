@@ -120,6 +120,8 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
   opt_ = opt;
   opt_.plan_track_at_first_frame = false;  // the slots share the first one's stage-3 buffers
   opt_.people_detector = popt.detector;     // loaded by the first slot only (the others never detect)
+  opt_.movenet_on_demand = popt.movenet_on_demand && popt.detector == "movenet";
+  movenet_loaded_at_ = -1;
   popt_ = popt;
   width_ = width;
   height_ = height;
@@ -245,17 +247,65 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     const bool with_best = popt_.with_best_detection && popt_.detector == "movenet" && !calm_periodic;
     measure::PersonDetection best;
     bool found = false;
+    // MoveNet on demand (PeopleOptions::movenet_on_demand): while it is not loaded, the gate
+    // looks with the BlazePose detector alone; a scene that may hold anyone but the one person
+    // followed (or started) loads MoveNet, and this frame's detection then runs as with it loaded.
+    bool use_movenet = !opt_.movenet_on_demand || slot_[0]->movenet_loaded(), gate_ran = false;
+    if (!use_movenet) {
+      bool open = still || changed;
+      if (!open) {
+        int ng = 0;
+        MTC_TRY(slot_[0]->detect_best_and_people(frame, &best, &found, popt_.gate_min_detection, gate_,
+                                                 measure::kMaxDetections, &ng)
+                    .prepend("frame " + std::to_string(frame_index)));
+        gate_ran = true;
+        if (!with_best) found = false;  // a calm detection starts nobody from the best detection
+        // the people the BlazePose detector sees beyond those followed: its best detection (if not
+        // on a followed person), and any detection on neither a followed person nor the best one
+        auto on_followed = [&](const measure::PersonDetection& d) {
+          for (int s = 0; s < S; ++s) {
+            const Slot& sl = st_[size_t(s)];
+            if (sl.active && sl.age > 0 && on_person(d, sl.body, sl.box)) return true;
+          }
+          return false;
+        };
+        // a weak detection (under min_detection) whose face box centre lies in the body ROI of the
+        // best detection is taken for part of that person (0.07 on the shoulder of the man in
+        // basketball1.png): only a confident one there counts as someone else
+        auto in_best_roi = [&](const measure::PersonDetection& d) {
+          const float h = 0.5f * std::max(best.roi.w, best.roi.h);
+          return std::fabs(0.5f * (d.xmin + d.xmax) - best.roi.cx) <= h && std::fabs(0.5f * (d.ymin + d.ymax) - best.roi.cy) <= h;
+        };
+        const bool best_new = found && !on_followed(best);
+        int others = 0;
+        for (int g = 0; g < ng; ++g) {
+          bool known = on_followed(gate_[g]) || (found && measure::same_face(gate_[g], best)) ||
+                       (found && gate_[g].score < popt_.min_detection && in_best_roi(gate_[g]));
+          for (int e = 0; e < g && !known; ++e) known = measure::same_face(gate_[g], gate_[e]);
+          others += !known;
+        }
+        // closed: exactly one person, the one followed or the one the best detection starts
+        open = others > 0 || followed + int(best_new) != 1;
+      }
+      if (open) {
+        MTC_TRY(slot_[0]->load_movenet().prepend("frame " + std::to_string(frame_index) + ": MoveNet"));
+        movenet_loaded_at_ = frame_index;
+        use_movenet = true;
+      }
+    }
     Status st_det[2];
     auto detect_task = [&](int k) {
       if (k == 0) {
         st_det[0] = slot_[0]->detect_people_tiled(frame, popt_.min_detection, popt_.detect_tile_rows, dets_,
                                                   measure::kMaxDetections, &nd);
-      } else if (with_best) {
+      } else if (with_best && !gate_ran) {
         st_det[1] = slot_[0]->detect_best(frame, &best, &found);
       }
     };
-    if (parallel_ && with_best && ntasks_ >= 2 && task_buf_[1].body.arena &&
-        slot_[0]->use_detector_buffers(task_buf_[1].body).ok()) {
+    if (!use_movenet) {  // the gate's outcome: the best detection alone (on a followed person, or new)
+      if (found) dets_[nd++] = best;
+    } else if (parallel_ && with_best && !gate_ran && ntasks_ >= 2 && task_buf_[1].body.arena &&
+               slot_[0]->use_detector_buffers(task_buf_[1].body).ok()) {
       pool1_->parallel_for(2, detect_task);
       MTC_TRY(slot_[0]->use_detector_buffers(det_own_).prepend("frame " + std::to_string(frame_index)));
     } else {

@@ -104,6 +104,16 @@ struct PeopleOptions {
   // made when a detection needs one (the first at init()), so a run costs the memory of the
   // most people followed at once, and a frame with a new person allocates (`mtc capture`).
   bool lazy_slots = false;
+  // detector "movenet": MoveNet is loaded only once a scene may hold someone not yet followed
+  // (`mtc capture`; false: at init). Until then a detection runs the BlazePose detector alone:
+  // its best detection and, from the same run, its every detection at gate_min_detection on the
+  // whole frame (the gate). When they show exactly one person, the one already followed or the
+  // one the best detection starts, the result is that person (as MoveNet's would have been);
+  // anyone else, nobody at all, the change check firing or a still image loads MoveNet, and the
+  // frame's detection runs as it would with MoveNet loaded from the start; it then stays loaded.
+  // (The BlazePose detector keys on faces: a body seen from the side or behind scores 0.02-0.1.)
+  bool movenet_on_demand = false;
+  float gate_min_detection = 0.05f;
   measure::IdentityOptions identity;
 };
 
@@ -155,6 +165,10 @@ class People {
   // Detections not followed because every slot was taken (summed over the run).
   int64_t capped_detections() const { return capped_; }
   const measure::IdentityTracker& identities() const { return ids_; }
+  // MoveNet on demand (PeopleOptions::movenet_on_demand): the frame it was loaded at (-1: never
+  // loaded, or loaded at init) and whether it is loaded now.
+  int movenet_loaded_at() const { return movenet_loaded_at_; }
+  bool movenet_loaded() const { return nslots_ > 0 && slot_[0]->movenet_loaded(); }
   // The first person's Capture (camera, layout, export of the rest mesh for the outputs).
   Capture& first() { return *slot_[0]; }
   // After the last frame: every slot's Capture::release_frame_buffers and the tasks' net buffers
@@ -180,6 +194,8 @@ class People {
   std::vector<Slot> st_;
   measure::IdentityTracker ids_;
   measure::PersonDetection dets_[measure::kMaxDetections];
+  measure::PersonDetection gate_[measure::kMaxDetections];  // the BlazePose detector's every detection (movenet_on_demand)
+  int movenet_loaded_at_ = -1;
   measure::PersonObservation obs_[kMaxPeopleSlots];
   int obs_slot_[kMaxPeopleSlots] = {};
   int frames_ = 0;

@@ -176,7 +176,8 @@ Status Frontend::init(const FrontendOptions& opt, ThreadPool* pool) {
   }
   if (opt.people_detector != "blazepose" && opt.people_detector != "movenet" && opt.people_detector != "both")
     return Status::Errorf("people detector '%s': expected blazepose, movenet or both", opt.people_detector.c_str());
-  if (opt.people_detector != "blazepose" || opt.movenet_fallback) MTC_TRY(m.movenet.init(opt.models_dir, pool));
+  if ((opt.people_detector != "blazepose" && !opt.movenet_on_demand) || opt.movenet_fallback)
+    MTC_TRY(m.movenet.init(opt.models_dir, pool));
   MTC_TRY(generate_anchors(pose_detector_anchor_options(), m.anchors, &m.num_anchors));
   if (m.num_anchors != 2254) return Status::Errorf("pose detector anchors: %d, expected 2254", m.num_anchors);
   MTC_TRY(share_net_buffers(m));
@@ -501,6 +502,55 @@ Status Frontend::detect_people_tiled(const ImageU8& img, float min_score, int ti
   *n = kept;
   return Status::Ok();
 }
+
+Status Frontend::detect_best_and_people(const ImageU8& img, PersonDetection* best, bool* found, float min_score,
+                                        PersonDetection* out, int capacity, int* n) {
+  *found = false;
+  *n = 0;
+  if (img.channels() != 3 || img.empty())
+    return Status::Errorf("detect_best: expected an RGB8 image, got %dx%dx%d", img.width(), img.height(),
+                          img.channels());
+  Impl& m = *impl_;
+  if (!m.det.net.input_count()) return Status::Error("frontend: no person detector here (init_shared without it)");
+  const Affine2 L = letterbox_affine(img.width(), img.height(), 224, 224);
+  MTC_TRY(warp_to_tensor(img, L, 224, 224, {-1.f, 1.f}, Border::kZeroOutside, m.det.net.input_data(0)));
+  MTC_TRY_CTX(m.det.net.forward(), "blazepose-detector");
+  // the net's output decoded twice: at detect_best's threshold (its one detection) and at MIN_SCORE
+  for (int pass = 0; pass < 2; ++pass) {
+    DecodeOptions o;
+    o.min_score = pass == 0 ? m.opt.min_detection : min_score;
+    int nd = 0;
+    MTC_TRY(decode_detections(m.det.net.output_data(m.det_out), m.anchors, m.num_anchors, o, m.dets, &nd));
+    nd = weighted_nms(m.dets, nd, 0.3f);
+    const int cap = pass == 0 ? 1 : capacity;
+    int count = 0;
+    for (int i = 0; i < nd && count < cap; ++i) {
+      const Detection d = detection_to_image(m.dets[i], L, 224, 224);
+      PersonDetection& p = pass == 0 ? *best : out[count];
+      p.score = d.score;
+      p.xmin = d.xmin, p.ymin = d.ymin, p.xmax = d.xmax, p.ymax = d.ymax;
+      p.roi = body_roi_from_alignment(d.kp[0], d.kp[1]);
+      ++count;
+    }
+    if (pass == 0) *found = count == 1;
+    else *n = count;
+  }
+  return Status::Ok();
+}
+
+Status Frontend::load_movenet() {
+  Impl& m = *impl_;
+  if (m.movenet.ready()) return Status::Ok();
+  if (m.opt.people_detector == "blazepose") return Status::Error("frontend: load_movenet() with the blazepose people detector");
+  if (!m.det.net.input_count()) return Status::Error("frontend: load_movenet() without a person detector (init_shared)");
+  return m.movenet.init(m.opt.models_dir, m.pool);
+}
+
+void Frontend::release_movenet() {
+  if (impl_->opt.movenet_on_demand) impl_->movenet = MoveNet();
+}
+
+bool Frontend::movenet_loaded() const { return impl_->movenet.ready(); }
 
 Status Frontend::detect_best(const ImageU8& img, PersonDetection* out, bool* found) {
   *found = false;

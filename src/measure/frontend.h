@@ -52,8 +52,14 @@ struct FrontendOptions {
   // The detector of detect_people_tiled (several people): "blazepose" (the person detector
   // above, on the frame and on tiles), "movenet" (MoveNet MultiPose on the whole frame,
   // models/movenet-multipose.mtcnet, measure/movenet.h: up to 6 people) or "both" (the union,
-  // one detection per person). "movenet" and "both" load MoveNet at init; process() never uses it.
+  // one detection per person). "movenet" and "both" load MoveNet at init (unless
+  // movenet_on_demand); process() never uses it.
   std::string people_detector = "blazepose";
+  // "movenet" / "both": MoveNet is not loaded at init but by load_movenet(), when a caller finds
+  // that a scene may hold someone the person detector alone would not find (capture/people.h),
+  // with an activation arena and weight scratch of its own (the others' shared set is planned
+  // without it); release_movenet() frees it again.
+  bool movenet_on_demand = false;
   // process(): when the person detector finds nobody, MoveNet MultiPose's most confident person
   // (score >= kMinPeopleDetection) gives the body ROI (detection_from_movenet); the body net's
   // flag still decides. Loads MoveNet at init. (docs/e2e.md "Detection fallback")
@@ -144,6 +150,17 @@ class Frontend {
   // frame (letterboxed to 224 px) at FrontendOptions::min_detection, its most confident
   // detection after weighted NMS; *FOUND false when none. Changes no tracking state. No allocation.
   Status detect_best(const ImageU8& frame, PersonDetection* out, bool* found);
+  // detect_best() and, from the same run of the person detector on the whole frame (letterboxed
+  // to 224 px), every detection with a score of at least MIN_SCORE (weighted NMS, most confident
+  // first, at most CAPACITY into OUT, *N of them), whatever people_detector says: BEST is
+  // detect_best()'s, byte for byte. Changes no tracking state. No allocation.
+  Status detect_best_and_people(const ImageU8& frame, PersonDetection* best, bool* found, float min_score,
+                                PersonDetection* out, int capacity, int* n);
+  // movenet_on_demand: MoveNet loaded now (allocates: its weights, arena and scratch; an event,
+  // not per frame), freed, and whether it is loaded. A no-op when it is already (not) loaded.
+  Status load_movenet();
+  void release_movenet();
+  bool movenet_loaded() const;
   // detect_people(_tiled), detect_best and process() of one Frontend run one after the other,
   // never at once: the person detector, MoveNet and (on a pool of fewer than 2 threads) the
   // landmark nets share one activation arena.

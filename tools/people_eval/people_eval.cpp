@@ -37,6 +37,8 @@
 //     fraction). --no-capture: stop after rendering (for tools/people_eval/detections.sh).
 //     --mask, --no-depth-order: capture::PeopleOptions mask_others true, duplicate_depth_margin 0
 //     (the measurements of docs/people.md with and without each).
+//     --movenet-at-start: MoveNet loaded at init (PeopleOptions::movenet_on_demand false); by
+//     default it is loaded on demand, as `mtc capture` does (the frame it was loaded at is printed).
 #define main track_eval_main
 #include "../track_eval/track_eval.cpp"
 #undef main
@@ -55,11 +57,12 @@ int people_eval(int argc, char** argv) {
   std::string bvh_path, bg_path, models = "models", scene = "cross", write_dir, detector = capture::PeopleOptions().detector;
   int frames = 40, threads = 2;
   uint64_t seed = 0;
-  bool verbose = false, no_capture = false, mask = false, no_depth = false;
+  bool verbose = false, no_capture = false, mask = false, no_depth = false, movenet_at_start = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--verbose" || a == "--no-capture" || a == "--mask" || a == "--no-depth-order") {
-      (a == "--verbose" ? verbose : a == "--no-capture" ? no_capture : a == "--mask" ? mask : no_depth) = true;
+    if (a == "--verbose" || a == "--no-capture" || a == "--mask" || a == "--no-depth-order" || a == "--movenet-at-start") {
+      (a == "--verbose" ? verbose : a == "--no-capture" ? no_capture : a == "--mask" ? mask
+       : a == "--no-depth-order" ? no_depth : movenet_at_start) = true;
       continue;
     }
     const char* v = i + 1 < argc ? argv[i + 1] : nullptr;
@@ -199,6 +202,7 @@ int people_eval(int argc, char** argv) {
   po.detector = detector;
   po.mask_others = mask;
   if (no_depth) po.duplicate_depth_margin = 0;
+  po.movenet_on_demand = !movenet_at_start;
   if (!(st = people.init(co, po, W, H, &pool)).ok()) return fail(st.message());
   capture::PersonFrame pf[capture::kMaxPeopleSlots];
   long eligible = 0, found = 0, fitted = 0, matched_fits = 0, idsw = 0, mixed = 0, mixed_of = 0;
@@ -283,6 +287,7 @@ int people_eval(int argc, char** argv) {
     if (first_el[size_t(k)] >= 0)
       std::printf("\n  body %d: in view from frame %d, found %d frames later (-1: never)", k, first_el[size_t(k)],
                   first_found[size_t(k)] >= 0 ? first_found[size_t(k)] - first_el[size_t(k)] : -1);
+  if (!movenet_at_start) std::printf("\nMoveNet loaded at frame %d (-1: never)", people.movenet_loaded_at());
   std::printf("\nRESULT people_eval scene=%s seed=%llu recall=%.3f precision=%.3f idsw=%ld mixed=%ld", scene.c_str(),
               (unsigned long long)seed, recall, precision, idsw, mixed);
   for (int k = 0; k < K; ++k) std::printf(" mpjpe%d=%.1f", k, mp_n[size_t(k)] ? mpjpe[size_t(k)] / mp_n[size_t(k)] : 0.0);
