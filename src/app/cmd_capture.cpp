@@ -1,10 +1,10 @@
 // app/cmd_capture.cpp — `mtc capture INPUT -o DIR`: the product. INPUT is an image
 // (JPEG/PNG/BMP), a folder of frames, a Y4M file, "-" (Y4M on stdin: `ffmpeg -i clip.mp4 -f
 // yuv4mpegpipe - | mtc capture - -o out/`) or an MJPEG AVI (io/frame_source.h). Every frame goes
-// through capture::Capture (stage 1 + 2, capture/capture.h) and capture::Outputs
-// (capture/outputs.h: params.jsonl, joints.csv, motion.bvh, motion.glb, --obj, --overlay);
-// with --max-people N > 1 through capture::People and capture::PeopleOutputs instead
-// (capture/people.h, capture/people_outputs.h; docs/people.md).
+// through capture::People and capture::PeopleOutputs (up to --max-people N, default 8, people
+// per frame: capture/people.h, capture/people_outputs.h; docs/people.md) or, with
+// --max-people 1, capture::Capture (stage 1 + 2, capture/capture.h) and capture::Outputs
+// (capture/outputs.h: params.jsonl, joints.csv, motion.bvh, motion.glb, --obj, --overlay).
 //
 // Exit codes: 0 all frames processed; 1 the run could not go on (unreadable input, a video that
 // ends mid-frame, disk full, a file size limit, out of memory, a thread that cannot be started,
@@ -51,7 +51,7 @@ int usage(FILE* to = stderr) {
   std::fprintf(to,
                "usage: mtc capture INPUT -o DIR [options]\n"
                "  INPUT            image (jpg/png/bmp), folder of frames, Y4M file, - (Y4M on stdin), MJPEG AVI\n"
-               "  -o DIR           output folder (params.jsonl, joints.csv, motion.bvh, motion.glb); one run at\n"
+               "  -o DIR           output folder (params.jsonl, joints.csv, motion_<id>.bvh/.glb); one run at\n"
                "                   a time (DIR/.mtc.lock); an earlier run's outputs in DIR are removed first\n"
                "  --upper-body     head-and-shoulders footage (paper Section 4.5)\n"
                "  --focal PX       focal length in pixels (default max(width, height))\n"

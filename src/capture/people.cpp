@@ -4,6 +4,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 
 #include "core/timing.h"
 #include "measure/landmarks.h"
@@ -288,7 +291,18 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
         open = others > 0 || followed + int(best_new) != 1;
       }
       if (open) {
+        // MoveNet and the first slot's nets then share one new arena and scratch (MoveNet's plan
+        // is the largest), as when MoveNet is loaded at init: the first task's set and the
+        // detector's own are that one now, and a slot still holding the old set takes the new
+        const nn::Net::Buffers old_set = task_buf_[0].body;
         MTC_TRY(slot_[0]->load_movenet().prepend("frame " + std::to_string(frame_index) + ": MoveNet"));
+        task_buf_[0] = slot_[0]->net_buffers();
+        det_own_ = slot_[0]->detector_buffers();
+        for (int s = 1; s < nslots_; ++s)
+          if (slot_[s]->net_buffers().body.arena == old_set.arena) MTC_TRY(slot_[s]->use_net_buffers(task_buf_[0]));
+#if defined(__GLIBC__)
+        malloc_trim(0);  // the net file's image, freed by the load (as at start-up: capture/pipeline.cpp)
+#endif
         movenet_loaded_at_ = frame_index;
         use_movenet = true;
       }

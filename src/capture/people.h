@@ -7,7 +7,9 @@
 //      and nobody was lost lately), after a person is lost and while nobody is followed, the
 //      person detector's full set (measure::Frontend::detect_people, score >= min_detection;
 //      with MoveNet also the BlazePose detector's best, with_best_detection, first when MoveNet
-//      sees only that person, so that a lone person starts from --max-people 1's ROI);
+//      sees only that person, so that a lone person starts from --max-people 1's ROI; with
+//      movenet_on_demand, the BlazePose detector alone until it, the change check or a still
+//      image shows that the scene may hold someone else, when MoveNet is loaded);
 //      a detection whose alignment ROI lies on a person already followed is skipped, the others
 //      start a free slot at their ROI (most confident first), up to max_people; the rest are
 //      counted in capped_detections().
@@ -45,12 +47,14 @@
 // count, so the output is the same for any thread count. Frames and units are capture.h's
 // (image px; camera frame, metres).
 // Memory: init() makes max_people Captures, or with lazy_slots one, the others when a detection
-// needs them (each with its own stage-2 buffers and previous frame; the nets' weights, the body
-// model and stage 3's tracker are shared, and stage 1's nets run on one set of activation
+// needs them, and with movenet_on_demand MoveNet when the gate opens (each slot with its own
+// stage-2 buffers and previous frame; the nets' weights, the body model and stage 3's tracker
+// are shared, and stage 1's nets run on one set of activation
 // buffers per concurrent task, borrowed by the person being measured, as is the task's copy of
 // the frame with the others greyed; MoveNet and the BlazePose detector run on the first task's
-// set, or the detector on the second's beside MoveNet); otherwise front(), back() and process()
-// allocate nothing.
+// set, or the detector on the second's beside MoveNet; loaded on demand, MoveNet and the first
+// slot's nets move to one new set, measure::Frontend::load_movenet);
+// otherwise front(), back() and process() allocate nothing.
 #pragma once
 #include <memory>
 #include <vector>

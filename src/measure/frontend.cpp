@@ -543,7 +543,8 @@ Status Frontend::load_movenet() {
   if (m.movenet.ready()) return Status::Ok();
   if (m.opt.people_detector == "blazepose") return Status::Error("frontend: load_movenet() with the blazepose people detector");
   if (!m.det.net.input_count()) return Status::Error("frontend: load_movenet() without a person detector (init_shared)");
-  return m.movenet.init(m.opt.models_dir, m.pool);
+  MTC_TRY(m.movenet.init(m.opt.models_dir, m.pool));
+  return share_net_buffers(m);  // one arena and scratch with the others again, as init() plans them
 }
 
 void Frontend::release_movenet() {

@@ -56,9 +56,8 @@ struct FrontendOptions {
   // movenet_on_demand); process() never uses it.
   std::string people_detector = "blazepose";
   // "movenet" / "both": MoveNet is not loaded at init but by load_movenet(), when a caller finds
-  // that a scene may hold someone the person detector alone would not find (capture/people.h),
-  // with an activation arena and weight scratch of its own (the others' shared set is planned
-  // without it); release_movenet() frees it again.
+  // that a scene may hold someone the person detector alone would not find (capture/people.h);
+  // release_movenet() frees it again.
   bool movenet_on_demand = false;
   // process(): when the person detector finds nobody, MoveNet MultiPose's most confident person
   // (score >= kMinPeopleDetection) gives the body ROI (detection_from_movenet); the body net's
@@ -156,8 +155,10 @@ class Frontend {
   // detect_best()'s, byte for byte. Changes no tracking state. No allocation.
   Status detect_best_and_people(const ImageU8& frame, PersonDetection* best, bool* found, float min_score,
                                 PersonDetection* out, int capacity, int* n);
-  // movenet_on_demand: MoveNet loaded now (allocates: its weights, arena and scratch; an event,
-  // not per frame), freed, and whether it is loaded. A no-op when it is already (not) loaded.
+  // movenet_on_demand: MoveNet loaded now (allocates: its weights, and one new arena and weight
+  // scratch that it shares with the nets that share one as init() plans them, in place of theirs,
+  // so buffers() and detector_buffers() change; an event, not per frame), freed, and whether it
+  // is loaded. A no-op when it is already (not) loaded.
   Status load_movenet();
   void release_movenet();
   bool movenet_loaded() const;
