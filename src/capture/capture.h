@@ -260,7 +260,6 @@ class Capture {
   }
   // MoveNet on demand (CaptureOptions::movenet_on_demand; measure::Frontend::load_movenet).
   Status load_movenet() { return fe_.load_movenet(); }
-  void release_movenet() { fe_.release_movenet(); }
   bool movenet_loaded() const { return fe_.movenet_loaded(); }
   // Stage 3 and the posed joints of the frame FR came from (FRAME: the same image).
   Status back(const ImageU8& frame, const FrontResult& fr, FrameResult* out);

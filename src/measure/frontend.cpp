@@ -547,10 +547,6 @@ Status Frontend::load_movenet() {
   return share_net_buffers(m);  // one arena and scratch with the others again, as init() plans them
 }
 
-void Frontend::release_movenet() {
-  if (impl_->opt.movenet_on_demand) impl_->movenet = MoveNet();
-}
-
 bool Frontend::movenet_loaded() const { return impl_->movenet.ready(); }
 
 Status Frontend::detect_best(const ImageU8& img, PersonDetection* out, bool* found) {

@@ -56,8 +56,7 @@ struct FrontendOptions {
   // movenet_on_demand); process() never uses it.
   std::string people_detector = "blazepose";
   // "movenet" / "both": MoveNet is not loaded at init but by load_movenet(), when a caller finds
-  // that a scene may hold someone the person detector alone would not find (capture/people.h);
-  // release_movenet() frees it again.
+  // that a scene may hold someone the person detector alone would not find (capture/people.h).
   bool movenet_on_demand = false;
   // process(): when the person detector finds nobody, MoveNet MultiPose's most confident person
   // (score >= kMinPeopleDetection) gives the body ROI (detection_from_movenet); the body net's
@@ -157,10 +156,9 @@ class Frontend {
                                 PersonDetection* out, int capacity, int* n);
   // movenet_on_demand: MoveNet loaded now (allocates: its weights, and one new arena and weight
   // scratch that it shares with the nets that share one as init() plans them, in place of theirs,
-  // so buffers() and detector_buffers() change; an event, not per frame), freed, and whether it
-  // is loaded. A no-op when it is already (not) loaded.
+  // so buffers() and detector_buffers() change; an event, not per frame; a no-op when it is
+  // loaded), and whether it is loaded.
   Status load_movenet();
-  void release_movenet();
   bool movenet_loaded() const;
   // detect_people(_tiled), detect_best and process() of one Frontend run one after the other,
   // never at once: the person detector, MoveNet and (on a pool of fewer than 2 threads) the
