@@ -571,6 +571,15 @@ TEST_CASE("mtc capture --max-people: 2 and the default (8) write person_id files
   CHECK(mtc_test::file_exists(dir + "/e/motion_1.bvh"));
   CHECK_FALSE(mtc_test::file_exists(dir + "/e/motion.bvh"));
   CHECK(slurp(dir + "/e/joints.csv").compare(0, 24, "frame,time,person_id,joi") == 0);
+  // ... and with models that hold no MoveNet (as a NETS=lite build links none), the BlazePose
+  // detector searches alone, and says so
+  out = mtc_test::run_sh("mkdir '" + dir + "/nomn' && M=$(cd '" + models + "' && pwd) && for f in \"$M\"/*; do case $f in *movenet*) ;; *) ln -s \"$f\" '" +
+                             dir + "/nomn/';; esac; done && " + mtc + " capture '" + img + "' -o '" + dir + "/n' --quiet --models '" +
+                             dir + "/nomn' 2>&1",
+                         &rc);
+  CHECK_MESSAGE(rc == 0, out);
+  CHECK_MESSAGE(out.find("no movenet-multipose.mtcnet in the models") != std::string::npos, out);
+  CHECK_MESSAGE(out.find("person-frames fitted") != std::string::npos, out);
   // --max-people 1, and a one-person option without --max-people: the one-person files, no person ids
   for (const char* opt : {"--max-people 1", "--max-memory 4000"}) {
     out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/d' " + opt + " --quiet --models '" + models +

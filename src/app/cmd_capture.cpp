@@ -314,7 +314,10 @@ int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co
       std::fprintf(stderr, "  thread cpu ms per frame: %.1f = %.1f fps estimated on a free core (wall here: %.1f ms)\n",
                    crit, crit > 0 ? 1000 / crit : 0.0, 1000 * el / dn);
   }
-  if (people.movenet_loaded_at() >= 0)
+  if (people.movenet_missing())
+    std::fprintf(stderr, "  people detector: the BlazePose detector on the frame and its tiles (no "
+                         "movenet-multipose.mtcnet in the models)\n");
+  else if (people.movenet_loaded_at() >= 0)
     std::fprintf(stderr, "  people detector: MoveNet loaded at frame %d (the scene may hold several people)\n",
                  people.movenet_loaded_at());
   else

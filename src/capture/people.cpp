@@ -10,6 +10,7 @@
 
 #include "core/timing.h"
 #include "measure/landmarks.h"
+#include "measure/movenet.h"
 
 namespace mtc {
 namespace capture {
@@ -126,6 +127,13 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
   opt_.movenet_on_demand = popt.movenet_on_demand && popt.detector == "movenet";
   movenet_loaded_at_ = -1;
   popt_ = popt;
+  // on demand without MoveNet in the models (a NETS=lite build): the BlazePose detector's own
+  // search for several people (detector "blazepose", the frame and its tiles) in its place
+  movenet_missing_ = opt_.movenet_on_demand && !measure::movenet_available(opt.models_dir);
+  if (movenet_missing_) {
+    opt_.people_detector = popt_.detector = "blazepose";
+    opt_.movenet_on_demand = false;
+  }
   width_ = width;
   height_ = height;
   for (auto& c : slot_) c.reset();

@@ -116,6 +116,7 @@ struct PeopleOptions {
   // anyone else, nobody at all, the change check firing or a still image loads MoveNet, and the
   // frame's detection runs as it would with MoveNet loaded from the start; it then stays loaded.
   // (The BlazePose detector keys on faces: a body seen from the side or behind scores 0.02-0.1.)
+  // Without MoveNet in the models (a NETS=lite build), detector "blazepose" for the run.
   bool movenet_on_demand = false;
   float gate_min_detection = 0.05f;
   measure::IdentityOptions identity;
@@ -172,6 +173,9 @@ class People {
   // MoveNet on demand (PeopleOptions::movenet_on_demand): the frame it was loaded at (-1: never
   // loaded, or loaded at init) and whether it is loaded now.
   int movenet_loaded_at() const { return movenet_loaded_at_; }
+  // On demand, but MoveNet is not in the models: the BlazePose detector searches alone
+  // (PeopleOptions::detector "blazepose" for the run).
+  bool movenet_missing() const { return movenet_missing_; }
   bool movenet_loaded() const { return nslots_ > 0 && slot_[0]->movenet_loaded(); }
   // The first person's Capture (camera, layout, export of the rest mesh for the outputs).
   Capture& first() { return *slot_[0]; }
@@ -200,6 +204,7 @@ class People {
   measure::PersonDetection dets_[measure::kMaxDetections];
   measure::PersonDetection gate_[measure::kMaxDetections];  // the BlazePose detector's every detection (movenet_on_demand)
   int movenet_loaded_at_ = -1;
+  bool movenet_missing_ = false;
   measure::PersonObservation obs_[kMaxPeopleSlots];
   int obs_slot_[kMaxPeopleSlots] = {};
   int frames_ = 0;

@@ -1,8 +1,12 @@
 // measure/movenet.cpp — see movenet.h.
 #include "measure/movenet.h"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
+
+#include "nn/embedded.h"
 
 namespace mtc {
 namespace measure {
@@ -100,8 +104,18 @@ void movenet_decode(const MoveNetHeads& m, MoveNetPerson out[kMoveNetPeople]) {
   }
 }
 
+namespace {
+std::string movenet_path(const std::string& models_dir) { return models_dir + "/movenet-multipose.mtcnet"; }
+}  // namespace
+
+bool movenet_available(const std::string& models_dir) {
+  const std::string path = movenet_path(models_dir);
+  if (nn::is_embedded_path(path)) return nn::find_embedded_file(path) != nullptr;
+  return access(path.c_str(), R_OK) == 0;
+}
+
 Status MoveNet::init(const std::string& models_dir, ThreadPool* pool) {
-  const std::string path = models_dir + "/movenet-multipose.mtcnet";
+  const std::string path = movenet_path(models_dir);
   MTC_TRY(nn::Net::load_file(path, pool, &net_));
   for (int h = 0; h < 6; ++h) {
     out_[h] = net_.output_index(kHeadNames[h]);

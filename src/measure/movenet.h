@@ -51,6 +51,10 @@ struct MoveNetHeads {
 };
 void movenet_decode(const MoveNetHeads& heads, MoveNetPerson out[kMoveNetPeople]);
 
+// Whether MODELS_DIR holds the net MoveNet::init loads (a readable file, or linked into this
+// build for nn::kEmbeddedDir): a build with NETS=lite links no MoveNet in.
+bool movenet_available(const std::string& models_dir);
+
 class MoveNet {
  public:
   // Loads MODELS_DIR/movenet-multipose.mtcnet (start-up; allocates). POOL may be null.
