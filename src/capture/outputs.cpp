@@ -219,22 +219,10 @@ Status Outputs::open_impl_(const OutputOptions& opt, Capture* cap) {
   samples_.clear();
   if (opt.world) samples_.reserve(reserve);
   build_arkit_map(mesh_.morph_names, &arkit_);
-  {
-    const double down[3] = {0, 1, 0};  // camera axes
-    tpose_rest(skel_, down, &tpose_B_);
-  }
   tex_on_ = opt.texture && cap->has_body_model();
-  tex_extractions_ = tex_seen_ = 0;
   if (tex_on_) {
-    const int Ve = mesh_.vertex_count(), T = int(mesh_.triangles.size() / 3);
-    tex_tris_.assign(mesh_.triangles.begin(), mesh_.triangles.end());
-    MTC_TRY(tex_mapper_.init(kTextureSize, kTextureSize, 3, T, tex_tris_.data(), Ve,
-                             render::UvView{mesh_.uvs.data(), Ve, nullptr}));
-    tex_mapper_.make_atlas(&tex_frame_);
-    MTC_TRY(tex_raster_.init(cam.width, cam.height, Ve));
-    tex_sum_.assign(size_t(kTextureSize) * kTextureSize * 3, 0.f);
-    tex_n_.assign(size_t(kTextureSize) * kTextureSize, 0);
-    tex_pos_.assign(size_t(Ve) * 3, 0.0);
+    MTC_TRY(tex_.init(mesh_, cam));
+    TextureBaker::start(&tex_sums_);
   }
   // Only --obj reads the rest mesh per frame; close() builds its own (write_motion_files), so
   // without --obj its ~3 MB (positions, skin, morph targets) are not kept through the run.
@@ -242,7 +230,7 @@ Status Outputs::open_impl_(const OutputOptions& opt, Capture* cap) {
   vmc_on_ = false;
   if (!opt.vmc.empty()) {
     MTC_TRY(vmc_.open(opt.vmc, opt.vmc_bundled, kJoints, kArkitCount));
-    vmc_bones_.reserve(kJoints);
+    vmc_frame_.init(skel_, arkit_);
     vmc_on_ = true;
   }
   last_rot_.assign(kJoints * 9, 0.f);
@@ -306,11 +294,11 @@ Status Outputs::write(const FrameResult& r, const ImageU8& frame) {
   motion_.morph_weights.insert(motion_.morph_weights.end(), last_morph_.begin(), last_morph_.end());
   ++motion_.frame_count;
   if (tex_on_ && r.person) {
-    st = add_texture(r, frame);
+    st = tex_.add(&export_, cam, r, frame, posed_.data(), &tex_sums_);
     if (!st.ok()) return Status::Errorf("frame %d: %s", r.frame, st.message().c_str());
   }
   if (vmc_on_ && r.person) {
-    st = send_vmc(r, W);
+    st = vmc_.send_frame(vmc_frame_.build(r, last_rot_.data(), W, r.frame / motion_.fps));
     if (!st.ok()) return Status::Errorf("frame %d: %s", r.frame, st.message().c_str());
   }
   if (r.person && (opt_.obj || opt_.overlay)) export_.pose(r, posed_.data());
@@ -432,15 +420,23 @@ void foot_sample(const FrameResult& r, const double sole_h[kSolePoints], FootSam
   }
 }
 
-// One VMC frame: local T-pose-relative rotations of the HumanBodyBones in Unity's axes, the Hips
-// in the causal world frame, the ARKit weights (io/vmc.h).
-Status Outputs::send_vmc(const FrameResult& r, const WorldFrame& W) {
+void VmcFrameBuilder::init(const io::SkeletonDesc& skel, const ArkitMap& arkit) {
+  arkit_ = &arkit;
+  offsets_.assign(skel.offsets.begin(), skel.offsets.end());
+  const double down[3] = {0, 1, 0};  // camera axes
+  tpose_rest(skel, down, &tpose_B_);
+  bones_.clear();
+  bones_.reserve(kJoints);
+}
+
+const io::VmcFrame& VmcFrameBuilder::build(const FrameResult& r, const float* local_rot, const WorldFrame& W,
+                                           double time) {
   static const double C[9] = {1, 0, 0, 0, -1, 0, 0, 0, -1};
-  vmc_bones_.clear();
+  bones_.clear();
   for (int j = 0; j < kJoints; ++j) {
     if (!is_humanoid_bone(j)) continue;
     double Q[9], BT[9], T[9], Qt[9], A[9], R[9], p[3];
-    for (int k = 0; k < 9; ++k) Q[k] = last_rot_[9 * size_t(j) + size_t(k)];
+    for (int k = 0; k < 9; ++k) Q[k] = local_rot[9 * size_t(j) + size_t(k)];
     const double* Bj = &tpose_B_[9 * size_t(j)];
     for (int a = 0; a < 3; ++a)
       for (int b = 0; b < 3; ++b) BT[3 * a + b] = Bj[3 * b + a];
@@ -457,7 +453,7 @@ Status Outputs::send_vmc(const FrameResult& r, const WorldFrame& W) {
       mul3(&tpose_B_[9 * size_t(par)], T, Qt);  // B_p Q B_jᵀ, camera axes
       mul3(C, Qt, A);
       mul3(A, C, R);  // model axes
-      const float* o = &skel_.offsets[3 * size_t(j)];
+      const float* o = &offsets_[3 * size_t(j)];
       const double* Bp = &tpose_B_[9 * size_t(par)];
       for (int a = 0; a < 3; ++a) {
         const double v = Bp[3 * a] * o[0] + Bp[3 * a + 1] * o[1] + Bp[3 * a + 2] * o[2];
@@ -465,54 +461,70 @@ Status Outputs::send_vmc(const FrameResult& r, const WorldFrame& W) {
       }
     }
     to_unity(R, p, &b);
-    vmc_bones_.push_back(b);
+    bones_.push_back(b);
   }
-  arkit_weights(arkit_, r.sigma, r.num_expr, vmc_blend_);
-  io::VmcFrame f;
-  f.time = r.frame / motion_.fps;
-  f.bones = vmc_bones_.data();
-  f.bone_count = int(vmc_bones_.size());
-  f.blend_names = kArkitNames;
-  f.blend_values = vmc_blend_;
-  f.blend_count = kArkitCount;
-  return vmc_.send_frame(f);
+  arkit_weights(*arkit_, r.sigma, r.num_expr, blend_);
+  frame_ = io::VmcFrame();
+  frame_.time = time;
+  frame_.bones = bones_.data();
+  frame_.bone_count = int(bones_.size());
+  frame_.blend_names = kArkitNames;
+  frame_.blend_values = blend_;
+  frame_.blend_count = kArkitCount;
+  return frame_;
 }
 
-// Eq. 3.12 on the export mesh posed at R, accumulated per texel (every kTextureStep-th frame
-// with a person, at most kTextureFrames).
-Status Outputs::add_texture(const FrameResult& r, const ImageU8& frame) {
-  if (tex_extractions_ >= kTextureFrames || (tex_seen_++ % kTextureStep) != 0) return Status::Ok();
-  export_.pose(r, posed_.data());
-  const std::vector<int>& src = export_.export_vertex_source();
-  for (size_t i = 0; i < src.size(); ++i)
-    for (int c = 0; c < 3; ++c) tex_pos_[3 * i + size_t(c)] = posed_[3 * size_t(src[i]) + size_t(c)];
-  render::MeshView mv{tex_pos_.data(), int(src.size()), tex_tris_.data(), int(tex_tris_.size() / 3)};
-  MTC_TRY(tex_raster_.rasterize(cap_->camera(), mv));
-  MTC_TRY(tex_mapper_.extract(frame, cap_->camera(), mv, tex_raster_, &tex_frame_));
-  const size_t N = size_t(kTextureSize) * kTextureSize;
-  const float* col = tex_frame_.color.data();
-  const uint8_t* ok = tex_frame_.valid.data();
-  for (size_t i = 0; i < N; ++i) {
-    if (!ok[i]) continue;
-    for (int c = 0; c < 3; ++c) tex_sum_[3 * i + size_t(c)] += col[3 * i + size_t(c)];
-    ++tex_n_[i];
-  }
-  ++tex_extractions_;
+Status TextureBaker::init(const io::SkinnedMeshDesc& mesh, const PinholeCamera& cam) {
+  const int Ve = mesh.vertex_count(), T = int(mesh.triangles.size() / 3);
+  tris_.assign(mesh.triangles.begin(), mesh.triangles.end());
+  MTC_TRY(mapper_.init(kSize, kSize, 3, T, tris_.data(), Ve, render::UvView{mesh.uvs.data(), Ve, nullptr}));
+  mapper_.make_atlas(&frame_);
+  MTC_TRY(raster_.init(cam.width, cam.height, Ve));
+  pos_.assign(size_t(Ve) * 3, 0.0);
   return Status::Ok();
 }
 
-// The mean colour per texel; texels never seen take the mean of their seen 4-neighbours, grown
-// outwards for 8 passes (so bilinear lookups at the edges of seen regions and across UV seams
-// stay in colour), and what is still empty the skin tone of the untextured material (parts the
-// video never showed stay neutral rather than borrowing a neighbouring atlas island's colour).
-void Outputs::bake_texture(std::vector<uint8_t>* jpeg) {
-  const int S = kTextureSize;
+void TextureBaker::start(TextureSums* s) {
+  s->sum.assign(size_t(kSize) * kSize * 3, 0.f);
+  s->n.assign(size_t(kSize) * kSize, 0);
+  s->extractions = s->seen = 0;
+}
+
+// Eq. 3.12 on the export mesh posed at R, accumulated per texel (every kStep-th frame with the
+// person, at most kFrames).
+Status TextureBaker::add(ExportMesh* em, const PinholeCamera& cam, const FrameResult& r, const ImageU8& frame,
+                         double* posed, TextureSums* s) {
+  if (s->extractions >= kFrames || (s->seen++ % kStep) != 0) return Status::Ok();
+  em->pose(r, posed);
+  const std::vector<int>& src = em->export_vertex_source();
+  for (size_t i = 0; i < src.size(); ++i)
+    for (int c = 0; c < 3; ++c) pos_[3 * i + size_t(c)] = posed[3 * size_t(src[i]) + size_t(c)];
+  render::MeshView mv{pos_.data(), int(src.size()), tris_.data(), int(tris_.size() / 3)};
+  MTC_TRY(raster_.rasterize(cam, mv));
+  MTC_TRY(mapper_.extract(frame, cam, mv, raster_, &frame_));
+  const size_t N = size_t(kSize) * kSize;
+  const float* col = frame_.color.data();
+  const uint8_t* ok = frame_.valid.data();
+  for (size_t i = 0; i < N; ++i) {
+    if (!ok[i]) continue;
+    for (int c = 0; c < 3; ++c) s->sum[3 * i + size_t(c)] += col[3 * i + size_t(c)];
+    ++s->n[i];
+  }
+  ++s->extractions;
+  return Status::Ok();
+}
+
+// Texels never seen are grown from their neighbours so that bilinear lookups at the edges of
+// seen regions and across UV seams stay in colour; what is still empty takes the skin tone
+// (parts the video never showed stay neutral rather than borrowing a neighbouring island's colour).
+void TextureBaker::bake(const TextureSums& s, std::vector<uint8_t>* jpeg) {
+  const int S = kSize;
   const size_t N = size_t(S) * S;
   std::vector<float> c(3 * N, 0.f);
   std::vector<uint8_t> have(N, 0);
   for (size_t i = 0; i < N; ++i)
-    if (tex_n_[i]) {
-      for (int k = 0; k < 3; ++k) c[3 * i + size_t(k)] = tex_sum_[3 * i + size_t(k)] / tex_n_[i];
+    if (s.n[i]) {
+      for (int k = 0; k < 3; ++k) c[3 * i + size_t(k)] = s.sum[3 * i + size_t(k)] / s.n[i];
       have[i] = 1;
     }
   std::vector<uint8_t> next = have;
@@ -722,8 +734,8 @@ Status Outputs::close() {
         for (size_t f = 0; f < samples_.size() && pm.first_frame < 0; ++f)
           if (samples_[f].person) pm.first_frame = int(f);
       }
-      if (!legacy && tex_on_ && tex_extractions_ > 0) {
-        bake_texture(&jpeg);
+      if (!legacy && tex_on_ && tex_sums_.extractions > 0) {
+        TextureBaker::bake(tex_sums_, &jpeg);
         pm.texture_jpeg = &jpeg;
       }
     } catch (const std::bad_alloc&) {

@@ -174,6 +174,61 @@ struct PersonMotion {
 Status write_motion_files(const OutputOptions& opt, const std::string& stem, ExportMesh* em, const PersonMotion& pm,
                           const WorldFrame& W, const double sole_h[kSolePoints], const ArkitMap& arkit);
 
+// --texture (OutputOptions::texture): a person's appearance for their GLB's UV atlas. Eq. 3.12's
+// texture T_i of the export mesh posed at the frame's fit, extracted from up to kFrames frames
+// (every kStep-th frame with the person), averaged per texel (bake()). TextureBaker holds what
+// every person shares (the atlas mapping, a rasterizer, one frame's atlas); TextureSums one
+// person's running sums, 14 B per texel (14.7 MB at 1024^2).
+struct TextureSums {
+  std::vector<float> sum;   // RGB per texel
+  std::vector<uint16_t> n;  // extractions that saw the texel
+  int extractions = 0, seen = 0;
+};
+class TextureBaker {
+ public:
+  static constexpr int kSize = 1024, kFrames = 40, kStep = 5;
+  // From the rest export MESH (triangles, UVs) for frames of CAM's size. Allocates (start-up).
+  Status init(const io::SkinnedMeshDesc& mesh, const PinholeCamera& cam);
+  // Sizes and zeroes one person's SUMS. Allocates (start-up, or when a person first appears).
+  static void start(TextureSums* sums);
+  // One frame with the person fitted as R (FRAME the input, CAM its camera): an extraction on
+  // every kStep-th call, at most kFrames. EM poses the mesh into POSED (EM's vertex_count() x 3,
+  // the caller's scratch). No allocation.
+  Status add(ExportMesh* em, const PinholeCamera& cam, const FrameResult& r, const ImageU8& frame, double* posed,
+             TextureSums* sums);
+  // JPEG of the mean colour per texel; texels never seen take the mean of their seen
+  // 4-neighbours, grown outwards for 8 passes, the rest the skin tone of the untextured material.
+  // Allocates (end of the run); JPEG empty when the encode fails.
+  static void bake(const TextureSums& sums, std::vector<uint8_t>* jpeg);
+
+ private:
+  render::TextureMapper mapper_;
+  render::Rasterizer raster_;
+  render::TextureAtlas frame_;
+  std::vector<double> pos_;
+  std::vector<int32_t> tris_;
+};
+
+// One VMC frame of a person (io/vmc.h): local T-pose-relative rotations of the Unity
+// HumanBodyBones (Unity axes), the Hips in the world frame W (metres), the ARKit weights.
+// init() from the rest skeleton SKEL (ExportMesh::export_rest, mean shape) and the ARKit map of
+// its morph names; build() allocates nothing.
+class VmcFrameBuilder {
+ public:
+  void init(const io::SkeletonDesc& skel, const ArkitMap& arkit);
+  // R's fit (θ as bvh_local_rotation gives LOCAL_ROT, J x 9; R.t, R.sigma) at TIME seconds, the
+  // Hips in W. The frame points into this builder until the next build().
+  const io::VmcFrame& build(const FrameResult& r, const float* local_rot, const WorldFrame& W, double time);
+
+ private:
+  const ArkitMap* arkit_ = nullptr;
+  std::vector<float> offsets_;   // the skeleton's rest offsets (camera axes, m)
+  std::vector<double> tpose_B_;  // T-pose rest rotations (capture/retarget.h tpose_rest)
+  std::vector<io::VmcBone> bones_;
+  float blend_[kArkitCount] = {};
+  io::VmcFrame frame_;
+};
+
 class Outputs {
  public:
   Outputs() = default;
@@ -224,31 +279,19 @@ class Outputs {
   io::StbArena enc_arena_;
   io::OutFile png_file_;  // reused for every overlay PNG
   // world frame, contacts, VMC
-  Status send_vmc(const FrameResult& r, const WorldFrame& W);
   double sole_h_[kSolePoints] = {};  // rest height of the sole point under each joint, m
   std::vector<FootSample> samples_;  // one per frame (world mode)
   WorldFrameEstimator west_;
   FootContactDetector contact_;
   double world_R_[9] = {}, world_t_[3] = {};
   ArkitMap arkit_;
-  std::vector<double> tpose_B_;      // T-pose rest rotations of the open()-time skeleton
   io::VmcSender vmc_;
-  std::vector<io::VmcBone> vmc_bones_;
-  float vmc_blend_[kArkitCount] = {};
+  VmcFrameBuilder vmc_frame_;
   bool vmc_on_ = false;
   // --texture
-  static constexpr int kTextureSize = 1024, kTextureFrames = 40, kTextureStep = 5;
-  Status add_texture(const FrameResult& r, const ImageU8& frame);
-  void bake_texture(std::vector<uint8_t>* jpeg);
   bool tex_on_ = false;
-  render::TextureMapper tex_mapper_;
-  render::Rasterizer tex_raster_;
-  render::TextureAtlas tex_frame_;
-  std::vector<float> tex_sum_;
-  std::vector<uint16_t> tex_n_;
-  std::vector<double> tex_pos_;
-  std::vector<int32_t> tex_tris_;
-  int tex_extractions_ = 0, tex_seen_ = 0;
+  TextureBaker tex_;
+  TextureSums tex_sums_;
   std::vector<std::string> files_extra_;
 };
 
