@@ -443,6 +443,74 @@ TEST_CASE("estimate_run_memory: above the measured peak RSS of a 640x480 capture
 }
 #endif
 
+#ifndef MTC_TEST_ASAN
+TEST_CASE("estimate_people_memory: above the measured peak RSS of --max-people 2 and 3 with that many people in view, and within 40 % of it") {
+  // 3 frames at 640x480 of basketball1.png's left man (whole, head to feet) side by side with his
+  // mirror image (2 people), or in three columns of 213 px (3 people), by ffmpeg's filters; stage
+  // 3 on, 2 threads pipelined, as mtc capture runs them
+  const std::string png = mtc_test::asset_path("basketball1.png");
+  REQUIRE(!png.empty());
+  const std::string p = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!p.empty());
+  const std::string models = p.substr(0, p.rfind('/'));
+  mtc_test::TmpDir tmp;
+  const struct {
+    const char* filter;
+    int people;
+    bool texture;
+  } clips[] = {{"crop=320:480:0:0,split[a][b];[b]hflip[c];[a][c]hstack", 2, false},
+               {"crop=213:480:0:0,split=3[a][b][d];[b]hflip[c];[a][c][d]hstack=3,pad=640:480:0:0:0x808080", 3, false},
+               {"crop=320:480:0:0,split[a][b];[b]hflip[c];[a][c]hstack", 2, true}};
+  for (const auto& c : clips) {
+    CAPTURE(c.people);
+    CAPTURE(c.texture);
+    const std::string y4m = tmp / ("p" + std::to_string(c.people) + ".y4m");
+    int rc = 0;
+    const std::string msg = mtc_test::run_sh("ffmpeg -loglevel error -nostdin -y -loop 1 -i '" + png +
+                                                 "' -frames:v 3 -filter_complex '[0]format=rgb24," + c.filter +
+                                                 ",format=yuv420p' -f yuv4mpegpipe '" + y4m + "'",
+                                             &rc);
+    REQUIRE_MESSAGE(rc == 0, "ffmpeg failed (tools/deps.sh installs it): " << msg);
+    std::vector<std::string> args = {mtc_test::mtc_bin(), "capture", y4m, "-o", tmp / "o", "--quiet", "--max-people",
+                                     std::to_string(c.people), "--models", models};
+    if (c.texture) args.push_back("--texture");
+    const int64_t rss = child_peak_rss(args);
+    REQUIRE(rss > 0);
+    // that the clip holds that many people: the run's own summary
+    const std::string log = mtc_test::run_sh(mtc_test::mtc_bin() + " capture '" + y4m + "' -o '" + tmp.path +
+                                                 "/o' --quiet --max-people " + std::to_string(c.people) + " --models '" +
+                                                 models + "' 2>&1",
+                                             &rc);
+    REQUIRE_MESSAGE(log.find("most " + std::to_string(c.people) + " per frame") != std::string::npos, log);
+    const capture::MemoryEstimate e =
+        capture::estimate_people_memory(640, 480, false, true, true, false, c.texture, c.people, 2);
+    MESSAGE(c.people << " people" << std::string(c.texture ? " --texture" : "") << ": peak RSS " << rss / 1000000.0
+                     << " MB, estimate " << e.total() / 1000000.0 << " MB");
+    CHECK(uint64_t(rss) <= e.total());
+    CHECK(double(e.total()) <= 1.4 * double(rss));
+  }
+}
+#endif
+
+TEST_CASE("estimate_people_memory: the one-person estimate plus MoveNet, and a person's part and a task's net buffers per extra person") {
+  const capture::MemoryEstimate one = capture::estimate_run_memory(640, 480, false, true, true, false);
+  const capture::MemoryEstimate p1 = capture::estimate_people_memory(640, 480, false, true, true, false, false, 1, 2);
+  const capture::MemoryEstimate p2 = capture::estimate_people_memory(640, 480, false, true, true, false, false, 2, 2);
+  const capture::MemoryEstimate p3 = capture::estimate_people_memory(640, 480, false, true, true, false, false, 3, 2);
+  const capture::MemoryEstimate p3t1 = capture::estimate_people_memory(640, 480, false, true, false, false, false, 3, 1);
+  const capture::MemoryEstimate p3x = capture::estimate_people_memory(640, 480, false, true, true, false, true, 3, 2);
+  CHECK(p1.total() - p1.people == one.total());
+  CHECK(p1.people > 0);
+  // 2 threads pipelined: 2 concurrent stage-1 tasks, so the second person brings the second set
+  CHECK(p2.people - p1.people > p3.people - p2.people);
+  CHECK(p3t1.people - p1.people == 2 * (p3.people - p2.people));  // one task: the people's parts alone
+  CHECK(p3x.texture > 0);
+  CHECK(p3x.people > p3.people);
+  // 1920x1080: a person's previous frame grows with the frame
+  const capture::MemoryEstimate b3 = capture::estimate_people_memory(1920, 1080, false, true, true, false, false, 3, 2);
+  CHECK(b3.people > p3.people);
+}
+
 TEST_CASE("estimate_run_memory: stage 3's region part stops growing with the frame at the working-resolution bound") {
   const capture::MemoryEstimate a = capture::estimate_run_memory(640, 480, false, true, true, false);
   const capture::MemoryEstimate b = capture::estimate_run_memory(1920, 1080, false, true, true, false);

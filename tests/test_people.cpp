@@ -449,7 +449,7 @@ TEST_CASE("C API: mtc_process_people fills caller-owned arrays; capacity caps; t
 
 TEST_SUITE("people") {
 
-TEST_CASE("mtc capture --max-people: 2 writes person_id files in the world frame; the default (1), 1 and a one-person option alone write the one-person files; a one-person option is refused beside 2, bad values exit 2 naming the option") {
+TEST_CASE("mtc capture --max-people: 2 writes person_id files in the world frame; the default (1), 1 and --max-memory alone write the one-person files; --vmc and --max-memory work beside 2, bad values exit 2 naming the option") {
   const std::string model = mtc_test::model_path("body.mtcmodel");
   REQUIRE(!model.empty());
   const std::string mtc = mtc_test::mtc_bin();
@@ -506,7 +506,7 @@ TEST_CASE("mtc capture --max-people: 2 writes person_id files in the world frame
   CHECK(mtc_test::file_exists(dir + "/e/motion.bvh"));
   CHECK_FALSE(mtc_test::file_exists(dir + "/e/motion_1.bvh"));
   CHECK(slurp(dir + "/e/joints.csv").compare(0, 16, "frame,time,joint") == 0);
-  // --max-people 1, and a one-person option without --max-people: the one-person files, no person ids
+  // --max-people 1, and --max-memory without --max-people: the one-person files, no person ids
   for (const char* opt : {"--max-people 1", "--max-memory 4000"}) {
     out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/d' " + opt + " --quiet --models '" + models +
                                "' 2>&1",
@@ -518,13 +518,14 @@ TEST_CASE("mtc capture --max-people: 2 writes person_id files in the world frame
     CHECK_MESSAGE(slurp(dir + "/d/joints.csv").find("person_id") == std::string::npos, opt);
     mtc_test::run_sh("rm -rf '" + dir + "/d'", &rc);
   }
-  // ... and with --max-people 2 it is refused, naming the option
-  for (const char* opt : {"--vmc 127.0.0.1:39539", "--vmc-unbundled", "--texture", "--max-memory 900"}) {
-    out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/r' --max-people 2 " + opt + " 2>&1", &rc);
-    CHECK_MESSAGE(rc == 2, opt << ": " << out);
-    const std::string name = std::string(opt).substr(0, std::string(opt).find(' '));
-    CHECK_MESSAGE(out.find(name + " ") != std::string::npos, out);
-    CHECK_MESSAGE(out.find("one-person output") != std::string::npos, out);
+  // ... and with --max-people 2 the several-people files (tests/test_people_opts.cpp)
+  for (const char* opt : {"--vmc 127.0.0.1:9", "--vmc-unbundled", "--max-memory 900"}) {
+    out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/r' --max-people 2 --quiet " + opt +
+                               " --models '" + models + "' 2>&1",
+                           &rc);
+    CHECK_MESSAGE(rc == 0, opt << ": " << out);
+    CHECK_MESSAGE(mtc_test::file_exists(dir + "/r/motion_1.glb"), opt << ": " << out);
+    mtc_test::run_sh("rm -rf '" + dir + "/r'", &rc);
   }
   for (const char* bad : {"0", "9", "2.5", "x"}) {
     out = mtc_test::run_sh(mtc + " capture '" + img + "' -o '" + dir + "/b' --max-people " + bad + " 2>&1", &rc);

@@ -77,12 +77,13 @@ int usage(FILE* to = stderr) {
                "  --track PRESET   accurate (default): full-resolution flow, 2 rounds; fast: half-resolution\n"
                "                   flow, 1 round, ~3x cheaper stage 3 with less jitter reduction (docs/track.md)\n"
                "  --no-hands --no-face   skip those nets\n"
-               "  --max-memory MB  [1] refuse frames whose estimated memory is over MB (default: 3/4 of RAM, less\n"
-               "                   under ulimit -v or a cgroup limit); checked from the header\n"
+               "  --max-memory MB  refuse frames whose estimated memory is over MB (default: 3/4 of RAM, less\n"
+               "                   under ulimit -v or a cgroup limit); checked from the header; with several\n"
+               "                   people, fewer followed at once when N would not fit (said in the summary)\n"
                "  --max-people N   up to N people per frame (1..8, default 1: the most prominent person,\n"
                "                   motion.bvh/.glb); N > 1: person_id in params.jsonl and joints.csv,\n"
                "                   motion_<id>.bvh/.glb per person with the options below, one world frame for\n"
-               "                   all (docs/people.md). The options marked [1] are refused beside N > 1\n"
+               "                   all (docs/people.md); --texture per person, --vmc one person (--vmc-person)\n"
                "  --quiet          no progress line\n"
                "  --frame F            world (default): BVH/GLB/VMC on the floor, Y up, the person starting at the\n"
                "                   origin facing +Z (params.jsonl schema 0.2 adds the transform and foot\n"
@@ -91,10 +92,13 @@ int usage(FILE* to = stderr) {
                "  --rest R             BVH rest pose: tpose (default) or apose (the model's own)\n"
                "  --bvh-units U        m (default; Blender's unit) or cm\n"
                "  --expressions E      GLB morph targets: arkit (default: ARKit names, weights in [0,1]) or mtc\n"
-               "  --vmc HOST:PORT  [1] stream every frame as an OSC bundle over UDP (VMC protocol, port 39539 by\n"
+               "  --vmc HOST:PORT  stream every frame as an OSC bundle over UDP (VMC protocol, port 39539 by\n"
                "                   convention)     --vmc-unbundled   one datagram per message instead\n"
+               "  --vmc-person ID  with --max-people N > 1: stream person ID (default: the lowest id present,\n"
+               "                   kept while out of sight up to 2 s, then the lowest id present)\n"
                "  --no-plant           world frame without the foot-contact clean-up of BVH/GLB (feet planted)\n"
-               "  --texture        [1] bake the person's appearance (stage 3's texture, Eq. 3.12) into the GLB\n"
+               "  --texture        bake the person's appearance (stage 3's texture, Eq. 3.12) into the GLB (each\n"
+               "                   person's into their own with --max-people N > 1)\n"
                "exit status: 0 done, 1 the run could not go on (frames before it written), 2 usage,\n"
                "  130 stopped by SIGINT/SIGTERM/SIGHUP/SIGXCPU (outputs closed whole)\n");
   return to == stderr ? 2 : 0;
@@ -244,7 +248,7 @@ int finish_run(const mtc::capture::RunStats& rs, const mtc::Status& close_status
 // expressions and foot planting (as the one-person outputs').
 int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co, int max_people, int threads,
                const std::string& pipeline, const mtc::capture::OutputOptions& motion, bool quiet,
-               const mtc::io::FrameSourceOptions& so) {
+               const mtc::io::FrameSourceOptions& so, const std::string& memory_note) {
   using namespace mtc;
   const bool pipelined = pipeline != "off" && threads >= 2, share = pipelined && pipeline == "share";
   const int threads1 = pipelined ? threads / 2 : threads;
@@ -313,11 +317,24 @@ int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co
       std::fprintf(stderr, "  thread cpu ms per frame: %.1f = %.1f fps estimated on a free core (wall here: %.1f ms)\n",
                    crit, crit > 0 ? 1000 / crit : 0.0, 1000 * el / dn);
   }
-  if (people.capped_detections() > 0)
+  if (people.capped_detections() > 0 && memory_note.empty())
     std::fprintf(stderr,
                  "mtc capture: note: %lld detections were not followed because %d people were already followed "
                  "(--max-people %d keeps the most confident)\n",
                  (long long)people.capped_detections(), max_people, max_people);
+  else if (people.capped_detections() > 0)  // max_people is what the memory budget holds (the next note)
+    std::fprintf(stderr,
+                 "mtc capture: note: %lld detections were not followed because %d %s already followed (the most "
+                 "confident are kept)\n",
+                 (long long)people.capped_detections(), max_people, max_people == 1 ? "person was" : "people were");
+  if (!memory_note.empty()) std::fprintf(stderr, "mtc capture: note: %s\n", memory_note.c_str());
+  if (!oo.vmc.empty()) {
+    std::string ids;
+    for (const int id : out.vmc_ids()) ids += (ids.empty() ? "" : ", ") + std::to_string(id);
+    std::fprintf(stderr, "mtc capture: --vmc streamed %s\n",
+                 ids.empty() ? (oo.vmc_person >= 0 ? "nothing: that person was never fitted" : "nothing: nobody was fitted")
+                             : ("person " + ids + (out.vmc_ids().size() > 1 ? " in turn" : "")).c_str());
+  }
   if (n > 0 && rs.with_person == 0)
     std::fprintf(stderr, "mtc capture: warning: no person found in any frame of %s\n", src->label().c_str());
   return finish_run(rs, cst, out.files());
@@ -339,11 +356,9 @@ int run(int argc, char** argv) {
   std::string skeleton, rest, bvh_units, expressions, vmc;
   double max_memory_mb = 0;
   int max_people = 0;  // 0: not given (1)
-  const char* one_person_opt = nullptr;  // the first one-person option given ([1] in usage())
+  int vmc_person = -1;  // --vmc-person (-1: the lowest id present)
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    for (const char* o : {"--vmc", "--vmc-unbundled", "--texture", "--max-memory"})
-      if (a == o && !one_person_opt) one_person_opt = o;
     auto val = [&](const char* what) -> const char* {
       if (i + 1 >= argc) {
         std::fprintf(stderr, "mtc capture: %s needs a value\n", what);
@@ -484,6 +499,13 @@ int run(int argc, char** argv) {
       vmc = v;
     } else if (a == "--vmc-unbundled") {
       vmc_bundled = false;
+    } else if (a == "--vmc-person") {
+      if (!num("--vmc-person", 0, 1e9, &d)) return 2;
+      if (d != std::floor(d)) {
+        std::fprintf(stderr, "mtc capture: --vmc-person %g: expected a person id (a whole number)\n", d);
+        return 2;
+      }
+      vmc_person = int(d);
     } else if (a == "--no-plant") {
       plant = false;
     } else if (a == "--texture") {
@@ -501,9 +523,9 @@ int run(int argc, char** argv) {
     }
   }
   if (input.empty() || outdir.empty()) return usage();
-  if (max_people > 1 && one_person_opt) {
-    std::fprintf(stderr, "mtc capture: %s is a one-person output: use it with --max-people 1 (or without --max-people)\n",
-                 one_person_opt);
+  if (vmc_person >= 0 && (vmc.empty() || max_people < 2)) {
+    std::fprintf(stderr, "mtc capture: --vmc-person picks one of several people streamed: use it with --vmc HOST:PORT "
+                         "and --max-people 2 or more\n");
     return 2;
   }
   // Stop signals: the frame being fitted is finished and every file closed whole (above). Taken
@@ -553,8 +575,9 @@ int run(int argc, char** argv) {
   }
   co.video = std::strcmp(src->kind(), "image") != 0;
   if (src->fps() > 0) co.fps = src->fps();
-  // The memory budget, from the header's frame size, before anything is sized from it (several
-  // people: the one-person estimate, a lower bound of theirs).
+  // The memory budget, from the header's frame size, before anything is sized from it. Several
+  // people: the most followed at once that the budget holds, at least one (capture/pipeline.h).
+  std::string memory_note;
   {
     std::string why;
     uint64_t budget = 0;
@@ -566,15 +589,40 @@ int run(int argc, char** argv) {
     }
     const bool encoded = std::strcmp(src->kind(), "y4m") != 0;
     const bool tracking = co.track && co.video && co.model == "body";
-    const capture::MemoryEstimate est =
-        capture::estimate_run_memory(src->width(), src->height(), encoded, tracking, threads >= 2 && pipeline != "off", overlay);
+    const bool pipelined = threads >= 2 && pipeline != "off", tex = texture && co.model == "body";
+    capture::MemoryEstimate est =
+        capture::estimate_run_memory(src->width(), src->height(), encoded, tracking, pipelined, overlay, tex);
+    auto people_est = [&](int n) {
+      return capture::estimate_people_memory(src->width(), src->height(), encoded, tracking, pipelined, overlay, tex, n,
+                                             threads);
+    };
+    if (max_people > 1) {
+      int fit = max_people;
+      for (; fit > 1; --fit) {
+        est = people_est(fit);
+        if (est.total() <= budget) break;
+      }
+      if (fit == 1) est = people_est(1);
+      if (fit < max_people && est.total() <= budget) {
+        const capture::MemoryEstimate more = people_est(fit + 1);
+        char buf[320];
+        std::snprintf(buf, sizeof buf,
+                      "followed at most %d %s at once (--max-people %d): %dx%d frames with %d people need an "
+                      "estimated %.0f MB, over the memory budget of %.0f MB (%s); %d need %.0f MB",
+                      fit, fit == 1 ? "person" : "people", max_people, src->width(), src->height(), fit + 1,
+                      std::ceil(more.total() / 1e6), std::floor(budget / 1e6), why.c_str(), fit, std::ceil(est.total() / 1e6));
+        memory_note = buf;
+        max_people = fit;
+      }
+    }
     st = capture::check_memory_budget(src->label(), src->width(), src->height(), est, budget, why);
     if (!st.ok()) {
       std::fprintf(stderr, "mtc capture: %s\n", st.message().c_str());
       return 1;
     }
   }
-  if (max_people > 1) {
+  const bool several = max_people > 1 || !memory_note.empty();
+  if (several) {
     capture::OutputOptions mo;
     mo.dir = outdir;
     mo.obj = obj;
@@ -585,7 +633,11 @@ int run(int argc, char** argv) {
     mo.bvh_scale = bvh_units == "cm" ? 100 : 1;
     mo.arkit = expressions == "arkit";
     mo.plant_feet = frame_world && plant;
-    return run_people(src.get(), co, max_people, threads, pipeline, mo, quiet, so);
+    mo.texture = texture;
+    mo.vmc = vmc;
+    mo.vmc_bundled = vmc_bundled;
+    mo.vmc_person = vmc_person;
+    return run_people(src.get(), co, max_people, threads, pipeline, mo, quiet, so, memory_note);
   }
   // Pipelined (2+ threads): reading and stages 1-2 on a second thread with a pool of threads / 2
   // for stage 1, stage 3 and the outputs on this one with the rest (capture/pipeline.h); size 1 = single-threaded. Otherwise one pool

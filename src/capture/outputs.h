@@ -114,7 +114,12 @@ struct OutputOptions {
   bool texture = false;
   std::string vmc;             // HOST:PORT: stream every frame over the VMC protocol (io/vmc.h)
   bool vmc_bundled = true;
+  // Several people (capture/people_outputs.h): the id streamed over VMC; -1: the lowest id
+  // present, kept until that person has been out of sight for kVmcHoldSeconds.
+  int vmc_person = -1;
 };
+// As long as a hidden person keeps their id (measure::IdentityOptions::max_hidden_s).
+constexpr double kVmcHoldSeconds = 2;
 
 // The local rotation of one joint as motion.bvh / motion.glb store it (camera axes), from θ_j
 // (axis-angle, model axes): what Outputs records per frame (capture/people_outputs.h too).

@@ -27,7 +27,8 @@ Status PeopleOutputs::open(const OutputOptions& opt, Capture* cap) {
   MTC_TRY(export_.init(*cap));
   MTC_TRY(export_.export_rest(nullptr, &skel_, &mesh_));
   const int V = export_.vertex_count();
-  if (opt.obj || opt.overlay) posed_.assign(size_t(V) * 3, 0.0);
+  tex_on_ = opt.texture && cap->has_body_model();
+  if (opt.obj || opt.overlay || tex_on_) posed_.assign(size_t(V) * 3, 0.0);
   if (opt.obj) obj_pos_.assign(size_t(mesh_.vertex_count()) * 3, 0.f);
   if (opt.overlay) {
     MTC_TRY(raster_.init(cam.width, cam.height, V));
@@ -39,6 +40,17 @@ Status PeopleOutputs::open(const OutputOptions& opt, Capture* cap) {
   sole_heights(skel_, mesh_, sole_h_);
   build_arkit_map(mesh_.morph_names, &arkit_);
   morph_count_ = mesh_.morph_names.size();
+  if (tex_on_) MTC_TRY(tex_.init(mesh_, cam));
+  vmc_on_ = false;
+  vmc_id_ = -1;
+  vmc_last_ = -1;
+  vmc_ids_.clear();
+  if (!opt.vmc.empty()) {
+    MTC_TRY(vmc_.open(opt.vmc, opt.vmc_bundled, kJoints, kArkitCount));
+    vmc_frame_.init(skel_, arkit_);
+    vmc_ids_.reserve(64);
+    vmc_on_ = true;
+  }
   // Only --obj reads the rest mesh per frame; close() builds its own (write_motion_files), so
   // without --obj its ~4 MB (positions, skin, morph targets) are not kept through the run.
   if (!opt.obj) mesh_ = io::SkinnedMeshDesc();
@@ -69,6 +81,7 @@ PeopleOutputs::Track* PeopleOutputs::track_(int id) {
   m.morph_weights.reserve(reserve * morph_count_);
   t->rot = rest_rot_;
   t->morph.assign(morph_count_, 0.f);
+  if (tex_on_) TextureBaker::start(&t->tex);
   for (int64_t f = 0; f < frames_; ++f) {  // the rest pose before the person's first frame
     m.rotations.insert(m.rotations.end(), t->rot.begin(), t->rot.end());
     m.root_translation.insert(m.root_translation.end(), t->root, t->root + 3);
@@ -88,10 +101,10 @@ Status PeopleOutputs::write(int frame_index, const PersonFrame* people, int n, c
   Status st;
   char name[48];
   WorldFrame W;
-  if (opt_.world) {  // everyone's feet and body vertical give the one world frame of the run
+  if (opt_.world || vmc_on_) {  // everyone's feet and body vertical give the one world frame of the run
     for (int i = 0; i < n; ++i) {
       foot_sample(people[i].r, sole_h_, &fs_[i]);
-      samples_.push_back(fs_[i]);
+      if (opt_.world) samples_.push_back(fs_[i]);
       west_.add(fs_[i]);
     }
     W = west_.current();  // causal: the frames up to this one, everyone in them
@@ -136,6 +149,10 @@ Status PeopleOutputs::write(int frame_index, const PersonFrame* people, int n, c
     t->num_phi = r.num_shape;
     for (int k = 0; k < r.num_shape; ++k) t->phi[k] = r.phi[k];
     for (size_t k = 0; k < t->morph.size(); ++k) t->morph[k] = int(k) < r.num_expr ? float(r.sigma[k]) : 0.f;
+    if (tex_on_) {
+      st = tex_.add(&export_, cam, r, frame, posed_.data(), &t->tex);
+      if (!st.ok()) return Status::Errorf("frame %d: %s", frame_index, st.message().c_str());
+    }
     if (opt_.obj) {
       export_.pose(r, posed_.data());
       std::snprintf(name, sizeof name, "/obj/frame_%06d_%d.obj", frame_index, people[i].person_id);
@@ -154,12 +171,38 @@ Status PeopleOutputs::write(int frame_index, const PersonFrame* people, int n, c
     m.morph_weights.insert(m.morph_weights.end(), t.morph.begin(), t.morph.end());
     ++m.frame_count;
   }
+  if (vmc_on_) {
+    st = send_vmc_(frame_index, people, n, W);
+    if (!st.ok()) return Status::Errorf("frame %d: %s", frame_index, st.message().c_str());
+  }
   if (opt_.overlay) {
     st = write_overlay_(frame_index, people, n, frame);
     if (!st.ok()) return Status::Errorf("frame %d: %s", frame_index, st.message().c_str());
   }
   ++frames_;
   return Status::Ok();
+}
+
+// The person of this frame's VMC stream (people_outputs.h), sent as Outputs sends one person:
+// their last local rotations, the Hips in the causal world frame W.
+Status PeopleOutputs::send_vmc_(int frame_index, const PersonFrame* people, int n, const WorldFrame& W) {
+  const double fps = opt_.fps > 0 ? opt_.fps : kDefaultFps;
+  int pick = -1;
+  for (int i = 0; i < n; ++i)
+    if (people[i].person_id == (opt_.vmc_person >= 0 ? opt_.vmc_person : vmc_id_)) pick = i;
+  if (pick < 0 && opt_.vmc_person < 0 && n > 0 &&
+      (vmc_id_ < 0 || double(frames_ - vmc_last_) > kVmcHoldSeconds * fps)) {
+    pick = 0;  // PEOPLE is sorted by id: the lowest id present
+    vmc_id_ = people[0].person_id;
+    vmc_ids_.push_back(vmc_id_);
+  }
+  if (pick < 0) return Status::Ok();  // the streamed person is out of sight: the avatar holds its pose
+  if (opt_.vmc_person >= 0 && vmc_ids_.empty()) vmc_ids_.push_back(opt_.vmc_person);
+  vmc_last_ = frames_;
+  const Track* t = nullptr;
+  for (const auto& tp : tracks_)
+    if (tp->id == people[pick].person_id) t = tp.get();
+  return vmc_.send_frame(vmc_frame_.build(people[pick].r, t->rot.data(), W, frame_index / fps));
 }
 
 Status PeopleOutputs::write_overlay_(int frame_index, const PersonFrame* people, int n, const ImageU8& frame) {
@@ -202,13 +245,24 @@ Status PeopleOutputs::close() {
     }
     keep(write_world_json(opt_.dir, W));
   }
+  const bool legacy = !opt_.world && opt_.names == SkeletonNames::kMtc && !opt_.tpose && !opt_.arkit;
+  std::vector<uint8_t> jpeg;
   for (auto& tp : tracks_) {
-    const Track& t = *tp;
+    Track& t = *tp;
     PersonMotion pm;
     pm.motion = &t.motion;
     pm.phi = t.phi;
     pm.num_phi = t.num_phi;
     pm.first_frame = t.first_frame;
+    if (!legacy && tex_on_ && t.tex.extractions > 0) {  // as Outputs::close, per person
+      try {
+        TextureBaker::bake(t.tex, &jpeg);
+        pm.texture_jpeg = &jpeg;
+      } catch (const std::bad_alloc&) {
+        keep(Status::Errorf("%s: out of memory while baking the texture of person %d", opt_.dir.c_str(), t.id));
+      }
+      t.tex = TextureSums();  // their sums are no longer needed
+    }
     keep(write_motion_files(opt_, opt_.dir + "/motion_" + std::to_string(t.id), &export_, pm, W, sole_h_, arkit_));
   }
   return first;

@@ -19,13 +19,22 @@
 //                     every frame (each person's sole points are their own contact candidates),
 //                     so everyone stands on one floor; the origin is under the pelvis of the
 //                     lowest id of the first frame with anyone, facing as they do.
+//                     With OutputOptions::texture (body model) each person's GLB carries their
+//                     own texture (TextureBaker, from the frames they were fitted in).
+//   --vmc HOST:PORT   one person's frames over VMC (Outputs' stream): a VMC receiver (VSeeFace,
+//                     Warudo, VNyan, EVMC4U) drives one avatar from one stream, and the protocol
+//                     names bones, not performers. OutputOptions::vmc_person picks the id; -1
+//                     (the default) streams the lowest id present and keeps them while they are
+//                     out of sight up to kVmcHoldSeconds (nothing is sent meanwhile: the avatar
+//                     holds its pose), then moves to the lowest id present.
 //   obj/frame_NNNNNN_<id>.obj  (--obj) posed mesh per person
 //   overlay/frame_NNNNNN.png + overlay.avi (--overlay): every person's mesh shaded in their own
 //                     colour (render::person_color), far to near, their skeleton, and their id
 //                     printed above their head.
 // Memory: motion is kept per person for close(), reserved for the expected frame count when a
-// person first appears (~2.3 KB per frame per person); a new person allocates, a frame of
-// people already seen does not (once the reserve is not exceeded).
+// person first appears (~2.3 KB per frame per person), and with --texture their texture sums
+// (14.7 MB, TextureSums); a new person allocates, a frame of people already seen does not (once
+// the reserve is not exceeded).
 #pragma once
 #include <memory>
 #include <string>
@@ -48,6 +57,8 @@ class PeopleOutputs {
   Status close();
   int64_t frames_written() const { return frames_; }
   int people_seen() const { return int(tracks_.size()); }
+  // --vmc: the ids streamed, in the order they were taken up (a person taken up twice twice).
+  const std::vector<int>& vmc_ids() const { return vmc_ids_; }
   std::vector<std::string> files() const;
 
  private:
@@ -61,9 +72,11 @@ class PeopleOutputs {
     int first_frame = -1;  // the first input frame they were fitted in
     int64_t last_written = -1;     // the last written frame (frames_ count) they were fitted in
     FootContactDetector contact;   // their heel/toe contacts (params.jsonl "contact")
+    TextureSums tex;               // --texture
   };
   Track* track_(int id);  // existing or new (padded with the rest pose up to this frame)
   Status write_overlay_(int frame_index, const PersonFrame* people, int n, const ImageU8& frame);
+  Status send_vmc_(int frame_index, const PersonFrame* people, int n, const WorldFrame& W);
   OutputOptions opt_;
   Capture* cap_ = nullptr;
   ExportMesh export_;  // the mesh of every person (the shared body model)
@@ -89,6 +102,14 @@ class PeopleOutputs {
   int ids_[kMaxPeopleSlots] = {};
   int64_t frames_ = 0;
   bool open_ = false, avi_open_ = false;
+  bool tex_on_ = false;
+  TextureBaker tex_;
+  bool vmc_on_ = false;
+  io::VmcSender vmc_;
+  VmcFrameBuilder vmc_frame_;
+  int vmc_id_ = -1;            // the person streamed (-1: nobody yet)
+  int64_t vmc_last_ = -1;      // the last frame (frames_ count) they were sent in
+  std::vector<int> vmc_ids_;
   std::string path_buf_;
   io::StbArena enc_arena_;
   io::OutFile png_file_;

@@ -10,6 +10,7 @@
 #include <time.h>
 
 #include <atomic>
+#include <cstdio>
 #include <algorithm>
 #include <chrono>
 #include <condition_variable>
@@ -514,10 +515,17 @@ constexpr uint64_t kStage3FixedBytes = 12ull << 20;   // stage 3's frame-size-fr
 constexpr uint64_t kStage3BytesPerPx = 5;             // stage 3's frame-sized images per pixel (synthetic, working frames)
 constexpr uint64_t kStage3BytesPerRoiPx = 113;        // its buffers per pixel of the person's region (rasterizers, flow)
 constexpr uint64_t kOverlayBytesPerPx = 40;           // rasterizer (depth, ids, barycentrics) + canvas
+constexpr uint64_t kTextureFixedBytes = 26ull << 20;  // --texture: TextureBaker (atlas tables, one frame's atlas) + the sums
+constexpr uint64_t kTextureBytesPerPx = 20;           // its rasterizer over the frame
+constexpr uint64_t kPeopleDetectorBytes = 14ull << 20;  // several people: MoveNet
+constexpr uint64_t kPersonBytes = 6ull << 20;           // a person beyond the first: their Capture's state
+constexpr uint64_t kPersonBytesPerPx = 3;               // ... and their previous frame
+constexpr uint64_t kTextureSumsBytes = 22ull << 20;     // ... their TextureSums (--texture)
+constexpr uint64_t kTaskSetBytes = 6ull << 20;          // a concurrent stage-1 task's net buffers beyond the first
 }  // namespace
 
 MemoryEstimate estimate_run_memory(int width, int height, bool encoded_frames, bool tracking, bool pipelined,
-                                   bool overlay) {
+                                   bool overlay, bool texture) {
   const uint64_t px = uint64_t(width > 0 ? width : 0) * uint64_t(height > 0 ? height : 0);
   MemoryEstimate e;
   e.fixed = kFixedBytes;
@@ -530,6 +538,21 @@ MemoryEstimate estimate_run_memory(int width, int height, bool encoded_frames, b
   e.stage3 = tracking ? kStage3FixedBytes + px * (kStage3BytesPerPx + kFrameBytesPerPx) + roi_px * kStage3BytesPerRoiPx
                       : 0;
   e.overlay = overlay ? px * kOverlayBytesPerPx : 0;
+  e.texture = texture ? kTextureFixedBytes + px * kTextureBytesPerPx : 0;
+  return e;
+}
+
+MemoryEstimate estimate_people_memory(int width, int height, bool encoded_frames, bool tracking, bool pipelined,
+                                      bool overlay, bool texture, int people, int threads) {
+  MemoryEstimate e = estimate_run_memory(width, height, encoded_frames, tracking, pipelined, overlay, texture);
+  const uint64_t px = uint64_t(width > 0 ? width : 0) * uint64_t(height > 0 ? height : 0);
+  const int n = std::max(people, 1);
+  // People::init's concurrent stage-1 tasks: the front pool (threads / 2 pipelined, with the
+  // caller as a guest; otherwise all the threads), at most one per person
+  const int tasks = threads < 2 ? 1 : std::min(n, pipelined ? threads / 2 + 1 : threads);
+  e.people = kPeopleDetectorBytes + uint64_t(n - 1) * (kPersonBytes + px * kPersonBytesPerPx +
+                                                       (texture ? kTextureSumsBytes : 0)) +
+             uint64_t(tasks - 1) * kTaskSetBytes;
   return e;
 }
 
@@ -576,11 +599,14 @@ Status check_memory_budget(const std::string& label, int width, int height, cons
                            const std::string& why) {
   if (e.total() <= budget) return Status::Ok();
   auto mb = [](uint64_t b) { return (unsigned long long)((b + 999999) / 1000000); };
+  char extra[96] = "";
+  if (e.texture || e.people)
+    std::snprintf(extra, sizeof extra, ", texture %llu, several people %llu", mb(e.texture), mb(e.people));
   return Status::Errorf("%s: %dx%d frames need an estimated %llu MB (models and stages 1-2 %llu, frames %llu, "
-                        "decoding %llu, stage 3 %llu, overlay %llu), over the memory budget of %llu MB (%s; "
+                        "decoding %llu, stage 3 %llu, overlay %llu%s), over the memory budget of %llu MB (%s; "
                         "--max-memory MB sets it)",
                         label.c_str(), width, height, mb(e.total()), mb(e.fixed), mb(e.frames), mb(e.decode),
-                        mb(e.stage3), mb(e.overlay), mb(budget), why.c_str());
+                        mb(e.stage3), mb(e.overlay), extra, mb(budget), why.c_str());
 }
 
 }  // namespace capture

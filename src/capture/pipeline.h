@@ -89,10 +89,20 @@ struct MemoryEstimate {
   uint64_t decode = 0;   // image decoding (stb's inflated rows and output, the encoded bytes)
   uint64_t stage3 = 0;   // the tracker's planned buffers (texture, renders; flow planes for its largest ROI)
   uint64_t overlay = 0;  // --overlay: rasterizer buffers and canvas
-  uint64_t total() const { return fixed + frames + decode + stage3 + overlay; }
+  uint64_t texture = 0;  // --texture: the bake's atlas tables, rasterizer and one person's texel sums
+  uint64_t people = 0;   // several people (estimate_people_memory): MoveNet and the people beyond the first
+  uint64_t total() const { return fixed + frames + decode + stage3 + overlay + texture + people; }
 };
 MemoryEstimate estimate_run_memory(int width, int height, bool encoded_frames, bool tracking, bool pipelined,
-                                   bool overlay);
+                                   bool overlay, bool texture = false);
+// `mtc capture --max-people N` (N > 1) with PEOPLE people followed at once on THREADS worker
+// threads (PIPELINED as above): the one-person estimate (the first person and stage 3's buffers,
+// which the people share) + `people`: MoveNet (its weights and the part of its arena beyond the
+// one it shares), per person beyond the first their Capture's own state (stage-2 buffers,
+// previous frame, landmarks, filters) and with TEXTURE their texel sums, and a set of net buffers
+// per concurrent stage-1 task beyond the first (People::init: with 2+ threads, up to PEOPLE).
+MemoryEstimate estimate_people_memory(int width, int height, bool encoded_frames, bool tracking, bool pipelined,
+                                      bool overlay, bool texture, int people, int threads);
 // The default budget: 3/4 of the machine's memory, lowered to 3/4 of what a cgroup memory.max
 // allows and of the address space RLIMIT_AS (ulimit -v) leaves; *WHY names the source. On a
 // 24 GB machine that is 18 GB: every frame up to the 67 Mpx cap passes (a 67 Mpx video with

@@ -11,6 +11,13 @@
 // upper arm at −X of its clavicle),
 // /VMC/Ext/Blend/Val with the 52 ARKit names and values in [0, 1], then
 // /VMC/Ext/Blend/Apply. Prints "RESULT ..." and exits 1 on any failure, 2 on timeout.
+// Several people (extra args with --max-people N > 1; params.jsonl with person_id): which person
+// each frame should carry is worked out here from params.jsonl's people lines by the rule of
+// docs/people.md (--vmc-person ID: that id whenever present; otherwise the lowest id present,
+// kept while out of sight up to 2 s of frames, then the lowest id present), and every received
+// frame's T and Hips position must be that person's: frame / fps, and their world-frame pelvis
+// R t + t_w (params.jsonl "world" and "t") in Unity axes (x negated), within 1 mm. RESULT then
+// adds streamed=ID,ID... (the ids received, in turn) and hips_max_err_m.
 "use strict";
 const osc = require("osc");
 const { spawn } = require("child_process");
@@ -50,6 +57,7 @@ const ARKIT = ["eyeBlinkLeft", "eyeLookDownLeft", "eyeLookInLeft", "eyeLookOutLe
 const errors = [];
 const fail = (m) => { if (errors.length < 20) errors.push(m); };
 let frames = 0, bundles = 0, messages = 0, pending = null, maxNormErr = 0;
+const received = [];  // per received frame: { t, hips: [x, y, z] }
 const recvTimes = new Map();  // frame time T -> receipt (ms)
 
 function checkFrame(msgs) {
@@ -58,8 +66,12 @@ function checkFrame(msgs) {
   for (let i = 0; i < 3; ++i) if (addr[i] !== want0[i]) fail(`frame ${frames}: message ${i} is ${addr[i]}, expected ${want0[i]}`);
   if (addr[addr.length - 1] !== "/VMC/Ext/Blend/Apply") fail(`frame ${frames}: last message ${addr[addr.length - 1]}`);
   const bones = new Set(), blends = new Set();
+  const rec = { t: NaN, hips: null };
+  received.push(rec);
   for (const m of msgs) {
     const v = m.args.map((a) => a.value);
+    if (m.address === "/VMC/Ext/T") rec.t = v[0];
+    if (m.address === "/VMC/Ext/Bone/Pos" && v[0] === "Hips") rec.hips = v.slice(1, 4);
     if (m.address === "/VMC/Ext/Bone/Pos" || m.address === "/VMC/Ext/Root/Pos") {
       if (m.args.length !== 8 || m.args[0].type !== "s" || m.args.slice(1).some((a) => a.type !== "f"))
         { fail(`${m.address}: arguments ${m.args.map((a) => a.type).join("")}`); continue; }
@@ -144,9 +156,38 @@ port.on("ready", () => {
       clearTimeout(timer);
       port.close();
       const params = fs.readFileSync(path.join(out, "params.jsonl"), "utf8").trim().split("\n").map((l) => JSON.parse(l));
-      const persons = params.filter((p) => p.person).length;
+      const several = params.some((p) => p.person_id !== undefined);
+      let persons = params.filter((p) => p.person).length, streamed = [], hipsErr = 0;
+      if (several) {  // the person each frame should carry (see the header)
+        const vp = opt.extra.indexOf("--vmc-person");
+        const want = vp >= 0 ? +opt.extra[vp + 1] : -1;
+        const frameLines = params.filter((p) => p.people !== undefined);
+        const expect = [];
+        let cur = -1, last = -1;
+        frameLines.forEach((fl, k) => {
+          let id = -1;
+          if (want >= 0) id = fl.people.includes(want) ? want : -1;
+          else if (fl.people.includes(cur)) id = cur;
+          else if (fl.people.length && (cur < 0 || k - last > 2 * fps)) id = cur = Math.min(...fl.people);
+          if (id < 0) return;
+          last = k;
+          expect.push(params.find((p) => p.frame === fl.frame && p.person_id === id));
+        });
+        persons = expect.length;
+        received.forEach((r, k) => {
+          const p = expect[k];
+          if (!p || !r.hips) return;
+          if (Math.abs(r.t - p.frame / fps) > 1e-6) fail(`received frame ${k}: T ${r.t}, expected frame ${p.frame}'s`);
+          const R = p.world.R, tw = p.world.t, t = p.t;
+          const w = [0, 1, 2].map((a) => R[3 * a] * t[0] + R[3 * a + 1] * t[1] + R[3 * a + 2] * t[2] + tw[a]);
+          const e = Math.hypot(r.hips[0] + w[0], r.hips[1] - w[1], r.hips[2] - w[2]);
+          hipsErr = Math.max(hipsErr, e);
+          if (e > 1e-3) fail(`received frame ${k} (frame ${p.frame}): Hips ${r.hips} are not person ${p.person_id}'s (${e.toFixed(3)} m off)`);
+          if (streamed[streamed.length - 1] !== p.person_id) streamed.push(p.person_id);
+        });
+      }
       if (code !== 0) fail(`mtc exited ${code}: ${stderr.slice(-500)}`);
-      if (frames !== persons) fail(`${frames} frames received, params.jsonl has ${persons} frames with a person`);
+      if (frames !== persons) fail(`${frames} frames received, params.jsonl has ${persons} ${several ? "frames of the streamed person" : "frames with a person"}`);
       if (persons === 0) fail("no frame with a person");
       const lat = [];
       params.forEach((p, k) => {
@@ -159,7 +200,8 @@ port.on("ready", () => {
       console.log(`RESULT vmc frames_in=${nin} persons=${persons} frames_received=${frames} bundles=${bundles} ` +
         `messages=${messages} max_norm_err=${maxNormErr.toExponential(2)} ` +
         `latency_ms_mean=${mean.toFixed(1)} latency_ms_max=${(lat.length ? lat[lat.length - 1] : 0).toFixed(1)} ` +
-        `pace_fps=${opt.pace} errors=${errors.length}`);
+        `pace_fps=${opt.pace}` + (several ? ` streamed=${streamed.join(",")} hips_max_err_m=${hipsErr.toExponential(2)}` : "") +
+        ` errors=${errors.length}`);
       for (const e of errors) console.log("  " + e);
       process.exit(errors.length ? 1 : 0);
     }, 300);
