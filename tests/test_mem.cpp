@@ -8,6 +8,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -476,12 +477,16 @@ TEST_CASE("estimate_people_memory: above the measured peak RSS of --max-people 2
     if (c.texture) args.push_back("--texture");
     const int64_t rss = child_peak_rss(args);
     REQUIRE(rss > 0);
-    // that the clip holds that many people: the run's own summary
-    const std::string log = mtc_test::run_sh(mtc_test::mtc_bin() + " capture '" + y4m + "' -o '" + tmp.path +
-                                                 "/o' --quiet --max-people " + std::to_string(c.people) + " --models '" +
-                                                 models + "' 2>&1",
-                                             &rc);
-    REQUIRE_MESSAGE(log.find("most " + std::to_string(c.people) + " per frame") != std::string::npos, log);
+    {  // that the clip holds that many people: the run's "people" lines
+      std::ifstream f(tmp / "o/params.jsonl");
+      size_t most = 0;
+      for (std::string l; std::getline(f, l);)
+        if (l.find("\"people\":[") != std::string::npos) {
+          const std::string ids = l.substr(l.find("\"people\":["));
+          most = std::max<size_t>(most, ids.find(']') > 10 ? std::count(ids.begin(), ids.end(), ',') + 1 : 0);
+        }
+      REQUIRE(most == size_t(c.people));
+    }
     const capture::MemoryEstimate e =
         capture::estimate_people_memory(640, 480, false, true, true, false, c.texture, c.people, 2);
     MESSAGE(c.people << " people" << std::string(c.texture ? " --texture" : "") << ": peak RSS " << rss / 1000000.0

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "capture/people_outputs.h"
 #include "capture/pipeline.h"
 #include "io/image_codec.h"
 #include "support.h"
@@ -234,6 +235,61 @@ TEST_CASE("mtc capture --max-people 2 --max-memory: under 2 people's estimate 1 
       CHECK_FALSE(mtc_test::file_exists(o + "/params.jsonl"));
     }
   }
+}
+
+TEST_CASE("PeopleOutputs with --texture and --vmc: two people's frames allocate nothing once both are seen; a GLB texture each") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  capture::CaptureOptions co;
+  co.models_dir = model.substr(0, model.rfind('/'));
+  co.video = true;
+  capture::Capture cap;
+  REQUIRE(cap.init(co, 320, 240, nullptr).ok());
+  mtc_test::TmpDir tmp;
+  capture::OutputOptions oo;
+  oo.dir = tmp / "o";
+  oo.fps = 25;
+  oo.expected_frames = 40;
+  oo.world = true;
+  oo.names = capture::SkeletonNames::kMixamo;
+  oo.tpose = true;
+  oo.arkit = true;
+  oo.texture = true;
+  oo.vmc = "127.0.0.1:9";  // discard port: nobody listens, sends must still not fail
+  capture::PeopleOutputs out;
+  REQUIRE(out.open(oo, &cap).ok());
+  ImageU8 frame(320, 240, 3);
+  for (int y = 0; y < 240; ++y)
+    for (int x = 0; x < 320; ++x)
+      for (int c = 0; c < 3; ++c) frame.row(y)[3 * x + c] = uint8_t(x < 160 ? 200 : 60);  // two colours, one each
+  static capture::PersonFrame pf[2];
+  for (int i = 0; i < 2; ++i) {
+    pf[i].person_id = i;
+    pf[i].r.person = true;
+    pf[i].r.num_shape = 2;
+    pf[i].r.t[0] = i ? 0.6 : -0.6;
+    pf[i].r.t[2] = 4;
+  }
+  uint64_t allocs = 0;
+  for (int f = 0; f < 40; ++f) {
+    for (int i = 0; i < 2; ++i) {
+      pf[i].r.frame = f;
+      pf[i].r.theta[1][0] = 0.001 * f;
+    }
+    std::unique_ptr<mtc_test::AllocCounter> ac;
+    if (f >= 1) ac.reset(new mtc_test::AllocCounter);
+    REQUIRE(out.write(f, pf, 2, frame).ok());
+    if (ac) allocs += ac->count();
+  }
+  CHECK_MESSAGE(allocs == 0, allocs << " heap allocations in frames 1..39");
+  CHECK(out.vmc_ids() == std::vector<int>{0});
+  REQUIRE(out.close().ok());
+  std::string json, jpeg[2];
+  for (int i = 0; i < 2; ++i) {
+    jpeg[i] = glb_image(slurp(tmp / ("o/motion_" + std::to_string(i) + ".glb")), &json);
+    CHECK(jpeg[i].size() > 1000);
+  }
+  CHECK(jpeg[0] != jpeg[1]);
 }
 
 }  // TEST_SUITE
