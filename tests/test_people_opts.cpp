@@ -84,13 +84,15 @@ std::string glb_image(const std::string& glb, std::string* json) {
   const size_t bin = 20 + size_t(jl) + 8;
   // the image's bufferView: "images":[{"bufferView":K,...}], then bufferViews[K] offset and length
   const size_t im = json->find("\"images\":[{");
-  if (im == std::string::npos) return "";
-  const int k = std::atoi(json->c_str() + json->find("\"bufferView\":", im) + 13);
+  const size_t ib = im == std::string::npos ? im : json->find("\"bufferView\":", im);
+  if (ib == std::string::npos) return "";
+  const int k = std::atoi(json->c_str() + ib + 13);
   size_t bv = json->find("\"bufferViews\":[");
   for (int i = 0; i <= k && bv != std::string::npos; ++i) bv = json->find('{', bv + 1);
   if (bv == std::string::npos) return "";
   const std::string view = json->substr(bv, json->find('}', bv) - bv);
   const size_t lo = view.find("\"byteOffset\":"), ll = view.find("\"byteLength\":");
+  if (ll == std::string::npos) return "";
   const size_t off = lo == std::string::npos ? 0 : size_t(std::atoll(view.c_str() + lo + 13));
   const size_t len = size_t(std::atoll(view.c_str() + ll + 13));
   return bin + off + len <= glb.size() ? glb.substr(bin + off, len) : "";
