@@ -202,6 +202,7 @@ Status PeopleOutputs::send_vmc_(int frame_index, const PersonFrame* people, int 
   const Track* t = nullptr;
   for (const auto& tp : tracks_)
     if (tp->id == people[pick].person_id) t = tp.get();
+  if (!t) return Status::Errorf("VMC: person %d has no record", people[pick].person_id);  // write() made it
   return vmc_.send_frame(vmc_frame_.build(people[pick].r, t->rot.data(), W, frame_index / fps));
 }
 
