@@ -150,7 +150,7 @@ TEST_CASE("mtc capture --max-people 3 --texture: each person's GLB carries their
 
 // The receiver (tools/vmc_check/check.js, npm osc) works out from params.jsonl which person each
 // frame should carry and checks every received frame's time and Hips against that person's.
-TEST_CASE("mtc capture --max-people 3 --vmc: the lowest id streams, the next after 2 s out of sight; --vmc-person picks one") {
+TEST_CASE("mtc capture --max-people 3 --vmc: the lowest id streams, the next after 2 s out of sight; --vmc-person picks one; the same bytes on 1 and 2 threads") {
   const std::string node_osc = mtc_test::repo_path("tools/vmc_check/node_modules/osc/package.json");
   REQUIRE_MESSAGE(mtc_test::file_exists(node_osc), node_osc << " is missing: `make test` installs it (mk/anim.mk)");
   const std::string model = mtc_test::model_path("body.mtcmodel");
@@ -171,7 +171,11 @@ TEST_CASE("mtc capture --max-people 3 --vmc: the lowest id streams, the next aft
   struct Run {
     const char* args;
     const char* streamed;
-  } runs[] = {{"", " streamed=0,1 "}, {" --vmc-person 1", " streamed=1 "}, {" --vmc-person 0 --unbundled", " streamed=0 "}};
+  } runs[] = {{"", " streamed=0,1 "},
+               {" --threads 1", " streamed=0,1 "},
+               {" --vmc-person 1", " streamed=1 "},
+               {" --vmc-person 0 --unbundled", " streamed=0 "}};
+  std::string sha[2];  // the datagrams' bytes on 2 (the default) and 1 threads
   for (const Run& r : runs) {
     CAPTURE(r.args);
     std::string a = r.args, unb;
@@ -186,7 +190,11 @@ TEST_CASE("mtc capture --max-people 3 --vmc: the lowest id streams, the next aft
     CHECK_MESSAGE(out.find(r.streamed) != std::string::npos, out);
     CHECK_MESSAGE(out.find(" errors=0") != std::string::npos, out);
     CHECK_MESSAGE(out.find("frames_received=0 ") == std::string::npos, out);
+    const size_t h = out.find("bytes_sha1=");
+    REQUIRE_MESSAGE(h != std::string::npos, out);
+    if (&r - runs < 2) sha[&r - runs] = out.substr(h, 11 + 40);
   }
+  CHECK(sha[0] == sha[1]);
   // --vmc-person needs --vmc and several people
   for (const char* bad : {"--vmc-person 1", "--vmc 127.0.0.1:9 --vmc-person 1 --max-people 1", "--vmc 127.0.0.1:9 --vmc-person x --max-people 2"}) {
     int rc = -1;

@@ -18,10 +18,13 @@
 // frame's T and Hips position must be that person's: frame / fps, and their world-frame pelvis
 // R t + t_w (params.jsonl "world" and "t") in Unity axes (x negated), within 1 mm. RESULT then
 // adds streamed=ID,ID... (the ids received, in turn) and hips_max_err_m.
+// RESULT ends with bytes_sha1, the SHA-1 of every datagram received in order (each preceded by
+// its length): equal for two runs that stream the same bytes.
 "use strict";
 const osc = require("osc");
 const { spawn } = require("child_process");
 const fs = require("fs");
+const crypto = require("crypto");
 const os = require("os");
 const path = require("path");
 
@@ -104,6 +107,13 @@ function checkFrame(msgs) {
 }
 
 const port = new osc.UDPPort({ localAddress: "127.0.0.1", localPort: 0, metadata: true });
+const bytesHash = crypto.createHash("sha1");
+port.on("raw", (data) => {
+  const len = Buffer.alloc(4);
+  len.writeUInt32BE(data.length);
+  bytesHash.update(len);
+  bytesHash.update(Buffer.from(data));
+});
 port.on("bundle", (b) => { ++bundles; messages += b.packets.length; checkFrame(b.packets); });
 port.on("message", (m, timeTag, info) => {
   if (!opt.unbundled) return;  // inside bundles too: counted above
@@ -201,7 +211,7 @@ port.on("ready", () => {
         `messages=${messages} max_norm_err=${maxNormErr.toExponential(2)} ` +
         `latency_ms_mean=${mean.toFixed(1)} latency_ms_max=${(lat.length ? lat[lat.length - 1] : 0).toFixed(1)} ` +
         `pace_fps=${opt.pace}` + (several ? ` streamed=${streamed.join(",")} hips_max_err_m=${hipsErr.toExponential(2)}` : "") +
-        ` errors=${errors.length}`);
+        ` errors=${errors.length} bytes_sha1=${bytesHash.digest("hex")}`);
       for (const e of errors) console.log("  " + e);
       process.exit(errors.length ? 1 : 0);
     }, 300);
