@@ -407,7 +407,7 @@ int64_t child_peak_rss(const std::vector<std::string>& args) {
 }  // namespace
 
 #ifndef MTC_TEST_ASAN
-TEST_CASE("estimate_run_memory: above the measured peak RSS of a 640x480 capture, and within 40 % of it") {
+TEST_CASE("estimate_run_memory: above the measured peak RSS of a 640x480 capture (with and without stage 3, with --texture), and within 40 % of it") {
   // 3 frames of franck.mp4 scaled to 640x480 (ffmpeg, tools/deps.sh), one-person capture with
   // and without stage 3, each in its own child process. Stage 3's estimate bounds a person's
   // region of 150000 working px (113 B each); franck's is about 88000 at 640x480 (working scale
@@ -426,17 +426,20 @@ TEST_CASE("estimate_run_memory: above the measured peak RSS of a 640x480 capture
   const std::string p = mtc_test::model_path("blazepose-full.mtcnet");
   REQUIRE(!p.empty());
   const std::string models = p.substr(0, p.rfind('/'));
-  for (const bool track : {true, false}) {
+  for (const int run : {0, 1, 2}) {  // stage 3; --no-track; stage 3 and --texture
+    const bool track = run != 1, texture = run == 2;
     CAPTURE(track);
+    CAPTURE(texture);
     // the one-person path, whose memory the estimate is (several people: docs/people.md)
     std::vector<std::string> args = {mtc_test::mtc_bin(), "capture", "--max-people", "1", y4m, "-o", dir + "/o", "--quiet",
                                      "--models", models};
     if (!track) args.push_back("--no-track");
+    if (texture) args.push_back("--texture");
     const int64_t rss = child_peak_rss(args);
     REQUIRE(rss > 0);
-    const capture::MemoryEstimate e = capture::estimate_run_memory(640, 480, false, track, true, false);
-    MESSAGE(std::string(track ? "stage 3" : "--no-track") << ": peak RSS " << rss / 1000000.0 << " MB, estimate "
-                                                << e.total() / 1000000.0 << " MB");
+    const capture::MemoryEstimate e = capture::estimate_run_memory(640, 480, false, track, true, false, texture);
+    MESSAGE(std::string(texture ? "--texture" : track ? "stage 3" : "--no-track")
+            << ": peak RSS " << rss / 1000000.0 << " MB, estimate " << e.total() / 1000000.0 << " MB");
     CHECK(uint64_t(rss) <= e.total());
     CHECK(double(e.total()) <= 1.4 * double(rss));
   }
