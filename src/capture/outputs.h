@@ -183,15 +183,16 @@ Status write_motion_files(const OutputOptions& opt, const std::string& stem, Exp
 // texture T_i of the export mesh posed at the frame's fit, extracted from up to kFrames frames
 // (every kStep-th frame with the person), averaged per texel (bake()). TextureBaker holds what
 // every person shares (the atlas mapping, a rasterizer, one frame's atlas); TextureSums one
-// person's running sums, 14 B per texel (14.7 MB at 1024^2).
+// person's running sums, 13 B per texel (13.6 MB at 1024^2).
 struct TextureSums {
   std::vector<float> sum;   // RGB per texel
-  std::vector<uint16_t> n;  // extractions that saw the texel
+  std::vector<uint8_t> n;   // extractions that saw the texel (at most kFrames)
   int extractions = 0, seen = 0;
 };
 class TextureBaker {
  public:
   static constexpr int kSize = 1024, kFrames = 40, kStep = 5;
+  static_assert(kFrames <= 255, "TextureSums::n counts extractions in a byte");
   // From the rest export MESH (triangles, UVs) for frames of CAM's size. Allocates (start-up).
   Status init(const io::SkinnedMeshDesc& mesh, const PinholeCamera& cam);
   // Sizes and zeroes one person's SUMS. Allocates (start-up, or when a person first appears).

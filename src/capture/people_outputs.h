@@ -33,7 +33,7 @@
 //                     printed above their head.
 // Memory: motion is kept per person for close(), reserved for the expected frame count when a
 // person first appears (~2.3 KB per frame per person), and with --texture their texture sums
-// (14.7 MB, TextureSums); a new person allocates, a frame of people already seen does not (once
+// (13.6 MB, TextureSums); a new person allocates, a frame of people already seen does not (once
 // the reserve is not exceeded).
 #pragma once
 #include <memory>
