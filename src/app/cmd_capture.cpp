@@ -523,7 +523,8 @@ int run(int argc, char** argv) {
     }
   }
   if (input.empty() || outdir.empty()) return usage();
-  if (vmc_person >= 0 && (vmc.empty() || max_people < 2)) {
+  // (max_people 0: not given, the default below)
+  if (vmc_person >= 0 && (vmc.empty() || (max_people == 0 ? 1 : max_people) < 2)) {
     std::fprintf(stderr, "mtc capture: --vmc-person picks one of several people streamed: use it with --vmc HOST:PORT "
                          "and --max-people 2 or more\n");
     return 2;
