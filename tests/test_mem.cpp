@@ -8,6 +8,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -406,7 +407,7 @@ int64_t child_peak_rss(const std::vector<std::string>& args) {
 }  // namespace
 
 #ifndef MTC_TEST_ASAN
-TEST_CASE("estimate_run_memory: above the measured peak RSS of a 640x480 capture, and within 40 % of it") {
+TEST_CASE("estimate_run_memory: above the measured peak RSS of a 640x480 capture (with and without stage 3, with --texture), and within 40 % of it") {
   // 3 frames of franck.mp4 scaled to 640x480 (ffmpeg, tools/deps.sh), one-person capture with
   // and without stage 3, each in its own child process. Stage 3's estimate bounds a person's
   // region of 150000 working px (113 B each); franck's is about 88000 at 640x480 (working scale
@@ -425,23 +426,98 @@ TEST_CASE("estimate_run_memory: above the measured peak RSS of a 640x480 capture
   const std::string p = mtc_test::model_path("blazepose-full.mtcnet");
   REQUIRE(!p.empty());
   const std::string models = p.substr(0, p.rfind('/'));
-  for (const bool track : {true, false}) {
+  for (const int run : {0, 1, 2}) {  // stage 3; --no-track; stage 3 and --texture
+    const bool track = run != 1, texture = run == 2;
     CAPTURE(track);
+    CAPTURE(texture);
     // the one-person path, whose memory the estimate is (several people: docs/people.md)
     std::vector<std::string> args = {mtc_test::mtc_bin(), "capture", "--max-people", "1", y4m, "-o", dir + "/o", "--quiet",
                                      "--models", models};
     if (!track) args.push_back("--no-track");
+    if (texture) args.push_back("--texture");
     const int64_t rss = child_peak_rss(args);
     REQUIRE(rss > 0);
-    const capture::MemoryEstimate e = capture::estimate_run_memory(640, 480, false, track, true, false);
-    MESSAGE(std::string(track ? "stage 3" : "--no-track") << ": peak RSS " << rss / 1000000.0 << " MB, estimate "
-                                                << e.total() / 1000000.0 << " MB");
+    const capture::MemoryEstimate e = capture::estimate_run_memory(640, 480, false, track, true, false, texture);
+    MESSAGE(std::string(texture ? "--texture" : track ? "stage 3" : "--no-track")
+            << ": peak RSS " << rss / 1000000.0 << " MB, estimate " << e.total() / 1000000.0 << " MB");
     CHECK(uint64_t(rss) <= e.total());
     CHECK(double(e.total()) <= 1.4 * double(rss));
   }
   mtc_test::run_sh("rm -rf '" + dir + "'");
 }
 #endif
+
+#ifndef MTC_TEST_ASAN
+TEST_CASE("estimate_people_memory: above the measured peak RSS of --max-people 2 and 3 with that many people in view, and within 40 % of it") {
+  // 3 frames at 640x480 of basketball1.png's left man (whole, head to feet) side by side with his
+  // mirror image (2 people), or in three columns of 213 px (3 people), by ffmpeg's filters; stage
+  // 3 on, 2 threads pipelined, as mtc capture runs them
+  const std::string png = mtc_test::asset_path("basketball1.png");
+  REQUIRE(!png.empty());
+  const std::string p = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!p.empty());
+  const std::string models = p.substr(0, p.rfind('/'));
+  mtc_test::TmpDir tmp;
+  const struct {
+    const char* filter;
+    int people;
+    bool texture;
+  } clips[] = {{"crop=320:480:0:0,split[a][b];[b]hflip[c];[a][c]hstack", 2, false},
+               {"crop=213:480:0:0,split=3[a][b][d];[b]hflip[c];[a][c][d]hstack=3,pad=640:480:0:0:0x808080", 3, false},
+               {"crop=320:480:0:0,split[a][b];[b]hflip[c];[a][c]hstack", 2, true}};
+  for (const auto& c : clips) {
+    CAPTURE(c.people);
+    CAPTURE(c.texture);
+    const std::string y4m = tmp / ("p" + std::to_string(c.people) + ".y4m");
+    int rc = 0;
+    const std::string msg = mtc_test::run_sh("ffmpeg -loglevel error -nostdin -y -loop 1 -i '" + png +
+                                                 "' -frames:v 3 -filter_complex '[0]format=rgb24," + c.filter +
+                                                 ",format=yuv420p' -f yuv4mpegpipe '" + y4m + "'",
+                                             &rc);
+    REQUIRE_MESSAGE(rc == 0, "ffmpeg failed (tools/deps.sh installs it): " << msg);
+    std::vector<std::string> args = {mtc_test::mtc_bin(), "capture", y4m, "-o", tmp / "o", "--quiet", "--max-people",
+                                     std::to_string(c.people), "--models", models};
+    if (c.texture) args.push_back("--texture");
+    const int64_t rss = child_peak_rss(args);
+    REQUIRE(rss > 0);
+    {  // that the clip holds that many people: the run's "people" lines
+      std::ifstream f(tmp / "o/params.jsonl");
+      size_t most = 0;
+      for (std::string l; std::getline(f, l);)
+        if (l.find("\"people\":[") != std::string::npos) {
+          const std::string ids = l.substr(l.find("\"people\":["));
+          most = std::max<size_t>(most, ids.find(']') > 10 ? std::count(ids.begin(), ids.end(), ',') + 1 : 0);
+        }
+      REQUIRE(most == size_t(c.people));
+    }
+    const capture::MemoryEstimate e =
+        capture::estimate_people_memory(640, 480, false, true, true, false, c.texture, c.people, 2);
+    MESSAGE(c.people << " people" << std::string(c.texture ? " --texture" : "") << ": peak RSS " << rss / 1000000.0
+                     << " MB, estimate " << e.total() / 1000000.0 << " MB");
+    CHECK(uint64_t(rss) <= e.total());
+    CHECK(double(e.total()) <= 1.4 * double(rss));
+  }
+}
+#endif
+
+TEST_CASE("estimate_people_memory: the one-person estimate plus MoveNet, and a person's part and a task's net buffers per extra person") {
+  const capture::MemoryEstimate one = capture::estimate_run_memory(640, 480, false, true, true, false);
+  const capture::MemoryEstimate p1 = capture::estimate_people_memory(640, 480, false, true, true, false, false, 1, 2);
+  const capture::MemoryEstimate p2 = capture::estimate_people_memory(640, 480, false, true, true, false, false, 2, 2);
+  const capture::MemoryEstimate p3 = capture::estimate_people_memory(640, 480, false, true, true, false, false, 3, 2);
+  const capture::MemoryEstimate p3t1 = capture::estimate_people_memory(640, 480, false, true, false, false, false, 3, 1);
+  const capture::MemoryEstimate p3x = capture::estimate_people_memory(640, 480, false, true, true, false, true, 3, 2);
+  CHECK(p1.total() - p1.people == one.total());
+  CHECK(p1.people > 0);
+  // 2 threads pipelined: 2 concurrent stage-1 tasks, so the second person brings the second set
+  CHECK(p2.people - p1.people > p3.people - p2.people);
+  CHECK(p3t1.people - p1.people == 2 * (p3.people - p2.people));  // one task: the people's parts alone
+  CHECK(p3x.texture > 0);
+  CHECK(p3x.people > p3.people);
+  // 1920x1080: a person's previous frame grows with the frame
+  const capture::MemoryEstimate b3 = capture::estimate_people_memory(1920, 1080, false, true, true, false, false, 3, 2);
+  CHECK(b3.people > p3.people);
+}
 
 TEST_CASE("estimate_run_memory: stage 3's region part stops growing with the frame at the working-resolution bound") {
   const capture::MemoryEstimate a = capture::estimate_run_memory(640, 480, false, true, true, false);
