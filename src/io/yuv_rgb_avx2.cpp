@@ -2,10 +2,11 @@
 // expressions in 32-bit lanes (exact: every product and sum fits), the clamp by saturating packs
 // (int32 -> int16 keeps the shifted values, -222..481; int16 -> uint8 clamps to 0..255), and the
 // three planes interleaved to RGB8 by byte shuffles; chroma_row's blend and upsampling in 16-bit
-// lanes (at most 4 x 1020, exact).
+// lanes (at most 4 x 1020, exact). The row loops and the scalar remainder are io/yuv_rgb_rows.h's.
 #include <immintrin.h>
 
 #include "io/yuv_rgb.h"
+#include "io/yuv_rgb_rows.h"
 
 namespace mtc {
 namespace io {
@@ -53,8 +54,7 @@ int ycc_row_avx2(const uint8_t* y, const int16_t* u16, const int16_t* v16, int w
   const __m128i s00 = load_shuffle(0, 0), s01 = load_shuffle(0, 1), s02 = load_shuffle(0, 2);
   const __m128i s10 = load_shuffle(1, 0), s11 = load_shuffle(1, 1), s12 = load_shuffle(1, 2);
   const __m128i s20 = load_shuffle(2, 0), s21 = load_shuffle(2, 1), s22 = load_shuffle(2, 2);
-  int x = 0;
-  for (; x + 16 <= w; x += 16) {
+  return ycc_row_simd(w, [&](int x) {
     const __m128i y8 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(y + x));
     __m256i Y[2] = {_mm256_cvtepu8_epi32(y8), _mm256_cvtepu8_epi32(_mm_srli_si128(y8, 8))};
     __m256i r[2], g[2], b[2];
@@ -76,23 +76,18 @@ int ycc_row_avx2(const uint8_t* y, const int16_t* u16, const int16_t* v16, int w
     _mm_storeu_si128(o, chunk(s00, s01, s02));
     _mm_storeu_si128(o + 1, chunk(s10, s11, s12));
     _mm_storeu_si128(o + 2, chunk(s20, s21, s22));
-  }
-  return x;
+  });
 }
 
 int chroma_row_avx2(const uint8_t* a, const uint8_t* b, int wa, int n, bool cosited, int16_t* c, int16_t* r) {
-  const int K = n & ~15;
   const __m256i ka = _mm256_set1_epi16(int16_t(wa)), kb = _mm256_set1_epi16(int16_t(4 - wa));
-  for (int k = 0; k < K; k += 16) {
+  auto blend16 = [&](int k) {
     const __m256i A = _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(a + k)));
     const __m256i B = _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(b + k)));
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(c + k),
                         _mm256_add_epi16(_mm256_mullo_epi16(ka, A), _mm256_mullo_epi16(kb, B)));
-  }
-  if (!r || K == 0) return K;
-  // R for k in [1, K - 1): both neighbours blended above, none clamped
-  int k = 1;
-  for (; k + 8 <= K - 1; k += 8) {
+  };
+  auto upsample8 = [&](int k) {
     const __m128i prev = _mm_loadu_si128(reinterpret_cast<const __m128i*>(c + k - 1));
     const __m128i cur = _mm_loadu_si128(reinterpret_cast<const __m128i*>(c + k));
     const __m128i next = _mm_loadu_si128(reinterpret_cast<const __m128i*>(c + k + 1));
@@ -107,12 +102,8 @@ int chroma_row_avx2(const uint8_t* a, const uint8_t* b, int wa, int n, bool cosi
     }
     _mm_storeu_si128(reinterpret_cast<__m128i*>(r + 2 * k), _mm_unpacklo_epi16(even, odd));
     _mm_storeu_si128(reinterpret_cast<__m128i*>(r + 2 * k + 8), _mm_unpackhi_epi16(even, odd));
-  }
-  for (; k < K - 1; ++k) {
-    r[2 * k] = int16_t(cosited ? 4 * c[k] : 3 * c[k] + c[k - 1]);
-    r[2 * k + 1] = int16_t(cosited ? 2 * c[k] + 2 * c[k + 1] : 3 * c[k] + c[k + 1]);
-  }
-  return K;
+  };
+  return chroma_row_simd(n, cosited, c, r, blend16, upsample8);
 }
 
 }  // namespace detail

@@ -2,10 +2,12 @@
 // loop's integer expressions in 32-bit lanes (exact), the clamp by saturating narrows (int32 ->
 // int16 keeps the shifted values, -222..481; int16 -> uint8 clamps to 0..255), and vst3q's
 // interleaving store for RGB8; chroma_row's blend and upsampling in 16-bit lanes (at most
-// 4 x 1020, exact; vst2q interleaves the even and odd outputs).
+// 4 x 1020, exact; vst2q interleaves the even and odd outputs). The row loops and the scalar
+// remainder are io/yuv_rgb_rows.h's.
 #include <arm_neon.h>
 
 #include "io/yuv_rgb.h"
+#include "io/yuv_rgb_rows.h"
 
 namespace mtc {
 namespace io {
@@ -19,8 +21,7 @@ inline int16x4_t round_narrow(int32x4_t v) { return vqmovn_s32(vshrq_n_s32(vaddq
 int ycc_row_neon(const uint8_t* y, const int16_t* u16, const int16_t* v16, int w, bool full_range, uint8_t* rgb) {
   const int32_t kr = full_range ? 5743 : 6537, kgu = full_range ? 1410 : 1605;
   const int32_t kgv = full_range ? 2925 : 3330, kb = full_range ? 7258 : 8263;
-  int x = 0;
-  for (; x + 16 <= w; x += 16) {
+  return ycc_row_simd(w, [&](int x) {
     const uint8x16_t y8 = vld1q_u8(y + x);
     const uint16x8_t yh[2] = {vmovl_u8(vget_low_u8(y8)), vmovl_u8(vget_high_u8(y8))};
     int16x8_t r16[2], g16[2], b16[2];
@@ -46,24 +47,19 @@ int ycc_row_neon(const uint8_t* y, const int16_t* u16, const int16_t* v16, int w
     o.val[1] = vcombine_u8(vqmovun_s16(g16[0]), vqmovun_s16(g16[1]));
     o.val[2] = vcombine_u8(vqmovun_s16(b16[0]), vqmovun_s16(b16[1]));
     vst3q_u8(rgb + 3 * x, o);
-  }
-  return x;
+  });
 }
 
 int chroma_row_neon(const uint8_t* a, const uint8_t* b, int wa, int n, bool cosited, int16_t* c, int16_t* r) {
-  const int K = n & ~15;
   const int16_t ka = int16_t(wa), kb = int16_t(4 - wa);
-  for (int k = 0; k < K; k += 16) {
+  auto blend16 = [&](int k) {
     const uint8x16_t A = vld1q_u8(a + k), B = vld1q_u8(b + k);
     const int16x8_t al = vreinterpretq_s16_u16(vmovl_u8(vget_low_u8(A))), ah = vreinterpretq_s16_u16(vmovl_u8(vget_high_u8(A)));
     const int16x8_t bl = vreinterpretq_s16_u16(vmovl_u8(vget_low_u8(B))), bh = vreinterpretq_s16_u16(vmovl_u8(vget_high_u8(B)));
     vst1q_s16(c + k, vmlaq_n_s16(vmulq_n_s16(al, ka), bl, kb));
     vst1q_s16(c + k + 8, vmlaq_n_s16(vmulq_n_s16(ah, ka), bh, kb));
-  }
-  if (!r || K == 0) return K;
-  // R for k in [1, K - 1): both neighbours blended above, none clamped
-  int k = 1;
-  for (; k + 8 <= K - 1; k += 8) {
+  };
+  auto upsample8 = [&](int k) {
     const int16x8_t prev = vld1q_s16(c + k - 1), cur = vld1q_s16(c + k), next = vld1q_s16(c + k + 1);
     int16x8x2_t eo;
     if (cosited) {
@@ -75,12 +71,8 @@ int chroma_row_neon(const uint8_t* a, const uint8_t* b, int wa, int n, bool cosi
       eo.val[1] = vaddq_s16(three, next);
     }
     vst2q_s16(r + 2 * k, eo);
-  }
-  for (; k < K - 1; ++k) {
-    r[2 * k] = int16_t(cosited ? 4 * c[k] : 3 * c[k] + c[k - 1]);
-    r[2 * k + 1] = int16_t(cosited ? 2 * c[k] + 2 * c[k + 1] : 3 * c[k] + c[k + 1]);
-  }
-  return K;
+  };
+  return chroma_row_simd(n, cosited, c, r, blend16, upsample8);
 }
 
 }  // namespace detail
