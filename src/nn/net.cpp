@@ -20,24 +20,19 @@ namespace nn {
 namespace {
 void free_floats(float* p) { std::free(p); }
 void free_halves(uint16_t* p) { std::free(p); }
+// One zeroed 64-byte aligned block of SIZE bytes rounded up to 64 (64 for 0); nullptr on failure.
+void* alloc_aligned(size_t size) {
+  size_t bytes = (size + 63) & ~size_t(63);
+  if (bytes == 0) bytes = 64;
+  void* p = nullptr;
+  if (posix_memalign(&p, 64, bytes) != 0) return nullptr;
+  std::memset(p, 0, bytes);
+  return p;
+}
 // One 64-byte aligned block of N halves; nullptr on failure.
-uint16_t* alloc_halves(size_t n) {
-  size_t bytes = (n * sizeof(uint16_t) + 63) & ~size_t(63);
-  if (bytes == 0) bytes = 64;
-  void* p = nullptr;
-  if (posix_memalign(&p, 64, bytes) != 0) return nullptr;
-  std::memset(p, 0, bytes);
-  return static_cast<uint16_t*>(p);
-}
+uint16_t* alloc_halves(size_t n) { return static_cast<uint16_t*>(alloc_aligned(n * sizeof(uint16_t))); }
 // One 64-byte aligned block of N floats (N may be 0); nullptr on failure.
-float* alloc_floats(size_t n) {
-  size_t bytes = (n * sizeof(float) + 63) & ~size_t(63);
-  if (bytes == 0) bytes = 64;
-  void* p = nullptr;
-  if (posix_memalign(&p, 64, bytes) != 0) return nullptr;
-  std::memset(p, 0, bytes);
-  return static_cast<float*>(p);
-}
+float* alloc_floats(size_t n) { return static_cast<float*>(alloc_aligned(n * sizeof(float))); }
 size_t round16(size_t n) { return (n + 15) & ~size_t(15); }  // floats -> 64-byte multiples
 // A zeroed block of N floats for an arena or scratch (nullptr on failure): 1 MiB and more from
 // an anonymous mapping, whose pages take memory only once written (nets that end up sharing one
@@ -524,6 +519,16 @@ void Net::find_banded_blocks() {
   }
 }
 
+// Op O's packed f32 weights: in weights_, or its f16 weights widened into scratch_ at float
+// *WIDENED, which then moves past them (rounded up to 16 floats: the next one starts 64-byte aligned).
+const float* Net::op_weights(const Op& o, size_t* widened) {
+  if (!o.w_half) return weights_.get() + o.w;
+  float* dst = scratch_.get() + *widened;
+  widen_f16(weights16_.get() + o.w, dst, o.w_count);
+  *widened += round16(o.w_count);
+  return dst;
+}
+
 // One banded block from head op K (find_banded_blocks): for each band of output rows of the
 // depthwise, the expand computes the input rows the band reads that the strip does not hold yet
 // from the input rows those read, its top padding moved to the first of them (rows already
@@ -539,18 +544,11 @@ void Net::run_banded(size_t k) {
   const Op* ex = head.fused == 3 ? &head : nullptr;
   const Op& dw = ops_[k + size_t(head.fused) - 2];
   const Op& pj = ops_[k + size_t(head.fused) - 1];
-  size_t widened = 0;
-  auto weights = [&](const Op& o) -> const float* {
-    if (!o.w_half) return W + o.w;
-    float* dst = scratch_.get() + widened;
-    widen_f16(weights16_.get() + o.w, dst, o.w_count);
-    widened += round16(o.w_count);
-    return dst;
-  };
+  size_t widened = 0;  // the block's f16 weights side by side in the scratch
   auto bias = [&](const Op& o) -> const float* { return o.b != SIZE_MAX ? W + o.b : nullptr; };
-  const float* w_ex = ex ? weights(*ex) : nullptr;
-  const float* w_dw = weights(dw);
-  const float* w_pj = weights(pj);
+  const float* w_ex = ex ? op_weights(*ex, &widened) : nullptr;
+  const float* w_dw = op_weights(dw, &widened);
+  const float* w_pj = op_weights(pj, &widened);
   const DepthwiseParams& d = dw.dw;
   const size_t row = size_t(d.in_w) * d.in_c;  // floats of one depthwise input row
   const float* x = A + value_offset_[head.in[0]];
@@ -594,11 +592,20 @@ void Net::run_banded(size_t k) {
 Status Net::run_unbanded() {
   if (!arena_) return Status::Error("run_unbanded() on a net that was not loaded");
   for (Op& op : ops_) op.fused = op.band_rows = 0;
+  return replan_arena(true);
+}
+
+// plan_arena() again (after the ops or their liveness changed), into a new buffer when OWN_BUFFER
+// or when the plan outgrows the current one (greedy placement is not monotone: a smaller set of
+// live values can need a larger arena).
+Status Net::replan_arena(bool own_buffer) {
   const size_t arena_floats = plan_arena();
-  std::shared_ptr<float> a = alloc_buffer(arena_floats);
-  if (!a) return Status::Errorf("%s: out of memory for an arena of %zu bytes", label_.c_str(), arena_floats * 4);
-  arena_ = a;
-  arena_cap_floats_ = arena_floats;
+  if (own_buffer || arena_floats > arena_cap_floats_) {
+    std::shared_ptr<float> a = alloc_buffer(arena_floats);
+    if (!a) return Status::Errorf("%s: out of memory for an arena of %zu bytes", label_.c_str(), arena_floats * 4);
+    arena_ = a;
+    arena_cap_floats_ = arena_floats;
+  }
   arena_bytes_ = arena_floats * sizeof(float);
   return Status::Ok();
 }
@@ -696,15 +703,7 @@ Status Net::drop_output(const std::string& name) {
     for (int v : ops_[k].in) needed[size_t(v)] = 1;
   }
   // the plan for the ops that still run: the dropped heads' values take no arena room
-  const size_t arena_floats = plan_arena();
-  if (arena_floats > arena_cap_floats_) {  // greedy placement is not monotone: a larger plan gets its own buffer
-    std::shared_ptr<float> a = alloc_buffer(arena_floats);
-    if (!a) return Status::Errorf("%s: out of memory for an arena of %zu bytes", label_.c_str(), arena_floats * 4);
-    arena_ = a;
-    arena_cap_floats_ = arena_floats;
-  }
-  arena_bytes_ = arena_floats * sizeof(float);
-  return Status::Ok();
+  return replan_arena(false);
 }
 
 int Net::live_op_count() const {
@@ -743,14 +742,10 @@ Status Net::run_ops(double (*timer)(), double* op_ms) {
     const std::vector<int>& ys = graph_.values[op.out];
     const float* b = op.b != SIZE_MAX ? W + op.b : nullptr;
     const size_t ny = value_size_[op.out];
-    const float* pw = nullptr;  // the op's packed f32 weights
+    const float* pw = nullptr;  // the op's packed f32 weights (f16 ones widened at the scratch's start)
     if (op.w != SIZE_MAX) {
-      if (op.w_half) {
-        widen_f16(weights16_.get() + op.w, scratch_.get(), op.w_count);
-        pw = scratch_.get();
-      } else {
-        pw = W + op.w;
-      }
+      size_t widened = 0;
+      pw = op_weights(op, &widened);
     }
     switch (op.type) {
       case OpType::Conv2D: conv2d(op.conv, x, pw, b, y, pool); break;

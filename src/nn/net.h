@@ -150,6 +150,8 @@ class Net {
   void find_banded_blocks();
   void run_banded(size_t k);
   size_t plan_arena();  // places the values of the live ops; returns the arena size in floats
+  Status replan_arena(bool own_buffer);  // plan_arena() into the arena, a new one if OWN_BUFFER or larger
+  const float* op_weights(const Op& o, size_t* widened);  // O's f32 weights, f16 ones widened into scratch_
 
   std::string label_;
   GraphDesc graph_;
