@@ -46,18 +46,35 @@ inline void centre_range(int64_t lo_f, int64_t hi_f, int n, int* lo, int* hi) {
   *hi = int(b);
 }
 
-// Orients (a, b, c) so E(a, b, c) > 0; returns the doubled area (0 for degenerate) and whether
-// the order was swapped (then the caller's weights 1 and 2 are exchanged).
-inline int64_t orient(const int64_t*& a, const int64_t*& b, const int64_t*& c, bool* swapped) {
-  int64_t area = edge(a, b, c[0], c[1]);
-  *swapped = false;
-  if (area < 0) {
-    std::swap(b, c);
-    area = -area;
-    *swapped = true;
+// The fixed-point coordinate of pixel index I's centre (I S + S/2).
+inline int64_t pixel_centre(int i) { return int64_t(i) * kSubpixel + kSubpixel / 2; }
+
+// A triangle of image positions (pixels; |u|, |v| < kMaxAbsPixel) snapped to the fixed-point
+// grid (snap) and oriented so that E(a, b, c) > 0: AREA is its doubled area in fixed point (0 when
+// degenerate), SWAPPED that corners 1 and 2 were exchanged (then so are the caller's weights 1
+// and 2). rasterize_2d and barycentrics_2d start from it, so both see the same corners.
+struct SnappedTriangle {
+  int64_t a[2], b[2], c[2];
+  int64_t area;
+  bool swapped;
+  SnappedTriangle(const double p0[2], const double p1[2], const double p2[2])
+      : a{snap(p0[0]), snap(p0[1])}, b{snap(p1[0]), snap(p1[1])}, c{snap(p2[0]), snap(p2[1])} {
+    area = edge(a, b, c[0], c[1]);
+    swapped = area < 0;
+    if (swapped) {
+      std::swap(b[0], c[0]);
+      std::swap(b[1], c[1]);
+      area = -area;
+    }
   }
-  return area;
-}
+  // The edge functions opposite corners a, b, c at pixel (px, py)'s centre.
+  void edges_at(int px, int py, int64_t* w0, int64_t* w1, int64_t* w2) const {
+    const int64_t fx = pixel_centre(px), fy = pixel_centre(py);
+    *w0 = edge(b, c, fx, fy);
+    *w1 = edge(c, a, fx, fy);
+    *w2 = edge(a, b, fx, fy);
+  }
+};
 
 }  // namespace
 
@@ -325,7 +342,7 @@ void Rasterizer::fill_triangle(int t, const int32_t* tri, int64_t area, int x0, 
   // Inverse depths in the caller's vertex order (0, 1, 2); swapped below with the edges.
   double iz[3] = {1.0 / verts_[3 * size_t(i0) + 2], 1.0 / verts_[3 * size_t(i1) + 2], 1.0 / verts_[3 * size_t(i2) + 2]};
   const bool swapped = area < 0;
-  if (swapped) {  // orient so that E(a, b, c) > 0 (see orient()); iz[k] then belongs to oriented vertex k
+  if (swapped) {  // orient so that E(a, b, c) > 0 (as SnappedTriangle); iz[k] then belongs to oriented vertex k
     std::swap(b, c);
     area = -area;
     std::swap(iz[1], iz[2]);
@@ -338,10 +355,9 @@ void Rasterizer::fill_triangle(int t, const int32_t* tri, int64_t area, int x0, 
   // Per-pixel steps of the edge functions: dE/dpx = -(dy) * S.
   const int64_t sx0 = -(c[1] - b[1]) * kSubpixel, sx1 = -(a[1] - c[1]) * kSubpixel, sx2 = -(b[1] - a[1]) * kSubpixel;
   const double inv_area = 1.0 / double(area);
-  const int64_t h = kSubpixel / 2;
   // The edge functions at the first pixel centre of row y0, stepped by their exact integer
   // per-row increments dE/dpy = dx * S (the values edge() gives at every row).
-  const int64_t fx = int64_t(x0) * kSubpixel + h, fy0 = int64_t(y0) * kSubpixel + h;
+  const int64_t fx = pixel_centre(x0), fy0 = pixel_centre(y0);
   int64_t e0 = edge(b, c, fx, fy0), e1 = edge(c, a, fx, fy0), e2 = edge(a, b, fx, fy0);
   const int64_t sy0 = (c[0] - b[0]) * kSubpixel, sy1 = (a[0] - c[0]) * kSubpixel, sy2 = (b[0] - a[0]) * kSubpixel;
   for (int py = y0; py <= y1; ++py, e0 += sy0, e1 += sy1, e2 += sy2) {
@@ -373,7 +389,7 @@ void Rasterizer::fill_triangle(int t, const int32_t* tri, int64_t area, int x0, 
 }
 
 // The affine barycentrics of a pixel centre from its three edge functions W0..W2 of the oriented
-// triangle (1 / its doubled area INV_AREA; SWAPPED: orient() exchanged corners 1 and 2), as
+// triangle (1 / its doubled area INV_AREA; SWAPPED: SnappedTriangle exchanged corners 1 and 2), as
 // floats: rasterize_2d and barycentrics_2d share it, so both give the same bits.
 inline void weights_2d(bool swapped, double inv_area, int64_t w0, int64_t w1, int64_t w2, float* bary) {
   double l[3] = {double(w0) * inv_area, double(w1) * inv_area, double(w2) * inv_area};
@@ -387,45 +403,36 @@ void rasterize_2d(const double p0[2], const double p1[2], const double p2[2], in
                   int32_t* ids, float* bary) {
   for (const double* p : {p0, p1, p2})
     if (!(std::fabs(p[0]) < kMaxAbsPixel && std::fabs(p[1]) < kMaxAbsPixel)) return;
-  const int64_t fa[2] = {snap(p0[0]), snap(p0[1])}, fb[2] = {snap(p1[0]), snap(p1[1])},
-                fc[2] = {snap(p2[0]), snap(p2[1])};
-  const int64_t* a = fa;
-  const int64_t* b = fb;
-  const int64_t* c = fc;
-  bool swapped;
-  const int64_t area = orient(a, b, c, &swapped);
-  if (area == 0) return;
+  const SnappedTriangle t(p0, p1, p2);
+  if (t.area == 0) return;
+  const int64_t* a = t.a;
+  const int64_t* b = t.b;
+  const int64_t* c = t.c;
   int x0, x1, y0, y1;
   centre_range(std::min({a[0], b[0], c[0]}), std::max({a[0], b[0], c[0]}), width, &x0, &x1);
   centre_range(std::min({a[1], b[1], c[1]}), std::max({a[1], b[1], c[1]}), height, &y0, &y1);
   const int64_t bias0 = top_left(b, c) ? 0 : -1, bias1 = top_left(c, a) ? 0 : -1, bias2 = top_left(a, b) ? 0 : -1;
-  const double inv_area = 1.0 / double(area);
+  const double inv_area = 1.0 / double(t.area);
   for (int py = y0; py <= y1; ++py)
     for (int px = x0; px <= x1; ++px) {
-      const int64_t fx = int64_t(px) * kSubpixel + kSubpixel / 2, fy = int64_t(py) * kSubpixel + kSubpixel / 2;
-      const int64_t w0 = edge(b, c, fx, fy), w1 = edge(c, a, fx, fy), w2 = edge(a, b, fx, fy);
+      int64_t w0, w1, w2;
+      t.edges_at(px, py, &w0, &w1, &w2);
       if ((w0 + bias0) < 0 || (w1 + bias1) < 0 || (w2 + bias2) < 0) continue;
       const size_t p = size_t(py) * width + px;
       ids[p] = tri_index;
-      if (bary) weights_2d(swapped, inv_area, w0, w1, w2, bary + 3 * p);
+      if (bary) weights_2d(t.swapped, inv_area, w0, w1, w2, bary + 3 * p);
     }
 }
 
 void barycentrics_2d(const double p0[2], const double p1[2], const double p2[2], int px, int py, float bary[3]) {
-  const int64_t fa[2] = {snap(p0[0]), snap(p0[1])}, fb[2] = {snap(p1[0]), snap(p1[1])},
-                fc[2] = {snap(p2[0]), snap(p2[1])};
-  const int64_t* a = fa;
-  const int64_t* b = fb;
-  const int64_t* c = fc;
-  bool swapped;
-  const int64_t area = orient(a, b, c, &swapped);
-  if (area == 0) {
+  const SnappedTriangle t(p0, p1, p2);
+  if (t.area == 0) {
     bary[0] = bary[1] = bary[2] = 0.f;
     return;
   }
-  const double inv_area = 1.0 / double(area);
-  const int64_t fx = int64_t(px) * kSubpixel + kSubpixel / 2, fy = int64_t(py) * kSubpixel + kSubpixel / 2;
-  weights_2d(swapped, inv_area, edge(b, c, fx, fy), edge(c, a, fx, fy), edge(a, b, fx, fy), bary);
+  int64_t w0, w1, w2;
+  t.edges_at(px, py, &w0, &w1, &w2);
+  weights_2d(t.swapped, 1.0 / double(t.area), w0, w1, w2, bary);
 }
 
 }  // namespace render
