@@ -191,6 +191,17 @@ void LmSolver::accumulate_sparse_row(const int* nz, const double* val, int k, do
 
 namespace {
 
+// The pivot of row j from D = M_jj − |L_j,0:j|² (the squared norm summed by the caller, in Eigen's
+// order): L_jj = sqrt(D) into *LJJ and 1 / L_jj into *INV; false, nothing written, when D is not
+// positive and finite (M is not positive definite). Every factorisation below takes its pivots here.
+inline bool store_pivot(double d, double* ljj, double* inv) {
+  if (!(d > 0.0) || !std::isfinite(d)) return false;
+  const double l = std::sqrt(d);
+  *ljj = l;
+  *inv = 1.0 / l;
+  return true;
+}
+
 #define LM_UNROLL _Pragma("GCC unroll 4")  // the loops over a row group's R <= 3 rows, written out
 
 // Eigen 3.4's dot product of two unaligned maps (CVec(a, len).dot(CVec(b, len)), squaredNorm with
@@ -281,11 +292,7 @@ bool envelope_range(double* M, int n, const int* first, double* inv, int r0, int
       const double* a[1] = {Mi + fi};
       double d;
       dots_eigen_order<1>(a, Mi + fi, ii - fi, &d);
-      d = Mi[ii] - d;
-      if (!(d > 0.0) || !std::isfinite(d)) return false;
-      const double lii = std::sqrt(d);
-      Mi[ii] = lii;
-      inv[ii] = 1.0 / lii;
+      if (!store_pivot(Mi[ii] - d, Mi + ii, inv + ii)) return false;
       if (r + 1 < g) block(ii + 1, g - r - 1, ii, ii + 1);  // column ii of the group's rows below
     }
     i += g;
@@ -323,6 +330,23 @@ inline double dot_eigen_order_from(const double* a, const double* b, int len, in
   double d = s0[0] + s0[1];
   if (len & 1) d += a[len - 1] * b[len - 1];
   return d;
+}
+
+// The row-oriented (Cholesky–Crout) loop of both cholesky_inplace: column by column, the pivot
+// (store_pivot, its squared norm |L_j,0:j|² as Eigen's squaredNorm) and then L_ij = (M_ij −
+// DOT(Mi, Mj, i, j)) / L_jj below it, DOT(Mi, Mj, i, j) being L_i,0:j · L_j,0:j (Mi, Mj: rows i, j).
+template <class Dot>
+inline bool crout_inplace(double* M, int n, Dot dot) {
+  for (int j = 0; j < n; ++j) {
+    double* Mj = M + int64_t(j) * n;
+    double inv;
+    if (!store_pivot(Mj[j] - CVec(Mj, j).squaredNorm(), Mj + j, &inv)) return false;
+    for (int i = j + 1; i < n; ++i) {
+      double* Mi = M + int64_t(i) * n;
+      Mi[j] = (Mi[j] - dot(Mi, Mj, i, j)) * inv;
+    }
+  }
+  return true;
 }
 
 // A row S in (0, T) such that every row in [S, T) has its first column >= S (rows [S, T) then
@@ -416,20 +440,9 @@ int envelope_columns(const int* first, int n, int* start, int* rows) {
 bool cholesky_inplace(double* M, int n) {
   // Row-oriented (Cholesky–Crout): L_ij = (M_ij − L_i,0:j · L_j,0:j) / L_jj; the dot products run
   // over contiguous row prefixes (Eigen's vectorised reductions on mapped memory, no temporaries).
-  for (int j = 0; j < n; ++j) {
-    double* Mj = M + int64_t(j) * n;
-    const CVec lj(Mj, j);
-    const double d = Mj[j] - lj.squaredNorm();
-    if (!(d > 0.0) || !std::isfinite(d)) return false;
-    const double ljj = std::sqrt(d);
-    Mj[j] = ljj;
-    const double inv = 1.0 / ljj;
-    for (int i = j + 1; i < n; ++i) {
-      double* Mi = M + int64_t(i) * n;
-      Mi[j] = (Mi[j] - CVec(Mi, j).dot(lj)) * inv;
-    }
-  }
-  return true;
+  return crout_inplace(M, n, [](const double* Mi, const double* Mj, int, int j) {
+    return CVec(Mi, j).dot(CVec(Mj, j));
+  });
 }
 
 bool cholesky_inplace(double* M, int n, int* first) {
@@ -442,20 +455,9 @@ bool cholesky_inplace(double* M, int n, int* first) {
   // doubles (SSE2, AArch64 NEON); elsewhere (ARMv7) this is the dense loop itself.
   return cholesky_inplace(M, n);
 #endif
-  for (int j = 0; j < n; ++j) {
-    double* Mj = M + int64_t(j) * n;
-    const double d = Mj[j] - CVec(Mj, j).squaredNorm();
-    if (!(d > 0.0) || !std::isfinite(d)) return false;
-    const double ljj = std::sqrt(d);
-    Mj[j] = ljj;
-    const double inv = 1.0 / ljj;
-    for (int i = j + 1; i < n; ++i) {
-      double* Mi = M + int64_t(i) * n;
-      const int k0 = std::min(std::max(first[i], first[j]), j) & ~3;
-      Mi[j] = (Mi[j] - dot_eigen_order_from(Mi, Mj, j, k0)) * inv;
-    }
-  }
-  return true;
+  return crout_inplace(M, n, [first](const double* Mi, const double* Mj, int i, int j) {
+    return dot_eigen_order_from(Mi, Mj, j, std::min(std::max(first[i], first[j]), j) & ~3);
+  });
 }
 
 void cholesky_solve(const double* L, int n, double* b) {
