@@ -251,6 +251,12 @@ class Capture {
   Status detect_best(const ImageU8& frame, measure::PersonDetection* out, bool* found) {
     return fe_.detect_best(frame, out, found);
   }
+  // MoveNet's people (measure::Frontend::detect_movenet, last_movenet); change no state.
+  Status detect_movenet(const ImageU8& frame, measure::MoveNetPerson* out, int* n) {
+    return fe_.detect_movenet(frame, out, n);
+  }
+  bool has_movenet() const { return fe_.has_movenet(); }
+  int last_movenet(measure::MoveNetPerson* out) const { return fe_.last_movenet(out); }
   // Stage 3 and the posed joints of the frame FR came from (FRAME: the same image).
   Status back(const ImageU8& frame, const FrontResult& fr, FrameResult* out);
   // Stages 2-3 only, on measurements FF given in the stage-2 layout (fit/source.h) instead of

@@ -150,6 +150,8 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
   frames_ = 0;
   lost_ = false;
   capped_ = 0;
+  limb_frames_ = limb_movenet_runs_ = limbs_rejected_ = 0;
+  limb_cpu_ms_ = 0;
   return Status::Ok();
 }
 
@@ -194,6 +196,7 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     ids_.reset();
   }
   // 1. detection
+  detected_movenet_ = false;
   bool anyone = false;
   for (int s = 0; s < S; ++s) anyone = anyone || st_[size_t(s)].active;
   // someone recently followed is out of sight (behind another person, or out of the frame):
@@ -263,6 +266,7 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
       detect_task(1);
     }
     for (const Status& st : st_det) MTC_TRY(Status(st).prepend("frame " + std::to_string(frame_index)));
+    detected_movenet_ = popt_.detector != "blazepose";
     // movenet: the person the one-person path would start from (the BlazePose detector's best
     // whole-frame detection at its own threshold) is added, so that a person --max-people 1 finds
     // is found here too (MoveNet scores a head-and-shoulders close-up under 0.2: 0.10-0.13 on
@@ -398,6 +402,7 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     std::memcpy(sl.body, fr.meas.body, sizeof sl.body);  // for the next frame's detections
     ++sl.age;
   }
+  if (popt_.movenet_limbs && popt_.max_people > 1) MTC_TRY(reject_foreign_limbs_(frame, frame_index, time_s, pf));
   // 3. one person, one body: two slots on one person are one too many. The slot that stayed
   // where it was keeps the person (its box overlapping its own box of the previous frame the
   // most: the other one slid over from someone they hide or who hides them, its box jumping in
@@ -538,6 +543,64 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     for (int i = 0; i < nfit; ++i) fit_task(i);
   }
   for (int i = 0; i < nfit; ++i) MTC_TRY(st2[i]);
+  return Status::Ok();
+}
+
+// MoveNet is loaded at init by the first slot with detector movenet or both; with blazepose the
+// rule has no MoveNet and does not run.
+bool People::ensure_movenet_() { return slot_[0] && slot_[0]->has_movenet(); }
+
+// movenet_limbs: with two followed people's landmark boxes overlapping, MoveNet's people of the
+// frame (its detection of this frame, or a run now) are matched to the people followed and each
+// person's limb landmarks on another MoveNet person's keypoints are rejected (measure/limbs.h).
+Status People::reject_foreign_limbs_(const ImageU8& frame, int frame_index, double time_s, PeopleFront* pf) {
+  const int S = nslots_;
+  bool overlap = false;
+  for (int a = 0; a < S && !overlap; ++a)
+    for (int b = a + 1; b < S && !overlap; ++b) {
+      const Slot &sa = st_[size_t(a)], &sb = st_[size_t(b)];
+      overlap = sa.active && sb.active && iou(sa.box, sb.box) > 0;
+    }
+  // or a followed person's box and that of someone hidden within max_hidden_s whom no slot follows
+  // (their last box moved by their velocity): the person in front takes the limbs of the one
+  // coming out from behind them
+  for (int t = 0; t < ids_.track_count() && !overlap && popt_.limbs_hidden; ++t) {
+    const measure::IdTrack& tr = ids_.track(t);
+    const double dt = time_s - tr.last_seen_s;
+    if (dt > popt_.identity.max_hidden_s) continue;
+    bool followed = false;
+    for (int s = 0; s < S; ++s) followed = followed || (st_[size_t(s)].active && st_[size_t(s)].id == tr.id);
+    if (followed) continue;
+    const float dx = float(tr.vx * dt), dy = float(tr.vy * dt);
+    const float hb[4] = {tr.last.xmin + dx, tr.last.ymin + dy, tr.last.xmax + dx, tr.last.ymax + dy};
+    for (int s = 0; s < S && !overlap; ++s) overlap = st_[size_t(s)].active && iou(st_[size_t(s)].box, hb) > 0;
+  }
+  if (popt_.limbs_every_frame) overlap = true;
+  if (!overlap || !ensure_movenet_()) return Status::Ok();
+  ++limb_frames_;
+  const double c0 = thread_cpu_ms();
+  int nm = 0;
+  if (detected_movenet_) {
+    nm = slot_[0]->last_movenet(mn_);
+  } else {
+    MTC_TRY(slot_[0]->detect_movenet(frame, mn_, &nm).prepend("frame " + std::to_string(frame_index)));
+    ++limb_movenet_runs_;
+  }
+  while (nm > 0 && mn_[nm - 1].score < popt_.limbs.min_person_score) --nm;  // most confident first
+  const measure::Measurements* people[kMaxPeopleSlots];
+  float height[kMaxPeopleSlots];
+  int who[kMaxPeopleSlots], np = 0, match[kMaxPeopleSlots];
+  for (int s = 0; s < S; ++s) {
+    const Slot& sl = st_[size_t(s)];
+    if (!sl.active) continue;
+    people[np] = &pf->fr[s].meas;
+    height[np] = sl.box[3] - sl.box[1];
+    who[np++] = s;
+  }
+  measure::match_movenet(people, height, np, mn_, nm, popt_.limbs, match);
+  for (int p = 0; p < np; ++p)
+    limbs_rejected_ += measure::reject_foreign_limbs(&pf->fr[who[p]].meas, height[p], mn_, nm, match[p], popt_.limbs);
+  limb_cpu_ms_ += thread_cpu_ms() - c0;
   return Status::Ok();
 }
 

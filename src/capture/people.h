@@ -14,6 +14,10 @@
 //   2. stage 1 per followed person from its tracked ROI only (the slot never runs the detector
 //      itself, so it cannot jump to someone else), with mask_others on the frame with the other
 //      people's pixels greyed; a slot whose body net loses its person is freed.
+//      With movenet_limbs, while two followed people's landmark boxes overlap (or one's overlaps
+//      that of someone hidden), MoveNet's people of the frame are matched to them and each
+//      person's limb landmarks lying on another MoveNet person's keypoint rather than their own
+//      are rejected (measure/limbs.h).
 //   3. one person, one body: two slots on the same person (body boxes overlapping by more than
 //      max_duplicate_iou, or the smaller inside the other by more than max_duplicate_contained)
 //      keep the one that stood in front in the previous frame (box bottom lower by more than
@@ -57,6 +61,7 @@
 
 #include "capture/capture.h"
 #include "measure/identity.h"
+#include "measure/limbs.h"
 
 namespace mtc {
 namespace capture {
@@ -87,6 +92,15 @@ struct PeopleOptions {
   // by their velocity) outside this person's region. Off by default: on the synthetic scenes it
   // helps only the clips it was tuned on (docs/people.md, "Measured").
   bool mask_others = false;
+  // While two followed people's landmark boxes overlap, MoveNet MultiPose runs on the frame (or its
+  // detection of this frame is used) and each person's limb landmarks that lie on another MoveNet
+  // person's keypoint rather than their own are rejected (measure/limbs.h).
+  bool movenet_limbs = false;
+  // also while a followed person's box overlaps that of someone hidden within
+  // identity.max_hidden_s whom no slot follows (their last box moved by their velocity)
+  bool limbs_hidden = true;
+  bool limbs_every_frame = false;  // the rule on every frame, overlap or not (for measurement)
+  measure::LimbOptions limbs;
   // Periodic detections while one person is followed alone, with nobody hidden and nobody lost
   // within identity.max_hidden_s (calm): every calm_redetect_every frames, the detector's own
   // pass alone (MoveNet, or the tiles), without the BlazePose detector's best detection.
@@ -155,6 +169,13 @@ class People {
   // Detections not followed because every slot was taken (summed over the run).
   int64_t capped_detections() const { return capped_; }
   const measure::IdentityTracker& identities() const { return ids_; }
+  // movenet_limbs: frames the rule ran (people overlapping), its MoveNet runs (those frames
+  // without a MoveNet detection of their own), limb landmarks rejected and its thread CPU (ms,
+  // MoveNet included), over the run.
+  int64_t limb_frames() const { return limb_frames_; }
+  double limb_cpu_ms() const { return limb_cpu_ms_; }
+  int64_t limb_movenet_runs() const { return limb_movenet_runs_; }
+  int64_t limbs_rejected() const { return limbs_rejected_; }
   // The first person's Capture (camera, layout, export of the rest mesh for the outputs).
   Capture& first() { return *slot_[0]; }
   // After the last frame: every slot's Capture::release_frame_buffers and the tasks' net buffers
@@ -192,6 +213,14 @@ class People {
   bool change_ref_valid_ = false, change_ref_box_valid_ = false;
   int last_detect_frame_ = 0;  // frames_ of the last detection
   int64_t capped_ = 0;
+  // movenet_limbs: MoveNet's people of this frame, whether the detection of this frame ran MoveNet,
+  // and the frames and limb landmarks of the rule (summed over the run)
+  measure::MoveNetPerson mn_[measure::kMoveNetPeople];
+  bool detected_movenet_ = false;
+  int64_t limb_frames_ = 0, limb_movenet_runs_ = 0, limbs_rejected_ = 0;
+  double limb_cpu_ms_ = 0;
+  bool ensure_movenet_();  // MoveNet is there for movenet_limbs (loaded at init with detector movenet / both)
+  Status reject_foreign_limbs_(const ImageU8& frame, int frame_index, double time_s, PeopleFront* pf);
   int width_ = 0, height_ = 0;
   ThreadPool *pool1_ = nullptr, *pool23_ = nullptr;
   bool parallel_ = false;  // stages 1-2 of several people side by side on pool1_

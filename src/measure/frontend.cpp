@@ -112,6 +112,7 @@ struct Frontend::Impl {
   bool seeded = false;  // seed_body_roi() since the last process()
   MoveNet movenet;      // FrontendOptions::people_detector movenet / both
   MoveNetPerson mn[kMoveNetPeople];
+  int nmn = 0;  // candidates in mn (the last MoveNet run, every score)
 };
 
 // Nets that never run at once share one activation arena and weight scratch (nn::Net::
@@ -454,7 +455,11 @@ Status Frontend::detect_people_tiled(const ImageU8& img, float min_score, int ti
   if (m.opt.people_detector != "blazepose") {
     if (!m.movenet.ready()) return Status::Error("detect_people: no MoveNet here (init_shared without the detector)");
     int nm = 0;
-    MTC_TRY(m.movenet.detect(img, min_score, m.mn, &nm));
+    // every candidate is kept for last_movenet (most confident first: those scoring min_score or
+    // more come first)
+    m.nmn = 0;
+    MTC_TRY(m.movenet.detect(img, 0.f, m.mn, &m.nmn));
+    while (nm < m.nmn && m.mn[nm].score >= min_score) ++nm;
     for (int i = 0; i < nm && count < capacity; ++i) out[count++] = detection_from_movenet(m.mn[i]);
     if (m.opt.people_detector == "movenet") {
       *n = count;
@@ -500,6 +505,24 @@ Status Frontend::detect_people_tiled(const ImageU8& img, float min_score, int ti
   }
   *n = kept;
   return Status::Ok();
+}
+
+bool Frontend::has_movenet() const { return impl_->movenet.ready(); }
+
+Status Frontend::detect_movenet(const ImageU8& img, MoveNetPerson* out, int* n) {
+  *n = 0;
+  Impl& m = *impl_;
+  if (!m.movenet.ready()) return Status::Error("detect_movenet: MoveNet is not loaded (people detector blazepose)");
+  m.nmn = 0;
+  MTC_TRY(m.movenet.detect(img, 0.f, m.mn, &m.nmn));
+  *n = last_movenet(out);
+  return Status::Ok();
+}
+
+int Frontend::last_movenet(MoveNetPerson* out) const {
+  const Impl& m = *impl_;
+  for (int i = 0; i < m.nmn; ++i) out[i] = m.mn[i];
+  return m.nmn;
 }
 
 Status Frontend::detect_best(const ImageU8& img, PersonDetection* out, bool* found) {

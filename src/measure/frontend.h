@@ -144,6 +144,14 @@ class Frontend {
   // frame (letterboxed to 224 px) at FrontendOptions::min_detection, its most confident
   // detection after weighted NMS; *FOUND false when none. Changes no tracking state. No allocation.
   Status detect_best(const ImageU8& frame, PersonDetection* out, bool* found);
+  // MoveNet MultiPose's kMoveNetPeople candidates in FRAME, every score, most confident first,
+  // boxes and keypoints in image px, into OUT (capacity kMoveNetPeople); *N = how many. Needs
+  // people_detector movenet or both (has_movenet()). Changes no tracking state. No allocation.
+  Status detect_movenet(const ImageU8& frame, MoveNetPerson* out, int* n);
+  bool has_movenet() const;
+  // The candidates of the last MoveNet run (detect_people(_tiled) or detect_movenet), as
+  // detect_movenet gives them, into OUT (capacity kMoveNetPeople); returns how many.
+  int last_movenet(MoveNetPerson* out) const;
   // detect_people(_tiled), detect_best and process() of one Frontend run one after the other,
   // never at once: the person detector, MoveNet and (on a pool of fewer than 2 threads) the
   // landmark nets share one activation arena.

@@ -3,7 +3,8 @@
 //
 //   people_eval --bvh 01_03.bvh --background IMG [--models DIR] [--scene cross|three|enter]
 //               [--frames N] [--threads T] [--detector blazepose|movenet|both] [--seed S] [--write DIR]
-//               [--no-capture] [--mask] [--no-depth-order] [--verbose]
+//               [--no-capture] [--mask] [--no-depth-order] [--limbs | --no-limbs] [--limbs-no-hidden] [--limbs-every-frame]
+//               [--limb-far F] [--limb-near F] [--limb-match F] [--limb-score F] [--limb-person F] [--verbose]
 //     Renders 2 (cross) or 3 (three) copies of the textured body model of tools/track_eval (its
 //     scene setup, load_scene / scene_texture / scene_background, and CMU retarget: the same
 //     translation unit) moving through the CMU clip in
@@ -26,7 +27,10 @@
 //                          the pelvis (mm, camera frame), over its matched frames
 //       mixed joints       joints (all 62) of a matched person whose projection lies nearer to
 //                          the same joint of another body than to their own body's (and more
-//                          than 10 px from their own): limbs assigned to the wrong person
+//                          than 10 px from their own): limbs assigned to the wrong person;
+//                          "taken": those within 0.1 of the other body's height of its joint
+//                          (on the other body rather than astray), and of these the ones while
+//                          that body is not fitted in the frame (taken_unfollowed)
 //       found after        per body not in view (under 100 px or under half visible) on the
 //                          first frame: frames from the first frame it is (at least 100 px
 //                          tall and half visible) to the first frame it is matched, -1: never
@@ -37,6 +41,11 @@
 //     fraction). --no-capture: stop after rendering (for tools/people_eval/detections.sh).
 //     --mask, --no-depth-order: capture::PeopleOptions mask_others true, duplicate_depth_margin 0
 //     (the measurements of docs/people.md with and without each).
+//     --limbs / --no-limbs: PeopleOptions::movenet_limbs on / off (MoveNet's people check the
+//     limb landmarks while people overlap, measure/limbs.h), --limbs-no-hidden: limbs_hidden
+//     false, --limbs-every-frame: limbs_every_frame true; --limb-*: measure::LimbOptions far_own, near_other, min_match, min_kp_score,
+//     min_person_score. With the rule on, the RESULT line adds limb_frames (frames it ran),
+//     limb_runs (MoveNet runs of its own) and limbs_rejected.
 #define main track_eval_main
 #include "../track_eval/track_eval.cpp"
 #undef main
@@ -56,10 +65,21 @@ int people_eval(int argc, char** argv) {
   int frames = 40, threads = 2;
   uint64_t seed = 0;
   bool verbose = false, no_capture = false, mask = false, no_depth = false;
+  bool limbs_hidden = true, limbs_every = false;
+  int limbs = -1;  // --limbs / --no-limbs: PeopleOptions::movenet_limbs (-1: its default)
+  measure::LimbOptions lo;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--verbose" || a == "--no-capture" || a == "--mask" || a == "--no-depth-order") {
       (a == "--verbose" ? verbose : a == "--no-capture" ? no_capture : a == "--mask" ? mask : no_depth) = true;
+      continue;
+    }
+    if (a == "--limbs-no-hidden" || a == "--limbs-every-frame") {
+      (a == "--limbs-no-hidden" ? limbs_hidden : limbs_every) = a == "--limbs-every-frame";
+      continue;
+    }
+    if (a == "--limbs" || a == "--no-limbs") {
+      limbs = a == "--limbs" ? 1 : 0;
       continue;
     }
     const char* v = i + 1 < argc ? argv[i + 1] : nullptr;
@@ -74,6 +94,11 @@ int people_eval(int argc, char** argv) {
     else if (a == "--detector") detector = v;
     else if (a == "--seed") seed = std::strtoull(v, nullptr, 10);
     else if (a == "--threads") threads = std::atoi(v);
+    else if (a == "--limb-far") lo.far_own = float(std::atof(v));
+    else if (a == "--limb-near") lo.near_other = float(std::atof(v));
+    else if (a == "--limb-match") lo.min_match = float(std::atof(v));
+    else if (a == "--limb-score") lo.min_kp_score = float(std::atof(v));
+    else if (a == "--limb-person") lo.min_person_score = float(std::atof(v));
     else return fail("unknown option " + a);
   }
   if (bvh_path.empty() || bg_path.empty()) return fail("people_eval needs --bvh and --background");
@@ -199,9 +224,14 @@ int people_eval(int argc, char** argv) {
   po.detector = detector;
   po.mask_others = mask;
   if (no_depth) po.duplicate_depth_margin = 0;
+  if (limbs >= 0) po.movenet_limbs = limbs == 1;
+  po.limbs = lo;
+  po.limbs_hidden = limbs_hidden;
+  po.limbs_every_frame = limbs_every;
   if (!(st = people.init(co, po, W, H, &pool)).ok()) return fail(st.message());
   capture::PersonFrame pf[capture::kMaxPeopleSlots];
-  long eligible = 0, found = 0, fitted = 0, matched_fits = 0, idsw = 0, mixed = 0, mixed_of = 0;
+  long eligible = 0, found = 0, fitted = 0, matched_fits = 0, idsw = 0, mixed = 0, mixed_of = 0, taken = 0,
+       taken_unfollowed = 0;
   std::vector<int> last_id(static_cast<size_t>(K), -1);
   std::vector<double> mpjpe(static_cast<size_t>(K), 0);
   std::vector<long> mp_n(static_cast<size_t>(K), 0);
@@ -251,13 +281,22 @@ int people_eval(int argc, char** argv) {
         const double* g = &gt2[((size_t(f) * K + k) * 62 + j) * 2];
         const double own = std::hypot(u[0] - g[0], u[1] - g[1]);
         double other = 1e30;
+        int oh = -1;
         for (int h = 0; h < K; ++h)
           if (h != k) {
             const double* o = &gt2[((size_t(f) * K + h) * 62 + j) * 2];
+            if (std::hypot(u[0] - o[0], u[1] - o[1]) < other) oh = h;
             other = std::min(other, std::hypot(u[0] - o[0], u[1] - o[1]));
           }
         ++mixed_of;
-        mixed += other < own && own > 10;
+        if (!(other < own && own > 10)) continue;
+        ++mixed;
+        // on the other body (within a tenth of its height of its joint), and whether that body
+        // is itself fitted in this frame
+        if (other < 0.1 * hpx[size_t(f) * K + oh]) {
+          ++taken;
+          taken_unfollowed += person_of[size_t(oh)] < 0;
+        }
       }
     }
     for (int p = 0; p < n; ++p) matched_fits += body_of[size_t(p)] >= 0;
@@ -276,6 +315,8 @@ int people_eval(int argc, char** argv) {
               scene.c_str(), K, N, eligible);
   std::printf("  recall %.3f (%ld/%ld)  precision %.3f (%ld/%ld fitted)  IDSW %ld  mixed joints %ld of %ld\n", recall,
               found, eligible, precision, matched_fits, fitted, idsw, mixed, mixed_of);
+  std::printf("  of the mixed joints, on the other body (within 0.1 of its height): %ld, while that body is not fitted: %ld\n",
+              taken, taken_unfollowed);
   std::printf("  MPJPE (root-aligned, 22 body joints, mm):");
   for (int k = 0; k < K; ++k)
     std::printf(" body %d %.1f (%ld frames)", k, mp_n[size_t(k)] ? mpjpe[size_t(k)] / mp_n[size_t(k)] : 0.0, mp_n[size_t(k)]);
@@ -283,12 +324,19 @@ int people_eval(int argc, char** argv) {
     if (first_el[size_t(k)] >= 0)
       std::printf("\n  body %d: in view from frame %d, found %d frames later (-1: never)", k, first_el[size_t(k)],
                   first_found[size_t(k)] >= 0 ? first_found[size_t(k)] - first_el[size_t(k)] : -1);
+  if (po.movenet_limbs)
+    std::printf("\n  limbs: %lld overlapping frames, %lld MoveNet runs of their own, %lld limb landmarks rejected",
+                (long long)people.limb_frames(), (long long)people.limb_movenet_runs(), (long long)people.limbs_rejected());
   std::printf("\nRESULT people_eval scene=%s seed=%llu recall=%.3f precision=%.3f idsw=%ld mixed=%ld", scene.c_str(),
               (unsigned long long)seed, recall, precision, idsw, mixed);
+  std::printf(" taken=%ld taken_unfollowed=%ld", taken, taken_unfollowed);
   for (int k = 0; k < K; ++k) std::printf(" mpjpe%d=%.1f", k, mp_n[size_t(k)] ? mpjpe[size_t(k)] / mp_n[size_t(k)] : 0.0);
   for (int k = 0; k < K; ++k)
     if (first_el[size_t(k)] >= 0)
       std::printf(" found_after%d=%d", k, first_found[size_t(k)] >= 0 ? first_found[size_t(k)] - first_el[size_t(k)] : -1);
+  if (po.movenet_limbs)
+    std::printf(" limb_frames=%lld limb_runs=%lld limbs_rejected=%lld limb_cpu_ms=%.1f", (long long)people.limb_frames(),
+                (long long)people.limb_movenet_runs(), (long long)people.limbs_rejected(), people.limb_cpu_ms());
   std::printf("\n");
   return 0;
 }

@@ -1,0 +1,116 @@
+// measure/limbs.cpp — see limbs.h.
+#include "measure/limbs.h"
+
+#include <cmath>
+
+#include "measure/landmarks.h"
+
+namespace mtc {
+namespace measure {
+
+namespace {
+
+// Head and torso: COCO index (MoveNet) and BlazePose landmark (measure/landmarks.h).
+constexpr int kTorsoCoco[9] = {0, 1, 2, 3, 4, 5, 6, 11, 12};
+constexpr int kTorsoBlaze[9] = {kNose, kLeftEye, kRightEye, kLeftEar, kRightEar, kLeftShoulder, kRightShoulder,
+                                kLeftHip, kRightHip};
+
+// Limbs, root first: COCO elbow, wrist, knee, ankle (left, right) and their BlazePose landmarks.
+constexpr int kLimbCoco[8] = {7, 8, 9, 10, 13, 14, 15, 16};
+constexpr int kLimbBlaze[8] = {kLeftElbow, kRightElbow, kLeftWrist, kRightWrist,
+                               kLeftKnee,  kRightKnee,  kLeftAnkle, kRightAnkle};
+
+float similarity(const Measurements& m, float h, const MoveNetPerson& q, const LimbOptions& opt) {
+  const float s = 0.1f * std::fmax(h, 1.f);
+  float sum = 0;
+  int n = 0;
+  for (int i = 0; i < 9; ++i) {
+    const Keypoint& p = m.body[kTorsoBlaze[i]];
+    if (p.conf < opt.min_vis || q.kp_score[kTorsoCoco[i]] < opt.min_kp_score) continue;
+    const float dx = p.x - q.kp[kTorsoCoco[i]].x, dy = p.y - q.kp[kTorsoCoco[i]].y;
+    sum += std::exp(-(dx * dx + dy * dy) / (2 * s * s));
+    ++n;
+  }
+  return n >= 2 ? sum / float(n) : 0.f;
+}
+
+// Visibility 0 for landmark B, the landmarks hanging from it and their hand / foot measurements.
+void reject(Measurements* m, int b) {
+  m->body[b].conf = 0;
+  const int side = (b == kLeftElbow || b == kLeftWrist || b == kLeftKnee || b == kLeftAnkle) ? 0 : 1;
+  if (b == kLeftElbow || b == kRightElbow) reject(m, side ? kRightWrist : kLeftWrist);
+  if (b == kLeftKnee || b == kRightKnee) reject(m, side ? kRightAnkle : kLeftAnkle);
+  if (b == kLeftWrist || b == kRightWrist) {
+    for (int r : {kLeftPinky, kLeftIndex, kLeftThumb}) m->body[r + side].conf = 0;
+    m->hand[side] = HandMeasurements();
+  }
+  if (b == kLeftAnkle || b == kRightAnkle) {
+    for (int r : {kLeftHeel, kLeftFootIndex}) m->body[r + side].conf = 0;
+    m->foot[side].heel.conf = m->foot[side].toe.conf = 0;
+  }
+}
+
+}  // namespace
+
+void match_movenet(const Measurements* const* people, const float* height, int np, const MoveNetPerson* mn,
+                   int nm, const LimbOptions& opt, int* match) {
+  float sim[kMaxMatchPeople][kMoveNetPeople] = {};
+  np = np < kMaxMatchPeople ? np : kMaxMatchPeople;
+  nm = nm < kMoveNetPeople ? nm : kMoveNetPeople;
+  for (int p = 0; p < np; ++p) {
+    match[p] = -1;
+    for (int q = 0; q < nm; ++q) sim[p][q] = similarity(*people[p], height[p], mn[q], opt);
+  }
+  bool used[kMoveNetPeople] = {};
+  for (;;) {  // best pair first (ties: lower person, then lower MoveNet index)
+    int bp = -1, bq = -1;
+    float best = opt.min_match;
+    for (int p = 0; p < np; ++p) {
+      if (match[p] >= 0) continue;
+      for (int q = 0; q < nm; ++q)
+        if (!used[q] && sim[p][q] >= best && (bp < 0 || sim[p][q] > best)) best = sim[p][q], bp = p, bq = q;
+    }
+    if (bp < 0) break;
+    match[bp] = bq;
+    used[bq] = true;
+  }
+}
+
+int reject_foreign_limbs(Measurements* m, float h, const MoveNetPerson* mn, int nm, int own, const LimbOptions& opt) {
+  if (own < 0 || own >= nm) return 0;
+  int rejected = 0;
+  for (int i = 0; i < 8; ++i) {
+    const int k = kLimbCoco[i], b = kLimbBlaze[i];
+    const Keypoint& p = m->body[b];
+    if (p.conf <= 0) continue;  // rejected with its parent, or never seen
+    float d_own = 1e30f, d_other = 1e30f;
+    if (mn[own].kp_score[k] >= opt.min_kp_score) d_own = std::hypot(p.x - mn[own].kp[k].x, p.y - mn[own].kp[k].y);
+    for (int q = 0; q < nm; ++q)
+      if (q != own && mn[q].kp_score[k] >= opt.min_kp_score)
+        d_other = std::fmin(d_other, std::hypot(p.x - mn[q].kp[k].x, p.y - mn[q].kp[k].y));
+    if (d_other < opt.near_other * h && d_other < d_own && d_own > opt.far_own * h) {
+      reject(m, b);
+      ++rejected;
+    }
+  }
+  // a hand whose own wrist (the hand net's) lies on another MoveNet person's wrist
+  for (int side = 0; side < 2; ++side) {
+    HandMeasurements& hm = m->hand[side];
+    if (!hm.found) continue;
+    const int k = side ? 10 : 9;
+    const Keypoint& p = hm.kp[0];
+    float d_own = 1e30f, d_other = 1e30f;
+    if (mn[own].kp_score[k] >= opt.min_kp_score) d_own = std::hypot(p.x - mn[own].kp[k].x, p.y - mn[own].kp[k].y);
+    for (int q = 0; q < nm; ++q)
+      if (q != own && mn[q].kp_score[k] >= opt.min_kp_score)
+        d_other = std::fmin(d_other, std::hypot(p.x - mn[q].kp[k].x, p.y - mn[q].kp[k].y));
+    if (d_other < opt.near_other * h && d_other < d_own && d_own > opt.far_own * h) {
+      hm = HandMeasurements();
+      ++rejected;
+    }
+  }
+  return rejected;
+}
+
+}  // namespace measure
+}  // namespace mtc
