@@ -3,10 +3,12 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <cstring>
 #include <string>
 #include <vector>
 
 #include "capture/people.h"
+#include "core/thread_pool.h"
 #include "io/image_codec.h"
 #include "measure/landmarks.h"
 #include "measure/limbs.h"
@@ -170,6 +172,42 @@ TEST_CASE("People movenet_limbs on a photo of two: each matched to their MoveNet
       CHECK(out[1][p].r.joints2d[j][0] == out[0][p].r.joints2d[j][0]);
       CHECK(out[1][p].r.joints2d[j][1] == out[0][p].r.joints2d[j][1]);
     }
+}
+
+TEST_CASE("People movenet_limbs: the same results on 1 and 2 threads, with MoveNet runs of the rule's own") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
+  capture::CaptureOptions co;
+  co.models_dir = model.substr(0, model.rfind('/'));
+  co.video = true;
+  co.track = false;
+  co.face = false;  // keeps the test short
+  std::vector<capture::PersonFrame> res[2];
+  for (int t = 0; t < 2; ++t) {
+    ThreadPool pool(t + 1);
+    capture::People people;
+    capture::PeopleOptions po;
+    po.max_people = 3;
+    po.movenet_limbs = true;
+    po.limbs_every_frame = true;
+    REQUIRE(people.init(co, po, img.width(), img.height(), &pool).ok());
+    for (int f = 0; f < 3; ++f) {
+      capture::PersonFrame pf[3];
+      int n = 0;
+      REQUIRE(people.process(img, f, pf, &n).ok());
+      CHECK(n == 2);
+      for (int i = 0; i < n; ++i) res[t].push_back(pf[i]);
+    }
+    CHECK(people.limb_frames() == 3);
+    CHECK(people.limb_movenet_runs() == 2);  // frames 1 and 2 have no detection of their own
+  }
+  REQUIRE(res[0].size() == res[1].size());
+  for (size_t i = 0; i < res[0].size(); ++i) {
+    CHECK(res[0][i].person_id == res[1][i].person_id);
+    CHECK(std::memcmp(res[0][i].r.theta, res[1][i].r.theta, sizeof res[0][i].r.theta) == 0);
+    CHECK(std::memcmp(res[0][i].r.joints3d, res[1][i].r.joints3d, sizeof res[0][i].r.joints3d) == 0);
+  }
 }
 
 }  // TEST_SUITE

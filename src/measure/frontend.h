@@ -152,9 +152,9 @@ class Frontend {
   // The candidates of the last MoveNet run (detect_people(_tiled) or detect_movenet), as
   // detect_movenet gives them, into OUT (capacity kMoveNetPeople); returns how many.
   int last_movenet(MoveNetPerson* out) const;
-  // detect_people(_tiled), detect_best and process() of one Frontend run one after the other,
-  // never at once: the person detector, MoveNet and (on a pool of fewer than 2 threads) the
-  // landmark nets share one activation arena.
+  // detect_people(_tiled), detect_movenet, detect_best and process() of one Frontend run one
+  // after the other, never at once: the person detector, MoveNet and (on a pool of fewer than 2
+  // threads) the landmark nets share one activation arena.
   // The next process() starts its body from ROI as if it had been tracked from the previous
   // frame (a detection assigned to this Frontend's person), with the ROI smoothing restarted;
   // hands and face are searched afresh from the body.
