@@ -55,12 +55,11 @@ void reject(Measurements* m, int b) {
 void match_movenet(const Measurements* const* people, const float* height, int np, const MoveNetPerson* mn,
                    int nm, const LimbOptions& opt, int* match) {
   float sim[kMaxMatchPeople][kMoveNetPeople] = {};
-  np = np < kMaxMatchPeople ? np : kMaxMatchPeople;
+  for (int p = 0; p < np; ++p) match[p] = -1;
+  np = np < kMaxMatchPeople ? np : kMaxMatchPeople;  // people beyond these stay unmatched
   nm = nm < kMoveNetPeople ? nm : kMoveNetPeople;
-  for (int p = 0; p < np; ++p) {
-    match[p] = -1;
+  for (int p = 0; p < np; ++p)
     for (int q = 0; q < nm; ++q) sim[p][q] = similarity(*people[p], height[p], mn[q], opt);
-  }
   bool used[kMoveNetPeople] = {};
   for (;;) {  // best pair first (ties: lower person, then lower MoveNet index)
     int bp = -1, bq = -1;

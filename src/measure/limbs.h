@@ -15,9 +15,12 @@
 //      person, nearer than to their own, is someone else's: its visibility goes to 0, and so do
 //      the landmarks that hang from it (an elbow: the wrist and the hand; a wrist: the hand's
 //      pinky, index and thumb rows and the hand measurements; a knee: the ankle and the foot; an
-//      ankle: the heel and toe rows and the foot measurements). Stage 2 then fits that limb
-//      from its prior and the previous frame (a zero visibility removes its 2D and orientation
-//      terms, fit/from_measurements.h).
+//      ankle: the heel and toe rows and the foot measurements); so are the hand measurements
+//      whose own wrist (the hand net's) lies on another MoveNet person's wrist by the same
+//      test. Stage 2 then fits that limb from its prior and the previous frame (a zero
+//      visibility removes its 2D and orientation terms, fit/from_measurements.h).
+// Measured on the synthetic scenes of tools/people_eval it removes 1-2 % of the mixed joints
+// (docs/people.md "Limbs checked against MoveNet"): MoveNet rarely sees the person behind.
 // Frames and units: image px throughout (landmarks and MoveNet people alike).
 #pragma once
 #include "measure/measurements.h"
@@ -29,8 +32,8 @@ namespace measure {
 constexpr int kMaxMatchPeople = 8;  // people match_movenet takes (capture::kMaxPeopleSlots)
 
 struct LimbOptions {
-  float min_person_score = 0.2f;  // MoveNet people from this person score on take part
-  float min_kp_score = 0.3f;  // a MoveNet keypoint counts as seen from this score on
+  float min_person_score = 0.2f;  // MoveNet people from this person score on take part (the caller keeps them)
+  float min_kp_score = 0.3f;      // a MoveNet keypoint counts as seen from this score on
   float min_vis = 0.5f;       // a BlazePose landmark counts as seen from this visibility on (matching)
   float min_match = 0.3f;     // least head-and-torso similarity of a person and their MoveNet person
   float far_own = 0.08f;      // a limb landmark this far (of the person's height) from their own keypoint...
@@ -38,13 +41,14 @@ struct LimbOptions {
 };
 
 // MATCH[p] = the MoveNet person (index into MN) of person P (landmarks PEOPLE[p], landmark box
-// height HEIGHT[p], px), or -1. NP people, NM MoveNet people (each at most kMoveNetPeople).
+// height HEIGHT[p], px), or -1. NP people (those beyond kMaxMatchPeople stay unmatched), NM
+// MoveNet people (those beyond kMoveNetPeople are not used).
 void match_movenet(const Measurements* const* people, const float* height, int np, const MoveNetPerson* mn,
                    int nm, const LimbOptions& opt, int* match);
 
-// Step 2 on person M (height H px) with their MoveNet person OWN (index into MN, >= 0); the
-// others are every other MoveNet person in MN. Returns how many limb landmarks were rejected
-// (those hanging from them not counted).
+// Step 2 on person M (height H px) with their MoveNet person OWN (index into MN; -1: nothing is
+// rejected); the others are every other MoveNet person in MN. Returns how many limb landmarks
+// and hands were rejected (those hanging from a rejected landmark not counted).
 int reject_foreign_limbs(Measurements* m, float h, const MoveNetPerson* mn, int nm, int own, const LimbOptions& opt);
 
 }  // namespace measure
