@@ -402,6 +402,7 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     std::memcpy(sl.body, fr.meas.body, sizeof sl.body);  // for the next frame's detections
     ++sl.age;
   }
+  for (int& m : mn_match_) m = -1;
   if (popt_.movenet_limbs && popt_.max_people > 1) MTC_TRY(reject_foreign_limbs_(frame, frame_index, time_s, pf));
   // 3. one person, one body: two slots on one person are one too many. The slot that stayed
   // where it was keeps the person (its box overlapping its own box of the previous frame the
@@ -446,6 +447,12 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
       o.kp[k] = {p.x, p.y};
       o.kp_vis[k] = p.conf;
     }
+    // limbs_identity: while the limb check ran, the person's keypoints are their MoveNet person's
+    if (popt_.limbs_identity && mn_match_[s] >= 0)
+      for (int k = 0; k < measure::kIdKeypoints; ++k) {
+        o.kp[k] = mn_[mn_match_[s]].kp[k];
+        o.kp_vis[k] = mn_[mn_match_[s]].kp_score[k];
+      }
     measure::person_histograms(frame, &o);
     obs_slot_[nobs++] = s;
   }
@@ -598,6 +605,7 @@ Status People::reject_foreign_limbs_(const ImageU8& frame, int frame_index, doub
     who[np++] = s;
   }
   measure::match_movenet(people, height, np, mn_, nm, popt_.limbs, match);
+  for (int p = 0; p < np; ++p) mn_match_[who[p]] = match[p];
   for (int p = 0; p < np; ++p)
     limbs_rejected_ += measure::reject_foreign_limbs(&pf->fr[who[p]].meas, height[p], mn_, nm, match[p], popt_.limbs);
   limb_cpu_ms_ += thread_cpu_ms() - c0;

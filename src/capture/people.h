@@ -100,6 +100,9 @@ struct PeopleOptions {
   // identity.max_hidden_s whom no slot follows (their last box moved by their velocity)
   bool limbs_hidden = true;
   bool limbs_every_frame = false;  // the rule on every frame, overlap or not (for measurement)
+  // where the rule ran, the identity step sees each matched person's MoveNet keypoints in place
+  // of their BlazePose landmarks
+  bool limbs_identity = false;
   measure::LimbOptions limbs;
   // Periodic detections while one person is followed alone, with nobody hidden and nobody lost
   // within identity.max_hidden_s (calm): every calm_redetect_every frames, the detector's own
@@ -219,6 +222,7 @@ class People {
   bool detected_movenet_ = false;
   int64_t limb_frames_ = 0, limb_movenet_runs_ = 0, limbs_rejected_ = 0;
   double limb_cpu_ms_ = 0;
+  int mn_match_[kMaxPeopleSlots] = {};  // this frame's MoveNet person of each slot (-1: none)
   bool ensure_movenet_();  // MoveNet is there for movenet_limbs (loaded at init with detector movenet / both)
   Status reject_foreign_limbs_(const ImageU8& frame, int frame_index, double time_s, PeopleFront* pf);
   int width_ = 0, height_ = 0;

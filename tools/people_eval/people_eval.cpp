@@ -3,8 +3,9 @@
 //
 //   people_eval --bvh 01_03.bvh --background IMG [--models DIR] [--scene cross|three|enter]
 //               [--frames N] [--threads T] [--detector blazepose|movenet|both] [--seed S] [--write DIR]
-//               [--no-capture] [--mask] [--no-depth-order] [--limbs | --no-limbs] [--limbs-no-hidden] [--limbs-every-frame]
-//               [--limb-far F] [--limb-near F] [--limb-match F] [--limb-score F] [--limb-person F] [--verbose]
+//               [--no-capture] [--mask] [--no-depth-order] [--limbs | --no-limbs] [--limbs-no-hidden]
+//               [--limbs-every-frame] [--limbs-identity] [--limb-far F] [--limb-near F] [--limb-match F]
+//               [--limb-score F] [--limb-person F] [--verbose]
 //     Renders 2 (cross) or 3 (three) copies of the textured body model of tools/track_eval (its
 //     scene setup, load_scene / scene_texture / scene_background, and CMU retarget: the same
 //     translation unit) moving through the CMU clip in
@@ -43,9 +44,10 @@
 //     (the measurements of docs/people.md with and without each).
 //     --limbs / --no-limbs: PeopleOptions::movenet_limbs on / off (MoveNet's people check the
 //     limb landmarks while people overlap, measure/limbs.h), --limbs-no-hidden: limbs_hidden
-//     false, --limbs-every-frame: limbs_every_frame true; --limb-*: measure::LimbOptions far_own, near_other, min_match, min_kp_score,
+//     false, --limbs-every-frame: limbs_every_frame true, --limbs-identity: limbs_identity
+//     true; --limb-*: measure::LimbOptions far_own, near_other, min_match, min_kp_score,
 //     min_person_score. With the rule on, the RESULT line adds limb_frames (frames it ran),
-//     limb_runs (MoveNet runs of its own) and limbs_rejected.
+//     limb_runs (MoveNet runs of its own), limbs_rejected and limb_cpu_ms (its thread CPU).
 #define main track_eval_main
 #include "../track_eval/track_eval.cpp"
 #undef main
@@ -65,13 +67,17 @@ int people_eval(int argc, char** argv) {
   int frames = 40, threads = 2;
   uint64_t seed = 0;
   bool verbose = false, no_capture = false, mask = false, no_depth = false;
-  bool limbs_hidden = true, limbs_every = false;
+  bool limbs_hidden = true, limbs_every = false, limbs_identity = false;
   int limbs = -1;  // --limbs / --no-limbs: PeopleOptions::movenet_limbs (-1: its default)
   measure::LimbOptions lo;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--verbose" || a == "--no-capture" || a == "--mask" || a == "--no-depth-order") {
       (a == "--verbose" ? verbose : a == "--no-capture" ? no_capture : a == "--mask" ? mask : no_depth) = true;
+      continue;
+    }
+    if (a == "--limbs-identity") {
+      limbs_identity = true;
       continue;
     }
     if (a == "--limbs-no-hidden" || a == "--limbs-every-frame") {
@@ -228,6 +234,7 @@ int people_eval(int argc, char** argv) {
   po.limbs = lo;
   po.limbs_hidden = limbs_hidden;
   po.limbs_every_frame = limbs_every;
+  po.limbs_identity = limbs_identity;
   if (!(st = people.init(co, po, W, H, &pool)).ok()) return fail(st.message());
   capture::PersonFrame pf[capture::kMaxPeopleSlots];
   long eligible = 0, found = 0, fitted = 0, matched_fits = 0, idsw = 0, mixed = 0, mixed_of = 0, taken = 0,
