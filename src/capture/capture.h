@@ -261,6 +261,11 @@ class Capture {
   // MoveNet on demand (CaptureOptions::movenet_on_demand; measure::Frontend::load_movenet).
   Status load_movenet() { return fe_.load_movenet(); }
   bool movenet_loaded() const { return fe_.movenet_loaded(); }
+  // MoveNet's people (measure::Frontend::detect_movenet, last_movenet); change no state.
+  Status detect_movenet(const ImageU8& frame, measure::MoveNetPerson* out, int* n) {
+    return fe_.detect_movenet(frame, out, n);
+  }
+  int last_movenet(measure::MoveNetPerson* out) const { return fe_.last_movenet(out); }
   // Stage 3 and the posed joints of the frame FR came from (FRAME: the same image).
   Status back(const ImageU8& frame, const FrontResult& fr, FrameResult* out);
   // Stages 2-3 only, on measurements FF given in the stage-2 layout (fit/source.h) instead of

@@ -160,9 +160,16 @@ class Frontend {
   // loaded), and whether it is loaded.
   Status load_movenet();
   bool movenet_loaded() const;
-  // detect_people(_tiled), detect_best and process() of one Frontend run one after the other,
-  // never at once: the person detector, MoveNet and (on a pool of fewer than 2 threads) the
-  // landmark nets share one activation arena.
+  // MoveNet MultiPose's kMoveNetPeople candidates in FRAME, every score, most confident first,
+  // boxes and keypoints in image px, into OUT (capacity kMoveNetPeople); *N = how many. Needs
+  // MoveNet loaded (movenet_loaded()). Changes no tracking state. No allocation.
+  Status detect_movenet(const ImageU8& frame, MoveNetPerson* out, int* n);
+  // The candidates of the last MoveNet run (detect_people(_tiled) or detect_movenet), as
+  // detect_movenet gives them, into OUT (capacity kMoveNetPeople); returns how many.
+  int last_movenet(MoveNetPerson* out) const;
+  // detect_people(_tiled), detect_movenet, detect_best and process() of one Frontend run one
+  // after the other, never at once: the person detector, MoveNet and (on a pool of fewer than 2
+  // threads) the landmark nets share one activation arena.
   // The next process() starts its body from ROI as if it had been tracked from the previous
   // frame (a detection assigned to this Frontend's person), with the ROI smoothing restarted;
   // hands and face are searched afresh from the body.
