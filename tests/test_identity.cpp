@@ -1,6 +1,7 @@
 // Tests of measure/identity: ids through a crossing, a person hidden and returning, ids never
-// reused, capacity, hand attachment between two close people, the similarity measures against
-// hand-computed values, histograms from a synthetic image, and no allocation per update.
+// reused, size consistency between people at different depths, capacity, hand attachment
+// between two close people, the similarity measures against hand-computed values, histograms
+// from a synthetic image, and no allocation per update.
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -122,6 +123,30 @@ TEST_CASE("one person goes behind another: the observation left is the front per
   int hidden = 0;
   for (int t = 0; t < tr.track_count(); ++t) hidden += tr.track(t).id == id_b && !tr.track(t).visible;
   CHECK(hidden == 1);
+}
+
+TEST_CASE("size consistency: a nearer person's observation does not go to the farther one's track") {
+  // A (front, 280 px tall) and B (behind, 210 px; same clothes) cross. At frame 1 A's observation
+  // is missing (its slot lost the person) while B is seen; at frame 2 one observation of A's
+  // height lies between A's last box and B's, overlapping both. B's track, seen in the previous
+  // update, comes first in the cascade: without the size term it takes the observation; with
+  // it, the heights' ratio (1.33) leaves that pair 0.016 of its score and A's hidden track gets it.
+  for (int with_size = 0; with_size < 2; ++with_size) {
+    IdentityOptions opt;
+    if (!with_size) opt.size_sigma = 0;
+    IdentityTracker tr(opt);
+    int ids[2];
+    PersonObservation both[2] = {person(300, 50, 280, 5, 9), person(200, 120, 210, 5, 9)};
+    REQUIRE(tr.update(both, 2, 0.0, ids).ok());
+    const int id_a = ids[0], id_b = ids[1];
+    REQUIRE(id_a != id_b);
+    PersonObservation f1[1] = {person(204, 120, 210, 5, 9)};
+    REQUIRE(tr.update(f1, 1, 1 / 30.0, ids).ok());
+    REQUIRE(ids[0] == id_b);
+    PersonObservation f2[1] = {person(240, 50, 280, 5, 9)};
+    REQUIRE(tr.update(f2, 1, 2 / 30.0, ids).ok());
+    CHECK(ids[0] == (with_size ? id_a : id_b));
+  }
 }
 
 TEST_CASE("the hint: between two equally good tracks, the observation goes to the one its source followed") {

@@ -3,6 +3,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 
 #include "core/timing.h"
@@ -105,6 +107,16 @@ bool cell_near_box(int cx, int cy, int W, int H, const float* box) {
   const float g = 0.5f * std::max(box[2] - box[0], box[3] - box[1]), gx = g + cw, gy = g + ch;
   const float x0 = cx * cw, x1 = x0 + cw, y0 = cy * ch, y1 = y0 + ch;
   return x1 >= box[0] - gx && x0 <= box[2] + gx && y1 >= box[1] - gy && y0 <= box[3] + gy;
+}
+
+// MTC_PEOPLE_TRACE=1: one line on stderr per slot lost, duplicate resolved and identity given,
+// for diagnosing identity switches (read once).
+bool trace_people() {
+  static const bool on = [] {
+    const char* e = std::getenv("MTC_PEOPLE_TRACE");
+    return e && *e && *e != '0';
+  }();
+  return on;
 }
 
 }  // namespace
@@ -326,6 +338,9 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
       sl.age = 0;
       sl.restart = kRestartPerson;
       slot_[size_t(free_slot)]->seed_body_roi(dets_[d].roi);
+      if (trace_people())
+        std::fprintf(stderr, "trace frame %d: slot %d starts on detection %d (box %.0f %.0f %.0f %.0f)\n", frame_index,
+                     free_slot, d, dets_[d].xmin, dets_[d].ymin, dets_[d].xmax, dets_[d].ymax);
     }
   }
   lost_ = false;
@@ -335,6 +350,7 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     Slot& sl = st_[size_t(s)];
     if (!sl.active) continue;
     if (!slot_[size_t(s)]->tracking_person()) {
+      if (trace_people()) std::fprintf(stderr, "trace frame %d: slot %d (id %d) lost its ROI\n", frame_index, s, sl.id);
       sl.active = false;
       lost_ = true;
       last_loss_s_ = time_s;
@@ -390,6 +406,7 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     int visible = 0;
     for (int c = 0; c < 4; ++c) sl.prev_box[c] = sl.box[c];
     if (!fr.meas.body_found || !body_box(fr.meas, sl.box, &visible)) {
+      if (trace_people()) std::fprintf(stderr, "trace frame %d: slot %d (id %d) found no body\n", frame_index, run[i], sl.id);
       sl.active = false;
       lost_ = true;
       last_loss_s_ = time_s;
@@ -410,19 +427,31 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
         continue;
       const float ca = sa.age > 1 ? iou(sa.prev_box, sa.box) : -1.f, cb = sb.age > 1 ? iou(sb.prev_box, sb.box) : -1.f;
       bool a_keeps;
+      const char* rule = "";
       // depth order: the one whose feet were lower in the previous frame stood in front; the
       // person both now see is the one in front (the other has gone behind them)
       const float depth_margin = popt_.duplicate_depth_margin * std::min(sa.box[3] - sa.box[1], sb.box[3] - sb.box[1]);
       if (popt_.duplicate_depth_margin > 0 && sa.age > 1 && sb.age > 1 &&
           std::fabs(sa.prev_box[3] - sb.prev_box[3]) > depth_margin) {
         a_keeps = sa.prev_box[3] > sb.prev_box[3];
+        rule = "depth";
       } else if (ca != cb && std::fabs(ca - cb) > 0.05f) {
         a_keeps = ca > cb;
+        rule = "stayed";
       } else {
+        rule = "older";
         const bool a_older = sa.id >= 0 && (sb.id < 0 || sa.id < sb.id || (sa.id == sb.id && a < b));
         const bool b_older = sb.id >= 0 && (sa.id < 0 || sb.id < sa.id);
         a_keeps = a_older || (!b_older && a < b);
       }
+      if (trace_people())
+        std::fprintf(stderr,
+                     "trace frame %d: duplicate slots %d (id %d, box %.0f %.0f %.0f %.0f, prev %.0f %.0f %.0f %.0f, age %d)"
+                     " and %d (id %d, box %.0f %.0f %.0f %.0f, prev %.0f %.0f %.0f %.0f, age %d): %s, slot %d keeps\n",
+                     frame_index, a, sa.id, sa.box[0], sa.box[1], sa.box[2], sa.box[3], sa.prev_box[0], sa.prev_box[1],
+                     sa.prev_box[2], sa.prev_box[3], sa.age, b, sb.id, sb.box[0], sb.box[1], sb.box[2], sb.box[3],
+                     sb.prev_box[0], sb.prev_box[1], sb.prev_box[2], sb.prev_box[3], sb.age, rule,
+                     a_keeps ? a : b);
       (a_keeps ? sb : sa).active = false;
       lost_ = true;  // the one given up may still be there, behind: look again next frame
     }
@@ -446,7 +475,13 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   }
   int ids[kMaxPeopleSlots], hint[kMaxPeopleSlots];
   for (int i = 0; i < nobs; ++i) hint[i] = st_[size_t(obs_slot_[i])].id;  // the person the slot followed
+  const int first_new_id = ids_.next_id();
   MTC_TRY(ids_.update(obs_, nobs, time_s, ids, hint));
+  if (trace_people())
+    for (int i = 0; i < nobs; ++i)
+      std::fprintf(stderr, "trace frame %d: slot %d (box %.0f %.0f %.0f %.0f) followed id %d -> id %d%s\n", frame_index,
+                   obs_slot_[i], obs_[i].xmin, obs_[i].ymin, obs_[i].xmax, obs_[i].ymax, hint[i], ids[i],
+                   ids[i] >= first_new_id ? " (new)" : ids[i] != hint[i] ? " (re-identified)" : "");
   for (int i = 0; i < nobs; ++i) {
     Slot& sl = st_[size_t(obs_slot_[i])];
     if (sl.id >= 0 && ids[i] != sl.id) sl.restart = std::max(sl.restart, int(kRestartFit));  // someone else now

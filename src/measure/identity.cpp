@@ -267,7 +267,15 @@ Status IdentityTracker::update(const PersonObservation* obs, int n, double time_
       if (!gate) continue;
       const float score = (opt_.w_iou * iou + opt_.w_oks * oks + opt_.w_app * app) / wsum +
                           (hint && hint[o] >= 0 && hint[o] == tr.id ? opt_.w_hint : 0.f);
-      if (score >= opt_.min_score) cost[t][o] = 1.f - score;
+      // size consistency (header): a person keeps their image height from frame to frame;
+      // someone at another depth who takes their place does not
+      float size = 1.f;
+      if (opt_.size_sigma > 0) {
+        const float r = std::log(std::max(1.f, obs[o].ymax - obs[o].ymin) / std::max(1.f, tr.last.ymax - tr.last.ymin));
+        size = std::exp(-r * r / (2 * opt_.size_sigma * opt_.size_sigma));
+      }
+      const float sized = score * size;
+      if (sized >= opt_.min_score) cost[t][o] = 1.f - sized;
     }
   }
   // Matching cascade: the tracks seen in the previous update first, then the hidden ones for

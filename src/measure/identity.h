@@ -8,8 +8,11 @@
 // where the prediction moves the track's last box and keypoints by its centre velocity over the
 // time since it was last seen, OKS is the COCO keypoint similarity (per-keypoint constants of
 // COCO's evaluation, scale s^2 = box area), and appearance is the mean Bhattacharyya coefficient
-// of the torso and leg colour histograms. The assignment maximising the summed score over gated
-// pairs is found exactly (Hungarian method), first between the tracks seen in the previous
+// of the torso and leg colour histograms. The score is then multiplied by the size consistency
+// exp(-ln(h_obs / h_track)^2 / (2 size_sigma^2)) of the box heights (the observation's, the
+// track's last): someone at another depth taking a person's place is as much taller or shorter
+// as the depths differ (25 % at 4 and 5 m), while a person keeps their height from frame to
+// frame. The assignment maximising the summed score over gated pairs is found exactly (Hungarian method), first between the tracks seen in the previous
 // update and the observations, then between the hidden tracks and the observations left (a
 // matching cascade: someone who has just gone behind another person cannot take that person's
 // observation); a pair scoring under min_score stays unmatched. The velocity is that of the
@@ -63,7 +66,11 @@ struct IdentityOptions {
   float velocity_smoothing = 0.5f;  // weight of the newest velocity in its running mean
   float max_speed = 2.f;            // box heights per second the velocity is clamped to
   float appearance_smoothing = 0.3f;  // weight of the newest histogram in the track's model
-  float w_hint = 0.2f;              // added to the score of the pair (an observation, the track it continues)
+  float w_hint = 0.2f;
+  // The score is multiplied by exp(-ln(h_obs / h_track)^2 / (2 size_sigma^2)), h = box heights
+  // (observation, track's last): a pair whose heights differ by 10 % keeps 0.61 of its score, by
+  // 20 % 0.19. <= 0: not used
+  float size_sigma = 0.1f;              // added to the score of the pair (an observation, the track it continues)
 };
 
 // Per-track state (read-only to callers, for overlays and tests).
