@@ -66,11 +66,11 @@ struct IdentityOptions {
   float velocity_smoothing = 0.5f;  // weight of the newest velocity in its running mean
   float max_speed = 2.f;            // box heights per second the velocity is clamped to
   float appearance_smoothing = 0.3f;  // weight of the newest histogram in the track's model
-  float w_hint = 0.2f;
+  float w_hint = 0.2f;              // added to the score of the pair (an observation, the track it continues)
   // The score is multiplied by exp(-ln(h_obs / h_track)^2 / (2 size_sigma^2)), h = box heights
-  // (observation, track's last): a pair whose heights differ by 10 % keeps 0.61 of its score, by
+  // (observation, track's last): a pair whose heights differ by 10 % keeps 0.64 of its score, by
   // 20 % 0.19. <= 0: not used
-  float size_sigma = 0.1f;              // added to the score of the pair (an observation, the track it continues)
+  float size_sigma = 0.1f;
 };
 
 // Per-track state (read-only to callers, for overlays and tests).
