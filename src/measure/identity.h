@@ -13,10 +13,10 @@
 // track's last): someone at another depth taking a person's place is as much taller or shorter
 // as the depths differ (25 % at 4 and 5 m), while a person keeps their height from frame to
 // frame (the pair of the hint, below, is ranked by the product but not dropped for it). The
-// assignment maximising the summed score over gated pairs is found exactly (Hungarian method), first between the tracks seen in the previous
-// update and the observations, then between the hidden tracks and the observations left (a
-// matching cascade: someone who has just gone behind another person cannot take that person's
-// observation); a pair scoring under min_score stays unmatched. The velocity is that of the
+// assignment maximising the summed score over gated pairs is found exactly (Hungarian method),
+// first between the tracks seen in the previous update and the observations, then between the
+// hidden tracks and the observations left (a matching cascade: someone who has just gone behind
+// another person cannot take that person's observation); a pair scoring under min_score stays unmatched. The velocity is that of the
 // shoulders and hips (the box centre when the two observations share none of them).
 // Gate: IoU >= min_iou, or OKS >= min_oks, or (after a gap, re-identification) appearance >=
 // min_reid_appearance with the centres at most reid_radius box heights apart (the observation's
