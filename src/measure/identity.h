@@ -16,8 +16,9 @@
 // assignment maximising the summed score over gated pairs is found exactly (Hungarian method),
 // first between the tracks seen in the previous update and the observations, then between the
 // hidden tracks and the observations left (a matching cascade: someone who has just gone behind
-// another person cannot take that person's observation); a pair scoring under min_score stays unmatched. The velocity is that of the
-// shoulders and hips (the box centre when the two observations share none of them).
+// another person cannot take that person's observation); a pair scoring under min_score stays
+// unmatched. The velocity is that of the shoulders and hips (the box centre when the two
+// observations share none of them).
 // Gate: IoU >= min_iou, or OKS >= min_oks, or (after a gap, re-identification) appearance >=
 // min_reid_appearance with the centres at most reid_radius box heights apart (the observation's
 // centre from the predicted or the last seen one, whichever is nearer). Velocities are clamped to
