@@ -268,17 +268,20 @@ Status IdentityTracker::update(const PersonObservation* obs, int n, double time_
       const bool hinted = hint && hint[o] >= 0 && hint[o] == tr.id;
       const float score = (opt_.w_iou * iou + opt_.w_oks * oks + opt_.w_app * app) / wsum + (hinted ? opt_.w_hint : 0.f);
       // size consistency (header): a person keeps their image height from frame to frame;
-      // someone at another depth who takes their place does not. The pair the hint names is
-      // ranked by it but not dropped for it: the slot's ROI followed that person, and its
-      // landmark box's height jumps with the landmarks seen (a player's box in
-      // basketball1.png: 299 to 239 px from one frame to the next)
+      // someone at another depth who takes their place does not. Two pairs are ranked by it but
+      // not dropped for it: the one the hint names (the slot's ROI followed that person, and its
+      // landmark box's height jumps with the landmarks seen: a player's box in basketball1.png,
+      // 299 to 239 px from one frame to the next) and a hidden track's (a person found again by
+      // a fresh detection, whose first landmark box differs from their last by more than a
+      // tracked frame's: vtest.avi's pedestrians, 60 px tall, got new ids)
       float size = 1.f;
       if (opt_.size_sigma > 0) {
         const float r = std::log(std::max(1.f, obs[o].ymax - obs[o].ymin) / std::max(1.f, tr.last.ymax - tr.last.ymin));
         size = std::exp(-r * r / (2 * opt_.size_sigma * opt_.size_sigma));
       }
       const float sized = score * size;
-      if ((hinted ? score : sized) >= opt_.min_score) cost[t][o] = 1.f - sized;
+      const bool may_drop = !hinted && tr.visible;
+      if ((may_drop ? sized : score) >= opt_.min_score) cost[t][o] = 1.f - sized;
     }
   }
   // Matching cascade: the tracks seen in the previous update first, then the hidden ones for

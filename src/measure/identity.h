@@ -12,7 +12,8 @@
 // exp(-ln(h_obs / h_track)^2 / (2 size_sigma^2)) of the box heights (the observation's, the
 // track's last): someone at another depth taking a person's place is as much taller or shorter
 // as the depths differ (25 % at 4 and 5 m), while a person keeps their height from frame to
-// frame (the pair of the hint, below, is ranked by the product but not dropped for it). The
+// frame (the pair of the hint, below, and a hidden track's pairs are ranked by the product but
+// not dropped for it). The
 // assignment maximising the summed score over gated pairs is found exactly (Hungarian method),
 // first between the tracks seen in the previous update and the observations, then between the
 // hidden tracks and the observations left (a matching cascade: someone who has just gone behind
