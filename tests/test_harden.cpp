@@ -978,8 +978,23 @@ TEST_CASE("issue 22: out of memory and thread limits end the run with a message,
     CHECK(eout.find("mtc_create") != std::string::npos);
     CHECK(eout.find("out of memory") != std::string::npos);
   }
-  // --threads 2 with no thread to be had (an unprivileged user under ulimit -u 1): exit 1, message
-  if (geteuid() == 0) {
+  // --threads 2 with no thread to be had (an unprivileged user under ulimit -u 1): exit 1, message.
+  // The user (uid 65534) must reach the binary, the models and the input: every folder above them
+  // searchable by others (a checkout inside a mode-0700 folder, such as mktemp -d's, is not).
+  auto others_reach = [](const std::string& path) {
+    struct stat st;
+    for (std::string p = path; !p.empty() && p != "/"; p = p.substr(0, p.rfind('/'))) {
+      if (::stat(p.c_str(), &st) != 0) return false;
+      if (S_ISDIR(st.st_mode) ? !(st.st_mode & S_IXOTH) : !(st.st_mode & S_IROTH)) return false;
+      if (p.rfind('/') == std::string::npos) break;
+    }
+    return true;
+  };
+  const bool reachable = others_reach(mtc_bin()) && others_reach(models_dir() + "/body.mtcmodel") && others_reach(y);
+  if (geteuid() == 0 && !reachable) {
+    MESSAGE("ulimit -u part not run: uid 65534 cannot reach " << mtc_bin() << ", " << models_dir() << " or " << y
+                                                               << " (a folder above them is not searchable by others)");
+  } else if (geteuid() == 0) {
     REQUIRE(::chmod(d.path.c_str(), 0777) == 0);
     // one frame at a time: the pool's worker cannot start; pipelined: the front thread cannot
     for (const char* mode : {"off", "share"}) {
