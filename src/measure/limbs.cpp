@@ -75,6 +75,19 @@ void match_movenet(const Measurements* const* people, const float* height, int n
   }
 }
 
+// P (image px) lies on another MoveNet person's COCO keypoint K (within near_other * H, nearer
+// than to the own person's) and far from the own person's (beyond far_own * H, or the own
+// keypoint unsure)
+static bool on_other_keypoint(const Keypoint& p, int k, float h, const MoveNetPerson* mn, int nm, int own,
+                              const LimbOptions& opt) {
+  float d_own = 1e30f, d_other = 1e30f;
+  if (mn[own].kp_score[k] >= opt.min_kp_score) d_own = std::hypot(p.x - mn[own].kp[k].x, p.y - mn[own].kp[k].y);
+  for (int q = 0; q < nm; ++q)
+    if (q != own && mn[q].kp_score[k] >= opt.min_kp_score)
+      d_other = std::fmin(d_other, std::hypot(p.x - mn[q].kp[k].x, p.y - mn[q].kp[k].y));
+  return d_other < opt.near_other * h && d_other < d_own && d_own > opt.far_own * h;
+}
+
 int reject_foreign_limbs(Measurements* m, float h, const MoveNetPerson* mn, int nm, int own, const LimbOptions& opt) {
   if (own < 0 || own >= nm) return 0;
   int rejected = 0;
@@ -82,12 +95,7 @@ int reject_foreign_limbs(Measurements* m, float h, const MoveNetPerson* mn, int 
     const int k = kLimbCoco[i], b = kLimbBlaze[i];
     const Keypoint& p = m->body[b];
     if (p.conf <= 0) continue;  // rejected with its parent, or never seen
-    float d_own = 1e30f, d_other = 1e30f;
-    if (mn[own].kp_score[k] >= opt.min_kp_score) d_own = std::hypot(p.x - mn[own].kp[k].x, p.y - mn[own].kp[k].y);
-    for (int q = 0; q < nm; ++q)
-      if (q != own && mn[q].kp_score[k] >= opt.min_kp_score)
-        d_other = std::fmin(d_other, std::hypot(p.x - mn[q].kp[k].x, p.y - mn[q].kp[k].y));
-    if (d_other < opt.near_other * h && d_other < d_own && d_own > opt.far_own * h) {
+    if (on_other_keypoint(p, k, h, mn, nm, own, opt)) {
       reject(m, b);
       ++rejected;
     }
@@ -97,13 +105,7 @@ int reject_foreign_limbs(Measurements* m, float h, const MoveNetPerson* mn, int 
     HandMeasurements& hm = m->hand[side];
     if (!hm.found) continue;
     const int k = side ? 10 : 9;
-    const Keypoint& p = hm.kp[0];
-    float d_own = 1e30f, d_other = 1e30f;
-    if (mn[own].kp_score[k] >= opt.min_kp_score) d_own = std::hypot(p.x - mn[own].kp[k].x, p.y - mn[own].kp[k].y);
-    for (int q = 0; q < nm; ++q)
-      if (q != own && mn[q].kp_score[k] >= opt.min_kp_score)
-        d_other = std::fmin(d_other, std::hypot(p.x - mn[q].kp[k].x, p.y - mn[q].kp[k].y));
-    if (d_other < opt.near_other * h && d_other < d_own && d_own > opt.far_own * h) {
+    if (on_other_keypoint(hm.kp[0], k, h, mn, nm, own, opt)) {
       hm = HandMeasurements();
       ++rejected;
     }
