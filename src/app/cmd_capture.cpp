@@ -337,6 +337,11 @@ int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co
                  "confident are kept)\n",
                  (long long)people.capped_detections(), max_people, max_people == 1 ? "person was" : "people were");
   if (!memory_note.empty()) std::fprintf(stderr, "mtc capture: note: %s\n", memory_note.c_str());
+  if (people.speed_rejected() > 0)
+    std::fprintf(stderr,
+                 "mtc capture: note: %lld person-frames were not written because that id's pelvis moved faster "
+                 "than %.0f m/s since its previous frame\n",
+                 (long long)people.speed_rejected(), capture::kMaxRootSpeed);
   if (!oo.vmc.empty()) {
     std::string ids;
     for (const int id : out.vmc_ids()) ids += (ids.empty() ? "" : ", ") + std::to_string(id);

@@ -757,11 +757,47 @@ Status People::back(const ImageU8& frame, PeopleFront& pf, PersonFrame* out, int
     MTC_TRY(slot_[pf.slot[i]]->back(frame, pf.fr[pf.slot[i]], &o.r));
     if (!o.r.person) continue;
     o.person_id = pf.id[i];
+    // Root speed per id: each person's Capture checks its own slot's fits (capture.h), but an id
+    // handed from one slot to another (the identity step re-identifying someone) restarts the
+    // slot's fit, and the check with it. An id whose pelvis moved faster than kMaxRootSpeed since
+    // that id's previous frame is someone else, or a wrong fit: it is not written. back() reads
+    // and writes only its own state here, so the pipelined order still equals the sequential one.
+    if (opt_.video && !root_speed_.plausible(pf.frame, opt_.fps, o.person_id, o.r.joints3d[model::kPelvis])) {
+      ++speed_rejected_;
+      continue;
+    }
     for (int c = 0; c < 4; ++c) o.box[c] = pf.box[i][c];
     ++*n;
   }
   std::sort(out, out + *n, [](const PersonFrame& a, const PersonFrame& b) { return a.person_id < b.person_id; });
+  int ids[kMaxPeopleSlots];
+  double pelvis[kMaxPeopleSlots][3];
+  for (int i = 0; i < *n; ++i) {
+    ids[i] = out[i].person_id;
+    for (int a = 0; a < 3; ++a) pelvis[i][a] = out[i].r.joints3d[model::kPelvis][a];
+  }
+  root_speed_.commit(pf.frame, ids, pelvis, *n);
   return Status::Ok();
+}
+
+bool IdRootSpeed::plausible(int frame, double fps, int id, const double pelvis[3]) const {
+  if (frame != frame_ + 1 || !(fps > 0)) return true;
+  for (int q = 0; q < n_; ++q)
+    if (id_[q] == id) {
+      const double d = std::sqrt(std::pow(pelvis[0] - root_[q][0], 2) + std::pow(pelvis[1] - root_[q][1], 2) +
+                                 std::pow(pelvis[2] - root_[q][2], 2));
+      return !(d * fps > kMaxRootSpeed);
+    }
+  return true;
+}
+
+void IdRootSpeed::commit(int frame, const int* ids, const double (*pelvis)[3], int n) {
+  frame_ = frame;
+  n_ = std::min(n, kMaxPeopleSlots);
+  for (int i = 0; i < n_; ++i) {
+    id_[i] = ids[i];
+    for (int a = 0; a < 3; ++a) root_[i][a] = pelvis[i][a];
+  }
 }
 
 }  // namespace capture

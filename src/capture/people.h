@@ -152,6 +152,24 @@ struct PeopleFront {
   FrontResult fr[kMaxPeopleSlots];       // by slot
 };
 
+// The root-speed check per person id (People::back): the ids and pelvis positions (camera frame,
+// metres) written for the last frame, and whether a person now moved faster than kMaxRootSpeed
+// from where the same id was in the frame just before. Fixed size: at most kMaxPeopleSlots people
+// per frame.
+class IdRootSpeed {
+ public:
+  // Whether ID at PELVIS in FRAME (FPS frames per second) moved no faster than kMaxRootSpeed
+  // since the last committed frame; true when that frame is not FRAME − 1 or did not hold ID.
+  bool plausible(int frame, double fps, int id, const double pelvis[3]) const;
+  // The N people written for FRAME: IDS and their PELVIS positions.
+  void commit(int frame, const int* ids, const double (*pelvis)[3], int n);
+
+ private:
+  int frame_ = -2, n_ = 0;
+  int id_[kMaxPeopleSlots] = {};
+  double root_[kMaxPeopleSlots][3] = {};
+};
+
 struct PersonFrame {
   int person_id = -1;
   float box[4] = {};  // body box from the visible landmarks: xmin, ymin, xmax, ymax (image px)
@@ -201,6 +219,9 @@ class People {
   double limb_cpu_ms() const { return limb_cpu_ms_; }
   int64_t limb_movenet_runs() const { return limb_movenet_runs_; }
   int64_t limbs_rejected() const { return limbs_rejected_; }
+  // Person-frames back() dropped because that id's pelvis moved faster than kMaxRootSpeed since
+  // the id's previous frame (the identity step gave it to someone else), over the run.
+  int64_t speed_rejected() const { return speed_rejected_; }
   // The first person's Capture (camera, layout, export of the rest mesh for the outputs).
   Capture& first() { return *slot_[0]; }
   // After the last frame: every slot's Capture::release_frame_buffers and the tasks' net buffers
@@ -248,6 +269,9 @@ class People {
   int64_t limb_frames_ = 0, limb_movenet_runs_ = 0, limbs_rejected_ = 0;
   double limb_cpu_ms_ = 0;
   int mn_match_[kMaxPeopleSlots] = {};  // this frame's MoveNet person of each slot (-1: none)
+  // back(): the root-speed check per id over the people written
+  IdRootSpeed root_speed_;
+  int64_t speed_rejected_ = 0;
   bool ensure_movenet_();  // MoveNet is there for movenet_limbs (loaded at init with detector movenet / both)
   Status reject_foreign_limbs_(const ImageU8& frame, int frame_index, double time_s, PeopleFront* pf);
   int width_ = 0, height_ = 0;
