@@ -999,6 +999,141 @@ TEST_CASE("fit: body-model keypoint Jacobian (ModelSource) matches central diffe
   CHECK(keypoint_jacobian_error(src, psi, K) < kJacRelTol);
 }
 
+TEST_CASE("fit: joint-limit term: one row per free body dof, values and Jacobian match central differences") {
+  const auto fx = load_body_fixture();
+  ModelSource& src = fx->src;
+  const Layout& L = src.layout();
+  const LimitDef ld = src.body_limits();
+  REQUIRE(ld.dim == 63);  // body joints 1..21
+  REQUIRE(ld.first_dof == 3);
+  Fitter fitter;
+  REQUIRE(fitter.init(&src, kCam).ok());
+  const int P = L.num_params();
+  Prng rng(23);
+  std::vector<double> truth(P), psi(P, 0.0);
+  SynthOptions so;
+  synth_sample_model(src, kCam, so, rng, truth.data());
+  FitFrame f;
+  synth_measure(src, kCam, truth.data(), so, rng, &f);
+  FitOptions fo;  // the term off: the same problem as before the term existed
+  std::vector<double> x0(P), x(P);
+  psi = truth;
+  const int m0 = fitter.prepare_stage(2, f, fo, psi.data(), x0.data())->num_residuals();
+  fo.weights.limits_body = 500;
+  LmProblem* pr = fitter.prepare_stage(2, f, fo, psi.data(), x.data());
+  const int m = pr->num_residuals(), n = pr->num_parameters();
+  CHECK(m == m0 + 63);  // every body dof is free in the full stage
+  // The limits' order of magnitude (radians) and a point with dofs beyond them on both sides:
+  // the left knee's flexion 0.4 rad below lo (bent forward), a spine dof 0.3 above hi; every
+  // other dof kept at least 0.01 rad from its limits (the hinge's kink is not differentiable).
+  const double knee_lo = ld.lo[3 * model::kKneeL - 3], spine_hi = ld.hi[3 * model::kSpine2 + 1 - 3];
+  CHECK(knee_lo == doctest::Approx(-0.1));
+  CHECK(spine_hi == doctest::Approx(0.8));
+  int a = 0;  // the problem's columns: free joints' θ in joint order, then φ, σ, t
+  int slot_knee = -1, slot_spine = -1;
+  std::vector<int> slot_of(size_t(ld.dim), -1);  // the column of x of each limited dof
+  for (int j = 0; j < L.num_joints; ++j)
+    if (L.joint_stage[j] >= 0)
+      for (int c = 0; c < 3; ++c, ++a) {
+        if (j == model::kKneeL && c == 0) slot_knee = a;
+        if (j == model::kSpine2 && c == 1) slot_spine = a;
+        const int d = 3 * j + c - ld.first_dof;
+        if (d >= 0 && d < ld.dim) slot_of[size_t(d)] = a;
+      }
+  REQUIRE(slot_knee >= 0);
+  REQUIRE(slot_spine >= 0);
+  for (double& v : x) v += 0.02 * rng.normal();
+  x[slot_knee] = knee_lo - 0.4;
+  x[slot_spine] = spine_hi + 0.3;
+  a = 0;
+  for (int j = 0; j < L.num_joints; ++j)
+    if (L.joint_stage[j] >= 0)
+      for (int c = 0; c < 3; ++c, ++a) {
+        const int d = 3 * j + c - ld.first_dof;
+        if (d < 0 || d >= ld.dim) continue;
+        if (std::fabs(x[a] - ld.lo[d]) < 0.01) x[a] = ld.lo[d] + 0.01;
+        if (std::fabs(x[a] - ld.hi[d]) < 0.01) x[a] = ld.hi[d] - 0.01;
+      }
+  // The same point without the term: its residuals are those with it, less 63 rows in one block.
+  std::vector<double> r0(m0), xs(P);
+  fo.weights.limits_body = 0;
+  REQUIRE(fitter.prepare_stage(2, f, fo, psi.data(), xs.data())->evaluate(x.data(), r0.data(), nullptr));
+  fo.weights.limits_body = 500;
+  pr = fitter.prepare_stage(2, f, fo, psi.data(), xs.data());
+  std::vector<double> r(m), J(size_t(m) * n), Jn(size_t(m) * n), rp(m), rm(m);
+  REQUIRE(pr->evaluate(x.data(), r.data(), J.data()));
+  int block = -1;
+  for (int k = 0; k <= m0 && block < 0; ++k) {
+    bool same = true;
+    for (int i = 0; i < m0 && same; ++i) same = r0[size_t(i)] == r[size_t(i < k ? i : i + 63)];
+    if (same) block = k;
+  }
+  REQUIRE(block >= 0);
+  // Row d of the block is dof d: sqrt(2 w) x its excess beyond [lo, hi], its one Jacobian entry
+  // sqrt(2 w) outside the box and 0 inside; the knee's and the spine's among the nonzero ones.
+  const double sw = std::sqrt(2 * 500.0);
+  int nonzero = 0;
+  for (int d = 0; d < ld.dim; ++d) {
+    const int i = block + d, c = slot_of[size_t(d)];
+    REQUIRE(c >= 0);
+    const double th = x[size_t(c)], ex = th > ld.hi[d] ? th - ld.hi[d] : th < ld.lo[d] ? th - ld.lo[d] : 0;
+    CHECK(r[size_t(i)] == doctest::Approx(sw * ex).epsilon(1e-12));
+    CHECK(J[size_t(i) * n + c] == (ex != 0 ? sw : 0.0));
+    nonzero += ex != 0;
+  }
+  CHECK(r[size_t(block + 3 * model::kKneeL - 3)] == doctest::Approx(sw * -0.4));
+  CHECK(r[size_t(block + 3 * model::kSpine2 + 1 - 3)] == doctest::Approx(sw * 0.3));
+  CHECK(nonzero >= 2);
+  const double h = 1e-6;
+  for (int c = 0; c < n; ++c) {
+    std::vector<double> q = x;
+    q[c] += h;
+    REQUIRE(pr->evaluate(q.data(), rp.data(), nullptr));
+    q[c] -= 2 * h;
+    REQUIRE(pr->evaluate(q.data(), rm.data(), nullptr));
+    for (int i = 0; i < m; ++i) Jn[size_t(i) * n + c] = (rp[i] - rm[i]) / (2 * h);
+  }
+  CHECK(max_rel_diff(J, Jn) < kJacRelTol);
+}
+
+TEST_CASE("fit: joint-limit term keeps a knee measured bent forward within its limit") {
+  // Exact measurements of a pose whose left knee is bent 0.6 rad the unnatural way (flexion
+  // below the model's lo = -0.1 rad): without the term the fit follows them; with it the knee
+  // stays near its limit, and the rest of the body still reprojects.
+  const auto fx = load_body_fixture();
+  ModelSource& src = fx->src;
+  const Layout& L = src.layout();
+  const LimitDef ld = src.body_limits();
+  Fitter fitter;
+  REQUIRE(fitter.init(&src, kCam).ok());
+  const int P = L.num_params();
+  Prng rng(29);
+  std::vector<double> truth(P);
+  SynthOptions so;
+  so.noise_px = 0;
+  so.noise_deg = 0;
+  synth_sample_model(src, kCam, so, rng, truth.data());
+  const int dk = 3 * model::kKneeL;
+  truth[dk] = -0.7;
+  FitFrame f;
+  synth_measure(src, kCam, truth.data(), so, rng, &f);
+  double knee[2];
+  for (int on = 0; on < 2; ++on) {
+    FitOptions fo;
+    fo.adapt_rounds = 0;
+    fo.weights.limits_body = on ? 20000 : 0;
+    std::vector<double> psi(P, 0.0);
+    FitReport rep;
+    REQUIRE(fitter.fit_cold(f, fo, psi.data(), &rep).ok());
+    knee[on] = psi[dk];
+    MESSAGE("knee flexion " << psi[dk] << " rad (truth -0.7, lo " << ld.lo[dk - 3] << ") with w_lim " << fo.weights.limits_body
+                            << ", rms reprojection " << rep.rms_reproj_px << " px");
+    CHECK(rep.rms_reproj_px < 15);
+  }
+  CHECK(knee[0] < -0.4);                   // the data's pose
+  CHECK(knee[1] > ld.lo[dk - 3] - 0.15);  // held near the limit
+}
+
 TEST_CASE("fit: body model, 20 seeded trials on CMU held-out poses, random shape (make eval runs 500)") {
   // Issue bounds, on the paper's depth-aligned MPJPE (fit/synth.h JointErrors::body_da_mm):
   // hand <= 6 mm at 2 px / 5 deg, body and hand <= 2 mm at zero noise; every trial converged

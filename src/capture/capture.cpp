@@ -103,6 +103,7 @@ Status Capture::init_(const CaptureOptions& opt, int width, int height, ThreadPo
   // the synthetic skeleton keeps the defaults its checks were made with.
   fit_opt_ = fit::FitOptions();
   if (use_body_ && opt.landmark_weights) fit_opt_.weights = fit::FitWeights::for_landmark_nets();
+  if (opt.joint_limit_weight >= 0) fit_opt_.weights.limits_body = opt.joint_limit_weight;
   // The parent table check: a joint's distance to its parent is the same at rest (θ = 0, t = 0:
   // camera axes, pelvis at 0) and in any pose (rigid bones).
   double psi[fit::kMaxParams] = {};

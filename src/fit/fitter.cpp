@@ -19,7 +19,7 @@ namespace {
 constexpr int kMaxBodyPriorDim = 3 * (model::kNumBodyJoints - 1);  // θ_1..θ_21
 constexpr int kMaxHandPriorDim = 3 * model::kJointsPerHand;        // one hand's 20 joints
 constexpr int kMaxRows = 2 * kMaxKeypoints + 3 * kMaxParts + kMaxBodyPriorDim + 2 * kMaxHandPriorDim +
-                         model::kMaxShape + model::kMaxExpr;
+                         model::kMaxShape + model::kMaxExpr + kMaxBodyPriorDim;  // + joint limits
 const double kC[9] = {1, 0, 0, 0, -1, 0, 0, 0, -1};  // model frame -> camera frame (Y, Z flip)
 
 bool stage_has_group(int stage, Group g) {
@@ -84,6 +84,10 @@ class FitProblem : public LmProblem {
     if (body_dim > kMaxBodyPriorDim || hand_dim[0] > kMaxHandPriorDim || hand_dim[1] > kMaxHandPriorDim)
       return Status::Errorf("fit: source priors of %d (body) / %d, %d (hands) dofs exceed the planned %d / %d",
                             body_dim, hand_dim[0], hand_dim[1], kMaxBodyPriorDim, kMaxHandPriorDim);
+    const LimitDef ld = src->body_limits();
+    if (ld.dim > kMaxBodyPriorDim || ld.first_dof < 0 || ld.first_dof + ld.dim > 3 * L.num_joints)
+      return Status::Errorf("fit: source joint limits on dofs [%d, %d) exceed the planned %d body dofs", ld.first_dof,
+                            ld.first_dof + ld.dim, kMaxBodyPriorDim);
     jx_ = static_cast<double*>(std::malloc(sizeof(double) * 3 * kMaxKeypoints * size_t(P_)));
     if (!jx_) return Status::Error("fit: out of memory planning the keypoint Jacobian");
     return Status::Ok();
@@ -188,7 +192,13 @@ class FitProblem : public LmProblem {
     prior_boost_ = stage == 1 ? w.limb_stage_prior_boost : 1;
     prior_on_hand_[0] = stage == 2;
     prior_on_hand_[1] = stage == 2;
-    m_ = 2 * n2d_ + 3 * (npart_ + ngrav_) + (prior_on_body_ ? body_prior_.dim : 0) +
+    // Joint limits: one row per free body dof that has limits (none when w_lim is 0).
+    nlim_ = 0;
+    limits_ = src_->body_limits();
+    if (w.limits_body > 0)
+      for (int i = 0; i < limits_.dim; ++i)
+        if (col_slot_[limits_.first_dof + i] >= 0) lim_[nlim_++] = i;
+    m_ = 2 * n2d_ + 3 * (npart_ + ngrav_) + (prior_on_body_ ? body_prior_.dim : 0) + nlim_ +
          (prior_on_hand_[0] ? hand_prior_[0].dim : 0) + (prior_on_hand_[1] ? hand_prior_[1].dim : 0) +
          (phi_on_ ? L.num_shape : 0) + (sigma_on_ ? n_expr_ : 0);
   }
@@ -333,6 +343,19 @@ class FitProblem : public LmProblem {
       }
     };
     if (prior_on_body_) prior(body_prior_, prior_boost_ * w.prior_body);
+    // ---- Joint limits: r = sqrt(2 w_lim) (θ_d − clamp(θ_d, lo_d, hi_d)), dr/dθ_d = sqrt(2 w_lim)
+    // outside the box, 0 inside.
+    if (nlim_ > 0) {
+      const double sw = std::sqrt(2 * w.limits_body);
+      for (int i = 0; i < nlim_; ++i) {
+        const int d = lim_[i], col = limits_.first_dof + d;
+        const double th = work_[col], lo = limits_.lo[d], hi = limits_.hi[d];
+        const double ex = th > hi ? th - hi : (th < lo ? th - lo : 0.0);
+        r[row] = sw * ex;
+        if (J && ex != 0.0) J[int64_t(row) * n_ + col_slot_[col]] = sw;
+        ++row;
+      }
+    }
     for (int s = 0; s < 2; ++s)
       if (prior_on_hand_[s]) prior(hand_prior_[s], w.prior_hand);
     // Bounded σ outside its bounds: no data gradient (clamp' = 0), R_σ below pulls it back.
@@ -448,6 +471,8 @@ class FitProblem : public LmProblem {
   double* jx_ = nullptr;
   double scale_ = 1, kappa_2d_ = 1, kappa_pof_ = 1, prior_boost_ = 1;
   PriorDef body_prior_, hand_prior_[2];
+  LimitDef limits_;
+  int nlim_ = 0, lim_[kMaxBodyPriorDim];  // limited dofs (index into limits_) with a residual row
 };
 
 Fitter::~Fitter() { delete prob_; }

@@ -16,9 +16,10 @@
 //     + w_p^B ||A^B (θ^B − μ^B)||^2 + Σ_hands w_p^H ||A^H (θ^H − μ^H)||^2   Eq. 3.6, 3.7
 //     + w_φ ||φ||^2 + w_σ ||σ||^2                                       Eq. 3.10
 //     + w_g^T (1 − g · P̃_torso) + w_g^L Σ_legs (1 − g · P̃)          only with FitFrame::has_gravity
+//     + w_lim Σ_d (max(0, θ_d − hi_d) + max(0, lo_d − θ_d))^2      only with w_lim > 0
 //   with residuals r_2D = sqrt(2 w c) α e (e = s (Π(J) − j), α = sqrt(ρ(|e|^2)) / |e|),
 //   r_POF = sqrt(w c) (P̃ − P̂) (|P̃ − P̂|^2 = 2 (1 − P̂·P̃) for unit vectors),
-//   r_p = sqrt(2 w_p) A (θ − μ), r_φ = sqrt(2 w_φ) φ.
+//   r_p = sqrt(2 w_p) A (θ − μ), r_φ = sqrt(2 w_φ) φ, r_lim = sqrt(2 w_lim) (θ_d − clamp(θ_d, lo_d, hi_d)).
 //   ρ is the Cauchy loss ρ(x) = δ^2 log(1 + x/δ^2) (δ = robust_scale) against outlier keypoints.
 // Units of the weights (App. D rescaled): the paper's 2D residuals are pixels of the 368 x 368
 // person crop its CNN sees (Section 3.2.1), so e is measured in those units: s = 368 / crop_px
@@ -70,6 +71,12 @@ struct FitWeights {  // App. D
   // model's unit part directions (pelvis -> neck reversed: mid-shoulder -> mid-hip; hip -> knee,
   // knee -> ankle), g the world's down direction in the camera frame.
   double gravity_torso = 0, gravity_legs = 0;
+  // Joint-limit term (no term of the paper; docs/e2e.md "Joint limits in stage 2"): w_lim times
+  // the squared excess of each free body dof θ_d beyond the source's box [lo_d, hi_d]
+  // (KeypointSource::body_limits: the model's limits, radians), a squared hinge: zero inside the
+  // box, smooth (C¹) at its edges, so it steers the fit off anatomically reversed poses (a knee
+  // bent forward) without biasing poses within the limits. 0: the term is off and adds no rows.
+  double limits_body = 0;
   // Bounds of the expression coefficients σ (each basis is meant for σ in [0, 1]): a bounded
   // σ_k enters the model as clamp(x_k, sigma_min, sigma_max); while x_k is outside, its data
   // Jacobian column is zero and R_σ (on x_k itself) pulls it back, so the solution's σ lies in

@@ -38,6 +38,10 @@ class ModelSource : public KeypointSource {
   const model::BodyModel* model() const { return m_; }
   PriorDef body_prior() const override { return body_; }
   PriorDef hand_prior(int side) const override { return hand_[side]; }
+  // The model's joint limits (model::BodyModel::limit_lo / limit_hi) of body joints 1..21.
+  LimitDef body_limits() const override {
+    return LimitDef{3, 3 * (model::kNumBodyJoints - 1), m_->limit_lo() + 3, m_->limit_hi() + 3};
+  }
 
  private:
   void to_params(const double* psi);

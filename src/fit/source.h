@@ -80,6 +80,14 @@ struct PriorDef {
   const double* A = nullptr;
 };
 
+// Box limits on θ (radians, the source's axis-angle components): lo[i] <= θ[first_dof + i] <=
+// hi[i] for i in [0, dim). dim 0: the source has none.
+struct LimitDef {
+  int first_dof = 0, dim = 0;
+  const double* lo = nullptr;
+  const double* hi = nullptr;
+};
+
 class KeypointSource {
  public:
   virtual ~KeypointSource() = default;
@@ -94,6 +102,8 @@ class KeypointSource {
   // Body prior (dofs of body joints) and hand priors (side 0 left, 1 right).
   virtual PriorDef body_prior() const = 0;
   virtual PriorDef hand_prior(int side) const = 0;
+  // Joint limits of the body's joints (the joint-limit term of fit/fitter.h); none by default.
+  virtual LimitDef body_limits() const { return LimitDef(); }
 };
 
 }  // namespace fit

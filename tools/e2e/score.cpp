@@ -17,9 +17,12 @@
 // per hand found / flag / handedness, face found / flag, nose and ear visibilities, world z of
 // nose, ears, shoulders, the 2D labels' (left x up) sign term (image px², y down) of BlazePose and
 // of the truth, the fit's person flag and facing (m²), and FrameResult::facing_swapped.
+// E2E_THETA=FILE: appends per frame and mtc run (0 stages 1-2, 1 stages 1-3): clip, frame, part, run,
+// person flag, the fit's 66 body θ components (joints 0..21, axis-angle radians), the truth's 66.
 // E2E_FACING=1: CaptureOptions::facing_check on; E2E_MOVENET=1: CaptureOptions::movenet_fallback. E2E_COLD=1: the mtc_s2 run restarts (detection
 // and cold fit) at every frame.
 // --part tuning|heldout scores only that part's clips.
+// --limit-weight W: stage 2's joint-limit weight (CaptureOptions::joint_limit_weight; default: mtc's).
 // --pitch-estimate / --no-pitch-estimate: CaptureOptions::estimate_pitch on / off (default: its
 // default); with it on, one line per clip gives the estimate at the clip's end beside the truth.
 // E2E_PITCHLOG=FILE: appends per frame (mtc_s2 run) clip, frame, part, true elevation (deg), focal
@@ -247,6 +250,7 @@ int cmd_score(int argc, char** argv) {
   int threads = 2;
   bool per_frame = false, no_track = false, known_gravity = false;
   int pitch_estimate = -1;  // CaptureOptions::estimate_pitch: -1 its default, 0 off, 1 on
+  double limit_weight = -1;  // CaptureOptions::joint_limit_weight: < 0 its default
   std::string pitch_lines;  // per clip: the camera pitch mtc estimated beside the true one
   std::map<std::string, double> clip_elevation;  // the camera's pitch below the horizontal, degrees
   for (int i = 2; i < argc; ++i) {
@@ -266,6 +270,7 @@ int cmd_score(int argc, char** argv) {
     else if (a == "--body-net") body_net = v;
     else if (a == "--threads") threads = std::atoi(v.c_str());
     else if (a == "--part") only_part = v;
+    else if (a == "--limit-weight") limit_weight = std::atof(v.c_str());
     else return fail("unknown option " + a);
   }
   if (data.empty()) return fail("needs --data DIR (e2e gen's output)");
@@ -326,6 +331,7 @@ int cmd_score(int argc, char** argv) {
       co.video = true;
       co.fps = gt.fps;
       co.focal_px = gt.focal_px;
+      co.joint_limit_weight = limit_weight;
       if (known_gravity) {  // the camera's pitch (clips.txt el=, no roll: tools/e2e/e2e.cpp look_at)
         const double el = clip_elevation[name] * M_PI / 180;
         co.has_gravity = true;
@@ -375,6 +381,15 @@ int cmd_score(int argc, char** argv) {
               std::fprintf(stderr, "   dof %d (%s) fit %.2f gt %.2f limits [%.2f, %.2f]\n", d, M::kJointNames[d / 3], v, g,
                            model.limit_lo()[d], model.limit_hi()[d]);
           }
+        if (const char* tf = std::getenv("E2E_THETA")) {  // per frame and run: the fit's and the truth's body θ
+          if (FILE* fo = std::fopen(tf, "a")) {
+            std::fprintf(fo, "%s %d %s %d %d", name.c_str(), f, gt.part.c_str(), run, int(r->person));
+            for (int d = 0; d < 3 * M::kNumBodyJoints; ++d) std::fprintf(fo, " %.4f", r->theta[d / 3][d % 3]);
+            for (int d = 0; d < 3 * M::kNumBodyJoints; ++d) std::fprintf(fo, " %.4f", gt.frames[f].psi.theta[d / 3][d % 3]);
+            std::fprintf(fo, "\n");
+            std::fclose(fo);
+          }
+        }
         if (run == 0) preds[1][f] = pred_world(cap.measurements());
         if (run == 0)
           if (const char* pl = std::getenv("E2E_PITCHLOG")) {  // stage 1's body (2D px, world m) and the fit, per frame
