@@ -7,6 +7,7 @@
 #   E2E_HOLISTIC=0   skip the Holistic peer
 #   E2E_SAMPLES=N    Cycles samples per pixel (default 12; part of the cache key)
 #   E2E_GRAVITY=1    mtc is also given the camera's pitch (e2e score --known-gravity)
+#   E2E_BODY_NET=NET mtc's body net (e2e score --body-net: lite | full | heavy; default full)
 #   E2E_RENDER_ONLY=1  stop after the renders
 # Cache: ${MTC_CACHE:-~/.cache/mtc}/e2e/<sha256 of mesh.bin, verts.bin, scene.json, render.py, the
 # background photo and the sample count>/frame_NNNN.jpg — the same scene never renders twice.
@@ -49,6 +50,7 @@ echo "e2e: frames ready in $(( $(date +%s) - t0 )) s" >&2
 [ "${E2E_RENDER_ONLY:-0}" = 1 ] && exit 0
 SCORE_ARGS=(--data "$OUT/scenes" --frames "$OUT/frames" --models "$ROOT/models" --json "$OUT/e2e.json" --per-frame)
 [ "${E2E_GRAVITY:-0}" = 1 ] && SCORE_ARGS+=(--known-gravity)
+[ -n "${E2E_BODY_NET:-}" ] && SCORE_ARGS+=(--body-net "$E2E_BODY_NET")
 if [ "${E2E_HOLISTIC:-1}" != 0 ]; then
   bash "$ROOT/tools/e2e/holistic.sh" "$OUT/scenes/clips.txt" "$OUT/frames" "$OUT/holistic"
   SCORE_ARGS+=(--holistic "$OUT/holistic")

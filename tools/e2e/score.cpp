@@ -23,6 +23,7 @@
 // and cold fit) at every frame.
 // --part tuning|heldout scores only that part's clips.
 // --limit-weight W: stage 2's joint-limit weight (CaptureOptions::joint_limit_weight; default: mtc's).
+// On stderr after each clip: stage 2's mean thread CPU per frame so far (a timing: not in the JSON).
 // --pitch-estimate / --no-pitch-estimate: CaptureOptions::estimate_pitch on / off (default: its
 // default); with it on, one line per clip gives the estimate at the clip's end beside the truth.
 // E2E_PITCHLOG=FILE: appends per frame (mtc_s2 run) clip, frame, part, true elevation (deg), focal
@@ -304,6 +305,9 @@ int cmd_score(int argc, char** argv) {
   // plausibility (capture.h) per mtc run: frames rejected (person = false after stage 1 found a
   // body), kept with low confidence, re-initialised
   long rejected[2] = {0, 0}, lowconf[2] = {0, 0}, reinit[2] = {0, 0}, bits[2][5] = {};
+  // stage 2's thread CPU (CaptureOptions' timing, ms) per mtc run over the frames stage 1 found a body
+  double cpu2[2] = {0, 0};
+  long cpu2_frames[2] = {0, 0};
   for (const std::string& name : clips) {
     GtClip gt;
     if (!(st = read_gt(data + "/" + name + "/gt.txt", &gt)).ok()) return fail(st.message());
@@ -371,6 +375,7 @@ int cmd_score(int argc, char** argv) {
           for (int b = 0; b < 5; ++b) bits[run][b] += (r->implausible >> b) & 1;
         }
         reinit[run] += r->reinitialised;
+        if (cap.measurements().body_found) cpu2[run] += r->cpu_stage2, ++cpu2_frames[run];
         if (std::getenv("E2E_DEBUG"))
           std::fprintf(stderr, "%s run %d frame %d: person %d implausible %d reinit %d rms %.1f px\n", name.c_str(), run, f,
                        int(r->person), r->implausible, int(r->reinitialised), r->rms_reproj_px);
@@ -525,6 +530,8 @@ int cmd_score(int argc, char** argv) {
     }
     total += N;
     std::fprintf(stderr, "e2e score: %s done (%d frames, %s)\n", name.c_str(), N, gt.part.c_str());
+    std::fprintf(stderr, "e2e score: stage 2 thread CPU so far %.2f / %.2f ms per frame (mtc_s2 / mtc_s3 runs, %ld / %ld frames)\n",
+                 cpu2[0] / std::max(1L, cpu2_frames[0]), cpu2[1] / std::max(1L, cpu2_frames[1]), cpu2_frames[0], cpu2_frames[1]);
   }
   // table
   std::printf("e2e: %ld frames, %zu clips; 12 common body joints (docs/e2e.md); mm unless noted\n", total, clips.size());
