@@ -104,6 +104,7 @@ Status Capture::init_(const CaptureOptions& opt, int width, int height, ThreadPo
   fit_opt_ = fit::FitOptions();
   if (use_body_ && opt.landmark_weights) fit_opt_.weights = fit::FitWeights::for_landmark_nets();
   if (opt.joint_limit_weight >= 0) fit_opt_.weights.limits_body = opt.joint_limit_weight;
+  if (opt.body_pof_weight >= 0) fit_opt_.weights.pof_body = opt.body_pof_weight;
   // The parent table check: a joint's distance to its parent is the same at rest (θ = 0, t = 0:
   // camera axes, pelvis at 0) and in any pose (rigid bones).
   double psi[fit::kMaxParams] = {};

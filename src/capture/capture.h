@@ -103,8 +103,9 @@ struct CaptureOptions {
   // from the nets, docs/fit.md "Weights for real measurements") or the FitWeights defaults
   // (false: measurements as precise as the synthetic checks', e.g. track_eval --mode gt).
   bool landmark_weights = true;
-  // Stage 2's joint-limit weight w_lim (fit::FitWeights::limits_body); < 0: the weights' own.
-  double joint_limit_weight = -1;
+  // Stage 2's joint-limit weight w_lim (fit::FitWeights::limits_body) and body POF weight
+  // w_POF^B (fit::FitWeights::pof_body); < 0: the weights' own.
+  double joint_limit_weight = -1, body_pof_weight = -1;
   // Stage 3's buffers (~170 B per frame pixel, track::Tracker::init) are planned by init() (false)
   // or by the first back() (true), once a whole frame has been read: `mtc capture` sets it, so a
   // stream whose header claims a large frame and whose pixels never arrive costs no more than

@@ -23,6 +23,7 @@
 // and cold fit) at every frame.
 // --part tuning|heldout scores only that part's clips.
 // --limit-weight W: stage 2's joint-limit weight (CaptureOptions::joint_limit_weight; default: mtc's).
+// --pof-weight W: stage 2's body POF weight w_POF^B (CaptureOptions::body_pof_weight; default: mtc's).
 // On stderr after each clip: stage 2's mean thread CPU per frame so far (a timing: not in the JSON).
 // --pitch-estimate / --no-pitch-estimate: CaptureOptions::estimate_pitch on / off (default: its
 // default); with it on, one line per clip gives the estimate at the clip's end beside the truth.
@@ -252,6 +253,7 @@ int cmd_score(int argc, char** argv) {
   bool per_frame = false, no_track = false, known_gravity = false;
   int pitch_estimate = -1;  // CaptureOptions::estimate_pitch: -1 its default, 0 off, 1 on
   double limit_weight = -1;  // CaptureOptions::joint_limit_weight: < 0 its default
+  double pof_weight = -1;    // CaptureOptions::body_pof_weight: < 0 its default
   std::string pitch_lines;  // per clip: the camera pitch mtc estimated beside the true one
   std::map<std::string, double> clip_elevation;  // the camera's pitch below the horizontal, degrees
   for (int i = 2; i < argc; ++i) {
@@ -272,6 +274,7 @@ int cmd_score(int argc, char** argv) {
     else if (a == "--threads") threads = std::atoi(v.c_str());
     else if (a == "--part") only_part = v;
     else if (a == "--limit-weight") limit_weight = std::atof(v.c_str());
+    else if (a == "--pof-weight") pof_weight = std::atof(v.c_str());
     else return fail("unknown option " + a);
   }
   if (data.empty()) return fail("needs --data DIR (e2e gen's output)");
@@ -336,6 +339,7 @@ int cmd_score(int argc, char** argv) {
       co.fps = gt.fps;
       co.focal_px = gt.focal_px;
       co.joint_limit_weight = limit_weight;
+      co.body_pof_weight = pof_weight;
       if (known_gravity) {  // the camera's pitch (clips.txt el=, no roll: tools/e2e/e2e.cpp look_at)
         const double el = clip_elevation[name] * M_PI / 180;
         co.has_gravity = true;
