@@ -138,8 +138,13 @@ MTC_API const char* mtc_version(void);      /* MTC_VERSION of the library linked
  *   for (each frame) mtc_process_people(ctx, rgb, stride, i, people, MTC_MAX_PEOPLE, &n);
  * people[0..n) are the persons fitted in this frame, ascending person_id; an id stays with its
  * person across frames (a person hidden for up to 2 s keeps it) and is never reused. No
- * allocation per frame. mtc_process is refused on such a context, and mtc_process_people on
- * one from mtc_create. */
+ * allocation per frame, with one exception: in video (cfg.video 1) the multi-person detector
+ * (MoveNet MultiPose, about 14 MiB of weights and activations) is loaded the first time a
+ * detection shows that the scene may hold someone besides the person followed, as `mtc capture`
+ * does; that call allocates it once, and a clip that only ever shows one person never does. The
+ * results are the same as with the detector loaded in mtc_create_people. With cfg.video 0 it is
+ * loaded in mtc_create_people and no call allocates. mtc_process is refused on such a context,
+ * and mtc_process_people on one from mtc_create. */
 #define MTC_MAX_PEOPLE 8
 
 typedef struct mtc_person {
@@ -149,10 +154,12 @@ typedef struct mtc_person {
 } mtc_person;
 
 /* As mtc_create, following up to MAX_PEOPLE (1..MTC_MAX_PEOPLE) people per frame; the nets'
- * weights are loaded once and shared. */
+ * weights are loaded once and shared, every person's buffers are planned here (in video, the
+ * multi-person detector's weights wait for the first scene that needs them; see above). */
 mtc_context* mtc_create_people(const mtc_config* cfg, int max_people, char* err, size_t err_size);
 /* One frame: at most CAPACITY people into PEOPLE (caller-owned), *N how many. 0 on success, -1
- * on error (mtc_last_error). Allocation-free. */
+ * on error (mtc_last_error). Allocation-free but for the one load of the multi-person detector
+ * in video (above); out of memory there is a -1 naming it. */
 int mtc_process_people(mtc_context* ctx, const uint8_t* rgb, size_t stride_bytes, int frame_index, mtc_person* people,
                        int capacity, int* n);
 

@@ -2,6 +2,7 @@
 // arithmetic, thread pool determinism.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -15,6 +16,7 @@
 #include "core/crc32.h"
 #include "core/fp16.h"
 #include "core/prng.h"
+#include "core/small_sort.h"
 #include "core/thread_pool.h"
 #include "support.h"
 
@@ -252,6 +254,22 @@ TEST_CASE("thread pool dispatch does not allocate") {
   for (int rep = 0; rep < 10; ++rep) pool.parallel_for(64, [&](int i) { v[size_t(i)] += i; });
   CHECK(counter.count() == 0);
   CHECK(v[63] == 63 * 11);
+}
+
+TEST_CASE("small_stable_sort orders as std::stable_sort does (ties keep their order) and allocates nothing") {
+  Prng rng(17);
+  for (int trial = 0; trial < 200; ++trial) {
+    const int n = int(rng.below(40));
+    std::pair<int, int> a[40], b[40];  // (key, original index): few keys, so many ties
+    for (int i = 0; i < n; ++i) a[i] = b[i] = {int(rng.below(5)), i};
+    auto by_key_desc = [](const std::pair<int, int>& x, const std::pair<int, int>& y) { return x.first > y.first; };
+    std::stable_sort(b, b + n, by_key_desc);
+    mtc_test::AllocCounter counter;
+    small_stable_sort(a, a + n, by_key_desc);
+    const uint64_t allocs = counter.count();
+    CHECK(allocs == 0);
+    CHECK(std::equal(a, a + n, b));
+  }
 }
 
 }  // TEST_SUITE

@@ -261,6 +261,13 @@ static mtc_context* create_people_(const mtc_config* cfg, int max_people, char* 
   const mtc::capture::CaptureOptions o = capture_options(cfg);
   mtc::capture::PeopleOptions po;
   po.max_people = max_people;
+  // Video: MoveNet MultiPose is loaded on demand, as `mtc capture` loads it (PeopleOptions::
+  // movenet_on_demand): a clip that only ever shows one person never reads its weights, and a
+  // clip that shows more loads it once, at the first detection that may hold someone else (the
+  // one allocation mtc_process_people can make, mtc.h). Stills: every frame is searched for
+  // everyone, which needs MoveNet from the first, so it is loaded here and no call allocates.
+  // Slots are all made here (lazy_slots false): a new person allocates nothing.
+  po.movenet_on_demand = cfg->video != 0;
   ctx->people.reset(new mtc::capture::People);
   ctx->people_out.reset(new mtc::capture::PersonFrame[size_t(max_people)]);
   ctx->max_people = max_people;

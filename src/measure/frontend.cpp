@@ -13,6 +13,7 @@
 #include <ctime>
 #include <thread>
 
+#include "core/small_sort.h"
 #include "core/timing.h"
 #include "measure/decode.h"
 #include "measure/landmarks.h"
@@ -497,7 +498,7 @@ Status Frontend::detect_people_tiled(const ImageU8& img, float min_score, int ti
   // two passes; most confident first. (The body ROIs of people standing side by side overlap by
   // most of their size, their faces do not: merging by body-ROI centres, within 0.35 ROI sizes,
   // left 1 of the 4 people of a group photo.)
-  std::stable_sort(out, out + count, [](const PersonDetection& a, const PersonDetection& b) { return a.score > b.score; });
+  small_stable_sort(out, out + count, [](const PersonDetection& a, const PersonDetection& b) { return a.score > b.score; });
   int kept = 0;
   for (int i = 0; i < count; ++i) {
     bool dup = false;

@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/small_sort.h"
+
 namespace mtc {
 namespace measure {
 
@@ -352,7 +354,7 @@ Status IdentityTracker::update(const PersonObservation* obs, int n, double time_
   int m = 0;
   for (int o = 0; o < n; ++o)
     if (!obs_matched[o]) order[m++] = o;
-  std::stable_sort(order, order + m, [&](int a, int b) { return obs[a].score > obs[b].score; });
+  small_stable_sort(order, order + m, [&](int a, int b) { return obs[a].score > obs[b].score; });
   for (int q = 0; q < m; ++q) {
     const int o = order[q];
     int slot = -1;

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/small_sort.h"
 #include "nn/embedded.h"
 
 namespace mtc {
@@ -173,7 +174,7 @@ Status MoveNet::detect(const ImageU8& frame, float min_score, MoveNetPerson* out
     o.xmin *= IW * s, o.xmax *= IW * s, o.ymin *= IH * s, o.ymax *= IH * s;
     for (int k = 0; k < kMoveNetKeypoints; ++k) o.kp[k] = {o.kp[k].x * IW * s, o.kp[k].y * IH * s};
   }
-  std::stable_sort(out, out + *n, [](const MoveNetPerson& a, const MoveNetPerson& b) { return a.score > b.score; });
+  small_stable_sort(out, out + *n, [](const MoveNetPerson& a, const MoveNetPerson& b) { return a.score > b.score; });
   return Status::Ok();
 }
 
