@@ -222,7 +222,7 @@ Status Outputs::open_impl_(const OutputOptions& opt, Capture* cap) {
   tex_on_ = opt.texture && cap->has_body_model();
   if (tex_on_) {
     MTC_TRY(tex_.init(mesh_, cam));
-    TextureBaker::start(&tex_sums_);
+    MTC_TRY(TextureBaker::start(&tex_sums_));
   }
   // Only --obj reads the rest mesh per frame; close() builds its own (write_motion_files), so
   // without --obj its ~3 MB (positions, skin, morph targets) are not kept through the run.
@@ -474,43 +474,139 @@ const io::VmcFrame& VmcFrameBuilder::build(const FrameResult& r, const float* lo
   return frame_;
 }
 
-Status TextureBaker::init(const io::SkinnedMeshDesc& mesh, const PinholeCamera& cam) {
+Status TextureBaker::init(const io::SkinnedMeshDesc& mesh, const PinholeCamera& cam, bool compact) {
   const int Ve = mesh.vertex_count(), T = int(mesh.triangles.size() / 3);
   tris_.assign(mesh.triangles.begin(), mesh.triangles.end());
   MTC_TRY(mapper_.init(kSize, kSize, 3, T, tris_.data(), Ve, render::UvView{mesh.uvs.data(), Ve, nullptr}));
   mapper_.make_atlas(&frame_);
   MTC_TRY(raster_.init(cam.width, cam.height, Ve));
   pos_.assign(size_t(Ve) * 3, 0.0);
+  replay_ = ImageU8();
+  if (compact) replay_.reset(cam.width, cam.height, 3);
   return Status::Ok();
 }
 
-void TextureBaker::start(TextureSums* s) {
-  s->sum.assign(size_t(kSize) * kSize * 3, 0.f);
-  s->n.assign(size_t(kSize) * kSize, 0);
-  s->extractions = s->seen = 0;
+Status TextureBaker::start(TextureSums* s, bool compact) {
+  *s = TextureSums();
+  const size_t N = size_t(kSize) * kSize;
+  bool ok = s->sum.allocate(N * 3) && s->n.allocate(N);
+  if (compact) ok = ok && s->store.allocate(kFrames) && s->crops.allocate(kCompactBytes);
+  if (!ok) {
+    *s = TextureSums();
+    return Status::Error("--texture: out of memory for a person's texture sums");
+  }
+  s->compact = compact;
+  return Status::Ok();
 }
 
-// Eq. 3.12 on the export mesh posed at R, accumulated per texel (every kStep-th frame with the
-// person, at most kFrames).
-Status TextureBaker::add(ExportMesh* em, const PinholeCamera& cam, const FrameResult& r, const ImageU8& frame,
-                         double* posed, TextureSums* s) {
-  if (s->extractions >= kFrames || (s->seen++ % kStep) != 0) return Status::Ok();
+void TextureBaker::pose_(ExportMesh* em, const FrameResult& r, double* posed) {
   em->pose(r, posed);
   const std::vector<int>& src = em->export_vertex_source();
   for (size_t i = 0; i < src.size(); ++i)
     for (int c = 0; c < 3; ++c) pos_[3 * i + size_t(c)] = posed[3 * size_t(src[i]) + size_t(c)];
-  render::MeshView mv{pos_.data(), int(src.size()), tris_.data(), int(tris_.size() / 3)};
+}
+
+// The pixels Eq. 3.12 reads for the mesh at pos_: a texel's surface point lies on a triangle, whose
+// projection (all corners in front of the camera) lies within the box of its corners'; the colour
+// is bilinear (the pixel at floor(u - 0.5) and the next, edge-clamped), so the box of every
+// vertex's projection, 2 px wider and clipped to the frame, holds every pixel read. A vertex at
+// or behind the camera plane (or not finite) gives the whole frame.
+void TextureBaker::crop_rect_(const PinholeCamera& cam, int rect[4]) const {
+  const int W = cam.width, H = cam.height;
+  double lo[2] = {1e300, 1e300}, hi[2] = {-1e300, -1e300};
+  const size_t V = pos_.size() / 3;
+  for (size_t i = 0; i < V; ++i) {
+    const double* X = &pos_[3 * i];
+    double uv[2] = {0, 0};
+    if (X[2] > 0) cam.project(X, uv);
+    if (!(X[2] > 0) || !std::isfinite(uv[0]) || !std::isfinite(uv[1])) {
+      rect[0] = rect[1] = 0, rect[2] = W, rect[3] = H;
+      return;
+    }
+    for (int a = 0; a < 2; ++a) lo[a] = std::min(lo[a], uv[a]), hi[a] = std::max(hi[a], uv[a]);
+  }
+  const int size[2] = {W, H};
+  for (int a = 0; a < 2; ++a) {
+    const double l = std::floor(std::max(-4.0, std::min(lo[a], double(size[a])))) - 2;
+    const double h = std::floor(std::max(-4.0, std::min(hi[a], double(size[a])))) + 3;
+    rect[a] = std::max(0, int(l));
+    rect[2 + a] = std::min(size[a], int(h));
+    if (rect[2 + a] < rect[a]) rect[2 + a] = rect[a];
+  }
+}
+
+// Eq. 3.12 on the export mesh at pos_, accumulated per texel.
+Status TextureBaker::accumulate_(const PinholeCamera& cam, const ImageU8& frame, TextureSums* s) {
+  render::MeshView mv{pos_.data(), int(pos_.size() / 3), tris_.data(), int(tris_.size() / 3)};
   MTC_TRY(raster_.rasterize(cam, mv));
   MTC_TRY(mapper_.extract(frame, cam, mv, raster_, &frame_));
   const size_t N = size_t(kSize) * kSize;
   const float* col = frame_.color.data();
   const uint8_t* ok = frame_.valid.data();
+  float* sum = s->sum.data();
+  uint8_t* n = s->n.data();
   for (size_t i = 0; i < N; ++i) {
     if (!ok[i]) continue;
-    for (int c = 0; c < 3; ++c) s->sum[3 * i + size_t(c)] += col[3 * i + size_t(c)];
-    ++s->n[i];
+    for (int c = 0; c < 3; ++c) sum[3 * i + size_t(c)] += col[3 * i + size_t(c)];
+    ++n[i];
   }
+  return Status::Ok();
+}
+
+// Every kStep-th frame with the person, at most kFrames: into the running sums, or into the
+// compact store (see TextureSums).
+Status TextureBaker::add(ExportMesh* em, const PinholeCamera& cam, const FrameResult& r, const ImageU8& frame,
+                         double* posed, TextureSums* s) {
+  if (s->extractions >= kFrames || (s->seen++ % kStep) != 0) return Status::Ok();
+  if (s->sum.empty()) return Status::Error("--texture: texture sums not started");
+  pose_(em, r, posed);
+  if (s->compact) {
+    int rect[4];
+    crop_rect_(cam, rect);
+    const size_t row = size_t(rect[2] - rect[0]) * 3, bytes = row * size_t(rect[3] - rect[1]);
+    if (s->extractions == 0 && bytes * kFrames > s->crops.size()) {
+      // a person this large costs less as running sums from the first extraction
+      s->compact = false;
+      s->store.release();
+      s->crops.release();
+    } else if (s->crop_bytes + bytes > s->crops.size()) {
+      MTC_TRY(fold(em, cam, posed, s));
+      pose_(em, r, posed);
+    } else {
+      TextureCrop& c = s->store[size_t(s->stored)];
+      c.fit = r;
+      for (int k = 0; k < 4; ++k) c.rect[k] = rect[k];
+      c.offset = s->crop_bytes;
+      for (int y = rect[1]; y < rect[3]; ++y)
+        std::memcpy(s->crops.data() + c.offset + size_t(y - rect[1]) * row, frame.row(y) + size_t(rect[0]) * 3, row);
+      s->crop_bytes += bytes;
+      ++s->stored;
+      ++s->extractions;
+      return Status::Ok();
+    }
+  }
+  MTC_TRY(accumulate_(cam, frame, s));
   ++s->extractions;
+  return Status::Ok();
+}
+
+Status TextureBaker::fold(ExportMesh* em, const PinholeCamera& cam, double* posed, TextureSums* s) {
+  if (!s->compact) return Status::Ok();
+  if (s->stored > 0 && (replay_.width() != cam.width || replay_.height() != cam.height))
+    return Status::Error("--texture: a compact store without the baker's replay image (init with compact)");
+  for (int k = 0; k < s->stored; ++k) {
+    const TextureCrop& c = s->store[size_t(k)];
+    const size_t row = size_t(c.rect[2] - c.rect[0]) * 3;
+    for (int y = c.rect[1]; y < c.rect[3]; ++y)
+      std::memcpy(replay_.row(y) + size_t(c.rect[0]) * 3, s->crops.data() + c.offset + size_t(y - c.rect[1]) * row, row);
+    pose_(em, c.fit, posed);
+    MTC_TRY(accumulate_(cam, replay_, s));
+  }
+  s->compact = false;
+  s->stored = 0;
+  s->crop_bytes = 0;
+  s->store.release();
+  s->crops.release();
   return Status::Ok();
 }
 

@@ -36,6 +36,7 @@
 #include "capture/capture.h"
 #include "capture/retarget.h"
 #include "capture/world_frame.h"
+#include "core/zero_pages.h"
 #include "io/avi_writer.h"
 #include "io/desc.h"
 #include "io/joints_csv.h"
@@ -182,35 +183,68 @@ Status write_motion_files(const OutputOptions& opt, const std::string& stem, Exp
 // --texture (OutputOptions::texture): a person's appearance for their GLB's UV atlas. Eq. 3.12's
 // texture T_i of the export mesh posed at the frame's fit, extracted from up to kFrames frames
 // (every kStep-th frame with the person), averaged per texel (bake()). TextureBaker holds what
-// every person shares (the atlas mapping, a rasterizer, one frame's atlas); TextureSums one
-// person's running sums, 13 B per texel (13.6 MB at 1024^2).
+// every person shares (the atlas mapping, a rasterizer, one frame's atlas and, for compact
+// stores, a frame-sized image to replay them on); TextureSums one person's running sums, 13 B
+// per texel (13.6 MB at 1024^2), on pages of their own that take memory only where a texel is
+// seen.
+// A compact store (start(.., true), the several-people path) keeps each extraction instead as the
+// fit and the crop of the frame the extraction reads (the box of the posed mesh's projection, 2 px
+// wider), and sums them only when the person is baked (fold()), in the same order, so the texture
+// is the same bytes as from running sums. A person 250 px tall at 640x480 keeps about 80 KB per
+// extraction. A store whose crops would outgrow kCompactBytes is folded then, and the person goes
+// on with running sums; a person whose first crop, kFrames times, would already outgrow it starts
+// with running sums.
+struct TextureCrop {
+  FrameResult fit;     // the fit the extraction posed the mesh at
+  int rect[4] = {};    // x0, y0, x1, y1: the frame's pixels it reads (image px, x1 and y1 exclusive)
+  size_t offset = 0;   // of its RGB rows in TextureSums::crops
+};
 struct TextureSums {
-  std::vector<float> sum;   // RGB per texel
-  std::vector<uint8_t> n;   // extractions that saw the texel (at most kFrames)
+  ZeroPages<float> sum;    // RGB per texel
+  ZeroPages<uint8_t> n;    // extractions that saw the texel (at most kFrames)
   int extractions = 0, seen = 0;
+  bool compact = false;    // extractions go to the store below, not yet into the sums
+  int stored = 0;          // extractions in the store
+  size_t crop_bytes = 0;   // bytes of crops used
+  ZeroPages<TextureCrop> store;  // kFrames
+  ZeroPages<uint8_t> crops;      // kCompactBytes
 };
 class TextureBaker {
  public:
   static constexpr int kSize = 1024, kFrames = 40, kStep = 5;
   static_assert(kFrames <= 255, "TextureSums::n counts extractions in a byte");
-  // From the rest export MESH (triangles, UVs) for frames of CAM's size. Allocates (start-up).
-  Status init(const io::SkinnedMeshDesc& mesh, const PinholeCamera& cam);
-  // Sizes and zeroes one person's SUMS. Allocates (start-up, or when a person first appears).
-  static void start(TextureSums* sums);
+  // A compact store's crops at most: half of the running sums' bytes.
+  static constexpr size_t kCompactBytes = size_t(kSize) * kSize * 13 / 2;
+  // From the rest export MESH (triangles, UVs) for frames of CAM's size; COMPACT: people will have
+  // compact stores (the frame-sized image they are replayed on). Allocates (start-up).
+  Status init(const io::SkinnedMeshDesc& mesh, const PinholeCamera& cam, bool compact = false);
+  // Maps one person's SUMS, zero (COMPACT: with a compact store, from a baker made with compact).
+  // Allocates address space (start-up, or when a person first appears); pages take memory as
+  // they are written.
+  static Status start(TextureSums* sums, bool compact = false);
   // One frame with the person fitted as R (FRAME the input, CAM its camera): an extraction on
   // every kStep-th call, at most kFrames. EM poses the mesh into POSED (EM's vertex_count() x 3,
   // the caller's scratch). No allocation.
   Status add(ExportMesh* em, const PinholeCamera& cam, const FrameResult& r, const ImageU8& frame, double* posed,
              TextureSums* sums);
+  // Sums a compact store's extractions into SUMS (posed by EM at their fits, read from their
+  // crops) and unmaps the store; SUMS then goes on as running sums. Nothing to do without a
+  // store. No allocation.
+  Status fold(ExportMesh* em, const PinholeCamera& cam, double* posed, TextureSums* sums);
   // JPEG of the mean colour per texel; texels never seen take the mean of their seen
   // 4-neighbours, grown outwards for 8 passes, the rest the skin tone of the untextured material.
-  // Allocates (end of the run); JPEG empty when the encode fails.
+  // SUMS without a store (fold() first). Allocates (end of the run); JPEG empty when the encode
+  // fails.
   static void bake(const TextureSums& sums, std::vector<uint8_t>* jpeg);
 
  private:
+  void pose_(ExportMesh* em, const FrameResult& r, double* posed);  // pos_: the export mesh at R
+  void crop_rect_(const PinholeCamera& cam, int rect[4]) const;     // pixels an extraction of pos_ reads
+  Status accumulate_(const PinholeCamera& cam, const ImageU8& frame, TextureSums* s);  // Eq. 3.12 of pos_ into S
   render::TextureMapper mapper_;
   render::Rasterizer raster_;
   render::TextureAtlas frame_;
+  ImageU8 replay_;  // compact: a stored extraction's crop, in place in a frame-sized image
   std::vector<double> pos_;
   std::vector<int32_t> tris_;
 };

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <cstring>
+#include <new>
 
 #include "io/image_codec.h"
 #include "io/obj_writer.h"
@@ -40,7 +41,7 @@ Status PeopleOutputs::open(const OutputOptions& opt, Capture* cap) {
   sole_heights(skel_, mesh_, sole_h_);
   build_arkit_map(mesh_.morph_names, &arkit_);
   morph_count_ = mesh_.morph_names.size();
-  if (tex_on_) MTC_TRY(tex_.init(mesh_, cam));
+  if (tex_on_) MTC_TRY(tex_.init(mesh_, cam, true));  // compact stores: each person's crops, summed at the end
   vmc_on_ = false;
   vmc_id_ = -1;
   vmc_last_ = -1;
@@ -81,7 +82,7 @@ PeopleOutputs::Track* PeopleOutputs::track_(int id) {
   m.morph_weights.reserve(reserve * morph_count_);
   t->rot = rest_rot_;
   t->morph.assign(morph_count_, 0.f);
-  if (tex_on_) TextureBaker::start(&t->tex);
+  if (tex_on_ && !TextureBaker::start(&t->tex, true).ok()) throw std::bad_alloc();  // as the reserves above
   for (int64_t f = 0; f < frames_; ++f) {  // the rest pose before the person's first frame
     m.rotations.insert(m.rotations.end(), t->rot.begin(), t->rot.end());
     m.root_translation.insert(m.root_translation.end(), t->root, t->root + 3);
@@ -257,8 +258,12 @@ Status PeopleOutputs::close() {
     pm.first_frame = t.first_frame;
     if (!legacy && tex_on_ && t.tex.extractions > 0) {  // as Outputs::close, per person
       try {
-        TextureBaker::bake(t.tex, &jpeg);
-        pm.texture_jpeg = &jpeg;
+        const Status st = tex_.fold(&export_, cap_->camera(), posed_.data(), &t.tex);
+        keep(st);
+        if (st.ok()) {
+          TextureBaker::bake(t.tex, &jpeg);
+          pm.texture_jpeg = &jpeg;
+        }
       } catch (const std::bad_alloc&) {
         keep(Status::Errorf("%s: out of memory while baking the texture of person %d", opt_.dir.c_str(), t.id));
       }

@@ -32,9 +32,12 @@
 //                     colour (render::person_color), far to near, their skeleton, and their id
 //                     printed above their head.
 // Memory: motion is kept per person for close(), reserved for the expected frame count when a
-// person first appears (~2.3 KB per frame per person), and with --texture their texture sums
-// (13.6 MB, TextureSums); a new person allocates, a frame of people already seen does not (once
-// the reserve is not exceeded).
+// person first appears (~2.3 KB per frame per person), and with --texture their compact texture
+// store (TextureSums: the fits and frame crops of their extractions, about 80 KB each for a person
+// 250 px tall, summed when their GLB is baked; a person whose crops would outgrow
+// TextureBaker::kCompactBytes goes on with running sums, 13.6 MB at most); pages of their own,
+// mapped when the person first appears and taking memory as they are written. A new person
+// allocates, a frame of people already seen does not (once the reserve is not exceeded).
 #pragma once
 #include <memory>
 #include <string>

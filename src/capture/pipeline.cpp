@@ -515,12 +515,19 @@ constexpr uint64_t kStage3FixedBytes = 12ull << 20;   // stage 3's frame-size-fr
 constexpr uint64_t kStage3BytesPerPx = 5;             // stage 3's frame-sized images per pixel (synthetic, working frames)
 constexpr uint64_t kStage3BytesPerRoiPx = 113;        // its buffers per pixel of the person's region (rasterizers, flow)
 constexpr uint64_t kOverlayBytesPerPx = 40;           // rasterizer (depth, ids, barycentrics) + canvas
-constexpr uint64_t kTextureFixedBytes = 26ull << 20;  // --texture: TextureBaker (atlas tables, one frame's atlas) + the sums
+// --texture: TextureBaker (atlas tables, one frame's atlas) + the sums, whose pages take memory
+// where texels are seen: 640x480, +15.2 MB over 3 frames of franck, +17.2 over 300 (40
+// extractions); the rest is headroom for a person seen from every side
+constexpr uint64_t kTextureFixedBytes = 15ull << 20;
 constexpr uint64_t kTextureBytesPerPx = 20;           // its rasterizer over the frame
 constexpr uint64_t kPeopleDetectorBytes = 14ull << 20;  // several people: MoveNet
 constexpr uint64_t kPersonBytes = 6ull << 20;           // a person beyond the first: their Capture's state
 constexpr uint64_t kPersonBytesPerPx = 3;               // ... and their previous frame
-constexpr uint64_t kTextureSumsBytes = 22ull << 20;     // ... their TextureSums (--texture)
+// ... their compact texture store (--texture; capture/outputs.h TextureSums): at most
+// TextureBaker::kCompactBytes of crops and their fits; measured 0.3-0.5 MB per person on the
+// three-person synthetic scene (40 frames). A person whose crops outgrow it goes on with running
+// sums, about half of their 13.6 MB seen from one side.
+constexpr uint64_t kTextureStoreBytes = 8ull << 20;
 constexpr uint64_t kTaskSetBytes = 6ull << 20;          // a concurrent stage-1 task's net buffers beyond the first
 }  // namespace
 
@@ -551,7 +558,7 @@ MemoryEstimate estimate_people_memory(int width, int height, bool encoded_frames
   // caller as a guest; otherwise all the threads), at most one per person
   const int tasks = threads < 2 ? 1 : std::min(n, pipelined ? threads / 2 + 1 : threads);
   e.people = kPeopleDetectorBytes + uint64_t(n - 1) * (kPersonBytes + px * kPersonBytesPerPx +
-                                                       (texture ? kTextureSumsBytes : 0)) +
+                                                       (texture ? kTextureStoreBytes : 0)) +
              uint64_t(tasks - 1) * kTaskSetBytes;
   return e;
 }

@@ -99,7 +99,7 @@ MemoryEstimate estimate_run_memory(int width, int height, bool encoded_frames, b
 // threads (PIPELINED as above): the one-person estimate (the first person and stage 3's buffers,
 // which the people share) + `people`: MoveNet (its weights and the part of its arena beyond the
 // one it shares), per person beyond the first their Capture's own state (stage-2 buffers,
-// previous frame, landmarks, filters) and with TEXTURE their texel sums, and a set of net buffers
+// previous frame, landmarks, filters) and with TEXTURE their texture store, and a set of net buffers
 // per concurrent stage-1 task beyond the first (People::init: with 2+ threads, up to PEOPLE).
 MemoryEstimate estimate_people_memory(int width, int height, bool encoded_frames, bool tracking, bool pipelined,
                                       bool overlay, bool texture, int people, int threads);
