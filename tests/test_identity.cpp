@@ -1,6 +1,6 @@
 // Tests of measure/identity: ids through a crossing, a person hidden and returning, ids never
 // reused, size consistency between people at different depths, capacity, hand attachment
-// between two close people, the similarity measures against hand-computed values, histograms
+// between two close people, a slot spanning two people's boxes, the similarity measures against hand-computed values, histograms
 // from a synthetic image, and no allocation per update.
 #include <doctest/doctest.h>
 
@@ -248,6 +248,26 @@ TEST_CASE("capacity: 50 people in one frame gives kMaxPeople ids, the most confi
   PersonObservation too_many[kMaxPeople * 4 + 1];
   int ids2[kMaxPeople * 4 + 1];
   CHECK_FALSE(tr.update(too_many, kMaxPeople * 4 + 1, 1, ids2).ok());
+}
+
+TEST_CASE("a slot whose box holds two people's boxes spans them; one duplicate or one person twice does not") {
+  // cross seed 16 of people_eval, frame 27: the old slot's box around both walkers (178 x 187 px),
+  // the two new slots started on their detections, side by side inside it
+  const float boxes[4][4] = {{222, 174, 400, 361}, {305, 175, 406, 359}, {196, 179, 306, 361}, {500, 170, 560, 360}};
+  bool on[4] = {true, true, true, true};
+  CHECK(spans_two_boxes(0, boxes, on, 4, 0.5f, 0.7f));
+  CHECK_FALSE(spans_two_boxes(1, boxes, on, 4, 0.5f, 0.7f));  // smaller than the box that holds it
+  CHECK_FALSE(spans_two_boxes(3, boxes, on, 4, 0.5f, 0.7f));  // alone
+  on[2] = false;  // one new slot only: a duplicate (the duplicate rule decides), not two people
+  CHECK_FALSE(spans_two_boxes(0, boxes, on, 4, 0.5f, 0.7f));
+  // two slots inside that are one person (overlapping): not two people
+  const float same[3][4] = {{100, 100, 260, 300}, {110, 105, 200, 295}, {120, 110, 210, 290}};
+  const bool on3[3] = {true, true, true};
+  CHECK_FALSE(spans_two_boxes(0, same, on3, 3, 0.5f, 0.7f));
+  // the outer box not active, or out of range
+  const bool off[3] = {false, true, true};
+  CHECK_FALSE(spans_two_boxes(0, same, off, 3, 0.5f, 0.7f));
+  CHECK_FALSE(spans_two_boxes(5, same, on3, 3, 0.5f, 0.7f));
 }
 
 TEST_CASE("hand attachment: a hand nearer someone else's wrist is theirs") {

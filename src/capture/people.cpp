@@ -257,7 +257,14 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
       }
     changed = n >= popt_.change_min_cells;
   }
-  if (still || periodic || lost_ || !anyone || look || changed) {
+  // a slot followed for under young_frames frames, with someone else about (not calm): it may
+  // have started on two people overlapping, the one behind still hidden; looking every
+  // hidden_redetect_every frames finds that one as they come out, before the slot slides onto
+  // them (people_eval three, seeds 13-18: the walker in front of the standing body at the start)
+  bool young = false;
+  for (int s = 0; s < S; ++s) young = young || (st_[size_t(s)].active && st_[size_t(s)].age < popt_.young_frames);
+  const bool look_young = young && !calm && frames_ % std::max(1, popt_.hidden_redetect_every) == 0;
+  if (still || periodic || lost_ || !anyone || look || changed || look_young) {
     // a calm periodic detection looks only for someone new: the detector's own pass without the
     // BlazePose detector's best (with one person followed, the person --max-people 1 follows)
     const bool calm_periodic = calm && !lost_;
@@ -396,6 +403,9 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
       }
       for (int e = 0; e < d && !followed; ++e)  // the same person as an earlier detection of this frame
         followed = measure::same_face(dets_[d], dets_[e]);
+      if (followed && trace_people())
+        std::fprintf(stderr, "trace frame %d: detection %d (score %.2f, box %.0f %.0f %.0f %.0f) on a person followed\n",
+                     frame_index, d, dets_[d].score, dets_[d].xmin, dets_[d].ymin, dets_[d].xmax, dets_[d].ymax);
       if (followed) continue;
       int free_slot = -1;
       for (int s = 0; s < S && free_slot < 0; ++s)
@@ -493,10 +503,30 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   }
   for (int& m : mn_match_) m = -1;
   if (popt_.movenet_limbs && popt_.max_people > 1) MTC_TRY(reject_foreign_limbs_(frame, frame_index, time_s, pf));
-  // 3. one person, one body: two slots on one person are one too many. The slot that stayed
+  // 3. one person, one body. A slot whose box holds the boxes of two others that are not one
+  // person spans two people (measure::spans_two_boxes): it is given up and the two keep theirs
+  // (the duplicate rule below would keep the old slot, whose box moved least, on both, its fit
+  // lying between them). Then two slots on one person are one too many. The slot that stayed
   // where it was keeps the person (its box overlapping its own box of the previous frame the
   // most: the other one slid over from someone they hide or who hides them, its box jumping in
   // place and size); a slot new this frame gives way to one followed before; then the older id.
+  float boxes[kMaxPeopleSlots][4];
+  bool on[kMaxPeopleSlots];
+  for (int s = 0; s < S; ++s) {
+    std::memcpy(boxes[s], st_[size_t(s)].box, sizeof boxes[s]);
+    on[s] = st_[size_t(s)].active;
+  }
+  for (int a = 0; a < S && popt_.give_up_spanning; ++a) {
+    Slot& sa = st_[size_t(a)];
+    if (!sa.active || !measure::spans_two_boxes(a, boxes, on, S, popt_.max_duplicate_iou, popt_.max_duplicate_contained))
+      continue;
+    if (trace_people())
+      std::fprintf(stderr, "trace frame %d: slot %d (id %d, box %.0f %.0f %.0f %.0f) spans two slots: given up\n", frame_index, a,
+                   sa.id, sa.box[0], sa.box[1], sa.box[2], sa.box[3]);
+    sa.active = false;
+    on[a] = false;
+    lost_ = true;
+  }
   for (int a = 0; a < S; ++a)
     for (int b = 0; b < S; ++b) {
       Slot &sa = st_[size_t(a)], &sb = st_[size_t(b)];
@@ -563,8 +593,8 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   MTC_TRY(ids_.update(obs_, nobs, time_s, ids, hint));
   if (trace_people())
     for (int i = 0; i < nobs; ++i)
-      std::fprintf(stderr, "trace frame %d: slot %d (box %.0f %.0f %.0f %.0f) followed id %d -> id %d%s\n", frame_index,
-                   obs_slot_[i], obs_[i].xmin, obs_[i].ymin, obs_[i].xmax, obs_[i].ymax, hint[i], ids[i],
+      std::fprintf(stderr, "trace frame %d: slot %d (box %.0f %.0f %.0f %.0f, flag %.2f) followed id %d -> id %d%s\n",
+                   frame_index, obs_slot_[i], obs_[i].xmin, obs_[i].ymin, obs_[i].xmax, obs_[i].ymax, obs_[i].score, hint[i], ids[i],
                    ids[i] >= first_new_id ? " (new)" : ids[i] != hint[i] ? " (re-identified)" : "");
   for (int i = 0; i < nobs; ++i) {
     Slot& sl = st_[size_t(obs_slot_[i])];

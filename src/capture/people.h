@@ -4,7 +4,8 @@
 // Per frame:
 //   1. detection: on the first frame, every redetect_every frames (hidden_redetect_every while
 //      someone followed is out of sight, calm_redetect_every while one person is followed alone
-//      and nobody was lost lately), after a person is lost and while nobody is followed, the
+//      and nobody was lost lately; hidden_redetect_every too while a slot is young and someone
+//      else is about), after a person is lost and while nobody is followed, the
 //      person detector's full set (measure::Frontend::detect_people, score >= min_detection;
 //      with MoveNet also the BlazePose detector's best, with_best_detection, first when MoveNet
 //      sees only that person, so that a lone person starts from --max-people 1's ROI; with
@@ -20,7 +21,8 @@
 //      that of someone hidden), MoveNet's people of the frame are matched to them and each
 //      person's limb landmarks lying on another MoveNet person's keypoint rather than their own
 //      are rejected (measure/limbs.h).
-//   3. one person, one body: two slots on the same person (body boxes overlapping by more than
+//   3. one person, one body: a slot whose box holds two other slots' people spans them and is
+//      given up; two slots on the same person (body boxes overlapping by more than
 //      max_duplicate_iou, or the smaller inside the other by more than max_duplicate_contained)
 //      keep the one that stood in front in the previous frame (box bottom lower by more than
 //      duplicate_depth_margin), else the one whose box moved least since the previous frame
@@ -75,7 +77,12 @@ constexpr int kMaxPeopleSlots = 8;
 struct PeopleOptions {
   int max_people = 8;                   // 1..kMaxPeopleSlots
   int redetect_every = 10;              // frames between detector runs (video)
-  int hidden_redetect_every = 3;        // the same while someone followed is out of sight
+  // the same while someone followed is out of sight, and while a slot has been followed for
+  // under young_frames frames with someone else about (not calm, below): a slot started on two
+  // people overlapping, the one behind hidden, is shown that one as they come out, before it
+  // slides onto them (young_frames 0: off)
+  int hidden_redetect_every = 3;
+  int young_frames = 12;
   float min_detection = measure::kMinPeopleDetection;
   int detect_tile_rows = 2;             // detector tiles besides the whole frame (Frontend::detect_people_tiled)
   std::string detector = "movenet";     // measure::FrontendOptions::people_detector: blazepose, movenet, both
@@ -85,6 +92,9 @@ struct PeopleOptions {
   bool with_best_detection = true;
   float max_duplicate_iou = 0.5f;
   float max_duplicate_contained = 0.7f;  // or the smaller body box lying this much inside the other
+  // A slot whose box holds two other slots' boxes (each more than max_duplicate_contained inside
+  // it) that are not one person spans two people and is given up (measure::spans_two_boxes)
+  bool give_up_spanning = true;
   // Of two slots on one person, the one whose box bottom lay lower in the previous frame (by more
   // than this many box heights: in front, on a ground plane) keeps them; <= 0: not used
   float duplicate_depth_margin = 0.05f;

@@ -207,6 +207,36 @@ void person_histograms(const ImageU8& img, PersonObservation* o) {
   }
 }
 
+namespace {
+float box_area(const float* b) { return std::max(0.f, b[2] - b[0]) * std::max(0.f, b[3] - b[1]); }
+float box_iou4(const float* a, const float* b) {
+  const float ix = std::min(a[2], b[2]) - std::max(a[0], b[0]), iy = std::min(a[3], b[3]) - std::max(a[1], b[1]);
+  if (ix <= 0 || iy <= 0) return 0.f;
+  const float inter = ix * iy, uni = box_area(a) + box_area(b) - inter;
+  return uni > 0 ? inter / uni : 0.f;
+}
+// intersection of A and B over the smaller one's area
+float box_contained(const float* a, const float* b) {
+  const float ix = std::min(a[2], b[2]) - std::max(a[0], b[0]), iy = std::min(a[3], b[3]) - std::max(a[1], b[1]);
+  if (ix <= 0 || iy <= 0) return 0.f;
+  const float small = std::min(box_area(a), box_area(b));
+  return small > 0 ? ix * iy / small : 0.f;
+}
+}  // namespace
+
+bool spans_two_boxes(int a, const float (*boxes)[4], const bool* active, int n, float max_iou, float max_contained) {
+  if (a < 0 || a >= n || !active[a]) return false;
+  const float* A = boxes[a];
+  for (int i = 0; i < n; ++i) {
+    if (i == a || !active[i] || box_area(boxes[i]) >= box_area(A) || box_contained(A, boxes[i]) <= max_contained) continue;
+    for (int j = i + 1; j < n; ++j) {
+      if (j == a || !active[j] || box_area(boxes[j]) >= box_area(A) || box_contained(A, boxes[j]) <= max_contained) continue;
+      if (box_iou4(boxes[i], boxes[j]) <= max_iou && box_contained(boxes[i], boxes[j]) <= max_contained) return true;
+    }
+  }
+  return false;
+}
+
 int wrist_owner(Vec2 wrist, const Vec2* wrists, const float* vis, int n, float max_dist, float min_vis) {
   int best = -1;
   float best_d2 = max_dist * max_dist;

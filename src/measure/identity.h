@@ -124,6 +124,13 @@ float appearance_similarity(const PersonObservation& a, const PersonObservation&
 // third. A region outside the image stays unmeasured (all zero). No allocation.
 void person_histograms(const ImageU8& img, PersonObservation* o);
 
+// True when box A of the N boxes BOXES (xmin, ymin, xmax, ymax; image px; ACTIVE[i]: box i is
+// in use) spans two people: two other active boxes, each smaller than A and lying more than
+// MAX_CONTAINED of its area inside A, are not one person themselves (IoU <= MAX_IOU and neither
+// more than MAX_CONTAINED inside the other). A slot whose ROI has slid over two people side by
+// side keeps a box around both; the detections of the two each start a slot inside it.
+bool spans_two_boxes(int a, const float (*boxes)[4], const bool* active, int n, float max_iou, float max_contained);
+
 // The person with a wrist (either side) nearest to WRIST, or -1 when no wrist seen at least
 // MIN_VIS lies within MAX_DIST px. WRISTS[2 * p + side] and VIS[2 * p + side] (side 0 left, 1
 // right) for the N people. A hand found from person p's wrist is attached to p only when
