@@ -411,6 +411,42 @@ TEST_CASE("People: a person entering while one is followed alone is found by the
   }
 }
 
+// PeopleOptions::young_frames: while a slot is young and someone else is followed, the detector
+// runs every hidden_redetect_every (3) frames, so that a person who comes out from behind another
+// in the first frames is found then, before that person's slot slides onto them.
+TEST_CASE("People: a third person appearing in the first frames beside two young slots is found at frame 3, not at frame 10") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));  // the two men, x 40-160 and 440-640
+  ImageU8 three = img;  // and a copy of the left man (columns 20-180) in the middle, x 250-410
+  for (int y = 0; y < img.height(); ++y)
+    for (int x = 20; x < 180; ++x)
+      for (int c = 0; c < 3; ++c) three.row(y)[3 * (x + 230) + c] = img.row(y)[3 * x + c];
+  capture::CaptureOptions co = people_capture_options(model.substr(0, model.rfind('/')), true);
+  co.hands = co.face = false;
+  for (const int young : {12, 0}) {
+    capture::People people;
+    capture::PeopleOptions po;
+    po.max_people = 4;
+    po.young_frames = young;
+    REQUIRE(people.init(co, po, img.width(), img.height(), nullptr).ok());
+    capture::PersonFrame pf[4];
+    int n = 0;
+    for (int f = 0; f < 3; ++f) REQUIRE(people.process(img, f, pf, &n).ok());
+    CHECK(people.identities().next_id() == 2);  // the two men, followed from frame 0
+    // frame 3: with young slots the detector runs and the third man is fitted under a new id;
+    // without, the next detection is the periodic one of frame 10
+    REQUIRE(people.process(three, 3, pf, &n).ok());
+    int middle = -1;
+    for (int i = 0; i < n; ++i) {
+      const float cx = 0.5f * (pf[i].box[0] + pf[i].box[2]);
+      if (cx > 250 && cx < 410) middle = i;
+    }
+    CHECK_MESSAGE((middle >= 0) == (young > 0), "young_frames " << young);
+    if (middle >= 0) CHECK(pf[middle].person_id == 2);
+  }
+}
+
 // PeopleOptions::movenet_on_demand (`mtc capture`): MoveNet is loaded only once a scene may hold
 // someone besides the one person followed; until then the BlazePose detector looks alone.
 TEST_CASE("People, MoveNet on demand: one person alone never loads it; a second one entering, or in view from the start, does and both are followed as with MoveNet loaded at init") {
