@@ -664,6 +664,8 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
         (body[measure::kLeftShoulder].conf >= kMinLandmarkVis || body[measure::kRightShoulder].conf >= kMinLandmarkVis);
     if (h < popt_.min_person_px || (edge && !opt_.upper_body && !head_and_shoulders && 2 * visible < kBodyCount))
       continue;
+    // young_hold_frames: a slot in its first frames beside someone else may be on two people
+    if (sl.age <= popt_.young_hold_frames && np > 1) continue;
     fit_slot[nfit++] = s;
   }
   for (int i = 0; i < nfit; ++i) {

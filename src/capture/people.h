@@ -83,6 +83,10 @@ struct PeopleOptions {
   // slides onto them (young_frames 0: off)
   int hidden_redetect_every = 3;
   int young_frames = 12;
+  // a slot's person is followed but not fitted (no output) in its first young_hold_frames frames
+  // while someone else is followed: no id is given out while the slot may still be on two
+  // people (docs/people.md "Identity switches": fewer switches, lower recall; 0: off)
+  int young_hold_frames = 0;
   float min_detection = measure::kMinPeopleDetection;
   int detect_tile_rows = 2;             // detector tiles besides the whole frame (Frontend::detect_people_tiled)
   std::string detector = "movenet";     // measure::FrontendOptions::people_detector: blazepose, movenet, both

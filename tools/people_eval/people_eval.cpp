@@ -3,8 +3,8 @@
 //
 //   people_eval --bvh 01_03.bvh --background IMG [--models DIR] [--scene cross|three|enter]
 //               [--frames N] [--threads T] [--detector blazepose|movenet|both] [--seed S] [--write DIR]
-//               [--no-capture] [--mask] [--no-depth-order] [--young-frames N] [--keep-spanning]
-//               [--limbs | --no-limbs] [--limbs-no-hidden]
+//               [--no-capture] [--mask] [--no-depth-order] [--young-frames N] [--young-hold N]
+//               [--keep-spanning] [--limbs | --no-limbs] [--limbs-no-hidden]
 //               [--limbs-every-frame] [--limbs-identity] [--limb-far F] [--limb-near F] [--limb-match F]
 //               [--limb-score F] [--limb-person F] [--verbose]
 //     Renders 2 (cross) or 3 (three) copies of the textured body model of tools/track_eval (its
@@ -44,6 +44,7 @@
 //     --mask, --no-depth-order: capture::PeopleOptions mask_others true, duplicate_depth_margin 0
 //     (the measurements of docs/people.md with and without each).
 //     --young-frames N: PeopleOptions::young_frames (0: no extra detections for young slots),
+//     --young-hold N: young_hold_frames (a young slot beside others is not fitted for N frames),
 //     --keep-spanning: give_up_spanning false (the measurements of docs/people.md "Identity switches").
 //     --movenet-at-start: MoveNet loaded at init (PeopleOptions::movenet_on_demand false); by
 //     default it is loaded on demand, as `mtc capture` does (the frame it was loaded at is printed).
@@ -73,7 +74,7 @@ int people_eval(int argc, char** argv) {
   uint64_t seed = 0;
   bool verbose = false, no_capture = false, mask = false, no_depth = false, movenet_at_start = false;
   bool keep_spanning = false;
-  int young_frames = capture::PeopleOptions().young_frames;
+  int young_frames = capture::PeopleOptions().young_frames, young_hold = capture::PeopleOptions().young_hold_frames;
   bool limbs_hidden = true, limbs_every = false, limbs_identity = false;
   int limbs = -1;  // --limbs / --no-limbs: PeopleOptions::movenet_limbs (-1: its default)
   measure::LimbOptions lo;
@@ -110,6 +111,7 @@ int people_eval(int argc, char** argv) {
     else if (a == "--write") write_dir = v;
     else if (a == "--frames") frames = std::atoi(v);
     else if (a == "--young-frames") young_frames = std::atoi(v);
+    else if (a == "--young-hold") young_hold = std::atoi(v);
     else if (a == "--detector") detector = v;
     else if (a == "--seed") seed = std::strtoull(v, nullptr, 10);
     else if (a == "--threads") threads = std::atoi(v);
@@ -244,6 +246,7 @@ int people_eval(int argc, char** argv) {
   po.mask_others = mask;
   if (no_depth) po.duplicate_depth_margin = 0;
   po.young_frames = young_frames;
+  po.young_hold_frames = young_hold;
   po.give_up_spanning = !keep_spanning;
   po.movenet_on_demand = !movenet_at_start;
   if (limbs >= 0) po.movenet_limbs = limbs == 1;
