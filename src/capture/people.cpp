@@ -176,6 +176,7 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
   lost_ = false;
   capped_ = 0;
   limb_frames_ = limb_movenet_runs_ = limbs_rejected_ = 0;
+  unsure_rejected_ = hands_detached_ = claimed_rejected_ = 0;
   limb_cpu_ms_ = 0;
   return Status::Ok();
 }
@@ -609,6 +610,79 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     const int owner = measure::wrist_owner({fx / measure::kFaceCount, fy / measure::kFaceCount}, wrists, vis, np, 1e9f, 0.f);
     if (owner != p) m.clear_face();
   }
+  // 5b. while people overlap, arm landmarks BlazePose is unsure of and hands that disagree with
+  // the person's wrist are dropped (PeopleOptions::unsure_limbs, hand_wrist_agree)
+  if (popt_.hidden_claim > 0 && popt_.max_people > 1)
+    for (int s = 0; s < S; ++s) {
+      const Slot& sl = st_[size_t(s)];
+      if (!sl.active) continue;
+      for (int t = 0; t < ids_.track_count(); ++t) {
+        const measure::IdTrack& tr = ids_.track(t);
+        const double dt = time_s - tr.last_seen_s;
+        if (tr.visible || dt > popt_.identity.max_hidden_s) continue;
+        bool followed = false;
+        for (int q = 0; q < S; ++q) followed = followed || (st_[size_t(q)].active && st_[size_t(q)].id == tr.id);
+        if (followed) continue;
+        const float dx = float(tr.vx * dt), dy = float(tr.vy * dt);
+        const float hb[4] = {tr.last.xmin + dx, tr.last.ymin + dy, tr.last.xmax + dx, tr.last.ymax + dy};
+        if (iou(sl.box, hb) <= 0) continue;
+        measure::Vec2 claim[measure::kIdKeypoints];
+        for (int k = 0; k < measure::kIdKeypoints; ++k) claim[k] = {tr.last.kp[k].x + dx, tr.last.kp[k].y + dy};
+        if (!popt_.hold_claimed) {
+          claimed_rejected_ += measure::reject_claimed_limbs(&pf->fr[s].meas, claim, tr.last.kp_vis, kMinLandmarkVis,
+                                                             popt_.hidden_claim * (hb[3] - hb[1]));
+          continue;
+        }
+        bool claimed[4] = {};
+        if (!measure::claimed_limbs(pf->fr[s].meas, claim, tr.last.kp_vis, kMinLandmarkVis,
+                                    popt_.hidden_claim * (hb[3] - hb[1]), claimed))
+          continue;
+        claimed[2] = claimed[2] || claimed[0];  // the wrist hangs from the elbow
+        claimed[3] = claimed[3] || claimed[1];
+        measure::Measurements& m = pf->fr[s].meas;
+        const float hx = 0.5f * (m.body[measure::kLeftHip].x + m.body[measure::kRightHip].x);
+        const float hy = 0.5f * (m.body[measure::kLeftHip].y + m.body[measure::kRightHip].y);
+        const bool held = sl.held_frame == frame_index - 1;
+        constexpr int kArm[4] = {measure::kLeftElbow, measure::kRightElbow, measure::kLeftWrist, measure::kRightWrist};
+        for (int i = 0; i < 4; ++i) {
+          if (!claimed[i]) continue;
+          ++claimed_rejected_;
+          measure::Keypoint& p = m.body[kArm[i]];
+          if (held && sl.held[i].conf > 0) {
+            p.x = sl.held[i].x + (hx - sl.held_hip[0]), p.y = sl.held[i].y + (hy - sl.held_hip[1]);
+            p.conf = std::min(p.conf, sl.held[i].conf);
+          } else {
+            p.conf = 0;
+          }
+          if (i >= 2) {
+            const int side = i - 2;
+            for (int r : {measure::kLeftPinky, measure::kLeftIndex, measure::kLeftThumb}) m.body[r + side].conf = 0;
+            m.hand[side] = measure::HandMeasurements();
+          }
+        }
+      }
+    }
+  if (popt_.hidden_claim > 0 && popt_.hold_claimed && popt_.max_people > 1)
+    for (int s = 0; s < S; ++s) {
+      Slot& sl = st_[size_t(s)];
+      if (!sl.active) continue;
+      const measure::Measurements& m = pf->fr[s].meas;
+      constexpr int kArm[4] = {measure::kLeftElbow, measure::kRightElbow, measure::kLeftWrist, measure::kRightWrist};
+      for (int i = 0; i < 4; ++i) sl.held[i] = m.body[kArm[i]];
+      sl.held_hip[0] = 0.5f * (m.body[measure::kLeftHip].x + m.body[measure::kRightHip].x);
+      sl.held_hip[1] = 0.5f * (m.body[measure::kLeftHip].y + m.body[measure::kRightHip].y);
+      sl.held_frame = sl.restart ? -10 : frame_index;
+    }
+  if ((popt_.unsure_limbs || popt_.hand_wrist_agree > 0) && popt_.max_people > 1)
+    for (int s = 0; s < S; ++s) {
+      const Slot& sl = st_[size_t(s)];
+      if (!sl.active || !overlaps_someone_(s, time_s)) continue;
+      measure::Measurements& m = pf->fr[s].meas;
+      if (popt_.unsure_limbs)
+        unsure_rejected_ += measure::reject_unsure_limbs(&m, popt_.unsure_limb_vis, popt_.unsure_legs);
+      if (popt_.hand_wrist_agree > 0)
+        hands_detached_ += measure::detach_disagreeing_hands(&m, kMinLandmarkVis, popt_.hand_wrist_agree * (sl.box[3] - sl.box[1]));
+    }
   // 6. the people for stages 2-3 (back()): those too small or cut at the frame edge are followed
   // but not fitted
   int fit_slot[kMaxPeopleSlots], nfit = 0;
@@ -658,6 +732,25 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   }
   for (int i = 0; i < nfit; ++i) MTC_TRY(st2[i]);
   return Status::Ok();
+}
+
+bool People::overlaps_someone_(int s, double time_s) const {
+  const int S = nslots_;
+  const Slot& me = st_[size_t(s)];
+  for (int b = 0; b < S; ++b)
+    if (b != s && st_[size_t(b)].active && iou(me.box, st_[size_t(b)].box) > 0) return true;
+  for (int t = 0; t < ids_.track_count() && popt_.limbs_hidden; ++t) {
+    const measure::IdTrack& tr = ids_.track(t);
+    const double dt = time_s - tr.last_seen_s;
+    if (dt > popt_.identity.max_hidden_s) continue;
+    bool followed = false;
+    for (int q = 0; q < S; ++q) followed = followed || (st_[size_t(q)].active && st_[size_t(q)].id == tr.id);
+    if (followed) continue;
+    const float dx = float(tr.vx * dt), dy = float(tr.vy * dt);
+    const float hb[4] = {tr.last.xmin + dx, tr.last.ymin + dy, tr.last.xmax + dx, tr.last.ymax + dy};
+    if (iou(me.box, hb) > 0) return true;
+  }
+  return false;
 }
 
 // MoveNet is loaded at init by the first slot with detector movenet or both, or on demand once a

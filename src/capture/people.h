@@ -108,6 +108,27 @@ struct PeopleOptions {
   // of their BlazePose landmarks
   bool limbs_identity = false;
   measure::LimbOptions limbs;
+  // While a person's landmark box overlaps another followed person's, or the last box (moved by
+  // their velocity) of someone hidden within identity.max_hidden_s whom no slot follows:
+  // unsure_limbs: their elbow and wrist landmarks under unsure_limb_vis are rejected with what
+  // hangs from them (measure::reject_unsure_limbs; unsure_legs: the knees and ankles too);
+  // hand_wrist_agree > 0: a hand is kept only when the body's wrist on that side is seen and the
+  // hand net's wrist lies within hand_wrist_agree of the person's landmark box height of it
+  // (measure::detach_disagreeing_hands).
+  bool unsure_limbs = false;
+  bool unsure_legs = false;
+  float unsure_limb_vis = 0.5f;
+  float hand_wrist_agree = 0;
+  // hidden_claim > 0: a person's elbow or wrist landmark lying within hidden_claim of a hidden
+  // person's box height of that person's elbow or wrist, as their identity track last saw it
+  // moved by their velocity (someone within identity.max_hidden_s whom no slot follows, their
+  // box overlapping this person's), is theirs: rejected with what hangs from it
+  // (measure::reject_claimed_limbs).
+  float hidden_claim = 0;
+  // with hidden_claim: a claimed elbow or wrist is not dropped but held: its landmark of the
+  // previous frame (as this step left it), moved with the person's hip centre, at that
+  // landmark's visibility; the wrist's hand rows and hand measurements are dropped
+  bool hold_claimed = false;
   // Periodic detections while one person is followed alone, with nobody hidden and nobody lost
   // within identity.max_hidden_s (calm): every calm_redetect_every frames, the detector's own
   // pass alone (MoveNet, or the tiles), without the BlazePose detector's best detection.
@@ -201,6 +222,10 @@ class People {
   double limb_cpu_ms() const { return limb_cpu_ms_; }
   int64_t limb_movenet_runs() const { return limb_movenet_runs_; }
   int64_t limbs_rejected() const { return limbs_rejected_; }
+  // unsure_limbs / hand_wrist_agree: limb landmarks and hands rejected over the run.
+  int64_t unsure_rejected() const { return unsure_rejected_; }
+  int64_t hands_detached() const { return hands_detached_; }
+  int64_t claimed_rejected() const { return claimed_rejected_; }
   // The first person's Capture (camera, layout, export of the rest mesh for the outputs).
   Capture& first() { return *slot_[0]; }
   // After the last frame: every slot's Capture::release_frame_buffers and the tasks' net buffers
@@ -217,6 +242,11 @@ class People {
     int restart = 0;  // someone else since its last fitted frame: FrontResult::restart
     float prev_box[4] = {};  // box of the previous frame (valid from age 2)
     measure::Keypoint body[measure::kBodyCount] = {};  // body landmarks of the last frame measured
+    // hold_claimed: the elbows and wrists (left, right elbow, left, right wrist) and hip centre
+    // of the frame held_frame as step 5b left them
+    measure::Keypoint held[4] = {};
+    float held_hip[2] = {};
+    int held_frame = -10;
   };
   CaptureOptions opt_;
   PeopleOptions popt_;
@@ -246,6 +276,10 @@ class People {
   measure::MoveNetPerson mn_[measure::kMoveNetPeople];
   bool detected_movenet_ = false;
   int64_t limb_frames_ = 0, limb_movenet_runs_ = 0, limbs_rejected_ = 0;
+  int64_t unsure_rejected_ = 0, hands_detached_ = 0, claimed_rejected_ = 0;
+  // slot S's landmark box overlaps another followed person's, or (limbs_hidden) the last box,
+  // moved by their velocity, of someone hidden within identity.max_hidden_s whom no slot follows
+  bool overlaps_someone_(int s, double time_s) const;
   double limb_cpu_ms_ = 0;
   int mn_match_[kMaxPeopleSlots] = {};  // this frame's MoveNet person of each slot (-1: none)
   bool ensure_movenet_();  // MoveNet is there for movenet_limbs (loaded at init with detector movenet / both)

@@ -113,5 +113,53 @@ int reject_foreign_limbs(Measurements* m, float h, const MoveNetPerson* mn, int 
   return rejected;
 }
 
+int reject_unsure_limbs(Measurements* m, float min_vis, bool legs) {
+  int rejected = 0;
+  for (int i = 0; i < (legs ? 8 : 4); ++i) {
+    const int b = kLimbBlaze[i];
+    const Keypoint& p = m->body[b];
+    if (p.conf <= 0 || p.conf >= min_vis) continue;  // rejected with its parent, never seen, or sure
+    reject(m, b);
+    ++rejected;
+  }
+  return rejected;
+}
+
+int claimed_limbs(const Measurements& m, const Vec2* claim, const float* k_vis, float min_vis, float max_dist,
+                  bool* claimed) {
+  int n = 0;
+  for (int i = 0; i < 4; ++i) {  // the elbows, then the wrists
+    const Keypoint& p = m.body[kLimbBlaze[i]];
+    if (p.conf <= 0) continue;
+    bool c = false;
+    for (int k = i < 2 ? 7 : 9; k <= (i < 2 ? 8 : 10); ++k)
+      c = c || (k_vis[k] >= min_vis && std::hypot(p.x - claim[k].x, p.y - claim[k].y) <= max_dist);
+    if (c) claimed[i] = true, ++n;
+  }
+  return n;
+}
+
+int reject_claimed_limbs(Measurements* m, const Vec2* claim, const float* k_vis, float min_vis, float max_dist) {
+  bool claimed[4] = {};
+  claimed_limbs(*m, claim, k_vis, min_vis, max_dist, claimed);
+  int rejected = 0;
+  for (int i = 0; i < 4; ++i)
+    if (claimed[i] && m->body[kLimbBlaze[i]].conf > 0) reject(m, kLimbBlaze[i]), ++rejected;
+  return rejected;
+}
+
+int detach_disagreeing_hands(Measurements* m, float min_vis, float max_dist) {
+  int cleared = 0;
+  for (int side = 0; side < 2; ++side) {
+    HandMeasurements& hm = m->hand[side];
+    if (!hm.found) continue;
+    const Keypoint& w = m->body[side ? kRightWrist : kLeftWrist];
+    if (w.conf >= min_vis && std::hypot(hm.kp[0].x - w.x, hm.kp[0].y - w.y) <= max_dist) continue;
+    hm = HandMeasurements();
+    ++cleared;
+  }
+  return cleared;
+}
+
 }  // namespace measure
 }  // namespace mtc

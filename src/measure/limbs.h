@@ -51,5 +51,27 @@ void match_movenet(const Measurements* const* people, const float* height, int n
 // and hands were rejected (those hanging from a rejected landmark not counted).
 int reject_foreign_limbs(Measurements* m, float h, const MoveNetPerson* mn, int nm, int own, const LimbOptions& opt);
 
+// While a person overlaps someone else, an arm landmark that BlazePose itself is unsure of (an
+// elbow or wrist under MIN_VIS) is the net's guess for a limb it cannot see, and where another
+// person stands that guess often lies on their arm: it is rejected as reject_foreign_limbs
+// rejects (visibility 0, with the wrist, the hand rows and the hand measurements hanging from
+// it), so that stage 2 holds the arm from its prior and the previous frame. LEGS: the knees and
+// ankles too. Returns how many landmarks were rejected (those hanging from one not counted).
+int reject_unsure_limbs(Measurements* m, float min_vis, bool legs);
+
+// A hand is this person's only when the body's own wrist on that side is seen (>= MIN_VIS) and
+// the hand net's wrist lies within MAX_DIST px of it; else the hand measurements are cleared
+// (the fingers then keep their prior and previous-frame pose). Returns the hands cleared.
+int detach_disagreeing_hands(Measurements* m, float min_vis, float max_dist);
+
+// An elbow or wrist landmark of M lying within MAX_DIST px of CLAIM[k] (image px; K_VIS[k] >= MIN_VIS
+// to count; COCO-17 order, as PersonObservation::kp: 7, 8 elbows, 9, 10 wrists), either side, is
+// someone else's: rejected as reject_foreign_limbs rejects. Returns the landmarks rejected.
+int reject_claimed_limbs(Measurements* m, const Vec2* claim, const float* k_vis, float min_vis, float max_dist);
+// The test alone: CLAIMED[i] (i: left elbow, right elbow, left wrist, right wrist) set to true where
+// the landmark is claimed (left as it is elsewhere). Returns how many are.
+int claimed_limbs(const Measurements& m, const Vec2* claim, const float* k_vis, float min_vis, float max_dist,
+                  bool* claimed);
+
 }  // namespace measure
 }  // namespace mtc

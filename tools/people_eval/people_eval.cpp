@@ -5,7 +5,8 @@
 //               [--frames N] [--threads T] [--detector blazepose|movenet|both] [--seed S] [--write DIR]
 //               [--no-capture] [--mask] [--no-depth-order] [--limbs | --no-limbs] [--limbs-no-hidden]
 //               [--limbs-every-frame] [--limbs-identity] [--limb-far F] [--limb-near F] [--limb-match F]
-//               [--limb-score F] [--limb-person F] [--verbose]
+//               [--limb-score F] [--limb-person F] [--unsure 0|1|2] [--unsure-vis F] [--hand-agree F]
+//               [--hidden-claim F] [--hold-claimed] [--no-track] [--facing-check] [--verbose]
 //     Renders 2 (cross) or 3 (three) copies of the textured body model of tools/track_eval (its
 //     scene setup, load_scene / scene_texture / scene_background, and CMU retarget: the same
 //     translation unit) moving through the CMU clip in
@@ -50,15 +51,23 @@
 //     true; --limb-*: measure::LimbOptions far_own, near_other, min_match, min_kp_score,
 //     min_person_score. With the rule on, the RESULT line adds limb_frames (frames it ran),
 //     limb_runs (MoveNet runs of its own), limbs_rejected and limb_cpu_ms (its thread CPU).
+//     --unsure N: PeopleOptions::unsure_limbs (N >= 1) and unsure_legs (N = 2), --unsure-vis:
+//     unsure_limb_vis, --hand-agree F: hand_wrist_agree, --hidden-claim F: hidden_claim,
+//     --hold-claimed: hold_claimed (docs/people.md "Where the mixed joints come from");
+//     --no-track: stage 3 off (CaptureOptions::track), --facing-check: CaptureOptions::facing_check.
+//     A BREAKDOWN line follows the RESULT line: the mixed joints by part, during overlap, of fits
+//     slid off their body or mirrored, and by where stage 1's wrist evidence lay (see its comment).
 #define main track_eval_main
 #include "../track_eval/track_eval.cpp"
 #undef main
 
 #include "capture/people.h"
+#include "measure/landmarks.h"
 
 namespace {
 
 constexpr int kBody = 22;
+constexpr float kMinLandmarkVisEval = 0.5f;  // a landmark counts as seen from this visibility on (as capture::People)
 
 struct Body {
   double x0, x1, z, yaw;
@@ -69,14 +78,24 @@ int people_eval(int argc, char** argv) {
   int frames = 40, threads = 2;
   uint64_t seed = 0;
   bool verbose = false, no_capture = false, mask = false, no_depth = false, movenet_at_start = false;
-  bool limbs_hidden = true, limbs_every = false, limbs_identity = false;
+  bool limbs_hidden = true, limbs_every = false, limbs_identity = false, no_track = false, facing_check = false, hold_claimed = false;
   int limbs = -1;  // --limbs / --no-limbs: PeopleOptions::movenet_limbs (-1: its default)
   measure::LimbOptions lo;
+  int unsure = -1;  // --unsure 0 / 1 (arms) / 2 (arms and legs): PeopleOptions::unsure_limbs, unsure_legs (-1: defaults)
+  float unsure_vis = -1, hand_agree = -1, hidden_claim = -1;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--verbose" || a == "--no-capture" || a == "--mask" || a == "--no-depth-order" || a == "--movenet-at-start") {
       (a == "--verbose" ? verbose : a == "--no-capture" ? no_capture : a == "--mask" ? mask
        : a == "--no-depth-order" ? no_depth : movenet_at_start) = true;
+      continue;
+    }
+    if (a == "--hold-claimed") {
+      hold_claimed = true;
+      continue;
+    }
+    if (a == "--no-track" || a == "--facing-check") {
+      (a == "--no-track" ? no_track : facing_check) = true;
       continue;
     }
     if (a == "--limbs-identity") {
@@ -103,6 +122,10 @@ int people_eval(int argc, char** argv) {
     else if (a == "--detector") detector = v;
     else if (a == "--seed") seed = std::strtoull(v, nullptr, 10);
     else if (a == "--threads") threads = std::atoi(v);
+    else if (a == "--unsure") unsure = std::atoi(v);
+    else if (a == "--unsure-vis") unsure_vis = float(std::atof(v));
+    else if (a == "--hand-agree") hand_agree = float(std::atof(v));
+    else if (a == "--hidden-claim") hidden_claim = float(std::atof(v));
     else if (a == "--limb-far") lo.far_own = float(std::atof(v));
     else if (a == "--limb-near") lo.near_other = float(std::atof(v));
     else if (a == "--limb-match") lo.min_match = float(std::atof(v));
@@ -227,6 +250,8 @@ int people_eval(int argc, char** argv) {
   capture::CaptureOptions co;
   co.models_dir = models;
   co.fps = 30;
+  co.track = !no_track;
+  co.facing_check = facing_check;
   capture::People people;
   capture::PeopleOptions po;
   po.max_people = 4;
@@ -239,8 +264,20 @@ int people_eval(int argc, char** argv) {
   po.limbs_hidden = limbs_hidden;
   po.limbs_every_frame = limbs_every;
   po.limbs_identity = limbs_identity;
+  if (unsure >= 0) po.unsure_limbs = unsure > 0, po.unsure_legs = unsure > 1;
+  if (unsure_vis >= 0) po.unsure_limb_vis = unsure_vis;
+  if (hand_agree >= 0) po.hand_wrist_agree = hand_agree;
+  if (hidden_claim >= 0) po.hidden_claim = hidden_claim;
+  po.hold_claimed = hold_claimed;
   if (!(st = people.init(co, po, W, H, &pool)).ok()) return fail(st.message());
   capture::PersonFrame pf[capture::kMaxPeopleSlots];
+  std::unique_ptr<capture::PeopleFront> front(new capture::PeopleFront);
+  // the breakdown of the mixed joints (BREAKDOWN line): by part, by overlap of the true bodies,
+  // and for arm and hand joints by where that side's stage-1 evidence lay
+  enum { kTorso, kLeg, kArm, kHand, kParts4 };
+  enum { kLmOther, kLmUnseen, kHandOther, kEvidenceOwn, kCauses };
+  long by_part[kParts4] = {}, by_cause[kCauses] = {}, mixed_overlap = 0, mixed_torso_off = 0, hand_found_mixed = 0, mixed_mirrored = 0,
+       hand_wrist_ok = 0;
   long eligible = 0, found = 0, fitted = 0, matched_fits = 0, idsw = 0, mixed = 0, mixed_of = 0, taken = 0,
        taken_unfollowed = 0;
   std::vector<int> last_id(static_cast<size_t>(K), -1);
@@ -250,7 +287,9 @@ int people_eval(int argc, char** argv) {
   std::vector<int> first_el(static_cast<size_t>(K), -1), first_found(static_cast<size_t>(K), -1);
   for (int f = 0; f < N; ++f) {
     int n = 0;
-    if (!(st = people.process(images[size_t(f)], f, pf, &n)).ok()) return fail(st.message());
+    if (!(st = people.front(images[size_t(f)], f, front.get())).ok() ||
+        !(st = people.back(images[size_t(f)], *front, pf, &n)).ok())
+      return fail(st.message());
     fitted += n;
     // pairs (person, body) by mean 2D body-joint distance / body height, closest first
     struct Pair { double c; int p, k; };
@@ -287,6 +326,34 @@ int people_eval(int argc, char** argv) {
       }
       mpjpe[size_t(k)] += 1000 * e / kBody;
       ++mp_n[size_t(k)];
+      // this person's stage-1 measurements (the front's slot of this id)
+      const measure::Measurements* meas = nullptr;
+      for (int i = 0; i < front->nfit; ++i)
+        if (front->id[i] == pf[p].person_id) meas = &front->fr[front->slot[i]].meas;
+      const double hk = std::max(1.0, hpx[size_t(f) * K + k]);
+      auto gt = [&](int body, int j) { return &gt2[((size_t(f) * K + body) * 62 + j) * 2]; };
+      // the fit's torso (pelvis, hips, shoulders, neck) against its own body: off by 0.1 h or more = slid
+      double torso = 0;
+      const int kTorsoJ[6] = {0, 1, 2, 12, 16, 17};
+      for (int j : kTorsoJ) torso += std::hypot(pf[p].r.joints2d[j][0] - gt(k, j)[0], pf[p].r.joints2d[j][1] - gt(k, j)[1]);
+      const bool torso_off = torso / 6 >= 0.1 * hk;
+      // the same against the body's left/right mirror (each left joint against the true right one):
+      // a fit labelled the wrong way round (seen from behind taken for the front, or the reverse)
+      const int kTorsoM[6] = {0, 2, 1, 12, 17, 16};
+      double torso_m = 0;
+      for (int i = 0; i < 6; ++i)
+        torso_m += std::hypot(pf[p].r.joints2d[kTorsoJ[i]][0] - gt(k, kTorsoM[i])[0], pf[p].r.joints2d[kTorsoJ[i]][1] - gt(k, kTorsoM[i])[1]);
+      const bool mirrored = torso_off && torso_m < 0.5 * torso;
+      // the true bodies' joint boxes overlap
+      auto jbox = [&](int body, double* b) {
+        b[0] = b[1] = 1e30, b[2] = b[3] = -1e30;
+        for (int j = 0; j < 62; ++j) {
+          const double* g = gt(body, j);
+          b[0] = std::min(b[0], g[0]), b[1] = std::min(b[1], g[1]), b[2] = std::max(b[2], g[0]), b[3] = std::max(b[3], g[1]);
+        }
+      };
+      double bk[4];
+      jbox(k, bk);
       for (int j = 0; j < 62; ++j) {
         const double* u = pf[p].r.joints2d[j];
         const double* g = &gt2[((size_t(f) * K + k) * 62 + j) * 2];
@@ -302,6 +369,44 @@ int people_eval(int argc, char** argv) {
         ++mixed_of;
         if (!(other < own && own > 10)) continue;
         ++mixed;
+        {
+          const int part = j >= 22 ? kHand : (j >= 16 ? kArm : (j == 1 || j == 2 || j == 4 || j == 5 || j == 7 || j == 8 || j == 10 || j == 11) ? kLeg : kTorso);
+          ++by_part[part];
+          double bo[4];
+          jbox(oh, bo);
+          mixed_overlap += bk[0] <= bo[2] && bo[0] <= bk[2] && bk[1] <= bo[3] && bo[1] <= bk[3];
+          mixed_torso_off += torso_off;
+          mixed_mirrored += mirrored;
+          if ((part == kArm || part == kHand) && meas) {
+            // the side: hands 22-41 / arm joints 16, 18, 20 are the left
+            const int side = part == kHand ? (j >= 42) : (j % 2);
+            auto on_other = [&](float x, float y) {  // nearer either wrist of body OH than either own (and > 10 px off)
+              double dn = 1e30, dt = 1e30;
+              for (int w = 20; w <= 21; ++w) {
+                dn = std::min(dn, std::hypot(x - gt(k, w)[0], y - gt(k, w)[1]));
+                dt = std::min(dt, std::hypot(x - gt(oh, w)[0], y - gt(oh, w)[1]));
+              }
+              return dt < dn && dn > 10;
+            };
+            const measure::Keypoint& lw = meas->body[side ? measure::kRightWrist : measure::kLeftWrist];
+            const measure::HandMeasurements& hm = meas->hand[side];
+            int cause = kEvidenceOwn;
+            if (lw.conf < kMinLandmarkVisEval) cause = kLmUnseen;
+            else if (on_other(lw.x, lw.y)) cause = kLmOther;
+            if (hm.found && on_other(hm.kp[0].x, hm.kp[0].y) && cause != kLmOther) cause = kHandOther;
+            ++by_cause[cause];
+            if (part == kHand) {
+              hand_found_mixed += hm.found;
+              const int wj = side ? 21 : 20;
+              const double* uw = pf[p].r.joints2d[wj];
+              const double ow = std::hypot(uw[0] - gt(k, wj)[0], uw[1] - gt(k, wj)[1]);
+              double tw = 1e30;
+              for (int h = 0; h < K; ++h)
+                if (h != k) tw = std::min(tw, std::hypot(uw[0] - gt(h, wj)[0], uw[1] - gt(h, wj)[1]));
+              hand_wrist_ok += !(tw < ow && ow > 10);
+            }
+          }
+        }
         // on the other body (within a tenth of its height of its joint), and whether that body
         // is itself fitted in this frame
         if (other < 0.1 * hpx[size_t(f) * K + oh]) {
@@ -350,6 +455,18 @@ int people_eval(int argc, char** argv) {
     std::printf(" limb_frames=%lld limb_runs=%lld limbs_rejected=%lld limb_cpu_ms=%.1f", (long long)people.limb_frames(),
                 (long long)people.limb_movenet_runs(), (long long)people.limbs_rejected(), people.limb_cpu_ms());
   std::printf("\n");
+  // BREAKDOWN: the mixed joints by part (torso and head, legs, arm joints shoulder to wrist, hand
+  // joints), those while the two true bodies' joint boxes overlap, those of fits whose torso lies
+  // 0.1 h or more off their own body (slid; mirrored: of those, the fits whose torso matches the
+  // body's left/right mirror image better than by half), and of the arm and hand joints, by that side's stage-1
+  // evidence: the body's wrist landmark on the other body (lm_other), unseen (lm_unseen), the hand
+  // net's wrist on the other body (hand_other), both on the own body (own); of the hand joints,
+  // those with the hand measured (hand_found) and those whose fitted wrist is itself not mixed
+  std::printf("BREAKDOWN people_eval scene=%s seed=%llu mixed=%ld torso=%ld leg=%ld arm=%ld hand=%ld overlap=%ld slid=%ld"
+              " lm_other=%ld lm_unseen=%ld hand_other=%ld own=%ld hand_found=%ld hand_wrist_ok=%ld mirrored=%ld\n",
+              scene.c_str(), (unsigned long long)seed, mixed, by_part[kTorso], by_part[kLeg], by_part[kArm],
+              by_part[kHand], mixed_overlap, mixed_torso_off, by_cause[kLmOther], by_cause[kLmUnseen],
+              by_cause[kHandOther], by_cause[kEvidenceOwn], hand_found_mixed, hand_wrist_ok, mixed_mirrored);
   return 0;
 }
 
