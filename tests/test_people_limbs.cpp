@@ -210,4 +210,73 @@ TEST_CASE("People movenet_limbs: the same results on 1 and 2 threads, with MoveN
   }
 }
 
+TEST_CASE("limbs: unsure arm landmarks are rejected with what hangs from them; sure ones and the legs are kept") {
+  Measurements m = blazepose_person(300);
+  m.body[kLeftElbow].conf = 0.3f;   // unsure: rejected, and the left wrist, hand rows and hand with it
+  m.body[kRightWrist].conf = 0.45f;  // unsure: rejected with the right hand
+  m.body[kLeftKnee].conf = 0.2f;    // a leg: kept unless LEGS
+  Measurements legs = m;
+  CHECK(reject_unsure_limbs(&m, 0.5f, false) == 2);
+  CHECK(m.body[kLeftElbow].conf == 0);
+  CHECK(m.body[kLeftWrist].conf == 0);
+  CHECK(m.body[kLeftPinky].conf == 0);
+  CHECK_FALSE(m.hand[0].found);
+  CHECK(m.body[kRightWrist].conf == 0);
+  CHECK(m.body[kRightThumb].conf == 0);
+  CHECK_FALSE(m.hand[1].found);
+  CHECK(m.body[kRightElbow].conf == 1.f);
+  CHECK(m.body[kLeftKnee].conf == doctest::Approx(0.2f));
+  CHECK(m.body[kLeftAnkle].conf == 1.f);
+  CHECK(reject_unsure_limbs(&legs, 0.5f, true) == 3);
+  CHECK(legs.body[kLeftKnee].conf == 0);
+  CHECK(legs.body[kLeftAnkle].conf == 0);
+  CHECK(legs.foot[0].heel.conf == 0);
+  // nothing unsure: nothing changes
+  Measurements sure = blazepose_person(300), copy = sure;
+  CHECK(reject_unsure_limbs(&sure, 0.5f, true) == 0);
+  CHECK(std::memcmp(sure.body, copy.body, sizeof sure.body) == 0);
+}
+
+TEST_CASE("limbs: an elbow or wrist on someone else's predicted keypoint is claimed, either side; unseen keypoints claim nothing") {
+  // person A at x = 300; someone hidden behind at x = 340, their keypoints as their track last saw them
+  Measurements a = blazepose_person(300);
+  Vec2 claim[kMoveNetKeypoints];
+  person_keypoints(340, claim);
+  float vis[kMoveNetKeypoints];
+  for (float& v : vis) v = 1.f;
+  bool claimed[4] = {};
+  CHECK(claimed_limbs(a, claim, vis, 0.5f, 10.f, claimed) == 0);  // A's own limbs lie 25+ px from theirs
+  // A's net took the hidden person's right wrist (x 308) as its own left wrist (mirror sides count)
+  a.body[kLeftWrist] = {claim[10].x + 3, claim[10].y - 2, 0.9f};
+  CHECK(claimed_limbs(a, claim, vis, 0.5f, 10.f, claimed) == 1);
+  CHECK(claimed[2]);
+  CHECK_FALSE(claimed[0]);
+  CHECK_FALSE(claimed[3]);
+  // the same keypoint unseen by their track claims nothing
+  bool none[4] = {};
+  vis[10] = 0.2f;
+  CHECK(claimed_limbs(a, claim, vis, 0.5f, 10.f, none) == 0);
+  vis[10] = 1.f;
+  Measurements r = a;
+  CHECK(reject_claimed_limbs(&r, claim, vis, 0.5f, 10.f) == 1);
+  CHECK(r.body[kLeftWrist].conf == 0);
+  CHECK(r.body[kLeftIndex].conf == 0);
+  CHECK_FALSE(r.hand[0].found);
+  CHECK(r.body[kRightWrist].conf == 1.f);
+  CHECK(r.hand[1].found);
+}
+
+TEST_CASE("limbs: a hand is kept only when its wrist agrees with the body's seen wrist") {
+  Measurements m = blazepose_person(300);
+  m.hand[0].kp[0] = {m.body[kLeftWrist].x + 4, m.body[kLeftWrist].y, 1.f};  // 4 px: agrees
+  m.hand[1].kp[0] = {m.body[kRightWrist].x + 30, m.body[kRightWrist].y, 1.f};  // 30 px: someone else's
+  CHECK(detach_disagreeing_hands(&m, 0.5f, 10.f) == 1);
+  CHECK(m.hand[0].found);
+  CHECK_FALSE(m.hand[1].found);
+  // the body's wrist unseen: the hand is not attached to it
+  m.body[kLeftWrist].conf = 0.3f;
+  CHECK(detach_disagreeing_hands(&m, 0.5f, 10.f) == 1);
+  CHECK_FALSE(m.hand[0].found);
+}
+
 }  // TEST_SUITE
