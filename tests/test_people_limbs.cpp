@@ -279,4 +279,38 @@ TEST_CASE("limbs: a hand is kept only when its wrist agrees with the body's seen
   CHECK_FALSE(m.hand[0].found);
 }
 
+TEST_CASE("People unsure_limbs, hand_wrist_agree, hidden_claim on a photo of two standing apart: nobody overlaps, nothing rejected, the same fits") {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  const std::string dir = model.substr(0, model.rfind('/'));
+  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
+  capture::CaptureOptions co;
+  co.models_dir = dir;
+  co.video = false;
+  co.track = false;
+  capture::PersonFrame out[2][4];
+  int n[2] = {0, 0};
+  for (int rule = 0; rule < 2; ++rule) {
+    capture::People people;
+    capture::PeopleOptions po;
+    po.max_people = 4;
+    po.unsure_limbs = po.unsure_legs = rule == 1;
+    po.hand_wrist_agree = rule == 1 ? 0.1f : 0.f;
+    po.hidden_claim = rule == 1 ? 0.08f : 0.f;
+    po.hold_claimed = rule == 1;
+    REQUIRE(people.init(co, po, img.width(), img.height(), nullptr).ok());
+    REQUIRE(people.process(img, 0, out[rule], &n[rule]).ok());
+    CHECK(people.unsure_rejected() == 0);
+    CHECK(people.hands_detached() == 0);
+    CHECK(people.claimed_rejected() == 0);
+  }
+  REQUIRE(n[0] == 2);
+  REQUIRE(n[1] == 2);
+  for (int p = 0; p < 2; ++p)
+    for (int j = 0; j < 62; ++j) {
+      CHECK(out[1][p].r.joints2d[j][0] == out[0][p].r.joints2d[j][0]);
+      CHECK(out[1][p].r.joints2d[j][1] == out[0][p].r.joints2d[j][1]);
+    }
+}
+
 }  // TEST_SUITE
