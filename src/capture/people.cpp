@@ -610,8 +610,11 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     const int owner = measure::wrist_owner({fx / measure::kFaceCount, fy / measure::kFaceCount}, wrists, vis, np, 1e9f, 0.f);
     if (owner != p) m.clear_face();
   }
-  // 5b. while people overlap, arm landmarks BlazePose is unsure of and hands that disagree with
-  // the person's wrist are dropped (PeopleOptions::unsure_limbs, hand_wrist_agree)
+  // 5b. optional rules for the limbs while people overlap (all off by default: docs/people.md,
+  // "Where the mixed joints come from"): an elbow or wrist on the predicted keypoint of someone
+  // hidden is theirs, rejected or held at its previous position moved with the hip centre
+  // (PeopleOptions::hidden_claim, hold_claimed); arm landmarks BlazePose is unsure of and hands
+  // that disagree with the person's seen wrist are dropped (unsure_limbs, hand_wrist_agree)
   if (popt_.hidden_claim > 0 && popt_.max_people > 1)
     for (int s = 0; s < S; ++s) {
       const Slot& sl = st_[size_t(s)];

@@ -31,7 +31,10 @@
 //      whose id changes (someone else now) restarts stages 2-3 cold.
 //   5. hands: a hand found from a person's wrist is kept only when its own wrist lies nearer to that
 //      person's wrists than to anyone else's (measure::wrist_owner); a face only when its mesh's
-//      centre lies nearer to that person's nose than to anyone else's.
+//      centre lies nearer to that person's nose than to anyone else's. Optionally (off), while
+//      the person overlaps someone: unsure arm landmarks rejected (unsure_limbs), hands that
+//      disagree with the person's seen wrist dropped (hand_wrist_agree), elbows and wrists on a
+//      hidden person's predicted keypoints rejected or held (hidden_claim, hold_claimed).
 //   6. stage 2 per fitted person (front()), then stage 3 per person in slot order (back()).
 // Output: one PersonFrame per fitted person, sorted by id.
 // Pipelining: process() = front() (steps 1-5 and stage 2) then back() (stage 3 per person, in
