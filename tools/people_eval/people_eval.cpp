@@ -276,7 +276,8 @@ int people_eval(int argc, char** argv) {
   // and for arm and hand joints by where that side's stage-1 evidence lay
   enum { kTorso, kLeg, kArm, kHand, kParts4 };
   enum { kLmOther, kLmUnseen, kHandOther, kEvidenceOwn, kCauses };
-  long by_part[kParts4] = {}, by_cause[kCauses] = {}, mixed_overlap = 0, mixed_torso_off = 0, hand_found_mixed = 0, mixed_mirrored = 0,
+  long by_part[kParts4] = {}, by_cause[kCauses] = {}, mixed_overlap = 0, mixed_torso_off = 0, hand_found_mixed = 0, mixed_mirrored = 0, fits_matched = 0,
+       fits_overlap = 0, fits_mirrored = 0, fits_mirrored_overlap = 0,
        hand_wrist_ok = 0;
   long eligible = 0, found = 0, fitted = 0, matched_fits = 0, idsw = 0, mixed = 0, mixed_of = 0, taken = 0,
        taken_unfollowed = 0;
@@ -354,6 +355,16 @@ int people_eval(int argc, char** argv) {
       };
       double bk[4];
       jbox(k, bk);
+      bool any_overlap = false;
+      for (int h = 0; h < K; ++h) {
+        double bo[4];
+        jbox(h, bo);
+        any_overlap = any_overlap || (h != k && bk[0] <= bo[2] && bo[0] <= bk[2] && bk[1] <= bo[3] && bo[1] <= bk[3]);
+      }
+      ++fits_matched;
+      fits_overlap += any_overlap;
+      fits_mirrored += mirrored;
+      fits_mirrored_overlap += mirrored && any_overlap;
       for (int j = 0; j < 62; ++j) {
         const double* u = pf[p].r.joints2d[j];
         const double* g = &gt2[((size_t(f) * K + k) * 62 + j) * 2];
@@ -461,12 +472,16 @@ int people_eval(int argc, char** argv) {
   // body's left/right mirror image better than by half), and of the arm and hand joints, by that side's stage-1
   // evidence: the body's wrist landmark on the other body (lm_other), unseen (lm_unseen), the hand
   // net's wrist on the other body (hand_other), both on the own body (own); of the hand joints,
-  // those with the hand measured (hand_found) and those whose fitted wrist is itself not mixed
+  // those with the hand measured (hand_found) and those whose fitted wrist is itself not mixed;
+  // then the matched fits (person-frames), those while their body's joint box overlaps another's,
+  // the mirrored ones and the mirrored ones during overlap
   std::printf("BREAKDOWN people_eval scene=%s seed=%llu mixed=%ld torso=%ld leg=%ld arm=%ld hand=%ld overlap=%ld slid=%ld"
-              " lm_other=%ld lm_unseen=%ld hand_other=%ld own=%ld hand_found=%ld hand_wrist_ok=%ld mirrored=%ld\n",
+              " lm_other=%ld lm_unseen=%ld hand_other=%ld own=%ld hand_found=%ld hand_wrist_ok=%ld mirrored=%ld"
+              " fits=%ld fits_overlap=%ld fits_mirrored=%ld fits_mirrored_overlap=%ld\n",
               scene.c_str(), (unsigned long long)seed, mixed, by_part[kTorso], by_part[kLeg], by_part[kArm],
               by_part[kHand], mixed_overlap, mixed_torso_off, by_cause[kLmOther], by_cause[kLmUnseen],
-              by_cause[kHandOther], by_cause[kEvidenceOwn], hand_found_mixed, hand_wrist_ok, mixed_mirrored);
+              by_cause[kHandOther], by_cause[kEvidenceOwn], hand_found_mixed, hand_wrist_ok, mixed_mirrored, fits_matched,
+              fits_overlap, fits_mirrored, fits_mirrored_overlap);
   return 0;
 }
 
