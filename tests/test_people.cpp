@@ -161,6 +161,26 @@ capture::CaptureOptions people_capture_options(const std::string& models_dir, bo
   return o;
 }
 
+// basketball1.png (IMG), the same with its right half grey (ALONE: only the man on the left), and
+// the options of a video run (stage 3 per people_capture_options) without the hand and face nets.
+struct TwoMen {
+  ImageU8 img, alone;
+  capture::CaptureOptions co;
+};
+TwoMen two_men() {
+  const std::string model = mtc_test::model_path("body.mtcmodel");
+  REQUIRE(!model.empty());
+  TwoMen t;
+  t.img = load_rgb(mtc_test::asset_path("basketball1.png"));
+  t.alone = t.img;
+  for (int y = 0; y < t.img.height(); ++y)
+    for (int x = t.img.width() / 2; x < t.img.width(); ++x)
+      for (int c = 0; c < 3; ++c) t.alone.row(y)[3 * x + c] = 128;
+  t.co = people_capture_options(model.substr(0, model.rfind('/')), true);
+  t.co.hands = t.co.face = false;
+  return t;
+}
+
 }  // namespace
 
 TEST_SUITE("people") {
@@ -377,15 +397,9 @@ TEST_CASE("People: two people leave (a second of empty frames) and return with t
 // One person followed alone is "calm": the detector runs every calm_redetect_every (60) frames,
 // and sooner when the frame changes away from that person (PeopleOptions::calm_check_every).
 TEST_CASE("People: a person entering while one is followed alone is found by the change check, not 60 frames later") {
-  const std::string model = mtc_test::model_path("body.mtcmodel");
-  REQUIRE(!model.empty());
-  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
-  ImageU8 alone = img;  // the right half grey: only the man on the left
-  for (int y = 0; y < img.height(); ++y)
-    for (int x = img.width() / 2; x < img.width(); ++x)
-      for (int c = 0; c < 3; ++c) alone.row(y)[3 * x + c] = 128;
-  capture::CaptureOptions co = people_capture_options(model.substr(0, model.rfind('/')), true);
-  co.hands = co.face = false;
+  const TwoMen scene = two_men();
+  const ImageU8 &img = scene.img, &alone = scene.alone;
+  capture::CaptureOptions co = scene.co;
   co.track = false;
   for (const int check : {5, 0}) {
     capture::People people;
@@ -414,15 +428,9 @@ TEST_CASE("People: a person entering while one is followed alone is found by the
 // PeopleOptions::movenet_on_demand (`mtc capture`): MoveNet is loaded only once a scene may hold
 // someone besides the one person followed; until then the BlazePose detector looks alone.
 TEST_CASE("People, MoveNet on demand: one person alone never loads it; a second one entering, or in view from the start, does and both are followed as with MoveNet loaded at init") {
-  const std::string model = mtc_test::model_path("body.mtcmodel");
-  REQUIRE(!model.empty());
-  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
-  ImageU8 alone = img;  // the right half grey: only the man on the left
-  for (int y = 0; y < img.height(); ++y)
-    for (int x = img.width() / 2; x < img.width(); ++x)
-      for (int c = 0; c < 3; ++c) alone.row(y)[3 * x + c] = 128;
-  capture::CaptureOptions co = people_capture_options(model.substr(0, model.rfind('/')), true);
-  co.hands = co.face = false;
+  const TwoMen scene = two_men();
+  const ImageU8 &img = scene.img, &alone = scene.alone;
+  capture::CaptureOptions co = scene.co;
   capture::PeopleOptions po;
   po.max_people = 4;
   po.movenet_on_demand = true;

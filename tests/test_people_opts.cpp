@@ -98,20 +98,32 @@ std::string glb_image(const std::string& glb, std::string* json) {
   return bin + off + len <= glb.size() ? glb.substr(bin + off, len) : "";
 }
 
+// What the `mtc capture` cases here start from: the built models' folder, the mtc binary beside
+// this test binary, basketball1.png as RGB and a fresh folder (DIR) for the clip and outputs.
+struct CaptureSetup {
+  mtc_test::TmpDir tmp;
+  std::string dir = tmp.path, models, mtc;
+  ImageU8 img;
+  CaptureSetup() {
+    const std::string model = mtc_test::model_path("body.mtcmodel");
+    REQUIRE(!model.empty());
+    models = model.substr(0, model.rfind('/'));
+    mtc = mtc_test::mtc_bin();
+    REQUIRE_MESSAGE(mtc_test::file_exists(mtc), mtc << " is missing: `make test` builds it");
+    img = load_gray_as_rgb(mtc_test::asset_path("basketball1.png"));
+  }
+};
+
 }  // namespace
 
 TEST_SUITE("people") {
 
 TEST_CASE("mtc capture --max-people 3 --texture: each person's GLB carries their own JPEG texture, passes the Khronos validator, and every file is the same on 1 and 2 threads") {
-  const std::string model = mtc_test::model_path("body.mtcmodel");
-  REQUIRE(!model.empty());
-  const std::string mtc = mtc_test::mtc_bin();
-  REQUIRE_MESSAGE(mtc_test::file_exists(mtc), mtc << " is missing: `make test` builds it");
+  const CaptureSetup setup;
+  const std::string &dir = setup.dir, &models = setup.models, &mtc = setup.mtc;
+  const ImageU8& img = setup.img;
   const std::string validator = mtc_test::repo_path("tools/validate_gltf/node_modules/gltf-validator/package.json");
   REQUIRE_MESSAGE(mtc_test::file_exists(validator), validator << " is missing: `make test` installs it");
-  const ImageU8 img = load_gray_as_rgb(mtc_test::asset_path("basketball1.png"));
-  mtc_test::TmpDir tmp;
-  const std::string dir = tmp.path, models = model.substr(0, model.rfind('/'));
   // 6 frames panning 2 px per frame (stage 3 on): extractions at each person's frames 0 and 5
   std::vector<ImageU8> frames;
   for (int f = 0; f < 6; ++f) frames.push_back(twin(img, true, true, 2 * f));
@@ -153,13 +165,9 @@ TEST_CASE("mtc capture --max-people 3 --texture: each person's GLB carries their
 TEST_CASE("mtc capture --max-people 3 --vmc: the lowest id streams, the next after 2 s out of sight; --vmc-person picks one; the same bytes on 1 and 2 threads") {
   const std::string node_osc = mtc_test::repo_path("tools/vmc_check/node_modules/osc/package.json");
   REQUIRE_MESSAGE(mtc_test::file_exists(node_osc), node_osc << " is missing: `make test` installs it (mk/anim.mk)");
-  const std::string model = mtc_test::model_path("body.mtcmodel");
-  REQUIRE(!model.empty());
-  const std::string mtc = mtc_test::mtc_bin();
-  REQUIRE_MESSAGE(mtc_test::file_exists(mtc), mtc << " is missing: `make test` builds it");
-  const ImageU8 img = load_gray_as_rgb(mtc_test::asset_path("basketball1.png"));
-  mtc_test::TmpDir tmp;
-  const std::string dir = tmp.path, models = model.substr(0, model.rfind('/'));
+  const CaptureSetup setup;
+  const std::string &dir = setup.dir, &models = setup.models, &mtc = setup.mtc;
+  const ImageU8& img = setup.img;
   // at 5 fps: the man alone on the left (id 0) for 10 frames; his mirror image joins (found by
   // the change check of frame 10: id 1) for 3; then the left man is gone for 14 frames, past the
   // 2 s (10 frames) the stream holds for him
@@ -205,13 +213,9 @@ TEST_CASE("mtc capture --max-people 3 --vmc: the lowest id streams, the next aft
 }
 
 TEST_CASE("mtc capture --max-people 2 --max-memory: under 2 people's estimate 1 is followed (said once in the summary), under 1's exit 1 naming the input") {
-  const std::string model = mtc_test::model_path("body.mtcmodel");
-  REQUIRE(!model.empty());
-  const std::string mtc = mtc_test::mtc_bin();
-  REQUIRE_MESSAGE(mtc_test::file_exists(mtc), mtc << " is missing: `make test` builds it");
-  const ImageU8 img = load_gray_as_rgb(mtc_test::asset_path("basketball1.png"));
-  mtc_test::TmpDir tmp;
-  const std::string dir = tmp.path, models = model.substr(0, model.rfind('/')), png = dir + "/twin.png";
+  const CaptureSetup setup;
+  const std::string &dir = setup.dir, &models = setup.models, &mtc = setup.mtc, png = dir + "/twin.png";
+  const ImageU8& img = setup.img;
   REQUIRE(io::write_png(png, twin(img, true, true)).ok());
   // a PNG still (decoded, no stage 3) on the default 2 threads, pipelined
   const double e1 = capture::estimate_people_memory(640, 480, true, false, true, false, false, 1, 2).total() / 1e6;
