@@ -9,18 +9,19 @@
 # workers too), mean and most people fitted per frame, and the peak RSS of the process (GNU time).
 # mtc capture makes a person's slot when a detection needs it (capture/people.h lazy_slots), so
 # the RSS follows the most people followed at once, not N.
+# EXTRA: more `mtc capture` arguments for every run (e.g. EXTRA=--texture).
 # On a shared, loaded machine the wall figures are low and noisy; CPU and RSS carry over.
 set -euo pipefail
-MTC=${1:-build/mtc}; NF=${N_FRAMES:-60}; PEOPLE=${PEOPLE:-1 2 3 5}; THREADS=${THREADS:-2 1}
+MTC=${1:-build/mtc}; NF=${N_FRAMES:-60}; PEOPLE=${PEOPLE:-1 2 3 5}; THREADS=${THREADS:-2 1}; EXTRA=${EXTRA:-}
 cd "$(dirname "$0")/../.."
 V=$(bash tools/assets.sh file vtest.avi)
 T=$(mktemp -d); trap 'rm -rf "$T"' EXIT
 ffmpeg -loglevel error -nostdin -i "$V" -frames:v "$NF" -vf scale=640:480 -f yuv4mpegpipe -pix_fmt yuv420p "$T/in.y4m"
-echo "load average: $(cut -d' ' -f1-3 /proc/loadavg), $(nproc) CPUs; $NF frames of vtest.avi at 640x480"
+echo "load average: $(cut -d' ' -f1-3 /proc/loadavg), $(nproc) CPUs; $NF frames of vtest.avi at 640x480${EXTRA:+; $EXTRA}"
 printf '%-8s %-8s %8s %12s %10s %14s %10s %9s %12s\n' threads max_ppl wall_fps cpu_ms/fr crit_fps proc_cpu_ms/fr people/fr most_ppl peak_rss_MB
 for t in $THREADS; do
   for n in $PEOPLE; do
-    /usr/bin/time -f 'RSS_KB %M CPU_S %U %S' "$MTC" capture "$T/in.y4m" -o "$T/out" --quiet --threads "$t" --max-people "$n" \
+    /usr/bin/time -f 'RSS_KB %M CPU_S %U %S' "$MTC" capture "$T/in.y4m" -o "$T/out" --quiet --threads "$t" --max-people "$n" $EXTRA \
       > "$T/log" 2>&1 || { cat "$T/log"; exit 1; }
     fps=$(sed -n 's/.* (\([0-9.]*\) fps).*/\1/p' "$T/log" | head -1)
     rss=$(awk '/^RSS_KB/ {printf "%.1f", $2 / 1024}' "$T/log")
