@@ -798,26 +798,11 @@ bool People::ensure_movenet_() { return slot_[0] && slot_[0]->movenet_loaded(); 
 // person's limb landmarks on another MoveNet person's keypoints are rejected (measure/limbs.h).
 Status People::reject_foreign_limbs_(const ImageU8& frame, int frame_index, double time_s, PeopleFront* pf) {
   const int S = nslots_;
+  // two followed people's boxes overlapping, or a followed person's box and that of someone
+  // hidden within max_hidden_s whom no slot follows (overlaps_someone_): the person in front takes
+  // the limbs of the one coming out from behind them
   bool overlap = false;
-  for (int a = 0; a < S && !overlap; ++a)
-    for (int b = a + 1; b < S && !overlap; ++b) {
-      const Slot &sa = st_[size_t(a)], &sb = st_[size_t(b)];
-      overlap = sa.active && sb.active && iou(sa.box, sb.box) > 0;
-    }
-  // or a followed person's box and that of someone hidden within max_hidden_s whom no slot follows
-  // (their last box moved by their velocity): the person in front takes the limbs of the one
-  // coming out from behind them
-  for (int t = 0; t < ids_.track_count() && !overlap && popt_.limbs_hidden; ++t) {
-    const measure::IdTrack& tr = ids_.track(t);
-    const double dt = time_s - tr.last_seen_s;
-    if (dt > popt_.identity.max_hidden_s) continue;
-    bool followed = false;
-    for (int s = 0; s < S; ++s) followed = followed || (st_[size_t(s)].active && st_[size_t(s)].id == tr.id);
-    if (followed) continue;
-    const float dx = float(tr.vx * dt), dy = float(tr.vy * dt);
-    const float hb[4] = {tr.last.xmin + dx, tr.last.ymin + dy, tr.last.xmax + dx, tr.last.ymax + dy};
-    for (int s = 0; s < S && !overlap; ++s) overlap = st_[size_t(s)].active && iou(st_[size_t(s)].box, hb) > 0;
-  }
+  for (int s = 0; s < S && !overlap; ++s) overlap = st_[size_t(s)].active && overlaps_someone_(s, time_s);
   if (popt_.limbs_every_frame) overlap = true;
   if (!overlap || !ensure_movenet_()) return Status::Ok();
   ++limb_frames_;
