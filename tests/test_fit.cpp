@@ -545,6 +545,23 @@ double max_rel_diff(const std::vector<double>& a, const std::vector<double>& b) 
   return num / den;
 }
 
+// Central differences (step 1e-6) of PR's residuals at X into JN (residuals x parameters,
+// row-major); false when an evaluation fails.
+bool central_differences(LmProblem* pr, const std::vector<double>& x, std::vector<double>* Jn) {
+  const int m = pr->num_residuals(), n = pr->num_parameters();
+  std::vector<double> q = x, rp(m), rm(m);
+  const double h = 1e-6;
+  for (int c = 0; c < n; ++c) {
+    q[c] = x[c] + h;
+    if (!pr->evaluate(q.data(), rp.data(), nullptr)) return false;
+    q[c] = x[c] - h;
+    if (!pr->evaluate(q.data(), rm.data(), nullptr)) return false;
+    q[c] = x[c];
+    for (int i = 0; i < m; ++i) (*Jn)[size_t(i) * n + c] = (rp[i] - rm[i]) / (2 * h);
+  }
+  return true;
+}
+
 // Largest relative difference between SOURCE's analytic Jacobian of its first K keypoints
 // (fit/source.h keypoints(), 3K x P row-major) and central differences (step 1e-6) at PSI.
 template <class SourceT>
@@ -647,7 +664,7 @@ TEST_CASE("fit: stage-2 residual Jacobian (2D Cauchy, POF, priors, R_phi) matche
   REQUIRE(m > n);
   REQUIRE(n > 150);  // full stage: body, hands, shape, t
   // A point near the fit with every parameter perturbed.
-  std::vector<double> x(n), r(m), J(size_t(m) * n), Jn(size_t(m) * n), rp(m), rm(m);
+  std::vector<double> x(n), r(m), J(size_t(m) * n), Jn(size_t(m) * n);
   // The problem reads inactive parameters from psi; active ones come from x. Recover x from the
   // problem's own evaluation at psi by perturbing around zero-offset values.
   const Layout& L = sk.layout();
@@ -659,15 +676,7 @@ TEST_CASE("fit: stage-2 residual Jacobian (2D Cauchy, POF, priors, R_phi) matche
   for (int c = 0; c < 3; ++c) x[a++] = psi[L.col_t() + c];
   REQUIRE(a == n);
   REQUIRE(pr->evaluate(x.data(), r.data(), J.data()));
-  const double h = 1e-6;
-  for (int c = 0; c < n; ++c) {
-    std::vector<double> q = x;
-    q[c] += h;
-    REQUIRE(pr->evaluate(q.data(), rp.data(), nullptr));
-    q[c] -= 2 * h;
-    REQUIRE(pr->evaluate(q.data(), rm.data(), nullptr));
-    for (int i = 0; i < m; ++i) Jn[size_t(i) * n + c] = (rp[i] - rm[i]) / (2 * h);
-  }
+  REQUIRE(central_differences(pr, x, &Jn));
   CHECK(max_rel_diff(J, Jn) < kJacRelTol);
 }
 
@@ -717,22 +726,14 @@ TEST_CASE("fit: gravity prior's residual Jacobian matches central differences") 
   // 5 gravity blocks (torso, 4 leg segments) of 3 residuals beside the rest
   FitFrame f0 = f;
   f0.has_gravity = false;
-  std::vector<double> x(n), r(m), J(size_t(m) * n), Jn(size_t(m) * n), rp(m), rm(m), psi0 = psi, x0(n);
+  std::vector<double> x(n), r(m), J(size_t(m) * n), Jn(size_t(m) * n), psi0 = psi, x0(n);
   LmProblem* pr0 = fitter.prepare_stage(2, f0, fo, psi0.data(), x0.data());
   CHECK(pr0->num_residuals() + 15 == m);
   pr = fitter.prepare_stage(2, f, fo, psi.data(), x.data());
   REQUIRE(pr->num_residuals() == m);
   for (double& v : x) v += 0.05 * rng.normal();
   REQUIRE(pr->evaluate(x.data(), r.data(), J.data()));
-  const double h = 1e-6;
-  for (int c = 0; c < n; ++c) {
-    std::vector<double> q = x;
-    q[c] += h;
-    REQUIRE(pr->evaluate(q.data(), rp.data(), nullptr));
-    q[c] -= 2 * h;
-    REQUIRE(pr->evaluate(q.data(), rm.data(), nullptr));
-    for (int i = 0; i < m; ++i) Jn[size_t(i) * n + c] = (rp[i] - rm[i]) / (2 * h);
-  }
+  REQUIRE(central_differences(pr, x, &Jn));
   CHECK(max_rel_diff(J, Jn) < kJacRelTol);
 }
 
@@ -1060,7 +1061,7 @@ TEST_CASE("fit: joint-limit term: one row per free body dof, values and Jacobian
   REQUIRE(fitter.prepare_stage(2, f, fo, psi.data(), xs.data())->evaluate(x.data(), r0.data(), nullptr));
   fo.weights.limits_body = 500;
   pr = fitter.prepare_stage(2, f, fo, psi.data(), xs.data());
-  std::vector<double> r(m), J(size_t(m) * n), Jn(size_t(m) * n), rp(m), rm(m);
+  std::vector<double> r(m), J(size_t(m) * n), Jn(size_t(m) * n);
   REQUIRE(pr->evaluate(x.data(), r.data(), J.data()));
   int block = -1;
   for (int k = 0; k <= m0 && block < 0; ++k) {
@@ -1084,15 +1085,7 @@ TEST_CASE("fit: joint-limit term: one row per free body dof, values and Jacobian
   CHECK(r[size_t(block + 3 * model::kKneeL - 3)] == doctest::Approx(sw * -0.4));
   CHECK(r[size_t(block + 3 * model::kSpine2 + 1 - 3)] == doctest::Approx(sw * 0.3));
   CHECK(nonzero >= 2);
-  const double h = 1e-6;
-  for (int c = 0; c < n; ++c) {
-    std::vector<double> q = x;
-    q[c] += h;
-    REQUIRE(pr->evaluate(q.data(), rp.data(), nullptr));
-    q[c] -= 2 * h;
-    REQUIRE(pr->evaluate(q.data(), rm.data(), nullptr));
-    for (int i = 0; i < m; ++i) Jn[size_t(i) * n + c] = (rp[i] - rm[i]) / (2 * h);
-  }
+  REQUIRE(central_differences(pr, x, &Jn));
   CHECK(max_rel_diff(J, Jn) < kJacRelTol);
 }
 
