@@ -651,14 +651,8 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
       if (!sl.active) continue;
       for (int t = 0; t < ids_.track_count(); ++t) {
         const measure::IdTrack& tr = ids_.track(t);
-        const double dt = time_s - tr.last_seen_s;
-        if (tr.visible || dt > popt_.identity.max_hidden_s) continue;
-        bool followed = false;
-        for (int q = 0; q < S; ++q) followed = followed || (st_[size_t(q)].active && st_[size_t(q)].id == tr.id);
-        if (followed) continue;
-        const float dx = float(tr.vx * dt), dy = float(tr.vy * dt);
-        const float hb[4] = {tr.last.xmin + dx, tr.last.ymin + dy, tr.last.xmax + dx, tr.last.ymax + dy};
-        if (iou(sl.box, hb) <= 0) continue;
+        float hb[4], dx, dy;
+        if (tr.visible || !unfollowed_track_box_(t, time_s, hb, &dx, &dy) || iou(sl.box, hb) <= 0) continue;
         measure::Vec2 claim[measure::kIdKeypoints];
         for (int k = 0; k < measure::kIdKeypoints; ++k) claim[k] = {tr.last.kp[k].x + dx, tr.last.kp[k].y + dy};
         if (!popt_.hold_claimed) {
@@ -774,18 +768,21 @@ bool People::overlaps_someone_(int s, double time_s) const {
   const Slot& me = st_[size_t(s)];
   for (int b = 0; b < S; ++b)
     if (b != s && st_[size_t(b)].active && iou(me.box, st_[size_t(b)].box) > 0) return true;
-  for (int t = 0; t < ids_.track_count() && popt_.limbs_hidden; ++t) {
-    const measure::IdTrack& tr = ids_.track(t);
-    const double dt = time_s - tr.last_seen_s;
-    if (dt > popt_.identity.max_hidden_s) continue;
-    bool followed = false;
-    for (int q = 0; q < S; ++q) followed = followed || (st_[size_t(q)].active && st_[size_t(q)].id == tr.id);
-    if (followed) continue;
-    const float dx = float(tr.vx * dt), dy = float(tr.vy * dt);
-    const float hb[4] = {tr.last.xmin + dx, tr.last.ymin + dy, tr.last.xmax + dx, tr.last.ymax + dy};
-    if (iou(me.box, hb) > 0) return true;
-  }
+  float hb[4], dx, dy;
+  for (int t = 0; t < ids_.track_count() && popt_.limbs_hidden; ++t)
+    if (unfollowed_track_box_(t, time_s, hb, &dx, &dy) && iou(me.box, hb) > 0) return true;
   return false;
+}
+
+bool People::unfollowed_track_box_(int t, double time_s, float hb[4], float* dx, float* dy) const {
+  const measure::IdTrack& tr = ids_.track(t);
+  const double dt = time_s - tr.last_seen_s;
+  if (dt > popt_.identity.max_hidden_s) return false;
+  for (int q = 0; q < nslots_; ++q)
+    if (st_[size_t(q)].active && st_[size_t(q)].id == tr.id) return false;
+  *dx = float(tr.vx * dt), *dy = float(tr.vy * dt);
+  hb[0] = tr.last.xmin + *dx, hb[1] = tr.last.ymin + *dy, hb[2] = tr.last.xmax + *dx, hb[3] = tr.last.ymax + *dy;
+  return true;
 }
 
 // MoveNet is loaded at init by the first slot with detector movenet or both, or on demand once a

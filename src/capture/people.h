@@ -318,6 +318,9 @@ class People {
   // slot S's landmark box overlaps another followed person's, or (limbs_hidden) the last box,
   // moved by their velocity, of someone hidden within identity.max_hidden_s whom no slot follows
   bool overlaps_someone_(int s, double time_s) const;
+  // Identity track T seen within identity.max_hidden_s whom no slot follows: its last box moved by
+  // its velocity to TIME_S into HB (image px) and that move into *DX, *DY; false otherwise.
+  bool unfollowed_track_box_(int t, double time_s, float hb[4], float* dx, float* dy) const;
   double limb_cpu_ms_ = 0;
   int mn_match_[kMaxPeopleSlots] = {};  // this frame's MoveNet person of each slot (-1: none)
   // back(): the root-speed check per id over the people written
