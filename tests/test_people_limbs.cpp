@@ -142,29 +142,43 @@ TEST_CASE("limbs: a knee on the neighbour's knee takes the ankle and foot with i
   CHECK(match[0] == -1);
 }
 
-TEST_CASE("People movenet_limbs on a photo of two: each matched to their MoveNet person, no limb of theirs rejected, the same fits") {
+// basketball1.png (two men standing apart) as a still, up to 4 people, once with a rule off and
+// once on (SET(options, on)): each run's people into OUT[run], N[run]; CHECK_RUN(people, on) sees
+// each run's People after its frame.
+template <class Set, class CheckRun>
+void still_off_and_on(Set set, CheckRun check_run, capture::PersonFrame (&out)[2][4], int (&n)[2]) {
   const std::string model = mtc_test::model_path("body.mtcmodel");
   REQUIRE(!model.empty());
-  const std::string dir = model.substr(0, model.rfind('/'));
   const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
   capture::CaptureOptions co;
-  co.models_dir = dir;
+  co.models_dir = model.substr(0, model.rfind('/'));
   co.video = false;
   co.track = false;
-  capture::PersonFrame out[2][4];
-  int n[2] = {0, 0};
   for (int rule = 0; rule < 2; ++rule) {
     capture::People people;
     capture::PeopleOptions po;
     po.max_people = 4;
-    po.movenet_limbs = rule == 1;
-    po.limbs_every_frame = true;  // the two men stand apart: the rule runs anyway
+    set(po, rule == 1);
     REQUIRE(people.init(co, po, img.width(), img.height(), nullptr).ok());
     REQUIRE(people.process(img, 0, out[rule], &n[rule]).ok());
-    CHECK(people.limb_frames() == rule);
-    CHECK(people.limb_movenet_runs() == 0);  // the frame's detection ran MoveNet: its people are used
-    CHECK(people.limbs_rejected() == 0);
+    check_run(people, rule == 1);
   }
+}
+
+TEST_CASE("People movenet_limbs on a photo of two: each matched to their MoveNet person, no limb of theirs rejected, the same fits") {
+  capture::PersonFrame out[2][4];
+  int n[2] = {0, 0};
+  still_off_and_on(
+      [](capture::PeopleOptions& po, bool on) {
+        po.movenet_limbs = on;
+        po.limbs_every_frame = true;  // the two men stand apart: the rule runs anyway
+      },
+      [](const capture::People& people, bool on) {
+        CHECK(people.limb_frames() == int(on));
+        CHECK(people.limb_movenet_runs() == 0);  // the frame's detection ran MoveNet: its people are used
+        CHECK(people.limbs_rejected() == 0);
+      },
+      out, n);
   REQUIRE(n[0] == 2);
   REQUIRE(n[1] == 2);
   for (int p = 0; p < 2; ++p)
@@ -280,30 +294,21 @@ TEST_CASE("limbs: a hand is kept only when its wrist agrees with the body's seen
 }
 
 TEST_CASE("People unsure_limbs, hand_wrist_agree, hidden_claim on a photo of two standing apart: nobody overlaps, nothing rejected, the same fits") {
-  const std::string model = mtc_test::model_path("body.mtcmodel");
-  REQUIRE(!model.empty());
-  const std::string dir = model.substr(0, model.rfind('/'));
-  const ImageU8 img = load_rgb(mtc_test::asset_path("basketball1.png"));
-  capture::CaptureOptions co;
-  co.models_dir = dir;
-  co.video = false;
-  co.track = false;
   capture::PersonFrame out[2][4];
   int n[2] = {0, 0};
-  for (int rule = 0; rule < 2; ++rule) {
-    capture::People people;
-    capture::PeopleOptions po;
-    po.max_people = 4;
-    po.unsure_limbs = po.unsure_legs = rule == 1;
-    po.hand_wrist_agree = rule == 1 ? 0.1f : 0.f;
-    po.hidden_claim = rule == 1 ? 0.08f : 0.f;
-    po.hold_claimed = rule == 1;
-    REQUIRE(people.init(co, po, img.width(), img.height(), nullptr).ok());
-    REQUIRE(people.process(img, 0, out[rule], &n[rule]).ok());
-    CHECK(people.unsure_rejected() == 0);
-    CHECK(people.hands_detached() == 0);
-    CHECK(people.claimed_rejected() == 0);
-  }
+  still_off_and_on(
+      [](capture::PeopleOptions& po, bool on) {
+        po.unsure_limbs = po.unsure_legs = on;
+        po.hand_wrist_agree = on ? 0.1f : 0.f;
+        po.hidden_claim = on ? 0.08f : 0.f;
+        po.hold_claimed = on;
+      },
+      [](const capture::People& people, bool) {
+        CHECK(people.unsure_rejected() == 0);
+        CHECK(people.hands_detached() == 0);
+        CHECK(people.claimed_rejected() == 0);
+      },
+      out, n);
   REQUIRE(n[0] == 2);
   REQUIRE(n[1] == 2);
   for (int p = 0; p < 2; ++p)
