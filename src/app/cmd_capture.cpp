@@ -99,6 +99,8 @@ int usage(FILE* to = stderr) {
                "  --no-plant           world frame without the foot-contact clean-up of BVH/GLB (feet planted)\n"
                "  --texture        bake the person's appearance (stage 3's texture, Eq. 3.12) into the GLB (each\n"
                "                   person's into their own with --max-people N > 1)\n"
+               "  --smooth L       fixed-lag smoothing of each person's motion over L frames before and after\n"
+               "                   (0..30, default 0 = off; capture/smooth.h): output delayed by L frames\n"
                "exit status: 0 done, 1 the run could not go on (frames before it written), 2 usage,\n"
                "  130 stopped by SIGINT/SIGTERM/SIGHUP/SIGXCPU (outputs closed whole)\n");
   return to == stderr ? 2 : 0;
@@ -154,7 +156,7 @@ int64_t expected_frames(const mtc::io::FrameSource& src, const mtc::io::FrameSou
 // PROG started now, and the run options both capture paths give capture::run / run_people:
 // the pools, the stop flag and PROG's progress line.
 mtc::capture::RunOptions start_run(Progress* prog, bool quiet, int64_t expected, bool pipelined,
-                                   mtc::ThreadPool* pool1, mtc::ThreadPool* pool23) {
+                                   mtc::ThreadPool* pool1, mtc::ThreadPool* pool23, int smooth_lag) {
   prog->quiet = quiet;
   prog->expected = expected;
   prog->t_start = prog->t_last = now_s();
@@ -166,6 +168,7 @@ mtc::capture::RunOptions start_run(Progress* prog, bool quiet, int64_t expected,
   ro.stop = &g_stop;
   ro.on_frame = &Progress::on_frame;
   ro.ctx = prog;
+  ro.smooth.lag = smooth_lag;
   return ro;
 }
 
@@ -248,7 +251,7 @@ int finish_run(const mtc::capture::RunStats& rs, const mtc::Status& close_status
 // expressions and foot planting (as the one-person outputs').
 int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co, int max_people, int threads,
                const std::string& pipeline, const mtc::capture::OutputOptions& motion, bool quiet,
-               const mtc::io::FrameSourceOptions& so, const std::string& memory_note) {
+               const mtc::io::FrameSourceOptions& so, const std::string& memory_note, int smooth_lag) {
   using namespace mtc;
   const bool pipelined = pipeline != "off" && threads >= 2, share = pipelined && pipeline == "share";
   const int threads1 = pipelined ? threads / 2 : threads;
@@ -282,7 +285,7 @@ int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co
     return 1;
   }
   Progress prog;  // (the stop signals are run()'s, taken before the start-up)
-  const capture::RunOptions ro = start_run(&prog, quiet, expected, pipelined, &pool1, &pool23);
+  const capture::RunOptions ro = start_run(&prog, quiet, expected, pipelined, &pool1, &pool23, smooth_lag);
   capture::RunStats rs;
   capture::run_people(src, &people, &out, ro, &rs);
   if (prog.open) std::fprintf(stderr, "\n");
@@ -371,6 +374,7 @@ int run(int argc, char** argv) {
   double max_memory_mb = 0;
   int max_people = 0;  // 0: not given (8)
   int vmc_person = -1;  // --vmc-person (-1: the lowest id present)
+  int smooth_lag = 0;   // --smooth L (capture/smooth.h; 0: off)
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto val = [&](const char* what) -> const char* {
@@ -520,6 +524,13 @@ int run(int argc, char** argv) {
         return 2;
       }
       vmc_person = int(d);
+    } else if (a == "--smooth") {
+      if (!num("--smooth", 0, capture::kMaxSmoothLag, &d)) return 2;
+      if (d != std::floor(d)) {
+        std::fprintf(stderr, "mtc capture: --smooth %g: expected a whole number of frames\n", d);
+        return 2;
+      }
+      smooth_lag = int(d);
     } else if (a == "--no-plant") {
       plant = false;
     } else if (a == "--texture") {
@@ -651,7 +662,7 @@ int run(int argc, char** argv) {
     mo.vmc = vmc;
     mo.vmc_bundled = vmc_bundled;
     mo.vmc_person = vmc_person;
-    return run_people(src.get(), co, max_people, threads, pipeline, mo, quiet, so, memory_note);
+    return run_people(src.get(), co, max_people, threads, pipeline, mo, quiet, so, memory_note, smooth_lag);
   }
   // Pipelined (2+ threads): reading and stages 1-2 on a second thread with a pool of threads / 2
   // for stage 1, stage 3 and the outputs on this one with the rest (capture/pipeline.h); size 1 = single-threaded. Otherwise one pool
@@ -711,7 +722,7 @@ int run(int argc, char** argv) {
   }
 
   Progress prog;
-  const capture::RunOptions ro = start_run(&prog, quiet, expected, pipelined, &pool1, &pool23);
+  const capture::RunOptions ro = start_run(&prog, quiet, expected, pipelined, &pool1, &pool23, smooth_lag);
   capture::RunStats rs;
   capture::run(src.get(), &cap, &out, ro, &rs);
   const double t_start = prog.t_start;

@@ -399,11 +399,13 @@ Status Capture::fit_stage2_(int frame_index, std::chrono::steady_clock::time_poi
     for (int d = 0; d < 3 * kJoints; ++d) psi_[d] = 0;
     for (int k = 0; k < L.num_expr; ++k) psi_[L.col_sigma(k)] = 0;
     st = fitter_.fit_cold(fr->ff, o, psi_, &rep);
+    out->cold = true;
   } else {
     st = fitter_.fit_warm(fr->ff, o, psi_, &rep);
     if (st.ok() && !rep.converged && rep.rms_reproj_px > fit::kLostReprojPx) {  // lost: restart cold
       for (int d = 0; d < 3 * kJoints; ++d) psi_[d] = 0;
       st = fitter_.fit_cold(fr->ff, o, psi_, &rep);
+      out->cold = true;
     }
   }
   if (!st.ok()) return Status::Errorf("frame %d: stage 2: %s", frame_index, st.message().c_str());
@@ -414,6 +416,7 @@ Status Capture::fit_stage2_(int frame_index, std::chrono::steady_clock::time_poi
   int bad = implausible_(fr->ff, rep, frame_index);
   if ((bad & hard) && have_prev_) {
     out->reinitialised = true;
+    out->cold = true;
     out->implausible = bad;
     for (int d = 0; d < 3 * kJoints; ++d) psi_[d] = 0;
     st = fitter_.fit_cold(fr->ff, o, psi_, &rep);

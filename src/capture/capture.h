@@ -169,6 +169,10 @@ struct FrameResult {
   // the warm fit that a cold one replaced.
   int implausible = 0;
   bool reinitialised = false;
+  // Stage 2 fitted this frame cold (the first frame of a person or after a gap, a restart, a lost
+  // or re-initialised fit): the motion does not continue from the previous frame (capture/smooth.h
+  // smooths within such segments only).
+  bool cold = false;
   // Front/back guard (CaptureOptions::facing_check): stage 2 fitted stage 1's body with its
   // left/right labelling swapped (measure::swap_facing)
   bool facing_swapped = false;

@@ -284,6 +284,7 @@ class Outputs {
   // writes whatever frames were recorded). Returns the first error.
   Status close();
   int64_t frames_written() const { return frames_; }
+  bool reads_frame_image() const { return opt_.overlay || tex_on_; }  // write() reads FRAME
   std::vector<std::string> files() const;  // what close() produced, for the summary
 
  private:

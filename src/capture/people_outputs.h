@@ -59,6 +59,7 @@ class PeopleOutputs {
   // Closes the streams, writes motion_<id>.bvh / .glb. Returns the first error.
   Status close();
   int64_t frames_written() const { return frames_; }
+  bool reads_frame_image() const { return opt_.overlay || tex_on_; }  // write() reads FRAME
   int people_seen() const { return int(tracks_.size()); }
   // --vmc: the ids streamed, in the order they were taken up (a person taken up twice twice).
   const std::vector<int>& vmc_ids() const { return vmc_ids_; }

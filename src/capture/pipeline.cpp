@@ -63,6 +63,8 @@ class Stages {
   virtual ~Stages() = default;
   virtual Status front(const ImageU8& frame, int index, int buf) = 0;
   virtual bool finish(Loop& L, const ImageU8& frame, int buf) = 0;
+  // The loop has ended: the frames the smoother still holds are written (RunOptions::smooth).
+  virtual void flush(Loop& L) = 0;
 };
 
 // The front thread: runs jobs {Stages::front of frame B, then the next read into frame C}, one
@@ -228,11 +230,17 @@ struct Loop {
 // One person: Capture::front / back, Outputs::write.
 class OneStages final : public Stages {
  public:
-  OneStages(Capture* cap, Outputs* out) : cap_(cap), out_(out), fr_(new FrontResult[2]), res_(new FrameResult) {}
+  OneStages(Capture* cap, Outputs* out) : cap_(cap), out_(out), fr_(new FrontResult[2]), res_(new PersonFrame[2]) {}
+  Status init_smoother(const SmoothOptions& so, int w, int h) {
+    if (so.lag <= 0) return Status::Ok();
+    sm_.reset(new MotionSmoother);
+    res_[0].person_id = 0;
+    return sm_->init(*cap_, so, 1, out_->reads_frame_image(), w, h);
+  }
   Status front(const ImageU8& frame, int index, int buf) override { return cap_->front(frame, index, &fr_[buf]); }
   bool finish(Loop& L, const ImageU8& frame, int buf) override {
     const FrontResult& fr = fr_[buf];
-    FrameResult* res = res_.get();
+    FrameResult* res = &res_[0].r;
     Status st;
     try {
       st = cap_->back(frame, fr, res);
@@ -244,28 +252,58 @@ class OneStages final : public Stages {
       L.stats->fail = Status::Errorf("%s: %s", L.src->label().c_str(), st.message().c_str());
       return false;
     }
-    if (!L.write(fr.r.frame, [&] { return out_->write(*res, frame); })) return false;
-    RunStats& s = *L.stats;
-    ++s.frames;
-    s.with_person += res->person ? 1 : 0;
-    add_frame(*res, &s);
-    if (L.opt->on_frame) L.opt->on_frame(L.opt->ctx, *res, s);
-    return true;
+    if (!sm_) return write_(L, *res, frame);
+    sm_->push(res->frame, res_.get(), 1, &frame);
+    return drain_(L, frame);
+  }
+  void flush(Loop& L) override {
+    if (!sm_ || write_failed_) return;
+    sm_->finish();
+    const Status first = L.stats->fail;
+    drain_(L, none_);
+    if (!first.ok()) L.stats->fail = first;  // the error that ended the loop stays the run's
   }
 
  private:
+  bool drain_(Loop& L, const ImageU8& frame) {
+    int n = 0, index = 0;
+    const ImageU8* image = nullptr;
+    while (sm_->pop(&res_[1], &n, &index, &image))
+      if (!write_(L, res_[1].r, image ? *image : frame)) return false;
+    return true;
+  }
+  bool write_(Loop& L, const FrameResult& r, const ImageU8& frame) {
+    if (!L.write(r.frame, [&] { return out_->write(r, frame); })) {
+      write_failed_ = true;
+      return false;
+    }
+    RunStats& s = *L.stats;
+    ++s.frames;
+    s.with_person += r.person ? 1 : 0;
+    add_frame(r, &s);
+    if (L.opt->on_frame) L.opt->on_frame(L.opt->ctx, r, s);
+    return true;
+  }
   Capture* cap_;
   Outputs* out_;
   std::unique_ptr<FrontResult[]> fr_;  // ~30 KB each: off the stack, once
-  std::unique_ptr<FrameResult> res_;
+  std::unique_ptr<PersonFrame[]> res_;  // [0] stage 3's result, [1] the smoother's (person_id 0)
+  std::unique_ptr<MotionSmoother> sm_;  // RunOptions::smooth (null: off)
+  bool write_failed_ = false;
+  ImageU8 none_;  // the frame flush() passes when the outputs read no image
 };
 
 // Several people: People::front / back, PeopleOutputs::write.
 class PeopleStages final : public Stages {
  public:
   PeopleStages(People* people, PeopleOutputs* out)
-      : people_(people), out_(out), pf_(new PeopleFront[2]), pers_(new PersonFrame[kMaxPeopleSlots]),
+      : people_(people), out_(out), pf_(new PeopleFront[2]), pers_(new PersonFrame[2 * kMaxPeopleSlots]),
         progress_(new FrameResult) {}
+  Status init_smoother(const SmoothOptions& so, int w, int h) {
+    if (so.lag <= 0) return Status::Ok();
+    sm_.reset(new MotionSmoother);
+    return sm_->init(people_->first(), so, kMaxPeopleSlots, out_->reads_frame_image(), w, h);
+  }
   Status front(const ImageU8& frame, int index, int buf) override { return people_->front(frame, index, &pf_[buf]); }
   bool finish(Loop& L, const ImageU8& frame, int buf) override {
     PeopleFront& pf = pf_[buf];
@@ -281,27 +319,55 @@ class PeopleStages final : public Stages {
       L.stats->fail = Status::Errorf("%s: %s", L.src->label().c_str(), st.message().c_str());
       return false;
     }
-    if (!L.write(pf.frame, [&] { return out_->write(pf.frame, pers_.get(), n, frame); })) return false;
+    // the people's stage figures and the detection's are counted when the frame is finished
+    RunStats& s = *L.stats;
+    for (int i = 0; i < n; ++i) add_frame(pers_[size_t(i)].r, &s);
+    s.ms_detector += pf.ms_detect;  // the people's detection (their own stage 1 does not detect)
+    s.cpu_detector += pf.cpu_detect;
+    if (!sm_) return write_(L, pf.frame, pers_.get(), n, frame);
+    sm_->push(pf.frame, pers_.get(), n, &frame);
+    return drain_(L, frame);
+  }
+  void flush(Loop& L) override {
+    if (!sm_ || write_failed_) return;
+    sm_->finish();
+    const Status first = L.stats->fail;
+    drain_(L, none_);
+    if (!first.ok()) L.stats->fail = first;  // the error that ended the loop stays the run's
+  }
+
+ private:
+  bool drain_(Loop& L, const ImageU8& frame) {
+    PersonFrame* out = pers_.get() + kMaxPeopleSlots;
+    int n = 0, index = 0;
+    const ImageU8* image = nullptr;
+    while (sm_->pop(out, &n, &index, &image))
+      if (!write_(L, index, out, n, image ? *image : frame)) return false;
+    return true;
+  }
+  bool write_(Loop& L, int index, const PersonFrame* pers, int n, const ImageU8& frame) {
+    if (!L.write(index, [&] { return out_->write(index, pers, n, frame); })) {
+      write_failed_ = true;
+      return false;
+    }
     RunStats& s = *L.stats;
     ++s.frames;
     s.with_person += n > 0 ? 1 : 0;
     s.people += n;
     s.max_people_in_frame = std::max(s.max_people_in_frame, n);
-    for (int i = 0; i < n; ++i) add_frame(pers_[size_t(i)].r, &s);
-    s.ms_detector += pf.ms_detect;  // the people's detection (their own stage 1 does not detect)
-    s.cpu_detector += pf.cpu_detect;
-    progress_->frame = pf.frame;
+    progress_->frame = index;
     progress_->person = n > 0;
     if (L.opt->on_frame) L.opt->on_frame(L.opt->ctx, *progress_, s);
     return true;
   }
-
- private:
   People* people_;
   PeopleOutputs* out_;
   std::unique_ptr<PeopleFront[]> pf_;      // ~250 KB each
-  std::unique_ptr<PersonFrame[]> pers_;
+  std::unique_ptr<PersonFrame[]> pers_;    // [0, kMaxPeopleSlots) stage 3's, then the smoother's
   std::unique_ptr<FrameResult> progress_;  // what on_frame sees: the frame, and whether anybody was fitted
+  std::unique_ptr<MotionSmoother> sm_;     // RunOptions::smooth (null: off)
+  bool write_failed_ = false;
+  ImageU8 none_;
 };
 
 void FrontThread::run_thread() {
@@ -344,6 +410,7 @@ void run_stages(io::FrameSource* src, Stages* stages, const RunOptions& opt, Run
 #endif
   try {
     run_loop(L, stages, opt, &read_fail);
+    stages->flush(L);
   } catch (const std::bad_alloc&) {  // the run's own buffers (frames, results): before any frame
     stats->fail = Status::Errorf("%s: out of memory for the run's %dx%d frame buffers", src->label().c_str(),
                                  src->width(), src->height());
@@ -365,10 +432,11 @@ void run(io::FrameSource* src, Capture* cap, Outputs* out, const RunOptions& opt
   std::unique_ptr<OneStages> stages;
   try {
     stages.reset(new OneStages(cap, out));
+    stats->fail = stages->init_smoother(opt.smooth, src->width(), src->height());
   } catch (const std::bad_alloc&) {
     stats->fail = Status::Errorf("%s: out of memory for the run's frame results", src->label().c_str());
-    return;
   }
+  if (!stats->fail.ok()) return;
   run_stages(src, stages.get(), opt, stats);
 }
 
@@ -382,10 +450,11 @@ void run_people(io::FrameSource* src, People* people, PeopleOutputs* out, const 
   std::unique_ptr<PeopleStages> stages;
   try {
     stages.reset(new PeopleStages(people, out));
+    stats->fail = stages->init_smoother(opt.smooth, src->width(), src->height());
   } catch (const std::bad_alloc&) {
     stats->fail = Status::Errorf("%s: out of memory for the run's frame results", src->label().c_str());
-    return;
   }
+  if (!stats->fail.ok()) return;
   run_stages(src, stages.get(), opt, stats);
 }
 

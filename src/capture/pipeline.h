@@ -40,6 +40,7 @@
 
 #include "capture/capture.h"
 #include "capture/outputs.h"
+#include "capture/smooth.h"
 #include "core/status.h"
 #include "io/frame_source.h"
 
@@ -78,6 +79,11 @@ struct RunOptions {
   // waits for the next frame, the caller serves POOL1 while it waits for front().
   ThreadPool* pool1 = nullptr;
   ThreadPool* pool23 = nullptr;
+  // --smooth L (capture/smooth.h): each frame is written once the next L are through stage 3,
+  // from the smoothed motion; the frames still held are written when the loop ends (end of the
+  // input, a stop, or a stage error: every frame through stage 3 is written; not after a failed
+  // write). lag 0: written as they are finished.
+  SmoothOptions smooth;
 };
 
 // Memory budget of a run (`mtc capture --max-memory`), checked from the header's frame size

@@ -4,6 +4,8 @@
 //   body_world BlazePose's world landmarks inside mtc's stage 1 (measure::Measurements::body_world)
 //   mtc_s2     mtc stages 1-2 per frame (video warm starts, no stage 3)
 //   mtc_s3     mtc stages 1-3 on the clip
+//   mtc_s3_sm  (--smooth L) mtc_s3 through capture::MotionSmoother (capture/smooth.h) with lag L and
+//              --smooth-sigma S (frames; default the library's, kSigmaPerLag x L), as `mtc capture --smooth L`
 // mtc runs with the true focal length (CaptureOptions::focal_px), as a user who knows the camera.
 // E2E_DEBUG=1: per frame the plausibility outcome (capture.h) and the joint angles beyond the
 // model's limits, and frame 0's root-aligned joints of every system, on stderr.
@@ -22,6 +24,8 @@
 // E2E_FACING=1: CaptureOptions::facing_check on; E2E_MOVENET=1: CaptureOptions::movenet_fallback. E2E_COLD=1: the mtc_s2 run restarts (detection
 // and cold fit) at every frame.
 // --part tuning|heldout scores only that part's clips.
+// E2E_SMOOTH_SWEEP="L:S L:S ...": after the table, one line per (lag L, sigma S frames) with
+// mtc_s3 smoothed so, over all the frames scored (for choosing L and S on the tuning part).
 // --limit-weight W: stage 2's joint-limit weight (CaptureOptions::joint_limit_weight; default: mtc's).
 // --pof-weight W: stage 2's body POF weight w_POF^B (CaptureOptions::body_pof_weight; default: mtc's).
 // On stderr after each clip: stage 2's mean thread CPU per frame so far (a timing: not in the JSON).
@@ -40,11 +44,13 @@
 #include <cstring>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include "capture/capture.h"
+#include "capture/smooth.h"
 #include "core/thread_pool.h"
 #include "gt.h"
 #include "io/image_codec.h"
@@ -62,8 +68,34 @@ int fail(const std::string& msg) {
   return 1;
 }
 
-constexpr int kSystems = 4;
-const char* const kSystemNames[kSystems] = {"holistic", "body_world", "mtc_s2", "mtc_s3"};
+constexpr int kSystems = 5;
+const char* const kSystemNames[kSystems] = {"holistic", "body_world", "mtc_s2", "mtc_s3", "mtc_s3_sm"};
+
+// SEQ (one clip's mtc results in frame order) through the fixed-lag smoother of `mtc capture
+// --smooth` (capture/smooth.h) into OUT.
+Status smooth_clip(const capture::Capture& cap, const capture::SmoothOptions& so,
+                   const std::vector<capture::FrameResult>& seq, std::vector<capture::FrameResult>* out) {
+  capture::MotionSmoother sm;
+  MTC_TRY(sm.init(cap, so, 1, false, cap.camera().width, cap.camera().height));
+  out->assign(seq.size(), capture::FrameResult());
+  std::unique_ptr<capture::PersonFrame> in(new capture::PersonFrame), res(new capture::PersonFrame);
+  in->person_id = 0;
+  size_t done = 0;
+  auto drain = [&] {
+    int n = 0, idx = 0;
+    const ImageU8* im = nullptr;
+    while (sm.pop(res.get(), &n, &idx, &im)) (*out)[done++] = res->r;
+  };
+  for (const capture::FrameResult& r : seq) {
+    in->r = r;
+    sm.push(r.frame, in.get(), 1, nullptr);
+    drain();
+  }
+  sm.finish();
+  drain();
+  if (done != seq.size()) return Status::Error("smoothing: frames lost");
+  return Status::Ok();
+}
 
 // Holistic's landmarks of one clip (tools/e2e/holistic_drive.js): per frame
 //   frame INDEX
@@ -254,6 +286,19 @@ int cmd_score(int argc, char** argv) {
   int pitch_estimate = -1;  // CaptureOptions::estimate_pitch: -1 its default, 0 off, 1 on
   double limit_weight = -1;  // CaptureOptions::joint_limit_weight: < 0 its default
   double pof_weight = -1;    // CaptureOptions::body_pof_weight: < 0 its default
+  capture::SmoothOptions smooth;  // --smooth L, --smooth-sigma S (mtc_s3_sm)
+  std::vector<capture::SmoothOptions> sweep;  // E2E_SMOOTH_SWEEP
+  if (const char* sw = std::getenv("E2E_SMOOTH_SWEEP")) {
+    std::istringstream ss(sw);
+    for (std::string tok; ss >> tok;) {
+      capture::SmoothOptions o;
+      o.lag = std::atoi(tok.c_str());
+      const size_t c = tok.find(':');
+      if (c != std::string::npos) o.sigma = std::atof(tok.c_str() + c + 1);
+      sweep.push_back(o);
+    }
+  }
+  std::vector<Acc> sweep_acc(sweep.size());
   std::string pitch_lines;  // per clip: the camera pitch mtc estimated beside the true one
   std::map<std::string, double> clip_elevation;  // the camera's pitch below the horizontal, degrees
   for (int i = 2; i < argc; ++i) {
@@ -275,6 +320,8 @@ int cmd_score(int argc, char** argv) {
     else if (a == "--part") only_part = v;
     else if (a == "--limit-weight") limit_weight = std::atof(v.c_str());
     else if (a == "--pof-weight") pof_weight = std::atof(v.c_str());
+    else if (a == "--smooth") smooth.lag = std::atoi(v.c_str());
+    else if (a == "--smooth-sigma") smooth.sigma = std::atof(v.c_str());
     else return fail("unknown option " + a);
   }
   if (data.empty()) return fail("needs --data DIR (e2e gen's output)");
@@ -329,6 +376,9 @@ int cmd_score(int argc, char** argv) {
       for (int f = 0; f < N && f < int(hol.size()); ++f) preds[0][f] = pred_holistic(hol[f]);
     }
     capture::FrameResult* r = new capture::FrameResult;
+    std::vector<capture::FrameResult> seq3(static_cast<size_t>(N));  // mtc_s3's results (smoothing)
+    std::vector<std::vector<Pred>> sweep_preds(sweep.size());
+    std::unique_ptr<capture::Capture> cap3;  // mtc_s3's Capture
     for (int run = 0; run < 2; ++run) {
       if (run == 1 && no_track) break;
       capture::CaptureOptions co;
@@ -365,7 +415,8 @@ int cmd_score(int argc, char** argv) {
       if (const char* fc = std::getenv("E2E_FACING")) co.facing_check = std::atoi(fc) != 0;
       if (const char* mf = std::getenv("E2E_MOVENET")) co.movenet_fallback = std::atoi(mf) != 0;
       if (std::getenv("E2E_COLD") && run == 0) co.video = false;  // every frame a cold fit (cue measurements)
-      capture::Capture cap;
+      std::unique_ptr<capture::Capture> capp(new capture::Capture);
+      capture::Capture& cap = *capp;
       if (!(st = cap.init(co, gt.width, gt.height, &pool)).ok()) return fail(st.message());
       for (int f = 0; f < N; ++f) {
         if (!co.video) cap.reset();
@@ -373,6 +424,7 @@ int cmd_score(int argc, char** argv) {
         Pred p = pred_mtc(*r);
         if (r->person) ms.score(*r, gt.frames[f], &p);
         preds[2 + run][f] = p;
+        if (run == 1) seq3[size_t(f)] = *r;
         if (r->implausible) {
           const bool rej = !r->person && cap.measurements().body_found;
           rejected[run] += rej, lowconf[run] += r->person && r->confidence[0] <= capture::kImplausibleConfidence;
@@ -469,8 +521,27 @@ int cmd_score(int argc, char** argv) {
           std::snprintf(line, sizeof line, "camera pitch %s %s: true %.1f, no estimate\n", name.c_str(), gt.part.c_str(), clip_elevation[name]);
         pitch_lines += line;
       }
+      if (run == 1) cap3 = std::move(capp);  // kept for the smoothing below
     }
     delete r;
+    for (size_t v = 0; v < sweep.size() && cap3; ++v) {  // E2E_SMOOTH_SWEEP variants of mtc_s3
+      std::vector<capture::FrameResult> sm;
+      if (!(st = smooth_clip(*cap3, sweep[v], seq3, &sm)).ok()) return fail(name + ": " + st.message());
+      sweep_preds[v].resize(size_t(N));
+      for (int f = 0; f < N; ++f) {
+        sweep_preds[v][size_t(f)] = pred_mtc(sm[size_t(f)]);
+        if (sm[size_t(f)].person) ms.score(sm[size_t(f)], gt.frames[f], &sweep_preds[v][size_t(f)]);
+      }
+    }
+    if (smooth.lag > 0 && cap3) {  // mtc_s3_sm
+      std::vector<capture::FrameResult> sm;
+      if (!(st = smooth_clip(*cap3, smooth, seq3, &sm)).ok()) return fail(name + ": " + st.message());
+      for (int f = 0; f < N; ++f) {
+        preds[4][f] = pred_mtc(sm[size_t(f)]);
+        if (sm[size_t(f)].person) ms.score(sm[size_t(f)], gt.frames[f], &preds[4][f]);
+      }
+    }
+    cap3.reset();
     std::vector<Truth> truth(N);
     for (int f = 0; f < N; ++f) truth[f] = truth_of(gt.frames[f]);
     if (std::getenv("E2E_DEBUG"))  // root-aligned joints of every system next to the truth, frame 0
@@ -490,6 +561,7 @@ int cmd_score(int argc, char** argv) {
       FILE* df = std::fopen(dump, "a");
       for (int f = 0; df && f < N; ++f)
         for (int s = -1; s < kSystems; ++s) {
+          if (s == 4 && (smooth.lag <= 0 || no_track)) continue;
           const double(*X)[3] = s < 0 ? truth[f].body : preds[s][f].body;
           std::fprintf(df, "%s %d %s %s %d %.1f %.1f", name.c_str(), f, gt.part.c_str(), s < 0 ? "gt" : kSystemNames[s],
                        s < 0 ? 1 : int(preds[s][f].found), gt.frames[f].azimuth_deg, gt.frames[f].distance_m);
@@ -506,6 +578,7 @@ int cmd_score(int argc, char** argv) {
       for (int s = 0; s < kSystems; ++s) {
         if (s == 0 && holistic.empty()) continue;
         if (s == 3 && no_track) continue;
+        if (s == 4 && (smooth.lag <= 0 || no_track)) continue;
         const FrameScores fs = score_frame(preds[s][f], truth[f]);
         double accel = NAN;
         if (f > 0 && f + 1 < N && preds[s][f - 1].found && preds[s][f].found && preds[s][f + 1].found) {
@@ -530,6 +603,17 @@ int cmd_score(int argc, char** argv) {
                        ", \"part\": \"" + gt.part + "\", \"azimuth\": " + jnum(g.azimuth_deg, 1) + ", \"elevation\": " +
                        jnum(g.elevation_deg, 1) + ", \"distance\": " + jnum(g.distance_m) + ", \"person_px\": " + jnum(g.person_px, 0) +
                        ", \"partial\": " + (g.partial ? "true" : "false") + ", \"occluded\": " + (g.occluded ? "true" : "false") + ", " + fj + "}";
+      }
+    }
+    for (size_t v = 0; v < sweep_preds.size(); ++v) {
+      const std::vector<Pred>& P = sweep_preds[v];
+      for (int f = 0; f < N && !P.empty(); ++f) {
+        sweep_acc[v].add_frame(P[size_t(f)].found, score_frame(P[size_t(f)], truth[f]));
+        if (f > 0 && f + 1 < N && P[size_t(f) - 1].found && P[size_t(f)].found && P[size_t(f) + 1].found) {
+          const Pred* p3[3] = {&P[size_t(f) - 1], &P[size_t(f)], &P[size_t(f) + 1]};
+          const Truth* g3[3] = {&truth[f - 1], &truth[f], &truth[f + 1]};
+          sweep_acc[v].add(4, accel_error(p3, g3));
+        }
       }
     }
     total += N;
@@ -558,6 +642,12 @@ int cmd_score(int argc, char** argv) {
                 kSystemNames[2 + run], rejected[run], lowconf[run], reinit[run], bits[run][0], bits[run][1], bits[run][2], bits[run][3],
                 bits[run][4]);
   std::fputs(pitch_lines.c_str(), stdout);
+  for (size_t v = 0; v < sweep.size(); ++v) {
+    const Acc& a = sweep_acc[v];
+    std::printf("smooth sweep lag %d sigma %.2f: det%% %.0f MPJPE-DA %s PA-MPJPE %s accel %s hand-PA %s 2D %s\n", sweep[v].lag,
+                sweep[v].sigma_frames(), 100 * a.det(), cell(a.mean(0)).c_str(), cell(a.mean(2)).c_str(), cell(a.mean(4), 2).c_str(),
+                cell(a.mean(5)).c_str(), cell(a.mean(6)).c_str());
+  }
   if (!json_out.empty()) {
     std::string js = "{\n  \"frames\": " + std::to_string(total) + ",\n  \"groups\": {\n";
     bool first_g = true;

@@ -1,0 +1,111 @@
+// capture/smooth.h — a fixed-lag smoother of the fitted motion (`mtc capture --smooth L`,
+// `e2e score --smooth L`; docs/animation.md "Smoothing").
+//
+// Each person's frame c is written once frames c+1..c+L are fitted (L frames of look-ahead; the
+// output is delayed by L frames and the rest is flushed at the end of the run). Its parameters
+// become a Gaussian-weighted mean over the window c-h..c+h of the same person's segment,
+// h = min(L, frames of the segment before c, frames of the segment after c): the window shrinks
+// symmetrically at a segment's ends, so motion at a constant rate (a linear t, a constant angular
+// velocity) passes unchanged, and a segment's first and last frames are written as fitted.
+//   t      (camera frame, metres): the weighted mean.
+//   θ_j    (axis-angle, parent-relative; joint 0 global): each frame's rotation as a unit
+//          quaternion, sign-flipped into the hemisphere of the centre frame's (q and -q are the
+//          same rotation), weighted mean, renormalised, back to axis-angle on the centre's branch.
+//          For rotations this close together the normalised mean is the weighted chordal
+//          L2 mean of the quaternions (its error against the geodesic mean is of order
+//          the window's spread cubed).
+//   σ      (expression coefficients): the weighted mean.
+//   φ      (shape): the centre's (held constant per person once averaged, Section 3.3.2).
+// Weights w_k = exp(-k² / (2 s²)), k = -h..h, with s = SmoothOptions::sigma frames (0: the
+// default kSigmaPerLag x L, chosen on the benchmark's tuning part, docs/animation.md).
+// For independent noise of variance v per frame, the mean has variance v Σw² / (Σw)²
+// (noise_factor()).
+// A segment is the frames a person is fitted in a row: it ends at a frame without the person
+// (person = false or the id absent) and a new one starts at a frame whose stage-2 fit was cold
+// (FrameResult::cold: the first frame of a person, a restart after a lost or implausible fit, a
+// slot that now follows someone else), so a window never crosses a restart.
+// Everything derived from the parameters (joints3d, joints2d, rot_global) is recomputed from the
+// smoothed ones by forward kinematics (FramePoser); every other field is the centre frame's.
+// Memory: init() plans a ring of 2L+1 frames of up to `slots` people, and with keep_images L+1
+// frame images (for the overlay and texture outputs); push() and pop() allocate nothing.
+// The result depends only on the frames pushed, never on the thread count.
+#pragma once
+#include <memory>
+
+#include "capture/capture.h"
+#include "capture/people.h"
+#include "core/image.h"
+#include "core/status.h"
+
+namespace mtc {
+namespace capture {
+
+constexpr int kMaxSmoothLag = 30;
+constexpr double kSigmaPerLag = 0.5;  // default Gaussian sigma per frame of lag (docs/animation.md)
+
+struct SmoothOptions {
+  int lag = 0;         // L frames of look-ahead and look-behind; 0: off
+  double sigma = 0;    // Gaussian sigma in frames; 0: kSigmaPerLag x lag
+  double sigma_frames() const { return sigma > 0 ? sigma : kSigmaPerLag * lag; }
+};
+
+// Variance factor Σw² / (Σw)² of the mean of 2h+1 frames of independent noise under the weights
+// above (1 for h = 0).
+double smooth_noise_factor(int h, double sigma);
+
+// Joints, projections and global rotations of a FrameResult from its θ, φ, σ, t (what
+// Capture::finish_ computes), with an evaluator of its own. No allocation after init().
+class FramePoser {
+ public:
+  Status init(const Capture& cap);
+  void pose(FrameResult* r);
+
+ private:
+  const model::BodyModel* body_ = nullptr;  // null: the skeleton model
+  PinholeCamera cam_;
+  model::Evaluator ev_;
+  model::Params params_;
+  std::unique_ptr<fit::SkeletonSource> skel_;
+};
+
+// The smoothed parameters of window frame WIN[h] (WIN: 2h+1 frames of one person's segment, in
+// order) into OUT (a copy of WIN[h] with θ, t, σ replaced; joints not recomputed). h = 0: OUT is
+// WIN[0] unchanged.
+void smooth_window(const FrameResult* const* win, int h, double sigma, FrameResult* out);
+
+class MotionSmoother {
+ public:
+  // SLOTS people per frame at most (1: the one-person path). KEEP_IMAGES: pop() returns each
+  // frame's image (WIDTH x HEIGHT RGB8), copied at push(). Allocates (start-up).
+  Status init(const Capture& cap, const SmoothOptions& opt, int slots, bool keep_images, int width, int height);
+  int lag() const { return opt_.lag; }
+  // Frame FRAME_INDEX (the next in input order) with N people (N <= slots; one person: N = 1,
+  // person possibly false) and, with keep_images, its image.
+  void push(int frame_index, const PersonFrame* people, int n, const ImageU8* image);
+  // The oldest frame not yet popped whose look-ahead is complete (all of it after finish()):
+  // true and its smoothed people (posed) into OUT (capacity >= slots), *N, *FRAME_INDEX and with
+  // keep_images *IMAGE (valid until the next push()); false when none is ready.
+  bool pop(PersonFrame* out, int* n, int* frame_index, const ImageU8** image);
+  // The input has ended: every frame pushed becomes ready for pop().
+  void finish() { ended_ = true; }
+  int pending() const { return int(pushed_ - popped_); }
+
+ private:
+  struct Slot {
+    int n = 0;
+    int frame = 0;
+  };
+  const PersonFrame* find_(int64_t q, int id) const;  // person ID in frame q (person = true), or null
+  SmoothOptions opt_;
+  int slots_ = 1, ring_ = 1;
+  bool keep_images_ = false, ended_ = false;
+  int64_t pushed_ = 0, popped_ = 0;  // frames pushed / popped (q = the run's frame count)
+  std::unique_ptr<Slot[]> meta_;           // ring_
+  std::unique_ptr<PersonFrame[]> people_;  // ring_ x slots_
+  std::unique_ptr<ImageU8[]> images_;      // lag + 1
+  std::unique_ptr<const FrameResult*[]> win_;  // 2 lag + 1
+  FramePoser poser_;
+};
+
+}  // namespace capture
+}  // namespace mtc

@@ -1,0 +1,319 @@
+// tests/test_smooth.cpp — the fixed-lag motion smoother (capture/smooth.h) on synthetic
+// parameter sequences (a constant sequence is unchanged, a linear one too, independent noise
+// shrinks by the weights' factor, a restart or a gap is never crossed, quaternion signs are
+// aligned), and `mtc capture --smooth L` on franck frames (every frame written, --threads 1 and
+// 2 byte-identical, a segment's first frame as fitted, the inner frames smoothed).
+#include <sys/stat.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "capture/capture.h"
+#include "capture/smooth.h"
+#include "core/prng.h"
+#include "core/rotation.h"
+#include <doctest/doctest.h>
+#include "support.h"
+
+namespace {
+
+using namespace mtc;
+using namespace mtc::capture;
+using mtc_test::mtc_bin;
+using mtc_test::run_sh;
+using mtc_test::TmpDir;
+
+std::string models_dir() {
+  const std::string p = mtc_test::model_path("body.mtcmodel");
+  mtc_test::model_path("blazepose-detector-holistic.mtcnet");
+  mtc_test::model_path("blazepose-full.mtcnet");
+  return p.substr(0, p.rfind('/'));
+}
+
+// One Capture with the body model for the smoother's forward kinematics (nets loaded, no frame run).
+Capture& body_capture() {
+  static Capture* cap = nullptr;
+  if (!cap) {
+    cap = new Capture;
+    CaptureOptions co;
+    co.models_dir = models_dir();
+    co.hands = co.face = false;
+    co.track = false;
+    const Status st = cap->init(co, 320, 240, nullptr);
+    REQUIRE_MESSAGE(st.ok(), st.message());
+  }
+  return *cap;
+}
+
+// A person frame with θ of every joint from TH (62 x 3), root T, σ from SG (num_expr of the model).
+void make_frame(int index, const double* th, const double t[3], const double* sg, int num_expr, FrameResult* r) {
+  *r = FrameResult();
+  r->frame = index;
+  r->person = true;
+  for (int j = 0; j < kJoints; ++j)
+    for (int a = 0; a < 3; ++a) r->theta[j][a] = th[3 * j + a];
+  for (int a = 0; a < 3; ++a) r->t[a] = t[a];
+  r->num_expr = num_expr;
+  for (int e = 0; e < num_expr; ++e) r->sigma[e] = sg[e];
+}
+
+// Pushes SEQ (one person, id 0) through a smoother of lag L, sigma S; returns the frames popped.
+std::vector<FrameResult> run_smoother(Capture& cap, const std::vector<FrameResult>& seq, int L, double S) {
+  MotionSmoother sm;
+  SmoothOptions so;
+  so.lag = L;
+  so.sigma = S;
+  REQUIRE(sm.init(cap, so, 1, false, 320, 240).ok());
+  std::unique_ptr<PersonFrame> in(new PersonFrame), out(new PersonFrame);
+  in->person_id = 0;
+  std::vector<FrameResult> res;
+  auto drain = [&] {
+    int n = 0, idx = 0;
+    const ImageU8* im = nullptr;
+    while (sm.pop(out.get(), &n, &idx, &im)) {
+      CHECK(n == 1);
+      CHECK(idx == int(res.size()));
+      res.push_back(out->r);
+    }
+  };
+  for (const FrameResult& r : seq) {
+    in->r = r;
+    sm.push(r.frame, in.get(), 1, nullptr);
+    drain();
+    CHECK(sm.pending() <= L);  // delayed by L frames, no more
+  }
+  sm.finish();
+  drain();
+  REQUIRE(res.size() == seq.size());
+  return res;
+}
+
+double rotation_angle_between(const double a[3], const double b[3]) {
+  double Ra[9], Rb[9], Rt[9], D[9], w[3];
+  rodrigues(a, Ra, nullptr);
+  rodrigues(b, Rb, nullptr);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) Rt[3 * i + j] = Ra[3 * j + i];
+  mat_mul(Rt, Rb, D);
+  log_rotation(D, w);
+  return std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+}
+
+}  // namespace
+
+TEST_SUITE("smooth") {
+
+TEST_CASE("smoother: a constant sequence and a constant-rate one come back unchanged, joints by forward kinematics") {
+  Capture& cap = body_capture();
+  const int E = cap.layout().num_expr;
+  Prng rng(7);
+  double th[kJoints * 3], sg[model::kMaxExpr] = {};
+  for (double& v : th) v = rng.uniform(-0.9, 0.9);
+  for (int e = 0; e < E; ++e) sg[e] = rng.uniform(0, 1);
+  FramePoser poser;
+  REQUIRE(poser.init(cap).ok());
+  std::vector<FrameResult> seq(12), lin(12);
+  for (int f = 0; f < 12; ++f) {
+    const double t[3] = {0.1, -0.2, 3.0};
+    make_frame(f, th, t, sg, E, &seq[size_t(f)]);
+    poser.pose(&seq[size_t(f)]);
+    // constant velocity: t linear in f, one joint turning about a fixed axis at a constant rate
+    const double tl[3] = {0.1 + 0.02 * f, -0.2, 3.0 - 0.05 * f};
+    double thl[kJoints * 3];
+    for (int d = 0; d < 3 * kJoints; ++d) thl[d] = th[d];
+    for (int a = 0; a < 3; ++a) thl[3 * 18 + a] = (0.2 + 0.1 * f) * (a == 1 ? 0.6 : 0.8 * (a == 0));
+    make_frame(f, thl, tl, sg, E, &lin[size_t(f)]);
+  }
+  const std::vector<FrameResult> out = run_smoother(cap, seq, 3, 1.5);
+  for (int f = 0; f < 12; ++f) {
+    const FrameResult& a = seq[size_t(f)];
+    const FrameResult& b = out[size_t(f)];
+    double dth = 0, dj = 0, dt = 0, ds = 0;
+    for (int j = 0; j < kJoints; ++j)
+      for (int c = 0; c < 3; ++c) {
+        dth = std::fmax(dth, std::fabs(a.theta[j][c] - b.theta[j][c]));
+        dj = std::fmax(dj, std::fabs(a.joints3d[j][c] - b.joints3d[j][c]));
+      }
+    for (int c = 0; c < 3; ++c) dt = std::fmax(dt, std::fabs(a.t[c] - b.t[c]));
+    for (int e = 0; e < E; ++e) ds = std::fmax(ds, std::fabs(a.sigma[e] - b.sigma[e]));
+    CHECK(dth < 1e-12);
+    CHECK(dj < 1e-12);
+    CHECK(dt < 1e-12);
+    CHECK(ds < 1e-12);
+  }
+  const std::vector<FrameResult> lo = run_smoother(cap, lin, 3, 1.5);
+  for (int f = 0; f < 12; ++f) {
+    for (int c = 0; c < 3; ++c) CHECK(lo[size_t(f)].t[c] == doctest::Approx(lin[size_t(f)].t[c]).epsilon(1e-12));
+    CHECK(rotation_angle_between(lo[size_t(f)].theta[18], lin[size_t(f)].theta[18]) < 1e-9);
+  }
+}
+
+TEST_CASE("smoother: independent noise on t and on a joint angle shrinks by the weights' variance factor") {
+  Capture& cap = body_capture();
+  const int N = 3000, L = 3;
+  const double S = 1.5, noise = 0.01;
+  Prng rng(11);
+  std::vector<FrameResult> seq(N);
+  std::vector<double> truth_t(N), truth_a(N);
+  double th[kJoints * 3] = {};
+  for (int f = 0; f < N; ++f) {
+    truth_t[size_t(f)] = 2 + 0.001 * f;              // root depth, metres, constant velocity
+    truth_a[size_t(f)] = 0.5 + 0.3 * std::sin(0.002 * f);  // elbow angle, slow
+    for (double& v : th) v = 0;
+    th[3 * 18 + 2] = truth_a[size_t(f)] + noise * rng.normal();
+    const double t[3] = {0, 0, truth_t[size_t(f)] + noise * rng.normal()};
+    make_frame(f, th, t, nullptr, 0, &seq[size_t(f)]);
+  }
+  const std::vector<FrameResult> out = run_smoother(cap, seq, L, S);
+  double v_in_t = 0, v_out_t = 0, v_in_a = 0, v_out_a = 0;
+  int n = 0;
+  for (int f = L; f < N - L; ++f, ++n) {
+    v_in_t += std::pow(seq[size_t(f)].t[2] - truth_t[size_t(f)], 2);
+    v_out_t += std::pow(out[size_t(f)].t[2] - truth_t[size_t(f)], 2);
+    v_in_a += std::pow(seq[size_t(f)].theta[18][2] - truth_a[size_t(f)], 2);
+    v_out_a += std::pow(out[size_t(f)].theta[18][2] - truth_a[size_t(f)], 2);
+  }
+  // Σw² / (Σw)² of w_k = exp(-k² / 4.5), k = -3..3: 2.6568 / 3.6942² = 0.1947
+  const double expected = smooth_noise_factor(L, S);
+  CHECK(expected == doctest::Approx(0.1947).epsilon(0.002));
+  CHECK(v_out_t / v_in_t == doctest::Approx(expected).epsilon(0.1));
+  CHECK(v_out_a / v_in_a == doctest::Approx(expected).epsilon(0.1));
+  // the two ends of the segment are written as fitted (the window shrinks to one frame)
+  CHECK(out[0].t[2] == seq[0].t[2]);
+  CHECK(out[size_t(N - 1)].t[2] == seq[size_t(N - 1)].t[2]);
+  (void)n;
+}
+
+TEST_CASE("smoother: a window never crosses a cold fit, a gap or another person") {
+  Capture& cap = body_capture();
+  const double th[kJoints * 3] = {};
+  const double ta[3] = {0, 0, 2}, tb[3] = {1, 0, 2};
+  // one person: frames 0-9 at A, 10-19 at B starting cold, frame 15 without the person
+  std::vector<FrameResult> seq(20);
+  for (int f = 0; f < 20; ++f) {
+    make_frame(f, th, f < 10 ? ta : tb, nullptr, 0, &seq[size_t(f)]);
+    seq[size_t(f)].cold = f == 0 || f == 10 || f == 16;
+  }
+  seq[15].person = false;
+  const std::vector<FrameResult> out = run_smoother(cap, seq, 4, 2);
+  for (int f = 0; f < 20; ++f) {
+    CHECK(out[size_t(f)].person == seq[size_t(f)].person);
+    for (int c = 0; c < 3; ++c) CHECK_MESSAGE(out[size_t(f)].t[c] == seq[size_t(f)].t[c], "frame " << f);
+  }
+  // several people: id 3 moves at a constant rate except one jump when slot 0 follows id 5
+  MotionSmoother sm;
+  SmoothOptions so;
+  so.lag = 2;
+  REQUIRE(sm.init(cap, so, kMaxPeopleSlots, false, 320, 240).ok());
+  std::unique_ptr<PersonFrame[]> in(new PersonFrame[kMaxPeopleSlots]), out2(new PersonFrame[kMaxPeopleSlots]);
+  int popped = 0;
+  for (int f = 0; f < 10; ++f) {
+    const double t1[3] = {0.1 * f, 0, 3};
+    const double t2[3] = {f < 5 ? 5.0 : -5.0, 0, 4};
+    make_frame(f, th, t1, nullptr, 0, &in[0].r);
+    in[0].person_id = 3;
+    make_frame(f, th, t2, nullptr, 0, &in[1].r);
+    in[1].person_id = f < 5 ? 4 : 5;  // another person from frame 5 on (capture/people.h restarts the slot)
+    in[1].r.cold = f == 5;
+    sm.push(f, in.get(), 2, nullptr);
+    if (f == 9) sm.finish();
+    int n = 0, idx = 0;
+    const ImageU8* im = nullptr;
+    while (sm.pop(out2.get(), &n, &idx, &im)) {
+      REQUIRE(n == 2);
+      CHECK(idx == popped);
+      CHECK(out2[0].person_id == 3);
+      CHECK(out2[0].r.t[0] == doctest::Approx(0.1 * idx).epsilon(1e-12));
+      CHECK(out2[1].r.t[0] == (idx < 5 ? 5.0 : -5.0));
+      ++popped;
+    }
+  }
+  CHECK(popped == 10);
+}
+
+TEST_CASE("smoother: quaternion signs are aligned (rotations near pi about +n and -n average to pi about n)") {
+  // theta = (pi - e) n and -(pi - e) n are rotations 2e apart whose quaternions are nearly
+  // opposite: a mean without the hemisphere alignment would collapse to the identity
+  const double e = 0.02, n[3] = {0, 0.6, 0.8};
+  std::vector<FrameResult> win(5);
+  for (int k = 0; k < 5; ++k) {
+    const double s = (k % 2 ? -1 : 1) * (M_PI - e);
+    for (int a = 0; a < 3; ++a) win[size_t(k)].theta[5][a] = s * n[a];
+    win[size_t(k)].person = true;
+  }
+  const FrameResult* w[5] = {&win[0], &win[1], &win[2], &win[3], &win[4]};
+  FrameResult out;
+  smooth_window(w, 2, 1.0, &out);
+  const double pi_n[3] = {M_PI * n[0], M_PI * n[1], M_PI * n[2]};
+  CHECK(rotation_angle_between(out.theta[5], pi_n) < e);
+  // the other joints (identity everywhere) stay the identity
+  for (int a = 0; a < 3; ++a) CHECK(out.theta[0][a] == 0);
+}
+
+TEST_CASE("mtc capture --smooth: every frame written, threads 1 and 2 identical, segment ends as fitted") {
+  const int N = 6;
+  const std::string mp4 = mtc_test::asset_path("franck.mp4");
+  REQUIRE(!mp4.empty());
+  TmpDir d;
+  const std::string y4m = d / "franck.y4m";
+  int rc = 0;
+  std::string msg = run_sh("ffmpeg -loglevel error -nostdin -y -i '" + mp4 + "' -frames:v " + std::to_string(N) +
+                               " -f yuv4mpegpipe -pix_fmt yuv420p '" + y4m + "'",
+                           &rc);
+  REQUIRE_MESSAGE(rc == 0, "ffmpeg failed (tools/deps.sh installs it): " << msg);
+  auto slurp = [](const std::string& p) {
+    std::ifstream f(p, std::ios::binary);
+    std::stringstream ss;
+    ss << f.rdbuf();
+    return ss.str();
+  };
+  auto lines = [&](const std::string& p) {
+    std::vector<std::string> v;
+    std::istringstream in(slurp(p));
+    for (std::string l; std::getline(in, l);) v.push_back(l);
+    return v;
+  };
+  const char* runs[5][2] = {{"off", "--max-people 1 --threads 2"},
+                            {"t1", "--max-people 1 --threads 1 --smooth 2"},
+                            {"t2", "--max-people 1 --threads 2 --smooth 2"},
+                            {"people_off", "--threads 2"},
+                            {"people", "--threads 2 --smooth 2"}};
+  for (auto& r : runs) {
+    msg = run_sh(mtc_bin() + " capture '" + y4m + "' -o '" + d / r[0] + "' --upper-body --quiet --frame camera " + r[1] +
+                     " --models '" + models_dir() + "'",
+                 &rc);
+    REQUIRE_MESSAGE(rc == 0, r[0] << ": " << msg);
+  }
+  for (const char* r : {"off", "t1", "t2"}) CHECK_MESSAGE(lines(d / (std::string(r) + "/params.jsonl")).size() == size_t(N), r);
+  for (const char* f : {"params.jsonl", "joints.csv", "motion.bvh", "motion.glb"})
+    CHECK_MESSAGE(slurp(d / (std::string("t1/") + f)) == slurp(d / (std::string("t2/") + f)), f);
+  // joints.csv rows, frame by frame: the first and last frames as fitted, the inner ones smoothed
+  const std::vector<std::string> a = lines(d / "off/joints.csv"), b = lines(d / "t2/joints.csv");
+  REQUIRE(a.size() == b.size());
+  REQUIRE(a.size() == size_t(1 + 62 * N));  // franck in every frame
+  auto frame_rows = [](const std::vector<std::string>& v, int f) {
+    std::string s;
+    for (int j = 0; j < 62; ++j) s += v[size_t(1 + 62 * f + j)] + "\n";
+    return s;
+  };
+  CHECK(frame_rows(a, 0) == frame_rows(b, 0));
+  CHECK(frame_rows(a, N - 1) == frame_rows(b, N - 1));
+  for (int f = 1; f < N - 1; ++f) CHECK_MESSAGE(frame_rows(a, f) != frame_rows(b, f), "frame " << f);
+  // the several-people path (one params.jsonl line per person and frame, one per frame) writes
+  // every line it writes without smoothing, the inner frames smoothed
+  const std::vector<std::string> po = lines(d / "people_off/params.jsonl"), ps = lines(d / "people/params.jsonl");
+  CHECK(po.size() == ps.size());
+  CHECK(po.size() >= size_t(N));
+  const std::vector<std::string> pa = lines(d / "people_off/joints.csv"), pb = lines(d / "people/joints.csv");
+  REQUIRE(pa.size() == a.size());
+  REQUIRE(pb.size() == a.size());
+  CHECK(frame_rows(pa, 0) == frame_rows(pb, 0));
+  CHECK(frame_rows(pa, 2) != frame_rows(pb, 2));
+}
+
+}  // TEST_SUITE
