@@ -18,6 +18,9 @@
  * i), which needs the next frame before this one's result: one frame of latency, so it is not
  * what this call does. An embedder who can take that latency can do the same with the C++ API
  * (capture::Capture::front / back on two threads, or capture::run).
+ * Smoothing: mtc_process is causal; `mtc capture --smooth L` (a fixed-lag smoother of the fitted
+ * motion, L frames of look-ahead, src/capture/smooth.h) is not offered here. C++ embedders can
+ * run capture::MotionSmoother on the results.
  * Weights: from cfg.models_dir (.mtcnet files, read in mtc_create only), or, in a build with
  * `make EMBED=1`, from the nets linked into the binary (nn/embedded.h) with no file access.
  *

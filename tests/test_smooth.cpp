@@ -278,9 +278,9 @@ TEST_CASE("mtc capture --smooth: every frame written, threads 1 and 2 identical,
     for (std::string l; std::getline(in, l);) v.push_back(l);
     return v;
   };
-  const char* runs[5][2] = {{"off", "--max-people 1 --threads 2"},
-                            {"t1", "--max-people 1 --threads 1 --smooth 2"},
-                            {"t2", "--max-people 1 --threads 2 --smooth 2"},
+  const char* runs[5][2] = {{"off", "--max-people 1 --threads 2 --overlay"},
+                            {"t1", "--max-people 1 --threads 1 --smooth 2 --overlay"},
+                            {"t2", "--max-people 1 --threads 2 --smooth 2 --overlay"},
                             {"people_off", "--threads 2"},
                             {"people", "--threads 2 --smooth 2"}};
   for (auto& r : runs) {
@@ -290,8 +290,19 @@ TEST_CASE("mtc capture --smooth: every frame written, threads 1 and 2 identical,
     REQUIRE_MESSAGE(rc == 0, r[0] << ": " << msg);
   }
   for (const char* r : {"off", "t1", "t2"}) CHECK_MESSAGE(lines(d / (std::string(r) + "/params.jsonl")).size() == size_t(N), r);
-  for (const char* f : {"params.jsonl", "joints.csv", "motion.bvh", "motion.glb"})
+  for (const char* f : {"params.jsonl", "joints.csv", "motion.bvh", "motion.glb", "overlay.avi"})
     CHECK_MESSAGE(slurp(d / (std::string("t1/") + f)) == slurp(d / (std::string("t2/") + f)), f);
+  // the overlays draw each frame's own image under its smoothed fit: the first and the last
+  // frame (fitted as they were) the same as without smoothing, an inner one not
+  auto png = [&](const char* run, int f) {
+    char n[64];
+    std::snprintf(n, sizeof n, "/overlay/frame_%06d.png", f);
+    return slurp(d / (std::string(run) + n));
+  };
+  for (int f = 0; f < N; ++f) CHECK_MESSAGE(!png("t2", f).empty(), "overlay frame " << f);
+  CHECK(png("off", 0) == png("t2", 0));
+  CHECK(png("off", N - 1) == png("t2", N - 1));
+  CHECK(png("off", 2) != png("t2", 2));
   // joints.csv rows, frame by frame: the first and last frames as fitted, the inner ones smoothed
   const std::vector<std::string> a = lines(d / "off/joints.csv"), b = lines(d / "t2/joints.csv");
   REQUIRE(a.size() == b.size());

@@ -617,9 +617,13 @@ int run(int argc, char** argv) {
     const bool pipelined = threads >= 2 && pipeline != "off", tex = texture && co.model == "body";
     capture::MemoryEstimate est =
         capture::estimate_run_memory(src->width(), src->height(), encoded, tracking, pipelined, overlay, tex);
+    est.smooth = capture::smooth_memory_bytes(smooth_lag, 1, overlay || tex, src->width(), src->height());
     auto people_est = [&](int n) {
-      return capture::estimate_people_memory(src->width(), src->height(), encoded, tracking, pipelined, overlay, tex, n,
-                                             threads);
+      capture::MemoryEstimate e = capture::estimate_people_memory(src->width(), src->height(), encoded, tracking,
+                                                                  pipelined, overlay, tex, n, threads);
+      e.smooth = capture::smooth_memory_bytes(smooth_lag, capture::kMaxPeopleSlots, overlay || tex, src->width(),
+                                              src->height());
+      return e;
     };
     if (max_people > 1) {
       int fit = max_people;

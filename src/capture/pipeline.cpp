@@ -11,6 +11,7 @@
 
 #include <atomic>
 #include <cstdio>
+#include <cstring>
 #include <algorithm>
 #include <chrono>
 #include <condition_variable>
@@ -678,6 +679,10 @@ Status check_memory_budget(const std::string& label, int width, int height, cons
   char extra[96] = "";
   if (e.texture || e.people)
     std::snprintf(extra, sizeof extra, ", texture %llu, several people %llu", mb(e.texture), mb(e.people));
+  if (e.smooth) {
+    const size_t n = std::strlen(extra);
+    std::snprintf(extra + n, sizeof extra - n, ", smoothing %llu", mb(e.smooth));
+  }
   return Status::Errorf("%s: %dx%d frames need an estimated %llu MB (models and stages 1-2 %llu, frames %llu, "
                         "decoding %llu, stage 3 %llu, overlay %llu%s), over the memory budget of %llu MB (%s; "
                         "--max-memory MB sets it)",

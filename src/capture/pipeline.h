@@ -97,7 +97,8 @@ struct MemoryEstimate {
   uint64_t overlay = 0;  // --overlay: rasterizer buffers and canvas
   uint64_t texture = 0;  // --texture: the bake's atlas tables, rasterizer and one person's texel sums
   uint64_t people = 0;   // several people (estimate_people_memory): MoveNet and the people beyond the first
-  uint64_t total() const { return fixed + frames + decode + stage3 + overlay + texture + people; }
+  uint64_t smooth = 0;   // --smooth L: the smoother's ring (smooth_memory_bytes), set by the caller
+  uint64_t total() const { return fixed + frames + decode + stage3 + overlay + texture + people + smooth; }
 };
 MemoryEstimate estimate_run_memory(int width, int height, bool encoded_frames, bool tracking, bool pipelined,
                                    bool overlay, bool texture = false);

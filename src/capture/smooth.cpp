@@ -35,6 +35,14 @@ void to_axis_angle(const double q[4], double a[3]) {
 
 }  // namespace
 
+uint64_t smooth_memory_bytes(int lag, int slots, bool images, int width, int height) {
+  if (lag <= 0) return 0;
+  const uint64_t ring = 2 * uint64_t(lag) + 1;
+  uint64_t b = ring * (uint64_t(slots) * sizeof(PersonFrame) + sizeof(void*) + 8);
+  if (images) b += (uint64_t(lag) + 1) * uint64_t(width) * uint64_t(height) * 3;
+  return b;
+}
+
 double smooth_noise_factor(int h, double sigma) {
   if (h <= 0) return 1;
   double s = 0, s2 = 0;

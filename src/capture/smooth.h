@@ -30,6 +30,7 @@
 // frame images (for the overlay and texture outputs); push() and pop() allocate nothing.
 // The result depends only on the frames pushed, never on the thread count.
 #pragma once
+#include <cstdint>
 #include <memory>
 
 #include "capture/capture.h"
@@ -48,6 +49,10 @@ struct SmoothOptions {
   double sigma = 0;    // Gaussian sigma in frames; 0: kSigmaPerLag x lag
   double sigma_frames() const { return sigma > 0 ? sigma : kSigmaPerLag * lag; }
 };
+
+// Bytes MotionSmoother::init plans for LAG, SLOTS and, with IMAGES, WIDTH x HEIGHT frame images
+// (the --max-memory estimate, capture/pipeline.h MemoryEstimate::smooth); 0 for lag 0.
+uint64_t smooth_memory_bytes(int lag, int slots, bool images, int width, int height);
 
 // Variance factor Σw² / (Σw)² of the mean of 2h+1 frames of independent noise under the weights
 // above (1 for h = 0).
