@@ -21,6 +21,7 @@
 // of the truth, the fit's person flag and facing (m²), and FrameResult::facing_swapped.
 // E2E_THETA=FILE: appends per frame and mtc run (0 stages 1-2, 1 stages 1-3): clip, frame, part, run,
 // person flag, the fit's 66 body θ components (joints 0..21, axis-angle radians), the truth's 66.
+// E2E_FREE_HANDS=0: stage 3 with the hands' θ fixed at stage 2's (track::TrackOptions::free_hands).
 // E2E_FACING=1: CaptureOptions::facing_check on; E2E_MOVENET=1: CaptureOptions::movenet_fallback. E2E_COLD=1: the mtc_s2 run restarts (detection
 // and cold fit) at every frame.
 // --part tuning|heldout scores only that part's clips.
@@ -414,6 +415,7 @@ int cmd_score(int argc, char** argv) {
       }
       if (const char* fc = std::getenv("E2E_FACING")) co.facing_check = std::atoi(fc) != 0;
       if (const char* mf = std::getenv("E2E_MOVENET")) co.movenet_fallback = std::atoi(mf) != 0;
+      if (const char* fh = std::getenv("E2E_FREE_HANDS")) co.track_options.free_hands = std::atoi(fh) != 0;
       if (std::getenv("E2E_COLD") && run == 0) co.video = false;  // every frame a cold fit (cue measurements)
       std::unique_ptr<capture::Capture> capp(new capture::Capture);
       capture::Capture& cap = *capp;
