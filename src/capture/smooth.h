@@ -11,15 +11,16 @@
 //   θ_j    (axis-angle, parent-relative; joint 0 global): each frame's rotation as a unit
 //          quaternion, sign-flipped into the hemisphere of the centre frame's (q and -q are the
 //          same rotation), weighted mean, renormalised, back to axis-angle on the centre's branch.
-//          For rotations this close together the normalised mean is the weighted chordal
-//          L2 mean of the quaternions (its error against the geodesic mean is of order
-//          the window's spread cubed).
+//          The normalised mean minimises the weighted squared chordal distances to the
+//          window's (aligned) quaternions (the quaternion L2 mean of Hartley et al., "Rotation
+//          averaging", IJCV 2013); for rotations a few frames apart it is close to the
+//          geodesic mean.
 //   σ      (expression coefficients): the weighted mean.
 //   φ      (shape): the centre's (held constant per person once averaged, Section 3.3.2).
 // Weights w_k = exp(-k² / (2 s²)), k = -h..h, with s = SmoothOptions::sigma frames (0: the
 // default kSigmaPerLag x L, chosen on the benchmark's tuning part, docs/animation.md).
 // For independent noise of variance v per frame, the mean has variance v Σw² / (Σw)²
-// (noise_factor()).
+// (smooth_noise_factor()).
 // A segment is the frames a person is fitted in a row: it ends at a frame without the person
 // (person = false or the id absent) and a new one starts at a frame whose stage-2 fit was cold
 // (FrameResult::cold: the first frame of a person, a restart after a lost or implausible fit, a
