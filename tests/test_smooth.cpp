@@ -63,11 +63,13 @@ void make_frame(int index, const double* th, const double t[3], const double* sg
 }
 
 // Pushes SEQ (one person, id 0) through a smoother of lag L, sigma S; returns the frames popped.
-std::vector<FrameResult> run_smoother(Capture& cap, const std::vector<FrameResult>& seq, int L, double S) {
+std::vector<FrameResult> run_smoother(Capture& cap, const std::vector<FrameResult>& seq, int L, double S,
+                                      bool truncate_ends = false) {
   MotionSmoother sm;
   SmoothOptions so;
   so.lag = L;
   so.sigma = S;
+  so.truncate_ends = truncate_ends;
   REQUIRE(sm.init(cap, so, 1, false, 320, 240).ok());
   std::unique_ptr<PersonFrame> in(new PersonFrame), out(new PersonFrame);
   in->person_id = 0;
@@ -180,13 +182,31 @@ TEST_CASE("smoother: independent noise on t and on a joint angle shrinks by the 
   }
   // Σw² / (Σw)² of w_k = exp(-k² / 4.5), k = -3..3: 2.6568 / 3.6942² = 0.1947
   const double expected = smooth_noise_factor(L, S);
-  CHECK(expected == doctest::Approx(0.1947).epsilon(0.002));
-  CHECK(v_out_t / v_in_t == doctest::Approx(expected).epsilon(0.1));
-  CHECK(v_out_a / v_in_a == doctest::Approx(expected).epsilon(0.1));
+  // (relative bounds: doctest's Approx adds its scale 1 to small values)
+  CHECK(std::fabs(expected / 0.1947 - 1) < 0.002);
+  INFO("variance ratios t " << v_out_t / v_in_t << ", angle " << v_out_a / v_in_a << ", expected " << expected);
+  CHECK(std::fabs(v_out_t / v_in_t / expected - 1) < 0.08);  // 2994 frames: about 3 % sampling error (1 sd)
+  CHECK(std::fabs(v_out_a / v_in_a / expected - 1) < 0.08);
   // the two ends of the segment are written as fitted (the window shrinks to one frame)
   CHECK(out[0].t[2] == seq[0].t[2]);
   CHECK(out[size_t(N - 1)].t[2] == seq[size_t(N - 1)].t[2]);
   (void)n;
+  // SmoothOptions::truncate_ends: the inside as before, the first frame from frames 0..L (its
+  // noise shrinks too: the first frames of 300 segments of 10 frames)
+  double v_in0 = 0, v_out0 = 0;
+  for (int s = 0; s < N / 10; ++s) {
+    std::vector<FrameResult> seg(seq.begin() + 10 * s, seq.begin() + 10 * s + 10);
+    for (int i = 0; i < 10; ++i) seg[size_t(i)].frame = i;
+    const std::vector<FrameResult> o = run_smoother(cap, seg, L, S, true);
+    const int f = 10 * s;
+    v_in0 += std::pow(seg[0].t[2] - truth_t[size_t(f)], 2);
+    v_out0 += std::pow(o[0].t[2] - truth_t[size_t(f)], 2);
+    CHECK(o[5].t[2] == out[size_t(f + 5)].t[2]);  // frame 5 of 10: the whole window fits either way
+  }
+  // one-sided w_0..w_3: Σw² / (Σw)² = 1.8285 / 2.3472² = 0.332 (300 segment starts: about 8 %
+  // sampling error), against 1 with symmetric shrinking
+  INFO("first-frame variance ratio " << v_out0 / v_in0);
+  CHECK(std::fabs(v_out0 / v_in0 / 0.332 - 1) < 0.2);
 }
 
 TEST_CASE("smoother: a window never crosses a cold fit, a gap or another person") {

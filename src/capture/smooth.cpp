@@ -54,28 +54,33 @@ double smooth_noise_factor(int h, double sigma) {
 }
 
 void smooth_window(const FrameResult* const* win, int h, double sigma, FrameResult* out) {
-  const FrameResult& c = *win[h];
+  smooth_window(win, h, h, sigma, out);
+}
+
+void smooth_window(const FrameResult* const* win, int before, int after, double sigma, FrameResult* out) {
+  const FrameResult& c = *win[before];
   std::memcpy(static_cast<void*>(out), &c, sizeof *out);
-  if (h <= 0) return;
+  if (before + after <= 0) return;
+  const int n = before + after;  // frames win[0..n]
   double w[2 * kMaxSmoothLag + 1], wsum = 0;
-  for (int k = 0; k <= 2 * h; ++k) wsum += (w[k] = weight(k - h, sigma));
-  for (int k = 0; k <= 2 * h; ++k) w[k] /= wsum;
+  for (int k = 0; k <= n; ++k) wsum += (w[k] = weight(k - before, sigma));
+  for (int k = 0; k <= n; ++k) w[k] /= wsum;
   // t and σ: weighted means
   for (int a = 0; a < 3; ++a) {
     double s = 0;
-    for (int k = 0; k <= 2 * h; ++k) s += w[k] * win[k]->t[a];
+    for (int k = 0; k <= n; ++k) s += w[k] * win[k]->t[a];
     out->t[a] = s;
   }
   for (int e = 0; e < c.num_expr; ++e) {
     double s = 0;
-    for (int k = 0; k <= 2 * h; ++k) s += w[k] * win[k]->sigma[e];
+    for (int k = 0; k <= n; ++k) s += w[k] * win[k]->sigma[e];
     out->sigma[e] = s;
   }
   // θ: quaternion mean in the centre's hemisphere
   for (int j = 0; j < kJoints; ++j) {
     double qc[4], m[4] = {0, 0, 0, 0};
     to_quat(c.theta[j], qc);
-    for (int k = 0; k <= 2 * h; ++k) {
+    for (int k = 0; k <= n; ++k) {
       double q[4];
       to_quat(win[k]->theta[j], q);
       const double dot = q[0] * qc[0] + q[1] * qc[1] + q[2] * qc[2] + q[3] * qc[3];
@@ -212,13 +217,13 @@ bool MotionSmoother::pop(PersonFrame* out, int* n, int* frame_index, const Image
         ++ahead;
       }
     }
-    const int h = std::min(back, ahead);
-    if (h == 0) {
+    if (!opt_.truncate_ends) back = ahead = std::min(back, ahead);
+    if (back + ahead == 0) {
       std::memcpy(static_cast<void*>(&o.r), &p.r, sizeof o.r);
       continue;
     }
-    for (int k = -h; k <= h; ++k) win_[size_t(k + h)] = &find_(c + k, p.person_id)->r;
-    smooth_window(win_.get(), h, sigma, &o.r);
+    for (int k = -back; k <= ahead; ++k) win_[size_t(k + back)] = &find_(c + k, p.person_id)->r;
+    smooth_window(win_.get(), back, ahead, sigma, &o.r);
     poser_.pose(&o.r);
   }
   if (image) *image = keep_images_ ? &images_[size_t(c % (L + 1))] : nullptr;

@@ -48,6 +48,10 @@ constexpr double kSigmaPerLag = 0.5;  // default Gaussian sigma per frame of lag
 struct SmoothOptions {
   int lag = 0;         // L frames of look-ahead and look-behind; 0: off
   double sigma = 0;    // Gaussian sigma in frames; 0: kSigmaPerLag x lag
+  // Near a segment's ends the window is cut to the frames there are (c-back..c+ahead, each at
+  // most L) instead of shrunk symmetrically: the ends are smoothed too, but a trend there is
+  // pulled towards the segment's inside. false (the default): symmetric (docs/animation.md).
+  bool truncate_ends = false;
   double sigma_frames() const { return sigma > 0 ? sigma : kSigmaPerLag * lag; }
 };
 
@@ -78,6 +82,8 @@ class FramePoser {
 // order) into OUT (a copy of WIN[h] with θ, t, σ replaced; joints not recomputed). h = 0: OUT is
 // WIN[0] unchanged.
 void smooth_window(const FrameResult* const* win, int h, double sigma, FrameResult* out);
+// The same over WIN[0..BEFORE+AFTER] with the centre WIN[BEFORE] (SmoothOptions::truncate_ends).
+void smooth_window(const FrameResult* const* win, int before, int after, double sigma, FrameResult* out);
 
 class MotionSmoother {
  public:
