@@ -100,7 +100,8 @@ int usage(FILE* to = stderr) {
                "  --texture        bake the person's appearance (stage 3's texture, Eq. 3.12) into the GLB (each\n"
                "                   person's into their own with --max-people N > 1)\n"
                "  --smooth L       fixed-lag smoothing of each person's motion over L frames before and after\n"
-               "                   (0..30, default 0 = off; capture/smooth.h): output delayed by L frames\n"
+               "                   (0..30; default 3 in video, 0 with --vmc; 0 = off, causal; capture/smooth.h):\n"
+               "                   output delayed by L frames\n"
                "exit status: 0 done, 1 the run could not go on (frames before it written), 2 usage,\n"
                "  130 stopped by SIGINT/SIGTERM/SIGHUP/SIGXCPU (outputs closed whole)\n");
   return to == stderr ? 2 : 0;
@@ -374,7 +375,7 @@ int run(int argc, char** argv) {
   double max_memory_mb = 0;
   int max_people = 0;  // 0: not given (8)
   int vmc_person = -1;  // --vmc-person (-1: the lowest id present)
-  int smooth_lag = 0;   // --smooth L (capture/smooth.h; 0: off)
+  int smooth_lag = -1;  // --smooth L (capture/smooth.h; 0: off; -1: not given, kDefaultSmoothLag for video)
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto val = [&](const char* what) -> const char* {
@@ -599,6 +600,9 @@ int run(int argc, char** argv) {
     return 1;
   }
   co.video = std::strcmp(src->kind(), "image") != 0;
+  // Smoothing by default in video written to files; a VMC stream stays causal (no added latency)
+  // unless --smooth is given. A still is one frame: smoothing leaves it as fitted.
+  if (smooth_lag < 0) smooth_lag = co.video && vmc.empty() ? capture::kDefaultSmoothLag : 0;
   if (src->fps() > 0) co.fps = src->fps();
   // The memory budget, from the header's frame size, before anything is sized from it. Several
   // people: the most followed at once that the budget holds, at least one (capture/pipeline.h).

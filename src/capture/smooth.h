@@ -43,6 +43,9 @@ namespace mtc {
 namespace capture {
 
 constexpr int kMaxSmoothLag = 30;
+// `mtc capture`'s lag in video (not with --vmc): chosen on the rendered benchmark's tuning part
+// (docs/animation.md "Smoothing"; the 8-frame clips score L >= 3 alike)
+constexpr int kDefaultSmoothLag = 3;
 constexpr double kSigmaPerLag = 0.5;  // default Gaussian sigma per frame of lag (docs/animation.md)
 
 struct SmoothOptions {

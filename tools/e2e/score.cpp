@@ -4,7 +4,7 @@
 //   body_world BlazePose's world landmarks inside mtc's stage 1 (measure::Measurements::body_world)
 //   mtc_s2     mtc stages 1-2 per frame (video warm starts, no stage 3)
 //   mtc_s3     mtc stages 1-3 on the clip
-//   mtc_s3_sm  (--smooth L) mtc_s3 through capture::MotionSmoother (capture/smooth.h) with lag L and
+//   mtc_s3_sm  (--smooth L, default kDefaultSmoothLag as `mtc capture` in video; 0: no row) mtc_s3 through capture::MotionSmoother (capture/smooth.h) with lag L and
 //              --smooth-sigma S (frames; default the library's, kSigmaPerLag x L), as `mtc capture --smooth L`
 // mtc runs with the true focal length (CaptureOptions::focal_px), as a user who knows the camera.
 // E2E_DEBUG=1: per frame the plausibility outcome (capture.h) and the joint angles beyond the
@@ -288,7 +288,8 @@ int cmd_score(int argc, char** argv) {
   int pitch_estimate = -1;  // CaptureOptions::estimate_pitch: -1 its default, 0 off, 1 on
   double limit_weight = -1;  // CaptureOptions::joint_limit_weight: < 0 its default
   double pof_weight = -1;    // CaptureOptions::body_pof_weight: < 0 its default
-  capture::SmoothOptions smooth;  // --smooth L, --smooth-sigma S (mtc_s3_sm)
+  capture::SmoothOptions smooth;  // --smooth L, --smooth-sigma S (mtc_s3_sm; default L: `mtc capture`'s in video)
+  smooth.lag = capture::kDefaultSmoothLag;
   std::vector<capture::SmoothOptions> sweep;  // E2E_SMOOTH_SWEEP
   if (const char* sw = std::getenv("E2E_SMOOTH_SWEEP")) {
     std::istringstream ss(sw);
