@@ -828,6 +828,12 @@ TEST_CASE("banded blocks: the same output bytes as op by op, in a smaller arena"
     REQUIRE(nn::Net::load_file(p, nullptr, &banded).ok());
     REQUIRE(nn::Net::load_file(p, nullptr, &whole).ok());
     REQUIRE(whole.run_unbanded().ok());
+    // a replica shares BANDED's ops (Net::replicate): switching it to op by op leaves BANDED's blocks
+    nn::Net replica;
+    REQUIRE(banded.replicate(nullptr, &replica).ok());
+    REQUIRE(replica.run_unbanded().ok());
+    CHECK(replica.banded_block_count() == 0);
+    CHECK(replica.arena_bytes() == whole.arena_bytes());
     CHECK(banded.banded_block_count() >= 2);
     CHECK(whole.banded_block_count() == 0);
     MESSAGE(std::string(name) << ": arena " << banded.arena_bytes() << " bytes banded (" << banded.banded_block_count()
@@ -838,6 +844,10 @@ TEST_CASE("banded blocks: the same output bytes as op by op, in a smaller arena"
     Prng rng(21);
     for (size_t i = 0; i < n; ++i) banded.input_data(0)[i] = whole.input_data(0)[i] = float(rng.uniform());
     REQUIRE(whole.forward().ok());
+    std::copy(whole.input_data(0), whole.input_data(0) + n, replica.input_data(0));
+    REQUIRE(replica.forward().ok());
+    for (int o = 0; o < replica.output_count(); ++o)
+      CHECK(std::memcmp(replica.output_data(o), whole.output_data(o), replica.output_size(o) * sizeof(float)) == 0);
     for (int threads : {1, 2}) {
       ThreadPool pool(threads);
       banded.set_pool(threads > 1 ? &pool : nullptr);

@@ -34,12 +34,13 @@ uint16_t* alloc_halves(size_t n) { return static_cast<uint16_t*>(alloc_aligned(n
 // One 64-byte aligned block of N floats (N may be 0); nullptr on failure.
 float* alloc_floats(size_t n) { return static_cast<float*>(alloc_aligned(n * sizeof(float))); }
 size_t round16(size_t n) { return (n + 15) & ~size_t(15); }  // floats -> 64-byte multiples
-// A zeroed block of N floats for an arena or scratch (nullptr on failure): 1 MiB and more from
+// A zeroed block of N floats for an arena or scratch (nullptr on failure): 64 KiB and more from
 // an anonymous mapping, whose pages take memory only once written (nets that end up sharing one
-// arena, Net::share_buffers, never touch their own), smaller ones from alloc_floats.
+// arena, Net::share_buffers, never touch their own: a person's replicated nets that run on a
+// task's set, capture/people.h), smaller ones from alloc_floats (written to zero: resident).
 std::shared_ptr<float> alloc_buffer(size_t n) {
   const size_t bytes = (n * sizeof(float) + 4095) & ~size_t(4095);
-  if (bytes >= (size_t(1) << 20)) {
+  if (bytes >= (size_t(64) << 10)) {
     void* p = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
     if (p == MAP_FAILED) return nullptr;
     return std::shared_ptr<float>(static_cast<float*>(p), [bytes](float* q) { munmap(q, bytes); });
@@ -94,22 +95,23 @@ Net::~Net() = default;
 Net::Net(Net&&) noexcept = default;
 Net& Net::operator=(Net&&) noexcept = default;
 
-const std::vector<int>& Net::input_shape(int i) const { return graph_.values[inputs_[i]]; }
+const std::vector<int>& Net::input_shape(int i) const { return graph_->values[inputs_[i]]; }
 float* Net::input_data(int i) { return arena_.get() + value_offset_[inputs_[i]]; }
-const std::string& Net::input_name(int i) const { return graph_.inputs[i].name; }
-const std::vector<int>& Net::output_shape(int i) const { return graph_.values[outputs_[i]]; }
+const std::string& Net::input_name(int i) const { return graph_->inputs[i].name; }
+const std::vector<int>& Net::output_shape(int i) const { return graph_->values[outputs_[i]]; }
 const float* Net::output_data(int i) const { return arena_.get() + value_offset_[outputs_[i]]; }
-const std::string& Net::output_name(int i) const { return graph_.outputs[i].name; }
+const std::string& Net::output_name(int i) const { return graph_->outputs[i].name; }
 size_t Net::output_size(int i) const { return value_size_[outputs_[i]]; }
-int Net::op_count() const { return int(ops_.size()); }
+int Net::op_count() const { return ops_ ? int(ops_->size()) : 0; }
 
 int Net::output_index(const std::string& name) const {
+  if (!graph_) return -1;
   std::string n = name;
   if (n.size() > 2 && n.compare(n.size() - 2, 2, ":0") == 0) n.resize(n.size() - 2);
-  for (size_t i = 0; i < graph_.outputs.size(); ++i)
-    if (graph_.outputs[i].name == n) return int(i);
-  for (size_t i = 0; i < graph_.outputs.size(); ++i)
-    if (graph_.outputs[i].node == n) return int(i);
+  for (size_t i = 0; i < graph_->outputs.size(); ++i)
+    if (graph_->outputs[i].name == n) return int(i);
+  for (size_t i = 0; i < graph_->outputs.size(); ++i)
+    if (graph_->outputs[i].node == n) return int(i);
   return -1;
 }
 
@@ -137,8 +139,10 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
   n.pool_ = pool;
   const char kNet[4] = {'N', 'E', 'T', '\0'};
   MTC_TRY(c.expect_kind(kNet));
-  MTC_TRY(parse_graph(c.metadata(), n.label_, &n.graph_));
-  GraphDesc& g = n.graph_;
+  std::shared_ptr<GraphDesc> parsed = std::make_shared<GraphDesc>();
+  MTC_TRY(parse_graph(c.metadata(), n.label_, parsed.get()));
+  n.graph_ = parsed;
+  GraphDesc& g = *parsed;
   const int nv = int(g.values.size());
   auto bad = [&](const std::string& what) { return Status::Error(n.label_ + ": " + what); };
 
@@ -177,7 +181,7 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
   };
   std::vector<Tens> tens(g.ops.size());
   size_t weight_floats = 0, weight_halves = 0, scratch_floats = 0;
-  n.ops_.resize(g.ops.size());
+  n.ops_ = std::make_shared<std::vector<Op>>(g.ops.size());
   for (size_t k = 0; k < g.ops.size(); ++k) {
     const OpDesc& o = g.ops[k];
     Tens& t = tens[k];
@@ -196,7 +200,7 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
     Status s = infer_shape(o, ins, ts, &shape);
     if (!s.ok()) return s.prepend(n.label_);
 
-    Op& op = n.ops_[k];
+    Op& op = (*n.ops_)[k];
     op.type = o.type;
     op.in = o.in;
     op.out = o.out;
@@ -292,7 +296,7 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
 
   // --- banded blocks: their ops' f16 weights are widened side by side into the scratch ---
   n.find_banded_blocks();
-  for (const Op& op : n.ops_)
+  for (const Op& op : *n.ops_)
     if (op.fused) {
       size_t sum = 0;
       for (int j = 0; j < op.fused; ++j) {
@@ -328,7 +332,7 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
     }
   };
   for (size_t k = 0; k < g.ops.size(); ++k) {
-    Op& op = n.ops_[k];
+    Op& op = (*n.ops_)[k];
     const Tens& t = tens[k];
     if (op.b != SIZE_MAX) to_float(t.b, W + op.b);
     if (op.alpha != SIZE_MAX) to_float(t.alpha, W + op.alpha);
@@ -391,7 +395,7 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
 // touched: they sit at offset 0, inside the arena (a dropped output's data stays readable).
 // Returns the arena size in floats.
 size_t Net::plan_arena() {
-  const GraphDesc& g = graph_;
+  const GraphDesc& g = *graph_;
   const int nv = int(g.values.size()), nops = int(g.ops.size());
   const bool pruned = !op_live_.empty();
   auto live = [&](int k) { return !pruned || op_live_[size_t(k)]; };
@@ -416,11 +420,11 @@ size_t Net::plan_arena() {
   // block's whole run; it reads its input and writes its output from its first op to its last.
   std::vector<size_t> need(value_size_.begin(), value_size_.end());
   for (int k = 0; k < nops; ++k) {
-    const Op& h = ops_[size_t(k)];
+    const Op& h = (*ops_)[size_t(k)];
     if (!h.fused || !live(k)) continue;
     const int end = k + h.fused - 1;
-    const Op& dw = ops_[size_t(end - 1)];
-    const Op& pj = ops_[size_t(end)];
+    const Op& dw = (*ops_)[size_t(end - 1)];
+    const Op& pj = (*ops_)[size_t(end)];
     const DepthwiseParams& d = dw.dw;
     if (h.fused == 3) {  // the expanded value: a strip of the rows one band reads
       need[size_t(h.out)] = size_t(band_input_rows(d, h.band_rows)) * d.in_w * d.in_c;
@@ -490,20 +494,20 @@ size_t Net::plan_arena() {
 // Conv2D (the project) reads, the
 // ops consecutive and the intermediates no graph output. Marks the head op of each.
 void Net::find_banded_blocks() {
-  const GraphDesc& g = graph_;
-  const int nops = int(ops_.size()), nv = int(g.values.size());
+  const GraphDesc& g = *graph_;
+  const int nops = int(ops_->size()), nv = int(g.values.size());
   std::vector<int> readers(size_t(nv), 0);
   for (const OpDesc& o : g.ops)
     for (int v : o.in) ++readers[size_t(v)];
   for (const GraphIo& io : g.outputs) readers[size_t(io.value)] += 2;  // never an intermediate
   for (int k = 0; k + 1 < nops; ++k) {
-    const Op& dw = ops_[size_t(k)];
-    const Op& pj = ops_[size_t(k + 1)];
+    const Op& dw = (*ops_)[size_t(k)];
+    const Op& pj = (*ops_)[size_t(k + 1)];
     if (dw.type != OpType::DepthwiseConv2D || dw.dw.multiplier != 1 || !pointwise_conv(pj) || pj.in[0] != dw.out ||
         readers[size_t(dw.out)] != 1)
       continue;
-    const bool expand = k > 0 && ops_[size_t(k - 1)].type == OpType::Conv2D && ops_[size_t(k - 1)].out == dw.in[0] &&
-                        readers[size_t(dw.in[0])] == 1 && !ops_[size_t(k - 1)].fused;
+    const bool expand = k > 0 && (*ops_)[size_t(k - 1)].type == OpType::Conv2D && (*ops_)[size_t(k - 1)].out == dw.in[0] &&
+                        readers[size_t(dw.in[0])] == 1 && !(*ops_)[size_t(k - 1)].fused;
     const DepthwiseParams& d = dw.dw;
     const size_t in_row = size_t(d.in_w) * d.in_c * sizeof(float), out_row = size_t(d.out_w) * d.in_c * sizeof(float);
     const size_t whole = (expand ? in_row * size_t(d.in_h) : 0) + out_row * size_t(d.out_h);
@@ -512,7 +516,7 @@ void Net::find_banded_blocks() {
     while (band < d.out_h &&
            (expand ? in_row * size_t(band_input_rows(d, band + 1)) : 0) + out_row * size_t(band + 1) <= kBandStripBytes)
       ++band;
-    Op& head = ops_[size_t(expand ? k - 1 : k)];
+    Op& head = (*ops_)[size_t(expand ? k - 1 : k)];
     head.fused = expand ? 3 : 2;
     head.band_rows = band;
     ++k;  // the project is no head
@@ -540,10 +544,10 @@ const float* Net::op_weights(const Op& o, size_t* widened) {
 void Net::run_banded(size_t k) {
   float* A = arena_.get();
   const float* W = weights_.get();
-  const Op& head = ops_[k];
+  const Op& head = (*ops_)[k];
   const Op* ex = head.fused == 3 ? &head : nullptr;
-  const Op& dw = ops_[k + size_t(head.fused) - 2];
-  const Op& pj = ops_[k + size_t(head.fused) - 1];
+  const Op& dw = (*ops_)[k + size_t(head.fused) - 2];
+  const Op& pj = (*ops_)[k + size_t(head.fused) - 1];
   size_t widened = 0;  // the block's f16 weights side by side in the scratch
   auto bias = [&](const Op& o) -> const float* { return o.b != SIZE_MAX ? W + o.b : nullptr; };
   const float* w_ex = ex ? op_weights(*ex, &widened) : nullptr;
@@ -591,7 +595,8 @@ void Net::run_banded(size_t k) {
 
 Status Net::run_unbanded() {
   if (!arena_) return Status::Error("run_unbanded() on a net that was not loaded");
-  for (Op& op : ops_) op.fused = op.band_rows = 0;
+  if (ops_.use_count() > 1) ops_ = std::make_shared<std::vector<Op>>(*ops_);  // replicas keep theirs
+  for (Op& op : *ops_) op.fused = op.band_rows = 0;
   return replan_arena(true);
 }
 
@@ -612,7 +617,8 @@ Status Net::replan_arena(bool own_buffer) {
 
 int Net::banded_block_count() const {
   int n = 0;
-  for (const Op& op : ops_) n += op.fused ? 1 : 0;
+  if (ops_)
+    for (const Op& op : *ops_) n += op.fused ? 1 : 0;
   return n;
 }
 
@@ -621,7 +627,7 @@ Status Net::replicate(ThreadPool* pool, Net* out) const {
   Net n;
   n.label_ = label_;
   n.graph_ = graph_;
-  n.ops_ = ops_;
+  n.ops_ = ops_;  // shared: no instance changes them once built (run_unbanded copies first)
   n.value_offset_ = value_offset_;
   n.value_size_ = value_size_;
   n.inputs_ = inputs_;
@@ -693,21 +699,21 @@ Status Net::drop_output(const std::string& name) {
   output_dropped_.resize(outputs_.size(), 0);
   output_dropped_[size_t(idx)] = 1;
   // liveness, last op first: an op is live when a needed output or a live op reads its result
-  std::vector<char> needed(graph_.values.size(), 0);
+  std::vector<char> needed(graph_->values.size(), 0);
   for (size_t i = 0; i < outputs_.size(); ++i)
     if (!output_dropped_[i]) needed[size_t(outputs_[i])] = 1;
-  op_live_.assign(ops_.size(), 0);
-  for (size_t k = ops_.size(); k-- > 0;) {
-    if (!needed[size_t(ops_[k].out)]) continue;
+  op_live_.assign(ops_->size(), 0);
+  for (size_t k = ops_->size(); k-- > 0;) {
+    if (!needed[size_t((*ops_)[k].out)]) continue;
     op_live_[k] = 1;
-    for (int v : ops_[k].in) needed[size_t(v)] = 1;
+    for (int v : (*ops_)[k].in) needed[size_t(v)] = 1;
   }
   // the plan for the ops that still run: the dropped heads' values take no arena room
   return replan_arena(false);
 }
 
 int Net::live_op_count() const {
-  if (op_live_.empty()) return int(ops_.size());
+  if (op_live_.empty()) return op_count();
   int n = 0;
   for (char c : op_live_) n += c ? 1 : 0;
   return n;
@@ -716,7 +722,7 @@ int Net::live_op_count() const {
 Status Net::forward() { return run_ops(nullptr, nullptr); }
 
 Status Net::forward_profiled(double (*timer)(), std::vector<double>* op_ms) {
-  op_ms->resize(ops_.size(), 0.0);
+  op_ms->resize(size_t(op_count()), 0.0);
   return run_ops(timer, op_ms->data());
 }
 
@@ -726,9 +732,9 @@ Status Net::run_ops(double (*timer)(), double* op_ms) {
   if (!A) return Status::Error("forward() on a net that was not loaded");
   ThreadPool* pool = pool_;
   const bool pruned = !op_live_.empty();
-  for (size_t k = 0; k < ops_.size(); ++k) {
+  for (size_t k = 0; k < ops_->size(); ++k) {
     if (pruned && !op_live_[k]) continue;  // feeds only dropped outputs
-    const Op& op = ops_[k];
+    const Op& op = (*ops_)[k];
     const double t0 = timer ? timer() : 0.0;
     if (op.fused) {  // the block's ops run as one; its time is counted on the head op
       run_banded(k);
@@ -738,8 +744,8 @@ Status Net::run_ops(double (*timer)(), double* op_ms) {
     }
     const float* x = A + value_offset_[op.in[0]];
     float* y = A + value_offset_[op.out];
-    const std::vector<int>& xs = graph_.values[op.in[0]];
-    const std::vector<int>& ys = graph_.values[op.out];
+    const std::vector<int>& xs = graph_->values[op.in[0]];
+    const std::vector<int>& ys = graph_->values[op.out];
     const float* b = op.b != SIZE_MAX ? W + op.b : nullptr;
     const size_t ny = value_size_[op.out];
     const float* pw = nullptr;  // the op's packed f32 weights (f16 ones widened at the scratch's start)
@@ -795,7 +801,7 @@ Status Net::run_ops(double (*timer)(), double* op_ms) {
         const int k = std::min<int>(int(op.in.size()), 64);
         for (int i = 0; i < k; ++i) {
           srcs[i] = A + value_offset_[op.in[i]];
-          shapes[i] = &graph_.values[op.in[i]];
+          shapes[i] = &graph_->values[op.in[i]];
         }
         ops::concat(srcs, shapes, k, op.axis, y, pool);
         break;

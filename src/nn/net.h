@@ -75,8 +75,9 @@ class Net {
   // DATA must be 64-byte aligned and outlive the Net (weights linked into the binary).
   static Status load_memory(const void* data, size_t size, const std::string& label, ThreadPool* pool, Net* out);
   // A second instance of this net for concurrent use (start-up; allocates): the same plan,
-  // outputs kept or dropped as here, its own activation arena, and the packed weights shared
-  // read-only (not copied; both instances keep them alive). The two may run forward() on
+  // outputs kept or dropped as here, its own activation arena (zero pages until written), and
+  // the packed weights, the graph and the built ops shared read-only (not copied; both
+  // instances keep them alive). The two may run forward() on
   // different threads at the same time; outputs are byte-identical to this net's on equal input.
   Status replicate(ThreadPool* pool, Net* out) const;
   // Makes the COUNT nets of NETS (loaded; start-up, allocates) use one activation arena and one
@@ -140,7 +141,7 @@ class Net {
   size_t weight_bytes() const { return weight_bytes_; }      // packed weights as kept (f16 and f32)
   size_t scratch_bytes() const { return scratch_floats_ * sizeof(float); }  // widened block of one op
   int op_count() const;
-  const GraphDesc& graph() const { return graph_; }
+  const GraphDesc& graph() const { return *graph_; }  // a loaded net's
   void set_pool(ThreadPool* pool) { pool_ = pool; }
 
   struct Op;  // internal
@@ -154,8 +155,11 @@ class Net {
   const float* op_weights(const Op& o, size_t* widened);  // O's f32 weights, f16 ones widened into scratch_
 
   std::string label_;
-  GraphDesc graph_;
-  std::vector<Op> ops_;
+  // the parsed graph and the ops as built, read-only once built: replicate() shares them (a
+  // person's copy of a net costs its buffers, not its description; run_unbanded copies the ops
+  // before it changes them)
+  std::shared_ptr<const GraphDesc> graph_;
+  std::shared_ptr<std::vector<Op>> ops_;
   std::vector<size_t> value_offset_;  // in floats, into arena_
   std::vector<size_t> value_size_;    // element counts
   std::vector<int> inputs_, outputs_;  // value ids
