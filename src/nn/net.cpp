@@ -318,7 +318,17 @@ Status Net::build(Container&& c, ThreadPool* pool, Net* out) {
   n.scratch_floats_ = scratch_floats;
   n.scratch_cap_floats_ = scratch_floats;
   n.weight_bytes_ = weight_floats * sizeof(float) + weight_halves * sizeof(uint16_t);
+  // one op's weights as read and as packed: sized once for the largest op, so that growing them
+  // op after op leaves no trail of freed blocks (resident until trimmed) beside the packed weights
+  size_t most_w = 0, most_packed = 0;
+  for (size_t k = 0; k < g.ops.size(); ++k)
+    if ((*n.ops_)[k].w != SIZE_MAX) {
+      most_w = std::max(most_w, size_t(tens[k].w->element_count()));
+      if ((*n.ops_)[k].w_half) most_packed = std::max(most_packed, (*n.ops_)[k].w_count);
+    }
   std::vector<float> tmp, packed;
+  tmp.reserve(most_w);
+  packed.reserve(most_packed);
   auto to_float = [&](const TensorView* tv, float* dst) {
     const size_t cnt = size_t(tv->element_count());
     if (tv->dtype == DType::F32) {
