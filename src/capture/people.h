@@ -57,9 +57,10 @@
 // (image px; camera frame, metres).
 // Memory: init() makes max_people Captures, or with lazy_slots one, the others when a detection
 // needs them, and with movenet_on_demand MoveNet when the gate opens (each slot with its own
-// stage-2 buffers and previous frame; the nets' weights, the body model and stage 3's tracker
-// are shared, and stage 1's nets run on one set of activation
-// buffers per concurrent task, borrowed by the person being measured, as is the task's copy of
+// stage-2 buffers and previous frame; the nets' weights and graphs, the body model and stage
+// 3's tracker are shared, and stage 1's nets run on one set of activation buffers per
+// concurrent task (a slot's own set is zero pages, never written, unless it is a task's),
+// borrowed by the person being measured, as is the task's copy of
 // the frame with the others greyed; MoveNet and the BlazePose detector run on the first task's
 // set, or the detector on the second's beside MoveNet; loaded on demand, MoveNet and the first
 // slot's nets move to one new set, measure::Frontend::load_movenet);
