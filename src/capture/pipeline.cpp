@@ -521,14 +521,16 @@ constexpr uint64_t kOverlayBytesPerPx = 40;           // rasterizer (depth, ids,
 constexpr uint64_t kTextureFixedBytes = 15ull << 20;
 constexpr uint64_t kTextureBytesPerPx = 20;           // its rasterizer over the frame
 constexpr uint64_t kPeopleDetectorBytes = 14ull << 20;  // several people: MoveNet
-constexpr uint64_t kPersonBytes = 6ull << 20;           // a person beyond the first: their Capture's state
+// a person beyond the first: their Capture's state (measured 2.7 MB at 640x480: slot 1.1, stage 2
+// 1.6, docs/people.md "Memory of each further person")
+constexpr uint64_t kPersonBytes = 4ull << 20;
 constexpr uint64_t kPersonBytesPerPx = 3;               // ... and their previous frame
 // ... their compact texture store (--texture; capture/outputs.h TextureSums): at most
 // TextureBaker::kCompactBytes of crops and their fits; measured 0.3-0.5 MB per person on the
 // three-person synthetic scene (40 frames). A person whose crops outgrow it goes on with running
 // sums, about half of their 13.6 MB seen from one side.
 constexpr uint64_t kTextureStoreBytes = 8ull << 20;
-constexpr uint64_t kTaskSetBytes = 6ull << 20;          // a concurrent stage-1 task's net buffers beyond the first
+constexpr uint64_t kTaskSetBytes = 5ull << 20;          // a concurrent stage-1 task's net buffers beyond the first (measured 4.8 MB)
 }  // namespace
 
 MemoryEstimate estimate_run_memory(int width, int height, bool encoded_frames, bool tracking, bool pipelined,
