@@ -6,7 +6,7 @@
 # clip (seed 7, yaw 40°, on which FootPlantOptions was chosen) and the held-out clip (seed 2,
 # yaw 0°). Each is captured by `mtc capture` (stages 1-3 on the rendered frames) with and
 # without --no-plant; tools/anim/foot_sliding.py prints the RESULT lines. CAPTURE_ARGS
-# (environment) adds options to both captures, e.g. CAPTURE_ARGS="--smooth 3".
+# (environment) adds options to both captures, e.g. CAPTURE_ARGS="--smooth 0" (causal).
 set -euo pipefail
 B=${1:-build}
 BVH=$(bash tools/assets.sh file 01_03.bvh); BG=$(bash tools/assets.sh file building.jpg)

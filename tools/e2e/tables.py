@@ -10,12 +10,13 @@ part in brackets). Units: mm, mm/frame^2 (accel), px (2D); det% of the part's fr
 import json
 import sys
 
-SYSTEMS = ["holistic", "body_world", "mtc_s2", "mtc_s3"]
+SYSTEMS = ["holistic", "body_world", "mtc_s2", "mtc_s3", "mtc_s3_sm"]
 README_NAMES = {
     "holistic": "MediaPipe Holistic, world landmarks",
     "body_world": "BlazePose world landmarks in mtc's stage 1",
     "mtc_s2": "mtc, stages 1–2 per frame",
-    "mtc_s3": "mtc, stages 1–3 (default)",
+    "mtc_s3": "mtc, stages 1–3, causal (`--smooth 0`)",
+    "mtc_s3_sm": "mtc, stages 1–3, smoothed (default in video)",
 }
 VIEW_GROUPS = ["az front", "az side", "az back", "el <15", "el 15-30", "el >=30", "dist <3m",
                "dist 3-5m", "dist >=5m", "occluded", "partial"]
@@ -76,6 +77,7 @@ def main():
     with open(sys.argv[1]) as f:
         d = json.load(f)
     groups = d["groups"]
+    SYSTEMS[:] = [s for s in SYSTEMS if s in groups["tuning"]]  # mtc_s3_sm: absent with --smooth 0
     for part, title in (("tuning", "Tuning part"), ("heldout", "Held-out part")):
         n = groups[part][SYSTEMS[0]]["frames"]
         print(f"**{title} ({n} frames)**\n")
