@@ -268,6 +268,10 @@ class Capture {
   Status detect_movenet(const ImageU8& frame, measure::MoveNetPerson* out, int* n) {
     return fe_.detect_movenet(frame, out, n);
   }
+  Status detect_movenet_square(const ImageU8& frame, float x0, float y0, float side, float min_score,
+                               measure::MoveNetPerson* out, int* n) {
+    return fe_.detect_movenet_square(frame, x0, y0, side, min_score, out, n);
+  }
   int last_movenet(measure::MoveNetPerson* out) const { return fe_.last_movenet(out); }
   // Stage 3 and the posed joints of the frame FR came from (FRAME: the same image).
   Status back(const ImageU8& frame, const FrontResult& fr, FrameResult* out);

@@ -177,6 +177,7 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
   capped_ = 0;
   limb_frames_ = limb_movenet_runs_ = limbs_rejected_ = 0;
   unsure_rejected_ = hands_detached_ = claimed_rejected_ = 0;
+  split_runs_ = splits_ = 0;
   limb_cpu_ms_ = 0;
   return Status::Ok();
 }
@@ -223,6 +224,7 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   }
   // 1. detection
   detected_movenet_ = false;
+  nstarted_ = 0;
   bool anyone = false;
   for (int s = 0; s < S; ++s) anyone = anyone || st_[size_t(s)].active;
   // someone recently followed is out of sight (behind another person, or out of the frame):
@@ -409,27 +411,17 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
                      frame_index, d, dets_[d].score, dets_[d].xmin, dets_[d].ymin, dets_[d].xmax, dets_[d].ymax);
       if (followed) continue;
       int free_slot = -1;
-      for (int s = 0; s < S && free_slot < 0; ++s)
-        if (!st_[size_t(s)].active) free_slot = s;
-      if (free_slot < 0 && S < popt_.max_people) {  // lazy_slots: one more
-        MTC_TRY(add_slot_().prepend("frame " + std::to_string(frame_index)));
-        free_slot = S++;
-      }
-      if (free_slot < 0) {
-        ++capped_;
-        continue;
-      }
-      Slot& sl = st_[size_t(free_slot)];
-      sl.active = true;
-      sl.id = -1;
-      sl.age = 0;
-      sl.restart = kRestartPerson;
-      slot_[size_t(free_slot)]->seed_body_roi(dets_[d].roi);
-      if (trace_people())
+      MTC_TRY(start_slot_(dets_[d].roi, frame_index, &S, &free_slot));
+      if (free_slot >= 0 && nstarted_ < kMaxPeopleSlots) started_[nstarted_++] = dets_[d];
+      if (free_slot >= 0 && trace_people())
         std::fprintf(stderr, "trace frame %d: slot %d starts on detection %d (box %.0f %.0f %.0f %.0f)\n", frame_index,
                      free_slot, d, dets_[d].xmin, dets_[d].ymin, dets_[d].xmax, dets_[d].ymax);
     }
   }
+  // 1b. a young slot may hold two people (PeopleOptions::young_split_every): MoveNet on a square
+  // around its box, where the two are larger on the net's grid than in the whole frame
+  if (popt_.young_split_every > 0 && popt_.max_people > 1 && !still && !calm && slot_[0]->movenet_loaded())
+    MTC_TRY(split_young_(frame, frame_index, &S, pf));
   lost_ = false;
   // 2. stage 1 per followed person (side by side on 2+ threads; each slot's work is its own)
   int run[kMaxPeopleSlots], nrun = 0;
@@ -760,6 +752,150 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     for (int i = 0; i < nfit; ++i) fit_task(i);
   }
   for (int i = 0; i < nfit; ++i) MTC_TRY(st2[i]);
+  return Status::Ok();
+}
+
+Status People::start_slot_(const measure::RotatedRect& roi, int frame_index, int* S, int* started) {
+  *started = -1;
+  int free_slot = -1;
+  for (int s = 0; s < *S && free_slot < 0; ++s)
+    if (!st_[size_t(s)].active) free_slot = s;
+  if (free_slot < 0 && *S < popt_.max_people) {  // lazy_slots: one more
+    MTC_TRY(add_slot_().prepend("frame " + std::to_string(frame_index)));
+    free_slot = (*S)++;
+  }
+  if (free_slot < 0) {
+    ++capped_;
+    return Status::Ok();
+  }
+  Slot& sl = st_[size_t(free_slot)];
+  sl.active = true;
+  sl.id = -1;
+  sl.age = 0;
+  sl.restart = kRestartPerson;
+  slot_[size_t(free_slot)]->seed_body_roi(roi);
+  *started = free_slot;
+  return Status::Ok();
+}
+
+namespace {
+
+// Head and torso similarity of a MoveNet person P and a slot's body landmarks BODY (image px):
+// the mean of exp(-d^2 / (2 (0.1 h)^2)) over the nose, eyes, ears, shoulders and hips both see
+// (MoveNet score >= 0.3, landmark visibility >= kMinLandmarkVis), H the slot's landmark box
+// height; 0 when they share fewer than 3.
+float head_torso_similarity(const measure::MoveNetPerson& p, const measure::Keypoint* body, float h) {
+  constexpr int kCoco[9] = {0, 1, 2, 3, 4, 5, 6, 11, 12};
+  const float sigma = 0.1f * std::max(h, 1.f);
+  float sum = 0;
+  int n = 0;
+  for (int k : kCoco) {
+    const measure::Keypoint& b = body[kCocoFromBlazePose[k]];
+    if (p.kp_score[k] < 0.3f || b.conf < kMinLandmarkVis) continue;
+    const float dx = p.kp[k].x - b.x, dy = p.kp[k].y - b.y;
+    sum += std::exp(-(dx * dx + dy * dy) / (2 * sigma * sigma));
+    ++n;
+  }
+  return n >= 3 ? sum / float(n) : 0.f;
+}
+
+// Face boxes A and B whose centres lie within the larger box's side of each other (along x and
+// y): one person seen twice, by two detectors or two runs (a face found by the whole-frame
+// detection and again, some pixels off, on a zoomed look).
+bool near_face(const measure::PersonDetection& a, const measure::PersonDetection& b) {
+  const float side = std::max(std::max(a.xmax - a.xmin, a.ymax - a.ymin), std::max(b.xmax - b.xmin, b.ymax - b.ymin));
+  return std::fabs(0.5f * (a.xmin + a.xmax - b.xmin - b.xmax)) < side && std::fabs(0.5f * (a.ymin + a.ymax - b.ymin - b.ymax)) < side;
+}
+
+}  // namespace
+
+Status People::split_young_(const ImageU8& frame, int frame_index, int* S, PeopleFront* pf) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const double c0 = thread_cpu_ms();
+  const int S0 = *S;
+  for (int s = 0; s < S0; ++s) {
+    const Slot& sl = st_[size_t(s)];
+    // followed for 1 to young_frames - 1 frames (its box is of the last one), every young_split_every
+    if (!sl.active || sl.age < 1 || sl.age >= popt_.young_frames || (sl.age - 1) % popt_.young_split_every != 0) continue;
+    const float w = sl.box[2] - sl.box[0], h = sl.box[3] - sl.box[1];
+    const float side = popt_.young_split_grow * std::max(w, h);
+    if (!(side > 1.f)) continue;
+    const float x0 = 0.5f * (sl.box[0] + sl.box[2]) - 0.5f * side, y0 = 0.5f * (sl.box[1] + sl.box[3]) - 0.5f * side;
+    measure::MoveNetPerson zm[measure::kMoveNetPeople];
+    int nz = 0;
+    MTC_TRY(slot_[0]->detect_movenet_square(frame, x0, y0, side, popt_.min_detection, zm, &nz)
+                .prepend("frame " + std::to_string(frame_index)));
+    ++split_runs_;
+    if (nz < 2) continue;
+    // the slot's own person: the MoveNet person whose head and torso lie nearest its landmarks
+    float sim[measure::kMoveNetPeople];
+    measure::PersonDetection zd[measure::kMoveNetPeople];
+    int own = 0;
+    for (int i = 0; i < nz; ++i) {
+      sim[i] = head_torso_similarity(zm[i], sl.body, h);
+      zd[i] = measure::detection_from_movenet(zm[i]);
+      if (sim[i] > sim[own]) own = i;
+    }
+    if (trace_people()) {
+      std::fprintf(stderr, "trace frame %d: slot %d (id %d, age %d, box %.0f %.0f %.0f %.0f) zoomed: %d people, own %d:", frame_index,
+                   s, sl.id, sl.age, sl.box[0], sl.box[1], sl.box[2], sl.box[3], nz, own);
+      for (int i = 0; i < nz; ++i)
+        std::fprintf(stderr, " (score %.2f, similarity %.2f, face %.0f %.0f %.0f %.0f%s)", zm[i].score, sim[i], zd[i].xmin,
+                     zd[i].ymin, zd[i].xmax, zd[i].ymax, i != own && measure::same_face(zd[i], zd[own]) ? ", same face" : "");
+      std::fprintf(stderr, "\n");
+    }
+    // the people there besides the slot's: another face, on nobody else followed
+    bool other[measure::kMoveNetPeople] = {};
+    int nother = 0;
+    for (int j = 0; j < nz; ++j) {
+      if (j == own || measure::same_face(zd[j], zd[own])) continue;
+      bool known = false;
+      for (int q = 0; q < *S && !known; ++q) {
+        const Slot& o = st_[size_t(q)];
+        known = q != s && o.active && o.age > 0 && on_person(zd[j], o.body, o.box);
+      }
+      for (int e = 0; e < j && !known; ++e) known = other[e] && measure::same_face(zd[j], zd[e]);
+      for (int e = 0; e < nstarted_ && !known; ++e) known = near_face(zd[j], started_[e]);  // a slot of this frame's
+      other[j] = !known;
+      nother += !known;
+    }
+    if (nother == 0) continue;
+    // two people in the slot's square: the slot is on the one its landmarks lie nearest, when
+    // they lie clearly nearer one (by young_split_margin); else on the one in front (MoveNet box
+    // bottom lowest: nearer the camera on a ground plane), who hides the other and whom the
+    // detection that started the slot most likely saw (docs/people.md "Identity switches")
+    int second = -1;
+    for (int j = 0; j < nz; ++j)
+      if (other[j] && (second < 0 || sim[j] > sim[second])) second = j;
+    if (popt_.young_split_margin >= 0 && sim[own] - sim[second] < popt_.young_split_margin) {
+      int front = own;
+      for (int j = 0; j < nz; ++j)
+        if (other[j] && zm[j].ymax > zm[front].ymax) front = j;
+      if (front != own) {
+        other[front] = false;
+        other[own] = true;
+        own = front;
+      }
+    }
+    if (popt_.young_split_reseed) slot_[size_t(s)]->seed_body_roi(zd[own].roi);
+    if (trace_people())
+      std::fprintf(stderr, "trace frame %d: slot %d split: keeps zoomed person %d%s (box %.0f %.0f %.0f %.0f, ROI %.0f %.0f %.0f x %.0f)\n",
+                   frame_index, s, own, popt_.young_split_reseed ? " (ROI seeded from it)" : "", zm[own].xmin, zm[own].ymin,
+                   zm[own].xmax, zm[own].ymax, zd[own].roi.cx, zd[own].roi.cy, zd[own].roi.w, zd[own].roi.h);
+    for (int j = 0; j < nz; ++j) {
+      if (!other[j]) continue;
+      int slot = -1;
+      MTC_TRY(start_slot_(zd[j].roi, frame_index, S, &slot));
+      if (slot < 0) continue;
+      if (nstarted_ < kMaxPeopleSlots) started_[nstarted_++] = zd[j];
+      ++splits_;
+      if (trace_people())
+        std::fprintf(stderr, "trace frame %d: slot %d starts on zoomed person %d of slot %d (score %.2f, similarity %.2f)\n",
+                     frame_index, slot, j, s, zm[j].score, sim[j]);
+    }
+  }
+  pf->ms_detect += ms_since(t0);
+  pf->cpu_detect += thread_cpu_ms() - c0;
   return Status::Ok();
 }
 

@@ -14,6 +14,8 @@
 //      a detection whose alignment ROI lies on a person already followed is skipped, the others
 //      start a free slot at their ROI (most confident first), up to max_people; the rest are
 //      counted in capped_detections().
+//   1b. optionally (young_split_every, off), MoveNet on a square around each young slot's box: a
+//      second person there, whom the whole frame showed as one with the slot's, starts a slot.
 //   2. stage 1 per followed person from its tracked ROI only (the slot never runs the detector
 //      itself, so it cannot jump to someone else), with mask_others on the frame with the other
 //      people's pixels greyed; a slot whose body net loses its person is freed.
@@ -90,6 +92,20 @@ struct PeopleOptions {
   // while someone else is followed: no id is given out while the slot may still be on two
   // people (docs/people.md "Identity switches": fewer switches, lower recall; 0: off)
   int young_hold_frames = 0;
+  // Every young_split_every frames of a slot's first young_frames (from its first measured frame)
+  // while the scene is not calm, MoveNet runs on the square of side young_split_grow times the
+  // longer side of the slot's landmark box, centred on it (step 1b): a slot started on two people
+  // overlapping, which the whole frame at 256 px shows as one, is seen as two there. When it finds
+  // people scoring min_detection or more besides the slot's own (the one whose head and torso
+  // keypoints lie nearest the slot's landmarks, or, unless nearer by young_split_margin, the one
+  // in front: MoveNet box bottom lowest) with another face and on nobody else followed, each of
+  // them starts a slot, and (young_split_reseed) the slot's ROI is seeded from its own person's.
+  // Off by default: one switch fewer on the tuning clips, more mixed joints on every part, about
+  // one MoveNet run per frame while slots are young (docs/people.md "Identity switches"). 0: off.
+  int young_split_every = 0;
+  float young_split_grow = 1.2f;
+  float young_split_margin = 0.2f;
+  bool young_split_reseed = true;
   float min_detection = measure::kMinPeopleDetection;
   int detect_tile_rows = 2;             // detector tiles besides the whole frame (Frontend::detect_people_tiled)
   std::string detector = "movenet";     // measure::FrontendOptions::people_detector: blazepose, movenet, both
@@ -264,6 +280,9 @@ class People {
   int64_t unsure_rejected() const { return unsure_rejected_; }
   int64_t hands_detached() const { return hands_detached_; }
   int64_t claimed_rejected() const { return claimed_rejected_; }
+  // young_split_every: zoomed MoveNet runs and the slots they started, over the run
+  int64_t split_runs() const { return split_runs_; }
+  int64_t splits() const { return splits_; }
   // The first person's Capture (camera, layout, export of the rest mesh for the outputs).
   Capture& first() { return *slot_[0]; }
   // After the last frame: every slot's Capture::release_frame_buffers and the tasks' net buffers
@@ -289,6 +308,16 @@ class People {
   CaptureOptions opt_;
   PeopleOptions popt_;
   Status add_slot_();  // the next slot's Capture (init_shared from slot 0)
+  // A free slot (made with lazy_slots while *S < max_people) started at ROI: its index in
+  // *STARTED, or -1 when every slot is taken (counted in capped_).
+  Status start_slot_(const measure::RotatedRect& roi, int frame_index, int* S, int* started);
+  // Step 1b (young_split_every): MoveNet on each young slot's square; a second person there
+  // starts a slot.
+  Status split_young_(const ImageU8& frame, int frame_index, int* S, PeopleFront* pf);
+  int64_t split_runs_ = 0, splits_ = 0;
+  // the detections that started a slot in this frame (step 1 and step 1b)
+  measure::PersonDetection started_[kMaxPeopleSlots];
+  int nstarted_ = 0;
   std::unique_ptr<Capture> slot_[kMaxPeopleSlots];
   int nslots_ = 0;  // slots made: max_people, or (lazy_slots) as many as were needed at once
   std::vector<Slot> st_;

@@ -565,6 +565,14 @@ Status Frontend::detect_movenet(const ImageU8& img, MoveNetPerson* out, int* n) 
   return Status::Ok();
 }
 
+Status Frontend::detect_movenet_square(const ImageU8& img, float x0, float y0, float side, float min_score,
+                                       MoveNetPerson* out, int* n) {
+  *n = 0;
+  Impl& m = *impl_;
+  if (!m.movenet.ready()) return Status::Error("detect_movenet_square: MoveNet is not loaded (people detector blazepose)");
+  return m.movenet.detect_square(img, x0, y0, side, min_score, out, n);
+}
+
 int Frontend::last_movenet(MoveNetPerson* out) const {
   const Impl& m = *impl_;
   for (int i = 0; i < m.nmn; ++i) out[i] = m.mn[i];

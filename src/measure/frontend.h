@@ -164,6 +164,10 @@ class Frontend {
   // boxes and keypoints in image px, into OUT (capacity kMoveNetPeople); *N = how many. Needs
   // MoveNet loaded (movenet_loaded()). Changes no tracking state. No allocation.
   Status detect_movenet(const ImageU8& frame, MoveNetPerson* out, int* n);
+  // The same on the square of FRAME at (X0, Y0) of side SIDE (image px; MoveNet::detect_square):
+  // the candidates scoring MIN_SCORE or more. Leaves last_movenet() as it was.
+  Status detect_movenet_square(const ImageU8& frame, float x0, float y0, float side, float min_score, MoveNetPerson* out,
+                               int* n);
   // The candidates of the last MoveNet run (detect_people(_tiled) or detect_movenet), as
   // detect_movenet gives them, into OUT (capacity kMoveNetPeople); returns how many.
   int last_movenet(MoveNetPerson* out) const;

@@ -153,14 +153,30 @@ Status MoveNet::decode(MoveNetPerson out[kMoveNetPeople]) const {
 Status MoveNet::detect(const ImageU8& frame, float min_score, MoveNetPerson* out, int* n) {
   *n = 0;
   if (!ready()) return Status::Error("movenet: not initialised");
-  if (frame.channels() != 3 || frame.empty())
-    return Status::Errorf("movenet: expected an RGB8 image, got %dx%dx%d", frame.width(), frame.height(), frame.channels());
   const int IH = net_.input_shape(0)[1], IW = net_.input_shape(0)[2];
   // tensor px -> image px: one scale, the longer side filling the input, origin at the top-left
   const float s = std::max(float(frame.width()) / float(IW), float(frame.height()) / float(IH));
+  return detect_mapped(frame, s, 0.f, 0.f, min_score, out, n);
+}
+
+Status MoveNet::detect_square(const ImageU8& frame, float x0, float y0, float side, float min_score, MoveNetPerson* out,
+                              int* n) {
+  *n = 0;
+  if (!ready()) return Status::Error("movenet: not initialised");
+  if (!(side > 1.f)) return Status::Errorf("movenet: square of side %g px", double(side));
+  const int IH = net_.input_shape(0)[1], IW = net_.input_shape(0)[2];
+  return detect_mapped(frame, side / float(std::max(IW, IH)), x0, y0, min_score, out, n);
+}
+
+Status MoveNet::detect_mapped(const ImageU8& frame, float s, float x0, float y0, float min_score, MoveNetPerson* out,
+                              int* n) {
+  *n = 0;
+  if (frame.channels() != 3 || frame.empty())
+    return Status::Errorf("movenet: expected an RGB8 image, got %dx%dx%d", frame.width(), frame.height(), frame.channels());
+  const int IH = net_.input_shape(0)[1], IW = net_.input_shape(0)[2];
   Affine2 A;
   A.a = A.e = s;
-  A.c = A.f = 0.f;
+  A.c = x0, A.f = y0;
   float* in = net_.input_data(0);
   MTC_TRY(warp_to_tensor(frame, A, IW, IH, {0.f, 255.f}, Border::kZeroOutside, in));
   for (size_t i = 0, e = size_t(IW) * IH * 3; i < e; ++i) in[i] = std::nearbyint(in[i]);
@@ -171,8 +187,9 @@ Status MoveNet::detect(const ImageU8& frame, float min_score, MoveNetPerson* out
     if (!(c[i].score >= min_score)) continue;
     MoveNetPerson& o = out[(*n)++];
     o = c[i];
-    o.xmin *= IW * s, o.xmax *= IW * s, o.ymin *= IH * s, o.ymax *= IH * s;
-    for (int k = 0; k < kMoveNetKeypoints; ++k) o.kp[k] = {o.kp[k].x * IW * s, o.kp[k].y * IH * s};
+    o.xmin = o.xmin * (IW * s) + x0, o.xmax = o.xmax * (IW * s) + x0, o.ymin = o.ymin * (IH * s) + y0,
+    o.ymax = o.ymax * (IH * s) + y0;
+    for (int k = 0; k < kMoveNetKeypoints; ++k) o.kp[k] = {o.kp[k].x * IW * s + x0, o.kp[k].y * IH * s + y0};
   }
   small_stable_sort(out, out + *n, [](const MoveNetPerson& a, const MoveNetPerson& b) { return a.score > b.score; });
   return Status::Ok();

@@ -67,12 +67,19 @@ class MoveNet {
   // integers 0..255; the candidates with a person score >= MIN_SCORE, most confident first,
   // into OUT (capacity kMoveNetPeople), boxes and keypoints in image px. No allocation.
   Status detect(const ImageU8& frame, float min_score, MoveNetPerson* out, int* n);
+  // The same on the square of FRAME with top-left corner (X0, Y0) and side SIDE (image px), scaled
+  // to fill the net's input (black outside the frame): a zoomed look at one region, where people
+  // are larger on the net's grid than in the whole frame. Boxes and keypoints in image px.
+  Status detect_square(const ImageU8& frame, float x0, float y0, float side, float min_score, MoveNetPerson* out,
+                       int* n);
   // The net and its input tensor (tests).
   nn::Net& net() { return net_; }
   // movenet_decode on the net's current outputs (normalised frame).
   Status decode(MoveNetPerson out[kMoveNetPeople]) const;
 
  private:
+  // tensor px -> image px: x = s * u + x0, y = s * v + y0
+  Status detect_mapped(const ImageU8& frame, float s, float x0, float y0, float min_score, MoveNetPerson* out, int* n);
   nn::Net net_;
   int out_[6] = {-1, -1, -1, -1, -1, -1};  // output indices: centre, heat, regress, offset, box scale, box offset
 };
