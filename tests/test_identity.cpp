@@ -1,6 +1,7 @@
 // Tests of measure/identity: ids through a crossing, a person hidden and returning, ids never
 // reused, size consistency between people at different depths, capacity, hand attachment
-// between two close people, a slot spanning two people's boxes, the similarity measures against hand-computed values, histograms
+// between two close people, a slot spanning two people's boxes, an observation known not to be a
+// track (not_id), the similarity measures against hand-computed values, histograms
 // from a synthetic image, and no allocation per update.
 #include <doctest/doctest.h>
 
@@ -95,6 +96,25 @@ TEST_CASE("two people crossing keep their ids; ids never swap") {
   CHECK(id_a != id_b);
   CHECK(switches == 0);
   CHECK(tr.next_id() == 2);
+}
+
+TEST_CASE("update's not_id: an observation known not to be a track never takes its id, even where it stands") {
+  IdentityTracker tr;
+  int ids[2];
+  PersonObservation a = person(100, 50, 200, 5, 9);
+  REQUIRE(tr.update(&a, 1, 0.0, ids).ok());
+  const int id_a = ids[0];
+  REQUIRE(id_a == 0);
+  // the next frame: an observation on the track's very box, known not to be its person, gets a
+  // new id
+  const int not_a[1] = {id_a};
+  REQUIRE(tr.update(&a, 1, 1 / 30.0, ids, nullptr, not_a).ok());
+  CHECK(ids[0] == 1);
+  // without not_id the same observation is the track's
+  IdentityTracker tr2;
+  REQUIRE(tr2.update(&a, 1, 0.0, ids).ok());
+  REQUIRE(tr2.update(&a, 1, 1 / 30.0, ids).ok());
+  CHECK(ids[0] == id_a);
 }
 
 TEST_CASE("one person goes behind another: the observation left is the front person's, whoever is nearer") {

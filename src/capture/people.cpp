@@ -580,10 +580,16 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     measure::person_histograms(frame, &o);
     obs_slot_[nobs++] = s;
   }
-  int ids[kMaxPeopleSlots], hint[kMaxPeopleSlots];
-  for (int i = 0; i < nobs; ++i) hint[i] = st_[size_t(obs_slot_[i])].id;  // the person the slot followed
+  int ids[kMaxPeopleSlots], hint[kMaxPeopleSlots], not_id[kMaxPeopleSlots];
+  bool any_not_id = false;
+  for (int i = 0; i < nobs; ++i) {
+    const Slot& sl = st_[size_t(obs_slot_[i])];
+    hint[i] = sl.id;  // the person the slot followed
+    not_id[i] = sl.age < popt_.young_frames ? sl.not_id : -1;  // young_split_every: not the one beside
+    any_not_id = any_not_id || not_id[i] >= 0;
+  }
   const int first_new_id = ids_.next_id();
-  MTC_TRY(ids_.update(obs_, nobs, time_s, ids, hint));
+  MTC_TRY(ids_.update(obs_, nobs, time_s, ids, hint, any_not_id ? not_id : nullptr));
   if (trace_people())
     for (int i = 0; i < nobs; ++i)
       std::fprintf(stderr, "trace frame %d: slot %d (box %.0f %.0f %.0f %.0f, flag %.2f) followed id %d -> id %d%s\n",
@@ -773,6 +779,7 @@ Status People::start_slot_(const measure::RotatedRect& roi, int frame_index, int
   sl.id = -1;
   sl.age = 0;
   sl.restart = kRestartPerson;
+  sl.not_id = -1;
   slot_[size_t(free_slot)]->seed_body_roi(roi);
   *started = free_slot;
   return Status::Ok();
@@ -887,6 +894,7 @@ Status People::split_young_(const ImageU8& frame, int frame_index, int* S, Peopl
       int slot = -1;
       MTC_TRY(start_slot_(zd[j].roi, frame_index, S, &slot));
       if (slot < 0) continue;
+      if (popt_.young_split_not_id) st_[size_t(slot)].not_id = sl.id;
       if (nstarted_ < kMaxPeopleSlots) started_[nstarted_++] = zd[j];
       ++splits_;
       if (trace_people())

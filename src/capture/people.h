@@ -100,12 +100,15 @@ struct PeopleOptions {
   // keypoints lie nearest the slot's landmarks, or, unless nearer by young_split_margin, the one
   // in front: MoveNet box bottom lowest) with another face and on nobody else followed, each of
   // them starts a slot, and (young_split_reseed) the slot's ROI is seeded from its own person's.
-  // Off by default: one switch fewer on the tuning clips, more mixed joints on every part, about
-  // one MoveNet run per frame while slots are young (docs/people.md "Identity switches"). 0: off.
+  // Off by default: two switches fewer on the tuning clips, none on the held-out ones, more mixed
+  // joints on both, about one MoveNet run per frame while slots are young (docs/people.md
+  // "Identity switches"). 0: off.
   int young_split_every = 0;
   float young_split_grow = 1.2f;
   float young_split_margin = 0.2f;
   bool young_split_reseed = true;
+  // a slot started by the split never takes the id of the slot it was split from while young
+  bool young_split_not_id = true;
   float min_detection = measure::kMinPeopleDetection;
   int detect_tile_rows = 2;             // detector tiles besides the whole frame (Frontend::detect_people_tiled)
   std::string detector = "movenet";     // measure::FrontendOptions::people_detector: blazepose, movenet, both
@@ -297,6 +300,9 @@ class People {
     int age = 0;     // frames followed
     float box[4] = {};
     int restart = 0;  // someone else since its last fitted frame: FrontResult::restart
+    // young_split_not_id: the id of the slot whose square this slot's person was found beside
+    // (step 1b), which it never takes while young; -1 none
+    int not_id = -1;
     float prev_box[4] = {};  // box of the previous frame (valid from age 2)
     measure::Keypoint body[measure::kBodyCount] = {};  // body landmarks of the last frame measured
     // hold_claimed: the elbows and wrists (left, right elbow, left, right wrist) and hip centre

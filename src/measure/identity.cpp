@@ -259,7 +259,8 @@ void IdentityTracker::reset() {
   count_ = 0;
 }
 
-Status IdentityTracker::update(const PersonObservation* obs, int n, double time_s, int* ids, const int* hint) {
+Status IdentityTracker::update(const PersonObservation* obs, int n, double time_s, int* ids, const int* hint,
+                               const int* not_id) {
   if (n < 0 || n > kMaxObservations)
     return Status::Errorf("identity: %d observations in one frame, at most %d", n, kMaxObservations);
   for (int i = 0; i < n; ++i) ids[i] = -1;
@@ -286,6 +287,7 @@ Status IdentityTracker::update(const PersonObservation* obs, int n, double time_
     const double dt = std::min(std::max(0.0, time_s - tr.last_seen_s), kMaxPredictS);
     const PersonObservation pred = shifted(tr.last, float(tr.vx * dt), float(tr.vy * dt));
     for (int o = 0; o < n; ++o) {
+      if (not_id && not_id[o] >= 0 && not_id[o] == tr.id) continue;
       const float iou = box_iou(pred, obs[o]);
       const float oks = keypoint_similarity(pred, obs[o]);
       const float app = appearance_similarity(pred, obs[o]);

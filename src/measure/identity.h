@@ -96,7 +96,10 @@ class IdentityTracker {
   // HINT (optional): HINT[i] = the id observation i's source followed in the previous frame (a
   // person's ROI tracked from frame to frame), -1 none; that pair's score gets w_hint more, so
   // the tracker's own continuity counts as evidence (it still loses to a clearly better pair).
-  Status update(const PersonObservation* obs, int n, double time_s, int* ids, const int* hint = nullptr);
+  // NOT_ID (optional): NOT_ID[i] = an id observation i is known not to be (-1 none): that pair is
+  // never made (a person found beside the one a slot follows, capture/people.h young_split_every).
+  Status update(const PersonObservation* obs, int n, double time_s, int* ids, const int* hint = nullptr,
+                const int* not_id = nullptr);
   int track_count() const { return count_; }
   const IdTrack& track(int i) const { return tracks_[i]; }
   int next_id() const { return next_id_; }
