@@ -822,8 +822,10 @@ Status People::split_young_(const ImageU8& frame, int frame_index, int* S, Peopl
   const int S0 = *S;
   for (int s = 0; s < S0; ++s) {
     const Slot& sl = st_[size_t(s)];
-    // followed for 1 to young_frames - 1 frames (its box is of the last one), every young_split_every
-    if (!sl.active || sl.age < 1 || sl.age >= popt_.young_frames || (sl.age - 1) % popt_.young_split_every != 0) continue;
+    // followed for 1 to young_split_frames - 1 frames (its box is of the last one), every young_split_every
+    if (!sl.active || sl.age < 1 || sl.age >= std::min(popt_.young_frames, popt_.young_split_frames) ||
+        (sl.age - 1) % popt_.young_split_every != 0)
+      continue;
     const float w = sl.box[2] - sl.box[0], h = sl.box[3] - sl.box[1];
     const float side = popt_.young_split_grow * std::max(w, h);
     if (!(side > 1.f)) continue;

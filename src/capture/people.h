@@ -92,18 +92,19 @@ struct PeopleOptions {
   // while someone else is followed: no id is given out while the slot may still be on two
   // people (docs/people.md "Identity switches": fewer switches, lower recall; 0: off)
   int young_hold_frames = 0;
-  // Every young_split_every frames of a slot's first young_frames (from its first measured frame)
-  // while the scene is not calm, MoveNet runs on the square of side young_split_grow times the
+  // Every young_split_every frames of a slot's first young_split_frames (from its first measured
+  // frame) while the scene is not calm, MoveNet runs on the square of side young_split_grow times the
   // longer side of the slot's landmark box, centred on it (step 1b): a slot started on two people
   // overlapping, which the whole frame at 256 px shows as one, is seen as two there. When it finds
   // people scoring min_detection or more besides the slot's own (the one whose head and torso
   // keypoints lie nearest the slot's landmarks, or, unless nearer by young_split_margin, the one
   // in front: MoveNet box bottom lowest) with another face and on nobody else followed, each of
   // them starts a slot, and (young_split_reseed) the slot's ROI is seeded from its own person's.
-  // Off by default: two switches fewer on the tuning clips, none on the held-out ones, more mixed
-  // joints on both, about one MoveNet run per frame while slots are young (docs/people.md
-  // "Identity switches"). 0: off.
+  // A slot it starts never takes the slot's id while young (young_split_not_id). Off by default:
+  // two switches fewer on the tuning clips, none on the held-out ones, more mixed joints on
+  // both, one MoveNet run per young slot and frame (docs/people.md "Identity switches"). 0: off.
   int young_split_every = 0;
+  int young_split_frames = 6;  // at most young_frames
   float young_split_grow = 1.2f;
   float young_split_margin = 0.2f;
   bool young_split_reseed = true;

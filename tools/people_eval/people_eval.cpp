@@ -5,7 +5,7 @@
 //               [--frames N] [--threads T] [--detector blazepose|movenet|both] [--seed S] [--write DIR]
 //               [--no-capture] [--mask] [--no-depth-order] [--young-frames N] [--young-hold N]
 //               [--young-split N] [--young-split-grow F] [--young-split-margin F] [--young-split-reseed 0|1]
-//               [--young-split-not-id 0|1]
+//               [--young-split-not-id 0|1] [--young-split-frames N]
 //               [--keep-spanning] [--limbs | --no-limbs] [--limbs-no-hidden]
 //               [--limbs-every-frame] [--limbs-identity] [--limb-far F] [--limb-near F] [--limb-match F]
 //               [--limb-score F] [--limb-person F] [--unsure 0|1|2] [--unsure-vis F] [--hand-agree F]
@@ -51,8 +51,8 @@
 //     --keep-spanning: give_up_spanning false (the measurements of docs/people.md "Identity switches").
 //     --young-split N: PeopleOptions::young_split_every (MoveNet on a square around each young
 //     slot every N frames; a second person there starts a slot), --young-split-grow F,
-//     --young-split-margin F, --young-split-reseed 0|1, --young-split-not-id 0|1: young_split_grow,
-//     young_split_margin, young_split_reseed, young_split_not_id; with it on, the RESULT line adds
+//     --young-split-margin F, --young-split-reseed 0|1, --young-split-not-id 0|1, --young-split-frames
+//     N: young_split_grow, young_split_margin, young_split_reseed, young_split_not_id, young_split_frames; with it on, the RESULT line adds
 //     split_runs (those MoveNet runs) and splits (the slots they started).
 //     --movenet-at-start: MoveNet loaded at init (PeopleOptions::movenet_on_demand false); by
 //     default it is loaded on demand, as `mtc capture` does (the frame it was loaded at is printed).
@@ -91,7 +91,7 @@ int people_eval(int argc, char** argv) {
   bool verbose = false, no_capture = false, mask = false, no_depth = false, movenet_at_start = false;
   bool keep_spanning = false;
   int young_frames = capture::PeopleOptions().young_frames, young_hold = capture::PeopleOptions().young_hold_frames;
-  int young_split = -1, young_split_reseed = -1, young_split_not_id = -1;
+  int young_split = -1, young_split_reseed = -1, young_split_not_id = -1, young_split_frames = -1;
   float young_split_grow = -1, young_split_margin = -1e9f;
   bool limbs_hidden = true, limbs_every = false, limbs_identity = false, no_track = false, facing_check = false, hold_claimed = false;
   int limbs = -1;  // --limbs / --no-limbs: PeopleOptions::movenet_limbs (-1: its default)
@@ -145,6 +145,7 @@ int people_eval(int argc, char** argv) {
     else if (a == "--young-split-margin") young_split_margin = float(std::atof(v));
     else if (a == "--young-split-reseed") young_split_reseed = std::atoi(v);
     else if (a == "--young-split-not-id") young_split_not_id = std::atoi(v);
+    else if (a == "--young-split-frames") young_split_frames = std::atoi(v);
     else if (a == "--detector") detector = v;
     else if (a == "--seed") seed = std::strtoull(v, nullptr, 10);
     else if (a == "--threads") threads = std::atoi(v);
@@ -291,6 +292,7 @@ int people_eval(int argc, char** argv) {
   if (young_split_margin > -1e8f) po.young_split_margin = young_split_margin;
   if (young_split_reseed >= 0) po.young_split_reseed = young_split_reseed == 1;
   if (young_split_not_id >= 0) po.young_split_not_id = young_split_not_id == 1;
+  if (young_split_frames >= 0) po.young_split_frames = young_split_frames;
   po.give_up_spanning = !keep_spanning;
   po.movenet_on_demand = !movenet_at_start;
   if (limbs >= 0) po.movenet_limbs = limbs == 1;
