@@ -34,7 +34,7 @@ struct TrackOptions {
   int min_joint_evidence = 2;   // joint m is unseen below this many F_tex vertices in parent(m)'s subtree ("Unseen joints")
   double w_dxy_unseen = 256;    // x, y, z smoothness of unseen joints to frame i, cm^-2 ("Unseen joints")
   double w_theta_prior = 1000;  // prior of every free θ towards stage 2's, rad^-2 ("θ prior")
-  bool free_hands = true;       // θ of an observed hand's joints free in the LM ("Free hands")
+  bool free_hands = false;      // θ of an observed hand's joints free in the LM; false: held at stage 2's ("Free hands")
   // Texture, rounds and solver, docs/track.md "Rounds and flow", "Solver"
   int atlas_size = 512;         // UV atlas texels per side
   // Working resolution ("Working resolution"): stage 3 runs on the frame area-averaged by the
