@@ -275,7 +275,7 @@ TEST_CASE("smoother: quaternion signs are aligned (rotations near pi about +n an
   for (int a = 0; a < 3; ++a) CHECK(out.theta[0][a] == 0);
 }
 
-TEST_CASE("mtc capture --smooth: every frame written, threads 1 and 2 identical, segment ends as fitted") {
+TEST_CASE("mtc capture --smooth: every frame written, threads 1 and 2 identical, segment ends as fitted, L = 3 by default in video, causal with --vmc") {
   const int N = 6;
   const std::string mp4 = mtc_test::asset_path("franck.mp4");
   REQUIRE(!mp4.empty());
@@ -298,11 +298,14 @@ TEST_CASE("mtc capture --smooth: every frame written, threads 1 and 2 identical,
     for (std::string l; std::getline(in, l);) v.push_back(l);
     return v;
   };
-  const char* runs[5][2] = {{"off", "--max-people 1 --threads 2 --overlay"},
+  const char* runs[8][2] = {{"off", "--max-people 1 --threads 2 --overlay --smooth 0"},
                             {"t1", "--max-people 1 --threads 1 --smooth 2 --overlay"},
                             {"t2", "--max-people 1 --threads 2 --smooth 2 --overlay"},
-                            {"people_off", "--threads 2"},
-                            {"people", "--threads 2 --smooth 2"}};
+                            {"people_off", "--threads 2 --smooth 0"},
+                            {"people", "--threads 2 --smooth 2"},
+                            {"default", "--max-people 1 --threads 2"},
+                            {"l3", "--max-people 1 --threads 2 --smooth 3"},
+                            {"vmc", "--max-people 1 --threads 2 --vmc 127.0.0.1:39598"}};
   for (auto& r : runs) {
     msg = run_sh(mtc_bin() + " capture '" + y4m + "' -o '" + d / r[0] + "' --upper-body --quiet --frame camera " + r[1] +
                      " --models '" + models_dir() + "'",
@@ -310,6 +313,10 @@ TEST_CASE("mtc capture --smooth: every frame written, threads 1 and 2 identical,
     REQUIRE_MESSAGE(rc == 0, r[0] << ": " << msg);
   }
   for (const char* r : {"off", "t1", "t2"}) CHECK_MESSAGE(lines(d / (std::string(r) + "/params.jsonl")).size() == size_t(N), r);
+  // video is smoothed by default (kDefaultSmoothLag); a VMC stream stays causal unless --smooth is given
+  CHECK(slurp(d / "default/joints.csv") == slurp(d / "l3/joints.csv"));
+  CHECK(slurp(d / "default/joints.csv") != slurp(d / "off/joints.csv"));
+  CHECK(slurp(d / "vmc/joints.csv") == slurp(d / "off/joints.csv"));
   for (const char* f : {"params.jsonl", "joints.csv", "motion.bvh", "motion.glb", "overlay.avi"})
     CHECK_MESSAGE(slurp(d / (std::string("t1/") + f)) == slurp(d / (std::string("t2/") + f)), f);
   // the overlays draw each frame's own image under its smoothed fit: the first and the last
