@@ -64,8 +64,17 @@ class Stages {
   virtual ~Stages() = default;
   virtual Status front(const ImageU8& frame, int index, int buf) = 0;
   virtual bool finish(Loop& L, const ImageU8& frame, int buf) = 0;
-  // The loop has ended: the frames the smoother still holds are written (RunOptions::smooth).
-  virtual void flush(Loop& L) = 0;
+  // The loop has ended: the frames the smoother still holds are written (RunOptions::smooth),
+  // unless a write failed; the error that ended the loop, if any, stays the run's.
+  void flush(Loop& L);
+
+ protected:
+  // Writes every frame the smoother releases (FRAME: the image of the frame just pushed); false
+  // once a write fails.
+  virtual bool drain_(Loop& L, const ImageU8& frame) = 0;
+  std::unique_ptr<MotionSmoother> sm_;  // RunOptions::smooth (null: off)
+  bool write_failed_ = false;
+  ImageU8 none_;  // the frame flush() passes when the outputs read no image
 };
 
 // The front thread: runs jobs {Stages::front of frame B, then the next read into frame C}, one
@@ -228,6 +237,14 @@ struct Loop {
   }
 };
 
+void Stages::flush(Loop& L) {
+  if (!sm_ || write_failed_) return;
+  sm_->finish();
+  const Status first = L.stats->fail;
+  drain_(L, none_);
+  if (!first.ok()) L.stats->fail = first;
+}
+
 // One person: Capture::front / back, Outputs::write.
 class OneStages final : public Stages {
  public:
@@ -257,16 +274,8 @@ class OneStages final : public Stages {
     sm_->push(res->frame, res_.get(), 1, &frame);
     return drain_(L, frame);
   }
-  void flush(Loop& L) override {
-    if (!sm_ || write_failed_) return;
-    sm_->finish();
-    const Status first = L.stats->fail;
-    drain_(L, none_);
-    if (!first.ok()) L.stats->fail = first;  // the error that ended the loop stays the run's
-  }
-
  private:
-  bool drain_(Loop& L, const ImageU8& frame) {
+  bool drain_(Loop& L, const ImageU8& frame) override {
     int n = 0, index = 0;
     const ImageU8* image = nullptr;
     while (sm_->pop(&res_[1], &n, &index, &image))
@@ -289,9 +298,6 @@ class OneStages final : public Stages {
   Outputs* out_;
   std::unique_ptr<FrontResult[]> fr_;  // ~30 KB each: off the stack, once
   std::unique_ptr<PersonFrame[]> res_;  // [0] stage 3's result, [1] the smoother's (person_id 0)
-  std::unique_ptr<MotionSmoother> sm_;  // RunOptions::smooth (null: off)
-  bool write_failed_ = false;
-  ImageU8 none_;  // the frame flush() passes when the outputs read no image
 };
 
 // Several people: People::front / back, PeopleOutputs::write.
@@ -329,16 +335,8 @@ class PeopleStages final : public Stages {
     sm_->push(pf.frame, pers_.get(), n, &frame);
     return drain_(L, frame);
   }
-  void flush(Loop& L) override {
-    if (!sm_ || write_failed_) return;
-    sm_->finish();
-    const Status first = L.stats->fail;
-    drain_(L, none_);
-    if (!first.ok()) L.stats->fail = first;  // the error that ended the loop stays the run's
-  }
-
  private:
-  bool drain_(Loop& L, const ImageU8& frame) {
+  bool drain_(Loop& L, const ImageU8& frame) override {
     PersonFrame* out = pers_.get() + kMaxPeopleSlots;
     int n = 0, index = 0;
     const ImageU8* image = nullptr;
@@ -366,9 +364,6 @@ class PeopleStages final : public Stages {
   std::unique_ptr<PeopleFront[]> pf_;      // ~250 KB each
   std::unique_ptr<PersonFrame[]> pers_;    // [0, kMaxPeopleSlots) stage 3's, then the smoother's
   std::unique_ptr<FrameResult> progress_;  // what on_frame sees: the frame, and whether anybody was fitted
-  std::unique_ptr<MotionSmoother> sm_;     // RunOptions::smooth (null: off)
-  bool write_failed_ = false;
-  ImageU8 none_;
 };
 
 void FrontThread::run_thread() {
