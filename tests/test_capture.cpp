@@ -478,14 +478,21 @@ TEST_CASE("mtc capture: SIGINT finishes the frame, closes every output validly, 
 }
 
 TEST_CASE("mtc capture: SIGINT while stdin stalls mid-stream (writer alive) interrupts the read; every whole frame is written") {
-  // 3 whole frames then nothing (the pipe stays open): frames 0-1 are written, frame 2 waits in
-  // the pipeline (or, one frame at a time, is written) while the read of frame 3 blocks; SIGINT
-  // must interrupt that read wherever it happens (capture/pipeline.h: on the front thread) and
-  // all 3 frames must be written.
-  const std::string full = slurp(franck_y4m(4));
+  // K whole frames then nothing (the pipe stays open). Causal (--smooth 0), K = 3: frames 0-1 are
+  // written, frame 2 waits in the pipeline (or, one frame at a time, is written) while the read of
+  // frame 3 blocks. With the default smoothing (L = 3), K = 6: frames 0-2 are written once frames
+  // 3-5 are fitted, and 3-5 wait in the smoother. SIGINT must interrupt that read wherever it
+  // happens (capture/pipeline.h: on the front thread) and all K frames must be written.
+  const std::string full = slurp(franck_y4m(6));
   const size_t frame_bytes = 6 + 360 * 288 * 3 / 2;
-  const size_t header = full.size() - 4 * frame_bytes;
-  for (const char* threads : {"2", "1"}) {
+  const size_t header = full.size() - 6 * frame_bytes;
+  struct Run {
+    const char* threads;
+    const char* smooth;  // --smooth L; nullptr: the default
+    int frames;
+  };
+  for (const Run& run : {Run{"2", "0", 3}, Run{"1", "0", 3}, Run{"2", nullptr, 6}}) {
+    const char* threads = run.threads;
     TmpDir d;
     int fds[2];
     REQUIRE(pipe(fds) == 0);
@@ -497,12 +504,16 @@ TEST_CASE("mtc capture: SIGINT while stdin stalls mid-stream (writer alive) inte
       close(fds[1]);
       const std::string bin = mtc_bin(), mdir = models_dir(), out = d / "o";
       if (!freopen("/dev/null", "w", stderr)) _exit(126);
-      execl(bin.c_str(), bin.c_str(), "capture", "--max-people", "1", "-", "-o", out.c_str(), "--models", mdir.c_str(), "--no-hands",
-            "--upper-body", "--threads", threads, (char*)nullptr);
+      if (run.smooth)
+        execl(bin.c_str(), bin.c_str(), "capture", "--max-people", "1", "-", "-o", out.c_str(), "--models", mdir.c_str(),
+              "--no-hands", "--upper-body", "--threads", threads, "--smooth", run.smooth, (char*)nullptr);
+      else
+        execl(bin.c_str(), bin.c_str(), "capture", "--max-people", "1", "-", "-o", out.c_str(), "--models", mdir.c_str(),
+              "--no-hands", "--upper-body", "--threads", threads, (char*)nullptr);
       _exit(127);
     }
     close(fds[0]);
-    const size_t n_bytes = header + 3 * frame_bytes;
+    const size_t n_bytes = header + size_t(run.frames) * frame_bytes;
     REQUIRE(write(fds[1], full.data(), n_bytes) == ssize_t(n_bytes));
     int status = 0;
     bool ended = false;
@@ -515,7 +526,7 @@ TEST_CASE("mtc capture: SIGINT while stdin stalls mid-stream (writer alive) inte
       usleep(50000);
     }
     REQUIRE_FALSE(ended);
-    usleep(500000);  // let frame 2 reach the blocking read of frame 3
+    usleep(500000);  // let the last frame reach the blocking read of the next
     kill(pid, SIGINT);
     for (int i = 0; i < 1200 && !ended; ++i) {  // the write end stays open: only the signal ends the read
       if (waitpid(pid, &status, WNOHANG) == pid) ended = true;
@@ -530,7 +541,8 @@ TEST_CASE("mtc capture: SIGINT while stdin stalls mid-stream (writer alive) inte
     REQUIRE(WIFEXITED(status));
     CHECK(WEXITSTATUS(status) == 130);
     int persons = 0;
-    CHECK_MESSAGE(check_params(d / "o/params.jsonl", &persons) == 3, "--threads " << std::string(threads));
+    CHECK_MESSAGE(check_params(d / "o/params.jsonl", &persons) == run.frames,
+                  "--threads " << std::string(threads) << " --smooth " << (run.smooth ? run.smooth : "default"));
     check_glb_valid(d / "o/motion.glb");
   }
 }
