@@ -155,7 +155,7 @@ Status Converter::load_weights() {
           std::memcpy(&h, p + 2 * k, 2);
           c.f[k] = half_to_float(h);
         }
-      } else {
+      } else if (n > 0) {  // a zero-sized weight has no data (memcpy from null is undefined)
         std::memcpy(c.f.data(), p, n * 4);
       }
     } else {
