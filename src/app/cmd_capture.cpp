@@ -21,6 +21,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <initializer_list>
 #include <memory>
 #include <new>
 #include <string>
@@ -394,6 +395,21 @@ int run(int argc, char** argv) {
       }
       return true;
     };
+    // An option whose value is one of CHOICES ("a, b or c" in the message): 0 with *OUT set, else
+    // the exit code (usage without a value, 2 for another value).
+    auto pick = [&](const char* what, std::initializer_list<const char*> choices, std::string* out) -> int {
+      const char* w = val(what);
+      if (!w) return usage();
+      for (const char* c : choices)
+        if (std::strcmp(w, c) == 0) return *out = w, 0;
+      std::string list;
+      size_t k = 0;
+      for (const char* c : choices) list += (k == 0 ? "" : k + 1 == choices.size() ? " or " : ", ") + std::string(c), ++k;
+      std::fprintf(stderr, "mtc capture: %s %s: expected %s\n", what, w, list.c_str());
+      return 2;
+    };
+    std::string choice;
+    int rc = 0;
     const char* v = nullptr;
     double d = 0;
     if (a == "-o") {
@@ -422,12 +438,7 @@ int run(int argc, char** argv) {
     } else if (a == "--frames") {
       if (!num("--frames", 1, 1e9, &frames)) return 2;
     } else if (a == "--pipeline") {
-      if (!(v = val("--pipeline"))) return usage();
-      pipeline = v;
-      if (pipeline != "share" && pipeline != "split" && pipeline != "off") {
-        std::fprintf(stderr, "mtc capture: --pipeline %s: expected share, split or off\n", v);
-        return 2;
-      }
+      if ((rc = pick("--pipeline", {"share", "split", "off"}, &pipeline))) return rc;
     } else if (a == "--max-memory") {
       if (!num("--max-memory", 1, 1e9, &max_memory_mb)) return 2;
     } else if (a == "--max-people") {
@@ -444,46 +455,25 @@ int run(int argc, char** argv) {
     } else if (a == "--overlay") {
       overlay = true;
     } else if (a == "--body-net") {
-      if (!(v = val("--body-net"))) return usage();
-      co.body_net = v;
-      if (co.body_net != "lite" && co.body_net != "full" && co.body_net != "heavy") {
-        std::fprintf(stderr, "mtc capture: --body-net %s: expected lite, full or heavy\n", v);
-        return 2;
-      }
+      if ((rc = pick("--body-net", {"lite", "full", "heavy"}, &co.body_net))) return rc;
     } else if (a == "--models") {
       if (!(v = val("--models"))) return usage();
       co.models_dir = v;
       models_given = true;
     } else if (a == "--model") {
-      if (!(v = val("--model"))) return usage();
-      co.model = v;
-      if (co.model != "body" && co.model != "skeleton") {
-        std::fprintf(stderr, "mtc capture: --model %s: expected body or skeleton\n", v);
-        return 2;
-      }
+      if ((rc = pick("--model", {"body", "skeleton"}, &co.model))) return rc;
     } else if (a == "--no-track") {
       co.track = false;
     } else if (a == "--track") {
-      if (!(v = val("--track"))) return usage();
-      if (std::string(v) == "accurate") {
-        co.track_options = track::TrackOptions();
-      } else if (std::string(v) == "fast") {
-        co.track_options = track::TrackOptions::fast();
-      } else {
-        std::fprintf(stderr, "mtc capture: --track %s: expected accurate or fast\n", v);
-        return 2;
-      }
+      if ((rc = pick("--track", {"accurate", "fast"}, &choice))) return rc;
+      co.track_options = choice == "fast" ? track::TrackOptions::fast() : track::TrackOptions();
     } else if (a == "--no-hands") {
       co.hands = false;
     } else if (a == "--no-face") {
       co.face = false;
     } else if (a == "--frame") {
-      if (!(v = val("--frame"))) return usage();
-      if (std::string(v) != "world" && std::string(v) != "camera") {
-        std::fprintf(stderr, "mtc capture: --frame %s: expected world or camera\n", v);
-        return 2;
-      }
-      frame_world = std::string(v) == "world";
+      if ((rc = pick("--frame", {"world", "camera"}, &choice))) return rc;
+      frame_world = choice == "world";
     } else if (a == "--skeleton") {
       if (!(v = val("--skeleton"))) return usage();
       capture::SkeletonNames sn;
@@ -493,26 +483,11 @@ int run(int argc, char** argv) {
       }
       skeleton = v;
     } else if (a == "--rest") {
-      if (!(v = val("--rest"))) return usage();
-      if (std::string(v) != "tpose" && std::string(v) != "apose") {
-        std::fprintf(stderr, "mtc capture: --rest %s: expected tpose or apose\n", v);
-        return 2;
-      }
-      rest = v;
+      if ((rc = pick("--rest", {"tpose", "apose"}, &rest))) return rc;
     } else if (a == "--bvh-units") {
-      if (!(v = val("--bvh-units"))) return usage();
-      if (std::string(v) != "m" && std::string(v) != "cm") {
-        std::fprintf(stderr, "mtc capture: --bvh-units %s: expected m or cm\n", v);
-        return 2;
-      }
-      bvh_units = v;
+      if ((rc = pick("--bvh-units", {"m", "cm"}, &bvh_units))) return rc;
     } else if (a == "--expressions") {
-      if (!(v = val("--expressions"))) return usage();
-      if (std::string(v) != "arkit" && std::string(v) != "mtc") {
-        std::fprintf(stderr, "mtc capture: --expressions %s: expected arkit or mtc\n", v);
-        return 2;
-      }
-      expressions = v;
+      if ((rc = pick("--expressions", {"arkit", "mtc"}, &expressions))) return rc;
     } else if (a == "--vmc") {
       if (!(v = val("--vmc"))) return usage();
       vmc = v;
