@@ -153,6 +153,16 @@ TEST_CASE("smoother: a constant sequence and a constant-rate one come back uncha
     for (int c = 0; c < 3; ++c) CHECK(lo[size_t(f)].t[c] == doctest::Approx(lin[size_t(f)].t[c]).epsilon(1e-12));
     CHECK(rotation_angle_between(lo[size_t(f)].theta[18], lin[size_t(f)].theta[18]) < 1e-9);
   }
+  // cut windows (truncate_ends): the root's line keeps the constant-velocity t at the ends too;
+  // the turning joint's mean over a one-sided window lags at the ends (inside it is exact)
+  const std::vector<FrameResult> lt = run_smoother(cap, lin, 3, 1.5, true);
+  for (int f = 0; f < 12; ++f) {
+    for (int c = 0; c < 3; ++c)
+      CHECK_MESSAGE(std::fabs(lt[size_t(f)].t[c] - lin[size_t(f)].t[c]) < 1e-12, "frame " << f);
+    const double e = rotation_angle_between(lt[size_t(f)].theta[18], lin[size_t(f)].theta[18]);
+    if (f >= 3 && f < 9) CHECK(e < 1e-9);
+    if (f == 0 || f == 11) CHECK(e > 0.01);  // 0.1 rad per frame, about 0.09 rad behind
+  }
 }
 
 TEST_CASE("smoother: independent noise on t and on a joint angle shrinks by the weights' variance factor") {
@@ -192,8 +202,9 @@ TEST_CASE("smoother: independent noise on t and on a joint angle shrinks by the 
   CHECK(out[size_t(N - 1)].t[2] == seq[size_t(N - 1)].t[2]);
   (void)n;
   // SmoothOptions::truncate_ends: the inside as before, the first frame from frames 0..L (its
-  // noise shrinks too: the first frames of 300 segments of 10 frames)
-  double v_in0 = 0, v_out0 = 0;
+  // noise shrinks too: the first frames of 300 segments of 10 frames); the angle by the mean, t by
+  // the local line
+  double v_in0 = 0, v_out0 = 0, v_in0a = 0, v_out0a = 0;
   for (int s = 0; s < N / 10; ++s) {
     std::vector<FrameResult> seg(seq.begin() + 10 * s, seq.begin() + 10 * s + 10);
     for (int i = 0; i < 10; ++i) seg[size_t(i)].frame = i;
@@ -201,12 +212,25 @@ TEST_CASE("smoother: independent noise on t and on a joint angle shrinks by the 
     const int f = 10 * s;
     v_in0 += std::pow(seg[0].t[2] - truth_t[size_t(f)], 2);
     v_out0 += std::pow(o[0].t[2] - truth_t[size_t(f)], 2);
-    CHECK(o[5].t[2] == out[size_t(f + 5)].t[2]);  // frame 5 of 10: the whole window fits either way
+    v_in0a += std::pow(seg[0].theta[18][2] - truth_a[size_t(f)], 2);
+    v_out0a += std::pow(o[0].theta[18][2] - truth_a[size_t(f)], 2);
+    CHECK(o[5].t[2] == doctest::Approx(out[size_t(f + 5)].t[2]).epsilon(1e-12));  // frame 5 of 10: the whole window either way
+    CHECK(o[5].theta[18][2] == out[size_t(f + 5)].theta[18][2]);
   }
-  // one-sided w_0..w_3: Σw² / (Σw)² = 1.8285 / 2.3472² = 0.332 (300 segment starts: about 8 %
-  // sampling error), against 1 with symmetric shrinking
-  INFO("first-frame variance ratio " << v_out0 / v_in0);
-  CHECK(std::fabs(v_out0 / v_in0 / 0.332 - 1) < 0.2);
+  // one-sided w_0..w_3 = 1, 0.8007, 0.4111, 0.1353: the mean's Σw² / (Σw)² = 1.8285 / 2.3472² =
+  // 0.332; the line's weights at frame 0, w_k (S2 - k S1) / (S0 S2 - S1²) with S0 2.3472, S1
+  // 2.0290, S2 3.6632: 0.8174, 0.2920, -0.0362, -0.0732, Σl² = 0.760 (300 segment starts: about
+  // 8 % sampling error), against 1 with symmetric shrinking
+  double l[4], sl2 = 0, sl = 0;
+  smooth_weights(0, L, S, true, l);
+  for (double v : l) sl2 += v * v, sl += v;
+  CHECK(sl == doctest::Approx(1).epsilon(1e-12));
+  CHECK(l[0] == doctest::Approx(0.8174).epsilon(1e-3));
+  CHECK(l[3] == doctest::Approx(-0.0732).epsilon(2e-3));
+  CHECK(std::fabs(sl2 / 0.760 - 1) < 0.002);
+  INFO("first-frame variance ratios t " << v_out0 / v_in0 << ", angle " << v_out0a / v_in0a);
+  CHECK(std::fabs(v_out0 / v_in0 / sl2 - 1) < 0.2);
+  CHECK(std::fabs(v_out0a / v_in0a / 0.332 - 1) < 0.2);
 }
 
 TEST_CASE("smoother: a window never crosses a cold fit, a gap or another person") {

@@ -57,18 +57,34 @@ void smooth_window(const FrameResult* const* win, int h, double sigma, FrameResu
   smooth_window(win, h, h, sigma, out);
 }
 
-void smooth_window(const FrameResult* const* win, int before, int after, double sigma, FrameResult* out) {
+void smooth_weights(int before, int after, double sigma, bool linear, double* l) {
+  const int n = before + after;
+  double s0 = 0, s1 = 0, s2 = 0;
+  for (int k = 0; k <= n; ++k) {
+    const double x = k - before, w = weight(k - before, sigma);
+    l[k] = w;
+    s0 += w, s1 += w * x, s2 += w * x * x;
+  }
+  const double det = s0 * s2 - s1 * s1;
+  if (linear && n > 0 && det > 1e-12 * s0 * s0) {
+    for (int k = 0; k <= n; ++k) l[k] *= (s2 - (k - before) * s1) / det;
+  } else {
+    for (int k = 0; k <= n; ++k) l[k] /= s0;
+  }
+}
+
+void smooth_window(const FrameResult* const* win, int before, int after, double sigma, FrameResult* out, bool linear) {
   const FrameResult& c = *win[before];
   std::memcpy(static_cast<void*>(out), &c, sizeof *out);
   if (before + after <= 0) return;
   const int n = before + after;  // frames win[0..n]
-  double w[2 * kMaxSmoothLag + 1], wsum = 0;
-  for (int k = 0; k <= n; ++k) wsum += (w[k] = weight(k - before, sigma));
-  for (int k = 0; k <= n; ++k) w[k] /= wsum;
-  // t and σ: weighted means
+  double w[2 * kMaxSmoothLag + 1], wt[2 * kMaxSmoothLag + 1];
+  smooth_weights(before, after, sigma, linear, w);
+  smooth_weights(before, after, sigma, true, wt);  // symmetric: the mean
+  // t: the local line at the centre; σ: the weighted mean (or line)
   for (int a = 0; a < 3; ++a) {
     double s = 0;
-    for (int k = 0; k <= n; ++k) s += w[k] * win[k]->t[a];
+    for (int k = 0; k <= n; ++k) s += wt[k] * win[k]->t[a];
     out->t[a] = s;
   }
   for (int e = 0; e < c.num_expr; ++e) {
@@ -76,7 +92,7 @@ void smooth_window(const FrameResult* const* win, int before, int after, double 
     for (int k = 0; k <= n; ++k) s += w[k] * win[k]->sigma[e];
     out->sigma[e] = s;
   }
-  // θ: quaternion mean in the centre's hemisphere
+  // θ: quaternion mean (or line) in the centre's hemisphere
   for (int j = 0; j < kJoints; ++j) {
     double qc[4], m[4] = {0, 0, 0, 0};
     to_quat(c.theta[j], qc);
@@ -223,7 +239,7 @@ bool MotionSmoother::pop(PersonFrame* out, int* n, int* frame_index, const Image
       continue;
     }
     for (int k = -back; k <= ahead; ++k) win_[size_t(k + back)] = &find_(c + k, p.person_id)->r;
-    smooth_window(win_.get(), back, ahead, sigma, &o.r);
+    smooth_window(win_.get(), back, ahead, sigma, &o.r, opt_.truncate_ends && opt_.linear_ends);
     poser_.pose(&o.r);
   }
   if (image) *image = keep_images_ ? &images_[size_t(c % (L + 1))] : nullptr;

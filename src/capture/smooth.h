@@ -54,7 +54,13 @@ struct SmoothOptions {
   // Near a segment's ends the window is cut to the frames there are (c-back..c+ahead, each at
   // most L) instead of shrunk symmetrically: the ends are smoothed too, but a trend there is
   // pulled towards the segment's inside. false (the default): symmetric (docs/animation.md).
+  // On a cut window the root t is the value at c of the weighted least-squares line through the
+  // window's frames (local linear regression, the same weights), which is the weighted mean on a
+  // symmetric window and keeps a root moving at a constant rate on its path at the ends (the mean
+  // of a one-sided window would trail it by about 0.9 frames at L = 3); θ and σ take the mean.
+  // linear_ends: θ and σ take the line too (a measured alternative, docs/animation.md).
   bool truncate_ends = false;
+  bool linear_ends = false;
   double sigma_frames() const { return sigma > 0 ? sigma : kSigmaPerLag * lag; }
 };
 
@@ -85,8 +91,16 @@ class FramePoser {
 // order) into OUT (a copy of WIN[h] with θ, t, σ replaced; joints not recomputed). h = 0: OUT is
 // WIN[0] unchanged.
 void smooth_window(const FrameResult* const* win, int h, double sigma, FrameResult* out);
-// The same over WIN[0..BEFORE+AFTER] with the centre WIN[BEFORE] (SmoothOptions::truncate_ends).
-void smooth_window(const FrameResult* const* win, int before, int after, double sigma, FrameResult* out);
+// The same over WIN[0..BEFORE+AFTER] with the centre WIN[BEFORE] (SmoothOptions::truncate_ends:
+// t by the local line); LINEAR: θ and σ by the line too (SmoothOptions::linear_ends).
+void smooth_window(const FrameResult* const* win, int before, int after, double sigma, FrameResult* out,
+                   bool linear = false);
+
+// The weights l_k (k = 0..BEFORE+AFTER, summing to 1) that give the window's estimate at its
+// frame BEFORE as sum_k l_k y_k: the normalised Gaussian weights w_k, or with LINEAR the local
+// linear ones, l_k = w_k (S2 - x_k S1) / (S0 S2 - S1^2) with x_k = k - BEFORE and S_m = sum w_k x_k^m
+// (negative for some frames of a one-sided window). No allocation.
+void smooth_weights(int before, int after, double sigma, bool linear, double* l);
 
 class MotionSmoother {
  public:

@@ -27,7 +27,8 @@
 // --part tuning|heldout scores only that part's clips.
 // E2E_SMOOTH_SWEEP="L:S L:S ...": after the table, one line per (lag L, sigma S frames) with
 // mtc_s3 smoothed so, over all the frames scored (for choosing L and S on the tuning part);
-// "L:St": with the windows cut at a segment's ends (SmoothOptions::truncate_ends).
+// "L:St": with the windows cut at a segment's ends (SmoothOptions::truncate_ends); "L:Sl": cut,
+// with the local linear estimate (SmoothOptions::linear_ends).
 // --limit-weight W: stage 2's joint-limit weight (CaptureOptions::joint_limit_weight; default: mtc's).
 // --pof-weight W: stage 2's body POF weight w_POF^B (CaptureOptions::body_pof_weight; default: mtc's).
 // On stderr after each clip: stage 2's mean thread CPU per frame so far (a timing: not in the JSON).
@@ -298,7 +299,8 @@ int cmd_score(int argc, char** argv) {
       o.lag = std::atoi(tok.c_str());
       const size_t c = tok.find(':');
       if (c != std::string::npos) o.sigma = std::atof(tok.c_str() + c + 1);
-      o.truncate_ends = tok.back() == 't';  // "L:St": windows cut at the ends (SmoothOptions::truncate_ends)
+      o.truncate_ends = tok.back() == 't' || tok.back() == 'l';  // "L:St": windows cut at the ends (SmoothOptions::truncate_ends)
+      o.linear_ends = tok.back() == 'l';  // "L:Sl": cut, local linear (SmoothOptions::linear_ends)
       sweep.push_back(o);
     }
   }
@@ -650,7 +652,7 @@ int cmd_score(int argc, char** argv) {
   for (size_t v = 0; v < sweep.size(); ++v) {
     const Acc& a = sweep_acc[v];
     std::printf("smooth sweep lag %d sigma %.2f%s: det%% %.0f MPJPE-DA %s PA-MPJPE %s accel %s hand-PA %s 2D %s\n", sweep[v].lag,
-                sweep[v].sigma_frames(), sweep[v].truncate_ends ? " truncated" : "", 100 * a.det(), cell(a.mean(0)).c_str(), cell(a.mean(2)).c_str(), cell(a.mean(4), 2).c_str(),
+                sweep[v].sigma_frames(), sweep[v].linear_ends ? " linear" : sweep[v].truncate_ends ? " truncated" : "", 100 * a.det(), cell(a.mean(0)).c_str(), cell(a.mean(2)).c_str(), cell(a.mean(4), 2).c_str(),
                 cell(a.mean(5)).c_str(), cell(a.mean(6)).c_str());
   }
   if (!json_out.empty()) {
