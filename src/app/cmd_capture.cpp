@@ -84,6 +84,9 @@ int usage(FILE* to = stderr) {
                "                   joints.csv, motion_<id>.bvh/.glb per person with the options below, one world\n"
                "                   frame for all (docs/people.md); --texture per person, --vmc one person\n"
                "                   (--vmc-person); 1: the most prominent person, motion.bvh/.glb\n"
+               "  --people-tiles F with --max-people N > 1, in video: every F frames MoveNet also looks at\n"
+               "                   the next square of a grid of zoomed squares over the frame, for people too\n"
+               "                   small for its whole-frame pass (0..1000, default %d; 0: off; docs/people.md)\n"
                "  --quiet          no progress line\n"
                "  --frame F            world (default): BVH/GLB/VMC on the floor, Y up, the person starting at the\n"
                "                   origin facing +Z (params.jsonl schema 0.2 adds the transform and foot\n"
@@ -103,7 +106,8 @@ int usage(FILE* to = stderr) {
                "                   (0..30; default 3 in video, 0 with --vmc; 0 = off, causal; capture/smooth.h):\n"
                "                   output delayed by L frames\n"
                "exit status: 0 done, 1 the run could not go on (frames before it written), 2 usage,\n"
-               "  130 stopped by SIGINT/SIGTERM/SIGHUP/SIGXCPU (outputs closed whole)\n");
+               "  130 stopped by SIGINT/SIGTERM/SIGHUP/SIGXCPU (outputs closed whole)\n",
+               mtc::capture::PeopleOptions().tile_every);
   return to == stderr ? 2 : 0;
 }
 
@@ -252,7 +256,7 @@ int finish_run(const mtc::capture::RunStats& rs, const mtc::Status& close_status
 // expressions and foot planting (as the one-person outputs').
 int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co, int max_people, int threads,
                const std::string& pipeline, const mtc::capture::OutputOptions& motion, bool quiet,
-               const mtc::io::FrameSourceOptions& so, const std::string& memory_note, int smooth_lag) {
+               const mtc::io::FrameSourceOptions& so, const std::string& memory_note, int smooth_lag, int tiles) {
   using namespace mtc;
   const bool pipelined = pipeline != "off" && threads >= 2, share = pipelined && pipeline == "share";
   const int threads1 = pipelined ? threads / 2 : threads;
@@ -270,6 +274,7 @@ int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co
   po.max_people = max_people;
   po.lazy_slots = true;  // the memory of the most people followed at once, not of max_people
   po.movenet_on_demand = true;  // MoveNet only once a scene may hold a second person
+  if (tiles >= 0) po.tile_every = tiles;
   Status st = people.init(co, po, src->width(), src->height(), &pool1, pipelined ? &pool23 : &pool1);
   if (!st.ok()) {
     std::fprintf(stderr, "mtc capture: %s\n", st.message().c_str());
@@ -330,6 +335,9 @@ int run_people(mtc::io::FrameSource* src, const mtc::capture::CaptureOptions& co
                  people.movenet_loaded_at());
   else
     std::fprintf(stderr, "  people detector: the BlazePose detector alone (one person at a time; MoveNet not loaded)\n");
+  if (people.tile_runs() > 0)
+    std::fprintf(stderr, "  zoomed squares (--people-tiles %d): %lld MoveNet runs, %lld detections added\n",
+                 po.tile_every, (long long)people.tile_runs(), (long long)people.tile_detections());
   if (people.capped_detections() > 0 && memory_note.empty())
     std::fprintf(stderr,
                  "mtc capture: note: %lld detections were not followed because %d people were already followed "
@@ -374,6 +382,7 @@ int run(int argc, char** argv) {
   std::string skeleton, rest, bvh_units, expressions, vmc;
   double max_memory_mb = 0;
   int max_people = 0;  // 0: not given (8)
+  int tiles = -1;  // --people-tiles N (-1: not given, PeopleOptions' default)
   int vmc_person = -1;  // --vmc-person (-1: the lowest id present)
   int smooth_lag = -1;  // --smooth L (capture/smooth.h; 0: off; -1: not given, kDefaultSmoothLag for video)
   for (int i = 1; i < argc; ++i) {
@@ -437,6 +446,13 @@ int run(int argc, char** argv) {
         return 2;
       }
       max_people = int(d);
+    } else if (a == "--people-tiles") {
+      if (!num("--people-tiles", 0, 1000, &d)) return 2;
+      if (d != std::floor(d)) {
+        std::fprintf(stderr, "mtc capture: --people-tiles %g: expected a whole number\n", d);
+        return 2;
+      }
+      tiles = int(d);
     } else if (a == "--quiet") {
       quiet = true;
     } else if (a == "--obj") {
@@ -670,7 +686,7 @@ int run(int argc, char** argv) {
     mo.vmc = vmc;
     mo.vmc_bundled = vmc_bundled;
     mo.vmc_person = vmc_person;
-    return run_people(src.get(), co, max_people, threads, pipeline, mo, quiet, so, memory_note, smooth_lag);
+    return run_people(src.get(), co, max_people, threads, pipeline, mo, quiet, so, memory_note, smooth_lag, tiles);
   }
   // Pipelined (2+ threads): reading and stages 1-2 on a second thread with a pool of threads / 2
   // for stage 1, stage 3 and the outputs on this one with the rest (capture/pipeline.h); size 1 = single-threaded. Otherwise one pool

@@ -178,6 +178,12 @@ Status People::init(const CaptureOptions& opt, const PeopleOptions& popt, int wi
   limb_frames_ = limb_movenet_runs_ = limbs_rejected_ = 0;
   unsure_rejected_ = hands_detached_ = claimed_rejected_ = 0;
   split_runs_ = splits_ = 0;
+  tile_runs_ = tile_detections_ = 0;
+  tile_next_ = 0;
+  ntiles_ = popt.tile_every > 0 ? tile_grid(width, height, popt.tile_zoom, tile_x0_, tile_y0_, &tile_side_) : 0;
+  if (popt.tile_every > 0 && ntiles_ == 0)
+    return Status::Errorf("tile_zoom %g: expected a zoom over 1 giving at most %d squares of a %dx%d frame",
+                          double(popt.tile_zoom), kMaxTiles, width, height);
   limb_cpu_ms_ = 0;
   return Status::Ok();
 }
@@ -267,6 +273,11 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   bool young = false;
   for (int s = 0; s < S; ++s) young = young || (st_[size_t(s)].active && st_[size_t(s)].age < popt_.young_frames);
   const bool look_young = young && !calm && frames_ % std::max(1, popt_.hidden_redetect_every) == 0;
+  // 1c. the zoomed squares (PeopleOptions::tile_every): the next one every tile_every frames
+  // while the scene is not calm, the whole grid with a calm detection (calm_tiles)
+  const bool tiles_on = popt_.tile_every > 0 && ntiles_ > 0 && popt_.max_people > 1 && !still && popt_.detector != "blazepose";
+  const bool tile_now = tiles_on && !calm && frames_ % popt_.tile_every == 0;
+  bool tiles_done = false;
   if (still || periodic || lost_ || !anyone || look || changed || look_young) {
     // a calm periodic detection looks only for someone new: the detector's own pass without the
     // BlazePose detector's best (with one person followed, the person --max-people 1 follows)
@@ -378,6 +389,11 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
         dets_[nd++] = best;
       }
     }
+    // 1c. zoomed squares of the frame: people too small for the whole-frame pass, after its detections
+    if (tiles_on && use_movenet && (calm_periodic ? popt_.calm_tiles : tile_now)) {
+      MTC_TRY(detect_tiles_(frame, frame_index, S, calm_periodic ? ntiles_ : 1, &nd));
+      tiles_done = true;
+    }
     last_detect_frame_ = frames_;
     // the change check's reference: this frame, and the box of everyone followed
     if (!still && popt_.calm_check_every > 0) {
@@ -398,25 +414,17 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
     }
     pf->ms_detect = ms_since(t0);
     pf->cpu_detect = thread_cpu_ms() - c0;
-    for (int d = 0; d < nd; ++d) {
-      bool followed = false;
-      for (int s = 0; s < S && !followed; ++s) {
-        const Slot& sl = st_[size_t(s)];
-        followed = sl.active && sl.age > 0 && on_person(dets_[d], sl.body, sl.box);
-      }
-      for (int e = 0; e < d && !followed; ++e)  // the same person as an earlier detection of this frame
-        followed = measure::same_face(dets_[d], dets_[e]);
-      if (followed && trace_people())
-        std::fprintf(stderr, "trace frame %d: detection %d (score %.2f, box %.0f %.0f %.0f %.0f) on a person followed\n",
-                     frame_index, d, dets_[d].score, dets_[d].xmin, dets_[d].ymin, dets_[d].xmax, dets_[d].ymax);
-      if (followed) continue;
-      int free_slot = -1;
-      MTC_TRY(start_slot_(dets_[d].roi, frame_index, &S, &free_slot));
-      if (free_slot >= 0 && nstarted_ < kMaxPeopleSlots) started_[nstarted_++] = dets_[d];
-      if (free_slot >= 0 && trace_people())
-        std::fprintf(stderr, "trace frame %d: slot %d starts on detection %d (box %.0f %.0f %.0f %.0f)\n", frame_index,
-                     free_slot, d, dets_[d].xmin, dets_[d].ymin, dets_[d].xmax, dets_[d].ymax);
-    }
+    MTC_TRY(start_detections_(frame_index, nd, &S));
+  }
+  // 1c on a frame without a detection: the square's people not followed start slots
+  if (tile_now && !tiles_done && slot_[0]->movenet_loaded()) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = thread_cpu_ms();
+    int nd = 0;
+    MTC_TRY(detect_tiles_(frame, frame_index, S, 1, &nd));
+    pf->ms_detect += ms_since(t0);
+    pf->cpu_detect += thread_cpu_ms() - c0;
+    MTC_TRY(start_detections_(frame_index, nd, &S));
   }
   // 1b. a young slot may hold two people (PeopleOptions::young_split_every): MoveNet on a square
   // around its box, where the two are larger on the net's grid than in the whole frame
@@ -761,6 +769,29 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   return Status::Ok();
 }
 
+Status People::start_detections_(int frame_index, int nd, int* S) {
+  for (int d = 0; d < nd; ++d) {
+    bool followed = false;
+    for (int s = 0; s < *S && !followed; ++s) {
+      const Slot& sl = st_[size_t(s)];
+      followed = sl.active && sl.age > 0 && on_person(dets_[d], sl.body, sl.box);
+    }
+    for (int e = 0; e < d && !followed; ++e)  // the same person as an earlier detection of this frame
+      followed = measure::same_face(dets_[d], dets_[e]);
+    if (followed && trace_people())
+      std::fprintf(stderr, "trace frame %d: detection %d (score %.2f, box %.0f %.0f %.0f %.0f) on a person followed\n",
+                   frame_index, d, dets_[d].score, dets_[d].xmin, dets_[d].ymin, dets_[d].xmax, dets_[d].ymax);
+    if (followed) continue;
+    int free_slot = -1;
+    MTC_TRY(start_slot_(dets_[d].roi, frame_index, S, &free_slot));
+    if (free_slot >= 0 && nstarted_ < kMaxPeopleSlots) started_[nstarted_++] = dets_[d];
+    if (free_slot >= 0 && trace_people())
+      std::fprintf(stderr, "trace frame %d: slot %d starts on detection %d (box %.0f %.0f %.0f %.0f)\n", frame_index,
+                   free_slot, d, dets_[d].xmin, dets_[d].ymin, dets_[d].xmax, dets_[d].ymax);
+  }
+  return Status::Ok();
+}
+
 Status People::start_slot_(const measure::RotatedRect& roi, int frame_index, int* S, int* started) {
   *started = -1;
   int free_slot = -1;
@@ -906,6 +937,61 @@ Status People::split_young_(const ImageU8& frame, int frame_index, int* S, Peopl
   }
   pf->ms_detect += ms_since(t0);
   pf->cpu_detect += thread_cpu_ms() - c0;
+  return Status::Ok();
+}
+
+int People::tile_grid(int width, int height, float tile_zoom, float* x0, float* y0, float* side) {
+  *side = 0;
+  if (!(tile_zoom > 1.f) || width < 1 || height < 1) return 0;
+  const float T = std::min(float(std::max(width, height)) / tile_zoom, float(std::min(width, height)));
+  // squares along a side of L px: one when it fits, else the fewest overlapping by T / 4 or more
+  auto count = [T](int L) { return float(L) <= T ? 1 : int(std::ceil((float(L) - T) / (0.75f * T))) + 1; };
+  const int rows = count(height), cols = count(width);
+  if (rows * cols > kMaxTiles) return 0;
+  for (int r = 0; r < rows; ++r)
+    for (int c = 0; c < cols; ++c) {
+      x0[r * cols + c] = cols > 1 ? (float(width) - T) * float(c) / float(cols - 1) : 0.5f * (float(width) - T);
+      y0[r * cols + c] = rows > 1 ? (float(height) - T) * float(r) / float(rows - 1) : 0.5f * (float(height) - T);
+    }
+  *side = T;
+  return rows * cols;
+}
+
+Status People::detect_tiles_(const ImageU8& frame, int frame_index, int S, int count, int* nd) {
+  const float T = tile_side_, m = popt_.tile_edge_margin * T;
+  for (int k = 0; k < std::min(count, ntiles_); ++k) {
+    const int t = tile_next_;
+    tile_next_ = (tile_next_ + 1) % ntiles_;
+    const float X0 = tile_x0_[t], Y0 = tile_y0_[t];
+    measure::MoveNetPerson zm[measure::kMoveNetPeople];
+    int nz = 0;
+    MTC_TRY(slot_[0]->detect_movenet_square(frame, X0, Y0, T, popt_.min_detection, zm, &nz)
+                .prepend("frame " + std::to_string(frame_index) + ": tile"));
+    ++tile_runs_;
+    // the square's sides that cut the frame (not the frame's own edges)
+    const bool cut_l = X0 > 0.5f, cut_t = Y0 > 0.5f, cut_r = X0 + T < float(width_) - 0.5f,
+               cut_b = Y0 + T < float(height_) - 0.5f;
+    for (int i = 0; i < nz && *nd < measure::kMaxDetections; ++i) {
+      const measure::MoveNetPerson& p = zm[i];
+      const char* why = nullptr;
+      if ((cut_l && p.xmin <= X0 + m) || (cut_t && p.ymin <= Y0 + m) || (cut_r && p.xmax >= X0 + T - m) ||
+          (cut_b && p.ymax >= Y0 + T - m))
+        why = "cut by the square";
+      const measure::PersonDetection d = measure::detection_from_movenet(p);
+      for (int q = 0; q < S && !why; ++q) {
+        const Slot& sl = st_[size_t(q)];
+        if (sl.active && sl.age > 0 && on_person(d, sl.body, sl.box)) why = "on a person followed";
+      }
+      for (int e = 0; e < *nd && !why; ++e)
+        if (measure::same_face(d, dets_[e]) || near_face(d, dets_[e])) why = "found already";
+      if (trace_people())
+        std::fprintf(stderr, "trace frame %d: tile %d (%.0f %.0f side %.0f) person %d (score %.2f, box %.0f %.0f %.0f %.0f)%s%s\n",
+                     frame_index, t, X0, Y0, T, i, p.score, p.xmin, p.ymin, p.xmax, p.ymax, why ? ": " : ": added", why ? why : "");
+      if (why) continue;
+      dets_[(*nd)++] = d;
+      ++tile_detections_;
+    }
+  }
   return Status::Ok();
 }
 

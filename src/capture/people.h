@@ -16,6 +16,10 @@
 //      counted in capped_detections().
 //   1b. optionally (young_split_every, off), MoveNet on a square around each young slot's box: a
 //      second person there, whom the whole frame showed as one with the slot's, starts a slot.
+//   1c. (tile_every, video, MoveNet loaded) MoveNet on the next square of a grid of zoomed squares
+//      over the frame every tile_every frames while the scene is not calm (with the frame's
+//      detection when one runs, else on its own), the whole grid with a calm detection: people
+//      too small for the whole-frame pass at 256 px start slots as step 1's detections do.
 //   2. stage 1 per followed person from its tracked ROI only (the slot never runs the detector
 //      itself, so it cannot jump to someone else), with mask_others on the frame with the other
 //      people's pixels greyed; a slot whose body net loses its person is freed.
@@ -112,6 +116,24 @@ struct PeopleOptions {
   // a slot started by the split never takes the id of the slot it was split from while young
   bool young_split_not_id = true;
   float min_detection = measure::kMinPeopleDetection;
+  // Step 1c (video, MoveNet loaded, max_people > 1): MoveNet on the squares of a grid over the
+  // frame (People::tile_grid: squares of side max(W, H) / tile_zoom, overlapping by a quarter of
+  // the side or more), the next square in turn every tile_every frames while the scene is not
+  // calm, with the frame's detection when one runs then, else on its own (each such frame costs
+  // one more MoveNet run), and (calm_tiles) the whole grid with each calm detection (every
+  // calm_redetect_every frames, or the change check's: with MoveNet loaded, the one-person path
+  // of movenet_on_demand never runs them). In a square a person is tile_zoom times larger on the
+  // net's grid than in the whole-frame pass (pedestrians of 50-100 px in a 640 x 480 street
+  // scene, whom the pass at 256 px misses). A square's detection that the square cuts (its
+  // MoveNet box within tile_edge_margin of the square's side of a side that is not the frame's
+  // edge), that lies on a person followed (the "already followed" test) or on one found by the
+  // frame's pass or an earlier square (face boxes: measure::same_face, or centres within the
+  // larger face's side) is dropped; the others join the frame's detections after them, most
+  // confident first within a square. 0: off.
+  int tile_every = 2;
+  bool calm_tiles = true;
+  float tile_zoom = 2.f;
+  float tile_edge_margin = 0.02f;
   int detect_tile_rows = 2;             // detector tiles besides the whole frame (Frontend::detect_people_tiled)
   std::string detector = "movenet";     // measure::FrontendOptions::people_detector: blazepose, movenet, both
   // detector "movenet": every detection also runs the BlazePose person detector on the whole
@@ -288,6 +310,14 @@ class People {
   // young_split_every: zoomed MoveNet runs and the slots they started, over the run
   int64_t split_runs() const { return split_runs_; }
   int64_t splits() const { return splits_; }
+  // tile_every: the squares of the grid for W x H frames and TILE_ZOOM (image px:
+  // top-left corners X0, Y0 and the side, row-major; at most kMaxTiles; returns how many).
+  static constexpr int kMaxTiles = 64;
+  static int tile_grid(int width, int height, float tile_zoom, float* x0, float* y0, float* side);
+  // tile_every: MoveNet runs on squares and the detections they added (not dropped as
+  // cut, followed or found by the frame's pass), over the run
+  int64_t tile_runs() const { return tile_runs_; }
+  int64_t tile_detections() const { return tile_detections_; }
   // The first person's Capture (camera, layout, export of the rest mesh for the outputs).
   Capture& first() { return *slot_[0]; }
   // After the last frame: every slot's Capture::release_frame_buffers and the tasks' net buffers
@@ -323,6 +353,15 @@ class People {
   // starts a slot.
   Status split_young_(const ImageU8& frame, int frame_index, int* S, PeopleFront* pf);
   int64_t split_runs_ = 0, splits_ = 0;
+  // Step 1c (tile_every): the grid (planned at init) and the next square to run; COUNT squares
+  // in turn, their new detections appended to dets_[*ND..]
+  Status detect_tiles_(const ImageU8& frame, int frame_index, int S, int count, int* nd);
+  // The detections dets_[0..ND) not on a person followed (nor on an earlier one of them) start
+  // free slots (step 1); *S slots made
+  Status start_detections_(int frame_index, int nd, int* S);
+  float tile_x0_[kMaxTiles] = {}, tile_y0_[kMaxTiles] = {}, tile_side_ = 0;
+  int ntiles_ = 0, tile_next_ = 0;
+  int64_t tile_runs_ = 0, tile_detections_ = 0;
   // the detections that started a slot in this frame (step 1 and step 1b)
   measure::PersonDetection started_[kMaxPeopleSlots];
   int nstarted_ = 0;

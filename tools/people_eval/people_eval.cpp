@@ -5,7 +5,7 @@
 //               [--frames N] [--threads T] [--detector blazepose|movenet|both] [--seed S] [--write DIR]
 //               [--no-capture] [--mask] [--no-depth-order] [--young-frames N] [--young-hold N]
 //               [--young-split N] [--young-split-grow F] [--young-split-margin F] [--young-split-reseed 0|1]
-//               [--young-split-not-id 0|1] [--young-split-frames N]
+//               [--young-split-not-id 0|1] [--young-split-frames N] [--tiles N]
 //               [--keep-spanning] [--limbs | --no-limbs] [--limbs-no-hidden]
 //               [--limbs-every-frame] [--limbs-identity] [--limb-far F] [--limb-near F] [--limb-match F]
 //               [--limb-score F] [--limb-person F] [--unsure 0|1|2] [--unsure-vis F] [--hand-agree F]
@@ -54,6 +54,8 @@
 //     --young-split-margin F, --young-split-reseed 0|1, --young-split-not-id 0|1, --young-split-frames
 //     N: young_split_grow, young_split_margin, young_split_reseed, young_split_not_id, young_split_frames; with it on, the RESULT line adds
 //     split_runs (those MoveNet runs) and splits (the slots they started).
+//     --tiles N: PeopleOptions::tile_every (MoveNet on N zoomed squares of the frame per
+//     detection); with it on, the RESULT line adds tile_runs and tile_dets (the detections they added).
 //     --movenet-at-start: MoveNet loaded at init (PeopleOptions::movenet_on_demand false); by
 //     default it is loaded on demand, as `mtc capture` does (the frame it was loaded at is printed).
 //     --limbs / --no-limbs: PeopleOptions::movenet_limbs on / off (MoveNet's people check the
@@ -91,6 +93,7 @@ int people_eval(int argc, char** argv) {
   bool verbose = false, no_capture = false, mask = false, no_depth = false, movenet_at_start = false;
   bool keep_spanning = false;
   int young_frames = capture::PeopleOptions().young_frames, young_hold = capture::PeopleOptions().young_hold_frames;
+  int tiles = -1;  // --tiles N: PeopleOptions::tile_every (-1: its default)
   int young_split = -1, young_split_reseed = -1, young_split_not_id = -1, young_split_frames = -1;
   float young_split_grow = -1, young_split_margin = -1e9f;
   bool limbs_hidden = true, limbs_every = false, limbs_identity = false, no_track = false, facing_check = false, hold_claimed = false;
@@ -141,6 +144,7 @@ int people_eval(int argc, char** argv) {
     else if (a == "--young-frames") young_frames = std::atoi(v);
     else if (a == "--young-hold") young_hold = std::atoi(v);
     else if (a == "--young-split") young_split = std::atoi(v);
+    else if (a == "--tiles") tiles = std::atoi(v);
     else if (a == "--young-split-grow") young_split_grow = float(std::atof(v));
     else if (a == "--young-split-margin") young_split_margin = float(std::atof(v));
     else if (a == "--young-split-reseed") young_split_reseed = std::atoi(v);
@@ -287,6 +291,7 @@ int people_eval(int argc, char** argv) {
   if (no_depth) po.duplicate_depth_margin = 0;
   po.young_frames = young_frames;
   po.young_hold_frames = young_hold;
+  if (tiles >= 0) po.tile_every = tiles;
   if (young_split >= 0) po.young_split_every = young_split;
   if (young_split_grow > 0) po.young_split_grow = young_split_grow;
   if (young_split_margin > -1e8f) po.young_split_margin = young_split_margin;
@@ -503,6 +508,8 @@ int people_eval(int argc, char** argv) {
                 (long long)people.limb_movenet_runs(), (long long)people.limbs_rejected(), people.limb_cpu_ms());
   if (po.young_split_every > 0)
     std::printf(" split_runs=%lld splits=%lld", (long long)people.split_runs(), (long long)people.splits());
+  if (po.tile_every > 0)
+    std::printf(" tile_runs=%lld tile_dets=%lld", (long long)people.tile_runs(), (long long)people.tile_detections());
   std::printf("\n");
   // BREAKDOWN: the mixed joints by part (torso and head, legs, arm joints shoulder to wrist, hand
   // joints), those while the two true bodies' joint boxes overlap, those of fits whose torso lies
