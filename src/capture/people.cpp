@@ -965,8 +965,8 @@ Status People::detect_tiles_(const ImageU8& frame, int frame_index, int S, int c
     const float X0 = tile_x0_[t], Y0 = tile_y0_[t];
     measure::MoveNetPerson zm[measure::kMoveNetPeople];
     int nz = 0;
-    MTC_TRY(slot_[0]->detect_movenet_square(frame, X0, Y0, T, popt_.min_detection, zm, &nz)
-                .prepend("frame " + std::to_string(frame_index) + ": tile"));
+    Status st = slot_[0]->detect_movenet_square(frame, X0, Y0, T, popt_.min_detection, zm, &nz);
+    if (!st.ok()) return st.prepend("frame " + std::to_string(frame_index) + ": zoomed square");  // (no string built per frame)
     ++tile_runs_;
     // the square's sides that cut the frame (not the frame's own edges)
     const bool cut_l = X0 > 0.5f, cut_t = Y0 > 0.5f, cut_r = X0 + T < float(width_) - 0.5f,
