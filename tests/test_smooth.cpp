@@ -2,7 +2,7 @@
 // parameter sequences (a constant sequence is unchanged, a linear one too, independent noise
 // shrinks by the weights' factor, a restart or a gap is never crossed, quaternion signs are
 // aligned), and `mtc capture --smooth L` on franck frames (every frame written, --threads 1 and
-// 2 byte-identical, a segment's first frame as fitted, the inner frames smoothed).
+// 2 byte-identical, every frame smoothed: the ends on cut windows).
 #include <sys/stat.h>
 
 #include <cmath>
@@ -273,7 +273,7 @@ TEST_CASE("smoother: a window never crosses a cold fit, a gap or another person"
       CHECK(idx == popped);
       CHECK(out2[0].person_id == 3);
       CHECK(out2[0].r.t[0] == doctest::Approx(0.1 * idx).epsilon(1e-12));
-      CHECK(out2[1].r.t[0] == (idx < 5 ? 5.0 : -5.0));
+      CHECK(std::fabs(out2[1].r.t[0] - (idx < 5 ? 5.0 : -5.0)) < 1e-12);  // never averaged across the jump
       ++popped;
     }
   }
@@ -299,7 +299,7 @@ TEST_CASE("smoother: quaternion signs are aligned (rotations near pi about +n an
   for (int a = 0; a < 3; ++a) CHECK(out.theta[0][a] == 0);
 }
 
-TEST_CASE("mtc capture --smooth: every frame written, threads 1 and 2 identical, segment ends as fitted, L = 3 by default in video, causal with --vmc") {
+TEST_CASE("mtc capture --smooth: every frame written, threads 1 and 2 identical, segment ends smoothed on cut windows, L = 5 by default in video, causal with --vmc") {
   const int N = 6;
   const std::string mp4 = mtc_test::asset_path("franck.mp4");
   REQUIRE(!mp4.empty());
@@ -328,7 +328,7 @@ TEST_CASE("mtc capture --smooth: every frame written, threads 1 and 2 identical,
                             {"people_off", "--threads 2 --smooth 0"},
                             {"people", "--threads 2 --smooth 2"},
                             {"default", "--max-people 1 --threads 2"},
-                            {"l3", "--max-people 1 --threads 2 --smooth 3"},
+                            {"l5", "--max-people 1 --threads 2 --smooth 5"},
                             {"vmc", "--max-people 1 --threads 2 --vmc 127.0.0.1:39598"}};
   for (auto& r : runs) {
     msg = run_sh(mtc_bin() + " capture '" + y4m + "' -o '" + d / r[0] + "' --upper-body --quiet --frame camera " + r[1] +
@@ -338,23 +338,23 @@ TEST_CASE("mtc capture --smooth: every frame written, threads 1 and 2 identical,
   }
   for (const char* r : {"off", "t1", "t2"}) CHECK_MESSAGE(lines(d / (std::string(r) + "/params.jsonl")).size() == size_t(N), r);
   // video is smoothed by default (kDefaultSmoothLag); a VMC stream stays causal unless --smooth is given
-  CHECK(slurp(d / "default/joints.csv") == slurp(d / "l3/joints.csv"));
+  CHECK(slurp(d / "default/joints.csv") == slurp(d / "l5/joints.csv"));
   CHECK(slurp(d / "default/joints.csv") != slurp(d / "off/joints.csv"));
   CHECK(slurp(d / "vmc/joints.csv") == slurp(d / "off/joints.csv"));
   for (const char* f : {"params.jsonl", "joints.csv", "motion.bvh", "motion.glb", "overlay.avi"})
     CHECK_MESSAGE(slurp(d / (std::string("t1/") + f)) == slurp(d / (std::string("t2/") + f)), f);
-  // the overlays draw each frame's own image under its smoothed fit: the first and the last
-  // frame (fitted as they were) the same as without smoothing, an inner one not
+  // the overlays draw each frame's own image under its smoothed fit: every frame differs from
+  // the causal run's, the first and the last too (their windows are cut, not shrunk to one frame)
   auto png = [&](const char* run, int f) {
     char n[64];
     std::snprintf(n, sizeof n, "/overlay/frame_%06d.png", f);
     return slurp(d / (std::string(run) + n));
   };
   for (int f = 0; f < N; ++f) CHECK_MESSAGE(!png("t2", f).empty(), "overlay frame " << f);
-  CHECK(png("off", 0) == png("t2", 0));
-  CHECK(png("off", N - 1) == png("t2", N - 1));
+  CHECK(png("off", 0) != png("t2", 0));
+  CHECK(png("off", N - 1) != png("t2", N - 1));
   CHECK(png("off", 2) != png("t2", 2));
-  // joints.csv rows, frame by frame: the first and last frames as fitted, the inner ones smoothed
+  // joints.csv rows, frame by frame: every frame smoothed
   const std::vector<std::string> a = lines(d / "off/joints.csv"), b = lines(d / "t2/joints.csv");
   REQUIRE(a.size() == b.size());
   REQUIRE(a.size() == size_t(1 + 62 * N));  // franck in every frame
@@ -363,18 +363,16 @@ TEST_CASE("mtc capture --smooth: every frame written, threads 1 and 2 identical,
     for (int j = 0; j < 62; ++j) s += v[size_t(1 + 62 * f + j)] + "\n";
     return s;
   };
-  CHECK(frame_rows(a, 0) == frame_rows(b, 0));
-  CHECK(frame_rows(a, N - 1) == frame_rows(b, N - 1));
-  for (int f = 1; f < N - 1; ++f) CHECK_MESSAGE(frame_rows(a, f) != frame_rows(b, f), "frame " << f);
+  for (int f = 0; f < N; ++f) CHECK_MESSAGE(frame_rows(a, f) != frame_rows(b, f), "frame " << f);
   // the several-people path (one params.jsonl line per person and frame, one per frame) writes
-  // every line it writes without smoothing, the inner frames smoothed
+  // every line it writes without smoothing, smoothed
   const std::vector<std::string> po = lines(d / "people_off/params.jsonl"), ps = lines(d / "people/params.jsonl");
   CHECK(po.size() == ps.size());
   CHECK(po.size() >= size_t(N));
   const std::vector<std::string> pa = lines(d / "people_off/joints.csv"), pb = lines(d / "people/joints.csv");
   REQUIRE(pa.size() == a.size());
   REQUIRE(pb.size() == a.size());
-  CHECK(frame_rows(pa, 0) == frame_rows(pb, 0));
+  CHECK(frame_rows(pa, 0) != frame_rows(pb, 0));
   CHECK(frame_rows(pa, 2) != frame_rows(pb, 2));
 }
 

@@ -90,7 +90,8 @@ struct CaptureOptions {
   // (fit/camera_pitch.h) and used as a known pitch is (docs/e2e.md "The camera's pitch from the
   // video"). On video the running median of the first pitch_frames frames' estimates, then held;
   // an image (video = false) uses its own. Not with upper_body (the estimate needs the legs).
-  // Off by default: it lowers the benchmark's tuning part's error, not its held-out part's.
+  // Off by default: on the benchmark's tuning parts it lowers the error, on its held-out parts
+  // it raises it (near-level cameras get a wrong pitch; docs/e2e.md).
   bool estimate_pitch = false;
   int pitch_frames = 10;
   bool track = true;        // stage 3 on video with the body model (--no-track: off)

@@ -3,11 +3,11 @@
 //
 // Each person's frame c is written once frames c+1..c+L are fitted (L frames of look-ahead; the
 // output is delayed by L frames and the rest is flushed at the end of the run). Its parameters
-// become a Gaussian-weighted mean over the window c-h..c+h of the same person's segment,
-// h = min(L, frames of the segment before c, frames of the segment after c): the window shrinks
-// symmetrically at a segment's ends, so motion at a constant rate (a linear t, a constant angular
-// velocity) passes unchanged, and a segment's first and last frames are written as fitted.
-//   t      (camera frame, metres): the weighted mean.
+// become a Gaussian-weighted mean over the window c-L..c+L of the same person's segment,
+// cut to the frames of the segment there are near its ends (SmoothOptions::truncate_ends, the
+// default; or shrunk symmetrically, h = min(L, frames before c, frames after c), so that motion
+// at a constant rate passes unchanged and a segment's first and last frames are written as fitted).
+//   t      (camera frame, metres): the weighted mean (on a cut window the local line, below).
 //   θ_j    (axis-angle, parent-relative; joint 0 global): each frame's rotation as a unit
 //          quaternion, sign-flipped into the hemisphere of the centre frame's (q and -q are the
 //          same rotation), weighted mean, renormalised, back to axis-angle on the centre's branch.
@@ -44,8 +44,8 @@ namespace capture {
 
 constexpr int kMaxSmoothLag = 30;
 // `mtc capture`'s lag in video (not with --vmc): chosen on the rendered benchmark's tuning part
-// (docs/animation.md "Smoothing"; the 8-frame clips score L >= 3 alike)
-constexpr int kDefaultSmoothLag = 3;
+// (docs/animation.md "Smoothing": its 40-frame clips, with truncate_ends)
+constexpr int kDefaultSmoothLag = 5;
 constexpr double kSigmaPerLag = 0.5;  // default Gaussian sigma per frame of lag (docs/animation.md)
 
 struct SmoothOptions {
@@ -53,13 +53,14 @@ struct SmoothOptions {
   double sigma = 0;    // Gaussian sigma in frames; 0: kSigmaPerLag x lag
   // Near a segment's ends the window is cut to the frames there are (c-back..c+ahead, each at
   // most L) instead of shrunk symmetrically: the ends are smoothed too, but a trend there is
-  // pulled towards the segment's inside. false (the default): symmetric (docs/animation.md).
-  // On a cut window the root t is the value at c of the weighted least-squares line through the
+  // pulled towards the segment's inside (true, the default, chosen on the benchmark's tuning
+  // part; false: shrunk symmetrically, so a segment's first and last frames are written as fitted;
+  // docs/animation.md). On a cut window the root t is the value at c of the weighted least-squares line through the
   // window's frames (local linear regression, the same weights), which is the weighted mean on a
   // symmetric window and keeps a root moving at a constant rate on its path at the ends (the mean
   // of a one-sided window would trail it by about 0.9 frames at L = 3); θ and σ take the mean.
   // linear_ends: θ and σ take the line too (a measured alternative, docs/animation.md).
-  bool truncate_ends = false;
+  bool truncate_ends = true;
   bool linear_ends = false;
   double sigma_frames() const { return sigma > 0 ? sigma : kSigmaPerLag * lag; }
 };
