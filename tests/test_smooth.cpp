@@ -64,12 +64,13 @@ void make_frame(int index, const double* th, const double t[3], const double* sg
 
 // Pushes SEQ (one person, id 0) through a smoother of lag L, sigma S; returns the frames popped.
 std::vector<FrameResult> run_smoother(Capture& cap, const std::vector<FrameResult>& seq, int L, double S,
-                                      bool truncate_ends = false) {
+                                      bool truncate_ends = false, bool linear_ends = false) {
   MotionSmoother sm;
   SmoothOptions so;
   so.lag = L;
   so.sigma = S;
   so.truncate_ends = truncate_ends;
+  so.linear_ends = linear_ends;
   REQUIRE(sm.init(cap, so, 1, false, 320, 240).ok());
   std::unique_ptr<PersonFrame> in(new PersonFrame), out(new PersonFrame);
   in->person_id = 0;
@@ -153,15 +154,21 @@ TEST_CASE("smoother: a constant sequence and a constant-rate one come back uncha
     for (int c = 0; c < 3; ++c) CHECK(lo[size_t(f)].t[c] == doctest::Approx(lin[size_t(f)].t[c]).epsilon(1e-12));
     CHECK(rotation_angle_between(lo[size_t(f)].theta[18], lin[size_t(f)].theta[18]) < 1e-9);
   }
-  // cut windows (truncate_ends): the root's line keeps the constant-velocity t at the ends too;
-  // the turning joint's mean over a one-sided window lags at the ends (inside it is exact)
+  // cut windows (truncate_ends): inside exact; at the ends the one-sided mean pulls the root and
+  // the turning joint towards the inside; with linear_ends both stay on their constant-rate path
   const std::vector<FrameResult> lt = run_smoother(cap, lin, 3, 1.5, true);
+  const std::vector<FrameResult> ll = run_smoother(cap, lin, 3, 1.5, true, true);
   for (int f = 0; f < 12; ++f) {
-    for (int c = 0; c < 3; ++c)
-      CHECK_MESSAGE(std::fabs(lt[size_t(f)].t[c] - lin[size_t(f)].t[c]) < 1e-12, "frame " << f);
     const double e = rotation_angle_between(lt[size_t(f)].theta[18], lin[size_t(f)].theta[18]);
+    const double dz = std::fabs(lt[size_t(f)].t[2] - lin[size_t(f)].t[2]);
     if (f >= 3 && f < 9) CHECK(e < 1e-9);
+    if (f >= 3 && f < 9) CHECK(dz < 1e-12);
     if (f == 0 || f == 11) CHECK(e > 0.01);  // 0.1 rad per frame, about 0.09 rad behind
+    if (f == 0 || f == 11) CHECK(dz > 0.02);  // 0.05 m per frame, about 0.043 m behind
+    for (int c = 0; c < 3; ++c)
+      CHECK_MESSAGE(std::fabs(ll[size_t(f)].t[c] - lin[size_t(f)].t[c]) < 1e-12, "frame " << f);
+    // the line through the quaternions is chordal, the turn's path a great circle: within 1e-4 rad
+    CHECK(rotation_angle_between(ll[size_t(f)].theta[18], lin[size_t(f)].theta[18]) < 2e-4);
   }
 }
 
@@ -202,16 +209,16 @@ TEST_CASE("smoother: independent noise on t and on a joint angle shrinks by the 
   CHECK(out[size_t(N - 1)].t[2] == seq[size_t(N - 1)].t[2]);
   (void)n;
   // SmoothOptions::truncate_ends: the inside as before, the first frame from frames 0..L (its
-  // noise shrinks too: the first frames of 300 segments of 10 frames); the angle by the mean, t by
-  // the local line
+  // noise shrinks too: the first frames of 300 segments of 10 frames); with linear_ends less
   double v_in0 = 0, v_out0 = 0, v_in0a = 0, v_out0a = 0;
   for (int s = 0; s < N / 10; ++s) {
     std::vector<FrameResult> seg(seq.begin() + 10 * s, seq.begin() + 10 * s + 10);
     for (int i = 0; i < 10; ++i) seg[size_t(i)].frame = i;
     const std::vector<FrameResult> o = run_smoother(cap, seg, L, S, true);
+    const std::vector<FrameResult> ol = run_smoother(cap, seg, L, S, true, true);
     const int f = 10 * s;
     v_in0 += std::pow(seg[0].t[2] - truth_t[size_t(f)], 2);
-    v_out0 += std::pow(o[0].t[2] - truth_t[size_t(f)], 2);
+    v_out0 += std::pow(ol[0].t[2] - truth_t[size_t(f)], 2);
     v_in0a += std::pow(seg[0].theta[18][2] - truth_a[size_t(f)], 2);
     v_out0a += std::pow(o[0].theta[18][2] - truth_a[size_t(f)], 2);
     CHECK(o[5].t[2] == doctest::Approx(out[size_t(f + 5)].t[2]).epsilon(1e-12));  // frame 5 of 10: the whole window either way
@@ -228,7 +235,7 @@ TEST_CASE("smoother: independent noise on t and on a joint angle shrinks by the 
   CHECK(l[0] == doctest::Approx(0.8174).epsilon(1e-3));
   CHECK(l[3] == doctest::Approx(-0.0732).epsilon(2e-3));
   CHECK(std::fabs(sl2 / 0.760 - 1) < 0.002);
-  INFO("first-frame variance ratios t " << v_out0 / v_in0 << ", angle " << v_out0a / v_in0a);
+  INFO("first-frame variance ratios t (line) " << v_out0 / v_in0 << ", angle (mean) " << v_out0a / v_in0a);
   CHECK(std::fabs(v_out0 / v_in0 / sl2 - 1) < 0.2);
   CHECK(std::fabs(v_out0a / v_in0a / 0.332 - 1) < 0.2);
 }
@@ -253,6 +260,7 @@ TEST_CASE("smoother: a window never crosses a cold fit, a gap or another person"
   MotionSmoother sm;
   SmoothOptions so;
   so.lag = 2;
+  so.truncate_ends = false;  // shrunk windows: the constant rate passes exactly at the ends too
   REQUIRE(sm.init(cap, so, kMaxPeopleSlots, false, 320, 240).ok());
   std::unique_ptr<PersonFrame[]> in(new PersonFrame[kMaxPeopleSlots]), out2(new PersonFrame[kMaxPeopleSlots]);
   int popped = 0;

@@ -78,13 +78,12 @@ void smooth_window(const FrameResult* const* win, int before, int after, double 
   std::memcpy(static_cast<void*>(out), &c, sizeof *out);
   if (before + after <= 0) return;
   const int n = before + after;  // frames win[0..n]
-  double w[2 * kMaxSmoothLag + 1], wt[2 * kMaxSmoothLag + 1];
+  double w[2 * kMaxSmoothLag + 1];
   smooth_weights(before, after, sigma, linear, w);
-  smooth_weights(before, after, sigma, true, wt);  // symmetric: the mean
-  // t: the local line at the centre; σ: the weighted mean (or line)
+  // t and σ: weighted means (or the line)
   for (int a = 0; a < 3; ++a) {
     double s = 0;
-    for (int k = 0; k <= n; ++k) s += wt[k] * win[k]->t[a];
+    for (int k = 0; k <= n; ++k) s += w[k] * win[k]->t[a];
     out->t[a] = s;
   }
   for (int e = 0; e < c.num_expr; ++e) {

@@ -7,7 +7,7 @@
 // cut to the frames of the segment there are near its ends (SmoothOptions::truncate_ends, the
 // default; or shrunk symmetrically, h = min(L, frames before c, frames after c), so that motion
 // at a constant rate passes unchanged and a segment's first and last frames are written as fitted).
-//   t      (camera frame, metres): the weighted mean (on a cut window the local line, below).
+//   t      (camera frame, metres): the weighted mean.
 //   θ_j    (axis-angle, parent-relative; joint 0 global): each frame's rotation as a unit
 //          quaternion, sign-flipped into the hemisphere of the centre frame's (q and -q are the
 //          same rotation), weighted mean, renormalised, back to axis-angle on the centre's branch.
@@ -55,11 +55,10 @@ struct SmoothOptions {
   // most L) instead of shrunk symmetrically: the ends are smoothed too, but a trend there is
   // pulled towards the segment's inside (true, the default, chosen on the benchmark's tuning
   // part; false: shrunk symmetrically, so a segment's first and last frames are written as fitted;
-  // docs/animation.md). On a cut window the root t is the value at c of the weighted least-squares line through the
-  // window's frames (local linear regression, the same weights), which is the weighted mean on a
-  // symmetric window and keeps a root moving at a constant rate on its path at the ends (the mean
-  // of a one-sided window would trail it by about 0.9 frames at L = 3); θ and σ take the mean.
-  // linear_ends: θ and σ take the line too (a measured alternative, docs/animation.md).
+  // docs/animation.md). linear_ends (with truncate_ends): each parameter is the value at c of the
+  // weighted least-squares line through the window (local linear regression, the same weights)
+  // instead of the weighted mean; equal on a whole window, it keeps motion at a constant rate
+  // unchanged at a cut one, but extrapolates the noise there (a measured alternative, off).
   bool truncate_ends = true;
   bool linear_ends = false;
   double sigma_frames() const { return sigma > 0 ? sigma : kSigmaPerLag * lag; }
@@ -92,8 +91,8 @@ class FramePoser {
 // order) into OUT (a copy of WIN[h] with θ, t, σ replaced; joints not recomputed). h = 0: OUT is
 // WIN[0] unchanged.
 void smooth_window(const FrameResult* const* win, int h, double sigma, FrameResult* out);
-// The same over WIN[0..BEFORE+AFTER] with the centre WIN[BEFORE] (SmoothOptions::truncate_ends:
-// t by the local line); LINEAR: θ and σ by the line too (SmoothOptions::linear_ends).
+// The same over WIN[0..BEFORE+AFTER] with the centre WIN[BEFORE] (SmoothOptions::truncate_ends);
+// LINEAR: the local linear estimate at the centre (SmoothOptions::linear_ends).
 void smooth_window(const FrameResult* const* win, int before, int after, double sigma, FrameResult* out,
                    bool linear = false);
 
