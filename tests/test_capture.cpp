@@ -480,8 +480,8 @@ TEST_CASE("mtc capture: SIGINT finishes the frame, closes every output validly, 
 TEST_CASE("mtc capture: SIGINT while stdin stalls mid-stream (writer alive) interrupts the read; every whole frame is written") {
   // K whole frames then nothing (the pipe stays open). Causal (--smooth 0), K = 3: frames 0-1 are
   // written, frame 2 waits in the pipeline (or, one frame at a time, is written) while the read of
-  // frame 3 blocks. With the default smoothing (L = 5), K = 8: frames 0-2 are written once frames
-  // 3-7 are fitted, and 3-7 wait in the smoother. SIGINT must interrupt that read wherever it
+  // frame 3 blocks. With the default smoothing (L = 3), K = 8: frames 0-4 are written once frames
+  // 3-7 are fitted, and 5-7 wait in the smoother. SIGINT must interrupt that read wherever it
   // happens (capture/pipeline.h: on the front thread) and all K frames must be written.
   const std::string full = slurp(franck_y4m(8));
   const size_t frame_bytes = 6 + 360 * 288 * 3 / 2;

@@ -307,7 +307,7 @@ TEST_CASE("smoother: quaternion signs are aligned (rotations near pi about +n an
   for (int a = 0; a < 3; ++a) CHECK(out.theta[0][a] == 0);
 }
 
-TEST_CASE("mtc capture --smooth: every frame written, threads 1 and 2 identical, segment ends smoothed on cut windows, L = 5 by default in video, causal with --vmc") {
+TEST_CASE("mtc capture --smooth: every frame written, threads 1 and 2 identical, segment ends smoothed on cut windows, L = 3 by default in video, causal with --vmc") {
   const int N = 6;
   const std::string mp4 = mtc_test::asset_path("franck.mp4");
   REQUIRE(!mp4.empty());
@@ -336,7 +336,7 @@ TEST_CASE("mtc capture --smooth: every frame written, threads 1 and 2 identical,
                             {"people_off", "--threads 2 --smooth 0"},
                             {"people", "--threads 2 --smooth 2"},
                             {"default", "--max-people 1 --threads 2"},
-                            {"l5", "--max-people 1 --threads 2 --smooth 5"},
+                            {"l3", "--max-people 1 --threads 2 --smooth 3"},
                             {"vmc", "--max-people 1 --threads 2 --vmc 127.0.0.1:39598"}};
   for (auto& r : runs) {
     msg = run_sh(mtc_bin() + " capture '" + y4m + "' -o '" + d / r[0] + "' --upper-body --quiet --frame camera " + r[1] +
@@ -346,7 +346,7 @@ TEST_CASE("mtc capture --smooth: every frame written, threads 1 and 2 identical,
   }
   for (const char* r : {"off", "t1", "t2"}) CHECK_MESSAGE(lines(d / (std::string(r) + "/params.jsonl")).size() == size_t(N), r);
   // video is smoothed by default (kDefaultSmoothLag); a VMC stream stays causal unless --smooth is given
-  CHECK(slurp(d / "default/joints.csv") == slurp(d / "l5/joints.csv"));
+  CHECK(slurp(d / "default/joints.csv") == slurp(d / "l3/joints.csv"));
   CHECK(slurp(d / "default/joints.csv") != slurp(d / "off/joints.csv"));
   CHECK(slurp(d / "vmc/joints.csv") == slurp(d / "off/joints.csv"));
   for (const char* f : {"params.jsonl", "joints.csv", "motion.bvh", "motion.glb", "overlay.avi"})

@@ -45,7 +45,7 @@ namespace capture {
 constexpr int kMaxSmoothLag = 30;
 // `mtc capture`'s lag in video (not with --vmc): chosen on the rendered benchmark's tuning part
 // (docs/animation.md "Smoothing": its 40-frame clips, with truncate_ends)
-constexpr int kDefaultSmoothLag = 5;
+constexpr int kDefaultSmoothLag = 3;
 constexpr double kSigmaPerLag = 0.5;  // default Gaussian sigma per frame of lag (docs/animation.md)
 
 struct SmoothOptions {
