@@ -29,18 +29,33 @@ void put_le32(uint8_t* p, uint32_t v) {
   for (int k = 0; k < 4; ++k) p[k] = uint8_t(v >> (8 * k));
 }
 
-// Writes W x H into the header of the file in B (its format FMT); false when B has no such header.
+// Writes W x H into the header of the file in B (its format FMT); false when B is not a file of
+// that format (its magic bytes, the ones io::sniff_image_format reads) or has no such header. A
+// file of another format would be decoded by its own header and differ from the claim without
+// any decoder being wrong.
 bool claim(int fmt, uint32_t w, uint32_t h, std::vector<uint8_t>* b) {
   std::vector<uint8_t>& d = *b;
   switch (fmt) {
     case 0:  // PNG: IHDR right after the signature
-      if (d.size() < 24 || std::memcmp(&d[12], "IHDR", 4) != 0) return false;
+      if (d.size() < 24 || std::memcmp(d.data(), "\x89PNG\r\n\x1a\n", 8) != 0 || std::memcmp(&d[12], "IHDR", 4) != 0)
+        return false;
       put_be32(&d[16], w);
       put_be32(&d[20], h);
       return true;
     case 1:  // JPEG: the first SOF0..SOF2 segment's height and width (big-endian u16), found by
-             // walking the marker segments from SOI up to the first scan
-      for (size_t i = 2; i + 9 < d.size() && d[i] == 0xFF;) {
+             // walking the marker segments from SOI up to the first scan the way stb_image does:
+             // a byte other than 0xFF between segments is skipped, and so are 0xFF fill bytes
+             // before a marker code
+      if (d.size() < 3 || d[0] != 0xFF || d[1] != 0xD8 || d[2] != 0xFF) return false;
+      for (size_t i = 2; i + 9 < d.size();) {
+        if (d[i] != 0xFF) {
+          ++i;
+          continue;
+        }
+        if (d[i + 1] == 0xFF) {
+          ++i;
+          continue;
+        }
         const uint8_t m = d[i + 1];
         if (m == 0xDA || m == 0xD9) return false;
         if (m >= 0xC0 && m <= 0xC2) {
@@ -51,7 +66,7 @@ bool claim(int fmt, uint32_t w, uint32_t h, std::vector<uint8_t>* b) {
       }
       return false;
     case 2:  // BMP: BITMAPINFOHEADER width, height (signed: keep the file's row order)
-      if (d.size() < 26 || d[14] < 40) return false;
+      if (d.size() < 26 || d[0] != 'B' || d[1] != 'M' || d[14] < 40) return false;
       {
         const bool top_down = (d[25] & 0x80) != 0;
         put_le32(&d[18], w);

@@ -37,6 +37,9 @@ pre() { for b in "$@"; do printf "\\$(printf %03o "$b")"; done; }
 { pre 3 0xff 0x3f 0xff 0x0f; cat "$out/y4m/franck_yuv420p.y4m"; } > "$out/lies/y4m_claims_16384x4096.bin"
 { pre 0 0x17 0x00 0x0f 0x00; cat "$out/image/astronaut_24x16.png"; } > "$out/lies/png_true_24x16.bin"
 { pre 3 0x11 0x00 0x0d 0x00; cat "$out/y4m/franck_yuv420p.y4m"; } > "$out/lies/y4m_true_18x14.bin"
+# An input the fuzzer found (a JPEG behind the BMP format byte, which the harness once treated as
+# a BMP); kept so that every run replays it.
+cp fixtures/io/fuzz_lies_jpeg_behind_bmp_byte.bin "$out/lies/jpeg_behind_bmp_byte.bin"
 du -sh "$out"
 ls -l "$out"/*
 bash fuzz/make_corpus_models.sh
