@@ -750,6 +750,15 @@ TEST_CASE("issue 22: usage and messages: ulimit -s 256, unknown --body-net / --m
   CHECK_MESSAGE(out.find("--model smpl: expected body or skeleton") != std::string::npos, out);
   out = bash(q(mtc_bin()) + " capture x.png -o /tmp/x --max-memory 0", &rc);
   CHECK(rc == 2);
+  // whole-number options: a fraction and a value out of range, each named, exit 2
+  for (const char* bad : {"--max-people 2.5: expected a whole number", "--people-tiles 1.5: expected a whole number",
+                          "--vmc-person 1.5: expected a person id (a whole number)",
+                          "--smooth 2.5: expected a whole number of frames", "--max-people 9: expected a number in [1, 8]"}) {
+    const std::string opt(bad, std::strchr(bad, ':'));
+    out = bash(q(mtc_bin()) + " capture x.png -o /tmp/x " + opt, &rc);
+    CHECK_MESSAGE(rc == 2, opt);
+    CHECK_MESSAGE(out.find(bad) != std::string::npos, out);
+  }
   // a message longer than Errorf's 1 KiB buffer keeps its end
   const std::string path(3000, 'p');
   const Status st = Status::Errorf("%s: the reason at the end (%d)", path.c_str(), 42);

@@ -13,6 +13,7 @@
 #include "capture/people.h"
 #include "io/image_codec.h"
 #include "measure/movenet.h"
+#include "capture_support.h"
 #include "support.h"
 
 using namespace mtc;
@@ -73,8 +74,8 @@ TEST_CASE("MoveNet::detect_square: the frame's own square gives detect()'s peopl
 }
 
 TEST_CASE("People young_split_every: a slot on a walker and the body behind them is split into two by the zoomed MoveNet look; off, the body behind is not followed by frame 4") {
-  const std::string model = mtc_test::model_path("body.mtcmodel");
-  REQUIRE(!model.empty());
+  const capture::CaptureOptions co = mtc_test::body_only_options(true, 30);
+  REQUIRE(!co.models_dir.empty());
   double cx[kFrames][kBodies] = {};
   REQUIRE(read_truth(cx));
   ImageU8 frames[kFrames];
@@ -83,12 +84,6 @@ TEST_CASE("People young_split_every: a slot on a walker and the body behind them
     std::snprintf(name, sizeof name, "fixtures/people_split/frame_%04d.jpg", f);
     REQUIRE_MESSAGE(io::read_image(mtc_test::repo_path(name), &frames[f]).ok(), name);
   }
-  capture::CaptureOptions co;
-  co.models_dir = model.substr(0, model.rfind('/'));
-  co.video = true;
-  co.fps = 30;
-  co.track = false;
-  co.hands = co.face = false;
   for (const int every : {1, 0}) {
     CAPTURE(every);
     capture::People people;

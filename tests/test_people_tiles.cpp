@@ -15,6 +15,7 @@
 #include "core/thread_pool.h"
 #include "io/image_codec.h"
 #include "measure/movenet.h"
+#include "capture_support.h"
 #include "support.h"
 
 using namespace mtc;
@@ -86,15 +87,9 @@ TEST_CASE("MoveNet on vtest frame 10: the whole frame at 256 px misses the small
 }
 
 TEST_CASE("People tile_every: on vtest frame 10 held still, the small pedestrian is followed and fitted with the zoomed squares and not without; no allocation per frame; the same on 1 and 2 threads") {
-  const std::string model = mtc_test::model_path("body.mtcmodel");
-  REQUIRE(!model.empty());
+  const capture::CaptureOptions co = mtc_test::body_only_options(true, 10);
+  REQUIRE(!co.models_dir.empty());
   const ImageU8 img = small_fixture();
-  capture::CaptureOptions co;
-  co.models_dir = model.substr(0, model.rfind('/'));
-  co.video = true;
-  co.fps = 10;
-  co.track = false;
-  co.hands = co.face = false;
   constexpr int kFrames = 8;
   std::vector<capture::PersonFrame> res[2];
   for (const int every : {1, 0}) {

@@ -404,6 +404,18 @@ int run(int argc, char** argv) {
       }
       return true;
     };
+    // A whole-number option in [LO, HI]: true with *OUT set, else false after a message
+    // ("expected WHAT_IS", e.g. "a whole number of frames").
+    auto whole = [&](const char* what, double lo, double hi, const char* what_is, int* out) -> bool {
+      double x = 0;
+      if (!num(what, lo, hi, &x)) return false;
+      if (x != std::floor(x)) {
+        std::fprintf(stderr, "mtc capture: %s %g: expected %s\n", what, x, what_is);
+        return false;
+      }
+      *out = int(x);
+      return true;
+    };
     // An option whose value is one of CHOICES ("a, b or c" in the message): 0 with *OUT set, else
     // the exit code (usage without a value, 2 for another value).
     auto pick = [&](const char* what, std::initializer_list<const char*> choices, std::string* out) -> int {
@@ -451,19 +463,9 @@ int run(int argc, char** argv) {
     } else if (a == "--max-memory") {
       if (!num("--max-memory", 1, 1e9, &max_memory_mb)) return 2;
     } else if (a == "--max-people") {
-      if (!num("--max-people", 1, capture::kMaxPeopleSlots, &d)) return 2;
-      if (d != std::floor(d)) {
-        std::fprintf(stderr, "mtc capture: --max-people %g: expected a whole number\n", d);
-        return 2;
-      }
-      max_people = int(d);
+      if (!whole("--max-people", 1, capture::kMaxPeopleSlots, "a whole number", &max_people)) return 2;
     } else if (a == "--people-tiles") {
-      if (!num("--people-tiles", 0, 1000, &d)) return 2;
-      if (d != std::floor(d)) {
-        std::fprintf(stderr, "mtc capture: --people-tiles %g: expected a whole number\n", d);
-        return 2;
-      }
-      tiles = int(d);
+      if (!whole("--people-tiles", 0, 1000, "a whole number", &tiles)) return 2;
     } else if (a == "--quiet") {
       quiet = true;
     } else if (a == "--obj") {
@@ -510,19 +512,9 @@ int run(int argc, char** argv) {
     } else if (a == "--vmc-unbundled") {
       vmc_bundled = false;
     } else if (a == "--vmc-person") {
-      if (!num("--vmc-person", 0, 1e9, &d)) return 2;
-      if (d != std::floor(d)) {
-        std::fprintf(stderr, "mtc capture: --vmc-person %g: expected a person id (a whole number)\n", d);
-        return 2;
-      }
-      vmc_person = int(d);
+      if (!whole("--vmc-person", 0, 1e9, "a person id (a whole number)", &vmc_person)) return 2;
     } else if (a == "--smooth") {
-      if (!num("--smooth", 0, capture::kMaxSmoothLag, &d)) return 2;
-      if (d != std::floor(d)) {
-        std::fprintf(stderr, "mtc capture: --smooth %g: expected a whole number of frames\n", d);
-        return 2;
-      }
-      smooth_lag = int(d);
+      if (!whole("--smooth", 0, capture::kMaxSmoothLag, "a whole number of frames", &smooth_lag)) return 2;
     } else if (a == "--no-plant") {
       plant = false;
     } else if (a == "--texture") {
