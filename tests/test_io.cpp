@@ -1180,6 +1180,28 @@ TEST_CASE("every fuzz seed (real ffmpeg output and our writers' files) reads cle
     CHECK(img.at(1, 1, 2) == 255);  // bottom-middle: blue
     CHECK(img.at(0, 0, 2) == 255);  // top-left: blue
   }
+  for (const char* name : {"fixtures/io/fuzz_jpeg_unwritten_1.jpg", "fixtures/io/fuzz_jpeg_unwritten_2.jpg"}) {
+    // JPEGs whose decode leaves some of stb's buffers unwritten: the pixels are the same from a
+    // fresh decoder and from one whose arena holds another image's bytes (they were not: the
+    // unwritten bytes reached the output).
+    CAPTURE(name);
+    const auto bytes = slurp(mtc_test::repo_path(name));
+    REQUIRE(!bytes.empty());
+    io::ImageDecoder fresh, reused;
+    ImageU8 a, b, other;
+    REQUIRE(fresh.decode(bytes.data(), bytes.size(), name, &a).ok());
+    std::vector<uint8_t> noise_jpg;  // an image of noise, decoded first to fill the reused arena
+    {
+      ImageU8 noise(96, 96, 3);
+      uint32_t x = 12345;
+      for (size_t i = 0; i < noise.size(); ++i) noise.data()[i] = uint8_t((x = x * 1664525u + 1013904223u) >> 24);
+      REQUIRE(io::encode_jpeg(noise, 95, &noise_jpg).ok());
+    }
+    REQUIRE(reused.decode(noise_jpg.data(), noise_jpg.size(), "noise.jpg", &other).ok());
+    REQUIRE(reused.decode(bytes.data(), bytes.size(), name, &b).ok());
+    REQUIRE(a.size() == b.size());
+    CHECK(std::memcmp(a.data(), b.data(), a.size()) == 0);
+  }
   std::unique_ptr<io::FrameSource> src;
   REQUIRE(io::open_frame_source(mtc_test::repo_path("fixtures/io/fuzz_avi_dht_overflow.avi"), {}, &src).ok());
   std::vector<ImageU8> frames;
