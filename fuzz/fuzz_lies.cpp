@@ -35,10 +35,12 @@ void put_le32(uint8_t* p, uint32_t v) {
 // any decoder being wrong.
 bool claim(int fmt, uint32_t w, uint32_t h, std::vector<uint8_t>* b) {
   std::vector<uint8_t>& d = *b;
+  static const mtc::io::ImageFormat kImage[3] = {mtc::io::ImageFormat::Png, mtc::io::ImageFormat::Jpeg,
+                                                 mtc::io::ImageFormat::Bmp};
+  if (fmt < 3 && mtc::io::sniff_image_format(d.data(), d.size()) != kImage[fmt]) return false;
   switch (fmt) {
     case 0:  // PNG: IHDR right after the signature
-      if (d.size() < 24 || std::memcmp(d.data(), "\x89PNG\r\n\x1a\n", 8) != 0 || std::memcmp(&d[12], "IHDR", 4) != 0)
-        return false;
+      if (d.size() < 24 || std::memcmp(&d[12], "IHDR", 4) != 0) return false;
       put_be32(&d[16], w);
       put_be32(&d[20], h);
       return true;
@@ -46,7 +48,6 @@ bool claim(int fmt, uint32_t w, uint32_t h, std::vector<uint8_t>* b) {
              // walking the marker segments from SOI up to the first scan the way stb_image does:
              // a byte other than 0xFF between segments is skipped, and so are 0xFF fill bytes
              // before a marker code
-      if (d.size() < 3 || d[0] != 0xFF || d[1] != 0xD8 || d[2] != 0xFF) return false;
       for (size_t i = 2; i + 9 < d.size();) {
         if (d[i] != 0xFF) {
           ++i;
@@ -66,7 +67,7 @@ bool claim(int fmt, uint32_t w, uint32_t h, std::vector<uint8_t>* b) {
       }
       return false;
     case 2:  // BMP: BITMAPINFOHEADER width, height (signed: keep the file's row order)
-      if (d.size() < 26 || d[0] != 'B' || d[1] != 'M' || d[14] < 40) return false;
+      if (d.size() < 26 || d[14] < 40) return false;
       {
         const bool top_down = (d[25] & 0x80) != 0;
         put_le32(&d[18], w);
