@@ -3,9 +3,13 @@
 // is frame 10 of vtest.avi (Debian opencv-doc) scaled to 640x480 (tools/people_eval/
 // make_small_fixture.sh): a pedestrian about 65 px tall at x 387-416, y 139-204 whom MoveNet
 // misses on the whole frame and finds in the square of side 320 at (160, 0).
+// fixtures/people_cut/cross15_0010.jpg is frame 10 of `people_eval --scene cross --seed 15`
+// (tools/people_eval/make_cut_fixture.sh): a walker at x 359-419, y 164-364 whom MoveNet misses on
+// the whole frame and whom every square of the grid that sees them cuts.
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <memory>
 #include <string>
@@ -131,6 +135,53 @@ TEST_CASE("People tile_every: on vtest frame 10 held still, the small pedestrian
     CHECK(res[0][i].person_id == res[1][i].person_id);
     CHECK(std::memcmp(a.theta, b.theta, sizeof a.theta) == 0);
     CHECK(std::memcmp(a.joints3d, b.joints3d, sizeof a.joints3d) == 0);
+  }
+}
+
+TEST_CASE("People tile_keep_least_cut: a walker every square cuts is followed from the calm grid pass with the rule, never without") {
+  const capture::CaptureOptions co = mtc_test::body_only_options(true, 10);
+  REQUIRE(!co.models_dir.empty());
+  ImageU8 img;
+  REQUIRE(io::read_image(mtc_test::repo_path("fixtures/people_cut/cross15_0010.jpg"), &img).ok());
+  REQUIRE(img.width() == 640);
+  REQUIRE(img.height() == 480);
+  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;  // the far walker's silhouette box (body 1 of truth.txt)
+  {
+    FILE* f = std::fopen(mtc_test::repo_path("fixtures/people_cut/truth.txt").c_str(), "r");
+    REQUIRE(f);
+    int frame, body, a, b, c, d;
+    double h, vis;
+    while (std::fscanf(f, " truth frame_%d.png %d %d %d %d %d %lf %lf", &frame, &body, &a, &b, &c, &d, &h, &vis) == 8)
+      if (body == 1) x0 = a, y0 = b, x1 = c, y1 = d;
+    std::fclose(f);
+  }
+  REQUIRE(x1 > x0);
+  const float cx = 0.5f * (x0 + x1), cy = 0.5f * (y0 + y1), tol = 0.25f * float(y1 - y0);
+  constexpr int kFrames = 8, kCalmEvery = 4;  // a calm detection (the whole grid) at frame 4
+  for (const bool keep : {true, false}) {
+    CAPTURE(keep);
+    ThreadPool pool(1);
+    capture::People people;
+    capture::PeopleOptions po;
+    po.tile_keep_least_cut = keep;
+    po.calm_redetect_every = kCalmEvery;
+    REQUIRE(people.init(co, po, img.width(), img.height(), &pool).ok());
+    capture::PersonFrame pf[capture::kMaxPeopleSlots];
+    int n = 0, first = -1;
+    for (int f = 0; f < kFrames; ++f) {
+      REQUIRE(people.process(img, f, pf, &n).ok());
+      for (int i = 0; i < n; ++i)
+        if (std::fabs(0.5f * (pf[i].box[0] + pf[i].box[2]) - cx) < tol && std::fabs(0.5f * (pf[i].box[1] + pf[i].box[3]) - cy) < tol &&
+            first < 0)
+          first = f;
+    }
+    if (keep) {
+      CHECK(first == kCalmEvery);  // found by the calm grid pass, fitted from that frame
+      CHECK(people.tile_detections() >= 1);
+    } else {
+      CHECK(first == -1);
+      CHECK(people.tile_detections() == 0);
+    }
   }
 }
 

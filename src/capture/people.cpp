@@ -959,6 +959,8 @@ int People::tile_grid(int width, int height, float tile_zoom, float* x0, float* 
 
 Status People::detect_tiles_(const ImageU8& frame, int frame_index, int S, int count, int* nd) {
   const float T = tile_side_, m = popt_.tile_edge_margin * T;
+  const bool keep_least_cut = popt_.tile_keep_least_cut && count >= ntiles_;
+  int ncut = 0;
   for (int k = 0; k < std::min(count, ntiles_); ++k) {
     const int t = tile_next_;
     tile_next_ = (tile_next_ + 1) % ntiles_;
@@ -974,9 +976,9 @@ Status People::detect_tiles_(const ImageU8& frame, int frame_index, int S, int c
     for (int i = 0; i < nz && *nd < measure::kMaxDetections; ++i) {
       const measure::MoveNetPerson& p = zm[i];
       const char* why = nullptr;
-      if ((cut_l && p.xmin <= X0 + m) || (cut_t && p.ymin <= Y0 + m) || (cut_r && p.xmax >= X0 + T - m) ||
-          (cut_b && p.ymax >= Y0 + T - m))
-        why = "cut by the square";
+      const bool cut = (cut_l && p.xmin <= X0 + m) || (cut_t && p.ymin <= Y0 + m) || (cut_r && p.xmax >= X0 + T - m) ||
+                       (cut_b && p.ymax >= Y0 + T - m);
+      if (cut) why = "cut by the square";
       const measure::PersonDetection d = measure::detection_from_movenet(p);
       for (int q = 0; q < S && !why; ++q) {
         const Slot& sl = st_[size_t(q)];
@@ -987,10 +989,42 @@ Status People::detect_tiles_(const ImageU8& frame, int frame_index, int S, int c
       if (trace_people())
         std::fprintf(stderr, "trace frame %d: tile %d (%.0f %.0f side %.0f) person %d (score %.2f, box %.0f %.0f %.0f %.0f)%s%s\n",
                      frame_index, t, X0, Y0, T, i, p.score, p.xmin, p.ymin, p.xmax, p.ymax, why ? ": " : ": added", why ? why : "");
+      if (cut && keep_least_cut && ncut < measure::kMaxDetections) {
+        // only cut: how far the box lies inside the cutting sides (the least of them)
+        float inside = 1e30f;
+        if (cut_l) inside = std::min(inside, p.xmin - X0);
+        if (cut_t) inside = std::min(inside, p.ymin - Y0);
+        if (cut_r) inside = std::min(inside, X0 + T - p.xmax);
+        if (cut_b) inside = std::min(inside, Y0 + T - p.ymax);
+        bool other = false;  // on a person followed or found already: not a candidate
+        for (int q = 0; q < S && !other; ++q) {
+          const Slot& sl = st_[size_t(q)];
+          other = sl.active && sl.age > 0 && on_person(d, sl.body, sl.box);
+        }
+        if (!other) {
+          cut_[ncut] = d;
+          cut_inside_[ncut++] = inside;
+        }
+      }
       if (why) continue;
       dets_[(*nd)++] = d;
       ++tile_detections_;
     }
+  }
+  // a person every square cut: the least cut of their detections (one per face), unless a square
+  // or the frame's pass holds them whole
+  for (int a = 0; a < ncut && *nd < measure::kMaxDetections; ++a) {
+    bool best = true, known = false;
+    for (int b = 0; b < ncut && best; ++b)
+      if (b != a && (measure::same_face(cut_[a], cut_[b]) || near_face(cut_[a], cut_[b])))
+        best = cut_inside_[a] > cut_inside_[b] || (cut_inside_[a] == cut_inside_[b] && a < b);
+    for (int e = 0; e < *nd && best && !known; ++e) known = measure::same_face(cut_[a], dets_[e]) || near_face(cut_[a], dets_[e]);
+    if (!best || known) continue;
+    if (trace_people())
+      std::fprintf(stderr, "trace frame %d: cut by every square, kept from the least cut (%.0f px inside; face %.0f %.0f %.0f %.0f)\n",
+                   frame_index, cut_inside_[a], cut_[a].xmin, cut_[a].ymin, cut_[a].xmax, cut_[a].ymax);
+    dets_[(*nd)++] = cut_[a];
+    ++tile_detections_;
   }
   return Status::Ok();
 }

@@ -134,6 +134,11 @@ struct PeopleOptions {
   bool calm_tiles = true;
   float tile_zoom = 2.f;
   float tile_edge_margin = 0.02f;
+  // When the whole grid runs (a calm detection), a person that every square seeing them cuts
+  // (a body taller than the squares' overlap, or one whose head lies on a square's edge) is kept
+  // from the square that cuts them least (their box farthest inside its cutting sides), unless
+  // on a person followed or found already; otherwise nobody would find them
+  bool tile_keep_least_cut = true;
   int detect_tile_rows = 2;             // detector tiles besides the whole frame (Frontend::detect_people_tiled)
   std::string detector = "movenet";     // measure::FrontendOptions::people_detector: blazepose, movenet, both
   // detector "movenet": every detection also runs the BlazePose person detector on the whole
@@ -360,6 +365,10 @@ class People {
   // free slots (step 1); *S slots made
   Status start_detections_(int frame_index, int nd, int* S);
   float tile_x0_[kMaxTiles] = {}, tile_y0_[kMaxTiles] = {}, tile_side_ = 0;
+  // tile_keep_least_cut: the detections of one grid pass that only a cut dropped, and how far
+  // inside their square's cutting sides each box lies (image px; negative: over the edge)
+  measure::PersonDetection cut_[measure::kMaxDetections];
+  float cut_inside_[measure::kMaxDetections] = {};
   int ntiles_ = 0, tile_next_ = 0;
   int64_t tile_runs_ = 0, tile_detections_ = 0;
   // the detections that started a slot in this frame (step 1 and step 1b)

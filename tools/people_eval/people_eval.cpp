@@ -9,7 +9,8 @@
 //               [--keep-spanning] [--limbs | --no-limbs] [--limbs-no-hidden]
 //               [--limbs-every-frame] [--limbs-identity] [--limb-far F] [--limb-near F] [--limb-match F]
 //               [--limb-score F] [--limb-person F] [--unsure 0|1|2] [--unsure-vis F] [--hand-agree F]
-//               [--hidden-claim F] [--hold-claimed] [--no-track] [--facing-check] [--verbose]
+//               [--hidden-claim F] [--hold-claimed] [--no-track] [--facing-check] [--redetect N]
+//               [--no-least-cut] [--stills] [--verbose]
 //     Renders 2 (cross) or 3 (three) copies of the textured body model of tools/track_eval (its
 //     scene setup, load_scene / scene_texture / scene_background, and CMU retarget: the same
 //     translation unit) moving through the CMU clip in
@@ -68,6 +69,9 @@
 //     unsure_limb_vis, --hand-agree F: hand_wrist_agree, --hidden-claim F: hidden_claim,
 //     --hold-claimed: hold_claimed (docs/people.md "Where the mixed joints come from");
 //     --no-track: stage 3 off (CaptureOptions::track), --facing-check: CaptureOptions::facing_check.
+//     --redetect N: PeopleOptions::redetect_every; --no-least-cut: tile_keep_least_cut false.
+//     --stills: every rendered frame is a still of its own (CaptureOptions::video false, no stage 3:
+//     `mtc capture` on photos); ids then start afresh in each frame, so IDSW counts nothing real.
 //     A BREAKDOWN line follows the RESULT line: the mixed joints by part, during overlap, of fits
 //     slid off their body or mirrored, and by where stage 1's wrist evidence lay (see its comment).
 #define main track_eval_main
@@ -91,8 +95,9 @@ int people_eval(int argc, char** argv) {
   int frames = 40, threads = 2;
   uint64_t seed = 0;
   bool verbose = false, no_capture = false, mask = false, no_depth = false, movenet_at_start = false;
-  bool keep_spanning = false;
+  bool keep_spanning = false, stills = false, no_least_cut = false;
   int young_frames = capture::PeopleOptions().young_frames, young_hold = capture::PeopleOptions().young_hold_frames;
+  int redetect = 0;  // --redetect N: PeopleOptions::redetect_every (0: the default)
   int tiles = -1;  // --tiles N: PeopleOptions::tile_every (-1: its default)
   int young_split = -1, young_split_reseed = -1, young_split_not_id = -1, young_split_frames = -1;
   float young_split_grow = -1, young_split_margin = -1e9f;
@@ -110,6 +115,14 @@ int people_eval(int argc, char** argv) {
     }
     if (a == "--keep-spanning") {
       keep_spanning = true;
+      continue;
+    }
+    if (a == "--no-least-cut") {
+      no_least_cut = true;
+      continue;
+    }
+    if (a == "--stills") {
+      stills = true;
       continue;
     }
     if (a == "--hold-claimed") {
@@ -141,6 +154,7 @@ int people_eval(int argc, char** argv) {
     else if (a == "--scene") scene = v;
     else if (a == "--write") write_dir = v;
     else if (a == "--frames") frames = std::atoi(v);
+    else if (a == "--redetect") redetect = std::atoi(v);
     else if (a == "--young-frames") young_frames = std::atoi(v);
     else if (a == "--young-hold") young_hold = std::atoi(v);
     else if (a == "--young-split") young_split = std::atoi(v);
@@ -281,7 +295,8 @@ int people_eval(int argc, char** argv) {
   capture::CaptureOptions co;
   co.models_dir = models;
   co.fps = 30;
-  co.track = !no_track;
+  co.track = !no_track && !stills;
+  co.video = !stills;
   co.facing_check = facing_check;
   capture::People people;
   capture::PeopleOptions po;
@@ -299,6 +314,8 @@ int people_eval(int argc, char** argv) {
   if (young_split_not_id >= 0) po.young_split_not_id = young_split_not_id == 1;
   if (young_split_frames >= 0) po.young_split_frames = young_split_frames;
   po.give_up_spanning = !keep_spanning;
+  if (redetect > 0) po.redetect_every = redetect;
+  po.tile_keep_least_cut = !no_least_cut;
   po.movenet_on_demand = !movenet_at_start;
   if (limbs >= 0) po.movenet_limbs = limbs == 1;
   po.limbs = lo;
