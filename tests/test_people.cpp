@@ -425,6 +425,38 @@ TEST_CASE("People: a person entering while one is followed alone is found by the
   }
 }
 
+// PeopleOptions::young_change_check: in the first young_frames frames of the one person followed,
+// the change check may fire hidden_redetect_every frames after the detection that found them
+// rather than redetect_every; someone that detection did not find shows as soon as they move.
+TEST_CASE("People: someone appearing in the first frames of a lone person's following is found by the change check at frame 5, not 10") {
+  const TwoMen scene = two_men();
+  const ImageU8 &img = scene.img, &alone = scene.alone;
+  capture::CaptureOptions co = scene.co;
+  co.track = false;
+  for (const bool young_check : {true, false}) {
+    CAPTURE(young_check);
+    capture::People people;
+    capture::PeopleOptions po;
+    po.max_people = 4;
+    po.young_change_check = young_check;
+    REQUIRE(people.init(co, po, img.width(), img.height(), nullptr).ok());
+    capture::PersonFrame pf[4];
+    int n = 0;
+    for (int f = 0; f < 5; ++f) {
+      REQUIRE(people.process(alone, f, pf, &n).ok());
+      REQUIRE_MESSAGE(n == 1, "frame " << f);
+    }
+    // the man on the right is in view from frame 5: the check of frame 5 finds him with the
+    // rule; without it the first check that may fire is frame 10's
+    int found = -1;
+    for (int f = 5; f <= 10 && found < 0; ++f) {
+      REQUIRE(people.process(img, f, pf, &n).ok());
+      if (n == 2) found = f;
+    }
+    CHECK(found == (young_check ? 5 : 10));
+  }
+}
+
 // PeopleOptions::young_frames: while a slot is young and someone else is followed, the detector
 // runs every hidden_redetect_every (3) frames, so that a person who comes out from behind another
 // in the first frames is found then, before that person's slot slides onto them.

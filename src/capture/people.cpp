@@ -244,13 +244,18 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   // calm_redetect_every frames instead of every redetect_every
   int followed = 0;
   for (int s = 0; s < S; ++s) followed += st_[size_t(s)].active;
+  bool young = false;
+  for (int s = 0; s < S; ++s) young = young || (st_[size_t(s)].active && st_[size_t(s)].age < popt_.young_frames);
   const bool calm = !still && followed == 1 && !hidden && time_s - last_loss_s_ > popt_.identity.max_hidden_s;
   const int period = std::max(1, calm ? popt_.calm_redetect_every : popt_.redetect_every);
   const bool periodic = frames_ % period == 0;
-  // the change check between calm detections: someone entering changes cells away from the person
+  // the change check between calm detections: someone entering changes cells away from the person;
+  // for a person followed since a few frames (young_change_check) it may fire sooner after the
+  // detection that found them, which may have missed someone else in view
   bool changed = false, have_cur = false;
+  const int check_gap = popt_.young_change_check && young ? popt_.hidden_redetect_every : popt_.redetect_every;
   if (calm && !periodic && !lost_ && popt_.calm_check_every > 0 && frames_ % popt_.calm_check_every == 0 &&
-      change_ref_valid_ && frames_ - last_detect_frame_ >= popt_.redetect_every) {
+      change_ref_valid_ && frames_ - last_detect_frame_ >= check_gap) {
     cell_luminance(frame, change_cur_);
     have_cur = true;
     const float* now_box = nullptr;
@@ -270,8 +275,6 @@ Status People::front(const ImageU8& frame, int frame_index, PeopleFront* pf) {
   // have started on two people overlapping, the one behind still hidden; looking every
   // hidden_redetect_every frames finds that one as they come out, before the slot slides onto
   // them (people_eval three, seeds 13-18: the walker in front of the standing body at the start)
-  bool young = false;
-  for (int s = 0; s < S; ++s) young = young || (st_[size_t(s)].active && st_[size_t(s)].age < popt_.young_frames);
   const bool look_young = young && !calm && frames_ % std::max(1, popt_.hidden_redetect_every) == 0;
   // 1c. the zoomed squares (PeopleOptions::tile_every): the next one every tile_every frames
   // while the scene is not calm, the whole grid with a calm detection (calm_tiles)

@@ -93,6 +93,11 @@ struct PeopleOptions {
   // slides onto them (young_frames 0: off)
   int hidden_redetect_every = 3;
   int young_frames = 12;
+  // While the one person followed alone (calm) is in their first young_frames frames, the change
+  // check (calm_check_every) may fire hidden_redetect_every frames after the last detection
+  // instead of redetect_every: the detection that found them may have missed someone else in
+  // view, whose movement then shows sooner (docs/people.md "A person missed by the first look")
+  bool young_change_check = true;
   // a slot's person is followed but not fitted (no output) in its first young_hold_frames frames
   // while someone else is followed: no id is given out while the slot may still be on two
   // people (docs/people.md "Identity switches": fewer switches, lower recall; 0: off)

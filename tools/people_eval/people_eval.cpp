@@ -10,7 +10,7 @@
 //               [--limbs-every-frame] [--limbs-identity] [--limb-far F] [--limb-near F] [--limb-match F]
 //               [--limb-score F] [--limb-person F] [--unsure 0|1|2] [--unsure-vis F] [--hand-agree F]
 //               [--hidden-claim F] [--hold-claimed] [--no-track] [--facing-check] [--redetect N]
-//               [--no-least-cut] [--stills] [--verbose]
+//               [--no-least-cut] [--no-young-check] [--stills] [--verbose]
 //     Renders 2 (cross) or 3 (three) copies of the textured body model of tools/track_eval (its
 //     scene setup, load_scene / scene_texture / scene_background, and CMU retarget: the same
 //     translation unit) moving through the CMU clip in
@@ -69,7 +69,8 @@
 //     unsure_limb_vis, --hand-agree F: hand_wrist_agree, --hidden-claim F: hidden_claim,
 //     --hold-claimed: hold_claimed (docs/people.md "Where the mixed joints come from");
 //     --no-track: stage 3 off (CaptureOptions::track), --facing-check: CaptureOptions::facing_check.
-//     --redetect N: PeopleOptions::redetect_every; --no-least-cut: tile_keep_least_cut false.
+//     --redetect N: PeopleOptions::redetect_every; --no-least-cut: tile_keep_least_cut false;
+//     --no-young-check: young_change_check false.
 //     --stills: every rendered frame is a still of its own (CaptureOptions::video false, no stage 3:
 //     `mtc capture` on photos); ids then start afresh in each frame, so IDSW counts nothing real.
 //     A BREAKDOWN line follows the RESULT line: the mixed joints by part, during overlap, of fits
@@ -95,7 +96,7 @@ int people_eval(int argc, char** argv) {
   int frames = 40, threads = 2;
   uint64_t seed = 0;
   bool verbose = false, no_capture = false, mask = false, no_depth = false, movenet_at_start = false;
-  bool keep_spanning = false, stills = false, no_least_cut = false;
+  bool keep_spanning = false, stills = false, no_least_cut = false, no_young_check = false;
   int young_frames = capture::PeopleOptions().young_frames, young_hold = capture::PeopleOptions().young_hold_frames;
   int redetect = 0;  // --redetect N: PeopleOptions::redetect_every (0: the default)
   int tiles = -1;  // --tiles N: PeopleOptions::tile_every (-1: its default)
@@ -115,6 +116,10 @@ int people_eval(int argc, char** argv) {
     }
     if (a == "--keep-spanning") {
       keep_spanning = true;
+      continue;
+    }
+    if (a == "--no-young-check") {
+      no_young_check = true;
       continue;
     }
     if (a == "--no-least-cut") {
@@ -316,6 +321,7 @@ int people_eval(int argc, char** argv) {
   po.give_up_spanning = !keep_spanning;
   if (redetect > 0) po.redetect_every = redetect;
   po.tile_keep_least_cut = !no_least_cut;
+  po.young_change_check = !no_young_check;
   po.movenet_on_demand = !movenet_at_start;
   if (limbs >= 0) po.movenet_limbs = limbs == 1;
   po.limbs = lo;
