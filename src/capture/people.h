@@ -208,7 +208,8 @@ struct PeopleOptions {
   // followed person's body box then and now (each grown by half its longer side and a cell); when
   // at least change_min_cells cells moved by more than change_level (0-255), someone may have
   // entered and the detection runs now, if the last one was redetect_every frames ago or more
-  // (a moving camera changes every cell: it then detects as often as a scene of several). 0: no check.
+  // (hidden_redetect_every while the person is young: young_change_check) (a moving camera
+  // changes every cell: it then detects as often as a scene of several). 0: no check.
   int calm_check_every = 5;
   float change_level = 10;
   int change_min_cells = 2;
